@@ -1,0 +1,60 @@
+"""Exceptions raised by coopdiag.
+
+Every error says what was wrong and what would fix it. Errors about the *shape or value*
+of an argument also subclass :class:`ValueError`, so generic callers can catch them.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CoopdiagError",
+    "DegenerateGeometryError",
+    "DimensionError",
+    "InfeasibleLMIError",
+    "MissingMeasurementError",
+    "NotLocalizableError",
+    "NotObservableError",
+    "ScenarioError",
+    "SolverError",
+    "UIOConditionError",
+]
+
+
+class CoopdiagError(Exception):
+    """Base class of every error raised on purpose by coopdiag."""
+
+
+class DimensionError(CoopdiagError, ValueError):
+    """An array has the wrong shape, or contains NaN/inf where finite values are needed."""
+
+
+class NotObservableError(CoopdiagError, ValueError):
+    """A model is not observable (or detectable) where the computation needs it to be."""
+
+
+class NotLocalizableError(CoopdiagError, ValueError):
+    """The range equations do not determine some robot's position."""
+
+
+class DegenerateGeometryError(NotLocalizableError):
+    """Anchors (beacons) are collinear or coincident, so positions are ambiguous."""
+
+
+class UIOConditionError(CoopdiagError, ValueError):
+    """An existence condition of the unknown-input observer (16)-(17) fails."""
+
+
+class InfeasibleLMIError(CoopdiagError):
+    """An LMI problem is infeasible, or its solution fails the a-posteriori check."""
+
+
+class SolverError(CoopdiagError):
+    """A numerical solver failed for a reason other than certified infeasibility."""
+
+
+class MissingMeasurementError(CoopdiagError, ValueError):
+    """A measurement the computation needs was not provided (or is NaN)."""
+
+
+class ScenarioError(CoopdiagError, ValueError):
+    """A scenario file or object is invalid; the message lists every problem."""
