@@ -63,6 +63,7 @@ def test_mean_interval_ignores_nan_rejects_inf() -> None:
 
 def test_roc_hand_example() -> None:
     th, fa, dr = roc_curve([0.1, 0.2, 0.3, 0.4], [0.35, 0.5], thresholds=[0.0, 0.25, 0.45, 1.0])
+    np.testing.assert_allclose(th, [0.0, 0.25, 0.45, 1.0])
     np.testing.assert_allclose(fa, [1.0, 0.5, 0.0, 0.0])
     np.testing.assert_allclose(dr, [1.0, 1.0, 0.5, 0.0])
     _, fa, dr = roc_curve([0.1, 0.2], [0.35])
