@@ -1,0 +1,297 @@
+"""Monte-Carlo fault campaigns: sampled runs, executed on Dask distributed.
+
+A campaign is a list of :class:`RunSpec` (seed and sampled fault of each run) drawn by
+:func:`sample_runs`, executed by :func:`run_campaign` on a Dask cluster (a
+``LocalCluster`` by default, or a running scheduler given by address). Storage is the
+caller's: ``run_campaign`` skips the run ids it is told are done and hands each finished
+row to a callback, so an interrupted campaign resumes where it stopped (see
+:mod:`coopdiag.io.campaign_store`).
+
+Run ``i`` of a campaign with seed ``s`` draws from ``SeedSequence([s, i])``, so a run's
+fault and noise do not depend on how many runs the campaign has: growing a campaign from
+100 to 1000 runs keeps the first 100.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from coopdiag.errors import DimensionError, ScenarioError
+
+__all__ = [
+    "FaultSampling",
+    "RunSpec",
+    "run_campaign",
+    "sample_runs",
+]
+
+FaultKind = Literal["abrupt", "ramp", "intermittent"]
+_KINDS: tuple[str, ...] = ("abrupt", "ramp", "intermittent")
+
+
+@dataclass(frozen=True)
+class FaultSampling:
+    """How a campaign draws the fault of each run.
+
+    Parameters
+    ----------
+    fault_free_share : float
+        Probability that a run has no fault, in [0, 1].
+    robots : tuple of int, optional
+        Robots a fault may hit (0-based); None = every robot.
+    actuators : tuple of int, optional
+        Actuators a fault may hit (0-based); None = every actuator.
+    magnitude : (float, float)
+        Range of the fault size |f| (N m), drawn uniformly; the sign is random.
+    onset_fraction : (float, float)
+        Range of the onset time as a fraction of the run's duration.
+    kinds : tuple of str
+        Fault kinds to draw from uniformly ("abrupt", "ramp", "intermittent").
+    """
+
+    fault_free_share: float = 0.2
+    robots: tuple[int, ...] | None = None
+    actuators: tuple[int, ...] | None = None
+    magnitude: tuple[float, float] = (2.0, 8.0)
+    onset_fraction: tuple[float, float] = (0.3, 0.6)
+    kinds: tuple[str, ...] = ("abrupt",)
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not (0.0 <= self.fault_free_share <= 1.0):
+            problems.append(f"fault_free_share={self.fault_free_share!r} (allowed: 0..1)")
+        lo, hi = self.magnitude
+        if not (0.0 < lo <= hi and math.isfinite(hi)):
+            problems.append(f"magnitude={self.magnitude!r} (allowed: 0 < low <= high)")
+        a, b = self.onset_fraction
+        if not (0.0 <= a <= b < 1.0):
+            problems.append(
+                f"onset_fraction={self.onset_fraction!r} (allowed: 0 <= low <= high < 1)"
+            )
+        bad = [k for k in self.kinds if k not in _KINDS]
+        if bad or not self.kinds:
+            problems.append(f"kinds={self.kinds!r} (allowed: non-empty subset of {_KINDS})")
+        if problems:
+            raise ScenarioError("fault sampling: " + "; ".join(problems))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign.
+
+    Attributes
+    ----------
+    run_id : int
+        Index of the run in the campaign.
+    seed : int
+        Seed of the run's simulation.
+    robot, actuator : int or None
+        Faulty robot and actuator (0-based); None for a fault-free run.
+    magnitude : float
+        Signed fault size (0 for a fault-free run).
+    onset : float
+        Fault onset time (s); NaN for a fault-free run.
+    kind : str or None
+        Fault kind.
+    """
+
+    run_id: int
+    seed: int
+    robot: int | None
+    actuator: int | None
+    magnitude: float
+    onset: float
+    kind: str | None
+
+    @property
+    def faulty(self) -> bool:
+        """Whether this run has a fault."""
+        return self.robot is not None
+
+    def as_row(self) -> dict[str, Any]:
+        """Return the spec as a flat dict (NaN onset becomes None)."""
+        d = asdict(self)
+        if isinstance(d["onset"], float) and math.isnan(d["onset"]):
+            d["onset"] = None
+        return d
+
+
+def sample_runs(
+    n_runs: int,
+    *,
+    n_robots: int,
+    n_actuators: int,
+    duration: float,
+    sampling: FaultSampling | None = None,
+    seed: int = 0,
+) -> list[RunSpec]:
+    """Draw the runs of a campaign.
+
+    Parameters
+    ----------
+    n_runs : int
+        Number of runs (>= 1).
+    n_robots, n_actuators : int
+        Team size and actuators per robot.
+    duration : float
+        Duration of a run (s); onsets are drawn as fractions of it.
+    sampling : FaultSampling, optional
+        Fault distribution; default :class:`FaultSampling()`.
+    seed : int
+        Campaign seed; run ``i`` uses ``SeedSequence([seed, i])``.
+
+    Returns
+    -------
+    list of RunSpec
+
+    Raises
+    ------
+    DimensionError
+        If a count is not positive, the duration is not positive, or ``sampling`` names a
+        robot or actuator that does not exist.
+    """
+    if n_runs < 1 or n_robots < 1 or n_actuators < 1:
+        raise DimensionError(
+            f"expected n_runs, n_robots, n_actuators >= 1, received "
+            f"{n_runs}, {n_robots}, {n_actuators}"
+        )
+    if not (math.isfinite(duration) and duration > 0):
+        raise DimensionError(
+            f"duration: expected a positive number of seconds, received {duration!r}"
+        )
+    if seed < 0:
+        raise DimensionError(f"seed: expected a non-negative integer, received {seed}")
+    s = sampling or FaultSampling()
+    robots = s.robots if s.robots is not None else tuple(range(n_robots))
+    actuators = s.actuators if s.actuators is not None else tuple(range(n_actuators))
+    if not robots or any(not 0 <= r < n_robots for r in robots):
+        raise DimensionError(
+            f"sampling.robots: expected indices in 0..{n_robots - 1}, received {robots}"
+        )
+    if not actuators or any(not 0 <= a < n_actuators for a in actuators):
+        raise DimensionError(
+            f"sampling.actuators: expected indices in 0..{n_actuators - 1}, received {actuators}"
+        )
+    specs = []
+    for i in range(n_runs):
+        ss = np.random.SeedSequence([seed, i])
+        rng = np.random.default_rng(ss)
+        run_seed = int(ss.generate_state(1, dtype=np.uint32)[0])
+        # Draw every variate whatever the branch so the stream layout is fixed.
+        u_free, u_rob, u_act, u_mag, u_sign, u_on, u_kind = rng.random(7)
+        if u_free < s.fault_free_share:
+            specs.append(RunSpec(i, run_seed, None, None, 0.0, math.nan, None))
+            continue
+        mag = s.magnitude[0] + u_mag * (s.magnitude[1] - s.magnitude[0])
+        onset = duration * (
+            s.onset_fraction[0] + u_on * (s.onset_fraction[1] - s.onset_fraction[0])
+        )
+        specs.append(
+            RunSpec(
+                run_id=i,
+                seed=run_seed,
+                robot=int(robots[int(u_rob * len(robots))]),
+                actuator=int(actuators[int(u_act * len(actuators))]),
+                magnitude=float(mag if u_sign < 0.5 else -mag),
+                onset=float(onset),
+                kind=s.kinds[int(u_kind * len(s.kinds))],
+            )
+        )
+    return specs
+
+
+def _safe_call(fn: Callable[[RunSpec], Mapping[str, Any]], spec: RunSpec) -> dict[str, Any]:
+    """Run one spec; a failure becomes a row with its error instead of an exception."""
+    row = spec.as_row()
+    try:
+        row.update(fn(spec))
+        row["error"] = None
+    except Exception as exc:  # a failing run is recorded and must not stop the others
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        row["traceback"] = traceback.format_exc(limit=5)
+    return row
+
+
+def run_campaign(
+    fn: Callable[[RunSpec], Mapping[str, Any]],
+    specs: Iterable[RunSpec],
+    *,
+    done: Iterable[int] = (),
+    on_row: Callable[[dict[str, Any]], None],
+    scheduler: str | None = None,
+    n_workers: int = 2,
+    progress: Callable[[int, int], None] | None = None,
+) -> int:
+    """Execute the runs not yet done on Dask and hand each finished row to ``on_row``.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(spec) -> mapping`` computing one run's metrics; must be picklable (a
+        module-level function or a ``functools.partial`` of one). Exceptions it raises are
+        caught and recorded in the row's ``error`` field.
+    specs : iterable of RunSpec
+        All runs of the campaign.
+    done : iterable of int
+        Run ids already finished; they are skipped.
+    on_row : callable
+        Called in this process with each finished row, as soon as it arrives (store it).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:port``); None starts a
+        ``LocalCluster`` with ``n_workers`` single-threaded worker processes.
+    n_workers : int
+        Workers of the local cluster.
+    progress : callable, optional
+        Called as ``progress(finished, total)`` after each row.
+
+    Returns
+    -------
+    int
+        Number of runs executed (0 when nothing was missing: then no cluster is started).
+
+    Raises
+    ------
+    DimensionError
+        If ``n_workers < 1`` or run ids repeat.
+    """
+    if n_workers < 1:
+        raise DimensionError(f"n_workers: expected >= 1, received {n_workers}")
+    all_specs = list(specs)
+    ids = [s.run_id for s in all_specs]
+    if len(set(ids)) != len(ids):
+        raise DimensionError("specs: run ids repeat")
+    done_set = set(done)
+    todo = [s for s in all_specs if s.run_id not in done_set]
+    if not todo:
+        return 0
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        )
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = [client.submit(_safe_call, fn, s, pure=False) for s in todo]
+        for k, fut in enumerate(as_completed(futures), start=1):
+            on_row(fut.result())
+            if progress is not None:
+                progress(k, len(todo))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return len(todo)
