@@ -3,6 +3,17 @@
 The public API is re-exported here, once; see ``__all__``.
 """
 
+from coopdiag.analysis import (
+    KalmanDecomposition,
+    LPVObservabilityReport,
+    ObservabilityReport,
+    kalman_decomposition,
+    lpv_observability,
+    observability,
+    observability_matrix,
+    pbh_unobservable_modes,
+    robot_observability,
+)
 from coopdiag.errors import (
     CoopdiagError,
     DegenerateGeometryError,
@@ -15,7 +26,14 @@ from coopdiag.errors import (
     SolverError,
     UIOConditionError,
 )
-from coopdiag.models import Omni3, Omni3Params
+from coopdiag.models import (
+    LargeScaleSystem,
+    LinearModel,
+    Omni3,
+    Omni3Params,
+    Unicycle,
+    UnicycleParams,
+)
 
 __version__ = "0.1.0"
 
@@ -24,13 +42,26 @@ __all__ = [
     "DegenerateGeometryError",
     "DimensionError",
     "InfeasibleLMIError",
+    "KalmanDecomposition",
+    "LPVObservabilityReport",
+    "LargeScaleSystem",
+    "LinearModel",
     "MissingMeasurementError",
     "NotLocalizableError",
     "NotObservableError",
+    "ObservabilityReport",
     "Omni3",
     "Omni3Params",
     "ScenarioError",
     "SolverError",
     "UIOConditionError",
+    "Unicycle",
+    "UnicycleParams",
     "__version__",
+    "kalman_decomposition",
+    "lpv_observability",
+    "observability",
+    "observability_matrix",
+    "pbh_unobservable_modes",
+    "robot_observability",
 ]

@@ -1,1 +1,25 @@
-"""coopdiag.analysis."""
+"""coopdiag.analysis: observability (and localizability) of robots and teams."""
+
+from coopdiag.analysis.observability import (
+    KalmanDecomposition,
+    LPVObservabilityReport,
+    ObservabilityReport,
+    kalman_decomposition,
+    lpv_observability,
+    observability,
+    observability_matrix,
+    pbh_unobservable_modes,
+    robot_observability,
+)
+
+__all__ = [
+    "KalmanDecomposition",
+    "LPVObservabilityReport",
+    "ObservabilityReport",
+    "kalman_decomposition",
+    "lpv_observability",
+    "observability",
+    "observability_matrix",
+    "pbh_unobservable_modes",
+    "robot_observability",
+]

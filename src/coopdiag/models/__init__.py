@@ -1,5 +1,18 @@
 """Plant models: linear state-space, large-scale systems, robots."""
 
+from coopdiag.models.lss import LargeScaleSystem
 from coopdiag.models.omni3 import Omni3, Omni3Params
+from coopdiag.models.statespace import LinearModel, RobotModel, as_abc, as_ac
+from coopdiag.models.unicycle import Unicycle, UnicycleParams
 
-__all__ = ["Omni3", "Omni3Params"]
+__all__ = [
+    "LargeScaleSystem",
+    "LinearModel",
+    "Omni3",
+    "Omni3Params",
+    "RobotModel",
+    "Unicycle",
+    "UnicycleParams",
+    "as_abc",
+    "as_ac",
+]
