@@ -1,0 +1,255 @@
+"""Detection, isolation and identification from the alarms and the fault estimate.
+
+The three FDI steps of the paper's introduction, for one robot and one fault window
+``[start, end]``:
+
+- **detection**: the first alarm at or after the fault onset, up to ``end + recovery``
+  (:func:`detection_time`); the alarm already includes the persistence requirement;
+- **isolation**: the actuator whose fault-estimate channel ``|f_hat_j|`` is largest
+  (mean or peak) over ``isolation_window`` seconds after detection (:func:`isolate`);
+  0-based (the paper's f1 is actuator 0);
+- **identification**: the size, the mean of the isolated channel over the settled window
+  (:func:`identify`), and the settling time into a relative band around the injected
+  fault (:func:`settle_time`).
+
+Alarms outside every fault window (extended by ``recovery``) are false alarms
+(:func:`count_false_alarms`), counted as episodes (runs of consecutive alarm samples).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag.errors import DimensionError
+
+__all__ = [
+    "alarm_episodes",
+    "count_false_alarms",
+    "detection_time",
+    "identify",
+    "isolate",
+    "settle_time",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def _series(time: ArrayLike, x: ArrayLike, name: str) -> tuple[FloatArray, NDArray[np.generic]]:
+    t = np.asarray(time, dtype=np.float64)
+    a = np.asarray(x)
+    if t.ndim != 1 or a.shape[:1] != t.shape:
+        raise DimensionError(
+            f"{name}: expected a leading time axis of length {t.shape}, received {a.shape}"
+        )
+    return t, a
+
+
+def alarm_episodes(time: ArrayLike, alarm: ArrayLike) -> list[tuple[float, float]]:
+    """Start and end times of the runs of consecutive alarm samples.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    alarm : array_like of bool, shape (T,)
+
+    Returns
+    -------
+    list of (float, float)
+        ``(t_first, t_last)`` of each run, in time order.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes.
+    """
+    t, a = _series(time, alarm, "alarm")
+    on = np.asarray(a, dtype=bool).reshape(-1)
+    if on.size != t.size:
+        raise DimensionError(f"alarm: expected shape {t.shape}, received {a.shape}")
+    edges = np.diff(np.concatenate(([0], on.astype(np.int8), [0])))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return [(float(t[s]), float(t[e])) for s, e in zip(starts, ends, strict=True)]
+
+
+def detection_time(
+    time: ArrayLike, alarm: ArrayLike, start: float, end: float, recovery: float = 0.0
+) -> float | None:
+    """First alarm time in ``[start, end + recovery]``, or None.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    alarm : array_like of bool, shape (T,)
+        One robot's alarm.
+    start, end : float
+        Fault window (s).
+    recovery : float
+        Extension of the window after ``end`` (s).
+
+    Returns
+    -------
+    float or None
+        The detection instant (s); the delay is ``detection_time - start``.
+    """
+    t, a = _series(time, alarm, "alarm")
+    on = np.asarray(a, dtype=bool) & (t >= start) & (t <= end + recovery)
+    idx = np.flatnonzero(on)
+    return float(t[idx[0]]) if idx.size else None
+
+
+def isolate(
+    time: ArrayLike,
+    fault_estimate: ArrayLike,
+    t_detect: float,
+    window: float,
+    rule: Literal["mean_abs", "peak_abs"] = "mean_abs",
+) -> int:
+    """The actuator with the largest ``|f_hat_j|`` over ``[t_detect, t_detect + window]``.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    fault_estimate : array_like, shape (T, r)
+        One robot's fault estimate.
+    t_detect : float
+        Detection instant (s).
+    window : float
+        Window length (s), > 0.
+    rule : {"mean_abs", "peak_abs"}
+        Compare channel means or peaks of ``|f_hat_j|``.
+
+    Returns
+    -------
+    int
+        0-based actuator index.
+
+    Raises
+    ------
+    DimensionError
+        On bad shapes, a bad rule, or a window with no sample.
+    """
+    t, f = _series(time, fault_estimate, "fault_estimate")
+    fa = np.abs(np.asarray(f, dtype=np.float64))
+    if fa.ndim != 2:
+        raise DimensionError(f"fault_estimate: expected shape (T, r), received {fa.shape}")
+    sel = (t >= t_detect) & (t <= t_detect + window)
+    if not np.any(sel):
+        raise DimensionError(
+            f"window: no sample in [{t_detect}, {t_detect + window}] s; the run covers "
+            f"[{t[0] if t.size else 0}, {t[-1] if t.size else 0}] s"
+        )
+    if rule == "mean_abs":
+        score = fa[sel].mean(axis=0)
+    elif rule == "peak_abs":
+        score = fa[sel].max(axis=0)
+    else:
+        raise DimensionError(f"rule: expected 'mean_abs' or 'peak_abs', received {rule!r}")
+    return int(np.argmax(score))
+
+
+def settle_time(
+    time: ArrayLike,
+    estimate: ArrayLike,
+    target: ArrayLike,
+    start: float,
+    end: float,
+    tolerance: float,
+    scale: float,
+) -> float | None:
+    """Time after ``start`` from which ``|estimate - target| <= tolerance * |scale|`` holds.
+
+    The band must hold at every sample from the settling instant to ``end``.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    estimate : array_like, shape (T,)
+        One fault-estimate channel.
+    target : array_like, shape (T,)
+        The injected fault on that channel.
+    start, end : float
+        Fault window (s).
+    tolerance : float
+        Relative band (0.05 = 5 %).
+    scale : float
+        Fault magnitude the band is relative to.
+
+    Returns
+    -------
+    float or None
+        Seconds after ``start``; None if the estimate is outside the band at the last
+        sample of the window (never settled) or the window holds no sample.
+    """
+    t, e = _series(time, estimate, "estimate")
+    _, g = _series(time, target, "target")
+    sel = (t >= start) & (t <= end)
+    idx = np.flatnonzero(sel)
+    if idx.size == 0:
+        return None
+    err = np.abs(np.asarray(e, dtype=np.float64)[idx] - np.asarray(g, dtype=np.float64)[idx])
+    band = tolerance * abs(scale)
+    outside = np.flatnonzero(~(err <= band))
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    if last == idx.size - 1:
+        return None
+    return float(t[idx[last + 1]] - start)
+
+
+def identify(
+    time: ArrayLike, estimate: ArrayLike, t_from: float, t_to: float
+) -> float | None:
+    """Identified fault size: the mean of one estimate channel over ``[t_from, t_to]``.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    estimate : array_like, shape (T,)
+    t_from, t_to : float
+        The settled window (s).
+
+    Returns
+    -------
+    float or None
+        None when the window holds no sample.
+    """
+    t, e = _series(time, estimate, "estimate")
+    sel = (t >= t_from) & (t <= t_to)
+    if not np.any(sel):
+        return None
+    return float(np.mean(np.asarray(e, dtype=np.float64)[sel]))
+
+
+def count_false_alarms(
+    time: ArrayLike,
+    alarm: ArrayLike,
+    windows: Sequence[tuple[float, float]],
+    recovery: float = 0.0,
+) -> int:
+    """Number of alarm episodes that start outside every fault window.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    alarm : array_like of bool, shape (T,)
+        One robot's alarm.
+    windows : sequence of (start, end)
+        This robot's fault windows (s).
+    recovery : float
+        Each window is extended by this much after its end (s).
+
+    Returns
+    -------
+    int
+    """
+    count = 0
+    for t0, _ in alarm_episodes(time, alarm):
+        if not any(s <= t0 <= e + recovery for s, e in windows):
+            count += 1
+    return count

@@ -1,0 +1,165 @@
+"""The result of one team simulation (contract simulation <-> io/report/cli).
+
+Shapes: T stored samples, R robots, n states, p outputs, r inputs (= fault channels),
+K localization fixes, m range pairs, a beacons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.diagnosis.metrics import FaultWindow, compute_metrics
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.scenario import Scenario
+
+__all__ = ["SimulationResult"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of a team run, its localization fixes, and its metrics.
+
+    Attributes
+    ----------
+    time : ndarray, shape (T,)
+        Stored sample times (s).
+    state : ndarray, shape (T, R, n)
+        True states ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``.
+    estimate : ndarray, shape (T, R, n)
+        UIO state estimate ``x_hat``.
+    reference : ndarray, shape (T, R, n)
+        Reference state (position, heading, their rates).
+    output : ndarray, shape (T, R, p)
+        Measured outputs ``y`` fed to the observers (positions from localization and dead
+        reckoning, local sensors with noise).
+    input : ndarray, shape (T, R, r)
+        Commanded torques applied to the plant (the fault adds to them).
+    fault : ndarray, shape (T, R, r)
+        Injected actuator faults ``f(t)``.
+    fault_estimate : ndarray, shape (T, R, r)
+        FAFE estimate ``f_hat`` (21)-(22).
+    residual : ndarray, shape (T, R)
+        Filtered norm of the output error ``||x_hat C^T - y||``.
+    threshold : ndarray, shape (R,)
+        Detection threshold of each robot's residual.
+    alarm : ndarray of bool, shape (T, R)
+        Residual above threshold for at least the persistence time.
+    fix_time : ndarray, shape (K,)
+        Instants of the cooperative-localization fixes.
+    fix_position : ndarray, shape (K, R, 2)
+        Snapshot solutions (NaN where a robot could not be localized).
+    fix_true : ndarray, shape (K, R, 2)
+        True positions at those instants.
+    fix_converged : ndarray of bool, shape (K, R)
+        Whether the solve converged and the robot was localizable.
+    ranges : ndarray, shape (K, m)
+        Measured (two-way averaged) ranges, NaN when not measured.
+    pairs : ndarray of int, shape (m, 2)
+        Node indices into ``[beacons..., robots...]`` of each range.
+    beacons : ndarray, shape (a, 2)
+        Beacon positions.
+    state_names, output_names, input_names : tuple of str
+    scenario : Scenario
+        The validated scenario that was run.
+    seed : int
+        The seed actually used.
+    wall_time_s : float
+        Wall-clock time of the run, without the one-time observer design.
+    design_time_s : float
+        Wall-clock time of the observer design (0 when it came from the cache).
+    notes : tuple of str
+        Things a reader must know about this run (e.g. phi_dot left the observer's design
+        range, a robot lost all its neighbours, the run stopped on a non-finite state).
+    """
+
+    time: FloatArray
+    state: FloatArray
+    estimate: FloatArray
+    reference: FloatArray
+    output: FloatArray
+    input: FloatArray
+    fault: FloatArray
+    fault_estimate: FloatArray
+    residual: FloatArray
+    threshold: FloatArray
+    alarm: BoolArray
+    fix_time: FloatArray
+    fix_position: FloatArray
+    fix_true: FloatArray
+    fix_converged: BoolArray
+    ranges: FloatArray
+    pairs: IntArray
+    beacons: FloatArray
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    scenario: Scenario
+    seed: int
+    wall_time_s: float
+    design_time_s: float = 0.0
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots R."""
+        return int(self.state.shape[1])
+
+    def fault_windows(self) -> list[FaultWindow]:
+        """The scenario's faults as :class:`~coopdiag.diagnosis.metrics.FaultWindow`.
+
+        Returns
+        -------
+        list of FaultWindow
+            Ordered as in the scenario; ``end`` is the run's end when the fault has none.
+        """
+        t_end = float(self.time[-1]) if self.time.size else 0.0
+        return [
+            FaultWindow(
+                robot=f.robot,
+                actuator=f.actuator,
+                start=f.start,
+                end=f.end if f.end is not None else max(t_end, f.start),
+                magnitude=f.magnitude,
+                kind=f.kind,
+            )
+            for f in self.scenario.faults
+        ]
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of SPEC §6 (JSON-ready: numbers, booleans, None and lists).
+
+        Returns
+        -------
+        dict
+            Top-level scalars (errors: maxima over robots; fault keys: the faulty robot,
+            i.e. the robot of the first fault) and ``per_robot`` lists of the same keys.
+            See :func:`coopdiag.diagnosis.metrics.compute_metrics` for the definitions.
+        """
+        d = self.scenario.diagnosis
+        return compute_metrics(
+            time=self.time,
+            state=self.state,
+            estimate=self.estimate,
+            reference=self.reference,
+            fault=self.fault,
+            fault_estimate=self.fault_estimate,
+            alarm=self.alarm,
+            fix_position=self.fix_position,
+            fix_true=self.fix_true,
+            fix_converged=self.fix_converged,
+            faults=self.fault_windows(),
+            startup=d.startup,
+            recovery_time=d.recovery_time,
+            isolation_window=d.isolation_window,
+            isolation=d.isolation,
+            settle_tolerance=d.settle_tolerance,
+        )

@@ -1,0 +1,742 @@
+"""The validated scenario: every table of a scenario file (SPEC §6).
+
+A scenario is a TOML file with the tables ``[simulation]``, ``[[robots]]``, ``[[beacons]]``,
+``[sensors]``, ``[ranging]``, ``[communication]``, ``[disturbance]``, ``[[faults]]``,
+``[observer]``, ``[diagnosis]`` and ``[control]``. It is validated by pydantic (v2): the
+models are frozen and refuse unknown keys (``extra="forbid"``). Every problem of an invalid
+file is reported at once, one line each (field, value received, what is allowed), in a
+:class:`~coopdiag.errors.ScenarioError`.
+
+Indices (robots, actuators, disturbance channels) are 0-based: the paper's f1 is
+actuator 0. Angles are in radians, frequencies of sinusoids in rad/s, rates in Hz.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from coopdiag.errors import ScenarioError
+
+__all__ = [
+    "BeaconConfig",
+    "CircleReference",
+    "CommunicationConfig",
+    "ControlConfig",
+    "DiagnosisConfig",
+    "DisturbanceConfig",
+    "FaultConfig",
+    "ObserverConfig",
+    "RangingConfig",
+    "RobotConfig",
+    "Scenario",
+    "SensorConfig",
+    "SimulationConfig",
+    "Sinusoid",
+    "WaypointReference",
+    "format_validation_error",
+]
+
+#: Number of inputs (actuators) and disturbance channels of each robot model.
+MODEL_INPUTS: dict[str, int] = {"omni3": 3, "unicycle": 2}
+MODEL_DISTURBANCES: dict[str, int] = {"omni3": 2, "unicycle": 2}
+
+Point = tuple[float, float]
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Prob = Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)]
+
+# Rates must be whole multiples of dt: |period/dt - round(period/dt)| <= this.
+_RATE_TOL = 1e-6
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class SimulationConfig(_Strict):
+    """``[simulation]``: time grid and seed.
+
+    Parameters
+    ----------
+    dt : float
+        Integration step (s) of the plant and the observers (RK4), default 0.01
+        (SPEC §2 item 12: the paper's 1 s is too slow for the designed observer).
+    duration : float
+        Simulated time (s), default 100.
+    seed : int
+        Seed of the single random generator of a run (``simulate(seed=...)`` overrides).
+    store_every : int
+        Store one sample in ``store_every`` steps (1 = every step).
+    """
+
+    dt: Pos = 0.01
+    duration: Pos = 100.0
+    seed: Annotated[int, Field(ge=0)] = 0
+    store_every: Annotated[int, Field(ge=1)] = 1
+
+
+class CircleReference(_Strict):
+    """A circular reference path: ``p_d = center + radius [cos, sin](omega t + phase)``.
+
+    Parameters
+    ----------
+    center : (float, float)
+        Centre (m).
+    radius : float
+        Radius (m); the paper's circle has 4 m.
+    period : float
+        Time for one lap (s); ``omega = 2 pi / period`` (counter-clockwise).
+    phase : float
+        Angular position on the circle at t = 0 (rad).
+    heading_offset : float
+        The heading reference is ``phi_d = omega t + heading_offset`` (rad).
+    """
+
+    kind: Literal["circle"] = "circle"
+    center: tuple[Finite, Finite] = (5.0, 3.5)
+    radius: Pos = 4.0
+    period: Pos = 50.0
+    phase: Finite = 0.0
+    heading_offset: Finite = 0.0
+
+
+class WaypointReference(_Strict):
+    """A polyline reference followed at constant speed, with a constant heading.
+
+    Parameters
+    ----------
+    points : list of (float, float)
+        At least two waypoints (m); consecutive points must differ.
+    speed : float
+        Speed along the path (m/s).
+    loop : bool
+        Return to the first point and start again (default True); otherwise stop at the
+        last point.
+    heading : float
+        Constant heading reference (rad).
+    """
+
+    kind: Literal["waypoints"] = "waypoints"
+    points: Annotated[list[tuple[Finite, Finite]], Field(min_length=2)]
+    speed: Pos = 0.5
+    loop: bool = True
+    heading: Finite = 0.0
+
+    @field_validator("points")
+    @classmethod
+    def _distinct(cls, v: list[Point]) -> list[Point]:
+        for k in range(1, len(v)):
+            if v[k] == v[k - 1]:
+                raise ValueError(f"waypoints {k - 1} and {k} coincide ({v[k]}); remove one")
+        return v
+
+
+class RobotConfig(_Strict):
+    """``[[robots]]``: one robot of the team.
+
+    Parameters
+    ----------
+    model : {"omni3", "unicycle"}
+        Robot model.
+    coefficients : {"physical", "paper"}
+        Coefficient set of the Omni3 model (SPEC §2 item 1).
+    initial_state : list of float, optional
+        ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``; default: on the reference at t = 0.
+    reference : CircleReference or WaypointReference
+        The path to track (table ``[robots.reference]`` with ``kind``).
+    """
+
+    model: Literal["omni3", "unicycle"] = "omni3"
+    coefficients: Literal["physical", "paper"] = "physical"
+    initial_state: Annotated[list[Finite], Field(min_length=6, max_length=6)] | None = None
+    reference: Annotated[
+        CircleReference | WaypointReference, Field(discriminator="kind")
+    ] = CircleReference()
+
+
+class BeaconConfig(_Strict):
+    """``[[beacons]]``: a fixed anchor of known position (m)."""
+
+    position: tuple[Finite, Finite]
+
+
+class SensorConfig(_Strict):
+    """``[sensors]``: each robot's own sensors.
+
+    The position outputs always come from cooperative localization; the local sensors are
+    ``"paper"`` = ``[phi, xQ_dot, yQ_dot]`` (§6 of the paper) or ``"full"`` = those plus a gyro
+    for ``phi_dot`` (SPEC §2 item 5: only the full set admits the UIO and FAFE).
+
+    Parameters
+    ----------
+    outputs : {"full", "paper"}
+    rate : float
+        Sampling rate (Hz) of the local sensors; the measurement is held between samples.
+        ``1 / (rate dt)`` must be a whole number.
+    phi_std, velocity_std, phidot_std : float
+        Standard deviation of the white Gaussian noise on phi (rad), on each velocity
+        (m/s) and on phi_dot (rad/s).
+    """
+
+    outputs: Literal["full", "paper"] = "full"
+    rate: Pos = 100.0
+    phi_std: NonNeg = 0.0
+    velocity_std: NonNeg = 0.0
+    phidot_std: NonNeg = 0.0
+
+
+class RangingConfig(_Strict):
+    """``[ranging]``: range measurements between robots and to beacons.
+
+    Parameters
+    ----------
+    rate : float
+        Ranging / localization rate (Hz); ``1 / (rate dt)`` must be a whole number.
+    sigma : float
+        Standard deviation of the Gaussian range noise (m).
+    bias : float
+        Constant range bias (m).
+    nlos_probability : float
+        Probability that a measurement is a non-line-of-sight outlier.
+    nlos_scale : float
+        Mean of the exponential excess range of an outlier (m).
+    dropout : float
+        Probability that a measurement is missing.
+    two_way : bool
+        Measure ``d_ij`` and ``d_ji`` and average them, as the paper does.
+    method : {"gauss-newton", "levenberg-marquardt"}
+        Solver of the range equations.
+    """
+
+    rate: Pos = 10.0
+    sigma: NonNeg = 0.05
+    bias: Finite = 0.0
+    nlos_probability: Prob = 0.0
+    nlos_scale: NonNeg = 0.5
+    dropout: Prob = 0.0
+    two_way: bool = True
+    method: Literal["gauss-newton", "levenberg-marquardt"] = "gauss-newton"
+
+
+class CommunicationConfig(_Strict):
+    """``[communication]``: who can range to whom, and message delivery.
+
+    Parameters
+    ----------
+    range : float
+        Communication (and ranging) range (m).
+    latency : float
+        Delay (s) between a ranging instant and the moment its position fix is available
+        to the robot's observer (computation + communication); rounded to whole steps.
+    loss : float
+        Probability that a range message is lost (on top of ``ranging.dropout``).
+    obstacles : list of polygons
+        Each polygon a list of at least three (x, y) vertices; a pair of nodes without line
+        of sight does not range.
+    """
+
+    range: Pos = 20.0
+    latency: NonNeg = 0.0
+    loss: Prob = 0.0
+    obstacles: list[Annotated[list[tuple[Finite, Finite]], Field(min_length=3)]] = []
+
+
+class Sinusoid(_Strict):
+    """One term ``amplitude sin(frequency t + phase)`` of a disturbance channel.
+
+    Parameters
+    ----------
+    channel : int
+        Disturbance channel (0-based column of ``Dx``).
+    amplitude : float
+    frequency : float
+        Angular frequency (rad/s).
+    phase : float
+        Phase (rad); ``cos w t`` is ``phase = pi/2``.
+    """
+
+    channel: Annotated[int, Field(ge=0)]
+    amplitude: Finite = 1.0
+    frequency: NonNeg = 1.0
+    phase: Finite = 0.0
+
+
+class DisturbanceConfig(_Strict):
+    """``[disturbance]``: the unknown input ``d(t)`` entering through ``Dx``.
+
+    ``d(t) = amplitude * (sum of sinusoids + band-limited noise)``; the noise is white
+    Gaussian noise through a first-order low-pass of cut-off ``noise_bandwidth`` (Hz),
+    scaled to the stationary standard deviation ``noise_std``, independent per robot and
+    channel.
+
+    Parameters
+    ----------
+    amplitude : float
+        Overall scale.
+    sinusoids : list of Sinusoid
+    noise_std : float
+    noise_bandwidth : float
+    """
+
+    amplitude: NonNeg = 0.2
+    sinusoids: list[Sinusoid] = []
+    noise_std: NonNeg = 0.0
+    noise_bandwidth: Pos = 1.0
+
+
+class FaultConfig(_Strict):
+    """``[[faults]]``: an additive actuator fault ``f(t)`` on one robot (entering via ``F_x``).
+
+    Parameters
+    ----------
+    robot : int
+        0-based robot index.
+    actuator : int
+        0-based actuator (the paper's f1 is 0).
+    kind : {"abrupt", "ramp", "intermittent"}
+        ``abrupt``: a step of ``magnitude``; ``ramp`` (incipient): rises linearly to
+        ``magnitude`` over ``ramp_time``; ``intermittent``: ``magnitude`` during the first
+        ``duty * period`` of every ``period`` from ``start``.
+    magnitude : float
+        Size (N m of wheel torque).
+    start : float
+        Onset (s).
+    end : float, optional
+        End (s), default: the end of the run.
+    ramp_time, period, duty : float
+        Shape parameters (s, s, fraction).
+    """
+
+    robot: Annotated[int, Field(ge=0)] = 0
+    actuator: Annotated[int, Field(ge=0)] = 0
+    kind: Literal["abrupt", "ramp", "intermittent"] = "abrupt"
+    magnitude: Finite = 5.0
+    start: NonNeg = 40.0
+    end: NonNeg | None = None
+    ramp_time: Pos = 2.0
+    period: Pos = 4.0
+    duty: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+
+    @model_validator(mode="after")
+    def _end_after_start(self) -> FaultConfig:
+        if self.end is not None and self.end <= self.start:
+            raise ValueError(
+                f"end ({self.end}) must be after start ({self.start}); omit end for a "
+                "fault lasting to the end of the run"
+            )
+        return self
+
+
+class ObserverConfig(_Strict):
+    """``[observer]``: UIO (16)-(17) and FAFE (19)-(23) parameters (not given by the paper).
+
+    Parameters
+    ----------
+    sigma : float
+        FAFE parameter sigma of (20)-(21).
+    mu : float
+        FAFE parameter mu of (20).
+    psi : float or list of float
+        Learning rate Psi (a scalar times I, or its diagonal, one entry per actuator).
+    decay : float
+        Decay rate imposed on the UIO error dynamics.
+    poles : list of float, optional
+        Eigenvalues of the UIO matrix M (one per state); default: the design's choice.
+    n_phi : int
+        Number of phi grid points of the FAFE LMI.
+    phidot_max : float
+        |phi_dot| range (rad/s) of the LPV design.
+    """
+
+    sigma: Pos = 2.0
+    mu: Pos = 1.0
+    psi: Pos | Annotated[list[Pos], Field(min_length=1)] = 1e-4
+    decay: NonNeg = 0.5
+    poles: list[Annotated[float, Field(lt=0.0, allow_inf_nan=False)]] | None = None
+    n_phi: Annotated[int, Field(ge=4)] = 24
+    phidot_max: Pos = 10.0
+
+
+class DiagnosisConfig(_Strict):
+    """``[diagnosis]``: residual evaluation, thresholds, detection and isolation.
+
+    Parameters
+    ----------
+    threshold : float or "nominal"
+        A fixed threshold on the filtered residual, or ``"nominal"``: set from a nominal run
+        (same scenario without faults, seed + 1) by ``threshold_rule``.
+    threshold_rule : {"mean_std", "quantile"}
+        ``mean + threshold_k * std`` or ``threshold_margin * quantile(threshold_quantile)``
+        of the nominal residual after the start-up.
+    threshold_k, threshold_quantile, threshold_margin : float
+    filter_time_constant : float
+        Time constant (s) of the first-order low-pass applied to the output-error norm.
+    persistence : float
+        The residual must stay above the threshold this long (s) to raise an alarm.
+    isolation_window : float
+        Window (s) after detection over which the fault-estimate channels are compared.
+    isolation : {"mean_abs", "peak_abs"}
+        Isolation rule: the actuator with the largest mean or peak ``|f_hat_j|`` over the
+        window.
+    settle_tolerance : float
+        Relative band for the settling time of the fault estimate (0.05 = 5 %).
+    startup : float
+        Start-up time (s) excluded from the nominal error metrics and from alarms.
+    recovery_time : float
+        Time (s) after a fault ends during which alarms still belong to that fault.
+    """
+
+    threshold: Pos | Literal["nominal"] = 1.0
+    threshold_rule: Literal["mean_std", "quantile"] = "mean_std"
+    threshold_k: Pos = 6.0
+    threshold_quantile: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.999
+    threshold_margin: Pos = 2.0
+    filter_time_constant: Pos = 0.1
+    persistence: NonNeg = 0.05
+    isolation_window: Pos = 1.0
+    isolation: Literal["mean_abs", "peak_abs"] = "mean_abs"
+    settle_tolerance: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
+    startup: NonNeg = 5.0
+    recovery_time: NonNeg = 2.0
+
+
+class ControlConfig(_Strict):
+    """``[control]``: computed torque + PID tracking controller.
+
+    Parameters
+    ----------
+    poles : list of float
+        The three closed-loop poles of each axis' PID (error dynamics
+        ``e''' + kd e'' + kp e' + ki e = 0``); default ``(s + 2)^3``.
+    fault_tolerant : bool
+        Subtract the fault estimate from the commanded torques (the paper's correction step).
+    torque_limit : float, optional
+        Saturation of each commanded torque (N m); default none.
+    """
+
+    poles: Annotated[
+        list[Annotated[float, Field(lt=0.0, allow_inf_nan=False)]],
+        Field(min_length=3, max_length=3),
+    ] = [-2.0, -2.0, -2.0]
+    fault_tolerant: bool = False
+    torque_limit: Pos | None = None
+
+
+class Scenario(_Strict):
+    """A complete, validated scenario (SPEC §6).
+
+    Build it with :meth:`from_toml`, :meth:`from_dict` or :meth:`paper`; derive variants with
+    :meth:`with_overrides`. All fields are frozen.
+
+    Raises
+    ------
+    ScenarioError
+        From the constructors, listing every problem on its own line.
+    """
+
+    simulation: SimulationConfig = SimulationConfig()
+    robots: Annotated[list[RobotConfig], Field(min_length=1)]
+    beacons: list[BeaconConfig] = []
+    sensors: SensorConfig = SensorConfig()
+    ranging: RangingConfig = RangingConfig()
+    communication: CommunicationConfig = CommunicationConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    faults: list[FaultConfig] = []
+    observer: ObserverConfig = ObserverConfig()
+    diagnosis: DiagnosisConfig = DiagnosisConfig()
+    control: ControlConfig = ControlConfig()
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        problems: list[str] = []
+        n = len(self.robots)
+        dt = self.simulation.dt
+        if self.simulation.duration < dt:
+            problems.append(
+                f"simulation.duration: {self.simulation.duration} — must be at least dt ({dt})"
+            )
+        rates = (("sensors.rate", self.sensors.rate), ("ranging.rate", self.ranging.rate))
+        for name, rate in rates:
+            ratio = 1.0 / (rate * dt)
+            if ratio < 1.0 - _RATE_TOL or abs(ratio - round(ratio)) > _RATE_TOL * max(ratio, 1):
+                problems.append(
+                    f"{name}: {rate} — its period 1/rate must be a whole multiple of "
+                    f"simulation.dt ({dt}), e.g. rate = {1.0 / (max(1, round(ratio)) * dt):g}"
+                )
+        models = {r.model for r in self.robots}
+        for k, f in enumerate(self.faults):
+            if f.robot >= n:
+                problems.append(
+                    f"faults.{k}.robot: {f.robot} — must be a robot index 0..{n - 1}"
+                )
+            else:
+                n_in = MODEL_INPUTS[self.robots[f.robot].model]
+                if f.actuator >= n_in:
+                    problems.append(
+                        f"faults.{k}.actuator: {f.actuator} — robot {f.robot} "
+                        f"({self.robots[f.robot].model}) has actuators 0..{n_in - 1}"
+                    )
+        n_d = min(MODEL_DISTURBANCES[m] for m in models)
+        for k, s in enumerate(self.disturbance.sinusoids):
+            if s.channel >= n_d:
+                problems.append(
+                    f"disturbance.sinusoids.{k}.channel: {s.channel} — disturbance "
+                    f"channels are 0..{n_d - 1}"
+                )
+        psi = self.observer.psi
+        if isinstance(psi, list):
+            n_in = min(MODEL_INPUTS[m] for m in models)
+            if len(psi) != n_in:
+                problems.append(
+                    f"observer.psi: {psi} — a scalar or one value per actuator ({n_in})"
+                )
+        if self.observer.poles is not None and len(self.observer.poles) != 6:
+            problems.append(
+                f"observer.poles: {self.observer.poles} — one pole per state (6), or omit"
+            )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
+        """Validate a mapping (the parsed TOML) into a scenario.
+
+        Parameters
+        ----------
+        data : mapping
+            Tables of SPEC §6.
+        source : str
+            Name used in the error message (e.g. the file path).
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ScenarioError
+            One line per problem: field, value received, what is allowed.
+        """
+        try:
+            return cls.model_validate(dict(data))
+        except ValidationError as exc:
+            raise ScenarioError(format_validation_error(exc, source)) from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read and validate a scenario TOML file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ScenarioError
+            If the file is missing, is not valid TOML, or fails validation.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScenarioError(f"{p}: cannot read the scenario file ({exc.strerror})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=str(p))
+
+    @classmethod
+    def paper(cls) -> Scenario:
+        """The paper's scenario (§6), shipped as ``coopdiag/data/paper.toml``.
+
+        Returns
+        -------
+        Scenario
+        """
+        text = resources.files("coopdiag").joinpath("data/paper.toml").read_text("utf-8")
+        return cls.from_dict(tomllib.loads(text), source="coopdiag/data/paper.toml")
+
+    def with_overrides(self, overrides: Mapping[str, Any] | None = None, /, **kw: Any) -> Scenario:
+        """Return a re-validated copy with some values replaced.
+
+        Parameters
+        ----------
+        overrides : mapping, optional
+            Dotted paths to new values, e.g. ``{"control.fault_tolerant": True,
+            "faults": [], "robots.0.coefficients": "paper"}``.
+        **kw
+            Top-level tables or dotted paths with ``__`` for ``.``, e.g.
+            ``control__fault_tolerant=True``.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ScenarioError
+            If a path does not exist or the result is invalid.
+        """
+        data = copy.deepcopy(self.model_dump(mode="python"))
+        items = dict(overrides or {})
+        items.update({k.replace("__", "."): v for k, v in kw.items()})
+        for path, value in items.items():
+            keys = path.split(".")
+            node: Any = data
+            for k in keys[:-1]:
+                node = _step(node, k, path)
+            last = keys[-1]
+            if isinstance(node, list):
+                idx = _index(node, last, path)
+                node[idx] = value
+            elif isinstance(node, dict):
+                if last not in node:
+                    raise ScenarioError(
+                        f"override {path!r}: no key {last!r}; allowed: {', '.join(sorted(node))}"
+                    )
+                node[last] = value
+            else:
+                raise ScenarioError(f"override {path!r}: {keys[-2]!r} is not a table")
+        return Scenario.from_dict(data, source="overrides")
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def n_robots(self) -> int:
+        """Number of robots."""
+        return len(self.robots)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of integration steps, ``round(duration / dt)``."""
+        return round(self.simulation.duration / self.simulation.dt)
+
+    def nominal(self) -> Scenario:
+        """The same scenario without faults."""
+        return self.with_overrides({"faults": []})
+
+
+def _step(node: Any, key: str, path: str) -> Any:
+    if isinstance(node, list):
+        return node[_index(node, key, path)]
+    if isinstance(node, dict):
+        if key not in node:
+            raise ScenarioError(
+                f"override {path!r}: no key {key!r}; allowed: {', '.join(sorted(node))}"
+            )
+        return node[key]
+    raise ScenarioError(f"override {path!r}: {key!r} is below a value, not a table")
+
+
+def _index(node: list[Any], key: str, path: str) -> int:
+    try:
+        idx = int(key)
+    except ValueError:
+        raise ScenarioError(f"override {path!r}: {key!r} must be a list index") from None
+    if not -len(node) <= idx < len(node):
+        raise ScenarioError(f"override {path!r}: index {idx} outside 0..{len(node) - 1}")
+    return idx
+
+
+# ---------------------------------------------------------------------- error messages
+def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
+    """The pydantic model whose field set applies at ``loc`` (for 'allowed keys')."""
+    model: Any = Scenario
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if not (isinstance(model, type) and issubclass(model, BaseModel)):
+            return None
+        if part in ("circle", "waypoints"):
+            model = CircleReference if part == "circle" else WaypointReference
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return model
+        model = _inner_model(field.annotation)
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _inner_model(annotation: Any) -> Any:
+    args = getattr(annotation, "__args__", None)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    if args:
+        for a in args:
+            m = _inner_model(a)
+            if m is not None:
+                return m
+    meta = getattr(annotation, "__origin__", None)
+    if meta is not None and isinstance(meta, type) and issubclass(meta, BaseModel):
+        return meta
+    return None
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def format_validation_error(exc: ValidationError, source: str = "scenario") -> str:
+    """Turn a pydantic error into one line per problem: field, value, what is allowed.
+
+    Parameters
+    ----------
+    exc : pydantic.ValidationError
+    source : str
+        Name of the file or object validated (first line of the message).
+
+    Returns
+    -------
+    str
+        ``"<source>: N problem(s)"`` followed by one indented line per problem.
+    """
+    lines: list[str] = []
+    for err in exc.errors(include_url=False):
+        loc = tuple(err.get("loc", ()))
+        # drop the discriminator tags pydantic puts in the location
+        shown = ".".join(str(p) for p in loc if p not in ("circle", "waypoints"))
+        kind = err.get("type", "")
+        value = err.get("input")
+        msg = str(err.get("msg", ""))
+        if kind == "extra_forbidden":
+            model = _model_at(loc[:-1])
+            allowed = ", ".join(model.model_fields) if model is not None else "?"
+            lines.append(f"{shown}: unknown key (value {_short(value)}); allowed keys: {allowed}")
+        elif kind == "missing":
+            lines.append(f"{shown}: missing — this key is required")
+        elif kind == "value_error":
+            text = msg.removeprefix("Value error, ")
+            for part in text.split("\n"):
+                if ":" in part and part.split(":", 1)[0].count(" ") == 0:
+                    lines.append(part)
+                else:
+                    lines.append(f"{shown or '(scenario)'}: {_short(value)} — {part}")
+        else:
+            lines.append(f"{shown or '(scenario)'}: {_short(value)} — {msg.lower()}")
+    n = len(lines)
+    head = f"{source}: {n} problem{'s' if n != 1 else ''}"
+    return head + "".join(f"\n  {line}" for line in lines)
+
