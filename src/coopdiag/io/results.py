@@ -1,0 +1,282 @@
+"""``results.nc``: a run's time series as netCDF-4 (xarray + h5netcdf), and reading it back.
+
+Layout (SPEC §6)
+----------------
+Dimensions: ``time`` (T stored samples), ``robot`` (R), ``state`` (n = 6), ``output`` (p),
+``input`` (r), ``fault`` (r), and for cooperative localization ``fix`` (K snapshot fixes),
+``pair`` (m range pairs), ``beacon`` (a), ``xy`` (2) and ``end`` (2, the two nodes of a
+pair).
+
+================================  ==========================  =====================================
+variable                          dimensions                  meaning
+================================  ==========================  =====================================
+``true_state``                    time, robot, state          plant state x
+``state_estimate``                time, robot, state          observer estimate x_hat (16)-(17)
+``reference_state``               time, robot, state          reference (position, heading, rates)
+``measured_output``               time, robot, output         measured y
+``applied_input``                 time, robot, input          wheel torques u (N m)
+``injected_fault``                time, robot, fault          actuator fault f (N m)
+``fault_estimate``                time, robot, fault          FAFE estimate f_hat (21)-(22)
+``residual``                      time, robot                 filtered residual norm
+``threshold``                     robot                       detection threshold
+``alarm``                         time, robot                 alarm flag (bool)
+``fix_time``                      fix                         time of each localization fix (s)
+``fix_position``                  fix, robot, xy              snapshot cooperative-localization fix
+``fix_true_position``             fix, robot, xy              true position at the fix
+``fix_converged``                 fix, robot                  solver converged for that robot
+``range_measured``                fix, pair                   averaged ranges (NaN = dropout)
+``range_pair``                    pair, end                   node indices into [beacons, robots]
+``beacon_position``               beacon, xy                  beacon positions (m)
+================================  ==========================  =====================================
+
+Coordinates ``time``, ``robot`` (0-based index), ``state``/``output``/``input``/``fault``
+(names). Global attributes: ``seed``, ``scenario_toml`` (the TOML text of the scenario the
+run used), ``coopdiag_version``, ``wall_time_s``, ``run`` (a label).
+
+``coopdiag demo`` stores the faulty run at the root of ``results.nc`` and the other two runs
+as netCDF groups ``nominal`` and ``faulty_ftc`` of the same file (read them with
+``read_results(path, group="nominal")``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import xarray as xr
+
+from coopdiag.errors import DimensionError
+from coopdiag.io.atomic import atomic_path
+from coopdiag.io.scenario_file import scenario_to_toml
+
+__all__ = [
+    "read_results",
+    "result_groups",
+    "results_to_dataset",
+    "write_results",
+]
+
+_ENGINE: Final = "h5netcdf"
+
+# (dataset variable, SimulationResult attribute, dimensions, units, long name)
+_VARIABLES: tuple[tuple[str, str, tuple[str, ...], str, str], ...] = (
+    ("true_state", "state", ("time", "robot", "state"), "SI", "plant state x"),
+    ("state_estimate", "estimate", ("time", "robot", "state"), "SI", "observer estimate x_hat"),
+    ("reference_state", "reference", ("time", "robot", "state"), "SI", "reference state"),
+    ("measured_output", "output", ("time", "robot", "output"), "SI", "measured output y"),
+    ("applied_input", "input", ("time", "robot", "input"), "N m", "applied wheel torques u"),
+    ("injected_fault", "fault", ("time", "robot", "fault"), "N m", "injected actuator fault f"),
+    ("fault_estimate", "fault_estimate", ("time", "robot", "fault"), "N m", "fault estimate"),
+    ("residual", "residual", ("time", "robot"), "1", "filtered residual norm"),
+    ("threshold", "threshold", ("robot",), "1", "detection threshold"),
+    ("alarm", "alarm", ("time", "robot"), "1", "fault alarm"),
+    ("fix_time", "fix_time", ("fix",), "s", "time of the localization fix"),
+    ("fix_position", "fix_position", ("fix", "robot", "xy"), "m", "snapshot localization fix"),
+    ("fix_true_position", "fix_true", ("fix", "robot", "xy"), "m", "true position at the fix"),
+    ("fix_converged", "fix_converged", ("fix", "robot"), "1", "localization converged"),
+    ("range_measured", "ranges", ("fix", "pair"), "m", "measured (averaged) range"),
+    ("range_pair", "pairs", ("pair", "end"), "1", "node indices into [beacons, robots]"),
+    ("beacon_position", "beacons", ("beacon", "xy"), "m", "beacon position"),
+)
+
+
+def _version() -> str:
+    from coopdiag import __version__
+
+    return __version__
+
+
+def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
+    """Convert a :class:`~coopdiag.simulation.SimulationResult` to an :class:`xarray.Dataset`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A finished run (see the module docstring for the fields used).
+    run : str
+        Label stored in the ``run`` attribute (e.g. ``"faulty"``).
+
+    Returns
+    -------
+    xarray.Dataset
+        The layout of the module docstring.
+
+    Raises
+    ------
+    DimensionError
+        If an array's shape does not match the others (e.g. ``state`` is not (T, R, n)).
+    """
+    arrays: dict[str, np.ndarray] = {}
+    for _, attr, _, _, _ in _VARIABLES:
+        if not hasattr(result, attr):
+            raise DimensionError(
+                f"result.{attr}: expected a SimulationResult with field {attr!r}, "
+                f"received {type(result).__name__} without it"
+            )
+        arrays[attr] = np.asarray(getattr(result, attr))
+    sizes: dict[str, int] = {}
+    for _, attr, dims, _, _ in _VARIABLES:
+        a = arrays[attr]
+        if a.ndim != len(dims):
+            raise DimensionError(
+                f"result.{attr}: expected {len(dims)} dimensions {dims}, received shape {a.shape}"
+            )
+        for d, s in zip(dims, a.shape, strict=True):
+            if d in sizes and sizes[d] != s:
+                raise DimensionError(
+                    f"result.{attr}: dimension {d!r} has size {s}, but another field gives "
+                    f"{sizes[d]} (shape {a.shape})"
+                )
+            sizes[d] = s
+    names = {
+        "state": tuple(result.state_names),
+        "output": tuple(result.output_names),
+        "input": tuple(result.input_names),
+    }
+    for dim, nm in names.items():
+        if len(nm) != sizes[dim]:
+            raise DimensionError(
+                f"result.{dim}_names: expected {sizes[dim]} names, received {len(nm)}: {nm}"
+            )
+    fault_names = tuple(f"f{i + 1}" for i in range(sizes["fault"]))
+    data_vars: dict[str, Any] = {}
+    for var, attr, dims, units, long_name in _VARIABLES:
+        if var == "fix_time":
+            continue
+        a = arrays[attr]
+        if a.dtype == bool:
+            a = a.astype(bool)
+        elif var == "range_pair":
+            a = a.astype(np.int64)
+        else:
+            a = a.astype(np.float64)
+        data_vars[var] = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
+    coords = {
+        "time": ("time", np.asarray(result.time, dtype=np.float64), {"units": "s"}),
+        "robot": ("robot", np.arange(sizes["robot"], dtype=np.int64)),
+        "state": ("state", np.array(names["state"], dtype=object)),
+        "output": ("output", np.array(names["output"], dtype=object)),
+        "input": ("input", np.array(names["input"], dtype=object)),
+        "fault": ("fault", np.array(fault_names, dtype=object)),
+        "xy": ("xy", np.array(["x", "y"], dtype=object)),
+        "fix_time": ("fix", np.asarray(arrays["fix_time"], dtype=np.float64), {"units": "s"}),
+    }
+    attrs = {
+        "title": "coopdiag simulation results",
+        "run": run,
+        "seed": int(result.seed),
+        "scenario_toml": scenario_to_toml(result.scenario),
+        "coopdiag_version": _version(),
+        "wall_time_s": float(result.wall_time_s),
+    }
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def write_results(
+    results: Any | Mapping[str, Any],
+    path: str | os.PathLike[str],
+    *,
+    root: str | None = None,
+) -> Path:
+    """Write one run, or several runs as netCDF groups, to ``path`` atomically.
+
+    Parameters
+    ----------
+    results : SimulationResult or mapping of str to SimulationResult
+        One run (stored at the root), or runs by label: the run labelled ``root`` is stored
+        at the root of the file and every other run in a group of its label.
+    path : path-like
+        Destination ``.nc`` file; its directory must exist.
+    root : str, optional
+        Label of the run for the root group when ``results`` is a mapping; default its first
+        key.
+
+    Returns
+    -------
+    pathlib.Path
+        The destination.
+
+    Raises
+    ------
+    DimensionError
+        If a run's arrays are inconsistent (see :func:`results_to_dataset`).
+    KeyError
+        If ``root`` is not a key of ``results``.
+    """
+    if isinstance(results, Mapping):
+        runs = dict(results)
+        if not runs:
+            raise DimensionError("results: expected at least one run, received an empty mapping")
+        root_label = root if root is not None else next(iter(runs))
+        if root_label not in runs:
+            raise KeyError(f"root: {root_label!r} is not one of the runs {list(runs)}")
+    else:
+        root_label = root or ""
+        runs = {root_label: results}
+    datasets = {label: results_to_dataset(r, run=label) for label, r in runs.items()}
+    with atomic_path(path) as tmp:
+        datasets[root_label].to_netcdf(tmp, mode="w", engine=_ENGINE)
+        for label, ds in datasets.items():
+            if label != root_label:
+                ds.to_netcdf(tmp, mode="a", group=label, engine=_ENGINE)
+    return Path(path)
+
+
+def read_results(path: str | os.PathLike[str], *, group: str | None = None) -> xr.Dataset:
+    """Read a run from ``results.nc`` into memory.
+
+    Parameters
+    ----------
+    path : path-like
+        A file written by :func:`write_results`.
+    group : str, optional
+        A netCDF group (e.g. ``"nominal"`` in the demo's file); default the root run.
+
+    Returns
+    -------
+    xarray.Dataset
+        The layout of the module docstring, loaded (the file is closed on return).
+        ``alarm`` and ``fix_converged`` are boolean again.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    OSError
+        If the file or group cannot be read.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such results file")
+    with xr.open_dataset(p, engine=_ENGINE, group=group) as ds:
+        return ds.load()
+
+
+def result_groups(path: str | os.PathLike[str]) -> list[str]:
+    """List the run groups stored in ``results.nc`` (besides the root run).
+
+    Parameters
+    ----------
+    path : path-like
+        A file written by :func:`write_results`.
+
+    Returns
+    -------
+    list of str
+        Group names, sorted (``["faulty_ftc", "nominal"]`` for the demo's file).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    """
+    import h5netcdf
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such results file")
+    with h5netcdf.File(p, "r") as f:
+        return sorted(f.groups)

@@ -1,0 +1,114 @@
+"""Atomic writes and all-or-nothing output directories."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from coopdiag.io.atomic import (
+    OutputTransaction,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_text,
+)
+
+
+def _umask() -> int:
+    u = os.umask(0)
+    os.umask(u)
+    return u
+
+
+def _listing(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def test_atomic_write_text_writes_and_leaves_no_temp(tmp_path: Path) -> None:
+    p = atomic_write_text(tmp_path / "a.txt", "héllo\n")
+    assert p.read_text(encoding="utf-8") == "héllo\n"
+    assert _listing(tmp_path) == ["a.txt"]
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~_umask())
+
+
+def test_atomic_write_replaces_existing(tmp_path: Path) -> None:
+    p = tmp_path / "a.bin"
+    p.write_bytes(b"old")
+    atomic_write_bytes(p, b"new")
+    assert p.read_bytes() == b"new"
+
+
+def test_atomic_path_failure_keeps_old_content(tmp_path: Path) -> None:
+    p = tmp_path / "a.txt"
+    p.write_text("old")
+    with pytest.raises(RuntimeError, match="boom"), atomic_path(p) as tmp:
+        tmp.write_text("half-writ")
+        raise RuntimeError("boom")
+    assert p.read_text() == "old"
+    assert _listing(tmp_path) == ["a.txt"]
+
+
+def test_atomic_path_refuses_missing_directory_and_directory_target(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        atomic_write_text(tmp_path / "nope" / "a.txt", "x")
+    with pytest.raises(IsADirectoryError):
+        atomic_write_text(tmp_path, "x")
+    with pytest.raises(TypeError, match="expected bytes"):
+        atomic_write_bytes(tmp_path / "a", "not bytes")  # type: ignore[arg-type]
+
+
+def test_transaction_creates_new_target_with_parents(tmp_path: Path) -> None:
+    target = tmp_path / "deep" / "er" / "out"
+    with OutputTransaction(target) as tx:
+        atomic_write_text(tx.path("metrics.json"), "{}")
+        atomic_write_text(tx.path("figs/a.png"), "png")
+        assert not target.exists()  # nothing visible before the commit
+    assert _listing(target) == ["figs", "figs/a.png", "metrics.json"]
+    assert _listing(tmp_path) == [
+        "deep", "deep/er", "deep/er/out", "deep/er/out/figs", "deep/er/out/figs/a.png",
+        "deep/er/out/metrics.json",
+    ]
+    assert (target.stat().st_mode & 0o777) == (0o777 & ~_umask())
+
+
+def test_transaction_failure_midway_leaves_nothing(tmp_path: Path) -> None:
+    target = tmp_path / "new" / "out"
+    with pytest.raises(RuntimeError, match="injected"), OutputTransaction(target) as tx:
+        atomic_write_text(tx.path("results.nc"), "data")
+        atomic_write_text(tx.path("metrics.json"), "{}")
+        raise RuntimeError("injected failure between two files")
+    assert _listing(tmp_path) == []  # not even the parent it created
+
+
+def test_transaction_failure_keeps_existing_target_untouched(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "metrics.json").write_text("old")
+    (target / "mine.txt").write_text("user file")
+    with pytest.raises(RuntimeError), OutputTransaction(target) as tx:
+        atomic_write_text(tx.path("metrics.json"), "new")
+        raise RuntimeError("fail")
+    assert (target / "metrics.json").read_text() == "old"
+    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/mine.txt"]
+    with OutputTransaction(target) as tx:
+        atomic_write_text(tx.path("metrics.json"), "new")
+        atomic_write_text(tx.path("report.html"), "<html>")
+    assert (target / "metrics.json").read_text() == "new"
+    assert (target / "mine.txt").read_text() == "user file"
+    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/mine.txt", "out/report.html"]
+
+
+def test_transaction_refuses_file_target_and_escaping_names(tmp_path: Path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(NotADirectoryError, match="a file of that name exists"):
+        OutputTransaction(f).open()
+    tx = OutputTransaction(tmp_path / "out")
+    with pytest.raises(RuntimeError, match="not open"):
+        _ = tx.staging
+    with tx:
+        for bad in ("../x", "/etc/x", ""):
+            with pytest.raises(ValueError, match="relative path"):
+                tx.path(bad)
+    assert _listing(tmp_path) == ["file", "out"]

@@ -1,0 +1,107 @@
+"""results.nc: layout (dims, attributes), exact round trip, groups, atomicity."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from coopdiag.errors import DimensionError
+from coopdiag.io.results import read_results, result_groups, results_to_dataset, write_results
+from coopdiag.simulation.scenario import Scenario
+
+PAIRS = [
+    ("true_state", "state"), ("state_estimate", "estimate"), ("reference_state", "reference"),
+    ("measured_output", "output"), ("applied_input", "input"), ("injected_fault", "fault"),
+    ("fault_estimate", "fault_estimate"), ("residual", "residual"), ("threshold", "threshold"),
+    ("alarm", "alarm"), ("fix_position", "fix_position"), ("fix_true_position", "fix_true"),
+    ("fix_converged", "fix_converged"), ("range_measured", "ranges"), ("range_pair", "pairs"),
+    ("beacon_position", "beacons"),
+]
+
+
+def test_round_trip_values_dims_attributes(tmp_path: Path, synthetic_result) -> None:
+    r = synthetic_result
+    path = write_results(r, tmp_path / "results.nc")
+    ds = read_results(path)
+    assert dict(ds.sizes) == {"time": 30, "robot": 3, "state": 6, "output": 6, "input": 3,
+                              "fault": 3, "fix": 6, "pair": 12, "beacon": 3, "xy": 2, "end": 2}
+    assert ds["true_state"].dims == ("time", "robot", "state")
+    assert ds["injected_fault"].dims == ("time", "robot", "fault")
+    assert ds["range_measured"].dims == ("fix", "pair")
+    for var, attr in PAIRS:
+        np.testing.assert_array_equal(ds[var].values, np.asarray(getattr(r, attr)), err_msg=var)
+    assert ds["alarm"].dtype == bool and ds["fix_converged"].dtype == bool
+    assert np.isnan(ds["range_measured"].values[2, 4])
+    np.testing.assert_array_equal(ds["time"].values, r.time)
+    np.testing.assert_array_equal(ds["fix_time"].values, r.fix_time)
+    assert list(ds["state"].values) == list(r.state_names)
+    assert list(ds["input"].values) == list(r.input_names)
+    assert list(ds["fault"].values) == ["f1", "f2", "f3"]
+    assert ds.attrs["seed"] == 7
+    assert ds.attrs["wall_time_s"] == 0.25
+    assert Scenario.from_dict(tomllib.loads(ds.attrs["scenario_toml"])) == r.scenario
+    assert ds["applied_input"].attrs["units"] == "N m"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.nc"]
+
+
+def test_groups_hold_the_other_runs(tmp_path: Path, result_factory) -> None:
+    runs = {"nominal": result_factory(seed=1), "faulty": result_factory(seed=2),
+            "faulty_ftc": result_factory(seed=3)}
+    path = write_results(runs, tmp_path / "results.nc", root="faulty")
+    assert result_groups(path) == ["faulty_ftc", "nominal"]
+    root = read_results(path)
+    assert root.attrs["run"] == "faulty" and root.attrs["seed"] == 2
+    for label, res in runs.items():
+        ds = read_results(path, group=None if label == "faulty" else label)
+        assert ds.attrs["run"] == label
+        np.testing.assert_array_equal(ds["fault_estimate"].values, res.fault_estimate)
+    # the file is closed after reading: it can be replaced at once
+    write_results(runs["nominal"], path)
+    assert result_groups(path) == []
+    with pytest.raises(KeyError, match="not one of the runs"):
+        write_results(runs, tmp_path / "x.nc", root="nope")
+
+
+def test_inconsistent_shapes_are_refused(tmp_path: Path, synthetic_result) -> None:
+    import dataclasses
+
+    bad = dataclasses.replace(synthetic_result, residual=np.zeros((29, 3)))
+    with pytest.raises(DimensionError, match="dimension 'time' has size 29"):
+        results_to_dataset(bad)
+    bad = dataclasses.replace(synthetic_result, state_names=("a", "b"))
+    with pytest.raises(DimensionError, match="state_names: expected 6 names"):
+        results_to_dataset(bad)
+    with pytest.raises(DimensionError, match="without it"):
+        results_to_dataset(object())
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failure_while_writing_leaves_old_file(tmp_path: Path, result_factory, monkeypatch):
+    path = tmp_path / "results.nc"
+    write_results(result_factory(seed=1), path)
+    before = path.read_bytes()
+    calls = {"n": 0}
+    real = xr.Dataset.to_netcdf
+
+    def failing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:  # after the root group was written
+            raise OSError("disk full (injected)")
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", failing)
+    runs = {"faulty": result_factory(seed=2), "nominal": result_factory(seed=3)}
+    with pytest.raises(OSError, match="injected"):
+        write_results(runs, path)
+    assert calls["n"] == 2
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.nc"]
+
+
+def test_read_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no such results file"):
+        read_results(tmp_path / "nope.nc")
