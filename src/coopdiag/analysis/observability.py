@@ -7,12 +7,20 @@ coordinates first (Remark 1).
 
 Tolerances
 ----------
-* **Rank of O.** :func:`observability` counts the singular values of O above ``tol``;
-  the default is ``max(O.shape) * eps * sigma_max(O)`` (the ``numpy.linalg.matrix_rank``
-  convention, :func:`coopdiag._validation.default_rank_tol`). The tolerance and all
-  singular values are returned, so the gap between ``sigma_r`` and ``sigma_(r+1)`` can be
-  judged. O contains powers of A up to ``A^(n-1)``: for badly scaled A (``||A|| >> 1``),
-  balance the model or pass ``tol`` explicitly.
+* **Rank of O.** :func:`observability` counts the singular values of O above ``tol``.
+  The default is the forward-error bound of forming O in floating point,
+  ``tol = max(O.shape) * eps * ||C||_2 * sum_{k=0}^{n-1} (k + 1) ||A||_2^k``
+  (:func:`default_observability_tol`): block ``C A^k`` is computed with an error of order
+  ``(k + 1) eps ||C|| ||A||^k``, and rounding in A itself (e.g. after a change of basis)
+  makes an unobservable direction look observable at that level. The
+  ``numpy.linalg.matrix_rank`` convention ``max(shape) eps sigma_max(O)`` is too tight
+  for O: on random systems with a known unobservable part in rotated coordinates the
+  dropped singular values reached 200x (and, with ||A|| scaled by 10^±0.5, 6600x) that
+  tolerance, while they stayed below 0.16x the default used here
+  (``tests/analysis/test_observability.py`` pins the rank on such systems). The tolerance
+  and all singular values are returned, so the gap between ``sigma_r`` and
+  ``sigma_(r+1)`` can be judged. O contains ``A^(n-1)``: for badly scaled A
+  (``||A|| >> 1``) balance the model first, or pass ``tol`` explicitly.
 * **Unobservable subspace.** The right singular vectors of O beyond the rank span
   ``ker O``, the unobservable subspace (A-invariant, inside ``ker C``).
 * **Unobservable modes.** The eigenvalues of A restricted to ``ker O``; these are exactly
@@ -35,12 +43,14 @@ from coopdiag.errors import DimensionError
 from coopdiag.models.statespace import LinearModel, RobotModel, as_abc, as_ac
 
 __all__ = [
+    "DEFAULT_PHIDOT_GRID",
     "KalmanDecomposition",
     "LPVObservabilityReport",
     "ObservabilityReport",
     "kalman_decomposition",
     "lpv_observability",
     "observability",
+    "default_observability_tol",
     "observability_matrix",
     "pbh_unobservable_modes",
     "robot_observability",
@@ -149,13 +159,47 @@ def _check_tol(tol: float | None) -> float | None:
     return float(tol)
 
 
+def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
+    """Default rank tolerance for the observability matrix of ``(A, C)``.
+
+    ``max(n p, n) * eps * ||C||_2 * sum_{k=0}^{n-1} (k + 1) ||A||_2^k``, a bound on the
+    rounding error of forming ``O = [C; C A; ...; C A^(n-1)]`` (see the module docstring).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+
+    Returns
+    -------
+    float
+        The tolerance (0.0 for ``C = 0``).
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes or non-finite entries.
+    """
+    Am, Cm = as_ac(A, C)
+    n, p = Am.shape[0], Cm.shape[0]
+    nA = float(np.linalg.norm(Am, 2))
+    nC = float(np.linalg.norm(Cm, 2))
+    growth = sum((k + 1) * nA**k for k in range(n))
+    return max(n * p, n) * _EPS * nC * growth
+
+
 def _observability_core(
     Am: FloatArray, Cm: FloatArray, tol: float | None
 ) -> tuple[ObservabilityReport, FloatArray]:
     """Return the report and the full right-singular basis V (observable directions first)."""
     n = Am.shape[0]
     O = observability_matrix(Am, Cm)
-    rank, s, used_tol = svd_rank(O, _check_tol(tol))
+    t = _check_tol(tol)
+    if t is None:
+        t = default_observability_tol(Am, Cm)
+    rank, s, used_tol = svd_rank(O, t)
     _, _, Vt = np.linalg.svd(O)
     V = Vt.T
     N = V[:, rank:]
@@ -188,7 +232,7 @@ def observability(
         Output matrix.
     tol : float, optional
         Rank tolerance on the singular values of O; default
-        ``max(O.shape) * eps * sigma_max(O)`` (see the module docstring).
+        :func:`default_observability_tol` (see the module docstring).
 
     Returns
     -------
@@ -423,7 +467,9 @@ def kalman_decomposition(
     Cz = Cm @ T
     resid = 0.0
     if r < n:
-        resid = float(max(np.max(np.abs(Az[:r, r:])), np.max(np.abs(Cz[:, r:]))))
+        resid = float(
+            max(np.max(np.abs(Az[:r, r:]), initial=0.0), np.max(np.abs(Cz[:, r:])))
+        )
         Az[:r, r:] = 0.0
         Cz[:, r:] = 0.0
     return KalmanDecomposition(

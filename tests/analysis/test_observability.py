@@ -1,0 +1,289 @@
+"""Observability analysis against independent truths (paper's ranks, known random systems)."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import coopdiag as cd
+
+PHIDOTS = [-2.0, -0.5, 0.0, 0.157, 1.0, 3.0]
+SETS = ["physical", "paper"]
+
+
+# ---------------------------------------------------------------------- the paper's robot
+@pytest.mark.parametrize("which", SETS)
+@pytest.mark.parametrize("phidot", PHIDOTS)
+def test_paper_outputs_rank_4_of_6(which: str, phidot: float) -> None:
+    robot = cd.Omni3(which)  # type: ignore[arg-type]
+    rep = cd.observability(robot.A(phidot), robot.C_paper)
+    assert (rep.rank, rep.n, rep.observable) == (4, 6, False)
+    # unobservable: eigenvalue 0 twice, directions xQ and yQ
+    assert rep.unobservable_modes.shape == (2,)
+    np.testing.assert_allclose(rep.unobservable_modes, [0.0, 0.0], atol=1e-12)
+    N = rep.unobservable_subspace
+    np.testing.assert_allclose(N @ N.T, np.diag([1.0, 1, 0, 0, 0, 0]), atol=1e-12)
+    pbh = cd.pbh_unobservable_modes(robot.A(phidot), robot.C_paper)
+    np.testing.assert_allclose(pbh, [0.0, 0.0], atol=1e-12)
+    # a clear gap between the retained and the dropped singular values
+    s = rep.singular_values
+    assert s[3] > 1e6 * rep.tol
+    assert s[4] <= rep.tol
+
+
+@pytest.mark.parametrize("which", SETS)
+@pytest.mark.parametrize("phidot", PHIDOTS)
+def test_x1_subsystem_rank_4_of_4(which: str, phidot: float) -> None:
+    robot = cd.Omni3(which)  # type: ignore[arg-type]
+    A11 = robot.A(phidot)[2:, 2:]  # x1 = [phi, xQ_dot, yQ_dot, phi_dot]
+    C1 = robot.C_paper[:, 2:]
+    rep = cd.observability(A11, C1)
+    assert (rep.rank, rep.n, rep.observable) == (4, 4, True)
+    assert rep.unobservable_modes.size == 0
+    assert cd.pbh_unobservable_modes(A11, C1).size == 0
+
+
+@pytest.mark.parametrize("which", SETS)
+def test_full_outputs_rank_6(which: str) -> None:
+    robot = cd.Omni3(which)  # type: ignore[arg-type]
+    for w in PHIDOTS:
+        assert cd.observability(robot.A(w), robot.C_full).rank == 6
+
+
+def test_positions_alone_need_phi() -> None:
+    # paper-check: [xQ, yQ] alone gives 4/6 (phi, phi_dot unobservable); with phi: 6/6
+    robot = cd.Omni3()
+    C = np.zeros((2, 6))
+    C[0, 0] = C[1, 1] = 1.0
+    assert cd.observability(robot.A(0.5), C).rank == 4
+    C3 = np.vstack([C, np.eye(6)[2]])
+    assert cd.observability(robot.A(0.5), C3).rank == 6
+
+
+def test_robot_kalman_decomposition_is_remark_1_permutation() -> None:
+    robot = cd.Omni3()
+    A, B = robot.A(0.7), robot.B(0.3)
+    kd = cd.kalman_decomposition(A, B, robot.C_paper)
+    assert kd.n_observable == 4
+    assert kd.permutation == (2, 3, 4, 5, 0, 1)
+    np.testing.assert_array_equal(kd.A11, A[2:, 2:])  # the paper's A11 of §5.2
+    np.testing.assert_array_equal(kd.B1, B[2:])  # the paper's B1
+    np.testing.assert_array_equal(kd.C1, robot.C_paper[:, 2:])
+    np.testing.assert_array_equal(kd.A22, np.zeros((2, 2)))
+    assert kd.coupling_residual == 0.0
+    svd_kd = cd.kalman_decomposition(A, B, robot.C_paper, prefer_permutation=False)
+    assert svd_kd.permutation is None
+    assert svd_kd.n_observable == 4
+
+
+def test_robot_observability_over_phidot_grid() -> None:
+    for which in SETS:
+        robot = cd.Omni3(which)  # type: ignore[arg-type]
+        rep = cd.robot_observability(robot, "paper", phidot_grid=PHIDOTS)
+        assert (rep.min_rank, rep.n, rep.observable_everywhere) == (4, 6, False)
+        np.testing.assert_array_equal(rep.ranks, 4)
+        assert rep.worst_value in PHIDOTS
+        full = cd.robot_observability(robot, "full")
+        assert full.observable_everywhere and full.min_rank == 6
+    with pytest.raises(cd.DimensionError, match="'paper', 'full'"):
+        cd.robot_observability(cd.Omni3(), "gyro")  # type: ignore[arg-type]
+    with pytest.raises(cd.DimensionError, match="phidot_grid"):
+        cd.robot_observability(cd.Omni3(), "paper", phidot_grid=[])
+
+
+def test_lpv_reports_the_worst_grid_point() -> None:
+    # A(theta) = [[0, theta], [0, -1]], C = [1, 0]: O = [[1, 0], [0, theta]], rank 1 at 0 only
+    def A_of(theta: float) -> np.ndarray:
+        return np.array([[0.0, theta], [0.0, -1.0]])
+
+    grid = [-1.0, -0.5, 0.0, 0.25, 1.0]
+    rep = cd.lpv_observability(A_of, [[1.0, 0.0]], grid)
+    np.testing.assert_array_equal(rep.ranks, [2, 2, 1, 2, 2])
+    assert (rep.min_rank, rep.worst_index, rep.worst_value) == (1, 2, 0.0)
+    assert not rep.observable_everywhere
+    np.testing.assert_allclose(rep.worst.unobservable_modes, [-1.0], atol=1e-12)
+    # without the singular point the weakest is the smallest |theta|
+    rep2 = cd.lpv_observability(A_of, [[1.0, 0.0]], [-1.0, 0.25, 1.0])
+    assert rep2.observable_everywhere and rep2.worst_value == 0.25
+    with pytest.raises(cd.DimensionError, match="at least one"):
+        cd.lpv_observability(A_of, [[1.0, 0.0]], [])
+    with pytest.raises(cd.DimensionError, match="callable"):
+        cd.lpv_observability(np.eye(2), [[1.0, 0.0]], [0.0])  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------- random known systems
+def _known_system(
+    seed: int, n: int, r: int, p: int, m: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Block-triangular system with observable dimension r, in random orthogonal coordinates.
+
+    z' = [[A11, 0], [A21, A22]] z + B z u, y = [C1, 0] z, (A11, C1) observable; x = Q z.
+    Returns A_x, B_x, C_x, Q and A22.
+    """
+    rng = np.random.default_rng(seed)
+    Az = rng.normal(size=(n, n))
+    Az[:r, r:] = 0.0
+    Cz = rng.normal(size=(p, n))
+    Cz[:, r:] = 0.0
+    if r:
+        # (A11, C1) observable by construction: A11 lower Hessenberg with a non-zero
+        # superdiagonal and C1's first row = e1, so O11's leading rows are triangular.
+        A11 = np.tril(0.3 * rng.normal(size=(r, r)), k=1)
+        A11[np.arange(r - 1), np.arange(1, r)] = rng.uniform(0.5, 1.5, size=r - 1)
+        Az[:r, :r] = A11
+        Cz[0, :r] = 0.0
+        Cz[0, 0] = 1.0 + rng.uniform()
+    Bz = rng.normal(size=(n, m))
+    Q, R = np.linalg.qr(rng.normal(size=(n, n)))
+    Q = Q * np.sign(np.diag(R))
+    return Q @ Az @ Q.T, Q @ Bz, Cz @ Q.T, Q, Az[r:, r:]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(1, 7),
+    data=st.data(),
+)
+def test_random_known_observable_dimension(seed: int, n: int, data: st.DataObject) -> None:
+    r = data.draw(st.integers(0, n), label="r")
+    p = data.draw(st.integers(1, 3), label="p")
+    m = data.draw(st.integers(1, 3), label="m")
+    A, B, C, Q, A22 = _known_system(seed, n, r, p, m)
+    rep = cd.observability(A, C)
+    assert rep.rank == r
+    # python-control's obsv is the same matrix; numpy ranks it the same at our tolerance
+    # (numpy's own default, max(shape) eps sigma_max, is too tight for O: module docstring)
+    Oc = control.obsv(A, C)
+    np.testing.assert_allclose(cd.observability_matrix(A, C), Oc, rtol=1e-12, atol=1e-12)
+    assert np.linalg.matrix_rank(Oc, tol=rep.tol) == r
+    # the unobservable subspace is span(Q[:, r:])
+    N = rep.unobservable_subspace
+    np.testing.assert_allclose(N @ N.T, Q[:, r:] @ Q[:, r:].T, atol=1e-8)
+    kd = cd.kalman_decomposition(A, B, C)
+    T = kd.T
+    assert kd.n_observable == r
+    np.testing.assert_allclose(T.T @ T, np.eye(n), atol=1e-12)
+    # zero blocks, recomputed independently of the stored (zeroed) matrices
+    Az, Cz = T.T @ A @ T, C @ T
+    assert np.max(np.abs(Az[:r, r:]), initial=0.0) <= 1e-9
+    assert np.max(np.abs(Cz[:, r:]), initial=0.0) <= 1e-9
+    assert kd.coupling_residual <= 1e-9
+    np.testing.assert_allclose(kd.A, Az, atol=1e-9)
+    np.testing.assert_allclose(kd.B, T.T @ B, atol=1e-12)
+    # unobservable modes = eig(A22) of the construction
+    true_modes = np.linalg.eigvals(A22) if r < n else np.zeros(0)
+    _assert_same_multiset(rep.unobservable_modes, true_modes, 1e-7)
+    _assert_same_multiset(np.linalg.eigvals(kd.A22), true_modes, 1e-7)
+
+
+def _assert_same_multiset(a: np.ndarray, b: np.ndarray, tol: float) -> None:
+    a, b = np.asarray(a, dtype=complex), list(np.asarray(b, dtype=complex))
+    assert a.size == len(b)
+    for x in a:
+        k = int(np.argmin([abs(x - y) for y in b]))
+        assert abs(x - b[k]) <= tol * max(1.0, abs(x)), (a, b)
+        b.pop(k)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 6), data=st.data())
+def test_pbh_agrees_with_the_construction(seed: int, n: int, data: st.DataObject) -> None:
+    r = data.draw(st.integers(0, n - 1), label="r")
+    A, _, C, _, A22 = _known_system(seed, n, r, 2, 1)
+    ev = np.linalg.eigvals(A)
+    gaps = np.abs(ev[:, None] - ev[None, :]) + np.eye(n)
+    if np.min(gaps) < 1e-3:  # near-repeated eigenvalues: grouping would merge them
+        return
+    _assert_same_multiset(cd.pbh_unobservable_modes(A, C), np.linalg.eigvals(A22), 1e-7)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_observable_part_has_the_same_transfer_function(seed: int) -> None:
+    A, B, C, _, _ = _known_system(seed, 6, 3, 2, 2)
+    kd = cd.kalman_decomposition(A, B, C)
+    sub = kd.observable_part()
+    assert sub.n_states == 3
+    for s in (0.3 + 1.0j, 2.0j, -0.5 + 0.7j, 5.0):
+        G = C @ np.linalg.solve(s * np.eye(6) - A, B)
+        G1 = sub.C @ np.linalg.solve(s * np.eye(3) - sub.A, sub.B)
+        np.testing.assert_allclose(G1, G, rtol=1e-9, atol=1e-10)
+        Gc = control.evalfr(control.ss(A, B, C, 0), s)
+        np.testing.assert_allclose(G1, Gc, rtol=1e-9, atol=1e-10)
+
+
+def test_jordan_block_unobservable_mode_counted_algebraically() -> None:
+    # z2 = [a, b] with a' = b, b' = 0 unobserved: mode 0 twice (one Jordan block)
+    A = np.zeros((3, 3))
+    A[0, 0] = -1.0
+    A[1, 2] = 1.0
+    C = np.array([[1.0, 0.0, 0.0]])
+    rep = cd.observability(A, C)
+    assert rep.rank == 1
+    np.testing.assert_allclose(rep.unobservable_modes, [0.0, 0.0], atol=1e-12)
+
+
+# ---------------------------------------------------------------------- interop and errors
+def test_accepts_statespace_and_linearmodel() -> None:
+    robot = cd.Omni3()
+    sys = control.ss(robot.A(0.5), robot.B(0.2), robot.C_paper, 0)
+    mdl = cd.LinearModel.from_robot(robot, phi=0.2, phidot=0.5)
+    for obj in (sys, mdl):
+        assert cd.observability(obj).rank == 4
+        assert cd.kalman_decomposition(obj).n_observable == 4
+        assert cd.observability_matrix(obj).shape == (18, 6)
+        np.testing.assert_allclose(cd.pbh_unobservable_modes(obj), [0, 0], atol=1e-12)
+
+
+def test_observability_matrix_by_hand() -> None:
+    A = np.array([[1.0, 2.0], [3.0, 4.0]])
+    C = np.array([[1.0, 1.0]])
+    np.testing.assert_array_equal(cd.observability_matrix(A, C), [[1, 1], [4, 6]])
+    np.testing.assert_allclose(cd.observability_matrix(A, C), control.obsv(A, C))
+
+
+def test_explicit_tolerance_is_used_and_returned() -> None:
+    A = np.diag([-1.0, -2.0])
+    C = np.array([[1.0, 1e-9]])
+    assert cd.observability(A, C).rank == 2
+    rep = cd.observability(A, C, tol=1e-6)
+    assert rep.rank == 1 and rep.tol == 1e-6
+    np.testing.assert_allclose(rep.unobservable_modes, [-2.0], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((np.ones((2, 3)), np.ones((1, 2))), "square"),
+        ((np.eye(2), np.ones((1, 3))), "2 columns"),
+        (([[np.nan, 0], [0, 0]], [[1, 0]]), "finite"),
+        ((np.eye(2), np.ones(2)), "2-D"),
+        (("eye", [[1, 0]]), "string"),
+    ],
+)
+def test_bad_input_raises(args: tuple[object, object], match: str) -> None:
+    with pytest.raises(cd.DimensionError, match=match):
+        cd.observability(*args)  # type: ignore[arg-type]
+    with pytest.raises(cd.DimensionError, match=match):
+        cd.observability_matrix(*args)  # type: ignore[arg-type]
+
+
+def test_bad_tolerance_and_missing_matrices() -> None:
+    with pytest.raises(cd.DimensionError, match="tol"):
+        cd.observability(np.eye(2), np.eye(2), tol=-1.0)
+    with pytest.raises(cd.DimensionError, match="tol"):
+        cd.pbh_unobservable_modes(np.eye(2), np.eye(2), tol=float("nan"))
+    with pytest.raises(cd.DimensionError, match="A only"):
+        cd.observability(np.eye(2))
+    with pytest.raises(cd.DimensionError, match="without B"):
+        cd.kalman_decomposition(np.eye(2), C=np.eye(2))
+
+
+def test_observable_part_of_an_unobservable_nothing() -> None:
+    kd = cd.kalman_decomposition(np.eye(2), np.ones((2, 1)), np.zeros((1, 2)))
+    assert kd.n_observable == 0
+    with pytest.raises(cd.DimensionError, match="empty"):
+        kd.observable_part()
