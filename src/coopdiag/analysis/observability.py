@@ -15,7 +15,7 @@ Tolerances
   makes an unobservable direction look observable at that level. The
   ``numpy.linalg.matrix_rank`` convention ``max(shape) eps sigma_max(O)`` is too tight
   for O: on random systems with a known unobservable part in rotated coordinates the
-  dropped singular values reached 200x (and, with ||A|| scaled by 10^±0.5, 6600x) that
+  dropped singular values reached 200x (and, with ||A|| scaled by 10^±0.5, over 6600x) that
   tolerance, while they stayed below 0.16x the default used here
   (``tests/analysis/test_observability.py`` pins the rank on such systems). The tolerance
   and all singular values are returned, so the gap between ``sigma_r`` and
