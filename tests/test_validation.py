@@ -152,17 +152,12 @@ def test_non_numeric_is_rejected(x: object) -> None:
         as_matrix(x, "a")  # type: ignore[arg-type]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="_validation converts numeric strings and drops imaginary parts of complex "
-    "ndarrays (silently wrong); reported to the integrator",
-)
 @pytest.mark.parametrize(
     "x",
     [np.array([[1.0 + 2.0j]]), np.array([["1.5"]]), [["1.5", "2"]]],
     ids=["complex-ndarray", "str-ndarray", "numeric-str-list"],
 )
-def test_known_gap_string_and_complex_arrays(x: object) -> None:
+def test_string_and_complex_arrays_are_refused(x: object) -> None:
     with pytest.raises(DimensionError):
         as_matrix(x, "a")  # type: ignore[arg-type]
 

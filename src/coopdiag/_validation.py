@@ -60,10 +60,38 @@ def check_finite(a: NDArray[Any], name: str) -> None:
 
 
 def _to_float_array(x: ArrayLike, name: str) -> FloatArray:
+    """Convert to float64, refusing what would convert silently wrong.
+
+    Strings (even numeric ones) and complex values are refused: ``np.array(..., float)``
+    would parse the former and drop the imaginary part of the latter.
+    """
     if isinstance(x, (str, bytes)):
         raise DimensionError(f"{name}: expected a numeric array, received a string {x!r}")
     try:
-        arr = np.array(x, dtype=np.float64)
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(
+            f"{name}: expected a numeric array, received {type(x).__name__} ({exc})"
+        ) from None
+    if raw.dtype.kind in "US":
+        raise DimensionError(
+            f"{name}: expected a numeric array, received strings ({_describe(raw)})"
+        )
+    if raw.dtype.kind == "O":
+        # Ragged or mixed input: refuse anything that is not a real number.
+        flat = raw.ravel()
+        if any(isinstance(v, (str, bytes, complex)) for v in flat):
+            raise DimensionError(
+                f"{name}: expected real numbers, received strings or complex values "
+                f"({_describe(raw)})"
+            )
+    if raw.dtype.kind == "c":
+        raise DimensionError(
+            f"{name}: expected real numbers, received complex values ({_describe(raw)}); "
+            "pass the real part explicitly if that is what you mean"
+        )
+    try:
+        arr = np.array(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise DimensionError(
             f"{name}: expected a numeric array, received {type(x).__name__} ({exc})"
