@@ -1,5 +1,6 @@
 """coopdiag.analysis: observability (and localizability) of robots and teams."""
 
+from coopdiag.analysis.localizability import LocalizabilityReport, PaperRuleReport, localizability
 from coopdiag.analysis.observability import (
     KalmanDecomposition,
     LPVObservabilityReport,
@@ -16,9 +17,12 @@ from coopdiag.analysis.observability import (
 __all__ = [
     "KalmanDecomposition",
     "LPVObservabilityReport",
+    "LocalizabilityReport",
     "ObservabilityReport",
+    "PaperRuleReport",
     "default_observability_tol",
     "kalman_decomposition",
+    "localizability",
     "lpv_observability",
     "observability",
     "observability_matrix",

@@ -1,0 +1,921 @@
+"""Batched cooperative localization from ranges (paper §5.3, appendix; SPEC §2 items 13–15).
+
+The robots' planar positions are estimated from range equations
+``d_ij = ||p_i - p_j||`` between robots and anchors (beacons) and between robots, by
+Gauss–Newton or Levenberg–Marquardt on the range residuals with the analytic Jacobian.
+(The paper's appendix uses a scalar Newton step on ``f_s = d_ij^2 - ||p_i - p_j||^2``;
+we minimize ``sum_s (||p_i - p_j|| - d_s)^2``, the maximum-likelihood cost for Gaussian
+range noise, whose covariance attains the Cramér–Rao bound.)
+
+Conventions
+-----------
+* Nodes are ``[anchors..., robots...]``; ``pairs[s] = (i, j)`` is equation ``s``; robot ``r``
+  is node ``n_anchors + r``. Unknowns are ordered ``[x_0, y_0, x_1, y_1, ...]``.
+* ``distances`` has shape ``(..., m)``: any leading batch shape (time samples, Monte-Carlo
+  trials). All problems of a batch are solved together, without a Python loop over the
+  batch. NaN means "not measured" (dropout): the equation gets weight 0.
+
+Solver
+------
+One damped Gauss–Newton iteration per step, for every problem of the batch at once:
+``(H + lambda * (diag H + eps)) delta = -g`` with ``H = J^T W J``, ``g = J^T W r``.
+
+* ``method="gauss-newton"``: lambda starts at 0 (a pure Gauss–Newton step). A step that
+  does not decrease the cost is rejected and lambda is raised (to 1e-3, then x10): the
+  safeguard turns the step into a Levenberg–Marquardt step until the cost decreases, after
+  which lambda decays back to 0.
+* ``method="levenberg-marquardt"``: lambda starts at 1e-3 and is divided by 10 after a
+  successful step, multiplied by 10 after a failed one.
+* A problem stops when an accepted step satisfies ``||delta||_inf <= tol * (1 + ||x||_inf)``,
+  when the gradient vanishes, or when the predicted decrease of a rejected step is below
+  rounding (``1e-15 * cost``). Converged problems are removed from the active set.
+* ``loss="huber"``: iteratively reweighted least squares on the Huber cost, weights
+  ``min(1, c/|r|)``. ``huber_delta`` c defaults to ``1.345 * 1.4826 * median|r|`` of the
+  least-squares solution of each problem (a robust scale estimate), floored at 1e-9 times
+  the scene size; the least-squares solution is the start.
+
+**Coincident nodes** (e.g. the paper's start ``x0 = ones``, all robots at (1, 1)): the unit
+vector ``u = (p_i - p_j)/||p_i - p_j||`` of the Jacobian is undefined at distance 0. We use,
+for a pair closer than 1e-12 times the scene size, a fixed direction at angle
+``s * golden_angle`` (``s`` the pair index): the one-sided directional derivative of the
+range along that direction. It is deterministic, finite, and the first step separates the
+coincident robots; no NaN can arise.
+
+**Dense or sparse.** For ``k <= DENSE_MAX_ROBOTS`` robots the normal equations of the
+whole batch are one batched dense solve ``numpy.linalg.solve`` on ``(B, 2k, 2k)``. Above,
+the batch is one block-diagonal ``scipy.sparse`` system (``B * 2k`` unknowns, a few
+non-zeros per row), solved with SuperLU (``spsolve``). ``solver="dense"|"sparse"``
+overrides.
+
+**Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
+(fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
+path — has a component in the numerical null space of ``H`` at the solution (eigenvalue
+below ``NULL_RTOL * max eigenvalue``) is flagged in ``unlocalizable`` (a ``(..., k)`` bool
+mask): its position and covariance rows are NaN and its problem's ``converged`` is False.
+``ambiguous`` (``(..., k)`` bool) marks robots with exactly 2 distinct measured partners:
+the mirror image across the line through the partners fits the same ranges. (The complete
+global-uniqueness test is :func:`coopdiag.localizability`.)
+
+**Fast path for the engine.** :class:`LocalizationProblem` validates anchors and pairs
+and precomputes every index array once; :meth:`LocalizationProblem.solve` then only checks
+the shapes of ``distances`` and ``x0`` (O(m) numpy work, no Python loop), so a warm-started
+batch-of-1 solve for 3 robots costs a few hundred microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
+
+from coopdiag._validation import as_matrix, check_finite
+from coopdiag.analysis.localizability import (
+    check_anchor_geometry,
+    generic_positions,
+    null_space_robots,
+    range_jacobian,
+    robot_name,
+    structural_problems,
+    validate_pairs,
+)
+from coopdiag.errors import DimensionError, NotLocalizableError
+
+__all__ = [
+    "DENSE_MAX_ROBOTS",
+    "LocalizationProblem",
+    "LocalizationResult",
+    "crlb",
+    "localize",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
+Method = Literal["gauss-newton", "levenberg-marquardt"]
+Loss = Literal["linear", "huber"]
+
+#: Largest team solved with batched dense normal equations (``solver="auto"``).
+DENSE_MAX_ROBOTS = 32
+#: Static generic-rank check at set-up only up to this many robots (dense SVD).
+STATIC_RANK_MAX_ROBOTS = 200
+#: Relative eigenvalue threshold of H = J^T J for the null space (singular values 1e-6).
+NULL_RTOL = 1e-12
+_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+_LAMBDA_START_LM = 1e-3
+_LAMBDA_MAX = 1e16
+_PHASE1_TOL = 1e-6
+_COST_RTOL = 1e-13
+
+
+@dataclass(frozen=True)
+class LocalizationResult:
+    """Solution of a batch of localization problems (see :func:`localize`).
+
+    Attributes
+    ----------
+    positions : ndarray, shape (..., k, 2)
+        Robot positions; NaN rows for unlocalizable robots.
+    covariance : ndarray, shape (..., 2k, 2k), or None
+        ``(J^T J)^{-1}`` at the solution over the measured equations, i.e. the covariance
+        for unit range variance (multiply by sigma^2). Rows/columns of unlocalizable robots
+        are NaN. None when not computed (``covariance=False``, or the sparse path by
+        default: it is dense).
+    iterations : ndarray of int, shape (...)
+        Iterations used by each problem.
+    converged : ndarray of bool, shape (...)
+        The solver met its tolerance *and* every robot is localizable.
+    residual_rms : ndarray, shape (...)
+        RMS of the range residuals over the measured equations at the solution (metres).
+    unlocalizable : ndarray of bool, shape (..., k)
+        Robots whose position the measurements do not determine.
+    ambiguous : ndarray of bool, shape (..., k)
+        Robots with a mirror-image ambiguity (exactly 2 distinct measured partners).
+    method : str
+        Solver used.
+    solver : str
+        ``"dense"`` or ``"sparse"``.
+    """
+
+    positions: FloatArray
+    covariance: FloatArray | None = field(repr=False)
+    iterations: NDArray[np.int_]
+    converged: BoolArray
+    residual_rms: FloatArray
+    unlocalizable: BoolArray
+    ambiguous: BoolArray
+    method: str
+    solver: str
+
+    def unlocalizable_robots(self) -> list[int]:
+        """Indices of robots unlocalizable in at least one problem of the batch.
+
+        Returns
+        -------
+        list of int
+        """
+        flat = self.unlocalizable.reshape(-1, self.unlocalizable.shape[-1])
+        return [int(r) for r in np.flatnonzero(flat.any(axis=0))]
+
+
+@dataclass(frozen=True, eq=False)
+class LocalizationProblem:
+    """A validated range-localization problem: anchors and equations, solved many times.
+
+    Construct once (validation, geometry checks and index set-up), then call
+    :meth:`solve` at every sample with new ``distances`` and a warm start ``x0``.
+
+    Parameters
+    ----------
+    anchors : array_like, shape (a, 2)
+        Anchor (beacon) positions; at least 3 non-collinear.
+    pairs : array_like of int, shape (m, 2)
+        Node indices into ``[anchors..., robots...]``.
+    n_robots : int, optional
+        Number of robots k; default inferred from the largest index in ``pairs``.
+    solver : {"auto", "dense", "sparse"}
+        Normal-equation solver; ``"auto"`` is dense up to :data:`DENSE_MAX_ROBOTS`.
+
+    Raises
+    ------
+    DimensionError
+        Malformed anchors or pairs (index naming no node, self-pair, anchor-anchor pair).
+    DegenerateGeometryError
+        Fewer than 3 anchors, or all anchors collinear/coincident.
+    NotLocalizableError
+        Fewer equations than unknowns (m < 2k); a robot with no path to any anchor or
+        fewer than 2 range partners; or (up to :data:`STATIC_RANK_MAX_ROBOTS` robots) a
+        range Jacobian at generic positions without full column rank. The message names
+        the robots.
+    """
+
+    anchors: FloatArray
+    pairs: IntArray
+    n_robots: int
+    solver: str
+    # precomputed index data (not part of the public interface)
+    _idx: dict[str, IntArray] = field(repr=False)
+    _emap: sp.csr_matrix = field(repr=False)
+    _dense_G: FloatArray = field(repr=False)
+    _static_ambiguous: BoolArray = field(repr=False)
+    _dense_c: FloatArray = field(repr=False)
+    _inc: sp.csr_matrix = field(repr=False)
+    scale: float = field(repr=False)
+
+    def __init__(
+        self,
+        anchors: ArrayLike,
+        pairs: ArrayLike,
+        n_robots: int | None = None,
+        *,
+        solver: Literal["auto", "dense", "sparse"] = "auto",
+    ) -> None:
+        A = as_matrix(anchors, "anchors", cols=2)
+        check_anchor_geometry(A)
+        a = A.shape[0]
+        P, k = validate_pairs(pairs, a, n_robots)
+        m = P.shape[0]
+        if m < 2 * k:
+            raise NotLocalizableError(
+                f"pairs: expected at least {2 * k} range equations for {k} robots (2 unknowns "
+                f"each), received {m}; add ranges to anchors or between robots"
+            )
+        problems, _ = structural_problems(a, k, P)
+        if problems:
+            names = "; ".join(f"{robot_name(r, a)} {why}" for r, why in problems)
+            raise NotLocalizableError(
+                f"pairs: expected every robot to be determined by its ranges, but {names}. "
+                "Add range pairs to these robots."
+            )
+        if k <= STATIC_RANK_MAX_ROBOTS:
+            J = range_jacobian(A, generic_positions(A, k), P)
+            s = np.linalg.svd(J, compute_uv=False)
+            rank = int(np.sum(s > max(J.shape) * np.finfo(float).eps * s[0]))
+            if rank < 2 * k:
+                bad = null_space_robots(J, rank, k)
+                names = ", ".join(robot_name(r, a) for r in bad)
+                raise NotLocalizableError(
+                    f"pairs: expected a range Jacobian of rank {2 * k} at generic positions, "
+                    f"received rank {rank}; not determined: {names}. Add ranges to anchors."
+                )
+        if solver not in ("auto", "dense", "sparse"):
+            raise DimensionError(
+                f"solver: expected 'auto', 'dense' or 'sparse', received {solver!r}"
+            )
+        chosen = ("dense" if k <= DENSE_MAX_ROBOTS else "sparse") if solver == "auto" else solver
+        rows = np.arange(m)
+        isr0 = P[:, 0] >= a
+        isr1 = P[:, 1] >= a
+        # undirected distinct edges, for the dynamic degree of each robot
+        und = np.sort(P, axis=1)
+        uniq, edge_of_pair = np.unique(und, axis=0, return_inverse=True)
+        idx = {
+            "i": P[:, 0],
+            "j": P[:, 1],
+            "r0": rows[isr0],
+            "c0": P[isr0, 0] - a,
+            "r1": rows[isr1],
+            "c1": P[isr1, 1] - a,
+            "edge_of_pair": edge_of_pair.reshape(-1).astype(np.intp),
+            "edges": uniq,
+        }
+        E = uniq.shape[0]
+        emap = sp.csr_matrix(
+            (np.ones(m), (np.arange(m), idx["edge_of_pair"])), shape=(m, E)
+        ).T.tocsr()
+        inc_rows, inc_cols = [], []
+        for e in (0, 1):
+            isr = uniq[:, e] >= a
+            inc_rows.append(np.flatnonzero(isr))
+            inc_cols.append(uniq[isr, e] - a)
+        inc = sp.csr_matrix(
+            (
+                np.ones(sum(r.size for r in inc_rows)),
+                (np.concatenate(inc_rows), np.concatenate(inc_cols)),
+            ),
+            shape=(E, k),
+        ).T.tocsr()
+        spread = float(np.max(np.ptp(A, axis=0)))
+        G = np.zeros((m, k))
+        G[idx["r0"], idx["c0"]] += 1.0
+        G[idx["r1"], idx["c1"]] -= 1.0
+        c = np.zeros((m, 2))
+        c[~isr0] += A[P[~isr0, 0]]
+        c[~isr1] -= A[P[~isr1, 1]]
+        static_deg = np.bincount(uniq.ravel(), minlength=a + k)[a:]
+        object.__setattr__(self, "_static_ambiguous", static_deg == 2)
+        object.__setattr__(self, "_dense_G", G)
+        object.__setattr__(self, "_dense_c", c)
+        object.__setattr__(self, "_emap", emap)
+        object.__setattr__(self, "_inc", inc)
+        object.__setattr__(self, "anchors", A)
+        object.__setattr__(self, "pairs", P)
+        object.__setattr__(self, "n_robots", k)
+        object.__setattr__(self, "solver", chosen)
+        object.__setattr__(self, "_idx", idx)
+        object.__setattr__(self, "scale", max(spread, 1.0))
+
+    # ------------------------------------------------------------------ pieces
+
+    @property
+    def n_anchors(self) -> int:
+        """Number of anchors."""
+        return int(self.anchors.shape[0])
+
+    @property
+    def n_equations(self) -> int:
+        """Number of range equations m."""
+        return int(self.pairs.shape[0])
+
+    def _geometry(self, X: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Differences ``p_i - p_j`` (B, m, 2) and distances (B, m) for positions X (B, k, 2)."""
+        if self.solver == "dense":
+            # p_i - p_j = c + G X with the signed robot incidence G (m, k)
+            diff = self._dense_c + self._dense_G @ X
+            return diff, np.hypot(diff[..., 0], diff[..., 1])
+        B = X.shape[0]
+        nodes = np.empty((B, self.n_anchors + self.n_robots, 2))
+        nodes[:, : self.n_anchors] = self.anchors
+        nodes[:, self.n_anchors :] = X
+        diff = nodes[:, self._idx["i"]] - nodes[:, self._idx["j"]]
+        dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
+        return diff, dist
+
+    def _units(self, diff: FloatArray, dist: FloatArray) -> FloatArray:
+        tiny = 1e-12 * self.scale
+        if dist.min() <= tiny:
+            close = dist <= tiny
+            b, s = np.nonzero(close)
+            ang = s * _GOLDEN
+            safe = np.where(close, 1.0, dist)
+            u = diff / safe[..., None]
+            u[b, s, 0] = np.cos(ang)
+            u[b, s, 1] = np.sin(ang)
+            return u
+        return diff / dist[..., None]
+
+    def _dense_jacobian(self, u: FloatArray) -> FloatArray:
+        B, m = u.shape[:2]
+        J = self._dense_G[None, :, :, None] * u[:, :, None, :]
+        return J.reshape(B, m, 2 * self.n_robots)
+
+    def _sparse_jacobian(self, u: FloatArray) -> sp.csr_matrix:
+        B, m = u.shape[:2]
+        n = 2 * self.n_robots
+        r0, c0, r1, c1 = self._idx["r0"], self._idx["c0"], self._idx["r1"], self._idx["c1"]
+        boff = np.arange(B)[:, None]
+        rows = np.concatenate(
+            [
+                (boff * m + r0).ravel(),
+                (boff * m + r0).ravel(),
+                (boff * m + r1).ravel(),
+                (boff * m + r1).ravel(),
+            ]
+        )
+        cols = np.concatenate(
+            [
+                (boff * n + 2 * c0).ravel(),
+                (boff * n + 2 * c0 + 1).ravel(),
+                (boff * n + 2 * c1).ravel(),
+                (boff * n + 2 * c1 + 1).ravel(),
+            ]
+        )
+        data = np.concatenate(
+            [
+                u[:, r0, 0].ravel(),
+                u[:, r0, 1].ravel(),
+                -u[:, r1, 0].ravel(),
+                -u[:, r1, 1].ravel(),
+            ]
+        )
+        return sp.csr_matrix((data, (rows, cols)), shape=(B * m, B * n))
+
+    # ------------------------------------------------------------------ starts
+
+    def initial_guess(self, distances: FloatArray) -> FloatArray:
+        """Deterministic start from the anchor ranges (used when ``x0`` is None).
+
+        Robots with at least 3 measured anchor ranges: linearized trilateration, the
+        least-squares solution of ``-2 a_s^T p + z = d_s^2 - ||a_s||^2`` in ``(p, z)``
+        (``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges). Others,
+        or an ill-conditioned system: the anchors' centroid plus an offset of 0.25 times
+        the anchors' spread at angle ``r * golden_angle``.
+
+        Parameters
+        ----------
+        distances : ndarray, shape (B, m)
+
+        Returns
+        -------
+        ndarray, shape (B, k, 2)
+        """
+        B = distances.shape[0]
+        a, k = self.n_anchors, self.n_robots
+        i, j = self._idx["i"], self._idx["j"]
+        anchor_pair = (i < a) ^ (j < a)
+        s_idx = np.flatnonzero(anchor_pair)
+        anc = np.where(i[s_idx] < a, i[s_idx], j[s_idx])
+        rob = np.where(i[s_idx] < a, j[s_idx], i[s_idx]) - a
+        centre = self.anchors.mean(axis=0)
+        ang = np.arange(k) * _GOLDEN
+        X = np.broadcast_to(
+            centre + 0.25 * self.scale * np.column_stack([np.cos(ang), np.sin(ang)]), (B, k, 2)
+        ).copy()
+        if s_idx.size == 0:
+            return X
+        d = distances[:, s_idx]
+        w = np.isfinite(d).astype(float)
+        d = np.where(w > 0, d, 0.0)
+        Aa = self.anchors[anc] - centre  # centred for conditioning
+        phi = np.column_stack([-2.0 * Aa, np.ones(s_idx.size)])  # (p, 3)
+        y = d**2 - np.sum(Aa**2, axis=1)  # (B, p)
+        outer = (phi[:, :, None] * phi[:, None, :]).reshape(-1, 9)  # (p, 9)
+        inc = sp.csr_matrix(
+            (np.ones(s_idx.size), (np.arange(s_idx.size), rob)), shape=(s_idx.size, k)
+        )
+        # N[b, r] = sum_s w_bs phi_s phi_s^T over anchor pairs s of robot r
+        N9 = np.empty((B, k, 9))
+        rhs = np.empty((B, k, 3))
+        for c in range(9):  # 9 sparse products, independent of B (no loop over the batch)
+            N9[:, :, c] = (inc.T @ (w * outer[:, c]).T).T
+        for c in range(3):
+            rhs[:, :, c] = (inc.T @ (w * y * phi[:, c]).T).T
+        N = N9.reshape(B, k, 3, 3)
+        count = (inc.T @ w.T).T  # (B, k)
+        det = np.linalg.det(N)
+        trace = np.trace(N, axis1=-2, axis2=-1)
+        good = (count >= 3) & (np.abs(det) > 1e-12 * np.maximum(trace, 1e-300) ** 3)
+        if np.any(good):
+            sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
+            X[good] = sol[:, :2] + centre
+        return X
+
+    # ------------------------------------------------------------------ solve
+
+    def solve(
+        self,
+        distances: ArrayLike,
+        x0: ArrayLike | None = None,
+        *,
+        method: Method = "gauss-newton",
+        max_iter: int = 50,
+        tol: float = 1e-10,
+        loss: Loss = "linear",
+        huber_delta: float | None = None,
+        covariance: bool | None = None,
+        two_phase: bool = True,
+    ) -> LocalizationResult:
+        """Solve the range equations for every problem of a batch.
+
+        Parameters
+        ----------
+        distances : array_like, shape (..., m)
+            Measured ranges (metres), NaN = not measured. Must be >= 0 where finite.
+        x0 : array_like, shape (k, 2) or (..., k, 2), optional
+            Start (warm start from the previous sample, or the paper's ``ones``); broadcast
+            over the batch. None: :meth:`initial_guess`.
+        method : {"gauss-newton", "levenberg-marquardt"}
+            See the module notes (Gauss–Newton is safeguarded by LM damping).
+        max_iter : int
+            Maximum number of iterations per problem.
+        tol : float
+            Step tolerance, relative to ``1 + ||x||_inf``.
+        loss : {"linear", "huber"}
+            Least squares, or Huber's robust loss by IRLS.
+        huber_delta : float, optional
+            Huber threshold (metres); default a robust per-problem scale estimate.
+        covariance : bool, optional
+            Compute the ``(2k, 2k)`` covariance. Default: True on the dense path, False on
+            the sparse path.
+        two_phase : bool
+            Run the squared-range phase first (default). Warm-started callers close to the
+            solution may pass False to save its iterations.
+
+        Returns
+        -------
+        LocalizationResult
+
+        Raises
+        ------
+        DimensionError
+            Wrong shapes; negative or infinite ranges (the message gives the pair);
+            non-finite ``x0``; bad method, loss, tolerances.
+        """
+        D = np.asarray(distances, dtype=np.float64)
+        m, k = self.n_equations, self.n_robots
+        if D.ndim < 1 or D.shape[-1] != m:
+            raise DimensionError(
+                f"distances: expected shape (..., {m}) (one range per pair), received "
+                f"shape {D.shape}"
+            )
+        with np.errstate(invalid="ignore"):
+            bad = (D < 0) | np.isposinf(D)
+        if bad.any():
+            where = tuple(int(v) for v in np.argwhere(bad)[0])
+            s = where[-1]
+            raise DimensionError(
+                f"distances: expected ranges >= 0 (NaN = not measured), received {D[where]!r} "
+                f"at index {where}, pair {s} = {self.pairs[s].tolist()}"
+            )
+        if method not in ("gauss-newton", "levenberg-marquardt"):
+            raise DimensionError(
+                f"method: expected 'gauss-newton' or 'levenberg-marquardt', received {method!r}"
+            )
+        if loss not in ("linear", "huber"):
+            raise DimensionError(f"loss: expected 'linear' or 'huber', received {loss!r}")
+        if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+            raise DimensionError(f"max_iter: expected a positive integer, received {max_iter!r}")
+        if not (np.isfinite(tol) and tol > 0):
+            raise DimensionError(f"tol: expected a positive finite number, received {tol!r}")
+        if huber_delta is not None and not (np.isfinite(huber_delta) and huber_delta > 0):
+            raise DimensionError(
+                f"huber_delta: expected a positive finite number, received {huber_delta!r}"
+            )
+        batch_shape = D.shape[:-1]
+        Df = D.reshape(-1, m)
+        B = Df.shape[0]
+        if x0 is None:
+            X = self.initial_guess(Df)
+        else:
+            X0 = np.asarray(x0, dtype=np.float64)
+            if X0.ndim < 2 or X0.shape[-2:] != (k, 2):
+                raise DimensionError(
+                    f"x0: expected shape ({k}, 2) or (..., {k}, 2), received shape {X0.shape}"
+                )
+            check_finite(X0, "x0")
+            try:
+                X = np.broadcast_to(X0, (*batch_shape, k, 2)).reshape(B, k, 2).copy()
+            except ValueError:
+                raise DimensionError(
+                    f"x0: expected a shape broadcastable to {(*batch_shape, k, 2)}, received "
+                    f"{X0.shape}"
+                ) from None
+        measured = ~np.isnan(Df)
+        unloc = np.zeros((B, k), dtype=bool)
+        if measured.all():
+            W = np.ones((B, m))
+            Dz = Df
+            ambiguous = np.broadcast_to(self._static_ambiguous, (B, k)).copy()
+        else:
+            # dynamic structure: dropouts can leave robots undetermined
+            W = measured.astype(np.float64)
+            Dz = np.where(measured, Df, 0.0)
+            deg = self._degrees(measured)
+            ambiguous = deg == 2
+            unloc |= deg < 2
+            unloc |= self._disconnected(measured)
+
+        use_dense = self.solver == "dense"
+        iters = np.zeros(B, dtype=np.int_)
+        if two_phase:
+            X, iters, _ = self._iterate(
+                X, Dz, W, method, max_iter, _PHASE1_TOL, None, use_dense, squared=True
+            )
+        X, it1, conv = self._iterate(X, Dz, W, method, max_iter, tol, None, use_dense)
+        iters = iters + it1
+        if loss == "huber":
+            _, dist = self._geometry(X)
+            r = np.abs(dist - Dz)
+            if huber_delta is None:
+                rr = np.where(measured, r, np.nan)
+                with np.errstate(all="ignore"):
+                    med = np.nanmedian(np.where(np.all(~measured, axis=1)[:, None], 0, rr), 1)
+                delta = np.maximum(1.345 * 1.4826 * med, 1e-9 * self.scale)
+            else:
+                delta = np.full(B, float(huber_delta))
+            X, it2, conv = self._iterate(X, Dz, W, method, max_iter, tol, delta, use_dense)
+            iters = iters + it2
+
+        diff, dist = self._geometry(X)
+        res = np.where(measured, dist - Dz, 0.0)
+        n_meas = np.maximum(measured.sum(axis=1), 1)
+        rms = np.sqrt(np.sum(res**2, axis=1) / n_meas)
+
+        want_cov = use_dense if covariance is None else bool(covariance)
+        cov: FloatArray | None = None
+        u = self._units(diff, dist)
+        if use_dense:
+            J = self._dense_jacobian(u)
+            JwT = (J * W[..., None]).transpose(0, 2, 1)
+            evals, evecs = np.linalg.eigh(JwT @ J)
+            small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300  # (B, 2k)
+            if small.any():
+                nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
+                unloc |= nullw > 1e-6
+            if want_cov:
+                inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+                cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
+        elif want_cov:
+            cov = self._sparse_covariance(u, W, unloc)
+
+        any_unloc = unloc.any()
+        if any_unloc:
+            conv = conv & ~unloc.any(axis=1)
+            X[unloc] = np.nan
+        if cov is not None and any_unloc:
+            mask2 = np.repeat(unloc, 2, axis=1)
+            cov[mask2[:, :, None] | mask2[:, None, :]] = np.nan
+        ambiguous &= ~unloc
+        return LocalizationResult(
+            positions=X.reshape(*batch_shape, k, 2),
+            covariance=None if cov is None else cov.reshape(*batch_shape, 2 * k, 2 * k),
+            iterations=iters.reshape(batch_shape),
+            converged=conv.reshape(batch_shape),
+            residual_rms=rms.reshape(batch_shape),
+            unlocalizable=unloc.reshape(*batch_shape, k),
+            ambiguous=ambiguous.reshape(*batch_shape, k),
+            method=method,
+            solver=self.solver,
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _degrees(self, measured: BoolArray) -> NDArray[np.int_]:
+        """Distinct measured partners per robot, (B, k)."""
+        edge_ok = (self._emap @ measured.T.astype(float)) > 0  # (E, B)
+        return np.rint((self._inc @ edge_ok.astype(float)).T).astype(np.int_)
+
+    def _disconnected(self, measured: BoolArray) -> BoolArray:
+        """Robots without a measured path to an anchor, (B, k), one graph call for the batch."""
+        B = measured.shape[0]
+        a, k = self.n_anchors, self.n_robots
+        n = a + k
+        b, s = np.nonzero(measured)
+        rows = b * n + self._idx["i"][s]
+        cols = b * n + self._idx["j"][s]
+        # join every problem's anchors to its anchor 0
+        ab = np.repeat(np.arange(B), max(a - 1, 0))
+        arow = ab * n
+        acol = ab * n + np.tile(np.arange(1, a), B)
+        g = sp.csr_matrix(
+            (
+                np.ones(rows.size + arow.size),
+                (np.concatenate([rows, arow]), np.concatenate([cols, acol])),
+            ),
+            shape=(B * n, B * n),
+        )
+        _, labels = connected_components(g, directed=False)
+        lab = labels.reshape(B, n)
+        return lab[:, a:] != lab[:, :1]
+
+    def _cost(
+        self,
+        X: FloatArray,
+        Dz: FloatArray,
+        W: FloatArray,
+        delta: FloatArray | None,
+        squared: bool = False,
+    ) -> FloatArray:
+        _, dist = self._geometry(X)
+        if squared:
+            r = dist * dist - Dz * Dz
+            return 0.5 * np.sum(W * r * r, axis=1)
+        r = dist - Dz
+        if delta is None:
+            return 0.5 * np.sum(W * r * r, axis=1)
+        ar = np.abs(r)
+        dl = delta[:, None]
+        rho = np.where(ar <= dl, 0.5 * r * r, dl * ar - 0.5 * dl * dl)
+        return np.sum(W * rho, axis=1)
+
+    def _iterate(
+        self,
+        X: FloatArray,
+        Dz: FloatArray,
+        W: FloatArray,
+        method: str,
+        max_iter: int,
+        tol: float,
+        delta: FloatArray | None,
+        dense: bool,
+        squared: bool = False,
+    ) -> tuple[FloatArray, NDArray[np.int_], BoolArray]:
+        """Damped Gauss-Newton on the active problems; returns positions, iterations, done."""
+        B = X.shape[0]
+        k = self.n_robots
+        n = 2 * k
+        iters = np.zeros(B, dtype=np.int_)
+        conv = np.zeros(B, dtype=bool)
+        gn = method == "gauss-newton"
+        lam = np.full(B, 0.0 if gn else _LAMBDA_START_LM)
+        act = np.arange(B)
+        cost = self._cost(X, Dz, W, delta, squared)
+        diag_idx = np.arange(n)
+        gscale = 1e-15 * (self.scale**3 if squared else self.scale)
+        cfloor = (1e-15 * (self.scale**2 if squared else self.scale)) ** 2
+        Xa, Da, Wa, da = X, Dz, W, delta
+        for _ in range(max_iter):
+            Ba = act.size
+            diff, dist = self._geometry(Xa)
+            if squared:
+                r = dist * dist - Da * Da
+                u = 2.0 * diff
+            else:
+                r = dist - Da
+                u = self._units(diff, dist)
+            w = Wa if da is None else Wa * np.minimum(1.0, da[:, None] / (np.abs(r) + 1e-300))
+            la = lam[act]
+            if dense:
+                J = self._dense_jacobian(u)
+                JwT = (J * w[..., None]).transpose(0, 2, 1)
+                H = JwT @ J
+                g = (JwT @ r[..., None])[..., 0]
+                dg = H[:, diag_idx, diag_idx]
+                floor = 1e-12 * dg.max(axis=1, keepdims=True) + 1e-300
+                Hd = H.copy()
+                Hd[:, diag_idx, diag_idx] += la[:, None] * dg + floor * (1.0 + la[:, None])
+                step = -np.linalg.solve(Hd, g[..., None])[..., 0]
+                Hstep = (H @ step[..., None])[..., 0]
+            else:
+                Js = self._sparse_jacobian(u)
+                Jw = sp.diags(w.ravel()) @ Js
+                Hs = (Js.T @ Jw).tocsc()
+                g = (Jw.T @ r.ravel()).reshape(Ba, n)
+                dg = Hs.diagonal().reshape(Ba, n)
+                floor = 1e-12 * dg.max(axis=1, keepdims=True) + 1e-300
+                add = (la[:, None] * dg + floor * (1.0 + la[:, None])).ravel()
+                Hd = (Hs + sp.diags(add)).tocsc()
+                step = -np.asarray(spla.spsolve(Hd, g.ravel())).reshape(Ba, n)
+                Hstep = (Hs @ step.ravel()).reshape(Ba, n)
+            ca = cost[act]
+            pred = -(g * step).sum(axis=1) - 0.5 * (step * Hstep).sum(axis=1)
+            Xn = Xa + step.reshape(Ba, k, 2)
+            cn = self._cost(Xn, Da, Wa, da, squared)
+            # ties at the rounding floor of the cost count as success (_COST_RTOL)
+            ok = cn <= ca * (1.0 + _COST_RTOL)  # False for NaN
+            iters[act] += 1
+            Xa = np.where(ok[:, None, None], Xn, Xa)
+            ca = np.where(ok, cn, ca)
+            if gn:
+                lam_new = np.where(
+                    ok, np.where(la > 1e-9, 0.1 * la, 0.0), np.maximum(10.0 * la, _LAMBDA_START_LM)
+                )
+            else:
+                lam_new = np.where(ok, np.maximum(0.1 * la, 1e-12), 10.0 * la)
+            xnorm = np.abs(Xa).reshape(Ba, -1).max(axis=1)
+            snorm = np.abs(step).max(axis=1)
+            done = (ok & (snorm <= tol * (1.0 + xnorm))) | (np.abs(g).max(axis=1) <= gscale)
+            done |= ~ok & (pred <= _COST_RTOL * ca + 1e-300) & (la < 1e3)
+            done |= ca <= cfloor
+            stop = done | (lam_new > _LAMBDA_MAX)
+            # write back the active problems
+            X[act] = Xa
+            cost[act] = ca
+            lam[act] = lam_new
+            conv[act] = done
+            if stop.all():
+                break
+            if stop.any():
+                keep = ~stop
+                act = act[keep]
+                Xa, Da, Wa = Xa[keep], Da[keep], Wa[keep]
+                da = None if da is None else da[keep]
+        return X, iters, conv
+
+    def _sparse_covariance(self, u: FloatArray, W: FloatArray, unloc: BoolArray) -> FloatArray:
+        B = u.shape[0]
+        n = 2 * self.n_robots
+        Js = self._sparse_jacobian(u)
+        Hs = (Js.T @ (sp.diags(W.ravel()) @ Js)).toarray()
+        cov = np.empty((B, n, n))
+        Hb = np.stack([Hs[b * n : (b + 1) * n, b * n : (b + 1) * n] for b in range(B)])
+        mask2 = np.repeat(unloc, 2, axis=1)
+        diag_idx = np.arange(n)
+        Hb[mask2[:, :, None] | mask2[:, None, :]] = 0.0
+        Hb[:, diag_idx, diag_idx] += mask2
+        cov[:] = np.linalg.inv(Hb)
+        return cov
+
+
+def localize(
+    anchors: ArrayLike,
+    pairs: ArrayLike,
+    distances: ArrayLike,
+    x0: ArrayLike | None = None,
+    *,
+    method: Method = "gauss-newton",
+    max_iter: int = 50,
+    tol: float = 1e-10,
+    loss: Loss = "linear",
+    huber_delta: float | None = None,
+    solver: Literal["auto", "dense", "sparse"] = "auto",
+    covariance: bool | None = None,
+    two_phase: bool = True,
+) -> LocalizationResult:
+    """Estimate robot positions from ranges, batched (paper §5.3, SPEC §2 item 13).
+
+    Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` over the robot positions with
+    safeguarded Gauss–Newton or Levenberg–Marquardt, for all problems of the batch at
+    once (see the module notes for the algorithm, the handling of coincident nodes, the
+    dense/sparse switch and the flags). For repeated calls with the same anchors and pairs,
+    build a :class:`LocalizationProblem` once and call its ``solve``.
+
+    Parameters
+    ----------
+    anchors : array_like, shape (a, 2)
+        Anchor (beacon) positions, at least 3 non-collinear.
+    pairs : array_like of int, shape (m, 2)
+        Node indices into ``[anchors..., robots...]``, one row per range equation. The
+        paper's 12 equations: :func:`coopdiag.paper_pairs`.
+    distances : array_like, shape (..., m)
+        Measured ranges, any leading batch shape; NaN = not measured (dropout).
+    x0 : array_like, shape (k, 2) or (..., k, 2), optional
+        Start, e.g. ``np.ones((3, 2))`` (the paper's) or the previous solution. None: a
+        deterministic start from the anchor ranges (linearized trilateration).
+    method : {"gauss-newton", "levenberg-marquardt"}
+    max_iter : int
+    tol : float
+        Step tolerance relative to ``1 + ||x||_inf``.
+    loss : {"linear", "huber"}
+        Least squares or the Huber robust loss (IRLS) against NLOS outliers.
+    huber_delta : float, optional
+        Huber threshold in metres (default: robust per-problem scale estimate).
+    solver : {"auto", "dense", "sparse"}
+        Normal-equation solver; auto = dense up to :data:`DENSE_MAX_ROBOTS` robots.
+    covariance : bool, optional
+        Compute the covariance (default: dense path only).
+    two_phase : bool
+        First minimize the squared-range residuals (wide basin), then the range residuals
+        (default True; see the module notes).
+
+    Returns
+    -------
+    LocalizationResult
+        positions (..., k, 2), covariance (..., 2k, 2k) for unit range variance,
+        iterations, converged (...,), residual_rms (...,), unlocalizable (..., k) bool
+        mask, ambiguous (..., k) bool mask.
+
+    Raises
+    ------
+    DimensionError
+        Malformed input, negative or infinite ranges, a pair naming no node, a self-pair
+        or an anchor-anchor pair.
+    DegenerateGeometryError
+        Fewer than 3 anchors, or all anchors collinear/coincident.
+    NotLocalizableError
+        Fewer equations than unknowns, a robot with no path to any anchor (or too few
+        partners), a rank-deficient range Jacobian at generic positions.
+    """
+    x0_arr = None if x0 is None else np.asarray(x0, dtype=np.float64)
+    n_robots = None
+    if x0_arr is not None and x0_arr.ndim >= 2:
+        n_robots = int(x0_arr.shape[-2])
+    problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver)
+    return problem.solve(
+        distances,
+        x0_arr,
+        method=method,
+        max_iter=max_iter,
+        tol=tol,
+        loss=loss,
+        huber_delta=huber_delta,
+        covariance=covariance,
+        two_phase=two_phase,
+    )
+
+
+def crlb(
+    anchors: ArrayLike, positions: ArrayLike, pairs: ArrayLike, sigma: float | ArrayLike
+) -> FloatArray:
+    """Cramér–Rao lower bound on each robot's position RMSE (metres).
+
+    The Fisher information of independent Gaussian ranges is ``F = J^T diag(1/sigma^2) J``
+    (J the range Jacobian at the true positions); the bound on robot r's RMSE is
+    ``sqrt(trace([F^{-1}]_rr))`` over its 2x2 block. For one robot and anchors in unit
+    directions ``u_s``: ``F = sum_s u_s u_s^T / sigma^2``.
+
+    Parameters
+    ----------
+    anchors : array_like, shape (a, 2)
+    positions : array_like, shape (k, 2)
+        True robot positions.
+    pairs : array_like of int, shape (m, 2)
+        As in :func:`localize`.
+    sigma : float or array_like, shape (m,)
+        Range noise standard deviation (per pair, e.g. sigma/sqrt(2) for two-way averaged
+        ranges).
+
+    Returns
+    -------
+    ndarray, shape (k,)
+
+    Raises
+    ------
+    DimensionError
+        Malformed input, sigma not positive and finite.
+    NotLocalizableError
+        The Fisher information is singular: the message names the robots.
+    """
+    A = as_matrix(anchors, "anchors", cols=2)
+    X = as_matrix(positions, "positions", cols=2)
+    k = X.shape[0]
+    P, _ = validate_pairs(pairs, A.shape[0], k)
+    sig = np.asarray(sigma, dtype=np.float64)
+    if sig.ndim == 0:
+        sig = np.full(P.shape[0], float(sig))
+    if sig.shape != (P.shape[0],) or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+        raise DimensionError(
+            f"sigma: expected a positive finite scalar or ({P.shape[0]},) array, received "
+            f"{np.asarray(sigma)!r}"
+        )
+    J = range_jacobian(A, X, P, fallback=False)
+    Jw = J / sig[:, None]
+    F = Jw.T @ Jw
+    evals, evecs = np.linalg.eigh(F)
+    small = evals <= NULL_RTOL * max(evals[-1], 1e-300)
+    if np.any(small):
+        rank = int(np.sum(~small))
+        bad = null_space_robots(Jw, rank, k)
+        names = ", ".join(robot_name(r, A.shape[0]) for r in bad)
+        raise NotLocalizableError(
+            f"positions/pairs: expected a non-singular Fisher information, received rank "
+            f"{rank} of {2 * k}; not determined: {names}"
+        )
+    cov = (evecs / evals) @ evecs.T
+    blocks = np.diagonal(cov).reshape(k, 2).sum(axis=1)
+    return np.sqrt(blocks)
