@@ -1,1 +1,57 @@
-"""coopdiag.observers."""
+"""Observers: unknown-input observer (16)–(17), fast adaptive fault estimation (19)–(23).
+
+``design_uio`` / ``design_fafe`` for LTI models, ``design_robot_observer`` for an LPV robot
+(scheduled UIO gain, ``F(φ)``), the online equations (``observer_rhs``, ``step_rk4``), and
+baselines (Luenberger observer, conventional adaptive estimator). cvxpy is imported only in
+:mod:`coopdiag.observers.lmi`.
+"""
+
+from coopdiag.observers.fafe import FAFEDesign, design_fafe, xi_matrix
+from coopdiag.observers.online import (
+    OnlineForm,
+    StepSizeError,
+    check_step_size,
+    initial_state,
+    observer_outputs,
+    observer_rhs,
+    online_form,
+    rk4_amplification,
+    step_rk4,
+)
+from coopdiag.observers.robot import (
+    ObserverConditions,
+    RobotObserverDesign,
+    design_robot_observer,
+    observer_conditions,
+)
+from coopdiag.observers.uio import (
+    UIOConditions,
+    UIODesign,
+    design_uio,
+    invariant_zeros,
+    uio_conditions,
+)
+
+__all__ = [
+    "FAFEDesign",
+    "ObserverConditions",
+    "OnlineForm",
+    "RobotObserverDesign",
+    "StepSizeError",
+    "UIOConditions",
+    "UIODesign",
+    "check_step_size",
+    "design_fafe",
+    "design_robot_observer",
+    "design_uio",
+    "initial_state",
+    "invariant_zeros",
+    "observer_conditions",
+    "observer_outputs",
+    "observer_rhs",
+    "online_form",
+    "rk4_amplification",
+    "step_rk4",
+    "uio_conditions",
+    "xi_matrix",
+]

@@ -1,0 +1,604 @@
+"""UIO + FAFE for an LPV robot such as :class:`coopdiag.Omni3` (SPEC §2 items 5–9).
+
+The robot is ``ẋ = A(φ̇) x + B(φ)(u + f) + D_x d`` with ``A(φ̇) = A0 + φ̇ A1``,
+``B(φ) = B0 + cos φ Bc + sin φ Bs`` and additive actuator faults (``F_x = B(φ)``).
+
+Design (:func:`design_robot_observer`):
+
+1. existence checks (:func:`observer_conditions`): the UIO conditions at every ``φ̇`` of the
+   verification grid, ``φ`` and ``φ̇`` measured directly (the scheduling uses the measured
+   values), ``E A1`` in the row space of ``C`` (so ``M`` can be held constant),
+   ``rank(C E B(φ)) = r`` on the φ grid;
+2. ``M_d`` = the LTI UIO at ``φ̇ = 0`` (:func:`~coopdiag.observers.uio.design_uio` with
+   ``decay``/``poles``), then ``K1(φ̇) = K1_0 + φ̇ K1_1`` with ``K1_1 = E A1 C⁺`` so that
+   ``M = E A(φ̇) − K1(φ̇) C = M_d`` for every ``φ̇`` and ``P_y(φ̇) = Py0 + φ̇ Py1`` with
+   ``Py0 = K1_0 − M L_y``, ``Py1 = K1_1`` (SPEC §2 item 6);
+3. the FAFE LMI with ``F(φ) = F0 + cos φ F1 + sin φ F2`` imposed at ``n_phi`` equally spaced
+   headings with a common ``P`` and ``G`` (``Ξ`` does not depend on ``φ̇`` since ``M`` is
+   constant);
+4. a-posteriori check on a dense ``verify_n_phi × verify_n_phidot`` grid over
+   ``[0, 2π) × [−φ̇_max, φ̇_max]``, with ``M(φ̇)`` recomputed from the scheduled gain:
+   ``margin`` = the largest eigenvalue of ``Ξ``, ``eta`` = the largest
+   ``‖(E B(φ))ᵀP − F(φ)C‖₂``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag._validation import as_matrix, svd_rank
+from coopdiag.errors import (
+    CoopdiagError,
+    DimensionError,
+    InfeasibleLMIError,
+    MissingMeasurementError,
+    UIOConditionError,
+)
+from coopdiag.observers.fafe import (
+    DEFAULT_ETA_TOL,
+    _a_posteriori,
+    _positive,
+    fafe_structure,
+    xi_matrix,
+)
+from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
+from coopdiag.observers.uio import UIODesign, design_uio, uio_conditions
+
+__all__ = [
+    "ObserverConditions",
+    "RobotModel",
+    "RobotObserverDesign",
+    "design_robot_observer",
+    "observer_conditions",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+class RobotModel(Protocol):
+    """What the robot observer needs from a model (``Omni3`` has all of it)."""
+
+    n_states: int
+    n_inputs: int
+    phi_index: int
+    phidot_index: int
+
+    @property
+    def Dx(self) -> FloatArray: ...
+
+    def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
+
+    def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+
+@dataclass(frozen=True)
+class RobotObserverDesign:
+    """UIO (16)–(17) + scheduled FAFE (19)–(23) for an LPV robot.
+
+    Field names and the online equations are the contract with the simulation engine
+    (see :func:`coopdiag.observers.online.observer_rhs`).
+
+    Attributes
+    ----------
+    C : ndarray, shape (p, n)
+        Output matrix.
+    E, Ly, M : ndarray
+        ``E = I + L_y C``, ``L_y = −D_x (C D_x)⁺``, ``M`` constant Hurwitz.
+    Py0, Py1 : ndarray, shape (n, p)
+        ``P_y(φ̇) = Py0 + φ̇ Py1``.
+    EB0, EBc, EBs : ndarray, shape (n, r)
+        ``E B(φ) = EB0 + cos φ EBc + sin φ EBs`` (= ``N(φ) = E F_x(φ)``).
+    F0, F1, F2 : ndarray, shape (r, p)
+        ``F(φ) = F0 + cos φ F1 + sin φ F2``.
+    P : ndarray, shape (n, n)
+        Common Lyapunov matrix, ``P ⪰ I``.
+    G : ndarray, shape (r, r)
+        Theorem 2's G.
+    sigma, mu : float
+        Theorem 2's scalars (``σ`` is also the law's).
+    eta : float
+        Largest ``‖(E B(φ))ᵀP − F(φ)C‖₂`` on the verification grid.
+    margin : float
+        Largest eigenvalue of ``Ξ`` on the verification grid (< 0 holds).
+    solve_time : float
+        Solver time of the FAFE LMI (s), as reported by the solver.
+    phi_output, phidot_output : int
+        Entries of ``y`` that carry ``φ`` and ``φ̇``.
+    checks : dict
+        Conditions and numbers (see :func:`observer_conditions`), solver, grid sizes.
+    uio : UIODesign
+        The LTI UIO at ``φ̇ = 0`` (``B`` at ``φ = 0``) it was built from.
+    """
+
+    C: FloatArray
+    E: FloatArray
+    Ly: FloatArray
+    M: FloatArray
+    Py0: FloatArray
+    Py1: FloatArray
+    EB0: FloatArray
+    EBc: FloatArray
+    EBs: FloatArray
+    F0: FloatArray
+    F1: FloatArray
+    F2: FloatArray
+    P: FloatArray
+    G: FloatArray
+    sigma: float
+    mu: float
+    eta: float
+    margin: float
+    solve_time: float
+    phi_output: int
+    phidot_output: int
+    checks: dict[str, Any] = field(repr=False)
+    uio: UIODesign = field(repr=False)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states n."""
+        return int(self.M.shape[0])
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs p."""
+        return int(self.C.shape[0])
+
+    @property
+    def n_faults(self) -> int:
+        """Number of faults r (= inputs)."""
+        return int(self.EB0.shape[1])
+
+    def F(self, phi: float) -> FloatArray:
+        """The scheduled gain ``F(φ)``, shape (r, p)."""
+        return self.F0 + np.cos(phi) * self.F1 + np.sin(phi) * self.F2
+
+    def EB(self, phi: float) -> FloatArray:
+        """``E B(φ)``, shape (n, r)."""
+        return self.EB0 + np.cos(phi) * self.EBc + np.sin(phi) * self.EBs
+
+    def Py(self, phidot: float) -> FloatArray:
+        """``P_y(φ̇)``, shape (n, p)."""
+        return self.Py0 + phidot * self.Py1
+
+    def K1(self, phidot: float) -> FloatArray:
+        """The scheduled UIO gain ``K1(φ̇) = P_y(φ̇) + M L_y``, shape (n, p)."""
+        return self.Py(phidot) + self.M @ self.Ly
+
+
+@dataclass(frozen=True)
+class ObserverConditions:
+    """Which UIO/FAFE conditions hold for a robot and an output matrix, and why.
+
+    Attributes
+    ----------
+    C : ndarray, shape (p, n)
+        The output matrix examined.
+    holds : dict
+        Condition name -> bool (in the order checked).
+    values : dict
+        Named numbers (ranks, zeros, residuals, margin, eta, solve time).
+    reasons : tuple of str
+        One sentence per failed condition, with the numbers and what would fix it.
+    uio_exists, fafe_exists : bool
+        Whether the UIO, and the whole UIO + FAFE design, exist.
+    margin, eta, solve_time : float or None
+        From the FAFE design when it was attempted (None otherwise).
+    """
+
+    C: FloatArray
+    holds: dict[str, bool]
+    values: dict[str, Any]
+    reasons: tuple[str, ...]
+    uio_exists: bool
+    fafe_exists: bool
+    margin: float | None = None
+    eta: float | None = None
+    solve_time: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-friendly summary (for the CLI ``analyze`` command).
+
+        Returns
+        -------
+        dict
+            ``holds``, ``values`` (floats, ints, bools, strings), ``reasons``,
+            ``uio_exists``, ``fafe_exists``, ``margin``, ``eta``, ``solve_time_s``.
+        """
+        def clean(v: Any) -> Any:
+            if isinstance(v, (bool, np.bool_)):
+                return bool(v)
+            if isinstance(v, (int, np.integer)):
+                return int(v)
+            if isinstance(v, (float, np.floating)):
+                f = float(v)
+                return f if np.isfinite(f) else str(f)
+            return str(v)
+
+        return {
+            "C": self.C.tolist(),
+            "holds": {k: bool(v) for k, v in self.holds.items()},
+            "values": {k: clean(v) for k, v in self.values.items()},
+            "reasons": list(self.reasons),
+            "uio_exists": self.uio_exists,
+            "fafe_exists": self.fafe_exists,
+            "margin": self.margin,
+            "eta": self.eta,
+            "solve_time_s": self.solve_time,
+        }
+
+
+def _direct_output(C: FloatArray, state: int) -> int | None:
+    """Index of a row of C equal to the unit vector of ``state`` (to 1e-12), else None."""
+    target = np.zeros(C.shape[1])
+    target[state] = 1.0
+    for i, row in enumerate(C):
+        if np.max(np.abs(row - target)) <= 1e-12:
+            return i
+    return None
+
+
+def _state_names(model: Any, n: int) -> list[str]:
+    names = getattr(model, "state_names", None)
+    return list(names) if names is not None and len(names) == n else [f"x[{i}]" for i in range(n)]
+
+
+def _validate_model(model: Any) -> tuple[FloatArray, ...]:
+    for attr in ("A_parts", "B_affine", "Dx", "phi_index", "phidot_index", "n_states"):
+        if not hasattr(model, attr):
+            raise DimensionError(
+                f"model: expected a robot with A_parts(), B_affine(), Dx, phi_index, "
+                f"phidot_index, n_states (like coopdiag.Omni3); {type(model).__name__} has "
+                f"no {attr!r}"
+            )
+    n = int(model.n_states)
+    A0, A1 = model.A_parts()
+    A0 = as_matrix(A0, "A0", rows=n, cols=n)
+    A1 = as_matrix(A1, "A1", rows=n, cols=n)
+    B0, Bc, Bs = (as_matrix(b, name, rows=n) for b, name in zip(model.B_affine(),
+                                                              ("B0", "Bc", "Bs"), strict=True))
+    Dx = as_matrix(model.Dx, "Dx", rows=n)
+    return A0, A1, B0, Bc, Bs, Dx
+
+
+def _structure(
+    model: Any,
+    C: FloatArray,
+    n_phi: int,
+    phidot_max: float,
+    n_phidot: int,
+) -> tuple[dict[str, bool], dict[str, Any], list[str], list[str], dict[str, Any]]:
+    """Evaluate every condition; return holds, values, reasons, failure kinds, extras."""
+    A0, A1, B0, Bc, Bs, Dx = _validate_model(model)
+    n = A0.shape[0]
+    names = _state_names(model, n)
+    holds: dict[str, bool] = {}
+    values: dict[str, Any] = {}
+    reasons: list[str] = []
+    kinds: list[str] = []  # "uio", "measurement", "schedule", "fafe"
+    extras: dict[str, Any] = {}
+
+    # 1. UIO conditions at each phidot of the grid (0 first)
+    phidots = np.unique(np.concatenate([[0.0], np.linspace(-phidot_max, phidot_max, n_phidot)]))
+    cond0 = uio_conditions(A0, C, Dx, state_names=names)
+    worst = cond0
+    worst_w = 0.0
+    for w in phidots:
+        cw = uio_conditions(A0 + w * A1, C, Dx, state_names=names)
+        if not cw.ok and worst.ok:
+            worst, worst_w = cw, float(w)
+    for k, v in worst.holds.items():
+        holds[k] = v
+    for k, v in cond0.values.items():
+        if k not in ("n", "p"):
+            values[k] = v
+    if not worst.ok:
+        kinds.append("uio")
+        where = "" if worst_w == 0.0 else f" (at phi_dot = {worst_w:g})"
+        reasons.extend(r + where for r in worst.reasons)
+    extras["cond0"] = cond0
+
+    # 2. scheduling variables measured directly
+    phi_out = _direct_output(C, int(model.phi_index))
+    phidot_out = _direct_output(C, int(model.phidot_index))
+    holds["phi and phi_dot measured"] = phi_out is not None and phidot_out is not None
+    values["phi_output"] = -1 if phi_out is None else phi_out
+    values["phidot_output"] = -1 if phidot_out is None else phidot_out
+    if phi_out is None or phidot_out is None:
+        kinds.append("measurement")
+        miss = [names[i] for i, o in ((model.phi_index, phi_out),
+                                      (model.phidot_index, phidot_out)) if o is None]
+        reasons.append(
+            f"the scheduling variable(s) {', '.join(miss)} are not measured directly (no row "
+            "of C is their unit vector): F(phi) and P_y(phi_dot) need them; "
+            + ("measure phi_dot with a gyro" if names[model.phidot_index] in miss else
+               "measure phi")
+        )
+    extras["phi_out"], extras["phidot_out"] = phi_out, phidot_out
+
+    # E and Ly (defined when the rank conditions hold)
+    E, Ly = cond0.E, cond0.Ly
+    r = B0.shape[1]
+    phis = 2 * np.pi * np.arange(n_phi) / n_phi
+    Bs_grid = [B0 + np.cos(f) * Bc + np.sin(f) * Bs for f in phis]
+    rank_CF = min(svd_rank(C @ Bk)[0] for Bk in Bs_grid)
+    values["rank(C F_x)"] = rank_CF
+    values["r"] = r
+    if E is not None:
+        # 3. M constant by scheduling: E A1 = K1_1 C solvable
+        K11 = E @ A1 @ np.linalg.pinv(C)
+        res = float(np.linalg.norm(K11 @ C - E @ A1, 2))
+        values["||E A1 - K1_1 C||"] = res
+        sched_ok = res <= 1e-9 * max(1.0, float(np.linalg.norm(A1, 2)))
+        holds["M constant (E A1 in row space of C)"] = sched_ok
+        if not sched_ok:
+            kinds.append("schedule")
+            reasons.append(
+                f"M cannot be held constant: E A1 is not in the row space of C (residual "
+                f"{res:.3g}); measure the states A1 acts on"
+            )
+        extras["K11"] = K11
+        # 4. structure of (19)
+        st = fafe_structure(C, [E @ Bk for Bk in Bs_grid],
+                            min(svd_rank(Bk)[0] for Bk in Bs_grid))
+        values["rank(C E F_x)"] = st["rank(C E F_x)"]
+        values["rank(F_x)"] = st["rank(F_x)"]
+        holds["rank(C E F_x) = r"] = bool(st["ok"])
+        if not st["ok"]:
+            kinds.append("fafe")
+            reasons.append(f"{st['reason']} (and rank(C F_x) = {rank_CF})")
+    else:
+        holds["M constant (E A1 in row space of C)"] = False
+        holds["rank(C E F_x) = r"] = False
+        if rank_CF < r:
+            kinds.append("fafe")
+            reasons.append(
+                f"rank(C F_x) = {rank_CF} < {r}: (19) cannot hold with these outputs; measure "
+                "the states the faults drive"
+            )
+    holds["rank(C F_x) = r"] = rank_CF >= r
+    extras["E"], extras["Ly"] = E, Ly
+    return holds, values, reasons, kinds, extras
+
+
+def _raise_for(kinds: list[str], reasons: list[str]) -> None:
+    msg = "robot observer (UIO (16)-(17) + FAFE (19)-(23)) cannot be built: " + " ".join(
+        r.rstrip(".") + "." for r in reasons
+    )
+    if "uio" in kinds or "schedule" in kinds:
+        raise UIOConditionError(msg)
+    if "measurement" in kinds:
+        raise MissingMeasurementError(msg)
+    raise InfeasibleLMIError(msg)
+
+
+def _check_grid_args(n_phi: int, phidot_max: float, verify_n_phi: int,
+                     verify_n_phidot: int) -> None:
+    for name, v, lo in (("n_phi", n_phi, 3), ("verify_n_phi", verify_n_phi, 3),
+                        ("verify_n_phidot", verify_n_phidot, 1)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+            raise DimensionError(f"{name}: expected an integer >= {lo}, received {v!r}")
+    if not (np.isfinite(phidot_max) and phidot_max >= 0):
+        raise DimensionError(
+            f"phidot_max: expected a finite number >= 0, received {phidot_max!r}"
+        )
+
+
+def design_robot_observer(
+    model: RobotModel,
+    C: ArrayLike,
+    *,
+    sigma: float = 2.0,
+    mu: float = 1.0,
+    decay: float = 0.5,
+    poles: ArrayLike | None = None,
+    n_phi: int = 24,
+    phidot_max: float = 10.0,
+    verify_n_phi: int = 361,
+    verify_n_phidot: int = 11,
+    offset: float = DEFAULT_OFFSET,
+    eta_tol: float = DEFAULT_ETA_TOL,
+    solver: str = DEFAULT_SOLVER,
+) -> RobotObserverDesign:
+    """Design the UIO + scheduled FAFE of a robot (module docstring, SPEC §2 items 5–9).
+
+    Parameters
+    ----------
+    model : robot
+        Exposes ``A_parts()``, ``B_affine()``, ``Dx``, ``phi_index``, ``phidot_index``,
+        ``n_states``, ``n_inputs`` (e.g. :class:`coopdiag.Omni3`).
+    C : array_like, shape (p, n)
+        Output matrix; must measure ``φ`` and ``φ̇`` directly (unit rows).
+    sigma, mu : float
+        Theorem 2's scalars.
+    decay : float
+        Decay rate of the default UIO gain at ``φ̇ = 0`` (``M_d``).
+    poles : array_like, optional
+        Eigenvalues of ``M_d`` by pole placement instead.
+    n_phi : int
+        Headings at which the LMIs are imposed.
+    phidot_max : float
+        Range ``[−φ̇_max, φ̇_max]`` of the UIO checks and the a-posteriori check (rad/s).
+    verify_n_phi, verify_n_phidot : int
+        Dense verification grid sizes.
+    offset : float
+        Solver strictness offset.
+    eta_tol : float
+        Largest accepted a-posteriori ``η``.
+    solver : str
+        cvxpy solver (default ``"CLARABEL"``).
+
+    Returns
+    -------
+    RobotObserverDesign
+
+    Raises
+    ------
+    UIOConditionError
+        A UIO condition fails at some ``φ̇`` of the grid (e.g. the paper's outputs: invariant
+        zeros at s = 0 from the unmeasured position), or ``M`` cannot be held constant. The
+        message lists every failed condition, FAFE's included.
+    MissingMeasurementError
+        ``φ`` or ``φ̇`` is not measured (and the UIO conditions hold).
+    InfeasibleLMIError
+        ``rank(C E F_x) < r``, a certified infeasible LMI, or a failed a-posteriori check.
+    SolverError
+        The solver failed or returned an inaccurate status.
+    DimensionError
+        Bad shapes or parameters.
+    """
+    A0, A1, B0, Bc, Bs, Dx = _validate_model(model)
+    n = A0.shape[0]
+    C_ = as_matrix(C, "C", cols=n)
+    s = _positive(sigma, "sigma")
+    m_ = _positive(mu, "mu")
+    _check_grid_args(n_phi, phidot_max, verify_n_phi, verify_n_phidot)
+    holds, values, reasons, kinds, ex = _structure(model, C_, n_phi, phidot_max,
+                                                   verify_n_phidot)
+    if kinds:
+        _raise_for(kinds, reasons)
+    uio = design_uio(A0, C_, Dx, B=B0 + Bc, poles=poles, decay=decay)
+    E, Ly, M = uio.E, uio.Ly, uio.M
+    K11 = ex["K11"]
+    Py0 = uio.Py
+    Py1 = K11
+    EB0, EBc, EBs = E @ B0, E @ Bc, E @ Bs
+    phis = 2 * np.pi * np.arange(n_phi) / n_phi
+    Ns = [EB0 + np.cos(f) * EBc + np.sin(f) * EBs for f in phis]
+    W = np.stack([np.ones(n_phi), np.cos(phis), np.sin(phis)], axis=1)
+    sol = solve_fafe([M] * n_phi, Ns, W, C_, sigma=s, mu=m_, offset=offset, solver=solver)
+    F0, F1, F2 = sol.F_parts
+    design = RobotObserverDesign(
+        C=C_, E=E, Ly=Ly, M=M, Py0=Py0, Py1=Py1, EB0=EB0, EBc=EBc, EBs=EBs,
+        F0=F0, F1=F1, F2=F2, P=sol.P, G=sol.G, sigma=s, mu=m_, eta=np.nan, margin=np.nan,
+        solve_time=sol.solve_time, phi_output=int(ex["phi_out"]),
+        phidot_output=int(ex["phidot_out"]), checks={}, uio=uio,
+    )
+    t0 = time.perf_counter()
+    ver = _verify_design(design, A0, A1, phidot_max, verify_n_phi, verify_n_phidot)
+    checks: dict[str, Any] = dict(holds)
+    checks.update(values)
+    checks.update(uio.checks)
+    checks.update(ver)
+    checks.update(
+        solver=sol.solver, status=sol.status, eta_solver=sol.eta, wall_time_s=sol.wall_time,
+        verify_time_s=time.perf_counter() - t0, offset=offset, n_phi=n_phi,
+        phidot_max=float(phidot_max), verify_grid=f"{verify_n_phi} x {verify_n_phidot}",
+        min_eig_P=float(np.min(np.linalg.eigvalsh(sol.P))),
+        min_eig_G=float(np.min(np.linalg.eigvalsh(sol.G))),
+    )
+    _a_posteriori(ver["margin"], ver["eta"], float(eta_tol),
+                  min(checks["min_eig_P"], checks["min_eig_G"]))
+    return _replace(design, eta=ver["eta"], margin=ver["margin"], checks=checks)
+
+
+def _replace(d: RobotObserverDesign, **kw: Any) -> RobotObserverDesign:
+    from dataclasses import replace
+
+    return replace(d, **kw)
+
+
+def _verify_design(
+    d: RobotObserverDesign, A0: FloatArray, A1: FloatArray, phidot_max: float,
+    n_phi: int, n_phidot: int,
+) -> dict[str, float]:
+    """Dense a-posteriori check: margin, eta and the identity residuals over the grid."""
+    phis = np.linspace(0.0, 2 * np.pi, n_phi)
+    phidots = np.linspace(-phidot_max, phidot_max, n_phidot) if n_phidot > 1 else np.zeros(1)
+    E, C = d.E, d.C
+    margin = -np.inf
+    r17 = 0.0
+    dM = 0.0
+    Ms = []
+    for w in phidots:
+        Mw = E @ (A0 + w * A1) - d.K1(w) @ C  # recomputed from the scheduled gain
+        dM = max(dM, float(np.linalg.norm(Mw - d.M, 2)))
+        r17 = max(r17, float(np.linalg.norm(d.M @ E + d.Py(w) @ C - E @ (A0 + w * A1), 2)))
+        Ms.append(Mw)
+    eta = 0.0
+    for f in phis:
+        N = d.EB(f)
+        eta = max(eta, float(np.linalg.norm(N.T @ d.P - d.F(f) @ C, 2)))
+        for Mw in Ms:
+            lam = float(np.max(np.linalg.eigvalsh(xi_matrix(Mw, N, d.P, d.G, d.sigma, d.mu))))
+            margin = max(margin, lam)
+    return {
+        "margin": margin,
+        "eta": eta,
+        "max ||M(phidot) - M||": dM,
+        "max ||M E + Py(phidot) C - E A(phidot)||": r17,
+        "||E Dx||": float(np.linalg.norm(E @ d.uio.Dx, 2)),
+    }
+
+
+def observer_conditions(
+    model: RobotModel,
+    C: ArrayLike,
+    *,
+    sigma: float = 2.0,
+    mu: float = 1.0,
+    decay: float = 0.5,
+    n_phi: int = 24,
+    phidot_max: float = 10.0,
+    verify_n_phi: int = 361,
+    verify_n_phidot: int = 11,
+) -> ObserverConditions:
+    """Report which UIO/FAFE conditions hold for ``model`` with outputs ``C``, and why.
+
+    When every structural condition holds the full design is attempted
+    (:func:`design_robot_observer`) and its margin, η and LMI solve time are reported;
+    the report never raises for a failed condition.
+
+    Parameters
+    ----------
+    model : robot
+        As for :func:`design_robot_observer`.
+    C : array_like, shape (p, n)
+        Output matrix (e.g. ``model.C_paper`` or ``model.C_full``).
+    sigma, mu, decay, n_phi, phidot_max, verify_n_phi, verify_n_phidot
+        As for :func:`design_robot_observer`.
+
+    Returns
+    -------
+    ObserverConditions
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes or parameters.
+    """
+    A0 = _validate_model(model)[0]
+    C_ = as_matrix(C, "C", cols=A0.shape[0])
+    _check_grid_args(n_phi, phidot_max, verify_n_phi, verify_n_phidot)
+    holds, values, reasons, kinds, _ = _structure(model, C_, n_phi, phidot_max,
+                                                  verify_n_phidot)
+    uio_ok = "uio" not in kinds
+    margin = eta = st = None
+    fafe_ok = False
+    if not kinds:
+        try:
+            d = design_robot_observer(
+                model, C_, sigma=sigma, mu=mu, decay=decay, n_phi=n_phi,
+                phidot_max=phidot_max, verify_n_phi=verify_n_phi,
+                verify_n_phidot=verify_n_phidot,
+            )
+        except CoopdiagError as exc:
+            holds["FAFE LMI feasible"] = False
+            reasons.append(str(exc))
+        else:
+            holds["FAFE LMI feasible"] = True
+            fafe_ok = True
+            margin, eta, st = d.margin, d.eta, d.solve_time
+            values.update(margin=d.margin, eta=d.eta, solve_time_s=d.solve_time,
+                          wall_time_s=d.checks["wall_time_s"], solver=d.checks["solver"],
+                          max_re_eig_M=d.checks["max_re_eig_M"])
+    else:
+        holds["FAFE LMI feasible"] = False
+        values["FAFE LMI"] = "not attempted: a structural condition fails"
+    return ObserverConditions(C_, holds, values, tuple(reasons), uio_ok, fafe_ok,
+                              margin, eta, st)
