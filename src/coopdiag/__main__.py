@@ -1,0 +1,8 @@
+"""``python -m coopdiag``: the command line (see :mod:`coopdiag.cli`)."""
+
+import sys
+
+from coopdiag.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

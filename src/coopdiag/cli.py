@@ -1,0 +1,472 @@
+"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``.
+
+``main(argv)`` parses, calls the library, writes files and returns the exit status:
+
+* 0 on success;
+* 2 on bad input, with the reason (one line; a scenario file with several problems gets one
+  line per problem): a usage error, a missing or unreadable file, an invalid scenario
+  (:class:`~coopdiag.errors.ScenarioError`), any coopdiag error that is a ``ValueError``
+  (e.g. :class:`~coopdiag.errors.DimensionError`, :class:`~coopdiag.errors.UIOConditionError`)
+  and a certified-infeasible observer design (:class:`~coopdiag.errors.InfeasibleLMIError`:
+  the scenario's observer parameters admit no design). Nothing is written then.
+* 1 on an internal failure (any other exception), with the traceback and a one-line reason.
+
+Progress bars are shown only when standard output is a terminal.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from coopdiag.errors import CoopdiagError, InfeasibleLMIError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="coopdiag",
+    help="Cooperative fault diagnosis of multi-robot teams (UIO + fast adaptive fault "
+    "estimation, cooperative localization).",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+class BadInputError(Exception):
+    """A problem with the command's input (exit status 2)."""
+
+
+def _version() -> str:
+    from coopdiag import __version__
+
+    return __version__
+
+
+def _is_tty() -> bool:
+    try:
+        return bool(sys.stdout.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+def _console() -> Console:
+    # Wide enough for the analysis tables when the output is captured (not a terminal).
+    return Console(width=None if _is_tty() else 110, highlight=False)
+
+
+@contextmanager
+def _progress(enabled: bool) -> Iterator[Callable[[str, float], None]]:
+    """Yield ``update(description, fraction)``; a rich progress bar only if ``enabled``."""
+    if not enabled:
+        yield lambda _desc, _frac: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description:<34}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+        TimeElapsedColumn(), transient=True,
+    ) as bar:
+        task = bar.add_task("starting", total=1.0)
+
+        def update(desc: str, frac: float) -> None:
+            bar.update(task, description=desc, completed=min(max(frac, 0.0), 1.0))
+
+        yield update
+
+
+def _load_scenario(path: Path) -> Any:
+    from coopdiag.simulation.scenario import Scenario
+
+    if not path.exists():
+        raise BadInputError(f"{path}: no such scenario file")
+    if path.is_dir():
+        raise BadInputError(f"{path}: is a directory, expected a scenario TOML file")
+    return Scenario.from_toml(path)
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
+    p = out.absolute().parent
+    while not p.exists():
+        p = p.parent
+    if not p.is_dir():
+        raise BadInputError(f"--out {out}: {p} is a file, not a directory")
+
+
+def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None) -> Any:
+    from coopdiag.simulation.engine import simulate
+
+    if progress is None:
+        return simulate(scenario, seed=seed)
+
+    def steps(done: int, total: int) -> None:
+        progress(done / total if total else 1.0)
+
+    return simulate(scenario, seed=seed, progress=steps)
+
+
+def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[str, Any],
+             targets: Any) -> None:
+    from coopdiag.report.html import format_value
+    from coopdiag.report.targets import evaluate_targets
+
+    _heading(console, "Targets (SPEC §7)")
+    table = Table()
+    table.add_column("target")
+    table.add_column("measured", justify="right")
+    table.add_column("result")
+    for c in evaluate_targets(metrics, targets):
+        verdict = {True: "[green]PASS[/]", False: "[red]FAIL[/]", None: "n/a"}[c.passed]
+        if c.target.op == "info":
+            verdict = "info"
+        table.add_row(escape(c.target.description), escape(format_value(c.value)), verdict)
+    console.print(table)
+    console.print(escape(f"wrote {len(files)} files into {out}/: " + ", ".join(files)))
+
+
+def _run_and_write(
+    runs: dict[str, Any], seed: int, out: Path, title: str, console: Console
+) -> int:
+    from coopdiag.report.output import run_targets, write_outputs
+
+    tty = _is_tty()
+    results: dict[str, Any] = {}
+    n = len(runs)
+    with _progress(tty) as update:
+        for i, (label, sc) in enumerate(runs.items()):
+            name = label or "run"
+            update(f"simulating {name}", i / (n + 1))
+
+            def cb(frac: float, i: int = i, name: str = name) -> None:
+                update(f"simulating {name}", (i + float(frac)) / (n + 1))
+
+            results[label] = _simulate(sc, seed, cb if tty else None)
+        update("writing outputs", n / (n + 1))
+        written = write_outputs(out, results, title=title, version=_version(),
+                                on_file=lambda f: update(f"writing {f}", n / (n + 1)))
+        update("done", 1.0)
+    main_run = results.get("faulty", next(iter(results.values())))
+    _summary(console, out, written.files, written.metrics, run_targets(main_run))
+    walls = ", ".join(f"{k or 'run'} {r.wall_time_s:.2f} s" for k, r in results.items())
+    console.print(f"wall time per run (after the observer design): {walls}")
+    return 0
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("out/demo"),
+) -> int:
+    """Run the paper scenario three ways (nominal, faulty, faulty with fault-tolerant
+    control) and write results.nc, metrics.json, the figures and report.html."""
+    from coopdiag.simulation.scenario import Scenario
+
+    _check_out(out)
+    paper = Scenario.paper()
+    faulty = paper.with_overrides({"control.fault_tolerant": False})
+    runs = {
+        "nominal": faulty.nominal(),
+        "faulty": faulty,
+        "faulty_ftc": faulty.with_overrides({"control.fault_tolerant": True}),
+    }
+    return _run_and_write(runs, paper.simulation.seed, out,
+                          "coopdiag demo: the paper scenario", _console())
+
+
+@app.command()
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario TOML file.")],
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed (default: the file's).")]
+    = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Output directory "
+                                             "(default out/<scenario name>).")] = None,
+) -> int:
+    """Run one scenario and write results.nc, metrics.json, the figures and report.html."""
+    sc = _load_scenario(scenario)
+    if seed is not None and seed < 0:
+        raise BadInputError(f"--seed {seed}: expected a non-negative integer")
+    out_dir = out if out is not None else Path("out") / scenario.stem
+    _check_out(out_dir)
+    s = sc.simulation.seed if seed is None else seed
+    return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console())
+
+
+# ---------------------------------------------------------------------------- analyze
+
+
+def _modes_text(modes: Any) -> str:
+    m = np.asarray(modes)
+    if m.size == 0:
+        return "none"
+    parts = []
+    for z in m:
+        z = complex(z)
+        parts.append(f"{z.real:.4g}" if abs(z.imag) < 1e-12 else f"{z.real:.4g}{z.imag:+.4g}j")
+    return ", ".join(parts)
+
+
+def _heading(console: Console, text: str) -> None:
+    console.print()
+    console.print(escape(text), style="bold", markup=True)
+
+
+def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
+    """(label, description, C) for the paper's outputs, augmented and full outputs."""
+    names = list(model.state_names)
+    pos = np.eye(model.n_states)[list(model.position_indices)]
+    sets = [
+        ("paper", "the paper's outputs", np.asarray(model.C_paper)),
+        ("augmented", "paper's + positions from localization",
+         np.vstack([pos, np.asarray(model.C_paper)])),
+        ("full", "all six: + positions, + gyro", np.asarray(model.C_full)),
+    ]
+    out = []
+    for label, desc, C in sets:
+        measured = [names[int(np.flatnonzero(np.abs(row) > 0)[0])] if np.count_nonzero(row) == 1
+                    else "mix" for row in C]
+        out.append((label, f"{desc} [{', '.join(measured)}]", C))
+    return out
+
+
+def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
+    from coopdiag.models import Omni3
+    from coopdiag.models.unicycle import Unicycle
+
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, r in enumerate(scenario.robots):
+        key = (r.model, r.coefficients if r.model == "omni3" else "-")
+        groups.setdefault(key, []).append(i)
+    out = []
+    for (model, coeff), robots in groups.items():
+        m = Omni3(coefficients=coeff) if model == "omni3" else Unicycle()  # type: ignore[arg-type]
+        label = f"{model} ({coeff} coefficients)" if model == "omni3" else model
+        out.append((label, m, robots))
+    return out
+
+
+def _initial_positions(scenario: Any) -> Any:
+    from coopdiag.simulation.trajectories import reference_arrays
+
+    x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
+    pos = x_ref[0, :, :2].copy()
+    for i, r in enumerate(scenario.robots):
+        if r.initial_state is not None:
+            pos[i] = r.initial_state[:2]
+    return pos
+
+
+def _team_pairs(scenario: Any, positions: Any) -> Any:
+    from coopdiag.cooperation.neighborhood import neighbor_pairs
+
+    beacons = np.array([b.position for b in scenario.beacons], dtype=float).reshape(-1, 2)
+    nodes = np.vstack([beacons, positions])
+    a = beacons.shape[0]
+    obstacles = [np.asarray(o, dtype=float) for o in scenario.communication.obstacles] or None
+    pairs = np.asarray(neighbor_pairs(nodes, scenario.communication.range, obstacles))
+    pairs = pairs.reshape(-1, 2)
+    keep = np.maximum(pairs[:, 0], pairs[:, 1]) >= a  # no beacon-beacon "ranges"
+    return beacons, pairs[keep].astype(np.int64)
+
+
+def _print_observability(console: Console, scenario: Any) -> None:
+    from coopdiag.analysis import kalman_decomposition, observability, robot_observability
+
+    used = "augmented" if scenario.sensors.outputs == "paper" else "full"
+    for label, model, robots in _robot_models(scenario):
+        _heading(console, f"Observability of {label}, robots {robots}: rank of O "
+                 "(worst case over phi_dot in [-2, 2] rad/s)")
+        t = Table()
+        t.add_column("outputs")
+        t.add_column("rank O", justify="right")
+        t.add_column("observable")
+        t.add_column("unobservable modes")
+        for name, desc, C in _output_sets(model):
+            rep = robot_observability(model, C)
+            mark = " (this scenario)" if name == used else ""
+            t.add_row(escape(f"{name}{mark}: {desc}"), f"{rep.min_rank} of {rep.n}",
+                      "yes" if rep.observable_everywhere else "no",
+                      escape(_modes_text(rep.worst.unobservable_modes)))
+        console.print(t)
+        names = list(model.state_names)
+        kd = kalman_decomposition(model.A(0.0), model.B(0.0), model.C_paper)
+        r = kd.n_observable
+        if kd.permutation is not None:
+            x1 = [names[i] for i in kd.permutation[:r]]
+            x2 = [names[i] for i in kd.permutation[r:]]
+        else:
+            x1, x2 = [f"z{i}" for i in range(r)], [f"z{i}" for i in range(r, len(names))]
+        sub = observability(kd.A11, kd.C1)
+        _heading(console, f"Subsystem split with the paper's outputs (Kalman decomposition "
+                 f"(5)-(8), {label}, phi_dot = 0)")
+        t2 = Table()
+        t2.add_column("part")
+        t2.add_column("states")
+        t2.add_column("observability")
+        t2.add_row("x1, observable", escape("[" + ", ".join(x1) + "]"),
+                   f"rank {sub.rank} of {sub.n}")
+        t2.add_row("x2, unobservable", escape("[" + ", ".join(x2) + "]"),
+                   escape(f"modes {_modes_text(kd.report.unobservable_modes)} "
+                          "(integrators): cured by cooperative localization"))
+        console.print(t2)
+
+
+def _print_localizability(console: Console, scenario: Any) -> None:
+    from coopdiag.analysis.localizability import localizability
+
+    pos = _initial_positions(scenario)
+    beacons, pairs = _team_pairs(scenario, pos)
+    n = pos.shape[0]
+    _heading(console, f"Localizability of the team at t = 0: {n} robots, {beacons.shape[0]} "
+             f"beacons, {pairs.shape[0]} range equations within "
+             f"{scenario.communication.range:g} m")
+    t = Table()
+    t.add_column("test")
+    t.add_column("result")
+    if beacons.shape[0] == 0:
+        t.add_row("rigorous", "not localizable: without beacons the ranges fix the team only "
+                  "up to a rigid motion; add at least 3 non-collinear beacons")
+        console.print(t)
+        return
+    rep = localizability(beacons, n, pairs, positions=pos)
+    rule = rep.paper_rule
+    t.add_row("paper's rule (Algorithm 1 as printed)",
+              escape(f"{'resolved' if rule.resolved else 'not resolved'} (branch "
+                     f"{rule.branch}, u = {rule.unknowns}, e = {rule.equations})"))
+    t.add_row("rigorous: equations / unknowns",
+              f"{rep.n_equations} / {rep.n_unknowns} (2 per robot)")
+    t.add_row("rigorous: range Jacobian rank", f"{rep.jacobian_rank} of {rep.n_unknowns}")
+    t.add_row("rigorous: locally unique", "yes" if rep.locally_unique else "no")
+    g = rep.globally_unique
+    t.add_row("rigorous: globally unique (anchored rigidity)",
+              "not decided (graph too large)" if g is None else ("yes" if g else "no"))
+    for robot, why in rep.unlocalizable:
+        t.add_row(f"robot {robot}: not localizable", escape(why))
+    for robot in rep.ambiguous:
+        t.add_row(f"robot {robot}: ambiguous", "ranges to only 2 nodes: a mirror image fits")
+    console.print(t)
+    for reason in rep.reasons:
+        console.print(escape(f"  - {reason}"))
+
+
+def _print_observers(console: Console, scenario: Any) -> None:
+    from coopdiag.observers.robot import observer_conditions
+
+    ob = scenario.observer
+    for label, model, _robots in _robot_models(scenario):
+        sets = _output_sets(model)
+        conds = [
+            observer_conditions(model, C, sigma=ob.sigma, mu=ob.mu, decay=ob.decay,
+                                n_phi=ob.n_phi, phidot_max=ob.phidot_max)
+            for _, _, C in sets
+        ]
+        _heading(console, f"UIO (16)-(17) and FAFE (19)-(23) conditions, {label}")
+        t = Table()
+        t.add_column("condition")
+        for name, _, _ in sets:
+            t.add_column(name, justify="center")
+        keys: list[str] = []
+        for c in conds:
+            keys.extend(k for k in c.holds if k not in keys)
+        for k in keys:
+            t.add_row(escape(k), *[("[green]holds[/]" if c.holds[k] else "[red]fails[/]")
+                                   if k in c.holds else "-" for c in conds])
+        t.add_row("[bold]UIO exists[/]", *["yes" if c.uio_exists else "no" for c in conds])
+        t.add_row("[bold]UIO + FAFE exist[/]",
+                  *["yes" if c.fafe_exists else "no" for c in conds])
+        console.print(t)
+        for (name, _, _), c in zip(sets, conds, strict=True):
+            if c.fafe_exists:
+                console.print(escape(
+                    f"  {name}: FAFE LMI feasible, margin {c.margin:.3g} (< 0: holds), "
+                    f"eta {c.eta:.2g}, LMI solve time {c.solve_time:.3f} s "
+                    f"(solver {c.values.get('solver', '?')})"
+                ))
+            for reason in c.reasons:
+                console.print(escape(f"  {name}: {reason}"))
+
+
+@app.command()
+def analyze(
+    scenario: Annotated[Path | None, typer.Argument(help="Scenario TOML file.")] = None,
+    paper: Annotated[bool, typer.Option("--paper", help="Analyze the paper's scenario.")]
+    = False,
+) -> int:
+    """Observability, subsystem split, localizability and UIO/FAFE existence of a scenario."""
+    from coopdiag.simulation.scenario import Scenario
+
+    if paper == (scenario is not None):
+        raise BadInputError("analyze: give either a SCENARIO.toml or --paper (exactly one)")
+    sc = Scenario.paper() if scenario is None else _load_scenario(scenario)
+    console = _console()
+    name = "the paper's scenario" if scenario is None else str(scenario)
+    console.print(escape(f"coopdiag {_version()} analyze: {name}"), style="bold")
+    t0 = time.perf_counter()
+    _print_observability(console, sc)
+    _print_localizability(console, sc)
+    _print_observers(console, sc)
+    console.print(f"analysis took {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+# ---------------------------------------------------------------------------- main
+
+
+def _is_bad_input(exc: BaseException) -> bool:
+    return isinstance(exc, BadInputError) or (
+        isinstance(exc, CoopdiagError) and isinstance(exc, (ValueError, InfeasibleLMIError))
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 2 bad input, 1 internal failure).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    err = Console(stderr=True, highlight=False, soft_wrap=True)
+    try:
+        rv = app(args=args, prog_name="coopdiag", standalone_mode=False)
+    except typer.Exit as exc:
+        return int(exc.exit_code)
+    except typer.TyperException as exc:  # usage errors (exit_code 2) and the like
+        show = getattr(exc, "show", None)
+        if callable(show):
+            show()
+        else:
+            err.print(f"coopdiag: error: {exc.format_message()}", markup=False)
+        return int(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err.print("coopdiag: interrupted", markup=False)
+        return 130
+    except Exception as exc:
+        if _is_bad_input(exc):
+            err.print(f"coopdiag: error: {exc}", markup=False)
+            return 2
+        err.print(traceback.format_exc().rstrip(), markup=False)
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        err.print(f"coopdiag: internal error: {type(exc).__name__}: {msg}", markup=False)
+        return 1
+    if isinstance(rv, int) and not isinstance(rv, bool):
+        return rv
+    return 0

@@ -1,0 +1,534 @@
+"""The figures of the paper's §6, drawn from a :class:`~coopdiag.simulation.SimulationResult`.
+
+Every ``plot_*`` function draws on a matplotlib ``Axes`` it is given and returns it, so the
+figures compose into any layout. :func:`render_png` draws one figure off-screen with the Agg
+backend (no pyplot, no global state) and returns the PNG bytes; :func:`figure_set` lists
+the figures of a run or of the demo's three runs.
+
+Indices shown in labels are 0-based, as everywhere in coopdiag: robot ``r0`` is the paper's
+master robot, beacons are ``b0``, ``b1``, ... in the scenario's order, fault ``f1`` is
+actuator 0.
+
+================================  =============================================
+function                          paper figure
+================================  =============================================
+:func:`plot_distances`            Fig. 5, distances between robots and beacons
+:func:`plot_trajectories`         Fig. 6, reference path vs localization fixes
+:func:`plot_localization_error`   Fig. 7, localization error
+:func:`plot_tracking`             Fig. 8 (nominal) and Fig. 9 (faulty) tracking
+:func:`plot_tracking_error`       (none) tracking error of several runs
+:func:`plot_residuals`            Fig. 10, residual with threshold and alarm
+:func:`plot_fault_estimates`      Fig. 11 (null) and Fig. 12 (faulty) estimates
+================================  =============================================
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+__all__ = [
+    "FigureSpec",
+    "faulty_robot",
+    "figure_set",
+    "plot_distances",
+    "plot_fault_estimates",
+    "plot_localization_error",
+    "plot_residuals",
+    "plot_tracking",
+    "plot_tracking_error",
+    "plot_trajectories",
+    "render_png",
+]
+
+_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
+           "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+#: at most this many robots get their own line and legend entry; the rest are drawn grey
+_MAX_LABELLED = 10
+
+
+def _color(i: int) -> str:
+    return _COLORS[i % len(_COLORS)]
+
+
+def _node_names(result: Any) -> list[str]:
+    a = int(np.asarray(result.beacons).shape[0])
+    r = int(np.asarray(result.state).shape[1])
+    return [f"b{i}" for i in range(a)] + [f"r{i}" for i in range(r)]
+
+
+def faulty_robot(result: Any) -> int | None:
+    """Return the robot with the largest injected fault, or ``None`` in a fault-free run.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run.
+
+    Returns
+    -------
+    int or None
+        0-based robot index.
+    """
+    f = np.abs(np.asarray(result.fault, dtype=float))
+    if f.size == 0 or not np.any(f > 0):
+        return None
+    return int(np.argmax(f.max(axis=(0, 2))))
+
+
+def _fault_onset(result: Any, robot: int) -> float | None:
+    f = np.abs(np.asarray(result.fault, dtype=float)[:, robot, :]).max(axis=1)
+    idx = np.flatnonzero(f > 0)
+    return float(np.asarray(result.time)[idx[0]]) if idx.size else None
+
+
+def _mark_onset(ax: Axes, result: Any) -> None:
+    k = faulty_robot(result)
+    if k is None:
+        return
+    t0 = _fault_onset(result, k)
+    if t0 is not None:
+        ax.axvline(t0, color="k", linestyle=":", linewidth=1.0, label=f"fault onset r{k}")
+
+
+def _alarm_spans(t: NDArray[np.float64], alarm: NDArray[np.bool_]) -> list[tuple[float, float]]:
+    if alarm.size == 0 or not alarm.any():
+        return []
+    a = alarm.astype(np.int8)
+    edges = np.diff(np.concatenate([[0], a, [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return [(float(t[s]), float(t[e])) for s, e in zip(starts, ends, strict=True)]
+
+
+def plot_distances(ax: Axes, result: Any) -> Axes:
+    """Draw the measured ranges of every pair against time (the paper's Fig. 5).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``fix_time``, ``ranges`` (NaN = dropout, drawn as a gap), ``pairs``.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``, with one line per pair labelled ``"b0–r1"`` etc.
+    """
+    t = np.asarray(result.fix_time, dtype=float)
+    d = np.asarray(result.ranges, dtype=float)
+    pairs = np.asarray(result.pairs, dtype=int)
+    names = _node_names(result)
+    many = pairs.shape[0] > 24
+    for j, (a, b) in enumerate(pairs):
+        label = None if many else f"{names[a]}–{names[b]}"
+        ax.plot(t, d[:, j], linewidth=1.0, color=_color(j), label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("measured range (m)")
+    ax.set_title(f"Ranges between robots and beacons ({pairs.shape[0]} pairs)")
+    if not many and pairs.shape[0]:
+        ax.legend(ncol=4, fontsize="x-small", loc="upper right", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_trajectories(ax: Axes, result: Any) -> Axes:
+    """Draw each robot's reference path and its cooperative-localization fixes (Fig. 6).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``reference``, ``fix_position``, ``fix_converged``, ``beacons``.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: dashed reference per robot, dots for the fixes, triangles for the beacons.
+    """
+    ref = np.asarray(result.reference, dtype=float)
+    fix = np.asarray(result.fix_position, dtype=float)
+    ok = np.asarray(result.fix_converged, dtype=bool)
+    beacons = np.asarray(result.beacons, dtype=float)
+    n_robots = ref.shape[1]
+    for i in range(n_robots):
+        lab = i < _MAX_LABELLED
+        c = _color(i) if lab else "0.6"
+        ax.plot(ref[:, i, 0], ref[:, i, 1], "--", color=c, linewidth=1.0,
+                label=f"r{i} reference" if lab else None)
+        good = ok[:, i] & np.all(np.isfinite(fix[:, i, :]), axis=1)
+        ax.plot(fix[good, i, 0], fix[good, i, 1], ".", color=c, markersize=2.5,
+                label=f"r{i} localization fixes" if lab else None)
+    if beacons.size:
+        ax.plot(beacons[:, 0], beacons[:, 1], "k^", markersize=8, label="beacons")
+        for j, (x, y) in enumerate(beacons):
+            ax.annotate(f"b{j}", (x, y), textcoords="offset points", xytext=(5, 5),
+                        fontsize="small")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Reference paths and cooperative-localization fixes")
+    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_localization_error(ax: Axes, result: Any, *, bound: float | None = 0.1) -> Axes:
+    """Draw the position error of the snapshot fixes and of the fused estimate (Fig. 7).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``fix_position``, ``fix_true``, ``fix_time``, ``estimate``, ``state``, ``time``.
+    bound : float or None
+        Draw the paper's bound (0.1 m) as a horizontal line; ``None`` for none.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: per robot, dots for the snapshot errors, a line for the fused estimate.
+    """
+    tf = np.asarray(result.fix_time, dtype=float)
+    efix = np.linalg.norm(
+        np.asarray(result.fix_position, dtype=float) - np.asarray(result.fix_true, dtype=float),
+        axis=-1,
+    )
+    t = np.asarray(result.time, dtype=float)
+    est = np.asarray(result.estimate, dtype=float)[:, :, :2]
+    true = np.asarray(result.state, dtype=float)[:, :, :2]
+    efused = np.linalg.norm(est - true, axis=-1)
+    for i in range(efix.shape[1]):
+        lab = i < _MAX_LABELLED
+        c = _color(i) if lab else "0.6"
+        ax.plot(tf, efix[:, i], ".", color=c, markersize=2.5, alpha=0.7,
+                label=f"r{i} snapshot fix" if lab else None)
+        ax.plot(t, efused[:, i], "-", color=c, linewidth=1.2,
+                label=f"r{i} fused estimate" if lab else None)
+    if bound is not None:
+        ax.axhline(bound, color="k", linestyle="--", linewidth=1.0,
+                   label=f"paper's bound {bound:g} m")
+    _mark_onset(ax, result)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position error (m)")
+    ax.set_title("Localization error: snapshot fixes and fused (UIO) estimate")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(ncol=2, fontsize="x-small", loc="upper right", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
+    """Draw each robot's true path against its reference (Fig. 8 nominal, Fig. 9 faulty).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``state``, ``reference``, ``fault``, ``time``.
+    title : str, optional
+        Axes title (default "Trajectory tracking").
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: dashed reference, solid true path per robot; a cross where the fault starts.
+    """
+    x = np.asarray(result.state, dtype=float)
+    ref = np.asarray(result.reference, dtype=float)
+    for i in range(x.shape[1]):
+        lab = i < _MAX_LABELLED
+        c = _color(i) if lab else "0.6"
+        ax.plot(ref[:, i, 0], ref[:, i, 1], "--", color=c, linewidth=0.9, alpha=0.8,
+                label=f"r{i} reference" if lab else None)
+        ax.plot(x[:, i, 0], x[:, i, 1], "-", color=c, linewidth=1.3,
+                label=f"r{i} actual" if lab else None)
+    k = faulty_robot(result)
+    if k is not None:
+        t0 = _fault_onset(result, k)
+        idx = int(np.searchsorted(np.asarray(result.time), t0)) if t0 is not None else 0
+        ax.plot(x[idx, k, 0], x[idx, k, 1], "kx", markersize=9, markeredgewidth=2,
+                label=f"fault onset r{k} (t = {t0:g} s)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or "Trajectory tracking")
+    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_tracking_error(ax: Axes, results: Mapping[str, Any]) -> Axes:
+    """Draw the tracking error of the faulty robot (or the worst robot) for several runs.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    results : mapping of str to SimulationResult
+        Runs by label (e.g. ``{"faulty": ..., "faulty_ftc": ...}``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: one line per run, ``|position - reference position|`` against time.
+    """
+    for j, (label, res) in enumerate(results.items()):
+        x = np.asarray(res.state, dtype=float)[:, :, :2]
+        ref = np.asarray(res.reference, dtype=float)[:, :, :2]
+        err = np.linalg.norm(x - ref, axis=-1)
+        k = faulty_robot(res)
+        if k is None:
+            e, who = err.max(axis=1), "worst robot"
+        else:
+            e, who = err[:, k], f"r{k}"
+        ax.plot(np.asarray(res.time), e, color=_color(j), linewidth=1.2,
+                label=f"{label} ({who})")
+    first = next(iter(results.values()), None)
+    if first is not None:
+        _mark_onset(ax, first)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tracking error (m)")
+    ax.set_title("Tracking error")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_residuals(ax: Axes, result: Any) -> Axes:
+    """Draw each robot's residual with its threshold and alarm intervals (Fig. 10).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``time``, ``residual``, ``threshold``, ``alarm``, ``fault``.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: residual lines, dashed thresholds, shaded alarm spans, the fault onset.
+    """
+    t = np.asarray(result.time, dtype=float)
+    res = np.asarray(result.residual, dtype=float)
+    thr = np.asarray(result.threshold, dtype=float)
+    alarm = np.asarray(result.alarm, dtype=bool)
+    for i in range(res.shape[1]):
+        lab = i < _MAX_LABELLED
+        c = _color(i) if lab else "0.6"
+        ax.plot(t, res[:, i], color=c, linewidth=1.1, label=f"r{i} residual" if lab else None)
+        if np.isfinite(thr[i]) and (i == 0 or not np.isclose(thr[i], thr[:i]).any()):
+            ax.axhline(thr[i], color=c, linestyle="--", linewidth=1.0,
+                       label=f"threshold {thr[i]:.3g}" if lab else None)
+        first = True
+        for a, b in _alarm_spans(t, alarm[:, i]):
+            ax.axvspan(a, b, color=c, alpha=0.15,
+                       label=f"r{i} alarm" if (lab and first) else None)
+            first = False
+    _mark_onset(ax, result)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("residual ‖e_y‖ (filtered)")
+    ax.set_title("Residuals, thresholds and alarms")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(ncol=2, fontsize="x-small", loc="upper left", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_fault_estimates(
+    ax: Axes, result: Any, *, robot: int | None = None, title: str | None = None
+) -> Axes:
+    """Draw one robot's fault estimates f_hat with the injected fault (Fig. 11 and 12).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimulationResult
+        Uses ``time``, ``fault_estimate``, ``fault``.
+    robot : int, optional
+        Robot to show; default the faulty robot, or robot 0 in a fault-free run.
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``: solid f_hat per actuator, dashed injected f.
+
+    Raises
+    ------
+    IndexError
+        If ``robot`` is out of range.
+    """
+    t = np.asarray(result.time, dtype=float)
+    fh = np.asarray(result.fault_estimate, dtype=float)
+    f = np.asarray(result.fault, dtype=float)
+    if robot is None:
+        k = faulty_robot(result)
+        robot = 0 if k is None else k
+    if not 0 <= robot < fh.shape[1]:
+        raise IndexError(f"robot: expected 0..{fh.shape[1] - 1}, received {robot}")
+    for j in range(fh.shape[2]):
+        ax.plot(t, fh[:, robot, j], color=_color(j), linewidth=1.2,
+                label=f"estimate f̂{j + 1} (actuator {j})")
+        if np.any(f[:, robot, j] != 0):
+            ax.plot(t, f[:, robot, j], "--", color=_color(j), linewidth=1.0,
+                    label=f"injected f{j + 1}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("fault (N m)")
+    ax.set_title(title or f"Fault estimates, robot r{robot}")
+    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure of a report: file name, caption, and how to draw it.
+
+    Parameters
+    ----------
+    name : str
+        File stem (``<name>.png``).
+    title : str
+        Short title for the report.
+    caption : str
+        What the figure shows and which paper figure it corresponds to.
+    draw : callable
+        ``draw(ax)`` draws the figure on ``ax``.
+    size : tuple of float
+        Figure size in inches.
+    """
+
+    name: str
+    title: str
+    caption: str
+    draw: Callable[[Axes], Any]
+    size: tuple[float, float] = (8.0, 4.5)
+
+
+def render_png(spec: FigureSpec, *, dpi: int = 110) -> bytes:
+    """Draw ``spec`` off-screen with the Agg backend and return the PNG bytes.
+
+    Parameters
+    ----------
+    spec : FigureSpec
+        The figure.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    bytes
+        The PNG file content.
+    """
+    fig = Figure(figsize=spec.size, dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    spec.draw(ax)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
+    """List the figures for one run or for the demo's runs.
+
+    Parameters
+    ----------
+    runs : mapping of str to SimulationResult
+        Either one run (any label), or the demo's ``nominal``, ``faulty``, ``faulty_ftc``.
+
+    Returns
+    -------
+    list of FigureSpec
+        For the demo: distances, trajectories, localization error (nominal run), tracking
+        nominal / faulty / fault-tolerant, tracking error, residuals (faulty run), null and
+        faulty fault estimates. For one run: the same figures of that run.
+
+    Raises
+    ------
+    ValueError
+        If ``runs`` is empty.
+    """
+    if not runs:
+        raise ValueError("runs: expected at least one run, received none")
+    demo = all(k in runs for k in ("nominal", "faulty", "faulty_ftc"))
+    if demo:
+        nom, fty, ftc = runs["nominal"], runs["faulty"], runs["faulty_ftc"]
+        return [
+            FigureSpec("distances", "Distances", "Measured ranges of the 12 robot–beacon "
+                       "and robot–robot pairs, nominal run (paper Fig. 5).",
+                       lambda ax: plot_distances(ax, nom)),
+            FigureSpec("trajectories", "Localization vs reference", "Reference paths and "
+                       "snapshot cooperative-localization fixes, nominal run (paper Fig. 6).",
+                       lambda ax: plot_trajectories(ax, nom), size=(7.0, 6.0)),
+            FigureSpec("localization_error", "Localization error", "Position error of the "
+                       "snapshot fixes (dots) and of the fused UIO estimate (lines), nominal "
+                       "run (paper Fig. 7; the paper's 0.1 m bound holds for the fused "
+                       "estimate).", lambda ax: plot_localization_error(ax, nom)),
+            FigureSpec("tracking_nominal", "Nominal tracking", "True paths against the "
+                       "references without fault (paper Fig. 8).",
+                       lambda ax: plot_tracking(ax, nom, title="Nominal tracking"),
+                       size=(7.0, 6.0)),
+            FigureSpec("tracking_faulty", "Faulty tracking", "True paths with the actuator "
+                       "fault and no fault-tolerant control (paper Fig. 9).",
+                       lambda ax: plot_tracking(ax, fty, title="Faulty tracking"),
+                       size=(7.0, 6.0)),
+            FigureSpec("tracking_ftc", "Fault-tolerant tracking", "True paths with the "
+                       "fault and fault-tolerant control (u - f̂: the paper's correction "
+                       "step).",
+                       lambda ax: plot_tracking(ax, ftc, title="Fault-tolerant tracking"),
+                       size=(7.0, 6.0)),
+            FigureSpec("tracking_error", "Tracking error", "Tracking error of the faulty "
+                       "robot with and without fault-tolerant control (worst robot in the "
+                       "nominal run).",
+                       lambda ax: plot_tracking_error(
+                           ax, {"nominal": nom, "faulty": fty, "faulty_ftc": ftc})),
+            FigureSpec("residuals", "Residuals", "Filtered residuals with thresholds and "
+                       "alarms, faulty run (paper Fig. 10).",
+                       lambda ax: plot_residuals(ax, fty)),
+            FigureSpec("fault_estimates_nominal", "Null fault estimation", "Fault estimates "
+                       "without fault, of the robot that is faulty in the faulty run "
+                       "(paper Fig. 11).",
+                       lambda ax: plot_fault_estimates(
+                           ax, nom, robot=faulty_robot(fty) or 0,
+                           title="Fault estimates without fault (nominal run)")),
+            FigureSpec("fault_estimates_faulty", "Fault estimation", "Fault estimates of "
+                       "the faulty robot against the injected fault (paper Fig. 12).",
+                       lambda ax: plot_fault_estimates(
+                           ax, fty, title="Fault estimates with the actuator fault")),
+        ]
+    label, run = next(iter(runs.items()))
+    what = f" ({label} run)" if label else ""
+    return [
+        FigureSpec("distances", "Distances", f"Measured ranges{what} (paper Fig. 5).",
+                   lambda ax: plot_distances(ax, run)),
+        FigureSpec("trajectories", "Localization vs reference", "Reference paths and "
+                   f"snapshot localization fixes{what} (paper Fig. 6).",
+                   lambda ax: plot_trajectories(ax, run), size=(7.0, 6.0)),
+        FigureSpec("localization_error", "Localization error", "Snapshot and fused "
+                   f"position errors{what} (paper Fig. 7).",
+                   lambda ax: plot_localization_error(ax, run)),
+        FigureSpec("tracking", "Tracking", f"True paths against the references{what} "
+                   "(paper Fig. 8/9).", lambda ax: plot_tracking(ax, run), size=(7.0, 6.0)),
+        FigureSpec("residuals", "Residuals", f"Residuals, thresholds and alarms{what} "
+                   "(paper Fig. 10).", lambda ax: plot_residuals(ax, run)),
+        FigureSpec("fault_estimates", "Fault estimates", f"Fault estimates{what} "
+                   "(paper Fig. 11/12).", lambda ax: plot_fault_estimates(ax, run)),
+    ]

@@ -1,0 +1,170 @@
+"""Write a complete output set (SPEC §6) for one run or for the demo, all or nothing.
+
+An output set is ``results.nc``, ``metrics.json``, one PNG per figure and ``report.html``,
+staged in a hidden directory beside the target and published on success
+(:class:`~coopdiag.io.atomic.OutputTransaction`): a failure at any point leaves the target
+as it was.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from coopdiag.io.atomic import OutputTransaction, atomic_write_bytes, atomic_write_text
+from coopdiag.io.metrics import DEMO_RUNS, demo_metrics, validate_metrics, write_metrics
+from coopdiag.io.results import write_results
+from coopdiag.io.scenario_file import scenario_to_toml
+from coopdiag.report.figures import faulty_robot, figure_set, render_png
+from coopdiag.report.html import render_report
+from coopdiag.report.targets import PAPER_TARGETS, Target
+
+__all__ = ["OutputSet", "run_targets", "write_outputs"]
+
+
+@dataclass(frozen=True)
+class OutputSet:
+    """What :func:`write_outputs` wrote.
+
+    Parameters
+    ----------
+    directory : pathlib.Path
+        The output directory.
+    files : tuple of str
+        File names written, relative to ``directory``.
+    metrics : dict
+        The ``metrics.json`` content.
+    """
+
+    directory: Path
+    files: tuple[str, ...]
+    metrics: dict[str, Any]
+
+
+def run_targets(result: Any) -> tuple[Target, ...]:
+    """The SPEC §7 targets, with the isolation target set to the run's faulty actuator.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The (faulty) run.
+
+    Returns
+    -------
+    tuple of Target
+        :data:`~coopdiag.report.targets.PAPER_TARGETS`, where ``isolated_actuator`` expects
+        the actuator of the run's largest injected fault (0 for the paper scenario).
+    """
+    import numpy as np
+
+    k = faulty_robot(result)
+    if k is None:
+        return PAPER_TARGETS
+    f = np.abs(np.asarray(result.fault, dtype=float)[:, k, :]).max(axis=0)
+    act = int(np.argmax(f))
+    return tuple(
+        Target(t.key, f"isolated to actuator {act}", t.op, act, t.source)
+        if t.key == "isolated_actuator"
+        else t
+        for t in PAPER_TARGETS
+    )
+
+
+def write_outputs(
+    out: str | os.PathLike[str],
+    runs: Mapping[str, Any],
+    *,
+    title: str,
+    version: str,
+    dpi: int = 110,
+    on_file: Callable[[str], None] | None = None,
+) -> OutputSet:
+    """Write ``results.nc``, ``metrics.json``, the figures and ``report.html`` into ``out``.
+
+    Parameters
+    ----------
+    out : path-like
+        Output directory (created if missing; existing files of the same names replaced).
+    runs : mapping of str to SimulationResult
+        One run (any label), or the demo's three runs ``nominal``, ``faulty``,
+        ``faulty_ftc``. For the demo, ``results.nc`` holds the faulty run at its root and
+        the others as groups ``nominal`` and ``faulty_ftc``, and ``metrics.json`` follows
+        the key provenance of SPEC §6.
+    title : str
+        Report title.
+    version : str
+        coopdiag version (shown in the report).
+    dpi : int
+        Figure resolution.
+    on_file : callable, optional
+        Called with each file name once it is staged (for progress display).
+
+    Returns
+    -------
+    OutputSet
+        The directory, the files written and the metrics.
+
+    Raises
+    ------
+    ValueError
+        If ``runs`` is empty or a run's metrics do not have the SPEC §6 layout.
+    NotADirectoryError
+        If ``out`` exists and is not a directory.
+    """
+    if not runs:
+        raise ValueError("runs: expected at least one run, received none")
+    demo = all(k in runs for k in DEMO_RUNS)
+    if demo:
+        metrics = demo_metrics(*(runs[k].metrics() for k in DEMO_RUNS))
+        main = runs["faulty"]
+        targets = run_targets(main)
+        root = "faulty"
+    else:
+        root = next(iter(runs))
+        main = runs[root]
+        metrics = validate_metrics(main.metrics())
+        targets = run_targets(main)
+    specs = figure_set(runs)
+    files: list[str] = []
+
+    def staged(name: str) -> None:
+        files.append(name)
+        if on_file is not None:
+            on_file(name)
+
+    notes = [f"{label or 'run'}: {n}" for label, r in runs.items() for n in r.notes]
+    if demo:
+        notes.insert(
+            0,
+            "The scenario below is the faulty run's. The nominal run is the same scenario "
+            "without its [[faults]]; the fault-tolerant run (faulty_ftc) sets "
+            "control.fault_tolerant = true. All three use the same seed.",
+        )
+    with OutputTransaction(out) as tx:
+        write_results(runs if demo else {root: main}, tx.path("results.nc"), root=root)
+        staged("results.nc")
+        write_metrics(metrics, tx.path("metrics.json"))
+        staged("metrics.json")
+        figs: list[tuple[str, str, str, bytes]] = []
+        for spec in specs:
+            png = render_png(spec, dpi=dpi)
+            atomic_write_bytes(tx.path(f"{spec.name}.png"), png)
+            figs.append((spec.name, spec.title, spec.caption, png))
+            staged(f"{spec.name}.png")
+        page = render_report(
+            title=title,
+            metrics=metrics,
+            figures=figs,
+            scenario_toml=scenario_to_toml(main.scenario),
+            seed=int(main.seed),
+            version=version,
+            wall_times={k: float(r.wall_time_s) for k, r in runs.items()},
+            targets=targets,
+            notes=notes,
+        )
+        atomic_write_text(tx.path("report.html"), page)
+        staged("report.html")
+    return OutputSet(Path(out), tuple(files), metrics)

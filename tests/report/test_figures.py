@@ -1,0 +1,99 @@
+"""Figure functions draw on the given axes: lines, labels, thresholds, alarms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from coopdiag.report import figures as fg
+
+
+@pytest.fixture
+def ax():
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    return fig.add_subplot()
+
+
+def _labels(ax) -> list[str]:
+    return list(ax.get_legend_handles_labels()[1])
+
+
+def test_distances_one_line_per_pair(ax, faulty_run) -> None:
+    assert fg.plot_distances(ax, faulty_run) is ax
+    assert len(ax.get_lines()) == 12
+    labels = _labels(ax)
+    assert "b0–r0" in labels and "r1–r2" in labels and len(labels) == 12
+    y = ax.get_lines()[0].get_ydata()
+    np.testing.assert_array_equal(y, faulty_run.ranges[:, 0])  # NaN kept: a gap
+    assert ax.get_xlabel() == "time (s)"
+
+
+def test_trajectories_reference_fixes_beacons(ax, faulty_run) -> None:
+    fg.plot_trajectories(ax, faulty_run)
+    labels = _labels(ax)
+    assert {"r0 reference", "r0 localization fixes", "beacons"} <= set(labels)
+    beacons = next(l for l in ax.get_lines() if l.get_label() == "beacons")
+    np.testing.assert_array_equal(beacons.get_xdata(), faulty_run.beacons[:, 0])
+    assert [t.get_text() for t in ax.texts] == ["b0", "b1", "b2"]
+
+
+def test_localization_error_values(ax, faulty_run) -> None:
+    fg.plot_localization_error(ax, faulty_run)
+    line = next(l for l in ax.get_lines() if l.get_label() == "r1 snapshot fix")
+    expected = np.linalg.norm(faulty_run.fix_position[:, 1] - faulty_run.fix_true[:, 1], axis=1)
+    np.testing.assert_allclose(line.get_ydata(), expected)
+    assert "paper's bound 0.1 m" in _labels(ax)
+    assert "fault onset r0" in _labels(ax)
+
+
+def test_tracking_marks_fault_onset(ax, faulty_run) -> None:
+    fg.plot_tracking(ax, faulty_run, title="Faulty tracking")
+    assert ax.get_title() == "Faulty tracking"
+    labels = _labels(ax)
+    assert "r2 actual" in labels and "r2 reference" in labels
+    assert any(lab.startswith("fault onset r0 (t = 10") for lab in labels)
+
+
+def test_tracking_error_lines_per_run(ax, demo_runs) -> None:
+    fg.plot_tracking_error(ax, demo_runs)
+    labels = _labels(ax)
+    assert labels[:3] == ["nominal (worst robot)", "faulty (r0)", "faulty_ftc (r0)"]
+
+
+def test_residuals_threshold_and_alarm(ax, faulty_run) -> None:
+    fg.plot_residuals(ax, faulty_run)
+    labels = _labels(ax)
+    assert "r0 residual" in labels and "threshold 1" in labels and "r0 alarm" in labels
+    # one threshold line for equal thresholds
+    assert sum(lab.startswith("threshold") for lab in labels) == 1
+    assert len(ax.patches) >= 1  # the alarm span
+
+
+def test_fault_estimates_show_estimate_and_injected(ax, faulty_run, demo_runs) -> None:
+    fg.plot_fault_estimates(ax, faulty_run)
+    labels = _labels(ax)
+    assert "estimate f̂1 (actuator 0)" in labels and "injected f1" in labels
+    assert "injected f2" not in labels
+    with pytest.raises(IndexError, match="robot"):
+        fg.plot_fault_estimates(ax, faulty_run, robot=7)
+    assert fg.faulty_robot(demo_runs["nominal"]) is None
+    assert fg.faulty_robot(faulty_run) == 0
+
+
+def test_render_png_and_figure_sets(demo_runs, faulty_run) -> None:
+    specs = fg.figure_set(demo_runs)
+    assert [s.name for s in specs] == [
+        "distances", "trajectories", "localization_error", "tracking_nominal",
+        "tracking_faulty", "tracking_ftc", "tracking_error", "residuals",
+        "fault_estimates_nominal", "fault_estimates_faulty",
+    ]
+    png = fg.render_png(specs[0], dpi=40)
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    single = fg.figure_set({"run": faulty_run})
+    assert [s.name for s in single] == ["distances", "trajectories", "localization_error",
+                                        "tracking", "residuals", "fault_estimates"]
+    with pytest.raises(ValueError, match="at least one run"):
+        fg.figure_set({})
