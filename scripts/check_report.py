@@ -3,7 +3,10 @@
 Usage::
 
     python scripts/check_report.py out/demo/report.html [--png out/demo/report.png]
-        [--width 1280] [--height 4000]
+        [--width 1280] [--height 4000] [--tiles 1000]
+
+``--tiles N`` also cuts the screenshot into N-pixel-high pieces (``*_tile0.png``, ...) that
+an image viewer shows at full resolution.
 
 Chromium runs with networking features off and a throw-away profile, so the screenshot
 shows what the report looks like offline. Exit status: 0 with the screenshot written,
@@ -85,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--png", type=Path, default=None, help="screenshot (default beside it)")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=4000)
+    ap.add_argument("--tiles", type=int, default=0, help="cut into tiles of this height (px)")
     args = ap.parse_args(argv)
     if not args.report.is_file():
         print(f"check_report: {args.report}: no such file", file=sys.stderr)
@@ -96,7 +100,41 @@ def main(argv: list[str] | None = None) -> int:
         print(f"check_report: {exc}", file=sys.stderr)
         return 1
     print(out)
+    if args.tiles > 0:
+        for tile in cut_tiles(out, args.tiles):
+            print(tile)
     return 0
+
+
+def cut_tiles(png: Path, height: int) -> list[Path]:
+    """Cut ``png`` into pieces ``height`` pixels high; return their paths.
+
+    Parameters
+    ----------
+    png : pathlib.Path
+        The screenshot.
+    height : int
+        Tile height in pixels.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``<stem>_tile<k>.png`` beside ``png``; blank (single-colour) tiles are skipped.
+    """
+    from PIL import Image
+
+    out = []
+    with Image.open(png) as im:
+        w, h = im.size
+        for k, top in enumerate(range(0, h, height)):
+            tile = im.crop((0, top, w, min(top + height, h)))
+            lo, hi = tile.convert("L").getextrema()
+            if lo == hi:
+                continue
+            p = png.with_name(f"{png.stem}_tile{k}.png")
+            tile.save(p)
+            out.append(p)
+    return out
 
 
 if __name__ == "__main__":

@@ -73,3 +73,9 @@ def test_format_value() -> None:
     assert format_value(True) == "true"
     assert format_value(3) == "3"
     assert format_value(0.123456) == "0.1235"
+
+
+def test_null_metrics_are_counted_as_not_checkable() -> None:
+    page = render_report(title="run", metrics=_metrics(fault_detection_delay_s=None),
+                         figures=[], scenario_toml="", seed=0, version="0")
+    assert "7 of 8 targets met; 1 not checkable (metric null)" in page

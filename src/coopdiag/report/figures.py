@@ -59,6 +59,18 @@ def _color(i: int) -> str:
     return _COLORS[i % len(_COLORS)]
 
 
+def _legend(ax: Axes) -> None:
+    """Legend outside the axes, on the right, so that it never hides data."""
+    n = len(ax.get_legend_handles_labels()[1])
+    if n == 0:
+        return
+    leg = ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                    fontsize="small", ncol=2 if n > 14 else 1, frameon=False)
+    for h in leg.legend_handles:  # legible markers whatever their size in the plot
+        if h is not None and hasattr(h, "set_markersize"):
+            h.set_markersize(6.0)
+
+
 def _node_names(result: Any) -> list[str]:
     a = int(np.asarray(result.beacons).shape[0])
     r = int(np.asarray(result.state).shape[1])
@@ -135,8 +147,7 @@ def plot_distances(ax: Axes, result: Any) -> Axes:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("measured range (m)")
     ax.set_title(f"Ranges between robots and beacons ({pairs.shape[0]} pairs)")
-    if not many and pairs.shape[0]:
-        ax.legend(ncol=4, fontsize="x-small", loc="upper right", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -178,7 +189,7 @@ def plot_trajectories(ax: Axes, result: Any) -> Axes:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Reference paths and cooperative-localization fixes")
-    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -224,7 +235,7 @@ def plot_localization_error(ax: Axes, result: Any, *, bound: float | None = 0.1)
     ax.set_ylabel("position error (m)")
     ax.set_title("Localization error: snapshot fixes and fused (UIO) estimate")
     ax.set_ylim(bottom=0.0)
-    ax.legend(ncol=2, fontsize="x-small", loc="upper right", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -265,7 +276,7 @@ def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title or "Trajectory tracking")
-    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -303,7 +314,7 @@ def plot_tracking_error(ax: Axes, results: Mapping[str, Any]) -> Axes:
     ax.set_ylabel("tracking error (m)")
     ax.set_title("Tracking error")
     ax.set_ylim(bottom=0.0)
-    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -344,7 +355,7 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
     ax.set_ylabel("residual ‖e_y‖ (filtered)")
     ax.set_title("Residuals, thresholds and alarms")
     ax.set_ylim(bottom=0.0)
-    ax.legend(ncol=2, fontsize="x-small", loc="upper left", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -392,7 +403,7 @@ def plot_fault_estimates(
     ax.set_xlabel("time (s)")
     ax.set_ylabel("fault (N m)")
     ax.set_title(title or f"Fault estimates, robot r{robot}")
-    ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
+    _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -419,7 +430,7 @@ class FigureSpec:
     title: str
     caption: str
     draw: Callable[[Axes], Any]
-    size: tuple[float, float] = (8.0, 4.5)
+    size: tuple[float, float] = (9.0, 4.5)
 
 
 def render_png(spec: FigureSpec, *, dpi: int = 110) -> bytes:
@@ -477,7 +488,7 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
                        lambda ax: plot_distances(ax, nom)),
             FigureSpec("trajectories", "Localization vs reference", "Reference paths and "
                        "snapshot cooperative-localization fixes, nominal run (paper Fig. 6).",
-                       lambda ax: plot_trajectories(ax, nom), size=(7.0, 6.0)),
+                       lambda ax: plot_trajectories(ax, nom), size=(8.5, 6.0)),
             FigureSpec("localization_error", "Localization error", "Position error of the "
                        "snapshot fixes (dots) and of the fused UIO estimate (lines), nominal "
                        "run (paper Fig. 7; the paper's 0.1 m bound holds for the fused "
@@ -485,16 +496,16 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
             FigureSpec("tracking_nominal", "Nominal tracking", "True paths against the "
                        "references without fault (paper Fig. 8).",
                        lambda ax: plot_tracking(ax, nom, title="Nominal tracking"),
-                       size=(7.0, 6.0)),
+                       size=(8.5, 6.0)),
             FigureSpec("tracking_faulty", "Faulty tracking", "True paths with the actuator "
                        "fault and no fault-tolerant control (paper Fig. 9).",
                        lambda ax: plot_tracking(ax, fty, title="Faulty tracking"),
-                       size=(7.0, 6.0)),
+                       size=(8.5, 6.0)),
             FigureSpec("tracking_ftc", "Fault-tolerant tracking", "True paths with the "
                        "fault and fault-tolerant control (u - f̂: the paper's correction "
                        "step).",
                        lambda ax: plot_tracking(ax, ftc, title="Fault-tolerant tracking"),
-                       size=(7.0, 6.0)),
+                       size=(8.5, 6.0)),
             FigureSpec("tracking_error", "Tracking error", "Tracking error of the faulty "
                        "robot with and without fault-tolerant control (worst robot in the "
                        "nominal run).",
@@ -521,12 +532,12 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
                    lambda ax: plot_distances(ax, run)),
         FigureSpec("trajectories", "Localization vs reference", "Reference paths and "
                    f"snapshot localization fixes{what} (paper Fig. 6).",
-                   lambda ax: plot_trajectories(ax, run), size=(7.0, 6.0)),
+                   lambda ax: plot_trajectories(ax, run), size=(8.5, 6.0)),
         FigureSpec("localization_error", "Localization error", "Snapshot and fused "
                    f"position errors{what} (paper Fig. 7).",
                    lambda ax: plot_localization_error(ax, run)),
         FigureSpec("tracking", "Tracking", f"True paths against the references{what} "
-                   "(paper Fig. 8/9).", lambda ax: plot_tracking(ax, run), size=(7.0, 6.0)),
+                   "(paper Fig. 8/9).", lambda ax: plot_tracking(ax, run), size=(8.5, 6.0)),
         FigureSpec("residuals", "Residuals", f"Residuals, thresholds and alarms{what} "
                    "(paper Fig. 10).", lambda ax: plot_residuals(ax, run)),
         FigureSpec("fault_estimates", "Fault estimates", f"Fault estimates{what} "

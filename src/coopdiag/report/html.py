@@ -49,7 +49,10 @@ figcaption { color: #343c4d; margin-top: 6px; max-width: 920px; }
 figcaption b { color: #1d2330; }
 pre.toml { background: #f6f7f9; border: 1px solid #d6dae3; padding: 12px 14px; overflow-x: auto;
            font-size: 13.5px; line-height: 1.45; white-space: pre; }
-nav ul { margin: 6px 0; padding-left: 20px; }
+nav { margin: 12px 0 0; padding: 10px 14px; background: #f6f7f9; border: 1px solid #e1e4ea;
+      border-radius: 6px; }
+nav a { color: #1f4fb5; }
+.figtoc { margin-top: 4px; font-size: 15px; color: #4a5366; }
 details summary { cursor: pointer; font-weight: 600; margin: 6px 0; }
 .note { color: #4a5366; font-size: 14.5px; }
 """
@@ -110,14 +113,12 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
             f"<td>{_e(src)}</td><td class=\"num\">{_e(format_value(c.value))}</td>"
             f"<td class=\"num\">{_e(_bound_text(c.target))}</td><td>{verdict}</td></tr>"
         )
-    judged = [c for c in checks if c.passed is not None]
-    n_pass = sum(1 for c in judged if c.passed)
-    cls = "ok" if judged and n_pass == len(judged) else "bad"
-    head = (
-        f'<div class="summary {cls}">{n_pass} of {len(judged)} targets met</div>'
-        if judged
-        else '<div class="summary bad">no target could be checked</div>'
-    )
+    gated = [c for c in checks if c.target.op != "info"]
+    n_pass = sum(1 for c in gated if c.passed)
+    n_na = sum(1 for c in gated if c.passed is None)
+    cls = "ok" if gated and n_pass == len(gated) else "bad"
+    na = f"; {n_na} not checkable (metric null)" if n_na else ""
+    head = f'<div class="summary {cls}">{n_pass} of {len(gated)} targets met{na}</div>'
     return (
         head
         + "<table><thead><tr><th>target (SPEC §7)</th><th>metric</th><th>run</th>"
@@ -225,8 +226,8 @@ def render_report(
     runs = [r for r in DEMO_RUNS if isinstance(metrics.get(r), Mapping)]
     demo = bool(runs)
     checks = evaluate_targets(metrics, targets)
-    toc = "".join(
-        f'<li><a href="#fig-{_e(name)}">{_e(ftitle)}</a></li>' for name, ftitle, _, _ in figures
+    toc = " · ".join(
+        f'<a href="#fig-{_e(name)}">{_e(ftitle)}</a>' for name, ftitle, _, _ in figures
     )
     figs = []
     for i, (name, ftitle, caption, png) in enumerate(figures, start=1):
@@ -255,9 +256,10 @@ def render_report(
         + (" · runs: " + ", ".join(_e(r) for r in runs) if demo else "")
         + "</p>"
         + wt
-        + '<nav><ul><li><a href="#targets">Targets</a></li><li><a href="#metrics">Metrics</a>'
-        f'</li><li><a href="#figures">Figures</a><ul>{toc}</ul></li>'
-        '<li><a href="#scenario">Scenario</a></li></ul></nav>'
+        + '<nav><a href="#targets">Targets</a> · <a href="#metrics">Metrics</a> · '
+        '<a href="#figures">Figures</a> · <a href="#scenario">Scenario</a>'
+        + (f'<div class="figtoc">Figures: {toc}</div>' if figures else "")
+        + "</nav>"
         '<h2 id="targets">Targets</h2>'
         + _targets_html(checks, demo)
         + note_html
