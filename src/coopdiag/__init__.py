@@ -26,6 +26,7 @@ from coopdiag.errors import (
     SolverError,
     UIOConditionError,
 )
+from coopdiag.io import read_results, write_results
 from coopdiag.models import (
     LargeScaleSystem,
     LinearModel,
@@ -94,6 +95,8 @@ __all__ = [
     "observer_outputs",
     "observer_rhs",
     "pbh_unobservable_modes",
+    "read_results",
     "robot_observability",
     "step_rk4",
+    "write_results",
 ]
