@@ -7,11 +7,27 @@ from coopdiag.cooperation.localization import (
     crlb,
     localize,
 )
+from coopdiag.cooperation.neighborhood import neighbor_pairs, neighbors
+from coopdiag.cooperation.ranging import (
+    RangingConfig,
+    measure_ranges,
+    paper_pairs,
+    range_pairs_from_adjacency,
+)
+from coopdiag.cooperation.selection import NeighborSelection, select_neighbors
 
 __all__ = [
     "DENSE_MAX_ROBOTS",
     "LocalizationProblem",
     "LocalizationResult",
+    "NeighborSelection",
+    "RangingConfig",
     "crlb",
     "localize",
+    "measure_ranges",
+    "neighbor_pairs",
+    "neighbors",
+    "paper_pairs",
+    "range_pairs_from_adjacency",
+    "select_neighbors",
 ]

@@ -1,0 +1,306 @@
+"""Range measurement model (paper §5.3) and range-pair helpers.
+
+A measured range is ``d = ||p_i - p_j|| + bias + sigma * n + o`` with ``n ~ N(0, 1)`` and
+a non-line-of-sight excess ``o ~ Exp(nlos_scale)`` with probability ``nlos_probability``
+(else 0); a measurement is lost (NaN) with probability ``dropout``; a negative result is
+clipped to 0 (a range is never negative). With ``two_way`` both ``d_ij`` and ``d_ji`` are
+drawn independently and averaged, ``(d_ij + d_ji)/2``, as in the paper (§5.3); if one of
+the two is lost the other is used. By default averaging applies to robot-robot pairs only
+(a beacon is passive: ``two_way_anchors=False``), which needs ``n_anchors``; without
+``n_anchors`` every pair is treated as robot-robot. Every draw comes from the caller's
+``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag.analysis.localizability import validate_pairs
+from coopdiag.errors import DimensionError
+
+__all__ = [
+    "RangingConfig",
+    "measure_ranges",
+    "paper_pairs",
+    "range_pairs_from_adjacency",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+def _check_number(name: str, value: float, *, low: float, high: float = np.inf,
+                  open_low: bool = False) -> None:
+    v = float(value)
+    ok = np.isfinite(v) and (v > low if open_low else v >= low) and v <= high
+    if not ok:
+        lo = f"> {low}" if open_low else f">= {low}"
+        hi = "" if high == np.inf else f" and <= {high}"
+        raise DimensionError(f"{name}: expected a finite number {lo}{hi}, received {value!r}")
+
+
+@dataclass(frozen=True)
+class RangingConfig:
+    """Parameters of the range measurement model.
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of the Gaussian range noise (m), >= 0. Paper scenario: 0.05.
+    bias : float
+        Constant range bias (m).
+    nlos_probability : float
+        Probability in [0, 1] that a measurement has a non-line-of-sight excess.
+    nlos_scale : float
+        Mean (m) of the exponential NLOS excess, > 0.
+    dropout : float
+        Probability in [0, 1) that a one-way measurement is lost (NaN).
+    two_way : bool
+        Measure ``d_ij`` and ``d_ji`` independently and average them (paper §5.3).
+    two_way_anchors : bool
+        Also average beacon-robot pairs (beacons that range actively).
+
+    Raises
+    ------
+    DimensionError
+        A parameter out of range.
+    """
+
+    sigma: float = 0.05
+    bias: float = 0.0
+    nlos_probability: float = 0.0
+    nlos_scale: float = 0.5
+    dropout: float = 0.0
+    two_way: bool = True
+    two_way_anchors: bool = False
+
+    def __post_init__(self) -> None:
+        _check_number("sigma", self.sigma, low=0.0)
+        _check_number("bias", self.bias, low=-np.inf)
+        _check_number("nlos_probability", self.nlos_probability, low=0.0, high=1.0)
+        _check_number("nlos_scale", self.nlos_scale, low=0.0, open_low=True)
+        _check_number("dropout", self.dropout, low=0.0, high=1.0)
+        if self.dropout >= 1.0:
+            raise DimensionError(
+                f"dropout: expected a probability < 1, received {self.dropout!r}"
+            )
+
+    def two_way_mask(self, pairs: ArrayLike, n_anchors: int | None = None) -> NDArray[np.bool_]:
+        """Which pairs are averaged over two directions.
+
+        Parameters
+        ----------
+        pairs : array_like of int, shape (m, 2)
+        n_anchors : int, optional
+            Number of anchors (nodes ``0 .. n_anchors-1``). None: all pairs robot-robot.
+
+        Returns
+        -------
+        ndarray of bool, shape (m,)
+        """
+        pr = np.asarray(pairs)
+        if not self.two_way:
+            return np.zeros(pr.shape[0], dtype=bool)
+        if n_anchors is None or self.two_way_anchors:
+            return np.ones(pr.shape[0], dtype=bool)
+        return np.all(pr >= n_anchors, axis=1)
+
+    def pair_sigma(self, pairs: ArrayLike, n_anchors: int | None = None) -> FloatArray:
+        """Effective Gaussian standard deviation of each pair (for :func:`coopdiag.crlb`).
+
+        Parameters
+        ----------
+        pairs : array_like of int, shape (m, 2)
+        n_anchors : int, optional
+            As in :meth:`two_way_mask`.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            ``sigma / sqrt(2)`` for averaged pairs, ``sigma`` otherwise (NLOS and dropout
+            not included).
+        """
+        mask = self.two_way_mask(pairs, n_anchors)
+        return np.where(mask, self.sigma / np.sqrt(2.0), self.sigma)
+
+
+def measure_ranges(
+    positions: ArrayLike,
+    pairs: ArrayLike,
+    config: RangingConfig | np.random.Generator | None = None,
+    rng: np.random.Generator | None = None,
+    *,
+    n_anchors: int | None = None,
+    **overrides: Any,
+) -> FloatArray:
+    """Simulate range measurements between nodes, vectorized over a leading batch.
+
+    Parameters
+    ----------
+    positions : array_like, shape (..., n, 2)
+        True positions of all nodes ``[anchors..., robots...]``; leading dims are a batch
+        (e.g. time samples).
+    pairs : array_like of int, shape (m, 2)
+        Node index pairs (:func:`paper_pairs`, :func:`range_pairs_from_adjacency`).
+    config : RangingConfig or numpy.random.Generator, optional
+        Model parameters (default ``RangingConfig()``). A Generator here is taken as
+        ``rng`` (so ``measure_ranges(pos, pairs, rng, sigma=...)`` also works).
+    rng : numpy.random.Generator
+        Source of every random draw (required).
+    n_anchors : int, optional
+        Number of anchors, so that beacon ranges stay one-way (see the module notes).
+    **overrides
+        Fields of :class:`RangingConfig` replacing those of ``config``.
+
+    Returns
+    -------
+    ndarray, shape (..., m)
+        Ranges (m), NaN where lost.
+
+    Raises
+    ------
+    DimensionError
+        Wrong shapes, non-finite positions, a pair that names no node, no Generator, an
+        unknown override or a parameter out of range.
+    """
+    if isinstance(config, np.random.Generator):
+        if rng is not None:
+            raise DimensionError("rng: received two Generators (config and rng); pass one")
+        config, rng = None, config
+    if not isinstance(rng, np.random.Generator):
+        raise DimensionError(
+            f"rng: expected a numpy.random.Generator (np.random.default_rng(seed)), received "
+            f"{type(rng).__name__}"
+        )
+    cfg = RangingConfig() if config is None else config
+    if not isinstance(cfg, RangingConfig):
+        raise DimensionError(
+            f"config: expected a RangingConfig, received {type(cfg).__name__}"
+        )
+    if overrides:
+        names = {f.name for f in dataclasses.fields(RangingConfig)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise DimensionError(
+                f"measure_ranges: unknown parameters {unknown}; expected some of {sorted(names)}"
+            )
+        cfg = dataclasses.replace(cfg, **overrides)
+    X = np.asarray(positions, dtype=np.float64)
+    if X.ndim < 2 or X.shape[-1] != 2 or X.shape[-2] == 0:
+        raise DimensionError(
+            f"positions: expected shape (..., n_nodes, 2), received shape {X.shape}"
+        )
+    if not np.all(np.isfinite(X)):
+        raise DimensionError("positions: expected finite values, received NaN or inf")
+    n_nodes = X.shape[-2]
+    pr = np.asarray(pairs)
+    if pr.ndim != 2 or pr.shape[1] != 2:
+        raise DimensionError(f"pairs: expected an (m, 2) integer array, received {pr.shape}")
+    bad = np.flatnonzero(np.any((pr < 0) | (pr >= n_nodes), axis=1))
+    if bad.size:
+        raise DimensionError(
+            f"pairs: expected node indices in [0, {n_nodes}), received pair {int(bad[0])} = "
+            f"{pr[bad[0]].tolist()}"
+        )
+    pr = pr.astype(np.intp)
+    diff = X[..., pr[:, 0], :] - X[..., pr[:, 1], :]
+    true = np.sqrt(np.sum(diff**2, axis=-1))  # (..., m)
+    shape = (*true.shape, 2)
+    noise = rng.standard_normal(shape)
+    nlos_hit = rng.random(shape) < cfg.nlos_probability
+    excess = rng.exponential(cfg.nlos_scale, shape)
+    lost = rng.random(shape) < cfg.dropout
+    one = true[..., None] + cfg.bias + cfg.sigma * noise + np.where(nlos_hit, excess, 0.0)
+    one = np.maximum(one, 0.0)
+    one = np.where(lost, np.nan, one)
+    two = cfg.two_way_mask(pr, n_anchors)
+    n_ok = np.sum(~lost, axis=-1)
+    both = np.where(np.isnan(one), 0.0, one).sum(axis=-1) / np.maximum(n_ok, 1)
+    averaged = np.where(n_ok > 0, both, np.nan)
+    return np.where(two, averaged, one[..., 0])
+
+
+def paper_pairs(n_beacons: int = 3, n_robots: int = 3) -> IntArray:
+    """The paper's range equations, all of them (SPEC §2 item 13).
+
+    Nodes are numbered ``[beacons..., robots...]``. Order: the robot pairs first
+    ``(r_i, r_j)``, ``i < j``, then beacon-major ``(b, r)``: for the paper's 3 + 3 this is
+    d_r1r2, d_r1r3, d_r2r3, d_b1r1, d_b1r2, d_b1r3, d_b2r1, d_b2r2, d_b2r3, d_b3r1, d_b3r2,
+    d_b3r3 — the paper's list of §5.3 with the missing d_b1r3 inserted and its 10th line
+    (labelled d_b3r1, but using robot 2) as d_b3r2: 3 x 3 + C(3, 2) = 12 equations.
+
+    Parameters
+    ----------
+    n_beacons : int
+    n_robots : int
+
+    Returns
+    -------
+    ndarray of intp, shape (n_robots (n_robots - 1) / 2 + n_beacons n_robots, 2)
+
+    Raises
+    ------
+    DimensionError
+        Negative counts or no robot.
+    """
+    if n_beacons < 0 or n_robots < 1:
+        raise DimensionError(
+            f"paper_pairs: expected n_beacons >= 0 and n_robots >= 1, received {n_beacons}, "
+            f"{n_robots}"
+        )
+    a = int(n_beacons)
+    rr = [(a + i, a + j) for i in range(n_robots) for j in range(i + 1, n_robots)]
+    br = [(b, a + r) for b in range(a) for r in range(n_robots)]
+    return np.asarray(rr + br, dtype=np.intp).reshape(-1, 2)
+
+
+def range_pairs_from_adjacency(adjacency: ArrayLike | sp.spmatrix, n_anchors: int) -> IntArray:
+    """Range pairs ``(i, j)``, ``i < j``, from a neighbour graph, without anchor-anchor pairs.
+
+    Parameters
+    ----------
+    adjacency : array_like of bool, shape (n, n), or scipy.sparse matrix
+        Neighbour graph of all nodes ``[anchors..., robots...]`` (e.g. from
+        :func:`coopdiag.neighbors`); only the upper triangle is read.
+    n_anchors : int
+        Number of anchors.
+
+    Returns
+    -------
+    ndarray of intp, shape (p, 2)
+        Sorted lexicographically; ready for :func:`coopdiag.localize` (after
+        :func:`validate_pairs`-style checks there).
+
+    Raises
+    ------
+    DimensionError
+        Not a square matrix, or ``n_anchors`` out of range.
+    """
+    if sp.issparse(adjacency):
+        coo = sp.triu(sp.coo_matrix(adjacency), k=1).tocoo()
+        n = coo.shape[0]
+        if coo.shape[0] != coo.shape[1]:
+            raise DimensionError(f"adjacency: expected a square matrix, received {coo.shape}")
+        keep = coo.data != 0
+        i, j = coo.row[keep], coo.col[keep]
+    else:
+        A = np.asarray(adjacency)
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
+            raise DimensionError(f"adjacency: expected a square matrix, received {A.shape}")
+        n = A.shape[0]
+        i, j = np.nonzero(np.triu(A != 0, k=1))
+    if not 0 <= int(n_anchors) <= n:
+        raise DimensionError(f"n_anchors: expected 0..{n}, received {n_anchors!r}")
+    keep2 = j >= n_anchors
+    pairs = np.column_stack([i[keep2], j[keep2]]).astype(np.intp)
+    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    out = pairs[order]
+    if out.shape[0]:
+        validate_pairs(out, int(n_anchors), n - int(n_anchors))
+    return out

@@ -1,0 +1,106 @@
+"""Range measurement model and pair helpers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from coopdiag.cooperation.ranging import (
+    RangingConfig,
+    measure_ranges,
+    paper_pairs,
+    range_pairs_from_adjacency,
+)
+from coopdiag.errors import DimensionError
+
+NODES = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0], [4.0, 1.0], [6.5, 3.0], [2.0, 5.0]])
+
+
+def test_paper_pairs_order_and_count() -> None:
+    p = paper_pairs()
+    assert p.shape == (12, 2)
+    assert p[:3].tolist() == [[3, 4], [3, 5], [4, 5]]
+    assert p[3:].tolist() == [[b, r] for b in range(3) for r in (3, 4, 5)]
+    assert [0, 5] in p.tolist()  # d_b1r3, missing in the paper's list
+    assert paper_pairs(2, 4).shape == (6 + 8, 2)
+
+
+def test_noise_free_is_exact_and_seeded() -> None:
+    rng = np.random.default_rng(0)
+    d = measure_ranges(NODES, paper_pairs(), RangingConfig(sigma=0.0), rng)
+    p = paper_pairs()
+    np.testing.assert_allclose(d, np.linalg.norm(NODES[p[:, 0]] - NODES[p[:, 1]], axis=1))
+    a = measure_ranges(NODES, p, RangingConfig(), np.random.default_rng(5), n_anchors=3)
+    b = measure_ranges(NODES, p, RangingConfig(), np.random.default_rng(5), n_anchors=3)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_statistics_bias_and_two_way_averaging() -> None:
+    rng = np.random.default_rng(1)
+    batch = np.broadcast_to(NODES, (20000, 6, 2))
+    p = paper_pairs()
+    cfg = RangingConfig(sigma=0.05, bias=0.1)
+    d = measure_ranges(batch, p, cfg, rng, n_anchors=3)
+    assert d.shape == (20000, 12)
+    err = d - np.linalg.norm(NODES[p[:, 0]] - NODES[p[:, 1]], axis=1)
+    np.testing.assert_allclose(err.mean(axis=0), 0.1, atol=0.003)
+    std = err.std(axis=0)
+    # robot-robot pairs are averaged over two directions: sigma / sqrt(2)
+    np.testing.assert_allclose(std[:3], 0.05 / np.sqrt(2), rtol=0.04)
+    np.testing.assert_allclose(std[3:], 0.05, rtol=0.04)
+    np.testing.assert_allclose(cfg.pair_sigma(p, 3), np.r_[[0.05 / np.sqrt(2)] * 3, [0.05] * 9])
+    one_way = measure_ranges(batch, p, RangingConfig(two_way=False), rng, n_anchors=3)
+    np.testing.assert_allclose((one_way - d + 0.1).std(axis=0)[:3], 0.05 * np.sqrt(1.5), rtol=0.05)
+
+
+def test_nlos_tail_and_dropouts() -> None:
+    rng = np.random.default_rng(2)
+    batch = np.broadcast_to(NODES, (20000, 6, 2))
+    p = paper_pairs()
+    cfg = RangingConfig(sigma=0.0, nlos_probability=0.2, nlos_scale=0.5, dropout=0.1,
+                        two_way=False)
+    d = measure_ranges(batch, p, cfg, rng)
+    assert np.isnan(d).mean() == pytest.approx(0.1, abs=0.01)
+    excess = d - np.linalg.norm(NODES[p[:, 0]] - NODES[p[:, 1]], axis=1)
+    ex = excess[np.isfinite(excess)]
+    assert np.all(ex >= -1e-12)
+    assert (ex > 1e-12).mean() == pytest.approx(0.2, abs=0.01)
+    assert ex[ex > 1e-12].mean() == pytest.approx(0.5, rel=0.05)
+    # two-way: a pair is lost only when both directions are (0.1^2)
+    d2 = measure_ranges(batch, p, RangingConfig(dropout=0.1), rng)
+    assert np.isnan(d2).mean() == pytest.approx(0.01, abs=0.003)
+
+
+def test_generator_as_third_argument_and_overrides() -> None:
+    d = measure_ranges(NODES, paper_pairs(), np.random.default_rng(3), sigma=0.0)
+    assert np.all(np.isfinite(d))
+    with pytest.raises(DimensionError, match="unknown parameters"):
+        measure_ranges(NODES, paper_pairs(), np.random.default_rng(3), colour=1)
+    with pytest.raises(DimensionError, match="Generator"):
+        measure_ranges(NODES, paper_pairs(), RangingConfig())
+
+
+def test_negative_ranges_are_clipped() -> None:
+    nodes = np.array([[0.0, 0.0], [0.0, 0.01]])
+    d = measure_ranges(np.broadcast_to(nodes, (500, 2, 2)), np.array([[0, 1]]),
+                       RangingConfig(sigma=1.0), np.random.default_rng(4))
+    assert d.min() >= 0.0
+
+
+def test_config_validation() -> None:
+    for kw in ({"sigma": -1.0}, {"dropout": 1.0}, {"nlos_probability": 2.0},
+               {"nlos_scale": 0.0}, {"bias": np.inf}):
+        with pytest.raises(DimensionError):
+            RangingConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_pairs_from_adjacency() -> None:
+    adj = np.ones((5, 5), dtype=bool)
+    np.fill_diagonal(adj, False)
+    p = range_pairs_from_adjacency(adj, 2)
+    assert [0, 1] not in p.tolist()  # anchor-anchor pair dropped
+    assert p.tolist() == [[0, 2], [0, 3], [0, 4], [1, 2], [1, 3], [1, 4], [2, 3], [2, 4], [3, 4]]
+    np.testing.assert_array_equal(range_pairs_from_adjacency(sp.csr_matrix(adj), 2), p)
+    with pytest.raises(DimensionError):
+        range_pairs_from_adjacency(np.ones((2, 3)), 0)
