@@ -6,6 +6,13 @@ baselines (Luenberger observer, conventional adaptive estimator). cvxpy is impor
 :mod:`coopdiag.observers.lmi`.
 """
 
+from coopdiag.observers.baselines import (
+    AFEDesign,
+    LuenbergerDesign,
+    design_afe,
+    design_luenberger,
+    design_robot_luenberger,
+)
 from coopdiag.observers.fafe import FAFEDesign, design_fafe, xi_matrix
 from coopdiag.observers.online import (
     OnlineForm,
@@ -33,7 +40,9 @@ from coopdiag.observers.uio import (
 )
 
 __all__ = [
+    "AFEDesign",
     "FAFEDesign",
+    "LuenbergerDesign",
     "ObserverConditions",
     "OnlineForm",
     "RobotObserverDesign",
@@ -41,7 +50,10 @@ __all__ = [
     "UIOConditions",
     "UIODesign",
     "check_step_size",
+    "design_afe",
     "design_fafe",
+    "design_luenberger",
+    "design_robot_luenberger",
     "design_robot_observer",
     "design_uio",
     "initial_state",

@@ -218,7 +218,8 @@ def solve_fafe(
     At grid point ``k`` with ``M_k`` and ``N_k = E F_x`` the constraints are
 
     ``Ξ_k = [[M_kᵀP + P M_k, −(1/σ) M_kᵀ P N_k], [·, −(2/σ) N_kᵀ P N_k + G/(σμ)]]
-    ⪯ −offset·I`` and (23) ``[[η I, N_kᵀP − F_k C], [·, η I]] ⪰ 0``,
+    ⪯ −offset·I`` and (23) ``[[η I_r, N_kᵀP − F_k C], [·, η I_n]] ⪰ 0`` (that is
+    ``‖N_kᵀP − F_k C‖₂ ≤ η``),
 
     with ``F_k = Σ_j weights[k, j] F_j``, ``P ⪰ I``, ``G ⪰ offset·I``; minimize ``η``.
 
@@ -272,7 +273,7 @@ def solve_fafe(
         cons.append(_sym(Xi) << -offset * I_all)
         Fk = sum((float(wj) * Fj for wj, Fj in zip(w, Fs, strict=True)), start=0 * Fs[0])
         R = N.T @ P - Fk @ C
-        cons.append(cp.bmat([[eta * np.eye(r), R], [R.T, eta * np.eye(p)]]) >> 0)
+        cons.append(cp.bmat([[eta * np.eye(r), R], [R.T, eta * np.eye(n)]]) >> 0)
     prob = cp.Problem(cp.Minimize(eta), cons)
     status, name, st, wall = _solve(prob, solver, "FAFE LMI (Xi < 0 with (23))")
     Pv = np.asarray(P.value, dtype=np.float64)

@@ -527,9 +527,9 @@ def _lti_gain(
 
 
 def design_uio(
-    A: ArrayLike,
-    C: ArrayLike,
-    Dx: ArrayLike,
+    A: ArrayLike | Any,
+    C: ArrayLike | None = None,
+    Dx: ArrayLike | None = None,
     *,
     B: ArrayLike | None = None,
     poles: ArrayLike | None = None,
@@ -541,13 +541,14 @@ def design_uio(
 
     Parameters
     ----------
-    A : array_like, shape (n, n)
+    A : array_like, shape (n, n), or control.StateSpace or LinearModel
         State matrix (for an LPV model, the nominal value; the vertices go in
-        ``A_vertices``).
+        ``A_vertices``). A state-space object supplies ``A``, ``B`` and ``C`` (then pass
+        neither ``C`` nor ``B``), and ``Dx`` too if it has one (a ``LinearModel``).
     C : array_like, shape (p, n)
-        Output matrix.
+        Output matrix (required with a matrix ``A``).
     Dx : array_like, shape (n, q)
-        Disturbance matrix, full column rank.
+        Disturbance matrix, full column rank (required unless ``A`` carries it).
     B : array_like, shape (n, m), optional
         Input matrix; ``N = E B``.
     poles : array_like, optional
@@ -578,6 +579,20 @@ def design_uio(
     InfeasibleLMIError, SolverError
         The LPV gain LMI has no solution / the solver failed.
     """
+    if not isinstance(A, (np.ndarray, list, tuple)) and hasattr(A, "A") and hasattr(A, "C"):
+        from coopdiag.models.statespace import as_abc
+
+        if B is not None:
+            raise DimensionError(
+                "B: received a state-space object and an explicit B; pass the object alone"
+            )
+        sys_ = A
+        A, B, C = as_abc(sys_, None, C)
+        if Dx is None:
+            Dx = getattr(sys_, "Dx", None)
+    if C is None or Dx is None:
+        missing = " and ".join(k for k, v in (("C", C), ("Dx", Dx)) if v is None)
+        raise DimensionError(f"design_uio: expected A, C and Dx, received no {missing}")
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
     C_ = as_matrix(C, "C", cols=n)
