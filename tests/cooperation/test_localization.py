@@ -320,3 +320,30 @@ def test_rmse_and_covariance_match_crlb_by_monte_carlo() -> None:
     model_cov = sigma**2 * res.covariance.mean(axis=0)
     np.testing.assert_allclose(np.diag(sample_cov), np.diag(model_cov), rtol=0.08)
     assert np.abs(sample_cov - model_cov).max() < 0.1 * np.abs(model_cov).max()
+
+
+def test_numba_and_numpy_backends_agree() -> None:
+    rng = np.random.default_rng(8)
+    X = rng.uniform(0, 10, (50, 3, 2))
+    D = true_ranges(ANCHORS, X, PAIRS) + 0.05 * rng.standard_normal((50, 12))
+    D[3, [0, 4]] = np.nan
+    fast = LocalizationProblem(ANCHORS, PAIRS, backend="numba")
+    slow = LocalizationProblem(ANCHORS, PAIRS, backend="numpy")
+    for method in ("gauss-newton", "levenberg-marquardt"):
+        a = fast.solve(D, np.ones((3, 2)), method=method)  # type: ignore[arg-type]
+        b = slow.solve(D, np.ones((3, 2)), method=method)  # type: ignore[arg-type]
+        np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)
+        np.testing.assert_array_equal(a.converged, b.converged)
+        assert np.abs(a.iterations - b.iterations).max() <= 1
+
+
+def test_multilateration_start_places_robots_without_anchor_ranges() -> None:
+    # robot 2 (node 5) has no beacon range, but 3 ranges to robots placed in round 1
+    pairs = np.array(
+        [[b, 3 + r] for b in range(3) for r in range(2)]
+        + [[0, 6], [1, 6], [2, 6], [3, 5], [4, 5], [5, 6]]
+    )
+    X = np.array([[4.0, 1.0], [6.5, 3.0], [2.0, 5.0], [7.0, 6.0]])
+    d = true_ranges(ANCHORS, X, pairs)
+    prob = LocalizationProblem(ANCHORS, pairs)
+    np.testing.assert_allclose(prob.initial_guess(d[None])[0], X, atol=1e-9)

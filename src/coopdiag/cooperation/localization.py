@@ -203,6 +203,8 @@ class LocalizationProblem:
     _emap: sp.csr_matrix = field(repr=False)
     _dense_G: FloatArray = field(repr=False)
     _static_ambiguous: BoolArray = field(repr=False)
+    _backend: str = field(repr=False)
+    _end_inc: sp.csr_matrix = field(repr=False)
     _dense_c: FloatArray = field(repr=False)
     _inc: sp.csr_matrix = field(repr=False)
     scale: float = field(repr=False)
@@ -214,6 +216,7 @@ class LocalizationProblem:
         n_robots: int | None = None,
         *,
         solver: Literal["auto", "dense", "sparse"] = "auto",
+        backend: Literal["auto", "numpy", "numba"] = "auto",
     ) -> None:
         A = as_matrix(anchors, "anchors", cols=2)
         check_anchor_geometry(A)
@@ -248,6 +251,14 @@ class LocalizationProblem:
                 f"solver: expected 'auto', 'dense' or 'sparse', received {solver!r}"
             )
         chosen = ("dense" if k <= DENSE_MAX_ROBOTS else "sparse") if solver == "auto" else solver
+        if backend not in ("auto", "numpy", "numba"):
+            raise DimensionError(
+                f"backend: expected 'auto', 'numpy' or 'numba', received {backend!r}"
+            )
+        if backend == "auto":
+            backend = "numba" if _numba_available() else "numpy"
+        elif backend == "numba" and not _numba_available():
+            raise DimensionError("backend: 'numba' requested but numba cannot be imported")
         rows = np.arange(m)
         isr0 = P[:, 0] >= a
         isr1 = P[:, 1] >= a
@@ -262,6 +273,8 @@ class LocalizationProblem:
             "r1": rows[isr1],
             "c1": P[isr1, 1] - a,
             "edge_of_pair": edge_of_pair.reshape(-1).astype(np.intp),
+            "ri0": np.where(isr0, P[:, 0] - a, -1).astype(np.int64),
+            "ri1": np.where(isr1, P[:, 1] - a, -1).astype(np.int64),
             "edges": uniq,
         }
         E = uniq.shape[0]
@@ -296,7 +309,17 @@ class LocalizationProblem:
         object.__setattr__(self, "anchors", A)
         object.__setattr__(self, "pairs", P)
         object.__setattr__(self, "n_robots", k)
+        # robot endpoints of the pairs, for the multilateration start
+        end_s = np.concatenate([rows[isr0], rows[isr1]])
+        end_r = np.concatenate([P[isr0, 0] - a, P[isr1, 1] - a])
+        end_p = np.concatenate([P[isr0, 1], P[isr1, 0]])
+        idx["end_s"], idx["end_r"], idx["end_p"] = end_s, end_r, end_p
+        end_inc = sp.csr_matrix(
+            (np.ones(end_s.size), (end_r, np.arange(end_s.size))), shape=(k, end_s.size)
+        )
+        object.__setattr__(self, "_end_inc", end_inc)
         object.__setattr__(self, "solver", chosen)
+        object.__setattr__(self, "_backend", backend)
         object.__setattr__(self, "_idx", idx)
         object.__setattr__(self, "scale", max(spread, 1.0))
 
@@ -378,13 +401,16 @@ class LocalizationProblem:
     # ------------------------------------------------------------------ starts
 
     def initial_guess(self, distances: FloatArray) -> FloatArray:
-        """Deterministic start from the anchor ranges (used when ``x0`` is None).
+        """Deterministic start from the ranges (used when ``x0`` is None).
 
-        Robots with at least 3 measured anchor ranges: linearized trilateration, the
-        least-squares solution of ``-2 a_s^T p + z = d_s^2 - ||a_s||^2`` in ``(p, z)``
-        (``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges). Others,
-        or an ill-conditioned system: the anchors' centroid plus an offset of 0.25 times
-        the anchors' spread at angle ``r * golden_angle``.
+        Iterative linearized multilateration: in round 1 every robot with at least 3
+        measured ranges to anchors is placed by the least-squares solution of
+        ``-2 q_s^T p + z = d_s^2 - ||q_s||^2`` in ``(p, z)`` (``q_s`` the partner's position,
+        ``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges and
+        non-collinear partners); in the next rounds, robots with at least 3 measured ranges
+        to already placed nodes, and so on. Robots never placed (or with an ill-conditioned
+        system) start at the anchors' centroid plus ``0.25 * spread`` at angle
+        ``r * golden_angle``. Rounds loop over the depth of the graph, never over the batch.
 
         Parameters
         ----------
@@ -396,44 +422,44 @@ class LocalizationProblem:
         """
         B = distances.shape[0]
         a, k = self.n_anchors, self.n_robots
-        i, j = self._idx["i"], self._idx["j"]
-        anchor_pair = (i < a) ^ (j < a)
-        s_idx = np.flatnonzero(anchor_pair)
-        anc = np.where(i[s_idx] < a, i[s_idx], j[s_idx])
-        rob = np.where(i[s_idx] < a, j[s_idx], i[s_idx]) - a
+        end_s, end_r, end_p = self._idx["end_s"], self._idx["end_r"], self._idx["end_p"]
+        L = end_s.size
+        inc = self._end_inc  # (k, L)
         centre = self.anchors.mean(axis=0)
+        sc = self.scale
         ang = np.arange(k) * _GOLDEN
-        X = np.broadcast_to(
-            centre + 0.25 * self.scale * np.column_stack([np.cos(ang), np.sin(ang)]), (B, k, 2)
-        ).copy()
-        if s_idx.size == 0:
-            return X
-        d = distances[:, s_idx]
-        w = np.isfinite(d).astype(float)
-        d = np.where(w > 0, d, 0.0)
-        Aa = self.anchors[anc] - centre  # centred for conditioning
-        phi = np.column_stack([-2.0 * Aa, np.ones(s_idx.size)])  # (p, 3)
-        y = d**2 - np.sum(Aa**2, axis=1)  # (B, p)
-        outer = (phi[:, :, None] * phi[:, None, :]).reshape(-1, 9)  # (p, 9)
-        inc = sp.csr_matrix(
-            (np.ones(s_idx.size), (np.arange(s_idx.size), rob)), shape=(s_idx.size, k)
-        )
-        # N[b, r] = sum_s w_bs phi_s phi_s^T over anchor pairs s of robot r
-        N9 = np.empty((B, k, 9))
-        rhs = np.empty((B, k, 3))
-        for c in range(9):  # 9 sparse products, independent of B (no loop over the batch)
-            N9[:, :, c] = (inc.T @ (w * outer[:, c]).T).T
-        for c in range(3):
-            rhs[:, :, c] = (inc.T @ (w * y * phi[:, c]).T).T
-        N = N9.reshape(B, k, 3, 3)
-        count = (inc.T @ w.T).T  # (B, k)
-        det = np.linalg.det(N)
-        trace = np.trace(N, axis1=-2, axis2=-1)
-        good = (count >= 3) & (np.abs(det) > 1e-12 * np.maximum(trace, 1e-300) ** 3)
-        if np.any(good):
+        fallback = 0.25 * np.column_stack([np.cos(ang), np.sin(ang)])
+        pos = np.zeros((B, a + k, 2))
+        pos[:, :a] = (self.anchors - centre) / sc
+        pos[:, a:] = fallback
+        placed = np.zeros((B, a + k), dtype=bool)
+        placed[:, :a] = True
+        d = distances[:, end_s] / sc
+        meas = np.isfinite(d)
+        d = np.where(meas, d, 0.0)
+        for _ in range(k):
+            w = (meas & placed[:, end_p] & ~placed[:, a + end_r]).astype(np.float64)
+            if not w.any():
+                break
+            q = pos[:, end_p]  # (B, L, 2)
+            phi = np.concatenate([-2.0 * q, np.ones((B, L, 1))], axis=2)  # (B, L, 3)
+            y = d * d - np.sum(q * q, axis=2)
+            outer = (w[..., None, None] * phi[..., :, None] * phi[..., None, :]).reshape(B, L, 9)
+            N = (inc @ outer.transpose(1, 0, 2).reshape(L, B * 9)).reshape(k, B, 9)
+            rhs = (inc @ (w[..., None] * y[..., None] * phi).transpose(1, 0, 2).reshape(L, B * 3))
+            N = N.transpose(1, 0, 2).reshape(B, k, 3, 3)
+            rhs = rhs.reshape(k, B, 3).transpose(1, 0, 2)
+            count = (inc @ w.T).T  # (B, k)
+            det = np.linalg.det(N)
+            tr = np.trace(N, axis1=-2, axis2=-1)
+            good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
+            if not good.any():
+                break
             sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
-            X[good] = sol[:, :2] + centre
-        return X
+            bb, rr = np.nonzero(good)
+            pos[bb, a + rr] = sol[:, :2]
+            placed[bb, a + rr] = True
+        return pos[:, a:] * sc + centre
 
     # ------------------------------------------------------------------ solve
 
@@ -676,6 +702,27 @@ class LocalizationProblem:
         squared: bool = False,
     ) -> tuple[FloatArray, NDArray[np.int_], BoolArray]:
         """Damped Gauss-Newton on the active problems; returns positions, iterations, done."""
+        if dense and delta is None and self._backend == "numba":
+            from coopdiag.cooperation import _gn_numba
+
+            Xc = np.ascontiguousarray(X, dtype=np.float64)
+            _, it, cv = _gn_numba.iterate(
+                Xc,
+                np.ascontiguousarray(Dz, dtype=np.float64),
+                np.ascontiguousarray(W, dtype=np.float64),
+                self._dense_c,
+                self._idx["ri0"],
+                self._idx["ri1"],
+                method == "gauss-newton",
+                int(max_iter),
+                float(tol),
+                bool(squared),
+                float(self.scale),
+                _LAMBDA_START_LM,
+                _LAMBDA_MAX,
+                _COST_RTOL,
+            )
+            return Xc, it.astype(np.int_), cv
         B = X.shape[0]
         k = self.n_robots
         n = 2 * k
@@ -770,6 +817,14 @@ class LocalizationProblem:
         Hb[:, diag_idx, diag_idx] += mask2
         cov[:] = np.linalg.inv(Hb)
         return cov
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    return True
 
 
 def localize(
