@@ -76,10 +76,7 @@ def _cost(
             dx -= X[ri1[s], 0]
             dy -= X[ri1[s], 1]
         dist = math.hypot(dx, dy)
-        if squared:
-            rr = dist * dist - d[s] * d[s]
-        else:
-            rr = dist - d[s]
+        rr = dist * dist - d[s] * d[s] if squared else dist - d[s]
         total += w[s] * rr * rr
     return 0.5 * total
 
