@@ -27,7 +27,13 @@ def _system_with_zeros(
     rng = np.random.default_rng(seed)
     k = zeros.size
     n = k + q
-    S = rng.normal(size=(k, k)) + 3 * np.eye(k)
+
+    def well_conditioned(size: int) -> np.ndarray:  # condition number <= 4
+        q1 = np.linalg.qr(rng.normal(size=(size, size)))[0]
+        q2 = np.linalg.qr(rng.normal(size=(size, size)))[0]
+        return q1 @ np.diag(rng.uniform(0.5, 2.0, size)) @ q2
+
+    S = well_conditioned(k)
     A11 = S @ np.diag(zeros) @ np.linalg.inv(S)
     A = rng.normal(size=(n, n))
     A[:k, :k] = A11
@@ -37,9 +43,9 @@ def _system_with_zeros(
     C[:, k:] = np.eye(q)
     if extra:
         C = np.vstack([C, rng.normal(size=(extra, n))])
-    T = rng.normal(size=(n, n)) + 3 * np.eye(n)
+    T = well_conditioned(n)
     Ti = np.linalg.inv(T)
-    Sout = rng.normal(size=(C.shape[0], C.shape[0])) + 3 * np.eye(C.shape[0])
+    Sout = well_conditioned(C.shape[0])
     return T @ A @ Ti, Sout @ C @ Ti, T @ D
 
 

@@ -22,8 +22,11 @@ Checked before any gain is computed, each reported by name in ``UIODesign.checks
 
 Invariant zeros are computed from the Rosenbrock pencil ``[[A − sI, D_x], [C, 0]]``: the
 constant rows of the pencil are deflated (each step restricts to the null space of the
-equations without ``s``) until the pencil is square, then ``scipy.linalg.eig`` of the
-generalized pencil gives the finite zeros (``|β| > 1e-10·|α|`` counts as finite).
+equations without ``s``) until every row carries ``s``; the pencil is then square with an
+invertible ``B`` part (otherwise every ``s`` is a zero), and ``scipy.linalg.eigvals`` of
+that generalized pencil gives the finite zeros. Deflating first, rather than asking
+``eig`` for the infinite eigenvalues of the singular pencil, avoids the spurious huge
+"finite" zeros that Jordan chains at infinity produce in floating point.
 
 Tolerances
 ----------
@@ -60,7 +63,6 @@ ComplexArray = NDArray[np.complex128]
 
 _NULL_RTOL = 1e-10
 _ZERO_RTOL = 1e-8
-_FINITE_RTOL = 1e-10
 
 
 # ---------------------------------------------------------------------------- linear algebra
@@ -92,8 +94,8 @@ def invariant_zeros(A: ArrayLike, D: ArrayLike, C: ArrayLike) -> ComplexArray:
     """Finite invariant zeros of ``(A, D, C)`` from the Rosenbrock pencil.
 
     The zeros are the values ``s`` where ``[[A − sI, D], [C, 0]]`` loses column rank. The
-    pencil's constant rows are deflated until it is square; ``scipy.linalg.eig`` of the
-    square generalized pencil gives the zeros (infinite eigenvalues dropped).
+    pencil's constant rows are deflated until every row carries ``s``; ``scipy.linalg``'s
+    generalized eigenvalues of the remaining square pencil are the zeros.
 
     Parameters
     ----------
@@ -124,31 +126,23 @@ def invariant_zeros(A: ArrayLike, D: ArrayLike, C: ArrayLike) -> ComplexArray:
     Ap = np.block([[A_, D_], [C_, np.zeros((p, q))]])
     Bp = np.zeros_like(Ap)
     Bp[:n, :n] = np.eye(n)
-    for _ in range(n + p + q + 1):
+    for _ in range(n + p + q + 2):
         m, k = Ap.shape
         if k == 0:
             return np.zeros(0, dtype=np.complex128)
         u, s, _ = np.linalg.svd(Bp, full_matrices=True)
         b = int(np.sum(s > tol))
-        if m == k and b <= k:
-            # square pencil: generalized eigenvalues
-            alpha, beta = sla.eig(Ap, Bp, right=False, homogeneous_eigvals=True)
-            alpha = np.asarray(alpha)
-            beta = np.asarray(beta)
-            scale = np.maximum(np.abs(alpha), np.abs(beta))
-            if np.any(scale <= tol):
-                return np.array([np.nan + 0j])  # singular pencil: every s is a zero
-            finite = np.abs(beta) > _FINITE_RTOL * np.abs(alpha)
-            z = alpha[finite] / beta[finite]
-            return np.asarray(z[np.argsort(z.real)], dtype=np.complex128)
-        # rows with s: U1ᵀ; constant rows: U2ᵀ (U2ᵀ Bp = 0)
+        if b == m:
+            if m < k:
+                return np.array([np.nan + 0j])  # wide pencil: a null vector for every s
+            # square with invertible B: an ordinary generalized eigenproblem, all finite
+            z = np.asarray(sla.eigvals(Ap, Bp), dtype=np.complex128)
+            return np.asarray(z[np.argsort(z.real, kind="stable")], dtype=np.complex128)
+        # rows with s: U1ᵀ; constant rows: U2ᵀ (U2ᵀ Bp = 0); restrict to their null space
         U1, U2 = u[:, :b], u[:, b:]
-        cons = U2.T @ Ap
-        Q = _null_space(cons, tol) if cons.shape[0] else np.eye(k)
+        Q = _null_space(U2.T @ Ap, tol)
         Ap = U1.T @ Ap @ Q
         Bp = U1.T @ Bp @ Q
-        if Ap.shape[0] < Ap.shape[1]:
-            return np.array([np.nan + 0j])  # wide pencil: a null vector for every s
     raise DimensionError("invariant_zeros: deflation did not terminate (internal error)")
 
 
