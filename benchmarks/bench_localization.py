@@ -92,7 +92,7 @@ def rmse_ratio(prob: LocalizationProblem, X: np.ndarray, sigma: float, n: int,
                rng: np.random.Generator) -> tuple[float, float, float]:
     """Monte-Carlo RMSE, CRLB and their ratio for one geometry."""
     d = ranges(prob.anchors, X, prob.pairs)
-    D = d + sigma * rng.standard_normal((n, d.size))
+    D = np.maximum(d + sigma * rng.standard_normal((n, d.size)), 0.0)  # a range is >= 0
     res = prob.solve(D, None)
     err = res.positions - X
     ok = res.converged
@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     B = 2000 if quick else 10000
     n_scipy = 300 if quick else 1000
     Xs = rng.uniform(0.5, 9.5, (B, 3, 2))
-    D = ranges(PAPER_ANCHORS, Xs, pairs) + 0.05 * rng.standard_normal((B, 12))
+    D = np.maximum(ranges(PAPER_ANCHORS, Xs, pairs) + 0.05 * rng.standard_normal((B, 12)), 0.0)
     X0 = paper.initial_guess(D)
     paper.solve(D[:10], X0[:10])  # warm-up
     t0 = time.perf_counter()
@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     adj[:5, 5:] = True
     pb = range_pairs_from_adjacency(adj.tocsr(), 5)
     big = LocalizationProblem(anchors, pb, k_big)
-    Db = ranges(anchors, Xb, pb) + 0.05 * rng.standard_normal(pb.shape[0])
+    Db = np.maximum(ranges(anchors, Xb, pb) + 0.05 * rng.standard_normal(pb.shape[0]), 0.0)
     x0b = Xb + rng.normal(0, 0.5, Xb.shape)
     t0 = time.perf_counter()
     rb = big.solve(Db, x0b)
