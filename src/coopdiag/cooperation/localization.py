@@ -58,8 +58,12 @@ global-uniqueness test is :func:`coopdiag.localizability`.)
 
 **Fast path for the engine.** :class:`LocalizationProblem` validates anchors and pairs
 and precomputes every index array once; :meth:`LocalizationProblem.solve` then only checks
-the shapes of ``distances`` and ``x0`` (O(m) numpy work, no Python loop), so a warm-started
-batch-of-1 solve for 3 robots costs a few hundred microseconds.
+the shapes of ``distances`` and ``x0`` (O(m) numpy work, no Python loop). For the dense
+least-squares loop a compiled numba twin (``backend="numba"``, the default) removes the
+interpreter overhead of the small array operations: a warm-started batch-of-1 solve for
+3 robots costs ~0.1 ms (``benchmarks/bench_localization.py``). Warm-started callers can
+pass ``two_phase=False`` and ``covariance=False`` to skip the first phase and the
+covariance.
 """
 
 from __future__ import annotations
@@ -180,6 +184,11 @@ class LocalizationProblem:
         Number of robots k; default inferred from the largest index in ``pairs``.
     solver : {"auto", "dense", "sparse"}
         Normal-equation solver; ``"auto"`` is dense up to :data:`DENSE_MAX_ROBOTS`.
+    backend : {"auto", "numpy", "numba"}
+        Implementation of the dense least-squares loop: ``"numba"`` (default when numba
+        imports) is a compiled twin of the numpy loop with the same rules (results agree to
+        rounding); the Huber loss and the sparse path always use numpy. The first call
+        compiles (cached on disk afterwards).
 
     Raises
     ------
