@@ -33,6 +33,9 @@ def test_paper_outputs_rejected_with_reasons() -> None:
     assert "xQ and yQ" in msg
     assert "rank(C F_x) = 2" in msg
     assert "phi_dot" in msg
+    # what would fix it: the position (cooperative localization) and phi_dot (gyro)
+    assert "measuring xQ, yQ, phi_dot as well" in msg
+    assert "cooperative localization" in msg and "gyro" in msg
 
 
 def test_observer_rhs_matches_contract_equations(

@@ -109,10 +109,9 @@ def fafe_structure(C: FloatArray, EFx_list: Sequence[FloatArray], Fx_rank: int) 
         )
     if rk < r:
         reasons.append(
-            f"rank(C E F_x) = {rk} < {r}: (19) (E F_x)^T P = F C needs "
-            f"F C E F_x = (E F_x)^T P E F_x > 0, impossible when the outputs see only {rk} "
-            "fault directions; measure the states the faults drive (for the robot: phi_dot "
-            "with a gyro, and all six states)"
+            f"rank(C E F_x) = {rk} < {r} faults: (19) (E F_x)^T P = F C needs "
+            f"F C E F_x = (E F_x)^T P E F_x > 0, impossible when the outputs see only {rk} of "
+            f"the {r} fault directions; measure the states the faults drive"
         )
     out["ok"] = not reasons
     out["reason"] = " ".join(reasons)

@@ -47,7 +47,7 @@ from coopdiag.observers.fafe import (
     xi_matrix,
 )
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
-from coopdiag.observers.uio import UIODesign, design_uio, uio_conditions
+from coopdiag.observers.uio import UIODesign, design_uio, invariant_zeros, uio_conditions
 
 __all__ = [
     "ObserverConditions",
@@ -315,9 +315,7 @@ def _structure(
                                       (model.phidot_index, phidot_out)) if o is None]
         reasons.append(
             f"the scheduling variable(s) {', '.join(miss)} are not measured directly (no row "
-            "of C is their unit vector): F(phi) and P_y(phi_dot) need them; "
-            + ("measure phi_dot with a gyro" if names[model.phidot_index] in miss else
-               "measure phi")
+            "of C is their unit vector): F(phi) and P_y(phi_dot) need them"
         )
     extras["phi_out"], extras["phidot_out"] = phi_out, phidot_out
 
@@ -351,7 +349,7 @@ def _structure(
         holds["rank(C E F_x) = r"] = bool(st["ok"])
         if not st["ok"]:
             kinds.append("fafe")
-            reasons.append(f"{st['reason']} (and rank(C F_x) = {rank_CF})")
+            reasons.append(f"{st['reason']} (rank(C F_x) = {rank_CF})")
     else:
         holds["M constant (E A1 in row space of C)"] = False
         holds["rank(C E F_x) = r"] = False
@@ -363,7 +361,67 @@ def _structure(
             )
     holds["rank(C F_x) = r"] = rank_CF >= r
     extras["E"], extras["Ly"] = E, Ly
+    if kinds and kinds != ["schedule"]:
+        hint = _measurement_hint(model, C, phidot_max)
+        if hint:
+            reasons.append("Fix: " + hint)
+            values["fix"] = hint
     return holds, values, reasons, kinds, extras
+
+
+def _structural_score(model: Any, C: FloatArray, mats: tuple[FloatArray, ...],
+                      phidots: FloatArray, phis: FloatArray) -> int:
+    """Number of unmet structural conditions, counted with multiplicity (0 = all hold)."""
+    A0, A1, B0, Bc, Bs, Dx = mats
+    score = 0
+    for w in phidots:
+        z = invariant_zeros(A0 + w * A1, Dx, C)
+        score += A0.shape[0] + 1 if np.any(~np.isfinite(z)) else int(np.sum(z.real >= -1e-8))
+    score += sum(_direct_output(C, int(i)) is None for i in (model.phi_index, model.phidot_index))
+    rank_D = svd_rank(Dx)[0]
+    if svd_rank(C @ Dx)[0] < rank_D:
+        return score + rank_D + B0.shape[1]
+    E = np.eye(C.shape[1]) - Dx @ np.linalg.pinv(C @ Dx) @ C
+    rk = min(svd_rank(C @ E @ (B0 + np.cos(f) * Bc + np.sin(f) * Bs))[0] for f in phis)
+    return score + B0.shape[1] - rk
+
+
+def _measurement_hint(model: Any, C: FloatArray, phidot_max: float) -> str:
+    """Greedy: which states to measure (unit rows added to C) so every structural condition
+    of the robot observer holds; '' if none found."""
+    mats = _validate_model(model)
+    n = mats[0].shape[0]
+    names = _state_names(model, n)
+    phidots = np.array([0.0, -phidot_max, phidot_max])
+    phis = 2 * np.pi * np.arange(8) / 8
+    measured = {i for i in range(n) if _direct_output(C, i) is not None}
+    chosen: list[int] = []
+    Ccur = C
+    score = _structural_score(model, Ccur, mats, phidots, phis)
+    while score > 0:
+        trials = [
+            (_structural_score(model, np.vstack([Ccur, np.eye(n)[i]]), mats, phidots, phis), i)
+            for i in range(n) if i not in measured and i not in chosen
+        ]
+        if not trials:
+            return ""
+        best, i = min(trials)
+        chosen.append(i)
+        Ccur = np.vstack([Ccur, np.eye(n)[i]])
+        score = best
+    if not chosen:
+        return ""
+    what = [names[i] for i in sorted(chosen)]
+    pos = set(getattr(model, "position_indices", ()))
+    notes = []
+    if pos & set(chosen):
+        notes.append("the position from cooperative localization")
+    if int(model.phidot_index) in chosen:
+        notes.append(f"{names[model.phidot_index]} from a gyro")
+    msg = "measuring " + ", ".join(what) + " as well makes every structural condition hold"
+    if notes:
+        msg += " (" + " and ".join(notes) + ")"
+    return msg
 
 
 def _raise_for(kinds: list[str], reasons: list[str]) -> None:
