@@ -66,7 +66,7 @@ def test_tracking_error_lines_per_run(ax, demo_runs) -> None:
 def test_residuals_threshold_and_alarm(ax, faulty_run) -> None:
     fg.plot_residuals(ax, faulty_run)
     labels = _labels(ax)
-    assert "r0 residual" in labels and "threshold 1" in labels and "r0 alarm" in labels
+    assert "r0 residual" in labels and "threshold = 1" in labels and "r0 alarm" in labels
     # one threshold line for equal thresholds
     assert sum(lab.startswith("threshold") for lab in labels) == 1
     assert len(ax.patches) >= 1  # the alarm span
@@ -97,3 +97,27 @@ def test_render_png_and_figure_sets(demo_runs, faulty_run) -> None:
                                         "tracking", "residuals", "fault_estimates"]
     with pytest.raises(ValueError, match="at least one run"):
         fg.figure_set({})
+
+
+def test_window_max_is_an_upper_envelope() -> None:
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    y = np.array([1.0, 3.0, 2.0, np.nan, 5.0])
+    tm, ym = fg.window_max(t, y, 1.0)
+    np.testing.assert_allclose(tm, [0.5, 1.5, 2.5])
+    np.testing.assert_allclose(ym, [3.0, 2.0, 5.0])
+    t2, y2 = fg.window_max(t, y, 0.0)
+    assert t2 is t and y2 is y
+
+
+def test_residual_axis_is_logarithmic_when_the_fault_dwarfs_the_threshold(ax, faulty_run):
+    import dataclasses
+
+    fig2 = Figure()
+    FigureCanvasAgg(fig2)
+    ax2 = fig2.add_subplot()
+    fg.plot_residuals(ax, faulty_run)
+    assert ax.get_yscale() == "linear"
+    big = faulty_run.residual.copy()
+    big[150, 0] = 500.0
+    fg.plot_residuals(ax2, dataclasses.replace(faulty_run, residual=big))
+    assert ax2.get_yscale() == "log"

@@ -47,6 +47,7 @@ __all__ = [
     "plot_tracking_error",
     "plot_trajectories",
     "render_png",
+    "window_max",
 ]
 
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
@@ -194,7 +195,39 @@ def plot_trajectories(ax: Axes, result: Any) -> Axes:
     return ax
 
 
-def plot_localization_error(ax: Axes, result: Any, *, bound: float | None = 0.1) -> Axes:
+def window_max(
+    t: NDArray[np.float64], y: NDArray[np.float64], window: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Maximum of ``y`` over consecutive time windows (an upper envelope for plotting).
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        Increasing times.
+    y : ndarray, shape (T,)
+        Values (NaN ignored).
+    window : float
+        Window length (s); ``<= 0`` returns the data unchanged.
+
+    Returns
+    -------
+    t_mid, y_max : ndarray
+        Centre of each non-empty window and the maximum of ``y`` in it.
+    """
+    if window <= 0 or t.size == 0:
+        return t, y
+    k = np.floor((t - t[0]) / window).astype(np.int64)
+    edges = np.flatnonzero(np.diff(k)) + 1
+    starts = np.concatenate([[0], edges])
+    with np.errstate(invalid="ignore"):
+        ymax = np.fmax.reduceat(y, starts)
+    tmid = t[0] + (k[starts] + 0.5) * window
+    return tmid, ymax
+
+
+def plot_localization_error(
+    ax: Axes, result: Any, *, bound: float | None = 0.1, window: float = 1.0
+) -> Axes:
     """Draw the position error of the snapshot fixes and of the fused estimate (Fig. 7).
 
     Parameters
@@ -205,6 +238,9 @@ def plot_localization_error(ax: Axes, result: Any, *, bound: float | None = 0.1)
         Uses ``fix_position``, ``fix_true``, ``fix_time``, ``estimate``, ``state``, ``time``.
     bound : float or None
         Draw the paper's bound (0.1 m) as a horizontal line; ``None`` for none.
+    window : float
+        The fused error is drawn as its maximum over windows of this length (s), so that
+        its worst case stays visible among thousands of samples; 0 draws every sample.
 
     Returns
     -------
@@ -223,10 +259,12 @@ def plot_localization_error(ax: Axes, result: Any, *, bound: float | None = 0.1)
     for i in range(efix.shape[1]):
         lab = i < _MAX_LABELLED
         c = _color(i) if lab else "0.6"
-        ax.plot(tf, efix[:, i], ".", color=c, markersize=2.5, alpha=0.7,
+        ax.plot(tf, efix[:, i], ".", color=c, markersize=2.0, alpha=0.45,
                 label=f"r{i} snapshot fix" if lab else None)
-        ax.plot(t, efused[:, i], "-", color=c, linewidth=1.2,
-                label=f"r{i} fused estimate" if lab else None)
+        tw, ew = window_max(t, efused[:, i], window)
+        what = f" (max per {window:g} s)" if window > 0 else ""
+        ax.plot(tw, ew, "-", color=c, linewidth=1.4,
+                label=f"r{i} fused estimate{what}" if lab else None)
     if bound is not None:
         ax.axhline(bound, color="k", linestyle="--", linewidth=1.0,
                    label=f"paper's bound {bound:g} m")
@@ -281,7 +319,9 @@ def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
     return ax
 
 
-def plot_tracking_error(ax: Axes, results: Mapping[str, Any]) -> Axes:
+def plot_tracking_error(
+    ax: Axes, results: Mapping[str, Any], *, bound: float | None = None, log: bool = False
+) -> Axes:
     """Draw the tracking error of the faulty robot (or the worst robot) for several runs.
 
     Parameters
@@ -290,6 +330,10 @@ def plot_tracking_error(ax: Axes, results: Mapping[str, Any]) -> Axes:
         Where to draw.
     results : mapping of str to SimulationResult
         Runs by label (e.g. ``{"faulty": ..., "faulty_ftc": ...}``).
+    bound : float, optional
+        Draw this error bound (m) as a horizontal line (e.g. SPEC §7's 1 m).
+    log : bool
+        Logarithmic error axis (runs of very different error sizes).
 
     Returns
     -------
@@ -311,9 +355,15 @@ def plot_tracking_error(ax: Axes, results: Mapping[str, Any]) -> Axes:
     if first is not None:
         _mark_onset(ax, first)
     ax.set_xlabel("time (s)")
+    if bound is not None:
+        ax.axhline(bound, color="k", linestyle="--", linewidth=1.0, label=f"target {bound:g} m")
     ax.set_ylabel("tracking error (m)")
     ax.set_title("Tracking error")
-    ax.set_ylim(bottom=0.0)
+    if log:
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=1e-3)
+    else:
+        ax.set_ylim(bottom=0.0)
     _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
@@ -344,7 +394,7 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
         ax.plot(t, res[:, i], color=c, linewidth=1.1, label=f"r{i} residual" if lab else None)
         if np.isfinite(thr[i]) and (i == 0 or not np.isclose(thr[i], thr[:i]).any()):
             ax.axhline(thr[i], color=c, linestyle="--", linewidth=1.0,
-                       label=f"threshold {thr[i]:.3g}" if lab else None)
+                       label=f"threshold = {thr[i]:.3g}" if lab else None)
         first = True
         for a, b in _alarm_spans(t, alarm[:, i]):
             ax.axvspan(a, b, color=c, alpha=0.15,
@@ -354,7 +404,15 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("residual ‖e_y‖ (filtered)")
     ax.set_title("Residuals, thresholds and alarms")
-    ax.set_ylim(bottom=0.0)
+    finite = res[np.isfinite(res) & (res > 0)]
+    top = float(finite.max()) if finite.size else 0.0
+    ref = float(np.nanmin(thr)) if np.isfinite(thr).any() else top
+    if finite.size and ref > 0 and top > 20 * ref:
+        # a fault residual far above the threshold would flatten the nominal part
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=max(float(np.quantile(finite, 0.01)), ref * 1e-3))
+    else:
+        ax.set_ylim(bottom=0.0)
     _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax
@@ -508,9 +566,11 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
                        size=(8.5, 6.0)),
             FigureSpec("tracking_error", "Tracking error", "Tracking error of the faulty "
                        "robot with and without fault-tolerant control (worst robot in the "
-                       "nominal run).",
+                       "nominal run), logarithmic scale; dashed: SPEC §7's 1 m target for "
+                       "the fault-tolerant run.",
                        lambda ax: plot_tracking_error(
-                           ax, {"nominal": nom, "faulty": fty, "faulty_ftc": ftc})),
+                           ax, {"nominal": nom, "faulty": fty, "faulty_ftc": ftc},
+                           bound=1.0, log=True)),
             FigureSpec("residuals", "Residuals", "Filtered residuals with thresholds and "
                        "alarms, faulty run (paper Fig. 10).",
                        lambda ax: plot_residuals(ax, fty)),
