@@ -52,13 +52,18 @@ from coopdiag.models import (
     UnicycleParams,
 )
 from coopdiag.observers import (
+    AFEDesign,
     FAFEDesign,
+    LuenbergerDesign,
     ObserverConditions,
     RobotObserverDesign,
     StepSizeError,
     UIODesign,
     check_step_size,
+    design_afe,
     design_fafe,
+    design_luenberger,
+    design_robot_luenberger,
     design_robot_observer,
     design_uio,
     initial_state,
@@ -67,11 +72,13 @@ from coopdiag.observers import (
     observer_outputs,
     observer_rhs,
     step_rk4,
+    uio_conditions,
 )
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AFEDesign",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
@@ -84,6 +91,7 @@ __all__ = [
     "LocalizabilityReport",
     "LocalizationProblem",
     "LocalizationResult",
+    "LuenbergerDesign",
     "MissingMeasurementError",
     "NeighborSelection",
     "NotLocalizableError",
@@ -105,7 +113,10 @@ __all__ = [
     "__version__",
     "check_step_size",
     "crlb",
+    "design_afe",
     "design_fafe",
+    "design_luenberger",
+    "design_robot_luenberger",
     "design_robot_observer",
     "design_uio",
     "initial_state",
@@ -128,5 +139,6 @@ __all__ = [
     "robot_observability",
     "select_neighbors",
     "step_rk4",
+    "uio_conditions",
     "write_results",
 ]

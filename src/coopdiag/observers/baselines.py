@@ -31,7 +31,7 @@ from coopdiag.errors import DimensionError, MissingMeasurementError, NotObservab
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.online import OnlineForm, online_form
 from coopdiag.observers.robot import (
-    RobotModel,
+    LPVRobot,
     RobotObserverDesign,
     _direct_output,
     _validate_model,
@@ -219,7 +219,7 @@ def design_luenberger(
 
 
 def design_robot_luenberger(
-    model: RobotModel,
+    model: LPVRobot,
     C: ArrayLike,
     *,
     poles: ArrayLike | None = None,

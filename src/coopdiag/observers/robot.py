@@ -50,8 +50,8 @@ from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign, design_uio, invariant_zeros, uio_conditions
 
 __all__ = [
+    "LPVRobot",
     "ObserverConditions",
-    "RobotModel",
     "RobotObserverDesign",
     "design_robot_observer",
     "observer_conditions",
@@ -60,7 +60,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-class RobotModel(Protocol):
+class LPVRobot(Protocol):
     """What the robot observer needs from a model (``Omni3`` has all of it)."""
 
     n_states: int
@@ -448,7 +448,7 @@ def _check_grid_args(n_phi: int, phidot_max: float, verify_n_phi: int,
 
 
 def design_robot_observer(
-    model: RobotModel,
+    model: LPVRobot,
     C: ArrayLike,
     *,
     sigma: float = 2.0,
@@ -595,7 +595,7 @@ def _verify_design(
 
 
 def observer_conditions(
-    model: RobotModel,
+    model: LPVRobot,
     C: ArrayLike,
     *,
     sigma: float = 2.0,
