@@ -128,9 +128,14 @@ def test_analyze_paper_tables(capsys) -> None:
     assert "LMI solve time" in out
 
 
-def test_analyze_scenario_file(short_toml: Path, capsys) -> None:
+def test_analyze_scenario_file(short_toml: Path, tmp_path: Path, capsys) -> None:
     assert cli.main(["analyze", str(short_toml)]) == 0
     assert "4 of 6" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[robots]]\nmodel = 'omni3'\nwheels = 4\n")
+    assert cli.main(["analyze", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "robots.0.wheels: unknown key" in err
 
 
 # ------------------------------------------------------------------ demo and run

@@ -330,7 +330,7 @@ def _print_localizability(console: Console, scenario: Any) -> None:
     beacons, pairs = _team_pairs(scenario, pos)
     n = pos.shape[0]
     _heading(console, f"Localizability of the team at t = 0: {n} robots, {beacons.shape[0]} "
-             f"beacons, {pairs.shape[0]} range equations within "
+             f"beacons, {pairs.shape[0]} range equation{'s' if pairs.shape[0] != 1 else ''} within "
              f"{scenario.communication.range:g} m")
     t = Table()
     t.add_column("test")
