@@ -166,3 +166,16 @@ def test_nonlinear_robot_step_fault_estimated() -> None:
     outside = np.flatnonzero(np.abs(fh_a[:, 0] - 5.0) > 0.25)
     settle = ts_a[outside[-1]] - t_f
     assert settle < 5.0  # measured 3.97 s (paper-check: 3.2 s with its M)
+
+
+def test_robot_design_with_poles() -> None:
+    m = cd.Omni3()
+    poles = [-2.0, -2.5, -3.0, -3.5, -4.0, -4.5]
+    d = cd.design_robot_observer(m, m.C_full, poles=poles, n_phi=12, verify_n_phi=37,
+                                 verify_n_phidot=3)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(d.M).real), sorted(poles), atol=1e-8)
+    assert d.margin < 0
+    with pytest.raises(cd.DimensionError, match="n_phi"):
+        cd.design_robot_observer(m, m.C_full, n_phi=2)
+    with pytest.raises(cd.DimensionError, match="model"):
+        cd.design_robot_observer(object(), np.eye(6))  # type: ignore[arg-type]

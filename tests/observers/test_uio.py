@@ -201,3 +201,9 @@ def test_bad_inputs() -> None:
         cd.design_uio(-np.eye(2), np.eye(2), np.ones((2, 1)), decay=-1.0)
     with pytest.raises(cd.DimensionError, match="Dx"):
         cd.design_uio(-np.eye(2), np.eye(2))
+
+
+def test_degenerate_pencil_every_s_is_a_zero() -> None:
+    # two unknown inputs, one output: [[A - sI, D], [C, 0]] (3 x 4) loses rank for every s
+    z = invariant_zeros(-np.eye(2), np.eye(2), np.array([[1.0, 0.0]]))
+    assert z.shape == (1,) and np.isnan(z[0].real)

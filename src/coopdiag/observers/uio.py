@@ -376,7 +376,7 @@ def _dependent_columns(D: FloatArray) -> list[int]:
     """Indices of columns that are linear combinations of earlier columns."""
     dep = []
     for j in range(D.shape[1]):
-        r_with, _, _ = svd_rank(D[:, : j + 1]) if j >= 0 else (0, None, None)
+        r_with = svd_rank(D[:, : j + 1])[0]
         r_without = svd_rank(D[:, :j])[0] if j > 0 else 0
         if r_with == r_without:
             dep.append(j)
