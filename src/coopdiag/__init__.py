@@ -30,6 +30,19 @@ from coopdiag.cooperation import (
     range_pairs_from_adjacency,
     select_neighbors,
 )
+from coopdiag.diagnosis import (
+    METRIC_KEYS,
+    FaultWindow,
+    compute_metrics,
+    count_false_alarms,
+    detection_time,
+    filter_residual,
+    identify,
+    isolate,
+    persistent_alarm,
+    settle_time,
+    threshold_from_nominal,
+)
 from coopdiag.errors import (
     CoopdiagError,
     DegenerateGeometryError,
@@ -74,15 +87,18 @@ from coopdiag.observers import (
     step_rk4,
     uio_conditions,
 )
+from coopdiag.simulation import Scenario, SimulationResult, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "METRIC_KEYS",
     "AFEDesign",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
     "FAFEDesign",
+    "FaultWindow",
     "InfeasibleLMIError",
     "KalmanDecomposition",
     "LPVObservabilityReport",
@@ -103,7 +119,9 @@ __all__ = [
     "PaperRuleReport",
     "RangingConfig",
     "RobotObserverDesign",
+    "Scenario",
     "ScenarioError",
+    "SimulationResult",
     "SolverError",
     "StepSizeError",
     "UIOConditionError",
@@ -112,6 +130,8 @@ __all__ = [
     "UnicycleParams",
     "__version__",
     "check_step_size",
+    "compute_metrics",
+    "count_false_alarms",
     "crlb",
     "design_afe",
     "design_fafe",
@@ -119,8 +139,12 @@ __all__ = [
     "design_robot_luenberger",
     "design_robot_observer",
     "design_uio",
+    "detection_time",
+    "filter_residual",
+    "identify",
     "initial_state",
     "invariant_zeros",
+    "isolate",
     "kalman_decomposition",
     "localizability",
     "localize",
@@ -134,11 +158,15 @@ __all__ = [
     "observer_rhs",
     "paper_pairs",
     "pbh_unobservable_modes",
+    "persistent_alarm",
     "range_pairs_from_adjacency",
     "read_results",
     "robot_observability",
     "select_neighbors",
+    "settle_time",
+    "simulate",
     "step_rk4",
+    "threshold_from_nominal",
     "uio_conditions",
     "write_results",
 ]

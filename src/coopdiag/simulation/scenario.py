@@ -218,19 +218,30 @@ class RangingConfig(_Strict):
     dropout : float
         Probability that a measurement is missing.
     two_way : bool
-        Measure ``d_ij`` and ``d_ji`` and average them, as the paper does.
+        Measure ``d_ij`` and ``d_ji`` between robots and average them, as the paper does.
+    two_way_anchors : bool
+        Average beacon-robot ranges too (beacons that range actively); default: beacons
+        are passive, one measurement per beacon-robot pair.
     method : {"gauss-newton", "levenberg-marquardt"}
         Solver of the range equations.
+    fix_gain : float
+        How a new fix corrects the position output, in (0, 1]: the output is the
+        dead-reckoned position (integrated measured velocities) ``p_dr`` and a fix ``p_fix``
+        moves it to ``p_dr + fix_gain (p_fix - p_dr)`` (a complementary filter of fixes and
+        odometry). 1 (default): the output jumps to each fix and is propagated with the
+        measured velocity until the next one.
     """
 
     rate: Pos = 10.0
     sigma: NonNeg = 0.05
     bias: Finite = 0.0
     nlos_probability: Prob = 0.0
-    nlos_scale: NonNeg = 0.5
+    nlos_scale: Pos = 0.5
     dropout: Prob = 0.0
     two_way: bool = True
+    two_way_anchors: bool = False
     method: Literal["gauss-newton", "levenberg-marquardt"] = "gauss-newton"
+    fix_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
 
 
 class CommunicationConfig(_Strict):
@@ -352,7 +363,16 @@ class ObserverConfig(_Strict):
     mu : float
         FAFE parameter mu of (20).
     psi : float or list of float
-        Learning rate Psi (a scalar times I, or its diagonal, one entry per actuator).
+        Learning rate Psi (a scalar times I, or its diagonal, one entry per actuator); with
+        ``psi_scaling = "normalized"`` a rate in 1/s (see there).
+    psi_scaling : {"normalized", "none"}
+        ``"none"``: ``Psi = psi`` as given. ``"normalized"``: ``Psi = psi H^-1`` with
+        ``H`` the heading average of ``N(phi)^T P N(phi)`` (``N = E F_x``): then the
+        fault-error dynamics ``e_f' = -Psi N^T P (e' + sigma e)`` have the rate ``psi`` in
+        every actuator direction. With a scalar Psi the three actuators of the Omni3, which
+        all turn the robot alike (B's phi_dot row is ``[v2, v2, v2]``), converge at rates
+        that differ by two orders of magnitude; normalizing also makes ``psi`` independent
+        of the scale of the LMI solution ``P``.
     decay : float
         Decay rate imposed on the UIO error dynamics.
     poles : list of float, optional
@@ -366,6 +386,7 @@ class ObserverConfig(_Strict):
     sigma: Pos = 2.0
     mu: Pos = 1.0
     psi: Pos | Annotated[list[Pos], Field(min_length=1)] = 1e-4
+    psi_scaling: Literal["normalized", "none"] = "none"
     decay: NonNeg = 0.5
     poles: list[Annotated[float, Field(lt=0.0, allow_inf_nan=False)]] | None = None
     n_phi: Annotated[int, Field(ge=4)] = 24
@@ -425,6 +446,15 @@ class ControlConfig(_Strict):
         ``e''' + kd e'' + kp e' + ki e = 0``); default ``(s + 2)^3``.
     fault_tolerant : bool
         Subtract the fault estimate from the commanded torques (the paper's correction step).
+    feedback : {"measurement", "estimate"}
+        What the controller feeds back: the measured outputs ``y`` (needs the full sensor
+        set, ``C = I``) or the UIO estimate ``x_hat``. During an uncompensated fault ``x_hat``
+        is biased by the fault estimation error until ``f_hat`` converges (the error obeys
+        ``e' = M e + E F_x (f_hat - f)``), so feeding it back can destabilize the loop.
+    heading_error : {"continuous", "wrapped"}
+        Regulate the continuous heading angle (default; the integral rejects a constant
+        torque fault) or the error wrapped to [-pi, pi) (shortest turn; a robot spun up by
+        an uncompensated fault then keeps spinning).
     torque_limit : float, optional
         Saturation of each commanded torque (N m); default none.
     """
@@ -434,6 +464,8 @@ class ControlConfig(_Strict):
         Field(min_length=3, max_length=3),
     ] = [-2.0, -2.0, -2.0]
     fault_tolerant: bool = False
+    feedback: Literal["measurement", "estimate"] = "measurement"
+    heading_error: Literal["continuous", "wrapped"] = "continuous"
     torque_limit: Pos | None = None
 
 
@@ -508,6 +540,12 @@ class Scenario(_Strict):
         if self.observer.poles is not None and len(self.observer.poles) != 6:
             problems.append(
                 f"observer.poles: {self.observer.poles} — one pole per state (6), or omit"
+            )
+        if self.control.feedback == "measurement" and self.sensors.outputs != "full":
+            problems.append(
+                f"control.feedback: 'measurement' — needs sensors.outputs = 'full' (the "
+                f"controller feeds back the whole measured state); received outputs = "
+                f"{self.sensors.outputs!r}. Use feedback = 'estimate'"
             )
         if problems:
             raise ValueError("\n".join(problems))

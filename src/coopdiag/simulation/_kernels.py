@@ -1,0 +1,355 @@
+# mypy: allow-untyped-defs
+"""Compiled inner loop of the team engine (numba), between two localization events.
+
+The kernel integrates, for every robot (looped inside the compiled code) and every step of
+``[k0, k1)``: sensors (ZOH at the sensor rate) and the position outputs (last fix +
+dead reckoning), the UIO/FAFE outputs, the residual filter, the computed-torque + PID
+controller, storage, then one RK4 step of the plant (LPV form of model (11), which equals
+the nonlinear right-hand side exactly) and one RK4 step of the observers (16), (21)-(22)
+with the measurement and the input held. The equations are those of
+:mod:`coopdiag.simulation.engine` (pure numpy reference path), written out as loops.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["run_steps"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def _plant_rhs(x, u, f, d, A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, out):  # pragma: no cover
+    n = x.shape[0]
+    r = u.shape[0]
+    q = d.shape[0]
+    w = x[phidot_i]
+    c = math.cos(x[phi_i])
+    s = math.sin(x[phi_i])
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += (A0[i, j] + w * A1[i, j]) * x[j]
+        for j in range(r):
+            acc += (B0[i, j] + c * Bc[i, j] + s * Bs[i, j]) * (u[j] + f[j])
+        for j in range(q):
+            acc += Dx[i, j] * d[j]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _observer_out(z, xi, y, Ly, C, F0, F1, F2, Psi, phi, xh, ey, fh):  # pragma: no cover
+    """x_hat = z - Ly y, e_y = C x_hat - y, f_hat = -Psi (F e_y + xi)."""
+    n = z.shape[0]
+    p = y.shape[0]
+    r = xi.shape[0]
+    c = math.cos(phi)
+    s = math.sin(phi)
+    for i in range(n):
+        acc = z[i]
+        for j in range(p):
+            acc -= Ly[i, j] * y[j]
+        xh[i] = acc
+    for i in range(p):
+        acc = -y[i]
+        for j in range(n):
+            acc += C[i, j] * xh[j]
+        ey[i] = acc
+    g = np.empty(r)
+    for i in range(r):
+        acc = xi[i]
+        for j in range(p):
+            acc += (F0[i, j] + c * F1[i, j] + s * F2[i, j]) * ey[j]
+        g[i] = acc
+    for i in range(r):
+        acc = 0.0
+        for j in range(r):
+            acc -= Psi[i, j] * g[j]
+        fh[i] = acc
+
+
+@njit(cache=True)
+def _observer_rhs(
+    z, xi, y, u, M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi, phidot,
+    dz, dxi, xh, ey, fh,
+):  # pragma: no cover
+    n = z.shape[0]
+    p = y.shape[0]
+    r = xi.shape[0]
+    _observer_out(z, xi, y, Ly, C, F0, F1, F2, Psi, phi, xh, ey, fh)
+    c = math.cos(phi)
+    s = math.sin(phi)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += M[i, j] * z[j]
+        for j in range(r):
+            acc += (EB0[i, j] + c * EBc[i, j] + s * EBs[i, j]) * (u[j] + fh[j])
+        for j in range(p):
+            acc += (Py0[i, j] + phidot * Py1[i, j]) * y[j]
+        dz[i] = acc
+    for i in range(r):
+        acc = 0.0
+        for j in range(p):
+            Fij = F0[i, j] + c * F1[i, j] + s * F2[i, j]
+            Fdij = phidot * (-s * F1[i, j] + c * F2[i, j])
+            acc += (sigma * Fij - Fdij) * ey[j]
+        dxi[i] = acc
+
+
+@njit(cache=True)
+def _solve_small(Amat, b):  # pragma: no cover
+    """Gaussian elimination with partial pivoting (a few unknowns)."""
+    m = b.shape[0]
+    A = Amat.copy()
+    v = b.copy()
+    for col in range(m):
+        piv = col
+        best = abs(A[col, col])
+        for row in range(col + 1, m):
+            if abs(A[row, col]) > best:
+                best = abs(A[row, col])
+                piv = row
+        if piv != col:
+            for j in range(m):
+                tmp = A[col, j]
+                A[col, j] = A[piv, j]
+                A[piv, j] = tmp
+            tmp = v[col]
+            v[col] = v[piv]
+            v[piv] = tmp
+        for row in range(col + 1, m):
+            fac = A[row, col] / A[col, col]
+            for j in range(col, m):
+                A[row, j] -= fac * A[col, j]
+            v[row] -= fac * v[col]
+    out = np.empty(m)
+    for row in range(m - 1, -1, -1):
+        acc = v[row]
+        for j in range(row + 1, m):
+            acc -= A[row, j] * out[j]
+        out[row] = acc / A[row, row]
+    return out
+
+
+@njit(cache=True)
+def _control(
+    xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, u,
+):  # pragma: no cover
+    """Computed torque + PID (see controllers.computed_torque)."""
+    n = xh.shape[0]
+    r = u.shape[0]
+    acmd = np.empty(3)
+    for ax in range(3):
+        ep = xr[ax] - xh[ax]
+        if ax == 2 and wrap:
+            ep = (ep + math.pi) % _TWO_PI - math.pi
+        ev = xr[3 + ax] - xh[3 + ax]
+        acmd[ax] = ar[ax] + kd * ev + kp * ep + ki * integ[ax]
+    w = xh[phidot_i]
+    c = math.cos(xh[phi_i] + lead * w)
+    s = math.sin(xh[phi_i] + lead * w)
+    rhs = np.empty(3)
+    Bv = np.empty((3, r))
+    for a in range(3):
+        i = 3 + a
+        acc = acmd[a]
+        for j in range(n):
+            acc -= (A0[i, j] + w * A1[i, j]) * xh[j]
+        rhs[a] = acc
+        for j in range(r):
+            Bv[a, j] = B0[i, j] + c * Bc[i, j] + s * Bs[i, j]
+    BtB = np.empty((r, r))
+    Btr = np.empty(r)
+    for i in range(r):
+        acc = 0.0
+        for k in range(3):
+            acc += Bv[k, i] * rhs[k]
+        Btr[i] = acc
+        for j in range(r):
+            acc = 0.0
+            for k in range(3):
+                acc += Bv[k, i] * Bv[k, j]
+            BtB[i, j] = acc
+    sol = _solve_small(BtB, Btr)
+    for i in range(r):
+        u[i] = sol[i]
+
+
+@njit(cache=True)
+def run_steps(
+    k0, k1, n_steps, dt, sensor_every, store_every,
+    # plant (per robot)
+    A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, fault_half, dist_half,
+    # outputs
+    out_state, out_pos_axis, vel_out, noise,
+    # observer (per robot) and common
+    M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
+    # controller
+    ref_x, ref_a, kp, ki, kd, ftc, u_max, feedback_y, wrap_heading,
+    # residual filter
+    alpha,
+    # state (updated in place)
+    x, z, xi, y, integ, resid, odo, fix, odo_fix,
+    # storage (filled in place)
+    S_x, S_xh, S_y, S_u, S_fh, S_res,
+):  # pragma: no cover
+    """Advance the team from step ``k0`` to ``k1`` (see the module docstring).
+
+    Returns
+    -------
+    int
+        -1 when every state stayed finite, else the first step whose result was not.
+    """
+    R = x.shape[0]
+    n = x.shape[1]
+    p = y.shape[1]
+    r = xi.shape[1]
+    half = 0.5 * dt
+    xh = np.empty(n)
+    xfb = np.empty(n)
+    ey = np.empty(p)
+    fh = np.empty(r)
+    u = np.empty(r)
+    k1x = np.empty(n)
+    k2x = np.empty(n)
+    k3x = np.empty(n)
+    k4x = np.empty(n)
+    xs = np.empty(n)
+    dz1 = np.empty(n)
+    dz2 = np.empty(n)
+    dz3 = np.empty(n)
+    dz4 = np.empty(n)
+    dx1 = np.empty(r)
+    dx2 = np.empty(r)
+    dx3 = np.empty(r)
+    dx4 = np.empty(r)
+    zs = np.empty(n)
+    xis = np.empty(r)
+    xh_s = np.empty(n)
+    ey_s = np.empty(p)
+    fh_s = np.empty(r)
+    for k in range(k0, k1):
+        sample = k % sensor_every == 0
+        store = k % store_every == 0
+        ks = k // store_every
+        for i in range(R):
+            # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
+            for j in range(p):
+                ax = out_pos_axis[j]
+                if ax >= 0:
+                    y[i, j] = fix[i, ax] + odo[i, ax] - odo_fix[i, ax]
+                elif sample:
+                    y[i, j] = x[i, out_state[j]] + noise[k // sensor_every, i, j]
+            phi = y[i, phi_out]
+            phidot = y[i, phidot_out] if phidot_out >= 0 else 0.0
+            # ---- observer outputs and residual
+            _observer_out(z[i], xi[i], y[i], Ly[i], C, F0[i], F1[i], F2[i], Psi[i], phi, xh, ey,
+                          fh)
+            nrm = 0.0
+            for j in range(p):
+                nrm += ey[j] * ey[j]
+            resid[i] = resid[i] + alpha * (math.sqrt(nrm) - resid[i])
+            # ---- control (feedback of the measured state, or of the estimate)
+            if feedback_y:
+                for j in range(n):
+                    xfb[j] = y[i, j]
+            else:
+                for j in range(n):
+                    xfb[j] = xh[j]
+            _control(xfb, ref_x[k, i], ref_a[k, i], integ[i], kp, ki, kd, A0[i], A1[i],
+                     B0[i], Bc[i], Bs[i], phi_i, phidot_i, half, wrap_heading, u)
+            for j in range(r):
+                if ftc:
+                    u[j] -= fh[j]
+                if u[j] > u_max:
+                    u[j] = u_max
+                elif u[j] < -u_max:
+                    u[j] = -u_max
+            for ax in range(3):
+                ep = ref_x[k, i, ax] - xfb[ax]
+                if ax == 2 and wrap_heading:
+                    ep = (ep + math.pi) % _TWO_PI - math.pi
+                integ[i, ax] += ep * dt
+            if store:
+                for j in range(n):
+                    S_x[ks, i, j] = x[i, j]
+                    S_xh[ks, i, j] = xh[j]
+                for j in range(p):
+                    S_y[ks, i, j] = y[i, j]
+                for j in range(r):
+                    S_u[ks, i, j] = u[j]
+                    S_fh[ks, i, j] = fh[j]
+                S_res[ks, i] = resid[i]
+            if k >= n_steps:
+                continue
+            # ---- plant: RK4, input held, fault and disturbance at the stage times
+            f0 = fault_half[2 * k, i]
+            fm = fault_half[2 * k + 1, i]
+            f1 = fault_half[2 * k + 2, i]
+            d0 = dist_half[2 * k, i]
+            dm = dist_half[2 * k + 1, i]
+            d1 = dist_half[2 * k + 2, i]
+            xi_ = x[i]
+            _plant_rhs(xi_, u, f0, d0, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+                       phidot_i, k1x)
+            for j in range(n):
+                xs[j] = xi_[j] + half * k1x[j]
+            _plant_rhs(xs, u, fm, dm, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+                       phidot_i, k2x)
+            for j in range(n):
+                xs[j] = xi_[j] + half * k2x[j]
+            _plant_rhs(xs, u, fm, dm, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+                       phidot_i, k3x)
+            for j in range(n):
+                xs[j] = xi_[j] + dt * k3x[j]
+            _plant_rhs(xs, u, f1, d1, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+                       phidot_i, k4x)
+            # ---- observer: RK4 with y and u held
+            zi = z[i]
+            xii = xi[i]
+            yi = y[i]
+            _observer_rhs(zi, xii, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
+                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
+                          dz1, dx1, xh_s, ey_s, fh_s)
+            for j in range(n):
+                zs[j] = zi[j] + half * dz1[j]
+            for j in range(r):
+                xis[j] = xii[j] + half * dx1[j]
+            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
+                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
+                          dz2, dx2, xh_s, ey_s, fh_s)
+            for j in range(n):
+                zs[j] = zi[j] + half * dz2[j]
+            for j in range(r):
+                xis[j] = xii[j] + half * dx2[j]
+            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
+                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
+                          dz3, dx3, xh_s, ey_s, fh_s)
+            for j in range(n):
+                zs[j] = zi[j] + dt * dz3[j]
+            for j in range(r):
+                xis[j] = xii[j] + dt * dx3[j]
+            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
+                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
+                          dz4, dx4, xh_s, ey_s, fh_s)
+            finite = True
+            for j in range(n):
+                xi_[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])
+                zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
+                if not (math.isfinite(xi_[j]) and math.isfinite(zi[j])):
+                    finite = False
+            for j in range(r):
+                xii[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
+                if not math.isfinite(xii[j]):
+                    finite = False
+            # ---- dead reckoning with the measured velocities (held)
+            odo[i, 0] += yi[vel_out[0]] * dt
+            odo[i, 1] += yi[vel_out[1]] * dt
+            if not finite:
+                return k + 1
+    return -1
