@@ -16,6 +16,7 @@ __all__ = [
     "NotObservableError",
     "ScenarioError",
     "SolverError",
+    "StepSizeError",
     "UIOConditionError",
 ]
 
@@ -50,6 +51,10 @@ class InfeasibleLMIError(CoopdiagError):
 
 class SolverError(CoopdiagError):
     """A numerical solver failed for a reason other than certified infeasibility."""
+
+
+class StepSizeError(CoopdiagError, ValueError):
+    """The fixed step is too large: the RK4-discretized observer (or plant) is unstable."""
 
 
 class MissingMeasurementError(CoopdiagError, ValueError):

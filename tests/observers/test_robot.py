@@ -179,3 +179,12 @@ def test_robot_design_with_poles() -> None:
         cd.design_robot_observer(m, m.C_full, n_phi=2)
     with pytest.raises(cd.DimensionError, match="model"):
         cd.design_robot_observer(object(), np.eye(6))  # type: ignore[arg-type]
+
+
+def test_unicycle_has_a_fault_estimator_with_full_sensors() -> None:
+    # The method is not tied to one robot: the differential drive passes the same checks.
+    m = cd.Unicycle()
+    d = cd.design_robot_observer(m, m.C_full)
+    assert d.margin < 0
+    assert d.eta <= 1e-6
+    assert np.linalg.matrix_rank(d.C @ d.E @ m.B(0.3)) == m.n_inputs

@@ -304,9 +304,15 @@ class Unicycle:
 
     @property
     def Dx(self) -> FloatArray:
-        """Disturbance matrix (6, 2): world-frame accelerations on xQ_dot and yQ_dot."""
+        """Disturbance matrix (6, 2): ground drift (slip) velocities on xQ and yQ.
+
+        A disturbance on the velocity rows would span the whole plane in which the wheel
+        forces act, so the UIO's projection ``E`` would also remove the fault directions
+        (rank(C E F_x) = 1 < 2, no fault estimator). Slip entering the kinematics keeps
+        the actuator faults separable.
+        """
         D = np.zeros((6, 2))
-        D[3, 0] = D[4, 1] = 1.0
+        D[0, 0] = D[1, 1] = 1.0
         return D
 
     @property

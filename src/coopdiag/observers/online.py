@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import CoopdiagError, DimensionError
+from coopdiag.errors import DimensionError, StepSizeError
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.robot import RobotObserverDesign
 from coopdiag.observers.uio import UIODesign
@@ -56,10 +56,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-class StepSizeError(CoopdiagError, ValueError):
-    """The fixed step is too large: the RK4-discretized observer is unstable."""
 
 
 @dataclass(frozen=True)
