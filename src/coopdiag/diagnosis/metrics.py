@@ -44,7 +44,7 @@ from coopdiag.diagnosis.detection import (
 )
 from coopdiag.errors import DimensionError
 
-__all__ = ["METRIC_KEYS", "FaultWindow", "compute_metrics"]
+__all__ = ["METRIC_KEYS", "FaultWindow", "compute_metrics", "fault_free_mask"]
 
 FloatArray = NDArray[np.float64]
 
@@ -110,9 +110,26 @@ def _max_or_none(values: Sequence[float | None]) -> float | None:
     return float(max(vals)) if vals else None
 
 
-def _fault_free_mask(
+def fault_free_mask(
     time: FloatArray, windows: Sequence[FaultWindow], startup: float, recovery: float
 ) -> NDArray[np.bool_]:
+    """Samples that are fault-free: after ``startup`` and outside every fault window.
+
+    Parameters
+    ----------
+    time : ndarray, shape (T,)
+        Sample times (s).
+    windows : sequence of FaultWindow
+        Injected faults; a window ``[start, end + recovery]`` is excluded.
+    startup : float
+        Start-up time excluded at the beginning (s).
+    recovery : float
+        Time after a fault's end still excluded (s).
+
+    Returns
+    -------
+    ndarray of bool, shape (T,)
+    """
     keep = time >= startup
     for w in windows:
         keep &= ~((time >= w.start) & (time <= w.end + recovery))
@@ -217,7 +234,7 @@ def compute_metrics(
         else:
             per["localization_rmse_m"].append(None)
             per["localization_max_error_m"].append(None)
-        free = _fault_free_mask(t, wins, startup, recovery_time)
+        free = fault_free_mask(t, wins, startup, recovery_time)
         if np.any(free):
             pe = np.linalg.norm(xh[free, i, :2] - x[free, i, :2], axis=1)
             per["position_estimate_max_error_m"].append(float(pe.max()))

@@ -22,11 +22,15 @@ from typing import Any, Literal
 
 import numpy as np
 
+from coopdiag.diagnosis.metrics import fault_free_mask
 from coopdiag.errors import DimensionError, ScenarioError
+from coopdiag.simulation.engine import simulate
+from coopdiag.simulation.scenario import Scenario
 
 __all__ = [
     "FaultSampling",
     "RunSpec",
+    "campaign_run",
     "run_campaign",
     "sample_runs",
 ]
@@ -295,3 +299,62 @@ def run_campaign(
         if cluster is not None:
             cluster.close()
     return len(todo)
+
+
+def campaign_run(
+    scenario: Scenario, spec: RunSpec, *, detection_window: float = 1.0
+) -> dict[str, Any]:
+    """Simulate one run of a campaign and return its row (metrics and residual peaks).
+
+    The scenario's own faults are replaced by the spec's (none for a fault-free run).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The campaign's base scenario.
+    spec : RunSpec
+        The run: seed and sampled fault.
+    detection_window : float
+        Length (s) of the window after onset over which the faulty residual peak (for the
+        ROC curve) is taken.
+
+    Returns
+    -------
+    dict
+        The top-level metrics of SPEC §6 (JSON scalars), ``faulty``, ``fault_magnitude``,
+        ``identified_magnitude``, ``residual_peak_fault_free`` (max residual over all
+        robots' fault-free time) and ``residual_peak_fault`` (max residual of the faulty
+        robot over ``[onset, onset + detection_window]``; None for a fault-free run),
+        ``threshold`` (max over robots) and ``wall_time_s``.
+    """
+    faults: list[dict[str, Any]] = []
+    if spec.faulty:
+        faults.append(
+            {
+                "robot": spec.robot,
+                "actuator": spec.actuator,
+                "kind": spec.kind,
+                "magnitude": spec.magnitude,
+                "start": spec.onset,
+            }
+        )
+    sc = scenario.with_overrides({"faults": faults})
+    result = simulate(sc, seed=spec.seed)
+    metrics = result.metrics()
+    row: dict[str, Any] = {k: v for k, v in metrics.items() if k != "per_robot"}
+    t = result.time
+    dcfg = sc.diagnosis
+    free = fault_free_mask(t, result.fault_windows(), dcfg.startup, dcfg.recovery_time)
+    res = result.residual
+    row["residual_peak_fault_free"] = float(np.max(res[free])) if free.any() else None
+    row["residual_peak_fault"] = None
+    if spec.faulty:
+        win = (t >= spec.onset) & (t <= spec.onset + detection_window)
+        if win.any():
+            row["residual_peak_fault"] = float(np.max(res[win, spec.robot]))
+    row["faulty"] = spec.faulty
+    row["fault_magnitude"] = spec.magnitude
+    row["identified_magnitude"] = metrics.get("identified_fault_size")
+    row["threshold"] = float(np.max(result.threshold))
+    row["wall_time_s"] = float(result.wall_time_s)
+    return row
