@@ -209,7 +209,7 @@ def test_python_dash_m_entry_point(tmp_path: Path) -> None:
     bad.write_text("nonsense = [\n")
     proc = subprocess.run([sys.executable, "-m", "coopdiag", "run", str(bad)],
                           capture_output=True, text=True, cwd=tmp_path, check=False)
-    assert proc.returncode == 2
+    assert proc.returncode == 2, proc.stderr
     assert "not valid TOML" in proc.stderr
     assert _files(tmp_path) == {"bad.toml"}
 
