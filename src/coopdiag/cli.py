@@ -125,15 +125,18 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
     from coopdiag.report.targets import evaluate_targets
 
     _heading(console, "Targets (SPEC §7)")
+    demo = "nominal" in metrics
     table = Table()
     table.add_column("target")
+    table.add_column("run")
     table.add_column("measured", justify="right")
     table.add_column("result")
     for c in evaluate_targets(metrics, targets):
         verdict = {True: "[green]PASS[/]", False: "[red]FAIL[/]", None: "n/a"}[c.passed]
         if c.target.op == "info":
             verdict = "info"
-        table.add_row(escape(c.target.description), escape(format_value(c.value)), verdict)
+        table.add_row(escape(c.target.description), c.target.source if demo else "this run",
+                      escape(format_value(c.value)), verdict)
     console.print(table)
     console.print(escape(f"wrote {len(files)} files into {out}/: " + ", ".join(files)))
 

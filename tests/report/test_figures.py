@@ -121,3 +121,13 @@ def test_residual_axis_is_logarithmic_when_the_fault_dwarfs_the_threshold(ax, fa
     big[150, 0] = 500.0
     fg.plot_residuals(ax2, dataclasses.replace(faulty_run, residual=big))
     assert ax2.get_yscale() == "log"
+
+
+def test_obstacles_are_drawn(ax, faulty_run) -> None:
+    import dataclasses
+
+    square = [[2.0, 2.0], [3.0, 2.0], [3.0, 3.0], [2.0, 3.0]]
+    sc = faulty_run.scenario.with_overrides({"communication.obstacles": [square]})
+    fg.plot_trajectories(ax, dataclasses.replace(faulty_run, scenario=sc))
+    assert len(ax.patches) == 1 and "obstacles" in _labels(ax)
+    np.testing.assert_allclose(ax.patches[0].get_xy()[:4], square)

@@ -72,6 +72,19 @@ def _legend(ax: Axes) -> None:
             h.set_markersize(6.0)
 
 
+def _draw_obstacles(ax: Axes, result: Any) -> None:
+    """Grey polygons for the scenario's obstacles (``communication.obstacles``), if any."""
+    from matplotlib.patches import Polygon
+
+    scenario = getattr(result, "scenario", None)
+    comm = getattr(scenario, "communication", None)
+    obstacles = list(getattr(comm, "obstacles", None) or [])
+    for j, poly in enumerate(obstacles):
+        xy = np.asarray(poly, dtype=float)
+        ax.add_patch(Polygon(xy, closed=True, facecolor="0.75", edgecolor="0.35",
+                             alpha=0.6, label="obstacles" if j == 0 else None))
+
+
 def _node_names(result: Any) -> list[str]:
     a = int(np.asarray(result.beacons).shape[0])
     r = int(np.asarray(result.state).shape[1])
@@ -161,7 +174,8 @@ def plot_trajectories(ax: Axes, result: Any) -> Axes:
     ax : matplotlib.axes.Axes
         Where to draw.
     result : SimulationResult
-        Uses ``reference``, ``fix_position``, ``fix_converged``, ``beacons``.
+        Uses ``reference``, ``fix_position``, ``fix_converged``, ``beacons`` and the
+        scenario's obstacles (drawn grey).
 
     Returns
     -------
@@ -181,6 +195,7 @@ def plot_trajectories(ax: Axes, result: Any) -> Axes:
         good = ok[:, i] & np.all(np.isfinite(fix[:, i, :]), axis=1)
         ax.plot(fix[good, i, 0], fix[good, i, 1], ".", color=c, markersize=2.5,
                 label=f"r{i} localization fixes" if lab else None)
+    _draw_obstacles(ax, result)
     if beacons.size:
         ax.plot(beacons[:, 0], beacons[:, 1], "k^", markersize=8, label="beacons")
         for j, (x, y) in enumerate(beacons):
@@ -304,6 +319,7 @@ def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
                 label=f"r{i} reference" if lab else None)
         ax.plot(x[:, i, 0], x[:, i, 1], "-", color=c, linewidth=1.3,
                 label=f"r{i} actual" if lab else None)
+    _draw_obstacles(ax, result)
     k = faulty_robot(result)
     if k is not None:
         t0 = _fault_onset(result, k)

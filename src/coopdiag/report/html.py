@@ -34,6 +34,7 @@ table { border-collapse: collapse; width: 100%; margin: 8px 0 16px; font-size: 1
 th, td { border: 1px solid #d6dae3; padding: 6px 10px; text-align: left; vertical-align: top; }
 th { background: #eef0f4; font-weight: 600; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+td.run { white-space: nowrap; }
 tr:nth-child(even) td { background: #fafbfc; }
 .pass { color: #0b6b2f; font-weight: 700; }
 .fail { color: #b3141b; font-weight: 700; }
@@ -110,7 +111,7 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
         src = c.target.source if demo else "this run"
         rows.append(
             f"<tr><td>{_e(c.target.description)}</td><td><code>{_e(c.target.key)}</code></td>"
-            f"<td>{_e(src)}</td><td class=\"num\">{_e(format_value(c.value))}</td>"
+            f"<td class=\"run\">{_e(src)}</td><td class=\"num\">{_e(format_value(c.value))}</td>"
             f"<td class=\"num\">{_e(_bound_text(c.target))}</td><td>{verdict}</td></tr>"
         )
     gated = [c for c in checks if c.target.op != "info"]

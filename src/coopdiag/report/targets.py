@@ -70,13 +70,13 @@ PAPER_TARGETS: tuple[Target, ...] = (
     Target("isolated_actuator", "isolated to actuator 0", "==", 0, "faulty"),
     Target("fault_estimate_settle_5pct_s", "f̂ within 5 % of the fault in ≤ 4 s", "<=", 4.0,
            "faulty"),
-    Target("false_alarms", "no false alarm (nominal run)", "==", 0, "nominal"),
-    Target("nominal_fault_estimate_max", "nominal max |f̂| ≤ 0.1 with noise", "<=", 0.1,
+    Target("false_alarms", "no false alarm", "==", 0, "nominal"),
+    Target("nominal_fault_estimate_max", "max |f̂| without fault ≤ 0.1 (with noise)", "<=", 0.1,
            "nominal"),
-    Target("position_estimate_max_error_m", "fused position error ≤ 0.1 m (nominal, after "
+    Target("position_estimate_max_error_m", "fused position error ≤ 0.1 m (fault-free time after "
            "5 s)", "<=", 0.1, "nominal"),
-    Target("tracking_error_max_m", "tracking error after the fault ≤ 1 m with fault-"
-           "tolerant control", "<=", 1.0, "faulty_ftc"),
+    Target("tracking_error_max_m", "tracking error after the fault ≤ 1 m (fault-"
+           "tolerant control)", "<=", 1.0, "faulty_ftc"),
     Target("localization_rmse_m", "snapshot localization RMSE ≈ 0.06 m (σ = 0.05 m)", "info",
            0.06, "nominal"),
 )
