@@ -83,6 +83,15 @@ def test_missing_file_usage_errors_and_analyze_arguments(tmp_path: Path, capsys)
     assert "demo" in capsys.readouterr().out
 
 
+def test_unwritable_output_directory_is_bad_input(monkeypatch, tmp_path: Path, capsys):
+    import os
+
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
+    assert cli.main(["demo", "--out", str(tmp_path / "o")]) == 2
+    assert "no permission to write" in capsys.readouterr().err
+    assert _files(tmp_path) == set()
+
+
 def test_coopdiag_value_error_is_bad_input(monkeypatch, tmp_path: Path, capsys) -> None:
     from coopdiag.errors import DimensionError
 

@@ -16,6 +16,7 @@ Progress bars are shown only when standard output is a terminal.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 import traceback
@@ -105,6 +106,9 @@ def _check_out(out: Path) -> None:
         p = p.parent
     if not p.is_dir():
         raise BadInputError(f"--out {out}: {p} is a file, not a directory")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise BadInputError(f"--out {out}: no permission to write in {p}; choose another "
+                            "directory")
 
 
 def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None) -> Any:
