@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import control
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from hypothesis import strategies as st
 
 import coopdiag as cd
 from coopdiag.models import LinearModel
-from coopdiag.observers import invariant_zeros, uio_conditions
+from coopdiag.observers import invariant_zeros, online_form, uio_conditions
 
 
 def _system_with_zeros(
@@ -76,8 +78,13 @@ def test_identities_and_zeros_on_random_systems(sys: tuple[np.ndarray, ...]) -> 
     assert np.max(eig_M.real) < 0
     for zk in z:  # the zeros are eigenvalues of M whatever K1 (SPEC §2 item 6)
         assert np.min(np.abs(eig_M - zk)) <= 1e-5 * (1 + abs(zk))
-    # the unobservable modes of (C, E A) are the zeros (cross-check, module docstring)
-    assert d.checks["(C, E A) detectable"] is True
+    # (C, E A) detectable, by an independent PBH test on the non-stable eigenvalues
+    EA = d.E @ A
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(EA):
+        if lam.real >= -1e-9:
+            pencil = np.vstack([lam * np.eye(n) - EA, C])
+            assert np.linalg.matrix_rank(pencil, tol=1e-8) == n
 
 
 @settings(max_examples=25, deadline=None)
@@ -89,7 +96,8 @@ def test_unstable_zero_raises(seed: int, z_pos: float, q: int) -> None:
     msg = str(exc.value)
     assert "invariant zero" in msg
     assert "(C, E A) detectable" in msg  # both fail together
-    assert f"{z_pos:.6g}"[:4] in msg
+    printed = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", msg)]
+    assert any(abs(v - z_pos) <= 1e-4 * (1 + z_pos) for v in printed), (z_pos, msg)
 
 
 def test_known_siso_zero_matches_python_control() -> None:
@@ -169,6 +177,10 @@ def test_lpv_gain_common_lyapunov_checked_independently() -> None:
         L = Mi.T @ P + P @ Mi + 2 * 0.5 * P
         assert np.max(np.linalg.eigvalsh((L + L.T) / 2)) < 0
     assert all(v <= 1e-9 for v in d.verify().values())
+    # its identities hold at the nominal A only: no online form that would silently
+    # lose the decoupling when A varies
+    with pytest.raises(cd.UIOConditionError, match="A_vertices"):
+        online_form(d)
     with pytest.raises(cd.DimensionError, match="LTI"):
         cd.design_uio(A0, C5, m.Dx, A_vertices=verts, poles=[-1.0] * 6)
 

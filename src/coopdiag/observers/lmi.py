@@ -133,9 +133,14 @@ def _solve(problem: cp.Problem, solver: str, what: str) -> tuple[str, str, float
     if status == cp.OPTIMAL:
         return status, name, solve_time, wall
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        verdict = (
+            "no solution satisfies the LMIs"
+            if status == cp.INFEASIBLE
+            else "the LMIs are likely infeasible (inaccurate certificate)"
+        )
         raise InfeasibleLMIError(
-            f"{what}: the solver {name} reports status {status!r}: no solution satisfies the "
-            "LMIs (with the strictness offset)"
+            f"{what}: the solver {name} reports status {status!r}: {verdict} "
+            "(with the strictness offset)"
         )
     raise SolverError(
         f"{what}: the solver {name} returned status {status!r}, expected 'optimal'; an "

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError, StepSizeError
+from coopdiag.errors import DimensionError, StepSizeError, UIOConditionError
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.robot import RobotObserverDesign
 from coopdiag.observers.uio import UIODesign
@@ -136,12 +136,23 @@ def online_form(design: Any) -> OnlineForm:
     ------
     DimensionError
         If ``design`` is not an observer design.
+    UIOConditionError
+        If the design is an LPV UIO (``A_vertices``): its identities hold at the nominal
+        A only, so a single online form would be wrong when A varies.
     """
     if isinstance(design, RobotObserverDesign):
         d = design
         return OnlineForm(
             d.C, d.Ly, d.M, d.Py0, d.Py1, d.EB0, d.EBc, d.EBs, d.EB0, d.EBc, d.EBs,
             d.F0, d.F1, d.F2, d.sigma, 1.0, d.phi_output, d.phidot_output,
+        )
+    uio = design.uio if isinstance(design, FAFEDesign) else design
+    if isinstance(uio, UIODesign) and uio.A_vertices:
+        raise UIOConditionError(
+            "design: a UIO designed with A_vertices satisfies M E + P_y C = E A only at the "
+            "nominal A, so its online form would not decouple the disturbance when A varies; "
+            "use design_robot_observer (P_y scheduled with the measured phi_dot) or design "
+            "at a fixed A"
         )
     if isinstance(design, FAFEDesign):
         u = design.uio
@@ -422,6 +433,15 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
     -------
     float
         The spectral radius ``max |R(λ dt)|`` (< 1).
+
+    Notes
+    -----
+    ``R(h) = 1 + h + h²/2 + h³/6 + h⁴/24`` is the RK4 amplification. The (z, ξ) Jacobian is
+    taken at ``φ̇ = 0``: there it is similar to the (e, e_f) error dynamics, which do not
+    depend on φ̇ (the Ḟ terms cancel). A frozen Jacobian at large ``φ̇`` can show
+    eigenvalues with positive real part that the time-varying system does not have, so it
+    is deliberately not used. Measurements are held over a step, so the online observer
+    is first order in ``dt`` (an O(dt) bias in x̂ and f̂; SPEC §7's dt vs dt/2 check).
 
     Raises
     ------
