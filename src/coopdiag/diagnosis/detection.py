@@ -163,7 +163,8 @@ def settle_time(
 ) -> float | None:
     """Time after ``start`` from which ``|estimate - target| <= tolerance * |scale|`` holds.
 
-    The band must hold at every sample from the settling instant to ``end``.
+    The band must hold at every sample of ``[settling instant, end)`` (the fault profile is
+    zero from ``end`` on, like the fault).
 
     Parameters
     ----------
@@ -187,7 +188,7 @@ def settle_time(
     """
     t, e = _series(time, estimate, "estimate")
     _, g = _series(time, target, "target")
-    sel = (t >= start) & (t <= end)
+    sel = (t >= start) & (t < end) if end > start else (t >= start) & (t <= end)
     idx = np.flatnonzero(sel)
     if idx.size == 0:
         return None
@@ -205,7 +206,7 @@ def settle_time(
 def identify(
     time: ArrayLike, estimate: ArrayLike, t_from: float, t_to: float
 ) -> float | None:
-    """Identified fault size: the mean of one estimate channel over ``[t_from, t_to]``.
+    """Identified fault size: the mean of one estimate channel over ``[t_from, t_to)``.
 
     Parameters
     ----------
@@ -220,7 +221,7 @@ def identify(
         None when the window holds no sample.
     """
     t, e = _series(time, estimate, "estimate")
-    sel = (t >= t_from) & (t <= t_to)
+    sel = (t >= t_from) & (t < t_to)
     if not np.any(sel):
         return None
     return float(np.mean(np.asarray(e, dtype=np.float64)[sel]))

@@ -182,7 +182,7 @@ def _control(
 
 @njit(cache=True)
 def run_steps(
-    k0, k1, n_steps, dt, sensor_every, store_every,
+    k0, k1, n_steps, dt, sensor_every, store_every, control_every,
     # plant (per robot)
     A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, fault_half, dist_half,
     # outputs
@@ -194,7 +194,7 @@ def run_steps(
     # residual filter
     alpha,
     # state (updated in place)
-    x, z, xi, y, integ, resid, odo, fix, odo_fix,
+    x, z, xi, y, integ, uh, resid, odo, fix, odo_fix,
     # storage (filled in place)
     S_x, S_xh, S_y, S_u, S_fh, S_res,
 ):  # pragma: no cover
@@ -210,6 +210,7 @@ def run_steps(
     p = y.shape[1]
     r = xi.shape[1]
     half = 0.5 * dt
+    t_ctrl = control_every * dt
     xh = np.empty(n)
     xfb = np.empty(n)
     ey = np.empty(p)
@@ -254,27 +255,33 @@ def run_steps(
             for j in range(p):
                 nrm += ey[j] * ey[j]
             resid[i] = resid[i] + alpha * (math.sqrt(nrm) - resid[i])
-            # ---- control (feedback of the measured state, or of the estimate)
-            if feedback_y:
-                for j in range(n):
-                    xfb[j] = y[i, j]
+            # ---- control at the control rate, held in between (feedback of the measured
+            #      state or of the estimate)
+            if k % control_every == 0:
+                if feedback_y:
+                    for j in range(n):
+                        xfb[j] = y[i, j]
+                else:
+                    for j in range(n):
+                        xfb[j] = xh[j]
+                _control(xfb, ref_x[k, i], ref_a[k, i], integ[i], kp, ki, kd, A0[i], A1[i],
+                         B0[i], Bc[i], Bs[i], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading, u)
+                for j in range(r):
+                    if ftc:
+                        u[j] -= fh[j]
+                    if u[j] > u_max:
+                        u[j] = u_max
+                    elif u[j] < -u_max:
+                        u[j] = -u_max
+                    uh[i, j] = u[j]
+                for ax in range(3):
+                    ep = ref_x[k, i, ax] - xfb[ax]
+                    if ax == 2 and wrap_heading:
+                        ep = (ep + math.pi) % _TWO_PI - math.pi
+                    integ[i, ax] += ep * t_ctrl
             else:
-                for j in range(n):
-                    xfb[j] = xh[j]
-            _control(xfb, ref_x[k, i], ref_a[k, i], integ[i], kp, ki, kd, A0[i], A1[i],
-                     B0[i], Bc[i], Bs[i], phi_i, phidot_i, half, wrap_heading, u)
-            for j in range(r):
-                if ftc:
-                    u[j] -= fh[j]
-                if u[j] > u_max:
-                    u[j] = u_max
-                elif u[j] < -u_max:
-                    u[j] = -u_max
-            for ax in range(3):
-                ep = ref_x[k, i, ax] - xfb[ax]
-                if ax == 2 and wrap_heading:
-                    ep = (ep + math.pi) % _TWO_PI - math.pi
-                integ[i, ax] += ep * dt
+                for j in range(r):
+                    u[j] = uh[i, j]
             if store:
                 for j in range(n):
                     S_x[ks, i, j] = x[i, j]

@@ -14,7 +14,8 @@ Per integration step ``k`` (time ``t_k = k dt``), for every robot (SPEC §1):
    fix arrives it dead-reckons from its known initial pose.
 3. **UIO + FAFE.** ``x_hat = z - L_y y``, ``e_y = C x_hat - y``,
    ``f_hat = -Psi (F(phi) e_y + xi)``; the residual ``r = lowpass(||e_y||)``.
-4. **Control.** Computed torque + PID on the reference, from ``x_hat``
+4. **Control.** At the control rate (held in between), computed torque + PID on the
+   reference from the measured state (or ``x_hat``, ``control.feedback``)
    (:mod:`coopdiag.simulation.controllers`); fault-tolerant mode subtracts ``f_hat``.
 5. **Integration.** One RK4 step of the plant ``x' = f(x, u + f(t)) + D_x d(t)`` (input held,
    fault and disturbance at the stage times) and one RK4 step of the observers (16),
@@ -227,6 +228,7 @@ class _Setup:
     N: int
     dt: float
     sensor_every: int
+    control_every: int
     ranging_every: int
     latency_steps: int
     store_every: int
@@ -323,6 +325,7 @@ def _prepare(scn: Scenario) -> _Setup:
     return _Setup(
         R=len(models), n=n, p=p, r=r, q=q, N=scn.n_steps, dt=dt,
         sensor_every=round(1.0 / (s.rate * dt)),
+        control_every=round(1.0 / (scn.control.rate * dt)),
         ranging_every=round(1.0 / (scn.ranging.rate * dt)),
         latency_steps=round(scn.communication.latency / dt),
         store_every=scn.simulation.store_every,
@@ -443,16 +446,21 @@ def _numpy_steps(
             xh[idx], ey[idx], fh[idx] = obs.observer_outputs(design, S.Psi[idx[0]], z[idx],
                                                              xi[idx], y[idx])
         resid += S.alpha * (np.linalg.norm(ey, axis=1) - resid)
-        xfb = y.copy() if S.feedback_y else xh
-        u = computed_torque(xfb, ref_x[k], ref_a[k], integ, S.gains, S.A0, S.A1, S.B0, S.Bc,
-                            S.Bs, S.phi_i, S.phidot_i, 0.5 * dt, S.wrap_heading)
-        if ftc:
-            u = u - fh
-        u = np.clip(u, -S.u_max, S.u_max)
-        e_p = ref_x[k, :, :3] - xfb[:, :3]
-        if S.wrap_heading:
-            e_p[:, 2] = wrap_angle(e_p[:, 2])
-        integ += e_p * dt
+        if k % S.control_every == 0:
+            t_ctrl = S.control_every * dt
+            xfb = y.copy() if S.feedback_y else xh
+            u = computed_torque(xfb, ref_x[k], ref_a[k], integ, S.gains, S.A0, S.A1, S.B0,
+                                S.Bc, S.Bs, S.phi_i, S.phidot_i, 0.5 * t_ctrl, S.wrap_heading)
+            if ftc:
+                u = u - fh
+            u = np.clip(u, -S.u_max, S.u_max)
+            st["uh"][:] = u
+            e_p = ref_x[k, :, :3] - xfb[:, :3]
+            if S.wrap_heading:
+                e_p[:, 2] = wrap_angle(e_p[:, 2])
+            integ += e_p * t_ctrl
+        else:
+            u = st["uh"].copy()
         if k % S.store_every == 0:
             ks = k // S.store_every
             out["x"][ks] = x
@@ -597,6 +605,7 @@ def _run(
         "xi": np.zeros((R, r)),
         "y": np.zeros((R, p)),
         "integ": np.zeros((R, 3)),
+        "uh": np.zeros((R, r)),
         "resid": np.zeros(R),
         "odo": np.zeros((R, 2)),
         "fix": x[:, :2].copy(),  # known initial pose until the first fix arrives
@@ -742,7 +751,7 @@ def _advance(
 
     return int(
         run_steps(
-            k0, k1, S.N, S.dt, S.sensor_every, S.store_every,
+            k0, k1, S.N, S.dt, S.sensor_every, S.store_every, S.control_every,
             S.A0, S.A1, S.B0, S.Bc, S.Bs, S.Dx, S.phi_i, S.phidot_i, fault_half, dist_half,
             S.out_state, S.out_pos_axis, S.vel_out, noise,
             S.M, S.Ly, S.C, S.Py0, S.Py1, S.EB0, S.EBc, S.EBs, S.F0, S.F1, S.F2, S.Psi,
@@ -750,7 +759,7 @@ def _advance(
             ref_x, ref_a, S.gains.kp, S.gains.ki, S.gains.kd, ftc, S.u_max, S.feedback_y,
             S.wrap_heading,
             S.alpha,
-            st["x"], st["z"], st["xi"], st["y"], st["integ"], st["resid"], st["odo"],
+            st["x"], st["z"], st["xi"], st["y"], st["integ"], st["uh"], st["resid"], st["odo"],
             st["fix"], st["odo_fix"],
             out["x"], out["xh"], out["y"], out["u"], out["fh"], out["res"],
         )

@@ -444,6 +444,10 @@ class ControlConfig(_Strict):
     poles : list of float
         The three closed-loop poles of each axis' PID (error dynamics
         ``e''' + kd e'' + kp e' + ki e = 0``); default ``(s + 2)^3``.
+    rate : float
+        Control rate (Hz): the torques are computed at this rate and held in between
+        (``1 / (rate dt)`` a whole number), so that refining ``dt`` refines the integration
+        only, not the controller.
     fault_tolerant : bool
         Subtract the fault estimate from the commanded torques (the paper's correction step).
     feedback : {"measurement", "estimate"}
@@ -463,6 +467,7 @@ class ControlConfig(_Strict):
         list[Annotated[float, Field(lt=0.0, allow_inf_nan=False)]],
         Field(min_length=3, max_length=3),
     ] = [-2.0, -2.0, -2.0]
+    rate: Pos = 100.0
     fault_tolerant: bool = False
     feedback: Literal["measurement", "estimate"] = "measurement"
     heading_error: Literal["continuous", "wrapped"] = "continuous"
@@ -502,7 +507,8 @@ class Scenario(_Strict):
             problems.append(
                 f"simulation.duration: {self.simulation.duration} — must be at least dt ({dt})"
             )
-        rates = (("sensors.rate", self.sensors.rate), ("ranging.rate", self.ranging.rate))
+        rates = (("sensors.rate", self.sensors.rate), ("ranging.rate", self.ranging.rate),
+                 ("control.rate", self.control.rate))
         for name, rate in rates:
             ratio = 1.0 / (rate * dt)
             if ratio < 1.0 - _RATE_TOL or abs(ratio - round(ratio)) > _RATE_TOL * max(ratio, 1):

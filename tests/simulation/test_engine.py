@@ -1,0 +1,187 @@
+"""The team engine: reproducibility, numba == numpy, dt vs dt/2, the paper scenario."""
+
+import json
+
+import numpy as np
+import pytest
+
+from coopdiag.errors import CoopdiagError, MissingMeasurementError, ScenarioError
+from coopdiag.observers import StepSizeError
+from coopdiag.simulation import Scenario, SimulationResult, simulate
+from coopdiag.simulation.engine import learning_rate, observer_design, output_matrix
+
+ARRAYS = ("time", "state", "estimate", "reference", "output", "input", "fault",
+          "fault_estimate", "residual", "alarm", "fix_time", "fix_position", "fix_true",
+          "fix_converged", "ranges")
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    return Scenario.paper()
+
+
+def short(s: Scenario, duration: float, fault_at: float | None = None, **kw) -> Scenario:
+    ov = {"simulation.duration": duration, **kw}
+    if fault_at is not None:
+        ov["faults.0.start"] = fault_at
+    return s.with_overrides(ov)
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers(paper):
+    s = short(paper, 2.0, 1.0)
+    a, b = simulate(s, seed=3), simulate(s, seed=3)
+    c = simulate(s, seed=4)
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert not np.array_equal(a.output, c.output)
+    assert a.seed == 3 and simulate(s).seed == s.simulation.seed
+
+
+def test_result_shapes_and_contract(paper):
+    s = short(paper, 1.0, 0.5)
+    r = simulate(s)
+    assert isinstance(r, SimulationResult)
+    T, R = 101, 3
+    assert r.time.shape == (T,) and r.time[-1] == pytest.approx(1.0)
+    for name, shape in (("state", (T, R, 6)), ("estimate", (T, R, 6)), ("output", (T, R, 6)),
+                        ("input", (T, R, 3)), ("fault", (T, R, 3)), ("residual", (T, R)),
+                        ("alarm", (T, R)), ("threshold", (R,))):
+        assert getattr(r, name).shape == shape, name
+    K, m = r.fix_time.size, r.pairs.shape[0]
+    assert K == 11 and m == 12  # 10 Hz, 3 beacons x 3 robots + 3 robot pairs
+    assert r.fix_position.shape == (K, R, 2) and r.ranges.shape == (K, m)
+    assert r.state_names[0] == "xQ" and r.input_names == ("tau1", "tau2", "tau3")
+    np.testing.assert_array_equal(r.fault[r.time >= 0.5, 0, 0], 5.0)
+    json.dumps(r.metrics(), allow_nan=False)
+
+
+def test_store_every_keeps_every_kth_sample(paper):
+    s = short(paper, 1.0, 0.5)
+    full = simulate(s)
+    half = simulate(s.with_overrides({"simulation.store_every": 2}))
+    for name in ("time", "state", "estimate", "output", "fault_estimate", "residual"):
+        np.testing.assert_array_equal(getattr(half, name), getattr(full, name)[::2], name)
+
+
+def test_numba_and_numpy_paths_agree(paper):
+    s = short(paper, 1.5, 0.5, **{"control.fault_tolerant": True,
+                                  "communication.latency": 0.03,
+                                  "disturbance.noise_std": 0.5})
+    a = simulate(s, engine="numba")
+    b = simulate(s, engine="numpy")
+    for name in ("state", "estimate", "output", "input", "fault_estimate", "residual",
+                 "fix_position"):
+        x, y = getattr(a, name), getattr(b, name)
+        scale = max(1.0, float(np.nanmax(np.abs(y))))
+        assert np.nanmax(np.abs(x - y)) <= 1e-9 * scale, name
+    np.testing.assert_array_equal(a.alarm, b.alarm)
+
+
+def test_metrics_at_dt_and_half_dt_agree(paper):
+    # sensors, control and ranging keep their rates: halving dt refines the integration only
+    s = short(paper, 44.0, 40.0, **{"control.fault_tolerant": True})
+    m1 = simulate(s).metrics()
+    m2 = simulate(s.with_overrides({"simulation.dt": 0.005})).metrics()
+    for key in ("tracking_error_max_m", "position_estimate_max_error_m",
+                "identified_fault_size", "localization_rmse_m"):
+        assert m2[key] == pytest.approx(m1[key], rel=0.01), key
+    # a peak of noise (0.012 against the 0.1 target): 1 % or 1e-3
+    assert abs(m2["nominal_fault_estimate_max"] - m1["nominal_fault_estimate_max"]) <= max(
+        0.01 * m1["nominal_fault_estimate_max"], 1e-3)
+    # threshold-crossing times are discontinuous in the data: the 5 % band is crossed
+    # where f_hat is flat, so a 0.013 change of f_hat moves the crossing by 0.1 s
+    assert abs(m2["fault_detection_delay_s"] - m1["fault_detection_delay_s"]) <= 0.0101
+    assert abs(m2["fault_estimate_settle_5pct_s"] - m1["fault_estimate_settle_5pct_s"]) <= 0.15
+    assert m1["false_alarms"] == m2["false_alarms"] == 0
+
+
+def test_short_paper_run_detects_isolates_and_has_no_false_alarm(paper):
+    r = simulate(short(paper, 46.0))
+    m = r.metrics()
+    assert m["fault_detected"] is True
+    assert 0.0 <= m["fault_detection_delay_s"] <= 0.5
+    assert m["isolated_actuator"] == 0
+    assert m["fault_estimate_settle_5pct_s"] is not None
+    assert m["fault_estimate_settle_5pct_s"] <= 4.0
+    assert m["identified_fault_size"] == pytest.approx(5.0, rel=0.05)
+    assert m["false_alarms"] == 0
+    assert m["position_estimate_max_error_m"] <= 0.1
+    assert m["nominal_fault_estimate_max"] <= 0.1
+    assert not r.alarm[r.time < 40.0].any()
+    assert any("phi_dot" in n for n in r.notes)  # the fault spins robot 0 up
+
+
+def test_fault_tolerant_control_keeps_tracking(paper):
+    s = short(paper, 46.0, **{"control.fault_tolerant": True})
+    faulty = simulate(short(paper, 46.0)).metrics()
+    ftc = simulate(s).metrics()
+    assert ftc["tracking_error_max_m"] <= 1.0 < faulty["tracking_error_max_m"]
+
+
+def test_paper_coefficients_run_without_nan(paper):
+    s = short(paper, 44.0, 40.0,
+              **{f"robots.{i}.coefficients": "paper" for i in range(3)})
+    r = simulate(s)
+    assert r.time[-1] == pytest.approx(44.0)
+    assert np.all(np.isfinite(r.state)) and np.all(np.isfinite(r.fault_estimate))
+    assert np.max(np.abs(r.state[:, 0, 5])) > 100.0  # the spin-up, reported in the notes
+    assert any("robot 0: |phi_dot| reached" in n for n in r.notes)
+
+
+def test_paper_outputs_are_rejected_by_the_observer_design(paper):
+    # positions from localization + the paper's [phi, xQ_dot, yQ_dot]: no gyro, no FAFE
+    s = short(paper, 1.0, **{"sensors.outputs": "paper", "control.feedback": "estimate"})
+    with pytest.raises(MissingMeasurementError, match="phi_dot"):
+        simulate(s)
+
+
+def test_the_papers_one_second_step_is_rejected(paper):
+    s = short(paper, 5.0, 3.0, **{"simulation.dt": 1.0, "sensors.rate": 1.0,
+                                  "control.rate": 1.0, "ranging.rate": 1.0})
+    with pytest.raises(StepSizeError, match="dt = 1 s"):
+        simulate(s)
+
+
+def test_robot_out_of_range_is_flagged_not_crashed(paper):
+    # 4.5 m range: robots on the circle often see fewer than the ranges they need
+    s = short(paper, 10.0, **{"communication.range": 4.5})
+    r = simulate(s)
+    assert np.all(np.isfinite(r.state))
+    assert not r.fix_converged.all()
+    assert np.all(np.isnan(r.fix_position[~r.fix_converged]))
+    assert any("no position fix" in n for n in r.notes)
+
+
+def test_threshold_from_a_nominal_run(paper):
+    from coopdiag.diagnosis import threshold_from_nominal
+
+    s = short(paper, 8.0, 7.0, **{"diagnosis.threshold": "nominal"})
+    r = simulate(s, seed=2)
+    nominal = simulate(s.with_overrides({"faults": [], "diagnosis.threshold": 1.0}), seed=3)
+    expected = threshold_from_nominal(nominal.residual, nominal.time, k=6.0, startup=5.0)
+    np.testing.assert_allclose(r.threshold, expected)
+
+
+def test_learning_rate_normalization(paper):
+    from coopdiag.models import Omni3
+
+    model = Omni3()
+    design, _ = observer_design(model, output_matrix(model, "full"), paper)
+    Psi = learning_rate(design, paper)
+    phis = 2 * np.pi * np.arange(7) / 7  # another exact grid for the heading mean
+    H = np.mean([(design.EB0 + np.cos(p) * design.EBc + np.sin(p) * design.EBs).T @ design.P
+                 @ (design.EB0 + np.cos(p) * design.EBc + np.sin(p) * design.EBs)
+                 for p in phis], axis=0)
+    np.testing.assert_allclose(Psi @ H, paper.observer.psi * np.eye(3), atol=1e-9)
+    raw = learning_rate(design, paper.with_overrides({"observer.psi_scaling": "none",
+                                                      "observer.psi": [1e-4, 2e-4, 3e-4]}))
+    np.testing.assert_allclose(raw, np.diag([1e-4, 2e-4, 3e-4]))
+
+
+def test_bad_arguments(paper):
+    with pytest.raises(ScenarioError):
+        simulate({"robots": []})  # type: ignore[arg-type]
+    with pytest.raises(CoopdiagError, match="engine"):
+        simulate(paper, engine="fortran")  # type: ignore[arg-type]
+    with pytest.raises(CoopdiagError, match="seed"):
+        simulate(paper, seed=-1)

@@ -1,0 +1,92 @@
+"""Scenario validation: the paper file, package data, one line per problem."""
+
+from pathlib import Path
+
+import pytest
+
+from coopdiag.errors import ScenarioError
+from coopdiag.simulation.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_package_copy_is_identical_to_scenarios_paper():
+    shipped = ROOT / "src" / "coopdiag" / "data" / "paper.toml"
+    assert shipped.read_bytes() == (ROOT / "scenarios" / "paper.toml").read_bytes()
+
+
+def test_paper_scenario_content():
+    s = Scenario.paper()
+    assert s == Scenario.from_toml(ROOT / "scenarios" / "paper.toml")
+    assert s.n_robots == 3 and s.n_steps == 10_000
+    assert [b.position for b in s.beacons] == [(0.0, 0.0), (5.0, 8.0), (10.0, 0.0)]
+    assert all(r.reference.radius == 4.0 for r in s.robots)
+    (f,) = s.faults
+    assert (f.robot, f.actuator, f.kind, f.magnitude, f.start) == (0, 0, "abrupt", 5.0, 40.0)
+    assert s.ranging.sigma == 0.05 and s.sensors.outputs == "full"
+
+
+def test_other_shipped_scenario_loads():
+    s = Scenario.from_toml(ROOT / "scenarios" / "five_robots_obstacles.toml")
+    assert s.n_robots == 5 and len(s.communication.obstacles) == 2
+    assert s.faults[0].kind == "ramp"
+
+
+def test_every_problem_listed_once():
+    data = {
+        "robots": [{"model": "tank", "reference": {"kind": "circle", "radius": -1, "foo": 1}}],
+        "ranging": {"sigma": -0.1},
+        "colour": "red",
+    }
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.from_dict(data, source="bad.toml")
+    lines = str(exc.value).splitlines()
+    assert lines[0] == "bad.toml: 5 problems"
+    text = "\n".join(lines[1:])
+    assert "robots.0.model: 'tank'" in text and "'omni3' or 'unicycle'" in text
+    assert "robots.0.reference.radius: -1" in text and "greater than 0" in text
+    assert "robots.0.reference.foo: unknown key" in text and "radius" in text
+    assert "ranging.sigma: -0.1" in text
+    assert "colour: unknown key" in text and "simulation" in text
+
+
+def test_cross_checks():
+    s = Scenario.paper()
+    with pytest.raises(ScenarioError) as exc:
+        s.with_overrides({"faults.0.robot": 3, "ranging.rate": 7.0, "faults.0.end": 100.0,
+                          "sensors.outputs": "paper"})
+    text = str(exc.value)
+    assert "faults.0.robot: 3" in text and "0..2" in text
+    assert "ranging.rate: 7.0" in text and "whole multiple" in text
+    assert "control.feedback" in text
+    with pytest.raises(ScenarioError, match=r"faults\.0: .*end .* must be after start"):
+        s.with_overrides({"faults.0.end": 10.0})
+    with pytest.raises(ScenarioError, match=r"actuators 0\.\.2"):
+        s.with_overrides({"faults.0.actuator": 3})
+
+
+def test_overrides_and_frozen():
+    s = Scenario.paper()
+    ftc = s.with_overrides(control__fault_tolerant=True)
+    assert ftc.control.fault_tolerant and not s.control.fault_tolerant
+    assert s.nominal().faults == []
+    assert s.with_overrides({"robots.1.coefficients": "paper"}).robots[1].coefficients == "paper"
+    with pytest.raises(ScenarioError, match="no key 'nope'"):
+        s.with_overrides({"control.nope": 1})
+    with pytest.raises(ScenarioError, match="index 7"):
+        s.with_overrides({"robots.7.model": "omni3"})
+    with pytest.raises(Exception):  # noqa: B017 - pydantic's frozen-instance error
+        s.control.fault_tolerant = True  # type: ignore[misc]
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(ScenarioError, match="cannot read"):
+        Scenario.from_toml(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation\ndt = 0.01\n")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        Scenario.from_toml(bad)
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text("[[robots]]\n[simulation]\ndt = 'fast'\n")
+    with pytest.raises(ScenarioError, match=r"simulation\.dt: 'fast'"):
+        Scenario.from_toml(wrong)

@@ -1,0 +1,50 @@
+"""Reference trajectories: closed forms and finite-difference derivatives."""
+
+import math
+
+import numpy as np
+import pytest
+
+from coopdiag.simulation.scenario import CircleReference, WaypointReference
+from coopdiag.simulation.trajectories import (
+    circle_reference,
+    reference_arrays,
+    waypoint_reference,
+)
+
+
+def test_circle_values_and_derivatives():
+    ref = CircleReference(center=(5.0, 3.5), radius=4.0, period=50.0, phase=0.3,
+                          heading_offset=0.1)
+    t = np.linspace(0, 50, 5001)
+    x, a = circle_reference(ref, t)
+    w = 2 * math.pi / 50
+    np.testing.assert_allclose(np.hypot(x[:, 0] - 5, x[:, 1] - 3.5), 4.0)
+    np.testing.assert_allclose(x[0, :3], [5 + 4 * math.cos(0.3), 3.5 + 4 * math.sin(0.3), 0.1])
+    np.testing.assert_allclose(x[-1, :2], x[0, :2], atol=1e-12)  # one lap
+    h = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(x[:, :3], h, axis=0)[1:-1], x[1:-1, 3:], atol=1e-5)
+    np.testing.assert_allclose(np.gradient(x[:, 3:], h, axis=0)[1:-1], a[1:-1], atol=1e-5)
+    assert np.hypot(*x[0, 3:5]) == pytest.approx(4 * w)  # 0.5 m/s
+
+
+def test_waypoints_loop_and_stop():
+    pts = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0)]
+    loop = WaypointReference(points=pts, speed=0.5, loop=True, heading=0.7)
+    t = np.array([0.0, 2.0, 5.0, 6.0, 10.47213595499958 + 1.0])
+    x, a = waypoint_reference(loop, t)
+    # lap length 2 + 1 + sqrt(5) = 5.236 m -> 10.472 s
+    np.testing.assert_allclose(x[:4, :2], [[0, 0], [1, 0], [2, 0.5], [2, 1]], atol=1e-12)
+    np.testing.assert_allclose(x[1, 3:5], [0.5, 0.0])
+    np.testing.assert_allclose(x[4, :2], [0.5, 0.0], atol=1e-9)  # second lap
+    assert np.all(x[:, 2] == 0.7) and np.all(a == 0)
+    stop = WaypointReference(points=pts, speed=0.5, loop=False)
+    xs, _ = waypoint_reference(stop, np.array([100.0]))
+    np.testing.assert_allclose(xs[0, :2], [2.0, 1.0])
+    np.testing.assert_allclose(xs[0, 3:], 0.0)
+
+
+def test_reference_arrays_stack_robots():
+    refs = [CircleReference(), WaypointReference(points=[(0, 0), (1, 0)])]
+    x, a = reference_arrays(refs, np.arange(3.0))
+    assert x.shape == (3, 2, 6) and a.shape == (3, 2, 3)
