@@ -1,4 +1,4 @@
-"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``.
+"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``, ``campaign``.
 
 ``main(argv)`` parses, calls the library, writes files and returns the exit status:
 
@@ -426,6 +426,125 @@ def analyze(
     _print_observers(console, sc)
     console.print(f"analysis took {time.perf_counter() - t0:.2f} s")
     return 0
+
+
+# ---------------------------------------------------------------------------- campaign
+
+
+def _n_actuators(scenario: Any) -> int:
+    from coopdiag.models import Omni3, Unicycle
+
+    per_model = {"omni3": Omni3.n_inputs, "unicycle": Unicycle.n_inputs}
+    return min(per_model[r.model] for r in scenario.robots)
+
+
+@app.command()
+def campaign(
+    scenario: Annotated[Path, typer.Argument(help="Scenario TOML file (the base of every run).")],
+    runs: Annotated[int, typer.Option("--runs", help="Number of runs.")],
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Address of a running Dask scheduler (tcp://host:port); "
+        "default: a LocalCluster on this machine.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Campaign folder (default out/<scenario name>-campaign).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Campaign seed.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", help="LocalCluster workers.")] = 2,
+    fault_free_share: Annotated[float, typer.Option(
+        "--fault-free-share", help="Share of runs without a fault.")] = 0.2,
+    min_magnitude: Annotated[float, typer.Option(
+        "--min-magnitude", help="Smallest sampled fault size |f| (N m).")] = 2.0,
+    max_magnitude: Annotated[float, typer.Option(
+        "--max-magnitude", help="Largest sampled fault size |f| (N m).")] = 8.0,
+) -> int:
+    """Run a Monte-Carlo fault campaign on Dask; resumable (re-run to finish what is missing).
+
+    Each run draws its seed and fault (robot, actuator, size, onset) from the campaign seed;
+    its metrics become one row of runs.parquet. summary.json holds the detection rate,
+    false-alarm rate, detection delay and estimation error with 95 % confidence intervals
+    and the ROC curve of the residual test; roc.png plots it.
+    """
+    from dataclasses import asdict
+    from functools import partial
+
+    from coopdiag.diagnosis.campaign_stats import roc_curve, summarize_campaign
+    from coopdiag.io.atomic import atomic_write_bytes
+    from coopdiag.io.campaign_store import CampaignStore, campaign_identity
+    from coopdiag.io.scenario_file import scenario_to_toml
+    from coopdiag.report.campaign import plot_roc
+    from coopdiag.report.figures import FigureSpec, render_png
+    from coopdiag.simulation.montecarlo import (
+        FaultSampling,
+        campaign_run,
+        run_campaign,
+        sample_runs,
+    )
+
+    if runs < 1:
+        raise BadInputError(f"--runs {runs}: expected a positive number of runs")
+    if seed < 0:
+        raise BadInputError(f"--seed {seed}: expected a non-negative integer")
+    sc = _load_scenario(scenario)
+    out_dir = out if out is not None else Path("out") / f"{scenario.stem}-campaign"
+    _check_out(out_dir)
+    sampling = FaultSampling(fault_free_share=fault_free_share,
+                             magnitude=(min_magnitude, max_magnitude))
+    specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
+                        duration=sc.simulation.duration, sampling=sampling, seed=seed)
+    store = CampaignStore(out_dir, campaign_identity(scenario_to_toml(sc), seed, asdict(sampling)))
+    done = store.done()
+    console = _console()
+    missing = sum(1 for s in specs if s.run_id not in done)
+    console.print(f"campaign: {runs} runs, {runs - missing} already done, {missing} to run")
+    t0 = time.perf_counter()
+    with _progress(_is_tty() and missing > 0) as update:
+        run_campaign(partial(campaign_run, sc), specs, done=done, on_row=store.write_row,
+                     scheduler=scheduler, n_workers=workers,
+                     progress=lambda k, n: update(f"run {k}/{n}", k / n))
+    rows = store.rows(runs)
+    summary = summarize_campaign(rows)
+    free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
+    fault_peaks = [r.get("residual_peak_fault") for r in rows
+                   if not r.get("error") and r.get("faulty")]
+    record: dict[str, Any] = {"summary": summary.as_dict(), "roc": None}
+    to_float = [np.nan if v is None else float(v) for v in free_peaks]
+    to_float_f = [np.nan if v is None else float(v) for v in fault_peaks]
+    if any(np.isfinite(to_float)) or any(np.isfinite(to_float_f)):
+        th, fa, dr = roc_curve(np.array(to_float), np.array(to_float_f))
+        used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
+        op = float(np.median(used)) if used else None
+        record["roc"] = {"threshold": th, "false_alarm_rate": fa, "detection_rate": dr,
+                         "threshold_in_use": op}
+        spec = FigureSpec("roc", "ROC", "Residual test over thresholds",
+                          lambda ax: plot_roc(ax, fa, dr, th, operating_threshold=op),
+                          size=(6.5, 5.0))
+        atomic_write_bytes(out_dir / "roc.png", render_png(spec))
+    store.consolidate(runs, record)
+    _print_campaign(console, summary, out_dir, time.perf_counter() - t0)
+    return 0
+
+
+def _print_campaign(console: Console, summary: Any, out: Path, wall: float) -> None:
+    _heading(console, "Campaign summary (95 % confidence intervals)")
+    table = Table()
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("interval", justify="right")
+    table.add_column("n", justify="right")
+    for label, est in (
+        ("detection rate", summary.detection_rate),
+        ("false-alarm rate (runs with any)", summary.false_alarm_rate),
+        ("isolation rate (of detected)", summary.isolation_rate),
+        ("detection delay (s)", summary.detection_delay_s),
+        ("relative fault-size error", summary.estimation_error),
+    ):
+        lo = "-" if np.isnan(est.low) else f"{est.low:.4g}"
+        hi = "-" if np.isnan(est.high) else f"{est.high:.4g}"
+        val = "-" if np.isnan(est.value) else f"{est.value:.4g}"
+        table.add_row(label, val, f"[{lo}, {hi}]", str(est.n))
+    console.print(table)
+    console.print(f"runs: {summary.n_runs} ({summary.n_faulty} faulty, {summary.n_fault_free} "
+                  f"fault-free, {summary.n_failed} failed); took {wall:.1f} s")
+    console.print(escape(f"wrote {out}/runs.parquet, summary.json, roc.png, runs/"))
 
 
 # ---------------------------------------------------------------------------- main

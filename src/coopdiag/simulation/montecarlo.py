@@ -227,7 +227,7 @@ def run_campaign(
     specs: Iterable[RunSpec],
     *,
     done: Iterable[int] = (),
-    on_row: Callable[[dict[str, Any]], None],
+    on_row: Callable[[dict[str, Any]], object],
     scheduler: str | None = None,
     n_workers: int = 2,
     progress: Callable[[int, int], None] | None = None,

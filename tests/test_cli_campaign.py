@@ -1,0 +1,59 @@
+"""`coopdiag campaign`: a real LocalCluster with two workers, resumable, summary and table."""
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import coopdiag as cd
+from coopdiag.cli import main
+from coopdiag.io.scenario_file import scenario_to_toml
+
+
+@pytest.fixture(scope="module")
+def short_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    sc = cd.Scenario.paper().with_overrides({"simulation.duration": 12.0})
+    path = tmp_path_factory.mktemp("campaign") / "short.toml"
+    path.write_text(scenario_to_toml(sc))
+    return path
+
+
+def test_campaign_runs_resumes_and_summarizes(short_scenario: Path, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "camp"
+    args = ["campaign", str(short_scenario), "--runs", "4", "--out", str(out),
+            "--workers", "2", "--min-magnitude", "0.05", "--max-magnitude", "5"]
+    assert main(args) == 0
+    table = pd.read_parquet(out / "runs.parquet")
+    assert list(table["run_id"]) == [0, 1, 2, 3]
+    assert table["error"].isna().all()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["summary"]["n_runs"] == 4
+    assert (out / "roc.png").stat().st_size > 0
+
+    # An interrupted campaign: one run file lost. The restart runs only that one.
+    lost = out / "runs" / "run_000002.json"
+    lost.unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "3 already done, 1 to run" in capsys.readouterr().out
+    assert lost.exists()
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()
+            if p.name in kept} == kept
+
+    # Nothing missing: no cluster (an unreachable scheduler would fail), nothing rerun.
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:1"]) == 0
+    assert "4 already done, 0 to run" in capsys.readouterr().out
+
+    # Another campaign in the same folder is refused, nothing mixed.
+    assert main([*args[:-4], "--seed", "1"]) == 2
+
+
+@pytest.mark.parametrize("bad", [["--runs", "0"], ["--runs", "2", "--seed", "-1"],
+                                 ["--runs", "2", "--fault-free-share", "2"]])
+def test_campaign_bad_input(short_scenario: Path, tmp_path: Path, bad: list[str]) -> None:
+    out = tmp_path / "bad"
+    assert main(["campaign", str(short_scenario), "--out", str(out), *bad]) == 2
+    assert not (out / "runs.parquet").exists()
