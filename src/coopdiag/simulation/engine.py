@@ -631,6 +631,7 @@ def _run(
     bar, report = _progress(progress, N)
     stop = -1
     initialized = False
+    one_time = 0.0
     try:
         for e_idx, k in enumerate(events):
             # fixes arriving now, then a new ranging instant
@@ -638,7 +639,10 @@ def _run(
                 _, pos, ok, snap = pending.pop(0)
                 apply(pos, ok, snap)
             if k % S.ranging_every == 0:
+                t_loc = _time.perf_counter()
                 pos, ok, ranges = _localize_step(scn, rg, st["x"][:, :2].copy(), rng)
+                if k == 0:  # the first solve also loads the localization's compiled code
+                    one_time += _time.perf_counter() - t_loc
                 lost += ~ok
                 fix_time.append(k * dt)
                 fix_pos.append(pos)
@@ -652,6 +656,13 @@ def _run(
             if not initialized:
                 _initialize(S, st, noise)
                 initialized = True
+                if engine == "numba":
+                    # load (or compile) the kernel with an empty step range: a one-time cost
+                    # per process, kept out of the run's wall time like the design
+                    t_load = _time.perf_counter()
+                    _advance(S, engine, k, k, fault_half, dist_half, noise, ref_x, ref_a,
+                             scn.control.fault_tolerant, st, out)
+                    one_time += _time.perf_counter() - t_load
             k_next = events[e_idx + 1] if e_idx + 1 < len(events) else N + 1
             stop = _advance(S, engine, k, k_next, fault_half, dist_half, noise, ref_x, ref_a,
                             scn.control.fault_tolerant, st, out)
@@ -720,8 +731,8 @@ def _run(
         input_names=tuple(getattr(S.models[0], "input_names", ())),
         scenario=scn,
         seed=run_seed,
-        wall_time_s=_time.perf_counter() - t_start,
-        design_time_s=S.design_time,
+        wall_time_s=_time.perf_counter() - t_start - one_time,
+        design_time_s=S.design_time + one_time,
         notes=tuple(notes),
     )
 

@@ -73,9 +73,12 @@ class SimulationResult:
     seed : int
         The seed actually used.
     wall_time_s : float
-        Wall-clock time of the run, without the one-time observer design.
+        Wall-clock time of the run, without the one-time costs of ``design_time_s``.
     design_time_s : float
-        Wall-clock time of the observer design (0 when it came from the cache).
+        One-time set-up: the observer design (0 when it came from the process cache),
+        loading or compiling the numba kernel, and the first localization solve (which
+        loads the localization's compiled code); about 0 after the first run in a process
+        but for the first solve (~1 ms).
     notes : tuple of str
         Things a reader must know about this run (e.g. phi_dot left the observer's design
         range, a robot lost all its neighbours, the run stopped on a non-finite state).
