@@ -63,10 +63,13 @@ def test_store_every_keeps_every_kth_sample(paper):
         np.testing.assert_array_equal(getattr(half, name), getattr(full, name)[::2], name)
 
 
-def test_numba_and_numpy_paths_agree(paper):
-    s = short(paper, 1.5, 0.5, **{"control.fault_tolerant": True,
-                                  "communication.latency": 0.03,
-                                  "disturbance.noise_std": 0.5})
+@pytest.mark.parametrize("extra", [
+    {"communication.latency": 0.03, "disturbance.noise_std": 0.5},
+    {"control.heading": "path", "control.heading_error": "wrapped",
+     "control.feedback": "estimate", "control.torque_limit": 2.0, "control.rate": 50.0},
+])
+def test_numba_and_numpy_paths_agree(paper, extra):
+    s = short(paper, 1.5, 0.5, **{"control.fault_tolerant": True, **extra})
     a = simulate(s, engine="numba")
     b = simulate(s, engine="numpy")
     for name in ("state", "estimate", "output", "input", "fault_estimate", "residual",

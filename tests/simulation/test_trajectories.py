@@ -48,3 +48,14 @@ def test_reference_arrays_stack_robots():
     refs = [CircleReference(), WaypointReference(points=[(0, 0), (1, 0)])]
     x, a = reference_arrays(refs, np.arange(3.0))
     assert x.shape == (3, 2, 6) and a.shape == (3, 2, 3)
+
+
+def test_path_heading_faces_along_the_circle():
+    ref = CircleReference(center=(0.0, 0.0), radius=2.0, period=20.0, phase=1.0)
+    t = np.linspace(0, 40, 4001)
+    x, a = reference_arrays([ref], t, heading="path")
+    w = 2 * np.pi / 20
+    # tangent of a counter-clockwise circle: position angle + pi/2, continuous over 2 laps
+    np.testing.assert_allclose(x[:, 0, 2], 1.0 + w * t + np.pi / 2, atol=1e-9)
+    np.testing.assert_allclose(x[1:-1, 0, 5], w, rtol=1e-6)
+    assert np.all(a[:, 0, 2] == 0)

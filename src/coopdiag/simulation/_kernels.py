@@ -137,8 +137,21 @@ def _solve_small(Amat, b):  # pragma: no cover
 
 
 @njit(cache=True)
+def _heading_error(xr, xh, wrap, lookahead):  # pragma: no cover
+    """phi_ref (+ atan(lateral error / lookahead) when lookahead > 0) - phi, maybe wrapped."""
+    ep = xr[2] - xh[2]
+    if lookahead > 0.0:
+        lat = -math.sin(xr[2]) * (xr[0] - xh[0]) + math.cos(xr[2]) * (xr[1] - xh[1])
+        ep += math.atan2(lat, lookahead)
+    if wrap:
+        ep = (ep + math.pi) % _TWO_PI - math.pi
+    return ep
+
+
+@njit(cache=True)
 def _control(
-    xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, u,
+    xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, lookahead,
+    u,
 ):  # pragma: no cover
     """Computed torque + PID (see controllers.computed_torque)."""
     n = xh.shape[0]
@@ -146,8 +159,8 @@ def _control(
     acmd = np.empty(3)
     for ax in range(3):
         ep = xr[ax] - xh[ax]
-        if ax == 2 and wrap:
-            ep = (ep + math.pi) % _TWO_PI - math.pi
+        if ax == 2:
+            ep = _heading_error(xr, xh, wrap, lookahead)
         ev = xr[3 + ax] - xh[3 + ax]
         acmd[ax] = ar[ax] + kd * ev + kp * ep + ki * integ[ax]
     w = xh[phidot_i]
@@ -190,7 +203,7 @@ def run_steps(
     # observer (per robot) and common
     M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
     # controller
-    ref_x, ref_a, kp, ki, kd, ftc, u_max, feedback_y, wrap_heading,
+    ref_x, ref_a, kp, ki, kd, ftc, u_max, feedback_y, wrap_heading, lookahead,
     # residual filter
     alpha,
     # state (updated in place)
@@ -265,7 +278,8 @@ def run_steps(
                     for j in range(n):
                         xfb[j] = xh[j]
                 _control(xfb, ref_x[k, i], ref_a[k, i], integ[i], kp, ki, kd, A0[i], A1[i],
-                         B0[i], Bc[i], Bs[i], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading, u)
+                         B0[i], Bc[i], Bs[i], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading,
+                         lookahead, u)
                 for j in range(r):
                     if ftc:
                         u[j] -= fh[j]
@@ -276,8 +290,8 @@ def run_steps(
                     uh[i, j] = u[j]
                 for ax in range(3):
                     ep = ref_x[k, i, ax] - xfb[ax]
-                    if ax == 2 and wrap_heading:
-                        ep = (ep + math.pi) % _TWO_PI - math.pi
+                    if ax == 2:
+                        ep = _heading_error(ref_x[k, i], xfb, wrap_heading, lookahead)
                     integ[i, ax] += ep * t_ctrl
             else:
                 for j in range(r):

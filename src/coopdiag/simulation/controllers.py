@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from coopdiag.errors import DimensionError
 
-__all__ = ["PIDGains", "computed_torque", "pid_gains", "wrap_angle"]
+__all__ = ["PIDGains", "computed_torque", "heading_error", "pid_gains", "wrap_angle"]
 
 FloatArray = NDArray[np.float64]
 
@@ -90,6 +90,34 @@ def wrap_angle(a: NDArray[np.float64]) -> FloatArray:
     return np.asarray(np.mod(a + math.pi, 2.0 * math.pi) - math.pi, dtype=np.float64)
 
 
+def heading_error(
+    x_ref: FloatArray, x: FloatArray, wrap_heading: bool = False, lookahead: float = 0.0
+) -> FloatArray:
+    """Heading error of a team: ``phi_ref - phi`` (+ the path correction), maybe wrapped.
+
+    Parameters
+    ----------
+    x_ref, x : ndarray, shape (R, 6)
+        Reference and fed-back states.
+    wrap_heading : bool
+        Wrap to ``[-pi, pi)``.
+    lookahead : float
+        When > 0, add ``atan2(lateral error, lookahead)`` with the lateral error
+        ``-sin(phi_ref) (x_ref - x) + cos(phi_ref) (y_ref - y)``.
+
+    Returns
+    -------
+    ndarray, shape (R,)
+    """
+    e = x_ref[:, 2] - x[:, 2]
+    if lookahead > 0:
+        lat = -np.sin(x_ref[:, 2]) * (x_ref[:, 0] - x[:, 0]) + np.cos(x_ref[:, 2]) * (
+            x_ref[:, 1] - x[:, 1]
+        )
+        e = e + np.arctan2(lat, lookahead)
+    return wrap_angle(e) if wrap_heading else np.asarray(e, dtype=np.float64)
+
+
 def computed_torque(
     x_hat: FloatArray,
     x_ref: FloatArray,
@@ -105,6 +133,7 @@ def computed_torque(
     phidot_index: int = 5,
     lead: float = 0.0,
     wrap_heading: bool = False,
+    lookahead: float = 0.0,
 ) -> FloatArray:
     """Computed-torque + PID command of a team (vectorized over robots).
 
@@ -135,6 +164,11 @@ def computed_torque(
         continuous angle and the PID regulates it, integral action included, so a constant
         torque fault is rejected; a wrapped error's integral cannot build up while the
         robot spins).
+    lookahead : float
+        When > 0 (path-following heading, ``control.heading = "path"``), the heading
+        reference is turned towards the path by ``atan(lateral error / lookahead)``, the
+        lateral error measured across the reference heading: a differential-drive robot
+        corrects a lateral error only by steering.
 
     Returns
     -------
@@ -153,8 +187,7 @@ def computed_torque(
             f"{a_ref.shape}"
         )
     e_p = x_ref[:, :3] - x_hat[:, :3]
-    if wrap_heading:
-        e_p[:, 2] = wrap_angle(e_p[:, 2])
+    e_p[:, 2] = heading_error(x_ref, x_hat, wrap_heading, lookahead)
     e_v = x_ref[:, 3:] - x_hat[:, 3:]
     a_cmd = a_ref + gains.kd * e_v + gains.kp * e_p + gains.ki * integral
     w = x_hat[:, phidot_index]

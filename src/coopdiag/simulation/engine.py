@@ -50,7 +50,7 @@ from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
 from coopdiag.models import Omni3
-from coopdiag.simulation.controllers import PIDGains, computed_torque, pid_gains, wrap_angle
+from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import RobotConfig, Scenario
@@ -266,6 +266,7 @@ class _Setup:
     u_max: float
     feedback_y: bool
     wrap_heading: bool
+    lookahead: float
     alpha: float
     design_time: float
 
@@ -348,6 +349,7 @@ def _prepare(scn: Scenario) -> _Setup:
         u_max=math.inf if lim is None else float(lim),
         feedback_y=scn.control.feedback == "measurement",
         wrap_heading=scn.control.heading_error == "wrapped",
+        lookahead=scn.control.lookahead if scn.control.heading == "path" else 0.0,
         alpha=filter_gain(dt, scn.diagnosis.filter_time_constant),
         design_time=design_time,
     )
@@ -450,14 +452,14 @@ def _numpy_steps(
             t_ctrl = S.control_every * dt
             xfb = y.copy() if S.feedback_y else xh
             u = computed_torque(xfb, ref_x[k], ref_a[k], integ, S.gains, S.A0, S.A1, S.B0,
-                                S.Bc, S.Bs, S.phi_i, S.phidot_i, 0.5 * t_ctrl, S.wrap_heading)
+                                S.Bc, S.Bs, S.phi_i, S.phidot_i, 0.5 * t_ctrl, S.wrap_heading,
+                                S.lookahead)
             if ftc:
                 u = u - fh
             u = np.clip(u, -S.u_max, S.u_max)
             st["uh"][:] = u
             e_p = ref_x[k, :, :3] - xfb[:, :3]
-            if S.wrap_heading:
-                e_p[:, 2] = wrap_angle(e_p[:, 2])
+            e_p[:, 2] = heading_error(ref_x[k], xfb, S.wrap_heading, S.lookahead)
             integ += e_p * t_ctrl
         else:
             u = st["uh"].copy()
@@ -556,7 +558,8 @@ def _run(
     R, n, p, r, N, dt = S.R, S.n, S.p, S.r, S.N, S.dt
     t_half = np.arange(2 * N + 1) * (0.5 * dt)
     t_step = t_half[::2]
-    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step)
+    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
+                                    heading=scn.control.heading)
     ref_x = np.ascontiguousarray(ref_x)
     ref_a = np.ascontiguousarray(ref_a)
     fault_half = np.ascontiguousarray(fault_signal(scn.faults, R, r, t_half))
@@ -698,6 +701,13 @@ def _run(
                 f"robot {i}: no position fix at {int(lost[i])} of {len(fix_time)} ranging "
                 "instants (too few neighbours); it dead-reckoned from its last fix"
             )
+    diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
+    if diff_drive:
+        notes.append(
+            f"robots {diff_drive} are differential-drive: the computed-torque + PID tracking "
+            "controller is designed for holonomic robots; with control.heading = 'path' they "
+            "follow the path only approximately (lateral slip is not compensated)"
+        )
     kf = int(np.searchsorted(np.asarray(fix_time), time_arr[-1] if n_valid else 0.0,
                              side="right"))
     residual = out["res"][sl]
@@ -768,7 +778,7 @@ def _advance(
             S.M, S.Ly, S.C, S.Py0, S.Py1, S.EB0, S.EBc, S.EBs, S.F0, S.F1, S.F2, S.Psi,
             S.sigma, S.phi_out, S.phidot_out,
             ref_x, ref_a, S.gains.kp, S.gains.ki, S.gains.kd, ftc, S.u_max, S.feedback_y,
-            S.wrap_heading,
+            S.wrap_heading, S.lookahead,
             S.alpha,
             st["x"], st["z"], st["xi"], st["y"], st["integ"], st["uh"], st["resid"], st["odo"],
             st["fix"], st["odo_fix"],

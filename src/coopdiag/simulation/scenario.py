@@ -459,6 +459,13 @@ class ControlConfig(_Strict):
         Regulate the continuous heading angle (default; the integral rejects a constant
         torque fault) or the error wrapped to [-pi, pi) (shortest turn; a robot spun up by
         an uncompensated fault then keeps spinning).
+    heading : {"reference", "path"}
+        Track each reference's own heading (default; an omnidirectional robot can face any
+        way) or face along the path, turned towards it by ``atan(lateral error /
+        lookahead)`` (what a differential-drive robot needs: it corrects a lateral error
+        only by steering).
+    lookahead : float
+        Look-ahead distance (m) of the path heading.
     torque_limit : float, optional
         Saturation of each commanded torque (N m); default none.
     """
@@ -471,6 +478,8 @@ class ControlConfig(_Strict):
     fault_tolerant: bool = False
     feedback: Literal["measurement", "estimate"] = "measurement"
     heading_error: Literal["continuous", "wrapped"] = "continuous"
+    heading: Literal["reference", "path"] = "reference"
+    lookahead: Pos = 0.5
     torque_limit: Pos | None = None
 
 

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag.errors import DimensionError
 from coopdiag.simulation.scenario import CircleReference, WaypointReference
 
-__all__ = ["circle_reference", "reference_arrays", "waypoint_reference"]
+__all__ = ["circle_reference", "path_heading", "reference_arrays", "waypoint_reference"]
 
 FloatArray = NDArray[np.float64]
 
@@ -111,8 +111,50 @@ def waypoint_reference(ref: WaypointReference, t: ArrayLike) -> tuple[FloatArray
     return x, np.zeros((ta.size, 3))
 
 
+def path_heading(x_ref: FloatArray, t: FloatArray) -> FloatArray:
+    """Replace a reference's heading by the direction of its velocity (continuous angle).
+
+    Where the reference stands still the last direction is kept. ``phi_dot`` is the
+    derivative of the unwrapped direction (finite differences; zero at the steps of a
+    polyline's corners, which the controller takes as heading steps).
+
+    Parameters
+    ----------
+    x_ref : ndarray, shape (T, 6)
+    t : ndarray, shape (T,)
+
+    Returns
+    -------
+    ndarray, shape (T, 6)
+        A copy with columns 2 and 5 replaced.
+    """
+    out = x_ref.copy()
+    vx, vy = x_ref[:, 3], x_ref[:, 4]
+    moving = np.hypot(vx, vy) > 1e-12
+    ang = np.arctan2(vy, vx)
+    if not np.any(moving):
+        return out
+    idx = np.where(moving, np.arange(t.size), 0)
+    idx = np.maximum.accumulate(idx)
+    first = int(np.flatnonzero(moving)[0])
+    idx[:first] = first
+    phi = np.unwrap(ang[idx])
+    out[:, 2] = phi
+    if t.size > 1:
+        rate = np.gradient(phi, t)
+        jump = np.abs(np.diff(phi, prepend=phi[0])) > 0.1  # corners
+        jump |= np.roll(jump, -1)
+        out[:, 5] = np.where(jump, 0.0, rate)
+    else:
+        out[:, 5] = 0.0
+    return out
+
+
 def reference_arrays(
-    refs: list[CircleReference | WaypointReference], t: ArrayLike
+    refs: list[CircleReference | WaypointReference],
+    t: ArrayLike,
+    *,
+    heading: str = "reference",
 ) -> tuple[FloatArray, FloatArray]:
     """Reference states and accelerations of a team, stacked over robots.
 
@@ -122,6 +164,9 @@ def reference_arrays(
         One per robot.
     t : array_like, shape (T,)
         Times (s).
+    heading : {"reference", "path"}
+        Keep each reference's own heading, or face along the path (:func:`path_heading`,
+        for differential-drive robots).
 
     Returns
     -------
@@ -136,4 +181,7 @@ def reference_arrays(
             xs[:, i], acc[:, i] = circle_reference(ref, ta)
         else:
             xs[:, i], acc[:, i] = waypoint_reference(ref, ta)
+        if heading == "path":
+            xs[:, i] = path_heading(xs[:, i], ta)
+            acc[:, i, 2] = 0.0
     return xs, acc
