@@ -699,7 +699,8 @@ def _run(
         if lost[i]:
             notes.append(
                 f"robot {i}: no position fix at {int(lost[i])} of {len(fix_time)} ranging "
-                "instants (too few neighbours); it dead-reckoned from its last fix"
+                "instants (too few neighbours in range and sight, or a failed solve); it "
+                "dead-reckoned from its last fix"
             )
     diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
     if diff_drive:
