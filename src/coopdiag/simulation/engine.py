@@ -693,8 +693,11 @@ def _run(
     for i in range(R):
         if wmax[i] > scn.observer.phidot_max:
             notes.append(
-                f"robot {i}: |phi_dot| reached {wmax[i]:.4g} rad/s, outside the observer "
-                f"design range |phi_dot| <= {scn.observer.phidot_max:g}"
+                f"robot {i}: |phi_dot| reached {wmax[i]:.4g} rad/s, beyond the verified range "
+                f"|phi_dot| <= {scn.observer.phidot_max:g} (the heading turns "
+                f"{wmax[i] * dt:.2g} rad per step): the observer's identities still hold (M "
+                "is constant, K1 scheduled with phi_dot), but measurements held over a step "
+                "bias x_hat and f_hat at such rates"
             )
         if lost[i]:
             notes.append(
