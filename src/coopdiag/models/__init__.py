@@ -2,10 +2,12 @@
 
 from coopdiag.models.lss import LargeScaleSystem
 from coopdiag.models.omni3 import Omni3, Omni3Params
-from coopdiag.models.statespace import LinearModel, RobotModel, as_abc, as_ac
+from coopdiag.models.robot import AffineLPVRobot, RobotModel
+from coopdiag.models.statespace import LinearModel, as_abc, as_ac
 from coopdiag.models.unicycle import Unicycle, UnicycleParams
 
 __all__ = [
+    "AffineLPVRobot",
     "LargeScaleSystem",
     "LinearModel",
     "Omni3",

@@ -18,8 +18,9 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_vector, check_finite
+from coopdiag._validation import check_finite
 from coopdiag.errors import DimensionError
+from coopdiag.models.robot import AffineLPVRobot
 
 __all__ = ["Omni3", "Omni3Params"]
 
@@ -104,7 +105,7 @@ def _coefficients(p: Omni3Params, which: CoefficientSet) -> dict[str, float]:
 
 
 @dataclass(frozen=True, init=False)
-class Omni3:
+class Omni3(AffineLPVRobot):
     """The three-wheel omnidirectional robot of §5.1–5.2 (SPEC §3).
 
     Parameters
@@ -133,16 +134,10 @@ class Omni3:
     coefficients_set: CoefficientSet
     params: Omni3Params
 
-    n_states: ClassVar[int] = 6
     n_inputs: ClassVar[int] = 3
     n_disturbances: ClassVar[int] = 2
     state_names: ClassVar[tuple[str, ...]] = STATE_NAMES
     input_names: ClassVar[tuple[str, ...]] = INPUT_NAMES
-    #: indices of the scheduling variables phi and phi_dot in the state
-    phi_index: ClassVar[int] = 2
-    phidot_index: ClassVar[int] = 5
-    #: indices of the planar position in the state
-    position_indices: ClassVar[tuple[int, int]] = (0, 1)
 
     def __init__(
         self, coefficients: CoefficientSet = "physical", params: Omni3Params | None = None
@@ -180,27 +175,6 @@ class Omni3:
         A1[4, 3] = c["s2"]
         return A0, A1
 
-    def A(self, phidot: float = 0.0) -> FloatArray:
-        """State matrix ``A(phi_dot)`` of model (11) (A11 of §5.2, A12 = 0, A21 = I).
-
-        Parameters
-        ----------
-        phidot : float
-            Angular rate (rad/s), the scheduling variable of A.
-
-        Returns
-        -------
-        ndarray, shape (6, 6)
-
-        Raises
-        ------
-        DimensionError
-            If ``phidot`` is not a finite scalar.
-        """
-        w = float(as_vector(phidot, "phidot", size=1)[0])
-        A0, A1 = self.A_parts()
-        return A0 + w * A1
-
     def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(B0, Bc, Bs)`` with ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs`` exactly.
 
@@ -221,27 +195,6 @@ class Omni3:
         Bc[4] = [_SQ3 * v1, -_SQ3 * v1, 0.0]
         Bs[4] = [-v1, -v1, 2.0 * v1]
         return B0, Bc, Bs
-
-    def B(self, phi: float = 0.0) -> FloatArray:
-        """Input matrix ``B(phi)`` of model (11) (B1 of §5.2 with a zero position block).
-
-        Parameters
-        ----------
-        phi : float
-            Heading (rad).
-
-        Returns
-        -------
-        ndarray, shape (6, 3)
-
-        Raises
-        ------
-        DimensionError
-            If ``phi`` is not a finite scalar.
-        """
-        p = float(as_vector(phi, "phi", size=1)[0])
-        B0, Bc, Bs = self.B_affine()
-        return B0 + np.cos(p) * Bc + np.sin(p) * Bs
 
     def betas(self, phi: float) -> FloatArray:
         """The variable elements ``beta1..beta4`` of §5.1 at heading ``phi``.
@@ -322,18 +275,6 @@ class Omni3:
     def Dx(self) -> FloatArray:
         """Disturbance matrix, the two non-zero columns of :attr:`Dx_printed`, shape (6, 2)."""
         return self.Dx_printed[:, :2].copy()
-
-    @property
-    def C_paper(self) -> FloatArray:
-        """The paper's output matrix, ``y = [xQ_dot, yQ_dot, phi]``, shape (3, 6)."""
-        C = np.zeros((3, 6))
-        C[0, 3] = C[1, 4] = C[2, 2] = 1.0
-        return C
-
-    @property
-    def C_full(self) -> FloatArray:
-        """Full sensor set (positions, phi, velocities, gyro), ``C = I6``."""
-        return np.eye(6)
 
     def polytope_bounds(self) -> tuple[FloatArray, FloatArray]:
         """The paper's bounds (24) ``B_min``, ``B_max`` on the x1 block, shape (4, 3) each.

@@ -13,7 +13,7 @@ so that each of them also accepts a python-control ``StateSpace`` (or a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -21,35 +21,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector
 from coopdiag.errors import DimensionError
+from coopdiag.models.robot import RobotModel
 
-__all__ = ["LinearModel", "RobotModel", "as_abc", "as_ac"]
+__all__ = ["LinearModel", "as_abc", "as_ac"]
 
 FloatArray = NDArray[np.float64]
-
-
-class RobotModel(Protocol):
-    """The interface shared by the robot models (:class:`~coopdiag.models.omni3.Omni3`, ...).
-
-    A robot is exactly linear-parameter-varying: ``A(phidot) = A0 + phidot A1`` and
-    ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs``.
-    """
-
-    n_states: int
-    n_inputs: int
-    n_disturbances: int
-
-    def A(self, phidot: float = 0.0) -> FloatArray: ...
-
-    def B(self, phi: float = 0.0) -> FloatArray: ...
-
-    @property
-    def Dx(self) -> FloatArray: ...
-
-    @property
-    def C_paper(self) -> FloatArray: ...
-
-    @property
-    def C_full(self) -> FloatArray: ...
 
 
 def _is_system(obj: object) -> bool:

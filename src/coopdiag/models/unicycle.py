@@ -67,8 +67,9 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_vector, check_finite
+from coopdiag._validation import check_finite
 from coopdiag.errors import DimensionError
+from coopdiag.models.robot import AffineLPVRobot
 
 __all__ = ["Unicycle", "UnicycleParams"]
 
@@ -124,7 +125,7 @@ class UnicycleParams:
 
 
 @dataclass(frozen=True, init=False)
-class Unicycle:
+class Unicycle(AffineLPVRobot):
     """Differential-drive robot, exactly LPV in the form of :class:`Omni3`.
 
     Parameters
@@ -151,14 +152,10 @@ class Unicycle:
 
     params: UnicycleParams
 
-    n_states: ClassVar[int] = 6
     n_inputs: ClassVar[int] = 2
     n_disturbances: ClassVar[int] = 2
     state_names: ClassVar[tuple[str, ...]] = STATE_NAMES
     input_names: ClassVar[tuple[str, ...]] = INPUT_NAMES
-    phi_index: ClassVar[int] = 2
-    phidot_index: ClassVar[int] = 5
-    position_indices: ClassVar[tuple[int, int]] = (0, 1)
 
     def __init__(self, params: UnicycleParams | None = None) -> None:
         if params is not None and not isinstance(params, UnicycleParams):
@@ -203,27 +200,6 @@ class Unicycle:
         A0[5, 5] = c["s3"]
         return A0, np.zeros((6, 6))
 
-    def A(self, phidot: float = 0.0) -> FloatArray:
-        """State matrix ``A(phi_dot)`` (constant for this robot).
-
-        Parameters
-        ----------
-        phidot : float
-            Angular rate (rad/s); accepted for interface compatibility.
-
-        Returns
-        -------
-        ndarray, shape (6, 6)
-
-        Raises
-        ------
-        DimensionError
-            If ``phidot`` is not a finite scalar.
-        """
-        w = float(as_vector(phidot, "phidot", size=1)[0])
-        A0, A1 = self.A_parts()
-        return A0 + w * A1
-
     def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(B0, Bc, Bs)`` with ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs`` exactly.
 
@@ -239,27 +215,6 @@ class Unicycle:
         Bs = np.zeros((6, 2))
         Bs[4] = [c["v1"], c["v1"]]
         return B0, Bc, Bs
-
-    def B(self, phi: float = 0.0) -> FloatArray:
-        """Input matrix ``B(phi)``.
-
-        Parameters
-        ----------
-        phi : float
-            Heading (rad).
-
-        Returns
-        -------
-        ndarray, shape (6, 2)
-
-        Raises
-        ------
-        DimensionError
-            If ``phi`` is not a finite scalar.
-        """
-        p = float(as_vector(phi, "phi", size=1)[0])
-        B0, Bc, Bs = self.B_affine()
-        return B0 + np.cos(p) * Bc + np.sin(p) * Bs
 
     def f(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
         """Nonlinear right-hand side ``x_dot = f(x, u)``, batched.
@@ -314,15 +269,3 @@ class Unicycle:
         D = np.zeros((6, 2))
         D[0, 0] = D[1, 1] = 1.0
         return D
-
-    @property
-    def C_paper(self) -> FloatArray:
-        """Paper-like outputs ``y = [xQ_dot, yQ_dot, phi]``, shape (3, 6)."""
-        C = np.zeros((3, 6))
-        C[0, 3] = C[1, 4] = C[2, 2] = 1.0
-        return C
-
-    @property
-    def C_full(self) -> FloatArray:
-        """All six states, ``C = I6``."""
-        return np.eye(6)

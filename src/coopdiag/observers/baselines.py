@@ -28,10 +28,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.errors import DimensionError, MissingMeasurementError, NotObservableError
+from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.online import OnlineForm, online_form
 from coopdiag.observers.robot import (
-    LPVRobot,
     RobotObserverDesign,
     _direct_output,
     _validate_model,
@@ -219,7 +219,7 @@ def design_luenberger(
 
 
 def design_robot_luenberger(
-    model: LPVRobot,
+    model: RobotModel,
     C: ArrayLike,
     *,
     poles: ArrayLike | None = None,

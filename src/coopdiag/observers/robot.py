@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +39,7 @@ from coopdiag.errors import (
     MissingMeasurementError,
     UIOConditionError,
 )
+from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import (
     DEFAULT_ETA_TOL,
     _a_posteriori,
@@ -50,7 +51,6 @@ from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign, design_uio, invariant_zeros, uio_conditions
 
 __all__ = [
-    "LPVRobot",
     "ObserverConditions",
     "RobotObserverDesign",
     "design_robot_observer",
@@ -58,22 +58,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-class LPVRobot(Protocol):
-    """What the robot observer needs from a model (``Omni3`` has all of it)."""
-
-    n_states: int
-    n_inputs: int
-    phi_index: int
-    phidot_index: int
-
-    @property
-    def Dx(self) -> FloatArray: ...
-
-    def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
-
-    def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
 
 @dataclass(frozen=True)
@@ -448,7 +432,7 @@ def _check_grid_args(n_phi: int, phidot_max: float, verify_n_phi: int,
 
 
 def design_robot_observer(
-    model: LPVRobot,
+    model: RobotModel,
     C: ArrayLike,
     *,
     sigma: float = 2.0,
@@ -595,7 +579,7 @@ def _verify_design(
 
 
 def observer_conditions(
-    model: LPVRobot,
+    model: RobotModel,
     C: ArrayLike,
     *,
     sigma: float = 2.0,

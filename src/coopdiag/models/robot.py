@@ -1,0 +1,130 @@
+"""What every robot model shares: the interface and the exact LPV form.
+
+A robot of coopdiag has the state ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]`` and is exactly
+linear-parameter-varying,
+
+``x_dot = A(phi_dot) x + B(phi) u``, ``A(phi_dot) = A0 + phi_dot A1``,
+``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs``,
+
+so a model only has to supply ``A_parts`` and ``B_affine`` (and its nonlinear ``f``);
+:class:`AffineLPVRobot` builds ``A``, ``B`` and the two standard output maps from them.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag._validation import as_vector
+
+__all__ = ["AffineLPVRobot", "RobotModel"]
+
+FloatArray = NDArray[np.float64]
+
+
+class RobotModel(Protocol):
+    """The interface shared by the robot models (:class:`~coopdiag.models.omni3.Omni3`,
+    :class:`~coopdiag.models.unicycle.Unicycle`)."""
+
+    n_states: int
+    n_inputs: int
+    n_disturbances: int
+    phi_index: int
+    phidot_index: int
+
+    def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
+
+    def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+    def A(self, phidot: float = 0.0) -> FloatArray: ...
+
+    def B(self, phi: float = 0.0) -> FloatArray: ...
+
+    def f(self, x: ArrayLike, u: ArrayLike) -> FloatArray: ...
+
+    @property
+    def Dx(self) -> FloatArray: ...
+
+    @property
+    def C_paper(self) -> FloatArray: ...
+
+    @property
+    def C_full(self) -> FloatArray: ...
+
+
+class AffineLPVRobot:
+    """Base of the robot models: ``A``, ``B``, ``C_paper``, ``C_full`` from the LPV parts.
+
+    Subclasses define :meth:`A_parts` and :meth:`B_affine` (and ``f``, ``Dx``).
+    """
+
+    n_states: ClassVar[int] = 6
+    #: indices of the scheduling variables phi and phi_dot in the state
+    phi_index: ClassVar[int] = 2
+    phidot_index: ClassVar[int] = 5
+    #: indices of the planar position in the state
+    position_indices: ClassVar[tuple[int, int]] = (0, 1)
+
+    def A_parts(self) -> tuple[FloatArray, FloatArray]:
+        """Return ``(A0, A1)`` with ``A(phi_dot) = A0 + phi_dot * A1``."""
+        raise NotImplementedError
+
+    def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return ``(B0, Bc, Bs)`` with ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs``."""
+        raise NotImplementedError
+
+    def A(self, phidot: float = 0.0) -> FloatArray:
+        """State matrix ``A(phi_dot) = A0 + phi_dot A1`` of model (11).
+
+        Parameters
+        ----------
+        phidot : float
+            Angular rate (rad/s), the scheduling variable of A.
+
+        Returns
+        -------
+        ndarray, shape (6, 6)
+
+        Raises
+        ------
+        DimensionError
+            If ``phidot`` is not a finite scalar.
+        """
+        w = float(as_vector(phidot, "phidot", size=1)[0])
+        A0, A1 = self.A_parts()
+        return A0 + w * A1
+
+    def B(self, phi: float = 0.0) -> FloatArray:
+        """Input matrix ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs`` of model (11).
+
+        Parameters
+        ----------
+        phi : float
+            Heading (rad).
+
+        Returns
+        -------
+        ndarray, shape (6, n_inputs)
+
+        Raises
+        ------
+        DimensionError
+            If ``phi`` is not a finite scalar.
+        """
+        p = float(as_vector(phi, "phi", size=1)[0])
+        B0, Bc, Bs = self.B_affine()
+        return B0 + np.cos(p) * Bc + np.sin(p) * Bs
+
+    @property
+    def C_paper(self) -> FloatArray:
+        """The paper's output matrix, ``y = [xQ_dot, yQ_dot, phi]``, shape (3, 6)."""
+        C = np.zeros((3, 6))
+        C[0, 3] = C[1, 4] = C[2, 2] = 1.0
+        return C
+
+    @property
+    def C_full(self) -> FloatArray:
+        """Full sensor set (positions, phi, velocities, gyro): ``C = I6``."""
+        return np.eye(6)
