@@ -13,7 +13,15 @@ Run: ``.venv/bin/python benchmarks/bench_localization.py`` (``--quick`` for a sm
    truth is printed (equal accuracy check). Also: the batch-of-1 warm-started call the
    engine makes, and one 1000-robot sparse problem vs ``least_squares`` with a sparse
    Jacobian (``trf`` + ``lsmr``).
-3. **GTSAM** range factors, only if ``import gtsam`` works (the ``[bench]`` extra).
+3. **GTSAM** peer, only if ``import gtsam`` works (the ``[bench]`` extra): the same problems
+   and starts as in 2 (paper geometry and the large team) as a factor graph of
+   ``gtsam.RangeFactor2`` (range between two ``Point2`` variables, isotropic Gaussian noise
+   sigma), anchors as ``Point2`` values pinned by ``NonlinearEqualityPoint2`` (exactly fixed,
+   no prior weight), solved by ``LevenbergMarquardtOptimizer`` and ``GaussNewtonOptimizer``
+   (relative/absolute error tolerance 1e-12, at most 50 iterations). The per-problem time
+   includes building the graph and the initial ``Values`` from numpy (what a caller pays);
+   the optimizer-only time is printed too. Printed: us/problem, RMSE against the truth, the
+   max difference to coopdiag's solutions and the ratio GTSAM / coopdiag.
 """
 
 from __future__ import annotations
@@ -84,6 +92,47 @@ def scipy_solver(anchors: np.ndarray, pairs: np.ndarray, k: int) -> Callable[...
         else:
             res = least_squares(fun, x0.ravel(), jac=jac, method="lm", xtol=1e-10, ftol=1e-12)
         return np.asarray(res.x).reshape(k, 2)
+
+    return solve
+
+
+def gtsam_solver(gtsam: Any, anchors: np.ndarray, pairs: np.ndarray, k: int, sigma: float,
+                 method: str = "lm") -> Callable[..., Any]:
+    """One range-only factor graph per call: RangeFactor2 between Point2, anchors pinned.
+
+    ``gtsam`` is the imported module (kept optional). The returned ``solve(d, x0)`` gives
+    ``(positions (k, 2), optimizer-only seconds)``.
+    """
+    a = anchors.shape[0]
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma)
+    ij = [(int(i), int(j)) for i, j in pairs]
+    anchor_pts = [np.asarray(p, dtype=float) for p in anchors]
+    if method == "lm":
+        params = gtsam.LevenbergMarquardtParams()
+        optimizer = gtsam.LevenbergMarquardtOptimizer
+    elif method == "gn":
+        params = gtsam.GaussNewtonParams()
+        optimizer = gtsam.GaussNewtonOptimizer
+    else:
+        raise ValueError(f"method: expected 'lm' or 'gn', received {method!r}")
+    params.setRelativeErrorTol(1e-12)
+    params.setAbsoluteErrorTol(1e-12)
+    params.setMaxIterations(50)
+
+    def solve(d: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, float]:
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        for key, p in enumerate(anchor_pts):
+            values.insert(key, p)
+            graph.add(gtsam.NonlinearEqualityPoint2(key, p))
+        for r in range(k):
+            values.insert(a + r, np.asarray(x0[r], dtype=float))
+        for (i, j), dist in zip(ij, np.asarray(d, dtype=float).tolist(), strict=True):
+            graph.add(gtsam.RangeFactor2(i, j, dist, noise))
+        t0 = time.perf_counter()
+        result = optimizer(graph, values, params).optimize()
+        t_opt = time.perf_counter() - t0
+        return np.array([result.atPoint2(a + r) for r in range(k)]), t_opt
 
     return solve
 
@@ -217,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     Xb = rng.uniform(0.0, side, (k_big, 2))
     nodes = np.vstack([anchors, Xb])
     # robots range to neighbours within 25 m; every robot also ranges to the 5 beacons
-    adj = neighbors(nodes, 25.0, sparse=True).tolil()
+    adj = sp.lil_matrix(neighbors(nodes, 25.0, sparse=True))
     adj[:5, 5:] = True
     pb = range_pairs_from_adjacency(adj.tocsr(), 5)
     big = LocalizationProblem(anchors, pb, k_big)
@@ -240,12 +289,64 @@ def main(argv: list[str] | None = None) -> int:
 
     # ------------------------------------------------------------------ GTSAM
     try:
-        import gtsam  # noqa: F401
+        import gtsam
     except ImportError:
         print("\n== GTSAM: skipped (import gtsam failed; install the [bench] extra)")
-    else:  # pragma: no cover - depends on the optional extra
-        print("\n== GTSAM: installed, but the range-factor comparison is not implemented "
-              "in this run")
+        return 0
+    from importlib.metadata import version
+
+    print(f"\n== GTSAM {version('gtsam')}: RangeFactor2 (Point2-Point2), "
+          "anchors NonlinearEqualityPoint2, sigma 0.05, same problems and starts")
+    n_gt = n_scipy
+    print(f"paper geometry, the {n_gt} common problems of the speed section "
+          "(time = build graph + optimize; optimizer-only in brackets)")
+    print(f"{'solver':44s} {'us/problem':>11s} {'(opt only)':>11s} {'RMSE m':>9s} "
+          f"{'max|d| coopdiag':>15s} {'max|d| scipy':>12s} {'ratio':>7s}")
+    print("(max|d| coopdiag over the problems coopdiag reports converged; the others below)")
+    conv = np.asarray(ours.converged[:n_gt], dtype=bool)
+    far_notes: list[str] = []
+    print(f"{'coopdiag batched (two-phase, covariance)':44s} {t_batch * 1e6:11.1f} "
+          f"{'':>11s} {acc(ours.positions[:n_gt], Xs[:n_gt]):9.5f}")
+    for method, label in (("lm", "LevenbergMarquardt"), ("gn", "GaussNewton")):
+        solve_gt = gtsam_solver(gtsam, PAPER_ANCHORS, pairs, 3, 0.05, method)
+        solve_gt(D[0], X0[0])  # warm-up
+        t0 = time.perf_counter()
+        outs = [solve_gt(D[b], X0[b]) for b in range(n_gt)]
+        t_gt = (time.perf_counter() - t0) / n_gt
+        t_gt_opt = sum(o[1] for o in outs) / n_gt
+        gt = np.stack([o[0] for o in outs])
+        d_each = np.nanmax(np.abs(gt - ours.positions[:n_gt]), axis=(1, 2))
+        d_gt = float(np.max(d_each[conv], initial=0.0))
+        far = d_each > 1e-6
+        far_notes.append(
+            f"{label}: {int(far.sum())} of {n_gt} problems differ from coopdiag by > 1e-6 m "
+            f"({int((far & ~conv).sum())} of them flagged not converged by coopdiag; "
+            f"{int((~conv).sum())} flagged in all, max difference there "
+            f"{np.max(d_each[~conv], initial=0.0):.2e} m)")
+        d_sp = float(np.nanmax(np.abs(gt - ref)))
+        print(f"{'gtsam ' + label + ', trilateration start':44s} {t_gt * 1e6:11.1f} "
+              f"{t_gt_opt * 1e6:11.1f} {acc(gt, Xs[:n_gt]):9.5f} {d_gt:15.2e} {d_sp:12.2e} "
+              f"{t_gt / t_batch:6.1f}x")
+        t0 = time.perf_counter()
+        outs = [solve_gt(D[b], Xs[b]) for b in range(n1 // 4)]
+        t_gt1 = (time.perf_counter() - t0) / (n1 // 4)
+        print(f"{'gtsam ' + label + ', warm start, one call':44s} {t_gt1 * 1e6:11.1f} "
+              f"{sum(o[1] for o in outs) / len(outs) * 1e6:11.1f} {'':>9s} {'':>15s} {'':>12s} "
+              f"{t_gt1 / t_one:6.1f}x")
+    for note in far_notes:
+        print(note)
+    print("ratio = GTSAM / coopdiag: batched two-phase for the trilateration start, "
+          "batch-of-1 warm start for the warm rows")
+    print(f"large team ({k_big} robots, {pb.shape[0]} ranges, one problem, same start):")
+    for method, label in (("lm", "LevenbergMarquardt"), ("gn", "GaussNewton")):
+        solve_gt = gtsam_solver(gtsam, anchors, pb, k_big, 0.05, method)
+        t0 = time.perf_counter()
+        gtb, t_opt_b = solve_gt(Db, x0b)
+        t_gtb = time.perf_counter() - t0
+        print(f"gtsam {label:18s}: {t_gtb * 1e3:8.1f} ms (optimize {t_opt_b * 1e3:.1f} ms), "
+              f"RMSE {acc(gtb, Xb):.5f} m, max |gtsam - coopdiag| "
+              f"{np.nanmax(np.abs(gtb - rb.positions)):.2e} m, ratio GTSAM / coopdiag "
+              f"{t_gtb / t_big:.1f}x")
     return 0
 
 
