@@ -47,6 +47,19 @@ the batch is one block-diagonal ``scipy.sparse`` system (``B * 2k`` unknowns, a 
 non-zeros per row), solved with SuperLU (``spsolve``). ``solver="dense"|"sparse"``
 overrides.
 
+**Iterative (large teams).** ``solver="iterative"`` keeps the same damped Gauss–Newton
+iteration and rules but solves its normal equations matrix-free by the conjugate gradient
+method preconditioned with the robots' 2x2 diagonal blocks (block Jacobi), compiled with
+numba (``_gn_sparse``): a product with ``H`` is one pass over the equations, so one
+iteration costs O(m) per CG iteration and the memory is O(m + k) — no factorization, no
+``(2k x 2k)`` matrix. CG stops at a relative preconditioned residual ``cg_rtol`` (default
+1e-8: the steps are those of the exact solve to ~1e-8) or after ``cg_max_iter``
+iterations. With a beacon grid every robot is anchored nearby, the preconditioned matrix
+is well conditioned and CG needs a few tens of iterations whatever the team size (the
+team engine uses this solver above :data:`DENSE_MAX_ROBOTS` robots; measured accuracy and
+cost in ``docs/paper-notes.md``, L8). The Huber loss and ``backend="numpy"`` fall back to
+the exact sparse solve.
+
 **Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
 (fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
 path — has a component in the numerical null space of ``H`` at the solution (eigenvalue
@@ -143,7 +156,10 @@ class LocalizationResult:
     method : str
         Solver used.
     solver : str
-        ``"dense"`` or ``"sparse"``.
+        ``"dense"``, ``"sparse"`` or ``"iterative"``.
+    cg_iterations : ndarray of int, shape (...), or None
+        Conjugate-gradient iterations of each problem (all Gauss–Newton iterations
+        together; ``solver="iterative"`` only, else None).
     """
 
     positions: FloatArray
@@ -155,6 +171,7 @@ class LocalizationResult:
     ambiguous: BoolArray
     method: str
     solver: str
+    cg_iterations: NDArray[np.int_] | None = None
 
     def unlocalizable_robots(self) -> list[int]:
         """Indices of robots unlocalizable in at least one problem of the batch.
@@ -182,8 +199,10 @@ class LocalizationProblem:
         Node indices into ``[anchors..., robots...]``.
     n_robots : int, optional
         Number of robots k; default inferred from the largest index in ``pairs``.
-    solver : {"auto", "dense", "sparse"}
-        Normal-equation solver; ``"auto"`` is dense up to :data:`DENSE_MAX_ROBOTS`.
+    solver : {"auto", "dense", "sparse", "iterative"}
+        Normal-equation solver; ``"auto"`` is dense up to :data:`DENSE_MAX_ROBOTS`, sparse
+        above; ``"iterative"``: matrix-free preconditioned conjugate gradients (large teams,
+        see the module notes).
     backend : {"auto", "numpy", "numba"}
         Implementation of the dense least-squares loop: ``"numba"`` (default when numba
         imports) is a compiled twin of the numpy loop with the same rules (results agree to
@@ -224,7 +243,7 @@ class LocalizationProblem:
         pairs: ArrayLike,
         n_robots: int | None = None,
         *,
-        solver: Literal["auto", "dense", "sparse"] = "auto",
+        solver: Literal["auto", "dense", "sparse", "iterative"] = "auto",
         backend: Literal["auto", "numpy", "numba"] = "auto",
     ) -> None:
         A = as_matrix(anchors, "anchors", cols=2)
@@ -255,9 +274,10 @@ class LocalizationProblem:
                     f"pairs: expected a range Jacobian of rank {2 * k} at generic positions, "
                     f"received rank {rank}; not determined: {names}. Add ranges to anchors."
                 )
-        if solver not in ("auto", "dense", "sparse"):
+        if solver not in ("auto", "dense", "sparse", "iterative"):
             raise DimensionError(
-                f"solver: expected 'auto', 'dense' or 'sparse', received {solver!r}"
+                f"solver: expected 'auto', 'dense', 'sparse' or 'iterative', received "
+                f"{solver!r}"
             )
         chosen = ("dense" if k <= DENSE_MAX_ROBOTS else "sparse") if solver == "auto" else solver
         if backend not in ("auto", "numpy", "numba"):
@@ -303,9 +323,11 @@ class LocalizationProblem:
             shape=(E, k),
         ).T.tocsr()
         spread = float(np.max(np.ptp(A, axis=0)))
-        G = np.zeros((m, k))
-        G[idx["r0"], idx["c0"]] += 1.0
-        G[idx["r1"], idx["c1"]] -= 1.0
+        # the signed robot incidence (m, k), dense: only for the dense solver (O(m k))
+        G = np.zeros((m, k) if chosen == "dense" else (0, k))
+        if chosen == "dense":
+            G[idx["r0"], idx["c0"]] += 1.0
+            G[idx["r1"], idx["c1"]] -= 1.0
         c = np.zeros((m, 2))
         c[~isr0] += A[P[~isr0, 0]]
         c[~isr1] -= A[P[~isr1, 1]]
@@ -484,6 +506,8 @@ class LocalizationProblem:
         huber_delta: float | None = None,
         covariance: bool | None = None,
         two_phase: bool = True,
+        cg_rtol: float = 1e-8,
+        cg_max_iter: int = 500,
     ) -> LocalizationResult:
         """Solve the range equations for every problem of a batch.
 
@@ -510,6 +534,11 @@ class LocalizationProblem:
         two_phase : bool
             Run the squared-range phase first (default). Warm-started callers close to the
             solution may pass False to save its iterations.
+        cg_rtol : float
+            ``solver="iterative"`` only: relative residual at which conjugate gradients stop
+            (per Gauss–Newton step), in (0, 1).
+        cg_max_iter : int
+            ``solver="iterative"`` only: conjugate-gradient iterations per Gauss–Newton step.
 
         Returns
         -------
@@ -547,6 +576,12 @@ class LocalizationProblem:
             raise DimensionError(f"max_iter: expected a positive integer, received {max_iter!r}")
         if not (np.isfinite(tol) and tol > 0):
             raise DimensionError(f"tol: expected a positive finite number, received {tol!r}")
+        if not (np.isfinite(cg_rtol) and 0 < cg_rtol < 1):
+            raise DimensionError(f"cg_rtol: expected a number in (0, 1), received {cg_rtol!r}")
+        if not (isinstance(cg_max_iter, (int, np.integer)) and cg_max_iter >= 1):
+            raise DimensionError(
+                f"cg_max_iter: expected a positive integer, received {cg_max_iter!r}"
+            )
         if huber_delta is not None and not (np.isfinite(huber_delta) and huber_delta > 0):
             raise DimensionError(
                 f"huber_delta: expected a positive finite number, received {huber_delta!r}"
@@ -587,11 +622,12 @@ class LocalizationProblem:
 
         use_dense = self.solver == "dense"
         iters = np.zeros(B, dtype=np.int_)
+        cg = (float(cg_rtol), int(cg_max_iter), np.zeros(B, dtype=np.int_))
         if two_phase:
             X, iters, _ = self._iterate(
-                X, Dz, W, method, max_iter, _PHASE1_TOL, None, use_dense, squared=True
+                X, Dz, W, method, max_iter, _PHASE1_TOL, None, use_dense, squared=True, cg=cg
             )
-        X, it1, conv = self._iterate(X, Dz, W, method, max_iter, tol, None, use_dense)
+        X, it1, conv = self._iterate(X, Dz, W, method, max_iter, tol, None, use_dense, cg=cg)
         iters = iters + it1
         if loss == "huber":
             _, dist = self._geometry(X)
@@ -646,6 +682,7 @@ class LocalizationProblem:
             ambiguous=ambiguous.reshape(*batch_shape, k),
             method=method,
             solver=self.solver,
+            cg_iterations=cg[2].reshape(batch_shape) if self.solver == "iterative" else None,
         )
 
     # ------------------------------------------------------------------ internals
@@ -709,8 +746,43 @@ class LocalizationProblem:
         delta: FloatArray | None,
         dense: bool,
         squared: bool = False,
+        cg: tuple[float, int, NDArray[np.int_]] | None = None,
     ) -> tuple[FloatArray, NDArray[np.int_], BoolArray]:
-        """Damped Gauss-Newton on the active problems; returns positions, iterations, done."""
+        """Damped Gauss-Newton on the active problems; returns positions, iterations, done.
+
+        ``cg = (rtol, max_iter, counter)``: settings of the iterative solver; ``counter``
+        (B,) is incremented by the CG iterations used.
+        """
+        if (
+            self.solver == "iterative"
+            and delta is None
+            and self._backend == "numba"
+            and cg is not None
+        ):
+            from coopdiag.cooperation import _gn_sparse
+
+            Xc = np.ascontiguousarray(X, dtype=np.float64)
+            used = np.flatnonzero(W.any(axis=0))  # equations measured in some problem
+            _, it, cv, ncg = _gn_sparse.iterate(
+                Xc,
+                np.ascontiguousarray(Dz[:, used], dtype=np.float64),
+                np.ascontiguousarray(W[:, used], dtype=np.float64),
+                np.ascontiguousarray(self._dense_c[used]),
+                np.ascontiguousarray(self._idx["ri0"][used]),
+                np.ascontiguousarray(self._idx["ri1"][used]),
+                method == "gauss-newton",
+                int(max_iter),
+                float(tol),
+                bool(squared),
+                float(self.scale),
+                _LAMBDA_START_LM,
+                _LAMBDA_MAX,
+                _COST_RTOL,
+                cg[0],
+                cg[1],
+            )
+            cg[2][:] += ncg
+            return Xc, it.astype(np.int_), cv
         if dense and delta is None and self._backend == "numba":
             from coopdiag.cooperation import _gn_numba
 
@@ -847,7 +919,7 @@ def localize(
     tol: float = 1e-10,
     loss: Loss = "linear",
     huber_delta: float | None = None,
-    solver: Literal["auto", "dense", "sparse"] = "auto",
+    solver: Literal["auto", "dense", "sparse", "iterative"] = "auto",
     covariance: bool | None = None,
     two_phase: bool = True,
 ) -> LocalizationResult:
@@ -879,8 +951,9 @@ def localize(
         Least squares or the Huber robust loss (IRLS) against NLOS outliers.
     huber_delta : float, optional
         Huber threshold in metres (default: robust per-problem scale estimate).
-    solver : {"auto", "dense", "sparse"}
-        Normal-equation solver; auto = dense up to :data:`DENSE_MAX_ROBOTS` robots.
+    solver : {"auto", "dense", "sparse", "iterative"}
+        Normal-equation solver; auto = dense up to :data:`DENSE_MAX_ROBOTS` robots, sparse
+        above; iterative = matrix-free preconditioned conjugate gradients (module notes).
     covariance : bool, optional
         Compute the covariance (default: dense path only).
     two_phase : bool

@@ -42,13 +42,11 @@ def _plant_rhs(x, u, f, d, A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, out):  # pra
 
 
 @njit(cache=True)
-def _observer_out(z, xi, y, Ly, C, F0, F1, F2, Psi, phi, xh, ey, fh):  # pragma: no cover
-    """x_hat = z - Ly y, e_y = C x_hat - y, f_hat = -Psi (F e_y + xi)."""
+def _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw):  # pragma: no cover
+    """x_hat = z - Ly y, e_y = C x_hat - y, f_hat = -Psi (F e_y + xi); F = F(phi) given."""
     n = z.shape[0]
     p = y.shape[0]
     r = xi.shape[0]
-    c = math.cos(phi)
-    s = math.sin(phi)
     for i in range(n):
         acc = z[i]
         for j in range(p):
@@ -59,54 +57,72 @@ def _observer_out(z, xi, y, Ly, C, F0, F1, F2, Psi, phi, xh, ey, fh):  # pragma:
         for j in range(n):
             acc += C[i, j] * xh[j]
         ey[i] = acc
-    g = np.empty(r)
     for i in range(r):
         acc = xi[i]
         for j in range(p):
-            acc += (F0[i, j] + c * F1[i, j] + s * F2[i, j]) * ey[j]
-        g[i] = acc
+            acc += Fm[i, j] * ey[j]
+        gw[i] = acc
     for i in range(r):
         acc = 0.0
         for j in range(r):
-            acc -= Psi[i, j] * g[j]
+            acc -= Psi[i, j] * gw[j]
         fh[i] = acc
 
 
 @njit(cache=True)
 def _observer_rhs(
-    z, xi, y, u, M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi, phidot,
-    dz, dxi, xh, ey, fh,
+    z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz, dxi, xh, ey, fh, gw,
 ):  # pragma: no cover
+    """Right-hand side of (16) and (21)-(22), scheduled matrices evaluated once per step.
+
+    ``Pym = Py0 + phidot Py1``, ``EBm = E B(phi)``, ``Fm = F(phi)``, ``Fdm = dF/dt`` (the
+    measurement is held over the step, so they are the same at the four RK4 stages).
+    """
     n = z.shape[0]
     p = y.shape[0]
     r = xi.shape[0]
-    _observer_out(z, xi, y, Ly, C, F0, F1, F2, Psi, phi, xh, ey, fh)
-    c = math.cos(phi)
-    s = math.sin(phi)
+    _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw)
     for i in range(n):
         acc = 0.0
         for j in range(n):
             acc += M[i, j] * z[j]
         for j in range(r):
-            acc += (EB0[i, j] + c * EBc[i, j] + s * EBs[i, j]) * (u[j] + fh[j])
+            acc += EBm[i, j] * (u[j] + fh[j])
         for j in range(p):
-            acc += (Py0[i, j] + phidot * Py1[i, j]) * y[j]
+            acc += Pym[i, j] * y[j]
         dz[i] = acc
     for i in range(r):
         acc = 0.0
         for j in range(p):
-            Fij = F0[i, j] + c * F1[i, j] + s * F2[i, j]
-            Fdij = phidot * (-s * F1[i, j] + c * F2[i, j])
-            acc += (sigma * Fij - Fdij) * ey[j]
+            acc += (sigma * Fm[i, j] - Fdm[i, j]) * ey[j]
         dxi[i] = acc
 
 
 @njit(cache=True)
-def _solve_small(Amat, b):  # pragma: no cover
-    """Gaussian elimination with partial pivoting (a few unknowns)."""
-    m = b.shape[0]
-    A = Amat.copy()
-    v = b.copy()
+def _schedule(
+    phi, phidot, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm
+):  # pragma: no cover
+    """The observer's scheduled matrices at the measured phi, phi_dot (held over a step)."""
+    c = math.cos(phi)
+    s = math.sin(phi)
+    n = Py0.shape[0]
+    p = Py0.shape[1]
+    r = F0.shape[0]
+    for i in range(n):
+        for j in range(p):
+            Pym[i, j] = Py0[i, j] + phidot * Py1[i, j]
+        for j in range(r):
+            EBm[i, j] = EB0[i, j] + c * EBc[i, j] + s * EBs[i, j]
+    for i in range(r):
+        for j in range(p):
+            Fm[i, j] = F0[i, j] + c * F1[i, j] + s * F2[i, j]
+            Fdm[i, j] = phidot * (-s * F1[i, j] + c * F2[i, j])
+
+
+@njit(cache=True)
+def _solve_small(A, v, out):  # pragma: no cover
+    """Gaussian elimination with partial pivoting (a few unknowns); A and v overwritten."""
+    m = v.shape[0]
     for col in range(m):
         piv = col
         best = abs(A[col, col])
@@ -127,13 +143,11 @@ def _solve_small(Amat, b):  # pragma: no cover
             for j in range(col, m):
                 A[row, j] -= fac * A[col, j]
             v[row] -= fac * v[col]
-    out = np.empty(m)
     for row in range(m - 1, -1, -1):
         acc = v[row]
         for j in range(row + 1, m):
             acc -= A[row, j] * out[j]
         out[row] = acc / A[row, row]
-    return out
 
 
 @njit(cache=True)
@@ -151,12 +165,11 @@ def _heading_error(xr, xh, wrap, lookahead):  # pragma: no cover
 @njit(cache=True)
 def _control(
     xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, lookahead,
-    u,
+    u, acmd, rhs, Bv, BtB, Btr,
 ):  # pragma: no cover
-    """Computed torque + PID (see controllers.computed_torque)."""
+    """Computed torque + PID (see controllers.computed_torque); the last five: workspaces."""
     n = xh.shape[0]
     r = u.shape[0]
-    acmd = np.empty(3)
     for ax in range(3):
         ep = xr[ax] - xh[ax]
         if ax == 2:
@@ -166,8 +179,6 @@ def _control(
     w = xh[phidot_i]
     c = math.cos(xh[phi_i] + lead * w)
     s = math.sin(xh[phi_i] + lead * w)
-    rhs = np.empty(3)
-    Bv = np.empty((3, r))
     for a in range(3):
         i = 3 + a
         acc = acmd[a]
@@ -176,8 +187,6 @@ def _control(
         rhs[a] = acc
         for j in range(r):
             Bv[a, j] = B0[i, j] + c * Bc[i, j] + s * Bs[i, j]
-    BtB = np.empty((r, r))
-    Btr = np.empty(r)
     for i in range(r):
         acc = 0.0
         for k in range(3):
@@ -188,21 +197,21 @@ def _control(
             for k in range(3):
                 acc += Bv[k, i] * Bv[k, j]
             BtB[i, j] = acc
-    sol = _solve_small(BtB, Btr)
-    for i in range(r):
-        u[i] = sol[i]
+    _solve_small(BtB, Btr, u)
 
 
 @njit(cache=True)
 def run_steps(
-    k0, k1, n_steps, dt, sensor_every, store_every, control_every,
-    # plant (per robot)
-    A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, fault_half, dist_half,
-    # outputs
+    k0, k1, kb, j0, n_steps, dt, sensor_every, store_every, control_every, gid,
+    # plant (per model group)
+    A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i,
+    # fault and disturbance at the half steps of the block starting at step kb
+    fault_half, dist_half,
+    # outputs; noise rows of the block's sensor samples, the first being sample j0
     out_state, out_pos_axis, vel_out, noise,
-    # observer (per robot) and common
+    # observer (per model group) and common
     M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
-    # controller
+    # controller; references at the block's steps
     ref_x, ref_a, kp, ki, kd, ftc, u_max, feedback_y, wrap_heading, lookahead,
     # residual filter
     alpha,
@@ -212,6 +221,10 @@ def run_steps(
     S_x, S_xh, S_y, S_u, S_fh, S_res,
 ):  # pragma: no cover
     """Advance the team from step ``k0`` to ``k1`` (see the module docstring).
+
+    The per-robot matrices are stored once per model group (``gid[i]`` is robot ``i``'s
+    group), so a team of one model reads one set of matrices from cache. Every workspace is
+    allocated once per call, none per robot or step.
 
     Returns
     -------
@@ -229,6 +242,7 @@ def run_steps(
     ey = np.empty(p)
     fh = np.empty(r)
     u = np.empty(r)
+    gw = np.empty(r)
     k1x = np.empty(n)
     k2x = np.empty(n)
     k3x = np.empty(n)
@@ -247,23 +261,36 @@ def run_steps(
     xh_s = np.empty(n)
     ey_s = np.empty(p)
     fh_s = np.empty(r)
+    Pym = np.empty((n, p))
+    EBm = np.empty((n, r))
+    Fm = np.empty((r, p))
+    Fdm = np.empty((r, p))
+    acmd = np.empty(3)
+    rhs = np.empty(3)
+    Bv = np.empty((3, r))
+    BtB = np.empty((r, r))
+    Btr = np.empty(r)
     for k in range(k0, k1):
         sample = k % sensor_every == 0
         store = k % store_every == 0
         ks = k // store_every
+        kk = k - kb
+        jn = k // sensor_every - j0
         for i in range(R):
+            g = gid[i]
             # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
             for j in range(p):
                 ax = out_pos_axis[j]
                 if ax >= 0:
                     y[i, j] = fix[i, ax] + odo[i, ax] - odo_fix[i, ax]
                 elif sample:
-                    y[i, j] = x[i, out_state[j]] + noise[k // sensor_every, i, j]
+                    y[i, j] = x[i, out_state[j]] + noise[jn, i, j]
             phi = y[i, phi_out]
             phidot = y[i, phidot_out] if phidot_out >= 0 else 0.0
+            _schedule(phi, phidot, Py0[g], Py1[g], EB0[g], EBc[g], EBs[g], F0[g], F1[g],
+                      F2[g], Pym, EBm, Fm, Fdm)
             # ---- observer outputs and residual
-            _observer_out(z[i], xi[i], y[i], Ly[i], C, F0[i], F1[i], F2[i], Psi[i], phi, xh, ey,
-                          fh)
+            _observer_out(z[i], xi[i], y[i], Ly[g], C, Fm, Psi[g], xh, ey, fh, gw)
             nrm = 0.0
             for j in range(p):
                 nrm += ey[j] * ey[j]
@@ -277,9 +304,9 @@ def run_steps(
                 else:
                     for j in range(n):
                         xfb[j] = xh[j]
-                _control(xfb, ref_x[k, i], ref_a[k, i], integ[i], kp, ki, kd, A0[i], A1[i],
-                         B0[i], Bc[i], Bs[i], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading,
-                         lookahead, u)
+                _control(xfb, ref_x[kk, i], ref_a[kk, i], integ[i], kp, ki, kd, A0[g], A1[g],
+                         B0[g], Bc[g], Bs[g], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading,
+                         lookahead, u, acmd, rhs, Bv, BtB, Btr)
                 for j in range(r):
                     if ftc:
                         u[j] -= fh[j]
@@ -289,9 +316,9 @@ def run_steps(
                         u[j] = -u_max
                     uh[i, j] = u[j]
                 for ax in range(3):
-                    ep = ref_x[k, i, ax] - xfb[ax]
+                    ep = ref_x[kk, i, ax] - xfb[ax]
                     if ax == 2:
-                        ep = _heading_error(ref_x[k, i], xfb, wrap_heading, lookahead)
+                        ep = _heading_error(ref_x[kk, i], xfb, wrap_heading, lookahead)
                     integ[i, ax] += ep * t_ctrl
             else:
                 for j in range(r):
@@ -309,55 +336,55 @@ def run_steps(
             if k >= n_steps:
                 continue
             # ---- plant: RK4, input held, fault and disturbance at the stage times
-            f0 = fault_half[2 * k, i]
-            fm = fault_half[2 * k + 1, i]
-            f1 = fault_half[2 * k + 2, i]
-            d0 = dist_half[2 * k, i]
-            dm = dist_half[2 * k + 1, i]
-            d1 = dist_half[2 * k + 2, i]
+            f0 = fault_half[2 * kk, i]
+            fm = fault_half[2 * kk + 1, i]
+            f1 = fault_half[2 * kk + 2, i]
+            d0 = dist_half[2 * kk, i]
+            dm = dist_half[2 * kk + 1, i]
+            d1 = dist_half[2 * kk + 2, i]
             xi_ = x[i]
-            _plant_rhs(xi_, u, f0, d0, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+            _plant_rhs(xi_, u, f0, d0, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
                        phidot_i, k1x)
             for j in range(n):
                 xs[j] = xi_[j] + half * k1x[j]
-            _plant_rhs(xs, u, fm, dm, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+            _plant_rhs(xs, u, fm, dm, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
                        phidot_i, k2x)
             for j in range(n):
                 xs[j] = xi_[j] + half * k2x[j]
-            _plant_rhs(xs, u, fm, dm, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+            _plant_rhs(xs, u, fm, dm, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
                        phidot_i, k3x)
             for j in range(n):
                 xs[j] = xi_[j] + dt * k3x[j]
-            _plant_rhs(xs, u, f1, d1, A0[i], A1[i], B0[i], Bc[i], Bs[i], Dx[i], phi_i,
+            _plant_rhs(xs, u, f1, d1, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
                        phidot_i, k4x)
             # ---- observer: RK4 with y and u held
             zi = z[i]
             xii = xi[i]
             yi = y[i]
-            _observer_rhs(zi, xii, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
-                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
-                          dz1, dx1, xh_s, ey_s, fh_s)
+            Mg = M[g]
+            Lyg = Ly[g]
+            Psig = Psi[g]
+            sg = sigma[g]
+            _observer_rhs(zi, xii, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
+                          dz1, dx1, xh_s, ey_s, fh_s, gw)
             for j in range(n):
                 zs[j] = zi[j] + half * dz1[j]
             for j in range(r):
                 xis[j] = xii[j] + half * dx1[j]
-            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
-                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
-                          dz2, dx2, xh_s, ey_s, fh_s)
+            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
+                          dz2, dx2, xh_s, ey_s, fh_s, gw)
             for j in range(n):
                 zs[j] = zi[j] + half * dz2[j]
             for j in range(r):
                 xis[j] = xii[j] + half * dx2[j]
-            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
-                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
-                          dz3, dx3, xh_s, ey_s, fh_s)
+            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
+                          dz3, dx3, xh_s, ey_s, fh_s, gw)
             for j in range(n):
                 zs[j] = zi[j] + dt * dz3[j]
             for j in range(r):
                 xis[j] = xii[j] + dt * dx3[j]
-            _observer_rhs(zs, xis, yi, u, M[i], Ly[i], C, Py0[i], Py1[i], EB0[i], EBc[i],
-                          EBs[i], F0[i], F1[i], F2[i], Psi[i], sigma[i], phi, phidot,
-                          dz4, dx4, xh_s, ey_s, fh_s)
+            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
+                          dz4, dx4, xh_s, ey_s, fh_s, gw)
             finite = True
             for j in range(n):
                 xi_[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])

@@ -234,7 +234,7 @@ class _Setup:
     store_every: int
     models: list[Any]
     groups: list[tuple[Any, Any, NDArray[np.intp]]]  # (model, design, robot indices)
-    designs: list[Any]
+    gid: NDArray[np.int64]  # group of each robot; the matrices below are stacked per group
     A0: FloatArray
     A1: FloatArray
     B0: FloatArray
@@ -292,28 +292,30 @@ def _prepare(scn: Scenario) -> _Setup:
     for i, m in enumerate(models):
         by_key.setdefault(_model_key(m), []).append(i)
     groups: list[tuple[Any, Any, NDArray[np.intp]]] = []
-    designs: list[Any] = [None] * len(models)
+    gid = np.zeros(len(models), dtype=np.int64)
     design_time = 0.0
     obs = _observers()
-    for idx in by_key.values():
+    for g, idx in enumerate(by_key.values()):
         model = models[idx[0]]
         design, secs = observer_design(model, C, scn)
         design_time += secs
         groups.append((model, design, np.asarray(idx, dtype=np.intp)))
-        for i in idx:
-            designs[i] = design
-    d0 = designs[0]
-    psis = {id(design): learning_rate(design, scn) for _, design, _ in groups}
-    for _, design, _ in groups:
-        obs.check_step_size(design, dt, psis[id(design)])
+        gid[idx] = g
+    designs = [design for _, design, _ in groups]
+    gmodels = [model for model, _, _ in groups]
+    d0 = designs[int(gid[0])]
+    psis = [learning_rate(design, scn) for design in designs]
+    for design, psi in zip(designs, psis, strict=True):
+        obs.check_step_size(design, dt, psi)
 
+    # one set of matrices per group (a team of one model shares one set, kept in cache)
     def stack(get: Callable[[Any], FloatArray]) -> FloatArray:
         return np.ascontiguousarray(np.stack([np.asarray(get(x), dtype=np.float64)
                                               for x in designs]))
 
     def stack_m(get: Callable[[Any], FloatArray]) -> FloatArray:
         return np.ascontiguousarray(np.stack([np.asarray(get(x), dtype=np.float64)
-                                              for x in models]))
+                                              for x in gmodels]))
 
     out_state = np.argmax(C, axis=1).astype(np.int64)
     out_pos_axis = np.where(out_state < 2, out_state, -1).astype(np.int64)
@@ -330,13 +332,13 @@ def _prepare(scn: Scenario) -> _Setup:
         ranging_every=round(1.0 / (scn.ranging.rate * dt)),
         latency_steps=round(scn.communication.latency / dt),
         store_every=scn.simulation.store_every,
-        models=models, groups=groups, designs=designs,
+        models=models, groups=groups, gid=gid,
         A0=stack_m(lambda m: m.A_parts()[0]), A1=stack_m(lambda m: m.A_parts()[1]),
         B0=stack_m(lambda m: m.B_affine()[0]), Bc=stack_m(lambda m: m.B_affine()[1]),
         Bs=stack_m(lambda m: m.B_affine()[2]), Dx=stack_m(lambda m: m.Dx),
         phi_i=phi_i, phidot_i=phidot_i,
         C=np.ascontiguousarray(np.asarray(d0.C, dtype=np.float64)),
-        Psi=np.ascontiguousarray(np.stack([psis[id(d)] for d in designs])),
+        Psi=np.ascontiguousarray(np.stack(psis)),
         M=stack(lambda d: d.M), Ly=stack(lambda d: d.Ly), Py0=stack(lambda d: d.Py0),
         Py1=stack(lambda d: d.Py1), EB0=stack(lambda d: d.EB0), EBc=stack(lambda d: d.EBc),
         EBs=stack(lambda d: d.EBs), F0=stack(lambda d: d.F0), F1=stack(lambda d: d.F1),
@@ -357,6 +359,22 @@ def _prepare(scn: Scenario) -> _Setup:
 
 # ---------------------------------------------------------------------- localization
 
+#: Extra distance (m) around each robot's reference path (its bounding disk) within which
+#: it is assumed to stay when the candidate range pairs are chosen at set-up.
+PAIR_MARGIN = 1.0
+#: Most range values kept in ``SimulationResult.ranges`` (fixes x pairs); beyond, only the
+#: pairs of robot 0 are stored (the memory bound of large teams).
+RANGES_STORE_MAX = 2_000_000
+#: The inputs (references, faults, disturbances, sensor noise) are generated in blocks of
+#: about this many values per (steps, robots, 6) array, not for the whole run at once.
+BLOCK_VALUES = 1 << 20
+#: Large teams (more than ``DENSE_MAX_ROBOTS`` robots): Gauss–Newton step tolerance
+#: (relative to ``1 + ||x||_inf``) and conjugate-gradient tolerance of the iterative
+#: localization solver. Measured on a 1000-robot team (docs/paper-notes.md, L8): the fixes
+#: differ from the exact centralized solution by < 1e-6 m (the CRLB is ~0.02 m).
+ITERATIVE_TOL = 1e-6
+ITERATIVE_CG_RTOL = 1e-4
+
 
 @dataclass
 class _Ranging:
@@ -368,33 +386,109 @@ class _Ranging:
     config: Any  # cooperation.RangingConfig
     last: FloatArray  # warm start (R, 2)
     first: bool
+    iterative: bool  # large team: matrix-free CG solver, warm start from the known poses
+    centers: FloatArray  # (R, 2) centre of each robot's reach disk
+    reach: FloatArray  # (R,) its radius + PAIR_MARGIN
+    left: dict[int, float]  # robot -> first time it was outside its reach disk
 
 
-def _all_pairs(a: int, R: int) -> NDArray[np.int64]:
-    """Every beacon-robot pair, then every robot-robot pair (node indices)."""
-    rows = [(b, a + i) for i in range(R) for b in range(a)]
-    rows += [(a + i, a + j) for i in range(R) for j in range(i + 1, R)]
-    return np.asarray(rows, dtype=np.int64).reshape(-1, 2)
+def _reach_disks(scn: Scenario, start: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Centre and radius of a disk containing each robot's reference path and start."""
+    R = len(scn.robots)
+    centers = np.empty((R, 2))
+    radii = np.empty(R)
+    for i, rc in enumerate(scn.robots):  # O(R), set-up only
+        ref = rc.reference
+        if ref.kind == "circle":
+            centers[i] = ref.center
+            radii[i] = ref.radius
+        else:
+            pts = np.asarray(ref.points, dtype=np.float64)
+            centers[i] = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+            radii[i] = float(np.max(np.hypot(*(pts - centers[i]).T)))
+    radii = np.maximum(radii, np.hypot(*(start - centers).T))
+    return centers, radii
+
+
+def _range_pairs(
+    beacons: FloatArray, centers: FloatArray, reach: FloatArray, comm: float
+) -> NDArray[np.int64]:
+    """Candidate range pairs: the nodes that can come within ``comm`` during the run.
+
+    A beacon and robot ``i`` are candidates when ``|b - c_i| <= comm + reach_i``, robots
+    ``i < j`` when ``|c_i - c_j| <= comm + reach_i + reach_j`` (``c``, ``reach``: the robots'
+    disks, margin included). Found with k-d trees (O(R log R + pairs)). Order: every
+    beacon-robot pair by (robot, beacon), then robot-robot pairs by (i, j) — for a team
+    where every pair is a candidate, the order of "every pair" (the paper's 3 + 3).
+    """
+    from scipy.spatial import cKDTree
+
+    a = beacons.shape[0]
+    R = centers.shape[0]
+    rows: list[NDArray[np.int64]] = []
+    if a:
+        hits = cKDTree(beacons).query_ball_point(centers, r=comm + reach, return_sorted=True)
+        cnt = np.fromiter((len(h) for h in hits), dtype=np.int64, count=R)
+        rob = np.repeat(np.arange(R, dtype=np.int64), cnt)
+        bea = np.fromiter((b for h in hits for b in h), dtype=np.int64, count=int(cnt.sum()))
+        rows.append(np.column_stack([bea, a + rob]))
+    hits = cKDTree(centers).query_ball_point(centers, r=comm + reach + reach.max(),
+                                             return_sorted=True)
+    cnt = np.fromiter((len(h) for h in hits), dtype=np.int64, count=R)
+    ii = np.repeat(np.arange(R, dtype=np.int64), cnt)
+    jj = np.fromiter((j for h in hits for j in h), dtype=np.int64, count=int(cnt.sum()))
+    keep = jj > ii
+    ii, jj = ii[keep], jj[keep]
+    gap = np.hypot(*(centers[ii] - centers[jj]).T)
+    keep = gap <= comm + reach[ii] + reach[jj]
+    rows.append(np.column_stack([a + ii[keep], a + jj[keep]]))
+    pairs = np.vstack(rows).astype(np.int64).reshape(-1, 2)
+    # a robot no candidate pair could ever localize ranges to every beacon (those out of
+    # range stay unmeasured): it is then flagged at each fix instead of failing the set-up
+    deg = np.bincount(pairs.ravel(), minlength=a + R)[a:]
+    lonely = np.flatnonzero(deg < 3)
+    if lonely.size and a:
+        extra = np.column_stack([np.tile(np.arange(a), lonely.size),
+                                 a + np.repeat(lonely, a)]).astype(np.int64)
+        pairs = np.unique(np.vstack([pairs, extra]), axis=0)
+        br = pairs[:, 0] < a
+        head = pairs[br][np.lexsort((pairs[br][:, 0], pairs[br][:, 1]))]
+        pairs = np.vstack([head, pairs[~br]])
+    return pairs
 
 
 def _localize_step(
-    scn: Scenario, rg: _Ranging, true_pos: FloatArray, rng: np.random.Generator
+    scn: Scenario, rg: _Ranging, true_pos: FloatArray, t: float, rng: np.random.Generator
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Range, then solve: (positions (R, 2) with NaN, ok (R,), ranges (m,))."""
     coop = _cooperation()
     R = true_pos.shape[0]
+    a = rg.beacons.shape[0]
     nodes = np.vstack([rg.beacons, true_pos])
+    p0, p1 = rg.pairs[:, 0], rg.pairs[:, 1]
     if scn.communication.obstacles:
         obstacles = [np.asarray(o, dtype=np.float64) for o in scn.communication.obstacles]
-        nb = np.asarray(coop.neighbors(nodes, scn.communication.range, obstacles), dtype=bool)
-        linked = nb[rg.pairs[:, 0], rg.pairs[:, 1]]
-    else:  # the same rule as neighbors() without obstacles, on the range pairs only
-        gap = nodes[rg.pairs[:, 0]] - nodes[rg.pairs[:, 1]]
+        nb = coop.neighbors(nodes, scn.communication.range, obstacles, sparse=True)
+        linked = np.asarray(nb[p0, p1]).reshape(-1).astype(bool)
+    else:  # the same rule as neighbors() without obstacles, on the candidate pairs only
+        gap = nodes[p0] - nodes[p1]
         linked = np.hypot(gap[:, 0], gap[:, 1]) <= scn.communication.range
-    ranges = coop.measure_ranges(nodes, rg.pairs, rg.config, rng, n_anchors=rg.beacons.shape[0])
-    ranges = np.where(linked, np.asarray(ranges, dtype=np.float64), np.nan)
-    x0 = np.ones((R, 2)) if rg.first else rg.last
-    res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False)
+    ranges = np.full(rg.pairs.shape[0], np.nan)
+    if linked.any():  # a pair out of range or sight draws nothing
+        ranges[linked] = coop.measure_ranges(nodes, rg.pairs[linked], rg.config, rng,
+                                             n_anchors=a)
+    out = np.hypot(*(true_pos - rg.centers).T) > rg.reach
+    for i in np.flatnonzero(out):
+        rg.left.setdefault(int(i), t)
+    # the paper's start x0 = ones at a small team's first fix; a large team's first fix
+    # starts from the known initial poses (rg.last at set-up): a non-convex problem of
+    # thousands of unknowns started from one point would not converge
+    x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
+    if rg.iterative:
+        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
+                               two_phase=False, tol=ITERATIVE_TOL, cg_rtol=ITERATIVE_CG_RTOL)
+    else:
+        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False)
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     unloc = np.asarray(res.unlocalizable, dtype=bool).reshape(R)
     ok = ~unloc & np.all(np.isfinite(pos), axis=1)
@@ -406,12 +500,91 @@ def _localize_step(
     return pos, ok, ranges
 
 
+# ---------------------------------------------------------------------- inputs in blocks
+
+
+@dataclass
+class _Block:
+    """Inputs of the steps ``[kb, ke)``: references, faults, disturbances, sensor noise."""
+
+    kb: int
+    ke: int
+    j0: int  # first sensor sample of the block
+    ref_x: FloatArray  # (ke - kb, R, n)
+    ref_a: FloatArray  # (ke - kb, R, 3)
+    fault_half: FloatArray  # half steps 2 kb .. min(2 ke, 2 N)
+    dist_half: FloatArray
+    noise: FloatArray  # (samples, R, p)
+
+
+def _disturbance_block(
+    cfg: Any, R: int, q: int, t: FloatArray, rng: np.random.Generator,
+    carry: dict[str, FloatArray],
+) -> FloatArray:
+    """:func:`disturbance_signal` on a block of the half-step grid, continued across blocks.
+
+    The first block is :func:`disturbance_signal` itself (the same draws and operations).
+    A later block starts at the previous block's last half step (shared), so its first
+    noise sample is the carried one and the low-pass recursion continues from it:
+    ``n_{j+1} = a n_j + sqrt(1 - a^2) w_j``.
+    """
+    if cfg.noise_std <= 0 or t.size == 0:
+        return disturbance_signal(cfg, R, q, t, rng)
+    from scipy.signal import lfilter
+
+    base = disturbance_signal(cfg.model_copy(update={"amplitude": 1.0, "noise_std": 0.0}),
+                              R, q, t, rng)
+    h = float(t[1] - t[0]) if t.size > 1 else 1.0
+    a = math.exp(-2.0 * math.pi * cfg.noise_bandwidth * h)
+    if "n" not in carry:  # as disturbance_signal: stationary from the first sample
+        w = rng.standard_normal((t.size, R, q))
+        drive = w * math.sqrt(1.0 - a * a)
+        drive[0] = w[0]
+        n = lfilter([1.0], [1.0, -a], drive, axis=0)
+    else:
+        n = np.empty((t.size, R, q))
+        n[0] = carry["n"]
+        if t.size > 1:
+            w = rng.standard_normal((t.size - 1, R, q))
+            n[1:] = lfilter([1.0], [1.0, -a], w * math.sqrt(1.0 - a * a), axis=0,
+                            zi=(a * carry["n"])[None])[0]
+    carry["n"] = n[-1].copy()
+    out = base
+    out += cfg.noise_std * n
+    return np.asarray(cfg.amplitude * out, dtype=np.float64)
+
+
+def _make_block(
+    scn: Scenario, S: _Setup, kb: int, ke: int, rng: np.random.Generator,
+    carry: dict[str, FloatArray],
+) -> _Block:
+    """Generate the inputs of steps ``[kb, ke)``, drawing in the documented order."""
+    dt, N = S.dt, S.N
+    t_step = np.arange(kb, ke) * dt
+    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
+                                    heading=scn.control.heading)
+    h_end = min(2 * ke, 2 * N)
+    t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
+    fault_half = fault_signal(scn.faults, S.R, S.r, t_half)
+    dist_half = _disturbance_block(scn.disturbance, S.R, S.q, t_half, rng, carry)
+    j0 = -(-kb // S.sensor_every)
+    rows = max(0, (ke - 1) // S.sensor_every - j0 + 1)
+    if np.any(S.noise_std > 0):
+        noise = rng.standard_normal((rows, S.R, S.p)) * S.noise_std
+    else:
+        noise = np.zeros((rows, S.R, S.p))
+    return _Block(kb=kb, ke=ke, j0=j0,
+                  ref_x=np.ascontiguousarray(ref_x), ref_a=np.ascontiguousarray(ref_a),
+                  fault_half=np.ascontiguousarray(fault_half),
+                  dist_half=np.ascontiguousarray(dist_half),
+                  noise=np.ascontiguousarray(noise))
+
+
 # ---------------------------------------------------------------------- numpy path
 
 
 def _numpy_steps(
-    S: _Setup, k0: int, k1: int, fault_half: FloatArray, dist_half: FloatArray,
-    noise: FloatArray, ref_x: FloatArray, ref_a: FloatArray, ftc: bool,
+    S: _Setup, k0: int, k1: int, blk: _Block, ftc: bool,
     st: dict[str, FloatArray], out: dict[str, FloatArray],
 ) -> int:
     """The reference path: the kernel's loop with numpy over robots (same order)."""
@@ -425,41 +598,47 @@ def _numpy_steps(
     xh = np.empty((S.R, S.n))
     fh = np.empty((S.R, S.r))
     ey = np.empty((S.R, S.p))
+    gid = S.gid
+    A0, A1, B0, Bc, Bs = S.A0[gid], S.A1[gid], S.B0[gid], S.Bc[gid], S.Bs[gid]
+    fault_half, dist_half, noise = blk.fault_half, blk.dist_half, blk.noise
+    ref_x, ref_a = blk.ref_x, blk.ref_a
 
     def plant(xx: FloatArray, uu: FloatArray, ff: FloatArray, dd: FloatArray) -> FloatArray:
         der = np.empty_like(xx)
-        for model, _, idx in S.groups:  # a loop over robot *models*, not robots
-            der[idx] = model.f(xx[idx], uu[idx] + ff[idx]) + dd[idx] @ S.Dx[idx[0]].T
+        for g, (model, _, idx) in enumerate(S.groups):  # a loop over robot *models*
+            der[idx] = model.f(xx[idx], uu[idx] + ff[idx]) + dd[idx] @ S.Dx[g].T
         return der
 
     def observer(zz: FloatArray, xx: FloatArray, uu: FloatArray) -> tuple[FloatArray, FloatArray]:
         dz = np.empty_like(zz)
         dxi = np.empty_like(xx)
-        for _, design, idx in S.groups:
-            dz[idx], dxi[idx], _, _ = obs.observer_rhs(design, S.Psi[idx[0]], zz[idx], xx[idx],
+        for g, (_, design, idx) in enumerate(S.groups):
+            dz[idx], dxi[idx], _, _ = obs.observer_rhs(design, S.Psi[g], zz[idx], xx[idx],
                                                        y[idx], uu[idx])
         return dz, dxi
 
     for k in range(k0, k1):
+        kk = k - blk.kb
         y[:, pos_cols] = fix[:, pos_ax] + odo[:, pos_ax] - odo_fix[:, pos_ax]
         if k % S.sensor_every == 0:
-            y[:, loc_cols] = x[:, S.out_state[loc_cols]] + noise[k // S.sensor_every][:, loc_cols]
-        for _, design, idx in S.groups:
-            xh[idx], ey[idx], fh[idx] = obs.observer_outputs(design, S.Psi[idx[0]], z[idx],
+            jn = k // S.sensor_every - blk.j0
+            y[:, loc_cols] = x[:, S.out_state[loc_cols]] + noise[jn][:, loc_cols]
+        for g, (_, design, idx) in enumerate(S.groups):
+            xh[idx], ey[idx], fh[idx] = obs.observer_outputs(design, S.Psi[g], z[idx],
                                                              xi[idx], y[idx])
         resid += S.alpha * (np.linalg.norm(ey, axis=1) - resid)
         if k % S.control_every == 0:
             t_ctrl = S.control_every * dt
             xfb = y.copy() if S.feedback_y else xh
-            u = computed_torque(xfb, ref_x[k], ref_a[k], integ, S.gains, S.A0, S.A1, S.B0,
-                                S.Bc, S.Bs, S.phi_i, S.phidot_i, 0.5 * t_ctrl, S.wrap_heading,
+            u = computed_torque(xfb, ref_x[kk], ref_a[kk], integ, S.gains, A0, A1, B0, Bc, Bs,
+                                S.phi_i, S.phidot_i, 0.5 * t_ctrl, S.wrap_heading,
                                 S.lookahead)
             if ftc:
                 u = u - fh
             u = np.clip(u, -S.u_max, S.u_max)
             st["uh"][:] = u
-            e_p = ref_x[k, :, :3] - xfb[:, :3]
-            e_p[:, 2] = heading_error(ref_x[k], xfb, S.wrap_heading, S.lookahead)
+            e_p = ref_x[kk, :, :3] - xfb[:, :3]
+            e_p[:, 2] = heading_error(ref_x[kk], xfb, S.wrap_heading, S.lookahead)
             integ += e_p * t_ctrl
         else:
             u = st["uh"].copy()
@@ -473,8 +652,8 @@ def _numpy_steps(
             out["res"][ks] = resid
         if k >= S.N:
             continue
-        f0, fm, f1 = fault_half[2 * k], fault_half[2 * k + 1], fault_half[2 * k + 2]
-        d0, dm, d1 = dist_half[2 * k], dist_half[2 * k + 1], dist_half[2 * k + 2]
+        f0, fm, f1 = fault_half[2 * kk], fault_half[2 * kk + 1], fault_half[2 * kk + 2]
+        d0, dm, d1 = dist_half[2 * kk], dist_half[2 * kk + 1], dist_half[2 * kk + 2]
         try:
             k1x = plant(x, u, f0, d0)
             k2x = plant(x + half * k1x, u, fm, dm)
@@ -522,6 +701,8 @@ def simulate(
     Returns
     -------
     SimulationResult
+        See the module notes for what a large team's result holds (decimated series,
+        ``ranges`` of robot 0's pairs only beyond :data:`RANGES_STORE_MAX` values).
 
     Raises
     ------
@@ -531,6 +712,8 @@ def simulate(
         If the observer cannot be designed for the chosen outputs (e.g. ``"paper"``).
     DimensionError
         If the step ``dt`` makes the discretized observer unstable, or on bad arguments.
+    DegenerateGeometryError
+        Fewer than 3 beacons, or collinear beacons (no localization possible).
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError(
@@ -556,30 +739,43 @@ def _run(
     t_start = _time.perf_counter()
     rng = np.random.default_rng(run_seed)
     R, n, p, r, N, dt = S.R, S.n, S.p, S.r, S.N, S.dt
-    t_half = np.arange(2 * N + 1) * (0.5 * dt)
-    t_step = t_half[::2]
-    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
-                                    heading=scn.control.heading)
-    ref_x = np.ascontiguousarray(ref_x)
-    ref_a = np.ascontiguousarray(ref_a)
-    fault_half = np.ascontiguousarray(fault_signal(scn.faults, R, r, t_half))
-    dist_half = np.ascontiguousarray(disturbance_signal(scn.disturbance, R, S.q, t_half, rng))
-    n_sensor = N // S.sensor_every + 1
-    noise = np.zeros((n_sensor, R, p))
-    if np.any(S.noise_std > 0):
-        noise = rng.standard_normal((n_sensor, R, p)) * S.noise_std
-    noise = np.ascontiguousarray(noise)
+    T = N // S.store_every + 1
+    out = {
+        "x": np.full((T, R, n), np.nan), "xh": np.full((T, R, n), np.nan),
+        "y": np.full((T, R, p), np.nan), "u": np.full((T, R, r), np.nan),
+        "fh": np.full((T, R, r), np.nan), "res": np.full((T, R), np.nan),
+        "ref": np.full((T, R, n), np.nan), "f": np.full((T, R, r), np.nan),
+    }
+    # inputs in blocks of steps (all of a small team's run in one block)
+    block_len = max(S.ranging_every, BLOCK_VALUES // max(R * n, 1))
+    carry: dict[str, FloatArray] = {}
+
+    def new_block(kb: int, k_need: int) -> _Block:
+        ke = min(N + 1, max(k_need, kb + block_len))
+        blk = _make_block(scn, S, kb, ke, rng, carry)
+        first = -(-kb // S.store_every)
+        ks = np.arange(first, (ke - 1) // S.store_every + 1)
+        loc = ks * S.store_every - kb
+        out["ref"][ks] = blk.ref_x[loc]
+        out["f"][ks] = blk.fault_half[2 * loc]
+        return blk
+
+    blk = new_block(0, 1)
 
     # initial state: given, or on the reference at t = 0
     x = np.empty((R, n))
     for i, rc in enumerate(scn.robots):
-        x[i] = rc.initial_state if rc.initial_state is not None else ref_x[0, i]
+        x[i] = rc.initial_state if rc.initial_state is not None else blk.ref_x[0, i]
 
-    # ranging / localization
+    # ranging / localization: candidate pairs from the robots' reach disks (k-d trees)
     coop = _cooperation()
     beacons = np.asarray([b.position for b in scn.beacons], dtype=np.float64).reshape(-1, 2)
-    pairs = _all_pairs(beacons.shape[0], R)
-    problem = coop.LocalizationProblem(beacons, pairs, R)
+    centers, radii = _reach_disks(scn, x[:, :2])
+    reach = radii + PAIR_MARGIN
+    pairs = _range_pairs(beacons, centers, reach, scn.communication.range)
+    iterative = R > coop.DENSE_MAX_ROBOTS
+    problem = coop.LocalizationProblem(beacons, pairs, R,
+                                       solver="iterative" if iterative else "auto")
     rcfg = scn.ranging
     ranging_config = coop.RangingConfig(
         sigma=rcfg.sigma,
@@ -592,16 +788,18 @@ def _run(
         two_way_anchors=rcfg.two_way_anchors,
     )
     rg = _Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
-                  last=np.ones((R, 2)), first=True)
+                  last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
+                  iterative=iterative, centers=centers,
+                  reach=reach, left={})
     ranging_steps = list(range(0, N + 1, S.ranging_every))
     L = S.latency_steps
+    m_all = pairs.shape[0]
+    if len(ranging_steps) * m_all <= RANGES_STORE_MAX:
+        kept = np.arange(m_all)
+    else:  # memory bound: robot 0's pairs only
+        a = beacons.shape[0]
+        kept = np.flatnonzero((pairs[:, 0] == a) | (pairs[:, 1] == a))
 
-    T = N // S.store_every + 1
-    out = {
-        "x": np.full((T, R, n), np.nan), "xh": np.full((T, R, n), np.nan),
-        "y": np.full((T, R, p), np.nan), "u": np.full((T, R, r), np.nan),
-        "fh": np.full((T, R, r), np.nan), "res": np.full((T, R), np.nan),
-    }
     st: dict[str, FloatArray] = {
         "x": x,
         "z": np.zeros((R, n)),
@@ -641,9 +839,12 @@ def _run(
             while pending and pending[0][0] == k:
                 _, pos, ok, snap = pending.pop(0)
                 apply(pos, ok, snap)
+            k_next = events[e_idx + 1] if e_idx + 1 < len(events) else N + 1
+            if k_next > blk.ke:  # the next interval needs inputs beyond this block
+                blk = new_block(k, k_next)
             if k % S.ranging_every == 0:
                 t_loc = _time.perf_counter()
-                pos, ok, ranges = _localize_step(scn, rg, st["x"][:, :2].copy(), rng)
+                pos, ok, ranges = _localize_step(scn, rg, st["x"][:, :2].copy(), k * dt, rng)
                 if k == 0:  # the first solve also loads the localization's compiled code
                     one_time += _time.perf_counter() - t_loc
                 lost += ~ok
@@ -651,24 +852,21 @@ def _run(
                 fix_pos.append(pos)
                 fix_true.append(st["x"][:, :2].copy())
                 fix_ok.append(ok)
-                fix_ranges.append(ranges)
+                fix_ranges.append(ranges[kept])
                 if L == 0:
                     apply(pos, ok, st["odo"].copy())
                 else:
                     pending.append((k + L, pos, ok, st["odo"].copy()))
             if not initialized:
-                _initialize(S, st, noise)
+                _initialize(S, st, blk.noise)
                 initialized = True
                 if engine == "numba":
                     # load (or compile) the kernel with an empty step range: a one-time cost
                     # per process, kept out of the run's wall time like the design
                     t_load = _time.perf_counter()
-                    _advance(S, engine, k, k, fault_half, dist_half, noise, ref_x, ref_a,
-                             scn.control.fault_tolerant, st, out)
+                    _advance(S, engine, k, k, blk, scn.control.fault_tolerant, st, out)
                     one_time += _time.perf_counter() - t_load
-            k_next = events[e_idx + 1] if e_idx + 1 < len(events) else N + 1
-            stop = _advance(S, engine, k, k_next, fault_half, dist_half, noise, ref_x, ref_a,
-                            scn.control.fault_tolerant, st, out)
+            stop = _advance(S, engine, k, k_next, blk, scn.control.fault_tolerant, st, out)
             if report is not None:
                 report(min(k_next, N), N)
             if stop >= 0:
@@ -676,6 +874,7 @@ def _run(
     finally:
         if bar is not None:
             bar.stop()
+    del blk
 
     notes: list[str] = []
     n_valid = T
@@ -690,14 +889,11 @@ def _run(
     sl = slice(0, n_valid)
     state = out["x"][sl]
     wmax = np.nanmax(np.abs(state[:, :, S.phidot_i]), axis=0) if n_valid else np.zeros(R)
-    for i in range(R):
+    for i in np.flatnonzero((wmax > scn.observer.phidot_max) | (lost > 0)).tolist():
         if wmax[i] > scn.observer.phidot_max:
             notes.append(
-                f"robot {i}: |phi_dot| reached {wmax[i]:.4g} rad/s, beyond the verified range "
-                f"|phi_dot| <= {scn.observer.phidot_max:g} (the heading turns "
-                f"{wmax[i] * dt:.2g} rad per step): the observer's identities still hold (M "
-                "is constant, K1 scheduled with phi_dot), but measurements held over a step "
-                "bias x_hat and f_hat at such rates"
+                f"robot {i}: |phi_dot| reached {wmax[i]:.4g} rad/s, outside the observer "
+                f"design range |phi_dot| <= {scn.observer.phidot_max:g}"
             )
         if lost[i]:
             notes.append(
@@ -705,6 +901,17 @@ def _run(
                 "instants (too few neighbours in range and sight, or a failed solve); it "
                 "dead-reckoned from its last fix"
             )
+    for i, t_left in sorted(rg.left.items()):
+        notes.append(
+            f"robot {i}: at t = {t_left:.4g} s it was more than {PAIR_MARGIN:g} m outside "
+            "the disk of its reference path for which its candidate range partners were "
+            "chosen; nodes beyond that neighbourhood did not range with it"
+        )
+    if kept.size < m_all:
+        notes.append(
+            f"ranges: stored for robot 0's {kept.size} pairs only ({m_all} candidate pairs x "
+            f"{len(fix_time)} fixes exceed {RANGES_STORE_MAX:,} values); 'pairs' lists those"
+        )
     diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
     if diff_drive:
         notes.append(
@@ -717,15 +924,15 @@ def _run(
     residual = out["res"][sl]
     threshold = _thresholds(scn, S, residual, time_arr, run_seed, engine)
     alarm = persistent_alarm(residual, threshold, S.store_every * dt, scn.diagnosis.persistence)
-    m = pairs.shape[0]
+    m = kept.size
     return SimulationResult(
         time=time_arr,
         state=state,
         estimate=out["xh"][sl],
-        reference=ref_x[:: S.store_every][sl].copy(),
+        reference=out["ref"][sl],
         output=out["y"][sl],
         input=out["u"][sl],
-        fault=fault_half[::2][:: S.store_every][sl].copy(),
+        fault=out["f"][sl],
         fault_estimate=out["fh"][sl],
         residual=residual,
         threshold=threshold,
@@ -735,7 +942,7 @@ def _run(
         fix_true=np.asarray(fix_true[:kf], dtype=np.float64).reshape(-1, R, 2),
         fix_converged=np.asarray(fix_ok[:kf], dtype=bool).reshape(-1, R),
         ranges=np.asarray(fix_ranges[:kf], dtype=np.float64).reshape(-1, m),
-        pairs=pairs,
+        pairs=pairs[kept],
         beacons=beacons,
         state_names=tuple(getattr(S.models[0], "state_names", ())),
         output_names=tuple(
@@ -758,31 +965,34 @@ def _initialize(S: _Setup, st: dict[str, FloatArray], noise: FloatArray) -> None
     y[:, pos] = st["fix"][:, S.out_pos_axis[pos]]
     y[:, ~pos] = x[:, S.out_state[~pos]] + noise[0][:, ~pos]
     xh0 = y @ np.linalg.pinv(S.C).T
-    st["z"][:] = xh0 + np.einsum("rij,rj->ri", S.Ly, y)
+    gid = S.gid
+    st["z"][:] = xh0 + np.einsum("rij,rj->ri", S.Ly[gid], y)
     ey0 = xh0 @ S.C.T - y
     phi = y[:, S.phi_out]
-    F = S.F0 + np.cos(phi)[:, None, None] * S.F1 + np.sin(phi)[:, None, None] * S.F2
+    F = (S.F0[gid] + np.cos(phi)[:, None, None] * S.F1[gid]
+         + np.sin(phi)[:, None, None] * S.F2[gid])
     st["xi"][:] = -np.einsum("rij,rj->ri", F, ey0)
 
 
 def _advance(
-    S: _Setup, engine: str, k0: int, k1: int, fault_half: FloatArray, dist_half: FloatArray,
-    noise: FloatArray, ref_x: FloatArray, ref_a: FloatArray, ftc: bool,
+    S: _Setup, engine: str, k0: int, k1: int, blk: _Block, ftc: bool,
     st: dict[str, FloatArray], out: dict[str, FloatArray],
 ) -> int:
     if engine == "numpy":
-        return _numpy_steps(S, k0, k1, fault_half, dist_half, noise, ref_x, ref_a, ftc, st, out)
+        return _numpy_steps(S, k0, k1, blk, ftc, st, out)
     from coopdiag.simulation._kernels import run_steps
 
     return int(
         run_steps(
-            k0, k1, S.N, S.dt, S.sensor_every, S.store_every, S.control_every,
-            S.A0, S.A1, S.B0, S.Bc, S.Bs, S.Dx, S.phi_i, S.phidot_i, fault_half, dist_half,
-            S.out_state, S.out_pos_axis, S.vel_out, noise,
+            k0, k1, blk.kb, blk.j0, S.N, S.dt, S.sensor_every, S.store_every,
+            S.control_every, S.gid,
+            S.A0, S.A1, S.B0, S.Bc, S.Bs, S.Dx, S.phi_i, S.phidot_i,
+            blk.fault_half, blk.dist_half,
+            S.out_state, S.out_pos_axis, S.vel_out, blk.noise,
             S.M, S.Ly, S.C, S.Py0, S.Py1, S.EB0, S.EBc, S.EBs, S.F0, S.F1, S.F2, S.Psi,
             S.sigma, S.phi_out, S.phidot_out,
-            ref_x, ref_a, S.gains.kp, S.gains.ki, S.gains.kd, ftc, S.u_max, S.feedback_y,
-            S.wrap_heading, S.lookahead,
+            blk.ref_x, blk.ref_a, S.gains.kp, S.gains.ki, S.gains.kd, ftc, S.u_max,
+            S.feedback_y, S.wrap_heading, S.lookahead,
             S.alpha,
             st["x"], st["z"], st["xi"], st["y"], st["integ"], st["uh"], st["resid"], st["odo"],
             st["fix"], st["odo_fix"],

@@ -1,0 +1,225 @@
+# mypy: allow-untyped-defs
+"""Compiled (numba) damped Gauss–Newton for large teams: matrix-free normal equations.
+
+The same damped Gauss–Newton / Levenberg–Marquardt iteration, constants, acceptance and
+stopping rules as ``LocalizationProblem._iterate`` (and its dense twin ``_gn_numba``) for
+the least-squares loss, but the damped normal equations
+``(H + lambda (diag H + eps)) delta = -g``, ``H = J^T W J``, are solved by the conjugate
+gradient method preconditioned with the 2x2 diagonal blocks of the matrix (block Jacobi),
+matrix-free: one product with the matrix costs one pass over the m range equations, so an
+iteration is O(m · CG iterations) in time and O(m + k) in memory. No factorization, no
+sparsity pattern, no (2k x 2k) matrix is formed.
+
+CG starts from 0 and stops when the preconditioned residual has dropped by ``cg_rtol``
+(relative to the gradient) or after ``cg_max_iter`` iterations (an inexact Newton step;
+the outer acceptance test keeps the cost decreasing either way). The batch is looped inside
+compiled code, one problem after the other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from coopdiag.cooperation._gn_numba import _cost, _residuals
+
+
+@njit(cache=True)
+def _matvec(v, u, w, ri0, ri1, diag_add, out):  # pragma: no cover
+    """out = (J^T W J + diag(diag_add)) v, matrix-free over the m equations."""
+    m = u.shape[0]
+    k = v.shape[0] // 2
+    for i in range(2 * k):
+        out[i] = diag_add[i] * v[i]
+    for s in range(m):
+        ws = w[s]
+        if ws == 0.0:
+            continue
+        a = ri0[s]
+        b = ri1[s]
+        t = 0.0
+        if a >= 0:
+            t += u[s, 0] * v[2 * a] + u[s, 1] * v[2 * a + 1]
+        if b >= 0:
+            t -= u[s, 0] * v[2 * b] + u[s, 1] * v[2 * b + 1]
+        t *= ws
+        if a >= 0:
+            out[2 * a] += u[s, 0] * t
+            out[2 * a + 1] += u[s, 1] * t
+        if b >= 0:
+            out[2 * b] -= u[s, 0] * t
+            out[2 * b + 1] -= u[s, 1] * t
+
+
+@njit(cache=True)
+def _pcg(g, u, w, ri0, ri1, diag_add, Minv, cg_rtol, cg_max_iter, x, rr, z, p, q):
+    """Solve A x = -g (A = H + diag(diag_add)) by block-Jacobi PCG from x = 0."""
+    n = g.shape[0]
+    k = n // 2
+    for i in range(n):
+        x[i] = 0.0
+        rr[i] = -g[i]
+    rz = 0.0
+    for i in range(k):
+        z[2 * i] = Minv[i, 0, 0] * rr[2 * i] + Minv[i, 0, 1] * rr[2 * i + 1]
+        z[2 * i + 1] = Minv[i, 1, 0] * rr[2 * i] + Minv[i, 1, 1] * rr[2 * i + 1]
+    for i in range(n):
+        p[i] = z[i]
+        rz += rr[i] * z[i]
+    rz0 = rz
+    if rz0 <= 0.0:
+        return 0
+    it = 0
+    while it < cg_max_iter:
+        _matvec(p, u, w, ri0, ri1, diag_add, q)
+        pq = 0.0
+        for i in range(n):
+            pq += p[i] * q[i]
+        if not pq > 0.0:
+            break
+        alpha = rz / pq
+        for i in range(n):
+            x[i] += alpha * p[i]
+            rr[i] -= alpha * q[i]
+        it += 1
+        for i in range(k):
+            z[2 * i] = Minv[i, 0, 0] * rr[2 * i] + Minv[i, 0, 1] * rr[2 * i + 1]
+            z[2 * i + 1] = Minv[i, 1, 0] * rr[2 * i] + Minv[i, 1, 1] * rr[2 * i + 1]
+        rz_new = 0.0
+        for i in range(n):
+            rz_new += rr[i] * z[i]
+        if rz_new <= cg_rtol * cg_rtol * rz0:
+            break
+        beta = rz_new / rz
+        rz = rz_new
+        for i in range(n):
+            p[i] = z[i] + beta * p[i]
+    return it
+
+
+@njit(cache=True)
+def iterate(
+    X, D, W, c, ri0, ri1, gn, max_iter, tol, squared, scale, lam_start_lm, lam_max, cost_rtol,
+    cg_rtol, cg_max_iter,
+):  # pragma: no cover
+    """Damped Gauss-Newton with PCG steps for every problem of the batch; X in place.
+
+    Returns
+    -------
+    X : ndarray (B, k, 2)
+    iters : ndarray of int64 (B,)
+        Gauss-Newton iterations.
+    conv : ndarray of bool (B,)
+    cg_iters : ndarray of int64 (B,)
+        Total conjugate-gradient iterations.
+    """
+    B = X.shape[0]
+    k = X.shape[1]
+    m = c.shape[0]
+    n = 2 * k
+    iters = np.zeros(B, dtype=np.int64)
+    cg_iters = np.zeros(B, dtype=np.int64)
+    conv = np.zeros(B, dtype=np.bool_)
+    tiny = 1e-12 * scale
+    gscale = 1e-15 * (scale**3 if squared else scale)
+    cs = scale**2 if squared else scale
+    cfloor = (1e-15 * cs) ** 2
+    r = np.empty(m)
+    u = np.empty((m, 2))
+    g = np.empty(n)
+    blk = np.empty((k, 2, 2))
+    Minv = np.empty((k, 2, 2))
+    diag_add = np.empty(n)
+    zero_add = np.zeros(n)
+    step = np.empty(n)
+    Hstep = np.empty(n)
+    rr = np.empty(n)
+    z = np.empty(n)
+    p = np.empty(n)
+    q = np.empty(n)
+    Xn = np.empty((k, 2))
+    for b in range(B):
+        Xb = X[b]
+        d = D[b]
+        w = W[b]
+        lam = 0.0 if gn else lam_start_lm
+        cost = _cost(Xb, c, ri0, ri1, d, w, squared)
+        for _ in range(max_iter):
+            _residuals(Xb, c, ri0, ri1, d, squared, tiny, r, u)
+            g[:] = 0.0
+            blk[:, :, :] = 0.0
+            for s in range(m):
+                ws = w[s]
+                if ws == 0.0:
+                    continue
+                ux = u[s, 0]
+                uy = u[s, 1]
+                for e in range(2):
+                    re = ri0[s] if e == 0 else ri1[s]
+                    if re < 0:
+                        continue
+                    se = 1.0 if e == 0 else -1.0
+                    g[2 * re] += ws * se * ux * r[s]
+                    g[2 * re + 1] += ws * se * uy * r[s]
+                    blk[re, 0, 0] += ws * ux * ux
+                    blk[re, 0, 1] += ws * ux * uy
+                    blk[re, 1, 1] += ws * uy * uy
+            dmax = 0.0
+            for i in range(k):
+                blk[i, 1, 0] = blk[i, 0, 1]
+                dmax = max(dmax, blk[i, 0, 0], blk[i, 1, 1])
+            floor = 1e-12 * dmax + 1e-300
+            for i in range(k):
+                for e in range(2):
+                    diag_add[2 * i + e] = lam * blk[i, e, e] + floor * (1.0 + lam)
+                a00 = blk[i, 0, 0] + diag_add[2 * i]
+                a11 = blk[i, 1, 1] + diag_add[2 * i + 1]
+                a01 = blk[i, 0, 1]
+                det = a00 * a11 - a01 * a01
+                Minv[i, 0, 0] = a11 / det
+                Minv[i, 1, 1] = a00 / det
+                Minv[i, 0, 1] = -a01 / det
+                Minv[i, 1, 0] = -a01 / det
+            cg_iters[b] += _pcg(g, u, w, ri0, ri1, diag_add, Minv, cg_rtol, cg_max_iter, step,
+                                rr, z, p, q)
+            _matvec(step, u, w, ri0, ri1, zero_add, Hstep)
+            pred = 0.0
+            for i in range(n):
+                pred += -g[i] * step[i] - 0.5 * step[i] * Hstep[i]
+            for i in range(k):
+                Xn[i, 0] = Xb[i, 0] + step[2 * i]
+                Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
+            cn = _cost(Xn, c, ri0, ri1, d, w, squared)
+            ca = cost
+            ok = cn <= ca * (1.0 + cost_rtol)
+            iters[b] += 1
+            if ok:
+                Xb[:, :] = Xn
+                ca = cn
+            if gn:
+                if ok:
+                    lam_new = 0.1 * lam if lam > 1e-9 else 0.0
+                else:
+                    lam_new = max(10.0 * lam, lam_start_lm)
+            else:
+                lam_new = max(0.1 * lam, 1e-12) if ok else 10.0 * lam
+            xnorm = 0.0
+            snorm = 0.0
+            gnorm = 0.0
+            for i in range(k):
+                xnorm = max(xnorm, abs(Xb[i, 0]), abs(Xb[i, 1]))
+            for i in range(n):
+                snorm = max(snorm, abs(step[i]))
+                gnorm = max(gnorm, abs(g[i]))
+            done = (ok and snorm <= tol * (1.0 + xnorm)) or gnorm <= gscale
+            done = done or ((not ok) and pred <= cost_rtol * ca + 1e-300 and lam < 1e3)
+            done = done or ca <= cfloor
+            cost = ca
+            lam = lam_new
+            if done:
+                conv[b] = True
+                break
+            if lam_new > lam_max:
+                break
+    return X, iters, conv, cg_iters
+
