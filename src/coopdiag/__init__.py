@@ -87,7 +87,7 @@ from coopdiag.observers import (
     step_rk4,
     uio_conditions,
 )
-from coopdiag.simulation import Scenario, SimulationResult, simulate
+from coopdiag.simulation import Scenario, SimulationResult, simulate, team_scenario
 
 __version__ = "0.1.0"
 
@@ -166,6 +166,7 @@ __all__ = [
     "settle_time",
     "simulate",
     "step_rk4",
+    "team_scenario",
     "threshold_from_nominal",
     "uio_conditions",
     "write_results",

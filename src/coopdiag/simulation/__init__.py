@@ -11,6 +11,7 @@ from coopdiag.simulation.engine import (
 from coopdiag.simulation.profiles import disturbance_signal, fault_profile, fault_signal
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario, format_validation_error
+from coopdiag.simulation.teams import team_layout, team_scenario
 from coopdiag.simulation.trajectories import reference_arrays
 
 __all__ = [
@@ -29,4 +30,6 @@ __all__ = [
     "pid_gains",
     "reference_arrays",
     "simulate",
+    "team_layout",
+    "team_scenario",
 ]
