@@ -347,3 +347,76 @@ def test_multilateration_start_places_robots_without_anchor_ranges() -> None:
     d = true_ranges(ANCHORS, X, pairs)
     prob = LocalizationProblem(ANCHORS, pairs)
     np.testing.assert_allclose(prob.initial_guess(d[None])[0], X, atol=1e-9)
+
+
+# ---------------------------------------------------------------------- iterative solver
+
+
+def _team(k: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A tiled team (beacons every 10 m, robots on 4 m circles), in-range pairs (12 m)."""
+    from coopdiag.cooperation import neighbor_pairs
+    from coopdiag.simulation.teams import team_layout
+
+    centers, phases, beacons = team_layout(k)
+    X = centers + 4.0 * np.column_stack([np.cos(phases), np.sin(phases)])
+    X = X + np.random.default_rng(seed).normal(0.0, 0.3, X.shape)
+    pairs = neighbor_pairs(np.vstack([beacons, X]), 12.0)
+    return beacons, X, pairs[pairs.max(axis=1) >= beacons.shape[0]]
+
+
+@pytest.mark.parametrize("method", ["gauss-newton", "levenberg-marquardt"])
+def test_iterative_solver_equals_exact_sparse_and_dense(method: str) -> None:
+    A, X, P = _team(30)
+    rng = np.random.default_rng(3)
+    D = true_ranges(A, X, P) + 0.05 * rng.standard_normal((3, P.shape[0]))
+    D[1, rng.choice(P.shape[0], 15, replace=False)] = np.nan  # dropouts in one problem
+    x0 = X + rng.normal(0.0, 0.2, X.shape)
+    kw = {"method": method, "covariance": False, "tol": 1e-12}
+    it = LocalizationProblem(A, P, 30, solver="iterative")
+    a = it.solve(D, x0, cg_rtol=1e-10, **kw)  # type: ignore[arg-type]
+    b = LocalizationProblem(A, P, 30, solver="sparse").solve(D, x0, **kw)  # type: ignore[arg-type]
+    c = LocalizationProblem(A, P, 30, solver="dense").solve(D, x0, **kw)  # type: ignore[arg-type]
+    assert a.solver == "iterative" and a.converged.all()
+    np.testing.assert_allclose(a.positions, b.positions, atol=1e-9)
+    np.testing.assert_allclose(a.positions, c.positions, atol=1e-9)
+    np.testing.assert_array_equal(a.unlocalizable, b.unlocalizable)
+    assert a.cg_iterations is not None and (a.cg_iterations >= a.iterations).all()
+    assert b.cg_iterations is None
+    assert it._dense_G.size == 0  # no (m, k) dense incidence for the large-team solvers
+
+
+def test_iterative_solver_from_the_default_start_and_huber_fallback() -> None:
+    A, X, P = _team(12, seed=1)
+    D = true_ranges(A, X, P)
+    res = localize(A, P, D, solver="iterative")  # multilateration start, two phases
+    np.testing.assert_allclose(res.positions, X, atol=1e-7)
+    rng = np.random.default_rng(2)
+    Dn = D + 0.05 * rng.standard_normal(D.shape)
+    Dn[5] += 3.0  # an outlier: Huber falls back to the exact sparse solve
+    h1 = localize(A, P, Dn, X, loss="huber", solver="iterative")
+    h2 = localize(A, P, Dn, X, loss="huber", solver="sparse")
+    np.testing.assert_allclose(h1.positions, h2.positions, atol=1e-9)
+
+
+def test_iterative_solver_rmse_at_the_crlb_by_monte_carlo() -> None:
+    A, X, P = _team(40, seed=2)
+    rng = np.random.default_rng(11)
+    sigma, n = 0.05, 150
+    D = true_ranges(A, X, P) + sigma * rng.standard_normal((n, P.shape[0]))
+    res = LocalizationProblem(A, P, 40, solver="iterative").solve(
+        D, X, two_phase=False, covariance=False, tol=1e-6, cg_rtol=1e-4)
+    assert res.converged.all()
+    rmse = np.sqrt(np.mean(np.sum((res.positions - X) ** 2, axis=-1)))
+    bound = np.sqrt(np.mean(crlb(A, X, P, sigma) ** 2))
+    assert rmse == pytest.approx(bound, rel=0.05)  # 6000 robot samples: spread ~ 1 %
+
+
+def test_iterative_solver_options_are_checked() -> None:
+    A, X, P = _team(5)
+    prob = LocalizationProblem(A, P, 5, solver="iterative")
+    D = true_ranges(A, X, P)
+    for bad in ({"cg_rtol": 0.0}, {"cg_rtol": 1.5}, {"cg_max_iter": 0}):
+        with pytest.raises(DimensionError, match="cg_"):
+            prob.solve(D, X, **bad)  # type: ignore[arg-type]
+    with pytest.raises(DimensionError, match="iterative"):
+        LocalizationProblem(A, P, 5, solver="cholesky")  # type: ignore[arg-type]

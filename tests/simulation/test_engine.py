@@ -188,3 +188,113 @@ def test_bad_arguments(paper):
         simulate(paper, engine="fortran")  # type: ignore[arg-type]
     with pytest.raises(CoopdiagError, match="seed"):
         simulate(paper, seed=-1)
+
+
+# ---------------------------------------------------------------------- large teams
+
+
+@pytest.fixture(scope="module")
+def team100():
+    from coopdiag.simulation import team_scenario
+
+    s = team_scenario(100, duration=2.0, store_every=1)
+    return s, simulate(s)
+
+
+def test_large_team_ranges_sparse_pairs_and_localizes(team100):
+    from coopdiag.cooperation import crlb, neighbor_pairs
+
+    s, r = team100
+    R, a = 100, len(s.beacons)
+    m = r.pairs.shape[0]
+    assert m <= 30 * R < R * (R - 1) // 2 + a * R  # candidate pairs grow like R, not R^2
+    assert r.ranges.shape == (r.fix_time.size, m)
+    assert r.fix_converged.all() and not r.notes
+    # every pair in range at a fix is a candidate, and the others were not measured
+    cand = {tuple(p) for p in r.pairs.tolist()}
+    for k in (0, r.fix_time.size - 1):
+        nodes = np.vstack([r.beacons, r.fix_true[k]])
+        inr = neighbor_pairs(nodes, s.communication.range)
+        inr = inr[inr.max(axis=1) >= a]
+        assert {tuple(p) for p in inr.tolist()} <= cand
+        measured = {tuple(p) for p in r.pairs[np.isfinite(r.ranges[k])].tolist()}
+        assert measured == {tuple(p) for p in inr.tolist()}
+    # snapshot errors of the iterative solver at the Cramer-Rao bound of the measured pairs
+    err2, bound2 = [], []
+    for k in range(r.fix_time.size):
+        ok = np.isfinite(r.ranges[k])
+        P = r.pairs[ok]
+        sig = np.full(P.shape[0], s.ranging.sigma / np.sqrt(2.0))  # two-way averaged
+        bound2.append(crlb(r.beacons, r.fix_true[k], P, sig) ** 2)
+        err2.append(np.sum((r.fix_position[k] - r.fix_true[k]) ** 2, axis=1))
+    ratio = np.sqrt(np.mean(err2) / np.mean(bound2))
+    assert 0.85 < ratio < 1.15  # 2100 robot-fixes: sampling spread ~ 2 %
+
+
+def test_large_team_numba_and_numpy_paths_agree():
+    from coopdiag.simulation import team_scenario
+
+    s = team_scenario(40, duration=0.3, store_every=1,
+                      overrides={"disturbance.noise_std": 0.3, "communication.latency": 0.02})
+    a = simulate(s, engine="numba")
+    b = simulate(s, engine="numpy")
+    for name in ("state", "estimate", "output", "input", "fault_estimate", "residual",
+                 "fix_position"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.nanmax(np.abs(x - y)) <= 1e-9 * max(1.0, float(np.nanmax(np.abs(y)))), name
+
+
+def test_inputs_in_blocks_give_the_same_run(paper, monkeypatch):
+    # without sensor and disturbance noise nothing but the ranges is drawn, so one block
+    # for the whole run and one block per ranging interval must give the same numbers
+    import coopdiag.simulation.engine as eng
+
+    s = short(paper, 1.0, 0.45, **{"sensors.phi_std": 0.0, "sensors.velocity_std": 0.0,
+                                   "sensors.phidot_std": 0.0, "simulation.store_every": 3})
+    one = simulate(s)
+    monkeypatch.setattr(eng, "BLOCK_VALUES", 1)
+    many = simulate(s)
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
+    assert many.fault[many.time >= 0.45, 0, 0].min() == 5.0
+
+
+def test_disturbance_blocks_continue_the_noise(paper):
+    import coopdiag.simulation.engine as eng
+    from coopdiag.simulation import disturbance_signal
+
+    cfg = paper.disturbance.model_copy(update={"noise_std": 0.4, "noise_bandwidth": 2.0})
+    t = np.arange(41) * 0.005
+    whole = disturbance_signal(cfg, 3, 2, t, np.random.default_rng(5))
+    np.testing.assert_array_equal(
+        eng._disturbance_block(cfg, 3, 2, t, np.random.default_rng(5), {}), whole)
+    # blocks share their boundary sample and draw the rest in order: the same series
+    rng, carry = np.random.default_rng(5), {}
+    parts = [eng._disturbance_block(cfg, 3, 2, t[i:j], rng, carry)
+             for i, j in ((0, 11), (10, 30), (29, 41))]
+    np.testing.assert_allclose(np.concatenate([parts[0], parts[1][1:], parts[2][1:]]), whole,
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_ranges_of_robot_zero_only_beyond_the_store_budget(monkeypatch):
+    import coopdiag.simulation.engine as eng
+    from coopdiag.simulation import team_scenario
+
+    s = team_scenario(9, duration=0.5)
+    full = simulate(s)
+    monkeypatch.setattr(eng, "RANGES_STORE_MAX", 10)
+    small = simulate(s)
+    a = len(s.beacons)
+    keep = (full.pairs == a).any(axis=1)
+    np.testing.assert_array_equal(small.pairs, full.pairs[keep])
+    np.testing.assert_array_equal(small.ranges, full.ranges[:, keep])
+    np.testing.assert_array_equal(small.state, full.state)
+    assert any("robot 0's" in n for n in small.notes)
+
+
+def test_robot_outside_its_neighbourhood_is_noted(paper, monkeypatch):
+    import coopdiag.simulation.engine as eng
+
+    monkeypatch.setattr(eng, "PAIR_MARGIN", -0.5)  # every robot is "outside" its disk
+    r = simulate(short(paper, 0.5))
+    assert sum("candidate range partners" in n for n in r.notes) == 3
