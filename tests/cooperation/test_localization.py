@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
@@ -64,8 +64,7 @@ robot_xy = st.tuples(st.floats(0.5, 9.5), st.floats(0.5, 7.5))
 def test_random_geometries_noise_free_from_ones(pts: list[tuple[float, float]]) -> None:
     X = np.array(pts)
     sep = np.linalg.norm(X[:, None] - X[None], axis=-1) + np.eye(3) * 10
-    if sep.min() < 0.2:  # coincident robots: ranges do not tell them apart
-        return
+    assume(sep.min() >= 0.2)  # coincident robots: ranges do not tell them apart
     d = true_ranges(ANCHORS, X, PAIRS)
     res = localize(ANCHORS, PAIRS, d, np.ones((3, 2)))
     np.testing.assert_allclose(res.positions, X, atol=1e-8)
@@ -420,3 +419,16 @@ def test_iterative_solver_options_are_checked() -> None:
             prob.solve(D, X, **bad)  # type: ignore[arg-type]
     with pytest.raises(DimensionError, match="iterative"):
         LocalizationProblem(A, P, 5, solver="cholesky")  # type: ignore[arg-type]
+
+
+def test_iterative_and_sparse_flag_a_robot_with_parallel_ranges() -> None:
+    # robot 1 sits on the line through its only partners (beacon 0 and robot 0): both of
+    # its range directions are parallel, its 2x2 block of H is singular
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    X = np.array([[4.0, 4.0], [8.0, 8.0]])
+    P = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [3, 4]])
+    D = true_ranges(A, X, P)
+    for solver in ("iterative", "sparse", "dense"):
+        res = localize(A, P, D, X, solver=solver)  # type: ignore[arg-type]
+        np.testing.assert_array_equal(res.unlocalizable, [False, True], err_msg=solver)
+        assert np.isnan(res.positions[1]).all() and not res.converged

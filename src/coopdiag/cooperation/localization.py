@@ -52,7 +52,9 @@ iteration and rules but solves its normal equations matrix-free by the conjugate
 method preconditioned with the robots' 2x2 diagonal blocks (block Jacobi), compiled with
 numba (``_gn_sparse``): a product with ``H`` is one pass over the equations, so one
 iteration costs O(m) per CG iteration and the memory is O(m + k) — no factorization, no
-``(2k x 2k)`` matrix. CG stops at a relative preconditioned residual ``cg_rtol`` (default
+``(2k x 2k)`` matrix (and no eigendecomposition: of the rank tests only the local one,
+a robot whose measured range directions are all parallel, flags robots, as on the sparse
+path). CG stops at a relative preconditioned residual ``cg_rtol`` (default
 1e-8: the steps are those of the exact solve to ~1e-8) or after ``cg_max_iter``
 iterations. With a beacon grid every robot is anchored nearby, the preconditioned matrix
 is well conditioned and CG needs a few tens of iterations whatever the team size (the
@@ -63,8 +65,10 @@ the exact sparse solve.
 **Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
 (fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
 path — has a component in the numerical null space of ``H`` at the solution (eigenvalue
-below ``NULL_RTOL * max eigenvalue``) is flagged in ``unlocalizable`` (a ``(..., k)`` bool
-mask): its position and covariance rows are NaN and its problem's ``converged`` is False.
+below ``NULL_RTOL * max eigenvalue``) or — sparse and iterative paths, a local test only —
+a singular own 2x2 block of ``H`` (all its measured range directions parallel) is flagged
+in ``unlocalizable`` (a ``(..., k)`` bool mask): its position and covariance rows are
+NaN and its problem's ``converged`` is False.
 ``ambiguous`` (``(..., k)`` bool) marks robots with exactly 2 distinct measured partners:
 the mirror image across the line through the partners fits the same ranges. (The complete
 global-uniqueness test is :func:`coopdiag.localizability`.)
@@ -661,8 +665,12 @@ class LocalizationProblem:
             if want_cov:
                 inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
                 cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
-        elif want_cov:
-            cov = self._sparse_covariance(u, W, unloc)
+        else:
+            # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
+            # block of H (measured range directions all parallel: undetermined)
+            unloc |= self._flat_blocks(u, W)
+            if want_cov:
+                cov = self._sparse_covariance(u, W, unloc)
 
         any_unloc = unloc.any()
         if any_unloc:
@@ -686,6 +694,27 @@ class LocalizationProblem:
         )
 
     # ------------------------------------------------------------------ internals
+
+    def _flat_blocks(self, u: FloatArray, W: FloatArray) -> BoolArray:
+        """Robots whose 2x2 diagonal block of ``H = J^T W J`` is singular, (B, k).
+
+        ``lambda_min <= NULL_RTOL * lambda_max`` of ``sum_s w_s u_s u_s^T`` over the robot's
+        equations (``lambda_min = det / lambda_max``). A necessary condition of
+        localizability only (the dense path's null-space test is complete).
+        """
+        B = u.shape[0]
+        k = self.n_robots
+        acc = np.zeros((3, B * k))
+        boff = (np.arange(B) * k)[:, None]
+        for rows, cols in ((self._idx["r0"], self._idx["c0"]), (self._idx["r1"], self._idx["c1"])):
+            ux, uy, w = u[:, rows, 0], u[:, rows, 1], W[:, rows]
+            flat = (boff + cols[None, :]).ravel()
+            for e, val in enumerate((w * ux * ux, w * ux * uy, w * uy * uy)):
+                acc[e] += np.bincount(flat, weights=val.ravel(), minlength=B * k)
+        hxx, hxy, hyy = acc.reshape(3, B, k)
+        lam_max = 0.5 * (hxx + hyy) + np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
+        det = hxx * hyy - hxy * hxy
+        return np.asarray(det <= NULL_RTOL * lam_max * lam_max, dtype=bool)
 
     def _degrees(self, measured: BoolArray) -> NDArray[np.int_]:
         """Distinct measured partners per robot, (B, k)."""

@@ -8,6 +8,12 @@ controller, storage, then one RK4 step of the plant (LPV form of model (11), whi
 the nonlinear right-hand side exactly) and one RK4 step of the observers (16), (21)-(22)
 with the measurement and the input held. The equations are those of
 :mod:`coopdiag.simulation.engine` (pure numpy reference path), written out as loops.
+
+Per robot-step cost ~2.3 µs (``benchmarks/bench_engine.py``): the matrices are indexed per
+robot *model* (``gid``), the observer's scheduled matrices ``F(phi)``, ``E B(phi)``,
+``P_y(phi_dot)`` are formed once per step (the measurement is held over the RK4 stages),
+and no array is allocated per robot or step. Compiled without ``fastmath`` and without
+``parallel`` so that a run is bit-for-bit reproducible (sums in a fixed order).
 """
 
 from __future__ import annotations

@@ -30,9 +30,38 @@ reference: numpy vectorized over robots, the models' nonlinear ``f`` and the obs
 ``observer_rhs``). The one-time observer design (LMIs) is cached per (model, C, observer
 parameters) within a process (:func:`clear_design_cache`).
 
-Randomness: one ``numpy.random.Generator`` from the seed, drawn in a fixed order
-(disturbance noise, sensor noise, then every ranging instant in time order), so a scenario
-and a seed give a bit-identical run.
+Randomness: one ``numpy.random.Generator`` from the seed, drawn in a fixed order: for each
+block of inputs (below) its disturbance noise then its sensor noise, then the ranging
+instants of the block in time order; a pair out of range or sight draws nothing. A scenario
+and a seed give a bit-identical run. (A small team's run is one block: disturbance noise,
+sensor noise, then every ranging instant.)
+
+Large teams (nothing O(R^2), in set-up or per step):
+
+* **Range pairs.** Each robot's reference path (and start) fits in a disk (a circle's own;
+  a polyline's bounding disk); with :data:`PAIR_MARGIN` for tracking errors, the candidate
+  pairs are the beacon-robot and robot-robot pairs whose disks can come within the
+  communication range, found with k-d trees. At each ranging instant only the candidates
+  in range (and sight) range. Where every pair is a candidate (the paper's team) this is
+  every pair, in the same order. A robot that leaves its disk by more than the margin is
+  reported in the notes (nodes beyond its neighbourhood do not range with it).
+* **Localization.** Up to :data:`ITERATIVE_ABOVE` (8) robots: the dense batched solver
+  (with its complete null-space test), first fix from ``x0 = ones`` (the paper's), then
+  warm-started. Above: the matrix-free
+  iterative solver (``LocalizationProblem(solver="iterative")``: Gauss–Newton, normal
+  equations by block-Jacobi preconditioned conjugate gradients, O(m) per CG iteration),
+  warm-started from the previous fix (the first from the known initial poses), one phase,
+  tolerances :data:`ITERATIVE_TOL`, :data:`ITERATIVE_CG_RTOL`.
+* **Memory.** References, faults, disturbances and sensor noise are generated in blocks of
+  about :data:`BLOCK_VALUES` values per array (a small team: the whole run). Stored are the
+  series every ``simulation.store_every`` steps (``(T, R, n)`` arrays, ``T = N /
+  store_every + 1``), the fixes ``(K, R, 2)``, and the ranges ``(K, m)`` while
+  ``K m <= RANGES_STORE_MAX``; beyond, ``SimulationResult.ranges``/``pairs`` hold robot 0's
+  pairs only (a note says so). A 1000-robot, 100 s run with ``store_every = 10`` peaks at
+  ~0.75 GB resident (docs/paper-notes.md, S12).
+* **Kernel.** One compiled loop, robots inside; matrices stored once per robot model (a
+  one-model team reads one set from cache), workspaces allocated once per call; no
+  ``fastmath`` and no ``parallel`` (the run is bit-for-bit reproducible).
 """
 
 from __future__ import annotations
@@ -368,12 +397,17 @@ RANGES_STORE_MAX = 2_000_000
 #: The inputs (references, faults, disturbances, sensor noise) are generated in blocks of
 #: about this many values per (steps, robots, 6) array, not for the whole run at once.
 BLOCK_VALUES = 1 << 20
-#: Large teams (more than ``DENSE_MAX_ROBOTS`` robots): Gauss–Newton step tolerance
+#: Large teams (more than :data:`ITERATIVE_ABOVE` robots): Gauss–Newton step tolerance
 #: (relative to ``1 + ||x||_inf``) and conjugate-gradient tolerance of the iterative
 #: localization solver. Measured on a 1000-robot team (docs/paper-notes.md, L8): the fixes
 #: differ from the exact centralized solution by < 1e-6 m (the CRLB is ~0.02 m).
 ITERATIVE_TOL = 1e-6
 ITERATIVE_CG_RTOL = 1e-4
+#: Teams of more robots than this use the iterative localization solver. It is faster from
+#: ~5 robots on (0.31 against 0.41 ms per fix at 10 robots, 0.36 against 1.25 at 30) and
+#: has no (2k x 2k) eigendecomposition, whose multithreaded LAPACK call was measured at
+#: 4.4 ms per fix for 20 robots when the two cores were shared with other work.
+ITERATIVE_ABOVE = 8
 
 
 @dataclass
@@ -773,7 +807,7 @@ def _run(
     centers, radii = _reach_disks(scn, x[:, :2])
     reach = radii + PAIR_MARGIN
     pairs = _range_pairs(beacons, centers, reach, scn.communication.range)
-    iterative = R > coop.DENSE_MAX_ROBOTS
+    iterative = R > ITERATIVE_ABOVE
     problem = coop.LocalizationProblem(beacons, pairs, R,
                                        solver="iterative" if iterative else "auto")
     rcfg = scn.ranging
