@@ -5,7 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import coopdiag as cd
@@ -196,8 +196,7 @@ def test_pbh_agrees_with_the_construction(seed: int, n: int, data: st.DataObject
     A, _, C, _, A22 = _known_system(seed, n, r, 2, 1)
     ev = np.linalg.eigvals(A)
     gaps = np.abs(ev[:, None] - ev[None, :]) + np.eye(n)
-    if np.min(gaps) < 1e-3:  # near-repeated eigenvalues: grouping would merge them
-        return
+    assume(np.min(gaps) >= 1e-3)  # near-repeated eigenvalues: grouping would merge them
     _assert_same_multiset(cd.pbh_unobservable_modes(A, C), np.linalg.eigvals(A22), 1e-7)
 
 

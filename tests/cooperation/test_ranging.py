@@ -72,6 +72,27 @@ def test_nlos_tail_and_dropouts() -> None:
     assert np.isnan(d2).mean() == pytest.approx(0.01, abs=0.003)
 
 
+def test_two_way_with_one_direction_lost_keeps_the_value() -> None:
+    """Noise-free two-way ranging with dropouts: a pair that lost one direction reports the
+    other one, so every finite range is the true range plus the bias (not half of it)."""
+    rng = np.random.default_rng(6)
+    batch = np.broadcast_to(NODES, (4000, 6, 2))
+    p = paper_pairs()
+    cfg = RangingConfig(sigma=0.0, bias=0.1, dropout=0.3, two_way_anchors=True)
+    d = measure_ranges(batch, p, cfg, rng, n_anchors=3)
+    truth = np.linalg.norm(NODES[p[:, 0]] - NODES[p[:, 1]], axis=1) + 0.1
+    ok = np.isfinite(d)
+    # lost only when both directions are (0.09); one direction lost in 2 * 0.3 * 0.7 = 42 %
+    assert (~ok).mean() == pytest.approx(0.09, abs=0.01)
+    np.testing.assert_allclose(d[ok], np.broadcast_to(truth, d.shape)[ok], rtol=0, atol=1e-12)
+    # the same with beacons passive: only robot-robot pairs are two-way
+    d1 = measure_ranges(batch, p, RangingConfig(sigma=0.0, dropout=0.3), rng, n_anchors=3)
+    ok1 = np.isfinite(d1)
+    assert (~ok1[:, :3]).mean() == pytest.approx(0.09, abs=0.01)
+    assert (~ok1[:, 3:]).mean() == pytest.approx(0.3, abs=0.02)
+    np.testing.assert_allclose(d1[ok1], np.broadcast_to(truth - 0.1, d1.shape)[ok1], atol=1e-12)
+
+
 def test_generator_as_third_argument_and_overrides() -> None:
     d = measure_ranges(NODES, paper_pairs(), np.random.default_rng(3), sigma=0.0)
     assert np.all(np.isfinite(d))

@@ -58,3 +58,102 @@ def test_settle_time_and_identify():
     assert settle_time(T, est2, target, 2.0, 10.0, 0.05, 5.0) is None
     assert identify(T, np.where(T < 10, 4.0, 0.0), 5.0, 10.0) == pytest.approx(4.0)
     assert identify(T, np.ones(T.size), 20.0, 30.0) is None
+
+
+def test_alarm_at_fault_onset_is_not_a_false_alarm():
+    # the episode starts exactly at the onset (s <= t0, not s < t0) ...
+    al = _alarm(5.0, 5.5)
+    assert count_false_alarms(T, al, [(5.0, 6.0)]) == 0
+    # ... and exactly at end + recovery (t0 <= e + recovery)
+    assert count_false_alarms(T, _alarm(7.0), [(5.0, 6.0)], recovery=1.0) == 0
+    # one sample earlier or later is outside
+    assert count_false_alarms(T, _alarm(4.5), [(5.0, 6.0)]) == 1
+    assert count_false_alarms(T, _alarm(7.5), [(5.0, 6.0)], recovery=1.0) == 1
+
+
+def test_count_false_alarms_rejects_bad_recovery_and_windows():
+    al = _alarm(1.0)
+    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+        count_false_alarms(T, al, [(5.0, 6.0)], recovery=-1.0)
+    with pytest.raises(DimensionError, match="recovery"):
+        count_false_alarms(T, al, [(5.0, 6.0)], recovery=float("nan"))
+    with pytest.raises(DimensionError, match="start: expected a finite number"):
+        count_false_alarms(T, al, [(float("nan"), 6.0)])
+    with pytest.raises(DimensionError, match="end >= start"):
+        count_false_alarms(T, al, [(6.0, 5.0)])
+    with pytest.raises(DimensionError, match="leading time axis"):
+        count_false_alarms(T, al[:-1], [(5.0, 6.0)])
+
+
+def test_detection_time_rejects_bad_window():
+    al = _alarm(6.0)
+    with pytest.raises(DimensionError, match="start: expected a finite number"):
+        detection_time(T, al, float("nan"), 10.0)
+    with pytest.raises(DimensionError, match="end: expected a finite number"):
+        detection_time(T, al, 5.0, float("inf"))
+    with pytest.raises(DimensionError, match="end >= start"):
+        detection_time(T, al, 7.0, 5.0)
+    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+        detection_time(T, al, 5.0, 10.0, recovery=-0.5)
+    with pytest.raises(DimensionError, match="leading time axis"):
+        detection_time(T, al[:3], 5.0, 10.0)
+    t_bad = T.copy()
+    t_bad[3] = np.nan
+    with pytest.raises(DimensionError, match="time: expected finite values"):
+        detection_time(t_bad, al, 5.0, 10.0)
+
+
+def test_isolate_rejects_nan_estimate_and_bad_window():
+    f = np.full((T.size, 3), np.nan)
+    # all-NaN: argmax of NaN scores would be actuator 0
+    with pytest.raises(DimensionError, match="fault_estimate in the isolation window"):
+        isolate(T, f, 5.0, 1.0)
+    g = np.zeros((T.size, 3))
+    g[T >= 5, 2] = 1.0
+    g[T == 5.5, 1] = np.nan  # one NaN inside the window is enough
+    with pytest.raises(DimensionError, match="non-finite"):
+        isolate(T, g, 5.0, 1.0, "peak_abs")
+    g[T == 5.5, 1] = 0.0
+    g[T == 9.0, 0] = np.nan  # outside the window: ignored
+    assert isolate(T, g, 5.0, 1.0) == 2
+    for w in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(DimensionError, match="window: expected a finite number > 0"):
+            isolate(T, g, 5.0, w)
+    with pytest.raises(DimensionError, match="t_detect"):
+        isolate(T, g, float("nan"), 1.0)
+    with pytest.raises(DimensionError, match="rule"):
+        isolate(T, g, 5.0, 1.0, "median")  # type: ignore[arg-type]
+    with pytest.raises(DimensionError, match=r"shape \(T, r\)"):
+        isolate(T, g[:, 0], 5.0, 1.0)
+
+
+def test_settle_time_rejects_bad_tolerance_and_nan():
+    target = np.where(T >= 2, 5.0, 0.0)
+    est = target.copy()
+    with pytest.raises(DimensionError, match="tolerance: expected a finite number >= 0"):
+        settle_time(T, est, target, 2.0, 10.0, -0.05, 5.0)
+    with pytest.raises(DimensionError, match="tolerance"):
+        settle_time(T, est, target, 2.0, 10.0, float("nan"), 5.0)
+    with pytest.raises(DimensionError, match="scale"):
+        settle_time(T, est, target, 2.0, 10.0, 0.05, float("nan"))
+    with pytest.raises(DimensionError, match="end >= start"):
+        settle_time(T, est, target, 10.0, 2.0, 0.05, 5.0)
+    est[T == 4.0] = np.nan  # a NaN is not "outside the band": it is bad data
+    with pytest.raises(DimensionError, match="estimate in the fault window"):
+        settle_time(T, est, target, 2.0, 10.0, 0.05, 5.0)
+    with pytest.raises(DimensionError, match="target"):
+        settle_time(T, target, est, 2.0, 10.0, 0.05, 5.0)
+    # a zero tolerance is legitimate: exact tracking settles at once
+    assert settle_time(T, target, target, 2.0, 10.0, 0.0, 5.0) == 0.0
+
+
+def test_identify_rejects_nan_instead_of_returning_nan():
+    e = np.where(T < 10, 4.0, 0.0)
+    e[T == 6.0] = np.nan
+    with pytest.raises(DimensionError, match="estimate in the identification window"):
+        identify(T, e, 5.0, 10.0)
+    assert identify(T, e, 7.0, 10.0) == pytest.approx(4.0)  # NaN outside the window
+    with pytest.raises(DimensionError, match="t_from"):
+        identify(T, e, float("nan"), 10.0)
+    with pytest.raises(DimensionError, match="leading time axis"):
+        identify(T, e[:-2], 5.0, 10.0)

@@ -5,7 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from coopdiag.diagnosis.metrics import METRIC_KEYS, FaultWindow, compute_metrics
+from coopdiag.diagnosis.metrics import (
+    METRIC_KEYS,
+    FaultWindow,
+    compute_metrics,
+    fault_free_mask,
+)
 from coopdiag.errors import DimensionError
 
 DT = 0.1
@@ -23,6 +28,9 @@ def _series():
     # robot 0: estimate off by 0.03 m in x everywhere, 0.5 m during the fault (10..15 s)
     xh[:, 0, 0] = 0.03
     xh[(t >= 10) & (t <= 15), 0, 0] = 0.5
+    # ... 0.3 m and a 0.2 fault-estimate blip in the recovery window (15, 17]: excluded
+    xh[t == 16.0, 0, 0] = 0.3
+    xh[t == 17.0, 0, 0] = 0.25  # the window's closed end
     # robot 1: estimate off by 0.02 m in y, one 0.2 m glitch during start-up (ignored)
     xh[:, 1, 1] = 0.02
     xh[t == 1.0, 1, 1] = 0.2
@@ -35,6 +43,7 @@ def _series():
     fh[win, 0, 2] = np.where(t[win] >= 11.0, 4.0, 1.0)  # settles at 11 s
     fh[win, 0, 0] = 0.5
     fh[:, 1, 1] = 0.01  # nominal estimate noise on robot 1
+    fh[t == 16.5, 0, 1] = 0.2  # recovery window of robot 0: excluded from the nominal max
     alarm[(t >= 10.2) & (t <= 12.0), 0] = True
     alarm[(t >= 3.0) & (t <= 3.2), 1] = True  # a false alarm on robot 1
     K = 5
@@ -44,6 +53,7 @@ def _series():
     fp[:, 1, 1] = [0.3, 0.0, 0.0, 0.0, 0.0]
     fc = np.ones((K, R), dtype=bool)
     fc[0, 1] = False  # the 0.3 m fix did not converge: excluded
+    fp[2, 1] = np.nan  # a fix flagged converged but NaN: excluded too
     return dict(time=t, state=x, estimate=xh, reference=ref, fault=f, fault_estimate=fh,
                 alarm=alarm, fix_position=fp, fix_true=ft, fix_converged=fc)
 
@@ -72,7 +82,47 @@ def test_metrics_values():
     assert m["localization_max_error_m"] == pytest.approx(0.1)
     assert m["tracking_error_max_m"] == pytest.approx(0.4)
     assert per["fault_detected"] == [True, False]
-    json.dumps(m)  # JSON-ready
+    json.dumps(m, allow_nan=False)  # JSON-ready: no NaN anywhere
+
+
+def test_recovery_window_is_what_excludes_the_blips():
+    s = _series()
+    w = FaultWindow(robot=0, actuator=2, start=10.0, end=15.0, magnitude=4.0)
+    # recovery 0.9 s: the 0.3 m error at 16 s and the 0.2 blip at 16.5 s are fault-free
+    m = compute_metrics(**s, faults=[w], startup=5.0, recovery_time=0.9)
+    assert m["per_robot"]["position_estimate_max_error_m"][0] == pytest.approx(0.3)
+    assert m["per_robot"]["nominal_fault_estimate_max"][0] == pytest.approx(0.2)
+    # recovery 1.6 s: only the 0.25 m error at 17 s is back in
+    m = compute_metrics(**s, faults=[w], startup=5.0, recovery_time=1.6)
+    assert m["per_robot"]["position_estimate_max_error_m"][0] == pytest.approx(0.25)
+    assert m["per_robot"]["nominal_fault_estimate_max"][0] == pytest.approx(0.0)
+
+
+def test_fault_free_mask_against_hand_mask():
+    t = np.round(np.arange(0, 10.001, 0.5), 10)  # 0, 0.5, ..., 10
+    wins = [FaultWindow(0, 0, 3.0, 4.0, 1.0), FaultWindow(0, 1, 7.0, 7.5, 1.0)]
+    got = fault_free_mask(t, wins, startup=1.0, recovery=1.5)
+    # excluded: t < 1 (start-up), [3, 4 + 1.5] and [7, 7.5 + 1.5], both ends closed
+    free = [1.0, 1.5, 2.0, 2.5, 6.0, 6.5, 9.5, 10.0]
+    np.testing.assert_array_equal(got, np.isin(t, free))
+    no_rec = fault_free_mask(t, wins, startup=1.0, recovery=0.0)
+    free0 = [1.0, 1.5, 2.0, 2.5, 4.5, 5.0, 5.5, 6.0, 6.5, 8.0, 8.5, 9.0, 9.5, 10.0]
+    np.testing.assert_array_equal(no_rec, np.isin(t, free0))
+    np.testing.assert_array_equal(fault_free_mask(t, [], 0.0, 2.0), np.ones(t.size, bool))
+    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+        fault_free_mask(t, wins, 1.0, -1.0)
+    with pytest.raises(DimensionError, match="startup"):
+        fault_free_mask(t, wins, float("nan"), 1.0)
+    with pytest.raises(DimensionError, match=r"time: expected shape \(T,\)"):
+        fault_free_mask(t[:, None], wins, 1.0, 1.0)
+
+
+def test_nan_fault_estimate_raises_instead_of_a_silent_metric():
+    s = _series()
+    w = FaultWindow(robot=0, actuator=2, start=10.0, end=15.0, magnitude=4.0)
+    s["fault_estimate"][:, 0, :] = np.nan
+    with pytest.raises(DimensionError, match="non-finite"):
+        compute_metrics(**s, faults=[w])
 
 
 def test_no_fault_gives_null_fault_keys():

@@ -67,3 +67,46 @@ def test_persistence_per_robot_threshold():
     np.testing.assert_array_equal(al, [[0, 0], [1, 0], [1, 1]])
     with pytest.raises(DimensionError, match="broadcast"):
         persistent_alarm(r, np.ones(3), 0.01, 0.0)
+
+
+def test_filter_residual_rejects_non_finite_input():
+    raw = np.ones(10)
+    raw[4] = np.nan
+    with pytest.raises(DimensionError, match=r"raw: expected finite values.*index \(4,\)"):
+        filter_residual(raw, 0.01, 0.1)
+    raw[4] = np.inf
+    with pytest.raises(DimensionError, match="raw: expected finite values"):
+        filter_residual(raw, 0.01, 0.1)
+    with pytest.raises(DimensionError, match="scalar"):
+        filter_residual(1.0, 0.01, 0.1)
+    with pytest.raises(DimensionError, match="time_constant"):
+        filter_residual(np.ones(3), 0.01, -1.0)
+
+
+def test_residual_exactly_at_threshold_does_not_alarm():
+    # the alarm condition is strict, r > threshold: a tie is not an exceedance
+    r = np.array([1.0, 1.0, 1.0, np.nextafter(1.0, 2.0)])
+    np.testing.assert_array_equal(persistent_alarm(r, 1.0, 0.01, 0.0), [0, 0, 0, 1])
+    np.testing.assert_array_equal(persistent_alarm(r, 1.0, 0.01, 0.01), [0, 0, 0, 0])
+    np.testing.assert_array_equal(
+        persistent_alarm(np.full((3, 2), 0.5), np.array([0.5, 0.4]), 0.01, 0.0),
+        [[0, 1], [0, 1], [0, 1]],
+    )
+
+
+def test_persistent_alarm_rejects_nan_residual_and_threshold():
+    r = np.array([0.0, 2.0, 2.0, 2.0])
+    with pytest.raises(DimensionError, match=r"threshold: expected numbers.*NaN"):
+        persistent_alarm(r, float("nan"), 0.01, 0.0)
+    with pytest.raises(DimensionError, match="threshold"):
+        persistent_alarm(r[:, None] * np.ones(2), np.array([1.0, np.nan]), 0.01, 0.0)
+    r_nan = r.copy()
+    r_nan[2] = np.nan
+    with pytest.raises(DimensionError, match="residual: expected finite values"):
+        persistent_alarm(r_nan, 1.0, 0.01, 0.01)
+    with pytest.raises(DimensionError, match="persistence"):
+        persistent_alarm(r, 1.0, 0.01, -0.1)
+    with pytest.raises(DimensionError, match="dt"):
+        persistent_alarm(r, 1.0, 0.0, 0.1)
+    # +inf disables the alarm (documented), it is not an error
+    assert not persistent_alarm(r, np.inf, 0.01, 0.0).any()

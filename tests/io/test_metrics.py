@@ -115,6 +115,6 @@ def test_write_and_read_back(tmp_path: Path) -> None:
     p = write_metrics(m, tmp_path / "metrics.json")
     back = read_metrics(p)
     assert back == to_json_value(m)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"metrics\['bad'\]: expected a JSON scalar"):
         write_metrics({"bad": [1]}, tmp_path / "m2.json")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json"]

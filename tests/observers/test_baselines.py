@@ -60,3 +60,23 @@ def test_afe_on_robot_design_has_no_proportional_term() -> None:
                                    rtol=1e-10, atol=1e-10)
     _, xi0 = cd.initial_state(afe, y, y + 0.1)
     assert np.all(xi0 == 0)  # f_hat0 = -Psi xi0 = 0
+
+
+def test_luenberger_rejects_bad_input() -> None:
+    A = np.array([[0.0, 1.0], [-2.0, -0.1]])
+    C = np.array([[1.0, 0.0]])
+    with pytest.raises(cd.DimensionError, match="C: expected 2 columns"):
+        design_luenberger(A, np.ones((1, 3)))
+    with pytest.raises(cd.DimensionError, match="A: expected a square matrix"):
+        design_luenberger(np.ones((2, 3)), C)
+    with pytest.raises(cd.DimensionError, match="A: expected finite values"):
+        design_luenberger(A * np.nan, C)
+    with pytest.raises(cd.DimensionError, match="poles: expected 2 values"):
+        design_luenberger(A, C, poles=[-1.0])
+    with pytest.raises(cd.DimensionError, match="decay"):
+        design_luenberger(A, C, decay=-1.0)
+    with pytest.raises(cd.DimensionError, match="n_faults"):
+        design_luenberger(A, C, n_faults=-1)
+    # an unstable unobserved mode (x2' = x2, only x1 measured): not detectable
+    with pytest.raises(cd.NotObservableError, match="not detectable"):
+        design_luenberger(np.eye(2), C)

@@ -108,3 +108,37 @@ def test_shape_and_value_errors(uio: cd.UIODesign) -> None:
         cd.step_rk4(uio, P, z, xi, np.zeros((2, 6)), np.zeros((2, 3)), -0.1)
     with pytest.raises(cd.DimensionError, match="observer design"):
         online_form(object())
+
+
+def test_check_step_size_rejects_spectral_radius_exactly_one() -> None:
+    """``rho >= 1`` is rejected, including the tie: a pure-integrator observer (M = 0) has
+    R(0 * dt) = 1 exactly for every step, so no step makes it asymptotically stable."""
+    import dataclasses
+
+    d = cd.design_luenberger(np.array([[0.0, 1.0], [-2.0, -0.1]]), np.eye(2))
+    marginal = dataclasses.replace(d, M=np.zeros((2, 2)))
+    with pytest.raises(cd.StepSizeError, match="spectral radius 1 >= 1"):
+        cd.check_step_size(marginal, 0.01)
+    assert cd.check_step_size(d, 0.01) < 1  # the designed M is fine
+
+
+def test_initial_state_and_outputs_reject_bad_input(uio: cd.UIODesign) -> None:
+    y_nan = np.zeros((2, 6))
+    y_nan[1, 2] = np.nan
+    with pytest.raises(cd.DimensionError, match=r"y0: expected shape \(R, 6\)"):
+        cd.initial_state(uio, np.zeros((2, 5)))
+    with pytest.raises(cd.DimensionError, match=r"x_hat0: expected shape \(2, 6\)"):
+        cd.initial_state(uio, np.zeros((2, 6)), np.zeros((3, 6)))
+    with pytest.raises(cd.DimensionError, match="y0: expected finite values"):
+        cd.initial_state(uio, y_nan)
+    with pytest.raises(cd.DimensionError, match="observer design"):
+        cd.initial_state(object(), np.zeros((2, 6)))
+    P, z, xi, y = np.zeros((0, 0)), np.zeros((2, 6)), np.zeros((2, 0)), np.zeros((2, 6))
+    with pytest.raises(cd.DimensionError, match=r"z: expected shape \(R, 6\)"):
+        cd.observer_outputs(uio, P, np.zeros((2, 5)), xi, y)
+    with pytest.raises(cd.DimensionError, match="Psi"):
+        cd.observer_outputs(uio, np.eye(1), z, xi, y)
+    with pytest.raises(cd.DimensionError, match=r"xi: expected shape \(2, 0\)"):
+        cd.observer_outputs(uio, P, z, np.zeros((3, 0)), y)
+    with pytest.raises(cd.DimensionError, match="y: expected finite values"):
+        cd.observer_outputs(uio, P, z, xi, y_nan)

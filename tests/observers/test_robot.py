@@ -188,3 +188,15 @@ def test_unicycle_has_a_fault_estimator_with_full_sensors() -> None:
     assert d.margin < 0
     assert d.eta <= 1e-6
     assert np.linalg.matrix_rank(d.C @ d.E @ m.B(0.3)) == m.n_inputs
+
+
+def test_observer_conditions_rejects_bad_input() -> None:
+    m = cd.Omni3()
+    with pytest.raises(cd.DimensionError, match="C: expected 6 columns"):
+        cd.observer_conditions(m, np.eye(5))
+    with pytest.raises(cd.DimensionError, match="n_phi: expected an integer >= 3"):
+        cd.observer_conditions(m, m.C_full, n_phi=0)
+    with pytest.raises(cd.DimensionError, match="phidot_max"):
+        cd.observer_conditions(m, m.C_full, phidot_max=-1.0)
+    with pytest.raises(cd.DimensionError, match="model: expected a robot"):
+        cd.observer_conditions(object(), m.C_full)  # type: ignore[arg-type]

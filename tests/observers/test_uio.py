@@ -219,3 +219,23 @@ def test_degenerate_pencil_every_s_is_a_zero() -> None:
     # two unknown inputs, one output: [[A - sI, D], [C, 0]] (3 x 4) loses rank for every s
     z = invariant_zeros(-np.eye(2), np.eye(2), np.array([[1.0, 0.0]]))
     assert z.shape == (1,) and np.isnan(z[0].real)
+
+
+def test_invariant_zeros_and_conditions_reject_bad_input() -> None:
+    A = np.array([[0.0, 1.0], [-2.0, -0.1]])
+    C = np.array([[1.0, 0.0]])
+    D = np.array([[0.0], [1.0]])
+    with pytest.raises(cd.DimensionError, match="D: expected 2 rows"):
+        invariant_zeros(A, np.ones((3, 1)), C)
+    with pytest.raises(cd.DimensionError, match="C: expected 2 columns"):
+        invariant_zeros(A, D, np.ones((1, 3)))
+    with pytest.raises(cd.DimensionError, match="D: expected finite values"):
+        invariant_zeros(A, np.array([[np.nan], [1.0]]), C)
+    with pytest.raises(cd.DimensionError, match="A: expected a square matrix"):
+        invariant_zeros(np.ones((2, 3)), D, C)
+    with pytest.raises(cd.DimensionError, match="tol: expected a finite number >= 0"):
+        uio_conditions(A, C, D, tol=-1.0)
+    with pytest.raises(cd.DimensionError, match="Dx: expected 2 rows"):
+        uio_conditions(A, C, np.ones((3, 1)))
+    with pytest.raises(cd.DimensionError, match="C: expected 2 columns"):
+        uio_conditions(A, np.ones((1, 3)), D)

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 
 from coopdiag.errors import ScenarioError
 from coopdiag.simulation.scenario import Scenario
@@ -75,7 +76,7 @@ def test_overrides_and_frozen():
         s.with_overrides({"control.nope": 1})
     with pytest.raises(ScenarioError, match="index 7"):
         s.with_overrides({"robots.7.model": "omni3"})
-    with pytest.raises(Exception):  # noqa: B017 - pydantic's frozen-instance error
+    with pytest.raises(ValidationError, match="Instance is frozen"):
         s.control.fault_tolerant = True  # type: ignore[misc]
 
 

@@ -14,6 +14,10 @@ The three FDI steps of the paper's introduction, for one robot and one fault win
 
 Alarms outside every fault window (extended by ``recovery``) are false alarms
 (:func:`count_false_alarms`), counted as episodes (runs of consecutive alarm samples).
+
+Bad input raises :class:`~coopdiag.errors.DimensionError` instead of giving a quiet answer:
+non-finite times, window bounds or estimate samples, a negative recovery or tolerance, a
+non-positive isolation window.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from coopdiag._validation import check_finite
 from coopdiag.errors import DimensionError
 
 __all__ = [
@@ -45,7 +50,30 @@ def _series(time: ArrayLike, x: ArrayLike, name: str) -> tuple[FloatArray, NDArr
         raise DimensionError(
             f"{name}: expected a leading time axis of length {t.shape}, received {a.shape}"
         )
+    check_finite(t, "time")
     return t, a
+
+
+def _number(name: str, value: float, *, low: float | None = None, strict: bool = False) -> float:
+    """``value`` as a float; raise unless it is finite (and ``> low`` / ``>= low``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DimensionError(f"{name}: expected a finite number, received {value!r}") from None
+    if not np.isfinite(v) or (low is not None and (v <= low if strict else v < low)):
+        bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
+        raise DimensionError(f"{name}: expected a finite number{bound}, received {value!r}")
+    return v
+
+
+def _window(start: float, end: float) -> tuple[float, float]:
+    s = _number("start", start)
+    e = _number("end", end)
+    if e < s:
+        raise DimensionError(
+            f"end: expected a fault window with end >= start, received [{start!r}, {end!r}]"
+        )
+    return s, e
 
 
 def alarm_episodes(time: ArrayLike, alarm: ArrayLike) -> list[tuple[float, float]]:
@@ -94,9 +122,18 @@ def detection_time(
     Returns
     -------
     float or None
-        The detection instant (s); the delay is ``detection_time - start``.
+        The detection instant (s); the delay is ``detection_time - start``. None when no
+        alarm sample lies in the window.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes, non-finite times, a non-finite ``start``/``end`` or
+        ``end < start``, or a ``recovery`` that is negative or not finite.
     """
     t, a = _series(time, alarm, "alarm")
+    start, end = _window(start, end)
+    recovery = _number("recovery", recovery, low=0.0)
     on = np.asarray(a, dtype=bool) & (t >= start) & (t <= end + recovery)
     idx = np.flatnonzero(on)
     return float(t[idx[0]]) if idx.size else None
@@ -131,24 +168,28 @@ def isolate(
     Raises
     ------
     DimensionError
-        On bad shapes, a bad rule, or a window with no sample.
+        On bad shapes, a bad rule, a non-finite ``t_detect``, a ``window`` that is not a
+        finite positive number, a window with no sample, or a non-finite fault estimate in
+        the window (NaN would otherwise make ``argmax`` pick actuator 0).
     """
     t, f = _series(time, fault_estimate, "fault_estimate")
     fa = np.abs(np.asarray(f, dtype=np.float64))
-    if fa.ndim != 2:
-        raise DimensionError(f"fault_estimate: expected shape (T, r), received {fa.shape}")
+    if fa.ndim != 2 or fa.shape[1] == 0:
+        raise DimensionError(
+            f"fault_estimate: expected shape (T, r) with r >= 1, received {fa.shape}"
+        )
+    t_detect = _number("t_detect", t_detect)
+    window = _number("window", window, low=0.0, strict=True)
+    if rule not in ("mean_abs", "peak_abs"):
+        raise DimensionError(f"rule: expected 'mean_abs' or 'peak_abs', received {rule!r}")
     sel = (t >= t_detect) & (t <= t_detect + window)
     if not np.any(sel):
         raise DimensionError(
             f"window: no sample in [{t_detect}, {t_detect + window}] s; the run covers "
             f"[{t[0] if t.size else 0}, {t[-1] if t.size else 0}] s"
         )
-    if rule == "mean_abs":
-        score = fa[sel].mean(axis=0)
-    elif rule == "peak_abs":
-        score = fa[sel].max(axis=0)
-    else:
-        raise DimensionError(f"rule: expected 'mean_abs' or 'peak_abs', received {rule!r}")
+    check_finite(fa[sel], "fault_estimate in the isolation window")
+    score = fa[sel].mean(axis=0) if rule == "mean_abs" else fa[sel].max(axis=0)
     return int(np.argmax(score))
 
 
@@ -185,14 +226,28 @@ def settle_time(
     float or None
         Seconds after ``start``; None if the estimate is outside the band at the last
         sample of the window (never settled) or the window holds no sample.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes, non-finite times, a non-finite ``start``/``end`` or
+        ``end < start``, a ``tolerance`` that is negative or not finite, a non-finite
+        ``scale``, or non-finite estimate/target samples in the window.
     """
     t, e = _series(time, estimate, "estimate")
     _, g = _series(time, target, "target")
+    start, end = _window(start, end)
+    tolerance = _number("tolerance", tolerance, low=0.0)
+    scale = _number("scale", scale)
     sel = (t >= start) & (t < end) if end > start else (t >= start) & (t <= end)
     idx = np.flatnonzero(sel)
     if idx.size == 0:
         return None
-    err = np.abs(np.asarray(e, dtype=np.float64)[idx] - np.asarray(g, dtype=np.float64)[idx])
+    ev = np.asarray(e, dtype=np.float64)[idx]
+    gv = np.asarray(g, dtype=np.float64)[idx]
+    check_finite(ev, "estimate in the fault window")
+    check_finite(gv, "target in the fault window")
+    err = np.abs(ev - gv)
     band = tolerance * abs(scale)
     outside = np.flatnonzero(~(err <= band))
     if outside.size == 0:
@@ -218,13 +273,24 @@ def identify(
     Returns
     -------
     float or None
-        None when the window holds no sample.
+        None when the window holds no sample (the metrics store it as JSON null); never
+        NaN.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes, non-finite times or window bounds, or a non-finite estimate
+        sample in the window (its mean would be NaN, which is not valid JSON).
     """
     t, e = _series(time, estimate, "estimate")
+    t_from = _number("t_from", t_from)
+    t_to = _number("t_to", t_to)
     sel = (t >= t_from) & (t < t_to)
     if not np.any(sel):
         return None
-    return float(np.mean(np.asarray(e, dtype=np.float64)[sel]))
+    vals = np.asarray(e, dtype=np.float64)[sel]
+    check_finite(vals, "estimate in the identification window")
+    return float(np.mean(vals))
 
 
 def count_false_alarms(
@@ -248,7 +314,17 @@ def count_false_alarms(
     Returns
     -------
     int
+        An episode starting exactly at a window's onset, or exactly at its end plus
+        ``recovery``, belongs to that window (not a false alarm).
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes, non-finite times, a window with non-finite bounds or
+        ``end < start``, or a ``recovery`` that is negative or not finite.
     """
+    recovery = _number("recovery", recovery, low=0.0)
+    windows = [_window(s, e) for s, e in windows]
     count = 0
     for t0, _ in alarm_episodes(time, alarm):
         if not any(s <= t0 <= e + recovery for s, e in windows):

@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from coopdiag._validation import check_finite
 from coopdiag.diagnosis.detection import (
     count_false_alarms,
     detection_time,
@@ -129,7 +130,21 @@ def fault_free_mask(
     Returns
     -------
     ndarray of bool, shape (T,)
+
+    Raises
+    ------
+    DimensionError
+        If ``time`` is not a finite 1-D array, ``startup`` is not finite, or ``recovery``
+        is negative or not finite.
     """
+    time = np.asarray(time, dtype=np.float64)
+    if time.ndim != 1:
+        raise DimensionError(f"time: expected shape (T,), received {time.shape}")
+    check_finite(time, "time")
+    if not np.isfinite(startup):
+        raise DimensionError(f"startup: expected a finite number, received {startup!r}")
+    if not (np.isfinite(recovery) and recovery >= 0):
+        raise DimensionError(f"recovery: expected a finite number >= 0, received {recovery!r}")
     keep = time >= startup
     for w in windows:
         keep &= ~((time >= w.start) & (time <= w.end + recovery))
@@ -184,7 +199,11 @@ def compute_metrics(
     Raises
     ------
     DimensionError
-        On inconsistent shapes or a fault naming a robot or actuator that does not exist.
+        On inconsistent shapes, a fault naming a robot or actuator that does not exist, or
+        non-finite data the fault keys are computed from (a NaN fault estimate in the
+        isolation, settling or identification window; non-finite times or parameters);
+        see :mod:`coopdiag.diagnosis.detection`. Non-finite fixes are not an error: they
+        are excluded like unconverged ones.
     """
     t = np.asarray(time, dtype=np.float64)
     x = np.asarray(state, dtype=np.float64)
@@ -299,10 +318,9 @@ def _fault_keys(
         return res
     res["fault_detected"] = True
     res["fault_detection_delay_s"] = float(td - w.start)
-    try:
-        a = isolate(t, fh, td, window, rule)
-    except DimensionError:
-        return res
+    if not np.any((t >= td) & (t <= td + window)):
+        return res  # no sample to isolate from (isolate would raise)
+    a = isolate(t, fh, td, window, rule)
     res["isolated_actuator"] = a
     res["isolated_correctly"] = bool(a == w.actuator)
     t_from = w.start + settle if settle is not None else td + window

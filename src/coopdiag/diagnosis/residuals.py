@@ -124,14 +124,16 @@ def persistent_alarm(
 
     With ``n = max(1, round(persistence / dt) + 1)`` samples, the alarm at sample k is on
     when samples ``k - n + 1 .. k`` are all above the threshold (causal: the alarm is
-    raised ``persistence`` after the first exceedance).
+    raised ``persistence`` after the first exceedance). "Above" is strict: a residual
+    exactly equal to its threshold does not count.
 
     Parameters
     ----------
     residual : array_like, shape (T, ...)
         Filtered residual.
     threshold : array_like
-        Broadcasts against one sample ``residual[k]`` (e.g. shape (R,)).
+        Broadcasts against one sample ``residual[k]`` (e.g. shape (R,)); not NaN
+        (``+inf`` never alarms).
     dt : float
         Sample interval (s).
     persistence : float
@@ -144,12 +146,19 @@ def persistent_alarm(
     Raises
     ------
     DimensionError
-        On bad parameters or shapes.
+        On bad parameters or shapes, a non-finite residual, or a NaN threshold (either
+        would silently give "no alarm").
     """
     r = np.asarray(residual, dtype=np.float64)
     th = np.asarray(threshold, dtype=np.float64)
     if r.ndim == 0:
         raise DimensionError("residual: expected a time axis, received a scalar")
+    check_finite(r, "residual")
+    if np.any(np.isnan(th)):
+        raise DimensionError(
+            f"threshold: expected numbers (finite, or +inf to disable alarms), received NaN "
+            f"in {th.tolist() if th.size <= 10 else f'an array of shape {th.shape}'}"
+        )
     if not (math.isfinite(persistence) and persistence >= 0):
         raise DimensionError(
             f"persistence: expected a finite non-negative number, received {persistence!r}"
