@@ -292,9 +292,24 @@ def test_ranges_of_robot_zero_only_beyond_the_store_budget(monkeypatch):
     assert any("robot 0's" in n for n in small.notes)
 
 
-def test_robot_outside_its_neighbourhood_is_noted(paper, monkeypatch):
+def test_robot_outside_its_neighbourhood_widens_it(monkeypatch):
+    # disks of radius 0 around the circle centres: every robot (4 m from its centre) is
+    # outside its disk at the first fix, misses partners there, and ranges with every
+    # partner in range from the next fix on
     import coopdiag.simulation.engine as eng
+    from coopdiag.cooperation import neighbor_pairs
+    from coopdiag.simulation import team_scenario
 
-    monkeypatch.setattr(eng, "PAIR_MARGIN", -0.5)  # every robot is "outside" its disk
-    r = simulate(short(paper, 0.5))
-    assert sum("candidate range partners" in n for n in r.notes) == 3
+    orig = eng._reach_disks
+    monkeypatch.setattr(eng, "_reach_disks", lambda s, x: (orig(s, x)[0], np.zeros(len(x))))
+    s = team_scenario(9, duration=1.0)
+    r = simulate(s)
+    assert sum("neighbourhood was widened" in n for n in r.notes) == 9
+    a = len(s.beacons)
+    for k in range(r.fix_time.size):
+        nodes = np.vstack([r.beacons, r.fix_true[k]])
+        inr = neighbor_pairs(nodes, s.communication.range)
+        inr = {tuple(p) for p in inr[inr.max(axis=1) >= a].tolist()}
+        measured = {tuple(p) for p in r.pairs[np.isfinite(r.ranges[k])].tolist()}
+        assert measured < inr if k == 0 else measured == inr, k
+    assert r.fix_converged[1:].all()

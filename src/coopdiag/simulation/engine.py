@@ -43,8 +43,10 @@ Large teams (nothing O(R^2), in set-up or per step):
   pairs are the beacon-robot and robot-robot pairs whose disks can come within the
   communication range, found with k-d trees. At each ranging instant only the candidates
   in range (and sight) range. Where every pair is a candidate (the paper's team) this is
-  every pair, in the same order. A robot that leaves its disk by more than the margin is
-  reported in the notes (nodes beyond its neighbourhood do not range with it).
+  every pair, in the same order. A robot found outside its disk by more than the margin
+  (e.g. a faulty robot drifting off its path) has its disk widened to its position plus
+  the margin and the candidates are recomputed (the set only grows; the localization
+  problem is rebuilt, O(m)), from the next fix on; the notes say when.
 * **Localization.** Up to :data:`ITERATIVE_ABOVE` (8) robots: the dense batched solver
   (with its complete null-space test), first fix from ``x0 = ones`` (the paper's), then
   warm-started. Above: the matrix-free
@@ -422,8 +424,27 @@ class _Ranging:
     first: bool
     iterative: bool  # large team: matrix-free CG solver, warm start from the known poses
     centers: FloatArray  # (R, 2) centre of each robot's reach disk
-    reach: FloatArray  # (R,) its radius + PAIR_MARGIN
+    reach: FloatArray  # (R,) its radius + PAIR_MARGIN (widened when the robot leaves it)
+    comm: float
     left: dict[int, float]  # robot -> first time it was outside its reach disk
+    versions: list[NDArray[np.int64]]  # the candidate pairs, each time they grew
+
+
+def _canonical(pairs: NDArray[np.int64], a: int) -> NDArray[np.int64]:
+    """Distinct pairs, beacon-robot ones by (robot, beacon) first, then robot-robot by (i, j)."""
+    u = np.unique(pairs, axis=0)
+    br = u[:, 0] < a
+    head = u[br][np.lexsort((u[br][:, 0], u[br][:, 1]))]
+    return np.vstack([head, u[~br]]).astype(np.int64).reshape(-1, 2)
+
+
+def _columns(sub: NDArray[np.int64], full: NDArray[np.int64]) -> NDArray[np.intp]:
+    """Row of each pair of ``sub`` in ``full`` (every pair of ``sub`` is in ``full``)."""
+    width = int(max(sub.max(initial=0), full.max(initial=0))) + 1
+    code_full = full[:, 0] * width + full[:, 1]
+    order = np.argsort(code_full)
+    pos = np.searchsorted(code_full[order], sub[:, 0] * width + sub[:, 1])
+    return np.asarray(order[pos], dtype=np.intp)
 
 
 def _reach_disks(scn: Scenario, start: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -484,10 +505,7 @@ def _range_pairs(
     if lonely.size and a:
         extra = np.column_stack([np.tile(np.arange(a), lonely.size),
                                  a + np.repeat(lonely, a)]).astype(np.int64)
-        pairs = np.unique(np.vstack([pairs, extra]), axis=0)
-        br = pairs[:, 0] < a
-        head = pairs[br][np.lexsort((pairs[br][:, 0], pairs[br][:, 1]))]
-        pairs = np.vstack([head, pairs[~br]])
+        pairs = _canonical(np.vstack([pairs, extra]), a)
     return pairs
 
 
@@ -511,9 +529,6 @@ def _localize_step(
     if linked.any():  # a pair out of range or sight draws nothing
         ranges[linked] = coop.measure_ranges(nodes, rg.pairs[linked], rg.config, rng,
                                              n_anchors=a)
-    out = np.hypot(*(true_pos - rg.centers).T) > rg.reach
-    for i in np.flatnonzero(out):
-        rg.left.setdefault(int(i), t)
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
@@ -531,6 +546,19 @@ def _localize_step(
     pos = np.where(ok[:, None], pos, np.nan)
     rg.last = np.where(ok[:, None], pos, rg.last)
     rg.first = False
+    gone = np.hypot(*(true_pos - rg.centers).T)
+    out = np.flatnonzero(gone > rg.reach)
+    if out.size:  # widen the robots' neighbourhoods: from the next fix on, all pairs range
+        for i in out.tolist():
+            rg.left.setdefault(i, t)
+        rg.reach[out] = gone[out] + PAIR_MARGIN
+        grown = _canonical(np.vstack([rg.pairs, _range_pairs(rg.beacons, rg.centers,
+                                                             rg.reach, rg.comm)]), a)
+        if grown.shape[0] > rg.pairs.shape[0]:
+            rg.pairs = grown
+            rg.versions.append(grown)
+            rg.problem = coop.LocalizationProblem(
+                rg.beacons, grown, R, solver="iterative" if rg.iterative else "auto")
     return pos, ok, ranges
 
 
@@ -823,16 +851,17 @@ def _run(
     )
     rg = _Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
                   last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
-                  iterative=iterative, centers=centers,
-                  reach=reach, left={})
+                  iterative=iterative, centers=centers, reach=reach,
+                  comm=float(scn.communication.range), left={}, versions=[pairs])
     ranging_steps = list(range(0, N + 1, S.ranging_every))
     L = S.latency_steps
-    m_all = pairs.shape[0]
-    if len(ranging_steps) * m_all <= RANGES_STORE_MAX:
-        kept = np.arange(m_all)
-    else:  # memory bound: robot 0's pairs only
-        a = beacons.shape[0]
-        kept = np.flatnonzero((pairs[:, 0] == a) | (pairs[:, 1] == a))
+    store_all = len(ranging_steps) * pairs.shape[0] <= RANGES_STORE_MAX
+    robot0 = beacons.shape[0]
+
+    def kept_of(P: NDArray[np.int64]) -> NDArray[np.intp]:
+        if store_all:
+            return np.arange(P.shape[0])
+        return np.flatnonzero((P[:, 0] == robot0) | (P[:, 1] == robot0))  # memory bound
 
     st: dict[str, FloatArray] = {
         "x": x,
@@ -850,7 +879,7 @@ def _run(
     fix_pos: list[FloatArray] = []
     fix_true: list[FloatArray] = []
     fix_ok: list[NDArray[np.bool_]] = []
-    fix_ranges: list[FloatArray] = []
+    fix_ranges: list[tuple[int, FloatArray]] = []  # (pair-set version, stored ranges)
     pending: list[tuple[int, FloatArray, NDArray[np.bool_], FloatArray]] = []
     lost = np.zeros(R, dtype=np.int64)
 
@@ -878,6 +907,7 @@ def _run(
                 blk = new_block(k, k_next)
             if k % S.ranging_every == 0:
                 t_loc = _time.perf_counter()
+                version = len(rg.versions) - 1
                 pos, ok, ranges = _localize_step(scn, rg, st["x"][:, :2].copy(), k * dt, rng)
                 if k == 0:  # the first solve also loads the localization's compiled code
                     one_time += _time.perf_counter() - t_loc
@@ -886,7 +916,7 @@ def _run(
                 fix_pos.append(pos)
                 fix_true.append(st["x"][:, :2].copy())
                 fix_ok.append(ok)
-                fix_ranges.append(ranges[kept])
+                fix_ranges.append((version, ranges[kept_of(rg.versions[version])]))
                 if L == 0:
                     apply(pos, ok, st["odo"].copy())
                 else:
@@ -939,12 +969,15 @@ def _run(
         notes.append(
             f"robot {i}: at t = {t_left:.4g} s it was more than {PAIR_MARGIN:g} m outside "
             "the disk of its reference path for which its candidate range partners were "
-            "chosen; nodes beyond that neighbourhood did not range with it"
+            "chosen; from the next fix on its neighbourhood was widened to its position"
         )
-    if kept.size < m_all:
+    final = rg.pairs
+    kept = kept_of(final)
+    if not store_all:
         notes.append(
-            f"ranges: stored for robot 0's {kept.size} pairs only ({m_all} candidate pairs x "
-            f"{len(fix_time)} fixes exceed {RANGES_STORE_MAX:,} values); 'pairs' lists those"
+            f"ranges: stored for robot 0's {kept.size} pairs only ({final.shape[0]} candidate "
+            f"pairs x {len(fix_time)} fixes exceed {RANGES_STORE_MAX:,} values); 'pairs' "
+            "lists those"
         )
     diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
     if diff_drive:
@@ -959,6 +992,11 @@ def _run(
     threshold = _thresholds(scn, S, residual, time_arr, run_seed, engine)
     alarm = persistent_alarm(residual, threshold, S.store_every * dt, scn.diagnosis.persistence)
     m = kept.size
+    # every fix's ranges in the columns of the final pairs (NaN: not a candidate yet)
+    table = np.full((kf, m), np.nan)
+    cols = [_columns(v[kept_of(v)], final[kept]) for v in rg.versions]
+    for row, (version, values) in enumerate(fix_ranges[:kf]):
+        table[row, cols[version]] = values
     return SimulationResult(
         time=time_arr,
         state=state,
@@ -975,8 +1013,8 @@ def _run(
         fix_position=np.asarray(fix_pos[:kf], dtype=np.float64).reshape(-1, R, 2),
         fix_true=np.asarray(fix_true[:kf], dtype=np.float64).reshape(-1, R, 2),
         fix_converged=np.asarray(fix_ok[:kf], dtype=bool).reshape(-1, R),
-        ranges=np.asarray(fix_ranges[:kf], dtype=np.float64).reshape(-1, m),
-        pairs=pairs[kept],
+        ranges=table,
+        pairs=final[kept],
         beacons=beacons,
         state_names=tuple(getattr(S.models[0], "state_names", ())),
         output_names=tuple(
