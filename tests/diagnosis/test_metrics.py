@@ -120,8 +120,14 @@ def test_fault_free_mask_against_hand_mask():
 def test_nan_fault_estimate_raises_instead_of_a_silent_metric():
     s = _series()
     w = FaultWindow(robot=0, actuator=2, start=10.0, end=15.0, magnitude=4.0)
+    t = s["time"]
+    # NaN on another channel, only in the isolation window [10.2, 11.2] s: isolation raises
+    # (the settling time on channel 2 is computable, so this is isolate's error, not hidden)
+    s["fault_estimate"][(t >= 10.2) & (t <= 11.2), 0, 0] = np.nan
+    with pytest.raises(DimensionError, match="fault_estimate in the isolation window"):
+        compute_metrics(**s, faults=[w])
     s["fault_estimate"][:, 0, :] = np.nan
-    with pytest.raises(DimensionError, match="non-finite"):
+    with pytest.raises(DimensionError, match="estimate in the fault window"):
         compute_metrics(**s, faults=[w])
 
 
