@@ -117,7 +117,7 @@ def test_check_step_size_rejects_spectral_radius_exactly_one() -> None:
 
     d = cd.design_luenberger(np.array([[0.0, 1.0], [-2.0, -0.1]]), np.eye(2))
     marginal = dataclasses.replace(d, M=np.zeros((2, 2)))
-    with pytest.raises(cd.StepSizeError, match="spectral radius 1 >= 1"):
+    with pytest.raises(cd.StepSizeError, match=r"spectral radius 1 >= 1.*no step is stable"):
         cd.check_step_size(marginal, 0.01)
     assert cd.check_step_size(d, 0.01) < 1  # the designed M is fine
 

@@ -470,10 +470,15 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
                 lo = mid
             else:
                 hi = mid
+        fastest = lam[np.argmax(np.abs(lam))]
+        fix = (
+            f"use dt < {lo:.4g} s"
+            if lo > 0.0
+            else "no step is stable: the observer has a mode with Re >= 0 (redesign it)"
+        )
         raise StepSizeError(
             f"dt = {h:g} s: the RK4-discretized observer is unstable (spectral radius "
-            f"{rho:.6g} >= 1, fastest eigenvalue {lam[np.argmax(np.abs(lam))]:.4g}); use "
-            f"dt < {lo:.4g} s"
+            f"{rho:.6g} >= 1, fastest eigenvalue {fastest:.4g}); {fix}"
         )
     return rho
 
