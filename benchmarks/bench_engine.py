@@ -17,10 +17,11 @@ dt = 0.01 s), measured in this process one after the other:
    draws. Its final states are compared with the engine's (the printed max difference
    shows it does the same math).
 
-Per robot-step = marginal wall time: each path runs twice (a short and a twice longer
-run) and ``(wall(long) - wall(short)) / (robots x extra steps)`` is reported, so the fixed
-set-up (pairs, localization problem, arrays) cancels; localization is included in every
-path (the same calls), "no loc." subtracts the localization time measured in each path.
+Per robot-step = marginal wall time: each path runs a short and a twice longer run (the
+fastest of 3 each, 1 with ``--quick``) and ``(wall(long) - wall(short)) / (robots x extra
+steps)`` is reported, so the fixed set-up (pairs, localization problem, arrays) cancels;
+localization is included in every path (the same calls), "no loc." subtracts the
+localization time measured in each path.
 The one-time costs (observer design, numba load, first solve) are excluded everywhere.
 Also printed: the paper scenario (3 robots, 100 s) wall time (SPEC §7: under 2 s).
 """
@@ -50,26 +51,11 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
     half = 0.5 * dt
     carry: dict[str, Any] = {}
     block_len = max(S.ranging_every, eng.BLOCK_VALUES // max(R * n, 1))
-    blk = eng._make_block(scn, S, 0, min(N + 1, block_len), rng, carry)
+    blk = eng._make_block(scn, S, 0, min(N + 1, max(1, block_len)), rng, carry)
     x = np.array([rc.initial_state if rc.initial_state is not None else blk.ref_x[0, i]
                   for i, rc in enumerate(scn.robots)], dtype=np.float64)
-    coop = eng._cooperation()
-    beacons = np.asarray([b.position for b in scn.beacons], dtype=np.float64)
-    centers, radii = eng._reach_disks(scn, x[:, :2])
-    reach = radii + eng.PAIR_MARGIN
-    pairs = eng._range_pairs(beacons, centers, reach, scn.communication.range)
-    iterative = R > eng.ITERATIVE_ABOVE
-    problem = coop.LocalizationProblem(beacons, pairs, R,
-                                       solver="iterative" if iterative else "auto")
-    rc_ = scn.ranging
-    config = coop.RangingConfig(
-        sigma=rc_.sigma, bias=rc_.bias, nlos_probability=rc_.nlos_probability,
-        nlos_scale=rc_.nlos_scale,
-        dropout=1.0 - (1.0 - rc_.dropout) * (1.0 - scn.communication.loss),
-        two_way=rc_.two_way, two_way_anchors=rc_.two_way_anchors)
-    rg = eng._Ranging(beacons=beacons, pairs=pairs, problem=problem, config=config,
-                      last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
-                      iterative=iterative, centers=centers, reach=reach, left={})
+    rg = eng._setup_ranging(scn, x)  # the engine's own ranging set-up
+    fix_gain = scn.ranging.fix_gain
     st = {"x": x, "z": np.zeros((R, n)), "xi": np.zeros((R, r)), "y": np.zeros((R, S.p)),
           "integ": np.zeros((R, 3)), "uh": np.zeros((R, r)), "resid": np.zeros(R),
           "odo": np.zeros((R, 2)), "fix": x[:, :2].copy(), "odo_fix": np.zeros((R, 2))}
@@ -80,13 +66,15 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
     t_loc = 0.0
     one_time = 0.0
     for k in range(N + 1):
-        if k >= blk.ke:
-            blk = eng._make_block(scn, S, k, min(N + 1, k + block_len), rng, carry)
         if k % S.ranging_every == 0:
+            k_next = min(k + S.ranging_every, N + 1)
+            if k_next > blk.ke:  # a new block of inputs where the engine starts one
+                blk = eng._make_block(scn, S, k, min(N + 1, max(k_next, k + block_len)),
+                                      rng, carry)
             t0 = time.perf_counter()
             pos, ok, _ = eng._localize_step(scn, rg, x[:, :2].copy(), k * dt, rng)
             pred = st["fix"][ok] + st["odo"][ok] - st["odo_fix"][ok]
-            st["fix"][ok] = pred + rc_.fix_gain * (pos[ok] - pred)
+            st["fix"][ok] = pred + fix_gain * (pos[ok] - pred)
             st["odo_fix"][ok] = st["odo"][ok]
             if k == 0:
                 one_time += time.perf_counter() - t0
@@ -171,14 +159,19 @@ def engine_run(scn: Scenario, seed: int, engine: str) -> tuple[Any, float]:
 
 
 def marginal(
-    run: Any, durations: tuple[float, float], R: int, dt: float
+    run: Any, durations: tuple[float, float], R: int, dt: float, repeat: int
 ) -> tuple[float, float, float, float, Any]:
     """Per robot-step cost from two run lengths (the fixed set-up cancels out).
 
-    Returns (us/robot-step, us/robot-step without localization, wall s and localization s
-    of the longer run, its last output).
+    Each length is run ``repeat`` times and the fastest run kept (the least disturbed by
+    other work on the machine). Returns (us/robot-step, us/robot-step without
+    localization, wall s and localization s of the longer run, its last output).
     """
-    (w1, l1, _), (w2, l2, out) = (run(d) for d in durations)
+
+    def best(d: float) -> tuple[float, float, Any]:
+        return min((run(d) for _ in range(repeat)), key=lambda o: o[0])
+
+    (w1, l1, _), (w2, l2, out) = (best(d) for d in durations)
     steps = R * (round(durations[1] / dt) - round(durations[0] / dt))
     return 1e6 * (w2 - w1) / steps, 1e6 * ((w2 - l2) - (w1 - l1)) / steps, w2, l2, out
 
@@ -207,10 +200,11 @@ def main(argv: list[str] | None = None) -> int:
         x, wall, loc = python_loop(scn, seed)
         return wall, loc, (scn, x)
 
+    rep = 1 if args.quick else 3
     rows = {
-        "numba engine (simulate)": marginal(engine("numba"), eng_d, R, dt),
-        "numpy reference engine": marginal(engine("numpy"), eng_d, R, dt),
-        "per-robot Python loop": marginal(baseline, base_d, R, dt),
+        "numba engine (simulate)": marginal(engine("numba"), eng_d, R, dt, rep),
+        "numpy reference engine": marginal(engine("numpy"), eng_d, R, dt, rep),
+        "per-robot Python loop": marginal(baseline, base_d, R, dt, rep),
     }
     scn_b, x_base = rows["per-robot Python loop"][4]
     ref, _ = engine_run(scn_b, seed, "numba")
@@ -219,8 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"team of {R} robots (team_scenario), dt = {dt} s, ranging 10 Hz, "
           f"{res.pairs.shape[0]} candidate range pairs; engines: {eng_d[0]:g} s and "
           f"{eng_d[1]:g} s runs, baseline: {base_d[0]:g} s and {base_d[1]:g} s")
-    print("per robot-step = (wall(long) - wall(short)) / (robots x extra steps): the set-up "
-          "cancels; 'no loc.' also subtracts the localization time")
+    print("per robot-step = (wall(long) - wall(short)) / (robots x extra steps), fastest of "
+          f"{rep} runs each: the set-up cancels; 'no loc.' also subtracts the localization "
+          "time")
     print(f"{'path':<26}{'wall s':>9}{'loc. s':>9}{'us/robot-step':>15}{'no loc.':>10}")
     for name, (a, b, wall, loc, _) in rows.items():
         print(f"{name:<26}{wall:>9.3f}{loc:>9.3f}{a:>15.2f}{b:>10.2f}")

@@ -509,6 +509,34 @@ def _range_pairs(
     return pairs
 
 
+def _setup_ranging(scn: Scenario, x: FloatArray) -> _Ranging:
+    """Candidate pairs from the robots' reach disks (k-d trees), the problem, the model."""
+    coop = _cooperation()
+    R = x.shape[0]
+    beacons = np.asarray([b.position for b in scn.beacons], dtype=np.float64).reshape(-1, 2)
+    centers, radii = _reach_disks(scn, x[:, :2])
+    reach = radii + PAIR_MARGIN
+    pairs = _range_pairs(beacons, centers, reach, scn.communication.range)
+    iterative = R > ITERATIVE_ABOVE
+    problem = coop.LocalizationProblem(beacons, pairs, R,
+                                       solver="iterative" if iterative else "auto")
+    rcfg = scn.ranging
+    ranging_config = coop.RangingConfig(
+        sigma=rcfg.sigma,
+        bias=rcfg.bias,
+        nlos_probability=rcfg.nlos_probability,
+        nlos_scale=rcfg.nlos_scale,
+        # a range is missing if the measurement drops out or its message is lost
+        dropout=1.0 - (1.0 - rcfg.dropout) * (1.0 - scn.communication.loss),
+        two_way=rcfg.two_way,
+        two_way_anchors=rcfg.two_way_anchors,
+    )
+    return _Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
+                    last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
+                    iterative=iterative, centers=centers, reach=reach,
+                    comm=float(scn.communication.range), left={}, versions=[pairs])
+
+
 def _localize_step(
     scn: Scenario, rg: _Ranging, true_pos: FloatArray, t: float, rng: np.random.Generator
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
@@ -829,30 +857,8 @@ def _run(
     for i, rc in enumerate(scn.robots):
         x[i] = rc.initial_state if rc.initial_state is not None else blk.ref_x[0, i]
 
-    # ranging / localization: candidate pairs from the robots' reach disks (k-d trees)
-    coop = _cooperation()
-    beacons = np.asarray([b.position for b in scn.beacons], dtype=np.float64).reshape(-1, 2)
-    centers, radii = _reach_disks(scn, x[:, :2])
-    reach = radii + PAIR_MARGIN
-    pairs = _range_pairs(beacons, centers, reach, scn.communication.range)
-    iterative = R > ITERATIVE_ABOVE
-    problem = coop.LocalizationProblem(beacons, pairs, R,
-                                       solver="iterative" if iterative else "auto")
-    rcfg = scn.ranging
-    ranging_config = coop.RangingConfig(
-        sigma=rcfg.sigma,
-        bias=rcfg.bias,
-        nlos_probability=rcfg.nlos_probability,
-        nlos_scale=rcfg.nlos_scale,
-        # a range is missing if the measurement drops out or its message is lost
-        dropout=1.0 - (1.0 - rcfg.dropout) * (1.0 - scn.communication.loss),
-        two_way=rcfg.two_way,
-        two_way_anchors=rcfg.two_way_anchors,
-    )
-    rg = _Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
-                  last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
-                  iterative=iterative, centers=centers, reach=reach,
-                  comm=float(scn.communication.range), left={}, versions=[pairs])
+    rg = _setup_ranging(scn, x)
+    beacons, pairs = rg.beacons, rg.pairs
     ranging_steps = list(range(0, N + 1, S.ranging_every))
     L = S.latency_steps
     store_all = len(ranging_steps) * pairs.shape[0] <= RANGES_STORE_MAX
