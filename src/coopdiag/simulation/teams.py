@@ -11,11 +11,13 @@ paper's only in size.
 
 Localizability by construction (checked, not assumed): with the defaults (cells and beacon
 spacing 10 m, circles of radius 4 m centred in the cells, communication range 12 m), a
-robot anywhere on its circle is within range of at least two beacons (the two corners of
-its cell nearest to it are at most ``sqrt(5^2 + 9^2) = 10.3`` m away) and of the other
-robots of its circle (``4 sqrt(3) = 6.9`` m apart for three robots), so it always has at
-least three range partners with a path to a beacon. :func:`team_scenario` verifies this at
-t = 0 for every robot and raises otherwise (e.g. for a too short ``comm_range``).
+robot anywhere on its circle is within range of at least two beacons (the second-nearest
+corner of its cell is at most ``|(5 - 2 sqrt 2, 5 + 2 sqrt 2)| = 8.1`` m away) and of the
+other robots of its circle (``4 sqrt(3) = 6.9`` m apart for three robots), so a robot of a
+full circle always has at least four range partners with a path to a beacon (a robot
+alone on the last circle has the beacons and the robots of the neighbouring cells).
+:func:`team_scenario` verifies at t = 0 that every robot has at least three partners and a
+path to a beacon, and raises otherwise (e.g. for a too short ``comm_range``).
 
 The circle of each group starts at phase ``g * golden_angle`` (``g`` the group index) so
 that neighbouring groups do not move in lockstep.
