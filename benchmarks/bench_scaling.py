@@ -12,7 +12,9 @@ snapshot localization RMSE, the process's peak resident memory (``ru_maxrss``) a
 resident memory after the imports and the warm-up run (the difference is what the run
 itself needed), and tracemalloc's peak of the run (numpy buffers included). SPEC target:
 1000 robots x 100 s in under 2 minutes on this 2-core machine. The plot (log-log wall
-time and memory against R) goes to ``benchmarks/out/scaling.png``.
+time and memory against R) goes to ``benchmarks/out/scaling.png``. Last, a table of the
+localization the engine uses for large teams (1000 robots, 30 fixes; ``--quick``: 100,
+10) against the exact centralized solve and the Cramér–Rao bound.
 """
 
 from __future__ import annotations
@@ -81,6 +83,86 @@ def candidate_pairs(R: int) -> int:
     centers, radii = eng._reach_disks(s, x0[0, :, :2])
     return int(eng._range_pairs(beacons, centers, radii + eng.PAIR_MARGIN,
                                 s.communication.range).shape[0])
+
+
+def localization_table(R: int, n_fixes: int) -> None:
+    """The engine's iterative localization against the exact centralized solve and the CRLB.
+
+    ``n_fixes`` consecutive fixes (10 Hz) of ``team_scenario(R)`` along the reference
+    paths, ranges drawn as the engine does (candidate pairs in range, two-way, sigma 0.05
+    m), each solve warm-started from the previous one: the exact sparse Gauss–Newton
+    (``spsolve``, tol 1e-12) and the iterative solver at several tolerances (the engine's:
+    ``ITERATIVE_TOL``, ``ITERATIVE_CG_RTOL``).
+    """
+    import time
+
+    import numpy as np
+
+    import coopdiag.simulation.engine as eng
+    from coopdiag import LocalizationProblem, RangingConfig, crlb, measure_ranges, team_scenario
+    from coopdiag.simulation.trajectories import reference_arrays
+
+    s = team_scenario(R)
+    t = np.arange(n_fixes) * 0.1
+    ref, _ = reference_arrays([rc.reference for rc in s.robots], t)
+    X = ref[:, :, :2]
+    beacons = np.array([b.position for b in s.beacons])
+    a = beacons.shape[0]
+    centers, radii = eng._reach_disks(s, X[0])
+    pairs = eng._range_pairs(beacons, centers, radii + eng.PAIR_MARGIN, s.communication.range)
+    cfg = RangingConfig(sigma=s.ranging.sigma, two_way=True, two_way_anchors=True)
+    rng = np.random.default_rng(1)
+    D = np.full((n_fixes, pairs.shape[0]), np.nan)
+    for k in range(n_fixes):
+        nodes = np.vstack([beacons, X[k]])
+        gap = nodes[pairs[:, 0]] - nodes[pairs[:, 1]]
+        linked = np.hypot(gap[:, 0], gap[:, 1]) <= s.communication.range
+        D[k, linked] = measure_ranges(nodes, pairs[linked], cfg, rng, n_anchors=a)
+    bound2 = []
+    for k in range(n_fixes):
+        ok = np.isfinite(D[k])
+        bound2.append(crlb(beacons, X[k], pairs[ok], cfg.pair_sigma(pairs[ok], a)) ** 2)
+    bound = float(np.sqrt(np.mean(bound2)))
+
+    def run(prob: object, **kw: float) -> tuple[float, np.ndarray, float, float]:
+        last = X[0].copy()
+        out, its, cgs = [], [], []
+        t0 = time.perf_counter()
+        for k in range(n_fixes):
+            res = prob.solve(D[k], last, two_phase=False, covariance=False, **kw)  # type: ignore[attr-defined]
+            last = res.positions
+            out.append(last)
+            its.append(int(res.iterations))
+            cgs.append(0 if res.cg_iterations is None else int(res.cg_iterations))
+        return (time.perf_counter() - t0) / n_fixes, np.array(out), float(np.mean(its)), \
+            float(np.mean(cgs))
+
+    exact_p = LocalizationProblem(beacons, pairs, R, solver="sparse")
+    it_p = LocalizationProblem(beacons, pairs, R, solver="iterative")
+    it_p.solve(D[0], X[0], two_phase=False)  # load the compiled code
+    te, xe, ge, _ = run(exact_p, tol=1e-12)
+
+    def rmse(P: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum((P - X) ** 2, axis=-1))))
+
+    print(f"\nlocalization, {R} robots, {n_fixes} consecutive fixes, "
+          f"{int(np.isfinite(D).sum(axis=1).mean())} measured ranges per fix of "
+          f"{pairs.shape[0]} candidates; CRLB (rms over robots and fixes) {bound:.4f} m")
+    print(f"{'solver':<44}{'ms/fix':>8}{'GN it':>7}{'CG it':>7}{'max|x-exact| m':>16}"
+          f"{'RMSE m':>9}{'RMSE/CRLB':>10}")
+    print(f"{'exact sparse Gauss-Newton (spsolve, 1e-12)':<44}{1e3 * te:>8.1f}{ge:>7.1f}"
+          f"{'':>7}{0.0:>16.1e}{rmse(xe):>9.4f}{rmse(xe) / bound:>10.3f}")
+    engine_setting = (eng.ITERATIVE_TOL, eng.ITERATIVE_CG_RTOL)
+    t_engine = float("nan")
+    for tol, cg in [(1e-10, 1e-8), engine_setting, (1e-4, 1e-2)]:
+        ti, xi, gi, ci = run(it_p, tol=tol, cg_rtol=cg)
+        name = f"iterative tol {tol:g}, CG {cg:g}"
+        if (tol, cg) == engine_setting:
+            name += " (engine)"
+            t_engine = ti
+        print(f"{name:<44}{1e3 * ti:>8.2f}{gi:>7.1f}{ci:>7.0f}"
+              f"{float(np.abs(xi - xe).max()):>16.1e}{rmse(xi):>9.4f}{rmse(xi) / bound:>10.3f}")
+    print(f"ratio exact / iterative (engine settings): {te / t_engine:.0f}x per fix")
 
 
 def plot(records: list[dict[str, object]], path: Path) -> None:
@@ -155,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'met' if w < 120 else 'NOT met'}, {120 / w:.1f}x margin)")
     plot(records, args.out)
     print(f"plot: {args.out}")
+    localization_table(100 if args.quick else 1000, 10 if args.quick else 30)
     return 0
 
 
