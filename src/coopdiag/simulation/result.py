@@ -62,9 +62,13 @@ class SimulationResult:
     fix_converged : ndarray of bool, shape (K, R)
         Whether the solve converged and the robot was localizable.
     ranges : ndarray, shape (K, m)
-        Measured (two-way averaged) ranges, NaN when not measured.
+        Measured (two-way averaged) ranges, NaN when not measured (out of range or sight,
+        dropped, or a pair that became a candidate only after a robot's neighbourhood
+        was widened). For large teams, when K·m would exceed 2·10⁶ values, only robot 0's
+        pairs are kept (a note in ``notes`` says so).
     pairs : ndarray of int, shape (m, 2)
-        Node indices into ``[beacons..., robots...]`` of each range.
+        Node indices into ``[beacons..., robots...]`` of each stored range (the
+        candidate pairs of the team, or robot 0's only, as for ``ranges``).
     beacons : ndarray, shape (a, 2)
         Beacon positions.
     state_names, output_names, input_names : tuple of str
