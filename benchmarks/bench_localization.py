@@ -286,6 +286,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scipy trf + lsmr  : {t_big_sp * 1e3:8.1f} ms, RMSE {acc(refb, Xb):.5f} m")
     print(f"ratio scipy / coopdiag: {t_big_sp / t_big:.1f}x; max difference "
           f"{np.nanmax(np.abs(rb.positions - refb)):.2e} m")
+    big_it = LocalizationProblem(anchors, pb, k_big, solver="iterative")
+    big_it.solve(Db, x0b)  # warm-up (compilation)
+    t0 = time.perf_counter()
+    ri = big_it.solve(Db, x0b)
+    t_it = time.perf_counter() - t0
+    print(f"coopdiag iterative (PCG GN): {t_it * 1e3:8.1f} ms, RMSE {acc(ri.positions, Xb):.5f} m, "
+          f"converged {bool(ri.converged)}, max difference to scipy "
+          f"{np.nanmax(np.abs(ri.positions - refb)):.2e} m; ratio scipy / iterative "
+          f"{t_big_sp / t_it:.1f}x")
 
     # ------------------------------------------------------------------ GTSAM
     try:
