@@ -82,6 +82,60 @@ def _cost(
 
 
 @njit(cache=True)
+def _accept_step(
+    Xb: np.ndarray,
+    Xn: np.ndarray,
+    step: np.ndarray,
+    g: np.ndarray,
+    pred: float,
+    cn: float,
+    cost: float,
+    lam: float,
+    gn: bool,
+    lam_start_lm: float,
+    tol: float,
+    gscale: float,
+    cost_rtol: float,
+    cfloor: float,
+) -> tuple[float, float, bool]:
+    """The damping and stopping rules shared by the dense and the iterative loops.
+
+    Accepts the trial point ``Xn`` into ``Xb`` when its cost ``cn`` does not exceed
+    ``cost`` (relative slack ``cost_rtol``), updates the damping ``lam`` (Gauss–Newton:
+    undamped after a success, LM damping from ``lam_start_lm`` after a failure;
+    Levenberg–Marquardt: ÷10 / ×10) and decides convergence (small step, small gradient,
+    no predicted decrease left, or a cost at the noise floor ``cfloor``).
+
+    Returns
+    -------
+    cost, lam_new, done
+    """
+    ok = cn <= cost * (1.0 + cost_rtol)
+    ca = cost
+    if ok:
+        Xb[:, :] = Xn
+        ca = cn
+    if not gn:
+        lam_new = max(0.1 * lam, 1e-12) if ok else 10.0 * lam
+    elif ok:
+        lam_new = 0.1 * lam if lam > 1e-9 else 0.0
+    else:
+        lam_new = max(10.0 * lam, lam_start_lm)
+    xnorm = 0.0
+    snorm = 0.0
+    gnorm = 0.0
+    for i in range(Xb.shape[0]):
+        xnorm = max(xnorm, abs(Xb[i, 0]), abs(Xb[i, 1]))
+    for i in range(step.shape[0]):
+        snorm = max(snorm, abs(step[i]))
+        gnorm = max(gnorm, abs(g[i]))
+    done = (ok and snorm <= tol * (1.0 + xnorm)) or gnorm <= gscale
+    done = done or ((not ok) and pred <= cost_rtol * ca + 1e-300 and lam < 1e3)
+    done = done or ca <= cfloor
+    return ca, lam_new, done
+
+
+@njit(cache=True)
 def iterate(
     X: np.ndarray,
     D: np.ndarray,
@@ -169,31 +223,11 @@ def iterate(
                 Xn[i, 0] = Xb[i, 0] + step[2 * i]
                 Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
             cn = _cost(Xn, c, ri0, ri1, d, w, squared)
-            ca = cost
-            ok = cn <= ca * (1.0 + cost_rtol)
             iters[b] += 1
-            if ok:
-                Xb[:, :] = Xn
-                ca = cn
-            if gn:
-                if ok:
-                    lam_new = 0.1 * lam if lam > 1e-9 else 0.0
-                else:
-                    lam_new = max(10.0 * lam, lam_start_lm)
-            else:
-                lam_new = max(0.1 * lam, 1e-12) if ok else 10.0 * lam
-            xnorm = 0.0
-            snorm = 0.0
-            gnorm = 0.0
-            for i in range(k):
-                xnorm = max(xnorm, abs(Xb[i, 0]), abs(Xb[i, 1]))
-            for i in range(n):
-                snorm = max(snorm, abs(step[i]))
-                gnorm = max(gnorm, abs(g[i]))
-            done = (ok and snorm <= tol * (1.0 + xnorm)) or gnorm <= gscale
-            done = done or ((not ok) and pred <= cost_rtol * ca + 1e-300 and lam < 1e3)
-            done = done or ca <= cfloor
-            cost = ca
+            cost, lam_new, done = _accept_step(
+                Xb, Xn, step, g, pred, cn, cost, lam, gn, lam_start_lm, tol, gscale,
+                cost_rtol, cfloor,
+            )
             lam = lam_new
             if done:
                 conv[b] = True

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from coopdiag.cooperation._gn_numba import _cost, _residuals
+from coopdiag.cooperation._gn_numba import _accept_step, _cost, _residuals
 
 
 @njit(cache=True)
@@ -190,31 +190,11 @@ def iterate(
                 Xn[i, 0] = Xb[i, 0] + step[2 * i]
                 Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
             cn = _cost(Xn, c, ri0, ri1, d, w, squared)
-            ca = cost
-            ok = cn <= ca * (1.0 + cost_rtol)
             iters[b] += 1
-            if ok:
-                Xb[:, :] = Xn
-                ca = cn
-            if gn:
-                if ok:
-                    lam_new = 0.1 * lam if lam > 1e-9 else 0.0
-                else:
-                    lam_new = max(10.0 * lam, lam_start_lm)
-            else:
-                lam_new = max(0.1 * lam, 1e-12) if ok else 10.0 * lam
-            xnorm = 0.0
-            snorm = 0.0
-            gnorm = 0.0
-            for i in range(k):
-                xnorm = max(xnorm, abs(Xb[i, 0]), abs(Xb[i, 1]))
-            for i in range(n):
-                snorm = max(snorm, abs(step[i]))
-                gnorm = max(gnorm, abs(g[i]))
-            done = (ok and snorm <= tol * (1.0 + xnorm)) or gnorm <= gscale
-            done = done or ((not ok) and pred <= cost_rtol * ca + 1e-300 and lam < 1e3)
-            done = done or ca <= cfloor
-            cost = ca
+            cost, lam_new, done = _accept_step(
+                Xb, Xn, step, g, pred, cn, cost, lam, gn, lam_start_lm, tol, gscale,
+                cost_rtol, cfloor,
+            )
             lam = lam_new
             if done:
                 conv[b] = True
