@@ -22,11 +22,11 @@ def test_wilson_extremes_hand_values(n: int) -> None:
     # For 0 successes the Wilson interval is [0, z^2/(n+z^2)]; for n successes [n/(n+z^2), 1].
     zero = wilson_interval(0, n)
     assert zero.value == 0.0
-    assert zero.low == pytest.approx(0.0, abs=1e-15)
+    assert zero.low == 0.0
     assert zero.high == pytest.approx(Z**2 / (n + Z**2), rel=1e-12)
     full = wilson_interval(n, n)
     assert full.value == 1.0
-    assert full.high == pytest.approx(1.0, abs=1e-15)
+    assert full.high == 1.0
     assert full.low == pytest.approx(n / (n + Z**2), rel=1e-12)
 
 

@@ -101,7 +101,10 @@ def wilson_interval(successes: int, n: int, alpha: float = 0.05) -> Estimate:
     denom = 1.0 + z**2 / n
     centre = (p + z**2 / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
-    return Estimate(p, max(0.0, centre - half), min(1.0, centre + half), n)
+    # At 0 or n successes the bound is exactly 0 or 1 (centre - half cancels analytically).
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return Estimate(p, low, high, n)
 
 
 def mean_interval(values: ArrayLike, alpha: float = 0.05) -> Estimate:
