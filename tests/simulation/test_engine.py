@@ -313,3 +313,22 @@ def test_robot_outside_its_neighbourhood_widens_it(monkeypatch):
         measured = {tuple(p) for p in r.pairs[np.isfinite(r.ranges[k])].tolist()}
         assert measured < inr if k == 0 else measured == inr, k
     assert r.fix_converged[1:].all()
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine):
+    # A huge fault drives robot 0 to inf at t = 1 s: the run stops there, keeps a finite
+    # last sample for every robot (not only those before robot 0 in the loop) and says so.
+    scn = paper.with_overrides(
+        {
+            "faults": [{"robot": 0, "actuator": 0, "magnitude": 1e150, "start": 1.0}],
+            "simulation.duration": 3.0,
+            "diagnosis.threshold": 1.0,
+        }
+    )
+    with np.errstate(all="ignore"):
+        res = simulate(scn, engine=engine)
+    assert res.time[-1] == pytest.approx(1.0)
+    assert np.isfinite(res.state).all()
+    assert np.isfinite(res.residual).all()
+    assert any("the run stopped" in n for n in res.notes)

@@ -282,6 +282,7 @@ def run_steps(
         ks = k // store_every
         kk = k - kb
         jn = k // sensor_every - j0
+        diverged = False  # finish the step for every robot, then stop
         for i in range(R):
             g = gid[i]
             # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
@@ -405,5 +406,7 @@ def run_steps(
             odo[i, 0] += yi[vel_out[0]] * dt
             odo[i, 1] += yi[vel_out[1]] * dt
             if not finite:
-                return k + 1
+                diverged = True
+        if diverged:
+            return k + 1
     return -1
