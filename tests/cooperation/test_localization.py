@@ -432,3 +432,22 @@ def test_iterative_and_sparse_flag_a_robot_with_parallel_ranges() -> None:
         res = localize(A, P, D, X, solver=solver)  # type: ignore[arg-type]
         np.testing.assert_array_equal(res.unlocalizable, [False, True], err_msg=solver)
         assert np.isnan(res.positions[1]).all() and not res.converged
+
+
+@pytest.mark.parametrize(("max_iter", "met"), [(1, False), (50, True)])
+def test_tolerance_met_is_reported_apart_from_localizability(max_iter: int, met: bool) -> None:
+    # Robot 2 loses every range, so `converged` is False either way; `tolerance_met` tells
+    # a solve stopped far from the answer (1 iteration from 30 m off) from a finished one.
+    b = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    true = np.array([[3.0, 4.0], [6.0, 2.0], [20.0, 20.0]])
+    nodes = np.vstack([b, true])
+    pairs = np.array([[i, 3 + j] for j in range(3) for i in range(3)] + [[3, 4], [3, 5], [4, 5]])
+    d = np.hypot(*(nodes[pairs[:, 0]] - nodes[pairs[:, 1]]).T)
+    d[[k for k, p in enumerate(pairs) if 5 in p]] = np.nan
+    r = LocalizationProblem(b, pairs, 3).solve(d, np.full((3, 2), -30.0), max_iter=max_iter,
+                                               covariance=False)
+    assert not bool(r.converged)
+    assert r.unlocalizable.tolist() == [False, False, True]
+    assert bool(r.tolerance_met) is met
+    err = np.hypot(*(r.positions[:2] - true[:2]).T)
+    assert bool(err.max() < 1e-9) is met

@@ -151,6 +151,9 @@ class LocalizationResult:
         Iterations used by each problem.
     converged : ndarray of bool, shape (...)
         The solver met its tolerance *and* every robot is localizable.
+    tolerance_met : ndarray of bool, shape (...)
+        The solver met its tolerance (whether or not some robot is unlocalizable): when
+        False, no position of that problem can be trusted.
     residual_rms : ndarray, shape (...)
         RMS of the range residuals over the measured equations at the solution (metres).
     unlocalizable : ndarray of bool, shape (..., k)
@@ -170,6 +173,7 @@ class LocalizationResult:
     covariance: FloatArray | None = field(repr=False)
     iterations: NDArray[np.int_]
     converged: BoolArray
+    tolerance_met: BoolArray
     residual_rms: FloatArray
     unlocalizable: BoolArray
     ambiguous: BoolArray
@@ -672,6 +676,7 @@ class LocalizationProblem:
             if want_cov:
                 cov = self._sparse_covariance(u, W, unloc)
 
+        tolerance_met = conv.copy()
         any_unloc = unloc.any()
         if any_unloc:
             conv = conv & ~unloc.any(axis=1)
@@ -685,6 +690,7 @@ class LocalizationProblem:
             covariance=None if cov is None else cov.reshape(*batch_shape, 2 * k, 2 * k),
             iterations=iters.reshape(batch_shape),
             converged=conv.reshape(batch_shape),
+            tolerance_met=tolerance_met.reshape(batch_shape),
             residual_rms=rms.reshape(batch_shape),
             unlocalizable=unloc.reshape(*batch_shape, k),
             ambiguous=ambiguous.reshape(*batch_shape, k),

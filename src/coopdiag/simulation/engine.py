@@ -569,7 +569,7 @@ def _localize_step(
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     unloc = np.asarray(res.unlocalizable, dtype=bool).reshape(R)
     ok = ~unloc & np.all(np.isfinite(pos), axis=1)
-    if not bool(np.asarray(res.converged)) and not np.any(unloc):
+    if not bool(np.asarray(res.tolerance_met)):
         ok[:] = False  # the solver itself failed: trust no robot of this fix
     pos = np.where(ok[:, None], pos, np.nan)
     rg.last = np.where(ok[:, None], pos, rg.last)
