@@ -1,5 +1,6 @@
 """The team engine: reproducibility, numba == numpy, dt vs dt/2, the paper scenario."""
 
+import itertools
 import json
 
 import numpy as np
@@ -332,3 +333,24 @@ def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine):
     assert np.isfinite(res.state).all()
     assert np.isfinite(res.residual).all()
     assert any("the run stopped" in n for n in res.notes)
+
+
+def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
+    # Each block of inputs starts where the previous one ended (on an event), so the
+    # disturbance noise carried across a boundary continues from the right sample.
+    import coopdiag.simulation.engine as eng
+
+    spans: list[tuple[int, int]] = []
+    make = eng._make_block
+
+    def recording(scn, S, kb, ke, rng, carry):
+        spans.append((kb, ke))
+        return make(scn, S, kb, ke, rng, carry)
+
+    monkeypatch.setattr(eng, "_make_block", recording)
+    monkeypatch.setattr(eng, "BLOCK_VALUES", 100)  # blocks of ~5 steps, not on events
+    s = short(paper, 1.0, None, **{"disturbance.noise_std": 0.5, "communication.latency": 0.03})
+    simulate(s)
+    assert len(spans) > 3
+    assert spans[0][0] == 0 and spans[-1][1] == s.n_steps + 1
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))

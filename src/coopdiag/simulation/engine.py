@@ -836,12 +836,22 @@ def _run(
         "fh": np.full((T, R, r), np.nan), "res": np.full((T, R), np.nan),
         "ref": np.full((T, R, n), np.nan), "f": np.full((T, R, r), np.nan),
     }
-    # inputs in blocks of steps (all of a small team's run in one block)
+    ranging_steps = list(range(0, N + 1, S.ranging_every))
+    L = S.latency_steps
+    # the kernel runs from one event (a ranging instant or a fix's arrival) to the next
+    events = sorted(set(ranging_steps) | {k + L for k in ranging_steps if k + L <= N})
+    event_ends = np.array([*events, N + 1])
+
+    # inputs in blocks of steps (all of a small team's run in one block); a block ends on
+    # an event, where the next one starts, so the noise carried across blocks continues
+    # exactly (no overlap, nothing drawn twice)
     block_len = max(S.ranging_every, BLOCK_VALUES // max(R * n, 1))
     carry: dict[str, FloatArray] = {}
 
     def new_block(kb: int, k_need: int) -> _Block:
-        ke = min(N + 1, max(k_need, kb + block_len))
+        want = max(k_need, kb + block_len)
+        j = min(int(np.searchsorted(event_ends, want)), event_ends.size - 1)
+        ke = min(N + 1, int(event_ends[j]))
         blk = _make_block(scn, S, kb, ke, rng, carry)
         first = -(-kb // S.store_every)
         ks = np.arange(first, (ke - 1) // S.store_every + 1)
@@ -859,8 +869,6 @@ def _run(
 
     rg = _setup_ranging(scn, x)
     beacons, pairs = rg.beacons, rg.pairs
-    ranging_steps = list(range(0, N + 1, S.ranging_every))
-    L = S.latency_steps
     store_all = len(ranging_steps) * pairs.shape[0] <= RANGES_STORE_MAX
     robot0 = beacons.shape[0]
 
@@ -897,7 +905,6 @@ def _run(
         st["fix"][ok] = pred + gain * (pos[ok] - pred)
         st["odo_fix"][ok] = odo_snap[ok]
 
-    events = sorted(set(ranging_steps) | {k + L for k in ranging_steps if k + L <= N})
     bar, report = _progress(progress, N)
     stop = -1
     initialized = False
