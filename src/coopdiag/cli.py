@@ -249,18 +249,16 @@ def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
 
 
 def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
-    from coopdiag.models import Omni3
-    from coopdiag.models.unicycle import Unicycle
-
     groups: dict[tuple[str, str], list[int]] = {}
+    first: dict[tuple[str, str], Any] = {}
     for i, r in enumerate(scenario.robots):
         key = (r.model, r.coefficients if r.model == "omni3" else "-")
         groups.setdefault(key, []).append(i)
+        first.setdefault(key, r)
     out = []
     for (model, coeff), robots in groups.items():
-        m = Omni3(coefficients=coeff) if model == "omni3" else Unicycle()  # type: ignore[arg-type]
         label = f"{model} ({coeff} coefficients)" if model == "omni3" else model
-        out.append((label, m, robots))
+        out.append((label, first[(model, coeff)].make_model(), robots))
     return out
 
 

@@ -147,11 +147,9 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
         if var == "fix_time":
             continue
         a = arrays[attr]
-        if a.dtype == bool:
-            a = a.astype(bool)
-        elif var == "range_pair":
+        if var == "range_pair":
             a = a.astype(np.int64)
-        else:
+        elif a.dtype != bool:  # booleans stay as they are
             a = a.astype(np.float64)
         data_vars[var] = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
     coords = {

@@ -28,11 +28,11 @@ class RobotModel(Protocol):
     """The interface shared by the robot models (:class:`~coopdiag.models.omni3.Omni3`,
     :class:`~coopdiag.models.unicycle.Unicycle`)."""
 
-    n_states: int
-    n_inputs: int
-    n_disturbances: int
-    phi_index: int
-    phidot_index: int
+    n_states: ClassVar[int]
+    n_inputs: ClassVar[int]
+    n_disturbances: ClassVar[int]
+    phi_index: ClassVar[int]
+    phidot_index: ClassVar[int]
 
     def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
 

@@ -6,7 +6,8 @@ The robot's acceleration rows (states 3..5: ``xQ'', yQ'', phi''``) are
 
 ``a_cmd = a_ref + kd (v_ref - v_hat) + kp (p_ref - p_hat) + ki * integral(p_ref - p_hat)``
 
-on the three axes ``p = [xQ, yQ, phi]`` (the heading error wrapped to (-pi, pi]) and
+on the three axes ``p = [xQ, yQ, phi]`` (the heading error continuous by default, so
+its integral can reject a torque fault; optionally wrapped, :func:`wrap_angle`) and
 inverts the model at the *estimate* ``x_hat``:
 ``u = (B_v^T B_v)^{-1} B_v^T (a_cmd - A_v x_hat)`` (the exact inverse when ``B_v`` is square
 and invertible, as for the Omni3; least squares otherwise). With perfect estimates the

@@ -80,11 +80,10 @@ from numpy.typing import NDArray
 from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
-from coopdiag.models import Omni3
 from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.result import SimulationResult
-from coopdiag.simulation.scenario import RobotConfig, Scenario
+from coopdiag.simulation.scenario import Scenario
 from coopdiag.simulation.trajectories import reference_arrays
 
 __all__ = [
@@ -117,14 +116,6 @@ def _cooperation() -> Any:
     import coopdiag.cooperation as coop
 
     return coop
-
-
-def _make_model(cfg: RobotConfig) -> Any:
-    if cfg.model == "omni3":
-        return Omni3(cfg.coefficients)
-    from coopdiag.models import Unicycle
-
-    return Unicycle()
 
 
 def _model_key(model: Any) -> tuple[Any, ...]:
@@ -304,7 +295,7 @@ class _Setup:
 
 def _prepare(scn: Scenario) -> _Setup:
     dt = scn.simulation.dt
-    models = [_make_model(rc) for rc in scn.robots]
+    models = [rc.make_model() for rc in scn.robots]
     dims = {(int(m.n_states), int(m.n_inputs), int(m.Dx.shape[1])) for m in models}
     if len(dims) != 1:
         raise ScenarioError(

@@ -30,6 +30,7 @@ from pydantic import (
 )
 
 from coopdiag.errors import ScenarioError
+from coopdiag.models import Omni3, RobotModel, Unicycle
 
 __all__ = [
     "BeaconConfig",
@@ -167,6 +168,17 @@ class RobotConfig(_Strict):
     reference: Annotated[
         CircleReference | WaypointReference, Field(discriminator="kind")
     ] = CircleReference()
+
+    def make_model(self) -> RobotModel:
+        """The robot model this entry describes.
+
+        Returns
+        -------
+        Omni3 or Unicycle
+        """
+        if self.model == "omni3":
+            return Omni3(self.coefficients)
+        return Unicycle()
 
 
 class BeaconConfig(_Strict):
