@@ -148,7 +148,7 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
 def _run_and_write(
     runs: dict[str, Any], seed: int, out: Path, title: str, console: Console
 ) -> int:
-    from coopdiag.report.output import run_targets, write_outputs
+    from coopdiag.report.output import write_outputs
 
     tty = _is_tty()
     results: dict[str, Any] = {}
@@ -166,8 +166,7 @@ def _run_and_write(
         written = write_outputs(out, results, title=title, version=_version(),
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)))
         update("done", 1.0)
-    main_run = results.get("faulty", next(iter(results.values())))
-    _summary(console, out, written.files, written.metrics, run_targets(main_run))
+    _summary(console, out, written.files, written.metrics, written.targets)
     walls = ", ".join(f"{k or 'run'} {r.wall_time_s:.2f} s" for k, r in results.items())
     console.print(f"wall time per run (after the observer design): {walls}")
     return 0

@@ -37,11 +37,14 @@ class OutputSet:
         File names written, relative to ``directory``.
     metrics : dict
         The ``metrics.json`` content.
+    targets : tuple of Target
+        The SPEC §7 targets the report checked (for the main run).
     """
 
     directory: Path
     files: tuple[str, ...]
     metrics: dict[str, Any]
+    targets: tuple[Target, ...]
 
 
 def run_targets(result: Any) -> tuple[Target, ...]:
@@ -120,13 +123,12 @@ def write_outputs(
     if demo:
         metrics = demo_metrics(*(runs[k].metrics() for k in DEMO_RUNS))
         main = runs["faulty"]
-        targets = run_targets(main)
         root = "faulty"
     else:
         root = next(iter(runs))
         main = runs[root]
         metrics = validate_metrics(main.metrics())
-        targets = run_targets(main)
+    targets = run_targets(main)
     specs = figure_set(runs)
     files: list[str] = []
 
@@ -167,4 +169,4 @@ def write_outputs(
         )
         atomic_write_text(tx.path("report.html"), page)
         staged("report.html")
-    return OutputSet(Path(out), tuple(files), metrics)
+    return OutputSet(Path(out), tuple(files), metrics, targets)
