@@ -18,7 +18,6 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
 from coopdiag.errors import DimensionError
 from coopdiag.models.robot import AffineLPVRobot
 
@@ -233,14 +232,7 @@ class Omni3(AffineLPVRobot):
         DimensionError
             Wrong trailing dimension or non-finite values.
         """
-        xa = np.asarray(x, dtype=np.float64)
-        ua = np.asarray(u, dtype=np.float64)
-        if xa.ndim == 0 or xa.shape[-1] != 6:
-            raise DimensionError(f"x: expected shape (..., 6), received {xa.shape}")
-        if ua.ndim == 0 or ua.shape[-1] != 3:
-            raise DimensionError(f"u: expected shape (..., 3), received {ua.shape}")
-        check_finite(xa, "x")
-        check_finite(ua, "u")
+        xa, ua = self._states_inputs(x, u)
         c = self.coefficients()
         s1, s2, s3, v1, v2 = c["s1"], c["s2"], c["s3"], c["v1"], c["v2"]
         phi, vx, vy, w = xa[..., 2], xa[..., 3], xa[..., 4], xa[..., 5]

@@ -17,7 +17,8 @@ from typing import ClassVar, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_vector
+from coopdiag._validation import as_vector, check_finite
+from coopdiag.errors import DimensionError
 
 __all__ = ["AffineLPVRobot", "RobotModel"]
 
@@ -67,9 +68,33 @@ class AffineLPVRobot:
     #: indices of the planar position in the state
     position_indices: ClassVar[tuple[int, int]] = (0, 1)
 
+    n_inputs: ClassVar[int]
+
     def A_parts(self) -> tuple[FloatArray, FloatArray]:
         """Return ``(A0, A1)`` with ``A(phi_dot) = A0 + phi_dot * A1``."""
         raise NotImplementedError
+
+    def _states_inputs(self, x: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Batched states ``(..., 6)`` and inputs ``(..., n_inputs)`` for :meth:`f`, checked.
+
+        Raises
+        ------
+        DimensionError
+            Wrong trailing dimension or non-finite values.
+        """
+        xa = np.asarray(x, dtype=np.float64)
+        ua = np.asarray(u, dtype=np.float64)
+        if xa.ndim == 0 or xa.shape[-1] != self.n_states:
+            raise DimensionError(
+                f"x: expected shape (..., {self.n_states}), received {xa.shape}"
+            )
+        if ua.ndim == 0 or ua.shape[-1] != self.n_inputs:
+            raise DimensionError(
+                f"u: expected shape (..., {self.n_inputs}), received {ua.shape}"
+            )
+        check_finite(xa, "x")
+        check_finite(ua, "u")
+        return xa, ua
 
     def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(B0, Bc, Bs)`` with ``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs``."""

@@ -67,7 +67,6 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
 from coopdiag.errors import DimensionError
 from coopdiag.models.robot import AffineLPVRobot
 
@@ -236,14 +235,7 @@ class Unicycle(AffineLPVRobot):
         DimensionError
             Wrong trailing dimension or non-finite values.
         """
-        xa = np.asarray(x, dtype=np.float64)
-        ua = np.asarray(u, dtype=np.float64)
-        if xa.ndim == 0 or xa.shape[-1] != 6:
-            raise DimensionError(f"x: expected shape (..., 6), received {xa.shape}")
-        if ua.ndim == 0 or ua.shape[-1] != 2:
-            raise DimensionError(f"u: expected shape (..., 2), received {ua.shape}")
-        check_finite(xa, "x")
-        check_finite(ua, "u")
+        xa, ua = self._states_inputs(x, u)
         c = self.coefficients()
         phi, vx, vy, w = xa[..., 2], xa[..., 3], xa[..., 4], xa[..., 5]
         ts = ua[..., 0] + ua[..., 1]
