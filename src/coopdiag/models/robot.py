@@ -74,6 +74,16 @@ class AffineLPVRobot:
         """Return ``(A0, A1)`` with ``A(phi_dot) = A0 + phi_dot * A1``."""
         raise NotImplementedError
 
+    @staticmethod
+    def _damped_A0(s1: float, s3: float) -> FloatArray:
+        """``A0`` shared by the robots: positions and heading integrate the velocities,
+        linear damping ``s1`` on both planar velocities and ``s3`` on ``phi_dot``."""
+        A0 = np.zeros((6, 6))
+        A0[0, 3] = A0[1, 4] = A0[2, 5] = 1.0
+        A0[3, 3] = A0[4, 4] = s1
+        A0[5, 5] = s3
+        return A0
+
     def _states_inputs(self, x: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Batched states ``(..., 6)`` and inputs ``(..., n_inputs)`` for :meth:`f`, checked.
 

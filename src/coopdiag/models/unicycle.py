@@ -193,10 +193,7 @@ class Unicycle(AffineLPVRobot):
         A0, A1 : ndarray, shape (6, 6)
         """
         c = self.coefficients()
-        A0 = np.zeros((6, 6))
-        A0[0, 3] = A0[1, 4] = A0[2, 5] = 1.0
-        A0[3, 3] = A0[4, 4] = c["s1"]
-        A0[5, 5] = c["s3"]
+        A0 = self._damped_A0(c["s1"], c["s3"])
         return A0, np.zeros((6, 6))
 
     def B_affine(self) -> tuple[FloatArray, FloatArray, FloatArray]:
