@@ -1,0 +1,181 @@
+"""The team file: which robots, beacons, topics and ranging devices a recorded log holds.
+
+A team file is TOML, validated by pydantic like a scenario (frozen models, unknown keys are
+errors, every problem reported at once). Tables: ``[[robots]]``, ``[[beacons]]``,
+``[ranging]``, ``[time]``, ``[fusion]`` and ``[diagnosis]`` (the scenario's table). The
+format is documented in ``docs/logs.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from coopdiag.simulation.scenario import DiagnosisConfig
+
+__all__ = [
+    "BeaconEntry",
+    "FusionConfig",
+    "RangingEntry",
+    "RobotEntry",
+    "RobotTopics",
+    "TeamConfig",
+    "TimeConfig",
+]
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NodeId = int | str
+
+#: Robot kinds a team file may name: the dynamic models take torques, the kinematic ones
+#: commanded body velocities (``cmd_vel``).
+TEAM_MODELS = ("omni3", "unicycle", "kinematic-unicycle", "kinematic-omni")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+
+class RobotTopics(_Strict):
+    """``[robots.topics]``: the topics of one robot; a missing one is not logged.
+
+    Parameters
+    ----------
+    odom : str, optional
+        ``nav_msgs/msg/Odometry``.
+    cmd : str, optional
+        ``geometry_msgs/msg/Twist`` / ``TwistStamped`` (kinematic models) or
+        ``sensor_msgs/msg/JointState`` with efforts (dynamic models).
+    imu : str, optional
+        ``sensor_msgs/msg/Imu``.
+    ranges : str, optional
+        The robot's ranging topic (its adapter: ``[ranging] adapter``).
+    truth : str, optional
+        Ground truth as ``nav_msgs/msg/Odometry`` in the beacons' frame (simulations,
+        motion capture); used for metrics only, never fused.
+    """
+
+    odom: str | None = None
+    cmd: str | None = None
+    imu: str | None = None
+    ranges: str | None = None
+    truth: str | None = None
+
+
+class RobotEntry(_Strict):
+    """``[[robots]]``: one robot.
+
+    Parameters
+    ----------
+    name : str
+        Unique name (results use it).
+    model : {"omni3", "unicycle", "kinematic-unicycle", "kinematic-omni"}
+    id : int or str
+        The robot's ranging node id (as its UWB device reports it).
+    topics : RobotTopics
+    """
+
+    name: Annotated[str, Field(min_length=1)]
+    model: Literal["omni3", "unicycle", "kinematic-unicycle", "kinematic-omni"] = (
+        "kinematic-omni"
+    )
+    id: NodeId
+    topics: RobotTopics = RobotTopics()
+
+
+class BeaconEntry(_Strict):
+    """``[[beacons]]``: a fixed ranging anchor with known position (m)."""
+
+    id: NodeId
+    x: Finite
+    y: Finite
+
+
+class RangingEntry(_Strict):
+    """``[ranging]``: the ranging devices.
+
+    Parameters
+    ----------
+    adapter : str
+        The message type of the ranging topics, e.g. ``"uwb_ros/msg/RangeStamped"``,
+        ``"sensor_msgs/msg/Range"``, ``"nlink_parser/msg/LinktrackNodeframe2"``,
+        ``"dwm1001_driver/msg/UWBMeas"``.
+    sigma : float
+        The user's rough guess of the range standard deviation (m); the estimator refines it.
+    frame_id_pattern : str
+        For ``sensor_msgs/msg/Range``: a regular expression on ``header.frame_id`` whose
+        group ``remote`` names the far node, default ``"(?P<remote>[^/]+)$"`` (the last path
+        element).
+    calibration : {"per_device", "per_beacon", "none"}
+        Which range scale/offset errors are estimated online.
+    max_range : float
+        Ranges above this (m) are absurd: counted and dropped.
+    """
+
+    adapter: str = "uwb_ros/msg/RangeStamped"
+    sigma: Pos = 0.1
+    frame_id_pattern: str = "(?P<remote>[^/]+)$"
+    calibration: Literal["per_device", "per_beacon", "none"] = "per_device"
+    max_range: Pos = 200.0
+
+
+class TimeConfig(_Strict):
+    """``[time]``: which clock orders the messages.
+
+    Parameters
+    ----------
+    source : {"header", "log"}
+        ``"header"``: the message's ``header.stamp`` (falls back to the log time for
+        messages without a header); ``"log"``: the time the recorder received it.
+    reorder_buffer : float
+        Messages may arrive this late (s) and still be fused in order; later ones are
+        counted as ``late`` and dropped.
+    """
+
+    source: Literal["header", "log"] = "header"
+    reorder_buffer: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.5
+
+
+class FusionConfig(_Strict):
+    """``[fusion]``: the asynchronous estimator (see ``docs/logs.md``).
+
+    Parameters
+    ----------
+    loss : {"huber", "tukey", "none"}
+        Robust loss on the normalized range innovation.
+    gate_probability : float
+        χ² gate: an innovation beyond this quantile of χ²(1) is rejected.
+    smoother_lag : float
+        Fixed lag (s) of the smoothed estimate; 0 = causal only.
+    """
+
+    loss: Literal["huber", "tukey", "none"] = "huber"
+    gate_probability: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.999
+    smoother_lag: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
+
+
+class TeamConfig(_Strict):
+    """A team file: robots, beacons, ranging, time, fusion and diagnosis settings."""
+
+    robots: Annotated[list[RobotEntry], Field(min_length=1)]
+    beacons: list[BeaconEntry] = []
+    ranging: RangingEntry = RangingEntry()
+    time: TimeConfig = TimeConfig()
+    fusion: FusionConfig = FusionConfig()
+    diagnosis: DiagnosisConfig = DiagnosisConfig()
+
+    @model_validator(mode="after")
+    def _unique(self) -> TeamConfig:
+        names = [r.name for r in self.robots]
+        ids = [r.id for r in self.robots] + [b.id for b in self.beacons]
+        dup_n = sorted({n for n in names if names.count(n) > 1})
+        dup_i = sorted({str(i) for i in ids if ids.count(i) > 1})
+        problems = []
+        if dup_n:
+            problems.append(f"robot names must be unique, repeated: {', '.join(dup_n)}")
+        if dup_i:
+            problems.append(f"node ids must be unique over robots and beacons: {', '.join(dup_i)}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
