@@ -9,9 +9,12 @@ from coopdiag.fusion.records import (
     TeamLog,
     TruthRecords,
 )
+from coopdiag.fusion.result import CalibrationEstimate, FusionResult
 
 __all__ = [
+    "CalibrationEstimate",
     "CommandRecords",
+    "FusionResult",
     "ImuRecords",
     "OdometryRecords",
     "RangeRecords",
