@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from html import escape
 from pathlib import Path
 
 import pytest
@@ -163,8 +164,15 @@ def test_demo_writes_the_output_set(short_paper, tmp_path: Path, capsys) -> None
     assert m["tracking_error_max_m"] == m["faulty_ftc"]["tracking_error_max_m"]
     assert m["position_estimate_max_error_m"] == m["nominal"]["position_estimate_max_error_m"]
     for k, v in m.items():
-        if k not in ("per_robot", "nominal", "faulty", "faulty_ftc"):
+        if k not in ("per_robot", "nominal", "faulty", "faulty_ftc", "faults", "warnings"):
             assert v is None or isinstance(v, (bool, int, float)), k
+    assert m["faults"] == m["faulty"]["faults"] and m["faults"][0]["isolated_actuators"] == [0]
+    # every warning of the report: in metrics.json (each run's, prefixed) and on stderr
+    assert m["warnings"] == [f"{run}: {w}" for run in ("nominal", "faulty", "faulty_ftc")
+                             for w in m[run]["warnings"]]
+    assert any("phi_dot" in w for w in m["faulty"]["warnings"])  # the fault spins robot 0 up
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [f"coopdiag: warning: {w}" for w in m["warnings"]]
     assert result_groups(out / "results.nc") == ["faulty_ftc", "nominal"]
     ds = read_results(out / "results.nc")
     assert ds.attrs["run"] == "faulty" and ds.sizes["robot"] == 3
@@ -174,7 +182,8 @@ def test_demo_writes_the_output_set(short_paper, tmp_path: Path, capsys) -> None
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(DEMO_FIGURES)
     assert "http://" not in html and "https://" not in html
-    assert "Targets (SPEC §7)" in capsys.readouterr().out
+    assert all(escape(w) in html for w in m["warnings"])
+    assert "Targets (SPEC §7)" in captured.out
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
 
 

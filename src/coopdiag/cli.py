@@ -11,7 +11,9 @@
   the scenario's observer parameters admit no design). Nothing is written then.
 * 1 on an internal failure (any other exception), with the traceback and a one-line reason.
 
-Progress bars are shown only when standard output is a terminal.
+Progress bars are shown only when standard output is a terminal. ``demo`` and ``run`` print
+every warning of the report (the ``warnings`` of ``metrics.json``) on standard error, one
+line each, ``coopdiag: warning: <run>: <text>``.
 """
 
 from __future__ import annotations
@@ -145,6 +147,15 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
     console.print(escape(f"wrote {len(files)} files into {out}/: " + ", ".join(files)))
 
 
+def _print_warnings(metrics: dict[str, Any], label: str) -> None:
+    """Every warning of the report, one line each on standard error."""
+    from coopdiag.report.output import run_warnings
+
+    err = Console(stderr=True, highlight=False, soft_wrap=True)
+    for w in run_warnings(metrics, label):
+        err.print(f"coopdiag: warning: {w}", markup=False)
+
+
 def _run_and_write(
     runs: dict[str, Any], seed: int, out: Path, title: str, console: Console
 ) -> int:
@@ -167,6 +178,7 @@ def _run_and_write(
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)))
         update("done", 1.0)
     _summary(console, out, written.files, written.metrics, written.targets)
+    _print_warnings(written.metrics, "" if len(results) > 1 else next(iter(results)))
     walls = ", ".join(f"{k or 'run'} {r.wall_time_s:.2f} s" for k, r in results.items())
     console.print(f"wall time per run (after the observer design): {walls}")
     return 0

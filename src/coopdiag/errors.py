@@ -15,6 +15,7 @@ __all__ = [
     "NotLocalizableError",
     "NotObservableError",
     "ScenarioError",
+    "SlowObserverError",
     "SolverError",
     "StepSizeError",
     "UIOConditionError",
@@ -51,6 +52,10 @@ class InfeasibleLMIError(CoopdiagError):
 
 class SolverError(CoopdiagError):
     """A numerical solver failed for a reason other than certified infeasibility."""
+
+
+class SlowObserverError(CoopdiagError, ValueError):
+    """The observer's slowest mode settles more slowly than the accepted ``max_settle``."""
 
 
 class StepSizeError(CoopdiagError, ValueError):

@@ -46,6 +46,8 @@ def _series():
     fh[t == 16.5, 0, 1] = 0.2  # recovery window of robot 0: excluded from the nominal max
     alarm[(t >= 10.2) & (t <= 12.0), 0] = True
     alarm[(t >= 3.0) & (t <= 3.2), 1] = True  # a false alarm on robot 1
+    fault_alarm = np.zeros(f.shape, dtype=bool)
+    fault_alarm[(t >= 10.3) & (t < 15.0), 0, 2] = True  # actuator 2's own alarm
     K = 5
     fp = np.zeros((K, R, 2))
     ft = np.zeros((K, R, 2))
@@ -55,7 +57,8 @@ def _series():
     fc[0, 1] = False  # the 0.3 m fix did not converge: excluded
     fp[2, 1] = np.nan  # a fix flagged converged but NaN: excluded too
     return dict(time=t, state=x, estimate=xh, reference=ref, fault=f, fault_estimate=fh,
-                alarm=alarm, fix_position=fp, fix_true=ft, fix_converged=fc)
+                alarm=alarm, fault_alarm=fault_alarm, fix_position=fp, fix_true=ft,
+                fix_converged=fc)
 
 
 def test_metrics_values():
@@ -64,7 +67,13 @@ def test_metrics_values():
     m = compute_metrics(**s, faults=[w], startup=5.0, recovery_time=2.0,
                         isolation_window=1.0, settle_tolerance=0.05)
     per = m["per_robot"]
-    assert list(m)[:-1] == list(METRIC_KEYS)
+    assert list(m) == [*METRIC_KEYS, "faults", "per_robot"]
+    assert m["faults"] == [{
+        "robot": 0, "actuator": 2, "kind": "abrupt", "start": 10.0, "detected": True,
+        "detection_delay_s": pytest.approx(0.2), "isolated_actuators": [2],
+        "isolated_correctly": True, "size_estimate": pytest.approx(4.0),
+        "settle_5pct_s": pytest.approx(1.0),
+    }]
     assert per["localization_rmse_m"] == pytest.approx([0.1, 0.0])
     assert per["localization_max_error_m"] == pytest.approx([0.1, 0.0])
     # fault window + recovery [10, 17] excluded for robot 0; start-up excluded for robot 1
@@ -125,7 +134,7 @@ def test_nan_fault_estimate_raises_instead_of_a_silent_metric():
     # (the settling time on channel 2 is computable, so this is isolate's error, not hidden)
     s["fault_estimate"][(t >= 10.2) & (t <= 11.2), 0, 0] = np.nan
     with pytest.raises(DimensionError, match="fault_estimate in the isolation window"):
-        compute_metrics(**s, faults=[w])
+        compute_metrics(**s, faults=[w], isolation="mean_abs")
     s["fault_estimate"][:, 0, :] = np.nan
     with pytest.raises(DimensionError, match="estimate in the fault window"):
         compute_metrics(**s, faults=[w])
@@ -143,6 +152,7 @@ def test_no_fault_gives_null_fault_keys():
 def test_undetected_fault():
     s = _series()
     s["alarm"][:] = False
+    s["fault_alarm"][:] = False
     w = FaultWindow(robot=0, actuator=2, start=10.0, end=15.0, magnitude=4.0)
     m = compute_metrics(**s, faults=[w])
     assert m["fault_detected"] is False

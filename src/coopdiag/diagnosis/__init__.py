@@ -6,9 +6,17 @@ from coopdiag.diagnosis.detection import (
     detection_time,
     identify,
     isolate,
+    isolate_channels,
+    rising_edges,
     settle_time,
 )
-from coopdiag.diagnosis.metrics import METRIC_KEYS, FaultWindow, compute_metrics
+from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
+from coopdiag.diagnosis.metrics import (
+    FAULT_ENTRY_KEYS,
+    METRIC_KEYS,
+    FaultWindow,
+    compute_metrics,
+)
 from coopdiag.diagnosis.residuals import (
     filter_gain,
     filter_residual,
@@ -18,6 +26,7 @@ from coopdiag.diagnosis.residuals import (
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 
 __all__ = [
+    "FAULT_ENTRY_KEYS",
     "METRIC_KEYS",
     "FaultWindow",
     "alarm_episodes",
@@ -28,8 +37,12 @@ __all__ = [
     "filter_residual",
     "identify",
     "isolate",
+    "isolate_channels",
+    "on_amplitude",
     "output_error_norm",
     "persistent_alarm",
+    "ramp_slope",
+    "rising_edges",
     "settle_time",
     "threshold_from_nominal",
 ]

@@ -3,11 +3,15 @@
 The three FDI steps of the paper's introduction, for one robot and one fault window
 ``[start, end]``:
 
-- **detection**: the first alarm at or after the fault onset, up to ``end + recovery``
-  (:func:`detection_time`); the alarm already includes the persistence requirement;
-- **isolation**: the actuator whose fault-estimate channel ``|f_hat_j|`` is largest
-  (mean or peak) over ``isolation_window`` seconds after detection (:func:`isolate`);
-  0-based (the paper's f1 is actuator 0);
+- **detection**: the first *rising edge* of an alarm at or after the fault onset, up to
+  ``end + recovery`` (:func:`detection_time`); the alarm already includes the persistence
+  requirement. An alarm that is already on at the onset started before it: it is a false
+  alarm and never this fault's detection (only a new rising edge is);
+- **isolation**: per actuator (:func:`isolate_channels`): the actuators whose own
+  fault-estimate alarm ``|f_hat_j| > threshold_j`` rises between the onset and
+  ``isolation_window`` seconds after detection (several at once for simultaneous faults);
+  or, by the older rule, the one actuator whose ``|f_hat_j|`` is largest (mean or peak)
+  over the window (:func:`isolate`); 0-based (the paper's f1 is actuator 0);
 - **identification**: the size, the mean of the isolated channel over the settled window
   (:func:`identify`), and the settling time into a relative band around the injected
   fault (:func:`settle_time`).
@@ -37,6 +41,8 @@ __all__ = [
     "detection_time",
     "identify",
     "isolate",
+    "isolate_channels",
+    "rising_edges",
     "settle_time",
 ]
 
@@ -76,6 +82,47 @@ def _window(start: float, end: float) -> tuple[float, float]:
     return s, e
 
 
+def _rises(on: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Rising edges along axis 0: on now and off at the previous sample (or the first)."""
+    prev = np.zeros_like(on)
+    prev[1:] = on[:-1]
+    return np.asarray(on & ~prev, dtype=bool)
+
+
+def _alarm_columns(time: ArrayLike, alarm: ArrayLike) -> tuple[FloatArray, NDArray[np.bool_]]:
+    t, a = _series(time, alarm, "alarm")
+    on = np.asarray(a, dtype=bool)
+    if on.ndim == 1:
+        on = on[:, None]
+    if on.ndim != 2:
+        raise DimensionError(f"alarm: expected shape (T,) or (T, k), received {a.shape}")
+    return t, on
+
+
+def rising_edges(time: ArrayLike, alarm: ArrayLike) -> list[float]:
+    """Instants at which an alarm switches on (the first sample of each episode).
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    alarm : array_like of bool, shape (T,)
+
+    Returns
+    -------
+    list of float
+        In time order; an alarm on at the first sample rises there.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes or non-finite times.
+    """
+    t, on = _alarm_columns(time, alarm)
+    if on.shape[1] != 1:
+        raise DimensionError(f"alarm: expected shape ({t.size},), received {on.shape}")
+    return [float(v) for v in t[_rises(on[:, 0])]]
+
+
 def alarm_episodes(time: ArrayLike, alarm: ArrayLike) -> list[tuple[float, float]]:
     """Start and end times of the runs of consecutive alarm samples.
 
@@ -107,13 +154,17 @@ def alarm_episodes(time: ArrayLike, alarm: ArrayLike) -> list[tuple[float, float
 def detection_time(
     time: ArrayLike, alarm: ArrayLike, start: float, end: float, recovery: float = 0.0
 ) -> float | None:
-    """First alarm time in ``[start, end + recovery]``, or None.
+    """First rising edge of an alarm in ``[start, end + recovery]``, or None.
+
+    An alarm already on at ``start`` (it rose before the onset) is not a detection: only
+    an alarm that switches on at or after the onset is.
 
     Parameters
     ----------
     time : array_like, shape (T,)
-    alarm : array_like of bool, shape (T,)
-        One robot's alarm.
+    alarm : array_like of bool, shape (T,) or (T, k)
+        One robot's alarm, or several of its alarms side by side (e.g. the residual alarm
+        and one alarm per actuator): the first rising edge of any column counts.
     start, end : float
         Fault window (s).
     recovery : float
@@ -123,7 +174,7 @@ def detection_time(
     -------
     float or None
         The detection instant (s); the delay is ``detection_time - start``. None when no
-        alarm sample lies in the window.
+        alarm rises in the window.
 
     Raises
     ------
@@ -131,12 +182,58 @@ def detection_time(
         On inconsistent shapes, non-finite times, a non-finite ``start``/``end`` or
         ``end < start``, or a ``recovery`` that is negative or not finite.
     """
-    t, a = _series(time, alarm, "alarm")
+    t, on = _alarm_columns(time, alarm)
     start, end = _window(start, end)
     recovery = _number("recovery", recovery, low=0.0)
-    on = np.asarray(a, dtype=bool) & (t >= start) & (t <= end + recovery)
-    idx = np.flatnonzero(on)
+    rise = _rises(on).any(axis=1) & (t >= start) & (t <= end + recovery)
+    idx = np.flatnonzero(rise)
     return float(t[idx[0]]) if idx.size else None
+
+
+def isolate_channels(
+    time: ArrayLike, channel_alarm: ArrayLike, start: float, t_detect: float, window: float
+) -> list[int]:
+    """The actuators whose own alarm rises in ``[start, t_detect + window]``.
+
+    Per-actuator isolation: each channel of the fault estimate is tested against its own
+    threshold (with its own persistence) upstream; a channel names its actuator when its
+    alarm switches on after the fault's onset. A channel already on at the onset (an
+    earlier fault on that actuator, or a false alarm) rose before it and is not credited.
+
+    Parameters
+    ----------
+    time : array_like, shape (T,)
+    channel_alarm : array_like of bool, shape (T, r)
+        One robot's per-actuator alarms.
+    start : float
+        Fault onset (s).
+    t_detect : float
+        Detection instant (s), >= ``start``.
+    window : float
+        Isolation window after detection (s), > 0.
+
+    Returns
+    -------
+    list of int
+        0-based actuators, ascending; empty if no channel rose.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes, non-finite times or parameters, a non-positive window or
+        ``t_detect < start``.
+    """
+    t, on = _alarm_columns(time, channel_alarm)
+    start = _number("start", start)
+    t_detect = _number("t_detect", t_detect)
+    window = _number("window", window, low=0.0, strict=True)
+    if t_detect < start:
+        raise DimensionError(
+            f"t_detect: expected a detection at or after the onset {start!r}, received "
+            f"{t_detect!r}"
+        )
+    sel = (t >= start) & (t <= t_detect + window)
+    return [int(j) for j in np.flatnonzero((_rises(on) & sel[:, None]).any(axis=0))]
 
 
 def isolate(
@@ -145,6 +242,7 @@ def isolate(
     t_detect: float,
     window: float,
     rule: Literal["mean_abs", "peak_abs"] = "mean_abs",
+    channels: Sequence[int] | None = None,
 ) -> int:
     """The actuator with the largest ``|f_hat_j|`` over ``[t_detect, t_detect + window]``.
 
@@ -159,6 +257,8 @@ def isolate(
         Window length (s), > 0.
     rule : {"mean_abs", "peak_abs"}
         Compare channel means or peaks of ``|f_hat_j|``.
+    channels : sequence of int, optional
+        Compare only these actuators (e.g. those whose own alarm rose); default all.
 
     Returns
     -------
@@ -190,6 +290,14 @@ def isolate(
         )
     check_finite(fa[sel], "fault_estimate in the isolation window")
     score = fa[sel].mean(axis=0) if rule == "mean_abs" else fa[sel].max(axis=0)
+    if channels is not None:
+        cand = [int(j) for j in channels]
+        if not cand or not all(0 <= j < fa.shape[1] for j in cand):
+            raise DimensionError(
+                f"channels: expected a non-empty list of actuators in 0..{fa.shape[1] - 1}, "
+                f"received {list(channels)}"
+            )
+        return cand[int(np.argmax(score[cand]))]
     return int(np.argmax(score))
 
 

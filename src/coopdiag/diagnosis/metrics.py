@@ -12,18 +12,46 @@ sample at or after ``startup`` that lies outside all of its fault windows
 - ``tracking_error_max_m``: maximum of ``||x[:2] - x_ref[:2]||`` over ``t >= startup``;
 - ``nominal_fault_estimate_max``: maximum of ``|f_hat_j|`` over all channels and the
   fault-free time;
-- ``false_alarms``: alarm episodes starting outside every fault window of the robot;
-- fault keys, for the robot's first fault (by start time): ``fault_detected``,
-  ``fault_detection_delay_s`` (detection instant minus onset), ``isolated_actuator``
-  (0-based), ``isolated_correctly``, ``fault_estimate_settle_5pct_s`` (time after onset from
-  which ``|f_hat_a - f_a| <= tol * |magnitude|`` holds up to the fault's end, on the faulty
-  channel ``a``; the key keeps its SPEC name whatever ``tol`` is), ``identified_fault_size``
-  (mean of ``f_hat_a`` from the settling instant to the end, or from detection + isolation
-  window if it never settled).
+- ``false_alarms``: alarm episodes starting outside every fault window of the robot; the
+  robot's alarm is its residual alarm or any of its per-actuator alarms (an episode that
+  began before a fault's onset and runs into it is a false alarm, and is not that fault's
+  detection);
+- ``faults``: one entry per injected fault (in the scenario's order), see
+  :data:`FAULT_ENTRY_KEYS`:
+
+  * ``detected`` / ``detection_delay_s``: the first *rising edge*, at or after the onset and
+    up to ``end + recovery``, of the robot's residual alarm or of any of its per-actuator
+    alarms (:func:`~coopdiag.diagnosis.detection.detection_time`), minus the onset;
+  * ``isolated_actuators``: with ``isolation = "channels"`` the actuators whose own alarm
+    (``|f_hat_j|`` above its threshold for its persistence) rises between the onset and
+    ``isolation_window`` after detection
+    (:func:`~coopdiag.diagnosis.detection.isolate_channels`); with the older rules
+    ``"mean_abs"`` / ``"peak_abs"`` the one argmax actuator; empty if undetected;
+  * ``isolated_correctly``: the fault's actuator is isolated and every isolated actuator is
+    that of a fault of the robot active during ``[detection, detection + window]``
+    (simultaneous faults are isolated together, each correctly); None if undetected;
+  * ``settle_5pct_s``: time after onset from which ``|f_hat_a - f_a| <= tol * |magnitude|``
+    holds up to the fault's end, on the fault's channel ``a`` (``f_a``: the injected
+    fault on that channel, every fault on it included);
+  * ``size_estimate``: on the fault's channel if isolated (else on the isolated channel
+    with the largest mean ``|f_hat|``), by kind: ``abrupt``: a number, the mean of
+    ``f_hat`` from the settling instant (or detection + isolation window if it never
+    settled) to the end; ``ramp``: ``{"slope": ..., "final": ...}``, the least-squares
+    slope over the second half of the ramp (:func:`~coopdiag.diagnosis.identification.ramp_slope`)
+    and the mean after the ramp as for ``abrupt``; ``intermittent``: a number, the mean over
+    the second half of every on-phase (:func:`~coopdiag.diagnosis.identification.on_amplitude`);
+    None if undetected or nothing to average;
+- fault keys, for the robot's first fault (by start time), the values of its ``faults``
+  entry: ``fault_detected``, ``fault_detection_delay_s``, ``isolated_actuator`` (0-based:
+  the isolated actuator, or of several the one with the largest mean ``|f_hat|`` over the
+  window), ``isolated_correctly``, ``fault_estimate_settle_5pct_s`` (the key keeps its
+  SPEC name whatever ``tol`` is), ``identified_fault_size`` (the estimate of the fault's
+  ``magnitude``: the level, a ramp's final value, an intermittent fault's on-amplitude).
 
 Top level: errors are maxima over robots, ``false_alarms`` is the sum over robots, fault
 keys refer to the faulty robot (the robot of the earliest fault). ``per_robot`` holds the
-same keys as lists. Values are JSON-ready: float, int, bool or None.
+same keys as lists. Values are JSON-ready: float, int, bool, None, and in ``faults`` lists
+and dicts.
 """
 
 from __future__ import annotations
@@ -41,11 +69,35 @@ from coopdiag.diagnosis.detection import (
     detection_time,
     identify,
     isolate,
+    isolate_channels,
     settle_time,
 )
+from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
 from coopdiag.errors import DimensionError
 
-__all__ = ["METRIC_KEYS", "FaultWindow", "compute_metrics", "fault_free_mask"]
+__all__ = [
+    "FAULT_ENTRY_KEYS",
+    "METRIC_KEYS",
+    "FaultWindow",
+    "compute_metrics",
+    "fault_free_mask",
+]
+
+#: Keys of each entry of ``metrics["faults"]``, in order.
+FAULT_ENTRY_KEYS: tuple[str, ...] = (
+    "robot",
+    "actuator",
+    "kind",
+    "start",
+    "detected",
+    "detection_delay_s",
+    "isolated_actuators",
+    "isolated_correctly",
+    "size_estimate",
+    "settle_5pct_s",
+)
+
+Isolation = Literal["channels", "mean_abs", "peak_abs"]
 
 FloatArray = NDArray[np.float64]
 
@@ -96,6 +148,9 @@ class FaultWindow:
         Size of the fault.
     kind : str
         ``"abrupt"``, ``"ramp"`` or ``"intermittent"``.
+    ramp_time, period, duty : float
+        Shape of a ramp / an intermittent fault (s, s, fraction), as in
+        :class:`~coopdiag.simulation.scenario.FaultConfig`.
     """
 
     robot: int
@@ -104,6 +159,9 @@ class FaultWindow:
     end: float
     magnitude: float
     kind: str = "abrupt"
+    ramp_time: float = 2.0
+    period: float = 4.0
+    duty: float = 0.5
 
 
 def _max_or_none(values: Sequence[float | None]) -> float | None:
@@ -164,10 +222,11 @@ def compute_metrics(
     fix_true: ArrayLike,
     fix_converged: ArrayLike,
     faults: Sequence[FaultWindow],
+    fault_alarm: ArrayLike | None = None,
     startup: float = 5.0,
     recovery_time: float = 2.0,
     isolation_window: float = 1.0,
-    isolation: Literal["mean_abs", "peak_abs"] = "mean_abs",
+    isolation: Isolation = "channels",
     settle_tolerance: float = 0.05,
 ) -> dict[str, Any]:
     """Compute the metrics of SPEC §6 (definitions in the module docstring).
@@ -180,30 +239,37 @@ def compute_metrics(
     fault, fault_estimate : array_like, shape (T, R, r)
         Injected fault and its estimate.
     alarm : array_like of bool, shape (T, R)
+        Residual alarm of each robot.
     fix_position, fix_true : array_like, shape (K, R, 2)
         Snapshot localization solutions and the true positions at those instants.
     fix_converged : array_like of bool, shape (K, R)
     faults : sequence of FaultWindow
+    fault_alarm : array_like of bool, shape (T, R, r), optional
+        Per-actuator alarms (``|f_hat_j|`` above its threshold for its persistence);
+        required with ``isolation = "channels"``; default: none (no channel ever alarms).
     startup, recovery_time, isolation_window : float
         Seconds (see the module docstring).
-    isolation : {"mean_abs", "peak_abs"}
-        Isolation rule of :func:`coopdiag.diagnosis.detection.isolate`.
+    isolation : {"channels", "mean_abs", "peak_abs"}
+        Per-actuator alarms, or the argmax rule of
+        :func:`coopdiag.diagnosis.detection.isolate`.
     settle_tolerance : float
         Relative band of the settling time.
 
     Returns
     -------
     dict
-        The keys of :data:`METRIC_KEYS` plus ``per_robot`` (a dict of lists).
+        The keys of :data:`METRIC_KEYS`, ``faults`` (a list of dicts with the keys of
+        :data:`FAULT_ENTRY_KEYS`) and ``per_robot`` (a dict of lists).
 
     Raises
     ------
     DimensionError
-        On inconsistent shapes, a fault naming a robot or actuator that does not exist, or
-        non-finite data the fault keys are computed from (a NaN fault estimate in the
-        isolation, settling or identification window; non-finite times or parameters);
-        see :mod:`coopdiag.diagnosis.detection`. Non-finite fixes are not an error: they
-        are excluded like unconverged ones.
+        On inconsistent shapes, a fault naming a robot or actuator that does not exist,
+        ``isolation = "channels"`` without ``fault_alarm``, or non-finite data the fault
+        keys are computed from (a NaN fault estimate in the isolation, settling or
+        identification window; non-finite times or parameters); see
+        :mod:`coopdiag.diagnosis.detection`. Non-finite fixes are not an error: they are
+        excluded like unconverged ones.
     """
     t = np.asarray(time, dtype=np.float64)
     x = np.asarray(state, dtype=np.float64)
@@ -228,6 +294,23 @@ def compute_metrics(
         )
     if al.shape != (T, R):
         raise DimensionError(f"alarm: expected shape ({T}, {R}), received {al.shape}")
+    if fault_alarm is None:
+        if isolation == "channels":
+            raise DimensionError(
+                "fault_alarm: isolation = 'channels' needs the per-actuator alarms (T, R, r); "
+                "pass fault_alarm, or isolation = 'mean_abs' for the argmax rule"
+            )
+        fal = np.zeros(f.shape, dtype=bool)
+    else:
+        fal = np.asarray(fault_alarm, dtype=bool)
+        if fal.shape != f.shape:
+            raise DimensionError(
+                f"fault_alarm: expected shape {f.shape}, received {fal.shape}"
+            )
+    if isolation not in ("channels", "mean_abs", "peak_abs"):
+        raise DimensionError(
+            f"isolation: expected 'channels', 'mean_abs' or 'peak_abs', received {isolation!r}"
+        )
     if fp.shape != ft.shape or fp.shape[1:] != (R, 2) or fc.shape != fp.shape[:2]:
         raise DimensionError(
             f"fix_position, fix_true (K, {R}, 2), fix_converged (K, {R}): received "
@@ -241,7 +324,14 @@ def compute_metrics(
                 f"0..{n_in - 1}"
             )
 
+    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance)
+    entries = [
+        _fault_entry(t, f[:, w.robot], fh[:, w.robot], al[:, w.robot], fal[:, w.robot], w,
+                     [v for v in faults if v.robot == w.robot], ctx)
+        for w in faults
+    ]
     per: dict[str, list[Any]] = {k: [] for k in METRIC_KEYS}
+    any_alarm = al | fal.any(axis=2)
     for i in range(R):
         wins = sorted((w for w in faults if w.robot == i), key=lambda w: w.start)
         # localization (snapshot fixes)
@@ -268,12 +358,10 @@ def compute_metrics(
         else:
             per["tracking_error_max_m"].append(None)
         per["false_alarms"].append(
-            count_false_alarms(t, al[:, i], [(w.start, w.end) for w in wins], recovery_time)
+            count_false_alarms(t, any_alarm[:, i], [(w.start, w.end) for w in wins],
+                               recovery_time)
         )
-        fk = _fault_keys(
-            t, f[:, i], fh[:, i], al[:, i], wins[0] if wins else None,
-            recovery_time, isolation_window, isolation, settle_tolerance,
-        )
+        fk = _fault_keys(entries[faults.index(wins[0])] if wins else None)
         for k in _FAULT_KEYS:
             per[k].append(fk[k])
 
@@ -286,43 +374,112 @@ def compute_metrics(
         out[k] = per[k][first.robot] if first is not None else (False if k == "fault_detected"
                                                                  else None)
     ordered: dict[str, Any] = {k: out[k] for k in METRIC_KEYS}
+    ordered["faults"] = [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries]
     ordered["per_robot"] = per
     return ordered
 
 
-def _fault_keys(
+@dataclass(frozen=True)
+class _FaultContext:
+    recovery: float
+    window: float
+    rule: Isolation
+    tol: float
+
+
+def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
+    """Whether fault ``w`` is on (or recovering) somewhere in ``[t0, t1]``."""
+    return w.start <= t1 and w.end + recovery >= t0
+
+
+def _fault_entry(
     t: FloatArray,
     f: FloatArray,
     fh: FloatArray,
     alarm: NDArray[np.bool_],
-    w: FaultWindow | None,
-    recovery: float,
-    window: float,
-    rule: Literal["mean_abs", "peak_abs"],
-    tol: float,
+    channel_alarm: NDArray[np.bool_],
+    w: FaultWindow,
+    same_robot: Sequence[FaultWindow],
+    ctx: _FaultContext,
 ) -> dict[str, Any]:
+    """One fault's entry (module docstring), plus ``_top`` (the top-level actuator)."""
     res: dict[str, Any] = {
-        "fault_detected": False,
-        "fault_detection_delay_s": None,
-        "isolated_actuator": None,
+        "robot": int(w.robot),
+        "actuator": int(w.actuator),
+        "kind": w.kind,
+        "start": float(w.start),
+        "detected": False,
+        "detection_delay_s": None,
+        "isolated_actuators": [],
         "isolated_correctly": None,
-        "fault_estimate_settle_5pct_s": None,
-        "identified_fault_size": None,
+        "size_estimate": None,
+        "settle_5pct_s": None,
+        "_top": None,
+        "_size": None,
     }
-    if w is None:
-        return res
-    td = detection_time(t, alarm, w.start, w.end, recovery)
-    settle = settle_time(t, fh[:, w.actuator], f[:, w.actuator], w.start, w.end, tol, w.magnitude)
-    res["fault_estimate_settle_5pct_s"] = settle
+    a = w.actuator
+    settle = settle_time(t, fh[:, a], f[:, a], w.start, w.end, ctx.tol, w.magnitude)
+    res["settle_5pct_s"] = settle
+    td = detection_time(t, np.column_stack([alarm, channel_alarm]), w.start, w.end,
+                        ctx.recovery)
     if td is None:
         return res
-    res["fault_detected"] = True
-    res["fault_detection_delay_s"] = float(td - w.start)
-    if not np.any((t >= td) & (t <= td + window)):
-        return res  # no sample to isolate from (isolate would raise)
-    a = isolate(t, fh, td, window, rule)
-    res["isolated_actuator"] = a
-    res["isolated_correctly"] = bool(a == w.actuator)
-    t_from = w.start + settle if settle is not None else td + window
-    res["identified_fault_size"] = identify(t, fh[:, a], t_from, w.end)
+    res["detected"] = True
+    res["detection_delay_s"] = float(td - w.start)
+    if ctx.rule == "channels":
+        iso = isolate_channels(t, channel_alarm, w.start, td, ctx.window)
+    elif np.any((t >= td) & (t <= td + ctx.window)):
+        iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
+    else:
+        iso = []  # no sample to isolate from (isolate would raise)
+    res["isolated_actuators"] = iso
+    active = {v.actuator for v in same_robot if _active(v, td, td + ctx.window, ctx.recovery)}
+    res["isolated_correctly"] = bool(iso) and a in iso and set(iso) <= active
+    if not iso:
+        return res
+    has_window = bool(np.any((t >= td) & (t <= td + ctx.window)))
+    top = iso[0] if len(iso) == 1 or not has_window else isolate(
+        t, fh, td, ctx.window, "mean_abs", channels=iso)
+    res["_top"] = top
+    c = a if a in iso else top
+    t_from = w.start + settle if settle is not None else td + ctx.window
+    size, scalar = _size_estimate(t, fh[:, c], w, t_from)
+    res["size_estimate"] = size
+    res["_size"] = scalar
     return res
+
+
+def _size_estimate(
+    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float
+) -> tuple[Any, float | None]:
+    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s)."""
+    if w.kind == "ramp":
+        ramp_end = w.start + w.ramp_time
+        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, w.end))
+        final = identify(t, fh, max(t_from, ramp_end), w.end) if ramp_end < w.end else None
+        return {"slope": slope, "final": final}, final
+    if w.kind == "intermittent":
+        amp = on_amplitude(t, fh, w.start, w.end, w.period, w.duty)
+        return amp, amp
+    level = identify(t, fh, t_from, w.end)
+    return level, level
+
+
+def _fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:
+    if entry is None:
+        return {
+            "fault_detected": False,
+            "fault_detection_delay_s": None,
+            "isolated_actuator": None,
+            "isolated_correctly": None,
+            "fault_estimate_settle_5pct_s": None,
+            "identified_fault_size": None,
+        }
+    return {
+        "fault_detected": entry["detected"],
+        "fault_detection_delay_s": entry["detection_delay_s"],
+        "isolated_actuator": entry["_top"],
+        "isolated_correctly": entry["isolated_correctly"],
+        "fault_estimate_settle_5pct_s": entry["settle_5pct_s"],
+        "identified_fault_size": entry["_size"],
+    }

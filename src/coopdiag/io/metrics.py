@@ -5,6 +5,13 @@ Layout (SPEC §6)
 * Top-level keys hold JSON scalars (numbers, booleans, ``null``) for the run as a whole:
   errors are maxima over robots, fault keys refer to the faulty robot.
 * ``per_robot`` is an object holding the same keys as lists (one entry per robot).
+* ``faults`` is a list with one object per injected fault (``robot``, ``actuator``,
+  ``kind``, ``start``, ``detected``, ``detection_delay_s``, ``isolated_actuators`` (list of
+  int), ``isolated_correctly``, ``size_estimate`` (a number, or for a ramp an object
+  ``{"slope", "final"}``), ``settle_5pct_s``; see :mod:`coopdiag.diagnosis.metrics`).
+* ``warnings`` is a list of strings, one per warning (the notes the report shows: phi_dot
+  outside the design range, lost fixes, a slow observer, ...). The demo's top-level list
+  holds every run's warnings, each prefixed with its run (``"faulty: ..."``).
 * ``coopdiag demo`` adds each run's full set (its own scalars and ``per_robot``) under
   ``nominal``, ``faulty`` and ``faulty_ftc``; its top-level keys are taken, key by key, from
   the run given by :data:`DEMO_KEY_SOURCE`.
@@ -97,9 +104,26 @@ def _is_scalar(v: Any) -> bool:
     return v is None or isinstance(v, (bool, int, float))
 
 
+#: Top-level keys that hold lists rather than scalars.
+_LIST_KEYS: tuple[str, ...] = ("faults", "warnings")
+
+
+def _check_lists(m: Mapping[str, Any], where: str) -> None:
+    w = m.get("warnings")
+    if w is not None and not (isinstance(w, list) and all(isinstance(x, str) for x in w)):
+        raise ValueError(f"metrics{where}['warnings']: expected a list of strings, received {w!r}")
+    fl = m.get("faults")
+    if fl is not None and not (isinstance(fl, list) and all(isinstance(x, dict) for x in fl)):
+        raise ValueError(
+            f"metrics{where}['faults']: expected a list of objects (one per fault), "
+            f"received {fl!r}"
+        )
+
+
 def _check_run_set(m: Mapping[str, Any], where: str, nested: tuple[str, ...]) -> None:
+    _check_lists(m, where)
     for k, v in m.items():
-        if k == "per_robot" or k in nested:
+        if k == "per_robot" or k in nested or k in _LIST_KEYS:
             continue
         if not _is_scalar(v):
             raise ValueError(
@@ -145,8 +169,10 @@ def validate_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
     Raises
     ------
     ValueError
-        If a top-level value is not a scalar (other than ``per_robot`` and the demo run
-        sets), or ``per_robot`` is not an object of equal-length lists of scalars.
+        If a top-level value is not a scalar (other than ``per_robot``, ``faults``,
+        ``warnings`` and the demo run sets), ``per_robot`` is not an object of equal-length
+        lists of scalars, ``faults`` is not a list of objects or ``warnings`` not a list of
+        strings.
     TypeError
         If a value has no JSON representation.
     """
@@ -249,9 +275,10 @@ def demo_metrics(
     Returns
     -------
     dict
-        Top-level scalars and ``per_robot`` lists taken key by key from the run named in
-        :data:`DEMO_KEY_SOURCE` (default ``faulty``), then each run's full set under
-        ``nominal``, ``faulty``, ``faulty_ftc``.
+        Top-level scalars, ``faults`` and ``per_robot`` lists taken key by key from the run
+        named in :data:`DEMO_KEY_SOURCE` (default ``faulty``), ``warnings`` of all three
+        runs (prefixed with the run), then each run's full set under ``nominal``,
+        ``faulty``, ``faulty_ftc``.
 
     Raises
     ------
@@ -271,6 +298,9 @@ def demo_metrics(
     out: dict[str, Any] = {}
     per_robot: dict[str, Any] = {}
     for k in keys:
+        if k == "warnings":
+            out[k] = [f"{label}: {w}" for label, m in runs.items() for w in m.get(k) or []]
+            continue
         src = runs[DEMO_KEY_SOURCE.get(k, _DEFAULT_SOURCE)]
         out[k] = src.get(k)
         pr = src.get("per_robot", {})

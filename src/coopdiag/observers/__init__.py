@@ -19,6 +19,7 @@ from coopdiag.observers.online import (
     StepSizeError,
     check_step_size,
     initial_state,
+    observer_eigenvalues,
     observer_outputs,
     observer_rhs,
     online_form,
@@ -31,6 +32,7 @@ from coopdiag.observers.robot import (
     design_robot_observer,
     observer_conditions,
 )
+from coopdiag.observers.settle import SettleReport, settle_check
 from coopdiag.observers.uio import (
     UIOConditions,
     UIODesign,
@@ -46,6 +48,7 @@ __all__ = [
     "ObserverConditions",
     "OnlineForm",
     "RobotObserverDesign",
+    "SettleReport",
     "StepSizeError",
     "UIOConditions",
     "UIODesign",
@@ -59,10 +62,12 @@ __all__ = [
     "initial_state",
     "invariant_zeros",
     "observer_conditions",
+    "observer_eigenvalues",
     "observer_outputs",
     "observer_rhs",
     "online_form",
     "rk4_amplification",
+    "settle_check",
     "step_rk4",
     "uio_conditions",
     "xi_matrix",

@@ -48,6 +48,7 @@ __all__ = [
     "StepSizeError",
     "check_step_size",
     "initial_state",
+    "observer_eigenvalues",
     "observer_outputs",
     "observer_rhs",
     "online_form",
@@ -416,6 +417,37 @@ def _jacobian(f: OnlineForm, Psi: FloatArray, phi: float) -> FloatArray:
     return np.vstack([top, bot])
 
 
+def observer_eigenvalues(design: Any, Psi: ArrayLike | None = None) -> NDArray[np.complex128]:
+    """Eigenvalues of the linearized observer: ``M``, and the (z, ξ) Jacobian at 24 headings.
+
+    Parameters
+    ----------
+    design : observer design
+        Any design of :mod:`coopdiag.observers`.
+    Psi : array_like, shape (r, r), optional
+        Learning rate; when given (and the design has fault channels) the eigenvalues of
+        the (z, ξ) Jacobian of the online equations at ``φ̇ = 0`` and 24 equally spaced
+        headings (one heading for an unscheduled design) follow those of ``M``.
+
+    Returns
+    -------
+    ndarray of complex
+        ``n`` eigenvalues of ``M``, then ``n + r`` per heading.
+
+    Raises
+    ------
+    DimensionError
+        Not a design, or a bad ``Psi``.
+    """
+    f = online_form(design)
+    lams = [np.linalg.eigvals(f.M)]
+    if Psi is not None and f.r > 0:
+        P_ = _psi(Psi, f.r)
+        phis = 2 * np.pi * np.arange(24) / 24 if f.phi_output is not None else np.zeros(1)
+        lams.extend(np.linalg.eigvals(_jacobian(f, P_, float(ph))) for ph in phis)
+    return np.asarray(np.concatenate(lams), dtype=np.complex128)
+
+
 def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> float:
     """Reject a step for which the RK4-discretized observer is unstable (SPEC §2 item 12).
 
@@ -453,13 +485,7 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
     h = float(dt)
     if not (np.isfinite(h) and h > 0):
         raise DimensionError(f"dt: expected a finite positive step, received {dt!r}")
-    f = online_form(design)
-    lams = [np.linalg.eigvals(f.M)]
-    if Psi is not None and f.r > 0:
-        P_ = _psi(Psi, f.r)
-        phis = 2 * np.pi * np.arange(24) / 24 if f.phi_output is not None else np.zeros(1)
-        lams.extend(np.linalg.eigvals(_jacobian(f, P_, float(ph))) for ph in phis)
-    lam = np.concatenate(lams)
+    lam = observer_eigenvalues(design, Psi)
     rho = float(np.max(np.abs(rk4_amplification(lam * h))))
     if rho >= 1.0:
         # largest stable step by bisection on the spectral radius

@@ -129,8 +129,42 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
     )
 
 
+_FAULT_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("robot", "robot"), ("actuator", "actuator"), ("kind", "kind"), ("start", "onset (s)"),
+    ("detected", "detected"), ("detection_delay_s", "delay (s)"),
+    ("isolated_actuators", "isolated"), ("isolated_correctly", "correct"),
+    ("size_estimate", "size estimate"), ("settle_5pct_s", "5 % settling (s)"),
+)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(format_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return ", ".join(f"{k} {format_value(x)}" for k, x in v.items())
+    return format_value(v)
+
+
+def _faults_html(faults: Sequence[Mapping[str, Any]]) -> str:
+    if not faults:
+        return ""
+    head = "".join(f"<th>{_e(t)}</th>" for _, t in _FAULT_COLUMNS)
+    rows = "".join(
+        "<tr>" + "".join(f'<td class="num">{_e(_cell(f.get(k)))}</td>' for k, _ in _FAULT_COLUMNS)
+        + "</tr>"
+        for f in faults
+    )
+    return (
+        "<h3>Faults</h3><table><thead><tr>" + head + "</tr></thead><tbody>" + rows
+        + '</tbody></table><p class="note">One row per injected fault: a detection is an '
+        "alarm rising after the onset; the isolated actuators are those whose own alarm "
+        "rose (a ramp's size is its slope and final value).</p>"
+    )
+
+
 def _metrics_html(metrics: Mapping[str, Any], runs: Sequence[str]) -> str:
-    keys = [k for k in metrics if k != "per_robot" and k not in DEMO_RUNS]
+    keys = [k for k in metrics if k not in ("per_robot", "faults", "warnings")
+            and k not in DEMO_RUNS]
     parts = []
     if runs:
         head = "".join(f"<th>{_e(r)}</th>" for r in runs)
@@ -162,6 +196,7 @@ def _metrics_html(metrics: Mapping[str, Any], runs: Sequence[str]) -> str:
                 f'<td class="num">{_e(format_value(metrics.get(k)))}</td></tr>'
             )
         parts.append("</tbody></table>")
+    parts.append(_faults_html(metrics.get("faults") or []))
     sets = [(r, metrics[r]) for r in runs] if runs else [("", metrics)]
     for label, m in sets:
         pr = m.get("per_robot") or {}

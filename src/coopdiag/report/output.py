@@ -22,7 +22,7 @@ from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target
 
-__all__ = ["OutputSet", "run_targets", "write_outputs"]
+__all__ = ["OutputSet", "run_targets", "run_warnings", "write_outputs"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,27 @@ class OutputSet:
     files: tuple[str, ...]
     metrics: dict[str, Any]
     targets: tuple[Target, ...]
+
+
+def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
+    """The warnings of an output set, one line each, as the report and the CLI show them.
+
+    Parameters
+    ----------
+    metrics : mapping
+        ``metrics.json`` content (its ``warnings`` list).
+    label : str
+        Prefix of a single run's warnings (``"run"`` if empty); the demo's warnings
+        already name their run and are returned as they are.
+
+    Returns
+    -------
+    list of str
+    """
+    warnings = [str(w) for w in metrics.get("warnings") or []]
+    if "nominal" in metrics:  # the demo: already prefixed with their run
+        return warnings
+    return [f"{label or 'run'}: {w}" for w in warnings]
 
 
 def run_targets(result: Any) -> tuple[Target, ...]:
@@ -137,7 +158,7 @@ def write_outputs(
         if on_file is not None:
             on_file(name)
 
-    notes = [f"{label or 'run'}: {n}" for label, r in runs.items() for n in r.notes]
+    notes = list(run_warnings(metrics, "" if demo else root))
     if demo:
         notes.insert(
             0,

@@ -291,6 +291,7 @@ class _Setup:
     lookahead: float
     alpha: float
     design_time: float
+    notes: tuple[str, ...] = ()
 
 
 def _prepare(scn: Scenario) -> _Setup:
@@ -327,8 +328,13 @@ def _prepare(scn: Scenario) -> _Setup:
     gmodels = [model for model, _, _ in groups]
     d0 = designs[int(gid[0])]
     psis = [learning_rate(design, scn) for design in designs]
-    for design, psi in zip(designs, psis, strict=True):
+    settle_notes: list[str] = []
+    for (_, design, members), psi in zip(groups, psis, strict=True):
         obs.check_step_size(design, dt, psi)
+        msg = obs.settle_check(design, psi, scn.observer.max_settle).warning(
+            scn.simulation.duration)
+        if msg is not None:
+            settle_notes.append(msg if len(groups) == 1 else f"robots {members.tolist()}: {msg}")
 
     # one set of matrices per group (a team of one model shares one set, kept in cache)
     def stack(get: Callable[[Any], FloatArray]) -> FloatArray:
@@ -376,6 +382,7 @@ def _prepare(scn: Scenario) -> _Setup:
         lookahead=scn.control.lookahead if scn.control.heading == "path" else 0.0,
         alpha=filter_gain(dt, scn.diagnosis.filter_time_constant),
         design_time=design_time,
+        notes=tuple(settle_notes),
     )
 
 
@@ -944,7 +951,7 @@ def _run(
             bar.stop()
     del blk
 
-    notes: list[str] = []
+    notes: list[str] = list(S.notes)
     n_valid = T
     if stop >= 0:
         k_last = stop - 1
@@ -993,8 +1000,12 @@ def _run(
     kf = int(np.searchsorted(np.asarray(fix_time), time_arr[-1] if n_valid else 0.0,
                              side="right"))
     residual = out["res"][sl]
-    threshold = _thresholds(scn, S, residual, time_arr, run_seed, engine)
-    alarm = persistent_alarm(residual, threshold, S.store_every * dt, scn.diagnosis.persistence)
+    fault_estimate = out["fh"][sl]
+    threshold, fault_threshold = _thresholds(scn, S, run_seed, engine)
+    dts = S.store_every * dt
+    alarm = persistent_alarm(residual, threshold, dts, scn.diagnosis.persistence)
+    fault_alarm = persistent_alarm(np.abs(fault_estimate), fault_threshold, dts,
+                                   scn.diagnosis.fault_persistence)
     m = kept.size
     # every fix's ranges in the columns of the final pairs (NaN: not a candidate yet)
     table = np.full((kf, m), np.nan)
@@ -1009,7 +1020,7 @@ def _run(
         output=out["y"][sl],
         input=out["u"][sl],
         fault=out["f"][sl],
-        fault_estimate=out["fh"][sl],
+        fault_estimate=fault_estimate,
         residual=residual,
         threshold=threshold,
         alarm=alarm,
@@ -1031,6 +1042,8 @@ def _run(
         wall_time_s=_time.perf_counter() - t_start - one_time,
         design_time_s=S.design_time + one_time,
         notes=tuple(notes),
+        fault_threshold=fault_threshold,
+        fault_alarm=fault_alarm,
     )
 
 
@@ -1078,19 +1091,37 @@ def _advance(
 
 
 def _thresholds(
-    scn: Scenario, S: _Setup, residual: FloatArray, time_arr: FloatArray, seed: int,
-    engine: str,
-) -> FloatArray:
+    scn: Scenario, S: _Setup, seed: int, engine: str
+) -> tuple[FloatArray, FloatArray]:
+    """Residual thresholds (R,) and per-actuator fault-estimate thresholds (R, r)."""
     d = scn.diagnosis
+    nominal_needed = d.threshold == "nominal" or d.fault_threshold == "nominal"
+    res = None
+    if nominal_needed:
+        # calibrate on a nominal run of the same scenario, another seed (documented)
+        nominal = scn.with_overrides({"faults": [], "diagnosis.threshold": 1.0,
+                                      "diagnosis.fault_threshold": 1.0})
+        res = _run(nominal, _prepare(nominal), seed + 1, False, engine)
+
+    def from_nominal(series: FloatArray, time: FloatArray) -> FloatArray:
+        return threshold_from_nominal(
+            series, time, rule=d.threshold_rule, k=d.threshold_k,
+            quantile=d.threshold_quantile, margin=d.threshold_margin, startup=d.startup,
+        )
+
     if d.threshold != "nominal":
-        return np.full(S.R, float(d.threshold))
-    # calibrate on a nominal run of the same scenario, another seed (documented)
-    nominal = scn.with_overrides({"faults": [], "diagnosis.threshold": 1.0})
-    res = _run(nominal, _prepare(nominal), seed + 1, False, engine)
-    return threshold_from_nominal(
-        res.residual, res.time, rule=d.threshold_rule, k=d.threshold_k,
-        quantile=d.threshold_quantile, margin=d.threshold_margin, startup=d.startup,
-    )
+        threshold = np.full(S.R, float(d.threshold))
+    else:
+        assert res is not None
+        threshold = from_nominal(res.residual, res.time)
+    if d.fault_threshold != "nominal":
+        fault_threshold = np.broadcast_to(
+            np.asarray(d.fault_threshold, dtype=np.float64), (S.R, S.r)).copy()
+    else:
+        assert res is not None
+        fa = np.abs(res.fault_estimate)
+        fault_threshold = from_nominal(fa.reshape(fa.shape[0], -1), res.time).reshape(S.R, S.r)
+    return threshold, fault_threshold
 
 
 def _progress(

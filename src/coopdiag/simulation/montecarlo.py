@@ -341,7 +341,9 @@ def campaign_run(
     sc = scenario.with_overrides({"faults": faults})
     result = simulate(sc, seed=spec.seed)
     metrics = result.metrics()
-    row: dict[str, Any] = {k: v for k, v in metrics.items() if k != "per_robot"}
+    # the scalars only: the lists (faults, warnings) stay in the runs' own metrics
+    row: dict[str, Any] = {k: v for k, v in metrics.items()
+                           if k not in ("per_robot", "faults", "warnings")}
     t = result.time
     dcfg = sc.diagnosis
     free = fault_free_mask(t, result.fault_windows(), dcfg.startup, dcfg.recovery_time)

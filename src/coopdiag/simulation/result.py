@@ -85,7 +85,15 @@ class SimulationResult:
         but for the first solve (~1 ms).
     notes : tuple of str
         Things a reader must know about this run (e.g. phi_dot left the observer's design
-        range, a robot lost all its neighbours, the run stopped on a non-finite state).
+        range, a robot lost all its neighbours, the run stopped on a non-finite state, the
+        observer settles more slowly than the run lasts); ``metrics()["warnings"]``.
+    fault_threshold : ndarray, shape (R, r), optional
+        Threshold of each robot's and actuator's ``|f_hat_j|`` (``[diagnosis]
+        fault_threshold``).
+    fault_alarm : ndarray of bool, shape (T, R, r), optional
+        Per-actuator alarms: ``|f_hat_j|`` above its threshold for at least
+        ``fault_persistence``. A result built without them (not by the engine) is
+        isolated by the argmax rule, and its metrics' warnings say so.
     """
 
     time: FloatArray
@@ -114,6 +122,8 @@ class SimulationResult:
     wall_time_s: float
     design_time_s: float = 0.0
     notes: tuple[str, ...] = field(default_factory=tuple)
+    fault_threshold: FloatArray | None = None
+    fault_alarm: BoolArray | None = None
 
     @property
     def n_robots(self) -> int:
@@ -137,6 +147,9 @@ class SimulationResult:
                 end=f.end if f.end is not None else max(t_end, f.start),
                 magnitude=f.magnitude,
                 kind=f.kind,
+                ramp_time=f.ramp_time,
+                period=f.period,
+                duty=f.duty,
             )
             for f in self.scenario.faults
         ]
@@ -148,11 +161,21 @@ class SimulationResult:
         -------
         dict
             Top-level scalars (errors: maxima over robots; fault keys: the faulty robot,
-            i.e. the robot of the first fault) and ``per_robot`` lists of the same keys.
-            See :func:`coopdiag.diagnosis.metrics.compute_metrics` for the definitions.
+            i.e. the robot of the first fault), ``faults`` (one entry per injected fault),
+            ``warnings`` (the run's notes, one string each) and ``per_robot`` lists of the
+            scalar keys. See :func:`coopdiag.diagnosis.metrics.compute_metrics` for the
+            definitions.
         """
         d = self.scenario.diagnosis
-        return compute_metrics(
+        warnings = list(self.notes)
+        isolation = d.isolation
+        if self.fault_alarm is None and isolation == "channels":
+            isolation = "mean_abs"
+            warnings.append(
+                "diagnosis: this result has no per-actuator alarms (fault_alarm), so faults "
+                "were isolated by the argmax rule (largest mean |f_hat|), not per actuator"
+            )
+        m = compute_metrics(
             time=self.time,
             state=self.state,
             estimate=self.estimate,
@@ -160,6 +183,7 @@ class SimulationResult:
             fault=self.fault,
             fault_estimate=self.fault_estimate,
             alarm=self.alarm,
+            fault_alarm=self.fault_alarm,
             fix_position=self.fix_position,
             fix_true=self.fix_true,
             fix_converged=self.fix_converged,
@@ -167,6 +191,10 @@ class SimulationResult:
             startup=d.startup,
             recovery_time=d.recovery_time,
             isolation_window=d.isolation_window,
-            isolation=d.isolation,
+            isolation=isolation,
             settle_tolerance=d.settle_tolerance,
         )
+        per = m.pop("per_robot")
+        m["warnings"] = warnings
+        m["per_robot"] = per
+        return m

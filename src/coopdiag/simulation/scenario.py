@@ -393,6 +393,15 @@ class ObserverConfig(_Strict):
         Number of phi grid points of the FAFE LMI.
     phidot_max : float
         |phi_dot| range (rad/s) of the LPV design.
+    max_settle : float
+        Longest accepted 5 % settling time (s) of the observer's slowest mode, default
+        1000. The slowest mode is the eigenvalue ``lambda`` with the largest real part of
+        the linearized UIO + FAFE error dynamics at ``phi_dot = 0`` (24 headings; the
+        matrices of the step-size check); its time constant is ``tau = -1 / Re lambda`` and
+        its 5 % settling time ``ln(20) tau``. A run shorter than that settling time gets a
+        warning in its notes; a design slower than ``max_settle`` is refused
+        (:class:`~coopdiag.errors.SlowObserverError`), e.g. an invariant zero or a
+        learning rate ``psi`` close to 0.
     """
 
     sigma: Pos = 2.0
@@ -403,6 +412,7 @@ class ObserverConfig(_Strict):
     poles: list[Annotated[float, Field(lt=0.0, allow_inf_nan=False)]] | None = None
     n_phi: Annotated[int, Field(ge=4)] = 24
     phidot_max: Pos = 10.0
+    max_settle: Pos = 1000.0
 
 
 class DiagnosisConfig(_Strict):
@@ -421,11 +431,24 @@ class DiagnosisConfig(_Strict):
         Time constant (s) of the first-order low-pass applied to the output-error norm.
     persistence : float
         The residual must stay above the threshold this long (s) to raise an alarm.
+    fault_threshold : float, list of float or "nominal"
+        Per-actuator thresholds on ``|f_hat_j|`` (N m): one value for every actuator, one
+        value per actuator, or ``"nominal"``: each robot's and actuator's own threshold set
+        from the nominal run (as ``threshold``) by ``threshold_rule`` on ``|f_hat_j|``.
+        Default 0.5 (10 % of the default fault magnitude 5).
+    fault_persistence : float
+        ``|f_hat_j|`` must stay above its threshold this long (s) to raise actuator
+        ``j``'s alarm; default 0.05.
     isolation_window : float
-        Window (s) after detection over which the fault-estimate channels are compared.
-    isolation : {"mean_abs", "peak_abs"}
-        Isolation rule: the actuator with the largest mean or peak ``|f_hat_j|`` over the
-        window.
+        Window (s) after detection in which the actuators' alarms (or, with the argmax
+        rules, the fault-estimate channels) are read.
+    isolation : {"channels", "mean_abs", "peak_abs"}
+        Isolation rule. ``"channels"`` (default): the actuators whose own alarm rises
+        between the fault's onset and ``isolation_window`` after detection (several
+        actuators, and faults on several robots, at once). ``"mean_abs"`` / ``"peak_abs"``:
+        the one actuator with the largest mean or peak ``|f_hat_j|`` over the window (the
+        older argmax rule: a second fault on a robot is blamed on the first one's
+        actuator if that estimate is larger).
     settle_tolerance : float
         Relative band for the settling time of the fault estimate (0.05 = 5 %).
     startup : float
@@ -441,8 +464,10 @@ class DiagnosisConfig(_Strict):
     threshold_margin: Pos = 2.0
     filter_time_constant: Pos = 0.1
     persistence: NonNeg = 0.05
+    fault_threshold: Pos | Annotated[list[Pos], Field(min_length=1)] | Literal["nominal"] = 0.5
+    fault_persistence: NonNeg = 0.05
     isolation_window: Pos = 1.0
-    isolation: Literal["mean_abs", "peak_abs"] = "mean_abs"
+    isolation: Literal["channels", "mean_abs", "peak_abs"] = "channels"
     settle_tolerance: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
     startup: NonNeg = 5.0
     recovery_time: NonNeg = 2.0
@@ -563,6 +588,14 @@ class Scenario(_Strict):
             if len(psi) != n_in:
                 problems.append(
                     f"observer.psi: {psi} — a scalar or one value per actuator ({n_in})"
+                )
+        ft = self.diagnosis.fault_threshold
+        if isinstance(ft, list):
+            n_in = min(MODEL_INPUTS[m] for m in models)
+            if len(ft) != n_in:
+                problems.append(
+                    f"diagnosis.fault_threshold: {ft} — a number, \"nominal\" or one value "
+                    f"per actuator ({n_in})"
                 )
         if self.observer.poles is not None and len(self.observer.poles) != 6:
             problems.append(
