@@ -9,6 +9,8 @@ from coopdiag.diagnosis.detection import (
     detection_time,
     identify,
     isolate,
+    isolate_channels,
+    rising_edges,
     settle_time,
 )
 from coopdiag.errors import DimensionError
@@ -157,3 +159,44 @@ def test_identify_rejects_nan_instead_of_returning_nan():
         identify(T, e, float("nan"), 10.0)
     with pytest.raises(DimensionError, match="leading time axis"):
         identify(T, e[:-2], 5.0, 10.0)
+
+
+def test_rising_edges_and_detection_needs_a_rise_after_onset():
+    al = _alarm(0.0, 0.5, 4.5, 5.0, 5.5, 8.0)
+    assert rising_edges(T, al) == [0.0, 4.5, 8.0]  # on at the first sample rises there
+    # the episode that began at 4.5 is already on at the onset 5: not a detection ...
+    assert detection_time(T, al, 5.0, 7.0) is None
+    # ... the next rise (8.0) is, once the window reaches it
+    assert detection_time(T, al, 5.0, 7.0, recovery=1.0) == 8.0
+    # several alarms side by side: the first rise of any column
+    other = _alarm(6.0, 6.5)
+    assert detection_time(T, np.column_stack([al, other]), 5.0, 7.0) == 6.0
+    with pytest.raises(DimensionError, match=r"alarm: expected shape \(T,\) or \(T, k\)"):
+        detection_time(T, np.zeros((T.size, 2, 2), bool), 5.0, 7.0)
+    with pytest.raises(DimensionError, match="alarm: expected shape"):
+        rising_edges(T, np.zeros((T.size, 2), bool))
+
+
+def test_isolate_channels_credits_only_channels_rising_after_onset():
+    al = np.zeros((T.size, 3), dtype=bool)
+    al[T >= 2.0, 0] = True   # an earlier fault's actuator, still on
+    al[T >= 5.5, 1] = True   # rises after the onset 5
+    al[T >= 8.0, 2] = True   # rises after the isolation window
+    assert isolate_channels(T, al, 5.0, 5.5, 1.0) == [1]
+    assert isolate_channels(T, al, 5.0, 5.5, 3.0) == [1, 2]
+    assert isolate_channels(T, al, 1.0, 2.0, 1.0) == [0]
+    assert isolate_channels(T, al, 9.0, 9.0, 1.0) == []
+    with pytest.raises(DimensionError, match="t_detect: expected a detection at or after"):
+        isolate_channels(T, al, 5.0, 4.0, 1.0)
+    with pytest.raises(DimensionError, match="window"):
+        isolate_channels(T, al, 5.0, 5.5, 0.0)
+
+
+def test_isolate_restricted_to_candidate_channels():
+    f = np.zeros((T.size, 3))
+    f[T >= 5, 0] = 4.0
+    f[T >= 5, 2] = 1.0
+    assert isolate(T, f, 5.0, 2.0) == 0
+    assert isolate(T, f, 5.0, 2.0, channels=[1, 2]) == 2
+    with pytest.raises(DimensionError, match="channels: expected a non-empty list"):
+        isolate(T, f, 5.0, 2.0, channels=[3])

@@ -118,3 +118,27 @@ def test_write_and_read_back(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"metrics\['bad'\]: expected a JSON scalar"):
         write_metrics({"bad": [1]}, tmp_path / "m2.json")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json"]
+
+
+def test_faults_and_warnings_lists() -> None:
+    entry = {"robot": 0, "actuator": 1, "kind": "ramp", "start": 4.0, "detected": True,
+             "detection_delay_s": 0.1, "isolated_actuators": [1], "isolated_correctly": True,
+             "size_estimate": {"slope": 2.0, "final": math.nan}, "settle_5pct_s": None}
+    runs = []
+    for base, warns in ((100.0, []), (200.0, ["robot 0: lost fixes"]), (300.0, ["slow", "x"])):
+        m = _run_metrics(base)
+        m["faults"] = [entry] if base > 150 else []
+        m["warnings"] = warns
+        runs.append(m)
+    one = _strict_loads(metrics_to_json(runs[1]))
+    assert one["faults"][0]["size_estimate"] == {"slope": 2.0, "final": None}
+    assert one["warnings"] == ["robot 0: lost fixes"]
+    demo = demo_metrics(*runs)
+    assert demo["faults"] == demo["faulty"]["faults"]
+    assert demo["warnings"] == ["faulty: robot 0: lost fixes", "faulty_ftc: slow",
+                                "faulty_ftc: x"]
+    for bad, match in (({"warnings": "one string"}, "list of strings"),
+                       ({"warnings": [1]}, "list of strings"),
+                       ({"faults": [1.0]}, "list of objects")):
+        with pytest.raises(ValueError, match=match):
+            validate_metrics({**runs[0], **bad})

@@ -79,3 +79,19 @@ def test_null_metrics_are_counted_as_not_checkable() -> None:
     page = render_report(title="run", metrics=_metrics(fault_detection_delay_s=None),
                          figures=[], scenario_toml="", seed=0, version="0")
     assert "7 of 8 targets met; 1 not checkable (metric null)" in page
+
+
+def test_faults_table_lists_each_fault_and_lists_stay_out_of_the_metric_rows() -> None:
+    m = _metrics()
+    m["faults"] = [
+        {"robot": 0, "actuator": 1, "kind": "ramp", "start": 6.0, "detected": True,
+         "detection_delay_s": 0.14, "isolated_actuators": [0, 2], "isolated_correctly": False,
+         "size_estimate": {"slope": 2.047, "final": 3.987}, "settle_5pct_s": None},
+    ]
+    m["warnings"] = ["robot 0: lost fixes"]
+    page = render_report(title="run", metrics=m, figures=[], scenario_toml="", seed=0,
+                         version="0", notes=["run: robot 0: lost fixes"])
+    assert "<h3>Faults</h3>" in page
+    assert "[0, 2]" in page and "slope 2.047, final 3.987" in page
+    assert "<code>faults</code>" not in page and "<code>warnings</code>" not in page
+    assert "run: robot 0: lost fixes" in page

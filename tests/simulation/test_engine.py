@@ -12,8 +12,8 @@ from coopdiag.simulation import Scenario, SimulationResult, simulate
 from coopdiag.simulation.engine import learning_rate, observer_design, output_matrix
 
 ARRAYS = ("time", "state", "estimate", "reference", "output", "input", "fault",
-          "fault_estimate", "residual", "alarm", "fix_time", "fix_position", "fix_true",
-          "fix_converged", "ranges")
+          "fault_estimate", "residual", "alarm", "fault_alarm", "fix_time", "fix_position",
+          "fix_true", "fix_converged", "ranges")
 
 
 @pytest.fixture(scope="module")

@@ -91,3 +91,24 @@ def test_file_errors(tmp_path):
     wrong.write_text("[[robots]]\n[simulation]\ndt = 'fast'\n")
     with pytest.raises(ScenarioError, match=r"simulation\.dt: 'fast'"):
         Scenario.from_toml(wrong)
+
+
+def test_diagnosis_and_observer_keys_of_several_fault_diagnosis():
+    s = Scenario.paper()
+    d = s.diagnosis
+    assert (d.fault_threshold, d.fault_persistence, d.isolation) == (0.5, 0.05, "channels")
+    assert s.observer.max_settle == 1000.0
+    text = (ROOT / "scenarios" / "paper.toml").read_text()
+    for key in ("fault_threshold", "fault_persistence", "max_settle"):
+        assert f"\n{key} = " in text  # paper.toml documents every key
+    assert s.with_overrides({"diagnosis.fault_threshold": [0.4, 0.5, 0.6]}).diagnosis \
+        .fault_threshold == [0.4, 0.5, 0.6]
+    assert s.with_overrides({"diagnosis.fault_threshold": "nominal"}).diagnosis \
+        .fault_threshold == "nominal"
+    with pytest.raises(ScenarioError, match=r"diagnosis\.fault_threshold: \[0\.4, 0\.5\] — .*"
+                       r"one value per actuator \(3\)"):
+        s.with_overrides({"diagnosis.fault_threshold": [0.4, 0.5]})
+    with pytest.raises(ScenarioError, match=r"diagnosis\.fault_threshold"):
+        s.with_overrides({"diagnosis.fault_threshold": -1.0})
+    with pytest.raises(ScenarioError, match=r"observer\.max_settle"):
+        s.with_overrides({"observer.max_settle": 0.0})

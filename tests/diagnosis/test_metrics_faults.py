@@ -1,0 +1,125 @@
+"""Per-fault metrics (``faults``) on synthetic series: several faults, false alarms, kinds."""
+
+import numpy as np
+import pytest
+
+from coopdiag.diagnosis.metrics import FAULT_ENTRY_KEYS, FaultWindow, compute_metrics
+from coopdiag.errors import DimensionError
+
+DT = 0.1
+T = np.round(np.arange(0, 30.0 + 1e-9, DT), 10)
+R, NI = 2, 3
+
+
+def _run(faults, *, lag=0.0, threshold=0.5, residual_on=()):
+    """Series in which f_hat follows f (first order, time constant ``lag``) and each
+    actuator alarms when |f_hat| > threshold; the residual alarm on the given spans."""
+    f = np.zeros((T.size, R, NI))
+    for w in faults:
+        sel = (w.start <= T) & (w.end > T)
+        s = T[sel] - w.start
+        if w.kind == "ramp":
+            f[sel, w.robot, w.actuator] += w.magnitude * np.minimum(s / w.ramp_time, 1.0)
+        elif w.kind == "intermittent":
+            f[sel, w.robot, w.actuator] += np.where(
+                np.mod(s, w.period) < w.duty * w.period, w.magnitude, 0.0)
+        else:
+            f[sel, w.robot, w.actuator] += w.magnitude
+    fh = f.copy()
+    if lag > 0:
+        a = 1 - np.exp(-DT / lag)
+        for k in range(1, T.size):
+            fh[k] = fh[k - 1] + a * (f[k] - fh[k - 1])
+    alarm = np.zeros((T.size, R), dtype=bool)
+    for robot, t0, t1 in residual_on:
+        alarm[(t0 <= T) & (t1 >= T), robot] = True
+    x = np.zeros((T.size, R, 6))
+    K = 3
+    return dict(time=T, state=x, estimate=x, reference=x, fault=f, fault_estimate=fh,
+                alarm=alarm, fault_alarm=np.abs(fh) > threshold,
+                fix_position=np.zeros((K, R, 2)), fix_true=np.zeros((K, R, 2)),
+                fix_converged=np.ones((K, R), dtype=bool), faults=faults, startup=1.0,
+                recovery_time=1.0, isolation_window=1.0)
+
+
+def test_second_fault_on_a_robot_is_isolated_to_its_own_actuator():
+    a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=5.0)
+    b = FaultWindow(0, 1, start=12.0, end=30.0, magnitude=2.0)
+    m = compute_metrics(**_run([a, b]))
+    fa, fb = m["faults"]
+    assert list(fa) == list(FAULT_ENTRY_KEYS)
+    assert (fa["detected"], fa["isolated_actuators"], fa["isolated_correctly"]) == (True, [0], True)
+    assert (fb["detected"], fb["isolated_actuators"], fb["isolated_correctly"]) == (True, [1], True)
+    assert fb["detection_delay_s"] == pytest.approx(0.0)
+    assert fa["size_estimate"] == pytest.approx(5.0) and fb["size_estimate"] == pytest.approx(2.0)
+    # top level: the first fault
+    assert (m["isolated_actuator"], m["identified_fault_size"]) == (0, pytest.approx(5.0))
+    assert m["false_alarms"] == 0
+    # the older argmax rule blames the second fault on the first one's (larger) actuator
+    old = compute_metrics(**_run([a, b]), isolation="mean_abs")
+    assert old["faults"][1]["isolated_actuators"] == [0]
+    assert old["faults"][1]["isolated_correctly"] is False
+
+
+def test_simultaneous_faults_on_one_robot_and_faults_on_two_robots():
+    a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=5.0)
+    b = FaultWindow(0, 2, start=5.0, end=30.0, magnitude=-3.0)
+    c = FaultWindow(1, 1, start=8.0, end=20.0, magnitude=4.0)
+    m = compute_metrics(**_run([a, b, c], lag=0.2))
+    fa, fb, fc = m["faults"]
+    assert fa["isolated_actuators"] == fb["isolated_actuators"] == [0, 2]
+    assert fa["isolated_correctly"] is fb["isolated_correctly"] is True
+    assert fa["size_estimate"] == pytest.approx(5.0, rel=1e-3)
+    assert fb["size_estimate"] == pytest.approx(-3.0, rel=1e-3)
+    assert (fc["robot"], fc["isolated_actuators"], fc["isolated_correctly"]) == (1, [1], True)
+    assert m["per_robot"]["isolated_actuator"] == [0, 1]
+    assert m["per_robot"]["fault_detected"] == [True, True]
+    # delay: the lag's first sample at the onset is 5 (1 - e^{-0.1/0.2}) = 1.97 > 0.5 for a,
+    # 4 (1 - e^{-0.5}) = 1.57 for c: both alarm at their onset sample
+    assert fa["detection_delay_s"] == pytest.approx(0.0)
+    assert fc["detection_delay_s"] == pytest.approx(0.0)
+    # an alarm from a channel that no fault explains makes the isolation wrong
+    s = _run([a], lag=0.2)
+    s["fault_alarm"][(T >= 5.3) & (T <= 5.6), 0, 1] = True
+    bad = compute_metrics(**s)["faults"][0]
+    assert bad["isolated_actuators"] == [0, 1] and bad["isolated_correctly"] is False
+
+
+def test_an_alarm_on_before_the_onset_is_a_false_alarm_not_a_detection():
+    w = FaultWindow(0, 0, start=10.0, end=30.0, magnitude=5.0)
+    s = _run([w], residual_on=[(0, 9.5, 10.5)])
+    s["fault_alarm"][:] = False  # only the residual alarm, which began before the onset
+    m = compute_metrics(**s)
+    assert m["fault_detected"] is False and m["faults"][0]["detected"] is False
+    assert m["fault_detection_delay_s"] is None and m["faults"][0]["isolated_actuators"] == []
+    assert m["false_alarms"] == 1
+    # with the actuator's own alarm rising at 10.3 s the fault is detected then, not at 10.0
+    s["fault_alarm"][T >= 10.3, 0, 0] = True
+    m = compute_metrics(**s)
+    assert m["fault_detection_delay_s"] == pytest.approx(0.3)
+    assert m["false_alarms"] == 1  # the episode from 9.5 s is still a false alarm
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.1])
+def test_size_estimates_follow_the_kind(lag):
+    ramp = FaultWindow(0, 1, start=5.0, end=30.0, magnitude=4.0, kind="ramp", ramp_time=4.0)
+    inter = FaultWindow(1, 2, start=6.0, end=30.0, magnitude=-3.0, kind="intermittent",
+                        period=4.0, duty=0.5)
+    m = compute_metrics(**_run([ramp, inter], lag=lag))
+    fr, fi = m["faults"]
+    # a first-order lag tau tracks a ramp with the same slope (after ~3 tau) and final value
+    assert fr["size_estimate"]["slope"] == pytest.approx(1.0, rel=1e-3)
+    assert fr["size_estimate"]["final"] == pytest.approx(4.0, rel=1e-3)
+    assert fi["size_estimate"] == pytest.approx(-3.0, rel=1e-3)
+    assert m["identified_fault_size"] == fr["size_estimate"]["final"]
+    assert m["per_robot"]["identified_fault_size"][1] == fi["size_estimate"]
+
+
+def test_channels_isolation_needs_the_channel_alarms():
+    s = _run([])
+    del s["fault_alarm"]
+    with pytest.raises(DimensionError, match="fault_alarm: isolation = 'channels'"):
+        compute_metrics(**s)
+    s["fault_alarm"] = np.zeros((T.size, R), dtype=bool)
+    with pytest.raises(DimensionError, match="fault_alarm: expected shape"):
+        compute_metrics(**s)
