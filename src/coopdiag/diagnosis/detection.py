@@ -269,8 +269,9 @@ def isolate(
     ------
     DimensionError
         On bad shapes, a bad rule, a non-finite ``t_detect``, a ``window`` that is not a
-        finite positive number, a window with no sample, or a non-finite fault estimate in
-        the window (NaN would otherwise make ``argmax`` pick actuator 0).
+        finite positive number, a window with no sample, ``channels`` empty or naming an
+        actuator that does not exist, or a non-finite fault estimate in the window (NaN
+        would otherwise make ``argmax`` pick actuator 0).
     """
     t, f = _series(time, fault_estimate, "fault_estimate")
     fa = np.abs(np.asarray(f, dtype=np.float64))

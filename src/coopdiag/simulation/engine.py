@@ -21,8 +21,11 @@ Per integration step ``k`` (time ``t_k = k dt``), for every robot (SPEC §1):
    fault and disturbance at the stage times) and one RK4 step of the observers (16),
    (21)-(22) with ``y`` and ``u`` held.
 
-Alarms, detection, isolation and the metrics are evaluated from the stored series
-(:mod:`coopdiag.diagnosis`); the residual itself is filtered online at every step.
+Alarms (the residual's, and one per actuator on ``|f_hat_j|``), detection, isolation and
+the metrics are evaluated from the stored series (:mod:`coopdiag.diagnosis`); the residual
+itself is filtered online at every step. At set-up the observer's slowest mode is checked
+(:func:`coopdiag.observers.settle_check`): a run shorter than its settling time gets a
+note, a design slower than ``observer.max_settle`` is refused.
 
 Two paths compute the same numbers: ``engine="numba"`` (default; a compiled loop over the
 steps between two localization events, robots looped inside) and ``engine="numpy"`` (the
