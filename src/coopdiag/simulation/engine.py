@@ -83,7 +83,7 @@ from coopdiag.errors import DimensionError, ScenarioError
 from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.result import SimulationResult
-from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.scenario import ObserverConfig, Scenario
 from coopdiag.simulation.trajectories import reference_arrays
 
 __all__ = [
@@ -199,7 +199,7 @@ def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any,
     return design, seconds
 
 
-def learning_rate(design: Any, scenario: Scenario) -> FloatArray:
+def learning_rate(design: Any, scenario: Scenario | ObserverConfig) -> FloatArray:
     """The FAFE learning rate ``Psi`` (r, r) of a design, from the ``[observer]`` table.
 
     ``psi_scaling = "none"``: ``Psi = psi I`` (or ``diag(psi)``). ``"normalized"``:
@@ -210,14 +210,15 @@ def learning_rate(design: Any, scenario: Scenario) -> FloatArray:
     Parameters
     ----------
     design : RobotObserverDesign
-    scenario : Scenario
+    scenario : Scenario or ObserverConfig
+        A scenario, or its (or a team file's) ``[observer]`` table.
 
     Returns
     -------
     ndarray, shape (r, r)
         Symmetric positive definite.
     """
-    o = scenario.observer
+    o = scenario if isinstance(scenario, ObserverConfig) else scenario.observer
     r = int(np.asarray(design.EB0).shape[1])
     psi = np.asarray(o.psi, dtype=np.float64) * np.ones(r)
     if o.psi_scaling == "none":
