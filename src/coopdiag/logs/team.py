@@ -2,7 +2,8 @@
 
 A team file is TOML, validated by pydantic like a scenario (frozen models, unknown keys are
 errors, every problem reported at once). Tables: ``[[robots]]``, ``[[beacons]]``,
-``[ranging]``, ``[time]``, ``[fusion]`` and ``[diagnosis]`` (the scenario's table). The
+``[ranging]``, ``[time]``, ``[fusion]``, ``[observer]`` and ``[diagnosis]`` (the scenario's
+tables; ``[diagnosis]`` with two log keys, :class:`LogDiagnosisConfig`). The
 format is documented in ``docs/logs.md``.
 """
 
@@ -12,11 +13,13 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from coopdiag.simulation.scenario import DiagnosisConfig
+from coopdiag.simulation.scenario import DiagnosisConfig, ObserverConfig
 
 __all__ = [
     "BeaconEntry",
     "FusionConfig",
+    "LogDiagnosisConfig",
+    "LogObserverConfig",
     "RangingEntry",
     "RobotEntry",
     "RobotTopics",
@@ -155,15 +158,49 @@ class FusionConfig(_Strict):
     smoother_lag: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
 
 
+class LogDiagnosisConfig(DiagnosisConfig):
+    """``[diagnosis]`` of a team file: the scenario's table, read for a log.
+
+    A log has no nominal twin run, so ``threshold = "nominal"`` (the default here) sets each
+    robot's threshold from its own residual over the fault-free stretch
+    ``[t0 + startup, t0 + startup + nominal_duration]``, ``t0`` the robot's first diagnosed
+    sample (see ``docs/logs.md``); a number is a fixed threshold. ``startup`` is counted
+    from ``t0`` and again after every gap.
+
+    Parameters
+    ----------
+    nominal_duration : float
+        Length (s) of the fault-free stretch the thresholds are set from.
+    command_timeout : float
+        A command older than this (s) is stale: the robot is not diagnosed until the next
+        command, and the observer restarts then.
+    """
+
+    threshold: Pos | Literal["nominal"] = "nominal"
+    startup: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
+    nominal_duration: Pos = 10.0
+    command_timeout: Pos = 0.5
+
+
+class LogObserverConfig(ObserverConfig):
+    """``[observer]`` of a team file: the scenario's table with a normalized learning rate
+    by default (``psi`` a rate in 1/s in every actuator direction, so one value suits
+    torque and velocity inputs)."""
+
+    psi: Pos | Annotated[list[Pos], Field(min_length=1)] = 2.0
+    psi_scaling: Literal["normalized", "none"] = "normalized"
+
+
 class TeamConfig(_Strict):
-    """A team file: robots, beacons, ranging, time, fusion and diagnosis settings."""
+    """A team file: robots, beacons, ranging, time, fusion, observer and diagnosis settings."""
 
     robots: Annotated[list[RobotEntry], Field(min_length=1)]
     beacons: list[BeaconEntry] = []
     ranging: RangingEntry = RangingEntry()
     time: TimeConfig = TimeConfig()
     fusion: FusionConfig = FusionConfig()
-    diagnosis: DiagnosisConfig = DiagnosisConfig()
+    observer: LogObserverConfig = LogObserverConfig()
+    diagnosis: LogDiagnosisConfig = LogDiagnosisConfig()
 
     @model_validator(mode="after")
     def _unique(self) -> TeamConfig:

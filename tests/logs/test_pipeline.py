@@ -1,0 +1,122 @@
+"""The log diagnosis pipeline on a synthetic team (truth + noise as the fusion result)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+
+from coopdiag.errors import DimensionError
+from coopdiag.fusion.records import CommandRecords, RobotStreams, TeamLog
+from coopdiag.logs.pipeline import diagnose_log
+from coopdiag.logs.team import TeamConfig
+
+
+def test_faulty_robot_detected_isolated_identified(faulty: tuple[Any, ...],
+                                                   synth: ModuleType) -> None:
+    _, _, _, d = faulty
+    alpha, beta, gamma = d.findings
+    assert not alpha.detected and alpha.diagnosed  # nominal robot: no alarm
+    assert beta.detected and beta.first_alarm is not None
+    delay = beta.first_alarm - (synth.T0 + 16.0)
+    assert 0.0 <= delay < 1.0
+    assert beta.actuator == 0  # vx
+    assert beta.size == pytest.approx(-0.12, abs=0.015)
+    # no alarm before the onset (the thresholds come from [t0+2, t0+10] s)
+    assert not np.any(d.alarm[d.time < synth.T0 + 16.0])
+    # gamma has no command topic: localized, not diagnosed, and says so
+    assert not gamma.diagnosed and "no command" in gamma.status
+    assert np.all(np.isnan(d.residual[:, 2])) and not np.any(d.alarm[:, 2])
+    assert np.isinf(d.threshold[2])
+    assert np.all(np.isfinite(d.position[d.fusion.localized[:, 2], 2]))
+
+
+def test_time_not_shifted_and_names(faulty: tuple[Any, ...]) -> None:
+    _, team, fusion, d = faulty
+    np.testing.assert_array_equal(d.time, fusion.time)
+    assert d.robots == tuple(r.name for r in team.robots)
+    assert d.actuator_names == (("v", "omega"), ("vx", "vy", "omega"), ("vx", "vy", "omega"))
+    assert d.fault_estimate.shape == (d.time.size, 3, 3)
+    assert np.all(np.isnan(d.fault_estimate[:, 0, 2]))  # the unicycle has 2 inputs
+
+
+def test_metrics_position_errors_against_truth(faulty: tuple[Any, ...]) -> None:
+    log, _, fusion, d = faulty
+    m = d.metrics()
+    i = 1
+    tr = log.streams[i].truth
+    x = np.interp(fusion.time, tr.t, tr.pose[:, 0])
+    y = np.interp(fusion.time, tr.t, tr.pose[:, 1])
+    ok = fusion.localized[:, i]
+    e = np.hypot(fusion.pose[ok, i, 0] - x[ok], fusion.pose[ok, i, 1] - y[ok])
+    assert m["per_robot"]["position_estimate_rmse_m"][i] == pytest.approx(
+        np.sqrt(np.mean(e**2)), rel=1e-9)
+    assert m["position_estimate_max_error_m"] == pytest.approx(
+        max(m["per_robot"]["position_estimate_max_error_m"]))
+    assert m["diagnosed_robots"] == 2 and m["alarmed_robots"] == 1
+    assert m["per_robot"]["diagnosed"] == [True, True, False]
+    assert m["fusion_nis_mean"] == pytest.approx(1.02)
+
+
+def test_nominal_log_no_alarm_and_fixed_threshold(synth: ModuleType) -> None:
+    log, team, fusion = synth.synthetic_log(duration=16.0, fault_at=None, seed=1)
+    calls: list[int] = []
+
+    def fuse(lg: TeamLog, tm: TeamConfig) -> Any:
+        calls.append(1)
+        return fusion
+
+    d = diagnose_log(log, team, fuse=fuse)
+    assert calls == [1]
+    assert not np.any(d.alarm)
+    fixed = team.model_copy(update={"diagnosis": team.diagnosis.model_copy(
+        update={"threshold": 0.5})})
+    d2 = diagnose_log(log, fixed, fusion)
+    np.testing.assert_array_equal(d2.threshold, [0.5, 0.5, np.inf])
+    # a nominal stretch cut short by the end of the log is used, with a warning
+    short = synth.team_config(nominal_duration=30.0)
+    d3 = diagnose_log(log, short, fusion)
+    assert np.all(np.isfinite(d3.threshold[:2]))
+    assert any("less than nominal_duration" in w for w in d3.warnings)
+
+
+def test_command_gap_restarts_and_warns(synth: ModuleType) -> None:
+    log, team, fusion = synth.synthetic_log(duration=16.0, fault_at=None, seed=2)
+    c = log.streams[0].commands
+    keep = (c.t < synth.T0 + 11.0) | (c.t > synth.T0 + 12.0)
+    s0 = replace(log.streams[0], commands=CommandRecords(c.t[keep], c.values[keep], "twist"))
+    log2 = replace(log, streams=(s0, *log.streams[1:]))
+    d = diagnose_log(log2, team, fusion)
+    assert any("gap" in w and "alpha" in w for w in d.warnings)
+    t = d.time - synth.T0
+    gap = (t > 11.6) & (t < 12.0)
+    assert not np.any(d.active[gap, 0]) and np.all(np.isnan(d.residual[gap, 0]))
+    # re-armed startup (2 s) after the gap
+    assert not np.any(d.active[(t > 12.0) & (t < 13.9), 0])
+    assert np.all(d.active[(t > 14.2) & (t < 15.9), 0])
+
+
+@pytest.mark.parametrize("problem", ["effort", "names", "nominal_too_long", "width"])
+def test_bad_input_named(synth: ModuleType, problem: str) -> None:
+    log, team, fusion = synth.synthetic_log(duration=12.0, fault_at=None)
+    if problem == "effort":
+        c = log.streams[0].commands
+        s0 = RobotStreams(commands=CommandRecords(c.t, c.values[:, :2], "effort"))
+        log = replace(log, streams=(s0, *log.streams[1:]))
+        match = "kinematic model"
+    elif problem == "width":
+        c = log.streams[1].commands
+        s1 = RobotStreams(commands=CommandRecords(c.t, c.values[:, :2], "twist"))
+        log = replace(log, streams=(log.streams[0], s1, log.streams[2]))
+        match = "3 columns"
+    elif problem == "names":
+        fusion = replace(fusion, robots=("alpha", "b", "gamma"))
+        match = "team file lists"
+    else:
+        team = synth.team_config(nominal_duration=30.0, startup=15.0)
+        match = "fault-free stretch"
+    with pytest.raises(DimensionError, match=match):
+        diagnose_log(log, team, fusion)
