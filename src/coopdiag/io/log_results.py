@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 import xarray as xr
@@ -56,7 +56,7 @@ from coopdiag.logs.result import LogDiagnosis
 
 __all__ = ["log_results_to_dataset", "write_log_results"]
 
-_ENGINE = "h5netcdf"
+_ENGINE: Final = "h5netcdf"
 
 
 def _version() -> str:
