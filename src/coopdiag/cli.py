@@ -1,4 +1,5 @@
-"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``, ``campaign``.
+"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``, ``campaign``,
+``diagnose``.
 
 ``main(argv)`` parses, calls the library, writes files and returns the exit status:
 
@@ -542,6 +543,87 @@ def _print_campaign(console: Console, summary: Any, out: Path, wall: float) -> N
     console.print(f"runs: {summary.n_runs} ({summary.n_faulty} faulty, {summary.n_fault_free} "
                   f"fault-free, {summary.n_failed} failed); took {wall:.1f} s")
     console.print(escape(f"wrote {out}/runs.parquet, summary.json, roc.png, runs/"))
+
+
+# ---------------------------------------------------------------------------- diagnose
+
+
+def _team_path(log: Path, config: Path | None) -> Path:
+    if config is not None:
+        if not config.is_file():
+            raise BadInputError(f"--config {config}: no such team file")
+        return config
+    if log.is_dir() and (log / "team.toml").is_file():
+        return log / "team.toml"
+    raise BadInputError(f"{log}: no team file; give --config TEAM.toml (or put team.toml "
+                        "in the log directory)")
+
+
+def _load_team(path: Path) -> Any:
+    from coopdiag.io.team_file import load_team  # type: ignore[import-not-found,unused-ignore]
+
+    return load_team(path)
+
+
+def _read_log(path: Path, team: Any) -> Any:
+    from coopdiag.io.logs import read_log  # type: ignore[import-not-found,unused-ignore]
+
+    return read_log(path, team)
+
+
+def _fuse(log: Any, team: Any) -> Any:
+    from coopdiag.fusion import fuse  # type: ignore[attr-defined,unused-ignore]
+
+    return fuse(log, team)
+
+
+def _print_findings(console: Console, diag: Any) -> None:
+    _heading(console, "Diagnosis per robot")
+    table = Table()
+    for col in ("robot", "model", "diagnosed", "alarm", "isolated", "size"):
+        table.add_column(col)
+    for name, model, f in zip(diag.robots, diag.models, diag.findings, strict=True):
+        alarm = "-" if not f.diagnosed else (
+            f"{f.first_alarm:.3f} s" if f.first_alarm is not None else "no")
+        table.add_row(escape(name), escape(model), "yes" if f.diagnosed else escape(f.status),
+                      alarm, "-" if f.actuator is None else str(f.actuator),
+                      "-" if f.size is None else f"{f.size:.4g}")
+    console.print(table)
+    for w in diag.warnings:
+        console.print(escape(f"warning: {w}"))
+
+
+@app.command()
+def diagnose(
+    log: Annotated[Path, typer.Argument(help="Recorded log (bag directory, MCAP or tables).")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="Team file (default: LOG/team.toml when LOG is a directory).")]
+    = None,
+) -> int:
+    """Localize and diagnose a recorded team; write results.nc, metrics.json, the figures,
+    report.html and diagnostics.mcap (open it in Foxglove beside the log)."""
+    from coopdiag.logs.pipeline import diagnose_log
+    from coopdiag.report.log_output import write_log_outputs
+
+    if not log.exists():
+        raise BadInputError(f"{log}: no such log")
+    team_path = _team_path(log, config)
+    _check_out(out)
+    team = _load_team(team_path)
+    recorded = _read_log(log, team)
+    console = _console()
+    t0 = time.perf_counter()
+    diag = diagnose_log(recorded, team, fuse=_fuse)
+    beacons = np.asarray(recorded.beacons, dtype=float)
+    written = write_log_outputs(out, diag, title=f"coopdiag diagnose: {log.name}",
+                                version=_version(), team_toml=team_path.read_text("utf-8"),
+                                beacons=beacons)
+    _print_findings(console, diag)
+    console.print(escape(f"wrote {len(written.files)} files into {out}/: "
+                         + ", ".join(written.files)))
+    console.print(f"diagnosis took {time.perf_counter() - t0:.2f} s")
+    return 0
 
 
 # ---------------------------------------------------------------------------- main

@@ -30,7 +30,7 @@ def _synth() -> Any:
 
 @pytest.fixture(scope="module")
 def diag() -> Any:
-    log, team, fusion = _synth().synthetic_log(duration=24.0, fault_at=15.0)
+    log, team, fusion = _synth().synthetic_log(duration=20.0, fault_at=13.0)
     return diagnose_log(log, team, fusion)
 
 

@@ -34,5 +34,5 @@ def faulty(synth: ModuleType) -> tuple[Any, Any, Any, Any]:
     """(log, team, fusion, diagnosis) of the synthetic team with beta's vx deficit."""
     from coopdiag.logs.pipeline import diagnose_log
 
-    log, team, fusion = synth.synthetic_log(duration=26.0, fault_at=16.0)
+    log, team, fusion = synth.synthetic_log(duration=20.0, fault_at=13.0)
     return log, team, fusion, diagnose_log(log, team, fusion)

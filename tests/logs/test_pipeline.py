@@ -21,12 +21,12 @@ def test_faulty_robot_detected_isolated_identified(faulty: tuple[Any, ...],
     alpha, beta, gamma = d.findings
     assert not alpha.detected and alpha.diagnosed  # nominal robot: no alarm
     assert beta.detected and beta.first_alarm is not None
-    delay = beta.first_alarm - (synth.T0 + 16.0)
+    delay = beta.first_alarm - (synth.T0 + 13.0)
     assert 0.0 <= delay < 1.0
     assert beta.actuator == 0  # vx
     assert beta.size == pytest.approx(-0.12, abs=0.015)
     # no alarm before the onset (the thresholds come from [t0+2, t0+10] s)
-    assert not np.any(d.alarm[d.time < synth.T0 + 16.0])
+    assert not np.any(d.alarm[d.time < synth.T0 + 13.0])
     # gamma has no command topic: localized, not diagnosed, and says so
     assert not gamma.diagnosed and "no command" in gamma.status
     assert np.all(np.isnan(d.residual[:, 2])) and not np.any(d.alarm[:, 2])

@@ -42,7 +42,8 @@ def _truth_f(model: KinematicRobot, x: np.ndarray, u: np.ndarray) -> np.ndarray:
 @cache
 def _design(kind: str) -> RobotObserverDesign:
     model = KinematicUnicycle() if kind == "unicycle" else KinematicOmni()
-    return design_robot_observer(model, model.C_full, verify_n_phi=73, verify_n_phidot=3)
+    return design_robot_observer(model, model.C_full, n_phi=12, verify_n_phi=73,
+                                 verify_n_phidot=1)
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)

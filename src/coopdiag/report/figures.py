@@ -91,6 +91,12 @@ def _node_names(result: Any) -> list[str]:
     return [f"b{i}" for i in range(a)] + [f"r{i}" for i in range(r)]
 
 
+def _robot_label(result: Any, i: int) -> str:
+    """``r<i>``, or the robot's name when the result has ``robot_names`` (a log)."""
+    names = getattr(result, "robot_names", None)
+    return str(names[i]) if names is not None else f"r{i}"
+
+
 def faulty_robot(result: Any) -> int | None:
     """Return the robot with the largest injected fault, or ``None`` in a fault-free run.
 
@@ -393,7 +399,8 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
     ax : matplotlib.axes.Axes
         Where to draw.
     result : SimulationResult
-        Uses ``time``, ``residual``, ``threshold``, ``alarm``, ``fault``.
+        Uses ``time``, ``residual``, ``threshold``, ``alarm``, ``fault``, and
+        ``robot_names`` for the labels when it has them (a diagnosed log's view).
 
     Returns
     -------
@@ -407,14 +414,15 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
     for i in range(res.shape[1]):
         lab = i < _MAX_LABELLED
         c = _color(i) if lab else "0.6"
-        ax.plot(t, res[:, i], color=c, linewidth=1.1, label=f"r{i} residual" if lab else None)
+        name = _robot_label(result, i)
+        ax.plot(t, res[:, i], color=c, linewidth=1.1, label=f"{name} residual" if lab else None)
         if np.isfinite(thr[i]) and (i == 0 or not np.isclose(thr[i], thr[:i]).any()):
             ax.axhline(thr[i], color=c, linestyle="--", linewidth=1.0,
                        label=f"threshold = {thr[i]:.3g}" if lab else None)
         first = True
         for a, b in _alarm_spans(t, alarm[:, i]):
             ax.axvspan(a, b, color=c, alpha=0.15,
-                       label=f"r{i} alarm" if (lab and first) else None)
+                       label=f"{name} alarm" if (lab and first) else None)
             first = False
     _mark_onset(ax, result)
     ax.set_xlabel("time (s)")
@@ -444,7 +452,8 @@ def plot_fault_estimates(
     ax : matplotlib.axes.Axes
         Where to draw.
     result : SimulationResult
-        Uses ``time``, ``fault_estimate``, ``fault``.
+        Uses ``time``, ``fault_estimate``, ``fault``, and when present ``robot_names``,
+        ``actuator_labels`` (per robot) and ``fault_unit`` (a diagnosed log's view).
     robot : int, optional
         Robot to show; default the faulty robot, or robot 0 in a fault-free run.
     title : str, optional
@@ -468,15 +477,19 @@ def plot_fault_estimates(
         robot = 0 if k is None else k
     if not 0 <= robot < fh.shape[1]:
         raise IndexError(f"robot: expected 0..{fh.shape[1] - 1}, received {robot}")
+    labels = getattr(result, "actuator_labels", None)
     for j in range(fh.shape[2]):
+        if not np.any(np.isfinite(fh[:, robot, j])):
+            continue  # padding of a robot with fewer inputs (a log)
+        what = f"actuator {j}" if labels is None else f"actuator {j}, {labels[robot][j]}"
         ax.plot(t, fh[:, robot, j], color=_color(j), linewidth=1.2,
-                label=f"estimate f̂{j + 1} (actuator {j})")
+                label=f"estimate f̂{j + 1} ({what})")
         if np.any(f[:, robot, j] != 0):
             ax.plot(t, f[:, robot, j], "--", color=_color(j), linewidth=1.0,
                     label=f"injected f{j + 1}")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("fault (N m)")
-    ax.set_title(title or f"Fault estimates, robot r{robot}")
+    ax.set_ylabel(f"fault ({getattr(result, 'fault_unit', 'N m')})")
+    ax.set_title(title or f"Fault estimates, robot {_robot_label(result, robot)}")
     _legend(ax)
     ax.grid(True, alpha=0.3)
     return ax

@@ -189,11 +189,13 @@ def render_report(
     metrics: Mapping[str, Any],
     figures: Sequence[tuple[str, str, str, bytes]],
     scenario_toml: str,
-    seed: int,
+    seed: int | None,
     version: str,
     wall_times: Mapping[str, float] | None = None,
     targets: tuple[Target, ...] = PAPER_TARGETS,
     notes: Sequence[str] = (),
+    config_title: str = "Scenario",
+    config_note: str | None = None,
 ) -> str:
     """Return the HTML text of a self-contained report.
 
@@ -207,9 +209,9 @@ def render_report(
     figures : sequence of (name, title, caption, png_bytes)
         Figures in display order; embedded as base64 ``data:`` URIs.
     scenario_toml : str
-        The scenario the run used, as TOML text.
-    seed : int
-        The run's seed.
+        The scenario the run used, as TOML text (a team file for a log).
+    seed : int or None
+        The run's seed (None: not shown, e.g. for a recorded log).
     version : str
         coopdiag version.
     wall_times : mapping of str to float, optional
@@ -218,6 +220,10 @@ def render_report(
         The targets to check (default the paper's, SPEC §7).
     notes : sequence of str
         Extra paragraphs (plain text) shown under the targets.
+    config_title : str
+        Heading of the configuration section ("Scenario"; "Team file" for a log).
+    config_note : str, optional
+        The sentence under that heading (default: the scenario's, with the seed).
 
     Returns
     -------
@@ -253,24 +259,28 @@ def render_report(
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{_e(title)}</title><style>{_CSS}</style></head><body><main>"
         f"<h1>{_e(title)}</h1>"
-        f'<p class="meta">coopdiag {_e(version)} · seed {_e(seed)}'
+        f'<p class="meta">coopdiag {_e(version)}'
+        + (f" · seed {_e(seed)}" if seed is not None else "")
         + (" · runs: " + ", ".join(_e(r) for r in runs) if demo else "")
         + "</p>"
         + wt
         + '<nav><a href="#targets">Targets</a> · <a href="#metrics">Metrics</a> · '
-        '<a href="#figures">Figures</a> · <a href="#scenario">Scenario</a>'
+        '<a href="#figures">Figures</a> · '
+        f'<a href="#scenario">{_e(config_title)}</a>'
         + (f'<div class="figtoc">Figures: {toc}</div>' if figures else "")
         + "</nav>"
         '<h2 id="targets">Targets</h2>'
-        + _targets_html(checks, demo)
+        + (_targets_html(checks, demo) if targets else
+           '<p class="meta">No targets: nothing to compare against.</p>')
         + note_html
         + '<h2 id="metrics">Metrics</h2>'
         + _metrics_html(metrics, runs)
         + '<h2 id="figures">Figures</h2>'
         + "".join(figs)
-        + '<h2 id="scenario">Scenario</h2>'
-        f'<p class="meta">The scenario file of this run (seed {_e(seed)}); '
-        "<code>coopdiag run</code> accepts it as is.</p>"
-        f'<pre class="toml">{_e(scenario_toml)}</pre>'
+        + f'<h2 id="scenario">{_e(config_title)}</h2>'
+        + (f'<p class="meta">{_e(config_note)}</p>' if config_note is not None else
+           f'<p class="meta">The scenario file of this run (seed {_e(seed)}); '
+           "<code>coopdiag run</code> accepts it as is.</p>")
+        + f'<pre class="toml">{_e(scenario_toml)}</pre>'
         "</main></body></html>\n"
     )
