@@ -56,7 +56,11 @@ from coopdiag.errors import (
     UIOConditionError,
 )
 from coopdiag.io import read_results, write_results
+from coopdiag.logs.pipeline import diagnose_log
+from coopdiag.logs.result import LogDiagnosis
 from coopdiag.models import (
+    KinematicOmni,
+    KinematicUnicycle,
     LargeScaleSystem,
     LinearModel,
     Omni3,
@@ -101,12 +105,15 @@ __all__ = [
     "FaultWindow",
     "InfeasibleLMIError",
     "KalmanDecomposition",
+    "KinematicOmni",
+    "KinematicUnicycle",
     "LPVObservabilityReport",
     "LargeScaleSystem",
     "LinearModel",
     "LocalizabilityReport",
     "LocalizationProblem",
     "LocalizationResult",
+    "LogDiagnosis",
     "LuenbergerDesign",
     "MissingMeasurementError",
     "NeighborSelection",
@@ -140,6 +147,7 @@ __all__ = [
     "design_robot_observer",
     "design_uio",
     "detection_time",
+    "diagnose_log",
     "filter_residual",
     "identify",
     "initial_state",

@@ -121,3 +121,64 @@ def synthetic_log(
                   beacons=np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]]), ranges=ranges,
                   streams=tuple(streams), dropped={"nan": 2}, source="synthetic")
     return log, team, fusion
+
+
+def torque_log(
+    model_kind: str = "omni3", duration: float = 14.0, dt: float = 0.02,
+    fault: tuple[int, float, float] | None = None, seed: int = 0,
+) -> tuple[TeamLog, TeamConfig, FusionResult]:
+    """One torque-driven robot (JointState efforts) with odometry and a gyro.
+
+    ``fault = (wheel, start, size)`` adds ``size`` N m to that wheel's torque from ``start``.
+    """
+    from coopdiag.logs.signals import model_for
+
+    rng = np.random.default_rng(seed)
+    model = model_for(model_kind)
+    m = model.n_inputs
+    team = TeamConfig.model_validate({
+        "robots": [{"name": "rho", "model": model_kind, "id": 5,
+                    "topics": {"cmd": "/rho/joint_commands", "odom": "/rho/odom",
+                               "imu": "/rho/imu"}}],
+        "diagnosis": {"startup": 2.0, "nominal_duration": 6.0},
+    })
+    fine = 0.005
+    tf = np.arange(0.0, duration + fine / 2, fine)
+    t_cmd = np.arange(0.0, duration, 0.05)
+    cmd = 0.004 * np.sin(np.outer(t_cmd, 0.3 + 0.2 * np.arange(m)) + np.arange(m))
+    idx = np.clip(np.searchsorted(t_cmd, tf, side="right") - 1, 0, None)
+    u = cmd[idx]
+    if fault is not None:
+        j, start, size = fault
+        u[tf >= start, j] += size
+    X = np.zeros((tf.size, 6))
+    X[0, :3] = [3.0, 4.0, 0.5]
+    for k in range(tf.size - 1):  # RK4 with the torque held over the small step
+        x = X[k]
+        k1 = model.f(x, u[k])
+        k2 = model.f(x + 0.5 * fine * k1, u[k])
+        k3 = model.f(x + 0.5 * fine * k2, u[k])
+        k4 = model.f(x + fine * k3, u[k])
+        X[k + 1] = x + fine / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    gi = np.arange(0, tf.size, round(dt / fine))
+    grid, Xg = tf[gi], X[gi]
+    yaw = Xg[:, 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    body = np.stack([c * Xg[:, 3] + s * Xg[:, 4], -s * Xg[:, 3] + c * Xg[:, 4], Xg[:, 5]], 1)
+    pose = np.stack([Xg[:, 0], Xg[:, 1], np.angle(np.exp(1j * yaw))], 1)
+    noisy = pose + rng.normal(size=pose.shape) * [0.002, 0.002, 0.001]
+    vel = body + rng.normal(size=body.shape) * 0.002
+    fusion = FusionResult(
+        robots=("rho",), time=T0 + grid, pose=noisy[:, None], pose_causal=noisy[:, None],
+        pose_std=np.full((grid.size, 1, 3), 0.002), velocity=vel[:, None],
+        localized=np.ones((grid.size, 1), dtype=bool),
+    )
+    imu = ImuRecords(T0 + grid, body[:, 2] + rng.normal(size=grid.size) * 0.002,
+                     np.zeros((grid.size, 2)))
+    streams = (RobotStreams(odometry=OdometryRecords(T0 + grid, pose, body),
+                            commands=CommandRecords(T0 + t_cmd, cmd, "effort"), imu=imu,
+                            truth=TruthRecords(T0 + grid, pose)),)
+    e = np.zeros(0, dtype=np.int64)
+    log = TeamLog(("rho",), np.zeros((0, 2)),
+                  RangeRecords(np.zeros(0), e, e.copy(), np.zeros(0), np.zeros(0)), streams)
+    return log, team, fusion

@@ -120,3 +120,23 @@ def test_bad_input_named(synth: ModuleType, problem: str) -> None:
         match = "fault-free stretch"
     with pytest.raises(DimensionError, match=match):
         diagnose_log(log, team, fusion)
+
+
+def test_torque_robot_from_efforts_and_odometry(synth: ModuleType) -> None:
+    """A differential drive logging wheel efforts; its velocity comes from the odometry
+    twist rotated to the world frame (the estimator's velocity is withheld)."""
+    log, team, fusion = synth.torque_log("unicycle", fault=(1, 9.0, 0.005))
+    fusion = replace(fusion, velocity=np.full_like(fusion.velocity, np.nan))
+    d = diagnose_log(log, team, fusion)
+    f = d.findings[0]
+    assert f.detected and f.actuator == 1
+    assert 0.0 <= f.first_alarm - (synth.T0 + 9.0) < 0.5
+    assert f.size == pytest.approx(0.005, rel=0.1)
+    assert not np.any(d.alarm[d.time < synth.T0 + 9.0])
+    assert d.actuator_units[0] == ("N m", "N m")
+    # without odometry either, the torque model has no velocity: a named error
+    from coopdiag.errors import MissingMeasurementError
+
+    bare = replace(log, streams=(replace(log.streams[0], odometry=None),))
+    with pytest.raises(MissingMeasurementError, match="odometry"):
+        diagnose_log(bare, team, fusion)
