@@ -140,3 +140,18 @@ def test_torque_robot_from_efforts_and_odometry(synth: ModuleType) -> None:
     bare = replace(log, streams=(replace(log.streams[0], odometry=None),))
     with pytest.raises(MissingMeasurementError, match="odometry"):
         diagnose_log(bare, team, fusion)
+
+
+def test_robot_without_nominal_samples_not_diagnosed(synth: ModuleType) -> None:
+    """alpha's commands start too late for its fault-free stretch: alpha is reported, the
+    others are still diagnosed."""
+    log, _, fusion = synth.synthetic_log(duration=14.0, fault_at=None, seed=3)
+    c = log.streams[0].commands
+    late = c.t > synth.T0 + 11.0
+    s0 = replace(log.streams[0], commands=CommandRecords(c.t[late], c.values[late], "twist"))
+    d = diagnose_log(replace(log, streams=(s0, *log.streams[1:])),
+                     synth.team_config(startup=4.0), fusion)
+    assert not d.findings[0].diagnosed and "fault-free stretch" in d.findings[0].status
+    assert any("alpha" in w and "fault-free stretch" in w for w in d.warnings)
+    assert d.findings[1].diagnosed and np.isfinite(d.threshold[1])
+    assert np.all(np.isnan(d.fault_estimate[:, 0])) and not np.any(d.active[:, 0])

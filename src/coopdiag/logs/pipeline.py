@@ -78,7 +78,7 @@ _DESIGNS: dict[tuple[str, str, str], tuple[Any, FloatArray]] = {}
 
 def _default_fuse() -> Fuse:
     try:
-        from coopdiag.fusion import fuse  # type: ignore[attr-defined]
+        from coopdiag.fusion import fuse  # type: ignore[attr-defined,unused-ignore]
     except ImportError:
         raise RuntimeError(
             "coopdiag.fusion.fuse is not available in this build: pass fusion= or fuse= to "
@@ -263,9 +263,12 @@ def _units(model: RobotModel) -> tuple[str, ...]:
 
 def _thresholds(
     team: TeamConfig, residual: FloatArray, armed: BoolArray, time: FloatArray,
-    valid: BoolArray, diagnosed: list[bool], warnings: list[str],
+    valid: BoolArray, diagnosed: list[bool], status: list[str], warnings: list[str],
 ) -> FloatArray:
+    """Per-robot thresholds; a robot whose nominal stretch is empty is not diagnosed (its
+    ``diagnosed``/``status`` entries are updated), unless no robot has one: then raise."""
     d = team.diagnosis
+    failed: list[str] = []
     R = residual.shape[1]
     th = np.full(R, np.inf)
     dt = float(np.median(np.diff(time)))
@@ -280,12 +283,16 @@ def _thresholds(
         t1 = t0 + d.nominal_duration
         sel = armed[:, i] & (time >= t0) & (time <= t1)
         if np.sum(sel) < 2:
-            raise DimensionError(
+            failed.append(
                 f"robot {team.robots[i].name}: the fault-free stretch [{t0:.4g}, {t1:.4g}] s "
                 "the threshold is set from holds no diagnosed sample (the log covers "
                 f"[{time[0]:.4g}, {time[-1]:.4g}] s); shorten [diagnosis] startup / "
                 "nominal_duration or set a fixed [diagnosis] threshold"
             )
+            diagnosed[i] = False
+            status[i] = ("no diagnosed sample in its fault-free stretch (threshold "
+                         "undetermined): localized, not diagnosed")
+            continue
         covered = float(np.sum(sel)) * dt
         if covered < 0.9 * d.nominal_duration:
             warnings.append(
@@ -296,6 +303,9 @@ def _thresholds(
             residual[sel, i:i + 1], time[sel], rule=d.threshold_rule, k=d.threshold_k,
             quantile=d.threshold_quantile, margin=d.threshold_margin, startup=-np.inf,
         )[0])
+    if failed and not np.any(np.isfinite(th)):
+        raise DimensionError(failed[0])
+    warnings.extend(failed)
     return th
 
 
@@ -400,7 +410,10 @@ def diagnose_log(
                             f"design range {team.observer.phidot_max:g}")
     residual = filter_residual(raw, dt, d.filter_time_constant)
     armed = _armed(valid, time, d.startup)
-    threshold = _thresholds(team, residual, armed, time, valid, diagnosed, warnings)
+    threshold = _thresholds(team, residual, armed, time, valid, diagnosed, status, warnings)
+    off = ~np.array(diagnosed)
+    valid[:, off] = armed[:, off] = False
+    fh_all[:, off] = np.nan
     alarm = persistent_alarm(residual, threshold, dt, d.persistence) & armed
     residual[~valid] = np.nan
     findings = []
