@@ -155,3 +155,29 @@ def test_robot_without_nominal_samples_not_diagnosed(synth: ModuleType) -> None:
     assert any("alpha" in w and "fault-free stretch" in w for w in d.warnings)
     assert d.findings[1].diagnosed and np.isfinite(d.threshold[1])
     assert np.all(np.isnan(d.fault_estimate[:, 0])) and not np.any(d.active[:, 0])
+
+
+def test_non_uniform_fusion_grid_resampled(synth: ModuleType) -> None:
+    """An estimator grid with jittered steps is resampled onto a uniform one (with a
+    warning); the heading is interpolated through the +-pi wrap."""
+    log, team, fusion = synth.synthetic_log(duration=14.0, fault_at=None, seed=4)
+    rng = np.random.default_rng(0)
+    keep = np.sort(np.concatenate([[0], rng.choice(np.arange(1, fusion.time.size - 1),
+                                                   fusion.time.size // 2, replace=False),
+                                   [fusion.time.size - 1]]))
+    sub = replace(fusion, time=fusion.time[keep], pose=fusion.pose[keep],
+                  pose_causal=fusion.pose_causal[keep], pose_std=fusion.pose_std[keep],
+                  velocity=fusion.velocity[keep], localized=fusion.localized[keep])
+    d = diagnose_log(log, team, sub)
+    assert any("not uniform" in w for w in d.warnings)
+    steps = np.diff(d.time)
+    np.testing.assert_allclose(steps, steps[0], rtol=1e-6)
+    assert d.time[0] == fusion.time[0]
+    # the resampled pose stays close to the true one (linear interpolation of a smooth path)
+    err = d.position_errors()
+    assert err is not None and np.nanmax(err[0]) < 0.05
+    assert d.truth is not None
+    dyaw = np.angle(np.exp(1j * (d.heading - d.truth[:, :, 2])))
+    assert np.nanmax(np.abs(dyaw)) < 0.05
+    assert np.nanmax(np.abs(d.heading)) <= np.pi
+    assert not np.any(d.alarm)

@@ -152,6 +152,8 @@ def _uniform(fusion: FusionResult) -> tuple[FusionResult, list[str]]:
             if angle:
                 v[:, 2] = unwrap_finite(v[:, 2])
             out[:, i] = interpolate(t, v, grid)
+            if angle:
+                out[:, i, 2] = np.angle(np.exp(1j * out[:, i, 2]))  # wrapped, as given
         return out
 
     idx = np.searchsorted(t, grid, side="right") - 1
