@@ -45,6 +45,7 @@ def test_output_set(faulty: tuple[Any, ...], tmp_path: Path) -> None:
     assert m["position_estimate_max_error_m"] is not None
     page = (out / "report.html").read_text()
     assert "no command stream" in page and "Team file" in page and "seed" not in page
+    assert "alpha: yaw rate from the gyro" in page
 
 
 def _log_dir(tmp_path: Path, synth: ModuleType, monkeypatch: pytest.MonkeyPatch,

@@ -367,6 +367,7 @@ def diagnose_log(
     diagnosed = [False] * R
     groups: dict[str, list[int]] = {}
     outputs: dict[int, FloatArray] = {}
+    sources: dict[str, list[str]] = {}
     for i, (entry, model, s) in enumerate(zip(team.robots, models, log.streams, strict=True)):
         if s.commands is None or s.commands.t.size == 0:
             status[i] = ("no command stream (topics.cmd): localized, not diagnosed"
@@ -375,7 +376,7 @@ def diagnose_log(
                          "not diagnosed")
             continue
         held = hold_commands(s.commands, model, time, d.command_timeout, entry.name)
-        y, _ = observer_outputs_for(model, s, fusion, i)
+        y, sources[entry.name] = observer_outputs_for(model, s, fusion, i)
         v = held.fresh & fusion.localized[:, i] & np.all(np.isfinite(y), axis=1)
         if held.gaps:
             warnings.append(
@@ -446,5 +447,5 @@ def diagnose_log(
         source=log.source,
         dropped=dict(log.dropped),
         settings={"dt": dt, "diagnosis": d.model_dump(), "observer": team.observer.model_dump(),
-                  "designs": designs},
+                  "designs": designs, "sources": sources},
     )

@@ -119,7 +119,9 @@ class LogDiagnosis:
     dropped : dict of str to int
         The reader's dropped-message counts.
     settings : dict
-        The diagnosis settings used (for the report).
+        The diagnosis settings used (for the report): ``dt``, ``diagnosis``, ``observer``,
+        ``designs`` (margin, eta per model) and ``sources`` (where each robot's rates came
+        from).
     """
 
     robots: tuple[str, ...]

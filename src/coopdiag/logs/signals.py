@@ -185,7 +185,8 @@ def observer_outputs_for(
     Kinematic models: ``[x, y, yaw, yaw_rate]``; dynamic models:
     ``[x, y, phi, x_dot, y_dot, phi_dot]``. The pose is the fused causal estimate (the
     observer runs forward in time), the heading unwrapped (continuous). The yaw rate is the
-    gyro where the robot has an IMU, else the estimator's ``wz``; the world velocity is the
+    gyro where the robot has an IMU, else the estimator's ``wz``, else the odometry's, else
+    finite differences of the heading; the world velocity is the
     estimator's body velocity (odometry corrected for its bias) rotated by the heading,
     else the odometry twist rotated.
 
@@ -221,6 +222,9 @@ def observer_outputs_for(
     elif np.any(np.isfinite(vel[:, 2])):
         rate = vel[:, 2].copy()
         notes.append("yaw rate from the estimator's velocity")
+    elif streams.odometry is not None and streams.odometry.t.size > 1:
+        rate = interpolate(streams.odometry.t, streams.odometry.twist[:, 2], grid)
+        notes.append("yaw rate from the odometry twist")
     else:
         rate = np.gradient(yaw, grid) if grid.size > 1 else np.zeros_like(yaw)
         notes.append("yaw rate from the fused heading (finite differences)")

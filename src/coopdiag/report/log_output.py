@@ -48,6 +48,9 @@ def _notes(diag: LogDiagnosis) -> list[str]:
                          f"estimated size {size}{eff}.")
         else:
             notes.append(f"{name} ({model}): diagnosed, no alarm.")
+        src = diag.settings.get("sources", {}).get(name)
+        if src:
+            notes.append(f"{name}: " + "; ".join(src) + ".")
     notes.extend(f"Warning: {w}" for w in diag.warnings)
     return notes
 
