@@ -177,6 +177,7 @@ class LogDiagnosisConfig(DiagnosisConfig):
     """
 
     threshold: Pos | Literal["nominal"] = "nominal"
+    isolation: Literal["channels", "mean_abs", "peak_abs"] = "mean_abs"
     startup: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
     nominal_duration: Pos = 10.0
     command_timeout: Pos = 0.5
