@@ -37,7 +37,7 @@ diagnosed; its :class:`~coopdiag.logs.result.RobotFinding` says so.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -240,7 +240,9 @@ def _finding(
         return RobotFinding(True, status)
     t0 = eps[0][0]
     ok = np.all(np.isfinite(fh), axis=1)
-    act = isolate(time[ok], fh[ok], t0, d.isolation_window, d.isolation)
+    rule: Literal["mean_abs", "peak_abs"] = (
+        "peak_abs" if d.isolation == "peak_abs" else "mean_abs")
+    act = isolate(time[ok], fh[ok], t0, d.isolation_window, rule)
     # identification: from t0 + isolation_window to the end of the valid stretch holding
     # t0 (a persistent fault assumed, as the simulated metrics average to the fault's end)
     k0 = int(np.searchsorted(time, t0))
