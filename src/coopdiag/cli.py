@@ -146,7 +146,8 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
 
 
 def _run_and_write(
-    runs: dict[str, Any], seed: int, out: Path, title: str, console: Console
+    runs: dict[str, Any], seed: int, out: Path, title: str, console: Console,
+    record: Path | None = None,
 ) -> int:
     from coopdiag.report.output import write_outputs
 
@@ -165,8 +166,16 @@ def _run_and_write(
         update("writing outputs", n / (n + 1))
         written = write_outputs(out, results, title=title, version=_version(),
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)))
+        if record is not None:
+            from coopdiag.io.logs.bag_writer import write_recording
+
+            update("recording the sensor streams", n / (n + 1))
+            write_recording(record, results[""])
         update("done", 1.0)
     _summary(console, out, written.files, written.metrics, written.targets)
+    if record is not None:
+        console.print(escape(f"recorded the team's sensor streams as a rosbag2 (MCAP) folder "
+                             f"with its team file: {record}/"))
     walls = ", ".join(f"{k or 'run'} {r.wall_time_s:.2f} s" for k, r in results.items())
     console.print(f"wall time per run (after the observer design): {walls}")
     return 0
@@ -199,6 +208,10 @@ def run(
     = None,
     out: Annotated[Path | None, typer.Option("--out", help="Output directory "
                                              "(default out/<scenario name>).")] = None,
+    record: Annotated[Path | None, typer.Option(
+        "--record", help="Also write the team's sensor streams (odometry, commands, IMU, "
+        "ranges, truth) as a rosbag2 folder (MCAP) with its team.toml, for `diagnose`.")]
+    = None,
 ) -> int:
     """Run one scenario and write results.nc, metrics.json, the figures and report.html."""
     sc = _load_scenario(scenario)
@@ -206,8 +219,11 @@ def run(
         raise BadInputError(f"--seed {seed}: expected a non-negative integer")
     out_dir = out if out is not None else Path("out") / scenario.stem
     _check_out(out_dir)
+    if record is not None and record.exists():
+        raise BadInputError(f"--record {record}: exists; a recording goes into a new folder")
     s = sc.simulation.seed if seed is None else seed
-    return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console())
+    return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console(),
+                          record=record)
 
 
 # ---------------------------------------------------------------------------- analyze

@@ -11,6 +11,8 @@ __all__ = [
     "DegenerateGeometryError",
     "DimensionError",
     "InfeasibleLMIError",
+    "LogFormatError",
+    "LogWarning",
     "MissingMeasurementError",
     "NotLocalizableError",
     "NotObservableError",
@@ -63,3 +65,21 @@ class MissingMeasurementError(CoopdiagError, ValueError):
 
 class ScenarioError(CoopdiagError, ValueError):
     """A scenario file or object is invalid; the message lists every problem."""
+
+
+class LogFormatError(CoopdiagError, ValueError):
+    """A recorded log cannot be read as the team file describes it.
+
+    Raised for a corrupt or truncated bag, a topic of the team file that is not in the log
+    (the message lists the topics that are), a message type without a reader or without a
+    definition, a table with missing columns, or a log in which no robot is heard.
+    """
+
+
+class LogWarning(UserWarning):
+    """Something in a recorded log was dropped or looks wrong but reading went on.
+
+    Examples: ranges to node ids the team file does not name, a robot never heard while
+    others are, gaps in a stream, a clock that jumped back. Every such message is also
+    kept in :attr:`coopdiag.fusion.TeamLog.notes`.
+    """

@@ -1,6 +1,6 @@
 """Range measurement model (paper §5.3) and range-pair helpers.
 
-A measured range is ``d = ||p_i - p_j|| + bias + sigma * n + o`` with ``n ~ N(0, 1)`` and
+A measured range is ``d = scale ||p_i - p_j|| + bias + sigma * n + o`` with ``n ~ N(0, 1)`` and
 a non-line-of-sight excess ``o ~ Exp(nlos_scale)`` with probability ``nlos_probability``
 (else 0); a measurement is lost (NaN) with probability ``dropout``; a negative result is
 clipped to 0 (a range is never negative). With ``two_way`` both ``d_ij`` and ``d_ji`` are
@@ -65,6 +65,8 @@ class RangingConfig:
         Measure ``d_ij`` and ``d_ji`` independently and average them (paper §5.3).
     two_way_anchors : bool
         Also average beacon-robot pairs (beacons that range actively).
+    scale : float
+        Range scale error (> 0; 1 = none): the true distance is multiplied by it.
 
     Raises
     ------
@@ -79,9 +81,11 @@ class RangingConfig:
     dropout: float = 0.0
     two_way: bool = True
     two_way_anchors: bool = False
+    scale: float = 1.0
 
     def __post_init__(self) -> None:
         _check_number("sigma", self.sigma, low=0.0)
+        _check_number("scale", self.scale, low=0.0, open_low=True)
         _check_number("bias", self.bias, low=-np.inf)
         _check_number("nlos_probability", self.nlos_probability, low=0.0, high=1.0)
         _check_number("nlos_scale", self.nlos_scale, low=0.0, open_low=True)
@@ -216,7 +220,7 @@ def measure_ranges(
     nlos_hit = rng.random(shape) < cfg.nlos_probability
     excess = rng.exponential(cfg.nlos_scale, shape)
     lost = rng.random(shape) < cfg.dropout
-    one = true[..., None] + cfg.bias + cfg.sigma * noise + np.where(nlos_hit, excess, 0.0)
+    one = cfg.scale * true[..., None] + cfg.bias + cfg.sigma * noise + np.where(nlos_hit, excess, 0.0)
     one = np.maximum(one, 0.0)
     one = np.where(lost, np.nan, one)
     two = cfg.two_way_mask(pr, n_anchors)

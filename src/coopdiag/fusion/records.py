@@ -206,6 +206,9 @@ class TeamLog:
         ``"duplicate"``, ``"unknown_node"``, ``"late"`` ...).
     source : str
         What the log was read from (path, format), for the report.
+    notes : tuple of str
+        What the reader reported about the log (drops by stream, gaps, clock jumps, robots
+        never heard); also emitted as :class:`~coopdiag.errors.LogWarning`.
     """
 
     robots: tuple[str, ...]
@@ -214,6 +217,7 @@ class TeamLog:
     streams: tuple[RobotStreams, ...]
     dropped: dict[str, int] = field(default_factory=dict)
     source: str = ""
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.streams) != len(self.robots):

@@ -100,7 +100,9 @@ class RangingEntry(_Strict):
     adapter : str
         The message type of the ranging topics, e.g. ``"uwb_ros/msg/RangeStamped"``,
         ``"sensor_msgs/msg/Range"``, ``"nlink_parser/msg/LinktrackNodeframe2"``,
-        ``"dwm1001_driver/msg/UWBMeas"``.
+        ``"dwm1001c_ros/msg/UWBMeas"``. A ranges topic whose own type has an adapter uses
+        that one; this adapter reads topics of other types with the same fields (a driver
+        fork under another package name).
     sigma : float
         The user's rough guess of the range standard deviation (m); the estimator refines it.
     frame_id_pattern : str
@@ -168,9 +170,10 @@ class TeamConfig(_Strict):
     @model_validator(mode="after")
     def _unique(self) -> TeamConfig:
         names = [r.name for r in self.robots]
-        ids = [r.id for r in self.robots] + [b.id for b in self.beacons]
+        # ids compare as text: a device reporting node 3 matches id = 3 and id = "3" alike
+        ids = [str(r.id) for r in self.robots] + [str(b.id) for b in self.beacons]
         dup_n = sorted({n for n in names if names.count(n) > 1})
-        dup_i = sorted({str(i) for i in ids if ids.count(i) > 1})
+        dup_i = sorted({i for i in ids if ids.count(i) > 1})
         problems = []
         if dup_n:
             problems.append(f"robot names must be unique, repeated: {', '.join(dup_n)}")

@@ -521,6 +521,7 @@ def _setup_ranging(scn: Scenario, x: FloatArray) -> _Ranging:
         dropout=1.0 - (1.0 - rcfg.dropout) * (1.0 - scn.communication.loss),
         two_way=rcfg.two_way,
         two_way_anchors=rcfg.two_way_anchors,
+        scale=rcfg.scale,
     )
     return _Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
                     last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,

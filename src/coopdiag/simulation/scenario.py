@@ -242,6 +242,16 @@ class RangingConfig(_Strict):
         moves it to ``p_dr + fix_gain (p_fix - p_dr)`` (a complementary filter of fixes and
         odometry). 1 (default): the output jumps to each fix and is propagated with the
         measured velocity until the next one.
+    scale : float
+        Range scale error: a measured range is ``scale * d + bias + noise`` (a UWB clock or
+        antenna-delay error; 1 = none). ``bias`` is the range offset.
+    schedule : {"snapshot", "tdma"}
+        How a *recorded* log (``coopdiag run --record``) ranges: ``"snapshot"``: every
+        pair at each ranging instant (``rate``); ``"tdma"``: one pair per time slot of
+        ``slot`` seconds, the pairs in turn, as real UWB devices do. The simulation's own
+        localization always solves snapshots at ``rate``.
+    slot : float
+        TDMA slot length (s).
     """
 
     rate: Pos = 10.0
@@ -254,6 +264,9 @@ class RangingConfig(_Strict):
     two_way_anchors: bool = False
     method: Literal["gauss-newton", "levenberg-marquardt"] = "gauss-newton"
     fix_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
+    scale: Pos = 1.0
+    schedule: Literal["snapshot", "tdma"] = "snapshot"
+    slot: Pos = 0.01
 
 
 class CommunicationConfig(_Strict):
@@ -726,9 +739,10 @@ def _index(node: list[Any], key: str, path: str) -> int:
 
 
 # ---------------------------------------------------------------------- error messages
-def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
+def _model_at(loc: tuple[int | str, ...], root: type[BaseModel] | None = None
+              ) -> type[BaseModel] | None:
     """The pydantic model whose field set applies at ``loc`` (for 'allowed keys')."""
-    model: Any = Scenario
+    model: Any = Scenario if root is None else root
     for part in loc:
         if isinstance(part, int):
             continue
@@ -764,7 +778,8 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def format_validation_error(exc: ValidationError, source: str = "scenario") -> str:
+def format_validation_error(exc: ValidationError, source: str = "scenario", *,
+                            root: type[BaseModel] | None = None) -> str:
     """Turn a pydantic error into one line per problem: field, value, what is allowed.
 
     Parameters
@@ -772,6 +787,9 @@ def format_validation_error(exc: ValidationError, source: str = "scenario") -> s
     exc : pydantic.ValidationError
     source : str
         Name of the file or object validated (first line of the message).
+    root : pydantic model class, optional
+        The model validated (for the allowed keys of an unknown key); default
+        :class:`Scenario`.
 
     Returns
     -------
@@ -787,7 +805,7 @@ def format_validation_error(exc: ValidationError, source: str = "scenario") -> s
         value = err.get("input")
         msg = str(err.get("msg", ""))
         if kind == "extra_forbidden":
-            model = _model_at(loc[:-1])
+            model = _model_at(loc[:-1], root)
             allowed = ", ".join(model.model_fields) if model is not None else "?"
             lines.append(f"{shown}: unknown key (value {_short(value)}); allowed keys: {allowed}")
         elif kind == "missing":

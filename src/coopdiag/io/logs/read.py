@@ -1,0 +1,73 @@
+"""``read_log``: a ROS bag (or a folder of bags) or a folder of tables -> TeamLog."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from coopdiag.errors import LogFormatError
+from coopdiag.fusion.records import TeamLog
+from coopdiag.io.logs.assemble import assemble
+from coopdiag.io.logs.rosbag import read_bags
+from coopdiag.io.logs.tables import is_table_folder, read_tables
+from coopdiag.logs.team import TeamConfig
+
+__all__ = ["TEAM_FILE_NAME", "default_team_file", "read_log"]
+
+#: The team file ``coopdiag run --record`` writes beside the bag's data.
+TEAM_FILE_NAME = "team.toml"
+
+
+def default_team_file(path: str | os.PathLike[str]) -> Path | None:
+    """The team file that comes with a log: ``LOG/team.toml`` when it exists."""
+    p = Path(path) / TEAM_FILE_NAME
+    return p if p.is_file() else None
+
+
+def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[str] | None
+             = None, *, warn: bool = True) -> TeamLog:
+    """Read a recorded team log.
+
+    Parameters
+    ----------
+    path : path-like
+        A ROS bag (rosbag2 folder, ``.mcap``, ``.db3``, ROS 1 ``.bag``), a folder of bags
+        (merged in time order), or a folder of tables (``docs/logs.md``, Tables).
+    team : TeamConfig or path-like, optional
+        The team file (or its path); default ``path/team.toml``.
+    warn : bool
+        Emit what was dropped or looks wrong as :class:`~coopdiag.errors.LogWarning`
+        (always kept in ``TeamLog.notes``).
+
+    Returns
+    -------
+    TeamLog
+        Streams sorted by time, cleaned of NaN, absurd, late and duplicated messages
+        (counted in ``dropped``).
+
+    Raises
+    ------
+    LogFormatError
+        The log cannot be read as the team file describes it (see
+        :func:`~coopdiag.io.logs.rosbag.read_bags`, :func:`~coopdiag.io.logs.tables.read_tables`),
+        or no robot is heard.
+    ScenarioError
+        An invalid team file.
+    """
+    from coopdiag.io.team_file import load_team
+
+    p = Path(path)
+    if team is None:
+        found = default_team_file(p)
+        if found is None:
+            raise LogFormatError(
+                f"{p}: no team file given and no {TEAM_FILE_NAME} in it; pass the team file "
+                "(docs/logs.md, Team file)"
+            )
+        team = found
+    cfg = team if isinstance(team, TeamConfig) else load_team(team)
+    if is_table_folder(p):
+        streams, ranges, source, cfg = read_tables(p, cfg)
+        return assemble(streams, ranges, cfg, source=source, names=True, warn=warn)
+    streams, ranges, source = read_bags(p, cfg)
+    return assemble(streams, ranges, cfg, source=source, warn=warn)

@@ -1,0 +1,61 @@
+"""Team files: read and validate the TOML that describes a recorded team (``docs/logs.md``)."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from coopdiag.errors import ScenarioError
+from coopdiag.logs.team import TeamConfig
+from coopdiag.simulation.scenario import format_validation_error
+
+__all__ = ["load_team", "team_from_dict"]
+
+
+def team_from_dict(data: Mapping[str, Any], *, source: str = "team file") -> TeamConfig:
+    """Validate a mapping (parsed TOML) into a :class:`~coopdiag.logs.TeamConfig`.
+
+    Raises
+    ------
+    ScenarioError
+        Every problem at once, one line each (field, value received, what is allowed).
+    """
+    try:
+        return TeamConfig.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ScenarioError(format_validation_error(exc, source, root=TeamConfig)) from None
+
+
+def load_team(path: str | os.PathLike[str]) -> TeamConfig:
+    """Read and validate a team file.
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML file.
+
+    Returns
+    -------
+    TeamConfig
+
+    Raises
+    ------
+    ScenarioError
+        The file is missing or unreadable, not valid TOML, or fails validation (every
+        problem listed).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read the team file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    return team_from_dict(data, source=str(p))
