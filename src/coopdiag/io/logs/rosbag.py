@@ -174,8 +174,10 @@ def _read_one(bag: Path, team: TeamConfig, roles: Mapping[str, list[tuple[int, s
                 "coopdiag does not know; record with definitions embedded (rosbag2 MCAP "
                 "does), or convert the bag with the package's messages installed"
             )
-        arrival = np.asarray(stamps.get(topic, []), dtype=np.float64) * 1e-9
-        batch = MessageBatch(raws.get(topic, []), arrival, msgtype, defs, cdr=ros2,
+        if not raws.get(topic):
+            continue  # the topic is in the bag but has no message
+        arrival = np.asarray(stamps[topic], dtype=np.float64) * 1e-9
+        batch = MessageBatch(raws[topic], arrival, msgtype, defs, cdr=ros2,
                              source=f"{topic} in {bag.name}")
         uses = roles[topic]
         for role in {r for _, r in uses}:
