@@ -77,7 +77,7 @@ source = "gps"
     assert "time.source" in msg
     assert msg.startswith(f"{p}: 3 problems")
     p.write_text(GOOD.replace('id = "B7"', "id = 1").replace('name = "beta"', 'name = "alpha"'))
-    with pytest.raises(ScenarioError, match="repeated: alpha.*unique over robots and beacons: 1"):
+    with pytest.raises(ScenarioError, match=r"repeated: alpha.*unique over robots and beacons: 1"):
         load_team(p)
 
 

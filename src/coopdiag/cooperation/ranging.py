@@ -220,7 +220,8 @@ def measure_ranges(
     nlos_hit = rng.random(shape) < cfg.nlos_probability
     excess = rng.exponential(cfg.nlos_scale, shape)
     lost = rng.random(shape) < cfg.dropout
-    one = cfg.scale * true[..., None] + cfg.bias + cfg.sigma * noise + np.where(nlos_hit, excess, 0.0)
+    one = (cfg.scale * true[..., None] + cfg.bias + cfg.sigma * noise
+           + np.where(nlos_hit, excess, 0.0))
     one = np.maximum(one, 0.0)
     one = np.where(lost, np.nan, one)
     two = cfg.two_way_mask(pr, n_anchors)

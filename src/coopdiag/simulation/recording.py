@@ -24,8 +24,6 @@ States between stored samples are interpolated linearly. Every draw comes from
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -54,7 +52,7 @@ def robot_names(n: int) -> tuple[str, ...]:
 
 def _grid(t_end: float, rate: float) -> FloatArray:
     period = 1.0 / rate
-    return np.arange(int(np.floor(t_end / period + 1e-9)) + 1) * period
+    return np.arange(int(np.floor(t_end / period + 1e-9)) + 1, dtype=np.float64) * period
 
 
 def _interp(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
@@ -63,7 +61,8 @@ def _interp(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
     if time.size < 2:
         return np.repeat(values[:1], t.size, axis=0)
     w = ((t - time[k]) / (time[k + 1] - time[k])).reshape(-1, *([1] * (values.ndim - 1)))
-    return values[k] * (1.0 - w) + values[k + 1] * w
+    out: FloatArray = values[k] * (1.0 - w) + values[k + 1] * w
+    return out
 
 
 def _body(phi: FloatArray, vx: FloatArray, vy: FloatArray) -> tuple[FloatArray, FloatArray]:

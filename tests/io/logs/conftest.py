@@ -68,7 +68,7 @@ def make(ts: Any, msgtype: str, **values: Any) -> Any:
 
 def stamp(t: float) -> dict[str, Any]:
     sec = int(np.floor(t))
-    return {"stamp": {"sec": sec, "nanosec": int(round((t - sec) * 1e9))}}
+    return {"stamp": {"sec": sec, "nanosec": round((t - sec) * 1e9)}}
 
 
 Messages = Sequence[tuple[float, Any]]  # (log time s, message)
@@ -78,14 +78,14 @@ def write_bag(path: Path, ts: Any, topics: Mapping[str, tuple[str, Messages]], *
               kind: str = "mcap") -> Path:
     """Write a bag: ``kind`` in mcap, sqlite3 (rosbag2) or ros1 (``path`` gets ``.bag``)."""
     if kind == "ros1":
-        from rosbags.rosbag1 import Writer as W1
+        from rosbags.rosbag1 import Writer as Ros1Writer
 
         path = path.with_suffix(".bag")
-        with W1(path) as w:
+        with Ros1Writer(path) as w:
             for topic, (msgtype, msgs) in topics.items():
                 c = w.add_connection(topic, msgtype, typestore=ts)
                 for t, m in msgs:
-                    w.write(c, int(round(t * 1e9)), ts.serialize_ros1(m, msgtype))
+                    w.write(c, round(t * 1e9), ts.serialize_ros1(m, msgtype))
         return path
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -94,7 +94,7 @@ def write_bag(path: Path, ts: Any, topics: Mapping[str, tuple[str, Messages]], *
         for topic, (msgtype, msgs) in topics.items():
             c = w.add_connection(topic, msgtype, typestore=ts)
             for t, m in msgs:
-                w.write(c, int(round(t * 1e9)), ts.serialize_cdr(m, msgtype))
+                w.write(c, round(t * 1e9), ts.serialize_cdr(m, msgtype))
     return path
 
 

@@ -147,7 +147,8 @@ def test_wrong_type_for_a_role(bags, tmp_path: Path) -> None:
     topics = _team_topics(bags, ts)
     topics["/a/imu"] = topics["/a/odom"]
     path = bags.write_bag(tmp_path / "log", ts, topics)
-    with pytest.raises(LogFormatError, match="/a/imu .*nav_msgs/msg/Odometry.*sensor_msgs/msg/Imu"):
+    with pytest.raises(LogFormatError,
+                       match=r"/a/imu .*nav_msgs/msg/Odometry.*sensor_msgs/msg/Imu"):
         read_log(path, bags.team())
 
 
@@ -164,7 +165,7 @@ def test_bag_without_definitions(bags, tmp_path: Path) -> None:
     path = bags.write_bag(tmp_path / "old2", ts, topics, kind="sqlite3")
     with sqlite3.connect(next(path.glob("*.db3"))) as con:
         con.execute("delete from message_definitions")
-    with pytest.raises(LogFormatError, match="my_pkg/msg/Thing.*does not define"):
+    with pytest.raises(LogFormatError, match=r"my_pkg/msg/Thing.*does not define"):
         read_log(path, bags.team())
 
 

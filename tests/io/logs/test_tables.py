@@ -72,5 +72,5 @@ def test_beacons_table_and_errors(bags, tmp_path: Path) -> None:
         read_log(_write(tmp_path / "t2", "csv", tabs), bags.team())
     tabs = _tables()
     tabs["imu"]["robot"] = "zed"
-    with pytest.raises(LogFormatError, match="robot.*zed.*not in the team file"):
+    with pytest.raises(LogFormatError, match=r"robot.*zed.*not in the team file"):
         read_log(_write(tmp_path / "t3", "parquet", tabs), bags.team())

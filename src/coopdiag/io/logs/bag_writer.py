@@ -70,7 +70,8 @@ class _Topic:
 
 
 def _types(store: Any) -> dict[str, Any]:
-    return store.types  # type: ignore[no-any-return]
+    types: dict[str, Any] = store.types
+    return types
 
 
 def _header(store: Any, frame: str) -> Any:

@@ -353,11 +353,11 @@ class MessageBatch:
         for idx, layout, mat in self._groups:
             hits = sorted((int(mm.group(1)), leaf) for p, leaf in layout.leaves.items()
                           if (mm := pattern.match(p)))
-            for element, leaf in hits:
+            for pos, leaf in hits:
                 vals = self._extract(mat, leaf)
                 if leaf.dtype != "S":
                     vals = vals[:, 0].astype(np.float64 if vals.dtype.kind == "f" else np.int64)
-                parts.append((idx, np.full(idx.size, element, dtype=np.intp), vals))
+                parts.append((idx, np.full(idx.size, pos, dtype=np.intp), vals))
         if not parts:
             return np.empty(0), np.empty(0, dtype=np.intp)
         owner = np.concatenate([p[0] for p in parts])
