@@ -181,7 +181,15 @@ def test_demo_writes_the_output_set(short_paper, tmp_path: Path, capsys) -> None
 def test_run_writes_one_run_and_is_atomic_on_failure(short_toml: Path, tmp_path: Path,
                                                      monkeypatch) -> None:
     out = tmp_path / "run"
-    assert cli.main(["run", str(short_toml), "--seed", "3", "--out", str(out)]) == 0
+    bag = tmp_path / "bag"
+    assert cli.main(["run", str(short_toml), "--seed", "3", "--out", str(out),
+                     "--record", str(bag)]) == 0
+    from coopdiag.io.logs import read_log
+
+    log = read_log(bag)  # the recording and its team.toml
+    assert log.robots == ("r0", "r1", "r2") and log.streams[0].commands.kind == "effort"
+    assert log.streams[0].odometry.t[-1] == pytest.approx(45.0)
+    assert cli.main(["run", str(short_toml), "--record", str(bag)]) == 2  # exists
     assert {"results.nc", "metrics.json", "report.html", "tracking.png", "residuals.png",
             "fault_estimates.png"} <= _files(out)
     ds = read_results(out / "results.nc")

@@ -48,6 +48,8 @@ from coopdiag.errors import (
     DegenerateGeometryError,
     DimensionError,
     InfeasibleLMIError,
+    LogFormatError,
+    LogWarning,
     MissingMeasurementError,
     NotLocalizableError,
     NotObservableError,
@@ -56,6 +58,8 @@ from coopdiag.errors import (
     UIOConditionError,
 )
 from coopdiag.io import read_results, write_results
+from coopdiag.io.logs import read_log
+from coopdiag.io.team_file import load_team
 from coopdiag.models import (
     LargeScaleSystem,
     LinearModel,
@@ -107,6 +111,8 @@ __all__ = [
     "LocalizabilityReport",
     "LocalizationProblem",
     "LocalizationResult",
+    "LogFormatError",
+    "LogWarning",
     "LuenbergerDesign",
     "MissingMeasurementError",
     "NeighborSelection",
@@ -146,6 +152,7 @@ __all__ = [
     "invariant_zeros",
     "isolate",
     "kalman_decomposition",
+    "load_team",
     "localizability",
     "localize",
     "lpv_observability",
@@ -160,6 +167,7 @@ __all__ = [
     "pbh_unobservable_modes",
     "persistent_alarm",
     "range_pairs_from_adjacency",
+    "read_log",
     "read_results",
     "robot_observability",
     "select_neighbors",
