@@ -1,6 +1,6 @@
 """Benchmark: reading a recorded team log (rosbag2, MCAP) into a TeamLog.
 
-Run: ``.venv/bin/python benchmarks/bench_logs.py`` (``--quick``: a 1-minute log).
+Run: ``.venv/bin/python benchmarks/bench_logs.py`` (``--quick``: a 1-minute log, best of 2).
 
 The log: 10 robots on circles around 4 beacons for 10 minutes, each with odometry
 (``nav_msgs/msg/Odometry``) at 50 Hz, commands (``sensor_msgs/msg/JointState`` efforts)
@@ -9,9 +9,11 @@ one partner per message in turn) at 10 Hz: 1.26 million messages, written once w
 :func:`coopdiag.io.logs.bag_writer.write_team_bag` (not timed). Then, in this process:
 
 1. ``read_log`` (bag -> TeamLog: messages read, fields decoded, cleaned, sorted), best of 3
-   (1 with ``--quick``), and its realtime factor (log duration / read time);
-2. the floor: only iterating over the raw messages with ``rosbags.highlevel.AnyReader``
-   (what any reader built on ``rosbags`` pays);
+   (2 with ``--quick``; the first call of a process also compiles or loads the MCAP
+   scanner), and its realtime factor (log duration / read time);
+2. only iterating over the raw messages with ``rosbags.highlevel.AnyReader`` (what a
+   reader built on ``rosbags``' iteration pays before decoding anything; ``read_log``
+   scans MCAP files itself, :mod:`coopdiag.io.logs.mcap_scan`);
 3. the baseline: ``rosbags``' typestore deserialization of every message into an object
    (``deserialize_cdr``) and reading the fields from it, timed on the first 100 000
    messages and reported per message and extrapolated to the whole log.
@@ -115,7 +117,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="a 1-minute log, one repeat")
     args = ap.parse_args()
     duration = 60.0 if args.quick else 600.0
-    repeats = 1 if args.quick else 3
+    repeats = 2 if args.quick else 3
     team = _team()
     tmp = Path(tempfile.mkdtemp(prefix="bench_logs_"))
     try:
@@ -136,14 +138,15 @@ def main() -> None:
             walls.append(time.perf_counter() - t0)
         wall = min(walls)
         odo = sum(s.odometry.t.size for s in got.streams if s.odometry is not None)
+        assert odo == N_ROBOTS * int(duration * 50) and len(got.ranges) == log.ranges.t.size
         print(f"read_log: {wall:.2f} s (best of {repeats}) = {n_msgs / wall / 1e6:.2f} M msg/s, "
               f"realtime factor {duration / wall:.0f}x; {len(got.ranges)} ranges, {odo} "
               f"odometry samples, dropped {got.dropped}")
         t0 = time.perf_counter()
         _iterate(bag)
         floor = time.perf_counter() - t0
-        print(f"floor (rosbags AnyReader iteration only): {floor:.2f} s "
-              f"({floor / n_msgs * 1e6:.2f} us/msg); read_log / floor = {wall / floor:.2f}")
+        print(f"rosbags AnyReader iteration only: {floor:.2f} s "
+              f"({floor / n_msgs * 1e6:.2f} us/msg); iteration / read_log = {floor / wall:.1f}")
         n_base, base = _baseline(bag, 100_000)
         per = base / n_base
         print(f"baseline (rosbags deserialize per message, first {n_base}): {per * 1e6:.1f} "

@@ -16,12 +16,12 @@ A, B = 3, 4
 
 
 def _read(bags: Any, tmp_path: Path, ts: Any, msgtype: str, msgs: list[tuple[float, Any]],
-          **team: Any) -> Any:
+          cmd: tuple[str, Any] | None = None, **team: Any) -> Any:
     odo = [(100.0, bags.odom(ts, 100.0, 0, 0, 0))]
     path = bags.write_bag(tmp_path / "log", ts, {
         "/a/odom": ("nav_msgs/msg/Odometry", odo), "/b/odom": ("nav_msgs/msg/Odometry", odo),
-        "/a/cmd": ("geometry_msgs/msg/Twist", [(100.0, bags.make(ts, "geometry_msgs/msg/Twist",
-                                                                  linear={"x": 0.7}))]),
+        "/a/cmd": cmd or ("geometry_msgs/msg/Twist", [
+            (100.0, bags.make(ts, "geometry_msgs/msg/Twist", linear={"x": 0.7}))]),
         "/a/imu": ("sensor_msgs/msg/Imu", [(100.0, bags.make(ts, "sensor_msgs/msg/Imu",
                                                                header=bags.stamp(100.0)))]),
         "/a/uwb": (msgtype, msgs)})
@@ -91,3 +91,19 @@ def test_registry_and_names() -> None:
     assert normalize_type("nav_msgs/Odometry") == "nav_msgs/msg/Odometry"
     assert {a.role for a in ADAPTERS.values()} == {"pose", "command", "imu", "range"}
     assert ADAPTERS["sensor_msgs/msg/JointState"].role == "command"
+
+
+def test_twist_stamped_commands(bags, tmp_path: Path) -> None:
+    ts = bags.store(2)
+    cmd = ("geometry_msgs/msg/TwistStamped", [
+        (100.0 + k + 0.2, bags.make(ts, "geometry_msgs/msg/TwistStamped",
+                                    header=bags.stamp(100.0 + k),
+                                    twist={"linear": {"x": 0.1 * k, "y": -0.1},
+                                           "angular": {"z": 0.5}})) for k in range(3)])
+    uwb = [(100.0, bags.rstamped(ts, 100.0, "1", "101", 3.0))]
+    log = _read(bags, tmp_path, ts, "uwb_ros/msg/RangeStamped", uwb, cmd=cmd)
+    c = log.streams[0].commands
+    assert c.kind == "twist"
+    np.testing.assert_allclose(c.t, [100.0, 101.0, 102.0], atol=1e-9)  # header stamps
+    np.testing.assert_allclose(c.values, [[0.0, -0.1, 0.5], [0.1, -0.1, 0.5],
+                                          [0.2, -0.1, 0.5]])

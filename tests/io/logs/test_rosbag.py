@@ -209,3 +209,48 @@ def test_not_a_bag_and_no_team_file(bags, tmp_path: Path) -> None:
         ts = bags.store(2)
         _check(read_log(bags.write_bag(tmp_path / "ok", ts, _team_topics(bags, ts)),
                         bags.team()))
+
+
+@pytest.mark.parametrize("compression", ["none", "file", "message", "storage"])
+def test_mcap_fast_scan_agrees_with_rosbags(bags, tmp_path: Path, monkeypatch,
+                                            compression: str) -> None:
+    """The vectorized MCAP scan gives what rosbags' own iteration gives, compressed or not."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    import coopdiag.io.logs.rosbag as rb
+
+    ts = bags.store(2)
+    topics = _team_topics(bags, ts)
+    path = tmp_path / "log"
+    if compression == "none":
+        bags.write_bag(path, ts, topics)
+    else:
+        w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        # file: the whole MCAP zstd-compressed; message: each message; storage: each chunk
+        w.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+        with w:
+            for topic, (msgtype, msgs) in topics.items():
+                c = w.add_connection(topic, msgtype, typestore=ts)
+                for t, m in msgs:
+                    w.write(c, round(t * 1e9), ts.serialize_cdr(m, msgtype))
+    fast = read_log(path, bags.team())
+    _check(fast)
+    monkeypatch.setattr(rb, "_fast_mcap", lambda *a: None)
+    slow = read_log(path, bags.team())
+    for a, b in zip(fast.streams, slow.streams, strict=True):
+        np.testing.assert_array_equal(a.odometry.pose, b.odometry.pose)
+    np.testing.assert_array_equal(fast.ranges.t, slow.ranges.t)
+
+
+def test_mcap_fast_scan_is_used(bags, tmp_path: Path, monkeypatch) -> None:
+    from rosbags.highlevel import AnyReader
+
+    ts = bags.store(2)
+    path = bags.write_bag(tmp_path / "log", ts, _team_topics(bags, ts))
+
+    def no(*a: Any, **k: Any) -> Any:
+        raise AssertionError("rosbags' per-message iteration used")
+
+    monkeypatch.setattr(AnyReader, "messages", no)
+    _check(read_log(path, bags.team()))
+    _check(read_log(next(path.glob("*.mcap")), bags.team()))  # a bare .mcap file

@@ -223,10 +223,30 @@ class MessageBatch:
             return
         lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=self.n)
         blob = np.frombuffer(b"".join(raws), dtype=np.uint8)
-        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self._build(blob, lengths, cdr)
+
+    @classmethod
+    def from_buffer(cls, blob: NDArray[np.uint8], starts: NDArray[np.int64],
+                    lengths: NDArray[np.int64], log_time: NDArray[np.float64], msgtype: str,
+                    defs: FieldDefs, *, cdr: bool, source: str = "") -> MessageBatch:
+        """The batch of messages ``blob[starts[i]:starts[i] + lengths[i]]``."""
+        batch = cls([], log_time, msgtype, defs, cdr=cdr, source=source)
+        batch.n = int(lengths.shape[0])
+        if batch.n:
+            s, n = np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64)
+            if s.min() < 0 or int((s + n).max()) > blob.shape[0]:
+                raise LogFormatError(f"{source}: messages beyond the end of the data")
+            batch._build(blob, n, cdr, s)
+        return batch
+
+    def _build(self, blob: NDArray[np.uint8], lengths: NDArray[np.int64], cdr: bool,
+               starts: NDArray[np.int64] | None = None) -> None:
+        packed = starts is None
+        if starts is None:
+            starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
         for size in np.unique(lengths):
             idx = np.flatnonzero(lengths == size)
-            if idx.size == self.n:
+            if packed and idx.size == self.n:
                 mat = blob.reshape(self.n, int(size))
             else:
                 mat = blob[starts[idx][:, None] + np.arange(int(size))[None, :]]

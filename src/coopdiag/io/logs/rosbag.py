@@ -155,14 +155,16 @@ def _read_one(bag: Path, team: TeamConfig, roles: Mapping[str, list[tuple[int, s
             return streams, ranges
         defs: Mapping[str, Any] = ChainMap(dict(reader.typestore.fielddefs),
                                            dict(store.fielddefs))
+        batches = _fast_mcap(reader, bag, conns) if ros2 else None
         raws: dict[str, list[bytes]] = defaultdict(list)
         stamps: dict[str, list[int]] = defaultdict(list)
-        try:
-            for conn, t, raw in reader.messages(connections=conns):
-                raws[conn.topic].append(raw)
-                stamps[conn.topic].append(t)
-        except Exception as exc:
-            raise _wrap(bag, exc) from None
+        if batches is None:
+            try:
+                for conn, t, raw in reader.messages(connections=conns):
+                    raws[conn.topic].append(raw)
+                    stamps[conn.topic].append(t)
+            except Exception as exc:
+                raise _wrap(bag, exc) from None
     finally:
         reader.close()
     ctx = AdapterContext(re.compile(team.ranging.frame_id_pattern))
@@ -174,11 +176,19 @@ def _read_one(bag: Path, team: TeamConfig, roles: Mapping[str, list[tuple[int, s
                 "coopdiag does not know; record with definitions embedded (rosbag2 MCAP "
                 "does), or convert the bag with the package's messages installed"
             )
-        if not raws.get(topic):
-            continue  # the topic is in the bag but has no message
-        arrival = np.asarray(stamps[topic], dtype=np.float64) * 1e-9
-        batch = MessageBatch(raws[topic], arrival, msgtype, defs, cdr=ros2,
-                             source=f"{topic} in {bag.name}")
+        source = f"{topic} in {bag.name}"
+        if batches is not None:
+            if topic not in batches:
+                continue  # the topic is in the bag but has no message
+            got = batches[topic]
+            arrival = got.log_time_ns.astype(np.float64) * 1e-9
+            batch = MessageBatch.from_buffer(got.blob, got.starts, got.lengths, arrival,
+                                             msgtype, defs, cdr=True, source=source)
+        else:
+            if not raws.get(topic):
+                continue
+            arrival = np.asarray(stamps[topic], dtype=np.float64) * 1e-9
+            batch = MessageBatch(raws[topic], arrival, msgtype, defs, cdr=ros2, source=source)
         uses = roles[topic]
         for role in {r for _, r in uses}:
             adapter = _adapter(topic, msgtype, role, team)
@@ -193,6 +203,35 @@ def _read_one(bag: Path, team: TeamConfig, roles: Mapping[str, list[tuple[int, s
                     streams.append(RawStream(k, role, t_msg, arrival, out.values, out.kind,
                                              f"{topic} in {bag.name}"))
     return streams, ranges
+
+
+def _fast_mcap(reader: Any, bag: Path, conns: list[Any]) -> dict[str, Any] | None:
+    """The wanted topics of an MCAP-stored bag by :func:`scan_mcap`; None: use rosbags."""
+    from coopdiag.io.logs.mcap_scan import McapMessages, scan_mcap
+
+    try:
+        per_message = reader.readers[0].compression_mode == "message"
+    except Exception:
+        per_message = True
+    if per_message:  # each message zstd-compressed: rosbags decompresses them
+        return None
+    storage = getattr(reader.readers[0], "storage", None)
+    parts = getattr(storage, "storages", None) or [storage]
+    found_paths = [getattr(p, "path", None) for p in parts]
+    paths = [Path(p) for p in found_paths if p is not None]
+    if not paths or len(paths) < len(found_paths) or any(p.suffix != ".mcap" for p in paths):
+        return None
+    topics = {c.topic for c in conns}
+    try:
+        found: dict[str, list[McapMessages]] = defaultdict(list)
+        for p in paths:
+            for topic, msgs in scan_mcap(p, topics).items():
+                found[topic].append(msgs)
+    except Exception:  # anything unexpected: rosbags reads it (and names a damage)
+        return None
+    if any(len(items) > 1 for items in found.values()):
+        return None  # a bag split over several files: rosbags merges them
+    return {topic: items[0] for topic, items in found.items()}
 
 
 def _clock(stamp: np.ndarray | None, arrival: np.ndarray, team: TeamConfig) -> np.ndarray:
