@@ -129,19 +129,21 @@ def main() -> None:
         size = sum(p.stat().st_size for p in bag.iterdir()) / 1e6
         print(f"log: {N_ROBOTS} robots, {duration:g} s, {n_msgs} messages, {size:.0f} MB "
               f"(written in {time.perf_counter() - t0:.1f} s)")
-        walls = []
+        walls, cpus = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 got = read_log(bag, team)
             walls.append(time.perf_counter() - t0)
-        wall = min(walls)
+            cpus.append(time.process_time() - c0)
+        wall, cpu = min(walls), min(cpus)
         odo = sum(s.odometry.t.size for s in got.streams if s.odometry is not None)
         assert odo == N_ROBOTS * int(duration * 50) and len(got.ranges) == log.ranges.t.size
-        print(f"read_log: {wall:.2f} s (best of {repeats}) = {n_msgs / wall / 1e6:.2f} M msg/s, "
-              f"realtime factor {duration / wall:.0f}x; {len(got.ranges)} ranges, {odo} "
-              f"odometry samples, dropped {got.dropped}")
+        print(f"read_log: {wall:.2f} s wall, {cpu:.2f} s CPU (best of {repeats}) = "
+              f"{n_msgs / wall / 1e6:.2f} M msg/s, realtime factor {duration / wall:.0f}x "
+              f"(CPU: {duration / cpu:.0f}x); {len(got.ranges)} ranges, {odo} odometry "
+              f"samples, dropped {got.dropped}")
         t0 = time.perf_counter()
         _iterate(bag)
         floor = time.perf_counter() - t0

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from coopdiag.errors import LogFormatError
@@ -183,6 +184,45 @@ def walk(raw: bytes, msgtype: str, defs: FieldDefs, *, cdr: bool) -> Layout:
     return Layout(len(raw), w.leaves, tuple(w.marks))
 
 
+@njit(cache=True)
+def _cols(blob: NDArray[np.uint8], starts: NDArray[np.int64], size: int) -> NDArray[np.uint8]:
+    """``blob[starts[i]:starts[i] + size]`` for every i, as rows (a compiled copy loop)."""
+    out = np.empty((starts.shape[0], size), dtype=np.uint8)
+    for i in range(starts.shape[0]):
+        s = starts[i]
+        for j in range(size):
+            out[i, j] = blob[s + j]
+    return out
+
+
+class _Rows:
+    """Messages of one size in a buffer; bytes are copied out only for the fields read.
+
+    Touching only the bytes of the fields read (tens of bytes of an Odometry's 724) keeps
+    the memory written small: copying whole messages out of a large log costs more in
+    fresh memory than all the decoding.
+    """
+
+    def __init__(self, blob: NDArray[np.uint8], starts: NDArray[np.int64], size: int) -> None:
+        self.blob = blob
+        self.starts = np.ascontiguousarray(starts, dtype=np.int64)
+        self.size = size
+        self.n = int(self.starts.shape[0])
+
+    def cols(self, offset: int, size: int) -> NDArray[np.uint8]:
+        """Bytes ``offset .. offset + size`` of every message, shape (n, size)."""
+        return _cols(self.blob, self.starts + offset, size)
+
+    def row(self, i: int) -> bytes:
+        """Message i."""
+        s = int(self.starts[i])
+        return self.blob[s:s + self.size].tobytes()
+
+    def take(self, which: NDArray[np.intp]) -> _Rows:
+        """The messages ``which``."""
+        return _Rows(self.blob, self.starts[which], self.size)
+
+
 def _ragged_pattern(path: str) -> re.Pattern[str]:
     return re.compile(re.escape(path).replace(r"\[\]", r"\[(\d+)\]") + "$")
 
@@ -217,8 +257,8 @@ class MessageBatch:
         self.source = source or msgtype
         self.log_time = np.asarray(log_time, dtype=np.float64)
         self.n = len(raws)
-        # groups: (message indices, layout, byte matrix of those messages)
-        self._groups: list[tuple[NDArray[np.intp], Layout, NDArray[np.uint8]]] = []
+        # groups: (message indices, layout, where those messages' bytes are)
+        self._groups: list[tuple[NDArray[np.intp], Layout, _Rows]] = []
         if self.n == 0:
             return
         lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=self.n)
@@ -241,22 +281,17 @@ class MessageBatch:
 
     def _build(self, blob: NDArray[np.uint8], lengths: NDArray[np.int64], cdr: bool,
                starts: NDArray[np.int64] | None = None) -> None:
-        packed = starts is None
         if starts is None:
             starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
         for size in np.unique(lengths):
             idx = np.flatnonzero(lengths == size)
-            if packed and idx.size == self.n:
-                mat = blob.reshape(self.n, int(size))
-            else:
-                mat = blob[starts[idx][:, None] + np.arange(int(size))[None, :]]
-            self._split(idx, mat, cdr)
+            self._split(idx, _Rows(blob, starts[idx], int(size)), cdr)
 
-    def _split(self, idx: NDArray[np.intp], mat: NDArray[np.uint8], cdr: bool) -> None:
+    def _split(self, idx: NDArray[np.intp], mat: _Rows, cdr: bool) -> None:
         if cdr:
-            if mat.shape[1] < 4:
+            if mat.size < 4:
                 raise LogFormatError(f"{self.source}: a message shorter than its CDR header")
-            if np.any(mat[:, 1] != 1):
+            if np.any(mat.cols(1, 1) != 1):
                 raise LogFormatError(
                     f"{self.source}: big-endian (or non-CDR) messages; coopdiag reads "
                     "little-endian CDR (what every ROS 2 middleware writes on x86 and ARM)"
@@ -264,14 +299,18 @@ class MessageBatch:
         rest = np.arange(idx.size)
         while rest.size:
             try:
-                layout = walk(mat[rest[0]].tobytes(), self.msgtype, self.defs, cdr=cdr)
+                layout = walk(mat.row(int(rest[0])), self.msgtype, self.defs, cdr=cdr)
             except LogFormatError as exc:
                 raise LogFormatError(f"{self.source}: {exc}") from None
-            rows = mat[rest]
+            rows = mat if rest.size == mat.n else mat.take(rest)
             same = np.ones(rest.size, dtype=bool)
             for m in layout.marks:
-                same &= np.all(rows[:, m:m + 4] == rows[0, m:m + 4], axis=1)
-            self._groups.append((idx[rest[same]], layout, rows[same]))
+                c = rows.cols(m, 4)
+                same &= np.all(c == c[0], axis=1)
+            if same.all():  # the common case: one layout for every message left
+                self._groups.append((idx[rest], layout, rows))
+                return
+            self._groups.append((idx[rest[same]], layout, rows.take(np.flatnonzero(same))))
             rest = rest[~same]
 
     @property
@@ -293,15 +332,15 @@ class MessageBatch:
         return True
 
     @staticmethod
-    def _extract(mat: NDArray[np.uint8], leaf: Leaf) -> NDArray[Any]:
+    def _extract(mat: _Rows, leaf: Leaf) -> NDArray[Any]:
         if leaf.dtype == "S":
             if leaf.count == 0:
-                return np.full(mat.shape[0], "", dtype="U1")
-            raw = np.ascontiguousarray(mat[:, leaf.offset:leaf.offset + leaf.count])
-            return raw.view(f"S{leaf.count}").ravel().astype(str)
+                return np.full(mat.n, "", dtype="U1")
+            return mat.cols(leaf.offset, leaf.count).view(f"S{leaf.count}").ravel().astype(str)
         size = np.dtype(leaf.dtype).itemsize * leaf.count
-        raw = np.ascontiguousarray(mat[:, leaf.offset:leaf.offset + size])
-        return raw.view(leaf.dtype).reshape(mat.shape[0], leaf.count)
+        if size == 0:
+            return np.zeros((mat.n, 0), dtype=leaf.dtype)
+        return mat.cols(leaf.offset, size).view(leaf.dtype)
 
     def field(self, path: str) -> NDArray[Any]:
         """A field of every message.

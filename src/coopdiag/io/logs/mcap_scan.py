@@ -19,6 +19,7 @@ skipped by their length. Anything unexpected raises, and the caller falls back t
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,9 +122,13 @@ class _Collect:
         n = _u(buf, p, 8)
         if p + 8 + n > o + ln:
             raise ValueError("MCAP chunk data beyond its record")
-        data = buf[p + 8:p + 8 + n]
-        raw = data if compression == "" and not crc else \
-            np.frombuffer(decompress(data.tobytes(), compression, size, crc), dtype=np.uint8)
+        if compression == "":  # scanned in place: the messages stay in the file's buffer
+            if size != n or (crc and zlib.crc32(buf[p + 8:p + 8 + n]) != crc):
+                raise ValueError("MCAP chunk size or CRC mismatch")
+            self.records(buf, p + 8, p + 8 + n)
+            return
+        raw = np.frombuffer(decompress(buf[p + 8:p + 8 + n].tobytes(), compression, size, crc),
+                            dtype=np.uint8)
         self.records(raw, 0, raw.shape[0])
 
 
@@ -167,11 +172,16 @@ def scan_mcap(path: Path, topics: set[str]) -> dict[str, McapMessages]:
     starts = np.concatenate([p[2] + base[id(p[0])] for p in col.parts])
     lengths = np.concatenate([p[3] for p in col.parts])
     times = np.concatenate([p[4] for p in col.parts])
+    order = np.argsort(cid, kind="stable")  # messages of each channel, in file order
+    sorted_cid = cid[order]
     out: dict[str, McapMessages] = {}
     for topic in set(wanted.values()):
-        m = np.isin(cid, [c for c, t in wanted.items() if t == topic])
-        if m.any():
-            out[topic] = McapMessages(blob, starts[m], lengths[m], times[m])
+        ids = [c for c, t in wanted.items() if t == topic]
+        pick = np.concatenate([order[np.searchsorted(sorted_cid, c, "left"):
+                                     np.searchsorted(sorted_cid, c, "right")] for c in ids])
+        if pick.size:
+            pick.sort()
+            out[topic] = McapMessages(blob, starts[pick], lengths[pick], times[pick])
     return out
 
 
