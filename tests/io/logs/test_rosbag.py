@@ -254,3 +254,38 @@ def test_mcap_fast_scan_is_used(bags, tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setattr(AnyReader, "messages", no)
     _check(read_log(path, bags.team()))
     _check(read_log(next(path.glob("*.mcap")), bags.team()))  # a bare .mcap file
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4"])
+def test_mcap_from_another_writer(bags, tmp_path: Path, monkeypatch, compression: str
+                                  ) -> None:
+    """A bare .mcap written by the `mcap` library (chunk CRCs set) reads the same."""
+    from mcap.writer import CompressionType, Writer
+    from rosbags.highlevel import AnyReader
+
+    ts = bags.store(2)
+    topics = _team_topics(bags, ts)
+    path = tmp_path / "other.mcap"
+    with path.open("wb") as f:
+        w = Writer(f, compression=CompressionType[compression.upper()], chunk_size=2048)
+        w.start(profile="ros2", library="test")
+        channels = {}
+        for topic, (msgtype, _msgs) in topics.items():
+            text, _ = ts.generate_msgdef(msgtype, ros_version=2)
+            sid = w.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
+            channels[topic] = w.register_channel(topic=topic, message_encoding="cdr",
+                                                 schema_id=sid)
+        for topic, (msgtype, msgs) in topics.items():
+            for t, m in msgs:
+                ns = round(t * 1e9)
+                w.add_message(channels[topic], log_time=ns, data=bytes(ts.serialize_cdr(
+                    m, msgtype)), publish_time=ns)
+        w.finish()
+    with monkeypatch.context() as m:
+        m.setattr(AnyReader, "messages", None)  # the fast scan only
+        _check(read_log(path, bags.team()))
+    data = bytearray(path.read_bytes())
+    data[200] ^= 0xFF  # inside the first chunk: its CRC no longer matches
+    path.write_bytes(bytes(data))
+    with pytest.raises(LogFormatError):
+        read_log(path, bags.team())

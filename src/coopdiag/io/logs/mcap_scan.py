@@ -123,7 +123,7 @@ class _Collect:
         if p + 8 + n > o + ln:
             raise ValueError("MCAP chunk data beyond its record")
         if compression == "":  # scanned in place: the messages stay in the file's buffer
-            if size != n or (crc and zlib.crc32(buf[p + 8:p + 8 + n]) != crc):
+            if size != n or (crc and zlib.crc32(buf[p + 8:p + 8 + n].data) != crc):
                 raise ValueError("MCAP chunk size or CRC mismatch")
             self.records(buf, p + 8, p + 8 + n)
             return
