@@ -74,3 +74,16 @@ def test_beacons_table_and_errors(bags, tmp_path: Path) -> None:
     tabs["imu"]["robot"] = "zed"
     with pytest.raises(LogFormatError, match=r"robot.*zed.*not in the team file"):
         read_log(_write(tmp_path / "t3", "parquet", tabs), bags.team())
+
+
+def test_gaps_and_log_time_in_tables(bags, tmp_path: Path) -> None:
+    t = np.r_[np.arange(0, 5, 0.1), np.arange(65, 70, 0.1)]  # a minute without odometry
+    odo = pd.DataFrame({"t": t, "log_time": t + 0.3, "robot": "a", "x": 0.0, "y": 0.0,
+                        "yaw": 0.0, "vx": 0.0, "vy": 0.0, "wz": 0.0})
+    folder = _write(tmp_path / "tab", "csv", {"odometry": odo})
+    with pytest.warns(Warning, match=r"1 gap\(s\).*the longest 60\.1 s"):
+        log = read_log(folder, bags.team())
+    np.testing.assert_allclose(log.streams[0].odometry.t, t)
+    log = read_log(folder, bags.team(time={"source": "log"}), warn=False)
+    np.testing.assert_allclose(log.streams[0].odometry.t, t + 0.3)
+    assert any("never heard in the log: b" in n for n in log.notes)

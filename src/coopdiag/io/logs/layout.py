@@ -6,7 +6,8 @@ millions of messages. Messages of one topic almost always share one *layout*: th
 string lengths and sequence counts, hence every field at the same byte offset. So a
 :class:`MessageBatch` walks the type definition once over a template message, records the
 offset of every primitive field and of every length prefix, and reads a field for all
-messages of that layout at once from an ``(n, size)`` byte matrix. A message whose length
+messages of that layout at once (a compiled gather of just that field's bytes from the
+buffer holding the messages, then one ``numpy`` view). A message whose length
 prefixes differ from the template's starts a new layout (the walk is repeated for it), so
 variable-length messages (a node list that grows) are still read exactly, just with one
 walk per distinct layout.
