@@ -49,6 +49,8 @@ from coopdiag.errors import (
     DegenerateGeometryError,
     DimensionError,
     InfeasibleLMIError,
+    LogFormatError,
+    LogWarning,
     MissingMeasurementError,
     NotLocalizableError,
     NotObservableError,
@@ -58,6 +60,8 @@ from coopdiag.errors import (
     UIOConditionError,
 )
 from coopdiag.io import read_results, write_results
+from coopdiag.io.logs import read_log
+from coopdiag.io.team_file import load_team
 from coopdiag.logs.pipeline import diagnose_log
 from coopdiag.logs.result import LogDiagnosis
 from coopdiag.models import (
@@ -117,6 +121,8 @@ __all__ = [
     "LocalizationProblem",
     "LocalizationResult",
     "LogDiagnosis",
+    "LogFormatError",
+    "LogWarning",
     "LuenbergerDesign",
     "MissingMeasurementError",
     "NeighborSelection",
@@ -159,6 +165,7 @@ __all__ = [
     "isolate",
     "isolate_channels",
     "kalman_decomposition",
+    "load_team",
     "localizability",
     "localize",
     "lpv_observability",
@@ -173,6 +180,7 @@ __all__ = [
     "pbh_unobservable_modes",
     "persistent_alarm",
     "range_pairs_from_adjacency",
+    "read_log",
     "read_results",
     "robot_observability",
     "select_neighbors",
