@@ -1,0 +1,502 @@
+"""Compiled (numba) event loop of the asynchronous team filter (see ``estimator.py``).
+
+State layout (``n = 6 R + 2 C``): robot ``r`` owns ``x[5r:5r+5] = (x, y, yaw, b, s)``
+(position, heading, yaw-rate bias, velocity scale), ``x[5R + r]`` is the clone of its initial
+heading, calibration device ``c`` owns ``x[6R + 2c] = scale`` and ``x[6R + 2c + 1] =
+offset``. The covariance ``P`` is dense; the process model of one robot touches only its own
+rows and columns, so robots are propagated lazily (each to the time of the event that needs
+it), which is exact because the transition and the process noise are block diagonal.
+
+Events (sorted by time, then kind): ``VEL`` (a body twist, odometry or command), ``GYRO``,
+``INIT`` (a robot's initial pose from ``init.py``), ``RANGE``, ``OUT`` (a grid time). The
+same propagation and update routines evaluate the posterior CRLB (``crlb.py``), with the
+Jacobians at the truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+K_VEL = 0
+K_GYRO = 1
+K_INIT = 2
+K_RANGE = 3
+K_OUT = 4
+
+LOSS_NONE = 0
+LOSS_HUBER = 1
+LOSS_TUKEY = 2
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def propagate(
+    x: np.ndarray,
+    P: np.ndarray,
+    r: int,
+    t: float,
+    t_last: np.ndarray,
+    held: np.ndarray,
+    t_vel: np.ndarray,
+    t_gyro: np.ndarray,
+    has_gyro: np.ndarray,
+    qv: np.ndarray,
+    qw: np.ndarray,
+    prm: np.ndarray,
+    update_mean: bool,
+) -> None:
+    """Propagate robot ``r`` from ``t_last[r]`` to ``t`` (mean if ``update_mean``, and P).
+
+    ``held[r] = (vx, vy, wz_twist, wz_gyro)``; ``prm = (q_none, q_bias, q_scale, timeout,
+    max_step)``.
+    """
+    dt_tot = t - t_last[r]
+    if dt_tot <= 0.0:
+        return
+    q_none, qb, qs, timeout, max_step = prm[0], prm[1], prm[2], prm[3], prm[4]
+    n_sub = int(math.ceil(dt_tot / max_step))
+    h = dt_tot / n_sub
+    n = P.shape[0]
+    ix = 5 * r
+    iy, ith, ib, isc = ix + 1, ix + 2, ix + 3, ix + 4
+    for k in range(n_sub):
+        tk = t_last[r] + k * h
+        fresh_v = (tk - t_vel[r]) <= timeout
+        if has_gyro[r]:
+            use_w = (tk - t_gyro[r]) <= timeout
+            w = held[r, 3]
+        else:
+            use_w = fresh_v
+            w = held[r, 2]
+        s = x[isc]
+        b = x[ib]
+        th = x[ith]
+        wc = (w - b) if use_w else 0.0
+        thm = th + 0.5 * wc * h
+        c = math.cos(thm)
+        sn = math.sin(thm)
+        if fresh_v:
+            gx = c * held[r, 0] - sn * held[r, 1]
+            gy = sn * held[r, 0] + c * held[r, 1]
+        else:
+            gx = 0.0
+            gy = 0.0
+        if update_mean:
+            x[ix] += s * h * gx
+            x[iy] += s * h * gy
+            x[ith] = _wrap(th + wc * h)
+        fxt = -s * h * gy
+        fyt = s * h * gx
+        fxb = -0.5 * h * fxt if use_w else 0.0
+        fyb = -0.5 * h * fyt if use_w else 0.0
+        fxs = h * gx
+        fys = h * gy
+        ftb = -h if use_w else 0.0
+        for j in range(n):
+            pt = P[ith, j]
+            pb = P[ib, j]
+            ps = P[isc, j]
+            P[ix, j] += fxt * pt + fxb * pb + fxs * ps
+            P[iy, j] += fyt * pt + fyb * pb + fys * ps
+            P[ith, j] = pt + ftb * pb
+        for i in range(n):
+            pt = P[i, ith]
+            pb = P[i, ib]
+            ps = P[i, isc]
+            P[i, ix] += fxt * pt + fxb * pb + fxs * ps
+            P[i, iy] += fyt * pt + fyb * pb + fys * ps
+            P[i, ith] = pt + ftb * pb
+        qp = (qv[r] * s) ** 2 if fresh_v else q_none * q_none
+        qt = qw[r] ** 2 if use_w else q_none * q_none
+        P[ix, ix] += qp * h
+        P[iy, iy] += qp * h
+        P[ith, ith] += qt * h
+        P[ib, ib] += qb * qb * h
+        P[isc, isc] += qs * qs * h
+    t_last[r] = t
+
+
+@njit(cache=True)
+def range_jacobian(
+    x: np.ndarray,
+    beacons: np.ndarray,
+    nb: int,
+    R: int,
+    a: int,
+    b: int,
+    cal: int,
+    idx: np.ndarray,
+    hv: np.ndarray,
+) -> tuple[int, float, float]:
+    """Sparse Jacobian of ``scale * ||p_a - p_b|| + offset``: returns (nnz, zhat, dist)."""
+    if a < nb:
+        ax, ay = beacons[a, 0], beacons[a, 1]
+    else:
+        ax, ay = x[5 * (a - nb)], x[5 * (a - nb) + 1]
+    if b < nb:
+        bx, by = beacons[b, 0], beacons[b, 1]
+    else:
+        bx, by = x[5 * (b - nb)], x[5 * (b - nb) + 1]
+    dx = ax - bx
+    dy = ay - by
+    d = math.hypot(dx, dy)
+    if d < 1e-9:
+        return -1, 0.0, 0.0
+    ux = dx / d
+    uy = dy / d
+    sc = 1.0
+    of = 0.0
+    if cal >= 0:
+        sc = x[6 * R + 2 * cal]
+        of = x[6 * R + 2 * cal + 1]
+    m = 0
+    if a >= nb:
+        idx[m] = 5 * (a - nb)
+        hv[m] = sc * ux
+        idx[m + 1] = 5 * (a - nb) + 1
+        hv[m + 1] = sc * uy
+        m += 2
+    if b >= nb:
+        idx[m] = 5 * (b - nb)
+        hv[m] = -sc * ux
+        idx[m + 1] = 5 * (b - nb) + 1
+        hv[m + 1] = -sc * uy
+        m += 2
+    if cal >= 0:
+        idx[m] = 6 * R + 2 * cal
+        hv[m] = d
+        idx[m + 1] = 6 * R + 2 * cal + 1
+        hv[m + 1] = 1.0
+        m += 2
+    return m, sc * d + of, d
+
+
+@njit(cache=True)
+def scalar_update(
+    x: np.ndarray,
+    P: np.ndarray,
+    idx: np.ndarray,
+    hv: np.ndarray,
+    m: int,
+    nu: float,
+    Rm: float,
+    w: float,
+    pht: np.ndarray,
+    update_mean: bool,
+) -> float:
+    """Kalman update with one scalar measurement (variance ``Rm / w``); returns S (with Rm)."""
+    n = P.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for q in range(m):
+            acc += P[i, idx[q]] * hv[q]
+        pht[i] = acc
+    S0 = 0.0
+    for q in range(m):
+        S0 += hv[q] * pht[idx[q]]
+    S = S0 + Rm
+    if w <= 0.0:
+        return S
+    Se = S0 + Rm / w
+    if update_mean:
+        g = nu / Se
+        for i in range(n):
+            x[i] += pht[i] * g
+    inv = 1.0 / Se
+    for i in range(n):
+        ki = pht[i] * inv
+        for j in range(n):
+            P[i, j] -= ki * pht[j]
+    return S
+
+
+@njit(cache=True)
+def robust_weight(e: float, loss: int, k: float) -> float:
+    """IRLS weight of a normalized innovation ``e`` (Huber or Tukey)."""
+    e = abs(e)
+    if loss == LOSS_HUBER:
+        return 1.0 if e <= k else k / e
+    if loss == LOSS_TUKEY:
+        if e >= k:
+            return 0.0
+        u = 1.0 - (e / k) ** 2
+        return max(u * u, 1e-3)
+    return 1.0
+
+
+@njit(cache=True)
+def run_filter(
+    ev_t: np.ndarray,
+    ev_kind: np.ndarray,
+    ev_a: np.ndarray,
+    ev_b: np.ndarray,
+    inp: np.ndarray,
+    beacons: np.ndarray,
+    R: int,
+    C: int,
+    rg_src: np.ndarray,
+    rg_dst: np.ndarray,
+    rg_z: np.ndarray,
+    rg_var: np.ndarray,
+    rg_cal: np.ndarray,
+    init_x: np.ndarray,
+    init_P: np.ndarray,
+    init_M: np.ndarray,
+    init_win: np.ndarray,
+    has_gyro: np.ndarray,
+    qv: np.ndarray,
+    qw: np.ndarray,
+    prm: np.ndarray,
+    priors: np.ndarray,
+    gate: float,
+    loss: int,
+    loss_k: float,
+    T: int,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_vel: np.ndarray,
+    out_on: np.ndarray,
+    nis: np.ndarray,
+    acc: np.ndarray,
+    dstat: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+) -> None:
+    """Run every event; fills the output arrays, ``nis``/``acc`` per range and ``x``/``P``.
+
+    ``priors = (var_bias, var_vscale, var_scale, var_offset)``; ``init_x[r] = (x, y, yaw,
+    heading0)`` at the robot's INIT event, ``init_P[r]`` their 4x4 covariance for nominal
+    calibration, ``init_M[r]`` (4, 2C) their sensitivity to the calibration error,
+    ``init_win[r]`` the initialization window length (s). ``dstat[c] = (count, sum d,
+    sum d^2)`` of the fused distances per device.
+    """
+    nb = beacons.shape[0]
+    n = 6 * R + 2 * C
+    t_last = np.zeros(R)
+    held = np.zeros((R, 4))
+    t_vel = np.full(R, -1e300)
+    t_gyro = np.full(R, -1e300)
+    active = np.zeros(R, dtype=np.bool_)
+    idx = np.zeros(6, dtype=np.int64)
+    hv = np.zeros(6)
+    pht = np.zeros(n)
+    x[:] = 0.0
+    P[:, :] = 0.0
+    for r in range(R):
+        x[5 * r + 4] = 1.0
+    for c in range(C):
+        x[6 * R + 2 * c] = 1.0
+        P[6 * R + 2 * c, 6 * R + 2 * c] = priors[2]
+        P[6 * R + 2 * c + 1, 6 * R + 2 * c + 1] = priors[3]
+    cal0 = 6 * R
+    for e in range(ev_t.shape[0]):
+        t = ev_t[e]
+        kind = ev_kind[e]
+        if kind == K_VEL or kind == K_GYRO:
+            r = ev_a[e]
+            if active[r]:
+                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+            if kind == K_VEL:
+                held[r, 0] = inp[ev_b[e], 0]
+                held[r, 1] = inp[ev_b[e], 1]
+                held[r, 2] = inp[ev_b[e], 2]
+                t_vel[r] = t
+            else:
+                held[r, 3] = inp[ev_b[e], 2]
+                t_gyro[r] = t
+        elif kind == K_INIT:
+            r = ev_a[e]
+            ix = 5 * r
+            rows = np.array([ix, ix + 1, ix + 2, 5 * R + r])
+            M = init_M[r]
+            # cross covariance with everything the calibration is correlated with
+            for q in range(4):
+                for j in range(n):
+                    v = 0.0
+                    for c in range(2 * C):
+                        v += M[q, c] * P[cal0 + c, j]
+                    P[rows[q], j] = v
+                    P[j, rows[q]] = v
+            for q in range(4):
+                for q2 in range(4):
+                    v = init_P[r, q, q2]
+                    for c in range(2 * C):
+                        for c2 in range(2 * C):
+                            v += M[q, c] * P[cal0 + c, cal0 + c2] * M[q2, c2]
+                    P[rows[q], rows[q2]] = v
+            # yaw at the end of the window also carries the integrated bias error
+            W = init_win[r]
+            P[ix + 2, ix + 2] += W * W * priors[0]
+            P[ix + 2, ix + 3] = -W * priors[0]
+            P[ix + 3, ix + 2] = -W * priors[0]
+            P[ix + 3, ix + 3] = priors[0]
+            P[ix + 4, ix + 4] = priors[1]
+            x[ix] = init_x[r, 0]
+            x[ix + 1] = init_x[r, 1]
+            x[ix + 2] = init_x[r, 2]
+            x[ix + 3] = 0.0
+            x[ix + 4] = 1.0
+            x[5 * R + r] = init_x[r, 3]
+            t_last[r] = t
+            active[r] = True
+        elif kind == K_RANGE:
+            k = ev_a[e]
+            a = rg_src[k]
+            b = rg_dst[k]
+            ok = True
+            if a >= nb and not active[a - nb]:
+                ok = False
+            if b >= nb and not active[b - nb]:
+                ok = False
+            if not ok:
+                continue
+            if a >= nb:
+                propagate(
+                    x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True
+                )
+            if b >= nb:
+                propagate(
+                    x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True
+                )
+            cal = rg_cal[k]
+            m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, cal, idx, hv)
+            if m < 0:
+                continue
+            nu = rg_z[k] - zhat
+            Rm = rg_var[k]
+            # innovation variance first (no update), then gate and weight
+            S = scalar_update(x, P, idx, hv, m, nu, Rm, 0.0, pht, False)
+            v2 = nu * nu / S
+            nis[k] = v2
+            if v2 > gate:
+                continue
+            w = robust_weight(math.sqrt(v2), loss, loss_k)
+            if w <= 0.0:
+                continue
+            Se = S - Rm + Rm / w
+            g = nu / Se
+            for i in range(n):
+                x[i] += pht[i] * g
+            inv = 1.0 / Se
+            for i in range(n):
+                ki = pht[i] * inv
+                for j in range(n):
+                    P[i, j] -= ki * pht[j]
+            for i in range(R):
+                x[5 * i + 2] = _wrap(x[5 * i + 2])
+            acc[k] = True
+            if cal >= 0:
+                dstat[cal, 0] += 1.0
+                dstat[cal, 1] += d
+                dstat[cal, 2] += d * d
+        else:
+            g_i = ev_a[e]
+            for r in range(R):
+                if not active[r]:
+                    continue
+                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+                ix = 5 * r
+                out_on[g_i, r] = True
+                for q in range(5):
+                    out_x[g_i, r, q] = x[ix + q]
+                for q in range(3):
+                    for q2 in range(3):
+                        out_P[g_i, r, q, q2] = P[ix + q, ix + q2]
+                fresh_v = (t - t_vel[r]) <= prm[3]
+                s = x[ix + 4]
+                if fresh_v:
+                    out_vel[g_i, r, 0] = s * held[r, 0]
+                    out_vel[g_i, r, 1] = s * held[r, 1]
+                w = held[r, 3] if has_gyro[r] else held[r, 2]
+                fresh_w = ((t - t_gyro[r]) <= prm[3]) if has_gyro[r] else fresh_v
+                if fresh_w:
+                    out_vel[g_i, r, 2] = w - x[ix + 3]
+
+
+@njit(cache=True)
+def run_crlb(
+    ev_t: np.ndarray,
+    ev_kind: np.ndarray,
+    ev_a: np.ndarray,
+    ev_b: np.ndarray,
+    inp: np.ndarray,
+    truth_x: np.ndarray,
+    beacons: np.ndarray,
+    R: int,
+    C: int,
+    rg_src: np.ndarray,
+    rg_dst: np.ndarray,
+    rg_var: np.ndarray,
+    rg_cal: np.ndarray,
+    P0: np.ndarray,
+    has_gyro: np.ndarray,
+    qv: np.ndarray,
+    qw: np.ndarray,
+    prm: np.ndarray,
+    out_P: np.ndarray,
+) -> None:
+    """Posterior CRLB recursion on the same events: the filter's covariance recursion with
+    every Jacobian at the true state ``truth_x[e]`` (the full state vector at event ``e``)
+    and every range fused with its variance (no gate, no loss). Robots are active from the
+    first event; ``P0`` is the prior covariance. ``out_P[g]`` gets the (R, 3, 3) blocks."""
+    nb = beacons.shape[0]
+    n = 6 * R + 2 * C
+    t_last = np.zeros(R)
+    held = np.zeros((R, 4))
+    t_vel = np.full(R, -1e300)
+    t_gyro = np.full(R, -1e300)
+    idx = np.zeros(6, dtype=np.int64)
+    hv = np.zeros(6)
+    pht = np.zeros(n)
+    P = P0.copy()
+    x = np.zeros(n)
+    if ev_t.shape[0] > 0:
+        t_last[:] = ev_t[0]
+    for e in range(ev_t.shape[0]):
+        t = ev_t[e]
+        kind = ev_kind[e]
+        if kind == K_INIT:
+            continue
+        x[:] = truth_x[e]
+        if kind == K_VEL or kind == K_GYRO:
+            r = ev_a[e]
+            # the interval ending at this event, linearized at the event's true state
+            propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False)
+            if kind == K_VEL:
+                held[r, 0] = inp[ev_b[e], 0]
+                held[r, 1] = inp[ev_b[e], 1]
+                held[r, 2] = inp[ev_b[e], 2]
+                t_vel[r] = t
+            else:
+                held[r, 3] = inp[ev_b[e], 2]
+                t_gyro[r] = t
+        elif kind == K_RANGE:
+            k = ev_a[e]
+            a = rg_src[k]
+            b = rg_dst[k]
+            if a >= nb:
+                propagate(
+                    x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False
+                )
+            if b >= nb:
+                propagate(
+                    x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False
+                )
+            m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, rg_cal[k], idx, hv)
+            if m < 0:
+                continue
+            scalar_update(x, P, idx, hv, m, 0.0, rg_var[k], 1.0, pht, False)
+        else:
+            g_i = ev_a[e]
+            for r in range(R):
+                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False)
+                for q in range(3):
+                    for q2 in range(3):
+                        out_P[g_i, r, q, q2] = P[5 * r + q, 5 * r + q2]

@@ -1,0 +1,336 @@
+"""Asynchronous team filter: odometry/commands propagation, every range fused on arrival.
+
+:func:`fuse` is an extended Kalman filter over the team state (per robot ``x, y, yaw``, a
+yaw-rate bias and a velocity scale, both random walks, the clone of its initial heading;
+per ranging device a range scale and offset, ``measured = scale * true + offset``). Each
+robot is propagated with its body twist (odometry, else twist commands, else a random walk)
+and its gyro when it has one; each range, robot-beacon or robot-robot, is fused the moment
+it arrives after a χ² gate, with a Huber or Tukey loss (one IRLS step: the measurement
+variance is divided by the weight). The loop is compiled (``_kernel.py``); this module only
+prepares arrays and packs the :class:`~coopdiag.fusion.result.FusionResult`. Design and
+measurements: ``docs/logs.md`` (section Fusion).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import chi2
+
+from coopdiag.errors import DegenerateGeometryError, MissingMeasurementError, NotLocalizableError
+from coopdiag.fusion import _kernel as K
+from coopdiag.fusion.events import EventStream, build_events, output_grid, with_inits
+from coopdiag.fusion.init import InitResult, initialize_robot
+from coopdiag.fusion.options import FusionOptions
+from coopdiag.fusion.records import TeamLog
+from coopdiag.fusion.result import CalibrationEstimate, FusionResult
+
+__all__ = ["check_log", "fuse", "truth_on_grid"]
+
+FloatArray = NDArray[np.float64]
+
+_LOSS = {"none": K.LOSS_NONE, "huber": K.LOSS_HUBER, "tukey": K.LOSS_TUKEY}
+#: A device's scale and offset are reported as not separable when the fused distances
+#: spread less than this (m, standard deviation) or their posterior correlation exceeds
+#: ``_RHO_MAX``.
+_SPREAD_MIN = 0.5
+_RHO_MAX = 0.99
+
+
+def check_log(log: TeamLog) -> None:
+    """Raise if the log cannot give absolute poses: no ranges, fewer than 3 beacons, or
+    collinear beacons."""
+    if len(log.ranges) == 0:
+        raise MissingMeasurementError(
+            "log.ranges: no range measurement; record the ranging topics ([robots.topics] "
+            "ranges) or check the [ranging] adapter"
+        )
+    if log.n_beacons < 3:
+        raise NotLocalizableError(
+            f"log.beacons: absolute poses need at least 3 beacons with known positions "
+            f"([[beacons]] in the team file), received {log.n_beacons}"
+        )
+    B = log.beacons - log.beacons.mean(axis=0)
+    sv = np.linalg.svd(B, compute_uv=False)
+    if sv[-1] <= 1e-6 * max(sv[0], 1e-12):
+        raise DegenerateGeometryError(
+            "log.beacons: all beacons are collinear; positions would be ambiguous (mirror), "
+            "add a beacon off their line"
+        )
+
+
+def _options(config: Any) -> FusionOptions:
+    if config is None:
+        return FusionOptions()
+    if isinstance(config, FusionOptions):
+        return config
+    return FusionOptions.from_team(config)
+
+
+def _inits(
+    log: TeamLog, ev: EventStream, opt: FusionOptions
+) -> tuple[list[InitResult | None], list[str]]:
+    nb = log.n_beacons
+    rg = log.ranges
+    n_cal = len(ev.cal_names)
+    out: list[InitResult | None] = []
+    warnings: list[str] = []
+    for r in range(log.n_robots):
+        node = nb + r
+        m1 = (rg.src == node) & (rg.dst < nb)
+        m2 = (rg.dst == node) & (rg.src < nb)
+        sel = m1 | m2
+        other = np.where(m1, rg.dst, rg.src)[sel]
+        motion = ev.motion[r]
+        starts = [float(rg.t[sel][0])] if sel.any() else []
+        if motion is not None:
+            starts.append(float(motion.t_vel[0]))
+        if not starts:
+            out.append(None)
+            warnings.append(f"robot {log.robots[r]}: no beacon range; never localized")
+            continue
+        res = initialize_robot(
+            rg.t[sel],
+            log.beacons[other],
+            rg.range[sel],
+            ev.rg_cal[sel],
+            n_cal,
+            motion,
+            min(starts),
+            opt,
+            float(ev.qv[r]),
+            float(ev.qw[r]),
+        )
+        if res is None:
+            warnings.append(
+                f"robot {log.robots[r]}: fewer than 3 beacons / 5 ranges in its first "
+                f"{opt.init_max_window} s; never localized"
+            )
+        elif not res.heading_known:
+            warnings.append(
+                f"robot {log.robots[r]}: did not move during initialization; heading "
+                "initialized as unknown"
+            )
+        out.append(res)
+    return out, warnings
+
+
+def truth_on_grid(log: TeamLog, grid: FloatArray) -> FloatArray | None:
+    """Truth poses (T, R, 3) interpolated on the grid (NaN outside), None without truth."""
+    if all(s.truth is None for s in log.streams):
+        return None
+    out = np.full((grid.size, log.n_robots, 3), np.nan)
+    for r, s in enumerate(log.streams):
+        if s.truth is None or s.truth.t.size < 2:
+            continue
+        tt, pp = s.truth.t, s.truth.pose
+        inside = (grid >= tt[0]) & (grid <= tt[-1])
+        for q in range(2):
+            out[inside, r, q] = np.interp(grid[inside], tt, pp[:, q])
+        yaw = np.interp(grid[inside], tt, np.unwrap(pp[:, 2]))
+        out[inside, r, 2] = np.angle(np.exp(1j * yaw))
+    return out
+
+
+def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResult:
+    """Fuse a recorded team log: poses on a uniform grid, calibration, consistency.
+
+    Parameters
+    ----------
+    log : TeamLog
+    config : FusionOptions or TeamConfig, optional
+        Options; a team file (``coopdiag.logs.TeamConfig``) is read with
+        :meth:`FusionOptions.from_team`. Default: :class:`FusionOptions` defaults.
+    dt_out : float
+        Output grid step (s), on the log's clock from its first message.
+
+    Returns
+    -------
+    FusionResult
+        ``pose`` equals ``pose_causal`` (no smoother in this version). ``consistency`` keys:
+        ``nis_mean``, ``nis_share_95``, ``accepted_share`` and, with truth,
+        ``nees_mean``, ``nees_share_95``, ``position_rmse``, ``yaw_rmse``.
+
+    Raises
+    ------
+    MissingMeasurementError
+        The log has no ranges or no message at all.
+    NotLocalizableError
+        Fewer than 3 beacons.
+    DegenerateGeometryError
+        Collinear beacons.
+    DimensionError
+        ``dt_out`` not positive, non-finite inputs.
+    """
+    from coopdiag.errors import DimensionError
+
+    if not (dt_out > 0 and np.isfinite(dt_out)):
+        raise DimensionError(f"dt_out: expected a positive step (s), received {dt_out}")
+    check_log(log)
+    opt = _options(config)
+    grid = output_grid(log, dt_out)
+    ev, warnings = build_events(log, opt, grid)
+    inits, w_init = _inits(log, ev, opt)
+    warnings += w_init
+    R, C, nb = log.n_robots, len(ev.cal_names), log.n_beacons
+    init_x = np.zeros((R, 4))
+    init_P = np.zeros((R, 4, 4))
+    init_M = np.zeros((R, 4, 2 * C))
+    init_win = np.zeros(R)
+    t_i, r_i = [], []
+    for r, res in enumerate(inits):
+        if res is None:
+            continue
+        init_x[r], init_P[r], init_M[r] = res.x, res.P, res.M
+        init_win[r] = res.t_init - res.t_start
+        t_i.append(res.t_init)
+        r_i.append(r)
+    ev = with_inits(ev, np.array(t_i, dtype=np.float64), np.array(r_i, dtype=np.int64))
+    m = len(log.ranges)
+    T = grid.size
+    n = 6 * R + 2 * C
+    out_x = np.full((T, R, 5), np.nan)
+    out_P = np.full((T, R, 3, 3), np.nan)
+    out_vel = np.full((T, R, 3), np.nan)
+    out_on = np.zeros((T, R), dtype=np.bool_)
+    nis = np.full(m, np.nan)
+    acc = np.zeros(m, dtype=np.bool_)
+    dstat = np.zeros((max(C, 1), 3))
+    x = np.zeros(n)
+    P = np.zeros((n, n))
+    priors = np.array(
+        [
+            opt.yaw_rate_bias_prior**2,
+            opt.velocity_scale_prior**2,
+            opt.scale_prior**2,
+            opt.offset_prior**2,
+        ]
+    )
+    K.run_filter(
+        ev.t,
+        ev.kind,
+        ev.a,
+        ev.b,
+        ev.inp,
+        np.ascontiguousarray(log.beacons, dtype=np.float64),
+        R,
+        C,
+        log.ranges.src,
+        log.ranges.dst,
+        log.ranges.range,
+        ev.rg_var,
+        ev.rg_cal,
+        init_x,
+        init_P,
+        np.ascontiguousarray(init_M),
+        init_win,
+        ev.has_gyro,
+        ev.qv,
+        ev.qw,
+        ev.prm,
+        priors,
+        float(chi2.ppf(opt.gate_probability, 1)),
+        _LOSS[opt.loss],
+        opt.huber_threshold if opt.loss == "huber" else opt.tukey_threshold,
+        T,
+        out_x,
+        out_P,
+        out_vel,
+        out_on,
+        nis,
+        acc,
+        dstat,
+        x,
+        P,
+    )
+    pose = out_x[..., :3].copy()
+    std = np.sqrt(np.maximum(np.diagonal(out_P, axis1=2, axis2=3), 0.0))
+    cal: list[CalibrationEstimate] = []
+    for c, name in enumerate(ev.cal_names):
+        if dstat[c, 0] == 0:
+            continue
+        i = 6 * R + 2 * c
+        ss, so = float(np.sqrt(P[i, i])), float(np.sqrt(P[i + 1, i + 1]))
+        cal.append(CalibrationEstimate(f"scale/{name}", float(x[i]), ss))
+        cal.append(CalibrationEstimate(f"offset/{name}", float(x[i + 1]), so))
+        mean_d = dstat[c, 1] / dstat[c, 0]
+        spread = float(np.sqrt(max(dstat[c, 2] / dstat[c, 0] - mean_d**2, 0.0)))
+        rho = P[i, i + 1] / max(ss * so, 1e-300)
+        if spread < _SPREAD_MIN or abs(rho) > _RHO_MAX:
+            warnings.append(
+                f"ranging device {name}: scale and offset not separable (fused distances "
+                f"spread {spread:.2f} m, correlation {rho:+.3f}); range at several distances "
+                "or set [ranging] calibration"
+            )
+    for r, res in enumerate(inits):
+        if res is None:
+            continue
+        rn = log.robots[r]
+        ih = 5 * R + r
+        cal.append(
+            CalibrationEstimate(
+                f"heading0/{rn}", float(np.angle(np.exp(1j * x[ih]))), float(np.sqrt(P[ih, ih]))
+            )
+        )
+        b = 5 * r
+        src = "gyro" if ev.has_gyro[r] else "yaw_rate"
+        cal.append(
+            CalibrationEstimate(
+                f"odom_bias/{rn}/{src}", float(x[b + 3]), float(np.sqrt(P[b + 3, b + 3]))
+            )
+        )
+        cal.append(
+            CalibrationEstimate(
+                f"odom_bias/{rn}/velocity_scale", float(x[b + 4]), float(np.sqrt(P[b + 4, b + 4]))
+            )
+        )
+    if opt.smoother_lag > 0:
+        warnings.append(
+            f"smoother_lag={opt.smoother_lag} s requested: no smoother in this version, "
+            "pose is the causal estimate"
+        )
+    consistency = _consistency(log, grid, pose, out_P, nis, acc)
+    return FusionResult(
+        robots=tuple(log.robots),
+        time=grid,
+        pose=pose,
+        pose_causal=pose.copy(),
+        pose_std=std,
+        velocity=out_vel,
+        localized=out_on,
+        calibration=tuple(cal),
+        range_nis=nis,
+        range_accepted=acc,
+        consistency=consistency,
+        warnings=tuple(warnings),
+    )
+
+
+def _consistency(
+    log: TeamLog,
+    grid: FloatArray,
+    pose: FloatArray,
+    cov: FloatArray,
+    nis: FloatArray,
+    acc: NDArray[np.bool_],
+) -> dict[str, float]:
+    out: dict[str, float] = {"accepted_share": float(acc.mean()) if acc.size else 0.0}
+    a = nis[acc]
+    if a.size:
+        out["nis_mean"] = float(a.mean())
+        out["nis_share_95"] = float(np.mean(a <= chi2.ppf(0.95, 1)))
+    truth = truth_on_grid(log, grid)
+    if truth is not None:
+        e = pose - truth
+        e[..., 2] = np.angle(np.exp(1j * e[..., 2]))
+        ok = np.all(np.isfinite(e), axis=-1) & np.all(np.isfinite(cov), axis=(-1, -2))
+        if ok.any():
+            ee, cc = e[ok], cov[ok]
+            nees = np.einsum("ki,ki->k", ee, np.linalg.solve(cc, ee[..., None])[..., 0])
+            out["nees_mean"] = float(nees.mean())
+            out["nees_share_95"] = float(np.mean(nees <= chi2.ppf(0.95, 3)))
+            out["position_rmse"] = float(np.sqrt(np.mean(np.sum(ee[:, :2] ** 2, axis=1))))
+            out["yaw_rmse"] = float(np.sqrt(np.mean(ee[:, 2] ** 2)))
+    return out
