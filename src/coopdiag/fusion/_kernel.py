@@ -61,7 +61,7 @@ def propagate(
     if dt_tot <= 0.0:
         return
     q_none, qb, qs, timeout, max_step = prm[0], prm[1], prm[2], prm[3], prm[4]
-    n_sub = int(math.ceil(dt_tot / max_step))
+    n_sub = math.ceil(dt_tot / max_step)
     h = dt_tot / n_sub
     n = P.shape[0]
     ix = 5 * r
@@ -299,7 +299,7 @@ def run_filter(
     for e in range(ev_t.shape[0]):
         t = ev_t[e]
         kind = ev_kind[e]
-        if kind == K_VEL or kind == K_GYRO:
+        if kind in (K_VEL, K_GYRO):
             r = ev_a[e]
             if active[r]:
                 propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
@@ -358,13 +358,9 @@ def run_filter(
             if not ok:
                 continue
             if a >= nb:
-                propagate(
-                    x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True
-                )
+                propagate(x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
             if b >= nb:
-                propagate(
-                    x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True
-                )
+                propagate(x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
             cal = rg_cal[k]
             m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, cal, idx, hv)
             if m < 0:
@@ -421,13 +417,37 @@ def run_filter(
 
 
 @njit(cache=True)
+def _set_truth(
+    x: np.ndarray, t: float, tr_t0: float, tr_dt: float, tr_pose: np.ndarray, R: int
+) -> None:
+    """Robot poses of ``x`` from the uniform truth table (linear interpolation, yaw
+    unwrapped in the table, wrapped here)."""
+    Tg = tr_pose.shape[0]
+    u = (t - tr_t0) / tr_dt
+    i = math.floor(u)
+    if i < 0:
+        i, f = 0, 0.0
+    elif i >= Tg - 1:
+        i, f = Tg - 2, 1.0
+    else:
+        f = u - i
+    for r in range(R):
+        for q in range(3):
+            v = (1.0 - f) * tr_pose[i, r, q] + f * tr_pose[i + 1, r, q]
+            x[5 * r + q] = _wrap(v) if q == 2 else v
+
+
+@njit(cache=True)
 def run_crlb(
     ev_t: np.ndarray,
     ev_kind: np.ndarray,
     ev_a: np.ndarray,
     ev_b: np.ndarray,
     inp: np.ndarray,
-    truth_x: np.ndarray,
+    x_true: np.ndarray,
+    tr_t0: float,
+    tr_dt: float,
+    tr_pose: np.ndarray,
     beacons: np.ndarray,
     R: int,
     C: int,
@@ -441,11 +461,14 @@ def run_crlb(
     qw: np.ndarray,
     prm: np.ndarray,
     out_P: np.ndarray,
+    P: np.ndarray,
 ) -> None:
     """Posterior CRLB recursion on the same events: the filter's covariance recursion with
-    every Jacobian at the true state ``truth_x[e]`` (the full state vector at event ``e``)
-    and every range fused with its variance (no gate, no loss). Robots are active from the
-    first event; ``P0`` is the prior covariance. ``out_P[g]`` gets the (R, 3, 3) blocks."""
+    every Jacobian at the true state (``x_true`` for biases and calibration, robot poses
+    interpolated from ``tr_pose``, a (Tg, R, 3) table from ``tr_t0`` every ``tr_dt`` s) and
+    every range fused with its variance (no gate, no loss). Robots are active from the
+    first event with prior covariance ``P0``. ``out_P[g]`` gets the (R, 3, 3) blocks, ``P``
+    the final covariance."""
     nb = beacons.shape[0]
     n = 6 * R + 2 * C
     t_last = np.zeros(R)
@@ -455,8 +478,8 @@ def run_crlb(
     idx = np.zeros(6, dtype=np.int64)
     hv = np.zeros(6)
     pht = np.zeros(n)
-    P = P0.copy()
-    x = np.zeros(n)
+    P[:, :] = P0
+    x = x_true.copy()
     if ev_t.shape[0] > 0:
         t_last[:] = ev_t[0]
     for e in range(ev_t.shape[0]):
@@ -464,8 +487,8 @@ def run_crlb(
         kind = ev_kind[e]
         if kind == K_INIT:
             continue
-        x[:] = truth_x[e]
-        if kind == K_VEL or kind == K_GYRO:
+        _set_truth(x, t, tr_t0, tr_dt, tr_pose, R)
+        if kind in (K_VEL, K_GYRO):
             r = ev_a[e]
             # the interval ending at this event, linearized at the event's true state
             propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False)
@@ -489,7 +512,7 @@ def run_crlb(
                 propagate(
                     x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False
                 )
-            m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, rg_cal[k], idx, hv)
+            m, _, _ = range_jacobian(x, beacons, nb, R, a, b, rg_cal[k], idx, hv)
             if m < 0:
                 continue
             scalar_update(x, P, idx, hv, m, 0.0, rg_var[k], 1.0, pht, False)

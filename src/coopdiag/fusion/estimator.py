@@ -20,10 +20,10 @@ from numpy.typing import NDArray
 from scipy.stats import chi2
 
 from coopdiag.errors import DegenerateGeometryError, MissingMeasurementError, NotLocalizableError
-from coopdiag.fusion import _kernel as K
+from coopdiag.fusion import _kernel as kern
 from coopdiag.fusion.events import EventStream, build_events, output_grid, with_inits
 from coopdiag.fusion.init import InitResult, initialize_robot
-from coopdiag.fusion.options import FusionOptions
+from coopdiag.fusion.options import FusionOptions, resolve_options
 from coopdiag.fusion.records import TeamLog
 from coopdiag.fusion.result import CalibrationEstimate, FusionResult
 
@@ -31,7 +31,7 @@ __all__ = ["check_log", "fuse", "truth_on_grid"]
 
 FloatArray = NDArray[np.float64]
 
-_LOSS = {"none": K.LOSS_NONE, "huber": K.LOSS_HUBER, "tukey": K.LOSS_TUKEY}
+_LOSS = {"none": kern.LOSS_NONE, "huber": kern.LOSS_HUBER, "tukey": kern.LOSS_TUKEY}
 #: A device's scale and offset are reported as not separable when the fused distances
 #: spread less than this (m, standard deviation) or their posterior correlation exceeds
 #: ``_RHO_MAX``.
@@ -40,17 +40,17 @@ _RHO_MAX = 0.99
 
 
 def check_log(log: TeamLog) -> None:
-    """Raise if the log cannot give absolute poses: no ranges, fewer than 3 beacons, or
+    """Raise if the log cannot give absolute poses: fewer than 3 beacons, no ranges, or
     collinear beacons."""
-    if len(log.ranges) == 0:
-        raise MissingMeasurementError(
-            "log.ranges: no range measurement; record the ranging topics ([robots.topics] "
-            "ranges) or check the [ranging] adapter"
-        )
     if log.n_beacons < 3:
         raise NotLocalizableError(
             f"log.beacons: absolute poses need at least 3 beacons with known positions "
             f"([[beacons]] in the team file), received {log.n_beacons}"
+        )
+    if len(log.ranges) == 0:
+        raise MissingMeasurementError(
+            "log.ranges: no range measurement; record the ranging topics ([robots.topics] "
+            "ranges) or check the [ranging] adapter"
         )
     B = log.beacons - log.beacons.mean(axis=0)
     sv = np.linalg.svd(B, compute_uv=False)
@@ -59,14 +59,6 @@ def check_log(log: TeamLog) -> None:
             "log.beacons: all beacons are collinear; positions would be ambiguous (mirror), "
             "add a beacon off their line"
         )
-
-
-def _options(config: Any) -> FusionOptions:
-    if config is None:
-        return FusionOptions()
-    if isinstance(config, FusionOptions):
-        return config
-    return FusionOptions.from_team(config)
 
 
 def _inits(
@@ -169,12 +161,12 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     if not (dt_out > 0 and np.isfinite(dt_out)):
         raise DimensionError(f"dt_out: expected a positive step (s), received {dt_out}")
     check_log(log)
-    opt = _options(config)
+    opt = resolve_options(config)
     grid = output_grid(log, dt_out)
     ev, warnings = build_events(log, opt, grid)
     inits, w_init = _inits(log, ev, opt)
     warnings += w_init
-    R, C, nb = log.n_robots, len(ev.cal_names), log.n_beacons
+    R, C = log.n_robots, len(ev.cal_names)
     init_x = np.zeros((R, 4))
     init_P = np.zeros((R, 4, 4))
     init_M = np.zeros((R, 4, 2 * C))
@@ -208,7 +200,7 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
             opt.offset_prior**2,
         ]
     )
-    K.run_filter(
+    kern.run_filter(
         ev.t,
         ev.kind,
         ev.a,

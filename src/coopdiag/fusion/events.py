@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.errors import DimensionError, MissingMeasurementError
-from coopdiag.fusion import _kernel as K
+from coopdiag.fusion import _kernel as kern
 from coopdiag.fusion.init import MotionInput
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.fusion.records import TeamLog
@@ -45,7 +45,7 @@ class EventStream:
 
 def calibration_devices(log: TeamLog, mode: str) -> tuple[IntArray, tuple[str, ...]]:
     """Calibration device index of every range (-1: none) and the device names."""
-    nb, R = log.n_beacons, log.n_robots
+    nb = log.n_beacons
     src, dst = log.ranges.src, log.ranges.dst
     if mode == "none":
         return np.full(src.shape, -1, dtype=np.int64), ()
@@ -53,7 +53,7 @@ def calibration_devices(log: TeamLog, mode: str) -> tuple[IntArray, tuple[str, .
         dev = np.where(src >= nb, src - nb, dst - nb)
         return dev.astype(np.int64), tuple(log.robots)
     dev = np.where(src < nb, src, np.where(dst < nb, dst, nb))
-    names = tuple(f"beacon{b}" for b in range(nb)) + ("robot-robot",)
+    names = (*(f"beacon{b}" for b in range(nb)), "robot-robot")
     return dev.astype(np.int64), names
 
 
@@ -68,7 +68,9 @@ def output_grid(log: TeamLog, dt_out: float) -> FloatArray:
     if allt.size == 0:
         raise MissingMeasurementError("log: no messages at all; record ranges and odometry")
     t0, t1 = float(allt.min()), float(allt.max())
-    return t0 + dt_out * np.arange(int(np.floor((t1 - t0) / dt_out + 1e-9)) + 1)
+    n = int(np.floor((t1 - t0) / dt_out + 1e-9)) + 1
+    out: FloatArray = t0 + dt_out * np.arange(n, dtype=np.float64)
+    return out
 
 
 def build_events(
@@ -120,7 +122,7 @@ def build_events(
             if not np.all(np.isfinite(vel)):
                 raise DimensionError(f"robot {log.robots[r]}: non-finite twist values")
             ts.append(tv)
-            kinds.append(np.full(tv.size, K.K_VEL, dtype=np.int64))
+            kinds.append(np.full(tv.size, kern.K_VEL, dtype=np.int64))
             aa.append(np.full(tv.size, r, dtype=np.int64))
             bb.append(n_inp + np.arange(tv.size, dtype=np.int64))
             inps.append(np.asarray(vel, dtype=np.float64))
@@ -132,23 +134,21 @@ def build_events(
             if not np.all(np.isfinite(gz)):
                 raise DimensionError(f"robot {log.robots[r]}: non-finite gyro values")
             ts.append(tg)
-            kinds.append(np.full(tg.size, K.K_GYRO, dtype=np.int64))
+            kinds.append(np.full(tg.size, kern.K_GYRO, dtype=np.int64))
             aa.append(np.full(tg.size, r, dtype=np.int64))
             bb.append(n_inp + np.arange(tg.size, dtype=np.int64))
             g3 = np.zeros((tg.size, 3))
             g3[:, 2] = gz
             inps.append(g3)
             n_inp += tg.size
-        motion.append(
-            None if tv is None or vel is None else MotionInput(tv, vel, tg, gz)
-        )
+        motion.append(None if tv is None or vel is None else MotionInput(tv, vel, tg, gz))
     m = len(log.ranges)
     ts.append(log.ranges.t)
-    kinds.append(np.full(m, K.K_RANGE, dtype=np.int64))
+    kinds.append(np.full(m, kern.K_RANGE, dtype=np.int64))
     aa.append(np.arange(m, dtype=np.int64))
     bb.append(np.zeros(m, dtype=np.int64))
     ts.append(grid)
-    kinds.append(np.full(grid.size, K.K_OUT, dtype=np.int64))
+    kinds.append(np.full(grid.size, kern.K_OUT, dtype=np.int64))
     aa.append(np.arange(grid.size, dtype=np.int64))
     bb.append(np.zeros(grid.size, dtype=np.int64))
     t = np.concatenate(ts)
@@ -190,7 +190,7 @@ def with_inits(ev: EventStream, t_init: FloatArray, robots: IntArray) -> EventSt
     """Insert INIT events (just after ``t_init``, so the ranges used to initialize are not
     fused twice)."""
     t = np.concatenate([ev.t, t_init + 1e-9])
-    kind = np.concatenate([ev.kind, np.full(t_init.size, K.K_INIT, dtype=np.int64)])
+    kind = np.concatenate([ev.kind, np.full(t_init.size, kern.K_INIT, dtype=np.int64)])
     a = np.concatenate([ev.a, robots.astype(np.int64)])
     b = np.concatenate([ev.b, np.zeros(t_init.size, dtype=np.int64)])
     order = np.lexsort((kind, t))

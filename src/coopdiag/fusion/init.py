@@ -9,8 +9,9 @@ change ``psi_k``, nominal bias 0 and velocity scale 1), the pose at the window s
 
 a 3-unknown batch problem: the heading is what makes the odometry displacement agree with
 the range-derived displacement. It is solved by Gauss–Newton from 36 heading hypotheses
-(every 10 degrees, positions started by linear trilateration), keeping the best, then
-rejecting ranges beyond 3 robust standard deviations (NLOS) and refining. The window grows
+(every 10 degrees, positions started by linear trilateration), keeping the best under a
+truncated (robust) cost: after 3 iterations, ranges beyond 3 robust standard deviations
+(NLOS) get weight 0. The window grows
 (x1.5) until the robot travelled ``init_min_travel`` m and saw 3 beacons, up to
 ``init_max_window`` s. The covariance is ``s^2 (J^T J)^{-1}`` (``s`` the larger of the
 assumed range sigma and the residual RMS) plus the dead-reckoning noise over the window;
@@ -61,18 +62,20 @@ class InitResult:
 def dead_reckon(
     motion: MotionInput | None, t0: float, t: FloatArray, timeout: float
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Displacement (n, 2) in the frame at ``t0``, heading change (n,) and path length (n,)
-    at times ``t`` (ZOH inputs, held at most ``timeout`` s, midpoint integration)."""
+    """Displacement (n, 2) in the frame at ``t0``, heading change (n,) and path length (n,
+    summed over 0.5 s chords) at times ``t`` (ZOH inputs, held at most ``timeout`` s,
+    midpoint integration)."""
     n = t.shape[0]
     if motion is None or motion.t_vel.size == 0 or n == 0:
         return np.zeros((n, 2)), np.zeros(n), np.zeros(n)
     t_end = float(t.max()) if n else t0
     grid = np.arange(t0, max(t_end, t0) + 0.02, 0.01)
 
-    def hold(ts: FloatArray, vals: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def hold(ts: FloatArray, vals: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
         i = np.searchsorted(ts, grid, side="right") - 1
         ok = (i >= 0) & (grid - ts[np.maximum(i, 0)] <= timeout)
-        return np.where(ok[:, None], vals[np.maximum(i, 0)], 0.0), ok
+        held: FloatArray = np.where(ok[:, None], vals[np.maximum(i, 0)], 0.0)
+        return held, ok
 
     v, _ = hold(motion.t_vel, motion.vel)
     if motion.t_gyro is not None and motion.gyro is not None and motion.t_gyro.size:
@@ -87,7 +90,10 @@ def dead_reckon(
     dy = (np.sin(mid) * v[:-1, 0] + np.cos(mid) * v[:-1, 1]) * h
     px = np.concatenate([[0.0], np.cumsum(dx)])
     py = np.concatenate([[0.0], np.cumsum(dy)])
-    path = np.concatenate([[0.0], np.cumsum(np.hypot(dx, dy))])
+    # path length on 0.5 s chords: white velocity noise averages out instead of adding up
+    k = np.arange(0, grid.size, 50)
+    chord = np.hypot(np.diff(px[k]), np.diff(py[k]))
+    path = np.interp(grid, grid[k], np.concatenate([[0.0], np.cumsum(chord)]))
     delta = np.stack([np.interp(t, grid, px), np.interp(t, grid, py)], axis=1)
     return delta, np.interp(t, grid, psi), np.interp(t, grid, path)
 
@@ -101,33 +107,55 @@ def _trilaterate(B: FloatArray, d: FloatArray) -> FloatArray:
 
 
 def _gn(
-    B: FloatArray, d: FloatArray, delta: FloatArray, th0: FloatArray, p0: FloatArray, iters: int
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Batched Gauss–Newton on (p0, theta0): th0 (H,), p0 (H, 2). Returns th, p, cost."""
+    B: FloatArray,
+    d: FloatArray,
+    delta: FloatArray,
+    th0: FloatArray,
+    p0: FloatArray,
+    iters: int,
+    sigma: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Batched, robust Gauss–Newton on (p0, theta0): th0 (H,), p0 (H, 2).
+
+    Iteratively reweighted: ranges beyond 3 robust standard deviations (the larger of
+    ``sigma`` and 1.4826 MAD of the hypothesis' residuals) get weight 0. Returns th, p, the
+    robust cost (truncated squares) and the weights (H, m).
+    """
     th = th0.copy()
     p = p0.copy()
-    for _ in range(iters):
+    H, m = th.shape[0], d.shape[0]
+    w = np.ones((H, m))
+
+    def resid(th: FloatArray, p: FloatArray) -> tuple[FloatArray, ...]:
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]
         rx = c * delta[None, :, 0] - s * delta[None, :, 1]
         ry = s * delta[None, :, 0] + c * delta[None, :, 1]
         ex = p[:, 0:1] + rx - B[None, :, 0]
         ey = p[:, 1:2] + ry - B[None, :, 1]
         dist = np.maximum(np.hypot(ex, ey), 1e-9)
-        res = dist - d[None, :]
-        ux, uy = ex / dist, ey / dist
+        return dist - d[None, :], ex / dist, ey / dist, rx, ry
+
+    for it in range(iters):
+        res, ux, uy, rx, ry = resid(th, p)
+        if it >= 3:
+            med = np.median(res, axis=1, keepdims=True)
+            mad = 1.4826 * np.median(np.abs(res - med), axis=1, keepdims=True)
+            w = (np.abs(res) <= 3.0 * np.maximum(mad, sigma)).astype(np.float64)
         jt = ux * (-ry) + uy * rx
-        J = np.stack([ux, uy, jt], axis=-1)  # (H, m, 3)
+        J = np.stack([ux, uy, jt], axis=-1) * w[..., None]  # (H, m, 3)
         JtJ = np.einsum("hmi,hmj->hij", J, J) + 1e-9 * np.eye(3)
-        g = np.einsum("hmi,hm->hi", J, res)
+        g = np.einsum("hmi,hm->hi", J, res * w)
         step = np.linalg.solve(JtJ, -g[..., None])[..., 0]
         step = np.clip(step, -2.0, 2.0)
         p = p + step[:, :2]
         th = th + step[:, 2]
-    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-    ex = p[:, 0:1] + c * delta[None, :, 0] - s * delta[None, :, 1] - B[None, :, 0]
-    ey = p[:, 1:2] + s * delta[None, :, 0] + c * delta[None, :, 1] - B[None, :, 1]
-    cost = np.sum((np.hypot(ex, ey) - d[None, :]) ** 2, axis=1)
-    return th, p, cost
+    res = resid(th, p)[0]
+    med = np.median(res, axis=1, keepdims=True)
+    mad = 1.4826 * np.median(np.abs(res - med), axis=1, keepdims=True)
+    cap = 3.0 * np.maximum(mad, sigma)
+    w = (np.abs(res) <= cap).astype(np.float64)
+    cost = np.sum(np.minimum(res**2, cap**2), axis=1)
+    return th, p, cost, w
 
 
 def initialize_robot(
@@ -154,30 +182,22 @@ def initialize_robot(
         _, _, path = dead_reckon(motion, t0, np.array([t0 + W]), opt.input_timeout)
         enough = n_b >= 3 and sel.sum() >= 5
         moved = motion is not None and path[0] >= opt.init_min_travel
-        if (enough and moved) or (enough and motion is None) or W >= opt.init_max_window:
+        if (enough and moved) or (enough and motion is None) or opt.init_max_window <= W:
             break
         W = min(W * 1.5, opt.init_max_window)
     if not enough:
         return None
     tk, Bk, dk, ck = t_ranges[sel], beacon_xy[sel], d[sel], cal_index[sel]
     t_init = float(tk.max())
-    delta, psi, path = dead_reckon(motion, t0, tk, opt.input_timeout)
+    delta, _, path = dead_reckon(motion, t0, tk, opt.input_timeout)
     heading_known = motion is not None and path[-1] >= 0.3 * opt.init_min_travel
     p_start = _trilaterate(Bk, dk)
     th0 = np.linspace(-np.pi, np.pi, _N_HYP, endpoint=False)
-    th, p, cost = _gn(Bk, dk, delta, th0, np.broadcast_to(p_start, (_N_HYP, 2)), 12)
+    th, p, cost, w = _gn(Bk, dk, delta, th0, np.broadcast_to(p_start, (_N_HYP, 2)), 16, opt.sigma)
     best = int(np.argmin(cost))
-    keep = np.ones(dk.size, dtype=bool)
-    for _ in range(2):
-        c, s = np.cos(th[best]), np.sin(th[best])
-        pos = p[best] + delta @ np.array([[c, s], [-s, c]])
-        res = np.hypot(*(pos - Bk).T) - dk
-        scale = max(opt.sigma, 1.4826 * float(np.median(np.abs(res - np.median(res)))))
-        keep = np.abs(res) <= 3.0 * scale
-        if keep.sum() < 5:
-            keep[:] = True
-        thb, pb, _ = _gn(Bk[keep], dk[keep], delta[keep], th[best : best + 1], p[best : best + 1], 8)
-        th[best], p[best] = thb[0], pb[0]
+    keep = w[best] > 0
+    if keep.sum() < 5:
+        keep[:] = True
     theta0 = float(th[best])
     p0 = p[best]
     c, s = np.cos(theta0), np.sin(theta0)
@@ -204,9 +224,7 @@ def initialize_robot(
     # pose at t_init (and the heading clone) as functions of (p0, theta0)
     d_end, psi_end, _ = dead_reckon(motion, t0, np.array([t_init]), opt.input_timeout)
     r_end = rot @ d_end[0]
-    Tm = np.array(
-        [[1.0, 0.0, -r_end[1]], [0.0, 1.0, r_end[0]], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
-    )
+    Tm = np.array([[1.0, 0.0, -r_end[1]], [0.0, 1.0, r_end[0]], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
     P = Tm @ cov0 @ Tm.T
     span = t_init - t0
     P[0, 0] += (qv**2) * span

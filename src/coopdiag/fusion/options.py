@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from coopdiag.errors import DimensionError
 
-__all__ = ["FusionOptions"]
+__all__ = ["FusionOptions", "resolve_options"]
 
 Loss = Literal["huber", "tukey", "none"]
 Calibration = Literal["per_device", "per_beacon", "none"]
@@ -87,9 +87,9 @@ class FusionOptions:
     velocity_scale_prior: float = 0.05
     scale_prior: float = 0.1
     offset_prior: float = 0.5
-    init_window: float = 3.0
+    init_window: float = 6.0
     init_max_window: float = 30.0
-    init_min_travel: float = 0.8
+    init_min_travel: float = 2.0
     input_timeout: float = 0.5
     max_step: float = 0.1
 
@@ -131,3 +131,13 @@ class FusionOptions:
             if isinstance(v, int) and not isinstance(v, bool):
                 kw[name] = float(v)
         return replace(cls(), **kw)
+
+
+def resolve_options(config: Any) -> FusionOptions:
+    """``None`` -> defaults, a :class:`FusionOptions` as is, else a team file (read with
+    :meth:`FusionOptions.from_team`)."""
+    if config is None:
+        return FusionOptions()
+    if isinstance(config, FusionOptions):
+        return config
+    return FusionOptions.from_team(config)
