@@ -55,6 +55,14 @@ from coopdiag.errors import (
     SolverError,
     UIOConditionError,
 )
+from coopdiag.fusion import (
+    FusionOptions,
+    FusionResult,
+    TeamLog,
+    fuse,
+    fusion_crlb,
+    synthetic_team_log,
+)
 from coopdiag.io import read_results, write_results
 from coopdiag.models import (
     LargeScaleSystem,
@@ -99,6 +107,8 @@ __all__ = [
     "DimensionError",
     "FAFEDesign",
     "FaultWindow",
+    "FusionOptions",
+    "FusionResult",
     "InfeasibleLMIError",
     "KalmanDecomposition",
     "LPVObservabilityReport",
@@ -124,6 +134,7 @@ __all__ = [
     "SimulationResult",
     "SolverError",
     "StepSizeError",
+    "TeamLog",
     "UIOConditionError",
     "UIODesign",
     "Unicycle",
@@ -141,6 +152,8 @@ __all__ = [
     "design_uio",
     "detection_time",
     "filter_residual",
+    "fuse",
+    "fusion_crlb",
     "identify",
     "initial_state",
     "invariant_zeros",
@@ -166,6 +179,7 @@ __all__ = [
     "settle_time",
     "simulate",
     "step_rk4",
+    "synthetic_team_log",
     "team_scenario",
     "threshold_from_nominal",
     "uio_conditions",

@@ -12,6 +12,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from coopdiag.fusion.options import FusionOptions
 from coopdiag.simulation.scenario import DiagnosisConfig
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NodeId = int | str
+_FO = FusionOptions()  # the estimator's defaults, one source
 
 #: Robot kinds a team file may name: the dynamic models take torques, the kinematic ones
 #: commanded body velocities (``cmd_vel``).
@@ -138,7 +140,11 @@ class TimeConfig(_Strict):
 
 
 class FusionConfig(_Strict):
-    """``[fusion]``: the asynchronous estimator (see ``docs/logs.md``).
+    """``[fusion]``: the asynchronous estimator (see ``docs/logs.md``, section Fusion).
+
+    Every field has the name, meaning and default of the same field of
+    :class:`coopdiag.fusion.FusionOptions` (documented there); ``[ranging] sigma`` and
+    ``calibration`` complete them.
 
     Parameters
     ----------
@@ -147,12 +153,47 @@ class FusionConfig(_Strict):
     gate_probability : float
         χ² gate: an innovation beyond this quantile of χ²(1) is rejected.
     smoother_lag : float
-        Fixed lag (s) of the smoothed estimate; 0 = causal only.
+        Fixed lag (s) of the smoothed estimate; 0 = causal only (no smoother is
+        implemented yet: a positive lag only adds a warning to the result).
+    huber_threshold, tukey_threshold : float
+        Loss thresholds (innovation standard deviations).
+    odom_velocity_noise, odom_yaw_rate_noise : float
+        Odometry / gyro white-noise densities (m/s/√Hz, rad/s/√Hz).
+    command_velocity_noise, command_yaw_rate_noise : float
+        The same for robots propagated with twist commands.
+    no_input_velocity_noise : float
+        Random walk (m/√s) of a robot without motion input.
+    yaw_rate_bias_walk, velocity_scale_walk : float
+        Random-walk densities of the odometry biases.
+    yaw_rate_bias_prior, velocity_scale_prior, scale_prior, offset_prior : float
+        Prior standard deviations of the biases and the range calibration.
+    init_window, init_max_window, init_min_travel : float
+        Initialization window (s), its maximum (s), the travel (m) it waits for.
+    input_timeout, max_step : float
+        How long (s) a motion input is held; longest propagation step (s).
     """
 
-    loss: Literal["huber", "tukey", "none"] = "huber"
-    gate_probability: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.999
-    smoother_lag: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
+    loss: Literal["huber", "tukey", "none"] = _FO.loss
+    gate_probability: Annotated[float, Field(gt=0.0, lt=1.0)] = _FO.gate_probability
+    smoother_lag: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = _FO.smoother_lag
+    huber_threshold: Pos = _FO.huber_threshold
+    tukey_threshold: Pos = _FO.tukey_threshold
+    odom_velocity_noise: Pos = _FO.odom_velocity_noise
+    odom_yaw_rate_noise: Pos = _FO.odom_yaw_rate_noise
+    command_velocity_noise: Pos = _FO.command_velocity_noise
+    command_yaw_rate_noise: Pos = _FO.command_yaw_rate_noise
+    no_input_velocity_noise: Pos = _FO.no_input_velocity_noise
+    yaw_rate_bias_walk: Pos = _FO.yaw_rate_bias_walk
+    velocity_scale_walk: Pos = _FO.velocity_scale_walk
+    yaw_rate_bias_prior: Pos = _FO.yaw_rate_bias_prior
+    velocity_scale_prior: Pos = _FO.velocity_scale_prior
+    scale_prior: Pos = _FO.scale_prior
+    offset_prior: Pos = _FO.offset_prior
+    init_window: Pos = _FO.init_window
+    init_max_window: Pos = _FO.init_max_window
+    init_min_travel: Pos = _FO.init_min_travel
+    input_timeout: Pos = _FO.input_timeout
+    max_step: Pos = _FO.max_step
 
 
 class TeamConfig(_Strict):
