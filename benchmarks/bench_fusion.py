@@ -249,9 +249,7 @@ def gtsam_peer(seeds: int, duration: float) -> None:
     r = {k: float(np.sqrt(np.mean(v))) for k, v in acc.items()}
     u_o, u_g = float(np.mean(us["ours"])), float(np.mean(us["gtsam"]))
     print(f"  filter (causal, self-calibrating): RMSE {r['ours']:.4f} m, {u_o:.1f} us/range")
-    print(
-        f"  iSAM2 raw ranges:      causal {r['g_raw']:.4f} m, smoothed {r['g_raw_s']:.4f} m"
-    )
+    print(f"  iSAM2 raw ranges:      causal {r['g_raw']:.4f} m, smoothed {r['g_raw_s']:.4f} m")
     print(f"  iSAM2 oracle-corrected: causal {r['g_or']:.4f} m, smoothed {r['g_or_s']:.4f} m")
     print(f"  iSAM2 {u_g:.0f} us/range update; ratio GTSAM / filter = {u_g / u_o:.0f}x")
 

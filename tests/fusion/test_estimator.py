@@ -134,7 +134,7 @@ def test_nlos_outliers_rejected() -> None:
 
 def test_gap_of_minutes_dead_reckons_and_recovers() -> None:
     log, _ = synthetic_team_log(3, 220.0, seed=8, range_gaps=((30.0, 180.0),))
-    res = fuse(log, TRUE)
+    res = fuse(log, replace(TRUE, smoother_lag=0.0))  # the causal filter dead-reckons
     err = _pos_err(log, res)
     std = np.hypot(res.pose_std[..., 0], res.pose_std[..., 1])
     i_before, i_end = np.searchsorted(res.time, [29.0, 179.0])
@@ -217,3 +217,38 @@ def test_bad_input_raises() -> None:
         FusionOptions(gate_probability=1.0)
     with pytest.raises(DimensionError, match="sigma"):
         FusionOptions(sigma=-1.0)
+
+
+def test_gyro_bias_and_velocity_scale_estimated() -> None:
+    log, truth = synthetic_team_log(2, 120.0, seed=11, imu_rate=100.0, yaw_rate_bias=0.02)
+    res = fuse(log, TRUE)
+    for r, name in enumerate(log.robots):
+        b = _cal(res, f"odom_bias/{name}/gyro")
+        assert abs(b.value - truth.yaw_rate_bias[-1, r]) < 4 * b.std + 1e-4
+        assert b.std < 0.01
+        s = _cal(res, f"odom_bias/{name}/velocity_scale")
+        assert abs(s.value - truth.velocity_scale[r]) < 4 * s.std
+        assert s.std < 0.02
+
+
+def test_device_reported_variance_is_used() -> None:
+    log, _ = synthetic_team_log(2, 60.0, seed=12, sigma=0.3)
+    r = log.ranges
+    told = replace(log, ranges=replace(r, variance=np.full(len(r), 0.09)))
+    right = fuse(told, TRUE)  # TRUE assumes sigma 0.1 where the device is silent
+    wrong = fuse(log, TRUE)
+    assert 0.85 < right.consistency["nis_mean"] < 1.15
+    assert wrong.consistency["nis_mean"] > 3.0
+
+
+def test_fixed_lag_smoother_beats_the_filter_and_stays_consistent() -> None:
+    log, _ = synthetic_team_log(3, 90.0, seed=13)
+    res = fuse(log, TRUE)  # smoother_lag 2 s by default
+    c = res.consistency
+    assert c["position_rmse"] < 0.85 * c["position_rmse_causal"]
+    assert 2.0 < c["nees_mean"] < 4.0
+    assert np.all(res.pose_std[-1] > 0)
+    causal = fuse(log, replace(TRUE, smoother_lag=0.0))
+    np.testing.assert_array_equal(causal.pose, causal.pose_causal)
+    np.testing.assert_allclose(causal.pose_causal, res.pose_causal, atol=1e-12, equal_nan=True)
+    assert np.nanmax(res.pose_std - causal.pose_std) < 1e-9  # smoothing never adds variance

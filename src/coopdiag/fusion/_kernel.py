@@ -51,8 +51,11 @@ def propagate(
     qw: np.ndarray,
     prm: np.ndarray,
     update_mean: bool,
+    Pc: np.ndarray,
+    c_on: np.ndarray,
 ) -> None:
-    """Propagate robot ``r`` from ``t_last[r]`` to ``t`` (mean if ``update_mean``, and P).
+    """Propagate robot ``r`` from ``t_last[r]`` to ``t`` (mean if ``update_mean``, and P;
+    the columns of the clones' cross covariances ``Pc`` (rows with ``c_on``) likewise).
 
     ``held[r] = (vx, vy, wz_twist, wz_gyro)``; ``prm = (q_none, q_bias, q_scale, timeout,
     max_step)``.
@@ -113,6 +116,15 @@ def propagate(
             P[i, ix] += fxt * pt + fxb * pb + fxs * ps
             P[i, iy] += fyt * pt + fyb * pb + fys * ps
             P[i, ith] = pt + ftb * pb
+        for i in range(Pc.shape[0]):
+            if not c_on[i]:
+                continue
+            pt = Pc[i, ith]
+            pb = Pc[i, ib]
+            ps = Pc[i, isc]
+            Pc[i, ix] += fxt * pt + fxb * pb + fxs * ps
+            Pc[i, iy] += fyt * pt + fyb * pb + fys * ps
+            Pc[i, ith] = pt + ftb * pb
         qp = (qv[r] * s) ** 2 if fresh_v else q_none * q_none
         qt = qw[r] ** 2 if use_w else q_none * q_none
         P[ix, ix] += qp * h
@@ -268,8 +280,19 @@ def run_filter(
     dstat: np.ndarray,
     x: np.ndarray,
     P: np.ndarray,
+    n_lag: int,
+    out_xs: np.ndarray,
+    out_Ps: np.ndarray,
 ) -> None:
     """Run every event; fills the output arrays, ``nis``/``acc`` per range and ``x``/``P``.
+
+    Fixed-lag smoother (``n_lag`` grid steps, 0 = none): at each grid time the pose of
+    every active robot is cloned (mean, 3x3 covariance, cross covariance with the live
+    state); every later range updates the clone through that cross covariance, every
+    propagation transforms it; ``n_lag`` grid steps later (or at the end of the log) the
+    clone is the smoothed pose ``out_xs``/``out_Ps``. Clone-clone covariances are never
+    needed for a clone's own mean and marginal covariance, so a range costs
+    O(n_clones * n) more, not O((n + n_clones)^2).
 
     ``priors = (var_bias, var_vscale, var_scale, var_offset)``; ``init_x[r] = (x, y, yaw,
     heading0)`` at the robot's INIT event, ``init_P[r]`` their 4x4 covariance for nominal
@@ -287,6 +310,14 @@ def run_filter(
     idx = np.zeros(6, dtype=np.int64)
     hv = np.zeros(6)
     pht = np.zeros(n)
+    n_slot = max(n_lag, 1)
+    NC = n_slot * R * 3 if n_lag > 0 else 0
+    Pc = np.zeros((NC, n))
+    c_on = np.zeros(NC, dtype=np.bool_)
+    cx = np.zeros(NC)
+    cP = np.zeros((n_slot, R, 3, 3))
+    c_grid = np.full(n_slot, -1, dtype=np.int64)
+    gc = np.zeros(3)
     x[:] = 0.0
     P[:, :] = 0.0
     for r in range(R):
@@ -302,7 +333,9 @@ def run_filter(
         if kind in (K_VEL, K_GYRO):
             r = ev_a[e]
             if active[r]:
-                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+                propagate(
+                    x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True, Pc, c_on
+                )
             if kind == K_VEL:
                 held[r, 0] = inp[ev_b[e], 0]
                 held[r, 1] = inp[ev_b[e], 1]
@@ -324,6 +357,16 @@ def run_filter(
                         v += M[q, c] * P[cal0 + c, j]
                     P[rows[q], j] = v
                     P[j, rows[q]] = v
+            for i in range(NC):
+                if not c_on[i]:
+                    continue
+                for q in range(4):
+                    v = 0.0
+                    for c in range(2 * C):
+                        v += M[q, c] * Pc[i, cal0 + c]
+                    Pc[i, rows[q]] = v
+                Pc[i, ix + 3] = 0.0
+                Pc[i, ix + 4] = 0.0
             for q in range(4):
                 for q2 in range(4):
                     v = init_P[r, q, q2]
@@ -358,9 +401,41 @@ def run_filter(
             if not ok:
                 continue
             if a >= nb:
-                propagate(x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+                propagate(
+                    x,
+                    P,
+                    a - nb,
+                    t,
+                    t_last,
+                    held,
+                    t_vel,
+                    t_gyro,
+                    has_gyro,
+                    qv,
+                    qw,
+                    prm,
+                    True,
+                    Pc,
+                    c_on,
+                )
             if b >= nb:
-                propagate(x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+                propagate(
+                    x,
+                    P,
+                    b - nb,
+                    t,
+                    t_last,
+                    held,
+                    t_vel,
+                    t_gyro,
+                    has_gyro,
+                    qv,
+                    qw,
+                    prm,
+                    True,
+                    Pc,
+                    c_on,
+                )
             cal = rg_cal[k]
             m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, cal, idx, hv)
             if m < 0:
@@ -378,9 +453,25 @@ def run_filter(
                 continue
             Se = S - Rm + Rm / w
             g = nu / Se
+            inv = 1.0 / Se
+            for sl in range(n_slot if NC else 0):
+                for rr in range(R):
+                    i0 = (sl * R + rr) * 3
+                    if not c_on[i0]:
+                        continue
+                    for q in range(3):
+                        acc_q = 0.0
+                        for qq in range(m):
+                            acc_q += Pc[i0 + q, idx[qq]] * hv[qq]
+                        gc[q] = acc_q
+                    for q in range(3):
+                        cx[i0 + q] += gc[q] * g
+                        for q2 in range(3):
+                            cP[sl, rr, q, q2] -= gc[q] * gc[q2] * inv
+                        for j in range(n):
+                            Pc[i0 + q, j] -= gc[q] * inv * pht[j]
             for i in range(n):
                 x[i] += pht[i] * g
-            inv = 1.0 / Se
             for i in range(n):
                 ki = pht[i] * inv
                 for j in range(n):
@@ -397,7 +488,9 @@ def run_filter(
             for r in range(R):
                 if not active[r]:
                     continue
-                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True)
+                propagate(
+                    x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True, Pc, c_on
+                )
                 ix = 5 * r
                 out_on[g_i, r] = True
                 for q in range(5):
@@ -414,6 +507,50 @@ def run_filter(
                 fresh_w = ((t - t_gyro[r]) <= prm[3]) if has_gyro[r] else fresh_v
                 if fresh_w:
                     out_vel[g_i, r, 2] = w - x[ix + 3]
+            if NC:
+                sl = g_i % n_slot
+                _emit_clones(sl, c_grid, R, c_on, cx, cP, out_xs, out_Ps)
+                c_grid[sl] = g_i
+                for r in range(R):
+                    if not active[r]:
+                        continue
+                    i0 = (sl * R + r) * 3
+                    for q in range(3):
+                        c_on[i0 + q] = True
+                        cx[i0 + q] = x[5 * r + q]
+                        for q2 in range(3):
+                            cP[sl, r, q, q2] = P[5 * r + q, 5 * r + q2]
+                        for j in range(n):
+                            Pc[i0 + q, j] = P[5 * r + q, j]
+    for sl in range(n_slot if NC else 0):
+        _emit_clones(sl, c_grid, R, c_on, cx, cP, out_xs, out_Ps)
+
+
+@njit(cache=True)
+def _emit_clones(
+    sl: int,
+    c_grid: np.ndarray,
+    R: int,
+    c_on: np.ndarray,
+    cx: np.ndarray,
+    cP: np.ndarray,
+    out_xs: np.ndarray,
+    out_Ps: np.ndarray,
+) -> None:
+    """Write the clones of slot ``sl`` as the smoothed poses of their grid time; free it."""
+    g0 = c_grid[sl]
+    if g0 < 0:
+        return
+    for r in range(R):
+        i0 = (sl * R + r) * 3
+        if not c_on[i0]:
+            continue
+        for q in range(3):
+            out_xs[g0, r, q] = _wrap(cx[i0 + q]) if q == 2 else cx[i0 + q]
+            for q2 in range(3):
+                out_Ps[g0, r, q, q2] = cP[sl, r, q, q2]
+            c_on[i0 + q] = False
+    c_grid[sl] = -1
 
 
 @njit(cache=True)
@@ -480,6 +617,8 @@ def run_crlb(
     pht = np.zeros(n)
     P[:, :] = P0
     x = x_true.copy()
+    no_c = np.zeros((0, n))
+    no_on = np.zeros(0, dtype=np.bool_)
     if ev_t.shape[0] > 0:
         t_last[:] = ev_t[0]
     for e in range(ev_t.shape[0]):
@@ -491,7 +630,9 @@ def run_crlb(
         if kind in (K_VEL, K_GYRO):
             r = ev_a[e]
             # the interval ending at this event, linearized at the event's true state
-            propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False)
+            propagate(
+                x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False, no_c, no_on
+            )
             if kind == K_VEL:
                 held[r, 0] = inp[ev_b[e], 0]
                 held[r, 1] = inp[ev_b[e], 1]
@@ -506,11 +647,39 @@ def run_crlb(
             b = rg_dst[k]
             if a >= nb:
                 propagate(
-                    x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False
+                    x,
+                    P,
+                    a - nb,
+                    t,
+                    t_last,
+                    held,
+                    t_vel,
+                    t_gyro,
+                    has_gyro,
+                    qv,
+                    qw,
+                    prm,
+                    False,
+                    no_c,
+                    no_on,
                 )
             if b >= nb:
                 propagate(
-                    x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False
+                    x,
+                    P,
+                    b - nb,
+                    t,
+                    t_last,
+                    held,
+                    t_vel,
+                    t_gyro,
+                    has_gyro,
+                    qv,
+                    qw,
+                    prm,
+                    False,
+                    no_c,
+                    no_on,
                 )
             m, _, _ = range_jacobian(x, beacons, nb, R, a, b, rg_cal[k], idx, hv)
             if m < 0:
@@ -519,7 +688,23 @@ def run_crlb(
         else:
             g_i = ev_a[e]
             for r in range(R):
-                propagate(x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False)
+                propagate(
+                    x,
+                    P,
+                    r,
+                    t,
+                    t_last,
+                    held,
+                    t_vel,
+                    t_gyro,
+                    has_gyro,
+                    qv,
+                    qw,
+                    prm,
+                    False,
+                    no_c,
+                    no_on,
+                )
                 for q in range(3):
                     for q2 in range(3):
                         out_P[g_i, r, q, q2] = P[5 * r + q, 5 * r + q2]

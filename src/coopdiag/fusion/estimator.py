@@ -141,9 +141,12 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     Returns
     -------
     FusionResult
-        ``pose`` equals ``pose_causal`` (no smoother in this version). ``consistency`` keys:
-        ``nis_mean``, ``nis_share_95``, ``accepted_share`` and, with truth,
-        ``nees_mean``, ``nees_share_95``, ``position_rmse``, ``yaw_rmse``.
+        ``pose`` is the fixed-lag smoothed estimate (lag ``smoother_lag`` rounded to grid
+        steps; the last ``smoother_lag`` s of the log have less lag) or, with
+        ``smoother_lag = 0``, the causal one; ``pose_std`` belongs to ``pose``.
+        ``consistency`` keys: ``nis_mean``, ``nis_share_95``, ``accepted_share`` and, with
+        truth, ``nees_mean``, ``nees_share_95``, ``position_rmse``, ``yaw_rmse`` of
+        ``pose`` (and the same with suffix ``_causal`` for ``pose_causal`` when smoothing).
 
     Raises
     ------
@@ -192,6 +195,9 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     dstat = np.zeros((max(C, 1), 3))
     x = np.zeros(n)
     P = np.zeros((n, n))
+    n_lag = int(round(opt.smoother_lag / dt_out))
+    out_xs = np.full((T, R, 3), np.nan)
+    out_Ps = np.full((T, R, 3, 3), np.nan)
     priors = np.array(
         [
             opt.yaw_rate_bias_prior**2,
@@ -236,9 +242,16 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
         dstat,
         x,
         P,
+        n_lag,
+        out_xs,
+        out_Ps,
     )
-    pose = out_x[..., :3].copy()
-    std = np.sqrt(np.maximum(np.diagonal(out_P, axis1=2, axis2=3), 0.0))
+    causal = out_x[..., :3].copy()
+    if n_lag:
+        pose, pose_cov = out_xs, out_Ps
+    else:
+        pose, pose_cov = causal.copy(), out_P
+    std = np.sqrt(np.maximum(np.diagonal(pose_cov, axis1=2, axis2=3), 0.0))
     cal: list[CalibrationEstimate] = []
     for c, name in enumerate(ev.cal_names):
         if dstat[c, 0] == 0:
@@ -278,17 +291,17 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
                 f"odom_bias/{rn}/velocity_scale", float(x[b + 4]), float(np.sqrt(P[b + 4, b + 4]))
             )
         )
-    if opt.smoother_lag > 0:
-        warnings.append(
-            f"smoother_lag={opt.smoother_lag} s requested: no smoother in this version, "
-            "pose is the causal estimate"
-        )
-    consistency = _consistency(log, grid, pose, out_P, nis, acc)
+    consistency = _consistency(log, grid, pose, pose_cov, nis, acc)
+    if n_lag:
+        c_causal = _consistency(log, grid, causal, out_P, nis, acc)
+        for key in ("nees_mean", "nees_share_95", "position_rmse", "yaw_rmse"):
+            if key in c_causal:
+                consistency[key + "_causal"] = c_causal[key]
     return FusionResult(
         robots=tuple(log.robots),
         time=grid,
         pose=pose,
-        pose_causal=pose.copy(),
+        pose_causal=causal,
         pose_std=std,
         velocity=out_vel,
         localized=out_on,

@@ -33,8 +33,8 @@ class FusionOptions:
     gate_probability : float
         χ² gate: a range whose NIS exceeds this quantile of χ²(1) is rejected.
     smoother_lag : float
-        Fixed lag (s) of a smoothed estimate. Not implemented in this version: ``pose`` is
-        the causal estimate and a positive lag adds a warning.
+        Fixed lag (s) of the smoothed estimate ``FusionResult.pose`` (pose clones inside the
+        filter, see ``_kernel.py``); 0 = causal only.
     sigma : float
         Range standard deviation (m) where the device reported no variance.
     calibration : {"per_device", "per_beacon", "none"}
@@ -71,7 +71,7 @@ class FusionOptions:
 
     loss: Loss = "huber"
     gate_probability: float = 0.999
-    smoother_lag: float = 0.0
+    smoother_lag: float = 2.0
     sigma: float = 0.1
     calibration: Calibration = "per_device"
     huber_threshold: float = 2.0

@@ -153,8 +153,7 @@ class FusionConfig(_Strict):
     gate_probability : float
         χ² gate: an innovation beyond this quantile of χ²(1) is rejected.
     smoother_lag : float
-        Fixed lag (s) of the smoothed estimate; 0 = causal only (no smoother is
-        implemented yet: a positive lag only adds a warning to the result).
+        Fixed lag (s) of the smoothed estimate; 0 = causal only.
     huber_threshold, tukey_threshold : float
         Loss thresholds (innovation standard deviations).
     odom_velocity_noise, odom_yaw_rate_noise : float
