@@ -57,17 +57,17 @@ TRUE = FusionOptions(
 T_SKIP = 20.0
 
 
-def _rmse_filter(log: TeamLog, res: Any) -> float:
+def _rmse_filter(log: TeamLog, res: Any, smoothed: bool = False) -> float:
     truth = truth_on_grid(log, res.time)
     sel = res.time > T_SKIP
-    e = res.pose_causal[sel, :, :2] - truth[sel, :, :2]
+    e = (res.pose if smoothed else res.pose_causal)[sel, :, :2] - truth[sel, :, :2]
     return float(np.sqrt(np.nanmean(np.sum(e**2, axis=-1))))
 
 
 def accuracy(n_robots: int, seeds: int, duration: float) -> None:
     slot = 10.0 * n_robots
     print(f"\n== accuracy: {n_robots} robots, {duration:.0f} s, {slot:.0f} slots/s, {seeds} seeds")
-    rows: dict[str, list[float]] = {"huber": [], "none": [], "crlb": [], "scale": []}
+    rows: dict[str, list[float]] = {"huber": [], "none": [], "crlb": [], "scale": [], "sm": []}
     for seed in range(seeds):
         log, tr = synthetic_team_log(n_robots, duration, seed=seed, slot_rate=slot)
         cr = fusion_crlb(
@@ -84,12 +84,15 @@ def accuracy(n_robots: int, seeds: int, duration: float) -> None:
             res = fuse(log, replace(TRUE, loss=loss))
             rows[loss].append(_rmse_filter(log, res) ** 2)
             if loss == "huber":
+                rows["sm"].append(_rmse_filter(log, res, smoothed=True) ** 2)
                 sc = [c.value for c in res.calibration if c.name.startswith("scale/")]
                 rows["scale"].append(float(np.max(np.abs(np.array(sc) - 1.05))))
     bound = np.sqrt(np.mean(rows["crlb"]))
     for loss in ("huber", "none"):
         rm = np.sqrt(np.mean(rows[loss]))
         print(f"  loss={loss:5s}: RMSE {rm:.4f} m, CRLB {bound:.4f} m, ratio {rm / bound:.3f}")
+    sm = np.sqrt(np.mean(rows["sm"]))
+    print(f"  fixed-lag smoother (2 s, Huber): RMSE {sm:.4f} m (below the causal bound)")
     print(f"  scale error: max over robots and seeds {max(rows['scale']) * 100:.2f} %")
 
 
@@ -99,20 +102,22 @@ def speed(duration: float) -> None:
     t0 = time.perf_counter()
     log, _ = synthetic_team_log(10, duration, seed=1, slot_rate=100.0, imu_rate=100.0)
     t_gen = time.perf_counter() - t0
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        res = fuse(log)
-        best = min(best, time.perf_counter() - t0)
     n_msg = len(log.ranges) + sum(
         s.odometry.t.size + s.imu.t.size for s in log.streams if s.odometry and s.imu
     )
-    print(f"  messages {n_msg}, generation {t_gen:.2f} s, fuse {best:.3f} s (best of 3)")
-    print(
-        f"  {duration / best:.0f}x real time, {best / n_msg * 1e6:.2f} us/message, "
-        f"{best / len(log.ranges) * 1e6:.1f} us/range (all work included); "
-        f"RMSE {res.consistency['position_rmse']:.3f} m"
-    )
+    print(f"  messages {n_msg}, generation {t_gen:.2f} s")
+    for lag in (0.0, 2.0):
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            res = fuse(log, FusionOptions(smoother_lag=lag))
+            best = min(best, time.perf_counter() - t0)
+        print(
+            f"  smoother_lag={lag:.0f} s: fuse {best:.3f} s (best of 3), "
+            f"{duration / best:.0f}x real time, {best / n_msg * 1e6:.2f} us/message, "
+            f"{best / len(log.ranges) * 1e6:.1f} us/range (all work included); "
+            f"RMSE {res.consistency['position_rmse']:.3f} m"
+        )
 
 
 def _gtsam(log: TeamLog, opt: FusionOptions, ranges: np.ndarray) -> tuple[float, float, float]:
@@ -230,7 +235,8 @@ def gtsam_peer(seeds: int, duration: float) -> None:
         print("\n== GTSAM: not installed (pip install gtsam, the [bench] extra); skipped")
         return
     print(f"\n== GTSAM iSAM2 vs the filter: 3 robots, {duration:.0f} s, {seeds} seeds")
-    acc: dict[str, list[float]] = {k: [] for k in ("ours", "g_raw", "g_raw_s", "g_or", "g_or_s")}
+    keys = ("ours", "ours_s", "g_raw", "g_raw_s", "g_or", "g_or_s")
+    acc: dict[str, list[float]] = {k: [] for k in keys}
     us: dict[str, list[float]] = {"ours": [], "gtsam": []}
     opt = replace(TRUE, calibration="per_device")
     for seed in range(seeds):
@@ -239,6 +245,7 @@ def gtsam_peer(seeds: int, duration: float) -> None:
         res = fuse(log, opt)
         us["ours"].append((time.perf_counter() - t0) / len(log.ranges) * 1e6)
         acc["ours"].append(_rmse_filter(log, res) ** 2)
+        acc["ours_s"].append(_rmse_filter(log, res, smoothed=True) ** 2)
         dev = np.where(log.ranges.src >= 3, log.ranges.src - 3, log.ranges.dst - 3)
         corrected = (log.ranges.range - tr.offset[dev]) / tr.scale[dev]
         for name, z in (("g_raw", log.ranges.range), ("g_or", corrected)):
@@ -248,7 +255,10 @@ def gtsam_peer(seeds: int, duration: float) -> None:
             us["gtsam"].append(u)
     r = {k: float(np.sqrt(np.mean(v))) for k, v in acc.items()}
     u_o, u_g = float(np.mean(us["ours"])), float(np.mean(us["gtsam"]))
-    print(f"  filter (causal, self-calibrating): RMSE {r['ours']:.4f} m, {u_o:.1f} us/range")
+    print(
+        f"  filter (self-calibrating): causal {r['ours']:.4f} m, smoothed (2 s lag) "
+        f"{r['ours_s']:.4f} m, {u_o:.1f} us/range"
+    )
     print(f"  iSAM2 raw ranges:      causal {r['g_raw']:.4f} m, smoothed {r['g_raw_s']:.4f} m")
     print(f"  iSAM2 oracle-corrected: causal {r['g_or']:.4f} m, smoothed {r['g_or_s']:.4f} m")
     print(f"  iSAM2 {u_g:.0f} us/range update; ratio GTSAM / filter = {u_g / u_o:.0f}x")

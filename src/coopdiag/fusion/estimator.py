@@ -195,7 +195,7 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     dstat = np.zeros((max(C, 1), 3))
     x = np.zeros(n)
     P = np.zeros((n, n))
-    n_lag = int(round(opt.smoother_lag / dt_out))
+    n_lag = round(opt.smoother_lag / dt_out)
     out_xs = np.full((T, R, 3), np.nan)
     out_Ps = np.full((T, R, 3, 3), np.nan)
     priors = np.array(
