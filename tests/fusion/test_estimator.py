@@ -252,3 +252,24 @@ def test_fixed_lag_smoother_beats_the_filter_and_stays_consistent() -> None:
     np.testing.assert_array_equal(causal.pose, causal.pose_causal)
     np.testing.assert_allclose(causal.pose_causal, res.pose_causal, atol=1e-12, equal_nan=True)
     assert np.nanmax(res.pose_std - causal.pose_std) < 1e-9  # smoothing never adds variance
+
+
+def test_beacon_beacon_ranges_are_ignored() -> None:
+    log, _ = synthetic_team_log(2, 30.0, seed=14)
+    r = log.ranges
+    extra = np.arange(5.0, 25.0, 1.0)
+    t = np.concatenate([r.t, extra])
+    o = np.argsort(t, kind="stable")
+    k = extra.size
+    bb = RangeRecords(
+        t=t[o],
+        src=np.concatenate([r.src, np.zeros(k, dtype=np.int64)])[o],
+        dst=np.concatenate([r.dst, np.ones(k, dtype=np.int64)])[o],
+        range=np.concatenate([r.range, np.full(k, 9.4)])[o],
+        variance=np.concatenate([r.variance, np.full(k, np.nan)])[o],
+    )
+    res = fuse(replace(log, ranges=bb), replace(TRUE, smoother_lag=0.0))
+    ref = fuse(log, replace(TRUE, smoother_lag=0.0))
+    is_bb = (bb.src < 3) & (bb.dst < 3)
+    assert np.isnan(res.range_nis[is_bb]).all() and not res.range_accepted[is_bb].any()
+    np.testing.assert_allclose(res.pose_causal, ref.pose_causal, atol=1e-9, equal_nan=True)

@@ -393,7 +393,7 @@ def run_filter(
             k = ev_a[e]
             a = rg_src[k]
             b = rg_dst[k]
-            ok = True
+            ok = a >= nb or b >= nb  # a beacon-beacon range has no robot state
             if a >= nb and not active[a - nb]:
                 ok = False
             if b >= nb and not active[b - nb]:

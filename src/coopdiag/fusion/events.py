@@ -49,10 +49,11 @@ def calibration_devices(log: TeamLog, mode: str) -> tuple[IntArray, tuple[str, .
     src, dst = log.ranges.src, log.ranges.dst
     if mode == "none":
         return np.full(src.shape, -1, dtype=np.int64), ()
+    both = (src < nb) & (dst < nb)  # beacon-beacon ranges carry no robot state: not fused
     if mode == "per_device":
-        dev = np.where(src >= nb, src - nb, dst - nb)
+        dev = np.where(both, -1, np.where(src >= nb, src - nb, dst - nb))
         return dev.astype(np.int64), tuple(log.robots)
-    dev = np.where(src < nb, src, np.where(dst < nb, dst, nb))
+    dev = np.where(both, -1, np.where(src < nb, src, np.where(dst < nb, dst, nb)))
     names = (*(f"beacon{b}" for b in range(nb)), "robot-robot")
     return dev.astype(np.int64), names
 
