@@ -273,3 +273,11 @@ def test_beacon_beacon_ranges_are_ignored() -> None:
     is_bb = (bb.src < 3) & (bb.dst < 3)
     assert np.isnan(res.range_nis[is_bb]).all() and not res.range_accepted[is_bb].any()
     np.testing.assert_allclose(res.pose_causal, ref.pose_causal, atol=1e-9, equal_nan=True)
+
+
+def test_rejecting_most_ranges_warns() -> None:
+    log, _ = synthetic_team_log(2, 40.0, seed=15, sigma=0.5)
+    res = fuse(log, FusionOptions(sigma=0.02))  # told 2 cm, measured 50 cm
+    assert [w for w in res.warnings if "may have diverged" in w]
+    ok = fuse(log, FusionOptions(sigma=0.5))
+    assert not [w for w in ok.warnings if "may have diverged" in w]

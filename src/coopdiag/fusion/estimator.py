@@ -291,6 +291,7 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
                 f"odom_bias/{rn}/velocity_scale", float(x[b + 4]), float(np.sqrt(P[b + 4, b + 4]))
             )
         )
+    warnings += _divergence_warnings(log, nis, acc)
     consistency = _consistency(log, grid, pose, pose_cov, nis, acc)
     if n_lag:
         c_causal = _consistency(log, grid, causal, out_P, nis, acc)
@@ -311,6 +312,28 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
         consistency=consistency,
         warnings=tuple(warnings),
     )
+
+
+#: A robot whose fused share of its own ranges falls below this is reported as diverged.
+_ACCEPT_MIN = 0.5
+
+
+def _divergence_warnings(log: TeamLog, nis: FloatArray, acc: NDArray[np.bool_]) -> list[str]:
+    """One warning per robot that rejected most of its ranges (after its initialization):
+    the sign of a diverged estimate (bad start, NLOS) or of a wrong noise model."""
+    out = []
+    nb = log.n_beacons
+    seen = np.isfinite(nis)
+    for r, name in enumerate(log.robots):
+        mine = seen & ((log.ranges.src == nb + r) | (log.ranges.dst == nb + r))
+        n = int(mine.sum())
+        if n >= 20 and acc[mine].mean() < _ACCEPT_MIN:
+            out.append(
+                f"robot {name}: only {100 * acc[mine].mean():.0f} % of its {n} ranges passed "
+                "the gate; its estimate may have diverged (bad initialization, NLOS) or "
+                "[ranging] sigma is too small"
+            )
+    return out
 
 
 def _consistency(
