@@ -11,7 +11,7 @@ noise reads
 values on the true trajectory (the usual evaluation of the bound along a known trajectory,
 exact for a linear model). In covariance form this is the Kalman covariance recursion with
 every Jacobian at the truth, every range fused (no gate, no robust loss), which is what
-``_kernel.run_crlb`` runs on the filter's own events, so the bound and the filter share the
+``_crlb_kernel.run_crlb`` runs on the filter's own events, so the bound and the filter share the
 process and measurement model. The prior ``J_0^{-1}`` is: position variance
 ``position_prior**2`` (default 1e4 m², i.e. none), heading ``pi**2``, and the filter's bias
 and calibration priors. Checks: a static robot reduces to :func:`coopdiag.crlb`; a 1-D random
@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.errors import DimensionError, MissingMeasurementError
-from coopdiag.fusion import _kernel as kern
+from coopdiag.fusion import _crlb_kernel as kern
 from coopdiag.fusion.estimator import truth_on_grid
 from coopdiag.fusion.events import build_events, output_grid
 from coopdiag.fusion.options import resolve_options
