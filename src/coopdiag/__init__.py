@@ -59,6 +59,14 @@ from coopdiag.errors import (
     SolverError,
     UIOConditionError,
 )
+from coopdiag.fusion import (
+    FusionOptions,
+    FusionResult,
+    TeamLog,
+    fuse,
+    fusion_crlb,
+    synthetic_team_log,
+)
 from coopdiag.io import read_results, write_results
 from coopdiag.io.logs import read_log
 from coopdiag.io.team_file import load_team
@@ -110,6 +118,8 @@ __all__ = [
     "DimensionError",
     "FAFEDesign",
     "FaultWindow",
+    "FusionOptions",
+    "FusionResult",
     "InfeasibleLMIError",
     "KalmanDecomposition",
     "KinematicOmni",
@@ -141,6 +151,7 @@ __all__ = [
     "SlowObserverError",
     "SolverError",
     "StepSizeError",
+    "TeamLog",
     "UIOConditionError",
     "UIODesign",
     "Unicycle",
@@ -159,6 +170,8 @@ __all__ = [
     "detection_time",
     "diagnose_log",
     "filter_residual",
+    "fuse",
+    "fusion_crlb",
     "identify",
     "initial_state",
     "invariant_zeros",
@@ -188,6 +201,7 @@ __all__ = [
     "settle_time",
     "simulate",
     "step_rk4",
+    "synthetic_team_log",
     "team_scenario",
     "threshold_from_nominal",
     "uio_conditions",
