@@ -28,10 +28,11 @@ def test_paper_outputs_rank_4_of_6(which: str, phidot: float) -> None:
     np.testing.assert_allclose(N @ N.T, np.diag([1.0, 1, 0, 0, 0, 0]), atol=1e-12)
     pbh = cd.pbh_unobservable_modes(robot.A(phidot), robot.C_paper)
     np.testing.assert_allclose(pbh, [0.0, 0.0], atol=1e-12)
-    # a clear gap between the retained and the dropped singular values
-    s = rep.singular_values
-    assert s[3] > 1e6 * rep.tol
-    assert s[4] <= rep.tol
+    # by hand: C sees xQ_dot, yQ_dot, phi (3 directions), C A adds phi_dot (phi' =
+    # phi_dot), nothing else is ever reached; every decision far from its tolerance
+    assert rep.block_sizes == (3, 1)
+    assert rep.margin > 1e6
+    assert rep.method == "staircase"
 
 
 @pytest.mark.parametrize("which", SETS)
@@ -115,31 +116,95 @@ def test_lpv_reports_the_worst_grid_point() -> None:
 
 
 # ---------------------------------------------------------------------- random known systems
+def _chain(r: int, p: int) -> tuple[int, ...]:
+    """Observability indices of the construction: p, p, ..., the rest (sum r)."""
+    out: list[int] = []
+    while sum(out) < r:
+        out.append(min(p, r - sum(out), out[-1] if out else p))
+    return tuple(out)
+
+
+def _known_z(
+    rng: np.random.Generator, n: int, r: int, p: int, m: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A_z, B_z, C_z) with ``A_z = [[A11, 0], [A21, A22]]``, ``C_z = [C1, 0]``.
+
+    (A11, C1) is observable by construction, in observability staircase form: C1 is
+    non-zero on the first block only (full rank there), ``A11[i, i+1]`` (the pivot block
+    from block i+1 to block i) holds ``diag(0.5..1.5)`` and ``A11[i, j] = 0`` for
+    ``j > i + 1``. So the observability indices are ``_chain(r, p)`` and every pivot is in
+    [0.5, 1.5]: each rank decision is well posed. A22 (eigenvalues near 2) is apart from
+    A11 (near -1).
+    """
+    sizes = _chain(r, p)
+    off = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    A11 = 0.3 * rng.normal(size=(r, r)) / np.sqrt(max(r, 1)) - np.eye(r)
+    C1 = np.zeros((p, r))
+    for i in range(len(sizes)):
+        for j in range(i + 1, len(sizes)):
+            A11[off[i] : off[i + 1], off[j] : off[j + 1]] = 0.0
+        if i + 1 < len(sizes):
+            b = sizes[i + 1]
+            A11[off[i] : off[i] + b, off[i + 1] : off[i + 2]] = np.diag(rng.uniform(0.5, 1.5, b))
+    if r:
+        k = sizes[0]
+        C1[:k, :k] = np.diag(rng.uniform(0.5, 1.5, k)) + 0.1 * np.triu(rng.normal(size=(k, k)), 1)
+        C1[k:, :k] = 0.3 * rng.normal(size=(p - k, k))
+    Az = np.zeros((n, n))
+    Az[:r, :r] = A11
+    Az[r:, :r] = rng.normal(size=(n - r, r)) / np.sqrt(n)
+    Az[r:, r:] = 0.3 * rng.normal(size=(n - r, n - r)) / np.sqrt(max(n - r, 1)) + 2 * np.eye(
+        n - r
+    )
+    Cz = np.zeros((p, n))
+    Cz[:, :r] = C1
+    return Az, rng.normal(size=(n, m)), Cz
+
+
+def _orthogonal(rng: np.random.Generator, n: int) -> np.ndarray:
+    Q, R = np.linalg.qr(rng.normal(size=(n, n)))
+    return np.asarray(Q * np.sign(np.diag(R)))
+
+
 def _known_system(
     seed: int, n: int, r: int, p: int, m: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Block-triangular system with observable dimension r, in random orthogonal coordinates.
+    """Known system (:func:`_known_z`) in random orthogonal coordinates x = Q z.
 
-    z' = [[A11, 0], [A21, A22]] z + B z u, y = [C1, 0] z, (A11, C1) observable; x = Q z.
     Returns A_x, B_x, C_x, Q and A22.
     """
     rng = np.random.default_rng(seed)
-    Az = rng.normal(size=(n, n))
-    Az[:r, r:] = 0.0
-    Cz = rng.normal(size=(p, n))
-    Cz[:, r:] = 0.0
-    if r:
-        # (A11, C1) observable by construction: A11 lower Hessenberg with a non-zero
-        # superdiagonal and C1's first row = e1, so O11's leading rows are triangular.
-        A11 = np.tril(0.3 * rng.normal(size=(r, r)), k=1)
-        A11[np.arange(r - 1), np.arange(1, r)] = rng.uniform(0.5, 1.5, size=r - 1)
-        Az[:r, :r] = A11
-        Cz[0, :r] = 0.0
-        Cz[0, 0] = 1.0 + rng.uniform()
-    Bz = rng.normal(size=(n, m))
-    Q, R = np.linalg.qr(rng.normal(size=(n, n)))
-    Q = Q * np.sign(np.diag(R))
+    Az, Bz, Cz = _known_z(rng, n, r, p, m)
+    Q = _orthogonal(rng, n)
     return Q @ Az @ Q.T, Q @ Bz, Cz @ Q.T, Q, Az[r:, r:]
+
+
+def _transformed(
+    seed: int, n: int, r: int, p: int, kind: str
+) -> tuple[np.ndarray, np.ndarray, float | None, np.ndarray]:
+    """Known system under a similarity ``x = S z``; returns A_x, C_x, tol, A22.
+
+    kind ``"orth"``: S orthogonal; ``"units"``: S = diag(10^-2 .. 10^2) Q (a change of
+    units after a rotation); ``"cond"``: S = U diag(1 .. 10^-3) Q, cond(S) = 1e3. Forming
+    ``S A_z S^-1`` rounds at ``eps cond(S) ||A_z||``, so for ``"cond"`` the tolerance
+    passed is 100 n eps cond(S) ||A_z||_F (from the construction, not the library);
+    otherwise None (the default).
+    """
+    rng = np.random.default_rng(seed)
+    Az, _, Cz = _known_z(rng, n, r, p, 1)
+    Q = _orthogonal(rng, n)
+    tol = None
+    if kind == "orth":
+        S, Si = Q, Q.T
+    elif kind == "units":
+        d = 10.0 ** rng.uniform(-2.0, 2.0, n)
+        S, Si = d[:, None] * Q, Q.T / d[None, :]
+    else:
+        U = _orthogonal(rng, n)
+        sv = np.logspace(0.0, -3.0, n)
+        S, Si = (U * sv) @ Q.T, (Q / sv) @ U.T
+        tol = 100 * n * float(np.finfo(float).eps) * 1e3 * float(np.linalg.norm(Az))
+    return S @ Az @ Si, Cz @ Si, tol, Az[r:, r:]
 
 
 @settings(max_examples=40, deadline=None)
@@ -150,16 +215,15 @@ def _known_system(
 )
 def test_random_known_observable_dimension(seed: int, n: int, data: st.DataObject) -> None:
     r = data.draw(st.integers(0, n), label="r")
-    p = data.draw(st.integers(1, 3), label="p")
+    p = data.draw(st.integers(max(1, -(-r // 4)), 4), label="p")  # chains of <= 4 steps
     m = data.draw(st.integers(1, 3), label="m")
     A, B, C, Q, A22 = _known_system(seed, n, r, p, m)
     rep = cd.observability(A, C)
     assert rep.rank == r
-    # python-control's obsv is the same matrix; numpy ranks it the same at our tolerance
-    # (numpy's own default, max(shape) eps sigma_max, is too tight for O: module docstring)
+    assert rep.block_sizes == _chain(r, p)
+    # python-control's obsv is the same matrix (display only: never ranked here)
     Oc = control.obsv(A, C)
     np.testing.assert_allclose(cd.observability_matrix(A, C), Oc, rtol=1e-12, atol=1e-12)
-    assert np.linalg.matrix_rank(Oc, tol=rep.tol) == r
     # the unobservable subspace is span(Q[:, r:])
     N = rep.unobservable_subspace
     np.testing.assert_allclose(N @ N.T, Q[:, r:] @ Q[:, r:].T, atol=1e-8)
@@ -245,12 +309,23 @@ def test_observability_matrix_by_hand() -> None:
 
 
 def test_explicit_tolerance_is_used_and_returned() -> None:
+    # C = [1, d], A = diag(-1, -2): step 1 singular value sqrt(1 + d^2); step 2 ranks the
+    # part of A^T u orthogonal to u = C^T / |C|, of norm |d| |(-2) - (-1)| / (1 + d^2)
+    d = 1e-9
     A = np.diag([-1.0, -2.0])
-    C = np.array([[1.0, 1e-9]])
-    assert cd.observability(A, C).rank == 2
+    C = np.array([[1.0, d]])
+    full = cd.observability(A, C)
+    assert full.rank == 2 and full.block_sizes == (1, 1)
+    np.testing.assert_allclose(
+        full.singular_values, [np.sqrt(1 + d**2), d / (1 + d**2)], rtol=1e-6
+    )
     rep = cd.observability(A, C, tol=1e-6)
-    assert rep.rank == 1 and rep.tol == 1e-6
+    assert rep.rank == 1 and rep.tol == 1e-6 and rep.block_sizes == (1,)
     np.testing.assert_allclose(rep.unobservable_modes, [-2.0], atol=1e-6)
+    # margin: the closest call is the dropped d / (1 + d^2) against tol
+    np.testing.assert_allclose(rep.margin, 1e-6 / (d / (1 + d**2)), rtol=1e-6)
+    assert rep.gap == np.inf  # no step both kept and dropped a singular value
+    np.testing.assert_allclose(full.margin, (d / (1 + d**2)) / full.tol, rtol=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -273,6 +348,8 @@ def test_bad_input_raises(args: tuple[object, object], match: str) -> None:
 def test_bad_tolerance_and_missing_matrices() -> None:
     with pytest.raises(cd.DimensionError, match="tol"):
         cd.observability(np.eye(2), np.eye(2), tol=-1.0)
+    with pytest.raises(cd.DimensionError, match="balance"):
+        cd.observability(np.eye(2), np.eye(2), balance="yes")  # type: ignore[arg-type]
     with pytest.raises(cd.DimensionError, match="tol"):
         cd.pbh_unobservable_modes(np.eye(2), np.eye(2), tol=float("nan"))
     with pytest.raises(cd.DimensionError, match="A only"):
@@ -286,3 +363,99 @@ def test_observable_part_of_an_unobservable_nothing() -> None:
     assert kd.n_observable == 0
     with pytest.raises(cd.DimensionError, match="empty"):
         kd.observable_part()
+
+
+# ---------------------------------------------------------------------- staircase truths
+@pytest.mark.parametrize(
+    ("kind", "n", "seed"),
+    [
+        (kind, n, seed)
+        for kind in ("orth", "units", "cond")
+        for n, seed in ((5, 0), (5, 1), (30, 2), (30, 3), (100, 4), (200, 5))
+        if not (kind == "cond" and n == 200)  # kept fast: cond at n <= 100
+    ],
+)
+def test_known_systems_under_similarity(kind: str, n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    r = int(rng.integers(0, n + 1))
+    p = max(1, -(-r // 6)) if r else 2  # chains of <= 6 steps
+    A, C, tol, A22 = _transformed(seed, n, r, p, kind)
+    rep = cd.observability(A, C, tol=tol)
+    assert rep.rank == r
+    # observability indices are invariant under any similarity
+    assert rep.block_sizes == _chain(r, p)
+    assert rep.n_components == 1 and rep.margin > 1.0
+    kd = cd.kalman_decomposition(A, np.ones((n, 1)), C, tol=tol)
+    assert kd.n_observable == r
+    T = kd.T
+    np.testing.assert_allclose(T.T @ T, np.eye(n), atol=1e-10)
+    scale = float(np.linalg.norm(A))
+    assert kd.coupling_residual <= 1e-9 * scale
+    N = rep.unobservable_subspace
+    assert N.shape == (n, n - r)
+    np.testing.assert_allclose(N @ N.T, T[:, r:] @ T[:, r:].T, atol=1e-8)
+    if n <= 30:
+        # modes: eig(A22) of the construction; kalman's A22 and PBH agree
+        _assert_same_multiset(rep.unobservable_modes, np.linalg.eigvals(A22), 1e-6)
+        _assert_same_multiset(np.linalg.eigvals(kd.A22), np.linalg.eigvals(A22), 1e-6)
+        if kind != "cond":
+            _assert_same_multiset(
+                cd.pbh_unobservable_modes(A, C), np.linalg.eigvals(A22), 1e-6
+            )
+
+
+@pytest.mark.parametrize("k", [1, 8, 10, 100])
+@pytest.mark.parametrize(("outputs", "per_robot"), [("paper", 4), ("full", 6)])
+def test_robot_teams_exact(k: int, outputs: str, per_robot: int) -> None:
+    # the review's failures of O: 8 robots -> 8 (truth 32), 10 -> 10 (truth 40)
+    robot = cd.Omni3()
+    Cr = robot.C_paper if outputs == "paper" else robot.C_full
+    A = np.kron(np.eye(k), robot.A(0.0))
+    C = np.kron(np.eye(k), Cr)
+    rep = cd.observability(A, C)
+    assert (rep.rank, rep.n) == (per_robot * k, 6 * k)
+    assert rep.unobservable_modes.size == (6 - per_robot) * k
+    np.testing.assert_allclose(rep.unobservable_modes, 0.0, atol=1e-12)
+    assert rep.margin > 1e6
+
+
+@pytest.mark.parametrize("s", [1e-6, 1e-3, 1e3, 1e6])
+def test_rank_independent_of_time_and_output_units(s: float) -> None:
+    A, _, C, _, _ = _known_system(7, 40, 23, 4, 1)
+    # O would hold (s ||A||)^39: the old O-based decision overflowed or lost everything
+    assert cd.observability(s * A, C).rank == 23
+    assert cd.observability(A, s * C).rank == 23
+    assert cd.observability(A, s * C).block_sizes == _chain(23, 4)
+
+
+def test_units_changes_with_and_without_balancing() -> None:
+    # the review's case: a random system after T = diag(10^-2 .. 10^2) ranked 0 (truth 5)
+    rng = np.random.default_rng(11)
+    A = rng.normal(size=(5, 5))
+    C = rng.normal(size=(1, 5))
+    d = np.logspace(-2, 2, 5)
+    Ad, Cd = (d[:, None] * A) / d[None, :], C / d[None, :]
+    for bal in (False, True):
+        rep = cd.observability(Ad, Cd, balance=bal)
+        assert rep.rank == 5
+        assert rep.method == ("staircase, balanced" if bal else "staircase")
+    # stronger: 10^-6 .. 10^6 on a known unobservable system; balancing recovers it
+    Az, _, Cz = _known_z(np.random.default_rng(3), 8, 5, 2, 1)
+    d = np.logspace(-6, 6, 8)
+    Ad, Cd = (d[:, None] * Az) / d[None, :], Cz / d[None, :]
+    rep = cd.observability(Ad, Cd, balance=True)
+    assert rep.rank == 5 and rep.block_sizes == _chain(5, 2)
+    _assert_same_multiset(rep.unobservable_modes, np.linalg.eigvals(Az[5:, 5:]), 1e-8)
+    N = rep.unobservable_subspace  # in the original (unbalanced) coordinates
+    np.testing.assert_allclose(N.T @ N, np.eye(3), atol=1e-12)
+    assert float(np.max(np.abs(Cd @ N))) <= 1e-9 * float(np.linalg.norm(Cd))
+
+
+def test_slycot_tb01pd_agrees_on_known_systems() -> None:
+    slycot = pytest.importorskip("slycot")
+    for seed, (n, r, p) in enumerate([(6, 3, 1), (12, 7, 2), (30, 17, 3), (60, 40, 8)]):
+        A, _, C, _, _ = _known_system(100 + seed, n, r, p, 1)
+        nr = slycot.tb01pd(n, 1, p, A.copy(), np.zeros((n, p)), C.copy(), job="O",
+                           equil="N", tol=0.0)[3]
+        assert nr == r
+        assert cd.observability(A, C).rank == nr

@@ -128,3 +128,54 @@ def test_from_team_errors() -> None:
     disc = cd.LinearModel(np.eye(2), np.ones((2, 1)), np.ones((1, 2)), dt=0.1)
     with pytest.raises(cd.DimensionError, match="continuous-time"):
         cd.LargeScaleSystem.from_team([disc])
+
+
+@pytest.mark.parametrize("k", [1, 2, 8, 10, 100])
+@pytest.mark.parametrize(("outputs", "per_robot"), [("paper", 4), ("full", 6)])
+def test_global_observability_of_teams_is_exact(k: int, outputs: str, per_robot: int) -> None:
+    # truth per robot (hand, section 5.1): 4 of 6 with the paper's outputs, 6 with C = I6
+    lss = cd.LargeScaleSystem.from_team([cd.Omni3() for _ in range(k)], outputs=outputs)  # type: ignore[arg-type]
+    rep = lss.global_observability()
+    assert (rep.rank, rep.n) == (per_robot * k, 6 * k)
+    assert rep.n_components >= k  # decided member by member (or finer)
+    np.testing.assert_allclose(rep.unobservable_modes, 0.0, atol=1e-12)
+    assert rep.unobservable_subspace.shape == (6 * k, (6 - per_robot) * k)
+
+
+def _ranging_chain(k: int, absolute: bool) -> cd.LargeScaleSystem:
+    """k robots with the paper's outputs, robot i also measuring p_i - p_(i+1).
+
+    Relative positions tie the robots' positions together: only the common translation
+    (2 states) stays unobservable; one absolute position fix (robot 0) removes it too.
+    """
+    robot = cd.Omni3()
+    base = cd.LargeScaleSystem.from_team([robot] * k, phidot=0.3)
+    rows: list[np.ndarray] = []
+    sizes: list[int] = []
+    for i in range(k):
+        block = [base.C[3 * i : 3 * i + 3]]
+        if i + 1 < k:
+            rel = np.zeros((2, 6 * k))
+            rel[0, 6 * i], rel[1, 6 * i + 1] = 1.0, 1.0
+            rel[0, 6 * (i + 1)], rel[1, 6 * (i + 1) + 1] = -1.0, -1.0
+            block.append(rel)
+        if absolute and i == 0:
+            fix = np.zeros((2, 6 * k))
+            fix[0, 0], fix[1, 1] = 1.0, 1.0
+            block.append(fix)
+        rows.append(np.vstack(block))
+        sizes.append(rows[-1].shape[0])
+    return cd.LargeScaleSystem(base.A, base.B, np.vstack(rows), base.state_sizes,
+                               base.input_sizes, tuple(sizes))
+
+
+@pytest.mark.parametrize("k", [2, 5, 50])
+def test_global_observability_with_relative_positions(k: int) -> None:
+    rel = _ranging_chain(k, absolute=False).global_observability()
+    assert (rel.rank, rel.n) == (6 * k - 2, 6 * k)
+    N = rel.unobservable_subspace  # the common translation of all positions
+    t = np.zeros((6 * k, 2))
+    t[0::6, 0] = t[1::6, 1] = 1.0 / np.sqrt(k)
+    np.testing.assert_allclose(N @ N.T, t @ t.T, atol=1e-10)
+    fixed = _ranging_chain(k, absolute=True).global_observability()
+    assert fixed.rank == 6 * k and fixed.observable

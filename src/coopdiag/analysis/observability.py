@@ -1,44 +1,62 @@
-"""Observability: matrix, numerical rank, unobservable modes, Kalman decomposition, LPV check.
+"""Observability: staircase rank, unobservable modes, Kalman decomposition, LPV check.
 
 Section 3 of the paper: a subsystem ``(A_i, C_i)`` with
 ``O_i = [C_i; C_i A_i; ...; C_i A_i^(n_i - 1)]`` of rank ``r_i < n_i`` is split (5)-(8)
 into an observable part of dimension r_i and an unobservable one, the observable
 coordinates first (Remark 1).
 
-Tolerances
-----------
-* **Rank of O.** :func:`observability` counts the singular values of O above ``tol``.
-  The default is the forward-error bound of forming O in floating point,
-  ``tol = max(O.shape) * eps * ||C||_2 * sum_{k=0}^{n-1} (k + 1) ||A||_2^k``
-  (:func:`default_observability_tol`): block ``C A^k`` is computed with an error of order
-  ``(k + 1) eps ||C|| ||A||^k``, and rounding in A itself (e.g. after a change of basis)
-  makes an unobservable direction look observable at that level. The
-  ``numpy.linalg.matrix_rank`` convention ``max(shape) eps sigma_max(O)`` is too tight
-  for O: on random systems with a known unobservable part in rotated coordinates the
-  dropped singular values reached 200x (and, with ||A|| scaled by 10^±0.5, over 6600x) that
-  tolerance, while they stayed below 0.16x the default used here
-  (``tests/analysis/test_observability.py`` pins the rank on such systems). The tolerance
-  and all singular values are returned, so the gap between ``sigma_r`` and
-  ``sigma_(r+1)`` can be judged. O contains ``A^(n-1)``: for badly scaled A
-  (``||A|| >> 1``) balance the model first, or pass ``tol`` explicitly.
-* **Unobservable subspace.** The right singular vectors of O beyond the rank span
-  ``ker O``, the unobservable subspace (A-invariant, inside ``ker C``).
-* **Unobservable modes.** The eigenvalues of A restricted to ``ker O``; these are exactly
-  the eigenvalues λ of A for which the PBH test ``rank([λI - A; C]) < n`` fails, counted
-  with algebraic multiplicity. :func:`pbh_unobservable_modes` runs the PBH rank test
-  itself (an independent route) with the per-λ tolerance ``sqrt(eps) * ||[λI - A; C]||_2``.
+How the rank is decided
+-----------------------
+Never from O: its blocks ``C A^k`` grow like ``||A||^k`` (overflow at a few hundred
+states, a tolerance that depends on units and size). :func:`observability` runs the
+orthogonal observability staircase of :mod:`coopdiag.analysis.staircase` (the algorithm
+of SLICOT's TB01UD / TB01PD): a sequence of SVD rank decisions on blocks of C and of
+orthogonally transformed A, each against a tolerance relative to its own matrix,
+
+* step 1 (on C): ``tol_C = max(n, p)^2 * eps * ||C||_F``;
+* steps >= 2 (on blocks of A): ``tol_A = max(n, p)^2 * eps * ||A||_F``
+
+(SLICOT's default ``N^2 eps`` times the norm). The report returns the tolerance, all step
+singular values, the observability indices (``block_sizes``: new directions per step),
+``gap`` (smallest ``sigma_r / sigma_(r+1)`` of a step) and ``margin`` (smallest factor
+between a singular value and its step's tolerance) so a user sees how close the call was.
+A caller's ``tol`` is an absolute tolerance for every staircase step.
+
+Before the staircase the states are split into the connected components of the coupling
+graph (i ~ j when ``A[i, j] != 0`` or ``A[j, i] != 0`` or an output row sees both): over
+such components the system is a direct sum, the ranks add, and each component is decided
+at its own scale. A team of decoupled robots is therefore decided robot by robot (exact,
+linear in the team size). ``balance=True`` applies a diagonal (power-of-two) similarity
+from LAPACK's ``gebal`` first, which undoes badly chosen state units.
+
+* **Unobservable subspace.** The last ``n - r`` columns of the staircase transform
+  (A-invariant, inside ``ker C``).
+* **Unobservable modes.** The eigenvalues of the unobservable block ``A22`` of the
+  staircase form, with algebraic multiplicity: exactly the eigenvalues λ of A failing the
+  PBH test ``rank([λI - A; C]) < n``. :func:`pbh_unobservable_modes` runs the PBH rank
+  test itself (an independent route) with the per-λ tolerance
+  ``sqrt(eps) * ||[λI - A; C]||_2``.
+* :func:`observability_matrix` still builds O (for display and cross-checks); it is not
+  used for any rank decision.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_matrix, svd_rank
+from coopdiag._validation import as_matrix
+from coopdiag.analysis.staircase import (
+    Staircase,
+    coupling_components,
+    observability_staircase,
+    staircase_tolerances,
+)
 from coopdiag.errors import DimensionError
 from coopdiag.models.statespace import LinearModel, RobotModel, as_abc, as_ac
 
@@ -80,6 +98,9 @@ def _sorted_modes(ev: NDArray[Any]) -> ComplexArray:
 def observability_matrix(A: ArrayLike | Any, C: ArrayLike | None = None) -> FloatArray:
     """Observability matrix ``O = [C; C A; ...; C A^(n-1)]`` of section 3.1.
 
+    For display and cross-checks only: :func:`observability` never forms O (its blocks
+    grow like ``||A||^k``; see the module docstring).
+
     Parameters
     ----------
     A : array_like, shape (n, n), or control.StateSpace or LinearModel
@@ -111,20 +132,34 @@ class ObservabilityReport:
     Attributes
     ----------
     rank : int
-        Numerical rank r of the observability matrix O.
+        Dimension r of the observable subspace (the rank of O), from the staircase.
     n : int
         Number of states.
     observable : bool
         ``rank == n``.
     tol : float
-        Singular values of O above ``tol`` counted.
-    singular_values : ndarray, shape (n,)
-        Singular values of O, descending.
+        The largest step tolerance used (the caller's ``tol`` if given); singular values
+        strictly above their step's tolerance count.
+    singular_values : ndarray
+        Singular values of every staircase step (component by component, step by step,
+        each step descending). Not the singular values of O.
     unobservable_modes : ndarray of complex, shape (n - rank,)
         Eigenvalues of A on the unobservable subspace (those failing the PBH test), with
         algebraic multiplicity, sorted by real then imaginary part.
-    unobservable_subspace : ndarray, shape (n, n - rank)
-        Orthonormal basis of ``ker O``.
+    gap : float
+        Smallest ``sigma_r / sigma_(r+1)`` over the steps that kept and dropped singular
+        values (``inf`` if none did).
+    margin : float
+        Smallest factor between a step's singular value and the step's tolerance (>= 1):
+        how much the tolerance or the data's scale may change before the rank changes.
+    block_sizes : tuple of int
+        Observability indices: ``block_sizes[k]`` new observable directions at step
+        k + 1, i.e. ``rank O_(k+1) - rank O_k`` with ``O_k = [C; ...; C A^(k-1)]``
+        (positive entries, sum = rank).
+    n_components : int
+        Number of decoupled state groups decided separately (1 for a coupled system).
+    method : str
+        ``"staircase"`` or ``"staircase, balanced"``.
     """
 
     rank: int
@@ -133,19 +168,32 @@ class ObservabilityReport:
     tol: float
     singular_values: FloatArray
     unobservable_modes: ComplexArray
-    unobservable_subspace: FloatArray
+    gap: float
+    margin: float
+    block_sizes: tuple[int, ...]
+    n_components: int
+    method: str
+    _basis: Callable[[], FloatArray] = field(repr=False, compare=False)
 
     @property
     def n_unobservable(self) -> int:
         """Dimension ``n - rank`` of the unobservable subspace."""
         return self.n - self.rank
 
+    @cached_property
+    def unobservable_subspace(self) -> FloatArray:
+        """Orthonormal basis, shape (n, n - rank), of the unobservable subspace ``ker O``.
+
+        Assembled on first access (n x (n - rank) floats).
+        """
+        return self._basis()
+
     def __str__(self) -> str:
         modes = ", ".join(f"{complex(m):.4g}" for m in self.unobservable_modes) or "none"
         status = "observable" if self.observable else "not observable"
         return (
             f"rank O = {self.rank} of {self.n} ({status}); unobservable modes: {modes}; "
-            f"tol = {self.tol:.3g}"
+            f"tol = {self.tol:.3g}, margin = {self.margin:.3g}"
         )
 
 
@@ -159,11 +207,18 @@ def _check_tol(tol: float | None) -> float | None:
     return float(tol)
 
 
-def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
-    """Default rank tolerance for the observability matrix of ``(A, C)``.
+def _check_balance(balance: bool) -> bool:
+    if not isinstance(balance, bool | np.bool_):
+        raise DimensionError(f"balance: expected True or False, received {balance!r}")
+    return bool(balance)
 
-    ``max(n p, n) * eps * ||C||_2 * sum_{k=0}^{n-1} (k + 1) ||A||_2^k``, a bound on the
-    rounding error of forming ``O = [C; C A; ...; C A^(n-1)]`` (see the module docstring).
+
+def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
+    """Default staircase tolerance of ``(A, C)``: ``max(tol_C, tol_A)``.
+
+    ``tol_C = max(n, p)^2 eps ||C||_F`` (step 1, on C) and
+    ``tol_A = max(n, p)^2 eps ||A||_F`` (steps on blocks of A), see the module docstring;
+    :func:`observability` uses each at its own step, per decoupled component.
 
     Parameters
     ----------
@@ -175,7 +230,7 @@ def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
     Returns
     -------
     float
-        The tolerance (0.0 for ``C = 0``).
+        The tolerance (0.0 for ``A = 0, C = 0``).
 
     Raises
     ------
@@ -183,46 +238,99 @@ def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
         Bad shapes or non-finite entries.
     """
     Am, Cm = as_ac(A, C)
-    n, p = Am.shape[0], Cm.shape[0]
-    nA = float(np.linalg.norm(Am, 2))
-    nC = float(np.linalg.norm(Cm, 2))
-    growth = sum((k + 1) * nA**k for k in range(n))
-    return max(n * p, n) * _EPS * nC * growth
+    return max(staircase_tolerances(Am, Cm))
 
 
-def _observability_core(
-    Am: FloatArray, Cm: FloatArray, tol: float | None
-) -> tuple[ObservabilityReport, FloatArray]:
-    """Return the report and the full right-singular basis V (observable directions first)."""
-    n = Am.shape[0]
-    O = observability_matrix(Am, Cm)
-    t = _check_tol(tol)
-    if t is None:
-        t = default_observability_tol(Am, Cm)
-    rank, s, used_tol = svd_rank(O, t)
-    _, _, Vt = np.linalg.svd(O)
-    V = Vt.T
-    N = V[:, rank:]
-    if N.shape[1]:
-        modes = _sorted_modes(np.linalg.eigvals(N.T @ Am @ N))
-    else:
-        modes = np.zeros(0, dtype=np.complex128)
-    rep = ObservabilityReport(
-        rank=rank,
-        n=n,
-        observable=rank == n,
-        tol=used_tol,
-        singular_values=_ro(s[:n].copy()),
-        unobservable_modes=_ro(modes),
-        unobservable_subspace=_ro(N.copy()),
+@dataclass(frozen=True)
+class _Piece:
+    """Staircase of one decoupled component: its states and output rows."""
+
+    states: NDArray[np.int64]
+    stair: Staircase
+
+
+def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) -> list[_Piece]:
+    """Staircase per connected component of the coupling graph."""
+    out: list[_Piece] = []
+    for S in coupling_components(Am, Cm):
+        rows = np.flatnonzero(np.any(Cm[:, S] != 0.0, axis=1))
+        A_s = Am[np.ix_(S, S)]
+        C_s = Cm[np.ix_(rows, S)]
+        out.append(_Piece(S, observability_staircase(A_s, C_s, tol, balance=balance)))
+    return out
+
+
+def _transform(pieces: list[_Piece], n: int) -> tuple[FloatArray, int]:
+    """Global transform T (x_b = T z, observable columns first) and the rank."""
+    r = sum(pc.stair.rank for pc in pieces)
+    T = np.zeros((n, n))
+    o, u = 0, r
+    for pc in pieces:
+        st, S = pc.stair, pc.states
+        k = st.rank
+        m = S.size - k
+        T[S, o : o + k] = st.Q[:, :k]
+        T[S, u : u + m] = st.Q[:, k:]
+        o, u = o + k, u + m
+    return T, r
+
+
+def _unobservable_basis(pieces: list[_Piece], n: int, r: int) -> FloatArray:
+    N = np.zeros((n, n - r))
+    u = 0
+    for pc in pieces:
+        st, S = pc.stair, pc.states
+        m = S.size - st.rank
+        Nb = st.Q[:, st.rank :]
+        if m and not np.all(st.scaling == 1.0):
+            Nb = np.linalg.qr(st.scaling[:, None] * Nb)[0]  # x = D x_b: re-orthonormalize
+        N[S, u : u + m] = Nb
+        u += m
+    N.setflags(write=False)
+    return N
+
+
+def _report(pieces: list[_Piece], n: int, tol: float | None, balance: bool) -> ObservabilityReport:
+    r = sum(pc.stair.rank for pc in pieces)
+    modes = [np.linalg.eigvals(pc.stair.A[pc.stair.rank :, pc.stair.rank :]) for pc in pieces]
+    ev = np.concatenate(modes) if modes else np.zeros(0)
+    steps = max((len(pc.stair.block_sizes) for pc in pieces), default=0)
+    sizes = np.zeros(steps, dtype=np.int64)
+    for pc in pieces:
+        sizes[: len(pc.stair.block_sizes)] += pc.stair.block_sizes
+    blocks = tuple(int(b) for b in sizes if b > 0)
+    svals = [s for pc in pieces for s in pc.stair.step_singular_values]
+    used = tol if tol is not None else max(
+        (t for pc in pieces for t in pc.stair.step_tols), default=0.0
     )
-    return rep, V
+    return ObservabilityReport(
+        rank=r,
+        n=n,
+        observable=r == n,
+        tol=float(used),
+        singular_values=_ro(np.concatenate(svals) if svals else np.zeros(0)),
+        unobservable_modes=_ro(_sorted_modes(ev)),
+        gap=min((pc.stair.gap for pc in pieces), default=np.inf),
+        margin=min((pc.stair.margin for pc in pieces), default=np.inf),
+        block_sizes=blocks,
+        n_components=len(pieces),
+        method="staircase, balanced" if balance else "staircase",
+        _basis=lambda: _unobservable_basis(pieces, n, r),
+    )
 
 
 def observability(
-    A: ArrayLike | Any, C: ArrayLike | None = None, tol: float | None = None
+    A: ArrayLike | Any,
+    C: ArrayLike | None = None,
+    tol: float | None = None,
+    *,
+    balance: bool = False,
 ) -> ObservabilityReport:
-    """Rank of the observability matrix, unobservable subspace and modes.
+    """Dimension of the observable subspace, unobservable subspace and modes.
+
+    Decided by the orthogonal observability staircase per decoupled component (module
+    docstring), never from the powers of A: exact for block-diagonal teams of any size,
+    independent of the units of time and outputs and of orthogonal changes of basis.
 
     Parameters
     ----------
@@ -231,8 +339,12 @@ def observability(
     C : array_like, shape (p, n), optional
         Output matrix.
     tol : float, optional
-        Rank tolerance on the singular values of O; default
-        :func:`default_observability_tol` (see the module docstring).
+        Absolute tolerance for the singular values of every staircase step; default per
+        step ``max(n, p)^2 eps ||C||_F`` (on C) and ``max(n, p)^2 eps ||A||_F`` (on A),
+        n, p, A and C of each decoupled component.
+    balance : bool
+        Balance each component by a diagonal similarity first (default False): for
+        models whose state units differ by orders of magnitude.
 
     Returns
     -------
@@ -241,10 +353,13 @@ def observability(
     Raises
     ------
     DimensionError
-        Bad shapes, non-finite entries, or a negative / non-finite ``tol``.
+        Bad shapes, non-finite entries, a negative / non-finite ``tol`` or a non-bool
+        ``balance``.
     """
     Am, Cm = as_ac(A, C)
-    return _observability_core(Am, Cm, tol)[0]
+    t = _check_tol(tol)
+    b = _check_balance(balance)
+    return _report(_decide(Am, Cm, t, b), Am.shape[0], t, b)
 
 
 def pbh_unobservable_modes(
@@ -324,11 +439,12 @@ class KalmanDecomposition:
         The model in z coordinates. The blocks ``A[:r, r:]`` and ``C[:, r:]`` are set to
         exactly zero; their values before that are in ``coupling_residual``.
     n_observable : int
-        r, the rank of the observability matrix.
+        r, the dimension of the observable subspace (``report.rank``).
     permutation : tuple of int or None
         When the unobservable subspace is spanned by coordinate axes, T is the permutation
         matrix with ``z = x[permutation]`` (original order kept within each part; e.g.
-        ``(2, 3, 4, 5, 0, 1)`` for the paper's robot); otherwise None (T from the SVD).
+        ``(2, 3, 4, 5, 0, 1)`` for the paper's robot); otherwise None (T from the
+        staircase).
     coupling_residual : float
         ``max(|A[:r, r:]|, |C[:, r:]|)`` computed before zeroing (rounding level).
     report : ObservabilityReport
@@ -428,9 +544,12 @@ def kalman_decomposition(
 ) -> KalmanDecomposition:
     """Observable/unobservable decomposition with the observable coordinates first.
 
-    T's first r columns are an orthonormal basis of the observable subspace (row space of
-    O), the last ``n - r`` one of ``ker O`` (right singular vectors of O). ``ker O`` is
-    A-invariant and inside ``ker C``, hence ``A[:r, r:] = 0`` and ``C[:, r:] = 0``.
+    T is the orthogonal transform of the observability staircase that
+    :func:`observability` decides the rank with (per decoupled component, the components'
+    observable columns first): its first r columns span the observable subspace (row
+    space of O), the last ``n - r`` the unobservable one ``ker O``. ``ker O`` is
+    A-invariant and inside ``ker C``, hence ``A[:r, r:] = 0`` and ``C[:, r:] = 0``, and
+    ``eig(A22)`` are the report's unobservable modes.
 
     Parameters
     ----------
@@ -458,10 +577,12 @@ def kalman_decomposition(
     """
     Am, Bm, Cm = as_abc(A, B, C)
     n = Am.shape[0]
-    rep, V = _observability_core(Am, Cm, tol)
-    r = rep.rank
+    t = _check_tol(tol)
+    pieces = _decide(Am, Cm, t, False)
+    rep = _report(pieces, n, t, False)
+    V, r = _transform(pieces, n)
     perm = _coordinate_permutation(rep.unobservable_subspace, n) if prefer_permutation else None
-    T = np.eye(n)[:, list(perm)] if perm is not None else V.copy()
+    T = np.eye(n)[:, list(perm)] if perm is not None else V
     Az = T.T @ Am @ T
     Bz = T.T @ Bm
     Cz = Cm @ T
@@ -493,16 +614,17 @@ class LPVObservabilityReport:
     values : tuple
         The grid points, in the order given.
     ranks : ndarray of int, shape (len(values),)
-        Rank of O at each point.
+        Rank (observable dimension) at each point.
     relative_margin : ndarray, shape (len(values),)
-        ``sigma_r / sigma_1`` of O at each point, r the rank there (how far the weakest
-        retained direction is from being lost).
+        :attr:`ObservabilityReport.margin` at each point: the smallest factor between a
+        staircase singular value and its tolerance (how far the closest rank decision is
+        from flipping; ``inf`` when every decision is exact).
     n : int
         Number of states.
     min_rank : int
         The worst (smallest) rank over the grid.
     worst_index : int
-        Index of the worst point: smallest rank, then smallest relative margin.
+        Index of the worst point: smallest rank, then smallest margin.
     worst_value : object
         ``values[worst_index]``.
     worst : ObservabilityReport
@@ -587,8 +709,7 @@ def lpv_observability(
         rep = observability(Am, Cm, tol=tol)
         reports.append(rep)
         ranks.append(rep.rank)
-        s = rep.singular_values
-        margins.append(float(s[rep.rank - 1] / s[0]) if rep.rank else 0.0)
+        margins.append(rep.margin)
     r_arr = np.asarray(ranks, dtype=np.int64)
     m_arr = np.asarray(margins, dtype=np.float64)
     worst = int(np.lexsort((m_arr, r_arr))[0])

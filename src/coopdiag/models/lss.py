@@ -260,7 +260,8 @@ class LargeScaleSystem:
         Parameters
         ----------
         tol : float, optional
-            Rank tolerance passed to :func:`coopdiag.analysis.observability.observability`.
+            Staircase tolerance passed to
+            :func:`coopdiag.analysis.observability.observability`.
 
         Returns
         -------
@@ -275,21 +276,42 @@ class LargeScaleSystem:
             out.append(observability(s.A, s.C, tol=tol))
         return out
 
-    def global_observability(self, tol: float | None = None) -> ObservabilityReport:
+    def global_observability(
+        self, tol: float | None = None, *, balance: bool = False
+    ) -> ObservabilityReport:
         """Observability of the whole system (1), ``(A, C)`` with all couplings.
+
+        Exact and linear in the number of members for teams: the states are split into
+        the connected components of the coupling graph (i ~ j when ``A[i, j] != 0``,
+        ``A[j, i] != 0`` or an output row sees both; a block-diagonal team splits at
+        least member by member) and each component is decided by the orthogonal
+        observability staircase at its own scale (dense per component); the ranks add.
+        O and the powers of A are never formed. See
+        :func:`coopdiag.analysis.observability.observability`.
 
         Parameters
         ----------
         tol : float, optional
-            Rank tolerance passed to :func:`coopdiag.analysis.observability.observability`.
+            Absolute tolerance of every staircase step (default: relative to each
+            component's ``||C||_F`` and ``||A||_F``, see
+            :func:`coopdiag.analysis.observability.observability`).
+        balance : bool
+            Balance each component by a diagonal similarity first (default False).
 
         Returns
         -------
         ObservabilityReport
+            ``n_components`` says how many groups were decided separately.
+
+        Notes
+        -----
+        models sits below analysis; this method and :meth:`local_observability` import
+        :mod:`coopdiag.analysis.observability` at call time (the one upward import, kept
+        lazy so that importing models never loads analysis).
         """
         from coopdiag.analysis.observability import observability
 
-        return observability(self.A, self.C, tol=tol)
+        return observability(self.A, self.C, tol=tol, balance=balance)
 
     # ------------------------------------------------------------------ stacking
     @classmethod

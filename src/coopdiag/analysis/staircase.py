@@ -1,0 +1,346 @@
+"""Observability staircase: rank decisions by orthogonal similarity, never by powers of A.
+
+The observable subspace of ``(A, C)`` is found by the staircase (block Hessenberg)
+reduction behind SLICOT's TB01UD / TB01PD and Varga's minimal-realization routines,
+here on the dual pair ``(A^T, C^T)``:
+
+1. SVD of ``C^T`` (n x p): its numerical rank r_1 (singular values above the step
+   tolerance) gives the directions seen directly by the outputs; an orthogonal change of
+   basis puts them first.
+2. Step k >= 2: SVD of the block of (the transformed) ``A^T`` that maps the directions of
+   step k - 1 into the not yet reached ones (rows ``s:``, columns of block k - 1,
+   ``s = r_1 + ... + r_(k-1)``); its rank r_k gives the directions reached from those.
+   The rows beyond r_k of that block are set to exactly zero (their size, the rounding
+   level, is kept in ``residual``).
+3. Stop when ``r_k = 0`` (the rest is unobservable) or every state is reached.
+
+With ``Q`` the product of the orthogonal transforms and ``r = sum r_k``,
+``Q^T A Q = [[A11, 0], [A21, A22]]``, ``C Q = [C1, 0]`` with ``(A11, C1)`` observable:
+the Kalman decomposition (5)-(8) of the paper, observable coordinates first (Remark 1),
+and the unobservable modes are the eigenvalues of ``A22``. Every step is a backward
+stable orthogonal transformation of a block of size at most n, so nothing grows like
+``||A||^k`` (the observability matrix ``O`` is never formed) and the cost is O(n^3).
+
+Tolerances
+----------
+Each step is a rank decision on a block of C (step 1) or of A (steps >= 2), so each is
+measured against the scale of its own matrix:
+
+* step 1: ``tol_C = max(n, p)^2 * eps * ||C||_F``;
+* steps >= 2: ``tol_A = max(n, p)^2 * eps * ||A||_F``
+
+(SLICOT's default ``N^2 eps``, TB01UD/TB01PD). The orthogonal transforms perturb the
+blocks by a few ``eps`` times these norms per step, and the perturbation of a step's
+basis is carried into the next step amplified by about ``||A|| / sigma_min`` of the
+previous step's kept block: an unobservable direction shows up a little above
+``eps ||A||`` while an observable one is at the scale of the entries that couple it to
+the outputs. With the tighter ``n eps`` dropped singular values exceeded the tolerance on
+random systems of 30 states in random orthogonal coordinates (8 of 10 wrong ranks in a
+sweep, see ``docs/paper-notes.md``); with ``N^2 eps`` none did up to 400 states.
+Both tolerances are invariant under orthogonal changes of state basis, a change of output
+units (C -> s C) and of time units (A -> s A). Long chains (many steps with few outputs)
+and weak pivots amplify rounding geometrically; ``margin`` shows when that happens. A caller's
+``tol`` is an absolute tolerance applied to the singular values of every step. All
+singular values and tolerances are returned: ``gap`` (smallest ``sigma_r / sigma_(r+1)``
+of a step) and ``margin`` (smallest factor between a singular value and its step's
+tolerance) say how close the call was.
+
+Balancing (``balance=True``) first applies a diagonal similarity ``D`` (powers of two,
+exact in floating point) from LAPACK's ``gebal`` on ``[[A, 0], [C, 0]]``
+(:func:`scipy.linalg.matrix_balance`), the same scaling on the columns of C: ``A_b =
+D^-1 A D``, ``C_b = C D``. It undoes badly chosen state units before the decision; the
+rank and the modes do not depend on it mathematically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
+from numpy.typing import NDArray
+
+from coopdiag.errors import DimensionError
+
+__all__ = [
+    "Staircase",
+    "coupling_components",
+    "observability_staircase",
+    "staircase_tolerances",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+@dataclass(frozen=True, eq=False)
+class Staircase:
+    """Result of :func:`observability_staircase`.
+
+    Attributes
+    ----------
+    Q : ndarray, shape (n, n)
+        Orthogonal, ``x_b = Q z`` (``x_b = D^-1 x``, the balanced state; ``x_b = x``
+        without balancing).
+    A : ndarray, shape (n, n)
+        ``Q^T A_b Q``; ``A[:rank, rank:]`` is exactly zero.
+    C : ndarray, shape (p, n)
+        ``C_b Q``; ``C[:, rank:]`` is exactly zero.
+    rank : int
+        Dimension r of the observable subspace.
+    block_sizes : tuple of int
+        ``r_1, r_2, ...`` of the steps (sum = rank; a trailing 0 when a step found no new
+        direction before all n states were reached).
+    step_singular_values : tuple of ndarray
+        Singular values of the block ranked at each step, descending.
+    step_tols : tuple of float
+        Tolerance of each step (singular values strictly above it count).
+    scaling : ndarray, shape (n,)
+        Diagonal of the balancing similarity D (all ones without balancing).
+    residual : float
+        Largest entry set to zero (rows dropped at each step, the zero blocks); rounding
+        level when the decision is clear.
+    """
+
+    Q: FloatArray
+    A: FloatArray
+    C: FloatArray
+    rank: int
+    block_sizes: tuple[int, ...]
+    step_singular_values: tuple[FloatArray, ...]
+    step_tols: tuple[float, ...]
+    scaling: FloatArray
+    residual: float
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return int(self.A.shape[0])
+
+    @property
+    def gap(self) -> float:
+        """Smallest ``sigma_r / sigma_(r+1)`` over the steps that kept and dropped values.
+
+        ``inf`` when no step had both (e.g. a clean full-rank staircase).
+        """
+        out = np.inf
+        for s, r in zip(self.step_singular_values, self.block_sizes, strict=True):
+            if 0 < r < s.size:
+                out = min(out, float(s[r - 1] / s[r]) if s[r] > 0 else np.inf)
+        return out
+
+    @property
+    def margin(self) -> float:
+        """Smallest factor between a singular value and its step's tolerance (>= 1).
+
+        ``min(sigma_kept / tol, tol / sigma_dropped)`` over all steps: the factor by which
+        the tolerance (or the data's scale) can change before the rank changes.
+        """
+        out = np.inf
+        for s, r, t in zip(
+            self.step_singular_values, self.block_sizes, self.step_tols, strict=True
+        ):
+            if r > 0:
+                out = min(out, float(s[r - 1] / t) if t > 0 else np.inf)
+            if r < s.size and s[r] > 0:
+                out = min(out, float(t / s[r]))
+        return out
+
+
+def staircase_tolerances(A: FloatArray, C: FloatArray) -> tuple[float, float]:
+    """Default step tolerances ``(tol_C, tol_A)`` of the staircase (module docstring).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (p, n)
+
+    Returns
+    -------
+    tol_C : float
+        ``max(n, p)^2 * eps * ||C||_F`` (step 1).
+    tol_A : float
+        ``max(n, p)^2 * eps * ||A||_F`` (steps >= 2).
+    """
+    n, p = A.shape[0], C.shape[0]
+    k = float(max(n, p)) ** 2 * _EPS
+    return k * float(np.linalg.norm(C)), k * float(np.linalg.norm(A))
+
+
+def _balance(A: FloatArray, C: FloatArray) -> FloatArray:
+    """Diagonal D (powers of two) of gebal on [[A, 0], [C, 0]], state part."""
+    n, p = A.shape[0], C.shape[0]
+    M = np.zeros((n + p, n + p))
+    M[:n, :n] = A
+    M[n:, :n] = C
+    _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    return np.asarray(scale[:n], dtype=np.float64)
+
+
+def _rank_basis(M: FloatArray, tol: float) -> tuple[FloatArray, FloatArray, int]:
+    """Rank of M (m x c) by SVD and an orthogonal (m x m) U whose first r columns span it.
+
+    Thin SVD for the decision; U completed by a Householder QR of the r kept left
+    singular vectors (cheaper than the full SVD basis for tall blocks).
+    """
+    m = M.shape[0]
+    if M.size == 0:
+        return np.eye(m), np.zeros(0), 0
+    U1, s, _ = np.linalg.svd(M, full_matrices=False)
+    r = int(np.sum(s > tol))
+    if r == 0:
+        return np.eye(m), s, 0
+    U, _ = np.linalg.qr(U1[:, :r], mode="complete")
+    return np.asarray(U), s, r
+
+
+def observability_staircase(
+    A: FloatArray, C: FloatArray, tol: float | None = None, *, balance: bool = False
+) -> Staircase:
+    """Observability staircase of ``(A, C)`` (module docstring).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        State matrix (validated, finite).
+    C : ndarray, shape (p, n)
+        Output matrix (validated, finite).
+    tol : float, optional
+        Absolute tolerance for every step; default :func:`staircase_tolerances`.
+    balance : bool
+        Balance ``(A, C)`` by a diagonal similarity first (default False).
+
+    Returns
+    -------
+    Staircase
+
+    Raises
+    ------
+    DimensionError
+        If ``tol`` is negative or not finite.
+    """
+    if tol is not None and not (np.isfinite(tol) and tol >= 0):
+        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+    n = A.shape[0]
+    d = _balance(A, C) if balance and n else np.ones(n)
+    Ab = A * (d[None, :] / d[:, None]) if balance else A
+    Cb = C * d[None, :] if balance else C
+    tol_c, tol_a = staircase_tolerances(Ab, Cb) if tol is None else (float(tol), float(tol))
+    # Work on the dual pair (F, G) = (A^T, C^T): a controllability staircase.
+    F = np.array(Ab.T, dtype=np.float64, order="C")
+    G = np.array(Cb.T, dtype=np.float64)
+    Q = np.eye(n)
+    sizes: list[int] = []
+    svals: list[FloatArray] = []
+    tols: list[float] = []
+    resid = 0.0
+    if n == 0:
+        return _result(Q, F, G, 0, sizes, svals, tols, d, resid)
+    # step 1: the directions seen by the outputs
+    U, s, r = _rank_basis(G, tol_c)
+    F = U.T @ F @ U
+    G = U.T @ G
+    Q = U.copy()
+    if r < n:
+        resid = max(resid, float(np.max(np.abs(G[r:]), initial=0.0)))
+        G[r:] = 0.0
+    sizes.append(r)
+    svals.append(s)
+    tols.append(tol_c)
+    start, done = 0, r  # columns of the previous block: start:done
+    while r > 0 and done < n:
+        blk = F[done:, start:done]
+        U, s, r = _rank_basis(blk, tol_a)
+        # similarity on the trailing coordinates done: (rows and columns)
+        F[done:, start:] = U.T @ F[done:, start:]
+        F[:, done:] = F[:, done:] @ U
+        Q[:, done:] = Q[:, done:] @ U
+        if done + r < n:
+            tail = F[done + r :, start:done]
+            resid = max(resid, float(np.max(np.abs(tail), initial=0.0)))
+            tail[:] = 0.0
+        sizes.append(r)
+        svals.append(s)
+        tols.append(tol_a)
+        start, done = done, done + r
+    rank = done
+    # the zero structure of the dual below the staircase, exactly
+    if rank < n:
+        lower = F[rank:, :rank]
+        resid = max(resid, float(np.max(np.abs(lower), initial=0.0)))
+        lower[:] = 0.0
+    return _result(Q, F, G, rank, sizes, svals, tols, d, resid)
+
+
+def _result(
+    Q: FloatArray,
+    F: FloatArray,
+    G: FloatArray,
+    rank: int,
+    sizes: list[int],
+    svals: list[FloatArray],
+    tols: list[float],
+    d: FloatArray,
+    resid: float,
+) -> Staircase:
+    for a in (Q, F, G, d, *svals):
+        a.setflags(write=False)
+    At = np.ascontiguousarray(F.T)
+    Ct = np.ascontiguousarray(G.T)
+    for a in (At, Ct):
+        a.setflags(write=False)
+    return Staircase(
+        Q=Q,
+        A=At,
+        C=Ct,
+        rank=rank,
+        block_sizes=tuple(sizes),
+        step_singular_values=tuple(svals),
+        step_tols=tuple(tols),
+        scaling=d,
+        residual=resid,
+    )
+
+
+def coupling_components(A: FloatArray, C: FloatArray) -> list[IntArray]:
+    """Split the states into groups that are decoupled in A and in the outputs.
+
+    States i and j are linked when ``A[i, j] != 0``, ``A[j, i] != 0`` or some output row
+    of C has non-zero entries in both columns. Over the connected components of that graph
+    A is block diagonal (after a permutation) and every output row sees one component
+    only, so the observable subspace is the direct sum of the components' ones: the rank
+    of ``(A, C)`` is the sum of the ranks of the ``(A[S, S], C[rows of S, S])``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (p, n)
+
+    Returns
+    -------
+    list of ndarray of int
+        State indices of each component (ascending), components ordered by their smallest
+        index.
+    """
+    n, p = A.shape[0], C.shape[0]
+    if n == 0:
+        return []
+    ai, aj = np.nonzero(A)
+    ci, cj = np.nonzero(C)
+    # bipartite graph: states 0..n-1, outputs n..n+p-1 (an output joins its states)
+    rows = np.concatenate([ai, cj])
+    cols = np.concatenate([aj, n + ci])
+    g = scipy.sparse.coo_matrix(
+        (np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n + p, n + p)
+    )
+    _, labels = scipy.sparse.csgraph.connected_components(g, directed=False)
+    lab = labels[:n]
+    order = np.argsort(lab, kind="stable")
+    cuts = np.flatnonzero(np.diff(lab[order])) + 1
+    groups = [np.asarray(gr, dtype=np.int64) for gr in np.split(order, cuts)]
+    groups.sort(key=lambda gr: int(gr[0]))
+    return groups
