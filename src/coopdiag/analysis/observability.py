@@ -13,10 +13,10 @@ orthogonal observability staircase of :mod:`coopdiag.analysis.staircase` (the al
 of SLICOT's TB01UD / TB01PD): a sequence of SVD rank decisions on blocks of C and of
 orthogonally transformed A, each against a tolerance relative to its own matrix,
 
-* step 1 (on C): ``tol_C = max(n, p)^2 * eps * ||C||_F``;
-* steps >= 2 (on blocks of A): ``tol_A = max(n, p)^2 * eps * ||A||_F``
+* step 1 (on C): ``tol_C = 10 max(n, p)^2 * eps * ||C||_F``;
+* steps >= 2 (on blocks of A): ``tol_A = 10 max(n, p)^2 * eps * ||A||_F``
 
-(SLICOT's default ``N^2 eps`` times the norm). The report returns the tolerance, all step
+(ten times SLICOT's default ``N^2 eps``, times the norm). The report returns the tolerance, all step
 singular values, the observability indices (``block_sizes``: new directions per step),
 ``gap`` (smallest ``sigma_r / sigma_(r+1)`` of a step) and ``margin`` (smallest factor
 between a singular value and its step's tolerance) so a user sees how close the call was.
@@ -216,8 +216,8 @@ def _check_balance(balance: bool) -> bool:
 def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
     """Default staircase tolerance of ``(A, C)``: ``max(tol_C, tol_A)``.
 
-    ``tol_C = max(n, p)^2 eps ||C||_F`` (step 1, on C) and
-    ``tol_A = max(n, p)^2 eps ||A||_F`` (steps on blocks of A), see the module docstring;
+    ``tol_C = 10 max(n, p)^2 eps ||C||_F`` (step 1, on C) and
+    ``tol_A = 10 max(n, p)^2 eps ||A||_F`` (steps on blocks of A), see the module docstring;
     :func:`observability` uses each at its own step, per decoupled component.
 
     Parameters
@@ -250,13 +250,22 @@ class _Piece:
 
 
 def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) -> list[_Piece]:
-    """Staircase per connected component of the coupling graph."""
+    """Staircase per connected component of the coupling graph.
+
+    Components with identical ``(A_S, C_S)`` (e.g. the members of a team of equal robots
+    at the same operating point) share one staircase: the same matrices give the same
+    decision.
+    """
     out: list[_Piece] = []
+    seen: dict[tuple[tuple[int, ...], bytes, bytes], Staircase] = {}
     for S in coupling_components(Am, Cm):
         rows = np.flatnonzero(np.any(Cm[:, S] != 0.0, axis=1))
         A_s = Am[np.ix_(S, S)]
         C_s = Cm[np.ix_(rows, S)]
-        out.append(_Piece(S, observability_staircase(A_s, C_s, tol, balance=balance)))
+        key = ((*A_s.shape, *C_s.shape), A_s.tobytes(), C_s.tobytes())
+        if key not in seen:
+            seen[key] = observability_staircase(A_s, C_s, tol, balance=balance)
+        out.append(_Piece(S, seen[key]))
     return out
 
 
@@ -340,7 +349,7 @@ def observability(
         Output matrix.
     tol : float, optional
         Absolute tolerance for the singular values of every staircase step; default per
-        step ``max(n, p)^2 eps ||C||_F`` (on C) and ``max(n, p)^2 eps ||A||_F`` (on A),
+        step ``10 max(n, p)^2 eps ||C||_F`` (on C) and ``10 max(n, p)^2 eps ||A||_F`` (on A),
         n, p, A and C of each decoupled component.
     balance : bool
         Balance each component by a diagonal similarity first (default False): for

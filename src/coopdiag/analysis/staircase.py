@@ -26,21 +26,24 @@ Tolerances
 Each step is a rank decision on a block of C (step 1) or of A (steps >= 2), so each is
 measured against the scale of its own matrix:
 
-* step 1: ``tol_C = max(n, p)^2 * eps * ||C||_F``;
-* steps >= 2: ``tol_A = max(n, p)^2 * eps * ||A||_F``
+* step 1: ``tol_C = 10 max(n, p)^2 * eps * ||C||_F``;
+* steps >= 2: ``tol_A = 10 max(n, p)^2 * eps * ||A||_F``
 
-(SLICOT's default ``N^2 eps``, TB01UD/TB01PD). The orthogonal transforms perturb the
-blocks by a few ``eps`` times these norms per step, and the perturbation of a step's
-basis is carried into the next step amplified by about ``||A|| / sigma_min`` of the
-previous step's kept block: an unobservable direction shows up a little above
+(ten times SLICOT's default ``N^2 eps`` of TB01UD / TB01PD). The orthogonal transforms
+perturb the blocks by a few ``eps`` times these norms per step, and the perturbation of a
+step's basis is carried into the next step amplified by about ``||A|| / sigma_min`` of
+the previous step's kept block: an unobservable direction shows up somewhat above
 ``eps ||A||`` while an observable one is at the scale of the entries that couple it to
-the outputs. With the tighter ``n eps`` dropped singular values exceeded the tolerance on
-random systems of 30 states in random orthogonal coordinates (8 of 10 wrong ranks in a
-sweep, see ``docs/paper-notes.md``); with ``N^2 eps`` none did up to 400 states.
-Both tolerances are invariant under orthogonal changes of state basis, a change of output
-units (C -> s C) and of time units (A -> s A). Long chains (many steps with few outputs)
-and weak pivots amplify rounding geometrically; ``margin`` shows when that happens. A caller's
-``tol`` is an absolute tolerance applied to the singular values of every step. All
+the outputs. Measured on random known systems (``docs/paper-notes.md``, "Observability by an
+orthogonal staircase"): with ``n eps`` the dropped singular values exceeded the tolerance
+in 8 of 10 systems of 30 states in random orthogonal coordinates; with ``N^2 eps`` none
+did up to 400 states, but after a change of units (x = diag(10^-2..10^2) Q z) 6 of 132
+decisions (66 systems of 10 to 200 states, with and without balancing) came out too
+high; with ``10 N^2 eps`` none did, and no rank came out too low. Both tolerances are
+invariant under orthogonal changes of state basis, a change of output units (C -> s C)
+and of time units (A -> s A). Long chains (many steps with few outputs) and weak pivots
+amplify rounding geometrically; ``margin`` shows when that happens. A caller's ``tol``
+is an absolute tolerance applied to the singular values of every step. All
 singular values and tolerances are returned: ``gap`` (smallest ``sigma_r / sigma_(r+1)``
 of a step) and ``margin`` (smallest factor between a singular value and its step's
 tolerance) say how close the call was.
@@ -75,6 +78,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _EPS = float(np.finfo(np.float64).eps)
+_TOL_FACTOR = 10.0  # over SLICOT's N^2 eps: see the module docstring
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,12 +166,12 @@ def staircase_tolerances(A: FloatArray, C: FloatArray) -> tuple[float, float]:
     Returns
     -------
     tol_C : float
-        ``max(n, p)^2 * eps * ||C||_F`` (step 1).
+        ``10 max(n, p)^2 * eps * ||C||_F`` (step 1).
     tol_A : float
-        ``max(n, p)^2 * eps * ||A||_F`` (steps >= 2).
+        ``10 max(n, p)^2 * eps * ||A||_F`` (steps >= 2).
     """
     n, p = A.shape[0], C.shape[0]
-    k = float(max(n, p)) ** 2 * _EPS
+    k = _TOL_FACTOR * float(max(n, p)) ** 2 * _EPS
     return k * float(np.linalg.norm(C)), k * float(np.linalg.norm(A))
 
 
