@@ -5,12 +5,15 @@ Run: ``.venv/bin/python benchmarks/bench_observability.py`` (``--quick`` for a s
 Two tables, each row timed in this run for both methods:
 
 * **Teams**: ``LargeScaleSystem.from_team`` of k Omni3 robots at phi_dot = 0 with the
-  paper's outputs (truth 4 per robot) and all six states (truth 6 per robot), k = 1, 10,
-  100, 1000 (``--quick``: up to 100). ``new``: ``global_observability()`` (staircase per
-  decoupled component), its wall time and tracemalloc peak. ``old``: the previous method,
-  the SVD rank of ``O = [C; C A; ...; C A^(n-1)]`` with the tolerance
+  paper's outputs (truth 4 per robot) and all six states (truth 6 per robot), and with
+  the paper's outputs at phi_dot spread over [-2, 2] rad/s (``paper*``: every member
+  different, so no staircase is shared), k = 1, 10, 100, 1000 (``--quick``: up to
+  100). ``new``: ``global_observability()`` (staircase per decoupled component), its
+  wall time and tracemalloc peak. ``old``: the previous method, the SVD rank of
+  ``O = [C; C A; ...; C A^(n-1)]`` with the tolerance
   ``max(n p, n) eps ||C|| sum (k+1) ||A||^k``, run only while O fits in 100 MB (100
-  robots: O is 864 MB and its SVD took 77 s, paper outputs, rank 0 of 600).
+  robots, paper outputs: O is 864 MB; on a loaded 2-core machine its SVD took 77 s and
+  gave rank 0, truth 400).
 * **Random systems**: a known system ``[[A11, 0], [A21, A22]]``, ``[C1, 0]`` with
   observable dimension r (pivots in [0.5, 1.5], chains of <= 6 steps), rotated by a random
   orthogonal Q and then put in other units, ``x = diag(10^-2 .. 10^2) Q z``; n = 10 ... 400
@@ -66,20 +69,26 @@ def timed(f: Callable[[], object]) -> tuple[object, float, float]:
 
 def teams(sizes: tuple[int, ...]) -> None:
     """Table 1: Omni3 teams."""
-    print("\nteams of Omni3 robots (phi_dot = 0): rank vs truth; peak MB: tracemalloc peak "
-          "of global_observability() (the dense A, B, C of the team not included)")
+    print("\nteams of Omni3 robots, phi_dot = 0 (paper*: phi_dot spread over [-2, 2], no two "
+          "members alike): rank vs truth;\npeak MB: tracemalloc peak of global_observability() "
+          "(its validated copies of A and C included, the team's own matrices not)")
     print(f"{'robots':>7} {'outputs':>7} {'states':>7} {'truth':>6} {'new':>6} {'comps':>6} "
           f"{'new [s]':>8} {'peak MB':>8} {'old':>9} {'old [s]':>8}")
     for k in sizes:
-        for outputs, per in (("paper", 4), ("full", 6)):
-            lss = cd.LargeScaleSystem.from_team([cd.Omni3()] * k, outputs=outputs)
+        varied = list(np.linspace(-2.0, 2.0, k))
+        for label, outputs, per, w in (
+            ("paper", "paper", 4, 0.0),
+            ("full", "full", 6, 0.0),
+            ("paper*", "paper", 4, varied),
+        ):
+            lss = cd.LargeScaleSystem.from_team([cd.Omni3()] * k, outputs=outputs, phidot=w)
             rep, dt, peak = timed(lss.global_observability)
             assert isinstance(rep, cd.ObservabilityReport)
             t0 = time.perf_counter()
             old = old_rank(lss.A, lss.C)
             dto = time.perf_counter() - t0
             dto_s = f"{dto:8.3f}" if old not in ("skipped", "overflow") else f"{'-':>8}"
-            print(f"{k:>7} {outputs:>7} {6 * k:>7} {per * k:>6} {rep.rank:>6} "
+            print(f"{k:>7} {label:>7} {6 * k:>7} {per * k:>6} {rep.rank:>6} "
                   f"{rep.n_components:>6} {dt:8.3f} {peak:8.1f} {old:>9} {dto_s}")
 
 

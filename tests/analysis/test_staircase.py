@@ -105,8 +105,11 @@ def test_rank_agrees_with_slycot_and_is_orthogonally_invariant(
 def test_coupling_components_by_hand(
     A: list[list[float]], C: list[list[float]], groups: list[list[int]]
 ) -> None:
-    got = coupling_components(np.asarray(A, float), np.asarray(C, float))
-    assert [g.tolist() for g in got] == groups
+    Am, Cm = np.asarray(A, float), np.asarray(C, float)
+    got = coupling_components(Am, Cm)
+    assert [S.tolist() for S, _ in got] == groups
+    for S, R in got:  # the rows are exactly the non-zero output rows touching S
+        assert R.tolist() == np.flatnonzero(np.any(Cm[:, S] != 0, axis=1)).tolist()
 
 
 def test_components_decide_at_their_own_scale() -> None:

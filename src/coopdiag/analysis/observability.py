@@ -258,8 +258,7 @@ def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) ->
     """
     out: list[_Piece] = []
     seen: dict[tuple[tuple[int, ...], bytes, bytes], Staircase] = {}
-    for S in coupling_components(Am, Cm):
-        rows = np.flatnonzero(np.any(Cm[:, S] != 0.0, axis=1))
+    for S, rows in coupling_components(Am, Cm):
         A_s = Am[np.ix_(S, S)]
         C_s = Cm[np.ix_(rows, S)]
         key = ((*A_s.shape, *C_s.shape), A_s.tobytes(), C_s.tobytes())

@@ -310,14 +310,14 @@ def _result(
     )
 
 
-def coupling_components(A: FloatArray, C: FloatArray) -> list[IntArray]:
+def coupling_components(A: FloatArray, C: FloatArray) -> list[tuple[IntArray, IntArray]]:
     """Split the states into groups that are decoupled in A and in the outputs.
 
     States i and j are linked when ``A[i, j] != 0``, ``A[j, i] != 0`` or some output row
     of C has non-zero entries in both columns. Over the connected components of that graph
     A is block diagonal (after a permutation) and every output row sees one component
     only, so the observable subspace is the direct sum of the components' ones: the rank
-    of ``(A, C)`` is the sum of the ranks of the ``(A[S, S], C[rows of S, S])``.
+    of ``(A, C)`` is the sum of the ranks of the ``(A[S, S], C[R, S])``.
 
     Parameters
     ----------
@@ -326,9 +326,10 @@ def coupling_components(A: FloatArray, C: FloatArray) -> list[IntArray]:
 
     Returns
     -------
-    list of ndarray of int
-        State indices of each component (ascending), components ordered by their smallest
-        index.
+    list of (states, rows)
+        For each component its state indices S and the output rows R that see it (both
+        ascending; R may be empty), components ordered by their smallest state. Output
+        rows that are entirely zero belong to no component.
     """
     n, p = A.shape[0], C.shape[0]
     if n == 0:
@@ -342,9 +343,12 @@ def coupling_components(A: FloatArray, C: FloatArray) -> list[IntArray]:
         (np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n + p, n + p)
     )
     _, labels = scipy.sparse.csgraph.connected_components(g, directed=False)
-    lab = labels[:n]
-    order = np.argsort(lab, kind="stable")
-    cuts = np.flatnonzero(np.diff(lab[order])) + 1
-    groups = [np.asarray(gr, dtype=np.int64) for gr in np.split(order, cuts)]
-    groups.sort(key=lambda gr: int(gr[0]))
-    return groups
+    order = np.argsort(labels, kind="stable")  # within a label: states first, ascending
+    cuts = np.flatnonzero(np.diff(labels[order])) + 1
+    out: list[tuple[IntArray, IntArray]] = []
+    for grp in np.split(order, cuts):
+        states = grp[grp < n].astype(np.int64)
+        if states.size:
+            out.append((states, (grp[grp >= n] - n).astype(np.int64)))
+    out.sort(key=lambda sr: int(sr[0][0]))
+    return out
