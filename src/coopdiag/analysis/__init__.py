@@ -13,6 +13,7 @@ from coopdiag.analysis.observability import (
     pbh_unobservable_modes,
     robot_observability,
 )
+from coopdiag.analysis.staircase import Staircase, coupling_components, observability_staircase
 
 __all__ = [
     "KalmanDecomposition",
@@ -20,12 +21,15 @@ __all__ = [
     "LocalizabilityReport",
     "ObservabilityReport",
     "PaperRuleReport",
+    "Staircase",
+    "coupling_components",
     "default_observability_tol",
     "kalman_decomposition",
     "localizability",
     "lpv_observability",
     "observability",
     "observability_matrix",
+    "observability_staircase",
     "pbh_unobservable_modes",
     "robot_observability",
 ]
