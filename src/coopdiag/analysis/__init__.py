@@ -1,17 +1,15 @@
 """coopdiag.analysis: observability (and localizability) of robots and teams."""
 
 from coopdiag.analysis.localizability import LocalizabilityReport, PaperRuleReport, localizability
+from coopdiag.analysis.lpv import LPVObservabilityReport, lpv_observability, robot_observability
 from coopdiag.analysis.observability import (
     KalmanDecomposition,
-    LPVObservabilityReport,
     ObservabilityReport,
     default_observability_tol,
     kalman_decomposition,
-    lpv_observability,
     observability,
     observability_matrix,
     pbh_unobservable_modes,
-    robot_observability,
 )
 from coopdiag.analysis.staircase import Staircase, coupling_components, observability_staircase
 
