@@ -552,7 +552,9 @@ def kalman_decomposition(
     observable columns first): its first r columns span the observable subspace (row
     space of O), the last ``n - r`` the unobservable one ``ker O``. ``ker O`` is
     A-invariant and inside ``ker C``, hence ``A[:r, r:] = 0`` and ``C[:, r:] = 0``, and
-    ``eig(A22)`` are the report's unobservable modes.
+    ``eig(A22)`` are the report's unobservable modes. The staircase runs without
+    balancing (so that T stays orthogonal): it agrees with ``observability(A, C, tol)``,
+    not necessarily with ``observability(..., balance=True)`` on badly scaled models.
 
     Parameters
     ----------
