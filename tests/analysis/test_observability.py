@@ -459,3 +459,14 @@ def test_slycot_tb01pd_agrees_on_known_systems() -> None:
                            equil="N", tol=0.0)[3]
         assert nr == r
         assert cd.observability(A, C).rank == nr
+
+
+def test_reports_pickle_with_their_lazy_subspace() -> None:
+    # reports travel between processes (campaigns): the lazily built basis must survive
+    import pickle
+
+    robot = cd.Omni3()
+    rep = cd.observability(robot.A(0.3), robot.C_paper)
+    back = pickle.loads(pickle.dumps(rep))
+    assert (back.rank, back.block_sizes, back.n_components) == (4, (3, 1), rep.n_components)
+    np.testing.assert_array_equal(back.unobservable_subspace, rep.unobservable_subspace)

@@ -42,7 +42,7 @@ from LAPACK's ``gebal`` first, which undoes badly chosen state units.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -120,6 +120,14 @@ def observability_matrix(A: ArrayLike | Any, C: ArrayLike | None = None) -> Floa
     return np.vstack(blocks)
 
 
+@dataclass(frozen=True)
+class _Piece:
+    """Staircase of one decoupled component: its states and output rows."""
+
+    states: NDArray[np.int64]
+    stair: Staircase
+
+
 @dataclass(frozen=True, eq=False)
 class ObservabilityReport:
     """Result of :func:`observability`.
@@ -168,7 +176,7 @@ class ObservabilityReport:
     block_sizes: tuple[int, ...]
     n_components: int
     method: str
-    _basis: Callable[[], FloatArray] = field(repr=False, compare=False)
+    _pieces: tuple[_Piece, ...] = field(repr=False, compare=False)
 
     @property
     def n_unobservable(self) -> int:
@@ -181,7 +189,7 @@ class ObservabilityReport:
 
         Assembled on first access (n x (n - rank) floats).
         """
-        return self._basis()
+        return _unobservable_basis(self._pieces, self.n, self.rank)
 
     def __str__(self) -> str:
         modes = ", ".join(f"{complex(m):.4g}" for m in self.unobservable_modes) or "none"
@@ -236,14 +244,6 @@ def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
     return max(staircase_tolerances(Am, Cm))
 
 
-@dataclass(frozen=True)
-class _Piece:
-    """Staircase of one decoupled component: its states and output rows."""
-
-    states: NDArray[np.int64]
-    stair: Staircase
-
-
 def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) -> list[_Piece]:
     """Staircase per connected component of the coupling graph.
 
@@ -278,7 +278,7 @@ def _transform(pieces: list[_Piece], n: int) -> tuple[FloatArray, int]:
     return T, r
 
 
-def _unobservable_basis(pieces: list[_Piece], n: int, r: int) -> FloatArray:
+def _unobservable_basis(pieces: Sequence[_Piece], n: int, r: int) -> FloatArray:
     N = np.zeros((n, n - r))
     u = 0
     for pc in pieces:
@@ -318,7 +318,7 @@ def _report(pieces: list[_Piece], n: int, tol: float | None, balance: bool) -> O
         block_sizes=blocks,
         n_components=len(pieces),
         method="staircase, balanced" if balance else "staircase",
-        _basis=lambda: _unobservable_basis(pieces, n, r),
+        _pieces=tuple(pieces),
     )
 
 
