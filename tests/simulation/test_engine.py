@@ -332,7 +332,17 @@ def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine):
     assert res.time[-1] == pytest.approx(1.0)
     assert np.isfinite(res.state).all()
     assert np.isfinite(res.residual).all()
-    assert any("the run stopped" in n for n in res.notes)
+    assert any(n.startswith("diverged at t = 1.01 s (robot 0)") for n in res.notes), res.notes
+
+
+def test_a_residual_overflow_is_a_divergence_not_a_bad_input(paper):
+    # 1e300 N m: the states stay finite one more step, the residual norm overflows first.
+    scn = paper.with_overrides({"faults": [{"robot": 0, "magnitude": 1e300, "start": 1.0}],
+                                "simulation.duration": 2.0, "diagnosis.threshold": 1.0})
+    with np.errstate(all="ignore"):
+        res = simulate(scn)
+    assert np.isfinite(res.residual).all() and res.time[-1] < 1.0 + 1e-9
+    assert any(n.startswith("diverged at t = 1") and "(robot 0)" in n for n in res.notes)
 
 
 def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):

@@ -81,6 +81,7 @@ from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
 from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
+from coopdiag.simulation.limits import scenario_warnings
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario
@@ -944,14 +945,25 @@ def _run(
             bar.stop()
     del blk
 
-    notes: list[str] = []
+    notes: list[str] = list(scenario_warnings(scn))
     n_valid = T
     if stop >= 0:
         k_last = stop - 1
         n_valid = k_last // S.store_every + 1
+    # a plant, observer or residual value that overflowed ends the series where it did
+    n_stored = min(n_valid, (stop if stop >= 0 else N) // S.store_every + 1)
+    bad = ~np.isfinite(out["res"][:n_stored])
+    for key in ("x", "xh"):
+        bad |= ~np.isfinite(out[key][:n_stored]).all(axis=2)
+    if bad.any() or stop >= 0:
+        j, i = np.argwhere(bad)[0] if bad.any() else (n_valid, -1)
+        n_valid = min(n_valid, int(j))
+        t_bad = stop * dt if i < 0 else float(j * S.store_every * dt)
+        if i < 0:  # the step that overflowed was not stored: the fastest-growing robot
+            i = int(np.argmax(np.nanmax(np.abs(out["x"][max(n_valid - 1, 0)]), axis=1)))
         notes.append(
-            f"the run stopped at t = {stop * dt:.4g} s: a state became non-finite (the plant "
-            f"or an observer diverged); the series end at t = {k_last * dt:.4g} s"
+            f"diverged at t = {t_bad:.4g} s (robot {int(i)}): the plant or an observer became "
+            f"non-finite; the series end at t = {max(n_valid - 1, 0) * S.store_every * dt:.4g} s"
         )
     time_arr = np.arange(n_valid, dtype=np.float64) * float(S.store_every * dt)
     sl = slice(0, n_valid)

@@ -22,6 +22,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     ValidationError,
@@ -56,17 +57,30 @@ MODEL_INPUTS: dict[str, int] = {"omni3": 3, "unicycle": 2}
 MODEL_DISTURBANCES: dict[str, int] = {"omni3": 2, "unicycle": 2}
 
 Point = tuple[float, float]
+
+
+def _list_to_tuple(v: Any) -> Any:
+    # TOML has arrays, not tuples: strict mode takes a list for a fixed-length pair.
+    return tuple(v) if isinstance(v, list) else v
+
+
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Prob = Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)]
+XY = Annotated[tuple[Finite, Finite], BeforeValidator(_list_to_tuple)]
+#: Largest seed: seeds are 64-bit unsigned integers.
+MAX_SEED = 2**64 - 1
+#: Largest scenario file read by :meth:`Scenario.from_toml` (bytes).
+MAX_SCENARIO_BYTES = 8 * 2**20
 
 # Rates must be whole multiples of dt: |period/dt - round(period/dt)| <= this.
 _RATE_TOL = 1e-6
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # strict: "0.01" is not a float and "yes" not a bool (an int is still a float)
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
 
 class SimulationConfig(_Strict):
@@ -87,7 +101,7 @@ class SimulationConfig(_Strict):
 
     dt: Pos = 0.01
     duration: Pos = 100.0
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
     store_every: Annotated[int, Field(ge=1)] = 1
 
 
@@ -109,7 +123,7 @@ class CircleReference(_Strict):
     """
 
     kind: Literal["circle"] = "circle"
-    center: tuple[Finite, Finite] = (5.0, 3.5)
+    center: XY = (5.0, 3.5)
     radius: Pos = 4.0
     period: Pos = 50.0
     phase: Finite = 0.0
@@ -133,7 +147,7 @@ class WaypointReference(_Strict):
     """
 
     kind: Literal["waypoints"] = "waypoints"
-    points: Annotated[list[tuple[Finite, Finite]], Field(min_length=2)]
+    points: Annotated[list[XY], Field(min_length=2)]
     speed: Pos = 0.5
     loop: bool = True
     heading: Finite = 0.0
@@ -184,7 +198,7 @@ class RobotConfig(_Strict):
 class BeaconConfig(_Strict):
     """``[[beacons]]``: a fixed anchor of known position (m)."""
 
-    position: tuple[Finite, Finite]
+    position: XY
 
 
 class SensorConfig(_Strict):
@@ -276,7 +290,7 @@ class CommunicationConfig(_Strict):
     range: Pos = 20.0
     latency: NonNeg = 0.0
     loss: Prob = 0.0
-    obstacles: list[Annotated[list[tuple[Finite, Finite]], Field(min_length=3)]] = []
+    obstacles: list[Annotated[list[XY], Field(min_length=3)]] = []
 
 
 class Sinusoid(_Strict):
@@ -624,13 +638,26 @@ class Scenario(_Strict):
         """
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
+            size = p.stat().st_size
+            if size > MAX_SCENARIO_BYTES:
+                raise ScenarioError(f"{p}: {size:,} bytes; a scenario file is at most "
+                                    f"{MAX_SCENARIO_BYTES:,} bytes")
+            raw = p.read_bytes()
         except OSError as exc:
             raise ScenarioError(f"{p}: cannot read the scenario file ({exc.strerror})") from None
+        if b"\x00" in raw:
+            raise ScenarioError(f"{p}: a binary file (NUL bytes), expected TOML text")
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}); save the file as "
+                                "UTF-8") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError(f"{p}: not valid TOML: nested too deeply") from None
         return cls.from_dict(data, source=str(p))
 
     @classmethod

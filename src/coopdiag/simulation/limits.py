@@ -1,0 +1,174 @@
+"""What a scenario will cost before it runs, and settings that make a run meaningless.
+
+:func:`estimate_run` is a pure function of the scenario: it counts what the engine
+(:mod:`coopdiag.simulation.engine`) allocates and does, and turns the counts into bytes and
+seconds with per-item costs measured on this project's reference machine (see
+docs/paper-notes.md, "Resource estimates"). It is an order-of-magnitude guard, not a
+benchmark: its job is to refuse a ``duration = 1e6`` or a 10 000-robot team *before* the
+engine allocates tens of gigabytes or runs for a day, with the estimate and the limit.
+
+:func:`scenario_warnings` lists settings that are valid but make (part of) a run
+meaningless, e.g. a fault that starts after the run ends; the engine returns them in
+``SimulationResult.notes`` and the command line prints them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from coopdiag.simulation.scenario import Scenario
+
+__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "scenario_warnings"]
+
+#: Bytes per stored robot-sample: 3 (T, R, 6) state-like series, the output (6), three
+#: (T, R, 3) input/fault series and the residual, float64, x3 for the copies made by the
+#: metrics and the netCDF writer.
+_BYTES_PER_STORED = 8 * (3 * 6 + 6 + 3 * 3 + 1) * 3
+#: Bytes per generated input value (references, faults at half steps, disturbances,
+#: sensor noise: about 30 values per robot-step) in the engine's input blocks.
+_BYTES_PER_BLOCK_STEP = 8 * 30
+#: The engine generates inputs in blocks of about this many values per array.
+_BLOCK_VALUES = 1 << 20
+#: Ranges stored beyond this many values are limited to robot 0's pairs (engine).
+_RANGES_STORE_MAX = 2_000_000
+#: Bytes per obstacle vertex: the parsed TOML, the validated model and the shapely
+#: geometry each hold a copy.
+_BYTES_PER_VERTEX = 400
+#: Bytes per phi grid point of the FAFE LMI (cvxpy canonicalization).
+_BYTES_PER_PHI = 2**19
+#: Interpreter, numpy, numba, cvxpy and the compiled kernels.
+_BASE_BYTES = 400 * 2**20
+#: Seconds per robot-step of the engine, localization at 10 Hz included (paper team,
+#: numba engine: 0.60 s for 60 s x 3 robots at dt = 0.01, i.e. 33 us).
+_S_PER_ROBOT_STEP = 35e-6
+#: Seconds per phi grid point of the observer design (24 points: 1.5 s, 96: 4.3 s).
+_S_PER_PHI = 0.04
+_S_DESIGN_BASE = 0.6
+#: Seconds per obstacle vertex and ranging instant (line-of-sight test with an STRtree
+#: built at each instant: 4.4-5.0 us per vertex measured for 100..10 000 triangles).
+_S_PER_VERTEX_INSTANT = 5e-6
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """Estimated peak memory and time of one run of a scenario.
+
+    Attributes
+    ----------
+    memory_bytes : int
+        Peak resident memory of a process running it (bytes).
+    seconds : float
+        Wall time of the run, the observer design included (s).
+    steps, stored_samples, robots, ranging_instants, obstacle_vertices, n_phi : int
+        The counts the estimate is made of.
+    """
+
+    memory_bytes: int
+    seconds: float
+    steps: int
+    stored_samples: int
+    robots: int
+    ranging_instants: int
+    obstacle_vertices: int
+    n_phi: int
+
+    def describe(self) -> str:
+        """One line: the estimate and what it is made of."""
+        return (f"about {format_bytes(self.memory_bytes)} and {format_seconds(self.seconds)} "
+                f"per run ({self.steps:,} steps x {self.robots:,} robots, "
+                f"{self.stored_samples:,} stored samples, n_phi = {self.n_phi:,}, "
+                f"{self.obstacle_vertices:,} obstacle vertices)")
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short text (``"1.5 GB"``; powers of 1000)."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if abs(n) >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def format_seconds(s: float) -> str:
+    """``s`` seconds as a short text (``"2.5 h"``)."""
+    if s >= 86400:
+        return f"{s / 86400:.3g} days"
+    if s >= 3600:
+        return f"{s / 3600:.3g} h"
+    if s >= 60:
+        return f"{s / 60:.3g} min"
+    return f"{s:.2g} s"
+
+
+def estimate_run(scenario: Scenario) -> RunEstimate:
+    """Estimate the peak memory and the wall time of one run, without running it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+
+    Returns
+    -------
+    RunEstimate
+        Memory grows with stored samples x robots, the input blocks, the fixes and ranges,
+        the obstacle vertices and ``n_phi``; time with steps x robots, ``n_phi`` and the
+        obstacle vertices x ranging instants.
+    """
+    sim = scenario.simulation
+    R = scenario.n_robots
+    N = max(1, round(sim.duration / sim.dt))
+    T = N // sim.store_every + 1
+    every = max(1, round(1.0 / (scenario.ranging.rate * sim.dt)))
+    K = N // every + 1
+    a = len(scenario.beacons)
+    pairs = R * (R - 1) // 2 + a * R
+    V = sum(len(o) for o in scenario.communication.obstacles)
+    n_phi = scenario.observer.n_phi
+    block_steps = min(N + 1, max(every, _BLOCK_VALUES // max(6 * R, 1)))
+    memory = (
+        _BASE_BYTES
+        + T * R * _BYTES_PER_STORED
+        + block_steps * R * _BYTES_PER_BLOCK_STEP
+        + K * R * 2 * 3 * 8
+        + min(K * pairs, _RANGES_STORE_MAX) * 8
+        + V * _BYTES_PER_VERTEX
+        + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
+    )
+    seconds = (
+        N * R * _S_PER_ROBOT_STEP
+        + (_S_DESIGN_BASE + n_phi * _S_PER_PHI) * len({r.model for r in scenario.robots})
+        + V * K * _S_PER_VERTEX_INSTANT
+    )
+    return RunEstimate(int(memory), float(seconds), N, T, R, K, V, n_phi)
+
+
+def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
+    """Settings that are valid but make a run (or part of it) meaningless.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    tuple of str
+        One sentence each, naming the setting and what happens: ``store_every`` above the
+        number of steps (only t = 0 is stored), a fault that starts at or after the end of
+        the run (never injected), a latency at least the run's duration (no fix ever
+        arrives).
+    """
+    sim = scenario.simulation
+    N = round(sim.duration / sim.dt)
+    out: list[str] = []
+    if sim.store_every > N:
+        out.append(f"simulation.store_every = {sim.store_every} exceeds the {N} steps of the "
+                   "run: only t = 0 is stored, the series and the metrics say nothing")
+    for k, f in enumerate(scenario.faults):
+        if f.start >= sim.duration:
+            out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
+                       f"({sim.duration:g} s): the fault is never injected")
+    lat = scenario.communication.latency
+    if lat >= sim.duration:
+        out.append(f"communication.latency = {lat:g} s is not shorter than the run "
+                   f"({sim.duration:g} s): no position fix ever reaches the observers")
+    return tuple(out)
