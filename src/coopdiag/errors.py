@@ -10,11 +10,14 @@ __all__ = [
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
+    "FolderLockedError",
     "InfeasibleLMIError",
+    "IntegrityError",
     "MissingMeasurementError",
     "NotLocalizableError",
     "NotObservableError",
     "ScenarioError",
+    "SchedulerError",
     "SolverError",
     "StepSizeError",
     "UIOConditionError",
@@ -63,3 +66,15 @@ class MissingMeasurementError(CoopdiagError, ValueError):
 
 class ScenarioError(CoopdiagError, ValueError):
     """A scenario file or object is invalid; the message lists every problem."""
+
+
+class FolderLockedError(CoopdiagError):
+    """An output or campaign folder is in use by another coopdiag process (it holds the lock)."""
+
+
+class IntegrityError(CoopdiagError, ValueError):
+    """A stored file does not match its manifest, or is damaged (truncated, empty, not JSON)."""
+
+
+class SchedulerError(CoopdiagError, ValueError):
+    """A Dask scheduler address is malformed, unreachable, not Dask, or not secured."""

@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+import socket
 from pathlib import Path
 
 import pytest
 
+from coopdiag.errors import IntegrityError
 from coopdiag.io.atomic import (
     OutputTransaction,
     atomic_path,
     atomic_write_bytes,
     atomic_write_text,
+    publish,
 )
+from coopdiag.io.manifest import MANIFEST, verify_manifest
 
 
 def _umask() -> int:
@@ -85,18 +90,71 @@ def test_transaction_failure_keeps_existing_target_untouched(tmp_path: Path) -> 
     target = tmp_path / "out"
     target.mkdir()
     (target / "metrics.json").write_text("old")
-    (target / "mine.txt").write_text("user file")
-    with pytest.raises(RuntimeError), OutputTransaction(target) as tx:
+    (target / "old_figure.png").write_text("png of an older set")
+    legacy = ("*.png", "metrics.json", "report.html")
+    with pytest.raises(RuntimeError), OutputTransaction(target, replaceable=legacy) as tx:
         atomic_write_text(tx.path("metrics.json"), "new")
         raise RuntimeError("fail")
     assert (target / "metrics.json").read_text() == "old"
-    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/mine.txt"]
-    with OutputTransaction(target) as tx:
+    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/old_figure.png"]
+    # published as a whole: the older set's files the new one does not make are gone
+    with OutputTransaction(target, replaceable=legacy) as tx:
         atomic_write_text(tx.path("metrics.json"), "new")
         atomic_write_text(tx.path("report.html"), "<html>")
     assert (target / "metrics.json").read_text() == "new"
-    assert (target / "mine.txt").read_text() == "user file"
-    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/mine.txt", "out/report.html"]
+    assert _listing(tmp_path) == ["out", "out/metrics.json", "out/report.html"]
+
+
+def test_files_coopdiag_did_not_write_are_never_replaced(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "thesis.tex").write_text("user file")
+    with pytest.raises(IntegrityError, match=r"1 file\(s\) coopdiag did not write \(thesis.tex"):
+        OutputTransaction(target, replaceable=("*.png",)).open()
+    assert _listing(tmp_path) == ["out", "out/thesis.tex"]
+
+
+def test_publish_writes_a_manifest_and_replaces_the_listed_set(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+
+    def first(path):
+        atomic_write_text(path("a.json"), "{}")
+        atomic_write_bytes(path("fig/b.png"), b"\x89PNG")
+
+    files = publish(target, first, command=["coopdiag", "run", "x.toml"], version="9.9")
+    assert files == ("a.json", "fig/b.png", MANIFEST)
+    m = verify_manifest(target)
+    assert m["command"] == ["coopdiag", "run", "x.toml"] and m["version"] == "9.9"
+    assert m["files"]["fig/b.png"] == {"size": 4, "sha256": hashlib.sha256(b"\x89PNG").hexdigest()}
+    publish(target, lambda path: atomic_write_text(path("c.json"), "[]"), command=["again"],
+            version="9.9")  # no pattern needed: the manifest says what the old set was
+    assert _listing(tmp_path) == ["out", "out/c.json", f"out/{MANIFEST}"]
+    (target / "c.json").write_text("[1]")
+    with pytest.raises(IntegrityError, match=r"c.json: does not match its manifest.*`again`"):
+        verify_manifest(target)
+
+
+def _dead_pid() -> int:
+    return 2**31 - 2  # above any pid_max: os.kill says no such process
+
+
+def test_stale_staging_is_removed_and_a_set_lost_mid_swap_restored(tmp_path: Path) -> None:
+    host = socket.gethostname()
+    stale = tmp_path / f".out.coopdiag-stage-{_dead_pid()}@{host}-0123456789ab"
+    stale.mkdir()
+    (stale / "metrics.json").write_text("half")
+    live = tmp_path / f".out.coopdiag-stage-{os.getpid()}@{host}-0123456789ac"
+    live.mkdir()
+    aside = tmp_path / f".out.coopdiag-old-{_dead_pid()}@{host}-0123456789ad"
+    aside.mkdir()
+    (aside / "report.html").write_text("the previous set")
+    with OutputTransaction(tmp_path / "out", replaceable=("*",)) as tx:
+        atomic_write_text(tx.path("report.html"), "new")
+        # the crash between "target aside" and "staging in": the old set came back first
+        assert (tmp_path / "out" / "report.html").read_text() == "the previous set"
+    assert not stale.exists() and live.is_dir()  # a live writer's staging stays
+    assert (tmp_path / "out" / "report.html").read_text() == "new"
+    assert _listing(tmp_path) == [live.name, "out", "out/report.html"]
 
 
 def test_transaction_refuses_file_target_and_escaping_names(tmp_path: Path) -> None:

@@ -2,19 +2,31 @@
 
 A run of ``coopdiag demo`` or ``coopdiag run`` writes a *set* of files (``results.nc``,
 ``metrics.json``, figures, ``report.html``). A crash half-way must not leave a half-written
-set behind, so:
+or a mixed set behind, so:
 
 * :func:`atomic_write_bytes` / :func:`atomic_write_text` / :func:`atomic_path` write one
   file under a temporary name in the destination's own directory and ``os.replace`` it over
   the destination (atomic on POSIX when both are on one file system, which they are).
-* :class:`OutputTransaction` stages a whole output set in a hidden directory created beside
-  the target directory. On success (:meth:`~OutputTransaction.commit`) a target that did not
-  exist is created by renaming the staging directory (one atomic step); into an existing
-  target the staged files are moved one by one with ``os.replace`` (each file atomic; files
-  already in the target that the run does not produce are left alone). On failure
+* :class:`OutputTransaction` stages a whole output set in a new hidden directory created
+  beside the target directory (its name carries the writer's pid and host). On success
+  (:meth:`~OutputTransaction.commit`) it writes the set's ``manifest.json``
+  (:mod:`coopdiag.io.manifest`: files, sizes, SHA-256, the command) and publishes the set
+  as a whole: a target that did not exist is created by renaming the staging directory; an
+  existing target is renamed aside, the staging directory renamed into its place, and only
+  then is the old set deleted. The old set is never mixed with the new one, and its files
+  that the new run does not make are gone with it. On failure
   (:meth:`~OutputTransaction.abort`, or an exception in the ``with`` block) the staging
   directory and any parent directories the transaction created are removed: nothing is
   written.
+* An existing target is replaced only if it is an output set: every file in it is listed
+  in its manifest, or (sets written before manifests) matches the ``replaceable`` name
+  patterns. Anything else raises :class:`~coopdiag.errors.IntegrityError` on opening,
+  before any work: coopdiag never deletes a file it did not write.
+* Staging and set-aside directories left by a crashed writer (its pid gone on this host)
+  are removed on the next opening; a target lost between the two renames is restored from
+  its set-aside copy.
+* :func:`publish` is the one entry point: stage files with a callback, publish with a
+  manifest. ``run``, ``demo`` and ``diagnose`` write through it.
 
 Temporary files and directories are created with modes ``0o666`` / ``0o777`` filtered by
 the process umask, so the committed outputs have ordinary permissions.
@@ -23,21 +35,32 @@ the process umask, so the committed outputs have ordinary permissions.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import os
+import re
 import secrets
 import shutil
-from collections.abc import Iterator
+import socket
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
+
+from coopdiag.errors import IntegrityError
 
 __all__ = [
     "OutputTransaction",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_text",
+    "publish",
 ]
 
 _TMP_TAG = ".coopdiag-tmp-"
+_STAGE_TAG = ".coopdiag-stage-"
+_OLD_TAG = ".coopdiag-old-"
+# .<target>.coopdiag-stage-<pid>@<host>-<hex>
+_OWNED = re.compile(r"^\.(?P<name>.*)\.coopdiag-(?P<kind>stage|old)-(?P<pid>\d+)@(?P<host>.*)"
+                    r"-(?P<hex>[0-9a-f]{12})$")
 
 
 def _unique_name(directory: Path, stem: str) -> Path:
@@ -190,8 +213,18 @@ class OutputTransaction:
     ...     # an exception here leaves out/demo untouched
     """
 
-    def __init__(self, target: str | os.PathLike[str]) -> None:
+    def __init__(
+        self,
+        target: str | os.PathLike[str],
+        *,
+        command: Sequence[str] | None = None,
+        version: str = "",
+        replaceable: Iterable[str] = (),
+    ) -> None:
         self.target = Path(target)
+        self.command = None if command is None else [str(c) for c in command]
+        self.version = version
+        self.replaceable = tuple(replaceable)
         self._staging: Path | None = None
         self._created_parents: list[Path] = []
         self._done = False
@@ -228,6 +261,60 @@ class OutputTransaction:
         p.parent.mkdir(parents=True, exist_ok=True)
         return p
 
+    def _owned_name(self, parent: Path, kind: str) -> Path:
+        name = self.target.absolute().name or "out"
+        return parent / (f".{name}.coopdiag-{kind}-{os.getpid()}@{socket.gethostname()}-"
+                         f"{secrets.token_hex(6)}")
+
+    def _clean_stale(self, parent: Path) -> None:
+        """Remove what crashed writers of this target left beside it (see the module)."""
+        name = self.target.absolute().name or "out"
+        me = socket.gethostname()
+        from coopdiag.io.lock import pid_alive
+
+        for p in sorted(parent.glob(f".{glob_escape(name)}.coopdiag-*")):
+            m = _OWNED.match(p.name)
+            if m is None or m["name"] != name or not p.is_dir():
+                continue
+            if m["host"] != me or pid_alive(int(m["pid"])):
+                continue
+            if m["kind"] == "old" and not self.target.exists():
+                os.replace(p, self.target)  # the crash hit between the two renames
+                continue
+            shutil.rmtree(p, ignore_errors=True)
+
+    def _foreign(self) -> list[str]:
+        """Files in the existing target that no manifest or replaceable pattern covers."""
+        from coopdiag.io.manifest import MANIFEST, read_manifest
+
+        if not self.target.is_dir():
+            return []
+        try:
+            manifest = read_manifest(self.target)
+        except IntegrityError:
+            manifest = None  # a damaged manifest of our own set: it is replaced
+        listed = set(manifest["files"]) if manifest else set()
+        out = []
+        for p in sorted(self.target.rglob("*")):
+            rel = p.relative_to(self.target).as_posix()
+            if p.is_dir() and not p.is_symlink():
+                continue
+            if rel in listed or rel == MANIFEST or any(
+                    fnmatch.fnmatchcase(rel, pat) for pat in self.replaceable):
+                continue
+            out.append(rel)
+        return out
+
+    def _check_replaceable(self) -> None:
+        foreign = self._foreign()
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise IntegrityError(
+                f"{self.target}: holds {len(foreign)} file(s) coopdiag did not write "
+                f"({shown}); replacing the output set would delete them. Choose a new or "
+                "empty output directory, or move them away"
+            )
+
     def open(self) -> Path:
         """Create the staging directory (and missing parents of the target).
 
@@ -240,6 +327,8 @@ class OutputTransaction:
         ------
         NotADirectoryError
             If the target, or one of its parents, exists and is not a directory.
+        IntegrityError
+            If the target holds files that are not part of an output set.
         """
         if self._staging is not None:
             return self._staging
@@ -256,11 +345,14 @@ class OutputTransaction:
             p = p.parent
         if not p.is_dir():
             raise NotADirectoryError(f"{p}: expected a directory, but it is a file")
+        if not missing:
+            self._clean_stale(parent)
+        self._check_replaceable()
         for d in reversed(missing):
             d.mkdir(mode=0o777)
             self._created_parents.append(d)
         for _ in range(100):
-            candidate = _unique_name(parent, target.name or "out")
+            candidate = self._owned_name(parent, "stage")
             try:
                 candidate.mkdir(mode=0o777)
             except FileExistsError:
@@ -270,7 +362,7 @@ class OutputTransaction:
         raise FileExistsError(f"could not create a staging directory in {parent}")
 
     def commit(self) -> Path:
-        """Publish the staged files into the target directory.
+        """Write the manifest (with a command) and publish the staged set as a whole.
 
         Returns
         -------
@@ -281,20 +373,31 @@ class OutputTransaction:
         ------
         RuntimeError
             If the transaction is not open or already finished.
+        IntegrityError
+            If files that are not part of an output set appeared in the target meanwhile.
         """
         if self._done or self._staging is None:
             raise RuntimeError("OutputTransaction.commit: the transaction is not open")
         staging = self._staging
+        if self.command is not None:
+            import json
+
+            from coopdiag.io.manifest import MANIFEST, build_manifest
+
+            record = build_manifest(staging, command=self.command, version=self.version)
+            atomic_write_text(staging / MANIFEST, json.dumps(record, indent=2) + "\n")
         if not self.target.exists():
             os.replace(staging, self.target)
         else:
-            for src in sorted(staging.rglob("*")):
-                if src.is_dir():
-                    continue
-                dest = self.target / src.relative_to(staging)
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(src, dest)
-            shutil.rmtree(staging, ignore_errors=True)
+            self._check_replaceable()
+            old = self._owned_name(staging.parent, "old")
+            os.replace(self.target, old)
+            try:
+                os.replace(staging, self.target)
+            except BaseException:
+                os.replace(old, self.target)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
         self._done = True
         self._staging = None
         self._created_parents.clear()
@@ -329,3 +432,54 @@ class OutputTransaction:
                 raise
         else:
             self.abort()
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with the glob metacharacters ``*?[`` escaped (for :meth:`Path.glob`)."""
+    return re.sub(r"([*?[])", r"[\1]", name)
+
+
+def publish(
+    target: str | os.PathLike[str],
+    stage: Callable[[Callable[[str], Path]], None],
+    *,
+    command: Sequence[str],
+    version: str,
+    replaceable: Iterable[str] = (),
+) -> tuple[str, ...]:
+    """Write an output set into ``target`` as a whole, with its manifest.
+
+    Parameters
+    ----------
+    target : path-like
+        The output directory (see :class:`OutputTransaction` for an existing one).
+    stage : callable
+        ``stage(path)`` writes the set: ``path(name)`` returns where to write file ``name``.
+        An exception in it leaves ``target`` as it was.
+    command : sequence of str
+        The command line, recorded in the manifest.
+    version : str
+        coopdiag version, recorded in the manifest.
+    replaceable : iterable of str
+        Name patterns of files an existing target without a manifest may hold.
+
+    Returns
+    -------
+    tuple of str
+        The files of the published set (relative names, the manifest last).
+
+    Raises
+    ------
+    IntegrityError
+        If ``target`` holds files that are not part of an output set.
+    NotADirectoryError
+        If ``target`` exists and is not a directory.
+    """
+    from coopdiag.io.manifest import MANIFEST
+
+    with OutputTransaction(target, command=command, version=version,
+                           replaceable=replaceable) as tx:
+        stage(tx.path)
+        files = [p.relative_to(tx.staging).as_posix() for p in sorted(tx.staging.rglob("*"))
+                 if p.is_file()]
+    return (*files, MANIFEST)

@@ -50,6 +50,7 @@ import xarray as xr
 
 from coopdiag.errors import DimensionError
 from coopdiag.io.atomic import atomic_path
+from coopdiag.io.manifest import verify_file
 from coopdiag.io.scenario_file import scenario_to_toml
 
 __all__ = [
@@ -243,12 +244,17 @@ def read_results(path: str | os.PathLike[str], *, group: str | None = None) -> x
     ------
     FileNotFoundError
         If ``path`` does not exist.
+    IntegrityError
+        If the output set's ``manifest.json`` beside it lists another size or SHA-256
+        (the file was changed, damaged or belongs to another set; see
+        :mod:`coopdiag.io.manifest`).
     OSError
         If the file or group cannot be read.
     """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such results file")
+    verify_file(p)
     with xr.open_dataset(p, engine=_ENGINE, group=group) as ds:
         return ds.load()
 

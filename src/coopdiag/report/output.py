@@ -1,20 +1,20 @@
 """Write a complete output set (SPEC §6) for one run or for the demo, all or nothing.
 
 An output set is ``results.nc``, ``metrics.json``, one PNG per figure and ``report.html``,
-staged in a hidden directory beside the target and published on success
-(:class:`~coopdiag.io.atomic.OutputTransaction`): a failure at any point leaves the target
-as it was.
+staged in a hidden directory beside the target and published as a whole with its
+``manifest.json`` (:func:`~coopdiag.io.atomic.publish`): a failure at any point leaves the
+target as it was, and an older set in the target is replaced, not mixed with the new one.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from coopdiag.io.atomic import OutputTransaction, atomic_write_bytes, atomic_write_text
+from coopdiag.io.atomic import atomic_write_bytes, atomic_write_text, publish
 from coopdiag.io.metrics import DEMO_RUNS, demo_metrics, validate_metrics, write_metrics
 from coopdiag.io.results import write_results
 from coopdiag.io.scenario_file import scenario_to_toml
@@ -22,7 +22,10 @@ from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target
 
-__all__ = ["OutputSet", "run_targets", "write_outputs"]
+__all__ = ["LEGACY_OUTPUT_FILES", "OutputSet", "run_targets", "write_outputs"]
+
+#: Files an output set written before manifests existed may hold (replaced without asking).
+LEGACY_OUTPUT_FILES = ("results.nc", "metrics.json", "report.html", "*.png")
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,7 @@ def write_outputs(
     version: str,
     dpi: int = 110,
     on_file: Callable[[str], None] | None = None,
+    command: Sequence[str] = ("coopdiag",),
 ) -> OutputSet:
     """Write ``results.nc``, ``metrics.json``, the figures and ``report.html`` into ``out``.
 
@@ -104,6 +108,8 @@ def write_outputs(
         Figure resolution.
     on_file : callable, optional
         Called with each file name once it is staged (for progress display).
+    command : sequence of str
+        The command line, recorded in ``manifest.json``.
 
     Returns
     -------
@@ -116,6 +122,8 @@ def write_outputs(
         If ``runs`` is empty or a run's metrics do not have the SPEC §6 layout.
     NotADirectoryError
         If ``out`` exists and is not a directory.
+    IntegrityError
+        If ``out`` holds files that are not part of an output set.
     """
     if not runs:
         raise ValueError("runs: expected at least one run, received none")
@@ -145,15 +153,15 @@ def write_outputs(
             "without its [[faults]]; the fault-tolerant run (faulty_ftc) sets "
             "control.fault_tolerant = true. All three use the same seed.",
         )
-    with OutputTransaction(out) as tx:
-        write_results(runs if demo else {root: main}, tx.path("results.nc"), root=root)
+    def stage(path: Callable[[str], Path]) -> None:
+        write_results(runs if demo else {root: main}, path("results.nc"), root=root)
         staged("results.nc")
-        write_metrics(metrics, tx.path("metrics.json"))
+        write_metrics(metrics, path("metrics.json"))
         staged("metrics.json")
         figs: list[tuple[str, str, str, bytes]] = []
         for spec in specs:
             png = render_png(spec, dpi=dpi)
-            atomic_write_bytes(tx.path(f"{spec.name}.png"), png)
+            atomic_write_bytes(path(f"{spec.name}.png"), png)
             figs.append((spec.name, spec.title, spec.caption, png))
             staged(f"{spec.name}.png")
         page = render_report(
@@ -167,6 +175,9 @@ def write_outputs(
             targets=targets,
             notes=notes,
         )
-        atomic_write_text(tx.path("report.html"), page)
+        atomic_write_text(path("report.html"), page)
         staged("report.html")
+
+    publish(out, stage, command=command, version=version, replaceable=LEGACY_OUTPUT_FILES)
+    files.append("manifest.json")
     return OutputSet(Path(out), tuple(files), metrics, targets)

@@ -10,12 +10,26 @@ row to a callback, so an interrupted campaign resumes where it stopped (see
 Run ``i`` of a campaign with seed ``s`` draws from ``SeedSequence([s, i])``, so a run's
 fault and noise do not depend on how many runs the campaign has: growing a campaign from
 100 to 1000 runs keeps the first 100.
+
+Security: Dask's channel between client, scheduler and workers carries *pickles*, i.e.
+code the other side executes. A plain ``tcp://`` scheduler on another machine therefore
+lets anyone on the network path read the runs and run code in this process and on the
+workers. :func:`check_scheduler` accepts plain ``tcp://`` only to a loopback address
+unless told ``insecure=True``; ``tls://`` uses Dask's security configuration
+(``distributed.comm.tls.*``: CA file, client certificate and key). The local cluster
+serves no HTTP pages (``dashboard_address=None``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ipaddress
+import logging
 import math
+import signal
+import threading
 import traceback
+from urllib.parse import urlsplit
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
@@ -23,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 
 from coopdiag.diagnosis.metrics import fault_free_mask
-from coopdiag.errors import DimensionError, ScenarioError
+from coopdiag.errors import DimensionError, ScenarioError, SchedulerError
 from coopdiag.simulation.engine import simulate
 from coopdiag.simulation.scenario import Scenario
 
@@ -31,6 +45,7 @@ __all__ = [
     "FaultSampling",
     "RunSpec",
     "campaign_run",
+    "check_scheduler",
     "run_campaign",
     "sample_runs",
 ]
@@ -222,6 +237,116 @@ def _safe_call(fn: Callable[[RunSpec], Mapping[str, Any]], spec: RunSpec) -> dic
     return row
 
 
+def check_scheduler(address: str, *, insecure: bool = False) -> str:
+    """Validate a Dask scheduler address before connecting (see the module's security note).
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://host:port`` or ``tls://host:port``.
+    insecure : bool
+        Allow plain ``tcp://`` to a host that is not a loopback address.
+
+    Returns
+    -------
+    str
+        The address.
+
+    Raises
+    ------
+    SchedulerError
+        If the address is malformed, has another scheme, or is plain ``tcp://`` to a
+        non-loopback host without ``insecure``.
+    """
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError:
+        parts, port = None, None
+    if parts is None or parts.scheme not in ("tcp", "tls") or not parts.hostname or not port \
+            or parts.path not in ("", "/"):
+        raise SchedulerError(
+            f"--scheduler {address!r}: expected tcp://HOST:PORT or tls://HOST:PORT (the "
+            "address a Dask scheduler prints on start)"
+        )
+    host = parts.hostname
+    try:
+        loopback = ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = host == "localhost"
+    if parts.scheme == "tcp" and not loopback and not insecure:
+        raise SchedulerError(
+            f"--scheduler {address}: plain tcp:// to another host is unencrypted and "
+            "unauthenticated, and Dask's channel carries pickles (code the other side "
+            "runs); use tls:// with Dask's TLS configuration (distributed.comm.tls), or "
+            "pass --insecure on a network you trust"
+        )
+    return address
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Any:
+    """Silence distributed's loggers (shutdown warnings after an interrupt)."""
+    loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, lv in zip(loggers, levels, strict=True):
+            lg.setLevel(lv)
+
+
+def _start_local_cluster(n_workers: int) -> Any:
+    """A LocalCluster whose worker processes ignore SIGINT (Ctrl-C stops this process,
+    which then closes them: no traceback from each worker)."""
+    from dask.distributed import LocalCluster
+
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+
+
+def _connect(scheduler: str, timeout: float) -> Any:
+    """A Client of ``scheduler``, or SchedulerError after ``timeout`` (+ 1 s) at most.
+
+    ``Client(timeout=...)`` does not bound the handshake: a port that accepts connections
+    but does not speak Dask's protocol would hang it, so it is made in a daemon thread.
+    """
+    from dask.distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def make() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=timeout)
+        except BaseException as exc:  # handed to the caller below
+            box["error"] = exc
+
+    th = threading.Thread(target=make, name="coopdiag-connect", daemon=True)
+    th.start()
+    th.join(timeout + 1.0)
+    if "client" in box:
+        return box["client"]
+    why = (f"{type(box['error']).__name__}: {box['error']}" if "error" in box
+           else "it accepted the connection but did not answer as a Dask scheduler")
+    raise SchedulerError(
+        f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({why}); "
+        "check the address, or raise --connect-timeout"
+    )
+
+
 def run_campaign(
     fn: Callable[[RunSpec], Mapping[str, Any]],
     specs: Iterable[RunSpec],
@@ -231,6 +356,8 @@ def run_campaign(
     scheduler: str | None = None,
     n_workers: int = 2,
     progress: Callable[[int, int], None] | None = None,
+    connect_timeout: float = 5.0,
+    status: Callable[[str], None] | None = None,
 ) -> int:
     """Execute the runs not yet done on Dask and hand each finished row to ``on_row``.
 
@@ -247,12 +374,18 @@ def run_campaign(
     on_row : callable
         Called in this process with each finished row, as soon as it arrives (store it).
     scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:port``); None starts a
-        ``LocalCluster`` with ``n_workers`` single-threaded worker processes.
+        Address of a running Dask scheduler (``tcp://host:port``, ``tls://host:port``;
+        check it with :func:`check_scheduler` first); None starts a ``LocalCluster`` with
+        ``n_workers`` single-threaded worker processes.
     n_workers : int
         Workers of the local cluster.
     progress : callable, optional
         Called as ``progress(finished, total)`` after each row.
+    connect_timeout : float
+        Seconds to wait for the scheduler to answer.
+    status : callable, optional
+        Called with a short text at each stage before the first row (starting workers,
+        connecting, designing observers).
 
     Returns
     -------
@@ -263,6 +396,8 @@ def run_campaign(
     ------
     DimensionError
         If ``n_workers < 1`` or run ids repeat.
+    SchedulerError
+        If the scheduler does not answer as a Dask scheduler within ``connect_timeout``.
     """
     if n_workers < 1:
         raise DimensionError(f"n_workers: expected >= 1, received {n_workers}")
@@ -274,30 +409,30 @@ def run_campaign(
     todo = [s for s in all_specs if s.run_id not in done_set]
     if not todo:
         return 0
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
+    say = status or (lambda _msg: None)
     cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n_workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
+    with _quiet_dask():
+        if scheduler is None:
+            say(f"starting {n_workers} local worker process{'es' if n_workers > 1 else ''}")
+            cluster = _start_local_cluster(n_workers)
+            client = Client(cluster, timeout=connect_timeout)
+        else:
+            say(f"connecting to the scheduler {scheduler}")
+            client = _connect(scheduler, connect_timeout)
     try:
         futures = [client.submit(_safe_call, fn, s, pure=False) for s in todo]
+        say("designing observers on the workers and running the first runs")
         for k, fut in enumerate(as_completed(futures), start=1):
             on_row(fut.result())
             if progress is not None:
                 progress(k, len(todo))
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with _quiet_dask():
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return len(todo)
 
 
