@@ -154,7 +154,7 @@ def test_demo_writes_the_output_set(short_paper, tmp_path: Path, capsys) -> None
     out = tmp_path / "demo"
     assert cli.main(["demo", "--out", str(out)]) == 0
     files = _files(out)
-    assert {"results.nc", "metrics.json", "report.html"} | DEMO_FIGURES == files
+    assert {"results.nc", "metrics.json", "report.html", "manifest.json"} | DEMO_FIGURES == files
     m = json.loads((out / "metrics.json").read_text(),
                    parse_constant=lambda c: pytest.fail(f"non-JSON token {c}"))
     assert {"nominal", "faulty", "faulty_ftc", "per_robot"} <= set(m)

@@ -10,6 +10,12 @@
   and a certified-infeasible observer design (:class:`~coopdiag.errors.InfeasibleLMIError`:
   the scenario's observer parameters admit no design). Nothing is written then.
 * 1 on an internal failure (any other exception), with the traceback and a one-line reason.
+* 130 on Ctrl-C, with one line (for a campaign: how many runs are saved), no traceback.
+
+Before any work ``run`` and ``campaign`` estimate the memory and time a run needs
+(:func:`coopdiag.simulation.limits.estimate_run`) and refuse (exit 2, with the estimate
+and the limit) above ``--max-memory`` / ``--max-time`` / ``--max-runs``. Settings that make
+a run meaningless are printed as warnings.
 
 Progress bars are shown only when standard output is a terminal.
 """
@@ -31,7 +37,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from coopdiag.errors import CoopdiagError, InfeasibleLMIError
+from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 __all__ = ["app", "main"]
 
@@ -48,6 +54,94 @@ app = typer.Typer(
 
 class BadInputError(Exception):
     """A problem with the command's input (exit status 2)."""
+
+
+class InterruptedRunError(Exception):
+    """Ctrl-C, with the one line to print (exit status 130)."""
+
+
+#: Default limits of one command (raise them with the options of the same names).
+MAX_MEMORY = "8GB"
+MAX_TIME = "6h"
+MAX_RUNS = 100_000
+_UNITS: dict[str, float] = {"": 1, "b": 1, "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12,
+                            "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
+_TIME_UNITS: dict[str, float] = {"": 1, "s": 1, "min": 60, "m": 60, "h": 3600, "d": 86400}
+
+
+def _parse_amount(text: str, units: dict[str, float], option: str) -> float:
+    import re
+
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([a-z]*)\s*", text.lower())
+    if m is None or m[2] not in units:
+        raise BadInputError(f"{option} {text!r}: expected a number with a unit "
+                            f"({', '.join(u for u in units if u)}), e.g. "
+                            f"{'16GB' if 'gb' in units else '2h'}")
+    return float(m[1]) * units[m[2]]
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        print(f"coopdiag {_version()}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", help="Print the version and exit.",
+                                          callback=_version_callback, is_eager=True)] = False,
+) -> None:
+    """Cooperative fault diagnosis of multi-robot teams."""
+
+
+def _default_out(scenario: Path, suffix: str = "") -> Path:
+    """``out/<scenario name><suffix>``, the name made safe: never a path outside out/."""
+    import re
+
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.stem).lstrip(".") or "scenario"
+    return Path("out") / f"{name}{suffix}"
+
+
+def _check_seed(seed: int | None) -> None:
+    from coopdiag.simulation.scenario import MAX_SEED
+
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise BadInputError(f"--seed {seed}: expected an integer in 0..2^64-1")
+
+
+def _check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,
+                  max_time: str = MAX_TIME, warn: Console | None = None) -> Any:
+    """Refuse (exit 2) a scenario whose estimate exceeds the limits; print its warnings."""
+    from coopdiag.simulation.limits import (
+        estimate_run,
+        format_bytes,
+        format_seconds,
+        scenario_warnings,
+    )
+
+    mem = _parse_amount(max_memory, _UNITS, "--max-memory")
+    sec = _parse_amount(max_time, _TIME_UNITS, "--max-time")
+    est = estimate_run(sc)
+    parallel = max(1, min(workers, runs))
+    total_mem = est.memory_bytes * parallel
+    total_time = est.seconds * -(-runs // parallel)
+    if total_mem > mem:
+        raise BadInputError(f"needs {format_bytes(total_mem)} of memory ({est.describe()}"
+                            f"{f', {parallel} at once' if parallel > 1 else ''}); the limit is "
+                            f"{format_bytes(mem)}: shorten the run, raise "
+                            "simulation.store_every, or pass --max-memory")
+    if total_time > sec:
+        raise BadInputError(f"needs about {format_seconds(total_time)} ({est.describe()}"
+                            f"{f', {runs:,} runs on {parallel} workers' if runs > 1 else ''}); "
+                            f"the limit is {format_seconds(sec)}: pass --max-time to allow it")
+    if warn is not None:
+        for w in scenario_warnings(sc):
+            warn.print(f"coopdiag: warning: {w}", markup=False)
+    return est
+
+
+def _err_console() -> Console:
+    return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def _version() -> str:
@@ -106,9 +200,17 @@ def _check_out(out: Path) -> None:
         p = p.parent
     if not p.is_dir():
         raise BadInputError(f"--out {out}: {p} is a file, not a directory")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise BadInputError(f"--out {out}: no permission to write in {p}; choose another "
-                            "directory")
+    for d in (p, out) if out.is_dir() else (p,):
+        if not os.access(d, os.W_OK | os.X_OK):
+            raise BadInputError(f"--out {out}: no permission to write in {d}; choose another "
+                                "directory")
+    from coopdiag.io.atomic import _create_temp_file
+
+    try:  # access() can say yes on a read-only mount or to root: try it
+        _create_temp_file(p, "write-test").unlink()
+    except OSError as exc:
+        raise BadInputError(f"--out {out}: cannot write in {p} ({exc.strerror}); choose "
+                            "another directory") from None
 
 
 def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None) -> Any:
@@ -164,7 +266,8 @@ def _run_and_write(
             results[label] = _simulate(sc, seed, cb if tty else None)
         update("writing outputs", n / (n + 1))
         written = write_outputs(out, results, title=title, version=_version(),
-                                on_file=lambda f: update(f"writing {f}", n / (n + 1)))
+                                on_file=lambda f: update(f"writing {f}", n / (n + 1)),
+                                command=["coopdiag", *sys.argv[1:]])
         update("done", 1.0)
     _summary(console, out, written.files, written.metrics, written.targets)
     walls = ", ".join(f"{k or 'run'} {r.wall_time_s:.2f} s" for k, r in results.items())
@@ -199,13 +302,18 @@ def run(
     = None,
     out: Annotated[Path | None, typer.Option("--out", help="Output directory "
                                              "(default out/<scenario name>).")] = None,
+    max_memory: Annotated[str, typer.Option("--max-memory", help="Refuse a run estimated "
+                                            "to need more memory.")] = MAX_MEMORY,
+    max_time: Annotated[str, typer.Option("--max-time", help="Refuse a run estimated to "
+                                          "take longer (s, min, h, d).")] = MAX_TIME,
 ) -> int:
-    """Run one scenario and write results.nc, metrics.json, the figures and report.html."""
+    """Run one scenario and write results.nc, metrics.json, the figures, report.html and
+    manifest.json (files, sizes, SHA-256, the command)."""
     sc = _load_scenario(scenario)
-    if seed is not None and seed < 0:
-        raise BadInputError(f"--seed {seed}: expected a non-negative integer")
-    out_dir = out if out is not None else Path("out") / scenario.stem
+    _check_seed(seed)
+    out_dir = out if out is not None else _default_out(scenario)
     _check_out(out_dir)
+    _check_limits(sc, max_memory=max_memory, max_time=max_time, warn=_err_console())
     s = sc.simulation.seed if seed is None else seed
     return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console())
 
@@ -440,8 +548,19 @@ def campaign(
     scenario: Annotated[Path, typer.Argument(help="Scenario TOML file (the base of every run).")],
     runs: Annotated[int, typer.Option("--runs", help="Number of runs.")],
     scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="Address of a running Dask scheduler (tcp://host:port); "
-        "default: a LocalCluster on this machine.")] = None,
+        "--scheduler", help="Address of a running Dask scheduler (tls://host:port, or "
+        "tcp:// on this machine); default: a LocalCluster on this machine.")] = None,
+    insecure: Annotated[bool, typer.Option(
+        "--insecure", help="Allow plain tcp:// to another host (Dask sends pickles: "
+        "anyone on the path can run code).")] = False,
+    connect_timeout: Annotated[float, typer.Option(
+        "--connect-timeout", help="Seconds to wait for the scheduler.")] = 5.0,
+    max_memory: Annotated[str, typer.Option("--max-memory", help="Refuse a campaign "
+                                            "estimated to need more memory.")] = MAX_MEMORY,
+    max_time: Annotated[str, typer.Option("--max-time", help="Refuse a campaign estimated "
+                                          "to take longer (s, min, h, d).")] = MAX_TIME,
+    max_runs: Annotated[int, typer.Option("--max-runs", help="Refuse more runs.")]
+    = MAX_RUNS,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Campaign folder (default out/<scenario name>-campaign).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Campaign seed.")] = 0,
@@ -472,51 +591,90 @@ def campaign(
     from coopdiag.simulation.montecarlo import (
         FaultSampling,
         campaign_run,
+        check_scheduler,
         run_campaign,
         sample_runs,
     )
 
     if runs < 1:
         raise BadInputError(f"--runs {runs}: expected a positive number of runs")
-    if seed < 0:
-        raise BadInputError(f"--seed {seed}: expected a non-negative integer")
+    if runs > max_runs:
+        raise BadInputError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs; "
+                            "pass --max-runs to allow it")
+    _check_seed(seed)
+    if not connect_timeout > 0:
+        raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds > 0")
+    if scheduler is not None:
+        check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
-    out_dir = out if out is not None else Path("out") / f"{scenario.stem}-campaign"
+    out_dir = out if out is not None else _default_out(scenario, "-campaign")
     _check_out(out_dir)
+    # on a remote cluster the workers' memory is theirs; its time is still ours to wait
+    _check_limits(sc, runs=runs, workers=workers if scheduler is None else runs,
+                  max_memory=max_memory if scheduler is None else "1e30",
+                  max_time=max_time, warn=_err_console())
     sampling = FaultSampling(fault_free_share=fault_free_share,
                              magnitude=(min_magnitude, max_magnitude))
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
-    store = CampaignStore(out_dir, campaign_identity(scenario_to_toml(sc), seed, asdict(sampling)))
-    done = store.done()
-    console = _console()
-    missing = sum(1 for s in specs if s.run_id not in done)
-    console.print(f"campaign: {runs} runs, {runs - missing} already done, {missing} to run")
-    t0 = time.perf_counter()
-    with _progress(_is_tty() and missing > 0) as update:
-        run_campaign(partial(campaign_run, sc), specs, done=done, on_row=store.write_row,
-                     scheduler=scheduler, n_workers=workers,
-                     progress=lambda k, n: update(f"run {k}/{n}", k / n))
-    rows = store.rows(runs)
-    summary = summarize_campaign(rows)
-    free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
-    fault_peaks = [r.get("residual_peak_fault") for r in rows
-                   if not r.get("error") and r.get("faulty")]
-    record: dict[str, Any] = {"summary": summary.as_dict(), "roc": None}
-    to_float = [np.nan if v is None else float(v) for v in free_peaks]
-    to_float_f = [np.nan if v is None else float(v) for v in fault_peaks]
-    if any(np.isfinite(to_float)) or any(np.isfinite(to_float_f)):
-        th, fa, dr = roc_curve(np.array(to_float), np.array(to_float_f))
-        used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
-        op = float(np.median(used)) if used else None
-        record["roc"] = {"threshold": th, "false_alarm_rate": fa, "detection_rate": dr,
-                         "threshold_in_use": op}
-        spec = FigureSpec("roc", "ROC", "Residual test over thresholds",
-                          lambda ax: plot_roc(ax, fa, dr, th, operating_threshold=op),
-                          size=(6.5, 5.0))
-        atomic_write_bytes(out_dir / "roc.png", render_png(spec))
-    store.consolidate(runs, record)
-    _print_campaign(console, summary, out_dir, time.perf_counter() - t0)
+    identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
+    store = CampaignStore(out_dir, identity, lock=True)  # held to the end, even on a crash
+    try:
+        console = _console()
+        if store.quarantined:
+            console.print(escape(
+                f"quarantined {len(store.quarantined)} damaged file(s) into {out_dir}/"
+                "quarantine/ and redoing their runs: " + "; ".join(store.quarantined)))
+        done = store.done()
+        missing = sum(1 for s in specs if s.run_id not in done)
+        console.print(f"campaign: {runs} runs, {runs - missing} already done, {missing} to run")
+        t0 = time.perf_counter()
+        tty = _is_tty()
+        with _progress(tty and missing > 0) as update:
+
+            def say(msg: str) -> None:
+                if not tty:
+                    console.print(escape(msg))
+                update(msg, 0.0)
+
+            def tick(k: int, n: int) -> None:
+                el = time.perf_counter() - t0
+                eta = el / k * (n - k)
+                update(f"run {k}/{n}, ETA {eta:.0f} s", k / n)
+                if not tty and (k == n or k % max(1, n // 10) == 0):
+                    console.print(f"{k}/{n} runs done, {el:.0f} s elapsed, ETA {eta:.0f} s")
+
+            try:
+                run_campaign(partial(campaign_run, sc), specs, done=done,
+                             on_row=store.write_row, scheduler=scheduler, n_workers=workers,
+                             progress=tick, connect_timeout=connect_timeout, status=say)
+            except KeyboardInterrupt:
+                saved = len(store.done() & {s.run_id for s in specs})
+                raise InterruptedRunError(
+                    f"interrupted; {saved} of {runs} runs saved in {out_dir}; run the same "
+                    "command to resume") from None
+        rows = store.rows(runs)
+        summary = summarize_campaign(rows)
+        free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
+        fault_peaks = [r.get("residual_peak_fault") for r in rows
+                       if not r.get("error") and r.get("faulty")]
+        record: dict[str, Any] = {"summary": summary.as_dict(), "roc": None}
+        to_float = [np.nan if v is None else float(v) for v in free_peaks]
+        to_float_f = [np.nan if v is None else float(v) for v in fault_peaks]
+        if any(np.isfinite(to_float)) or any(np.isfinite(to_float_f)):
+            th, fa, dr = roc_curve(np.array(to_float), np.array(to_float_f))
+            used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
+            op = float(np.median(used)) if used else None
+            record["roc"] = {"threshold": th, "false_alarm_rate": fa, "detection_rate": dr,
+                             "threshold_in_use": op}
+            spec = FigureSpec("roc", "ROC", "Residual test over thresholds",
+                              lambda ax: plot_roc(ax, fa, dr, th, operating_threshold=op),
+                              size=(6.5, 5.0))
+            atomic_write_bytes(out_dir / "roc.png", render_png(spec))
+        store.consolidate(runs, record)
+        _print_campaign(console, summary, out_dir, time.perf_counter() - t0)
+    finally:
+        store.close()
     return 0
 
 
@@ -548,7 +706,7 @@ def _print_campaign(console: Console, summary: Any, out: Path, wall: float) -> N
 
 
 def _is_bad_input(exc: BaseException) -> bool:
-    return isinstance(exc, BadInputError) or (
+    return isinstance(exc, (BadInputError, FolderLockedError)) or (
         isinstance(exc, CoopdiagError) and isinstance(exc, (ValueError, InfeasibleLMIError))
     )
 
@@ -579,8 +737,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             err.print(f"coopdiag: error: {exc.format_message()}", markup=False)
         return int(exc.exit_code)
+    except InterruptedRunError as exc:
+        err.print(f"coopdiag: {exc}", markup=False)
+        return 130
     except (typer.Abort, KeyboardInterrupt):
-        err.print("coopdiag: interrupted", markup=False)
+        err.print("coopdiag: interrupted; nothing was written", markup=False)
         return 130
     except Exception as exc:
         if _is_bad_input(exc):

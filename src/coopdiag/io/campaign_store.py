@@ -146,7 +146,7 @@ class CampaignStore:
             if problem is not None:
                 self._quarantine(manifest, problem)
                 restored = True
-            elif not (isinstance(stored, dict) and _IDENTITY_KEYS <= set(stored)):
+            elif not (isinstance(stored, dict) and set(stored) >= _IDENTITY_KEYS):
                 raise IntegrityError(
                     f"{manifest}: corrupted, not a campaign identity (expected the keys "
                     f"{sorted(_IDENTITY_KEYS)}); move it away to start this campaign afresh"

@@ -29,10 +29,10 @@ import math
 import signal
 import threading
 import traceback
-from urllib.parse import urlsplit
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 import numpy as np
 
