@@ -21,6 +21,7 @@ from coopdiag.errors import DimensionError
 
 __all__ = [
     "as_matrix",
+    "as_real_array",
     "as_vector",
     "check_finite",
     "default_rank_tol",
@@ -239,3 +240,14 @@ def svd_rank(a: ArrayLike, tol: float | None = None) -> tuple[int, FloatArray, f
     elif not np.isfinite(tol) or tol < 0:
         raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
     return int(np.sum(s > tol)), s, float(tol)
+
+
+def as_real_array(x: ArrayLike, name: str) -> FloatArray:
+    """``x`` as a float64 array of any shape; strings and complex values are refused.
+
+    Raises
+    ------
+    DimensionError
+        If ``x`` holds strings or complex values, or is not numeric.
+    """
+    return _to_float_array(x, name)

@@ -192,7 +192,13 @@ def _load_scenario(path: Path) -> Any:
     return Scenario.from_toml(path)
 
 
-def _check_out(out: Path) -> None:
+def _check_out(out: Path, output_set: bool = False) -> None:
+    if output_set:  # refuse now, not after the run, to replace files coopdiag did not write
+        from coopdiag.io.atomic import OutputTransaction
+        from coopdiag.report.output import LEGACY_OUTPUT_FILES
+
+        if out.is_dir():
+            OutputTransaction(out, replaceable=LEGACY_OUTPUT_FILES).check_replaceable()
     if out.exists() and not out.is_dir():
         raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
     p = out.absolute().parent
@@ -283,7 +289,7 @@ def demo(
     control) and write results.nc, metrics.json, the figures and report.html."""
     from coopdiag.simulation.scenario import Scenario
 
-    _check_out(out)
+    _check_out(out, output_set=True)
     paper = Scenario.paper()
     faulty = paper.with_overrides({"control.fault_tolerant": False})
     runs = {
@@ -312,7 +318,7 @@ def run(
     sc = _load_scenario(scenario)
     _check_seed(seed)
     out_dir = out if out is not None else _default_out(scenario)
-    _check_out(out_dir)
+    _check_out(out_dir, output_set=True)
     _check_limits(sc, max_memory=max_memory, max_time=max_time, warn=_err_console())
     s = sc.simulation.seed if seed is None else seed
     return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console())
@@ -610,7 +616,7 @@ def campaign(
     out_dir = out if out is not None else _default_out(scenario, "-campaign")
     _check_out(out_dir)
     # on a remote cluster the workers' memory is theirs; its time is still ours to wait
-    _check_limits(sc, runs=runs, workers=workers if scheduler is None else runs,
+    _check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
                   max_memory=max_memory if scheduler is None else "1e30",
                   max_time=max_time, warn=_err_console())
     sampling = FaultSampling(fault_free_share=fault_free_share,

@@ -95,7 +95,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-from coopdiag._validation import as_matrix, check_finite
+from coopdiag._validation import as_matrix, as_real_array, check_finite
 from coopdiag.analysis.localizability import (
     check_anchor_geometry,
     generic_positions,
@@ -558,7 +558,7 @@ class LocalizationProblem:
             Wrong shapes; negative or infinite ranges (the message gives the pair);
             non-finite ``x0``; bad method, loss, tolerances.
         """
-        D = np.asarray(distances, dtype=np.float64)
+        D = as_real_array(distances, "distances")
         m, k = self.n_equations, self.n_robots
         if D.ndim < 1 or D.shape[-1] != m:
             raise DimensionError(
@@ -600,7 +600,7 @@ class LocalizationProblem:
         if x0 is None:
             X = self.initial_guess(Df)
         else:
-            X0 = np.asarray(x0, dtype=np.float64)
+            X0 = as_real_array(x0, "x0")
             if X0.ndim < 2 or X0.shape[-2:] != (k, 2):
                 raise DimensionError(
                     f"x0: expected shape ({k}, 2) or (..., {k}, 2), received shape {X0.shape}"
@@ -1013,7 +1013,7 @@ def localize(
         Fewer equations than unknowns, a robot with no path to any anchor (or too few
         partners), a rank-deficient range Jacobian at generic positions.
     """
-    x0_arr = None if x0 is None else np.asarray(x0, dtype=np.float64)
+    x0_arr = None if x0 is None else as_real_array(x0, "x0")
     n_robots = None
     if x0_arr is not None and x0_arr.ndim >= 2:
         n_robots = int(x0_arr.shape[-2])

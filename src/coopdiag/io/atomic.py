@@ -305,7 +305,8 @@ class OutputTransaction:
             out.append(rel)
         return out
 
-    def _check_replaceable(self) -> None:
+    def check_replaceable(self) -> None:
+        """Raise IntegrityError if the target holds files that are not part of an output set."""
         foreign = self._foreign()
         if foreign:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
@@ -347,7 +348,7 @@ class OutputTransaction:
             raise NotADirectoryError(f"{p}: expected a directory, but it is a file")
         if not missing:
             self._clean_stale(parent)
-        self._check_replaceable()
+        self.check_replaceable()
         for d in reversed(missing):
             d.mkdir(mode=0o777)
             self._created_parents.append(d)
@@ -389,7 +390,7 @@ class OutputTransaction:
         if not self.target.exists():
             os.replace(staging, self.target)
         else:
-            self._check_replaceable()
+            self.check_replaceable()
             old = self._owned_name(staging.parent, "old")
             os.replace(self.target, old)
             try:

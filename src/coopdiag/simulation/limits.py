@@ -34,16 +34,19 @@ _RANGES_STORE_MAX = 2_000_000
 #: Bytes per obstacle vertex: the parsed TOML, the validated model and the shapely
 #: geometry each hold a copy.
 _BYTES_PER_VERTEX = 400
-#: Bytes per phi grid point of the FAFE LMI (cvxpy canonicalization).
+#: Bytes per phi grid point of the FAFE LMI (cvxpy canonicalization; peak RSS 372 MB at
+#: 24 points, 581 MB at 400: 0.55 MB per point).
 _BYTES_PER_PHI = 2**19
 #: Interpreter, numpy, numba, cvxpy and the compiled kernels.
 _BASE_BYTES = 400 * 2**20
 #: Seconds per robot-step of the engine, localization at 10 Hz included (paper team,
 #: numba engine: 0.60 s for 60 s x 3 robots at dt = 0.01, i.e. 33 us).
 _S_PER_ROBOT_STEP = 35e-6
-#: Seconds per phi grid point of the observer design (24 points: 1.5 s, 96: 4.3 s).
-_S_PER_PHI = 0.04
+#: Observer design time ``base + a n_phi + b n_phi^2`` (measured 24 points: 1.5 s, 96: 4.3 s,
+#: 400: 47 s; the interior-point solve grows faster than linearly).
 _S_DESIGN_BASE = 0.6
+_S_PER_PHI = 0.035
+_S_PER_PHI2 = 2e-4
 #: Seconds per obstacle vertex and ranging instant (line-of-sight test with an STRtree
 #: built at each instant: 4.4-5.0 us per vertex measured for 100..10 000 triangles).
 _S_PER_VERTEX_INSTANT = 5e-6
@@ -136,7 +139,8 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     )
     seconds = (
         N * R * _S_PER_ROBOT_STEP
-        + (_S_DESIGN_BASE + n_phi * _S_PER_PHI) * len({r.model for r in scenario.robots})
+        + (_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2)
+        * len({r.model for r in scenario.robots})
         + V * K * _S_PER_VERTEX_INSTANT
     )
     return RunEstimate(int(memory), float(seconds), N, T, R, K, V, n_phi)

@@ -1,0 +1,30 @@
+"""``localize`` refuses complex ranges and starts, like complex anchors (no silent cast)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopdiag.cooperation.localization import localize
+from coopdiag.errors import DimensionError
+
+ANCHORS = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+PAIRS = np.array([[0, 3], [1, 3], [2, 3]])
+TRUE = np.array([3.0, 4.0])
+D = np.linalg.norm(ANCHORS - TRUE, axis=1)
+
+
+@pytest.mark.parametrize("kw", [
+    {"distances": D + 0.5j},
+    {"distances": D, "x0": np.ones((1, 2)) + 1j},
+    {"distances": [str(v) for v in D]},
+], ids=["complex-distances", "complex-x0", "string-distances"])
+def test_complex_or_string_inputs_are_refused(kw: dict[str, object]) -> None:
+    name = "x0" if "x0" in kw else "distances"
+    with pytest.raises(DimensionError, match=rf"^{name}: expected (real numbers|a numeric)"):
+        localize(ANCHORS, PAIRS, **kw)  # type: ignore[arg-type]
+
+
+def test_real_inputs_still_solve() -> None:
+    r = localize(ANCHORS, PAIRS, D, x0=np.ones((1, 2)))
+    np.testing.assert_allclose(r.positions, [TRUE], atol=1e-8)

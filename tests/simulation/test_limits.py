@@ -1,0 +1,90 @@
+"""Resource estimates before a run, strict scenario types, meaningless-setting warnings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from coopdiag.errors import ScenarioError
+from coopdiag.simulation.engine import simulate
+from coopdiag.simulation.limits import estimate_run, format_bytes, scenario_warnings
+from coopdiag.simulation.scenario import MAX_SEED, Scenario
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    return Scenario.paper()
+
+
+def test_the_estimate_scales_with_what_the_engine_stores(paper: Scenario) -> None:
+    base = estimate_run(paper)
+    assert (base.steps, base.robots, base.stored_samples) == (10_000, 3, 10_001)
+    assert 3e8 < base.memory_bytes < 1e9  # measured: 429 MB peak RSS (docs/paper-notes.md)
+    long = estimate_run(paper.with_overrides({"simulation.duration": 1e6}))
+    assert long.steps == 10**8 and long.memory_bytes > 100e9 and long.seconds > 3600
+    decimated = estimate_run(paper.with_overrides({"simulation.duration": 1e6,
+                                                   "simulation.store_every": 1000}))
+    assert decimated.memory_bytes < long.memory_bytes / 100  # storage is what decimation cuts
+    assert decimated.seconds == pytest.approx(long.seconds)
+    grid = estimate_run(paper.with_overrides({"observer.n_phi": 200_000}))
+    assert grid.seconds > 3600 and grid.memory_bytes > 50e9
+    square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    walls = estimate_run(paper.with_overrides({"communication.obstacles": [square] * 10_000}))
+    assert walls.obstacle_vertices == 40_000 and walls.seconds > base.seconds + 100
+    assert format_bytes(1.5e9) == "1.5 GB"
+
+
+def test_warnings_for_settings_that_make_a_run_meaningless(paper: Scenario) -> None:
+    assert scenario_warnings(paper) == ()
+    sc = paper.with_overrides({"simulation.duration": 2.0, "simulation.store_every": 500,
+                               "communication.latency": 3.0})
+    w = scenario_warnings(sc)
+    assert [x.split(" ")[0] for x in w] == ["simulation.store_every", "faults.0.start",
+                                            "communication.latency"]
+    assert "only t = 0 is stored" in w[0] and "never injected" in w[1]
+    res = simulate(sc.with_overrides({"simulation.store_every": 1}))
+    assert set(scenario_warnings(sc.with_overrides({"simulation.store_every": 1}))) <= set(
+        res.notes)  # the run returns them
+
+
+@pytest.mark.parametrize(("override", "where"), [
+    ({"simulation.dt": "0.01"}, "simulation.dt"),
+    ({"ranging.two_way": "yes"}, "ranging.two_way"),
+    ({"ranging.two_way": 1}, "ranging.two_way"),
+    ({"simulation.seed": 2.0}, "simulation.seed"),
+    ({"simulation.seed": MAX_SEED + 1}, "simulation.seed"),
+    ({"beacons.0.position": ["0", 1]}, "beacons.0.position.0"),
+])
+def test_strict_types_refuse_coercion(paper: Scenario, override: dict[str, object],
+                                      where: str) -> None:
+    with pytest.raises(ScenarioError, match=rf"\n  {where}: "):
+        paper.with_overrides(override)
+
+
+def test_ints_are_still_floats_and_lists_still_pairs(paper: Scenario) -> None:
+    sc = paper.with_overrides({"simulation.duration": 50, "beacons.0.position": [1, 2],
+                               "simulation.seed": MAX_SEED})
+    assert sc.simulation.duration == 50.0 and sc.beacons[0].position == (1.0, 2.0)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (b"[simulation]\x00\x01\x02", "a binary file"),
+    ("[simulation]\nname = 'caf\xe9'\n".encode("latin-1"), "not UTF-8 text"),
+    (b"a = " + b"[" * 5000 + b"]" * 5000, "nested too deeply"),
+])
+def test_unreadable_scenario_files(tmp_path: Path, content: bytes, message: str) -> None:
+    p = tmp_path / "s.toml"
+    p.write_bytes(content)
+    with pytest.raises(ScenarioError, match=message):
+        Scenario.from_toml(p)
+
+
+def test_an_oversized_scenario_file_is_refused_unread(tmp_path: Path, monkeypatch) -> None:
+    import coopdiag.simulation.scenario as scenario
+
+    monkeypatch.setattr(scenario, "MAX_SCENARIO_BYTES", 100)
+    p = tmp_path / "big.toml"
+    p.write_text("# " + "x" * 200)
+    with pytest.raises(ScenarioError, match="a scenario file is at most 100 bytes"):
+        Scenario.from_toml(p)

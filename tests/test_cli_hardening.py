@@ -1,0 +1,228 @@
+"""The command line's guards: limits, exit statuses 2 and 130, the campaign lock and
+quarantine, safe output names, --version. No Dask cluster is started here: the campaign
+executor is replaced by an in-process stand-in where runs must happen."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from coopdiag import cli
+from coopdiag.io.lock import LOCK_NAME
+from coopdiag.io.scenario_file import scenario_to_toml
+from coopdiag.simulation import montecarlo
+from coopdiag.simulation.scenario import Scenario
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    sc = Scenario.paper().with_overrides({"simulation.duration": 12.0})
+    p = tmp_path_factory.mktemp("hard") / "short.toml"
+    p.write_text(scenario_to_toml(sc))
+    return p
+
+
+def _toml(tmp_path: Path, overrides: dict[str, Any], name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(scenario_to_toml(Scenario.paper().with_overrides(overrides)))
+    return p
+
+
+def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    def boom(*a: Any, **k: Any) -> None:
+        pytest.fail("the command simulated although its input was refused")
+
+    monkeypatch.setattr(cli, "_simulate", boom)
+
+
+def _fake_row(spec: montecarlo.RunSpec) -> dict[str, Any]:
+    return {"faulty": spec.faulty, "fault_detected": spec.faulty,
+            "isolated_actuator": spec.actuator,
+            "false_alarms": 0, "fault_detection_delay_s": 0.2 if spec.faulty else None,
+            "identified_magnitude": spec.magnitude, "fault_magnitude": spec.magnitude,
+            "residual_peak_fault_free": 0.1 + 0.01 * spec.run_id,
+            "residual_peak_fault": 2.0 if spec.faulty else None, "threshold": 1.0}
+
+
+def _executor(stop_after: int | None = None):
+    """An in-process run_campaign: rows from _fake_row; Ctrl-C after ``stop_after`` rows."""
+    def run(fn, specs, *, done=(), on_row, progress=None, status=None, **kw):
+        todo = [s for s in specs if s.run_id not in set(done)]
+        if status is not None:
+            status("starting 2 local worker processes")
+        for k, s in enumerate(todo, start=1):
+            if stop_after is not None and k > stop_after:
+                raise KeyboardInterrupt
+            on_row(montecarlo._safe_call(_fake_row, s))
+            if progress is not None:
+                progress(k, len(todo))
+        return len(todo)
+    return run
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    from coopdiag import __version__
+
+    assert cli.main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"coopdiag {__version__}"
+
+
+@pytest.mark.parametrize(("overrides", "options", "message"), [
+    ({"simulation.duration": 1e6}, [], r"needs 2\d\d GB of memory .*100,000,000 steps x 3 "
+     r"robots.*the limit is 8 GB.*--max-memory"),
+    ({"observer.n_phi": 200_000}, ["--max-memory", "1TB"], r"needs about [0-9.]+ days .*n_phi = "
+     r"200,000.*the limit is 6 h: pass --max-time"),
+    ({"simulation.duration": 1e6}, ["--max-memory", "2kb"], "the limit is 2 kB"),
+    ({}, ["--max-memory", "lots"], "--max-memory 'lots': expected a number with a unit"),
+])
+def test_run_refuses_before_allocating(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                       capsys: pytest.CaptureFixture[str],
+                                       overrides: dict[str, Any], options: list[str],
+                                       message: str) -> None:
+    _no_simulation(monkeypatch)
+    p = _toml(tmp_path, overrides)
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o"), *options]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coopdiag: error: ")
+    assert __import__("re").search(message, err), err
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_a_large_team_is_refused_by_its_estimate(tmp_path: Path, monkeypatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    _no_simulation(monkeypatch)
+    p = tmp_path / "team.toml"  # 10 000 robots on the default circle, default everything
+    p.write_text("[[beacons]]\nposition = [0, 0]\n" + "[[robots]]\n" * 10_000)
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert "x 10,000 robots" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args", [
+    ["--runs", "1000000000"], ["--runs", "1e9"], ["--runs", "2", "--seed", str(2**64)],
+    ["--runs", "2", "--scheduler", "http://localhost:8787"],
+    ["--runs", "2", "--scheduler", "tcp://10.1.2.3:8786"],
+    ["--runs", "2", "--connect-timeout", "0"],
+])
+def test_campaign_bad_input_is_refused_before_any_file(short: Path, tmp_path: Path,
+                                                       args: list[str], capsys) -> None:
+    out = tmp_path / "camp"
+    assert cli.main(["campaign", str(short), "--out", str(out), *args]) == 2
+    assert not out.exists()
+    err = capsys.readouterr().err
+    if "10.1.2.3" in args[-1]:
+        assert "requires" not in err and "plain tcp://" in err and "--insecure" in err
+        assert "pickles" in err
+
+
+def test_seed_beyond_64_bits_and_safe_default_names(short: Path, monkeypatch,
+                                                    capsys) -> None:
+    _no_simulation(monkeypatch)
+    assert cli.main(["run", str(short), "--seed", str(2**64)]) == 2
+    assert "0..2^64-1" in capsys.readouterr().err
+    for name, expected in (("...toml", "out/scenario"), ("../../x.toml", "out/x"),
+                           (".hidden.toml", "out/hidden"), ("a b;c.toml", "out/a_b_c")):
+        assert cli._default_out(Path(name)) == Path(expected)
+        assert cli._default_out(Path(name), "-campaign").parent == Path("out")
+
+
+def test_unwritable_out_is_refused_before_the_run(short: Path, tmp_path: Path, monkeypatch,
+                                                   capsys) -> None:
+    import coopdiag.io.atomic as atomic
+
+    _no_simulation(monkeypatch)
+
+    def read_only(*a: Any, **k: Any) -> Path:
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(atomic, "_create_temp_file", read_only)
+    assert cli.main(["run", str(short), "--out", str(tmp_path / "o")]) == 2
+    assert "cannot write in" in capsys.readouterr().err
+
+
+def test_an_out_with_foreign_files_is_refused_before_the_run(short: Path, tmp_path: Path,
+                                                             monkeypatch, capsys) -> None:
+    _no_simulation(monkeypatch)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    (out / "old.png").write_text("an older set's figure: replaceable")
+    assert cli.main(["run", str(short), "--out", str(out)]) == 2
+    assert "1 file(s) coopdiag did not write (notes.txt)" in capsys.readouterr().err
+
+
+def test_a_locked_campaign_folder_exits_2_naming_the_holder(short: Path, tmp_path: Path,
+                                                            monkeypatch, capsys) -> None:
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "camp"
+    out.mkdir()
+    (out / LOCK_NAME).write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                             "since": "2026-12-16T01:02:03Z"}))
+    assert cli.main(["campaign", str(short), "--runs", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"in use by another campaign (pid {os.getpid()} on {socket.gethostname()}, " \
+           "since 2026-12-16T01:02:03Z)" in err
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing else touched
+
+
+def test_ctrl_c_says_what_is_saved_and_exits_130(short: Path, tmp_path: Path, monkeypatch,
+                                                 capsys) -> None:
+    out = tmp_path / "camp"
+    args = ["campaign", str(short), "--runs", "4", "--out", str(out)]
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor(stop_after=2))
+    assert cli.main(args) == 130
+    err = capsys.readouterr().err
+    assert err == (f"coopdiag: interrupted; 2 of 4 runs saved in {out}; run the same command "
+                   "to resume\n")
+    assert not (out / LOCK_NAME).exists() and not (out / "runs.parquet").exists()
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    assert cli.main(args) == 0
+    assert "2 already done, 2 to run" in capsys.readouterr().out
+
+
+def test_damaged_files_are_quarantined_and_redone(short: Path, tmp_path: Path, monkeypatch,
+                                                  capsys) -> None:
+    import pandas as pd
+
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "camp"
+    args = ["campaign", str(short), "--runs", "4", "--out", str(out)]
+    assert cli.main(args) == 0
+    first = capsys.readouterr().out
+    assert "starting 2 local worker processes" in first and "ETA" in first
+    (out / "runs" / "run_000002.json").write_text('{"run_id": 2, "fault_det')  # truncated
+    (out / "campaign.json").write_text("")
+    assert cli.main(args) == 0
+    text = capsys.readouterr().out
+    assert "quarantined 2 damaged file(s)" in text.replace("\n", "")
+    assert "campaign.json: empty" in text and "run_000002.json: truncated" in text
+    # campaign.json was lost: the other run files are kept because they name this campaign
+    assert "4 runs, 3 already done, 1 to run" in text
+    assert list(pd.read_parquet(out / "runs.parquet")["run_id"]) == [0, 1, 2, 3]
+    assert len(list((out / "quarantine").glob("*.why.txt"))) == 2
+    (out / "campaign.json").write_text("[]")
+    assert cli.main(args) == 2
+    assert "corrupted" in capsys.readouterr().err
+
+
+def test_campaign_warns_about_meaningless_settings(tmp_path: Path, monkeypatch,
+                                                   capsys) -> None:
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    p = _toml(tmp_path, {"simulation.duration": 2.0, "simulation.store_every": 1000})
+    assert cli.main(["campaign", str(p), "--runs", "2", "--out", str(tmp_path / "c")]) == 0
+    assert "coopdiag: warning: simulation.store_every = 1000 exceeds the 200 steps" in \
+        capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_bad_input(short: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "camp"
+    assert cli.main(["campaign", str(short), "--runs", "1", "--out", str(out),
+                     "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0.2"]) == 2
+    err = capsys.readouterr().err
+    assert "no Dask scheduler answered within 0.2 s" in err and err.count("\n") == 1
+    assert not (out / LOCK_NAME).exists()
