@@ -20,7 +20,7 @@ def paper() -> Scenario:
 def test_the_estimate_scales_with_what_the_engine_stores(paper: Scenario) -> None:
     base = estimate_run(paper)
     assert (base.steps, base.robots, base.stored_samples) == (10_000, 3, 10_001)
-    assert 3e8 < base.memory_bytes < 1e9  # measured: 429 MB peak RSS (docs/paper-notes.md)
+    assert 3e8 < base.memory_bytes < 1e9  # measured: 429 MB peak RSS (docs/operations.md)
     long = estimate_run(paper.with_overrides({"simulation.duration": 1e6}))
     assert long.steps == 10**8 and long.memory_bytes > 100e9 and long.seconds > 3600
     decimated = estimate_run(paper.with_overrides({"simulation.duration": 1e6,

@@ -2,8 +2,8 @@
 
 :func:`estimate_run` is a pure function of the scenario: it counts what the engine
 (:mod:`coopdiag.simulation.engine`) allocates and does, and turns the counts into bytes and
-seconds with per-item costs measured on this project's reference machine (see
-docs/paper-notes.md, "Resource estimates"). It is an order-of-magnitude guard, not a
+seconds with per-item costs measured on this project's development machine (see
+docs/operations.md, "Limits"). It is an order-of-magnitude guard, not a
 benchmark: its job is to refuse a ``duration = 1e6`` or a 10 000-robot team *before* the
 engine allocates tens of gigabytes or runs for a day, with the estimate and the limit.
 

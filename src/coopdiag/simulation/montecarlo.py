@@ -17,7 +17,7 @@ lets anyone on the network path read the runs and run code in this process and o
 workers. :func:`check_scheduler` accepts plain ``tcp://`` only to a loopback address
 unless told ``insecure=True``; ``tls://`` uses Dask's security configuration
 (``distributed.comm.tls.*``: CA file, client certificate and key). The local cluster
-serves no HTTP pages (``dashboard_address=None``).
+serves no HTTP pages (no dashboard and no HTTP routes: its listeners, on loopback, answer 404).
 """
 
 from __future__ import annotations
@@ -301,18 +301,25 @@ def _quiet_dask() -> Any:
 def _start_local_cluster(n_workers: int) -> Any:
     """A LocalCluster whose worker processes ignore SIGINT (Ctrl-C stops this process,
     which then closes them: no traceback from each worker)."""
+    import dask
     from dask.distributed import LocalCluster
 
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    # no dashboard and no HTTP routes (health, metrics) on the scheduler or the workers;
+    # the scheduler's (empty) HTTP listener takes a free loopback port, not 8787
+    no_pages: dict[str, list[str]] = {"distributed.scheduler.http.routes": [],
+                                      "distributed.worker.http.routes": []}
     try:
-        return LocalCluster(
-            n_workers=n_workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        )
+        with dask.config.set(no_pages):
+            return LocalCluster(
+                n_workers=n_workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.CRITICAL,
+            )
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
