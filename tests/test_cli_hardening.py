@@ -226,3 +226,20 @@ def test_an_unreachable_scheduler_is_bad_input(short: Path, tmp_path: Path, caps
     err = capsys.readouterr().err
     assert "no Dask scheduler answered within 0.2 s" in err and err.count("\n") == 1
     assert not (out / LOCK_NAME).exists()
+
+
+def test_a_diverging_run_says_where(tmp_path: Path, monkeypatch, capsys) -> None:
+    from types import SimpleNamespace
+
+    import coopdiag.report.output as output
+
+    note = "diverged at t = 1.01 s (robot 0): the plant or an observer became non-finite"
+    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: SimpleNamespace(notes=(note,)))
+
+    def stop(*a: Any, **k: Any) -> None:
+        raise RuntimeError("writer not needed here")
+
+    monkeypatch.setattr(output, "write_outputs", stop)
+    p = _toml(tmp_path, {"simulation.duration": 2.0})
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 1
+    assert f"coopdiag: warning: run: {note}" in capsys.readouterr().err

@@ -15,6 +15,8 @@ import coopdiag as cd
         cd.UIOConditionError,
         cd.MissingMeasurementError,
         cd.ScenarioError,
+        cd.IntegrityError,
+        cd.SchedulerError,
     ],
 )
 def test_value_errors(exc: type[Exception]) -> None:
@@ -22,7 +24,7 @@ def test_value_errors(exc: type[Exception]) -> None:
     assert issubclass(exc, ValueError)
 
 
-@pytest.mark.parametrize("exc", [cd.InfeasibleLMIError, cd.SolverError])
+@pytest.mark.parametrize("exc", [cd.InfeasibleLMIError, cd.SolverError, cd.FolderLockedError])
 def test_solver_errors_are_not_value_errors(exc: type[Exception]) -> None:
     assert issubclass(exc, cd.CoopdiagError)
     assert not issubclass(exc, ValueError)

@@ -270,6 +270,9 @@ def _run_and_write(
                 update(f"simulating {name}", (i + float(frac)) / (n + 1))
 
             results[label] = _simulate(sc, seed, cb if tty else None)
+            for note in getattr(results[label], "notes", ()):
+                if note.startswith("diverged at"):
+                    _err_console().print(f"coopdiag: warning: {name}: {note}", markup=False)
         update("writing outputs", n / (n + 1))
         written = write_outputs(out, results, title=title, version=_version(),
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)),
