@@ -243,3 +243,16 @@ def test_a_diverging_run_says_where(tmp_path: Path, monkeypatch, capsys) -> None
     p = _toml(tmp_path, {"simulation.duration": 2.0})
     assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 1
     assert f"coopdiag: warning: run: {note}" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_a_run_leaves_nothing(short: Path, tmp_path: Path, monkeypatch,
+                                            capsys) -> None:
+    def interrupt(*a: Any, **k: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_simulate", interrupt)
+    assert cli.main(["run", str(short), "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("coopdiag: warning: faults.0.start = 40 s")  # 12 s run
+    assert err[1:] == ["coopdiag: interrupted (an unfinished output set is discarded)"]
+    assert not (tmp_path / "o").exists()

@@ -750,7 +750,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         err.print(f"coopdiag: {exc}", markup=False)
         return 130
     except (typer.Abort, KeyboardInterrupt):
-        err.print("coopdiag: interrupted; nothing was written", markup=False)
+        err.print("coopdiag: interrupted (an unfinished output set is discarded)", markup=False)
         return 130
     except Exception as exc:
         if _is_bad_input(exc):
@@ -761,5 +761,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         err.print(f"coopdiag: internal error: {type(exc).__name__}: {msg}", markup=False)
         return 1
     if isinstance(rv, int) and not isinstance(rv, bool):
+        if rv == 130:  # click turned a KeyboardInterrupt into this status, silently
+            err.print("coopdiag: interrupted (an unfinished output set is discarded)",
+                      markup=False)
         return rv
     return 0
