@@ -173,12 +173,15 @@ def test_a_locked_campaign_folder_exits_2_naming_the_holder(short: Path, tmp_pat
 def test_ctrl_c_says_what_is_saved_and_exits_130(short: Path, tmp_path: Path, monkeypatch,
                                                  capsys) -> None:
     out = tmp_path / "camp"
-    args = ["campaign", str(short), "--runs", "4", "--out", str(out)]
+    p = _toml(tmp_path, {"simulation.duration": 2.0, "simulation.store_every": 1000})
+    args = ["campaign", str(p), "--runs", "4", "--out", str(out)]
     monkeypatch.setattr(montecarlo, "run_campaign", _executor(stop_after=2))
     assert cli.main(args) == 130
-    err = capsys.readouterr().err
-    assert err == (f"coopdiag: interrupted; 2 of 4 runs saved in {out}; run the same command "
-                   "to resume\n")
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("coopdiag: warning: simulation.store_every = 1000 exceeds the "
+                             "200 steps of the run")  # printed before any run
+    assert err[1:] == [f"coopdiag: interrupted; 2 of 4 runs saved in {out}; run the same "
+                       "command to resume"]
     assert not (out / LOCK_NAME).exists() and not (out / "runs.parquet").exists()
     monkeypatch.setattr(montecarlo, "run_campaign", _executor())
     assert cli.main(args) == 0
@@ -208,15 +211,6 @@ def test_damaged_files_are_quarantined_and_redone(short: Path, tmp_path: Path, m
     (out / "campaign.json").write_text("[]")
     assert cli.main(args) == 2
     assert "corrupted" in capsys.readouterr().err
-
-
-def test_campaign_warns_about_meaningless_settings(tmp_path: Path, monkeypatch,
-                                                   capsys) -> None:
-    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
-    p = _toml(tmp_path, {"simulation.duration": 2.0, "simulation.store_every": 1000})
-    assert cli.main(["campaign", str(p), "--runs", "2", "--out", str(tmp_path / "c")]) == 0
-    assert "coopdiag: warning: simulation.store_every = 1000 exceeds the 200 steps" in \
-        capsys.readouterr().err
 
 
 def test_an_unreachable_scheduler_is_bad_input(short: Path, tmp_path: Path, capsys) -> None:

@@ -170,3 +170,11 @@ def test_transaction_refuses_file_target_and_escaping_names(tmp_path: Path) -> N
             with pytest.raises(ValueError, match="relative path"):
                 tx.path(bad)
     assert _listing(tmp_path) == ["file", "out"]
+
+
+def test_the_current_directory_is_never_an_output_set(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    for target in (".", str(tmp_path)):
+        with pytest.raises(IntegrityError, match="the current directory"):
+            OutputTransaction(target).open()
+    assert _listing(tmp_path) == []

@@ -112,17 +112,17 @@ def test_read_results_checks_the_manifest_of_its_output_set(tmp_path: Path,
     from coopdiag.errors import IntegrityError
     from coopdiag.io.atomic import publish
 
-    def stage(seed: int):
-        return lambda path: write_results(result_factory(seed=seed), path("results.nc"))
-
-    publish(tmp_path / "a", stage(1), command=["coopdiag", "run", "a.toml"], version="0")
-    publish(tmp_path / "b", stage(2), command=["coopdiag", "run", "b.toml"], version="0")
+    publish(tmp_path / "a", lambda path: write_results(result_factory(seed=1), path("results.nc")),
+            command=["coopdiag", "run", "a.toml"], version="0")
     assert read_results(tmp_path / "a" / "results.nc").attrs["seed"] == 1
-    # another set's results.nc copied in: the manifest notices, and names the file
-    (tmp_path / "b" / "results.nc").replace(tmp_path / "a" / "results.nc")
+    # a file changed after the set was published (e.g. another set's copied in): named
+    nc = tmp_path / "a" / "results.nc"
+    data = bytearray(nc.read_bytes())
+    data[-1] ^= 0xFF
+    nc.write_bytes(bytes(data))
     with pytest.raises(IntegrityError, match=r"a/results.nc: does not match its manifest.*"
                        r"`coopdiag run a.toml`"):
-        read_results(tmp_path / "a" / "results.nc")
+        read_results(nc)
     (tmp_path / "a" / "manifest.json").write_text('{"trunc')
     with pytest.raises(IntegrityError, match="damaged manifest"):
         read_results(tmp_path / "a" / "results.nc")

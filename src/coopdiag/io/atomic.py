@@ -346,6 +346,10 @@ class OutputTransaction:
             p = p.parent
         if not p.is_dir():
             raise NotADirectoryError(f"{p}: expected a directory, but it is a file")
+        here = Path.cwd().resolve()
+        if target.exists() and (here == target.resolve() or target.resolve() in here.parents):
+            raise IntegrityError(f"{target}: is (or contains) the current directory, which a "
+                                 "new output set cannot replace; choose a directory below it")
         if not missing:
             self._clean_stale(parent)
         self.check_replaceable()
