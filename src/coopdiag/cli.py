@@ -37,6 +37,16 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from coopdiag._cli_guards import (
+    MAX_MEMORY,
+    MAX_RUNS,
+    MAX_TIME,
+    BadInputError,
+    InterruptedRunError,
+)
+from coopdiag._cli_guards import check_limits as _check_limits
+from coopdiag._cli_guards import check_seed as _check_seed
+from coopdiag._cli_guards import default_out as _default_out
 from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 __all__ = ["app", "main"]
@@ -50,34 +60,6 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
-
-
-class BadInputError(Exception):
-    """A problem with the command's input (exit status 2)."""
-
-
-class InterruptedRunError(Exception):
-    """Ctrl-C, with the one line to print (exit status 130)."""
-
-
-#: Default limits of one command (raise them with the options of the same names).
-MAX_MEMORY = "8GB"
-MAX_TIME = "6h"
-MAX_RUNS = 100_000
-_UNITS: dict[str, float] = {"": 1, "b": 1, "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12,
-                            "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
-_TIME_UNITS: dict[str, float] = {"": 1, "s": 1, "min": 60, "m": 60, "h": 3600, "d": 86400}
-
-
-def _parse_amount(text: str, units: dict[str, float], option: str) -> float:
-    import re
-
-    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([a-z]*)\s*", text.lower())
-    if m is None or m[2] not in units:
-        raise BadInputError(f"{option} {text!r}: expected a number with a unit "
-                            f"({', '.join(u for u in units if u)}), e.g. "
-                            f"{'16GB' if 'gb' in units else '2h'}")
-    return float(m[1]) * units[m[2]]
 
 
 def _version_callback(value: bool) -> None:
@@ -94,54 +76,13 @@ def _root(
     """Cooperative fault diagnosis of multi-robot teams."""
 
 
-def _default_out(scenario: Path, suffix: str = "") -> Path:
-    """``out/<scenario name><suffix>``, the name made safe: never a path outside out/."""
-    import re
-
-    name = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.stem).lstrip(".") or "scenario"
-    return Path("out") / f"{name}{suffix}"
-
-
-def _check_seed(seed: int | None) -> None:
-    from coopdiag.simulation.scenario import MAX_SEED
-
-    if seed is not None and not 0 <= seed <= MAX_SEED:
-        raise BadInputError(f"--seed {seed}: expected an integer in 0..2^64-1")
-
-
-def _check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,
-                  max_time: str = MAX_TIME, warn: Console | None = None) -> Any:
-    """Refuse (exit 2) a scenario whose estimate exceeds the limits; print its warnings."""
-    from coopdiag.simulation.limits import (
-        estimate_run,
-        format_bytes,
-        format_seconds,
-        scenario_warnings,
-    )
-
-    mem = _parse_amount(max_memory, _UNITS, "--max-memory")
-    sec = _parse_amount(max_time, _TIME_UNITS, "--max-time")
-    est = estimate_run(sc)
-    parallel = max(1, min(workers, runs))
-    total_mem = est.memory_bytes * parallel
-    total_time = est.seconds * -(-runs // parallel)
-    if total_mem > mem:
-        raise BadInputError(f"needs {format_bytes(total_mem)} of memory ({est.describe()}"
-                            f"{f', {parallel} at once' if parallel > 1 else ''}); the limit is "
-                            f"{format_bytes(mem)}: shorten the run, raise "
-                            "simulation.store_every, or pass --max-memory")
-    if total_time > sec:
-        raise BadInputError(f"needs about {format_seconds(total_time)} ({est.describe()}"
-                            f"{f', {runs:,} runs on {parallel} workers' if runs > 1 else ''}); "
-                            f"the limit is {format_seconds(sec)}: pass --max-time to allow it")
-    if warn is not None:
-        for w in scenario_warnings(sc):
-            warn.print(f"coopdiag: warning: {w}", markup=False)
-    return est
-
-
 def _err_console() -> Console:
     return Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def _warn(warnings: Sequence[str]) -> None:
+    for w in warnings:
+        _err_console().print(f"coopdiag: warning: {w}", markup=False)
 
 
 def _version() -> str:
@@ -322,7 +263,7 @@ def run(
     _check_seed(seed)
     out_dir = out if out is not None else _default_out(scenario)
     _check_out(out_dir, output_set=True)
-    _check_limits(sc, max_memory=max_memory, max_time=max_time, warn=_err_console())
+    _warn(_check_limits(sc, max_memory=max_memory, max_time=max_time))
     s = sc.simulation.seed if seed is None else seed
     return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console())
 
@@ -619,9 +560,9 @@ def campaign(
     out_dir = out if out is not None else _default_out(scenario, "-campaign")
     _check_out(out_dir)
     # on a remote cluster the workers' memory is theirs; its time is still ours to wait
-    _check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
-                  max_memory=max_memory if scheduler is None else "1e30",
-                  max_time=max_time, warn=_err_console())
+    _warn(_check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
+                        max_memory=max_memory if scheduler is None else "1e30",
+                        max_time=max_time))
     sampling = FaultSampling(fault_free_share=fault_free_share,
                              magnitude=(min_magnitude, max_magnitude))
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
