@@ -118,3 +118,22 @@ def test_bad_input() -> None:
         localizability(ANCHORS, 3, np.array([[0, 1], [0, 3]]))
     with pytest.raises(DimensionError, match="node indices"):
         localizability(ANCHORS, 1, PAPER_PAIRS)
+
+
+def test_near_collinear_anchors_are_near_degenerate_not_globally_unique():
+    # the review's layout: generically globally rigid, but a mirror 8 m off fits
+    A = np.array([[0.0, 0.0], [5.0, 1e-4], [10.0, 0.0]])
+    P = np.array([[0, 3], [1, 3], [2, 3]])
+    rep = localizability(A, 1, P, positions=[[5.0, 4.0]])
+    assert rep.near_degenerate and rep.globally_unique is False
+    assert rep.anchor_margin < 1e-4
+    assert any("near-degenerate" in r for r in rep.reasons)
+    # with the noise level: the mirror's chi-square gap decides (hand value: the flip
+    # changes the ranges by ~1e-4 m, far below sigma = 0.05 m)
+    rep = localizability(A, 1, P, positions=[[5.0, 4.0]], sigma=0.05)
+    assert rep.near_degenerate and rep.mirror_gap is not None and rep.mirror_gap < 1.0
+    # well-spread anchors: a large gap, globally unique
+    B = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
+    rep = localizability(B, 1, P, positions=[[5.0, 4.0]], sigma=0.05)
+    assert not rep.near_degenerate and rep.globally_unique is True
+    assert rep.mirror_gap is not None and rep.mirror_gap > 1e3

@@ -444,8 +444,9 @@ def test_tolerance_met_is_reported_apart_from_localizability(max_iter: int, met:
     pairs = np.array([[i, 3 + j] for j in range(3) for i in range(3)] + [[3, 4], [3, 5], [4, 5]])
     d = np.hypot(*(nodes[pairs[:, 0]] - nodes[pairs[:, 1]]).T)
     d[[k for k, p in enumerate(pairs) if 5 in p]] = np.nan
+    # recover=False: a restart from a mirror image would finish the solve
     r = LocalizationProblem(b, pairs, 3).solve(d, np.full((3, 2), -30.0), max_iter=max_iter,
-                                               covariance=False)
+                                               covariance=False, recover=False)
     assert not bool(r.converged)
     assert r.unlocalizable.tolist() == [False, False, True]
     assert bool(r.tolerance_met) is met

@@ -354,3 +354,27 @@ def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
     assert len(spans) > 3
     assert spans[0][0] == 0 and spans[-1][1] == s.n_steps + 1
     assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
+
+
+def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch):
+    # a 0.4 m (~11 sigma) outlier on robot 2's beacon-0 range at every fix: robot 2's fixes are rejected
+    # (inconsistent), robots 0 and 1 keep theirs (before: all or none per fix)
+    import coopdiag.cooperation as coop
+
+    real = coop.measure_ranges
+
+    def outlier(nodes, pairs, cfg, rng, n_anchors=None):
+        d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors)
+        hit = (pairs[:, 0] == 0) & (pairs[:, 1] == 5)
+        return np.where(hit, d + 0.4, d)
+
+    monkeypatch.setattr(coop, "measure_ranges", outlier)
+    r = simulate(short(paper, 0.5, 0.3))
+    assert r.fix_status is not None
+    np.testing.assert_array_equal(r.fix_converged, r.fix_status == 0)
+    assert not r.fix_converged[:, 2].any()
+    assert r.fix_converged[:, :2].mean() > 0.9
+    m = r.metrics()
+    assert m["fixes_rejected"] == int((r.fix_status != 0).sum())
+    assert m["per_robot"]["fixes_rejected"][2] == r.fix_time.size
+    assert m["fixes_rejected_inconsistent"] >= r.fix_time.size

@@ -72,6 +72,12 @@ GENERIC_SEED = 20170505
 MAX_RIGIDITY_NODES = 600
 #: Relative tolerance on the anchors' second singular value for collinearity.
 COLLINEAR_RTOL = 1e-9
+#: Anchors (or a robot's partners) whose collinearity margin is below this are reported
+#: near-degenerate when no noise level is given.
+NEAR_COLLINEAR = 1e-2
+#: Likelihood-ratio threshold of the mirror test, ``2 log(999)`` (false alarm 1e-3; the
+#: same rule as :func:`coopdiag.cooperation.integrity.flip_threshold`).
+MIRROR_GAP_MIN = 2.0 * math.log(999.0)
 
 PAPER_INCONSISTENCIES: tuple[str, ...] = (
     "Remark 2 gives 2 unknowns per robot, but the counting (proof of Theorem 1, "
@@ -152,6 +158,19 @@ class LocalizabilityReport:
         Robots with a discrete ambiguity (mirror image): ranges to only 2 nodes.
     reasons : tuple of str
         Human-readable explanation of every conclusion.
+    anchor_margin : float
+        Collinearity margin of the anchors: second over first singular value of the
+        centred anchor matrix (0: collinear).
+    partner_margin : tuple of float
+        Per robot, the same margin of its range partners' positions (at ``positions``,
+        or the generic ones; anchors and robots).
+    mirror_gap : float or None
+        With ``sigma``: the chi-square cost of the whole team's reflection across the
+        anchors' best-fit line, ``sum_s (d_s(flip) - d_s)^2 / sigma^2`` at the
+        positions; below ``2 log(999)`` the data cannot tell the mirror (near-degenerate).
+    near_degenerate : bool
+        The anchors are near collinear (``anchor_margin < NEAR_COLLINEAR`` without sigma,
+        ``mirror_gap < 2 log(999)`` with it): ``globally_unique`` is then False.
     """
 
     paper_rule: PaperRuleReport
@@ -166,6 +185,42 @@ class LocalizabilityReport:
     unlocalizable: tuple[tuple[int, str], ...]
     ambiguous: tuple[int, ...]
     reasons: tuple[str, ...]
+    anchor_margin: float = float("nan")
+    partner_margin: tuple[float, ...] = ()
+    mirror_gap: float | None = None
+    near_degenerate: bool = False
+
+
+def collinearity_margin(points: FloatArray) -> float:
+    """Second over first singular value of the centred points (0 when collinear).
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 2)
+
+    Returns
+    -------
+    float
+        In [0, 1]; 0 for fewer than 2 distinct points.
+    """
+    if points.shape[0] < 2:
+        return 0.0
+    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return float(sv[1] / sv[0]) if sv[0] > 0 and sv.size > 1 else 0.0
+
+
+def _mirror_gap(A: FloatArray, X: FloatArray, P: IntArray, sigma: float) -> float:
+    """Chi-square gap of the team's reflection across the anchors' best-fit line."""
+    c = A.mean(axis=0)
+    _, _, vt = np.linalg.svd(A - c)
+    e = vt[0]
+    v = X - c
+    Y = c + 2.0 * (v @ e)[:, None] * e - v
+    nodes = np.vstack([A, X])
+    flip = np.vstack([A, Y])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    df = np.hypot(*(flip[P[:, 0]] - flip[P[:, 1]]).T)
+    return float(np.sum((df - d) ** 2) / sigma**2)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -509,6 +564,7 @@ def localizability(
     n_robots: int,
     pairs: ArrayLike,
     positions: ArrayLike | None = None,
+    sigma: float | None = None,
 ) -> LocalizabilityReport:
     """Decide whether range equations determine the robots' positions (SPEC §2 item 14).
 
@@ -524,6 +580,10 @@ def localizability(
     positions : array_like, shape (k, 2), optional
         Robot positions at which to evaluate the Jacobian rank. Default: generic positions
         from the fixed seed :data:`GENERIC_SEED`.
+    sigma : float, optional
+        Range standard deviation (m): near-degenerate anchors are then judged by the
+        mirror's chi-square gap at the positions instead of the margin
+        :data:`NEAR_COLLINEAR`.
 
     Returns
     -------
@@ -584,6 +644,34 @@ def localizability(
             # every range is preserved by the reflection across the anchors' line
             mirror = list(range(k))
 
+    anchor_margin = collinearity_margin(A)
+    partner_margin: list[float] = []
+    nodes = np.vstack([A, X])
+    for r in range(k):  # report only, O(m) each
+        partners = np.concatenate([P[P[:, 0] == a + r, 1], P[P[:, 1] == a + r, 0]])
+        partner_margin.append(collinearity_margin(nodes[np.unique(partners)]))
+    mirror_gap: float | None = None
+    if sigma is not None:
+        if not (np.isfinite(sigma) and sigma > 0):
+            raise DimensionError(f"sigma: expected a positive number, received {sigma!r}")
+        mirror_gap = _mirror_gap(A, X, P, float(sigma))
+        near = anchors_ok and mirror_gap < MIRROR_GAP_MIN
+    else:
+        near = anchors_ok and anchor_margin < NEAR_COLLINEAR
+    if near:
+        reasons.append(
+            f"near-degenerate: the anchors are nearly collinear (margin {anchor_margin:.3g}"
+            + (f", mirror cost gap {mirror_gap:.3g} < {MIRROR_GAP_MIN:.3g} at sigma = "
+               f"{sigma:g} m" if mirror_gap is not None else f" < {NEAR_COLLINEAR:g}")
+            + "): the team's reflection across their line fits the ranges within noise"
+        )
+    for r, pm in enumerate(partner_margin):
+        if pm < NEAR_COLLINEAR and r not in unloc:
+            reasons.append(
+                f"{robot_name(r, a)}: its range partners are nearly collinear (margin "
+                f"{pm:.3g}): its mirror image across their line nearly fits"
+            )
+
     globally: bool | None
     if not locally:
         globally = False
@@ -599,10 +687,11 @@ def localizability(
         ).reshape(-1, 2)
         edges = np.vstack([und, clique])
         verdict, why = _globally_rigid(a + k, edges, GENERIC_SEED)
-        globally = verdict and anchors_ok
+        globally = verdict and anchors_ok and not near
         reasons.append(
             ("globally unique: " if globally else "not globally unique: ")
             + (why if anchors_ok or not verdict else "anchors are collinear")
+            + ("; but near-degenerate (above)" if verdict and near else "")
         )
     if not anchors_ok and locally:
         reasons.append(
@@ -631,4 +720,8 @@ def localizability(
         unlocalizable=tuple(sorted(unloc.items())),
         ambiguous=tuple(sorted(set(mirror) - set(unloc))),
         reasons=tuple(reasons),
+        anchor_margin=anchor_margin,
+        partner_margin=tuple(partner_margin),
+        mirror_gap=mirror_gap,
+        near_degenerate=bool(near),
     )

@@ -15,6 +15,8 @@ import numpy as np
 from numba import njit
 
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+#: Relative cost decrease of an accepted step below which a problem has converged.
+COST_FTOL = 1e-10
 
 
 @njit(cache=True)
@@ -104,13 +106,17 @@ def _accept_step(
     ``cost`` (relative slack ``cost_rtol``), updates the damping ``lam`` (Gauss–Newton:
     undamped after a success, LM damping from ``lam_start_lm`` after a failure;
     Levenberg–Marquardt: ÷10 / ×10) and decides convergence (small step, small gradient,
-    no predicted decrease left, or a cost at the noise floor ``cfloor``).
+    no predicted decrease left, a cost at the noise floor ``cfloor``, or an accepted
+    step that decreased the cost by less than ``COST_FTOL`` relative).
 
     Returns
     -------
     cost, lam_new, done
     """
     ok = cn <= cost * (1.0 + cost_rtol)
+    # converged in cost: a linearly convergent iteration (large residuals, a robot close
+    # to a node) may never meet the step test in max_iter, although it is at the minimum
+    flat = ok and (cost - cn) <= COST_FTOL * cost
     ca = cost
     if ok:
         Xb[:, :] = Xn
@@ -131,7 +137,7 @@ def _accept_step(
         gnorm = max(gnorm, abs(g[i]))
     done = (ok and snorm <= tol * (1.0 + xnorm)) or gnorm <= gscale
     done = done or ((not ok) and pred <= cost_rtol * ca + 1e-300 and lam < 1e3)
-    done = done or ca <= cfloor
+    done = done or ca <= cfloor or flat
     return ca, lam_new, done
 
 

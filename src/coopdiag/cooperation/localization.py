@@ -27,8 +27,12 @@ One damped Gauss–Newton iteration per step, for every problem of the batch at 
 * ``method="levenberg-marquardt"``: lambda starts at 1e-3 and is divided by 10 after a
   successful step, multiplied by 10 after a failed one.
 * A problem stops when an accepted step satisfies ``||delta||_inf <= tol * (1 + ||x||_inf)``,
-  when the gradient vanishes, or when the predicted decrease of a rejected step is below
-  rounding (``1e-15 * cost``). Converged problems are removed from the active set.
+  when an accepted step decreased the cost by less than ``1e-10`` of it (converged in
+  cost: near a beacon, or with large residuals, the neglected second-order term
+  ``r_s (I - u u^T) / d_s`` of the Hessian is not small, Gauss–Newton converges only
+  linearly and could not meet the step test in ``max_iter``), when the gradient vanishes,
+  or when the predicted decrease of a rejected step is below rounding (``1e-15 * cost``).
+  Converged problems are removed from the active set.
 * ``loss="huber"``: iteratively reweighted least squares on the Huber cost, weights
   ``min(1, c/|r|)``. ``huber_delta`` c defaults to ``1.345 * 1.4826 * median|r|`` of the
   least-squares solution of each problem (a robust scale estimate), floored at 1e-9 times
@@ -85,9 +89,10 @@ covariance.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -105,6 +110,7 @@ from coopdiag.analysis.localizability import (
     structural_problems,
     validate_pairs,
 )
+from coopdiag.cooperation import integrity
 from coopdiag.errors import DimensionError, NotLocalizableError
 
 __all__ = [
@@ -132,6 +138,7 @@ _LAMBDA_START_LM = 1e-3
 _LAMBDA_MAX = 1e16
 _PHASE1_TOL = 1e-6
 _COST_RTOL = 1e-13
+_COST_FTOL = 1e-10  # the same as _gn_numba.COST_FTOL (cost convergence)
 
 
 @dataclass(frozen=True)
@@ -164,6 +171,31 @@ class LocalizationResult:
         Solver used.
     solver : str
         ``"dense"``, ``"sparse"`` or ``"iterative"``.
+    status : ndarray of int8, shape (..., k)
+        Integrity status of each robot: 0 ok, 1 not_converged, 2 inconsistent,
+        3 ambiguous, 4 unlocalizable (table and tests:
+        :mod:`coopdiag.cooperation.integrity`; names in
+        :data:`~coopdiag.cooperation.integrity.STATUS_NAMES`).
+    problem_status : ndarray of int8, shape (...)
+        The most severe status of the problem's robots.
+    trusted : ndarray of bool, shape (..., k)
+        ``status == 0``: the robot's position passed every check.
+    recovered : ndarray of bool, shape (...)
+        The solve failed a check and a restart (flipped or trilateration start) found a
+        lower cost, which is the reported solution.
+    chi2 : ndarray, shape (...)
+        Weighted residual sum ``sum_s r_s^2 / sigma_s^2`` (NaN without sigma).
+    dof : ndarray of int, shape (...)
+        Degrees of freedom of the consistency test (measured equations - 2 * localizable
+        robots).
+    chi2_threshold : ndarray, shape (...)
+        ``chi2.ppf(1 - false_alarm, dof)`` (NaN without sigma or when ``dof <= 0``).
+    flip_gap : ndarray, shape (..., k)
+        Cost increase of the robot's refined mirror image (chi-square units; without sigma
+        in units of the residual variance); +inf when the flip refines back onto the
+        solution.
+    dop : ndarray, shape (..., k)
+        Position standard deviation per unit range noise (dilution of precision).
     cg_iterations : ndarray of int, shape (...), or None
         Conjugate-gradient iterations of each problem (all Gauss–Newton iterations
         together; ``solver="iterative"`` only, else None).
@@ -179,7 +211,26 @@ class LocalizationResult:
     ambiguous: BoolArray
     method: str
     solver: str
+    status: NDArray[np.int8]
+    problem_status: NDArray[np.int8]
+    trusted: BoolArray
+    recovered: BoolArray
+    chi2: FloatArray
+    dof: NDArray[np.int_]
+    chi2_threshold: FloatArray
+    flip_gap: FloatArray
+    dop: FloatArray
     cg_iterations: NDArray[np.int_] | None = None
+
+    @property
+    def message(self) -> NDArray[np.str_]:
+        """Message of each problem's status, shape (...)."""
+        return integrity.messages(self.problem_status)
+
+    @property
+    def robot_message(self) -> NDArray[np.str_]:
+        """Message of each robot's status, shape (..., k)."""
+        return integrity.messages(self.status)
 
     def unlocalizable_robots(self) -> list[int]:
         """Indices of robots unlocalizable in at least one problem of the batch.
@@ -239,6 +290,7 @@ class LocalizationProblem:
     _emap: sp.csr_matrix = field(repr=False)
     _dense_G: FloatArray = field(repr=False)
     _static_ambiguous: BoolArray = field(repr=False)
+    _groups: list[tuple[IntArray, IntArray]] = field(repr=False)
     _backend: str = field(repr=False)
     _end_inc: sp.csr_matrix = field(repr=False)
     _dense_c: FloatArray = field(repr=False)
@@ -341,6 +393,7 @@ class LocalizationProblem:
         c[~isr1] -= A[P[~isr1, 1]]
         static_deg = np.bincount(uniq.ravel(), minlength=a + k)[a:]
         object.__setattr__(self, "_static_ambiguous", static_deg == 2)
+        object.__setattr__(self, "_groups", integrity.cut_groups(a, k, P))
         object.__setattr__(self, "_dense_G", G)
         object.__setattr__(self, "_dense_c", c)
         object.__setattr__(self, "_emap", emap)
@@ -516,8 +569,12 @@ class LocalizationProblem:
         two_phase: bool = True,
         cg_rtol: float = 1e-8,
         cg_max_iter: int = 500,
+        sigma: float | ArrayLike | None = None,
+        false_alarm: float = integrity.FALSE_ALARM,
+        max_dop: float = integrity.MAX_DOP,
+        recover: bool = True,
     ) -> LocalizationResult:
-        """Solve the range equations for every problem of a batch.
+        """Solve the range equations for every problem of a batch, then check the fixes.
 
         Parameters
         ----------
@@ -547,6 +604,19 @@ class LocalizationProblem:
             (per Gauss–Newton step), in (0, 1).
         cg_max_iter : int
             ``solver="iterative"`` only: conjugate-gradient iterations per Gauss–Newton step.
+        sigma : float or array_like, shape (m,), optional
+            Standard deviation of the ranges (metres; per pair, e.g.
+            :meth:`coopdiag.RangingConfig.pair_sigma`). Enables the chi-square consistency
+            test and measures the flip test's gap in chi-square units (see
+            :mod:`coopdiag.cooperation.integrity`). None: no consistency test.
+        false_alarm : float
+            False-alarm probability of the consistency and flip tests, in (0, 0.5).
+        max_dop : float
+            Largest position standard deviation per unit range noise of a trusted robot.
+        recover : bool
+            When a problem fails its consistency test or a flip of lower cost exists,
+            solve again from the flipped and the trilateration starts and keep the lowest
+            cost (``recovered`` says where it did).
 
         Returns
         -------
@@ -556,7 +626,7 @@ class LocalizationProblem:
         ------
         DimensionError
             Wrong shapes; negative or infinite ranges (the message gives the pair);
-            non-finite ``x0``; bad method, loss, tolerances.
+            non-finite ``x0``; bad method, loss, tolerances, sigma, false_alarm, max_dop.
         """
         D = np.asarray(distances, dtype=np.float64)
         m, k = self.n_equations, self.n_robots
@@ -594,6 +664,13 @@ class LocalizationProblem:
             raise DimensionError(
                 f"huber_delta: expected a positive finite number, received {huber_delta!r}"
             )
+        sig = self._check_sigma(sigma)
+        if not (np.isfinite(false_alarm) and 0.0 < false_alarm < 0.5):
+            raise DimensionError(
+                f"false_alarm: expected a probability in (0, 0.5), received {false_alarm!r}"
+            )
+        if not (np.isfinite(max_dop) and max_dop > 0):
+            raise DimensionError(f"max_dop: expected a positive number, received {max_dop!r}")
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
         B = Df.shape[0]
@@ -613,6 +690,36 @@ class LocalizationProblem:
                     f"x0: expected a shape broadcastable to {(*batch_shape, k, 2)}, received "
                     f"{X0.shape}"
                 ) from None
+        opts: dict[str, Any] = dict(method=method, max_iter=max_iter, tol=tol, loss=loss,
+                    huber_delta=huber_delta, covariance=covariance, two_phase=two_phase,
+                    cg_rtol=cg_rtol, cg_max_iter=cg_max_iter)
+        out = self._solve_flat(Df, X, sig, false_alarm, max_dop, **opts)
+        recovered = np.zeros(B, dtype=bool)
+        if recover:
+            recovered = self._recover(Df, out, sig, false_alarm, max_dop, opts)
+        return self._result(out, recovered, batch_shape, method)
+
+    def _solve_flat(
+        self,
+        Df: FloatArray,
+        X: FloatArray,
+        sig: FloatArray | None,
+        false_alarm: float,
+        max_dop: float,
+        *,
+        method: str,
+        max_iter: int,
+        tol: float,
+        loss: str,
+        huber_delta: float | None,
+        covariance: bool | None,
+        two_phase: bool,
+        cg_rtol: float,
+        cg_max_iter: int,
+    ) -> dict[str, Any]:
+        """Solve and check the flat batch Df (B, m) from X (B, k, 2): arrays by name."""
+        B, m = Df.shape
+        k = self.n_robots
         measured = ~np.isnan(Df)
         unloc = np.zeros((B, k), dtype=bool)
         if measured.all():
@@ -658,6 +765,7 @@ class LocalizationProblem:
         want_cov = use_dense if covariance is None else bool(covariance)
         cov: FloatArray | None = None
         u = self._units(diff, dist)
+        cov_blocks: FloatArray | None = None
         if use_dense:
             J = self._dense_jacobian(u)
             JwT = (J * W[..., None]).transpose(0, 2, 1)
@@ -666,8 +774,10 @@ class LocalizationProblem:
             if small.any():
                 nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
                 unloc |= nullw > 1e-6
+            inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+            V = evecs.reshape(B, k, 2, 2 * k)
+            cov_blocks = np.einsum("bkin,bkjn,bn->bkij", V, V, inv)
             if want_cov:
-                inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
                 cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
         else:
             # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
@@ -677,6 +787,9 @@ class LocalizationProblem:
                 cov = self._sparse_covariance(u, W, unloc)
 
         tolerance_met = conv.copy()
+        Xs = np.where(unloc[..., None], 0.0, X)
+        chk = integrity.check(self, Xs, Dz, W, unloc, tolerance_met, sig, false_alarm,
+                              max_dop, tol, cov_blocks)
         any_unloc = unloc.any()
         if any_unloc:
             conv = conv & ~unloc.any(axis=1)
@@ -685,19 +798,132 @@ class LocalizationProblem:
             mask2 = np.repeat(unloc, 2, axis=1)
             cov[mask2[:, :, None] | mask2[:, None, :]] = np.nan
         ambiguous &= ~unloc
+        return {
+            "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
+            "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
+            "ambiguous": ambiguous, "cg": cg[2], "checks": chk, "solved": Xs,
+        }
+
+    def _result(
+        self, out: dict[str, Any], recovered: BoolArray, batch_shape: tuple[int, ...],
+        method: str,
+    ) -> LocalizationResult:
+        k = self.n_robots
+        chk: integrity.Integrity = out["checks"]
+        cov = out["covariance"]
+        status = chk.status
         return LocalizationResult(
-            positions=X.reshape(*batch_shape, k, 2),
+            positions=out["positions"].reshape(*batch_shape, k, 2),
             covariance=None if cov is None else cov.reshape(*batch_shape, 2 * k, 2 * k),
-            iterations=iters.reshape(batch_shape),
-            converged=conv.reshape(batch_shape),
-            tolerance_met=tolerance_met.reshape(batch_shape),
-            residual_rms=rms.reshape(batch_shape),
-            unlocalizable=unloc.reshape(*batch_shape, k),
-            ambiguous=ambiguous.reshape(*batch_shape, k),
+            iterations=out["iterations"].reshape(batch_shape),
+            converged=out["converged"].reshape(batch_shape),
+            tolerance_met=out["tolerance_met"].reshape(batch_shape),
+            residual_rms=out["residual_rms"].reshape(batch_shape),
+            unlocalizable=out["unlocalizable"].reshape(*batch_shape, k),
+            ambiguous=out["ambiguous"].reshape(*batch_shape, k),
             method=method,
             solver=self.solver,
-            cg_iterations=cg[2].reshape(batch_shape) if self.solver == "iterative" else None,
+            cg_iterations=out["cg"].reshape(batch_shape) if self.solver == "iterative" else None,
+            status=status.reshape(*batch_shape, k),
+            problem_status=integrity.problem_status(status).reshape(batch_shape),
+            trusted=(status == integrity.OK).reshape(*batch_shape, k),
+            recovered=recovered.reshape(batch_shape),
+            chi2=chk.chi2.reshape(batch_shape),
+            dof=chk.dof.reshape(batch_shape),
+            chi2_threshold=chk.chi2_threshold.reshape(batch_shape),
+            flip_gap=chk.flip_gap.reshape(*batch_shape, k),
+            dop=chk.dop.reshape(*batch_shape, k),
         )
+
+    def _check_sigma(self, sigma: float | ArrayLike | None) -> FloatArray | None:
+        if sigma is None:
+            return None
+        sig = np.asarray(sigma, dtype=np.float64)
+        m = self.n_equations
+        if sig.ndim == 0:
+            sig = np.full(m, float(sig))
+        if sig.shape != (m,) or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+            raise DimensionError(
+                f"sigma: expected a positive finite scalar or ({m},) array (one range "
+                f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "
+                "to skip the consistency test"
+            )
+        return sig
+
+    def _recover(
+        self,
+        Df: FloatArray,
+        out: dict[str, Any],
+        sig: FloatArray | None,
+        false_alarm: float,
+        max_dop: float,
+        opts: dict[str, Any],
+    ) -> BoolArray:
+        """Restart the problems that failed a check; keep the lowest cost (in ``out``).
+
+        Starts: the solution with its inconsistent robots and those with a flip of lower
+        cost replaced by their refined mirror images; the whole team's refined reflection
+        across the anchors' line; the trilateration start (:meth:`initial_guess`).
+        """
+        chk: integrity.Integrity = out["checks"]
+        B = Df.shape[0]
+        recovered = np.zeros(B, dtype=bool)
+        st = chk.status
+        flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
+        glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
+        bad = st == integrity.INCONSISTENT
+        need = np.flatnonzero(bad.any(axis=1) | flip.any(axis=1) | glob)
+        if need.size == 0:
+            return recovered
+        Dn = Df[need]
+        swap = (flip | bad)[need]
+        c1 = np.where(swap[..., None], chk.flip_positions[need], out["solved"][need])
+        c2 = chk.global_positions[need]
+        warm = dict(opts, two_phase=False)
+        cands = [
+            self._solve_flat(np.concatenate([Dn, Dn]), np.concatenate([c1, c2]), sig,
+                             false_alarm, max_dop, **warm),
+            self._solve_flat(Dn, self.initial_guess(Dn), sig, false_alarm, max_dop,
+                             **dict(opts, two_phase=True)),
+        ]
+        n = need.size
+        rows = [(0, j) for j in range(2)] + [(1, 0)]
+
+        def cost(o: dict[str, Any]) -> FloatArray:
+            c: integrity.Integrity = o["checks"]
+            if sig is not None:
+                return np.asarray(c.chi2, dtype=np.float64)
+            return np.asarray(o["residual_rms"], dtype=np.float64) ** 2
+
+        base = cost(out)[need]
+        base_unloc = out["unlocalizable"][need].sum(axis=1)
+        best = base.copy()
+        pick = np.full(n, -1)
+        extra_iters = np.zeros(n, dtype=np.int_)
+        for c_idx, (ci, j) in enumerate(rows):
+            o = cands[ci]
+            sl = slice(j * n, (j + 1) * n)
+            cc = cost(o)[sl]
+            extra_iters += o["iterations"][sl]
+            ok = (cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
+            best = np.where(ok, cc, best)
+            pick = np.where(ok, c_idx, pick)
+        for c_idx, (ci, j) in enumerate(rows):
+            sel = np.flatnonzero(pick == c_idx)
+            if sel.size == 0:
+                continue
+            src = cands[ci]
+            rows_src = j * n + sel
+            dst = need[sel]
+            for key, val in src.items():
+                if key == "checks":
+                    for f in dataclasses.fields(integrity.Integrity):
+                        getattr(out["checks"], f.name)[dst] = getattr(val, f.name)[rows_src]
+                elif val is not None and out[key] is not None and key != "iterations":
+                    out[key][dst] = val[rows_src]
+            recovered[dst] = True
+        out["iterations"][need] += extra_iters
+        return recovered
 
     # ------------------------------------------------------------------ internals
 
@@ -905,6 +1131,7 @@ class LocalizationProblem:
             done = (ok & (snorm <= tol * (1.0 + xnorm))) | (np.abs(g).max(axis=1) <= gscale)
             done |= ~ok & (pred <= _COST_RTOL * ca + 1e-300) & (la < 1e3)
             done |= ca <= cfloor
+            done |= ok & (cost[act] - cn <= _COST_FTOL * cost[act])
             stop = done | (lam_new > _LAMBDA_MAX)
             # write back the active problems
             X[act] = Xa
@@ -957,6 +1184,10 @@ def localize(
     solver: Literal["auto", "dense", "sparse", "iterative"] = "auto",
     covariance: bool | None = None,
     two_phase: bool = True,
+    sigma: float | ArrayLike | None = None,
+    false_alarm: float = integrity.FALSE_ALARM,
+    max_dop: float = integrity.MAX_DOP,
+    recover: bool = True,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, SPEC §2 item 13).
 
@@ -994,13 +1225,17 @@ def localize(
     two_phase : bool
         First minimize the squared-range residuals (wide basin), then the range residuals
         (default True; see the module notes).
+    sigma, false_alarm, max_dop, recover
+        Integrity checks and recovery, see :meth:`LocalizationProblem.solve` and
+        :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
+        or per pair) enables the chi-square consistency test.
 
     Returns
     -------
     LocalizationResult
         positions (..., k, 2), covariance (..., 2k, 2k) for unit range variance,
         iterations, converged (...,), residual_rms (...,), unlocalizable (..., k) bool
-        mask, ambiguous (..., k) bool mask.
+        mask, ambiguous (..., k) bool mask, status (..., k) codes and trusted (..., k).
 
     Raises
     ------
@@ -1028,6 +1263,10 @@ def localize(
         huber_delta=huber_delta,
         covariance=covariance,
         two_phase=two_phase,
+        sigma=sigma,
+        false_alarm=false_alarm,
+        max_dop=max_dop,
+        recover=recover,
     )
 
 

@@ -419,6 +419,7 @@ class _Ranging:
     comm: float
     left: dict[int, float]  # robot -> first time it was outside its reach disk
     versions: list[NDArray[np.int64]]  # the candidate pairs, each time they grew
+    status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
 
 
 def _canonical(pairs: NDArray[np.int64], a: int) -> NDArray[np.int64]:
@@ -552,19 +553,23 @@ def _localize_step(
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
+    # the integrity checks (consistency needs the ranges' standard deviation)
+    sigma = rg.config.pair_sigma(rg.pairs, a) if rg.config.sigma > 0 else None
     if rg.iterative:
         res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
-                               two_phase=False, tol=ITERATIVE_TOL, cg_rtol=ITERATIVE_CG_RTOL)
+                               two_phase=False, tol=ITERATIVE_TOL, cg_rtol=ITERATIVE_CG_RTOL,
+                               sigma=sigma)
     else:
-        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False)
+        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
+                               sigma=sigma)
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
-    unloc = np.asarray(res.unlocalizable, dtype=bool).reshape(R)
-    ok = ~unloc & np.all(np.isfinite(pos), axis=1)
-    if not bool(np.asarray(res.tolerance_met)):
-        ok[:] = False  # the solver itself failed: trust no robot of this fix
+    status = np.asarray(res.status, dtype=np.int8).reshape(R)
+    # per robot: an untrusted robot keeps its dead reckoning, the others take their fixes
+    ok = np.asarray(res.trusted, dtype=bool).reshape(R) & np.all(np.isfinite(pos), axis=1)
     pos = np.where(ok[:, None], pos, np.nan)
-    rg.last = np.where(ok[:, None], pos, rg.last)
+    rg.last = np.where(ok[:, None], pos, rg.last)  # warm start from trusted fixes only
     rg.first = False
+    rg.status = status
     gone = np.hypot(*(true_pos - rg.centers).T)
     out = np.flatnonzero(gone > rg.reach)
     if out.size:  # widen the robots' neighbourhoods: from the next fix on, all pairs range
@@ -884,6 +889,7 @@ def _run(
     fix_pos: list[FloatArray] = []
     fix_true: list[FloatArray] = []
     fix_ok: list[NDArray[np.bool_]] = []
+    fix_status: list[Any] = []
     fix_ranges: list[tuple[int, FloatArray]] = []  # (pair-set version, stored ranges)
     pending: list[tuple[int, FloatArray, NDArray[np.bool_], FloatArray]] = []
     lost = np.zeros(R, dtype=np.int64)
@@ -920,6 +926,7 @@ def _run(
                 fix_pos.append(pos)
                 fix_true.append(st["x"][:, :2].copy())
                 fix_ok.append(ok)
+                fix_status.append(rg.status)
                 fix_ranges.append((version, ranges[kept_of(rg.versions[version])]))
                 if L == 0:
                     apply(pos, ok, st["odo"].copy())
@@ -1017,6 +1024,7 @@ def _run(
         fix_position=np.asarray(fix_pos[:kf], dtype=np.float64).reshape(-1, R, 2),
         fix_true=np.asarray(fix_true[:kf], dtype=np.float64).reshape(-1, R, 2),
         fix_converged=np.asarray(fix_ok[:kf], dtype=bool).reshape(-1, R),
+        fix_status=np.asarray(fix_status[:kf], dtype=np.int64).reshape(-1, R),
         ranges=table,
         pairs=final[kept],
         beacons=beacons,

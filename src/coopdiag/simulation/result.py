@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.cooperation.integrity import rejection_counts
 from coopdiag.diagnosis.metrics import FaultWindow, compute_metrics
 
 if TYPE_CHECKING:
@@ -60,7 +61,8 @@ class SimulationResult:
     fix_true : ndarray, shape (K, R, 2)
         True positions at those instants.
     fix_converged : ndarray of bool, shape (K, R)
-        Whether the solve converged and the robot was localizable.
+        Whether the robot's fix was accepted: it passed every integrity check
+        (``LocalizationResult.trusted``).
     ranges : ndarray, shape (K, m)
         Measured (two-way averaged) ranges, NaN when not measured (out of range or sight,
         dropped, or a pair that became a candidate only after a robot's neighbourhood
@@ -83,6 +85,10 @@ class SimulationResult:
         loading or compiling the numba kernel, and the first localization solve (which
         loads the localization's compiled code); about 0 after the first run in a process
         but for the first solve (~1 ms).
+    fix_status : ndarray of int, shape (K, R), or None
+        Integrity status of each robot at each fix (codes of
+        :mod:`coopdiag.cooperation.integrity`: 0 ok, 1 not_converged, 2 inconsistent,
+        3 ambiguous, 4 unlocalizable); None for results loaded from older files.
     notes : tuple of str
         Things a reader must know about this run (e.g. phi_dot left the observer's design
         range, a robot lost all its neighbours, the run stopped on a non-finite state).
@@ -114,6 +120,7 @@ class SimulationResult:
     wall_time_s: float
     design_time_s: float = 0.0
     notes: tuple[str, ...] = field(default_factory=tuple)
+    fix_status: IntArray | None = None
 
     @property
     def n_robots(self) -> int:
@@ -149,10 +156,14 @@ class SimulationResult:
         dict
             Top-level scalars (errors: maxima over robots; fault keys: the faulty robot,
             i.e. the robot of the first fault) and ``per_robot`` lists of the same keys.
+            With the fixes' integrity status: ``fixes_rejected`` (fixes not accepted,
+            all robots) and ``fixes_rejected_<status>`` for ``not_converged``,
+            ``inconsistent``, ``ambiguous``, ``unlocalizable`` (sums; per robot in
+            ``per_robot``).
             See :func:`coopdiag.diagnosis.metrics.compute_metrics` for the definitions.
         """
         d = self.scenario.diagnosis
-        return compute_metrics(
+        out = compute_metrics(
             time=self.time,
             state=self.state,
             estimate=self.estimate,
@@ -170,3 +181,15 @@ class SimulationResult:
             isolation=d.isolation,
             settle_tolerance=d.settle_tolerance,
         )
+        if self.fix_status is not None:
+            # fixes rejected by the localization integrity checks, per robot and why
+            # (metrics.json holds scalars at the top level: one key per reason)
+            counts = rejection_counts(self.fix_status)
+            out["fixes_rejected"] = counts["fixes_rejected"]
+            out["per_robot"]["fixes_rejected"] = counts["per_robot_fixes_rejected"]
+            for why, n in counts["fixes_rejected_by_reason"].items():
+                out[f"fixes_rejected_{why}"] = n
+                out["per_robot"][f"fixes_rejected_{why}"] = (
+                    counts["per_robot_fixes_rejected_by_reason"][why]
+                )
+        return out

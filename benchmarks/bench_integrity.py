@@ -1,0 +1,135 @@
+"""Localization integrity: are wrong fixes flagged, are right ones trusted, at what cost?
+
+For random well-posed layouts and near-collinear layouts (docs/paper-notes.md,
+"Localization integrity"), at range noise sigma = 0.01-0.3 m, from the default start
+(trilateration), counts
+
+* of the robot positions more than 10 sigma from the truth, the fraction with
+  ``trusted = False`` (target >= 99.9 %);
+* of the others (within 10 sigma), the fraction with ``trusted = True`` (target >= 97 %);
+* the time of the integrity checks against the time of the solve in the same run
+  (target <= 30 %), and the time of the recoveries.
+
+Run: ``python benchmarks/bench_integrity.py [--quick] [--seed S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from coopdiag.analysis.localizability import localizability
+from coopdiag.cooperation import integrity
+from coopdiag.cooperation.localization import LocalizationProblem, crlb
+from coopdiag.errors import CoopdiagError
+
+SIGMAS = (0.01, 0.03, 0.1, 0.3)
+
+
+def random_layout(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """4-6 anchors and 3-7 robots in a 10 m square, ranges within 7 m (localizable)."""
+    while True:
+        a = int(rng.integers(4, 7))
+        k = int(rng.integers(3, 8))
+        A = rng.uniform(0, 10, (a, 2))
+        X = rng.uniform(0, 10, (k, 2))
+        nodes = np.vstack([A, X])
+        pairs = [(i, a + r) for r in range(k) for i in range(a + r)]
+        P = np.array([p for p in pairs
+                      if np.hypot(*(nodes[p[0]] - nodes[p[1]])) <= 7.0], dtype=np.intp)
+        try:
+            LocalizationProblem(A, P, k)
+        except CoopdiagError:
+            continue
+        return A, P, X
+
+
+def collinear_layouts() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The review's mirror layout and robots whose partners are nearly collinear."""
+    out = []
+    A = np.array([[0.0, 0.0], [5.0, 1e-4], [10.0, 0.0]])
+    out.append((A, np.array([[0, 3], [1, 3], [2, 3]]), np.array([[5.0, 4.0]])))
+    out.append((A, np.array([[0, 3], [1, 3], [2, 3], [0, 4], [1, 4], [2, 4], [3, 4]]),
+                np.array([[3.0, 2.0], [7.0, -3.0]])))
+    # robot 1 ranges robot 0 and two anchors, all three nearly on the line y = 0
+    A2 = np.array([[0.0, 0.0], [10.0, 0.02], [5.0, 8.0], [0.0, 8.0]])
+    P2 = np.array([[0, 4], [1, 4], [2, 4], [3, 4], [0, 5], [1, 5], [4, 5]])
+    out.append((A2, P2, np.array([[5.0, -0.05], [6.0, 3.0]])))
+    return out
+
+
+def run(n_layouts: int, n_trials: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    layouts = []
+    for _ in range(n_layouts):
+        A, P, X = random_layout(rng)
+        # well posed: generically globally rigid and every robot's CRLB within max_dop
+        good = bool(localizability(A, X.shape[0], P).globally_unique) and bool(
+            np.all(crlb(A, X, P, 1.0) <= integrity.MAX_DOP))
+        layouts.append(("random" if good else "ill-posed", (A, P, X)))
+    layouts += [("collinear", lay) for lay in collinear_layouts()]
+    tot: dict[tuple[str, float], np.ndarray] = {}
+    t_solve = t_check = t_rec = 0.0
+    n_rec = n_prob = 0
+    for kind, (A, P, X) in layouts:
+        k = X.shape[0]
+        prob = LocalizationProblem(A, P, k)
+        nodes = np.vstack([A, X])
+        true_d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+        for s in SIGMAS:
+            D = np.abs(true_d + s * rng.standard_normal((n_trials, P.shape[0])))
+            t0 = time.perf_counter()
+            res0 = prob.solve(D, sigma=s, recover=False)
+            t1 = time.perf_counter()
+            # the checks alone, on the same solutions (timed apart from the solve)
+            Xs = np.where(res0.unlocalizable[..., None], 0.0, res0.positions)
+            W = np.ones_like(D)
+            cov = None
+            t2 = time.perf_counter()
+            integrity.check(prob, Xs, D, W, res0.unlocalizable, res0.tolerance_met,
+                            np.full(P.shape[0], s), integrity.FALSE_ALARM, integrity.MAX_DOP,
+                            1e-10, cov)
+            t3 = time.perf_counter()
+            res = prob.solve(D, sigma=s)
+            t4 = time.perf_counter()
+            t_solve += t1 - t0
+            t_check += t3 - t2
+            t_rec += (t4 - t3) - (t1 - t0)
+            n_rec += int(res.recovered.sum())
+            n_prob += n_trials
+            err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
+            far = ~(err <= 10 * s)  # NaN (unlocalizable) counts as far
+            c = np.array([np.sum(far), np.sum(far & ~res.trusted), np.sum(~far),
+                          np.sum(~far & res.trusted),
+                          *(np.bincount(res.status.ravel(), minlength=5))])
+            tot[(kind, s)] = tot.get((kind, s), 0) + c
+    print(f"{'layouts':>10} {'sigma':>6} {'far':>7} {'far untrusted':>14} {'near':>8} "
+          f"{'near trusted':>13}  status counts {integrity.STATUS_NAMES}")
+    for (kind, s), c in sorted(tot.items()):
+        fu = c[1] / c[0] if c[0] else float("nan")
+        nt = c[3] / c[2] if c[2] else float("nan")
+        print(f"{kind:>10} {s:6.2f} {c[0]:7d} {fu:14.4%} {c[2]:8d} {nt:13.4%}  "
+              f"{c[4:].tolist()}")
+    allc = sum(c for (kind, _), c in tot.items() if kind == "random")
+    print("well-posed random layouts:", end=" ")
+    print(f"all: far untrusted {allc[1] / max(allc[0], 1):.4%} of {allc[0]}, near trusted "
+          f"{allc[3] / max(allc[2], 1):.4%} of {allc[2]}")
+    print(f"solve {t_solve:.3f} s, checks {t_check:.3f} s ({t_check / t_solve:.1%} of the "
+          f"solve), recoveries {t_rec:.3f} s for {n_rec} recovered of {n_prob} problems")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="few layouts and trials")
+    ap.add_argument("--seed", type=int, default=20261216)
+    args = ap.parse_args()
+    if args.quick:
+        run(8, 400, args.seed)
+    else:
+        run(40, 2000, args.seed)
+
+
+if __name__ == "__main__":
+    main()
