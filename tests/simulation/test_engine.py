@@ -357,8 +357,8 @@ def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
 
 
 def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch):
-    # a 0.4 m (~11 sigma) outlier on robot 2's beacon-0 range at every fix: robot 2's fixes are rejected
-    # (inconsistent), robots 0 and 1 keep theirs (before: all or none per fix)
+    # a 0.4 m (~11 sigma) outlier on robot 2's beacon-0 range at every fix: robot 2's
+    # fixes are rejected (inconsistent), robots 0 and 1 keep theirs (per-robot acceptance)
     import coopdiag.cooperation as coop
 
     real = coop.measure_ranges
