@@ -8,7 +8,8 @@ For random well-posed layouts and near-collinear layouts (docs/paper-notes.md,
   ``trusted = False`` (target >= 99.9 %);
 * of the others (within 10 sigma), the fraction with ``trusted = True`` (target >= 97 %);
 * the time of the integrity checks against the time of the solve in the same run
-  (target <= 30 %), and the time of the recoveries.
+  (target <= 30 %; the solve alone is the time of ``solve(recover=False)`` minus the
+  checks' time, measured apart on the same solutions), and the time with recovery.
 
 Run: ``python benchmarks/bench_integrity.py [--quick] [--seed S]``.
 """
@@ -81,7 +82,7 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
         for s in SIGMAS:
             D = np.abs(true_d + s * rng.standard_normal((n_trials, P.shape[0])))
             t0 = time.perf_counter()
-            res0 = prob.solve(D, sigma=s, recover=False)
+            res0 = prob.solve(D, sigma=s, recover=False)  # solve + checks
             t1 = time.perf_counter()
             # the checks alone, on the same solutions (timed apart from the solve)
             Xs = np.where(res0.unlocalizable[..., None], 0.0, res0.positions)
@@ -94,9 +95,9 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
             t3 = time.perf_counter()
             res = prob.solve(D, sigma=s)
             t4 = time.perf_counter()
-            t_solve += t1 - t0
+            t_solve += (t1 - t0) - (t3 - t2)  # the solve alone
             t_check += t3 - t2
-            t_rec += (t4 - t3) - (t1 - t0)
+            t_rec += t4 - t3
             n_rec += int(res.recovered.sum())
             n_prob += n_trials
             err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
@@ -117,7 +118,8 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
     print(f"all: far untrusted {allc[1] / max(allc[0], 1):.4%} of {allc[0]}, near trusted "
           f"{allc[3] / max(allc[2], 1):.4%} of {allc[2]}")
     print(f"solve {t_solve:.3f} s, checks {t_check:.3f} s ({t_check / t_solve:.1%} of the "
-          f"solve), recoveries {t_rec:.3f} s for {n_rec} recovered of {n_prob} problems")
+          f"solve); solve + checks + recovery {t_rec:.3f} s; {n_rec} of {n_prob} problems "
+          "recovered")
 
 
 def main() -> None:

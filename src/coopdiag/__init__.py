@@ -17,6 +17,7 @@ from coopdiag.analysis import (
     pbh_unobservable_modes,
     robot_observability,
 )
+from coopdiag.cooperation import STATUS_NAMES as LOCALIZATION_STATUS_NAMES
 from coopdiag.cooperation import (
     LocalizationProblem,
     LocalizationResult,
@@ -92,6 +93,7 @@ from coopdiag.simulation import Scenario, SimulationResult, simulate, team_scena
 __version__ = "0.1.0"
 
 __all__ = [
+    "LOCALIZATION_STATUS_NAMES",
     "METRIC_KEYS",
     "AFEDesign",
     "CoopdiagError",

@@ -1,5 +1,6 @@
 """coopdiag.cooperation: neighbourhood, ranging, cooperative localization (paper §4, §5.3)."""
 
+from coopdiag.cooperation.integrity import STATUS_MESSAGES, STATUS_NAMES
 from coopdiag.cooperation.localization import (
     DENSE_MAX_ROBOTS,
     LocalizationProblem,
@@ -18,6 +19,8 @@ from coopdiag.cooperation.selection import NeighborSelection, select_neighbors
 
 __all__ = [
     "DENSE_MAX_ROBOTS",
+    "STATUS_MESSAGES",
+    "STATUS_NAMES",
     "LocalizationProblem",
     "LocalizationResult",
     "NeighborSelection",

@@ -103,6 +103,10 @@ FALSE_ALARM = 1e-3
 #: Default bound on a robot's position standard deviation per unit range noise.
 MAX_DOP = 2.5
 _FLIP_ITERS = 6
+#: A flip is refined only across points (partners, anchors, attachment nodes) whose
+#: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
+#: well-spread points the reflection is far from any basin of the cost.
+FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
 _SAME_NOISE = 4.0
 
@@ -124,7 +128,9 @@ class Integrity:
 
 
 #: Largest anchored graph (anchors + robots) searched for 2- and 3-vertex cuts at set-up.
-CUT_SEARCH_MAX_NODES = 40
+CUT_SEARCH_MAX_NODES = 60
+#: Up to this many nodes every 2- and 3-node set is tried (else minimum cuts only).
+CUT_SEARCH_BRUTE = 12
 #: Most robot groups kept for the group flip test (the smallest groups first).
 MAX_GROUPS = 32
 
@@ -138,15 +144,20 @@ def cut_groups(
     nodes ``S`` (2 or 3 of them) leaves a group ``C`` of at least 2 robots without a path
     to the remaining anchors, reflecting ``C`` across the line of ``S`` preserves every
     range when ``S`` is collinear (always for 2 nodes): a mirror ambiguity of the group,
-    exact or near. Brute force over node sets up to :data:`CUT_SEARCH_MAX_NODES` nodes
-    (above, none: the team-wide and single-robot flip tests still run); at most
-    :data:`MAX_GROUPS` groups, the smallest first.
+    exact or near. Up to :data:`CUT_SEARCH_BRUTE` nodes every set of 2 and 3 nodes is
+    tried; above, only the minimum vertex cuts (networkx ``all_node_cuts``) when the
+    graph's vertex connectivity is at most 3 (a 4-connected graph has no such group);
+    above :data:`CUT_SEARCH_MAX_NODES` nodes none is searched (the team-wide and
+    single-robot flip tests still run). At most :data:`MAX_GROUPS` groups, the smallest
+    first.
 
     Returns
     -------
     list of (robots of C, nodes of S)
     """
     from itertools import combinations
+
+    import networkx as nx
 
     a, k = n_anchors, n_robots
     n = a + k
@@ -155,23 +166,77 @@ def cut_groups(
     adj = np.zeros((n, n), dtype=bool)
     adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
     adj[:a, :a] = True
+    np.fill_diagonal(adj, False)
+    if n <= CUT_SEARCH_BRUTE:
+        sets: list[tuple[int, ...]] = [S for size in (2, 3) for S in combinations(range(n), size)]
+    else:
+        g: Any = nx.from_numpy_array(adj.astype(np.int8))
+        conn = int(nx.node_connectivity(g))
+        if conn >= 4 or conn < 1:
+            return []
+        sets = [tuple(sorted(c)) for c in nx.all_node_cuts(g, k=conn) if len(c) <= 3]
     seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
-    for size in (2, 3):
-        for S in combinations(range(n), size):
-            if sum(c < a for c in S) == a:
-                continue  # no anchor left: the team-wide flip (tested apart)
-            keep = np.ones(n, dtype=bool)
-            keep[list(S)] = False
-            idx = np.flatnonzero(keep)
-            _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
-            anchor_labels = set(lab[idx < a].tolist())
-            for c in set(lab.tolist()) - anchor_labels:
-                C = idx[lab == c] - a
-                key = tuple(C.tolist())
-                if C.size >= 2 and key not in seen:
-                    seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
+    for S in sets:
+        if sum(c < a for c in S) == a:
+            continue  # no anchor left: the team-wide flip (tested apart)
+        keep = np.ones(n, dtype=bool)
+        keep[list(S)] = False
+        idx = np.flatnonzero(keep)
+        _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
+        anchor_labels = set(lab[idx < a].tolist())
+        for c in set(lab.tolist()) - anchor_labels:
+            C = idx[lab == c] - a
+            key = tuple(C.tolist())
+            if C.size >= 2 and key not in seen:
+                seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
     groups = sorted(seen.values(), key=lambda g: g[0].size)
     return groups[:MAX_GROUPS]
+
+
+def _margin(points: FloatArray) -> float:
+    """``sqrt(lambda_min / lambda_max)`` of the points' scatter (0: collinear)."""
+    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return float(sv[1] / sv[0]) if sv.size > 1 and sv[0] > 0 else 0.0
+
+
+def flip_index(
+    anchors: FloatArray, n_robots: int, pairs: NDArray[np.intp], idx: dict[str, Any]
+) -> dict[str, Any]:
+    """Index arrays of the compiled flip tests, built once per problem.
+
+    Each robot's equations and partner nodes (CSR ``ptr``, ``eqs``, ``parts``), the
+    equations' nodes (``pi``, ``pj``), the anchors' best-fit line (``line``: centroid,
+    direction) and the groups of :func:`cut_groups` (CSR ``gptr``/``grob`` robots,
+    ``sptr``/``snodes`` attachment nodes, ``member`` (G, k) bool).
+    """
+    k = n_robots
+    end_s, end_r, end_p = idx["end_s"], idx["end_r"], idx["end_p"]
+    order = np.argsort(end_r, kind="stable")
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(end_r, minlength=k))]).astype(np.int64)
+    c = anchors.mean(axis=0)
+    _, _, vt = np.linalg.svd(anchors - c)
+    groups = cut_groups(anchors.shape[0], k, pairs)
+    member = np.zeros((len(groups), k), dtype=bool)
+    for g, (C, _) in enumerate(groups):  # set-up, over the groups
+        member[g, C] = True
+
+    def csr(parts: list[NDArray[np.intp]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        lens = [p.size for p in parts]
+        flat = np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+        return np.concatenate([[0], np.cumsum(lens)]).astype(np.int64), flat
+
+    gptr, grob = csr([C for C, _ in groups])
+    sptr, snodes = csr([S for _, S in groups])
+    return {
+        "ptr": ptr,
+        "eqs": np.ascontiguousarray(end_s[order], dtype=np.int64),
+        "parts": np.ascontiguousarray(end_p[order], dtype=np.int64),
+        "pi": np.ascontiguousarray(pairs[:, 0], dtype=np.int64),
+        "pj": np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
+        "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
+        "line_margin": _margin(anchors),
+        "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
+    }
 
 
 def _sum_by_robot(problem: LocalizationProblem, vals: FloatArray) -> FloatArray:
@@ -190,20 +255,6 @@ def flip_threshold(false_alarm: float) -> float:
     ``G >= 2 log((1 - false_alarm) / false_alarm)`` (13.8 at 1e-3).
     """
     return float(2.0 * np.log((1.0 - false_alarm) / false_alarm))
-
-
-def _reflect(p: FloatArray, q: FloatArray, wq: FloatArray) -> FloatArray:
-    """Reflect points p (..., 2) across the weighted best-fit line of points q (..., L, 2)."""
-    n = np.maximum(wq.sum(axis=-1), 1e-300)
-    c = (wq[..., None] * q).sum(axis=-2) / n[..., None]
-    dq = q - c[..., None, :]
-    sxx = (wq * dq[..., 0] ** 2).sum(-1)
-    sxy = (wq * dq[..., 0] * dq[..., 1]).sum(-1)
-    syy = (wq * dq[..., 1] ** 2).sum(-1)
-    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    e = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-    v = p - c
-    return c + 2.0 * (v * e).sum(-1, keepdims=True) * e - v
 
 
 class _Local:
@@ -265,30 +316,6 @@ class _Local:
         sx = -(hyy * g[..., 0] - hxy * g[..., 1]) * inv
         sy = -(-hxy * g[..., 0] + hxx * g[..., 1]) * inv
         return np.stack([sx, sy], axis=-1)
-
-
-def _refine(
-    loc: _Local, X: FloatArray, Y: FloatArray, team_cost: Any | None = None
-) -> tuple[FloatArray, FloatArray]:
-    """A few own-block Gauss–Newton steps from Y, keeping the best point met.
-
-    Without ``team_cost`` the partners stay at X and the costs are each robot's own
-    (B, k); with it (a callable (B, k, 2) -> (B,)) all robots move together (Jacobi) and
-    the cost is the team's, (B,).
-    """
-    partners = loc.nodes(X)[:, loc.q] if team_cost is None else None
-    best = Y.copy()
-    h, g, c = loc.blocks(Y, partners)
-    cost = c if team_cost is None else team_cost(Y)
-    for _ in range(_FLIP_ITERS):
-        Y = Y + loc.step(h, g)
-        h, g, c = loc.blocks(Y, partners)
-        cn = c if team_cost is None else team_cost(Y)
-        better = cn < cost
-        sel = better[..., None] if team_cost is None else better[:, None, None]
-        best = np.where(sel, Y, best)
-        cost = np.where(better, cn, cost)
-    return best, cost
 
 
 def check(
@@ -362,47 +389,33 @@ def check(
         T = np.full(B, np.nan)
         bad_problem = np.zeros(B, dtype=bool)
         incons = np.zeros((B, k), dtype=bool)
-    # flip test: each robot across its partners' line, partners held
-    nodes = loc.nodes(Xs)
-    qpos = nodes[:, loc.q]  # (B, L, 2)
-    L = loc.s.size
-    # per-robot weighted line fit: scatter each robot's incidences into (B, k, Lmax)
-    deg = np.bincount(loc.r, minlength=k)
-    Lmax = int(deg.max(initial=1))
-    order = np.argsort(loc.r, kind="stable")
-    slot = np.empty(L, dtype=np.intp)
-    starts = np.concatenate([[0], np.cumsum(deg)[:-1]])
-    slot[order] = np.arange(L) - np.repeat(starts, deg)
-    Q = np.zeros((B, k, Lmax, 2))
-    WQ = np.zeros((B, k, Lmax))
-    Q[:, loc.r, slot] = qpos
-    WQ[:, loc.r, slot] = (loc.w > 0).astype(np.float64)
-    Y = _reflect(Xs, Q, WQ)
-    jump = np.hypot(*(Y - Xs).transpose(2, 0, 1))
-    Yb, c_flip = _refine(loc, Xs, Y)
-    same = np.hypot(*(Yb - Xs).transpose(2, 0, 1)) <= np.maximum(
-        _SAME_RTOL * jump + 1e-12 * problem.scale, radius
+    # flip tests (compiled): each robot across its partners' line (partners held), the
+    # team across the anchors' line, each group across its attachment nodes' line
+    from coopdiag.cooperation import _flip_numba
+
+    fi = problem._flip_index
+    own, Yb, c_flip, T0, Ygb, Tg, Yq, Tq = _flip_numba.flips(
+        problem.anchors, np.ascontiguousarray(Xs), np.ascontiguousarray(Dz),
+        np.ascontiguousarray(Wn), fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"],
+        _FLIP_ITERS, fi["line"], fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"],
+        fi["snodes"], 1e-12 * problem.scale, FLIP_SCREEN,
     )
-    gap = np.where(same, np.inf, (c_flip - c_own) / unit[:, None])
-
-    def team_cost(Z: FloatArray) -> FloatArray:
-        _, dz = problem._geometry(Z)
-        return np.asarray(np.sum(Wn * np.where(W > 0, dz - Dz, 0.0) ** 2, axis=1))
-
-    # the whole team across the anchors' line, refined together
-    A = problem.anchors
-    Yg = _reflect(Xs, np.broadcast_to(A, (B, 1, *A.shape)), np.ones((B, 1, A.shape[0])))
-    Ygb, Tg = _refine(loc, Xs, Yg, team_cost)
-    gjump = np.hypot(*(Yg - Xs).transpose(2, 0, 1)).max(axis=1)
-    gsame = np.all(np.hypot(*(Ygb - Xs).transpose(2, 0, 1)) <= np.maximum(
-        _SAME_RTOL * gjump[:, None] + 1e-12 * problem.scale, radius), axis=1)
-    T0 = np.sum(Wn * res * res, axis=1)
+    floor = 1e-9 * problem.scale
+    back = np.hypot(*(Yb - Xs).transpose(2, 0, 1))
+    gap = np.where(back <= np.maximum(radius, floor), np.inf, (c_flip - own) / unit[:, None])
+    gback = np.hypot(*(Ygb - Xs).transpose(2, 0, 1))
+    gsame = np.all(gback <= np.maximum(radius, floor), axis=1)
     ggap = np.where(gsame, np.inf, (Tg - T0) / unit)
     gap_min = flip_threshold(false_alarm)
     ambiguous = (gap < gap_min) | (ggap < gap_min)[:, None] | (dop > max_dop)
-    if problem._groups:
-        ggrp = _group_gaps(problem, loc, Xs, Dz, W, Wn, T0, unit, radius)
-        ambiguous |= ggrp < gap_min
+    n_groups = fi["gptr"].size - 1
+    if n_groups:
+        qback = np.hypot(*(Yq - Xs[:, None]).transpose(3, 0, 1, 2))  # (B, G, k)
+        qsame = np.all(qback <= np.maximum(radius[:, None], floor), axis=2)
+        qgap = np.where(qsame, np.inf, (Tq - T0[:, None]) / unit[:, None])  # (B, G)
+        member = fi["member"]  # (G, k)
+        per = np.where(member[None], qgap[..., None], np.inf).min(axis=1)
+        ambiguous |= per < gap_min
     # per-robot convergence where the solver stopped short
     st = loc.step(h, g)
     snorm = np.hypot(st[..., 0], st[..., 1])
@@ -428,58 +441,6 @@ def check(
         dop=dop,
         inconsistent_problem=bad_problem,
     )
-
-
-def _group_gaps(
-    problem: LocalizationProblem,
-    loc: _Local,
-    Xs: FloatArray,
-    Dz: FloatArray,
-    W: FloatArray,
-    Wn: FloatArray,
-    T0: FloatArray,
-    unit: FloatArray,
-    radius: FloatArray,
-) -> FloatArray:
-    """Smallest cost gap (B, k) of the refined reflections of the robot groups."""
-    B, k = Xs.shape[:2]
-    groups = problem._groups
-    G = len(groups)
-    nodes = loc.nodes(Xs)
-    Y = np.repeat(Xs[:, None], G, axis=1)  # (B, G, k, 2)
-    mask = np.zeros((G, k), dtype=bool)
-    for g, (C, S) in enumerate(groups):  # the groups (set-up), not the robots
-        mask[g, C] = True
-        q = nodes[:, S]  # (B, |S|, 2)
-        Y[:, g, C] = _reflect(Xs[:, C], q[:, None], np.ones((B, 1, S.size)))
-    jump = np.hypot(*(Y - Xs[:, None]).transpose(3, 0, 1, 2)).max(axis=2)  # (B, G)
-    Yf = Y.reshape(B * G, k, 2)
-    rep = np.repeat(np.arange(B), G)
-    sub = _Local(problem, Dz[rep], Wn[rep])
-    Wr, Wnr, Dr = W[rep], Wn[rep], Dz[rep]
-    mk = np.tile(mask, (B, 1))[..., None]
-
-    def team_cost(Z: FloatArray) -> FloatArray:
-        _, dz = problem._geometry(Z)
-        return np.asarray(np.sum(Wnr * np.where(Wr > 0, dz - Dr, 0.0) ** 2, axis=1))
-
-    best = Yf.copy()
-    h, g_, _ = sub.blocks(Yf)
-    cost = team_cost(Yf)
-    for _ in range(_FLIP_ITERS):
-        Yf = Yf + np.where(mk, sub.step(h, g_), 0.0)
-        h, g_, _ = sub.blocks(Yf)
-        cn = team_cost(Yf)
-        better = cn < cost
-        best = np.where(better[:, None, None], Yf, best)
-        cost = np.where(better, cn, cost)
-    back = np.hypot(*(best.reshape(B, G, k, 2) - Xs[:, None]).transpose(3, 0, 1, 2))
-    same = np.all(back <= np.maximum(_SAME_RTOL * jump[..., None] + 1e-12 * problem.scale,
-                                     radius[:, None]), axis=2)
-    gap = np.where(same, np.inf, (cost.reshape(B, G) - T0[:, None]) / unit[:, None])
-    # each robot: the smallest gap of the groups it belongs to
-    per = np.where(mask[None], gap[..., None], np.inf)  # (B, G, k)
-    return np.asarray(per.min(axis=1))
 
 
 def problem_status(status: NDArray[np.int8]) -> NDArray[np.int8]:

@@ -290,7 +290,7 @@ class LocalizationProblem:
     _emap: sp.csr_matrix = field(repr=False)
     _dense_G: FloatArray = field(repr=False)
     _static_ambiguous: BoolArray = field(repr=False)
-    _groups: list[tuple[IntArray, IntArray]] = field(repr=False)
+    _flip_index: dict[str, Any] = field(repr=False)
     _backend: str = field(repr=False)
     _end_inc: sp.csr_matrix = field(repr=False)
     _dense_c: FloatArray = field(repr=False)
@@ -393,7 +393,6 @@ class LocalizationProblem:
         c[~isr1] -= A[P[~isr1, 1]]
         static_deg = np.bincount(uniq.ravel(), minlength=a + k)[a:]
         object.__setattr__(self, "_static_ambiguous", static_deg == 2)
-        object.__setattr__(self, "_groups", integrity.cut_groups(a, k, P))
         object.__setattr__(self, "_dense_G", G)
         object.__setattr__(self, "_dense_c", c)
         object.__setattr__(self, "_emap", emap)
@@ -413,6 +412,7 @@ class LocalizationProblem:
         object.__setattr__(self, "solver", chosen)
         object.__setattr__(self, "_backend", backend)
         object.__setattr__(self, "_idx", idx)
+        object.__setattr__(self, "_flip_index", integrity.flip_index(A, k, P, idx))
         object.__setattr__(self, "scale", max(spread, 1.0))
 
     # ------------------------------------------------------------------ pieces

@@ -1,0 +1,281 @@
+# mypy: allow-untyped-defs
+"""Compiled (numba) flip tests of :mod:`coopdiag.cooperation.integrity`.
+
+For every problem of a batch: each robot reflected across the weighted best-fit line of
+its measured partners and refined by Gauss–Newton on its own 2 unknowns (partners held);
+the whole team reflected across a given line and refined together (Jacobi: every robot
+takes its own Gauss–Newton step at once); each robot group reflected across the best-fit
+line of its attachment nodes and refined the same way (the other robots held). The best
+point met and its cost are returned; a refinement stops early once an iteration
+lowers the cost by less than 1e-4 of it. Loops over problems, robots and equations run in
+compiled code (the numpy version of the same arithmetic cost more than the solve).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: A refinement stops when an iteration lowers the cost by less than this fraction.
+_SETTLED = 1e-4
+
+
+@njit(cache=True, inline="always")
+def _pos(q, a, A, Y):  # pragma: no cover
+    if q < a:
+        return A[q, 0], A[q, 1]
+    return Y[q - a, 0], Y[q - a, 1]
+
+
+@njit(cache=True, inline="always")
+def _own(r, px, py, a, A, hold, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: no cover
+    """Robot r at (px, py), partners at ``hold``: acc = [hxx, hxy, hyy, gx, gy, cost]."""
+    for e in range(6):
+        acc[e] = 0.0
+    for li in range(ptr[r], ptr[r + 1]):
+        s = eqs[li]
+        w = wn[s]
+        if w == 0.0:
+            continue
+        qx, qy = _pos(parts[li], a, A, hold)
+        vx = px - qx
+        vy = py - qy
+        dist = math.hypot(vx, vy)
+        dd = max(dist, tiny)
+        ux = vx / dd
+        uy = vy / dd
+        res = dist - d[s]
+        acc[0] += w * ux * ux
+        acc[1] += w * ux * uy
+        acc[2] += w * uy * uy
+        acc[3] += w * res * ux
+        acc[4] += w * res * uy
+        acc[5] += w * res * res
+
+
+@njit(cache=True, inline="always")
+def _step(acc, out):  # pragma: no cover
+    hxx, hxy, hyy, gx, gy = acc[0], acc[1], acc[2], acc[3], acc[4]
+    det = hxx * hyy - hxy * hxy
+    tr = hxx + hyy
+    if det > 1e-12 * tr * tr + 1e-300:
+        out[0] = -(hyy * gx - hxy * gy) / det
+        out[1] = -(-hxy * gx + hxx * gy) / det
+    else:
+        out[0] = 0.0
+        out[1] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _team_cost(Y, a, A, pi, pj, d, wn):  # pragma: no cover
+    total = 0.0
+    for s in range(pi.shape[0]):
+        w = wn[s]
+        if w == 0.0:
+            continue
+        px, py = _pos(pi[s], a, A, Y)
+        qx, qy = _pos(pj[s], a, A, Y)
+        res = math.hypot(px - qx, py - qy) - d[s]
+        total += w * res * res
+    return total
+
+
+@njit(cache=True, inline="always")
+def _reflect_line(px, py, cx, cy, ex, ey, out):  # pragma: no cover
+    vx = px - cx
+    vy = py - cy
+    t = 2.0 * (vx * ex + vy * ey)
+    out[0] = cx + t * ex - vx
+    out[1] = cy + t * ey - vy
+
+
+@njit(cache=True, inline="always")
+def _fit_line(xs, ys, n, out):  # pragma: no cover
+    """Best-fit line of n points: out = [cx, cy, ex, ey]; returns the collinearity margin."""
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        cx += xs[i]
+        cy += ys[i]
+    cx /= max(n, 1)
+    cy /= max(n, 1)
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    for i in range(n):
+        dx = xs[i] - cx
+        dy = ys[i] - cy
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+    ang = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    out[0] = cx
+    out[1] = cy
+    out[2] = math.cos(ang)
+    out[3] = math.sin(ang)
+    half = 0.5 * (sxx + syy)
+    root = math.sqrt(max(0.25 * (sxx - syy) ** 2 + sxy * sxy, 0.0))
+    lmax = half + root
+    lmin = max(half - root, 0.0)
+    # collinearity margin: sqrt(lambda_min / lambda_max) of the points' scatter
+    return math.sqrt(lmin / lmax) if lmax > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, acc, st,
+            one):  # pragma: no cover
+    """Refine the robots with ``move`` together from Y (in place); best point -> best.
+
+    ``acc`` (6,), ``st`` (k, 2), ``one`` (2,): work arrays.
+    """
+    k = Y.shape[0]
+    cost = _team_cost(Y, a, A, pi, pj, d, wn)
+    best[:, :] = Y
+    for _ in range(iters):
+        for r in range(k):
+            st[r, 0] = 0.0
+            st[r, 1] = 0.0
+            if move[r]:
+                _own(r, Y[r, 0], Y[r, 1], a, A, Y, ptr, eqs, parts, d, wn, tiny, acc)
+                _step(acc, one)
+                st[r, 0] = one[0]
+                st[r, 1] = one[1]
+        for r in range(k):
+            Y[r, 0] += st[r, 0]
+            Y[r, 1] += st[r, 1]
+        cn = _team_cost(Y, a, A, pi, pj, d, wn)
+        if cn < cost:
+            done = cost - cn <= _SETTLED * cost
+            cost = cn
+            best[:, :] = Y
+            if done:
+                break
+    return cost
+
+
+@njit(cache=True)
+def flips(
+    A, X, D, WN, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
+    snodes, tiny, screen,
+):  # pragma: no cover
+    """The flip tests for every problem of the batch.
+
+    Parameters
+    ----------
+    A : (a, 2) anchors; X : (B, k, 2) solutions; D, WN : (B, m) ranges and weights
+    (``w / sigma^2``, 0 = unmeasured); pi, pj : (m,) node indices of each equation;
+    ptr (k + 1,), eqs (L,), parts (L,): each robot's equations and partner nodes (CSR);
+    iters : refinement iterations; line : (4,) centroid and direction of the team's
+    reflection line; gptr, grob : the groups' robots (CSR); sptr, snodes : the groups'
+    attachment nodes (CSR); line_margin : the anchors' collinearity margin; tiny :
+    distance floor of the unit vectors; screen : a flip is refined only when the points
+    it reflects across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` of
+    their scatter at most ``screen`` (else it returns the solution itself: no
+    alternative).
+
+    Returns
+    -------
+    own (B, k) cost of each robot's equations at X; flip_pos (B, k, 2), flip_cost (B, k):
+    the refined single-robot flips and their own costs; team0 (B,) the team cost at X;
+    team_pos (B, k, 2), team_cost (B,): the refined team flip; grp_pos (B, G, k, 2),
+    grp_cost (B, G): the refined group flips.
+    """
+    B, k = X.shape[0], X.shape[1]
+    a = A.shape[0]
+    G = gptr.shape[0] - 1
+    own = np.zeros((B, k))
+    flip_pos = np.zeros((B, k, 2))
+    flip_cost = np.zeros((B, k))
+    team0 = np.zeros(B)
+    team_pos = np.zeros((B, k, 2))
+    team_cost = np.zeros(B)
+    grp_pos = np.zeros((B, G, k, 2))
+    grp_cost = np.zeros((B, G))
+    Lmax = 1
+    for r in range(k):
+        Lmax = max(Lmax, ptr[r + 1] - ptr[r])
+    for gi in range(G):
+        Lmax = max(Lmax, sptr[gi + 1] - sptr[gi])
+    xs = np.empty(Lmax)
+    ys = np.empty(Lmax)
+    st = np.empty((k, 2))
+    ln = np.empty(4)
+    p2 = np.empty(2)
+    acc = np.empty(6)
+    one = np.empty(2)
+    Y = np.empty((k, 2))
+    best = np.empty((k, 2))
+    move = np.zeros(k, dtype=np.bool_)
+    for b in range(B):
+        Xb = X[b]
+        d = D[b]
+        wn = WN[b]
+        # single-robot flips, partners held at Xb
+        for r in range(k):
+            n = 0
+            for li in range(ptr[r], ptr[r + 1]):
+                if wn[eqs[li]] == 0.0:
+                    continue
+                xs[n], ys[n] = _pos(parts[li], a, A, Xb)
+                n += 1
+            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+            own[b, r] = acc[5]
+            if _fit_line(xs, ys, n, ln) > screen:
+                flip_pos[b, r, 0] = Xb[r, 0]  # well-spread partners: no mirror basin
+                flip_pos[b, r, 1] = Xb[r, 1]
+                flip_cost[b, r] = acc[5]
+                continue
+            _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
+            _own(r, p2[0], p2[1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+            bx, by, bc = p2[0], p2[1], acc[5]
+            for _ in range(iters):
+                _step(acc, one)
+                p2[0] += one[0]
+                p2[1] += one[1]
+                _own(r, p2[0], p2[1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+                if acc[5] < bc:
+                    done = bc - acc[5] <= _SETTLED * bc
+                    bx, by, bc = p2[0], p2[1], acc[5]
+                    if done:
+                        break
+            flip_pos[b, r, 0] = bx
+            flip_pos[b, r, 1] = by
+            flip_cost[b, r] = bc
+        team0[b] = _team_cost(Xb, a, A, pi, pj, d, wn)
+        # the whole team across the given line
+        if line_margin > screen:
+            team_pos[b] = Xb
+            team_cost[b] = team0[b]
+        for r in range(k if line_margin <= screen else 0):
+            _reflect_line(Xb[r, 0], Xb[r, 1], line[0], line[1], line[2], line[3], p2)
+            Y[r, 0] = p2[0]
+            Y[r, 1] = p2[1]
+            move[r] = True
+        if line_margin <= screen:
+            team_cost[b] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters,
+                                   tiny, best, acc, st, one)
+            team_pos[b] = best
+        # the groups across their attachment nodes' line
+        for gi in range(G):
+            n = 0
+            for li in range(sptr[gi], sptr[gi + 1]):
+                xs[n], ys[n] = _pos(snodes[li], a, A, Xb)
+                n += 1
+            Y[:, :] = Xb
+            if _fit_line(xs, ys, n, ln) > screen:
+                grp_pos[b, gi] = Xb
+                grp_cost[b, gi] = team0[b]
+                continue
+            move[:] = False
+            for li in range(gptr[gi], gptr[gi + 1]):
+                r = grob[li]
+                move[r] = True
+                _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
+                Y[r, 0] = p2[0]
+                Y[r, 1] = p2[1]
+            grp_cost[b, gi] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters,
+                                      tiny, best, acc, st, one)
+            grp_pos[b, gi] = best
+    return own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost
