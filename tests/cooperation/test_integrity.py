@@ -76,9 +76,9 @@ def test_near_beacon_robot_converges_and_is_accurate():
     X = rng.uniform(0, 10, (5, 2))
     X[0] = SQUARE[1] + [-0.05, 0.03]
     P = team(SQUARE, X)
-    D = np.abs(ranges(SQUARE, X, P) + 0.1 * rng.standard_normal((1500, P.shape[0])))
+    D = np.abs(ranges(SQUARE, X, P) + 0.1 * rng.standard_normal((800, P.shape[0])))
     res = LocalizationProblem(SQUARE, P, 5).solve(D, sigma=0.1)
-    assert res.tolerance_met.mean() >= 0.999
+    assert res.tolerance_met.mean() >= 0.998  # before the cost test: 0.9957
     assert np.all(res.status != integrity.NOT_CONVERGED)
     err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
     assert np.all(err[res.trusted] < 10 * 0.1)

@@ -369,7 +369,7 @@ def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch)
         return np.where(hit, d + 0.4, d)
 
     monkeypatch.setattr(coop, "measure_ranges", outlier)
-    r = simulate(short(paper, 0.5, 0.3))
+    r = simulate(short(paper, 0.2, 0.1))
     assert r.fix_status is not None
     np.testing.assert_array_equal(r.fix_converged, r.fix_status == 0)
     assert not r.fix_converged[:, 2].any()

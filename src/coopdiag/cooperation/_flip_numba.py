@@ -157,7 +157,7 @@ def _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, ac
 
 @njit(cache=True)
 def flips(
-    A, X, D, WN, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
+    A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen,
 ):  # pragma: no cover
     """The flip tests for every problem of the batch.
@@ -165,7 +165,8 @@ def flips(
     Parameters
     ----------
     A : (a, 2) anchors; X : (B, k, 2) solutions; D, WN : (B, m) ranges and weights
-    (``w / sigma^2``, 0 = unmeasured); pi, pj : (m,) node indices of each equation;
+    (``w / sigma^2``, 0 = unmeasured); W : (B, m) unit weights (1 measured, 0 not);
+    pi, pj : (m,) node indices of each equation;
     ptr (k + 1,), eqs (L,), parts (L,): each robot's equations and partner nodes (CSR);
     iters : refinement iterations; line : (4,) centroid and direction of the team's
     reflection line; gptr, grob : the groups' robots (CSR); sptr, snodes : the groups'
@@ -180,12 +181,16 @@ def flips(
     own (B, k) cost of each robot's equations at X; flip_pos (B, k, 2), flip_cost (B, k):
     the refined single-robot flips and their own costs; team0 (B,) the team cost at X;
     team_pos (B, k, 2), team_cost (B,): the refined team flip; grp_pos (B, G, k, 2),
-    grp_cost (B, G): the refined group flips.
+    grp_cost (B, G): the refined group flips; blocks (B, k, 6): each robot's own 2x2
+    block of ``J^T WN J`` [hxx, hxy, hyy], gradient [gx, gy] and number of measured
+    equations at X; unit_blocks (B, k, 3): the block with unit weights W.
     """
     B, k = X.shape[0], X.shape[1]
     a = A.shape[0]
     G = gptr.shape[0] - 1
     own = np.zeros((B, k))
+    blocks = np.zeros((B, k, 6))  # [hxx, hxy, hyy, gx, gy] (weights wn) and n_r
+    unit_blocks = np.zeros((B, k, 3))  # [hxx, hxy, hyy] with unit weights
     flip_pos = np.zeros((B, k, 2))
     flip_cost = np.zeros((B, k))
     team0 = np.zeros(B)
@@ -222,6 +227,13 @@ def flips(
                 n += 1
             _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
             own[b, r] = acc[5]
+            for e in range(5):
+                blocks[b, r, e] = acc[e]
+            blocks[b, r, 5] = n
+            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, W[b], tiny, acc)
+            for e in range(3):
+                unit_blocks[b, r, e] = acc[e]
+            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
             if _fit_line(xs, ys, n, ln) > screen:
                 flip_pos[b, r, 0] = Xb[r, 0]  # well-spread partners: no mirror basin
                 flip_pos[b, r, 1] = Xb[r, 1]
@@ -278,4 +290,5 @@ def flips(
             grp_cost[b, gi] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters,
                                       tiny, best, acc, st, one)
             grp_pos[b, gi] = best
-    return own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost
+    return (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
+            unit_blocks)

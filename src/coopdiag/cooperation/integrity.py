@@ -239,13 +239,6 @@ def flip_index(
     }
 
 
-def _sum_by_robot(problem: LocalizationProblem, vals: FloatArray) -> FloatArray:
-    """Sum (B, L, c) incidence values into (B, k, c) robot sums (one sparse product)."""
-    B, L, c = vals.shape
-    out = problem._end_inc @ vals.transpose(1, 0, 2).reshape(L, B * c)
-    return np.asarray(out).reshape(problem.n_robots, B, c).transpose(1, 0, 2)
-
-
 def flip_threshold(false_alarm: float) -> float:
     """Smallest cost gap (chi-square units) at which a mirror image is rejected.
 
@@ -257,65 +250,16 @@ def flip_threshold(false_alarm: float) -> float:
     return float(2.0 * np.log((1.0 - false_alarm) / false_alarm))
 
 
-class _Local:
-    """Incidence view of a batch: robot ``end_r`` ranges partner node ``end_p``."""
-
-    def __init__(self, problem: LocalizationProblem, Dz: FloatArray, Wn: FloatArray) -> None:
-        idx = problem._idx
-        self.p = problem
-        self.a = problem.n_anchors
-        self.s, self.r, self.q = idx["end_s"], idx["end_r"], idx["end_p"]
-        self.d = Dz[:, self.s]  # (B, L)
-        self.w = Wn[:, self.s]  # (B, L) weights / sigma^2
-
-    def nodes(self, X: FloatArray) -> FloatArray:
-        B = X.shape[0]
-        nodes = np.empty((B, self.a + X.shape[1], 2))
-        nodes[:, : self.a] = self.p.anchors
-        nodes[:, self.a :] = X
-        return nodes
-
-    def parts(
-        self, X: FloatArray, partners: FloatArray | None = None
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Unit vectors partner->robot (B, L, 2), residuals (B, L), distances (B, L)."""
-        nodes = self.nodes(X)
-        q = nodes[:, self.q] if partners is None else partners
-        v = nodes[:, self.a + self.r] - q
-        dist = np.hypot(v[..., 0], v[..., 1])
-        tiny = 1e-12 * self.p.scale
-        u = v / np.maximum(dist, tiny)[..., None]
-        return u, dist - self.d, dist
-
-    def blocks(self, X: FloatArray, partners: FloatArray | None = None) -> tuple[
-        FloatArray, FloatArray, FloatArray
-    ]:
-        """Own 2x2 blocks (B, k, 3) [hxx, hxy, hyy], gradients (B, k, 2), costs (B, k)."""
-        u, r, _ = self.parts(X, partners)
-        w = self.w
-        vals = np.concatenate(
-            [
-                (w * u[..., 0] ** 2)[..., None],
-                (w * u[..., 0] * u[..., 1])[..., None],
-                (w * u[..., 1] ** 2)[..., None],
-                (w * r)[..., None] * u,
-                (w * r * r)[..., None],
-            ],
-            axis=2,
-        )
-        S = _sum_by_robot(self.p, vals)
-        return S[..., :3], S[..., 3:5], S[..., 5]
-
-    def step(self, h: FloatArray, g: FloatArray) -> FloatArray:
-        """Own Gauss–Newton step -H_rr^{-1} g_r (B, k, 2), 0 where the block is singular."""
-        hxx, hxy, hyy = h[..., 0], h[..., 1], h[..., 2]
-        det = hxx * hyy - hxy * hxy
-        tr = hxx + hyy
-        ok = det > 1e-12 * tr * tr + 1e-300
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        sx = -(hyy * g[..., 0] - hxy * g[..., 1]) * inv
-        sy = -(-hxy * g[..., 0] + hxx * g[..., 1]) * inv
-        return np.stack([sx, sy], axis=-1)
+def _own_step(h: FloatArray, g: FloatArray) -> FloatArray:
+    """Each robot's own Gauss–Newton step ``-H_rr^{-1} g_r`` (B, k, 2); 0 when singular."""
+    hxx, hxy, hyy = h[..., 0], h[..., 1], h[..., 2]
+    det = hxx * hyy - hxy * hxy
+    tr = hxx + hyy
+    ok = det > 1e-12 * tr * tr + 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    sx = -(hyy * g[..., 0] - hxy * g[..., 1]) * inv
+    sy = -(-hxy * g[..., 0] + hxx * g[..., 1]) * inv
+    return np.stack([sx, sy], axis=-1)
 
 
 def check(
@@ -340,14 +284,24 @@ def check(
     Xs = np.where(unloc[..., None], 0.0, X)  # NaN-free for the arithmetic
     have_sigma = sigma is not None
     Wn = W / (sigma * sigma) if sigma is not None else W
-    loc = _Local(problem, Dz, Wn)
-    h, g, c_own = loc.blocks(Xs)
+    # every per-robot quantity and the flip tests in one compiled pass (the flips use the
+    # noise scale computed below: run the kernel first)
+    from coopdiag.cooperation import _flip_numba
+
+    fi = problem._flip_index
+    own, Yb, c_flip, T0, Ygb, Tg, Yq, Tq, blk, ublk = _flip_numba.flips(
+        problem.anchors, np.ascontiguousarray(Xs), np.ascontiguousarray(Dz),
+        np.ascontiguousarray(Wn), np.ascontiguousarray(W, dtype=np.float64), fi["pi"],
+        fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
+        fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
+        1e-12 * problem.scale, FLIP_SCREEN,
+    )
+    h, g, n_own, c_own = blk[..., :3], blk[..., 3:5], blk[..., 5], own
     _, dist_full = problem._geometry(Xs)
     res = np.where(W > 0, dist_full - Dz, 0.0)
     T = np.sum(Wn * res * res, axis=1)  # (B,)
     n_meas = W.astype(bool).sum(axis=1)
     dof = n_meas - 2 * (~unloc).sum(axis=1)
-    n_own = _sum_by_robot(problem, (loc.w > 0).astype(np.float64)[..., None])[..., 0]
     if have_sigma:
         unit = np.ones(B)
     else:
@@ -357,7 +311,7 @@ def check(
     if cov_blocks is not None:
         cxx, cxy, cyy = cov_blocks[..., 0, 0], cov_blocks[..., 0, 1], cov_blocks[..., 1, 1]
     else:
-        hu = h if not have_sigma else _Local(problem, Dz, W).blocks(Xs)[0]
+        hu = ublk
         det = hu[..., 0] * hu[..., 2] - hu[..., 1] ** 2
         pos = det > 1e-12 * (hu[..., 0] + hu[..., 2]) ** 2 + 1e-300
         safe = np.where(pos, det, 1.0)
@@ -389,17 +343,8 @@ def check(
         T = np.full(B, np.nan)
         bad_problem = np.zeros(B, dtype=bool)
         incons = np.zeros((B, k), dtype=bool)
-    # flip tests (compiled): each robot across its partners' line (partners held), the
-    # team across the anchors' line, each group across its attachment nodes' line
-    from coopdiag.cooperation import _flip_numba
-
-    fi = problem._flip_index
-    own, Yb, c_flip, T0, Ygb, Tg, Yq, Tq = _flip_numba.flips(
-        problem.anchors, np.ascontiguousarray(Xs), np.ascontiguousarray(Dz),
-        np.ascontiguousarray(Wn), fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"],
-        _FLIP_ITERS, fi["line"], fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"],
-        fi["snodes"], 1e-12 * problem.scale, FLIP_SCREEN,
-    )
+    # flip tests: each robot across its partners' line (partners held), the team across
+    # the anchors' line, each group across its attachment nodes' line (kernel above)
     floor = 1e-9 * problem.scale
     back = np.hypot(*(Yb - Xs).transpose(2, 0, 1))
     gap = np.where(back <= np.maximum(radius, floor), np.inf, (c_flip - own) / unit[:, None])
@@ -417,7 +362,7 @@ def check(
         per = np.where(member[None], qgap[..., None], np.inf).min(axis=1)
         ambiguous |= per < gap_min
     # per-robot convergence where the solver stopped short
-    st = loc.step(h, g)
+    st = _own_step(h, g)
     snorm = np.hypot(st[..., 0], st[..., 1])
     if have_sigma:
         stol = 1e-3 * s_ref[:, None] * np.maximum(dop, 1.0)
