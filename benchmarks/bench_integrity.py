@@ -71,6 +71,9 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
             np.all(crlb(A, X, P, 1.0) <= integrity.MAX_DOP))
         layouts.append(("random" if good else "ill-posed", (A, P, X)))
     layouts += [("collinear", lay) for lay in collinear_layouts()]
+    # load the compiled code before timing
+    A, P, X = layouts[0][1]
+    LocalizationProblem(A, P, X.shape[0]).solve(np.ones((1, P.shape[0])), sigma=0.1)
     tot: dict[tuple[str, float], np.ndarray] = {}
     t_solve = t_check = t_rec = 0.0
     n_rec = n_prob = 0

@@ -357,24 +357,25 @@ def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
 
 
 def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch):
-    # a 0.4 m (~11 sigma) outlier on robot 2's beacon-0 range at every fix: robot 2's
-    # fixes are rejected (inconsistent), robots 0 and 1 keep theirs (per-robot acceptance)
+    # robot 2 loses its ranges to beacon 0 and to robots 0, 1 at every fix: 2 partners left,
+    # its mirror image fits (ambiguous) and its fixes are rejected; robots 0 and 1 keep
+    # theirs (per-robot acceptance), and metrics.json counts the rejections by reason
     import coopdiag.cooperation as coop
 
     real = coop.measure_ranges
 
-    def outlier(nodes, pairs, cfg, rng, n_anchors=None):
+    def lossy(nodes, pairs, cfg, rng, n_anchors=None):
         d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors)
-        hit = (pairs[:, 0] == 0) & (pairs[:, 1] == 5)
-        return np.where(hit, d + 0.4, d)
+        lost = (pairs[:, 1] == 5) & np.isin(pairs[:, 0], [0, 3, 4])
+        return np.where(lost, np.nan, d)
 
-    monkeypatch.setattr(coop, "measure_ranges", outlier)
+    monkeypatch.setattr(coop, "measure_ranges", lossy)
     r = simulate(short(paper, 0.2, 0.1))
     assert r.fix_status is not None
     np.testing.assert_array_equal(r.fix_converged, r.fix_status == 0)
     assert not r.fix_converged[:, 2].any()
-    assert r.fix_converged[:, :2].mean() > 0.9
+    assert r.fix_converged[:, :2].all()
     m = r.metrics()
-    assert m["fixes_rejected"] == int((r.fix_status != 0).sum())
-    assert m["per_robot"]["fixes_rejected"][2] == r.fix_time.size
-    assert m["fixes_rejected_inconsistent"] >= r.fix_time.size
+    assert m["fixes_rejected"] == m["per_robot"]["fixes_rejected"][2] == r.fix_time.size
+    assert m["fixes_rejected_ambiguous"] == r.fix_time.size
+    assert m["per_robot"]["fixes_rejected_ambiguous"] == [0, 0, r.fix_time.size]

@@ -171,10 +171,10 @@ def flips(
     iters : refinement iterations; line : (4,) centroid and direction of the team's
     reflection line; gptr, grob : the groups' robots (CSR); sptr, snodes : the groups'
     attachment nodes (CSR); line_margin : the anchors' collinearity margin; tiny :
-    distance floor of the unit vectors; screen : a flip is refined only when the points
-    it reflects across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` of
-    their scatter at most ``screen`` (else it returns the solution itself: no
-    alternative).
+    distance floor of the unit vectors; screen : a single-robot or team flip is refined
+    only when the points it reflects across have a collinearity margin
+    ``sqrt(lambda_min / lambda_max)`` of their scatter at most ``screen`` (else it
+    returns the solution itself: no alternative); group flips are always refined.
 
     Returns
     -------
@@ -276,10 +276,7 @@ def flips(
                 xs[n], ys[n] = _pos(snodes[li], a, A, Xb)
                 n += 1
             Y[:, :] = Xb
-            if _fit_line(xs, ys, n, ln) > screen:
-                grp_pos[b, gi] = Xb
-                grp_cost[b, gi] = team0[b]
-                continue
+            _fit_line(xs, ys, n, ln)  # groups are few: always refined
             move[:] = False
             for li in range(gptr[gi], gptr[gi + 1]):
                 r = grob[li]

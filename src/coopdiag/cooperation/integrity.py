@@ -9,7 +9,10 @@ at once, without a Python loop over problems or robots:
   chi-square quantile ``chi2.ppf(1 - false_alarm, dof)``, ``dof = measured equations -
   2 * localizable robots`` (the problem's test), and each robot's share over its own
   equations with ``dof_r = n_r - 2`` (the robot's test; a robot-robot equation counts for
-  both ends). ``dof <= 0``: nothing to test, the check passes.
+  both ends). A failed problem test marks every robot of the problem inconsistent (a
+  robot in a wrong basin often fits its own equations while the excess shows on its
+  neighbours'); a failed robot test marks that robot. ``dof <= 0``: nothing to test,
+  the check passes.
 * **Flip test** (mirror ambiguity): each robot is reflected across the best-fit line of
   its measured partners (their positions at the solution), then moved by a few
   Gauss–Newton iterations on its own 2 unknowns (the others held); the whole team is also
@@ -106,7 +109,7 @@ _FLIP_ITERS = 6
 #: A flip is refined only across points (partners, anchors, attachment nodes) whose
 #: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
 #: well-spread points the reflection is far from any basin of the cost.
-FLIP_SCREEN = 0.25
+FLIP_SCREEN = 0.5
 _SAME_RTOL = 1e-3
 _SAME_NOISE = 4.0
 
@@ -336,8 +339,10 @@ def check(
         dof_r = n_own - 2
         thr_r = np.where(dof_r > 0, chdtri(np.maximum(dof_r, 1), false_alarm), np.inf)
         bad_robot = (dof_r > 0) & (c_own > thr_r)
-        spread = bad_problem & ~bad_robot.any(axis=1)
-        incons = (bad_robot & bad_problem[:, None]) | spread[:, None]
+        # a failed problem test leaves no robot of the problem trusted (a wrong basin
+        # often fits its own equations; the excess shows on its neighbours'); a failed
+        # robot test flags that robot even when the problem's test passes
+        incons = bad_problem[:, None] | bad_robot
     else:
         thr = np.full(B, np.nan)
         T = np.full(B, np.nan)
