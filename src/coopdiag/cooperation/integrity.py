@@ -8,8 +8,8 @@ at once, without a Python loop over problems or robots:
   sum ``T = sum_s w_s r_s^2 / sigma_s^2`` over the measured equations is compared with the
   chi-square quantile ``chi2.ppf(1 - false_alarm, dof)``, ``dof = measured equations -
   2 * localizable robots`` (the problem's test), and each robot's share over its own
-  equations with ``dof_r = n_r - 2`` (the robot's test; a robot-robot equation counts for
-  both ends). A failed problem test marks every robot of the problem inconsistent (a
+  equations with ``dof_r = n_r - 2`` at ``false_alarm / k`` (the robot's test, Bonferroni
+  over the k localizable robots; a robot-robot equation counts for both ends). A failed problem test marks every robot of the problem inconsistent (a
   robot in a wrong basin often fits its own equations while the excess shows on its
   neighbours'); a failed robot test marks that robot. ``dof <= 0``: nothing to test,
   the check passes.
@@ -337,7 +337,9 @@ def check(
         thr = np.where(dof > 0, chdtri(safe_dof, false_alarm), np.nan)
         bad_problem = (dof > 0) & (thr < T)
         dof_r = n_own - 2
-        thr_r = np.where(dof_r > 0, chdtri(np.maximum(dof_r, 1), false_alarm), np.inf)
+        # Bonferroni: the robots' tests together keep the problem's false-alarm level
+        a_r = false_alarm / np.maximum((~unloc).sum(axis=1, keepdims=True), 1)
+        thr_r = np.where(dof_r > 0, chdtri(np.maximum(dof_r, 1), a_r), np.inf)
         bad_robot = (dof_r > 0) & (c_own > thr_r)
         # a failed problem test leaves no robot of the problem trusted (a wrong basin
         # often fits its own equations; the excess shows on its neighbours'); a failed

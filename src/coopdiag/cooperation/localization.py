@@ -77,6 +77,14 @@ NaN and its problem's ``converged`` is False.
 the mirror image across the line through the partners fits the same ranges. (The complete
 global-uniqueness test is :func:`coopdiag.localizability`.)
 
+**Integrity.** After the solve every problem is checked (:mod:`coopdiag.cooperation.integrity`,
+``docs/paper-notes.md``, "Localization integrity"): with ``sigma``, a chi-square test of
+the residuals (per problem and per robot); always, flip tests (each robot across its
+partners' line, the team across the anchors' line, robot groups behind 2- or 3-node
+cuts) and a dilution-of-precision bound. ``status`` / ``trusted`` report the outcome per
+robot; a failed test triggers a multi-start recovery (``recovered``). The checks run on
+every solver path (dense, sparse, iterative).
+
 **Fast path for the engine.** :class:`LocalizationProblem` validates anchors and pairs
 and precomputes every index array once; :meth:`LocalizationProblem.solve` then only checks
 the shapes of ``distances`` and ``x0`` (O(m) numpy work, no Python loop). For the dense
@@ -166,7 +174,9 @@ class LocalizationResult:
     unlocalizable : ndarray of bool, shape (..., k)
         Robots whose position the measurements do not determine.
     ambiguous : ndarray of bool, shape (..., k)
-        Robots with a mirror-image ambiguity (exactly 2 distinct measured partners).
+        Robots with a structural mirror-image ambiguity (exactly 2 distinct measured
+        partners). The data-driven tests (near-collinear partners or anchors, groups,
+        dilution of precision) are in ``status`` (code 3).
     method : str
         Solver used.
     solver : str
