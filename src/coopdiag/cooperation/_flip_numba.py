@@ -168,8 +168,7 @@ def flips(
     (``w / sigma^2``, 0 = unmeasured); W : (B, m) unit weights (1 measured, 0 not);
     pi, pj : (m,) node indices of each equation;
     ptr (k + 1,), eqs (L,), parts (L,): each robot's equations and partner nodes (CSR);
-    iters : refinement iterations (single robots; 4 x iters for the team and the groups,
-    whose Jacobi iteration converges more slowly); line : (4,) centroid and direction of the team's
+    iters : refinement iterations; line : (4,) centroid and direction of the team's
     reflection line; gptr, grob : the groups' robots (CSR); sptr, snodes : the groups'
     attachment nodes (CSR); line_margin : the anchors' collinearity margin; tiny :
     distance floor of the unit vectors; screen : a single-robot or team flip is refined
@@ -268,7 +267,7 @@ def flips(
             move[r] = True
         if line_margin <= screen:
             team_cost[b] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj,
-                                   4 * iters, tiny, best, acc, st, one)
+                                   iters, tiny, best, acc, st, one)
             team_pos[b] = best
         # the groups across their attachment nodes' line
         for gi in range(G):
@@ -286,7 +285,7 @@ def flips(
                 Y[r, 0] = p2[0]
                 Y[r, 1] = p2[1]
             grp_cost[b, gi] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj,
-                                      4 * iters, tiny, best, acc, st, one)
+                                      iters, tiny, best, acc, st, one)
             grp_pos[b, gi] = best
     return (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
             unit_blocks)

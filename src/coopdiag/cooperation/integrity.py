@@ -109,7 +109,7 @@ _FLIP_ITERS = 6
 #: A flip is refined only across points (partners, anchors, attachment nodes) whose
 #: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
 #: well-spread points the reflection is far from any basin of the cost.
-FLIP_SCREEN = 0.5
+FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
 _SAME_NOISE = 4.0
 
