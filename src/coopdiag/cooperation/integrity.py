@@ -2,17 +2,18 @@
 
 Checks run by :meth:`coopdiag.LocalizationProblem.solve` after the solve (see
 ``docs/paper-notes.md``, section "Localization integrity"), for every problem of a batch
-at once, without a Python loop over problems or robots:
+at once; the per-robot sums and the flip tests run in one compiled pass
+(``_flip_numba.py``), the rest is vectorized numpy:
 
 * **Consistency** (needs the range standard deviation ``sigma``): the weighted residual
   sum ``T = sum_s w_s r_s^2 / sigma_s^2`` over the measured equations is compared with the
   chi-square quantile ``chi2.ppf(1 - false_alarm, dof)``, ``dof = measured equations -
   2 * localizable robots`` (the problem's test), and each robot's share over its own
   equations with ``dof_r = n_r - 2`` at ``false_alarm / k`` (the robot's test, Bonferroni
-  over the k localizable robots; a robot-robot equation counts for both ends). A failed problem test marks every robot of the problem inconsistent (a
-  robot in a wrong basin often fits its own equations while the excess shows on its
-  neighbours'); a failed robot test marks that robot. ``dof <= 0``: nothing to test,
-  the check passes.
+  over the k localizable robots; a robot-robot equation counts for both ends). A failed
+  problem test marks every robot of the problem inconsistent (a robot in a wrong basin
+  often fits its own equations while the excess shows on its neighbours'); a failed
+  robot test marks that robot. ``dof <= 0``: nothing to test, the check passes.
 * **Flip test** (mirror ambiguity): each robot is reflected across the best-fit line of
   its measured partners (their positions at the solution), then moved by a few
   Gauss–Newton iterations on its own 2 unknowns (the others held); the whole team is also
@@ -27,6 +28,11 @@ at once, without a Python loop over problems or robots:
   back onto the solution (within 1e-3 of the reflection distance, or within 4 standard
   deviations ``4 sigma dop`` of it) is no alternative. A flip of lower cost (``G < -1``)
   means the solve ended in the wrong basin: the solver restarts from it (recovery).
+  Screen: a single-robot or team flip is refined only when the points it reflects
+  across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` at most
+  :data:`FLIP_SCREEN` (0.25); across well-spread points the reflection lies in no basin
+  of the cost (measured: the screen changed no figure of ``benchmarks/bench_integrity.py``
+  and halved the checks' cost).
 * **Dilution of precision**: the robot's position standard deviation for unit range
   noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
   the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
