@@ -31,8 +31,8 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   Screen: a single-robot or team flip is refined only when the points it reflects
   across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` at most
   :data:`FLIP_SCREEN` (0.25); across well-spread points the reflection lies in no basin
-  of the cost (measured: the screen changed no figure of ``benchmarks/bench_integrity.py``
-  and halved the checks' cost).
+  of the cost (measured with ``benchmarks/bench_integrity.py --quick``: the screen left
+  the random layouts' figures unchanged and halved the checks' cost).
 * **Dilution of precision**: the robot's position standard deviation for unit range
   noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
   the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
