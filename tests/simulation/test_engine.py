@@ -364,3 +364,28 @@ def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
     assert len(spans) > 3
     assert spans[0][0] == 0 and spans[-1][1] == s.n_steps + 1
     assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
+
+
+def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch):
+    # robot 2 loses its ranges to beacon 0 and to robots 0, 1 at every fix: 2 partners left,
+    # its mirror image fits (ambiguous) and its fixes are rejected; robots 0 and 1 keep
+    # theirs (per-robot acceptance), and metrics.json counts the rejections by reason
+    import coopdiag.cooperation as coop
+
+    real = coop.measure_ranges
+
+    def lossy(nodes, pairs, cfg, rng, n_anchors=None):
+        d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors)
+        lost = (pairs[:, 1] == 5) & np.isin(pairs[:, 0], [0, 3, 4])
+        return np.where(lost, np.nan, d)
+
+    monkeypatch.setattr(coop, "measure_ranges", lossy)
+    r = simulate(short(paper, 0.2, 0.1))
+    assert r.fix_status is not None
+    np.testing.assert_array_equal(r.fix_converged, r.fix_status == 0)
+    assert not r.fix_converged[:, 2].any()
+    assert r.fix_converged[:, :2].all()
+    m = r.metrics()
+    assert m["fixes_rejected"] == m["per_robot"]["fixes_rejected"][2] == r.fix_time.size
+    assert m["fixes_rejected_ambiguous"] == r.fix_time.size
+    assert m["per_robot"]["fixes_rejected_ambiguous"] == [0, 0, r.fix_time.size]

@@ -1,0 +1,442 @@
+"""Integrity of a localization fix: can each robot's position be trusted?
+
+Checks run by :meth:`coopdiag.LocalizationProblem.solve` after the solve (see
+``docs/paper-notes.md``, section "Localization integrity"), for every problem of a batch
+at once; the per-robot sums and the flip tests run in one compiled pass
+(``_flip_numba.py``), the rest is vectorized numpy:
+
+* **Consistency** (needs the range standard deviation ``sigma``): the weighted residual
+  sum ``T = sum_s w_s r_s^2 / sigma_s^2`` over the measured equations is compared with the
+  chi-square quantile ``chi2.ppf(1 - false_alarm, dof)``, ``dof = measured equations -
+  2 * localizable robots`` (the problem's test), and each robot's share over its own
+  equations with ``dof_r = n_r - 2`` at ``false_alarm / k`` (the robot's test, Bonferroni
+  over the k localizable robots; a robot-robot equation counts for both ends). A failed
+  problem test marks every robot of the problem inconsistent (a robot in a wrong basin
+  often fits its own equations while the excess shows on its neighbours'); a failed
+  robot test marks that robot. ``dof <= 0``: nothing to test, the check passes.
+* **Flip test** (mirror ambiguity): each robot is reflected across the best-fit line of
+  its measured partners (their positions at the solution), then moved by a few
+  Gauss–Newton iterations on its own 2 unknowns (the others held); the whole team is also
+  reflected across the anchors' best-fit line and refined the same way (Jacobi). The
+  cost gap ``G = T(flip) - T(solution)`` (chi-square units) is ``-2 log`` of the
+  likelihood ratio of the two configurations: with equal prior odds the flip is the
+  truth with probability ``1 / (1 + exp(G / 2))``, so below
+  ``2 log((1 - false_alarm) / false_alarm)`` (13.8 at 1e-3; :func:`flip_threshold`) the
+  robot is *ambiguous*. Robot groups attached to the rest through 2 or 3 nodes
+  (:func:`cut_groups`, found at set-up) are reflected across the line of those nodes
+  and refined the same way (a partial reflection of the network). A flip that refines
+  back onto the solution (within 1e-3 of the reflection distance, or within 4 standard
+  deviations ``4 sigma dop`` of it) is no alternative. A flip of lower cost (``G < -1``)
+  means the solve ended in the wrong basin: the solver restarts from it (recovery).
+  Screen: a single-robot or team flip is refined only when the points it reflects
+  across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` at most
+  :data:`FLIP_SCREEN` (0.25); across well-spread points the reflection lies in no basin
+  of the cost (measured with ``benchmarks/bench_integrity.py --quick``: the screen left
+  the random layouts' figures unchanged and halved the checks' cost).
+* **Dilution of precision**: the robot's position standard deviation for unit range
+  noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
+  the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
+  ``max_dop``: the geometry does not pin the position down at the noise level (near
+  collinear partners); reported as *ambiguous*.
+* **Per-robot convergence**: when the solver did not meet its tolerance, a robot whose
+  own Gauss–Newton step at the solution is below ``1e-3`` of its standard deviation
+  (``1e-3 sigma * dop``; without sigma the solver's step tolerance) is converged.
+
+Without ``sigma`` no consistency test is run; the flip test measures the gap in units of
+the residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual
+sum) floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs
+no sigma).
+
+Status codes (per problem and per robot; the problem's status is the most severe of its
+robots'):
+
+====  =================  ==========================================================
+code  name               meaning
+====  =================  ==========================================================
+0     ``ok``             every check passed: trusted
+1     ``not_converged``  the solver did not meet its tolerance for this robot
+2     ``inconsistent``   the residuals fail the chi-square test (outlier, bias, wrong
+                         basin not recovered)
+3     ``ambiguous``      a mirror image fits within noise, or the geometry's dilution
+                         of precision exceeds ``max_dop``
+4     ``unlocalizable``  the measurements do not determine the position (NaN)
+====  =================  ==========================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+from scipy.special import chdtri
+
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+__all__ = [
+    "AMBIGUOUS",
+    "FALSE_ALARM",
+    "INCONSISTENT",
+    "MAX_DOP",
+    "NOT_CONVERGED",
+    "OK",
+    "STATUS_MESSAGES",
+    "STATUS_NAMES",
+    "UNLOCALIZABLE",
+    "rejection_counts",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+OK, NOT_CONVERGED, INCONSISTENT, AMBIGUOUS, UNLOCALIZABLE = 0, 1, 2, 3, 4
+#: Name of each status code (index = code).
+STATUS_NAMES: tuple[str, ...] = (
+    "ok", "not_converged", "inconsistent", "ambiguous", "unlocalizable",
+)
+#: One-line message of each status code (index = code).
+STATUS_MESSAGES: tuple[str, ...] = (
+    "ok: every integrity check passed",
+    "not converged: the solver did not meet its tolerance",
+    "inconsistent: the range residuals fail the chi-square test at the false-alarm level",
+    "ambiguous: a mirror image fits within noise, or the geometry does not pin the "
+    "position down (dilution of precision above max_dop)",
+    "unlocalizable: the measurements do not determine the position",
+)
+#: Default false-alarm probability of the consistency and flip tests.
+FALSE_ALARM = 1e-3
+#: Default bound on a robot's position standard deviation per unit range noise.
+MAX_DOP = 2.5
+_FLIP_ITERS = 6
+#: A flip is refined only across points (partners, anchors, attachment nodes) whose
+#: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
+#: well-spread points the reflection is far from any basin of the cost.
+FLIP_SCREEN = 0.25
+_SAME_RTOL = 1e-3
+_SAME_NOISE = 4.0
+
+
+@dataclass(frozen=True)
+class Integrity:
+    """Per-problem and per-robot results of the checks (internal, stacked over a batch)."""
+
+    status: NDArray[np.int8]  # (B, k)
+    chi2: FloatArray  # (B,) NaN without sigma
+    dof: NDArray[np.int_]  # (B,)
+    chi2_threshold: FloatArray  # (B,) NaN without sigma or dof <= 0
+    flip_gap: FloatArray  # (B, k) chi-square units, +inf: no alternative
+    flip_positions: FloatArray  # (B, k, 2) the refined flipped positions
+    global_gap: FloatArray  # (B,)
+    global_positions: FloatArray  # (B, k, 2)
+    dop: FloatArray  # (B, k)
+    inconsistent_problem: BoolArray  # (B,)
+
+
+#: Largest anchored graph (anchors + robots) searched for 2- and 3-vertex cuts at set-up.
+CUT_SEARCH_MAX_NODES = 60
+#: Up to this many nodes every 2- and 3-node set is tried (else minimum cuts only).
+CUT_SEARCH_BRUTE = 12
+#: Most robot groups kept for the group flip test (the smallest groups first).
+MAX_GROUPS = 32
+
+
+def cut_groups(
+    n_anchors: int, n_robots: int, pairs: NDArray[np.intp]
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
+    """Robot groups attached to the rest of the network through 2 or 3 nodes.
+
+    The anchors are joined into a clique (their distances are known). When removing the
+    nodes ``S`` (2 or 3 of them) leaves a group ``C`` of at least 2 robots without a path
+    to the remaining anchors, reflecting ``C`` across the line of ``S`` preserves every
+    range when ``S`` is collinear (always for 2 nodes): a mirror ambiguity of the group,
+    exact or near. Up to :data:`CUT_SEARCH_BRUTE` nodes every set of 2 and 3 nodes is
+    tried; above, only the minimum vertex cuts (networkx ``all_node_cuts``) when the
+    graph's vertex connectivity is at most 3 (a 4-connected graph has no such group);
+    above :data:`CUT_SEARCH_MAX_NODES` nodes none is searched (the team-wide and
+    single-robot flip tests still run). At most :data:`MAX_GROUPS` groups, the smallest
+    first.
+
+    Returns
+    -------
+    list of (robots of C, nodes of S)
+    """
+    from itertools import combinations
+
+    import networkx as nx
+
+    a, k = n_anchors, n_robots
+    n = a + k
+    if n > CUT_SEARCH_MAX_NODES:
+        return []
+    adj = np.zeros((n, n), dtype=bool)
+    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
+    adj[:a, :a] = True
+    np.fill_diagonal(adj, False)
+    if n <= CUT_SEARCH_BRUTE:
+        sets: list[tuple[int, ...]] = [S for size in (2, 3) for S in combinations(range(n), size)]
+    else:
+        g: Any = nx.from_numpy_array(adj.astype(np.int8))
+        conn = int(nx.node_connectivity(g))
+        if conn >= 4 or conn < 1:
+            return []
+        sets = [tuple(sorted(c)) for c in nx.all_node_cuts(g, k=conn) if len(c) <= 3]
+    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+    for S in sets:
+        if sum(c < a for c in S) == a:
+            continue  # no anchor left: the team-wide flip (tested apart)
+        keep = np.ones(n, dtype=bool)
+        keep[list(S)] = False
+        idx = np.flatnonzero(keep)
+        _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
+        anchor_labels = set(lab[idx < a].tolist())
+        for c in set(lab.tolist()) - anchor_labels:
+            C = idx[lab == c] - a
+            key = tuple(C.tolist())
+            if C.size >= 2 and key not in seen:
+                seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
+    groups = sorted(seen.values(), key=lambda g: g[0].size)
+    return groups[:MAX_GROUPS]
+
+
+def _margin(points: FloatArray) -> float:
+    """``sqrt(lambda_min / lambda_max)`` of the points' scatter (0: collinear)."""
+    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return float(sv[1] / sv[0]) if sv.size > 1 and sv[0] > 0 else 0.0
+
+
+def flip_index(
+    anchors: FloatArray, n_robots: int, pairs: NDArray[np.intp], idx: dict[str, Any]
+) -> dict[str, Any]:
+    """Index arrays of the compiled flip tests, built once per problem.
+
+    Each robot's equations and partner nodes (CSR ``ptr``, ``eqs``, ``parts``), the
+    equations' nodes (``pi``, ``pj``), the anchors' best-fit line (``line``: centroid,
+    direction) and the groups of :func:`cut_groups` (CSR ``gptr``/``grob`` robots,
+    ``sptr``/``snodes`` attachment nodes, ``member`` (G, k) bool).
+    """
+    k = n_robots
+    end_s, end_r, end_p = idx["end_s"], idx["end_r"], idx["end_p"]
+    order = np.argsort(end_r, kind="stable")
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(end_r, minlength=k))]).astype(np.int64)
+    c = anchors.mean(axis=0)
+    _, _, vt = np.linalg.svd(anchors - c)
+    groups = cut_groups(anchors.shape[0], k, pairs)
+    member = np.zeros((len(groups), k), dtype=bool)
+    for g, (C, _) in enumerate(groups):  # set-up, over the groups
+        member[g, C] = True
+
+    def csr(parts: list[NDArray[np.intp]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        lens = [p.size for p in parts]
+        flat = np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+        return np.concatenate([[0], np.cumsum(lens)]).astype(np.int64), flat
+
+    gptr, grob = csr([C for C, _ in groups])
+    sptr, snodes = csr([S for _, S in groups])
+    return {
+        "ptr": ptr,
+        "eqs": np.ascontiguousarray(end_s[order], dtype=np.int64),
+        "parts": np.ascontiguousarray(end_p[order], dtype=np.int64),
+        "pi": np.ascontiguousarray(pairs[:, 0], dtype=np.int64),
+        "pj": np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
+        "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
+        "line_margin": _margin(anchors),
+        "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
+    }
+
+
+def flip_threshold(false_alarm: float) -> float:
+    """Smallest cost gap (chi-square units) at which a mirror image is rejected.
+
+    The gap ``G`` between two fitted configurations is ``-2 log`` of their likelihood
+    ratio; with equal prior odds the posterior probability that the higher-cost one is
+    the truth is ``1 / (1 + exp(G / 2))``, at most ``false_alarm`` when
+    ``G >= 2 log((1 - false_alarm) / false_alarm)`` (13.8 at 1e-3).
+    """
+    return float(2.0 * np.log((1.0 - false_alarm) / false_alarm))
+
+
+def _own_step(h: FloatArray, g: FloatArray) -> FloatArray:
+    """Each robot's own Gauss–Newton step ``-H_rr^{-1} g_r`` (B, k, 2); 0 when singular."""
+    hxx, hxy, hyy = h[..., 0], h[..., 1], h[..., 2]
+    det = hxx * hyy - hxy * hxy
+    tr = hxx + hyy
+    ok = det > 1e-12 * tr * tr + 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    sx = -(hyy * g[..., 0] - hxy * g[..., 1]) * inv
+    sy = -(-hxy * g[..., 0] + hxx * g[..., 1]) * inv
+    return np.stack([sx, sy], axis=-1)
+
+
+def check(
+    problem: LocalizationProblem,
+    X: FloatArray,
+    Dz: FloatArray,
+    W: FloatArray,
+    unloc: BoolArray,
+    tolerance_met: BoolArray,
+    sigma: FloatArray | None,
+    false_alarm: float,
+    max_dop: float,
+    tol: float,
+    cov_blocks: FloatArray | None,
+) -> Integrity:
+    """Run every check on solutions X (B, k, 2); see the module notes.
+
+    ``W`` (B, m) is the measured mask as weights, ``cov_blocks`` (B, k, 2, 2) the robots'
+    blocks of ``(J^T W J)^{-1}`` when known (dense path), ``sigma`` (m,) or None.
+    """
+    B, k = X.shape[:2]
+    Xs = np.where(unloc[..., None], 0.0, X)  # NaN-free for the arithmetic
+    have_sigma = sigma is not None
+    Wn = W / (sigma * sigma) if sigma is not None else W
+    # every per-robot quantity and the flip tests in one compiled pass (the flips use the
+    # noise scale computed below: run the kernel first)
+    from coopdiag.cooperation import _flip_numba
+
+    fi = problem._flip_index
+    own, Yb, c_flip, T0, Ygb, Tg, Yq, Tq, blk, ublk = _flip_numba.flips(
+        problem.anchors, np.ascontiguousarray(Xs), np.ascontiguousarray(Dz),
+        np.ascontiguousarray(Wn), np.ascontiguousarray(W, dtype=np.float64), fi["pi"],
+        fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
+        fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
+        1e-12 * problem.scale, FLIP_SCREEN,
+    )
+    h, g, n_own, c_own = blk[..., :3], blk[..., 3:5], blk[..., 5], own
+    _, dist_full = problem._geometry(Xs)
+    res = np.where(W > 0, dist_full - Dz, 0.0)
+    T = np.sum(Wn * res * res, axis=1)  # (B,)
+    n_meas = W.astype(bool).sum(axis=1)
+    dof = n_meas - 2 * (~unloc).sum(axis=1)
+    if have_sigma:
+        unit = np.ones(B)
+    else:
+        s2 = np.sum(W * res * res, axis=1) / np.maximum(dof, 1)
+        unit = np.maximum(s2, (1e-9 * problem.scale) ** 2)
+    # dilution of precision (per unit range noise, unit weights: geometric)
+    if cov_blocks is not None:
+        cxx, cxy, cyy = cov_blocks[..., 0, 0], cov_blocks[..., 0, 1], cov_blocks[..., 1, 1]
+    else:
+        hu = ublk
+        det = hu[..., 0] * hu[..., 2] - hu[..., 1] ** 2
+        pos = det > 1e-12 * (hu[..., 0] + hu[..., 2]) ** 2 + 1e-300
+        safe = np.where(pos, det, 1.0)
+        cxx = np.where(pos, hu[..., 2] / safe, np.inf)
+        cyy = np.where(pos, hu[..., 0] / safe, np.inf)
+        cxy = np.where(pos, -hu[..., 1] / safe, 0.0)
+    finite = np.isfinite(cxx) & np.isfinite(cyy)
+    cxx, cyy, cxy = (np.where(finite, v, 0.0) for v in (cxx, cyy, cxy))
+    lam = 0.5 * (cxx + cyy) + np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
+    dop = np.where(finite, np.sqrt(np.maximum(lam, 0.0)), np.inf)
+    # range noise scale (B,): the largest sigma, or the residual estimate without sigma
+    s_ref = (np.sqrt(np.max(W / np.where(W > 0, Wn, 1.0), axis=1)) if have_sigma
+             else np.sqrt(unit))
+    # a flip that refines back to within this radius of the solution is no alternative
+    radius = _SAME_NOISE * s_ref[:, None] * np.where(np.isfinite(dop), dop, 0.0)
+    radius = np.where(unloc, np.inf, radius)  # an unmeasured robot cannot move back
+    # consistency
+    if have_sigma:
+        safe_dof = np.maximum(dof, 1)
+        thr = np.where(dof > 0, chdtri(safe_dof, false_alarm), np.nan)
+        bad_problem = (dof > 0) & (thr < T)
+        dof_r = n_own - 2
+        # Bonferroni: the robots' tests together keep the problem's false-alarm level
+        a_r = false_alarm / np.maximum((~unloc).sum(axis=1, keepdims=True), 1)
+        thr_r = np.where(dof_r > 0, chdtri(np.maximum(dof_r, 1), a_r), np.inf)
+        bad_robot = (dof_r > 0) & (c_own > thr_r)
+        # a failed problem test leaves no robot of the problem trusted (a wrong basin
+        # often fits its own equations; the excess shows on its neighbours'); a failed
+        # robot test flags that robot even when the problem's test passes
+        incons = bad_problem[:, None] | bad_robot
+    else:
+        thr = np.full(B, np.nan)
+        T = np.full(B, np.nan)
+        bad_problem = np.zeros(B, dtype=bool)
+        incons = np.zeros((B, k), dtype=bool)
+    # flip tests: each robot across its partners' line (partners held), the team across
+    # the anchors' line, each group across its attachment nodes' line (kernel above)
+    floor = 1e-9 * problem.scale
+    back = np.hypot(*(Yb - Xs).transpose(2, 0, 1))
+    gap = np.where(back <= np.maximum(radius, floor), np.inf, (c_flip - own) / unit[:, None])
+    gback = np.hypot(*(Ygb - Xs).transpose(2, 0, 1))
+    gsame = np.all(gback <= np.maximum(radius, floor), axis=1)
+    ggap = np.where(gsame, np.inf, (Tg - T0) / unit)
+    gap_min = flip_threshold(false_alarm)
+    ambiguous = (gap < gap_min) | (ggap < gap_min)[:, None] | (dop > max_dop)
+    n_groups = fi["gptr"].size - 1
+    if n_groups:
+        qback = np.hypot(*(Yq - Xs[:, None]).transpose(3, 0, 1, 2))  # (B, G, k)
+        qsame = np.all(qback <= np.maximum(radius[:, None], floor), axis=2)
+        qgap = np.where(qsame, np.inf, (Tq - T0[:, None]) / unit[:, None])  # (B, G)
+        member = fi["member"]  # (G, k)
+        per = np.where(member[None], qgap[..., None], np.inf).min(axis=1)
+        ambiguous |= per < gap_min
+    # per-robot convergence where the solver stopped short
+    st = _own_step(h, g)
+    snorm = np.hypot(st[..., 0], st[..., 1])
+    if have_sigma:
+        stol = 1e-3 * s_ref[:, None] * np.maximum(dop, 1.0)
+    else:
+        stol = tol * (1.0 + np.abs(Xs).reshape(B, -1).max(axis=1))[:, None]
+    not_conv = ~tolerance_met[:, None] & (snorm > stol)
+    status = np.zeros((B, k), dtype=np.int8)
+    status[ambiguous] = AMBIGUOUS
+    status[incons] = INCONSISTENT
+    status[not_conv] = NOT_CONVERGED
+    status[unloc] = UNLOCALIZABLE
+    return Integrity(
+        status=status,
+        chi2=T if have_sigma else np.full(B, np.nan),
+        dof=dof.astype(np.int_),
+        chi2_threshold=thr,
+        flip_gap=gap,
+        flip_positions=Yb,
+        global_gap=ggap,
+        global_positions=Ygb,
+        dop=dop,
+        inconsistent_problem=bad_problem,
+    )
+
+
+def problem_status(status: NDArray[np.int8]) -> NDArray[np.int8]:
+    """The most severe robot status of each problem, (...,) from (..., k)."""
+    return np.asarray(status.max(axis=-1), dtype=np.int8)
+
+
+def messages(codes: NDArray[Any]) -> NDArray[np.str_]:
+    """Message of each status code (same shape)."""
+    return np.asarray(STATUS_MESSAGES, dtype=np.str_)[np.asarray(codes, dtype=np.intp)]
+
+
+def rejection_counts(status: NDArray[Any]) -> dict[str, Any]:
+    """Fixes rejected per robot and why, for metrics.json.
+
+    Parameters
+    ----------
+    status : array_like of int, shape (K, R)
+        Status code of every robot at every fix (:data:`STATUS_NAMES`).
+
+    Returns
+    -------
+    dict
+        ``fixes_rejected`` (int, all robots), ``fixes_rejected_by_reason`` (dict status
+        name -> count, every non-ok status), ``per_robot_fixes_rejected`` (list of int, per
+        robot) and ``per_robot_fixes_rejected_by_reason`` (dict status name -> list).
+    """
+    s = np.asarray(status, dtype=np.int64)
+    if s.ndim != 2:
+        s = s.reshape(-1, s.shape[-1]) if s.ndim else s.reshape(0, 0)
+    by_robot = {
+        STATUS_NAMES[c]: [int(v) for v in (s == c).sum(axis=0)]
+        for c in range(1, len(STATUS_NAMES))
+    }
+    per = [int(v) for v in (s != OK).sum(axis=0)]
+    return {
+        "fixes_rejected": int(sum(per)),
+        "fixes_rejected_by_reason": {name: int(sum(v)) for name, v in by_robot.items()},
+        "per_robot_fixes_rejected": per,
+        "per_robot_fixes_rejected_by_reason": by_robot,
+    }
