@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -81,6 +82,24 @@ def test_streams_match_the_motion_within_the_noise() -> None:
     again = record(res)
     np.testing.assert_array_equal(again.ranges.range, r.range)
     np.testing.assert_array_equal(again.streams[0].odometry.pose, log.streams[0].odometry.pose)
+
+
+def test_streams_are_the_rates_of_the_pose_not_the_velocity_states() -> None:
+    """Regression: the paper's Dx drives x, y and phi directly, so the velocity states are
+    not the pose's rates; the recorded twist and gyro must be the motion's (else the fused
+    heading drifts by ~0.8 rad and the recorded paper run does not fuse)."""
+    res = _result()
+    t = res.time[:, None]
+    state = res.state.copy()
+    state[:, :, 3] += 0.05 * np.sin(2.1 * t)  # what 0.2 [sin 0.5t + ...] through Dx does
+    state[:, :, 5] += 0.4 * np.sin(0.5 * t) + 0.2 * np.sin(2.1 * t)
+    log = record(dataclasses.replace(res, state=state))
+    sens = res.scenario.sensors
+    for s in log.streams:
+        err = s.odometry.twist - [0.0, R_CIRCLE * OMEGA, OMEGA]
+        assert np.sqrt(np.mean(err**2, axis=0)).max() < 1.3 * sens.velocity_std
+        assert np.sqrt(np.mean((s.imu.gyro_z - OMEGA) ** 2)) < 1.3 * sens.phidot_std
+        assert np.abs(s.odometry.pose[:, :2] - s.truth.pose[:, :2]).max() < 0.02
 
 
 def test_tdma_schedule_with_scale_and_offset() -> None:

@@ -3,13 +3,15 @@
 :func:`record` turns a :class:`~coopdiag.simulation.result.SimulationResult` into a
 :class:`~coopdiag.fusion.TeamLog` (what ``coopdiag run --record`` writes as a ROS bag):
 
-* **odometry** at ``[sensors] rate``: body twist ``R(phi)^T [xQ_dot, yQ_dot]`` and
-  ``phi_dot`` with the scenario's noises (``velocity_std``, ``phidot_std``), heading
-  ``phi + N(0, phi_std)``, position dead-reckoned from the noisy twist (trapezoidal rule)
-  from the true initial pose, so it drifts like wheel odometry;
+* **odometry** at ``[sensors] rate``: body twist ``R(phi)^T [xQ', yQ']`` and ``phi'``, the
+  rates of the true pose (not the velocity states, which differ from them when the
+  disturbance drives the kinematic rows, as the paper's Dx does), with the scenario's
+  noises (``velocity_std``, ``phidot_std``), heading ``phi + N(0, phi_std)``, position
+  dead-reckoned from the noisy twist (trapezoidal rule) from the true initial pose, so it
+  drifts like wheel odometry;
 * **commands**: the torques applied to the plant (the fault excluded), zero-order hold at
   ``[control] rate`` (kind ``"effort"``);
-* **IMU** at ``[sensors] rate``: gyro ``phi_dot + N(0, phidot_std)``, body acceleration
+* **IMU** at ``[sensors] rate``: gyro ``phi' + N(0, phidot_std)``, body acceleration
   ``R(phi)^T d/dt [xQ_dot, yQ_dot]`` (noise-free: the scenario has no accelerometer noise);
 * **ranges**, one-way, measured by a robot to a beacon or another robot (both directions
   for robot pairs when ``two_way``), ``scale d + bias + sigma n`` (+ NLOS excess, dropout
@@ -68,6 +70,21 @@ def _interp(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
 def _body(phi: FloatArray, vx: FloatArray, vy: FloatArray) -> tuple[FloatArray, FloatArray]:
     c, s = np.cos(phi), np.sin(phi)
     return c * vx + s * vy, -s * vx + c * vy
+
+
+def _pose_rates(time: FloatArray, state: FloatArray) -> FloatArray:
+    """Time derivative of the true pose ``[xQ, yQ, phi]`` (T, R, 3), heading unwrapped.
+
+    Second-order central differences on the stored samples (one-sided at the ends); a
+    single sample gives the velocity states.
+    """
+    if time.size < 2:
+        out0: FloatArray = state[:, :, 3:6].copy()
+        return out0
+    pose = state[:, :, :3].copy()
+    pose[:, :, 2] = np.unwrap(pose[:, :, 2], axis=0)
+    out: FloatArray = np.gradient(pose, time, axis=0, edge_order=2 if time.size > 2 else 1)
+    return out
 
 
 def _ranges(result: SimulationResult, rng: np.random.Generator) -> RangeRecords:
@@ -137,11 +154,18 @@ def record(result: SimulationResult, seed: int | None = None) -> TeamLog:
     acc_world = np.gradient(state[:, :, 3:5], time, axis=0) if time.size > 1 else \
         np.zeros_like(state[:, :, 3:5])
     A = _interp(time, acc_world, ts)
+    # The pose's own rates (the motion odometry and a gyro measure). They differ from the
+    # velocity states when the disturbance drives the kinematic rows (the paper's Dx has
+    # non-zero x, y, phi rows): recording the states would give streams that do not
+    # integrate to the truth (docs/paper-notes.md, "Recording: sensor streams of the motion").
+    rates = _pose_rates(time, state)
+    V = _interp(time, rates, ts)  # (K, R, 3): xQ', yQ', phi'
     tc = _grid(t_end, sc.control.rate)
     kc = np.clip(np.searchsorted(time, tc + 1e-12, side="right") - 1, 0, time.size - 1)
     streams = []
     for r in range(R):  # once per robot at set-up, vectorized over time
-        x, y, phi, vx, vy, w = (X[:, r, i] for i in range(6))
+        x, y, phi = (X[:, r, i] for i in range(3))
+        vx, vy, w = (V[:, r, i] for i in range(3))
         bvx, bvy = _body(phi, vx, vy)
         n = ts.size
         twist = np.column_stack([bvx + s.velocity_std * rng.standard_normal(n),
