@@ -126,6 +126,16 @@ def propagate(
             Pc[i, iy] += fyt * pt + fyb * pb + fys * ps
             Pc[i, ith] = pt + ftb * pb
         qp = (qv[r] * s) ** 2 if fresh_v else q_none * q_none
+        if fresh_v:
+            # hold error of a body twist held while the robot turns: its world direction is
+            # uncertain by up to wc * age when the body twist changes during the turn (the
+            # faulty paper robot, 16 m/s at 62 rad/s); variance (wc |v| age)^2 / 3, negligible
+            # for ordinary turn rates (docs/logs.md, "Design")
+            age = tk + 0.5 * h - t_vel[r]
+            dv = s * wc * age * math.hypot(held[r, 0], held[r, 1])
+            qd = dv * dv / 3.0 * h
+            P[ix, ix] += qd * h
+            P[iy, iy] += qd * h
         qt = qw[r] ** 2 if use_w else q_none * q_none
         P[ix, ix] += qp * h
         P[iy, iy] += qp * h
