@@ -613,9 +613,13 @@ def _print_findings(console: Console, diag: Any) -> None:
     for name, model, f in zip(diag.robots, diag.models, diag.findings, strict=True):
         alarm = "-" if not f.diagnosed else (
             f"{f.first_alarm:.3f} s" if f.first_alarm is not None else "no")
-        table.add_row(escape(name), escape(model), "yes" if f.diagnosed else escape(f.status),
-                      alarm, "-" if f.actuator is None else str(f.actuator),
-                      "-" if f.size is None else f"{f.size:.4g}")
+        found = [(a.actuator, a.size, a.start) for a in f.faults] or [(f.actuator, f.size, None)]
+        for k, (act, size, t0) in enumerate(found):  # one row per finding
+            when = alarm if t0 is None or k == 0 else f"{t0:.3f} s"
+            table.add_row(escape(name) if k == 0 else "", escape(model) if k == 0 else "",
+                          ("yes" if f.diagnosed else escape(f.status)) if k == 0 else "",
+                          when, "-" if act is None else str(act),
+                          "-" if size is None else f"{size:.4g}")
     console.print(table)
     for w in diag.warnings:
         console.print(escape(f"warning: {w}"))

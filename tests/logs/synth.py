@@ -60,7 +60,9 @@ def _commands(t: np.ndarray, i: int) -> np.ndarray:
 def synthetic_log(
     duration: float = 30.0, dt: float = 0.05, fault_at: float | None = 18.0,
     deficit: float = -0.12, seed: int = 0, noise: float = 0.003,
+    extra: tuple[tuple[int, float, float, float], ...] = (),
 ) -> tuple[TeamLog, TeamConfig, FusionResult]:
+    """``extra``: more faults on beta, ``(actuator, start, end, size)`` (s after T0)."""
     rng = np.random.default_rng(seed)
     team = team_config()
     R = 3
@@ -76,6 +78,9 @@ def synthetic_log(
         tw[tf < t_cmd[0]] = 0.0
         if i == 1 and fault_at is not None:
             tw[tf >= fault_at, 0] += deficit
+        if i == 1:
+            for j, a, b, size in extra:
+                tw[(tf >= a) & (tf < b), j] += size
         achieved[:, i] = tw
     for k in range(tf.size - 1):  # exact for a held twist over the small step
         yaw = X[k, :, 2]

@@ -181,3 +181,38 @@ def test_non_uniform_fusion_grid_resampled(synth: ModuleType) -> None:
     assert np.nanmax(np.abs(dyaw)) < 0.05
     assert np.nanmax(np.abs(d.heading)) <= np.pi
     assert not np.any(d.alarm)
+
+
+def test_per_actuator_findings_two_faults_and_levels(synth: ModuleType) -> None:
+    """Per-actuator isolation: a persistent vx deficit from 13 s and an omega fault over
+    [17, 20) s on beta are two findings with their own actuators, onsets and sizes; the
+    /diagnostics level is ERROR exactly on the alarmed actuators."""
+    from coopdiag.io.diagnostics_mcap import LEVELS, diagnostics_levels
+
+    log, team, fusion = synth.synthetic_log(duration=24.0, fault_at=13.0,
+                                            extra=((2, 17.0, 20.0, 0.25),))
+    d = diagnose_log(log, team, fusion)
+    beta = d.findings[1]
+    assert [f.actuator for f in beta.faults] == [0, 2]
+    vx, om = beta.faults
+    assert 0.0 <= vx.start - (synth.T0 + 13.0) < 0.5 and vx.size == pytest.approx(-0.12, abs=0.015)
+    assert 0.0 <= om.start - (synth.T0 + 17.0) < 0.5
+    assert 0.0 <= om.end - (synth.T0 + 20.0) < 1.5 and om.size == pytest.approx(0.25, abs=0.06)
+    assert beta.actuator == 0 and not d.findings[0].faults  # alpha: nominal, no finding
+    assert d.fault_alarm is not None and d.fault_threshold is not None
+    lv = diagnostics_levels(d)
+    np.testing.assert_array_equal(lv[:, 1] == LEVELS["ERROR"], d.fault_alarm[:, 1])
+    m = d.metrics()
+    assert [(e["robot"], e["actuator_name"]) for e in m["findings"]] == [("beta", "vx"),
+                                                                        ("beta", "omega")]
+    assert m["per_robot"]["findings"] == [0, 2, None]
+    # the argmax rule (kept as an option) names one actuator for the whole log
+    d2 = diagnose_log(log, synth.team_config(isolation="mean_abs"), fusion)
+    assert d2.findings[1].actuator == 0 and d2.findings[1].faults == ()
+
+
+def test_fault_threshold_list_must_fit_the_model(synth: ModuleType) -> None:
+    log, _, fusion = synth.synthetic_log(duration=12.0, fault_at=None)
+    team = synth.team_config(fault_threshold=[0.1, 0.1, 0.1])  # alpha has 2 inputs
+    with pytest.raises(DimensionError, match=r"alpha.*2 actuators.*3 values"):
+        diagnose_log(log, team, fusion)

@@ -9,9 +9,11 @@ Channels
     ``fdi/<robot>/actuator<j>``, ``hardware_id`` the robot, ``values`` (KeyValue)
     ``residual``, ``threshold``, ``fault_estimate``, ``command``, ``unit``, ``input``.
     Level (a byte): ``STALE`` (3) for a robot that is not diagnosed or not armed at that
-    instant; ``OK`` (0) without alarm; during an alarm ``ERROR`` (2) for the actuator whose
-    ``|f_hat_j|`` is largest at that instant (the isolation rule applied per instant, for
-    display) and ``WARN`` (1) for the robot's other actuators.
+    instant; ``OK`` (0) without alarm; ``ERROR`` (2) for an actuator while its own alarm
+    (``|f_hat_j|`` above its threshold, :attr:`LogDiagnosis.fault_alarm`) is on; ``WARN``
+    (1) for the robot's actuators while its residual alarm is on and none of its actuator
+    alarms is (a fault not isolated). A diagnosis without actuator alarms (built by hand)
+    falls back to ``ERROR`` on the largest ``|f_hat_j|`` during the residual alarm.
 ``/coopdiag/<robot>/pose``
     JSON (schema encoding ``jsonschema``, schema name ``foxglove.PoseInFrame``): the best
     pose estimate as ``timestamp``, ``frame_id``, ``pose.position``, ``pose.orientation``
@@ -101,15 +103,20 @@ def diagnostics_levels(diag: LogDiagnosis) -> np.ndarray:
         m = len(diag.actuator_names[i])
         if not diag.findings[i].diagnosed or m == 0:
             continue
-        fh = np.abs(np.nan_to_num(diag.fault_estimate[:, i, :m]))
         on = diag.active[:, i]
         al = diag.alarm[:, i] & on
         sub = np.where(on[:, None], LEVELS["OK"], LEVELS["STALE"]).astype(np.uint8)
         sub = np.repeat(sub, m, axis=1)
-        sub[al] = LEVELS["WARN"]
-        worst = np.argmax(fh, axis=1)
-        rows = np.flatnonzero(al)
-        sub[rows, worst[rows]] = LEVELS["ERROR"]
+        if diag.fault_alarm is not None:
+            ch = diag.fault_alarm[:, i, :m] & on[:, None]
+            sub[al & ~ch.any(axis=1)] = LEVELS["WARN"]
+            sub[ch] = LEVELS["ERROR"]
+        else:
+            fh = np.abs(np.nan_to_num(diag.fault_estimate[:, i, :m]))
+            sub[al] = LEVELS["WARN"]
+            worst = np.argmax(fh, axis=1)
+            rows = np.flatnonzero(al)
+            sub[rows, worst[rows]] = LEVELS["ERROR"]
         lv[:, i, :m] = sub
     return lv
 
@@ -231,7 +238,7 @@ def write_diagnostics_mcap(
                     elif lv == LEVELS["ERROR"]:
                         text = "alarm: fault isolated to this actuator"
                     elif lv == LEVELS["WARN"]:
-                        text = "alarm on this robot"
+                        text = "residual alarm on this robot, no actuator isolated"
                     else:
                         text = "ok"
                     vals = [

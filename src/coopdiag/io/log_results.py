@@ -27,7 +27,10 @@ variable                            dimensions                 meaning
 ``state_estimate``                  time, robot, state         observer x_hat
 ``residual``                        time, robot                filtered residual ``||e_y||``
 ``threshold``                       robot                      threshold (inf: not diagnosed)
-``alarm``                           time, robot                alarm (bool)
+``alarm``                           time, robot                residual alarm (bool)
+``fault_threshold``                 robot, actuator            per-actuator threshold on
+                                                               ``|f_hat_j|`` (inf: none)
+``fault_alarm``                     time, robot, actuator      per-actuator alarm (bool)
 ``diagnosis_active``                time, robot                diagnosis armed (bool)
 ``diagnosed``                       robot                      the robot was diagnosed (bool)
 ``status``                          robot                      ``"diagnosed"`` or why not
@@ -113,7 +116,7 @@ def log_results_to_dataset(diag: LogDiagnosis, *, team_toml: str = "") -> xr.Dat
                               "observer state estimate x_hat"),
         "residual": var(tr, diag.residual, "1", "filtered residual norm"),
         "threshold": var(("robot",), diag.threshold, "1", "detection threshold"),
-        "alarm": var(tr, diag.alarm.astype(bool), "1", "fault alarm"),
+        "alarm": var(tr, diag.alarm.astype(bool), "1", "residual alarm"),
         "diagnosis_active": var(tr, diag.active.astype(bool), "1", "diagnosis armed"),
         "diagnosed": var(("robot",), np.array([x.diagnosed for x in diag.findings]), "1",
                          "the robot was diagnosed"),
@@ -125,6 +128,11 @@ def log_results_to_dataset(diag: LogDiagnosis, *, team_toml: str = "") -> xr.Dat
         "actuator_unit": var(("robot", "actuator"), _padded(diag.actuator_units, F), "",
                              "input units"),
     }
+    if diag.fault_threshold is not None and diag.fault_alarm is not None:
+        data["fault_threshold"] = var(("robot", "actuator"), diag.fault_threshold, "SI",
+                                      "per-actuator threshold on |f_hat_j|")
+        data["fault_alarm"] = var(("time", "robot", "actuator"),
+                                  diag.fault_alarm.astype(bool), "1", "per-actuator alarm")
     if diag.truth is not None:
         data["true_position"] = var(ta, diag.truth[:, :, :2], "m", "true position")
         data["true_heading"] = var(tr, diag.truth[:, :, 2], "rad", "true heading")

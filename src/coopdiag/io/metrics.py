@@ -105,19 +105,21 @@ def _is_scalar(v: Any) -> bool:
 
 
 #: Top-level keys that hold lists rather than scalars.
-_LIST_KEYS: tuple[str, ...] = ("faults", "warnings")
+_LIST_KEYS: tuple[str, ...] = ("faults", "findings", "warnings")
 
 
 def _check_lists(m: Mapping[str, Any], where: str) -> None:
     w = m.get("warnings")
     if w is not None and not (isinstance(w, list) and all(isinstance(x, str) for x in w)):
         raise ValueError(f"metrics{where}['warnings']: expected a list of strings, received {w!r}")
-    fl = m.get("faults")
-    if fl is not None and not (isinstance(fl, list) and all(isinstance(x, dict) for x in fl)):
-        raise ValueError(
-            f"metrics{where}['faults']: expected a list of objects (one per fault), "
-            f"received {fl!r}"
-        )
+    for key, what in (("faults", "fault"), ("findings", "finding")):
+        fl = m.get(key)
+        if fl is not None and not (isinstance(fl, list) and all(isinstance(x, dict)
+                                                                for x in fl)):
+            raise ValueError(
+                f"metrics{where}[{key!r}]: expected a list of objects (one per {what}), "
+                f"received {fl!r}"
+            )
 
 
 def _check_run_set(m: Mapping[str, Any], where: str, nested: tuple[str, ...]) -> None:

@@ -24,11 +24,17 @@
    :func:`~coopdiag.diagnosis.threshold_from_nominal` from the robot's own armed residual
    over ``[t0 + startup, t0 + startup + nominal_duration]`` (``t0`` its first valid
    sample), assumed fault-free; alarms by :func:`~coopdiag.diagnosis.persistent_alarm`;
-5. isolation (:func:`~coopdiag.diagnosis.isolate`) at the first alarm, identification
-   (:func:`~coopdiag.diagnosis.identify`: the mean of the isolated channel from the first
-   alarm + ``isolation_window`` to the end of that valid stretch, i.e. a persistent fault
-   is assumed) and the loss-of-effectiveness factor
-   (:func:`~coopdiag.models.kinematic.effectiveness`).
+5. per-actuator alarms as in simulation: each channel ``|f_hat_j|`` against its own
+   threshold (``[diagnosis] fault_threshold``: a number, one per actuator, or
+   ``"nominal"``, from the robot's own ``|f_hat_j|`` over the same fault-free stretch)
+   for ``fault_persistence`` s; with ``isolation = "channels"`` (the default) every
+   actuator alarm episode is one :class:`~coopdiag.logs.result.ActuatorFinding`
+   (several actuators, several faults over a log), identified by the mean of its channel
+   from its onset + ``isolation_window`` to its end
+   (:func:`~coopdiag.diagnosis.identify`) and the loss-of-effectiveness factor
+   (:func:`~coopdiag.models.kinematic.effectiveness`). ``"mean_abs"``/``"peak_abs"``
+   keep the argmax rule (:func:`~coopdiag.diagnosis.isolate` at the first residual
+   alarm, a persistent fault assumed to the end of that valid stretch).
 
 A robot without a command stream is localized (its poses are in the result) and not
 diagnosed; its :class:`~coopdiag.logs.result.RobotFinding` says so.
@@ -48,7 +54,7 @@ from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError
 from coopdiag.fusion.records import TeamLog
 from coopdiag.fusion.result import FusionResult
-from coopdiag.logs.result import LogDiagnosis, RobotFinding
+from coopdiag.logs.result import ActuatorFinding, LogDiagnosis, RobotFinding
 from coopdiag.logs.signals import (
     hold_commands,
     interpolate,
@@ -191,11 +197,11 @@ def _run_group(
     """
     T, Rg, p = Y.shape
     # invalid samples: hold the last valid value (discarded; the observer restarts after)
-    Yf = Y.copy()
     Uf = np.where(np.isfinite(U), U, 0.0)
-    for k in range(T):
-        bad = ~valid[k]
-        Yf[k, bad] = Yf[k - 1, bad] if k else 0.0
+    # index of the last valid sample at or before k (0 with a zero output before any)
+    last = np.maximum.accumulate(np.where(valid, np.arange(T)[:, None], -1), axis=0)
+    Yf = np.where((last >= 0)[..., None],
+                  np.take_along_axis(Y, np.maximum(last, 0)[..., None], axis=0), 0.0)
     Yf = np.where(np.isfinite(Yf), Yf, 0.0)
     start = valid & ~np.vstack([np.zeros((1, Rg), dtype=bool), valid[:-1]])
     n, r = design.n_states, design.n_faults
@@ -220,14 +226,13 @@ def _run_group(
 
 def _armed(valid: BoolArray, time: FloatArray, startup: float) -> BoolArray:
     """Valid and at least ``startup`` seconds after the start of its valid stretch."""
-    T, R = valid.shape
-    since = np.full((T, R), -np.inf)
-    t_start = np.full(R, np.nan)
-    for k in range(T):
-        new = valid[k] & ~(valid[k - 1] if k else np.zeros(R, dtype=bool))
-        t_start[new] = time[k]
-        since[k] = np.where(valid[k], time[k] - t_start, -np.inf)
-    return valid & (since >= startup - 1e-9)
+    T, _ = valid.shape
+    prev = np.vstack([np.zeros((1, valid.shape[1]), dtype=bool), valid[:-1]])
+    # index of the start of the stretch holding k (a running max of the start indices)
+    first = np.maximum.accumulate(np.where(valid & ~prev, np.arange(T)[:, None], 0), axis=0)
+    since = time[:, None] - time[first]
+    out: BoolArray = valid & (since >= startup - 1e-9)
+    return out
 
 
 def _finding(
@@ -258,6 +263,58 @@ def _finding(
                         float(k) if np.isfinite(k) else None)
 
 
+def _channel_finding(
+    time: FloatArray, fh: FloatArray, u: FloatArray, alarm: BoolArray,
+    fault_alarm: BoolArray, team: TeamConfig, status: str,
+) -> RobotFinding:
+    """Per-actuator findings: one per alarm episode of each channel (module docstring)."""
+    d = team.diagnosis
+    eps = alarm_episodes(time, alarm)
+    ok_u = np.all(np.isfinite(u), axis=1)
+    faults = []
+    for j in range(fh.shape[1]):  # per actuator, once (not per step)
+        ok = np.isfinite(fh[:, j])
+        for t_on, t_off in alarm_episodes(time, fault_alarm[:, j]):
+            t1 = t_on + d.isolation_window
+            if t1 > t_off:
+                t1 = t_on
+            size = identify(time[ok], fh[ok, j], t1, t_off + 1e-9)
+            sel = ok_u & np.all(np.isfinite(fh), axis=1) & (time >= t1) & (time <= t_off + 1e-9)
+            k = effectiveness(fh[sel], u[sel])[j] if np.any(sel) else np.nan
+            faults.append(ActuatorFinding(j, t_on, t_off, size,
+                                          float(k) if np.isfinite(k) else None))
+    faults.sort(key=lambda f: (f.start, f.actuator))
+    rises = [e[0] for e in eps] + [f.start for f in faults]
+    if not rises:
+        return RobotFinding(True, status)
+    first = faults[0] if faults else None
+    return RobotFinding(
+        True, status, True, float(min(rises)), tuple(eps),
+        None if first is None else first.actuator, None if first is None else first.size,
+        None if first is None else first.effectiveness, tuple(faults))
+
+
+def _fault_thresholds(
+    team: TeamConfig, fault_abs: FloatArray, n_inputs: list[int], sel: BoolArray | None,
+    time: FloatArray, i: int,
+) -> FloatArray:
+    """One robot's per-actuator thresholds (n_i,): fixed or from its nominal stretch."""
+    d = team.diagnosis
+    n = n_inputs[i]
+    if d.fault_threshold == "nominal":
+        assert sel is not None
+        out: FloatArray = threshold_from_nominal(
+            fault_abs[sel, i, :n], time[sel], rule=d.threshold_rule, k=d.threshold_k,
+            quantile=d.threshold_quantile, margin=d.threshold_margin, startup=-np.inf)
+        return out
+    v = np.asarray(d.fault_threshold, dtype=np.float64).reshape(-1)
+    if v.size not in (1, n):
+        raise DimensionError(
+            f"[diagnosis] fault_threshold: robot {team.robots[i].name} ({team.robots[i].model})"
+            f" has {n} actuators, the list has {v.size} values; give one number or {n}")
+    return np.broadcast_to(v, (n,)).copy()
+
+
 def _units(model: RobotModel) -> tuple[str, ...]:
     names = tuple(getattr(model, "input_names", ()))
     if isinstance(model, KinematicRobot):
@@ -266,21 +323,26 @@ def _units(model: RobotModel) -> tuple[str, ...]:
 
 
 def _thresholds(
-    team: TeamConfig, residual: FloatArray, armed: BoolArray, time: FloatArray,
-    valid: BoolArray, diagnosed: list[bool], status: list[str], warnings: list[str],
-) -> FloatArray:
-    """Per-robot thresholds; a robot whose nominal stretch is empty is not diagnosed (its
-    ``diagnosed``/``status`` entries are updated), unless no robot has one: then raise."""
+    team: TeamConfig, residual: FloatArray, fault_abs: FloatArray, n_inputs: list[int],
+    armed: BoolArray, time: FloatArray, valid: BoolArray, diagnosed: list[bool],
+    status: list[str], warnings: list[str],
+) -> tuple[FloatArray, FloatArray]:
+    """Per-robot residual thresholds (R,) and per-actuator thresholds (R, F); a robot whose
+    nominal stretch is empty is not diagnosed (its ``diagnosed``/``status`` entries are
+    updated), unless no robot has one: then raise."""
     d = team.diagnosis
     failed: list[str] = []
     R = residual.shape[1]
     th = np.full(R, np.inf)
+    fth = np.full((R, fault_abs.shape[2]), np.inf)
     dt = float(np.median(np.diff(time)))
+    nominal = d.threshold == "nominal" or d.fault_threshold == "nominal"
     for i in range(R):  # once per robot, at set-up (not per step)
         if not diagnosed[i]:
             continue
-        if d.threshold != "nominal":
+        if not nominal:
             th[i] = float(d.threshold)
+            fth[i, :n_inputs[i]] = _fault_thresholds(team, fault_abs, n_inputs, None, time, i)
             continue
         first = np.flatnonzero(valid[:, i])
         t0 = float(time[first[0]]) + d.startup
@@ -303,14 +365,16 @@ def _thresholds(
                 f"robot {team.robots[i].name}: the threshold comes from {covered:.3g} s of "
                 f"diagnosed samples, less than nominal_duration = {d.nominal_duration:g} s"
             )
-        th[i] = float(threshold_from_nominal(
-            residual[sel, i:i + 1], time[sel], rule=d.threshold_rule, k=d.threshold_k,
-            quantile=d.threshold_quantile, margin=d.threshold_margin, startup=-np.inf,
-        )[0])
+        th[i] = float(d.threshold) if d.threshold != "nominal" else float(
+            threshold_from_nominal(
+                residual[sel, i:i + 1], time[sel], rule=d.threshold_rule, k=d.threshold_k,
+                quantile=d.threshold_quantile, margin=d.threshold_margin, startup=-np.inf,
+            )[0])
+        fth[i, :n_inputs[i]] = _fault_thresholds(team, fault_abs, n_inputs, sel, time, i)
     if failed and not np.any(np.isfinite(th)):
         raise DimensionError(failed[0])
     warnings.extend(failed)
-    return th
+    return th, fth
 
 
 def diagnose_log(
@@ -415,20 +479,31 @@ def diagnose_log(
                             f"design range {team.observer.phidot_max:g}")
     residual = filter_residual(raw, dt, d.filter_time_constant)
     armed = _armed(valid, time, d.startup)
-    threshold = _thresholds(team, residual, armed, time, valid, diagnosed, status, warnings)
+    n_inputs = [m.n_inputs for m in models]
+    fault_abs = np.where(armed[..., None], np.abs(np.nan_to_num(fh_all)), 0.0)
+    threshold, fault_threshold = _thresholds(team, residual, fault_abs, n_inputs, armed, time,
+                                             valid, diagnosed, status, warnings)
     off = ~np.array(diagnosed)
     valid[:, off] = armed[:, off] = False
     fh_all[:, off] = np.nan
+    fault_abs[:, off] = 0.0
     alarm = persistent_alarm(residual, threshold, dt, d.persistence) & armed
+    fault_alarm = persistent_alarm(fault_abs, fault_threshold, dt, d.fault_persistence) & \
+        armed[..., None]
     residual[~valid] = np.nan
     findings = []
     for i in range(R):
         if not diagnosed[i]:
             findings.append(RobotFinding(False, status[i]))
             continue
-        findings.append(_finding(time, fh_all[:, i, :models[i].n_inputs],
-                                 command[:, i, :models[i].n_inputs], alarm[:, i], team,
-                                 status[i]))
+        n = n_inputs[i]
+        if d.isolation == "channels":
+            findings.append(_channel_finding(time, fh_all[:, i, :n], command[:, i, :n],
+                                             alarm[:, i], fault_alarm[:, i, :n], team,
+                                             status[i]))
+        else:
+            findings.append(_finding(time, fh_all[:, i, :n], command[:, i, :n], alarm[:, i],
+                                     team, status[i]))
     return LogDiagnosis(
         robots=tuple(r.name for r in team.robots),
         models=tuple(r.model for r in team.robots),
@@ -450,4 +525,6 @@ def diagnose_log(
         dropped=dict(log.dropped),
         settings={"dt": dt, "diagnosis": d.model_dump(), "observer": team.observer.model_dump(),
                   "designs": designs, "sources": sources},
+        fault_threshold=fault_threshold,
+        fault_alarm=fault_alarm,
     )

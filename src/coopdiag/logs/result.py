@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from coopdiag.fusion.result import FusionResult
 
-__all__ = ["LOG_METRIC_KEYS", "LogDiagnosis", "RobotFinding"]
+__all__ = ["LOG_METRIC_KEYS", "ActuatorFinding", "LogDiagnosis", "RobotFinding"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -30,6 +30,7 @@ LOG_METRIC_KEYS: tuple[str, ...] = (
     "first_alarm_s",
     "alarm_episodes",
     "isolated_actuator",
+    "findings",
     "identified_fault_size",
     "identified_effectiveness",
     "diagnosed_time_s",
@@ -39,6 +40,32 @@ LOG_METRIC_KEYS: tuple[str, ...] = (
     "position_estimate_causal_rmse_m",
     "position_estimate_causal_max_error_m",
 )
+
+
+@dataclass(frozen=True)
+class ActuatorFinding:
+    """One actuator alarm episode: a fault isolated to one actuator of one robot.
+
+    Attributes
+    ----------
+    actuator : int
+        0-based actuator whose own alarm (``|f_hat_j|`` above its threshold for
+        ``fault_persistence`` s) was on.
+    start, end : float
+        First and last sample of the episode (s, log clock); ``start`` is the rising edge.
+    size : float or None
+        Mean of ``f_hat_j`` from ``start + isolation_window`` to ``end`` (from ``start``
+        when the episode is shorter), in the input's unit.
+    effectiveness : float or None
+        Loss-of-effectiveness factor of that channel over the same samples
+        (:func:`coopdiag.models.kinematic.effectiveness`; None if the command was ~0).
+    """
+
+    actuator: int
+    start: float
+    end: float
+    size: float | None
+    effectiveness: float | None
 
 
 @dataclass(frozen=True)
@@ -58,15 +85,17 @@ class RobotFinding:
     episodes : tuple of (float, float)
         Start and end of each alarm episode.
     actuator : int or None
-        Isolated actuator at the first alarm (0-based,
-        :func:`coopdiag.diagnosis.isolate` over ``[diagnosis] isolation_window``).
+        The first isolated actuator (0-based): with ``isolation = "channels"`` that of the
+        first :class:`ActuatorFinding`; with ``"mean_abs"``/``"peak_abs"`` the argmax of
+        :func:`coopdiag.diagnosis.isolate` over ``isolation_window`` after the first alarm.
     size : float or None
-        Mean of the isolated channel's fault estimate from the first alarm +
-        ``isolation_window`` to the end of that valid stretch
-        (:func:`coopdiag.diagnosis.identify`), in the input's unit.
+        Its identified size (the first finding's; argmax rules: the mean of the isolated
+        channel from the first alarm + ``isolation_window`` to the end of that valid
+        stretch), in the input's unit.
     effectiveness : float or None
-        Loss-of-effectiveness factor of the isolated channel over that window
-        (:func:`coopdiag.models.kinematic.effectiveness`; None if the command was ~0).
+        Its loss-of-effectiveness factor (None if the command was ~0).
+    faults : tuple of ActuatorFinding
+        Every actuator alarm episode, in time order (``isolation = "channels"``).
     """
 
     diagnosed: bool
@@ -77,6 +106,7 @@ class RobotFinding:
     actuator: int | None = None
     size: float | None = None
     effectiveness: float | None = None
+    faults: tuple[ActuatorFinding, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -107,6 +137,7 @@ class LogDiagnosis:
     threshold : ndarray, shape (R,)
         Detection threshold (``inf`` for a robot that is not diagnosed).
     alarm : ndarray of bool, shape (T, R)
+        The residual alarm.
     active : ndarray of bool, shape (T, R)
         The diagnosis was armed (valid inputs and outputs, after the start-up).
     truth : ndarray, shape (T, R, 3) or None
@@ -118,6 +149,10 @@ class LogDiagnosis:
         What the log was read from.
     dropped : dict of str to int
         The reader's dropped-message counts.
+    fault_threshold : ndarray, shape (R, F) or None
+        Per-actuator thresholds on ``|f_hat_j|`` (``inf`` where not diagnosed, padding).
+    fault_alarm : ndarray of bool, shape (T, R, F) or None
+        Per-actuator alarms (``fault_persistence`` s above ``fault_threshold``, armed).
     settings : dict
         The diagnosis settings used (for the report): ``dt``, ``diagnosis``, ``observer``,
         ``designs`` (margin, eta per model) and ``sources`` (where each robot's rates came
@@ -143,6 +178,8 @@ class LogDiagnosis:
     source: str = ""
     dropped: dict[str, int] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
+    fault_threshold: FloatArray | None = None
+    fault_alarm: BoolArray | None = None
 
     @property
     def n_robots(self) -> int:
@@ -177,7 +214,9 @@ class LogDiagnosis:
     def metrics(self) -> dict[str, Any]:
         """``metrics.json`` content: top-level scalars and ``per_robot`` lists.
 
-        Per robot: :data:`LOG_METRIC_KEYS`. Top level: ``robots``/``diagnosed_robots``
+        Per robot: :data:`LOG_METRIC_KEYS`. ``findings``: every actuator alarm episode of
+        every robot (robot, actuator, its name, start/end, size, effectiveness), by start
+        time. Top level: ``robots``/``diagnosed_robots``
         counts, ``alarmed_robots``, the largest position errors over robots (when the log
         has truth), the estimator's ``consistency`` numbers (``fusion_<key>``) and the
         reader's dropped-message counts (``dropped_<reason>``).
@@ -199,6 +238,7 @@ class LogDiagnosis:
             per["first_alarm_s"].append(fnd.first_alarm)
             per["alarm_episodes"].append(len(fnd.episodes) if fnd.diagnosed else None)
             per["isolated_actuator"].append(fnd.actuator)
+            per["findings"].append(len(fnd.faults) if fnd.diagnosed else None)
             per["identified_fault_size"].append(fnd.size)
             per["identified_effectiveness"].append(fnd.effectiveness)
             per["diagnosed_time_s"].append(float(np.sum(self.active[:, i])) * dt)
@@ -229,5 +269,14 @@ class LogDiagnosis:
             out[f"fusion_{key}"] = float(value)
         for key, n in self.dropped.items():
             out[f"dropped_{key}"] = int(n)
+        out["findings"] = [
+            {"robot": self.robots[i], "actuator": f.actuator,
+             "actuator_name": (self.actuator_names[i][f.actuator]
+                               if f.actuator < len(self.actuator_names[i]) else None),
+             "start_s": f.start, "end_s": f.end, "size": f.size,
+             "effectiveness": f.effectiveness}
+            for i, fnd in enumerate(self.findings) for f in fnd.faults
+        ]
+        out["findings"].sort(key=lambda e: (e["start_s"], e["robot"], e["actuator"]))
         out["per_robot"] = per
         return out

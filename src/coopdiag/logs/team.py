@@ -206,7 +206,9 @@ class LogDiagnosisConfig(DiagnosisConfig):
     A log has no nominal twin run, so ``threshold = "nominal"`` (the default here) sets each
     robot's threshold from its own residual over the fault-free stretch
     ``[t0 + startup, t0 + startup + nominal_duration]``, ``t0`` the robot's first diagnosed
-    sample (see ``docs/logs.md``); a number is a fixed threshold. ``startup`` is counted
+    sample (see ``docs/logs.md``), and ``fault_threshold = "nominal"`` (also the default)
+    each actuator's threshold from its own ``|f_hat_j|`` there; a number is a fixed
+    threshold (a list: one per actuator). ``startup`` is counted
     from ``t0`` and again after every gap.
 
     Parameters
@@ -219,7 +221,9 @@ class LogDiagnosisConfig(DiagnosisConfig):
     """
 
     threshold: Pos | Literal["nominal"] = "nominal"
-    isolation: Literal["channels", "mean_abs", "peak_abs"] = "mean_abs"
+    fault_threshold: Pos | Annotated[list[Pos], Field(min_length=1)] | Literal["nominal"] = (
+        "nominal")
+    isolation: Literal["channels", "mean_abs", "peak_abs"] = "channels"
     startup: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 2.0
     nominal_duration: Pos = 10.0
     command_timeout: Pos = 0.5

@@ -40,12 +40,25 @@ def _notes(diag: LogDiagnosis) -> list[str]:
     for name, model, f in zip(diag.robots, diag.models, diag.findings, strict=True):
         if not f.diagnosed:
             notes.append(f"{name} ({model}): {f.status}.")
+        elif f.faults:
+            names = diag.actuator_names[diag.robots.index(name)]
+            for a in f.faults:
+                eff = "" if a.effectiveness is None else f", effectiveness {a.effectiveness:.3g}"
+                size = "n/a" if a.size is None else f"{a.size:.4g}"
+                act = names[a.actuator] if a.actuator < len(names) else str(a.actuator)
+                notes.append(f"{name} ({model}): fault isolated to actuator {a.actuator} "
+                             f"({act}) from {a.start:.3f} to {a.end:.3f} s, estimated size "
+                             f"{size}{eff}.")
+            if f.episodes:
+                notes.append(f"{name}: {len(f.episodes)} residual alarm episode(s), the "
+                             f"first at {f.episodes[0][0]:.3f} s.")
         elif f.detected and f.first_alarm is not None:
             eff = "" if f.effectiveness is None else f", effectiveness {f.effectiveness:.3g}"
             size = "n/a" if f.size is None else f"{f.size:.4g}"
+            where = ("no actuator isolated" if f.actuator is None else
+                     f"isolated to actuator {f.actuator}, estimated size {size}{eff}")
             notes.append(f"{name} ({model}): alarm at {f.first_alarm:.3f} s, "
-                         f"{len(f.episodes)} episode(s), isolated to actuator {f.actuator}, "
-                         f"estimated size {size}{eff}.")
+                         f"{len(f.episodes)} episode(s), {where}.")
         else:
             notes.append(f"{name} ({model}): diagnosed, no alarm.")
         src = diag.settings.get("sources", {}).get(name)
