@@ -126,7 +126,7 @@ def truth_on_grid(log: TeamLog, grid: FloatArray) -> FloatArray | None:
     return out
 
 
-def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResult:
+def fuse(log: TeamLog, config: Any = None, *, dt_out: float | None = None) -> FusionResult:
     """Fuse a recorded team log: poses on a uniform grid, calibration, consistency.
 
     Parameters
@@ -135,8 +135,9 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     config : FusionOptions or TeamConfig, optional
         Options; a team file (``coopdiag.logs.TeamConfig``) is read with
         :meth:`FusionOptions.from_team`. Default: :class:`FusionOptions` defaults.
-    dt_out : float
-        Output grid step (s), on the log's clock from its first message.
+    dt_out : float, optional
+        Output grid step (s), on the log's clock from its first message; default the team
+        file's ``[fusion] dt_out`` when ``config`` is one, else 0.1 s.
 
     Returns
     -------
@@ -161,6 +162,8 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float = 0.1) -> FusionResu
     """
     from coopdiag.errors import DimensionError
 
+    if dt_out is None:
+        dt_out = float(getattr(getattr(config, "fusion", None), "dt_out", 0.1))
     if not (dt_out > 0 and np.isfinite(dt_out)):
         raise DimensionError(f"dt_out: expected a positive step (s), received {dt_out}")
     check_log(log)

@@ -54,6 +54,7 @@ from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError
 from coopdiag.fusion.records import TeamLog
 from coopdiag.fusion.result import FusionResult
+from coopdiag.logs._observer_kernel import run_observers
 from coopdiag.logs.result import ActuatorFinding, LogDiagnosis, RobotFinding
 from coopdiag.logs.signals import (
     hold_commands,
@@ -204,21 +205,27 @@ def _run_group(
                   np.take_along_axis(Y, np.maximum(last, 0)[..., None], axis=0), 0.0)
     Yf = np.where(np.isfinite(Yf), Yf, 0.0)
     start = valid & ~np.vstack([np.zeros((1, Rg), dtype=bool), valid[:-1]])
+    start[0] = True  # (the first sample starts every robot, valid or not: as before)
     n, r = design.n_states, design.n_faults
-    xh = np.full((T, Rg, n), np.nan)
-    ey = np.full((T, Rg, p), np.nan)
-    fh = np.full((T, Rg, r), np.nan)
-    z, xi = online.initial_state(design, Yf[0])
-    for k in range(T):
-        if np.any(start[k]):
-            z0, xi0 = online.initial_state(design, Yf[k])
-            z[start[k]], xi[start[k]] = z0[start[k]], xi0[start[k]]
-        a, b, c = online.observer_outputs(design, Psi, z, xi, Yf[k])
-        xh[k], ey[k], fh[k] = a, b, c
-        if k + 1 < T:
-            both = valid[k] & valid[k + 1]
-            y = np.where(both[:, None], 0.5 * (Yf[k] + Yf[k + 1]), Yf[k])
-            z, xi = online.step_rk4(design, Psi, z, xi, y, Uf[k], dt)
+    # measurement held over the step from k: the midpoint where both ends are valid
+    both = valid[:-1] & valid[1:]
+    Ystep = Yf.copy()
+    Ystep[:-1] = np.where(both[..., None], 0.5 * (Yf[:-1] + Yf[1:]), Yf[:-1])
+    Z0 = np.zeros((T, Rg, n))
+    XI0 = np.zeros((T, Rg, r))
+    ks, is_ = np.nonzero(start)
+    if ks.size:  # the restart states, all at once
+        z0, xi0 = online.initial_state(design, Yf[ks, is_])
+        Z0[ks, is_], XI0[ks, is_] = z0, xi0
+    xh = np.empty((T, Rg, n))
+    ey = np.empty((T, Rg, p))
+    fh = np.empty((T, Rg, r))
+    d = design
+    run_observers(
+        np.ascontiguousarray(Yf), Ystep, np.ascontiguousarray(Uf, dtype=np.float64), start,
+        Z0, XI0, float(dt), d.M, d.Ly, d.C, d.Py0, d.Py1, d.EB0, d.EBc, d.EBs, d.F0, d.F1,
+        d.F2, np.ascontiguousarray(Psi, dtype=np.float64), float(d.sigma),
+        int(d.phi_output), int(d.phidot_output), xh, ey, fh)
     for arr in (xh, ey, fh):
         arr[~valid] = np.nan
     return xh, ey, fh

@@ -175,6 +175,9 @@ class FusionConfig(_Strict):
         Initialization window (s), its maximum (s), the travel (m) it waits for.
     input_timeout, max_step : float
         How long (s) a motion input is held; longest propagation step (s).
+    dt_out : float
+        Output grid step (s) of the fused poses, which is also the step the diagnosis
+        runs its observers on (``fuse(log, team)`` uses it).
     """
 
     loss: Literal["huber", "tukey", "none"] = _FO.loss
@@ -198,6 +201,7 @@ class FusionConfig(_Strict):
     init_min_travel: Pos = _FO.init_min_travel
     input_timeout: Pos = _FO.input_timeout
     max_step: Pos = _FO.max_step
+    dt_out: Pos = 0.1
 
 
 class LogDiagnosisConfig(DiagnosisConfig):

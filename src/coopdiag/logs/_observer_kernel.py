@@ -1,0 +1,109 @@
+# mypy: allow-untyped-defs
+"""Compiled loop of the log diagnosis: the UIO + FAFE of one model's robots over the grid.
+
+The same online equations (16), (21)-(22) and RK4 step as the simulation engine, with its
+compiled pieces (:mod:`coopdiag.simulation._kernels`: the scheduled matrices at the measured
+heading and yaw rate, the observer outputs and right-hand side), driven by recorded
+measurements instead of a plant. Checked against the numpy reference
+(:func:`coopdiag.observers.online.step_rk4`, ``observer_outputs``) in
+``tests/logs/test_observer_kernel.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from coopdiag.simulation._kernels import _observer_out, _observer_rhs, _schedule
+
+__all__ = ["run_observers"]
+
+
+@njit(cache=True)
+def run_observers(
+    Y, Ystep, U, start, Z0, XI0, dt,
+    M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
+    XH, EY, FH,
+):  # pragma: no cover
+    """Step every robot over the grid (arrays filled in place).
+
+    ``Y`` (T, R, p) the measurements at the samples (outputs), ``Ystep`` (T, R, p) the
+    measurement held over the step from sample k, ``U`` (T, R, m) the held inputs,
+    ``start`` (T, R) where the observer restarts from ``Z0``/``XI0`` (T, R, n / r; read at
+    those samples only). ``XH``, ``EY``, ``FH``: x_hat, e_y, f_hat at every sample.
+    """
+    T, R, p = Y.shape
+    n = M.shape[0]
+    r = F0.shape[0]
+    half = 0.5 * dt
+    z = np.zeros((R, n))
+    xi = np.zeros((R, r))
+    Pym = np.empty((n, p))
+    EBm = np.empty((n, r))
+    Fm = np.empty((r, p))
+    Fdm = np.empty((r, p))
+    xh = np.empty(n)
+    ey = np.empty(p)
+    fh = np.empty(r)
+    gw = np.empty(r)
+    zs = np.empty(n)
+    xis = np.empty(r)
+    dz1 = np.empty(n)
+    dz2 = np.empty(n)
+    dz3 = np.empty(n)
+    dz4 = np.empty(n)
+    dx1 = np.empty(r)
+    dx2 = np.empty(r)
+    dx3 = np.empty(r)
+    dx4 = np.empty(r)
+    for k in range(T):
+        for i in range(R):
+            if start[k, i]:
+                for j in range(n):
+                    z[i, j] = Z0[k, i, j]
+                for j in range(r):
+                    xi[i, j] = XI0[k, i, j]
+            y = Y[k, i]
+            phi = y[phi_out] if phi_out >= 0 else 0.0
+            w = y[phidot_out] if phidot_out >= 0 else 0.0
+            _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
+            _observer_out(z[i], xi[i], y, Ly, C, Fm, Psi, xh, ey, fh, gw)
+            for j in range(n):
+                XH[k, i, j] = xh[j]
+            for j in range(p):
+                EY[k, i, j] = ey[j]
+            for j in range(r):
+                FH[k, i, j] = fh[j]
+            if k + 1 == T:
+                continue
+            y = Ystep[k, i]
+            u = U[k, i]
+            phi = y[phi_out] if phi_out >= 0 else 0.0
+            w = y[phidot_out] if phidot_out >= 0 else 0.0
+            _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
+            zi = z[i]
+            xii = xi[i]
+            _observer_rhs(zi, xii, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
+                          dz1, dx1, xh, ey, fh, gw)
+            for j in range(n):
+                zs[j] = zi[j] + half * dz1[j]
+            for j in range(r):
+                xis[j] = xii[j] + half * dx1[j]
+            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
+                          dz2, dx2, xh, ey, fh, gw)
+            for j in range(n):
+                zs[j] = zi[j] + half * dz2[j]
+            for j in range(r):
+                xis[j] = xii[j] + half * dx2[j]
+            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
+                          dz3, dx3, xh, ey, fh, gw)
+            for j in range(n):
+                zs[j] = zi[j] + dt * dz3[j]
+            for j in range(r):
+                xis[j] = xii[j] + dt * dx3[j]
+            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
+                          dz4, dx4, xh, ey, fh, gw)
+            for j in range(n):
+                zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
+            for j in range(r):
+                xii[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])

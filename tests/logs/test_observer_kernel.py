@@ -1,0 +1,59 @@
+"""The compiled observer loop of the log pipeline against the numpy reference
+(:func:`coopdiag.observers.online.step_rk4` / ``observer_outputs``), with restarts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopdiag.logs.pipeline import _run_group, design_for
+from coopdiag.logs.signals import model_for
+from coopdiag.logs.team import TeamConfig
+from coopdiag.observers import online
+
+
+def _reference(design, Psi, Y, U, valid, dt):  # type: ignore[no-untyped-def]
+    """The per-step loop the pipeline used before the compiled kernel."""
+    T, Rg, p = Y.shape
+    Yf = Y.copy()
+    for k in range(T):
+        bad = ~valid[k]
+        Yf[k, bad] = Yf[k - 1, bad] if k else 0.0
+    start = valid & ~np.vstack([np.zeros((1, Rg), dtype=bool), valid[:-1]])
+    fh = np.full((T, Rg, design.n_faults), np.nan)
+    ey = np.full((T, Rg, p), np.nan)
+    z, xi = online.initial_state(design, Yf[0])
+    for k in range(T):
+        if np.any(start[k]):
+            z0, xi0 = online.initial_state(design, Yf[k])
+            z[start[k]], xi[start[k]] = z0[start[k]], xi0[start[k]]
+        _, ey[k], fh[k] = online.observer_outputs(design, Psi, z, xi, Yf[k])
+        if k + 1 < T:
+            both = valid[k] & valid[k + 1]
+            y = np.where(both[:, None], 0.5 * (Yf[k] + Yf[k + 1]), Yf[k])
+            z, xi = online.step_rk4(design, Psi, z, xi, y, U[k], dt)
+    fh[~valid] = np.nan
+    ey[~valid] = np.nan
+    return ey, fh
+
+
+@pytest.mark.parametrize("model", ["omni3", "kinematic-unicycle"])
+def test_compiled_loop_matches_the_numpy_steps(model: str) -> None:
+    m = model_for(model)
+    team = TeamConfig.model_validate({"robots": [{"name": "a", "model": model, "id": 1}]})
+    design, Psi = design_for(m, team)
+    rng = np.random.default_rng(4)
+    T, Rg, dt = 120, 3, 0.02
+    t = np.arange(T) * dt
+    Y = np.zeros((T, Rg, design.C.shape[0]))
+    Y += 0.3 * np.sin(np.outer(t, np.arange(1, Y.shape[2] + 1)))[:, None, :]
+    Y += 0.01 * rng.standard_normal(Y.shape)
+    U = 0.5 * rng.standard_normal((T, Rg, design.n_faults))
+    valid = np.ones((T, Rg), dtype=bool)
+    valid[40:47, 1] = False  # a gap: hold, then restart
+    valid[:5, 2] = False
+    _, ey, fh = _run_group(design, Psi, Y, U, valid, dt)
+    ey_ref, fh_ref = _reference(design, Psi, Y, U, valid, dt)
+    np.testing.assert_allclose(fh, fh_ref, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(ey, ey_ref, rtol=1e-9, atol=1e-10)
+    assert np.isnan(fh[42, 1]).all() and np.isfinite(fh[50, 1]).all()
