@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -48,40 +47,53 @@ def test_output_set(faulty: tuple[Any, ...], tmp_path: Path) -> None:
     assert "alpha: yaw rate from the gyro" in page
 
 
-def _log_dir(tmp_path: Path, synth: ModuleType, monkeypatch: pytest.MonkeyPatch,
-             **kw: Any) -> Path:
-    """A log directory with team.toml; the log is served by patching the CLI's reader
-    and estimator hooks (swap for a written bag/tables once the readers exist)."""
-    log, team, fusion = synth.synthetic_log(**kw)
-    d = tmp_path / "log"
-    d.mkdir()
-    (d / "team.toml").write_text("# synthetic team\n")
-    monkeypatch.setattr(cli, "_load_team", lambda path: team)
-    monkeypatch.setattr(cli, "_read_log", lambda path, tm: log)
-    monkeypatch.setattr(cli, "_fuse", lambda lg, tm: fusion)
-    return d
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real recording (``run --record``'s writer) of a short nominal paper run: the CLI
+    reads, fuses and diagnoses it through the files."""
+    from coopdiag.io.logs.bag_writer import write_recording
+    from coopdiag.simulation import Scenario, simulate
+
+    sc = Scenario.paper().with_overrides({"simulation.duration": 11.0, "faults": [],
+                                          "diagnosis.startup": 2.0})
+    return write_recording(tmp_path_factory.mktemp("rec") / "bag", simulate(sc, seed=1))
 
 
-def test_cli_diagnose(tmp_path: Path, synth: ModuleType, monkeypatch: pytest.MonkeyPatch,
-                      capsys: pytest.CaptureFixture[str]) -> None:
-    d = _log_dir(tmp_path, synth, monkeypatch, duration=12.0, fault_at=None)
+def test_cli_diagnose(tmp_path: Path, bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    assert cli.main(["diagnose", str(d), "--out", str(out)]) == 0
+    assert cli.main(["diagnose", str(bag), "--out", str(out)]) == 0
     assert set(LOG_OUTPUT_FILES) <= {p.name for p in out.iterdir()}
     text = capsys.readouterr().out
-    assert "beta" in text and "no command stream" in text
+    assert "r0" in text and "r2" in text
     assert "wrote" in text and "diagnostics.mcap" in text
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["diagnosed_robots"] == 3 and m["alarmed_robots"] == 0 and m["findings"] == []
+    assert m["position_estimate_max_error_m"] < 0.1  # fused through the real reader
+    ds = read_results(out / "results.nc")
+    assert list(ds["robot"].values) == ["r0", "r1", "r2"]
 
 
-@pytest.mark.parametrize("case", ["no_team", "missing_config", "missing_log", "bad_input"])
-def test_cli_diagnose_bad_input(tmp_path: Path, synth: ModuleType,
-                                monkeypatch: pytest.MonkeyPatch,
+def _team(bag: Path, tmp_path: Path, edit: Any) -> Path:
+    """The bag's team file changed by ``edit(text) -> text``, written beside the test."""
+    p = tmp_path / "team.toml"
+    p.write_text(edit((bag / "team.toml").read_text()))
+    return p
+
+
+@pytest.mark.parametrize("case", ["no_team", "missing_config", "missing_log", "corrupt",
+                                  "unknown_topic", "beacon_missing", "never_heard",
+                                  "fault_free_stretch"])
+def test_cli_diagnose_bad_input(tmp_path: Path, bag: Path,
                                 capsys: pytest.CaptureFixture[str], case: str) -> None:
-    d = _log_dir(tmp_path, synth, monkeypatch, duration=12.0, fault_at=None)
+    import shutil
+
     out = tmp_path / "out"
-    args = ["diagnose", str(d), "--out", str(out)]
+    args = ["diagnose", str(bag), "--out", str(out)]
     if case == "no_team":
-        (d / "team.toml").unlink()
+        log = tmp_path / "bare"
+        shutil.copytree(bag, log)
+        (log / "team.toml").unlink()
+        args[1] = str(log)
         want = "--config"
     elif case == "missing_config":
         args += ["--config", str(tmp_path / "nope.toml")]
@@ -89,12 +101,38 @@ def test_cli_diagnose_bad_input(tmp_path: Path, synth: ModuleType,
     elif case == "missing_log":
         args[1] = str(tmp_path / "absent")
         want = "no such log"
+    elif case == "corrupt":  # a bag cut in the middle of a chunk
+        log = tmp_path / "cut"
+        shutil.copytree(bag, log)
+        mcap = next(log.glob("*.mcap"))
+        data = mcap.read_bytes()
+        mcap.write_bytes(data[: len(data) // 2])
+        args[1] = str(log)
+        want = "corrupt or truncated"
+    elif case == "unknown_topic":
+        args += ["--config", str(_team(bag, tmp_path,
+                                       lambda t: t.replace('"/r1/odom"', '"/r1/odometry"')))]
+        want = "/r1/odometry"
+    elif case == "beacon_missing":  # two beacons left: the team cannot be localized
+        def drop(t: str) -> str:
+            i = t.index("[[beacons]]\nid = 103")
+            return t[:i] + t[t.index("[ranging]"):]
+        args += ["--config", str(_team(bag, tmp_path, drop))]
+        want = "at least 3 beacons"
+    elif case == "never_heard":  # a team of one robot the log never mentions
+        def ghost(t: str) -> str:
+            return ('[[robots]]\nname = "ghost"\nmodel = "omni3"\nid = 9\n\n'
+                    + t[t.index("[[beacons]]"):])
+        args += ["--config", str(_team(bag, tmp_path, ghost))]
+        want = "no robot of the team file is heard"
     else:  # the nominal stretch starts after the log ends
-        team = synth.team_config(startup=20.0)
-        monkeypatch.setattr(cli, "_load_team", lambda path: team)
+        args += ["--config", str(_team(bag, tmp_path, lambda t: t.replace(
+            "threshold = 0.3", 'threshold = "nominal"').replace("startup = 2.0",
+                                                                "startup = 20.0")))]
         want = "fault-free stretch"
     assert cli.main(args) == 2
     err = capsys.readouterr().err
-    assert want in err and len(err.strip().splitlines()) == 1
+    errors = [line for line in err.splitlines() if line.startswith("coopdiag: error")]
+    assert len(errors) == 1 and want.lower() in errors[0].lower(), err  # one named error
     assert not out.exists()  # nothing half-written
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
