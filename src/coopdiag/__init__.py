@@ -17,6 +17,7 @@ from coopdiag.analysis import (
     pbh_unobservable_modes,
     robot_observability,
 )
+from coopdiag.cooperation import STATUS_NAMES as LOCALIZATION_STATUS_NAMES
 from coopdiag.cooperation import (
     LocalizationProblem,
     LocalizationResult,
@@ -48,13 +49,16 @@ from coopdiag.errors import (
     CoopdiagError,
     DegenerateGeometryError,
     DimensionError,
+    FolderLockedError,
     InfeasibleLMIError,
+    IntegrityError,
     LogFormatError,
     LogWarning,
     MissingMeasurementError,
     NotLocalizableError,
     NotObservableError,
     ScenarioError,
+    SchedulerError,
     SlowObserverError,
     SolverError,
     UIOConditionError,
@@ -111,6 +115,7 @@ from coopdiag.simulation import Scenario, SimulationResult, simulate, team_scena
 __version__ = "0.1.0"
 
 __all__ = [
+    "LOCALIZATION_STATUS_NAMES",
     "METRIC_KEYS",
     "AFEDesign",
     "CoopdiagError",
@@ -118,9 +123,11 @@ __all__ = [
     "DimensionError",
     "FAFEDesign",
     "FaultWindow",
+    "FolderLockedError",
     "FusionOptions",
     "FusionResult",
     "InfeasibleLMIError",
+    "IntegrityError",
     "KalmanDecomposition",
     "KinematicOmni",
     "KinematicUnicycle",
@@ -147,6 +154,7 @@ __all__ = [
     "RobotObserverDesign",
     "Scenario",
     "ScenarioError",
+    "SchedulerError",
     "SimulationResult",
     "SlowObserverError",
     "SolverError",

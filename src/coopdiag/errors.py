@@ -10,13 +10,16 @@ __all__ = [
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
+    "FolderLockedError",
     "InfeasibleLMIError",
+    "IntegrityError",
     "LogFormatError",
     "LogWarning",
     "MissingMeasurementError",
     "NotLocalizableError",
     "NotObservableError",
     "ScenarioError",
+    "SchedulerError",
     "SlowObserverError",
     "SolverError",
     "StepSizeError",
@@ -88,3 +91,14 @@ class LogWarning(UserWarning):
     others are, gaps in a stream, a clock that jumped back. Every such message is also
     kept in :attr:`coopdiag.fusion.TeamLog.notes`.
     """
+
+class FolderLockedError(CoopdiagError):
+    """An output or campaign folder is in use by another coopdiag process (it holds the lock)."""
+
+
+class IntegrityError(CoopdiagError, ValueError):
+    """A stored file does not match its manifest, or is damaged (truncated, empty, not JSON)."""
+
+
+class SchedulerError(CoopdiagError, ValueError):
+    """A Dask scheduler address is malformed, unreachable, not Dask, or not secured."""
