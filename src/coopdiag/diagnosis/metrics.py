@@ -73,6 +73,7 @@ from coopdiag.diagnosis.detection import (
     settle_time,
 )
 from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
+from coopdiag.diagnosis.residuals import persistent_alarm
 from coopdiag.errors import DimensionError
 
 __all__ = [
@@ -228,6 +229,8 @@ def compute_metrics(
     isolation_window: float = 1.0,
     isolation: Isolation = "channels",
     settle_tolerance: float = 0.05,
+    fault_threshold: ArrayLike | None = None,
+    fault_persistence: float = 0.0,
 ) -> dict[str, Any]:
     """Compute the metrics of SPEC §6 (definitions in the module docstring).
 
@@ -254,6 +257,13 @@ def compute_metrics(
         :func:`coopdiag.diagnosis.detection.isolate`.
     settle_tolerance : float
         Relative band of the settling time.
+    fault_threshold : array_like, shape (R, r), optional
+        The per-actuator thresholds behind ``fault_alarm``; with them a channel whose alarm
+        is already on at a fault's onset is tested for a *step* (``|f_hat_j - b_j|``
+        against its threshold, ``b_j`` its pre-onset level; module docstring). Default:
+        none (such a channel is never credited to the later fault).
+    fault_persistence : float
+        Persistence (s) of that step test, as of ``fault_alarm``.
 
     Returns
     -------
@@ -324,10 +334,16 @@ def compute_metrics(
                 f"0..{n_in - 1}"
             )
 
-    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance)
+    if fault_threshold is None:
+        fth = None
+    else:
+        fth = np.broadcast_to(np.asarray(fault_threshold, dtype=np.float64), (R, n_in))
+    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance,
+                        float(fault_persistence))
     entries = [
         _fault_entry(t, f[:, w.robot], fh[:, w.robot], al[:, w.robot], fal[:, w.robot], w,
-                     [v for v in faults if v.robot == w.robot], ctx)
+                     [v for v in faults if v.robot == w.robot], ctx,
+                     None if fth is None else fth[w.robot])
         for w in faults
     ]
     per: dict[str, list[Any]] = {k: [] for k in METRIC_KEYS}
@@ -385,11 +401,59 @@ class _FaultContext:
     window: float
     rule: Isolation
     tol: float
+    persistence: float = 0.0
 
 
 def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
     """Whether fault ``w`` is on (or recovering) somewhere in ``[t0, t1]``."""
     return w.start <= t1 and w.end + recovery >= t0
+
+
+def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow]) -> float:
+    """End of ``w``'s settling/identification window: its end or the robot's next onset."""
+    return min([w.end] + [v.start for v in same_robot if w.start < v.start < w.end])
+
+
+def _step_alarms(
+    t: FloatArray,
+    fh: FloatArray,
+    channel_alarm: NDArray[np.bool_],
+    start: float,
+    ctx: _FaultContext,
+    threshold: FloatArray | None,
+) -> tuple[NDArray[np.bool_], FloatArray]:
+    """The channel alarms as seen by the fault starting at ``start``, and the baselines.
+
+    A channel whose alarm is off just before the onset keeps its alarm. A channel whose
+    alarm is already on (an earlier fault on that actuator, or a false alarm) is replaced,
+    from the onset on, by a step alarm: ``|f_hat_j - b_j|`` above its threshold for the
+    persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
+    (before the onset the replaced column is off, so only a new step rises). Without
+    thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
+    channel not replaced.
+    """
+    base = np.zeros(fh.shape[1])
+    before = np.flatnonzero(t < start)
+    if before.size == 0:
+        return channel_alarm, base
+    on = np.flatnonzero(channel_alarm[before[-1]])
+    if on.size == 0:
+        return channel_alarm, base
+    eff = channel_alarm.copy()
+    eff[:, on] = False
+    pre = (t >= start - ctx.window) & (t < start)
+    after = np.flatnonzero(t >= start)
+    for j in on.tolist():
+        vals = fh[pre, j]
+        check_finite(vals, "fault estimate before the onset")
+        base[j] = float(np.mean(vals))
+    if threshold is not None and after.size:
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        step = np.abs(fh[after][:, on] - base[on])
+        check_finite(step, "fault estimate after the onset")
+        eff[after[:, None], on[None, :]] = persistent_alarm(
+            step, threshold[on], dt, ctx.persistence)
+    return eff, base
 
 
 def _fault_entry(
@@ -401,6 +465,7 @@ def _fault_entry(
     w: FaultWindow,
     same_robot: Sequence[FaultWindow],
     ctx: _FaultContext,
+    threshold: FloatArray | None = None,
 ) -> dict[str, Any]:
     """One fault's entry (module docstring), plus ``_top`` (the top-level actuator)."""
     res: dict[str, Any] = {
@@ -418,16 +483,20 @@ def _fault_entry(
         "_size": None,
     }
     a = w.actuator
-    settle = settle_time(t, fh[:, a], f[:, a], w.start, w.end, ctx.tol, w.magnitude)
+    cut = _cut(w, same_robot)
+    if w.kind == "intermittent":
+        settle = _phase_settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
+    else:
+        settle = settle_time(t, fh[:, a], f[:, a], w.start, cut, ctx.tol, w.magnitude)
     res["settle_5pct_s"] = settle
-    td = detection_time(t, np.column_stack([alarm, channel_alarm]), w.start, w.end,
-                        ctx.recovery)
+    chan, base = _step_alarms(t, fh, channel_alarm, w.start, ctx, threshold)
+    td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
     if td is None:
         return res
     res["detected"] = True
     res["detection_delay_s"] = float(td - w.start)
     if ctx.rule == "channels":
-        iso = isolate_channels(t, channel_alarm, w.start, td, ctx.window)
+        iso = isolate_channels(t, chan, w.start, td, ctx.window)
     elif np.any((t >= td) & (t <= td + ctx.window)):
         iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
     else:
@@ -442,26 +511,62 @@ def _fault_entry(
         t, fh, td, ctx.window, "mean_abs", channels=iso)
     res["_top"] = top
     c = a if a in iso else top
-    t_from = w.start + settle if settle is not None else td + ctx.window
-    size, scalar = _size_estimate(t, fh[:, c], w, t_from)
+    if w.kind == "intermittent" or settle is None:
+        t_from = td + ctx.window
+    else:
+        t_from = w.start + settle
+    # a fault on a channel already carrying an earlier one adds to it: its size is the
+    # change of the level from before its onset
+    earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
+    size, scalar = _size_estimate(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
     res["size_estimate"] = size
     res["_size"] = scalar
     return res
 
 
+def _phase_settle(
+    t: FloatArray, fh: FloatArray, f: FloatArray, w: FaultWindow, cut: float, tol: float
+) -> float | None:
+    """Intermittent fault: the longest settling time within one on-phase.
+
+    Each complete on-phase ``[start + k period, start + (k + duty) period)`` ending at or
+    before ``cut`` is timed from its own switch-on (:func:`settle_time`); the largest is
+    returned. None when there is no complete on-phase or one never settles.
+    """
+    on_len = w.duty * w.period
+    times: list[float] = []
+    k = 0
+    while w.start + k * w.period + on_len <= cut + 1e-9:
+        s0 = w.start + k * w.period
+        st = settle_time(t, fh, f, s0, s0 + on_len, tol, w.magnitude)
+        if st is None:
+            return None
+        times.append(st)
+        k += 1
+    return max(times) if times else None
+
+
 def _size_estimate(
-    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float
+    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float, cut: float,
+    base: float = 0.0,
 ) -> tuple[Any, float | None]:
-    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s)."""
+    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s).
+
+    Averages end at ``cut``; ``base`` (the channel's level before the onset, when an
+    earlier fault on it is still on) is subtracted from levels.
+    """
+    def minus(v: float | None) -> float | None:
+        return None if v is None else float(v - base)
+
     if w.kind == "ramp":
         ramp_end = w.start + w.ramp_time
-        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, w.end))
-        final = identify(t, fh, max(t_from, ramp_end), w.end) if ramp_end < w.end else None
+        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, cut))
+        final = minus(identify(t, fh, max(t_from, ramp_end), cut)) if ramp_end < cut else None
         return {"slope": slope, "final": final}, final
     if w.kind == "intermittent":
-        amp = on_amplitude(t, fh, w.start, w.end, w.period, w.duty)
+        amp = minus(on_amplitude(t, fh, w.start, cut, w.period, w.duty))
         return amp, amp
-    level = identify(t, fh, t_from, w.end)
+    level = minus(identify(t, fh, t_from, cut))
     return level, level
 
 

@@ -995,11 +995,7 @@ def _run(
                 f"design range |phi_dot| <= {scn.observer.phidot_max:g}"
             )
         if lost[i]:
-            notes.append(
-                f"robot {i}: no position fix at {int(lost[i])} of {len(fix_time)} ranging "
-                "instants (too few neighbours in range and sight, or a failed solve); it "
-                "dead-reckoned from its last fix"
-            )
+            notes.append(_lost_fix_note(i, fix_status, fix_ok, len(fix_time)))
     for i, t_left in sorted(rg.left.items()):
         notes.append(
             f"robot {i}: at t = {t_left:.4g} s it was more than {PAIR_MARGIN:g} m outside "
@@ -1069,6 +1065,35 @@ def _run(
         notes=tuple(notes),
         fault_threshold=fault_threshold,
         fault_alarm=fault_alarm,
+    )
+
+
+def _lost_fix_note(
+    i: int, fix_status: list[Any], fix_ok: list[NDArray[np.bool_]], n_fix: int
+) -> str:
+    """Warning for robot ``i``'s rejected fixes, counted by integrity status (why)."""
+    from coopdiag.cooperation import integrity as ig
+
+    ok = np.array([v[i] for v in fix_ok], dtype=bool)
+    st = np.array([-1 if s is None else int(s[i]) for s in fix_status], dtype=np.int64)
+    why = {
+        ig.NOT_CONVERGED: "not converged (the solver missed its tolerance)",
+        ig.INCONSISTENT: "rejected as inconsistent (range residuals fail the chi-square "
+        f"test at false-alarm {ig.FALSE_ALARM:g})",
+        ig.AMBIGUOUS: "rejected as ambiguous (a mirror image fits within noise, or "
+        f"dilution of precision above {ig.MAX_DOP:g})",
+        ig.UNLOCALIZABLE: "unlocalizable (too few neighbours in range and sight to "
+        "determine the position)",
+    }
+    parts = [f"{int(np.sum(~ok & (st == code)))} {text}" for code, text in why.items()
+             if np.any(~ok & (st == code))]
+    other = int(np.sum(~ok & ~np.isin(st, list(why))))
+    if other:
+        parts.append(f"{other} with a non-finite position")
+    n_lost = int(np.sum(~ok))
+    return (
+        f"robot {i}: no position fix at {n_lost} of {n_fix} ranging instants: "
+        f"{'; '.join(parts)}; it dead-reckoned from its last fix"
     )
 
 

@@ -203,6 +203,8 @@ class SimulationResult:
             isolation_window=d.isolation_window,
             isolation=isolation,
             settle_tolerance=d.settle_tolerance,
+            fault_threshold=self.fault_threshold,
+            fault_persistence=d.fault_persistence,
         )
         if self.fix_status is not None:
             # fixes rejected by the localization integrity checks, per robot and why
