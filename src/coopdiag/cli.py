@@ -177,7 +177,7 @@ def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None
 
 def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[str, Any],
              targets: Any) -> None:
-    from coopdiag.report.html import format_value
+    from coopdiag.report.html import bound_text, format_value
     from coopdiag.report.targets import evaluate_targets
 
     _heading(console, "Targets (SPEC §7)")
@@ -186,13 +186,16 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
     table.add_column("target")
     table.add_column("run")
     table.add_column("measured", justify="right")
+    table.add_column("bound", justify="right")
+    table.add_column("unit")
     table.add_column("result")
     for c in evaluate_targets(metrics, targets):
         verdict = {True: "[green]PASS[/]", False: "[red]FAIL[/]", None: "n/a"}[c.passed]
         if c.target.op == "info":
             verdict = "info"
         table.add_row(escape(c.target.description), c.target.source if demo else "this run",
-                      escape(format_value(c.value)), verdict)
+                      escape(format_value(c.value)), escape(bound_text(c.target)),
+                      escape(c.target.unit), verdict)
     console.print(table)
     console.print(escape(f"wrote {len(files)} files into {out}/: " + ", ".join(files)))
 

@@ -511,10 +511,8 @@ def _fault_entry(
         t, fh, td, ctx.window, "mean_abs", channels=iso)
     res["_top"] = top
     c = a if a in iso else top
-    if w.kind == "intermittent" or settle is None:
-        t_from = td + ctx.window
-    else:
-        t_from = w.start + settle
+    # (an intermittent fault's size does not use t_from: it averages every on-phase)
+    t_from = w.start + settle if settle is not None else td + ctx.window
     # a fault on a channel already carrying an earlier one adds to it: its size is the
     # change of the level from before its onset
     earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)

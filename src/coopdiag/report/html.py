@@ -16,7 +16,7 @@ from typing import Any
 from coopdiag.io.metrics import DEMO_KEY_SOURCE, DEMO_RUNS
 from coopdiag.report.targets import PAPER_TARGETS, Target, TargetCheck, evaluate_targets
 
-__all__ = ["format_value", "render_report"]
+__all__ = ["bound_text", "format_value", "render_report"]
 
 _CSS = """
 :root { color-scheme: light; }
@@ -88,7 +88,7 @@ def _e(s: object) -> str:
     return html.escape(str(s), quote=True)
 
 
-def _bound_text(t: Target) -> str:
+def bound_text(t: Target) -> str:
     if t.op == "is":
         return "true" if t.bound else "false"
     if t.op == "==":
@@ -112,7 +112,8 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
         rows.append(
             f"<tr><td>{_e(c.target.description)}</td><td><code>{_e(c.target.key)}</code></td>"
             f"<td class=\"run\">{_e(src)}</td><td class=\"num\">{_e(format_value(c.value))}</td>"
-            f"<td class=\"num\">{_e(_bound_text(c.target))}</td><td>{verdict}</td></tr>"
+            f"<td class=\"num\">{_e(bound_text(c.target))}</td><td>{_e(c.target.unit)}</td>"
+            f"<td>{verdict}</td></tr>"
         )
     gated = [c for c in checks if c.target.op != "info"]
     n_pass = sum(1 for c in gated if c.passed)
@@ -123,7 +124,7 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
     return (
         head
         + "<table><thead><tr><th>target (SPEC §7)</th><th>metric</th><th>run</th>"
-        "<th>measured</th><th>target</th><th>result</th></tr></thead><tbody>"
+        "<th>measured</th><th>target</th><th>unit</th><th>result</th></tr></thead><tbody>"
         + "".join(rows)
         + "</tbody></table>"
     )

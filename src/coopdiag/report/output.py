@@ -20,7 +20,7 @@ from coopdiag.io.results import write_results
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
-from coopdiag.report.targets import PAPER_TARGETS, Target
+from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
 
 __all__ = ["LEGACY_OUTPUT_FILES", "OutputSet", "run_targets", "run_warnings", "write_outputs"]
 
@@ -71,22 +71,33 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
     return [f"{label or 'run'}: {w}" for w in warnings]
 
 
-def run_targets(result: Any) -> tuple[Target, ...]:
-    """The SPEC §7 targets, with the isolation target set to the run's faulty actuator.
+def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
+    """The SPEC §7 targets that apply to a run.
 
     Parameters
     ----------
     result : SimulationResult
         The (faulty) run.
+    demo : bool
+        The demo's faulty run (its metrics combine the demo's three runs): the paper's
+        targets. Otherwise only those that apply to this one run
+        (:func:`~coopdiag.report.targets.targets_for_run`: no fault targets without a
+        fault, one row set per fault, no tracking target without fault-tolerant control).
+    label : str
+        The run's label (non-demo).
 
     Returns
     -------
     tuple of Target
-        :data:`~coopdiag.report.targets.PAPER_TARGETS`, where ``isolated_actuator`` expects
-        the actuator of the run's largest injected fault (0 for the paper scenario).
+        For the demo :data:`~coopdiag.report.targets.PAPER_TARGETS`, where
+        ``isolated_actuator`` expects the actuator of the run's largest injected fault (0
+        for the paper scenario).
     """
     import numpy as np
 
+    if not demo:
+        scn = result.scenario
+        return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label)
     k = faulty_robot(result)
     if k is None:
         return PAPER_TARGETS
@@ -157,7 +168,7 @@ def write_outputs(
         root = next(iter(runs))
         main = runs[root]
         metrics = validate_metrics(main.metrics())
-    targets = run_targets(main)
+    targets = run_targets(main, demo=demo, label="this run")
     specs = figure_set(runs)
     files: list[str] = []
 

@@ -4,17 +4,24 @@ Each :class:`Target` names a ``metrics.json`` key, a comparison and a bound. For
 the top-level keys already come from the right run (SPEC §6: the nominal run for false
 alarms, the nominal fault-estimate size and the fused position error; the faulty run for
 the fault keys; the fault-tolerant run for the tracking error), so the targets read the
-top level. A metric that is ``null`` (e.g. no fault in the run) is reported as "n/a".
+top level. A metric that is ``null`` is reported as "n/a".
+
+Any other run gets only the targets that apply to it (:func:`targets_for_run`): the
+fault-free ones always; per injected fault, one row set read from ``metrics["faults"][i]``
+(a key ``"faults[i].<entry key>"``); the tracking target only with fault-tolerant control
+and a fault.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-__all__ = ["PAPER_TARGETS", "Target", "TargetCheck", "evaluate_targets"]
+__all__ = ["PAPER_TARGETS", "Target", "TargetCheck", "evaluate_targets", "metric_value",
+           "targets_for_run"]
 
 Op = Literal["<=", "==", "is", "info"]
 
@@ -35,6 +42,8 @@ class Target:
         The bound (or the expected value).
     source : str
         Which run the value comes from in the demo.
+    unit : str
+        Unit of the value and the bound (``""``: a count or a flag).
     """
 
     key: str
@@ -42,6 +51,7 @@ class Target:
     op: Op
     bound: float | int | bool
     source: str
+    unit: str = ""
 
 
 @dataclass(frozen=True)
@@ -66,20 +76,83 @@ class TargetCheck:
 #: SPEC §7, paper scenario (physical coefficients, full sensor set, f1 = 5 from 40 s).
 PAPER_TARGETS: tuple[Target, ...] = (
     Target("fault_detected", "fault detected", "is", True, "faulty"),
-    Target("fault_detection_delay_s", "detection within 0.5 s", "<=", 0.5, "faulty"),
+    Target("fault_detection_delay_s", "detection within 0.5 s", "<=", 0.5, "faulty", "s"),
     Target("isolated_actuator", "isolated to actuator 0", "==", 0, "faulty"),
     Target("fault_estimate_settle_5pct_s", "f̂ within 5 % of the fault in ≤ 4 s", "<=", 4.0,
-           "faulty"),
+           "faulty", "s"),
     Target("false_alarms", "no false alarm", "==", 0, "nominal"),
     Target("nominal_fault_estimate_max", "max |f̂| without fault ≤ 0.1 (with noise)", "<=", 0.1,
-           "nominal"),
+           "nominal", "N·m"),
     Target("position_estimate_max_error_m", "fused position error ≤ 0.1 m (fault-free time after "
-           "5 s)", "<=", 0.1, "nominal"),
+           "5 s)", "<=", 0.1, "nominal", "m"),
     Target("tracking_error_max_m", "tracking error after the fault ≤ 1 m (fault-"
-           "tolerant control)", "<=", 1.0, "faulty_ftc"),
+           "tolerant control)", "<=", 1.0, "faulty_ftc", "m"),
     Target("localization_rmse_m", "snapshot localization RMSE ≈ 0.06 m (σ = 0.05 m)", "info",
-           0.06, "nominal"),
+           0.06, "nominal", "m"),
 )
+
+_FAULT_FREE_KEYS = ("false_alarms", "nominal_fault_estimate_max",
+                    "position_estimate_max_error_m", "localization_rmse_m")
+
+
+def targets_for_run(
+    faults: Sequence[Any], fault_tolerant: bool, source: str = "this run"
+) -> tuple[Target, ...]:
+    """The targets that apply to one run (not the demo's three).
+
+    Parameters
+    ----------
+    faults : sequence of FaultConfig
+        The run's injected faults (``robot``, ``actuator``, ``kind``, ``start``), in the
+        order of ``metrics["faults"]``.
+    fault_tolerant : bool
+        Whether the run used fault-tolerant control.
+    source : str
+        The run's label.
+
+    Returns
+    -------
+    tuple of Target
+        The fault-free targets of :data:`PAPER_TARGETS`; per fault ``i``: detected,
+        detection within 0.5 s, isolated correctly, and (abrupt or intermittent; a ramp's
+        settling includes its ramp time) the estimate within 5 % in 4 s, keys
+        ``"faults[i].<entry key>"``; the tracking target if ``fault_tolerant`` and a fault.
+    """
+    by_key = {t.key: t for t in PAPER_TARGETS}
+    out = [replace(by_key[k], source=source) for k in _FAULT_FREE_KEYS[:3]]
+    for i, f in enumerate(faults):
+        tag = f"fault {i} (robot {f.robot}, actuator {f.actuator}, {f.kind}, {f.start:g} s)"
+        out += [
+            Target(f"faults[{i}].detected", f"{tag}: detected", "is", True, source),
+            Target(f"faults[{i}].detection_delay_s", f"{tag}: detection within 0.5 s", "<=",
+                   0.5, source, "s"),
+            Target(f"faults[{i}].isolated_correctly", f"{tag}: isolated to actuator "
+                   f"{f.actuator}", "is", True, source),
+        ]
+        if f.kind != "ramp":
+            what = "each on-phase" if f.kind == "intermittent" else "the onset"
+            out.append(Target(f"faults[{i}].settle_5pct_s", f"{tag}: f̂ within 5 % in ≤ 4 s "
+                              f"of {what}", "<=", 4.0, source, "s"))
+    if faults and fault_tolerant:
+        out.append(replace(by_key["tracking_error_max_m"], source=source))
+    out.append(replace(by_key["localization_rmse_m"], source=source))
+    return tuple(out)
+
+
+def metric_value(metrics: Mapping[str, Any], key: str) -> Any:
+    """A top-level metric, or ``"faults[i].<entry key>"`` from ``metrics["faults"]``.
+
+    Returns None when the key (or the fault) is absent.
+    """
+    m = _FAULT_KEY.fullmatch(key)
+    if m is None:
+        return metrics.get(key)
+    faults = metrics.get("faults") or []
+    i = int(m.group(1))
+    return faults[i].get(m.group(2)) if i < len(faults) else None
+
+
+_FAULT_KEY = re.compile(r"faults\[(\d+)\]\.(\w+)")
 
 
 def _verdict(t: Target, v: Any) -> bool | None:
@@ -102,7 +175,8 @@ def evaluate_targets(
     Parameters
     ----------
     metrics : mapping
-        A ``metrics.json`` object (top-level scalars are read).
+        A ``metrics.json`` object (top-level scalars, and ``faults`` entries for keys
+        ``"faults[i].<entry key>"``, see :func:`metric_value`).
     targets : tuple of Target
         Default :data:`PAPER_TARGETS`.
 
@@ -111,4 +185,5 @@ def evaluate_targets(
     list of TargetCheck
         One per target, in order.
     """
-    return [TargetCheck(t, metrics.get(t.key), _verdict(t, metrics.get(t.key))) for t in targets]
+    values = [metric_value(metrics, t.key) for t in targets]
+    return [TargetCheck(t, v, _verdict(t, v)) for t, v in zip(targets, values, strict=True)]
