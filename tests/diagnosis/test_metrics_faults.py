@@ -123,3 +123,56 @@ def test_channels_isolation_needs_the_channel_alarms():
     s["fault_alarm"] = np.zeros((T.size, R), dtype=bool)
     with pytest.raises(DimensionError, match="fault_alarm: expected shape"):
         compute_metrics(**s)
+
+
+# the discrete lag (tau = 0.2 s) of _run leaves e^{-(n + 1) DT / tau} of a step n samples
+# after its onset: within 5 % from n = ceil(ln(20) tau / DT) - 1 = 5, i.e. 0.5 s
+LAG_SETTLE = (np.ceil(np.log(20.0) * 0.2 / DT) - 1) * DT
+
+
+def test_a_second_fault_on_the_same_actuator_is_isolated_by_its_step_and_sized_by_it():
+    # 4 N m from 5 s, then 3 more on the same actuator from 15 s: the channel's alarm is
+    # already on at 15 s, so only a step of f_hat from its pre-onset level can isolate it
+    a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=4.0)
+    b = FaultWindow(0, 0, start=15.0, end=30.0, magnitude=3.0)
+    s = _run([a, b], lag=0.2)
+    blind = compute_metrics(**s)["faults"][1]  # no thresholds: the step cannot be tested
+    assert (blind["detected"], blind["isolated_actuators"]) == (False, [])
+    fa, fb = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)["faults"]
+    assert fa["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    assert fb["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    # each level is averaged up to the next onset (the lag's tail after settling biases the
+    # mean by 0.005); the second is the change of level (7 without the window's cut)
+    assert fa["size_estimate"] == pytest.approx(4.0, abs=0.01)
+    assert fb["size_estimate"] == pytest.approx(3.0, rel=1e-3)
+    assert (fb["detected"], fb["detection_delay_s"]) == (True, pytest.approx(0.0))
+    assert (fb["isolated_actuators"], fb["isolated_correctly"]) == ([0], True)
+    # a step below the threshold is not credited (no alarm without a real change)
+    small = FaultWindow(0, 0, start=15.0, end=30.0, magnitude=0.3)
+    m = compute_metrics(**_run([a, small], lag=0.2), fault_threshold=0.5)["faults"][1]
+    assert m["isolated_actuators"] == []
+
+
+def test_settling_window_ends_at_the_next_onset_on_the_robot():
+    a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=4.0)
+    b = FaultWindow(0, 2, start=15.0, end=30.0, magnitude=-3.0)
+    s = _run([a, b], lag=0.2)
+    # the second onset's coupling into channel 0 (0.4 N m, below its 0.5 threshold but
+    # outside the first fault's 5 % band of 0.2) must not reset the first one's settling
+    s["fault_estimate"][(T >= 15.0) & (T < 15.5), 0, 0] += 0.4
+    fa, fb = compute_metrics(**s)["faults"]
+    assert fa["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    assert fb["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    assert fa["size_estimate"] == pytest.approx(4.0, abs=0.01)  # mean over [5.5, 15)
+
+
+@pytest.mark.parametrize("end", [27.0, 29.0, 30.0])  # in an on-phase, in an off-phase
+def test_intermittent_settling_is_the_longest_within_one_on_phase(end):
+    w = FaultWindow(1, 2, start=6.0, end=end, magnitude=-3.0, kind="intermittent",
+                    period=4.0, duty=0.5)
+    f = compute_metrics(**_run([w], lag=0.2))["faults"][0]
+    # each on-phase starts from ~0 after a 2 s off-phase (10 time constants): 0.5 s each
+    assert f["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    # too slow to settle within a 2 s on-phase: None
+    slow = compute_metrics(**_run([w], lag=1.0))["faults"][0]
+    assert slow["settle_5pct_s"] is None

@@ -419,6 +419,7 @@ def _step_alarms(
     fh: FloatArray,
     channel_alarm: NDArray[np.bool_],
     start: float,
+    stop: float,
     ctx: _FaultContext,
     threshold: FloatArray | None,
 ) -> tuple[NDArray[np.bool_], FloatArray]:
@@ -428,7 +429,9 @@ def _step_alarms(
     alarm is already on (an earlier fault on that actuator, or a false alarm) is replaced,
     from the onset on, by a step alarm: ``|f_hat_j - b_j|`` above its threshold for the
     persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
-    (before the onset the replaced column is off, so only a new step rises). Without
+    (before the onset the replaced column is off, so only a new step rises), up to
+    ``stop``, the first end of a fault of the robot after the onset (a fault switching off
+    is a step too, not this fault's). Without
     thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
     channel not replaced.
     """
@@ -442,7 +445,7 @@ def _step_alarms(
     eff = channel_alarm.copy()
     eff[:, on] = False
     pre = (t >= start - ctx.window) & (t < start)
-    after = np.flatnonzero(t >= start)
+    after = np.flatnonzero((t >= start) & (t < stop))
     for j in on.tolist():
         vals = fh[pre, j]
         check_finite(vals, "fault estimate before the onset")
@@ -489,7 +492,8 @@ def _fault_entry(
     else:
         settle = settle_time(t, fh[:, a], f[:, a], w.start, cut, ctx.tol, w.magnitude)
     res["settle_5pct_s"] = settle
-    chan, base = _step_alarms(t, fh, channel_alarm, w.start, ctx, threshold)
+    stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
+    chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
     td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
     if td is None:
         return res
