@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 from pathlib import Path
 from typing import Any
@@ -250,3 +251,23 @@ def test_ctrl_c_during_a_run_leaves_nothing(short: Path, tmp_path: Path, monkeyp
     assert err[0].startswith("coopdiag: warning: faults.0.start = 40 s")  # 12 s run
     assert err[1:] == ["coopdiag: interrupted (an unfinished output set is discarded)"]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_slow_observer_is_refused_with_its_time_constant_and_a_slowish_one_warned(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from coopdiag.simulation import simulate
+
+    # psi = 1e-5 /s: the slowest mode's time constant ~1e5 s > max_settle = 1000 s
+    p = _toml(tmp_path, {"simulation.duration": 0.2, "observer.psi": 1e-5}, "slow.toml")
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"time constant \S+e\+0[45] s.*max_settle = 1000 s; .*observer\.psi", err)
+    assert not (tmp_path / "o").exists()
+    # psi = 0.01 /s: accepted (settles in ~300 s < 1000 s) but longer than the 0.2 s run;
+    # the CLI prints every note of the run as a warning (checked by hand: "coopdiag:
+    # warning: run: observer: its slowest mode ... longer than the run")
+    sc = Scenario.paper().with_overrides({"simulation.duration": 0.2, "observer.psi": 0.01})
+    notes = simulate(sc, seed=0).notes
+    assert any(re.search(r"time constant \S+ s and settles to 5 % in \S+ s, longer than the "
+                         r"run \(0\.2 s\).*raise observer\.decay or observer\.psi", n)
+               for n in notes), notes

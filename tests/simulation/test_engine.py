@@ -389,3 +389,18 @@ def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch)
     assert m["fixes_rejected"] == m["per_robot"]["fixes_rejected"][2] == r.fix_time.size
     assert m["fixes_rejected_ambiguous"] == r.fix_time.size
     assert m["per_robot"]["fixes_rejected_ambiguous"] == [0, 0, r.fix_time.size]
+
+
+def test_the_lost_fix_note_counts_the_rejections_by_reason():
+    from coopdiag.cooperation.integrity import INCONSISTENT, OK, UNLOCALIZABLE
+    from coopdiag.simulation.engine import _lost_fix_note
+
+    status = [np.array([OK, OK]), np.array([INCONSISTENT, OK]), np.array([INCONSISTENT, OK]),
+              np.array([UNLOCALIZABLE, OK]), np.array([OK, OK])]
+    ok = [s == OK for s in status]
+    ok[4] = np.array([False, True])  # status ok but not trusted / non-finite
+    note = _lost_fix_note(0, status, ok, 5)
+    assert note.startswith("robot 0: no position fix at 4 of 5 ranging instants: ")
+    assert "2 rejected as inconsistent (range residuals fail the chi-square test at " \
+           "false-alarm 0.001)" in note
+    assert "1 unlocalizable" in note and "1 untrusted or non-finite" in note

@@ -1089,7 +1089,7 @@ def _lost_fix_note(
              if np.any(~ok & (st == code))]
     other = int(np.sum(~ok & ~np.isin(st, list(why))))
     if other:
-        parts.append(f"{other} with a non-finite position")
+        parts.append(f"{other} untrusted or non-finite")
     n_lost = int(np.sum(~ok))
     return (
         f"robot {i}: no position fix at {n_lost} of {n_fix} ranging instants: "

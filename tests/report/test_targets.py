@@ -1,0 +1,57 @@
+"""Targets per run: only those that apply (no fault rows without a fault, no FTC row
+without fault-tolerant control), one row set per fault, units."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from coopdiag.report.targets import evaluate_targets, metric_value, targets_for_run
+
+
+def _fault(robot: int, actuator: int, kind: str = "abrupt", start: float = 8.0):
+    return SimpleNamespace(robot=robot, actuator=actuator, kind=kind, start=start)
+
+
+def _entry(detected=True, delay=0.06, correct=True, settle=1.0):
+    return {"detected": detected, "detection_delay_s": delay, "isolated_correctly": correct,
+            "settle_5pct_s": settle}
+
+
+BASE = {"false_alarms": 0, "nominal_fault_estimate_max": 0.01,
+        "position_estimate_max_error_m": 0.05, "localization_rmse_m": 0.04,
+        "tracking_error_max_m": 0.3, "fault_detected": False}
+
+
+@pytest.mark.parametrize("ftc", [False, True])
+def test_a_fault_free_run_has_no_fault_or_tracking_target(ftc: bool) -> None:
+    checks = evaluate_targets({**BASE, "faults": []}, targets_for_run([], ftc))
+    keys = [c.target.key for c in checks]
+    assert keys == ["false_alarms", "nominal_fault_estimate_max",
+                    "position_estimate_max_error_m", "localization_rmse_m"]
+    assert all(c.passed is not False for c in checks)
+    assert [c.target.unit for c in checks] == ["", "N·m", "m", "m"]
+
+
+def test_one_row_set_per_fault_and_the_ftc_row_only_with_ftc() -> None:
+    faults = [_fault(0, 0), _fault(0, 2, start=15.0), _fault(1, 1, kind="ramp")]
+    m = {**BASE, "faults": [_entry(), _entry(delay=0.8, correct=False, settle=None),
+                            _entry(settle=6.0)]}
+    checks = {c.target.key: c for c in evaluate_targets(m, targets_for_run(faults, True))}
+    assert checks["faults[0].detection_delay_s"].passed is True
+    assert checks["faults[1].detection_delay_s"].passed is False
+    assert checks["faults[1].isolated_correctly"].passed is False
+    assert checks["faults[1].settle_5pct_s"].passed is None  # never settled: n/a
+    assert "faults[2].settle_5pct_s" not in checks  # a ramp's settling includes its ramp
+    assert checks["faults[2].detected"].target.description.startswith(
+        "fault 2 (robot 1, actuator 1, ramp, 8 s)")
+    assert checks["tracking_error_max_m"].passed is True
+    assert "tracking_error_max_m" not in [t.key for t in targets_for_run(faults, False)]
+    assert checks["faults[0].detection_delay_s"].target.unit == "s"
+
+
+def test_metric_value_reads_fault_entries() -> None:
+    m = {"a": 1, "faults": [{"detected": True}]}
+    assert metric_value(m, "a") == 1 and metric_value(m, "faults[0].detected") is True
+    assert metric_value(m, "faults[3].detected") is None and metric_value(m, "b") is None
