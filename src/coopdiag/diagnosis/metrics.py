@@ -19,28 +19,42 @@ sample at or after ``startup`` that lies outside all of its fault windows
 - ``faults``: one entry per injected fault (in the scenario's order), see
   :data:`FAULT_ENTRY_KEYS`:
 
+  Each fault's *window* runs from its onset to its end or the next onset of a fault of
+  the same robot (any actuator), whichever is first: the settling time and the size are
+  computed in it (a later fault's transient or level is not this one's).
+
   * ``detected`` / ``detection_delay_s``: the first *rising edge*, at or after the onset and
     up to ``end + recovery``, of the robot's residual alarm or of any of its per-actuator
-    alarms (:func:`~coopdiag.diagnosis.detection.detection_time`), minus the onset;
+    alarms (:func:`~coopdiag.diagnosis.detection.detection_time`), minus the onset. A
+    channel whose alarm is already on at the onset (an earlier fault on that actuator)
+    cannot rise: for this fault it is replaced, from the onset, by a *step alarm*,
+    ``|f_hat_j - b_j|`` above ``fault_threshold_j`` for ``fault_persistence``, ``b_j`` the
+    mean of ``f_hat_j`` over the ``isolation_window`` before the onset, up to the first
+    end of a fault of the robot after the onset (without ``fault_threshold``: never on);
   * ``isolated_actuators``: with ``isolation = "channels"`` the actuators whose own alarm
-    (``|f_hat_j|`` above its threshold for its persistence) rises between the onset and
-    ``isolation_window`` after detection
+    (``|f_hat_j|`` above its threshold for its persistence, or the step alarm above) rises
+    between the onset and ``isolation_window`` after detection
     (:func:`~coopdiag.diagnosis.detection.isolate_channels`); with the older rules
     ``"mean_abs"`` / ``"peak_abs"`` the one argmax actuator; empty if undetected;
   * ``isolated_correctly``: the fault's actuator is isolated and every isolated actuator is
     that of a fault of the robot active during ``[detection, detection + window]``
     (simultaneous faults are isolated together, each correctly); None if undetected;
   * ``settle_5pct_s``: time after onset from which ``|f_hat_a - f_a| <= tol * |magnitude|``
-    holds up to the fault's end, on the fault's channel ``a`` (``f_a``: the injected
-    fault on that channel, every fault on it included);
+    holds up to the window's end, on the fault's channel ``a`` (``f_a``: the injected
+    fault on that channel, every fault on it summed, as the engine injects them); for an
+    intermittent fault the longest such time within one on-phase, each complete on-phase
+    timed from its own switch-on (None if there is none, or one never settles);
   * ``size_estimate``: on the fault's channel if isolated (else on the isolated channel
     with the largest mean ``|f_hat|``), by kind: ``abrupt``: a number, the mean of
     ``f_hat`` from the settling instant (or detection + isolation window if it never
-    settled) to the end; ``ramp``: ``{"slope": ..., "final": ...}``, the least-squares
-    slope over the second half of the ramp (:func:`~coopdiag.diagnosis.identification.ramp_slope`)
-    and the mean after the ramp as for ``abrupt``; ``intermittent``: a number, the mean over
-    the second half of every on-phase (:func:`~coopdiag.diagnosis.identification.on_amplitude`);
-    None if undetected or nothing to average;
+    settled) to the window's end; ``ramp``: ``{"slope": ..., "final": ...}``, the
+    least-squares slope over the second half of the ramp
+    (:func:`~coopdiag.diagnosis.identification.ramp_slope`) and the mean after the ramp as
+    for ``abrupt``; ``intermittent``: a number, the mean over the second half of every
+    on-phase (:func:`~coopdiag.diagnosis.identification.on_amplitude`); for a fault on a
+    channel that carries an earlier, still active fault, the level ``b_j`` before the onset
+    is subtracted (the change of level: faults on one actuator add); None if undetected or
+    nothing to average;
 - fault keys, for the robot's first fault (by start time), the values of its ``faults``
   entry: ``fault_detected``, ``fault_detection_delay_s``, ``isolated_actuator`` (0-based:
   the isolated actuator, or of several the one with the largest mean ``|f_hat|`` over the
