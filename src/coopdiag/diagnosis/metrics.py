@@ -19,28 +19,42 @@ sample at or after ``startup`` that lies outside all of its fault windows
 - ``faults``: one entry per injected fault (in the scenario's order), see
   :data:`FAULT_ENTRY_KEYS`:
 
+  Each fault's *window* runs from its onset to its end or the next onset of a fault of
+  the same robot (any actuator), whichever is first: the settling time and the size are
+  computed in it (a later fault's transient or level is not this one's).
+
   * ``detected`` / ``detection_delay_s``: the first *rising edge*, at or after the onset and
     up to ``end + recovery``, of the robot's residual alarm or of any of its per-actuator
-    alarms (:func:`~coopdiag.diagnosis.detection.detection_time`), minus the onset;
+    alarms (:func:`~coopdiag.diagnosis.detection.detection_time`), minus the onset. A
+    channel whose alarm is already on at the onset (an earlier fault on that actuator)
+    cannot rise: for this fault it is replaced, from the onset, by a *step alarm*,
+    ``|f_hat_j - b_j|`` above ``fault_threshold_j`` for ``fault_persistence``, ``b_j`` the
+    mean of ``f_hat_j`` over the ``isolation_window`` before the onset, up to the first
+    end of a fault of the robot after the onset (without ``fault_threshold``: never on);
   * ``isolated_actuators``: with ``isolation = "channels"`` the actuators whose own alarm
-    (``|f_hat_j|`` above its threshold for its persistence) rises between the onset and
-    ``isolation_window`` after detection
+    (``|f_hat_j|`` above its threshold for its persistence, or the step alarm above) rises
+    between the onset and ``isolation_window`` after detection
     (:func:`~coopdiag.diagnosis.detection.isolate_channels`); with the older rules
     ``"mean_abs"`` / ``"peak_abs"`` the one argmax actuator; empty if undetected;
   * ``isolated_correctly``: the fault's actuator is isolated and every isolated actuator is
     that of a fault of the robot active during ``[detection, detection + window]``
     (simultaneous faults are isolated together, each correctly); None if undetected;
   * ``settle_5pct_s``: time after onset from which ``|f_hat_a - f_a| <= tol * |magnitude|``
-    holds up to the fault's end, on the fault's channel ``a`` (``f_a``: the injected
-    fault on that channel, every fault on it included);
+    holds up to the window's end, on the fault's channel ``a`` (``f_a``: the injected
+    fault on that channel, every fault on it summed, as the engine injects them); for an
+    intermittent fault the longest such time within one on-phase, each complete on-phase
+    timed from its own switch-on (None if there is none, or one never settles);
   * ``size_estimate``: on the fault's channel if isolated (else on the isolated channel
     with the largest mean ``|f_hat|``), by kind: ``abrupt``: a number, the mean of
     ``f_hat`` from the settling instant (or detection + isolation window if it never
-    settled) to the end; ``ramp``: ``{"slope": ..., "final": ...}``, the least-squares
-    slope over the second half of the ramp (:func:`~coopdiag.diagnosis.identification.ramp_slope`)
-    and the mean after the ramp as for ``abrupt``; ``intermittent``: a number, the mean over
-    the second half of every on-phase (:func:`~coopdiag.diagnosis.identification.on_amplitude`);
-    None if undetected or nothing to average;
+    settled) to the window's end; ``ramp``: ``{"slope": ..., "final": ...}``, the
+    least-squares slope over the second half of the ramp
+    (:func:`~coopdiag.diagnosis.identification.ramp_slope`) and the mean after the ramp as
+    for ``abrupt``; ``intermittent``: a number, the mean over the second half of every
+    on-phase (:func:`~coopdiag.diagnosis.identification.on_amplitude`); for a fault on a
+    channel that carries an earlier, still active fault, the level ``b_j`` before the onset
+    is subtracted (the change of level: faults on one actuator add); None if undetected or
+    nothing to average;
 - fault keys, for the robot's first fault (by start time), the values of its ``faults``
   entry: ``fault_detected``, ``fault_detection_delay_s``, ``isolated_actuator`` (0-based:
   the isolated actuator, or of several the one with the largest mean ``|f_hat|`` over the
@@ -73,6 +87,7 @@ from coopdiag.diagnosis.detection import (
     settle_time,
 )
 from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
+from coopdiag.diagnosis.residuals import persistent_alarm
 from coopdiag.errors import DimensionError
 
 __all__ = [
@@ -228,6 +243,8 @@ def compute_metrics(
     isolation_window: float = 1.0,
     isolation: Isolation = "channels",
     settle_tolerance: float = 0.05,
+    fault_threshold: ArrayLike | None = None,
+    fault_persistence: float = 0.0,
 ) -> dict[str, Any]:
     """Compute the metrics of SPEC §6 (definitions in the module docstring).
 
@@ -254,6 +271,13 @@ def compute_metrics(
         :func:`coopdiag.diagnosis.detection.isolate`.
     settle_tolerance : float
         Relative band of the settling time.
+    fault_threshold : array_like, shape (R, r), optional
+        The per-actuator thresholds behind ``fault_alarm``; with them a channel whose alarm
+        is already on at a fault's onset is tested for a *step* (``|f_hat_j - b_j|``
+        against its threshold, ``b_j`` its pre-onset level; module docstring). Default:
+        none (such a channel is never credited to the later fault).
+    fault_persistence : float
+        Persistence (s) of that step test, as of ``fault_alarm``.
 
     Returns
     -------
@@ -324,10 +348,16 @@ def compute_metrics(
                 f"0..{n_in - 1}"
             )
 
-    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance)
+    if fault_threshold is None:
+        fth = None
+    else:
+        fth = np.broadcast_to(np.asarray(fault_threshold, dtype=np.float64), (R, n_in))
+    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance,
+                        float(fault_persistence))
     entries = [
         _fault_entry(t, f[:, w.robot], fh[:, w.robot], al[:, w.robot], fal[:, w.robot], w,
-                     [v for v in faults if v.robot == w.robot], ctx)
+                     [v for v in faults if v.robot == w.robot], ctx,
+                     None if fth is None else fth[w.robot])
         for w in faults
     ]
     per: dict[str, list[Any]] = {k: [] for k in METRIC_KEYS}
@@ -385,11 +415,62 @@ class _FaultContext:
     window: float
     rule: Isolation
     tol: float
+    persistence: float = 0.0
 
 
 def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
     """Whether fault ``w`` is on (or recovering) somewhere in ``[t0, t1]``."""
     return w.start <= t1 and w.end + recovery >= t0
+
+
+def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow]) -> float:
+    """End of ``w``'s settling/identification window: its end or the robot's next onset."""
+    return min([w.end] + [v.start for v in same_robot if w.start < v.start < w.end])
+
+
+def _step_alarms(
+    t: FloatArray,
+    fh: FloatArray,
+    channel_alarm: NDArray[np.bool_],
+    start: float,
+    stop: float,
+    ctx: _FaultContext,
+    threshold: FloatArray | None,
+) -> tuple[NDArray[np.bool_], FloatArray]:
+    """The channel alarms as seen by the fault starting at ``start``, and the baselines.
+
+    A channel whose alarm is off just before the onset keeps its alarm. A channel whose
+    alarm is already on (an earlier fault on that actuator, or a false alarm) is replaced,
+    from the onset on, by a step alarm: ``|f_hat_j - b_j|`` above its threshold for the
+    persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
+    (before the onset the replaced column is off, so only a new step rises), up to
+    ``stop``, the first end of a fault of the robot after the onset (a fault switching off
+    is a step too, not this fault's). Without
+    thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
+    channel not replaced.
+    """
+    base = np.zeros(fh.shape[1])
+    before = np.flatnonzero(t < start)
+    if before.size == 0:
+        return channel_alarm, base
+    on = np.flatnonzero(channel_alarm[before[-1]])
+    if on.size == 0:
+        return channel_alarm, base
+    eff = channel_alarm.copy()
+    eff[:, on] = False
+    pre = (t >= start - ctx.window) & (t < start)
+    after = np.flatnonzero((t >= start) & (t < stop))
+    for j in on.tolist():
+        vals = fh[pre, j]
+        check_finite(vals, "fault estimate before the onset")
+        base[j] = float(np.mean(vals))
+    if threshold is not None and after.size:
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        step = np.abs(fh[after][:, on] - base[on])
+        check_finite(step, "fault estimate after the onset")
+        eff[after[:, None], on[None, :]] = persistent_alarm(
+            step, threshold[on], dt, ctx.persistence)
+    return eff, base
 
 
 def _fault_entry(
@@ -401,6 +482,7 @@ def _fault_entry(
     w: FaultWindow,
     same_robot: Sequence[FaultWindow],
     ctx: _FaultContext,
+    threshold: FloatArray | None = None,
 ) -> dict[str, Any]:
     """One fault's entry (module docstring), plus ``_top`` (the top-level actuator)."""
     res: dict[str, Any] = {
@@ -418,16 +500,21 @@ def _fault_entry(
         "_size": None,
     }
     a = w.actuator
-    settle = settle_time(t, fh[:, a], f[:, a], w.start, w.end, ctx.tol, w.magnitude)
+    cut = _cut(w, same_robot)
+    if w.kind == "intermittent":
+        settle = _phase_settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
+    else:
+        settle = settle_time(t, fh[:, a], f[:, a], w.start, cut, ctx.tol, w.magnitude)
     res["settle_5pct_s"] = settle
-    td = detection_time(t, np.column_stack([alarm, channel_alarm]), w.start, w.end,
-                        ctx.recovery)
+    stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
+    chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
+    td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
     if td is None:
         return res
     res["detected"] = True
     res["detection_delay_s"] = float(td - w.start)
     if ctx.rule == "channels":
-        iso = isolate_channels(t, channel_alarm, w.start, td, ctx.window)
+        iso = isolate_channels(t, chan, w.start, td, ctx.window)
     elif np.any((t >= td) & (t <= td + ctx.window)):
         iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
     else:
@@ -442,26 +529,60 @@ def _fault_entry(
         t, fh, td, ctx.window, "mean_abs", channels=iso)
     res["_top"] = top
     c = a if a in iso else top
+    # (an intermittent fault's size does not use t_from: it averages every on-phase)
     t_from = w.start + settle if settle is not None else td + ctx.window
-    size, scalar = _size_estimate(t, fh[:, c], w, t_from)
+    # a fault on a channel already carrying an earlier one adds to it: its size is the
+    # change of the level from before its onset
+    earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
+    size, scalar = _size_estimate(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
     res["size_estimate"] = size
     res["_size"] = scalar
     return res
 
 
+def _phase_settle(
+    t: FloatArray, fh: FloatArray, f: FloatArray, w: FaultWindow, cut: float, tol: float
+) -> float | None:
+    """Intermittent fault: the longest settling time within one on-phase.
+
+    Each complete on-phase ``[start + k period, start + (k + duty) period)`` ending at or
+    before ``cut`` is timed from its own switch-on (:func:`settle_time`); the largest is
+    returned. None when there is no complete on-phase or one never settles.
+    """
+    on_len = w.duty * w.period
+    times: list[float] = []
+    k = 0
+    while w.start + k * w.period + on_len <= cut + 1e-9:
+        s0 = w.start + k * w.period
+        st = settle_time(t, fh, f, s0, s0 + on_len, tol, w.magnitude)
+        if st is None:
+            return None
+        times.append(st)
+        k += 1
+    return max(times) if times else None
+
+
 def _size_estimate(
-    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float
+    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float, cut: float,
+    base: float = 0.0,
 ) -> tuple[Any, float | None]:
-    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s)."""
+    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s).
+
+    Averages end at ``cut``; ``base`` (the channel's level before the onset, when an
+    earlier fault on it is still on) is subtracted from levels.
+    """
+    def minus(v: float | None) -> float | None:
+        return None if v is None else float(v - base)
+
     if w.kind == "ramp":
         ramp_end = w.start + w.ramp_time
-        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, w.end))
-        final = identify(t, fh, max(t_from, ramp_end), w.end) if ramp_end < w.end else None
+        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, cut))
+        final = minus(identify(t, fh, max(t_from, ramp_end), cut)) if ramp_end < cut else None
         return {"slope": slope, "final": final}, final
     if w.kind == "intermittent":
-        amp = on_amplitude(t, fh, w.start, w.end, w.period, w.duty)
+        amp = minus(on_amplitude(t, fh, w.start, cut, w.period, w.duty))
         return amp, amp
-    level = identify(t, fh, t_from, w.end)
+    level = minus(identify(t, fh, t_from, cut))
     return level, level
 
 
