@@ -90,11 +90,10 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
             # the checks alone, on the same solutions (timed apart from the solve)
             Xs = np.where(res0.unlocalizable[..., None], 0.0, res0.positions)
             W = np.ones_like(D)
-            cov = None
             t2 = time.perf_counter()
             integrity.check(prob, Xs, D, W, res0.unlocalizable, res0.tolerance_met,
                             np.full(P.shape[0], s), integrity.FALSE_ALARM, integrity.MAX_DOP,
-                            1e-10, cov)
+                            1e-10, None)
             t3 = time.perf_counter()
             res = prob.solve(D, sigma=s)
             t4 = time.perf_counter()

@@ -134,6 +134,7 @@ class Integrity:
     global_positions: FloatArray  # (B, k, 2)
     dop: FloatArray  # (B, k)
     inconsistent_problem: BoolArray  # (B,)
+    need_recovery: BoolArray  # (B,) an inconsistent robot or a flip of lower cost
 
 
 #: Largest anchored graph (anchors + robots) searched for 2- and 3-vertex cuts at set-up.
@@ -259,16 +260,31 @@ def flip_threshold(false_alarm: float) -> float:
     return float(2.0 * np.log((1.0 - false_alarm) / false_alarm))
 
 
-def _own_step(h: FloatArray, g: FloatArray) -> FloatArray:
-    """Each robot's own Gauss–Newton step ``-H_rr^{-1} g_r`` (B, k, 2); 0 when singular."""
-    hxx, hxy, hyy = h[..., 0], h[..., 1], h[..., 2]
-    det = hxx * hyy - hxy * hxy
-    tr = hxx + hyy
-    ok = det > 1e-12 * tr * tr + 1e-300
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    sx = -(hyy * g[..., 0] - hxy * g[..., 1]) * inv
-    sy = -(-hxy * g[..., 0] + hxx * g[..., 1]) * inv
-    return np.stack([sx, sy], axis=-1)
+def _thresholds(problem: LocalizationProblem, false_alarm: float) -> tuple[FloatArray, FloatArray]:
+    """Chi-square thresholds by dof, cached per problem and false-alarm level.
+
+    ``(m + 1,)`` the problem's ``chi2.ppf(1 - false_alarm, dof)`` (index dof, NaN at 0);
+    ``(k + 1, L + 1)`` a robot's at ``false_alarm / n_loc`` (index [n_loc, dof_r], L the
+    most equations of a robot; Bonferroni over the n_loc localizable robots).
+    """
+    fi = problem._flip_index
+    key = ("thresholds", float(false_alarm))
+    hit = fi.get(key)
+    if hit is None:
+        m, k = problem.n_equations, problem.n_robots
+        L = int(np.max(np.diff(fi["ptr"]), initial=0))
+        dofs = np.arange(m + 1)
+        tab = np.where(dofs > 0, chdtri(np.maximum(dofs, 1), false_alarm), np.nan)
+        nl = np.arange(k + 1)[:, None]
+        dr = np.arange(L + 1)[None, :]
+        tab_r = np.where(dr > 0, chdtri(np.maximum(dr, 1), false_alarm / np.maximum(nl, 1)),
+                         np.inf)
+        hit = (np.ascontiguousarray(tab), np.ascontiguousarray(tab_r))
+        fi[key] = hit
+    return hit
+
+
+_NO_EIG = (np.zeros((0, 0, 0)), np.zeros((0, 0)))
 
 
 def check(
@@ -282,114 +298,37 @@ def check(
     false_alarm: float,
     max_dop: float,
     tol: float,
-    cov_blocks: FloatArray | None,
+    eig: tuple[FloatArray, FloatArray] | None,
 ) -> Integrity:
     """Run every check on solutions X (B, k, 2); see the module notes.
 
-    ``W`` (B, m) is the measured mask as weights, ``cov_blocks`` (B, k, 2, 2) the robots'
-    blocks of ``(J^T W J)^{-1}`` when known (dense path), ``sigma`` (m,) or None.
+    ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
+    (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
+    known (the robots' covariance blocks), ``sigma`` (m,) or None. One compiled pass
+    (``_flip_numba.check_all``) computes every per-robot sum, flip and decision.
     """
-    B, k = X.shape[:2]
-    Xs = np.where(unloc[..., None], 0.0, X)  # NaN-free for the arithmetic
-    have_sigma = sigma is not None
-    Wn = W / (sigma * sigma) if sigma is not None else W
-    # every per-robot quantity and the flip tests in one compiled pass (the flips use the
-    # noise scale computed below: run the kernel first)
     from coopdiag.cooperation import _flip_numba
 
+    Xs = np.ascontiguousarray(np.where(unloc[..., None], 0.0, X))
+    have_sigma = sigma is not None
+    W = np.ascontiguousarray(W, dtype=np.float64)
+    Wn = W / (sigma * sigma) if sigma is not None else W
     fi = problem._flip_index
-    own, Yb, c_flip, T0, Ygb, Tg, Yq, Tq, blk, ublk = _flip_numba.flips(
-        problem.anchors, np.ascontiguousarray(Xs), np.ascontiguousarray(Dz),
-        np.ascontiguousarray(Wn), np.ascontiguousarray(W, dtype=np.float64), fi["pi"],
-        fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
+    thr_tab, thr_r_tab = _thresholds(problem, false_alarm)
+    evecs, inv = _NO_EIG if eig is None else eig
+    (status, T, dof, thr, gap, Yb, ggap, Ygb, dop, bad_problem,
+     need) = _flip_numba.check_all(
+        problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
+        fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
         fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
-        1e-12 * problem.scale, FLIP_SCREEN,
+        1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
+        np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
+        flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
+        (1e-9 * problem.scale) ** 2, float(tol), _SAME_NOISE,
     )
-    h, g, n_own, c_own = blk[..., :3], blk[..., 3:5], blk[..., 5], own
-    _, dist_full = problem._geometry(Xs)
-    res = np.where(W > 0, dist_full - Dz, 0.0)
-    T = np.sum(Wn * res * res, axis=1)  # (B,)
-    n_meas = W.astype(bool).sum(axis=1)
-    dof = n_meas - 2 * (~unloc).sum(axis=1)
-    if have_sigma:
-        unit = np.ones(B)
-    else:
-        s2 = np.sum(W * res * res, axis=1) / np.maximum(dof, 1)
-        unit = np.maximum(s2, (1e-9 * problem.scale) ** 2)
-    # dilution of precision (per unit range noise, unit weights: geometric)
-    if cov_blocks is not None:
-        cxx, cxy, cyy = cov_blocks[..., 0, 0], cov_blocks[..., 0, 1], cov_blocks[..., 1, 1]
-    else:
-        hu = ublk
-        det = hu[..., 0] * hu[..., 2] - hu[..., 1] ** 2
-        pos = det > 1e-12 * (hu[..., 0] + hu[..., 2]) ** 2 + 1e-300
-        safe = np.where(pos, det, 1.0)
-        cxx = np.where(pos, hu[..., 2] / safe, np.inf)
-        cyy = np.where(pos, hu[..., 0] / safe, np.inf)
-        cxy = np.where(pos, -hu[..., 1] / safe, 0.0)
-    finite = np.isfinite(cxx) & np.isfinite(cyy)
-    cxx, cyy, cxy = (np.where(finite, v, 0.0) for v in (cxx, cyy, cxy))
-    lam = 0.5 * (cxx + cyy) + np.sqrt(0.25 * (cxx - cyy) ** 2 + cxy * cxy)
-    dop = np.where(finite, np.sqrt(np.maximum(lam, 0.0)), np.inf)
-    # range noise scale (B,): the largest sigma, or the residual estimate without sigma
-    s_ref = (np.sqrt(np.max(W / np.where(W > 0, Wn, 1.0), axis=1)) if have_sigma
-             else np.sqrt(unit))
-    # a flip that refines back to within this radius of the solution is no alternative
-    radius = _SAME_NOISE * s_ref[:, None] * np.where(np.isfinite(dop), dop, 0.0)
-    radius = np.where(unloc, np.inf, radius)  # an unmeasured robot cannot move back
-    # consistency
-    if have_sigma:
-        safe_dof = np.maximum(dof, 1)
-        thr = np.where(dof > 0, chdtri(safe_dof, false_alarm), np.nan)
-        bad_problem = (dof > 0) & (thr < T)
-        dof_r = n_own - 2
-        # Bonferroni: the robots' tests together keep the problem's false-alarm level
-        a_r = false_alarm / np.maximum((~unloc).sum(axis=1, keepdims=True), 1)
-        thr_r = np.where(dof_r > 0, chdtri(np.maximum(dof_r, 1), a_r), np.inf)
-        bad_robot = (dof_r > 0) & (c_own > thr_r)
-        # a failed problem test leaves no robot of the problem trusted (a wrong basin
-        # often fits its own equations; the excess shows on its neighbours'); a failed
-        # robot test flags that robot even when the problem's test passes
-        incons = bad_problem[:, None] | bad_robot
-    else:
-        thr = np.full(B, np.nan)
-        T = np.full(B, np.nan)
-        bad_problem = np.zeros(B, dtype=bool)
-        incons = np.zeros((B, k), dtype=bool)
-    # flip tests: each robot across its partners' line (partners held), the team across
-    # the anchors' line, each group across its attachment nodes' line (kernel above)
-    floor = 1e-9 * problem.scale
-    back = np.hypot(*(Yb - Xs).transpose(2, 0, 1))
-    gap = np.where(back <= np.maximum(radius, floor), np.inf, (c_flip - own) / unit[:, None])
-    gback = np.hypot(*(Ygb - Xs).transpose(2, 0, 1))
-    gsame = np.all(gback <= np.maximum(radius, floor), axis=1)
-    ggap = np.where(gsame, np.inf, (Tg - T0) / unit)
-    gap_min = flip_threshold(false_alarm)
-    ambiguous = (gap < gap_min) | (ggap < gap_min)[:, None] | (dop > max_dop)
-    n_groups = fi["gptr"].size - 1
-    if n_groups:
-        qback = np.hypot(*(Yq - Xs[:, None]).transpose(3, 0, 1, 2))  # (B, G, k)
-        qsame = np.all(qback <= np.maximum(radius[:, None], floor), axis=2)
-        qgap = np.where(qsame, np.inf, (Tq - T0[:, None]) / unit[:, None])  # (B, G)
-        member = fi["member"]  # (G, k)
-        per = np.where(member[None], qgap[..., None], np.inf).min(axis=1)
-        ambiguous |= per < gap_min
-    # per-robot convergence where the solver stopped short
-    st = _own_step(h, g)
-    snorm = np.hypot(st[..., 0], st[..., 1])
-    if have_sigma:
-        stol = 1e-3 * s_ref[:, None] * np.maximum(dop, 1.0)
-    else:
-        stol = tol * (1.0 + np.abs(Xs).reshape(B, -1).max(axis=1))[:, None]
-    not_conv = ~tolerance_met[:, None] & (snorm > stol)
-    status = np.zeros((B, k), dtype=np.int8)
-    status[ambiguous] = AMBIGUOUS
-    status[incons] = INCONSISTENT
-    status[not_conv] = NOT_CONVERGED
-    status[unloc] = UNLOCALIZABLE
     return Integrity(
         status=status,
-        chi2=T if have_sigma else np.full(B, np.nan),
+        chi2=T,
         dof=dof.astype(np.int_),
         chi2_threshold=thr,
         flip_gap=gap,
@@ -398,6 +337,7 @@ def check(
         global_positions=Ygb,
         dop=dop,
         inconsistent_problem=bad_problem,
+        need_recovery=need,
     )
 
 

@@ -775,7 +775,7 @@ class LocalizationProblem:
         want_cov = use_dense if covariance is None else bool(covariance)
         cov: FloatArray | None = None
         u = self._units(diff, dist)
-        cov_blocks: FloatArray | None = None
+        eig: tuple[FloatArray, FloatArray] | None = None
         if use_dense:
             J = self._dense_jacobian(u)
             JwT = (J * W[..., None]).transpose(0, 2, 1)
@@ -785,8 +785,7 @@ class LocalizationProblem:
                 nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
                 unloc |= nullw > 1e-6
             inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
-            V = evecs.reshape(B, k, 2, 2 * k)
-            cov_blocks = np.einsum("bkin,bkjn,bn->bkij", V, V, inv)
+            eig = (evecs, inv)  # the robots' covariance blocks (integrity's DOP)
             if want_cov:
                 cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
         else:
@@ -799,7 +798,7 @@ class LocalizationProblem:
         tolerance_met = conv.copy()
         Xs = np.where(unloc[..., None], 0.0, X)
         chk = integrity.check(self, Xs, Dz, W, unloc, tolerance_met, sig, false_alarm,
-                              max_dop, tol, cov_blocks)
+                              max_dop, tol, eig)
         any_unloc = unloc.any()
         if any_unloc:
             conv = conv & ~unloc.any(axis=1)
@@ -878,6 +877,8 @@ class LocalizationProblem:
         chk: integrity.Integrity = out["checks"]
         B = Df.shape[0]
         recovered = np.zeros(B, dtype=bool)
+        if not chk.need_recovery.any():
+            return recovered
         st = chk.status
         flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
         glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
