@@ -441,10 +441,7 @@ def check_all(
                 else:
                     sx = sy = 0.0
                 sn = math.hypot(sx, sy)
-                if have_sigma:
-                    stol = 1e-3 * s_ref * max(dop[b, r], 1.0)
-                else:
-                    stol = tol * (1.0 + xmax)
+                stol = 1e-3 * s_ref * max(dop[b, r], 1.0) if have_sigma else tol * (1.0 + xmax)
                 nc = sn > stol
             code = 0
             if amb[r]:

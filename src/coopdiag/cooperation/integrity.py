@@ -65,6 +65,7 @@ code  name               meaning
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -257,7 +258,7 @@ def flip_threshold(false_alarm: float) -> float:
     the truth is ``1 / (1 + exp(G / 2))``, at most ``false_alarm`` when
     ``G >= 2 log((1 - false_alarm) / false_alarm)`` (13.8 at 1e-3).
     """
-    return float(2.0 * np.log((1.0 - false_alarm) / false_alarm))
+    return 2.0 * math.log((1.0 - false_alarm) / false_alarm)
 
 
 def _thresholds(problem: LocalizationProblem, false_alarm: float) -> tuple[FloatArray, FloatArray]:
@@ -268,7 +269,7 @@ def _thresholds(problem: LocalizationProblem, false_alarm: float) -> tuple[Float
     most equations of a robot; Bonferroni over the n_loc localizable robots).
     """
     fi = problem._flip_index
-    key = ("thresholds", float(false_alarm))
+    key = f"thresholds {float(false_alarm)!r}"
     hit = fi.get(key)
     if hit is None:
         m, k = problem.n_equations, problem.n_robots
@@ -300,7 +301,7 @@ def check(
     tol: float,
     eig: tuple[FloatArray, FloatArray] | None,
 ) -> Integrity:
-    """Run every check on solutions X (B, k, 2); see the module notes.
+    """Run every check on solutions X (B, k, 2, finite: unlocalizable robots at 0).
 
     ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
     (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
@@ -309,7 +310,7 @@ def check(
     """
     from coopdiag.cooperation import _flip_numba
 
-    Xs = np.ascontiguousarray(np.where(unloc[..., None], 0.0, X))
+    Xs = np.ascontiguousarray(X)  # NaN-free: the unlocalizable robots at 0 (caller)
     have_sigma = sigma is not None
     W = np.ascontiguousarray(W, dtype=np.float64)
     Wn = W / (sigma * sigma) if sigma is not None else W

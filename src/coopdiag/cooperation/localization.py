@@ -851,7 +851,7 @@ class LocalizationProblem:
         m = self.n_equations
         if sig.ndim == 0:
             sig = np.full(m, float(sig))
-        if sig.shape != (m,) or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+        if sig.shape != (m,) or not (sig.min(initial=1.0) > 0 and sig.max(initial=1.0) < np.inf):
             raise DimensionError(
                 f"sigma: expected a positive finite scalar or ({m},) array (one range "
                 f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "

@@ -432,6 +432,8 @@ class _Ranging:
     left: dict[int, float]  # robot -> first time it was outside its reach disk
     versions: list[NDArray[np.int64]]  # the candidate pairs, each time they grew
     status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
+    sigma: FloatArray | None = None  # the pairs' range standard deviations (m,)
+    sigma_version: int = -1  # index in versions of the pairs sigma belongs to
 
 
 def _canonical(pairs: NDArray[np.int64], a: int) -> NDArray[np.int64]:
@@ -567,7 +569,10 @@ def _localize_step(
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
     # the integrity checks (consistency needs the ranges' standard deviation)
-    sigma = rg.config.pair_sigma(rg.pairs, a) if rg.config.sigma > 0 else None
+    if rg.sigma_version != len(rg.versions):  # once per set of pairs
+        rg.sigma = rg.config.pair_sigma(rg.pairs, a) if rg.config.sigma > 0 else None
+        rg.sigma_version = len(rg.versions)
+    sigma = rg.sigma
     if rg.iterative:
         res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
                                two_phase=False, tol=ITERATIVE_TOL, cg_rtol=ITERATIVE_CG_RTOL,
