@@ -18,6 +18,7 @@ __all__ = [
     "MissingMeasurementError",
     "NotLocalizableError",
     "NotObservableError",
+    "ObservabilityWarning",
     "ScenarioError",
     "SchedulerError",
     "SlowObserverError",
@@ -102,3 +103,12 @@ class IntegrityError(CoopdiagError, ValueError):
 
 class SchedulerError(CoopdiagError, ValueError):
     """A Dask scheduler address is malformed, unreachable, not Dask, or not secured."""
+
+
+class ObservabilityWarning(UserWarning):
+    """An observability decision is numerically unreliable, or two routes disagree.
+
+    Raised (as a warning) by :func:`coopdiag.observability` when a kept singular value lies
+    close to its tolerance and by :func:`coopdiag.pbh_unobservable_modes` when the PBH
+    test and the staircase disagree; the text names the step, the value and the fix.
+    """

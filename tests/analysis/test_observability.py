@@ -314,7 +314,8 @@ def test_explicit_tolerance_is_used_and_returned() -> None:
     d = 1e-9
     A = np.diag([-1.0, -2.0])
     C = np.array([[1.0, d]])
-    full = cd.observability(A, C)
+    with pytest.warns(cd.ObservabilityWarning, match="step 2 kept a singular value 1e-09"):
+        full = cd.observability(A, C)
     assert full.rank == 2 and full.block_sizes == (1, 1)
     np.testing.assert_allclose(
         full.singular_values, [np.sqrt(1 + d**2), d / (1 + d**2)], rtol=1e-6
@@ -324,8 +325,12 @@ def test_explicit_tolerance_is_used_and_returned() -> None:
     np.testing.assert_allclose(rep.unobservable_modes, [-2.0], atol=1e-6)
     # margin: the closest call is the dropped d / (1 + d^2) against tol
     np.testing.assert_allclose(rep.margin, 1e-6 / (d / (1 + d**2)), rtol=1e-6)
-    assert rep.gap == np.inf  # no step both kept and dropped a singular value
+    # gap pooled over the steps: smallest kept (step 1) over largest dropped (step 2)
+    np.testing.assert_allclose(rep.gap, np.sqrt(1 + d**2) / (d / (1 + d**2)), rtol=1e-6)
+    assert rep.reliable and rep.tol_range[0] == pytest.approx(d / (1 + d**2))
     np.testing.assert_allclose(full.margin, (d / (1 + d**2)) / full.tol, rtol=1e-6)
+    # the default decision keeps d ~ 5e4 x its tolerance: flagged, not confident
+    assert not full.reliable and "step 2" in full.warning and "2 -> 1" in full.warning
 
 
 @pytest.mark.parametrize(

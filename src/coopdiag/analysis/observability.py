@@ -42,6 +42,7 @@ from LAPACK's ``gebal`` first, which undoes badly chosen state units.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -51,12 +52,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag.analysis.staircase import (
+    RELIABLE_FACTOR,
     Staircase,
     coupling_components,
     observability_staircase,
     staircase_tolerances,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import DimensionError, ObservabilityWarning
 from coopdiag.models.statespace import LinearModel, as_abc, as_ac
 
 __all__ = [
@@ -163,6 +165,18 @@ class ObservabilityReport:
         Number of decoupled state groups decided separately (1 for a coupled system).
     method : str
         ``"staircase"`` or ``"staircase, balanced"``.
+    reliable : bool
+        False when some kept singular value is less than ``RELIABLE_FACTOR`` (1e6) times
+        its step's tolerance: rounding of the data, amplified by the conditioning of the
+        coordinates the model was written in, can produce such values from an
+        unobservable direction (docs/paper-notes.md, O4), so the rank may be too high.
+    warning : str
+        Empty when reliable; otherwise names the component, the step, the singular value,
+        its tolerance, the rank a larger tolerance gives and the tolerance range.
+    tol_range : tuple of float
+        ``(largest dropped, smallest kept)`` singular value over all steps: absolute
+        tolerances inside this interval keep every step's decision of the weakest step
+        (a first-order range: later steps may shift with the tolerance).
     """
 
     rank: int
@@ -176,6 +190,9 @@ class ObservabilityReport:
     block_sizes: tuple[int, ...]
     n_components: int
     method: str
+    reliable: bool
+    warning: str
+    tol_range: tuple[float, float]
     _pieces: tuple[_Piece, ...] = field(repr=False, compare=False)
 
     @property
@@ -194,10 +211,11 @@ class ObservabilityReport:
     def __str__(self) -> str:
         modes = ", ".join(f"{complex(m):.4g}" for m in self.unobservable_modes) or "none"
         status = "observable" if self.observable else "not observable"
-        return (
-            f"rank O = {self.rank} of {self.n} ({status}); unobservable modes: {modes}; "
-            f"tol = {self.tol:.3g}, margin = {self.margin:.3g}"
+        text = (
+            f"observable dimension {self.rank} of {self.n} ({status}); unobservable modes: "
+            f"{modes}; tol = {self.tol:.3g}, margin = {self.margin:.3g}"
         )
+        return text if self.reliable else f"{text}; NOT RELIABLE: {self.warning}"
 
 
 def _check_tol(tol: float | None) -> float | None:
@@ -263,21 +281,6 @@ def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) ->
     return out
 
 
-def _transform(pieces: list[_Piece], n: int) -> tuple[FloatArray, int]:
-    """Global transform T (x_b = T z, observable columns first) and the rank."""
-    r = sum(pc.stair.rank for pc in pieces)
-    T = np.zeros((n, n))
-    o, u = 0, r
-    for pc in pieces:
-        st, S = pc.stair, pc.states
-        k = st.rank
-        m = S.size - k
-        T[S, o : o + k] = st.Q[:, :k]
-        T[S, u : u + m] = st.Q[:, k:]
-        o, u = o + k, u + m
-    return T, r
-
-
 def _unobservable_basis(pieces: Sequence[_Piece], n: int, r: int) -> FloatArray:
     N = np.zeros((n, n - r))
     u = 0
@@ -293,7 +296,44 @@ def _unobservable_basis(pieces: Sequence[_Piece], n: int, r: int) -> FloatArray:
     return N
 
 
-def _report(pieces: list[_Piece], n: int, tol: float | None, balance: bool) -> ObservabilityReport:
+def _reliability(
+    pieces: list[_Piece], tol: float | None, balance: bool, A: FloatArray, C: FloatArray
+) -> tuple[bool, str]:
+    """Reliability of the decision and, if unreliable, the warning text."""
+    weak = [pc for pc in pieces if not pc.stair.reliable]
+    if not weak:
+        return True, ""
+    pc = min(weak, key=lambda q: q.stair.keep_margin)
+    st = pc.stair
+    step, sig, t = st.weakest_kept
+    f = 1.01 * sig / t
+    S = pc.states
+    rows = sorted({int(i) for i in np.nonzero(C[:, S])[0]})
+    alt = observability_staircase(
+        A[np.ix_(S, S)], C[np.ix_(rows, S)], tol, balance=balance, tol_factor=f
+    ).rank
+    lo = st.largest_dropped
+    where = f"component of state {int(S[0])}, " if len(pieces) > 1 else ""
+    return False, (
+        f"{where}staircase step {step} kept a singular value {sig:.3g} only {sig / t:.3g} "
+        f"times its tolerance {t:.3g} (reliable above {RELIABLE_FACTOR:.0e} times): it may "
+        f"be rounding of an unobservable direction amplified by badly conditioned state "
+        f"coordinates; tolerances {f:.3g} times larger give observable dimension "
+        f"{st.rank} -> {alt} for this component; the decision holds only for absolute "
+        f"tol in [{lo:.3g}, {sig:.3g})"
+    )
+
+
+def _report(
+    pieces: list[_Piece],
+    n: int,
+    tol: float | None,
+    balance: bool,
+    A: FloatArray,
+    C: FloatArray,
+    *,
+    warn: bool = True,
+) -> ObservabilityReport:
     r = sum(pc.stair.rank for pc in pieces)
     modes = [np.linalg.eigvals(pc.stair.A[pc.stair.rank :, pc.stair.rank :]) for pc in pieces]
     ev = np.concatenate(modes) if modes else np.zeros(0)
@@ -306,6 +346,12 @@ def _report(pieces: list[_Piece], n: int, tol: float | None, balance: bool) -> O
     used = tol if tol is not None else max(
         (t for pc in pieces for t in pc.stair.step_tols), default=0.0
     )
+    ok, text = _reliability(pieces, tol, balance, A, C)
+    if not ok and warn:
+        warnings.warn(ObservabilityWarning(f"observability: {text}"), stacklevel=3)
+    kept = min((pc.stair.weakest_kept[1] for pc in pieces), default=np.inf)
+    dropped = max((pc.stair.largest_dropped for pc in pieces), default=0.0)
+    gap = float(kept / dropped) if dropped > 0 and np.isfinite(kept) else np.inf
     return ObservabilityReport(
         rank=r,
         n=n,
@@ -313,11 +359,14 @@ def _report(pieces: list[_Piece], n: int, tol: float | None, balance: bool) -> O
         tol=float(used),
         singular_values=_ro(np.concatenate(svals) if svals else np.zeros(0)),
         unobservable_modes=_ro(_sorted_modes(ev)),
-        gap=min((pc.stair.gap for pc in pieces), default=np.inf),
+        gap=gap,
         margin=min((pc.stair.margin for pc in pieces), default=np.inf),
         block_sizes=blocks,
         n_components=len(pieces),
         method="staircase, balanced" if balance else "staircase",
+        reliable=ok,
+        warning=text,
+        tol_range=(float(dropped), float(kept)),
         _pieces=tuple(pieces),
     )
 
@@ -362,18 +411,36 @@ def observability(
     Am, Cm = as_ac(A, C)
     t = _check_tol(tol)
     b = _check_balance(balance)
-    return _report(_decide(Am, Cm, t, b), Am.shape[0], t, b)
+    return _report(_decide(Am, Cm, t, b), Am.shape[0], t, b, Am, Cm)
+
+
+def _pbh_deficiency(Am: FloatArray, Cm: FloatArray, lam: complex, tol: float | None) -> int:
+    n = Am.shape[0]
+    P = np.vstack([lam * np.eye(n) - Am, Cm.astype(np.complex128)])
+    sv = np.linalg.svd(P, compute_uv=False)
+    tl = np.sqrt(_EPS) * float(sv[0]) if tol is None else tol
+    return n - int(np.sum(sv > tl))
 
 
 def pbh_unobservable_modes(
     A: ArrayLike | Any, C: ArrayLike | None = None, tol: float | None = None
 ) -> ComplexArray:
-    """Eigenvalues of A that fail the PBH test ``rank([λI - A; C]) < n``.
+    """Unobservable modes, each checked by the PBH test ``rank([λI - A; C]) < n``.
 
-    Eigenvalues closer than ``sqrt(eps) * max(1, ||A||_2)`` are grouped and tested once, at
-    their mean; each failing group contributes its eigenvalue ``min(n - rank, size)``
-    times (the geometric multiplicity of the unobservable mode, which equals the algebraic
-    one for a non-defective A).
+    Two routes, so that the answer agrees with :func:`observability` and
+    :func:`kalman_decomposition` and any disagreement is reported:
+
+    * *which* eigenvalues: the PBH rank test, run at every eigenvalue of the staircase's
+      unobservable block ``A22`` and at every eigenvalue of A (grouped when closer than
+      ``sqrt(eps) * max(1, ||A||_2)``). Testing at the ``A22`` eigenvalues finds defective
+      modes whose computed eigenvalues of A spread by ``eps^(1/k)`` (a Jordan block of size
+      k), where ``[λI - A; C]`` at the spread values is not numerically singular.
+    * *how many*: algebraic multiplicity, the number of ``A22`` eigenvalues the PBH test
+      confirms (the geometric multiplicity, ``n - rank``, undercounts Jordan blocks).
+
+    When an eigenvalue of A fails the PBH test but is no ``A22`` eigenvalue, or an ``A22``
+    eigenvalue passes it, an :class:`~coopdiag.errors.ObservabilityWarning` names them; the
+    PBH-failing eigenvalues are returned (the former with their geometric multiplicity).
 
     Parameters
     ----------
@@ -386,14 +453,13 @@ def pbh_unobservable_modes(
         ``sqrt(eps) * ||[λI - A; C]||_2``. Computed eigenvalues carry errors of order
         ``eps ||A|| kappa``, so an eps-level tolerance would miss genuine unobservable
         modes; modes observable only to a relative margin below ``sqrt(eps)`` are reported
-        as unobservable. For eigenvalues of a Jordan block (defective A) the computed
-        values spread by ``eps^(1/k)``: prefer :func:`observability`'s modes there.
+        as unobservable. The staircase runs with its default tolerance.
 
     Returns
     -------
     ndarray of complex
-        The unobservable eigenvalues, sorted by real then imaginary part (empty if
-        observable).
+        The unobservable eigenvalues with multiplicity, sorted by real then imaginary part
+        (empty if observable).
 
     Raises
     ------
@@ -403,6 +469,17 @@ def pbh_unobservable_modes(
     Am, Cm = as_ac(A, C)
     t = _check_tol(tol)
     n = Am.shape[0]
+    if n == 0:
+        return _sorted_modes(np.zeros(0))
+    pieces = _decide(Am, Cm, None, False)
+    stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
+    out: list[complex] = []
+    disagree: list[str] = []
+    for lam in stair:
+        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
+            out.append(complex(lam))
+        else:
+            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
     ev = np.linalg.eigvals(Am)
     ctol = np.sqrt(_EPS) * max(1.0, float(np.linalg.norm(Am, 2)))
     groups: list[list[complex]] = []
@@ -413,14 +490,26 @@ def pbh_unobservable_modes(
                 break
         else:
             groups.append([complex(lam)])
-    out: list[complex] = []
     for g in groups:
         lam = complex(np.mean(g))
-        P = np.vstack([lam * np.eye(n) - Am, Cm.astype(np.complex128)])
-        s = np.linalg.svd(P, compute_uv=False)
-        tl = np.sqrt(_EPS) * float(s[0]) if t is None else t
-        deficiency = n - int(np.sum(s > tl))
-        out.extend([lam] * min(deficiency, len(g)))
+        near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
+            ctol, np.sqrt(_EPS) * max(1.0, abs(lam))
+        ) * 1e4
+        if near:
+            continue
+        d = _pbh_deficiency(Am, Cm, lam, t)
+        if d > 0:
+            out.extend([lam] * min(d, len(g)))
+            disagree.append(f"{lam:.4g} (PBH: unobservable, staircase: observable)")
+    if disagree:
+        warnings.warn(
+            ObservabilityWarning(
+                "pbh_unobservable_modes: the PBH test and the observability staircase "
+                f"disagree on {', '.join(disagree)}; the decision is within rounding of the "
+                "data (see observability(A, C).warning), PBH answer returned"
+            ),
+            stacklevel=2,
+        )
     return _sorted_modes(np.asarray(out, dtype=np.complex128))
 
 
@@ -519,22 +608,26 @@ class KalmanDecomposition:
         return LinearModel(self.A11.copy(), self.B1.copy(), self.C1.copy())
 
 
-def _coordinate_permutation(N: FloatArray, n: int) -> tuple[int, ...] | None:
-    """Permutation (observable axes first) if span(N) is spanned by coordinate axes."""
-    k = N.shape[1]
-    if k == 0:
-        return tuple(range(n))
-    diag = np.sum(N * N, axis=1)  # diagonal of the projector N N^T
-    unobs = np.flatnonzero(diag > 0.5)
-    if unobs.size != k:
-        return None
-    P = N @ N.T
-    E = np.zeros((n, n))
-    E[unobs, unobs] = 1.0
-    if float(np.max(np.abs(P - E))) > 100.0 * n * _EPS:
-        return None
-    obs = [i for i in range(n) if i not in set(unobs.tolist())]
-    return (*obs, *unobs.tolist())
+def _component_permutation(pieces: Sequence[_Piece], n: int) -> tuple[int, ...] | None:
+    """Permutation (observable axes first) if every component's ker O is axis-spanned."""
+    unobs: list[int] = []
+    for pc in pieces:
+        st, S = pc.stair, pc.states
+        N = st.Q[:, st.rank :]
+        if N.shape[1] == 0:
+            continue
+        diag = np.sum(N * N, axis=1)  # diagonal of the projector N N^T
+        ax = np.flatnonzero(diag > 0.5)
+        if ax.size != N.shape[1]:
+            return None
+        E = np.zeros((S.size, S.size))
+        E[ax, ax] = 1.0
+        if float(np.max(np.abs(N @ N.T - E))) > 100.0 * S.size * _EPS:
+            return None
+        unobs.extend(int(i) for i in S[ax])
+    u = set(unobs)
+    obs = [i for i in range(n) if i not in u]
+    return (*obs, *sorted(unobs))
 
 
 def kalman_decomposition(
@@ -584,20 +677,51 @@ def kalman_decomposition(
     n = Am.shape[0]
     t = _check_tol(tol)
     pieces = _decide(Am, Cm, t, False)
-    rep = _report(pieces, n, t, False)
-    V, r = _transform(pieces, n)
-    perm = _coordinate_permutation(rep.unobservable_subspace, n) if prefer_permutation else None
-    T = np.eye(n)[:, list(perm)] if perm is not None else V
-    Az = T.T @ Am @ T
-    Bz = T.T @ Bm
-    Cz = Cm @ T
+    rep = _report(pieces, n, t, False, Am, Cm)
+    r = rep.rank
+    # Built component by component from each staircase (no dense n x n products): the
+    # components are decoupled, so T is block structured and so are T^T A T and C T.
+    idx = np.zeros(n, dtype=np.int64)  # z position of each state axis (permutation case)
+    perm = _component_permutation(pieces, n) if prefer_permutation else None
+    Az = np.zeros((n, n))
+    Cz = np.zeros_like(Cm)
+    Bz = np.zeros_like(Bm)
+    T = np.zeros((n, n))
+    o, u = 0, r
     resid = 0.0
-    if r < n:
-        resid = float(
-            max(np.max(np.abs(Az[:r, r:]), initial=0.0), np.max(np.abs(Cz[:, r:])))
-        )
-        Az[:r, r:] = 0.0
-        Cz[:, r:] = 0.0
+    for pc in pieces:
+        st, S = pc.stair, pc.states
+        k = st.rank
+        m = S.size - k
+        if perm is not None:
+            # within the component: observable axes first, each part in original order
+            mask = np.abs(st.Q[:, k:]).sum(axis=1) > 0.5 if m else np.zeros(S.size, bool)
+            loc = np.concatenate([np.flatnonzero(~mask), np.flatnonzero(mask)])
+            Qc = np.eye(S.size)[:, loc]
+        else:
+            loc = np.arange(S.size)
+            Qc = st.Q
+        pos = np.concatenate([np.arange(o, o + k), np.arange(u, u + m)]).astype(np.int64)
+        idx[S[loc]] = pos
+        T[np.ix_(S, pos)] = Qc
+        Ac = Qc.T @ Am[np.ix_(S, S)] @ Qc
+        rows = np.flatnonzero(np.any(Cm[:, S] != 0, axis=1))
+        Cc = Cm[np.ix_(rows, S)] @ Qc
+        if m:
+            resid = max(resid, float(np.max(np.abs(Ac[:k, k:]), initial=0.0)))
+            resid = max(resid, float(np.max(np.abs(Cc[:, k:]), initial=0.0)))
+            Ac[:k, k:] = 0.0
+            Cc[:, k:] = 0.0
+        Az[np.ix_(pos, pos)] = Ac
+        Cz[np.ix_(rows, pos)] = Cc
+        Bz[pos] = Qc.T @ Bm[S]
+        o, u = o + k, u + m
+    if perm is not None:
+        # global Remark-1 order: observable axes first, original order kept in each part
+        g = np.asarray(perm, dtype=np.int64)
+        P = idx[g]  # current z position of the state at each new position
+        Az, Bz, Cz = Az[np.ix_(P, P)], Bz[P], Cz[:, P]
+        T = np.eye(n)[:, g]
     return KalmanDecomposition(
         T=_ro(T),
         A=_ro(Az),

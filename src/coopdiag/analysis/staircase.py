@@ -79,6 +79,10 @@ IntArray = NDArray[np.int64]
 
 _EPS = float(np.finfo(np.float64).eps)
 _TOL_FACTOR = 10.0  # over SLICOT's N^2 eps: see the module docstring
+#: A kept singular value closer than this factor to its step's tolerance makes the decision
+#: unreliable (measured: spurious "observable" values of rotated-and-rescaled unobservable
+#: systems reach 5.5e4 x tol, docs/paper-notes.md "Observability by an orthogonal staircase").
+RELIABLE_FACTOR = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,16 +130,55 @@ class Staircase:
         return int(self.A.shape[0])
 
     @property
-    def gap(self) -> float:
-        """Smallest ``sigma_r / sigma_(r+1)`` over the steps that kept and dropped values.
+    def weakest_kept(self) -> tuple[int, float, float]:
+        """``(step, sigma, tol)`` of the kept singular value closest to its tolerance.
 
-        ``inf`` when no step had both (e.g. a clean full-rank staircase).
+        Steps counted from 1; ``(0, inf, 0.0)`` when nothing was kept.
         """
-        out = np.inf
+        best: tuple[int, float, float] = (0, np.inf, 0.0)
+        ratio = np.inf
+        for k, (s, r, t) in enumerate(
+            zip(self.step_singular_values, self.block_sizes, self.step_tols, strict=True)
+        ):
+            if r > 0:
+                q = float(s[r - 1] / t) if t > 0 else np.inf
+                if q < ratio or best[0] == 0:
+                    ratio, best = q, (k + 1, float(s[r - 1]), float(t))
+        return best
+
+    @property
+    def keep_margin(self) -> float:
+        """Smallest ``sigma_kept / tol`` over all steps (``inf`` if nothing kept)."""
+        _, s, t = self.weakest_kept
+        return float(s / t) if t > 0 else np.inf
+
+    @property
+    def largest_dropped(self) -> float:
+        """Largest singular value dropped at any step (0.0 if none)."""
+        out = 0.0
         for s, r in zip(self.step_singular_values, self.block_sizes, strict=True):
-            if 0 < r < s.size:
-                out = min(out, float(s[r - 1] / s[r]) if s[r] > 0 else np.inf)
+            if r < s.size:
+                out = max(out, float(s[r]))
         return out
+
+    @property
+    def gap(self) -> float:
+        """``(smallest kept) / (largest dropped)`` pooled over all steps.
+
+        Every step's decision is pooled, so a chain with one output (one value per step)
+        still shows a weak step: a kept 2.7e-8 among O(1) values against a dropped 1e-14
+        gives 2.7e6. ``inf`` when nothing was dropped (then see ``keep_margin``).
+        """
+        _, s, _ = self.weakest_kept
+        d = self.largest_dropped
+        if not np.isfinite(s):
+            return np.inf
+        return float(s / d) if d > 0 else np.inf
+
+    @property
+    def reliable(self) -> bool:
+        """False when a kept value lies within ``RELIABLE_FACTOR`` of its tolerance."""
+        return self.keep_margin >= RELIABLE_FACTOR
 
     @property
     def margin(self) -> float:
@@ -203,7 +246,12 @@ def _rank_basis(M: FloatArray, tol: float) -> tuple[FloatArray, FloatArray, int]
 
 
 def observability_staircase(
-    A: FloatArray, C: FloatArray, tol: float | None = None, *, balance: bool = False
+    A: FloatArray,
+    C: FloatArray,
+    tol: float | None = None,
+    *,
+    balance: bool = False,
+    tol_factor: float = 1.0,
 ) -> Staircase:
     """Observability staircase of ``(A, C)`` (module docstring).
 
@@ -217,6 +265,8 @@ def observability_staircase(
         Absolute tolerance for every step; default :func:`staircase_tolerances`.
     balance : bool
         Balance ``(A, C)`` by a diagonal similarity first (default False).
+    tol_factor : float
+        Multiplies the step tolerances (used to ask which rank a larger tolerance gives).
 
     Returns
     -------
@@ -234,6 +284,7 @@ def observability_staircase(
     Ab = A * (d[None, :] / d[:, None]) if balance else A
     Cb = C * d[None, :] if balance else C
     tol_c, tol_a = staircase_tolerances(Ab, Cb) if tol is None else (float(tol), float(tol))
+    tol_c, tol_a = tol_c * tol_factor, tol_a * tol_factor
     # Work on the dual pair (F, G) = (A^T, C^T): a controllability staircase.
     F = np.array(Ab.T, dtype=np.float64, order="C")
     G = np.array(Cb.T, dtype=np.float64)

@@ -28,6 +28,15 @@ __all__ = ["LinearModel", "as_abc", "as_ac"]
 FloatArray = NDArray[np.float64]
 
 
+def _reject_transfer_function(obj: Any, who: str) -> None:
+    """A transfer function has no state: say so, and how to convert."""
+    if type(obj).__name__ == "TransferFunction" or (hasattr(obj, "num") and hasattr(obj, "den")):
+        raise DimensionError(
+            f"{who}: received a transfer function; a state-space model is needed (states "
+            "define observability). Convert it first, e.g. control.ss(tf), and pass that"
+        )
+
+
 def _is_system(obj: object) -> bool:
     """True for a python-control ``StateSpace`` or a :class:`LinearModel` (duck-typed)."""
     if isinstance(obj, LinearModel):
@@ -81,6 +90,7 @@ def as_abc(
                 "object alone or the three matrices A, B, C"
             )
         return _system_abc(A_or_sys, "sys")
+    _reject_transfer_function(A_or_sys, "as_abc")
     if B is None or C is None:
         missing = [k for k, v in (("B", B), ("C", C)) if v is None]
         raise DimensionError(
@@ -120,6 +130,7 @@ def as_ac(A_or_sys: ArrayLike | Any, C: ArrayLike | None = None) -> tuple[FloatA
             )
         A, _, Cm = _system_abc(A_or_sys, "sys")
         return A, Cm
+    _reject_transfer_function(A_or_sys, "as_ac")
     if C is None:
         raise DimensionError(
             "as_ac: expected matrices A and C (or one state-space object), received A only"
