@@ -308,7 +308,7 @@ def _reliability(
     step, sig, t = st.weakest_kept
     f = 1.01 * sig / t
     S = pc.states
-    rows = sorted({int(i) for i in np.nonzero(C[:, S])[0]})
+    rows = np.flatnonzero(np.any(C[:, S] != 0, axis=1))
     alt = observability_staircase(
         A[np.ix_(S, S)], C[np.ix_(rows, S)], tol, balance=balance, tol_factor=f
     ).rank
@@ -681,8 +681,9 @@ def kalman_decomposition(
     r = rep.rank
     # Built component by component from each staircase (no dense n x n products): the
     # components are decoupled, so T is block structured and so are T^T A T and C T.
-    idx = np.zeros(n, dtype=np.int64)  # z position of each state axis (permutation case)
     perm = _component_permutation(pieces, n) if prefer_permutation else None
+    # z position of each state axis in the permutation case (Remark 1's global order)
+    newpos = np.argsort(np.asarray(perm, dtype=np.int64)) if perm is not None else None
     Az = np.zeros((n, n))
     Cz = np.zeros_like(Cm)
     Bz = np.zeros_like(Bm)
@@ -693,16 +694,15 @@ def kalman_decomposition(
         st, S = pc.stair, pc.states
         k = st.rank
         m = S.size - k
-        if perm is not None:
+        if newpos is not None:
             # within the component: observable axes first, each part in original order
             mask = np.abs(st.Q[:, k:]).sum(axis=1) > 0.5 if m else np.zeros(S.size, bool)
             loc = np.concatenate([np.flatnonzero(~mask), np.flatnonzero(mask)])
             Qc = np.eye(S.size)[:, loc]
+            pos = newpos[S[loc]]
         else:
-            loc = np.arange(S.size)
             Qc = st.Q
-        pos = np.concatenate([np.arange(o, o + k), np.arange(u, u + m)]).astype(np.int64)
-        idx[S[loc]] = pos
+            pos = np.concatenate([np.arange(o, o + k), np.arange(u, u + m)]).astype(np.int64)
         T[np.ix_(S, pos)] = Qc
         Ac = Qc.T @ Am[np.ix_(S, S)] @ Qc
         rows = np.flatnonzero(np.any(Cm[:, S] != 0, axis=1))
@@ -716,12 +716,6 @@ def kalman_decomposition(
         Cz[np.ix_(rows, pos)] = Cc
         Bz[pos] = Qc.T @ Bm[S]
         o, u = o + k, u + m
-    if perm is not None:
-        # global Remark-1 order: observable axes first, original order kept in each part
-        g = np.asarray(perm, dtype=np.int64)
-        P = idx[g]  # current z position of the state at each new position
-        Az, Bz, Cz = Az[np.ix_(P, P)], Bz[P], Cz[:, P]
-        T = np.eye(n)[:, g]
     return KalmanDecomposition(
         T=_ro(T),
         A=_ro(Az),
