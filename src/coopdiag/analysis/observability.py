@@ -128,6 +128,7 @@ class _Piece:
 
     states: NDArray[np.int64]
     stair: Staircase
+    rows: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,7 +278,7 @@ def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) ->
         key = ((*A_s.shape, *C_s.shape), A_s.tobytes(), C_s.tobytes())
         if key not in seen:
             seen[key] = observability_staircase(A_s, C_s, tol, balance=balance)
-        out.append(_Piece(S, seen[key]))
+        out.append(_Piece(S, seen[key], rows))
     return out
 
 
@@ -685,8 +686,8 @@ def kalman_decomposition(
     # z position of each state axis in the permutation case (Remark 1's global order)
     newpos = np.argsort(np.asarray(perm, dtype=np.int64)) if perm is not None else None
     Az = np.zeros((n, n))
-    Cz = np.zeros_like(Cm)
-    Bz = np.zeros_like(Bm)
+    Cz = np.zeros(Cm.shape)  # calloc: untouched pages stay free
+    Bz = np.zeros(Bm.shape)
     T = np.zeros((n, n))
     o, u = 0, r
     resid = 0.0
@@ -705,7 +706,7 @@ def kalman_decomposition(
             pos = np.concatenate([np.arange(o, o + k), np.arange(u, u + m)]).astype(np.int64)
         T[np.ix_(S, pos)] = Qc
         Ac = Qc.T @ Am[np.ix_(S, S)] @ Qc
-        rows = np.flatnonzero(np.any(Cm[:, S] != 0, axis=1))
+        rows = pc.rows
         Cc = Cm[np.ix_(rows, S)] @ Qc
         if m:
             resid = max(resid, float(np.max(np.abs(Ac[:k, k:]), initial=0.0)))
