@@ -25,6 +25,7 @@ Truth comes from the construction; "ok" counts the rows whose rank equals it.
 from __future__ import annotations
 
 import argparse
+import functools
 import platform
 import time
 import tracemalloc
@@ -151,6 +152,21 @@ def random_systems(sizes: tuple[int, ...], seeds: int) -> None:
               f"{t[0] / seeds:8.3f} {t[1] / seeds:8.3f} {t[2] / seeds:8.3f} {margin:10.3g}")
 
 
+def kalman(sizes: tuple[int, ...]) -> None:
+    """Table 3: kalman_decomposition against global_observability, same team, same run."""
+    print("\nkalman_decomposition vs global_observability, Omni3 teams, paper outputs, "
+          "phi_dot spread over [-2, 2]")
+    print(f"{'robots':>7} {'obs [s]':>8} {'kalman [s]':>10} {'ratio':>6} {'kalman peak MB':>15}")
+    for k in sizes:
+        lss = cd.LargeScaleSystem.from_team(
+            [cd.Omni3()] * k, outputs="paper", phidot=list(np.linspace(-2.0, 2.0, k))
+        )
+        _, dto, _ = timed(lss.global_observability)
+        kd, dtk, peak = timed(functools.partial(cd.kalman_decomposition, lss.A, lss.B, lss.C))
+        assert isinstance(kd, cd.KalmanDecomposition) and kd.n_observable == 4 * k
+        print(f"{k:>7} {dto:8.3f} {dtk:10.3f} {dtk / dto:6.1f} {peak:15.1f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the tables; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -162,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     teams((1, 10, 100) if args.quick else (1, 10, 100, 1000))
     random_systems((10, 30, 100) if args.quick else (10, 30, 100, 200, 400), 3)
+    kalman((10, 100) if args.quick else (10, 100, 1000))
     return 0
 
 
