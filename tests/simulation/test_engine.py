@@ -66,7 +66,7 @@ def test_store_every_keeps_every_kth_sample(paper):
 
 @pytest.mark.parametrize("extra", [
     {"communication.latency": 0.03, "disturbance.noise_std": 0.5},
-    {"control.heading": "path", "control.heading_error": "wrapped",
+    {"control.heading": "path", "control.heading_error": "wrapped", "control.lookahead": 0.5,
      "control.feedback": "estimate", "control.torque_limit": 2.0, "control.rate": 50.0},
 ])
 def test_numba_and_numpy_paths_agree(paper, extra):

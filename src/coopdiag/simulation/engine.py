@@ -84,6 +84,7 @@ from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
 from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
+from coopdiag.simulation.divergence import tracking_divergence
 from coopdiag.simulation.limits import scenario_warnings
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.result import SimulationResult
@@ -384,7 +385,7 @@ def _prepare(scn: Scenario) -> _Setup:
         u_max=math.inf if lim is None else float(lim),
         feedback_y=scn.control.feedback == "measurement",
         wrap_heading=scn.control.heading_error == "wrapped",
-        lookahead=scn.control.lookahead if scn.control.heading == "path" else 0.0,
+        lookahead=scn.control.lookahead if scn.heading_law() == "path" else 0.0,
         alpha=filter_gain(dt, scn.diagnosis.filter_time_constant),
         design_time=design_time,
         notes=tuple(settle_notes),
@@ -661,7 +662,7 @@ def _make_block(
     dt, N = S.dt, S.N
     t_step = np.arange(kb, ke) * dt
     ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
-                                    heading=scn.control.heading)
+                                    heading=scn.heading_law())
     h_end = min(2 * ke, 2 * N)
     t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
     fault_half = fault_signal(scn.faults, S.R, S.r, t_half)
@@ -1016,11 +1017,15 @@ def _run(
         )
     diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
     if diff_drive:
+        law = scn.heading_law()
+        how = ("they follow the path only approximately (lateral slip is not compensated)"
+               if law == "path" else "with control.heading = 'reference' they cannot follow "
+               "the path (set control.heading = 'path', the default for unicycle teams)")
         notes.append(
             f"robots {diff_drive} are differential-drive: the computed-torque + PID tracking "
-            "controller is designed for holonomic robots; with control.heading = 'path' they "
-            "follow the path only approximately (lateral slip is not compensated)"
+            f"controller is designed for holonomic robots; {how}"
         )
+    notes.extend(tracking_divergence(time_arr, state, out["ref"][sl], scn.diagnosis.startup))
     kf = int(np.searchsorted(np.asarray(fix_time), time_arr[-1] if n_valid else 0.0,
                              side="right"))
     residual = out["res"][sl]

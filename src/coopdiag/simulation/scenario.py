@@ -523,13 +523,18 @@ class ControlConfig(_Strict):
         Regulate the continuous heading angle (default; the integral rejects a constant
         torque fault) or the error wrapped to [-pi, pi) (shortest turn; a robot spun up by
         an uncompensated fault then keeps spinning).
-    heading : {"reference", "path"}
-        Track each reference's own heading (default; an omnidirectional robot can face any
-        way) or face along the path, turned towards it by ``atan(lateral error /
-        lookahead)`` (what a differential-drive robot needs: it corrects a lateral error
-        only by steering).
+    heading : {"reference", "path"}, optional
+        Track each reference's own heading (an omnidirectional robot can face any way) or
+        face along the path, turned towards it by ``atan(lateral error / lookahead)`` (what
+        a differential-drive robot needs: it corrects a lateral error only by steering).
+        Default (unset): ``"path"`` for a team of ``"unicycle"`` robots, ``"reference"``
+        otherwise (:meth:`Scenario.heading_law`; docs/paper-notes.md, S11): tracking a
+        reference heading that does not face along the path makes a differential-drive
+        robot leave its path by tens of metres.
     lookahead : float
-        Look-ahead distance (m) of the path heading.
+        Look-ahead distance (m) of the path heading; default 1 m (on the paper's circle,
+        unicycle team, 30 s: max tracking error 0.77 m, against 8.2 m with 0.5 m;
+        docs/paper-notes.md, S11).
     torque_limit : float, optional
         Saturation of each commanded torque (N m); default none.
     """
@@ -542,8 +547,8 @@ class ControlConfig(_Strict):
     fault_tolerant: bool = False
     feedback: Literal["measurement", "estimate"] = "measurement"
     heading_error: Literal["continuous", "wrapped"] = "continuous"
-    heading: Literal["reference", "path"] = "reference"
-    lookahead: Pos = 0.5
+    heading: Literal["reference", "path"] | None = None
+    lookahead: Pos = 1.0
     torque_limit: Pos | None = None
 
 
@@ -637,6 +642,19 @@ class Scenario(_Strict):
         if problems:
             raise ValueError("\n".join(problems))
         return self
+
+    def heading_law(self) -> Literal["reference", "path"]:
+        """The heading the controller tracks: ``control.heading``, or the model's default.
+
+        Returns
+        -------
+        {"reference", "path"}
+            ``control.heading`` when set; unset, ``"path"`` if every robot is a
+            (non-holonomic) ``"unicycle"``, else ``"reference"`` (docs/paper-notes.md, S11, S17).
+        """
+        if self.control.heading is not None:
+            return self.control.heading
+        return "path" if all(r.model == "unicycle" for r in self.robots) else "reference"
 
     # ------------------------------------------------------------------ constructors
     @classmethod
