@@ -44,7 +44,8 @@ def make_run(*, faulty: bool = True, seed: int = 0, T: int = 200, R: int = 3) ->
     ranges = np.linalg.norm(nodes[:, pairs[:, 0]] - nodes[:, pairs[:, 1]], axis=-1)
     ranges[5, 0] = np.nan
     names = ("xQ", "yQ", "phi", "xQ_dot", "yQ_dot", "phi_dot")
-    sc = Scenario.paper().with_overrides({"simulation.duration": 20.0})
+    sc = Scenario.paper().with_overrides({"simulation.duration": 20.0,
+                                          "faults.0.start": 10.0})  # as the data above
     if not faulty:
         sc = sc.nominal()
     return SimulationResult(
@@ -67,3 +68,9 @@ def faulty_run() -> SimulationResult:
 def demo_runs() -> dict[str, SimulationResult]:
     return {"nominal": make_run(faulty=False, seed=1), "faulty": make_run(seed=2),
             "faulty_ftc": make_run(seed=3)}
+
+
+@pytest.fixture
+def team_run() -> SimulationResult:
+    """12 robots: 3 beacons x 12 robots + 66 robot pairs = 102 range pairs."""
+    return make_run(R=12)

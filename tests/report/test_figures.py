@@ -25,7 +25,7 @@ def test_distances_one_line_per_pair(ax, faulty_run) -> None:
     assert fg.plot_distances(ax, faulty_run) is ax
     assert len(ax.get_lines()) == 12
     labels = _labels(ax)
-    assert "b0–r0" in labels and "r1–r2" in labels and len(labels) == 12
+    assert "beacon 0–robot 0" in labels and "robot 1–robot 2" in labels and len(labels) == 12
     y = ax.get_lines()[0].get_ydata()
     np.testing.assert_array_equal(y, faulty_run.ranges[:, 0])  # NaN kept: a gap
     assert ax.get_xlabel() == "time (s)"
@@ -34,39 +34,39 @@ def test_distances_one_line_per_pair(ax, faulty_run) -> None:
 def test_trajectories_reference_fixes_beacons(ax, faulty_run) -> None:
     fg.plot_trajectories(ax, faulty_run)
     labels = _labels(ax)
-    assert {"r0 reference", "r0 localization fixes", "beacons"} <= set(labels)
+    assert {"robot 0 reference", "robot 0 localization fixes", "beacons"} <= set(labels)
     beacons = next(l for l in ax.get_lines() if l.get_label() == "beacons")
     np.testing.assert_array_equal(beacons.get_xdata(), faulty_run.beacons[:, 0])
-    assert [t.get_text() for t in ax.texts] == ["b0", "b1", "b2"]
+    assert [t.get_text() for t in ax.texts] == ["beacon 0", "beacon 1", "beacon 2"]
 
 
 def test_localization_error_values(ax, faulty_run) -> None:
     fg.plot_localization_error(ax, faulty_run)
-    line = next(l for l in ax.get_lines() if l.get_label() == "r1 snapshot fix")
+    line = next(l for l in ax.get_lines() if l.get_label() == "robot 1 snapshot fix")
     expected = np.linalg.norm(faulty_run.fix_position[:, 1] - faulty_run.fix_true[:, 1], axis=1)
     np.testing.assert_allclose(line.get_ydata(), expected)
     assert "paper's bound 0.1 m" in _labels(ax)
-    assert "fault onset r0" in _labels(ax)
+    assert "fault onset robot 0, actuator 0 (t = 10 s)" in _labels(ax)
 
 
 def test_tracking_marks_fault_onset(ax, faulty_run) -> None:
     fg.plot_tracking(ax, faulty_run, title="Faulty tracking")
     assert ax.get_title() == "Faulty tracking"
     labels = _labels(ax)
-    assert "r2 actual" in labels and "r2 reference" in labels
-    assert any(lab.startswith("fault onset r0 (t = 10") for lab in labels)
+    assert "robot 2 actual" in labels and "robot 2 reference" in labels
+    assert any(lab.startswith("fault onset robot 0, actuator 0 (t = 10") for lab in labels)
 
 
 def test_tracking_error_lines_per_run(ax, demo_runs) -> None:
     fg.plot_tracking_error(ax, demo_runs)
     labels = _labels(ax)
-    assert labels[:3] == ["nominal (worst robot)", "faulty (r0)", "faulty_ftc (r0)"]
+    assert labels[:3] == ["nominal (worst robot)", "faulty (robot 0)", "faulty_ftc (robot 0)"]
 
 
 def test_residuals_threshold_and_alarm(ax, faulty_run) -> None:
     fg.plot_residuals(ax, faulty_run)
     labels = _labels(ax)
-    assert "r0 residual" in labels and "threshold = 1" in labels and "r0 alarm" in labels
+    assert "robot 0 residual" in labels and "threshold = 1" in labels and "robot 0 alarm" in labels
     # one threshold line for equal thresholds
     assert sum(lab.startswith("threshold") for lab in labels) == 1
     assert len(ax.patches) >= 1  # the alarm span
@@ -75,8 +75,8 @@ def test_residuals_threshold_and_alarm(ax, faulty_run) -> None:
 def test_fault_estimates_show_estimate_and_injected(ax, faulty_run, demo_runs) -> None:
     fg.plot_fault_estimates(ax, faulty_run)
     labels = _labels(ax)
-    assert "estimate f̂1 (actuator 0)" in labels and "injected f1" in labels
-    assert "injected f2" not in labels
+    assert "estimate f̂0 (actuator 0)" in labels and "injected f0 (actuator 0)" in labels
+    assert not any(lab.startswith("injected f1") for lab in labels)
     with pytest.raises(IndexError, match="robot"):
         fg.plot_fault_estimates(ax, faulty_run, robot=7)
     assert fg.faulty_robot(demo_runs["nominal"]) is None
@@ -131,3 +131,43 @@ def test_obstacles_are_drawn(ax, faulty_run) -> None:
     fg.plot_trajectories(ax, dataclasses.replace(faulty_run, scenario=sc))
     assert len(ax.patches) == 1 and "obstacles" in _labels(ax)
     np.testing.assert_allclose(ax.patches[0].get_xy()[:4], square)
+
+
+def _onset_lines(ax):
+    return [ln for ln in ax.get_lines() if ln.get_label().startswith("fault onset")]
+
+
+def test_onset_line_is_at_each_scenario_fault_start(ax, faulty_run) -> None:
+    import dataclasses
+
+    fg.plot_residuals(ax, faulty_run)
+    (line,) = _onset_lines(ax)
+    assert line.get_xdata()[0] == faulty_run.scenario.faults[0].start == 10.0
+    # two faults, at 7.5 s and 12.5 s, not the paper's 40 s: one line each
+    second = faulty_run.scenario.faults[0].model_copy(update={"start": 12.5, "robot": 1})
+    sc = faulty_run.scenario.with_overrides({"faults.0.start": 7.5})
+    sc = sc.model_copy(update={"faults": [sc.faults[0], second]})
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax2 = fig.add_subplot()
+    fg.plot_fault_estimates(ax2, dataclasses.replace(faulty_run, scenario=sc))
+    assert sorted(ln.get_xdata()[0] for ln in _onset_lines(ax2)) == [7.5, 12.5]
+    assert "fault onset robot 1, actuator 0 (t = 12.5 s)" in _labels(ax2)
+
+
+@pytest.mark.parametrize("plot", [fg.plot_trajectories, fg.plot_tracking,
+                                  fg.plot_localization_error, fg.plot_residuals,
+                                  fg.plot_distances])
+def test_a_12_robot_team_has_a_bounded_legend_and_distinct_colours(ax, team_run, plot):
+    from matplotlib.colors import to_hex
+
+    plot(ax, team_run)
+    labels = _labels(ax)
+    assert len(labels) <= 2 * fg._MAX_LABELLED + 6
+    if plot is fg.plot_distances:  # 102 pairs: a summary, not 102 legend entries
+        assert set(labels) == {"median over the 102 pairs", "min–max over the 102 pairs"}
+        return
+    assert "robots 10–11: not listed (12 robots)" in labels
+    drawn = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1
+             and not ln.get_label().startswith(("fault", "paper", "threshold"))]
+    assert len({to_hex(ln.get_color()) for ln in drawn}) >= 12  # tab20: one colour each

@@ -5,9 +5,13 @@ figures compose into any layout. :func:`render_png` draws one figure off-screen 
 backend (no pyplot, no global state) and returns the PNG bytes; :func:`figure_set` lists
 the figures of a run or of the demo's three runs.
 
-Indices shown in labels are 0-based, as everywhere in coopdiag: robot ``r0`` is the paper's
-master robot, beacons are ``b0``, ``b1``, ... in the scenario's order, fault ``f1`` is
-actuator 0.
+Indices shown in labels are 0-based, as in the metrics and on the console: "robot 0" is the
+paper's master robot, beacons are "beacon 0", "beacon 1", ... in the scenario's order, and
+"actuator 0" (its estimate ``f̂0``, its injected fault ``f0``) is the paper's ``f1``. The
+fault onset is drawn at each scenario fault's ``start`` (the first non-zero fault sample
+when the result has no scenario, e.g. a log). Colours: tab10, tab20 (cycling) beyond 10
+robots; at most ``_MAX_LABELLED`` robots and ``_MAX_PAIRS_LABELLED`` range pairs get
+legend entries (beyond, the ranges are summarized by their median and min–max band).
 
 ================================  =============================================
 function                          paper figure
@@ -25,6 +29,7 @@ function                          paper figure
 from __future__ import annotations
 
 import io
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -52,12 +57,27 @@ __all__ = [
 
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
            "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
-#: at most this many robots get their own line and legend entry; the rest are drawn grey
+#: at most this many robots get legend entries; the others are drawn, unlabelled
 _MAX_LABELLED = 10
+#: above this many range pairs the distances figure shows their median and min–max band
+_MAX_PAIRS_LABELLED = 12
 
 
-def _color(i: int) -> str:
-    return _COLORS[i % len(_COLORS)]
+def _color(i: int, n: int = 10) -> Any:
+    """Colour of item ``i`` of ``n``: tab10 up to 10 items, tab20 (cycling) beyond."""
+    if n <= len(_COLORS):
+        return _COLORS[i % len(_COLORS)]
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab20"]
+    return cmap(i % 20)
+
+
+def _more_robots(ax: Axes, n: int) -> None:
+    """A legend line saying that robots ``_MAX_LABELLED..n-1`` are drawn but not listed."""
+    if n > _MAX_LABELLED:
+        ax.plot([], [], linestyle="none",
+                label=f"robots {_MAX_LABELLED}–{n - 1}: not listed ({n} robots)")
 
 
 def _legend(ax: Axes) -> None:
@@ -88,13 +108,13 @@ def _draw_obstacles(ax: Axes, result: Any) -> None:
 def _node_names(result: Any) -> list[str]:
     a = int(np.asarray(result.beacons).shape[0])
     r = int(np.asarray(result.state).shape[1])
-    return [f"b{i}" for i in range(a)] + [f"r{i}" for i in range(r)]
+    return [f"beacon {i}" for i in range(a)] + [f"robot {i}" for i in range(r)]
 
 
 def _robot_label(result: Any, i: int) -> str:
-    """``r<i>``, or the robot's name when the result has ``robot_names`` (a log)."""
+    """``robot <i>``, or the robot's name when the result has ``robot_names`` (a log)."""
     names = getattr(result, "robot_names", None)
-    return str(names[i]) if names is not None else f"r{i}"
+    return str(names[i]) if names is not None else f"robot {i}"
 
 
 def faulty_robot(result: Any) -> int | None:
@@ -116,19 +136,39 @@ def faulty_robot(result: Any) -> int | None:
     return int(np.argmax(f.max(axis=(0, 2))))
 
 
-def _fault_onset(result: Any, robot: int) -> float | None:
-    f = np.abs(np.asarray(result.fault, dtype=float)[:, robot, :]).max(axis=1)
+def _onsets(result: Any) -> list[tuple[float, int, int | None]]:
+    """``(start, robot, actuator)`` of each fault that starts within the run.
+
+    From the scenario's faults (their ``start``); without a scenario (a log), the first
+    non-zero fault sample of the faulty robot (actuator ``None``).
+    """
+    t = np.asarray(result.time, dtype=float)
+    t_end = float(t[-1]) if t.size else 0.0
+    faults = getattr(getattr(result, "scenario", None), "faults", None)
+    if faults is not None:
+        return sorted((float(f.start), int(f.robot), int(f.actuator))
+                      for f in faults if f.start <= t_end)
+    k = faulty_robot(result)
+    if k is None:
+        return []
+    f = np.abs(np.asarray(result.fault, dtype=float)[:, k, :]).max(axis=1)
     idx = np.flatnonzero(f > 0)
-    return float(np.asarray(result.time)[idx[0]]) if idx.size else None
+    return [(float(t[idx[0]]), k, None)] if idx.size else []
+
+
+def _onset_label(t0: float, robot: int, actuator: int | None) -> str:
+    what = f"robot {robot}" if actuator is None else f"robot {robot}, actuator {actuator}"
+    return f"fault onset {what} (t = {t0:g} s)"
 
 
 def _mark_onset(ax: Axes, result: Any) -> None:
-    k = faulty_robot(result)
-    if k is None:
-        return
-    t0 = _fault_onset(result, k)
-    if t0 is not None:
-        ax.axvline(t0, color="k", linestyle=":", linewidth=1.0, label=f"fault onset r{k}")
+    """A dotted vertical line at each fault's start (one per distinct time)."""
+    drawn: set[float] = set()
+    for t0, k, j in _onsets(result):
+        if t0 in drawn:
+            continue
+        drawn.add(t0)
+        ax.axvline(t0, color="k", linestyle=":", linewidth=1.0, label=_onset_label(t0, k, j))
 
 
 def _alarm_spans(t: NDArray[np.float64], alarm: NDArray[np.bool_]) -> list[tuple[float, float]]:
@@ -160,10 +200,20 @@ def plot_distances(ax: Axes, result: Any) -> Axes:
     d = np.asarray(result.ranges, dtype=float)
     pairs = np.asarray(result.pairs, dtype=int)
     names = _node_names(result)
-    many = pairs.shape[0] > 24
-    for j, (a, b) in enumerate(pairs):
-        label = None if many else f"{names[a]}–{names[b]}"
-        ax.plot(t, d[:, j], linewidth=1.0, color=_color(j), label=label)
+    m = pairs.shape[0]
+    if m <= _MAX_PAIRS_LABELLED:
+        for j, (a, b) in enumerate(pairs):
+            ax.plot(t, d[:, j], linewidth=1.0, color=_color(j, m),
+                    label=f"{names[a]}–{names[b]}")
+    elif t.size:
+        # many pairs: thin unlabelled lines, their median and min–max band
+        ax.plot(t, d, linewidth=0.4, color="0.7", alpha=0.5)
+        with warnings.catch_warnings():  # an instant without any range: NaN, no warning
+            warnings.simplefilter("ignore", RuntimeWarning)
+            lo, med, hi = np.nanmin(d, axis=1), np.nanmedian(d, axis=1), np.nanmax(d, axis=1)
+        ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.2,
+                        label=f"min–max over the {m} pairs")
+        ax.plot(t, med, color="tab:blue", linewidth=1.4, label=f"median over the {m} pairs")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("measured range (m)")
     ax.set_title(f"Ranges between robots and beacons ({pairs.shape[0]} pairs)")
@@ -195,17 +245,18 @@ def plot_trajectories(ax: Axes, result: Any) -> Axes:
     n_robots = ref.shape[1]
     for i in range(n_robots):
         lab = i < _MAX_LABELLED
-        c = _color(i) if lab else "0.6"
+        c = _color(i, n_robots)
         ax.plot(ref[:, i, 0], ref[:, i, 1], "--", color=c, linewidth=1.0,
-                label=f"r{i} reference" if lab else None)
+                label=f"robot {i} reference" if lab else None)
         good = ok[:, i] & np.all(np.isfinite(fix[:, i, :]), axis=1)
         ax.plot(fix[good, i, 0], fix[good, i, 1], ".", color=c, markersize=2.5,
-                label=f"r{i} localization fixes" if lab else None)
+                label=f"robot {i} localization fixes" if lab else None)
+    _more_robots(ax, n_robots)
     _draw_obstacles(ax, result)
     if beacons.size:
         ax.plot(beacons[:, 0], beacons[:, 1], "k^", markersize=8, label="beacons")
         for j, (x, y) in enumerate(beacons):
-            ax.annotate(f"b{j}", (x, y), textcoords="offset points", xytext=(5, 5),
+            ax.annotate(f"beacon {j}", (x, y), textcoords="offset points", xytext=(5, 5),
                         fontsize="small")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
@@ -277,15 +328,17 @@ def plot_localization_error(
     est = np.asarray(result.estimate, dtype=float)[:, :, :2]
     true = np.asarray(result.state, dtype=float)[:, :, :2]
     efused = np.linalg.norm(est - true, axis=-1)
-    for i in range(efix.shape[1]):
+    n_robots = efix.shape[1]
+    for i in range(n_robots):
         lab = i < _MAX_LABELLED
-        c = _color(i) if lab else "0.6"
+        c = _color(i, n_robots)
         ax.plot(tf, efix[:, i], ".", color=c, markersize=2.0, alpha=0.45,
-                label=f"r{i} snapshot fix" if lab else None)
+                label=f"robot {i} snapshot fix" if lab else None)
         tw, ew = window_max(t, efused[:, i], window)
         what = f" (max per {window:g} s)" if window > 0 else ""
         ax.plot(tw, ew, "-", color=c, linewidth=1.4,
-                label=f"r{i} fused estimate{what}" if lab else None)
+                label=f"robot {i} fused estimate{what}" if lab else None)
+    _more_robots(ax, n_robots)
     if bound is not None:
         ax.axhline(bound, color="k", linestyle="--", linewidth=1.0,
                    label=f"paper's bound {bound:g} m")
@@ -318,20 +371,21 @@ def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
     """
     x = np.asarray(result.state, dtype=float)
     ref = np.asarray(result.reference, dtype=float)
-    for i in range(x.shape[1]):
+    n_robots = x.shape[1]
+    for i in range(n_robots):
         lab = i < _MAX_LABELLED
-        c = _color(i) if lab else "0.6"
+        c = _color(i, n_robots)
         ax.plot(ref[:, i, 0], ref[:, i, 1], "--", color=c, linewidth=0.9, alpha=0.8,
-                label=f"r{i} reference" if lab else None)
+                label=f"robot {i} reference" if lab else None)
         ax.plot(x[:, i, 0], x[:, i, 1], "-", color=c, linewidth=1.3,
-                label=f"r{i} actual" if lab else None)
+                label=f"robot {i} actual" if lab else None)
+    _more_robots(ax, n_robots)
     _draw_obstacles(ax, result)
-    k = faulty_robot(result)
-    if k is not None:
-        t0 = _fault_onset(result, k)
-        idx = int(np.searchsorted(np.asarray(result.time), t0)) if t0 is not None else 0
+    t_run = np.asarray(result.time)
+    for j, (t0, k, act) in enumerate(_onsets(result)):
+        idx = min(int(np.searchsorted(t_run, t0)), t_run.size - 1)
         ax.plot(x[idx, k, 0], x[idx, k, 1], "kx", markersize=9, markeredgewidth=2,
-                label=f"fault onset r{k} (t = {t0:g} s)")
+                label=_onset_label(t0, k, act) if j < 3 else None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -370,12 +424,12 @@ def plot_tracking_error(
         if k is None:
             e, who = err.max(axis=1), "worst robot"
         else:
-            e, who = err[:, k], f"r{k}"
+            e, who = err[:, k], f"robot {k}"
         ax.plot(np.asarray(res.time), e, color=_color(j), linewidth=1.2,
                 label=f"{label} ({who})")
-    first = next(iter(results.values()), None)
-    if first is not None:
-        _mark_onset(ax, first)
+    faulty = next((res for res in results.values() if _onsets(res)), None)
+    if faulty is not None:  # the onset of the first run with a fault
+        _mark_onset(ax, faulty)
     ax.set_xlabel("time (s)")
     if bound is not None:
         ax.axhline(bound, color="k", linestyle="--", linewidth=1.0, label=f"target {bound:g} m")
@@ -411,9 +465,10 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
     res = np.asarray(result.residual, dtype=float)
     thr = np.asarray(result.threshold, dtype=float)
     alarm = np.asarray(result.alarm, dtype=bool)
-    for i in range(res.shape[1]):
+    n_robots = res.shape[1]
+    for i in range(n_robots):
         lab = i < _MAX_LABELLED
-        c = _color(i) if lab else "0.6"
+        c = _color(i, n_robots)
         name = _robot_label(result, i)
         ax.plot(t, res[:, i], color=c, linewidth=1.1, label=f"{name} residual" if lab else None)
         if np.isfinite(thr[i]) and (i == 0 or not np.isclose(thr[i], thr[:i]).any()):
@@ -424,6 +479,7 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
             ax.axvspan(a, b, color=c, alpha=0.15,
                        label=f"{name} alarm" if (lab and first) else None)
             first = False
+    _more_robots(ax, n_robots)
     _mark_onset(ax, result)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("residual ‖e_y‖ (filtered)")
@@ -483,10 +539,11 @@ def plot_fault_estimates(
             continue  # padding of a robot with fewer inputs (a log)
         what = f"actuator {j}" if labels is None else f"actuator {j}, {labels[robot][j]}"
         ax.plot(t, fh[:, robot, j], color=_color(j), linewidth=1.2,
-                label=f"estimate f̂{j + 1} ({what})")
+                label=f"estimate f̂{j} ({what})")
         if np.any(f[:, robot, j] != 0):
             ax.plot(t, f[:, robot, j], "--", color=_color(j), linewidth=1.0,
-                    label=f"injected f{j + 1}")
+                    label=f"injected f{j} (actuator {j})")
+    _mark_onset(ax, result)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"fault ({getattr(result, 'fault_unit', 'N m')})")
     ax.set_title(title or f"Fault estimates, robot {_robot_label(result, robot)}")
@@ -570,8 +627,8 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
     if demo:
         nom, fty, ftc = runs["nominal"], runs["faulty"], runs["faulty_ftc"]
         return [
-            FigureSpec("distances", "Distances", "Measured ranges of the 12 robot–beacon "
-                       "and robot–robot pairs, nominal run (paper Fig. 5).",
+            FigureSpec("distances", "Distances", "Measured ranges of the robot–beacon and "
+                       "robot–robot pairs, nominal run (paper Fig. 5).",
                        lambda ax: plot_distances(ax, nom)),
             FigureSpec("trajectories", "Localization vs reference", "Reference paths and "
                        "snapshot cooperative-localization fixes, nominal run (paper Fig. 6).",
