@@ -14,7 +14,7 @@ path over the run)``, e.g. 4 m on the paper's circle):
 * **still growing**: over the last quarter of the run ``max e_i > GROWING_SCALES * s_i``
   and that maximum is reached in the last eighth of the run (the error grows up to the end).
 
-See docs/paper-notes.md, S11 and S17.
+See docs/paper-notes.md, S11 and S19.
 """
 
 from __future__ import annotations

@@ -650,7 +650,7 @@ class Scenario(_Strict):
         -------
         {"reference", "path"}
             ``control.heading`` when set; unset, ``"path"`` if every robot is a
-            (non-holonomic) ``"unicycle"``, else ``"reference"`` (docs/paper-notes.md, S11, S17).
+            (non-holonomic) ``"unicycle"``, else ``"reference"`` (docs/paper-notes.md, S11, S19).
         """
         if self.control.heading is not None:
             return self.control.heading
