@@ -1,4 +1,4 @@
-"""Benchmark: the team engine per robot-step, against a per-robot Python loop (SPEC §7).
+"""Benchmark: the team engine per robot-step, against a per-robot Python loop.
 
 Run: ``.venv/bin/python benchmarks/bench_engine.py`` (``--quick`` for a smoke run).
 
@@ -23,7 +23,7 @@ steps)`` is reported, so the fixed set-up (pairs, localization problem, arrays) 
 localization is included in every path (the same calls), "no loc." subtracts the
 localization time measured in each path.
 The one-time costs (observer design, numba load, first solve) are excluded everywhere.
-Also printed: the paper scenario (3 robots, 100 s) wall time (SPEC §7: under 2 s).
+Also printed: the paper scenario (3 robots, 100 s) wall time (target: under 2 s).
 """
 
 from __future__ import annotations
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     nb, npy, py = rows.values()
     print(f"baseline final state vs the numba engine's (same run): max |diff| = {diff:.2e}")
     print(f"ratio per-robot loop / numba engine: {py[0] / nb[0]:.0f}x per robot-step "
-          f"(no loc.: {py[1] / nb[1]:.0f}x; SPEC target >= 50x)")
+          f"(no loc.: {py[1] / nb[1]:.0f}x; README target >= 50x)")
     print(f"ratio numpy engine / numba engine: {npy[0] / nb[0]:.1f}x "
           f"(no loc.: {npy[1] / nb[1]:.1f}x)")
 
@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     simulate(paper.with_overrides({"simulation.duration": 0.1}))
     walls = [simulate(paper).wall_time_s for _ in range(3)]
     print(f"paper scenario (3 robots, {paper.simulation.duration:g} s, dt = 0.01 s): wall "
-          f"{min(walls):.3f} s best of 3 (median {float(np.median(walls)):.3f} s; SPEC "
+          f"{min(walls):.3f} s best of 3 (median {float(np.median(walls)):.3f} s; README "
           "target < 2 s after the design)")
     return 0
 

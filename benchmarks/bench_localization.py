@@ -2,11 +2,11 @@
 
 Run: ``.venv/bin/python benchmarks/bench_localization.py`` (``--quick`` for a smoke run).
 
-1. **Accuracy** (SPEC §7: RMSE within 5 % of the CRLB). Monte-Carlo over noisy ranges for
+1. **Accuracy** (target: RMSE within 5 % of the CRLB). Monte-Carlo over noisy ranges for
    the paper's geometry (beacons (0, 0), (5, 8), (10, 0), 3 robots, 12 equations) and for
    random geometries (3 robots with the paper's beacons; 10-robot teams with 4 beacons and
    ranges within 14 m). Ratio = RMSE / sqrt(mean CRLB^2) over all robots.
-2. **Speed** (SPEC §7: batched >= 10x faster per solved problem than
+2. **Speed** (target: batched >= 10x faster per solved problem than
    ``scipy.optimize.least_squares`` with the analytic Jacobian). The same problems and the
    same starts (linearized trilateration) are solved by ``LocalizationProblem.solve`` in one
    batch and by ``least_squares(method="lm")`` in a loop; the accuracy of both against the

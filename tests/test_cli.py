@@ -183,7 +183,7 @@ def test_demo_writes_the_output_set(short_paper, tmp_path: Path, capsys) -> None
     assert html.count("data:image/png;base64,") == len(DEMO_FIGURES)
     assert "http://" not in html and "https://" not in html
     assert all(escape(w) in html for w in m["warnings"])
-    assert "Targets (SPEC §7)" in captured.out
+    assert "Targets" in captured.out
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
 
 

@@ -1,4 +1,4 @@
-"""The ``coopdiag`` command line (SPEC §6): ``demo``, ``run``, ``analyze``, ``campaign``,
+"""The ``coopdiag`` command line (docs/outputs.md): ``demo``, ``run``, ``analyze``, ``campaign``,
 ``diagnose``.
 
 ``main(argv)`` parses, calls the library, writes files and returns the exit status:
@@ -180,7 +180,7 @@ def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[st
     from coopdiag.report.html import bound_text, format_value
     from coopdiag.report.targets import evaluate_targets
 
-    _heading(console, "Targets (SPEC §7)")
+    _heading(console, "Targets")
     demo = "nominal" in metrics
     table = Table()
     table.add_column("target")

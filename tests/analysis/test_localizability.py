@@ -1,4 +1,4 @@
-"""Localizability (SPEC §2 item 14): the paper's rule vs Jacobian rank and rigidity."""
+"""Localizability (docs/paper-notes.md L3): the paper's rule vs Jacobian rank and rigidity."""
 
 from __future__ import annotations
 

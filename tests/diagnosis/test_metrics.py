@@ -1,4 +1,4 @@
-"""SPEC §6 metrics on synthetic series whose values are known by construction."""
+"""docs/outputs.md metrics on synthetic series whose values are known by construction."""
 
 import json
 

@@ -38,7 +38,7 @@ def test_solution_feasible_by_independent_check(lin: dict) -> None:
     fafe: cd.FAFEDesign = lin["fafe"]
     P, G, M, sigma, mu = fafe.P, fafe.G, fafe.uio.M, fafe.sigma, fafe.mu
     N = fafe.uio.E @ lin["Fx"]
-    # Xi assembled by hand (SPEC §2 item 7), eigenvalues in numpy
+    # Xi assembled by hand (docs/paper-notes.md F1), eigenvalues in numpy
     X11 = M.T @ P + P @ M
     X12 = -(1 / sigma) * M.T @ P @ N
     X22 = -(2 / sigma) * N.T @ P @ N + G / (sigma * mu)

@@ -63,7 +63,7 @@ def test_check_step_size_boundary(uio: cd.UIODesign) -> None:
 def test_check_step_size_with_learning_rate() -> None:
     m = cd.Omni3()
     d = cd.design_robot_observer(m, m.C_full, n_phi=12, verify_n_phi=37, verify_n_phidot=3)
-    # the paper's 1 s sample time is too slow for the (z, xi) loop (SPEC §2 item 12)
+    # the paper's 1 s sample time is too slow for the (z, xi) loop (docs/paper-notes.md S1)
     with pytest.raises(cd.StepSizeError):
         cd.check_step_size(d, 1.0, Psi=1e-4 * np.eye(3))
     rho = cd.check_step_size(d, 0.01, Psi=1e-4 * np.eye(3))

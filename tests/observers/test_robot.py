@@ -165,7 +165,7 @@ def test_nonlinear_robot_step_fault_estimated() -> None:
     np.testing.assert_allclose(fh_a[-1], [5.0, 0.0, 0.0], atol=0.05)
     outside = np.flatnonzero(np.abs(fh_a[:, 0] - 5.0) > 0.25)
     settle = ts_a[outside[-1]] - t_f
-    assert settle <= 4.0  # SPEC §7: within 5 % in <= 4 s; measured 3.97 s
+    assert settle <= 4.0  # the README's targets: within 5 % in <= 4 s; measured 3.97 s
 
 
 def test_robot_design_with_poles() -> None:

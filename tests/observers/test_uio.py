@@ -76,7 +76,7 @@ def test_identities_and_zeros_on_random_systems(sys: tuple[np.ndarray, ...]) -> 
     assert all(v <= 1e-9 for v in res.values()), res
     eig_M = np.linalg.eigvals(d.M)
     assert np.max(eig_M.real) < 0
-    for zk in z:  # the zeros are eigenvalues of M whatever K1 (SPEC §2 item 6)
+    for zk in z:  # the zeros are eigenvalues of M whatever K1 (docs/paper-notes.md U1)
         assert np.min(np.abs(eig_M - zk)) <= 1e-5 * (1 + abs(zk))
     # (C, E A) detectable, by an independent PBH test on the non-stable eigenvalues
     EA = d.E @ A

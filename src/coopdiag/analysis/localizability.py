@@ -1,4 +1,4 @@
-"""Localizability of a team from range measurements (paper §4.2, Algorithm 1; SPEC §2 item 14).
+"""Localizability of a team from range measurements (paper §4.2, Algorithm 1; paper-notes L3).
 
 Two answers are given side by side:
 
@@ -114,7 +114,7 @@ class PaperRuleReport:
     resolved : bool
         Whether Algorithm 1 returns 'Problem Resolved'.
     inconsistencies : tuple of str
-        The paper's errors in this counting (SPEC §2 item 14).
+        The paper's errors in this counting (docs/paper-notes.md L3).
     """
 
     n_master_robots: int
@@ -566,7 +566,7 @@ def localizability(
     positions: ArrayLike | None = None,
     sigma: float | None = None,
 ) -> LocalizabilityReport:
-    """Decide whether range equations determine the robots' positions (SPEC §2 item 14).
+    """Decide whether range equations determine the robots' positions (docs/paper-notes.md L3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Batched cooperative localization from ranges (paper §5.3, appendix; SPEC §2 items 13–15).
+"""Batched cooperative localization from ranges (paper §5.3, appendix; paper-notes L1, L5).
 
 The robots' planar positions are estimated from range equations
 ``d_ij = ||p_i - p_j||`` between robots and anchors (beacons) and between robots, by
@@ -1200,7 +1200,7 @@ def localize(
     max_dop: float = integrity.MAX_DOP,
     recover: bool = True,
 ) -> LocalizationResult:
-    """Estimate robot positions from ranges, batched (paper §5.3, SPEC §2 item 13).
+    """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
     Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` over the robot positions with
     safeguarded Gauss–Newton or Levenberg–Marquardt, for all problems of the batch at

@@ -104,7 +104,7 @@ def neighbors(
     *,
     sparse: bool = False,
 ) -> NDArray[np.bool_] | sp.csr_matrix:
-    """Communication graph of a team (paper §4.1, SPEC §5).
+    """Communication graph of a team (paper §4.1, docs/architecture.md).
 
     Parameters
     ----------

@@ -232,7 +232,7 @@ def measure_ranges(
 
 
 def paper_pairs(n_beacons: int = 3, n_robots: int = 3) -> IntArray:
-    """The paper's range equations, all of them (SPEC §2 item 13).
+    """The paper's range equations, all of them (docs/paper-notes.md L1).
 
     Nodes are numbered ``[beacons..., robots...]``. Order: the robot pairs first
     ``(r_i, r_j)``, ``i < j``, then beacon-major ``(b, r)``: for the paper's 3 + 3 this is

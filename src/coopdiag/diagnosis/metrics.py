@@ -1,4 +1,4 @@
-"""The metrics of SPEC §6, from the time series of a run.
+"""The metrics of docs/outputs.md, from the time series of a run.
 
 Definitions (``||.||`` is the planar Euclidean norm; "fault-free time" of a robot is every
 sample at or after ``startup`` that lies outside all of its fault windows
@@ -59,7 +59,7 @@ sample at or after ``startup`` that lies outside all of its fault windows
   entry: ``fault_detected``, ``fault_detection_delay_s``, ``isolated_actuator`` (0-based:
   the isolated actuator, or of several the one with the largest mean ``|f_hat|`` over the
   window), ``isolated_correctly``, ``fault_estimate_settle_5pct_s`` (the key keeps its
-  SPEC name whatever ``tol`` is), ``identified_fault_size`` (the estimate of the fault's
+  documented name whatever ``tol`` is), ``identified_fault_size`` (the estimate of the fault's
   ``magnitude``: the level, a ramp's final value, an intermittent fault's on-amplitude).
 
 Top level: errors are maxima over robots, ``false_alarms`` is the sum over robots, fault
@@ -246,7 +246,7 @@ def compute_metrics(
     fault_threshold: ArrayLike | None = None,
     fault_persistence: float = 0.0,
 ) -> dict[str, Any]:
-    """Compute the metrics of SPEC §6 (definitions in the module docstring).
+    """Compute the metrics of docs/outputs.md (definitions in the module docstring).
 
     Parameters
     ----------

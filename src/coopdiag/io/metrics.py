@@ -1,6 +1,6 @@
 """``metrics.json``: layout, JSON conversion (NaN -> null) and the demo's key provenance.
 
-Layout (SPEC §6)
+Layout (docs/outputs.md)
 ----------------
 * Top-level keys hold JSON scalars (numbers, booleans, ``null``) for the run as a whole:
   errors are maxima over robots, fault keys refer to the faulty robot.
@@ -47,9 +47,9 @@ __all__ = [
 #: The three runs of ``coopdiag demo``, in order.
 DEMO_RUNS: tuple[str, ...] = ("nominal", "faulty", "faulty_ftc")
 
-#: Which demo run each top-level key comes from (SPEC §6). Keys not listed come from the
+#: Which demo run each top-level key comes from (docs/outputs.md). Keys not listed come from the
 #: ``faulty`` run (the run stored at the root of ``results.nc``). The localization keys
-#: are not fixed by SPEC §6; they come from the nominal run, as the paper's §6.1 does.
+#: are not fixed by docs/outputs.md; they come from the nominal run, as the paper's §6.1 does.
 DEMO_KEY_SOURCE: Mapping[str, str] = {
     "false_alarms": "nominal",
     "nominal_fault_estimate_max": "nominal",
@@ -156,7 +156,7 @@ def _check_run_set(m: Mapping[str, Any], where: str, nested: tuple[str, ...]) ->
 
 
 def validate_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """Convert to JSON data and check the SPEC §6 layout.
+    """Convert to JSON data and check the docs/outputs.md layout.
 
     Parameters
     ----------
@@ -267,7 +267,7 @@ def read_metrics(path: str | os.PathLike[str]) -> dict[str, Any]:
 def demo_metrics(
     nominal: Mapping[str, Any], faulty: Mapping[str, Any], faulty_ftc: Mapping[str, Any]
 ) -> dict[str, Any]:
-    """Compose the demo's ``metrics.json`` from its three runs (SPEC §6).
+    """Compose the demo's ``metrics.json`` from its three runs (docs/outputs.md).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """``results.nc``: a run's time series as netCDF-4 (xarray + h5netcdf), and reading it back.
 
-Layout (SPEC §6)
+Layout (docs/outputs.md)
 ----------------
 Dimensions: ``time`` (T stored samples), ``robot`` (R), ``state`` (n = 6), ``output`` (p),
 ``input`` (r), ``fault`` (r), and for cooperative localization ``fix`` (K snapshot fixes),

@@ -155,7 +155,7 @@ def scenario_to_toml(scenario: Any) -> str:
     Returns
     -------
     str
-        TOML text with the scenario's tables (SPEC §6).
+        TOML text with the scenario's tables (docs/outputs.md).
 
     Raises
     ------

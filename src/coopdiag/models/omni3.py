@@ -4,7 +4,7 @@ State ``x = [xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``, input ``u = [tau1, tau2, t
 (wheel torques). The model is linear-parameter-varying and exact:
 
 ``x_dot = A(phi_dot) x + B(phi) u``  with  ``A(phi_dot) = A0 + phi_dot * A1`` and
-``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs`` (SPEC §2 item 2),
+``B(phi) = B0 + cos(phi) Bc + sin(phi) Bs`` (docs/paper-notes.md M2),
 
 so the nonlinear right-hand side :meth:`Omni3.f` equals ``A(x) x + B(x) u`` to rounding.
 Drive directions are at 120°, 240° and 0° from the body axis.
@@ -105,14 +105,14 @@ def _coefficients(p: Omni3Params, which: CoefficientSet) -> dict[str, float]:
 
 @dataclass(frozen=True, init=False)
 class Omni3(AffineLPVRobot):
-    """The three-wheel omnidirectional robot of §5.1–5.2 (SPEC §3).
+    """The three-wheel omnidirectional robot of §5.1–5.2 (docs/paper-notes.md M1, M2).
 
     Parameters
     ----------
     coefficients : {"physical", "paper"}
         ``"physical"`` (default): s1 = -3 beta/(3 I0 + 2 m r^2), v2 = K r D/(3 I0 D^2 + I_Q r^2),
         which a Newton-Euler derivation reproduces. ``"paper"``: the printed numbers
-        s1 = -0.0034, v2 = 809.375 (SPEC §2 item 1).
+        s1 = -0.0034, v2 = 809.375 (docs/paper-notes.md M1).
     params : Omni3Params
         Physical parameters (Table 1 by default).
 
@@ -121,7 +121,7 @@ class Omni3(AffineLPVRobot):
     n_states, n_inputs, n_disturbances : int
         6, 3 and 2.
     Dx : ndarray, shape (6, 2)
-        The two non-zero columns of the printed disturbance matrix (SPEC §2 item 3).
+        The two non-zero columns of the printed disturbance matrix (docs/paper-notes.md M3).
     Dx_printed : ndarray, shape (6, 3)
         The printed disturbance matrix, with its all-zero third column (rank 2).
     C_paper : ndarray, shape (3, 6)
@@ -268,7 +268,7 @@ class Omni3(AffineLPVRobot):
     def polytope_bounds(self) -> tuple[FloatArray, FloatArray]:
         """The paper's bounds (24) ``B_min``, ``B_max`` on the x1 block, shape (4, 3) each.
 
-        Kept only to show that the printed set-up is infeasible (SPEC §2 item 11):
+        Kept only to show that the printed set-up is infeasible (docs/paper-notes.md F3):
         b1, b2 are read as v1, v2; the bound ±(sqrt3 + 1) v1 overestimates beta's range
         [-2, 2] and columns 1 and 2 coincide (rank 2).
 

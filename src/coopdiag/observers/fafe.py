@@ -1,9 +1,9 @@
-"""Fast adaptive fault estimation (19)–(23), LTI design (SPEC §2 items 7–10).
+"""Fast adaptive fault estimation (19)–(23), LTI design (docs/paper-notes.md F1, F2, F3, F4).
 
 Error dynamics. With ``e = x̂ − x``, ``e_y = C e``, ``e_f = f̂ − f``, the UIO (16) with the
 fault channel ``E F_x f̂`` gives ``ė = M e + E F_x e_f``. With
 ``V = eᵀPe + (1/σ) e_fᵀ Ψ⁻¹ e_f`` and the equality ``(E F_x)ᵀ P = F C`` the condition for
-``V̇ < 0`` (Lemma 1 on the ``ḟ`` term) is the symmetric matrix of SPEC §2 item 7
+``V̇ < 0`` (Lemma 1 on the ``ḟ`` term) is the symmetric matrix of docs/paper-notes.md F1
 
 ``Ξ = [[MᵀP + PM, −(1/σ) MᵀP E F_x], [·, −(2/σ)(E F_x)ᵀP(E F_x) + G/(σμ)]] ≺ 0``
 
@@ -46,14 +46,14 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Largest accepted a-posteriori ``η`` (SPEC §2 item 9: feasible means η ≤ 1e-6).
+#: Largest accepted a-posteriori ``η`` (docs/paper-notes.md F3: feasible means η ≤ 1e-6).
 DEFAULT_ETA_TOL = 1e-6
 
 
 def xi_matrix(
     M: FloatArray, N: FloatArray, P: FloatArray, G: FloatArray, sigma: float, mu: float
 ) -> FloatArray:
-    """Assemble the symmetric Lyapunov matrix ``Ξ`` of SPEC §2 item 7 (Theorem 2).
+    """Assemble the symmetric Lyapunov matrix ``Ξ`` of docs/paper-notes.md F1 (Theorem 2).
 
     Parameters
     ----------
@@ -185,7 +185,7 @@ def design_fafe(
     eta_tol: float = DEFAULT_ETA_TOL,
     solver: str = DEFAULT_SOLVER,
 ) -> FAFEDesign:
-    """Design the FAFE gain ``F`` and verify Theorem 2's LMI (SPEC §2 items 7–8).
+    """Design the FAFE gain ``F`` and verify Theorem 2's LMI (docs/paper-notes.md F1, F2).
 
     For an LPV UIO (designed with ``A_vertices``) ``Ξ ≺ 0`` is imposed at ``M`` and at every
     vertex ``M_i`` with one common ``P``.

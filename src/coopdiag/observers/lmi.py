@@ -5,7 +5,7 @@ Two problems are solved here, both with Clarabel by default:
 * :func:`solve_decay_gain` — a common Lyapunov matrix for the UIO gain over the vertices of
   an LPV model: find ``P ⪰ I`` and ``Y = P K1`` with
   ``(E A_i)ᵀP + P E A_i − CᵀYᵀ − Y C + 2·decay·P ⪯ −offset·I`` at every vertex.
-* :func:`solve_fafe` — the FAFE conditions (SPEC §2 items 7–9): the symmetric Lyapunov
+* :func:`solve_fafe` — the FAFE conditions (docs/paper-notes.md F1, F2, F3): the symmetric Lyapunov
   matrix ``Ξ`` of Theorem 2 negative definite and the equality ``(E F_x)ᵀ P = F C`` relaxed
   as (23), on a grid of scheduling points with one common ``P`` and ``G``, ``P ⪰ I``,
   minimize ``η``.
@@ -18,7 +18,7 @@ Statuses. ``optimal`` is accepted; ``infeasible``/``infeasible_inaccurate`` rais
 :class:`~coopdiag.errors.InfeasibleLMIError`; every other status (``optimal_inaccurate``,
 ``unbounded``, ``user_limit``, a solver crash) raises :class:`~coopdiag.errors.SolverError`.
 An ``optimal_inaccurate`` answer is never accepted: SCS returns such points that violate the
-LMI (SPEC §2 item 9).
+LMI (docs/paper-notes.md F3).
 """
 
 from __future__ import annotations
@@ -218,7 +218,7 @@ def solve_fafe(
     offset: float = DEFAULT_OFFSET,
     solver: str = DEFAULT_SOLVER,
 ) -> FAFESolution:
-    """Solve the FAFE LMIs of Theorem 2 (symmetric form, SPEC §2 item 7) on a grid.
+    """Solve the FAFE LMIs of Theorem 2 (symmetric form, docs/paper-notes.md F1) on a grid.
 
     At grid point ``k`` with ``M_k`` and ``N_k = E F_x`` the constraints are
 

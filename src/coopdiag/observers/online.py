@@ -1,4 +1,4 @@
-"""Online observers: the right-hand side, RK4 step and step-size check (SPEC §2 items 10, 12).
+"""Online observers: the right-hand side, RK4 step and step-size check (docs/paper-notes.md F4, S1).
 
 Every design (:class:`~coopdiag.observers.robot.RobotObserverDesign`,
 :class:`~coopdiag.observers.fafe.FAFEDesign`, :class:`~coopdiag.observers.uio.UIODesign` and
@@ -449,7 +449,7 @@ def observer_eigenvalues(design: Any, Psi: ArrayLike | None = None) -> NDArray[n
 
 
 def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> float:
-    """Reject a step for which the RK4-discretized observer is unstable (SPEC §2 item 12).
+    """Reject a step for which the RK4-discretized observer is unstable (docs/paper-notes.md S1).
 
     Parameters
     ----------
@@ -473,7 +473,7 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
     depend on φ̇ (the Ḟ terms cancel). A frozen Jacobian at large ``φ̇`` can show
     eigenvalues with positive real part that the time-varying system does not have, so it
     is deliberately not used. Measurements are held over a step, so the online observer
-    is first order in ``dt`` (an O(dt) bias in x̂ and f̂; SPEC §7's dt vs dt/2 check).
+    is first order in ``dt`` (an O(dt) bias in x̂ and f̂; the engine's dt vs dt/2 check).
 
     Raises
     ------

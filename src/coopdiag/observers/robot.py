@@ -1,4 +1,4 @@
-"""UIO + FAFE for an LPV robot such as :class:`coopdiag.Omni3` (SPEC §2 items 5–9).
+"""UIO + FAFE for an LPV robot such as :class:`coopdiag.Omni3` (docs/paper-notes.md U1–F3).
 
 The robot is ``ẋ = A(φ̇) x + B(φ)(u + f) + D_x d`` with ``A(φ̇) = A0 + φ̇ A1``,
 ``B(φ) = B0 + cos φ Bc + sin φ Bs`` and additive actuator faults (``F_x = B(φ)``).
@@ -12,7 +12,7 @@ Design (:func:`design_robot_observer`):
 2. ``M_d`` = the LTI UIO at ``φ̇ = 0`` (:func:`~coopdiag.observers.uio.design_uio` with
    ``decay``/``poles``), then ``K1(φ̇) = K1_0 + φ̇ K1_1`` with ``K1_1 = E A1 C⁺`` so that
    ``M = E A(φ̇) − K1(φ̇) C = M_d`` for every ``φ̇`` and ``P_y(φ̇) = Py0 + φ̇ Py1`` with
-   ``Py0 = K1_0 − M L_y``, ``Py1 = K1_1`` (SPEC §2 item 6);
+   ``Py0 = K1_0 − M L_y``, ``Py1 = K1_1`` (docs/paper-notes.md U1);
 3. the FAFE LMI with ``F(φ) = F0 + cos φ F1 + sin φ F2`` imposed at ``n_phi`` equally spaced
    headings with a common ``P`` and ``G`` (``Ξ`` does not depend on ``φ̇`` since ``M`` is
    constant);
@@ -447,7 +447,7 @@ def design_robot_observer(
     eta_tol: float = DEFAULT_ETA_TOL,
     solver: str = DEFAULT_SOLVER,
 ) -> RobotObserverDesign:
-    """Design the UIO + scheduled FAFE of a robot (module docstring, SPEC §2 items 5–9).
+    """Design the UIO + scheduled FAFE of a robot (module docstring, docs/paper-notes.md U2, U1, F1, F2, F3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Unknown-input observer (16)–(17) with its existence checks (SPEC §2 items 3, 5, 6).
+"""Unknown-input observer (16)–(17) with its existence checks (docs/paper-notes.md M3, U2, 6).
 
 The observer is ``ż = M z + N u + P_y y (+ E F_x f̂)``, ``x̂ = z − L_y y`` with
 
@@ -12,10 +12,10 @@ Existence
 Checked before any gain is computed, each reported by name in ``UIODesign.checks``:
 
 1. ``D_x`` has full column rank (a rank-deficient ``D_x`` is rejected naming the dependent
-   columns, SPEC §2 item 3);
+   columns, docs/paper-notes.md M3);
 2. ``rank(C D_x) = rank(D_x)`` (Assumption 1);
 3. every finite invariant zero of ``(A, D_x, C)`` has ``Re < −tol``: the zeros are
-   eigenvalues of ``M`` whatever ``K1`` is (SPEC §2 item 6), for an LTI model too;
+   eigenvalues of ``M`` whatever ``K1`` is (docs/paper-notes.md U1), for an LTI model too;
 4. ``(C, E A)`` detectable. Given 2, its unobservable modes *are* the invariant zeros
    (if ``(A − sI)v + D_x w = 0`` and ``C v = 0`` then ``E A v = s v``, and conversely), so
    3 and 4 fail together; 4 is kept as an independent numerical cross-check.
@@ -304,7 +304,7 @@ def uio_conditions(
         dep = _dependent_columns(D_)
         reasons.append(
             f"Dx: rank {rank_D} < {q} columns; column(s) {dep} depend on the others "
-            f"(SPEC §2 item 3: the printed Dx has an all-zero column); keep only "
+            f"(docs/paper-notes.md M3: the printed Dx has an all-zero column); keep only "
             f"independent disturbance directions"
         )
     rank_CD = svd_rank(C_ @ D_)[0]

@@ -407,7 +407,7 @@ def plot_tracking_error(
     results : mapping of str to SimulationResult
         Runs by label (e.g. ``{"faulty": ..., "faulty_ftc": ...}``).
     bound : float, optional
-        Draw this error bound (m) as a horizontal line (e.g. SPEC §7's 1 m).
+        Draw this error bound (m) as a horizontal line (e.g. the paper's 1 m).
     log : bool
         Logarithmic error axis (runs of very different error sizes).
 
@@ -652,7 +652,7 @@ def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
                        size=(8.5, 6.0)),
             FigureSpec("tracking_error", "Tracking error", "Tracking error of the faulty "
                        "robot with and without fault-tolerant control (worst robot in the "
-                       "nominal run), logarithmic scale; dashed: SPEC §7's 1 m target for "
+                       "nominal run), logarithmic scale; dashed: the paper's 1 m target for "
                        "the fault-tolerant run.",
                        lambda ax: plot_tracking_error(
                            ax, {"nominal": nom, "faulty": fty, "faulty_ftc": ftc},

@@ -2,7 +2,7 @@
 
 The page has no external asset (no script, font, stylesheet or image URL): it reads the
 same offline as online. It shows, in order: the run's identity (coopdiag version, seed,
-scenario name, wall time of each run), the SPEC §7 targets with pass/fail, the metrics
+scenario name, wall time of each run), the paper's targets with pass/fail, the metrics
 (whole-run values and per robot), the figures with captions, and the scenario TOML.
 """
 
@@ -123,7 +123,7 @@ def _targets_html(checks: Sequence[TargetCheck], demo: bool) -> str:
     head = f'<div class="summary {cls}">{n_pass} of {len(gated)} targets met{na}</div>'
     return (
         head
-        + "<table><thead><tr><th>target (SPEC §7)</th><th>metric</th><th>run</th>"
+        + "<table><thead><tr><th>target (paper)</th><th>metric</th><th>run</th>"
         "<th>measured</th><th>target</th><th>unit</th><th>result</th></tr></thead><tbody>"
         + "".join(rows)
         + "</tbody></table>"
@@ -186,7 +186,7 @@ def _metrics_html(metrics: Mapping[str, Any], runs: Sequence[str]) -> str:
         parts.append("</tbody></table>")
         parts.append(
             '<p class="note">"reported" is the top-level value of <code>metrics.json</code>, '
-            'taken from the run in "from" (SPEC §6); the other columns are each run\'s own '
+            'taken from the run in "from" (docs/outputs.md); the other columns are each run\'s own '
             "value (errors are maxima over robots; fault keys refer to the faulty robot).</p>"
         )
     else:
@@ -253,7 +253,7 @@ def render_report(
     wall_times : mapping of str to float, optional
         Wall time of each run (s).
     targets : tuple of Target
-        The targets to check (default the paper's, SPEC §7).
+        The targets to check (default the paper's).
     notes : sequence of str
         Extra paragraphs (plain text) shown under the targets.
     config_title : str

@@ -1,4 +1,4 @@
-"""Write a complete output set (SPEC §6) for one run or for the demo, all or nothing.
+"""Write a complete output set (docs/outputs.md) for one run or for the demo, all or nothing.
 
 An output set is ``results.nc``, ``metrics.json``, one PNG per figure and ``report.html``,
 staged in a hidden directory beside the target and published as a whole with its
@@ -41,7 +41,7 @@ class OutputSet:
     metrics : dict
         The ``metrics.json`` content.
     targets : tuple of Target
-        The SPEC §7 targets the report checked (for the main run).
+        The paper's targets the report checked (for the main run).
     """
 
     directory: Path
@@ -72,7 +72,7 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
 
 
 def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
-    """The SPEC §7 targets that apply to a run.
+    """The paper's targets that apply to a run.
 
     Parameters
     ----------
@@ -131,7 +131,7 @@ def write_outputs(
         One run (any label), or the demo's three runs ``nominal``, ``faulty``,
         ``faulty_ftc``. For the demo, ``results.nc`` holds the faulty run at its root and
         the others as groups ``nominal`` and ``faulty_ftc``, and ``metrics.json`` follows
-        the key provenance of SPEC §6.
+        the key provenance of docs/outputs.md.
     title : str
         Report title.
     version : str
@@ -151,7 +151,7 @@ def write_outputs(
     Raises
     ------
     ValueError
-        If ``runs`` is empty or a run's metrics do not have the SPEC §6 layout.
+        If ``runs`` is empty or a run's metrics do not have the docs/outputs.md layout.
     NotADirectoryError
         If ``out`` exists and is not a directory.
     IntegrityError

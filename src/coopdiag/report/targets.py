@@ -1,7 +1,7 @@
-"""The SPEC §7 targets of the paper scenario, checked against a run's metrics.
+"""The paper's targets of the paper scenario, checked against a run's metrics.
 
 Each :class:`Target` names a ``metrics.json`` key, a comparison and a bound. For the demo
-the top-level keys already come from the right run (SPEC §6: the nominal run for false
+the top-level keys already come from the right run (docs/outputs.md: the nominal run for false
 alarms, the nominal fault-estimate size and the fused position error; the faulty run for
 the fault keys; the fault-tolerant run for the tracking error), so the targets read the
 top level. A metric that is ``null`` is reported as "n/a".
@@ -28,7 +28,7 @@ Op = Literal["<=", "==", "is", "info"]
 
 @dataclass(frozen=True)
 class Target:
-    """One target of SPEC §7.
+    """One target (the README's targets table).
 
     Parameters
     ----------
@@ -73,7 +73,7 @@ class TargetCheck:
     passed: bool | None
 
 
-#: SPEC §7, paper scenario (physical coefficients, full sensor set, f1 = 5 from 40 s).
+#: The paper's targets, paper scenario (physical coefficients, full sensor set, f1 = 5 from 40 s).
 PAPER_TARGETS: tuple[Target, ...] = (
     Target("fault_detected", "fault detected", "is", True, "faulty"),
     Target("fault_detection_delay_s", "detection within 0.5 s", "<=", 0.5, "faulty", "s"),

@@ -1,6 +1,6 @@
 """The team engine: plant, sensors, ranging, cooperative localization, UIO, FAFE, control.
 
-Per integration step ``k`` (time ``t_k = k dt``), for every robot (SPEC §1):
+Per integration step ``k`` (time ``t_k = k dt``), for every robot (docs/paper-notes.md):
 
 1. **Sensors.** At the sensor rate the local outputs (``phi``, ``xQ_dot``, ``yQ_dot`` and, with
    the full set, the gyro ``phi_dot``) are sampled, ``y = C x + noise``, and held (ZOH).
@@ -140,7 +140,7 @@ def output_matrix(model: Any, outputs: Literal["full", "paper"]) -> FloatArray:
         Six states ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``.
     outputs : {"full", "paper"}
         ``"full"``: all six states (``C = I6``); ``"paper"``: positions and the paper's
-        ``[phi, xQ_dot, yQ_dot]`` (no gyro; SPEC §2 item 5: no UIO/FAFE then).
+        ``[phi, xQ_dot, yQ_dot]`` (no gyro; docs/paper-notes.md U2: no UIO/FAFE then).
 
     Returns
     -------
@@ -789,7 +789,7 @@ def simulate(
     progress: bool | ProgressCallback = False,
     engine: Literal["numba", "numpy"] = "numba",
 ) -> SimulationResult:
-    """Run a scenario: the whole pipeline of SPEC §1 for every robot of the team.
+    """Run a scenario: the whole pipeline of docs/paper-notes.md for every robot of the team.
 
     Parameters
     ----------

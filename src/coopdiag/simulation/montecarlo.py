@@ -463,7 +463,7 @@ def campaign_run(
     Returns
     -------
     dict
-        The top-level metrics of SPEC §6 (JSON scalars), ``faulty``, ``fault_magnitude``,
+        The top-level metrics of docs/outputs.md (JSON scalars), ``faulty``, ``fault_magnitude``,
         ``identified_magnitude``, ``residual_peak_fault_free`` (max residual over all
         robots' fault-free time) and ``residual_peak_fault`` (max residual of the faulty
         robot over ``[onset, onset + detection_window]``; None for a fault-free run),

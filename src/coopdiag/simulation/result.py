@@ -162,7 +162,7 @@ class SimulationResult:
         ]
 
     def metrics(self) -> dict[str, Any]:
-        """The metrics of SPEC §6 (JSON-ready: numbers, booleans, None and lists).
+        """The metrics of docs/outputs.md (JSON-ready: numbers, booleans, None and lists).
 
         Returns
         -------

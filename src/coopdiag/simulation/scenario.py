@@ -1,4 +1,4 @@
-"""The validated scenario: every table of a scenario file (SPEC §6).
+"""The validated scenario: every table of a scenario file (docs/outputs.md).
 
 A scenario is a TOML file with the tables ``[simulation]``, ``[[robots]]``, ``[[beacons]]``,
 ``[sensors]``, ``[ranging]``, ``[communication]``, ``[disturbance]``, ``[[faults]]``,
@@ -90,7 +90,7 @@ class SimulationConfig(_Strict):
     ----------
     dt : float
         Integration step (s) of the plant and the observers (RK4), default 0.01
-        (SPEC §2 item 12: the paper's 1 s is too slow for the designed observer).
+        (docs/paper-notes.md S1: the paper's 1 s is too slow for the designed observer).
     duration : float
         Simulated time (s), default 100.
     seed : int
@@ -169,7 +169,7 @@ class RobotConfig(_Strict):
     model : {"omni3", "unicycle"}
         Robot model.
     coefficients : {"physical", "paper"}
-        Coefficient set of the Omni3 model (SPEC §2 item 1).
+        Coefficient set of the Omni3 model (docs/paper-notes.md M1).
     initial_state : list of float, optional
         ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``; default: on the reference at t = 0.
     reference : CircleReference or WaypointReference
@@ -206,7 +206,7 @@ class SensorConfig(_Strict):
 
     The position outputs always come from cooperative localization; the local sensors are
     ``"paper"`` = ``[phi, xQ_dot, yQ_dot]`` (§6 of the paper) or ``"full"`` = those plus a gyro
-    for ``phi_dot`` (SPEC §2 item 5: only the full set admits the UIO and FAFE).
+    for ``phi_dot`` (docs/paper-notes.md U2: only the full set admits the UIO and FAFE).
 
     Parameters
     ----------
@@ -553,7 +553,7 @@ class ControlConfig(_Strict):
 
 
 class Scenario(_Strict):
-    """A complete, validated scenario (SPEC §6).
+    """A complete, validated scenario (docs/outputs.md).
 
     Build it with :meth:`from_toml`, :meth:`from_dict` or :meth:`paper`; derive variants with
     :meth:`with_overrides`. All fields are frozen.
@@ -664,7 +664,7 @@ class Scenario(_Strict):
         Parameters
         ----------
         data : mapping
-            Tables of SPEC §6.
+            Tables of docs/outputs.md.
         source : str
             Name used in the error message (e.g. the file path).
 
