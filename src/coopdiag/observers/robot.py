@@ -447,7 +447,7 @@ def design_robot_observer(
     eta_tol: float = DEFAULT_ETA_TOL,
     solver: str = DEFAULT_SOLVER,
 ) -> RobotObserverDesign:
-    """Design the UIO + scheduled FAFE of a robot (module docstring, docs/paper-notes.md U2, U1, F1, F2, F3).
+    """Design the UIO + scheduled FAFE of a robot (module docstring; paper-notes U1–F3).
 
     Parameters
     ----------
