@@ -716,17 +716,25 @@ def _fuse(log: Any, team: Any) -> Any:
 def _print_findings(console: Console, diag: Any) -> None:
     _heading(console, "Diagnosis per robot")
     table = Table()
-    for col in ("robot", "model", "diagnosed", "alarm", "isolated", "size"):
+    for col in ("robot", "model", "diagnosed", "alarm (log clock)", "since start", "isolated",
+                "size"):
         table.add_column(col)
+    # the log's clock is often epoch time: also show the time since the log's first sample
+    start = float(diag.time[0]) if len(diag.time) else 0.0
+    untrusted = set(getattr(diag.fusion, "untrusted", ()))
     for name, model, f in zip(diag.robots, diag.models, diag.findings, strict=True):
         alarm = "-" if not f.diagnosed else (
             f"{f.first_alarm:.3f} s" if f.first_alarm is not None else "no")
         found = [(a.actuator, a.size, a.start) for a in f.faults] or [(f.actuator, f.size, None)]
         for k, (act, size, t0) in enumerate(found):  # one row per finding
             when = alarm if t0 is None or k == 0 else f"{t0:.3f} s"
+            t_on = f.first_alarm if k == 0 else t0
+            since = "-" if t_on is None else f"{t_on - start:.2f} s"
             table.add_row(escape(name) if k == 0 else "", escape(model) if k == 0 else "",
-                          ("yes" if f.diagnosed else escape(f.status)) if k == 0 else "",
-                          when, "-" if act is None else str(act),
+                          (("yes" if f.diagnosed else escape(f.status))
+                           + (" (localization untrusted)" if name in untrusted else ""))
+                          if k == 0 else "",
+                          when, since, "-" if act is None else str(act),
                           "-" if size is None else f"{size:.4g}")
     console.print(table)
     for w in diag.warnings:

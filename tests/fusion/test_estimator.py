@@ -281,3 +281,22 @@ def test_rejecting_most_ranges_warns() -> None:
     assert [w for w in res.warnings if "may have diverged" in w]
     ok = fuse(log, FusionOptions(sigma=0.5))
     assert not [w for w in ok.warnings if "may have diverged" in w]
+
+
+def test_a_robot_whose_ranges_contradict_it_is_untrusted() -> None:
+    # robot 1's device reads 0.5 m long from t = 15 s (an unmodelled jump, calibration
+    # "none"): its estimate cannot fit its ranges; robot 0 and the nominal log stay trusted
+    log, _ = synthetic_team_log(2, 40.0, seed=16, scale=1.0, offset=0.0)
+    opts = replace(TRUE, smoother_lag=0.0, calibration="none")
+    ok = fuse(log, opts)
+    assert ok.untrusted == ()
+    assert not [w for w in ok.warnings if "untrusted" in w]
+    r = log.ranges
+    nb = log.n_beacons
+    bad = ((r.src == nb + 1) | (r.dst == nb + 1)) & (r.t >= r.t[0] + 15.0)
+    res = fuse(replace(log, ranges=replace(r, range=np.where(bad, r.range + 0.5, r.range))),
+               opts)
+    assert res.untrusted == (log.robots[1],)
+    assert [w for w in res.warnings if f"robot {log.robots[1]}" in w and "untrusted" in w]
+    assert res.consistency[f"accepted_share/{log.robots[0]}"] > 0.9
+    assert res.consistency[f"accepted_share/{log.robots[1]}"] < 0.8

@@ -294,8 +294,10 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float | None = None) -> Fu
                 f"odom_bias/{rn}/velocity_scale", float(x[b + 4]), float(np.sqrt(P[b + 4, b + 4]))
             )
         )
-    warnings += _divergence_warnings(log, nis, acc)
+    w_trust, untrusted, trust_stats = _robot_consistency(log, nis, acc, opt.gate_probability)
+    warnings += w_trust
     consistency = _consistency(log, grid, pose, pose_cov, nis, acc)
+    consistency.update(trust_stats)
     if n_lag:
         c_causal = _consistency(log, grid, causal, out_P, nis, acc)
         for key in ("nees_mean", "nees_share_95", "position_rmse", "yaw_rmse"):
@@ -314,29 +316,80 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float | None = None) -> Fu
         range_accepted=acc,
         consistency=consistency,
         warnings=tuple(warnings),
+        untrusted=tuple(untrusted),
     )
 
 
 #: A robot whose fused share of its own ranges falls below this is reported as diverged.
 _ACCEPT_MIN = 0.5
+#: Consistency check of one robot's estimate (docs/logs.md, "Per-robot consistency"): on a
+#: consistent estimate a share ``gate_probability`` (99.9 %) of its beacon ranges passes
+#: the gate and ~95 % of their NIS lie inside the χ²(1) 95 % band; NLOS and outliers lower
+#: both by their share. Below these shares (an allowance of 20 % for NLOS / outliers, far
+#: outside the binomial spread of a consistent robot: 1 % at 500 ranges) the estimate is
+#: declared untrusted.
+_TRUST_ACCEPT_MIN = 0.8
+_TRUST_BAND_MIN = 0.8
+#: Fewest tested ranges for the check (fewer: no verdict).
+_TRUST_MIN_RANGES = 20
 
 
-def _divergence_warnings(log: TeamLog, nis: FloatArray, acc: NDArray[np.bool_]) -> list[str]:
-    """One warning per robot that rejected most of its ranges (after its initialization):
-    the sign of a diverged estimate (bad start, NLOS) or of a wrong noise model."""
-    out = []
+def _robot_consistency(
+    log: TeamLog, nis: FloatArray, acc: NDArray[np.bool_], gate_probability: float,
+) -> tuple[list[str], list[str], dict[str, float]]:
+    """Per-robot consistency of the fused estimate from its range innovations.
+
+    For each robot: its ranges to and from beacons that were tested (finite NIS, i.e. after
+    its initialization) -- robot-robot ranges are left out so a wrong neighbour does not
+    condemn a good robot (robots without beacon ranges use all of theirs). The robot is
+    *untrusted* when fewer than ``_TRUST_ACCEPT_MIN`` of them passed the gate (expected:
+    ``gate_probability``) or fewer than ``_TRUST_BAND_MIN`` of their NIS (rejected ones
+    included) lie inside the χ²(1) 95 % band (expected ~95 %).
+
+    Returns
+    -------
+    warnings : list of str
+    untrusted : list of str
+        Robot names.
+    stats : dict
+        ``accepted_share/<robot>`` and ``nis_share_95/<robot>`` (consistency keys).
+    """
+    out: list[str] = []
+    untrusted: list[str] = []
+    stats: dict[str, float] = {}
     nb = log.n_beacons
     seen = np.isfinite(nis)
-    for r, name in enumerate(log.robots):
-        mine = seen & ((log.ranges.src == nb + r) | (log.ranges.dst == nb + r))
+    band = float(chi2.ppf(0.95, 1))
+    src, dst = log.ranges.src, log.ranges.dst
+    for r, name in enumerate(log.robots):  # once per robot, after the run
+        mine_all = seen & ((src == nb + r) | (dst == nb + r))
+        mine = mine_all & ((src < nb) | (dst < nb))
+        if int(mine.sum()) < _TRUST_MIN_RANGES:
+            mine = mine_all
         n = int(mine.sum())
-        if n >= 20 and acc[mine].mean() < _ACCEPT_MIN:
+        if n < _TRUST_MIN_RANGES:
+            continue
+        share = float(acc[mine].mean())
+        in_band = float(np.mean(nis[mine] <= band))
+        stats[f"accepted_share/{name}"] = share
+        stats[f"nis_share_95/{name}"] = in_band
+        if share < _ACCEPT_MIN:
             out.append(
-                f"robot {name}: only {100 * acc[mine].mean():.0f} % of its {n} ranges passed "
+                f"robot {name}: only {100 * share:.0f} % of its {n} ranges passed "
                 "the gate; its estimate may have diverged (bad initialization, NLOS) or "
                 "[ranging] sigma is too small"
             )
-    return out
+        if share < _TRUST_ACCEPT_MIN or in_band < _TRUST_BAND_MIN:
+            untrusted.append(name)
+            out.append(
+                f"robot {name}: estimate inconsistent with its ranges, untrusted: "
+                f"{100 * share:.0f} % of its {n} ranges passed the gate (expected "
+                f"{100 * gate_probability:.1f} % less the NLOS share), {100 * in_band:.0f} % "
+                "of their NIS inside the 95 % band (expected ~95 %); its position and "
+                "calibration may be confidently wrong (a wrong initialization or range "
+                "offset); check [ranging] sigma, the beacons' positions and NLOS"
+            )
+    return out, untrusted, stats
 
 
 def _consistency(

@@ -67,6 +67,10 @@ class FusionResult:
         truth exists).
     warnings : tuple of str
         What the estimator could not do or trust, one sentence each.
+    untrusted : tuple of str
+        Robots whose estimate failed the per-robot consistency check (too few of their
+        ranges accepted, or their NIS outside the χ² band; ``docs/logs.md``): their poses
+        and calibration may be confidently wrong.
     """
 
     robots: tuple[str, ...]
@@ -81,6 +85,7 @@ class FusionResult:
     range_accepted: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     consistency: dict[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    untrusted: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         T, R = self.time.shape[0], len(self.robots)

@@ -34,6 +34,8 @@ variable                            dimensions                 meaning
 ``diagnosis_active``                time, robot                diagnosis armed (bool)
 ``diagnosed``                       robot                      the robot was diagnosed (bool)
 ``status``                          robot                      ``"diagnosed"`` or why not
+``localization_trusted``            robot                      the fused estimate passed its
+                                                               consistency check (bool)
 ``model``                           robot                      the team file's model
 ``actuator_name``                   robot, actuator            input names ("" = padding)
 ``actuator_unit``                   robot, actuator            their units
@@ -120,6 +122,9 @@ def log_results_to_dataset(diag: LogDiagnosis, *, team_toml: str = "") -> xr.Dat
         "diagnosis_active": var(tr, diag.active.astype(bool), "1", "diagnosis armed"),
         "diagnosed": var(("robot",), np.array([x.diagnosed for x in diag.findings]), "1",
                          "the robot was diagnosed"),
+        "localization_trusted": var(
+            ("robot",), np.array([r not in f.untrusted for r in diag.robots], dtype=bool), "1",
+            "the fused estimate passed its per-robot consistency check"),
         "status": var(("robot",), np.array([x.status for x in diag.findings], dtype=object),
                       "", "diagnosis status"),
         "model": var(("robot",), np.array(diag.models, dtype=object), "", "robot model"),

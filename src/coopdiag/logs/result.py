@@ -35,6 +35,7 @@ LOG_METRIC_KEYS: tuple[str, ...] = (
     "identified_effectiveness",
     "diagnosed_time_s",
     "localized_share",
+    "localization_trusted",
     "position_estimate_rmse_m",
     "position_estimate_max_error_m",
     "position_estimate_causal_rmse_m",
@@ -244,6 +245,7 @@ class LogDiagnosis:
             per["diagnosed_time_s"].append(float(np.sum(self.active[:, i])) * dt)
             per["localized_share"].append(float(np.mean(self.fusion.localized[:, i]))
                                           if self.time.size else 0.0)
+            per["localization_trusted"].append(self.robots[i] not in self.fusion.untrusted)
             for key, k in (("position_estimate", 0), ("position_estimate_causal", 1)):
                 e = None if errs is None else errs[k][:, i]
                 e = None if e is None or not np.any(np.isfinite(e)) else e[np.isfinite(e)]

@@ -34,9 +34,15 @@ LOG_OUTPUT_FILES: tuple[str, ...] = ("results.nc", "metrics.json", "report.html"
 
 
 def _notes(diag: LogDiagnosis) -> list[str]:
+    t_start = float(diag.time[0])
+
+    def at(t: float) -> str:
+        """A log-clock time, with the time since the log's first output sample."""
+        return f"{t:.3f} s (t0 + {t - t_start:.2f} s)"
+
     notes = [f"Log: {diag.source or '(unnamed)'}; {diag.n_robots} robots, "
              f"{diag.time.size} output times over {diag.time[-1] - diag.time[0]:.2f} s "
-             f"(log clock {diag.time[0]:.3f} .. {diag.time[-1]:.3f} s)."]
+             f"(log clock t0 = {diag.time[0]:.3f} .. {diag.time[-1]:.3f} s)."]
     for name, model, f in zip(diag.robots, diag.models, diag.findings, strict=True):
         if not f.diagnosed:
             notes.append(f"{name} ({model}): {f.status}.")
@@ -47,20 +53,24 @@ def _notes(diag: LogDiagnosis) -> list[str]:
                 size = "n/a" if a.size is None else f"{a.size:.4g}"
                 act = names[a.actuator] if a.actuator < len(names) else str(a.actuator)
                 notes.append(f"{name} ({model}): fault isolated to actuator {a.actuator} "
-                             f"({act}) from {a.start:.3f} to {a.end:.3f} s, estimated size "
+                             f"({act}) from {at(a.start)} to {at(a.end)}, estimated size "
                              f"{size}{eff}.")
             if f.episodes:
                 notes.append(f"{name}: {len(f.episodes)} residual alarm episode(s), the "
-                             f"first at {f.episodes[0][0]:.3f} s.")
+                             f"first at {at(f.episodes[0][0])}.")
         elif f.detected and f.first_alarm is not None:
             eff = "" if f.effectiveness is None else f", effectiveness {f.effectiveness:.3g}"
             size = "n/a" if f.size is None else f"{f.size:.4g}"
             where = ("no actuator isolated" if f.actuator is None else
                      f"isolated to actuator {f.actuator}, estimated size {size}{eff}")
-            notes.append(f"{name} ({model}): alarm at {f.first_alarm:.3f} s, "
+            notes.append(f"{name} ({model}): alarm at {at(f.first_alarm)}, "
                          f"{len(f.episodes)} episode(s), {where}.")
         else:
             notes.append(f"{name} ({model}): diagnosed, no alarm.")
+        if name in diag.fusion.untrusted:
+            notes.append(f"{name}: localization UNTRUSTED (its ranges contradict its fused "
+                         "estimate; positions, calibration and the diagnosis built on them "
+                         "may be confidently wrong, see the warnings).")
         src = diag.settings.get("sources", {}).get(name)
         if src:
             notes.append(f"{name}: " + "; ".join(src) + ".")
