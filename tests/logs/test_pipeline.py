@@ -216,3 +216,18 @@ def test_fault_threshold_list_must_fit_the_model(synth: ModuleType) -> None:
     team = synth.team_config(fault_threshold=[0.1, 0.1, 0.1])  # alpha has 2 inputs
     with pytest.raises(DimensionError, match=r"alpha.*2 actuators.*3 values"):
         diagnose_log(log, team, fusion)
+
+
+def test_a_velocity_deficit_of_0_2_is_found_on_vx_with_its_size(synth: ModuleType) -> None:
+    """The reviewer's case (docs/logs.md, step 5): a -0.2 m/s ``vx`` deficit on a robot
+    moving at these speeds, default ``"nominal"`` thresholds: found by the per-actuator
+    alarm on ``vx`` with its size, no finding on the healthy robot."""
+    log, team, fusion = synth.synthetic_log(duration=24.0, fault_at=16.0, deficit=-0.2, seed=3)
+    d = diagnose_log(log, team, fusion)
+    alpha, beta, _ = d.findings
+    assert alpha.diagnosed and not alpha.faults and not alpha.detected
+    assert beta.faults, "the deficit was missed"
+    first = beta.faults[0]
+    assert first.actuator == 0 and 0.0 <= first.start - (synth.T0 + 16.0) < 1.5
+    assert {f.actuator for f in beta.faults} == {0}
+    assert first.size == pytest.approx(-0.2, abs=0.03)
