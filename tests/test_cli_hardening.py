@@ -150,9 +150,9 @@ def test_an_out_with_foreign_files_is_refused_before_the_run(short: Path, tmp_pa
     out = tmp_path / "o"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    (out / "old.png").write_text("an older set's figure: replaceable")
+    (out / "tracking.png").write_text("an older set's figure: replaceable")
     assert cli.main(["run", str(short), "--out", str(out)]) == 2
-    assert "1 file(s) coopdiag did not write (notes.txt)" in capsys.readouterr().err
+    assert "files coopdiag did not write (notes.txt)" in capsys.readouterr().err
 
 
 def test_a_locked_campaign_folder_exits_2_naming_the_holder(short: Path, tmp_path: Path,

@@ -251,3 +251,44 @@ def as_real_array(x: ArrayLike, name: str) -> FloatArray:
         If ``x`` holds strings or complex values, or is not numeric.
     """
     return _to_float_array(x, name)
+
+
+#: Deepest nesting of tables/arrays a configuration file may have (a scenario needs 4).
+MAX_TOML_DEPTH = 32
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """Parse configuration TOML ``text`` of file ``where``, with clear errors.
+
+    A leading UTF-8 byte-order mark is accepted (stripped). Nesting deeper than
+    :data:`MAX_TOML_DEPTH` (e.g. a ``[a.a.a...]`` header of 1000 parts) is refused before
+    any validation walks it.
+
+    Raises
+    ------
+    ScenarioError
+        If the text is not TOML or is nested too deeply.
+    """
+    import tomllib
+
+    from coopdiag.errors import ScenarioError
+
+    try:
+        data = tomllib.loads(text.removeprefix("\ufeff"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        data = None
+    stack: list[tuple[Any, int]] = [(data, 1)]
+    while data is not None and stack:
+        node, depth = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            data = None
+            break
+        children = node.values() if isinstance(node, dict) else node if isinstance(
+            node, list) else ()
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: nested too deeply (tables or arrays more than "
+                            f"{MAX_TOML_DEPTH} levels deep); a scenario needs at most 4")
+    return data

@@ -136,13 +136,17 @@ def _load_scenario(path: Path) -> Any:
     return Scenario.from_toml(path)
 
 
-def _check_out(out: Path, output_set: bool = False) -> None:
-    if output_set:  # refuse now, not after the run, to replace files coopdiag did not write
+#: Longest --connect-timeout (s): an hour; inf or huge values overflow the socket timeout.
+MAX_CONNECT_TIMEOUT = 3600.0
+
+
+def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
+    """Refuse a bad --out now; ``output_set``: the exact names of the command's set."""
+    if output_set is not None:  # refuse now, not after the run, to delete foreign files
         from coopdiag.io.atomic import OutputTransaction
-        from coopdiag.report.output import LEGACY_OUTPUT_FILES
 
         if out.is_dir():
-            OutputTransaction(out, replaceable=LEGACY_OUTPUT_FILES).check_replaceable()
+            OutputTransaction(out, replaceable=output_set).check_replaceable()
     if out.exists() and not out.is_dir():
         raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
     p = out.absolute().parent
@@ -253,9 +257,10 @@ def demo(
 ) -> int:
     """Run the paper scenario three ways (nominal, faulty, faulty with fault-tolerant
     control) and write results.nc, metrics.json, the figures and report.html."""
+    from coopdiag.report.output import DEMO_OUTPUT_FILES
     from coopdiag.simulation.scenario import Scenario
 
-    _check_out(out, output_set=True)
+    _check_out(out, output_set=DEMO_OUTPUT_FILES)
     paper = Scenario.paper()
     faulty = paper.with_overrides({"control.fault_tolerant": False})
     runs = {
@@ -288,7 +293,9 @@ def run(
     sc = _load_scenario(scenario)
     _check_seed(seed)
     out_dir = out if out is not None else _default_out(scenario)
-    _check_out(out_dir, output_set=True)
+    from coopdiag.report.output import RUN_OUTPUT_FILES
+
+    _check_out(out_dir, output_set=RUN_OUTPUT_FILES)
     _warn(_check_limits(sc, max_memory=max_memory, max_time=max_time))
     if record is not None and record.exists():
         raise BadInputError(f"--record {record}: exists; a recording goes into a new folder")
@@ -581,8 +588,9 @@ def campaign(
         raise BadInputError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs; "
                             "pass --max-runs to allow it")
     _check_seed(seed)
-    if not connect_timeout > 0:
-        raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds > 0")
+    if not 0 < connect_timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
+        raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds in "
+                            f"(0, {MAX_CONNECT_TIMEOUT:g}]")
     if scheduler is not None:
         check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
@@ -744,8 +752,10 @@ def diagnose(
 
     if not log.exists():
         raise BadInputError(f"{log}: no such log")
+    from coopdiag.report.log_output import LOG_REPLACEABLE
+
     team_path = _team_path(log, config)
-    _check_out(out)
+    _check_out(out, output_set=LOG_REPLACEABLE)
     team = _load_team(team_path)
     recorded = _read_log(log, team)
     console = _console()
@@ -754,7 +764,7 @@ def diagnose(
     beacons = np.asarray(recorded.beacons, dtype=float)
     written = write_log_outputs(out, diag, title=f"coopdiag diagnose: {log.name}",
                                 version=_version(), team_toml=team_path.read_text("utf-8"),
-                                beacons=beacons)
+                                beacons=beacons, command=("coopdiag", *sys.argv[1:]))
     _print_findings(console, diag)
     console.print(escape(f"wrote {len(written.files)} files into {out}/: "
                          + ", ".join(written.files)))

@@ -91,7 +91,7 @@ def test_transaction_failure_keeps_existing_target_untouched(tmp_path: Path) -> 
     target.mkdir()
     (target / "metrics.json").write_text("old")
     (target / "old_figure.png").write_text("png of an older set")
-    legacy = ("*.png", "metrics.json", "report.html")
+    legacy = ("old_figure.png", "metrics.json", "report.html")
     with pytest.raises(RuntimeError), OutputTransaction(target, replaceable=legacy) as tx:
         atomic_write_text(tx.path("metrics.json"), "new")
         raise RuntimeError("fail")
@@ -109,8 +109,8 @@ def test_files_coopdiag_did_not_write_are_never_replaced(tmp_path: Path) -> None
     target = tmp_path / "out"
     target.mkdir()
     (target / "thesis.tex").write_text("user file")
-    with pytest.raises(IntegrityError, match=r"1 file\(s\) coopdiag did not write \(thesis.tex"):
-        OutputTransaction(target, replaceable=("*.png",)).open()
+    with pytest.raises(IntegrityError, match=r"files coopdiag did not write \(thesis.tex"):
+        OutputTransaction(target, replaceable=("a.png",)).open()
     assert _listing(tmp_path) == ["out", "out/thesis.tex"]
 
 
@@ -148,7 +148,7 @@ def test_stale_staging_is_removed_and_a_set_lost_mid_swap_restored(tmp_path: Pat
     aside = tmp_path / f".out.coopdiag-old-{_dead_pid()}@{host}-0123456789ad"
     aside.mkdir()
     (aside / "report.html").write_text("the previous set")
-    with OutputTransaction(tmp_path / "out", replaceable=("*",)) as tx:
+    with OutputTransaction(tmp_path / "out", replaceable=("report.html",)) as tx:
         atomic_write_text(tx.path("report.html"), "new")
         # the crash between "target aside" and "staging in": the old set came back first
         assert (tmp_path / "out" / "report.html").read_text() == "the previous set"

@@ -19,9 +19,11 @@ or a mixed set behind, so:
   directory and any parent directories the transaction created are removed: nothing is
   written.
 * An existing target is replaced only if it is an output set: every file in it is listed
-  in its manifest, or (sets written before manifests) matches the ``replaceable`` name
-  patterns. Anything else raises :class:`~coopdiag.errors.IntegrityError` on opening,
-  before any work: coopdiag never deletes a file it did not write.
+  in its coopdiag manifest and unchanged, or (sets written before manifests) it holds only
+  regular top-level files with the exact ``replaceable`` names of the command's set (no
+  subfolders, no other names, no symlink; see :meth:`OutputTransaction._foreign`).
+  Anything else raises :class:`~coopdiag.errors.IntegrityError` on opening, before any
+  work: coopdiag never deletes a file it did not write.
 * Staging and set-aside directories left by a crashed writer (its pid gone on this host)
   are removed on the next opening; a target lost between the two renames is restored from
   its set-aside copy.
@@ -35,7 +37,6 @@ the process umask, so the committed outputs have ordinary permissions.
 from __future__ import annotations
 
 import contextlib
-import fnmatch
 import os
 import re
 import secrets
@@ -58,6 +59,9 @@ __all__ = [
 _TMP_TAG = ".coopdiag-tmp-"
 _STAGE_TAG = ".coopdiag-stage-"
 _OLD_TAG = ".coopdiag-old-"
+#: At most this many entries of an existing target are looked at before refusing it.
+SCAN_LIMIT = 10_000
+_FOREIGN_SHOWN = 6
 # .<target>.coopdiag-stage-<pid>@<host>-<hex>
 _OWNED = re.compile(r"^\.(?P<name>.*)\.coopdiag-(?P<kind>stage|old)-(?P<pid>\d+)@(?P<host>.*)"
                     r"-(?P<hex>[0-9a-f]{12})$")
@@ -284,36 +288,86 @@ class OutputTransaction:
             shutil.rmtree(p, ignore_errors=True)
 
     def _foreign(self) -> list[str]:
-        """Files in the existing target that no manifest or replaceable pattern covers."""
+        """Entries of the existing target that coopdiag did not write (at most a few).
+
+        With a coopdiag ``manifest.json`` only the files it lists (unchanged: same size
+        and SHA-256) and the folders holding them may be there. Without one, every entry
+        must be a regular file at top level named like a file of this command's output set
+        (``replaceable``: exact names). Anything else is foreign: a subfolder (even an
+        empty one), a symlink, an unknown name, a ``manifest.json`` that is not
+        coopdiag's. The scan stops after a few foreign entries or :data:`SCAN_LIMIT`
+        entries, and never enters a folder the manifest does not list.
+        """
         from coopdiag.io.manifest import MANIFEST, read_manifest
 
+        if self.target.is_symlink():
+            raise IntegrityError(f"{self.target}: is a symbolic link; publishing would "
+                                 "replace the link, not its folder: pass the folder itself "
+                                 f"({self.target.resolve()})")
         if not self.target.is_dir():
             return []
+        real = self.target.resolve()
+        if real == Path(real.anchor):
+            raise IntegrityError(f"{self.target}: is the root of the file system; choose a "
+                                 "new or empty output directory")
         try:
             manifest = read_manifest(self.target)
         except IntegrityError:
-            manifest = None  # a damaged manifest of our own set: it is replaced
-        listed = set(manifest["files"]) if manifest else set()
-        out = []
-        for p in sorted(self.target.rglob("*")):
-            rel = p.relative_to(self.target).as_posix()
-            if p.is_dir() and not p.is_symlink():
-                continue
-            if rel in listed or rel == MANIFEST or any(
-                    fnmatch.fnmatchcase(rel, pat) for pat in self.replaceable):
-                continue
-            out.append(rel)
-        return out
+            manifest = None  # not coopdiag's (or damaged): its manifest.json is foreign
+        files: dict[str, dict[str, object] | None]
+        if manifest is not None:
+            files = {str(k): (v if isinstance(v, dict) else {})
+                     for k, v in manifest["files"].items()}
+            files[MANIFEST] = None
+        else:
+            files = {name: None for name in self.replaceable if "/" not in name}
+        dirs = {"/".join(Path(k).parts[:i]) for k in files for i in range(1, len(Path(k).parts))}
+        out: list[str] = []
+        seen = 0
+        stack = [("", self.target)]
+        while stack and len(out) < _FOREIGN_SHOWN:
+            prefix, d = stack.pop()
+            try:
+                entries = os.scandir(d)
+            except OSError as exc:
+                raise IntegrityError(f"{d}: cannot be read ({exc.strerror}), so coopdiag "
+                                     "cannot tell whether replacing it would delete files "
+                                     "it did not write; choose another output directory"
+                                     ) from None
+            with entries:
+                for e in entries:
+                    seen += 1
+                    if seen > SCAN_LIMIT:
+                        out.append(f"... (more than {SCAN_LIMIT:,} entries)")
+                        return out
+                    rel = prefix + e.name
+                    try:
+                        is_dir = e.is_dir(follow_symlinks=False)
+                        is_file = e.is_file(follow_symlinks=False)
+                    except OSError:
+                        is_dir = is_file = False
+                    if is_dir:
+                        if rel in dirs:
+                            stack.append((rel + "/", Path(e.path)))
+                        else:
+                            out.append(rel + "/")
+                    elif not (is_file and rel in files):
+                        out.append(rel)
+                    elif not _unchanged(Path(e.path), files[rel]):
+                        out.append(f"{rel} (changed since coopdiag wrote it)")
+                    if len(out) >= _FOREIGN_SHOWN:
+                        break
+        return sorted(out)
 
     def check_replaceable(self) -> None:
-        """Raise IntegrityError if the target holds files that are not part of an output set."""
+        """Raise IntegrityError if the target holds entries coopdiag did not write."""
         foreign = self._foreign()
         if foreign:
             shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
             raise IntegrityError(
-                f"{self.target}: holds {len(foreign)} file(s) coopdiag did not write "
-                f"({shown}); replacing the output set would delete them. Choose a new or "
-                "empty output directory, or move them away"
+                f"{self.target}: holds files coopdiag did not write ({shown}); replacing "
+                "the output set would delete them. Choose a new or empty output directory, "
+                "or move them away"
             )
 
     def open(self) -> Path:
@@ -439,6 +493,19 @@ class OutputTransaction:
             self.abort()
 
 
+def _unchanged(path: Path, entry: dict[str, object] | None) -> bool:
+    """True if ``path`` matches its manifest ``entry`` (None: nothing to compare)."""
+    from coopdiag.io.manifest import file_sha256
+
+    if entry is None:
+        return True
+    try:
+        return bool(path.stat().st_size == entry.get("size")
+                    and file_sha256(path) == entry.get("sha256"))
+    except OSError:
+        return False
+
+
 def glob_escape(name: str) -> str:
     """``name`` with the glob metacharacters ``*?[`` escaped (for :meth:`Path.glob`)."""
     return re.sub(r"([*?[])", r"[\1]", name)
@@ -466,7 +533,7 @@ def publish(
     version : str
         coopdiag version, recorded in the manifest.
     replaceable : iterable of str
-        Name patterns of files an existing target without a manifest may hold.
+        Exact top-level file names an existing target without a manifest may hold.
 
     Returns
     -------

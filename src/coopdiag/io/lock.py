@@ -92,7 +92,14 @@ class FolderLock:
 
     def acquire(self) -> FolderLock:
         """Take the lock (see the class); return self."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise FolderLockedError(f"{self.folder}: is a file, expected a folder; choose "
+                                    "another folder")
         self.folder.mkdir(parents=True, exist_ok=True)
+        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
+            raise FolderLockedError(f"{self.path}: the lock path is not a lock file (a "
+                                    "folder or another kind of entry); remove it if no "
+                                    "coopdiag process uses this folder")
         record = {"pid": os.getpid(), "host": socket.gethostname(),
                   "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                   "command": sys.argv}

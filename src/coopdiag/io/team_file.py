@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -54,8 +53,6 @@ def load_team(path: str | os.PathLike[str]) -> TeamConfig:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read the team file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
-    return team_from_dict(data, source=str(p))
+    from coopdiag._validation import parse_toml
+
+    return team_from_dict(parse_toml(text, str(p)), source=str(p))

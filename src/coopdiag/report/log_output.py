@@ -26,11 +26,14 @@ from coopdiag.report.html import render_report
 from coopdiag.report.log_figures import log_figure_set
 from coopdiag.report.output import OutputSet
 
-__all__ = ["LOG_OUTPUT_FILES", "write_log_outputs"]
+__all__ = ["LOG_OUTPUT_FILES", "LOG_REPLACEABLE", "write_log_outputs"]
 
 #: The fixed files of a log's output set (figures come in between).
 LOG_OUTPUT_FILES: tuple[str, ...] = ("results.nc", "metrics.json", "report.html",
                                      "diagnostics.mcap")
+#: Exact names a log's set written without a manifest may hold (the fixed figures).
+LOG_REPLACEABLE: tuple[str, ...] = (*LOG_OUTPUT_FILES, "trajectories.png",
+                                    "position_error.png", "residuals.png")
 
 
 def _notes(diag: LogDiagnosis) -> list[str]:
@@ -65,6 +68,7 @@ def write_log_outputs(
     beacons: Any = None,
     dpi: int = 110,
     on_file: Callable[[str], None] | None = None,
+    command: tuple[str, ...] = ("coopdiag", "diagnose"),
 ) -> OutputSet:
     """Write a diagnosed log's output set into ``out`` (module docstring).
 
@@ -85,6 +89,8 @@ def write_log_outputs(
         Figure resolution.
     on_file : callable, optional
         Called with each file name once it is staged.
+    command : tuple of str
+        The command line, recorded in ``manifest.json``.
 
     Returns
     -------
@@ -104,7 +110,8 @@ def write_log_outputs(
         if on_file is not None:
             on_file(name)
 
-    with OutputTransaction(out) as tx:
+    with OutputTransaction(out, command=command, version=version,
+                           replaceable=LOG_REPLACEABLE) as tx:
         write_log_results(diag, tx.path("results.nc"), team_toml=team_toml)
         staged("results.nc")
         write_metrics(metrics, tx.path("metrics.json"))
@@ -124,4 +131,5 @@ def write_log_outputs(
         staged("report.html")
         write_diagnostics_mcap(diag, tx.path("diagnostics.mcap"))
         staged("diagnostics.mcap")
+    files.append("manifest.json")
     return OutputSet(Path(out), tuple(files), metrics, ())

@@ -22,10 +22,23 @@ from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target
 
-__all__ = ["LEGACY_OUTPUT_FILES", "OutputSet", "run_targets", "run_warnings", "write_outputs"]
+__all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "OutputSet",
+           "run_targets", "run_warnings", "write_outputs"]
 
-#: Files an output set written before manifests existed may hold (replaced without asking).
-LEGACY_OUTPUT_FILES = ("results.nc", "metrics.json", "report.html", "*.png")
+_SET_FILES = ("results.nc", "metrics.json", "report.html")
+#: Exact file names of a ``run`` output set (figures of :func:`figure_set` for one run).
+RUN_OUTPUT_FILES: tuple[str, ...] = (*_SET_FILES, *(f"{n}.png" for n in (
+    "distances", "trajectories", "localization_error", "tracking", "residuals",
+    "fault_estimates")))
+#: Exact file names of a ``demo`` output set.
+DEMO_OUTPUT_FILES: tuple[str, ...] = (*_SET_FILES, *(f"{n}.png" for n in (
+    "distances", "trajectories", "localization_error", "tracking_nominal",
+    "tracking_faulty", "tracking_ftc", "tracking_error", "residuals",
+    "fault_estimates_nominal", "fault_estimates_faulty")))
+#: The files a set written before manifests existed may hold (replaced without asking):
+#: exactly the names of a run's or the demo's set, regular files at top level.
+LEGACY_OUTPUT_FILES: tuple[str, ...] = tuple(dict.fromkeys(RUN_OUTPUT_FILES
+                                                           + DEMO_OUTPUT_FILES))
 
 
 @dataclass(frozen=True)
@@ -199,6 +212,7 @@ def write_outputs(
         atomic_write_text(path("report.html"), page)
         staged("report.html")
 
-    publish(out, stage, command=command, version=version, replaceable=LEGACY_OUTPUT_FILES)
+    publish(out, stage, command=command, version=version,
+            replaceable=DEMO_OUTPUT_FILES if demo else RUN_OUTPUT_FILES)
     files.append("manifest.json")
     return OutputSet(Path(out), tuple(files), metrics, targets)

@@ -698,13 +698,9 @@ class Scenario(_Strict):
         except UnicodeDecodeError as exc:
             raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}); save the file as "
                                 "UTF-8") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
-        except RecursionError:
-            raise ScenarioError(f"{p}: not valid TOML: nested too deeply") from None
-        return cls.from_dict(data, source=str(p))
+        from coopdiag._validation import parse_toml
+
+        return cls.from_dict(parse_toml(text, str(p)), source=str(p))
 
     @classmethod
     def paper(cls) -> Scenario:
