@@ -250,3 +250,66 @@ def test_ctrl_c_during_a_run_leaves_nothing(short: Path, tmp_path: Path, monkeyp
     assert err[0].startswith("coopdiag: warning: faults.0.start = 40 s")  # 12 s run
     assert err[1:] == ["coopdiag: interrupted (an unfinished output set is discarded)"]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "1e300", "0"])
+def test_connect_timeout_must_be_finite_and_bounded(short: Path, tmp_path: Path, capsys,
+                                                    value: str) -> None:
+    out = tmp_path / "c"
+    assert cli.main(["campaign", str(short), "--runs", "2", "--connect-timeout", value,
+                     "--out", str(out)]) == 2
+    assert "--connect-timeout" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_deep_table_headers_and_a_bom_are_clear(tmp_path: Path, short: Path, capsys) -> None:
+    deep = tmp_path / "d.toml"
+    deep.write_text("[" + ".".join(["a"] * 1000) + "]\nb=1\n")
+    assert cli.main(["analyze", str(deep)]) == 2
+    assert "nested too deeply" in capsys.readouterr().err
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + short.read_bytes())
+    assert cli.main(["analyze", str(bom)]) == 0
+
+
+def test_a_lock_path_that_is_a_folder_is_bad_input(short: Path, tmp_path: Path, monkeypatch,
+                                                   capsys) -> None:
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "c"
+    (out / LOCK_NAME).mkdir(parents=True)
+    assert cli.main(["campaign", str(short), "--runs", "2", "--out", str(out)]) == 2
+    assert "not a lock file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", [
+    {"run_id": 1},  # valid JSON, not a row
+    {"run_id": 1, "error": None, "faulty": "yes"},  # missing keys, wrong type
+])
+def test_valid_json_that_is_not_a_row_is_quarantined(short: Path, tmp_path: Path, monkeypatch,
+                                                     capsys, damage: dict[str, Any]) -> None:
+    import pandas as pd
+
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "camp"
+    args = ["campaign", str(short), "--runs", "3", "--out", str(out)]
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    row = json.loads((out / "runs" / "run_000001.json").read_text())
+    (out / "runs" / "run_000001.json").write_text(json.dumps({**damage,
+                                                              "campaign": row["campaign"]}))
+    assert cli.main(args) == 0
+    text = capsys.readouterr().out.replace("\n", " ")
+    assert "run_000001.json: not a valid row" in text and "1 to run" in text
+    assert list(pd.read_parquet(out / "runs.parquet")["run_id"]) == [0, 1, 2]
+    assert cli.main(args) == 0  # and the next resume is clean
+
+
+def test_row_problem_names_the_key() -> None:
+    from coopdiag.diagnosis.campaign_stats import ROW_SCHEMA, row_problem
+
+    good = {"run_id": 0, "error": None, **dict.fromkeys(ROW_SCHEMA, None), "faulty": False}
+    assert row_problem(good) is None
+    assert row_problem({"run_id": 0, "error": "ValueError: x"}) is None
+    assert "missing keys ['error']" in str(row_problem({"run_id": 2}))
+    assert "false_alarms True" in str(row_problem({**good, "false_alarms": True}))
+    assert "run_id" in str(row_problem({**good, "run_id": "2"}))

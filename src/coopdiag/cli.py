@@ -83,8 +83,15 @@ def _err_console() -> Console:
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
+#: Warnings printed by this invocation (each is printed once, not again after the run).
+_SHOWN: set[str] = set()
+
+
 def _warn(warnings: Sequence[str]) -> None:
     for w in warnings:
+        if w in _SHOWN or w.split(": ", 1)[-1] in _SHOWN:
+            continue
+        _SHOWN.add(w)
         _err_console().print(f"coopdiag: warning: {w}", markup=False)
 
 
@@ -205,9 +212,7 @@ def _print_warnings(metrics: dict[str, Any], label: str) -> None:
     """Every warning of the report, one line each on standard error."""
     from coopdiag.report.output import run_warnings
 
-    err = Console(stderr=True, highlight=False, soft_wrap=True)
-    for w in run_warnings(metrics, label):
-        err.print(f"coopdiag: warning: {w}", markup=False)
+    _warn(run_warnings(metrics, label))
 
 
 def _run_and_write(
@@ -230,7 +235,7 @@ def _run_and_write(
             results[label] = _simulate(sc, seed, cb if tty else None)
             for note in getattr(results[label], "notes", ()):
                 if note.startswith("diverged at"):
-                    _err_console().print(f"coopdiag: warning: {name}: {note}", markup=False)
+                    _warn([f"{name}: {note}"])
         update("writing outputs", n / (n + 1))
         written = write_outputs(out, results, title=title, version=_version(),
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)),
@@ -795,6 +800,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status.
     """
     args = list(sys.argv[1:] if argv is None else argv)
+    _SHOWN.clear()
     err = Console(stderr=True, highlight=False, soft_wrap=True)
     try:
         rv = app(args=args, prog_name="coopdiag", standalone_mode=False)

@@ -23,10 +23,12 @@ from coopdiag._validation import as_vector
 from coopdiag.errors import DimensionError
 
 __all__ = [
+    "ROW_SCHEMA",
     "CampaignSummary",
     "Estimate",
     "mean_interval",
     "roc_curve",
+    "row_problem",
     "summarize_campaign",
     "wilson_interval",
 ]
@@ -199,6 +201,48 @@ def _num(row: Mapping[str, Any], key: str) -> float:
     return float(v)
 
 
+#: Keys of a finished run's row and the JSON types each may hold (None: not applicable).
+ROW_SCHEMA: dict[str, tuple[type, ...]] = {
+    "faulty": (bool,),
+    "fault_detected": (bool, type(None)),
+    "false_alarms": (int, type(None)),
+    "fault_detection_delay_s": (int, float, type(None)),
+    "actuator": (int, type(None)),
+    "isolated_actuator": (int, type(None)),
+    "fault_magnitude": (int, float, type(None)),
+    "identified_magnitude": (int, float, type(None)),
+}
+
+
+def row_problem(row: Any) -> str | None:
+    """What is wrong with one campaign row (None if it is a valid row).
+
+    A row is a dict with an integer ``run_id`` and an ``error`` that is None (a finished
+    run: every key of :data:`ROW_SCHEMA` present with one of its types; booleans are not
+    counted as integers) or a string (a failed run: nothing more needed).
+    """
+    if not isinstance(row, Mapping):
+        return f"not a row (a {type(row).__name__})"
+    if "run_id" in row and (isinstance(row["run_id"], bool) or not isinstance(row["run_id"],
+                                                                              int)):
+        return f"run_id {row['run_id']!r}: expected an integer"
+    if "error" not in row:
+        return "missing keys ['error']"
+    if isinstance(row["error"], str):
+        return None
+    if row["error"] is not None:
+        return f"error {row['error']!r}: expected null or a message"
+    missing = [k for k in ROW_SCHEMA if k not in row]
+    if missing:
+        return f"missing keys {missing}"
+    for k, types in ROW_SCHEMA.items():
+        v = row[k]
+        if (isinstance(v, bool) and bool not in types) or not isinstance(v, types):
+            names = "/".join("null" if t is type(None) else t.__name__ for t in types)
+            return f"{k} {v!r}: expected {names}"
+    return None
+
+
 def summarize_campaign(rows: Sequence[Mapping[str, Any]], alpha: float = 0.05) -> CampaignSummary:
     """Summarize per-run rows into rates and means with confidence intervals.
 
@@ -221,21 +265,10 @@ def summarize_campaign(rows: Sequence[Mapping[str, Any]], alpha: float = 0.05) -
     DimensionError
         If a row lacks one of the keys above.
     """
-    required = (
-        "error",
-        "faulty",
-        "fault_detected",
-        "false_alarms",
-        "fault_detection_delay_s",
-        "actuator",
-        "isolated_actuator",
-        "fault_magnitude",
-        "identified_magnitude",
-    )
     for i, row in enumerate(rows):
-        missing = [k for k in required if k not in row]
-        if missing:
-            raise DimensionError(f"rows[{i}]: missing keys {missing}")
+        problem = row_problem(row)
+        if problem:
+            raise DimensionError(f"rows[{i}]: {problem}")
     ok = [r for r in rows if not r["error"]]
     faulty = [r for r in ok if r["faulty"]]
     detected = [r for r in faulty if r["fault_detected"]]

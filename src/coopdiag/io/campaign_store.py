@@ -179,8 +179,12 @@ class CampaignStore:
                 continue
             row, problem = _load_json(p)
             if problem is None:
+                from coopdiag.diagnosis.campaign_stats import row_problem
+
                 if not isinstance(row, dict) or row.get("run_id") != int(stem):
                     problem = f"not the row of run {int(stem)}"
+                elif (bad := row_problem(row)) is not None:
+                    problem = f"not a valid row ({bad})"
                 elif row.get("campaign", None if strict else self.campaign_id) != \
                         self.campaign_id:
                     problem = (f"belongs to another campaign ({row.get('campaign')!r}, "
