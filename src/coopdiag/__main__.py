@@ -2,7 +2,7 @@
 
 import sys
 
-from coopdiag.cli import main
+from coopdiag_entry import main
 
 if __name__ == "__main__":
     sys.exit(main())
