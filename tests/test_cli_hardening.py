@@ -313,3 +313,19 @@ def test_row_problem_names_the_key() -> None:
     assert "missing keys ['error']" in str(row_problem({"run_id": 2}))
     assert "false_alarms True" in str(row_problem({**good, "false_alarms": True}))
     assert "run_id" in str(row_problem({**good, "run_id": "2"}))
+
+
+def test_tiny_dt_and_no_beacons_give_short_clear_messages(tmp_path: Path, short: Path,
+                                                          capsys) -> None:
+    text = short.read_text()
+    tiny = tmp_path / "dt.toml"
+    tiny.write_text(text.replace("dt = 0.01", "dt = 1e-300", 1))
+    assert "dt = 1e-300" in tiny.read_text()
+    assert cli.main(["run", str(tiny), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 400 and "e+" in err
+    sc = Scenario.from_toml(short)
+    data = json.loads(json.dumps(sc.model_dump(mode="json")))
+    data["beacons"] = []
+    with pytest.raises(ValueError, match=r"at least 3 \[\[beacons\]\]"):
+        Scenario.from_dict(data)

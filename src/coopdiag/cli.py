@@ -610,7 +610,10 @@ def campaign(
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
-    store = CampaignStore(out_dir, identity, lock=True)  # held to the end, even on a crash
+    from coopdiag.diagnosis.campaign_stats import row_problem
+
+    # the lock is held to the end, even on a crash
+    store = CampaignStore(out_dir, identity, lock=True, check_row=row_problem)
     try:
         console = _console()
         if store.quarantined:

@@ -25,7 +25,7 @@ import hashlib
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -116,11 +116,17 @@ class CampaignStore:
         If ``campaign.json`` is JSON but not a campaign identity.
     FolderLockedError
         With ``lock=True``, if another live process holds the folder.
+
+    ``check_row(row)`` (optional) says what is wrong with a loaded row (None: valid, e.g.
+    :func:`~coopdiag.diagnosis.campaign_stats.row_problem`); a run file whose row it
+    rejects is quarantined and redone like a truncated one.
     """
 
     def __init__(self, root: str | os.PathLike[str], identity: Mapping[str, Any], *,
-                 lock: bool = False) -> None:
+                 lock: bool = False,
+                 check_row: Callable[[dict[str, Any]], str | None] | None = None) -> None:
         self.root = Path(root)
+        self._check_row = check_row
         self.runs_dir = self.root / "runs"
         self.identity = to_json_value(dict(identity))
         self.campaign_id = _identity_hash(self.identity)
@@ -179,11 +185,9 @@ class CampaignStore:
                 continue
             row, problem = _load_json(p)
             if problem is None:
-                from coopdiag.diagnosis.campaign_stats import row_problem
-
                 if not isinstance(row, dict) or row.get("run_id") != int(stem):
                     problem = f"not the row of run {int(stem)}"
-                elif (bad := row_problem(row)) is not None:
+                elif self._check_row is not None and (bad := self._check_row(row)):
                     problem = f"not a valid row ({bad})"
                 elif row.get("campaign", None if strict else self.campaign_id) != \
                         self.campaign_id:

@@ -78,9 +78,15 @@ class RunEstimate:
     def describe(self) -> str:
         """One line: the estimate and what it is made of."""
         return (f"about {format_bytes(self.memory_bytes)} and {format_seconds(self.seconds)} "
-                f"per run ({self.steps:,} steps x {self.robots:,} robots, "
-                f"{self.stored_samples:,} stored samples, n_phi = {self.n_phi:,}, "
-                f"{self.obstacle_vertices:,} obstacle vertices)")
+                f"per run ({format_count(self.steps)} steps x {format_count(self.robots)} "
+                f"robots, {format_count(self.stored_samples)} stored samples, n_phi = "
+                f"{format_count(self.n_phi)}, {format_count(self.obstacle_vertices)} "
+                "obstacle vertices)")
+
+
+def format_count(n: float) -> str:
+    """``n`` with thousands separators, or in scientific notation from 1e12 on."""
+    return f"{n:,.0f}" if abs(n) < 1e12 else f"{n:.3g}"
 
 
 def format_bytes(n: float) -> str:

@@ -576,6 +576,10 @@ class Scenario(_Strict):
         problems: list[str] = []
         n = len(self.robots)
         dt = self.simulation.dt
+        if not self.beacons:
+            problems.append("beacons: none given — localization from ranges needs fixed "
+                            "anchors of known position: add at least 3 [[beacons]] tables "
+                            "(position = [x, y], not all on one line)")
         if self.simulation.duration < dt:
             problems.append(
                 f"simulation.duration: {self.simulation.duration} — must be at least dt ({dt})"
