@@ -106,7 +106,7 @@ def test_a_large_team_is_refused_by_its_estimate(tmp_path: Path, monkeypatch,
     ["--runs", "1000000000"], ["--runs", "1e9"], ["--runs", "2", "--seed", str(2**64)],
     ["--runs", "2", "--scheduler", "http://localhost:8787"],
     ["--runs", "2", "--scheduler", "tcp://10.1.2.3:8786"],
-    ["--runs", "2", "--connect-timeout", "0"],
+    ["--runs", "2", "--connect-timeout", "0"], ["--runs", "2", "--workers", "0"],
 ])
 def test_campaign_bad_input_is_refused_before_any_file(short: Path, tmp_path: Path,
                                                        args: list[str], capsys) -> None:
@@ -219,7 +219,7 @@ def test_an_unreachable_scheduler_is_bad_input(short: Path, tmp_path: Path, caps
                      "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0.2"]) == 2
     err = capsys.readouterr().err
     assert "no Dask scheduler answered within 0.2 s" in err and err.count("\n") == 1
-    assert not (out / LOCK_NAME).exists()
+    assert not out.exists()  # nothing of this invocation is left
 
 
 def test_a_diverging_run_says_where(tmp_path: Path, monkeypatch, capsys) -> None:

@@ -596,6 +596,8 @@ def campaign(
     if not 0 < connect_timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
         raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds in "
                             f"(0, {MAX_CONNECT_TIMEOUT:g}]")
+    if scheduler is None and workers < 1:
+        raise BadInputError(f"--workers {workers}: expected at least 1 worker process")
     if scheduler is not None:
         check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
@@ -612,6 +614,7 @@ def campaign(
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
     from coopdiag.diagnosis.campaign_stats import row_problem
 
+    fresh = not out_dir.exists()  # then a failure before any run removes what we created
     # the lock is held to the end, even on a crash
     store = CampaignStore(out_dir, identity, lock=True, check_row=row_problem)
     try:
@@ -648,6 +651,13 @@ def campaign(
                 raise InterruptedRunError(
                     f"interrupted; {saved} of {runs} runs saved in {out_dir}; run the same "
                     "command to resume") from None
+            except Exception as exc:  # e.g. the scheduler does not answer: leave nothing
+                if fresh and not store.done() and _is_bad_input(exc):
+                    import shutil
+
+                    store.close()
+                    shutil.rmtree(out_dir, ignore_errors=True)
+                raise
         rows = store.rows(runs)
         summary = summarize_campaign(rows)
         free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
