@@ -329,3 +329,14 @@ def test_tiny_dt_and_no_beacons_give_short_clear_messages(tmp_path: Path, short:
     data["beacons"] = []
     with pytest.raises(ValueError, match=r"at least 3 \[\[beacons\]\]"):
         Scenario.from_dict(data)
+
+
+def test_warnings_are_printed_once_and_per_robot_ones_aggregated(capsys) -> None:
+    cli._SHOWN.clear()
+    cli._warn([f"robot {i}: |phi_dot| reached 12 rad/s" for i in range(300)]
+              + ["simulation.store_every = 5000 exceeds the 600 steps"])
+    cli._warn(["run: simulation.store_every = 5000 exceeds the 600 steps"])  # after the run
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["coopdiag: warning: robot 0: |phi_dot| reached 12 rad/s (and 299 more "
+                   "robots)", "coopdiag: warning: simulation.store_every = 5000 exceeds the "
+                   "600 steps"]

@@ -26,6 +26,7 @@ line each, ``coopdiag: warning: <run>: <text>``.
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 import traceback
@@ -88,11 +89,16 @@ _SHOWN: set[str] = set()
 
 
 def _warn(warnings: Sequence[str]) -> None:
+    """Print each warning once; those that differ only in the robot number as one line."""
+    groups: dict[str, list[str]] = {}
     for w in warnings:
         if w in _SHOWN or w.split(": ", 1)[-1] in _SHOWN:
             continue
         _SHOWN.add(w)
-        _err_console().print(f"coopdiag: warning: {w}", markup=False)
+        groups.setdefault(re.sub(r"\brobot \d+\b", "robot #", w), []).append(w)
+    for same in groups.values():
+        more = f" (and {len(same) - 1:,} more robots)" if len(same) > 1 else ""
+        _err_console().print(f"coopdiag: warning: {same[0]}{more}", markup=False)
 
 
 def _version() -> str:
