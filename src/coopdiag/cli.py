@@ -89,16 +89,17 @@ _SHOWN: set[str] = set()
 
 
 def _warn(warnings: Sequence[str]) -> None:
-    """Print each warning once; those that differ only in the robot number as one line."""
+    """Print each warning once; more than 3 differing only in the robot number as one."""
     groups: dict[str, list[str]] = {}
     for w in warnings:
         if w in _SHOWN or w.split(": ", 1)[-1] in _SHOWN:
             continue
         _SHOWN.add(w)
         groups.setdefault(re.sub(r"\brobot \d+\b", "robot #", w), []).append(w)
-    for same in groups.values():
-        more = f" (and {len(same) - 1:,} more robots)" if len(same) > 1 else ""
-        _err_console().print(f"coopdiag: warning: {same[0]}{more}", markup=False)
+    for same in groups.values():  # a few robots: each its own line; more: one line
+        lines = same if len(same) <= 3 else [f"{same[0]} (and {len(same) - 1:,} more robots)"]
+        for line in lines:
+            _err_console().print(f"coopdiag: warning: {line}", markup=False)
 
 
 def _version() -> str:
