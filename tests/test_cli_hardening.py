@@ -107,7 +107,7 @@ def test_a_large_team_is_refused_by_its_estimate(tmp_path: Path, monkeypatch,
     ["--runs", "1000000000"], ["--runs", "1e9"], ["--runs", "2", "--seed", str(2**64)],
     ["--runs", "2", "--scheduler", "http://localhost:8787"],
     ["--runs", "2", "--scheduler", "tcp://10.1.2.3:8786"],
-    ["--runs", "2", "--connect-timeout", "0"],
+    ["--runs", "2", "--connect-timeout", "0"], ["--runs", "2", "--workers", "0"],
 ])
 def test_campaign_bad_input_is_refused_before_any_file(short: Path, tmp_path: Path,
                                                        args: list[str], capsys) -> None:
@@ -151,9 +151,9 @@ def test_an_out_with_foreign_files_is_refused_before_the_run(short: Path, tmp_pa
     out = tmp_path / "o"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    (out / "old.png").write_text("an older set's figure: replaceable")
+    (out / "tracking.png").write_text("an older set's figure: replaceable")
     assert cli.main(["run", str(short), "--out", str(out)]) == 2
-    assert "1 file(s) coopdiag did not write (notes.txt)" in capsys.readouterr().err
+    assert "files coopdiag did not write (notes.txt)" in capsys.readouterr().err
 
 
 def test_a_locked_campaign_folder_exits_2_naming_the_holder(short: Path, tmp_path: Path,
@@ -220,7 +220,7 @@ def test_an_unreachable_scheduler_is_bad_input(short: Path, tmp_path: Path, caps
                      "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0.2"]) == 2
     err = capsys.readouterr().err
     assert "no Dask scheduler answered within 0.2 s" in err and err.count("\n") == 1
-    assert not (out / LOCK_NAME).exists()
+    assert not out.exists()  # nothing of this invocation is left
 
 
 def test_a_diverging_run_says_where(tmp_path: Path, monkeypatch, capsys) -> None:
@@ -271,3 +271,93 @@ def test_a_slow_observer_is_refused_with_its_time_constant_and_a_slowish_one_war
     assert any(re.search(r"time constant \S+ s and settles to 5 % in \S+ s, longer than the "
                          r"run \(0\.2 s\).*raise observer\.decay or observer\.psi", n)
                for n in notes), notes
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "1e300", "0"])
+def test_connect_timeout_must_be_finite_and_bounded(short: Path, tmp_path: Path, capsys,
+                                                    value: str) -> None:
+    out = tmp_path / "c"
+    assert cli.main(["campaign", str(short), "--runs", "2", "--connect-timeout", value,
+                     "--out", str(out)]) == 2
+    assert "--connect-timeout" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_deep_table_headers_and_a_bom_are_clear(tmp_path: Path, short: Path, capsys) -> None:
+    deep = tmp_path / "d.toml"
+    deep.write_text("[" + ".".join(["a"] * 1000) + "]\nb=1\n")
+    assert cli.main(["analyze", str(deep)]) == 2
+    assert "nested too deeply" in capsys.readouterr().err
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + short.read_bytes())
+    assert cli.main(["analyze", str(bom)]) == 0
+
+
+def test_a_lock_path_that_is_a_folder_is_bad_input(short: Path, tmp_path: Path, monkeypatch,
+                                                   capsys) -> None:
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "c"
+    (out / LOCK_NAME).mkdir(parents=True)
+    assert cli.main(["campaign", str(short), "--runs", "2", "--out", str(out)]) == 2
+    assert "not a lock file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", [
+    {"run_id": 1},  # valid JSON, not a row
+    {"run_id": 1, "error": None, "faulty": "yes"},  # missing keys, wrong type
+])
+def test_valid_json_that_is_not_a_row_is_quarantined(short: Path, tmp_path: Path, monkeypatch,
+                                                     capsys, damage: dict[str, Any]) -> None:
+    import pandas as pd
+
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "camp"
+    args = ["campaign", str(short), "--runs", "3", "--out", str(out)]
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    row = json.loads((out / "runs" / "run_000001.json").read_text())
+    (out / "runs" / "run_000001.json").write_text(json.dumps({**damage,
+                                                              "campaign": row["campaign"]}))
+    assert cli.main(args) == 0
+    text = capsys.readouterr().out.replace("\n", " ")
+    assert "run_000001.json: not a valid row" in text and "1 to run" in text
+    assert list(pd.read_parquet(out / "runs.parquet")["run_id"]) == [0, 1, 2]
+    assert cli.main(args) == 0  # and the next resume is clean
+
+
+def test_row_problem_names_the_key() -> None:
+    from coopdiag.diagnosis.campaign_stats import ROW_SCHEMA, row_problem
+
+    good = {"run_id": 0, "error": None, **dict.fromkeys(ROW_SCHEMA, None), "faulty": False}
+    assert row_problem(good) is None
+    assert row_problem({"run_id": 0, "error": "ValueError: x"}) is None
+    assert "missing keys ['error']" in str(row_problem({"run_id": 2}))
+    assert "false_alarms True" in str(row_problem({**good, "false_alarms": True}))
+    assert "run_id" in str(row_problem({**good, "run_id": "2"}))
+
+
+def test_tiny_dt_and_no_beacons_give_short_clear_messages(tmp_path: Path, short: Path,
+                                                          capsys) -> None:
+    text = short.read_text()
+    tiny = tmp_path / "dt.toml"
+    tiny.write_text(text.replace("dt = 0.01", "dt = 1e-300", 1))
+    assert "dt = 1e-300" in tiny.read_text()
+    assert cli.main(["run", str(tiny), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 400 and "e+" in err
+    sc = Scenario.from_toml(short)
+    data = json.loads(json.dumps(sc.model_dump(mode="json")))
+    data["beacons"] = []
+    with pytest.raises(ValueError, match=r"at least 3 \[\[beacons\]\]"):
+        Scenario.from_dict(data)
+
+
+def test_warnings_are_printed_once_and_per_robot_ones_aggregated(capsys) -> None:
+    cli._SHOWN.clear()
+    cli._warn([f"robot {i}: |phi_dot| reached 12 rad/s" for i in range(300)]
+              + ["simulation.store_every = 5000 exceeds the 600 steps"])
+    cli._warn(["run: simulation.store_every = 5000 exceeds the 600 steps"])  # after the run
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["coopdiag: warning: robot 0: |phi_dot| reached 12 rad/s (and 299 more "
+                   "robots)", "coopdiag: warning: simulation.store_every = 5000 exceeds the "
+                   "600 steps"]

@@ -26,6 +26,7 @@ line each, ``coopdiag: warning: <run>: <text>``.
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 import traceback
@@ -83,9 +84,22 @@ def _err_console() -> Console:
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
+#: Warnings printed by this invocation (each is printed once, not again after the run).
+_SHOWN: set[str] = set()
+
+
 def _warn(warnings: Sequence[str]) -> None:
+    """Print each warning once; more than 3 differing only in the robot number as one."""
+    groups: dict[str, list[str]] = {}
     for w in warnings:
-        _err_console().print(f"coopdiag: warning: {w}", markup=False)
+        if w in _SHOWN or w.split(": ", 1)[-1] in _SHOWN:
+            continue
+        _SHOWN.add(w)
+        groups.setdefault(re.sub(r"\brobot \d+\b", "robot #", w), []).append(w)
+    for same in groups.values():  # a few robots: each its own line; more: one line
+        lines = same if len(same) <= 3 else [f"{same[0]} (and {len(same) - 1:,} more robots)"]
+        for line in lines:
+            _err_console().print(f"coopdiag: warning: {line}", markup=False)
 
 
 def _version() -> str:
@@ -136,13 +150,17 @@ def _load_scenario(path: Path) -> Any:
     return Scenario.from_toml(path)
 
 
-def _check_out(out: Path, output_set: bool = False) -> None:
-    if output_set:  # refuse now, not after the run, to replace files coopdiag did not write
+#: Longest --connect-timeout (s): an hour; inf or huge values overflow the socket timeout.
+MAX_CONNECT_TIMEOUT = 3600.0
+
+
+def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
+    """Refuse a bad --out now; ``output_set``: the exact names of the command's set."""
+    if output_set is not None:  # refuse now, not after the run, to delete foreign files
         from coopdiag.io.atomic import OutputTransaction
-        from coopdiag.report.output import LEGACY_OUTPUT_FILES
 
         if out.is_dir():
-            OutputTransaction(out, replaceable=LEGACY_OUTPUT_FILES).check_replaceable()
+            OutputTransaction(out, replaceable=output_set).check_replaceable()
     if out.exists() and not out.is_dir():
         raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
     p = out.absolute().parent
@@ -204,9 +222,7 @@ def _print_warnings(metrics: dict[str, Any], label: str) -> None:
     """Every warning of the report, one line each on standard error."""
     from coopdiag.report.output import run_warnings
 
-    err = Console(stderr=True, highlight=False, soft_wrap=True)
-    for w in run_warnings(metrics, label):
-        err.print(f"coopdiag: warning: {w}", markup=False)
+    _warn(run_warnings(metrics, label))
 
 
 def _run_and_write(
@@ -229,7 +245,7 @@ def _run_and_write(
             results[label] = _simulate(sc, seed, cb if tty else None)
             for note in getattr(results[label], "notes", ()):
                 if note.startswith("diverged at"):
-                    _err_console().print(f"coopdiag: warning: {name}: {note}", markup=False)
+                    _warn([f"{name}: {note}"])
         update("writing outputs", n / (n + 1))
         written = write_outputs(out, results, title=title, version=_version(),
                                 on_file=lambda f: update(f"writing {f}", n / (n + 1)),
@@ -256,9 +272,10 @@ def demo(
 ) -> int:
     """Run the paper scenario three ways (nominal, faulty, faulty with fault-tolerant
     control) and write results.nc, metrics.json, the figures and report.html."""
+    from coopdiag.report.output import DEMO_OUTPUT_FILES
     from coopdiag.simulation.scenario import Scenario
 
-    _check_out(out, output_set=True)
+    _check_out(out, output_set=DEMO_OUTPUT_FILES)
     paper = Scenario.paper()
     faulty = paper.with_overrides({"control.fault_tolerant": False})
     runs = {
@@ -291,7 +308,9 @@ def run(
     sc = _load_scenario(scenario)
     _check_seed(seed)
     out_dir = out if out is not None else _default_out(scenario)
-    _check_out(out_dir, output_set=True)
+    from coopdiag.report.output import RUN_OUTPUT_FILES
+
+    _check_out(out_dir, output_set=RUN_OUTPUT_FILES)
     _warn(_check_limits(sc, max_memory=max_memory, max_time=max_time))
     if record is not None and record.exists():
         raise BadInputError(f"--record {record}: exists; a recording goes into a new folder")
@@ -584,8 +603,11 @@ def campaign(
         raise BadInputError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs; "
                             "pass --max-runs to allow it")
     _check_seed(seed)
-    if not connect_timeout > 0:
-        raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds > 0")
+    if not 0 < connect_timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
+        raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds in "
+                            f"(0, {MAX_CONNECT_TIMEOUT:g}]")
+    if scheduler is None and workers < 1:
+        raise BadInputError(f"--workers {workers}: expected at least 1 worker process")
     if scheduler is not None:
         check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
@@ -600,7 +622,11 @@ def campaign(
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
-    store = CampaignStore(out_dir, identity, lock=True)  # held to the end, even on a crash
+    from coopdiag.diagnosis.campaign_stats import row_problem
+
+    fresh = not out_dir.exists()  # then a failure before any run removes what we created
+    # the lock is held to the end, even on a crash
+    store = CampaignStore(out_dir, identity, lock=True, check_row=row_problem)
     try:
         console = _console()
         if store.quarantined:
@@ -635,6 +661,13 @@ def campaign(
                 raise InterruptedRunError(
                     f"interrupted; {saved} of {runs} runs saved in {out_dir}; run the same "
                     "command to resume") from None
+            except Exception as exc:  # e.g. the scheduler does not answer: leave nothing
+                if fresh and not store.done() and _is_bad_input(exc):
+                    import shutil
+
+                    store.close()
+                    shutil.rmtree(out_dir, ignore_errors=True)
+                raise
         rows = store.rows(runs)
         summary = summarize_campaign(rows)
         free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
@@ -759,8 +792,10 @@ def diagnose(
 
     if not log.exists():
         raise BadInputError(f"{log}: no such log")
+    from coopdiag.report.log_output import LOG_REPLACEABLE
+
     team_path = _team_path(log, config)
-    _check_out(out)
+    _check_out(out, output_set=LOG_REPLACEABLE)
     team = _load_team(team_path)
     recorded = _read_log(log, team)
     console = _console()
@@ -769,7 +804,7 @@ def diagnose(
     beacons = np.asarray(recorded.beacons, dtype=float)
     written = write_log_outputs(out, diag, title=f"coopdiag diagnose: {log.name}",
                                 version=_version(), team_toml=team_path.read_text("utf-8"),
-                                beacons=beacons)
+                                beacons=beacons, command=("coopdiag", *sys.argv[1:]))
     _print_findings(console, diag)
     console.print(escape(f"wrote {len(written.files)} files into {out}/: "
                          + ", ".join(written.files)))
@@ -800,6 +835,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status.
     """
     args = list(sys.argv[1:] if argv is None else argv)
+    _SHOWN.clear()
     err = Console(stderr=True, highlight=False, soft_wrap=True)
     try:
         rv = app(args=args, prog_name="coopdiag", standalone_mode=False)
