@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from coopdiag.simulation._kernels import _observer_out, _observer_rhs, _schedule
+from coopdiag.simulation._kernels import _observer_out, _observer_stages, _schedule
 
 __all__ = ["run_observers"]
 
@@ -35,7 +35,6 @@ def run_observers(
     T, R, p = Y.shape
     n = M.shape[0]
     r = F0.shape[0]
-    half = 0.5 * dt
     z = np.zeros((R, n))
     xi = np.zeros((R, r))
     Pym = np.empty((n, p))
@@ -83,26 +82,8 @@ def run_observers(
             _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
             zi = z[i]
             xii = xi[i]
-            _observer_rhs(zi, xii, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
-                          dz1, dx1, xh, ey, fh, gw)
-            for j in range(n):
-                zs[j] = zi[j] + half * dz1[j]
-            for j in range(r):
-                xis[j] = xii[j] + half * dx1[j]
-            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
-                          dz2, dx2, xh, ey, fh, gw)
-            for j in range(n):
-                zs[j] = zi[j] + half * dz2[j]
-            for j in range(r):
-                xis[j] = xii[j] + half * dx2[j]
-            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
-                          dz3, dx3, xh, ey, fh, gw)
-            for j in range(n):
-                zs[j] = zi[j] + dt * dz3[j]
-            for j in range(r):
-                xis[j] = xii[j] + dt * dx3[j]
-            _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma,
-                          dz4, dx4, xh, ey, fh, gw)
+            _observer_stages(zi, xii, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dt,
+                             zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw)
             for j in range(n):
                 zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
             for j in range(r):

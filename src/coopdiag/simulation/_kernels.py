@@ -105,6 +105,41 @@ def _observer_rhs(
 
 
 @njit(cache=True)
+def _observer_stages(
+    z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dt,
+    zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw,
+):  # pragma: no cover
+    """The four RK4 stages of the observers (16), (21)-(22) with y and u held.
+
+    Writes the stage derivatives into ``dz1..dz4`` (of z) and ``dx1..dx4`` (of xi); the
+    caller combines them (``z += dt/6 (dz1 + 2 dz2 + 2 dz3 + dz4)``, the same for xi).
+    ``zs``, ``xis``, ``xh``, ``ey``, ``fh``, ``gw`` are work buffers.
+    """
+    n = z.shape[0]
+    r = xi.shape[0]
+    half = 0.5 * dt
+    _observer_rhs(z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz1, dx1, xh, ey, fh, gw)
+    for j in range(n):
+        zs[j] = z[j] + half * dz1[j]
+    for j in range(r):
+        xis[j] = xi[j] + half * dx1[j]
+    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz2, dx2, xh, ey, fh,
+                  gw)
+    for j in range(n):
+        zs[j] = z[j] + half * dz2[j]
+    for j in range(r):
+        xis[j] = xi[j] + half * dx2[j]
+    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz3, dx3, xh, ey, fh,
+                  gw)
+    for j in range(n):
+        zs[j] = z[j] + dt * dz3[j]
+    for j in range(r):
+        xis[j] = xi[j] + dt * dx3[j]
+    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz4, dx4, xh, ey, fh,
+                  gw)
+
+
+@njit(cache=True)
 def _schedule(
     phi, phidot, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm
 ):  # pragma: no cover
@@ -372,26 +407,9 @@ def run_steps(
             Lyg = Ly[g]
             Psig = Psi[g]
             sg = sigma[g]
-            _observer_rhs(zi, xii, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
-                          dz1, dx1, xh_s, ey_s, fh_s, gw)
-            for j in range(n):
-                zs[j] = zi[j] + half * dz1[j]
-            for j in range(r):
-                xis[j] = xii[j] + half * dx1[j]
-            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
-                          dz2, dx2, xh_s, ey_s, fh_s, gw)
-            for j in range(n):
-                zs[j] = zi[j] + half * dz2[j]
-            for j in range(r):
-                xis[j] = xii[j] + half * dx2[j]
-            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
-                          dz3, dx3, xh_s, ey_s, fh_s, gw)
-            for j in range(n):
-                zs[j] = zi[j] + dt * dz3[j]
-            for j in range(r):
-                xis[j] = xii[j] + dt * dx3[j]
-            _observer_rhs(zs, xis, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg,
-                          dz4, dx4, xh_s, ey_s, fh_s, gw)
+            _observer_stages(zi, xii, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg, dt,
+                             zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4,
+                             xh_s, ey_s, fh_s, gw)
             finite = True
             for j in range(n):
                 xi_[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])
