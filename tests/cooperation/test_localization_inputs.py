@@ -28,3 +28,21 @@ def test_complex_or_string_inputs_are_refused(kw: dict[str, object]) -> None:
 def test_real_inputs_still_solve() -> None:
     r = localize(ANCHORS, PAIRS, D, x0=np.ones((1, 2)))
     np.testing.assert_allclose(r.positions, [TRUE], atol=1e-8)
+
+
+_A = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 9.0]])
+_PAIRS = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [1, 4], [2, 4], [3, 4]])
+_NODES = np.vstack([_A, [[5.0, 3.0], [3.0, 6.0]]])
+_D = np.linalg.norm(_NODES[_PAIRS[:, 0]] - _NODES[_PAIRS[:, 1]], axis=1)
+
+
+@pytest.mark.parametrize("sigma", [0.1 + 0j, "0.1", True, np.bool_(True)])
+def test_sigma_that_is_not_a_real_number_is_refused(sigma: object) -> None:
+    with pytest.raises(DimensionError, match="sigma"):
+        localize(_A, _PAIRS, _D, sigma=sigma)  # type: ignore[arg-type]
+
+
+def test_an_empty_batch_is_refused_by_name() -> None:
+    with pytest.raises(DimensionError, match="empty batch"):
+        localize(_A, _PAIRS, np.zeros((0, _PAIRS.shape[0])))
+    assert localize(_A, _PAIRS, _D, sigma=0.1).trusted.all()  # the same layout, solved

@@ -189,7 +189,11 @@ class LocalizationResult:
     problem_status : ndarray of int8, shape (...)
         The most severe status of the problem's robots.
     trusted : ndarray of bool, shape (..., k)
-        ``status == 0``: the robot's position passed every check.
+        ``status == 0``: the robot's position passed every check. Without ``sigma`` there
+        is no consistency test: ``trusted`` then rests on the flip and DOP checks alone and
+        does not catch a wrong local minimum or an outlier (look at ``residual_rms``). The
+        chi-square test counts every range at its full weight, also with ``loss="huber"``:
+        an outlier the robust loss down-weights still makes the problem inconsistent.
     recovered : ndarray of bool, shape (...)
         The solve failed a check and a restart (flipped or trilateration start) found a
         lower cost, which is the reported solution.
@@ -645,6 +649,10 @@ class LocalizationProblem:
                 f"distances: expected shape (..., {m}) (one range per pair), received "
                 f"shape {D.shape}"
             )
+        if D.size == 0:
+            raise DimensionError(
+                f"distances: an empty batch (shape {D.shape}); pass at least one problem"
+            )
         with np.errstate(invalid="ignore"):
             bad = (D < 0) | np.isposinf(D)
         if bad.any():
@@ -847,7 +855,11 @@ class LocalizationProblem:
     def _check_sigma(self, sigma: float | ArrayLike | None) -> FloatArray | None:
         if sigma is None:
             return None
-        sig = np.asarray(sigma, dtype=np.float64)
+        if isinstance(sigma, bool | np.bool_) or np.asarray(sigma).dtype == np.bool_:
+            raise DimensionError(
+                f"sigma: expected a range standard deviation in metres, received {sigma!r}"
+            )
+        sig = as_real_array(sigma, "sigma")
         m = self.n_equations
         if sig.ndim == 0:
             sig = np.full(m, float(sig))
