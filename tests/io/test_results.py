@@ -126,3 +126,79 @@ def test_read_results_checks_the_manifest_of_its_output_set(tmp_path: Path,
     (tmp_path / "a" / "manifest.json").write_text('{"trunc')
     with pytest.raises(IntegrityError, match="damaged manifest"):
         read_results(tmp_path / "a" / "results.nc")
+
+
+def _with_integrity(r):
+    """The synthetic result with a fix status, per-actuator thresholds and alarms."""
+    import dataclasses
+
+    K, R = r.fix_converged.shape
+    T, _, n_act = r.fault.shape
+    status = np.zeros((K, R), dtype=np.int64)
+    status[3, 1] = 4  # the NaN fix: unlocalizable
+    status[1, 0], status[2, 2], status[5, 0] = 1, 2, 3
+    fault_alarm = np.zeros((T, R, n_act), dtype=bool)
+    fault_alarm[T // 2 + 3 :, 0, 0] = True  # the injected fault's actuator
+    fault_alarm[4:7, 2, 1] = True  # a short false alarm on another robot and actuator
+    return dataclasses.replace(r, fix_status=status, fault_alarm=fault_alarm,
+                               fault_threshold=np.full((R, n_act), 0.3) + np.arange(n_act))
+
+
+def test_fix_status_and_fault_alarm_round_trip(tmp_path: Path, synthetic_result) -> None:
+    from coopdiag.cooperation.integrity import STATUS_NAMES
+
+    r = _with_integrity(synthetic_result)
+    ds = read_results(write_results(r, tmp_path / "results.nc"))
+    st = ds["fix_status"]
+    assert st.dims == ("fix", "robot") and st.dtype == np.int8
+    np.testing.assert_array_equal(st.values, r.fix_status)
+    # CF flags: a reader decodes the codes from the file alone
+    meanings = st.attrs["flag_meanings"].split()
+    assert meanings == ["ok", "not_converged", "inconsistent", "ambiguous", "unlocalizable"]
+    assert meanings == list(STATUS_NAMES)
+    np.testing.assert_array_equal(st.attrs["flag_values"], np.arange(5))
+    assert len(st.attrs["flag_descriptions"].split("; ")) == 5
+    decoded = dict(zip(st.attrs["flag_values"].tolist(), meanings, strict=True))
+    assert decoded[int(st.values[3, 1])] == "unlocalizable"
+    assert decoded[int(st.values[5, 0])] == "ambiguous"
+    # which fixes were rejected, from the file: every non-ok code, and only those
+    rejected = np.argwhere(st.values != 0).tolist()
+    assert rejected == [[1, 0], [2, 2], [3, 1], [5, 0]]
+    fa = ds["fault_alarm"]
+    assert fa.dims == ("time", "robot", "fault") and fa.dtype == bool
+    np.testing.assert_array_equal(fa.values, r.fault_alarm)
+    # when each actuator's alarm was on
+    on = ds["time"].values[fa.sel(robot=2, fault="f2").values]
+    np.testing.assert_allclose(on, [0.4, 0.5, 0.6])
+    assert ds["fault_threshold"].dims == ("robot", "fault")
+    np.testing.assert_array_equal(ds["fault_threshold"].values, r.fault_threshold)
+    # a result without them (hand-built) still writes, without those variables
+    plain = read_results(write_results(synthetic_result, tmp_path / "plain.nc"))
+    assert not {"fix_status", "fault_alarm", "fault_threshold"} & set(plain.data_vars)
+
+
+@pytest.mark.parametrize(
+    ("field", "shape", "dim"),
+    [("fix_status", (5, 3), "fix"), ("fault_alarm", (30, 3, 2), "fault"),
+     ("fault_threshold", (2, 3), "robot")],
+)
+def test_integrity_fields_of_wrong_shape_are_refused(synthetic_result, field, shape, dim):
+    import dataclasses
+
+    bad = dataclasses.replace(_with_integrity(synthetic_result),
+                              **{field: np.zeros(shape, dtype=np.int64)})
+    with pytest.raises(DimensionError, match=rf"result.{field}: dimension '{dim}'"):
+        results_to_dataset(bad)
+
+
+def test_engine_run_carries_fix_status_and_fault_alarm(tmp_path: Path) -> None:
+    from coopdiag.simulation import simulate
+
+    s = Scenario.paper().with_overrides({"simulation.duration": 2.0, "faults.0.start": 1.0})
+    r = simulate(s, seed=3)
+    assert r.fix_status is not None and r.fault_alarm is not None
+    ds = read_results(write_results(r, tmp_path / "results.nc"))
+    np.testing.assert_array_equal(ds["fix_status"].values, r.fix_status)
+    np.testing.assert_array_equal(ds["fault_alarm"].values, r.fault_alarm)
+    # the file agrees with itself: a fix is accepted iff its status is ok
+    np.testing.assert_array_equal(ds["fix_converged"].values, ds["fix_status"].values == 0)

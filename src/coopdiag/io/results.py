@@ -23,11 +23,22 @@ variable                          dimensions                  meaning
 ``fix_time``                      fix                         time of each localization fix (s)
 ``fix_position``                  fix, robot, xy              snapshot cooperative-localization fix
 ``fix_true_position``             fix, robot, xy              true position at the fix
-``fix_converged``                 fix, robot                  solver converged for that robot
+``fix_converged``                 fix, robot                  fix accepted (passed every check)
+``fix_status``                    fix, robot                  integrity status (int8, CF flags)
 ``range_measured``                fix, pair                   averaged ranges (NaN = dropout)
 ``range_pair``                    pair, end                   node indices into [beacons, robots]
 ``beacon_position``               beacon, xy                  beacon positions (m)
+``fault_threshold``               robot, fault                threshold on |f_hat_j| (N m)
+``fault_alarm``                   time, robot, fault          per-actuator alarm (bool)
 ================================  ==========================  =====================================
+
+``fix_status``, ``fault_threshold`` and ``fault_alarm`` are written when the result has them
+(every engine run does; a hand-built result without them omits the variable). The ``fault``
+dimension is the actuator channel: ``fault_alarm[t, i, j]`` is actuator j of robot i.
+``fix_status`` codes are those of :mod:`coopdiag.cooperation.integrity` (0 ok,
+1 not_converged, 2 inconsistent, 3 ambiguous, 4 unlocalizable); its attributes
+``flag_values``, ``flag_meanings`` (space-separated names, CF conventions) and
+``flag_descriptions`` (one message per code, ``"; "``-separated) say so in the file.
 
 Coordinates ``time``, ``robot`` (0-based index), ``state``/``output``/``input``/``fault``
 (names). Global attributes: ``seed``, ``scenario_toml`` (the TOML text of the scenario the
@@ -48,6 +59,7 @@ from typing import Any, Final
 import numpy as np
 import xarray as xr
 
+from coopdiag.cooperation.integrity import STATUS_MESSAGES, STATUS_NAMES
 from coopdiag.errors import DimensionError
 from coopdiag.io.atomic import atomic_path
 from coopdiag.io.manifest import verify_file
@@ -82,6 +94,25 @@ _VARIABLES: tuple[tuple[str, str, tuple[str, ...], str, str], ...] = (
     ("range_pair", "pairs", ("pair", "end"), "1", "node indices into [beacons, robots]"),
     ("beacon_position", "beacons", ("beacon", "xy"), "m", "beacon position"),
 )
+
+# Written only when the result's attribute is not None (last item: the stored dtype).
+_OPTIONAL: tuple[tuple[str, str, tuple[str, ...], str, str, type], ...] = (
+    ("fix_status", "fix_status", ("fix", "robot"), "1",
+     "localization integrity status of the robot's fix", np.int8),
+    ("fault_threshold", "fault_threshold", ("robot", "fault"), "N m",
+     "threshold on |f_hat_j| of each actuator", np.float64),
+    ("fault_alarm", "fault_alarm", ("time", "robot", "fault"), "1",
+     "per-actuator fault alarm (|f_hat_j| above its threshold, persistent)", np.bool_),
+)
+
+
+def _status_attrs() -> dict[str, Any]:
+    """CF flag attributes of ``fix_status`` (codes of coopdiag.cooperation.integrity)."""
+    return {
+        "flag_values": np.arange(len(STATUS_NAMES), dtype=np.int8),
+        "flag_meanings": " ".join(STATUS_NAMES),
+        "flag_descriptions": "; ".join(STATUS_MESSAGES),
+    }
 
 
 def _version() -> str:
@@ -118,8 +149,11 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
                 f"received {type(result).__name__} without it"
             )
         arrays[attr] = np.asarray(getattr(result, attr))
+    optional = [v for v in _OPTIONAL if getattr(result, v[1], None) is not None]
+    for _, attr, *_ in optional:
+        arrays[attr] = np.asarray(getattr(result, attr))
     sizes: dict[str, int] = {}
-    for _, attr, dims, _, _ in _VARIABLES:
+    for _, attr, dims, *_ in (*_VARIABLES, *optional):
         a = arrays[attr]
         if a.ndim != len(dims):
             raise DimensionError(
@@ -153,6 +187,12 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
         elif a.dtype != bool:  # booleans stay as they are
             a = a.astype(np.float64)
         data_vars[var] = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
+    for var, attr, dims, units, long_name, dtype in optional:
+        extra = _status_attrs() if var == "fix_status" else {}
+        data_vars[var] = xr.Variable(
+            dims, arrays[attr].astype(dtype),
+            attrs={"units": units, "long_name": long_name, **extra},
+        )
     coords = {
         "time": ("time", np.asarray(result.time, dtype=np.float64), {"units": "s"}),
         "robot": ("robot", np.arange(sizes["robot"], dtype=np.int64)),
@@ -238,7 +278,8 @@ def read_results(path: str | os.PathLike[str], *, group: str | None = None) -> x
     -------
     xarray.Dataset
         The layout of the module docstring, loaded (the file is closed on return).
-        ``alarm`` and ``fix_converged`` are boolean again.
+        ``alarm``, ``fix_converged`` and ``fault_alarm`` are boolean again, ``fix_status``
+        int8 with its flag attributes (absent from files of results without them).
 
     Raises
     ------
