@@ -153,7 +153,8 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
     for _, attr, *_ in optional:
         arrays[attr] = np.asarray(getattr(result, attr))
     sizes: dict[str, int] = {}
-    for _, attr, dims, *_ in (*_VARIABLES, *optional):
+    shapes = [(v[1], v[2]) for v in _VARIABLES] + [(v[1], v[2]) for v in optional]
+    for attr, dims in shapes:
         a = arrays[attr]
         if a.ndim != len(dims):
             raise DimensionError(
