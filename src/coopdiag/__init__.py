@@ -4,6 +4,7 @@ The public API is re-exported here, once; see ``__all__``.
 """
 
 from coopdiag.analysis import (
+    FlipGroup,
     KalmanDecomposition,
     LocalizabilityReport,
     LPVObservabilityReport,
@@ -124,6 +125,7 @@ __all__ = [
     "DimensionError",
     "FAFEDesign",
     "FaultWindow",
+    "FlipGroup",
     "FolderLockedError",
     "FusionOptions",
     "FusionResult",

@@ -453,7 +453,8 @@ def _print_localizability(console: Console, scenario: Any) -> None:
                   "up to a rigid motion; add at least 3 non-collinear beacons")
         console.print(t)
         return
-    rep = localizability(beacons, n, pairs, positions=pos)
+    sigma = float(scenario.ranging.sigma)
+    rep = localizability(beacons, n, pairs, positions=pos, sigma=sigma if sigma > 0 else None)
     rule = rep.paper_rule
     t.add_row("paper's rule (Algorithm 1 as printed)",
               escape(f"{'resolved' if rule.resolved else 'not resolved'} (branch "
@@ -468,7 +469,9 @@ def _print_localizability(console: Console, scenario: Any) -> None:
     for robot, why in rep.unlocalizable:
         t.add_row(f"robot {robot}: not localizable", escape(why))
     for robot in rep.ambiguous:
-        t.add_row(f"robot {robot}: ambiguous", "ranges to only 2 nodes: a mirror image fits")
+        t.add_row(f"robot {robot}: ambiguous", "a mirror image fits the ranges exactly")
+    for robot in rep.near_degenerate_robots:
+        t.add_row(f"robot {robot}: near-degenerate", "a mirror image nearly fits the ranges")
     console.print(t)
     for reason in rep.reasons:
         console.print(escape(f"  - {reason}"))

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from coopdiag.analysis.localizability import (
     PAPER_INCONSISTENCIES,
@@ -137,3 +141,159 @@ def test_near_collinear_anchors_are_near_degenerate_not_globally_unique():
     rep = localizability(B, 1, P, positions=[[5.0, 4.0]], sigma=0.05)
     assert not rep.near_degenerate and rep.globally_unique is True
     assert rep.mirror_gap is not None and rep.mirror_gap > 1e3
+
+
+# ---------------------------------------------------------------- partner and group margins
+# Robot 0 ranges to beacons (0,0), (10,0) and to robot 1 at (5, h); robot 1 ranges to the
+# three beacons (0,0), (10,0), (5,8) and to robot 0. Robot 0's partners have the margin
+# h / sqrt(75) (centred scatter diag(50, 2 h^2 / 3)); reflected across their best-fit line
+# y = h / 3, robot 0 at (5, 4) goes to (5, 2h/3 - 4).
+PARTNER_BEACONS = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 8.0]])
+PARTNER_PAIRS = np.array([[0, 3], [1, 3], [3, 4], [0, 4], [1, 4], [2, 4]])
+
+
+def partner_layout(h: float) -> np.ndarray:
+    return np.array([[5.0, 4.0], [5.0, h]])
+
+
+def hand_gap(h: float, sigma: float) -> float:
+    """Cost of robot 0's reflection: its ranges to (0,0), (10,0) and (5, h)."""
+    side = math.hypot(5, 4 - 2 * h / 3) - math.hypot(5, 4)
+    middle = (4 + h / 3) - abs(4 - h)
+    return (2 * side**2 + middle**2) / sigma**2
+
+
+@pytest.mark.parametrize(
+    ("h", "sigma", "verdict"),
+    [
+        (0.0, None, "exact"),  # exactly collinear partners: the mirror fits exactly
+        (1e-3, None, "near"),  # the review's layout: margin 1.15e-4
+        (1e-3, 0.1, "near"),
+        (0.1, None, "unique"),  # margin 0.0115 > 0.01 ...
+        (0.1, 0.1, "near"),  # ... but the flip's gap 2.1 < 13.8 at sigma = 0.1 m
+        (0.1, 0.01, "unique"),  # gap 212 at sigma = 0.01 m
+        (6.0, None, "unique"),  # well spread: margin 0.69
+        (6.0, 0.1, "unique"),
+    ],
+)
+def test_nearly_collinear_range_partners(h: float, sigma: float | None, verdict: str) -> None:
+    rep = localizability(PARTNER_BEACONS, 2, PARTNER_PAIRS, positions=partner_layout(h),
+                         sigma=sigma)
+    assert rep.locally_unique and rep.unlocalizable == ()
+    assert rep.partner_margin[0] == pytest.approx(h / math.sqrt(75), rel=1e-9, abs=1e-15)
+    if sigma is None:
+        assert rep.partner_gap is None
+    else:
+        assert rep.partner_gap is not None
+        assert rep.partner_gap[0] == pytest.approx(hand_gap(h, sigma), rel=1e-8, abs=1e-12)
+    assert rep.globally_unique is (verdict == "unique")
+    assert rep.near_degenerate is (verdict == "near")
+    assert rep.near_degenerate_robots == ((0,) if verdict == "near" else ())
+    assert rep.ambiguous == ((0,) if verdict == "exact" else ())
+    if verdict == "near":
+        assert any("robot 0 (node 3) is near-degenerate" in r for r in rep.reasons)
+    # generically the network is globally rigid: the margin alone decides here
+    assert any("3-connected and redundantly rigid" in r for r in rep.reasons)
+
+
+def test_hand_gap_values_quoted_above() -> None:
+    assert hand_gap(0.1, 0.1) == pytest.approx(2.121, rel=1e-3)
+    assert hand_gap(0.1, 0.01) == pytest.approx(212.1, rel=1e-3)
+
+
+# Robots 1 and 2 (nodes 4, 5) range to each other and to nodes {0, 1, 3} only (beacons
+# (0,0), (10,0) and robot 0 at (5, h)): each robot's own partners are well spread, but the
+# pair hangs on the 3 nodes {0, 1, 3}, whose margin is h / sqrt(75) again.
+GROUP_PAIRS = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [1, 4], [4, 5], [3, 5], [1, 5]])
+
+
+@pytest.mark.parametrize(
+    ("h", "verdict"), [(0.0, "exact"), (1e-3, "near"), (5e-2, "near"), (-3.0, "unique")]
+)
+def test_group_attached_through_three_nearly_collinear_nodes(h: float, verdict: str) -> None:
+    X = np.array([[5.0, h], [3.0, 5.0], [7.0, 6.0]])
+    rep = localizability(PARTNER_BEACONS, 3, GROUP_PAIRS, positions=X)
+    assert rep.locally_unique
+    assert min(rep.partner_margin) > 0.1  # no single robot's partners are near collinear
+    group = [g for g in rep.groups if g.robots == (1, 2) and g.attachment == (0, 1, 3)]
+    assert len(group) == 1
+    assert group[0].margin == pytest.approx(abs(h) / math.sqrt(75), rel=1e-9, abs=1e-15)
+    assert group[0].exact is (verdict == "exact")
+    assert group[0].near_degenerate is (verdict == "near")
+    assert rep.globally_unique is (verdict == "unique")
+    assert rep.near_degenerate_robots == ((1, 2) if verdict == "near" else ())
+    assert rep.ambiguous == ((1, 2) if verdict == "exact" else ())
+
+
+def test_group_hanging_on_two_nodes_is_an_exact_mirror() -> None:
+    # robots 1, 2 range only to anchor 0, robot 0 and each other: a 2-node cut {0, 3}
+    pairs = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [3, 4], [4, 5], [0, 5], [3, 5]])
+    X = np.array([[5.0, 3.0], [2.0, 6.0], [6.0, 7.0]])
+    rep = localizability(PARTNER_BEACONS, 3, pairs, positions=X, sigma=0.05)
+    assert rep.locally_unique and rep.globally_unique is False
+    assert rep.ambiguous == (1, 2) and rep.near_degenerate_robots == ()
+    (g,) = rep.groups
+    assert g.robots == (1, 2) and g.attachment == (0, 3) and g.exact
+    assert g.margin == 0.0 and g.gap is not None and g.gap < 1e-20  # ranges preserved
+    assert any("hang on the rest through nodes [0, 3] (2 nodes)" in r for r in rep.reasons)
+
+
+def test_sigma_must_be_a_positive_number() -> None:
+    for bad in (0.0, -1.0, math.inf, math.nan, True, "0.1", 1j, [0.1, 0.2]):
+        with pytest.raises(DimensionError, match="sigma: expected the range standard"):
+            localizability(PARTNER_BEACONS, 2, PARTNER_PAIRS, sigma=bad)  # type: ignore[arg-type]
+
+
+LAYOUTS = {
+    "partners exact": (PARTNER_BEACONS, 2, PARTNER_PAIRS, partner_layout(0.0)),
+    "partners near": (PARTNER_BEACONS, 2, PARTNER_PAIRS, partner_layout(1e-3)),
+    "partners borderline": (PARTNER_BEACONS, 2, PARTNER_PAIRS, partner_layout(0.1)),
+    "partners spread": (PARTNER_BEACONS, 2, PARTNER_PAIRS, partner_layout(6.0)),
+    "group near": (PARTNER_BEACONS, 3, GROUP_PAIRS,
+                   np.array([[5.0, 1e-3], [3.0, 5.0], [7.0, 6.0]])),
+    "anchors near": (np.array([[0.0, 0.0], [5.0, 1e-4], [10.0, 0.0]]), 1,
+                     np.array([[0, 3], [1, 3], [2, 3]]), np.array([[5.0, 4.0]])),
+    "paper": (ANCHORS, 3, PAPER_PAIRS, np.array([[2.0, 3.0], [7.0, 2.0], [5.0, 6.0]])),
+}
+
+
+@settings(max_examples=16, deadline=None)
+@given(
+    name=st.sampled_from(sorted(LAYOUTS)),
+    angle=st.floats(-math.pi, math.pi),
+    shift=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+    log_scale=st.floats(-2.0, 3.0),
+    mirror=st.booleans(),
+    with_sigma=st.booleans(),
+)
+def test_similarity_transform_keeps_verdict_and_relative_margins(
+    name: str, angle: float, shift: tuple[float, float], log_scale: float, mirror: bool,
+    with_sigma: bool,
+) -> None:
+    """A rotation (or reflection), translation and scaling of a layout (sigma scaled too)
+    changes no verdict and no margin or gap."""
+    A, k, P, X = LAYOUTS[name]
+    scale = 10.0**log_scale
+    c, s = math.cos(angle), math.sin(angle)
+    Q = np.array([[c, -s], [s, c]]) @ (np.diag([1.0, -1.0]) if mirror else np.eye(2))
+
+    def move(p: np.ndarray) -> np.ndarray:
+        return scale * p @ Q.T + np.asarray(shift)
+
+    sigma = 0.1 if with_sigma else None
+    a = localizability(A, k, P, positions=X, sigma=sigma)
+    b = localizability(move(A), k, P, positions=move(X),
+                       sigma=None if sigma is None else sigma * scale)
+    for attr in ("locally_unique", "globally_unique", "near_degenerate", "ambiguous",
+                 "near_degenerate_robots", "unlocalizable", "jacobian_rank"):
+        assert getattr(a, attr) == getattr(b, attr), attr
+    np.testing.assert_allclose(b.partner_margin, a.partner_margin, rtol=1e-6, atol=1e-9)
+    assert b.anchor_margin == pytest.approx(a.anchor_margin, rel=1e-6, abs=1e-9)
+    assert [(g.robots, g.attachment, g.exact, g.near_degenerate) for g in a.groups] == [
+        (g.robots, g.attachment, g.exact, g.near_degenerate) for g in b.groups]
+    np.testing.assert_allclose([g.margin for g in b.groups], [g.margin for g in a.groups],
+                               rtol=1e-6, atol=1e-9)
+    if sigma is not None:
+        assert a.partner_gap is not None and b.partner_gap is not None
+        np.testing.assert_allclose(b.partner_gap, a.partner_gap, rtol=1e-6, atol=1e-6)
+        assert b.mirror_gap == pytest.approx(a.mirror_gap, rel=1e-6, abs=1e-6)

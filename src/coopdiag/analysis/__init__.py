@@ -1,6 +1,11 @@
 """coopdiag.analysis: observability (and localizability) of robots and teams."""
 
-from coopdiag.analysis.localizability import LocalizabilityReport, PaperRuleReport, localizability
+from coopdiag.analysis.localizability import (
+    FlipGroup,
+    LocalizabilityReport,
+    PaperRuleReport,
+    localizability,
+)
 from coopdiag.analysis.lpv import LPVObservabilityReport, lpv_observability, robot_observability
 from coopdiag.analysis.observability import (
     KalmanDecomposition,
@@ -14,6 +19,7 @@ from coopdiag.analysis.observability import (
 from coopdiag.analysis.staircase import Staircase, coupling_components, observability_staircase
 
 __all__ = [
+    "FlipGroup",
     "KalmanDecomposition",
     "LPVObservabilityReport",
     "LocalizabilityReport",

@@ -36,6 +36,36 @@ Criteria and tolerances
   ``positions``, which the Jacobian rank at ``positions`` then shows; the rigidity matrix
   is dense, so graphs above :data:`MAX_RIGIDITY_NODES` nodes are not tested
   (``globally_unique = None`` with a reason).
+
+Near-degenerate geometry (docs/paper-notes.md, "Localizability: partner and group margins")
+--------------------------------------------------------------------------------------------
+Generic rigidity says nothing about a layout that is *close* to a degenerate one: a set of
+nodes whose attachment is nearly collinear has a mirror image that nearly fits the ranges.
+Three flips are examined at ``positions`` (or the generic ones), each by its margin and,
+with ``sigma``, by its reflection's cost (:mod:`coopdiag.analysis.flips`):
+
+* the whole team across the anchors' best-fit line (``anchor_margin``, ``mirror_gap``);
+* each robot alone across the best-fit line of its distinct range partners, anchors and
+  robots (``partner_margin``, ``partner_gap``);
+* each group of >= 2 robots attached to the rest through 2 or 3 nodes
+  (:func:`coopdiag.analysis.flips.cut_groups`; graphs up to 60 nodes) across the line of
+  those nodes (``groups``).
+
+The **margin** of a point set is ``s_2 / s_1``, the second over the first singular value of
+the centred points: their width across the best-fit line relative to their length along
+it, 0 when collinear, unchanged by rotation, translation and scaling. The **gap** is
+``sum_s (d_s(flip) - d_s)^2 / sigma^2`` over the range equations, the chi-square cost of
+the reflected configuration. A flip is *exact* when it preserves every range (2 partners or
+attachment nodes, or a margin at most :data:`COLLINEAR_RTOL` = 1e-9): the robots go to
+``ambiguous``. It is *near-degenerate* when the margin is below :data:`NEAR_COLLINEAR`
+(1e-2), or, with ``sigma``, the gap is below :data:`MIRROR_GAP_MIN` = ``2 log(999)`` = 13.8
+(likelihood ratio of 999: the same rule as the localizer's flip test); either makes
+``near_degenerate`` True and ``globally_unique`` False. The margin rule always applies: the
+gap is that of the bare reflection, an upper bound on the cost of the best nearby mirror
+configuration (refining the reflected nodes can only lower it), so a large gap alone does
+not clear a nearly collinear attachment. For the review's layout (a robot ranging to
+beacons (0,0), (10,0) and to a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) =
+1.15e-4``.
 """
 
 from __future__ import annotations
@@ -49,11 +79,15 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-from coopdiag._validation import as_matrix, svd_rank
+from coopdiag._validation import as_matrix, as_real_array, svd_rank
+from coopdiag.analysis.flips import collinearity_margin, cut_groups, reflection_gap
 from coopdiag.errors import DegenerateGeometryError, DimensionError
 
 __all__ = [
     "GENERIC_SEED",
+    "MIRROR_GAP_MIN",
+    "NEAR_COLLINEAR",
+    "FlipGroup",
     "LocalizabilityReport",
     "PaperRuleReport",
     "check_anchor_geometry",
@@ -72,8 +106,8 @@ GENERIC_SEED = 20170505
 MAX_RIGIDITY_NODES = 600
 #: Relative tolerance on the anchors' second singular value for collinearity.
 COLLINEAR_RTOL = 1e-9
-#: Anchors (or a robot's partners) whose collinearity margin is below this are reported
-#: near-degenerate when no noise level is given.
+#: Anchors, a robot's partners or a group's attachment nodes whose collinearity margin
+#: is below this are reported near-degenerate (with or without a noise level).
 NEAR_COLLINEAR = 1e-2
 #: Likelihood-ratio threshold of the mirror test, ``2 log(999)`` (false alarm 1e-3; the
 #: same rule as :func:`coopdiag.cooperation.integrity.flip_threshold`).
@@ -128,6 +162,37 @@ class PaperRuleReport:
 
 
 @dataclass(frozen=True)
+class FlipGroup:
+    """A robot group that hangs on the rest of the network through 2 or 3 nodes.
+
+    Attributes
+    ----------
+    robots : tuple of int
+        The group's robots (0-based among robots).
+    attachment : tuple of int
+        The 2 or 3 nodes (into ``[anchors..., robots...]``) through which it is attached.
+    margin : float
+        Collinearity margin of the attachment at the positions (0 for 2 nodes).
+    gap : float or None
+        With ``sigma``: chi-square cost of reflecting the group across the attachment's
+        best-fit line.
+    exact : bool
+        The reflection preserves every range: 2 attachment nodes, or 3 collinear ones
+        (margin at most ``COLLINEAR_RTOL``).
+    near_degenerate : bool
+        Not exact, but the margin is below ``NEAR_COLLINEAR`` or the gap below
+        ``MIRROR_GAP_MIN``.
+    """
+
+    robots: tuple[int, ...]
+    attachment: tuple[int, ...]
+    margin: float
+    gap: float | None
+    exact: bool
+    near_degenerate: bool
+
+
+@dataclass(frozen=True)
 class LocalizabilityReport:
     """Result of :func:`localizability`.
 
@@ -155,22 +220,37 @@ class LocalizabilityReport:
     unlocalizable : tuple of (int, str)
         Robots whose position is not determined, with the reason.
     ambiguous : tuple of int
-        Robots with a discrete ambiguity (mirror image): ranges to only 2 nodes.
+        Robots with an exact discrete ambiguity (a mirror image that preserves every
+        range): ranges to only 2 nodes, partners collinear at the positions, or member of a
+        group attached through 2 nodes or 3 collinear ones (module notes).
     reasons : tuple of str
         Human-readable explanation of every conclusion.
     anchor_margin : float
-        Collinearity margin of the anchors: second over first singular value of the
-        centred anchor matrix (0: collinear).
+        Collinearity margin of the anchors (:func:`coopdiag.analysis.flips.collinearity_margin`:
+        second over first singular value of the centred anchor matrix; 0: collinear).
     partner_margin : tuple of float
-        Per robot, the same margin of its range partners' positions (at ``positions``,
-        or the generic ones; anchors and robots).
+        Per robot, the same margin of its distinct range partners (anchors and robots, the
+        robots at ``positions`` or the generic ones); 0 with fewer than 3 partners.
     mirror_gap : float or None
         With ``sigma``: the chi-square cost of the whole team's reflection across the
         anchors' best-fit line, ``sum_s (d_s(flip) - d_s)^2 / sigma^2`` at the
-        positions; below ``2 log(999)`` the data cannot tell the mirror (near-degenerate).
+        positions (:func:`coopdiag.analysis.flips.reflection_gap`).
+    partner_gap : tuple of float or None
+        With ``sigma``: per robot, the chi-square cost of reflecting that robot alone
+        across its partners' best-fit line (the others in place); NaN for an
+        unlocalizable robot. None without ``sigma``.
+    groups : tuple of FlipGroup
+        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, each
+        with its attachment's margin and, with ``sigma``, its reflection's gap.
+    near_degenerate_robots : tuple of int
+        Robots whose mirror *nearly* fits (not exactly: those are in ``ambiguous``): their
+        partners, or the attachment of a group they belong to, have a margin in
+        ``(COLLINEAR_RTOL, NEAR_COLLINEAR)``, or (with ``sigma``) the reflection's gap is
+        below ``MIRROR_GAP_MIN = 2 log(999)`` (13.8).
     near_degenerate : bool
-        The anchors are near collinear (``anchor_margin < NEAR_COLLINEAR`` without sigma,
-        ``mirror_gap < 2 log(999)`` with it): ``globally_unique`` is then False.
+        The anchors are near collinear (margin below :data:`NEAR_COLLINEAR`, or with sigma
+        ``mirror_gap`` below :data:`MIRROR_GAP_MIN`) or ``near_degenerate_robots`` is not
+        empty: ``globally_unique`` is then False.
     """
 
     paper_rule: PaperRuleReport
@@ -189,38 +269,9 @@ class LocalizabilityReport:
     partner_margin: tuple[float, ...] = ()
     mirror_gap: float | None = None
     near_degenerate: bool = False
-
-
-def collinearity_margin(points: FloatArray) -> float:
-    """Second over first singular value of the centred points (0 when collinear).
-
-    Parameters
-    ----------
-    points : ndarray, shape (n, 2)
-
-    Returns
-    -------
-    float
-        In [0, 1]; 0 for fewer than 2 distinct points.
-    """
-    if points.shape[0] < 2:
-        return 0.0
-    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    return float(sv[1] / sv[0]) if sv[0] > 0 and sv.size > 1 else 0.0
-
-
-def _mirror_gap(A: FloatArray, X: FloatArray, P: IntArray, sigma: float) -> float:
-    """Chi-square gap of the team's reflection across the anchors' best-fit line."""
-    c = A.mean(axis=0)
-    _, _, vt = np.linalg.svd(A - c)
-    e = vt[0]
-    v = X - c
-    Y = c + 2.0 * (v @ e)[:, None] * e - v
-    nodes = np.vstack([A, X])
-    flip = np.vstack([A, Y])
-    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
-    df = np.hypot(*(flip[P[:, 0]] - flip[P[:, 1]]).T)
-    return float(np.sum((df - d) ** 2) / sigma**2)
+    partner_gap: tuple[float, ...] | None = None
+    groups: tuple[FlipGroup, ...] = ()
+    near_degenerate_robots: tuple[int, ...] = ()
 
 
 # --------------------------------------------------------------------------- helpers
@@ -581,9 +632,10 @@ def localizability(
         Robot positions at which to evaluate the Jacobian rank. Default: generic positions
         from the fixed seed :data:`GENERIC_SEED`.
     sigma : float, optional
-        Range standard deviation (m): near-degenerate anchors are then judged by the
-        mirror's chi-square gap at the positions instead of the margin
-        :data:`NEAR_COLLINEAR`.
+        Range standard deviation (m), a positive finite number: the team's, each robot's
+        and each group's reflection is then also judged by its chi-square cost gap at the
+        positions (below :data:`MIRROR_GAP_MIN`: near-degenerate), in addition to the
+        margin rule :data:`NEAR_COLLINEAR` (module notes).
 
     Returns
     -------
@@ -596,7 +648,7 @@ def localizability(
     ------
     DimensionError
         Malformed anchors, pairs (index naming no node, self-pair, anchor-anchor pair) or
-        positions, or ``n_robots < 1``.
+        positions, ``n_robots < 1``, or ``sigma`` not a positive finite number.
     """
     A = as_matrix(anchors, "anchors", cols=2)
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
@@ -644,33 +696,61 @@ def localizability(
             # every range is preserved by the reflection across the anchors' line
             mirror = list(range(k))
 
-    anchor_margin = collinearity_margin(A)
-    partner_margin: list[float] = []
+    sig = _check_sigma(sigma)
     nodes = np.vstack([A, X])
-    for r in range(k):  # report only, O(m) each
-        partners = np.concatenate([P[P[:, 0] == a + r, 1], P[P[:, 1] == a + r, 0]])
-        partner_margin.append(collinearity_margin(nodes[np.unique(partners)]))
-    mirror_gap: float | None = None
-    if sigma is not None:
-        if not (np.isfinite(sigma) and sigma > 0):
-            raise DimensionError(f"sigma: expected a positive number, received {sigma!r}")
-        mirror_gap = _mirror_gap(A, X, P, float(sigma))
-        near = anchors_ok and mirror_gap < MIRROR_GAP_MIN
-    else:
-        near = anchors_ok and anchor_margin < NEAR_COLLINEAR
+    robot_nodes = np.arange(a, a + k)
+    anchor_margin = collinearity_margin(A)
+    mirror_gap = None if sig is None else reflection_gap(nodes, P, robot_nodes, np.arange(a), sig)
+    near = anchors_ok and _is_near(anchor_margin, mirror_gap)
     if near:
         reasons.append(
-            f"near-degenerate: the anchors are nearly collinear (margin {anchor_margin:.3g}"
-            + (f", mirror cost gap {mirror_gap:.3g} < {MIRROR_GAP_MIN:.3g} at sigma = "
-               f"{sigma:g} m" if mirror_gap is not None else f" < {NEAR_COLLINEAR:g}")
+            "near-degenerate: the anchors are nearly collinear ("
+            + _margin_text(anchor_margin, mirror_gap, sig)
             + "): the team's reflection across their line fits the ranges within noise"
         )
-    for r, pm in enumerate(partner_margin):
-        if pm < NEAR_COLLINEAR and r not in unloc:
-            reasons.append(
-                f"{robot_name(r, a)}: its range partners are nearly collinear (margin "
-                f"{pm:.3g}): its mirror image across their line nearly fits"
-            )
+    exact: dict[int, str] = {}  # robots with an exact mirror at the positions
+    near_r: dict[int, str] = {}
+    partner_margin: list[float] = []
+    partner_gap: list[float] = []
+    for r in range(k):  # analysis, not a hot path: O(m) per robot
+        partners = np.unique(np.concatenate([P[P[:, 0] == a + r, 1], P[P[:, 1] == a + r, 0]]))
+        pm = collinearity_margin(nodes[partners])
+        partner_margin.append(pm)
+        if r in unloc or partners.size < 2:
+            partner_gap.append(math.nan)
+            continue
+        g = None if sig is None else reflection_gap(nodes, P, robot_nodes[[r]], partners, sig)
+        partner_gap.append(math.nan if g is None else g)
+        if partners.size == 2 or not anchors_ok:
+            continue  # an exact mirror already (2 partners, or collinear anchors)
+        if pm <= COLLINEAR_RTOL:
+            exact[r] = f"its {partners.size} range partners are collinear at {where}"
+        elif _is_near(pm, g):
+            near_r[r] = "its range partners are nearly collinear (" + _margin_text(pm, g, sig)
+    groups: list[FlipGroup] = []
+    for C, S in cut_groups(a, k, P):
+        if any(int(c) in unloc for c in C):
+            continue
+        gm = collinearity_margin(nodes[S])
+        gg = None if sig is None else reflection_gap(nodes, P, robot_nodes[C], S, sig)
+        is_exact = S.size == 2 or gm <= COLLINEAR_RTOL
+        is_near = not is_exact and _is_near(gm, gg)
+        groups.append(FlipGroup(tuple(int(c) for c in C), tuple(int(v) for v in S), gm, gg,
+                                is_exact, is_near))
+        what = f"robots {[int(c) for c in C]} hang on the rest through nodes {S.tolist()}"
+        for c in map(int, C):
+            if is_exact and anchors_ok:
+                exact.setdefault(c, what + (" (2 nodes)" if S.size == 2 else ", collinear"))
+            elif is_near:
+                near_r.setdefault(c, what + ", nearly collinear (" + _margin_text(gm, gg, sig))
+    near_robots = sorted(set(near_r) - set(exact) - set(mirror) - set(unloc))
+    for r in near_robots:
+        reasons.append(
+            f"{robot_name(r, a)} is near-degenerate: {near_r[r]}): its mirror image "
+            "across their line nearly fits the ranges"
+        )
+    mirror = sorted(set(mirror) | set(exact))
+    near = near or bool(near_robots)
 
     globally: bool | None
     if not locally:
@@ -687,11 +767,14 @@ def localizability(
         ).reshape(-1, 2)
         edges = np.vstack([und, clique])
         verdict, why = _globally_rigid(a + k, edges, GENERIC_SEED)
-        globally = verdict and anchors_ok and not near
+        exact_here = bool(set(exact) - set(unloc)) and anchors_ok
+        globally = verdict and anchors_ok and not near and not exact_here
         reasons.append(
             ("globally unique: " if globally else "not globally unique: ")
             + (why if anchors_ok or not verdict else "anchors are collinear")
             + ("; but near-degenerate (above)" if verdict and near else "")
+            + ("; but a mirror image fits exactly at the positions (below)"
+               if verdict and exact_here else "")
         )
     if not anchors_ok and locally:
         reasons.append(
@@ -702,8 +785,9 @@ def localizability(
         for r in mirror:
             if r not in unloc:
                 reasons.append(
-                    f"{robot_name(r, a)} ranges to only 2 nodes: its mirror image across "
-                    "their line fits the same ranges"
+                    f"{robot_name(r, a)}: "
+                    + exact.get(r, "ranges to only 2 nodes")
+                    + ": its mirror image across their line fits the same ranges"
                 )
     for r, why in sorted(unloc.items()):
         reasons.append(f"{robot_name(r, a)} is not localizable: {why}")
@@ -724,4 +808,41 @@ def localizability(
         partner_margin=tuple(partner_margin),
         mirror_gap=mirror_gap,
         near_degenerate=bool(near),
+        partner_gap=None if sig is None else tuple(partner_gap),
+        groups=tuple(groups),
+        near_degenerate_robots=tuple(near_robots),
     )
+
+
+def _check_sigma(sigma: float | None) -> float | None:
+    """``sigma`` as a positive finite float, or None."""
+    if sigma is None:
+        return None
+    bad = isinstance(sigma, bool | np.bool_)
+    if not bad:
+        try:
+            val = as_real_array(sigma, "sigma")
+        except DimensionError:
+            bad = True
+        else:
+            bad = val.ndim != 0 or not (0.0 < float(val) < math.inf)
+    if bad:
+        raise DimensionError(
+            f"sigma: expected the range standard deviation in metres (a positive finite "
+            f"number), received {sigma!r}; pass None to judge by the margin alone"
+        )
+    return float(sigma)
+
+
+def _is_near(margin: float, gap: float | None) -> bool:
+    """Near-degenerate: margin below NEAR_COLLINEAR, or the reflection gap below MIRROR_GAP_MIN."""
+    return margin < NEAR_COLLINEAR or (gap is not None and gap < MIRROR_GAP_MIN)
+
+
+def _margin_text(margin: float, gap: float | None, sigma: float | None) -> str:
+    """``margin 1.2e-04 < 0.01, flip cost gap 3e-04 < 13.8 at sigma = 0.1 m``."""
+    text = f"margin {margin:.3g}" + (f" < {NEAR_COLLINEAR:g}" if margin < NEAR_COLLINEAR else "")
+    if gap is not None:
+        text += f", flip cost gap {gap:.3g}" + (
+            f" < {MIRROR_GAP_MIN:.3g}" if gap < MIRROR_GAP_MIN else "") + f" at sigma = {sigma:g} m"
+    return text

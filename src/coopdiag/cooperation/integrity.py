@@ -70,10 +70,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 from scipy.special import chdtri
+
+from coopdiag.analysis.flips import collinearity_margin, cut_groups
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -138,78 +138,6 @@ class Integrity:
     need_recovery: BoolArray  # (B,) an inconsistent robot or a flip of lower cost
 
 
-#: Largest anchored graph (anchors + robots) searched for 2- and 3-vertex cuts at set-up.
-CUT_SEARCH_MAX_NODES = 60
-#: Up to this many nodes every 2- and 3-node set is tried (else minimum cuts only).
-CUT_SEARCH_BRUTE = 12
-#: Most robot groups kept for the group flip test (the smallest groups first).
-MAX_GROUPS = 32
-
-
-def cut_groups(
-    n_anchors: int, n_robots: int, pairs: NDArray[np.intp]
-) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
-    """Robot groups attached to the rest of the network through 2 or 3 nodes.
-
-    The anchors are joined into a clique (their distances are known). When removing the
-    nodes ``S`` (2 or 3 of them) leaves a group ``C`` of at least 2 robots without a path
-    to the remaining anchors, reflecting ``C`` across the line of ``S`` preserves every
-    range when ``S`` is collinear (always for 2 nodes): a mirror ambiguity of the group,
-    exact or near. Up to :data:`CUT_SEARCH_BRUTE` nodes every set of 2 and 3 nodes is
-    tried; above, only the minimum vertex cuts (networkx ``all_node_cuts``) when the
-    graph's vertex connectivity is at most 3 (a 4-connected graph has no such group);
-    above :data:`CUT_SEARCH_MAX_NODES` nodes none is searched (the team-wide and
-    single-robot flip tests still run). At most :data:`MAX_GROUPS` groups, the smallest
-    first.
-
-    Returns
-    -------
-    list of (robots of C, nodes of S)
-    """
-    from itertools import combinations
-
-    import networkx as nx
-
-    a, k = n_anchors, n_robots
-    n = a + k
-    if n > CUT_SEARCH_MAX_NODES:
-        return []
-    adj = np.zeros((n, n), dtype=bool)
-    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
-    adj[:a, :a] = True
-    np.fill_diagonal(adj, False)
-    if n <= CUT_SEARCH_BRUTE:
-        sets: list[tuple[int, ...]] = [S for size in (2, 3) for S in combinations(range(n), size)]
-    else:
-        g: Any = nx.from_numpy_array(adj.astype(np.int8))
-        conn = int(nx.node_connectivity(g))
-        if conn >= 4 or conn < 1:
-            return []
-        sets = [tuple(sorted(c)) for c in nx.all_node_cuts(g, k=conn) if len(c) <= 3]
-    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
-    for S in sets:
-        if sum(c < a for c in S) == a:
-            continue  # no anchor left: the team-wide flip (tested apart)
-        keep = np.ones(n, dtype=bool)
-        keep[list(S)] = False
-        idx = np.flatnonzero(keep)
-        _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
-        anchor_labels = set(lab[idx < a].tolist())
-        for c in set(lab.tolist()) - anchor_labels:
-            C = idx[lab == c] - a
-            key = tuple(C.tolist())
-            if C.size >= 2 and key not in seen:
-                seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
-    groups = sorted(seen.values(), key=lambda g: g[0].size)
-    return groups[:MAX_GROUPS]
-
-
-def _margin(points: FloatArray) -> float:
-    """``sqrt(lambda_min / lambda_max)`` of the points' scatter (0: collinear)."""
-    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    return float(sv[1] / sv[0]) if sv.size > 1 and sv[0] > 0 else 0.0
-
-
 def flip_index(
     anchors: FloatArray, n_robots: int, pairs: NDArray[np.intp], idx: dict[str, Any]
 ) -> dict[str, Any]:
@@ -245,7 +173,7 @@ def flip_index(
         "pi": np.ascontiguousarray(pairs[:, 0], dtype=np.int64),
         "pj": np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
         "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
-        "line_margin": _margin(anchors),
+        "line_margin": collinearity_margin(anchors),
         "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
     }
 
