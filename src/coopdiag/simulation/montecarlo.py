@@ -298,21 +298,48 @@ def _quiet_dask() -> Any:
             lg.setLevel(lv)
 
 
-def _start_local_cluster(n_workers: int) -> Any:
-    """A LocalCluster whose worker processes ignore SIGINT (Ctrl-C stops this process,
-    which then closes them: no traceback from each worker)."""
+def _start_local_cluster(n_workers: int, say: Callable[[str], None]) -> Any:
+    """A LocalCluster whose worker processes ignore SIGINT; a Ctrl-C meanwhile is kept.
+
+    A Ctrl-C at the terminal reaches every process of the group. The workers must ignore
+    it (this process closes them: no traceback from each worker), this process must not
+    (an ignored Ctrl-C is lost and the campaign would go on). So the workers are forked by
+    multiprocessing's fork server, started here with SIGINT ignored for the instant of its
+    ``exec`` (it and every worker it forks then ignore SIGINT), while this process notes a
+    Ctrl-C during the cluster's start, closes the cluster once it is up and raises
+    ``KeyboardInterrupt``; a second Ctrl-C raises at once. ``say`` is told "starting N local
+    worker processes" once a Ctrl-C is handled so.
+    """
+    import multiprocessing.forkserver
+
     import dask
     from dask.distributed import LocalCluster
+    from distributed.utils import get_mp_context
 
     main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    seen: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        if seen:
+            raise KeyboardInterrupt
+        seen.append(signum)
+
     # no dashboard and no HTTP routes (health, metrics) on the scheduler or the workers;
     # the scheduler's (empty) HTTP listener takes a free loopback port, not 8787
-    no_pages: dict[str, list[str]] = {"distributed.scheduler.http.routes": [],
-                                      "distributed.worker.http.routes": []}
-    try:
-        with dask.config.set(no_pages):
-            return LocalCluster(
+    config: dict[str, Any] = {"distributed.scheduler.http.routes": [],
+                              "distributed.worker.http.routes": [],
+                              "distributed.worker.multiprocessing-method": "forkserver"}
+    with dask.config.set(config):
+        if main:
+            get_mp_context()  # sets the fork server's preloaded modules
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                multiprocessing.forkserver.ensure_running()
+            finally:
+                signal.signal(signal.SIGINT, note)
+        say(f"starting {n_workers} local worker process{'es' if n_workers > 1 else ''}")
+        try:
+            cluster = LocalCluster(
                 n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
@@ -320,9 +347,14 @@ def _start_local_cluster(n_workers: int) -> Any:
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                 silence_logs=logging.CRITICAL,
             )
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
+    if seen:
+        with _quiet_dask():
+            cluster.close()
+        raise KeyboardInterrupt
+    return cluster
 
 
 def _connect(scheduler: str, timeout: float) -> Any:
@@ -422,9 +454,12 @@ def run_campaign(
     cluster = None
     with _quiet_dask():
         if scheduler is None:
-            say(f"starting {n_workers} local worker process{'es' if n_workers > 1 else ''}")
-            cluster = _start_local_cluster(n_workers)
-            client = Client(cluster, timeout=connect_timeout)
+            cluster = _start_local_cluster(n_workers, say)
+            try:
+                client = Client(cluster, timeout=connect_timeout)
+            except BaseException:  # Ctrl-C or a failure: no worker is left behind
+                cluster.close()
+                raise
         else:
             say(f"connecting to the scheduler {scheduler}")
             client = _connect(scheduler, connect_timeout)
