@@ -4,6 +4,7 @@ executor is replaced by an in-process stand-in where runs must happen."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -361,3 +362,54 @@ def test_warnings_are_printed_once_and_per_robot_ones_aggregated(capsys) -> None
     assert err == ["coopdiag: warning: robot 0: |phi_dot| reached 12 rad/s (and 299 more "
                    "robots)", "coopdiag: warning: simulation.store_every = 5000 exceeds the "
                    "600 steps"]
+
+
+@pytest.fixture
+def tcp_server():
+    """``serve(reply)``: a TCP server on 127.0.0.1 in a thread that sends ``reply`` to each
+    connection (b"" sends nothing and keeps it open); its address; closed at the end."""
+    import threading
+
+    servers: list[socket.socket] = []
+    held: list[socket.socket] = []
+
+    def serve(reply: bytes) -> str:
+        srv = socket.create_server(("127.0.0.1", 0))
+        servers.append(srv)
+
+        def loop() -> None:
+            while True:
+                try:
+                    conn, _ = srv.accept()
+                except OSError:  # closed
+                    return
+                held.append(conn)
+                if reply:
+                    with contextlib.suppress(OSError):
+                        conn.sendall(reply)
+
+        threading.Thread(target=loop, daemon=True).start()
+        return f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+
+    yield serve
+    for s in servers + held:
+        s.close()
+
+
+@pytest.mark.parametrize(("reply", "says"), [
+    # 8 bytes of 'A' announce a 4.7e18-byte message: Dask itself would try to allocate it
+    (b"A" * 64 + b"HTTP/1.1 400 Bad Request\r\n\r\n", "it is not a Dask scheduler"),
+    ((2**33).to_bytes(8, "little") + b"\0" * 8, "it is not a Dask scheduler"),  # 8 GB
+    (b"", "did not answer as a Dask scheduler within 0.3 s"),
+])
+def test_a_port_that_is_not_a_dask_scheduler_is_bad_input(short: Path, tmp_path: Path,
+                                                           capsys, tcp_server, reply: bytes,
+                                                           says: str) -> None:
+    out = tmp_path / "camp"
+    address = tcp_server(reply)
+    assert cli.main(["campaign", str(short), "--runs", "1", "--out", str(out),
+                     "--scheduler", address, "--connect-timeout", "0.3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"coopdiag: error: --scheduler {address}: ")
+    assert says in err and "MemoryError" not in err
+    assert not out.exists()

@@ -27,7 +27,10 @@ import ipaddress
 import logging
 import math
 import signal
+import socket
+import struct
 import threading
+import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
@@ -357,6 +360,67 @@ def _start_local_cluster(n_workers: int, say: Callable[[str], None]) -> Any:
     return cluster
 
 
+#: Largest first message (bytes) accepted from a scheduler: its handshake is ~1 kB. Dask
+#: itself would allocate whatever length a peer announces (MemoryError on junk).
+_MAX_HANDSHAKE = 1 << 20
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Check that ``address`` answers like a Dask scheduler before Dask reads from it.
+
+    A Dask scheduler sends its handshake as soon as a connection opens: an 8-byte length,
+    then that many bytes starting with a frame count and the frame lengths. For ``tcp://``
+    the first message is read here (at most ``_MAX_HANDSHAKE`` bytes, within ``timeout``);
+    for ``tls://`` only the TCP connection is tried (the message is encrypted).
+
+    Raises
+    ------
+    SchedulerError
+        If nothing listens, nothing answers in time, or the answer is not Dask's.
+    """
+    parts = urlsplit(address)
+    host, port = parts.hostname or "", int(parts.port or 0)
+    deadline = time.monotonic() + timeout
+
+    def fail(why: str, hint: str = "check the address, or raise --connect-timeout"
+             ) -> SchedulerError:
+        return SchedulerError(f"--scheduler {address}: {why}; {hint}")
+
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except OSError as exc:
+        raise fail(f"no Dask scheduler answered within {timeout:g} s "
+                   f"({exc.strerror or type(exc).__name__})") from None
+    with sock:
+        if parts.scheme != "tcp":
+            return
+
+        def read(n: int) -> bytes:
+            buf = b""
+            while len(buf) < n:
+                sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+                chunk = sock.recv(n - len(buf))
+                if not chunk:
+                    raise EOFError
+                buf += chunk
+            return buf
+
+        try:
+            (n,) = struct.unpack("<Q", read(8))
+            if not 16 <= n <= _MAX_HANDSHAKE:
+                raise ValueError
+            body = read(n)
+            (frames,) = struct.unpack_from("<Q", body)
+            if not 1 <= frames <= (n - 8) // 8:
+                raise ValueError
+        except TimeoutError:
+            raise fail("it accepted the connection but did not answer as a Dask scheduler "
+                       f"within {timeout:g} s") from None
+        except (EOFError, ValueError, struct.error, OSError):
+            raise fail("it answered, but it is not a Dask scheduler (its first message is "
+                       "not Dask's handshake)", "check the address and the port") from None
+
+
 def _connect(scheduler: str, timeout: float) -> Any:
     """A Client of ``scheduler``, or SchedulerError after ``timeout`` (+ 1 s) at most.
 
@@ -462,6 +526,7 @@ def run_campaign(
                 raise
         else:
             say(f"connecting to the scheduler {scheduler}")
+            _probe_scheduler(scheduler, connect_timeout)
             client = _connect(scheduler, connect_timeout)
     try:
         futures = [client.submit(_safe_call, fn, s, pure=False) for s in todo]
