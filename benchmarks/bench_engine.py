@@ -37,7 +37,7 @@ import numpy as np
 import coopdiag.simulation.engine as eng
 from coopdiag import Scenario, simulate, team_scenario
 from coopdiag.observers import observer_outputs, observer_rhs
-from coopdiag.simulation.controllers import computed_torque, heading_error
+from coopdiag.simulation.controllers import computed_torque, tracking_error
 
 
 def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
@@ -107,9 +107,7 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
                     u = u - fh
                 u = np.clip(u, -S.u_max, S.u_max)
                 st["uh"][i] = u[0]
-                e_p = blk.ref_x[kk, i : i + 1, :3] - xfb[:, :3]
-                e_p[:, 2] = heading_error(blk.ref_x[kk, i : i + 1], xfb, S.wrap_heading,
-                                          S.lookahead)
+                e_p = tracking_error(blk.ref_x[kk, i : i + 1], xfb, S.wrap_heading, S.lookahead)
                 st["integ"][i] += e_p[0] * t_ctrl
             else:
                 u = st["uh"][i : i + 1].copy()

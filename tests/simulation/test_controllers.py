@@ -57,3 +57,46 @@ def test_tracks_a_circle_on_the_noise_free_model(coefficients):
         assert ex[round(tk / dt)] == pytest.approx(s[1], abs=2e-3 * e0)
     assert abs(xr[n, 0] - x[0]) < 1e-3 and abs(xr[n, 1] - x[1]) < 1e-3
     assert abs(xr[n, 2] - x[2]) < 1e-3
+
+
+@pytest.mark.parametrize("phi_ref", [0.0, 0.7, -2.5])
+def test_path_heading_leaves_a_lateral_error_to_the_steering(phi_ref):
+    # A unicycle cannot push sideways: with the path heading (lookahead > 0) a lateral
+    # position error or a lateral integral must not change the
+    # forward torque (it did: the world-frame x/y integral of a lateral error turned into a
+    # forward push as the path turned, 30 m excursions); an along-track error must.
+    from coopdiag.models import Unicycle
+    from coopdiag.simulation.controllers import tracking_error
+
+    model = Unicycle()
+    g = pid_gains([-3.0, -3.0, -3.0])
+    mats = _stack(model, 1)
+    t = np.array([np.cos(phi_ref), np.sin(phi_ref)])
+    n = np.array([-t[1], t[0]])
+    xr = np.array([[1.0, 2.0, phi_ref, 0.5 * t[0], 0.5 * t[1], 0.0]])
+    ar = np.zeros((1, 3))
+    zero = np.zeros((1, 3))
+
+    def u(dx, integ=zero, lookahead=1.0):
+        x = xr.copy()
+        x[0, 2] += 0.3  # the robot faces 0.3 rad off the path (a crab angle, a turn)
+        x[0, :2] -= dx
+        return computed_torque(x, xr, ar, integ, g, *mats, lookahead=lookahead)[0]
+
+    def forward(tau):  # the wheels' common mode pushes forward, their difference turns
+        return tau.sum()
+
+    base = u(np.zeros(2))
+    lateral = np.hstack([0.3 * n, 0.0])[None]
+    assert forward(u(0.3 * n)) == pytest.approx(forward(base), abs=1e-12)
+    assert forward(u(np.zeros(2), integ=lateral)) == pytest.approx(forward(base), abs=1e-12)
+    assert abs(forward(u(0.3 * t)) - forward(base)) > 1e-3  # along-track: pushes
+    assert abs(np.diff(u(0.3 * n) - base)[0]) > 1e-3  # the lateral error steers
+    assert abs(forward(u(0.3 * n, lookahead=0.0)) - forward(base)) > 1e-3  # omni law: pushes
+    # the integrated error is the along-track part of the position error
+    x = xr.copy()
+    x[0, :2] -= 0.3 * n + 0.2 * t
+    e = tracking_error(xr, x, lookahead=1.0)
+    np.testing.assert_allclose(e[0, :2], 0.2 * t, atol=1e-12)
+    assert e[0, 2] == pytest.approx(np.arctan2(0.3, 1.0))
+    np.testing.assert_allclose(tracking_error(xr, x)[0, :2], 0.3 * n + 0.2 * t)  # omni: all

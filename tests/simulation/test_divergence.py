@@ -27,8 +27,15 @@ def test_heading_default_depends_on_the_model():
     assert _unicycle_team(**{"control.heading": "reference"}).heading_law() == "reference"
 
 
-def test_unicycle_team_from_documented_keys_tracks():
-    r = simulate(_unicycle_team())
+@pytest.mark.parametrize("seed", [0, 1])
+def test_unicycle_team_from_documented_keys_tracks(seed):
+    # 60 s: the old path law (world-frame x/y PID) ran away by ~30 m between 48 and 56 s.
+    # Bound 1 m: the steady lateral offset of the path law is lookahead x crab angle
+    # (1 m x ~0.05 rad for the 0.026 m/s slip at 0.5 m/s) plus the position fixes' noise;
+    # measured 0.56 m max over 60 s for seeds 0-3 and 0.58 m over 300 s (seed 0),
+    # docs/paper-notes.md, S20. It stays below the divergence flag's 2 x 4 m scale.
+    r = simulate(_unicycle_team(**{"simulation.duration": 60.0,
+                                   "simulation.store_every": 10}), seed=seed)
     err = np.linalg.norm(r.state[..., :2] - r.reference[..., :2], axis=2)
     after = r.time >= r.scenario.diagnosis.startup
     assert float(err[after].max()) < 1.0

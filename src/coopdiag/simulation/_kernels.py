@@ -204,6 +204,20 @@ def _heading_error(xr, xh, wrap, lookahead):  # pragma: no cover
 
 
 @njit(cache=True)
+def _tracking_error(xr, xh, wrap, lookahead, ep):  # pragma: no cover
+    """ep[:] = the errors the PID regulates (controllers.tracking_error, one robot)."""
+    ep[0] = xr[0] - xh[0]
+    ep[1] = xr[1] - xh[1]
+    ep[2] = _heading_error(xr, xh, wrap, lookahead)
+    if lookahead > 0.0:  # path heading: along the reference heading only
+        c = math.cos(xr[2])
+        s = math.sin(xr[2])
+        a = c * ep[0] + s * ep[1]
+        ep[0] = a * c
+        ep[1] = a * s
+
+
+@njit(cache=True)
 def _control(
     xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, lookahead,
     u, acmd, rhs, Bv, BtB, Btr,
@@ -211,12 +225,23 @@ def _control(
     """Computed torque + PID (see controllers.computed_torque); the last five: workspaces."""
     n = xh.shape[0]
     r = u.shape[0]
-    for ax in range(3):
-        ep = xr[ax] - xh[ax]
-        if ax == 2:
-            ep = _heading_error(xr, xh, wrap, lookahead)
-        ev = xr[3 + ax] - xh[3 + ax]
-        acmd[ax] = ar[ax] + kd * ev + kp * ep + ki * integ[ax]
+    _tracking_error(xr, xh, wrap, lookahead, acmd)  # acmd holds e_p until overwritten
+    ev0 = xr[3] - xh[3]
+    ev1 = xr[4] - xh[4]
+    i0 = integ[0]
+    i1 = integ[1]
+    if lookahead > 0.0:  # the position PID acts along the reference heading only
+        c = math.cos(xr[2])
+        s = math.sin(xr[2])
+        a = c * ev0 + s * ev1
+        ev0 = a * c
+        ev1 = a * s
+        a = c * i0 + s * i1
+        i0 = a * c
+        i1 = a * s
+    acmd[0] = ar[0] + kd * ev0 + kp * acmd[0] + ki * i0
+    acmd[1] = ar[1] + kd * ev1 + kp * acmd[1] + ki * i1
+    acmd[2] = ar[2] + kd * (xr[5] - xh[5]) + kp * acmd[2] + ki * integ[2]
     w = xh[phidot_i]
     c = math.cos(xh[phi_i] + lead * w)
     s = math.sin(xh[phi_i] + lead * w)
@@ -357,11 +382,9 @@ def run_steps(
                     elif u[j] < -u_max:
                         u[j] = -u_max
                     uh[i, j] = u[j]
+                _tracking_error(ref_x[kk, i], xfb, wrap_heading, lookahead, acmd)
                 for ax in range(3):
-                    ep = ref_x[kk, i, ax] - xfb[ax]
-                    if ax == 2:
-                        ep = _heading_error(ref_x[kk, i], xfb, wrap_heading, lookahead)
-                    integ[i, ax] += ep * t_ctrl
+                    integ[i, ax] += acmd[ax] * t_ctrl
             else:
                 for j in range(r):
                     u[j] = uh[i, j]

@@ -29,7 +29,8 @@ from numpy.typing import NDArray
 
 from coopdiag.errors import DimensionError
 
-__all__ = ["PIDGains", "computed_torque", "heading_error", "pid_gains", "wrap_angle"]
+__all__ = ["PIDGains", "computed_torque", "heading_error", "pid_gains", "tracking_error",
+           "wrap_angle"]
 
 FloatArray = NDArray[np.float64]
 
@@ -119,6 +120,42 @@ def heading_error(
     return wrap_angle(e) if wrap_heading else np.asarray(e, dtype=np.float64)
 
 
+def _along(v: FloatArray, phi: FloatArray) -> FloatArray:
+    """The part of the planar vectors ``v`` (R, 2) along the headings ``phi`` (R,)."""
+    t = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return np.asarray(np.sum(v * t, axis=1)[:, None] * t, dtype=np.float64)
+
+
+def tracking_error(
+    x_ref: FloatArray, x: FloatArray, wrap_heading: bool = False, lookahead: float = 0.0
+) -> FloatArray:
+    """The errors the PID regulates and integrates: position and heading.
+
+    Parameters
+    ----------
+    x_ref, x : ndarray, shape (R, 6)
+        Reference and fed-back states.
+    wrap_heading : bool
+        Wrap the heading error to ``[-pi, pi)``.
+    lookahead : float
+        When > 0 (path heading), the position error keeps only its component along the
+        reference heading ``t = (cos phi_ref, sin phi_ref)``: a differential-drive robot
+        cannot push sideways, its lateral error is corrected by steering
+        (:func:`heading_error`), and a lateral error left in the position PID (and its
+        integral) turns into a forward push as the path turns (docs/paper-notes.md, S20).
+
+    Returns
+    -------
+    ndarray, shape (R, 3)
+        ``[x_ref - x, y_ref - y, heading error]`` (the first two projected as above).
+    """
+    e = np.array(x_ref[:, :3] - x[:, :3], dtype=np.float64)
+    e[:, 2] = heading_error(x_ref, x, wrap_heading, lookahead)
+    if lookahead > 0:
+        e[:, :2] = _along(e[:, :2], x_ref[:, 2])
+    return e
+
+
 def computed_torque(
     x_hat: FloatArray,
     x_ref: FloatArray,
@@ -147,7 +184,7 @@ def computed_torque(
     a_ref : ndarray, shape (R, 3)
         Reference accelerations.
     integral : ndarray, shape (R, 3)
-        Integral of the position/heading errors.
+        Integral of the position/heading errors (of :func:`tracking_error`).
     gains : PIDGains
     A0, A1 : ndarray, shape (R, 6, 6)
         ``A(phi_dot) = A0 + phi_dot A1`` per robot.
@@ -169,7 +206,9 @@ def computed_torque(
         When > 0 (path-following heading, ``control.heading = "path"``), the heading
         reference is turned towards the path by ``atan(lateral error / lookahead)``, the
         lateral error measured across the reference heading: a differential-drive robot
-        corrects a lateral error only by steering.
+        corrects a lateral error only by steering. The position PID then acts along the
+        reference heading only (errors, velocity errors and the integral projected on it;
+        :func:`tracking_error`).
 
     Returns
     -------
@@ -187,10 +226,13 @@ def computed_torque(
             f"x_hat, x_ref (R, 6), a_ref (R, 3): received {x_hat.shape}, {x_ref.shape}, "
             f"{a_ref.shape}"
         )
-    e_p = x_ref[:, :3] - x_hat[:, :3]
-    e_p[:, 2] = heading_error(x_ref, x_hat, wrap_heading, lookahead)
+    e_p = tracking_error(x_ref, x_hat, wrap_heading, lookahead)
     e_v = x_ref[:, 3:] - x_hat[:, 3:]
-    a_cmd = a_ref + gains.kd * e_v + gains.kp * e_p + gains.ki * integral
+    integ = np.array(integral, dtype=np.float64)
+    if lookahead > 0:  # the position PID acts along the reference heading only
+        e_v[:, :2] = _along(e_v[:, :2], x_ref[:, 2])
+        integ[:, :2] = _along(integ[:, :2], x_ref[:, 2])
+    a_cmd = a_ref + gains.kd * e_v + gains.kp * e_p + gains.ki * integ
     w = x_hat[:, phidot_index]
     phi = x_hat[:, phi_index] + lead * w
     Av = A0[:, 3:6, :] + w[:, None, None] * A1[:, 3:6, :]

@@ -83,7 +83,7 @@ from numpy.typing import NDArray
 from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
-from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
+from coopdiag.simulation.controllers import PIDGains, computed_torque, pid_gains, tracking_error
 from coopdiag.simulation.divergence import tracking_divergence
 from coopdiag.simulation.limits import scenario_warnings
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
@@ -742,9 +742,7 @@ def _numpy_steps(
                 u = u - fh
             u = np.clip(u, -S.u_max, S.u_max)
             st["uh"][:] = u
-            e_p = ref_x[kk, :, :3] - xfb[:, :3]
-            e_p[:, 2] = heading_error(ref_x[kk], xfb, S.wrap_heading, S.lookahead)
-            integ += e_p * t_ctrl
+            integ += tracking_error(ref_x[kk], xfb, S.wrap_heading, S.lookahead) * t_ctrl
         else:
             u = st["uh"].copy()
         if k % S.store_every == 0:

@@ -533,8 +533,8 @@ class ControlConfig(_Strict):
         robot leave its path by tens of metres.
     lookahead : float
         Look-ahead distance (m) of the path heading; default 1 m (on the paper's circle,
-        unicycle team, 30 s: max tracking error 0.77 m, against 8.2 m with 0.5 m;
-        docs/paper-notes.md, S11).
+        unicycle team, 60 s, seeds 0-1: max tracking error 0.56 m; 0.34 m with 0.5 m,
+        0.82 m with 2 m; docs/paper-notes.md, S11, S20).
     torque_limit : float, optional
         Saturation of each commanded torque (N m); default none.
     """
