@@ -112,3 +112,50 @@ def test_diagnosis_and_observer_keys_of_several_fault_diagnosis():
         s.with_overrides({"diagnosis.fault_threshold": -1.0})
     with pytest.raises(ScenarioError, match=r"observer\.max_settle"):
         s.with_overrides({"observer.max_settle": 0.0})
+
+
+def _schema_keys(model: type, path: str = "") -> list[tuple[str, str, list[object], bool]]:
+    """(dotted path, key, allowed literal values, is a table) of every scenario field."""
+    import typing
+
+    from pydantic import BaseModel
+
+    def parts(ann: object) -> list[object]:
+        return [ann, *(p for a in typing.get_args(ann) for p in parts(a))]
+
+    out = []
+    for name, field in model.model_fields.items():  # type: ignore[attr-defined]
+        key = field.alias or name
+        anns = parts(field.annotation)
+        lits = [v for a in anns if typing.get_origin(a) is typing.Literal
+                for v in typing.get_args(a)]
+        subs = [a for a in anns if isinstance(a, type) and issubclass(a, BaseModel)]
+        out.append((f"{path}{key}", key, lits, bool(subs)))
+        for sub in subs:
+            out += _schema_keys(sub, f"{path}{key}.")
+    return out
+
+
+def test_paper_toml_documents_every_key_and_its_allowed_values():
+    # Every field of the scenario schema is in scenarios/paper.toml: a table as its header,
+    # a key set (`key = `) or shown commented (`# key = `); every allowed value of a
+    # choice appears quoted. A new key or choice without its line here fails.
+    import re
+
+    text = (ROOT / "scenarios" / "paper.toml").read_text()
+    keys = _schema_keys(Scenario)
+    assert len(keys) > 80  # the walk reaches the nested tables
+    missing, values = [], []
+    for dotted, key, lits, table in keys:
+        if table:
+            header = re.escape(dotted.replace(".", "."))
+            found = re.search(rf"(?m)^\[\[?{header}\]\]?", text) or re.search(
+                rf"(?m)^\s*#?\s*{re.escape(key)}\s*=", text)
+        else:
+            found = re.search(rf"(?m)^\s*#?\s*{re.escape(key)}\s*=", text)
+        if not found:
+            missing.append(dotted)
+        values += [f"{dotted}: {v!r}" for v in lits
+                   if (f'"{v}"' if isinstance(v, str) else str(v).lower()) not in text]
+    assert not missing, f"keys not documented in scenarios/paper.toml: {missing}"
+    assert not values, f"allowed values not documented in scenarios/paper.toml: {values}"
