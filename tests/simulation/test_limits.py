@@ -88,3 +88,52 @@ def test_an_oversized_scenario_file_is_refused_unread(tmp_path: Path, monkeypatc
     p.write_text("# " + "x" * 200)
     with pytest.raises(ScenarioError, match="a scenario file is at most 100 bytes"):
         Scenario.from_toml(p)
+
+
+@pytest.fixture(scope="module")
+def shapes() -> dict[str, Scenario]:
+    from coopdiag.simulation.teams import team_scenario
+
+    return {"paper": Scenario.paper(),
+            "sparse": team_scenario(30, duration=10.0),
+            "dense": team_scenario(30, duration=10.0, comm_range=200.0)}
+
+
+def test_the_pair_count_is_the_engines(shapes: dict[str, Scenario]) -> None:
+    import numpy as np
+
+    from coopdiag.simulation.engine import _setup_ranging
+    from coopdiag.simulation.limits import range_pair_count
+    from coopdiag.simulation.trajectories import reference_arrays
+
+    for sc in shapes.values():
+        x, _ = reference_arrays([r.reference for r in sc.robots], np.array([0.0]))
+        assert range_pair_count(sc) == _setup_ranging(sc, np.array(x[0])).pairs.shape[0]
+    n = len(shapes["dense"].beacons)
+    assert range_pair_count(shapes["dense"]) == 30 * 29 // 2 + 30 * n  # everybody in range
+
+
+def test_the_time_estimate_counts_the_range_pairs(shapes: dict[str, Scenario]) -> None:
+    # The model (benchmarks/bench_limits.py fits its constants and checks it within
+    # 0.47-1.32 x of the measured time over 7 shapes): steps x robots, the set-up rank
+    # check 4 m (2R)^2, and per ranging instant a fixed part plus one per pair.
+    from coopdiag.simulation import limits
+
+    est = {k: limits.estimate_run(sc) for k, sc in shapes.items()}
+    for e in est.values():
+        formula = (e.steps * e.robots * limits._S_PER_ROBOT_STEP
+                   + 4.0 * e.range_pairs * (2 * e.robots) ** 2 * limits._S_PER_SETUP_FLOP
+                   + e.ranging_instants * (limits._S_PER_FIX
+                                           + e.range_pairs * limits._S_PER_PAIR_FIX
+                                           + e.robots * limits._S_PER_ROBOT_FIX))
+        assert e.run_seconds == pytest.approx(formula, rel=1e-12)
+        assert e.seconds > e.run_seconds  # plus the observer design
+    sparse, dense = est["sparse"], est["dense"]
+    assert (sparse.steps, sparse.robots) == (dense.steps, dense.robots)
+    assert dense.range_pairs > 1.5 * sparse.range_pairs
+    # the same steps and robots: the dense team costs more by its extra pairs only
+    extra = dense.range_pairs - sparse.range_pairs
+    assert dense.run_seconds - sparse.run_seconds == pytest.approx(
+        extra * (dense.ranging_instants * limits._S_PER_PAIR_FIX
+                 + 4.0 * (2 * dense.robots) ** 2 * limits._S_PER_SETUP_FLOP), rel=1e-9)
+    assert "range pairs" in dense.describe()

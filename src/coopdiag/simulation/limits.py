@@ -16,9 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from coopdiag.simulation.scenario import Scenario
 
-__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "scenario_warnings"]
+__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "range_pair_count",
+           "scenario_warnings"]
 
 #: Bytes per stored robot-sample: 3 (T, R, 6) state-like series, the output (6), three
 #: (T, R, 3) input/fault series and the residual, float64, x3 for the copies made by the
@@ -39,9 +42,24 @@ _BYTES_PER_VERTEX = 400
 _BYTES_PER_PHI = 2**19
 #: Interpreter, numpy, numba, cvxpy and the compiled kernels.
 _BASE_BYTES = 400 * 2**20
-#: Seconds per robot-step of the engine, localization at 10 Hz included (paper team,
-#: numba engine: 0.60 s for 60 s x 3 robots at dt = 0.01, i.e. 33 us).
-_S_PER_ROBOT_STEP = 35e-6
+#: Seconds per robot-step of the engine (plant, observer, controller), and per ranging
+#: instant: per candidate range pair (ranging, the localization's Jacobian and solve, the
+#: integrity test) and per robot (its fix, the fused-position update), plus a fixed
+#: part. Fitted by benchmarks/bench_limits.py on the development machine (2 cores,
+#: docs/operations.md, "Limits"); the per-pair cost is what a dense team pays: before it
+#: was counted, a 300-robot team with every robot in range was estimated 19x too fast.
+#: Fitted (non-negative least squares on the relative error) over 7 shapes, 3 to 300
+#: robots, 12 to 81 150 pairs, sparse and dense: every estimate within 0.47-1.32 x the
+#: measured time (the machine was shared and loaded; the paper team's 100 s run, measured
+#: alone at 0.43-0.51 s, is estimated at ~2 s).
+_S_PER_ROBOT_STEP = 16e-6
+_S_PER_PAIR_FIX = 1.8e-6
+_S_PER_ROBOT_FIX = 0.0
+_S_PER_FIX = 1.6e-3
+#: Seconds per floating-point operation of the localization problem's set-up rank check
+#: (an SVD of the m x 2R range Jacobian, about 4 m (2R)^2 operations, for teams of at most
+#: ``STATIC_RANK_MAX_ROBOTS`` robots; coopdiag.cooperation.localization).
+_S_PER_SETUP_FLOP = 4.8e-9
 #: Observer design time ``base + a n_phi + b n_phi^2`` (measured 24 points: 1.5 s, 96: 4.3 s,
 #: 400: 47 s; the interior-point solve grows faster than linearly).
 _S_DESIGN_BASE = 0.6
@@ -64,6 +82,11 @@ class RunEstimate:
         Wall time of the run, the observer design included (s).
     steps, stored_samples, robots, ranging_instants, obstacle_vertices, n_phi : int
         The counts the estimate is made of.
+    range_pairs : int
+        Candidate range pairs (:func:`range_pair_count`).
+    run_seconds : float
+        The part of ``seconds`` after the observer design (what
+        ``SimulationResult.wall_time_s`` measures).
     """
 
     memory_bytes: int
@@ -74,12 +97,16 @@ class RunEstimate:
     ranging_instants: int
     obstacle_vertices: int
     n_phi: int
+    range_pairs: int = 0
+    run_seconds: float = 0.0
 
     def describe(self) -> str:
         """One line: the estimate and what it is made of."""
         return (f"about {format_bytes(self.memory_bytes)} and {format_seconds(self.seconds)} "
                 f"per run ({format_count(self.steps)} steps x {format_count(self.robots)} "
-                f"robots, {format_count(self.stored_samples)} stored samples, n_phi = "
+                f"robots, {format_count(self.range_pairs)} range pairs x "
+                f"{format_count(self.ranging_instants)} ranging instants, "
+                f"{format_count(self.stored_samples)} stored samples, n_phi = "
                 f"{format_count(self.n_phi)}, {format_count(self.obstacle_vertices)} "
                 "obstacle vertices)")
 
@@ -108,6 +135,50 @@ def format_seconds(s: float) -> str:
     return f"{s:.2g} s"
 
 
+def range_pair_count(scenario: Scenario) -> int:
+    """The number of candidate range pairs the engine will range, counted without listing them.
+
+    The engine's rule (:mod:`coopdiag.simulation.engine`, "Range pairs"): beacon ``b`` and
+    robot ``i`` are candidates when ``|b - c_i| <= comm + reach_i``, robots ``i < j`` when
+    ``|c_i - c_j| <= comm + reach_i + reach_j`` (``c``, ``reach``: the disk holding each
+    robot's path and start, plus the margin). Counted with k-d trees and
+    ``return_length`` (O(R log R) memory, whatever the number of pairs); the robot pairs
+    with the largest reach for ``reach_j``, an upper bound that is exact when every robot
+    has the same reach (a team of equal circles).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    int
+        Beacon-robot plus robot-robot candidate pairs.
+    """
+    from scipy.spatial import cKDTree
+
+    from coopdiag.simulation.engine import PAIR_MARGIN, _reach_disks
+    from coopdiag.simulation.trajectories import reference_arrays
+
+    x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
+    start = np.array(x_ref[0, :, :2], dtype=np.float64)
+    for i, r in enumerate(scenario.robots):
+        if r.initial_state is not None:
+            start[i] = r.initial_state[:2]
+    centers, radii = _reach_disks(scenario, start)
+    reach = radii + PAIR_MARGIN
+    comm = float(scenario.communication.range)
+    beacons = np.asarray([b.position for b in scenario.beacons], dtype=np.float64)
+    n = 0
+    if beacons.size:
+        n += int(np.sum(cKDTree(beacons.reshape(-1, 2)).query_ball_point(
+            centers, r=comm + reach, return_length=True)))
+    within = cKDTree(centers).query_ball_point(centers, r=comm + reach + reach.max(),
+                                               return_length=True)
+    n += (int(np.sum(within)) - len(centers)) // 2  # each pair twice, and i with itself
+    return n
+
+
 def estimate_run(scenario: Scenario) -> RunEstimate:
     """Estimate the peak memory and the wall time of one run, without running it.
 
@@ -120,8 +191,8 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     -------
     RunEstimate
         Memory grows with stored samples x robots, the input blocks, the fixes and ranges,
-        the obstacle vertices and ``n_phi``; time with steps x robots, ``n_phi`` and the
-        obstacle vertices x ranging instants.
+        the obstacle vertices and ``n_phi``; time with steps x robots, ranging instants x
+        (range pairs and robots), ``n_phi`` and the obstacle vertices x ranging instants.
     """
     sim = scenario.simulation
     R = scenario.n_robots
@@ -129,8 +200,7 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     T = N // sim.store_every + 1
     every = max(1, round(1.0 / (scenario.ranging.rate * sim.dt)))
     K = N // every + 1
-    a = len(scenario.beacons)
-    pairs = R * (R - 1) // 2 + a * R
+    pairs = range_pair_count(scenario)
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
     block_steps = min(N + 1, max(every, _BLOCK_VALUES // max(6 * R, 1)))
@@ -143,13 +213,19 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
         + V * _BYTES_PER_VERTEX
         + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
     )
-    seconds = (
+    from coopdiag.cooperation.localization import STATIC_RANK_MAX_ROBOTS
+
+    setup_flops = 4.0 * pairs * (2 * R) ** 2 if R <= STATIC_RANK_MAX_ROBOTS else 0.0
+    run = (
         N * R * _S_PER_ROBOT_STEP
-        + (_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2)
-        * len({r.model for r in scenario.robots})
+        + setup_flops * _S_PER_SETUP_FLOP
+        + K * (_S_PER_FIX + pairs * _S_PER_PAIR_FIX + R * _S_PER_ROBOT_FIX)
         + V * K * _S_PER_VERTEX_INSTANT
     )
-    return RunEstimate(int(memory), float(seconds), N, T, R, K, V, n_phi)
+    design = ((_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2)
+              * len({r.model for r in scenario.robots}))
+    return RunEstimate(int(memory), float(run + design), N, T, R, K, V, n_phi, pairs,
+                       float(run))
 
 
 def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
