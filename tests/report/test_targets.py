@@ -55,3 +55,27 @@ def test_metric_value_reads_fault_entries() -> None:
     m = {"a": 1, "faults": [{"detected": True}]}
     assert metric_value(m, "a") == 1 and metric_value(m, "faults[0].detected") is True
     assert metric_value(m, "faults[3].detected") is None and metric_value(m, "b") is None
+
+
+def test_the_papers_numeric_bounds_judge_the_paper_scenario_only() -> None:
+    from coopdiag.report.output import is_paper_scenario
+    from coopdiag.simulation.scenario import Scenario
+
+    paper = Scenario.paper()
+    assert is_paper_scenario(paper.with_overrides({"simulation.duration": 12.0,
+                                                   "control.fault_tolerant": True}))
+    assert not is_paper_scenario(paper.with_overrides({"communication.loss": 0.2}))
+    faults = [_fault(0, 0)]
+    m = {**BASE, "position_estimate_max_error_m": 0.2,
+         "faults": [_entry(delay=0.8, correct=False)]}
+    other = {c.target.key: c for c in evaluate_targets(
+        m, targets_for_run(faults, True, paper_scenario=False))}
+    for key in ("position_estimate_max_error_m", "nominal_fault_estimate_max",
+                "faults[0].detection_delay_s", "faults[0].settle_5pct_s",
+                "tracking_error_max_m"):
+        assert other[key].target.op == "info" and other[key].passed is None
+        assert other[key].target.description.endswith("(the paper scenario's bound)")
+    assert other["false_alarms"].passed is True  # checks for any scenario keep a verdict
+    assert other["faults[0].isolated_correctly"].passed is False
+    paper_run = {c.target.key: c for c in evaluate_targets(m, targets_for_run(faults, True))}
+    assert paper_run["position_estimate_max_error_m"].passed is False

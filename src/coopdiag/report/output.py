@@ -84,6 +84,16 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
     return [f"{label or 'run'}: {w}" for w in warnings]
 
 
+
+def is_paper_scenario(scenario: Any) -> bool:
+    """Whether ``scenario`` is the paper's (its duration, seed, storage, faults and
+    fault-tolerant control aside): the scenario the paper's numeric targets were set for."""
+    from coopdiag.simulation.scenario import Scenario
+
+    aside: Any = {"simulation": {"duration", "seed", "store_every"}, "faults": True,
+                  "control": {"fault_tolerant"}}
+    return bool(scenario.model_dump(exclude=aside) == Scenario.paper().model_dump(exclude=aside))
+
 def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
     """The paper's targets that apply to a run.
 
@@ -110,7 +120,8 @@ def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tupl
 
     if not demo:
         scn = result.scenario
-        return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label)
+        return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label,
+                               paper_scenario=is_paper_scenario(scn))
     k = faulty_robot(result)
     if k is None:
         return PAPER_TARGETS

@@ -9,7 +9,8 @@ top level. A metric that is ``null`` is reported as "n/a".
 Any other run gets only the targets that apply to it (:func:`targets_for_run`): the
 fault-free ones always; per injected fault, one row set read from ``metrics["faults"][i]``
 (a key ``"faults[i].<entry key>"``); the tracking target only with fault-tolerant control
-and a fault.
+and a fault; and the paper's numeric bounds with a verdict only for the paper scenario
+(elsewhere as information).
 """
 
 from __future__ import annotations
@@ -96,7 +97,8 @@ _FAULT_FREE_KEYS = ("false_alarms", "nominal_fault_estimate_max",
 
 
 def targets_for_run(
-    faults: Sequence[Any], fault_tolerant: bool, source: str = "this run"
+    faults: Sequence[Any], fault_tolerant: bool, source: str = "this run",
+    paper_scenario: bool = True,
 ) -> tuple[Target, ...]:
     """The targets that apply to one run (not the demo's three).
 
@@ -109,6 +111,13 @@ def targets_for_run(
         Whether the run used fault-tolerant control.
     source : str
         The run's label.
+    paper_scenario : bool
+        The run is the paper scenario (up to its duration, seed, storage, faults and
+        fault-tolerant control). Otherwise the paper's numeric bounds (``<=``: residual
+        size, position error, detection delay, settling, tracking) were not set for it:
+        those rows are shown as ``info`` beside the paper's bound, without a verdict; the
+        checks that hold for any scenario (no false alarm, detected, isolated correctly)
+        keep theirs.
 
     Returns
     -------
@@ -136,6 +145,9 @@ def targets_for_run(
     if faults and fault_tolerant:
         out.append(replace(by_key["tracking_error_max_m"], source=source))
     out.append(replace(by_key["localization_rmse_m"], source=source))
+    if not paper_scenario:
+        out = [replace(t, op="info", description=f"{t.description} (the paper scenario's "
+                       "bound)") if t.op == "<=" else t for t in out]
     return tuple(out)
 
 
