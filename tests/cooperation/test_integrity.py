@@ -153,3 +153,51 @@ def test_bad_sigma_raises(bad):
     P = team(SQUARE, X)
     with pytest.raises(DimensionError, match="sigma"):
         localize(SQUARE, P, ranges(SQUARE, X, P), sigma=bad)
+
+
+def test_default_start_places_robots_with_two_anchor_ranges():
+    # neither robot has 3 anchor ranges: the old fallback start (around the anchors'
+    # centroid) ended in the wrong basin in 50 of 50 solves at sigma 0.01 m (x0 = ones in 0)
+    A = np.array([[7.51, 7.479], [3.562, 3.531], [3.911, 8.39], [0.243, 2.114]])
+    P = np.array([[1, 4], [3, 4], [0, 5], [1, 5], [4, 5]])
+    X = np.array([[5.969, 0.353], [7.744, 1.318]])
+    prob = LocalizationProblem(A, P, 2)
+    np.testing.assert_allclose(prob.initial_guess(ranges(A, X, P)[None])[0], X, atol=1e-9)
+    D = np.abs(ranges(A, X, P) + 0.01 * np.random.default_rng(0).standard_normal((50, 5)))
+    res = prob.solve(D, sigma=0.01)
+    err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
+    assert np.all(err < 0.1) and res.trusted.all()
+
+
+def test_huber_consistency_runs_on_the_inliers():
+    X = np.array([[3.0, 4.0], [6.0, 2.0], [7.0, 7.0]])
+    P = team(SQUARE, X)
+    rng = np.random.default_rng(9)
+    D = ranges(SQUARE, X, P) + 0.01 * rng.standard_normal((200, P.shape[0]))
+    D[:, 0] += 0.3  # a 30-sigma NLOS excess on one range of every problem
+    lin = localize(SQUARE, P, D, sigma=0.01)
+    hub = localize(SQUARE, P, D, sigma=0.01, loss="huber")
+    err = np.hypot(*(hub.positions - X).transpose(2, 0, 1))
+    assert np.all(lin.problem_status == integrity.INCONSISTENT)
+    assert np.all(err < 0.1)  # the robust loss removed the outlier ...
+    assert hub.trusted.mean() >= 0.97  # ... and the test on the inliers passes
+    # the outlier is left out of the test (and, rarely, a 3.3-sigma inlier)
+    assert hub.dof.max() == P.shape[0] - 1 - 6 and (hub.dof == hub.dof.max()).mean() > 0.97
+
+
+def test_noise_estimated_from_a_batch_without_sigma():
+    X = np.array([[3.0, 4.0], [6.0, 2.0], [7.0, 7.0]])
+    P = team(SQUARE, X)
+    rng = np.random.default_rng(10)
+    D = ranges(SQUARE, X, P) + 0.05 * rng.standard_normal((400, P.shape[0]))
+    D[:5, 0] += 2.0  # 5 problems with an outlier
+    res = localize(SQUARE, P, D)
+    ref = localize(SQUARE, P, D, sigma=0.05)
+    assert np.all(np.isfinite(res.chi2))  # the test ran, at the estimated noise
+    np.testing.assert_allclose(res.chi2 / ref.chi2, res.chi2[0] / ref.chi2[0])
+    assert abs(np.sqrt(ref.chi2[0] / res.chi2[0]) - 1.0) < 0.05  # sigma estimate within 5 %
+    assert np.all(res.problem_status[:5] == integrity.INCONSISTENT)
+    assert res.trusted[5:].mean() >= 0.97
+    # a batch too small to estimate from: no test (chi2 NaN), the sigma-free checks only
+    one = localize(SQUARE, P, D[5:6])
+    assert np.isnan(one.chi2).all() and one.trusted.all()

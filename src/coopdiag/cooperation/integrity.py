@@ -42,10 +42,12 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   own Gauss–Newton step at the solution is below ``1e-3`` of its standard deviation
   (``1e-3 sigma * dop``; without sigma the solver's step tolerance) is converged.
 
-Without ``sigma`` no consistency test is run; the flip test measures the gap in units of
-the residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual
-sum) floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs
-no sigma).
+Without ``sigma``: in a batch of at least :data:`POOL_MIN` problems with redundancy the
+noise is estimated (:func:`pooled_sigma`) and every check runs at the estimate; in a
+smaller batch no consistency test is run, the flip test measures the gap in units of the
+residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual sum)
+floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs no
+sigma). With the Huber loss the consistency test runs on the inliers (:func:`inliers`).
 
 Status codes (per problem and per robot; the problem's status is the most severe of its
 robots'):
@@ -340,6 +342,49 @@ def check(
         inconsistent_problem=bad_problem,
         need_recovery=need,
     )
+
+
+#: Fewest problems with redundancy (dof > 0) of a batch for the noise estimate without sigma.
+POOL_MIN = 30
+
+
+def pooled_sigma(
+    chk: Integrity, rms: FloatArray, W: FloatArray, m: int
+) -> FloatArray | None:
+    """Range standard deviation estimated from a batch's residuals (``sigma=None``).
+
+    ``sigma^2 = median_b(T1_b / chi2.ppf(0.5, dof_b))`` over the problems with
+    ``dof_b > 0`` (``T1_b`` the unweighted residual sum): the problems share one noise
+    level, and the median ignores a minority of problems in a wrong basin or with
+    outliers (up to half). None when fewer than :data:`POOL_MIN` problems have
+    redundancy: a problem's own residuals cannot test themselves.
+
+    Returns
+    -------
+    ndarray (m,) or None
+    """
+    dof = chk.dof
+    use = dof > 0
+    if int(use.sum()) < POOL_MIN:
+        return None
+    n_meas = W.sum(axis=1)
+    T1 = (rms * rms * np.maximum(n_meas, 1))[use]
+    ratio = T1 / chdtri(dof[use].astype(np.float64), 0.5)
+    s2 = float(np.median(ratio))
+    if not s2 > 0.0:
+        return None
+    return np.full(m, math.sqrt(s2))
+
+
+def inliers(res: FloatArray, sigma: FloatArray, false_alarm: float) -> FloatArray:
+    """1 for the equations whose residual is within ``z sigma``, 0 beyond (Huber loss).
+
+    ``z = sqrt(chi2.ppf(1 - false_alarm, 1))`` (3.29 at 1e-3): a Gaussian range is beyond
+    with probability ``false_alarm``; beyond it, the robust loss has down-weighted the
+    range as an outlier, and the consistency test runs on the others.
+    """
+    z = math.sqrt(float(chdtri(1.0, false_alarm)))
+    return np.asarray(np.abs(res) <= z * sigma, dtype=np.float64)
 
 
 def problem_status(status: NDArray[np.int8]) -> NDArray[np.int8]:

@@ -119,6 +119,7 @@ from coopdiag.analysis.localizability import (
     validate_pairs,
 )
 from coopdiag.cooperation import integrity
+from coopdiag.cooperation.starts import place_on_two_circles
 from coopdiag.errors import DimensionError, NotLocalizableError
 
 __all__ = [
@@ -189,11 +190,16 @@ class LocalizationResult:
     problem_status : ndarray of int8, shape (...)
         The most severe status of the problem's robots.
     trusted : ndarray of bool, shape (..., k)
-        ``status == 0``: the robot's position passed every check. Without ``sigma`` there
-        is no consistency test: ``trusted`` then rests on the flip and DOP checks alone and
-        does not catch a wrong local minimum or an outlier (look at ``residual_rms``). The
-        chi-square test counts every range at its full weight, also with ``loss="huber"``:
-        an outlier the robust loss down-weights still makes the problem inconsistent.
+        ``status == 0``: the robot's position passed every check. Without ``sigma`` the
+        range noise is estimated from a batch of at least
+        :data:`~coopdiag.cooperation.integrity.POOL_MIN` problems with redundancy (median
+        of their residual variances: the problems must share one noise level) and the
+        consistency test runs at that estimate; in a smaller batch there is no consistency
+        test (``chi2`` is NaN) and ``trusted`` rests on the flip and DOP checks alone: it
+        does not catch a wrong local minimum or an outlier (pass ``sigma``). With
+        ``loss="huber"`` the chi-square test runs on the inliers (residual within
+        ``sqrt(chi2.ppf(1 - false_alarm, 1)) sigma``, 3.29 sigma at 1e-3): the outliers the
+        robust loss down-weights are left out of the test and of ``dof``.
     recovered : ndarray of bool, shape (...)
         The solve failed a check and a restart (flipped or trilateration start) found a
         lower cost, which is the reported solution.
@@ -514,9 +520,12 @@ class LocalizationProblem:
         ``-2 q_s^T p + z = d_s^2 - ||q_s||^2`` in ``(p, z)`` (``q_s`` the partner's position,
         ``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges and
         non-collinear partners); in the next rounds, robots with at least 3 measured ranges
-        to already placed nodes, and so on. Robots never placed (or with an ill-conditioned
-        system) start at the anchors' centroid plus ``0.25 * spread`` at angle
-        ``r * golden_angle``. Rounds loop over the depth of the graph, never over the batch.
+        to already placed nodes, and so on. When a round places no robot, the robots with
+        2 measured placed partners take the intersection of the two range circles that
+        fits all their measured ranges best (:mod:`coopdiag.cooperation.starts`), and the
+        rounds go on. Robots never placed (or with an ill-conditioned system) start at
+        the anchors' centroid plus ``0.25 * spread`` at angle ``r * golden_angle``. Rounds
+        loop over the depth of the graph, never over the batch.
 
         Parameters
         ----------
@@ -560,7 +569,10 @@ class LocalizationProblem:
             tr = np.trace(N, axis1=-2, axis2=-1)
             good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
             if not good.any():
-                break
+                # robots with 2 placed partners: the better of the circles' intersections
+                if not place_on_two_circles(pos, placed, d, meas, end_r, end_p, inc, a).any():
+                    break
+                continue
             sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
             bb, rr = np.nonzero(good)
             pos[bb, a + rr] = sol[:, :2]
@@ -622,7 +634,10 @@ class LocalizationProblem:
             Standard deviation of the ranges (metres; per pair, e.g.
             :meth:`coopdiag.RangingConfig.pair_sigma`). Enables the chi-square consistency
             test and measures the flip test's gap in chi-square units (see
-            :mod:`coopdiag.cooperation.integrity`). None: no consistency test.
+            :mod:`coopdiag.cooperation.integrity`). None: estimated from the batch's
+            residuals when at least :data:`~coopdiag.cooperation.integrity.POOL_MIN`
+            problems have redundancy, else no consistency test (see ``trusted`` in
+            :class:`LocalizationResult`).
         false_alarm : float
             False-alarm probability of the consistency and flip tests, in (0, 0.5).
         max_dop : float
@@ -712,6 +727,13 @@ class LocalizationProblem:
                     huber_delta=huber_delta, covariance=covariance, two_phase=two_phase,
                     cg_rtol=cg_rtol, cg_max_iter=cg_max_iter)
         out = self._solve_flat(Df, X, sig, false_alarm, max_dop, **opts)
+        if sig is None:
+            sig = integrity.pooled_sigma(out["checks"], out["residual_rms"],
+                                         out["check_args"][1], self.n_equations)
+            if sig is not None:  # the checks again, at the batch's estimated noise
+                Dz, Wc, unl, tmet, tl, eig = out["check_args"]
+                out["checks"] = integrity.check(self, out["solved"], Dz, Wc, unl, tmet, sig,
+                                                false_alarm, max_dop, tl, eig)
         recovered = np.zeros(B, dtype=bool)
         if recover:
             recovered = self._recover(Df, out, sig, false_alarm, max_dop, opts)
@@ -805,7 +827,11 @@ class LocalizationProblem:
 
         tolerance_met = conv.copy()
         Xs = np.where(unloc[..., None], 0.0, X)
-        chk = integrity.check(self, Xs, Dz, W, unloc, tolerance_met, sig, false_alarm,
+        Wc = W
+        if loss == "huber" and sig is not None:
+            # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
+            Wc = W * integrity.inliers(res, sig, false_alarm)
+        chk = integrity.check(self, Xs, Dz, Wc, unloc, tolerance_met, sig, false_alarm,
                               max_dop, tol, eig)
         any_unloc = unloc.any()
         if any_unloc:
@@ -819,6 +845,7 @@ class LocalizationProblem:
             "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
             "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
             "ambiguous": ambiguous, "cg": cg[2], "checks": chk, "solved": Xs,
+            "check_args": (Dz, Wc, unloc.copy(), tolerance_met, tol, eig),
         }
 
     def _result(
@@ -942,7 +969,8 @@ class LocalizationProblem:
                 if key == "checks":
                     for f in dataclasses.fields(integrity.Integrity):
                         getattr(out["checks"], f.name)[dst] = getattr(val, f.name)[rows_src]
-                elif val is not None and out[key] is not None and key != "iterations":
+                elif (val is not None and out[key] is not None
+                      and key not in ("iterations", "check_args")):
                     out[key][dst] = val[rows_src]
             recovered[dst] = True
         out["iterations"][need] += extra_iters
