@@ -201,3 +201,30 @@ def test_noise_estimated_from_a_batch_without_sigma():
     # a batch too small to estimate from: no test (chi2 NaN), the sigma-free checks only
     one = localize(SQUARE, P, D[5:6])
     assert np.isnan(one.chi2).all() and one.trusted.all()
+
+
+def test_random_restarts_recover_a_wrong_basin_and_keep_good_fixes():
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 0.8]])
+    P = np.array([[0, 3], [1, 3], [2, 3]])
+    X = np.array([[5.0, 4.0]])
+    D = ranges(A, X, P) + np.array([0.01, -0.01, 0.005])
+    start = np.array([[5.0, -3.0]])  # the other basin
+    bad = localize(A, P, D, start, sigma=0.01, recover=False)
+    res = localize(A, P, D, start, sigma=0.01, recover=False, starts=8, seed=0)
+    assert np.hypot(*(bad.positions[0] - X[0])) > 1.0
+    assert res.recovered and np.hypot(*(res.positions[0] - X[0])) < 0.1
+    rng = np.random.default_rng(12)
+    Xs = rng.uniform(1, 9, (3, 2))
+    Ps = team(SQUARE, Xs)
+    Ds = ranges(SQUARE, Xs, Ps) + 0.05 * rng.standard_normal((100, Ps.shape[0]))
+    r = LocalizationProblem(SQUARE, Ps, 3).solve(Ds, sigma=0.05, starts=4, seed=1)
+    assert r.trusted.mean() >= 0.97
+    assert np.all(np.hypot(*(r.positions - Xs).transpose(2, 0, 1))[r.trusted] < 0.5)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True])
+def test_bad_starts_raises(bad):
+    X = np.array([[3.0, 4.0]])
+    P = team(SQUARE, X)
+    with pytest.raises(DimensionError, match="starts"):
+        localize(SQUARE, P, ranges(SQUARE, X, P), starts=bad)

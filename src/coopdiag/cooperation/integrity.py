@@ -120,7 +120,8 @@ _FLIP_ITERS = 6
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
-_SAME_NOISE = 4.0
+#: Radius of "the same position" in position standard deviations (``sigma dop``).
+SAME_NOISE = 4.0
 
 
 @dataclass(frozen=True)
@@ -327,7 +328,7 @@ def check(
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
-        (1e-9 * problem.scale) ** 2, float(tol), _SAME_NOISE,
+        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE,
     )
     return Integrity(
         status=status,

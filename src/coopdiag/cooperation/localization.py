@@ -97,7 +97,6 @@ covariance.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -119,6 +118,7 @@ from coopdiag.analysis.localizability import (
     validate_pairs,
 )
 from coopdiag.cooperation import integrity
+from coopdiag.cooperation.recovery import adopt, multi_start
 from coopdiag.cooperation.starts import place_on_two_circles
 from coopdiag.errors import DimensionError, NotLocalizableError
 
@@ -599,6 +599,8 @@ class LocalizationProblem:
         false_alarm: float = integrity.FALSE_ALARM,
         max_dop: float = integrity.MAX_DOP,
         recover: bool = True,
+        starts: int = 0,
+        seed: int = 0,
     ) -> LocalizationResult:
         """Solve the range equations for every problem of a batch, then check the fixes.
 
@@ -646,6 +648,12 @@ class LocalizationProblem:
             When a problem fails its consistency test or a flip of lower cost exists,
             solve again from the flipped and the trilateration starts and keep the lowest
             cost (``recovered`` says where it did).
+        starts : int
+            Random restarts per problem (default 0): the lowest cost is kept and a
+            distinct configuration of comparable cost makes the robots it moves
+            ambiguous (:mod:`coopdiag.cooperation.recovery`; costs ``starts`` solves).
+        seed : int
+            Seed of the random restarts.
 
         Returns
         -------
@@ -704,6 +712,11 @@ class LocalizationProblem:
             )
         if not (np.isfinite(max_dop) and max_dop > 0):
             raise DimensionError(f"max_dop: expected a positive number, received {max_dop!r}")
+        if not (isinstance(starts, (int, np.integer)) and not isinstance(starts, bool)
+                and starts >= 0):
+            raise DimensionError(
+                f"starts: expected a number of restarts >= 0, received {starts!r}"
+            )
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
         B = Df.shape[0]
@@ -737,6 +750,9 @@ class LocalizationProblem:
         recovered = np.zeros(B, dtype=bool)
         if recover:
             recovered = self._recover(Df, out, sig, false_alarm, max_dop, opts)
+        if starts:
+            recovered |= multi_start(self, Df, out, sig, false_alarm, max_dop, opts,
+                                     int(starts), int(seed))
         return self._result(out, recovered, batch_shape, method)
 
     def _solve_flat(
@@ -962,16 +978,8 @@ class LocalizationProblem:
             sel = np.flatnonzero(pick == c_idx)
             if sel.size == 0:
                 continue
-            src = cands[ci]
-            rows_src = j * n + sel
             dst = need[sel]
-            for key, val in src.items():
-                if key == "checks":
-                    for f in dataclasses.fields(integrity.Integrity):
-                        getattr(out["checks"], f.name)[dst] = getattr(val, f.name)[rows_src]
-                elif (val is not None and out[key] is not None
-                      and key not in ("iterations", "check_args")):
-                    out[key][dst] = val[rows_src]
+            adopt(out, cands[ci], j * n + sel, dst)
             recovered[dst] = True
         out["iterations"][need] += extra_iters
         return recovered
@@ -1239,6 +1247,8 @@ def localize(
     false_alarm: float = integrity.FALSE_ALARM,
     max_dop: float = integrity.MAX_DOP,
     recover: bool = True,
+    starts: int = 0,
+    seed: int = 0,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
@@ -1276,8 +1286,8 @@ def localize(
     two_phase : bool
         First minimize the squared-range residuals (wide basin), then the range residuals
         (default True; see the module notes).
-    sigma, false_alarm, max_dop, recover
-        Integrity checks and recovery, see :meth:`LocalizationProblem.solve` and
+    sigma, false_alarm, max_dop, recover, starts, seed
+        Integrity checks, recovery and random restarts, see :meth:`LocalizationProblem.solve` and
         :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
         or per pair) enables the chi-square consistency test.
 
@@ -1318,6 +1328,8 @@ def localize(
         false_alarm=false_alarm,
         max_dop=max_dop,
         recover=recover,
+        starts=starts,
+        seed=seed,
     )
 
 

@@ -1,0 +1,124 @@
+"""Multi-start search for other minima of the range cost (docs/paper-notes.md L9).
+
+The integrity checks of :mod:`coopdiag.cooperation.integrity` look for a mirror image of
+each robot, of the team and of the robot groups behind 2- and 3-node cuts. A solve can
+also stop in a wrong local minimum where a *rigid group* of robots sits in another
+configuration that fits the ranges about as well (measured on random layouts with 3-5
+beacons: most of the far robots still trusted; see the paper notes). No local test finds
+those; restarts from random points do. ``LocalizationProblem.solve(..., starts=n,
+seed=s)`` solves every problem again from ``n`` random starts (uniform over the anchors'
+bounding box grown by a quarter of its size), batched, and then per problem:
+
+* the lowest cost is kept when it is lower than the solution's by more than 1 (chi-square
+  units; ``recovered``);
+* every other start that ends at a distinct configuration (a robot farther than
+  ``4 sigma dop`` from the kept solution) with a cost gap below
+  :func:`~coopdiag.cooperation.integrity.flip_threshold` makes the robots it moved
+  *ambiguous* (another position of comparable cost exists: the data do not determine
+  them).
+
+The cost is ``n`` solves: an opt-in for cold starts (the team engine, warm-started from
+the last trusted fix, does not use it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.cooperation import integrity
+
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+__all__ = ["adopt", "multi_start"]
+
+#: A restart replaces the solution when its cost is lower by more than this (chi2 units).
+IMPROVE = 1.0
+
+
+def adopt(out: dict[str, Any], src: dict[str, Any], rows_src: NDArray[Any],
+          dst: NDArray[Any]) -> None:
+    """Copy problems ``rows_src`` of the solve ``src`` into rows ``dst`` of ``out``."""
+    for key, val in src.items():
+        if key == "checks":
+            for f in dataclasses.fields(integrity.Integrity):
+                getattr(out["checks"], f.name)[dst] = getattr(val, f.name)[rows_src]
+        elif (val is not None and out[key] is not None
+              and key not in ("iterations", "check_args")):
+            out[key][dst] = val[rows_src]
+
+
+def _cost(o: dict[str, Any], sig: FloatArray | None) -> FloatArray:
+    """The cost compared across starts: chi2 with sigma, else the residual sum."""
+    if sig is not None:
+        return np.asarray(o["checks"].chi2, dtype=np.float64)
+    n_meas = o["check_args"][1].sum(axis=1)
+    return np.asarray(o["residual_rms"], dtype=np.float64) ** 2 * np.maximum(n_meas, 1)
+
+
+def multi_start(
+    problem: LocalizationProblem,
+    Df: FloatArray,
+    out: dict[str, Any],
+    sig: FloatArray | None,
+    false_alarm: float,
+    max_dop: float,
+    opts: dict[str, Any],
+    n_starts: int,
+    seed: int,
+) -> BoolArray:
+    """Restart every problem of ``out`` from ``n_starts`` random points (module notes).
+
+    Updates ``out`` in place (the kept solutions, the ambiguous robots' status) and
+    returns the problems whose solution was replaced, (B,) bool.
+    """
+    B, _ = Df.shape
+    k = problem.n_robots
+    rng = np.random.default_rng(seed)
+    A = problem.anchors
+    lo, hi = A.min(axis=0), A.max(axis=0)
+    grow = 0.25 * (hi - lo)
+    X0 = rng.uniform(lo - grow, hi + grow, (n_starts * B, k, 2))
+    o = problem._solve_flat(np.tile(Df, (n_starts, 1)), X0, sig, false_alarm, max_dop,
+                            **dict(opts, two_phase=True))
+    unit = np.ones(B)
+    if sig is None:  # gaps in units of the residual-variance estimate
+        unit = np.maximum(_cost(out, None) / np.maximum(out["checks"].dof, 1),
+                          (1e-9 * problem.scale) ** 2)
+    c0 = _cost(out, sig)
+    cs = _cost(o, sig).reshape(n_starts, B)
+    same_unloc = np.all(o["unlocalizable"].reshape(n_starts, B, k) == out["unlocalizable"],
+                        axis=2)
+    cs = np.where(same_unloc & np.isfinite(cs), cs, np.inf)
+    Ys = o["solved"].reshape(n_starts, B, k, 2)
+    j = np.argmin(cs, axis=0)
+    cj = cs[j, np.arange(B)]
+    better = cj < c0 - IMPROVE * unit
+    recovered = better.copy()
+    dst = np.flatnonzero(better)
+    old = out["solved"].copy()
+    if dst.size:
+        adopt(out, o, j[dst] * B + dst, dst)
+    # every configuration met (the old solution included), against the kept one
+    C = np.concatenate([cs, c0[None]], axis=0)  # (n + 1, B)
+    Y = np.concatenate([Ys, old[None]], axis=0)
+    kept = out["solved"]
+    ck = np.where(better, cj, c0)
+    chk: integrity.Integrity = out["checks"]
+    s_ref = np.sqrt(unit) if sig is None else np.full(B, float(sig.max()))
+    rad = np.maximum(integrity.SAME_NOISE * s_ref[:, None] * np.where(
+        np.isfinite(chk.dop), chk.dop, 0.0), 1e-9 * problem.scale)  # (B, k)
+    moved = np.hypot(*(Y - kept).transpose(3, 0, 1, 2)) > rad  # (n + 1, B, k)
+    close = (C - ck) / unit < integrity.flip_threshold(false_alarm)
+    amb = np.any(moved & close[..., None], axis=0) & ~out["unlocalizable"]
+    st = chk.status
+    st[amb & (st == integrity.OK)] = integrity.AMBIGUOUS
+    out["iterations"] += o["iterations"].reshape(n_starts, B).sum(axis=0)
+    return recovered
