@@ -11,7 +11,15 @@ For random well-posed layouts and near-collinear layouts (docs/paper-notes.md,
   (target <= 30 %; the solve alone is the time of ``solve(recover=False)`` minus the
   checks' time, measured apart on the same solutions), and the time with recovery.
 
-Run: ``python benchmarks/bench_integrity.py [--quick] [--seed S]``.
+``--review``: the layouts of the last independent review instead (3-5 anchors, 2-10
+robots, the same square and range limit, 50 solves per layout and sigma unless
+``--trials``); ``--starts N``: also N random restarts per problem
+(``solve(starts=N)``); ``--no-sigma``: solve without sigma (the noise is then estimated
+from each batch). The near-beacon column counts accurate robots within 0.1 m of an
+anchor and how many of them are ``not_converged``.
+
+Run: ``python benchmarks/bench_integrity.py [--quick] [--review] [--layouts L]
+[--trials T] [--starts N] [--no-sigma] [--seed S]``.
 """
 
 from __future__ import annotations
@@ -29,11 +37,13 @@ from coopdiag.errors import CoopdiagError
 SIGMAS = (0.01, 0.03, 0.1, 0.3)
 
 
-def random_layout(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def random_layout(
+    rng: np.random.Generator, anchors: tuple[int, int] = (4, 6), robots: tuple[int, int] = (3, 7)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """4-6 anchors and 3-7 robots in a 10 m square, ranges within 7 m (localizable)."""
     while True:
-        a = int(rng.integers(4, 7))
-        k = int(rng.integers(3, 8))
+        a = int(rng.integers(anchors[0], anchors[1] + 1))
+        k = int(rng.integers(robots[0], robots[1] + 1))
         A = rng.uniform(0, 10, (a, 2))
         X = rng.uniform(0, 10, (k, 2))
         nodes = np.vstack([A, X])
@@ -61,16 +71,18 @@ def collinear_layouts() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     return out
 
 
-def run(n_layouts: int, n_trials: int, seed: int) -> None:
+def run(n_layouts: int, n_trials: int, seed: int, review: bool = False, starts: int = 0,
+        use_sigma: bool = True) -> None:
     rng = np.random.default_rng(seed)
     layouts = []
     for _ in range(n_layouts):
-        A, P, X = random_layout(rng)
+        A, P, X = random_layout(rng, (3, 5), (2, 10)) if review else random_layout(rng)
         # well posed: generically globally rigid and every robot's CRLB within max_dop
         good = bool(localizability(A, X.shape[0], P).globally_unique) and bool(
             np.all(crlb(A, X, P, 1.0) <= integrity.MAX_DOP))
         layouts.append(("random" if good else "ill-posed", (A, P, X)))
-    layouts += [("collinear", lay) for lay in collinear_layouts()]
+    if not review:
+        layouts += [("collinear", lay) for lay in collinear_layouts()]
     # load the compiled code before timing
     A, P, X = layouts[0][1]
     LocalizationProblem(A, P, X.shape[0]).solve(np.ones((1, P.shape[0])), sigma=0.1)
@@ -95,7 +107,8 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
                             np.full(P.shape[0], s), integrity.FALSE_ALARM, integrity.MAX_DOP,
                             1e-10, None)
             t3 = time.perf_counter()
-            res = prob.solve(D, sigma=s)
+            more = {"starts": starts, "seed": seed} if starts else {}  # older code: none
+            res = prob.solve(D, sigma=s if use_sigma else None, **more)
             t4 = time.perf_counter()
             t_solve += (t1 - t0) - (t3 - t2)  # the solve alone
             t_check += t3 - t2
@@ -104,9 +117,12 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
             n_prob += n_trials
             err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
             far = ~(err <= 10 * s)  # NaN (unlocalizable) counts as far
+            nb = (~far) & (np.hypot(*(X[:, None] - A[None]).transpose(2, 0, 1)).min(1)
+                           < 0.1)[None, :]
             c = np.array([np.sum(far), np.sum(far & ~res.trusted), np.sum(~far),
                           np.sum(~far & res.trusted),
-                          *(np.bincount(res.status.ravel(), minlength=5))])
+                          *(np.bincount(res.status.ravel(), minlength=5)),
+                          np.sum(nb), np.sum(nb & (res.status == integrity.NOT_CONVERGED))])
             tot[(kind, s)] = tot.get((kind, s), 0) + c
     print(f"{'layouts':>10} {'sigma':>6} {'far':>7} {'far untrusted':>14} {'near':>8} "
           f"{'near trusted':>13}  status counts {integrity.STATUS_NAMES}")
@@ -114,11 +130,12 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
         fu = c[1] / c[0] if c[0] else float("nan")
         nt = c[3] / c[2] if c[2] else float("nan")
         print(f"{kind:>10} {s:6.2f} {c[0]:7d} {fu:14.4%} {c[2]:8d} {nt:13.4%}  "
-              f"{c[4:].tolist()}")
+              f"{c[4:9].tolist()}  near-beacon {c[10]}/{c[9]} not_converged")
     allc = sum(c for (kind, _), c in tot.items() if kind == "random")
     print("well-posed random layouts:", end=" ")
     print(f"all: far untrusted {allc[1] / max(allc[0], 1):.4%} of {allc[0]}, near trusted "
-          f"{allc[3] / max(allc[2], 1):.4%} of {allc[2]}")
+          f"{allc[3] / max(allc[2], 1):.4%} of {allc[2]}, near-beacon not_converged "
+          f"{allc[10]} of {allc[9]}")
     print(f"solve {t_solve:.3f} s, checks {t_check:.3f} s ({t_check / t_solve:.1%} of the "
           f"solve); solve + checks + recovery {t_rec:.3f} s; {n_rec} of {n_prob} problems "
           "recovered")
@@ -127,12 +144,18 @@ def run(n_layouts: int, n_trials: int, seed: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few layouts and trials")
+    ap.add_argument("--review", action="store_true", help="the review's layouts")
+    ap.add_argument("--layouts", type=int, help="number of random layouts")
+    ap.add_argument("--trials", type=int, help="solves per layout and sigma")
+    ap.add_argument("--starts", type=int, default=0, help="random restarts per problem")
+    ap.add_argument("--no-sigma", action="store_true", help="solve without sigma")
     ap.add_argument("--seed", type=int, default=20261216)
     args = ap.parse_args()
-    if args.quick:
-        run(8, 400, args.seed)
-    else:
-        run(40, 2000, args.seed)
+    n_lay, n_tr = (8, 400) if args.quick else (40, 2000)
+    if args.review:
+        n_lay, n_tr = (100, 50)
+    run(args.layouts or n_lay, args.trials or n_tr, args.seed, args.review, args.starts,
+        not args.no_sigma)
 
 
 if __name__ == "__main__":

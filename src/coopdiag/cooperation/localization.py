@@ -512,7 +512,7 @@ class LocalizationProblem:
 
     # ------------------------------------------------------------------ starts
 
-    def initial_guess(self, distances: FloatArray) -> FloatArray:
+    def initial_guess(self, distances: FloatArray, two_circles: bool = True) -> FloatArray:
         """Deterministic start from the ranges (used when ``x0`` is None).
 
         Iterative linearized multilateration: in round 1 every robot with at least 3
@@ -530,6 +530,9 @@ class LocalizationProblem:
         Parameters
         ----------
         distances : ndarray, shape (B, m)
+        two_circles : bool
+            Place robots with 2 placed partners on a circle intersection (default);
+            False: they take the fallback start (a further start of the recovery).
 
         Returns
         -------
@@ -570,7 +573,8 @@ class LocalizationProblem:
             good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
             if not good.any():
                 # robots with 2 placed partners: the better of the circles' intersections
-                if not place_on_two_circles(pos, placed, d, meas, end_r, end_p, inc, a).any():
+                if not (two_circles and place_on_two_circles(pos, placed, d, meas, end_r,
+                                                             end_p, inc, a).any()):
                     break
                 continue
             sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
@@ -910,7 +914,7 @@ class LocalizationProblem:
             raise DimensionError(
                 f"sigma: expected a positive finite scalar or ({m},) array (one range "
                 f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "
-                "to skip the consistency test"
+                "to estimate it from the batch (or skip the consistency test)"
             )
         return sig
 
@@ -927,7 +931,8 @@ class LocalizationProblem:
 
         Starts: the solution with its inconsistent robots and those with a flip of lower
         cost replaced by their refined mirror images; the whole team's refined reflection
-        across the anchors' line; the trilateration start (:meth:`initial_guess`).
+        across the anchors' line; the trilateration start (:meth:`initial_guess`), with
+        and without the two-circle placement.
         """
         chk: integrity.Integrity = out["checks"]
         B = Df.shape[0]
@@ -949,11 +954,13 @@ class LocalizationProblem:
         cands = [
             self._solve_flat(np.concatenate([Dn, Dn]), np.concatenate([c1, c2]), sig,
                              false_alarm, max_dop, **warm),
-            self._solve_flat(Dn, self.initial_guess(Dn), sig, false_alarm, max_dop,
-                             **dict(opts, two_phase=True)),
+            self._solve_flat(np.concatenate([Dn, Dn]),
+                             np.concatenate([self.initial_guess(Dn),
+                                             self.initial_guess(Dn, two_circles=False)]),
+                             sig, false_alarm, max_dop, **dict(opts, two_phase=True)),
         ]
         n = need.size
-        rows = [(0, j) for j in range(2)] + [(1, 0)]
+        rows = [(0, j) for j in range(2)] + [(1, j) for j in range(2)]
 
         def cost(o: dict[str, Any]) -> FloatArray:
             c: integrity.Integrity = o["checks"]
