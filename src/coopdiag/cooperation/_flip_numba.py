@@ -295,7 +295,7 @@ def flips(
 def check_all(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen, member, unloc, tol_met, have_sigma, evecs, inv, thr_tab,
-    thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise,
+    thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step,
 ):  # pragma: no cover
     """:func:`flips`, then every per-robot decision of ``integrity.check`` in one pass.
 
@@ -305,7 +305,8 @@ def check_all(
     the problem's chi-square threshold by dof; thr_r_tab (k + 1, L + 1): a robot's
     threshold by [localizable robots, dof_r]; floor: distance floor of "refines back";
     unit_floor: floor of the residual variance without sigma; same_noise: the "refines
-    back" radius in standard deviations.
+    back" radius in standard deviations; conv_step: a robot whose own Gauss–Newton step
+    is below ``conv_step sigma dop`` is converged (with sigma).
 
     Returns
     -------
@@ -441,7 +442,8 @@ def check_all(
                 else:
                     sx = sy = 0.0
                 sn = math.hypot(sx, sy)
-                stol = 1e-3 * s_ref * max(dop[b, r], 1.0) if have_sigma else tol * (1.0 + xmax)
+                stol = (conv_step * s_ref * max(dop[b, r], 1.0) if have_sigma
+                        else tol * (1.0 + xmax))
                 nc = sn > stol
             code = 0
             if amb[r]:

@@ -39,8 +39,11 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   ``max_dop``: the geometry does not pin the position down at the noise level (near
   collinear partners); reported as *ambiguous*.
 * **Per-robot convergence**: when the solver did not meet its tolerance, a robot whose
-  own Gauss–Newton step at the solution is below ``1e-3`` of its standard deviation
-  (``1e-3 sigma * dop``; without sigma the solver's step tolerance) is converged.
+  own Gauss–Newton step at the solution is below :data:`CONVERGED_STEP` (``1e-2``) of
+  its standard deviation (``1e-2 sigma * dop``; without sigma the solver's step
+  tolerance) is converged: near a beacon Gauss–Newton converges linearly (ratio up to
+  ~0.95 per iteration), the distance left to the minimum is then at most ~20 steps,
+  0.2 standard deviations (the RMSE grows by < 2 %).
 
 Without ``sigma``: in a batch of at least :data:`POOL_MIN` problems with redundancy the
 noise is estimated (:func:`pooled_sigma`) and every check runs at the estimate; in a
@@ -120,6 +123,9 @@ _FLIP_ITERS = 6
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
+#: A robot whose own Gauss–Newton step is below this many position standard deviations
+#: (``sigma dop``) is converged when the solver stopped short (docs/paper-notes.md L10).
+CONVERGED_STEP = 1e-2
 #: Radius of "the same position" in position standard deviations (``sigma dop``).
 SAME_NOISE = 4.0
 
@@ -328,7 +334,7 @@ def check(
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
-        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE,
+        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP,
     )
     return Integrity(
         status=status,
