@@ -39,13 +39,18 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   ``max_dop``: the geometry does not pin the position down at the noise level (near
   collinear partners); reported as *ambiguous*.
 * **Per-robot convergence**: when the solver did not meet its tolerance, a robot whose
-  own Gauss–Newton step at the solution is below ``1e-3`` of its standard deviation
-  (``1e-3 sigma * dop``; without sigma the solver's step tolerance) is converged.
+  own Gauss–Newton step at the solution is below :data:`CONVERGED_STEP` (``1e-2``) of
+  its standard deviation (``1e-2 sigma * dop``; without sigma the solver's step
+  tolerance) is converged: near a beacon Gauss–Newton converges linearly (ratio up to
+  ~0.95 per iteration), the distance left to the minimum is then at most ~20 steps,
+  0.2 standard deviations (the RMSE grows by < 2 %).
 
-Without ``sigma`` no consistency test is run; the flip test measures the gap in units of
-the residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual
-sum) floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs
-no sigma).
+Without ``sigma``: in a batch of at least :data:`POOL_MIN` problems with redundancy the
+noise is estimated (:func:`pooled_sigma`) and every check runs at the estimate; in a
+smaller batch no consistency test is run, the flip test measures the gap in units of the
+residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual sum)
+floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs no
+sigma). With the Huber loss the consistency test runs on the inliers (:func:`inliers`).
 
 Status codes (per problem and per robot; the problem's status is the most severe of its
 robots'):
@@ -118,7 +123,11 @@ _FLIP_ITERS = 6
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
-_SAME_NOISE = 4.0
+#: A robot whose own Gauss–Newton step is below this many position standard deviations
+#: (``sigma dop``) is converged when the solver stopped short (docs/paper-notes.md L11).
+CONVERGED_STEP = 1e-2
+#: Radius of "the same position" in position standard deviations (``sigma dop``).
+SAME_NOISE = 4.0
 
 
 @dataclass(frozen=True)
@@ -253,7 +262,7 @@ def check(
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
-        (1e-9 * problem.scale) ** 2, float(tol), _SAME_NOISE,
+        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP,
     )
     return Integrity(
         status=status,
@@ -268,6 +277,49 @@ def check(
         inconsistent_problem=bad_problem,
         need_recovery=need,
     )
+
+
+#: Fewest problems with redundancy (dof > 0) of a batch for the noise estimate without sigma.
+POOL_MIN = 30
+
+
+def pooled_sigma(
+    chk: Integrity, rms: FloatArray, W: FloatArray, m: int
+) -> FloatArray | None:
+    """Range standard deviation estimated from a batch's residuals (``sigma=None``).
+
+    ``sigma^2 = median_b(T1_b / chi2.ppf(0.5, dof_b))`` over the problems with
+    ``dof_b > 0`` (``T1_b`` the unweighted residual sum): the problems share one noise
+    level, and the median ignores a minority of problems in a wrong basin or with
+    outliers (up to half). None when fewer than :data:`POOL_MIN` problems have
+    redundancy: a problem's own residuals cannot test themselves.
+
+    Returns
+    -------
+    ndarray (m,) or None
+    """
+    dof = chk.dof
+    use = dof > 0
+    if int(use.sum()) < POOL_MIN:
+        return None
+    n_meas = W.sum(axis=1)
+    T1 = (rms * rms * np.maximum(n_meas, 1))[use]
+    ratio = T1 / chdtri(dof[use].astype(np.float64), 0.5)
+    s2 = float(np.median(ratio))
+    if not s2 > 0.0:
+        return None
+    return np.full(m, math.sqrt(s2))
+
+
+def inliers(res: FloatArray, sigma: FloatArray, false_alarm: float) -> FloatArray:
+    """1 for the equations whose residual is within ``z sigma``, 0 beyond (Huber loss).
+
+    ``z = sqrt(chi2.ppf(1 - false_alarm, 1))`` (3.29 at 1e-3): a Gaussian range is beyond
+    with probability ``false_alarm``; beyond it, the robust loss has down-weighted the
+    range as an outlier, and the consistency test runs on the others.
+    """
+    z = math.sqrt(float(chdtri(1.0, false_alarm)))
+    return np.asarray(np.abs(res) <= z * sigma, dtype=np.float64)
 
 
 def problem_status(status: NDArray[np.int8]) -> NDArray[np.int8]:
