@@ -1,0 +1,232 @@
+"""Zenoh sessions on loopback, publish/subscribe, and a seeded network-fault layer.
+
+Topology of ``coopdiag live``: one Zenoh *router* listens on ``tcp/127.0.0.1:<port>`` (the
+replay publisher's session), every agent and the monitor are *clients* connecting to it.
+Multicast and gossip scouting are off, so sessions find each other only through the
+endpoints given (two test runs on different ports never cross). ``coopdiag agent`` alone
+connects to ``tcp/127.0.0.1:7447`` by default: the port zenohd and zenoh-bridge-ros2dds
+listen on. Another configuration (TLS, access control, other hosts: docs/live.md) is a
+Zenoh JSON5 file given with ``--zenoh-config``.
+
+:class:`NetworkFaults` acts on the **receive side** of an agent, on its neighbours'
+estimates: every sample is dropped with probability ``loss``, else delivered after
+``delay_s + U(0, jitter_s)`` seconds (a jitter larger than the publish period reorders
+samples). Draws come from ``numpy.random.default_rng([seed, 0x11E7])``.
+
+This module imports ``zenoh`` (the ``[live]`` extra); ``import coopdiag`` does not import it.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import json
+import math
+import socket
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from coopdiag.errors import LogFormatError
+
+__all__ = [
+    "DEFAULT_ENDPOINT",
+    "Inbox",
+    "NetworkFaults",
+    "Session",
+    "free_port",
+    "loopback_endpoint",
+    "zenoh_config",
+]
+
+#: where ``coopdiag agent`` / ``monitor`` connect by default (zenohd / the bridge's port)
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+_FAULT_TAG = 0x11E7
+Mode = Literal["router", "peer", "client"]
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now (the OS picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def loopback_endpoint(port: int) -> str:
+    """``tcp/127.0.0.1:<port>``."""
+    return f"tcp/127.0.0.1:{int(port)}"
+
+
+def zenoh_config(*, mode: Mode = "client", listen: Sequence[str] = (),
+                 connect: Sequence[str] = (), config_file: Path | None = None) -> Any:
+    """A ``zenoh.Config``: the given endpoints, multicast and gossip scouting off.
+
+    Parameters
+    ----------
+    mode : {"router", "peer", "client"}
+    listen, connect : sequence of str
+        Zenoh endpoints (``tcp/127.0.0.1:7447``, ``tls/host:7447``, ...).
+    config_file : Path, optional
+        A Zenoh JSON5 configuration (TLS certificates, access control) used as the base;
+        the endpoints given here replace its own when not empty.
+
+    Raises
+    ------
+    LogFormatError
+        The configuration file cannot be read by Zenoh.
+    """
+    import zenoh
+
+    try:
+        conf = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
+    except Exception as exc:
+        raise LogFormatError(f"--zenoh-config {config_file}: Zenoh cannot read it ({exc})"
+                             ) from exc
+    if config_file is None:
+        conf.insert_json5("mode", json.dumps(mode))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("scouting/gossip/enabled", "false")
+    if listen or config_file is None:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return conf
+
+
+class Session:
+    """A Zenoh session with cached publishers (``put``) and subscribers (``subscribe``)."""
+
+    def __init__(self, config: Any) -> None:
+        import zenoh
+
+        self._z = zenoh.open(config)
+        self._pubs: dict[str, Any] = {}
+        self._subs: list[Any] = []
+
+    def put(self, key: str, payload: bytes) -> None:
+        """Publish ``payload`` on ``key`` (one declared publisher per key)."""
+        pub = self._pubs.get(key)
+        if pub is None:
+            pub = self._pubs[key] = self._z.declare_publisher(key)
+        pub.put(payload)
+
+    def subscribe(self, keyexpr: str, callback: Callable[[str, bytes], None]) -> None:
+        """Call ``callback(key, payload)`` for every sample on ``keyexpr`` (Zenoh's thread)."""
+
+        def on_sample(sample: Any) -> None:
+            callback(str(sample.key_expr), sample.payload.to_bytes())
+
+        self._subs.append(self._z.declare_subscriber(keyexpr, on_sample))
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        for s in self._subs:
+            s.undeclare()
+        for p in self._pubs.values():
+            p.undeclare()
+        self._subs.clear()
+        self._pubs.clear()
+        if not self._z.is_closed():
+            self._z.close()
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class NetworkFaults:
+    """Receive-side network faults (module docstring).
+
+    Attributes
+    ----------
+    loss : float
+        Drop probability, in [0, 0.3].
+    delay_s : float
+        Fixed delay (s), in [0, 0.2].
+    jitter_s : float
+        Extra uniform delay in [0, jitter_s] (s), in [0, 0.2]; reorders samples closer in
+        time than it.
+    seed : int
+    """
+
+    loss: float = 0.0
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, hi in (("loss", 0.3), ("delay_s", 0.2), ("jitter_s", 0.2)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= hi):
+                raise LogFormatError(f"network faults: {name} = {v!r}; expected a number in "
+                                     f"[0, {hi}]")
+
+    @property
+    def active(self) -> bool:
+        """Whether any fault is set."""
+        return self.loss > 0 or self.delay_s > 0 or self.jitter_s > 0
+
+
+class Inbox:
+    """Thread-safe queue of received samples, released when due (faults applied on ``put``).
+
+    Zenoh's callback thread calls :meth:`put`; the agent's loop calls :meth:`wait` and
+    :meth:`pop_due`. Samples are released in order of their due time (ties: arrival order).
+    """
+
+    def __init__(self, faults: NetworkFaults | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.faults = faults or NetworkFaults()
+        self._rng = np.random.default_rng([int(self.faults.seed), _FAULT_TAG])
+        self._clock = clock
+        self._heap: list[tuple[float, int, str, bytes]] = []
+        self._count = itertools.count()
+        self._cv = threading.Condition()
+        self.received = 0
+        self.dropped = 0
+
+    def put(self, key: str, payload: bytes, faulty: bool = True) -> None:
+        """Queue one sample; with ``faulty``, maybe drop it, else delay it."""
+        now = self._clock()
+        f = self.faults
+        with self._cv:
+            self.received += 1
+            due = now
+            if faulty and f.active:
+                if f.loss > 0 and self._rng.random() < f.loss:
+                    self.dropped += 1
+                    return
+                due = now + f.delay_s + (f.jitter_s * self._rng.random() if f.jitter_s else 0.0)
+            heapq.heappush(self._heap, (due, next(self._count), key, payload))
+            self._cv.notify()
+
+    def pop_due(self) -> list[tuple[str, bytes]]:
+        """The samples due now, in due order."""
+        now = self._clock()
+        out = []
+        with self._cv:
+            while self._heap and self._heap[0][0] <= now:
+                _, _, k, p = heapq.heappop(self._heap)
+                out.append((k, p))
+        return out
+
+    def wait(self, timeout: float) -> None:
+        """Block until a sample may be due or ``timeout`` seconds pass."""
+        with self._cv:
+            if self._heap:
+                timeout = min(timeout, max(0.0, self._heap[0][0] - self._clock()))
+            if timeout > 0:
+                self._cv.wait(timeout)
+
+    def __len__(self) -> int:
+        with self._cv:
+            return len(self._heap)

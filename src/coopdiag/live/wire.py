@@ -1,0 +1,384 @@
+"""The live wire format: ROS 2 messages, CDR-serialized, on zenoh-bridge-ros2dds keys.
+
+Every payload is a CDR-serialized ROS 2 message (``rosbags``' serde, the ROS 2 Humble store
+plus :data:`coopdiag.io.logs.adapters.DEFINITIONS`, the same store the bag writer uses), so
+a ROS 2 node reached through ``zenoh-bridge-ros2dds`` reads and writes the same bytes. A
+ROS 2 topic ``/r0/odom`` is the key ``r0/odom`` (the topic without its leading slash, as
+the bridge maps topics by default). The mapping (docs/live.md):
+
+==============================  ==============================  ===============================
+stream                          key                             ROS 2 type
+==============================  ==============================  ===============================
+odometry                        team ``odom`` topic             ``nav_msgs/msg/Odometry``
+                                (default ``<robot>/odom``)
+commands                        team ``cmd`` topic              ``sensor_msgs/msg/JointState``
+                                (default ``<robot>/cmd_vel``)   (efforts),
+                                                                ``geometry_msgs/msg/Twist`` or
+                                                                ``TwistStamped``
+IMU                             team ``imu`` topic              ``sensor_msgs/msg/Imu``
+                                (default ``<robot>/imu``)
+ranges                          team ``ranges`` topic           ``uwb_ros/msg/RangeStamped``
+                                (default ``<robot>/uwb_range``)
+shared estimate                 ``<robot>/coopdiag/estimate``   ``geometry_msgs/msg/``
+                                                                ``PoseWithCovarianceStamped``
+diagnosis                       ``diagnostics``                 ``diagnostic_msgs/msg/``
+                                                                ``DiagnosticArray``
+==============================  ==============================  ===============================
+
+A shared estimate's ``header.frame_id`` is ``map;seq=<n>;trusted=<0|1>`` (ROS 2 messages
+have no sequence number); a plain frame id (a foreign publisher) decodes as untrusted,
+which an agent does not use. The pose covariance (row-major 6x6 over x, y, z, roll, pitch,
+yaw) holds the (x, y, yaw) block. A diagnosis is one ``DiagnosticStatus`` per robot (name
+``coopdiag/<robot>``, ``hardware_id`` the robot, level OK/WARN/ERROR) whose ``values``
+carry ``t``, ``x``, ``y``, ``yaw``, ``position_sigma``, ``f_hat_<j>``, ``alarm_<j>``,
+``isolated``, ``neighbours_used``, ``neighbours_stale``, ``warnings`` (numbers as
+``repr(float)``, lists comma-separated, warnings separated by ``" | "``).
+
+Nothing is ever decoded with pickle: a payload is parsed as the named CDR type or refused
+with :class:`~coopdiag.errors.LogFormatError`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.errors import LogFormatError
+from coopdiag.io.logs.rosbag import builtin_typestore
+from coopdiag.logs.team import RobotEntry
+
+__all__ = [
+    "DIAGNOSTICS_KEY",
+    "ODOMETRY",
+    "RANGE",
+    "Diagnosis",
+    "Estimate",
+    "decode",
+    "decode_command",
+    "decode_diagnostics",
+    "decode_estimate",
+    "decode_imu",
+    "decode_odometry",
+    "decode_range",
+    "encode_command",
+    "encode_diagnostics",
+    "encode_estimate",
+    "encode_imu",
+    "encode_odometry",
+    "encode_range",
+    "estimate_key",
+    "robot_keys",
+    "topic_key",
+]
+
+FloatArray = NDArray[np.float64]
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+IMU = "sensor_msgs/msg/Imu"
+RANGE = "uwb_ros/msg/RangeStamped"
+POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
+DIAG_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+#: key of the team's diagnosis (ROS 2 topic ``/diagnostics``)
+DIAGNOSTICS_KEY = "diagnostics"
+_FRAME = re.compile(r"^(?P<frame>[^;]*);seq=(?P<seq>\d+);trusted=(?P<trusted>[01])$")
+_POSE_IDX = (0, 1, 5)  # x, y, yaw in the 6x6 (x, y, z, roll, pitch, yaw) covariance
+
+
+@lru_cache(maxsize=1)
+def _store() -> Any:
+    return builtin_typestore(True)
+
+
+def _T(name: str) -> Any:
+    return _store().types[name]
+
+
+def _ser(msg: Any, msgtype: str) -> bytes:
+    return bytes(_store().serialize_cdr(msg, msgtype))
+
+
+def decode(payload: bytes, msgtype: str) -> Any:
+    """Deserialize ``payload`` as the CDR message ``msgtype`` (no other decoder is ever used).
+
+    Raises
+    ------
+    LogFormatError
+        The bytes are not a ``msgtype`` message.
+    """
+    try:
+        return _store().deserialize_cdr(payload, msgtype)
+    except Exception as exc:  # rosbags raises assorted errors on truncated/garbled input
+        raise LogFormatError(
+            f"live: a payload of {len(payload)} bytes is not a CDR {msgtype} message "
+            f"({type(exc).__name__}: {exc}); check that the publisher uses this type"
+        ) from exc
+
+
+def topic_key(topic: str) -> str:
+    """The Zenoh key of a ROS 2 topic, as zenoh-bridge-ros2dds maps it: ``/r0/odom`` -> ``r0/odom``."""
+    key = topic.strip("/")
+    if not key or "//" in key or any(c in key for c in "*$?#"):
+        raise LogFormatError(f"live: topic {topic!r} has no valid Zenoh key; use a ROS 2 topic "
+                             "name such as /r0/odom")
+    return key
+
+
+def robot_keys(entry: RobotEntry) -> dict[str, str]:
+    """The keys of one robot's streams: ``odom``, ``cmd``, ``imu``, ``ranges`` (docstring table)."""
+    tp = entry.topics
+    defaults = {"odom": "odom", "cmd": "cmd_vel", "imu": "imu", "ranges": "uwb_range"}
+    return {k: topic_key(getattr(tp, k) or f"{entry.name}/{d}") for k, d in defaults.items()}
+
+
+def estimate_key(robot: str) -> str:
+    """Key of a robot's shared estimate: ``<robot>/coopdiag/estimate``."""
+    return topic_key(f"{robot}/coopdiag/estimate")
+
+
+def _stamp_of(t: float) -> Any:
+    sec = math.floor(t)
+    nsec = min(round((t - sec) * 1e9), 999_999_999)
+    return _T("builtin_interfaces/msg/Time")(sec=int(sec), nanosec=int(nsec))
+
+
+def _header(t: float, frame: str) -> Any:
+    return _T("std_msgs/msg/Header")(stamp=_stamp_of(t), frame_id=frame)
+
+
+def _t(header: Any) -> float:
+    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+
+
+def _vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Any:
+    return _T("geometry_msgs/msg/Vector3")(x=float(x), y=float(y), z=float(z))
+
+
+def _quat(yaw: float) -> Any:
+    return _T("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                              w=math.cos(yaw / 2))
+
+
+def _yaw(q: Any) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def encode_odometry(robot: str, t: float, pose: FloatArray, twist: FloatArray) -> bytes:
+    """``nav_msgs/msg/Odometry``: pose (x, y, yaw) in ``<robot>/odom``, body twist (vx, vy, wz)."""
+    T = _T
+    msg = T(ODOMETRY)(
+        header=_header(t, f"{robot}/odom"), child_frame_id=f"{robot}/base_link",
+        pose=T("geometry_msgs/msg/PoseWithCovariance")(
+            pose=T("geometry_msgs/msg/Pose")(
+                position=T("geometry_msgs/msg/Point")(x=float(pose[0]), y=float(pose[1]), z=0.0),
+                orientation=_quat(float(pose[2]))),
+            covariance=np.zeros(36)),
+        twist=T("geometry_msgs/msg/TwistWithCovariance")(
+            twist=T(TWIST)(linear=_vec(twist[0], twist[1]), angular=_vec(z=twist[2])),
+            covariance=np.zeros(36)))
+    return _ser(msg, ODOMETRY)
+
+
+def decode_odometry(payload: bytes) -> tuple[float, FloatArray, FloatArray]:
+    """``(t, pose (3,), twist (3,))`` of an Odometry payload."""
+    m = decode(payload, ODOMETRY)
+    p, tw = m.pose.pose, m.twist.twist
+    return (_t(m.header), np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
+            np.array([tw.linear.x, tw.linear.y, tw.angular.z]))
+
+
+def encode_command(robot: str, t: float, u: FloatArray, kind: str) -> tuple[bytes, str]:
+    """A command: ``"effort"`` as JointState efforts, ``"twist"`` as TwistStamped (vx, vy, wz).
+
+    Returns
+    -------
+    (bytes, str)
+        Payload and its ROS 2 type.
+    """
+    if kind == "effort":
+        k = len(u)
+        msg = _T(JOINT_STATE)(header=_header(t, f"{robot}/base_link"),
+                              name=[f"wheel_{j}" for j in range(k)], position=np.zeros(0),
+                              velocity=np.zeros(0), effort=np.asarray(u, dtype=np.float64))
+        return _ser(msg, JOINT_STATE), JOINT_STATE
+    msg = _T(TWIST_STAMPED)(header=_header(t, f"{robot}/base_link"),
+                            twist=_T(TWIST)(linear=_vec(u[0], u[1]), angular=_vec(z=u[2])))
+    return _ser(msg, TWIST_STAMPED), TWIST_STAMPED
+
+
+def decode_command(payload: bytes, msgtype: str) -> tuple[float | None, FloatArray]:
+    """``(t or None, u)`` of a command payload of type ``msgtype`` (Twist has no stamp)."""
+    m = decode(payload, msgtype)
+    if msgtype == JOINT_STATE:
+        return _t(m.header), np.asarray(m.effort, dtype=np.float64).copy()
+    tw = m if msgtype == TWIST else m.twist
+    t = None if msgtype == TWIST else _t(m.header)
+    return t, np.array([tw.linear.x, tw.linear.y, tw.angular.z])
+
+
+def encode_imu(robot: str, t: float, gyro_z: float, ax: float, ay: float) -> bytes:
+    """``sensor_msgs/msg/Imu``: yaw rate and body acceleration (orientation not given)."""
+    zero = np.zeros(9)
+    msg = _T(IMU)(header=_header(t, f"{robot}/imu_link"), orientation=_quat(0.0),
+                  orientation_covariance=np.r_[-1.0, np.zeros(8)],
+                  angular_velocity=_vec(z=gyro_z), angular_velocity_covariance=zero,
+                  linear_acceleration=_vec(ax, ay), linear_acceleration_covariance=zero)
+    return _ser(msg, IMU)
+
+
+def decode_imu(payload: bytes) -> tuple[float, float, float, float]:
+    """``(t, gyro_z, ax, ay)`` of an Imu payload."""
+    m = decode(payload, IMU)
+    return (_t(m.header), float(m.angular_velocity.z), float(m.linear_acceleration.x),
+            float(m.linear_acceleration.y))
+
+
+def encode_range(robot: str, t: float, from_id: str, to_id: str, distance: float,
+                 variance: float) -> bytes:
+    """``uwb_ros/msg/RangeStamped``: ``from_id -> to_id`` (node ids), metres, m²."""
+    msg = _T(RANGE)(header=_header(t, f"{robot}/uwb"), from_id=str(from_id), to_id=str(to_id),
+                    range=float(distance), covariance=float(variance))
+    return _ser(msg, RANGE)
+
+
+def decode_range(payload: bytes) -> tuple[float, str, str, float, float]:
+    """``(t, from_id, to_id, range, variance)`` of a RangeStamped payload."""
+    m = decode(payload, RANGE)
+    return _t(m.header), str(m.from_id), str(m.to_id), float(m.range), float(m.covariance)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A shared estimate as it travels (the fields of ``coopdiag.agents.SharedEstimate``)."""
+
+    robot: str
+    t: float
+    seq: int
+    pose: FloatArray
+    cov: FloatArray
+    trusted: bool
+
+
+def encode_estimate(est: Any, frame: str = "map") -> bytes:
+    """``PoseWithCovarianceStamped`` of a shared estimate (any object with its fields)."""
+    cov6 = np.zeros((6, 6))
+    cov3 = np.asarray(est.cov, dtype=np.float64).reshape(3, 3)
+    cov6[np.ix_(_POSE_IDX, _POSE_IDX)] = cov3
+    T = _T
+    msg = T(POSE_COV)(
+        header=_header(float(est.t), f"{frame};seq={int(est.seq)};trusted={int(bool(est.trusted))}"),
+        pose=T("geometry_msgs/msg/PoseWithCovariance")(
+            pose=T("geometry_msgs/msg/Pose")(
+                position=T("geometry_msgs/msg/Point")(x=float(est.pose[0]), y=float(est.pose[1]),
+                                                      z=0.0),
+                orientation=_quat(float(est.pose[2]))),
+            covariance=cov6.reshape(36)))
+    return _ser(msg, POSE_COV)
+
+
+def decode_estimate(payload: bytes, robot: str) -> Estimate:
+    """The :class:`Estimate` of ``robot`` (the key's robot) in a PoseWithCovarianceStamped.
+
+    A frame id without coopdiag's ``;seq=..;trusted=..`` suffix gives ``seq = 0``,
+    ``trusted = False``.
+    """
+    m = decode(payload, POSE_COV)
+    fr = _FRAME.match(str(m.header.frame_id))
+    p = m.pose.pose
+    cov = np.asarray(m.pose.covariance, dtype=np.float64).reshape(6, 6)[np.ix_(_POSE_IDX,
+                                                                               _POSE_IDX)]
+    return Estimate(robot=robot, t=_t(m.header), seq=int(fr["seq"]) if fr else 0,
+                    pose=np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
+                    cov=cov.copy(), trusted=bool(fr and fr["trusted"] == "1"))
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """One robot's diagnosis as it travels (``coopdiag.agents.AgentStatus`` plus its pose)."""
+
+    robot: str
+    t: float
+    level: str
+    message: str
+    pose: FloatArray
+    position_sigma: float
+    fault_estimate: FloatArray
+    alarms: NDArray[np.bool_]
+    isolated: tuple[int, ...]
+    neighbours_used: tuple[str, ...]
+    neighbours_stale: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+
+_LEVEL_BYTE = {"OK": 0, "WARN": 1, "ERROR": 2, "STALE": 3}
+_BYTE_LEVEL = {v: k for k, v in _LEVEL_BYTE.items()}
+
+
+def _split(s: str) -> tuple[str, ...]:
+    return tuple(x for x in s.split(",") if x)
+
+
+def encode_diagnostics(items: list[tuple[Any, FloatArray]]) -> bytes:
+    """A DiagnosticArray, one status per ``(AgentStatus-like, pose (3,))`` item."""
+    KV = _T("diagnostic_msgs/msg/KeyValue")
+    statuses = []
+    t_max = 0.0
+    for st, pose in items:
+        t_max = max(t_max, float(st.t))
+        fh = np.asarray(st.fault_estimate, dtype=np.float64).ravel()
+        al = np.asarray(st.alarms, dtype=bool).ravel()
+        vals = [("t", repr(float(st.t))), ("x", repr(float(pose[0]))),
+                ("y", repr(float(pose[1]))), ("yaw", repr(float(pose[2]))),
+                ("position_sigma", repr(float(st.position_sigma)))]
+        vals += [(f"f_hat_{j}", repr(float(v))) for j, v in enumerate(fh)]
+        vals += [(f"alarm_{j}", "1" if v else "0") for j, v in enumerate(al)]
+        vals += [("isolated", ",".join(str(int(i)) for i in st.isolated)),
+                 ("neighbours_used", ",".join(st.neighbours_used)),
+                 ("neighbours_stale", ",".join(st.neighbours_stale)),
+                 ("warnings", " | ".join(st.warnings))]
+        statuses.append(_T("diagnostic_msgs/msg/DiagnosticStatus")(
+            level=_LEVEL_BYTE[st.level], name=f"coopdiag/{st.robot}", message=str(st.message),
+            hardware_id=str(st.robot), values=[KV(key=k, value=v) for k, v in vals]))
+    msg = _T(DIAG_ARRAY)(header=_header(t_max, ""), status=statuses)
+    return _ser(msg, DIAG_ARRAY)
+
+
+def decode_diagnostics(payload: bytes) -> list[Diagnosis]:
+    """The coopdiag statuses of a DiagnosticArray (statuses not named ``coopdiag/...`` skipped).
+
+    Raises
+    ------
+    LogFormatError
+        Not a DiagnosticArray, or a coopdiag status with a missing or malformed value.
+    """
+    m = decode(payload, DIAG_ARRAY)
+    out = []
+    for s in m.status:
+        if not str(s.name).startswith("coopdiag/"):
+            continue
+        v = {str(kv.key): str(kv.value) for kv in s.values}
+        try:
+            m_act = sum(1 for k in v if k.startswith("f_hat_"))
+            out.append(Diagnosis(
+                robot=str(s.hardware_id), t=float(v["t"]),
+                level=_BYTE_LEVEL[int(s.level)], message=str(s.message),
+                pose=np.array([float(v["x"]), float(v["y"]), float(v["yaw"])]),
+                position_sigma=float(v["position_sigma"]),
+                fault_estimate=np.array([float(v[f"f_hat_{j}"]) for j in range(m_act)]),
+                alarms=np.array([v[f"alarm_{j}"] == "1" for j in range(m_act)], dtype=bool),
+                isolated=tuple(int(i) for i in _split(v["isolated"])),
+                neighbours_used=_split(v["neighbours_used"]),
+                neighbours_stale=_split(v["neighbours_stale"]),
+                warnings=tuple(w for w in v["warnings"].split(" | ") if w)))
+        except (KeyError, ValueError) as exc:
+            raise LogFormatError(f"live: diagnostics status {s.name!r} is malformed ({exc}); "
+                                 "it must carry the values listed in docs/live.md") from exc
+    return out
