@@ -51,6 +51,7 @@ from coopdiag._cli_guards import (
 from coopdiag._cli_guards import check_limits as _check_limits
 from coopdiag._cli_guards import check_seed as _check_seed
 from coopdiag._cli_guards import default_out as _default_out
+from coopdiag.cli_live import register as _register_live
 from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 __all__ = ["app", "main"]
@@ -810,6 +811,9 @@ def diagnose(
                          + ", ".join(written.files)))
     console.print(f"diagnosis took {time.perf_counter() - t0:.2f} s")
     return 0
+
+
+_register_live(app)  # agent, monitor, live (coopdiag.cli_live)
 
 
 # ---------------------------------------------------------------------------- main

@@ -59,6 +59,7 @@ __all__ = [
     "RANGE",
     "Diagnosis",
     "Estimate",
+    "command_type",
     "decode",
     "decode_command",
     "decode_diagnostics",
@@ -90,6 +91,7 @@ DIAG_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 #: key of the team's diagnosis (ROS 2 topic ``/diagnostics``)
 DIAGNOSTICS_KEY = "diagnostics"
 _FRAME = re.compile(r"^(?P<frame>[^;]*);seq=(?P<seq>\d+);trusted=(?P<trusted>[01])$")
+_TWIST_SIZE = 4 + 6 * 8  # CDR header + six float64
 _POSE_IDX = (0, 1, 5)  # x, y, yaw in the 6x6 (x, y, z, roll, pitch, yaw) covariance
 
 
@@ -124,7 +126,7 @@ def decode(payload: bytes, msgtype: str) -> Any:
 
 
 def topic_key(topic: str) -> str:
-    """The Zenoh key of a ROS 2 topic, as zenoh-bridge-ros2dds maps it: ``/r0/odom`` -> ``r0/odom``."""
+    """The Zenoh key of a ROS 2 topic as the bridge maps it: ``/r0/odom`` -> ``r0/odom``."""
     key = topic.strip("/")
     if not key or "//" in key or any(c in key for c in "*$?#"):
         raise LogFormatError(f"live: topic {topic!r} has no valid Zenoh key; use a ROS 2 topic "
@@ -214,6 +216,14 @@ def encode_command(robot: str, t: float, u: FloatArray, kind: str) -> tuple[byte
     return _ser(msg, TWIST_STAMPED), TWIST_STAMPED
 
 
+def command_type(payload: bytes, model: str) -> str:
+    """The command type of ``payload`` for a robot ``model``: the dynamic models take efforts
+    (JointState); the kinematic ones Twist (52 bytes: a plain ``cmd_vel``) or TwistStamped."""
+    if model in ("omni3", "unicycle"):
+        return JOINT_STATE
+    return TWIST if len(payload) == _TWIST_SIZE else TWIST_STAMPED
+
+
 def decode_command(payload: bytes, msgtype: str) -> tuple[float | None, FloatArray]:
     """``(t or None, u)`` of a command payload of type ``msgtype`` (Twist has no stamp)."""
     m = decode(payload, msgtype)
@@ -274,7 +284,8 @@ def encode_estimate(est: Any, frame: str = "map") -> bytes:
     cov6[np.ix_(_POSE_IDX, _POSE_IDX)] = cov3
     T = _T
     msg = T(POSE_COV)(
-        header=_header(float(est.t), f"{frame};seq={int(est.seq)};trusted={int(bool(est.trusted))}"),
+        header=_header(float(est.t),
+                       f"{frame};seq={int(est.seq)};trusted={int(bool(est.trusted))}"),
         pose=T("geometry_msgs/msg/PoseWithCovariance")(
             pose=T("geometry_msgs/msg/Pose")(
                 position=T("geometry_msgs/msg/Point")(x=float(est.pose[0]), y=float(est.pose[1]),

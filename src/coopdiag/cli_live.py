@@ -1,0 +1,173 @@
+"""The live commands (docs/live.md): ``agent``, ``monitor``, ``live``.
+
+Registered on the main app by :func:`register`. Nothing here imports ``zenoh`` at import
+time (the ``[live]`` extra): each command imports :mod:`coopdiag.live` when it runs, and a
+missing ``zenoh`` is a bad-input error naming the extra.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from coopdiag._cli_guards import BadInputError
+
+__all__ = ["register"]
+
+_Connect = Annotated[list[str] | None, typer.Option(
+    "--connect", help="Zenoh endpoint to connect to (repeatable; default "
+    "tcp/127.0.0.1:7447, zenohd's and zenoh-bridge-ros2dds' port).")]
+_ZConf = Annotated[Path | None, typer.Option(
+    "--zenoh-config", help="Zenoh JSON5 configuration (TLS, access control; docs/live.md).")]
+
+
+def _need_zenoh() -> None:
+    try:
+        import zenoh  # noqa: F401
+    except ImportError as exc:
+        raise BadInputError("the live commands need Zenoh: pip install 'coopdiag[live]'"
+                            ) from exc
+
+
+def _session(connect: list[str] | None, zconf: Path | None) -> Any:
+    from coopdiag.live.transport import DEFAULT_ENDPOINT, Session, zenoh_config
+
+    if zconf is not None and not zconf.is_file():
+        raise BadInputError(f"--zenoh-config {zconf}: no such file")
+    return Session(zenoh_config(mode="client", connect=connect or [DEFAULT_ENDPOINT],
+                                config_file=zconf))
+
+
+def agent(
+    config: Annotated[Path, typer.Option("--config", help="Team file (TOML).")],
+    robot: Annotated[str, typer.Option("--robot", help="This agent's robot (team file name).")],
+    connect: _Connect = None,
+    zenoh_config: _ZConf = None,
+    state_dir: Annotated[Path | None, typer.Option(
+        "--state-dir", help="Save the agent's state here (<robot>.json) and restore it at "
+        "start.")] = None,
+    loss: Annotated[float, typer.Option("--loss", help="Drop this share of the neighbours' "
+                                        "estimates (0-0.3).")] = 0.0,
+    delay: Annotated[float, typer.Option("--delay", help="Delay the neighbours' estimates "
+                                         "(s, 0-0.2; plus up to half as much jitter).")] = 0.0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the network faults.")] = 0,
+) -> int:
+    """Run one robot's agent: its streams and its neighbours' estimates in, its estimate
+    and diagnostics out, until SIGINT/SIGTERM."""
+    _need_zenoh()
+    from coopdiag.io.team_file import load_team
+    from coopdiag.live.agent_proc import run_agent
+    from coopdiag.live.transport import NetworkFaults
+
+    if not config.is_file():
+        raise BadInputError(f"--config {config}: no such team file")
+    team = load_team(config)
+    faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
+    with _session(connect, zenoh_config) as s:
+        node = run_agent(team, robot, s, faults=faults,
+                         state_path=None if state_dir is None else state_dir / f"{robot}.json")
+    print(f"agent {robot}: {node.published} outputs published, "
+          f"{node.inbox.dropped} of {node.inbox.received} samples dropped", file=sys.stderr)
+    return 0
+
+
+def monitor(
+    robots: Annotated[str, typer.Option("--robots", help="The team's robots, comma-separated "
+                                        "(or give --config).")] = "",
+    config: Annotated[Path | None, typer.Option("--config", help="Team file.")] = None,
+    connect: _Connect = None,
+    zenoh_config: _ZConf = None,
+    record: Annotated[Path | None, typer.Option(
+        "--record", help="Write diagnostics.mcap, metrics.json and report.html here at the "
+        "end.")] = None,
+    stale_after: Annotated[float, typer.Option("--stale-after", help="A robot silent this "
+                                               "long (s) is STALE.")] = 2.0,
+    duration: Annotated[float | None, typer.Option("--duration", help="Stop after this many "
+                                                   "seconds (default: SIGINT/SIGTERM).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No live view.")] = False,
+) -> int:
+    """Show the team's diagnosis live (OK/WARN/ERROR/STALE, f_hat, position sigma) and
+    optionally record it."""
+    import signal
+
+    _need_zenoh()
+    from rich.console import Console
+    from rich.live import Live
+
+    from coopdiag.live.monitor import Monitor, write_recording
+
+    names = [r for r in robots.split(",") if r]
+    team_toml = ""
+    if config is not None:
+        from coopdiag.io.team_file import load_team
+
+        if not config.is_file():
+            raise BadInputError(f"--config {config}: no such team file")
+        names = [r.name for r in load_team(config).robots]
+        team_toml = config.read_text("utf-8")
+    if not names:
+        raise BadInputError("monitor: give --robots a,b,c or --config TEAM.toml")
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    t_end = None if duration is None else time.monotonic() + duration
+    with _session(connect, zenoh_config) as s:
+        mon = Monitor(s, names, stale_after_s=stale_after)
+
+        def loop(view: Any = None) -> None:
+            while not stop.wait(0.25):
+                if view is not None:
+                    view.update(mon.table())
+                if t_end is not None and time.monotonic() >= t_end:
+                    break
+
+        if quiet:
+            loop()
+        else:
+            with Live(mon.table(), console=Console(), refresh_per_second=4) as view:
+                loop(view)
+        if record is not None:
+            files = write_recording(mon, record, config_toml=team_toml,
+                                    title="coopdiag monitor")
+            print(f"monitor: wrote {', '.join(files)} into {record}/", file=sys.stderr)
+    return 0
+
+
+def live(
+    scenario: Annotated[Path, typer.Argument(help="Scenario TOML file.")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    speed: Annotated[float, typer.Option("--speed", help="Replay speed (x real time).")] = 1.0,
+    loss: Annotated[float, typer.Option("--loss", help="Share of neighbour estimates lost "
+                                        "(0-0.3).")] = 0.0,
+    delay: Annotated[float, typer.Option("--delay", help="Delay of neighbour estimates "
+                                         "(s, 0-0.2).")] = 0.0,
+    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time (s; "
+                                                   "default the scenario's).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the run.")] = 0,
+) -> int:
+    """Simulate SCENARIO and run it live: a replay publisher, one agent process per robot
+    and the monitor on loopback; write diagnostics.mcap, metrics.json, report.html."""
+    _need_zenoh()
+    from coopdiag.live.orchestrate import run_live
+    from coopdiag.simulation.scenario import Scenario
+
+    if not scenario.is_file():
+        raise BadInputError(f"{scenario}: no such scenario file")
+    m = run_live(Scenario.from_toml(scenario), out, speed=speed, loss=loss, delay_s=delay,
+                 duration_s=duration, seed=seed,
+                 say=lambda s: print(f"live: {s}", file=sys.stderr))
+    print(f"live: fault_detected={m.get('fault_detected')} "
+          f"isolated_actuator={m.get('isolated_actuator')} "
+          f"false_alarms={m.get('false_alarms')}; wrote {out}/", file=sys.stderr)
+    return 0
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``agent``, ``monitor`` and ``live`` to ``app``."""
+    for fn in (agent, monitor, live):
+        app.command()(fn)

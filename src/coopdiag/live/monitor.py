@@ -1,0 +1,189 @@
+"""``coopdiag monitor``: the team's diagnosis, live, and its recording.
+
+It subscribes to ``diagnostics``, keeps every robot's last status, and shows a table (rich):
+level OK / WARN / ERROR from the agent, **STALE** when a robot has sent nothing for
+``stale_after_s`` wall seconds (or never), ``f_hat`` per actuator, the isolated actuators,
+the position sigma and the neighbours used / stale. With a record directory it writes,
+at the end, ``diagnostics.mcap`` (``/diagnostics``: the CDR payloads as received;
+``/coopdiag/<robot>/pose`` and ``/coopdiag/<robot>/fault_estimate``: the JSON channels of
+:mod:`coopdiag.io.diagnostics_mcap`), ``metrics.json``
+(:func:`coopdiag.live.series.live_metrics`) and ``report.html``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from coopdiag.live import wire
+from coopdiag.live.series import live_metrics, series_of
+from coopdiag.live.transport import Session
+
+__all__ = ["Monitor", "write_recording"]
+
+
+class Monitor:
+    """Collects the diagnoses received on ``diagnostics`` (thread-safe).
+
+    Parameters
+    ----------
+    session : Session
+    robots : sequence of str
+        The team (a robot never heard of is STALE).
+    stale_after_s : float
+        Wall seconds of silence after which a robot is STALE.
+    """
+
+    def __init__(self, session: Session, robots: Sequence[str], stale_after_s: float = 2.0
+                 ) -> None:
+        self.robots = tuple(robots)
+        self.stale_after_s = stale_after_s
+        self._lock = threading.Lock()
+        self.last: dict[str, tuple[float, wire.Diagnosis]] = {}
+        self.received: list[tuple[float, bytes, list[wire.Diagnosis]]] = []
+        self.errors = 0
+        session.subscribe(wire.DIAGNOSTICS_KEY, self._on)
+
+    def _on(self, key: str, payload: bytes) -> None:
+        now = time.monotonic()
+        try:
+            ds = wire.decode_diagnostics(payload)
+        except ValueError:
+            with self._lock:
+                self.errors += 1
+            return
+        with self._lock:
+            self.received.append((now, payload, ds))
+            for d in ds:
+                self.last[d.robot] = (now, d)
+
+    def state(self, now: float | None = None) -> dict[str, tuple[str, wire.Diagnosis | None]]:
+        """Robot -> (level with STALE applied, last diagnosis or None)."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            out: dict[str, tuple[str, wire.Diagnosis | None]] = {}
+            for r in self.robots:
+                got = self.last.get(r)
+                if got is None or now - got[0] > self.stale_after_s:
+                    out[r] = ("STALE", None if got is None else got[1])
+                else:
+                    out[r] = (got[1].level, got[1])
+            return out
+
+    def diagnoses(self) -> list[wire.Diagnosis]:
+        with self._lock:
+            return [d for _, _, ds in self.received for d in ds]
+
+    def table(self) -> Any:
+        """A rich table of :meth:`state`."""
+        from rich.table import Table
+
+        colour = {"OK": "green", "WARN": "yellow", "ERROR": "bold red", "STALE": "dim"}
+        tab = Table(title="coopdiag live diagnosis")
+        for col in ("robot", "state", "t", "f_hat", "isolated", "sigma (m)", "neighbours",
+                    "stale", "message"):
+            tab.add_column(col)
+        for r, (lv, d) in self.state().items():
+            if d is None:
+                tab.add_row(r, f"[{colour[lv]}]{lv}[/]", *["-"] * 7)
+                continue
+            tab.add_row(r, f"[{colour[lv]}]{lv}[/]", f"{d.t:.2f}",
+                        " ".join(f"{v:+.3g}" for v in d.fault_estimate),
+                        ",".join(map(str, d.isolated)) or "-", f"{d.position_sigma:.3f}",
+                        ",".join(d.neighbours_used) or "-", ",".join(d.neighbours_stale) or "-",
+                        d.message)
+        return tab
+
+
+def _json(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def write_recording(monitor: Monitor, out: Path, *, result: Any | None = None,
+                    title: str = "coopdiag live", config_toml: str = "",
+                    version: str = "") -> list[str]:
+    """Write ``diagnostics.mcap``, ``metrics.json`` and ``report.html`` into ``out``.
+
+    Returns
+    -------
+    list of str
+        The file names written.
+    """
+    from mcap.writer import CompressionType, Writer
+
+    from coopdiag.io.atomic import atomic_path, atomic_write_text
+    from coopdiag.io.diagnostics_mcap import _POSE_SCHEMA, DIAGNOSTICS_TOPIC, _typestore
+    from coopdiag.io.metrics import write_metrics
+    from coopdiag.report.html import render_report
+
+    out.mkdir(parents=True, exist_ok=True)
+    ts = _typestore()
+    msgdef, _ = ts.generate_msgdef(wire.DIAG_ARRAY, ros_version=2)
+    with monitor._lock:
+        received = list(monitor.received)
+    with atomic_path(out / "diagnostics.mcap") as tmp, open(tmp, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="coopdiag live")
+        sid = w.register_schema(wire.DIAG_ARRAY, "ros2msg", msgdef.encode())
+        cid = w.register_channel(DIAGNOSTICS_TOPIC, "cdr", sid)
+        pose_sid = w.register_schema("foxglove.PoseInFrame", "jsonschema",
+                                     json.dumps(_POSE_SCHEMA).encode())
+        fe_sid = w.register_schema("coopdiag.FaultEstimate", "jsonschema", json.dumps(
+            {"title": "coopdiag.FaultEstimate", "type": "object"}).encode())
+        chans: dict[tuple[str, str], int] = {}
+        for r in monitor.robots:
+            chans[(r, "pose")] = w.register_channel(f"/coopdiag/{r}/pose", "json", pose_sid)
+            chans[(r, "f")] = w.register_channel(f"/coopdiag/{r}/fault_estimate", "json", fe_sid)
+        seq = 0
+        for _, payload, ds in received:
+            t_ns = round(max((d.t for d in ds), default=0.0) * 1e9)
+            seq += 1
+            w.add_message(cid, log_time=t_ns, publish_time=t_ns, data=payload, sequence=seq)
+            for d in ds:
+                if d.robot not in monitor.robots:
+                    continue
+                dn = round(d.t * 1e9)
+                sec, nsec = divmod(dn, 1_000_000_000)
+                yaw = float(d.pose[2])
+                if all(math.isfinite(v) for v in d.pose):
+                    w.add_message(chans[(d.robot, "pose")], log_time=dn, publish_time=dn,
+                                  data=json.dumps({
+                                      "timestamp": {"sec": sec, "nsec": nsec}, "frame_id": "map",
+                                      "pose": {"position": {"x": float(d.pose[0]),
+                                                            "y": float(d.pose[1]), "z": 0.0},
+                                               "orientation": {"x": 0.0, "y": 0.0,
+                                                               "z": math.sin(yaw / 2),
+                                                               "w": math.cos(yaw / 2)}}}
+                                  ).encode())
+                w.add_message(chans[(d.robot, "f")], log_time=dn, publish_time=dn,
+                              data=json.dumps({"t": d.t, **{
+                                  f"actuator{j}": _json(float(v))
+                                  for j, v in enumerate(d.fault_estimate)}}).encode())
+        w.finish()
+    series = series_of([d for _, _, ds in received for d in ds], monitor.robots)
+    metrics = live_metrics(series, result)
+    write_metrics(metrics, out / "metrics.json")
+    html = render_report(title=title, metrics=metrics, figures=(), scenario_toml=config_toml,
+                         seed=None if result is None else int(result.seed), version=version,
+                         targets=(), notes=[f"{len(received)} diagnostics messages recorded"],
+                         config_title="Scenario" if result is not None else "Team file")
+    atomic_write_text(out / "report.html", html)
+    return ["diagnostics.mcap", "metrics.json", "report.html"]
+
+
+def read_recording(path: Path) -> list[wire.Diagnosis]:
+    """The diagnoses in a recorded ``diagnostics.mcap`` (its ``/diagnostics`` channel)."""
+    from mcap.reader import make_reader
+
+    from coopdiag.io.diagnostics_mcap import DIAGNOSTICS_TOPIC
+
+    out: list[wire.Diagnosis] = []
+    with open(path, "rb") as fh:
+        for _, _, msg in make_reader(fh).iter_messages(topics=[DIAGNOSTICS_TOPIC]):
+            out.extend(wire.decode_diagnostics(msg.data))
+    return out

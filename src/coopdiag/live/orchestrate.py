@@ -1,0 +1,213 @@
+"""``coopdiag live``: simulate, then replay over Zenoh to one agent process per robot.
+
+Steps: simulate the scenario (``--duration`` shortens it), record its streams
+(:func:`coopdiag.simulation.recording.record`) and its team file
+(:func:`coopdiag.io.logs.bag_writer.recording_team`, written as ``OUT/team.toml``); check
+the load against the machine (:func:`check_load`); open a Zenoh router on a free loopback
+port; start the monitor and one ``coopdiag agent`` per robot as child processes, all in
+one new process group; wait until every agent has said it is ready; replay the streams
+in real time × speed; then stop the agents (SIGTERM, a last snapshot), the monitor
+(SIGTERM: it writes ``diagnostics.mcap``, ``metrics.json``, ``report.html``), and
+finally kill the group (SIGTERM, then SIGKILL after a grace period) so that nothing is
+left running, also on Ctrl-C or an error. ``metrics.json`` is then rewritten with
+``coopdiag run``'s keys (:func:`coopdiag.live.series.live_metrics` with the simulation).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from coopdiag._cli_guards import BadInputError
+
+__all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
+
+#: CPU seconds one agent spends per message it receives (decode + agent update), measured
+#: by benchmarks/bench_live.py on this machine (README); the load check uses it.
+COST_PER_MESSAGE_S = 2.0e-4
+#: share of the machine's cores the live run may plan to use
+CPU_BUDGET = 0.8
+
+
+@dataclass(frozen=True)
+class LoadEstimate:
+    """Messages per second the agents receive, and the cores that needs."""
+
+    messages_per_s: float
+    cores_needed: float
+    cores_available: float
+
+    @property
+    def ok(self) -> bool:
+        return self.cores_needed <= self.cores_available
+
+
+def check_load(n_robots: int, team_rate_hz: float, speed: float, neighbours: int = 0,
+               publish_hz: float = 10.0) -> LoadEstimate:
+    """Estimate the agents' load (``team_rate_hz``: messages/s of the replay at speed 1).
+
+    Each agent receives its robot's share of the streams plus its neighbours' estimates.
+    """
+    msgs = (team_rate_hz + n_robots * neighbours * publish_hz) * speed
+    cores = msgs * COST_PER_MESSAGE_S
+    return LoadEstimate(msgs, cores, CPU_BUDGET * float(os.cpu_count() or 1))
+
+
+class ProcessGroup:
+    """Child processes in one new process group; :meth:`stop` leaves none running."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen[bytes]] = []
+        self.pgid: int | None = None
+
+    def start(self, args: Sequence[str], log: Path | None = None) -> subprocess.Popen[bytes]:
+        out = open(log, "wb") if log is not None else subprocess.DEVNULL  # noqa: SIM115
+        kw: dict[str, Any] = {"process_group": 0} if self.pgid is None else \
+            {"process_group": self.pgid}
+        try:
+            p = subprocess.Popen(list(args), stdin=subprocess.DEVNULL, stdout=out,
+                                 stderr=subprocess.STDOUT, **kw)
+        finally:
+            if log is not None and hasattr(out, "close"):
+                out.close()
+        if self.pgid is None:
+            self.pgid = p.pid
+        self.procs.append(p)
+        return p
+
+    def terminate(self, procs: Sequence[subprocess.Popen[bytes]], timeout: float) -> None:
+        """SIGTERM ``procs``, wait up to ``timeout`` s, SIGKILL what is left."""
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        for p in procs:
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(5.0)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Terminate every child, then the whole group (SIGTERM, SIGKILL after ``timeout``)."""
+        self.terminate(self.procs, timeout)
+        if self.pgid is not None:
+            for sig in (signal.SIGTERM, signal.SIGKILL):
+                try:
+                    os.killpg(self.pgid, sig)
+                except ProcessLookupError:
+                    break
+                time.sleep(0.05)
+
+    def alive(self) -> list[int]:
+        """PIDs of children still running."""
+        return [p.pid for p in self.procs if p.poll() is None]
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "coopdiag", *args]
+
+
+def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
+             delay_s: float = 0.0, duration_s: float | None = None, seed: int = 0,
+             stale_after_s: float | None = None, ready_timeout_s: float = 60.0,
+             say: Any = print) -> dict[str, Any]:
+    """Run ``coopdiag live`` (module docstring); returns the metrics written.
+
+    Raises
+    ------
+    BadInputError
+        The load is above what the machine can do (with the estimate), or bad options.
+    """
+    from coopdiag.io.atomic import atomic_write_text
+    from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
+    from coopdiag.io.metrics import write_metrics
+    from coopdiag.live.monitor import read_recording
+    from coopdiag.live.replay import publish, replay_schedule
+    from coopdiag.live.series import live_metrics, series_of
+    from coopdiag.live.transport import NetworkFaults, Session, free_port, loopback_endpoint
+    from coopdiag.live.transport import zenoh_config as zconf
+    from coopdiag.simulation.engine import simulate
+    from coopdiag.simulation.recording import record, robot_names
+    from coopdiag.simulation.scenario import Scenario
+
+    if not (speed > 0 and speed <= 100):
+        raise BadInputError(f"--speed {speed}: expected a number in (0, 100]")
+    NetworkFaults(loss=loss, delay_s=delay_s, jitter_s=delay_s / 2)  # validates
+    if duration_s is not None:
+        data = scenario.model_dump(mode="python")
+        data["simulation"]["duration"] = float(duration_s)
+        scenario = Scenario.model_validate(data)
+    names = robot_names(len(scenario.robots))
+    R = len(names)
+    team = recording_team(scenario)
+    team_rate = R * (scenario.control.rate + 2 * scenario.sensors.rate) + \
+        scenario.ranging.rate * R * (len(scenario.beacons) + R - 1)
+    est = check_load(R, team_rate, speed, neighbours=R - 1)
+    if not est.ok:
+        raise BadInputError(
+            f"live: {R} robots at speed {speed:g} need about {est.messages_per_s:.0f} "
+            f"messages/s, {est.cores_needed:.1f} cores at {COST_PER_MESSAGE_S * 1e6:.0f} us "
+            f"per message (benchmarks/bench_live.py); this machine offers "
+            f"{est.cores_available:.1f}; lower --speed or use fewer robots")
+    say(f"simulating {R} robots for {scenario.simulation.duration:g} s ...")
+    result = simulate(scenario, seed=seed)
+    log = record(result)
+    schedule = replay_schedule(log, team)
+    out.mkdir(parents=True, exist_ok=True)
+    team_path = out / "team.toml"
+    atomic_write_text(team_path, team_to_toml(team))
+    port = free_port()
+    ep = loopback_endpoint(port)
+    stale_wall = stale_after_s if stale_after_s is not None else max(2.0, 3.0 / speed)
+    group = ProcessGroup()
+    ready: set[str] = set()
+    ready_cv = threading.Condition()
+
+    def on_ready(key: str, payload: bytes) -> None:
+        with ready_cv:
+            ready.add(key.rsplit("/", 1)[-1])
+            ready_cv.notify_all()
+
+    logs = out / "logs"
+    logs.mkdir(exist_ok=True)
+    session = Session(zconf(mode="router", listen=[ep]))
+    stopped = threading.Event()
+    try:
+        session.subscribe("coopdiag/ready/*", on_ready)
+        monitor = group.start(_cli("monitor", "--connect", ep, "--robots", ",".join(names),
+                                   "--record", str(out), "--stale-after", str(stale_wall),
+                                   "--quiet"), logs / "monitor.log")
+        agents = [group.start(_cli("agent", "--config", str(team_path), "--robot", n,
+                                   "--connect", ep, "--state-dir", str(out / "state"),
+                                   "--loss", str(loss), "--delay", str(delay_s),
+                                   "--seed", str(seed + k)), logs / f"agent_{n}.log")
+                  for k, n in enumerate(names)]
+        deadline = time.monotonic() + ready_timeout_s
+        with ready_cv:
+            while len(ready) < R and time.monotonic() < deadline:
+                if any(p.poll() is not None for p in agents):
+                    break
+                ready_cv.wait(0.2)
+        if len(ready) < R:
+            raise BadInputError(f"live: agents {sorted(set(names) - ready)} did not start "
+                                f"(see {logs}/)")
+        say(f"{R} agents ready on {ep}; replaying {schedule.t.size} messages at x{speed:g}")
+        sent = publish(schedule, session, speed=speed, stop=stopped)
+        say(f"published {sent} messages; stopping")
+        group.terminate(agents, 10.0)
+        group.terminate([monitor], 20.0)
+    finally:
+        group.stop()
+        session.close()
+    metrics = live_metrics(series_of(read_recording(out / "diagnostics.mcap"), names), result)
+    write_metrics(metrics, out / "metrics.json")
+    return metrics

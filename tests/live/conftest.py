@@ -1,0 +1,46 @@
+"""Live tests: loopback only, bounded in time; skipped without Zenoh (the [live] extra)."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator
+
+import pytest
+
+pytest.importorskip("zenoh")
+
+from coopdiag.live.transport import (
+    Session,
+    free_port,
+    loopback_endpoint,
+    zenoh_config,
+)
+
+
+@pytest.fixture
+def router_and_client() -> Iterator[tuple[Session, Session, Callable[..., Session]]]:
+    """A router on a free loopback port, one client on it, and a factory of more clients."""
+    ep = loopback_endpoint(free_port())
+    opened: list[Session] = []
+
+    def client() -> Session:
+        s = Session(zenoh_config(mode="client", connect=[ep]))
+        opened.append(s)
+        return s
+
+    router = Session(zenoh_config(mode="router", listen=[ep]))
+    opened.append(router)
+    try:
+        yield router, client(), client
+    finally:
+        for s in reversed(opened):
+            s.close()
+
+
+def deliver(put: Callable[[], None], got: threading.Event, attempts: int = 100) -> bool:
+    """Put until ``got`` is set (subscriptions propagate asynchronously); bounded."""
+    for _ in range(attempts):
+        put()
+        if got.wait(0.05):
+            return True
+    return False
