@@ -3,6 +3,15 @@
 The public API is re-exported here, once; see ``__all__``.
 """
 
+from coopdiag.agents import (
+    AgentOptions,
+    AgentOutput,
+    AgentRunResult,
+    AgentStatus,
+    RobotAgent,
+    SharedEstimate,
+    run_agents,
+)
 from coopdiag.analysis import (
     KalmanDecomposition,
     LocalizabilityReport,
@@ -119,6 +128,10 @@ __all__ = [
     "LOCALIZATION_STATUS_NAMES",
     "METRIC_KEYS",
     "AFEDesign",
+    "AgentOptions",
+    "AgentOutput",
+    "AgentRunResult",
+    "AgentStatus",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
@@ -153,10 +166,12 @@ __all__ = [
     "Omni3Params",
     "PaperRuleReport",
     "RangingConfig",
+    "RobotAgent",
     "RobotObserverDesign",
     "Scenario",
     "ScenarioError",
     "SchedulerError",
+    "SharedEstimate",
     "SimulationResult",
     "SlowObserverError",
     "SolverError",
@@ -206,6 +221,7 @@ __all__ = [
     "read_log",
     "read_results",
     "robot_observability",
+    "run_agents",
     "select_neighbors",
     "settle_check",
     "settle_time",

@@ -1,0 +1,531 @@
+"""The per-robot online agent: its own pose filter, its own diagnosis, its neighbours' estimates.
+
+A :class:`RobotAgent` is fed its robot's streams (odometry, commands, IMU, ranges it
+measured) and its neighbours' :class:`~coopdiag.agents.SharedEstimate` s, in any
+interleaving, and is advanced by :meth:`RobotAgent.step`. It never sees another robot's raw
+data. Pure computation: no clock of its own (times come with the calls), no I/O, no
+threads. See ``docs/live.md``, section "The agent".
+
+* Localization (:mod:`coopdiag.agents.pose_filter`): EKF on ``(x, y, yaw)`` propagated by
+  the odometry twist (the gyro's yaw rate where the robot has one); beacon ranges are
+  ordinary updates; a range to a neighbour uses the neighbour's latest shared estimate
+  (fresh and trusted only) through covariance intersection, so the information the two
+  robots share is never counted twice. A χ² gate rejects outliers (counted).
+* Trust: the estimate is shared as ``trusted`` only when the filter is initialized, its
+  position standard deviation is below ``max_trusted_sigma`` and the mean NIS of its last
+  ``nis_window`` range innovations passes the χ² test.
+* Diagnosis (:class:`~coopdiag.agents.diagnoser.OnlineDiagnoser`): the pipeline's UIO +
+  FAFE and decisions on the grid ``t_first + k [fusion] dt_out``, with the outputs taken
+  from the filter at the grid times (heading unwrapped).
+* Restart: :meth:`RobotAgent.snapshot` is a JSON-serializable dict of the whole state;
+  :meth:`RobotAgent.restore` continues from it exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.stats import chi2
+
+from coopdiag.agents import pose_filter as pf
+from coopdiag.agents.diagnoser import OnlineDiagnoser
+from coopdiag.agents.types import AgentOptions, AgentOutput, AgentStatus, Level, SharedEstimate
+from coopdiag.errors import DimensionError
+from coopdiag.fusion.options import FusionOptions
+from coopdiag.logs.signals import model_for
+from coopdiag.logs.team import TeamConfig
+from coopdiag.models.kinematic import KinematicRobot
+
+__all__ = ["RobotAgent"]
+
+FloatArray = NDArray[np.float64]
+_SNAPSHOT_VERSION = 1
+_COMMAND_HISTORY = 8
+
+
+def _vec(a: ArrayLike, n: int, name: str) -> FloatArray:
+    v = np.asarray(a, dtype=np.float64).reshape(-1)
+    if v.shape != (n,):
+        raise DimensionError(f"{name}: expected {n} numbers, received shape {np.shape(a)}")
+    return v
+
+
+def _time(t: float, name: str) -> float:
+    v = float(t)
+    if not math.isfinite(v):
+        raise DimensionError(f"{name}: expected a finite time (s), received {t!r}")
+    return v
+
+
+def _estimate_state(e: SharedEstimate) -> dict[str, Any]:
+    return {"robot": e.robot, "t": e.t, "seq": e.seq, "pose": e.pose.tolist(),
+            "cov": e.cov.tolist(), "trusted": e.trusted,
+            "velocity": None if e.velocity is None else e.velocity.tolist()}
+
+
+def _estimate_load(s: Mapping[str, Any]) -> SharedEstimate:
+    return SharedEstimate(str(s["robot"]), float(s["t"]), int(s["seq"]),
+                          np.asarray(s["pose"], dtype=np.float64),
+                          np.asarray(s["cov"], dtype=np.float64), bool(s["trusted"]),
+                          None if s["velocity"] is None else
+                          np.asarray(s["velocity"], dtype=np.float64))
+
+
+class RobotAgent:
+    """The online agent of one robot (module docstring).
+
+    Parameters
+    ----------
+    team : TeamConfig
+        The team file: the robot's model, the beacons, ``[ranging]``, ``[fusion]`` noise
+        densities and grid step ``dt_out``, ``[observer]``, ``[diagnosis]``.
+    robot : str
+        This robot's name in the team file.
+    options : AgentOptions, optional
+
+    Attributes
+    ----------
+    robot : str
+    neighbours : tuple of str
+        The other robots of the team (its range partners).
+
+    Raises
+    ------
+    DimensionError
+        ``robot`` not in the team file.
+    StepSizeError
+        ``[fusion] dt_out`` too coarse for the robot's observer.
+    """
+
+    def __init__(self, team: TeamConfig, robot: str, options: AgentOptions | None = None
+                 ) -> None:
+        names = [r.name for r in team.robots]
+        if robot not in names:
+            raise DimensionError(f"robot: {robot!r} is not in the team file (robots: "
+                                 f"{', '.join(names)}); pass one of them")
+        self.team = team
+        self.options = options or AgentOptions()
+        self.robot = robot
+        self.neighbours = tuple(n for n in names if n != robot)
+        self._entry = team.robots[names.index(robot)]
+        self._model = model_for(self._entry.model)
+        self._kinematic = isinstance(self._model, KinematicRobot)
+        fo = FusionOptions.from_team(team)
+        self._qv, self._qw = fo.odom_velocity_noise, fo.odom_yaw_rate_noise
+        self._q_still = fo.no_input_velocity_noise
+        self._input_timeout = fo.input_timeout
+        self._max_step = fo.max_step
+        self._gate = float(chi2.ppf(fo.gate_probability, 1))
+        self._huber = fo.huber_threshold if fo.loss == "huber" else None
+        self._sigma2 = float(team.ranging.sigma) ** 2
+        o = self.options
+        self._nis_bound = float(chi2.ppf(o.nis_probability, o.nis_window)) / o.nis_window
+        # the names a range's far end may be given by: beacon ids, robot names and ids
+        self._beacons: dict[str, FloatArray] = {
+            str(b.id): np.array([b.x, b.y], dtype=np.float64) for b in team.beacons}
+        self._robot_of: dict[str, str] = {}
+        for r in team.robots:
+            if r.name != robot:
+                self._robot_of[r.name] = r.name
+                self._robot_of[str(r.id)] = r.name
+        self.dt = float(team.fusion.dt_out)
+        self.diagnoser = OnlineDiagnoser(self._model, team, self.dt, robot)
+        self._reset()
+
+    def _reset(self) -> None:
+        self.x = np.zeros(3)
+        self.P = np.eye(3)
+        self.t_filter = math.nan
+        self.initialized = False
+        self.t_grid0 = math.nan
+        self.k_next = 0  # next grid sample index
+        self.twist: FloatArray | None = None
+        self.t_twist = -math.inf
+        self.gyro = math.nan
+        self.t_gyro = -math.inf
+        self.commands: list[tuple[float, list[float]]] = []
+        self.yaw_unwrapped = math.nan
+        self.neighbour_estimates: dict[str, SharedEstimate] = {}
+        self.stale: set[str] = set()
+        self.nis_recent: list[float] = []
+        self.t_last_fix = -math.inf
+        self.counts: dict[str, int] = {"ranges_accepted": 0, "ranges_rejected": 0,
+                                       "ranges_neighbour": 0, "ranges_no_neighbour": 0,
+                                       "ranges_unknown": 0, "late": 0, "neighbour_old": 0,
+                                       "neighbour_untrusted": 0, "neighbour_unknown": 0}
+        self.events: list[str] = []  # warnings raised since the last output
+        self.seq = 0
+        self.t_next_publish = math.nan
+
+    # -- inputs ----------------------------------------------------------------------------
+    def on_odometry(self, t: float, pose: ArrayLike, twist: ArrayLike) -> None:
+        """Odometry ``pose`` (3,) ``x, y, yaw`` and body ``twist`` (3,) ``vx, vy, wz`` at ``t``.
+
+        The first message initializes the filter at its pose (docs/live.md); later poses
+        are not used (their frame drifts), the twist drives the propagation.
+        """
+        t = _time(t, "odometry t")
+        p, v = _vec(pose, 3, "odometry pose"), _vec(twist, 3, "odometry twist")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            self.counts["late"] += 0
+            return
+        if not self.initialized:
+            o = self.options
+            self.x = p.copy()
+            self.x[2] = pf._wrap(float(p[2]))
+            self.P = np.diag([o.init_position_sigma**2, o.init_position_sigma**2,
+                              o.init_yaw_sigma**2])
+            self.initialized = True
+            self.yaw_unwrapped = float(self.x[2])
+            if not math.isfinite(self.t_filter):
+                self.t_filter = t
+            self._start_grid(t)
+            self._advance(t, inclusive=False)
+        elif not self._advance(t, inclusive=False):
+            return
+        self.twist, self.t_twist = v, t
+
+    def on_command(self, t: float, u: ArrayLike) -> None:
+        """A command at ``t``: a twist ``vx, vy, wz`` (kinematic models) or the wheel
+        efforts (dynamic models), as the team file's robot kind takes."""
+        t = _time(t, "command t")
+        if self._kinematic:
+            assert isinstance(self._model, KinematicRobot)
+            val = self._model.inputs_from_twist(_vec(u, 3, "command twist")[None, :])[0]
+        else:
+            val = _vec(u, self._model.n_inputs, "command efforts")
+        self._start_grid(t)
+        self.commands.append((t, [float(x) for x in val]))
+        if len(self.commands) > _COMMAND_HISTORY:
+            del self.commands[0]
+
+    def on_imu(self, t: float, gyro_z: float, ax: float, ay: float) -> None:
+        """IMU at ``t``: the gyro's yaw rate replaces the odometry's in the propagation and
+        the observer's outputs (the accelerations are not used)."""
+        t = _time(t, "imu t")
+        g = float(gyro_z)
+        if not math.isfinite(g):
+            return
+        if self.initialized and not self._advance(t, inclusive=False):
+            return
+        self._start_grid(t)
+        self.gyro, self.t_gyro = g, t
+
+    def on_range(self, t: float, other: str, distance: float, variance: float) -> None:
+        """A range this robot measured at ``t`` to ``other`` (a beacon id or a robot's name
+        or id, as text); ``variance`` NaN means the team file's ``[ranging] sigma``."""
+        t = _time(t, "range t")
+        z = float(distance)
+        R = float(variance)
+        R = self._sigma2 if not math.isfinite(R) or R <= 0 else R
+        if not (self.initialized and math.isfinite(z)) or not self._advance(t, inclusive=False):
+            return
+        key = str(other)
+        if key in self._beacons:
+            self.x, self.P, nis, ok = pf.range_update(self.x, self.P, self._beacons[key], z, R,
+                                                      self._gate, self._huber)
+        elif key in self._robot_of:
+            name = self._robot_of[key]
+            est = self._usable(name, t)
+            if est is None:
+                self.counts["ranges_no_neighbour"] += 1
+                return
+            pos, cov = self._extrapolate(est, t)
+            self.x, self.P, nis, ok, _ = pf.ci_range_update(
+                self.x, self.P, pos, cov, z, R, self._gate, self.options.ci_omega_min)
+            self.counts["ranges_neighbour"] += int(ok)
+        else:
+            self.counts["ranges_unknown"] += 1
+            return
+        self.counts["ranges_accepted" if ok else "ranges_rejected"] += 1
+        if ok:
+            self.t_last_fix = t
+        self.nis_recent.append(min(nis, 1e6))
+        if len(self.nis_recent) > self.options.nis_window:
+            del self.nis_recent[0]
+
+    def on_neighbour(self, estimate: SharedEstimate) -> None:
+        """A neighbour's shared estimate; older or repeated ones (by ``seq``) are ignored."""
+        name = estimate.robot
+        if name not in self.neighbours:
+            self.counts["neighbour_unknown"] += 1
+            return
+        old = self.neighbour_estimates.get(name)
+        if old is not None and estimate.seq <= old.seq:
+            self.counts["neighbour_old"] += 1
+            return
+        self.neighbour_estimates[name] = estimate
+
+    # -- neighbours ------------------------------------------------------------------------
+    def _usable(self, name: str, t: float) -> SharedEstimate | None:
+        est = self.neighbour_estimates.get(name)
+        if est is None or t - est.t > self.options.stale_after_s:
+            return None
+        if not est.trusted:
+            self.counts["neighbour_untrusted"] += 1
+            return None
+        return est
+
+    def _extrapolate(self, est: SharedEstimate, t: float) -> tuple[FloatArray, FloatArray]:
+        """The neighbour's position (2,) and covariance (2, 2) carried to ``t``."""
+        age = max(t - est.t, 0.0)
+        cov = est.cov[:2, :2] + (self._qv**2 * age) * np.eye(2)
+        if est.velocity is not None:
+            pos = est.pose[:2] + est.velocity[:2] * age
+        else:
+            pos = est.pose[:2].copy()
+            cov = cov + (self.options.neighbour_speed * age) ** 2 * np.eye(2)
+        return pos, cov
+
+    def _neighbourhood(self, now: float) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        used, stale = [], []
+        for n in self.neighbours:
+            est = self.neighbour_estimates.get(n)
+            if est is None:
+                continue
+            if now - est.t > self.options.stale_after_s:
+                stale.append(n)
+                if n not in self.stale:
+                    self.events.append(f"neighbour {n} silent for {now - est.t:.3g} s (> "
+                                       f"stale_after_s = {self.options.stale_after_s:g}): "
+                                       "dropped")
+            else:
+                if n in self.stale:
+                    self.events.append(f"neighbour {n} heard again: taken back")
+                if est.trusted:
+                    used.append(n)
+        self.stale = set(stale)
+        return tuple(used), tuple(stale)
+
+    # -- time ------------------------------------------------------------------------------
+    def _start_grid(self, t: float) -> None:
+        if not math.isfinite(self.t_grid0):
+            self.t_grid0 = t
+            self.t_next_publish = t
+
+    def _motion(self, t: float) -> FloatArray | None:
+        if self.twist is None or t - self.t_twist > self._input_timeout:
+            return None
+        if math.isfinite(self.gyro) and t - self.t_gyro <= self._input_timeout:
+            return np.array([self.twist[0], self.twist[1], self.gyro])
+        return self.twist
+
+    def _propagate_to(self, t: float) -> None:
+        while t - self.t_filter > 1e-12:
+            h = min(t - self.t_filter, self._max_step)
+            self.x, self.P = pf.propagate(self.x, self.P, self._motion(self.t_filter), h,
+                                          self._qv, self._qw, self._q_still)
+            self.t_filter = t if h == t - self.t_filter else self.t_filter + h
+
+    def _advance(self, t: float, inclusive: bool) -> bool:
+        """Propagate to ``t``, taking the grid samples passed; False for a late message."""
+        if not self.initialized:
+            return True
+        if t < self.t_filter - self.options.late_tolerance_s:
+            self.counts["late"] += 1
+            return False
+        while True:
+            tk = self.t_grid0 + self.k_next * self.dt
+            if tk > t or (tk == t and not inclusive):
+                break
+            if tk >= self.t_filter:
+                self._propagate_to(tk)
+            self._sample(tk)
+            self.k_next += 1
+        if t > self.t_filter:
+            self._propagate_to(t)
+        return True
+
+    def _sample(self, tk: float) -> None:
+        """The observer's grid sample at ``tk`` from the filter and the held streams."""
+        yaw = float(self.x[2])
+        self.yaw_unwrapped += pf._wrap(yaw - self.yaw_unwrapped)
+        u = np.full(self._model.n_inputs, np.nan)
+        fresh = False
+        for tc, val in reversed(self.commands):
+            if tc <= tk:
+                u = np.asarray(val, dtype=np.float64)
+                fresh = tk - tc <= self.team.diagnosis.command_timeout
+                break
+        rate = self.gyro if (math.isfinite(self.gyro) and tk - self.t_gyro
+                             <= self._input_timeout) else (
+            float(self.twist[2]) if self.twist is not None else math.nan)
+        if self._kinematic:
+            y = np.array([self.x[0], self.x[1], self.yaw_unwrapped, rate])
+        else:
+            if self.twist is None or tk - self.t_twist > self._input_timeout:
+                vx = vy = math.nan
+            else:
+                c, s = math.cos(yaw), math.sin(yaw)
+                vx = c * self.twist[0] - s * self.twist[1]
+                vy = s * self.twist[0] + c * self.twist[1]
+            y = np.array([self.x[0], self.x[1], self.yaw_unwrapped, vx, vy, rate])
+        valid = bool(fresh and np.all(np.isfinite(y)) and np.all(np.isfinite(u)))
+        if not valid:
+            y = np.where(np.isfinite(y), y, 0.0)
+            u = np.where(np.isfinite(u), u, 0.0)
+        self.diagnoser.sample(tk, y, u, valid)
+
+    # -- outputs ---------------------------------------------------------------------------
+    @property
+    def position_sigma(self) -> float:
+        """``sqrt`` of the largest eigenvalue of the position covariance (m)."""
+        if not self.initialized:
+            return math.inf
+        return float(math.sqrt(max(np.linalg.eigvalsh(self.P[:2, :2])[-1], 0.0)))
+
+    def _trusted(self) -> tuple[bool, str]:
+        o = self.options
+        if not self.initialized:
+            return False, "not localized (no odometry yet)"
+        if self.position_sigma > o.max_trusted_sigma:
+            return False, (f"position sigma {self.position_sigma:.3g} m > max_trusted_sigma "
+                           f"= {o.max_trusted_sigma:g} m")
+        if len(self.nis_recent) >= o.nis_window:
+            m = float(np.mean(self.nis_recent))
+            if m > self._nis_bound:
+                return False, (f"range innovations inconsistent (mean NIS {m:.3g} over the "
+                               f"last {o.nis_window} > {self._nis_bound:.3g})")
+        return True, ""
+
+    def step(self, now: float) -> AgentOutput | None:
+        """Advance to ``now`` (s); return an output when a publish period has elapsed.
+
+        Every grid sample up to and including ``now`` is processed (the measurements given
+        with times ``<= now`` are in it).
+        """
+        now = _time(now, "now")
+        self._start_grid(now)
+        if self.initialized:
+            self._advance(now, inclusive=True)
+        if now < self.t_next_publish - 1e-9:
+            return None
+        p = self.options.publish_period_s
+        k = math.floor((now - self.t_grid0) / p + 1e-9) + 1
+        self.t_next_publish = self.t_grid0 + k * p
+        return self._output(now)
+
+    def _output(self, now: float) -> AgentOutput:
+        used, stale = self._neighbourhood(now)
+        trusted, why = self._trusted()
+        d = self.diagnoser
+        warnings = list(self.events) + list(d.warnings)
+        self.events = []
+        d.warnings = []
+        problems = []
+        if why:
+            problems.append(why)
+        if stale:
+            problems.append(f"stale neighbours: {', '.join(stale)}")
+        if self.initialized and now - self.t_last_fix > self.options.fix_timeout_s:
+            problems.append(f"no range fix for {now - self.t_last_fix:.3g} s")
+        if not d.valid:
+            problems.append("not diagnosed (no fresh command or outputs)")
+        elif not d.learned:
+            problems.append("learning thresholds from the nominal start")
+        elif not d.armed:
+            problems.append("observer starting up")
+        isolated = tuple(int(j) for j in np.flatnonzero(d.fault_alarm))
+        level: Level
+        if d.alarm or isolated:
+            level = "ERROR"
+            acts = ", ".join(str(j) for j in isolated) or "none isolated"
+            message = f"fault alarm (actuators: {acts})"
+            if problems:
+                message += "; " + "; ".join(problems)
+        elif problems:
+            level, message = "WARN", "; ".join(problems)
+        else:
+            level, message = "OK", "nominal"
+        self.seq += 1
+        vel = None
+        mot = self._motion(self.t_filter) if self.initialized else None
+        if mot is not None:
+            c, s = math.cos(float(self.x[2])), math.sin(float(self.x[2]))
+            vel = np.array([c * mot[0] - s * mot[1], s * mot[0] + c * mot[1], mot[2]])
+        t_est = self.t_filter if self.initialized else now
+        est = SharedEstimate(self.robot, float(t_est), self.seq, self.x.copy(),
+                             self.P.copy() if self.initialized else np.eye(3) * 1e6,
+                             trusted, vel)
+        status = AgentStatus(self.robot, float(now), level, message, d.f_hat.copy(),
+                             d.fault_alarm.copy(), isolated, self.position_sigma, used, stale,
+                             tuple(warnings))
+        return AgentOutput(est, status)
+
+    # -- restart ---------------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """The whole state as a JSON-serializable dict (floats exact through ``json``;
+        infinities and NaN as ``None``)."""
+
+        def num(v: float) -> float | None:
+            return float(v) if math.isfinite(v) else None
+
+        return {
+            "version": _SNAPSHOT_VERSION, "robot": self.robot,
+            "x": self.x.tolist(), "P": self.P.tolist(), "t_filter": num(self.t_filter),
+            "initialized": self.initialized, "t_grid0": num(self.t_grid0),
+            "k_next": self.k_next,
+            "twist": None if self.twist is None else self.twist.tolist(),
+            "t_twist": num(self.t_twist), "gyro": num(self.gyro), "t_gyro": num(self.t_gyro),
+            "commands": [[t, list(v)] for t, v in self.commands],
+            "yaw_unwrapped": num(self.yaw_unwrapped),
+            "neighbour_estimates": {k: _estimate_state(v)
+                                    for k, v in self.neighbour_estimates.items()},
+            "stale": sorted(self.stale), "nis_recent": list(self.nis_recent),
+            "t_last_fix": num(self.t_last_fix), "counts": dict(self.counts),
+            "events": list(self.events), "seq": self.seq,
+            "t_next_publish": num(self.t_next_publish),
+            "diagnoser": self.diagnoser.state(),
+        }
+
+    @classmethod
+    def restore(cls, team: TeamConfig, robot: str, snapshot: Mapping[str, Any],
+                options: AgentOptions | None = None) -> RobotAgent:
+        """An agent continuing from :meth:`snapshot` (same team file and robot).
+
+        Raises
+        ------
+        DimensionError
+            A snapshot of another robot, of another version, or missing keys.
+        """
+        if snapshot.get("version") != _SNAPSHOT_VERSION or snapshot.get("robot") != robot:
+            raise DimensionError(
+                f"snapshot: expected version {_SNAPSHOT_VERSION} of robot {robot!r}, received "
+                f"version {snapshot.get('version')!r} of {snapshot.get('robot')!r}")
+        a = cls(team, robot, options)
+
+        def num(v: Any, default: float) -> float:
+            return default if v is None else float(v)
+
+        try:
+            s = snapshot
+            a.x = np.asarray(s["x"], dtype=np.float64).reshape(3)
+            a.P = np.asarray(s["P"], dtype=np.float64).reshape(3, 3)
+            a.t_filter = num(s["t_filter"], math.nan)
+            a.initialized = bool(s["initialized"])
+            a.t_grid0 = num(s["t_grid0"], math.nan)
+            a.k_next = int(s["k_next"])
+            a.twist = None if s["twist"] is None else np.asarray(s["twist"], dtype=np.float64)
+            a.t_twist = num(s["t_twist"], -math.inf)
+            a.gyro = num(s["gyro"], math.nan)
+            a.t_gyro = num(s["t_gyro"], -math.inf)
+            a.commands = [(float(t), [float(x) for x in v]) for t, v in s["commands"]]
+            a.yaw_unwrapped = num(s["yaw_unwrapped"], math.nan)
+            a.neighbour_estimates = {str(k): _estimate_load(v)
+                                     for k, v in s["neighbour_estimates"].items()}
+            a.stale = set(s["stale"])
+            a.nis_recent = [float(v) for v in s["nis_recent"]]
+            a.t_last_fix = num(s["t_last_fix"], -math.inf)
+            a.counts = {str(k): int(v) for k, v in s["counts"].items()}
+            a.events = [str(e) for e in s["events"]]
+            a.seq = int(s["seq"])
+            a.t_next_publish = num(s["t_next_publish"], math.nan)
+            a.diagnoser.load(s["diagnoser"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DimensionError(f"snapshot: incomplete or malformed ({exc!r}); save it with "
+                                 "RobotAgent.snapshot of this version") from None
+        return a

@@ -1,0 +1,112 @@
+"""RobotAgent: dead reckoning, ranges, neighbours, staleness, restart, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from coopdiag.agents import AgentOptions, RobotAgent, SharedEstimate, run_agents
+from coopdiag.errors import DimensionError
+
+
+def test_dead_reckoning_from_odometry_alone(short_paper: tuple[Any, Any]) -> None:
+    _, team = short_paper
+    a = RobotAgent(team, "r0")
+    v, w = 0.5, 0.2
+    for k in range(301):
+        a.on_odometry(0.01 * k, [1.0, 2.0, 0.0], [v, 0.0, w])
+        a.step(0.01 * k)
+    th = w * 3.0
+    np.testing.assert_allclose(a.x[:2], [1 + v / w * math.sin(th), 2 + v / w *
+                                         (1 - math.cos(th))], atol=1e-5)
+    out = a.step(3.1)
+    assert out is not None and out.status.level == "WARN"  # no fix, no command
+    assert out.status.position_sigma > 0.5 and not out.estimate.trusted
+
+
+def test_beacon_ranges_localize_within_the_noise(short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    res = run_agents(log, team)
+    err = np.hypot(*(res.pose[..., :2] - res.truth[..., :2]).transpose(2, 0, 1))
+    late = res.time > 3.0
+    assert np.sqrt(np.mean(err[late] ** 2)) < 0.05  # ranging sigma 0.05 m, 10 Hz
+    assert np.all(res.position_sigma[late] < 0.05)
+    assert res.trusted[late].all()
+    assert all(c["ranges_neighbour"] > 0 for c in res.counts)
+
+
+def test_restart_from_a_snapshot_continues_exactly(short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    a = run_agents(log, team, loss=0.2, delay_s=0.1, seed=3)
+    b = run_agents(log, team, loss=0.2, delay_s=0.1, seed=3, restart={"r0": 4.03, "r2": 6.5})
+    np.testing.assert_allclose(b.pose, a.pose, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.fault_estimate, a.fault_estimate, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.position_sigma, a.position_sigma, rtol=0, atol=1e-12)
+    assert [s.level for s in b.status[0]] == [s.level for s in a.status[0]]
+    assert b.counts == a.counts
+
+
+def test_snapshot_is_json_and_checked(short_paper: tuple[Any, Any]) -> None:
+    _, team = short_paper
+    a = RobotAgent(team, "r1")
+    a.on_odometry(0.0, [1.0, 1.0, 0.0], [0.1, 0.0, 0.0])
+    snap = json.loads(json.dumps(a.snapshot(), allow_nan=False))
+    RobotAgent.restore(team, "r1", snap)
+    with pytest.raises(DimensionError, match="robot 'r0'"):
+        RobotAgent.restore(team, "r0", snap)
+    del snap["x"]
+    with pytest.raises(DimensionError, match="malformed"):
+        RobotAgent.restore(team, "r1", snap)
+
+
+def _estimate(robot: str, t: float, seq: int, trusted: bool = True) -> SharedEstimate:
+    return SharedEstimate(robot, t, seq, np.array([4.0, 0.0, 0.0]), np.eye(3) * 1e-4, trusted)
+
+
+def test_stale_and_untrusted_neighbours_are_not_used(short_paper: tuple[Any, Any]) -> None:
+    _, team = short_paper
+    a = RobotAgent(team, "r0", AgentOptions(stale_after_s=0.5))
+    a.on_odometry(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    a.on_neighbour(_estimate("r1", 0.0, 1))
+    a.on_neighbour(_estimate("r2", 0.0, 1, trusted=False))
+    a.on_range(0.1, "r1", 4.0, 0.0025)
+    a.on_range(0.1, "r2", 4.0, 0.0025)
+    assert a.counts["ranges_neighbour"] == 1 and a.counts["neighbour_untrusted"] == 1
+    out = a.step(0.2)
+    assert out is not None and out.status.neighbours_used == ("r1",)
+    a.on_range(0.7, "r1", 4.0, 0.0025)  # r1 last heard at 0: stale at 0.7
+    assert a.counts["ranges_no_neighbour"] >= 1 and a.counts["ranges_neighbour"] == 1
+    out = None
+    t = 0.7
+    while out is None:
+        out = a.step(t)
+        t += 0.01
+    assert out.status.neighbours_stale == ("r1", "r2") and out.status.level == "WARN"
+    assert any("r1 silent" in w for w in out.status.warnings)
+    a.on_neighbour(_estimate("r1", 0.5, 1))  # an old seq is ignored
+    assert a.counts["neighbour_old"] == 1
+
+
+def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    with pytest.raises(DimensionError, match="'zz' is not in the team"):
+        RobotAgent(team, "zz")
+    a = RobotAgent(team, "r0")
+    with pytest.raises(DimensionError, match="odometry pose"):
+        a.on_odometry(0.0, [1.0, 2.0], [0.0, 0.0, 0.0])
+    with pytest.raises(DimensionError, match="command efforts"):
+        a.on_command(0.0, [1.0])
+    with pytest.raises(DimensionError, match="finite time"):
+        a.step(float("nan"))
+    with pytest.raises(DimensionError, match="stale_after_s"):
+        AgentOptions(stale_after_s=0.0)
+    with pytest.raises(DimensionError, match=r"SharedEstimate\.cov"):
+        SharedEstimate("r1", 0.0, 1, np.zeros(3), np.ones((2, 2)), True)
+    with pytest.raises(DimensionError, match="loss"):
+        run_agents(log, team, loss=1.0)
+    with pytest.raises(DimensionError, match="silent"):
+        run_agents(log, team, silent={"zz": (0.0, 1.0)})
