@@ -45,7 +45,11 @@ def test_plain_twist_has_no_stamp() -> None:
     vec = T["geometry_msgs/msg/Vector3"]
     msg = T["geometry_msgs/msg/Twist"](linear=vec(x=1.0, y=2.0, z=0.0),
                                        angular=vec(x=0.0, y=0.0, z=3.0))
-    t, u = wire.decode_command(bytes(store.serialize_cdr(msg, wire.TWIST)), wire.TWIST)
+    payload = bytes(store.serialize_cdr(msg, wire.TWIST))
+    assert wire.command_type(payload, "kinematic-omni") == wire.TWIST
+    assert wire.command_type(wire.encode_command("r", 1.0, np.zeros(3), "twist")[0],
+                             "kinematic-omni") == wire.TWIST_STAMPED
+    t, u = wire.decode_command(payload, wire.TWIST)
     assert t is None
     np.testing.assert_array_equal(u, [1.0, 2.0, 3.0])
 
@@ -57,11 +61,16 @@ def test_imu_and_range_round_trip() -> None:
         (4.0, "1", "101", 3.25, 0.01)
 
 
-@pytest.mark.parametrize("trusted", [True, False])
-def test_estimate_round_trip(trusted: bool) -> None:
+@pytest.mark.parametrize("trusted,velocity", [(True, None), (False, [0.1, -0.2, 1e-7])])
+def test_estimate_round_trip(trusted: bool, velocity: list[float] | None) -> None:
     a = RNG.standard_normal((3, 3))
-    est = wire.Estimate("r2", 7.5, 42, np.array([1.0, 2.0, -0.5]), a @ a.T, trusted)
+    est = wire.Estimate("r2", 7.5, 42, np.array([1.0, 2.0, -0.5]), a @ a.T, trusted,
+                        None if velocity is None else np.array(velocity))
     back = wire.decode_estimate(wire.encode_estimate(est), "r2")
+    if velocity is None:
+        assert back.velocity is None
+    else:
+        np.testing.assert_array_equal(back.velocity, velocity)
     assert (back.robot, back.seq, back.trusted) == ("r2", 42, trusted)
     assert back.t == pytest.approx(7.5)
     np.testing.assert_allclose(back.pose, est.pose, atol=1e-12)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -89,6 +90,7 @@ class AgentNode:
         self.inbox = Inbox(faults)
         self.now = -np.inf
         self.published = 0
+        self.bad = 0
         self._ids = node_names(team)
         self._own_id = str(self.entry.id)
         keys = wire.robot_keys(self.entry)
@@ -146,13 +148,19 @@ class AgentNode:
 
         e = wire.decode_estimate(payload, key.split("/", 1)[0])
         self.agent.on_neighbour(SharedEstimate(robot=e.robot, t=e.t, seq=e.seq, pose=e.pose,
-                                               cov=e.cov, trusted=e.trusted))
+                                               cov=e.cov, trusted=e.trusted,
+                                               velocity=e.velocity))
 
     def process(self) -> int:
         """Handle the samples due, step the agent, publish its output; return samples handled."""
         items = self.inbox.pop_due()
         for key, payload in items:
-            self._handlers[key](key, payload)
+            try:
+                self._handlers[key](key, payload)
+            except ValueError as exc:  # a malformed message (LogFormatError, DimensionError)
+                self.bad += 1
+                if self.bad <= 3:
+                    print(f"agent {self.robot}: {key}: message skipped: {exc}", file=sys.stderr)
         if items and np.isfinite(self.now):
             out = self.agent.step(self.now)
             if out is not None:

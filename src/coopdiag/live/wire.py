@@ -25,14 +25,16 @@ diagnosis                       ``diagnostics``                 ``diagnostic_msg
                                                                 ``DiagnosticArray``
 ==============================  ==============================  ===============================
 
-A shared estimate's ``header.frame_id`` is ``map;seq=<n>;trusted=<0|1>`` (ROS 2 messages
-have no sequence number); a plain frame id (a foreign publisher) decodes as untrusted,
-which an agent does not use. The pose covariance (row-major 6x6 over x, y, z, roll, pitch,
-yaw) holds the (x, y, yaw) block. A diagnosis is one ``DiagnosticStatus`` per robot (name
-``coopdiag/<robot>``, ``hardware_id`` the robot, level OK/WARN/ERROR) whose ``values``
-carry ``t``, ``x``, ``y``, ``yaw``, ``position_sigma``, ``f_hat_<j>``, ``alarm_<j>``,
-``isolated``, ``neighbours_used``, ``neighbours_stale``, ``warnings`` (numbers as
-``repr(float)``, lists comma-separated, warnings separated by ``" | "``).
+A shared estimate's ``header.frame_id`` is ``map;seq=<n>;trusted=<0|1>[;v=<vx>,<vy>,<wz>]``
+(ROS 2 messages have no sequence number, the message no velocity: ``v`` is the world-frame
+velocity and yaw rate, ``repr`` floats, absent when unknown); a plain frame id (a foreign
+publisher) decodes as untrusted, which an agent does not use. The pose covariance (row-major
+6x6 over x, y, z, roll, pitch, yaw) holds the (x, y, yaw) block. A diagnosis is one
+``DiagnosticStatus`` per robot (name ``coopdiag/<robot>``, ``hardware_id`` the robot, level
+OK/WARN/ERROR) whose ``values`` carry ``t``, ``x``, ``y``, ``yaw``, ``position_sigma``,
+``f_hat_<j>``, ``alarm_<j>``, ``isolated``, ``neighbours_used``, ``neighbours_stale``,
+``warnings`` (numbers as ``repr(float)``, lists comma-separated, warnings separated by ``" |
+"``).
 
 Nothing is ever decoded with pickle: a payload is parsed as the named CDR type or refused
 with :class:`~coopdiag.errors.LogFormatError`.
@@ -90,7 +92,8 @@ POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
 DIAG_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 #: key of the team's diagnosis (ROS 2 topic ``/diagnostics``)
 DIAGNOSTICS_KEY = "diagnostics"
-_FRAME = re.compile(r"^(?P<frame>[^;]*);seq=(?P<seq>\d+);trusted=(?P<trusted>[01])$")
+_FRAME = re.compile(r"^(?P<frame>[^;]*);seq=(?P<seq>\d+);trusted=(?P<trusted>[01])"
+                    r"(?:;v=(?P<v>[^;]+))?$")
 _TWIST_SIZE = 4 + 6 * 8  # CDR header + six float64
 _POSE_IDX = (0, 1, 5)  # x, y, yaw in the 6x6 (x, y, z, roll, pitch, yaw) covariance
 
@@ -275,6 +278,7 @@ class Estimate:
     pose: FloatArray
     cov: FloatArray
     trusted: bool
+    velocity: FloatArray | None = None
 
 
 def encode_estimate(est: Any, frame: str = "map") -> bytes:
@@ -282,10 +286,13 @@ def encode_estimate(est: Any, frame: str = "map") -> bytes:
     cov6 = np.zeros((6, 6))
     cov3 = np.asarray(est.cov, dtype=np.float64).reshape(3, 3)
     cov6[np.ix_(_POSE_IDX, _POSE_IDX)] = cov3
+    tag = f"{frame};seq={int(est.seq)};trusted={int(bool(est.trusted))}"
+    vel = getattr(est, "velocity", None)
+    if vel is not None:
+        tag += ";v=" + ",".join(repr(float(v)) for v in np.asarray(vel).ravel())
     T = _T
     msg = T(POSE_COV)(
-        header=_header(float(est.t),
-                       f"{frame};seq={int(est.seq)};trusted={int(bool(est.trusted))}"),
+        header=_header(float(est.t), tag),
         pose=T("geometry_msgs/msg/PoseWithCovariance")(
             pose=T("geometry_msgs/msg/Pose")(
                 position=T("geometry_msgs/msg/Point")(x=float(est.pose[0]), y=float(est.pose[1]),
@@ -306,9 +313,16 @@ def decode_estimate(payload: bytes, robot: str) -> Estimate:
     p = m.pose.pose
     cov = np.asarray(m.pose.covariance, dtype=np.float64).reshape(6, 6)[np.ix_(_POSE_IDX,
                                                                                _POSE_IDX)]
+    vel = None
+    if fr and fr["v"]:
+        try:
+            vel = np.array([float(v) for v in fr["v"].split(",")])
+        except ValueError as exc:
+            raise LogFormatError(f"live: estimate of {robot}: velocity {fr['v']!r} in "
+                                 "frame_id is not three numbers") from exc
     return Estimate(robot=robot, t=_t(m.header), seq=int(fr["seq"]) if fr else 0,
                     pose=np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
-                    cov=cov.copy(), trusted=bool(fr and fr["trusted"] == "1"))
+                    cov=cov.copy(), trusted=bool(fr and fr["trusted"] == "1"), velocity=vel)
 
 
 @dataclass(frozen=True)
