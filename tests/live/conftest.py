@@ -44,3 +44,15 @@ def deliver(put: Callable[[], None], got: threading.Event, attempts: int = 100) 
         if got.wait(0.05):
             return True
     return False
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """``@pytest.mark.slow`` live tests (whole process trees) run with COOPDIAG_LIVE_SLOW=1."""
+    import os
+
+    if os.environ.get("COOPDIAG_LIVE_SLOW") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow live test: set COOPDIAG_LIVE_SLOW=1 to run it")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -1,0 +1,64 @@
+"""ProcessGroup: every child and grandchild is gone after stop(), SIGTERM-deaf ones too."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import psutil
+
+from coopdiag.live.orchestrate import ProcessGroup, check_load
+
+DEAF = ("import signal, sys, time\n"
+        "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+        "print('ready', flush=True)\n"
+        "while True: time.sleep(1)\n")
+SLEEPER = "import time\\nwhile True: time.sleep(1)"
+PARENT = ("import subprocess, sys, time\n"
+          f"c = subprocess.Popen([sys.executable, '-c', '{SLEEPER}'])\n"
+          "print(c.pid, flush=True)\n"
+          "while True: time.sleep(1)\n")
+
+
+def _line(path: Path, timeout: float = 30.0) -> str:
+    ev = threading.Event()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        text = path.read_text() if path.exists() else ""
+        if text.endswith("\n"):
+            return text.strip()
+        ev.wait(0.02)
+    raise AssertionError(f"{path}: child did not start")
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_stop_leaves_nothing_running(tmp_path: Path) -> None:
+    group = ProcessGroup()
+    deaf = group.start([sys.executable, "-c", DEAF], tmp_path / "deaf.log")
+    parent = group.start([sys.executable, "-c", PARENT], tmp_path / "parent.log")
+    assert _line(tmp_path / "deaf.log") == "ready"
+    grandchild = int(_line(tmp_path / "parent.log"))
+    assert os.getpgid(deaf.pid) == os.getpgid(parent.pid) == os.getpgid(grandchild) \
+        == group.pgid != os.getpgid(0)
+    t0 = time.monotonic()
+    group.stop(timeout=0.5)
+    assert time.monotonic() - t0 < 10
+    assert group.alive() == []
+    assert deaf.returncode == -9  # ignored SIGTERM: killed
+    assert all(_gone(p) for p in (deaf.pid, parent.pid, grandchild))
+
+
+def test_load_check_scales_with_robots_and_speed() -> None:
+    small = check_load(3, 1000.0, 1.0, neighbours=2)
+    big = check_load(20, 20 * 1000.0, 10.0, neighbours=19)
+    assert small.ok and not big.ok
+    assert big.messages_per_s == (20 * 1000.0 + 20 * 19 * 10.0) * 10.0
