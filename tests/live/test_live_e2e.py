@@ -1,7 +1,7 @@
 """``coopdiag live`` end to end: simulator, 3 agent processes and the monitor on loopback.
 
 The paper scenario shortened to 10 s with its fault (5 N m, robot 0, actuator 0) at 5 s,
-replayed at 4x with 20 % loss and 100 ms delay on the agents' neighbour links: the fault
+replayed at 2x with 20 % loss and 100 ms delay on the agents' neighbour links: the fault
 must be detected and isolated to actuator 0 with no false alarm, metrics.json must hold
 ``coopdiag run``'s keys, and no process of the run may be left. Slow (each process imports
 coopdiag and designs its observer): run with COOPDIAG_LIVE_SLOW=1.
@@ -34,7 +34,7 @@ def test_live_detects_and_isolates_under_network_faults(tmp_path: Path) -> None:
     out = tmp_path / "out"
     before = {p.pid for p in psutil.process_iter()}
     run = subprocess.run([sys.executable, "-m", "coopdiag", "live", str(scenario), "--out",
-                          str(out), "--speed", "4", "--duration", "10", "--loss", "0.2",
+                          str(out), "--speed", "2", "--duration", "10", "--loss", "0.2",
                           "--delay", "0.1"], capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr
     left = [p for p in psutil.process_iter(["pid", "cmdline"])

@@ -166,7 +166,8 @@ class AgentNode:
             if out is not None:
                 self.session.put(wire.estimate_key(self.robot), wire.encode_estimate(out.estimate))
                 self.session.put(wire.DIAGNOSTICS_KEY, wire.encode_diagnostics(
-                    [(out.status, np.asarray(out.estimate.pose))]))
+                    [(out.status, np.asarray(out.estimate.pose))],
+                    trusted=bool(out.estimate.trusted)))
                 self.published += 1
         return len(items)
 

@@ -7,7 +7,8 @@ pose NaN, ``f_hat`` 0, no alarm). With the simulation that was replayed
 (``coopdiag live``) the metrics are ``coopdiag run``'s
 (:func:`coopdiag.diagnosis.metrics.compute_metrics`, same keys): the truth, reference and
 injected fault taken at the grid instants, the agents' poses as the estimate and as the
-"fixes" (an instant counts as a fix where the robot has a finite pose), the agents'
+"fixes" (accepted where the agent trusted its pose; ``fixes_rejected_inconsistent`` counts
+the instants it did not, ``fixes_rejected_unlocalizable`` those before its first pose), the agents'
 ERROR level as the residual alarm and their per-actuator alarms. Without a simulation
 (``coopdiag monitor`` alone) only the keys that need no truth are written.
 """
@@ -43,6 +44,8 @@ class LiveSeries:
     error : (T, R) bool
         Level ERROR.
     levels : (T, R) str
+    trusted : (T, R) bool
+        The agent's pose passed its own checks.
     """
 
     robots: tuple[str, ...]
@@ -53,6 +56,7 @@ class LiveSeries:
     fault_alarm: NDArray[np.bool_]
     error: NDArray[np.bool_]
     levels: NDArray[np.str_]
+    trusted: NDArray[np.bool_]
 
 
 def series_of(diags: Sequence[Diagnosis], robots: Sequence[str]) -> LiveSeries:
@@ -69,13 +73,14 @@ def series_of(diags: Sequence[Diagnosis], robots: Sequence[str]) -> LiveSeries:
     fa = np.zeros((T, R, F), dtype=bool)
     err = np.zeros((T, R), dtype=bool)
     lv = np.full((T, R), "STALE", dtype="<U5")
+    tr = np.zeros((T, R), dtype=bool)
     for d in ds:  # each sample holds from its instant to the robot's next one
         k = int(np.searchsorted(time, round(d.t, 9)))
         i, m = idx[d.robot], d.fault_estimate.size
         pose[k:, i], sigma[k:, i] = d.pose, d.position_sigma
         fh[k:, i, :m], fa[k:, i, :m] = d.fault_estimate, d.alarms
-        err[k:, i], lv[k:, i] = d.level == "ERROR", d.level
-    return LiveSeries(robots, time, pose, sigma, fh, fa, err, lv)
+        err[k:, i], lv[k:, i], tr[k:, i] = d.level == "ERROR", d.level, d.trusted
+    return LiveSeries(robots, time, pose, sigma, fh, fa, err, lv, tr)
 
 
 def _at(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
@@ -114,12 +119,15 @@ def live_metrics(series: LiveSeries, result: Any | None = None) -> dict[str, Any
     m = min(F, s.fault_estimate.shape[2])
     fh[:, :, :m], fa[:, :, :m] = s.fault_estimate[:, :, :m], s.fault_alarm[:, :, :m]
     localized = np.isfinite(s.pose[:, :, 0])
+    # integrity codes of coopdiag.cooperation.integrity: 0 ok, 2 inconsistent (the agent
+    # did not trust its pose), 4 unlocalizable (no pose yet)
+    status = np.where(localized, np.where(s.trusted, 0, 2), 4).astype(np.int64)
     live = replace(
         result, time=t, state=state, estimate=est,
         reference=_at(result.time, result.reference, t), fault=_at(result.time, result.fault, t),
         fault_estimate=fh, alarm=s.error, fault_alarm=fa, fix_time=t,
         fix_position=np.where(localized[:, :, None], s.pose[:, :, :2], np.nan),
-        fix_true=state[:, :, :2], fix_converged=localized, fix_status=None,
+        fix_true=state[:, :, :2], fix_converged=localized & s.trusted, fix_status=status,
         notes=tuple(result.notes))
     out: dict[str, Any] = live.metrics()
     per = out.pop("per_robot")

@@ -341,6 +341,7 @@ class Diagnosis:
     neighbours_used: tuple[str, ...]
     neighbours_stale: tuple[str, ...]
     warnings: tuple[str, ...]
+    trusted: bool = True
 
 
 _LEVEL_BYTE = {"OK": 0, "WARN": 1, "ERROR": 2, "STALE": 3}
@@ -351,8 +352,13 @@ def _split(s: str) -> tuple[str, ...]:
     return tuple(x for x in s.split(",") if x)
 
 
-def encode_diagnostics(items: list[tuple[Any, FloatArray]]) -> bytes:
-    """A DiagnosticArray, one status per ``(AgentStatus-like, pose (3,))`` item."""
+def encode_diagnostics(items: list[tuple[Any, FloatArray]], trusted: bool | None = None
+                       ) -> bytes:
+    """A DiagnosticArray, one status per ``(AgentStatus-like, pose (3,))`` item.
+
+    ``trusted``: whether the pose passed the agent's checks (default: the items' own
+    ``trusted`` attribute, else True).
+    """
     KV = _T("diagnostic_msgs/msg/KeyValue")
     statuses = []
     t_max = 0.0
@@ -362,7 +368,9 @@ def encode_diagnostics(items: list[tuple[Any, FloatArray]]) -> bytes:
         al = np.asarray(st.alarms, dtype=bool).ravel()
         vals = [("t", repr(float(st.t))), ("x", repr(float(pose[0]))),
                 ("y", repr(float(pose[1]))), ("yaw", repr(float(pose[2]))),
-                ("position_sigma", repr(float(st.position_sigma)))]
+                ("position_sigma", repr(float(st.position_sigma))),
+                ("trusted", "1" if (getattr(st, "trusted", True) if trusted is None
+                                    else trusted) else "0")]
         vals += [(f"f_hat_{j}", repr(float(v))) for j, v in enumerate(fh)]
         vals += [(f"alarm_{j}", "1" if v else "0") for j, v in enumerate(al)]
         vals += [("isolated", ",".join(str(int(i)) for i in st.isolated)),
@@ -402,7 +410,8 @@ def decode_diagnostics(payload: bytes) -> list[Diagnosis]:
                 isolated=tuple(int(i) for i in _split(v["isolated"])),
                 neighbours_used=_split(v["neighbours_used"]),
                 neighbours_stale=_split(v["neighbours_stale"]),
-                warnings=tuple(w for w in v["warnings"].split(" | ") if w)))
+                warnings=tuple(w for w in v["warnings"].split(" | ") if w),
+                trusted=v.get("trusted", "1") == "1"))
         except (KeyError, ValueError) as exc:
             raise LogFormatError(f"live: diagnostics status {s.name!r} is malformed ({exc}); "
                                  "it must carry the values listed in docs/live.md") from exc
