@@ -45,7 +45,6 @@ from coopdiag.simulation.engine import simulate
 from coopdiag.simulation.recording import record
 from coopdiag.simulation.scenario import Scenario
 
-
 WARM_UP_S = 1.0
 
 
