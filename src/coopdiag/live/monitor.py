@@ -24,7 +24,7 @@ from coopdiag.live import wire
 from coopdiag.live.series import live_metrics, series_of
 from coopdiag.live.transport import Session
 
-__all__ = ["Monitor", "write_recording"]
+__all__ = ["Monitor", "read_recording", "write_recording", "write_summary"]
 
 
 class Monitor:
@@ -116,10 +116,8 @@ def write_recording(monitor: Monitor, out: Path, *, result: Any | None = None,
     """
     from mcap.writer import CompressionType, Writer
 
-    from coopdiag.io.atomic import atomic_path, atomic_write_text
+    from coopdiag.io.atomic import atomic_path
     from coopdiag.io.diagnostics_mcap import _POSE_SCHEMA, DIAGNOSTICS_TOPIC, _typestore
-    from coopdiag.io.metrics import write_metrics
-    from coopdiag.report.html import render_report
 
     out.mkdir(parents=True, exist_ok=True)
     ts = _typestore()
@@ -166,14 +164,25 @@ def write_recording(monitor: Monitor, out: Path, *, result: Any | None = None,
                                   for j, v in enumerate(d.fault_estimate)}}).encode())
         w.finish()
     series = series_of([d for _, _, ds in received for d in ds], monitor.robots)
-    metrics = live_metrics(series, result)
+    write_summary(out, live_metrics(series, result), title=title, config_toml=config_toml,
+                  version=version, seed=None if result is None else int(result.seed),
+                  notes=[f"{len(received)} diagnostics messages recorded"])
+    return ["diagnostics.mcap", "metrics.json", "report.html"]
+
+
+def write_summary(out: Path, metrics: dict[str, Any], *, title: str, config_toml: str,
+                  version: str = "", seed: int | None = None, notes: Sequence[str] = ()
+                  ) -> None:
+    """Write ``metrics.json`` and ``report.html`` (atomically) into ``out``."""
+    from coopdiag.io.atomic import atomic_write_text
+    from coopdiag.io.metrics import write_metrics
+    from coopdiag.report.html import render_report
+
     write_metrics(metrics, out / "metrics.json")
     html = render_report(title=title, metrics=metrics, figures=(), scenario_toml=config_toml,
-                         seed=None if result is None else int(result.seed), version=version,
-                         targets=(), notes=[f"{len(received)} diagnostics messages recorded"],
-                         config_title="Scenario" if result is not None else "Team file")
+                         seed=seed, version=version, targets=(), notes=list(notes),
+                         config_title="Scenario" if seed is not None else "Team file")
     atomic_write_text(out / "report.html", html)
-    return ["diagnostics.mcap", "metrics.json", "report.html"]
 
 
 def read_recording(path: Path) -> list[wire.Diagnosis]:

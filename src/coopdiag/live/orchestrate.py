@@ -9,8 +9,9 @@ one new process group; wait until every agent has said it is ready; replay the s
 in real time × speed; then stop the agents (SIGTERM, a last snapshot), the monitor
 (SIGTERM: it writes ``diagnostics.mcap``, ``metrics.json``, ``report.html``), and
 finally kill the group (SIGTERM, then SIGKILL after a grace period) so that nothing is
-left running, also on Ctrl-C or an error. ``metrics.json`` is then rewritten with
-``coopdiag run``'s keys (:func:`coopdiag.live.series.live_metrics` with the simulation).
+left running, also on Ctrl-C or an error. ``metrics.json`` and ``report.html`` are then
+rewritten with ``coopdiag run``'s keys (:func:`coopdiag.live.series.live_metrics` with
+the simulation).
 """
 
 from __future__ import annotations
@@ -129,8 +130,8 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     """
     from coopdiag.io.atomic import atomic_write_text
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
-    from coopdiag.io.metrics import write_metrics
-    from coopdiag.live.monitor import read_recording
+    from coopdiag.io.scenario_file import dumps_toml
+    from coopdiag.live.monitor import read_recording, write_summary
     from coopdiag.live.replay import publish, replay_schedule
     from coopdiag.live.series import live_metrics, series_of
     from coopdiag.live.transport import NetworkFaults, Session, free_port, loopback_endpoint
@@ -146,6 +147,9 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
         data = scenario.model_dump(mode="python")
         data["simulation"]["duration"] = float(duration_s)
         scenario = Scenario.model_validate(data)
+    def scenario_toml(sc: Any) -> str:
+        return dumps_toml(sc.model_dump(mode="python"))
+
     names = robot_names(len(scenario.robots))
     R = len(names)
     team = recording_team(scenario)
@@ -208,6 +212,10 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     finally:
         group.stop()
         session.close()
-    metrics = live_metrics(series_of(read_recording(out / "diagnostics.mcap"), names), result)
-    write_metrics(metrics, out / "metrics.json")
+    diags = read_recording(out / "diagnostics.mcap")
+    metrics = live_metrics(series_of(diags, names), result)
+    write_summary(out, metrics, title="coopdiag live", config_toml=scenario_toml(scenario),
+                  seed=seed, notes=[
+                      f"{len(diags)} diagnoses recorded; speed x{speed:g}, loss {loss:g}, "
+                      f"delay {delay_s:g} s on the neighbours' estimates"])
     return metrics
