@@ -119,7 +119,7 @@ def _cli(*args: str) -> list[str]:
 
 def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
              delay_s: float = 0.0, duration_s: float | None = None, seed: int = 0,
-             stale_after_s: float | None = None, ready_timeout_s: float = 60.0,
+             stale_after_s: float | None = None, ready_timeout_s: float | None = None,
              say: Any = print) -> dict[str, Any]:
     """Run ``coopdiag live`` (module docstring); returns the metrics written.
 
@@ -195,7 +195,9 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
                                    "--loss", str(loss), "--delay", str(delay_s),
                                    "--seed", str(seed + k)), logs / f"agent_{n}.log")
                   for k, n in enumerate(names)]
-        deadline = time.monotonic() + ready_timeout_s
+        # each agent imports coopdiag and designs its observer first (~10 s of CPU)
+        wait_s = ready_timeout_s if ready_timeout_s is not None else 120.0 + 30.0 * R
+        deadline = time.monotonic() + wait_s
         with ready_cv:
             while len(ready) < R and time.monotonic() < deadline:
                 if any(p.poll() is not None for p in agents):

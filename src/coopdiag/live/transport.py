@@ -100,11 +100,18 @@ def zenoh_config(*, mode: Mode = "client", listen: Sequence[str] = (),
 
 
 class Session:
-    """A Zenoh session with cached publishers (``put``) and subscribers (``subscribe``)."""
+    """A Zenoh session with cached publishers (``put``) and subscribers (``subscribe``).
+
+    Publishers are reliable and *block* when a queue is full (Zenoh's default drops): a
+    slow agent then slows the replay instead of losing samples silently (a lost command or
+    odometry sample restarts an observer). Losses are injected on purpose only, by
+    :class:`NetworkFaults`.
+    """
 
     def __init__(self, config: Any) -> None:
         import zenoh
 
+        self._zenoh = zenoh
         self._z = zenoh.open(config)
         self._pubs: dict[str, Any] = {}
         self._subs: list[Any] = []
@@ -113,7 +120,10 @@ class Session:
         """Publish ``payload`` on ``key`` (one declared publisher per key)."""
         pub = self._pubs.get(key)
         if pub is None:
-            pub = self._pubs[key] = self._z.declare_publisher(key)
+            z = self._zenoh
+            pub = self._pubs[key] = self._z.declare_publisher(
+                key, congestion_control=z.CongestionControl.BLOCK,
+                reliability=z.Reliability.RELIABLE)
         pub.put(payload)
 
     def subscribe(self, keyexpr: str, callback: Callable[[str, bytes], None]) -> None:
