@@ -6,7 +6,9 @@ Steps: simulate the scenario (``--duration`` shortens it), record its streams
 the load against the machine (:func:`check_load`); open a Zenoh router on a free loopback
 port; start the monitor and one ``coopdiag agent`` per robot as child processes, all in
 one new process group; wait until every agent has said it is ready; replay the streams
-in real time × speed; then stop the agents (SIGTERM, a last snapshot), the monitor
+in real time × speed; wait until every agent has diagnosed up to the replay's end (an
+agent that lags behind is not cut short; at most 30 s without progress); then stop the
+agents (SIGTERM, a last snapshot), the monitor
 (SIGTERM: it writes ``diagnostics.mcap``, ``metrics.json``, ``report.html``), and
 finally kill the group (SIGTERM, then SIGKILL after a grace period) so that nothing is
 left running, also on Ctrl-C or an error. ``metrics.json`` and ``report.html`` are then
@@ -16,6 +18,7 @@ the simulation).
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -113,6 +116,25 @@ class ProcessGroup:
         return [p.pid for p in self.procs if p.poll() is None]
 
 
+def _drain(last_t: dict[str, float], cv: threading.Condition, names: Sequence[str],
+           t_end: float, stall_s: float = 30.0) -> None:
+    """Wait until every agent has diagnosed up to the replay's end (minus 0.5 s), or none
+    has made progress for ``stall_s`` wall seconds (an agent that lags is not cut short)."""
+    progress = time.monotonic()
+    seen = -math.inf
+    with cv:
+        while True:
+            lag = [n for n in names if last_t.get(n, -math.inf) < t_end - 0.5]
+            if not lag:
+                return
+            total = sum(last_t.get(n, 0.0) for n in names)
+            if total > seen:
+                seen, progress = total, time.monotonic()
+            elif time.monotonic() - progress > stall_s:
+                return
+            cv.wait(0.2)
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "coopdiag", *args]
 
@@ -131,6 +153,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     from coopdiag.io.atomic import atomic_write_text
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
     from coopdiag.io.scenario_file import dumps_toml
+    from coopdiag.live import wire
     from coopdiag.live.monitor import read_recording, write_summary
     from coopdiag.live.replay import publish, replay_schedule
     from coopdiag.live.series import live_metrics, series_of
@@ -181,12 +204,24 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
             ready.add(key.rsplit("/", 1)[-1])
             ready_cv.notify_all()
 
+    last_t: dict[str, float] = {}
+
+    def on_diag(key: str, payload: bytes) -> None:
+        try:
+            ds = wire.decode_diagnostics(payload)
+        except ValueError:
+            return
+        with ready_cv:
+            for d in ds:
+                last_t[d.robot] = max(d.t, last_t.get(d.robot, -math.inf))
+
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
     session = Session(zconf(mode="router", listen=[ep]))
     stopped = threading.Event()
     try:
         session.subscribe("coopdiag/ready/*", on_ready)
+        session.subscribe(wire.DIAGNOSTICS_KEY, on_diag)
         monitor = group.start(_cli("monitor", "--connect", ep, "--robots", ",".join(names),
                                    "--record", str(out), "--stale-after", str(stale_wall),
                                    "--quiet"), logs / "monitor.log")
@@ -208,7 +243,9 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
                                 f"(see {logs}/)")
         say(f"{R} agents ready on {ep}; replaying {schedule.t.size} messages at x{speed:g}")
         sent = publish(schedule, session, speed=speed, stop=stopped)
-        say(f"published {sent} messages; stopping")
+        say(f"published {sent} messages; waiting for the agents to finish")
+        _drain(last_t, ready_cv, names, float(schedule.t[-1]) if sent else 0.0)
+        say("stopping")
         group.terminate(agents, 10.0)
         group.terminate([monitor], 20.0)
     finally:
