@@ -62,3 +62,21 @@ def test_load_check_scales_with_robots_and_speed() -> None:
     big = check_load(20, 20 * 1000.0, 10.0, neighbours=19)
     assert small.ok and not big.ok
     assert big.messages_per_s == (20 * 1000.0 + 20 * 19 * 10.0) * 10.0
+
+
+def test_live_refuses_a_team_the_machine_cannot_run(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import tomllib
+
+    from coopdiag.cli import main
+    from coopdiag.io.scenario_file import dumps_toml
+
+    root = Path(__file__).resolve().parents[2]
+    d = tomllib.loads((root / "scenarios" / "paper.toml").read_text())
+    d["robots"] = [d["robots"][0]] * 20
+    sc = tmp_path / "big.toml"
+    sc.write_text(dumps_toml(d))
+    out = tmp_path / "out"
+    assert main(["live", str(sc), "--out", str(out), "--speed", "10"]) == 2
+    err = capsys.readouterr().err
+    assert "20 robots at speed 10" in err and "cores" in err
+    assert not out.exists()  # refused before anything is written or started
