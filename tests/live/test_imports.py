@@ -5,12 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import pytest
 
-
-@pytest.mark.parametrize("module", ["coopdiag", "coopdiag.cli", "coopdiag.live.wire"])
-def test_no_zenoh_on_import(module: str) -> None:
-    code = f"import sys, {module}; print('zenoh' in sys.modules)"
+def test_no_zenoh_on_import() -> None:
+    mods = ("coopdiag", "coopdiag.cli", "coopdiag.cli_live", "coopdiag.live.wire")
+    code = (f"import sys\nfor m in {mods!r}:\n    __import__(m)\n"
+            "    print(m, 'zenoh' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, check=True)
-    assert out.stdout.strip() == "False"
+                         timeout=120, check=True)
+    assert out.stdout.split() == [w for m in mods for w in (m, "False")]
