@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import pytest
+
+_CACHE: dict[tuple[float, float | None, int], tuple[Any, Any]] = {}
 
 
 def paper_log(duration: float, fault_at: float | None, seed: int = 0) -> tuple[Any, Any]:
@@ -15,11 +18,21 @@ def paper_log(duration: float, fault_at: float | None, seed: int = 0) -> tuple[A
     from coopdiag.simulation.recording import record
     from coopdiag.simulation.scenario import Scenario
 
+    key = (duration, fault_at, seed)
+    if key in _CACHE:
+        return _CACHE[key]
     faults = [] if fault_at is None else [
         {"robot": 0, "actuator": 0, "kind": "abrupt", "magnitude": 5.0, "start": fault_at}]
     sc = Scenario.paper().with_overrides({"simulation.duration": duration, "faults": faults})
     res = simulate(sc, seed=seed)
-    return record(res), recording_team(sc)
+    _CACHE[key] = (record(res), recording_team(sc))
+    return _CACHE[key]
+
+
+@pytest.fixture(scope="session")
+def make_paper_log() -> Callable[..., tuple[Any, Any]]:
+    """:func:`paper_log`, cached over the session."""
+    return paper_log
 
 
 @pytest.fixture(scope="session")

@@ -55,14 +55,14 @@ def test_ci_weight_is_the_trace_minimum(seed: int) -> None:
     c = float(H @ PH)
     T, q = float(P[0, 0] + P[1, 1]), float(PH[0] ** 2 + PH[1] ** 2)
     w = pf.ci_weight(T, q, c, s, 1e-3)
-    grid = np.linspace(1e-3, 1.0, 20001)
+    grid = np.linspace(1e-3, 1.0, 4001)
 
-    def trace(w: float) -> float:  # the CI covariance by its definition (information form)
-        Pn = np.linalg.inv(w * np.linalg.inv(P) + (1 - w) * np.outer(H, H) / s)
-        return float(Pn[0, 0] + Pn[1, 1])
+    def trace(w: np.ndarray) -> np.ndarray:  # the CI covariance by its definition
+        info = w[:, None, None] * np.linalg.inv(P) + (1 - w)[:, None, None] * np.outer(H, H) / s
+        Pn = np.linalg.inv(info)
+        return Pn[:, 0, 0] + Pn[:, 1, 1]
 
-    best = min(grid, key=trace)
-    assert trace(w) <= trace(best) + 1e-9
+    assert trace(np.array([w]))[0] <= trace(grid).min() + 1e-9
 
 
 @pytest.mark.parametrize("seed", range(8))

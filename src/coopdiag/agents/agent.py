@@ -376,7 +376,9 @@ class RobotAgent:
         """``sqrt`` of the largest eigenvalue of the position covariance (m)."""
         if not self.initialized:
             return math.inf
-        return float(math.sqrt(max(np.linalg.eigvalsh(self.P[:2, :2])[-1], 0.0)))
+        a, b, c = float(self.P[0, 0]), float(self.P[0, 1]), float(self.P[1, 1])
+        lam = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)  # largest eigenvalue, 2x2
+        return math.sqrt(max(lam, 0.0))
 
     def _trusted(self) -> tuple[bool, str]:
         o = self.options

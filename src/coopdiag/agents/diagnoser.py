@@ -1,7 +1,9 @@
 """One robot's online fault diagnosis: its UIO + FAFE and per-actuator decisions, sample by sample.
 
 The same design (:func:`coopdiag.logs.pipeline.design_for`), online equations (16),
-(21)-(22) and RK4 step (:func:`coopdiag.observers.online.step_rk4`), residual filter
+(21)-(22) and RK4 step (the compiled pieces of the pipeline's kernel,
+:func:`coopdiag.logs._observer_kernel.observer_tick`, checked against
+:func:`coopdiag.observers.online.step_rk4`), residual filter
 (:func:`coopdiag.diagnosis.residuals.filter_gain`), thresholds
 (:func:`coopdiag.diagnosis.threshold_from_nominal`, fixed or learned from the robot's own
 nominal start) and persistence rule (:func:`coopdiag.diagnosis.persistent_alarm`) as the log
@@ -26,6 +28,7 @@ from numpy.typing import NDArray
 from coopdiag.diagnosis.residuals import filter_gain
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError
+from coopdiag.logs._observer_kernel import observer_tick
 from coopdiag.logs.pipeline import design_for
 from coopdiag.logs.team import TeamConfig
 from coopdiag.models.robot import RobotModel
@@ -87,6 +90,8 @@ class OnlineDiagnoser:
                     f"has {v.size} values; give one number or {m}")
             self.fixed_fth = np.broadcast_to(v, (m,)).copy()
         n, r = self.design.n_states, self.design.n_faults
+        self.Psi = np.ascontiguousarray(self.Psi, dtype=np.float64)
+        self._xh, self._ey, self._fh = np.empty(n), np.empty(self.design.C.shape[0]), np.empty(r)
         self.z = np.zeros(n)
         self.xi = np.zeros(r)
         self.prev_y: FloatArray | None = None
@@ -118,21 +123,19 @@ class OnlineDiagnoser:
         if valid:
             if not self.prev_valid:  # a new valid stretch: the observer restarts
                 z0, xi0 = online.initial_state(self.design, y[None, :])
-                self.z, self.xi = z0[0], xi0[0]
+                self.z, self.xi = z0[0].copy(), xi0[0].copy()
                 self.stretch_start = t
                 if self.t0 is None:
                     self.t0 = t
-            else:
-                assert self.prev_y is not None
-                ystep = 0.5 * (self.prev_y + y)
-                z1, x1 = online.step_rk4(self.design, self.Psi, self.z[None, :],
-                                         self.xi[None, :], ystep[None, :],
-                                         self.prev_u[None, :], self.dt)
-                self.z, self.xi = z1[0], x1[0]
-            _, e_y, f_hat = online.observer_outputs(self.design, self.Psi, self.z[None, :],
-                                                    self.xi[None, :], y[None, :])
-            raw = float(np.linalg.norm(e_y[0]))
-            self.f_hat = f_hat[0][:self.n_act].copy()
+            step = self.prev_valid
+            ystep = 0.5 * (self.prev_y + y) if step and self.prev_y is not None else y
+            d_ = self.design
+            observer_tick(self.z, self.xi, ystep, self.prev_u, y, step, self.dt, d_.M, d_.Ly,
+                          d_.C, d_.Py0, d_.Py1, d_.EB0, d_.EBc, d_.EBs, d_.F0, d_.F1, d_.F2,
+                          self.Psi, float(d_.sigma), int(d_.phi_output),
+                          int(d_.phidot_output), self._xh, self._ey, self._fh)
+            raw = float(np.sqrt(self._ey @ self._ey))
+            self.f_hat = self._fh[:self.n_act].copy()
             self.armed = t - self.stretch_start >= d.startup - 1e-9
         else:
             raw = 0.0

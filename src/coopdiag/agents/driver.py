@@ -15,6 +15,7 @@ without merging them).
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -61,6 +62,10 @@ class AgentRunResult:
         Shared estimates ``sent``, ``lost``, ``silenced``, ``delivered``.
     truth : (T, R, 3) float or None
         The log's ground truth at the ticks.
+    timing : dict of str to (int, float)
+        With ``run_agents(timing=True)``: per call (``on_odometry``, ``on_command``,
+        ``on_imu``, ``on_range``, ``on_neighbour``, ``step``) the number of calls and their
+        total time (s), over all agents.
     """
 
     robots: tuple[str, ...]
@@ -76,6 +81,7 @@ class AgentRunResult:
     counts: tuple[dict[str, int], ...]
     network: dict[str, int] = field(default_factory=dict)
     truth: FloatArray | None = None
+    timing: dict[str, tuple[int, float]] = field(default_factory=dict)
 
     def first_alarm(self, i: int) -> float | None:
         """Time of robot ``i``'s first alarm (residual or actuator), None if none."""
@@ -120,6 +126,7 @@ def run_agents(
     seed: int = 0,
     silent: Mapping[str, tuple[float, float]] | None = None,
     restart: Mapping[str, float] | None = None,
+    timing: bool = False,
 ) -> AgentRunResult:
     """Run one agent per robot over ``log`` with a simulated network (module docstring).
 
@@ -143,6 +150,8 @@ def run_agents(
         Robots whose agent is replaced, at the first tick at or after the given time, by
         ``RobotAgent.restore`` of its ``snapshot`` passed through ``json`` (a process
         restart); the run must not change (tested).
+    timing : bool
+        Time every agent call (``time.perf_counter_ns``) into ``AgentRunResult.timing``.
 
     Returns
     -------
@@ -203,6 +212,10 @@ def run_agents(
     queue: list[tuple[float, int, int, SharedEstimate]] = []
     net = {"sent": 0, "lost": 0, "silenced": 0, "delivered": 0}
     order = 0
+    clock = time.perf_counter_ns
+    spent = {n: [0, 0] for n in ("on_odometry", "on_command", "on_imu", "on_range",
+                                 "on_neighbour", "step")}
+    _KIND = ("on_command", "on_imu", "on_odometry", "on_range")
     for k in range(T):
         tk = float(ticks[k])
         if queue:
@@ -210,7 +223,11 @@ def run_agents(
             if due:
                 queue = [q for q in queue if q[0] > tk + 1e-12]
                 for q in sorted(due, key=lambda q: (q[0], q[1])):
+                    c0 = clock() if timing else 0
                     agents[q[2]].on_neighbour(q[3])
+                    if timing:
+                        spent["on_neighbour"][0] += 1
+                        spent["on_neighbour"][1] += clock() - c0
                     net["delivered"] += 1
         for i in range(R):
             if names[i] in restart and tk >= restart[names[i]] - 1e-12:
@@ -223,6 +240,7 @@ def run_agents(
             p = ptr[i]
             while p < t_ev.size and t_ev[p] <= tk + 1e-12:
                 kd, j, te = int(kind[p]), int(row[p]), float(t_ev[p])
+                c0 = clock() if timing else 0
                 if kd == _CMD:
                     assert s.commands is not None
                     a.on_command(te, s.commands.values[j])
@@ -236,9 +254,16 @@ def run_agents(
                 else:
                     far = int(rr.dst[j]) if int(rr.src[j]) == nb + i else int(rr.src[j])
                     a.on_range(te, other_name[far], float(rr.range[j]), float(rr.variance[j]))
+                if timing:
+                    spent[_KIND[kd]][0] += 1
+                    spent[_KIND[kd]][1] += clock() - c0
                 p += 1
             ptr[i] = p
+            c0 = clock() if timing else 0
             out = a.step(tk)
+            if timing:
+                spent["step"][0] += 1
+                spent["step"][1] += clock() - c0
             if a.initialized:
                 pose[k, i] = a.x
                 sig[k, i] = a.position_sigma
@@ -283,4 +308,5 @@ def run_agents(
     return AgentRunResult(
         tuple(names), ticks, pose, sig, trusted, fh, fal, al,
         tuple(tuple(s) for s in statuses), tuple(tuple(a.diagnoser.onsets) for a in agents),
-        tuple(dict(a.counts) for a in agents), net, truth)
+        tuple(dict(a.counts) for a in agents), net, truth,
+        {n: (c, ns * 1e-9) for n, (c, ns) in spent.items()} if timing else {})

@@ -16,7 +16,65 @@ from numba import njit
 
 from coopdiag.simulation._kernels import _observer_out, _observer_stages, _schedule
 
-__all__ = ["run_observers"]
+__all__ = ["observer_tick", "outputs_at", "rk4_step", "run_observers"]
+
+
+@njit(cache=True)
+def outputs_at(
+    z, xi, y, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, phi_out, phidot_out,
+    Pym, EBm, Fm, Fdm, xh, ey, fh, gw,
+):  # pragma: no cover
+    """x_hat, e_y, f_hat (into ``xh``, ``ey``, ``fh``) of one robot's state at sample ``y``."""
+    phi = y[phi_out] if phi_out >= 0 else 0.0
+    w = y[phidot_out] if phidot_out >= 0 else 0.0
+    _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
+    _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw)
+
+
+@njit(cache=True)
+def rk4_step(
+    zi, xii, y, u, dt, M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma,
+    phi_out, phidot_out, Pym, EBm, Fm, Fdm, zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4,
+    dx4, xh, ey, fh, gw,
+):  # pragma: no cover
+    """One RK4 step of one robot's ``(z, xi)`` (in place), ``y`` and ``u`` held."""
+    n = zi.shape[0]
+    r = xii.shape[0]
+    phi = y[phi_out] if phi_out >= 0 else 0.0
+    w = y[phidot_out] if phidot_out >= 0 else 0.0
+    _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
+    _observer_stages(zi, xii, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dt,
+                     zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw)
+    for j in range(n):
+        zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
+    for j in range(r):
+        xii[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
+
+
+@njit(cache=True)
+def observer_tick(
+    z, xi, ystep, u, y, step, dt,
+    M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
+    xh, ey, fh,
+):  # pragma: no cover
+    """One online sample of one robot (``coopdiag.agents``): when ``step``, the RK4 step
+    from the previous sample with ``ystep``/``u`` held, then the outputs at ``y``; ``z``,
+    ``xi`` updated in place, ``xh``, ``ey``, ``fh`` filled."""
+    n = M.shape[0]
+    p = C.shape[0]
+    r = F0.shape[0]
+    Pym = np.empty((n, p))
+    EBm = np.empty((n, r))
+    Fm = np.empty((r, p))
+    Fdm = np.empty((r, p))
+    gw = np.empty(r)
+    if step:
+        rk4_step(z, xi, ystep, u, dt, M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi,
+                 sigma, phi_out, phidot_out, Pym, EBm, Fm, Fdm, np.empty(n), np.empty(r),
+                 np.empty(n), np.empty(r), np.empty(n), np.empty(r), np.empty(n),
+                 np.empty(r), np.empty(n), np.empty(r), xh, ey, fh, gw)
+    outputs_at(z, xi, y, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, phi_out,
+               phidot_out, Pym, EBm, Fm, Fdm, xh, ey, fh, gw)
 
 
 @njit(cache=True)
@@ -62,11 +120,8 @@ def run_observers(
                     z[i, j] = Z0[k, i, j]
                 for j in range(r):
                     xi[i, j] = XI0[k, i, j]
-            y = Y[k, i]
-            phi = y[phi_out] if phi_out >= 0 else 0.0
-            w = y[phidot_out] if phidot_out >= 0 else 0.0
-            _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
-            _observer_out(z[i], xi[i], y, Ly, C, Fm, Psi, xh, ey, fh, gw)
+            outputs_at(z[i], xi[i], Y[k, i], Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2,
+                       Psi, phi_out, phidot_out, Pym, EBm, Fm, Fdm, xh, ey, fh, gw)
             for j in range(n):
                 XH[k, i, j] = xh[j]
             for j in range(p):
@@ -75,16 +130,6 @@ def run_observers(
                 FH[k, i, j] = fh[j]
             if k + 1 == T:
                 continue
-            y = Ystep[k, i]
-            u = U[k, i]
-            phi = y[phi_out] if phi_out >= 0 else 0.0
-            w = y[phidot_out] if phidot_out >= 0 else 0.0
-            _schedule(phi, w, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm)
-            zi = z[i]
-            xii = xi[i]
-            _observer_stages(zi, xii, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dt,
-                             zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw)
-            for j in range(n):
-                zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
-            for j in range(r):
-                xii[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
+            rk4_step(z[i], xi[i], Ystep[k, i], U[k, i], dt, M, Ly, C, Py0, Py1, EB0, EBc,
+                     EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out, Pym, EBm, Fm, Fdm,
+                     zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw)
