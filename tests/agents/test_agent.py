@@ -110,3 +110,48 @@ def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
         run_agents(log, team, loss=1.0)
     with pytest.raises(DimensionError, match="silent"):
         run_agents(log, team, silent={"zz": (0.0, 1.0)})
+
+
+def test_neighbour_ranges_alone_localize_consistently(short_paper: tuple[Any, Any]) -> None:
+    """Robot r2 without beacon ranges: covariance intersection with its neighbours'
+    estimates keeps it localized, its error within 3 sigma (no overconfidence)."""
+    import dataclasses
+
+    from coopdiag.fusion.records import RangeRecords
+
+    log, team = short_paper
+    r, nb = log.ranges, log.n_beacons
+    r2 = nb + 2
+    keep = ~(((r.src == r2) & (r.dst < nb)) | ((r.dst == r2) & (r.src < nb)))
+    log = dataclasses.replace(log, ranges=RangeRecords(
+        r.t[keep], r.src[keep], r.dst[keep], r.range[keep], r.variance[keep]))
+    res = run_agents(log, team)
+    late = res.time > 3.0
+    err = np.hypot(*(res.pose[late, 2, :2] - res.truth[late, 2, :2]).T)
+    sig = res.position_sigma[late, 2]
+    assert res.counts[2]["ranges_neighbour"] > 100
+    assert np.sqrt(np.mean(err**2)) < 0.1 and np.all(sig < 0.2)
+    assert np.mean(err <= 3 * sig) > 0.99
+    # the others, with beacons, are much more certain: CI does not make r2 overconfident
+    assert np.median(sig) > 2 * np.median(res.position_sigma[late, :2])
+
+
+def test_killed_agent_is_marked_stale_then_taken_back(short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    res = run_agents(log, team, restart={"r1": (3.0, 5.0)}, options=AgentOptions(
+        stale_after_s=0.5))
+    r0 = res.status[0]
+    during = [s for s in r0 if 4.0 <= s.t <= 5.0]
+    after = [s for s in r0 if s.t >= 6.0]
+    assert during and all("r1" in s.neighbours_stale and s.level != "OK" for s in during)
+    assert any(any("r1 silent" in w for w in s.warnings) for s in r0)
+    assert after and all("r1" in s.neighbours_used for s in after)
+    assert any(any("r1 heard again" in w for w in s.warnings) for s in r0)
+    down = (res.time > 3.0 + 1e-9) & (res.time < 5.0 - 1e-9)
+    assert np.all(np.isnan(res.pose[down, 1, 0]))
+    back = [s for s in res.status[1] if s.t >= 5.0]
+    assert back[0].level == "WARN" and "observer starting up" in back[0].message
+    up = res.time >= 5.0
+    err = np.hypot(*(res.pose[up, 1, :2] - res.truth[up, 1, :2]).T)
+    assert np.all(err <= 3 * res.position_sigma[up, 1])  # never a confident wrong position
+    assert not any(res.onsets)  # no false alarm because of the restart

@@ -92,3 +92,21 @@ def test_ci_update_bounds_the_true_error_for_any_correlation(seed: int) -> None:
         Bj = np.outer(K, d)
         cov = A @ P @ A.T + Bj @ Pj @ Bj.T + A @ X @ Bj.T + Bj @ X.T @ A.T + R * np.outer(K, K)
         assert np.linalg.eigvalsh(Pn - cov).min() > -1e-12
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_propagate_covariance_is_the_linearized_product(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    P = _spd(rng, 3)
+    x = np.array([0.3, -1.0, rng.uniform(-3, 3)])
+    tw, h, qv, qw = rng.standard_normal(3), 0.05, 0.2, 0.1
+    _, Pn = pf.propagate(x, P, tw, h, qv, qw, 1.0)
+    th = x[2] + 0.5 * tw[2] * h
+    c, s = math.cos(th), math.sin(th)
+    F = np.eye(3)
+    F[0, 2] = -(s * tw[0] + c * tw[1]) * h
+    F[1, 2] = (c * tw[0] - s * tw[1]) * h
+    Rm = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    Q = Rm @ np.diag([qv**2, qv**2, qw**2]) @ Rm.T * h
+    np.testing.assert_allclose(Pn, F @ P @ F.T + Q, atol=1e-13)
+    np.testing.assert_allclose(Pn, Pn.T, atol=0)

@@ -125,7 +125,7 @@ def run_agents(
     delay_s: float = 0.0,
     seed: int = 0,
     silent: Mapping[str, tuple[float, float]] | None = None,
-    restart: Mapping[str, float] | None = None,
+    restart: Mapping[str, float | tuple[float, float]] | None = None,
     timing: bool = False,
 ) -> AgentRunResult:
     """Run one agent per robot over ``log`` with a simulated network (module docstring).
@@ -146,10 +146,13 @@ def run_agents(
     silent : mapping of str to (float, float), optional
         Robots that share nothing between ``t_from`` and ``t_to`` (a robot that stops
         publishing); their agents still run.
-    restart : mapping of str to float, optional
-        Robots whose agent is replaced, at the first tick at or after the given time, by
-        ``RobotAgent.restore`` of its ``snapshot`` passed through ``json`` (a process
-        restart); the run must not change (tested).
+    restart : mapping of str to float or (float, float), optional
+        Robots whose agent process is killed and restarted: ``t`` restarts it at once,
+        ``(t_down, t_up)`` kills it at the first tick at or after ``t_down`` (its
+        ``snapshot`` is saved, through ``json``) and restores it with
+        ``RobotAgent.restore`` at ``t_up``; in between it receives and publishes nothing
+        (its robot's messages of that time are lost). An instant restart does not change
+        the run (tested).
     timing : bool
         Time every agent call (``time.perf_counter_ns``) into ``AgentRunResult.timing``.
 
@@ -175,10 +178,14 @@ def run_agents(
         if who not in names or len(v) != 2 or not v[0] <= v[1]:
             raise DimensionError(f"silent: {who!r}: expected a robot of the team and "
                                  f"(t_from, t_to) with t_from <= t_to, received {v!r}")
-    restart = dict(restart or {})
-    for who in restart:
-        if who not in names:
-            raise DimensionError(f"restart: {who!r} is not a robot of the team ({names})")
+    downtime: dict[str, tuple[float, float]] = {}
+    for who, v in dict(restart or {}).items():
+        w = (float(v), float(v)) if isinstance(v, (int, float)) else (float(v[0]), float(v[1]))
+        if who not in names or not w[0] <= w[1]:
+            raise DimensionError(f"restart: {who!r}: expected a robot of the team ({names}) "
+                                 f"and t or (t_down, t_up) with t_down <= t_up, received {v!r}")
+        downtime[who] = w
+    saved: dict[str, dict[str, object]] = {}
     rng = np.random.default_rng([int(seed), 0xA6E])
     agents = [RobotAgent(team, n, options) for n in names]
     R = len(names)
@@ -230,12 +237,18 @@ def run_agents(
                         spent["on_neighbour"][1] += clock() - c0
                     net["delivered"] += 1
         for i in range(R):
-            if names[i] in restart and tk >= restart[names[i]] - 1e-12:
-                snap = json.loads(json.dumps(agents[i].snapshot()))
-                agents[i] = RobotAgent.restore(team, names[i], snap, options)
-                del restart[names[i]]
-            a = agents[i]
             t_ev, kind, row = events[i]
+            who = names[i]
+            if who in downtime and who not in saved and tk >= downtime[who][0] - 1e-12:
+                saved[who] = json.loads(json.dumps(agents[i].snapshot()))
+            if who in saved:
+                if tk < downtime[who][1] - 1e-12:  # down: its messages are lost
+                    while ptr[i] < t_ev.size and t_ev[ptr[i]] <= tk + 1e-12:
+                        ptr[i] += 1
+                    continue
+                agents[i] = RobotAgent.restore(team, who, saved.pop(who), options)
+                del downtime[who]
+            a = agents[i]
             s = log.streams[i]
             p = ptr[i]
             while p < t_ev.size and t_ev[p] <= tk + 1e-12:

@@ -81,12 +81,20 @@ def propagate(
     c, s = math.cos(th), math.sin(th)
     dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
     xn = np.array([x[0] + dx, x[1] + dy, _wrap(float(x[2]) + wz * dt)])
-    F = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
+    # P_new = F P F^T + Q with F = I + [[0, 0, -dy], [0, 0, dx], [0, 0, 0]], written out
+    # (a 3x3 product in numpy costs more than the arithmetic); the velocity noise is
+    # isotropic in the body frame, so rotating it leaves qv^2 dt I
+    a, b = -dy, dx
+    p00, p01, p02 = float(P[0, 0]), float(P[0, 1]), float(P[0, 2])
+    p11, p12, p22 = float(P[1, 1]), float(P[1, 2]), float(P[2, 2])
+    r00, r01, r02 = p00 + a * p02, p01 + a * p12, p02 + a * p22
+    r11, r12 = p11 + b * p12, p12 + b * p22
     qv2 = qv * qv * dt
-    Q = np.array([[qv2, 0.0, 0.0], [0.0, qv2, 0.0], [0.0, 0.0, qw * qw * dt]])
-    # the velocity noise is isotropic in the body frame: rotating it leaves qv2 * I
-    Pn = F @ P @ F.T + Q
-    return xn, 0.5 * (Pn + Pn.T)
+    n01 = r01 + b * r02
+    Pn = np.array([[r00 + a * r02 + qv2, n01, r02],
+                   [n01, r11 + b * r12 + qv2, r12],
+                   [r02, r12, p22 + qw * qw * dt]])
+    return xn, Pn
 
 
 def range_update(
