@@ -179,11 +179,13 @@ def run_agents(
             raise DimensionError(f"silent: {who!r}: expected a robot of the team and "
                                  f"(t_from, t_to) with t_from <= t_to, received {v!r}")
     downtime: dict[str, tuple[float, float]] = {}
-    for who, v in dict(restart or {}).items():
-        w = (float(v), float(v)) if isinstance(v, (int, float)) else (float(v[0]), float(v[1]))
+    for who, when in dict(restart or {}).items():
+        w = (float(when), float(when)) if isinstance(when, (int, float)) else (
+            float(when[0]), float(when[1]))
         if who not in names or not w[0] <= w[1]:
             raise DimensionError(f"restart: {who!r}: expected a robot of the team ({names}) "
-                                 f"and t or (t_down, t_up) with t_down <= t_up, received {v!r}")
+                                 f"and t or (t_down, t_up) with t_down <= t_up, received "
+                                 f"{when!r}")
         downtime[who] = w
     saved: dict[str, dict[str, object]] = {}
     rng = np.random.default_rng([int(seed), 0xA6E])
