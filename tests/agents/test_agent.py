@@ -155,3 +155,26 @@ def test_killed_agent_is_marked_stale_then_taken_back(short_paper: tuple[Any, An
     err = np.hypot(*(res.pose[up, 1, :2] - res.truth[up, 1, :2]).T)
     assert np.all(err <= 3 * res.position_sigma[up, 1])  # never a confident wrong position
     assert not any(res.onsets)  # no false alarm because of the restart
+
+
+def test_outliers_are_gated_and_inconsistency_untrusts(short_paper: tuple[Any, Any]) -> None:
+    _, team = short_paper  # beacons 101 (0, 0), 102 (5, 8), 103 (10, 0)
+    a = RobotAgent(team, "r0", AgentOptions(nis_window=20))
+    a.on_odometry(0.0, [3.0, 4.0, 0.0], [0.0, 0.0, 0.0])
+    beacons = {"101": (0.0, 0.0), "102": (5.0, 8.0), "103": (10.0, 0.0)}
+    t = 0.0
+    for _ in range(30):  # consistent ranges: localized and trusted
+        t += 0.1
+        for b, (bx, by) in beacons.items():
+            a.on_range(t, b, math.hypot(3.0 - bx, 4.0 - by), 0.0025)
+    assert a._trusted()[0] and a.counts["ranges_rejected"] == 0
+    x0 = a.x.copy()
+    a.on_range(t, "101", 5.0 + 2.0, 0.0025)  # a 2 m NLOS outlier: gated, counted
+    assert a.counts["ranges_rejected"] == 1
+    np.testing.assert_array_equal(a.x, x0)
+    for k in range(20):  # errors of 2.5 sigma, alternating sign: within the gate ...
+        t += 0.1
+        for b, (bx, by) in beacons.items():
+            a.on_range(t, b, math.hypot(3.0 - bx, 4.0 - by) + 0.125 * (-1) ** k, 0.0025)
+    ok, why = a._trusted()
+    assert not ok and "inconsistent" in why  # ... but their mean NIS is not chi2
