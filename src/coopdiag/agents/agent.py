@@ -156,7 +156,8 @@ class RobotAgent:
         self.counts: dict[str, int] = {"ranges_accepted": 0, "ranges_rejected": 0,
                                        "ranges_neighbour": 0, "ranges_no_neighbour": 0,
                                        "ranges_unknown": 0, "late": 0, "neighbour_old": 0,
-                                       "neighbour_untrusted": 0, "neighbour_unknown": 0}
+                                       "neighbour_untrusted": 0, "neighbour_unknown": 0,
+                                       "nonfinite": 0, "not_localized": 0}
         self.events: list[str] = []  # warnings raised since the last output
         self.seq = 0
         self.t_next_publish = math.nan
@@ -171,7 +172,7 @@ class RobotAgent:
         t = _time(t, "odometry t")
         p, v = _vec(pose, 3, "odometry pose"), _vec(twist, 3, "odometry twist")
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
-            self.counts["late"] += 0
+            self.counts["nonfinite"] += 1
             return
         if not self.initialized:
             o = self.options
@@ -209,6 +210,7 @@ class RobotAgent:
         t = _time(t, "imu t")
         g = float(gyro_z)
         if not math.isfinite(g):
+            self.counts["nonfinite"] += 1
             return
         if self.initialized and not self._advance(t, inclusive=False):
             return
@@ -222,7 +224,13 @@ class RobotAgent:
         z = float(distance)
         R = float(variance)
         R = self._sigma2 if not math.isfinite(R) or R <= 0 else R
-        if not (self.initialized and math.isfinite(z)) or not self._advance(t, inclusive=False):
+        if not math.isfinite(z):
+            self.counts["nonfinite"] += 1
+            return
+        if not self.initialized:
+            self.counts["not_localized"] += 1
+            return
+        if not self._advance(t, inclusive=False):
             return
         key = str(other)
         if key in self._beacons:
@@ -344,31 +352,37 @@ class RobotAgent:
         """The observer's grid sample at ``tk`` from the filter and the held streams."""
         yaw = float(self.x[2])
         self.yaw_unwrapped += pf._wrap(yaw - self.yaw_unwrapped)
-        u = np.full(self._model.n_inputs, np.nan)
+        u: list[float] | None = None
         fresh = False
         for tc, val in reversed(self.commands):
             if tc <= tk:
-                u = np.asarray(val, dtype=np.float64)
+                u = val
                 fresh = tk - tc <= self.team.diagnosis.command_timeout
                 break
-        rate = self.gyro if (math.isfinite(self.gyro) and tk - self.t_gyro
-                             <= self._input_timeout) else (
-            float(self.twist[2]) if self.twist is not None else math.nan)
+        if math.isfinite(self.gyro) and tk - self.t_gyro <= self._input_timeout:
+            rate = self.gyro
+        else:
+            rate = float(self.twist[2]) if self.twist is not None else math.nan
+        x0, x1 = float(self.x[0]), float(self.x[1])
         if self._kinematic:
-            y = np.array([self.x[0], self.x[1], self.yaw_unwrapped, rate])
+            yl = [x0, x1, self.yaw_unwrapped, rate]
         else:
             if self.twist is None or tk - self.t_twist > self._input_timeout:
                 vx = vy = math.nan
             else:
                 c, s = math.cos(yaw), math.sin(yaw)
-                vx = c * self.twist[0] - s * self.twist[1]
-                vy = s * self.twist[0] + c * self.twist[1]
-            y = np.array([self.x[0], self.x[1], self.yaw_unwrapped, vx, vy, rate])
-        valid = bool(fresh and np.all(np.isfinite(y)) and np.all(np.isfinite(u)))
+                bx, by = float(self.twist[0]), float(self.twist[1])
+                vx, vy = c * bx - s * by, s * bx + c * by
+            yl = [x0, x1, self.yaw_unwrapped, vx, vy, rate]
+        ul = u if u is not None else [math.nan] * self._model.n_inputs
+        valid = fresh and all(math.isfinite(v) for v in yl) and all(
+            math.isfinite(v) for v in ul)
         if not valid:
-            y = np.where(np.isfinite(y), y, 0.0)
-            u = np.where(np.isfinite(u), u, 0.0)
-        self.diagnoser.sample(tk, y, u, valid)
+            yl = [v if math.isfinite(v) else 0.0 for v in yl]
+            ul = [v if math.isfinite(v) else 0.0 for v in ul]
+        y = np.array(yl)
+        u_arr = np.array(ul)
+        self.diagnoser.sample(tk, y, u_arr, valid)
 
     # -- outputs ---------------------------------------------------------------------------
     @property

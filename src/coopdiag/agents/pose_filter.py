@@ -140,12 +140,12 @@ def range_update(
         if e > huber_k:
             R = R * e / huber_k
             S = c + R
-    K = PH / S
-    xn = x + K * nu
+    # the Kalman update with gain K = P H^T / S: (I - K H) P (I - K H)^T + K R K^T
+    # = P - P H^T H P / S exactly (S = H P H^T + R, with the weighted R)
+    xn = x + PH * (nu / S)
     xn[2] = _wrap(float(xn[2]))
-    IKH = np.eye(3) - np.outer(K, H)
-    Pn = IKH @ P @ IKH.T + R * np.outer(K, K)  # Joseph form
-    return xn, 0.5 * (Pn + Pn.T), nis, True
+    Pn = P - np.outer(PH, PH) / S
+    return xn, Pn, nis, True
 
 
 def ci_weight(trace_p: float, q: float, c: float, s: float, w_min: float) -> float:
@@ -223,6 +223,7 @@ def ci_range_update(
     w = ci_weight(float(P[0, 0] + P[1, 1]), float(PH[0] ** 2 + PH[1] ** 2), c, s, w_min)
     g = (1.0 - w) / (w * s + (1.0 - w) * c)
     Pn = (P - g * np.outer(PH, PH)) / w
-    xn = x + Pn @ H * ((1.0 - w) * nu / s)
+    # P_new H^T = P H^T (1 - g c) / w
+    xn = x + PH * ((1.0 - g * c) / w * (1.0 - w) * nu / s)
     xn[2] = _wrap(float(xn[2]))
-    return xn, 0.5 * (Pn + Pn.T), nis, True, w
+    return xn, Pn, nis, True, w

@@ -137,7 +137,8 @@ class SharedEstimate:
         if c.shape != (3, 3) or not np.all(np.isfinite(c)):
             raise DimensionError(
                 f"SharedEstimate.cov: expected a finite 3x3 matrix, received shape {c.shape}")
-        if not np.allclose(c, c.T, rtol=1e-9, atol=1e-12) or np.any(np.diag(c) < 0):
+        asym = float(np.max(np.abs(c - c.T)))
+        if asym > 1e-9 * float(np.max(np.abs(c))) + 1e-12 or min(c[0, 0], c[1, 1], c[2, 2]) < 0:
             raise DimensionError("SharedEstimate.cov: expected a symmetric covariance with a "
                                  "non-negative diagonal")
         object.__setattr__(self, "cov", c)
