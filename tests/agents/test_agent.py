@@ -178,3 +178,15 @@ def test_outliers_are_gated_and_inconsistency_untrusts(short_paper: tuple[Any, A
             a.on_range(t, b, math.hypot(3.0 - bx, 4.0 - by) + 0.125 * (-1) ** k, 0.0025)
     ok, why = a._trusted()
     assert not ok and "inconsistent" in why  # ... but their mean NIS is not chi2
+
+
+def test_a_silent_robot_is_dropped_and_its_neighbours_say_so(
+        short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    res = run_agents(log, team, silent={"r1": (3.0, 5.0)})
+    assert res.network["silenced"] == 2 * 21  # 21 publications to 2 neighbours
+    for i in (0, 2):
+        mid = [s for s in res.status[i] if 4.2 <= s.t <= 5.0]
+        assert mid and all(s.neighbours_stale == ("r1",) and s.level == "WARN" for s in mid)
+        assert all("r1" in s.neighbours_used for s in res.status[i] if s.t >= 5.5)
+    assert not any(res.onsets)

@@ -15,7 +15,7 @@ from coopdiag.logs.signals import hold_commands, model_for, observer_outputs_for
 
 @pytest.fixture(scope="module")
 def faulty_short(make_paper_log: Callable[..., tuple[Any, Any]]) -> tuple[Any, Any, Any]:
-    log, team = make_paper_log(14.0, 12.5)
+    log, team = make_paper_log(14.0, 12.0)
     return log, team, diagnose_log(log, team)
 
 

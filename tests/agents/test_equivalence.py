@@ -1,7 +1,7 @@
 """Issue 11's equivalence targets, offline and deterministic: agents vs the centralized path.
 
-The paper scenario shortened to 16 s with its fault (5 N m on robot 0's actuator 0) at
-13 s: the centralized estimator initializes over its first 6 s, the diagnosis arms 5 s
+The paper scenario shortened to 14 s with its fault (5 N m on robot 0's actuator 0) at
+12 s: the centralized estimator initializes over its first 6 s, the diagnosis arms 5 s
 later, so the fault comes once both paths are diagnosing.
 """
 
@@ -16,7 +16,7 @@ import pytest
 from coopdiag.agents import AgentRunResult, run_agents
 from coopdiag.logs.pipeline import diagnose_log
 
-DURATION, FAULT_AT = 16.0, 13.0
+DURATION, FAULT_AT = 14.0, 12.0
 RANGING_PERIOD = 0.1  # the scenario's 10 Hz
 
 
