@@ -110,3 +110,83 @@ def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
         run_agents(log, team, loss=1.0)
     with pytest.raises(DimensionError, match="silent"):
         run_agents(log, team, silent={"zz": (0.0, 1.0)})
+
+
+def test_neighbour_ranges_alone_localize_consistently(short_paper: tuple[Any, Any]) -> None:
+    """Robot r2 without beacon ranges: covariance intersection with its neighbours'
+    estimates keeps it localized, its error within 3 sigma (no overconfidence)."""
+    import dataclasses
+
+    from coopdiag.fusion.records import RangeRecords
+
+    log, team = short_paper
+    r, nb = log.ranges, log.n_beacons
+    r2 = nb + 2
+    keep = ~(((r.src == r2) & (r.dst < nb)) | ((r.dst == r2) & (r.src < nb)))
+    log = dataclasses.replace(log, ranges=RangeRecords(
+        r.t[keep], r.src[keep], r.dst[keep], r.range[keep], r.variance[keep]))
+    res = run_agents(log, team)
+    late = res.time > 3.0
+    err = np.hypot(*(res.pose[late, 2, :2] - res.truth[late, 2, :2]).T)
+    sig = res.position_sigma[late, 2]
+    assert res.counts[2]["ranges_neighbour"] > 100
+    assert np.sqrt(np.mean(err**2)) < 0.1 and np.all(sig < 0.2)
+    assert np.mean(err <= 3 * sig) > 0.99
+    # the others, with beacons, are much more certain: CI does not make r2 overconfident
+    assert np.median(sig) > 2 * np.median(res.position_sigma[late, :2])
+
+
+def test_killed_agent_is_marked_stale_then_taken_back(short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    res = run_agents(log, team, restart={"r1": (3.0, 5.0)}, options=AgentOptions(
+        stale_after_s=0.5))
+    r0 = res.status[0]
+    during = [s for s in r0 if 4.0 <= s.t <= 5.0]
+    after = [s for s in r0 if s.t >= 6.0]
+    assert during and all("r1" in s.neighbours_stale and s.level != "OK" for s in during)
+    assert any(any("r1 silent" in w for w in s.warnings) for s in r0)
+    assert after and all("r1" in s.neighbours_used for s in after)
+    assert any(any("r1 heard again" in w for w in s.warnings) for s in r0)
+    down = (res.time > 3.0 + 1e-9) & (res.time < 5.0 - 1e-9)
+    assert np.all(np.isnan(res.pose[down, 1, 0]))
+    back = [s for s in res.status[1] if s.t >= 5.0]
+    assert back[0].level == "WARN" and "observer starting up" in back[0].message
+    up = res.time >= 5.0
+    err = np.hypot(*(res.pose[up, 1, :2] - res.truth[up, 1, :2]).T)
+    assert np.all(err <= 3 * res.position_sigma[up, 1])  # never a confident wrong position
+    assert not any(res.onsets)  # no false alarm because of the restart
+
+
+def test_outliers_are_gated_and_inconsistency_untrusts(short_paper: tuple[Any, Any]) -> None:
+    _, team = short_paper  # beacons 101 (0, 0), 102 (5, 8), 103 (10, 0)
+    a = RobotAgent(team, "r0", AgentOptions(nis_window=20))
+    a.on_odometry(0.0, [3.0, 4.0, 0.0], [0.0, 0.0, 0.0])
+    beacons = {"101": (0.0, 0.0), "102": (5.0, 8.0), "103": (10.0, 0.0)}
+    t = 0.0
+    for _ in range(30):  # consistent ranges: localized and trusted
+        t += 0.1
+        for b, (bx, by) in beacons.items():
+            a.on_range(t, b, math.hypot(3.0 - bx, 4.0 - by), 0.0025)
+    assert a._trusted()[0] and a.counts["ranges_rejected"] == 0
+    x0 = a.x.copy()
+    a.on_range(t, "101", 5.0 + 2.0, 0.0025)  # a 2 m NLOS outlier: gated, counted
+    assert a.counts["ranges_rejected"] == 1
+    np.testing.assert_array_equal(a.x, x0)
+    for k in range(20):  # errors of 2.5 sigma, alternating sign: within the gate ...
+        t += 0.1
+        for b, (bx, by) in beacons.items():
+            a.on_range(t, b, math.hypot(3.0 - bx, 4.0 - by) + 0.125 * (-1) ** k, 0.0025)
+    ok, why = a._trusted()
+    assert not ok and "inconsistent" in why  # ... but their mean NIS is not chi2
+
+
+def test_a_silent_robot_is_dropped_and_its_neighbours_say_so(
+        short_paper: tuple[Any, Any]) -> None:
+    log, team = short_paper
+    res = run_agents(log, team, silent={"r1": (3.0, 5.0)})
+    assert res.network["silenced"] == 2 * 21  # 21 publications to 2 neighbours
+    for i in (0, 2):
+        mid = [s for s in res.status[i] if 4.2 <= s.t <= 5.0]
+        assert mid and all(s.neighbours_stale == ("r1",) and s.level == "WARN" for s in mid)
+        assert all("r1" in s.neighbours_used for s in res.status[i] if s.t >= 5.5)
+    assert not any(res.onsets)

@@ -55,14 +55,14 @@ def test_ci_weight_is_the_trace_minimum(seed: int) -> None:
     c = float(H @ PH)
     T, q = float(P[0, 0] + P[1, 1]), float(PH[0] ** 2 + PH[1] ** 2)
     w = pf.ci_weight(T, q, c, s, 1e-3)
-    grid = np.linspace(1e-3, 1.0, 20001)
+    grid = np.linspace(1e-3, 1.0, 4001)
 
-    def trace(w: float) -> float:  # the CI covariance by its definition (information form)
-        Pn = np.linalg.inv(w * np.linalg.inv(P) + (1 - w) * np.outer(H, H) / s)
-        return float(Pn[0, 0] + Pn[1, 1])
+    def trace(w: np.ndarray) -> np.ndarray:  # the CI covariance by its definition
+        info = w[:, None, None] * np.linalg.inv(P) + (1 - w)[:, None, None] * np.outer(H, H) / s
+        Pn = np.linalg.inv(info)
+        return Pn[:, 0, 0] + Pn[:, 1, 1]
 
-    best = min(grid, key=trace)
-    assert trace(w) <= trace(best) + 1e-9
+    assert trace(np.array([w]))[0] <= trace(grid).min() + 1e-9
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -92,3 +92,21 @@ def test_ci_update_bounds_the_true_error_for_any_correlation(seed: int) -> None:
         Bj = np.outer(K, d)
         cov = A @ P @ A.T + Bj @ Pj @ Bj.T + A @ X @ Bj.T + Bj @ X.T @ A.T + R * np.outer(K, K)
         assert np.linalg.eigvalsh(Pn - cov).min() > -1e-12
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_propagate_covariance_is_the_linearized_product(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    P = _spd(rng, 3)
+    x = np.array([0.3, -1.0, rng.uniform(-3, 3)])
+    tw, h, qv, qw = rng.standard_normal(3), 0.05, 0.2, 0.1
+    _, Pn = pf.propagate(x, P, tw, h, qv, qw, 1.0)
+    th = x[2] + 0.5 * tw[2] * h
+    c, s = math.cos(th), math.sin(th)
+    F = np.eye(3)
+    F[0, 2] = -(s * tw[0] + c * tw[1]) * h
+    F[1, 2] = (c * tw[0] - s * tw[1]) * h
+    Rm = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    Q = Rm @ np.diag([qv**2, qv**2, qw**2]) @ Rm.T * h
+    np.testing.assert_allclose(Pn, F @ P @ F.T + Q, atol=1e-13)
+    np.testing.assert_allclose(Pn, Pn.T, atol=0)

@@ -15,6 +15,7 @@ without merging them).
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -61,6 +62,10 @@ class AgentRunResult:
         Shared estimates ``sent``, ``lost``, ``silenced``, ``delivered``.
     truth : (T, R, 3) float or None
         The log's ground truth at the ticks.
+    timing : dict of str to (int, float)
+        With ``run_agents(timing=True)``: per call (``on_odometry``, ``on_command``,
+        ``on_imu``, ``on_range``, ``on_neighbour``, ``step``) the number of calls and their
+        total time (s), over all agents.
     """
 
     robots: tuple[str, ...]
@@ -76,6 +81,7 @@ class AgentRunResult:
     counts: tuple[dict[str, int], ...]
     network: dict[str, int] = field(default_factory=dict)
     truth: FloatArray | None = None
+    timing: dict[str, tuple[int, float]] = field(default_factory=dict)
 
     def first_alarm(self, i: int) -> float | None:
         """Time of robot ``i``'s first alarm (residual or actuator), None if none."""
@@ -119,7 +125,8 @@ def run_agents(
     delay_s: float = 0.0,
     seed: int = 0,
     silent: Mapping[str, tuple[float, float]] | None = None,
-    restart: Mapping[str, float] | None = None,
+    restart: Mapping[str, float | tuple[float, float]] | None = None,
+    timing: bool = False,
 ) -> AgentRunResult:
     """Run one agent per robot over ``log`` with a simulated network (module docstring).
 
@@ -139,10 +146,15 @@ def run_agents(
     silent : mapping of str to (float, float), optional
         Robots that share nothing between ``t_from`` and ``t_to`` (a robot that stops
         publishing); their agents still run.
-    restart : mapping of str to float, optional
-        Robots whose agent is replaced, at the first tick at or after the given time, by
-        ``RobotAgent.restore`` of its ``snapshot`` passed through ``json`` (a process
-        restart); the run must not change (tested).
+    restart : mapping of str to float or (float, float), optional
+        Robots whose agent process is killed and restarted: ``t`` restarts it at once,
+        ``(t_down, t_up)`` kills it at the first tick at or after ``t_down`` (its
+        ``snapshot`` is saved, through ``json``) and restores it with
+        ``RobotAgent.restore`` at ``t_up``; in between it receives and publishes nothing
+        (its robot's messages of that time are lost). An instant restart does not change
+        the run (tested).
+    timing : bool
+        Time every agent call (``time.perf_counter_ns``) into ``AgentRunResult.timing``.
 
     Returns
     -------
@@ -166,10 +178,16 @@ def run_agents(
         if who not in names or len(v) != 2 or not v[0] <= v[1]:
             raise DimensionError(f"silent: {who!r}: expected a robot of the team and "
                                  f"(t_from, t_to) with t_from <= t_to, received {v!r}")
-    restart = dict(restart or {})
-    for who in restart:
-        if who not in names:
-            raise DimensionError(f"restart: {who!r} is not a robot of the team ({names})")
+    downtime: dict[str, tuple[float, float]] = {}
+    for who, when in dict(restart or {}).items():
+        w = (float(when), float(when)) if isinstance(when, (int, float)) else (
+            float(when[0]), float(when[1]))
+        if who not in names or not w[0] <= w[1]:
+            raise DimensionError(f"restart: {who!r}: expected a robot of the team ({names}) "
+                                 f"and t or (t_down, t_up) with t_down <= t_up, received "
+                                 f"{when!r}")
+        downtime[who] = w
+    saved: dict[str, dict[str, object]] = {}
     rng = np.random.default_rng([int(seed), 0xA6E])
     agents = [RobotAgent(team, n, options) for n in names]
     R = len(names)
@@ -203,6 +221,10 @@ def run_agents(
     queue: list[tuple[float, int, int, SharedEstimate]] = []
     net = {"sent": 0, "lost": 0, "silenced": 0, "delivered": 0}
     order = 0
+    clock = time.perf_counter_ns
+    spent = {n: [0, 0] for n in ("on_odometry", "on_command", "on_imu", "on_range",
+                                 "on_neighbour", "step")}
+    _KIND = ("on_command", "on_imu", "on_odometry", "on_range")
     for k in range(T):
         tk = float(ticks[k])
         if queue:
@@ -210,19 +232,30 @@ def run_agents(
             if due:
                 queue = [q for q in queue if q[0] > tk + 1e-12]
                 for q in sorted(due, key=lambda q: (q[0], q[1])):
+                    c0 = clock() if timing else 0
                     agents[q[2]].on_neighbour(q[3])
+                    if timing:
+                        spent["on_neighbour"][0] += 1
+                        spent["on_neighbour"][1] += clock() - c0
                     net["delivered"] += 1
         for i in range(R):
-            if names[i] in restart and tk >= restart[names[i]] - 1e-12:
-                snap = json.loads(json.dumps(agents[i].snapshot()))
-                agents[i] = RobotAgent.restore(team, names[i], snap, options)
-                del restart[names[i]]
-            a = agents[i]
             t_ev, kind, row = events[i]
+            who = names[i]
+            if who in downtime and who not in saved and tk >= downtime[who][0] - 1e-12:
+                saved[who] = json.loads(json.dumps(agents[i].snapshot()))
+            if who in saved:
+                if tk < downtime[who][1] - 1e-12:  # down: its messages are lost
+                    while ptr[i] < t_ev.size and t_ev[ptr[i]] <= tk + 1e-12:
+                        ptr[i] += 1
+                    continue
+                agents[i] = RobotAgent.restore(team, who, saved.pop(who), options)
+                del downtime[who]
+            a = agents[i]
             s = log.streams[i]
             p = ptr[i]
             while p < t_ev.size and t_ev[p] <= tk + 1e-12:
                 kd, j, te = int(kind[p]), int(row[p]), float(t_ev[p])
+                c0 = clock() if timing else 0
                 if kd == _CMD:
                     assert s.commands is not None
                     a.on_command(te, s.commands.values[j])
@@ -236,9 +269,16 @@ def run_agents(
                 else:
                     far = int(rr.dst[j]) if int(rr.src[j]) == nb + i else int(rr.src[j])
                     a.on_range(te, other_name[far], float(rr.range[j]), float(rr.variance[j]))
+                if timing:
+                    spent[_KIND[kd]][0] += 1
+                    spent[_KIND[kd]][1] += clock() - c0
                 p += 1
             ptr[i] = p
+            c0 = clock() if timing else 0
             out = a.step(tk)
+            if timing:
+                spent["step"][0] += 1
+                spent["step"][1] += clock() - c0
             if a.initialized:
                 pose[k, i] = a.x
                 sig[k, i] = a.position_sigma
@@ -283,4 +323,5 @@ def run_agents(
     return AgentRunResult(
         tuple(names), ticks, pose, sig, trusted, fh, fal, al,
         tuple(tuple(s) for s in statuses), tuple(tuple(a.diagnoser.onsets) for a in agents),
-        tuple(dict(a.counts) for a in agents), net, truth)
+        tuple(dict(a.counts) for a in agents), net, truth,
+        {n: (c, ns * 1e-9) for n, (c, ns) in spent.items()} if timing else {})
