@@ -34,15 +34,21 @@ from typing import Any
 
 import numpy as np
 
-import coopdiag.simulation.engine as eng
 from coopdiag import Scenario, simulate, team_scenario
 from coopdiag.observers import observer_outputs, observer_rhs
+from coopdiag.simulation import _inputs, _ranging
+from coopdiag.simulation._numpy_path import initialize
+from coopdiag.simulation._setup import prepare
+from coopdiag.simulation._state import TeamState
 from coopdiag.simulation.controllers import computed_torque, heading_error
+from coopdiag.simulation.options import EngineOptions
 
 
 def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
     """The per-robot Python loop; returns (final state (R, 6), wall s, localization s)."""
-    S = eng._prepare(scn)
+    S = prepare(scn)
+    opts = EngineOptions()
+    tm, pl, om, cp = S.timing, S.plant, S.outputs, S.control
     if S.latency_steps:
         raise SystemExit("the baseline handles latency = 0 only")
     t_start = time.perf_counter()
@@ -50,35 +56,33 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
     R, n, r, N, dt = S.R, S.n, S.r, S.N, S.dt
     half = 0.5 * dt
     carry: dict[str, Any] = {}
-    block_len = max(S.ranging_every, eng.BLOCK_VALUES // max(R * n, 1))
-    blk = eng._make_block(scn, S, 0, min(N + 1, max(1, block_len)), rng, carry)
+    block_len = max(S.ranging_every, opts.block_values // max(R * n, 1))
+    blk = _inputs.make_block(scn, S, 0, min(N + 1, max(1, block_len)), rng, carry)
     x = np.array([rc.initial_state if rc.initial_state is not None else blk.ref_x[0, i]
                   for i, rc in enumerate(scn.robots)], dtype=np.float64)
-    rg = eng._setup_ranging(scn, x)  # the engine's own ranging set-up
+    rg = _ranging.setup_ranging(scn, x, opts)  # the engine's own ranging set-up
     fix_gain = scn.ranging.fix_gain
-    st = {"x": x, "z": np.zeros((R, n)), "xi": np.zeros((R, r)), "y": np.zeros((R, S.p)),
-          "integ": np.zeros((R, 3)), "uh": np.zeros((R, r)), "resid": np.zeros(R),
-          "odo": np.zeros((R, 2)), "fix": x[:, :2].copy(), "odo_fix": np.zeros((R, 2))}
-    z, xi, y = st["z"], st["xi"], st["y"]
-    pos_cols = np.flatnonzero(S.out_pos_axis >= 0)
-    pos_ax = S.out_pos_axis[pos_cols]
-    loc_cols = np.flatnonzero(S.out_pos_axis < 0)
+    st = TeamState.initial(x, S.p, r)
+    z, xi, y = st.z, st.xi, st.y
+    pos_cols = np.flatnonzero(om.out_pos_axis >= 0)
+    pos_ax = om.out_pos_axis[pos_cols]
+    loc_cols = np.flatnonzero(om.out_pos_axis < 0)
     t_loc = 0.0
     one_time = 0.0
     for k in range(N + 1):
         if k % S.ranging_every == 0:
             k_next = min(k + S.ranging_every, N + 1)
             if k_next > blk.ke:  # a new block of inputs where the engine starts one
-                blk = eng._make_block(scn, S, k, min(N + 1, max(k_next, k + block_len)),
+                blk = _inputs.make_block(scn, S, k, min(N + 1, max(k_next, k + block_len)),
                                       rng, carry)
             t0 = time.perf_counter()
-            pos, ok, _ = eng._localize_step(scn, rg, x[:, :2].copy(), k * dt, rng)
-            pred = st["fix"][ok] + st["odo"][ok] - st["odo_fix"][ok]
-            st["fix"][ok] = pred + fix_gain * (pos[ok] - pred)
-            st["odo_fix"][ok] = st["odo"][ok]
+            pos, ok, _ = _ranging.localize_step(scn, rg, x[:, :2].copy(), k * dt, rng)
+            pred = st.fix[ok] + st.odo[ok] - st.odo_fix[ok]
+            st.fix[ok] = pred + fix_gain * (pos[ok] - pred)
+            st.odo_fix[ok] = st.odo[ok]
             if k == 0:
                 one_time += time.perf_counter() - t0
-                eng._initialize(S, st, blk.noise)
+                initialize(S, st, blk.noise)
             else:
                 t_loc += time.perf_counter() - t0
         if k >= N:
@@ -87,35 +91,35 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
         for i in range(R):  # the straightforward loop: one robot at a time
             g = int(S.gid[i])
             model, design, _ = S.groups[g]
-            Psi = S.Psi[g]
-            y[i, pos_cols] = st["fix"][i, pos_ax] + st["odo"][i, pos_ax] - st["odo_fix"][i, pos_ax]
-            if k % S.sensor_every == 0:
-                jn = k // S.sensor_every - blk.j0
-                y[i, loc_cols] = x[i, S.out_state[loc_cols]] + blk.noise[jn, i, loc_cols]
+            Psi = S.observer.Psi[g]
+            y[i, pos_cols] = st.fix[i, pos_ax] + st.odo[i, pos_ax] - st.odo_fix[i, pos_ax]
+            if k % tm.sensor_every == 0:
+                jn = k // tm.sensor_every - blk.j0
+                y[i, loc_cols] = x[i, om.out_state[loc_cols]] + blk.noise[jn, i, loc_cols]
             yi = y[i : i + 1]
             xh, ey, fh = observer_outputs(design, Psi, z[i : i + 1], xi[i : i + 1], yi)
-            st["resid"][i] += S.alpha * (float(np.linalg.norm(ey)) - st["resid"][i])
-            if k % S.control_every == 0:
-                t_ctrl = S.control_every * dt
-                xfb = yi.copy() if S.feedback_y else xh
+            st.resid[i] += tm.alpha * (float(np.linalg.norm(ey)) - st.resid[i])
+            if k % tm.control_every == 0:
+                t_ctrl = tm.control_every * dt
+                xfb = yi.copy() if cp.feedback_y else xh
                 u = computed_torque(
                     xfb, blk.ref_x[kk, i : i + 1], blk.ref_a[kk, i : i + 1],
-                    st["integ"][i : i + 1], S.gains, S.A0[g][None], S.A1[g][None],
-                    S.B0[g][None], S.Bc[g][None], S.Bs[g][None], S.phi_i, S.phidot_i,
-                    0.5 * t_ctrl, S.wrap_heading, S.lookahead)
+                    st.integ[i : i + 1], S.gains, pl.A0[g][None], pl.A1[g][None],
+                    pl.B0[g][None], pl.Bc[g][None], pl.Bs[g][None], pl.phi_i, pl.phidot_i,
+                    0.5 * t_ctrl, cp.wrap_heading, cp.lookahead)
                 if scn.control.fault_tolerant:
                     u = u - fh
-                u = np.clip(u, -S.u_max, S.u_max)
-                st["uh"][i] = u[0]
+                u = np.clip(u, -cp.u_max, cp.u_max)
+                st.uh[i] = u[0]
                 e_p = blk.ref_x[kk, i : i + 1, :3] - xfb[:, :3]
-                e_p[:, 2] = heading_error(blk.ref_x[kk, i : i + 1], xfb, S.wrap_heading,
-                                          S.lookahead)
-                st["integ"][i] += e_p[0] * t_ctrl
+                e_p[:, 2] = heading_error(blk.ref_x[kk, i : i + 1], xfb, cp.wrap_heading,
+                                          cp.lookahead)
+                st.integ[i] += e_p[0] * t_ctrl
             else:
-                u = st["uh"][i : i + 1].copy()
+                u = st.uh[i : i + 1].copy()
             f0, fm, f1 = (blk.fault_half[2 * kk + j, i : i + 1] for j in range(3))
             d0, dm, d1 = (blk.dist_half[2 * kk + j, i : i + 1] for j in range(3))
-            Dx = S.Dx[g]
+            Dx = pl.Dx[g]
             xs = x[i : i + 1]
 
             def plant(xx: np.ndarray, ff: np.ndarray, dd: np.ndarray) -> np.ndarray:
@@ -133,7 +137,7 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
             x[i] += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)[0]
             z[i] += dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)[0]
             xi[i] += dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)[0]
-            st["odo"][i] += y[i, S.vel_out] * dt
+            st.odo[i] += y[i, om.vel_out] * dt
     wall = time.perf_counter() - t_start - one_time
     return x, wall, t_loc
 
@@ -141,7 +145,7 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
 def engine_run(scn: Scenario, seed: int, engine: str) -> tuple[Any, float]:
     """simulate() with its localization time measured (a wrapper around the same call)."""
     spent = [0.0]
-    orig = eng._localize_step
+    orig = _ranging.localize_step
 
     def timed(*a: Any, **kw: Any) -> Any:
         t0 = time.perf_counter()
@@ -150,11 +154,11 @@ def engine_run(scn: Scenario, seed: int, engine: str) -> tuple[Any, float]:
             spent[0] += time.perf_counter() - t0
         return out
 
-    eng._localize_step = timed
+    _ranging.localize_step = timed  # type: ignore[assignment]
     try:
         res = simulate(scn, seed=seed, engine=engine)  # type: ignore[arg-type]
     finally:
-        eng._localize_step = orig
+        _ranging.localize_step = orig  # type: ignore[assignment]
     return res, spent[0]
 
 

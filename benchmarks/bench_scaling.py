@@ -73,15 +73,16 @@ def candidate_pairs(R: int) -> int:
     """Candidate range pairs of the engine for a team of R (the same set-up code)."""
     import numpy as np
 
-    import coopdiag.simulation.engine as eng
     from coopdiag import team_scenario
+    from coopdiag.simulation import _ranging as eng
+    from coopdiag.simulation.options import EngineOptions
     from coopdiag.simulation.trajectories import reference_arrays
 
     s = team_scenario(R, duration=0.01)
     x0, _ = reference_arrays([rc.reference for rc in s.robots], np.zeros(1))
     beacons = np.array([b.position for b in s.beacons])
-    centers, radii = eng._reach_disks(s, x0[0, :, :2])
-    return int(eng._range_pairs(beacons, centers, radii + eng.PAIR_MARGIN,
+    centers, radii = eng.reach_disks(s, x0[0, :, :2])
+    return int(eng.range_pairs(beacons, centers, radii + EngineOptions().pair_margin,
                                 s.communication.range).shape[0])
 
 
@@ -92,14 +93,15 @@ def localization_table(R: int, n_fixes: int) -> None:
     paths, ranges drawn as the engine does (candidate pairs in range, two-way, sigma 0.05
     m), each solve warm-started from the previous one: the exact sparse Gauss–Newton
     (``spsolve``, tol 1e-12) and the iterative solver at several tolerances (the engine's:
-    ``ITERATIVE_TOL``, ``ITERATIVE_CG_RTOL``).
+    ``EngineOptions.iterative_tol``, ``iterative_cg_rtol``).
     """
     import time
 
     import numpy as np
 
-    import coopdiag.simulation.engine as eng
     from coopdiag import LocalizationProblem, RangingConfig, crlb, measure_ranges, team_scenario
+    from coopdiag.simulation import _ranging as eng
+    from coopdiag.simulation.options import EngineOptions
     from coopdiag.simulation.trajectories import reference_arrays
 
     s = team_scenario(R)
@@ -108,8 +110,9 @@ def localization_table(R: int, n_fixes: int) -> None:
     X = ref[:, :, :2]
     beacons = np.array([b.position for b in s.beacons])
     a = beacons.shape[0]
-    centers, radii = eng._reach_disks(s, X[0])
-    pairs = eng._range_pairs(beacons, centers, radii + eng.PAIR_MARGIN, s.communication.range)
+    centers, radii = eng.reach_disks(s, X[0])
+    pairs = eng.range_pairs(beacons, centers, radii + EngineOptions().pair_margin,
+                            s.communication.range)
     cfg = RangingConfig(sigma=s.ranging.sigma, two_way=True, two_way_anchors=True)
     rng = np.random.default_rng(1)
     D = np.full((n_fixes, pairs.shape[0]), np.nan)
@@ -152,7 +155,7 @@ def localization_table(R: int, n_fixes: int) -> None:
           f"{'RMSE m':>9}{'RMSE/CRLB':>10}")
     print(f"{'exact sparse Gauss-Newton (spsolve, 1e-12)':<44}{1e3 * te:>8.1f}{ge:>7.1f}"
           f"{'':>7}{0.0:>16.1e}{rmse(xe):>9.4f}{rmse(xe) / bound:>10.3f}")
-    engine_setting = (eng.ITERATIVE_TOL, eng.ITERATIVE_CG_RTOL)
+    engine_setting = (EngineOptions().iterative_tol, EngineOptions().iterative_cg_rtol)
     t_engine = float("nan")
     for tol, cg in [(1e-10, 1e-8), engine_setting, (1e-4, 1e-2)]:
         ti, xi, gi, ci = run(it_p, tol=tol, cg_rtol=cg)

@@ -111,7 +111,13 @@ from coopdiag.observers import (
     step_rk4,
     uio_conditions,
 )
-from coopdiag.simulation import Scenario, SimulationResult, simulate, team_scenario
+from coopdiag.simulation import (
+    EngineOptions,
+    Scenario,
+    SimulationResult,
+    simulate,
+    team_scenario,
+)
 
 __version__ = "0.1.0"
 
@@ -122,6 +128,7 @@ __all__ = [
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
+    "EngineOptions",
     "FAFEDesign",
     "FaultWindow",
     "FolderLockedError",

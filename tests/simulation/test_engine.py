@@ -9,7 +9,12 @@ import pytest
 from coopdiag.errors import CoopdiagError, MissingMeasurementError, ScenarioError
 from coopdiag.observers import StepSizeError
 from coopdiag.simulation import Scenario, SimulationResult, simulate
-from coopdiag.simulation.engine import learning_rate, observer_design, output_matrix
+from coopdiag.simulation.engine import (
+    EngineOptions,
+    learning_rate,
+    observer_design,
+    output_matrix,
+)
 
 ARRAYS = ("time", "state", "estimate", "reference", "output", "input", "fault",
           "fault_estimate", "residual", "alarm", "fault_alarm", "fix_time", "fix_position",
@@ -245,46 +250,41 @@ def test_large_team_numba_and_numpy_paths_agree():
         assert np.nanmax(np.abs(x - y)) <= 1e-9 * max(1.0, float(np.nanmax(np.abs(y)))), name
 
 
-def test_inputs_in_blocks_give_the_same_run(paper, monkeypatch):
+def test_inputs_in_blocks_give_the_same_run(paper):
     # without sensor and disturbance noise nothing but the ranges is drawn, so one block
     # for the whole run and one block per ranging interval must give the same numbers
-    import coopdiag.simulation.engine as eng
-
     s = short(paper, 1.0, 0.45, **{"sensors.phi_std": 0.0, "sensors.velocity_std": 0.0,
                                    "sensors.phidot_std": 0.0, "simulation.store_every": 3})
     one = simulate(s)
-    monkeypatch.setattr(eng, "BLOCK_VALUES", 1)
-    many = simulate(s)
+    many = simulate(s, options=EngineOptions(block_values=1))
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
     assert many.fault[many.time >= 0.45, 0, 0].min() == 5.0
 
 
 def test_disturbance_blocks_continue_the_noise(paper):
-    import coopdiag.simulation.engine as eng
+    from coopdiag.simulation import _inputs as eng
     from coopdiag.simulation import disturbance_signal
 
     cfg = paper.disturbance.model_copy(update={"noise_std": 0.4, "noise_bandwidth": 2.0})
     t = np.arange(41) * 0.005
     whole = disturbance_signal(cfg, 3, 2, t, np.random.default_rng(5))
     np.testing.assert_array_equal(
-        eng._disturbance_block(cfg, 3, 2, t, np.random.default_rng(5), {}), whole)
+        eng.disturbance_block(cfg, 3, 2, t, np.random.default_rng(5), {}), whole)
     # blocks share their boundary sample and draw the rest in order: the same series
     rng, carry = np.random.default_rng(5), {}
-    parts = [eng._disturbance_block(cfg, 3, 2, t[i:j], rng, carry)
+    parts = [eng.disturbance_block(cfg, 3, 2, t[i:j], rng, carry)
              for i, j in ((0, 11), (10, 30), (29, 41))]
     np.testing.assert_allclose(np.concatenate([parts[0], parts[1][1:], parts[2][1:]]), whole,
                                rtol=1e-12, atol=1e-12)
 
 
-def test_ranges_of_robot_zero_only_beyond_the_store_budget(monkeypatch):
-    import coopdiag.simulation.engine as eng
+def test_ranges_of_robot_zero_only_beyond_the_store_budget():
     from coopdiag.simulation import team_scenario
 
     s = team_scenario(9, duration=0.5)
     full = simulate(s)
-    monkeypatch.setattr(eng, "RANGES_STORE_MAX", 10)
-    small = simulate(s)
+    small = simulate(s, options=EngineOptions(ranges_store_max=10))
     a = len(s.beacons)
     keep = (full.pairs == a).any(axis=1)
     np.testing.assert_array_equal(small.pairs, full.pairs[keep])
@@ -297,12 +297,12 @@ def test_robot_outside_its_neighbourhood_widens_it(monkeypatch):
     # disks of radius 0 around the circle centres: every robot (4 m from its centre) is
     # outside its disk at the first fix, misses partners there, and ranges with every
     # partner in range from the next fix on
-    import coopdiag.simulation.engine as eng
     from coopdiag.cooperation import neighbor_pairs
-    from coopdiag.simulation import team_scenario
+    from coopdiag.simulation import _ranging, team_scenario
 
-    orig = eng._reach_disks
-    monkeypatch.setattr(eng, "_reach_disks", lambda s, x: (orig(s, x)[0], np.zeros(len(x))))
+    orig = _ranging.reach_disks
+    monkeypatch.setattr(_ranging, "reach_disks",
+                        lambda s, x: (orig(s, x)[0], np.zeros(len(x))))
     s = team_scenario(9, duration=1.0)
     r = simulate(s)
     assert sum("neighbourhood was widened" in n for n in r.notes) == 9
@@ -348,19 +348,18 @@ def test_a_residual_overflow_is_a_divergence_not_a_bad_input(paper):
 def test_input_blocks_tile_the_run_without_overlap(paper, monkeypatch):
     # Each block of inputs starts where the previous one ended (on an event), so the
     # disturbance noise carried across a boundary continues from the right sample.
-    import coopdiag.simulation.engine as eng
+    from coopdiag.simulation import _inputs
 
     spans: list[tuple[int, int]] = []
-    make = eng._make_block
+    make = _inputs.make_block
 
     def recording(scn, S, kb, ke, rng, carry):
         spans.append((kb, ke))
         return make(scn, S, kb, ke, rng, carry)
 
-    monkeypatch.setattr(eng, "_make_block", recording)
-    monkeypatch.setattr(eng, "BLOCK_VALUES", 100)  # blocks of ~5 steps, not on events
+    monkeypatch.setattr(_inputs, "make_block", recording)
     s = short(paper, 1.0, None, **{"disturbance.noise_std": 0.5, "communication.latency": 0.03})
-    simulate(s)
+    simulate(s, options=EngineOptions(block_values=100))  # blocks of ~5 steps, not on events
     assert len(spans) > 3
     assert spans[0][0] == 0 and spans[-1][1] == s.n_steps + 1
     assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
@@ -393,7 +392,7 @@ def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch)
 
 def test_the_lost_fix_note_counts_the_rejections_by_reason():
     from coopdiag.cooperation.integrity import INCONSISTENT, OK, UNLOCALIZABLE
-    from coopdiag.simulation.engine import _lost_fix_note
+    from coopdiag.simulation._assemble import lost_fix_note as _lost_fix_note
 
     status = [np.array([OK, OK]), np.array([INCONSISTENT, OK]), np.array([INCONSISTENT, OK]),
               np.array([UNLOCALIZABLE, OK]), np.array([OK, OK])]
@@ -404,3 +403,31 @@ def test_the_lost_fix_note_counts_the_rejections_by_reason():
     assert "2 rejected as inconsistent (range residuals fail the chi-square test at " \
            "false-alarm 0.001)" in note
     assert "1 unlocalizable" in note and "1 untrusted or non-finite" in note
+
+
+def test_parallel_kernel_gives_the_serial_run_bit_for_bit():
+    # robots are independent between two localization events: prange over robots must
+    # not change a single bit (no sum across robots, each robot's sequence unchanged)
+    from coopdiag.simulation import team_scenario
+
+    s = team_scenario(20, duration=0.5, store_every=1,
+                      overrides={"disturbance.noise_std": 0.3, "communication.latency": 0.03})
+    serial = simulate(s, options=EngineOptions(parallel=False))
+    par = simulate(s, options=EngineOptions(parallel=True, parallel_above=1))
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(serial, name), getattr(par, name), err_msg=name)
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("block_values", 0), ("ranges_store_max", 1.5), ("pair_margin", -1.0),
+    ("iterative_tol", 0.0), ("iterative_cg_rtol", float("nan")), ("parallel", 1),
+    ("iterative_above", -1), ("parallel_above", True),
+])
+def test_engine_options_refuse_bad_values_by_name(field, value):
+    with pytest.raises(CoopdiagError, match=f"EngineOptions.{field}"):
+        EngineOptions(**{field: value})
+
+
+def test_simulate_refuses_options_of_another_type(paper):
+    with pytest.raises(CoopdiagError, match="options"):
+        simulate(short(paper, 0.1), options={"parallel": False})  # type: ignore[arg-type]

@@ -2,6 +2,7 @@
 
 from coopdiag.simulation.controllers import PIDGains, computed_torque, pid_gains
 from coopdiag.simulation.engine import (
+    EngineOptions,
     clear_design_cache,
     learning_rate,
     observer_design,
@@ -15,6 +16,7 @@ from coopdiag.simulation.teams import team_layout, team_scenario
 from coopdiag.simulation.trajectories import reference_arrays
 
 __all__ = [
+    "EngineOptions",
     "PIDGains",
     "Scenario",
     "SimulationResult",

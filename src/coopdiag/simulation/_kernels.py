@@ -1,19 +1,26 @@
 # mypy: allow-untyped-defs
 """Compiled inner loop of the team engine (numba), between two localization events.
 
-The kernel integrates, for every robot (looped inside the compiled code) and every step of
-``[k0, k1)``: sensors (ZOH at the sensor rate) and the position outputs (last fix +
-dead reckoning), the UIO/FAFE outputs, the residual filter, the computed-torque + PID
-controller, storage, then one RK4 step of the plant (LPV form of model (11), which equals
-the nonlinear right-hand side exactly) and one RK4 step of the observers (16), (21)-(22)
-with the measurement and the input held. The equations are those of
-:mod:`coopdiag.simulation.engine` (pure numpy reference path), written out as loops.
+The kernel integrates, for every robot and every step of ``[k0, k1)``: sensors (ZOH at
+the sensor rate) and the position outputs (last fix + dead reckoning), the UIO/FAFE
+outputs, the residual filter, the computed-torque + PID controller, storage, then one RK4
+step of the plant (LPV form of model (11), which equals the nonlinear right-hand side
+exactly) and one RK4 step of the observers (16), (21)-(22) with the measurement and the
+input held. The equations are those of
+:mod:`coopdiag.simulation._numpy_path` (pure numpy reference path), written out as loops.
 
-Per robot-step cost ~2.3 µs (``benchmarks/bench_engine.py``): the matrices are indexed per
-robot *model* (``gid``), the observer's scheduled matrices ``F(phi)``, ``E B(phi)``,
-``P_y(phi_dot)`` are formed once per step (the measurement is held over the RK4 stages),
-and no array is allocated per robot or step. Compiled without ``fastmath`` and without
-``parallel`` so that a run is bit-for-bit reproducible (sums in a fixed order).
+Between two localization events the robots do not interact (ranging and the fixes happen
+at the events), so the loop is robots outside, steps inside (:func:`_robot_steps`): a
+robot's state stays in cache over the interval, and the robots can run on all cores
+(:func:`run_steps_parallel`, numba ``prange``) with the same numbers bit for bit as the
+single-thread :func:`run_steps` (each robot's arithmetic is the same sequence; nothing is
+summed across robots). The matrices are indexed per robot *model* (``gid``), the
+observer's scheduled matrices ``F(phi)``, ``E B(phi)``, ``P_y(phi_dot)`` are formed once
+per step (the measurement is held over the RK4 stages), and one workspace is allocated per
+robot and call, none per step. No ``fastmath`` (a run is bit-for-bit reproducible).
+
+The arguments are the typed structures of :mod:`coopdiag.simulation._state` (numba
+compiles ``NamedTuple`` arguments as tuples).
 """
 
 from __future__ import annotations
@@ -21,9 +28,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-__all__ = ["run_steps"]
+__all__ = ["run_steps", "run_steps_parallel"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -242,42 +249,42 @@ def _control(
 
 
 @njit(cache=True)
-def run_steps(
-    k0, k1, kb, j0, n_steps, dt, sensor_every, store_every, control_every, gid,
-    # plant (per model group)
-    A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i,
-    # fault and disturbance at the half steps of the block starting at step kb
-    fault_half, dist_half,
-    # outputs; noise rows of the block's sensor samples, the first being sample j0
-    out_state, out_pos_axis, vel_out, noise,
-    # observer (per model group) and common
-    M, Ly, C, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Psi, sigma, phi_out, phidot_out,
-    # controller; references at the block's steps
-    ref_x, ref_a, kp, ki, kd, ftc, u_max, feedback_y, wrap_heading, lookahead,
-    # residual filter
-    alpha,
-    # state (updated in place)
-    x, z, xi, y, integ, uh, resid, odo, fix, odo_fix,
-    # storage (filled in place)
-    S_x, S_xh, S_y, S_u, S_fh, S_res,
-):  # pragma: no cover
-    """Advance the team from step ``k0`` to ``k1`` (see the module docstring).
+def _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
+    """Advance robot ``i`` from step ``k0`` to ``k1``; -1, or the first non-finite step + 1.
 
-    The per-robot matrices are stored once per model group (``gid[i]`` is robot ``i``'s
-    group), so a team of one model reads one set of matrices from cache. Every workspace is
-    allocated once per call, none per robot or step.
-
-    Returns
-    -------
-    int
-        -1 when every state stayed finite, else the first step whose result was not.
+    ``tm`` Timing, ``pl`` PlantMats, ``ob`` ObserverMats, ``om`` OutputMap, ``cp``
+    ControlParams, ``blk`` Block, ``st`` TeamState (row ``i`` updated), ``ser`` Series
+    (robot ``i``'s samples written).
     """
-    R = x.shape[0]
-    n = x.shape[1]
-    p = y.shape[1]
-    r = xi.shape[1]
+    n = st.x.shape[1]
+    p = st.y.shape[1]
+    r = st.xi.shape[1]
+    dt = tm.dt
     half = 0.5 * dt
-    t_ctrl = control_every * dt
+    t_ctrl = tm.control_every * dt
+    g = gid[i]
+    # this robot's matrices (its model group) and state rows
+    A0 = pl.A0[g]
+    A1 = pl.A1[g]
+    B0 = pl.B0[g]
+    Bc = pl.Bc[g]
+    Bs = pl.Bs[g]
+    Dx = pl.Dx[g]
+    M = ob.M[g]
+    Ly = ob.Ly[g]
+    Psi = ob.Psi[g]
+    sg = ob.sigma[g]
+    C = ob.C
+    x = st.x[i]
+    z = st.z[i]
+    xi = st.xi[i]
+    y = st.y[i]
+    integ = st.integ[i]
+    uh = st.uh[i]
+    odo = st.odo[i]
+    fix = st.fix[i]
+    odo_fix = st.odo_fix[i]
+    # one workspace per robot and call
     xh = np.empty(n)
     xfb = np.empty(n)
     ey = np.empty(p)
@@ -311,120 +318,156 @@ def run_steps(
     Bv = np.empty((3, r))
     BtB = np.empty((r, r))
     Btr = np.empty(r)
+    resid = st.resid[i]
     for k in range(k0, k1):
-        sample = k % sensor_every == 0
-        store = k % store_every == 0
-        ks = k // store_every
-        kk = k - kb
-        jn = k // sensor_every - j0
-        diverged = False  # finish the step for every robot, then stop
-        for i in range(R):
-            g = gid[i]
-            # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
-            for j in range(p):
-                ax = out_pos_axis[j]
-                if ax >= 0:
-                    y[i, j] = fix[i, ax] + odo[i, ax] - odo_fix[i, ax]
-                elif sample:
-                    y[i, j] = x[i, out_state[j]] + noise[jn, i, j]
-            phi = y[i, phi_out]
-            phidot = y[i, phidot_out] if phidot_out >= 0 else 0.0
-            _schedule(phi, phidot, Py0[g], Py1[g], EB0[g], EBc[g], EBs[g], F0[g], F1[g],
-                      F2[g], Pym, EBm, Fm, Fdm)
-            # ---- observer outputs and residual
-            _observer_out(z[i], xi[i], y[i], Ly[g], C, Fm, Psi[g], xh, ey, fh, gw)
-            nrm = 0.0
-            for j in range(p):
-                nrm += ey[j] * ey[j]
-            resid[i] = resid[i] + alpha * (math.sqrt(nrm) - resid[i])
-            # ---- control at the control rate, held in between (feedback of the measured
-            #      state or of the estimate)
-            if k % control_every == 0:
-                if feedback_y:
-                    for j in range(n):
-                        xfb[j] = y[i, j]
-                else:
-                    for j in range(n):
-                        xfb[j] = xh[j]
-                _control(xfb, ref_x[kk, i], ref_a[kk, i], integ[i], kp, ki, kd, A0[g], A1[g],
-                         B0[g], Bc[g], Bs[g], phi_i, phidot_i, 0.5 * t_ctrl, wrap_heading,
-                         lookahead, u, acmd, rhs, Bv, BtB, Btr)
-                for j in range(r):
-                    if ftc:
-                        u[j] -= fh[j]
-                    if u[j] > u_max:
-                        u[j] = u_max
-                    elif u[j] < -u_max:
-                        u[j] = -u_max
-                    uh[i, j] = u[j]
-                for ax in range(3):
-                    ep = ref_x[kk, i, ax] - xfb[ax]
-                    if ax == 2:
-                        ep = _heading_error(ref_x[kk, i], xfb, wrap_heading, lookahead)
-                    integ[i, ax] += ep * t_ctrl
-            else:
-                for j in range(r):
-                    u[j] = uh[i, j]
-            if store:
+        kk = k - blk.kb
+        # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
+        sample = k % tm.sensor_every == 0
+        jn = k // tm.sensor_every - blk.j0
+        for j in range(p):
+            ax = om.out_pos_axis[j]
+            if ax >= 0:
+                y[j] = fix[ax] + odo[ax] - odo_fix[ax]
+            elif sample:
+                y[j] = x[om.out_state[j]] + blk.noise[jn, i, j]
+        phi = y[ob.phi_out]
+        phidot = y[ob.phidot_out] if ob.phidot_out >= 0 else 0.0
+        _schedule(phi, phidot, ob.Py0[g], ob.Py1[g], ob.EB0[g], ob.EBc[g], ob.EBs[g],
+                  ob.F0[g], ob.F1[g], ob.F2[g], Pym, EBm, Fm, Fdm)
+        # ---- observer outputs and residual
+        _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw)
+        nrm = 0.0
+        for j in range(p):
+            nrm += ey[j] * ey[j]
+        resid = resid + tm.alpha * (math.sqrt(nrm) - resid)
+        # ---- control at the control rate, held in between (feedback of the measured
+        #      state or of the estimate)
+        if k % tm.control_every == 0:
+            if cp.feedback_y:
                 for j in range(n):
-                    S_x[ks, i, j] = x[i, j]
-                    S_xh[ks, i, j] = xh[j]
-                for j in range(p):
-                    S_y[ks, i, j] = y[i, j]
-                for j in range(r):
-                    S_u[ks, i, j] = u[j]
-                    S_fh[ks, i, j] = fh[j]
-                S_res[ks, i] = resid[i]
-            if k >= n_steps:
-                continue
-            # ---- plant: RK4, input held, fault and disturbance at the stage times
-            f0 = fault_half[2 * kk, i]
-            fm = fault_half[2 * kk + 1, i]
-            f1 = fault_half[2 * kk + 2, i]
-            d0 = dist_half[2 * kk, i]
-            dm = dist_half[2 * kk + 1, i]
-            d1 = dist_half[2 * kk + 2, i]
-            xi_ = x[i]
-            _plant_rhs(xi_, u, f0, d0, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
-                       phidot_i, k1x)
-            for j in range(n):
-                xs[j] = xi_[j] + half * k1x[j]
-            _plant_rhs(xs, u, fm, dm, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
-                       phidot_i, k2x)
-            for j in range(n):
-                xs[j] = xi_[j] + half * k2x[j]
-            _plant_rhs(xs, u, fm, dm, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
-                       phidot_i, k3x)
-            for j in range(n):
-                xs[j] = xi_[j] + dt * k3x[j]
-            _plant_rhs(xs, u, f1, d1, A0[g], A1[g], B0[g], Bc[g], Bs[g], Dx[g], phi_i,
-                       phidot_i, k4x)
-            # ---- observer: RK4 with y and u held
-            zi = z[i]
-            xii = xi[i]
-            yi = y[i]
-            Mg = M[g]
-            Lyg = Ly[g]
-            Psig = Psi[g]
-            sg = sigma[g]
-            _observer_stages(zi, xii, yi, u, Mg, Lyg, C, Pym, EBm, Fm, Fdm, Psig, sg, dt,
-                             zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4,
-                             xh_s, ey_s, fh_s, gw)
-            finite = True
-            for j in range(n):
-                xi_[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])
-                zi[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
-                if not (math.isfinite(xi_[j]) and math.isfinite(zi[j])):
-                    finite = False
+                    xfb[j] = y[j]
+            else:
+                for j in range(n):
+                    xfb[j] = xh[j]
+            xr = blk.ref_x[kk, i]
+            _control(xfb, xr, blk.ref_a[kk, i], integ, cp.kp, cp.ki, cp.kd, A0, A1, B0, Bc,
+                     Bs, pl.phi_i, pl.phidot_i, 0.5 * t_ctrl, cp.wrap_heading, cp.lookahead,
+                     u, acmd, rhs, Bv, BtB, Btr)
             for j in range(r):
-                xii[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
-                if not math.isfinite(xii[j]):
-                    finite = False
-            # ---- dead reckoning with the measured velocities (held)
-            odo[i, 0] += yi[vel_out[0]] * dt
-            odo[i, 1] += yi[vel_out[1]] * dt
-            if not finite:
-                diverged = True
-        if diverged:
+                if cp.fault_tolerant:
+                    u[j] -= fh[j]
+                if u[j] > cp.u_max:
+                    u[j] = cp.u_max
+                elif u[j] < -cp.u_max:
+                    u[j] = -cp.u_max
+                uh[j] = u[j]
+            for ax in range(3):
+                ep = xr[ax] - xfb[ax]
+                if ax == 2:
+                    ep = _heading_error(xr, xfb, cp.wrap_heading, cp.lookahead)
+                integ[ax] += ep * t_ctrl
+        else:
+            for j in range(r):
+                u[j] = uh[j]
+        if k % tm.store_every == 0:
+            ks = k // tm.store_every
+            for j in range(n):
+                ser.x[ks, i, j] = x[j]
+                ser.xh[ks, i, j] = xh[j]
+            for j in range(p):
+                ser.y[ks, i, j] = y[j]
+            for j in range(r):
+                ser.u[ks, i, j] = u[j]
+                ser.fh[ks, i, j] = fh[j]
+            ser.res[ks, i] = resid
+        if k >= tm.n_steps:
+            continue
+        # ---- plant: RK4, input held, fault and disturbance at the stage times
+        f0 = blk.fault_half[2 * kk, i]
+        fm = blk.fault_half[2 * kk + 1, i]
+        f1 = blk.fault_half[2 * kk + 2, i]
+        d0 = blk.dist_half[2 * kk, i]
+        dm = blk.dist_half[2 * kk + 1, i]
+        d1 = blk.dist_half[2 * kk + 2, i]
+        _plant_rhs(x, u, f0, d0, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k1x)
+        for j in range(n):
+            xs[j] = x[j] + half * k1x[j]
+        _plant_rhs(xs, u, fm, dm, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k2x)
+        for j in range(n):
+            xs[j] = x[j] + half * k2x[j]
+        _plant_rhs(xs, u, fm, dm, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k3x)
+        for j in range(n):
+            xs[j] = x[j] + dt * k3x[j]
+        _plant_rhs(xs, u, f1, d1, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k4x)
+        # ---- observer: RK4 with y and u held
+        _observer_stages(z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sg, dt,
+                         zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh_s, ey_s, fh_s, gw)
+        finite = True
+        for j in range(n):
+            x[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])
+            z[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
+            if not (math.isfinite(x[j]) and math.isfinite(z[j])):
+                finite = False
+        for j in range(r):
+            xi[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
+            if not math.isfinite(xi[j]):
+                finite = False
+        # ---- dead reckoning with the measured velocities (held)
+        odo[0] += y[om.vel_out[0]] * dt
+        odo[1] += y[om.vel_out[1]] * dt
+        if not finite:
+            st.resid[i] = resid
             return k + 1
+    st.resid[i] = resid
     return -1
+
+
+@njit(cache=True)
+def _first_stop(stops):  # pragma: no cover
+    """-1 when no robot stopped, else the earliest stop (every robot's series up to it)."""
+    stop = -1
+    for i in range(stops.shape[0]):
+        if stops[i] >= 0 and (stop < 0 or stops[i] < stop):
+            stop = stops[i]
+    return stop
+
+
+@njit(cache=True)
+def run_steps(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
+    """Advance the team from step ``k0`` to ``k1``, one robot after the other.
+
+    Parameters
+    ----------
+    k0, k1 : int
+        Steps ``[k0, k1)``; ``blk`` holds their inputs.
+    tm, pl, ob, om, cp : Timing, PlantMats, ObserverMats, OutputMap, ControlParams
+    gid : ndarray of int64, shape (R,)
+        Model group of each robot (the matrices are stacked per group).
+    blk : Block
+    st : TeamState
+        Updated in place.
+    ser : Series
+        The samples of the stored steps written in place.
+
+    Returns
+    -------
+    int
+        -1 when every state stayed finite, else the first step whose result was not (the
+        series of every robot are complete up to it; a robot that did not diverge may
+        have advanced further, which the caller discards).
+    """
+    R = st.x.shape[0]
+    stops = np.empty(R, dtype=np.int64)
+    for i in range(R):
+        stops[i] = _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser)
+    return _first_stop(stops)
+
+
+@njit(cache=True, parallel=True)
+def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
+    """:func:`run_steps` with the robots spread over the cores (``prange``; same numbers)."""
+    R = st.x.shape[0]
+    stops = np.empty(R, dtype=np.int64)
+    for i in prange(R):
+        stops[i] = _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser)
+    return _first_stop(stops)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "scenario_warnings"]
@@ -27,10 +28,9 @@ _BYTES_PER_STORED = 8 * (3 * 6 + 6 + 3 * 3 + 1) * 3
 #: Bytes per generated input value (references, faults at half steps, disturbances,
 #: sensor noise: about 30 values per robot-step) in the engine's input blocks.
 _BYTES_PER_BLOCK_STEP = 8 * 30
-#: The engine generates inputs in blocks of about this many values per array.
-_BLOCK_VALUES = 1 << 20
-#: Ranges stored beyond this many values are limited to robot 0's pairs (engine).
-_RANGES_STORE_MAX = 2_000_000
+#: The engine's default limits: inputs in blocks of ``block_values`` values per array,
+#: ranges beyond ``ranges_store_max`` values limited to robot 0's pairs.
+_ENGINE = EngineOptions()
 #: Bytes per obstacle vertex: the parsed TOML, the validated model and the shapely
 #: geometry each hold a copy.
 _BYTES_PER_VERTEX = 400
@@ -133,13 +133,13 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     pairs = R * (R - 1) // 2 + a * R
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
-    block_steps = min(N + 1, max(every, _BLOCK_VALUES // max(6 * R, 1)))
+    block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
     memory = (
         _BASE_BYTES
         + T * R * _BYTES_PER_STORED
         + block_steps * R * _BYTES_PER_BLOCK_STEP
         + K * R * 2 * 3 * 8
-        + min(K * pairs, _RANGES_STORE_MAX) * 8
+        + min(K * pairs, _ENGINE.ranges_store_max) * 8
         + V * _BYTES_PER_VERTEX
         + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
     )

@@ -1,0 +1,236 @@
+"""Engine stage: result assembly — divergence, notes, thresholds, alarms, the result.
+
+After the event loop, :func:`assemble` cuts the stored series where a value overflowed,
+collects the run's notes (design range, lost fixes, widened neighbourhoods, the stored
+ranges, differential-drive robots, tracking divergence), calibrates the thresholds (on a
+nominal run of the same scenario, another seed, when ``"nominal"``), evaluates the alarms
+(:mod:`coopdiag.diagnosis`) and builds the :class:`SimulationResult`.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.diagnosis.residuals import persistent_alarm
+from coopdiag.diagnosis.thresholds import threshold_from_nominal
+from coopdiag.simulation._ranging import FixLog, Ranging, columns
+from coopdiag.simulation._setup import Setup
+from coopdiag.simulation._state import Series
+from coopdiag.simulation.divergence import tracking_divergence
+from coopdiag.simulation.limits import scenario_warnings
+from coopdiag.simulation.options import EngineOptions
+from coopdiag.simulation.result import SimulationResult
+from coopdiag.simulation.scenario import Scenario
+
+__all__ = ["assemble", "lost_fix_note", "thresholds"]
+
+FloatArray = NDArray[np.float64]
+#: Runs the nominal calibration scenario (same engine and options) with a seed.
+NominalRun = Callable[[Scenario, int], SimulationResult]
+
+
+def lost_fix_note(
+    i: int, fix_status: list[Any], fix_ok: list[NDArray[np.bool_]], n_fix: int
+) -> str:
+    """Warning for robot ``i``'s rejected fixes, counted by integrity status (why)."""
+    from coopdiag.cooperation import integrity as ig
+
+    ok = np.array([v[i] for v in fix_ok], dtype=bool)
+    st = np.array([-1 if s is None else int(s[i]) for s in fix_status], dtype=np.int64)
+    why = {
+        ig.NOT_CONVERGED: "not converged (the solver missed its tolerance)",
+        ig.INCONSISTENT: "rejected as inconsistent (range residuals fail the chi-square "
+        f"test at false-alarm {ig.FALSE_ALARM:g})",
+        ig.AMBIGUOUS: "rejected as ambiguous (a mirror image fits within noise, or "
+        f"dilution of precision above {ig.MAX_DOP:g})",
+        ig.UNLOCALIZABLE: "unlocalizable (too few neighbours in range and sight to "
+        "determine the position)",
+    }
+    parts = [f"{int(np.sum(~ok & (st == code)))} {text}" for code, text in why.items()
+             if np.any(~ok & (st == code))]
+    other = int(np.sum(~ok & ~np.isin(st, list(why))))
+    if other:
+        parts.append(f"{other} untrusted or non-finite")
+    n_lost = int(np.sum(~ok))
+    return (
+        f"robot {i}: no position fix at {n_lost} of {n_fix} ranging instants: "
+        f"{'; '.join(parts)}; it dead-reckoned from its last fix"
+    )
+
+def thresholds(
+    scn: Scenario, S: Setup, seed: int, nominal_run: NominalRun
+) -> tuple[FloatArray, FloatArray]:
+    """Residual thresholds (R,) and per-actuator fault-estimate thresholds (R, r)."""
+    d = scn.diagnosis
+    nominal_needed = d.threshold == "nominal" or d.fault_threshold == "nominal"
+    res = None
+    if nominal_needed:
+        # calibrate on a nominal run of the same scenario, another seed (documented)
+        nominal = scn.with_overrides({"faults": [], "diagnosis.threshold": 1.0,
+                                      "diagnosis.fault_threshold": 1.0})
+        res = nominal_run(nominal, seed + 1)
+
+    def from_nominal(series: FloatArray, time: FloatArray) -> FloatArray:
+        return threshold_from_nominal(
+            series, time, rule=d.threshold_rule, k=d.threshold_k,
+            quantile=d.threshold_quantile, margin=d.threshold_margin, startup=d.startup,
+        )
+
+    if d.threshold != "nominal":
+        threshold = np.full(S.R, float(d.threshold))
+    else:
+        assert res is not None
+        threshold = from_nominal(res.residual, res.time)
+    if d.fault_threshold != "nominal":
+        fault_threshold = np.broadcast_to(
+            np.asarray(d.fault_threshold, dtype=np.float64), (S.R, S.r)).copy()
+    else:
+        assert res is not None
+        fa = np.abs(res.fault_estimate)
+        fault_threshold = from_nominal(fa.reshape(fa.shape[0], -1), res.time).reshape(S.R, S.r)
+    return threshold, fault_threshold
+
+
+def assemble(
+    scn: Scenario, S: Setup, options: EngineOptions, out: Series, rg: Ranging, fixes: FixLog,
+    lost: NDArray[np.int64], stop: int, run_seed: int, nominal_run: NominalRun,
+    t_start: float, one_time_s: float,
+) -> SimulationResult:
+    """The :class:`SimulationResult` of a run from its stored series and fixes.
+
+    Parameters
+    ----------
+    scn, S, options
+        The scenario, its set-up and the engine options of the run.
+    out : Series
+        The stored series (NaN beyond the last stored sample).
+    rg : Ranging
+        The ranging state at the end (final pairs, widened neighbourhoods).
+    fixes : FixLog
+    lost : ndarray of int64, shape (R,)
+        Rejected fixes per robot.
+    stop : int
+        -1, or the first step whose result was not finite (the run stopped there).
+    run_seed : int
+    nominal_run : callable
+        Runs a scenario with a seed (the nominal calibration of ``"nominal"`` thresholds).
+    t_start, one_time_s : float
+        ``time.perf_counter()`` at the run's start and its one-time costs (kernel load,
+        first solve), excluded from ``wall_time_s`` (which includes the calibration run).
+    """
+    R, n, N, dt = S.R, S.n, S.N, S.dt
+    every = S.timing.store_every
+    T = N // every + 1
+    notes: list[str] = [*scenario_warnings(scn), *S.notes]
+    n_valid = T
+    if stop >= 0:
+        k_last = stop - 1
+        n_valid = k_last // every + 1
+    # a plant, observer or residual value that overflowed ends the series where it did
+    n_stored = min(n_valid, (stop if stop >= 0 else N) // every + 1)
+    bad = ~np.isfinite(out.res[:n_stored])
+    for series in (out.x, out.xh):
+        bad |= ~np.isfinite(series[:n_stored]).all(axis=2)
+    if bad.any() or stop >= 0:
+        j, i = np.argwhere(bad)[0] if bad.any() else (n_valid, -1)
+        n_valid = min(n_valid, int(j))
+        t_bad = stop * dt if i < 0 else float(j * every * dt)
+        if i < 0:  # the step that overflowed was not stored: the fastest-growing robot
+            i = int(np.argmax(np.nanmax(np.abs(out.x[max(n_valid - 1, 0)]), axis=1)))
+        notes.append(
+            f"diverged at t = {t_bad:.4g} s (robot {int(i)}): the plant or an observer became "
+            f"non-finite; the series end at t = {max(n_valid - 1, 0) * every * dt:.4g} s"
+        )
+    time_arr = np.arange(n_valid, dtype=np.float64) * float(every * dt)
+    sl = slice(0, n_valid)
+    state = out.x[sl]
+    phidot_i = S.plant.phidot_i
+    wmax = np.nanmax(np.abs(state[:, :, phidot_i]), axis=0) if n_valid else np.zeros(R)
+    for i in np.flatnonzero((wmax > scn.observer.phidot_max) | (lost > 0)).tolist():
+        if wmax[i] > scn.observer.phidot_max:
+            notes.append(
+                f"robot {i}: |phi_dot| reached {wmax[i]:.4g} rad/s, outside the observer "
+                f"design range |phi_dot| <= {scn.observer.phidot_max:g}"
+            )
+        if lost[i]:
+            notes.append(lost_fix_note(i, fixes.status, fixes.ok, len(fixes.time)))
+    for i, t_left in sorted(rg.left.items()):
+        notes.append(
+            f"robot {i}: at t = {t_left:.4g} s it was more than {options.pair_margin:g} m "
+            "outside the disk of its reference path for which its candidate range partners "
+            "were chosen; from the next fix on its neighbourhood was widened to its position"
+        )
+    final = rg.pairs
+    kept = fixes.kept(final)
+    if not fixes.store_all:
+        notes.append(
+            f"ranges: stored for robot 0's {kept.size} pairs only ({final.shape[0]} candidate "
+            f"pairs x {len(fixes.time)} fixes exceed {options.ranges_store_max:,} values); "
+            "'pairs' lists those"
+        )
+    diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
+    if diff_drive:
+        law = scn.heading_law()
+        how = ("they follow the path only approximately (lateral slip is not compensated)"
+               if law == "path" else "with control.heading = 'reference' they cannot follow "
+               "the path (set control.heading = 'path', the default for unicycle teams)")
+        notes.append(
+            f"robots {diff_drive} are differential-drive: the computed-torque + PID tracking "
+            f"controller is designed for holonomic robots; {how}"
+        )
+    notes.extend(tracking_divergence(time_arr, state, out.ref[sl], scn.diagnosis.startup))
+    kf = int(np.searchsorted(np.asarray(fixes.time), time_arr[-1] if n_valid else 0.0,
+                             side="right"))
+    residual = out.res[sl]
+    fault_estimate = out.fh[sl]
+    threshold, fault_threshold = thresholds(scn, S, run_seed, nominal_run)
+    dts = every * dt
+    alarm = persistent_alarm(residual, threshold, dts, scn.diagnosis.persistence)
+    fault_alarm = persistent_alarm(np.abs(fault_estimate), fault_threshold, dts,
+                                   scn.diagnosis.fault_persistence)
+    m = kept.size
+    # every fix's ranges in the columns of the final pairs (NaN: not a candidate yet)
+    table = np.full((kf, m), np.nan)
+    cols = [columns(v[fixes.kept(v)], final[kept]) for v in rg.versions]
+    for row, (version, values) in enumerate(fixes.ranges[:kf]):
+        table[row, cols[version]] = values
+    model0 = S.models[0]
+    return SimulationResult(
+        time=time_arr,
+        state=state,
+        estimate=out.xh[sl],
+        reference=out.ref[sl],
+        output=out.y[sl],
+        input=out.u[sl],
+        fault=out.f[sl],
+        fault_estimate=fault_estimate,
+        residual=residual,
+        threshold=threshold,
+        alarm=alarm,
+        fix_time=np.asarray(fixes.time[:kf], dtype=np.float64),
+        fix_position=np.asarray(fixes.position[:kf], dtype=np.float64).reshape(-1, R, 2),
+        fix_true=np.asarray(fixes.true[:kf], dtype=np.float64).reshape(-1, R, 2),
+        fix_converged=np.asarray(fixes.ok[:kf], dtype=bool).reshape(-1, R),
+        fix_status=np.asarray(fixes.status[:kf], dtype=np.int64).reshape(-1, R),
+        ranges=table,
+        pairs=final[kept],
+        beacons=rg.beacons,
+        state_names=tuple(getattr(model0, "state_names", ())),
+        output_names=tuple(
+            str(np.asarray(getattr(model0, "state_names", range(n)))[j])
+            for j in S.outputs.out_state
+        ),
+        input_names=tuple(getattr(model0, "input_names", ())),
+        scenario=scn,
+        seed=run_seed,
+        wall_time_s=_time.perf_counter() - t_start - one_time_s,
+        design_time_s=S.design_time + one_time_s,
+        notes=tuple(notes),
+        fault_threshold=fault_threshold,
+        fault_alarm=fault_alarm,
+    )

@@ -1,0 +1,90 @@
+"""Engine stage: the inputs of a run in blocks of steps (references, faults, noise).
+
+References, faults, disturbances and sensor noise are generated in blocks of about
+``EngineOptions.block_values`` values per array (a small team: the whole run), drawing in
+the documented order (for each block its disturbance noise, then its sensor noise). A block
+ends on an event and the next starts there, so the low-pass disturbance noise carried
+across a boundary continues exactly (nothing drawn twice): any block size gives the same
+run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.simulation._setup import Setup
+from coopdiag.simulation._state import Block
+from coopdiag.simulation.profiles import disturbance_signal, fault_signal
+from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.trajectories import reference_arrays
+
+__all__ = ["disturbance_block", "make_block"]
+
+FloatArray = NDArray[np.float64]
+
+
+def disturbance_block(
+    cfg: Any, R: int, q: int, t: FloatArray, rng: np.random.Generator,
+    carry: dict[str, FloatArray],
+) -> FloatArray:
+    """:func:`disturbance_signal` on a block of the half-step grid, continued across blocks.
+
+    The first block is :func:`disturbance_signal` itself (the same draws and operations).
+    A later block starts at the previous block's last half step (shared), so its first
+    noise sample is the carried one and the low-pass recursion continues from it:
+    ``n_{j+1} = a n_j + sqrt(1 - a^2) w_j``.
+    """
+    if cfg.noise_std <= 0 or t.size == 0:
+        return disturbance_signal(cfg, R, q, t, rng)
+    from scipy.signal import lfilter
+
+    base = disturbance_signal(cfg.model_copy(update={"amplitude": 1.0, "noise_std": 0.0}),
+                              R, q, t, rng)
+    h = float(t[1] - t[0]) if t.size > 1 else 1.0
+    a = math.exp(-2.0 * math.pi * cfg.noise_bandwidth * h)
+    if "n" not in carry:  # as disturbance_signal: stationary from the first sample
+        w = rng.standard_normal((t.size, R, q))
+        drive = w * math.sqrt(1.0 - a * a)
+        drive[0] = w[0]
+        n = lfilter([1.0], [1.0, -a], drive, axis=0)
+    else:
+        n = np.empty((t.size, R, q))
+        n[0] = carry["n"]
+        if t.size > 1:
+            w = rng.standard_normal((t.size - 1, R, q))
+            n[1:] = lfilter([1.0], [1.0, -a], w * math.sqrt(1.0 - a * a), axis=0,
+                            zi=(a * carry["n"])[None])[0]
+    carry["n"] = n[-1].copy()
+    out = base
+    out += cfg.noise_std * n
+    return np.asarray(cfg.amplitude * out, dtype=np.float64)
+
+
+def make_block(
+    scn: Scenario, S: Setup, kb: int, ke: int, rng: np.random.Generator,
+    carry: dict[str, FloatArray],
+) -> Block:
+    """Generate the inputs of steps ``[kb, ke)``, drawing in the documented order."""
+    dt, N = S.dt, S.N
+    t_step = np.arange(kb, ke) * dt
+    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
+                                    heading=scn.heading_law())
+    h_end = min(2 * ke, 2 * N)
+    t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
+    fault_half = fault_signal(scn.faults, S.R, S.r, t_half)
+    dist_half = disturbance_block(scn.disturbance, S.R, S.q, t_half, rng, carry)
+    j0 = -(-kb // S.timing.sensor_every)
+    rows = max(0, (ke - 1) // S.timing.sensor_every - j0 + 1)
+    if np.any(S.noise_std > 0):
+        noise = rng.standard_normal((rows, S.R, S.p)) * S.noise_std
+    else:
+        noise = np.zeros((rows, S.R, S.p))
+    return Block(kb=kb, ke=ke, j0=j0,
+                  ref_x=np.ascontiguousarray(ref_x), ref_a=np.ascontiguousarray(ref_a),
+                  fault_half=np.ascontiguousarray(fault_half),
+                  dist_half=np.ascontiguousarray(dist_half),
+                  noise=np.ascontiguousarray(noise))
