@@ -198,8 +198,11 @@ def main(argv: list[str] | None = None) -> int:
 
     # 3. the whole run
     results = {}
+    cpu: dict[str, float] = {}
     for name, par in (("simulate, parallel=False", False), ("simulate, parallel=True", True)):
+        c0 = time.process_time()
         res = simulate(scn, options=EngineOptions(parallel=par))
+        cpu[name] = time.process_time() - c0
         rows[name] = (res.wall_time_s, steps)
         results[par] = res
     same = all(np.array_equal(getattr(results[False], a), getattr(results[True], a),
@@ -220,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{w['machine limit, 1 core'] / w['machine limit, all cores']:.2f}x, kernel "
           f"{w['kernel run_steps, 1 core'] / w['kernel run_steps_parallel']:.2f}x, simulate "
           f"{w['simulate, parallel=False'] / w['simulate, parallel=True']:.2f}x")
+    print("CPU s of the process (all threads, design and kernel load included): "
+          + ", ".join(f"{k} {v:.1f}" for k, v in cpu.items()))
     print(f"parallel run == serial run (state, estimate, residual, bit for bit): {same}")
     return 0
 
