@@ -40,7 +40,7 @@ from coopdiag.simulation import _inputs, _ranging
 from coopdiag.simulation._numpy_path import initialize
 from coopdiag.simulation._setup import prepare
 from coopdiag.simulation._state import TeamState
-from coopdiag.simulation.controllers import computed_torque, heading_error
+from coopdiag.simulation.controllers import computed_torque, tracking_error
 from coopdiag.simulation.options import EngineOptions
 
 
@@ -111,9 +111,8 @@ def python_loop(scn: Scenario, seed: int) -> tuple[np.ndarray, float, float]:
                     u = u - fh
                 u = np.clip(u, -cp.u_max, cp.u_max)
                 st.uh[i] = u[0]
-                e_p = blk.ref_x[kk, i : i + 1, :3] - xfb[:, :3]
-                e_p[:, 2] = heading_error(blk.ref_x[kk, i : i + 1], xfb, cp.wrap_heading,
-                                          cp.lookahead)
+                e_p = tracking_error(blk.ref_x[kk, i : i + 1], xfb, cp.wrap_heading,
+                                     cp.lookahead)
                 st.integ[i] += e_p[0] * t_ctrl
             else:
                 u = st.uh[i : i + 1].copy()

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from coopdiag.errors import DimensionError
 from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Block, Series, TeamState
-from coopdiag.simulation.controllers import computed_torque, heading_error
+from coopdiag.simulation.controllers import computed_torque, tracking_error
 
 __all__ = ["initialize", "numpy_steps"]
 
@@ -101,9 +101,7 @@ def numpy_steps(S: Setup, k0: int, k1: int, blk: Block, st: TeamState, out: Seri
                 u = u - fh
             u = np.clip(u, -cp.u_max, cp.u_max)
             st.uh[:] = u
-            e_p = ref_x[kk, :, :3] - xfb[:, :3]
-            e_p[:, 2] = heading_error(ref_x[kk], xfb, cp.wrap_heading, cp.lookahead)
-            integ += e_p * t_ctrl
+            integ += tracking_error(ref_x[kk], xfb, cp.wrap_heading, cp.lookahead) * t_ctrl
         else:
             u = st.uh.copy()
         if k % tm.store_every == 0:
