@@ -102,13 +102,15 @@ def shapes() -> dict[str, Scenario]:
 def test_the_pair_count_is_the_engines(shapes: dict[str, Scenario]) -> None:
     import numpy as np
 
-    from coopdiag.simulation.engine import _setup_ranging
+    from coopdiag.simulation._ranging import setup_ranging
     from coopdiag.simulation.limits import range_pair_count
+    from coopdiag.simulation.options import EngineOptions
     from coopdiag.simulation.trajectories import reference_arrays
 
     for sc in shapes.values():
         x, _ = reference_arrays([r.reference for r in sc.robots], np.array([0.0]))
-        assert range_pair_count(sc) == _setup_ranging(sc, np.array(x[0])).pairs.shape[0]
+        rg = setup_ranging(sc, np.array(x[0]), EngineOptions())
+        assert range_pair_count(sc) == rg.pairs.shape[0]
     n = len(shapes["dense"].beacons)
     assert range_pair_count(shapes["dense"]) == 30 * 29 // 2 + 30 * n  # everybody in range
 
