@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coopdiag.analysis.flips import reflection_gap
 from coopdiag.analysis.localizability import (
     PAPER_INCONSISTENCIES,
     localizability,
@@ -185,7 +186,13 @@ def test_nearly_collinear_range_partners(h: float, sigma: float | None, verdict:
         assert rep.partner_gap is None
     else:
         assert rep.partner_gap is not None
-        assert rep.partner_gap[0] == pytest.approx(hand_gap(h, sigma), rel=1e-8, abs=1e-12)
+        # the bare reflection costs the hand value; the reported gap is the refined
+        # mirror's, no larger (inf: it refines back onto the positions, h = 6)
+        nodes = np.vstack([PARTNER_BEACONS, partner_layout(h)])
+        bare = reflection_gap(nodes, PARTNER_PAIRS, np.array([3]), np.array([0, 1, 4]), sigma)
+        assert bare == pytest.approx(hand_gap(h, sigma), rel=1e-8, abs=1e-12)
+        assert rep.partner_gap[0] <= bare * (1 + 1e-9) or (
+            rep.partner_gap[0] == math.inf and verdict == "unique")
     assert rep.globally_unique is (verdict == "unique")
     assert rep.near_degenerate is (verdict == "near")
     assert rep.near_degenerate_robots == ((0,) if verdict == "near" else ())

@@ -25,6 +25,8 @@ Definitions
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
 
@@ -36,9 +38,15 @@ from scipy.sparse.csgraph import connected_components
 __all__ = [
     "CUT_SEARCH_BRUTE",
     "CUT_SEARCH_MAX_NODES",
+    "GROUP_SCREEN",
     "MAX_GROUPS",
+    "SUBSET_MAX_NODES",
+    "SUBSET_MAX_ROBOTS",
+    "GroupSearch",
     "collinearity_margin",
     "cut_groups",
+    "flip_groups",
+    "range_jacobian",
     "reflect",
     "reflection_gap",
 ]
@@ -51,6 +59,59 @@ CUT_SEARCH_MAX_NODES = 60
 CUT_SEARCH_BRUTE = 12
 #: Most robot groups kept (the smallest groups first).
 MAX_GROUPS = 32
+#: Every connected robot set is examined (attachments of any size) up to this many robots
+#: and :data:`SUBSET_MAX_NODES` nodes (bit masks of one 64-bit word).
+SUBSET_MAX_ROBOTS = 16
+SUBSET_MAX_NODES = 64
+#: A group attached through 4 or more nodes is kept only when the known nodes of its
+#: attachment have a collinearity margin at most this (the integrity checks' screen).
+GROUP_SCREEN = 0.25
+
+
+def range_jacobian(
+    anchors: FloatArray, positions: FloatArray, pairs: NDArray[np.intp], *, fallback: bool = True
+) -> FloatArray:
+    """Jacobian of the ranges ``||p_i - p_j||`` with respect to the robot positions.
+
+    Parameters
+    ----------
+    anchors : ndarray, shape (a, 2)
+    positions : ndarray, shape (k, 2)
+        Robot positions.
+    pairs : ndarray of int, shape (m, 2)
+        Validated node pairs.
+    fallback : bool
+        For coincident nodes the unit vector is undefined; with ``fallback`` a fixed
+        direction at angle ``p * golden_angle`` (p = pair index) is used, otherwise the
+        row is zero.
+
+    Returns
+    -------
+    ndarray, shape (m, 2k)
+        Row p: ``u^T`` in the columns of node ``i`` and ``-u^T`` in those of node ``j``,
+        with ``u = (p_i - p_j) / ||p_i - p_j||``; anchor columns are dropped.
+    """
+    a = anchors.shape[0]
+    k = positions.shape[0]
+    nodes = np.vstack([anchors, positions])
+    diff = nodes[pairs[:, 0]] - nodes[pairs[:, 1]]
+    dist = np.hypot(diff[:, 0], diff[:, 1])
+    u = np.zeros_like(diff)
+    ok = dist > 0
+    u[ok] = diff[ok] / dist[ok, None]
+    if fallback and not np.all(ok):
+        ang = np.flatnonzero(~ok) * _GOLDEN
+        u[~ok] = np.column_stack([np.cos(ang), np.sin(ang)])
+    m = pairs.shape[0]
+    J = np.zeros((m, k, 2))
+    rows = np.arange(m)
+    for e, sign in ((0, 1.0), (1, -1.0)):
+        isr = pairs[:, e] >= a
+        J[rows[isr], pairs[isr, e] - a, :] = sign * u[isr]
+    return J.reshape(m, 2 * k)
+
+
+_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
 
 
 def collinearity_margin(points: FloatArray) -> float:
@@ -115,7 +176,12 @@ def reflection_gap(
 
 
 def cut_groups(
-    n_anchors: int, n_robots: int, pairs: NDArray[np.intp]
+    n_anchors: int,
+    n_robots: int,
+    pairs: NDArray[np.intp],
+    anchors: FloatArray | None = None,
+    *,
+    limit: bool = True,
 ) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
     """Robot groups attached to the rest of the network through 2 or 3 nodes.
 
@@ -130,11 +196,19 @@ def cut_groups(
     single-robot flip tests still run). At most :data:`MAX_GROUPS` groups, the smallest
     first. A cut made of all the anchors is skipped (that is the team-wide flip).
 
+    With ``anchors`` (their positions), the groups of :func:`flip_groups` are returned
+    instead: also those hanging off 4 or more nodes whose anchors are nearly collinear
+    (the robots' positions are not known at set-up).
+
     Parameters
     ----------
     n_anchors, n_robots : int
     pairs : ndarray of int, shape (m, 2)
         Validated node pairs.
+    anchors : ndarray, shape (n_anchors, 2), optional
+        Anchor positions: screen the attachments of 4 or more nodes (:func:`flip_groups`).
+    limit : bool
+        Keep at most :data:`MAX_GROUPS` groups.
 
     Returns
     -------
@@ -146,6 +220,10 @@ def cut_groups(
 
     a, k = n_anchors, n_robots
     n = a + k
+    if anchors is not None:
+        known = np.full((n, 2), np.nan)
+        known[:a] = anchors
+        return flip_groups(a, k, pairs, known).groups
     if n > CUT_SEARCH_MAX_NODES:
         return []
     adj = np.zeros((n, n), dtype=bool)
@@ -175,4 +253,159 @@ def cut_groups(
             if C.size >= 2 and key not in seen:
                 seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
     groups = sorted(seen.values(), key=lambda g: g[0].size)
-    return groups[:MAX_GROUPS]
+    return groups[:MAX_GROUPS] if limit else groups
+
+
+@dataclass(frozen=True)
+class GroupSearch:
+    """Result of :func:`flip_groups`.
+
+    Attributes
+    ----------
+    groups : list of (robots of C, nodes of S)
+        As :func:`cut_groups`.
+    complete : bool
+        Every group with a (nearly) collinear attachment was examined: False when the
+        network is too large for a search (``reason`` says which) or groups were dropped
+        beyond :data:`MAX_GROUPS`.
+    reason : str
+        Why the search is incomplete ("" when complete).
+    """
+
+    groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]]
+    complete: bool
+    reason: str
+
+
+def _popcount(x: NDArray[np.uint64]) -> NDArray[np.int64]:
+    """Number of set bits of each 64-bit word."""
+    b = x.view(np.uint8).reshape((*x.shape, 8))
+    return np.unpackbits(b, axis=-1).sum(axis=-1).astype(np.int64)
+
+
+def _subset_groups(
+    a: int, k: int, adj: NDArray[np.bool_], known: FloatArray | None
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
+    """Connected robot sets whose attachment has 4 or more nodes, screened by collinearity.
+
+    Every robot subset ``C`` (bit masks, ``2^k - 1`` of them, vectorized): its
+    attachment ``S = N(C) \\ C`` (all nodes outside ``C`` that ``C`` ranges to), kept when
+    ``C`` is connected, ``|S| >= 4``, ``S`` is not every anchor with ``C`` the whole team
+    (the team flip), and the nodes of ``S`` whose position is known (``known``: (n, 2),
+    NaN rows unknown) number at least 2 with margin at most :data:`GROUP_SCREEN`.
+    """
+    n = a + k
+    one = np.uint64(1)
+    adjm = np.array([sum(1 << int(j) for j in np.flatnonzero(adj[i])) for i in range(n)],
+                    dtype=np.uint64)
+    sub = np.arange(1, 1 << k, dtype=np.uint64)
+    cn = sub << np.uint64(a)
+    nb = np.zeros_like(sub)
+    for r in range(k):  # set-up, over the robots (vectorized over the 2^k subsets)
+        nb |= np.where((sub >> np.uint64(r)) & one, adjm[a + r], np.uint64(0))
+    S = nb & ~cn
+    keep = (_popcount(sub) >= 2) & (_popcount(S) >= 4)
+    all_anchors = np.uint64((1 << a) - 1)
+    team = sub == np.uint64((1 << k) - 1)
+    keep &= ~(team & ((S & all_anchors) == all_anchors))
+    sub, cn, S = sub[keep], cn[keep], S[keep]
+    reach = cn & (~cn + one)  # the lowest robot of each set
+    for _ in range(k):
+        step = reach.copy()
+        for r in range(k):
+            step |= np.where((reach >> np.uint64(a + r)) & one, adjm[a + r], np.uint64(0))
+        reach = step & cn
+    conn = reach == cn
+    sub, S = sub[conn], S[conn]
+    if known is not None and sub.size:
+        ok = np.all(np.isfinite(known), axis=1)
+        cnt = np.zeros(sub.size)
+        sx = np.zeros(sub.size)
+        sy = np.zeros(sub.size)
+        sxx = np.zeros(sub.size)
+        sxy = np.zeros(sub.size)
+        syy = np.zeros(sub.size)
+        for v in np.flatnonzero(ok):  # over the known nodes, vectorized over the sets
+            w = ((S >> np.uint64(v)) & one).astype(np.float64)
+            x, y = known[v]
+            cnt += w
+            sx += w * x
+            sy += w * y
+            sxx += w * x * x
+            sxy += w * x * y
+            syy += w * y * y
+        c = np.maximum(cnt, 1.0)
+        cxx = sxx / c - (sx / c) ** 2
+        cyy = syy / c - (sy / c) ** 2
+        cxy = sxy / c - (sx / c) * (sy / c)
+        half = 0.5 * (cxx + cyy)
+        rad = np.sqrt(np.maximum((0.5 * (cxx - cyy)) ** 2 + cxy**2, 0.0))
+        lmax, lmin = half + rad, np.maximum(half - rad, 0.0)
+        margin = np.sqrt(np.divide(lmin, lmax, out=np.ones_like(lmax), where=lmax > 0))
+        sel = (cnt >= 2) & (margin <= GROUP_SCREEN)
+        sub, S = sub[sel], S[sel]
+    out = []
+    for cm, sm in zip(sub.tolist(), S.tolist(), strict=True):  # the kept sets only
+        C = np.array([r for r in range(k) if cm >> r & 1], dtype=np.intp)
+        out.append((C, np.array([v for v in range(n) if sm >> v & 1], dtype=np.intp)))
+    return out
+
+
+def flip_groups(
+    n_anchors: int,
+    n_robots: int,
+    pairs: NDArray[np.intp],
+    known: FloatArray | None = None,
+) -> GroupSearch:
+    """Robot groups whose reflection across their attachment's line may preserve the ranges.
+
+    A group ``C`` (>= 2 robots) ranged to the rest of the network only through its
+    *attachment* ``S`` (every node outside ``C`` that it ranges to) keeps every range when
+    reflected across the line of ``S`` if ``S`` is collinear, whatever the size of ``S``.
+    Two searches are merged (by group, the smallest groups first, at most
+    :data:`MAX_GROUPS`):
+
+    * the 2- and 3-node vertex cuts of :func:`cut_groups` (kept whatever their geometry:
+      a 2-node attachment is always collinear);
+    * up to :data:`SUBSET_MAX_ROBOTS` robots and :data:`SUBSET_MAX_NODES` nodes, every
+      connected robot set whose attachment has 4 or more nodes, kept when the attachment's
+      known nodes (``known``) are nearly collinear (margin at most :data:`GROUP_SCREEN`);
+      ``2^k`` bit-mask sets, vectorized (0.1 s at 16 robots).
+
+    Parameters
+    ----------
+    n_anchors, n_robots : int
+    pairs : ndarray of int, shape (m, 2)
+        Validated node pairs.
+    known : ndarray, shape (n_anchors + n_robots, 2), optional
+        Node positions where known (NaN rows: unknown, e.g. robots before a solve); the
+        screen of the large attachments uses only the known nodes (at least 2 needed).
+        None: the anchors are not known either and no large attachment is kept.
+
+    Returns
+    -------
+    GroupSearch
+        The groups, and whether the search was complete (else the reason).
+    """
+    a, k = n_anchors, n_robots
+    n = a + k
+    reasons = []
+    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+    if n > CUT_SEARCH_MAX_NODES:
+        reasons.append(f"2- and 3-node attachments not searched ({n} nodes > "
+                       f"{CUT_SEARCH_MAX_NODES})")
+    for C, S in cut_groups(a, k, pairs, limit=False):
+        seen.setdefault(tuple(C.tolist()), (C, S))
+    if k > SUBSET_MAX_ROBOTS or n > SUBSET_MAX_NODES:
+        reasons.append(f"attachments of 4 or more nodes not searched ({k} robots, {n} nodes; "
+                       f"limit {SUBSET_MAX_ROBOTS} robots, {SUBSET_MAX_NODES} nodes)")
+    elif known is not None and k >= 2:
+        adj = np.zeros((n, n), dtype=bool)
+        adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
+        for C, S in _subset_groups(a, k, adj, known):
+            seen.setdefault(tuple(C.tolist()), (C, S))
+    groups = sorted(seen.values(), key=lambda g: g[0].size)
+    if len(groups) > MAX_GROUPS:
+        reasons.append(f"{len(groups) - MAX_GROUPS} groups beyond the {MAX_GROUPS} smallest "
+                       "not examined")
+    return GroupSearch(groups[:MAX_GROUPS], not reasons, "; ".join(reasons))

@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import combinations
 
 import networkx as nx
 import numpy as np
@@ -80,7 +81,15 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
 from coopdiag._validation import as_matrix, as_real_array, svd_rank
-from coopdiag.analysis.flips import collinearity_margin, cut_groups, reflection_gap
+from coopdiag.analysis.flips import (
+    GROUP_SCREEN,
+    collinearity_margin,
+    flip_groups,
+    range_jacobian,
+    reflect,
+    reflection_gap,
+)
+from coopdiag.analysis.mirror_search import refined_alternative
 from coopdiag.errors import DegenerateGeometryError, DimensionError
 
 __all__ = [
@@ -112,6 +121,8 @@ NEAR_COLLINEAR = 1e-2
 #: Likelihood-ratio threshold of the mirror test, ``2 log(999)`` (false alarm 1e-3; the
 #: same rule as :func:`coopdiag.cooperation.integrity.flip_threshold`).
 MIRROR_GAP_MIN = 2.0 * math.log(999.0)
+#: Joint flips are tried for every pair of this many robots (lowest partner margins).
+PAIR_ROBOTS = 8
 
 PAPER_INCONSISTENCIES: tuple[str, ...] = (
     "Remark 2 gives 2 unknowns per robot, but the counting (proof of Theorem 1, "
@@ -385,52 +396,6 @@ def validate_pairs(
     return arr, n_robots
 
 
-def range_jacobian(
-    anchors: FloatArray, positions: FloatArray, pairs: IntArray, *, fallback: bool = True
-) -> FloatArray:
-    """Jacobian of the ranges ``||p_i - p_j||`` with respect to the robot positions.
-
-    Parameters
-    ----------
-    anchors : ndarray, shape (a, 2)
-    positions : ndarray, shape (k, 2)
-        Robot positions.
-    pairs : ndarray of int, shape (m, 2)
-        Validated node pairs.
-    fallback : bool
-        For coincident nodes the unit vector is undefined; with ``fallback`` a fixed
-        direction at angle ``p * golden_angle`` (p = pair index) is used, otherwise the
-        row is zero.
-
-    Returns
-    -------
-    ndarray, shape (m, 2k)
-        Row p: ``u^T`` in the columns of node ``i`` and ``-u^T`` in those of node ``j``,
-        with ``u = (p_i - p_j) / ||p_i - p_j||``; anchor columns are dropped.
-    """
-    a = anchors.shape[0]
-    k = positions.shape[0]
-    nodes = np.vstack([anchors, positions])
-    diff = nodes[pairs[:, 0]] - nodes[pairs[:, 1]]
-    dist = np.hypot(diff[:, 0], diff[:, 1])
-    u = np.zeros_like(diff)
-    ok = dist > 0
-    u[ok] = diff[ok] / dist[ok, None]
-    if fallback and not np.all(ok):
-        ang = np.flatnonzero(~ok) * _GOLDEN
-        u[~ok] = np.column_stack([np.cos(ang), np.sin(ang)])
-    m = pairs.shape[0]
-    J = np.zeros((m, k, 2))
-    rows = np.arange(m)
-    for e, sign in ((0, 1.0), (1, -1.0)):
-        isr = pairs[:, e] >= a
-        J[rows[isr], pairs[isr, e] - a, :] = sign * u[isr]
-    return J.reshape(m, 2 * k)
-
-
-_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
-
-
 def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SEED) -> FloatArray:
     """Seeded random robot positions in the anchors' bounding box, enlarged by 50 %.
 
@@ -446,10 +411,17 @@ def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SE
     """
     lo = anchors.min(axis=0)
     hi = anchors.max(axis=0)
-    span = np.maximum(hi - lo, 1.0)
+    widest = float(np.max(hi - lo))
+    # scale-free: each side at least 5 % of the widest (1 m when the anchors coincide)
+    span = np.maximum(hi - lo, 0.05 * widest if widest > 0 else 1.0)
     centre = 0.5 * (lo + hi)
     rng = np.random.default_rng(seed)
     return centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span
+
+
+def _partners(P: IntArray, node: int) -> IntArray:
+    """Distinct range partners of ``node``."""
+    return np.unique(np.concatenate([P[P[:, 0] == node, 1], P[P[:, 1] == node, 0]]))
 
 
 def _edge_graph(n_nodes: int, pairs: IntArray) -> sp.csr_matrix:
@@ -698,18 +670,41 @@ def localizability(
 
     sig = _check_sigma(sigma)
     nodes = np.vstack([A, X])
-    robot_nodes = np.arange(a, a + k)
+    # refined mirrors (docs/paper-notes.md L10): only with sigma, at a locally unique point
+    fis = J.T @ J
+    fis_pinv = np.linalg.pinv(fis)
+    refine = sig is not None and locally and anchors_ok
+
+    def gap_of(moved: IntArray, line: IntArray) -> tuple[float | None, np.ndarray]:
+        """Refined gap of reflecting robots ``moved`` across the line of nodes ``line``."""
+        if sig is None:
+            return None, np.zeros(k, dtype=bool)
+        if not refine:
+            return reflection_gap(nodes, P, a + moved, line, sig), np.zeros(k, dtype=bool)
+        start = reflect(nodes[a + moved], nodes[line])
+        g, disp, _ = refined_alternative(nodes, P, a, moved, start, sig, fis_pinv, fis)
+        return g, disp
+
     anchor_margin = collinearity_margin(A)
-    mirror_gap = None if sig is None else reflection_gap(nodes, P, robot_nodes, np.arange(a), sig)
-    near = anchors_ok and _is_near(anchor_margin, mirror_gap)
-    if near:
-        reasons.append(
-            "near-degenerate: the anchors are nearly collinear ("
-            + _margin_text(anchor_margin, mirror_gap, sig)
-            + "): the team's reflection across their line fits the ranges within noise"
-        )
+    mirror_gap, team_disp = gap_of(np.arange(k), np.arange(a))
     exact: dict[int, str] = {}  # robots with an exact mirror at the positions
     near_r: dict[int, str] = {}
+    near = False
+    if anchors_ok and anchor_margin < NEAR_COLLINEAR:
+        near = True  # every robot, as when the anchors are exactly collinear
+        what = "the anchors are nearly collinear (" + _margin_text(anchor_margin, mirror_gap, sig)
+        reasons.append("near-degenerate: " + what + "): the team's reflection across their "
+                       "line fits the ranges within noise")
+        near_r.update(dict.fromkeys(range(k), what))
+    elif anchors_ok and _is_near(anchor_margin, mirror_gap):
+        # the refined team mirror is a second solution: name the robots it moves
+        what = ("the team's reflection across the anchors' line refines to a second solution "
+                "(" + _margin_text(anchor_margin, mirror_gap, sig))
+        near = not refine
+        for r in (np.flatnonzero(team_disp).tolist() if refine else range(k)):
+            near_r[r] = what
+        if not refine:
+            reasons.append("near-degenerate: " + what + ")")
     partner_margin: list[float] = []
     partner_gap: list[float] = []
     for r in range(k):  # analysis, not a hot path: O(m) per robot
@@ -719,7 +714,7 @@ def localizability(
         if r in unloc or partners.size < 2:
             partner_gap.append(math.nan)
             continue
-        g = None if sig is None else reflection_gap(nodes, P, robot_nodes[[r]], partners, sig)
+        g, _ = gap_of(np.array([r], dtype=np.intp), partners)
         partner_gap.append(math.nan if g is None else g)
         if partners.size == 2 or not anchors_ok:
             continue  # an exact mirror already (2 partners, or collinear anchors)
@@ -728,26 +723,51 @@ def localizability(
         elif _is_near(pm, g):
             near_r[r] = "its range partners are nearly collinear (" + _margin_text(pm, g, sig)
     groups: list[FlipGroup] = []
-    for C, S in cut_groups(a, k, P):
+    search = flip_groups(a, k, P, nodes)
+    if not search.complete:
+        reasons.append("group flips not fully searched: " + search.reason)
+    for C, S in search.groups:
         if any(int(c) in unloc for c in C):
             continue
         gm = collinearity_margin(nodes[S])
-        gg = None if sig is None else reflection_gap(nodes, P, robot_nodes[C], S, sig)
+        gg, gdisp = gap_of(C, S)
         is_exact = S.size == 2 or gm <= COLLINEAR_RTOL
         is_near = not is_exact and _is_near(gm, gg)
         groups.append(FlipGroup(tuple(int(c) for c in C), tuple(int(v) for v in S), gm, gg,
                                 is_exact, is_near))
         what = f"robots {[int(c) for c in C]} hang on the rest through nodes {S.tolist()}"
+        by_margin = gm < NEAR_COLLINEAR or not refine
         for c in map(int, C):
             if is_exact and anchors_ok:
                 exact.setdefault(c, what + (" (2 nodes)" if S.size == 2 else ", collinear"))
-            elif is_near:
+            elif is_near and by_margin:
                 near_r.setdefault(c, what + ", nearly collinear (" + _margin_text(gm, gg, sig))
+            elif is_near and gdisp[c]:  # only the robots the refined mirror moves
+                near_r.setdefault(c, what + "; their reflection refines to a second "
+                                  "solution (" + _margin_text(gm, gg, sig))
+    if refine:
+        # joint flips: pairs of the PAIR_ROBOTS robots of lowest partner margin below the
+        # screen, each reflected across its own partners' line, refined together
+        low = [r for r in np.argsort(partner_margin, kind="stable").tolist()
+               if partner_margin[r] <= GROUP_SCREEN and r not in unloc][:PAIR_ROBOTS]
+        for r1, r2 in combinations(sorted(low), 2):
+            moved = np.array([r1, r2], dtype=np.intp)
+            start = np.vstack([
+                reflect(nodes[[a + r]], nodes[_partners(P, a + r)]) for r in (r1, r2)
+            ])
+            g, disp, _ = refined_alternative(nodes, P, a, moved, start, sig, fis_pinv, fis)
+            if g < MIRROR_GAP_MIN:
+                for c in np.flatnonzero(disp).tolist():
+                    near_r.setdefault(
+                        c, f"robots {[r1, r2]} flipped together across their partners' lines "
+                        f"refine to a second solution (flip cost gap {g:.3g} < "
+                        f"{MIRROR_GAP_MIN:.3g} at sigma = {sig:g} m"
+                    )
     near_robots = sorted(set(near_r) - set(exact) - set(mirror) - set(unloc))
     for r in near_robots:
         reasons.append(
             f"{robot_name(r, a)} is near-degenerate: {near_r[r]}): its mirror image "
-            "across their line nearly fits the ranges"
+            "nearly fits the ranges"
         )
     mirror = sorted(set(mirror) | set(exact))
     near = near or bool(near_robots)
@@ -769,6 +789,9 @@ def localizability(
         verdict, why = _globally_rigid(a + k, edges, GENERIC_SEED)
         exact_here = bool(set(exact) - set(unloc)) and anchors_ok
         globally = verdict and anchors_ok and not near and not exact_here
+        if globally and not search.complete:
+            globally = None
+            why += "; but the group-flip search was not complete (above): not decided"
         reasons.append(
             ("globally unique: " if globally else "not globally unique: ")
             + (why if anchors_ok or not verdict else "anchors are collinear")

@@ -154,7 +154,7 @@ def flip_index(
     ptr = np.concatenate([[0], np.cumsum(np.bincount(end_r, minlength=k))]).astype(np.int64)
     c = anchors.mean(axis=0)
     _, _, vt = np.linalg.svd(anchors - c)
-    groups = cut_groups(anchors.shape[0], k, pairs)
+    groups = cut_groups(anchors.shape[0], k, pairs, anchors)
     member = np.zeros((len(groups), k), dtype=bool)
     for g, (C, _) in enumerate(groups):  # set-up, over the groups
         member[g, C] = True

@@ -19,29 +19,35 @@ variable                          dimensions                  meaning
 ``fault_estimate``                time, robot, fault          FAFE estimate f_hat (21)-(22)
 ``residual``                      time, robot                 filtered residual norm
 ``threshold``                     robot                       detection threshold
-``alarm``                         time, robot                 alarm flag (bool)
+``alarm``                         time, robot                 residual alarm, per robot (bool)
 ``fix_time``                      fix                         time of each localization fix (s)
 ``fix_position``                  fix, robot, xy              snapshot cooperative-localization fix
 ``fix_true_position``             fix, robot, xy              true position at the fix
-``fix_converged``                 fix, robot                  fix accepted (passed every check)
+``fix_converged``                 fix, robot                  fix accepted (fix_status == ok)
 ``fix_status``                    fix, robot                  integrity status (int8, CF flags)
 ``range_measured``                fix, pair                   averaged ranges (NaN = dropout)
 ``range_pair``                    pair, end                   node indices into [beacons, robots]
 ``beacon_position``               beacon, xy                  beacon positions (m)
 ``fault_threshold``               robot, fault                threshold on |f_hat_j| (N m)
-``fault_alarm``                   time, robot, fault          per-actuator alarm (bool)
+``fault_alarm``                   time, robot, fault          per-actuator |f_hat_j| alarm (bool)
 ================================  ==========================  =====================================
 
 ``fix_status``, ``fault_threshold`` and ``fault_alarm`` are written when the result has them
 (every engine run does; a hand-built result without them omits the variable). The ``fault``
-dimension is the actuator channel: ``fault_alarm[t, i, j]`` is actuator j of robot i.
+dimension is the actuator channel: ``fault_alarm[t, i, j]`` is actuator j of robot i
+(0-based: channel ``f1`` is actuator 0; the integer coordinate ``actuator`` along ``fault``
+gives it). ``fault_alarm`` carries ``flag_values`` (0, 1), ``flag_meanings``
+(``no_alarm alarm``), ``ancillary_variables = "fault_threshold"``, ``persistence_s`` (the
+scenario's ``fault_persistence``) and a ``comment``. ``alarm`` is the per-robot *residual*
+alarm; ``fix_converged`` means the fix was *accepted* (``fix_status == 0``), not merely that
+the solver converged.
 ``fix_status`` codes are those of :mod:`coopdiag.cooperation.integrity` (0 ok,
 1 not_converged, 2 inconsistent, 3 ambiguous, 4 unlocalizable); its attributes
 ``flag_values``, ``flag_meanings`` (space-separated names, CF conventions) and
 ``flag_descriptions`` (one message per code, ``"; "``-separated) say so in the file.
 
 Coordinates ``time``, ``robot`` (0-based index), ``state``/``output``/``input``/``fault``
-(names). Global attributes: ``seed``, ``scenario_toml`` (the TOML text of the scenario the
+(names), ``actuator`` (0-based index along ``fault``). Global attributes: ``seed``, ``scenario_toml`` (the TOML text of the scenario the
 run used), ``coopdiag_version``, ``wall_time_s``, ``run`` (a label).
 
 ``coopdiag demo`` stores the faulty run at the root of ``results.nc`` and the other two runs
@@ -85,11 +91,15 @@ _VARIABLES: tuple[tuple[str, str, tuple[str, ...], str, str], ...] = (
     ("fault_estimate", "fault_estimate", ("time", "robot", "fault"), "N m", "fault estimate"),
     ("residual", "residual", ("time", "robot"), "1", "filtered residual norm"),
     ("threshold", "threshold", ("robot",), "1", "detection threshold"),
-    ("alarm", "alarm", ("time", "robot"), "1", "fault alarm"),
+    ("alarm", "alarm", ("time", "robot"), "1",
+     "residual alarm: the robot's filtered residual norm above its threshold, persistent "
+     "(per robot; the per-actuator alarm is fault_alarm)"),
     ("fix_time", "fix_time", ("fix",), "s", "time of the localization fix"),
     ("fix_position", "fix_position", ("fix", "robot", "xy"), "m", "snapshot localization fix"),
     ("fix_true_position", "fix_true", ("fix", "robot", "xy"), "m", "true position at the fix"),
-    ("fix_converged", "fix_converged", ("fix", "robot"), "1", "localization converged"),
+    ("fix_converged", "fix_converged", ("fix", "robot"), "1",
+     "localization fix accepted (every integrity check passed: fix_status == ok), not "
+     "only solver convergence"),
     ("range_measured", "ranges", ("fix", "pair"), "m", "measured (averaged) range"),
     ("range_pair", "pairs", ("pair", "end"), "1", "node indices into [beacons, robots]"),
     ("beacon_position", "beacons", ("beacon", "xy"), "m", "beacon position"),
@@ -102,7 +112,8 @@ _OPTIONAL: tuple[tuple[str, str, tuple[str, ...], str, str, type], ...] = (
     ("fault_threshold", "fault_threshold", ("robot", "fault"), "N m",
      "threshold on |f_hat_j| of each actuator", np.float64),
     ("fault_alarm", "fault_alarm", ("time", "robot", "fault"), "1",
-     "per-actuator fault alarm (|f_hat_j| above its threshold, persistent)", np.bool_),
+     "per-actuator fault alarm: |f_hat_j| above fault_threshold, persistent (one flag per "
+     "actuator; the per-robot residual alarm is alarm)", np.bool_),
 )
 
 
@@ -113,6 +124,21 @@ def _status_attrs() -> dict[str, Any]:
         "flag_meanings": " ".join(STATUS_NAMES),
         "flag_descriptions": "; ".join(STATUS_MESSAGES),
     }
+
+
+def _fault_alarm_attrs(result: Any) -> dict[str, Any]:
+    """CF flag, ancillary and persistence attributes of ``fault_alarm``."""
+    attrs: dict[str, Any] = {
+        "flag_values": np.array([0, 1], dtype=np.int8),
+        "flag_meanings": "no_alarm alarm",
+        "ancillary_variables": "fault_threshold",
+        "comment": "fault_alarm[t, i, j] is actuator j (0-based, coordinate actuator) of "
+                   "robot i: fault channel f1 is actuator 0",
+    }
+    diagnosis = getattr(getattr(result, "scenario", None), "diagnosis", None)
+    if diagnosis is not None:
+        attrs["persistence_s"] = float(diagnosis.fault_persistence)
+    return attrs
 
 
 def _version() -> str:
@@ -189,7 +215,8 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
             a = a.astype(np.float64)
         data_vars[var] = xr.Variable(dims, a, attrs={"units": units, "long_name": long_name})
     for var, attr, dims, units, long_name, dtype in optional:
-        extra = _status_attrs() if var == "fix_status" else {}
+        extra = (_status_attrs() if var == "fix_status"
+                 else _fault_alarm_attrs(result) if var == "fault_alarm" else {})
         data_vars[var] = xr.Variable(
             dims, arrays[attr].astype(dtype),
             attrs={"units": units, "long_name": long_name, **extra},
@@ -201,6 +228,9 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
         "output": ("output", np.array(names["output"], dtype=object)),
         "input": ("input", np.array(names["input"], dtype=object)),
         "fault": ("fault", np.array(fault_names, dtype=object)),
+        "actuator": ("fault", np.arange(sizes["fault"], dtype=np.int64),
+                     {"long_name": "actuator index (0-based) of the fault channel: fault f1 "
+                                   "is actuator 0"}),
         "xy": ("xy", np.array(["x", "y"], dtype=object)),
         "fix_time": ("fix", np.asarray(arrays["fix_time"], dtype=np.float64), {"units": "s"}),
     }
