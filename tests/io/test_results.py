@@ -170,6 +170,19 @@ def test_fix_status_and_fault_alarm_round_trip(tmp_path: Path, synthetic_result)
     # when each actuator's alarm was on
     on = ds["time"].values[fa.sel(robot=2, fault="f2").values]
     np.testing.assert_allclose(on, [0.4, 0.5, 0.6])
+    # CF flags and the actuator convention in the file (0-based: f1 is actuator 0)
+    np.testing.assert_array_equal(fa.attrs["flag_values"], [0, 1])
+    assert fa.attrs["flag_meanings"].split() == ["no_alarm", "alarm"]
+    assert fa.attrs["ancillary_variables"] == "fault_threshold"
+    assert fa.attrs["persistence_s"] == r.scenario.diagnosis.fault_persistence
+    assert "f1 is actuator 0" in fa.attrs["comment"]
+    np.testing.assert_array_equal(ds["actuator"].values, np.arange(ds.sizes["fault"]))
+    assert ds["actuator"].dims == ("fault",)
+    np.testing.assert_array_equal(fa.isel(fault=1).values, fa.sel(fault="f2").values)
+    # which alarm is which, and what fix_converged means
+    assert ds["alarm"].attrs["long_name"].startswith("residual alarm")
+    assert fa.attrs["long_name"].startswith("per-actuator fault alarm")
+    assert "accepted" in ds["fix_converged"].attrs["long_name"]
     assert ds["fault_threshold"].dims == ("robot", "fault")
     np.testing.assert_array_equal(ds["fault_threshold"].values, r.fault_threshold)
     # a result without them (hand-built) still writes, without those variables

@@ -672,7 +672,7 @@ def localizability(
     nodes = np.vstack([A, X])
     # refined mirrors (docs/paper-notes.md L10): only with sigma, at a locally unique point
     fis = J.T @ J
-    fis_pinv = np.linalg.pinv(fis)
+    fis_pinv = np.asarray(np.linalg.pinv(fis), dtype=np.float64)
     refine = sig is not None and locally and anchors_ok
 
     def gap_of(moved: IntArray, line: IntArray) -> tuple[float | None, np.ndarray]:
@@ -745,7 +745,7 @@ def localizability(
             elif is_near and gdisp[c]:  # only the robots the refined mirror moves
                 near_r.setdefault(c, what + "; their reflection refines to a second "
                                   "solution (" + _margin_text(gm, gg, sig))
-    if refine:
+    if refine and sig is not None:
         # joint flips: pairs of the PAIR_ROBOTS robots of lowest partner margin below the
         # screen, each reflected across its own partners' line, refined together
         low = [r for r in np.argsort(partner_margin, kind="stable").tolist()

@@ -47,8 +47,9 @@ the solver converged.
 ``flag_descriptions`` (one message per code, ``"; "``-separated) say so in the file.
 
 Coordinates ``time``, ``robot`` (0-based index), ``state``/``output``/``input``/``fault``
-(names), ``actuator`` (0-based index along ``fault``). Global attributes: ``seed``, ``scenario_toml`` (the TOML text of the scenario the
-run used), ``coopdiag_version``, ``wall_time_s``, ``run`` (a label).
+(names), ``actuator`` (0-based index along ``fault``). Global attributes: ``seed``,
+``scenario_toml`` (the TOML text of the scenario the run used), ``coopdiag_version``,
+``wall_time_s``, ``run`` (a label).
 
 ``coopdiag demo`` stores the faulty run at the root of ``results.nc`` and the other two runs
 as netCDF groups ``nominal`` and ``faulty_ftc`` of the same file (read them with
