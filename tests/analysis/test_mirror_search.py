@@ -145,3 +145,71 @@ def test_large_team_is_not_silently_globally_unique() -> None:
     small = localizability(B, k - 1, [p for p in pairs if max(p) < 3 + k - 1],
                            positions=pos[:-1], sigma=SIGMA)
     assert small.globally_unique is True
+
+
+def test_pair_flip_alone_finds_the_joint_minimum() -> None:
+    """Robots 0 and 4 reflected across their own partners' lines, refined together (the
+    others held): the second minimum, whatever the team flip finds."""
+    from coopdiag.analysis.flips import range_jacobian, reflect
+    from coopdiag.analysis.mirror_search import refined_alternative
+
+    A = np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float)
+    X = np.array([[15.29, 14.528], [15.571, 13.311], [10.935, 5.676], [8.499, 2.311],
+                  [12.712, 10.293]])
+    P = np.array([[2, 4], [4, 5], [4, 6], [4, 8], [2, 5], [1, 5], [5, 6], [5, 8], [1, 6],
+                  [6, 7], [6, 8], [0, 7], [1, 7], [7, 8], [2, 8]])
+    nodes = np.vstack([A, X])
+    J = range_jacobian(A, X, P)
+    F = J.T @ J
+
+    def partners(v: int) -> np.ndarray:
+        return np.unique(np.concatenate([P[P[:, 0] == v, 1], P[P[:, 1] == v, 0]]))
+
+    start = np.vstack([reflect(nodes[[4 + r]], nodes[partners(4 + r)]) for r in (0, 4)])
+    gap, moved, Y = refined_alternative(nodes, P, 4, np.array([0, 4]), start, SIGMA,
+                                        np.linalg.pinv(F), F)
+    assert gap < 13.8 and moved.tolist() == [True, False, False, False, True]
+    # an independent check of the cost at the returned configuration
+    cost = np.sum((ranges(np.vstack([A, Y]), P) - ranges(nodes, P)) ** 2) / SIGMA**2
+    assert gap == pytest.approx(cost)
+    assert np.linalg.norm(Y[[0, 4]] - X[[0, 4]], axis=1).min() > 1.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_subset_groups_match_brute_force(seed: int) -> None:
+    """Every connected robot set with an attachment of >= 4 nodes (all anchors collinear
+    here, so the screen keeps those whose known attachment nodes are the anchors only)."""
+    from itertools import combinations
+
+    rng = np.random.default_rng(seed)
+    a, k = 4, 5
+    anchors = np.column_stack([np.arange(a) * 10.0, np.zeros(a)])  # collinear: kept
+    pairs = {(int(rng.integers(a + k)), a + int(r)) for r in range(k) for _ in range(3)}
+    P = np.array(sorted((min(p), max(p)) for p in pairs if p[0] != p[1]))
+    known = np.full((a + k, 2), np.nan)
+    known[:a] = anchors
+    search = flip_groups(a, k, P, known)
+    assert search.complete
+    got = {tuple(C.tolist()): tuple(S.tolist()) for C, S in search.groups if S.size >= 4}
+    adj = {v: set() for v in range(a + k)}
+    for i, j in P:
+        adj[i].add(j)
+        adj[j].add(i)
+    want = {}
+    for size in range(2, k + 1):
+        for C in combinations(range(a, a + k), size):
+            Cs = set(C)
+            seen, todo = {C[0]}, [C[0]]
+            while todo:  # connected through robot-robot ranges inside C
+                v = todo.pop()
+                for w in adj[v] & Cs - seen:
+                    seen.add(w)
+                    todo.append(w)
+            S = set().union(*(adj[v] for v in C)) - Cs
+            if seen != Cs or len(S) < 4 or len(S & set(range(a))) < 2:
+                continue
+            if size == k and set(range(a)) <= S:
+                continue  # the team flip
+            want[tuple(c - a for c in C)] = tuple(int(v) for v in sorted(S))
+    assert want  # the layouts do have such groups
+    assert got == want

@@ -3,8 +3,9 @@
 A set of nodes that is moved rigidly while the rest stays put preserves every range when
 it is reflected across a line through all the nodes it is ranged to (its *attachment*):
 a single robot across the line of its range partners, the whole team across the anchors'
-line, a group of robots across the line of the 2 or 3 nodes through which it hangs on the
-rest of the network. When the attachment is only *nearly* collinear, the reflection
+line, a group of robots across the line of the nodes through which it hangs on the rest
+of the network (its attachment: every node outside the group that it ranges to, any
+number; :func:`flip_groups`). When the attachment is only *nearly* collinear, the reflection
 nearly preserves the ranges: the mirror fits the data within noise (docs/paper-notes.md,
 section "Localizability: partner and group margins").
 

@@ -41,31 +41,38 @@ Near-degenerate geometry (docs/paper-notes.md, "Localizability: partner and grou
 --------------------------------------------------------------------------------------------
 Generic rigidity says nothing about a layout that is *close* to a degenerate one: a set of
 nodes whose attachment is nearly collinear has a mirror image that nearly fits the ranges.
-Three flips are examined at ``positions`` (or the generic ones), each by its margin and,
-with ``sigma``, by its reflection's cost (:mod:`coopdiag.analysis.flips`):
+These flips are examined at ``positions`` (or the generic ones), each by its margin and,
+with ``sigma``, by the cost of its *refined* mirror (:mod:`coopdiag.analysis.flips`,
+:mod:`coopdiag.analysis.mirror_search`):
 
 * the whole team across the anchors' best-fit line (``anchor_margin``, ``mirror_gap``);
 * each robot alone across the best-fit line of its distinct range partners, anchors and
   robots (``partner_margin``, ``partner_gap``);
-* each group of >= 2 robots attached to the rest through 2 or 3 nodes
-  (:func:`coopdiag.analysis.flips.cut_groups`; graphs up to 60 nodes) across the line of
-  those nodes (``groups``).
+* each group of >= 2 robots across the line of its attachment (every node outside the
+  group that it ranges to), whatever its size (:func:`coopdiag.analysis.flips.flip_groups`:
+  2- and 3-node cuts up to 60 nodes, larger attachments up to 16 robots and 64 nodes)
+  (``groups``);
+* with ``sigma``, pairs of the :data:`PAIR_ROBOTS` robots of lowest partner margin
+  (at most 0.25), each across its own partners' line, refined together.
 
 The **margin** of a point set is ``s_2 / s_1``, the second over the first singular value of
 the centred points: their width across the best-fit line relative to their length along
-it, 0 when collinear, unchanged by rotation, translation and scaling. The **gap** is
-``sum_s (d_s(flip) - d_s)^2 / sigma^2`` over the range equations, the chi-square cost of
-the reflected configuration. A flip is *exact* when it preserves every range (2 partners or
-attachment nodes, or a margin at most :data:`COLLINEAR_RTOL` = 1e-9): the robots go to
-``ambiguous``. It is *near-degenerate* when the margin is below :data:`NEAR_COLLINEAR`
-(1e-2), or, with ``sigma``, the gap is below :data:`MIRROR_GAP_MIN` = ``2 log(999)`` = 13.8
-(likelihood ratio of 999: the same rule as the localizer's flip test); either makes
-``near_degenerate`` True and ``globally_unique`` False. The margin rule always applies: the
-gap is that of the bare reflection, an upper bound on the cost of the best nearby mirror
-configuration (refining the reflected nodes can only lower it), so a large gap alone does
-not clear a nearly collinear attachment. For the review's layout (a robot ranging to
-beacons (0,0), (10,0) and to a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) =
-1.15e-4``.
+it, 0 when collinear, unchanged by rotation, translation and scaling. The **gap** is the
+chi-square cost ``sum_s (d_s(Y) - d_s)^2 / sigma^2`` of the reflected configuration
+refined on the exact ranges (no larger than the bare reflection's); ``inf`` when the
+refinement returns within 4 Cramér–Rao standard deviations of the positions (the mirror is
+the same solution, e.g. a robot on its partners' line). A flip is *exact* when it preserves
+every range (2 partners or attachment nodes, or a margin at most :data:`COLLINEAR_RTOL` =
+1e-9): the robots go to ``ambiguous``. It is *near-degenerate* when the margin is below
+:data:`NEAR_COLLINEAR` (1e-2), or, with ``sigma``, the gap is below :data:`MIRROR_GAP_MIN`
+= ``2 log(999)`` = 13.8 (likelihood ratio of 999: the same rule as the localizer's flip
+test); either makes ``near_degenerate`` True and ``globally_unique`` False, the robots the
+refined mirror moves (all robots for nearly collinear anchors) listed in
+``near_degenerate_robots``. The margin rule always applies: the refinement is local, so a
+large gap alone does not clear a nearly collinear attachment. When the group search is
+incomplete (limits above, or more than 32 groups) a verdict that would be True is None
+with the reason. For the review's layout (a robot ranging to beacons (0,0), (10,0) and to
+a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) = 1.15e-4``.
 """
 
 from __future__ import annotations
@@ -174,21 +181,21 @@ class PaperRuleReport:
 
 @dataclass(frozen=True)
 class FlipGroup:
-    """A robot group that hangs on the rest of the network through 2 or 3 nodes.
+    """A robot group that hangs on the rest of the network through its attachment nodes.
 
     Attributes
     ----------
     robots : tuple of int
         The group's robots (0-based among robots).
     attachment : tuple of int
-        The 2 or 3 nodes (into ``[anchors..., robots...]``) through which it is attached.
+        The nodes (into ``[anchors..., robots...]``) outside the group that it ranges to.
     margin : float
         Collinearity margin of the attachment at the positions (0 for 2 nodes).
     gap : float or None
-        With ``sigma``: chi-square cost of reflecting the group across the attachment's
-        best-fit line.
+        With ``sigma``: chi-square cost of the group's reflection across the attachment's
+        best-fit line, refined (module notes; ``inf``: it refines back onto the positions).
     exact : bool
-        The reflection preserves every range: 2 attachment nodes, or 3 collinear ones
+        The reflection preserves every range: 2 attachment nodes, or collinear ones
         (margin at most ``COLLINEAR_RTOL``).
     near_degenerate : bool
         Not exact, but the margin is below ``NEAR_COLLINEAR`` or the gap below
@@ -225,7 +232,8 @@ class LocalizabilityReport:
         ``jacobian_rank == n_unknowns``.
     globally_unique : bool or None
         Generic global rigidity of the anchored network (see module notes); None when the
-        graph is too large for the dense test.
+        graph is too large for the dense test, or the group-flip search was incomplete
+        (a reason says so).
     generic_positions : bool
         True when the rank was evaluated at generic (seeded random) positions.
     unlocalizable : tuple of (int, str)
@@ -244,15 +252,17 @@ class LocalizabilityReport:
         robots at ``positions`` or the generic ones); 0 with fewer than 3 partners.
     mirror_gap : float or None
         With ``sigma``: the chi-square cost of the whole team's reflection across the
-        anchors' best-fit line, ``sum_s (d_s(flip) - d_s)^2 / sigma^2`` at the
-        positions (:func:`coopdiag.analysis.flips.reflection_gap`).
+        anchors' best-fit line, refined (every robot free; module notes; ``inf``: same
+        solution). The bare reflection's cost when not locally unique or anchors collinear.
     partner_gap : tuple of float or None
         With ``sigma``: per robot, the chi-square cost of reflecting that robot alone
-        across its partners' best-fit line (the others in place); NaN for an
-        unlocalizable robot. None without ``sigma``.
+        across its partners' best-fit line, refined (the others in place; ``inf``: it
+        refines back onto its position); NaN for an unlocalizable robot. None without
+        ``sigma``.
     groups : tuple of FlipGroup
-        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, each
-        with its attachment's margin and, with ``sigma``, its reflection's gap.
+        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, or
+        through 4 or more nearly collinear ones (margin <= 0.25), each with its
+        attachment's margin and, with ``sigma``, its refined reflection's gap.
     near_degenerate_robots : tuple of int
         Robots whose mirror *nearly* fits (not exactly: those are in ``ambiguous``): their
         partners, or the attachment of a group they belong to, have a margin in
