@@ -25,8 +25,9 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   robot is *ambiguous*. Robot groups attached to the rest through 2 or 3 nodes, or
   through 4+ nodes whose anchors are nearly collinear (:func:`cut_groups`, found at
   set-up) are reflected across the line of those nodes and refined the same way (a
-  partial reflection of the network). A flip that refines back onto the solution (within 1e-3 of the reflection distance, or within 4 standard
-  deviations ``4 sigma dop`` of it) is no alternative. A flip of lower cost (``G < -1``)
+  partial reflection of the network). A flip that refines back onto the solution
+  (within 1e-3 of the reflection distance, or within 4 standard deviations
+  ``4 sigma dop`` of it) is no alternative. A flip of lower cost (``G < -1``)
   means the solve ended in the wrong basin: the solver restarts from it (recovery).
   Screen: a single-robot or team flip is refined only when the points it reflects
   across have a collinearity margin ``sqrt(lambda_min / lambda_max)`` at most
