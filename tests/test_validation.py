@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from coopdiag._validation import as_matrix, as_vector, check_finite, svd_rank
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 FINITE = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 SETTINGS = settings(max_examples=50, deadline=None)
@@ -194,5 +194,5 @@ def test_svd_rank_agrees_with_numpy_at_any_tolerance(a: np.ndarray, tol: float) 
 
 @pytest.mark.parametrize("tol", [-1.0, float("nan"), float("inf")])
 def test_svd_rank_rejects_bad_tolerance(tol: float) -> None:
-    with pytest.raises(DimensionError, match="tol"):
+    with pytest.raises(ArgumentError, match="tol"):
         svd_rank(np.eye(2), tol)

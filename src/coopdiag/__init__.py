@@ -46,6 +46,7 @@ from coopdiag.diagnosis import (
     threshold_from_nominal,
 )
 from coopdiag.errors import (
+    ArgumentError,
     CoopdiagError,
     DegenerateGeometryError,
     DimensionError,
@@ -119,6 +120,7 @@ __all__ = [
     "LOCALIZATION_STATUS_NAMES",
     "METRIC_KEYS",
     "AFEDesign",
+    "ArgumentError",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "as_matrix",
@@ -238,7 +238,7 @@ def svd_rank(a: ArrayLike, tol: float | None = None) -> tuple[int, FloatArray, f
     if tol is None:
         tol = default_rank_tol(s, m.shape)
     elif not np.isfinite(tol) or tol < 0:
-        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     return int(np.sum(s > tol)), s, float(tol)
 
 

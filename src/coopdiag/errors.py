@@ -7,6 +7,7 @@ of an argument also subclass :class:`ValueError`, so generic callers can catch t
 from __future__ import annotations
 
 __all__ = [
+    "ArgumentError",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
@@ -34,6 +35,18 @@ class CoopdiagError(Exception):
 
 class DimensionError(CoopdiagError, ValueError):
     """An array has the wrong shape, or contains NaN/inf where finite values are needed."""
+
+
+class ArgumentError(CoopdiagError, ValueError):
+    """An option value is not one the function accepts (a name, a number, a type).
+
+    Examples: ``solver="fast"``, ``tol=-1``, ``max_iter=0``, an object of the wrong type
+    where a configuration is expected. Shapes and non-finite array entries are a
+    :class:`DimensionError` instead. Deliberately *not* a subclass of
+    :class:`DimensionError`: before this class existed such values raised
+    ``DimensionError``; callers that caught them should catch :class:`ArgumentError`, or
+    ``ValueError`` / :class:`CoopdiagError` for both (docs/architecture.md, "Errors").
+    """
 
 
 class NotObservableError(CoopdiagError, ValueError):

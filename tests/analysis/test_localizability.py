@@ -11,7 +11,7 @@ from coopdiag.analysis.localizability import (
     paper_rule,
     range_jacobian,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 ANCHORS = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
 PAPER_PAIRS = np.array(
@@ -112,7 +112,7 @@ def test_paper_rule_as_printed() -> None:
 
 
 def test_bad_input() -> None:
-    with pytest.raises(DimensionError, match="n_robots"):
+    with pytest.raises(ArgumentError, match="n_robots"):
         localizability(ANCHORS, 0, PAPER_PAIRS)
     with pytest.raises(DimensionError, match="anchor-anchor"):
         localizability(ANCHORS, 3, np.array([[0, 1], [0, 3]]))

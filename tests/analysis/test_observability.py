@@ -89,7 +89,7 @@ def test_robot_observability_over_phidot_grid() -> None:
         assert rep.worst_value in PHIDOTS
         full = cd.robot_observability(robot, "full")
         assert full.observable_everywhere and full.min_rank == 6
-    with pytest.raises(cd.DimensionError, match="'paper', 'full'"):
+    with pytest.raises(cd.ArgumentError, match="'paper', 'full'"):
         cd.robot_observability(cd.Omni3(), "gyro")  # type: ignore[arg-type]
     with pytest.raises(cd.DimensionError, match="phidot_grid"):
         cd.robot_observability(cd.Omni3(), "paper", phidot_grid=[])
@@ -111,7 +111,7 @@ def test_lpv_reports_the_worst_grid_point() -> None:
     assert rep2.observable_everywhere and rep2.worst_value == 0.25
     with pytest.raises(cd.DimensionError, match="at least one"):
         cd.lpv_observability(A_of, [[1.0, 0.0]], [])
-    with pytest.raises(cd.DimensionError, match="callable"):
+    with pytest.raises(cd.ArgumentError, match="callable"):
         cd.lpv_observability(np.eye(2), [[1.0, 0.0]], [0.0])  # type: ignore[arg-type]
 
 
@@ -351,11 +351,11 @@ def test_bad_input_raises(args: tuple[object, object], match: str) -> None:
 
 
 def test_bad_tolerance_and_missing_matrices() -> None:
-    with pytest.raises(cd.DimensionError, match="tol"):
+    with pytest.raises(cd.ArgumentError, match="tol"):
         cd.observability(np.eye(2), np.eye(2), tol=-1.0)
-    with pytest.raises(cd.DimensionError, match="balance"):
+    with pytest.raises(cd.ArgumentError, match="balance"):
         cd.observability(np.eye(2), np.eye(2), balance="yes")  # type: ignore[arg-type]
-    with pytest.raises(cd.DimensionError, match="tol"):
+    with pytest.raises(cd.ArgumentError, match="tol"):
         cd.pbh_unobservable_modes(np.eye(2), np.eye(2), tol=float("nan"))
     with pytest.raises(cd.DimensionError, match="A only"):
         cd.observability(np.eye(2))

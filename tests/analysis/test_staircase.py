@@ -130,7 +130,7 @@ def test_explicit_tol_and_bad_tol() -> None:
     A, C = _sparse_system(3, 5, 2, 0.5)
     s = observability_staircase(A, C, tol=1e300)
     assert s.rank == 0 and s.step_tols == (1e300,)
-    with pytest.raises(cd.DimensionError, match="tol"):
+    with pytest.raises(cd.ArgumentError, match="tol"):
         observability_staircase(A, C, tol=-1.0)
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation.localization import LocalizationProblem, localize
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 
 SQUARE = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0]])
 
@@ -151,5 +151,5 @@ def test_checks_run_on_the_large_team_solvers(solver):
 def test_bad_sigma_raises(bad):
     X = np.array([[3.0, 4.0]])
     P = team(SQUARE, X)
-    with pytest.raises(DimensionError, match="sigma"):
+    with pytest.raises(ArgumentError, match="sigma"):
         localize(SQUARE, P, ranges(SQUARE, X, P), sigma=bad)

@@ -9,7 +9,12 @@ from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
 from coopdiag.cooperation.localization import LocalizationProblem, crlb, localize
-from coopdiag.errors import DegenerateGeometryError, DimensionError, NotLocalizableError
+from coopdiag.errors import (
+    ArgumentError,
+    DegenerateGeometryError,
+    DimensionError,
+    NotLocalizableError,
+)
 
 ANCHORS = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
 # the paper's 12 equations: 3 robot pairs, then beacon b x robot r (nodes 3, 4, 5 = robots)
@@ -274,7 +279,7 @@ def test_bad_shapes_and_options() -> None:
         localize(ANCHORS, PAIRS, np.ones(11))
     with pytest.raises(DimensionError, match="x0"):
         localize(ANCHORS, PAIRS, np.ones(12), np.full((3, 2), np.nan))
-    with pytest.raises(DimensionError, match="method"):
+    with pytest.raises(ArgumentError, match="method"):
         localize(ANCHORS, PAIRS, np.ones(12), method="newton")  # type: ignore[arg-type]
     with pytest.raises(DimensionError, match="pairs"):
         localize(ANCHORS, np.array([[0.5, 3]]), np.ones(1))
@@ -300,7 +305,7 @@ def test_crlb_hand_case() -> None:
 def test_crlb_errors() -> None:
     with pytest.raises(NotLocalizableError, match="robot 0"):
         crlb(ANCHORS, np.array([[5.0, 0.0]]), np.array([[0, 3], [2, 3]]), 0.1)
-    with pytest.raises(DimensionError, match="sigma"):
+    with pytest.raises(ArgumentError, match="sigma"):
         crlb(ANCHORS, TRUTH, PAIRS, -1.0)
 
 
@@ -415,9 +420,9 @@ def test_iterative_solver_options_are_checked() -> None:
     prob = LocalizationProblem(A, P, 5, solver="iterative")
     D = true_ranges(A, X, P)
     for bad in ({"cg_rtol": 0.0}, {"cg_rtol": 1.5}, {"cg_max_iter": 0}):
-        with pytest.raises(DimensionError, match="cg_"):
+        with pytest.raises(ArgumentError, match="cg_"):
             prob.solve(D, X, **bad)  # type: ignore[arg-type]
-    with pytest.raises(DimensionError, match="iterative"):
+    with pytest.raises(ArgumentError, match="iterative"):
         LocalizationProblem(A, P, 5, solver="cholesky")  # type: ignore[arg-type]
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from coopdiag.cooperation.localization import localize
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 ANCHORS = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
 PAIRS = np.array([[0, 3], [1, 3], [2, 3]])
@@ -38,7 +38,7 @@ _D = np.linalg.norm(_NODES[_PAIRS[:, 0]] - _NODES[_PAIRS[:, 1]], axis=1)
 
 @pytest.mark.parametrize("sigma", [0.1 + 0j, "0.1", True, np.bool_(True)])
 def test_sigma_that_is_not_a_real_number_is_refused(sigma: object) -> None:
-    with pytest.raises(DimensionError, match="sigma"):
+    with pytest.raises(ArgumentError, match="sigma"):
         localize(_A, _PAIRS, _D, sigma=sigma)  # type: ignore[arg-type]
 
 

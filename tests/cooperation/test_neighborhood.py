@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coopdiag.cooperation.neighborhood import neighbor_pairs, neighbors
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 
 def brute_force(X: np.ndarray, r: float) -> np.ndarray:
@@ -66,7 +66,7 @@ def test_thousands_of_nodes_sparse() -> None:
 
 
 def test_bad_input() -> None:
-    with pytest.raises(DimensionError, match="comm_range"):
+    with pytest.raises(ArgumentError, match="comm_range"):
         neighbors(np.zeros((2, 2)), -1.0)
     with pytest.raises(DimensionError, match="positions"):
         neighbors(np.zeros((2, 3)), 1.0)

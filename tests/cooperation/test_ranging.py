@@ -12,7 +12,7 @@ from coopdiag.cooperation.ranging import (
     paper_pairs,
     range_pairs_from_adjacency,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 NODES = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0], [4.0, 1.0], [6.5, 3.0], [2.0, 5.0]])
 
@@ -96,9 +96,9 @@ def test_two_way_with_one_direction_lost_keeps_the_value() -> None:
 def test_generator_as_third_argument_and_overrides() -> None:
     d = measure_ranges(NODES, paper_pairs(), np.random.default_rng(3), sigma=0.0)
     assert np.all(np.isfinite(d))
-    with pytest.raises(DimensionError, match="unknown parameters"):
+    with pytest.raises(ArgumentError, match="unknown parameters"):
         measure_ranges(NODES, paper_pairs(), np.random.default_rng(3), colour=1)
-    with pytest.raises(DimensionError, match="Generator"):
+    with pytest.raises(ArgumentError, match="Generator"):
         measure_ranges(NODES, paper_pairs(), RangingConfig())
 
 
@@ -112,7 +112,7 @@ def test_negative_ranges_are_clipped() -> None:
 def test_config_validation() -> None:
     for kw in ({"sigma": -1.0}, {"dropout": 1.0}, {"nlos_probability": 2.0},
                {"nlos_scale": 0.0}, {"bias": np.inf}):
-        with pytest.raises(DimensionError):
+        with pytest.raises(ArgumentError):
             RangingConfig(**kw)  # type: ignore[arg-type]
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from coopdiag.cooperation.localization import crlb
 from coopdiag.cooperation.selection import select_neighbors
-from coopdiag.errors import DimensionError, NotLocalizableError
+from coopdiag.errors import ArgumentError, NotLocalizableError
 
 
 def test_beats_nearest_on_the_crlb() -> None:
@@ -58,7 +58,7 @@ def test_team_budget_respected_and_localizable() -> None:
 def test_errors() -> None:
     anchors = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
     X = np.array([[4.0, 1.0]])
-    with pytest.raises(DimensionError, match="q_min"):
+    with pytest.raises(ArgumentError, match="q_min"):
         select_neighbors(anchors, X, np.array([[0, 3], [1, 3]]), 1)
     with pytest.raises(NotLocalizableError, match="robot 0"):
         select_neighbors(anchors, X, np.array([[0, 3]]), 3)

@@ -13,7 +13,7 @@ from coopdiag.diagnosis.detection import (
     rising_edges,
     settle_time,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 T = np.round(np.arange(0, 10.001, 0.5), 10)  # 0, 0.5, ..., 10
 
@@ -75,13 +75,13 @@ def test_alarm_at_fault_onset_is_not_a_false_alarm():
 
 def test_count_false_alarms_rejects_bad_recovery_and_windows():
     al = _alarm(1.0)
-    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+    with pytest.raises(ArgumentError, match="recovery: expected a finite number >= 0"):
         count_false_alarms(T, al, [(5.0, 6.0)], recovery=-1.0)
-    with pytest.raises(DimensionError, match="recovery"):
+    with pytest.raises(ArgumentError, match="recovery"):
         count_false_alarms(T, al, [(5.0, 6.0)], recovery=float("nan"))
-    with pytest.raises(DimensionError, match="start: expected a finite number"):
+    with pytest.raises(ArgumentError, match="start: expected a finite number"):
         count_false_alarms(T, al, [(float("nan"), 6.0)])
-    with pytest.raises(DimensionError, match="end >= start"):
+    with pytest.raises(ArgumentError, match="end >= start"):
         count_false_alarms(T, al, [(6.0, 5.0)])
     with pytest.raises(DimensionError, match="leading time axis"):
         count_false_alarms(T, al[:-1], [(5.0, 6.0)])
@@ -89,13 +89,13 @@ def test_count_false_alarms_rejects_bad_recovery_and_windows():
 
 def test_detection_time_rejects_bad_window():
     al = _alarm(6.0)
-    with pytest.raises(DimensionError, match="start: expected a finite number"):
+    with pytest.raises(ArgumentError, match="start: expected a finite number"):
         detection_time(T, al, float("nan"), 10.0)
-    with pytest.raises(DimensionError, match="end: expected a finite number"):
+    with pytest.raises(ArgumentError, match="end: expected a finite number"):
         detection_time(T, al, 5.0, float("inf"))
-    with pytest.raises(DimensionError, match="end >= start"):
+    with pytest.raises(ArgumentError, match="end >= start"):
         detection_time(T, al, 7.0, 5.0)
-    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+    with pytest.raises(ArgumentError, match="recovery: expected a finite number >= 0"):
         detection_time(T, al, 5.0, 10.0, recovery=-0.5)
     with pytest.raises(DimensionError, match="leading time axis"):
         detection_time(T, al[:3], 5.0, 10.0)
@@ -119,11 +119,11 @@ def test_isolate_rejects_nan_estimate_and_bad_window():
     g[T == 9.0, 0] = np.nan  # outside the window: ignored
     assert isolate(T, g, 5.0, 1.0) == 2
     for w in (0.0, -1.0, float("nan"), float("inf")):
-        with pytest.raises(DimensionError, match="window: expected a finite number > 0"):
+        with pytest.raises(ArgumentError, match="window: expected a finite number > 0"):
             isolate(T, g, 5.0, w)
-    with pytest.raises(DimensionError, match="t_detect"):
+    with pytest.raises(ArgumentError, match="t_detect"):
         isolate(T, g, float("nan"), 1.0)
-    with pytest.raises(DimensionError, match="rule"):
+    with pytest.raises(ArgumentError, match="rule"):
         isolate(T, g, 5.0, 1.0, "median")  # type: ignore[arg-type]
     with pytest.raises(DimensionError, match=r"shape \(T, r\)"):
         isolate(T, g[:, 0], 5.0, 1.0)
@@ -132,13 +132,13 @@ def test_isolate_rejects_nan_estimate_and_bad_window():
 def test_settle_time_rejects_bad_tolerance_and_nan():
     target = np.where(T >= 2, 5.0, 0.0)
     est = target.copy()
-    with pytest.raises(DimensionError, match="tolerance: expected a finite number >= 0"):
+    with pytest.raises(ArgumentError, match="tolerance: expected a finite number >= 0"):
         settle_time(T, est, target, 2.0, 10.0, -0.05, 5.0)
-    with pytest.raises(DimensionError, match="tolerance"):
+    with pytest.raises(ArgumentError, match="tolerance"):
         settle_time(T, est, target, 2.0, 10.0, float("nan"), 5.0)
-    with pytest.raises(DimensionError, match="scale"):
+    with pytest.raises(ArgumentError, match="scale"):
         settle_time(T, est, target, 2.0, 10.0, 0.05, float("nan"))
-    with pytest.raises(DimensionError, match="end >= start"):
+    with pytest.raises(ArgumentError, match="end >= start"):
         settle_time(T, est, target, 10.0, 2.0, 0.05, 5.0)
     est[T == 4.0] = np.nan  # a NaN is not "outside the band": it is bad data
     with pytest.raises(DimensionError, match="estimate in the fault window"):
@@ -155,7 +155,7 @@ def test_identify_rejects_nan_instead_of_returning_nan():
     with pytest.raises(DimensionError, match="estimate in the identification window"):
         identify(T, e, 5.0, 10.0)
     assert identify(T, e, 7.0, 10.0) == pytest.approx(4.0)  # NaN outside the window
-    with pytest.raises(DimensionError, match="t_from"):
+    with pytest.raises(ArgumentError, match="t_from"):
         identify(T, e, float("nan"), 10.0)
     with pytest.raises(DimensionError, match="leading time axis"):
         identify(T, e[:-2], 5.0, 10.0)
@@ -188,7 +188,7 @@ def test_isolate_channels_credits_only_channels_rising_after_onset():
     assert isolate_channels(T, al, 9.0, 9.0, 1.0) == []
     with pytest.raises(DimensionError, match="t_detect: expected a detection at or after"):
         isolate_channels(T, al, 5.0, 4.0, 1.0)
-    with pytest.raises(DimensionError, match="window"):
+    with pytest.raises(ArgumentError, match="window"):
         isolate_channels(T, al, 5.0, 5.5, 0.0)
 
 

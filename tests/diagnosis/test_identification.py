@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 T = np.round(np.arange(0, 20.0 + 1e-9, 0.01), 10)
 
@@ -33,9 +33,9 @@ def test_on_amplitude_averages_the_second_half_of_each_on_phase():
 
 
 def test_identification_rejects_bad_input():
-    with pytest.raises(DimensionError, match="duty"):
+    with pytest.raises(ArgumentError, match="duty"):
         on_amplitude(T, T, 0.0, 1.0, 1.0, 1.5)
-    with pytest.raises(DimensionError, match="period: expected a finite positive"):
+    with pytest.raises(ArgumentError, match="period: expected a finite positive"):
         on_amplitude(T, T, 0.0, 1.0, 0.0, 0.5)
     with pytest.raises(DimensionError, match="estimate"):
         ramp_slope(T, T[:-1], 0.0, 1.0)

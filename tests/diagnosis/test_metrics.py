@@ -11,7 +11,7 @@ from coopdiag.diagnosis.metrics import (
     compute_metrics,
     fault_free_mask,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 DT = 0.1
 
@@ -118,9 +118,9 @@ def test_fault_free_mask_against_hand_mask():
     free0 = [1.0, 1.5, 2.0, 2.5, 4.5, 5.0, 5.5, 6.0, 6.5, 8.0, 8.5, 9.0, 9.5, 10.0]
     np.testing.assert_array_equal(no_rec, np.isin(t, free0))
     np.testing.assert_array_equal(fault_free_mask(t, [], 0.0, 2.0), np.ones(t.size, bool))
-    with pytest.raises(DimensionError, match="recovery: expected a finite number >= 0"):
+    with pytest.raises(ArgumentError, match="recovery: expected a finite number >= 0"):
         fault_free_mask(t, wins, 1.0, -1.0)
-    with pytest.raises(DimensionError, match="startup"):
+    with pytest.raises(ArgumentError, match="startup"):
         fault_free_mask(t, wins, float("nan"), 1.0)
     with pytest.raises(DimensionError, match=r"time: expected shape \(T,\)"):
         fault_free_mask(t[:, None], wins, 1.0, 1.0)

@@ -13,14 +13,14 @@ from coopdiag.diagnosis.residuals import (
     output_error_norm,
     persistent_alarm,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 
 def test_filter_gain_is_exact_discretization():
     assert filter_gain(0.01, 0.1) == pytest.approx(1 - math.exp(-0.1))
-    with pytest.raises(DimensionError, match="time_constant"):
+    with pytest.raises(ArgumentError, match="time_constant"):
         filter_gain(0.01, 0.0)
-    with pytest.raises(DimensionError, match="dt"):
+    with pytest.raises(ArgumentError, match="dt"):
         filter_gain(float("nan"), 1.0)
 
 
@@ -79,7 +79,7 @@ def test_filter_residual_rejects_non_finite_input():
         filter_residual(raw, 0.01, 0.1)
     with pytest.raises(DimensionError, match="scalar"):
         filter_residual(1.0, 0.01, 0.1)
-    with pytest.raises(DimensionError, match="time_constant"):
+    with pytest.raises(ArgumentError, match="time_constant"):
         filter_residual(np.ones(3), 0.01, -1.0)
 
 
@@ -104,9 +104,9 @@ def test_persistent_alarm_rejects_nan_residual_and_threshold():
     r_nan[2] = np.nan
     with pytest.raises(DimensionError, match="residual: expected finite values"):
         persistent_alarm(r_nan, 1.0, 0.01, 0.01)
-    with pytest.raises(DimensionError, match="persistence"):
+    with pytest.raises(ArgumentError, match="persistence"):
         persistent_alarm(r, 1.0, 0.01, -0.1)
-    with pytest.raises(DimensionError, match="dt"):
+    with pytest.raises(ArgumentError, match="dt"):
         persistent_alarm(r, 1.0, 0.0, 0.1)
     # +inf disables the alarm (documented), it is not an error
     assert not persistent_alarm(r, np.inf, 0.01, 0.0).any()

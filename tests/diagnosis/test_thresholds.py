@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 
 def test_mean_std_rule_ignores_startup():
@@ -28,5 +28,5 @@ def test_bad_input():
         threshold_from_nominal(np.ones((3, 1)), t, startup=10.0)
     with pytest.raises(DimensionError):
         threshold_from_nominal(np.ones((3,)), t)
-    with pytest.raises(DimensionError, match="rule"):
+    with pytest.raises(ArgumentError, match="rule"):
         threshold_from_nominal(np.ones((3, 1)), t, rule="max", startup=0.0)  # type: ignore[arg-type]

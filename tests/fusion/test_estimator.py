@@ -10,8 +10,8 @@ import pytest
 from scipy.stats import chi2
 
 from coopdiag.errors import (
+    ArgumentError,
     DegenerateGeometryError,
-    DimensionError,
     MissingMeasurementError,
     NotLocalizableError,
 )
@@ -211,11 +211,11 @@ def test_bad_input_raises() -> None:
     line = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]])
     with pytest.raises(DegenerateGeometryError, match="collinear"):
         fuse(replace(log, beacons=line))
-    with pytest.raises(DimensionError, match="dt_out"):
+    with pytest.raises(ArgumentError, match="dt_out"):
         fuse(log, dt_out=0.0)
-    with pytest.raises(DimensionError, match="gate_probability"):
+    with pytest.raises(ArgumentError, match="gate_probability"):
         FusionOptions(gate_probability=1.0)
-    with pytest.raises(DimensionError, match="sigma"):
+    with pytest.raises(ArgumentError, match="sigma"):
         FusionOptions(sigma=-1.0)
 
 

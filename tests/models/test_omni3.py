@@ -39,14 +39,14 @@ def test_coefficients_hand_formulas() -> None:
 
 
 def test_unknown_coefficient_set_is_an_error() -> None:
-    with pytest.raises(cd.DimensionError, match="physical"):
+    with pytest.raises(cd.ArgumentError, match="physical"):
         cd.Omni3("printed")  # type: ignore[arg-type]
 
 
 def test_bad_params_are_errors() -> None:
-    with pytest.raises(cd.DimensionError, match="mass"):
+    with pytest.raises(cd.ArgumentError, match="mass"):
         Omni3Params(mass=-1.0)
-    with pytest.raises(cd.DimensionError, match="friction"):
+    with pytest.raises(cd.ArgumentError, match="friction"):
         Omni3Params(friction=float("nan"))
 
 

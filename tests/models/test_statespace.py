@@ -41,24 +41,26 @@ def test_inputs_are_copied() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "match", "error"),
     [
-        ({"A": np.ones((2, 3))}, "square"),
-        ({"B": np.ones((3, 1))}, "2 rows"),
-        ({"C": np.ones((1, 3))}, "2 columns"),
-        ({"Dx": np.ones((3, 1))}, "Dx: expected 2 rows"),
-        ({"Fx": np.ones(2)}, "Fx: expected a 2-D"),
-        ({"A": [[np.nan, 0], [0, 0]]}, "finite"),
-        ({"dt": 0.0}, "positive"),
-        ({"dt": -1.0}, "positive"),
-        ({"dt": True}, "positive"),
-        ({"dt": "0.1"}, "positive"),
+        ({"A": np.ones((2, 3))}, "square", cd.DimensionError),
+        ({"B": np.ones((3, 1))}, "2 rows", cd.DimensionError),
+        ({"C": np.ones((1, 3))}, "2 columns", cd.DimensionError),
+        ({"Dx": np.ones((3, 1))}, "Dx: expected 2 rows", cd.DimensionError),
+        ({"Fx": np.ones(2)}, "Fx: expected a 2-D", cd.DimensionError),
+        ({"A": [[np.nan, 0], [0, 0]]}, "finite", cd.DimensionError),
+        ({"dt": 0.0}, "positive", cd.ArgumentError),
+        ({"dt": -1.0}, "positive", cd.ArgumentError),
+        ({"dt": True}, "positive", cd.ArgumentError),
+        ({"dt": "0.1"}, "positive", cd.ArgumentError),
     ],
 )
-def test_validation_errors(kwargs: dict[str, object], match: str) -> None:
+def test_validation_errors(
+    kwargs: dict[str, object], match: str, error: type[Exception]
+) -> None:
     base: dict[str, object] = {"A": np.eye(2), "B": np.ones((2, 1)), "C": np.ones((1, 2))}
     base.update(kwargs)
-    with pytest.raises(cd.DimensionError, match=match):
+    with pytest.raises(error, match=match):
         cd.LinearModel(**base)  # type: ignore[arg-type]
 
 
@@ -98,7 +100,7 @@ def test_zoh_of_integrator_by_hand() -> None:
 
 def test_discretize_errors() -> None:
     mdl = _random_model(2)
-    with pytest.raises(cd.DimensionError, match="positive"):
+    with pytest.raises(cd.ArgumentError, match="positive"):
         mdl.discretize(0.0)
     with pytest.raises(cd.DimensionError, match="continuous-time"):
         mdl.discretize(0.1).discretize(0.1)
@@ -166,7 +168,7 @@ def test_from_robot_operating_point() -> None:
     np.testing.assert_array_equal(mdl.Dx, robot.Dx)  # type: ignore[arg-type]
     np.testing.assert_array_equal(mdl.C, np.eye(6))
     assert cd.LinearModel.from_robot(robot).n_outputs == 3
-    with pytest.raises(cd.DimensionError, match="'paper', 'full'"):
+    with pytest.raises(cd.ArgumentError, match="'paper', 'full'"):
         cd.LinearModel.from_robot(robot, outputs="gps")  # type: ignore[arg-type]
     with pytest.raises(cd.DimensionError, match="6 columns"):
         cd.LinearModel.from_robot(robot, outputs=np.ones((2, 5)))

@@ -159,7 +159,7 @@ def test_batched_and_errors() -> None:
         robot.f(np.zeros(6), np.zeros(3))
     with pytest.raises(cd.DimensionError, match="finite"):
         robot.f(np.zeros(6), [np.inf, 0.0])
-    with pytest.raises(cd.DimensionError, match="wheel_radius"):
+    with pytest.raises(cd.ArgumentError, match="wheel_radius"):
         UnicycleParams(wheel_radius=0.0)
-    with pytest.raises(cd.DimensionError, match="UnicycleParams"):
+    with pytest.raises(cd.ArgumentError, match="UnicycleParams"):
         cd.Unicycle(params="default")  # type: ignore[arg-type]

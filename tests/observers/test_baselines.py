@@ -73,9 +73,9 @@ def test_luenberger_rejects_bad_input() -> None:
         design_luenberger(A * np.nan, C)
     with pytest.raises(cd.DimensionError, match="poles: expected 2 values"):
         design_luenberger(A, C, poles=[-1.0])
-    with pytest.raises(cd.DimensionError, match="decay"):
+    with pytest.raises(cd.ArgumentError, match="decay"):
         design_luenberger(A, C, decay=-1.0)
-    with pytest.raises(cd.DimensionError, match="n_faults"):
+    with pytest.raises(cd.ArgumentError, match="n_faults"):
         design_luenberger(A, C, n_faults=-1)
     # an unstable unobserved mode (x2' = x2, only x1 measured): not detectable
     with pytest.raises(cd.NotObservableError, match="not detectable"):

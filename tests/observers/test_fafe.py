@@ -76,11 +76,11 @@ def test_rank_deficient_fault_matrix_rejected() -> None:
 
 
 def test_bad_scalars(lin: dict) -> None:
-    with pytest.raises(cd.DimensionError, match="sigma"):
+    with pytest.raises(cd.ArgumentError, match="sigma"):
         cd.design_fafe(lin["uio"], lin["Fx"], sigma=0.0)
-    with pytest.raises(cd.DimensionError, match="mu"):
+    with pytest.raises(cd.ArgumentError, match="mu"):
         cd.design_fafe(lin["uio"], lin["Fx"], sigma=1.0, mu=-1.0)
-    with pytest.raises(cd.DimensionError, match="UIODesign"):
+    with pytest.raises(cd.ArgumentError, match="UIODesign"):
         cd.design_fafe("uio", lin["Fx"], sigma=1.0)  # type: ignore[arg-type]
 
 
@@ -153,5 +153,5 @@ def test_afe_baseline_law(lin: dict) -> None:
     # FAFE: f_hat = -Psi (F e_y + xi)
     _, _, _, f_fafe = cd.observer_rhs(lin["fafe"], Psi, z, xi, y, u)
     np.testing.assert_allclose(f_fafe, -(e_y @ F.T + xi) @ Psi.T, atol=1e-12)
-    with pytest.raises(cd.DimensionError):
+    with pytest.raises(cd.ArgumentError):
         design_afe(lin["uio"])  # type: ignore[arg-type]

@@ -64,5 +64,5 @@ def test_fafe_lmi_infeasible_for_too_fast_M() -> None:
 
 
 def test_negative_offset_rejected() -> None:
-    with pytest.raises(cd.DimensionError, match="offset"):
+    with pytest.raises(cd.ArgumentError, match="offset"):
         lmi.solve_decay_gain([-np.eye(1)], np.eye(1), 0.1, offset=-1.0)

@@ -56,7 +56,7 @@ def test_check_step_size_boundary(uio: cd.UIODesign) -> None:
         cd.check_step_size(uio, 3.0 / lam_fast)
     assert isinstance(exc.value, ValueError)
     assert isinstance(exc.value, cd.CoopdiagError)
-    with pytest.raises(cd.DimensionError):
+    with pytest.raises(cd.ArgumentError):
         cd.check_step_size(uio, 0.0)
 
 
@@ -104,9 +104,9 @@ def test_shape_and_value_errors(uio: cd.UIODesign) -> None:
     y[0, 0] = np.nan
     with pytest.raises(cd.DimensionError, match="finite"):
         cd.observer_rhs(uio, P, z, xi, y, np.zeros((2, 3)))
-    with pytest.raises(cd.DimensionError, match="dt"):
+    with pytest.raises(cd.ArgumentError, match="dt"):
         cd.step_rk4(uio, P, z, xi, np.zeros((2, 6)), np.zeros((2, 3)), -0.1)
-    with pytest.raises(cd.DimensionError, match="observer design"):
+    with pytest.raises(cd.ArgumentError, match="observer design"):
         online_form(object())
 
 
@@ -131,7 +131,7 @@ def test_initial_state_and_outputs_reject_bad_input(uio: cd.UIODesign) -> None:
         cd.initial_state(uio, np.zeros((2, 6)), np.zeros((3, 6)))
     with pytest.raises(cd.DimensionError, match="y0: expected finite values"):
         cd.initial_state(uio, y_nan)
-    with pytest.raises(cd.DimensionError, match="observer design"):
+    with pytest.raises(cd.ArgumentError, match="observer design"):
         cd.initial_state(object(), np.zeros((2, 6)))
     P, z, xi, y = np.zeros((0, 0)), np.zeros((2, 6)), np.zeros((2, 0)), np.zeros((2, 6))
     with pytest.raises(cd.DimensionError, match=r"z: expected shape \(R, 6\)"):

@@ -175,9 +175,9 @@ def test_robot_design_with_poles() -> None:
                                  verify_n_phidot=3)
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(d.M).real), sorted(poles), atol=1e-8)
     assert d.margin < 0
-    with pytest.raises(cd.DimensionError, match="n_phi"):
+    with pytest.raises(cd.ArgumentError, match="n_phi"):
         cd.design_robot_observer(m, m.C_full, n_phi=2)
-    with pytest.raises(cd.DimensionError, match="model"):
+    with pytest.raises(cd.ArgumentError, match="model"):
         cd.design_robot_observer(object(), np.eye(6))  # type: ignore[arg-type]
 
 
@@ -194,9 +194,9 @@ def test_observer_conditions_rejects_bad_input() -> None:
     m = cd.Omni3()
     with pytest.raises(cd.DimensionError, match="C: expected 6 columns"):
         cd.observer_conditions(m, np.eye(5))
-    with pytest.raises(cd.DimensionError, match="n_phi: expected an integer >= 3"):
+    with pytest.raises(cd.ArgumentError, match="n_phi: expected an integer >= 3"):
         cd.observer_conditions(m, m.C_full, n_phi=0)
-    with pytest.raises(cd.DimensionError, match="phidot_max"):
+    with pytest.raises(cd.ArgumentError, match="phidot_max"):
         cd.observer_conditions(m, m.C_full, phidot_max=-1.0)
-    with pytest.raises(cd.DimensionError, match="model: expected a robot"):
+    with pytest.raises(cd.ArgumentError, match="model: expected a robot"):
         cd.observer_conditions(object(), m.C_full)  # type: ignore[arg-type]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from coopdiag.errors import DimensionError, SlowObserverError
+from coopdiag.errors import ArgumentError, SlowObserverError
 from coopdiag.observers import design_uio, settle_check
 
 A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, -2.0, -3.0]])
@@ -30,5 +30,5 @@ def test_refused_beyond_max_settle_with_the_time_constant_and_the_fix():
     with pytest.raises(SlowObserverError, match=r"time constant 1e\+06 s.*observer\.max_settle"):
         settle_check(uio, max_settle=1000.0)
     assert settle_check(uio, max_settle=1e7).time_constant == pytest.approx(1e6, rel=1e-6)
-    with pytest.raises(DimensionError, match="max_settle"):
+    with pytest.raises(ArgumentError, match="max_settle"):
         settle_check(uio, max_settle=0.0)

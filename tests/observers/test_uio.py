@@ -151,7 +151,7 @@ def test_pole_placement_places_the_movable_poles() -> None:
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(d.M).real), [-5.0, -2.0, -0.7],
                                atol=1e-8)
     assert d.checks["gain"].startswith("pole placement")
-    with pytest.raises(cd.DimensionError, match="Re < 0"):
+    with pytest.raises(cd.ArgumentError, match="Re < 0"):
         cd.design_uio(A, C, D, poles=[-2.0, 1.0])
 
 
@@ -181,7 +181,7 @@ def test_lpv_gain_common_lyapunov_checked_independently() -> None:
     # lose the decoupling when A varies
     with pytest.raises(cd.UIOConditionError, match="A_vertices"):
         online_form(d)
-    with pytest.raises(cd.DimensionError, match="LTI"):
+    with pytest.raises(cd.ArgumentError, match="LTI"):
         cd.design_uio(A0, C5, m.Dx, A_vertices=verts, poles=[-1.0] * 6)
 
 
@@ -209,9 +209,9 @@ def test_bad_inputs() -> None:
         cd.design_uio(np.eye(3), np.eye(2), np.ones((3, 1)))
     with pytest.raises(cd.DimensionError):
         cd.design_uio(np.eye(3), np.eye(3), np.ones((2, 1)))
-    with pytest.raises(cd.DimensionError, match="decay"):
+    with pytest.raises(cd.ArgumentError, match="decay"):
         cd.design_uio(-np.eye(2), np.eye(2), np.ones((2, 1)), decay=-1.0)
-    with pytest.raises(cd.DimensionError, match="Dx"):
+    with pytest.raises(cd.ArgumentError, match="Dx"):
         cd.design_uio(-np.eye(2), np.eye(2))
 
 
@@ -233,7 +233,7 @@ def test_invariant_zeros_and_conditions_reject_bad_input() -> None:
         invariant_zeros(A, np.array([[np.nan], [1.0]]), C)
     with pytest.raises(cd.DimensionError, match="A: expected a square matrix"):
         invariant_zeros(np.ones((2, 3)), D, C)
-    with pytest.raises(cd.DimensionError, match="tol: expected a finite number >= 0"):
+    with pytest.raises(cd.ArgumentError, match="tol: expected a finite number >= 0"):
         uio_conditions(A, C, D, tol=-1.0)
     with pytest.raises(cd.DimensionError, match="Dx: expected 2 rows"):
         uio_conditions(A, C, np.ones((3, 1)))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 from coopdiag.models import Omni3
 from coopdiag.simulation.controllers import computed_torque, pid_gains
 from coopdiag.simulation.scenario import CircleReference
@@ -17,7 +17,7 @@ def test_gains_place_the_poles():
     g = pid_gains([-1.0, -2.0, -3.0])
     roots = np.roots([1.0, g.kd, g.kp, g.ki])
     np.testing.assert_allclose(np.sort(roots.real), [-3, -2, -1])
-    with pytest.raises(DimensionError):
+    with pytest.raises(ArgumentError):
         pid_gains([-1.0, 2.0, -3.0])
 
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from coopdiag.errors import DimensionError, ScenarioError
+from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.simulation.montecarlo import (
     FaultSampling,
     RunSpec,
@@ -73,7 +73,7 @@ def test_bad_sampling_is_refused(kwargs: dict[str, object]) -> None:
 def test_bad_sample_runs_arguments(kwargs: dict[str, object]) -> None:
     args: dict[str, object] = {"n_runs": 3, "n_robots": 3, "n_actuators": 3, "duration": 10.0}
     args.update(kwargs)
-    with pytest.raises(DimensionError):
+    with pytest.raises(ArgumentError):
         sample_runs(**args)  # type: ignore[arg-type]
 
 

@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
 from coopdiag._validation import as_matrix, svd_rank
-from coopdiag.errors import DegenerateGeometryError, DimensionError
+from coopdiag.errors import ArgumentError, DegenerateGeometryError, DimensionError
 
 __all__ = [
     "GENERIC_SEED",
@@ -600,7 +600,7 @@ def localizability(
     """
     A = as_matrix(anchors, "anchors", cols=2)
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
-        raise DimensionError(f"n_robots: expected a positive integer, received {n_robots!r}")
+        raise ArgumentError(f"n_robots: expected a positive integer, received {n_robots!r}")
     k = int(n_robots)
     a = A.shape[0]
     P, _ = validate_pairs(pairs, a, k)
@@ -653,7 +653,7 @@ def localizability(
     mirror_gap: float | None = None
     if sigma is not None:
         if not (np.isfinite(sigma) and sigma > 0):
-            raise DimensionError(f"sigma: expected a positive number, received {sigma!r}")
+            raise ArgumentError(f"sigma: expected a positive number, received {sigma!r}")
         mirror_gap = _mirror_gap(A, X, P, float(sigma))
         near = anchors_ok and mirror_gap < MIRROR_GAP_MIN
     else:

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.analysis.observability import ObservabilityReport, observability
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.models.statespace import RobotModel
 
 __all__ = [
@@ -114,7 +114,7 @@ def lpv_observability(
         bad shapes / non-finite entries.
     """
     if not callable(A_of):
-        raise DimensionError(
+        raise ArgumentError(
             f"A_of: expected a callable theta -> A(theta), received {type(A_of).__name__}"
         )
     if isinstance(grid, np.ndarray):
@@ -195,7 +195,7 @@ def robot_observability(
         elif C == "full":
             Cm = model.C_full
         else:
-            raise DimensionError(
+            raise ArgumentError(
                 f"C: expected 'paper', 'full' or a (p, {model.n_states}) matrix, received {C!r}"
             )
     else:

@@ -58,7 +58,7 @@ from coopdiag.analysis.staircase import (
     observability_staircase,
     staircase_tolerances,
 )
-from coopdiag.errors import DimensionError, ObservabilityWarning
+from coopdiag.errors import ArgumentError, DimensionError, ObservabilityWarning
 from coopdiag.models.statespace import LinearModel, as_abc, as_ac
 
 __all__ = [
@@ -223,15 +223,15 @@ def _check_tol(tol: float | None) -> float | None:
     if tol is None:
         return None
     if isinstance(tol, bool) or not isinstance(tol, int | float | np.floating):
-        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     if not (np.isfinite(tol) and tol >= 0):
-        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     return float(tol)
 
 
 def _check_balance(balance: bool) -> bool:
     if not isinstance(balance, bool | np.bool_):
-        raise DimensionError(f"balance: expected True or False, received {balance!r}")
+        raise ArgumentError(f"balance: expected True or False, received {balance!r}")
     return bool(balance)
 
 

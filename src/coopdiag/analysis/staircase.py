@@ -65,7 +65,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 
 __all__ = [
     "Staircase",
@@ -278,7 +278,7 @@ def observability_staircase(
         If ``tol`` is negative or not finite.
     """
     if tol is not None and not (np.isfinite(tol) and tol >= 0):
-        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     n = A.shape[0]
     d = _balance(A, C) if balance and n else np.ones(n)
     Ab = A * (d[None, :] / d[:, None]) if balance else A

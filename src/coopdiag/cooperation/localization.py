@@ -119,7 +119,7 @@ from coopdiag.analysis.localizability import (
     validate_pairs,
 )
 from coopdiag.cooperation import integrity
-from coopdiag.errors import DimensionError, NotLocalizableError
+from coopdiag.errors import ArgumentError, DimensionError, NotLocalizableError
 
 __all__ = [
     "DENSE_MAX_ROBOTS",
@@ -349,19 +349,19 @@ class LocalizationProblem:
                     f"received rank {rank}; not determined: {names}. Add ranges to anchors."
                 )
         if solver not in ("auto", "dense", "sparse", "iterative"):
-            raise DimensionError(
+            raise ArgumentError(
                 f"solver: expected 'auto', 'dense', 'sparse' or 'iterative', received "
                 f"{solver!r}"
             )
         chosen = ("dense" if k <= DENSE_MAX_ROBOTS else "sparse") if solver == "auto" else solver
         if backend not in ("auto", "numpy", "numba"):
-            raise DimensionError(
+            raise ArgumentError(
                 f"backend: expected 'auto', 'numpy' or 'numba', received {backend!r}"
             )
         if backend == "auto":
             backend = "numba" if _numba_available() else "numpy"
         elif backend == "numba" and not _numba_available():
-            raise DimensionError("backend: 'numba' requested but numba cannot be imported")
+            raise ArgumentError("backend: 'numba' requested but numba cannot be imported")
         rows = np.arange(m)
         isr0 = P[:, 0] >= a
         isr1 = P[:, 1] >= a
@@ -663,32 +663,32 @@ class LocalizationProblem:
                 f"at index {where}, pair {s} = {self.pairs[s].tolist()}"
             )
         if method not in ("gauss-newton", "levenberg-marquardt"):
-            raise DimensionError(
+            raise ArgumentError(
                 f"method: expected 'gauss-newton' or 'levenberg-marquardt', received {method!r}"
             )
         if loss not in ("linear", "huber"):
-            raise DimensionError(f"loss: expected 'linear' or 'huber', received {loss!r}")
+            raise ArgumentError(f"loss: expected 'linear' or 'huber', received {loss!r}")
         if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
-            raise DimensionError(f"max_iter: expected a positive integer, received {max_iter!r}")
+            raise ArgumentError(f"max_iter: expected a positive integer, received {max_iter!r}")
         if not (np.isfinite(tol) and tol > 0):
-            raise DimensionError(f"tol: expected a positive finite number, received {tol!r}")
+            raise ArgumentError(f"tol: expected a positive finite number, received {tol!r}")
         if not (np.isfinite(cg_rtol) and 0 < cg_rtol < 1):
-            raise DimensionError(f"cg_rtol: expected a number in (0, 1), received {cg_rtol!r}")
+            raise ArgumentError(f"cg_rtol: expected a number in (0, 1), received {cg_rtol!r}")
         if not (isinstance(cg_max_iter, (int, np.integer)) and cg_max_iter >= 1):
-            raise DimensionError(
+            raise ArgumentError(
                 f"cg_max_iter: expected a positive integer, received {cg_max_iter!r}"
             )
         if huber_delta is not None and not (np.isfinite(huber_delta) and huber_delta > 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"huber_delta: expected a positive finite number, received {huber_delta!r}"
             )
         sig = self._check_sigma(sigma)
         if not (np.isfinite(false_alarm) and 0.0 < false_alarm < 0.5):
-            raise DimensionError(
+            raise ArgumentError(
                 f"false_alarm: expected a probability in (0, 0.5), received {false_alarm!r}"
             )
         if not (np.isfinite(max_dop) and max_dop > 0):
-            raise DimensionError(f"max_dop: expected a positive number, received {max_dop!r}")
+            raise ArgumentError(f"max_dop: expected a positive number, received {max_dop!r}")
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
         B = Df.shape[0]
@@ -856,15 +856,18 @@ class LocalizationProblem:
         if sigma is None:
             return None
         if isinstance(sigma, bool | np.bool_) or np.asarray(sigma).dtype == np.bool_:
-            raise DimensionError(
+            raise ArgumentError(
                 f"sigma: expected a range standard deviation in metres, received {sigma!r}"
             )
-        sig = as_real_array(sigma, "sigma")
+        try:
+            sig = as_real_array(sigma, "sigma")
+        except DimensionError as exc:  # a string or complex sigma is a bad option value
+            raise ArgumentError(str(exc)) from None
         m = self.n_equations
         if sig.ndim == 0:
             sig = np.full(m, float(sig))
         if sig.shape != (m,) or not (sig.min(initial=1.0) > 0 and sig.max(initial=1.0) < np.inf):
-            raise DimensionError(
+            raise ArgumentError(
                 f"sigma: expected a positive finite scalar or ({m},) array (one range "
                 f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "
                 "to skip the consistency test"
@@ -1333,7 +1336,7 @@ def crlb(
     if sig.ndim == 0:
         sig = np.full(P.shape[0], float(sig))
     if sig.shape != (P.shape[0],) or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected a positive finite scalar or ({P.shape[0]},) array, received "
             f"{np.asarray(sigma)!r}"
         )

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from coopdiag._validation import as_matrix
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["neighbor_pairs", "neighbors"]
 
@@ -80,7 +80,7 @@ def neighbor_pairs(
     X = as_matrix(positions, "positions", cols=2)
     r = float(comm_range)
     if not (np.isfinite(r) and r > 0):
-        raise DimensionError(f"comm_range: expected a positive finite number, received {r!r}")
+        raise ArgumentError(f"comm_range: expected a positive finite number, received {r!r}")
     pairs = cKDTree(X).query_pairs(r, output_type="ndarray").astype(np.intp)
     if pairs.size == 0:
         return np.zeros((0, 2), dtype=np.intp)

@@ -22,7 +22,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag.analysis.localizability import validate_pairs
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "RangingConfig",
@@ -42,7 +42,7 @@ def _check_number(name: str, value: float, *, low: float, high: float = np.inf,
     if not ok:
         lo = f"> {low}" if open_low else f">= {low}"
         hi = "" if high == np.inf else f" and <= {high}"
-        raise DimensionError(f"{name}: expected a finite number {lo}{hi}, received {value!r}")
+        raise ArgumentError(f"{name}: expected a finite number {lo}{hi}, received {value!r}")
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ class RangingConfig:
         _check_number("nlos_scale", self.nlos_scale, low=0.0, open_low=True)
         _check_number("dropout", self.dropout, low=0.0, high=1.0)
         if self.dropout >= 1.0:
-            raise DimensionError(
+            raise ArgumentError(
                 f"dropout: expected a probability < 1, received {self.dropout!r}"
             )
 
@@ -175,23 +175,23 @@ def measure_ranges(
     """
     if isinstance(config, np.random.Generator):
         if rng is not None:
-            raise DimensionError("rng: received two Generators (config and rng); pass one")
+            raise ArgumentError("rng: received two Generators (config and rng); pass one")
         config, rng = None, config
     if not isinstance(rng, np.random.Generator):
-        raise DimensionError(
+        raise ArgumentError(
             f"rng: expected a numpy.random.Generator (np.random.default_rng(seed)), received "
             f"{type(rng).__name__}"
         )
     cfg = RangingConfig() if config is None else config
     if not isinstance(cfg, RangingConfig):
-        raise DimensionError(
+        raise ArgumentError(
             f"config: expected a RangingConfig, received {type(cfg).__name__}"
         )
     if overrides:
         names = {f.name for f in dataclasses.fields(RangingConfig)}
         unknown = sorted(set(overrides) - names)
         if unknown:
-            raise DimensionError(
+            raise ArgumentError(
                 f"measure_ranges: unknown parameters {unknown}; expected some of {sorted(names)}"
             )
         cfg = dataclasses.replace(cfg, **overrides)
@@ -255,7 +255,7 @@ def paper_pairs(n_beacons: int = 3, n_robots: int = 3) -> IntArray:
         Negative counts or no robot.
     """
     if n_beacons < 0 or n_robots < 1:
-        raise DimensionError(
+        raise ArgumentError(
             f"paper_pairs: expected n_beacons >= 0 and n_robots >= 1, received {n_beacons}, "
             f"{n_robots}"
         )
@@ -301,7 +301,7 @@ def range_pairs_from_adjacency(adjacency: ArrayLike | sp.spmatrix, n_anchors: in
         n = A.shape[0]
         i, j = np.nonzero(np.triu(A != 0, k=1))
     if not 0 <= int(n_anchors) <= n:
-        raise DimensionError(f"n_anchors: expected 0..{n}, received {n_anchors!r}")
+        raise ArgumentError(f"n_anchors: expected 0..{n}, received {n_anchors!r}")
     keep2 = j >= n_anchors
     pairs = np.column_stack([i[keep2], j[keep2]]).astype(np.intp)
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))

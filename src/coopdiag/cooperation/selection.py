@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.analysis.localizability import range_jacobian, robot_name, validate_pairs
-from coopdiag.errors import DimensionError, NotLocalizableError
+from coopdiag.errors import ArgumentError, NotLocalizableError
 
 __all__ = ["NeighborSelection", "select_neighbors"]
 
@@ -108,13 +108,13 @@ def select_neighbors(
     a = A.shape[0]
     C, _ = validate_pairs(candidate_pairs, a, k)
     if isinstance(q_min, bool) or not isinstance(q_min, (int, np.integer)) or q_min < 2:
-        raise DimensionError(
+        raise ArgumentError(
             f"q_min: expected an integer >= 2 (2 unknowns per robot), received {q_min!r}"
         )
     if not (np.isfinite(sigma) and sigma > 0):
-        raise DimensionError(f"sigma: expected a positive finite number, received {sigma!r}")
+        raise ArgumentError(f"sigma: expected a positive finite number, received {sigma!r}")
     if strategy not in ("crlb", "nearest"):
-        raise DimensionError(f"strategy: expected 'crlb' or 'nearest', received {strategy!r}")
+        raise ArgumentError(f"strategy: expected 'crlb' or 'nearest', received {strategy!r}")
     c = C.shape[0]
     n = 2 * k
     J = range_jacobian(A, X, C)  # (c, 2k), unit rows

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from coopdiag._validation import as_vector
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "ROW_SCHEMA",
@@ -69,7 +69,7 @@ class Estimate:
 
 def _check_alpha(alpha: float) -> None:
     if not (0.0 < alpha < 1.0):
-        raise DimensionError(f"alpha: expected a number in (0, 1), received {alpha!r}")
+        raise ArgumentError(f"alpha: expected a number in (0, 1), received {alpha!r}")
 
 
 def wilson_interval(successes: int, n: int, alpha: float = 0.05) -> Estimate:

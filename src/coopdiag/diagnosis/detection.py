@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "alarm_episodes",
@@ -65,10 +65,10 @@ def _number(name: str, value: float, *, low: float | None = None, strict: bool =
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise DimensionError(f"{name}: expected a finite number, received {value!r}") from None
+        raise ArgumentError(f"{name}: expected a finite number, received {value!r}") from None
     if not np.isfinite(v) or (low is not None and (v <= low if strict else v < low)):
         bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
-        raise DimensionError(f"{name}: expected a finite number{bound}, received {value!r}")
+        raise ArgumentError(f"{name}: expected a finite number{bound}, received {value!r}")
     return v
 
 
@@ -76,7 +76,7 @@ def _window(start: float, end: float) -> tuple[float, float]:
     s = _number("start", start)
     e = _number("end", end)
     if e < s:
-        raise DimensionError(
+        raise ArgumentError(
             f"end: expected a fault window with end >= start, received [{start!r}, {end!r}]"
         )
     return s, e
@@ -282,7 +282,7 @@ def isolate(
     t_detect = _number("t_detect", t_detect)
     window = _number("window", window, low=0.0, strict=True)
     if rule not in ("mean_abs", "peak_abs"):
-        raise DimensionError(f"rule: expected 'mean_abs' or 'peak_abs', received {rule!r}")
+        raise ArgumentError(f"rule: expected 'mean_abs' or 'peak_abs', received {rule!r}")
     sel = (t >= t_detect) & (t <= t_detect + window)
     if not np.any(sel):
         raise DimensionError(

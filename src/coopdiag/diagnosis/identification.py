@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["on_amplitude", "ramp_slope"]
 
@@ -44,7 +44,7 @@ def _finite(name: str, v: float, positive: bool = False) -> float:
     x = float(v)
     if not np.isfinite(x) or (positive and x <= 0):
         kind = "finite positive" if positive else "finite"
-        raise DimensionError(f"{name}: expected a {kind} number, received {v!r}")
+        raise ArgumentError(f"{name}: expected a {kind} number, received {v!r}")
     return x
 
 
@@ -121,7 +121,7 @@ def on_amplitude(
     p = _finite("period", period, positive=True)
     d = _finite("duty", duty, positive=True)
     if d > 1.0:
-        raise DimensionError(f"duty: expected a number in (0, 1], received {duty!r}")
+        raise ArgumentError(f"duty: expected a number in (0, 1], received {duty!r}")
     phase = np.mod(t - s, p)
     sel = (t >= s) & (t < en) & (phase >= 0.5 * d * p) & (phase < d * p)
     if not np.any(sel):

@@ -88,7 +88,7 @@ from coopdiag.diagnosis.detection import (
 )
 from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
 from coopdiag.diagnosis.residuals import persistent_alarm
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "FAULT_ENTRY_KEYS",
@@ -215,9 +215,9 @@ def fault_free_mask(
         raise DimensionError(f"time: expected shape (T,), received {time.shape}")
     check_finite(time, "time")
     if not np.isfinite(startup):
-        raise DimensionError(f"startup: expected a finite number, received {startup!r}")
+        raise ArgumentError(f"startup: expected a finite number, received {startup!r}")
     if not (np.isfinite(recovery) and recovery >= 0):
-        raise DimensionError(f"recovery: expected a finite number >= 0, received {recovery!r}")
+        raise ArgumentError(f"recovery: expected a finite number >= 0, received {recovery!r}")
     keep = time >= startup
     for w in windows:
         keep &= ~((time >= w.start) & (time <= w.end + recovery))
@@ -332,7 +332,7 @@ def compute_metrics(
                 f"fault_alarm: expected shape {f.shape}, received {fal.shape}"
             )
     if isolation not in ("channels", "mean_abs", "peak_abs"):
-        raise DimensionError(
+        raise ArgumentError(
             f"isolation: expected 'channels', 'mean_abs' or 'peak_abs', received {isolation!r}"
         )
     if fp.shape != ft.shape or fp.shape[1:] != (R, 2) or fc.shape != fp.shape[:2]:

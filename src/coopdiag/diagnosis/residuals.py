@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["filter_gain", "filter_residual", "output_error_norm", "persistent_alarm"]
 
@@ -50,7 +50,7 @@ def filter_gain(dt: float, time_constant: float) -> float:
     """
     for name, v in (("dt", dt), ("time_constant", time_constant)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise DimensionError(f"{name}: expected a finite positive number, received {v!r}")
+            raise ArgumentError(f"{name}: expected a finite positive number, received {v!r}")
     return 1.0 - math.exp(-dt / time_constant)
 
 
@@ -160,7 +160,7 @@ def persistent_alarm(
             f"in {th.tolist() if th.size <= 10 else f'an array of shape {th.shape}'}"
         )
     if not (math.isfinite(persistence) and persistence >= 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"persistence: expected a finite non-negative number, received {persistence!r}"
         )
     filter_gain(dt, 1.0)  # validates dt

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["threshold_from_nominal"]
 
@@ -86,15 +86,15 @@ def threshold_from_nominal(
     rr = r[keep]
     if rule == "mean_std":
         if not (math.isfinite(k) and k > 0):
-            raise DimensionError(f"k: expected a finite positive number, received {k!r}")
+            raise ArgumentError(f"k: expected a finite positive number, received {k!r}")
         th = rr.mean(axis=0) + k * rr.std(axis=0)
     elif rule == "quantile":
         if not (0.0 < quantile < 1.0):
-            raise DimensionError(f"quantile: expected a number in (0, 1), received {quantile!r}")
+            raise ArgumentError(f"quantile: expected a number in (0, 1), received {quantile!r}")
         if not (math.isfinite(margin) and margin > 0):
-            raise DimensionError(f"margin: expected a finite positive number, received {margin!r}")
+            raise ArgumentError(f"margin: expected a finite positive number, received {margin!r}")
         th = margin * np.quantile(rr, quantile, axis=0)
     else:
-        raise DimensionError(f"rule: expected 'mean_std' or 'quantile', received {rule!r}")
+        raise ArgumentError(f"rule: expected 'mean_std' or 'quantile', received {rule!r}")
     tiny = np.finfo(np.float64).tiny
     return np.asarray(np.maximum(th, tiny), dtype=np.float64)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError, MissingMeasurementError
+from coopdiag.errors import ArgumentError, MissingMeasurementError
 from coopdiag.fusion import _crlb_kernel as kern
 from coopdiag.fusion.estimator import truth_on_grid
 from coopdiag.fusion.events import build_events, output_grid
@@ -96,7 +96,7 @@ def fusion_crlb(
         Bad ``dt_out`` or ``position_prior``.
     """
     if not (dt_out > 0 and np.isfinite(dt_out)) or not position_prior > 0:
-        raise DimensionError("fusion_crlb: dt_out and position_prior must be positive")
+        raise ArgumentError("fusion_crlb: dt_out and position_prior must be positive")
     missing = [n for n, s in zip(log.robots, log.streams, strict=True) if s.truth is None]
     if missing:
         raise MissingMeasurementError(

@@ -19,7 +19,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
-from coopdiag.errors import DegenerateGeometryError, MissingMeasurementError, NotLocalizableError
+from coopdiag.errors import (
+    ArgumentError,
+    DegenerateGeometryError,
+    MissingMeasurementError,
+    NotLocalizableError,
+)
 from coopdiag.fusion import _kernel as kern
 from coopdiag.fusion.events import EventStream, build_events, output_grid, with_inits
 from coopdiag.fusion.init import InitResult, initialize_robot
@@ -160,12 +165,11 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float | None = None) -> Fu
     DimensionError
         ``dt_out`` not positive, non-finite inputs.
     """
-    from coopdiag.errors import DimensionError
 
     if dt_out is None:
         dt_out = float(getattr(getattr(config, "fusion", None), "dt_out", 0.1))
     if not (dt_out > 0 and np.isfinite(dt_out)):
-        raise DimensionError(f"dt_out: expected a positive step (s), received {dt_out}")
+        raise ArgumentError(f"dt_out: expected a positive step (s), received {dt_out}")
     check_log(log)
     opt = resolve_options(config)
     grid = output_grid(log, dt_out)

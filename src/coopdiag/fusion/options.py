@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any, Literal
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 
 __all__ = ["FusionOptions", "resolve_options"]
 
@@ -110,7 +110,7 @@ class FusionOptions:
         if self.smoother_lag < 0:
             bad.append(f"smoother_lag={self.smoother_lag} (>= 0)")
         if bad:
-            raise DimensionError("FusionOptions: invalid " + "; ".join(bad))
+            raise ArgumentError("FusionOptions: invalid " + "; ".join(bad))
 
     @classmethod
     def from_team(cls, team: Any) -> FusionOptions:

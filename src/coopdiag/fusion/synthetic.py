@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 from coopdiag.fusion.records import (
     CommandRecords,
     ImuRecords,
@@ -161,7 +161,7 @@ def synthetic_team_log(
     TeamLog, SyntheticTruth
     """
     if n_robots < 1 or duration <= 0 or slot_rate <= 0 or odom_rate <= 0:
-        raise DimensionError(
+        raise ArgumentError(
             "synthetic_team_log: n_robots >= 1, duration > 0 and positive rates required"
         )
     rng = np.random.default_rng(seed)

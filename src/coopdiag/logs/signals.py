@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError, MissingMeasurementError
+from coopdiag.errors import ArgumentError, DimensionError, MissingMeasurementError
 from coopdiag.fusion.records import CommandRecords, RobotStreams
 from coopdiag.fusion.result import FusionResult
 from coopdiag.models.kinematic import KinematicOmni, KinematicRobot, KinematicUnicycle
@@ -60,7 +60,7 @@ def model_for(kind: str) -> RobotModel:
         "kinematic-omni": KinematicOmni(),
     }
     if kind not in models:
-        raise DimensionError(f"model: expected one of {sorted(models)}, received {kind!r}")
+        raise ArgumentError(f"model: expected one of {sorted(models)}, received {kind!r}")
     return models[kind]
 
 

@@ -18,7 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 from coopdiag.models.robot import AffineLPVRobot
 
 __all__ = ["Omni3", "Omni3Params"]
@@ -74,9 +74,9 @@ class Omni3Params:
         ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise DimensionError(f"{name}: expected a finite positive number, received {v!r}")
+                raise ArgumentError(f"{name}: expected a finite positive number, received {v!r}")
         if not (np.isfinite(self.friction) and self.friction >= 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"friction: expected a finite non-negative number, received {self.friction!r}"
             )
 
@@ -97,7 +97,7 @@ def _coefficients(p: Omni3Params, which: CoefficientSet) -> dict[str, float]:
         s1 = -3.0 * beta * lin
         v2 = K * r / rot
     else:
-        raise DimensionError(
+        raise ArgumentError(
             f"coefficients: expected 'physical' or 'paper', received {which!r}"
         )
     return {"s1": s1, "s2": s2, "s3": s3, "v1": v1, "v2": v2}

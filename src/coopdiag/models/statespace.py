@@ -20,7 +20,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.models.robot import RobotModel
 
 __all__ = ["LinearModel", "as_abc", "as_ac"]
@@ -146,12 +146,12 @@ def _frozen(a: FloatArray) -> FloatArray:
 
 def _check_dt(dt: object, name: str = "dt") -> float:
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected a positive finite sample time in seconds, received {dt!r}"
         )
     v = float(dt)
     if not (np.isfinite(v) and v > 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected a positive finite sample time in seconds, received {dt!r}"
         )
     return v
@@ -337,7 +337,7 @@ class LinearModel:
             elif outputs == "full":
                 C = robot.C_full
             else:
-                raise DimensionError(
+                raise ArgumentError(
                     f"outputs: expected 'paper', 'full' or a (p, {robot.n_states}) matrix, "
                     f"received {outputs!r}"
                 )

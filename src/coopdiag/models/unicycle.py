@@ -67,7 +67,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 from coopdiag.models.robot import AffineLPVRobot
 
 __all__ = ["Unicycle", "UnicycleParams"]
@@ -115,10 +115,10 @@ class UnicycleParams:
         for name in ("mass", "wheel_radius", "wheel_distance", "torque_gain", "body_inertia"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise DimensionError(f"{name}: expected a finite positive number, received {v!r}")
+                raise ArgumentError(f"{name}: expected a finite positive number, received {v!r}")
         f = self.friction
         if not (isinstance(f, (int, float)) and np.isfinite(f) and f >= 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"friction: expected a finite non-negative number, received {f!r}"
             )
 
@@ -158,7 +158,7 @@ class Unicycle(AffineLPVRobot):
 
     def __init__(self, params: UnicycleParams | None = None) -> None:
         if params is not None and not isinstance(params, UnicycleParams):
-            raise DimensionError(
+            raise ArgumentError(
                 f"params: expected a UnicycleParams, received {type(params).__name__}"
             )
         object.__setattr__(self, "params", params if params is not None else UnicycleParams())

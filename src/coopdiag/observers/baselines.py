@@ -27,7 +27,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
-from coopdiag.errors import DimensionError, MissingMeasurementError, NotObservableError
+from coopdiag.errors import (
+    ArgumentError,
+    DimensionError,
+    MissingMeasurementError,
+    NotObservableError,
+)
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.online import OnlineForm, online_form
@@ -132,7 +137,7 @@ def design_afe(design: RobotObserverDesign | FAFEDesign) -> AFEDesign:
         If ``design`` is not a FAFE design.
     """
     if not isinstance(design, (RobotObserverDesign, FAFEDesign)):
-        raise DimensionError(
+        raise ArgumentError(
             "design: expected a RobotObserverDesign or FAFEDesign, received "
             f"{type(design).__name__}"
         )
@@ -158,7 +163,7 @@ def _gain(A: FloatArray, C: FloatArray, poles: ArrayLike | None, decay: float
         )
     p_ = None if poles is None else np.asarray(poles, dtype=np.complex128).ravel()
     if p_ is not None and (not np.all(np.isfinite(p_)) or np.any(p_.real >= 0)):
-        raise DimensionError(f"poles: expected finite values with Re < 0, received {poles!r}")
+        raise ArgumentError(f"poles: expected finite values with Re < 0, received {poles!r}")
     L, method = _lti_gain(A, C, To, p_, decay)
     checks["gain"] = method
     return L, checks
@@ -207,9 +212,9 @@ def design_luenberger(
     C_ = as_matrix(C, "C", cols=n)
     B_ = np.zeros((n, 0)) if B is None else as_matrix(B, "B", rows=n)
     if not (np.isfinite(decay) and decay >= 0):
-        raise DimensionError(f"decay: expected a finite number >= 0, received {decay!r}")
+        raise ArgumentError(f"decay: expected a finite number >= 0, received {decay!r}")
     if not isinstance(n_faults, (int, np.integer)) or n_faults < 0:
-        raise DimensionError(f"n_faults: expected an integer >= 0, received {n_faults!r}")
+        raise ArgumentError(f"n_faults: expected an integer >= 0, received {n_faults!r}")
     L, checks = _gain(A_, C_, poles, decay)
     M = A_ - L @ C_
     checks["max_re_eig_M"] = float(np.max(np.linalg.eigvals(M).real))

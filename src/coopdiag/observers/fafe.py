@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, svd_rank
-from coopdiag.errors import DimensionError, InfeasibleLMIError
+from coopdiag.errors import ArgumentError, InfeasibleLMIError
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign
 
@@ -169,9 +169,9 @@ def _positive(x: float, name: str) -> float:
     try:
         v = float(x)
     except (TypeError, ValueError):
-        raise DimensionError(f"{name}: expected a positive number, received {x!r}") from None
+        raise ArgumentError(f"{name}: expected a positive number, received {x!r}") from None
     if not (np.isfinite(v) and v > 0):
-        raise DimensionError(f"{name}: expected a finite positive number, received {x!r}")
+        raise ArgumentError(f"{name}: expected a finite positive number, received {x!r}")
     return v
 
 
@@ -221,7 +221,7 @@ def design_fafe(
         Bad shapes or scalars.
     """
     if not isinstance(uio, UIODesign):
-        raise DimensionError(
+        raise ArgumentError(
             f"uio: expected a UIODesign from design_uio, received {type(uio).__name__}"
         )
     n = uio.n_states
@@ -230,7 +230,7 @@ def design_fafe(
     m = _positive(mu, "mu")
     et = float(eta_tol)
     if not (np.isfinite(et) and et >= 0):
-        raise DimensionError(f"eta_tol: expected a finite number >= 0, received {eta_tol!r}")
+        raise ArgumentError(f"eta_tol: expected a finite number >= 0, received {eta_tol!r}")
     N = uio.E @ Fx_
     C = uio.C
     struct = fafe_structure(C, [N], svd_rank(Fx_)[0])

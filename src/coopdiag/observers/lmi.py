@@ -31,7 +31,7 @@ import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError, InfeasibleLMIError, SolverError
+from coopdiag.errors import ArgumentError, DimensionError, InfeasibleLMIError, SolverError
 
 __all__ = [
     "DEFAULT_OFFSET",
@@ -106,7 +106,7 @@ class FAFESolution:
 
 def _check_offset(offset: float) -> None:
     if not (np.isfinite(offset) and offset >= 0):
-        raise DimensionError(f"offset: expected a finite number >= 0, received {offset!r}")
+        raise ArgumentError(f"offset: expected a finite number >= 0, received {offset!r}")
 
 
 def _sym(X: cp.Expression) -> cp.Expression:

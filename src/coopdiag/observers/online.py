@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import DimensionError, StepSizeError, UIOConditionError
+from coopdiag.errors import ArgumentError, DimensionError, StepSizeError, UIOConditionError
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.robot import RobotObserverDesign
 from coopdiag.observers.uio import UIODesign
@@ -172,7 +172,7 @@ def online_form(design: Any) -> OnlineForm:
         out = form()
         if isinstance(out, OnlineForm):
             return out
-    raise DimensionError(
+    raise ArgumentError(
         f"design: expected an observer design (RobotObserverDesign, FAFEDesign, UIODesign "
         f"or a baseline), received {type(design).__name__}"
     )
@@ -363,7 +363,7 @@ def step_rk4(
     """
     h = float(dt)
     if not (np.isfinite(h) and h > 0):
-        raise DimensionError(f"dt: expected a finite positive step, received {dt!r}")
+        raise ArgumentError(f"dt: expected a finite positive step, received {dt!r}")
     f = online_form(design)
     P_, z0, x0, y_, u_ = _validate(f, Psi, z, xi, y, u)
 
@@ -484,7 +484,7 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
     """
     h = float(dt)
     if not (np.isfinite(h) and h > 0):
-        raise DimensionError(f"dt: expected a finite positive step, received {dt!r}")
+        raise ArgumentError(f"dt: expected a finite positive step, received {dt!r}")
     lam = observer_eigenvalues(design, Psi)
     rho = float(np.max(np.abs(rk4_amplification(lam * h))))
     if rho >= 1.0:

@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, svd_rank
 from coopdiag.errors import (
+    ArgumentError,
     CoopdiagError,
-    DimensionError,
     InfeasibleLMIError,
     MissingMeasurementError,
     UIOConditionError,
@@ -235,7 +235,7 @@ def _state_names(model: Any, n: int) -> list[str]:
 def _validate_model(model: Any) -> tuple[FloatArray, ...]:
     for attr in ("A_parts", "B_affine", "Dx", "phi_index", "phidot_index", "n_states"):
         if not hasattr(model, attr):
-            raise DimensionError(
+            raise ArgumentError(
                 f"model: expected a robot with A_parts(), B_affine(), Dx, phi_index, "
                 f"phidot_index, n_states (like coopdiag.Omni3); {type(model).__name__} has "
                 f"no {attr!r}"
@@ -424,9 +424,9 @@ def _check_grid_args(n_phi: int, phidot_max: float, verify_n_phi: int,
     for name, v, lo in (("n_phi", n_phi, 3), ("verify_n_phi", verify_n_phi, 3),
                         ("verify_n_phidot", verify_n_phidot, 1)):
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
-            raise DimensionError(f"{name}: expected an integer >= {lo}, received {v!r}")
+            raise ArgumentError(f"{name}: expected an integer >= {lo}, received {v!r}")
     if not (np.isfinite(phidot_max) and phidot_max >= 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"phidot_max: expected a finite number >= 0, received {phidot_max!r}"
         )
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from coopdiag.errors import DimensionError, SlowObserverError
+from coopdiag.errors import ArgumentError, SlowObserverError
 from coopdiag.observers.online import observer_eigenvalues, online_form
 
 __all__ = ["SettleReport", "settle_check"]
@@ -104,7 +104,7 @@ def settle_check(
     """
     m = float(max_settle)
     if not (m > 0) or math.isnan(m):
-        raise DimensionError(f"max_settle: expected a positive number, received {max_settle!r}")
+        raise ArgumentError(f"max_settle: expected a positive number, received {max_settle!r}")
     f = online_form(design)
     lam = observer_eigenvalues(design, Psi)
     # with fault channels the joint (z, xi) modes (the FAFE injection moves M's own)

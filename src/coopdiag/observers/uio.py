@@ -48,7 +48,7 @@ import scipy.signal as ssig
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector, svd_rank
-from coopdiag.errors import DimensionError, UIOConditionError
+from coopdiag.errors import ArgumentError, DimensionError, UIOConditionError
 
 __all__ = [
     "UIOConditions",
@@ -289,7 +289,7 @@ def uio_conditions(
     if tol is None:
         tol = _ZERO_RTOL * max(1.0, float(np.linalg.norm(A_, 2)))
     elif not (np.isfinite(tol) and tol >= 0):
-        raise DimensionError(f"tol: expected a finite number >= 0, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite number >= 0, received {tol!r}")
     names = list(state_names) if state_names is not None else [f"x[{i}]" for i in range(n)]
     holds: dict[str, bool] = {}
     values: dict[str, Any] = {"tol": float(tol), "n": n, "p": C_.shape[0]}
@@ -483,7 +483,7 @@ def _lti_gain(
     k = To.shape[1]
     if k == 0:
         if poles is not None and len(poles):
-            raise DimensionError(
+            raise ArgumentError(
                 "poles: (C, E A) has no observable part, so no pole can be placed; "
                 "pass poles=None"
             )
@@ -510,7 +510,7 @@ def _lti_gain(
         try:
             res = ssig.place_poles(Aoo.T, Cr.T, poles)
         except ValueError as exc:
-            raise DimensionError(
+            raise ArgumentError(
                 f"poles: pole placement failed ({exc}); a pole's multiplicity may not "
                 f"exceed rank(C) = {rk}; use distinct poles"
             ) from None
@@ -577,7 +577,7 @@ def design_uio(
         from coopdiag.models.statespace import as_abc
 
         if B is not None:
-            raise DimensionError(
+            raise ArgumentError(
                 "B: received a state-space object and an explicit B; pass the object alone"
             )
         sys_ = A
@@ -586,27 +586,27 @@ def design_uio(
             Dx = getattr(sys_, "Dx", None)
     if C is None or Dx is None:
         missing = " and ".join(k for k, v in (("C", C), ("Dx", Dx)) if v is None)
-        raise DimensionError(f"design_uio: expected A, C and Dx, received no {missing}")
+        raise ArgumentError(f"design_uio: expected A, C and Dx, received no {missing}")
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
     C_ = as_matrix(C, "C", cols=n)
     D_ = as_matrix(Dx, "Dx", rows=n)
     B_ = None if B is None else as_matrix(B, "B", rows=n)
     if not (np.isfinite(decay) and decay >= 0):
-        raise DimensionError(f"decay: expected a finite number >= 0, received {decay!r}")
+        raise ArgumentError(f"decay: expected a finite number >= 0, received {decay!r}")
     poles_ = None
     if poles is not None:
         poles_ = np.asarray(poles, dtype=np.complex128).ravel()
         if poles_.size and np.all(np.abs(poles_.imag) == 0):
             poles_ = as_vector(poles_.real, "poles").astype(np.complex128)
         if not np.all(np.isfinite(poles_)) or np.any(poles_.real >= 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"poles: expected finite values with Re < 0, received {np.asarray(poles)!r}"
             )
     verts = tuple(as_matrix(Ai, f"A_vertices[{i}]", rows=n, cols=n)
                   for i, Ai in enumerate(A_vertices or ()))
     if verts and poles_ is not None:
-        raise DimensionError(
+        raise ArgumentError(
             "poles: pole placement is for an LTI model; with A_vertices the gain comes from "
             "the LMI (pass poles=None)"
         )

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["PIDGains", "computed_torque", "heading_error", "pid_gains", "wrap_angle"]
 
@@ -72,7 +72,7 @@ def pid_gains(poles: Sequence[float]) -> PIDGains:
     """
     p = [float(v) for v in poles]
     if len(p) != 3 or not all(math.isfinite(v) and v < 0 for v in p):
-        raise DimensionError(f"poles: expected three finite negative numbers, received {poles!r}")
+        raise ArgumentError(f"poles: expected three finite negative numbers, received {poles!r}")
     c = np.poly(p)  # [1, kd, kp, ki]
     return PIDGains(kp=float(c[2]), ki=float(c[3]), kd=float(c[1]), poles=tuple(p))
 

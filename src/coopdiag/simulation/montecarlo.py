@@ -37,7 +37,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from coopdiag.diagnosis.metrics import fault_free_mask
-from coopdiag.errors import DimensionError, ScenarioError, SchedulerError
+from coopdiag.errors import ArgumentError, DimensionError, ScenarioError, SchedulerError
 from coopdiag.simulation.engine import simulate
 from coopdiag.simulation.scenario import Scenario
 
@@ -176,25 +176,25 @@ def sample_runs(
         robot or actuator that does not exist.
     """
     if n_runs < 1 or n_robots < 1 or n_actuators < 1:
-        raise DimensionError(
+        raise ArgumentError(
             f"expected n_runs, n_robots, n_actuators >= 1, received "
             f"{n_runs}, {n_robots}, {n_actuators}"
         )
     if not (math.isfinite(duration) and duration > 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"duration: expected a positive number of seconds, received {duration!r}"
         )
     if seed < 0:
-        raise DimensionError(f"seed: expected a non-negative integer, received {seed}")
+        raise ArgumentError(f"seed: expected a non-negative integer, received {seed}")
     s = sampling or FaultSampling()
     robots = s.robots if s.robots is not None else tuple(range(n_robots))
     actuators = s.actuators if s.actuators is not None else tuple(range(n_actuators))
     if not robots or any(not 0 <= r < n_robots for r in robots):
-        raise DimensionError(
+        raise ArgumentError(
             f"sampling.robots: expected indices in 0..{n_robots - 1}, received {robots}"
         )
     if not actuators or any(not 0 <= a < n_actuators for a in actuators):
-        raise DimensionError(
+        raise ArgumentError(
             f"sampling.actuators: expected indices in 0..{n_actuators - 1}, received {actuators}"
         )
     specs = []
@@ -407,7 +407,7 @@ def run_campaign(
         If the scheduler does not answer as a Dask scheduler within ``connect_timeout``.
     """
     if n_workers < 1:
-        raise DimensionError(f"n_workers: expected >= 1, received {n_workers}")
+        raise ArgumentError(f"n_workers: expected >= 1, received {n_workers}")
     all_specs = list(specs)
     ids = [s.run_id for s in all_specs]
     if len(set(ids)) != len(ids):
