@@ -112,3 +112,18 @@ def test_diagnosis_and_observer_keys_of_several_fault_diagnosis():
         s.with_overrides({"diagnosis.fault_threshold": -1.0})
     with pytest.raises(ScenarioError, match=r"observer\.max_settle"):
         s.with_overrides({"observer.max_settle": 0.0})
+
+
+@pytest.mark.parametrize(("dropout", "loss"), [(0.0, 0.0), (0.1, 0.0), (0.2, 0.5)])
+def test_ranging_section_gives_the_measurement_model(dropout: float, loss: float) -> None:
+    import coopdiag as cd
+    from coopdiag.simulation.scenario import RangingSection
+
+    sec = RangingSection(sigma=0.2, bias=0.01, dropout=dropout, scale=1.01, two_way_anchors=True)
+    m = sec.measurement_model(loss)
+    assert isinstance(m, cd.RangingConfig)
+    # a range is missing when it drops out or its message is lost (independent events)
+    assert m.dropout == pytest.approx(1 - (1 - dropout) * (1 - loss), abs=1e-15)
+    assert (m.sigma, m.bias, m.scale, m.two_way, m.two_way_anchors) == (0.2, 0.01, 1.01, True, True)
+    assert sec.measurement_model(loss, two_way=False).two_way is False
+    assert isinstance(Scenario.paper().ranging, RangingSection)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.cooperation.ranging import RangingConfig, measure_ranges
+from coopdiag.cooperation.ranging import measure_ranges
 from coopdiag.fusion.records import (
     CommandRecords,
     ImuRecords,
@@ -99,11 +99,8 @@ def _ranges(result: SimulationResult, rng: np.random.Generator) -> RangeRecords:
                 pairs.append((a + j, a + i))
     P = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
     t_end = float(result.time[-1])
-    cfg = RangingConfig(
-        sigma=rc.sigma, bias=rc.bias, nlos_probability=rc.nlos_probability,
-        nlos_scale=rc.nlos_scale, scale=rc.scale, two_way=False,
-        dropout=1.0 - (1.0 - rc.dropout) * (1.0 - sc.communication.loss),
-    )
+    # one-way ranges (a log stores each direction); two_way_anchors is moot without two_way
+    cfg = rc.measurement_model(sc.communication.loss, two_way=False)
     if rc.schedule == "tdma":
         times = _grid(t_end, 1.0 / rc.slot)
         which = np.arange(times.size) % max(P.shape[0], 1)

@@ -30,6 +30,7 @@ from pydantic import (
     model_validator,
 )
 
+from coopdiag.cooperation.ranging import RangingConfig
 from coopdiag.errors import ScenarioError
 from coopdiag.models import Omni3, RobotModel, Unicycle
 
@@ -42,7 +43,7 @@ __all__ = [
     "DisturbanceConfig",
     "FaultConfig",
     "ObserverConfig",
-    "RangingConfig",
+    "RangingSection",
     "RobotConfig",
     "Scenario",
     "SensorConfig",
@@ -226,8 +227,13 @@ class SensorConfig(_Strict):
     phidot_std: NonNeg = 0.0
 
 
-class RangingConfig(_Strict):
+class RangingSection(_Strict):
     """``[ranging]``: range measurements between robots and to beacons.
+
+    The scenario-file section (rate, solver, schedule and the noise parameters); the
+    measurement model it implies is :meth:`measurement_model`, a
+    :class:`coopdiag.RangingConfig` (one name, one meaning: ``RangingConfig`` is the
+    model :func:`coopdiag.measure_ranges` draws from, this class the file section).
 
     Parameters
     ----------
@@ -281,6 +287,34 @@ class RangingConfig(_Strict):
     scale: Pos = 1.0
     schedule: Literal["snapshot", "tdma"] = "snapshot"
     slot: Pos = 0.01
+
+    def measurement_model(
+        self, loss: float = 0.0, *, two_way: bool | None = None
+    ) -> RangingConfig:
+        """The range measurement model of this section.
+
+        Parameters
+        ----------
+        loss : float
+            Probability that a range message is lost (``[communication] loss``): a range
+            is missing if the measurement drops out *or* its message is lost.
+        two_way : bool, optional
+            Override of :attr:`two_way` (a recorded log stores one-way ranges).
+
+        Returns
+        -------
+        coopdiag.RangingConfig
+        """
+        return RangingConfig(
+            sigma=self.sigma,
+            bias=self.bias,
+            nlos_probability=self.nlos_probability,
+            nlos_scale=self.nlos_scale,
+            dropout=1.0 - (1.0 - self.dropout) * (1.0 - loss),
+            two_way=self.two_way if two_way is None else two_way,
+            two_way_anchors=self.two_way_anchors,
+            scale=self.scale,
+        )
 
 
 class CommunicationConfig(_Strict):
@@ -568,7 +602,7 @@ class Scenario(_Strict):
     robots: Annotated[list[RobotConfig], Field(min_length=1)]
     beacons: list[BeaconConfig] = []
     sensors: SensorConfig = SensorConfig()
-    ranging: RangingConfig = RangingConfig()
+    ranging: RangingSection = RangingSection()
     communication: CommunicationConfig = CommunicationConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     faults: list[FaultConfig] = []
