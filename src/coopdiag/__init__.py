@@ -88,6 +88,7 @@ from coopdiag.models import (
     Unicycle,
     UnicycleParams,
 )
+from coopdiag.models.registry import RobotKind, register_robot_kind, robot_kind
 from coopdiag.observers import (
     AFEDesign,
     FAFEDesign,
@@ -155,6 +156,7 @@ __all__ = [
     "Omni3Params",
     "PaperRuleReport",
     "RangingConfig",
+    "RobotKind",
     "RobotObserverDesign",
     "Scenario",
     "ScenarioError",
@@ -207,6 +209,8 @@ __all__ = [
     "range_pairs_from_adjacency",
     "read_log",
     "read_results",
+    "register_robot_kind",
+    "robot_kind",
     "robot_observability",
     "select_neighbors",
     "settle_check",

@@ -55,10 +55,24 @@ from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 __all__ = ["app", "main"]
 
+_HELP = ("Cooperative fault diagnosis of multi-robot teams (UIO + fast adaptive fault "
+         "estimation, cooperative localization).")
+
+
+def _app_help() -> str:
+    """The top-level help: what coopdiag does and the robot kinds of the model registry."""
+    from coopdiag.models.registry import robot_kind, robot_kind_names
+
+    names = robot_kind_names()
+    width = max(len(n) for n in names)
+    rows = "\n".join(f"  {n:<{width}}  {robot_kind(n).description}" for n in names)
+    # "\b": click keeps the paragraph's line breaks (one model per line, never re-wrapped)
+    return f"{_HELP}\n\n\b\nRobot models (model = ... in scenario and team files):\n{rows}"
+
+
 app = typer.Typer(
     name="coopdiag",
-    help="Cooperative fault diagnosis of multi-robot teams (UIO + fast adaptive fault "
-    "estimation, cooperative localization).",
+    help=_HELP,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -339,17 +353,13 @@ def _heading(console: Console, text: str) -> None:
 
 
 def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
-    """(label, description, C) for the paper's outputs, augmented and full outputs."""
+    """(name, description, C) of every output set of the model registry."""
+    from coopdiag.models.registry import OUTPUT_SETS, output_matrix
+
     names = list(model.state_names)
-    pos = np.eye(model.n_states)[list(model.position_indices)]
-    sets = [
-        ("paper", "the paper's outputs", np.asarray(model.C_paper)),
-        ("augmented", "paper's + positions from localization",
-         np.vstack([pos, np.asarray(model.C_paper)])),
-        ("full", "all six: + positions, + gyro", np.asarray(model.C_full)),
-    ]
     out = []
-    for label, desc, C in sets:
+    for label, desc in OUTPUT_SETS.items():
+        C = output_matrix(model, label)
         measured = [names[int(np.flatnonzero(np.abs(row) > 0)[0])] if np.count_nonzero(row) == 1
                     else "mix" for row in C]
         out.append((label, f"{desc} [{', '.join(measured)}]", C))
@@ -357,17 +367,17 @@ def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
 
 
 def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
+    from coopdiag.models.registry import robot_kind
+
     groups: dict[tuple[str, str], list[int]] = {}
     first: dict[tuple[str, str], Any] = {}
     for i, r in enumerate(scenario.robots):
-        key = (r.model, r.coefficients if r.model == "omni3" else "-")
+        kind = robot_kind(r.model)
+        key = (r.model, kind.label(r.coefficients))
         groups.setdefault(key, []).append(i)
         first.setdefault(key, r)
-    out = []
-    for (model, coeff), robots in groups.items():
-        label = f"{model} ({coeff} coefficients)" if model == "omni3" else model
-        out.append((label, first[(model, coeff)].make_model(), robots))
-    return out
+    return [(label, first[key].make_model(), robots)
+            for key, robots in groups.items() for label in [key[1]]]
 
 
 def _initial_positions(scenario: Any) -> Any:
@@ -397,7 +407,7 @@ def _team_pairs(scenario: Any, positions: Any) -> Any:
 def _print_observability(console: Console, scenario: Any) -> None:
     from coopdiag.analysis import kalman_decomposition, observability, robot_observability
 
-    used = "augmented" if scenario.sensors.outputs == "paper" else "full"
+    used = scenario.sensors.outputs
     for label, model, robots in _robot_models(scenario):
         _heading(console, f"Observability of {label}, robots {robots}: rank of O "
                  "(worst case over phi_dot in [-2, 2] rad/s)")
@@ -538,10 +548,9 @@ def analyze(
 
 
 def _n_actuators(scenario: Any) -> int:
-    from coopdiag.models import Omni3, Unicycle
+    from coopdiag.models.registry import robot_kind
 
-    per_model = {"omni3": Omni3.n_inputs, "unicycle": Unicycle.n_inputs}
-    return min(per_model[r.model] for r in scenario.robots)
+    return min(robot_kind(r.model).n_inputs for r in scenario.robots)
 
 
 @app.command()
@@ -836,6 +845,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = list(sys.argv[1:] if argv is None else argv)
     _SHOWN.clear()
+    app.info.help = _app_help()  # the registry may have grown since import
     err = Console(stderr=True, highlight=False, soft_wrap=True)
     try:
         rv = app(args=args, prog_name="coopdiag", standalone_mode=False)

@@ -14,13 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import ArgumentError, DimensionError, MissingMeasurementError
+from coopdiag.errors import DimensionError, MissingMeasurementError
 from coopdiag.fusion.records import CommandRecords, RobotStreams
 from coopdiag.fusion.result import FusionResult
-from coopdiag.models.kinematic import KinematicOmni, KinematicRobot, KinematicUnicycle
-from coopdiag.models.omni3 import Omni3
+from coopdiag.models.kinematic import KinematicRobot
+from coopdiag.models.registry import robot_kind, robot_kind_names
 from coopdiag.models.robot import RobotModel
-from coopdiag.models.unicycle import Unicycle
 
 __all__ = [
     "HeldCommands",
@@ -36,32 +35,26 @@ BoolArray = NDArray[np.bool_]
 
 
 def model_for(kind: str) -> RobotModel:
-    """The robot model a team file's ``model`` names.
+    """The robot model a team file's ``model`` names (:mod:`coopdiag.models.registry`).
 
     Parameters
     ----------
-    kind : {"omni3", "unicycle", "kinematic-unicycle", "kinematic-omni"}
+    kind : str
+        A registered robot kind: ``"omni3"``, ``"unicycle"``, ``"kinematic-unicycle"``,
+        ``"kinematic-omni"`` or one registered since.
 
     Returns
     -------
     RobotModel
-        ``Omni3()`` (Table 1's parameters), ``Unicycle()``, ``KinematicUnicycle()`` or
-        ``KinematicOmni()``.
+        The kind built with its default coefficients (``Omni3()``: Table 1's parameters).
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         An unknown kind.
     """
-    models: dict[str, RobotModel] = {
-        "omni3": Omni3(),
-        "unicycle": Unicycle(),
-        "kinematic-unicycle": KinematicUnicycle(),
-        "kinematic-omni": KinematicOmni(),
-    }
-    if kind not in models:
-        raise ArgumentError(f"model: expected one of {sorted(models)}, received {kind!r}")
-    return models[kind]
+    k = robot_kind(kind)
+    return k.build(k.coefficient_sets[0] if k.coefficient_sets else "")
 
 
 def interpolate(t: FloatArray, values: FloatArray, grid: FloatArray) -> FloatArray:
@@ -141,13 +134,14 @@ def hold_commands(
         raise DimensionError(
             f"robot {robot}: a kinematic model ({kind}) takes velocity commands "
             f"(geometry_msgs/msg/Twist), the log's commands are {cmd.kind}s; point "
-            "topics.cmd at the cmd_vel topic or set model = \"omni3\" / \"unicycle\""
+            f"topics.cmd at the cmd_vel topic or set model to one of "
+            f"{list(robot_kind_names('dynamic'))}"
         )
     if not kinematic and cmd.kind != "effort":
         raise DimensionError(
             f"robot {robot}: model {kind} takes wheel torques (sensor_msgs/msg/JointState "
-            f"effort), the log's commands are {cmd.kind}s; set model = \"kinematic-omni\" "
-            "or \"kinematic-unicycle\" for a cmd_vel robot"
+            f"effort), the log's commands are {cmd.kind}s; set model to one of "
+            f"{list(robot_kind_names('kinematic'))} for a cmd_vel robot"
         )
     if kinematic:
         assert isinstance(model, KinematicRobot)

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from coopdiag.fusion.options import FusionOptions
+from coopdiag.models.registry import robot_kind_names
 from coopdiag.simulation.scenario import DiagnosisConfig, ObserverConfig
 
 __all__ = [
@@ -33,9 +34,6 @@ Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NodeId = int | str
 _FO = FusionOptions()  # the estimator's defaults, one source
 
-#: Robot kinds a team file may name: the dynamic models take torques, the kinematic ones
-#: commanded body velocities (``cmd_vel``).
-TEAM_MODELS = ("omni3", "unicycle", "kinematic-unicycle", "kinematic-omni")
 
 
 class _Strict(BaseModel):
@@ -75,18 +73,25 @@ class RobotEntry(_Strict):
     ----------
     name : str
         Unique name (results use it).
-    model : {"omni3", "unicycle", "kinematic-unicycle", "kinematic-omni"}
+    model : str
+        A robot kind of :mod:`coopdiag.models.registry` (``"omni3"``, ``"unicycle"``,
+        ``"kinematic-unicycle"``, ``"kinematic-omni"`` or one registered since).
     id : int or str
         The robot's ranging node id (as its UWB device reports it).
     topics : RobotTopics
     """
 
     name: Annotated[str, Field(min_length=1)]
-    model: Literal["omni3", "unicycle", "kinematic-unicycle", "kinematic-omni"] = (
-        "kinematic-omni"
-    )
+    model: str = "kinematic-omni"
     id: NodeId
     topics: RobotTopics = RobotTopics()
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, v: str) -> str:
+        if v not in robot_kind_names():
+            raise ValueError(f"{v!r} — expected one of {list(robot_kind_names())}")
+        return v
 
 
 class BeaconEntry(_Strict):

@@ -34,6 +34,7 @@ class RobotModel(Protocol):
     n_disturbances: ClassVar[int]
     phi_index: ClassVar[int]
     phidot_index: ClassVar[int]
+    position_indices: ClassVar[tuple[int, int]]
 
     def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
 

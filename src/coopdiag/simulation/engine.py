@@ -83,6 +83,7 @@ from numpy.typing import NDArray
 from coopdiag.diagnosis.residuals import filter_gain, persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import DimensionError, ScenarioError
+from coopdiag.models.registry import output_matrix, robot_kind
 from coopdiag.simulation.controllers import PIDGains, computed_torque, heading_error, pid_gains
 from coopdiag.simulation.divergence import tracking_divergence
 from coopdiag.simulation.limits import scenario_warnings
@@ -129,28 +130,6 @@ def _model_key(model: Any) -> tuple[Any, ...]:
         getattr(model, "coefficients_set", None),
         repr(getattr(model, "params", None)),
     )
-
-
-def output_matrix(model: Any, outputs: Literal["full", "paper"]) -> FloatArray:
-    """The output matrix ``C`` of a robot: localized positions + its local sensors.
-
-    Parameters
-    ----------
-    model : robot model
-        Six states ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``.
-    outputs : {"full", "paper"}
-        ``"full"``: all six states (``C = I6``); ``"paper"``: positions and the paper's
-        ``[phi, xQ_dot, yQ_dot]`` (no gyro; docs/paper-notes.md U2: no UIO/FAFE then).
-
-    Returns
-    -------
-    ndarray, shape (p, 6)
-    """
-    n = int(model.n_states)
-    states = list(range(n)) if outputs == "full" else [0, 1, 2, 3, 4]
-    C = np.zeros((len(states), n))
-    C[np.arange(len(states)), states] = 1.0
-    return C
 
 
 def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any, float]:
@@ -1016,7 +995,7 @@ def _run(
             f"pairs x {len(fix_time)} fixes exceed {RANGES_STORE_MAX:,} values); 'pairs' "
             "lists those"
         )
-    diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
+    diff_drive = [i for i, rc in enumerate(scn.robots) if not robot_kind(rc.model).holonomic]
     if diff_drive:
         law = scn.heading_law()
         how = ("they follow the path only approximately (lateral slip is not compensated)"

@@ -32,7 +32,12 @@ from pydantic import (
 
 from coopdiag.cooperation.ranging import RangingConfig
 from coopdiag.errors import ScenarioError
-from coopdiag.models import Omni3, RobotModel, Unicycle
+from coopdiag.models import RobotModel
+from coopdiag.models.registry import (
+    SCENARIO_OUTPUT_ALIASES,
+    robot_kind,
+    robot_kind_names,
+)
 
 __all__ = [
     "BeaconConfig",
@@ -53,9 +58,6 @@ __all__ = [
     "format_validation_error",
 ]
 
-#: Number of inputs (actuators) and disturbance channels of each robot model.
-MODEL_INPUTS: dict[str, int] = {"omni3": 3, "unicycle": 2}
-MODEL_DISTURBANCES: dict[str, int] = {"omni3": 2, "unicycle": 2}
 
 Point = tuple[float, float]
 
@@ -167,8 +169,9 @@ class RobotConfig(_Strict):
 
     Parameters
     ----------
-    model : {"omni3", "unicycle"}
-        Robot model.
+    model : str
+        Robot model: a dynamic kind of :mod:`coopdiag.models.registry` (``"omni3"``,
+        ``"unicycle"`` or one registered since).
     coefficients : {"physical", "paper"}
         Coefficient set of the Omni3 model (docs/paper-notes.md M1).
     initial_state : list of float, optional
@@ -177,23 +180,32 @@ class RobotConfig(_Strict):
         The path to track (table ``[robots.reference]`` with ``kind``).
     """
 
-    model: Literal["omni3", "unicycle"] = "omni3"
+    model: str = "omni3"
     coefficients: Literal["physical", "paper"] = "physical"
     initial_state: Annotated[list[Finite], Field(min_length=6, max_length=6)] | None = None
     reference: Annotated[
         CircleReference | WaypointReference, Field(discriminator="kind")
     ] = CircleReference()
 
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, v: str) -> str:
+        if v not in robot_kind_names("dynamic"):
+            raise ValueError(
+                f"{v!r} — expected one of {list(robot_kind_names('dynamic'))} (the simulated "
+                "robot kinds of coopdiag.models.registry)"
+            )
+        return v
+
     def make_model(self) -> RobotModel:
         """The robot model this entry describes.
 
         Returns
         -------
-        Omni3 or Unicycle
+        RobotModel
+            Built by the registry entry of :attr:`model`.
         """
-        if self.model == "omni3":
-            return Omni3(self.coefficients)
-        return Unicycle()
+        return robot_kind(self.model).build(self.coefficients)
 
 
 class BeaconConfig(_Strict):
@@ -205,13 +217,16 @@ class BeaconConfig(_Strict):
 class SensorConfig(_Strict):
     """``[sensors]``: each robot's own sensors.
 
-    The position outputs always come from cooperative localization; the local sensors are
-    ``"paper"`` = ``[phi, xQ_dot, yQ_dot]`` (§6 of the paper) or ``"full"`` = those plus a gyro
+    The position outputs always come from cooperative localization; the output sets
+    (:data:`coopdiag.models.registry.OUTPUT_SETS`) are ``"augmented"`` = the positions and the
+    paper's ``[phi, xQ_dot, yQ_dot]`` (§6 of the paper) or ``"full"`` = those plus a gyro
     for ``phi_dot`` (docs/paper-notes.md U2: only the full set admits the UIO and FAFE).
+    ``outputs = "paper"`` (the name before the output sets had one meaning) is read as
+    ``"augmented"``.
 
     Parameters
     ----------
-    outputs : {"full", "paper"}
+    outputs : {"full", "augmented"}
     rate : float
         Sampling rate (Hz) of the local sensors; the measurement is held between samples.
         ``1 / (rate dt)`` must be a whole number.
@@ -220,11 +235,17 @@ class SensorConfig(_Strict):
         (m/s) and on phi_dot (rad/s).
     """
 
-    outputs: Literal["full", "paper"] = "full"
+    outputs: Literal["full", "augmented"] = "full"
     rate: Pos = 100.0
     phi_std: NonNeg = 0.0
     velocity_std: NonNeg = 0.0
     phidot_std: NonNeg = 0.0
+
+    @field_validator("outputs", mode="before")
+    @classmethod
+    def _output_alias(cls, v: Any) -> Any:
+        # "paper" named the 5-row set before the output sets had one meaning
+        return SCENARIO_OUTPUT_ALIASES.get(v, v) if isinstance(v, str) else v
 
 
 class RangingSection(_Strict):
@@ -639,13 +660,13 @@ class Scenario(_Strict):
                     f"faults.{k}.robot: {f.robot} — must be a robot index 0..{n - 1}"
                 )
             else:
-                n_in = MODEL_INPUTS[self.robots[f.robot].model]
+                n_in = robot_kind(self.robots[f.robot].model).n_inputs
                 if f.actuator >= n_in:
                     problems.append(
                         f"faults.{k}.actuator: {f.actuator} — robot {f.robot} "
                         f"({self.robots[f.robot].model}) has actuators 0..{n_in - 1}"
                     )
-        n_d = min(MODEL_DISTURBANCES[m] for m in models)
+        n_d = min(robot_kind(m).n_disturbances for m in models)
         for k, s in enumerate(self.disturbance.sinusoids):
             if s.channel >= n_d:
                 problems.append(
@@ -654,14 +675,14 @@ class Scenario(_Strict):
                 )
         psi = self.observer.psi
         if isinstance(psi, list):
-            n_in = min(MODEL_INPUTS[m] for m in models)
+            n_in = min(robot_kind(m).n_inputs for m in models)
             if len(psi) != n_in:
                 problems.append(
                     f"observer.psi: {psi} — a scalar or one value per actuator ({n_in})"
                 )
         ft = self.diagnosis.fault_threshold
         if isinstance(ft, list):
-            n_in = min(MODEL_INPUTS[m] for m in models)
+            n_in = min(robot_kind(m).n_inputs for m in models)
             if len(ft) != n_in:
                 problems.append(
                     f"diagnosis.fault_threshold: {ft} — a number, \"nominal\" or one value "
@@ -687,12 +708,14 @@ class Scenario(_Strict):
         Returns
         -------
         {"reference", "path"}
-            ``control.heading`` when set; unset, ``"path"`` if every robot is a
-            (non-holonomic) ``"unicycle"``, else ``"reference"`` (docs/paper-notes.md, S11, S19).
+            ``control.heading`` when set; unset, ``"path"`` if every robot is non-holonomic
+            (``"unicycle"``; :attr:`RobotKind.holonomic`), else ``"reference"``
+            (docs/paper-notes.md, S11, S19).
         """
         if self.control.heading is not None:
             return self.control.heading
-        return "path" if all(r.model == "unicycle" for r in self.robots) else "reference"
+        holonomic = [robot_kind(r.model).holonomic for r in self.robots]
+        return "reference" if any(holonomic) else "path"
 
     # ------------------------------------------------------------------ constructors
     @classmethod

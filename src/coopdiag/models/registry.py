@@ -1,0 +1,237 @@
+"""The robot kinds coopdiag knows, by name: one entry per model, and the output sets.
+
+Every place that names a robot kind derives from this table: the scenario's
+``[[robots]] model`` (:mod:`coopdiag.simulation.scenario`), the team file's
+(:mod:`coopdiag.logs.team`), :func:`coopdiag.logs.signals.model_for`, the engine and the
+CLI (``coopdiag analyze``, ``coopdiag campaign``, ``coopdiag --help``). Adding a robot
+model is one :func:`register_robot_kind` call (docs/architecture.md, "Where to add").
+
+Output sets have one meaning everywhere (:data:`OUTPUT_SETS`):
+
+- ``"paper"``: the paper's local sensors only, ``model.C_paper`` = ``[phi, xQ_dot, yQ_dot]``
+  (3 rows, §6 of the paper);
+- ``"augmented"``: the positions from cooperative localization stacked on the paper's
+  sensors (5 rows);
+- ``"full"``: every state, ``model.C_full`` (positions, the paper's sensors and a gyro).
+
+A scenario's ``[sensors] outputs`` chooses between ``"augmented"`` and ``"full"`` (the
+positions always come from localization); the name ``"paper"`` there is read as
+``"augmented"`` (:data:`SCENARIO_OUTPUT_ALIASES`, docs/paper-notes.md U2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.errors import ArgumentError
+from coopdiag.models.kinematic import KinematicOmni, KinematicUnicycle
+from coopdiag.models.omni3 import Omni3
+from coopdiag.models.robot import RobotModel
+from coopdiag.models.unicycle import Unicycle
+
+__all__ = [
+    "OUTPUT_SETS",
+    "SCENARIO_OUTPUT_ALIASES",
+    "SCENARIO_OUTPUT_SETS",
+    "RobotKind",
+    "output_matrix",
+    "register_robot_kind",
+    "robot_kind",
+    "robot_kind_names",
+    "unregister_robot_kind",
+]
+
+FloatArray = NDArray[np.float64]
+OutputSetName = Literal["paper", "augmented", "full"]
+
+#: Output-set name -> what it measures (the rows of its ``C``).
+OUTPUT_SETS: dict[str, str] = {
+    "paper": "the paper's outputs, local sensors only (C_paper)",
+    "augmented": "positions from localization + the paper's outputs",
+    "full": "every state: + positions, + gyro (C_full)",
+}
+#: The sets a scenario's ``[sensors] outputs`` may name (positions come from localization).
+SCENARIO_OUTPUT_SETS: tuple[str, ...] = ("augmented", "full")
+#: Older names still read in scenario files: ``outputs = "paper"`` meant the 5-row set.
+SCENARIO_OUTPUT_ALIASES: dict[str, str] = {"paper": "augmented"}
+
+
+@dataclass(frozen=True)
+class RobotKind:
+    """One robot kind: its name, how to build it, and its input/disturbance/output sets.
+
+    Parameters
+    ----------
+    name : str
+        The name scenario and team files use (``model = "omni3"``).
+    model_class : type
+        The class; its ``n_inputs``, ``input_names``, ``n_disturbances``, ``n_states`` and
+        ``state_names`` are the kind's sets (read from the class, written once).
+    build : callable
+        ``build(coefficients) -> RobotModel``; ``coefficients`` is a name of
+        :attr:`coefficient_sets` (kinds with a single set ignore it).
+    dynamics : {"dynamic", "kinematic"}
+        Dynamic kinds take wheel torques and can be simulated; kinematic ones take
+        commanded body velocities and are diagnosed from logs only.
+    coefficient_sets : tuple of str
+        Coefficient sets of the model (``("physical", "paper")`` for Omni3), or empty.
+    description : str
+        One line for ``coopdiag --help``.
+    holonomic : bool
+        Whether the robot can move sideways (the engine's tracking controller assumes it;
+        a team of non-holonomic robots defaults to ``control.heading = "path"``).
+    """
+
+    name: str
+    model_class: type
+    build: Callable[[str], RobotModel] = field(compare=False)
+    dynamics: Literal["dynamic", "kinematic"]
+    coefficient_sets: tuple[str, ...] = ()
+    description: str = ""
+    holonomic: bool = True
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of inputs (actuators or commanded velocities)."""
+        return int(getattr(self.model_class, "n_inputs"))  # noqa: B009 (ClassVar on a type)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Input names."""
+        return tuple(getattr(self.model_class, "input_names"))  # noqa: B009
+
+    @property
+    def n_disturbances(self) -> int:
+        """Number of disturbance channels (columns of ``Dx``)."""
+        return int(getattr(self.model_class, "n_disturbances"))  # noqa: B009
+
+    @property
+    def simulated(self) -> bool:
+        """Whether the simulation engine runs this kind (the dynamic ones)."""
+        return self.dynamics == "dynamic"
+
+    def label(self, coefficients: str) -> str:
+        """``"omni3 (physical coefficients)"``, or the bare name without coefficient sets."""
+        return f"{self.name} ({coefficients} coefficients)" if self.coefficient_sets else self.name
+
+
+_KINDS: dict[str, RobotKind] = {}
+
+
+def register_robot_kind(kind: RobotKind) -> RobotKind:
+    """Add a robot kind to the table (scenario, team file, engine and CLI then know it).
+
+    Parameters
+    ----------
+    kind : RobotKind
+
+    Returns
+    -------
+    RobotKind
+        ``kind``.
+
+    Raises
+    ------
+    ArgumentError
+        A kind of that name is already registered, or the name is empty.
+    """
+    if not kind.name or kind.name in _KINDS:
+        raise ArgumentError(
+            f"register_robot_kind: the name {kind.name!r} is empty or already registered "
+            f"({sorted(_KINDS)}); choose another"
+        )
+    _KINDS[kind.name] = kind
+    return kind
+
+
+def unregister_robot_kind(name: str) -> None:
+    """Remove a registered kind (tests that register a toy model clean up with this)."""
+    _KINDS.pop(name, None)
+
+
+def robot_kind_names(dynamics: Literal["dynamic", "kinematic"] | None = None) -> tuple[str, ...]:
+    """Registered kind names in registration order, optionally of one dynamics class."""
+    return tuple(k for k, v in _KINDS.items() if dynamics is None or v.dynamics == dynamics)
+
+
+def robot_kind(name: str, dynamics: Literal["dynamic", "kinematic"] | None = None) -> RobotKind:
+    """The registered kind of that name.
+
+    Parameters
+    ----------
+    name : str
+    dynamics : {"dynamic", "kinematic"}, optional
+        Require that dynamics class (the simulation accepts only dynamic kinds).
+
+    Returns
+    -------
+    RobotKind
+
+    Raises
+    ------
+    ArgumentError
+        An unknown name (the message lists the known ones).
+    """
+    known = robot_kind_names(dynamics)
+    if name not in known:
+        raise ArgumentError(f"model: expected one of {list(known)}, received {name!r}")
+    return _KINDS[name]
+
+
+def output_matrix(model: RobotModel, outputs: str) -> FloatArray:
+    """The output matrix ``C`` of an output set (:data:`OUTPUT_SETS`) for a robot model.
+
+    Parameters
+    ----------
+    model : RobotModel
+    outputs : {"paper", "augmented", "full"}
+
+    Returns
+    -------
+    ndarray, shape (p, n_states)
+        ``"paper"``: ``C_paper``; ``"augmented"``: the identity rows of the positions and
+        of the states ``C_paper`` selects, in state order (``[xQ, yQ, phi, xQ_dot, yQ_dot]``
+        for Omni3); ``"full"``: ``C_full``.
+
+    Raises
+    ------
+    ArgumentError
+        An unknown set name.
+    """
+    if outputs == "paper":
+        return np.asarray(model.C_paper, dtype=np.float64)
+    if outputs == "augmented":
+        # C_paper selects states; the augmented set adds the positions, in state order
+        measured = set(np.flatnonzero(np.any(np.asarray(model.C_paper) != 0, axis=0)).tolist())
+        states = sorted(measured | {int(i) for i in model.position_indices})
+        return np.eye(model.n_states)[states]
+    if outputs == "full":
+        return np.asarray(model.C_full, dtype=np.float64)
+    raise ArgumentError(f"outputs: expected one of {list(OUTPUT_SETS)}, received {outputs!r}")
+
+
+def _omni3(coefficients: str) -> RobotModel:
+    return Omni3(coefficients)  # type: ignore[arg-type]  # Omni3 checks the name
+
+
+register_robot_kind(RobotKind(
+    "omni3", Omni3, _omni3, "dynamic", ("physical", "paper"),
+    "three-wheeled omnidirectional robot of the paper (wheel torques)",
+))
+register_robot_kind(RobotKind(
+    "unicycle", Unicycle, lambda _c: Unicycle(), "dynamic", (),
+    "differential-drive robot (two wheel torques)", holonomic=False,
+))
+register_robot_kind(RobotKind(
+    "kinematic-unicycle", KinematicUnicycle, lambda _c: KinematicUnicycle(), "kinematic", (),
+    "differential drive commanded by body velocities (v, omega); logs only", holonomic=False,
+))
+register_robot_kind(RobotKind(
+    "kinematic-omni", KinematicOmni, lambda _c: KinematicOmni(), "kinematic", (),
+    "holonomic base commanded by body velocities (vx, vy, omega); logs only",
+))

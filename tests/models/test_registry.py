@@ -1,0 +1,120 @@
+"""The model registry: one table of robot kinds and output sets, used by every consumer."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from coopdiag import cli
+from coopdiag.errors import ArgumentError, ScenarioError
+from coopdiag.logs.signals import model_for
+from coopdiag.logs.team import RobotEntry
+from coopdiag.models import KinematicOmni, KinematicUnicycle, Omni3, Unicycle
+from coopdiag.models.registry import (
+    OUTPUT_SETS,
+    RobotKind,
+    output_matrix,
+    register_robot_kind,
+    robot_kind,
+    robot_kind_names,
+    unregister_robot_kind,
+)
+from coopdiag.simulation.engine import output_matrix as engine_output_matrix
+from coopdiag.simulation.scenario import Scenario, SensorConfig
+
+
+@pytest.mark.parametrize(
+    ("name", "cls", "n_in", "n_d"),
+    [("omni3", Omni3, 3, 2), ("unicycle", Unicycle, 2, 2),
+     ("kinematic-unicycle", KinematicUnicycle, 2, 1), ("kinematic-omni", KinematicOmni, 3, 1)],
+)
+def test_builtin_kinds_and_their_sets(name: str, cls: type, n_in: int, n_d: int) -> None:
+    k = robot_kind(name)
+    assert (k.n_inputs, k.n_disturbances) == (n_in, n_d)  # hand counts of §6 / kinematic.py
+    assert len(k.inputs) == n_in
+    assert type(model_for(name)) is cls
+    assert k.simulated == (name in ("omni3", "unicycle"))
+
+
+@pytest.mark.parametrize("model", [Omni3(), Omni3("paper"), Unicycle()])
+def test_output_sets_have_one_meaning(model: Omni3 | Unicycle) -> None:
+    # hand matrices: paper = [xQ_dot, yQ_dot, phi] (3 rows), augmented = positions + those
+    # in state order (5 rows), full = I6
+    paper = output_matrix(model, "paper")
+    assert paper.shape == (3, 6)
+    np.testing.assert_array_equal(paper, model.C_paper)
+    np.testing.assert_array_equal(output_matrix(model, "augmented"), np.eye(6)[:5])
+    np.testing.assert_array_equal(output_matrix(model, "full"), np.eye(6))
+    # the engine takes its C from the same table
+    assert engine_output_matrix is output_matrix
+    assert set(OUTPUT_SETS) == {"paper", "augmented", "full"}
+
+
+def test_unknown_output_set_and_kind_are_argument_errors() -> None:
+    with pytest.raises(ArgumentError, match="augmented"):
+        output_matrix(Omni3(), "gps")
+    with pytest.raises(ArgumentError, match="omni3"):
+        robot_kind("tank")
+    with pytest.raises(ArgumentError, match="kinematic-omni"):
+        model_for("tank")
+    with pytest.raises(ArgumentError, match="already registered"):
+        register_robot_kind(robot_kind("omni3"))
+
+
+@pytest.mark.parametrize(("given", "read"), [("paper", "augmented"), ("augmented", "augmented"),
+                                             ("full", "full")])
+def test_scenario_outputs_alias(given: str, read: str) -> None:
+    # backward compatible: [sensors] outputs = "paper" meant the 5-row set
+    s = SensorConfig(outputs=given)  # type: ignore[arg-type]
+    assert s.outputs == read
+    rows = output_matrix(Omni3(), s.outputs).shape[0]
+    assert rows == (5 if read == "augmented" else 6)
+
+
+def test_scenario_outputs_rejects_unknown_set() -> None:
+    with pytest.raises(ScenarioError, match="outputs"):
+        Scenario.paper().with_overrides({"sensors.outputs": "gps"})
+
+
+class _Toy(Unicycle):
+    """A toy robot: the unicycle's dynamics under another name (two inputs)."""
+
+
+@pytest.fixture
+def toy() -> Iterator[RobotKind]:
+    kind = register_robot_kind(RobotKind("toy-bot", _Toy, lambda _c: _Toy(), "dynamic", (),
+                                         "a toy robot registered by a test"))
+    try:
+        yield kind
+    finally:
+        unregister_robot_kind("toy-bot")
+    assert "toy-bot" not in robot_kind_names()
+
+
+def test_a_registered_model_is_known_everywhere(
+    toy: RobotKind, capsys: pytest.CaptureFixture[str]
+) -> None:
+    paper = Scenario.paper()
+    s = paper.with_overrides({"robots.0.model": "toy-bot"})
+    assert isinstance(s.robots[0].make_model(), _Toy)
+    # scenario validation counts the toy's inputs from the registry: actuator 2 is refused
+    fault = paper.faults[0]
+    assert fault.robot == 0 and fault.actuator < 2
+    with pytest.raises(ScenarioError, match="actuators 0..1"):
+        paper.with_overrides({"robots.0.model": "toy-bot", "faults.0.actuator": 2})
+    assert RobotEntry(name="r", model="toy-bot", id=1).model == "toy-bot"
+    assert cli.main(["--help"]) == 0
+    assert "toy-bot" in capsys.readouterr().out
+    assert cli._n_actuators(s) == 2
+
+
+def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ScenarioError, match="toy-bot.*expected one of"):
+        Scenario.paper().with_overrides({"robots.0.model": "toy-bot"})
+    with pytest.raises(ValueError, match="expected one of"):
+        RobotEntry(name="r", model="toy-bot", id=1)
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "toy-bot" not in out and "omni3" in out and "kinematic-omni" in out
