@@ -102,7 +102,7 @@ def test_a_registered_model_is_known_everywhere(
     # scenario validation counts the toy's inputs from the registry: actuator 2 is refused
     fault = paper.faults[0]
     assert fault.robot == 0 and fault.actuator < 2
-    with pytest.raises(ScenarioError, match="actuators 0..1"):
+    with pytest.raises(ScenarioError, match=r"actuators 0\.\.1"):
         paper.with_overrides({"robots.0.model": "toy-bot", "faults.0.actuator": 2})
     assert RobotEntry(name="r", model="toy-bot", id=1).model == "toy-bot"
     assert cli.main(["--help"]) == 0
@@ -111,9 +111,9 @@ def test_a_registered_model_is_known_everywhere(
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ScenarioError, match="toy-bot.*expected one of"):
+    with pytest.raises(ScenarioError, match=r"toy-bot.*should be 'omni3' or 'unicycle'"):
         Scenario.paper().with_overrides({"robots.0.model": "toy-bot"})
-    with pytest.raises(ValueError, match="expected one of"):
+    with pytest.raises(ValueError, match="'kinematic-unicycle' or 'kinematic-omni'"):
         RobotEntry(name="r", model="toy-bot", id=1)
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out

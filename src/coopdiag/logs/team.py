@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from coopdiag.fusion.options import FusionOptions
-from coopdiag.models.registry import robot_kind_names
+from coopdiag.models.registry import choices_text, robot_kind_names
 from coopdiag.simulation.scenario import DiagnosisConfig, ObserverConfig
 
 __all__ = [
@@ -90,7 +90,7 @@ class RobotEntry(_Strict):
     @classmethod
     def _known_model(cls, v: str) -> str:
         if v not in robot_kind_names():
-            raise ValueError(f"{v!r} — expected one of {list(robot_kind_names())}")
+            raise ValueError(f"should be {choices_text(robot_kind_names())}")
         return v
 
 

@@ -39,6 +39,7 @@ __all__ = [
     "SCENARIO_OUTPUT_ALIASES",
     "SCENARIO_OUTPUT_SETS",
     "RobotKind",
+    "choices_text",
     "output_matrix",
     "register_robot_kind",
     "robot_kind",
@@ -157,6 +158,12 @@ def unregister_robot_kind(name: str) -> None:
 def robot_kind_names(dynamics: Literal["dynamic", "kinematic"] | None = None) -> tuple[str, ...]:
     """Registered kind names in registration order, optionally of one dynamics class."""
     return tuple(k for k, v in _KINDS.items() if dynamics is None or v.dynamics == dynamics)
+
+
+def choices_text(names: tuple[str, ...]) -> str:
+    """``"'a', 'b' or 'c'"``: the names as a message lists them."""
+    q = [repr(n) for n in names]
+    return q[0] if len(q) == 1 else ", ".join(q[:-1]) + " or " + q[-1]
 
 
 def robot_kind(name: str, dynamics: Literal["dynamic", "kinematic"] | None = None) -> RobotKind:

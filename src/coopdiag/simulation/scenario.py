@@ -35,6 +35,7 @@ from coopdiag.errors import ScenarioError
 from coopdiag.models import RobotModel
 from coopdiag.models.registry import (
     SCENARIO_OUTPUT_ALIASES,
+    choices_text,
     robot_kind,
     robot_kind_names,
 )
@@ -192,8 +193,8 @@ class RobotConfig(_Strict):
     def _known_model(cls, v: str) -> str:
         if v not in robot_kind_names("dynamic"):
             raise ValueError(
-                f"{v!r} — expected one of {list(robot_kind_names('dynamic'))} (the simulated "
-                "robot kinds of coopdiag.models.registry)"
+                f"should be {choices_text(robot_kind_names('dynamic'))} (a simulated robot "
+                "kind of coopdiag.models.registry)"
             )
         return v
 
