@@ -98,14 +98,14 @@ def test_team_of_three_robots(which: str) -> None:
     assert lss.input_sizes == (3, 3, 3)
     assert lss.output_sizes == (3, 3, 3)
     assert lss.is_decoupled
-    assert [r.rank for r in lss.local_observability()] == [4, 4, 4]
-    assert all(r.n == 6 for r in lss.local_observability())
-    glob = lss.global_observability()
+    assert [r.rank for r in cd.local_observability(lss)] == [4, 4, 4]
+    assert all(r.n == 6 for r in cd.local_observability(lss))
+    glob = cd.global_observability(lss)
     assert (glob.rank, glob.n) == (12, 18)
     np.testing.assert_allclose(glob.unobservable_modes, np.zeros(6), atol=1e-12)
     np.testing.assert_array_equal(lss.subsystem(2).A, robots[2].A(1.5))
     np.testing.assert_array_equal(lss.subsystem(1).B, robots[1].B(1.0))
-    full = cd.LargeScaleSystem.from_team(robots, outputs="full").global_observability()
+    full = cd.global_observability(cd.LargeScaleSystem.from_team(robots, outputs="full"))
     assert full.rank == 18
 
 
@@ -114,8 +114,8 @@ def test_from_team_mixes_models_and_robots() -> None:
     lss = cd.LargeScaleSystem.from_team([mdl, cd.Unicycle()])
     assert lss.state_sizes == (2, 6)
     assert lss.input_sizes == (1, 2)
-    assert [r.rank for r in lss.local_observability()] == [2, 4]
-    assert lss.global_observability().rank == 6
+    assert [r.rank for r in cd.local_observability(lss)] == [2, 4]
+    assert cd.global_observability(lss).rank == 6
 
 
 def test_from_team_errors() -> None:
@@ -135,7 +135,7 @@ def test_from_team_errors() -> None:
 def test_global_observability_of_teams_is_exact(k: int, outputs: str, per_robot: int) -> None:
     # truth per robot (hand, section 5.1): 4 of 6 with the paper's outputs, 6 with C = I6
     lss = cd.LargeScaleSystem.from_team([cd.Omni3() for _ in range(k)], outputs=outputs)  # type: ignore[arg-type]
-    rep = lss.global_observability()
+    rep = cd.global_observability(lss)
     assert (rep.rank, rep.n) == (per_robot * k, 6 * k)
     assert rep.n_components >= k  # decided member by member (or finer)
     np.testing.assert_allclose(rep.unobservable_modes, 0.0, atol=1e-12)
@@ -171,11 +171,11 @@ def _ranging_chain(k: int, absolute: bool) -> cd.LargeScaleSystem:
 
 @pytest.mark.parametrize("k", [2, 5, 50])
 def test_global_observability_with_relative_positions(k: int) -> None:
-    rel = _ranging_chain(k, absolute=False).global_observability()
+    rel = cd.global_observability(_ranging_chain(k, absolute=False))
     assert (rel.rank, rel.n) == (6 * k - 2, 6 * k)
     N = rel.unobservable_subspace  # the common translation of all positions
     t = np.zeros((6 * k, 2))
     t[0::6, 0] = t[1::6, 1] = 1.0 / np.sqrt(k)
     np.testing.assert_allclose(N @ N.T, t @ t.T, atol=1e-10)
-    fixed = _ranging_chain(k, absolute=True).global_observability()
+    fixed = cd.global_observability(_ranging_chain(k, absolute=True))
     assert fixed.rank == 6 * k and fixed.observable

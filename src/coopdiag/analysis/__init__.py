@@ -12,6 +12,7 @@ from coopdiag.analysis.observability import (
     pbh_unobservable_modes,
 )
 from coopdiag.analysis.staircase import Staircase, coupling_components, observability_staircase
+from coopdiag.analysis.team import global_observability, local_observability
 
 __all__ = [
     "KalmanDecomposition",
@@ -22,7 +23,9 @@ __all__ = [
     "Staircase",
     "coupling_components",
     "default_observability_tol",
+    "global_observability",
     "kalman_decomposition",
+    "local_observability",
     "localizability",
     "lpv_observability",
     "observability",

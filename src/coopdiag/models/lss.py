@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -23,9 +23,6 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_matrix
 from coopdiag.errors import DimensionError
 from coopdiag.models.statespace import LinearModel, RobotModel
-
-if TYPE_CHECKING:  # analysis sits above models: imported lazily at call time
-    from coopdiag.analysis.observability import ObservabilityReport
 
 __all__ = ["LargeScaleSystem"]
 
@@ -89,8 +86,8 @@ class LargeScaleSystem:
     Notes
     -----
     The paper's (3) writes ``y_i = C_ii x_i``; off-diagonal output blocks ``C_ij`` are kept
-    in ``C`` (and count in :meth:`global_observability`) but are not part of a subsystem:
-    see :meth:`output_coupling`.
+    in ``C`` (and count in :func:`coopdiag.analysis.global_observability`) but are not part
+    of a subsystem: see :meth:`output_coupling`.
     """
 
     A: FloatArray
@@ -252,66 +249,6 @@ class LargeScaleSystem:
                 if np.any(Aij) or np.any(Bij) or np.any(self.output_coupling(i, j)):
                     return False
         return True
-
-    # ------------------------------------------------------------------ observability
-    def local_observability(self, tol: float | None = None) -> list[ObservabilityReport]:
-        """Observability of each subsystem ``(A_ii, C_ii)`` on its own (section 3.1).
-
-        Parameters
-        ----------
-        tol : float, optional
-            Staircase tolerance passed to
-            :func:`coopdiag.analysis.observability.observability`.
-
-        Returns
-        -------
-        list of ObservabilityReport
-            One per subsystem, in order.
-        """
-        from coopdiag.analysis.observability import observability
-
-        out = []
-        for i in range(self.n_subsystems):
-            s = self.subsystem(i)
-            out.append(observability(s.A, s.C, tol=tol))
-        return out
-
-    def global_observability(
-        self, tol: float | None = None, *, balance: bool = False
-    ) -> ObservabilityReport:
-        """Observability of the whole system (1), ``(A, C)`` with all couplings.
-
-        Exact and linear in the number of members for teams: the states are split into
-        the connected components of the coupling graph (i ~ j when ``A[i, j] != 0``,
-        ``A[j, i] != 0`` or an output row sees both; a block-diagonal team splits at
-        least member by member) and each component is decided by the orthogonal
-        observability staircase at its own scale (dense per component); the ranks add.
-        O and the powers of A are never formed. See
-        :func:`coopdiag.analysis.observability.observability`.
-
-        Parameters
-        ----------
-        tol : float, optional
-            Absolute tolerance of every staircase step (default: relative to each
-            component's ``||C||_F`` and ``||A||_F``, see
-            :func:`coopdiag.analysis.observability.observability`).
-        balance : bool
-            Balance each component by a diagonal similarity first (default False).
-
-        Returns
-        -------
-        ObservabilityReport
-            ``n_components`` says how many groups were decided separately.
-
-        Notes
-        -----
-        models sits below analysis; this method and :meth:`local_observability` import
-        :mod:`coopdiag.analysis.observability` at call time (the one upward import, kept
-        lazy so that importing models never loads analysis).
-        """
-        from coopdiag.analysis.observability import observability
-
-        return observability(self.A, self.C, tol=tol, balance=balance)
 
     # ------------------------------------------------------------------ stacking
     @classmethod
