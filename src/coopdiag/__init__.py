@@ -3,6 +3,7 @@
 The public API is re-exported here, once; see ``__all__``.
 """
 
+from coopdiag._version import __version__
 from coopdiag.analysis import (
     KalmanDecomposition,
     LocalizabilityReport,
@@ -116,8 +117,6 @@ from coopdiag.observers import (
     uio_conditions,
 )
 from coopdiag.simulation import Scenario, SimulationResult, simulate, team_scenario
-
-__version__ = "0.1.0"
 
 __all__ = [
     "LOCALIZATION_STATUS_NAMES",

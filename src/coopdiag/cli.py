@@ -117,7 +117,7 @@ def _warn(warnings: Sequence[str]) -> None:
 
 
 def _version() -> str:
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     return __version__
 

@@ -65,7 +65,7 @@ _ENGINE: Final = "h5netcdf"
 
 
 def _version() -> str:
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     return __version__
 

@@ -85,7 +85,7 @@ _VARIABLES: tuple[tuple[str, str, tuple[str, ...], str, str], ...] = (
 
 
 def _version() -> str:
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     return __version__
 
