@@ -398,7 +398,7 @@ def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SE
     span = np.maximum(hi - lo, 1.0)
     centre = 0.5 * (lo + hi)
     rng = np.random.default_rng(seed)
-    return centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span
+    return np.asarray(centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span, dtype=np.float64)
 
 
 def _edge_graph(n_nodes: int, pairs: IntArray) -> sp.csr_matrix:

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_matrix
 from coopdiag.analysis.observability import ObservabilityReport, observability
 from coopdiag.errors import ArgumentError, DimensionError
-from coopdiag.models.statespace import RobotModel
+from coopdiag.models.robot import RobotModel
 
 __all__ = [
     "DEFAULT_PHIDOT_GRID",

@@ -420,7 +420,7 @@ def _pbh_deficiency(Am: FloatArray, Cm: FloatArray, lam: complex, tol: float | N
     P = np.vstack([lam * np.eye(n) - Am, Cm.astype(np.complex128)])
     sv = np.linalg.svd(P, compute_uv=False)
     tl = np.sqrt(_EPS) * float(sv[0]) if tol is None else tol
-    return n - int(np.sum(sv > tl))
+    return int(n - int(np.sum(sv > tl)))
 
 
 def pbh_unobservable_modes(

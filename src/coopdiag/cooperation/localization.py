@@ -565,7 +565,7 @@ class LocalizationProblem:
             bb, rr = np.nonzero(good)
             pos[bb, a + rr] = sol[:, :2]
             placed[bb, a + rr] = True
-        return pos[:, a:] * sc + centre
+        return np.asarray(pos[:, a:] * sc + centre, dtype=np.float64)
 
     # ------------------------------------------------------------------ solve
 
@@ -977,7 +977,8 @@ class LocalizationProblem:
     def _degrees(self, measured: BoolArray) -> NDArray[np.int_]:
         """Distinct measured partners per robot, (B, k)."""
         edge_ok = (self._emap @ measured.T.astype(float)) > 0  # (E, B)
-        return np.rint((self._inc @ edge_ok.astype(float)).T).astype(np.int_)
+        out = np.rint((self._inc @ edge_ok.astype(float)).T).astype(np.int_)
+        return np.asarray(out, dtype=np.int_)
 
     def _disconnected(self, measured: BoolArray) -> BoolArray:
         """Robots without a measured path to an anchor, (B, k), one graph call for the batch."""
@@ -1000,7 +1001,7 @@ class LocalizationProblem:
         )
         _, labels = connected_components(g, directed=False)
         lab = labels.reshape(B, n)
-        return lab[:, a:] != lab[:, :1]
+        return np.asarray(lab[:, a:] != lab[:, :1], dtype=np.bool_)
 
     def _cost(
         self,
@@ -1013,14 +1014,14 @@ class LocalizationProblem:
         _, dist = self._geometry(X)
         if squared:
             r = dist * dist - Dz * Dz
-            return 0.5 * np.sum(W * r * r, axis=1)
+            return np.asarray(0.5 * np.sum(W * r * r, axis=1), dtype=np.float64)
         r = dist - Dz
         if delta is None:
-            return 0.5 * np.sum(W * r * r, axis=1)
+            return np.asarray(0.5 * np.sum(W * r * r, axis=1), dtype=np.float64)
         ar = np.abs(r)
         dl = delta[:, None]
         rho = np.where(ar <= dl, 0.5 * r * r, dl * ar - 0.5 * dl * dl)
-        return np.sum(W * rho, axis=1)
+        return np.asarray(np.sum(W * rho, axis=1), dtype=np.float64)
 
     def _iterate(
         self,
@@ -1355,4 +1356,4 @@ def crlb(
         )
     cov = (evecs / evals) @ evecs.T
     blocks = np.diagonal(cov).reshape(k, 2).sum(axis=1)
-    return np.sqrt(blocks)
+    return np.asarray(np.sqrt(blocks), dtype=np.float64)

@@ -94,7 +94,7 @@ def neighbor_pairs(
             blocked[hit[0]] = True
             pairs = pairs[~blocked]
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    return pairs[order]
+    return np.asarray(pairs[order], dtype=np.intp)
 
 
 def neighbors(

@@ -113,7 +113,7 @@ class RangingConfig:
             return np.zeros(pr.shape[0], dtype=bool)
         if n_anchors is None or self.two_way_anchors:
             return np.ones(pr.shape[0], dtype=bool)
-        return np.all(pr >= n_anchors, axis=1)
+        return np.asarray(np.all(pr >= n_anchors, axis=1), dtype=np.bool_)
 
     def pair_sigma(self, pairs: ArrayLike, n_anchors: int | None = None) -> FloatArray:
         """Effective Gaussian standard deviation of each pair (for :func:`coopdiag.crlb`).

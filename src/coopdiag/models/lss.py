@@ -22,7 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.errors import DimensionError
-from coopdiag.models.statespace import LinearModel, RobotModel
+from coopdiag.models.robot import RobotModel
+from coopdiag.models.statespace import LinearModel
 
 __all__ = ["LargeScaleSystem"]
 

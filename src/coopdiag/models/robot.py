@@ -151,7 +151,7 @@ class AffineLPVRobot:
         """
         p = float(as_vector(phi, "phi", size=1)[0])
         B0, Bc, Bs = self.B_affine()
-        return B0 + np.cos(p) * Bc + np.sin(p) * Bs
+        return np.asarray(B0 + np.cos(p) * Bc + np.sin(p) * Bs, dtype=np.float64)
 
     @property
     def C_paper(self) -> FloatArray:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
@@ -109,8 +110,15 @@ def _check_offset(offset: float) -> None:
         raise ArgumentError(f"offset: expected a finite number >= 0, received {offset!r}")
 
 
+def _bmat(blocks: list[list[Any]]) -> cp.Expression:
+    """``cvxpy.bmat`` (typed: the cvxpy stubs do not declare it)."""
+    out: cp.Expression = cp.bmat(blocks)  # type: ignore[attr-defined]
+    return out
+
+
 def _sym(X: cp.Expression) -> cp.Expression:
-    return (X + X.T) / 2
+    out: cp.Expression = (X + X.T) / 2
+    return out
 
 
 def _solve(problem: cp.Problem, solver: str, what: str) -> tuple[str, str, float, float]:
@@ -195,7 +203,7 @@ def solve_decay_gain(
     Y = cp.Variable((n, p))
     t = cp.Variable()
     I_n = np.eye(n)
-    cons = [P >> I_n, P << t * I_n, cp.bmat([[t * I_n, Y], [Y.T, t * np.eye(p)]]) >> 0]
+    cons = [P >> I_n, P << t * I_n, _bmat([[t * I_n, Y], [Y.T, t * np.eye(p)]]) >> 0]
     for EA in EA_vertices:
         L = EA.T @ P + P @ EA - C.T @ Y.T - Y @ C + 2.0 * decay * P
         cons.append(_sym(L) << -offset * I_n)
@@ -274,11 +282,11 @@ def solve_fafe(
         top_left = M.T @ P + P @ M
         top_right = -(1.0 / sigma) * (M.T @ PN)
         bottom = -(2.0 / sigma) * (N.T @ PN) + G / (sigma * mu)
-        Xi = cp.bmat([[top_left, top_right], [top_right.T, bottom]])
+        Xi = _bmat([[top_left, top_right], [top_right.T, bottom]])
         cons.append(_sym(Xi) << -offset * I_all)
         Fk = sum((float(wj) * Fj for wj, Fj in zip(w, Fs, strict=True)), start=0 * Fs[0])
         R = N.T @ P - Fk @ C
-        cons.append(cp.bmat([[eta * np.eye(r), R], [R.T, eta * np.eye(n)]]) >> 0)
+        cons.append(_bmat([[eta * np.eye(r), R], [R.T, eta * np.eye(n)]]) >> 0)
     prob = cp.Problem(cp.Minimize(eta), cons)
     status, name, st, wall = _solve(prob, solver, "FAFE LMI (Xi < 0 with (23))")
     Pv = np.asarray(P.value, dtype=np.float64)

@@ -140,11 +140,12 @@ class RobotObserverDesign:
 
     def F(self, phi: float) -> FloatArray:
         """The scheduled gain ``F(φ)``, shape (r, p)."""
-        return self.F0 + np.cos(phi) * self.F1 + np.sin(phi) * self.F2
+        return np.asarray(self.F0 + np.cos(phi) * self.F1 + np.sin(phi) * self.F2, dtype=np.float64)
 
     def EB(self, phi: float) -> FloatArray:
         """``E B(φ)``, shape (n, r)."""
-        return self.EB0 + np.cos(phi) * self.EBc + np.sin(phi) * self.EBs
+        out = self.EB0 + np.cos(phi) * self.EBc + np.sin(phi) * self.EBs
+        return np.asarray(out, dtype=np.float64)
 
     def Py(self, phidot: float) -> FloatArray:
         """``P_y(φ̇)``, shape (n, p)."""
@@ -364,10 +365,10 @@ def _structural_score(model: Any, C: FloatArray, mats: tuple[FloatArray, ...],
     score += sum(_direct_output(C, int(i)) is None for i in (model.phi_index, model.phidot_index))
     rank_D = svd_rank(Dx)[0]
     if svd_rank(C @ Dx)[0] < rank_D:
-        return score + rank_D + B0.shape[1]
+        return int(score + rank_D + B0.shape[1])
     E = np.eye(C.shape[1]) - Dx @ np.linalg.pinv(C @ Dx) @ C
     rk = min(svd_rank(C @ E @ (B0 + np.cos(f) * Bc + np.sin(f) * Bs))[0] for f in phis)
-    return score + B0.shape[1] - rk
+    return int(score + B0.shape[1] - rk)
 
 
 def _measurement_hint(model: Any, C: FloatArray, phidot_max: float) -> str:

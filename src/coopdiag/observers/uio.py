@@ -223,7 +223,7 @@ def _measured_states(C: FloatArray) -> set[int]:
 def _n_unstable_zeros(A: FloatArray, Dx: FloatArray, C: FloatArray, tol: float) -> int:
     z = invariant_zeros(A, Dx, C)
     if np.any(~np.isfinite(z)):
-        return A.shape[0] + 1
+        return int(A.shape[0] + 1)
     return int(np.sum(z.real >= -tol))
 
 

@@ -107,7 +107,7 @@ def _absurd_stream(role: str, v: FloatArray) -> NDArray[np.bool_]:
         bad = np.any(np.abs(v[:, :2]) > MAX_POSITION, axis=1)
         if v.shape[1] >= 6:
             bad |= np.any(np.abs(v[:, 3:5]) > MAX_SPEED, axis=1) | (np.abs(v[:, 5]) > MAX_RATE)
-        return bad
+        return np.asarray(bad, dtype=np.bool_)
     if role == "imu":
         return np.abs(v[:, 0]) > MAX_RATE
     return np.zeros(v.shape[0], dtype=bool)

@@ -85,7 +85,8 @@ def _gather(buf: NDArray[np.uint8], offs: NDArray[np.int64], size: int) -> NDArr
     """Little-endian unsigned integers of ``size`` bytes at ``offs`` (vectorized)."""
     b = buf[offs[:, None] + np.arange(size)[None, :]].astype(np.uint64)
     shifts = (8 * np.arange(size)).astype(np.uint64)
-    return np.bitwise_or.reduce(b << shifts[None, :], axis=1).astype(np.int64)
+    out = np.bitwise_or.reduce(b << shifts[None, :], axis=1).astype(np.int64)
+    return np.asarray(out, dtype=np.int64)
 
 
 class _Collect:

@@ -69,7 +69,7 @@ def _need(df: Any, cols: tuple[str, ...], path: Path) -> None:
 
 def _floats(df: Any, cols: list[str] | tuple[str, ...], path: Path) -> np.ndarray:
     try:
-        return df[list(cols)].to_numpy(dtype=np.float64).reshape(len(df), len(cols))
+        return np.asarray(df[list(cols)].to_numpy(dtype=np.float64).reshape(len(df), len(cols)))
     except (TypeError, ValueError) as exc:
         raise LogFormatError(f"{path}: columns {', '.join(cols)} must be numbers ({exc})"
                              ) from None
