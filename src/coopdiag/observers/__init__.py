@@ -15,6 +15,7 @@ from coopdiag.observers.baselines import (
 )
 from coopdiag.observers.fafe import FAFEDesign, design_fafe, xi_matrix
 from coopdiag.observers.online import (
+    ObserverDesign,
     OnlineForm,
     StepSizeError,
     check_step_size,
@@ -46,6 +47,7 @@ __all__ = [
     "FAFEDesign",
     "LuenbergerDesign",
     "ObserverConditions",
+    "ObserverDesign",
     "OnlineForm",
     "RobotObserverDesign",
     "SettleReport",

@@ -35,7 +35,7 @@ from coopdiag.errors import (
 )
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import FAFEDesign
-from coopdiag.observers.online import OnlineForm, online_form
+from coopdiag.observers.online import OnlineForm
 from coopdiag.observers.robot import (
     RobotObserverDesign,
     _direct_output,
@@ -88,7 +88,8 @@ class LuenbergerDesign:
     phidot_output: int | None
     checks: dict[str, Any]
 
-    def _online_form(self) -> OnlineForm:
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
         n, p = self.M.shape[0], self.C.shape[0]
         r = self.n_faults
         return OnlineForm(
@@ -115,8 +116,9 @@ class AFEDesign:
         """The law's ``σ`` (from the base design)."""
         return float(self.base.sigma)
 
-    def _online_form(self) -> OnlineForm:
-        return replace(online_form(self.base), kappa=0.0)
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
+        return replace(self.base.online_form(), kappa=0.0)
 
 
 def design_afe(design: RobotObserverDesign | FAFEDesign) -> AFEDesign:

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, svd_rank
 from coopdiag.errors import ArgumentError, InfeasibleLMIError
+from coopdiag.observers.form import OnlineForm
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign
 
@@ -163,6 +164,21 @@ class FAFEDesign:
     def EFx(self) -> FloatArray:
         """``E F_x``, the fault channel of the observer."""
         return self.uio.E @ self.Fx
+
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol).
+
+        Raises
+        ------
+        UIOConditionError
+            If the UIO was designed with ``A_vertices`` (see :meth:`UIODesign.online_form`).
+        """
+        u = self.uio
+        u.online_form()  # refuses an LPV UIO
+        return OnlineForm(
+            u.C, u.Ly, u.M, u.Py, None, u.N, None, None, self.EFx, None, None,
+            self.F, None, None, self.sigma, 1.0, None, None,
+        )
 
 
 def _positive(x: float, name: str) -> float:

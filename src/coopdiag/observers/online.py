@@ -31,19 +31,17 @@ observer is unstable: the spectral radius of the RK4 amplification polynomial
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import check_finite
-from coopdiag.errors import ArgumentError, DimensionError, StepSizeError, UIOConditionError
-from coopdiag.observers.fafe import FAFEDesign
-from coopdiag.observers.robot import RobotObserverDesign
-from coopdiag.observers.uio import UIODesign
+from coopdiag.errors import ArgumentError, DimensionError, StepSizeError
+from coopdiag.observers.form import ObserverDesign, OnlineForm
 
 __all__ = [
+    "ObserverDesign",
     "OnlineForm",
     "StepSizeError",
     "check_step_size",
@@ -59,75 +57,15 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class OnlineForm:
-    """The matrices of the online equations (module docstring); ``None`` = absent term.
-
-    Attributes
-    ----------
-    C, Ly, M : ndarray
-        Output matrix, ``L_y``, ``M``.
-    Py0, Py1 : ndarray, Py1 optional
-        ``P_y(φ̇) = Py0 + φ̇ Py1``.
-    N0, Nc, Ns : ndarray, Nc/Ns optional
-        Input channel ``N(φ) = N0 + cos φ Nc + sin φ Ns``, shape (n, m).
-    G0, Gc, Gs : ndarray, Gc/Gs optional
-        Fault channel ``E F_x(φ)``, shape (n, r).
-    F0, F1, F2 : ndarray, F1/F2 optional
-        ``F(φ)``, shape (r, p).
-    sigma, kappa : float
-        Law (21)'s ``σ`` and the weight of the proportional term (1 FAFE, 0 AFE).
-    phi_output, phidot_output : int or None
-        Entries of y with ``φ`` and ``φ̇`` (None when not scheduled).
-    """
-
-    C: FloatArray
-    Ly: FloatArray
-    M: FloatArray
-    Py0: FloatArray
-    Py1: FloatArray | None
-    N0: FloatArray
-    Nc: FloatArray | None
-    Ns: FloatArray | None
-    G0: FloatArray
-    Gc: FloatArray | None
-    Gs: FloatArray | None
-    F0: FloatArray
-    F1: FloatArray | None
-    F2: FloatArray | None
-    sigma: float
-    kappa: float
-    phi_output: int | None
-    phidot_output: int | None
-
-    @property
-    def n(self) -> int:
-        """Number of states."""
-        return int(self.M.shape[0])
-
-    @property
-    def p(self) -> int:
-        """Number of outputs."""
-        return int(self.C.shape[0])
-
-    @property
-    def m(self) -> int:
-        """Number of inputs."""
-        return int(self.N0.shape[1])
-
-    @property
-    def r(self) -> int:
-        """Number of faults."""
-        return int(self.G0.shape[1])
-
-
-def online_form(design: Any) -> OnlineForm:
-    """The online matrices of a design.
+def online_form(design: ObserverDesign) -> OnlineForm:
+    """The online matrices of a design (its :meth:`ObserverDesign.online_form`).
 
     Parameters
     ----------
-    design : RobotObserverDesign, FAFEDesign, UIODesign or a baseline design
-        Any designed observer of :mod:`coopdiag.observers`.
+    design : ObserverDesign
+        Any designed observer of :mod:`coopdiag.observers` (RobotObserverDesign,
+        FAFEDesign, UIODesign, the baselines) or any object with an ``online_form()``
+        method returning an :class:`OnlineForm`.
 
     Returns
     -------
@@ -135,47 +73,24 @@ def online_form(design: Any) -> OnlineForm:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         If ``design`` is not an observer design.
     UIOConditionError
         If the design is an LPV UIO (``A_vertices``): its identities hold at the nominal
         A only, so a single online form would be wrong when A varies.
     """
-    if isinstance(design, RobotObserverDesign):
-        d = design
-        return OnlineForm(
-            d.C, d.Ly, d.M, d.Py0, d.Py1, d.EB0, d.EBc, d.EBs, d.EB0, d.EBc, d.EBs,
-            d.F0, d.F1, d.F2, d.sigma, 1.0, d.phi_output, d.phidot_output,
+    if not isinstance(design, ObserverDesign):
+        raise ArgumentError(
+            f"design: expected an observer design (RobotObserverDesign, FAFEDesign, UIODesign "
+            f"or a baseline), received {type(design).__name__}"
         )
-    uio = design.uio if isinstance(design, FAFEDesign) else design
-    if isinstance(uio, UIODesign) and uio.A_vertices:
-        raise UIOConditionError(
-            "design: a UIO designed with A_vertices satisfies M E + P_y C = E A only at the "
-            "nominal A, so its online form would not decouple the disturbance when A varies; "
-            "use design_robot_observer (P_y scheduled with the measured phi_dot) or design "
-            "at a fixed A"
+    out = design.online_form()
+    if not isinstance(out, OnlineForm):
+        raise ArgumentError(
+            f"design: {type(design).__name__}.online_form() returned "
+            f"{type(out).__name__}, expected an OnlineForm"
         )
-    if isinstance(design, FAFEDesign):
-        u = design.uio
-        return OnlineForm(
-            u.C, u.Ly, u.M, u.Py, None, u.N, None, None, design.EFx, None, None,
-            design.F, None, None, design.sigma, 1.0, None, None,
-        )
-    if isinstance(design, UIODesign):
-        n, p = design.n_states, design.n_outputs
-        return OnlineForm(
-            design.C, design.Ly, design.M, design.Py, None, design.N, None, None,
-            np.zeros((n, 0)), None, None, np.zeros((0, p)), None, None, 0.0, 0.0, None, None,
-        )
-    form = getattr(design, "_online_form", None)
-    if callable(form):
-        out = form()
-        if isinstance(out, OnlineForm):
-            return out
-    raise ArgumentError(
-        f"design: expected an observer design (RobotObserverDesign, FAFEDesign, UIODesign "
-        f"or a baseline), received {type(design).__name__}"
-    )
+    return out
 
 
 def _as_batch(x: ArrayLike, name: str, cols: int, rows: int | None) -> FloatArray:

@@ -47,6 +47,7 @@ from coopdiag.observers.fafe import (
     fafe_structure,
     xi_matrix,
 )
+from coopdiag.observers.form import OnlineForm
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign, design_uio, invariant_zeros, uio_conditions
 
@@ -154,6 +155,14 @@ class RobotObserverDesign:
     def K1(self, phidot: float) -> FloatArray:
         """The scheduled UIO gain ``K1(φ̇) = P_y(φ̇) + M L_y``, shape (n, p)."""
         return self.Py(phidot) + self.M @ self.Ly
+
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
+        return OnlineForm(
+            self.C, self.Ly, self.M, self.Py0, self.Py1, self.EB0, self.EBc, self.EBs,
+            self.EB0, self.EBc, self.EBs, self.F0, self.F1, self.F2, self.sigma, 1.0,
+            self.phi_output, self.phidot_output,
+        )
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector, svd_rank
 from coopdiag.errors import ArgumentError, DimensionError, UIOConditionError
+from coopdiag.observers.form import OnlineForm
 
 __all__ = [
     "UIOConditions",
@@ -432,6 +433,28 @@ class UIODesign:
     def n_outputs(self) -> int:
         """Number of outputs p."""
         return int(self.C.shape[0])
+
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol).
+
+        Raises
+        ------
+        UIOConditionError
+            If the UIO was designed with ``A_vertices``: its identities hold at the nominal
+            A only, so a single online form would not decouple the disturbance when A varies.
+        """
+        if self.A_vertices:
+            raise UIOConditionError(
+                "design: a UIO designed with A_vertices satisfies M E + P_y C = E A only at "
+                "the nominal A, so its online form would not decouple the disturbance when A "
+                "varies; use design_robot_observer (P_y scheduled with the measured phi_dot) "
+                "or design at a fixed A"
+            )
+        n, p = self.n_states, self.n_outputs
+        return OnlineForm(
+            self.C, self.Ly, self.M, self.Py, None, self.N, None, None,
+            np.zeros((n, 0)), None, None, np.zeros((0, p)), None, None, 0.0, 0.0, None, None,
+        )
 
     def verify(self) -> dict[str, float]:
         """Residuals of the identities (17) and of the definition of E.
