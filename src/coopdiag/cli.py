@@ -33,7 +33,7 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
@@ -52,6 +52,10 @@ from coopdiag._cli_guards import check_limits as _check_limits
 from coopdiag._cli_guards import check_seed as _check_seed
 from coopdiag._cli_guards import default_out as _default_out
 from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
+
+if TYPE_CHECKING:  # the CLI imports the library lazily (start-up time); types only here
+    from coopdiag.simulation.result import SimulationResult
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["app", "main"]
 
@@ -195,7 +199,9 @@ def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
                             "another directory") from None
 
 
-def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None) -> Any:
+def _simulate(
+    scenario: Scenario, seed: int, progress: Callable[[float], None] | None
+) -> SimulationResult:
     from coopdiag.simulation.engine import simulate
 
     if progress is None:
@@ -240,13 +246,13 @@ def _print_warnings(metrics: dict[str, Any], label: str) -> None:
 
 
 def _run_and_write(
-    runs: dict[str, Any], seed: int, out: Path, title: str, console: Console,
+    runs: dict[str, Scenario], seed: int, out: Path, title: str, console: Console,
     record: Path | None = None,
 ) -> int:
     from coopdiag.report.output import write_outputs
 
     tty = _is_tty()
-    results: dict[str, Any] = {}
+    results: dict[str, SimulationResult] = {}
     n = len(runs)
     with _progress(tty) as update:
         for i, (label, sc) in enumerate(runs.items()):
@@ -366,7 +372,7 @@ def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
     return out
 
 
-def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
+def _robot_models(scenario: Scenario) -> list[tuple[str, Any, list[int]]]:
     from coopdiag.models.registry import robot_kind
 
     groups: dict[tuple[str, str], list[int]] = {}
@@ -380,7 +386,7 @@ def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
             for key, robots in groups.items() for label in [key[1]]]
 
 
-def _initial_positions(scenario: Any) -> Any:
+def _initial_positions(scenario: Scenario) -> Any:
     from coopdiag.simulation.trajectories import reference_arrays
 
     x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
@@ -391,7 +397,7 @@ def _initial_positions(scenario: Any) -> Any:
     return pos
 
 
-def _team_pairs(scenario: Any, positions: Any) -> Any:
+def _team_pairs(scenario: Scenario, positions: Any) -> Any:
     from coopdiag.cooperation.neighborhood import neighbor_pairs
 
     beacons = np.array([b.position for b in scenario.beacons], dtype=float).reshape(-1, 2)
@@ -404,7 +410,7 @@ def _team_pairs(scenario: Any, positions: Any) -> Any:
     return beacons, pairs[keep].astype(np.int64)
 
 
-def _print_observability(console: Console, scenario: Any) -> None:
+def _print_observability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis import kalman_decomposition, observability, robot_observability
 
     used = scenario.sensors.outputs
@@ -446,7 +452,7 @@ def _print_observability(console: Console, scenario: Any) -> None:
         console.print(t2)
 
 
-def _print_localizability(console: Console, scenario: Any) -> None:
+def _print_localizability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis.localizability import localizability
 
     pos = _initial_positions(scenario)
@@ -484,7 +490,7 @@ def _print_localizability(console: Console, scenario: Any) -> None:
         console.print(escape(f"  - {reason}"))
 
 
-def _print_observers(console: Console, scenario: Any) -> None:
+def _print_observers(console: Console, scenario: Scenario) -> None:
     from coopdiag.observers.robot import observer_conditions
 
     ob = scenario.observer
@@ -547,7 +553,7 @@ def analyze(
 # ---------------------------------------------------------------------------- campaign
 
 
-def _n_actuators(scenario: Any) -> int:
+def _n_actuators(scenario: Scenario) -> int:
     from coopdiag.models.registry import robot_kind
 
     return min(robot_kind(r.model).n_inputs for r in scenario.robots)

@@ -52,6 +52,7 @@ from coopdiag.errors import DimensionError
 from coopdiag.io.atomic import atomic_path
 from coopdiag.io.manifest import verify_file
 from coopdiag.io.scenario_file import scenario_to_toml
+from coopdiag.simulation.result import SimulationResult
 
 __all__ = [
     "read_results",
@@ -90,7 +91,7 @@ def _version() -> str:
     return __version__
 
 
-def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
+def results_to_dataset(result: SimulationResult, *, run: str = "") -> xr.Dataset:
     """Convert a :class:`~coopdiag.simulation.SimulationResult` to an :class:`xarray.Dataset`.
 
     Parameters
@@ -175,7 +176,7 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
 
 
 def write_results(
-    results: Any | Mapping[str, Any],
+    results: SimulationResult | Mapping[str, SimulationResult],
     path: str | os.PathLike[str],
     *,
     root: str | None = None,

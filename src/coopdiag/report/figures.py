@@ -40,6 +40,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from coopdiag.simulation.result import SimulationResult
+
 __all__ = [
     "FigureSpec",
     "faulty_robot",
@@ -92,7 +94,26 @@ def _legend(ax: Axes) -> None:
             h.set_markersize(6.0)
 
 
-def _draw_obstacles(ax: Axes, result: Any) -> None:
+@dataclass(frozen=True)
+class SeriesView:
+    """What :func:`plot_residuals` and :func:`plot_fault_estimates` read from a diagnosed log.
+
+    (A :class:`~coopdiag.simulation.result.SimulationResult` has these fields too; time is
+    relative to the log's start.)
+    """
+
+    time: NDArray[np.float64]
+    residual: NDArray[np.float64]
+    threshold: NDArray[np.float64]
+    alarm: NDArray[np.bool_]
+    fault: NDArray[np.float64]
+    fault_estimate: NDArray[np.float64]
+    robot_names: tuple[str, ...]
+    actuator_labels: tuple[tuple[str, ...], ...]
+    fault_unit: str
+
+
+def _draw_obstacles(ax: Axes, result: SimulationResult) -> None:
     """Grey polygons for the scenario's obstacles (``communication.obstacles``), if any."""
     from matplotlib.patches import Polygon
 
@@ -105,25 +126,25 @@ def _draw_obstacles(ax: Axes, result: Any) -> None:
                              alpha=0.6, label="obstacles" if j == 0 else None))
 
 
-def _node_names(result: Any) -> list[str]:
+def _node_names(result: SimulationResult) -> list[str]:
     a = int(np.asarray(result.beacons).shape[0])
     r = int(np.asarray(result.state).shape[1])
     return [f"beacon {i}" for i in range(a)] + [f"robot {i}" for i in range(r)]
 
 
-def _robot_label(result: Any, i: int) -> str:
+def _robot_label(result: SimulationResult | SeriesView, i: int) -> str:
     """``robot <i>``, or the robot's name when the result has ``robot_names`` (a log)."""
     names = getattr(result, "robot_names", None)
     return str(names[i]) if names is not None else f"robot {i}"
 
 
-def faulty_robot(result: Any) -> int | None:
+def faulty_robot(result: SimulationResult | SeriesView) -> int | None:
     """Return the robot with the largest injected fault, or ``None`` in a fault-free run.
 
     Parameters
     ----------
-    result : SimulationResult
-        A run.
+    result : SimulationResult or SeriesView
+        A run (or a diagnosed log's view).
 
     Returns
     -------
@@ -136,7 +157,7 @@ def faulty_robot(result: Any) -> int | None:
     return int(np.argmax(f.max(axis=(0, 2))))
 
 
-def _onsets(result: Any) -> list[tuple[float, int, int | None]]:
+def _onsets(result: SimulationResult | SeriesView) -> list[tuple[float, int, int | None]]:
     """``(start, robot, actuator)`` of each fault that starts within the run.
 
     From the scenario's faults (their ``start``); without a scenario (a log), the first
@@ -161,7 +182,7 @@ def _onset_label(t0: float, robot: int, actuator: int | None) -> str:
     return f"fault onset {what} (t = {t0:g} s)"
 
 
-def _mark_onset(ax: Axes, result: Any) -> None:
+def _mark_onset(ax: Axes, result: SimulationResult | SeriesView) -> None:
     """A dotted vertical line at each fault's start (one per distinct time)."""
     drawn: set[float] = set()
     for t0, k, j in _onsets(result):
@@ -181,7 +202,7 @@ def _alarm_spans(t: NDArray[np.float64], alarm: NDArray[np.bool_]) -> list[tuple
     return [(float(t[s]), float(t[e])) for s, e in zip(starts, ends, strict=True)]
 
 
-def plot_distances(ax: Axes, result: Any) -> Axes:
+def plot_distances(ax: Axes, result: SimulationResult) -> Axes:
     """Draw the measured ranges of every pair against time (the paper's Fig. 5).
 
     Parameters
@@ -222,7 +243,7 @@ def plot_distances(ax: Axes, result: Any) -> Axes:
     return ax
 
 
-def plot_trajectories(ax: Axes, result: Any) -> Axes:
+def plot_trajectories(ax: Axes, result: SimulationResult) -> Axes:
     """Draw each robot's reference path and its cooperative-localization fixes (Fig. 6).
 
     Parameters
@@ -298,7 +319,7 @@ def window_max(
 
 
 def plot_localization_error(
-    ax: Axes, result: Any, *, bound: float | None = 0.1, window: float = 1.0
+    ax: Axes, result: SimulationResult, *, bound: float | None = 0.1, window: float = 1.0
 ) -> Axes:
     """Draw the position error of the snapshot fixes and of the fused estimate (Fig. 7).
 
@@ -352,7 +373,7 @@ def plot_localization_error(
     return ax
 
 
-def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
+def plot_tracking(ax: Axes, result: SimulationResult, *, title: str | None = None) -> Axes:
     """Draw each robot's true path against its reference (Fig. 8 nominal, Fig. 9 faulty).
 
     Parameters
@@ -396,7 +417,11 @@ def plot_tracking(ax: Axes, result: Any, *, title: str | None = None) -> Axes:
 
 
 def plot_tracking_error(
-    ax: Axes, results: Mapping[str, Any], *, bound: float | None = None, log: bool = False
+    ax: Axes,
+    results: Mapping[str, SimulationResult],
+    *,
+    bound: float | None = None,
+    log: bool = False,
 ) -> Axes:
     """Draw the tracking error of the faulty robot (or the worst robot) for several runs.
 
@@ -445,7 +470,7 @@ def plot_tracking_error(
     return ax
 
 
-def plot_residuals(ax: Axes, result: Any) -> Axes:
+def plot_residuals(ax: Axes, result: SimulationResult | SeriesView) -> Axes:
     """Draw each robot's residual with its threshold and alarm intervals (Fig. 10).
 
     Parameters
@@ -499,7 +524,11 @@ def plot_residuals(ax: Axes, result: Any) -> Axes:
 
 
 def plot_fault_estimates(
-    ax: Axes, result: Any, *, robot: int | None = None, title: str | None = None
+    ax: Axes,
+    result: SimulationResult | SeriesView,
+    *,
+    robot: int | None = None,
+    title: str | None = None,
 ) -> Axes:
     """Draw one robot's fault estimates f_hat with the injected fault (Fig. 11 and 12).
 

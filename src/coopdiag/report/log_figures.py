@@ -9,16 +9,15 @@ the log the attributes they read. Times are shown relative to the log's first ou
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
-from numpy.typing import NDArray
 
 from coopdiag.logs.result import LogDiagnosis
 from coopdiag.report.figures import (
     FigureSpec,
+    SeriesView,
     _color,
     _legend,
     plot_fault_estimates,
@@ -28,26 +27,11 @@ from coopdiag.report.figures import (
 __all__ = ["log_figure_set", "plot_log_position_error", "plot_log_trajectories"]
 
 
-@dataclass(frozen=True)
-class _View:
-    """What the simulation plots read, from a log (time relative to its start)."""
-
-    time: NDArray[np.float64]
-    residual: NDArray[np.float64]
-    threshold: NDArray[np.float64]
-    alarm: NDArray[np.bool_]
-    fault: NDArray[np.float64]
-    fault_estimate: NDArray[np.float64]
-    robot_names: tuple[str, ...]
-    actuator_labels: tuple[tuple[str, ...], ...]
-    fault_unit: str
-
-
-def _view(diag: LogDiagnosis, robot: int | None = None) -> _View:
+def _view(diag: LogDiagnosis, robot: int | None = None) -> SeriesView:
     t = diag.time - diag.time[0]
     units = sorted({u for i in range(diag.n_robots) for u in diag.actuator_units[i]}
                    if robot is None else set(diag.actuator_units[robot]))
-    return _View(t, np.where(np.isfinite(diag.residual), diag.residual, np.nan),
+    return SeriesView(t, np.where(np.isfinite(diag.residual), diag.residual, np.nan),
                  diag.threshold, diag.alarm, np.zeros_like(diag.fault_estimate),
                  diag.fault_estimate, diag.robots, diag.actuator_names,
                  ", ".join(units) or "-")
@@ -162,7 +146,7 @@ def log_figure_set(diag: LogDiagnosis, beacons: Any = None) -> list[FigureSpec]:
     for i in diagnosed:
         v = _view(diag, i)
 
-        def faults(ax: Axes, v: _View = v, i: int = i) -> Axes:
+        def faults(ax: Axes, v: SeriesView = v, i: int = i) -> Axes:
             plot_fault_estimates(ax, v, robot=i)
             ax.set_xlabel(t0)
             return ax

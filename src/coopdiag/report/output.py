@@ -21,6 +21,7 @@ from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
+from coopdiag.simulation.result import SimulationResult
 
 __all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "OutputSet",
            "run_targets", "run_warnings", "write_outputs"]
@@ -84,7 +85,9 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
     return [f"{label or 'run'}: {w}" for w in warnings]
 
 
-def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
+def run_targets(
+    result: SimulationResult, demo: bool = True, label: str = "this run"
+) -> tuple[Target, ...]:
     """The paper's targets that apply to a run.
 
     Parameters
