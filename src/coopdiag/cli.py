@@ -358,63 +358,13 @@ def _heading(console: Console, text: str) -> None:
     console.print(escape(text), style="bold", markup=True)
 
 
-def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
-    """(name, description, C) of every output set of the model registry."""
-    from coopdiag.models.registry import OUTPUT_SETS, output_matrix
-
-    names = list(model.state_names)
-    out = []
-    for label, desc in OUTPUT_SETS.items():
-        C = output_matrix(model, label)
-        measured = [names[int(np.flatnonzero(np.abs(row) > 0)[0])] if np.count_nonzero(row) == 1
-                    else "mix" for row in C]
-        out.append((label, f"{desc} [{', '.join(measured)}]", C))
-    return out
-
-
-def _robot_models(scenario: Scenario) -> list[tuple[str, Any, list[int]]]:
-    from coopdiag.models.registry import robot_kind
-
-    groups: dict[tuple[str, str], list[int]] = {}
-    first: dict[tuple[str, str], Any] = {}
-    for i, r in enumerate(scenario.robots):
-        kind = robot_kind(r.model)
-        key = (r.model, kind.label(r.coefficients))
-        groups.setdefault(key, []).append(i)
-        first.setdefault(key, r)
-    return [(label, first[key].make_model(), robots)
-            for key, robots in groups.items() for label in [key[1]]]
-
-
-def _initial_positions(scenario: Scenario) -> Any:
-    from coopdiag.simulation.trajectories import reference_arrays
-
-    x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
-    pos = x_ref[0, :, :2].copy()
-    for i, r in enumerate(scenario.robots):
-        if r.initial_state is not None:
-            pos[i] = r.initial_state[:2]
-    return pos
-
-
-def _team_pairs(scenario: Scenario, positions: Any) -> Any:
-    from coopdiag.cooperation.neighborhood import neighbor_pairs
-
-    beacons = np.array([b.position for b in scenario.beacons], dtype=float).reshape(-1, 2)
-    nodes = np.vstack([beacons, positions])
-    a = beacons.shape[0]
-    obstacles = [np.asarray(o, dtype=float) for o in scenario.communication.obstacles] or None
-    pairs = np.asarray(neighbor_pairs(nodes, scenario.communication.range, obstacles))
-    pairs = pairs.reshape(-1, 2)
-    keep = np.maximum(pairs[:, 0], pairs[:, 1]) >= a  # no beacon-beacon "ranges"
-    return beacons, pairs[keep].astype(np.int64)
-
-
 def _print_observability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis import kalman_decomposition, observability, robot_observability
+    from coopdiag.models.registry import output_sets
+    from coopdiag.simulation.inspection import model_groups
 
     used = scenario.sensors.outputs
-    for label, model, robots in _robot_models(scenario):
+    for label, model, robots in model_groups(scenario):
         _heading(console, f"Observability of {label}, robots {robots}: rank of O "
                  "(worst case over phi_dot in [-2, 2] rad/s)")
         t = Table()
@@ -422,7 +372,7 @@ def _print_observability(console: Console, scenario: Scenario) -> None:
         t.add_column("rank O", justify="right")
         t.add_column("observable")
         t.add_column("unobservable modes")
-        for name, desc, C in _output_sets(model):
+        for name, desc, C in output_sets(model):
             rep = robot_observability(model, C)
             mark = " (this scenario)" if name == used else ""
             t.add_row(escape(f"{name}{mark}: {desc}"), f"{rep.min_rank} of {rep.n}",
@@ -454,9 +404,10 @@ def _print_observability(console: Console, scenario: Scenario) -> None:
 
 def _print_localizability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis.localizability import localizability
+    from coopdiag.simulation.inspection import initial_positions, initial_range_pairs
 
-    pos = _initial_positions(scenario)
-    beacons, pairs = _team_pairs(scenario, pos)
+    pos = initial_positions(scenario)
+    beacons, pairs = initial_range_pairs(scenario, pos)
     n = pos.shape[0]
     _heading(console, f"Localizability of the team at t = 0: {n} robots, {beacons.shape[0]} "
              f"beacons, {pairs.shape[0]} range equation{'s' if pairs.shape[0] != 1 else ''} within "
@@ -491,11 +442,13 @@ def _print_localizability(console: Console, scenario: Scenario) -> None:
 
 
 def _print_observers(console: Console, scenario: Scenario) -> None:
+    from coopdiag.models.registry import output_sets
     from coopdiag.observers.robot import observer_conditions
+    from coopdiag.simulation.inspection import model_groups
 
     ob = scenario.observer
-    for label, model, _robots in _robot_models(scenario):
-        sets = _output_sets(model)
+    for label, model, _robots in model_groups(scenario):
+        sets = output_sets(model)
         conds = [
             observer_conditions(model, C, sigma=ob.sigma, mu=ob.mu, decay=ob.decay,
                                 n_phi=ob.n_phi, phidot_max=ob.phidot_max)
@@ -553,12 +506,6 @@ def analyze(
 # ---------------------------------------------------------------------------- campaign
 
 
-def _n_actuators(scenario: Scenario) -> int:
-    from coopdiag.models.registry import robot_kind
-
-    return min(robot_kind(r.model).n_inputs for r in scenario.robots)
-
-
 @app.command()
 def campaign(
     scenario: Annotated[Path, typer.Argument(help="Scenario TOML file (the base of every run).")],
@@ -604,6 +551,7 @@ def campaign(
     from coopdiag.io.scenario_file import scenario_to_toml
     from coopdiag.report.campaign import plot_roc
     from coopdiag.report.figures import FigureSpec, render_png
+    from coopdiag.simulation.inspection import shared_actuators
     from coopdiag.simulation.montecarlo import (
         FaultSampling,
         campaign_run,
@@ -634,7 +582,7 @@ def campaign(
                         max_time=max_time))
     sampling = FaultSampling(fault_free_share=fault_free_share,
                              magnitude=(min_magnitude, max_magnitude))
-    specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
+    specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=shared_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
     from coopdiag.diagnosis.campaign_stats import row_problem

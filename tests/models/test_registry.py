@@ -22,6 +22,7 @@ from coopdiag.models.registry import (
     unregister_robot_kind,
 )
 from coopdiag.simulation.engine import output_matrix as engine_output_matrix
+from coopdiag.simulation.inspection import model_groups, shared_actuators
 from coopdiag.simulation.scenario import Scenario, SensorConfig
 
 
@@ -107,7 +108,8 @@ def test_a_registered_model_is_known_everywhere(
     assert RobotEntry(name="r", model="toy-bot", id=1).model == "toy-bot"
     assert cli.main(["--help"]) == 0
     assert "toy-bot" in capsys.readouterr().out
-    assert cli._n_actuators(s) == 2
+    assert shared_actuators(s) == 2
+    assert any(label == "toy-bot" for label, _, _ in model_groups(s))
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:

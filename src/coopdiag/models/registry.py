@@ -41,6 +41,7 @@ __all__ = [
     "RobotKind",
     "choices_text",
     "output_matrix",
+    "output_sets",
     "register_robot_kind",
     "robot_kind",
     "robot_kind_names",
@@ -220,6 +221,25 @@ def output_matrix(model: RobotModel, outputs: str) -> FloatArray:
     if outputs == "full":
         return np.asarray(model.C_full, dtype=np.float64)
     raise ArgumentError(f"outputs: expected one of {list(OUTPUT_SETS)}, received {outputs!r}")
+
+
+def output_sets(model: RobotModel) -> list[tuple[str, str, FloatArray]]:
+    """Every output set of :data:`OUTPUT_SETS` for a model, with the states it measures.
+
+    Returns
+    -------
+    list of (name, description, C)
+        ``description`` ends with the measured states, ``[xQ_dot, yQ_dot, phi]`` (a row
+        mixing states is ``mix``).
+    """
+    names = list(model.state_names)
+    out = []
+    for name, desc in OUTPUT_SETS.items():
+        C = output_matrix(model, name)
+        measured = [names[int(np.flatnonzero(row)[0])] if np.count_nonzero(row) == 1 else "mix"
+                    for row in C]
+        out.append((name, f"{desc} [{', '.join(measured)}]", C))
+    return out
 
 
 def _omni3(coefficients: str) -> RobotModel:

@@ -35,6 +35,7 @@ class RobotModel(Protocol):
     phi_index: ClassVar[int]
     phidot_index: ClassVar[int]
     position_indices: ClassVar[tuple[int, int]]
+    state_names: ClassVar[tuple[str, ...]]
 
     def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
 
