@@ -16,7 +16,7 @@ Output sets have one meaning everywhere (:data:`OUTPUT_SETS`):
 
 A scenario's ``[sensors] outputs`` chooses between ``"augmented"`` and ``"full"`` (the
 positions always come from localization); the name ``"paper"`` there is read as
-``"augmented"`` (:data:`SCENARIO_OUTPUT_ALIASES`, docs/paper-notes.md U2).
+``"augmented"`` (:data:`SCENARIO_OUTPUT_ALIASES`, docs/architecture.md).
 """
 
 from __future__ import annotations
