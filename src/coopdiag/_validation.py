@@ -232,6 +232,8 @@ def svd_rank(a: ArrayLike, tol: float | None = None) -> tuple[int, FloatArray, f
     ------
     DimensionError
         If ``a`` is not a finite 2-D matrix or ``tol`` is negative / not finite.
+    ArgumentError
+        ``tol`` negative or not finite.
     """
     m = as_matrix(a, "a")
     s = np.asarray(np.linalg.svd(m, compute_uv=False), dtype=np.float64)

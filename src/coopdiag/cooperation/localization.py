@@ -641,6 +641,8 @@ class LocalizationProblem:
         DimensionError
             Wrong shapes; negative or infinite ranges (the message gives the pair);
             non-finite ``x0``; bad method, loss, tolerances, sigma, false_alarm, max_dop.
+        ArgumentError
+            A bad method, loss, tolerance, sigma, false_alarm or max_dop.
         """
         D = as_real_array(distances, "distances")
         m, k = self.n_equations, self.n_robots
@@ -1326,6 +1328,8 @@ def crlb(
     ------
     DimensionError
         Malformed input, sigma not positive and finite.
+    ArgumentError
+        ``sigma`` not positive and finite.
     NotLocalizableError
         The Fisher information is singular: the message names the robots.
     """

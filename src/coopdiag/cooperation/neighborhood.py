@@ -76,6 +76,8 @@ def neighbor_pairs(
     DimensionError
         Positions not a finite (k, 2) array, a non-positive or non-finite range, or
         obstacles of the wrong type.
+    ArgumentError
+        A non-positive or non-finite range.
     """
     X = as_matrix(positions, "positions", cols=2)
     r = float(comm_range)

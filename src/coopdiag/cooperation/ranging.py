@@ -70,7 +70,7 @@ class RangingConfig:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         A parameter out of range.
     """
 
@@ -172,6 +172,8 @@ def measure_ranges(
     DimensionError
         Wrong shapes, non-finite positions, a pair that names no node, no Generator, an
         unknown override or a parameter out of range.
+    ArgumentError
+        No Generator, an unknown override or a parameter out of range.
     """
     if isinstance(config, np.random.Generator):
         if rng is not None:
@@ -251,7 +253,7 @@ def paper_pairs(n_beacons: int = 3, n_robots: int = 3) -> IntArray:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         Negative counts or no robot.
     """
     if n_beacons < 0 or n_robots < 1:
@@ -286,6 +288,8 @@ def range_pairs_from_adjacency(adjacency: ArrayLike | sp.spmatrix, n_anchors: in
     ------
     DimensionError
         Not a square matrix, or ``n_anchors`` out of range.
+    ArgumentError
+        ``n_anchors`` out of range.
     """
     if sp.issparse(adjacency):
         coo = sp.triu(sp.coo_matrix(adjacency), k=1).tocoo()

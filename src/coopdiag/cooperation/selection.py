@@ -99,6 +99,8 @@ def select_neighbors(
     ------
     DimensionError
         Malformed input, ``q_min < 2``, ``sigma <= 0`` or an unknown strategy.
+    ArgumentError
+        ``q_min < 2``, ``sigma <= 0`` or an unknown strategy.
     NotLocalizableError
         The selection (within the budget) leaves robots undetermined; names them.
     """

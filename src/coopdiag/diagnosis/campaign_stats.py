@@ -92,6 +92,8 @@ def wilson_interval(successes: int, n: int, alpha: float = 0.05) -> Estimate:
     ------
     DimensionError
         If the counts are negative or ``successes > n``, or ``alpha`` is outside (0, 1).
+    ArgumentError
+        ``alpha`` outside (0, 1).
     """
     _check_alpha(alpha)
     if n < 0 or successes < 0 or successes > n:
@@ -128,6 +130,8 @@ def mean_interval(values: ArrayLike, alpha: float = 0.05) -> Estimate:
     ------
     DimensionError
         If ``values`` is not 1-D or contains inf, or ``alpha`` is outside (0, 1).
+    ArgumentError
+        ``alpha`` outside (0, 1).
     """
     _check_alpha(alpha)
     v = as_vector(values, "values", finite=False)

@@ -181,6 +181,8 @@ def detection_time(
     DimensionError
         On inconsistent shapes, non-finite times, a non-finite ``start``/``end`` or
         ``end < start``, or a ``recovery`` that is negative or not finite.
+    ArgumentError
+        A non-finite ``start``/``end``, ``end < start``, or a bad ``recovery``.
     """
     t, on = _alarm_columns(time, alarm)
     start, end = _window(start, end)
@@ -222,6 +224,8 @@ def isolate_channels(
     DimensionError
         On inconsistent shapes, non-finite times or parameters, a non-positive window or
         ``t_detect < start``.
+    ArgumentError
+        A non-finite parameter or a non-positive window.
     """
     t, on = _alarm_columns(time, channel_alarm)
     start = _number("start", start)
@@ -272,6 +276,8 @@ def isolate(
         finite positive number, a window with no sample, ``channels`` empty or naming an
         actuator that does not exist, or a non-finite fault estimate in the window (NaN
         would otherwise make ``argmax`` pick actuator 0).
+    ArgumentError
+        A bad rule, a non-finite ``t_detect`` or a bad ``window``.
     """
     t, f = _series(time, fault_estimate, "fault_estimate")
     fa = np.abs(np.asarray(f, dtype=np.float64))
@@ -342,6 +348,8 @@ def settle_time(
         On inconsistent shapes, non-finite times, a non-finite ``start``/``end`` or
         ``end < start``, a ``tolerance`` that is negative or not finite, a non-finite
         ``scale``, or non-finite estimate/target samples in the window.
+    ArgumentError
+        A bad ``start``/``end``, ``tolerance`` or ``t_from``.
     """
     t, e = _series(time, estimate, "estimate")
     _, g = _series(time, target, "target")
@@ -431,6 +439,8 @@ def count_false_alarms(
     DimensionError
         On inconsistent shapes, non-finite times, a window with non-finite bounds or
         ``end < start``, or a ``recovery`` that is negative or not finite.
+    ArgumentError
+        A bad window or ``recovery``.
     """
     recovery = _number("recovery", recovery, low=0.0)
     windows = [_window(s, e) for s, e in windows]

@@ -115,6 +115,8 @@ def on_amplitude(
     DimensionError
         On inconsistent shapes, non-finite times or parameters, a period that is not
         positive, a duty outside (0, 1], or a non-finite estimate sample averaged.
+    ArgumentError
+        A period that is not positive or a duty outside (0, 1].
     """
     t, e = _pair(time, estimate)
     s, en = _finite("start", start), _finite("end", end)

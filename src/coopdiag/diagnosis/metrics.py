@@ -209,6 +209,8 @@ def fault_free_mask(
     DimensionError
         If ``time`` is not a finite 1-D array, ``startup`` is not finite, or ``recovery``
         is negative or not finite.
+    ArgumentError
+        ``startup`` not finite, or ``recovery`` negative or not finite.
     """
     time = np.asarray(time, dtype=np.float64)
     if time.ndim != 1:
@@ -294,6 +296,8 @@ def compute_metrics(
         identification window; non-finite times or parameters); see
         :mod:`coopdiag.diagnosis.detection`. Non-finite fixes are not an error: they are
         excluded like unconverged ones.
+    ArgumentError
+        An unknown ``isolation``.
     """
     t = np.asarray(time, dtype=np.float64)
     x = np.asarray(state, dtype=np.float64)

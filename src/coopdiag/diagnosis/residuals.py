@@ -45,7 +45,7 @@ def filter_gain(dt: float, time_constant: float) -> float:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         If either argument is not a finite positive number.
     """
     for name, v in (("dt", dt), ("time_constant", time_constant)):
@@ -108,6 +108,8 @@ def filter_residual(raw: ArrayLike, dt: float, time_constant: float) -> FloatArr
     ------
     DimensionError
         On non-finite input or bad parameters.
+    ArgumentError
+        A bad parameter.
     """
     a = filter_gain(dt, time_constant)
     r = np.asarray(raw, dtype=np.float64)
@@ -148,6 +150,8 @@ def persistent_alarm(
     DimensionError
         On bad parameters or shapes, a non-finite residual, or a NaN threshold (either
         would silently give "no alarm").
+    ArgumentError
+        A bad ``persistence``.
     """
     r = np.asarray(residual, dtype=np.float64)
     th = np.asarray(threshold, dtype=np.float64)

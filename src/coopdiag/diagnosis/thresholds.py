@@ -68,6 +68,8 @@ def threshold_from_nominal(
     DimensionError
         On inconsistent shapes, non-finite values, bad parameters, or no sample after the
         start-up.
+    ArgumentError
+        A bad ``rule``, ``k``, ``quantile`` or ``margin``.
     """
     r = np.asarray(residual, dtype=np.float64)
     t = np.asarray(time, dtype=np.float64)

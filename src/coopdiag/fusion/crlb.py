@@ -92,7 +92,7 @@ def fusion_crlb(
     ------
     MissingMeasurementError
         A robot without truth.
-    DimensionError
+    ArgumentError
         Bad ``dt_out`` or ``position_prior``.
     """
     if not (dt_out > 0 and np.isfinite(dt_out)) or not position_prior > 0:

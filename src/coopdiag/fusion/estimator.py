@@ -164,6 +164,8 @@ def fuse(log: TeamLog, config: Any = None, *, dt_out: float | None = None) -> Fu
         Collinear beacons.
     DimensionError
         ``dt_out`` not positive, non-finite inputs.
+    ArgumentError
+        ``dt_out`` not positive.
     """
 
     if dt_out is None:

@@ -185,6 +185,8 @@ class LinearModel:
     DimensionError
         Non-square ``A``, a row/column count that does not match ``n``, non-finite
         entries, or a non-positive ``dt``.
+    ArgumentError
+        A non-positive ``dt``.
     """
 
     A: FloatArray
@@ -328,6 +330,8 @@ class LinearModel:
         ------
         DimensionError
             Unknown ``outputs`` name, a wrongly shaped matrix, non-finite ``phi``/``phidot``.
+        ArgumentError
+            An unknown ``outputs`` name.
         """
         ph = float(as_vector(phi, "phi", size=1)[0])
         w = float(as_vector(phidot, "phidot", size=1)[0])
@@ -369,6 +373,8 @@ class LinearModel:
         ------
         DimensionError
             If the model is already discrete or ``dt`` is not a positive finite number.
+        ArgumentError
+            ``dt`` not a positive finite number.
         """
         h = _check_dt(dt)
         if self.is_discrete:

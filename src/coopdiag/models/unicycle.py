@@ -100,7 +100,7 @@ class UnicycleParams:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         A non-positive or non-finite parameter (friction may be 0).
     """
 

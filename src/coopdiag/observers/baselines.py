@@ -135,7 +135,7 @@ def design_afe(design: RobotObserverDesign | FAFEDesign) -> AFEDesign:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         If ``design`` is not a FAFE design.
     """
     if not isinstance(design, (RobotObserverDesign, FAFEDesign)):
@@ -208,6 +208,8 @@ def design_luenberger(
         ``(C, A)`` is not detectable.
     DimensionError
         Bad shapes or poles.
+    ArgumentError
+        Bad poles, ``decay`` or ``n_faults``.
     """
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]

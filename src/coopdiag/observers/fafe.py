@@ -235,6 +235,8 @@ def design_fafe(
         The solver failed or returned an inaccurate status.
     DimensionError
         Bad shapes or scalars.
+    ArgumentError
+        A bad scalar (``sigma``, ``mu``, ``eta_tol``) or ``uio`` not a UIODesign.
     """
     if not isinstance(uio, UIODesign):
         raise ArgumentError(

@@ -275,6 +275,8 @@ def step_rk4(
     ------
     DimensionError
         Wrong shapes, non-finite values or a non-positive step.
+    ArgumentError
+        A non-positive step.
     """
     h = float(dt)
     if not (np.isfinite(h) and h > 0):
@@ -353,6 +355,8 @@ def observer_eigenvalues(design: Any, Psi: ArrayLike | None = None) -> NDArray[n
     ------
     DimensionError
         Not a design, or a bad ``Psi``.
+    ArgumentError
+        Not a design.
     """
     f = online_form(design)
     lams = [np.linalg.eigvals(f.M)]
@@ -396,6 +400,8 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
         If the spectral radius is >= 1; the message gives the largest stable step found.
     DimensionError
         Non-positive step or a bad ``Psi``.
+    ArgumentError
+        A non-positive step.
     """
     h = float(dt)
     if not (np.isfinite(h) and h > 0):

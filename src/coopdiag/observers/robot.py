@@ -503,6 +503,8 @@ def design_robot_observer(
         The solver failed or returned an inaccurate status.
     DimensionError
         Bad shapes or parameters.
+    ArgumentError
+        A bad parameter value.
     """
     A0, A1, B0, Bc, Bs, Dx = _validate_model(model)
     n = A0.shape[0]
@@ -623,6 +625,8 @@ def observer_conditions(
     ------
     DimensionError
         Bad shapes or parameters.
+    ArgumentError
+        A bad parameter value.
     """
     A0 = _validate_model(model)[0]
     C_ = as_matrix(C, "C", cols=A0.shape[0])

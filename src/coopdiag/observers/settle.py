@@ -101,6 +101,8 @@ def settle_check(
         and the fix.
     DimensionError
         Not a design, a bad ``Psi``, or ``max_settle`` not a positive number.
+    ArgumentError
+        Not a design, or ``max_settle`` not a positive number.
     """
     m = float(max_settle)
     if not (m > 0) or math.isnan(m):

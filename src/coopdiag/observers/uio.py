@@ -282,6 +282,8 @@ def uio_conditions(
     ------
     DimensionError
         Inconsistent shapes, non-finite entries, or a negative tolerance.
+    ArgumentError
+        A negative tolerance.
     """
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
@@ -593,6 +595,8 @@ def design_uio(
         A condition fails; the message names it, gives the numbers and what would fix it.
     DimensionError
         Inconsistent shapes, bad poles, ``poles`` together with ``A_vertices``.
+    ArgumentError
+        Bad poles, ``poles`` together with ``A_vertices``, a bad ``decay``.
     InfeasibleLMIError, SolverError
         The LPV gain LMI has no solution / the solver failed.
     """
