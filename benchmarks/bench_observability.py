@@ -83,7 +83,7 @@ def teams(sizes: tuple[int, ...]) -> None:
             ("paper*", "paper", 4, varied),
         ):
             lss = cd.LargeScaleSystem.from_team([cd.Omni3()] * k, outputs=outputs, phidot=w)
-            rep, dt, peak = timed(lss.global_observability)
+            rep, dt, peak = timed(functools.partial(cd.global_observability, lss))
             assert isinstance(rep, cd.ObservabilityReport)
             t0 = time.perf_counter()
             old = old_rank(lss.A, lss.C)
@@ -161,7 +161,7 @@ def kalman(sizes: tuple[int, ...]) -> None:
         lss = cd.LargeScaleSystem.from_team(
             [cd.Omni3()] * k, outputs="paper", phidot=list(np.linspace(-2.0, 2.0, k))
         )
-        _, dto, _ = timed(lss.global_observability)
+        _, dto, _ = timed(functools.partial(cd.global_observability, lss))
         kd, dtk, peak = timed(functools.partial(cd.kalman_decomposition, lss.A, lss.B, lss.C))
         assert isinstance(kd, cd.KalmanDecomposition) and kd.n_observable == 4 * k
         print(f"{k:>7} {dto:8.3f} {dtk:10.3f} {dtk / dto:6.1f} {peak:15.1f}")
