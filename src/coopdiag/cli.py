@@ -545,7 +545,7 @@ def campaign(
     from dataclasses import asdict
     from functools import partial
 
-    from coopdiag.diagnosis.campaign_stats import roc_curve, summarize_campaign
+    from coopdiag.diagnosis.campaign_stats import campaign_roc, summarize_campaign
     from coopdiag.io.atomic import atomic_write_bytes
     from coopdiag.io.campaign_store import CampaignStore, campaign_identity
     from coopdiag.io.scenario_file import scenario_to_toml
@@ -633,20 +633,14 @@ def campaign(
                 raise
         rows = store.rows(runs)
         summary = summarize_campaign(rows)
-        free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
-        fault_peaks = [r.get("residual_peak_fault") for r in rows
-                       if not r.get("error") and r.get("faulty")]
-        record: dict[str, Any] = {"summary": summary.as_dict(), "roc": None}
-        to_float = [np.nan if v is None else float(v) for v in free_peaks]
-        to_float_f = [np.nan if v is None else float(v) for v in fault_peaks]
-        if any(np.isfinite(to_float)) or any(np.isfinite(to_float_f)):
-            th, fa, dr = roc_curve(np.array(to_float), np.array(to_float_f))
-            used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
-            op = float(np.median(used)) if used else None
-            record["roc"] = {"threshold": th, "false_alarm_rate": fa, "detection_rate": dr,
-                             "threshold_in_use": op}
+        roc = campaign_roc(rows)
+        record: dict[str, Any] = {"summary": summary.as_dict(),
+                                  "roc": None if roc is None else roc.as_dict()}
+        if roc is not None:
             spec = FigureSpec("roc", "ROC", "Residual test over thresholds",
-                              lambda ax: plot_roc(ax, fa, dr, th, operating_threshold=op),
+                              lambda ax: plot_roc(ax, roc.false_alarm_rate, roc.detection_rate,
+                                                  roc.threshold,
+                                                  operating_threshold=roc.threshold_in_use),
                               size=(6.5, 5.0))
             atomic_write_bytes(out_dir / "roc.png", render_png(spec))
         store.consolidate(runs, record)

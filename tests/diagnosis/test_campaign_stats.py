@@ -118,3 +118,27 @@ def test_summary_counts() -> None:
 def test_summary_rejects_incomplete_rows() -> None:
     with pytest.raises(DimensionError, match="missing keys"):
         summarize_campaign([{"error": None}])
+
+
+def test_campaign_roc_from_rows() -> None:
+    from coopdiag.diagnosis.campaign_stats import campaign_roc
+
+    rows = [
+        {"residual_peak_fault_free": 0.1, "residual_peak_fault": None, "faulty": False,
+         "threshold": 0.3, "error": None},
+        {"residual_peak_fault_free": 0.2, "residual_peak_fault": 0.5, "faulty": True,
+         "threshold": 0.5, "error": None},
+        {"residual_peak_fault_free": 9.0, "residual_peak_fault": 9.0, "faulty": True,
+         "threshold": 0.4, "error": "crashed"},  # an errored run's peaks are left out
+    ]
+    roc = campaign_roc(rows)
+    assert roc is not None
+    th, fa, dr = roc_curve([0.1, 0.2], [0.5])  # the rows' peaks, by hand
+    np.testing.assert_array_equal(roc.threshold, th)
+    np.testing.assert_array_equal(roc.false_alarm_rate, fa)
+    np.testing.assert_array_equal(roc.detection_rate, dr)
+    assert roc.threshold_in_use == 0.4  # median of 0.3, 0.5, 0.4 (every reported threshold)
+    assert set(roc.as_dict()) == {"threshold", "false_alarm_rate", "detection_rate",
+                                  "threshold_in_use"}
+    none = [{"residual_peak_fault_free": None, "faulty": False, "error": None}]
+    assert campaign_roc(none) is None

@@ -24,8 +24,10 @@ from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "ROW_SCHEMA",
+    "CampaignROC",
     "CampaignSummary",
     "Estimate",
+    "campaign_roc",
     "mean_interval",
     "roc_curve",
     "row_problem",
@@ -342,3 +344,53 @@ def roc_curve(
     fa = (a[None, :] > th[:, None]).mean(axis=1) if a.size else np.full(th.shape, np.nan)
     dr = (b[None, :] > th[:, None]).mean(axis=1) if b.size else np.full(th.shape, np.nan)
     return th, fa, dr
+
+
+@dataclass(frozen=True)
+class CampaignROC:
+    """The ROC of a campaign's residual test and the threshold the runs used.
+
+    Attributes
+    ----------
+    threshold, false_alarm_rate, detection_rate : ndarray
+        As :func:`roc_curve` returns them.
+    threshold_in_use : float or None
+        Median of the runs' ``threshold`` (None when no run reports one).
+    """
+
+    threshold: NDArray[np.float64]
+    false_alarm_rate: NDArray[np.float64]
+    detection_rate: NDArray[np.float64]
+    threshold_in_use: float | None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``roc`` record of a campaign store (arrays as they are)."""
+        return {"threshold": self.threshold, "false_alarm_rate": self.false_alarm_rate,
+                "detection_rate": self.detection_rate, "threshold_in_use": self.threshold_in_use}
+
+
+def campaign_roc(rows: Sequence[Mapping[str, Any]]) -> CampaignROC | None:
+    """The ROC of the campaign's rows (:data:`ROW_SCHEMA`), or None without a finite peak.
+
+    Rows with an ``error`` are left out; the fault-free peaks are every run's
+    ``residual_peak_fault_free``, the faulty peaks the faulty runs' ``residual_peak_fault``
+    (None = not measured).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+
+    Returns
+    -------
+    CampaignROC or None
+    """
+    ok = [r for r in rows if not r.get("error")]
+    free = [r.get("residual_peak_fault_free") for r in ok]
+    fault = [r.get("residual_peak_fault") for r in ok if r.get("faulty")]
+    a = np.array([np.nan if v is None else float(v) for v in free], dtype=np.float64)
+    b = np.array([np.nan if v is None else float(v) for v in fault], dtype=np.float64)
+    if not (np.any(np.isfinite(a)) or np.any(np.isfinite(b))):
+        return None
+    th, fa, dr = roc_curve(a, b)
+    used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
+    return CampaignROC(th, fa, dr, float(np.median(used)) if used else None)
