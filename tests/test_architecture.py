@@ -21,7 +21,7 @@ LAYERS: tuple[str, ...] = (
     "diagnosis", "simulation", "logs", "agents", "io", "report", "live", "cli",
 )
 #: Top-level modules that belong to a layer under another name.
-ALIASES = {"_version": "errors", "_cli_guards": "cli", "__main__": "cli"}
+ALIASES = {"_version": "errors", "_cli_guards": "cli", "__main__": "cli", "cli_live": "cli"}
 RANK = {name: i for i, name in enumerate(LAYERS)}
 
 

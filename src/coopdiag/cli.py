@@ -51,6 +51,7 @@ from coopdiag._cli_guards import (
 from coopdiag._cli_guards import check_limits as _check_limits
 from coopdiag._cli_guards import check_seed as _check_seed
 from coopdiag._cli_guards import default_out as _default_out
+from coopdiag.cli_live import register as _register_live
 from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily (start-up time); types only here
@@ -420,7 +421,8 @@ def _print_localizability(console: Console, scenario: Scenario) -> None:
                   "up to a rigid motion; add at least 3 non-collinear beacons")
         console.print(t)
         return
-    rep = localizability(beacons, n, pairs, positions=pos)
+    sigma = float(scenario.ranging.sigma)
+    rep = localizability(beacons, n, pairs, positions=pos, sigma=sigma if sigma > 0 else None)
     rule = rep.paper_rule
     t.add_row("paper's rule (Algorithm 1 as printed)",
               escape(f"{'resolved' if rule.resolved else 'not resolved'} (branch "
@@ -435,7 +437,9 @@ def _print_localizability(console: Console, scenario: Scenario) -> None:
     for robot, why in rep.unlocalizable:
         t.add_row(f"robot {robot}: not localizable", escape(why))
     for robot in rep.ambiguous:
-        t.add_row(f"robot {robot}: ambiguous", "ranges to only 2 nodes: a mirror image fits")
+        t.add_row(f"robot {robot}: ambiguous", "a mirror image fits the ranges exactly")
+    for robot in rep.near_degenerate_robots:
+        t.add_row(f"robot {robot}: near-degenerate", "a mirror image nearly fits the ranges")
     console.print(t)
     for reason in rep.reasons:
         console.print(escape(f"  - {reason}"))
@@ -767,6 +771,9 @@ def diagnose(
                          + ", ".join(written.files)))
     console.print(f"diagnosis took {time.perf_counter() - t0:.2f} s")
     return 0
+
+
+_register_live(app)  # agent, monitor, live (coopdiag.cli_live)
 
 
 # ---------------------------------------------------------------------------- main

@@ -39,13 +39,18 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   ``max_dop``: the geometry does not pin the position down at the noise level (near
   collinear partners); reported as *ambiguous*.
 * **Per-robot convergence**: when the solver did not meet its tolerance, a robot whose
-  own Gauss–Newton step at the solution is below ``1e-3`` of its standard deviation
-  (``1e-3 sigma * dop``; without sigma the solver's step tolerance) is converged.
+  own Gauss–Newton step at the solution is below :data:`CONVERGED_STEP` (``1e-2``) of
+  its standard deviation (``1e-2 sigma * dop``; without sigma the solver's step
+  tolerance) is converged: near a beacon Gauss–Newton converges linearly (ratio up to
+  ~0.95 per iteration), the distance left to the minimum is then at most ~20 steps,
+  0.2 standard deviations (the RMSE grows by < 2 %).
 
-Without ``sigma`` no consistency test is run; the flip test measures the gap in units of
-the residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual
-sum) floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs
-no sigma).
+Without ``sigma``: in a batch of at least :data:`POOL_MIN` problems with redundancy the
+noise is estimated (:func:`pooled_sigma`) and every check runs at the estimate; in a
+smaller batch no consistency test is run, the flip test measures the gap in units of the
+residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual sum)
+floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs no
+sigma). With the Huber loss the consistency test runs on the inliers (:func:`inliers`).
 
 Status codes (per problem and per robot; the problem's status is the most severe of its
 robots'):
@@ -70,10 +75,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 from scipy.special import chdtri
+
+from coopdiag.analysis.flips import collinearity_margin, cut_groups
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -118,7 +123,11 @@ _FLIP_ITERS = 6
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
 _SAME_RTOL = 1e-3
-_SAME_NOISE = 4.0
+#: A robot whose own Gauss–Newton step is below this many position standard deviations
+#: (``sigma dop``) is converged when the solver stopped short (docs/paper-notes.md L11).
+CONVERGED_STEP = 1e-2
+#: Radius of "the same position" in position standard deviations (``sigma dop``).
+SAME_NOISE = 4.0
 
 
 @dataclass(frozen=True)
@@ -136,78 +145,6 @@ class Integrity:
     dop: FloatArray  # (B, k)
     inconsistent_problem: BoolArray  # (B,)
     need_recovery: BoolArray  # (B,) an inconsistent robot or a flip of lower cost
-
-
-#: Largest anchored graph (anchors + robots) searched for 2- and 3-vertex cuts at set-up.
-CUT_SEARCH_MAX_NODES = 60
-#: Up to this many nodes every 2- and 3-node set is tried (else minimum cuts only).
-CUT_SEARCH_BRUTE = 12
-#: Most robot groups kept for the group flip test (the smallest groups first).
-MAX_GROUPS = 32
-
-
-def cut_groups(
-    n_anchors: int, n_robots: int, pairs: NDArray[np.intp]
-) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
-    """Robot groups attached to the rest of the network through 2 or 3 nodes.
-
-    The anchors are joined into a clique (their distances are known). When removing the
-    nodes ``S`` (2 or 3 of them) leaves a group ``C`` of at least 2 robots without a path
-    to the remaining anchors, reflecting ``C`` across the line of ``S`` preserves every
-    range when ``S`` is collinear (always for 2 nodes): a mirror ambiguity of the group,
-    exact or near. Up to :data:`CUT_SEARCH_BRUTE` nodes every set of 2 and 3 nodes is
-    tried; above, only the minimum vertex cuts (networkx ``all_node_cuts``) when the
-    graph's vertex connectivity is at most 3 (a 4-connected graph has no such group);
-    above :data:`CUT_SEARCH_MAX_NODES` nodes none is searched (the team-wide and
-    single-robot flip tests still run). At most :data:`MAX_GROUPS` groups, the smallest
-    first.
-
-    Returns
-    -------
-    list of (robots of C, nodes of S)
-    """
-    from itertools import combinations
-
-    import networkx as nx
-
-    a, k = n_anchors, n_robots
-    n = a + k
-    if n > CUT_SEARCH_MAX_NODES:
-        return []
-    adj = np.zeros((n, n), dtype=bool)
-    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
-    adj[:a, :a] = True
-    np.fill_diagonal(adj, False)
-    if n <= CUT_SEARCH_BRUTE:
-        sets: list[tuple[int, ...]] = [S for size in (2, 3) for S in combinations(range(n), size)]
-    else:
-        g: Any = nx.from_numpy_array(adj.astype(np.int8))
-        conn = int(nx.node_connectivity(g))
-        if conn >= 4 or conn < 1:
-            return []
-        sets = [tuple(sorted(c)) for c in nx.all_node_cuts(g, k=conn) if len(c) <= 3]
-    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
-    for S in sets:
-        if sum(c < a for c in S) == a:
-            continue  # no anchor left: the team-wide flip (tested apart)
-        keep = np.ones(n, dtype=bool)
-        keep[list(S)] = False
-        idx = np.flatnonzero(keep)
-        _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
-        anchor_labels = set(lab[idx < a].tolist())
-        for c in set(lab.tolist()) - anchor_labels:
-            C = idx[lab == c] - a
-            key = tuple(C.tolist())
-            if C.size >= 2 and key not in seen:
-                seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
-    groups = sorted(seen.values(), key=lambda g: g[0].size)
-    return groups[:MAX_GROUPS]
-
-
-def _margin(points: FloatArray) -> float:
-    """``sqrt(lambda_min / lambda_max)`` of the points' scatter (0: collinear)."""
-    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    return float(sv[1] / sv[0]) if sv.size > 1 and sv[0] > 0 else 0.0
 
 
 def flip_index(
@@ -245,7 +182,7 @@ def flip_index(
         "pi": np.ascontiguousarray(pairs[:, 0], dtype=np.int64),
         "pj": np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
         "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
-        "line_margin": _margin(anchors),
+        "line_margin": collinearity_margin(anchors),
         "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
     }
 
@@ -325,7 +262,7 @@ def check(
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
-        (1e-9 * problem.scale) ** 2, float(tol), _SAME_NOISE,
+        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP,
     )
     return Integrity(
         status=status,
@@ -340,6 +277,49 @@ def check(
         inconsistent_problem=bad_problem,
         need_recovery=need,
     )
+
+
+#: Fewest problems with redundancy (dof > 0) of a batch for the noise estimate without sigma.
+POOL_MIN = 30
+
+
+def pooled_sigma(
+    chk: Integrity, rms: FloatArray, W: FloatArray, m: int
+) -> FloatArray | None:
+    """Range standard deviation estimated from a batch's residuals (``sigma=None``).
+
+    ``sigma^2 = median_b(T1_b / chi2.ppf(0.5, dof_b))`` over the problems with
+    ``dof_b > 0`` (``T1_b`` the unweighted residual sum): the problems share one noise
+    level, and the median ignores a minority of problems in a wrong basin or with
+    outliers (up to half). None when fewer than :data:`POOL_MIN` problems have
+    redundancy: a problem's own residuals cannot test themselves.
+
+    Returns
+    -------
+    ndarray (m,) or None
+    """
+    dof = chk.dof
+    use = dof > 0
+    if int(use.sum()) < POOL_MIN:
+        return None
+    n_meas = W.sum(axis=1)
+    T1 = (rms * rms * np.maximum(n_meas, 1))[use]
+    ratio = T1 / chdtri(dof[use].astype(np.float64), 0.5)
+    s2 = float(np.median(ratio))
+    if not s2 > 0.0:
+        return None
+    return np.full(m, math.sqrt(s2))
+
+
+def inliers(res: FloatArray, sigma: FloatArray, false_alarm: float) -> FloatArray:
+    """1 for the equations whose residual is within ``z sigma``, 0 beyond (Huber loss).
+
+    ``z = sqrt(chi2.ppf(1 - false_alarm, 1))`` (3.29 at 1e-3): a Gaussian range is beyond
+    with probability ``false_alarm``; beyond it, the robust loss has down-weighted the
+    range as an outlier, and the consistency test runs on the others.
+    """
+    z = math.sqrt(float(chdtri(1.0, false_alarm)))
+    return np.asarray(np.abs(res) <= z * sigma, dtype=np.float64)
 
 
 def problem_status(status: NDArray[np.int8]) -> NDArray[np.int8]:

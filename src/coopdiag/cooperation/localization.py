@@ -97,7 +97,6 @@ covariance.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -119,6 +118,8 @@ from coopdiag.analysis.localizability import (
     validate_pairs,
 )
 from coopdiag.cooperation import integrity
+from coopdiag.cooperation.recovery import adopt, multi_start
+from coopdiag.cooperation.starts import place_on_two_circles
 from coopdiag.errors import ArgumentError, DimensionError, NotLocalizableError
 
 __all__ = [
@@ -189,11 +190,16 @@ class LocalizationResult:
     problem_status : ndarray of int8, shape (...)
         The most severe status of the problem's robots.
     trusted : ndarray of bool, shape (..., k)
-        ``status == 0``: the robot's position passed every check. Without ``sigma`` there
-        is no consistency test: ``trusted`` then rests on the flip and DOP checks alone and
-        does not catch a wrong local minimum or an outlier (look at ``residual_rms``). The
-        chi-square test counts every range at its full weight, also with ``loss="huber"``:
-        an outlier the robust loss down-weights still makes the problem inconsistent.
+        ``status == 0``: the robot's position passed every check. Without ``sigma`` the
+        range noise is estimated from a batch of at least
+        :data:`~coopdiag.cooperation.integrity.POOL_MIN` problems with redundancy (median
+        of their residual variances: the problems must share one noise level) and the
+        consistency test runs at that estimate; in a smaller batch there is no consistency
+        test (``chi2`` is NaN) and ``trusted`` rests on the flip and DOP checks alone: it
+        does not catch a wrong local minimum or an outlier (pass ``sigma``). With
+        ``loss="huber"`` the chi-square test runs on the inliers (residual within
+        ``sqrt(chi2.ppf(1 - false_alarm, 1)) sigma``, 3.29 sigma at 1e-3): the outliers the
+        robust loss down-weights are left out of the test and of ``dof``.
     recovered : ndarray of bool, shape (...)
         The solve failed a check and a restart (flipped or trilateration start) found a
         lower cost, which is the reported solution.
@@ -506,7 +512,7 @@ class LocalizationProblem:
 
     # ------------------------------------------------------------------ starts
 
-    def initial_guess(self, distances: FloatArray) -> FloatArray:
+    def initial_guess(self, distances: FloatArray, two_circles: bool = True) -> FloatArray:
         """Deterministic start from the ranges (used when ``x0`` is None).
 
         Iterative linearized multilateration: in round 1 every robot with at least 3
@@ -514,13 +520,19 @@ class LocalizationProblem:
         ``-2 q_s^T p + z = d_s^2 - ||q_s||^2`` in ``(p, z)`` (``q_s`` the partner's position,
         ``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges and
         non-collinear partners); in the next rounds, robots with at least 3 measured ranges
-        to already placed nodes, and so on. Robots never placed (or with an ill-conditioned
-        system) start at the anchors' centroid plus ``0.25 * spread`` at angle
-        ``r * golden_angle``. Rounds loop over the depth of the graph, never over the batch.
+        to already placed nodes, and so on. When a round places no robot, the robots with
+        2 measured placed partners take the intersection of the two range circles that
+        fits all their measured ranges best (:mod:`coopdiag.cooperation.starts`), and the
+        rounds go on. Robots never placed (or with an ill-conditioned system) start at
+        the anchors' centroid plus ``0.25 * spread`` at angle ``r * golden_angle``. Rounds
+        loop over the depth of the graph, never over the batch.
 
         Parameters
         ----------
         distances : ndarray, shape (B, m)
+        two_circles : bool
+            Place robots with 2 placed partners on a circle intersection (default);
+            False: they take the fallback start (a further start of the recovery).
 
         Returns
         -------
@@ -560,7 +572,11 @@ class LocalizationProblem:
             tr = np.trace(N, axis1=-2, axis2=-1)
             good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
             if not good.any():
-                break
+                # robots with 2 placed partners: the better of the circles' intersections
+                if not (two_circles and place_on_two_circles(pos, placed, d, meas, end_r,
+                                                             end_p, inc, a).any()):
+                    break
+                continue
             sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
             bb, rr = np.nonzero(good)
             pos[bb, a + rr] = sol[:, :2]
@@ -587,6 +603,8 @@ class LocalizationProblem:
         false_alarm: float = integrity.FALSE_ALARM,
         max_dop: float = integrity.MAX_DOP,
         recover: bool = True,
+        starts: int = 0,
+        seed: int = 0,
     ) -> LocalizationResult:
         """Solve the range equations for every problem of a batch, then check the fixes.
 
@@ -622,7 +640,10 @@ class LocalizationProblem:
             Standard deviation of the ranges (metres; per pair, e.g.
             :meth:`coopdiag.RangingConfig.pair_sigma`). Enables the chi-square consistency
             test and measures the flip test's gap in chi-square units (see
-            :mod:`coopdiag.cooperation.integrity`). None: no consistency test.
+            :mod:`coopdiag.cooperation.integrity`). None: estimated from the batch's
+            residuals when at least :data:`~coopdiag.cooperation.integrity.POOL_MIN`
+            problems have redundancy, else no consistency test (see ``trusted`` in
+            :class:`LocalizationResult`).
         false_alarm : float
             False-alarm probability of the consistency and flip tests, in (0, 0.5).
         max_dop : float
@@ -631,6 +652,12 @@ class LocalizationProblem:
             When a problem fails its consistency test or a flip of lower cost exists,
             solve again from the flipped and the trilateration starts and keep the lowest
             cost (``recovered`` says where it did).
+        starts : int
+            Random restarts per problem (default 0): the lowest cost is kept and a
+            distinct configuration of comparable cost makes the robots it moves
+            ambiguous (:mod:`coopdiag.cooperation.recovery`; costs ``starts`` solves).
+        seed : int
+            Seed of the random restarts.
 
         Returns
         -------
@@ -691,6 +718,11 @@ class LocalizationProblem:
             )
         if not (np.isfinite(max_dop) and max_dop > 0):
             raise ArgumentError(f"max_dop: expected a positive number, received {max_dop!r}")
+        if not (isinstance(starts, (int, np.integer)) and not isinstance(starts, bool)
+                and starts >= 0):
+            raise ArgumentError(
+                f"starts: expected a number of restarts >= 0, received {starts!r}"
+            )
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
         B = Df.shape[0]
@@ -714,9 +746,19 @@ class LocalizationProblem:
                     huber_delta=huber_delta, covariance=covariance, two_phase=two_phase,
                     cg_rtol=cg_rtol, cg_max_iter=cg_max_iter)
         out = self._solve_flat(Df, X, sig, false_alarm, max_dop, **opts)
+        if sig is None:
+            sig = integrity.pooled_sigma(out["checks"], out["residual_rms"],
+                                         out["check_args"][1], self.n_equations)
+            if sig is not None:  # the checks again, at the batch's estimated noise
+                Dz, Wc, unl, tmet, tl, eig = out["check_args"]
+                out["checks"] = integrity.check(self, out["solved"], Dz, Wc, unl, tmet, sig,
+                                                false_alarm, max_dop, tl, eig)
         recovered = np.zeros(B, dtype=bool)
         if recover:
             recovered = self._recover(Df, out, sig, false_alarm, max_dop, opts)
+        if starts:
+            recovered |= multi_start(self, Df, out, sig, false_alarm, max_dop, opts,
+                                     int(starts), int(seed))
         return self._result(out, recovered, batch_shape, method)
 
     def _solve_flat(
@@ -807,7 +849,11 @@ class LocalizationProblem:
 
         tolerance_met = conv.copy()
         Xs = np.where(unloc[..., None], 0.0, X)
-        chk = integrity.check(self, Xs, Dz, W, unloc, tolerance_met, sig, false_alarm,
+        Wc = W
+        if loss == "huber" and sig is not None:
+            # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
+            Wc = W * integrity.inliers(res, sig, false_alarm)
+        chk = integrity.check(self, Xs, Dz, Wc, unloc, tolerance_met, sig, false_alarm,
                               max_dop, tol, eig)
         any_unloc = unloc.any()
         if any_unloc:
@@ -821,6 +867,7 @@ class LocalizationProblem:
             "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
             "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
             "ambiguous": ambiguous, "cg": cg[2], "checks": chk, "solved": Xs,
+            "check_args": (Dz, Wc, unloc.copy(), tolerance_met, tol, eig),
         }
 
     def _result(
@@ -872,7 +919,7 @@ class LocalizationProblem:
             raise ArgumentError(
                 f"sigma: expected a positive finite scalar or ({m},) array (one range "
                 f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "
-                "to skip the consistency test"
+                "to estimate it from the batch (or skip the consistency test)"
             )
         return sig
 
@@ -889,7 +936,8 @@ class LocalizationProblem:
 
         Starts: the solution with its inconsistent robots and those with a flip of lower
         cost replaced by their refined mirror images; the whole team's refined reflection
-        across the anchors' line; the trilateration start (:meth:`initial_guess`).
+        across the anchors' line; the trilateration start (:meth:`initial_guess`), with
+        and without the two-circle placement.
         """
         chk: integrity.Integrity = out["checks"]
         B = Df.shape[0]
@@ -911,11 +959,13 @@ class LocalizationProblem:
         cands = [
             self._solve_flat(np.concatenate([Dn, Dn]), np.concatenate([c1, c2]), sig,
                              false_alarm, max_dop, **warm),
-            self._solve_flat(Dn, self.initial_guess(Dn), sig, false_alarm, max_dop,
-                             **dict(opts, two_phase=True)),
+            self._solve_flat(np.concatenate([Dn, Dn]),
+                             np.concatenate([self.initial_guess(Dn),
+                                             self.initial_guess(Dn, two_circles=False)]),
+                             sig, false_alarm, max_dop, **dict(opts, two_phase=True)),
         ]
         n = need.size
-        rows = [(0, j) for j in range(2)] + [(1, 0)]
+        rows = [(0, j) for j in range(2)] + [(1, j) for j in range(2)]
 
         def cost(o: dict[str, Any]) -> FloatArray:
             c: integrity.Integrity = o["checks"]
@@ -940,15 +990,8 @@ class LocalizationProblem:
             sel = np.flatnonzero(pick == c_idx)
             if sel.size == 0:
                 continue
-            src = cands[ci]
-            rows_src = j * n + sel
             dst = need[sel]
-            for key, val in src.items():
-                if key == "checks":
-                    for f in dataclasses.fields(integrity.Integrity):
-                        getattr(out["checks"], f.name)[dst] = getattr(val, f.name)[rows_src]
-                elif val is not None and out[key] is not None and key != "iterations":
-                    out[key][dst] = val[rows_src]
+            adopt(out, cands[ci], j * n + sel, dst)
             recovered[dst] = True
         out["iterations"][need] += extra_iters
         return recovered
@@ -1217,6 +1260,8 @@ def localize(
     false_alarm: float = integrity.FALSE_ALARM,
     max_dop: float = integrity.MAX_DOP,
     recover: bool = True,
+    starts: int = 0,
+    seed: int = 0,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
@@ -1254,8 +1299,8 @@ def localize(
     two_phase : bool
         First minimize the squared-range residuals (wide basin), then the range residuals
         (default True; see the module notes).
-    sigma, false_alarm, max_dop, recover
-        Integrity checks and recovery, see :meth:`LocalizationProblem.solve` and
+    sigma, false_alarm, max_dop, recover, starts, seed
+        Integrity checks, recovery and random restarts, see :meth:`LocalizationProblem.solve` and
         :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
         or per pair) enables the chi-square consistency test.
 
@@ -1296,6 +1341,8 @@ def localize(
         false_alarm=false_alarm,
         max_dop=max_dop,
         recover=recover,
+        starts=starts,
+        seed=seed,
     )
 
 

@@ -22,6 +22,7 @@ from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
 from coopdiag.simulation.result import SimulationResult
+from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "OutputSet",
            "run_targets", "run_warnings", "write_outputs"]
@@ -85,6 +86,14 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
     return [f"{label or 'run'}: {w}" for w in warnings]
 
 
+def is_paper_scenario(scenario: Scenario) -> bool:
+    """Whether ``scenario`` is the paper's (its duration, seed, storage, faults and
+    fault-tolerant control aside): the scenario the paper's numeric targets were set for."""
+    aside: Any = {"simulation": {"duration", "seed", "store_every"}, "faults": True,
+                  "control": {"fault_tolerant"}}
+    return bool(scenario.model_dump(exclude=aside) == Scenario.paper().model_dump(exclude=aside))
+
+
 def run_targets(
     result: SimulationResult, demo: bool = True, label: str = "this run"
 ) -> tuple[Target, ...]:
@@ -113,7 +122,8 @@ def run_targets(
 
     if not demo:
         scn = result.scenario
-        return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label)
+        return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label,
+                               paper_scenario=is_paper_scenario(scn))
     k = faulty_robot(result)
     if k is None:
         return PAPER_TARGETS

@@ -27,7 +27,10 @@ import ipaddress
 import logging
 import math
 import signal
+import socket
+import struct
 import threading
+import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
@@ -298,21 +301,48 @@ def _quiet_dask() -> Any:
             lg.setLevel(lv)
 
 
-def _start_local_cluster(n_workers: int) -> Any:
-    """A LocalCluster whose worker processes ignore SIGINT (Ctrl-C stops this process,
-    which then closes them: no traceback from each worker)."""
+def _start_local_cluster(n_workers: int, say: Callable[[str], None]) -> Any:
+    """A LocalCluster whose worker processes ignore SIGINT; a Ctrl-C meanwhile is kept.
+
+    A Ctrl-C at the terminal reaches every process of the group. The workers must ignore
+    it (this process closes them: no traceback from each worker), this process must not
+    (an ignored Ctrl-C is lost and the campaign would go on). So the workers are forked by
+    multiprocessing's fork server, started here with SIGINT ignored for the instant of its
+    ``exec`` (it and every worker it forks then ignore SIGINT), while this process notes a
+    Ctrl-C during the cluster's start, closes the cluster once it is up and raises
+    ``KeyboardInterrupt``; a second Ctrl-C raises at once. ``say`` is told "starting N local
+    worker processes" once a Ctrl-C is handled so.
+    """
+    import multiprocessing.forkserver
+
     import dask
     from dask.distributed import LocalCluster
+    from distributed.utils import get_mp_context
 
     main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    seen: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        if seen:
+            raise KeyboardInterrupt
+        seen.append(signum)
+
     # no dashboard and no HTTP routes (health, metrics) on the scheduler or the workers;
     # the scheduler's (empty) HTTP listener takes a free loopback port, not 8787
-    no_pages: dict[str, list[str]] = {"distributed.scheduler.http.routes": [],
-                                      "distributed.worker.http.routes": []}
-    try:
-        with dask.config.set(no_pages):
-            return LocalCluster(
+    config: dict[str, Any] = {"distributed.scheduler.http.routes": [],
+                              "distributed.worker.http.routes": [],
+                              "distributed.worker.multiprocessing-method": "forkserver"}
+    with dask.config.set(config):
+        if main:
+            get_mp_context()  # sets the fork server's preloaded modules
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                multiprocessing.forkserver.ensure_running()
+            finally:
+                signal.signal(signal.SIGINT, note)
+        say(f"starting {n_workers} local worker process{'es' if n_workers > 1 else ''}")
+        try:
+            cluster = LocalCluster(
                 n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
@@ -320,9 +350,75 @@ def _start_local_cluster(n_workers: int) -> Any:
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                 silence_logs=logging.CRITICAL,
             )
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
+    if seen:
+        with _quiet_dask():
+            cluster.close()
+        raise KeyboardInterrupt
+    return cluster
+
+
+#: Largest first message (bytes) accepted from a scheduler: its handshake is ~1 kB. Dask
+#: itself would allocate whatever length a peer announces (MemoryError on junk).
+_MAX_HANDSHAKE = 1 << 20
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Check that ``address`` answers like a Dask scheduler before Dask reads from it.
+
+    A Dask scheduler sends its handshake as soon as a connection opens: an 8-byte length,
+    then that many bytes starting with a frame count and the frame lengths. For ``tcp://``
+    the first message is read here (at most ``_MAX_HANDSHAKE`` bytes, within ``timeout``);
+    for ``tls://`` only the TCP connection is tried (the message is encrypted).
+
+    Raises
+    ------
+    SchedulerError
+        If nothing listens, nothing answers in time, or the answer is not Dask's.
+    """
+    parts = urlsplit(address)
+    host, port = parts.hostname or "", int(parts.port or 0)
+    deadline = time.monotonic() + timeout
+
+    def fail(why: str, hint: str = "check the address, or raise --connect-timeout"
+             ) -> SchedulerError:
+        return SchedulerError(f"--scheduler {address}: {why}; {hint}")
+
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except OSError as exc:
+        raise fail(f"no Dask scheduler answered within {timeout:g} s "
+                   f"({exc.strerror or type(exc).__name__})") from None
+    with sock:
+        if parts.scheme != "tcp":
+            return
+
+        def read(n: int) -> bytes:
+            buf = b""
+            while len(buf) < n:
+                sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+                chunk = sock.recv(n - len(buf))
+                if not chunk:
+                    raise EOFError
+                buf += chunk
+            return buf
+
+        try:
+            (n,) = struct.unpack("<Q", read(8))
+            if not 16 <= n <= _MAX_HANDSHAKE:
+                raise ValueError
+            body = read(n)
+            (frames,) = struct.unpack_from("<Q", body)
+            if not 1 <= frames <= (n - 8) // 8:
+                raise ValueError
+        except TimeoutError:
+            raise fail("it accepted the connection but did not answer as a Dask scheduler "
+                       f"within {timeout:g} s") from None
+        except (EOFError, ValueError, struct.error, OSError):
+            raise fail("it answered, but it is not a Dask scheduler (its first message is "
+                       "not Dask's handshake)", "check the address and the port") from None
 
 
 def _connect(scheduler: str, timeout: float) -> Any:
@@ -422,11 +518,15 @@ def run_campaign(
     cluster = None
     with _quiet_dask():
         if scheduler is None:
-            say(f"starting {n_workers} local worker process{'es' if n_workers > 1 else ''}")
-            cluster = _start_local_cluster(n_workers)
-            client = Client(cluster, timeout=connect_timeout)
+            cluster = _start_local_cluster(n_workers, say)
+            try:
+                client = Client(cluster, timeout=connect_timeout)
+            except BaseException:  # Ctrl-C or a failure: no worker is left behind
+                cluster.close()
+                raise
         else:
             say(f"connecting to the scheduler {scheduler}")
+            _probe_scheduler(scheduler, connect_timeout)
             client = _connect(scheduler, connect_timeout)
     try:
         futures = [client.submit(_safe_call, fn, s, pure=False) for s in todo]
