@@ -3,6 +3,7 @@
 The public API is re-exported here, once; see ``__all__``.
 """
 
+from coopdiag._version import __version__
 from coopdiag.agents import (
     AgentOptions,
     AgentOutput,
@@ -19,7 +20,9 @@ from coopdiag.analysis import (
     LPVObservabilityReport,
     ObservabilityReport,
     PaperRuleReport,
+    global_observability,
     kalman_decomposition,
+    local_observability,
     localizability,
     lpv_observability,
     observability,
@@ -56,6 +59,7 @@ from coopdiag.diagnosis import (
     threshold_from_nominal,
 )
 from coopdiag.errors import (
+    ArgumentError,
     CoopdiagError,
     DegenerateGeometryError,
     DimensionError,
@@ -97,6 +101,7 @@ from coopdiag.models import (
     Unicycle,
     UnicycleParams,
 )
+from coopdiag.models.registry import RobotKind, register_robot_kind, robot_kind
 from coopdiag.observers import (
     AFEDesign,
     FAFEDesign,
@@ -129,8 +134,6 @@ from coopdiag.simulation import (
     team_scenario,
 )
 
-__version__ = "0.1.0"
-
 __all__ = [
     "LOCALIZATION_STATUS_NAMES",
     "METRIC_KEYS",
@@ -139,6 +142,7 @@ __all__ = [
     "AgentOutput",
     "AgentRunResult",
     "AgentStatus",
+    "ArgumentError",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
@@ -176,6 +180,7 @@ __all__ = [
     "PaperRuleReport",
     "RangingConfig",
     "RobotAgent",
+    "RobotKind",
     "RobotObserverDesign",
     "Scenario",
     "ScenarioError",
@@ -206,6 +211,7 @@ __all__ = [
     "filter_residual",
     "fuse",
     "fusion_crlb",
+    "global_observability",
     "identify",
     "initial_state",
     "invariant_zeros",
@@ -213,6 +219,7 @@ __all__ = [
     "isolate_channels",
     "kalman_decomposition",
     "load_team",
+    "local_observability",
     "localizability",
     "localize",
     "lpv_observability",
@@ -229,6 +236,8 @@ __all__ = [
     "range_pairs_from_adjacency",
     "read_log",
     "read_results",
+    "register_robot_kind",
+    "robot_kind",
     "robot_observability",
     "run_agents",
     "select_neighbors",

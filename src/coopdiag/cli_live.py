@@ -158,9 +158,12 @@ def live(
 
     if not scenario.is_file():
         raise BadInputError(f"{scenario}: no such scenario file")
-    m = run_live(Scenario.from_toml(scenario), out, speed=speed, loss=loss, delay_s=delay,
-                 duration_s=duration, seed=seed,
-                 say=lambda s: print(f"live: {s}", file=sys.stderr))
+    try:
+        m = run_live(Scenario.from_toml(scenario), out, speed=speed, loss=loss, delay_s=delay,
+                     duration_s=duration, seed=seed,
+                     say=lambda s: print(f"live: {s}", file=sys.stderr))
+    except TimeoutError as exc:  # an agent did not start: exit status 2, as before
+        raise BadInputError(str(exc)) from exc
     print(f"live: fault_detected={m.get('fault_detected')} "
           f"isolated_actuator={m.get('isolated_actuator')} "
           f"false_alarms={m.get('false_alarms')}; wrote {out}/", file=sys.stderr)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from coopdiag.agents import AgentOptions, RobotAgent, SharedEstimate, run_agents
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 
 def test_dead_reckoning_from_odometry_alone(short_paper: tuple[Any, Any]) -> None:
@@ -93,7 +93,7 @@ def test_stale_and_untrusted_neighbours_are_not_used(short_paper: tuple[Any, Any
 
 def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
     log, team = short_paper
-    with pytest.raises(DimensionError, match="'zz' is not in the team"):
+    with pytest.raises(ArgumentError, match="'zz' is not in the team"):
         RobotAgent(team, "zz")
     a = RobotAgent(team, "r0")
     with pytest.raises(DimensionError, match="odometry pose"):
@@ -102,13 +102,13 @@ def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
         a.on_command(0.0, [1.0])
     with pytest.raises(DimensionError, match="finite time"):
         a.step(float("nan"))
-    with pytest.raises(DimensionError, match="stale_after_s"):
+    with pytest.raises(ArgumentError, match="stale_after_s"):
         AgentOptions(stale_after_s=0.0)
     with pytest.raises(DimensionError, match=r"SharedEstimate\.cov"):
         SharedEstimate("r1", 0.0, 1, np.zeros(3), np.ones((2, 2)), True)
-    with pytest.raises(DimensionError, match="loss"):
+    with pytest.raises(ArgumentError, match="loss"):
         run_agents(log, team, loss=1.0)
-    with pytest.raises(DimensionError, match="silent"):
+    with pytest.raises(ArgumentError, match="silent"):
         run_agents(log, team, silent={"zz": (0.0, 1.0)})
 
 

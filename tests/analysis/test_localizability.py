@@ -16,7 +16,7 @@ from coopdiag.analysis.localizability import (
     paper_rule,
     range_jacobian,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 ANCHORS = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
 PAPER_PAIRS = np.array(
@@ -117,7 +117,7 @@ def test_paper_rule_as_printed() -> None:
 
 
 def test_bad_input() -> None:
-    with pytest.raises(DimensionError, match="n_robots"):
+    with pytest.raises(ArgumentError, match="n_robots"):
         localizability(ANCHORS, 0, PAPER_PAIRS)
     with pytest.raises(DimensionError, match="anchor-anchor"):
         localizability(ANCHORS, 3, np.array([[0, 1], [0, 3]]))
@@ -247,7 +247,7 @@ def test_group_hanging_on_two_nodes_is_an_exact_mirror() -> None:
 
 def test_sigma_must_be_a_positive_number() -> None:
     for bad in (0.0, -1.0, math.inf, math.nan, True, "0.1", 1j, [0.1, 0.2]):
-        with pytest.raises(DimensionError, match="sigma: expected the range standard"):
+        with pytest.raises(ArgumentError, match="sigma: expected the range standard"):
             localizability(PARTNER_BEACONS, 2, PARTNER_PAIRS, sigma=bad)  # type: ignore[arg-type]
 
 

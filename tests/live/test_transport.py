@@ -7,7 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from coopdiag.errors import LogFormatError
+from coopdiag.errors import ArgumentError
 from coopdiag.live import wire
 from coopdiag.live.transport import Inbox, NetworkFaults
 
@@ -92,5 +92,5 @@ def test_inbox_releases_at_due_time() -> None:
 @pytest.mark.parametrize("kw", [{"loss": 0.31}, {"delay_s": 0.25}, {"loss": float("nan")},
                                 {"jitter_s": -0.01}])
 def test_faults_out_of_range_are_refused(kw: dict[str, float]) -> None:
-    with pytest.raises(LogFormatError, match="expected a number in"):
+    with pytest.raises(ArgumentError, match="expected a number in"):
         NetworkFaults(**kw)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from coopdiag.agents.agent import RobotAgent
 from coopdiag.agents.types import AgentOptions, AgentStatus, SharedEstimate
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.fusion.records import TeamLog
 from coopdiag.logs.team import TeamConfig
 
@@ -163,29 +163,31 @@ def run_agents(
     Raises
     ------
     DimensionError
-        Robot names of log and team differ; a bad loss, delay or silent entry.
+        Robot names of log and team differ.
+    ArgumentError
+        A bad loss, delay, silent or restart entry.
     """
     names = [r.name for r in team.robots]
     if list(log.robots) != names:
         raise DimensionError(f"robots: the team file lists {names}, the log has "
                              f"{list(log.robots)}; read the log with the same team file")
     if not 0.0 <= float(loss) < 1.0:
-        raise DimensionError(f"loss: expected a probability in [0, 1), received {loss!r}")
+        raise ArgumentError(f"loss: expected a probability in [0, 1), received {loss!r}")
     if not (np.isfinite(delay_s) and delay_s >= 0.0):
-        raise DimensionError(f"delay_s: expected a finite delay >= 0, received {delay_s!r}")
+        raise ArgumentError(f"delay_s: expected a finite delay >= 0, received {delay_s!r}")
     silent = dict(silent or {})
     for who, v in silent.items():
         if who not in names or len(v) != 2 or not v[0] <= v[1]:
-            raise DimensionError(f"silent: {who!r}: expected a robot of the team and "
-                                 f"(t_from, t_to) with t_from <= t_to, received {v!r}")
+            raise ArgumentError(f"silent: {who!r}: expected a robot of the team and "
+                                f"(t_from, t_to) with t_from <= t_to, received {v!r}")
     downtime: dict[str, tuple[float, float]] = {}
     for who, when in dict(restart or {}).items():
         w = (float(when), float(when)) if isinstance(when, (int, float)) else (
             float(when[0]), float(when[1]))
         if who not in names or not w[0] <= w[1]:
-            raise DimensionError(f"restart: {who!r}: expected a robot of the team ({names}) "
-                                 f"and t or (t_down, t_up) with t_down <= t_up, received "
-                                 f"{when!r}")
+            raise ArgumentError(f"restart: {who!r}: expected a robot of the team ({names}) "
+                                f"and t or (t_down, t_up) with t_down <= t_up, received "
+                                f"{when!r}")
         downtime[who] = w
     saved: dict[str, dict[str, object]] = {}
     rng = np.random.default_rng([int(seed), 0xA6E])

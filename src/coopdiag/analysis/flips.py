@@ -281,7 +281,8 @@ class GroupSearch:
 def _popcount(x: NDArray[np.uint64]) -> NDArray[np.int64]:
     """Number of set bits of each 64-bit word."""
     b = x.view(np.uint8).reshape((*x.shape, 8))
-    return np.unpackbits(b, axis=-1).sum(axis=-1).astype(np.int64)
+    counts: NDArray[np.int64] = np.unpackbits(b, axis=-1).sum(axis=-1).astype(np.int64)
+    return counts
 
 
 def _subset_groups(

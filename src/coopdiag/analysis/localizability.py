@@ -97,7 +97,7 @@ from coopdiag.analysis.flips import (
     reflection_gap,
 )
 from coopdiag.analysis.mirror_search import refined_alternative
-from coopdiag.errors import DegenerateGeometryError, DimensionError
+from coopdiag.errors import ArgumentError, DegenerateGeometryError, DimensionError
 
 __all__ = [
     "GENERIC_SEED",
@@ -426,7 +426,7 @@ def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SE
     span = np.maximum(hi - lo, 0.05 * widest if widest > 0 else 1.0)
     centre = 0.5 * (lo + hi)
     rng = np.random.default_rng(seed)
-    return centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span
+    return np.asarray(centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span, dtype=np.float64)
 
 
 def _partners(P: IntArray, node: int) -> IntArray:
@@ -630,11 +630,13 @@ def localizability(
     ------
     DimensionError
         Malformed anchors, pairs (index naming no node, self-pair, anchor-anchor pair) or
-        positions, ``n_robots < 1``, or ``sigma`` not a positive finite number.
+        positions.
+    ArgumentError
+        ``n_robots < 1``, or ``sigma`` not a positive finite number.
     """
     A = as_matrix(anchors, "anchors", cols=2)
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
-        raise DimensionError(f"n_robots: expected a positive integer, received {n_robots!r}")
+        raise ArgumentError(f"n_robots: expected a positive integer, received {n_robots!r}")
     k = int(n_robots)
     a = A.shape[0]
     P, _ = validate_pairs(pairs, a, k)
@@ -860,7 +862,7 @@ def _check_sigma(sigma: float | None) -> float | None:
         else:
             bad = val.ndim != 0 or not (0.0 < float(val) < math.inf)
     if bad:
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected the range standard deviation in metres (a positive finite "
             f"number), received {sigma!r}; pass None to judge by the margin alone"
         )

@@ -71,6 +71,7 @@ from coopdiag.errors import DimensionError
 from coopdiag.io.atomic import atomic_path
 from coopdiag.io.manifest import verify_file
 from coopdiag.io.scenario_file import scenario_to_toml
+from coopdiag.simulation.result import SimulationResult
 
 __all__ = [
     "read_results",
@@ -143,12 +144,12 @@ def _fault_alarm_attrs(result: Any) -> dict[str, Any]:
 
 
 def _version() -> str:
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     return __version__
 
 
-def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
+def results_to_dataset(result: SimulationResult, *, run: str = "") -> xr.Dataset:
     """Convert a :class:`~coopdiag.simulation.SimulationResult` to an :class:`xarray.Dataset`.
 
     Parameters
@@ -247,7 +248,7 @@ def results_to_dataset(result: Any, *, run: str = "") -> xr.Dataset:
 
 
 def write_results(
-    results: Any | Mapping[str, Any],
+    results: SimulationResult | Mapping[str, SimulationResult],
     path: str | os.PathLike[str],
     *,
     root: str | None = None,

@@ -69,10 +69,10 @@ class AgentNode:
         self.team, self.robot, self.session = team, robot, session
         entries = {r.name: r for r in team.robots}
         if robot not in entries:
-            from coopdiag.errors import LogFormatError
+            from coopdiag.errors import ArgumentError
 
-            raise LogFormatError(f"--robot {robot!r}: not in the team file (robots: "
-                                 f"{', '.join(entries)})")
+            raise ArgumentError(f"--robot {robot!r}: not in the team file (robots: "
+                                f"{', '.join(entries)})")
         self.entry = entries[robot]
         self.state_path = state_path
         self.snapshot_period_s = snapshot_period_s

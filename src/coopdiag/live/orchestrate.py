@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from coopdiag._cli_guards import BadInputError
+from coopdiag.errors import ArgumentError
 
 __all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
 
@@ -147,8 +147,10 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
 
     Raises
     ------
-    BadInputError
+    ArgumentError
         The load is above what the machine can do (with the estimate), or bad options.
+    TimeoutError
+        An agent did not report ready in time (its log in ``out/logs/`` says why).
     """
     from coopdiag.io.atomic import atomic_write_text
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
@@ -164,7 +166,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     from coopdiag.simulation.scenario import Scenario
 
     if not (speed > 0 and speed <= 100):
-        raise BadInputError(f"--speed {speed}: expected a number in (0, 100]")
+        raise ArgumentError(f"--speed {speed}: expected a number in (0, 100]")
     NetworkFaults(loss=loss, delay_s=delay_s, jitter_s=delay_s / 2)  # validates
     if duration_s is not None:
         data = scenario.model_dump(mode="python")
@@ -180,7 +182,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
         scenario.ranging.rate * R * (len(scenario.beacons) + R - 1)
     est = check_load(R, team_rate, speed, neighbours=R - 1)
     if not est.ok:
-        raise BadInputError(
+        raise ArgumentError(
             f"live: {R} robots at speed {speed:g} need about {est.messages_per_s:.0f} "
             f"messages/s, {est.cores_needed:.1f} cores at {COST_PER_MESSAGE_S * 1e6:.0f} us "
             f"per message (benchmarks/bench_live.py); this machine offers "
@@ -239,8 +241,8 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
                     break
                 ready_cv.wait(0.2)
         if len(ready) < R:
-            raise BadInputError(f"live: agents {sorted(set(names) - ready)} did not start "
-                                f"(see {logs}/)")
+            raise TimeoutError(f"live: agents {sorted(set(names) - ready)} did not start "
+                               f"(see {logs}/)")
         say(f"{R} agents ready on {ep}; replaying {schedule.t.size} messages at x{speed:g}")
         sent = publish(schedule, session, speed=speed, stop=stopped)
         say(f"published {sent} messages; waiting for the agents to finish")

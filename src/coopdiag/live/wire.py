@@ -221,8 +221,11 @@ def encode_command(robot: str, t: float, u: FloatArray, kind: str) -> tuple[byte
 
 def command_type(payload: bytes, model: str) -> str:
     """The command type of ``payload`` for a robot ``model``: the dynamic models take efforts
-    (JointState); the kinematic ones Twist (52 bytes: a plain ``cmd_vel``) or TwistStamped."""
-    if model in ("omni3", "unicycle"):
+    (JointState); the kinematic ones Twist (52 bytes: a plain ``cmd_vel``) or TwistStamped.
+    The kind's dynamics come from :func:`coopdiag.models.registry.robot_kind`."""
+    from coopdiag.models.registry import robot_kind
+
+    if robot_kind(model).dynamics == "dynamic":
         return JOINT_STATE
     return TWIST if len(payload) == _TWIST_SIZE else TWIST_STAMPED
 

@@ -34,6 +34,8 @@ class RobotModel(Protocol):
     n_disturbances: ClassVar[int]
     phi_index: ClassVar[int]
     phidot_index: ClassVar[int]
+    position_indices: ClassVar[tuple[int, int]]
+    state_names: ClassVar[tuple[str, ...]]
 
     def A_parts(self) -> tuple[FloatArray, FloatArray]: ...
 
@@ -150,7 +152,7 @@ class AffineLPVRobot:
         """
         p = float(as_vector(phi, "phi", size=1)[0])
         B0, Bc, Bs = self.B_affine()
-        return B0 + np.cos(p) * Bc + np.sin(p) * Bs
+        return np.asarray(B0 + np.cos(p) * Bc + np.sin(p) * Bs, dtype=np.float64)
 
     @property
     def C_paper(self) -> FloatArray:

@@ -20,7 +20,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.models.robot import RobotModel
 
 __all__ = ["LinearModel", "as_abc", "as_ac"]
@@ -146,12 +146,12 @@ def _frozen(a: FloatArray) -> FloatArray:
 
 def _check_dt(dt: object, name: str = "dt") -> float:
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected a positive finite sample time in seconds, received {dt!r}"
         )
     v = float(dt)
     if not (np.isfinite(v) and v > 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected a positive finite sample time in seconds, received {dt!r}"
         )
     return v
@@ -185,6 +185,8 @@ class LinearModel:
     DimensionError
         Non-square ``A``, a row/column count that does not match ``n``, non-finite
         entries, or a non-positive ``dt``.
+    ArgumentError
+        A non-positive ``dt``.
     """
 
     A: FloatArray
@@ -328,6 +330,8 @@ class LinearModel:
         ------
         DimensionError
             Unknown ``outputs`` name, a wrongly shaped matrix, non-finite ``phi``/``phidot``.
+        ArgumentError
+            An unknown ``outputs`` name.
         """
         ph = float(as_vector(phi, "phi", size=1)[0])
         w = float(as_vector(phidot, "phidot", size=1)[0])
@@ -337,7 +341,7 @@ class LinearModel:
             elif outputs == "full":
                 C = robot.C_full
             else:
-                raise DimensionError(
+                raise ArgumentError(
                     f"outputs: expected 'paper', 'full' or a (p, {robot.n_states}) matrix, "
                     f"received {outputs!r}"
                 )
@@ -369,6 +373,8 @@ class LinearModel:
         ------
         DimensionError
             If the model is already discrete or ``dt`` is not a positive finite number.
+        ArgumentError
+            ``dt`` not a positive finite number.
         """
         h = _check_dt(dt)
         if self.is_discrete:

@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, svd_rank
 from coopdiag.errors import (
+    ArgumentError,
     CoopdiagError,
-    DimensionError,
     InfeasibleLMIError,
     MissingMeasurementError,
     UIOConditionError,
@@ -47,6 +47,7 @@ from coopdiag.observers.fafe import (
     fafe_structure,
     xi_matrix,
 )
+from coopdiag.observers.form import OnlineForm
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign, design_uio, invariant_zeros, uio_conditions
 
@@ -140,11 +141,12 @@ class RobotObserverDesign:
 
     def F(self, phi: float) -> FloatArray:
         """The scheduled gain ``F(φ)``, shape (r, p)."""
-        return self.F0 + np.cos(phi) * self.F1 + np.sin(phi) * self.F2
+        return np.asarray(self.F0 + np.cos(phi) * self.F1 + np.sin(phi) * self.F2, dtype=np.float64)
 
     def EB(self, phi: float) -> FloatArray:
         """``E B(φ)``, shape (n, r)."""
-        return self.EB0 + np.cos(phi) * self.EBc + np.sin(phi) * self.EBs
+        out = self.EB0 + np.cos(phi) * self.EBc + np.sin(phi) * self.EBs
+        return np.asarray(out, dtype=np.float64)
 
     def Py(self, phidot: float) -> FloatArray:
         """``P_y(φ̇)``, shape (n, p)."""
@@ -153,6 +155,14 @@ class RobotObserverDesign:
     def K1(self, phidot: float) -> FloatArray:
         """The scheduled UIO gain ``K1(φ̇) = P_y(φ̇) + M L_y``, shape (n, p)."""
         return self.Py(phidot) + self.M @ self.Ly
+
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
+        return OnlineForm(
+            self.C, self.Ly, self.M, self.Py0, self.Py1, self.EB0, self.EBc, self.EBs,
+            self.EB0, self.EBc, self.EBs, self.F0, self.F1, self.F2, self.sigma, 1.0,
+            self.phi_output, self.phidot_output,
+        )
 
 
 @dataclass(frozen=True)
@@ -235,7 +245,7 @@ def _state_names(model: Any, n: int) -> list[str]:
 def _validate_model(model: Any) -> tuple[FloatArray, ...]:
     for attr in ("A_parts", "B_affine", "Dx", "phi_index", "phidot_index", "n_states"):
         if not hasattr(model, attr):
-            raise DimensionError(
+            raise ArgumentError(
                 f"model: expected a robot with A_parts(), B_affine(), Dx, phi_index, "
                 f"phidot_index, n_states (like coopdiag.Omni3); {type(model).__name__} has "
                 f"no {attr!r}"
@@ -364,10 +374,10 @@ def _structural_score(model: Any, C: FloatArray, mats: tuple[FloatArray, ...],
     score += sum(_direct_output(C, int(i)) is None for i in (model.phi_index, model.phidot_index))
     rank_D = svd_rank(Dx)[0]
     if svd_rank(C @ Dx)[0] < rank_D:
-        return score + rank_D + B0.shape[1]
+        return int(score + rank_D + B0.shape[1])
     E = np.eye(C.shape[1]) - Dx @ np.linalg.pinv(C @ Dx) @ C
     rk = min(svd_rank(C @ E @ (B0 + np.cos(f) * Bc + np.sin(f) * Bs))[0] for f in phis)
-    return score + B0.shape[1] - rk
+    return int(score + B0.shape[1] - rk)
 
 
 def _measurement_hint(model: Any, C: FloatArray, phidot_max: float) -> str:
@@ -424,9 +434,9 @@ def _check_grid_args(n_phi: int, phidot_max: float, verify_n_phi: int,
     for name, v, lo in (("n_phi", n_phi, 3), ("verify_n_phi", verify_n_phi, 3),
                         ("verify_n_phidot", verify_n_phidot, 1)):
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
-            raise DimensionError(f"{name}: expected an integer >= {lo}, received {v!r}")
+            raise ArgumentError(f"{name}: expected an integer >= {lo}, received {v!r}")
     if not (np.isfinite(phidot_max) and phidot_max >= 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"phidot_max: expected a finite number >= 0, received {phidot_max!r}"
         )
 
@@ -493,6 +503,8 @@ def design_robot_observer(
         The solver failed or returned an inaccurate status.
     DimensionError
         Bad shapes or parameters.
+    ArgumentError
+        A bad parameter value.
     """
     A0, A1, B0, Bc, Bs, Dx = _validate_model(model)
     n = A0.shape[0]
@@ -613,6 +625,8 @@ def observer_conditions(
     ------
     DimensionError
         Bad shapes or parameters.
+    ArgumentError
+        A bad parameter value.
     """
     A0 = _validate_model(model)[0]
     C_ = as_matrix(C, "C", cols=A0.shape[0])

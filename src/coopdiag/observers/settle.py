@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from coopdiag.errors import DimensionError, SlowObserverError
+from coopdiag.errors import ArgumentError, SlowObserverError
 from coopdiag.observers.online import observer_eigenvalues, online_form
 
 __all__ = ["SettleReport", "settle_check"]
@@ -101,10 +101,12 @@ def settle_check(
         and the fix.
     DimensionError
         Not a design, a bad ``Psi``, or ``max_settle`` not a positive number.
+    ArgumentError
+        Not a design, or ``max_settle`` not a positive number.
     """
     m = float(max_settle)
     if not (m > 0) or math.isnan(m):
-        raise DimensionError(f"max_settle: expected a positive number, received {max_settle!r}")
+        raise ArgumentError(f"max_settle: expected a positive number, received {max_settle!r}")
     f = online_form(design)
     lam = observer_eigenvalues(design, Psi)
     # with fault channels the joint (z, xi) modes (the FAFE injection moves M's own)

@@ -48,7 +48,8 @@ import scipy.signal as ssig
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector, svd_rank
-from coopdiag.errors import DimensionError, UIOConditionError
+from coopdiag.errors import ArgumentError, DimensionError, UIOConditionError
+from coopdiag.observers.form import OnlineForm
 
 __all__ = [
     "UIOConditions",
@@ -223,7 +224,7 @@ def _measured_states(C: FloatArray) -> set[int]:
 def _n_unstable_zeros(A: FloatArray, Dx: FloatArray, C: FloatArray, tol: float) -> int:
     z = invariant_zeros(A, Dx, C)
     if np.any(~np.isfinite(z)):
-        return A.shape[0] + 1
+        return int(A.shape[0] + 1)
     return int(np.sum(z.real >= -tol))
 
 
@@ -281,6 +282,8 @@ def uio_conditions(
     ------
     DimensionError
         Inconsistent shapes, non-finite entries, or a negative tolerance.
+    ArgumentError
+        A negative tolerance.
     """
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
@@ -289,7 +292,7 @@ def uio_conditions(
     if tol is None:
         tol = _ZERO_RTOL * max(1.0, float(np.linalg.norm(A_, 2)))
     elif not (np.isfinite(tol) and tol >= 0):
-        raise DimensionError(f"tol: expected a finite number >= 0, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite number >= 0, received {tol!r}")
     names = list(state_names) if state_names is not None else [f"x[{i}]" for i in range(n)]
     holds: dict[str, bool] = {}
     values: dict[str, Any] = {"tol": float(tol), "n": n, "p": C_.shape[0]}
@@ -433,6 +436,28 @@ class UIODesign:
         """Number of outputs p."""
         return int(self.C.shape[0])
 
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol).
+
+        Raises
+        ------
+        UIOConditionError
+            If the UIO was designed with ``A_vertices``: its identities hold at the nominal
+            A only, so a single online form would not decouple the disturbance when A varies.
+        """
+        if self.A_vertices:
+            raise UIOConditionError(
+                "design: a UIO designed with A_vertices satisfies M E + P_y C = E A only at "
+                "the nominal A, so its online form would not decouple the disturbance when A "
+                "varies; use design_robot_observer (P_y scheduled with the measured phi_dot) "
+                "or design at a fixed A"
+            )
+        n, p = self.n_states, self.n_outputs
+        return OnlineForm(
+            self.C, self.Ly, self.M, self.Py, None, self.N, None, None,
+            np.zeros((n, 0)), None, None, np.zeros((0, p)), None, None, 0.0, 0.0, None, None,
+        )
+
     def verify(self) -> dict[str, float]:
         """Residuals of the identities (17) and of the definition of E.
 
@@ -483,7 +508,7 @@ def _lti_gain(
     k = To.shape[1]
     if k == 0:
         if poles is not None and len(poles):
-            raise DimensionError(
+            raise ArgumentError(
                 "poles: (C, E A) has no observable part, so no pole can be placed; "
                 "pass poles=None"
             )
@@ -510,7 +535,7 @@ def _lti_gain(
         try:
             res = ssig.place_poles(Aoo.T, Cr.T, poles)
         except ValueError as exc:
-            raise DimensionError(
+            raise ArgumentError(
                 f"poles: pole placement failed ({exc}); a pole's multiplicity may not "
                 f"exceed rank(C) = {rk}; use distinct poles"
             ) from None
@@ -570,6 +595,8 @@ def design_uio(
         A condition fails; the message names it, gives the numbers and what would fix it.
     DimensionError
         Inconsistent shapes, bad poles, ``poles`` together with ``A_vertices``.
+    ArgumentError
+        Bad poles, ``poles`` together with ``A_vertices``, a bad ``decay``.
     InfeasibleLMIError, SolverError
         The LPV gain LMI has no solution / the solver failed.
     """
@@ -577,7 +604,7 @@ def design_uio(
         from coopdiag.models.statespace import as_abc
 
         if B is not None:
-            raise DimensionError(
+            raise ArgumentError(
                 "B: received a state-space object and an explicit B; pass the object alone"
             )
         sys_ = A
@@ -586,27 +613,27 @@ def design_uio(
             Dx = getattr(sys_, "Dx", None)
     if C is None or Dx is None:
         missing = " and ".join(k for k, v in (("C", C), ("Dx", Dx)) if v is None)
-        raise DimensionError(f"design_uio: expected A, C and Dx, received no {missing}")
+        raise ArgumentError(f"design_uio: expected A, C and Dx, received no {missing}")
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
     C_ = as_matrix(C, "C", cols=n)
     D_ = as_matrix(Dx, "Dx", rows=n)
     B_ = None if B is None else as_matrix(B, "B", rows=n)
     if not (np.isfinite(decay) and decay >= 0):
-        raise DimensionError(f"decay: expected a finite number >= 0, received {decay!r}")
+        raise ArgumentError(f"decay: expected a finite number >= 0, received {decay!r}")
     poles_ = None
     if poles is not None:
         poles_ = np.asarray(poles, dtype=np.complex128).ravel()
         if poles_.size and np.all(np.abs(poles_.imag) == 0):
             poles_ = as_vector(poles_.real, "poles").astype(np.complex128)
         if not np.all(np.isfinite(poles_)) or np.any(poles_.real >= 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"poles: expected finite values with Re < 0, received {np.asarray(poles)!r}"
             )
     verts = tuple(as_matrix(Ai, f"A_vertices[{i}]", rows=n, cols=n)
                   for i, Ai in enumerate(A_vertices or ()))
     if verts and poles_ is not None:
-        raise DimensionError(
+        raise ArgumentError(
             "poles: pole placement is for an LTI model; with A_vertices the gain comes from "
             "the LMI (pass poles=None)"
         )

@@ -21,6 +21,8 @@ from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
+from coopdiag.simulation.result import SimulationResult
+from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "OutputSet",
            "run_targets", "run_warnings", "write_outputs"]
@@ -84,17 +86,17 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
     return [f"{label or 'run'}: {w}" for w in warnings]
 
 
-
-def is_paper_scenario(scenario: Any) -> bool:
+def is_paper_scenario(scenario: Scenario) -> bool:
     """Whether ``scenario`` is the paper's (its duration, seed, storage, faults and
     fault-tolerant control aside): the scenario the paper's numeric targets were set for."""
-    from coopdiag.simulation.scenario import Scenario
-
     aside: Any = {"simulation": {"duration", "seed", "store_every"}, "faults": True,
                   "control": {"fault_tolerant"}}
     return bool(scenario.model_dump(exclude=aside) == Scenario.paper().model_dump(exclude=aside))
 
-def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
+
+def run_targets(
+    result: SimulationResult, demo: bool = True, label: str = "this run"
+) -> tuple[Target, ...]:
     """The paper's targets that apply to a run.
 
     Parameters

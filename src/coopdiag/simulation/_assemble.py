@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from coopdiag.diagnosis.residuals import persistent_alarm
 from coopdiag.diagnosis.thresholds import threshold_from_nominal
+from coopdiag.models.registry import robot_kind
 from coopdiag.simulation._ranging import FixLog, Ranging, columns
 from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Series
@@ -173,7 +174,7 @@ def assemble(
             f"pairs x {len(fixes.time)} fixes exceed {options.ranges_store_max:,} values); "
             "'pairs' lists those"
         )
-    diff_drive = [i for i, rc in enumerate(scn.robots) if rc.model == "unicycle"]
+    diff_drive = [i for i, rc in enumerate(scn.robots) if not robot_kind(rc.model).holonomic]
     if diff_drive:
         law = scn.heading_law()
         how = ("they follow the path only approximately (lateral slip is not compensated)"

@@ -7,11 +7,12 @@ process (:func:`clear_design_cache`); :func:`learning_rate` gives the FAFE ``Psi
 from __future__ import annotations
 
 import time as _time
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.models.registry import output_matrix
 from coopdiag.simulation.scenario import ObserverConfig, Scenario
 
 __all__ = ["clear_design_cache", "learning_rate", "model_key", "observer_design",
@@ -35,28 +36,6 @@ def model_key(model: Any) -> tuple[Any, ...]:
         getattr(model, "coefficients_set", None),
         repr(getattr(model, "params", None)),
     )
-
-
-def output_matrix(model: Any, outputs: Literal["full", "paper"]) -> FloatArray:
-    """The output matrix ``C`` of a robot: localized positions + its local sensors.
-
-    Parameters
-    ----------
-    model : robot model
-        Six states ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``.
-    outputs : {"full", "paper"}
-        ``"full"``: all six states (``C = I6``); ``"paper"``: positions and the paper's
-        ``[phi, xQ_dot, yQ_dot]`` (no gyro; docs/paper-notes.md U2: no UIO/FAFE then).
-
-    Returns
-    -------
-    ndarray, shape (p, 6)
-    """
-    n = int(model.n_states)
-    states = list(range(n)) if outputs == "full" else [0, 1, 2, 3, 4]
-    C = np.zeros((len(states), n))
-    C[np.arange(len(states)), states] = 1.0
-    return C
 
 
 def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any, float]:
