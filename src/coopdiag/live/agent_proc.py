@@ -17,7 +17,9 @@ snapshot, the session closed).
 
 from __future__ import annotations
 
+import base64
 import json
+import os
 import signal
 import sys
 import threading
@@ -88,6 +90,10 @@ class AgentNode:
             else:
                 self.agent = RobotAgent(team, robot, options)
         self.inbox = Inbox(faults)
+        # debugging: every batch handled, as JSON lines (wall time, [key, base64 payload]),
+        # to replay an agent process offline exactly (docs/live.md, "Ordering and bursts")
+        trace = os.environ.get("COOPDIAG_AGENT_TRACE")
+        self._trace = open(Path(trace) / f"{robot}.jsonl", "w") if trace else None  # noqa: SIM115
         self.now = -np.inf
         self.published = 0
         self.bad = 0
@@ -116,8 +122,26 @@ class AgentNode:
         if t is not None and t > self.now:
             self.now = t
 
+    def _before(self, t: float | None) -> None:
+        """Step (and publish) at the current clock before a sample newer than it is applied,
+        when a publish time has passed: a long batch (a stall, a burst) is then diagnosed
+        and shared at the team times it covers, as ``run_agents`` does, not once at its end."""
+        if t is not None and t > self.now and np.isfinite(self.now) and \
+                self.now >= getattr(self.agent, "t_next_publish", np.inf) - 1e-9:
+            self._step()
+
+    def _step(self) -> None:
+        out = self.agent.step(self.now)
+        if out is not None:
+            self.session.put(wire.estimate_key(self.robot), wire.encode_estimate(out.estimate))
+            self.session.put(wire.DIAGNOSTICS_KEY, wire.encode_diagnostics(
+                [(out.status, np.asarray(out.estimate.pose))],
+                trusted=bool(out.estimate.trusted)))
+            self.published += 1
+
     def _odom(self, key: str, payload: bytes) -> None:
         t, pose, twist = wire.decode_odometry(payload)
+        self._before(t)
         self.agent.on_odometry(t, pose, twist)
         self._advance(t)
 
@@ -125,11 +149,13 @@ class AgentNode:
         msgtype = wire.command_type(payload, self.entry.model)
         t, u = wire.decode_command(payload, msgtype)
         t = self.now if t is None else t
+        self._before(t)
         self.agent.on_command(t, u)
         self._advance(t)
 
     def _imu(self, key: str, payload: bytes) -> None:
         t, g, ax, ay = wire.decode_imu(payload)
+        self._before(t)
         self.agent.on_imu(t, g, ax, ay)
         self._advance(t)
 
@@ -140,6 +166,7 @@ class AgentNode:
         other = self._ids.get(b if a == self._own_id else a)
         if other is None:
             return
+        self._before(t)
         self.agent.on_range(t, other, d, var if var > 0 else self.team.ranging.sigma ** 2)
         self._advance(t)
 
@@ -151,9 +178,60 @@ class AgentNode:
                                                cov=e.cov, trusted=e.trusted,
                                                velocity=e.velocity))
 
+    def warm_up(self) -> float:
+        """Run every handler and ``step`` on a throwaway copy of the agent; return seconds.
+
+        The first grid sample loads the observer's compiled (numba) code and the first
+        decodes build the CDR readers: 2 s on an idle core, 15 s measured with three agents
+        starting together on the loaded machine. Done before the agent says it is ready,
+        so that the replay never waits behind it (a 15 s backlog processed as one batch left
+        the neighbours without its estimates). The agent itself and the clock are untouched.
+        """
+        import copy
+        import time as _time
+
+        c0 = _time.perf_counter()
+        real, now, bad, published = self.agent, self.now, self.bad, self.published
+        put, trace, self._trace = self.session.put, self._trace, None
+        self.agent = copy.deepcopy(real)
+        self.session.put = lambda key, payload: None  # type: ignore[method-assign]
+        try:
+            t0 = float(getattr(real, "t_filter", 0.0))
+            t0 = t0 + 1.0 if np.isfinite(t0) else 0.0
+            keys = wire.robot_keys(self.entry)
+            n_u = int(getattr(getattr(real, "_model", None), "n_inputs", 3))
+            kind = "effort" if self.entry.model in ("omni3", "unicycle") else "twist"
+            pose = np.asarray(getattr(real, "x", np.zeros(3)), dtype=np.float64)
+            beacon = str(self.team.beacons[0].id) if self.team.beacons else None
+            dt = float(self.team.fusion.dt_out)
+            for k in range(25):
+                t = t0 + k * dt
+                cmd, _ = wire.encode_command(self.robot, t, np.zeros(n_u if kind == "effort"
+                                                                     else 3), kind)
+                batch = [(keys["cmd"], cmd),
+                         (keys["imu"], wire.encode_imu(self.robot, t, 0.0, 0.0, 0.0)),
+                         (keys["odom"], wire.encode_odometry(self.robot, t, pose,
+                                                             np.zeros(3)))]
+                if beacon is not None and k % 10 == 0:
+                    batch.append((keys["ranges"], wire.encode_range(
+                        self.robot, t, self._own_id, beacon, 1.0, 0.01)))
+                self.inbox.pop_due = lambda b=batch: b  # type: ignore[method-assign,misc]
+                self.process()
+        except ValueError:
+            pass  # a warm-up is best effort: the real samples are checked as they come
+        finally:
+            del self.inbox.pop_due
+            self.session.put = put  # type: ignore[method-assign]
+            self._trace = trace
+            self.agent, self.now, self.bad, self.published = real, now, bad, published
+        return _time.perf_counter() - c0
+
     def process(self) -> int:
         """Handle the samples due, step the agent, publish its output; return samples handled."""
         items = self.inbox.pop_due()
+        if self._trace is not None and items:
+            self._trace.write(json.dumps([time.monotonic(), [
+                [k, base64.b64encode(p).decode()] for k, p in items]]) + "\n")
         for key, payload in items:
             try:
                 self._handlers[key](key, payload)
@@ -162,17 +240,13 @@ class AgentNode:
                 if self.bad <= 3:
                     print(f"agent {self.robot}: {key}: message skipped: {exc}", file=sys.stderr)
         if items and np.isfinite(self.now):
-            out = self.agent.step(self.now)
-            if out is not None:
-                self.session.put(wire.estimate_key(self.robot), wire.encode_estimate(out.estimate))
-                self.session.put(wire.DIAGNOSTICS_KEY, wire.encode_diagnostics(
-                    [(out.status, np.asarray(out.estimate.pose))],
-                    trusted=bool(out.estimate.trusted)))
-                self.published += 1
+            self._step()
         return len(items)
 
     def save(self) -> None:
         """Write the snapshot (atomic) when a state path is set."""
+        if self._trace is not None:
+            self._trace.flush()
         if self.state_path is not None:
             self.state_path.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.state_path, json.dumps(self.agent.snapshot()))
@@ -203,6 +277,7 @@ def run_agent(team: TeamConfig, robot: str, session: Session, **kw: Any) -> Agen
     signal.signal(signal.SIGTERM, handler)
     duration = kw.pop("duration_s", None)
     node = AgentNode(team, robot, session, **kw)
+    node.warm_up()
     session.put(f"coopdiag/ready/{robot}", b"restored" if node.restored else b"new")
     node.run(stop, duration)
     return node

@@ -127,12 +127,21 @@ class Session:
         pub.put(payload)
 
     def subscribe(self, keyexpr: str, callback: Callable[[str, bytes], None]) -> None:
-        """Call ``callback(key, payload)`` for every sample on ``keyexpr`` (Zenoh's thread)."""
+        """Call ``callback(key, payload)`` for every sample on ``keyexpr``.
+
+        The callback runs in Zenoh's network thread (``handlers.Callback(indirect=False)``),
+        so the samples of all subscriptions of this session arrive in the order the link
+        delivered them. zenoh-python's default (a Python thread per subscriber) reorders
+        samples *across* keys by up to hundreds of milliseconds under load: an agent then
+        saw its robot's IMU or ranges after later odometry and dropped them as late
+        (docs/live.md, "Ordering"). Keep ``callback`` short (it blocks the link).
+        """
 
         def on_sample(sample: Any) -> None:
             callback(str(sample.key_expr), sample.payload.to_bytes())
 
-        self._subs.append(self._z.declare_subscriber(keyexpr, on_sample))
+        handler = self._zenoh.handlers.Callback(on_sample, indirect=False)
+        self._subs.append(self._z.declare_subscriber(keyexpr, handler))
 
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
