@@ -217,6 +217,8 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
 
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
+    for n in names:  # a new run starts fresh: an old run's snapshots would be restored
+        (out / "state" / f"{n}.json").unlink(missing_ok=True)
     session = Session(zconf(mode="router", listen=[ep]))
     stopped = threading.Event()
     try:
