@@ -17,10 +17,24 @@ from coopdiag.live.transport import (
 )
 
 
-@pytest.fixture
-def router_and_client() -> Iterator[tuple[Session, Session, Callable[..., Session]]]:
-    """A router on a free loopback port, one client on it, and a factory of more clients."""
+@pytest.fixture(scope="session")
+def _router() -> Iterator[tuple[Session, str]]:
+    """One Zenoh router on a free loopback port for the whole session (opening one costs
+    about 0.5 s); each test gets its own clients."""
     ep = loopback_endpoint(free_port())
+    router = Session(zenoh_config(mode="router", listen=[ep]))
+    try:
+        yield router, ep
+    finally:
+        router.close()
+
+
+@pytest.fixture
+def router_and_client(_router: tuple[Session, str]
+                      ) -> Iterator[tuple[Session, Session, Callable[..., Session]]]:
+    """The shared router, one client on it, and a factory of more clients (closed after
+    the test)."""
+    router, ep = _router
     opened: list[Session] = []
 
     def client() -> Session:
@@ -28,8 +42,6 @@ def router_and_client() -> Iterator[tuple[Session, Session, Callable[..., Sessio
         opened.append(s)
         return s
 
-    router = Session(zenoh_config(mode="router", listen=[ep]))
-    opened.append(router)
     try:
         yield router, client(), client
     finally:

@@ -36,7 +36,7 @@ __all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
 
 #: CPU seconds one agent spends per message it receives (decode + agent update), measured
 #: by benchmarks/bench_live.py on this machine (README); the load check uses it.
-COST_PER_MESSAGE_S = 4.3e-4
+COST_PER_MESSAGE_S = 2.3e-4
 #: share of the machine's cores the live run may plan to use
 CPU_BUDGET = 0.8
 
