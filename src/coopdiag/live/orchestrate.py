@@ -36,7 +36,7 @@ __all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
 
 #: CPU seconds one agent spends per message it receives (decode + agent update), measured
 #: by benchmarks/bench_live.py on this machine (README); the load check uses it.
-COST_PER_MESSAGE_S = 4.3e-4
+COST_PER_MESSAGE_S = 2.3e-4
 #: share of the machine's cores the live run may plan to use
 CPU_BUDGET = 0.8
 
@@ -219,6 +219,8 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
 
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
+    for n in names:  # a new run starts fresh: an old run's snapshots would be restored
+        (out / "state" / f"{n}.json").unlink(missing_ok=True)
     session = Session(zconf(mode="router", listen=[ep]))
     stopped = threading.Event()
     try:
