@@ -32,12 +32,13 @@ from numpy.typing import NDArray
 from coopdiag.cooperation import integrity
 
 if TYPE_CHECKING:
+    from coopdiag.cooperation._loc_options import SolveOptions
     from coopdiag.cooperation.localization import LocalizationProblem
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["adopt", "multi_start"]
+__all__ = ["adopt", "multi_start", "recover"]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
 IMPROVE = 1.0
@@ -68,26 +69,23 @@ def multi_start(
     Df: FloatArray,
     out: dict[str, Any],
     sig: FloatArray | None,
-    false_alarm: float,
-    max_dop: float,
-    opts: dict[str, Any],
-    n_starts: int,
-    seed: int,
+    opts: SolveOptions,
 ) -> BoolArray:
-    """Restart every problem of ``out`` from ``n_starts`` random points (module notes).
+    """Restart every problem of ``out`` from ``opts.starts`` random points (module notes).
 
     Updates ``out`` in place (the kept solutions, the ambiguous robots' status) and
     returns the problems whose solution was replaced, (B,) bool.
     """
     B, _ = Df.shape
+    n_starts, seed, false_alarm = int(opts.starts), int(opts.seed), opts.false_alarm
     k = problem.n_robots
     rng = np.random.default_rng(seed)
     A = problem.anchors
     lo, hi = A.min(axis=0), A.max(axis=0)
     grow = 0.25 * (hi - lo)
     X0 = rng.uniform(lo - grow, hi + grow, (n_starts * B, k, 2))
-    o = problem._solve_flat(np.tile(Df, (n_starts, 1)), X0, sig, false_alarm, max_dop,
-                            **dict(opts, two_phase=True))
+    o = problem._solve_flat(np.tile(Df, (n_starts, 1)), X0, sig,
+                            dataclasses.replace(opts, two_phase=True))
     unit = np.ones(B)
     if sig is None:  # gaps in units of the residual-variance estimate
         unit = np.maximum(_cost(out, None) / np.maximum(out["checks"].dof, 1),
@@ -122,3 +120,77 @@ def multi_start(
     st[amb & (st == integrity.OK)] = integrity.AMBIGUOUS
     out["iterations"] += o["iterations"].reshape(n_starts, B).sum(axis=0)
     return recovered
+
+
+def recover(
+    problem: LocalizationProblem,
+    Df: FloatArray,
+    out: dict[str, Any],
+    sig: FloatArray | None,
+    opts: SolveOptions,
+) -> BoolArray:
+    """Restart the problems that failed a check; keep the lowest cost (in ``out``).
+
+    Starts: the solution with its inconsistent robots and those with a flip of lower
+    cost replaced by their refined mirror images; the whole team's refined reflection
+    across the anchors' line; the trilateration start
+    (:meth:`~coopdiag.LocalizationProblem.initial_guess`), with and without the two-circle
+    placement.
+    """
+    chk: integrity.Integrity = out["checks"]
+    B = Df.shape[0]
+    recovered = np.zeros(B, dtype=bool)
+    if not chk.need_recovery.any():
+        return recovered
+    st = chk.status
+    flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
+    glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
+    bad = st == integrity.INCONSISTENT
+    need = np.flatnonzero(bad.any(axis=1) | flip.any(axis=1) | glob)
+    if need.size == 0:
+        return recovered
+    Dn = Df[need]
+    swap = (flip | bad)[need]
+    c1 = np.where(swap[..., None], chk.flip_positions[need], out["solved"][need])
+    c2 = chk.global_positions[need]
+    cands = [
+        problem._solve_flat(np.concatenate([Dn, Dn]), np.concatenate([c1, c2]), sig,
+                            dataclasses.replace(opts, two_phase=False)),
+        problem._solve_flat(np.concatenate([Dn, Dn]),
+                            np.concatenate([problem.initial_guess(Dn),
+                                            problem.initial_guess(Dn, two_circles=False)]),
+                            sig, dataclasses.replace(opts, two_phase=True)),
+    ]
+    n = need.size
+    rows = [(0, j) for j in range(2)] + [(1, j) for j in range(2)]
+
+    def cost(o: dict[str, Any]) -> FloatArray:
+        c: integrity.Integrity = o["checks"]
+        if sig is not None:
+            return np.asarray(c.chi2, dtype=np.float64)
+        return np.asarray(o["residual_rms"], dtype=np.float64) ** 2
+
+    base = cost(out)[need]
+    base_unloc = out["unlocalizable"][need].sum(axis=1)
+    best = base.copy()
+    pick = np.full(n, -1)
+    extra_iters = np.zeros(n, dtype=np.int_)
+    for c_idx, (ci, j) in enumerate(rows):
+        o = cands[ci]
+        sl = slice(j * n, (j + 1) * n)
+        cc = cost(o)[sl]
+        extra_iters += o["iterations"][sl]
+        ok = (cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
+        best = np.where(ok, cc, best)
+        pick = np.where(ok, c_idx, pick)
+    for c_idx, (ci, j) in enumerate(rows):
+        sel = np.flatnonzero(pick == c_idx)
+        if sel.size == 0:
+            continue
+        dst = need[sel]
+        adopt(out, cands[ci], j * n + sel, dst)
+        recovered[dst] = True
+    out["iterations"][need] += extra_iters
+    return recovered
+
+# ------------------------------------------------------------------ internals

@@ -13,6 +13,9 @@ in the same round see each other's choice. Vectorized over the batch and the rob
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
@@ -21,7 +24,12 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.intp]
 
-__all__ = ["place_on_two_circles"]
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+__all__ = ["multilateration", "place_on_two_circles"]
+
+_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
 
 
 def _first_two(w: BoolArray, end_r: IntArray, k: int) -> tuple[IntArray, IntArray]:
@@ -102,3 +110,77 @@ def place_on_two_circles(
         pos[bb, a + rr] = np.where(pick[:, None], cand[1], cand[0])
     placed[bb, a + rr] = True
     return ok
+
+
+def multilateration(
+    problem: LocalizationProblem, distances: FloatArray, two_circles: bool = True
+) -> FloatArray:
+    """Deterministic start from the ranges (used when ``x0`` is None).
+
+    Iterative linearized multilateration: in round 1 every robot with at least 3
+    measured ranges to anchors is placed by the least-squares solution of
+    ``-2 q_s^T p + z = d_s^2 - ||q_s||^2`` in ``(p, z)`` (``q_s`` the partner's position,
+    ``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges and
+    non-collinear partners); in the next rounds, robots with at least 3 measured ranges
+    to already placed nodes, and so on. When a round places no robot, the robots with
+    2 measured placed partners take the intersection of the two range circles that
+    fits all their measured ranges best (:mod:`coopdiag.cooperation.starts`), and the
+    rounds go on. Robots never placed (or with an ill-conditioned system) start at
+    the anchors' centroid plus ``0.25 * spread`` at angle ``r * golden_angle``. Rounds
+    loop over the depth of the graph, never over the batch.
+
+    Parameters
+    ----------
+    distances : ndarray, shape (B, m)
+    two_circles : bool
+        Place robots with 2 placed partners on a circle intersection (default);
+        False: they take the fallback start (a further start of the recovery).
+
+    Returns
+    -------
+    ndarray, shape (B, k, 2)
+    """
+    B = distances.shape[0]
+    a, k = problem.n_anchors, problem.n_robots
+    end_s, end_r, end_p = problem._idx["end_s"], problem._idx["end_r"], problem._idx["end_p"]
+    L = end_s.size
+    inc = problem._end_inc  # (k, L)
+    centre = problem.anchors.mean(axis=0)
+    sc = problem.scale
+    ang = np.arange(k) * _GOLDEN
+    fallback = 0.25 * np.column_stack([np.cos(ang), np.sin(ang)])
+    pos = np.zeros((B, a + k, 2))
+    pos[:, :a] = (problem.anchors - centre) / sc
+    pos[:, a:] = fallback
+    placed = np.zeros((B, a + k), dtype=bool)
+    placed[:, :a] = True
+    d = distances[:, end_s] / sc
+    meas = np.isfinite(d)
+    d = np.where(meas, d, 0.0)
+    for _ in range(k):
+        w = (meas & placed[:, end_p] & ~placed[:, a + end_r]).astype(np.float64)
+        if not w.any():
+            break
+        q = pos[:, end_p]  # (B, L, 2)
+        phi = np.concatenate([-2.0 * q, np.ones((B, L, 1))], axis=2)  # (B, L, 3)
+        y = d * d - np.sum(q * q, axis=2)
+        outer = (w[..., None, None] * phi[..., :, None] * phi[..., None, :]).reshape(B, L, 9)
+        N = (inc @ outer.transpose(1, 0, 2).reshape(L, B * 9)).reshape(k, B, 9)
+        rhs = (inc @ (w[..., None] * y[..., None] * phi).transpose(1, 0, 2).reshape(L, B * 3))
+        N = N.transpose(1, 0, 2).reshape(B, k, 3, 3)
+        rhs = rhs.reshape(k, B, 3).transpose(1, 0, 2)
+        count = (inc @ w.T).T  # (B, k)
+        det = np.linalg.det(N)
+        tr = np.trace(N, axis1=-2, axis2=-1)
+        good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
+        if not good.any():
+            # robots with 2 placed partners: the better of the circles' intersections
+            if not (two_circles and place_on_two_circles(pos, placed, d, meas, end_r,
+                                                         end_p, inc, a).any()):
+                break
+            continue
+        sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
+        bb, rr = np.nonzero(good)
+        pos[bb, a + rr] = sol[:, :2]
+        placed[bb, a + rr] = True
+    return pos[:, a:] * sc + centre

@@ -1,9 +1,11 @@
 # mypy: allow-untyped-defs
-"""Compiled (numba) damped Gauss–Newton for large teams: matrix-free normal equations.
+"""Iterative solver, compiled: damped Gauss–Newton with matrix-free CG normal equations.
 
-The same damped Gauss–Newton / Levenberg–Marquardt iteration, constants, acceptance and
-stopping rules as ``LocalizationProblem._iterate`` (and its dense twin ``_gn_numba``) for
-the least-squares loss, but the damped normal equations
+``solver="iterative"`` (large teams). The same damped Gauss–Newton / Levenberg–Marquardt
+iteration and step/accept rule (:mod:`~coopdiag.cooperation.solvers.rule`) as the other
+solvers, for the least-squares loss (the Huber loss and ``backend="numpy"`` fall back to
+the exact :mod:`~coopdiag.cooperation.solvers.sparse` solve), but the damped normal
+equations
 ``(H + lambda (diag H + eps)) delta = -g``, ``H = J^T W J``, are solved by the conjugate
 gradient method preconditioned with the 2x2 diagonal blocks of the matrix (block Jacobi),
 matrix-free: one product with the matrix costs one pass over the m range equations, so an
@@ -18,10 +20,47 @@ compiled code, one problem after the other.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
-from coopdiag.cooperation._gn_numba import _accept_step, _cost, _residuals
+from coopdiag.cooperation.solvers.kernels import cost as _cost
+from coopdiag.cooperation.solvers.kernels import norms, residuals
+from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept
+
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+__all__ = ["iterate"]
+
+
+def iterate(
+    problem: LocalizationProblem, X: NDArray[np.float64], Dz: NDArray[np.float64],
+    W: NDArray[np.float64], run: Pass,
+) -> tuple[NDArray[np.float64], NDArray[np.int_], NDArray[np.bool_]]:
+    """Iterate every problem of the batch from X (B, k, 2); returns X, iterations, done.
+
+    Only the equations measured in some problem of the batch enter the kernel; the
+    conjugate-gradient iterations are added to ``run.cg_count``.
+    """
+    Xc = np.ascontiguousarray(X, dtype=np.float64)
+    used = np.flatnonzero(W.any(axis=0))  # equations measured in some problem
+    _, it, cv, ncg = _iterate(
+        Xc,
+        np.ascontiguousarray(Dz[:, used], dtype=np.float64),
+        np.ascontiguousarray(W[:, used], dtype=np.float64),
+        np.ascontiguousarray(problem._dense_c[used]),
+        np.ascontiguousarray(problem._idx["ri0"][used]),
+        np.ascontiguousarray(problem._idx["ri1"][used]),
+        run.gauss_newton, int(run.max_iter), float(run.tol), bool(run.squared),
+        float(problem.scale), float(run.cg_rtol), int(run.cg_max_iter),
+    )
+    if run.cg_count is not None:
+        run.cg_count[:] += ncg
+    return Xc, it.astype(np.int_), cv
+
 
 
 @njit(cache=True)
@@ -98,9 +137,8 @@ def _pcg(g, u, w, ri0, ri1, diag_add, Minv, cg_rtol, cg_max_iter, x, rr, z, p, q
 
 
 @njit(cache=True)
-def iterate(
-    X, D, W, c, ri0, ri1, gn, max_iter, tol, squared, scale, lam_start_lm, lam_max, cost_rtol,
-    cg_rtol, cg_max_iter,
+def _iterate(
+    X, D, W, c, ri0, ri1, gn, max_iter, tol, squared, scale, cg_rtol, cg_max_iter,
 ):  # pragma: no cover
     """Damped Gauss-Newton with PCG steps for every problem of the batch; X in place.
 
@@ -142,10 +180,10 @@ def iterate(
         Xb = X[b]
         d = D[b]
         w = W[b]
-        lam = 0.0 if gn else lam_start_lm
+        lam = 0.0 if gn else LAMBDA_START_LM
         cost = _cost(Xb, c, ri0, ri1, d, w, squared)
         for _ in range(max_iter):
-            _residuals(Xb, c, ri0, ri1, d, squared, tiny, r, u)
+            residuals(Xb, c, ri0, ri1, d, squared, tiny, r, u)
             g[:] = 0.0
             blk[:, :, :] = 0.0
             for s in range(m):
@@ -191,15 +229,14 @@ def iterate(
                 Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
             cn = _cost(Xn, c, ri0, ri1, d, w, squared)
             iters[b] += 1
-            cost, lam_new, done = _accept_step(
-                Xb, Xn, step, g, pred, cn, cost, lam, gn, lam_start_lm, tol, gscale,
-                cost_rtol, cfloor,
-            )
-            lam = lam_new
+            xn, xo, snorm, gnorm = norms(Xb, Xn, step, g)
+            ok, cost, lam, done, stop = accept(cn, cost, lam, pred, snorm, xn, xo, gnorm, gn,
+                                               tol, gscale, cfloor)
+            if ok:
+                Xb[:, :] = Xn
             if done:
                 conv[b] = True
-                break
-            if lam_new > lam_max:
+            if stop:
                 break
     return X, iters, conv, cg_iters
 

@@ -1,0 +1,297 @@
+"""The structure of a localization problem: static checks, index arrays, geometry.
+
+Built once per :class:`~coopdiag.cooperation.localization.LocalizationProblem`
+(:func:`check_structure`, :func:`index_arrays`), used at every solve: the differences and
+distances of the range equations (:func:`geometry`), the Jacobian directions with the
+coincident-node rule (:func:`units`), the dense and sparse Jacobians, and the per-batch
+structural tests under dropouts (:func:`degrees`, :func:`disconnected`,
+:func:`flat_blocks`). Conventions: module notes of
+:mod:`coopdiag.cooperation.localization`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+
+from coopdiag.analysis.localizability import (
+    generic_positions,
+    null_space_robots,
+    range_jacobian,
+    robot_name,
+    structural_problems,
+)
+from coopdiag.errors import NotLocalizableError
+
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+__all__ = [
+    "NULL_RTOL",
+    "STATIC_RANK_MAX_ROBOTS",
+    "check_structure",
+    "degrees",
+    "dense_jacobian",
+    "disconnected",
+    "flat_blocks",
+    "geometry",
+    "index_arrays",
+    "sparse_covariance",
+    "sparse_jacobian",
+    "units",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
+
+#: Static generic-rank check at set-up only up to this many robots (dense SVD).
+STATIC_RANK_MAX_ROBOTS = 200
+#: Relative eigenvalue threshold of H = J^T J for the null space (singular values 1e-6).
+NULL_RTOL = 1e-12
+GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+
+
+def check_structure(A: FloatArray, P: IntArray, k: int) -> None:
+    """Refuse pairs that cannot determine the robots (NotLocalizableError, names them)."""
+    a = A.shape[0]
+    m = P.shape[0]
+    if m < 2 * k:
+        raise NotLocalizableError(
+            f"pairs: expected at least {2 * k} range equations for {k} robots (2 unknowns "
+            f"each), received {m}; add ranges to anchors or between robots"
+        )
+    problems, _ = structural_problems(a, k, P)
+    if problems:
+        names = "; ".join(f"{robot_name(r, a)} {why}" for r, why in problems)
+        raise NotLocalizableError(
+            f"pairs: expected every robot to be determined by its ranges, but {names}. "
+            "Add range pairs to these robots."
+        )
+    if k <= STATIC_RANK_MAX_ROBOTS:
+        J = range_jacobian(A, generic_positions(A, k), P)
+        s = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(s > max(J.shape) * np.finfo(float).eps * s[0]))
+        if rank < 2 * k:
+            bad = null_space_robots(J, rank, k)
+            names = ", ".join(robot_name(r, a) for r in bad)
+            raise NotLocalizableError(
+                f"pairs: expected a range Jacobian of rank {2 * k} at generic positions, "
+                f"received rank {rank}; not determined: {names}. Add ranges to anchors."
+            )
+
+
+def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, Any]:
+    """The precomputed index data of a problem, by attribute name.
+
+    ``_idx`` (index arrays by name), ``_emap`` (pairs to distinct edges), ``_inc`` (edges
+    to robots), ``_end_inc`` (robot endpoints of the pairs), ``_dense_G`` (the signed
+    robot incidence (m, k); (0, k) unless ``dense``), ``_dense_c`` (the anchors' part of
+    ``p_i - p_j``), ``_static_ambiguous`` and ``scale`` (the anchors' spread, >= 1).
+    """
+    a = A.shape[0]
+    m = P.shape[0]
+    rows = np.arange(m)
+    isr0 = P[:, 0] >= a
+    isr1 = P[:, 1] >= a
+    # undirected distinct edges, for the dynamic degree of each robot
+    und = np.sort(P, axis=1)
+    uniq, edge_of_pair = np.unique(und, axis=0, return_inverse=True)
+    idx = {
+        "i": P[:, 0],
+        "j": P[:, 1],
+        "r0": rows[isr0],
+        "c0": P[isr0, 0] - a,
+        "r1": rows[isr1],
+        "c1": P[isr1, 1] - a,
+        "edge_of_pair": edge_of_pair.reshape(-1).astype(np.intp),
+        "ri0": np.where(isr0, P[:, 0] - a, -1).astype(np.int64),
+        "ri1": np.where(isr1, P[:, 1] - a, -1).astype(np.int64),
+        "edges": uniq,
+    }
+    E = uniq.shape[0]
+    emap = sp.csr_matrix(
+        (np.ones(m), (np.arange(m), idx["edge_of_pair"])), shape=(m, E)
+    ).T.tocsr()
+    inc_rows, inc_cols = [], []
+    for e in (0, 1):
+        isr = uniq[:, e] >= a
+        inc_rows.append(np.flatnonzero(isr))
+        inc_cols.append(uniq[isr, e] - a)
+    inc = sp.csr_matrix(
+        (
+            np.ones(sum(r.size for r in inc_rows)),
+            (np.concatenate(inc_rows), np.concatenate(inc_cols)),
+        ),
+        shape=(E, k),
+    ).T.tocsr()
+    spread = float(np.max(np.ptp(A, axis=0)))
+    # the signed robot incidence (m, k), dense: only for the dense solvers (O(m k))
+    G = np.zeros((m, k) if dense else (0, k))
+    if dense:
+        G[idx["r0"], idx["c0"]] += 1.0
+        G[idx["r1"], idx["c1"]] -= 1.0
+    c = np.zeros((m, 2))
+    c[~isr0] += A[P[~isr0, 0]]
+    c[~isr1] -= A[P[~isr1, 1]]
+    static_deg = np.bincount(uniq.ravel(), minlength=a + k)[a:]
+    # robot endpoints of the pairs, for the multilateration start
+    end_s = np.concatenate([rows[isr0], rows[isr1]])
+    end_r = np.concatenate([P[isr0, 0] - a, P[isr1, 1] - a])
+    end_p = np.concatenate([P[isr0, 1], P[isr1, 0]])
+    idx["end_s"], idx["end_r"], idx["end_p"] = end_s, end_r, end_p
+    end_inc = sp.csr_matrix(
+        (np.ones(end_s.size), (end_r, np.arange(end_s.size))), shape=(k, end_s.size)
+    )
+    return {
+        "_idx": idx, "_emap": emap, "_inc": inc, "_end_inc": end_inc, "_dense_G": G,
+        "_dense_c": c, "_static_ambiguous": static_deg == 2, "scale": max(spread, 1.0),
+    }
+
+
+def geometry(problem: LocalizationProblem, X: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Differences ``p_i - p_j`` (B, m, 2) and distances (B, m) for positions X (B, k, 2)."""
+    if problem._dense_G.size:
+        # p_i - p_j = c + G X with the signed robot incidence G (m, k)
+        diff = problem._dense_c + problem._dense_G @ X
+        return diff, np.hypot(diff[..., 0], diff[..., 1])
+    B = X.shape[0]
+    a = problem.n_anchors
+    nodes = np.empty((B, a + problem.n_robots, 2))
+    nodes[:, :a] = problem.anchors
+    nodes[:, a:] = X
+    diff = nodes[:, problem._idx["i"]] - nodes[:, problem._idx["j"]]
+    dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
+    return diff, dist
+
+
+def units(problem: LocalizationProblem, diff: FloatArray, dist: FloatArray) -> FloatArray:
+    """Unit directions of the range Jacobian; a fixed direction for coincident nodes."""
+    tiny = 1e-12 * problem.scale
+    if dist.min() <= tiny:
+        close = dist <= tiny
+        b, s = np.nonzero(close)
+        ang = s * GOLDEN
+        safe = np.where(close, 1.0, dist)
+        u = diff / safe[..., None]
+        u[b, s, 0] = np.cos(ang)
+        u[b, s, 1] = np.sin(ang)
+        return u
+    return diff / dist[..., None]
+
+
+def dense_jacobian(problem: LocalizationProblem, u: FloatArray) -> FloatArray:
+    """The range Jacobians (B, m, 2k) from the directions u (B, m, 2)."""
+    B, m = u.shape[:2]
+    J = problem._dense_G[None, :, :, None] * u[:, :, None, :]
+    return J.reshape(B, m, 2 * problem.n_robots)
+
+
+def sparse_jacobian(problem: LocalizationProblem, u: FloatArray) -> sp.csr_matrix:
+    """The block-diagonal range Jacobian (B m, B 2k) of the batch."""
+    B, m = u.shape[:2]
+    n = 2 * problem.n_robots
+    idx = problem._idx
+    r0, c0, r1, c1 = idx["r0"], idx["c0"], idx["r1"], idx["c1"]
+    boff = np.arange(B)[:, None]
+    rows = np.concatenate(
+        [
+            (boff * m + r0).ravel(),
+            (boff * m + r0).ravel(),
+            (boff * m + r1).ravel(),
+            (boff * m + r1).ravel(),
+        ]
+    )
+    cols = np.concatenate(
+        [
+            (boff * n + 2 * c0).ravel(),
+            (boff * n + 2 * c0 + 1).ravel(),
+            (boff * n + 2 * c1).ravel(),
+            (boff * n + 2 * c1 + 1).ravel(),
+        ]
+    )
+    data = np.concatenate(
+        [
+            u[:, r0, 0].ravel(),
+            u[:, r0, 1].ravel(),
+            -u[:, r1, 0].ravel(),
+            -u[:, r1, 1].ravel(),
+        ]
+    )
+    return sp.csr_matrix((data, (rows, cols)), shape=(B * m, B * n))
+
+
+def flat_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray) -> BoolArray:
+    """Robots whose 2x2 diagonal block of ``H = J^T W J`` is singular, (B, k).
+
+    ``lambda_min <= NULL_RTOL * lambda_max`` of ``sum_s w_s u_s u_s^T`` over the robot's
+    equations (``lambda_min = det / lambda_max``). A necessary condition of
+    localizability only (the dense path's null-space test is complete).
+    """
+    B = u.shape[0]
+    k = problem.n_robots
+    acc = np.zeros((3, B * k))
+    boff = (np.arange(B) * k)[:, None]
+    idx = problem._idx
+    for rows, cols in ((idx["r0"], idx["c0"]), (idx["r1"], idx["c1"])):
+        ux, uy, w = u[:, rows, 0], u[:, rows, 1], W[:, rows]
+        flat = (boff + cols[None, :]).ravel()
+        for e, val in enumerate((w * ux * ux, w * ux * uy, w * uy * uy)):
+            acc[e] += np.bincount(flat, weights=val.ravel(), minlength=B * k)
+    hxx, hxy, hyy = acc.reshape(3, B, k)
+    lam_max = 0.5 * (hxx + hyy) + np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
+    det = hxx * hyy - hxy * hxy
+    return np.asarray(det <= NULL_RTOL * lam_max * lam_max, dtype=bool)
+
+
+def degrees(problem: LocalizationProblem, measured: BoolArray) -> NDArray[np.int_]:
+    """Distinct measured partners per robot, (B, k)."""
+    edge_ok = (problem._emap @ measured.T.astype(float)) > 0  # (E, B)
+    return np.rint((problem._inc @ edge_ok.astype(float)).T).astype(np.int_)
+
+
+def disconnected(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
+    """Robots without a measured path to an anchor, (B, k), one graph call for the batch."""
+    B = measured.shape[0]
+    a, k = problem.n_anchors, problem.n_robots
+    n = a + k
+    b, s = np.nonzero(measured)
+    rows = b * n + problem._idx["i"][s]
+    cols = b * n + problem._idx["j"][s]
+    # join every problem's anchors to its anchor 0
+    ab = np.repeat(np.arange(B), max(a - 1, 0))
+    arow = ab * n
+    acol = ab * n + np.tile(np.arange(1, a), B)
+    g = sp.csr_matrix(
+        (
+            np.ones(rows.size + arow.size),
+            (np.concatenate([rows, arow]), np.concatenate([cols, acol])),
+        ),
+        shape=(B * n, B * n),
+    )
+    _, labels = connected_components(g, directed=False)
+    lab = labels.reshape(B, n)
+    return lab[:, a:] != lab[:, :1]
+
+
+def sparse_covariance(
+    problem: LocalizationProblem, u: FloatArray, W: FloatArray, unloc: BoolArray
+) -> FloatArray:
+    """``(J^T W J)^{-1}`` per problem (B, 2k, 2k); unlocalizable robots' rows masked out."""
+    B = u.shape[0]
+    n = 2 * problem.n_robots
+    Js = sparse_jacobian(problem, u)
+    Hs = (Js.T @ (sp.diags(W.ravel()) @ Js)).toarray()
+    cov = np.empty((B, n, n))
+    Hb = np.stack([Hs[b * n : (b + 1) * n, b * n : (b + 1) * n] for b in range(B)])
+    mask2 = np.repeat(unloc, 2, axis=1)
+    diag_idx = np.arange(n)
+    Hb[mask2[:, :, None] | mask2[:, None, :]] = 0.0
+    Hb[:, diag_idx, diag_idx] += mask2
+    cov[:] = np.linalg.inv(Hb)
+    return cov
