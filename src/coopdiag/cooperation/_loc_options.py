@@ -3,8 +3,9 @@
 :class:`SolveOptions` holds every option of
 :meth:`~coopdiag.cooperation.localization.LocalizationProblem.solve` but the data; its
 constructor refuses a bad value with a :class:`~coopdiag.errors.DimensionError` naming
-the option and the values it accepts. :func:`check_solver`, :func:`check_backend` and
-:func:`check_sigma` check the problem's solver and backend and the range noise.
+the option and the values it accepts. :func:`check_solver`, :func:`check_backend`,
+:func:`check_sigma`, :func:`check_distances` and :func:`check_start` check the problem's
+solver and backend, the range noise, the ranges and the start.
 """
 
 from __future__ import annotations
@@ -15,12 +16,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_real_array
+from coopdiag._validation import as_real_array, check_finite
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation.solvers import public_names
 from coopdiag.errors import DimensionError
 
-__all__ = ["LOSSES", "METHODS", "SolveOptions", "check_backend", "check_sigma", "check_solver"]
+__all__ = [
+    "LOSSES",
+    "METHODS",
+    "SolveOptions",
+    "check_backend",
+    "check_distances",
+    "check_sigma",
+    "check_solver",
+    "check_start",
+]
 
 METHODS = ("gauss-newton", "levenberg-marquardt")
 LOSSES = ("linear", "huber")
@@ -143,3 +153,50 @@ def check_sigma(sigma: float | ArrayLike | None, m: int) -> NDArray[np.float64] 
             "to estimate it from the batch (or skip the consistency test)"
         )
     return sig
+
+
+def check_distances(distances: ArrayLike, pairs: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Ranges of shape (..., m), >= 0 where finite (NaN = not measured)."""
+    D = as_real_array(distances, "distances")
+    m = pairs.shape[0]
+    if D.ndim < 1 or D.shape[-1] != m:
+        raise DimensionError(
+            f"distances: expected shape (..., {m}) (one range per pair), received "
+            f"shape {D.shape}"
+        )
+    if D.size == 0:
+        raise DimensionError(
+            f"distances: an empty batch (shape {D.shape}); pass at least one problem"
+        )
+    with np.errstate(invalid="ignore"):
+        bad = (D < 0) | np.isposinf(D)
+    if bad.any():
+        where = tuple(int(v) for v in np.argwhere(bad)[0])
+        s = where[-1]
+        raise DimensionError(
+            f"distances: expected ranges >= 0 (NaN = not measured), received {D[where]!r} "
+            f"at index {where}, pair {s} = {pairs[s].tolist()}"
+        )
+    return D
+
+
+def check_start(
+    x0: ArrayLike | None, batch_shape: tuple[int, ...], k: int
+) -> NDArray[np.float64] | None:
+    """The start broadcast over the batch, (B, k, 2) (a copy), or None."""
+    if x0 is None:
+        return None
+    X0 = as_real_array(x0, "x0")
+    if X0.ndim < 2 or X0.shape[-2:] != (k, 2):
+        raise DimensionError(
+            f"x0: expected shape ({k}, 2) or (..., {k}, 2), received shape {X0.shape}"
+        )
+    check_finite(X0, "x0")
+    B = int(np.prod(batch_shape, dtype=np.int64))
+    try:
+        return np.broadcast_to(X0, (*batch_shape, k, 2)).reshape(B, k, 2).copy()
+    except ValueError:
+        raise DimensionError(
+            f"x0: expected a shape broadcastable to {(*batch_shape, k, 2)}, received "
+            f"{X0.shape}"
+        ) from None

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.cooperation import integrity
 
-__all__ = ["LocalizationResult"]
+__all__ = ["LocalizationResult", "assemble"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -143,3 +144,32 @@ class LocalizationResult:
         flat = self.unlocalizable.reshape(-1, self.unlocalizable.shape[-1])
         return [int(r) for r in np.flatnonzero(flat.any(axis=0))]
 
+
+def assemble(
+    out: dict[str, Any], recovered: BoolArray, batch_shape: tuple[int, ...], method: str,
+    solver: str, k: int,
+) -> LocalizationResult:
+    """The result from the flat batch's arrays ``out`` (reshaped to ``batch_shape``)."""
+    chk: integrity.Integrity = out["checks"]
+    cov = out["covariance"]
+    status = chk.status
+    return LocalizationResult(
+        positions=out["positions"].reshape(*batch_shape, k, 2),
+        covariance=None if cov is None else cov.reshape(*batch_shape, 2 * k, 2 * k),
+        iterations=out["iterations"].reshape(batch_shape),
+        tolerance_met=out["tolerance_met"].reshape(batch_shape),
+        residual_rms=out["residual_rms"].reshape(batch_shape),
+        unlocalizable=out["unlocalizable"].reshape(*batch_shape, k),
+        ambiguous=out["ambiguous"].reshape(*batch_shape, k),
+        method=method,
+        solver=solver,
+        cg_iterations=out["cg"].reshape(batch_shape) if solver == "iterative" else None,
+        status=status.reshape(*batch_shape, k),
+        problem_status=integrity.problem_status(status).reshape(batch_shape),
+        recovered=recovered.reshape(batch_shape),
+        chi2=chk.chi2.reshape(batch_shape),
+        dof=chk.dof.reshape(batch_shape),
+        chi2_threshold=chk.chi2_threshold.reshape(batch_shape),
+        flip_gap=chk.flip_gap.reshape(*batch_shape, k),
+        dop=chk.dop.reshape(*batch_shape, k),
+    )

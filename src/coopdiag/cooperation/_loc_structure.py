@@ -41,6 +41,7 @@ __all__ = [
     "flat_blocks",
     "geometry",
     "index_arrays",
+    "localizability_at",
     "sparse_covariance",
     "sparse_jacobian",
     "units",
@@ -295,3 +296,43 @@ def sparse_covariance(
     Hb[:, diag_idx, diag_idx] += mask2
     cov[:] = np.linalg.inv(Hb)
     return cov
+
+
+def localizability_at(
+    problem: LocalizationProblem, u: FloatArray, W: FloatArray, unloc: BoolArray,
+    dense: bool, want_cov: bool,
+) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | None]:
+    """Flag the robots the solution does not determine (in ``unloc``); the covariance.
+
+    Dense: the numerical null space of ``H = J^T W J`` (eigenvalues below ``NULL_RTOL``
+    times the largest); the eigendecomposition (eigenvectors, inverted eigenvalues) is
+    returned for the integrity checks' DOP. Else the local 2x2-block test
+    (:func:`flat_blocks`) and no eigendecomposition.
+
+    Returns
+    -------
+    covariance : ndarray (B, 2k, 2k) or None
+    eig : (evecs, inv) or None
+    """
+    B = u.shape[0]
+    k = problem.n_robots
+    cov: FloatArray | None = None
+    if dense:
+        J = dense_jacobian(problem, u)
+        JwT = (J * W[..., None]).transpose(0, 2, 1)
+        evals, evecs = np.linalg.eigh(JwT @ J)
+        small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300  # (B, 2k)
+        if small.any():
+            nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
+            unloc |= nullw > 1e-6
+        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+        if want_cov:
+            cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
+        return cov, (evecs, inv)
+    # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
+    # block of H (measured range directions all parallel: undetermined)
+    unloc |= flat_blocks(problem, u, W)
+    if want_cov:
+        cov = sparse_covariance(problem, u, W, unloc)
+    return cov, None
+

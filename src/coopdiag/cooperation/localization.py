@@ -15,61 +15,18 @@ Conventions
   trials). All problems of a batch are solved together, without a Python loop over the
   batch. NaN means "not measured" (dropout): the equation gets weight 0.
 
-Solver
-------
-One damped Gauss–Newton iteration per step, for every problem of the batch at once:
-``(H + lambda * (diag H + eps)) delta = -g`` with ``H = J^T W J``, ``g = J^T W r``.
-
-* ``method="gauss-newton"``: lambda starts at 0 (a pure Gauss–Newton step). A step that
-  does not decrease the cost is rejected and lambda is raised (to 1e-3, then x10): the
-  safeguard turns the step into a Levenberg–Marquardt step until the cost decreases, after
-  which lambda decays back to 0.
-* ``method="levenberg-marquardt"``: lambda starts at 1e-3 and is divided by 10 after a
-  successful step, multiplied by 10 after a failed one.
-* A problem stops when an accepted step satisfies ``||delta||_inf <= tol * (1 + ||x||_inf)``,
-  when an accepted step decreased the cost by less than ``1e-10`` of it (converged in
-  cost: near a beacon, or with large residuals, the neglected second-order term
-  ``r_s (I - u u^T) / d_s`` of the Hessian is not small, Gauss–Newton converges only
-  linearly and could not meet the step test in ``max_iter``), when the gradient vanishes,
-  or when the predicted decrease of a rejected step is below rounding (``1e-15 * cost``).
-  Converged problems are removed from the active set.
-* ``loss="huber"``: iteratively reweighted least squares on the Huber cost, weights
-  ``min(1, c/|r|)``. ``huber_delta`` c defaults to ``1.345 * 1.4826 * median|r|`` of the
-  least-squares solution of each problem (a robust scale estimate), floored at 1e-9 times
-  the scene size; the least-squares solution is the start.
-
-**Coincident nodes** (e.g. the paper's start ``x0 = ones``, all robots at (1, 1)): the unit
-vector ``u = (p_i - p_j)/||p_i - p_j||`` of the Jacobian is undefined at distance 0. We use,
-for a pair closer than 1e-12 times the scene size, a fixed direction at angle
-``s * golden_angle`` (``s`` the pair index): the one-sided directional derivative of the
-range along that direction. It is deterministic, finite, and the first step separates the
-coincident robots; no NaN can arise.
-
-**Solvers.** This module is a façade: it validates the problem and the options
+Solvers
+-------
+Safeguarded damped Gauss–Newton (or Levenberg–Marquardt) on the range residuals, for
+every problem of the batch at once; a first phase on the squared-range residuals (wide
+basin) unless ``two_phase=False``; ``loss="huber"`` by IRLS. The iteration, its
+step/accept rule, the coincident-node rule and the solvers (dense, numpy reference,
+sparse, iterative) are documented in :mod:`coopdiag.cooperation.solvers`. This module is
+a façade: it validates the problem and the options
 (:mod:`~coopdiag.cooperation._loc_options`), sets up the index arrays
-(:mod:`~coopdiag.cooperation._loc_structure`), runs the passes on the solver chosen in
-the table of :mod:`coopdiag.cooperation.solvers` (one module per solver, one shared
-step/accept rule), then the integrity checks and the recovery. For
-``k <= DENSE_MAX_ROBOTS`` robots (``solver="dense"``) the normal equations are dense
-``(2k, 2k)`` systems (compiled per problem, or one batched ``numpy.linalg.solve`` on
-``(B, 2k, 2k)`` with ``backend="numpy"`` and for the Huber loss). Above
-(``solver="sparse"``), the batch is one block-diagonal ``scipy.sparse`` system
-(``B * 2k`` unknowns, a few non-zeros per row), solved with SuperLU (``spsolve``).
-
-**Iterative (large teams).** ``solver="iterative"`` keeps the same damped Gauss–Newton
-iteration and rules but solves its normal equations matrix-free by the conjugate gradient
-method preconditioned with the robots' 2x2 diagonal blocks (block Jacobi), compiled with
-numba (:mod:`~coopdiag.cooperation.solvers.iterative`): a product with ``H`` is one pass
-over the equations, so one iteration costs O(m) per CG iteration and the memory is
-O(m + k) — no factorization, no ``(2k x 2k)`` matrix (and no eigendecomposition: of the
-rank tests only the local one, a robot whose measured range directions are all parallel,
-flags robots, as on the sparse path). CG stops at a relative preconditioned residual
-``cg_rtol`` (default 1e-8: the steps are those of the exact solve to ~1e-8) or after
-``cg_max_iter`` iterations. With a beacon grid every robot is anchored nearby, the
-preconditioned matrix is well conditioned and CG needs a few tens of iterations whatever
-the team size (the team engine uses this solver above :data:`DENSE_MAX_ROBOTS` robots;
-measured accuracy and cost in ``docs/paper-notes.md``, L8). The Huber loss and
-``backend="numpy"`` fall back to the exact sparse solve.
+(:mod:`~coopdiag.cooperation._loc_structure`), runs the passes on the solver of the
+table, then the integrity checks and the recovery. ``solver="auto"`` is dense up to
+:data:`DENSE_MAX_ROBOTS` robots, sparse above.
 
 **Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
 (fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
@@ -109,17 +66,19 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_matrix, as_real_array, check_finite
+from coopdiag._validation import as_matrix, as_real_array
 from coopdiag.analysis.localizability import check_anchor_geometry, validate_pairs
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation._loc_bound import crlb
 from coopdiag.cooperation._loc_options import (
     SolveOptions,
     check_backend,
+    check_distances,
     check_sigma,
     check_solver,
+    check_start,
 )
-from coopdiag.cooperation._loc_result import LocalizationResult
+from coopdiag.cooperation._loc_result import LocalizationResult, assemble
 from coopdiag.cooperation._loc_structure import (
     NULL_RTOL,
     STATIC_RANK_MAX_ROBOTS,
@@ -127,10 +86,9 @@ from coopdiag.cooperation._loc_structure import (
     degrees,
     dense_jacobian,
     disconnected,
-    flat_blocks,
     geometry,
     index_arrays,
-    sparse_covariance,
+    localizability_at,
     sparse_jacobian,
     units,
 )
@@ -139,7 +97,6 @@ from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
 from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 from coopdiag.cooperation.starts import multilateration
-from coopdiag.errors import DimensionError
 
 __all__ = [
     "DENSE_MAX_ROBOTS",
@@ -378,26 +335,8 @@ class LocalizationProblem:
             Wrong shapes; negative or infinite ranges (the message gives the pair);
             non-finite ``x0``; bad method, loss, tolerances, sigma, false_alarm, max_dop.
         """
-        D = as_real_array(distances, "distances")
+        D = check_distances(distances, self.pairs)
         m, k = self.n_equations, self.n_robots
-        if D.ndim < 1 or D.shape[-1] != m:
-            raise DimensionError(
-                f"distances: expected shape (..., {m}) (one range per pair), received "
-                f"shape {D.shape}"
-            )
-        if D.size == 0:
-            raise DimensionError(
-                f"distances: an empty batch (shape {D.shape}); pass at least one problem"
-            )
-        with np.errstate(invalid="ignore"):
-            bad = (D < 0) | np.isposinf(D)
-        if bad.any():
-            where = tuple(int(v) for v in np.argwhere(bad)[0])
-            s = where[-1]
-            raise DimensionError(
-                f"distances: expected ranges >= 0 (NaN = not measured), received {D[where]!r} "
-                f"at index {where}, pair {s} = {self.pairs[s].tolist()}"
-            )
         opts = SolveOptions(
             method=method, max_iter=max_iter, tol=tol, loss=loss, huber_delta=huber_delta,
             covariance=covariance, two_phase=two_phase, cg_rtol=cg_rtol,
@@ -408,22 +347,8 @@ class LocalizationProblem:
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
         B = Df.shape[0]
-        if x0 is None:
-            X = self.initial_guess(Df)
-        else:
-            X0 = as_real_array(x0, "x0")
-            if X0.ndim < 2 or X0.shape[-2:] != (k, 2):
-                raise DimensionError(
-                    f"x0: expected shape ({k}, 2) or (..., {k}, 2), received shape {X0.shape}"
-                )
-            check_finite(X0, "x0")
-            try:
-                X = np.broadcast_to(X0, (*batch_shape, k, 2)).reshape(B, k, 2).copy()
-            except ValueError:
-                raise DimensionError(
-                    f"x0: expected a shape broadcastable to {(*batch_shape, k, 2)}, received "
-                    f"{X0.shape}"
-                ) from None
+        X0 = check_start(x0, batch_shape, k)
+        X = self.initial_guess(Df) if X0 is None else X0
         out = self._solve_flat(Df, X, sig, opts)
         if sig is None:
             sig = integrity.pooled_sigma(out["checks"], out["residual_rms"],
@@ -437,7 +362,7 @@ class LocalizationProblem:
             recovered = recover_failed(self, Df, out, sig, opts)
         if starts:
             recovered |= multi_start(self, Df, out, sig, opts)
-        return self._result(out, recovered, batch_shape, method)
+        return assemble(out, recovered, batch_shape, method, self.solver, k)
 
     def _solve_flat(
         self, Df: FloatArray, X: FloatArray, sig: FloatArray | None, opts: SolveOptions
@@ -489,27 +414,8 @@ class LocalizationProblem:
         rms = np.sqrt(np.sum(res**2, axis=1) / n_meas)
 
         want_cov = use_dense if opts.covariance is None else bool(opts.covariance)
-        cov: FloatArray | None = None
         u = self._units(diff, dist)
-        eig: tuple[FloatArray, FloatArray] | None = None
-        if use_dense:
-            J = self._dense_jacobian(u)
-            JwT = (J * W[..., None]).transpose(0, 2, 1)
-            evals, evecs = np.linalg.eigh(JwT @ J)
-            small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300  # (B, 2k)
-            if small.any():
-                nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
-                unloc |= nullw > 1e-6
-            inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
-            eig = (evecs, inv)  # the robots' covariance blocks (integrity's DOP)
-            if want_cov:
-                cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
-        else:
-            # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
-            # block of H (measured range directions all parallel: undetermined)
-            unloc |= flat_blocks(self, u, W)
-            if want_cov:
-                cov = sparse_covariance(self, u, W, unloc)
+        cov, eig = localizability_at(self, u, W, unloc, use_dense, want_cov)
 
         tolerance_met = conv.copy()
         Xs = np.where(unloc[..., None], 0.0, X)
@@ -533,36 +439,6 @@ class LocalizationProblem:
             "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
             "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig),
         }
-
-    def _result(
-        self, out: dict[str, Any], recovered: BoolArray, batch_shape: tuple[int, ...],
-        method: str,
-    ) -> LocalizationResult:
-        """Reshape the flat batch's arrays ``out`` into the result."""
-        k = self.n_robots
-        chk: integrity.Integrity = out["checks"]
-        cov = out["covariance"]
-        status = chk.status
-        return LocalizationResult(
-            positions=out["positions"].reshape(*batch_shape, k, 2),
-            covariance=None if cov is None else cov.reshape(*batch_shape, 2 * k, 2 * k),
-            iterations=out["iterations"].reshape(batch_shape),
-            tolerance_met=out["tolerance_met"].reshape(batch_shape),
-            residual_rms=out["residual_rms"].reshape(batch_shape),
-            unlocalizable=out["unlocalizable"].reshape(*batch_shape, k),
-            ambiguous=out["ambiguous"].reshape(*batch_shape, k),
-            method=method,
-            solver=self.solver,
-            cg_iterations=out["cg"].reshape(batch_shape) if self.solver == "iterative" else None,
-            status=status.reshape(*batch_shape, k),
-            problem_status=integrity.problem_status(status).reshape(batch_shape),
-            recovered=recovered.reshape(batch_shape),
-            chi2=chk.chi2.reshape(batch_shape),
-            dof=chk.dof.reshape(batch_shape),
-            chi2_threshold=chk.chi2_threshold.reshape(batch_shape),
-            flip_gap=chk.flip_gap.reshape(*batch_shape, k),
-            dop=chk.dop.reshape(*batch_shape, k),
-        )
 
 
 def _numba_available() -> bool:

@@ -1,5 +1,59 @@
 """The localization solvers: one module each, chosen through one table.
 
+The iteration
+-------------
+One damped Gauss–Newton iteration per step, for every problem of the batch at once:
+``(H + lambda * (diag H + eps)) delta = -g`` with ``H = J^T W J``, ``g = J^T W r``.
+
+* ``method="gauss-newton"``: lambda starts at 0 (a pure Gauss–Newton step). A step that
+  does not decrease the cost is rejected and lambda is raised (to 1e-3, then x10): the
+  safeguard turns the step into a Levenberg–Marquardt step until the cost decreases, after
+  which lambda decays back to 0.
+* ``method="levenberg-marquardt"``: lambda starts at 1e-3 and is divided by 10 after a
+  successful step, multiplied by 10 after a failed one.
+* A problem stops when an accepted step satisfies ``||delta||_inf <= tol * (1 + ||x||_inf)``,
+  when an accepted step decreased the cost by less than ``1e-10`` of it (converged in
+  cost: near a beacon, or with large residuals, the neglected second-order term
+  ``r_s (I - u u^T) / d_s`` of the Hessian is not small, Gauss–Newton converges only
+  linearly and could not meet the step test in ``max_iter``), when the gradient vanishes,
+  or when the predicted decrease of a rejected step is below rounding (``1e-15 * cost``).
+  Converged problems are removed from the active set.
+* ``loss="huber"``: iteratively reweighted least squares on the Huber cost, weights
+  ``min(1, c/|r|)``. ``huber_delta`` c defaults to ``1.345 * 1.4826 * median|r|`` of the
+  least-squares solution of each problem (a robust scale estimate), floored at 1e-9 times
+  the scene size; the least-squares solution is the start.
+
+**Coincident nodes** (e.g. the paper's start ``x0 = ones``, all robots at (1, 1)): the unit
+vector ``u = (p_i - p_j)/||p_i - p_j||`` of the Jacobian is undefined at distance 0. We use,
+for a pair closer than 1e-12 times the scene size, a fixed direction at angle
+``s * golden_angle`` (``s`` the pair index): the one-sided directional derivative of the
+range along that direction. It is deterministic, finite, and the first step separates the
+coincident robots; no NaN can arise.
+
+**Dense or sparse.** For ``k <= DENSE_MAX_ROBOTS`` robots (``solver="dense"``) the
+normal equations are dense ``(2k, 2k)`` systems (compiled per problem, or one batched
+``numpy.linalg.solve`` on ``(B, 2k, 2k)`` with ``backend="numpy"`` and for the Huber
+loss). Above (``solver="sparse"``), the batch is one block-diagonal ``scipy.sparse``
+system (``B * 2k`` unknowns, a few non-zeros per row), solved with SuperLU (``spsolve``).
+
+**Iterative (large teams).** ``solver="iterative"`` keeps the same damped Gauss–Newton
+iteration and rules but solves its normal equations matrix-free by the conjugate gradient
+method preconditioned with the robots' 2x2 diagonal blocks (block Jacobi), compiled with
+numba (:mod:`~coopdiag.cooperation.solvers.iterative`): a product with ``H`` is one pass
+over the equations, so one iteration costs O(m) per CG iteration and the memory is
+O(m + k) — no factorization, no ``(2k x 2k)`` matrix (and no eigendecomposition: of the
+rank tests only the local one, a robot whose measured range directions are all parallel,
+flags robots, as on the sparse path). CG stops at a relative preconditioned residual
+``cg_rtol`` (default 1e-8: the steps are those of the exact solve to ~1e-8) or after
+``cg_max_iter`` iterations. With a beacon grid every robot is anchored nearby, the
+preconditioned matrix is well conditioned and CG needs a few tens of iterations whatever
+the team size (the team engine uses this solver above
+:data:`~coopdiag.cooperation.localization.DENSE_MAX_ROBOTS` robots;
+measured accuracy and cost in ``docs/paper-notes.md``, L8). The Huber loss and
+``backend="numpy"`` fall back to the exact sparse solve.
+
+The solvers
+-----------
 Every solver iterates the same damped Gauss–Newton / Levenberg–Marquardt passes
 (:class:`~coopdiag.cooperation.solvers.rule.Pass`) with the same step/accept rule
 (:func:`~coopdiag.cooperation.solvers.rule.accept`); they differ in how the normal
