@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "as_matrix",
@@ -232,13 +232,15 @@ def svd_rank(a: ArrayLike, tol: float | None = None) -> tuple[int, FloatArray, f
     ------
     DimensionError
         If ``a`` is not a finite 2-D matrix or ``tol`` is negative / not finite.
+    ArgumentError
+        ``tol`` negative or not finite.
     """
     m = as_matrix(a, "a")
     s = np.asarray(np.linalg.svd(m, compute_uv=False), dtype=np.float64)
     if tol is None:
         tol = default_rank_tol(s, m.shape)
     elif not np.isfinite(tol) or tol < 0:
-        raise DimensionError(f"tol: expected a finite non-negative number, received {tol!r}")
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     return int(np.sum(s > tol)), s, float(tol)
 
 

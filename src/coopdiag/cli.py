@@ -33,7 +33,7 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
@@ -54,12 +54,30 @@ from coopdiag._cli_guards import default_out as _default_out
 from coopdiag.cli_live import register as _register_live
 from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
 
+if TYPE_CHECKING:  # the CLI imports the library lazily (start-up time); types only here
+    from coopdiag.simulation.result import SimulationResult
+    from coopdiag.simulation.scenario import Scenario
+
 __all__ = ["app", "main"]
+
+_HELP = ("Cooperative fault diagnosis of multi-robot teams (UIO + fast adaptive fault "
+         "estimation, cooperative localization).")
+
+
+def _app_help() -> str:
+    """The top-level help: what coopdiag does and the robot kinds of the model registry."""
+    from coopdiag.models.registry import robot_kind, robot_kind_names
+
+    names = robot_kind_names()
+    width = max(len(n) for n in names)
+    rows = "\n".join(f"  {n:<{width}}  {robot_kind(n).description}" for n in names)
+    # "\b": click keeps the paragraph's line breaks (one model per line, never re-wrapped)
+    return f"{_HELP}\n\n\b\nRobot models (model = ... in scenario and team files):\n{rows}"
+
 
 app = typer.Typer(
     name="coopdiag",
-    help="Cooperative fault diagnosis of multi-robot teams (UIO + fast adaptive fault "
-    "estimation, cooperative localization).",
+    help=_HELP,
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -104,7 +122,7 @@ def _warn(warnings: Sequence[str]) -> None:
 
 
 def _version() -> str:
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     return __version__
 
@@ -182,7 +200,9 @@ def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
                             "another directory") from None
 
 
-def _simulate(scenario: Any, seed: int, progress: Callable[[float], None] | None) -> Any:
+def _simulate(
+    scenario: Scenario, seed: int, progress: Callable[[float], None] | None
+) -> SimulationResult:
     from coopdiag.simulation.engine import simulate
 
     if progress is None:
@@ -227,13 +247,13 @@ def _print_warnings(metrics: dict[str, Any], label: str) -> None:
 
 
 def _run_and_write(
-    runs: dict[str, Any], seed: int, out: Path, title: str, console: Console,
+    runs: dict[str, Scenario], seed: int, out: Path, title: str, console: Console,
     record: Path | None = None,
 ) -> int:
     from coopdiag.report.output import write_outputs
 
     tty = _is_tty()
-    results: dict[str, Any] = {}
+    results: dict[str, SimulationResult] = {}
     n = len(runs)
     with _progress(tty) as update:
         for i, (label, sc) in enumerate(runs.items()):
@@ -339,67 +359,13 @@ def _heading(console: Console, text: str) -> None:
     console.print(escape(text), style="bold", markup=True)
 
 
-def _output_sets(model: Any) -> list[tuple[str, str, Any]]:
-    """(label, description, C) for the paper's outputs, augmented and full outputs."""
-    names = list(model.state_names)
-    pos = np.eye(model.n_states)[list(model.position_indices)]
-    sets = [
-        ("paper", "the paper's outputs", np.asarray(model.C_paper)),
-        ("augmented", "paper's + positions from localization",
-         np.vstack([pos, np.asarray(model.C_paper)])),
-        ("full", "all six: + positions, + gyro", np.asarray(model.C_full)),
-    ]
-    out = []
-    for label, desc, C in sets:
-        measured = [names[int(np.flatnonzero(np.abs(row) > 0)[0])] if np.count_nonzero(row) == 1
-                    else "mix" for row in C]
-        out.append((label, f"{desc} [{', '.join(measured)}]", C))
-    return out
-
-
-def _robot_models(scenario: Any) -> list[tuple[str, Any, list[int]]]:
-    groups: dict[tuple[str, str], list[int]] = {}
-    first: dict[tuple[str, str], Any] = {}
-    for i, r in enumerate(scenario.robots):
-        key = (r.model, r.coefficients if r.model == "omni3" else "-")
-        groups.setdefault(key, []).append(i)
-        first.setdefault(key, r)
-    out = []
-    for (model, coeff), robots in groups.items():
-        label = f"{model} ({coeff} coefficients)" if model == "omni3" else model
-        out.append((label, first[(model, coeff)].make_model(), robots))
-    return out
-
-
-def _initial_positions(scenario: Any) -> Any:
-    from coopdiag.simulation.trajectories import reference_arrays
-
-    x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
-    pos = x_ref[0, :, :2].copy()
-    for i, r in enumerate(scenario.robots):
-        if r.initial_state is not None:
-            pos[i] = r.initial_state[:2]
-    return pos
-
-
-def _team_pairs(scenario: Any, positions: Any) -> Any:
-    from coopdiag.cooperation.neighborhood import neighbor_pairs
-
-    beacons = np.array([b.position for b in scenario.beacons], dtype=float).reshape(-1, 2)
-    nodes = np.vstack([beacons, positions])
-    a = beacons.shape[0]
-    obstacles = [np.asarray(o, dtype=float) for o in scenario.communication.obstacles] or None
-    pairs = np.asarray(neighbor_pairs(nodes, scenario.communication.range, obstacles))
-    pairs = pairs.reshape(-1, 2)
-    keep = np.maximum(pairs[:, 0], pairs[:, 1]) >= a  # no beacon-beacon "ranges"
-    return beacons, pairs[keep].astype(np.int64)
-
-
-def _print_observability(console: Console, scenario: Any) -> None:
+def _print_observability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis import kalman_decomposition, observability, robot_observability
+    from coopdiag.models.registry import output_sets
+    from coopdiag.simulation.inspection import model_groups
 
-    used = "augmented" if scenario.sensors.outputs == "paper" else "full"
-    for label, model, robots in _robot_models(scenario):
+    used = scenario.sensors.outputs
+    for label, model, robots in model_groups(scenario):
         _heading(console, f"Observability of {label}, robots {robots}: rank of O "
                  "(worst case over phi_dot in [-2, 2] rad/s)")
         t = Table()
@@ -407,7 +373,7 @@ def _print_observability(console: Console, scenario: Any) -> None:
         t.add_column("rank O", justify="right")
         t.add_column("observable")
         t.add_column("unobservable modes")
-        for name, desc, C in _output_sets(model):
+        for name, desc, C in output_sets(model):
             rep = robot_observability(model, C)
             mark = " (this scenario)" if name == used else ""
             t.add_row(escape(f"{name}{mark}: {desc}"), f"{rep.min_rank} of {rep.n}",
@@ -437,11 +403,12 @@ def _print_observability(console: Console, scenario: Any) -> None:
         console.print(t2)
 
 
-def _print_localizability(console: Console, scenario: Any) -> None:
+def _print_localizability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis.localizability import localizability
+    from coopdiag.simulation.inspection import initial_positions, initial_range_pairs
 
-    pos = _initial_positions(scenario)
-    beacons, pairs = _team_pairs(scenario, pos)
+    pos = initial_positions(scenario)
+    beacons, pairs = initial_range_pairs(scenario, pos)
     n = pos.shape[0]
     _heading(console, f"Localizability of the team at t = 0: {n} robots, {beacons.shape[0]} "
              f"beacons, {pairs.shape[0]} range equation{'s' if pairs.shape[0] != 1 else ''} within "
@@ -478,12 +445,14 @@ def _print_localizability(console: Console, scenario: Any) -> None:
         console.print(escape(f"  - {reason}"))
 
 
-def _print_observers(console: Console, scenario: Any) -> None:
+def _print_observers(console: Console, scenario: Scenario) -> None:
+    from coopdiag.models.registry import output_sets
     from coopdiag.observers.robot import observer_conditions
+    from coopdiag.simulation.inspection import model_groups
 
     ob = scenario.observer
-    for label, model, _robots in _robot_models(scenario):
-        sets = _output_sets(model)
+    for label, model, _robots in model_groups(scenario):
+        sets = output_sets(model)
         conds = [
             observer_conditions(model, C, sigma=ob.sigma, mu=ob.mu, decay=ob.decay,
                                 n_phi=ob.n_phi, phidot_max=ob.phidot_max)
@@ -541,13 +510,6 @@ def analyze(
 # ---------------------------------------------------------------------------- campaign
 
 
-def _n_actuators(scenario: Any) -> int:
-    from coopdiag.models import Omni3, Unicycle
-
-    per_model = {"omni3": Omni3.n_inputs, "unicycle": Unicycle.n_inputs}
-    return min(per_model[r.model] for r in scenario.robots)
-
-
 @app.command()
 def campaign(
     scenario: Annotated[Path, typer.Argument(help="Scenario TOML file (the base of every run).")],
@@ -587,12 +549,13 @@ def campaign(
     from dataclasses import asdict
     from functools import partial
 
-    from coopdiag.diagnosis.campaign_stats import roc_curve, summarize_campaign
+    from coopdiag.diagnosis.campaign_stats import campaign_roc, summarize_campaign
     from coopdiag.io.atomic import atomic_write_bytes
     from coopdiag.io.campaign_store import CampaignStore, campaign_identity
     from coopdiag.io.scenario_file import scenario_to_toml
     from coopdiag.report.campaign import plot_roc
     from coopdiag.report.figures import FigureSpec, render_png
+    from coopdiag.simulation.inspection import shared_actuators
     from coopdiag.simulation.montecarlo import (
         FaultSampling,
         campaign_run,
@@ -623,7 +586,7 @@ def campaign(
                         max_time=max_time))
     sampling = FaultSampling(fault_free_share=fault_free_share,
                              magnitude=(min_magnitude, max_magnitude))
-    specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=_n_actuators(sc),
+    specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=shared_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
     from coopdiag.diagnosis.campaign_stats import row_problem
@@ -674,20 +637,14 @@ def campaign(
                 raise
         rows = store.rows(runs)
         summary = summarize_campaign(rows)
-        free_peaks = [r.get("residual_peak_fault_free") for r in rows if not r.get("error")]
-        fault_peaks = [r.get("residual_peak_fault") for r in rows
-                       if not r.get("error") and r.get("faulty")]
-        record: dict[str, Any] = {"summary": summary.as_dict(), "roc": None}
-        to_float = [np.nan if v is None else float(v) for v in free_peaks]
-        to_float_f = [np.nan if v is None else float(v) for v in fault_peaks]
-        if any(np.isfinite(to_float)) or any(np.isfinite(to_float_f)):
-            th, fa, dr = roc_curve(np.array(to_float), np.array(to_float_f))
-            used = [float(r["threshold"]) for r in rows if r.get("threshold") is not None]
-            op = float(np.median(used)) if used else None
-            record["roc"] = {"threshold": th, "false_alarm_rate": fa, "detection_rate": dr,
-                             "threshold_in_use": op}
+        roc = campaign_roc(rows)
+        record: dict[str, Any] = {"summary": summary.as_dict(),
+                                  "roc": None if roc is None else roc.as_dict()}
+        if roc is not None:
             spec = FigureSpec("roc", "ROC", "Residual test over thresholds",
-                              lambda ax: plot_roc(ax, fa, dr, th, operating_threshold=op),
+                              lambda ax: plot_roc(ax, roc.false_alarm_rate, roc.detection_rate,
+                                                  roc.threshold,
+                                                  operating_threshold=roc.threshold_in_use),
                               size=(6.5, 5.0))
             atomic_write_bytes(out_dir / "roc.png", render_png(spec))
         store.consolidate(runs, record)
@@ -843,6 +800,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = list(sys.argv[1:] if argv is None else argv)
     _SHOWN.clear()
+    app.info.help = _app_help()  # the registry may have grown since import
     err = Console(stderr=True, highlight=False, soft_wrap=True)
     try:
         rv = app(args=args, prog_name="coopdiag", standalone_mode=False)

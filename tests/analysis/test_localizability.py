@@ -9,13 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coopdiag.analysis.flips import reflection_gap
 from coopdiag.analysis.localizability import (
     PAPER_INCONSISTENCIES,
     localizability,
     paper_rule,
     range_jacobian,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 ANCHORS = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
 PAPER_PAIRS = np.array(
@@ -116,7 +117,7 @@ def test_paper_rule_as_printed() -> None:
 
 
 def test_bad_input() -> None:
-    with pytest.raises(DimensionError, match="n_robots"):
+    with pytest.raises(ArgumentError, match="n_robots"):
         localizability(ANCHORS, 0, PAPER_PAIRS)
     with pytest.raises(DimensionError, match="anchor-anchor"):
         localizability(ANCHORS, 3, np.array([[0, 1], [0, 3]]))
@@ -185,7 +186,13 @@ def test_nearly_collinear_range_partners(h: float, sigma: float | None, verdict:
         assert rep.partner_gap is None
     else:
         assert rep.partner_gap is not None
-        assert rep.partner_gap[0] == pytest.approx(hand_gap(h, sigma), rel=1e-8, abs=1e-12)
+        # the bare reflection costs the hand value; the reported gap is the refined
+        # mirror's, no larger (inf: it refines back onto the positions, h = 6)
+        nodes = np.vstack([PARTNER_BEACONS, partner_layout(h)])
+        bare = reflection_gap(nodes, PARTNER_PAIRS, np.array([3]), np.array([0, 1, 4]), sigma)
+        assert bare == pytest.approx(hand_gap(h, sigma), rel=1e-8, abs=1e-12)
+        assert rep.partner_gap[0] <= bare * (1 + 1e-9) or (
+            rep.partner_gap[0] == math.inf and verdict == "unique")
     assert rep.globally_unique is (verdict == "unique")
     assert rep.near_degenerate is (verdict == "near")
     assert rep.near_degenerate_robots == ((0,) if verdict == "near" else ())
@@ -240,7 +247,7 @@ def test_group_hanging_on_two_nodes_is_an_exact_mirror() -> None:
 
 def test_sigma_must_be_a_positive_number() -> None:
     for bad in (0.0, -1.0, math.inf, math.nan, True, "0.1", 1j, [0.1, 0.2]):
-        with pytest.raises(DimensionError, match="sigma: expected the range standard"):
+        with pytest.raises(ArgumentError, match="sigma: expected the range standard"):
             localizability(PARTNER_BEACONS, 2, PARTNER_PAIRS, sigma=bad)  # type: ignore[arg-type]
 
 

@@ -18,7 +18,7 @@ from coopdiag.cooperation.solvers.rule import (
     accept,
     accept_batch,
 )
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError
 
 ANCHORS = np.array([[0.0, 0.0], [5.0, 8.0], [10.0, 0.0]])
 PAIRS = np.array(
@@ -135,7 +135,7 @@ def test_a_new_solver_is_one_table_entry(monkeypatch: pytest.MonkeyPatch) -> Non
     b = ref.solve(D, np.ones((3, 2)), recover=False)
     assert a.solver == "counting" and len(calls) == 2  # the two phases
     np.testing.assert_array_equal(a.positions, b.positions)  # the same passes, bit for bit
-    with pytest.raises(DimensionError, match="'counting'"):
+    with pytest.raises(ArgumentError, match="'counting'"):
         LocalizationProblem(ANCHORS, PAIRS, solver="nope")  # type: ignore[arg-type]
     assert "counting" in solvers.public_names()
 
@@ -150,10 +150,10 @@ def test_a_new_solver_is_one_table_entry(monkeypatch: pytest.MonkeyPatch) -> Non
      ("false_alarm", 0.5), ("max_dop", 0.0), ("starts", -1), ("starts", True)],
 )
 def test_options_refuse_bad_values_by_name(field: str, value: object) -> None:
-    with pytest.raises(DimensionError, match=f"^{field}: expected"):
+    with pytest.raises(ArgumentError, match=f"^{field}: expected"):
         SolveOptions(**{field: value})  # type: ignore[arg-type]
     prob = LocalizationProblem(ANCHORS, PAIRS)
-    with pytest.raises(DimensionError, match=f"^{field}: expected"):
+    with pytest.raises(ArgumentError, match=f"^{field}: expected"):
         prob.solve(_ranges(TRUTH), **{field: value})  # type: ignore[arg-type]
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pytest
 
@@ -170,3 +172,14 @@ def test_bag_writer_bytes_decode_identically() -> None:
         raw = mat[k].tobytes()
         assert raw == wire.encode_range("r0", t[k], "1", "101", ranges.range[k], 0.01)
         assert wire.decode_range(raw)[1:] == ("1", "101", ranges.range[k], 0.01)
+
+
+@pytest.mark.parametrize("dynamics", ["dynamic", "kinematic"])
+def test_command_type_follows_the_registry(dynamics: Literal["dynamic", "kinematic"]) -> None:
+    # every registered kind: dynamic ones take efforts, kinematic ones twists
+    from coopdiag.models.registry import robot_kind_names
+
+    twist = wire.encode_command("r", 1.0, np.zeros(3), "twist")[0]
+    for name in robot_kind_names(dynamics):
+        expect = wire.JOINT_STATE if dynamics == "dynamic" else wire.TWIST_STAMPED
+        assert wire.command_type(twist, name) == expect

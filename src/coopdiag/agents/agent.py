@@ -34,11 +34,12 @@ from scipy.stats import chi2
 from coopdiag.agents import pose_filter as pf
 from coopdiag.agents.diagnoser import OnlineDiagnoser
 from coopdiag.agents.types import AgentOptions, AgentOutput, AgentStatus, Level, SharedEstimate
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.logs.signals import model_for
 from coopdiag.logs.team import TeamConfig
 from coopdiag.models.kinematic import KinematicRobot
+from coopdiag.models.registry import robot_kind
 
 __all__ = ["RobotAgent"]
 
@@ -95,7 +96,7 @@ class RobotAgent:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         ``robot`` not in the team file.
     StepSizeError
         ``[fusion] dt_out`` too coarse for the robot's observer.
@@ -105,15 +106,15 @@ class RobotAgent:
                  ) -> None:
         names = [r.name for r in team.robots]
         if robot not in names:
-            raise DimensionError(f"robot: {robot!r} is not in the team file (robots: "
-                                 f"{', '.join(names)}); pass one of them")
+            raise ArgumentError(f"robot: {robot!r} is not in the team file (robots: "
+                                f"{', '.join(names)}); pass one of them")
         self.team = team
         self.options = options or AgentOptions()
         self.robot = robot
         self.neighbours = tuple(n for n in names if n != robot)
         self._entry = team.robots[names.index(robot)]
         self._model = model_for(self._entry.model)
-        self._kinematic = isinstance(self._model, KinematicRobot)
+        self._kinematic = robot_kind(self._entry.model).dynamics == "kinematic"
         fo = FusionOptions.from_team(team)
         self._qv, self._qw = fo.odom_velocity_noise, fo.odom_yaw_rate_noise
         self._q_still = fo.no_input_velocity_noise

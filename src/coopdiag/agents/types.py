@@ -14,7 +14,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["AgentOptions", "AgentOutput", "AgentStatus", "Level", "SharedEstimate"]
 
@@ -85,7 +85,7 @@ class AgentOptions:
         if not 0.0 < float(self.ci_omega_min) < 1.0:
             bad.append(f"ci_omega_min={self.ci_omega_min!r} (in (0, 1))")
         if bad:
-            raise DimensionError("AgentOptions: invalid " + "; ".join(bad))
+            raise ArgumentError("AgentOptions: invalid " + "; ".join(bad))
 
 
 def _vector(a: Any, n: int, name: str) -> FloatArray:

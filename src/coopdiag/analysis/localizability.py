@@ -41,37 +41,45 @@ Near-degenerate geometry (docs/paper-notes.md, "Localizability: partner and grou
 --------------------------------------------------------------------------------------------
 Generic rigidity says nothing about a layout that is *close* to a degenerate one: a set of
 nodes whose attachment is nearly collinear has a mirror image that nearly fits the ranges.
-Three flips are examined at ``positions`` (or the generic ones), each by its margin and,
-with ``sigma``, by its reflection's cost (:mod:`coopdiag.analysis.flips`):
+These flips are examined at ``positions`` (or the generic ones), each by its margin and,
+with ``sigma``, by the cost of its *refined* mirror (:mod:`coopdiag.analysis.flips`,
+:mod:`coopdiag.analysis.mirror_search`):
 
 * the whole team across the anchors' best-fit line (``anchor_margin``, ``mirror_gap``);
 * each robot alone across the best-fit line of its distinct range partners, anchors and
   robots (``partner_margin``, ``partner_gap``);
-* each group of >= 2 robots attached to the rest through 2 or 3 nodes
-  (:func:`coopdiag.analysis.flips.cut_groups`; graphs up to 60 nodes) across the line of
-  those nodes (``groups``).
+* each group of >= 2 robots across the line of its attachment (every node outside the
+  group that it ranges to), whatever its size (:func:`coopdiag.analysis.flips.flip_groups`:
+  2- and 3-node cuts up to 60 nodes, larger attachments up to 16 robots and 64 nodes)
+  (``groups``);
+* with ``sigma``, pairs of the :data:`PAIR_ROBOTS` robots of lowest partner margin
+  (at most 0.25), each across its own partners' line, refined together.
 
 The **margin** of a point set is ``s_2 / s_1``, the second over the first singular value of
 the centred points: their width across the best-fit line relative to their length along
-it, 0 when collinear, unchanged by rotation, translation and scaling. The **gap** is
-``sum_s (d_s(flip) - d_s)^2 / sigma^2`` over the range equations, the chi-square cost of
-the reflected configuration. A flip is *exact* when it preserves every range (2 partners or
-attachment nodes, or a margin at most :data:`COLLINEAR_RTOL` = 1e-9): the robots go to
-``ambiguous``. It is *near-degenerate* when the margin is below :data:`NEAR_COLLINEAR`
-(1e-2), or, with ``sigma``, the gap is below :data:`MIRROR_GAP_MIN` = ``2 log(999)`` = 13.8
-(likelihood ratio of 999: the same rule as the localizer's flip test); either makes
-``near_degenerate`` True and ``globally_unique`` False. The margin rule always applies: the
-gap is that of the bare reflection, an upper bound on the cost of the best nearby mirror
-configuration (refining the reflected nodes can only lower it), so a large gap alone does
-not clear a nearly collinear attachment. For the review's layout (a robot ranging to
-beacons (0,0), (10,0) and to a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) =
-1.15e-4``.
+it, 0 when collinear, unchanged by rotation, translation and scaling. The **gap** is the
+chi-square cost ``sum_s (d_s(Y) - d_s)^2 / sigma^2`` of the reflected configuration
+refined on the exact ranges (no larger than the bare reflection's); ``inf`` when the
+refinement returns within 4 Cramér–Rao standard deviations of the positions (the mirror is
+the same solution, e.g. a robot on its partners' line). A flip is *exact* when it preserves
+every range (2 partners or attachment nodes, or a margin at most :data:`COLLINEAR_RTOL` =
+1e-9): the robots go to ``ambiguous``. It is *near-degenerate* when the margin is below
+:data:`NEAR_COLLINEAR` (1e-2), or, with ``sigma``, the gap is below :data:`MIRROR_GAP_MIN`
+= ``2 log(999)`` = 13.8 (likelihood ratio of 999: the same rule as the localizer's flip
+test); either makes ``near_degenerate`` True and ``globally_unique`` False, the robots the
+refined mirror moves (all robots for nearly collinear anchors) listed in
+``near_degenerate_robots``. The margin rule always applies: the refinement is local, so a
+large gap alone does not clear a nearly collinear attachment. When the group search is
+incomplete (limits above, or more than 32 groups) a verdict that would be True is None
+with the reason. For the review's layout (a robot ranging to beacons (0,0), (10,0) and to
+a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) = 1.15e-4``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import combinations
 
 import networkx as nx
 import numpy as np
@@ -80,8 +88,16 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
 from coopdiag._validation import as_matrix, as_real_array, svd_rank
-from coopdiag.analysis.flips import collinearity_margin, cut_groups, reflection_gap
-from coopdiag.errors import DegenerateGeometryError, DimensionError
+from coopdiag.analysis.flips import (
+    GROUP_SCREEN,
+    collinearity_margin,
+    flip_groups,
+    range_jacobian,
+    reflect,
+    reflection_gap,
+)
+from coopdiag.analysis.mirror_search import refined_alternative
+from coopdiag.errors import ArgumentError, DegenerateGeometryError, DimensionError
 
 __all__ = [
     "GENERIC_SEED",
@@ -112,6 +128,8 @@ NEAR_COLLINEAR = 1e-2
 #: Likelihood-ratio threshold of the mirror test, ``2 log(999)`` (false alarm 1e-3; the
 #: same rule as :func:`coopdiag.cooperation.integrity.flip_threshold`).
 MIRROR_GAP_MIN = 2.0 * math.log(999.0)
+#: Joint flips are tried for every pair of this many robots (lowest partner margins).
+PAIR_ROBOTS = 8
 
 PAPER_INCONSISTENCIES: tuple[str, ...] = (
     "Remark 2 gives 2 unknowns per robot, but the counting (proof of Theorem 1, "
@@ -163,21 +181,21 @@ class PaperRuleReport:
 
 @dataclass(frozen=True)
 class FlipGroup:
-    """A robot group that hangs on the rest of the network through 2 or 3 nodes.
+    """A robot group that hangs on the rest of the network through its attachment nodes.
 
     Attributes
     ----------
     robots : tuple of int
         The group's robots (0-based among robots).
     attachment : tuple of int
-        The 2 or 3 nodes (into ``[anchors..., robots...]``) through which it is attached.
+        The nodes (into ``[anchors..., robots...]``) outside the group that it ranges to.
     margin : float
         Collinearity margin of the attachment at the positions (0 for 2 nodes).
     gap : float or None
-        With ``sigma``: chi-square cost of reflecting the group across the attachment's
-        best-fit line.
+        With ``sigma``: chi-square cost of the group's reflection across the attachment's
+        best-fit line, refined (module notes; ``inf``: it refines back onto the positions).
     exact : bool
-        The reflection preserves every range: 2 attachment nodes, or 3 collinear ones
+        The reflection preserves every range: 2 attachment nodes, or collinear ones
         (margin at most ``COLLINEAR_RTOL``).
     near_degenerate : bool
         Not exact, but the margin is below ``NEAR_COLLINEAR`` or the gap below
@@ -214,7 +232,8 @@ class LocalizabilityReport:
         ``jacobian_rank == n_unknowns``.
     globally_unique : bool or None
         Generic global rigidity of the anchored network (see module notes); None when the
-        graph is too large for the dense test.
+        graph is too large for the dense test, or the group-flip search was incomplete
+        (a reason says so).
     generic_positions : bool
         True when the rank was evaluated at generic (seeded random) positions.
     unlocalizable : tuple of (int, str)
@@ -233,15 +252,17 @@ class LocalizabilityReport:
         robots at ``positions`` or the generic ones); 0 with fewer than 3 partners.
     mirror_gap : float or None
         With ``sigma``: the chi-square cost of the whole team's reflection across the
-        anchors' best-fit line, ``sum_s (d_s(flip) - d_s)^2 / sigma^2`` at the
-        positions (:func:`coopdiag.analysis.flips.reflection_gap`).
+        anchors' best-fit line, refined (every robot free; module notes; ``inf``: same
+        solution). The bare reflection's cost when not locally unique or anchors collinear.
     partner_gap : tuple of float or None
         With ``sigma``: per robot, the chi-square cost of reflecting that robot alone
-        across its partners' best-fit line (the others in place); NaN for an
-        unlocalizable robot. None without ``sigma``.
+        across its partners' best-fit line, refined (the others in place; ``inf``: it
+        refines back onto its position); NaN for an unlocalizable robot. None without
+        ``sigma``.
     groups : tuple of FlipGroup
-        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, each
-        with its attachment's margin and, with ``sigma``, its reflection's gap.
+        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, or
+        through 4 or more nearly collinear ones (margin <= 0.25), each with its
+        attachment's margin and, with ``sigma``, its refined reflection's gap.
     near_degenerate_robots : tuple of int
         Robots whose mirror *nearly* fits (not exactly: those are in ``ambiguous``): their
         partners, or the attachment of a group they belong to, have a margin in
@@ -385,52 +406,6 @@ def validate_pairs(
     return arr, n_robots
 
 
-def range_jacobian(
-    anchors: FloatArray, positions: FloatArray, pairs: IntArray, *, fallback: bool = True
-) -> FloatArray:
-    """Jacobian of the ranges ``||p_i - p_j||`` with respect to the robot positions.
-
-    Parameters
-    ----------
-    anchors : ndarray, shape (a, 2)
-    positions : ndarray, shape (k, 2)
-        Robot positions.
-    pairs : ndarray of int, shape (m, 2)
-        Validated node pairs.
-    fallback : bool
-        For coincident nodes the unit vector is undefined; with ``fallback`` a fixed
-        direction at angle ``p * golden_angle`` (p = pair index) is used, otherwise the
-        row is zero.
-
-    Returns
-    -------
-    ndarray, shape (m, 2k)
-        Row p: ``u^T`` in the columns of node ``i`` and ``-u^T`` in those of node ``j``,
-        with ``u = (p_i - p_j) / ||p_i - p_j||``; anchor columns are dropped.
-    """
-    a = anchors.shape[0]
-    k = positions.shape[0]
-    nodes = np.vstack([anchors, positions])
-    diff = nodes[pairs[:, 0]] - nodes[pairs[:, 1]]
-    dist = np.hypot(diff[:, 0], diff[:, 1])
-    u = np.zeros_like(diff)
-    ok = dist > 0
-    u[ok] = diff[ok] / dist[ok, None]
-    if fallback and not np.all(ok):
-        ang = np.flatnonzero(~ok) * _GOLDEN
-        u[~ok] = np.column_stack([np.cos(ang), np.sin(ang)])
-    m = pairs.shape[0]
-    J = np.zeros((m, k, 2))
-    rows = np.arange(m)
-    for e, sign in ((0, 1.0), (1, -1.0)):
-        isr = pairs[:, e] >= a
-        J[rows[isr], pairs[isr, e] - a, :] = sign * u[isr]
-    return J.reshape(m, 2 * k)
-
-
-_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
-
-
 def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SEED) -> FloatArray:
     """Seeded random robot positions in the anchors' bounding box, enlarged by 50 %.
 
@@ -446,10 +421,17 @@ def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SE
     """
     lo = anchors.min(axis=0)
     hi = anchors.max(axis=0)
-    span = np.maximum(hi - lo, 1.0)
+    widest = float(np.max(hi - lo))
+    # scale-free: each side at least 5 % of the widest (1 m when the anchors coincide)
+    span = np.maximum(hi - lo, 0.05 * widest if widest > 0 else 1.0)
     centre = 0.5 * (lo + hi)
     rng = np.random.default_rng(seed)
-    return centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span
+    return np.asarray(centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span, dtype=np.float64)
+
+
+def _partners(P: IntArray, node: int) -> IntArray:
+    """Distinct range partners of ``node``."""
+    return np.unique(np.concatenate([P[P[:, 0] == node, 1], P[P[:, 1] == node, 0]]))
 
 
 def _edge_graph(n_nodes: int, pairs: IntArray) -> sp.csr_matrix:
@@ -648,11 +630,13 @@ def localizability(
     ------
     DimensionError
         Malformed anchors, pairs (index naming no node, self-pair, anchor-anchor pair) or
-        positions, ``n_robots < 1``, or ``sigma`` not a positive finite number.
+        positions.
+    ArgumentError
+        ``n_robots < 1``, or ``sigma`` not a positive finite number.
     """
     A = as_matrix(anchors, "anchors", cols=2)
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
-        raise DimensionError(f"n_robots: expected a positive integer, received {n_robots!r}")
+        raise ArgumentError(f"n_robots: expected a positive integer, received {n_robots!r}")
     k = int(n_robots)
     a = A.shape[0]
     P, _ = validate_pairs(pairs, a, k)
@@ -698,18 +682,41 @@ def localizability(
 
     sig = _check_sigma(sigma)
     nodes = np.vstack([A, X])
-    robot_nodes = np.arange(a, a + k)
+    # refined mirrors (docs/paper-notes.md L10): only with sigma, at a locally unique point
+    fis = J.T @ J
+    fis_pinv = np.asarray(np.linalg.pinv(fis), dtype=np.float64)
+    refine = sig is not None and locally and anchors_ok
+
+    def gap_of(moved: IntArray, line: IntArray) -> tuple[float | None, np.ndarray]:
+        """Refined gap of reflecting robots ``moved`` across the line of nodes ``line``."""
+        if sig is None:
+            return None, np.zeros(k, dtype=bool)
+        if not refine:
+            return reflection_gap(nodes, P, a + moved, line, sig), np.zeros(k, dtype=bool)
+        start = reflect(nodes[a + moved], nodes[line])
+        g, disp, _ = refined_alternative(nodes, P, a, moved, start, sig, fis_pinv, fis)
+        return g, disp
+
     anchor_margin = collinearity_margin(A)
-    mirror_gap = None if sig is None else reflection_gap(nodes, P, robot_nodes, np.arange(a), sig)
-    near = anchors_ok and _is_near(anchor_margin, mirror_gap)
-    if near:
-        reasons.append(
-            "near-degenerate: the anchors are nearly collinear ("
-            + _margin_text(anchor_margin, mirror_gap, sig)
-            + "): the team's reflection across their line fits the ranges within noise"
-        )
+    mirror_gap, team_disp = gap_of(np.arange(k), np.arange(a))
     exact: dict[int, str] = {}  # robots with an exact mirror at the positions
     near_r: dict[int, str] = {}
+    near = False
+    if anchors_ok and anchor_margin < NEAR_COLLINEAR:
+        near = True  # every robot, as when the anchors are exactly collinear
+        what = "the anchors are nearly collinear (" + _margin_text(anchor_margin, mirror_gap, sig)
+        reasons.append("near-degenerate: " + what + "): the team's reflection across their "
+                       "line fits the ranges within noise")
+        near_r.update(dict.fromkeys(range(k), what))
+    elif anchors_ok and _is_near(anchor_margin, mirror_gap):
+        # the refined team mirror is a second solution: name the robots it moves
+        what = ("the team's reflection across the anchors' line refines to a second solution "
+                "(" + _margin_text(anchor_margin, mirror_gap, sig))
+        near = not refine
+        for r in (np.flatnonzero(team_disp).tolist() if refine else range(k)):
+            near_r[r] = what
+        if not refine:
+            reasons.append("near-degenerate: " + what + ")")
     partner_margin: list[float] = []
     partner_gap: list[float] = []
     for r in range(k):  # analysis, not a hot path: O(m) per robot
@@ -719,7 +726,7 @@ def localizability(
         if r in unloc or partners.size < 2:
             partner_gap.append(math.nan)
             continue
-        g = None if sig is None else reflection_gap(nodes, P, robot_nodes[[r]], partners, sig)
+        g, _ = gap_of(np.array([r], dtype=np.intp), partners)
         partner_gap.append(math.nan if g is None else g)
         if partners.size == 2 or not anchors_ok:
             continue  # an exact mirror already (2 partners, or collinear anchors)
@@ -728,26 +735,51 @@ def localizability(
         elif _is_near(pm, g):
             near_r[r] = "its range partners are nearly collinear (" + _margin_text(pm, g, sig)
     groups: list[FlipGroup] = []
-    for C, S in cut_groups(a, k, P):
+    search = flip_groups(a, k, P, nodes)
+    if not search.complete:
+        reasons.append("group flips not fully searched: " + search.reason)
+    for C, S in search.groups:
         if any(int(c) in unloc for c in C):
             continue
         gm = collinearity_margin(nodes[S])
-        gg = None if sig is None else reflection_gap(nodes, P, robot_nodes[C], S, sig)
+        gg, gdisp = gap_of(C, S)
         is_exact = S.size == 2 or gm <= COLLINEAR_RTOL
         is_near = not is_exact and _is_near(gm, gg)
         groups.append(FlipGroup(tuple(int(c) for c in C), tuple(int(v) for v in S), gm, gg,
                                 is_exact, is_near))
         what = f"robots {[int(c) for c in C]} hang on the rest through nodes {S.tolist()}"
+        by_margin = gm < NEAR_COLLINEAR or not refine
         for c in map(int, C):
             if is_exact and anchors_ok:
                 exact.setdefault(c, what + (" (2 nodes)" if S.size == 2 else ", collinear"))
-            elif is_near:
+            elif is_near and by_margin:
                 near_r.setdefault(c, what + ", nearly collinear (" + _margin_text(gm, gg, sig))
+            elif is_near and gdisp[c]:  # only the robots the refined mirror moves
+                near_r.setdefault(c, what + "; their reflection refines to a second "
+                                  "solution (" + _margin_text(gm, gg, sig))
+    if refine and sig is not None:
+        # joint flips: pairs of the PAIR_ROBOTS robots of lowest partner margin below the
+        # screen, each reflected across its own partners' line, refined together
+        low = [r for r in np.argsort(partner_margin, kind="stable").tolist()
+               if partner_margin[r] <= GROUP_SCREEN and r not in unloc][:PAIR_ROBOTS]
+        for r1, r2 in combinations(sorted(low), 2):
+            moved = np.array([r1, r2], dtype=np.intp)
+            start = np.vstack([
+                reflect(nodes[[a + r]], nodes[_partners(P, a + r)]) for r in (r1, r2)
+            ])
+            g, disp, _ = refined_alternative(nodes, P, a, moved, start, sig, fis_pinv, fis)
+            if g < MIRROR_GAP_MIN:
+                for c in np.flatnonzero(disp).tolist():
+                    near_r.setdefault(
+                        c, f"robots {[r1, r2]} flipped together across their partners' lines "
+                        f"refine to a second solution (flip cost gap {g:.3g} < "
+                        f"{MIRROR_GAP_MIN:.3g} at sigma = {sig:g} m"
+                    )
     near_robots = sorted(set(near_r) - set(exact) - set(mirror) - set(unloc))
     for r in near_robots:
         reasons.append(
             f"{robot_name(r, a)} is near-degenerate: {near_r[r]}): its mirror image "
-            "across their line nearly fits the ranges"
+            "nearly fits the ranges"
         )
     mirror = sorted(set(mirror) | set(exact))
     near = near or bool(near_robots)
@@ -769,6 +801,9 @@ def localizability(
         verdict, why = _globally_rigid(a + k, edges, GENERIC_SEED)
         exact_here = bool(set(exact) - set(unloc)) and anchors_ok
         globally = verdict and anchors_ok and not near and not exact_here
+        if globally and not search.complete:
+            globally = None
+            why += "; but the group-flip search was not complete (above): not decided"
         reasons.append(
             ("globally unique: " if globally else "not globally unique: ")
             + (why if anchors_ok or not verdict else "anchors are collinear")
@@ -827,7 +862,7 @@ def _check_sigma(sigma: float | None) -> float | None:
         else:
             bad = val.ndim != 0 or not (0.0 < float(val) < math.inf)
     if bad:
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected the range standard deviation in metres (a positive finite "
             f"number), received {sigma!r}; pass None to judge by the margin alone"
         )

@@ -13,7 +13,7 @@ from coopdiag.analysis.localizability import (
     validate_pairs,
 )
 from coopdiag.cooperation._loc_structure import NULL_RTOL
-from coopdiag.errors import DimensionError, NotLocalizableError
+from coopdiag.errors import ArgumentError, NotLocalizableError
 
 __all__ = ["crlb"]
 
@@ -47,6 +47,8 @@ def crlb(
     ------
     DimensionError
         Malformed input, sigma not positive and finite.
+    ArgumentError
+        ``sigma`` not positive and finite.
     NotLocalizableError
         The Fisher information is singular: the message names the robots.
     """
@@ -58,7 +60,7 @@ def crlb(
     if sig.ndim == 0:
         sig = np.full(P.shape[0], float(sig))
     if sig.shape != (P.shape[0],) or not np.all(np.isfinite(sig)) or np.any(sig <= 0):
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected a positive finite scalar or ({P.shape[0]},) array, received "
             f"{np.asarray(sigma)!r}"
         )
@@ -77,4 +79,4 @@ def crlb(
         )
     cov = (evecs / evals) @ evecs.T
     blocks = np.diagonal(cov).reshape(k, 2).sum(axis=1)
-    return np.sqrt(blocks)
+    return np.asarray(np.sqrt(blocks), dtype=np.float64)

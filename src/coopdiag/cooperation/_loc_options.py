@@ -2,7 +2,7 @@
 
 :class:`SolveOptions` holds every option of
 :meth:`~coopdiag.cooperation.localization.LocalizationProblem.solve` but the data; its
-constructor refuses a bad value with a :class:`~coopdiag.errors.DimensionError` naming
+constructor refuses a bad value with a :class:`~coopdiag.errors.ArgumentError` naming
 the option and the values it accepts. :func:`check_solver`, :func:`check_backend`,
 :func:`check_sigma`, :func:`check_distances` and :func:`check_start` check the problem's
 solver and backend, the range noise, the ranges and the start.
@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_real_array, check_finite
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation.solvers import public_names
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
     "LOSSES",
@@ -47,7 +47,7 @@ class SolveOptions:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         A value outside its documented range (the message names the option).
     """
 
@@ -67,44 +67,44 @@ class SolveOptions:
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
-            raise DimensionError(
+            raise ArgumentError(
                 f"method: expected 'gauss-newton' or 'levenberg-marquardt', received "
                 f"{self.method!r}"
             )
         if self.loss not in LOSSES:
-            raise DimensionError(f"loss: expected 'linear' or 'huber', received {self.loss!r}")
+            raise ArgumentError(f"loss: expected 'linear' or 'huber', received {self.loss!r}")
         if not (isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1):
-            raise DimensionError(
+            raise ArgumentError(
                 f"max_iter: expected a positive integer, received {self.max_iter!r}"
             )
         if not (np.isfinite(self.tol) and self.tol > 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"tol: expected a positive finite number, received {self.tol!r}"
             )
         if not (np.isfinite(self.cg_rtol) and 0 < self.cg_rtol < 1):
-            raise DimensionError(
+            raise ArgumentError(
                 f"cg_rtol: expected a number in (0, 1), received {self.cg_rtol!r}"
             )
         if not (isinstance(self.cg_max_iter, (int, np.integer)) and self.cg_max_iter >= 1):
-            raise DimensionError(
+            raise ArgumentError(
                 f"cg_max_iter: expected a positive integer, received {self.cg_max_iter!r}"
             )
         hd = self.huber_delta
         if hd is not None and not (np.isfinite(hd) and hd > 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"huber_delta: expected a positive finite number, received {hd!r}"
             )
         fa = self.false_alarm
         if not (np.isfinite(fa) and 0.0 < fa < 0.5):
-            raise DimensionError(
+            raise ArgumentError(
                 f"false_alarm: expected a probability in (0, 0.5), received {fa!r}"
             )
         if not (np.isfinite(self.max_dop) and self.max_dop > 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"max_dop: expected a positive number, received {self.max_dop!r}"
             )
         if not (_is_int(self.starts) and self.starts >= 0):
-            raise DimensionError(
+            raise ArgumentError(
                 f"starts: expected a number of restarts >= 0, received {self.starts!r}"
             )
 
@@ -119,19 +119,19 @@ def check_solver(solver: str) -> None:
     names = ("auto", *public_names())
     if solver not in names:
         listed = ", ".join(repr(n) for n in names[:-1]) + f" or {names[-1]!r}"
-        raise DimensionError(f"solver: expected {listed}, received {solver!r}")
+        raise ArgumentError(f"solver: expected {listed}, received {solver!r}")
 
 
 def check_backend(backend: str, numba_available: bool) -> str:
     """The backend to use for ``backend=`` (``"auto"``: numba when it imports)."""
     if backend not in BACKENDS:
-        raise DimensionError(
+        raise ArgumentError(
             f"backend: expected 'auto', 'numpy' or 'numba', received {backend!r}"
         )
     if backend == "auto":
         return "numba" if numba_available else "numpy"
     if backend == "numba" and not numba_available:
-        raise DimensionError("backend: 'numba' requested but numba cannot be imported")
+        raise ArgumentError("backend: 'numba' requested but numba cannot be imported")
     return backend
 
 
@@ -140,14 +140,17 @@ def check_sigma(sigma: float | ArrayLike | None, m: int) -> NDArray[np.float64] 
     if sigma is None:
         return None
     if isinstance(sigma, bool | np.bool_) or np.asarray(sigma).dtype == np.bool_:
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected a range standard deviation in metres, received {sigma!r}"
         )
-    sig = as_real_array(sigma, "sigma")
+    try:
+        sig = as_real_array(sigma, "sigma")
+    except DimensionError as exc:  # a string or complex sigma is a bad option value
+        raise ArgumentError(str(exc)) from None
     if sig.ndim == 0:
         sig = np.full(m, float(sig))
     if sig.shape != (m,) or not (sig.min(initial=1.0) > 0 and sig.max(initial=1.0) < np.inf):
-        raise DimensionError(
+        raise ArgumentError(
             f"sigma: expected a positive finite scalar or ({m},) array (one range "
             f"standard deviation per pair), received {np.asarray(sigma)!r}; pass None "
             "to estimate it from the batch (or skip the consistency test)"

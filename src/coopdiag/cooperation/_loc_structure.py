@@ -253,7 +253,8 @@ def flat_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray) -> B
 def degrees(problem: LocalizationProblem, measured: BoolArray) -> NDArray[np.int_]:
     """Distinct measured partners per robot, (B, k)."""
     edge_ok = (problem._emap @ measured.T.astype(float)) > 0  # (E, B)
-    return np.rint((problem._inc @ edge_ok.astype(float)).T).astype(np.int_)
+    out = np.rint((problem._inc @ edge_ok.astype(float)).T).astype(np.int_)
+    return np.asarray(out, dtype=np.int_)
 
 
 def disconnected(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
@@ -277,7 +278,7 @@ def disconnected(problem: LocalizationProblem, measured: BoolArray) -> BoolArray
     )
     _, labels = connected_components(g, directed=False)
     lab = labels.reshape(B, n)
-    return lab[:, a:] != lab[:, :1]
+    return np.asarray(lab[:, a:] != lab[:, :1], dtype=np.bool_)
 
 
 def sparse_covariance(

@@ -148,6 +148,8 @@ class LocalizationProblem:
     ------
     DimensionError
         Malformed anchors or pairs (index naming no node, self-pair, anchor-anchor pair).
+    ArgumentError
+        An unknown ``solver`` or ``backend``.
     DegenerateGeometryError
         Fewer than 3 anchors, or all anchors collinear/coincident.
     NotLocalizableError
@@ -333,7 +335,10 @@ class LocalizationProblem:
         ------
         DimensionError
             Wrong shapes; negative or infinite ranges (the message gives the pair);
-            non-finite ``x0``; bad method, loss, tolerances, sigma, false_alarm, max_dop.
+            non-finite ``x0``.
+        ArgumentError
+            A bad method, loss, tolerance, sigma, false_alarm, max_dop or starts
+            (checked in :mod:`~coopdiag.cooperation._loc_options`).
         """
         D = check_distances(distances, self.pairs)
         m, k = self.n_equations, self.n_robots

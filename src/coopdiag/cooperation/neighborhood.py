@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from coopdiag._validation import as_matrix
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["neighbor_pairs", "neighbors"]
 
@@ -76,11 +76,13 @@ def neighbor_pairs(
     DimensionError
         Positions not a finite (k, 2) array, a non-positive or non-finite range, or
         obstacles of the wrong type.
+    ArgumentError
+        A non-positive or non-finite range.
     """
     X = as_matrix(positions, "positions", cols=2)
     r = float(comm_range)
     if not (np.isfinite(r) and r > 0):
-        raise DimensionError(f"comm_range: expected a positive finite number, received {r!r}")
+        raise ArgumentError(f"comm_range: expected a positive finite number, received {r!r}")
     pairs = cKDTree(X).query_pairs(r, output_type="ndarray").astype(np.intp)
     if pairs.size == 0:
         return np.zeros((0, 2), dtype=np.intp)
@@ -94,7 +96,7 @@ def neighbor_pairs(
             blocked[hit[0]] = True
             pairs = pairs[~blocked]
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    return pairs[order]
+    return np.asarray(pairs[order], dtype=np.intp)
 
 
 def neighbors(

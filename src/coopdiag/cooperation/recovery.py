@@ -60,8 +60,10 @@ def _cost(o: dict[str, Any], sig: FloatArray | None) -> FloatArray:
     """The cost compared across starts: chi2 with sigma, else the residual sum."""
     if sig is not None:
         return np.asarray(o["checks"].chi2, dtype=np.float64)
-    n_meas = o["check_args"][1].sum(axis=1)
-    return np.asarray(o["residual_rms"], dtype=np.float64) ** 2 * np.maximum(n_meas, 1)
+    n_meas = np.asarray(o["check_args"][1]).sum(axis=1)
+    rms = np.asarray(o["residual_rms"], dtype=np.float64)
+    cost: FloatArray = rms**2 * np.maximum(n_meas, 1)
+    return cost
 
 
 def multi_start(
@@ -99,7 +101,7 @@ def multi_start(
     j = np.argmin(cs, axis=0)
     cj = cs[j, np.arange(B)]
     better = cj < c0 - IMPROVE * unit
-    recovered = better.copy()
+    recovered: NDArray[np.bool_] = np.array(better, dtype=bool)
     dst = np.flatnonzero(better)
     old = out["solved"].copy()
     if dst.size:

@@ -183,4 +183,4 @@ def multilateration(
         bb, rr = np.nonzero(good)
         pos[bb, a + rr] = sol[:, :2]
         placed[bb, a + rr] = True
-    return pos[:, a:] * sc + centre
+    return np.asarray(pos[:, a:] * sc + centre, dtype=np.float64)

@@ -32,7 +32,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from coopdiag.errors import LogFormatError
+from coopdiag.errors import ArgumentError, LogFormatError
 
 __all__ = [
     "DEFAULT_ENDPOINT",
@@ -177,8 +177,8 @@ class NetworkFaults:
         for name, hi in (("loss", 0.3), ("delay_s", 0.2), ("jitter_s", 0.2)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= hi):
-                raise LogFormatError(f"network faults: {name} = {v!r}; expected a number in "
-                                     f"[0, {hi}]")
+                raise ArgumentError(f"network faults: {name} = {v!r}; expected a number in "
+                                    f"[0, {hi}]")
 
     @property
     def active(self) -> bool:

@@ -27,10 +27,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
-from coopdiag.errors import DimensionError, MissingMeasurementError, NotObservableError
+from coopdiag.errors import (
+    ArgumentError,
+    DimensionError,
+    MissingMeasurementError,
+    NotObservableError,
+)
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import FAFEDesign
-from coopdiag.observers.online import OnlineForm, online_form
+from coopdiag.observers.online import OnlineForm
 from coopdiag.observers.robot import (
     RobotObserverDesign,
     _direct_output,
@@ -83,7 +88,8 @@ class LuenbergerDesign:
     phidot_output: int | None
     checks: dict[str, Any]
 
-    def _online_form(self) -> OnlineForm:
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
         n, p = self.M.shape[0], self.C.shape[0]
         r = self.n_faults
         return OnlineForm(
@@ -110,8 +116,9 @@ class AFEDesign:
         """The law's ``σ`` (from the base design)."""
         return float(self.base.sigma)
 
-    def _online_form(self) -> OnlineForm:
-        return replace(online_form(self.base), kappa=0.0)
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol)."""
+        return replace(self.base.online_form(), kappa=0.0)
 
 
 def design_afe(design: RobotObserverDesign | FAFEDesign) -> AFEDesign:
@@ -128,11 +135,11 @@ def design_afe(design: RobotObserverDesign | FAFEDesign) -> AFEDesign:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         If ``design`` is not a FAFE design.
     """
     if not isinstance(design, (RobotObserverDesign, FAFEDesign)):
-        raise DimensionError(
+        raise ArgumentError(
             "design: expected a RobotObserverDesign or FAFEDesign, received "
             f"{type(design).__name__}"
         )
@@ -158,7 +165,7 @@ def _gain(A: FloatArray, C: FloatArray, poles: ArrayLike | None, decay: float
         )
     p_ = None if poles is None else np.asarray(poles, dtype=np.complex128).ravel()
     if p_ is not None and (not np.all(np.isfinite(p_)) or np.any(p_.real >= 0)):
-        raise DimensionError(f"poles: expected finite values with Re < 0, received {poles!r}")
+        raise ArgumentError(f"poles: expected finite values with Re < 0, received {poles!r}")
     L, method = _lti_gain(A, C, To, p_, decay)
     checks["gain"] = method
     return L, checks
@@ -201,15 +208,17 @@ def design_luenberger(
         ``(C, A)`` is not detectable.
     DimensionError
         Bad shapes or poles.
+    ArgumentError
+        Bad poles, ``decay`` or ``n_faults``.
     """
     A_ = as_matrix(A, "A", square=True)
     n = A_.shape[0]
     C_ = as_matrix(C, "C", cols=n)
     B_ = np.zeros((n, 0)) if B is None else as_matrix(B, "B", rows=n)
     if not (np.isfinite(decay) and decay >= 0):
-        raise DimensionError(f"decay: expected a finite number >= 0, received {decay!r}")
+        raise ArgumentError(f"decay: expected a finite number >= 0, received {decay!r}")
     if not isinstance(n_faults, (int, np.integer)) or n_faults < 0:
-        raise DimensionError(f"n_faults: expected an integer >= 0, received {n_faults!r}")
+        raise ArgumentError(f"n_faults: expected an integer >= 0, received {n_faults!r}")
     L, checks = _gain(A_, C_, poles, decay)
     M = A_ - L @ C_
     checks["max_re_eig_M"] = float(np.max(np.linalg.eigvals(M).real))

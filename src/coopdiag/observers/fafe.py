@@ -32,7 +32,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, svd_rank
-from coopdiag.errors import DimensionError, InfeasibleLMIError
+from coopdiag.errors import ArgumentError, InfeasibleLMIError
+from coopdiag.observers.form import OnlineForm
 from coopdiag.observers.lmi import DEFAULT_OFFSET, DEFAULT_SOLVER, solve_fafe
 from coopdiag.observers.uio import UIODesign
 
@@ -164,14 +165,29 @@ class FAFEDesign:
         """``E F_x``, the fault channel of the observer."""
         return self.uio.E @ self.Fx
 
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations (the ``ObserverDesign`` protocol).
+
+        Raises
+        ------
+        UIOConditionError
+            If the UIO was designed with ``A_vertices`` (see :meth:`UIODesign.online_form`).
+        """
+        u = self.uio
+        u.online_form()  # refuses an LPV UIO
+        return OnlineForm(
+            u.C, u.Ly, u.M, u.Py, None, u.N, None, None, self.EFx, None, None,
+            self.F, None, None, self.sigma, 1.0, None, None,
+        )
+
 
 def _positive(x: float, name: str) -> float:
     try:
         v = float(x)
     except (TypeError, ValueError):
-        raise DimensionError(f"{name}: expected a positive number, received {x!r}") from None
+        raise ArgumentError(f"{name}: expected a positive number, received {x!r}") from None
     if not (np.isfinite(v) and v > 0):
-        raise DimensionError(f"{name}: expected a finite positive number, received {x!r}")
+        raise ArgumentError(f"{name}: expected a finite positive number, received {x!r}")
     return v
 
 
@@ -219,9 +235,11 @@ def design_fafe(
         The solver failed or returned an inaccurate status.
     DimensionError
         Bad shapes or scalars.
+    ArgumentError
+        A bad scalar (``sigma``, ``mu``, ``eta_tol``) or ``uio`` not a UIODesign.
     """
     if not isinstance(uio, UIODesign):
-        raise DimensionError(
+        raise ArgumentError(
             f"uio: expected a UIODesign from design_uio, received {type(uio).__name__}"
         )
     n = uio.n_states
@@ -230,7 +248,7 @@ def design_fafe(
     m = _positive(mu, "mu")
     et = float(eta_tol)
     if not (np.isfinite(et) and et >= 0):
-        raise DimensionError(f"eta_tol: expected a finite number >= 0, received {eta_tol!r}")
+        raise ArgumentError(f"eta_tol: expected a finite number >= 0, received {eta_tol!r}")
     N = uio.E @ Fx_
     C = uio.C
     struct = fafe_structure(C, [N], svd_rank(Fx_)[0])

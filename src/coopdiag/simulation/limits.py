@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "range_pair_count",
@@ -30,10 +31,9 @@ _BYTES_PER_STORED = 8 * (3 * 6 + 6 + 3 * 3 + 1) * 3
 #: Bytes per generated input value (references, faults at half steps, disturbances,
 #: sensor noise: about 30 values per robot-step) in the engine's input blocks.
 _BYTES_PER_BLOCK_STEP = 8 * 30
-#: The engine generates inputs in blocks of about this many values per array.
-_BLOCK_VALUES = 1 << 20
-#: Ranges stored beyond this many values are limited to robot 0's pairs (engine).
-_RANGES_STORE_MAX = 2_000_000
+#: The engine's default limits: inputs in blocks of ``block_values`` values per array,
+#: ranges beyond ``ranges_store_max`` values limited to robot 0's pairs.
+_ENGINE = EngineOptions()
 #: Bytes per obstacle vertex: the parsed TOML, the validated model and the shapely
 #: geometry each hold a copy.
 _BYTES_PER_VERTEX = 400
@@ -138,13 +138,14 @@ def format_seconds(s: float) -> str:
 def range_pair_count(scenario: Scenario) -> int:
     """The number of candidate range pairs the engine will range, counted without listing them.
 
-    The engine's rule (:mod:`coopdiag.simulation.engine`, "Range pairs"): beacon ``b`` and
-    robot ``i`` are candidates when ``|b - c_i| <= comm + reach_i``, robots ``i < j`` when
+    The engine's rule (:mod:`coopdiag.simulation.engine`, "Range pairs"; the code in
+    ``simulation/_ranging.py``): beacon ``b`` and robot ``i`` are candidates when
+    ``|b - c_i| <= comm + reach_i``, robots ``i < j`` when
     ``|c_i - c_j| <= comm + reach_i + reach_j`` (``c``, ``reach``: the disk holding each
-    robot's path and start, plus the margin). Counted with k-d trees and
-    ``return_length`` (O(R log R) memory, whatever the number of pairs); the robot pairs
-    with the largest reach for ``reach_j``, an upper bound that is exact when every robot
-    has the same reach (a team of equal circles).
+    robot's path and start, plus the default ``EngineOptions.pair_margin``). Counted with
+    k-d trees and ``return_length`` (O(R log R) memory, whatever the number of pairs); the
+    robot pairs with the largest reach for ``reach_j``, an upper bound that is exact when
+    every robot has the same reach (a team of equal circles).
 
     Parameters
     ----------
@@ -157,7 +158,7 @@ def range_pair_count(scenario: Scenario) -> int:
     """
     from scipy.spatial import cKDTree
 
-    from coopdiag.simulation.engine import PAIR_MARGIN, _reach_disks
+    from coopdiag.simulation._ranging import reach_disks
     from coopdiag.simulation.trajectories import reference_arrays
 
     x_ref, _ = reference_arrays([r.reference for r in scenario.robots], np.array([0.0]))
@@ -165,8 +166,8 @@ def range_pair_count(scenario: Scenario) -> int:
     for i, r in enumerate(scenario.robots):
         if r.initial_state is not None:
             start[i] = r.initial_state[:2]
-    centers, radii = _reach_disks(scenario, start)
-    reach = radii + PAIR_MARGIN
+    centers, radii = reach_disks(scenario, start)
+    reach = radii + _ENGINE.pair_margin
     comm = float(scenario.communication.range)
     beacons = np.asarray([b.position for b in scenario.beacons], dtype=np.float64)
     n = 0
@@ -203,13 +204,13 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     pairs = range_pair_count(scenario)
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
-    block_steps = min(N + 1, max(every, _BLOCK_VALUES // max(6 * R, 1)))
+    block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
     memory = (
         _BASE_BYTES
         + T * R * _BYTES_PER_STORED
         + block_steps * R * _BYTES_PER_BLOCK_STEP
         + K * R * 2 * 3 * 8
-        + min(K * pairs, _RANGES_STORE_MAX) * 8
+        + min(K * pairs, _ENGINE.ranges_store_max) * 8
         + V * _BYTES_PER_VERTEX
         + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
     )
