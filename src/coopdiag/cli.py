@@ -796,6 +796,7 @@ def diagnose(
 
     if not log.exists():
         raise BadInputError(f"{log}: no such log")
+    from coopdiag._validation import read_config_text
     from coopdiag.report.log_output import LOG_REPLACEABLE
 
     team_path = _team_path(log, config)
@@ -807,7 +808,7 @@ def diagnose(
     diag = diagnose_log(recorded, team, fuse=_fuse)
     beacons = np.asarray(recorded.beacons, dtype=float)
     written = write_log_outputs(out, diag, title=f"coopdiag diagnose: {log.name}",
-                                version=_version(), team_toml=team_path.read_text("utf-8"),
+                                version=_version(), team_toml=read_config_text(team_path, "team"),
                                 beacons=beacons, command=("coopdiag", *sys.argv[1:]))
     _print_findings(console, diag)
     console.print(escape(f"wrote {len(written.files)} files into {out}/: "

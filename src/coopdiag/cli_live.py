@@ -104,12 +104,13 @@ def monitor(
     names = [r for r in robots.split(",") if r]
     team_toml = ""
     if config is not None:
+        from coopdiag._validation import read_config_text
         from coopdiag.io.team_file import load_team
 
         if not config.is_file():
             raise BadInputError(f"--config {config}: no such team file")
         names = [r.name for r in load_team(config).robots]
-        team_toml = config.read_text("utf-8")
+        team_toml = read_config_text(config, "team")
     if not names:
         raise BadInputError("monitor: give --robots a,b,c or --config TEAM.toml")
     stop = threading.Event()

@@ -48,11 +48,9 @@ def load_team(path: str | os.PathLike[str]) -> TeamConfig:
         The file is missing or unreadable, not valid TOML, or fails validation (every
         problem listed).
     """
+    from coopdiag._validation import parse_toml, read_config_text
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read the team file ({exc.strerror})") from None
-    from coopdiag._validation import parse_toml
+    text = read_config_text(p, "team")
 
     return team_from_dict(parse_toml(text, str(p)), source=str(p))

@@ -30,6 +30,7 @@ from pydantic import (
     model_validator,
 )
 
+from coopdiag._validation import MAX_CONFIG_BYTES
 from coopdiag.errors import ScenarioError
 from coopdiag.models import Omni3, RobotModel, Unicycle
 
@@ -72,7 +73,7 @@ XY = Annotated[tuple[Finite, Finite], BeforeValidator(_list_to_tuple)]
 #: Largest seed: seeds are 64-bit unsigned integers.
 MAX_SEED = 2**64 - 1
 #: Largest scenario file read by :meth:`Scenario.from_toml` (bytes).
-MAX_SCENARIO_BYTES = 8 * 2**20
+MAX_SCENARIO_BYTES = MAX_CONFIG_BYTES
 
 # Rates must be whole multiples of dt: |period/dt - round(period/dt)| <= this.
 _RATE_TOL = 1e-6
@@ -704,24 +705,10 @@ class Scenario(_Strict):
         ScenarioError
             If the file is missing, is not valid TOML, or fails validation.
         """
-        p = Path(path)
-        try:
-            size = p.stat().st_size
-            if size > MAX_SCENARIO_BYTES:
-                raise ScenarioError(f"{p}: {size:,} bytes; a scenario file is at most "
-                                    f"{MAX_SCENARIO_BYTES:,} bytes")
-            raw = p.read_bytes()
-        except OSError as exc:
-            raise ScenarioError(f"{p}: cannot read the scenario file ({exc.strerror})") from None
-        if b"\x00" in raw:
-            raise ScenarioError(f"{p}: a binary file (NUL bytes), expected TOML text")
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}); save the file as "
-                                "UTF-8") from None
-        from coopdiag._validation import parse_toml
+        from coopdiag._validation import parse_toml, read_config_text
 
+        p = Path(path)
+        text = read_config_text(p, "scenario", MAX_SCENARIO_BYTES)
         return cls.from_dict(parse_toml(text, str(p)), source=str(p))
 
     @classmethod
