@@ -12,7 +12,9 @@ import pytest
 from coopdiag import cli
 from coopdiag._validation import read_config_text
 from coopdiag.errors import ScenarioError
+from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.io.team_file import load_team
+from coopdiag.simulation.scenario import Scenario
 
 
 def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -78,3 +80,87 @@ def test_the_reader_never_reads_past_the_limit(tmp_path: Path,
         read_config_text(p, "scenario", 50)
     assert reads == [51]
     assert read_config_text(p, "scenario").startswith("x = 1")
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    sc = Scenario.paper().with_overrides({"simulation.duration": 12.0})
+    p = tmp_path_factory.mktemp("audit") / "short.toml"
+    p.write_text(scenario_to_toml(sc))
+    return p
+
+
+def _executor() -> Any:
+    """An in-process run_campaign writing rows of a detected fault."""
+    from coopdiag.simulation import montecarlo
+
+    def row(spec: Any) -> dict[str, Any]:
+        return {"faulty": spec.faulty, "fault_detected": spec.faulty,
+                "isolated_actuator": spec.actuator, "false_alarms": 0,
+                "fault_detection_delay_s": 0.2 if spec.faulty else None,
+                "identified_magnitude": spec.magnitude, "fault_magnitude": spec.magnitude,
+                "residual_peak_fault_free": 0.1, "residual_peak_fault":
+                2.0 if spec.faulty else None, "threshold": 1.0}
+
+    def run(fn: Any, specs: Any, *, done: Any = (), on_row: Any, progress: Any = None,
+            status: Any = None, **kw: Any) -> int:
+        todo = [s for s in specs if s.run_id not in set(done)]
+        for k, s in enumerate(todo, start=1):
+            on_row(montecarlo._safe_call(row, s))
+            if progress is not None:
+                progress(k, len(todo))
+        return len(todo)
+    return run
+
+
+@pytest.mark.parametrize(("files", "shown"), [
+    (["manifest.json", "metrics.json", "report.html"],
+     "another command's output set (manifest.json, metrics.json, report.html)"),
+    (["holiday.png", "runs/"], "files of its own (holiday.png, runs/)"),
+])
+def test_campaign_refuses_a_folder_that_is_not_a_campaign(short: Path, tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture[str],
+                                                          files: list[str], shown: str) -> None:
+    from coopdiag.simulation import montecarlo
+
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "o"
+    out.mkdir()
+    for f in files:
+        (out / f).mkdir() if f.endswith("/") else (out / f).write_text("x")
+    before = sorted(p.name for p in out.iterdir())
+    assert cli.main(["campaign", str(short), "--runs", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"holds {shown} and no campaign.json" in err, err
+    assert "Choose a new or empty output directory" in err
+    assert sorted(p.name for p in out.iterdir()) == before  # nothing written
+    # an empty folder, a folder with only a lock left by a crash, and a campaign resume
+    for d in (tmp_path / "empty", tmp_path / "locked"):
+        d.mkdir()
+    import json
+    import socket
+
+    from coopdiag.io.lock import LOCK_NAME
+
+    (tmp_path / "locked" / LOCK_NAME).write_text(json.dumps(
+        {"pid": 2**22 + 12345, "host": socket.gethostname(), "since": "2026-12-16"}))
+    for d in (tmp_path / "empty", tmp_path / "locked", tmp_path / "locked"):
+        assert cli.main(["campaign", str(short), "--runs", "2", "--out", str(d)]) == 0
+
+
+def test_a_quarantined_campaign_json_is_not_called_a_redone_run(
+        short: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from coopdiag.simulation import montecarlo
+
+    monkeypatch.setattr(montecarlo, "run_campaign", _executor())
+    out = tmp_path / "c"
+    args = ["campaign", str(short), "--runs", "2", "--out", str(out)]
+    assert cli.main(args) == 0
+    (out / "campaign.json").write_text("")
+    capsys.readouterr()
+    assert cli.main(args) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "quarantine/ (campaign.json written again): campaign.json: empty" in text, text
+    assert "redoing" not in text

@@ -155,13 +155,20 @@ def _load_scenario(path: Path) -> Any:
 MAX_CONNECT_TIMEOUT = 3600.0
 
 
-def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
-    """Refuse a bad --out now; ``output_set``: the exact names of the command's set."""
-    if output_set is not None:  # refuse now, not after the run, to delete foreign files
+def _check_out(out: Path, output_set: Sequence[str] | None = None,
+               resume_marker: str | None = None) -> None:
+    """Refuse a bad --out now; ``output_set``: the exact names of the command's set;
+    ``resume_marker``: the file a folder the command adds to must hold (campaign.json)."""
+    if output_set is not None or resume_marker is not None:  # refuse now, not after the run
         from coopdiag.io.atomic import OutputTransaction
+        from coopdiag.io.lock import LOCK_NAME
 
         if out.is_dir():
-            OutputTransaction(out, replaceable=output_set).check_replaceable()
+            check = OutputTransaction(out, replaceable=output_set or ())
+            if output_set is not None:
+                check.check_replaceable()
+            if resume_marker is not None:
+                check.check_resumable(resume_marker, own=(LOCK_NAME,))
     if out.exists() and not out.is_dir():
         raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
     p = out.absolute().parent
@@ -616,7 +623,7 @@ def campaign(
         check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
     out_dir = out if out is not None else _default_out(scenario, "-campaign")
-    _check_out(out_dir)
+    _check_out(out_dir, resume_marker="campaign.json")
     # on a remote cluster the workers' memory is theirs; its time is still ours to wait
     _warn(_check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
                         max_memory=max_memory if scheduler is None else "1e30",
@@ -634,9 +641,13 @@ def campaign(
     try:
         console = _console()
         if store.quarantined:
+            n_runs = sum(q.startswith("runs/") for q in store.quarantined)
+            what = [f"redoing {n_runs} run(s)"] if n_runs else []
+            if any(q.startswith("campaign.json") for q in store.quarantined):
+                what.append("campaign.json written again")
             console.print(escape(
                 f"quarantined {len(store.quarantined)} damaged file(s) into {out_dir}/"
-                "quarantine/ and redoing their runs: " + "; ".join(store.quarantined)))
+                f"quarantine/ ({' and '.join(what)}): " + "; ".join(store.quarantined)))
         done = store.done()
         missing = sum(1 for s in specs if s.run_id not in done)
         console.print(f"campaign: {runs} runs, {runs - missing} already done, {missing} to run")

@@ -363,12 +363,39 @@ class OutputTransaction:
         """Raise IntegrityError if the target holds entries coopdiag did not write."""
         foreign = self._foreign()
         if foreign:
-            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
             raise IntegrityError(
-                f"{self.target}: holds files coopdiag did not write ({shown}); replacing "
-                "the output set would delete them. Choose a new or empty output directory, "
-                "or move them away"
+                f"{self.target}: holds files coopdiag did not write ({_shown(foreign)}); "
+                "replacing the output set would delete them. Choose a new or empty output "
+                "directory, or move them away"
             )
+
+    def check_resumable(self, marker: str, own: Iterable[str] = ()) -> None:
+        """Raise IntegrityError unless the target is missing, empty, or holds ``marker``.
+
+        For a command that adds to its folder instead of replacing it (``campaign``:
+        ``marker`` is ``campaign.json``): a folder without the marker is another command's
+        output or the user's, and writing into it would mix the two. ``own``: names the
+        command may have left before writing the marker (its lock file).
+        """
+        if self.target.is_symlink() or not self.target.is_dir():
+            return
+        if (self.target / marker).exists():
+            return
+        entries = []
+        with os.scandir(self.target) as it:
+            for e in it:
+                if e.name not in own:
+                    entries.append(e.name + ("/" if e.is_dir(follow_symlinks=False) else ""))
+                if len(entries) >= _FOREIGN_SHOWN:
+                    break
+        if entries:
+            from coopdiag.io.manifest import MANIFEST
+
+            whose = ("another command's output set" if MANIFEST in entries
+                     else "files of its own")
+            raise IntegrityError(
+                f"{self.target}: holds {whose} ({_shown(sorted(entries))}) and no {marker}; "
+                "writing into it would mix them. Choose a new or empty output directory")
 
     def open(self) -> Path:
         """Create the staging directory (and missing parents of the target).
@@ -491,6 +518,11 @@ class OutputTransaction:
                 raise
         else:
             self.abort()
+
+
+def _shown(names: Sequence[str]) -> str:
+    """At most five names, comma-separated, "..." if there are more."""
+    return ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")
 
 
 def _unchanged(path: Path, entry: dict[str, object] | None) -> bool:
