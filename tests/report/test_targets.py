@@ -62,9 +62,13 @@ def test_the_papers_numeric_bounds_judge_the_paper_scenario_only() -> None:
     from coopdiag.simulation.scenario import Scenario
 
     paper = Scenario.paper()
-    assert is_paper_scenario(paper.with_overrides({"simulation.duration": 12.0,
+    assert is_paper_scenario(paper.with_overrides({"simulation.seed": 7, "faults": [],
                                                    "control.fault_tolerant": True}))
     assert not is_paper_scenario(paper.with_overrides({"communication.loss": 0.2}))
+    # the bounds were set for the paper's 100 s run and its fault at 40 s
+    assert not is_paper_scenario(paper.with_overrides({"simulation.duration": 12.0}))
+    assert not is_paper_scenario(paper.with_overrides({"faults.0.start": 20.0}))
+    assert not is_paper_scenario(paper.with_overrides({"faults.0.magnitude": 2.0}))
     faults = [_fault(0, 0)]
     m = {**BASE, "position_estimate_max_error_m": 0.2,
          "faults": [_entry(delay=0.8, correct=False)]}
@@ -79,3 +83,24 @@ def test_the_papers_numeric_bounds_judge_the_paper_scenario_only() -> None:
     assert other["faults[0].isolated_correctly"].passed is False
     paper_run = {c.target.key: c for c in evaluate_targets(m, targets_for_run(faults, True))}
     assert paper_run["position_estimate_max_error_m"].passed is False
+
+
+def test_a_fault_that_never_starts_is_listed_not_graded() -> None:
+    faults = [_fault(0, 0, start=50.0), _fault(1, 2, start=30.0)]
+    m = {**BASE, "faults": [_entry(detected=False, delay=None, correct=None, settle=None),
+                            _entry(detected=False, delay=None, correct=None, settle=None)]}
+    for ftc in (False, True):
+        checks = {c.target.key: c for c in evaluate_targets(
+            m, targets_for_run(faults, ftc, duration=30.0))}
+        # fault 1 starts at the end (30 s): not injected either; the run is fault-free
+        assert sorted(checks) == ["false_alarms", "faults[0].start", "faults[1].start",
+                                  "localization_rmse_m", "nominal_fault_estimate_max",
+                                  "position_estimate_max_error_m"]
+        assert all(c.passed is not False for c in checks.values())
+        row = checks["faults[0].start"]
+        assert row.passed is None and row.target.op == "info" and row.value is None
+        assert "not injected" in row.target.description and row.target.bound == "end 30"
+    injected = {c.target.key: c for c in evaluate_targets(
+        m, targets_for_run(faults[1:], True, duration=30.5))}
+    assert injected["faults[0].detected"].passed is False  # injected and missed: FAIL
+    assert "tracking_error_max_m" in injected

@@ -74,3 +74,44 @@ def test_divergence_definition(err, flagged):
     t, state, ref = _series(err)
     assert FAR_SCALES * 4.0 < 30.0  # the far-off case is beyond FAR_SCALES scales of 4 m
     assert bool(tracking_divergence(t, state, ref, startup=5.0)) is flagged
+
+
+@pytest.mark.parametrize(("overrides", "t_div", "says", "not_says"), [
+    ({"control.heading": "reference"}, 10.0, "set control.heading = 'path'", "already"),
+    ({"faults": [{"robot": 0, "actuator": 0, "magnitude": 5.0, "start": 5.0}]}, 6.0,
+     "already 'path'; the likely cause is its fault on actuator 0 (abrupt, 5, from 5 s",
+     "set control.heading"),
+    ({"faults": [{"robot": 0, "actuator": 0, "magnitude": 5.0, "start": 5.0}]}, 6.0,
+     "set control.fault_tolerant = true, or use a smaller fault", "compensates here"),
+    ({"faults": [{"robot": 0, "actuator": 0, "magnitude": 5.0, "start": 5.0}],
+      "control.fault_tolerant": True}, 6.0, "larger than fault-tolerant control "
+     "compensates here: use a smaller fault", "set control.fault_tolerant"),
+    # a fault after the divergence, or on another robot, is not its cause
+    ({"faults": [{"robot": 0, "actuator": 0, "magnitude": 5.0, "start": 9.0},
+                 {"robot": 1, "actuator": 0, "magnitude": 5.0, "start": 1.0}]}, 6.0,
+     "already 'path'; no fault of this robot had started", "fault_tolerant"),
+])
+def test_divergence_advice_follows_the_settings(overrides, t_div, says, not_says):
+    from coopdiag.simulation.divergence import divergence_advice
+
+    text = divergence_advice(_unicycle_team(**overrides), 0, t_div)
+    assert says in text and not_says not in text, text
+
+
+def test_divergence_note_gives_onset_scale_meaning_and_advice():
+    t, state, ref = _series(lambda t: np.where(t < 20, 30.0, 0.1))
+    seen = []
+
+    def advice(robot: int, t_div: float) -> str:
+        seen.append((robot, t_div))
+        return "ADVICE"
+
+    (note,) = tracking_divergence(t, state, ref, startup=5.0, advice=advice)
+    assert seen == [(0, pytest.approx(5.0, abs=0.11))]  # first sample after start-up
+    import re
+
+    m = re.search(r"above ([0-9.]+) m from t = 5\.013 s \(more than 5 x the ([0-9.]+) m scale "
+                  r"of its reference path: the radius of the disk holding that path", note)
+    assert m and float(m[1]) == pytest.approx(5 * float(m[2]), rel=0.01), note
+    assert note.endswith("; ADVICE")
+    assert "control.heading" not in note  # no advice that ignores the settings

@@ -94,7 +94,7 @@ def bound_text(t: Target) -> str:
     if t.op == "==":
         return f"= {format_value(t.bound)}"
     if t.op == "info":
-        return f"≈ {format_value(t.bound)}"
+        return t.bound if isinstance(t.bound, str) else f"≈ {format_value(t.bound)}"
     return f"≤ {format_value(t.bound)}"
 
 

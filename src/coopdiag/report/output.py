@@ -86,13 +86,26 @@ def run_warnings(metrics: Mapping[str, Any], label: str = "") -> list[str]:
 
 
 def is_paper_scenario(scenario: Any) -> bool:
-    """Whether ``scenario`` is the paper's (its duration, seed, storage, faults and
-    fault-tolerant control aside): the scenario the paper's numeric targets were set for."""
+    """Whether ``scenario`` is the paper's: the scenario the paper's numeric targets were
+    set for.
+
+    Its seed, storage (``store_every``) and fault-tolerant control aside (any noise
+    realization, a subset of the same samples, the demo's FTC run); its duration and its
+    faults not: the bounds (detection within 0.5 s, settling within 4 s, residual size and
+    position error over the run) were set for the paper's fault (5 N·m on actuator 0 from
+    40 s) in its 100 s run. A shortened run, another onset or size, or another fault gets
+    the bounds as information (docs/outputs.md). No faults at all (the paper's nominal
+    run) is the paper's scenario.
+    """
     from coopdiag.simulation.scenario import Scenario
 
-    aside: Any = {"simulation": {"duration", "seed", "store_every"}, "faults": True,
+    paper = Scenario.paper()
+    aside: Any = {"simulation": {"seed", "store_every"}, "faults": True,
                   "control": {"fault_tolerant"}}
-    return bool(scenario.model_dump(exclude=aside) == Scenario.paper().model_dump(exclude=aside))
+    faults = scenario.model_dump()["faults"]
+    return bool(scenario.model_dump(exclude=aside) == paper.model_dump(exclude=aside)
+                and faults in ([], paper.model_dump()["faults"]))
+
 
 def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tuple[Target, ...]:
     """The paper's targets that apply to a run.
@@ -121,7 +134,8 @@ def run_targets(result: Any, demo: bool = True, label: str = "this run") -> tupl
     if not demo:
         scn = result.scenario
         return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label,
-                               paper_scenario=is_paper_scenario(scn))
+                               paper_scenario=is_paper_scenario(scn),
+                               duration=scn.simulation.duration)
     k = faulty_robot(result)
     if k is None:
         return PAPER_TARGETS

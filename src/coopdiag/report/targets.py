@@ -39,8 +39,8 @@ class Target:
         What the target says, for the report.
     op : {"<=", "==", "is", "info"}
         Comparison; ``"info"`` shows the value next to ``bound`` without pass/fail.
-    bound : float or bool or int
-        The bound (or the expected value).
+    bound : float or bool or int or str
+        The bound (or the expected value); a str (``"info"`` rows only) is shown as is.
     source : str
         Which run the value comes from in the demo.
     unit : str
@@ -50,7 +50,7 @@ class Target:
     key: str
     description: str
     op: Op
-    bound: float | int | bool
+    bound: float | int | bool | str
     source: str
     unit: str = ""
 
@@ -98,7 +98,7 @@ _FAULT_FREE_KEYS = ("false_alarms", "nominal_fault_estimate_max",
 
 def targets_for_run(
     faults: Sequence[Any], fault_tolerant: bool, source: str = "this run",
-    paper_scenario: bool = True,
+    paper_scenario: bool = True, duration: float = math.inf,
 ) -> tuple[Target, ...]:
     """The targets that apply to one run (not the demo's three).
 
@@ -112,12 +112,17 @@ def targets_for_run(
     source : str
         The run's label.
     paper_scenario : bool
-        The run is the paper scenario (up to its duration, seed, storage, faults and
-        fault-tolerant control). Otherwise the paper's numeric bounds (``<=``: residual
-        size, position error, detection delay, settling, tracking) were not set for it:
-        those rows are shown as ``info`` beside the paper's bound, without a verdict; the
-        checks that hold for any scenario (no false alarm, detected, isolated correctly)
-        keep theirs.
+        The run is the paper scenario (up to its seed, storage and fault-tolerant
+        control; see :func:`~coopdiag.report.output.is_paper_scenario`). Otherwise the
+        paper's numeric bounds (``<=``: residual size, position error, detection delay,
+        settling, tracking) were not set for it: those rows are shown as ``info`` beside
+        the paper's bound, without a verdict; the checks that hold for any scenario (no
+        false alarm, detected, isolated correctly) keep theirs.
+    duration : float
+        The run's duration (s). A fault starting at or after it is never injected
+        (:func:`~coopdiag.simulation.limits.never_injected`): it gets one ``info`` row
+        saying so (value: its start, bound: the run's end) instead of pass/fail rows, and
+        counts as no fault for the tracking target.
 
     Returns
     -------
@@ -129,8 +134,16 @@ def targets_for_run(
     """
     by_key = {t.key: t for t in PAPER_TARGETS}
     out = [replace(by_key[k], source=source) for k in _FAULT_FREE_KEYS[:3]]
+    from coopdiag.simulation.limits import is_injected
+
+    injected = [is_injected(f.start, duration) for f in faults]
     for i, f in enumerate(faults):
         tag = f"fault {i} (robot {f.robot}, actuator {f.actuator}, {f.kind}, {f.start:g} s)"
+        if not injected[i]:
+            out.append(Target(f"faults[{i}].start", f"{tag}: not injected (starts at or "
+                              "after the end of the run): no fault to grade", "info",
+                              f"end {duration:g}", source, "s"))
+            continue
         out += [
             Target(f"faults[{i}].detected", f"{tag}: detected", "is", True, source),
             Target(f"faults[{i}].detection_delay_s", f"{tag}: detection within 0.5 s", "<=",
@@ -142,7 +155,7 @@ def targets_for_run(
             what = "each on-phase" if f.kind == "intermittent" else "the onset"
             out.append(Target(f"faults[{i}].settle_5pct_s", f"{tag}: f̂ within 5 % in ≤ 4 s "
                               f"of {what}", "<=", 4.0, source, "s"))
-    if faults and fault_tolerant:
+    if any(injected) and fault_tolerant:
         out.append(replace(by_key["tracking_error_max_m"], source=source))
     out.append(replace(by_key["localization_rmse_m"], source=source))
     if not paper_scenario:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.simulation._ranging import FixLog, Ranging, columns
 from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Series
-from coopdiag.simulation.divergence import tracking_divergence
+from coopdiag.simulation.divergence import divergence_advice, tracking_divergence
 from coopdiag.simulation.limits import scenario_warnings
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.result import SimulationResult
@@ -183,7 +184,8 @@ def assemble(
             f"robots {diff_drive} are differential-drive: the computed-torque + PID tracking "
             f"controller is designed for holonomic robots; {how}"
         )
-    notes.extend(tracking_divergence(time_arr, state, out.ref[sl], scn.diagnosis.startup))
+    notes.extend(tracking_divergence(time_arr, state, out.ref[sl], scn.diagnosis.startup,
+                                     advice=partial(divergence_advice, scn)))
     kf = int(np.searchsorted(np.asarray(fixes.time), time_arr[-1] if n_valid else 0.0,
                              side="right"))
     residual = out.res[sl]

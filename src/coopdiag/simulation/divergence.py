@@ -19,10 +19,13 @@ See docs/paper-notes.md, S11 and S19.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FAR_SCALES", "GROWING_SCALES", "tracking_divergence"]
+__all__ = ["FAR_SCALES", "GROWING_SCALES", "divergence_advice", "tracking_divergence"]
 
 #: A robot farther than this many reference scales from its reference is flagged.
 FAR_SCALES = 5.0
@@ -38,6 +41,7 @@ def tracking_divergence(
     state: NDArray[np.float64],
     reference: NDArray[np.float64],
     startup: float,
+    advice: Callable[[int, float], str] | None = None,
 ) -> tuple[str, ...]:
     """Notes for the robots whose tracking error diverges (module notes: the definition).
 
@@ -48,6 +52,11 @@ def tracking_divergence(
         True and reference states; columns 0 and 1 are the position (m).
     startup : float
         Seconds at the start of the run that are not judged (the start-up transient).
+    advice : callable, optional
+        ``advice(robot, t_div)``: the likely cause and the fix for a robot that diverges
+        from ``t_div`` (s; the first time its error passed the flag's bound), from the
+        run's settings (the simulation passes one built from the scenario). Default: a
+        generic sentence.
 
     Returns
     -------
@@ -77,10 +86,63 @@ def tracking_divergence(
     for i in np.flatnonzero(far | growing).tolist():
         how = (f"more than {FAR_SCALES:g} x" if far[i]
                else f"more than {GROWING_SCALES:g} x, and still growing at the end of the run,")
+        bound = (FAR_SCALES if far[i] else GROWING_SCALES) * scale[i]
+        with np.errstate(invalid="ignore"):
+            t_div = float(t[np.argmax(err[:, i] > bound)])
+        why = (advice(i, t_div) if advice is not None else
+               "the controller does not follow this reference; docs/paper-notes.md, S11")
         notes.append(
             f"robot {i}: tracking diverged: the position tracking error reached "
-            f"{peak[i]:.4g} m ({how} the {scale[i]:.3g} m scale of its reference path); "
-            "the controller does not follow this reference (differential-drive robots: "
-            "control.heading = 'path'; docs/paper-notes.md, S11)"
+            f"{peak[i]:.4g} m, above {bound:.3g} m from t = {t_div:.4g} s ({how} the "
+            f"{scale[i]:.3g} m scale of its reference path: the radius of the disk holding "
+            f"that path over this run, at least {MIN_SCALE:g} m); {why}"
         )
     return tuple(notes)
+
+
+def divergence_advice(scenario: Any, robot: int, t_div: float) -> str:
+    """The likely cause of robot ``robot`` diverging from ``t_div`` (s), and the fix.
+
+    From the scenario's settings: a differential-drive robot tracking each reference's
+    heading (``control.heading = 'reference'``) cannot follow its path: set ``'path'``.
+    Otherwise a fault of that robot that started before ``t_div`` is the likely cause: not
+    compensated (``control.fault_tolerant = false``: set it, or use a smaller fault) or
+    too large to compensate (a smaller fault). Without either, the reference itself is too
+    fast or too tight for the robot.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario.
+    robot : int
+        The robot (0-based).
+    t_div : float
+        When its error first passed the divergence bound (s).
+
+    Returns
+    -------
+    str
+        One clause naming the settings it is based on.
+    """
+    rc = scenario.robots[robot]
+    diff_drive = rc.model == "unicycle"
+    law = scenario.heading_law()
+    if diff_drive and law == "reference":
+        return ("a differential-drive robot with control.heading = 'reference' cannot follow "
+                "its path: set control.heading = 'path' (the default for unicycle teams; "
+                "docs/paper-notes.md, S11)")
+    kind = "differential-drive " if diff_drive else ""
+    done = f"control.heading is already '{law}'; " if diff_drive else ""
+    early = [f for f in scenario.faults if f.robot == robot and f.start < t_div]
+    if early:
+        f = min(early, key=lambda g: g.start)
+        what = (f"its fault on actuator {f.actuator} ({f.kind}, {f.magnitude:g}, from "
+                f"{f.start:g} s, before the divergence)")
+        if not scenario.control.fault_tolerant:
+            return (f"{done}the likely cause is {what}, not compensated on this {kind}robot: "
+                    "set control.fault_tolerant = true, or use a smaller fault")
+        return (f"{done}the likely cause is {what}, larger than fault-tolerant control "
+                "compensates here: use a smaller fault")
+    return (f"{done}no fault of this robot had started: its reference is likely too fast or "
+            "too tight for it (a slower or wider path), or its control gains do not suit it; "
+            "docs/paper-notes.md, S11")

@@ -21,8 +21,8 @@ import numpy as np
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
-__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "range_pair_count",
-           "scenario_warnings"]
+__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "is_injected",
+           "never_injected", "range_pair_count", "scenario_warnings"]
 
 #: Bytes per stored robot-sample: 3 (T, R, 6) state-like series, the output (6), three
 #: (T, R, 3) input/fault series and the residual, float64, x3 for the copies made by the
@@ -229,6 +229,31 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
                        float(run))
 
 
+def never_injected(scenario: Scenario) -> tuple[int, ...]:
+    """Indices of the scenario's faults that start at or after the end of the run.
+
+    The engine injects a fault from the first step at or after its ``start``; the last
+    step is before ``duration``, so such a fault never acts: the run is fault-free as far
+    as that fault goes (its targets are not graded, see docs/outputs.md).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    tuple of int
+        Positions in ``scenario.faults``.
+    """
+    end = scenario.simulation.duration
+    return tuple(k for k, f in enumerate(scenario.faults) if not is_injected(f.start, end))
+
+
+def is_injected(start: float, duration: float) -> bool:
+    """Whether a fault starting at ``start`` (s) acts in a run of ``duration`` (s)."""
+    return start < duration
+
+
 def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     """Settings that are valid but make a run (or part of it) meaningless.
 
@@ -250,10 +275,11 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     if sim.store_every > N:
         out.append(f"simulation.store_every = {sim.store_every} exceeds the {N} steps of the "
                    "run: only t = 0 is stored, the series and the metrics say nothing")
-    for k, f in enumerate(scenario.faults):
-        if f.start >= sim.duration:
-            out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
-                       f"({sim.duration:g} s): the fault is never injected")
+    for k in never_injected(scenario):
+        f = scenario.faults[k]
+        out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
+                   f"({sim.duration:g} s): the fault is never injected (graded as "
+                   "fault-free)")
     lat = scenario.communication.latency
     if lat >= sim.duration:
         out.append(f"communication.latency = {lat:g} s is not shorter than the run "
