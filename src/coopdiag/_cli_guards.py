@@ -86,10 +86,11 @@ def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = 
     if total_mem > mem:
         raise BadInputError(f"needs {format_bytes(total_mem)} of memory ({est.describe()}"
                             f"{f', {parallel} at once' if parallel > 1 else ''}); the limit is "
-                            f"{format_bytes(mem)}: shorten the run, raise "
-                            "simulation.store_every, or pass --max-memory")
+                            f"{format_bytes(mem)}: {est.memory_advice}, or pass "
+                            "--max-memory")
     if total_time > sec:
         raise BadInputError(f"needs about {format_seconds(total_time)} ({est.describe()}"
                             f"{f', {runs:,} runs on {parallel} workers' if runs > 1 else ''}); "
-                            f"the limit is {format_seconds(sec)}: pass --max-time to allow it")
+                            f"the limit is {format_seconds(sec)}: {est.time_advice}, or pass "
+                            "--max-time to allow it")
     return scenario_warnings(sc)

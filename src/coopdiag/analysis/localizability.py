@@ -306,9 +306,14 @@ def check_anchor_geometry(anchors: FloatArray) -> None:
     centred = anchors - anchors.mean(axis=0)
     s = np.linalg.svd(centred, compute_uv=False)
     if s[0] == 0.0 or s[1] <= COLLINEAR_RTOL * s[0]:
-        what = "coincident" if s[0] == 0.0 else "collinear"
+        if s[0] == 0.0:
+            raise DegenerateGeometryError(
+                f"anchors: expected 3 non-collinear anchors, received {a} coincident anchors "
+                f"(all at {anchors[0].tolist()}); they coincide, so a rotation about that "
+                "point preserves every range. Move two anchors apart, off one line."
+            )
         raise DegenerateGeometryError(
-            f"anchors: expected 3 non-collinear anchors, received {a} {what} anchors "
+            f"anchors: expected 3 non-collinear anchors, received {a} collinear anchors "
             f"(singular values of the centred anchors {s.tolist()}); a reflection across "
             "their line preserves every range. Move one anchor off the line."
         )

@@ -87,6 +87,10 @@ class RunEstimate:
     run_seconds : float
         The part of ``seconds`` after the observer design (what
         ``SimulationResult.wall_time_s`` measures).
+    memory_advice, time_advice : str
+        The setting that lowers the largest term of the memory (time) estimate, the term
+        and its share, e.g. ``"lower observer.n_phi (the observer design's n_phi =
+        200,000: 100 % of it)"``.
     """
 
     memory_bytes: int
@@ -99,6 +103,8 @@ class RunEstimate:
     n_phi: int
     range_pairs: int = 0
     run_seconds: float = 0.0
+    memory_advice: str = "shorten the run or raise simulation.store_every"
+    time_advice: str = "shorten the run"
 
     def describe(self) -> str:
         """One line: the estimate and what it is made of."""
@@ -205,28 +211,49 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
     block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
-    memory = (
-        _BASE_BYTES
-        + T * R * _BYTES_PER_STORED
-        + block_steps * R * _BYTES_PER_BLOCK_STEP
-        + K * R * 2 * 3 * 8
-        + min(K * pairs, _ENGINE.ranges_store_max) * 8
-        + V * _BYTES_PER_VERTEX
-        + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
-    )
+    models = len({r.model for r in scenario.robots})
+    phi = f"the observer design's n_phi = {format_count(n_phi)}"
+    mem_terms = {  # term: (bytes, what it is and the setting that lowers it)
+        "stored": (T * R * _BYTES_PER_STORED, "the stored samples (steps / store_every x "
+                   "robots)", "shorten the run or raise simulation.store_every"),
+        "blocks": (block_steps * R * _BYTES_PER_BLOCK_STEP, "the input blocks (robots)",
+                   "use fewer robots"),
+        "fixes": (K * R * 2 * 3 * 8, "the position fixes (ranging instants x robots)",
+                  "lower ranging.rate or shorten the run"),
+        "ranges": (min(K * pairs, _ENGINE.ranges_store_max) * 8, "the stored ranges (range "
+                   "pairs x ranging instants)", "lower ranging.rate or communication.range"),
+        "obstacles": (V * _BYTES_PER_VERTEX, "the obstacle vertices",
+                      "simplify communication.obstacles"),
+        "n_phi": (n_phi * _BYTES_PER_PHI * models, phi, "lower observer.n_phi"),
+    }
+    memory = _BASE_BYTES + sum(v[0] for v in mem_terms.values())
     from coopdiag.cooperation.localization import STATIC_RANK_MAX_ROBOTS
 
     setup_flops = 4.0 * pairs * (2 * R) ** 2 if R <= STATIC_RANK_MAX_ROBOTS else 0.0
-    run = (
-        N * R * _S_PER_ROBOT_STEP
-        + setup_flops * _S_PER_SETUP_FLOP
-        + K * (_S_PER_FIX + pairs * _S_PER_PAIR_FIX + R * _S_PER_ROBOT_FIX)
-        + V * K * _S_PER_VERTEX_INSTANT
-    )
-    design = ((_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2)
-              * len({r.model for r in scenario.robots}))
-    return RunEstimate(int(memory), float(run + design), N, T, R, K, V, n_phi, pairs,
-                       float(run))
+    time_terms = {
+        "steps": (N * R * _S_PER_ROBOT_STEP, "the steps x robots", "shorten the run, raise "
+                  "simulation.dt or use fewer robots"),
+        "setup": (setup_flops * _S_PER_SETUP_FLOP, "the set-up rank check (range pairs x "
+                  "robots^2)", "use fewer robots or a shorter communication.range"),
+        "fixes": (K * (_S_PER_FIX + pairs * _S_PER_PAIR_FIX + R * _S_PER_ROBOT_FIX),
+                  "the localization (ranging instants x range pairs)",
+                  "lower ranging.rate or communication.range"),
+        "obstacles": (V * K * _S_PER_VERTEX_INSTANT, "the line-of-sight tests (obstacle "
+                      "vertices x ranging instants)", "simplify communication.obstacles or "
+                      "lower ranging.rate"),
+        "design": ((_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2) * models,
+                   phi, "lower observer.n_phi"),
+    }
+    run = sum(v[0] for k, v in time_terms.items() if k != "design")
+    total = run + time_terms["design"][0]
+    return RunEstimate(int(memory), float(total), N, T, R, K, V, n_phi, pairs, float(run),
+                       _advice(mem_terms, memory), _advice(time_terms, total))
+
+
+def _advice(terms: dict[str, tuple[float, str, str]], total: float) -> str:
+    """The largest term, its share of ``total`` and its fix."""
+    value, what, fix = max(terms.values(), key=lambda v: v[0])
+    return f"{fix} ({what}: {100 * value / total:.0f} % of it)"
 
 
 def never_injected(scenario: Scenario) -> tuple[int, ...]:
