@@ -164,3 +164,31 @@ def test_a_quarantined_campaign_json_is_not_called_a_redone_run(
     text = " ".join(capsys.readouterr().out.split())
     assert "quarantine/ (campaign.json written again): campaign.json: empty" in text, text
     assert "redoing" not in text
+
+
+def test_small_messages(tmp_path: Path) -> None:
+    from coopdiag.analysis.localizability import check_anchor_geometry
+    from coopdiag.errors import DegenerateGeometryError
+    from coopdiag.simulation.montecarlo import check_scheduler
+
+    with pytest.raises(Exception, match=r"port out of range \(0–65535\)"):
+        check_scheduler("tcp://127.0.0.1:99999")
+    import numpy as np
+
+    with pytest.raises(DegenerateGeometryError, match="they coincide") as info:
+        check_anchor_geometry(np.zeros((3, 2)))
+    assert "their line" not in str(info.value)
+    p = tmp_path / "s.toml"
+    text = scenario_to_toml(Scenario.paper()).replace("robot = 0", "robot = true", 1)
+    p.write_text(text)
+    with pytest.raises(ScenarioError, match=r"faults\.0\.robot: true — ") as e:
+        Scenario.from_toml(p)
+    assert "True" not in str(e.value)
+
+
+def test_the_eta_uses_completed_runs_only() -> None:
+    from coopdiag._cli_guards import campaign_eta
+
+    assert campaign_eta([], 10, 2) == "ETA unknown"
+    assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once
+    assert campaign_eta([3.0], 1, 4) == "ETA 3 s"  # one left: no parallel speed-up

@@ -7,6 +7,7 @@ is wrong and which option changes it.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -94,3 +95,17 @@ def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = 
                             f"the limit is {format_seconds(sec)}: {est.time_advice}, or pass "
                             "--max-time to allow it")
     return scenario_warnings(sc)
+
+
+def campaign_eta(run_times: Sequence[float], remaining: int, parallel: int) -> str:
+    """``"ETA 12 s"`` from the measured times of completed runs, ``"ETA unknown"`` before.
+
+    Only completed runs' own wall times count (``wall_time_s`` of their rows), not the
+    time spent starting workers or designing observers, which would inflate an ETA taken
+    from the elapsed time; ``parallel`` runs go at once.
+    """
+    times = [t for t in run_times if t == t and t >= 0.0]
+    if not times:
+        return "ETA unknown"
+    eta = sum(times) / len(times) * remaining / max(1, min(parallel, max(remaining, 1)))
+    return f"ETA {eta:.0f} s"

@@ -30,7 +30,7 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
@@ -660,16 +660,25 @@ def campaign(
                     console.print(escape(msg))
                 update(msg, 0.0)
 
+            from coopdiag._cli_guards import campaign_eta
+
+            run_times: list[float] = []
+
+            def on_row(row: Mapping[str, Any]) -> None:
+                store.write_row(row)
+                if isinstance(row.get("wall_time_s"), (int, float)):
+                    run_times.append(float(row["wall_time_s"]))
+
             def tick(k: int, n: int) -> None:
                 el = time.perf_counter() - t0
-                eta = el / k * (n - k)
-                update(f"run {k}/{n}, ETA {eta:.0f} s", k / n)
+                eta = campaign_eta(run_times, n - k, workers if scheduler is None else 1)
+                update(f"run {k}/{n}, {eta}", k / n)
                 if not tty and (k == n or k % max(1, n // 10) == 0):
-                    console.print(f"{k}/{n} runs done, {el:.0f} s elapsed, ETA {eta:.0f} s")
+                    console.print(f"{k}/{n} runs done, {el:.0f} s elapsed, {eta}")
 
             try:
                 run_campaign(partial(campaign_run, sc), specs, done=done,
-                             on_row=store.write_row, scheduler=scheduler, n_workers=workers,
+                             on_row=on_row, scheduler=scheduler, n_workers=workers,
                              progress=tick, connect_timeout=connect_timeout, status=say)
             except KeyboardInterrupt:
                 saved = len(store.done() & {s.run_id for s in specs})

@@ -14,6 +14,7 @@ meaningless, e.g. a fault that starts after the run ends; the engine returns the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,7 +251,7 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
                        _advice(mem_terms, memory), _advice(time_terms, total))
 
 
-def _advice(terms: dict[str, tuple[float, str, str]], total: float) -> str:
+def _advice(terms: Mapping[str, tuple[float, str, str]], total: float) -> str:
     """The largest term, its share of ``total`` and its fix."""
     value, what, fix = max(terms.values(), key=lambda v: v[0])
     return f"{fix} ({what}: {100 * value / total:.0f} % of it)"

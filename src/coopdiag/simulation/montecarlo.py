@@ -264,7 +264,10 @@ def check_scheduler(address: str, *, insecure: bool = False) -> str:
     try:
         parts = urlsplit(address)
         port = parts.port
-    except ValueError:
+    except ValueError as exc:
+        if "out of range" in str(exc):  # urllib: "Port out of range 0-65535"
+            raise SchedulerError(f"--scheduler {address!r}: port out of range (0–65535)"
+                                 ) from None
         parts, port = None, None
     if parts is None or parts.scheme not in ("tcp", "tls") or not parts.hostname or not port \
             or parts.path not in ("", "/"):

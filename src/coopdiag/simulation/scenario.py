@@ -839,7 +839,8 @@ def _inner_model(annotation: Any) -> Any:
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
+    """The received value as the user wrote it (TOML's ``true``/``false``), shortened."""
+    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
