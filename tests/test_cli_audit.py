@@ -192,3 +192,17 @@ def test_the_eta_uses_completed_runs_only() -> None:
     assert campaign_eta([], 10, 2) == "ETA unknown"
     assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once
     assert campaign_eta([3.0], 1, 4) == "ETA 3 s"  # one left: no parallel speed-up
+
+
+def test_anchor_errors_name_the_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    _no_simulation(monkeypatch)
+    p = tmp_path / "b.toml"
+    sc = Scenario.paper().with_overrides({"beacons": [{"position": [0.0, 0.0]},
+                                                      {"position": [5.0, 0.0]},
+                                                      {"position": [10.0, 0.0]}]})
+    p.write_text(scenario_to_toml(sc))
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"coopdiag: error: {p}: beacons: expected 3 non-collinear"), err
+    assert "collinear anchors" in err and err.count("\n") == 1

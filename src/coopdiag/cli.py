@@ -141,14 +141,25 @@ def _progress(enabled: bool) -> Iterator[Callable[[str, float], None]]:
         yield update
 
 
-def _load_scenario(path: Path) -> Any:
+def _load_scenario(path: Path, anchors: bool = True) -> Any:
+    """Read the scenario; with ``anchors``, refuse its beacons' geometry naming the file."""
+    from coopdiag.errors import DegenerateGeometryError, ScenarioError
     from coopdiag.simulation.scenario import Scenario
 
     if not path.exists():
         raise BadInputError(f"{path}: no such scenario file")
     if path.is_dir():
         raise BadInputError(f"{path}: is a directory, expected a scenario TOML file")
-    return Scenario.from_toml(path)
+    sc = Scenario.from_toml(path)
+    if anchors and sc.beacons:
+        from coopdiag.analysis.localizability import check_anchor_geometry
+
+        try:
+            check_anchor_geometry(np.array([b.position for b in sc.beacons], dtype=float))
+        except DegenerateGeometryError as exc:
+            raise ScenarioError(f"{path}: beacons: {str(exc).removeprefix('anchors: ')}"
+                                ) from None
+    return sc
 
 
 #: Longest --connect-timeout (s): an hour; inf or huge values overflow the socket timeout.
@@ -533,7 +544,7 @@ def analyze(
 
     if paper == (scenario is not None):
         raise BadInputError("analyze: give either a SCENARIO.toml or --paper (exactly one)")
-    sc = Scenario.paper() if scenario is None else _load_scenario(scenario)
+    sc = Scenario.paper() if scenario is None else _load_scenario(scenario, anchors=False)
     console = _console()
     name = "the paper's scenario" if scenario is None else str(scenario)
     console.print(escape(f"coopdiag {_version()} analyze: {name}"), style="bold")
