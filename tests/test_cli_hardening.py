@@ -103,7 +103,8 @@ def test_a_large_team_is_refused_by_its_estimate(tmp_path: Path, monkeypatch,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     _no_simulation(monkeypatch)
     p = tmp_path / "team.toml"  # 10 000 robots on the default circle, default everything
-    p.write_text("[[beacons]]\nposition = [0, 0]\n" + "[[robots]]\n" * 10_000)
+    p.write_text("".join(f"[[beacons]]\nposition = {b}\n" for b in ("[0, 0]", "[9, 0]", "[0, 9]"))
+                 + "[[robots]]\n" * 10_000)
     assert cli.main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "x 10,000 robots" in capsys.readouterr().err
 
