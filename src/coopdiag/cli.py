@@ -30,7 +30,7 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -159,27 +159,45 @@ def _progress(enabled: bool) -> Iterator[Callable[[str, float], None]]:
         yield update
 
 
-def _load_scenario(path: Path) -> Any:
+def _load_scenario(path: Path, anchors: bool = True) -> Any:
+    """Read the scenario; with ``anchors``, refuse its beacons' geometry naming the file."""
+    from coopdiag.errors import DegenerateGeometryError, ScenarioError
     from coopdiag.simulation.scenario import Scenario
 
     if not path.exists():
         raise BadInputError(f"{path}: no such scenario file")
     if path.is_dir():
         raise BadInputError(f"{path}: is a directory, expected a scenario TOML file")
-    return Scenario.from_toml(path)
+    sc = Scenario.from_toml(path)
+    if anchors and sc.beacons:
+        from coopdiag.analysis.localizability import check_anchor_geometry
+
+        try:
+            check_anchor_geometry(np.array([b.position for b in sc.beacons], dtype=float))
+        except DegenerateGeometryError as exc:
+            raise ScenarioError(f"{path}: beacons: {str(exc).removeprefix('anchors: ')}"
+                                ) from None
+    return sc
 
 
 #: Longest --connect-timeout (s): an hour; inf or huge values overflow the socket timeout.
 MAX_CONNECT_TIMEOUT = 3600.0
 
 
-def _check_out(out: Path, output_set: Sequence[str] | None = None) -> None:
-    """Refuse a bad --out now; ``output_set``: the exact names of the command's set."""
-    if output_set is not None:  # refuse now, not after the run, to delete foreign files
+def _check_out(out: Path, output_set: Sequence[str] | None = None,
+               resume_marker: str | None = None) -> None:
+    """Refuse a bad --out now; ``output_set``: the exact names of the command's set;
+    ``resume_marker``: the file a folder the command adds to must hold (campaign.json)."""
+    if output_set is not None or resume_marker is not None:  # refuse now, not after the run
         from coopdiag.io.atomic import OutputTransaction
+        from coopdiag.io.lock import LOCK_NAME
 
         if out.is_dir():
-            OutputTransaction(out, replaceable=output_set).check_replaceable()
+            check = OutputTransaction(out, replaceable=output_set or ())
+            if output_set is not None:
+                check.check_replaceable()
+            if resume_marker is not None:
+                check.check_resumable(resume_marker, own=(LOCK_NAME,))
     if out.exists() and not out.is_dir():
         raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
     p = out.absolute().parent
@@ -495,7 +513,7 @@ def analyze(
 
     if paper == (scenario is not None):
         raise BadInputError("analyze: give either a SCENARIO.toml or --paper (exactly one)")
-    sc = Scenario.paper() if scenario is None else _load_scenario(scenario)
+    sc = Scenario.paper() if scenario is None else _load_scenario(scenario, anchors=False)
     console = _console()
     name = "the paper's scenario" if scenario is None else str(scenario)
     console.print(escape(f"coopdiag {_version()} analyze: {name}"), style="bold")
@@ -579,7 +597,7 @@ def campaign(
         check_scheduler(scheduler, insecure=insecure)
     sc = _load_scenario(scenario)
     out_dir = out if out is not None else _default_out(scenario, "-campaign")
-    _check_out(out_dir)
+    _check_out(out_dir, resume_marker="campaign.json")
     # on a remote cluster the workers' memory is theirs; its time is still ours to wait
     _warn(_check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
                         max_memory=max_memory if scheduler is None else "1e30",
@@ -597,9 +615,13 @@ def campaign(
     try:
         console = _console()
         if store.quarantined:
+            n_runs = sum(q.startswith("runs/") for q in store.quarantined)
+            what = [f"redoing {n_runs} run(s)"] if n_runs else []
+            if any(q.startswith("campaign.json") for q in store.quarantined):
+                what.append("campaign.json written again")
             console.print(escape(
                 f"quarantined {len(store.quarantined)} damaged file(s) into {out_dir}/"
-                "quarantine/ and redoing their runs: " + "; ".join(store.quarantined)))
+                f"quarantine/ ({' and '.join(what)}): " + "; ".join(store.quarantined)))
         done = store.done()
         missing = sum(1 for s in specs if s.run_id not in done)
         console.print(f"campaign: {runs} runs, {runs - missing} already done, {missing} to run")
@@ -612,16 +634,25 @@ def campaign(
                     console.print(escape(msg))
                 update(msg, 0.0)
 
+            from coopdiag._cli_guards import campaign_eta
+
+            run_times: list[float] = []
+
+            def on_row(row: Mapping[str, Any]) -> None:
+                store.write_row(row)
+                if isinstance(row.get("wall_time_s"), (int, float)):
+                    run_times.append(float(row["wall_time_s"]))
+
             def tick(k: int, n: int) -> None:
                 el = time.perf_counter() - t0
-                eta = el / k * (n - k)
-                update(f"run {k}/{n}, ETA {eta:.0f} s", k / n)
+                eta = campaign_eta(run_times, n - k, workers if scheduler is None else 1)
+                update(f"run {k}/{n}, {eta}", k / n)
                 if not tty and (k == n or k % max(1, n // 10) == 0):
-                    console.print(f"{k}/{n} runs done, {el:.0f} s elapsed, ETA {eta:.0f} s")
+                    console.print(f"{k}/{n} runs done, {el:.0f} s elapsed, {eta}")
 
             try:
                 run_campaign(partial(campaign_run, sc), specs, done=done,
-                             on_row=store.write_row, scheduler=scheduler, n_workers=workers,
+                             on_row=on_row, scheduler=scheduler, n_workers=workers,
                              progress=tick, connect_timeout=connect_timeout, status=say)
             except KeyboardInterrupt:
                 saved = len(store.done() & {s.run_id for s in specs})
@@ -753,6 +784,7 @@ def diagnose(
 
     if not log.exists():
         raise BadInputError(f"{log}: no such log")
+    from coopdiag._validation import read_config_text
     from coopdiag.report.log_output import LOG_REPLACEABLE
 
     team_path = _team_path(log, config)
@@ -764,7 +796,7 @@ def diagnose(
     diag = diagnose_log(recorded, team, fuse=_fuse)
     beacons = np.asarray(recorded.beacons, dtype=float)
     written = write_log_outputs(out, diag, title=f"coopdiag diagnose: {log.name}",
-                                version=_version(), team_toml=team_path.read_text("utf-8"),
+                                version=_version(), team_toml=read_config_text(team_path, "team"),
                                 beacons=beacons, command=("coopdiag", *sys.argv[1:]))
     _print_findings(console, diag)
     console.print(escape(f"wrote {len(written.files)} files into {out}/: "

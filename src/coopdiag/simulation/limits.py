@@ -14,6 +14,7 @@ meaningless, e.g. a fault that starts after the run ends; the engine returns the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +22,8 @@ import numpy as np
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
-__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "range_pair_count",
-           "scenario_warnings"]
+__all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "is_injected",
+           "never_injected", "range_pair_count", "scenario_warnings"]
 
 #: Bytes per stored robot-sample: 3 (T, R, 6) state-like series, the output (6), three
 #: (T, R, 3) input/fault series and the residual, float64, x3 for the copies made by the
@@ -87,6 +88,10 @@ class RunEstimate:
     run_seconds : float
         The part of ``seconds`` after the observer design (what
         ``SimulationResult.wall_time_s`` measures).
+    memory_advice, time_advice : str
+        The setting that lowers the largest term of the memory (time) estimate, the term
+        and its share, e.g. ``"lower observer.n_phi (the observer design's n_phi =
+        200,000: 100 % of it)"``.
     """
 
     memory_bytes: int
@@ -99,6 +104,8 @@ class RunEstimate:
     n_phi: int
     range_pairs: int = 0
     run_seconds: float = 0.0
+    memory_advice: str = "shorten the run or raise simulation.store_every"
+    time_advice: str = "shorten the run"
 
     def describe(self) -> str:
         """One line: the estimate and what it is made of."""
@@ -205,28 +212,74 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
     block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
-    memory = (
-        _BASE_BYTES
-        + T * R * _BYTES_PER_STORED
-        + block_steps * R * _BYTES_PER_BLOCK_STEP
-        + K * R * 2 * 3 * 8
-        + min(K * pairs, _ENGINE.ranges_store_max) * 8
-        + V * _BYTES_PER_VERTEX
-        + n_phi * _BYTES_PER_PHI * len({r.model for r in scenario.robots})
-    )
+    models = len({r.model for r in scenario.robots})
+    phi = f"the observer design's n_phi = {format_count(n_phi)}"
+    mem_terms = {  # term: (bytes, what it is and the setting that lowers it)
+        "stored": (T * R * _BYTES_PER_STORED, "the stored samples (steps / store_every x "
+                   "robots)", "shorten the run or raise simulation.store_every"),
+        "blocks": (block_steps * R * _BYTES_PER_BLOCK_STEP, "the input blocks (robots)",
+                   "use fewer robots"),
+        "fixes": (K * R * 2 * 3 * 8, "the position fixes (ranging instants x robots)",
+                  "lower ranging.rate or shorten the run"),
+        "ranges": (min(K * pairs, _ENGINE.ranges_store_max) * 8, "the stored ranges (range "
+                   "pairs x ranging instants)", "lower ranging.rate or communication.range"),
+        "obstacles": (V * _BYTES_PER_VERTEX, "the obstacle vertices",
+                      "simplify communication.obstacles"),
+        "n_phi": (n_phi * _BYTES_PER_PHI * models, phi, "lower observer.n_phi"),
+    }
+    memory = _BASE_BYTES + sum(v[0] for v in mem_terms.values())
     from coopdiag.cooperation.localization import STATIC_RANK_MAX_ROBOTS
 
     setup_flops = 4.0 * pairs * (2 * R) ** 2 if R <= STATIC_RANK_MAX_ROBOTS else 0.0
-    run = (
-        N * R * _S_PER_ROBOT_STEP
-        + setup_flops * _S_PER_SETUP_FLOP
-        + K * (_S_PER_FIX + pairs * _S_PER_PAIR_FIX + R * _S_PER_ROBOT_FIX)
-        + V * K * _S_PER_VERTEX_INSTANT
-    )
-    design = ((_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2)
-              * len({r.model for r in scenario.robots}))
-    return RunEstimate(int(memory), float(run + design), N, T, R, K, V, n_phi, pairs,
-                       float(run))
+    time_terms = {
+        "steps": (N * R * _S_PER_ROBOT_STEP, "the steps x robots", "shorten the run, raise "
+                  "simulation.dt or use fewer robots"),
+        "setup": (setup_flops * _S_PER_SETUP_FLOP, "the set-up rank check (range pairs x "
+                  "robots^2)", "use fewer robots or a shorter communication.range"),
+        "fixes": (K * (_S_PER_FIX + pairs * _S_PER_PAIR_FIX + R * _S_PER_ROBOT_FIX),
+                  "the localization (ranging instants x range pairs)",
+                  "lower ranging.rate or communication.range"),
+        "obstacles": (V * K * _S_PER_VERTEX_INSTANT, "the line-of-sight tests (obstacle "
+                      "vertices x ranging instants)", "simplify communication.obstacles or "
+                      "lower ranging.rate"),
+        "design": ((_S_DESIGN_BASE + n_phi * _S_PER_PHI + n_phi**2 * _S_PER_PHI2) * models,
+                   phi, "lower observer.n_phi"),
+    }
+    run = sum(v[0] for k, v in time_terms.items() if k != "design")
+    total = run + time_terms["design"][0]
+    return RunEstimate(int(memory), float(total), N, T, R, K, V, n_phi, pairs, float(run),
+                       _advice(mem_terms, memory), _advice(time_terms, total))
+
+
+def _advice(terms: Mapping[str, tuple[float, str, str]], total: float) -> str:
+    """The largest term, its share of ``total`` and its fix."""
+    value, what, fix = max(terms.values(), key=lambda v: v[0])
+    return f"{fix} ({what}: {100 * value / total:.0f} % of it)"
+
+
+def never_injected(scenario: Scenario) -> tuple[int, ...]:
+    """Indices of the scenario's faults that start at or after the end of the run.
+
+    The engine injects a fault from the first step at or after its ``start``; the last
+    step is before ``duration``, so such a fault never acts: the run is fault-free as far
+    as that fault goes (its targets are not graded, see docs/outputs.md).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    tuple of int
+        Positions in ``scenario.faults``.
+    """
+    end = scenario.simulation.duration
+    return tuple(k for k, f in enumerate(scenario.faults) if not is_injected(f.start, end))
+
+
+def is_injected(start: float, duration: float) -> bool:
+    """Whether a fault starting at ``start`` (s) acts in a run of ``duration`` (s)."""
+    return start < duration
 
 
 def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
@@ -250,10 +303,11 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     if sim.store_every > N:
         out.append(f"simulation.store_every = {sim.store_every} exceeds the {N} steps of the "
                    "run: only t = 0 is stored, the series and the metrics say nothing")
-    for k, f in enumerate(scenario.faults):
-        if f.start >= sim.duration:
-            out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
-                       f"({sim.duration:g} s): the fault is never injected")
+    for k in never_injected(scenario):
+        f = scenario.faults[k]
+        out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
+                   f"({sim.duration:g} s): the fault is never injected (graded as "
+                   "fault-free)")
     lat = scenario.communication.latency
     if lat >= sim.duration:
         out.append(f"communication.latency = {lat:g} s is not shorter than the run "

@@ -30,6 +30,7 @@ from pydantic import (
     model_validator,
 )
 
+from coopdiag._validation import MAX_CONFIG_BYTES
 from coopdiag.cooperation.ranging import RangingConfig
 from coopdiag.errors import ScenarioError
 from coopdiag.models import RobotModel
@@ -76,7 +77,7 @@ XY = Annotated[tuple[Finite, Finite], BeforeValidator(_list_to_tuple)]
 #: Largest seed: seeds are 64-bit unsigned integers.
 MAX_SEED = 2**64 - 1
 #: Largest scenario file read by :meth:`Scenario.from_toml` (bytes).
-MAX_SCENARIO_BYTES = 8 * 2**20
+MAX_SCENARIO_BYTES = MAX_CONFIG_BYTES
 
 # Rates must be whole multiples of dt: |period/dt - round(period/dt)| <= this.
 _RATE_TOL = 1e-6
@@ -762,24 +763,10 @@ class Scenario(_Strict):
         ScenarioError
             If the file is missing, is not valid TOML, or fails validation.
         """
-        p = Path(path)
-        try:
-            size = p.stat().st_size
-            if size > MAX_SCENARIO_BYTES:
-                raise ScenarioError(f"{p}: {size:,} bytes; a scenario file is at most "
-                                    f"{MAX_SCENARIO_BYTES:,} bytes")
-            raw = p.read_bytes()
-        except OSError as exc:
-            raise ScenarioError(f"{p}: cannot read the scenario file ({exc.strerror})") from None
-        if b"\x00" in raw:
-            raise ScenarioError(f"{p}: a binary file (NUL bytes), expected TOML text")
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}); save the file as "
-                                "UTF-8") from None
-        from coopdiag._validation import parse_toml
+        from coopdiag._validation import parse_toml, read_config_text
 
+        p = Path(path)
+        text = read_config_text(p, "scenario", MAX_SCENARIO_BYTES)
         return cls.from_dict(parse_toml(text, str(p)), source=str(p))
 
     @classmethod
@@ -910,7 +897,8 @@ def _inner_model(annotation: Any) -> Any:
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
+    """The received value as the user wrote it (TOML's ``true``/``false``), shortened."""
+    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
