@@ -57,6 +57,34 @@ def test_the_team_reader_is_the_same_guarded_reader(fifo: Path) -> None:
         load_team(fifo)
 
 
+@pytest.mark.parametrize("where", ["log", "in_folder", "config"])
+def test_diagnose_refuses_a_pipe_as_log_or_team_file(where: str, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this platform")
+    from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
+
+    team = tmp_path / "team.toml"
+    team.write_text(team_to_toml(recording_team(Scenario.paper())))
+    log = tmp_path / "f.mcap"
+    if where == "in_folder":
+        folder = tmp_path / "rec"
+        folder.mkdir()
+        os.mkfifo(folder / "x.mcap")
+        args = ["diagnose", str(folder), "--config", str(team)]
+    elif where == "log":
+        os.mkfifo(log)
+        args = ["diagnose", str(log), "--config", str(team)]
+    else:
+        log.write_bytes(b"")
+        os.mkfifo(tmp_path / "pipe.toml")
+        args = ["diagnose", str(log), "--config", str(tmp_path / "pipe.toml")]
+    assert cli.main([*args, "--out", str(tmp_path / "o")]) == 2  # no hang on the pipe
+    err = capsys.readouterr().err
+    assert "is a pipe, not a regular file" in err and "no such" not in err, err
+    assert not (tmp_path / "o").exists()
+
+
 def test_the_reader_never_reads_past_the_limit(tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     p = tmp_path / "s.toml"

@@ -714,10 +714,10 @@ def _print_campaign(console: Console, summary: Any, out: Path, wall: float) -> N
 
 def _team_path(log: Path, config: Path | None) -> Path:
     if config is not None:
-        if not config.is_file():
+        if not config.exists():  # a pipe or device exists: load_team names what it is
             raise BadInputError(f"--config {config}: no such team file")
         return config
-    if log.is_dir() and (log / "team.toml").is_file():
+    if log.is_dir() and (log / "team.toml").exists():
         return log / "team.toml"
     raise BadInputError(f"{log}: no team file; give --config TEAM.toml (or put team.toml "
                         "in the log directory)")

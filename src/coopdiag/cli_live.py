@@ -64,7 +64,7 @@ def agent(
     from coopdiag.live.agent_proc import run_agent
     from coopdiag.live.transport import NetworkFaults
 
-    if not config.is_file():
+    if not config.exists():
         raise BadInputError(f"--config {config}: no such team file")
     team = load_team(config)
     faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
@@ -107,7 +107,7 @@ def monitor(
         from coopdiag._validation import read_config_text
         from coopdiag.io.team_file import load_team
 
-        if not config.is_file():
+        if not config.exists():
             raise BadInputError(f"--config {config}: no such team file")
         names = [r.name for r in load_team(config).robots]
         team_toml = read_config_text(config, "team")

@@ -24,6 +24,26 @@ def default_team_file(path: str | os.PathLike[str]) -> Path | None:
     return p if p.is_file() else None
 
 
+
+def _check_regular(p: Path) -> None:
+    """Refuse a log that is, or holds, a pipe, device or socket (reading it may never end)."""
+    import stat
+
+    if not p.exists():
+        return  # the readers say it is missing
+    entries = [p] if not p.is_dir() else [f for f in p.rglob("*") if not f.is_dir()]
+    for f in entries:
+        try:
+            mode = f.stat().st_mode
+        except OSError:
+            continue  # a dangling link: the readers say what is missing
+        if not stat.S_ISREG(mode):
+            kind = ("a character device" if stat.S_ISCHR(mode) else "a block device"
+                    if stat.S_ISBLK(mode) else "a pipe" if stat.S_ISFIFO(mode) else
+                    "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+            raise LogFormatError(f"{f}: is {kind}, not a regular file; give a log saved "
+                                 "on disk")
+
 def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[str] | None
              = None, *, warn: bool = True) -> TeamLog:
     """Read a recorded team log.
@@ -57,6 +77,7 @@ def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[
     from coopdiag.io.team_file import load_team
 
     p = Path(path)
+    _check_regular(p)
     if team is None:
         found = default_team_file(p)
         if found is None:
