@@ -14,6 +14,21 @@ from numba import njit
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
 
 
+@njit(cache=True, inline="always")
+def _offset(X: np.ndarray, c: np.ndarray, ri0: np.ndarray, ri1: np.ndarray,
+            s: int) -> tuple[float, float]:
+    """The vector of pair ``s`` at X: its constant part plus robot ri0 minus robot ri1."""
+    dx = c[s, 0]
+    dy = c[s, 1]
+    if ri0[s] >= 0:
+        dx += X[ri0[s], 0]
+        dy += X[ri0[s], 1]
+    if ri1[s] >= 0:
+        dx -= X[ri1[s], 0]
+        dy -= X[ri1[s], 1]
+    return dx, dy
+
+
 @njit(cache=True)
 def residuals(
     X: np.ndarray,
@@ -32,14 +47,7 @@ def residuals(
     """
     m = c.shape[0]
     for s in range(m):
-        dx = c[s, 0]
-        dy = c[s, 1]
-        if ri0[s] >= 0:
-            dx += X[ri0[s], 0]
-            dy += X[ri0[s], 1]
-        if ri1[s] >= 0:
-            dx -= X[ri1[s], 0]
-            dy -= X[ri1[s], 1]
+        dx, dy = _offset(X, c, ri0, ri1, s)
         dist = math.hypot(dx, dy)
         if squared:
             r[s] = dist * dist - d[s] * d[s]
@@ -69,14 +77,7 @@ def cost(
     m = c.shape[0]
     total = 0.0
     for s in range(m):
-        dx = c[s, 0]
-        dy = c[s, 1]
-        if ri0[s] >= 0:
-            dx += X[ri0[s], 0]
-            dy += X[ri0[s], 1]
-        if ri1[s] >= 0:
-            dx -= X[ri1[s], 0]
-            dy -= X[ri1[s], 1]
+        dx, dy = _offset(X, c, ri0, ri1, s)
         dist = math.hypot(dx, dy)
         rr = dist * dist - d[s] * d[s] if squared else dist - d[s]
         total += w[s] * rr * rr
