@@ -239,6 +239,17 @@ def test_collinear_anchors() -> None:
         localize(np.zeros((3, 2)), PAIRS, np.ones(12))
 
 
+@pytest.mark.parametrize("spread, centre", [(1e-10, 0.0), (1e-10, 3.0), (1e-7, 1e3)])
+def test_nearly_coincident_anchors_are_refused(spread: float, centre: float) -> None:
+    # a triangle a nanometre wide (or 1e-10 of its distance from the origin) is one point
+    tri = centre + spread * np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0]])
+    with pytest.raises(DegenerateGeometryError, match="coincident"):
+        localize(tri, PAIRS, np.ones(12))
+    # a small but real triangle (1 mm) is not
+    localize(centre + 1e-3 * np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0]]), PAIRS,
+             np.ones(12))
+
+
 def test_robot_without_path_to_anchor() -> None:
     pairs = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [1, 4], [2, 4], [5, 6], [5, 6]])
     with pytest.raises(NotLocalizableError, match=r"robot 2 \(node 5\).*no path"):

@@ -71,7 +71,7 @@ source = "gps"
     with pytest.raises(ScenarioError) as info:
         load_team(p)
     msg = str(info.value)
-    assert "robots.0.model" in msg and "'tank'" in msg
+    assert "robots.0.model" in msg and '"tank"' in msg
     assert "robots.0.topics.lidar: unknown key" in msg
     assert "allowed keys: odom, cmd, imu, ranges, truth" in msg
     assert "time.source" in msg

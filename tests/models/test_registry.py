@@ -113,9 +113,9 @@ def test_a_registered_model_is_known_everywhere(
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ScenarioError, match=r"toy-bot.*should be 'omni3' or 'unicycle'"):
+    with pytest.raises(ScenarioError, match=r'toy-bot.*should be "omni3" or "unicycle"'):
         Scenario.paper().with_overrides({"robots.0.model": "toy-bot"})
-    with pytest.raises(ValueError, match="'kinematic-unicycle' or 'kinematic-omni'"):
+    with pytest.raises(ValueError, match='"kinematic-unicycle" or "kinematic-omni"'):
         RobotEntry(name="r", model="toy-bot", id=1)
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out

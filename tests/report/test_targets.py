@@ -104,3 +104,33 @@ def test_a_fault_that_never_starts_is_listed_not_graded() -> None:
         m, targets_for_run(faults[1:], True, duration=30.5))}
     assert injected["faults[0].detected"].passed is False  # injected and missed: FAIL
     assert "tracking_error_max_m" in injected
+
+
+@pytest.mark.parametrize("start, graded", [(29.97, False), (29.95, False), (29.9, True)])
+def test_a_fault_too_close_to_the_end_to_alarm_is_not_graded(start: float,
+                                                             graded: bool) -> None:
+    faults = [_fault(0, 0, start=start)]
+    m = {**BASE, "faults": [_entry(detected=False, delay=None, correct=None, settle=None)]}
+    checks = {c.target.key: c for c in evaluate_targets(
+        m, targets_for_run(faults, False, duration=30.0, persistence=0.05))}
+    if graded:  # 0.1 s before the end: an alarm can rise, a miss is a FAIL
+        assert checks["faults[0].detected"].passed is False
+        assert "faults[0].start" not in checks
+    else:  # 0.05 s or less: no alarm can rise (it needs 0.05 s above the threshold)
+        row = checks["faults[0].start"]
+        assert row.passed is None and row.target.op == "info"
+        assert "persistence (0.05 s)" in row.target.description
+        assert not any(k.startswith("faults[0].detect") for k in checks)
+
+
+def test_the_report_says_why_a_fault_is_not_graded() -> None:
+    from coopdiag.report.html import _faults_html
+
+    faults = [_fault(0, 0, start=50.0), _fault(1, 2, start=10.0)]
+    entries = [_entry(detected=False, delay=None, correct=None, settle=None), _entry()]
+    page = _faults_html(entries, targets_for_run(faults, False, duration=30.0))
+    assert "<th>note</th>" in page
+    rows = page.split("<tr>")[2:]
+    assert "not injected" in rows[0] and "not injected" not in rows[1]
+    assert "<th>note</th>" not in _faults_html(entries[1:], targets_for_run(
+        faults[1:], False, duration=30.0))

@@ -139,3 +139,11 @@ def test_the_time_estimate_counts_the_range_pairs(shapes: dict[str, Scenario]) -
         extra * (dense.ranging_instants * limits._S_PER_PAIR_FIX
                  + 4.0 * (2 * dense.robots) ** 2 * limits._S_PER_SETUP_FLOP), rel=1e-9)
     assert "range pairs" in dense.describe()
+
+
+def test_a_fault_too_close_to_the_end_is_warned(paper: Scenario) -> None:
+    sc = paper.with_overrides({"simulation.duration": 10.0, "faults.0.start": 9.97})
+    (w,) = scenario_warnings(sc)
+    assert w.startswith("faults.0.start") and "no alarm can rise" in w
+    assert scenario_warnings(paper.with_overrides({"simulation.duration": 10.0,
+                                                   "faults.0.start": 9.5})) == ()

@@ -44,11 +44,34 @@ def test_every_problem_listed_once():
     lines = str(exc.value).splitlines()
     assert lines[0] == "bad.toml: 5 problems"
     text = "\n".join(lines[1:])
-    assert "robots.0.model: 'tank'" in text and "'omni3' or 'unicycle'" in text
+    assert 'robots.0.model: "tank"' in text and '"omni3" or "unicycle"' in text
     assert "robots.0.reference.radius: -1" in text and "greater than 0" in text
     assert "robots.0.reference.foo: unknown key" in text and "radius" in text
     assert "ranging.sigma: -0.1" in text
     assert "colour: unknown key" in text and "simulation" in text
+
+
+@pytest.mark.parametrize("value, shown, allowed", [
+    (True, "true", 'a valid number or "nominal"'),
+    ("lots", '"lots"', 'a valid number or "nominal"'),
+    ([1.0], "[1.0]", 'a valid number or "nominal"'),
+])
+def test_a_union_key_gives_one_problem_in_toml_terms(value, shown, allowed):
+    # one problem at diagnosis.threshold, not one per member of the union with
+    # pydantic's internal tags (constrained-float, literal['nominal'])
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.paper().with_overrides({"diagnosis.threshold": value})
+    lines = str(exc.value).splitlines()
+    assert lines[1:] == [
+                     f"  diagnosis.threshold: {shown} — input should be {allowed}"]
+
+
+def test_a_bad_list_member_is_named_by_its_index():
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.paper().with_overrides({"diagnosis.fault_threshold": [1.0, "x", 0.5]})
+    text = str(exc.value)
+    assert 'diagnosis.fault_threshold.1: "x" — input should be a valid number' in text
+    assert "constrained" not in text and "list[" not in text
 
 
 def test_cross_checks():
@@ -89,7 +112,7 @@ def test_file_errors(tmp_path):
         Scenario.from_toml(bad)
     wrong = tmp_path / "wrong.toml"
     wrong.write_text("[[robots]]\n[simulation]\ndt = 'fast'\n")
-    with pytest.raises(ScenarioError, match=r"simulation\.dt: 'fast'"):
+    with pytest.raises(ScenarioError, match=r'simulation\.dt: "fast"'):
         Scenario.from_toml(wrong)
 
 

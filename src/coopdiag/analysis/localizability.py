@@ -315,8 +315,11 @@ def check_anchor_geometry(anchors: FloatArray) -> None:
     ------
     DegenerateGeometryError
         Fewer than 3 anchors, or all anchors collinear/coincident: the second singular
-        value of the centred anchor matrix is at most ``COLLINEAR_RTOL`` times the spread
-        (or the spread is 0). Then a reflection of the whole network preserves every range.
+        value of the centred anchor matrix is at most ``COLLINEAR_RTOL`` times the spread,
+        or the spread (its first singular value) is at most ``COLLINEAR_RTOL`` times
+        ``max(1 m, largest |coordinate|)`` (anchors within a nanometre of each other are
+        one point, whatever their shape). Then a reflection (or a rotation) of the whole
+        network preserves every range.
     """
     a = anchors.shape[0]
     if a < 3:
@@ -326,12 +329,14 @@ def check_anchor_geometry(anchors: FloatArray) -> None:
         )
     centred = anchors - anchors.mean(axis=0)
     s = np.linalg.svd(centred, compute_uv=False)
-    if s[0] == 0.0 or s[1] <= COLLINEAR_RTOL * s[0]:
-        if s[0] == 0.0:
+    size = max(1.0, float(np.abs(anchors).max()))
+    if s[0] <= COLLINEAR_RTOL * size or s[1] <= COLLINEAR_RTOL * s[0]:
+        if s[0] <= COLLINEAR_RTOL * size:
             raise DegenerateGeometryError(
                 f"anchors: expected 3 non-collinear anchors, received {a} coincident anchors "
-                f"(all at {anchors[0].tolist()}); they coincide, so a rotation about that "
-                "point preserves every range. Move two anchors apart, off one line."
+                f"(all within {s[0]:.3g} m of {anchors[0].tolist()}); they coincide, so a "
+                "rotation about that point preserves every range. Move two anchors apart, "
+                "off one line."
             )
         raise DegenerateGeometryError(
             f"anchors: expected 3 non-collinear anchors, received {a} collinear anchors "

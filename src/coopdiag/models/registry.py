@@ -162,8 +162,8 @@ def robot_kind_names(dynamics: Literal["dynamic", "kinematic"] | None = None) ->
 
 
 def choices_text(names: tuple[str, ...]) -> str:
-    """``"'a', 'b' or 'c'"``: the names as a message lists them."""
-    q = [repr(n) for n in names]
+    """``'"a", "b" or "c"'``: the names as a message lists them (TOML's quotes)."""
+    q = [f'"{n}"' for n in names]
     return q[0] if len(q) == 1 else ", ".join(q[:-1]) + " or " + q[-1]
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -146,24 +147,42 @@ def _cell(v: Any) -> str:
     return format_value(v)
 
 
-def _faults_html(faults: Sequence[Mapping[str, Any]]) -> str:
+def _ungraded(targets: Sequence[Target]) -> dict[int, str]:
+    """Faults the targets do not grade (an ``info`` row on ``faults[i].start``): why."""
+    out: dict[int, str] = {}
+    for t in targets:
+        m = re.fullmatch(r"faults\[(\d+)\]\.start", t.key)
+        if m is not None and t.op == "info":
+            out[int(m.group(1))] = t.description.split(": ", 1)[-1]
+    return out
+
+
+def _faults_html(faults: Sequence[Mapping[str, Any]], targets: Sequence[Target] = ()) -> str:
     if not faults:
         return ""
+    why = _ungraded(targets)
     head = "".join(f"<th>{_e(t)}</th>" for _, t in _FAULT_COLUMNS)
+    if why:
+        head += "<th>note</th>"
     rows = "".join(
         "<tr>" + "".join(f'<td class="num">{_e(_cell(f.get(k)))}</td>' for k, _ in _FAULT_COLUMNS)
+        + (f"<td>{_e(why.get(i, ''))}</td>" if why else "")
         + "</tr>"
-        for f in faults
+        for i, f in enumerate(faults)
     )
     return (
         "<h3>Faults</h3><table><thead><tr>" + head + "</tr></thead><tbody>" + rows
-        + '</tbody></table><p class="note">One row per injected fault: a detection is an '
-        "alarm rising after the onset; the isolated actuators are those whose own alarm "
-        "rose (a ramp's size is its slope and final value).</p>"
+        + '</tbody></table><p class="note">One row per fault of the scenario: a detection '
+        "is an alarm rising after the onset; the isolated actuators are those whose own "
+        "alarm rose (a ramp's size is its slope and final value). A fault the run cannot "
+        "grade (never injected, or too close to the end for an alarm) says so in "
+        '"note".</p>'
     )
 
 
-def _metrics_html(metrics: Mapping[str, Any], runs: Sequence[str]) -> str:
+def _metrics_html(
+    metrics: Mapping[str, Any], runs: Sequence[str], targets: Sequence[Target] = ()
+) -> str:
     keys = [k for k in metrics if k not in ("per_robot", "faults", "warnings")
             and k not in DEMO_RUNS]
     parts = []
@@ -197,7 +216,7 @@ def _metrics_html(metrics: Mapping[str, Any], runs: Sequence[str]) -> str:
                 f'<td class="num">{_e(format_value(metrics.get(k)))}</td></tr>'
             )
         parts.append("</tbody></table>")
-    parts.append(_faults_html(metrics.get("faults") or []))
+    parts.append(_faults_html(metrics.get("faults") or [], targets))
     sets = [(r, metrics[r]) for r in runs] if runs else [("", metrics)]
     for label, m in sets:
         pr = m.get("per_robot") or {}
@@ -310,7 +329,7 @@ def render_report(
            '<p class="meta">No targets: nothing to compare against.</p>')
         + note_html
         + '<h2 id="metrics">Metrics</h2>'
-        + _metrics_html(metrics, runs)
+        + _metrics_html(metrics, runs, targets)
         + '<h2 id="figures">Figures</h2>'
         + "".join(figs)
         + f'<h2 id="scenario">{_e(config_title)}</h2>'

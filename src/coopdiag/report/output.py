@@ -21,6 +21,7 @@ from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.report.figures import faulty_robot, figure_set, render_png
 from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
+from coopdiag.simulation.limits import alarm_persistence
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario
 
@@ -137,7 +138,8 @@ def run_targets(
         scn = result.scenario
         return targets_for_run(scn.faults, bool(scn.control.fault_tolerant), label,
                                paper_scenario=is_paper_scenario(scn),
-                               duration=scn.simulation.duration)
+                               duration=scn.simulation.duration,
+                               persistence=alarm_persistence(scn))
     k = faulty_robot(result)
     if k is None:
         return PAPER_TARGETS

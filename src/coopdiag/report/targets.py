@@ -98,7 +98,7 @@ _FAULT_FREE_KEYS = ("false_alarms", "nominal_fault_estimate_max",
 
 def targets_for_run(
     faults: Sequence[Any], fault_tolerant: bool, source: str = "this run",
-    paper_scenario: bool = True, duration: float = math.inf,
+    paper_scenario: bool = True, duration: float = math.inf, persistence: float = 0.0,
 ) -> tuple[Target, ...]:
     """The targets that apply to one run (not the demo's three).
 
@@ -123,6 +123,12 @@ def targets_for_run(
         (:func:`~coopdiag.simulation.limits.never_injected`): it gets one ``info`` row
         saying so (value: its start, bound: the run's end) instead of pass/fail rows, and
         counts as no fault for the tracking target.
+    persistence : float
+        The shortest persistence of the run's alarms (s,
+        :func:`~coopdiag.simulation.limits.alarm_persistence`). A fault starting less
+        than that before the end cannot raise an alarm
+        (:func:`~coopdiag.simulation.limits.can_alarm`): it gets one ``info`` row saying
+        so instead of its detection and isolation rows.
 
     Returns
     -------
@@ -134,7 +140,7 @@ def targets_for_run(
     """
     by_key = {t.key: t for t in PAPER_TARGETS}
     out = [replace(by_key[k], source=source) for k in _FAULT_FREE_KEYS[:3]]
-    from coopdiag.simulation.limits import is_injected
+    from coopdiag.simulation.limits import can_alarm, is_injected
 
     injected = [is_injected(f.start, duration) for f in faults]
     for i, f in enumerate(faults):
@@ -142,6 +148,12 @@ def targets_for_run(
         if not injected[i]:
             out.append(Target(f"faults[{i}].start", f"{tag}: not injected (starts at or "
                               "after the end of the run): no fault to grade", "info",
+                              f"end {duration:g}", source, "s"))
+            continue
+        if not can_alarm(f.start, duration, persistence):
+            out.append(Target(f"faults[{i}].start", f"{tag}: starts less than the alarms' "
+                              f"persistence ({persistence:g} s) before the end of the run: "
+                              "no alarm can rise, detection not graded", "info",
                               f"end {duration:g}", source, "s"))
             continue
         out += [

@@ -282,6 +282,34 @@ def is_injected(start: float, duration: float) -> bool:
     return start < duration
 
 
+def can_alarm(start: float, duration: float, persistence: float) -> bool:
+    """Whether an alarm can rise for a fault starting at ``start`` before the run ends.
+
+    An alarm needs its signal above the threshold for ``persistence`` seconds in a row
+    (:func:`~coopdiag.diagnosis.residuals.alarm`), so the earliest one rises at
+    ``start + persistence``; it must come before the end of the run.
+
+    Parameters
+    ----------
+    start, duration : float
+        The fault's onset and the run's duration (s).
+    persistence : float
+        The shortest persistence of the alarms that can detect it (s): the residual's or
+        the actuators' (``diagnosis.persistence``, ``diagnosis.fault_persistence``).
+
+    Returns
+    -------
+    bool
+    """
+    return start + persistence < duration
+
+
+def alarm_persistence(scenario: Scenario) -> float:
+    """The shortest persistence (s) of the scenario's alarms (residual or actuator)."""
+    d = scenario.diagnosis
+    return float(min(d.persistence, d.fault_persistence))
+
+
 def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     """Settings that are valid but make a run (or part of it) meaningless.
 
@@ -294,8 +322,8 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     tuple of str
         One sentence each, naming the setting and what happens: ``store_every`` above the
         number of steps (only t = 0 is stored), a fault that starts at or after the end of
-        the run (never injected), a latency at least the run's duration (no fix ever
-        arrives).
+        the run (never injected) or too close to it for an alarm to rise, a latency at
+        least the run's duration (no fix ever arrives).
     """
     sim = scenario.simulation
     N = round(sim.duration / sim.dt)
@@ -303,11 +331,17 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     if sim.store_every > N:
         out.append(f"simulation.store_every = {sim.store_every} exceeds the {N} steps of the "
                    "run: only t = 0 is stored, the series and the metrics say nothing")
-    for k in never_injected(scenario):
-        f = scenario.faults[k]
-        out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
-                   f"({sim.duration:g} s): the fault is never injected (graded as "
-                   "fault-free)")
+    late = alarm_persistence(scenario)
+    for k, f in enumerate(scenario.faults):
+        if not is_injected(f.start, sim.duration):
+            out.append(f"faults.{k}.start = {f.start:g} s is not before the end of the run "
+                       f"({sim.duration:g} s): the fault is never injected (graded as "
+                       "fault-free)")
+        elif not can_alarm(f.start, sim.duration, late):
+            out.append(f"faults.{k}.start = {f.start:g} s leaves {sim.duration - f.start:g} s "
+                       f"before the end of the run, not more than the alarms' persistence "
+                       f"({late:g} s): no alarm can rise for it (its detection is not "
+                       "graded); start it earlier or lengthen simulation.duration")
     lat = scenario.communication.latency
     if lat >= sim.duration:
         out.append(f"communication.latency = {lat:g} s is not shorter than the run "

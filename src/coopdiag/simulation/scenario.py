@@ -14,6 +14,8 @@ actuator 0. Angles are in radians, frequencies of sinusoids in rad/s, rates in H
 from __future__ import annotations
 
 import copy
+import json
+import re
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -896,10 +898,62 @@ def _inner_model(annotation: Any) -> Any:
     return None
 
 
+def _as_toml(value: Any) -> str:
+    """A received value written as TOML writes it (``true``, ``"text"``, ``[1, 2]``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_as_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_as_toml(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
 def _short(value: Any) -> str:
-    """The received value as the user wrote it (TOML's ``true``/``false``), shortened."""
-    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+    """The received value as the user wrote it (in TOML), shortened."""
+    text = _as_toml(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+#: Location parts pydantic adds for the members of a union (``constrained-float``,
+#: ``literal['nominal']``, ``list[...]``, ``function-after[...]``, ``float`` ...): not keys.
+_UNION_TAG = re.compile(r"^(constrained-\w+|function-\w+\[.*\]|(literal|list|dict|tuple|set|"
+                        r"nullable|json-or-python|tagged-union)\[.*\]|float|int|str|bool|"
+                        r"bytes|none|list|dict)$")
+
+
+def _merge_union_errors(errors: list[Any]) -> list[Any]:
+    """One error per key and value where pydantic reports one per member of a union.
+
+    ``threshold = true`` fails both ``float`` and ``"nominal"``: one problem, "input
+    should be a valid number or 'nominal'", at ``diagnosis.threshold`` (not at
+    ``diagnosis.threshold.constrained-float`` and ``...literal['nominal']``).
+    """
+    out: list[Any] = []
+    where: dict[tuple[Any, ...], int] = {}
+    for err in errors:
+        loc = tuple(err.get("loc", ()))
+        clean = tuple(p for p in loc if not (isinstance(p, str) and _UNION_TAG.search(p)))
+        if clean == loc:
+            out.append(err)
+            continue
+        key = (clean, repr(err.get("input")))
+        msg = str(err.get("msg", ""))
+        if key in where:
+            prev = out[where[key]]
+            extra = msg.removeprefix("Input should be ").removeprefix("input should be ")
+            if extra not in prev["msg"]:
+                prev["msg"] = f"{prev['msg']} or {extra}"
+            continue
+        where[key] = len(out)
+        out.append({**err, "loc": clean, "msg": msg})
+    for err in out:  # "a, b or c" rather than "a or b or c"
+        parts = str(err.get("msg", "")).split(" or ")
+        if len(parts) > 2:
+            err["msg"] = ", ".join(parts[:-1]) + " or " + parts[-1]
+    return out
 
 
 def format_validation_error(exc: ValidationError, source: str = "scenario", *,
@@ -921,7 +975,7 @@ def format_validation_error(exc: ValidationError, source: str = "scenario", *,
         ``"<source>: N problem(s)"`` followed by one indented line per problem.
     """
     lines: list[str] = []
-    for err in exc.errors(include_url=False):
+    for err in _merge_union_errors(list(exc.errors(include_url=False))):
         loc = tuple(err.get("loc", ()))
         # drop the discriminator tags pydantic puts in the location
         shown = ".".join(str(p) for p in loc if p not in ("circle", "waypoints"))
@@ -942,7 +996,10 @@ def format_validation_error(exc: ValidationError, source: str = "scenario", *,
                 else:
                     lines.append(f"{shown or '(scenario)'}: {_short(value)} — {part}")
         else:
-            lines.append(f"{shown or '(scenario)'}: {_short(value)} — {msg.lower()}")
+            # pydantic quotes allowed strings the Python way ('nominal'); TOML's is "nominal"
+            msg = re.sub(r"'([\w.\-]*)'", r'"\1"', msg)
+            msg = msg[:1].lower() + msg[1:]
+            lines.append(f"{shown or '(scenario)'}: {_short(value)} — {msg}")
     n = len(lines)
     head = f"{source}: {n} problem{'s' if n != 1 else ''}"
     return head + "".join(f"\n  {line}" for line in lines)
