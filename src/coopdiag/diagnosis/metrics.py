@@ -96,6 +96,7 @@ __all__ = [
     "FaultWindow",
     "compute_metrics",
     "fault_free_mask",
+    "merge_robot_metrics",
 ]
 
 #: Keys of each entry of ``metrics["faults"]``, in order.
@@ -399,6 +400,14 @@ def compute_metrics(
         for k in _FAULT_KEYS:
             per[k].append(fk[k])
 
+    return _team_metrics(per, faults, [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries])
+
+
+def _team_metrics(
+    per: dict[str, list[Any]], faults: Sequence[FaultWindow], entries: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """The team's keys from the per-robot lists: the error keys' maximum, the false alarms'
+    sum, the first fault's robot's fault keys; then ``faults`` and ``per_robot``."""
     out: dict[str, Any] = {}
     for k in _ERROR_KEYS:
         out[k] = _max_or_none(per[k])
@@ -408,7 +417,7 @@ def compute_metrics(
         out[k] = per[k][first.robot] if first is not None else (False if k == "fault_detected"
                                                                  else None)
     ordered: dict[str, Any] = {k: out[k] for k in METRIC_KEYS}
-    ordered["faults"] = [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries]
+    ordered["faults"] = entries
     ordered["per_robot"] = per
     return ordered
 
@@ -608,3 +617,44 @@ def _fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:
         "fault_estimate_settle_5pct_s": entry["settle_5pct_s"],
         "identified_fault_size": entry["_size"],
     }
+
+
+def merge_robot_metrics(
+    parts: Sequence[tuple[int, dict[str, Any]]], faults: Sequence[FaultWindow]
+) -> dict[str, Any]:
+    """The metrics of a team from :func:`compute_metrics` of consecutive chunks of robots.
+
+    Every metric is per robot (the fault entries: per faulty robot), so the team's are the
+    chunks' put together: ``per_robot`` lists concatenated, the error keys their maximum,
+    ``false_alarms`` the sum, the fault keys the first fault's robot's, ``faults`` in the
+    order of ``faults``. Equal to :func:`compute_metrics` on the whole team.
+
+    Parameters
+    ----------
+    parts : sequence of (int, dict)
+        ``(first robot, metrics)`` of each chunk, in robot order, covering the team; each
+        computed with the faults of its robots, their ``robot`` counted from the chunk's
+        first robot (``dataclasses.replace(w, robot=w.robot - first)``).
+    faults : sequence of FaultWindow
+        The team's faults (team robot indices).
+
+    Returns
+    -------
+    dict
+        As :func:`compute_metrics`.
+    """
+    per: dict[str, list[Any]] = {k: [] for k in METRIC_KEYS}
+    starts: list[int] = []
+    entries: dict[int, list[dict[str, Any]]] = {}
+    for first, m in parts:
+        starts.append(first)
+        for k in METRIC_KEYS:
+            per[k].extend(m["per_robot"][k])
+        entries[first] = [{**e, "robot": int(e["robot"]) + first} for e in m["faults"]]
+    taken = {s: 0 for s in starts}
+    fault_list = []
+    for w in faults:
+        s = max(x for x in starts if x <= w.robot)
+        fault_list.append(entries[s][taken[s]])
+        taken[s] += 1
+    return _team_metrics(per, faults, fault_list)

@@ -42,6 +42,7 @@ def tracking_divergence(
     reference: NDArray[np.float64],
     startup: float,
     advice: Callable[[int, float], str] | None = None,
+    first: int = 0,
 ) -> tuple[str, ...]:
     """Notes for the robots whose tracking error diverges (module notes: the definition).
 
@@ -57,6 +58,9 @@ def tracking_divergence(
         from ``t_div`` (s; the first time its error passed the flag's bound), from the
         run's settings (the simulation passes one built from the scenario). Default: a
         generic sentence.
+    first : int
+        Index of the first robot of ``state`` in the team (a chunk of robots: the notes
+        and ``advice`` name the team's robot ``first + i``).
 
     Returns
     -------
@@ -89,10 +93,10 @@ def tracking_divergence(
         bound = (FAR_SCALES if far[i] else GROWING_SCALES) * scale[i]
         with np.errstate(invalid="ignore"):
             t_div = float(t[np.argmax(err[:, i] > bound)])
-        why = (advice(i, t_div) if advice is not None else
+        why = (advice(first + i, t_div) if advice is not None else
                "the controller does not follow this reference; docs/paper-notes.md, S11")
         notes.append(
-            f"robot {i}: tracking diverged: the position tracking error reached "
+            f"robot {first + i}: tracking diverged: the position tracking error reached "
             f"{peak[i]:.4g} m, above {bound:.3g} m from t = {t_div:.4g} s ({how} the "
             f"{scale[i]:.3g} m scale of its reference path: the radius of the disk holding "
             f"that path over this run, at least {MIN_SCALE:g} m); {why}"

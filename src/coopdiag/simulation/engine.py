@@ -82,14 +82,17 @@ ranging and localization (:mod:`~coopdiag.simulation._ranging`), input blocks
 
 from __future__ import annotations
 
+import shutil
 import time as _time
 from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.errors import DimensionError, ScenarioError
+from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.simulation import _inputs, _ranging
 from coopdiag.simulation._assemble import assemble
 from coopdiag.simulation._design import (
@@ -100,10 +103,12 @@ from coopdiag.simulation._design import (
 )
 from coopdiag.simulation._numpy_path import initialize, numpy_steps
 from coopdiag.simulation._setup import Setup, prepare
-from coopdiag.simulation._state import Block, Series, TeamState
+from coopdiag.simulation._state import Block, Series, TeamState, Timing
+from coopdiag.simulation._store import Store, chunk_rows
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.stream import Folder, StreamTarget
 
 __all__ = [
     "EngineOptions",
@@ -125,6 +130,7 @@ def simulate(
     progress: bool | ProgressCallback = False,
     engine: Literal["numba", "numpy"] = "numba",
     options: EngineOptions | None = None,
+    stream: StreamTarget | None = None,
 ) -> SimulationResult:
     """Run a scenario: the whole pipeline of docs/paper-notes.md for every robot of the team.
 
@@ -142,6 +148,14 @@ def simulate(
     options : EngineOptions, optional
         The engine's limits (memory bounds, large-team solver, parallel kernel); default
         ``EngineOptions()``. None changes the run's numbers.
+    stream : StreamTarget, optional
+        Stream the stored series, fixes and alarms to ``.npy`` files in ``stream.open()``
+        in chunks of time of about ``options.chunk_values`` values per series, instead of
+        keeping them in memory (:mod:`coopdiag.simulation.stream`; e.g. a
+        :class:`coopdiag.io.atomic.OutputTransaction`, which publishes the folder as a
+        whole when its ``with`` block ends and removes it on an error). The result's
+        arrays are then read-only memory maps of those files; the same numbers as in
+        memory, bit for bit.
 
     Returns
     -------
@@ -156,7 +170,9 @@ def simulate(
     UIOConditionError, InfeasibleLMIError, MissingMeasurementError
         If the observer cannot be designed for the chosen outputs (e.g. ``"paper"``).
     DimensionError
-        If the step ``dt`` makes the discretized observer unstable, or on bad arguments.
+        If the step ``dt`` makes the discretized observer unstable.
+    ArgumentError
+        On bad arguments (``engine``, ``seed``, ``options``, ``stream``).
     DegenerateGeometryError
         Fewer than 3 beacons, or collinear beacons (no localization possible).
     """
@@ -166,16 +182,26 @@ def simulate(
             f"received {type(scenario).__name__}"
         )
     if engine not in ("numba", "numpy"):
-        raise DimensionError(f"engine: expected 'numba' or 'numpy', received {engine!r}")
+        raise ArgumentError(f"engine: expected 'numba' or 'numpy', received {engine!r}")
     if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
-        raise DimensionError(f"seed: expected a non-negative integer, received {seed!r}")
+        raise ArgumentError(f"seed: expected a non-negative integer, received {seed!r}")
     if options is None:
         options = EngineOptions()
     elif not isinstance(options, EngineOptions):
-        raise DimensionError(
+        raise ArgumentError(
             f"options: expected an EngineOptions, received {type(options).__name__}")
+    directory = None
+    if stream is not None:
+        if not isinstance(stream, StreamTarget):
+            raise ArgumentError(
+                f"stream: expected an object with open() -> directory (e.g. "
+                f"coopdiag.io.atomic.OutputTransaction), received {type(stream).__name__}")
+        directory = Path(stream.open())
+        if not directory.is_dir() or any(directory.iterdir()):
+            raise ArgumentError(f"stream: {directory} is not an empty directory; stream into "
+                                "a new output folder (OutputTransaction)")
     run_seed = int(scenario.simulation.seed if seed is None else seed)
-    return _run(scenario, prepare(scenario), run_seed, progress, engine, options)
+    return _run(scenario, prepare(scenario), run_seed, progress, engine, options, directory)
 
 
 def _run(
@@ -185,14 +211,17 @@ def _run(
     progress: bool | ProgressCallback,
     engine: str,
     options: EngineOptions,
+    directory: Path | None = None,
 ) -> SimulationResult:
     """The event loop: ranging instants and fix arrivals, the kernel in between."""
     t_start = _time.perf_counter()
     rng = np.random.default_rng(run_seed)
     R, n, p, r, N, dt = S.R, S.n, S.p, S.r, S.N, S.dt
     every = S.timing.store_every
-    out = Series.empty(N // every + 1, R, n, p, r)
+    T = N // every + 1
     ranging_steps = list(range(0, N + 1, S.ranging_every))
+    rows = T if directory is None else chunk_rows(T, R, n, S.timing, options.chunk_values)
+    store = Store(T, R, n, p, r, S.timing, rows, directory, len(ranging_steps))
     L = S.latency_steps
     # the kernel runs from one event (a ranging instant or a fix's arrival) to the next
     events = sorted(set(ranging_steps) | {k + L for k in ranging_steps if k + L <= N})
@@ -208,13 +237,7 @@ def _run(
         want = max(k_need, kb + block_len)
         j = min(int(np.searchsorted(event_ends, want)), event_ends.size - 1)
         ke = min(N + 1, int(event_ends[j]))
-        blk = _inputs.make_block(scn, S, kb, ke, rng, carry)
-        first = -(-kb // every)
-        ks = np.arange(first, (ke - 1) // every + 1)
-        loc = ks * every - kb
-        out.ref[ks] = blk.ref_x[loc]
-        out.f[ks] = blk.fault_half[2 * loc]
-        return blk
+        return _inputs.make_block(scn, S, kb, ke, rng, carry)
 
     blk = new_block(0, 1)
 
@@ -271,36 +294,73 @@ def _run(
                     # load (or compile) the kernel with an empty step range: a one-time cost
                     # per process, kept out of the run's wall time like the design
                     t_load = _time.perf_counter()
-                    _advance(S, engine, parallel, k, k, blk, st, out)
+                    _advance(S, engine, parallel, k, k, blk, st, store.buf, S.timing)
                     one_time += _time.perf_counter() - t_load
-            stop = _advance(S, engine, parallel, k, k_next, blk, st, out)
+            stop = _advance_stored(S, engine, parallel, k, k_next, blk, st, store, fixes)
             if report is not None:
                 report(min(k_next, N), N)
             if stop >= 0:
                 break
+        del blk
+        series, fix_arrays = store.finish(fixes)
+    except BaseException:
+        store.close()
+        raise
     finally:
         if bar is not None:
             bar.stop()
-    del blk
 
     def nominal_run(nominal: Scenario, seed: int) -> SimulationResult:
-        return _run(nominal, prepare(nominal), seed, False, engine, options)
+        sub = None if directory is None else Folder(directory / NOMINAL_DIR).open()
+        return _run(nominal, prepare(nominal), seed, False, engine, options, sub)
 
-    return assemble(scn, S, options, out, rg, fixes, lost, stop, run_seed, nominal_run,
-                    t_start, one_time)
+    try:
+        return assemble(scn, S, options, series, fix_arrays, rg, fixes, lost, stop, run_seed,
+                        nominal_run, t_start, one_time, directory)
+    finally:
+        if directory is not None:  # the calibration run's files: only its thresholds count
+            shutil.rmtree(directory / NOMINAL_DIR, ignore_errors=True)
+
+
+#: Sub-folder of a streamed run where its nominal calibration run streams (then removed).
+NOMINAL_DIR = "nominal-calibration"
+
+
+def _advance_stored(
+    S: Setup, engine: str, parallel: bool, k0: int, k1: int, blk: Block, st: TeamState,
+    store: Store, fixes: _ranging.FixLog,
+) -> int:
+    """Steps ``[k0, k1)`` into the store's chunks (a full chunk is flushed, then reused).
+
+    The interval is cut at the chunk boundaries; each piece runs in the chunk's shifted
+    steps (:meth:`Store.shifted`). -1, or the first non-finite step + 1 (run steps).
+    """
+    k = k0
+    while k < k1:
+        c, b = store.step0, min(k1, store.step_end)
+        tm, sblk = store.shifted(blk)
+        stop = _advance(S, engine, parallel, k - c, b - c, sblk, st, store.buf, tm)
+        store.store_inputs(blk, k, b)
+        if stop >= 0:
+            return stop + c
+        k = b
+        if k == store.step_end:
+            store.flush(fixes)
+    return -1
 
 
 def _advance(
     S: Setup, engine: str, parallel: bool, k0: int, k1: int, blk: Block, st: TeamState,
-    out: Series,
+    out: Series, timing: Timing,
 ) -> int:
     """Steps ``[k0, k1)`` on the chosen path; -1, or the first non-finite step + 1."""
     if engine == "numpy":
-        return numpy_steps(S, k0, k1, blk, st, out)
+        sS = S if timing is S.timing else replace(S, timing=timing)
+        return numpy_steps(sS, k0, k1, blk, st, out)
     from coopdiag.simulation._kernels import run_steps, run_steps_parallel
 
     kernel = run_steps_parallel if parallel else run_steps
-    return int(kernel(k0, k1, S.timing, S.plant, S.observer, S.outputs, S.control, S.gid,
+    return int(kernel(k0, k1, timing, S.plant, S.observer, S.outputs, S.control, S.gid,
                       blk, st, out))
 
 

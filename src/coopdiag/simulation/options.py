@@ -55,6 +55,12 @@ class EngineOptions:
         The parallel kernel is used for teams of at least this many robots (default 16);
         a smaller team runs the serial kernel (thread start-up would cost more than it
         saves: an interval between two fixes is ~10 steps).
+    chunk_values : int
+        A streamed run (``simulate(..., stream=...)``, :mod:`coopdiag.simulation.stream`)
+        keeps about this many values per stored (T, R, n) series in memory (default
+        2**20: 17 samples of a 10 000-robot team's 6 states, 8 MB) and writes them to
+        disk when full; the result's assembly and metrics read the files in chunks of
+        robots of about as many values. Any value gives the same run.
     """
 
     pair_margin: float = 1.0
@@ -65,10 +71,12 @@ class EngineOptions:
     iterative_cg_rtol: float = 1e-4
     parallel: bool = True
     parallel_above: int = 16
+    chunk_values: int = 1 << 20
 
     def __post_init__(self) -> None:
         positive = {"ranges_store_max": self.ranges_store_max,
-                    "block_values": self.block_values}
+                    "block_values": self.block_values,
+                    "chunk_values": self.chunk_values}
         for name, value in positive.items():
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise DimensionError(

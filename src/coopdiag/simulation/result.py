@@ -6,14 +6,15 @@ K localization fixes, m range pairs, a beacons.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.cooperation.integrity import rejection_counts
-from coopdiag.diagnosis.metrics import FaultWindow, compute_metrics
+from coopdiag.diagnosis.metrics import FaultWindow, compute_metrics, merge_robot_metrics
+from coopdiag.simulation.stream import part, robot_slices
 
 if TYPE_CHECKING:
     from coopdiag.simulation.scenario import Scenario
@@ -161,8 +162,12 @@ class SimulationResult:
             for f in self.scenario.faults
         ]
 
-    def metrics(self) -> dict[str, Any]:
+    def metrics(self, chunk_values: int = 1 << 20) -> dict[str, Any]:
         """The metrics of docs/outputs.md (JSON-ready: numbers, booleans, None and lists).
+
+        A streamed result (memory maps, :mod:`coopdiag.simulation.stream`) is read in
+        chunks of robots of about ``chunk_values`` values per series (the same metrics,
+        :func:`~coopdiag.diagnosis.metrics.merge_robot_metrics`); one in memory in one pass.
 
         Returns
         -------
@@ -185,31 +190,43 @@ class SimulationResult:
                 "diagnosis: this result has no per-actuator alarms (fault_alarm), so faults "
                 "were isolated by the argmax rule (largest mean |f_hat|), not per actuator"
             )
-        m = compute_metrics(
-            time=self.time,
-            state=self.state,
-            estimate=self.estimate,
-            reference=self.reference,
-            fault=self.fault,
-            fault_estimate=self.fault_estimate,
-            alarm=self.alarm,
-            fault_alarm=self.fault_alarm,
-            fix_position=self.fix_position,
-            fix_true=self.fix_true,
-            fix_converged=self.fix_converged,
-            faults=self.fault_windows(),
-            startup=d.startup,
-            recovery_time=d.recovery_time,
-            isolation_window=d.isolation_window,
-            isolation=isolation,
-            settle_tolerance=d.settle_tolerance,
-            fault_threshold=self.fault_threshold,
-            fault_persistence=d.fault_persistence,
-        )
+        windows = self.fault_windows()
+        slices = robot_slices(self.state, chunk_values)
+
+        def chunk(sl: slice) -> dict[str, Any]:
+            r0 = sl.start or 0
+            fth = self.fault_threshold
+            return compute_metrics(
+                time=self.time,
+                state=part(self.state, sl),
+                estimate=part(self.estimate, sl),
+                reference=part(self.reference, sl),
+                fault=part(self.fault, sl),
+                fault_estimate=part(self.fault_estimate, sl),
+                alarm=part(self.alarm, sl),
+                fault_alarm=None if self.fault_alarm is None else part(self.fault_alarm, sl),
+                fix_position=part(self.fix_position, sl),
+                fix_true=part(self.fix_true, sl),
+                fix_converged=part(self.fix_converged, sl),
+                faults=[replace(w, robot=w.robot - r0) for w in windows
+                        if sl.start <= w.robot < sl.stop] if len(slices) > 1 else windows,
+                startup=d.startup,
+                recovery_time=d.recovery_time,
+                isolation_window=d.isolation_window,
+                isolation=isolation,
+                settle_tolerance=d.settle_tolerance,
+                fault_threshold=fth if fth is None or len(slices) == 1 else np.asarray(fth)[sl],
+                fault_persistence=d.fault_persistence,
+            )
+
+        if len(slices) == 1:
+            m = chunk(slices[0])
+        else:
+            m = merge_robot_metrics([(sl.start or 0, chunk(sl)) for sl in slices], windows)
         if self.fix_status is not None:
             # fixes rejected by the localization integrity checks, per robot and why
             # (metrics.json holds scalars at the top level: one key per reason)
-            counts = rejection_counts(self.fix_status)
+            counts = rejection_counts(np.asarray(self.fix_status))
             m["fixes_rejected"] = counts["fixes_rejected"]
             m["per_robot"]["fixes_rejected"] = counts["per_robot_fixes_rejected"]
             for why, n in counts["fixes_rejected_by_reason"].items():
