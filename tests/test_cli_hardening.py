@@ -77,7 +77,8 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize(("overrides", "options", "message"), [
     ({"simulation.duration": 1e6}, [], r"needs 2\d\d GB of memory .*100,000,000 steps x 3 "
      r"robots.*the limit is 8 GB: shorten the run or raise simulation.store_every \(the "
-     r"stored samples .*: \d+ % of it\), or pass --max-memory"),
+     r"stored samples .*: \d+ % of it\)(, or pass --stream \(the series go to disk in "
+     r"chunks: about [0-9.]+ GB\))?, or pass --max-memory"),
     ({"observer.n_phi": 200_000}, [], r"the limit is 8 GB: lower observer.n_phi \(the "
      r"observer design's n_phi = 200,000: \d+ % of it\), or pass --max-memory"),
     ({"observer.n_phi": 200_000}, ["--max-memory", "1TB"], r"needs about [0-9.]+ days .*n_phi = "

@@ -65,11 +65,13 @@ def check_seed(seed: int | None) -> None:
 
 
 def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,
-                 max_time: str = MAX_TIME) -> tuple[str, ...]:
+                 max_time: str = MAX_TIME, stream: bool | None = None) -> tuple[str, ...]:
     """Refuse (exit 2) a scenario whose estimate exceeds the limits; return its warnings.
 
     ``runs`` runs go ``workers`` at a time: memory is one run's times the runs at once,
-    time one run's times the rounds.
+    time one run's times the rounds. ``stream``: the run streams its series to disk
+    (``run --stream``; its memory estimate is one chunk's); False: it could (a refusal
+    on memory says whether ``--stream`` would fit); None: it cannot (a campaign).
     """
     from coopdiag.simulation.limits import (
         estimate_run,
@@ -80,14 +82,21 @@ def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = 
 
     mem = parse_amount(max_memory, _UNITS, "--max-memory")
     sec = parse_amount(max_time, _TIME_UNITS, "--max-time")
-    est = estimate_run(sc)
+    est = estimate_run(sc, stream=bool(stream))
     parallel = max(1, min(workers, runs))
     total_mem = est.memory_bytes * parallel
     total_time = est.seconds * -(-runs // parallel)
     if total_mem > mem:
+        hint = ""
+        if stream is False:
+            streamed = estimate_run(sc, stream=True).memory_bytes
+            if streamed <= mem:
+                hint = (f", or pass --stream (the series go to disk in chunks: about "
+                        f"{format_bytes(streamed)})")
         raise BadInputError(f"needs {format_bytes(total_mem)} of memory ({est.describe()}"
+                            f"{', streamed' if stream else ''}"
                             f"{f', {parallel} at once' if parallel > 1 else ''}); the limit is "
-                            f"{format_bytes(mem)}: {est.memory_advice}, or pass "
+                            f"{format_bytes(mem)}: {est.memory_advice}{hint}, or pass "
                             "--max-memory")
     if total_time > sec:
         raise BadInputError(f"needs about {format_seconds(total_time)} ({est.describe()}"

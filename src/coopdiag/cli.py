@@ -219,17 +219,53 @@ def _check_out(out: Path, output_set: Sequence[str] | None = None,
 
 
 def _simulate(
-    scenario: Scenario, seed: int, progress: Callable[[float], None] | None
+    scenario: Scenario, seed: int, progress: Callable[[float], None] | None,
+    stream: Any = None,
 ) -> SimulationResult:
     from coopdiag.simulation.engine import simulate
 
     if progress is None:
-        return simulate(scenario, seed=seed)
+        return simulate(scenario, seed=seed, stream=stream)
 
     def steps(done: int, total: int) -> None:
         progress(done / total if total else 1.0)
 
-    return simulate(scenario, seed=seed, progress=steps)
+    return simulate(scenario, seed=seed, progress=steps, stream=stream)
+
+
+def _run_streamed(sc: Scenario, seed: int, out: Path, console: Console) -> int:
+    """``run --stream``: the series streamed into ``out`` as .npy files, with metrics.json
+    and scenario.toml, published as a whole (nothing under ``out`` if the run fails)."""
+    from coopdiag.io.atomic import OutputTransaction, atomic_write_text
+    from coopdiag.io.metrics import validate_metrics, write_metrics
+    from coopdiag.io.scenario_file import scenario_to_toml
+    from coopdiag.report.output import STREAM_OUTPUT_FILES
+
+    tty = _is_tty()
+    with _progress(tty) as update, OutputTransaction(
+            out, command=["coopdiag", *sys.argv[1:]], version=_version(),
+            replaceable=STREAM_OUTPUT_FILES) as tx:
+        update("simulating (streamed to disk)", 0.0)
+
+        def cb(frac: float) -> None:
+            update("simulating (streamed to disk)", 0.9 * float(frac))
+
+        res = _simulate(sc, seed, cb if tty else None, stream=tx)
+        update("metrics", 0.9)
+        metrics = validate_metrics(res.metrics())
+        write_metrics(metrics, tx.path("metrics.json"))
+        atomic_write_text(tx.path("scenario.toml"), scenario_to_toml(sc))
+        update("writing the manifest", 0.95)
+    files = sorted(p.name for p in out.iterdir())
+    console.print(escape(f"streamed the run into {out}/: {len(files)} files, "
+                         f"{sum(p.stat().st_size for p in out.iterdir()) / 1e6:.0f} MB "
+                         "(series as .npy, listed in series.json; metrics.json)"))
+    for note in res.notes:
+        if note.startswith("diverged at"):
+            _warn([note])
+    _print_warnings(metrics, "")
+    console.print(f"wall time of the run (after the observer design): {res.wall_time_s:.2f} s")
+    return 0
 
 
 def _summary(console: Console, out: Path, files: Sequence[str], metrics: dict[str, Any],
@@ -341,19 +377,30 @@ def run(
                                             "to need more memory.")] = MAX_MEMORY,
     max_time: Annotated[str, typer.Option("--max-time", help="Refuse a run estimated to "
                                           "take longer (s, min, h, d).")] = MAX_TIME,
+    stream: Annotated[bool, typer.Option(
+        "--stream", help="Stream the run's series to disk in chunks (memory bounded by the "
+        "chunk, for large teams): --out then holds them as .npy files (series.json lists "
+        "them), metrics.json, scenario.toml and manifest.json; no results.nc, figures or "
+        "report.html (they would load the whole run).")] = False,
 ) -> int:
     """Run one scenario and write results.nc, metrics.json, the figures, report.html and
-    manifest.json (files, sizes, SHA-256, the command)."""
+    manifest.json (files, sizes, SHA-256, the command); with --stream the series as .npy
+    files and metrics.json."""
     sc = _load_scenario(scenario)
     _check_seed(seed)
     out_dir = out if out is not None else _default_out(scenario)
-    from coopdiag.report.output import RUN_OUTPUT_FILES
+    from coopdiag.report.output import RUN_OUTPUT_FILES, STREAM_OUTPUT_FILES
 
-    _check_out(out_dir, output_set=RUN_OUTPUT_FILES)
-    _warn(_check_limits(sc, max_memory=max_memory, max_time=max_time))
+    _check_out(out_dir, output_set=STREAM_OUTPUT_FILES if stream else RUN_OUTPUT_FILES)
+    if stream and record is not None:
+        raise BadInputError("--record: not with --stream (a recording holds the whole run "
+                            "in memory); record a shorter or smaller run")
+    _warn(_check_limits(sc, max_memory=max_memory, max_time=max_time, stream=stream))
     if record is not None and record.exists():
         raise BadInputError(f"--record {record}: exists; a recording goes into a new folder")
     s = sc.simulation.seed if seed is None else seed
+    if stream:
+        return _run_streamed(sc, s, out_dir, _console())
     return _run_and_write({"": sc}, s, out_dir, f"coopdiag run: {scenario.name}", _console(),
                           record=record)
 

@@ -25,7 +25,8 @@ def test_the_estimate_scales_with_what_the_engine_stores(paper: Scenario) -> Non
     assert long.steps == 10**8 and long.memory_bytes > 100e9 and long.seconds > 3600
     decimated = estimate_run(paper.with_overrides({"simulation.duration": 1e6,
                                                    "simulation.store_every": 1000}))
-    assert decimated.memory_bytes < long.memory_bytes / 100  # storage is what decimation cuts
+    # storage is what decimation cuts (the fix log of 10^7 fixes, ~6.5 GB, stays)
+    assert decimated.memory_bytes < long.memory_bytes / 25
     assert decimated.seconds == pytest.approx(long.seconds)
     grid = estimate_run(paper.with_overrides({"observer.n_phi": 200_000}))
     assert grid.seconds > 3600 and grid.memory_bytes > 50e9
@@ -139,3 +140,19 @@ def test_the_time_estimate_counts_the_range_pairs(shapes: dict[str, Scenario]) -
         extra * (dense.ranging_instants * limits._S_PER_PAIR_FIX
                  + 4.0 * (2 * dense.robots) ** 2 * limits._S_PER_SETUP_FLOP), rel=1e-9)
     assert "range pairs" in dense.describe()
+
+
+def test_a_streamed_estimate_counts_one_chunk_not_the_run() -> None:
+    from coopdiag.simulation import team_scenario
+
+    # (both longer than one chunk, both with the stored ranges at their bound)
+    short, long = team_scenario(1000, duration=100.0), team_scenario(1000, duration=1000.0)
+    mem = {(sc.simulation.duration, s): estimate_run(sc, stream=s).memory_bytes
+           for sc in (short, long) for s in (False, True)}
+    assert mem[(100.0, True)] < mem[(100.0, False)]
+    # in memory the stored samples grow 10x; streamed only the fixes' status (K x R int64)
+    # and the fix log grow
+    grown = mem[(1000.0, True)] - mem[(100.0, True)]
+    assert grown < 0.1 * (mem[(1000.0, False)] - mem[(100.0, False)])
+    K = 10_001 - 1001
+    assert grown == pytest.approx(K * (1000 * 8 + 200), rel=1e-6)

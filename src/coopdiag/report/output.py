@@ -23,8 +23,10 @@ from coopdiag.report.html import render_report
 from coopdiag.report.targets import PAPER_TARGETS, Target, targets_for_run
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.stream import STREAMED_FILES
 
-__all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "OutputSet",
+__all__ = ["DEMO_OUTPUT_FILES", "LEGACY_OUTPUT_FILES", "RUN_OUTPUT_FILES", "STREAM_OUTPUT_FILES",
+           "OutputSet",
            "run_targets", "run_warnings", "write_outputs"]
 
 _SET_FILES = ("results.nc", "metrics.json", "report.html")
@@ -32,6 +34,9 @@ _SET_FILES = ("results.nc", "metrics.json", "report.html")
 RUN_OUTPUT_FILES: tuple[str, ...] = (*_SET_FILES, *(f"{n}.png" for n in (
     "distances", "trajectories", "localization_error", "tracking", "residuals",
     "fault_estimates")))
+#: Exact file names of a ``run --stream`` output set (the series as .npy files,
+#: :mod:`coopdiag.simulation.stream`).
+STREAM_OUTPUT_FILES: tuple[str, ...] = (*STREAMED_FILES, "metrics.json", "scenario.toml")
 #: Exact file names of a ``demo`` output set.
 DEMO_OUTPUT_FILES: tuple[str, ...] = (*_SET_FILES, *(f"{n}.png" for n in (
     "distances", "trajectories", "localization_error", "tracking_nominal",

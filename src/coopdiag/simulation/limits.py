@@ -29,6 +29,18 @@ __all__ = ["RunEstimate", "estimate_run", "format_bytes", "format_seconds", "is_
 #: (T, R, 3) input/fault series and the residual, float64, x3 for the copies made by the
 #: metrics and the netCDF writer.
 _BYTES_PER_STORED = 8 * (3 * 6 + 6 + 3 * 3 + 1) * 3
+#: Bytes per robot and fix kept in memory: position and true position (2 + 2 float64) in
+#: the fix log, and the copies that stack them.
+_BYTES_PER_FIX = 2 * 3 * 8
+#: Python objects per fix in the fix log, whatever the team: its time, the ranges' tuple
+#: and array, the four (R, ...) arrays' headers (streamed: only the first two are kept).
+_BYTES_PER_FIX_ENTRY = 650
+_BYTES_PER_FIX_ENTRY_STREAMED = 200
+#: Streamed: the (K, R) integrity status the metrics count at once (int64).
+_BYTES_PER_FIX_STATUS = 8
+#: Streamed: values of ``EngineOptions.chunk_values`` held at once per pass over the files
+#: (a chunk of robots of every series read, its copies and the metrics' intermediates).
+_STREAM_PASS_VALUES = 40
 #: Bytes per generated input value (references, faults at half steps, disturbances,
 #: sensor noise: about 30 values per robot-step) in the engine's input blocks.
 _BYTES_PER_BLOCK_STEP = 8 * 30
@@ -187,20 +199,27 @@ def range_pair_count(scenario: Scenario) -> int:
     return n
 
 
-def estimate_run(scenario: Scenario) -> RunEstimate:
+def estimate_run(scenario: Scenario, *, stream: bool = False) -> RunEstimate:
     """Estimate the peak memory and the wall time of one run, without running it.
 
     Parameters
     ----------
     scenario : Scenario
         A validated scenario.
+    stream : bool
+        The run streams its series to disk (``simulate(..., stream=...)``,
+        :mod:`coopdiag.simulation.stream`): the stored samples and the fixes count for one
+        chunk (``EngineOptions.chunk_values``) and the passes over the files in chunks of
+        robots, not for the whole run.
 
     Returns
     -------
     RunEstimate
-        Memory grows with stored samples x robots, the input blocks, the fixes and ranges,
-        the obstacle vertices and ``n_phi``; time with steps x robots, ranging instants x
-        (range pairs and robots), ``n_phi`` and the obstacle vertices x ranging instants.
+        Memory grows with stored samples x robots (streamed: one chunk), the input
+        blocks, the fixes (streamed: one chunk's and the (K, R) status the metrics count)
+        and ranges, the obstacle vertices and ``n_phi``; time with steps x robots, ranging
+        instants x (range pairs and robots), ``n_phi`` and the obstacle vertices x ranging
+        instants.
     """
     sim = scenario.simulation
     R = scenario.n_robots
@@ -214,12 +233,23 @@ def estimate_run(scenario: Scenario) -> RunEstimate:
     block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
     models = len({r.model for r in scenario.robots})
     phi = f"the observer design's n_phi = {format_count(n_phi)}"
+    stored = T * R * _BYTES_PER_STORED
+    fixes = K * R * _BYTES_PER_FIX
+    stored_advice = "shorten the run or raise simulation.store_every"
+    if stream:  # one chunk of samples and of fixes, and the passes in chunks of robots
+        rows = min(T, max(1, _ENGINE.chunk_values // max(6 * R, 1)))
+        stored = rows * R * _BYTES_PER_STORED + _STREAM_PASS_VALUES * _ENGINE.chunk_values * 8
+        fixes = (min(K, rows * sim.store_every // every + 1) * R * _BYTES_PER_FIX
+                 + K * R * _BYTES_PER_FIX_STATUS)
+        stored_advice = "use fewer robots"
     mem_terms = {  # term: (bytes, what it is and the setting that lowers it)
-        "stored": (T * R * _BYTES_PER_STORED, "the stored samples (steps / store_every x "
-                   "robots)", "shorten the run or raise simulation.store_every"),
+        "stored": (stored, "the stored samples (steps / store_every x robots"
+                   f"{'; streamed: one chunk' if stream else ''})", stored_advice),
         "blocks": (block_steps * R * _BYTES_PER_BLOCK_STEP, "the input blocks (robots)",
                    "use fewer robots"),
-        "fixes": (K * R * 2 * 3 * 8, "the position fixes (ranging instants x robots)",
+        "fixes": (fixes + K * (_BYTES_PER_FIX_ENTRY_STREAMED if stream
+                               else _BYTES_PER_FIX_ENTRY),
+                  "the position fixes (ranging instants x robots)",
                   "lower ranging.rate or shorten the run"),
         "ranges": (min(K * pairs, _ENGINE.ranges_store_max) * 8, "the stored ranges (range "
                    "pairs x ranging instants)", "lower ranging.rate or communication.range"),

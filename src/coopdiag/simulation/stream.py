@@ -43,7 +43,7 @@ import numpy as np
 from numpy.lib import format as npformat
 from numpy.typing import NDArray
 
-__all__ = ["SERIES_FILES", "SERIES_MANIFEST", "StreamTarget", "release_pages"]
+__all__ = ["SERIES_FILES", "SERIES_MANIFEST", "STREAMED_FILES", "StreamTarget", "release_pages"]
 
 #: The manifest of a streamed folder (files, shapes, dtypes, valid samples).
 SERIES_MANIFEST = "series.json"
@@ -53,6 +53,12 @@ SERIES_FILES: dict[str, str] = {
     "x": "state", "xh": "estimate", "y": "output", "u": "input", "fh": "fault_estimate",
     "res": "residual", "ref": "reference", "f": "fault",
 }
+
+#: Every file of a streamed folder (the series, the alarms, the fixes, the manifest).
+STREAMED_FILES: tuple[str, ...] = (
+    *(f"{stem}.npy" for stem in SERIES_FILES.values()), "alarm.npy", "fault_alarm.npy",
+    *(f"fix_{k}.npy" for k in ("time", "position", "true", "converged", "status")),
+    SERIES_MANIFEST)
 
 
 @runtime_checkable
