@@ -114,8 +114,11 @@ def test_a_diverging_streamed_run_equals_the_in_memory_one(team, tmp_path):
 
 
 def test_bad_stream_arguments(team, tmp_path):
-    with pytest.raises(ArgumentError, match="stream"):
-        simulate(team, stream=str(tmp_path))  # type: ignore[arg-type]
+    for path in (str(tmp_path), tmp_path):  # a Path has an open() too: still refused
+        with pytest.raises(ArgumentError, match="OutputTransaction"):
+            simulate(team, stream=path)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match="open"):
+        simulate(team, stream=42)  # type: ignore[arg-type]
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x").write_text("")
 

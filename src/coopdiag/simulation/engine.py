@@ -64,6 +64,11 @@ Large teams (nothing O(R^2), in set-up or per step):
   ``K m <= EngineOptions.ranges_store_max``; beyond, ``SimulationResult.ranges``/``pairs``
   hold robot 0's pairs only (a note says so). A 1000-robot, 100 s run with
   ``store_every = 10`` peaks at ~0.75 GB resident (docs/paper-notes.md, S12).
+  ``simulate(..., stream=target)`` writes the series, fixes and alarms to ``.npy`` files
+  in chunks of time instead (:mod:`coopdiag.simulation.stream`; one chunk of
+  ``EngineOptions.chunk_values`` values per series in memory, the kernel writing into it
+  at shifted steps, :mod:`~coopdiag.simulation._store`); the assembly and the metrics
+  read the files in chunks of robots. The same numbers bit for bit.
 * **Kernel.** One compiled loop per interval between two events, robots outside and steps
   inside (the robots do not interact between events); matrices stored once per robot model
   (a one-model team reads one set from cache), one workspace per robot and call; on all
@@ -86,7 +91,7 @@ import shutil
 import time as _time
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any, Literal
 
 import numpy as np
@@ -192,6 +197,11 @@ def simulate(
             f"options: expected an EngineOptions, received {type(options).__name__}")
     directory = None
     if stream is not None:
+        if isinstance(stream, (str, PurePath)):
+            raise ArgumentError(
+                f"stream: expected a target with open() -> directory, received the path "
+                f"{str(stream)!r}; pass coopdiag.io.atomic.OutputTransaction({str(stream)!r}) "
+                "(published as a whole when its `with` block ends)")
         if not isinstance(stream, StreamTarget):
             raise ArgumentError(
                 f"stream: expected an object with open() -> directory (e.g. "
