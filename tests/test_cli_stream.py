@@ -23,7 +23,9 @@ def big(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return p
 
 
-def test_run_stream_writes_the_series_and_the_metrics(tmp_path: Path) -> None:
+def test_run_stream_writes_the_series_and_the_metrics(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
     sc = team_scenario(4, duration=2.0)
     p = tmp_path / "t.toml"
     p.write_text(scenario_to_toml(sc))
@@ -39,6 +41,10 @@ def test_run_stream_writes_the_series_and_the_metrics(tmp_path: Path) -> None:
     assert "state.npy" in json.dumps(manifest)
     # a second streamed run replaces the set (it is one of ours)
     assert cli.main(["run", str(p), "--out", str(out), "--stream", "--seed", "3"]) == 0
+    assert cli.main(["run", str(p), "--out", str(tmp_path / "o2"), "--stream",
+                     "--record", str(tmp_path / "rec")]) == 2
+    assert not (tmp_path / "o2").exists() and not (tmp_path / "rec").exists()
+    assert "not with --stream" in capsys.readouterr().err
 
 
 def _reached(monkeypatch: pytest.MonkeyPatch) -> dict[str, Any]:
@@ -74,6 +80,3 @@ def test_a_10000_robot_run_fits_only_when_streamed(big: Path, tmp_path: Path,
     err = capsys.readouterr().err
     assert "x 10,000 robots" in err and ", streamed); the limit is 500 MB" in err
     assert "--stream (" not in err
-    assert cli.main(["run", str(big), "--out", str(tmp_path / "o"), "--stream",
-                     "--record", str(tmp_path / "rec")]) == 2
-    assert "not with --stream" in capsys.readouterr().err

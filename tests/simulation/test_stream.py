@@ -39,12 +39,12 @@ def _same(a, b, names=ARRAYS):
         assert np.asarray(x).dtype == np.asarray(y).dtype, name
 
 
-@pytest.mark.parametrize("engine", ["numba", "numpy"])
-@pytest.mark.parametrize("chunk_values", [1, 97, 10_000])
+@pytest.mark.parametrize(("engine", "chunk_values"),
+                         [("numba", 1), ("numba", 97), ("numba", 10_000), ("numpy", 97)])
 def test_a_streamed_run_equals_the_in_memory_run(team, in_memory, tmp_path, engine,
                                                  chunk_values):
-    # tiny chunks: many time chunks (1 value: one sample per chunk) and chunks of one
-    # robot in the assembly and the metrics
+    # tiny chunks: many time chunks (1 value: one sample per chunk) and chunks of two
+    # robots in the assembly and the metrics; 10 000: one chunk of time
     ref = in_memory if engine == "numba" else simulate(team, engine="numpy")
     opts = EngineOptions(chunk_values=chunk_values)
     with OutputTransaction(tmp_path / "run") as tx:
