@@ -155,7 +155,7 @@ class Store:
             f["fix_true"].write(np.stack(fixes.true))
             f["fix_converged"].write(np.stack(fixes.ok))
             f["fix_status"].write(np.stack([_status(s, self.R) for s in fixes.status]))
-        # keep the lists' lengths' meaning for the caller: only the written rows are gone
+        # the written entries leave the log (its times and ranges stay: the assembly's)
         fixes.position.clear()
         fixes.true.clear()
         fixes.ok.clear()

@@ -30,6 +30,10 @@ IntArray = NDArray[np.int64]
 class SimulationResult:
     """Time series of a team run, its localization fixes, and its metrics.
 
+    A streamed run's (``simulate(..., stream=...)``) series, alarms and fixes are
+    read-only memory maps of its ``.npy`` files (:mod:`coopdiag.simulation.stream`);
+    :meth:`metrics` reads them in chunks of robots.
+
     Attributes
     ----------
     time : ndarray, shape (T,)
