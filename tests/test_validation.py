@@ -2,13 +2,25 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from coopdiag._validation import as_matrix, as_vector, check_finite, svd_rank
+from coopdiag._validation import (
+    as_matrix,
+    as_vector,
+    check_choice,
+    check_finite,
+    check_flag,
+    check_int,
+    check_number,
+    check_seed,
+    svd_rank,
+)
 from coopdiag.errors import ArgumentError, DimensionError
 
 FINITE = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
@@ -125,30 +137,33 @@ def test_vector_length_and_scalar() -> None:
 
 
 # ---------------------------------------------------------------------- types
+# The wrong type is an ArgumentError, the wrong shape a DimensionError (architecture.md).
 @SETTINGS
 @given(s=st.text(min_size=0, max_size=10))
 def test_strings_are_rejected(s: str) -> None:
-    with pytest.raises(DimensionError, match="string"):
+    with pytest.raises(ArgumentError, match="^a: .*string"):
         as_matrix(s, "a")
-    with pytest.raises(DimensionError, match="string"):
+    with pytest.raises(ArgumentError, match="^v: .*string"):
         as_vector(s, "v")
-    with pytest.raises(DimensionError, match="string"):
+    with pytest.raises(ArgumentError, match="^a: .*string"):
         as_matrix(s.encode(), "a")
 
 
 @pytest.mark.parametrize(
-    "x",
+    ("x", "error"),
     [
-        [[1.0, "a"]],
-        [[1.0, 2.0], [3.0]],  # ragged
-        [[object()]],
-        {"a": 1},
-        [[1.0 + 2.0j]],
+        ([[1.0, "a"]], ArgumentError),
+        ([[1.0, 2.0], [3.0]], DimensionError),  # ragged: a shape problem
+        ([[object()]], ArgumentError),
+        ({"a": 1}, ArgumentError),
+        ([[1.0 + 2.0j]], ArgumentError),
+        (None, ArgumentError),
+        ([[1.0, None]], ArgumentError),
     ],
-    ids=["str-element", "ragged", "object", "dict", "complex-list"],
+    ids=["str-element", "ragged", "object", "dict", "complex-list", "none", "none-element"],
 )
-def test_non_numeric_is_rejected(x: object) -> None:
-    with pytest.raises(DimensionError, match="a:"):
+def test_non_numeric_is_rejected(x: object, error: type[Exception]) -> None:
+    with pytest.raises(error, match="^a:"):
         as_matrix(x, "a")  # type: ignore[arg-type]
 
 
@@ -158,8 +173,69 @@ def test_non_numeric_is_rejected(x: object) -> None:
     ids=["complex-ndarray", "str-ndarray", "numeric-str-list"],
 )
 def test_string_and_complex_arrays_are_refused(x: object) -> None:
-    with pytest.raises(DimensionError):
+    with pytest.raises(ArgumentError, match="^a: expected"):
         as_matrix(x, "a")  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------- scalar options
+@pytest.mark.parametrize(("value", "kw"), [
+    (True, {}), (np.bool_(False), {}), ("3", {}), (3.0, {}), (None, {}), ([3], {}),
+    (0, {"low": 1}), (11, {"high": 10}), (2**31, {}),
+])
+def test_check_int_refuses(value: object, kw: dict[str, int]) -> None:
+    with pytest.raises(ArgumentError, match=r"^opt: expected an integer.*received"):
+        check_int(value, "opt", **kw)
+
+
+@pytest.mark.parametrize("value", [0, 7, np.int32(3), 2**31 - 1])
+def test_check_int_accepts(value: object) -> None:
+    assert check_int(value, "opt", low=0) == int(value)  # type: ignore[call-overload]
+    assert type(check_int(value, "opt", low=0)) is int
+
+
+@pytest.mark.parametrize(("value", "kw"), [
+    (True, {}), ("0.1", {}), (None, {}), (1j, {}), ([0.1], {}), (float("nan"), {}),
+    (float("inf"), {}), (10**400, {}), (0.0, {"low": 0.0, "low_open": True}),
+    (1.0, {"high": 1.0, "high_open": True}), (-1e-300, {"low": 0.0}), (2.0, {"high": 1.0}),
+])
+def test_check_number_refuses(value: object, kw: dict[str, Any]) -> None:
+    with pytest.raises(ArgumentError, match=r"^opt: expected a (finite )?number.*received"):
+        check_number(value, "opt", **kw)
+
+
+def test_check_number_bounds_are_in_the_message() -> None:
+    with pytest.raises(ArgumentError, match=r"expected a finite number > 0 and < 1, "
+                                            r"received 5\.0$"):
+        check_number(5.0, "opt", low=0.0, high=1.0, low_open=True, high_open=True)
+    with pytest.raises(ArgumentError, match=r"received '1e-3' \(a str\); pass the number"):
+        check_number("1e-3", "opt")
+    assert check_number(float("inf"), "opt", finite=False) == float("inf")
+    assert check_number(np.float32(0.5), "opt", low=0.0) == 0.5
+    assert check_number(3, "opt") == 3.0
+
+
+@pytest.mark.parametrize("value", ["yes", "no", 0, 1, None, 1.0, [True]])
+def test_check_flag_refuses_all_but_bools(value: object) -> None:
+    with pytest.raises(ArgumentError, match=r"^flag: expected True or False, received"):
+        check_flag(value, "flag")
+
+
+def test_check_flag_choice_and_seed_accept() -> None:
+    assert check_flag(np.bool_(True), "flag") is True
+    assert check_choice("b", "c", ("a", "b")) == "b"
+    assert check_seed(2**64 - 1) == 2**64 - 1
+
+
+@pytest.mark.parametrize("value", ["x", None, 1, ["a"]])
+def test_check_choice_lists_the_choices(value: object) -> None:
+    with pytest.raises(ArgumentError, match=r"^c: expected 'a', 'b' or 'z', received"):
+        check_choice(value, "c", ("a", "b", "z"))
+
+
+@pytest.mark.parametrize("value", [-1, 2**64, True, 1.5, "abc", None])
+def test_check_seed_refuses(value: object) -> None:
+    with pytest.raises(ArgumentError, match=r"^seed: expected an integer >= 0 and <= "):
+        check_seed(value)
 
 
 # ---------------------------------------------------------------------- svd_rank

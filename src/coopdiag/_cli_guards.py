@@ -58,7 +58,7 @@ def default_out(scenario: Path, suffix: str = "") -> Path:
 
 
 def check_seed(seed: int | None) -> None:
-    from coopdiag.simulation.scenario import MAX_SEED
+    from coopdiag._validation import MAX_SEED
 
     if seed is not None and not 0 <= seed <= MAX_SEED:
         raise BadInputError(f"--seed {seed}: expected an integer in 0..2^64-1")

@@ -1,7 +1,17 @@
 """Input normalization shared by every public function.
 
-One matrix normalizer (:func:`as_matrix`), finiteness checks and an SVD rank with an
-explicit tolerance. Messages name the argument, what was expected and what was received.
+One matrix normalizer (:func:`as_matrix`), finiteness checks, an SVD rank with an
+explicit tolerance, and the checkers of scalar options (:func:`check_int`,
+:func:`check_number`, :func:`check_flag`, :func:`check_choice`, :func:`check_seed`).
+Messages name the argument, what was expected and what was received.
+
+Which error
+-----------
+The rule of docs/architecture.md ("Errors"): an argument of the wrong *type* (a string,
+None, a bool where a number is needed, an array of strings or complex numbers) or a
+scalar option *out of range* raises :class:`~coopdiag.errors.ArgumentError`; a numeric
+array of the wrong *shape*, or with NaN/inf where finite values are needed, raises
+:class:`~coopdiag.errors.DimensionError`.
 
 Rank tolerance
 --------------
@@ -22,10 +32,16 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
+    "MAX_COUNT",
     "as_matrix",
     "as_real_array",
     "as_vector",
+    "check_choice",
     "check_finite",
+    "check_flag",
+    "check_int",
+    "check_number",
+    "check_seed",
     "default_rank_tol",
     "svd_rank",
 ]
@@ -65,11 +81,16 @@ def check_finite(a: NDArray[Any], name: str) -> None:
 def _to_float_array(x: ArrayLike, name: str) -> FloatArray:
     """Convert to float64, refusing what would convert silently wrong.
 
-    Strings (even numeric ones) and complex values are refused: ``np.array(..., float)``
-    would parse the former and drop the imaginary part of the latter.
+    Strings (even numeric ones), None and complex values are refused with an
+    :class:`ArgumentError` (the wrong type): ``np.array(..., float)`` would parse the
+    former and drop the imaginary part of the latter. A ragged nesting is a
+    :class:`DimensionError` (the wrong shape).
     """
     if isinstance(x, (str, bytes)):
-        raise DimensionError(f"{name}: expected a numeric array, received a string {x!r}")
+        raise ArgumentError(f"{name}: expected a numeric array, received a string {x!r}; "
+                            "pass the numbers themselves")
+    if x is None:
+        raise ArgumentError(f"{name}: expected a numeric array, received None")
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:
@@ -77,26 +98,27 @@ def _to_float_array(x: ArrayLike, name: str) -> FloatArray:
             f"{name}: expected a numeric array, received {type(x).__name__} ({exc})"
         ) from None
     if raw.dtype.kind in "US":
-        raise DimensionError(
-            f"{name}: expected a numeric array, received strings ({_describe(raw)})"
+        raise ArgumentError(
+            f"{name}: expected a numeric array, received strings ({_describe(raw)}); "
+            "pass the numbers themselves"
         )
     if raw.dtype.kind == "O":
         # Ragged or mixed input: refuse anything that is not a real number.
         flat = raw.ravel()
-        if any(isinstance(v, (str, bytes, complex)) for v in flat):
-            raise DimensionError(
-                f"{name}: expected real numbers, received strings or complex values "
+        if any(isinstance(v, (str, bytes, complex)) or v is None for v in flat):
+            raise ArgumentError(
+                f"{name}: expected real numbers, received strings, None or complex values "
                 f"({_describe(raw)})"
             )
     if raw.dtype.kind == "c":
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected real numbers, received complex values ({_describe(raw)}); "
             "pass the real part explicitly if that is what you mean"
         )
     try:
         arr = np.array(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise DimensionError(
+        raise ArgumentError(
             f"{name}: expected a numeric array, received {type(x).__name__} ({exc})"
         ) from None
     return arr
@@ -134,7 +156,9 @@ def as_matrix(
     Raises
     ------
     DimensionError
-        Wrong number of dimensions, wrong shape, non-numeric or non-finite input.
+        Wrong number of dimensions, wrong shape, or non-finite input.
+    ArgumentError
+        Not numbers (strings, None, complex values, objects).
     """
     arr = _to_float_array(x, name)
     if arr.ndim != 2:
@@ -177,7 +201,9 @@ def as_vector(
     Raises
     ------
     DimensionError
-        Wrong number of dimensions, wrong length, non-numeric or non-finite input.
+        Wrong number of dimensions, wrong length, or non-finite input.
+    ArgumentError
+        Not numbers (strings, None, complex values, objects).
     """
     arr = _to_float_array(x, name)
     if arr.ndim == 0 and size == 1:
@@ -233,16 +259,13 @@ def svd_rank(a: ArrayLike, tol: float | None = None) -> tuple[int, FloatArray, f
     Raises
     ------
     DimensionError
-        If ``a`` is not a finite 2-D matrix or ``tol`` is negative / not finite.
+        If ``a`` is not a finite 2-D matrix.
     ArgumentError
-        ``tol`` negative or not finite.
+        ``a`` is not numbers; ``tol`` negative or not finite.
     """
     m = as_matrix(a, "a")
     s = np.asarray(np.linalg.svd(m, compute_uv=False), dtype=np.float64)
-    if tol is None:
-        tol = default_rank_tol(s, m.shape)
-    elif not np.isfinite(tol) or tol < 0:
-        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
+    tol = default_rank_tol(s, m.shape) if tol is None else check_number(tol, "tol", low=0.0)
     return int(np.sum(s > tol)), s, float(tol)
 
 
@@ -251,10 +274,161 @@ def as_real_array(x: ArrayLike, name: str) -> FloatArray:
 
     Raises
     ------
+    ArgumentError
+        If ``x`` is not numbers (strings, None, complex values, objects).
     DimensionError
-        If ``x`` holds strings or complex values, or is not numeric.
+        A ragged nesting.
     """
     return _to_float_array(x, name)
+
+
+# ---------------------------------------------------------------------- scalar options
+#: Largest count option (iterations, restarts, ...): the kernels count in 32-bit integers.
+MAX_COUNT = 2**31 - 1
+#: Largest seed: seeds are 64-bit unsigned integers.
+MAX_SEED = 2**64 - 1
+
+
+def _received(value: object) -> str:
+    """``'1e-3' (a str)``: the value and, for a surprising type, the type."""
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    if isinstance(value, (bool, np.bool_)):
+        return f"{text} (a bool)"
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return text
+    hint = ""
+    if isinstance(value, str):
+        try:
+            float(value)
+            hint = f"; pass the number itself, {value.strip()}, not a string"
+        except ValueError:
+            pass
+    return f"{text} (a {type(value).__name__}){hint}"
+
+
+def _interval(low: float | None, high: float | None, low_open: bool,
+              high_open: bool) -> str:
+    parts = []
+    if low is not None and low != -np.inf:
+        parts.append(f"{'>' if low_open else '>='} {low:g}")
+    if high is not None and high != np.inf:
+        parts.append(f"{'<' if high_open else '<='} {high:g}")
+    return " and ".join(parts)
+
+
+def check_number(value: object, name: str, *, low: float | None = None,
+                 high: float | None = None, low_open: bool = False,
+                 high_open: bool = False, finite: bool = True) -> float:
+    """``value`` as a float: a real number (not a bool, not a string) within the bounds.
+
+    Parameters
+    ----------
+    value : object
+        The option value.
+    name : str
+        Option name used in the message (e.g. ``"tol"``, ``"EngineOptions.pair_margin"``).
+    low, high : float, optional
+        Bounds; ``low_open`` / ``high_open`` make them strict.
+    finite : bool
+        Refuse NaN and +-inf (default True). NaN is always refused.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ArgumentError
+        Not a real number, not finite, or out of bounds; the message names ``name``,
+        the accepted range and the value received.
+    """
+    rng = _interval(low, high, low_open, high_open)
+    what = f"a {'finite ' if finite else ''}number" + (f" {rng}" if rng else "")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}") from None
+    bad = v != v or (finite and not np.isfinite(v))
+    if low is not None:
+        bad = bad or (v <= low if low_open else v < low)
+    if high is not None:
+        bad = bad or (v >= high if high_open else v > high)
+    if bad:
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    return v
+
+
+def check_int(value: object, name: str, *, low: int | None = None,
+              high: int | None = MAX_COUNT) -> int:
+    """``value`` as an int: an integer (not a bool, not a float, not a string) in bounds.
+
+    Parameters
+    ----------
+    value : object
+        The option value (``int`` or a numpy integer).
+    name : str
+        Option name used in the message.
+    low, high : int, optional
+        Inclusive bounds; ``high`` defaults to :data:`MAX_COUNT`.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ArgumentError
+        Not an integer (``True``, ``2.0``, ``"3"`` are refused) or out of bounds.
+    """
+    rng = _interval(low, high, False, False)
+    what = "an integer" + (f" {rng}" if rng else "")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    v = int(value)
+    if (low is not None and v < low) or (high is not None and v > high):
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    return v
+
+
+def check_seed(value: object, name: str = "seed") -> int:
+    """A seed: an integer in ``[0, 2**64 - 1]`` (:data:`MAX_SEED`), refused otherwise.
+
+    Raises
+    ------
+    ArgumentError
+        Not an integer (a bool, a float, a string) or outside ``[0, 2**64 - 1]``.
+    """
+    return check_int(value, name, low=0, high=MAX_SEED)
+
+
+def check_flag(value: object, name: str) -> bool:
+    """``value`` as a bool: only ``True`` or ``False`` (``"no"``, ``0``, ``None`` refused).
+
+    Raises
+    ------
+    ArgumentError
+        Anything that is not a bool (numpy's ``bool_`` is accepted).
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentError(f"{name}: expected True or False, received {_received(value)}")
+    return bool(value)
+
+
+def check_choice(value: object, name: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of the names ``choices``, else an :class:`ArgumentError`.
+
+    The message lists the choices the Python way (``'a', 'b' or 'c'``).
+    """
+    if not isinstance(value, str) or value not in choices:
+        listed = (repr(choices[0]) if len(choices) == 1 else
+                  ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}")
+        raise ArgumentError(f"{name}: expected {listed}, received {_received(value)}")
+    return value
 
 
 #: Deepest nesting of tables/arrays a configuration file may have (a scenario needs 4).

@@ -344,9 +344,11 @@ def test_explicit_tolerance_is_used_and_returned() -> None:
     ],
 )
 def test_bad_input_raises(args: tuple[object, object], match: str) -> None:
-    with pytest.raises(cd.DimensionError, match=match):
+    # a string is the wrong type (ArgumentError), the rest the wrong shape/values
+    err = cd.ArgumentError if match == "string" else cd.DimensionError
+    with pytest.raises(err, match=match):
         cd.observability(*args)  # type: ignore[arg-type]
-    with pytest.raises(cd.DimensionError, match=match):
+    with pytest.raises(err, match=match):
         cd.observability_matrix(*args)  # type: ignore[arg-type]
 
 

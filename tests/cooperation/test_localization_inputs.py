@@ -21,7 +21,8 @@ D = np.linalg.norm(ANCHORS - TRUE, axis=1)
 ], ids=["complex-distances", "complex-x0", "string-distances"])
 def test_complex_or_string_inputs_are_refused(kw: dict[str, object]) -> None:
     name = "x0" if "x0" in kw else "distances"
-    with pytest.raises(DimensionError, match=rf"^{name}: expected (real numbers|a numeric)"):
+    # the wrong type, not the wrong shape: ArgumentError (docs/architecture.md, "Errors")
+    with pytest.raises(ArgumentError, match=rf"^{name}: expected (real numbers|a numeric)"):
         localize(ANCHORS, PAIRS, **kw)  # type: ignore[arg-type]
 
 

@@ -87,7 +87,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-from coopdiag._validation import as_matrix, as_real_array, svd_rank
+from coopdiag._validation import as_matrix, as_real_array, check_int, svd_rank
 from coopdiag.analysis.flips import (
     GROUP_SCREEN,
     collinearity_margin,
@@ -369,7 +369,11 @@ def validate_pairs(
     DimensionError
         Not an (m, 2) integer array, an index that names no node, a self-pair, or an
         anchor-anchor pair (it carries no information about robots).
+    ArgumentError
+        ``n_robots`` not an integer >= 1.
     """
+    if n_robots is not None:
+        check_int(n_robots, "n_robots", low=1)
     arr = np.asarray(pairs)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise DimensionError(
@@ -867,7 +871,7 @@ def _check_sigma(sigma: float | None) -> float | None:
     if not bad:
         try:
             val = as_real_array(sigma, "sigma")
-        except DimensionError:
+        except (ArgumentError, DimensionError):
             bad = True
         else:
             bad = val.ndim != 0 or not (0.0 < float(val) < math.inf)

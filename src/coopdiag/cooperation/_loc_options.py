@@ -11,12 +11,19 @@ solver and backend, the range noise, the ranges and the start.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_real_array, check_finite
+from coopdiag._validation import (
+    as_real_array,
+    check_choice,
+    check_finite,
+    check_flag,
+    check_int,
+    check_number,
+    check_seed,
+)
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation.solvers import public_names
 from coopdiag.errors import ArgumentError, DimensionError
@@ -26,10 +33,12 @@ __all__ = [
     "METHODS",
     "SolveOptions",
     "check_backend",
+    "check_cg_rtol",
     "check_distances",
     "check_sigma",
     "check_solver",
     "check_start",
+    "check_tol",
 ]
 
 METHODS = ("gauss-newton", "levenberg-marquardt")
@@ -37,18 +46,32 @@ LOSSES = ("linear", "huber")
 BACKENDS = ("auto", "numpy", "numba")
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+def check_tol(value: object, name: str = "tol") -> float:
+    """A step tolerance: a finite number > 0 (``tol=``, ``EngineOptions.iterative_tol``)."""
+    return check_number(value, name, low=0.0, low_open=True)
+
+
+def check_cg_rtol(value: object, name: str = "cg_rtol") -> float:
+    """A conjugate-gradient relative tolerance, in (0, 1) (``cg_rtol=``,
+    ``EngineOptions.iterative_cg_rtol``)."""
+    return check_number(value, name, low=0.0, high=1.0, low_open=True, high_open=True)
 
 
 @dataclass(frozen=True)
 class SolveOptions:
     """Validated options of a solve (meanings: ``LocalizationProblem.solve``).
 
+    Every field is checked by the scalar checkers of :mod:`coopdiag._validation`: an
+    integer option refuses a bool, a float or a string; a flag refuses anything that is
+    not a bool; a number refuses a bool, a string and None (but for ``huber_delta`` and
+    ``covariance``, where None means "the default"); ``seed`` is checked even when
+    ``starts=0`` (it is unused then, but a bad seed is a mistake either way).
+
     Raises
     ------
     ArgumentError
-        A value outside its documented range (the message names the option).
+        A value of the wrong type or outside its documented range (the message names
+        the option, what it accepts and the value received).
     """
 
     method: str = "gauss-newton"
@@ -62,51 +85,28 @@ class SolveOptions:
     cg_max_iter: int = 500
     false_alarm: float = integrity.FALSE_ALARM
     max_dop: float = integrity.MAX_DOP
+    recover: bool = True
     starts: int = 0
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ArgumentError(
-                f"method: expected 'gauss-newton' or 'levenberg-marquardt', received "
-                f"{self.method!r}"
-            )
-        if self.loss not in LOSSES:
-            raise ArgumentError(f"loss: expected 'linear' or 'huber', received {self.loss!r}")
-        if not (isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1):
-            raise ArgumentError(
-                f"max_iter: expected a positive integer, received {self.max_iter!r}"
-            )
-        if not (np.isfinite(self.tol) and self.tol > 0):
-            raise ArgumentError(
-                f"tol: expected a positive finite number, received {self.tol!r}"
-            )
-        if not (np.isfinite(self.cg_rtol) and 0 < self.cg_rtol < 1):
-            raise ArgumentError(
-                f"cg_rtol: expected a number in (0, 1), received {self.cg_rtol!r}"
-            )
-        if not (isinstance(self.cg_max_iter, (int, np.integer)) and self.cg_max_iter >= 1):
-            raise ArgumentError(
-                f"cg_max_iter: expected a positive integer, received {self.cg_max_iter!r}"
-            )
-        hd = self.huber_delta
-        if hd is not None and not (np.isfinite(hd) and hd > 0):
-            raise ArgumentError(
-                f"huber_delta: expected a positive finite number, received {hd!r}"
-            )
-        fa = self.false_alarm
-        if not (np.isfinite(fa) and 0.0 < fa < 0.5):
-            raise ArgumentError(
-                f"false_alarm: expected a probability in (0, 0.5), received {fa!r}"
-            )
-        if not (np.isfinite(self.max_dop) and self.max_dop > 0):
-            raise ArgumentError(
-                f"max_dop: expected a positive number, received {self.max_dop!r}"
-            )
-        if not (_is_int(self.starts) and self.starts >= 0):
-            raise ArgumentError(
-                f"starts: expected a number of restarts >= 0, received {self.starts!r}"
-            )
+        check_choice(self.method, "method", METHODS)
+        check_choice(self.loss, "loss", LOSSES)
+        check_int(self.max_iter, "max_iter", low=1)
+        check_tol(self.tol)
+        check_cg_rtol(self.cg_rtol)
+        check_int(self.cg_max_iter, "cg_max_iter", low=1)
+        if self.huber_delta is not None:
+            check_number(self.huber_delta, "huber_delta", low=0.0, low_open=True)
+        if self.covariance is not None:
+            check_flag(self.covariance, "covariance")
+        check_flag(self.two_phase, "two_phase")
+        check_flag(self.recover, "recover")
+        check_number(self.false_alarm, "false_alarm", low=0.0, high=0.5, low_open=True,
+                     high_open=True)
+        check_number(self.max_dop, "max_dop", low=0.0, low_open=True)
+        check_int(self.starts, "starts", low=0)
+        check_seed(self.seed)
 
     @property
     def gauss_newton(self) -> bool:
@@ -114,25 +114,20 @@ class SolveOptions:
         return self.method == "gauss-newton"
 
 
-def check_solver(solver: str) -> None:
+def check_solver(solver: object) -> None:
     """Refuse a ``solver=`` that is neither ``"auto"`` nor a public solver of the table."""
-    names = ("auto", *public_names())
-    if solver not in names:
-        listed = ", ".join(repr(n) for n in names[:-1]) + f" or {names[-1]!r}"
-        raise ArgumentError(f"solver: expected {listed}, received {solver!r}")
+    check_choice(solver, "solver", ("auto", *public_names()))
 
 
-def check_backend(backend: str, numba_available: bool) -> str:
+def check_backend(backend: object, numba_available: bool) -> str:
     """The backend to use for ``backend=`` (``"auto"``: numba when it imports)."""
-    if backend not in BACKENDS:
-        raise ArgumentError(
-            f"backend: expected 'auto', 'numpy' or 'numba', received {backend!r}"
-        )
+    check_choice(backend, "backend", BACKENDS)
     if backend == "auto":
         return "numba" if numba_available else "numpy"
     if backend == "numba" and not numba_available:
-        raise ArgumentError("backend: 'numba' requested but numba cannot be imported")
-    return backend
+        raise ArgumentError("backend: 'numba' requested but numba cannot be imported; "
+                            "install numba or pass backend='numpy'")
+    return str(backend)
 
 
 def check_sigma(sigma: float | ArrayLike | None, m: int) -> NDArray[np.float64] | None:
@@ -145,7 +140,7 @@ def check_sigma(sigma: float | ArrayLike | None, m: int) -> NDArray[np.float64] 
         )
     try:
         sig = as_real_array(sigma, "sigma")
-    except DimensionError as exc:  # a string or complex sigma is a bad option value
+    except DimensionError as exc:  # a ragged sigma is a bad option value too
         raise ArgumentError(str(exc)) from None
     if sig.ndim == 0:
         sig = np.full(m, float(sig))

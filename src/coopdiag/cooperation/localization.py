@@ -337,8 +337,10 @@ class LocalizationProblem:
             Wrong shapes; negative or infinite ranges (the message gives the pair);
             non-finite ``x0``.
         ArgumentError
-            A bad method, loss, tolerance, sigma, false_alarm, max_dop or starts
-            (checked in :mod:`~coopdiag.cooperation._loc_options`).
+            An option of the wrong type or out of range (method, loss, a tolerance, a
+            count, a flag, sigma, false_alarm, max_dop, starts, seed); ``distances`` or
+            ``x0`` that are not numbers (checked in
+            :mod:`~coopdiag.cooperation._loc_options`; docs/architecture.md, "Errors").
         """
         D = check_distances(distances, self.pairs)
         m, k = self.n_equations, self.n_robots
@@ -346,7 +348,7 @@ class LocalizationProblem:
             method=method, max_iter=max_iter, tol=tol, loss=loss, huber_delta=huber_delta,
             covariance=covariance, two_phase=two_phase, cg_rtol=cg_rtol,
             cg_max_iter=cg_max_iter, false_alarm=false_alarm, max_dop=max_dop,
-            starts=starts, seed=seed,
+            recover=recover, starts=starts, seed=seed,
         )
         sig = check_sigma(sigma, m)
         batch_shape = D.shape[:-1]
@@ -528,6 +530,9 @@ def localize(
     DimensionError
         Malformed input, negative or infinite ranges, a pair naming no node, a self-pair
         or an anchor-anchor pair.
+    ArgumentError
+        An option of the wrong type or out of range, or ``distances`` / ``x0`` that are
+        not numbers (see :meth:`LocalizationProblem.solve`).
     DegenerateGeometryError
         Fewer than 3 anchors, or all anchors collinear/coincident.
     NotLocalizableError

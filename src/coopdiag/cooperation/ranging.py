@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from coopdiag._validation import as_real_array, check_flag, check_number
 from coopdiag.analysis.localizability import validate_pairs
 from coopdiag.errors import ArgumentError, DimensionError
 
@@ -33,16 +34,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-
-
-def _check_number(name: str, value: float, *, low: float, high: float = np.inf,
-                  open_low: bool = False) -> None:
-    v = float(value)
-    ok = np.isfinite(v) and (v > low if open_low else v >= low) and v <= high
-    if not ok:
-        lo = f"> {low}" if open_low else f">= {low}"
-        hi = "" if high == np.inf else f" and <= {high}"
-        raise ArgumentError(f"{name}: expected a finite number {lo}{hi}, received {value!r}")
 
 
 @dataclass(frozen=True)
@@ -71,7 +62,8 @@ class RangingConfig:
     Raises
     ------
     ArgumentError
-        A parameter out of range.
+        A parameter of the wrong type (a string for a number, anything but a bool for a
+        flag) or out of range; the message names it.
     """
 
     sigma: float = 0.05
@@ -84,16 +76,14 @@ class RangingConfig:
     scale: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_number("sigma", self.sigma, low=0.0)
-        _check_number("scale", self.scale, low=0.0, open_low=True)
-        _check_number("bias", self.bias, low=-np.inf)
-        _check_number("nlos_probability", self.nlos_probability, low=0.0, high=1.0)
-        _check_number("nlos_scale", self.nlos_scale, low=0.0, open_low=True)
-        _check_number("dropout", self.dropout, low=0.0, high=1.0)
-        if self.dropout >= 1.0:
-            raise ArgumentError(
-                f"dropout: expected a probability < 1, received {self.dropout!r}"
-            )
+        check_number(self.sigma, "sigma", low=0.0)
+        check_number(self.scale, "scale", low=0.0, low_open=True)
+        check_number(self.bias, "bias")
+        check_number(self.nlos_probability, "nlos_probability", low=0.0, high=1.0)
+        check_number(self.nlos_scale, "nlos_scale", low=0.0, low_open=True)
+        check_number(self.dropout, "dropout", low=0.0, high=1.0, high_open=True)
+        check_flag(self.two_way, "two_way")
+        check_flag(self.two_way_anchors, "two_way_anchors")
 
     def two_way_mask(self, pairs: ArrayLike, n_anchors: int | None = None) -> NDArray[np.bool_]:
         """Which pairs are averaged over two directions.
@@ -170,10 +160,10 @@ def measure_ranges(
     Raises
     ------
     DimensionError
-        Wrong shapes, non-finite positions, a pair that names no node, no Generator, an
-        unknown override or a parameter out of range.
+        Wrong shapes, non-finite positions, a pair that names no node.
     ArgumentError
-        No Generator, an unknown override or a parameter out of range.
+        No Generator, an unknown override, a parameter of the wrong type or out of
+        range, positions that are not numbers.
     """
     if isinstance(config, np.random.Generator):
         if rng is not None:
@@ -197,7 +187,7 @@ def measure_ranges(
                 f"measure_ranges: unknown parameters {unknown}; expected some of {sorted(names)}"
             )
         cfg = dataclasses.replace(cfg, **overrides)
-    X = np.asarray(positions, dtype=np.float64)
+    X = as_real_array(positions, "positions")
     if X.ndim < 2 or X.shape[-1] != 2 or X.shape[-2] == 0:
         raise DimensionError(
             f"positions: expected shape (..., n_nodes, 2), received shape {X.shape}"

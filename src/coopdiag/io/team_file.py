@@ -7,11 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
-
-from coopdiag.errors import ScenarioError
 from coopdiag.logs.team import TeamConfig
-from coopdiag.simulation.scenario import format_validation_error
 
 __all__ = ["load_team", "team_from_dict"]
 
@@ -24,10 +20,7 @@ def team_from_dict(data: Mapping[str, Any], *, source: str = "team file") -> Tea
     ScenarioError
         Every problem at once, one line each (field, value received, what is allowed).
     """
-    try:
-        return TeamConfig.model_validate(dict(data))
-    except ValidationError as exc:
-        raise ScenarioError(format_validation_error(exc, source, root=TeamConfig)) from None
+    return TeamConfig.validated(data, source)
 
 
 def load_team(path: str | os.PathLike[str]) -> TeamConfig:

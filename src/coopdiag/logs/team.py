@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.models.registry import choices_text, robot_kind_names
-from coopdiag.simulation.scenario import DiagnosisConfig, ObserverConfig
+from coopdiag.simulation.scenario import ConfigModel, DiagnosisConfig, ObserverConfig
 
 __all__ = [
     "BeaconEntry",
@@ -36,8 +36,8 @@ _FO = FusionOptions()  # the estimator's defaults, one source
 
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+class _Strict(ConfigModel):
+    """The team file's tables (an invalid one raises ScenarioError, as a scenario's)."""
 
 
 class RobotTopics(_Strict):
@@ -251,7 +251,7 @@ class TeamConfig(_Strict):
     """A team file: robots, beacons, ranging, time, fusion, observer and diagnosis settings."""
 
     robots: Annotated[list[RobotEntry], Field(min_length=1)]
-    beacons: list[BeaconEntry] = []
+    beacons: list[BeaconEntry] = Field(default_factory=list)
     ranging: RangingEntry = RangingEntry()
     time: TimeConfig = TimeConfig()
     fusion: FusionConfig = FusionConfig()

@@ -3,22 +3,27 @@
 :class:`EngineOptions` is passed to :func:`coopdiag.simulation.engine.simulate`
 (``options=``); every field has a default that is the engine's behaviour without it. None
 of them changes the mathematics of a run: they bound memory (input blocks, stored
-ranges), choose the localization solver of large teams and its tolerances, and choose the
-serial or the parallel compiled kernel (the same numbers, bit for bit).
+ranges), set the team size above which the matrix-free iterative localization solver is
+used and that solver's tolerances (the solver itself is the one of the solver table,
+:mod:`coopdiag.cooperation.solvers`), and choose the serial or the parallel compiled
+kernel (the same numbers, bit for bit). Every value is checked at construction: a bad one
+raises :class:`~coopdiag.errors.ArgumentError` naming the field
+(``EngineOptions.<field>``), the accepted values and the value received.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from coopdiag.errors import DimensionError
+from coopdiag._validation import check_flag, check_int, check_number
+from coopdiag.cooperation._loc_options import check_cg_rtol, check_tol
 
 __all__ = ["EngineOptions"]
 
 
 @dataclass(frozen=True)
 class EngineOptions:
-    """Limits of the team engine (memory bounds, large-team solver, threads).
+    """Limits of the team engine (memory bounds, large-team solver threshold, threads).
 
     Attributes
     ----------
@@ -40,11 +45,11 @@ class EngineOptions:
         0.36 against 1.25 at 30) and has no (2k x 2k) eigendecomposition.
     iterative_tol : float
         Gauss–Newton step tolerance of the iterative solver, relative to
-        ``1 + ||x||_inf`` (default 1e-6). Measured on a 1000-robot team
+        ``1 + ||x||_inf`` (> 0, default 1e-6). Measured on a 1000-robot team
         (docs/paper-notes.md, L8): the fixes differ from the exact centralized solution by
         < 1e-6 m (the CRLB is ~0.02 m).
     iterative_cg_rtol : float
-        Its conjugate-gradient relative tolerance (default 1e-4).
+        Its conjugate-gradient relative tolerance, in (0, 1) (default 1e-4).
     parallel : bool
         Run the compiled kernel's per-robot work (plant, observers, residual, control) on
         all cores (numba ``prange`` over robots; default True). The robots of an interval
@@ -55,6 +60,12 @@ class EngineOptions:
         The parallel kernel is used for teams of at least this many robots (default 16);
         a smaller team runs the serial kernel (thread start-up would cost more than it
         saves: an interval between two fixes is ~10 steps).
+
+    Raises
+    ------
+    ArgumentError
+        A value of the wrong type (``True`` or ``2.0`` for an integer, ``"yes"`` for a
+        bool, a string for a number) or out of its range; the message names the field.
     """
 
     pair_margin: float = 1.0
@@ -67,31 +78,17 @@ class EngineOptions:
     parallel_above: int = 16
 
     def __post_init__(self) -> None:
-        positive = {"ranges_store_max": self.ranges_store_max,
-                    "block_values": self.block_values}
-        for name, value in positive.items():
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise DimensionError(
-                    f"EngineOptions.{name}: expected a positive integer, received {value!r}")
-        for name, value in (("iterative_above", self.iterative_above),
-                            ("parallel_above", self.parallel_above)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise DimensionError(
-                    f"EngineOptions.{name}: expected a non-negative integer, "
-                    f"received {value!r}")
-        for name, fvalue in (("pair_margin", self.pair_margin),
-                             ("iterative_tol", self.iterative_tol),
-                             ("iterative_cg_rtol", self.iterative_cg_rtol)):
-            ok = isinstance(fvalue, (int, float)) and not isinstance(fvalue, bool)
-            if not ok or not (fvalue >= 0 if name == "pair_margin" else fvalue > 0) or \
-                    fvalue != fvalue or fvalue == float("inf"):
-                raise DimensionError(
-                    f"EngineOptions.{name}: expected a finite "
-                    f"{'non-negative' if name == 'pair_margin' else 'positive'} number, "
-                    f"received {fvalue!r}")
-        if not isinstance(self.parallel, bool):
-            raise DimensionError(
-                f"EngineOptions.parallel: expected True or False, received {self.parallel!r}")
+        f = "EngineOptions."
+        check_number(self.pair_margin, f + "pair_margin", low=0.0)
+        check_int(self.ranges_store_max, f + "ranges_store_max", low=1, high=None)
+        check_int(self.block_values, f + "block_values", low=1, high=None)
+        check_int(self.iterative_above, f + "iterative_above", low=0, high=None)
+        check_int(self.parallel_above, f + "parallel_above", low=0, high=None)
+        # the solver's own checks of tol= and cg_rtol=, so a run never fails at its
+        # first fix on a value accepted here
+        check_tol(self.iterative_tol, f + "iterative_tol")
+        check_cg_rtol(self.iterative_cg_rtol, f + "iterative_cg_rtol")
+        check_flag(self.parallel, f + "parallel")
 
     def use_parallel(self, robots: int) -> bool:
         """Whether a team of ``robots`` runs the parallel kernel."""

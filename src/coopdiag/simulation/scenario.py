@@ -20,7 +20,7 @@ import tomllib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Self
 
 from pydantic import (
     BaseModel,
@@ -32,9 +32,9 @@ from pydantic import (
     model_validator,
 )
 
-from coopdiag._validation import MAX_CONFIG_BYTES
+from coopdiag._validation import MAX_CONFIG_BYTES, MAX_SEED
 from coopdiag.cooperation.ranging import RangingConfig
-from coopdiag.errors import ScenarioError
+from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.models import RobotModel
 from coopdiag.models.registry import (
     SCENARIO_OUTPUT_ALIASES,
@@ -76,8 +76,6 @@ Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Prob = Annotated[float, Field(ge=0.0, lt=1.0, allow_inf_nan=False)]
 XY = Annotated[tuple[Finite, Finite], BeforeValidator(_list_to_tuple)]
-#: Largest seed: seeds are 64-bit unsigned integers.
-MAX_SEED = 2**64 - 1
 #: Largest scenario file read by :meth:`Scenario.from_toml` (bytes).
 MAX_SCENARIO_BYTES = MAX_CONFIG_BYTES
 
@@ -85,9 +83,69 @@ MAX_SCENARIO_BYTES = MAX_CONFIG_BYTES
 _RATE_TOL = 1e-6
 
 
-class _Strict(BaseModel):
-    # strict: "0.01" is not a float and "yes" not a bool (an int is still a float)
+class ConfigModel(BaseModel):
+    """Base of every configuration model (scenario tables, team-file tables).
+
+    Frozen, unknown keys refused, strict (``"0.01"`` is not a float and ``"yes"`` not a
+    bool; an int is still a float). Built directly (``SensorConfig(outputs="gps")``) or
+    by :meth:`model_validate`, an invalid model raises
+    :class:`~coopdiag.errors.ScenarioError` with the one-line-per-problem message of
+    :func:`format_validation_error` (headed by the class name), never pydantic's
+    ``ValidationError``. :meth:`from_dict` names the source instead (a file path).
+    """
+
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+    def __init__(self, /, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise ScenarioError(format_validation_error(
+                exc, type(self).__name__, root=type(self))) from None
+
+    # Not a "custom" __init__ for pydantic: nested models are still validated by
+    # pydantic-core (their errors gathered into the outer one), as for BaseModel.
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
+
+    @classmethod
+    def model_validate(cls, obj: Any, *, strict: bool | None = None,
+                       extra: Literal["allow", "ignore", "forbid"] | None = None,
+                       from_attributes: bool | None = None, context: Any | None = None,
+                       by_alias: bool | None = None, by_name: bool | None = None,
+                       ) -> Self:
+        """Validate ``obj``; an invalid one raises :class:`ScenarioError` (class name)."""
+        return cls.validated(obj, cls.__name__, strict=strict, extra=extra,
+                             from_attributes=from_attributes, context=context,
+                             by_alias=by_alias, by_name=by_name)
+
+    @classmethod
+    def validated(cls, data: Any, source: str, **options: Any) -> Self:
+        """Validate ``data`` (a mapping: a parsed TOML table) into this model.
+
+        Parameters
+        ----------
+        data : mapping
+            The table.
+        source : str
+            Name of the file or object, the first line of the message.
+        **options
+            Passed to pydantic's ``model_validate``.
+
+        Raises
+        ------
+        ScenarioError
+            One line per problem: field, value received, what is allowed.
+        """
+        if isinstance(data, Mapping) and not isinstance(data, dict):
+            data = dict(data)
+        try:
+            return super().model_validate(data, **options)
+        except ValidationError as exc:
+            raise ScenarioError(format_validation_error(exc, source, root=cls)) from None
+
+
+class _Strict(ConfigModel):
+    """The scenario's tables."""
 
 
 class SimulationConfig(_Strict):
@@ -742,10 +800,7 @@ class Scenario(_Strict):
         ScenarioError
             One line per problem: field, value received, what is allowed.
         """
-        try:
-            return cls.model_validate(dict(data))
-        except ValidationError as exc:
-            raise ScenarioError(format_validation_error(exc, source)) from None
+        return cls.validated(data, source)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
@@ -802,10 +857,21 @@ class Scenario(_Strict):
         ------
         ScenarioError
             If a path does not exist or the result is invalid.
+        ArgumentError
+            ``overrides`` is not a mapping, or a path is not a string.
         """
+        if overrides is not None and not isinstance(overrides, Mapping):
+            raise ArgumentError(
+                f"overrides: expected a mapping of dotted paths to values, e.g. "
+                f"{{'control.fault_tolerant': True}}, received {type(overrides).__name__} "
+                f"{_short(overrides)}")
         data = copy.deepcopy(self.model_dump(mode="python"))
         items = dict(overrides or {})
         items.update({k.replace("__", "."): v for k, v in kw.items()})
+        bad = [p for p in items if not isinstance(p, str)]
+        if bad:
+            raise ArgumentError(f"overrides: expected dotted paths (strings) as keys, e.g. "
+                                f"'robots.0.model', received {bad[0]!r}")
         for path, value in items.items():
             keys = path.split(".")
             node: Any = data
