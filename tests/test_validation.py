@@ -141,11 +141,11 @@ def test_vector_length_and_scalar() -> None:
 @SETTINGS
 @given(s=st.text(min_size=0, max_size=10))
 def test_strings_are_rejected(s: str) -> None:
-    with pytest.raises(ArgumentError, match="^a: .*string"):
+    with pytest.raises(ArgumentError, match=r"^a: .*string"):
         as_matrix(s, "a")
-    with pytest.raises(ArgumentError, match="^v: .*string"):
+    with pytest.raises(ArgumentError, match=r"^v: .*string"):
         as_vector(s, "v")
-    with pytest.raises(ArgumentError, match="^a: .*string"):
+    with pytest.raises(ArgumentError, match=r"^a: .*string"):
         as_matrix(s.encode(), "a")
 
 
@@ -163,7 +163,7 @@ def test_strings_are_rejected(s: str) -> None:
     ids=["str-element", "ragged", "object", "dict", "complex-list", "none", "none-element"],
 )
 def test_non_numeric_is_rejected(x: object, error: type[Exception]) -> None:
-    with pytest.raises(error, match="^a:"):
+    with pytest.raises(error, match=r"^a:"):
         as_matrix(x, "a")  # type: ignore[arg-type]
 
 
@@ -173,7 +173,7 @@ def test_non_numeric_is_rejected(x: object, error: type[Exception]) -> None:
     ids=["complex-ndarray", "str-ndarray", "numeric-str-list"],
 )
 def test_string_and_complex_arrays_are_refused(x: object) -> None:
-    with pytest.raises(ArgumentError, match="^a: expected"):
+    with pytest.raises(ArgumentError, match=r"^a: expected"):
         as_matrix(x, "a")  # type: ignore[arg-type]
 
 

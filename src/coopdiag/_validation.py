@@ -2,7 +2,8 @@
 
 One matrix normalizer (:func:`as_matrix`), finiteness checks, an SVD rank with an
 explicit tolerance, and the checkers of scalar options (:func:`check_int`,
-:func:`check_number`, :func:`check_flag`, :func:`check_choice`, :func:`check_seed`).
+:func:`check_number`, :func:`check_interval`, :func:`check_flag`, :func:`check_choice`,
+:func:`check_seed`).
 Messages name the argument, what was expected and what was received.
 
 Which error
@@ -40,6 +41,7 @@ __all__ = [
     "check_finite",
     "check_flag",
     "check_int",
+    "check_interval",
     "check_number",
     "check_seed",
     "default_rank_tol",
@@ -310,11 +312,14 @@ def _received(value: object) -> str:
 
 def _interval(low: float | None, high: float | None, low_open: bool,
               high_open: bool) -> str:
+    def num(x: float) -> str:
+        return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
+
     parts = []
     if low is not None and low != -np.inf:
-        parts.append(f"{'>' if low_open else '>='} {low:g}")
+        parts.append(f"{'>' if low_open else '>='} {num(low)}")
     if high is not None and high != np.inf:
-        parts.append(f"{'<' if high_open else '<='} {high:g}")
+        parts.append(f"{'<' if high_open else '<='} {num(high)}")
     return " and ".join(parts)
 
 
@@ -363,6 +368,29 @@ def check_number(value: object, name: str, *, low: float | None = None,
     return v
 
 
+def check_interval(value: object, name: str, *, low: float | None = None,
+                   high: float | None = None, low_open: bool = False,
+                   high_open: bool = False) -> tuple[float, float]:
+    """``value`` as ``(lo, hi)``: two finite numbers within the bounds, ``lo <= hi``.
+
+    Raises
+    ------
+    ArgumentError
+        Not a pair (a string, one number, three numbers), an entry that is not a real
+        number or out of bounds, or ``lo > hi``; the message names ``name``.
+    """
+    rng = _interval(low, high, low_open, high_open)
+    what = "a pair (low, high) of finite numbers" + (f" {rng}" if rng else "")
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    lo, hi = (check_number(v, f"{name}[{i}]", low=low, high=high, low_open=low_open,
+                           high_open=high_open) for i, v in enumerate(value))
+    if lo > hi:
+        raise ArgumentError(f"{name}: expected low <= high, received {tuple(value)!r}; "
+                            "swap them")
+    return lo, hi
+
+
 def check_int(value: object, name: str, *, low: int | None = None,
               high: int | None = MAX_COUNT) -> int:
     """``value`` as an int: an integer (not a bool, not a float, not a string) in bounds.
@@ -385,13 +413,20 @@ def check_int(value: object, name: str, *, low: int | None = None,
     ArgumentError
         Not an integer (``True``, ``2.0``, ``"3"`` are refused) or out of bounds.
     """
-    rng = _interval(low, high, False, False)
-    what = "an integer" + (f" {rng}" if rng else "")
+    def fail() -> ArgumentError:
+        # the default upper bound is named only when it is the problem
+        shown = None if high == MAX_COUNT and not too_big else high
+        rng = _interval(low, shown, False, False)
+        what = "an integer" + (f" {rng}" if rng else "")
+        return ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+
+    too_big = False
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+        raise fail()
     v = int(value)
-    if (low is not None and v < low) or (high is not None and v > high):
-        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    too_big = high is not None and v > high
+    if too_big or (low is not None and v < low):
+        raise fail()
     return v
 
 

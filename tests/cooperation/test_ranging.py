@@ -109,11 +109,38 @@ def test_negative_ranges_are_clipped() -> None:
     assert d.min() >= 0.0
 
 
-def test_config_validation() -> None:
-    for kw in ({"sigma": -1.0}, {"dropout": 1.0}, {"nlos_probability": 2.0},
-               {"nlos_scale": 0.0}, {"bias": np.inf}):
-        with pytest.raises(ArgumentError):
-            RangingConfig(**kw)  # type: ignore[arg-type]
+BAD_CONFIG = [
+    ("sigma", -1.0), ("dropout", 1.0), ("nlos_probability", 2.0), ("nlos_scale", 0.0),
+    ("bias", np.inf),
+    # the reviewer's: a raw ValueError, a string accepted as a bool
+    ("sigma", "a"), ("two_way", "yes"),
+    # more
+    ("sigma", "0.05"), ("sigma", None), ("sigma", True), ("scale", 0.0), ("bias", np.nan),
+    ("bias", "0"), ("dropout", -0.1), ("nlos_scale", [0.5]), ("two_way", 1),
+    ("two_way_anchors", "no"), ("two_way_anchors", None),
+]
+
+
+@pytest.mark.parametrize(("field", "value"), BAD_CONFIG,
+                         ids=[f"{f}={v!r}" for f, v in BAD_CONFIG])
+def test_config_validation(field: str, value: object) -> None:
+    with pytest.raises(ArgumentError, match=rf"^{field}: expected .*received"):
+        RangingConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def test_an_infinite_bias_is_refused_in_plain_words() -> None:
+    # not "expected a finite number >= -inf"
+    with pytest.raises(ArgumentError, match=r"^bias: expected a finite number, received inf$"):
+        RangingConfig(bias=np.inf)
+    with pytest.raises(ArgumentError, match=r"^sigma: expected a finite number >= 0, received "
+                                            r"'0\.05' \(a str\); pass the number itself"):
+        RangingConfig(sigma="0.05")  # type: ignore[arg-type]
+
+
+def test_measure_ranges_refuses_positions_that_are_not_numbers() -> None:
+    with pytest.raises(ArgumentError, match=r"^positions: expected a numeric array"):
+        measure_ranges("abc", paper_pairs(), RangingConfig(),  # type: ignore[arg-type]
+                       np.random.default_rng(0))
 
 
 def test_pairs_from_adjacency() -> None:

@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 
 from coopdiag.errors import ScenarioError
 from coopdiag.io.logs.bag_writer import team_to_toml
 from coopdiag.io.team_file import load_team
+from coopdiag.logs.team import RobotEntry, TeamConfig
 
 GOOD = """
 [[robots]]
@@ -79,6 +81,18 @@ source = "gps"
     p.write_text(GOOD.replace('id = "B7"', "id = 1").replace('name = "beta"', 'name = "alpha"'))
     with pytest.raises(ScenarioError, match=r"repeated: alpha.*unique over robots and beacons: 1"):
         load_team(p)
+
+
+@pytest.mark.parametrize(("build", "line"), [
+    (lambda: RobotEntry(name="a", id=1, model="tank"), r'model: "tank"'),
+    (lambda: RobotEntry.model_validate({"name": "a", "id": 1, "x": 2}),
+     r"x: unknown key \(value 2\); allowed keys: name, "),
+    (lambda: TeamConfig(robots=[]), r"robots: \[\]"),
+])
+def test_team_models_raise_scenario_errors_not_pydantic_ones(build, line) -> None:
+    with pytest.raises(ScenarioError, match=rf"^\w+: \d+ problems?\n  (.*\n  )*{line}") as err:
+        build()
+    assert not isinstance(err.value, ValidationError)
 
 
 def test_unreadable_or_not_toml(tmp_path: Path) -> None:

@@ -64,6 +64,15 @@ def test_unknown_output_set_and_kind_are_argument_errors() -> None:
         register_robot_kind(robot_kind("omni3"))
 
 
+@pytest.mark.parametrize("dynamics", ["x", "Dynamic", 1, True])
+def test_a_bad_dynamics_is_blamed_not_the_name(dynamics: object) -> None:
+    # before: "model: expected one of [], received 'omni3'"
+    with pytest.raises(ArgumentError, match=r"^dynamics: expected 'dynamic' or 'kinematic'"):
+        robot_kind("omni3", dynamics=dynamics)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match=r"^dynamics: "):
+        robot_kind_names(dynamics)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize(("given", "read"), [("paper", "augmented"), ("augmented", "augmented"),
                                              ("full", "full")])
 def test_scenario_outputs_alias(given: str, read: str) -> None:

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from coopdiag.errors import ArgumentError, ScenarioError
+from coopdiag.errors import ArgumentError
 from coopdiag.simulation.montecarlo import (
     FaultSampling,
     RunSpec,
@@ -47,25 +47,50 @@ def test_sampling_respects_the_distribution() -> None:
     assert all(r.magnitude == 0.0 and math.isnan(r.onset) for r in free)
 
 
-@pytest.mark.parametrize(
-    "kwargs",
-    [
-        {"fault_free_share": 1.5},
-        {"magnitude": (0.0, 1.0)},
-        {"onset_fraction": (0.5, 1.0)},
-        {"kinds": ("sudden",)},
-    ],
-)
-def test_bad_sampling_is_refused(kwargs: dict[str, object]) -> None:
-    with pytest.raises(ScenarioError):
-        FaultSampling(**kwargs)  # type: ignore[arg-type]
+BAD_SAMPLING = [
+    ("fault_free_share", 1.5), ("magnitude", (0.0, 1.0)), ("onset_fraction", (0.5, 1.0)),
+    ("kinds", ("sudden",)),
+    # the reviewer's (raw ValueError / TypeError before)
+    ("magnitude", (1.0,)), ("magnitude", "ab"), ("fault_free_share", "x"),
+    # more
+    ("fault_free_share", None), ("fault_free_share", True), ("magnitude", (3.0, 1.0)),
+    ("magnitude", (1.0, float("inf"))), ("magnitude", ("1", "2")), ("onset_fraction", 0.5),
+    ("robots", ()), ("robots", (-1,)), ("robots", (True,)), ("robots", (1.0,)),
+    ("robots", 2), ("actuators", ("0",)), ("kinds", ()), ("kinds", "abrupt"),
+]
+
+
+@pytest.mark.parametrize(("field", "value"), BAD_SAMPLING,
+                         ids=[f"{f}={v!r}" for f, v in BAD_SAMPLING])
+def test_bad_sampling_is_refused(field: str, value: object) -> None:
+    # an options object of the Python API: ArgumentError (was ScenarioError), the field named
+    with pytest.raises(ArgumentError, match=rf"^FaultSampling\.{field}(\[\d\])?: expected"):
+        FaultSampling(**{field: value})  # type: ignore[arg-type]
+
+
+def test_every_bad_sampling_field_is_reported_at_once() -> None:
+    with pytest.raises(ArgumentError) as err:
+        FaultSampling(fault_free_share=2.0, kinds=("sudden",))  # type: ignore[arg-type]
+    assert "fault_free_share" in str(err.value) and "kinds[0]" in str(err.value)
+
+
+def test_robots_beyond_the_team_are_refused_when_the_team_is_known() -> None:
+    s = FaultSampling(robots=(9,))  # the team size is not known here
+    with pytest.raises(ArgumentError, match=r"sampling\.robots: expected indices in 0\.\.2"):
+        sample_runs(3, n_robots=3, n_actuators=3, duration=10.0, sampling=s)
 
 
 @pytest.mark.parametrize(
     "kwargs",
     [
         {"n_runs": 0},
+        {"n_runs": True},
+        {"n_robots": "3"},
         {"duration": -1.0},
+        {"duration": "10"},
+        {"seed": -1},
+        {"seed": "a"},
+        {"sampling": {"kinds": ("abrupt",)}},
         {"sampling": FaultSampling(robots=(5,))},
         {"sampling": FaultSampling(actuators=(3,))},
     ],
@@ -73,7 +98,7 @@ def test_bad_sampling_is_refused(kwargs: dict[str, object]) -> None:
 def test_bad_sample_runs_arguments(kwargs: dict[str, object]) -> None:
     args: dict[str, object] = {"n_runs": 3, "n_robots": 3, "n_actuators": 3, "duration": 10.0}
     args.update(kwargs)
-    with pytest.raises(ArgumentError):
+    with pytest.raises(ArgumentError, match=rf"^{next(iter(kwargs))}"):
         sample_runs(**args)  # type: ignore[arg-type]
 
 

@@ -5,8 +5,15 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from coopdiag.errors import ScenarioError
-from coopdiag.simulation.scenario import Scenario
+from coopdiag.errors import ArgumentError, ScenarioError
+from coopdiag.simulation.scenario import (
+    FaultConfig,
+    RangingSection,
+    RobotConfig,
+    Scenario,
+    SensorConfig,
+    SimulationConfig,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -114,6 +121,49 @@ def test_file_errors(tmp_path):
     wrong.write_text("[[robots]]\n[simulation]\ndt = 'fast'\n")
     with pytest.raises(ScenarioError, match=r'simulation\.dt: "fast"'):
         Scenario.from_toml(wrong)
+
+
+CONSTRUCTORS = [
+    (lambda: Scenario(robots=3), "Scenario", r"robots: 3 — input should be a valid list"),
+    (lambda: Scenario.model_validate({"robots": 3}), "Scenario", r"robots: 3"),
+    (lambda: SensorConfig(outputs="gps"), "SensorConfig", r'outputs: "gps"'),
+    (lambda: FaultConfig(kind="spike"), "FaultConfig", r'kind: "spike"'),
+    (lambda: RobotConfig(model="tank"), "RobotConfig", r'model: "tank"'),
+    (lambda: RangingSection(sigma="0.1"), "RangingSection", r'sigma: "0.1"'),
+    (lambda: SimulationConfig.model_validate({"dt": 0.01, "nope": 1}), "SimulationConfig",
+     r"nope: unknown key \(value 1\); allowed keys: dt, "),
+]
+
+
+@pytest.mark.parametrize(("build", "name", "line"), CONSTRUCTORS,
+                         ids=[c[1] + str(i) for i, c in enumerate(CONSTRUCTORS)])
+def test_constructors_raise_scenario_errors_not_pydantic_ones(build, name, line):
+    with pytest.raises(ScenarioError, match=rf"^{name}: \d+ problems?\n  (.*\n  )*{line}") as err:
+        build()
+    assert not isinstance(err.value, ValidationError)
+
+
+def test_nested_problems_keep_their_paths_and_the_file_format():
+    data = Scenario.paper().model_dump(mode="python")
+    data["robots"][1]["model"] = "tank"
+    data["simulation"]["dt"] = "fast"
+    with pytest.raises(ScenarioError) as direct:
+        Scenario.model_validate(data)
+    with pytest.raises(ScenarioError) as from_file:
+        Scenario.from_dict(data, source="paper.toml")
+    body = str(direct.value).split("\n", 1)[1]
+    assert str(direct.value).startswith("Scenario: 2 problems")
+    assert str(from_file.value) == "paper.toml: 2 problems\n" + body
+    assert "robots.1.model" in body and "simulation.dt" in body
+    # a valid mapping still validates, nested tables as their classes
+    ok = Scenario.model_validate(Scenario.paper().model_dump(mode="python"))
+    assert ok == Scenario.paper() and isinstance(ok.robots[0], RobotConfig)
+
+
+@pytest.mark.parametrize("overrides", [[1, 2], "robots.0.model", 3, {1: 2}])
+def test_overrides_of_the_wrong_type_are_argument_errors(overrides):
+    with pytest.raises(ArgumentError, match=r"^overrides: expected"):
+        Scenario.paper().with_overrides(overrides)
 
 
 def test_diagnosis_and_observer_keys_of_several_fault_diagnosis():

@@ -28,6 +28,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag._validation import check_choice
 from coopdiag.errors import ArgumentError
 from coopdiag.models.kinematic import KinematicOmni, KinematicUnicycle
 from coopdiag.models.omni3 import Omni3
@@ -157,7 +158,15 @@ def unregister_robot_kind(name: str) -> None:
 
 
 def robot_kind_names(dynamics: Literal["dynamic", "kinematic"] | None = None) -> tuple[str, ...]:
-    """Registered kind names in registration order, optionally of one dynamics class."""
+    """Registered kind names in registration order, optionally of one dynamics class.
+
+    Raises
+    ------
+    ArgumentError
+        ``dynamics`` neither None, ``"dynamic"`` nor ``"kinematic"``.
+    """
+    if dynamics is not None:
+        check_choice(dynamics, "dynamics", ("dynamic", "kinematic"))
     return tuple(k for k, v in _KINDS.items() if dynamics is None or v.dynamics == dynamics)
 
 
@@ -183,7 +192,7 @@ def robot_kind(name: str, dynamics: Literal["dynamic", "kinematic"] | None = Non
     Raises
     ------
     ArgumentError
-        An unknown name (the message lists the known ones).
+        An unknown name (the message lists the known ones), or a bad ``dynamics``.
     """
     known = robot_kind_names(dynamics)
     if name not in known:

@@ -39,8 +39,9 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from coopdiag._validation import check_choice, check_int, check_interval, check_number, check_seed
 from coopdiag.diagnosis.metrics import fault_free_mask
-from coopdiag.errors import ArgumentError, DimensionError, ScenarioError, SchedulerError
+from coopdiag.errors import ArgumentError, DimensionError, SchedulerError
 from coopdiag.simulation.engine import simulate
 from coopdiag.simulation.scenario import Scenario
 
@@ -75,6 +76,13 @@ class FaultSampling:
         Range of the onset time as a fraction of the run's duration.
     kinds : tuple of str
         Fault kinds to draw from uniformly ("abrupt", "ramp", "intermittent").
+
+    Raises
+    ------
+    ArgumentError
+        Every bad field at once, each named (``FaultSampling.magnitude: ...``): a value of
+        the wrong type or out of range. ``robots`` / ``actuators`` beyond the team are
+        refused by :func:`sample_runs`, which knows the team.
     """
 
     fault_free_share: float = 0.2
@@ -85,22 +93,44 @@ class FaultSampling:
     kinds: tuple[str, ...] = ("abrupt",)
 
     def __post_init__(self) -> None:
-        problems = []
-        if not (0.0 <= self.fault_free_share <= 1.0):
-            problems.append(f"fault_free_share={self.fault_free_share!r} (allowed: 0..1)")
-        lo, hi = self.magnitude
-        if not (0.0 < lo <= hi and math.isfinite(hi)):
-            problems.append(f"magnitude={self.magnitude!r} (allowed: 0 < low <= high)")
-        a, b = self.onset_fraction
-        if not (0.0 <= a <= b < 1.0):
-            problems.append(
-                f"onset_fraction={self.onset_fraction!r} (allowed: 0 <= low <= high < 1)"
-            )
-        bad = [k for k in self.kinds if k not in _KINDS]
-        if bad or not self.kinds:
-            problems.append(f"kinds={self.kinds!r} (allowed: non-empty subset of {_KINDS})")
+        f = "FaultSampling."
+        problems: list[str] = []
+        checks: list[Callable[[], object]] = [
+            lambda: check_number(self.fault_free_share, f + "fault_free_share", low=0.0,
+                                 high=1.0),
+            lambda: check_interval(self.magnitude, f + "magnitude", low=0.0, low_open=True),
+            lambda: check_interval(self.onset_fraction, f + "onset_fraction", low=0.0,
+                                   high=1.0, high_open=True),
+            lambda: _check_indices(self.robots, f + "robots"),
+            lambda: _check_indices(self.actuators, f + "actuators"),
+            lambda: _check_kinds(self.kinds, f + "kinds"),
+        ]
+        for check in checks:
+            try:
+                check()
+            except ArgumentError as exc:
+                problems.append(str(exc))
         if problems:
-            raise ScenarioError("fault sampling: " + "; ".join(problems))
+            raise ArgumentError("; ".join(problems))
+
+
+def _check_indices(value: object, name: str) -> None:
+    """None, or a non-empty tuple of indices >= 0 (their upper bound: :func:`sample_runs`)."""
+    if value is None:
+        return
+    if not isinstance(value, (tuple, list)) or not value:
+        raise ArgumentError(f"{name}: expected None (every one) or a non-empty tuple of "
+                            f"0-based indices, received {value!r}")
+    for i, v in enumerate(value):
+        check_int(v, f"{name}[{i}]", low=0)
+
+
+def _check_kinds(value: object, name: str) -> None:
+    if not isinstance(value, (tuple, list)) or not value:
+        raise ArgumentError(f"{name}: expected a non-empty tuple of fault kinds (some of "
+                            f"{_KINDS}), received {value!r}")
+    for i, v in enumerate(value):
+        check_choice(v, f"{name}[{i}]", _KINDS)
 
 
 @dataclass(frozen=True)
@@ -174,21 +204,19 @@ def sample_runs(
 
     Raises
     ------
-    DimensionError
-        If a count is not positive, the duration is not positive, or ``sampling`` names a
-        robot or actuator that does not exist.
+    ArgumentError
+        If a count is not a positive integer, the duration is not a positive number, the
+        seed is not an integer >= 0, ``sampling`` is not a :class:`FaultSampling`, or it
+        names a robot or actuator that does not exist.
     """
-    if n_runs < 1 or n_robots < 1 or n_actuators < 1:
-        raise ArgumentError(
-            f"expected n_runs, n_robots, n_actuators >= 1, received "
-            f"{n_runs}, {n_robots}, {n_actuators}"
-        )
-    if not (math.isfinite(duration) and duration > 0):
-        raise ArgumentError(
-            f"duration: expected a positive number of seconds, received {duration!r}"
-        )
-    if seed < 0:
-        raise ArgumentError(f"seed: expected a non-negative integer, received {seed}")
+    for name, count in (("n_runs", n_runs), ("n_robots", n_robots),
+                        ("n_actuators", n_actuators)):
+        check_int(count, name, low=1)
+    check_number(duration, "duration", low=0.0, low_open=True)
+    check_seed(seed)
+    if sampling is not None and not isinstance(sampling, FaultSampling):
+        raise ArgumentError(f"sampling: expected a FaultSampling, received "
+                            f"{type(sampling).__name__}")
     s = sampling or FaultSampling()
     robots = s.robots if s.robots is not None else tuple(range(n_robots))
     actuators = s.actuators if s.actuators is not None else tuple(range(n_actuators))
