@@ -292,8 +292,13 @@ def test_bad_shapes_and_options() -> None:
         localize(ANCHORS, PAIRS, np.ones(12), np.full((3, 2), np.nan))
     with pytest.raises(ArgumentError, match="method"):
         localize(ANCHORS, PAIRS, np.ones(12), method="newton")  # type: ignore[arg-type]
-    with pytest.raises(DimensionError, match="pairs"):
+    # a non-integer index is the wrong type: ArgumentError (was DimensionError)
+    with pytest.raises(ArgumentError, match=r"^pairs: expected integer node indices"):
         localize(ANCHORS, np.array([[0.5, 3]]), np.ones(1))
+    with pytest.raises(ArgumentError, match=r"^pairs: expected integer node indices"):
+        localize(ANCHORS, [["a", "b"]], np.ones(1))
+    with pytest.raises(DimensionError, match=r"^pairs: expected a non-empty \(m, 2\)"):
+        localize(ANCHORS, np.array([3, 4]), np.ones(1))
 
 
 # ----------------------------------------------------------------- CRLB and covariance

@@ -367,13 +367,17 @@ def validate_pairs(
     Raises
     ------
     DimensionError
-        Not an (m, 2) integer array, an index that names no node, a self-pair, or an
+        Not an (m, 2) array, an index that names no node, a self-pair, or an
         anchor-anchor pair (it carries no information about robots).
     ArgumentError
-        ``n_robots`` not an integer >= 1.
+        Indices that are not integers (strings, ``0.5``); ``n_robots`` not an
+        integer >= 1.
     """
     if n_robots is not None:
         check_int(n_robots, "n_robots", low=1)
+    if pairs is None or isinstance(pairs, (str, bytes)):
+        raise ArgumentError(f"pairs: expected an (m, 2) integer array of node indices, "
+                            f"received {pairs!r}")
     arr = np.asarray(pairs)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise DimensionError(
@@ -383,9 +387,12 @@ def validate_pairs(
     if arr.dtype.kind not in "iu":
         if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
             arr = arr.astype(np.intp)
-        else:
-            raise DimensionError(
+        else:  # the wrong type (docs/architecture.md, "Errors")
+            raise ArgumentError(
                 f"pairs: expected integer node indices, received dtype {arr.dtype}"
+                + ("" if arr.dtype.kind != "f" else
+                   f" with non-integer or non-finite values (e.g. "
+                   f"{float(arr[~(arr == np.round(arr))][0])!r})")
             )
     arr = arr.astype(np.intp, copy=True)
     if n_robots is None:
