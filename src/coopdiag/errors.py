@@ -40,9 +40,10 @@ class DimensionError(CoopdiagError, ValueError):
 class ArgumentError(CoopdiagError, ValueError):
     """An option value is not one the function accepts (a name, a number, a type).
 
-    Examples: ``solver="fast"``, ``tol=-1``, ``max_iter=0``, an object of the wrong type
-    where a configuration is expected. Shapes and non-finite array entries are a
-    :class:`DimensionError` instead. Deliberately *not* a subclass of
+    Examples: ``solver="fast"``, ``tol=-1``, ``max_iter=0``, ``max_iter=True``,
+    ``two_phase="no"``, an object of the wrong type where a configuration is expected, an
+    array that is not numbers (``distances="abc"``). Shapes and non-finite array entries
+    are a :class:`DimensionError` instead. Deliberately *not* a subclass of
     :class:`DimensionError`: before this class existed such values raised
     ``DimensionError``; callers that caught them should catch :class:`ArgumentError`, or
     ``ValueError`` / :class:`CoopdiagError` for both (docs/architecture.md, "Errors").

@@ -5,7 +5,10 @@
 constructor refuses a bad value with a :class:`~coopdiag.errors.ArgumentError` naming
 the option and the values it accepts. :func:`check_solver`, :func:`check_backend`,
 :func:`check_sigma`, :func:`check_distances` and :func:`check_start` check the problem's
-solver and backend, the range noise, the ranges and the start.
+solver and backend, the range noise, the ranges and the start; :func:`check_tol` and
+:func:`check_cg_rtol` are the ranges of the two tolerances, shared with
+:class:`~coopdiag.simulation.options.EngineOptions`. The scalar checkers themselves are
+those of :mod:`coopdiag._validation` (docs/architecture.md, "Errors").
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ A scenario is a TOML file with the tables ``[simulation]``, ``[[robots]]``, ``[[
 ``[observer]``, ``[diagnosis]`` and ``[control]``. It is validated by pydantic (v2): the
 models are frozen and refuse unknown keys (``extra="forbid"``). Every problem of an invalid
 file is reported at once, one line each (field, value received, what is allowed), in a
-:class:`~coopdiag.errors.ScenarioError`.
+:class:`~coopdiag.errors.ScenarioError`; so is every problem of a model built in Python
+(``SensorConfig(outputs="gps")``, ``Scenario.model_validate(...)``: :class:`ConfigModel`).
 
 Indices (robots, actuators, disturbance channels) are 0-based: the paper's f1 is
 actuator 0. Angles are in radians, frequencies of sinusoids in rad/s, rates in Hz.
