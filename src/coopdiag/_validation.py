@@ -23,6 +23,7 @@ MATLAB's ``rank``), is returned with the singular values so a caller can judge t
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -349,22 +350,25 @@ def check_number(value: object, name: str, *, low: float | None = None,
         Not a real number, not finite, or out of bounds; the message names ``name``,
         the accepted range and the value received.
     """
-    rng = _interval(low, high, low_open, high_open)
-    what = f"a {'finite ' if finite else ''}number" + (f" {rng}" if rng else "")
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (int, float, np.integer, np.floating)):
-        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+    def fail() -> ArgumentError:
+        rng = _interval(low, high, low_open, high_open)
+        what = f"a {'finite ' if finite else ''}number" + (f" {rng}" if rng else "")
+        return ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+
+    if type(value) is not float and (isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating))):
+        raise fail()
     try:
         v = float(value)
     except OverflowError:  # an int beyond float range
-        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}") from None
-    bad = v != v or (finite and not np.isfinite(v))
+        raise fail() from None
+    bad = v != v or (finite and (v == math.inf or v == -math.inf))
     if low is not None:
         bad = bad or (v <= low if low_open else v < low)
     if high is not None:
         bad = bad or (v >= high if high_open else v > high)
     if bad:
-        raise ArgumentError(f"{name}: expected {what}, received {_received(value)}")
+        raise fail()
     return v
 
 
