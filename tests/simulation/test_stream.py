@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from coopdiag.errors import ArgumentError, DimensionError
+from coopdiag.errors import ArgumentError
 from coopdiag.io.atomic import OutputTransaction
 from coopdiag.simulation import team_scenario
 from coopdiag.simulation.engine import EngineOptions, simulate
@@ -128,7 +128,7 @@ def test_bad_stream_arguments(team, tmp_path):
 
     with pytest.raises(ArgumentError, match="not an empty directory"):
         simulate(team, stream=Full())
-    with pytest.raises(DimensionError, match="chunk_values"):
+    with pytest.raises(ArgumentError, match="chunk_values"):
         EngineOptions(chunk_values=0)
 
 
