@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 
 import numpy as np
@@ -15,6 +16,7 @@ from coopdiag.models import KinematicOmni, KinematicUnicycle, Omni3, Unicycle
 from coopdiag.models.registry import (
     OUTPUT_SETS,
     RobotKind,
+    choices_text,
     output_matrix,
     register_robot_kind,
     robot_kind,
@@ -86,7 +88,7 @@ class _Toy(Unicycle):
 @pytest.fixture
 def toy() -> Iterator[RobotKind]:
     kind = register_robot_kind(RobotKind("toy-bot", _Toy, lambda _c: _Toy(), "dynamic", (),
-                                         "a toy robot registered by a test"))
+                                         "a toy robot registered by a test", holonomic=False))
     try:
         yield kind
     finally:
@@ -98,13 +100,18 @@ def test_a_registered_model_is_known_everywhere(
     toy: RobotKind, capsys: pytest.CaptureFixture[str]
 ) -> None:
     paper = Scenario.paper()
-    s = paper.with_overrides({"robots.0.model": "toy-bot"})
+    team = {f"robots.{i}.model": "toy-bot" for i in range(paper.n_robots)}
+    s = paper.with_overrides(team)
     assert isinstance(s.robots[0].make_model(), _Toy)
+    assert s.heading_law() == "path"  # holonomic=False: the non-holonomic default
     # scenario validation counts the toy's inputs from the registry: actuator 2 is refused
     fault = paper.faults[0]
     assert fault.robot == 0 and fault.actuator < 2
     with pytest.raises(ScenarioError, match=r"actuators 0\.\.1"):
-        paper.with_overrides({"robots.0.model": "toy-bot", "faults.0.actuator": 2})
+        paper.with_overrides({**team, "faults.0.actuator": 2})
+    # a team the engine cannot stack (2 and 3 inputs) is refused at validation, by name
+    with pytest.raises(ScenarioError, match=r'"toy-bot": 6 states, 2 inputs.*"omni3": 6'):
+        paper.with_overrides({"robots.0.model": "toy-bot"})
     assert RobotEntry(name="r", model="toy-bot", id=1).model == "toy-bot"
     assert cli.main(["--help"]) == 0
     assert "toy-bot" in capsys.readouterr().out
@@ -113,9 +120,11 @@ def test_a_registered_model_is_known_everywhere(
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ScenarioError, match=r'toy-bot.*should be "omni3" or "unicycle"'):
+    # the kinds listed are the registry's (a kind registered since is listed too)
+    simulated = re.escape(choices_text(robot_kind_names("dynamic")))
+    with pytest.raises(ScenarioError, match=rf"toy-bot.*should be {simulated}"):
         Scenario.paper().with_overrides({"robots.0.model": "toy-bot"})
-    with pytest.raises(ValueError, match='"kinematic-unicycle" or "kinematic-omni"'):
+    with pytest.raises(ValueError, match=re.escape(choices_text(robot_kind_names()))):
         RobotEntry(name="r", model="toy-bot", id=1)
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out

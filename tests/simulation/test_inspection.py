@@ -44,6 +44,11 @@ def test_model_groups_and_shared_actuators() -> None:
     groups = model_groups(s)
     assert [g[2] for g in groups] == [list(range(s.n_robots))]
     assert groups[0][0] == "omni3 (physical coefficients)"
-    mixed = s.with_overrides({"robots.1.model": "unicycle"})
-    assert [(g[0], g[2]) for g in model_groups(mixed)][1] == ("unicycle", [1])
-    assert shared_actuators(s) == 3 and shared_actuators(mixed) == 2
+    # a team mixes models of one size only (scenario validation); here coefficient sets
+    mixed = s.with_overrides({"robots.1.coefficients": "paper"})
+    assert [(g[0], g[2]) for g in model_groups(mixed)] == [
+        ("omni3 (physical coefficients)", [0, 2]), ("omni3 (paper coefficients)", [1])]
+    unicycles = s.with_overrides({**{f"robots.{i}.model": "unicycle" for i in range(3)},
+                                  "faults": []})
+    assert [(g[0], g[2]) for g in model_groups(unicycles)] == [("unicycle", [0, 1, 2])]
+    assert shared_actuators(s) == 3 and shared_actuators(unicycles) == 2

@@ -5,7 +5,9 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
+from coopdiag.diagnosis.fault_kinds import fault_kind_names
 from coopdiag.errors import ScenarioError
+from coopdiag.models.registry import choices_text, robot_kind, robot_kind_names
 from coopdiag.simulation.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -44,7 +46,8 @@ def test_every_problem_listed_once():
     lines = str(exc.value).splitlines()
     assert lines[0] == "bad.toml: 5 problems"
     text = "\n".join(lines[1:])
-    assert 'robots.0.model: "tank"' in text and '"omni3" or "unicycle"' in text
+    # the simulated kinds the message lists are the registry's
+    assert 'robots.0.model: "tank"' in text and choices_text(robot_kind_names("dynamic")) in text
     assert "robots.0.reference.radius: -1" in text and "greater than 0" in text
     assert "robots.0.reference.foo: unknown key" in text and "radius" in text
     assert "ranging.sigma: -0.1" in text
@@ -183,8 +186,16 @@ def test_paper_toml_documents_every_key_and_its_allowed_values():
     text = (ROOT / "scenarios" / "paper.toml").read_text()
     keys = _schema_keys(Scenario)
     assert len(keys) > 80  # the walk reaches the nested tables
+    # choices the registries hold (str fields validated against them)
+    registered = {
+        "faults.kind": fault_kind_names(),
+        "robots.coefficients": tuple(
+            {c: None for m in robot_kind_names("dynamic") for c in robot_kind(m).coefficients}),
+    }
+    assert all(dotted in {k[0] for k in keys} for dotted in registered)
     missing, values = [], []
     for dotted, key, lits, table in keys:
+        lits = [*lits, *registered.get(dotted, ())]
         if table:
             header = re.escape(dotted.replace(".", "."))
             found = re.search(rf"(?m)^\[\[?{header}\]\]?", text) or re.search(

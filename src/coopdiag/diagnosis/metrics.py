@@ -41,11 +41,13 @@ sample at or after ``startup`` that lies outside all of its fault windows
     (simultaneous faults are isolated together, each correctly); None if undetected;
   * ``settle_5pct_s``: time after onset from which ``|f_hat_a - f_a| <= tol * |magnitude|``
     holds up to the window's end, on the fault's channel ``a`` (``f_a``: the injected
-    fault on that channel, every fault on it summed, as the engine injects them); for an
+    fault on that channel, every fault on it summed, as the engine injects them), as the
+    kind measures it (:attr:`~coopdiag.diagnosis.fault_kinds.FaultKind.settle`): for an
     intermittent fault the longest such time within one on-phase, each complete on-phase
     timed from its own switch-on (None if there is none, or one never settles);
   * ``size_estimate``: on the fault's channel if isolated (else on the isolated channel
-    with the largest mean ``|f_hat|``), by kind: ``abrupt``: a number, the mean of
+    with the largest mean ``|f_hat|``), by kind
+    (:attr:`~coopdiag.diagnosis.fault_kinds.FaultKind.size`): ``abrupt``: a number, the mean of
     ``f_hat`` from the settling instant (or detection + isolation window if it never
     settled) to the window's end; ``ramp``: ``{"slope": ..., "final": ...}``, the
     least-squares slope over the second half of the ramp
@@ -81,12 +83,10 @@ from coopdiag._validation import check_finite
 from coopdiag.diagnosis.detection import (
     count_false_alarms,
     detection_time,
-    identify,
     isolate,
     isolate_channels,
-    settle_time,
 )
-from coopdiag.diagnosis.identification import on_amplitude, ramp_slope
+from coopdiag.diagnosis.fault_kinds import fault_kind
 from coopdiag.diagnosis.residuals import persistent_alarm
 from coopdiag.errors import ArgumentError, DimensionError
 
@@ -162,7 +162,8 @@ class FaultWindow:
     magnitude : float
         Size of the fault.
     kind : str
-        ``"abrupt"``, ``"ramp"`` or ``"intermittent"``.
+        A fault kind of :mod:`coopdiag.diagnosis.fault_kinds` (``"abrupt"``, ``"ramp"``,
+        ``"intermittent"`` or one registered since).
     ramp_time, period, duty : float
         Shape of a ramp / an intermittent fault (s, s, fraction), as in
         :class:`~coopdiag.simulation.scenario.FaultConfig`.
@@ -505,10 +506,8 @@ def _fault_entry(
     }
     a = w.actuator
     cut = _cut(w, same_robot)
-    if w.kind == "intermittent":
-        settle = _phase_settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
-    else:
-        settle = settle_time(t, fh[:, a], f[:, a], w.start, cut, ctx.tol, w.magnitude)
+    kind = fault_kind(w.kind)
+    settle = kind.settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
     res["settle_5pct_s"] = settle
     stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
     chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
@@ -533,61 +532,14 @@ def _fault_entry(
         t, fh, td, ctx.window, "mean_abs", channels=iso)
     res["_top"] = top
     c = a if a in iso else top
-    # (an intermittent fault's size does not use t_from: it averages every on-phase)
     t_from = w.start + settle if settle is not None else td + ctx.window
     # a fault on a channel already carrying an earlier one adds to it: its size is the
     # change of the level from before its onset
     earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
-    size, scalar = _size_estimate(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
+    size, scalar = kind.size(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
     res["size_estimate"] = size
     res["_size"] = scalar
     return res
-
-
-def _phase_settle(
-    t: FloatArray, fh: FloatArray, f: FloatArray, w: FaultWindow, cut: float, tol: float
-) -> float | None:
-    """Intermittent fault: the longest settling time within one on-phase.
-
-    Each complete on-phase ``[start + k period, start + (k + duty) period)`` ending at or
-    before ``cut`` is timed from its own switch-on (:func:`settle_time`); the largest is
-    returned. None when there is no complete on-phase or one never settles.
-    """
-    on_len = w.duty * w.period
-    times: list[float] = []
-    k = 0
-    while w.start + k * w.period + on_len <= cut + 1e-9:
-        s0 = w.start + k * w.period
-        st = settle_time(t, fh, f, s0, s0 + on_len, tol, w.magnitude)
-        if st is None:
-            return None
-        times.append(st)
-        k += 1
-    return max(times) if times else None
-
-
-def _size_estimate(
-    t: FloatArray, fh: FloatArray, w: FaultWindow, t_from: float, cut: float,
-    base: float = 0.0,
-) -> tuple[Any, float | None]:
-    """The kind's size estimate (module docstring) and its scalar (the ``magnitude``'s).
-
-    Averages end at ``cut``; ``base`` (the channel's level before the onset, when an
-    earlier fault on it is still on) is subtracted from levels.
-    """
-    def minus(v: float | None) -> float | None:
-        return None if v is None else float(v - base)
-
-    if w.kind == "ramp":
-        ramp_end = w.start + w.ramp_time
-        slope = ramp_slope(t, fh, w.start + 0.5 * w.ramp_time, min(ramp_end, cut))
-        final = minus(identify(t, fh, max(t_from, ramp_end), cut)) if ramp_end < cut else None
-        return {"slope": slope, "final": final}, final
-    if w.kind == "intermittent":
-        amp = minus(on_amplitude(t, fh, w.start, cut, w.period, w.duty))
-        return amp, amp
-    level = minus(identify(t, fh, t_from, cut))
-    return level, level
 
 
 def _fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:

@@ -21,9 +21,9 @@ positions always come from localization); the name ``"paper"`` there is read as
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,27 +38,37 @@ __all__ = [
     "OUTPUT_SETS",
     "SCENARIO_OUTPUT_ALIASES",
     "SCENARIO_OUTPUT_SETS",
+    "SIMULATED_STATES",
+    "OutputSetName",
     "RobotKind",
+    "ScenarioOutputSet",
     "choices_text",
     "output_matrix",
     "output_sets",
     "register_robot_kind",
     "robot_kind",
     "robot_kind_names",
+    "team_problem",
     "unregister_robot_kind",
 ]
 
 FloatArray = NDArray[np.float64]
+#: The output-set names (:data:`OUTPUT_SETS` describes each).
 OutputSetName = Literal["paper", "augmented", "full"]
+#: The sets a scenario's ``[sensors] outputs`` may name (positions come from localization).
+ScenarioOutputSet = Literal["augmented", "full"]
 
 #: Output-set name -> what it measures (the rows of its ``C``).
-OUTPUT_SETS: dict[str, str] = {
-    "paper": "the paper's outputs, local sensors only (C_paper)",
-    "augmented": "positions from localization + the paper's outputs",
-    "full": "every state: + positions, + gyro (C_full)",
-}
-#: The sets a scenario's ``[sensors] outputs`` may name (positions come from localization).
-SCENARIO_OUTPUT_SETS: tuple[str, ...] = ("augmented", "full")
+OUTPUT_SETS: dict[str, str] = dict(zip(get_args(OutputSetName), (
+    "the paper's outputs, local sensors only (C_paper)",
+    "positions from localization + the paper's outputs",
+    "every state: + positions, + gyro (C_full)",
+), strict=True))
+#: :data:`ScenarioOutputSet` as a tuple.
+SCENARIO_OUTPUT_SETS: tuple[str, ...] = get_args(ScenarioOutputSet)
+#: The state count of every robot the simulation engine runs: its state layout is
+#: ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]`` (docs/architecture.md, "Where to add").
+SIMULATED_STATES = 6
 #: Older names still read in scenario files: ``outputs = "paper"`` meant the 5-row set.
 SCENARIO_OUTPUT_ALIASES: dict[str, str] = {"paper": "augmented"}
 
@@ -81,7 +91,8 @@ class RobotKind:
         Dynamic kinds take wheel torques and can be simulated; kinematic ones take
         commanded body velocities and are diagnosed from logs only.
     coefficient_sets : tuple of str
-        Coefficient sets of the model (``("physical", "paper")`` for Omni3), or empty.
+        Coefficient sets of the model (``("physical", "paper")`` for Omni3), or empty: the
+        model has its physical coefficients only (:attr:`coefficients`).
     description : str
         One line for ``coopdiag --help``.
     holonomic : bool
@@ -111,6 +122,16 @@ class RobotKind:
     def n_disturbances(self) -> int:
         """Number of disturbance channels (columns of ``Dx``)."""
         return int(getattr(self.model_class, "n_disturbances"))  # noqa: B009
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        return int(getattr(self.model_class, "n_states"))  # noqa: B009
+
+    @property
+    def coefficients(self) -> tuple[str, ...]:
+        """The coefficient names a scenario may give: the sets, or ``("physical",)``."""
+        return self.coefficient_sets or ("physical",)
 
     @property
     def simulated(self) -> bool:
@@ -189,6 +210,41 @@ def robot_kind(name: str, dynamics: Literal["dynamic", "kinematic"] | None = Non
     if name not in known:
         raise ArgumentError(f"model: expected one of {list(known)}, received {name!r}")
     return _KINDS[name]
+
+
+def team_problem(robots: Sequence[tuple[str, int, int, int]]) -> str | None:
+    """Why the simulation engine cannot run a team, or None (the one rule of both checks).
+
+    The engine stacks every robot's matrices per step: its robots must share their numbers
+    of states, inputs and disturbances, and the state count must be
+    :data:`SIMULATED_STATES` (its state layout). The scenario's validation and the
+    engine's set-up (``simulation/_setup.py``) both ask this function.
+
+    Parameters
+    ----------
+    robots : sequence of (label, n_states, n_inputs, n_disturbances)
+        One row per robot (``label``: its model name, shown in the message).
+
+    Returns
+    -------
+    str or None
+        The problem, naming the models and their counts, or None when the team can run.
+    """
+    by_dims: dict[tuple[int, int, int], list[str]] = {}
+    for label, n, r, q in robots:
+        names = by_dims.setdefault((int(n), int(r), int(q)), [])
+        if label not in names:
+            names.append(label)
+    shown = "; ".join(f"{choices_text(tuple(v))}: {n} states, {r} inputs, {q} disturbances"
+                      for (n, r, q), v in by_dims.items())
+    if len(by_dims) > 1:
+        return ("every robot of a team must have the same numbers of states, inputs and "
+                f"disturbances (the engine stacks them); received {shown}. Use models of "
+                "one size per scenario")
+    if by_dims and next(iter(by_dims))[0] != SIMULATED_STATES:
+        return (f"the engine needs {SIMULATED_STATES}-state robots "
+                "([xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]); received " + shown)
+    return None
 
 
 def output_matrix(model: RobotModel, outputs: str) -> FloatArray:

@@ -134,12 +134,14 @@ def targets_for_run(
     -------
     tuple of Target
         The fault-free targets of :data:`PAPER_TARGETS`; per fault ``i``: detected,
-        detection within 0.5 s, isolated correctly, and (abrupt or intermittent; a ramp's
-        settling includes its ramp time) the estimate within 5 % in 4 s, keys
+        detection within 0.5 s, isolated correctly, and (when the kind has a
+        :attr:`~coopdiag.diagnosis.fault_kinds.FaultKind.settle_target`: abrupt or
+        intermittent; a ramp's settling includes its ramp time) the estimate within 5 % in 4 s, keys
         ``"faults[i].<entry key>"``; the tracking target if ``fault_tolerant`` and a fault.
     """
     by_key = {t.key: t for t in PAPER_TARGETS}
     out = [replace(by_key[k], source=source) for k in _FAULT_FREE_KEYS[:3]]
+    from coopdiag.diagnosis.fault_kinds import fault_kind
     from coopdiag.simulation.limits import can_alarm, is_injected
 
     injected = [is_injected(f.start, duration) for f in faults]
@@ -163,8 +165,8 @@ def targets_for_run(
             Target(f"faults[{i}].isolated_correctly", f"{tag}: isolated to actuator "
                    f"{f.actuator}", "is", True, source),
         ]
-        if f.kind != "ramp":
-            what = "each on-phase" if f.kind == "intermittent" else "the onset"
+        what = fault_kind(f.kind).settle_target
+        if what is not None:
             out.append(Target(f"faults[{i}].settle_5pct_s", f"{tag}: f̂ within 5 % in ≤ 4 s "
                               f"of {what}", "<=", 4.0, source, "s"))
     if any(injected) and fault_tolerant:

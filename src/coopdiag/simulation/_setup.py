@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from coopdiag.diagnosis.residuals import filter_gain
 from coopdiag.errors import ScenarioError
+from coopdiag.models.registry import team_problem
 from coopdiag.simulation._design import learning_rate, model_key, observer_design, output_matrix
 from coopdiag.simulation._state import ControlParams, ObserverMats, OutputMap, PlantMats, Timing
 from coopdiag.simulation.controllers import PIDGains, pid_gains
@@ -101,15 +102,12 @@ def prepare(scn: Scenario) -> Setup:
 
     dt = scn.simulation.dt
     models = [rc.make_model() for rc in scn.robots]
-    dims = {(int(m.n_states), int(m.n_inputs), int(m.Dx.shape[1])) for m in models}
-    if len(dims) != 1:
-        raise ScenarioError(
-            "robots: every robot of a team must have the same numbers of states, inputs and "
-            f"disturbances; received {sorted(dims)}. Use one model per scenario."
-        )
-    n, r, q = dims.pop()
-    if n != 6:
-        raise ScenarioError(f"robots: the engine needs 6-state robots, received {n} states")
+    # the scenario's validation asks the same rule (models.registry.team_problem)
+    team = team_problem([(rc.model, int(m.n_states), int(m.n_inputs), int(m.Dx.shape[1]))
+                         for rc, m in zip(scn.robots, models, strict=True)])
+    if team is not None:
+        raise ScenarioError(f"robots: {team}")
+    n, r, q = int(models[0].n_states), int(models[0].n_inputs), int(models[0].Dx.shape[1])
     phi_i = int(models[0].phi_index)
     phidot_i = int(models[0].phidot_index)
     C = output_matrix(models[0], scn.sensors.outputs)

@@ -34,11 +34,12 @@ import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
 
+from coopdiag.diagnosis.fault_kinds import fault_kind_names
 from coopdiag.diagnosis.metrics import fault_free_mask
 from coopdiag.errors import ArgumentError, DimensionError, ScenarioError, SchedulerError
 from coopdiag.simulation.engine import simulate
@@ -52,10 +53,6 @@ __all__ = [
     "run_campaign",
     "sample_runs",
 ]
-
-FaultKind = Literal["abrupt", "ramp", "intermittent"]
-_KINDS: tuple[str, ...] = ("abrupt", "ramp", "intermittent")
-
 
 @dataclass(frozen=True)
 class FaultSampling:
@@ -74,7 +71,9 @@ class FaultSampling:
     onset_fraction : (float, float)
         Range of the onset time as a fraction of the run's duration.
     kinds : tuple of str
-        Fault kinds to draw from uniformly ("abrupt", "ramp", "intermittent").
+        Fault kinds to draw from uniformly: names of the fault-kind registry
+        (:func:`coopdiag.diagnosis.fault_kinds.fault_kind_names`: ``"abrupt"``,
+        ``"ramp"``, ``"intermittent"`` or one registered since).
     """
 
     fault_free_share: float = 0.2
@@ -96,9 +95,10 @@ class FaultSampling:
             problems.append(
                 f"onset_fraction={self.onset_fraction!r} (allowed: 0 <= low <= high < 1)"
             )
-        bad = [k for k in self.kinds if k not in _KINDS]
+        known = fault_kind_names()
+        bad = [k for k in self.kinds if k not in known]
         if bad or not self.kinds:
-            problems.append(f"kinds={self.kinds!r} (allowed: non-empty subset of {_KINDS})")
+            problems.append(f"kinds={self.kinds!r} (allowed: non-empty subset of {known})")
         if problems:
             raise ScenarioError("fault sampling: " + "; ".join(problems))
 

@@ -6,7 +6,11 @@ Faults are additive actuator faults ``f(t)`` entering the plant through ``F_x = 
 - ``abrupt``: ``f = magnitude`` on ``[start, end)``;
 - ``ramp`` (incipient): ``f = magnitude * min(1, (t - start) / ramp_time)`` on ``[start, end)``;
 - ``intermittent``: ``f = magnitude`` when ``(t - start) mod period < duty * period``,
-  on ``[start, end)``.
+  on ``[start, end)``;
+- a kind registered since: ``magnitude`` times its ``shape`` on ``[start, end)``.
+
+The shapes are those of the fault-kind registry (:mod:`coopdiag.diagnosis.fault_kinds`);
+an unknown kind raises.
 
 Several faults on the same actuator add up.
 
@@ -27,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
+from coopdiag.diagnosis.fault_kinds import fault_kind
 from coopdiag.errors import DimensionError
 from coopdiag.simulation.scenario import DisturbanceConfig, FaultConfig
 
@@ -47,17 +52,21 @@ def fault_profile(fault: FaultConfig, t: ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray, shape (T,)
+
+    Raises
+    ------
+    ArgumentError
+        A kind the fault-kind registry does not know.
     """
     ta = np.asarray(t, dtype=np.float64).reshape(-1)
     end = math.inf if fault.end is None else fault.end
     active = (ta >= fault.start) & (ta < end)
-    if fault.kind == "abrupt":
-        shape = np.ones_like(ta)
-    elif fault.kind == "ramp":
-        shape = np.clip((ta - fault.start) / fault.ramp_time, 0.0, 1.0)
-    else:
-        phase = np.mod(ta - fault.start, fault.period)
-        shape = (phase < fault.duty * fault.period).astype(np.float64)
+    shape = np.asarray(fault_kind(fault.kind).shape(ta - fault.start, fault), dtype=np.float64)
+    if shape.shape != ta.shape:
+        raise DimensionError(
+            f"fault kind {fault.kind!r}: its shape returned {shape.shape} values for "
+            f"{ta.shape} times; it must be vectorized over the times"
+        )
     return np.where(active, fault.magnitude * shape, 0.0)
 
 

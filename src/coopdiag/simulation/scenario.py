@@ -34,13 +34,16 @@ from pydantic import (
 
 from coopdiag._validation import MAX_CONFIG_BYTES
 from coopdiag.cooperation.ranging import RangingConfig
+from coopdiag.diagnosis.fault_kinds import fault_kind_names
 from coopdiag.errors import ScenarioError
 from coopdiag.models import RobotModel
 from coopdiag.models.registry import (
     SCENARIO_OUTPUT_ALIASES,
+    ScenarioOutputSet,
     choices_text,
     robot_kind,
     robot_kind_names,
+    team_problem,
 )
 
 __all__ = [
@@ -176,17 +179,21 @@ class RobotConfig(_Strict):
     model : str
         Robot model: a dynamic kind of :mod:`coopdiag.models.registry` (``"omni3"``,
         ``"unicycle"`` or one registered since).
-    coefficients : {"physical", "paper"}
-        Coefficient set of the Omni3 model (docs/paper-notes.md M1).
+    coefficients : str
+        Coefficient set, one the registry offers for the model
+        (:attr:`~coopdiag.models.registry.RobotKind.coefficients`): ``"physical"`` or
+        ``"paper"`` for Omni3 (docs/paper-notes.md M1), ``"physical"`` only for a model
+        without coefficient sets (the unicycle).
     initial_state : list of float, optional
-        ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``; default: on the reference at t = 0.
+        One value per state of the model (``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]``);
+        default: on the reference at t = 0.
     reference : CircleReference or WaypointReference
         The path to track (table ``[robots.reference]`` with ``kind``).
     """
 
     model: str = "omni3"
-    coefficients: Literal["physical", "paper"] = "physical"
-    initial_state: Annotated[list[Finite], Field(min_length=6, max_length=6)] | None = None
+    coefficients: str = "physical"
+    initial_state: list[Finite] | None = None
     reference: Annotated[
         CircleReference | WaypointReference, Field(discriminator="kind")
     ] = CircleReference()
@@ -200,6 +207,25 @@ class RobotConfig(_Strict):
                 "kind of coopdiag.models.registry)"
             )
         return v
+
+    @model_validator(mode="after")
+    def _fits_the_kind(self) -> RobotConfig:
+        # the coefficient sets and the state count are the registry's entry for the model
+        kind = robot_kind(self.model)
+        problems = []
+        if self.coefficients not in kind.coefficients:
+            problems.append(
+                f'coefficients "{self.coefficients}": the "{self.model}" model offers '
+                f"{choices_text(kind.coefficients)}"
+            )
+        if self.initial_state is not None and len(self.initial_state) != kind.n_states:
+            problems.append(
+                f"initial_state has {len(self.initial_state)} values, the \"{self.model}\" "
+                f"model {kind.n_states} states: {list(kind.model_class.state_names)}"
+            )
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
 
     def make_model(self) -> RobotModel:
         """The robot model this entry describes.
@@ -231,6 +257,7 @@ class SensorConfig(_Strict):
     Parameters
     ----------
     outputs : {"full", "augmented"}
+        :data:`~coopdiag.models.registry.ScenarioOutputSet`.
     rate : float
         Sampling rate (Hz) of the local sensors; the measurement is held between samples.
         ``1 / (rate dt)`` must be a whole number.
@@ -239,7 +266,7 @@ class SensorConfig(_Strict):
         (m/s) and on phi_dot (rad/s).
     """
 
-    outputs: Literal["full", "augmented"] = "full"
+    outputs: ScenarioOutputSet = "full"
     rate: Pos = 100.0
     phi_std: NonNeg = 0.0
     velocity_std: NonNeg = 0.0
@@ -417,10 +444,11 @@ class FaultConfig(_Strict):
         0-based robot index.
     actuator : int
         0-based actuator (the paper's f1 is 0).
-    kind : {"abrupt", "ramp", "intermittent"}
+    kind : str
+        A kind of the fault-kind registry (:mod:`coopdiag.diagnosis.fault_kinds`):
         ``abrupt``: a step of ``magnitude``; ``ramp`` (incipient): rises linearly to
         ``magnitude`` over ``ramp_time``; ``intermittent``: ``magnitude`` during the first
-        ``duty * period`` of every ``period`` from ``start``.
+        ``duty * period`` of every ``period`` from ``start``; or one registered since.
     magnitude : float
         Size (N m of wheel torque).
     start : float
@@ -433,13 +461,23 @@ class FaultConfig(_Strict):
 
     robot: Annotated[int, Field(ge=0)] = 0
     actuator: Annotated[int, Field(ge=0)] = 0
-    kind: Literal["abrupt", "ramp", "intermittent"] = "abrupt"
+    kind: str = "abrupt"
     magnitude: Finite = 5.0
     start: NonNeg = 40.0
     end: NonNeg | None = None
     ramp_time: Pos = 2.0
     period: Pos = 4.0
     duty: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+
+    @field_validator("kind")
+    @classmethod
+    def _known_kind(cls, v: str) -> str:
+        if v not in fault_kind_names():
+            raise ValueError(
+                f"should be {choices_text(fault_kind_names())} (a fault kind of "
+                "coopdiag.diagnosis.fault_kinds)"
+            )
+        return v
 
     @model_validator(mode="after")
     def _end_after_start(self) -> FaultConfig:
@@ -692,9 +730,14 @@ class Scenario(_Strict):
                     f"diagnosis.fault_threshold: {ft} — a number, \"nominal\" or one value "
                     f"per actuator ({n_in})"
                 )
-        if self.observer.poles is not None and len(self.observer.poles) != 6:
+        kinds = [robot_kind(r.model) for r in self.robots]
+        team = team_problem([(k.name, k.n_states, k.n_inputs, k.n_disturbances) for k in kinds])
+        if team is not None:
+            problems.append(f"robots: {team}")
+        n_x = min(k.n_states for k in kinds)
+        if self.observer.poles is not None and len(self.observer.poles) != n_x:
             problems.append(
-                f"observer.poles: {self.observer.poles} — one pole per state (6), or omit"
+                f"observer.poles: {self.observer.poles} — one pole per state ({n_x}), or omit"
             )
         if self.control.feedback == "measurement" and self.sensors.outputs != "full":
             problems.append(
