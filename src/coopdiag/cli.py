@@ -528,6 +528,20 @@ def analyze(
 # ---------------------------------------------------------------------------- campaign
 
 
+def _fault_kinds(text: str) -> tuple[str, ...]:
+    """``--fault-kinds abrupt,ramp`` as names of the fault-kind registry."""
+    from coopdiag.diagnosis.fault_kinds import fault_kind_names
+    from coopdiag.models.registry import choices_text
+
+    kinds = tuple(k.strip() for k in text.split(","))
+    known = fault_kind_names()
+    bad = [k for k in kinds if k not in known]
+    if bad or len(set(kinds)) != len(kinds):
+        raise BadInputError(f"--fault-kinds {text}: expected distinct names among "
+                            f"{choices_text(known)}, comma-separated")
+    return kinds
+
+
 @app.command()
 def campaign(
     scenario: Annotated[Path, typer.Argument(help="Scenario TOML file (the base of every run).")],
@@ -556,6 +570,9 @@ def campaign(
         "--min-magnitude", help="Smallest sampled fault size |f| (N m).")] = 2.0,
     max_magnitude: Annotated[float, typer.Option(
         "--max-magnitude", help="Largest sampled fault size |f| (N m).")] = 8.0,
+    fault_kinds: Annotated[str, typer.Option(
+        "--fault-kinds", help="Comma-separated fault kinds to sample from uniformly (kinds "
+        "of the fault-kind registry: abrupt, ramp, intermittent, ...).")] = "abrupt",
 ) -> int:
     """Run a Monte-Carlo fault campaign on Dask; resumable (re-run to finish what is missing).
 
@@ -602,8 +619,9 @@ def campaign(
     _warn(_check_limits(sc.nominal(), runs=runs, workers=workers if scheduler is None else runs,
                         max_memory=max_memory if scheduler is None else "1e30",
                         max_time=max_time))
+    kinds = _fault_kinds(fault_kinds)
     sampling = FaultSampling(fault_free_share=fault_free_share,
-                             magnitude=(min_magnitude, max_magnitude))
+                             magnitude=(min_magnitude, max_magnitude), kinds=kinds)
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=shared_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from coopdiag.diagnosis.metrics import FAULT_ENTRY_KEYS, FaultWindow, compute_metrics
-from coopdiag.errors import DimensionError
+from coopdiag.errors import ArgumentError, DimensionError
 
 DT = 0.1
 T = np.round(np.arange(0, 30.0 + 1e-9, DT), 10)
@@ -176,3 +176,10 @@ def test_intermittent_settling_is_the_longest_within_one_on_phase(end):
     # too slow to settle within a 2 s on-phase: None
     slow = compute_metrics(**_run([w], lag=1.0))["faults"][0]
     assert slow["settle_5pct_s"] is None
+
+
+def test_an_unknown_kind_raises_instead_of_being_graded_as_another():
+    # (the fault-kind registry: no fall-through to the intermittent or abrupt rules)
+    w = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=5.0, kind="sine")
+    with pytest.raises(ArgumentError, match=r"fault kind: expected one of.*'sine'"):
+        compute_metrics(**_run([w]))
