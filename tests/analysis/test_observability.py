@@ -89,7 +89,11 @@ def test_robot_observability_over_phidot_grid() -> None:
         assert rep.worst_value in PHIDOTS
         full = cd.robot_observability(robot, "full")
         assert full.observable_everywhere and full.min_rank == 6
-    with pytest.raises(cd.ArgumentError, match="'paper', 'full'"):
+        # the registry's augmented set: positions + the paper's sensors (observable: the
+        # unobservable positions of "paper" are measured)
+        aug = cd.robot_observability(robot, "augmented")
+        assert aug.observable_everywhere and aug.min_rank == 6
+    with pytest.raises(cd.ArgumentError, match=r'C: expected an output set \("paper", "aug'):
         cd.robot_observability(cd.Omni3(), "gyro")  # type: ignore[arg-type]
     with pytest.raises(cd.DimensionError, match="phidot_grid"):
         cd.robot_observability(cd.Omni3(), "paper", phidot_grid=[])

@@ -168,7 +168,13 @@ def test_from_robot_operating_point() -> None:
     np.testing.assert_array_equal(mdl.Dx, robot.Dx)  # type: ignore[arg-type]
     np.testing.assert_array_equal(mdl.C, np.eye(6))
     assert cd.LinearModel.from_robot(robot).n_outputs == 3
-    with pytest.raises(cd.ArgumentError, match="'paper', 'full'"):
+    # every output set of the registry, with the registry's C (one meaning everywhere):
+    # augmented = the positions + C_paper's states, by hand the first five states
+    np.testing.assert_array_equal(
+        cd.LinearModel.from_robot(robot, outputs="augmented").C, np.eye(6)[:5])
+    lss = cd.LargeScaleSystem.from_team([robot, cd.Unicycle()], outputs="augmented")
+    np.testing.assert_array_equal(lss.C, np.kron(np.eye(2), np.eye(6)[:5]))
+    with pytest.raises(cd.ArgumentError, match=r'output set \("paper", "augmented" or "full"\)'):
         cd.LinearModel.from_robot(robot, outputs="gps")  # type: ignore[arg-type]
     with pytest.raises(cd.DimensionError, match="6 columns"):
         cd.LinearModel.from_robot(robot, outputs=np.ones((2, 5)))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_matrix
 from coopdiag.analysis.observability import ObservabilityReport, observability
 from coopdiag.errors import ArgumentError, DimensionError
+from coopdiag.models.registry import OutputSetName, select_outputs
 from coopdiag.models.robot import RobotModel
 
 __all__ = [
@@ -162,7 +163,7 @@ DEFAULT_PHIDOT_GRID: tuple[float, ...] = tuple(float(w) for w in np.linspace(-2.
 
 def robot_observability(
     model: RobotModel,
-    C: Literal["paper", "full"] | ArrayLike = "paper",
+    C: OutputSetName | ArrayLike = "paper",
     phidot_grid: Sequence[float] | FloatArray | None = None,
     tol: float | None = None,
 ) -> LPVObservabilityReport:
@@ -172,9 +173,11 @@ def robot_observability(
     ----------
     model : Omni3 or Unicycle (any :class:`~coopdiag.models.statespace.RobotModel`)
         The robot.
-    C : {"paper", "full"} or array_like
-        ``"paper"``: ``model.C_paper`` (default); ``"full"``: ``model.C_full``; or a
-        (p, 6) output matrix.
+    C : {"paper", "augmented", "full"} or array_like
+        An output set of :data:`coopdiag.models.registry.OUTPUT_SETS` (one meaning
+        everywhere): ``"paper"``: ``model.C_paper`` (default); ``"augmented"``: the
+        positions + ``C_paper``'s states; ``"full"``: ``model.C_full``; or a
+        ``(p, n_states)`` output matrix.
     phidot_grid : sequence of float, optional
         Angular rates (rad/s); default nine points from -2 to 2 (``DEFAULT_PHIDOT_GRID``).
     tol : float, optional
@@ -186,20 +189,12 @@ def robot_observability(
 
     Raises
     ------
+    ArgumentError
+        An unknown output-set name.
     DimensionError
-        Unknown output name, bad shapes, non-finite grid values.
+        Bad shapes, non-finite grid values.
     """
-    if isinstance(C, str):
-        if C == "paper":
-            Cm = model.C_paper
-        elif C == "full":
-            Cm = model.C_full
-        else:
-            raise ArgumentError(
-                f"C: expected 'paper', 'full' or a (p, {model.n_states}) matrix, received {C!r}"
-            )
-    else:
-        Cm = as_matrix(C, "C", cols=model.n_states)
+    Cm = select_outputs(model, C, "C")
     grid = DEFAULT_PHIDOT_GRID if phidot_grid is None else phidot_grid
     g = np.asarray(grid, dtype=np.float64)
     if g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)):

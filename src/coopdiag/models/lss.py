@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.errors import DimensionError
+from coopdiag.models.registry import OutputSetName
 from coopdiag.models.robot import RobotModel
 from coopdiag.models.statespace import LinearModel
 
@@ -259,7 +260,7 @@ class LargeScaleSystem:
         *,
         phi: float | Sequence[float] = 0.0,
         phidot: float | Sequence[float] = 0.0,
-        outputs: Literal["paper", "full"] | ArrayLike = "paper",
+        outputs: OutputSetName | ArrayLike = "paper",
     ) -> LargeScaleSystem:
         """Stack independent members into one block-diagonal large-scale system.
 
@@ -277,8 +278,10 @@ class LargeScaleSystem:
         phi, phidot : float or sequence of float
             Operating point of the robots (one value for all, or one per member; ignored
             for LinearModel members).
-        outputs : {"paper", "full"} or array_like
-            Output map of the robots (see :meth:`LinearModel.from_robot`).
+        outputs : {"paper", "augmented", "full"} or array_like
+            Output map of the robots: an output set of
+            :data:`coopdiag.models.registry.OUTPUT_SETS` or a matrix (see
+            :meth:`LinearModel.from_robot`).
 
         Returns
         -------
@@ -289,6 +292,8 @@ class LargeScaleSystem:
         DimensionError
             Empty team, a member that is neither a LinearModel nor a robot, a discrete-time
             member, or operating points of the wrong length.
+        ArgumentError
+            An unknown ``outputs`` name.
         """
         members = list(models)
         k = len(members)

@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from coopdiag._validation import as_matrix
 from coopdiag.errors import ArgumentError
 from coopdiag.models.kinematic import KinematicOmni, KinematicUnicycle
 from coopdiag.models.omni3 import Omni3
@@ -48,6 +49,7 @@ __all__ = [
     "register_robot_kind",
     "robot_kind",
     "robot_kind_names",
+    "select_outputs",
     "team_problem",
     "unregister_robot_kind",
 ]
@@ -277,6 +279,43 @@ def output_matrix(model: RobotModel, outputs: str) -> FloatArray:
     if outputs == "full":
         return np.asarray(model.C_full, dtype=np.float64)
     raise ArgumentError(f"outputs: expected one of {list(OUTPUT_SETS)}, received {outputs!r}")
+
+
+def select_outputs(model: RobotModel, outputs: str | ArrayLike, name: str = "outputs"
+                   ) -> FloatArray:
+    """An output matrix given by set name (:func:`output_matrix`) or explicitly.
+
+    The one way every model/analysis entry point (``LinearModel.from_robot``,
+    ``LargeScaleSystem.from_team``, ``robot_observability``) turns its ``outputs`` argument
+    into ``C``.
+
+    Parameters
+    ----------
+    model : RobotModel
+    outputs : {"paper", "augmented", "full"} or array_like
+        A name of :data:`OUTPUT_SETS`, or a ``(p, n_states)`` matrix.
+    name : str
+        The argument's name in messages.
+
+    Returns
+    -------
+    ndarray, shape (p, n_states)
+
+    Raises
+    ------
+    ArgumentError
+        An unknown set name (the message lists the names).
+    DimensionError
+        A matrix of the wrong shape or with non-finite entries.
+    """
+    if isinstance(outputs, str):
+        if outputs not in OUTPUT_SETS:
+            raise ArgumentError(
+                f"{name}: expected an output set ({choices_text(tuple(OUTPUT_SETS))}) or a "
+                f"(p, {model.n_states}) matrix, received {outputs!r}"
+            )
+        return output_matrix(model, outputs)
+    return as_matrix(outputs, name, cols=model.n_states)
 
 
 def output_sets(model: RobotModel) -> list[tuple[str, str, FloatArray]]:

@@ -13,7 +13,7 @@ so that each of them also accepts a python-control ``StateSpace`` (or a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_vector
 from coopdiag.errors import ArgumentError, DimensionError
+from coopdiag.models.registry import OutputSetName, select_outputs
 from coopdiag.models.robot import RobotModel
 
 __all__ = ["LinearModel", "as_abc", "as_ac"]
@@ -300,7 +301,7 @@ class LinearModel:
         *,
         phi: float = 0.0,
         phidot: float = 0.0,
-        outputs: Literal["paper", "full"] | ArrayLike = "paper",
+        outputs: OutputSetName | ArrayLike = "paper",
     ) -> LinearModel:
         """Freeze a robot's LPV model at an operating point of its scheduling variables.
 
@@ -317,9 +318,11 @@ class LinearModel:
             Heading (rad) at which ``B`` is frozen.
         phidot : float
             Angular rate (rad/s) at which ``A`` is frozen.
-        outputs : {"paper", "full"} or array_like
-            ``"paper"``: the robot's ``C_paper``; ``"full"``: ``C_full``; or an explicit
-            output matrix (p, n).
+        outputs : {"paper", "augmented", "full"} or array_like
+            An output set of :data:`coopdiag.models.registry.OUTPUT_SETS` (one meaning
+            everywhere, :func:`~coopdiag.models.registry.output_matrix`): ``"paper"``: the
+            robot's ``C_paper``; ``"augmented"``: the positions + ``C_paper``'s states;
+            ``"full"``: ``C_full``; or an explicit output matrix (p, n).
 
         Returns
         -------
@@ -329,24 +332,13 @@ class LinearModel:
         Raises
         ------
         DimensionError
-            Unknown ``outputs`` name, a wrongly shaped matrix, non-finite ``phi``/``phidot``.
+            A wrongly shaped ``outputs`` matrix, non-finite ``phi``/``phidot``.
         ArgumentError
             An unknown ``outputs`` name.
         """
         ph = float(as_vector(phi, "phi", size=1)[0])
         w = float(as_vector(phidot, "phidot", size=1)[0])
-        if isinstance(outputs, str):
-            if outputs == "paper":
-                C = robot.C_paper
-            elif outputs == "full":
-                C = robot.C_full
-            else:
-                raise ArgumentError(
-                    f"outputs: expected 'paper', 'full' or a (p, {robot.n_states}) matrix, "
-                    f"received {outputs!r}"
-                )
-        else:
-            C = as_matrix(outputs, "outputs", cols=robot.n_states)
+        C = select_outputs(robot, outputs)
         Bm = robot.B(ph)
         return cls(robot.A(w), Bm, C, Dx=robot.Dx, Fx=Bm)
 

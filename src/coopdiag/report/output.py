@@ -1,6 +1,8 @@
-"""Write a complete output set (docs/outputs.md) for one run or for the demo, all or nothing.
+"""Write a run's results folder (docs/outputs.md) for one run or for the demo, all or nothing.
 
-An output set is ``results.nc``, ``metrics.json``, one PNG per figure and ``report.html``,
+The results folder (the "output set" of docs/outputs.md and of the command line's
+messages; not a sensors' output set of :data:`coopdiag.models.registry.OUTPUT_SETS`) is
+``results.nc``, ``metrics.json``, one PNG per figure and ``report.html``,
 staged in a hidden directory beside the target and published as a whole with its
 ``manifest.json`` (:func:`~coopdiag.io.atomic.publish`): a failure at any point leaves the
 target as it was, and an older set in the target is replaced, not mixed with the new one.
