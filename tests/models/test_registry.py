@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -117,6 +118,21 @@ def test_a_registered_model_is_known_everywhere(
     assert "toy-bot" in capsys.readouterr().out
     assert shared_actuators(s) == 2
     assert any(label == "toy-bot" for label, _, _ in model_groups(s))
+    # the divergence advice asks the registry whether the kind is holonomic
+    from coopdiag.simulation.divergence import divergence_advice
+
+    advice = divergence_advice(s.with_overrides({"control.heading": "reference"}), 0, 10.0)
+    assert "non-holonomic (differential-drive) toy-bot robot" in advice
+    assert "set control.heading = 'path'" in advice
+
+
+@pytest.mark.parametrize(("cls", "dynamics"), [(KinematicOmni, "dynamic"), (Omni3, "kinematic")])
+def test_dynamics_must_agree_with_the_class(cls: type, dynamics: Literal["dynamic", "kinematic"]
+                                            ) -> None:
+    # the log pipeline tells kinematic from dynamic models by class; the registry agrees
+    with pytest.raises(ArgumentError, match="KinematicRobot"):
+        register_robot_kind(RobotKind("bad-bot", cls, lambda _c: cls(), dynamics))
+    assert "bad-bot" not in robot_kind_names()
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:

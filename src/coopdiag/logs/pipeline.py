@@ -324,6 +324,7 @@ def _fault_thresholds(
 
 def _units(model: RobotModel) -> tuple[str, ...]:
     names = tuple(getattr(model, "input_names", ()))
+    # (the registry's kinematic kinds are exactly the KinematicRobot classes)
     if isinstance(model, KinematicRobot):
         return tuple("rad/s" if n == "omega" else "m/s" for n in names)
     return tuple("N m" for _ in names)

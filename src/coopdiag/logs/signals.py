@@ -128,6 +128,8 @@ def hold_commands(
         The command kind does not fit the model (twists for a torque model or efforts for a
         kinematic one), or the command width is not the model's.
     """
+    # a question about the model object (it converts twists: inputs_from_twist); the
+    # registry guarantees its kinematic kinds are exactly the KinematicRobot classes
     kinematic = isinstance(model, KinematicRobot)
     kind = type(model).__name__
     if kinematic and cmd.kind != "twist":
@@ -222,7 +224,7 @@ def observer_outputs_for(
     else:
         rate = np.gradient(yaw, grid) if grid.size > 1 else np.zeros_like(yaw)
         notes.append("yaw rate from the fused heading (finite differences)")
-    if isinstance(model, KinematicRobot):
+    if isinstance(model, KinematicRobot):  # its state layout, [x, y, yaw, yaw_rate]
         return np.stack([pose[:, 0], pose[:, 1], yaw, rate], axis=1), notes
     body = vel[:, :2]
     if not np.any(np.isfinite(body)):

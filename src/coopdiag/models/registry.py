@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix
 from coopdiag.errors import ArgumentError
-from coopdiag.models.kinematic import KinematicOmni, KinematicUnicycle
+from coopdiag.models.kinematic import KinematicOmni, KinematicRobot, KinematicUnicycle
 from coopdiag.models.omni3 import Omni3
 from coopdiag.models.robot import RobotModel
 from coopdiag.models.unicycle import Unicycle
@@ -163,12 +163,23 @@ def register_robot_kind(kind: RobotKind) -> RobotKind:
     Raises
     ------
     ArgumentError
-        A kind of that name is already registered, or the name is empty.
+        A kind of that name is already registered, the name is empty, or ``dynamics``
+        disagrees with the class (a kinematic kind's class subclasses
+        :class:`~coopdiag.models.kinematic.KinematicRobot`, a dynamic one's does not).
     """
     if not kind.name or kind.name in _KINDS:
         raise ArgumentError(
             f"register_robot_kind: the name {kind.name!r} is empty or already registered "
             f"({sorted(_KINDS)}); choose another"
+        )
+    # the log pipeline reads a model's commands and state layout from its class
+    # (KinematicRobot: commanded velocities, [x, y, yaw, yaw_rate]); the two must agree
+    if issubclass(kind.model_class, KinematicRobot) != (kind.dynamics == "kinematic"):
+        raise ArgumentError(
+            f"register_robot_kind: {kind.name!r} has dynamics {kind.dynamics!r} but its class "
+            f"{kind.model_class.__name__} {'is' if kind.dynamics == 'dynamic' else 'is not'} "
+            "a KinematicRobot; a kinematic kind subclasses models.kinematic.KinematicRobot, "
+            "a dynamic one does not"
         )
     _KINDS[kind.name] = kind
     return kind

@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.models.registry import robot_kind
+
 __all__ = ["FAR_SCALES", "GROWING_SCALES", "divergence_advice", "tracking_divergence"]
 
 #: A robot farther than this many reference scales from its reference is flagged.
@@ -125,12 +127,13 @@ def divergence_advice(scenario: Any, robot: int, t_div: float) -> str:
         One clause naming the settings it is based on.
     """
     rc = scenario.robots[robot]
-    diff_drive = rc.model == "unicycle"
+    # a question about the kind: the registry says whether it can move sideways
+    diff_drive = not robot_kind(rc.model).holonomic
     law = scenario.heading_law()
     if diff_drive and law == "reference":
-        return ("a differential-drive robot with control.heading = 'reference' cannot follow "
-                "its path: set control.heading = 'path' (the default for unicycle teams; "
-                "docs/paper-notes.md, S11)")
+        return (f"a non-holonomic (differential-drive) {rc.model} robot with control.heading "
+                "= 'reference' cannot follow its path: set control.heading = 'path' (the "
+                "default for teams of non-holonomic robots; docs/paper-notes.md, S11)")
     kind = "differential-drive " if diff_drive else ""
     done = f"control.heading is already '{law}'; " if diff_drive else ""
     early = [f for f in scenario.faults if f.robot == robot and f.start < t_div]
