@@ -1,8 +1,11 @@
 """The import contract of docs/architecture.md: every coopdiag module imports only downward.
 
 Every module's imports are read with :mod:`ast` (top-level, inside functions and under
-``TYPE_CHECKING`` alike: there are no exceptions) and each imported coopdiag module must
-sit in the same layer as the importer or below it.
+``TYPE_CHECKING`` alike, and the string imports ``importlib.import_module("coopdiag.x")``
+and ``__import__("coopdiag.x")``: there are no exceptions) and each imported coopdiag
+module must sit in the same layer as the importer or below it. The third-party rules of
+the same page (matplotlib only in ``report/``, cvxpy only in ``observers/lmi.py``, numba
+only in the compiled kernels it lists) are checked the same way.
 """
 
 from __future__ import annotations
@@ -47,13 +50,45 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+_STRING_IMPORTERS = {"import_module", "__import__"}
+
+
+def _string_import(node: ast.AST) -> str | None:
+    """The module of ``importlib.import_module("m")`` / ``import_module("m")`` /
+    ``__import__("m")`` with a literal name, else None."""
+    if not isinstance(node, ast.Call) or not node.args:
+        return None
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+    arg = node.args[0]
+    if name in _STRING_IMPORTERS and isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return arg.value
+    return None
+
+
+def _all_imports(source: str) -> list[tuple[int, str]]:
+    """(line, absolute module) of every absolute import, the string imports included."""
+    out: list[tuple[int, str]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.append((node.lineno, node.module))
+        elif (mod := _string_import(node)) is not None:
+            out.append((node.lineno, mod))
+    return out
+
+
 def _imports(source: str, me: str, is_package: bool) -> list[tuple[int, str]]:
     """(line, absolute module) of every coopdiag import in the source of module ``me``."""
     tree = ast.parse(source)
     package = me if is_package else me.rsplit(".", 1)[0]
     out: list[tuple[int, str]] = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
+        if (mod := _string_import(node)) is not None:
+            if mod.split(".")[0] == "coopdiag":
+                out.append((node.lineno, mod))
+        elif isinstance(node, ast.Import):
             out += [(node.lineno, a.name) for a in node.names if a.name.split(".")[0] == "coopdiag"]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
@@ -82,6 +117,32 @@ def _violations(source: str, me: str, is_package: bool = False) -> list[str]:
             bad.append(f"line {line}: imports the package root coopdiag (import the module)")
         elif RANK[other] > RANK[layer]:
             bad.append(f"line {line}: {layer} imports {mod} ({other} is above {layer})")
+    return bad
+
+
+#: Third-party packages allowed only in some modules (docs/architecture.md, "Pure math"):
+#: package -> path prefixes under src/coopdiag/ (a folder ends with "/").
+ONLY_IN: dict[str, tuple[str, ...]] = {
+    "matplotlib": ("report/",),
+    "cvxpy": ("observers/lmi.py",),
+    "numba": (
+        "cooperation/solvers/", "cooperation/_flip_numba.py",
+        "cooperation/localization.py",  # only its availability probe, _numba_available
+        "fusion/_kernel.py", "fusion/_crlb_kernel.py", "logs/_observer_kernel.py",
+        "simulation/_kernels.py", "io/logs/mcap_scan.py", "io/logs/layout.py",
+    ),
+}
+
+
+def _third_party_violations(source: str, rel: str) -> list[str]:
+    """Imports of a package of :data:`ONLY_IN` by a module outside its allowed places."""
+    bad = []
+    for line, mod in _all_imports(source):
+        top = mod.split(".")[0]
+        allowed = ONLY_IN.get(top)
+        if allowed is not None and not any(rel == a or (a.endswith("/") and rel.startswith(a))
+                                           for a in allowed):
+            bad.append(f"line {line}: imports {mod} ({top} only in {', '.join(allowed)})")
     return bad
 
 
@@ -118,8 +179,49 @@ def test_imports_flow_downward(path: Path) -> None:
         ("from coopdiag import Omni3\n", "coopdiag.io.x", 1),
         ("from coopdiag import models\n", "coopdiag.io.x", 0),
         ("if TYPE_CHECKING:\n    from coopdiag.live import x\n", "coopdiag.io.x", 1),
+        ("import importlib\nm = importlib.import_module('coopdiag.io')\n", "coopdiag.models.x", 1),
+        ("from importlib import import_module\nimport_module('coopdiag.report.html')\n",
+         "coopdiag.analysis.x", 1),
+        ("def f():\n    return __import__('coopdiag.report')\n", "coopdiag.simulation.x", 1),
+        ("import importlib\nimportlib.import_module('coopdiag.errors')\n", "coopdiag.io.x", 0),
+        ("importlib.import_module(name)\n", "coopdiag.io.x", 0),  # not a literal: unseen
     ],
 )
 def test_the_checker_can_fail(source: str, me: str, n_bad: int) -> None:
     # the contract must see lazy, relative, root and TYPE_CHECKING imports
     assert len(_violations(source, me)) == n_bad
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: _module_name(p))
+def test_third_party_packages_only_where_documented(path: Path) -> None:
+    rel = path.relative_to(SRC).as_posix()
+    bad = _third_party_violations(path.read_text(encoding="utf-8"), rel)
+    assert not bad, f"{rel}:\n" + "\n".join(bad)
+
+
+def test_the_documented_third_party_places_are_the_tested_ones() -> None:
+    text = (SRC.parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    rule = text[text.index("- **Pure math**"):text.index("- **Composition**")]
+    for package, places in ONLY_IN.items():
+        assert f"{package} only in" in rule or f"{package} is imported only in" in rule, package
+        for place in places:
+            assert f"`{place}`" in rule, f"docs/architecture.md does not list {place} ({package})"
+
+
+@pytest.mark.parametrize(
+    ("source", "rel", "n_bad"),
+    [
+        ("def f():\n    import matplotlib.pyplot as plt\n", "cooperation/ranging.py", 1),
+        ("def f():\n    import cvxpy as cp\n", "cooperation/ranging.py", 1),
+        ("from numba import njit\n", "analysis/flips.py", 1),
+        ("import importlib\nimportlib.import_module('matplotlib.pyplot')\n", "io/x.py", 1),
+        ("__import__('cvxpy')\n", "observers/fafe.py", 1),
+        ("import matplotlib\nfrom matplotlib import pyplot\n", "report/figures.py", 0),
+        ("import cvxpy\n", "observers/lmi.py", 0),
+        ("from numba import njit\n", "cooperation/solvers/dense.py", 0),
+        ("from numba import njit\n", "cooperation/solvers_extra.py", 1),  # a prefix is a folder
+        ("import numpy\nimport scipy.linalg\n", "models/x.py", 0),
+    ],
+)
+def test_the_third_party_checker_can_fail(source: str, rel: str, n_bad: int) -> None:
+    assert len(_third_party_violations(source, rel)) == n_bad
