@@ -208,3 +208,42 @@ def test_paper_toml_documents_every_key_and_its_allowed_values():
                    if (f'"{v}"' if isinstance(v, str) else str(v).lower()) not in text]
     assert not missing, f"keys not documented in scenarios/paper.toml: {missing}"
     assert not values, f"allowed values not documented in scenarios/paper.toml: {values}"
+
+
+@pytest.mark.parametrize(("overrides", "says"), [
+    # the registry's entry for the model decides (docs/architecture.md, the model registry)
+    ({**{f"robots.{i}.model": "unicycle" for i in range(3)}, "robots.0.coefficients": "paper",
+      "faults": []}, 'coefficients "paper": the "unicycle" model offers "physical"'),
+    ({"robots.0.coefficients": "fast"}, 'the "omni3" model offers "physical" or "paper"'),
+    ({"robots.0.initial_state": [0.0, 0.0, 0.0, 0.0]},
+     'initial_state has 4 values, the "omni3" model 6 states'),
+    ({"observer.poles": [-1.0, -2.0]}, "one pole per state (6)"),
+    ({"robots.1.model": "unicycle"}, '"omni3": 6 states, 3 inputs, 2 disturbances; '
+     '"unicycle": 6 states, 2 inputs, 2 disturbances'),
+])
+def test_what_the_registry_does_not_offer_is_refused(overrides, says):
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.paper().with_overrides(overrides)
+    assert says in str(exc.value), str(exc.value)
+
+
+def test_a_team_of_one_size_validates():
+    s = Scenario.paper().with_overrides({"robots.1.coefficients": "paper"})
+    assert [r.coefficients for r in s.robots] == ["physical", "paper", "physical"]
+    u = Scenario.paper().with_overrides(
+        {**{f"robots.{i}.model": "unicycle" for i in range(3)}, "faults": [],
+         "robots.0.initial_state": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]})
+    assert u.heading_law() == "path"
+
+
+@pytest.mark.parametrize(("robots", "problem"), [
+    ([("a", 6, 3, 2), ("b", 6, 3, 2)], None),
+    ([("a", 6, 3, 2), ("a", 6, 3, 2), ("b", 6, 2, 2)], '"a": 6 states, 3 inputs'),
+    ([("a", 6, 3, 2), ("b", 6, 3, 1)], "same numbers of states, inputs and disturbances"),
+    ([("k", 4, 2, 1)], "the engine needs 6-state robots"),
+])
+def test_team_problem_is_the_one_rule(robots, problem):
+    from coopdiag.models.registry import team_problem
+
+    got = team_problem(robots)
+    assert (got is None) if problem is None else (problem in got), got

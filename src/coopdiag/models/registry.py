@@ -131,6 +131,11 @@ class RobotKind:
         return int(getattr(self.model_class, "n_states"))  # noqa: B009
 
     @property
+    def states(self) -> tuple[str, ...]:
+        """State names."""
+        return tuple(getattr(self.model_class, "state_names"))  # noqa: B009
+
+    @property
     def coefficients(self) -> tuple[str, ...]:
         """The coefficient names a scenario may give: the sets, or ``("physical",)``."""
         return self.coefficient_sets or ("physical",)

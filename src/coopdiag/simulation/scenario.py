@@ -221,7 +221,7 @@ class RobotConfig(_Strict):
         if self.initial_state is not None and len(self.initial_state) != kind.n_states:
             problems.append(
                 f"initial_state has {len(self.initial_state)} values, the \"{self.model}\" "
-                f"model {kind.n_states} states: {list(kind.model_class.state_names)}"
+                f"model {kind.n_states} states: {list(kind.states)}"
             )
         if problems:
             raise ValueError("; ".join(problems))
