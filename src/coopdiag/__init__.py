@@ -58,6 +58,7 @@ from coopdiag.diagnosis import (
     settle_time,
     threshold_from_nominal,
 )
+from coopdiag.diagnosis.fault_kinds import FaultKind, register_fault_kind
 from coopdiag.errors import (
     ArgumentError,
     CoopdiagError,
@@ -148,6 +149,7 @@ __all__ = [
     "DimensionError",
     "EngineOptions",
     "FAFEDesign",
+    "FaultKind",
     "FaultWindow",
     "FlipGroup",
     "FolderLockedError",
@@ -236,6 +238,7 @@ __all__ = [
     "range_pairs_from_adjacency",
     "read_log",
     "read_results",
+    "register_fault_kind",
     "register_robot_kind",
     "robot_kind",
     "robot_observability",
