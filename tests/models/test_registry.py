@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from coopdiag.models import KinematicOmni, KinematicUnicycle, Omni3, Unicycle
 from coopdiag.models.registry import (
     OUTPUT_SETS,
     RobotKind,
+    choices_text,
     output_matrix,
     register_robot_kind,
     robot_kind,
@@ -95,7 +98,7 @@ class _Toy(Unicycle):
 @pytest.fixture
 def toy() -> Iterator[RobotKind]:
     kind = register_robot_kind(RobotKind("toy-bot", _Toy, lambda _c: _Toy(), "dynamic", (),
-                                         "a toy robot registered by a test"))
+                                         "a toy robot registered by a test", holonomic=False))
     try:
         yield kind
     finally:
@@ -107,24 +110,46 @@ def test_a_registered_model_is_known_everywhere(
     toy: RobotKind, capsys: pytest.CaptureFixture[str]
 ) -> None:
     paper = Scenario.paper()
-    s = paper.with_overrides({"robots.0.model": "toy-bot"})
+    team = {f"robots.{i}.model": "toy-bot" for i in range(paper.n_robots)}
+    s = paper.with_overrides(team)
     assert isinstance(s.robots[0].make_model(), _Toy)
+    assert s.heading_law() == "path"  # holonomic=False: the non-holonomic default
     # scenario validation counts the toy's inputs from the registry: actuator 2 is refused
     fault = paper.faults[0]
     assert fault.robot == 0 and fault.actuator < 2
     with pytest.raises(ScenarioError, match=r"actuators 0\.\.1"):
-        paper.with_overrides({"robots.0.model": "toy-bot", "faults.0.actuator": 2})
+        paper.with_overrides({**team, "faults.0.actuator": 2})
+    # a team the engine cannot stack (2 and 3 inputs) is refused at validation, by name
+    with pytest.raises(ScenarioError, match=r'"toy-bot": 6 states, 2 inputs.*"omni3": 6'):
+        paper.with_overrides({"robots.0.model": "toy-bot"})
     assert RobotEntry(name="r", model="toy-bot", id=1).model == "toy-bot"
     assert cli.main(["--help"]) == 0
     assert "toy-bot" in capsys.readouterr().out
     assert shared_actuators(s) == 2
     assert any(label == "toy-bot" for label, _, _ in model_groups(s))
+    # the divergence advice asks the registry whether the kind is holonomic
+    from coopdiag.simulation.divergence import divergence_advice
+
+    advice = divergence_advice(s.with_overrides({"control.heading": "reference"}), 0, 10.0)
+    assert "non-holonomic (differential-drive) toy-bot robot" in advice
+    assert "set control.heading = 'path'" in advice
+
+
+@pytest.mark.parametrize(("cls", "dynamics"), [(KinematicOmni, "dynamic"), (Omni3, "kinematic")])
+def test_dynamics_must_agree_with_the_class(cls: type, dynamics: Literal["dynamic", "kinematic"]
+                                            ) -> None:
+    # the log pipeline tells kinematic from dynamic models by class; the registry agrees
+    with pytest.raises(ArgumentError, match="KinematicRobot"):
+        register_robot_kind(RobotKind("bad-bot", cls, lambda _c: cls(), dynamics))
+    assert "bad-bot" not in robot_kind_names()
 
 
 def test_an_unregistered_model_is_refused_by_name(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(ScenarioError, match=r'toy-bot.*should be "omni3" or "unicycle"'):
+    # the kinds listed are the registry's (a kind registered since is listed too)
+    simulated = re.escape(choices_text(robot_kind_names("dynamic")))
+    with pytest.raises(ScenarioError, match=rf"toy-bot.*should be {simulated}"):
         Scenario.paper().with_overrides({"robots.0.model": "toy-bot"})
-    with pytest.raises(ValueError, match='"kinematic-unicycle" or "kinematic-omni"'):
+    with pytest.raises(ValueError, match=re.escape(choices_text(robot_kind_names()))):
         RobotEntry(name="r", model="toy-bot", id=1)
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out

@@ -5,7 +5,9 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
+from coopdiag.diagnosis.fault_kinds import fault_kind_names
 from coopdiag.errors import ArgumentError, ScenarioError
+from coopdiag.models.registry import choices_text, robot_kind, robot_kind_names
 from coopdiag.simulation.scenario import (
     FaultConfig,
     RangingSection,
@@ -51,7 +53,8 @@ def test_every_problem_listed_once():
     lines = str(exc.value).splitlines()
     assert lines[0] == "bad.toml: 5 problems"
     text = "\n".join(lines[1:])
-    assert 'robots.0.model: "tank"' in text and '"omni3" or "unicycle"' in text
+    # the simulated kinds the message lists are the registry's
+    assert 'robots.0.model: "tank"' in text and choices_text(robot_kind_names("dynamic")) in text
     assert "robots.0.reference.radius: -1" in text and "greater than 0" in text
     assert "robots.0.reference.foo: unknown key" in text and "radius" in text
     assert "ranging.sigma: -0.1" in text
@@ -233,8 +236,16 @@ def test_paper_toml_documents_every_key_and_its_allowed_values():
     text = (ROOT / "scenarios" / "paper.toml").read_text()
     keys = _schema_keys(Scenario)
     assert len(keys) > 80  # the walk reaches the nested tables
+    # choices the registries hold (str fields validated against them)
+    registered = {
+        "faults.kind": fault_kind_names(),
+        "robots.coefficients": tuple(
+            {c: None for m in robot_kind_names("dynamic") for c in robot_kind(m).coefficients}),
+    }
+    assert all(dotted in {k[0] for k in keys} for dotted in registered)
     missing, values = [], []
     for dotted, key, lits, table in keys:
+        lits = [*lits, *registered.get(dotted, ())]
         if table:
             header = re.escape(dotted.replace(".", "."))
             found = re.search(rf"(?m)^\[\[?{header}\]\]?", text) or re.search(
@@ -247,3 +258,42 @@ def test_paper_toml_documents_every_key_and_its_allowed_values():
                    if (f'"{v}"' if isinstance(v, str) else str(v).lower()) not in text]
     assert not missing, f"keys not documented in scenarios/paper.toml: {missing}"
     assert not values, f"allowed values not documented in scenarios/paper.toml: {values}"
+
+
+@pytest.mark.parametrize(("overrides", "says"), [
+    # the registry's entry for the model decides (docs/architecture.md, the model registry)
+    ({**{f"robots.{i}.model": "unicycle" for i in range(3)}, "robots.0.coefficients": "paper",
+      "faults": []}, 'coefficients "paper": the "unicycle" model offers "physical"'),
+    ({"robots.0.coefficients": "fast"}, 'the "omni3" model offers "physical" or "paper"'),
+    ({"robots.0.initial_state": [0.0, 0.0, 0.0, 0.0]},
+     'initial_state has 4 values, the "omni3" model 6 states'),
+    ({"observer.poles": [-1.0, -2.0]}, "one pole per state (6)"),
+    ({"robots.1.model": "unicycle"}, '"omni3": 6 states, 3 inputs, 2 disturbances; '
+     '"unicycle": 6 states, 2 inputs, 2 disturbances'),
+])
+def test_what_the_registry_does_not_offer_is_refused(overrides, says):
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.paper().with_overrides(overrides)
+    assert says in str(exc.value), str(exc.value)
+
+
+def test_a_team_of_one_size_validates():
+    s = Scenario.paper().with_overrides({"robots.1.coefficients": "paper"})
+    assert [r.coefficients for r in s.robots] == ["physical", "paper", "physical"]
+    u = Scenario.paper().with_overrides(
+        {**{f"robots.{i}.model": "unicycle" for i in range(3)}, "faults": [],
+         "robots.0.initial_state": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]})
+    assert u.heading_law() == "path"
+
+
+@pytest.mark.parametrize(("robots", "problem"), [
+    ([("a", 6, 3, 2), ("b", 6, 3, 2)], None),
+    ([("a", 6, 3, 2), ("a", 6, 3, 2), ("b", 6, 2, 2)], '"a": 6 states, 3 inputs'),
+    ([("a", 6, 3, 2), ("b", 6, 3, 1)], "same numbers of states, inputs and disturbances"),
+    ([("k", 4, 2, 1)], "the engine needs 6-state robots"),
+])
+def test_team_problem_is_the_one_rule(robots, problem):
+    from coopdiag.models.registry import team_problem
+
+    got = team_problem(robots)
+    assert (got is None) if problem is None else (problem in got), got

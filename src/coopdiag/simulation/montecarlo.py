@@ -34,12 +34,13 @@ import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
 
 from coopdiag._validation import check_choice, check_int, check_interval, check_number, check_seed
+from coopdiag.diagnosis.fault_kinds import fault_kind_names
 from coopdiag.diagnosis.metrics import fault_free_mask
 from coopdiag.errors import ArgumentError, DimensionError, SchedulerError
 from coopdiag.simulation.engine import simulate
@@ -53,10 +54,6 @@ __all__ = [
     "run_campaign",
     "sample_runs",
 ]
-
-FaultKind = Literal["abrupt", "ramp", "intermittent"]
-_KINDS: tuple[str, ...] = ("abrupt", "ramp", "intermittent")
-
 
 @dataclass(frozen=True)
 class FaultSampling:
@@ -75,7 +72,9 @@ class FaultSampling:
     onset_fraction : (float, float)
         Range of the onset time as a fraction of the run's duration.
     kinds : tuple of str
-        Fault kinds to draw from uniformly ("abrupt", "ramp", "intermittent").
+        Fault kinds to draw from uniformly: names of the fault-kind registry
+        (:func:`coopdiag.diagnosis.fault_kinds.fault_kind_names`: ``"abrupt"``,
+        ``"ramp"``, ``"intermittent"`` or one registered since).
 
     Raises
     ------
@@ -128,9 +127,10 @@ def _check_indices(value: object, name: str) -> None:
 def _check_kinds(value: object, name: str) -> None:
     if not isinstance(value, (tuple, list)) or not value:
         raise ArgumentError(f"{name}: expected a non-empty tuple of fault kinds (some of "
-                            f"{_KINDS}), received {value!r}")
+                            f"{fault_kind_names()}), received {value!r}")
+    known = fault_kind_names()
     for i, v in enumerate(value):
-        check_choice(v, f"{name}[{i}]", _KINDS)
+        check_choice(v, f"{name}[{i}]", known)
 
 
 @dataclass(frozen=True)
