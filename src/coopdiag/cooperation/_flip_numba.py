@@ -22,16 +22,9 @@ from numba import njit
 _SETTLED = 1e-4
 
 
-@njit(cache=True, inline="always")
-def _pos(q, a, A, Y):  # pragma: no cover
-    if q < a:
-        return A[q, 0], A[q, 1]
-    return Y[q - a, 0], Y[q - a, 1]
-
-
-@njit(cache=True, inline="always")
-def _own(r, px, py, a, A, hold, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: no cover
-    """Robot r at (px, py), partners at ``hold``: acc = [hxx, hxy, hyy, gx, gy, cost]."""
+@njit(cache=True)
+def _own(r, px, py, N, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: no cover
+    """Robot r at (px, py), the other nodes at ``N``: acc = [hxx, hxy, hyy, gx, gy, cost]."""
     for e in range(6):
         acc[e] = 0.0
     for li in range(ptr[r], ptr[r + 1]):
@@ -39,9 +32,9 @@ def _own(r, px, py, a, A, hold, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: n
         w = wn[s]
         if w == 0.0:
             continue
-        qx, qy = _pos(parts[li], a, A, hold)
-        vx = px - qx
-        vy = py - qy
+        q = parts[li]
+        vx = px - N[q, 0]
+        vy = py - N[q, 1]
         dist = math.hypot(vx, vy)
         dd = max(dist, tiny)
         ux = vx / dd
@@ -68,17 +61,25 @@ def _step(acc, out):  # pragma: no cover
         out[1] = 0.0
 
 
-@njit(cache=True, inline="always")
-def _team_cost(Y, a, A, pi, pj, d, wn):  # pragma: no cover
+@njit(cache=True)
+def _team_cost(N, a, move, pi, pj, d, wn, term0):  # pragma: no cover
+    """The team cost at the nodes ``N``; an equation no robot of ``move`` is in: term0[s].
+
+    ``term0[s]`` is the equation's term at the solution, where the robots not in
+    ``move`` still are: the same number, without the ``hypot``; summed in the same order.
+    """
     total = 0.0
     for s in range(pi.shape[0]):
         w = wn[s]
         if w == 0.0:
             continue
-        px, py = _pos(pi[s], a, A, Y)
-        qx, qy = _pos(pj[s], a, A, Y)
-        res = math.hypot(px - qx, py - qy) - d[s]
-        total += w * res * res
+        i = pi[s]
+        j = pj[s]
+        if (i >= a and move[i - a]) or (j >= a and move[j - a]):
+            res = math.hypot(N[i, 0] - N[j, 0], N[i, 1] - N[j, 1]) - d[s]
+            total += w * res * res
+        else:
+            total += term0[s]
     return total
 
 
@@ -91,7 +92,7 @@ def _reflect_line(px, py, cx, cy, ex, ey, out):  # pragma: no cover
     out[1] = cy + t * ey - vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _fit_line(xs, ys, n, out):  # pragma: no cover
     """Best-fit line of n points: out = [cx, cy, ex, ey]; returns the collinearity margin."""
     cx = 0.0
@@ -123,33 +124,34 @@ def _fit_line(xs, ys, n, out):  # pragma: no cover
     return math.sqrt(lmin / lmax) if lmax > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
-def _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, acc, st,
-            one):  # pragma: no cover
-    """Refine the robots with ``move`` together from Y (in place); best point -> best.
+@njit(cache=True)
+def _jacobi(N, move, a, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, acc, st, one,
+            term0):  # pragma: no cover
+    """Refine the robots with ``move`` together from the nodes N (robots N[a:], in place).
 
-    ``acc`` (6,), ``st`` (k, 2), ``one`` (2,): work arrays.
+    The best point met -> best (k, 2); ``acc`` (6,), ``st`` (k, 2), ``one`` (2,): work
+    arrays; ``term0``: the equations' terms at the solution (:func:`_team_cost`).
     """
-    k = Y.shape[0]
-    cost = _team_cost(Y, a, A, pi, pj, d, wn)
-    best[:, :] = Y
+    k = N.shape[0] - a
+    cost = _team_cost(N, a, move, pi, pj, d, wn, term0)
+    best[:, :] = N[a:]
     for _ in range(iters):
         for r in range(k):
             st[r, 0] = 0.0
             st[r, 1] = 0.0
             if move[r]:
-                _own(r, Y[r, 0], Y[r, 1], a, A, Y, ptr, eqs, parts, d, wn, tiny, acc)
+                _own(r, N[a + r, 0], N[a + r, 1], N, ptr, eqs, parts, d, wn, tiny, acc)
                 _step(acc, one)
                 st[r, 0] = one[0]
                 st[r, 1] = one[1]
         for r in range(k):
-            Y[r, 0] += st[r, 0]
-            Y[r, 1] += st[r, 1]
-        cn = _team_cost(Y, a, A, pi, pj, d, wn)
+            N[a + r, 0] += st[r, 0]
+            N[a + r, 1] += st[r, 1]
+        cn = _team_cost(N, a, move, pi, pj, d, wn, term0)
         if cn < cost:
             done = cost - cn <= _SETTLED * cost
             cost = cn
-            best[:, :] = Y
+            best[:, :] = N[a:]
             if done:
                 break
     return cost
@@ -183,10 +185,19 @@ def flips(
     team_pos (B, k, 2), team_cost (B,): the refined team flip; grp_pos (B, G, k, 2),
     grp_cost (B, G): the refined group flips; blocks (B, k, 6): each robot's own 2x2
     block of ``J^T WN J`` [hxx, hxy, hyy], gradient [gx, gy] and number of measured
-    equations at X; unit_blocks (B, k, 3): the block with unit weights W.
+    equations at X; unit_blocks (B, k, 3): the block with unit weights W; unit0 (B,): the
+    team cost at X with the unit weights W.
+
+    Notes
+    -----
+    At the solution each equation's distance is computed once (``hypot``: most of the
+    work) and shared by both of its robots and the team costs; positions are read from
+    a node array ``[anchors; robots]`` in the loops (no helper call per equation). The
+    sums are those of the straightforward per-robot loops, in the same order.
     """
     B, k = X.shape[0], X.shape[1]
     a = A.shape[0]
+    m = pi.shape[0]
     G = gptr.shape[0] - 1
     own = np.zeros((B, k))
     blocks = np.zeros((B, k, 6))  # [hxx, hxy, hyy, gx, gy] (weights wn) and n_r
@@ -194,6 +205,7 @@ def flips(
     flip_pos = np.zeros((B, k, 2))
     flip_cost = np.zeros((B, k))
     team0 = np.zeros(B)
+    unit0 = np.zeros(B)
     team_pos = np.zeros((B, k, 2))
     team_cost = np.zeros(B)
     grp_pos = np.zeros((B, G, k, 2))
@@ -210,43 +222,99 @@ def flips(
     p2 = np.empty(2)
     acc = np.empty(6)
     one = np.empty(2)
-    Y = np.empty((k, 2))
     best = np.empty((k, 2))
     move = np.zeros(k, dtype=np.bool_)
+    NX = np.empty((a + k, 2))  # the nodes at the solution
+    NY = np.empty((a + k, 2))  # the nodes of a flip being refined
+    NX[:a] = A
+    NY[:a] = A
+    dist0 = np.zeros(m)
+    term0 = np.zeros(m)
     for b in range(B):
         Xb = X[b]
         d = D[b]
         wn = WN[b]
-        # single-robot flips, partners held at Xb
+        wu = W[b]
+        NX[a:] = Xb
+        # each equation's distance and team-cost term at the solution
+        t0 = 0.0
+        t1 = 0.0
+        for s in range(m):
+            w = wn[s]
+            w1 = wu[s]
+            if w == 0.0 and w1 == 0.0:
+                continue
+            i = pi[s]
+            j = pj[s]
+            dist0[s] = math.hypot(NX[i, 0] - NX[j, 0], NX[i, 1] - NX[j, 1])
+            res = dist0[s] - d[s]
+            if w != 0.0:
+                term0[s] = w * res * res
+                t0 += term0[s]
+            if w1 != 0.0:
+                t1 += w1 * res * res
+        team0[b] = t0
+        unit0[b] = t1
+        # each robot's own sums at the solution; the single-robot flips, partners held
         for r in range(k):
+            px = Xb[r, 0]
+            py = Xb[r, 1]
+            for e in range(6):
+                acc[e] = 0.0
+            uxx = 0.0
+            uxy = 0.0
+            uyy = 0.0
             n = 0
             for li in range(ptr[r], ptr[r + 1]):
-                if wn[eqs[li]] == 0.0:
+                s = eqs[li]
+                w = wn[s]
+                w1 = wu[s]
+                if w == 0.0 and w1 == 0.0:
                     continue
-                xs[n], ys[n] = _pos(parts[li], a, A, Xb)
-                n += 1
-            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+                q = parts[li]
+                qx = NX[q, 0]
+                qy = NX[q, 1]
+                vx = px - qx
+                vy = py - qy
+                dist = dist0[s]  # = hypot(vx, vy): the equation's distance
+                dd = max(dist, tiny)
+                ux = vx / dd
+                uy = vy / dd
+                if w != 0.0:
+                    xs[n] = qx
+                    ys[n] = qy
+                    n += 1
+                    res = dist - d[s]
+                    acc[0] += w * ux * ux
+                    acc[1] += w * ux * uy
+                    acc[2] += w * uy * uy
+                    acc[3] += w * res * ux
+                    acc[4] += w * res * uy
+                    acc[5] += w * res * res
+                if w1 != 0.0:
+                    uxx += w1 * ux * ux
+                    uxy += w1 * ux * uy
+                    uyy += w1 * uy * uy
             own[b, r] = acc[5]
             for e in range(5):
                 blocks[b, r, e] = acc[e]
             blocks[b, r, 5] = n
-            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, W[b], tiny, acc)
-            for e in range(3):
-                unit_blocks[b, r, e] = acc[e]
-            _own(r, Xb[r, 0], Xb[r, 1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+            unit_blocks[b, r, 0] = uxx
+            unit_blocks[b, r, 1] = uxy
+            unit_blocks[b, r, 2] = uyy
             if _fit_line(xs, ys, n, ln) > screen:
-                flip_pos[b, r, 0] = Xb[r, 0]  # well-spread partners: no mirror basin
-                flip_pos[b, r, 1] = Xb[r, 1]
+                flip_pos[b, r, 0] = px  # well-spread partners: no mirror basin
+                flip_pos[b, r, 1] = py
                 flip_cost[b, r] = acc[5]
                 continue
-            _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
-            _own(r, p2[0], p2[1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+            _reflect_line(px, py, ln[0], ln[1], ln[2], ln[3], p2)
+            _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
             bx, by, bc = p2[0], p2[1], acc[5]
             for _ in range(iters):
                 _step(acc, one)
                 p2[0] += one[0]
                 p2[1] += one[1]
-                _own(r, p2[0], p2[1], a, A, Xb, ptr, eqs, parts, d, wn, tiny, acc)
+                _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
                 if acc[5] < bc:
                     done = bc - acc[5] <= _SETTLED * bc
                     bx, by, bc = p2[0], p2[1], acc[5]
@@ -255,40 +323,41 @@ def flips(
             flip_pos[b, r, 0] = bx
             flip_pos[b, r, 1] = by
             flip_cost[b, r] = bc
-        team0[b] = _team_cost(Xb, a, A, pi, pj, d, wn)
         # the whole team across the given line
         if line_margin > screen:
             team_pos[b] = Xb
             team_cost[b] = team0[b]
-        for r in range(k if line_margin <= screen else 0):
-            _reflect_line(Xb[r, 0], Xb[r, 1], line[0], line[1], line[2], line[3], p2)
-            Y[r, 0] = p2[0]
-            Y[r, 1] = p2[1]
-            move[r] = True
-        if line_margin <= screen:
-            team_cost[b] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj,
-                                   iters, tiny, best, acc, st, one)
+        else:
+            for r in range(k):
+                _reflect_line(Xb[r, 0], Xb[r, 1], line[0], line[1], line[2], line[3], p2)
+                NY[a + r, 0] = p2[0]
+                NY[a + r, 1] = p2[1]
+                move[r] = True
+            team_cost[b] = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj,
+                                   iters, tiny, best, acc, st, one, term0)
             team_pos[b] = best
         # the groups across their attachment nodes' line
         for gi in range(G):
             n = 0
             for li in range(sptr[gi], sptr[gi + 1]):
-                xs[n], ys[n] = _pos(snodes[li], a, A, Xb)
+                q = snodes[li]
+                xs[n] = NX[q, 0]
+                ys[n] = NX[q, 1]
                 n += 1
-            Y[:, :] = Xb
+            NY[a:] = Xb
             _fit_line(xs, ys, n, ln)  # groups are few: always refined
             move[:] = False
             for li in range(gptr[gi], gptr[gi + 1]):
                 r = grob[li]
                 move[r] = True
                 _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
-                Y[r, 0] = p2[0]
-                Y[r, 1] = p2[1]
-            grp_cost[b, gi] = _jacobi(Y, move, a, A, ptr, eqs, parts, d, wn, pi, pj,
-                                      iters, tiny, best, acc, st, one)
+                NY[a + r, 0] = p2[0]
+                NY[a + r, 1] = p2[1]
+            grp_cost[b, gi] = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj,
+                                      iters, tiny, best, acc, st, one, term0)
             grp_pos[b, gi] = best
     return (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
-            unit_blocks)
+            unit_blocks, unit0)
 
 
 @njit(cache=True)
@@ -315,7 +384,7 @@ def check_all(
     has an inconsistent robot or a flip of lower cost (recovery).
     """
     (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
-     unit_blocks) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
+     unit_blocks, unit0) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
                           line_margin, gptr, grob, sptr, snodes, tiny, screen)
     B, k = X.shape[0], X.shape[1]
     m = pi.shape[0]
@@ -340,7 +409,6 @@ def check_all(
                 nloc += 1
         n_meas = 0
         s2max = 0.0
-        c1 = 0.0
         for s in range(m):
             if W[b, s] > 0.0:
                 n_meas += 1
@@ -353,8 +421,7 @@ def check_all(
             s_ref = math.sqrt(s2max)
             T[b] = team0[b]
         else:
-            c1 = _team_cost(Xb, A.shape[0], A, pi, pj, D[b], W[b])
-            unit = max(c1 / max(dof_b, 1), unit_floor)
+            unit = max(unit0[b] / max(dof_b, 1), unit_floor)
             s_ref = math.sqrt(unit)
             T[b] = np.nan
         # consistency (problem)

@@ -19,7 +19,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from coopdiag.cooperation.solvers.kernels import cost as _cost
-from coopdiag.cooperation.solvers.kernels import norms, residuals
+from coopdiag.cooperation.solvers.kernels import norms, pair_geometry, residuals
 from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept
 
 if TYPE_CHECKING:
@@ -69,6 +69,11 @@ def _iterate(
     cfloor = (1e-15 * cs) ** 2
     r = np.empty(m)
     u = np.empty((m, 2))
+    # the pair geometry at the current point (b) and at the trial point (n)
+    diff_b = np.empty((m, 2))
+    dist_b = np.empty(m)
+    diff_n = np.empty((m, 2))
+    dist_n = np.empty(m)
     H = np.empty((n, n))
     Hd = np.empty((n, n))
     g = np.empty(n)
@@ -78,9 +83,10 @@ def _iterate(
         d = D[b]
         w = W[b]
         lam = 0.0 if gn else LAMBDA_START_LM
-        cost = _cost(Xb, c, ri0, ri1, d, w, squared)
+        pair_geometry(Xb, c, ri0, ri1, diff_b, dist_b)
+        cost = _cost(dist_b, d, w, squared)
         for _ in range(max_iter):
-            residuals(Xb, c, ri0, ri1, d, squared, tiny, r, u)
+            residuals(diff_b, dist_b, d, squared, tiny, r, u)
             H[:, :] = 0.0
             g[:] = 0.0
             for s in range(m):
@@ -126,13 +132,16 @@ def _iterate(
             for i in range(k):
                 Xn[i, 0] = Xb[i, 0] + step[2 * i]
                 Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
-            cn = _cost(Xn, c, ri0, ri1, d, w, squared)
+            pair_geometry(Xn, c, ri0, ri1, diff_n, dist_n)
+            cn = _cost(dist_n, d, w, squared)
             iters[b] += 1
             xn, xo, snorm, gnorm = norms(Xb, Xn, step, g)
             ok, cost, lam, done, stop = accept(cn, cost, lam, pred, snorm, xn, xo, gnorm, gn,
                                                tol, gscale, cfloor)
-            if ok:
+            if ok:  # the trial point's geometry becomes the current one
                 Xb[:, :] = Xn
+                diff_b, diff_n = diff_n, diff_b
+                dist_b, dist_n = dist_n, dist_b
             if done:
                 conv[b] = True
             if stop:
