@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 
 from coopdiag.analysis.localizability import (
     generic_positions,
@@ -90,10 +89,11 @@ def check_structure(A: FloatArray, P: IntArray, k: int) -> None:
 def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, Any]:
     """The precomputed index data of a problem, by attribute name.
 
-    ``_idx`` (index arrays by name), ``_emap`` (pairs to distinct edges), ``_inc`` (edges
-    to robots), ``_end_inc`` (robot endpoints of the pairs), ``_dense_G`` (the signed
-    robot incidence (m, k); (0, k) unless ``dense``), ``_dense_c`` (the anchors' part of
-    ``p_i - p_j``), ``_static_ambiguous`` and ``scale`` (the anchors' spread, >= 1).
+    ``_idx`` (index arrays by name; ``edges`` the distinct undirected edges and
+    ``edge_of_pair`` each pair's, for the dynamic degrees), ``_end_inc`` (robot endpoints
+    of the pairs), ``_dense_G`` (the signed robot incidence (m, k); (0, k) unless
+    ``dense``), ``_dense_c`` (the anchors' part of ``p_i - p_j``), ``_static_ambiguous``
+    and ``scale`` (the anchors' spread, >= 1).
     """
     a = A.shape[0]
     m = P.shape[0]
@@ -104,8 +104,8 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
     und = np.sort(P, axis=1)
     uniq, edge_of_pair = np.unique(und, axis=0, return_inverse=True)
     idx = {
-        "i": P[:, 0],
-        "j": P[:, 1],
+        "i": np.ascontiguousarray(P[:, 0]),
+        "j": np.ascontiguousarray(P[:, 1]),
         "r0": rows[isr0],
         "c0": P[isr0, 0] - a,
         "r1": rows[isr1],
@@ -115,22 +115,6 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
         "ri1": np.where(isr1, P[:, 1] - a, -1).astype(np.int64),
         "edges": uniq,
     }
-    E = uniq.shape[0]
-    emap = sp.csr_matrix(
-        (np.ones(m), (np.arange(m), idx["edge_of_pair"])), shape=(m, E)
-    ).T.tocsr()
-    inc_rows, inc_cols = [], []
-    for e in (0, 1):
-        isr = uniq[:, e] >= a
-        inc_rows.append(np.flatnonzero(isr))
-        inc_cols.append(uniq[isr, e] - a)
-    inc = sp.csr_matrix(
-        (
-            np.ones(sum(r.size for r in inc_rows)),
-            (np.concatenate(inc_rows), np.concatenate(inc_cols)),
-        ),
-        shape=(E, k),
-    ).T.tocsr()
     spread = float(np.max(np.ptp(A, axis=0)))
     # the signed robot incidence (m, k), dense: only for the dense solvers (O(m k))
     G = np.zeros((m, k) if dense else (0, k))
@@ -150,7 +134,7 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
         (np.ones(end_s.size), (end_r, np.arange(end_s.size))), shape=(k, end_s.size)
     )
     return {
-        "_idx": idx, "_emap": emap, "_inc": inc, "_end_inc": end_inc, "_dense_G": G,
+        "_idx": idx, "_end_inc": end_inc, "_dense_G": G,
         "_dense_c": c, "_static_ambiguous": static_deg == 2, "scale": max(spread, 1.0),
     }
 
@@ -161,13 +145,13 @@ def geometry(problem: LocalizationProblem, X: FloatArray) -> tuple[FloatArray, F
         # p_i - p_j = c + G X with the signed robot incidence G (m, k)
         diff = problem._dense_c + problem._dense_G @ X
         return diff, np.hypot(diff[..., 0], diff[..., 1])
-    B = X.shape[0]
-    a = problem.n_anchors
-    nodes = np.empty((B, a + problem.n_robots, 2))
-    nodes[:, :a] = problem.anchors
-    nodes[:, a:] = X
-    diff = nodes[:, problem._idx["i"]] - nodes[:, problem._idx["j"]]
-    dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
+    from coopdiag.cooperation import _structure_numba
+
+    B, m = X.shape[0], problem.n_equations
+    diff = np.empty((B, m, 2))
+    dist = np.empty((B, m))
+    _structure_numba.gather_geometry(problem.anchors, np.ascontiguousarray(X),
+                                     problem._idx["i"], problem._idx["j"], diff, dist)
     return diff, dist
 
 
@@ -234,51 +218,34 @@ def flat_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray) -> B
     equations (``lambda_min = det / lambda_max``). A necessary condition of
     localizability only (the dense path's null-space test is complete).
     """
-    B = u.shape[0]
-    k = problem.n_robots
-    acc = np.zeros((3, B * k))
-    boff = (np.arange(B) * k)[:, None]
+    from coopdiag.cooperation import _structure_numba
+
     idx = problem._idx
-    for rows, cols in ((idx["r0"], idx["c0"]), (idx["r1"], idx["c1"])):
-        ux, uy, w = u[:, rows, 0], u[:, rows, 1], W[:, rows]
-        flat = (boff + cols[None, :]).ravel()
-        for e, val in enumerate((w * ux * ux, w * ux * uy, w * uy * uy)):
-            acc[e] += np.bincount(flat, weights=val.ravel(), minlength=B * k)
-    hxx, hxy, hyy = acc.reshape(3, B, k)
-    lam_max = 0.5 * (hxx + hyy) + np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
-    det = hxx * hyy - hxy * hxy
-    return np.asarray(det <= NULL_RTOL * lam_max * lam_max, dtype=bool)
+    return np.asarray(_structure_numba.flat_blocks(
+        np.ascontiguousarray(u), np.ascontiguousarray(W, dtype=np.float64), idx["ri0"],
+        idx["ri1"], problem.n_robots, NULL_RTOL), dtype=bool)
 
 
 def degrees(problem: LocalizationProblem, measured: BoolArray) -> NDArray[np.int_]:
     """Distinct measured partners per robot, (B, k)."""
-    edge_ok = (problem._emap @ measured.T.astype(float)) > 0  # (E, B)
-    out = np.rint((problem._inc @ edge_ok.astype(float)).T).astype(np.int_)
+    from coopdiag.cooperation import _structure_numba
+
+    idx = problem._idx
+    out = _structure_numba.degrees(np.ascontiguousarray(measured, dtype=np.bool_),
+                                   idx["edge_of_pair"], idx["edges"], problem.n_anchors,
+                                   problem.n_robots)
     return np.asarray(out, dtype=np.int_)
 
 
 def disconnected(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
-    """Robots without a measured path to an anchor, (B, k), one graph call for the batch."""
-    B = measured.shape[0]
-    a, k = problem.n_anchors, problem.n_robots
-    n = a + k
-    b, s = np.nonzero(measured)
-    rows = b * n + problem._idx["i"][s]
-    cols = b * n + problem._idx["j"][s]
-    # join every problem's anchors to its anchor 0
-    ab = np.repeat(np.arange(B), max(a - 1, 0))
-    arow = ab * n
-    acol = ab * n + np.tile(np.arange(1, a), B)
-    g = sp.csr_matrix(
-        (
-            np.ones(rows.size + arow.size),
-            (np.concatenate([rows, arow]), np.concatenate([cols, acol])),
-        ),
-        shape=(B * n, B * n),
-    )
-    _, labels = connected_components(g, directed=False)
-    lab = labels.reshape(B, n)
-    return np.asarray(lab[:, a:] != lab[:, :1], dtype=np.bool_)
+    """Robots without a measured path to an anchor, (B, k) (union-find, compiled)."""
+    from coopdiag.cooperation import _structure_numba
+
+    idx = problem._idx
+    out = _structure_numba.disconnected(np.ascontiguousarray(measured, dtype=np.bool_),
+                                        idx["i"], idx["j"], problem.n_anchors,
+                                        problem.n_robots)
+    return np.asarray(out, dtype=np.bool_)
 
 
 def sparse_covariance(

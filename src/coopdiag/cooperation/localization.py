@@ -165,14 +165,12 @@ class LocalizationProblem:
     solver: str
     # precomputed index data (not part of the public interface; _loc_structure)
     _idx: dict[str, IntArray] = field(repr=False)
-    _emap: sp.csr_matrix = field(repr=False)
     _dense_G: FloatArray = field(repr=False)
     _static_ambiguous: BoolArray = field(repr=False)
     _flip_index: dict[str, Any] = field(repr=False)
     _backend: str = field(repr=False)
     _end_inc: sp.csr_matrix = field(repr=False)
     _dense_c: FloatArray = field(repr=False)
-    _inc: sp.csr_matrix = field(repr=False)
     scale: float = field(repr=False)
 
     def __init__(

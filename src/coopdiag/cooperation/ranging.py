@@ -29,6 +29,7 @@ __all__ = [
     "measure_ranges",
     "paper_pairs",
     "range_pairs_from_adjacency",
+    "simulate_ranges",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -215,22 +216,41 @@ def measure_ranges(
             f"{pr[bad[0]].tolist()}"
         )
     pr = pr.astype(np.intp)
-    diff = X[..., pr[:, 0], :] - X[..., pr[:, 1], :]
-    true = np.sqrt(np.sum(diff**2, axis=-1))  # (..., m)
-    shape = (*true.shape, 2)
+    return simulate_ranges(X, pr, cfg, rng, cfg.two_way_mask(pr, n_anchors))
+
+
+def simulate_ranges(
+    X: FloatArray, pairs: NDArray[np.intp], cfg: RangingConfig, rng: np.random.Generator,
+    two: NDArray[np.bool_],
+) -> FloatArray:
+    """The draws and the model of :func:`measure_ranges`, on checked input (no checks).
+
+    ``X`` (..., n, 2) finite positions, ``pairs`` (m, 2) valid node indices, ``two`` (m,)
+    :meth:`RangingConfig.two_way_mask`. For a caller that measures the same pairs many
+    times (the engine), with the mask computed once. The draws (normal, NLOS uniform,
+    NLOS excess, loss uniform; shape (..., m, 2) each, in that order) are numpy's; the
+    arithmetic is one compiled pass (:mod:`~coopdiag.cooperation._ranging_numba`).
+    """
+    from coopdiag.cooperation import _ranging_numba
+
+    lead = X.shape[:-2]
+    m = pairs.shape[0]
+    Xf = np.ascontiguousarray(X.reshape(-1, X.shape[-2], 2), dtype=np.float64)
+    true = np.empty((Xf.shape[0], m))
+    _ranging_numba.true_ranges(Xf, np.ascontiguousarray(pairs[:, 0]),
+                               np.ascontiguousarray(pairs[:, 1]), true)
+    shape = (*lead, m, 2)
     noise = rng.standard_normal(shape)
-    nlos_hit = rng.random(shape) < cfg.nlos_probability
+    nlos_u = rng.random(shape)
     excess = rng.exponential(cfg.nlos_scale, shape)
-    lost = rng.random(shape) < cfg.dropout
-    one = (cfg.scale * true[..., None] + cfg.bias + cfg.sigma * noise
-           + np.where(nlos_hit, excess, 0.0))
-    one = np.maximum(one, 0.0)
-    one = np.where(lost, np.nan, one)
-    two = cfg.two_way_mask(pr, n_anchors)
-    n_ok = np.sum(~lost, axis=-1)
-    both = np.where(np.isnan(one), 0.0, one).sum(axis=-1) / np.maximum(n_ok, 1)
-    averaged = np.where(n_ok > 0, both, np.nan)
-    return np.where(two, averaged, one[..., 0])
+    lost_u = rng.random(shape)
+    out = np.empty((Xf.shape[0], m))
+    flat = (Xf.shape[0], m, 2)
+    _ranging_numba.model(true, noise.reshape(flat), nlos_u.reshape(flat),
+                         excess.reshape(flat), lost_u.reshape(flat), float(cfg.scale),
+                         float(cfg.bias), float(cfg.sigma), float(cfg.nlos_probability),
+                         float(cfg.dropout), np.ascontiguousarray(two, dtype=np.bool_), out)
+    return out.reshape(*lead, m)
 
 
 def paper_pairs(n_beacons: int = 3, n_robots: int = 3) -> IntArray:

@@ -56,8 +56,29 @@ class Ranging:
     versions: list[NDArray[np.int64]]  # the candidate pairs, each time they grew
     options: EngineOptions
     status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
-    sigma: FloatArray | None = None  # the pairs' range standard deviations (m,)
-    sigma_version: int = -1  # index in versions of the pairs sigma belongs to
+    per_pairs: PairData | None = None  # of the current pairs (rebuilt when they grow)
+
+
+@dataclass(frozen=True)
+class PairData:
+    """What a ranging instant needs of the candidate pairs, computed once per pair set."""
+
+    version: int  # index in Ranging.versions
+    p0: NDArray[np.intp]  # (m,) first node of each pair (contiguous)
+    p1: NDArray[np.intp]  # (m,) second node
+    two: NDArray[np.bool_]  # (m,) averaged over two directions (RangingConfig.two_way_mask)
+    sigma: FloatArray | None  # (m,) range standard deviations (the integrity checks)
+
+    @classmethod
+    def of(cls, rg: Ranging) -> PairData:
+        """The data of ``rg.pairs`` (the last version)."""
+        a = rg.beacons.shape[0]
+        cfg = rg.config
+        return cls(version=len(rg.versions) - 1,
+                   p0=np.ascontiguousarray(rg.pairs[:, 0], dtype=np.intp),
+                   p1=np.ascontiguousarray(rg.pairs[:, 1], dtype=np.intp),
+                   two=np.ascontiguousarray(cfg.two_way_mask(rg.pairs, a)),
+                   sigma=cfg.pair_sigma(rg.pairs, a) if cfg.sigma > 0 else None)
 
 
 def canonical(pairs: NDArray[np.int64], a: int) -> NDArray[np.int64]:
@@ -174,30 +195,34 @@ def localize_step(
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Range, then solve: (positions (R, 2) with NaN, ok (R,), ranges (m,))."""
     coop = _cooperation()
+    from coopdiag.cooperation import _ranging_numba
+    from coopdiag.cooperation.ranging import simulate_ranges
+
     R = true_pos.shape[0]
     a = rg.beacons.shape[0]
+    if rg.per_pairs is None or rg.per_pairs.version != len(rg.versions) - 1:
+        rg.per_pairs = PairData.of(rg)  # once per set of pairs
+    pp = rg.per_pairs
     nodes = np.vstack([rg.beacons, true_pos])
-    p0, p1 = rg.pairs[:, 0], rg.pairs[:, 1]
     if scn.communication.obstacles:
         obstacles = [np.asarray(o, dtype=np.float64) for o in scn.communication.obstacles]
         nb = coop.neighbors(nodes, scn.communication.range, obstacles, sparse=True)
-        linked = np.asarray(nb[p0, p1]).reshape(-1).astype(bool)
+        linked = np.asarray(nb[pp.p0, pp.p1]).reshape(-1).astype(bool)
+        n_linked = int(linked.sum())
     else:  # the same rule as neighbors() without obstacles, on the candidate pairs only
-        gap = nodes[p0] - nodes[p1]
-        linked = np.hypot(gap[:, 0], gap[:, 1]) <= scn.communication.range
+        linked = np.empty(rg.pairs.shape[0], dtype=np.bool_)
+        n_linked = _ranging_numba.link(nodes, pp.p0, pp.p1, float(scn.communication.range),
+                                       linked)
     ranges = np.full(rg.pairs.shape[0], np.nan)
-    if linked.any():  # a pair out of range or sight draws nothing
-        ranges[linked] = coop.measure_ranges(nodes, rg.pairs[linked], rg.config, rng,
-                                             n_anchors=a)
+    if n_linked:  # a pair out of range or sight draws nothing
+        ranges[linked] = simulate_ranges(nodes, rg.pairs[linked], rg.config, rng,
+                                         pp.two[linked])
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
     # the integrity checks (consistency needs the ranges' standard deviation)
-    if rg.sigma_version != len(rg.versions):  # once per set of pairs
-        rg.sigma = rg.config.pair_sigma(rg.pairs, a) if rg.config.sigma > 0 else None
-        rg.sigma_version = len(rg.versions)
-    sigma = rg.sigma
+    sigma = pp.sigma
     if rg.iterative:
         res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
                                two_phase=False, tol=rg.options.iterative_tol,

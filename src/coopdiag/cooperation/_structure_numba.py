@@ -1,0 +1,139 @@
+# mypy: allow-untyped-defs
+"""Compiled (numba) per-solve structure tests and geometry of the sparse/iterative paths.
+
+The numbers of :mod:`coopdiag.cooperation._loc_structure`'s tests, computed in one pass
+over the equations instead of ``scipy.sparse`` products and graph calls rebuilt at every
+solve (the measured set changes from one ranging instant to the next as robots move in
+and out of range, so a cache keyed on it would rarely hit):
+
+* :func:`degrees`: distinct measured partners per robot (the measured distinct edges);
+* :func:`disconnected`: robots without a measured path to an anchor (union–find over the
+  nodes, the anchors joined);
+* :func:`gather_geometry`: the pair vectors and distances ``sqrt(dx^2 + dy^2)``;
+* :func:`flat_blocks`: each robot's 2x2 block of ``J^T W J`` summed in the order of
+  ``numpy.bincount`` over the equations where the robot is the first node, then over
+  those where it is the second (the numbers of the numpy formulation, bit for bit).
+
+Every result is the same number as the numpy/scipy formulation (pinned by
+``tests/cooperation/test_structure_numba.py`` against it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def degrees(measured, edge_of_pair, edges, a, k):  # pragma: no cover
+    """Distinct measured partners per robot, (B, k) int64.
+
+    ``edge_of_pair`` (m,): the distinct undirected edge of each pair; ``edges`` (E, 2)
+    its nodes.
+    """
+    B, m = measured.shape
+    E = edges.shape[0]
+    deg = np.zeros((B, k), dtype=np.int64)
+    ok = np.zeros(E, dtype=np.bool_)
+    for b in range(B):
+        ok[:] = False
+        for s in range(m):
+            if measured[b, s]:
+                ok[edge_of_pair[s]] = True
+        for e in range(E):
+            if ok[e]:
+                for c in range(2):
+                    q = edges[e, c]
+                    if q >= a:
+                        deg[b, q - a] += 1
+    return deg
+
+
+@njit(cache=True, inline="always")
+def _root(parent, q):  # pragma: no cover
+    while parent[q] != q:
+        parent[q] = parent[parent[q]]
+        q = parent[q]
+    return q
+
+
+@njit(cache=True)
+def disconnected(measured, pi, pj, a, k):  # pragma: no cover
+    """Robots without a measured path to an anchor, (B, k) bool (anchors joined)."""
+    B, m = measured.shape
+    n = a + k
+    out = np.zeros((B, k), dtype=np.bool_)
+    parent = np.empty(n, dtype=np.int64)
+    for b in range(B):
+        for q in range(n):
+            parent[q] = q
+        for q in range(1, a):
+            parent[q] = 0
+        for s in range(m):
+            if measured[b, s]:
+                x = _root(parent, pi[s])
+                y = _root(parent, pj[s])
+                if x != y:
+                    parent[max(x, y)] = min(x, y)
+        r0 = _root(parent, 0)
+        for r in range(k):
+            out[b, r] = _root(parent, a + r) != r0
+    return out
+
+
+@njit(cache=True)
+def gather_geometry(A, X, pi, pj, diff, dist):  # pragma: no cover
+    """``p_i - p_j`` -> diff (B, m, 2) and ``sqrt(dx^2 + dy^2)`` -> dist (B, m)."""
+    B, k = X.shape[0], X.shape[1]
+    a = A.shape[0]
+    m = pi.shape[0]
+    N = np.empty((a + k, 2))
+    N[:a] = A
+    for b in range(B):
+        N[a:] = X[b]
+        for s in range(m):
+            i = pi[s]
+            j = pj[s]
+            dx = N[i, 0] - N[j, 0]
+            dy = N[i, 1] - N[j, 1]
+            diff[b, s, 0] = dx
+            diff[b, s, 1] = dy
+            dist[b, s] = math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def flat_blocks(u, W, ri0, ri1, k, null_rtol):  # pragma: no cover
+    """Robots whose 2x2 block of ``J^T W J`` is singular, (B, k) bool (module notes)."""
+    B, m = W.shape
+    first = np.zeros((B, k, 3))  # sums over the equations where the robot is node i
+    second = np.zeros((B, k, 3))  # ... node j
+    for b in range(B):
+        for s in range(m):
+            w = W[b, s]
+            ux = u[b, s, 0]
+            uy = u[b, s, 1]
+            xx = w * ux * ux
+            xy = w * ux * uy
+            yy = w * uy * uy
+            r = ri0[s]
+            if r >= 0:
+                first[b, r, 0] += xx
+                first[b, r, 1] += xy
+                first[b, r, 2] += yy
+            r = ri1[s]
+            if r >= 0:
+                second[b, r, 0] += xx
+                second[b, r, 1] += xy
+                second[b, r, 2] += yy
+    out = np.zeros((B, k), dtype=np.bool_)
+    for b in range(B):
+        for r in range(k):
+            hxx = first[b, r, 0] + second[b, r, 0]
+            hxy = first[b, r, 1] + second[b, r, 1]
+            hyy = first[b, r, 2] + second[b, r, 2]
+            lam_max = 0.5 * (hxx + hyy) + math.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
+            det = hxx * hyy - hxy * hxy
+            out[b, r] = det <= null_rtol * lam_max * lam_max
+    return out
