@@ -93,8 +93,12 @@ def _reflect_line(px, py, cx, cy, ex, ey, out):  # pragma: no cover
 
 
 @njit(cache=True)
-def _fit_line(xs, ys, n, out):  # pragma: no cover
-    """Best-fit line of n points: out = [cx, cy, ex, ey]; returns the collinearity margin."""
+def _fit_line(xs, ys, n, out, screen):  # pragma: no cover
+    """Best-fit line of n points: out = [cx, cy, ex, ey]; returns the collinearity margin.
+
+    The direction is computed unless the margin is above ``screen`` (pass ``np.inf``
+    to always have it): above, the caller does not use it.
+    """
     cx = 0.0
     cy = 0.0
     for i in range(n):
@@ -111,17 +115,19 @@ def _fit_line(xs, ys, n, out):  # pragma: no cover
         sxx += dx * dx
         sxy += dx * dy
         syy += dy * dy
-    ang = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-    out[0] = cx
-    out[1] = cy
-    out[2] = math.cos(ang)
-    out[3] = math.sin(ang)
     half = 0.5 * (sxx + syy)
     root = math.sqrt(max(0.25 * (sxx - syy) ** 2 + sxy * sxy, 0.0))
     lmax = half + root
     lmin = max(half - root, 0.0)
     # collinearity margin: sqrt(lambda_min / lambda_max) of the points' scatter
-    return math.sqrt(lmin / lmax) if lmax > 0.0 else 0.0
+    margin = math.sqrt(lmin / lmax) if lmax > 0.0 else 0.0
+    if not margin > screen:
+        ang = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+        out[0] = cx
+        out[1] = cy
+        out[2] = math.cos(ang)
+        out[3] = math.sin(ang)
+    return margin
 
 
 @njit(cache=True)
@@ -302,7 +308,7 @@ def flips(
             unit_blocks[b, r, 0] = uxx
             unit_blocks[b, r, 1] = uxy
             unit_blocks[b, r, 2] = uyy
-            if _fit_line(xs, ys, n, ln) > screen:
+            if _fit_line(xs, ys, n, ln, screen) > screen:
                 flip_pos[b, r, 0] = px  # well-spread partners: no mirror basin
                 flip_pos[b, r, 1] = py
                 flip_cost[b, r] = acc[5]
@@ -345,7 +351,7 @@ def flips(
                 ys[n] = NX[q, 1]
                 n += 1
             NY[a:] = Xb
-            _fit_line(xs, ys, n, ln)  # groups are few: always refined
+            _fit_line(xs, ys, n, ln, np.inf)  # groups are few: always refined
             move[:] = False
             for li in range(gptr[gi], gptr[gi + 1]):
                 r = grob[li]

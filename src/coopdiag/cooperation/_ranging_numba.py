@@ -15,15 +15,37 @@ import math
 import numpy as np
 from numba import njit
 
+#: Relative margin of the squared-distance screen of :func:`link` (far above rounding).
+_SCREEN = 1e-12
+
 
 @njit(cache=True)
 def link(nodes, p0, p1, comm, linked):  # pragma: no cover
-    """``linked[s] = hypot(nodes[p0[s]] - nodes[p1[s]]) <= comm``; returns the count."""
+    """``linked[s] = hypot(nodes[p0[s]] - nodes[p1[s]]) <= comm``; returns the count.
+
+    Screened exactly: ``q = dx^2 + dy^2`` carries a relative error below ``3 * 2^-53``
+    and ``hypot`` below one unit in the last place, so ``q < comm^2 (1 - 1e-12)`` implies
+    ``hypot <= comm`` and ``q > comm^2 (1 + 1e-12)`` implies ``hypot > comm``; only a
+    pair within ``1e-12`` of the range (or non-finite, or a range whose square is not a
+    normal number) takes the ``hypot``.
+    """
+    c2 = comm * comm
+    lo = c2 * (1.0 - _SCREEN)
+    hi = c2 * (1.0 + _SCREEN)
+    screen = c2 > 1e-290 and c2 < 1e290
     count = 0
     for s in range(p0.shape[0]):
         i = p0[s]
         j = p1[s]
-        ok = math.hypot(nodes[i, 0] - nodes[j, 0], nodes[i, 1] - nodes[j, 1]) <= comm
+        dx = nodes[i, 0] - nodes[j, 0]
+        dy = nodes[i, 1] - nodes[j, 1]
+        q = dx * dx + dy * dy
+        if screen and q < lo:
+            ok = True
+        elif screen and q > hi:
+            ok = False
+        else:
+            ok = math.hypot(dx, dy) <= comm
         linked[s] = ok
         count += ok
     return count

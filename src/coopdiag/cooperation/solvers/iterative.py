@@ -46,14 +46,11 @@ def iterate(
     conjugate-gradient iterations are added to ``run.cg_count``.
     """
     Xc = np.ascontiguousarray(X, dtype=np.float64)
-    used = np.flatnonzero(W.any(axis=0))  # equations measured in some problem
+    Du, Wu, cu, r0u, r1u = _compact(np.ascontiguousarray(Dz, dtype=np.float64),
+                                    np.ascontiguousarray(W, dtype=np.float64),
+                                    problem._dense_c, problem._idx["ri0"], problem._idx["ri1"])
     _, it, cv, ncg = _iterate(
-        Xc,
-        np.ascontiguousarray(Dz[:, used], dtype=np.float64),
-        np.ascontiguousarray(W[:, used], dtype=np.float64),
-        np.ascontiguousarray(problem._dense_c[used]),
-        np.ascontiguousarray(problem._idx["ri0"][used]),
-        np.ascontiguousarray(problem._idx["ri1"][used]),
+        Xc, Du, Wu, cu, r0u, r1u,
         run.gauss_newton, int(run.max_iter), float(run.tol), bool(run.squared),
         float(problem.scale), float(run.cg_rtol), int(run.cg_max_iter),
     )
@@ -61,6 +58,37 @@ def iterate(
         run.cg_count[:] += ncg
     return Xc, it.astype(np.int_), cv
 
+
+
+@njit(cache=True)
+def _compact(D, W, c, ri0, ri1):  # pragma: no cover
+    """The equations measured in some problem of the batch (in order): D, W, c, ri0, ri1."""
+    B, m = W.shape
+    keep = np.zeros(m, dtype=np.bool_)
+    n = 0
+    for s in range(m):
+        for b in range(B):
+            if W[b, s] != 0.0:
+                keep[s] = True
+                n += 1
+                break
+    Du = np.empty((B, n))
+    Wu = np.empty((B, n))
+    cu = np.empty((n, 2))
+    r0u = np.empty(n, dtype=np.int64)
+    r1u = np.empty(n, dtype=np.int64)
+    q = 0
+    for s in range(m):
+        if keep[s]:
+            for b in range(B):
+                Du[b, q] = D[b, s]
+                Wu[b, q] = W[b, s]
+            cu[q, 0] = c[s, 0]
+            cu[q, 1] = c[s, 1]
+            r0u[q] = ri0[s]
+            r1u[q] = ri1[s]
+            q += 1
+    return Du, Wu, cu, r0u, r1u
 
 
 @njit(cache=True)
