@@ -199,28 +199,42 @@ def flip_threshold(false_alarm: float) -> float:
     return 2.0 * math.log((1.0 - false_alarm) / false_alarm)
 
 
-def _thresholds(problem: LocalizationProblem, false_alarm: float) -> tuple[FloatArray, FloatArray]:
+def _thresholds(
+    problem: LocalizationProblem, false_alarm: float, W: FloatArray, unloc: BoolArray
+) -> tuple[FloatArray, FloatArray]:
     """Chi-square thresholds by dof, cached per problem and false-alarm level.
 
     ``(m + 1,)`` the problem's ``chi2.ppf(1 - false_alarm, dof)`` (index dof, NaN at 0);
     ``(k + 1, L + 1)`` a robot's at ``false_alarm / n_loc`` (index [n_loc, dof_r], L the
-    most equations of a robot; Bonferroni over the n_loc localizable robots).
+    most equations of a robot; Bonferroni over the n_loc localizable robots). Filled
+    lazily: the entries the batch's ``(W, unloc)`` can read (its problems' dof and
+    localizable counts), each computed once (a full table costs ``m + k L`` quantiles).
     """
     fi = problem._flip_index
     key = f"thresholds {float(false_alarm)!r}"
     hit = fi.get(key)
+    m, k = problem.n_equations, problem.n_robots
     if hit is None:
-        m, k = problem.n_equations, problem.n_robots
         L = int(np.max(np.diff(fi["ptr"]), initial=0))
-        dofs = np.arange(m + 1)
-        tab = np.where(dofs > 0, chdtri(np.maximum(dofs, 1), false_alarm), np.nan)
-        nl = np.arange(k + 1)[:, None]
-        dr = np.arange(L + 1)[None, :]
-        tab_r = np.where(dr > 0, chdtri(np.maximum(dr, 1), false_alarm / np.maximum(nl, 1)),
-                         np.inf)
-        hit = (np.ascontiguousarray(tab), np.ascontiguousarray(tab_r))
+        hit = (np.full(m + 1, np.nan), np.full((k + 1, L + 1), np.inf),
+               np.zeros(m + 1, dtype=bool), np.zeros(k + 1, dtype=bool))
         fi[key] = hit
-    return hit
+    tab, tab_r, done, done_r = hit
+    nloc = k - np.count_nonzero(unloc, axis=1)
+    dof = np.count_nonzero(W > 0.0, axis=1) - 2 * nloc
+    need = np.unique(dof[dof > 0])
+    need = need[~done[need]]
+    if need.size:
+        tab[need] = chdtri(need, false_alarm)
+        done[need] = True
+    rows = np.unique(np.maximum(nloc, 1))
+    rows = rows[~done_r[rows]]
+    if rows.size:
+        dr = np.arange(tab_r.shape[1])[None, :]
+        tab_r[rows] = np.where(dr > 0, chdtri(np.maximum(dr, 1), false_alarm / rows[:, None]),
+                               np.inf)
+        done_r[rows] = True
+    return tab, tab_r
 
 
 _NO_EIG = (np.zeros((0, 0, 0)), np.zeros((0, 0)))
@@ -253,7 +267,7 @@ def check(
     W = np.ascontiguousarray(W, dtype=np.float64)
     Wn = W / (sigma * sigma) if sigma is not None else W
     fi = problem._flip_index
-    thr_tab, thr_r_tab = _thresholds(problem, false_alarm)
+    thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
     evecs, inv = _NO_EIG if eig is None else eig
     (status, T, dof, thr, gap, Yb, ggap, Ygb, dop, bad_problem,
      need) = _flip_numba.check_all(

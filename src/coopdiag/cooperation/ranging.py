@@ -216,16 +216,17 @@ def measure_ranges(
             f"{pr[bad[0]].tolist()}"
         )
     pr = pr.astype(np.intp)
-    return simulate_ranges(X, pr, cfg, rng, cfg.two_way_mask(pr, n_anchors))
+    return simulate_ranges(X, pr[:, 0], pr[:, 1], cfg, rng, cfg.two_way_mask(pr, n_anchors))
 
 
 def simulate_ranges(
-    X: FloatArray, pairs: NDArray[np.intp], cfg: RangingConfig, rng: np.random.Generator,
-    two: NDArray[np.bool_],
+    X: FloatArray, p0: NDArray[np.intp], p1: NDArray[np.intp], cfg: RangingConfig,
+    rng: np.random.Generator, two: NDArray[np.bool_],
 ) -> FloatArray:
     """The draws and the model of :func:`measure_ranges`, on checked input (no checks).
 
-    ``X`` (..., n, 2) finite positions, ``pairs`` (m, 2) valid node indices, ``two`` (m,)
+    ``X`` (..., n, 2) finite positions, ``p0``, ``p1`` (m,) the pairs' valid node
+    indices, ``two`` (m,)
     :meth:`RangingConfig.two_way_mask`. For a caller that measures the same pairs many
     times (the engine), with the mask computed once. The draws (normal, NLOS uniform,
     NLOS excess, loss uniform; shape (..., m, 2) each, in that order) are numpy's; the
@@ -234,11 +235,11 @@ def simulate_ranges(
     from coopdiag.cooperation import _ranging_numba
 
     lead = X.shape[:-2]
-    m = pairs.shape[0]
+    m = p0.shape[0]
     Xf = np.ascontiguousarray(X.reshape(-1, X.shape[-2], 2), dtype=np.float64)
     true = np.empty((Xf.shape[0], m))
-    _ranging_numba.true_ranges(Xf, np.ascontiguousarray(pairs[:, 0]),
-                               np.ascontiguousarray(pairs[:, 1]), true)
+    _ranging_numba.true_ranges(Xf, np.ascontiguousarray(p0, dtype=np.intp),
+                               np.ascontiguousarray(p1, dtype=np.intp), true)
     shape = (*lead, m, 2)
     noise = rng.standard_normal(shape)
     nlos_u = rng.random(shape)

@@ -215,8 +215,9 @@ def localize_step(
                                        linked)
     ranges = np.full(rg.pairs.shape[0], np.nan)
     if n_linked:  # a pair out of range or sight draws nothing
-        ranges[linked] = simulate_ranges(nodes, rg.pairs[linked], rg.config, rng,
-                                         pp.two[linked])
+        sel = np.flatnonzero(linked)
+        ranges[sel] = simulate_ranges(nodes, pp.p0[sel], pp.p1[sel], rg.config, rng,
+                                      pp.two[sel])
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
