@@ -213,15 +213,22 @@ def _thresholds(
     fi = problem._flip_index
     key = f"thresholds {float(false_alarm)!r}"
     hit = fi.get(key)
+    if hit is not None and hit[4]:
+        return hit[0], hit[1]
     m, k = problem.n_equations, problem.n_robots
     if hit is None:
         L = int(np.max(np.diff(fi["ptr"]), initial=0))
-        hit = (np.full(m + 1, np.nan), np.full((k + 1, L + 1), np.inf),
-               np.zeros(m + 1, dtype=bool), np.zeros(k + 1, dtype=bool))
+        hit = [np.full(m + 1, np.nan), np.full((k + 1, L + 1), np.inf),
+               np.zeros(m + 1, dtype=bool), np.zeros(k + 1, dtype=bool), False]
         fi[key] = hit
-    tab, tab_r, done, done_r = hit
-    nloc = k - np.count_nonzero(unloc, axis=1)
-    dof = np.count_nonzero(W > 0.0, axis=1) - 2 * nloc
+    tab, tab_r, done, done_r = hit[:4]
+    if tab.size + tab_r.size <= _FULL_TABLE:  # small: every entry at once, then no work
+        dof: NDArray[np.int_] = np.arange(m + 1)
+        nloc: NDArray[np.int_] = np.arange(k + 1)
+        hit[4] = True
+    else:
+        nloc = k - np.count_nonzero(unloc, axis=1)
+        dof = np.count_nonzero(W > 0.0, axis=1) - 2 * nloc
     need = np.unique(dof[dof > 0])
     need = need[~done[need]]
     if need.size:
@@ -234,7 +241,11 @@ def _thresholds(
         tab_r[rows] = np.where(dr > 0, chdtri(np.maximum(dr, 1), false_alarm / rows[:, None]),
                                np.inf)
         done_r[rows] = True
-    return tab, tab_r
+    return tab, tab_r  # row 0 is never read (the kernel reads row max(n_loc, 1))
+
+
+#: Threshold tables up to this many entries are filled whole at the first check.
+_FULL_TABLE = 4096
 
 
 _NO_EIG = (np.zeros((0, 0, 0)), np.zeros((0, 0)))
