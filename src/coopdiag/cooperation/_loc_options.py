@@ -30,6 +30,7 @@ __all__ = [
     "check_sigma",
     "check_solver",
     "check_start",
+    "numba_available",
 ]
 
 METHODS = ("gauss-newton", "levenberg-marquardt")
@@ -120,6 +121,15 @@ def check_solver(solver: str) -> None:
     if solver not in names:
         listed = ", ".join(repr(n) for n in names[:-1]) + f" or {names[-1]!r}"
         raise ArgumentError(f"solver: expected {listed}, received {solver!r}")
+
+
+def numba_available() -> bool:
+    """Whether numba imports (the compiled backend)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    return True
 
 
 def check_backend(backend: str, numba_available: bool) -> str:

@@ -28,38 +28,21 @@ a façade: it validates the problem and the options
 table, then the integrity checks and the recovery. ``solver="auto"`` is dense up to
 :data:`DENSE_MAX_ROBOTS` robots, sparse above.
 
-**Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
-(fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
-path — has a component in the numerical null space of ``H`` at the solution (eigenvalue
-below ``NULL_RTOL * max eigenvalue``) or — sparse and iterative paths, a local test only —
-a singular own 2x2 block of ``H`` (all its measured range directions parallel) is flagged
-in ``unlocalizable`` (a ``(..., k)`` bool mask): its position and covariance rows are
-NaN and its problem's ``converged`` is False.
-``ambiguous`` (``(..., k)`` bool) marks robots with exactly 2 distinct measured partners:
-the mirror image across the line through the partners fits the same ranges. (The complete
-global-uniqueness test is :func:`coopdiag.localizability`.)
+**Unlocalizable robots, ambiguity and integrity**: the flat solve
+(:mod:`~coopdiag.cooperation._loc_flat`) flags robots the measurements do not determine
+(``unlocalizable``) or determine only up to a mirror image (``ambiguous``), then runs the
+integrity checks (:mod:`coopdiag.cooperation.integrity`) on every solver path.
 
-**Integrity.** After the solve every problem is checked (:mod:`coopdiag.cooperation.integrity`,
-``docs/paper-notes.md``, "Localization integrity"): with ``sigma``, a chi-square test of
-the residuals (per problem and per robot); always, flip tests (each robot across its
-partners' line, the team across the anchors' line, robot groups behind 2- or 3-node
-cuts) and a dilution-of-precision bound. ``status`` / ``trusted`` report the outcome per
-robot; a failed test triggers a multi-start recovery (``recovered``). The checks run on
-every solver path (dense, sparse, iterative).
-
-**Fast path for the engine.** :class:`LocalizationProblem` validates anchors and pairs
-and precomputes every index array once; :meth:`LocalizationProblem.solve` then only checks
-the shapes of ``distances`` and ``x0`` (O(m) numpy work, no Python loop). For the dense
-least-squares loop the compiled solver (``backend="numba"``, the default) removes the
-interpreter overhead of the small array operations: a warm-started batch-of-1 solve for
-3 robots costs ~0.1 ms (``benchmarks/bench_localization.py``). Warm-started callers can
-pass ``two_phase=False`` and ``covariance=False`` to skip the first phase and the
-covariance.
+**Fast path for the engine.** The problem validates anchors and pairs and builds its index
+arrays once; :meth:`LocalizationProblem.solve` only checks ``distances`` and ``x0``. The
+compiled solvers (``backend="numba"``) and the compiled structure tests and checks do the
+per-equation work (``benchmarks/bench_fix.py``, ``benchmarks/bench_loc_instant.py``);
+warm-started callers pass ``two_phase=False`` and ``covariance=False``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -70,6 +53,7 @@ from coopdiag._validation import as_matrix, as_real_array
 from coopdiag.analysis.localizability import check_anchor_geometry, validate_pairs
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation._loc_bound import crlb
+from coopdiag.cooperation._loc_flat import solve_flat
 from coopdiag.cooperation._loc_options import (
     SolveOptions,
     check_backend,
@@ -77,25 +61,22 @@ from coopdiag.cooperation._loc_options import (
     check_sigma,
     check_solver,
     check_start,
+    numba_available,
 )
 from coopdiag.cooperation._loc_result import LocalizationResult, assemble
 from coopdiag.cooperation._loc_structure import (
     NULL_RTOL,
     STATIC_RANK_MAX_ROBOTS,
     check_structure,
-    degrees,
     dense_jacobian,
-    disconnected,
     geometry,
     index_arrays,
-    localizability_at,
     sparse_jacobian,
     units,
 )
 from coopdiag.cooperation.recovery import multi_start
 from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
-from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 from coopdiag.cooperation.starts import multilateration
 
 __all__ = [
@@ -188,7 +169,7 @@ class LocalizationProblem:
         check_structure(A, P, k)
         check_solver(solver)
         chosen = ("dense" if k <= DENSE_MAX_ROBOTS else "sparse") if solver == "auto" else solver
-        backend = check_backend(backend, _numba_available())  # type: ignore[assignment]
+        backend = check_backend(backend, numba_available())  # type: ignore[assignment]
         arrays = index_arrays(A, P, k, SOLVERS[chosen].dense)
         for name, value in arrays.items():
             object.__setattr__(self, name, value)
@@ -371,85 +352,7 @@ class LocalizationProblem:
         self, Df: FloatArray, X: FloatArray, sig: FloatArray | None, opts: SolveOptions
     ) -> dict[str, Any]:
         """Solve and check the flat batch Df (B, m) from X (B, k, 2): arrays by name."""
-        B, m = Df.shape
-        k = self.n_robots
-        measured = ~np.isnan(Df)
-        unloc = np.zeros((B, k), dtype=bool)
-        if measured.all():
-            W = np.ones((B, m))
-            Dz = Df
-            ambiguous = np.broadcast_to(self._static_ambiguous, (B, k)).copy()
-        else:
-            # dynamic structure: dropouts can leave robots undetermined
-            W = measured.astype(np.float64)
-            Dz = np.where(measured, Df, 0.0)
-            deg = degrees(self, measured)
-            ambiguous = deg == 2
-            unloc |= deg < 2
-            unloc |= disconnected(self, measured)
-
-        use_dense = SOLVERS[self.solver].dense
-        iters = np.zeros(B, dtype=np.int_)
-        cg_count = np.zeros(B, dtype=np.int_)
-        run = Pass(opts.gauss_newton, int(opts.max_iter), float(opts.tol),
-                   cg_rtol=float(opts.cg_rtol), cg_max_iter=int(opts.cg_max_iter),
-                   cg_count=cg_count)
-        if opts.two_phase:
-            X, iters, _ = self._iterate(X, Dz, W, replace(run, tol=PHASE1_TOL, squared=True))
-        X, it1, conv = self._iterate(X, Dz, W, run)
-        iters = iters + it1
-        if opts.loss == "huber":
-            _, dist = self._geometry(X)
-            r = np.abs(dist - Dz)
-            if opts.huber_delta is None:
-                rr = np.where(measured, r, np.nan)
-                with np.errstate(all="ignore"):
-                    med = np.nanmedian(np.where(np.all(~measured, axis=1)[:, None], 0, rr), 1)
-                delta = np.maximum(1.345 * 1.4826 * med, 1e-9 * self.scale)
-            else:
-                delta = np.full(B, float(opts.huber_delta))
-            X, it2, conv = self._iterate(X, Dz, W, replace(run, delta=delta))
-            iters = iters + it2
-
-        diff, dist = self._geometry(X)
-        res = np.where(measured, dist - Dz, 0.0)
-        n_meas = np.maximum(measured.sum(axis=1), 1)
-        rms = np.sqrt(np.sum(res**2, axis=1) / n_meas)
-
-        want_cov = use_dense if opts.covariance is None else bool(opts.covariance)
-        u = self._units(diff, dist)
-        cov, eig = localizability_at(self, u, W, unloc, use_dense, want_cov)
-
-        tolerance_met = conv.copy()
-        Xs = np.where(unloc[..., None], 0.0, X)
-        Wc = W
-        if opts.loss == "huber" and sig is not None:
-            # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
-            Wc = W * integrity.inliers(res, sig, opts.false_alarm)
-        chk = integrity.check(self, Xs, Dz, Wc, unloc, tolerance_met, sig, opts.false_alarm,
-                              opts.max_dop, opts.tol, eig)
-        any_unloc = unloc.any()
-        if any_unloc:
-            conv = conv & ~unloc.any(axis=1)
-            X[unloc] = np.nan
-        if cov is not None and any_unloc:
-            mask2 = np.repeat(unloc, 2, axis=1)
-            cov[mask2[:, :, None] | mask2[:, None, :]] = np.nan
-        ambiguous &= ~unloc
-        return {
-            "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
-            "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
-            "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
-            "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig),
-        }
-
-
-def _numba_available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return False
-    return True
+        return solve_flat(self, Df, X, sig, opts)
 
 
 def localize(
@@ -493,14 +396,10 @@ def localize(
     x0 : array_like, shape (k, 2) or (..., k, 2), optional
         Start, e.g. ``np.ones((3, 2))`` (the paper's) or the previous solution. None: a
         deterministic start from the anchor ranges (linearized trilateration).
-    method : {"gauss-newton", "levenberg-marquardt"}
-    max_iter : int
-    tol : float
-        Step tolerance relative to ``1 + ||x||_inf``.
-    loss : {"linear", "huber"}
-        Least squares or the Huber robust loss (IRLS) against NLOS outliers.
-    huber_delta : float, optional
-        Huber threshold in metres (default: robust per-problem scale estimate).
+    method, max_iter, tol, loss, huber_delta
+        The iteration (Gauss–Newton or Levenberg–Marquardt; step tolerance relative to
+        ``1 + ||x||_inf``) and the loss (least squares, or Huber's robust loss against
+        NLOS outliers): see :meth:`LocalizationProblem.solve`.
     solver : {"auto", "dense", "sparse", "iterative"}
         Normal-equation solver; auto = dense up to :data:`DENSE_MAX_ROBOTS` robots, sparse
         above; iterative = matrix-free preconditioned conjugate gradients (module notes).

@@ -29,7 +29,6 @@ __all__ = [
     "measure_ranges",
     "paper_pairs",
     "range_pairs_from_adjacency",
-    "simulate_ranges",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -216,21 +215,19 @@ def measure_ranges(
             f"{pr[bad[0]].tolist()}"
         )
     pr = pr.astype(np.intp)
-    return simulate_ranges(X, pr[:, 0], pr[:, 1], cfg, rng, cfg.two_way_mask(pr, n_anchors))
+    return _simulate(X, pr[:, 0], pr[:, 1], cfg, rng, cfg.two_way_mask(pr, n_anchors))
 
 
-def simulate_ranges(
+def _simulate(
     X: FloatArray, p0: NDArray[np.intp], p1: NDArray[np.intp], cfg: RangingConfig,
     rng: np.random.Generator, two: NDArray[np.bool_],
 ) -> FloatArray:
     """The draws and the model of :func:`measure_ranges`, on checked input (no checks).
 
     ``X`` (..., n, 2) finite positions, ``p0``, ``p1`` (m,) the pairs' valid node
-    indices, ``two`` (m,)
-    :meth:`RangingConfig.two_way_mask`. For a caller that measures the same pairs many
-    times (the engine), with the mask computed once. The draws (normal, NLOS uniform,
-    NLOS excess, loss uniform; shape (..., m, 2) each, in that order) are numpy's; the
-    arithmetic is one compiled pass (:mod:`~coopdiag.cooperation._ranging_numba`).
+    indices, ``two`` (m,) :meth:`RangingConfig.two_way_mask`. The draws (normal, NLOS
+    uniform, NLOS excess, loss uniform; shape (..., m, 2) each, in that order) are
+    numpy's; the arithmetic is one compiled pass (:mod:`~coopdiag.cooperation._ranging_numba`).
     """
     from coopdiag.cooperation import _ranging_numba
 

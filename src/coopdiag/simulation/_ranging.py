@@ -66,7 +66,6 @@ class PairData:
     version: int  # index in Ranging.versions
     p0: NDArray[np.intp]  # (m,) first node of each pair (contiguous)
     p1: NDArray[np.intp]  # (m,) second node
-    two: NDArray[np.bool_]  # (m,) averaged over two directions (RangingConfig.two_way_mask)
     sigma: FloatArray | None  # (m,) range standard deviations (the integrity checks)
 
     @classmethod
@@ -77,7 +76,6 @@ class PairData:
         return cls(version=len(rg.versions) - 1,
                    p0=np.ascontiguousarray(rg.pairs[:, 0], dtype=np.intp),
                    p1=np.ascontiguousarray(rg.pairs[:, 1], dtype=np.intp),
-                   two=np.ascontiguousarray(cfg.two_way_mask(rg.pairs, a)),
                    sigma=cfg.pair_sigma(rg.pairs, a) if cfg.sigma > 0 else None)
 
 
@@ -196,7 +194,6 @@ def localize_step(
     """Range, then solve: (positions (R, 2) with NaN, ok (R,), ranges (m,))."""
     coop = _cooperation()
     from coopdiag.cooperation import _ranging_numba
-    from coopdiag.cooperation.ranging import simulate_ranges
 
     R = true_pos.shape[0]
     a = rg.beacons.shape[0]
@@ -216,8 +213,8 @@ def localize_step(
     ranges = np.full(rg.pairs.shape[0], np.nan)
     if n_linked:  # a pair out of range or sight draws nothing
         sel = np.flatnonzero(linked)
-        ranges[sel] = simulate_ranges(nodes, pp.p0[sel], pp.p1[sel], rg.config, rng,
-                                      pp.two[sel])
+        ranges[sel] = coop.measure_ranges(nodes, rg.pairs[sel], rg.config, rng,
+                                          n_anchors=a)
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge

@@ -1,0 +1,134 @@
+"""The flat solve of a localization problem: solve a batch (B, m), flag, check.
+
+:meth:`coopdiag.LocalizationProblem.solve` validates and reshapes its input, then calls
+:func:`solve_flat` (the recovery and the random restarts call it again on their starts):
+the structural tests under dropouts, the passes of the damped Gauss–Newton iteration on
+the solver of the table (:mod:`coopdiag.cooperation.solvers`), the residuals, the
+localizability test and covariance (:mod:`~coopdiag.cooperation._loc_structure`), then
+the integrity checks. Conventions: module notes of
+:mod:`coopdiag.cooperation.localization`.
+
+**Unlocalizable robots and ambiguity.** A robot that lost too many ranges to dropouts
+(fewer than 2 distinct measured partners, or no measured path to an anchor) or — dense
+path — has a component in the numerical null space of ``H`` at the solution (eigenvalue
+below ``NULL_RTOL * max eigenvalue``) or — sparse and iterative paths, a local test only —
+a singular own 2x2 block of ``H`` (all its measured range directions parallel) is flagged
+in ``unlocalizable`` (a ``(..., k)`` bool mask): its position and covariance rows are
+NaN and its problem's ``converged`` is False.
+``ambiguous`` (``(..., k)`` bool) marks robots with exactly 2 distinct measured partners:
+the mirror image across the line through the partners fits the same ranges. (The complete
+global-uniqueness test is :func:`coopdiag.localizability`.)
+
+**Integrity.** After the solve every problem is checked (:mod:`coopdiag.cooperation.integrity`,
+``docs/paper-notes.md``, "Localization integrity"): with ``sigma``, a chi-square test of
+the residuals (per problem and per robot); always, flip tests (each robot across its
+partners' line, the team across the anchors' line, robot groups behind 2- or 3-node
+cuts) and a dilution-of-precision bound. ``status`` / ``trusted`` report the outcome per
+robot; a failed test triggers a multi-start recovery (``recovered``). The checks run on
+every solver path (dense, sparse, iterative).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag.cooperation import integrity
+from coopdiag.cooperation._loc_options import SolveOptions
+from coopdiag.cooperation._loc_structure import degrees, disconnected, localizability_at
+from coopdiag.cooperation.solvers import SOLVERS, Pass
+from coopdiag.cooperation.solvers.rule import PHASE1_TOL
+
+if TYPE_CHECKING:
+    from coopdiag.cooperation.localization import LocalizationProblem
+
+__all__ = ["solve_flat"]
+
+FloatArray = NDArray[np.float64]
+
+
+def solve_flat(
+    problem: LocalizationProblem, Df: FloatArray, X: FloatArray, sig: FloatArray | None,
+    opts: SolveOptions,
+) -> dict[str, Any]:
+    """Solve and check the flat batch Df (B, m) from X (B, k, 2): arrays by name.
+
+    Returns the positions (NaN where unlocalizable), covariance, iterations, convergence,
+    residual RMS, the ``unlocalizable`` and ``ambiguous`` masks, the CG iterations, the
+    integrity checks (``checks``), the checked solution (``solved``, unlocalizable robots
+    at 0) and the checks' arguments (``check_args``, to run them again at another sigma).
+    """
+    B, m = Df.shape
+    k = problem.n_robots
+    measured = ~np.isnan(Df)
+    unloc = np.zeros((B, k), dtype=bool)
+    if measured.all():
+        W = np.ones((B, m))
+        Dz = Df
+        ambiguous = np.broadcast_to(problem._static_ambiguous, (B, k)).copy()
+    else:
+        # dynamic structure: dropouts can leave robots undetermined
+        W = measured.astype(np.float64)
+        Dz = np.where(measured, Df, 0.0)
+        deg = degrees(problem, measured)
+        ambiguous = deg == 2
+        unloc |= deg < 2
+        unloc |= disconnected(problem, measured)
+
+    use_dense = SOLVERS[problem.solver].dense
+    iters = np.zeros(B, dtype=np.int_)
+    cg_count = np.zeros(B, dtype=np.int_)
+    run = Pass(opts.gauss_newton, int(opts.max_iter), float(opts.tol),
+               cg_rtol=float(opts.cg_rtol), cg_max_iter=int(opts.cg_max_iter),
+               cg_count=cg_count)
+    if opts.two_phase:
+        X, iters, _ = problem._iterate(X, Dz, W, replace(run, tol=PHASE1_TOL, squared=True))
+    X, it1, conv = problem._iterate(X, Dz, W, run)
+    iters = iters + it1
+    if opts.loss == "huber":
+        _, dist = problem._geometry(X)
+        r = np.abs(dist - Dz)
+        if opts.huber_delta is None:
+            rr = np.where(measured, r, np.nan)
+            with np.errstate(all="ignore"):
+                med = np.nanmedian(np.where(np.all(~measured, axis=1)[:, None], 0, rr), 1)
+            delta = np.maximum(1.345 * 1.4826 * med, 1e-9 * problem.scale)
+        else:
+            delta = np.full(B, float(opts.huber_delta))
+        X, it2, conv = problem._iterate(X, Dz, W, replace(run, delta=delta))
+        iters = iters + it2
+
+    diff, dist = problem._geometry(X)
+    res = np.where(measured, dist - Dz, 0.0)
+    n_meas = np.maximum(measured.sum(axis=1), 1)
+    rms = np.sqrt(np.sum(res**2, axis=1) / n_meas)
+
+    want_cov = use_dense if opts.covariance is None else bool(opts.covariance)
+    u = problem._units(diff, dist)
+    cov, eig = localizability_at(problem, u, W, unloc, use_dense, want_cov)
+
+    tolerance_met = conv.copy()
+    Xs = np.where(unloc[..., None], 0.0, X)
+    Wc = W
+    if opts.loss == "huber" and sig is not None:
+        # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
+        Wc = W * integrity.inliers(res, sig, opts.false_alarm)
+    chk = integrity.check(problem, Xs, Dz, Wc, unloc, tolerance_met, sig, opts.false_alarm,
+                          opts.max_dop, opts.tol, eig)
+    any_unloc = unloc.any()
+    if any_unloc:
+        conv = conv & ~unloc.any(axis=1)
+        X[unloc] = np.nan
+    if cov is not None and any_unloc:
+        mask2 = np.repeat(unloc, 2, axis=1)
+        cov[mask2[:, :, None] | mask2[:, None, :]] = np.nan
+    ambiguous &= ~unloc
+    return {
+        "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
+        "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
+        "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
+        "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig),
+    }
