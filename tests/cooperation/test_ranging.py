@@ -125,3 +125,41 @@ def test_pairs_from_adjacency() -> None:
     np.testing.assert_array_equal(range_pairs_from_adjacency(sp.csr_matrix(adj), 2), p)
     with pytest.raises(DimensionError):
         range_pairs_from_adjacency(np.ones((2, 3)), 0)
+
+
+def _numpy_model(X, pr, cfg, rng, n_anchors):
+    """The range model as numpy array operations (the formulation before issue 13)."""
+    diff = X[..., pr[:, 0], :] - X[..., pr[:, 1], :]
+    true = np.sqrt(np.sum(diff**2, axis=-1))
+    shape = (*true.shape, 2)
+    noise = rng.standard_normal(shape)
+    nlos_hit = rng.random(shape) < cfg.nlos_probability
+    excess = rng.exponential(cfg.nlos_scale, shape)
+    lost = rng.random(shape) < cfg.dropout
+    one = (cfg.scale * true[..., None] + cfg.bias + cfg.sigma * noise
+           + np.where(nlos_hit, excess, 0.0))
+    one = np.where(lost, np.nan, np.maximum(one, 0.0))
+    two = cfg.two_way_mask(pr, n_anchors)
+    n_ok = np.sum(~lost, axis=-1)
+    both = np.where(np.isnan(one), 0.0, one).sum(axis=-1) / np.maximum(n_ok, 1)
+    return np.where(two, np.where(n_ok > 0, both, np.nan), one[..., 0])
+
+
+@pytest.mark.parametrize("cfg", [
+    RangingConfig(),
+    RangingConfig(sigma=0.3, bias=-0.5, scale=1.01, nlos_probability=0.3, nlos_scale=2.0,
+                  dropout=0.4, two_way=True, two_way_anchors=False),
+    RangingConfig(sigma=0.0, two_way=False, dropout=0.2),
+    RangingConfig(sigma=2.0, bias=-3.0, two_way=True, two_way_anchors=True, dropout=0.5),
+])
+def test_compiled_range_model_equals_the_numpy_formulation_and_stream(cfg):
+    rng_pos = np.random.default_rng(3)
+    batch = rng_pos.uniform(0.0, 10.0, (4, 3, 6, 2))
+    p = paper_pairs()
+    got_rng, ref_rng = np.random.default_rng(9), np.random.default_rng(9)
+    got = measure_ranges(batch, p, cfg, got_rng, n_anchors=3)
+    ref = _numpy_model(batch, p, cfg, ref_rng, 3)
+    np.testing.assert_array_equal(got, ref)  # NaN where lost, bit for bit elsewhere
+    assert got_rng.random() == ref_rng.random()  # the same draws, the stream continues alike
+    if cfg.dropout > 0.3:
+        assert np.isnan(got).any() and np.isfinite(got).any()
