@@ -18,6 +18,8 @@ the compiled code; the second pass is timed, per instant, in CPU seconds of the 
 processes). Printed per size and tree: the median and mean ms per instant, and a digest
 of every output (positions, accepted flags, ranges, statuses, and the random stream
 after the run): equal digests mean the trees gave the same results bit for bit.
+``--helper-cost`` only times one pass over the equations with a per-equation helper that
+takes arrays against the same loop inline (:func:`helper_cost`).
 """
 
 from __future__ import annotations
@@ -71,6 +73,65 @@ print(json.dumps({"robots": R, "instants": int(t.size), "pairs": m,
 """
 
 
+def helper_cost(m: int = 10743, k: int = 1000) -> None:
+    """A cost pass over ``m`` equations: a per-equation helper taking arrays vs inline.
+
+    The two compute the same numbers (``hypot`` of each pair vector, summed); the helper
+    (``inline="always"``, as the solvers' kernels had it) pays reference counting on its
+    array arguments at every call. Best of 7 x 50 passes, CPU time.
+    """
+    import math
+    import time
+    import timeit
+
+    import numpy as np
+    from numba import njit
+
+    @njit(inline="always")
+    def offset(X, c, ri0, ri1, s):  # pragma: no cover
+        dx, dy = c[s, 0], c[s, 1]
+        if ri0[s] >= 0:
+            dx += X[ri0[s], 0]
+            dy += X[ri0[s], 1]
+        if ri1[s] >= 0:
+            dx -= X[ri1[s], 0]
+            dy -= X[ri1[s], 1]
+        return dx, dy
+
+    @njit
+    def with_helper(X, c, ri0, ri1):  # pragma: no cover
+        total = 0.0
+        for s in range(c.shape[0]):
+            dx, dy = offset(X, c, ri0, ri1, s)
+            total += math.hypot(dx, dy)
+        return total
+
+    @njit
+    def inline(X, c, ri0, ri1):  # pragma: no cover
+        total = 0.0
+        for s in range(c.shape[0]):
+            dx, dy = c[s, 0], c[s, 1]
+            if ri0[s] >= 0:
+                dx += X[ri0[s], 0]
+                dy += X[ri0[s], 1]
+            if ri1[s] >= 0:
+                dx -= X[ri1[s], 0]
+                dy -= X[ri1[s], 1]
+            total += math.hypot(dx, dy)
+        return total
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0.0, 300.0, (k, 2))
+    c = np.zeros((m, 2))
+    ri0 = rng.integers(-1, k, m)
+    ri1 = rng.integers(0, k, m)
+    assert with_helper(X, c, ri0, ri1) == inline(X, c, ri0, ri1)
+    for name, f in (("helper", with_helper), ("inline", inline)):
+        t = min(timeit.repeat(lambda f=f: f(X, c, ri0, ri1), number=50, repeat=7,
+                              timer=time.process_time)) / 50
+        print(f"cost pass over {m} equations, {name}: {t * 1e3:.3f} ms")
+
+
 def run_child(src: str, R: int, duration: float) -> dict[str, object]:
     """One size on one code tree (``src`` first on the path) in a fresh interpreter."""
     env = dict(os.environ, PYTHONPATH=src)
@@ -88,7 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--baseline", help="src folder of the code to compare with")
+    p.add_argument("--helper-cost", action="store_true",
+                   help="only time a pass with a per-equation helper against inline code")
     ns = p.parse_args(argv)
+    if ns.helper_cost:
+        helper_cost()
+        return 0
     here = str(HERE.parent / "src")
     trees = ([("baseline", ns.baseline)] if ns.baseline else []) + [("this", here)]
     print(f"load average at start: {os.getloadavg()}")

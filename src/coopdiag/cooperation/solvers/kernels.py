@@ -8,8 +8,9 @@ shared by the cost and the residuals there: a solver evaluates the cost at a tri
 and after accepting it takes its residuals at the same point, so one ``hypot`` per
 equation and iteration is saved (``hypot`` is most of a pass over the equations). The
 loops read the arrays inline: a call per equation to a helper taking arrays costs
-reference counting that is several times the arithmetic (measured in
-``benchmarks/bench_loc_instant.py``'s notes).
+reference counting on its arguments (a cost pass over 10 743 equations: 0.41 ms with
+the former helper, 0.16 ms inline, the same numbers; ``benchmarks/bench_loc_instant.py
+--helper-cost``).
 """
 
 from __future__ import annotations
