@@ -15,7 +15,8 @@ in range, the warm-started solve — the iterative CG solver above 32 robots —
 integrity check), as ``simulate`` does, without the robots' kernel. A first pass loads
 the compiled code; the second pass is timed, per instant, in CPU seconds of the process
 (``time.process_time``: the machine is shared, wall time would measure the other
-processes). Printed per size and tree: the median and mean ms per instant, and a digest
+processes). Printed per size and tree: the median and mean ms per instant, the mean
+number of candidate pairs in range (measured), and a digest
 of every output (positions, accepted flags, ranges, statuses, and the random stream
 after the run): equal digests mean the trees gave the same results bit for bit.
 ``--helper-cost`` only times one pass over the equations with a per-equation helper that
@@ -54,19 +55,21 @@ def run():
     rng = np.random.default_rng(11)
     h = hashlib.sha256()
     cpu = []
+    in_range = []
     for k in range(t.size):
         c0 = time.process_time()
         pos, ok, ranges = _ranging.localize_step(scn, rg, true[k].copy(), float(t[k]), rng)
         cpu.append(time.process_time() - c0)
+        in_range.append(int(np.isfinite(ranges).sum()))
         for arr in (pos, ok, ranges, rg.status):
             h.update(np.ascontiguousarray(arr).tobytes())
     h.update(rng.random(4).tobytes())
-    return np.array(cpu), h.hexdigest()[:16], int(rg.pairs.shape[0])
+    return np.array(cpu), h.hexdigest()[:16], int(rg.pairs.shape[0]), float(np.mean(in_range))
 
 
 run()  # compiled code, first solves
-cpu, digest, m = run()
-print(json.dumps({"robots": R, "instants": int(t.size), "pairs": m,
+cpu, digest, m, in_range = run()
+print(json.dumps({"robots": R, "instants": int(t.size), "pairs": m, "in_range": in_range,
                   "median_ms": float(np.median(cpu[1:]) * 1e3),
                   "mean_ms": float(np.mean(cpu[1:]) * 1e3),
                   "first_ms": float(cpu[0] * 1e3), "digest": digest}))
@@ -165,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
                 rec = run_child(src, R, ns.duration)
                 key = (name, R)
                 print(f"round {rnd + 1} {name:8s} R={R:5d}: median {rec['median_ms']:.2f} ms "
-                      f"mean {rec['mean_ms']:.2f} ms per instant, digest {rec['digest']}")
+                      f"mean {rec['mean_ms']:.2f} ms per instant, digest {rec['digest']}, "
+                      f"{rec['in_range']:.0f} of {rec['pairs']} pairs in range on average")
                 if key not in best or rec["median_ms"] < best[key]["median_ms"]:  # type: ignore[operator]
                     best[key] = rec
     print(f"load average at end: {os.getloadavg()}")
