@@ -42,6 +42,7 @@ __all__ = [
     "check_solver",
     "check_start",
     "check_tol",
+    "numba_available",
 ]
 
 METHODS = ("gauss-newton", "levenberg-marquardt")
@@ -120,6 +121,15 @@ class SolveOptions:
 def check_solver(solver: object) -> None:
     """Refuse a ``solver=`` that is neither ``"auto"`` nor a public solver of the table."""
     check_choice(solver, "solver", ("auto", *public_names()))
+
+
+def numba_available() -> bool:
+    """Whether numba imports (the compiled backend)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    return True
 
 
 def check_backend(backend: object, numba_available: bool) -> str:

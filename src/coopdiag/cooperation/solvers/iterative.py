@@ -27,7 +27,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from coopdiag.cooperation.solvers.kernels import cost as _cost
-from coopdiag.cooperation.solvers.kernels import norms, residuals
+from coopdiag.cooperation.solvers.kernels import norms, pair_geometry, residuals
 from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept
 
 if TYPE_CHECKING:
@@ -46,14 +46,11 @@ def iterate(
     conjugate-gradient iterations are added to ``run.cg_count``.
     """
     Xc = np.ascontiguousarray(X, dtype=np.float64)
-    used = np.flatnonzero(W.any(axis=0))  # equations measured in some problem
+    Du, Wu, cu, r0u, r1u = _compact(np.ascontiguousarray(Dz, dtype=np.float64),
+                                    np.ascontiguousarray(W, dtype=np.float64),
+                                    problem._dense_c, problem._idx["ri0"], problem._idx["ri1"])
     _, it, cv, ncg = _iterate(
-        Xc,
-        np.ascontiguousarray(Dz[:, used], dtype=np.float64),
-        np.ascontiguousarray(W[:, used], dtype=np.float64),
-        np.ascontiguousarray(problem._dense_c[used]),
-        np.ascontiguousarray(problem._idx["ri0"][used]),
-        np.ascontiguousarray(problem._idx["ri1"][used]),
+        Xc, Du, Wu, cu, r0u, r1u,
         run.gauss_newton, int(run.max_iter), float(run.tol), bool(run.squared),
         float(problem.scale), float(run.cg_rtol), int(run.cg_max_iter),
     )
@@ -61,6 +58,37 @@ def iterate(
         run.cg_count[:] += ncg
     return Xc, it.astype(np.int_), cv
 
+
+
+@njit(cache=True)
+def _compact(D, W, c, ri0, ri1):  # pragma: no cover
+    """The equations measured in some problem of the batch (in order): D, W, c, ri0, ri1."""
+    B, m = W.shape
+    keep = np.zeros(m, dtype=np.bool_)
+    n = 0
+    for s in range(m):
+        for b in range(B):
+            if W[b, s] != 0.0:
+                keep[s] = True
+                n += 1
+                break
+    Du = np.empty((B, n))
+    Wu = np.empty((B, n))
+    cu = np.empty((n, 2))
+    r0u = np.empty(n, dtype=np.int64)
+    r1u = np.empty(n, dtype=np.int64)
+    q = 0
+    for s in range(m):
+        if keep[s]:
+            for b in range(B):
+                Du[b, q] = D[b, s]
+                Wu[b, q] = W[b, s]
+            cu[q, 0] = c[s, 0]
+            cu[q, 1] = c[s, 1]
+            r0u[q] = ri0[s]
+            r1u[q] = ri1[s]
+            q += 1
+    return Du, Wu, cu, r0u, r1u
 
 
 @njit(cache=True)
@@ -164,6 +192,11 @@ def _iterate(
     cfloor = (1e-15 * cs) ** 2
     r = np.empty(m)
     u = np.empty((m, 2))
+    # the pair geometry at the current point (b) and at the trial point (n)
+    diff_b = np.empty((m, 2))
+    dist_b = np.empty(m)
+    diff_n = np.empty((m, 2))
+    dist_n = np.empty(m)
     g = np.empty(n)
     blk = np.empty((k, 2, 2))
     Minv = np.empty((k, 2, 2))
@@ -181,9 +214,10 @@ def _iterate(
         d = D[b]
         w = W[b]
         lam = 0.0 if gn else LAMBDA_START_LM
-        cost = _cost(Xb, c, ri0, ri1, d, w, squared)
+        pair_geometry(Xb, c, ri0, ri1, diff_b, dist_b)
+        cost = _cost(dist_b, d, w, squared)
         for _ in range(max_iter):
-            residuals(Xb, c, ri0, ri1, d, squared, tiny, r, u)
+            residuals(diff_b, dist_b, d, squared, tiny, r, u)
             g[:] = 0.0
             blk[:, :, :] = 0.0
             for s in range(m):
@@ -227,13 +261,16 @@ def _iterate(
             for i in range(k):
                 Xn[i, 0] = Xb[i, 0] + step[2 * i]
                 Xn[i, 1] = Xb[i, 1] + step[2 * i + 1]
-            cn = _cost(Xn, c, ri0, ri1, d, w, squared)
+            pair_geometry(Xn, c, ri0, ri1, diff_n, dist_n)
+            cn = _cost(dist_n, d, w, squared)
             iters[b] += 1
             xn, xo, snorm, gnorm = norms(Xb, Xn, step, g)
             ok, cost, lam, done, stop = accept(cn, cost, lam, pred, snorm, xn, xo, gnorm, gn,
                                                tol, gscale, cfloor)
-            if ok:
+            if ok:  # the trial point's geometry becomes the current one
                 Xb[:, :] = Xn
+                diff_b, diff_n = diff_n, diff_b
+                dist_b, dist_n = dist_n, dist_b
             if done:
                 conv[b] = True
             if stop:
