@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.cooperation.ranging import RangingConfig
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
@@ -45,7 +46,7 @@ class Ranging:
     beacons: FloatArray
     pairs: NDArray[np.int64]
     problem: Any
-    config: Any  # cooperation.RangingConfig
+    config: RangingConfig
     last: FloatArray  # warm start (R, 2)
     first: bool
     iterative: bool  # large team: matrix-free CG solver, warm start from the known poses
@@ -169,18 +170,8 @@ def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Rangi
     iterative = options.iterative_above < R
     problem = coop.LocalizationProblem(beacons, pairs, R,
                                        solver="iterative" if iterative else "auto")
-    rcfg = scn.ranging
-    ranging_config = coop.RangingConfig(
-        sigma=rcfg.sigma,
-        bias=rcfg.bias,
-        nlos_probability=rcfg.nlos_probability,
-        nlos_scale=rcfg.nlos_scale,
-        # a range is missing if the measurement drops out or its message is lost
-        dropout=1.0 - (1.0 - rcfg.dropout) * (1.0 - scn.communication.loss),
-        two_way=rcfg.two_way,
-        two_way_anchors=rcfg.two_way_anchors,
-        scale=rcfg.scale,
-    )
+    # a range is missing if the measurement drops out or its message is lost
+    ranging_config = scn.ranging.measurement_model(scn.communication.loss)
     return Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
                     last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
                     iterative=iterative, centers=centers, reach=reach,
