@@ -127,7 +127,8 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
     "cvxpy": ("observers/lmi.py",),
     "numba": (
         "cooperation/solvers/", "cooperation/_flip_numba.py",
-        "cooperation/localization.py",  # only its availability probe, _numba_available
+        "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
+        "cooperation/_loc_options.py",  # only its availability probe, numba_available
         "fusion/_kernel.py", "fusion/_crlb_kernel.py", "logs/_observer_kernel.py",
         "simulation/_kernels.py", "io/logs/mcap_scan.py", "io/logs/layout.py",
     ),
