@@ -30,9 +30,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from coopdiag.simulation import _soa, _soa_control
+
 __all__ = ["run_steps", "run_steps_parallel"]
 
 _TWO_PI = 2.0 * math.pi
+LANES = 16  #: robots per chunk (the vector loops' length)
 
 
 @njit(cache=True)
@@ -274,76 +277,123 @@ def _control(
 
 
 @njit(cache=True)
-def _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
-    """Advance robot ``i`` from step ``k0`` to ``k1``; -1, or the first non-finite step + 1.
+def chunks(gid, lanes):  # pragma: no cover
+    """Robots ordered by model group and cut into chunks of at most ``lanes`` of one group.
 
-    ``tm`` Timing, ``pl`` PlantMats, ``ob`` ObserverMats, ``om`` OutputMap, ``cp``
-    ControlParams, ``blk`` Block, ``st`` TeamState (row ``i`` updated), ``ser`` Series
-    (robot ``i``'s samples written).
+    Returns ``(order, starts)``: chunk ``c`` is the robots ``order[starts[c]:starts[c+1]]``.
     """
+    R = gid.shape[0]
+    order = np.argsort(gid, kind="mergesort")
+    starts = np.zeros(R + 1, dtype=np.int64)
+    nc = 0
+    size = 0
+    for t in range(R):
+        if t > 0 and (size == lanes or gid[order[t]] != gid[order[t - 1]]):
+            nc += 1
+            starts[nc] = t
+            size = 0
+        size += 1
+    nc += 1
+    starts[nc] = R
+    return order, starts[: nc + 1]
+
+
+@njit(cache=True)
+def patterns(pl, ob):  # pragma: no cover
+    """The nonzero patterns the chunk loops use: A0|A1, B0|Bc|Bs, Dx, C (CSR per group)."""
+    pa, ca = _soa.pattern(pl.A0, pl.A1, pl.A1)
+    pb, cb = _soa.pattern(pl.B0, pl.Bc, pl.Bs)
+    pd, cd = _soa.pattern(pl.Dx, pl.Dx, pl.Dx)
+    C3 = ob.C.reshape((1, ob.C.shape[0], ob.C.shape[1]))
+    pc, cc = _soa.pattern(C3, C3, C3)
+    return pa, ca, pb, cb, pd, cd, pc, cc
+
+
+@njit(cache=True)
+def _chunk_steps(rob, k0, k1, tm, pl, ob, om, cp, g, pat, blk, st, ser):  # pragma: no cover
+    """Advance the robots ``rob`` (one model group ``g``) from ``k0`` to ``k1``.
+
+    Returns -1, or the first step whose result was not finite + 1 (the chunk stops there;
+    the series of its robots are complete up to it). The state is gathered into
+    structure-of-arrays workspaces (robot last), stepped, and scattered back.
+    """
+    pa, ca, pb, cb, pd, cd, pc, cc = pat
+    L = rob.shape[0]
     n = st.x.shape[1]
     p = st.y.shape[1]
     r = st.xi.shape[1]
+    q = blk.dist_half.shape[2]
     dt = tm.dt
     half = 0.5 * dt
     t_ctrl = tm.control_every * dt
-    g = gid[i]
-    # this robot's matrices (its model group) and state rows
-    A0 = pl.A0[g]
-    A1 = pl.A1[g]
-    B0 = pl.B0[g]
-    Bc = pl.Bc[g]
-    Bs = pl.Bs[g]
-    Dx = pl.Dx[g]
-    M = ob.M[g]
-    Ly = ob.Ly[g]
-    Psi = ob.Psi[g]
+    A0, A1, B0, Bc, Bs, Dx = pl.A0, pl.A1, pl.B0, pl.Bc, pl.Bs, pl.Dx
     sg = ob.sigma[g]
-    C = ob.C
-    x = st.x[i]
-    z = st.z[i]
-    xi = st.xi[i]
-    y = st.y[i]
-    integ = st.integ[i]
-    uh = st.uh[i]
-    odo = st.odo[i]
-    fix = st.fix[i]
-    odo_fix = st.odo_fix[i]
-    # one workspace per robot and call
-    xh = np.empty(n)
-    xfb = np.empty(n)
-    ey = np.empty(p)
-    fh = np.empty(r)
-    u = np.empty(r)
-    gw = np.empty(r)
-    k1x = np.empty(n)
-    k2x = np.empty(n)
-    k3x = np.empty(n)
-    k4x = np.empty(n)
-    xs = np.empty(n)
-    dz1 = np.empty(n)
-    dz2 = np.empty(n)
-    dz3 = np.empty(n)
-    dz4 = np.empty(n)
-    dx1 = np.empty(r)
-    dx2 = np.empty(r)
-    dx3 = np.empty(r)
-    dx4 = np.empty(r)
-    zs = np.empty(n)
-    xis = np.empty(r)
-    xh_s = np.empty(n)
-    ey_s = np.empty(p)
-    fh_s = np.empty(r)
-    Pym = np.empty((n, p))
-    EBm = np.empty((n, r))
-    Fm = np.empty((r, p))
-    Fdm = np.empty((r, p))
-    acmd = np.empty(3)
-    rhs = np.empty(3)
-    Bv = np.empty((3, r))
-    BtB = np.empty((r, r))
-    Btr = np.empty(r)
-    resid = st.resid[i]
+    # state, robot last
+    X = np.empty((n, L))
+    Z = np.empty((n, L))
+    XI = np.empty((r, L))
+    Y = np.empty((p, L))
+    UH = np.empty((r, L))
+    ODO = np.empty((2, L))
+    FIX = np.empty((2, L))
+    ODF = np.empty((2, L))
+    RES = np.empty(L)
+    INTEG = np.empty((3, L))
+    for b in range(L):
+        i = rob[b]
+        for j in range(n):
+            X[j, b] = st.x[i, j]
+            Z[j, b] = st.z[i, j]
+        for j in range(r):
+            XI[j, b] = st.xi[i, j]
+            UH[j, b] = st.uh[i, j]
+        for j in range(p):
+            Y[j, b] = st.y[i, j]
+        for j in range(2):
+            ODO[j, b] = st.odo[i, j]
+            FIX[j, b] = st.fix[i, j]
+            ODF[j, b] = st.odo_fix[i, j]
+        RES[b] = st.resid[i]
+        for j in range(3):
+            INTEG[j, b] = st.integ[i, j]
+    # workspaces, one set per chunk and call
+    XH = np.empty((n, L))
+    EY = np.empty((p, L))
+    FH = np.empty((r, L))
+    GW = np.empty((r, L))
+    U = np.empty((r, L))
+    UF = np.empty((r, L))
+    DV = np.empty((q, L))
+    KX = np.empty((4, n, L))
+    XS = np.empty((n, L))
+    DZ = np.empty((4, n, L))
+    DXI = np.empty((4, r, L))
+    ZS = np.empty((n, L))
+    XIS = np.empty((r, L))
+    XHs = np.empty((n, L))
+    EYs = np.empty((p, L))
+    FHs = np.empty((r, L))
+    Pym = np.empty((n, p, L))
+    EBm = np.empty((n, r, L))
+    Fm = np.empty((r, p, L))
+    Gm = np.empty((r, p, L))
+    cs = np.empty(L)
+    sn = np.empty(L)
+    pdv = np.empty(L)
+    chk = np.empty(L)
+    # the controller's
+    XR = np.empty((n, L))
+    AR = np.empty((3, L))
+    EP = np.empty((3, L))
+    ACMD = np.empty((3, L))
+    RHS = np.empty((3, L))
+    BV = np.empty((3, r, L))
+    BTB = np.empty((r, r, L))
+    BTR = np.empty((r, L))
+    cr = np.empty(L)
+    sr = np.empty(L)
+    piv = np.empty(L, dtype=np.int64)
+    stop = -1
     for k in range(k0, k1):
         kk = k - blk.kb
         # ---- outputs: local sensors (held) and positions (fix + dead reckoning)
@@ -351,103 +401,142 @@ def _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: n
         jn = k // tm.sensor_every - blk.j0
         for j in range(p):
             ax = om.out_pos_axis[j]
+            Yj = Y[j]
             if ax >= 0:
-                y[j] = fix[ax] + odo[ax] - odo_fix[ax]
+                for b in range(L):
+                    Yj[b] = FIX[ax, b] + ODO[ax, b] - ODF[ax, b]
             elif sample:
-                y[j] = x[om.out_state[j]] + blk.noise[jn, i, j]
-        phi = y[ob.phi_out]
-        phidot = y[ob.phidot_out] if ob.phidot_out >= 0 else 0.0
-        _schedule(phi, phidot, ob.Py0[g], ob.Py1[g], ob.EB0[g], ob.EBc[g], ob.EBs[g],
-                  ob.F0[g], ob.F1[g], ob.F2[g], Pym, EBm, Fm, Fdm)
+                Xs = X[om.out_state[j]]
+                for b in range(L):
+                    Yj[b] = Xs[b] + blk.noise[jn, rob[b], j]
+        _soa.schedule(Y, g, ob.phi_out, ob.phidot_out, sg, ob.Py0, ob.Py1, ob.EB0, ob.EBc,
+                      ob.EBs, ob.F0, ob.F1, ob.F2, Pym, EBm, Fm, Gm, cs, sn, pdv)
         # ---- observer outputs and residual
-        _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw)
-        nrm = 0.0
-        for j in range(p):
-            nrm += ey[j] * ey[j]
-        resid = resid + tm.alpha * (math.sqrt(nrm) - resid)
+        _soa.observer_out(Z, XI, Y, g, ob.Ly, ob.C, pc, cc, Fm, ob.Psi, XH, EY, FH, GW)
+        for b in range(L):
+            chk[b] = 0.0
+        _soa.mark_nonfinite(XH, chk)
+        for b in range(L):
+            nrm = 0.0
+            for j in range(p):
+                nrm += EY[j, b] * EY[j, b]
+            RES[b] = RES[b] + tm.alpha * (math.sqrt(nrm) - RES[b])
         # ---- control at the control rate, held in between (feedback of the measured
         #      state or of the estimate)
         if k % tm.control_every == 0:
-            if cp.feedback_y:
+            XF = Y if cp.feedback_y else XH
+            for b in range(L):
+                i = rob[b]
                 for j in range(n):
-                    xfb[j] = y[j]
-            else:
-                for j in range(n):
-                    xfb[j] = xh[j]
-            xr = blk.ref_x[kk, i]
-            _control(xfb, xr, blk.ref_a[kk, i], integ, cp.kp, cp.ki, cp.kd, A0, A1, B0, Bc,
-                     Bs, pl.phi_i, pl.phidot_i, 0.5 * t_ctrl, cp.wrap_heading, cp.lookahead,
-                     u, acmd, rhs, Bv, BtB, Btr)
+                    XR[j, b] = blk.ref_x[kk, i, j]
+                for j in range(3):
+                    AR[j, b] = blk.ref_a[kk, i, j]
+            _soa_control.control(XF, XR, AR, INTEG, cp.kp, cp.ki, cp.kd, g, A0, A1, B0, Bc,
+                                 Bs, pa, ca, pl.phi_i, pl.phidot_i, 0.5 * t_ctrl,
+                                 cp.wrap_heading, cp.lookahead, U, EP, ACMD, RHS, BV, BTB,
+                                 BTR, cs, sn, cr, sr, piv)
             for j in range(r):
-                if cp.fault_tolerant:
-                    u[j] -= fh[j]
-                if u[j] > cp.u_max:
-                    u[j] = cp.u_max
-                elif u[j] < -cp.u_max:
-                    u[j] = -cp.u_max
-                uh[j] = u[j]
-            _tracking_error(xr, xfb, cp.wrap_heading, cp.lookahead, acmd)
+                Uj = U[j]
+                Hj = FH[j]
+                Sj = UH[j]
+                for b in range(L):
+                    v = Uj[b]
+                    if cp.fault_tolerant:
+                        v -= Hj[b]
+                    if v > cp.u_max:
+                        v = cp.u_max
+                    elif v < -cp.u_max:
+                        v = -cp.u_max
+                    Sj[b] = v
             for ax in range(3):
-                integ[ax] += acmd[ax] * t_ctrl
-        else:
-            for j in range(r):
-                u[j] = uh[j]
+                Ia = INTEG[ax]
+                Ea = EP[ax]
+                for b in range(L):
+                    Ia[b] += Ea[b] * t_ctrl
+        for j in range(r):
+            for b in range(L):
+                U[j, b] = UH[j, b]
         if k % tm.store_every == 0:
             ks = k // tm.store_every
-            for j in range(n):
-                ser.x[ks, i, j] = x[j]
-                ser.xh[ks, i, j] = xh[j]
-            for j in range(p):
-                ser.y[ks, i, j] = y[j]
-            for j in range(r):
-                ser.u[ks, i, j] = u[j]
-                ser.fh[ks, i, j] = fh[j]
-            ser.res[ks, i] = resid
+            for b in range(L):
+                i = rob[b]
+                for j in range(n):
+                    ser.x[ks, i, j] = X[j, b]
+                    ser.xh[ks, i, j] = XH[j, b]
+                for j in range(p):
+                    ser.y[ks, i, j] = Y[j, b]
+                for j in range(r):
+                    ser.u[ks, i, j] = U[j, b]
+                    ser.fh[ks, i, j] = FH[j, b]
+                ser.res[ks, i] = RES[b]
         if k >= tm.n_steps:
             continue
         # ---- plant: RK4, input held, fault and disturbance at the stage times
-        f0 = blk.fault_half[2 * kk, i]
-        fm = blk.fault_half[2 * kk + 1, i]
-        f1 = blk.fault_half[2 * kk + 2, i]
-        d0 = blk.dist_half[2 * kk, i]
-        dm = blk.dist_half[2 * kk + 1, i]
-        d1 = blk.dist_half[2 * kk + 2, i]
-        _plant_rhs(x, u, f0, d0, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k1x)
-        for j in range(n):
-            xs[j] = x[j] + half * k1x[j]
-        _plant_rhs(xs, u, fm, dm, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k2x)
-        for j in range(n):
-            xs[j] = x[j] + half * k2x[j]
-        _plant_rhs(xs, u, fm, dm, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k3x)
-        for j in range(n):
-            xs[j] = x[j] + dt * k3x[j]
-        _plant_rhs(xs, u, f1, d1, A0, A1, B0, Bc, Bs, Dx, pl.phi_i, pl.phidot_i, k4x)
+        for s in range(4):
+            hs = 2 * kk + (s + 1) // 2  # half steps 0, 1, 1, 2 of the step
+            for j in range(r):
+                Uj = U[j]
+                Fj = UF[j]
+                for b in range(L):
+                    Fj[b] = Uj[b] + blk.fault_half[hs, rob[b], j]
+            for j in range(q):
+                Dj = DV[j]
+                for b in range(L):
+                    Dj[b] = blk.dist_half[hs, rob[b], j]
+            _soa.mark_nonfinite(UF, chk)
+            _soa.mark_nonfinite(DV, chk)
+            if s == 0:
+                _soa.plant_rhs(X, UF, DV, g, A0, A1, B0, Bc, Bs, Dx, pa, ca, pb, cb, pd, cd,
+                               pl.phi_i, pl.phidot_i, cs, sn, KX[0])
+            else:
+                _soa._stage_state(XS, X, dt if s == 3 else half, KX[s - 1])
+                _soa.mark_nonfinite(XS, chk)
+                _soa.plant_rhs(XS, UF, DV, g, A0, A1, B0, Bc, Bs, Dx, pa, ca, pb, cb, pd,
+                               cd, pl.phi_i, pl.phidot_i, cs, sn, KX[s])
         # ---- observer: RK4 with y and u held
-        _observer_stages(z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sg, dt,
-                         zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh_s, ey_s, fh_s, gw)
-        finite = True
-        for j in range(n):
-            x[j] += dt / 6.0 * (k1x[j] + 2.0 * k2x[j] + 2.0 * k3x[j] + k4x[j])
-            z[j] += dt / 6.0 * (dz1[j] + 2.0 * dz2[j] + 2.0 * dz3[j] + dz4[j])
-            if not (math.isfinite(x[j]) and math.isfinite(z[j])):
-                finite = False
-        for j in range(r):
-            xi[j] += dt / 6.0 * (dx1[j] + 2.0 * dx2[j] + 2.0 * dx3[j] + dx4[j])
-            if not math.isfinite(xi[j]):
-                finite = False
+        _soa.observer_stages(Z, XI, Y, U, g, ob.M, ob.Ly, ob.C, pc, cc, Pym, EBm, Fm, Gm,
+                             ob.Psi, dt, ZS, XIS, DZ, DXI, XHs, EYs, FHs, GW, UF, chk)
+        _soa.rk4_update(X, KX, dt)
+        _soa.rk4_update(Z, DZ, dt)
+        _soa.rk4_update(XI, DXI, dt)
+        _soa.mark_nonfinite(X, chk)
+        _soa.mark_nonfinite(Z, chk)
+        _soa.mark_nonfinite(XI, chk)
         # ---- dead reckoning with the measured velocities (held)
-        odo[0] += y[om.vel_out[0]] * dt
-        odo[1] += y[om.vel_out[1]] * dt
+        V0 = Y[om.vel_out[0]]
+        V1 = Y[om.vel_out[1]]
+        for b in range(L):
+            ODO[0, b] += V0[b] * dt
+            ODO[1, b] += V1[b] * dt
+        finite = True
+        for b in range(L):
+            if chk[b] != 0.0:
+                finite = False
         if not finite:
-            st.resid[i] = resid
-            return k + 1
-    st.resid[i] = resid
-    return -1
+            stop = k + 1
+            break
+    # scatter the state back
+    for b in range(L):
+        i = rob[b]
+        for j in range(n):
+            st.x[i, j] = X[j, b]
+            st.z[i, j] = Z[j, b]
+        for j in range(r):
+            st.xi[i, j] = XI[j, b]
+            st.uh[i, j] = UH[j, b]
+        for j in range(p):
+            st.y[i, j] = Y[j, b]
+        for j in range(2):
+            st.odo[i, j] = ODO[j, b]
+        st.resid[i] = RES[b]
+        for j in range(3):
+            st.integ[i, j] = INTEG[j, b]
+    return stop
 
 
 @njit(cache=True)
 def _first_stop(stops):  # pragma: no cover
-    """-1 when no robot stopped, else the earliest stop (every robot's series up to it)."""
+    """-1 when no chunk stopped, else the earliest stop (every robot's series up to it)."""
     stop = -1
     for i in range(stops.shape[0]):
         if stops[i] >= 0 and (stop < 0 or stops[i] < stop):
@@ -457,7 +546,7 @@ def _first_stop(stops):  # pragma: no cover
 
 @njit(cache=True)
 def run_steps(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
-    """Advance the team from step ``k0`` to ``k1``, one robot after the other.
+    """Advance the team from step ``k0`` to ``k1``, one chunk of robots after the other.
 
     Parameters
     ----------
@@ -479,18 +568,26 @@ def run_steps(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cove
         series of every robot are complete up to it; a robot that did not diverge may
         have advanced further, which the caller discards).
     """
-    R = st.x.shape[0]
-    stops = np.empty(R, dtype=np.int64)
-    for i in range(R):
-        stops[i] = _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser)
+    order, starts = chunks(gid, LANES)
+    pat = patterns(pl, ob)
+    nc = starts.shape[0] - 1
+    stops = np.empty(nc, dtype=np.int64)
+    for c in range(nc):
+        rob = order[starts[c]:starts[c + 1]]
+        stops[c] = _chunk_steps(rob, k0, k1, tm, pl, ob, om, cp, gid[rob[0]], pat, blk, st,
+                                ser)
     return _first_stop(stops)
 
 
 @njit(cache=True, parallel=True)
 def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
-    """:func:`run_steps` with the robots spread over the cores (``prange``; same numbers)."""
-    R = st.x.shape[0]
-    stops = np.empty(R, dtype=np.int64)
-    for i in prange(R):
-        stops[i] = _robot_steps(i, k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser)
+    """:func:`run_steps` with the chunks spread over the cores (``prange``; same numbers)."""
+    order, starts = chunks(gid, LANES)
+    pat = patterns(pl, ob)
+    nc = starts.shape[0] - 1
+    stops = np.empty(nc, dtype=np.int64)
+    for c in prange(nc):
+        rob = order[starts[c]:starts[c + 1]]
+        stops[c] = _chunk_steps(rob, k0, k1, tm, pl, ob, om, cp, gid[rob[0]], pat, blk, st,
+                                ser)
     return _first_stop(stops)
