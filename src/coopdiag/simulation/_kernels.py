@@ -6,21 +6,32 @@ the sensor rate) and the position outputs (last fix + dead reckoning), the UIO/F
 outputs, the residual filter, the computed-torque + PID controller, storage, then one RK4
 step of the plant (LPV form of model (11), which equals the nonlinear right-hand side
 exactly) and one RK4 step of the observers (16), (21)-(22) with the measurement and the
-input held. The equations are those of
-:mod:`coopdiag.simulation._numpy_path` (pure numpy reference path), written out as loops.
+input held. The equations are those of :mod:`coopdiag.simulation._numpy_path` (pure numpy
+reference path), written out as loops.
 
 Between two localization events the robots do not interact (ranging and the fixes happen
-at the events), so the loop is robots outside, steps inside (:func:`_robot_steps`): a
-robot's state stays in cache over the interval, and the robots can run on all cores
-(:func:`run_steps_parallel`, numba ``prange``) with the same numbers bit for bit as the
-single-thread :func:`run_steps` (each robot's arithmetic is the same sequence; nothing is
-summed across robots). The matrices are indexed per robot *model* (``gid``), the
-observer's scheduled matrices ``F(phi)``, ``E B(phi)``, ``P_y(phi_dot)`` are formed once
-per step (the measurement is held over the RK4 stages), and one workspace is allocated per
-robot and call, none per step. No ``fastmath`` (a run is bit-for-bit reproducible).
+at the events). The robots are ordered by model group (``gid``) and cut into *chunks* of
+at most :data:`LANES` robots of one model (:func:`chunks`); a chunk is stepped over the
+whole interval by :func:`_chunk_steps`, its state held in structure-of-arrays workspaces
+(the robot as last, contiguous axis), so every loop over the chunk's robots compiles to
+vector instructions (:mod:`coopdiag.simulation._soa`,
+:mod:`coopdiag.simulation._soa_control`). The plant's and ``C``'s exact zeros are skipped
+(:func:`patterns`). Each robot's arithmetic is the same sequence of IEEE operations as in
+the one-robot loop this replaces (no ``fastmath``, nothing summed across robots), so the
+numbers are those of that loop bit for bit, and :func:`run_steps_parallel` (``prange``
+over chunks) gives :func:`run_steps`'s numbers bit for bit. The observer's scheduled
+matrices ``F(phi)``, ``E B(phi)``, ``P_y(phi_dot)`` are formed once per step (the
+measurement is held over the RK4 stages); workspaces are allocated per chunk and call,
+none per step.
 
-The arguments are the typed structures of :mod:`coopdiag.simulation._state` (numba
-compiles ``NamedTuple`` arguments as tuples).
+Measured (``benchmarks/bench_parallel.py``, see README "Both cores"): per robot-step
+the chunked kernel costs about 1/7 of the one-robot loop on one core, within 1.2x of a
+compiled loop of the same arithmetic without inputs and storage (the machine limit).
+
+The one-robot pieces :func:`_schedule`, :func:`_observer_out`, :func:`_observer_stages`
+are kept for the log replay (:mod:`coopdiag.logs._observer_kernel`). The arguments are the
+typed structures of :mod:`coopdiag.simulation._state` (numba compiles ``NamedTuple``
+arguments as tuples).
 """
 
 from __future__ import annotations
@@ -28,33 +39,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import config, njit, prange
 
 from coopdiag.simulation import _soa, _soa_control
 
 __all__ = ["run_steps", "run_steps_parallel"]
 
-_TWO_PI = 2.0 * math.pi
-LANES = 16  #: robots per chunk (the vector loops' length)
-
-
-@njit(cache=True)
-def _plant_rhs(x, u, f, d, A0, A1, B0, Bc, Bs, Dx, phi_i, phidot_i, out):  # pragma: no cover
-    n = x.shape[0]
-    r = u.shape[0]
-    q = d.shape[0]
-    w = x[phidot_i]
-    c = math.cos(x[phi_i])
-    s = math.sin(x[phi_i])
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += (A0[i, j] + w * A1[i, j]) * x[j]
-        for j in range(r):
-            acc += (B0[i, j] + c * Bc[i, j] + s * Bs[i, j]) * (u[j] + f[j])
-        for j in range(q):
-            acc += Dx[i, j] * d[j]
-        out[i] = acc
+_THREADS = config.NUMBA_NUM_THREADS  # a compile-time constant (cacheable)
+LANES = 64  #: robots per chunk (the length of the vector loops; measured: 16 -> 64 -38 %)
 
 
 @njit(cache=True)
@@ -171,112 +163,6 @@ def _schedule(
 
 
 @njit(cache=True)
-def _solve_small(A, v, out):  # pragma: no cover
-    """Gaussian elimination with partial pivoting (a few unknowns); A and v overwritten."""
-    m = v.shape[0]
-    for col in range(m):
-        piv = col
-        best = abs(A[col, col])
-        for row in range(col + 1, m):
-            if abs(A[row, col]) > best:
-                best = abs(A[row, col])
-                piv = row
-        if piv != col:
-            for j in range(m):
-                tmp = A[col, j]
-                A[col, j] = A[piv, j]
-                A[piv, j] = tmp
-            tmp = v[col]
-            v[col] = v[piv]
-            v[piv] = tmp
-        for row in range(col + 1, m):
-            fac = A[row, col] / A[col, col]
-            for j in range(col, m):
-                A[row, j] -= fac * A[col, j]
-            v[row] -= fac * v[col]
-    for row in range(m - 1, -1, -1):
-        acc = v[row]
-        for j in range(row + 1, m):
-            acc -= A[row, j] * out[j]
-        out[row] = acc / A[row, row]
-
-
-@njit(cache=True)
-def _heading_error(xr, xh, wrap, lookahead):  # pragma: no cover
-    """phi_ref (+ atan(lateral error / lookahead) when lookahead > 0) - phi, maybe wrapped."""
-    ep = xr[2] - xh[2]
-    if lookahead > 0.0:
-        lat = -math.sin(xr[2]) * (xr[0] - xh[0]) + math.cos(xr[2]) * (xr[1] - xh[1])
-        ep += math.atan2(lat, lookahead)
-    if wrap:
-        ep = (ep + math.pi) % _TWO_PI - math.pi
-    return ep
-
-
-@njit(cache=True)
-def _tracking_error(xr, xh, wrap, lookahead, ep):  # pragma: no cover
-    """ep[:] = the errors the PID regulates (controllers.tracking_error, one robot)."""
-    ep[0] = xr[0] - xh[0]
-    ep[1] = xr[1] - xh[1]
-    ep[2] = _heading_error(xr, xh, wrap, lookahead)
-    if lookahead > 0.0:  # path heading: along the reference heading only
-        c = math.cos(xr[2])
-        s = math.sin(xr[2])
-        a = c * ep[0] + s * ep[1]
-        ep[0] = a * c
-        ep[1] = a * s
-
-
-@njit(cache=True)
-def _control(
-    xh, xr, ar, integ, kp, ki, kd, A0, A1, B0, Bc, Bs, phi_i, phidot_i, lead, wrap, lookahead,
-    u, acmd, rhs, Bv, BtB, Btr,
-):  # pragma: no cover
-    """Computed torque + PID (see controllers.computed_torque); the last five: workspaces."""
-    n = xh.shape[0]
-    r = u.shape[0]
-    _tracking_error(xr, xh, wrap, lookahead, acmd)  # acmd holds e_p until overwritten
-    ev0 = xr[3] - xh[3]
-    ev1 = xr[4] - xh[4]
-    i0 = integ[0]
-    i1 = integ[1]
-    if lookahead > 0.0:  # the position PID acts along the reference heading only
-        c = math.cos(xr[2])
-        s = math.sin(xr[2])
-        a = c * ev0 + s * ev1
-        ev0 = a * c
-        ev1 = a * s
-        a = c * i0 + s * i1
-        i0 = a * c
-        i1 = a * s
-    acmd[0] = ar[0] + kd * ev0 + kp * acmd[0] + ki * i0
-    acmd[1] = ar[1] + kd * ev1 + kp * acmd[1] + ki * i1
-    acmd[2] = ar[2] + kd * (xr[5] - xh[5]) + kp * acmd[2] + ki * integ[2]
-    w = xh[phidot_i]
-    c = math.cos(xh[phi_i] + lead * w)
-    s = math.sin(xh[phi_i] + lead * w)
-    for a in range(3):
-        i = 3 + a
-        acc = acmd[a]
-        for j in range(n):
-            acc -= (A0[i, j] + w * A1[i, j]) * xh[j]
-        rhs[a] = acc
-        for j in range(r):
-            Bv[a, j] = B0[i, j] + c * Bc[i, j] + s * Bs[i, j]
-    for i in range(r):
-        acc = 0.0
-        for k in range(3):
-            acc += Bv[k, i] * rhs[k]
-        Btr[i] = acc
-        for j in range(r):
-            acc = 0.0
-            for k in range(3):
-                acc += Bv[k, i] * Bv[k, j]
-            BtB[i, j] = acc
-    _solve_small(BtB, Btr, u)
-
-
-@njit(cache=True)
 def chunks(gid, lanes):  # pragma: no cover
     """Robots ordered by model group and cut into chunks of at most ``lanes`` of one group.
 
@@ -296,6 +182,12 @@ def chunks(gid, lanes):  # pragma: no cover
     nc += 1
     starts[nc] = R
     return order, starts[: nc + 1]
+
+
+@njit(cache=True)
+def parallel_lanes(R):  # pragma: no cover
+    """Chunk size on all cores: :data:`LANES`, less for a small team (a chunk per thread)."""
+    return max(8, min(LANES, -(-R // _THREADS)))
 
 
 @njit(cache=True)
@@ -581,8 +473,12 @@ def run_steps(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cove
 
 @njit(cache=True, parallel=True)
 def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
-    """:func:`run_steps` with the chunks spread over the cores (``prange``; same numbers)."""
-    order, starts = chunks(gid, LANES)
+    """:func:`run_steps` with the chunks spread over the cores (``prange``; same numbers).
+
+    Chunks of at most :data:`LANES` robots, smaller for a small team (every thread gets
+    one); a robot's numbers do not depend on its chunk.
+    """
+    order, starts = chunks(gid, parallel_lanes(gid.shape[0]))
     pat = patterns(pl, ob)
     nc = starts.shape[0] - 1
     stops = np.empty(nc, dtype=np.int64)

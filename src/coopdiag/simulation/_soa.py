@@ -5,9 +5,10 @@ Every array here has the robot of the chunk as its last, contiguous axis: ``X[j,
 state ``j`` of the chunk's robot ``b`` (``(n, L)``), ``Pym[i, j, b]`` entry ``(i, j)`` of
 robot ``b``'s scheduled matrix (``(n, p, L)``). The innermost loops run over ``b``, so LLVM
 turns them into vector instructions (several robots per instruction). Each robot's
-arithmetic is exactly the sequence of the one-robot pieces of
-:mod:`coopdiag.simulation._kernels` (same operations, same order, no ``fastmath``, no
-contraction into FMA): a lane computes the same bits as the scalar code.
+arithmetic is exactly the sequence of the one-robot loop these replace (the kernel up to
+commit 9f30284; its observer pieces are still :mod:`coopdiag.simulation._kernels`'
+``_schedule``, ``_observer_out``, ``_observer_rhs``): same operations, same order, no
+``fastmath``, no contraction into FMA, so a lane computes the same bits as that loop.
 
 Structural zeros. The plant matrices (``A0, A1``; ``B0, Bc, Bs``; ``Dx``) and the output
 map ``C`` are mostly exact zeros (the kinematic rows of the LPV form, inputs acting on the
@@ -71,7 +72,8 @@ def plant_rhs(X, UF, D, g, A0, A1, B0, Bc, Bs, Dx, pa, ca, pb, cb, pd, cd, phi_i
               cs, sn, K):  # pragma: no cover
     """``K = (A0 + w A1) X + B(phi) UF + Dx D`` (``UF = u + f``), nonzero terms only.
 
-    The one-robot ``_kernels._plant_rhs`` per lane; ``cs``, ``sn`` (L,) work buffers.
+    Model (11) in LPV form per lane, terms in the dense loop's order (``i``, then ``j``);
+    ``cs``, ``sn`` (L,) work buffers.
     """
     n, L = X.shape
     Xp = X[phi_i]

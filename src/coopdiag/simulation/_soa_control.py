@@ -1,15 +1,15 @@
 # mypy: allow-untyped-defs
 """Computed torque + PID on a chunk of robots, structure of arrays (numba).
 
-The one-robot controller of :mod:`coopdiag.simulation._kernels` (``_control``,
-``_tracking_error``, ``_solve_small``; the law of :mod:`coopdiag.simulation.controllers`)
-with the chunk's robot as the last, contiguous axis of every array, so that the loops over
-it vectorize. Each lane performs the one-robot operations in the same order (no
-``fastmath``), so a lane's bits are the scalar code's: the pivot choice of the Gaussian
-elimination is made per lane and the row swaps are per-lane selects; the errors
-``e_p`` are computed once per control update (the scalar code computed the same function
-of the same arguments twice) and the cosine and sine of the reference heading once per
-lane.
+The law of :mod:`coopdiag.simulation.controllers` (``tracking_error``,
+``computed_torque``) as the one-robot kernel up to commit 9f30284 computed it (a 3 x 3
+least-squares solve by Gaussian elimination with partial pivoting), with the chunk's
+robot as the last, contiguous axis of every array, so that the loops over it vectorize.
+Each lane performs the one-robot operations in the same order (no ``fastmath``), so a
+lane's bits are the scalar code's: the pivot choice of the elimination is made per lane
+and the row swaps are per-lane selects; the errors ``e_p`` are computed once per control
+update (the scalar code computed the same function of the same arguments twice) and the
+cosine and sine of the reference heading once per lane.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ _TWO_PI = 2.0 * math.pi
 
 @njit(cache=True)
 def tracking_error(XR, XF, wrap, lookahead, EP, cr, sr):  # pragma: no cover
-    """``EP[:, b]``: the errors the PID regulates (``_kernels._tracking_error``) per lane.
+    """``EP[:, b]``: the errors the PID regulates (``controllers.tracking_error``) per lane.
 
     ``cr``, ``sr`` receive ``cos``/``sin`` of the reference heading when ``lookahead > 0``.
     """
@@ -53,7 +53,7 @@ def tracking_error(XR, XF, wrap, lookahead, EP, cr, sr):  # pragma: no cover
 
 @njit(cache=True)
 def solve_small(A, v, out, best, piv):  # pragma: no cover
-    """``_kernels._solve_small`` per lane: ``A`` (m, m, L), ``v`` (m, L) overwritten.
+    """``out = A^-1 v`` per lane (``A`` (m, m, L), ``v`` (m, L), both overwritten).
 
     Partial pivoting with each lane's own pivot (``piv``, ``best``: (L,) work); a swap
     is a select per lane, the elimination the scalar code's operations.
@@ -105,7 +105,7 @@ def control(
     XF, XR, AR, IN, kp, ki, kd, g, A0, A1, B0, Bc, Bs, pa, ca, phi_i, phidot_i, lead, wrap,
     lookahead, U, EP, ACMD, RHS, BV, BTB, BTR, cs, sn, cr, sr, piv,
 ):  # pragma: no cover
-    """Computed torque + PID per lane (``_kernels._control``); ``EP`` keeps ``e_p``.
+    """Computed torque + PID per lane (``controllers.computed_torque``); ``EP`` keeps ``e_p``.
 
     ``XF`` fed-back state, ``XR`` reference (n, L), ``AR`` reference acceleration,
     ``IN`` PID integrals (3, L); ``U`` (r, L) out. ``A0|A1``'s nonzero columns of the
