@@ -45,7 +45,7 @@ from coopdiag.simulation import _soa, _soa_control
 
 __all__ = ["run_steps", "run_steps_parallel"]
 
-_THREADS = config.NUMBA_NUM_THREADS  # a compile-time constant (cacheable)
+_THREADS = int(config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # frozen: cacheable
 LANES = 64  #: robots per chunk (the length of the vector loops; measured: 16 -> 64 -38 %)
 
 
