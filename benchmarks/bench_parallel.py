@@ -205,9 +205,12 @@ def _baseline_kernel(commit: str) -> ModuleType | None:
             check=True, capture_output=True, text=True).stdout
     except (OSError, subprocess.CalledProcessError):
         return None
-    folder = Path(tempfile.mkdtemp(prefix="coopdiag-bench-"))
+    folder = Path(tempfile.gettempdir()) / f"coopdiag-bench-{commit}"  # numba cache kept
+    folder.mkdir(exist_ok=True)
     name = f"baseline_kernels_{commit}"
-    (folder / f"{name}.py").write_text(text)
+    path = folder / f"{name}.py"
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
     sys.path.insert(0, str(folder))
     return importlib.import_module(name)
 

@@ -24,8 +24,8 @@ matrices ``F(phi)``, ``E B(phi)``, ``P_y(phi_dot)`` are formed once per step (th
 measurement is held over the RK4 stages); workspaces are allocated per chunk and call,
 none per step.
 
-Measured (``benchmarks/bench_parallel.py``, see README "Both cores"): per robot-step
-the chunked kernel costs about 1/7 of the one-robot loop on one core, within 1.2x of a
+Measured (``benchmarks/bench_parallel.py --kernel-only``, README "Both cores"): per robot-step
+the chunked kernel costs 1/7.3 of the one-robot loop's CPU time on one core, 1.15x that of a
 compiled loop of the same arithmetic without inputs and storage (the machine limit).
 
 The one-robot pieces :func:`_schedule`, :func:`_observer_out`, :func:`_observer_stages`
