@@ -130,7 +130,8 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
         "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
         "cooperation/_loc_options.py",  # only its availability probe, numba_available
         "fusion/_kernel.py", "fusion/_crlb_kernel.py", "logs/_observer_kernel.py",
-        "simulation/_kernels.py", "io/logs/mcap_scan.py", "io/logs/layout.py",
+        "simulation/_kernels.py", "simulation/_soa.py", "simulation/_soa_control.py",
+        "io/logs/mcap_scan.py", "io/logs/layout.py",
     ),
 }
 

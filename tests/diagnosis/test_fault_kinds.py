@@ -79,7 +79,7 @@ def test_an_unknown_kind_raises_everywhere() -> None:
         fault_profile(bypass, [0.0, 1.0])
     with pytest.raises(ArgumentError, match="smooth"):
         targets_for_run([bypass], fault_tolerant=False)
-    with pytest.raises(ScenarioError, match="smooth"):
+    with pytest.raises(ArgumentError, match="smooth"):
         FaultSampling(kinds=("smooth",))
 
 
