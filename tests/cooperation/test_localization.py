@@ -473,3 +473,21 @@ def test_tolerance_met_is_reported_apart_from_localizability(max_iter: int, met:
     assert bool(r.tolerance_met) is met
     err = np.hypot(*(r.positions[:2] - true[:2]).T)
     assert bool(err.max() < 1e-9) is met
+
+
+def test_localize_takes_the_problems_backend_and_cg_options() -> None:
+    d = np.linalg.norm(np.vstack([ANCHORS, TRUTH_FOR_FACADE])[PAIRS[:, 0]]
+                       - np.vstack([ANCHORS, TRUTH_FOR_FACADE])[PAIRS[:, 1]], axis=1)
+    ref = LocalizationProblem(ANCHORS, PAIRS, 3, solver="iterative", backend="numpy").solve(
+        d, cg_rtol=1e-10, cg_max_iter=50)
+    got = localize(ANCHORS, PAIRS, d, solver="iterative", backend="numpy", cg_rtol=1e-10,
+                   cg_max_iter=50)
+    np.testing.assert_array_equal(got.positions, ref.positions)
+    np.testing.assert_allclose(got.positions, TRUTH_FOR_FACADE, atol=1e-8)
+    with pytest.raises(ArgumentError, match="cg_max_iter"):
+        localize(ANCHORS, PAIRS, d, solver="iterative", cg_max_iter=0)
+    with pytest.raises(ArgumentError, match="backend"):
+        localize(ANCHORS, PAIRS, d, backend="fortran")  # type: ignore[arg-type]
+
+
+TRUTH_FOR_FACADE = np.array([[2.0, 1.0], [6.0, 3.0], [4.0, 6.0]])

@@ -129,14 +129,14 @@ def test_a_new_solver_is_one_table_entry(monkeypatch: pytest.MonkeyPatch) -> Non
         "counting", counting, compiled=False, robust=True, dense=True, public=True,
         fallback=None))
     D = _ranges(TRUTH[None]) + np.array([[0.01, -0.02, 0.0, 0.01] * 3])
-    new = LocalizationProblem(ANCHORS, PAIRS, solver="counting")  # type: ignore[arg-type]
+    new = LocalizationProblem(ANCHORS, PAIRS, solver="counting")
     ref = LocalizationProblem(ANCHORS, PAIRS, solver="dense", backend="numpy")
     a = new.solve(D, np.ones((3, 2)), recover=False)
     b = ref.solve(D, np.ones((3, 2)), recover=False)
     assert a.solver == "counting" and len(calls) == 2  # the two phases
     np.testing.assert_array_equal(a.positions, b.positions)  # the same passes, bit for bit
     with pytest.raises(ArgumentError, match="'counting'"):
-        LocalizationProblem(ANCHORS, PAIRS, solver="nope")  # type: ignore[arg-type]
+        LocalizationProblem(ANCHORS, PAIRS, solver="nope")
     assert "counting" in solvers.public_names()
 
 

@@ -160,7 +160,7 @@ class LocalizationProblem:
         pairs: ArrayLike,
         n_robots: int | None = None,
         *,
-        solver: Literal["auto", "dense", "sparse", "iterative"] = "auto",
+        solver: str = "auto",
         backend: Literal["auto", "numpy", "numba"] = "auto",
     ) -> None:
         A = as_matrix(anchors, "anchors", cols=2)
@@ -368,7 +368,8 @@ def localize(
     tol: float = 1e-10,
     loss: Loss = "linear",
     huber_delta: float | None = None,
-    solver: Literal["auto", "dense", "sparse", "iterative"] = "auto",
+    solver: str = "auto",
+    backend: Literal["auto", "numpy", "numba"] = "auto",
     covariance: bool | None = None,
     two_phase: bool = True,
     sigma: float | ArrayLike | None = None,
@@ -377,6 +378,8 @@ def localize(
     recover: bool = True,
     starts: int = 0,
     seed: int = 0,
+    cg_rtol: float = 1e-8,
+    cg_max_iter: int = 500,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
@@ -402,9 +405,13 @@ def localize(
         The iteration (Gauss–Newton or Levenberg–Marquardt; step tolerance relative to
         ``1 + ||x||_inf``) and the loss (least squares, or Huber's robust loss against
         NLOS outliers): see :meth:`LocalizationProblem.solve`.
-    solver : {"auto", "dense", "sparse", "iterative"}
-        Normal-equation solver; auto = dense up to :data:`DENSE_MAX_ROBOTS` robots, sparse
-        above; iterative = matrix-free preconditioned conjugate gradients (module notes).
+    solver : str
+        Normal-equation solver: ``"auto"`` or a public name of the solver table
+        (:mod:`coopdiag.cooperation.solvers`: ``"dense"``, ``"sparse"``, ``"iterative"``,
+        or one registered since); auto = dense up to :data:`DENSE_MAX_ROBOTS` robots,
+        sparse above; iterative = matrix-free preconditioned conjugate gradients.
+    backend : {"auto", "numpy", "numba"}
+        Compiled (numba) or numpy solver loops; auto = numba when it imports.
     covariance : bool, optional
         Compute the covariance (default: dense path only).
     two_phase : bool
@@ -414,6 +421,9 @@ def localize(
         Integrity checks, recovery and random restarts, see :meth:`LocalizationProblem.solve` and
         :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
         or per pair) enables the chi-square consistency test.
+    cg_rtol, cg_max_iter
+        The iterative solver's conjugate-gradient tolerance and iteration cap, see
+        :meth:`LocalizationProblem.solve`.
 
     Returns
     -------
@@ -440,7 +450,7 @@ def localize(
     n_robots = None
     if x0_arr is not None and x0_arr.ndim >= 2:
         n_robots = int(x0_arr.shape[-2])
-    problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver)
+    problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver, backend=backend)
     return problem.solve(
         distances,
         x0_arr,
@@ -457,4 +467,6 @@ def localize(
         recover=recover,
         starts=starts,
         seed=seed,
+        cg_rtol=cg_rtol,
+        cg_max_iter=cg_max_iter,
     )
