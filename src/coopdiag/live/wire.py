@@ -37,7 +37,10 @@ OK/WARN/ERROR) whose ``values`` carry ``t``, ``x``, ``y``, ``yaw``, ``position_s
 "``).
 
 Nothing is ever decoded with pickle: a payload is parsed as the named CDR type or refused
-with :class:`~coopdiag.errors.LogFormatError`.
+with :class:`~coopdiag.errors.LogFormatError`. The streams an agent receives are read by
+:mod:`coopdiag.live.fastcdr` (the same values as ``rosbags``, 10-20 times faster); a
+payload it cannot vouch for (big-endian, malformed, truncated) goes to ``rosbags``, which
+decodes it or refuses it.
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from numpy.typing import NDArray
 
 from coopdiag.errors import LogFormatError
 from coopdiag.io.logs.rosbag import builtin_typestore
+from coopdiag.live import fastcdr
 from coopdiag.logs.team import RobotEntry
 
 __all__ = [
@@ -173,7 +177,11 @@ def _quat(yaw: float) -> Any:
 
 
 def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return _yaw4(q.x, q.y, q.z, q.w)
+
+
+def _yaw4(x: float, y: float, z: float, w: float) -> float:
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def encode_odometry(robot: str, t: float, pose: FloatArray, twist: FloatArray) -> bytes:
@@ -194,10 +202,14 @@ def encode_odometry(robot: str, t: float, pose: FloatArray, twist: FloatArray) -
 
 def decode_odometry(payload: bytes) -> tuple[float, FloatArray, FloatArray]:
     """``(t, pose (3,), twist (3,))`` of an Odometry payload."""
-    m = decode(payload, ODOMETRY)
-    p, tw = m.pose.pose, m.twist.twist
-    return (_t(m.header), np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
-            np.array([tw.linear.x, tw.linear.y, tw.angular.z]))
+    try:
+        t, x, y, qx, qy, qz, qw, vx, vy, wz = fastcdr.odometry(payload)
+    except fastcdr.Unsupported:
+        m = decode(payload, ODOMETRY)
+        p, tw = m.pose.pose, m.twist.twist
+        return (_t(m.header), np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
+                np.array([tw.linear.x, tw.linear.y, tw.angular.z]))
+    return t, np.array([x, y, _yaw4(qx, qy, qz, qw)]), np.array([vx, vy, wz])
 
 
 def encode_command(robot: str, t: float, u: FloatArray, kind: str) -> tuple[bytes, str]:
@@ -223,15 +235,32 @@ def command_type(payload: bytes, model: str) -> str:
     """The command type of ``payload`` for a robot ``model``: the dynamic models take efforts
     (JointState); the kinematic ones Twist (52 bytes: a plain ``cmd_vel``) or TwistStamped.
     The kind's dynamics come from :func:`coopdiag.models.registry.robot_kind`."""
-    from coopdiag.models.registry import robot_kind
-
-    if robot_kind(model).dynamics == "dynamic":
+    if _dynamic(model):
         return JOINT_STATE
     return TWIST if len(payload) == _TWIST_SIZE else TWIST_STAMPED
 
 
+@lru_cache(maxsize=64)
+def _dynamic(model: str) -> bool:
+    from coopdiag.models.registry import robot_kind
+
+    return robot_kind(model).dynamics == "dynamic"
+
+
+
 def decode_command(payload: bytes, msgtype: str) -> tuple[float | None, FloatArray]:
     """``(t or None, u)`` of a command payload of type ``msgtype`` (Twist has no stamp)."""
+    try:
+        if msgtype == TWIST:
+            return None, np.array(fastcdr.twist(payload))
+        if msgtype == JOINT_STATE:
+            t, eff = fastcdr.joint_state_efforts(payload)
+            return t, np.array(eff, dtype=np.float64)
+        if msgtype == TWIST_STAMPED:
+            t, vx, vy, wz = fastcdr.twist_stamped(payload)
+            return t, np.array([vx, vy, wz])
+    except fastcdr.Unsupported:
+        pass
     m = decode(payload, msgtype)
     if msgtype == JOINT_STATE:
         return _t(m.header), np.asarray(m.effort, dtype=np.float64).copy()
@@ -252,6 +281,10 @@ def encode_imu(robot: str, t: float, gyro_z: float, ax: float, ay: float) -> byt
 
 def decode_imu(payload: bytes) -> tuple[float, float, float, float]:
     """``(t, gyro_z, ax, ay)`` of an Imu payload."""
+    try:
+        return fastcdr.imu(payload)
+    except fastcdr.Unsupported:
+        pass
     m = decode(payload, IMU)
     return (_t(m.header), float(m.angular_velocity.z), float(m.linear_acceleration.x),
             float(m.linear_acceleration.y))
@@ -267,6 +300,10 @@ def encode_range(robot: str, t: float, from_id: str, to_id: str, distance: float
 
 def decode_range(payload: bytes) -> tuple[float, str, str, float, float]:
     """``(t, from_id, to_id, range, variance)`` of a RangeStamped payload."""
+    try:
+        return fastcdr.range_stamped(payload)
+    except fastcdr.Unsupported:
+        pass
     m = decode(payload, RANGE)
     return _t(m.header), str(m.from_id), str(m.to_id), float(m.range), float(m.covariance)
 
@@ -311,11 +348,17 @@ def decode_estimate(payload: bytes, robot: str) -> Estimate:
     A frame id without coopdiag's ``;seq=..;trusted=..`` suffix gives ``seq = 0``,
     ``trusted = False``.
     """
-    m = decode(payload, POSE_COV)
-    fr = _FRAME.match(str(m.header.frame_id))
-    p = m.pose.pose
-    cov = np.asarray(m.pose.covariance, dtype=np.float64).reshape(6, 6)[np.ix_(_POSE_IDX,
-                                                                               _POSE_IDX)]
+    try:
+        t, frame, v = fastcdr.estimate(payload)
+        pose = np.array([v[0], v[1], _yaw4(v[3], v[4], v[5], v[6])])
+        cov = np.array([[v[7 + 6 * i + j] for j in _POSE_IDX] for i in _POSE_IDX])
+    except fastcdr.Unsupported:
+        m = decode(payload, POSE_COV)
+        t, frame, p = _t(m.header), str(m.header.frame_id), m.pose.pose
+        pose = np.array([p.position.x, p.position.y, _yaw(p.orientation)])
+        cov = np.asarray(m.pose.covariance, dtype=np.float64).reshape(6, 6)[
+            np.ix_(_POSE_IDX, _POSE_IDX)].copy()
+    fr = _FRAME.match(frame)
     vel = None
     if fr and fr["v"]:
         try:
@@ -323,9 +366,8 @@ def decode_estimate(payload: bytes, robot: str) -> Estimate:
         except ValueError as exc:
             raise LogFormatError(f"live: estimate of {robot}: velocity {fr['v']!r} in "
                                  "frame_id is not three numbers") from exc
-    return Estimate(robot=robot, t=_t(m.header), seq=int(fr["seq"]) if fr else 0,
-                    pose=np.array([p.position.x, p.position.y, _yaw(p.orientation)]),
-                    cov=cov.copy(), trusted=bool(fr and fr["trusted"] == "1"), velocity=vel)
+    return Estimate(robot=robot, t=t, seq=int(fr["seq"]) if fr else 0, pose=pose, cov=cov,
+                    trusted=bool(fr and fr["trusted"] == "1"), velocity=vel)
 
 
 @dataclass(frozen=True)
