@@ -66,6 +66,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--out", default="out/bench_live")
+    ap.add_argument("--poll", type=float, default=None,
+                    help="agents' FIFO poll period (s; default: coopdiag agent's)")
     args = ap.parse_args()
     from pathlib import Path
 
@@ -104,8 +106,10 @@ def main() -> None:
         session.subscribe("coopdiag/ready/*", on_ready)
         session.subscribe(wire.DIAGNOSTICS_KEY, on_diag)
         t0 = time.perf_counter()
+        poll = [] if args.poll is None else ["--poll", str(args.poll)]
+        load0 = psutil.getloadavg()[0]
         procs = [group.start([sys.executable, "-m", "coopdiag", "agent", "--config",
-                              str(team_path), "--robot", n, "--connect", ep],
+                              str(team_path), "--robot", n, "--connect", ep, *poll],
                              out / f"agent_{n}.log") for n in names]
         ev = threading.Event()
         while len(ready) < len(names) and time.perf_counter() - t0 < 900:
@@ -115,12 +119,17 @@ def main() -> None:
         print(f"{len(ready)} agents ready after {time.perf_counter() - t0:.1f} s")
         ps = [psutil.Process(p.pid) for p in procs]
         cpu0 = [sum(p.cpu_times()[:2]) for p in ps]
+        me = psutil.Process()
+        me0 = sum(me.cpu_times()[:2])
+        load1 = psutil.getloadavg()[0]
         pub_times: list[float] = []
         w0 = time.monotonic()
         sent = publish(sched, session, speed=args.speed, published=pub_times)
         ev.wait(0.5)  # the last diagnoses in flight
         wall = time.monotonic() - w0
         cpu = np.array([sum(p.cpu_times()[:2]) for p in ps]) - np.array(cpu0)
+        me_cpu = sum(me.cpu_times()[:2]) - me0
+        load2 = psutil.getloadavg()[0]
         group.terminate(procs, 10.0)
     finally:
         group.stop()
@@ -155,8 +164,11 @@ def main() -> None:
           f"compilation): p50 {np.percentile(lw, 50):.1f} ms, p99 {np.percentile(lw, 99):.1f} "
           f"ms, max {lw.max():.1f} ms")
     print(f"CPU per agent: mean {per_agent.mean():.1f} %, max {per_agent.max():.1f} % of a "
-          f"core; {cost * 1e6:.0f} us CPU per received message; machine: "
-          f"{psutil.cpu_count()} cores, load average {psutil.getloadavg()[0]:.1f}")
+          f"core; {cost * 1e6:.0f} us CPU per received message; all agents "
+          f"{cpu.sum() / wall:.2f} cores, this replaying router process {me_cpu / wall:.2f} "
+          f"cores; machine: {psutil.cpu_count()} cores, load average (1 min) "
+          f"{load0:.1f} before the agents started, {load1:.1f} at the replay's start, "
+          f"{load2:.1f} at its end")
 
 
 if __name__ == "__main__":

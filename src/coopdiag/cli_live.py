@@ -56,6 +56,9 @@ def agent(
     delay: Annotated[float, typer.Option("--delay", help="Delay the neighbours' estimates "
                                          "(s, 0-0.2; plus up to half as much jitter).")] = 0.0,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the network faults.")] = 0,
+    poll: Annotated[float, typer.Option("--poll", help="Drain the subscriptions every this "
+                                        "many seconds (0.001-0.1): the samples that came "
+                                        "meanwhile are one batch.")] = 0.005,
 ) -> int:
     """Run one robot's agent: its streams and its neighbours' estimates in, its estimate
     and diagnostics out, until SIGINT/SIGTERM."""
@@ -66,13 +69,16 @@ def agent(
 
     if not config.exists():
         raise BadInputError(f"--config {config}: no such team file")
+    if not 0.001 <= poll <= 0.1:
+        raise BadInputError(f"--poll {poll}: expected seconds in [0.001, 0.1]")
     team = load_team(config)
     faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
     with _session(connect, zenoh_config) as s:
-        node = run_agent(team, robot, s, faults=faults,
+        node = run_agent(team, robot, s, faults=faults, poll_s=poll,
                          state_path=None if state_dir is None else state_dir / f"{robot}.json")
     print(f"agent {robot}: {node.published} outputs published, "
-          f"{node.inbox.dropped} of {node.inbox.received} samples dropped", file=sys.stderr)
+          f"{node.received + node.inbox.received} samples received, {node.inbox.dropped} of "
+          f"the {node.inbox.received} estimates dropped by the fault layer", file=sys.stderr)
     return 0
 
 

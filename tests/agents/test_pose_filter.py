@@ -110,3 +110,27 @@ def test_propagate_covariance_is_the_linearized_product(seed: int) -> None:
     Q = Rm @ np.diag([qv**2, qv**2, qw**2]) @ Rm.T * h
     np.testing.assert_allclose(Pn, F @ P @ F.T + Q, atol=1e-13)
     np.testing.assert_allclose(Pn, Pn.T, atol=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ci_update_is_the_information_form(seed: int) -> None:
+    """The scalar-arithmetic update equals CI's definition, P_new^-1 = w P^-1 + (1 - w)
+    H^T s^-1 H and x_new = x + (1 - w) P_new H^T s^-1 nu, at the weight it returns."""
+    rng = np.random.default_rng(300 + seed)
+    P, Pj = _spd(rng, 3) * 0.1, _spd(rng, 2) * 0.1
+    x = np.array([rng.normal(), rng.normal(), rng.uniform(-3, 3)])
+    other = rng.normal(size=2) * 4
+    R = 0.01
+    z = float(np.hypot(*(x[:2] - other))) + rng.normal() * 0.05
+    xn, Pn, nis, ok, w = pf.ci_range_update(x, P, other, Pj, z, R, 1e9, 1e-3)
+    assert ok
+    u = (x[:2] - other) / np.hypot(*(x[:2] - other))
+    H = np.r_[u, 0.0]
+    s = R + u @ Pj @ u
+    nu = z - np.hypot(*(x[:2] - other))
+    P_ref = np.linalg.inv(w * np.linalg.inv(P) + (1 - w) * np.outer(H, H) / s)
+    x_ref = x + (1 - w) * P_ref @ H * nu / s
+    x_ref[2] = (x_ref[2] + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_allclose(Pn, P_ref, rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(xn, x_ref, rtol=1e-9, atol=1e-12)
+    assert nis == pytest.approx(nu**2 / (H @ P @ H + s), rel=1e-12)

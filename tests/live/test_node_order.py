@@ -30,12 +30,26 @@ from coopdiag.live.replay import replay_schedule
 from ..agents.conftest import paper_log
 
 
+class _Fifo:
+    def __init__(self) -> None:
+        self.waiting: list[bytes] = []
+
+    def drain(self, out: list[tuple[str, bytes]], key: str | None = None) -> int:
+        out.extend((key or "", p) for p in self.waiting)
+        n, self.waiting = len(self.waiting), []
+        return n
+
+
 class FakeSession:
     def __init__(self) -> None:
         self.out: list[tuple[str, bytes]] = []
+        self.fifos: dict[str, _Fifo] = {}
 
     def subscribe(self, key: str, cb: Any) -> None:
         pass
+
+    def subscribe_fifo(self, key: str, **kw: Any) -> _Fifo:
+        return self.fifos.setdefault(key, _Fifo())
 
     def put(self, key: str, payload: bytes) -> None:
         self.out.append((key, payload))
@@ -50,8 +64,7 @@ def _own_samples(robot: int, until: float) -> tuple[Any, list[tuple[str, bytes]]
 
 def _feed(node: AgentNode, batches: list[list[tuple[str, bytes]]]) -> None:
     for b in batches:
-        node.inbox.pop_due = lambda b=b: b  # type: ignore[method-assign]
-        node.process()
+        node.process(b)
 
 
 def _published(s: FakeSession) -> list[float]:
@@ -78,10 +91,13 @@ def test_warm_up_leaves_the_agent_untouched_and_publishes_nothing() -> None:
     _feed(node, [own[: len(own) // 2]])
     before = json.dumps(node.agent.snapshot())
     now, n = node.now, len(s.out)
+    key, payload = own[-1]
+    s.fifos[key].waiting.append(payload)  # a real sample waiting: not the warm-up's
     node.warm_up()
     assert json.dumps(node.agent.snapshot()) == before
     assert node.now == now and len(s.out) == n
-    assert "pop_due" not in vars(node.inbox)  # the real inbox is back
+    assert s.fifos[key].waiting == [payload]
+    assert node.process() == 1 and node.now > now  # the next process() handles it
 
 
 def test_samples_of_different_keys_arrive_in_link_order(router_and_client) -> None:  # type: ignore[no-untyped-def]

@@ -207,23 +207,32 @@ def ci_range_update(
     -------
     x_new, P_new, nis, accepted, omega
     """
-    d = x[:2] - other
-    h = math.hypot(float(d[0]), float(d[1]))
+    # scalar arithmetic on Python floats (3x3 numpy products cost more than the sums)
+    x0, x1, x2 = x.tolist()
+    o0, o1 = float(other[0]), float(other[1])
+    d0, d1 = x0 - o0, x1 - o1
+    h = math.hypot(d0, d1)
     if h < 1e-9:
         return x, P, math.inf, False, 1.0
-    u = d / h
-    H = np.array([u[0], u[1], 0.0])
-    PH = P @ H
-    c = float(H @ PH)
-    s = R + float(u @ P_other @ u)
+    u0, u1 = d0 / h, d1 / h
+    (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = P.tolist()
+    ph0, ph1, ph2 = p00 * u0 + p01 * u1, p10 * u0 + p11 * u1, p20 * u0 + p21 * u1
+    c = u0 * ph0 + u1 * ph1
+    (q00, q01), (q10, q11) = np.asarray(P_other, dtype=np.float64).tolist()
+    s = R + (u0 * (q00 * u0 + q01 * u1) + u1 * (q10 * u0 + q11 * u1))
     nu = z - h
     nis = nu * nu / (c + s)
     if nis > gate:
         return x, P, nis, False, 1.0
-    w = ci_weight(float(P[0, 0] + P[1, 1]), float(PH[0] ** 2 + PH[1] ** 2), c, s, w_min)
+    w = ci_weight(p00 + p11, ph0 * ph0 + ph1 * ph1, c, s, w_min)
     g = (1.0 - w) / (w * s + (1.0 - w) * c)
-    Pn = (P - g * np.outer(PH, PH)) / w
+    Pn = np.array([[(p00 - g * ph0 * ph0) / w, (p01 - g * ph0 * ph1) / w,
+                    (p02 - g * ph0 * ph2) / w],
+                   [(p10 - g * ph1 * ph0) / w, (p11 - g * ph1 * ph1) / w,
+                    (p12 - g * ph1 * ph2) / w],
+                   [(p20 - g * ph2 * ph0) / w, (p21 - g * ph2 * ph1) / w,
+                    (p22 - g * ph2 * ph2) / w]])
     # P_new H^T = P H^T (1 - g c) / w
-    xn = x + PH * ((1.0 - g * c) / w * (1.0 - w) * nu / s)
-    xn[2] = _wrap(float(xn[2]))
+    k = (1.0 - g * c) / w * (1.0 - w) * nu / s
+    xn = np.array([x0 + ph0 * k, x1 + ph1 * k, _wrap(x2 + ph2 * k)])
     return xn, Pn, nis, True, w

@@ -90,7 +90,7 @@ class AgentOptions:
 
 def _vector(a: Any, n: int, name: str) -> FloatArray:
     v = np.asarray(a, dtype=np.float64)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
+    if v.shape != (n,) or not np.isfinite(v).all():
         raise DimensionError(f"{name}: expected {n} finite numbers, received {v.tolist()!r}")
     return v
 
@@ -134,11 +134,14 @@ class SharedEstimate:
             raise DimensionError(f"SharedEstimate.t: expected a finite time, received {self.t!r}")
         object.__setattr__(self, "pose", _vector(self.pose, 3, "SharedEstimate.pose"))
         c = np.asarray(self.cov, dtype=np.float64)
-        if c.shape != (3, 3) or not np.all(np.isfinite(c)):
+        if c.shape != (3, 3) or not np.isfinite(c).all():
             raise DimensionError(
                 f"SharedEstimate.cov: expected a finite 3x3 matrix, received shape {c.shape}")
-        asym = float(np.max(np.abs(c - c.T)))
-        if asym > 1e-9 * float(np.max(np.abs(c))) + 1e-12 or min(c[0, 0], c[1, 1], c[2, 2]) < 0:
+        # on Python floats: a neighbour's estimate arrives 10 times a second per neighbour
+        (a, b, e), (f, g, h), (i, j, k) = c.tolist()
+        asym = max(abs(b - f), abs(e - i), abs(h - j))
+        big = max(abs(a), abs(b), abs(e), abs(f), abs(g), abs(h), abs(i), abs(j), abs(k))
+        if asym > 1e-9 * big + 1e-12 or min(a, g, k) < 0:
             raise DimensionError("SharedEstimate.cov: expected a symmetric covariance with a "
                                  "non-negative diagonal")
         object.__setattr__(self, "cov", c)

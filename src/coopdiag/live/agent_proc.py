@@ -37,6 +37,9 @@ from coopdiag.logs.team import TeamConfig
 
 __all__ = ["AgentNode", "node_names", "run_agent"]
 
+#: a decoded sample: (stamp or None, the handler to apply, its arguments)
+_Decoded = tuple[float | None, Callable[..., None], tuple[Any, ...]]
+
 
 def node_names(team: TeamConfig) -> dict[str, str]:
     """Ranging node id (as text) -> the name ``RobotAgent.on_range`` takes (robot or beacon)."""
@@ -62,12 +65,15 @@ class AgentNode:
     options : coopdiag.agents.AgentOptions, optional
     agent : RobotAgent, optional
         The agent to drive (default: a new one, or the snapshot's).
+    poll_s : float
+        Period (wall s) at which :meth:`run` drains the FIFOs: the samples that arrived
+        meanwhile are handled as one batch (adds at most ``poll_s`` of latency).
     """
 
     def __init__(self, team: TeamConfig, robot: str, session: Session, *,
                  faults: NetworkFaults | None = None, state_path: Path | None = None,
                  snapshot_period_s: float = 1.0, options: Any = None,
-                 agent: Any = None) -> None:
+                 agent: Any = None, poll_s: float = 0.005) -> None:
         self.team, self.robot, self.session = team, robot, session
         entries = {r.name: r for r in team.robots}
         if robot not in entries:
@@ -78,6 +84,7 @@ class AgentNode:
         self.entry = entries[robot]
         self.state_path = state_path
         self.snapshot_period_s = snapshot_period_s
+        self.poll_s = float(poll_s)
         self.restored = bool(state_path and state_path.is_file())
         if agent is not None:  # given (tests drive the wiring with a recording stub)
             self.agent = agent
@@ -97,26 +104,41 @@ class AgentNode:
         self.now = -np.inf
         self.published = 0
         self.bad = 0
+        self.received = 0
         self._ids = node_names(team)
         self._own_id = str(self.entry.id)
         keys = wire.robot_keys(self.entry)
-        self._handlers: dict[str, Callable[[str, bytes], None]] = {
-            keys["odom"]: self._odom, keys["cmd"]: self._cmd, keys["imu"]: self._imu,
-            keys["ranges"]: self._range}
-        self._cmd_type: dict[str, str] = {}
-        for k in keys.values():
-            session.subscribe(k, self._own)
+        # key -> decoder giving (stamp or None, apply, args), or None to skip the sample
+        self._decoders: dict[str, Callable[[bytes, str], _Decoded | None]] = {
+            keys["odom"]: self._dec_odom, keys["imu"]: self._dec_imu,
+            keys["cmd"]: self._dec_cmd, keys["ranges"]: self._dec_range}
+        self._neighbour_set = frozenset(self.agent.neighbours)
+        self._estimate_suffix = wire.estimate_key("x")[1:]  # "/coopdiag/estimate"
+        self._wanted: set[str] = set()
         for n in self.agent.neighbours:
             key = wire.estimate_key(n)
-            self._handlers[key] = self._neighbour
-            session.subscribe(key, self._faulty)
+            self._decoders[key] = self._dec_neighbour
+            self._wanted.add(key)
+        # own streams: one FIFO per key (exact keys); neighbours' estimates: one FIFO on
+        # "**/coopdiag/estimate" (the node's own publications excluded); docs/live.md "Cost"
+        self._own = [(k, session.subscribe_fifo(k)) for k in dict.fromkeys(keys.values())]
+        self._estimates = session.subscribe_fifo(f"**{self._estimate_suffix}",
+                                                 remote_only=True)
 
-    # zenoh's thread: queue only
-    def _own(self, key: str, payload: bytes) -> None:
-        self.inbox.put(key, payload, faulty=False)
-
-    def _faulty(self, key: str, payload: bytes) -> None:
-        self.inbox.put(key, payload, faulty=True)
+    def _drain(self) -> list[tuple[str, bytes]]:
+        """The samples waiting in the FIFOs: own streams now, estimates through the fault
+        layer (:class:`Inbox`, which releases them when due)."""
+        items: list[tuple[str, bytes]] = []
+        for key, fifo in self._own:
+            fifo.drain(items, key)
+        est: list[tuple[str, bytes]] = []
+        if self._estimates.drain(est):
+            wanted = self._wanted
+            for k, p in est:
+                if k in wanted:
+                    self.inbox.put(k, p, faulty=True)
+        self.received += len(items)
+        return items
 
     def _advance(self, t: float | None) -> None:
         if t is not None and t > self.now:
@@ -139,44 +161,61 @@ class AgentNode:
                 trusted=bool(out.estimate.trusted)))
             self.published += 1
 
-    def _odom(self, key: str, payload: bytes) -> None:
+    # decoders: (stamp, apply, args); stamp None = "now" (a plain Twist has none)
+    def _dec_odom(self, payload: bytes, key: str) -> _Decoded:
         t, pose, twist = wire.decode_odometry(payload)
+        return t, self._odom, (t, pose, twist)
+
+    def _dec_cmd(self, payload: bytes, key: str) -> _Decoded:
+        t, u = wire.decode_command(payload, wire.command_type(payload, self.entry.model))
+        return t, self._cmd, (t, u)
+
+    def _dec_imu(self, payload: bytes, key: str) -> _Decoded:
+        t, g, ax, ay = wire.decode_imu(payload)
+        return t, self._imu, (t, g, ax, ay)
+
+    def _dec_range(self, payload: bytes, key: str) -> _Decoded | None:
+        t, a, b, d, var = wire.decode_range(payload)
+        if self._own_id not in (a, b):
+            return None
+        other = self._ids.get(b if a == self._own_id else a)
+        if other is None:
+            return None
+        return t, self._range, (t, other, d, var if var > 0 else self.team.ranging.sigma ** 2)
+
+    def _dec_neighbour(self, payload: bytes, key: str) -> _Decoded:
+        from coopdiag.agents import SharedEstimate
+
+        e = wire.decode_estimate(payload, key[:-len(self._estimate_suffix)])
+        est = SharedEstimate(robot=e.robot, t=e.t, seq=e.seq, pose=e.pose, cov=e.cov,
+                             trusted=e.trusted, velocity=e.velocity)
+        return e.t, self.agent.on_neighbour, (est,)
+
+    def _odom(self, t: float, pose: Any, twist: Any) -> None:
         self._before(t)
         self.agent.on_odometry(t, pose, twist)
         self._advance(t)
 
-    def _cmd(self, key: str, payload: bytes) -> None:
-        msgtype = wire.command_type(payload, self.entry.model)
-        t, u = wire.decode_command(payload, msgtype)
+    def _cmd(self, t: float | None, u: Any) -> None:
         t = self.now if t is None else t
         self._before(t)
         self.agent.on_command(t, u)
         self._advance(t)
 
-    def _imu(self, key: str, payload: bytes) -> None:
-        t, g, ax, ay = wire.decode_imu(payload)
+    def _imu(self, t: float, g: float, ax: float, ay: float) -> None:
         self._before(t)
         self.agent.on_imu(t, g, ax, ay)
         self._advance(t)
 
-    def _range(self, key: str, payload: bytes) -> None:
-        t, a, b, d, var = wire.decode_range(payload)
-        if self._own_id not in (a, b):
-            return
-        other = self._ids.get(b if a == self._own_id else a)
-        if other is None:
-            return
+    def _range(self, t: float, other: str, d: float, var: float) -> None:
         self._before(t)
-        self.agent.on_range(t, other, d, var if var > 0 else self.team.ranging.sigma ** 2)
+        self.agent.on_range(t, other, d, var)
         self._advance(t)
 
-    def _neighbour(self, key: str, payload: bytes) -> None:
-        from coopdiag.agents import SharedEstimate
-
-        e = wire.decode_estimate(payload, key.split("/", 1)[0])
-        self.agent.on_neighbour(SharedEstimate(robot=e.robot, t=e.t, seq=e.seq, pose=e.pose,
-                                               cov=e.cov, trusted=e.trusted,
-                                               velocity=e.velocity))
+    def _skip(self, key: str, exc: Exception) -> None:
+        self.bad += 1
+        if self.bad <= 3:
+            print(f"agent {self.robot}: {key}: message skipped: {exc}", file=sys.stderr)
 
     def warm_up(self) -> float:
         """Run every handler and ``step`` on a throwaway copy of the agent; return seconds.
@@ -215,30 +254,50 @@ class AgentNode:
                 if beacon is not None and k % 10 == 0:
                     batch.append((keys["ranges"], wire.encode_range(
                         self.robot, t, self._own_id, beacon, 1.0, 0.01)))
-                self.inbox.pop_due = lambda b=batch: b  # type: ignore[method-assign,misc]
-                self.process()
+                self.process(batch)
         except ValueError:
             pass  # a warm-up is best effort: the real samples are checked as they come
         finally:
-            del self.inbox.pop_due
             self.session.put = put  # type: ignore[method-assign]
             self._trace = trace
             self.agent, self.now, self.bad, self.published = real, now, bad, published
         return _time.perf_counter() - c0
 
-    def process(self) -> int:
-        """Handle the samples due, step the agent, publish its output; return samples handled."""
-        items = self.inbox.pop_due()
+    def process(self, items: list[tuple[str, bytes]] | None = None) -> int:
+        """Handle the samples due (or ``items``), step the agent, publish its output; return
+        the number of samples handled.
+
+        The samples are decoded, then applied in the order of their stamps (ties: arrival
+        order; a stamp-less plain Twist keeps its place): the FIFOs of the node's keys are
+        drained one after the other, so a batch holds each key's samples together.
+        """
+        if items is None:
+            items = self._drain() + self.inbox.pop_due()
         if self._trace is not None and items:
             self._trace.write(json.dumps([time.monotonic(), [
                 [k, base64.b64encode(p).decode()] for k, p in items]]) + "\n")
-        for key, payload in items:
+        msgs: list[tuple[float, int, Callable[..., None], tuple[Any, ...], str]] = []
+        t_prev = -np.inf
+        for i, (key, payload) in enumerate(items):
+            dec = self._decoders.get(key)
+            if dec is None:
+                continue
             try:
-                self._handlers[key](key, payload)
+                m = dec(payload, key)
             except ValueError as exc:  # a malformed message (LogFormatError, DimensionError)
-                self.bad += 1
-                if self.bad <= 3:
-                    print(f"agent {self.robot}: {key}: message skipped: {exc}", file=sys.stderr)
+                self._skip(key, exc)
+                continue
+            if m is None:
+                continue
+            t = t_prev if m[0] is None else m[0]
+            t_prev = t
+            msgs.append((t, i, m[1], m[2], key))
+        msgs.sort(key=_order)
+        for _, _, apply, args, key in msgs:
+            try:
+                apply(*args)
+            except ValueError as exc:
+                self._skip(key, exc)
         if items and np.isfinite(self.now):
             self._step()
         return len(items)
@@ -255,15 +314,22 @@ class AgentNode:
         """Loop until ``stop`` is set (or ``duration_s`` wall seconds pass), saving snapshots."""
         t0 = last = time.monotonic()
         while not stop.is_set():
-            self.inbox.wait(0.05)
+            w0 = time.monotonic()
             self.process()
             now = time.monotonic()
+            if now - w0 < self.poll_s:  # batch what arrives meanwhile (docs/live.md "Cost")
+                time.sleep(self.poll_s - (now - w0))
+                now = time.monotonic()
             if now - last >= self.snapshot_period_s:
                 self.save()
                 last = now
             if duration_s is not None and now - t0 >= duration_s:
                 break
         self.save()
+
+
+def _order(m: tuple[float, int, Any, Any, str]) -> tuple[float, int]:
+    return m[0], m[1]
 
 
 def run_agent(team: TeamConfig, robot: str, session: Session, **kw: Any) -> AgentNode:

@@ -36,6 +36,7 @@ from coopdiag.errors import ArgumentError, LogFormatError
 
 __all__ = [
     "DEFAULT_ENDPOINT",
+    "Fifo",
     "Inbox",
     "NetworkFaults",
     "Session",
@@ -143,6 +144,31 @@ class Session:
         handler = self._zenoh.handlers.Callback(on_sample, indirect=False)
         self._subs.append(self._z.declare_subscriber(keyexpr, handler))
 
+    def subscribe_fifo(self, keyexpr: str, *, remote_only: bool = False,
+                       capacity: int = 65536) -> Fifo:
+        """A subscriber whose samples wait in a Zenoh FIFO until :meth:`Fifo.drain` takes them.
+
+        No Python code runs per sample in Zenoh's thread (a callback takes the GIL for every
+        sample, and waits for it while the agent computes: measured 54 µs of CPU per sample
+        with the callback and the :class:`Inbox` hand-over, 34 µs with a FIFO drained every
+        5 ms, docs/live.md "Cost"). A full FIFO blocks the link, as a slow callback did
+        (the publishers block in turn: nothing is dropped). Samples of one FIFO keep their
+        order; the agent merges several FIFOs by stamp.
+
+        Parameters
+        ----------
+        keyexpr : str
+        remote_only : bool
+            Skip this session's own publications (a node hears its own estimate otherwise).
+        capacity : int
+            Samples the FIFO holds before it blocks the link.
+        """
+        z = self._zenoh
+        kw = {"allowed_origin": z.Locality.REMOTE} if remote_only else {}
+        sub = self._z.declare_subscriber(keyexpr, z.handlers.FifoChannel(capacity), **kw)
+        self._subs.append(sub)
+        return Fifo(sub)
+
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
         for s in self._subs:
@@ -159,6 +185,25 @@ class Session:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class Fifo:
+    """One FIFO subscription of :meth:`Session.subscribe_fifo`."""
+
+    def __init__(self, sub: Any) -> None:
+        self._try = sub.try_recv
+
+    def drain(self, out: list[tuple[str, bytes]], key: str | None = None) -> int:
+        """Append every waiting sample to ``out`` as ``(key, payload)``; return how many.
+
+        ``key``: the key to report (an exact-key subscription; saves reading it per sample).
+        """
+        n = 0
+        get = self._try
+        while (s := get()) is not None:
+            out.append((key if key is not None else str(s.key_expr), s.payload.to_bytes()))
+            n += 1
+        return n
 
 
 @dataclass(frozen=True)

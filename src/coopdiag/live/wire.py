@@ -254,11 +254,11 @@ def decode_command(payload: bytes, msgtype: str) -> tuple[float | None, FloatArr
         if msgtype == TWIST:
             return None, np.array(fastcdr.twist(payload))
         if msgtype == JOINT_STATE:
-            t, eff = fastcdr.joint_state_efforts(payload)
-            return t, np.array(eff, dtype=np.float64)
+            ts, eff = fastcdr.joint_state_efforts(payload)
+            return ts, np.array(eff, dtype=np.float64)
         if msgtype == TWIST_STAMPED:
-            t, vx, vy, wz = fastcdr.twist_stamped(payload)
-            return t, np.array([vx, vy, wz])
+            ts, vx, vy, wz = fastcdr.twist_stamped(payload)
+            return ts, np.array([vx, vy, wz])
     except fastcdr.Unsupported:
         pass
     m = decode(payload, msgtype)
