@@ -84,6 +84,9 @@ def main() -> None:
           f"({sched.rate():.0f}/s of team time)")
     team_path = out / "team.toml"
     atomic_write_text(team_path, team_to_toml(team))
+    from coopdiag.live.design_cache import prepare
+
+    prepare(team)  # as coopdiag live: the agents load their design from the cache
     ep = loopback_endpoint(free_port())
     names = [r.name for r in team.robots]
     ready: set[str] = set()

@@ -17,6 +17,14 @@ from coopdiag.live.transport import (
 )
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _design_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Agents' design cache in a temporary folder (never the user's ~/.cache)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("COOPDIAG_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def _router() -> Iterator[tuple[Session, str]]:
     """One Zenoh router on a free loopback port for the whole session (opening one costs

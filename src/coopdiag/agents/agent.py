@@ -87,6 +87,9 @@ class RobotAgent:
     robot : str
         This robot's name in the team file.
     options : AgentOptions, optional
+    design : (ObserverDesign, Psi), optional
+        The robot's observer design and learning rate, when the caller has them (a
+        process's cached copy); default :func:`coopdiag.logs.pipeline.design_for`.
 
     Attributes
     ----------
@@ -102,8 +105,8 @@ class RobotAgent:
         ``[fusion] dt_out`` too coarse for the robot's observer.
     """
 
-    def __init__(self, team: TeamConfig, robot: str, options: AgentOptions | None = None
-                 ) -> None:
+    def __init__(self, team: TeamConfig, robot: str, options: AgentOptions | None = None,
+                 *, design: tuple[Any, FloatArray] | None = None) -> None:
         names = [r.name for r in team.robots]
         if robot not in names:
             raise ArgumentError(f"robot: {robot!r} is not in the team file (robots: "
@@ -134,7 +137,7 @@ class RobotAgent:
                 self._robot_of[r.name] = r.name
                 self._robot_of[str(r.id)] = r.name
         self.dt = float(team.fusion.dt_out)
-        self.diagnoser = OnlineDiagnoser(self._model, team, self.dt, robot)
+        self.diagnoser = OnlineDiagnoser(self._model, team, self.dt, robot, design)
         self._reset()
 
     def _reset(self) -> None:
@@ -501,7 +504,8 @@ class RobotAgent:
 
     @classmethod
     def restore(cls, team: TeamConfig, robot: str, snapshot: Mapping[str, Any],
-                options: AgentOptions | None = None) -> RobotAgent:
+                options: AgentOptions | None = None, *,
+                design: tuple[Any, FloatArray] | None = None) -> RobotAgent:
         """An agent continuing from :meth:`snapshot` (same team file and robot).
 
         Raises
@@ -513,7 +517,7 @@ class RobotAgent:
             raise DimensionError(
                 f"snapshot: expected version {_SNAPSHOT_VERSION} of robot {robot!r}, received "
                 f"version {snapshot.get('version')!r} of {snapshot.get('robot')!r}")
-        a = cls(team, robot, options)
+        a = cls(team, robot, options, design=design)
 
         def num(v: Any, default: float) -> float:
             return default if v is None else float(v)

@@ -20,6 +20,7 @@ exist.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,10 +34,24 @@ from coopdiag.logs.pipeline import design_for
 from coopdiag.logs.team import TeamConfig
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers import online
+from coopdiag.observers.form import OnlineForm
 
-__all__ = ["OnlineDiagnoser"]
+__all__ = ["FormDesign", "OnlineDiagnoser"]
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FormDesign:
+    """A design known by its online matrices only (an ``ObserverDesign``): what the
+    diagnoser runs, e.g. from a cache of :func:`coopdiag.logs.pipeline.design_for`'s
+    design (``coopdiag.live.design_cache``)."""
+
+    form: OnlineForm
+
+    def online_form(self) -> OnlineForm:
+        """The matrices of the online equations."""
+        return self.form
 
 
 def _num(v: float) -> float | None:
@@ -59,6 +74,10 @@ class OnlineDiagnoser:
         Grid step (s): ``[fusion] dt_out`` of the team file, as the pipeline.
     robot : str
         Name, for messages.
+    design : (ObserverDesign, Psi), optional
+        The observer design and learning rate to run (default:
+        :func:`coopdiag.logs.pipeline.design_for` of ``model`` and ``team``); a cached copy
+        must be that design (the caller checks it).
 
     Raises
     ------
@@ -68,8 +87,10 @@ class OnlineDiagnoser:
         A fixed ``fault_threshold`` list whose length is not the number of actuators.
     """
 
-    def __init__(self, model: RobotModel, team: TeamConfig, dt: float, robot: str) -> None:
-        self.design, self.Psi = design_for(model, team)
+    def __init__(self, model: RobotModel, team: TeamConfig, dt: float, robot: str,
+                 design: tuple[Any, FloatArray] | None = None) -> None:
+        self.design, self.Psi = design if design is not None else design_for(model, team)
+        self.form = online.online_form(self.design)
         online.check_step_size(self.design, dt, self.Psi)
         self.dt = float(dt)
         d = team.diagnosis
@@ -89,9 +110,16 @@ class OnlineDiagnoser:
                     f"[diagnosis] fault_threshold: robot {robot} has {m} actuators, the list "
                     f"has {v.size} values; give one number or {m}")
             self.fixed_fth = np.broadcast_to(v, (m,)).copy()
-        n, r = self.design.n_states, self.design.n_faults
+        f = self.form
+        n, r = f.n, f.r
+        if f.Py1 is None or f.Nc is None or f.Ns is None or f.F1 is None or f.F2 is None or \
+                f.phi_output is None or f.phidot_output is None or f.kappa != 1.0 or \
+                not (f.N0 is f.G0 or np.array_equal(f.N0, f.G0)):
+            raise DimensionError(f"robot {robot}: the online diagnoser runs a scheduled FAFE "
+                                 "(N = G, kappa = 1: design_for's design)")
+        self._args = (f.M, f.Ly, f.C, f.Py0, f.Py1, f.N0, f.Nc, f.Ns, f.F0, f.F1, f.F2)
         self.Psi = np.ascontiguousarray(self.Psi, dtype=np.float64)
-        self._xh, self._ey, self._fh = np.empty(n), np.empty(self.design.C.shape[0]), np.empty(r)
+        self._xh, self._ey, self._fh = np.empty(n), np.empty(f.p), np.empty(r)
         self.z = np.zeros(n)
         self.xi = np.zeros(r)
         self.prev_y: FloatArray | None = None
@@ -129,11 +157,10 @@ class OnlineDiagnoser:
                     self.t0 = t
             step = self.prev_valid
             ystep = 0.5 * (self.prev_y + y) if step and self.prev_y is not None else y
-            d_ = self.design
-            observer_tick(self.z, self.xi, ystep, self.prev_u, y, step, self.dt, d_.M, d_.Ly,
-                          d_.C, d_.Py0, d_.Py1, d_.EB0, d_.EBc, d_.EBs, d_.F0, d_.F1, d_.F2,
-                          self.Psi, float(d_.sigma), int(d_.phi_output),
-                          int(d_.phidot_output), self._xh, self._ey, self._fh)
+            f = self.form
+            observer_tick(self.z, self.xi, ystep, self.prev_u, y, step, self.dt, *self._args,
+                          self.Psi, float(f.sigma), int(f.phi_output or 0),
+                          int(f.phidot_output or 0), self._xh, self._ey, self._fh)
             raw = float(np.sqrt(self._ey @ self._ey))
             self.f_hat = self._fh[:self.n_act].copy()
             self.armed = t - self.stretch_start >= d.startup - 1e-9
@@ -216,7 +243,7 @@ class OnlineDiagnoser:
         """Restore a :meth:`state`."""
         self.z = np.asarray(s["z"], dtype=np.float64)
         self.xi = np.asarray(s["xi"], dtype=np.float64)
-        if self.z.shape != (self.design.n_states,) or self.xi.shape != (self.design.n_faults,):
+        if self.z.shape != (self.form.n,) or self.xi.shape != (self.form.r,):
             raise DimensionError("snapshot: the observer state does not fit this robot's "
                                  "model; restore with the team file it was saved with")
         self.prev_y = None if s["prev_y"] is None else np.asarray(s["prev_y"], dtype=np.float64)

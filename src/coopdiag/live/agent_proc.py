@@ -90,12 +90,15 @@ class AgentNode:
             self.agent = agent
         else:
             from coopdiag.agents import RobotAgent
+            from coopdiag.live.design_cache import load_or_build
+            from coopdiag.logs.signals import model_for
 
+            design = load_or_build(model_for(self.entry.model), team)
             if self.restored and state_path is not None:
                 snap = json.loads(state_path.read_text("utf-8"))
-                self.agent = RobotAgent.restore(team, robot, snap, options)
+                self.agent = RobotAgent.restore(team, robot, snap, options, design=design)
             else:
-                self.agent = RobotAgent(team, robot, options)
+                self.agent = RobotAgent(team, robot, options, design=design)
         self.inbox = Inbox(faults)
         # debugging: every batch handled, as JSON lines (wall time, [key, base64 payload]),
         # to replay an agent process offline exactly (docs/live.md, "Ordering and bursts")

@@ -192,6 +192,9 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     log = record(result)
     schedule = replay_schedule(log, team)
     out.mkdir(parents=True, exist_ok=True)
+    from coopdiag.live.design_cache import prepare
+
+    prepare(team, say=say)  # each model designed once here, not in every agent
     team_path = out / "team.toml"
     atomic_write_text(team_path, team_to_toml(team))
     port = free_port()
