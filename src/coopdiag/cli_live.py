@@ -58,7 +58,7 @@ def agent(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the network faults.")] = 0,
     poll: Annotated[float, typer.Option("--poll", help="Drain the subscriptions every this "
                                         "many seconds (0.001-0.1): the samples that came "
-                                        "meanwhile are one batch.")] = 0.005,
+                                        "meanwhile are one batch.")] = 0.01,
 ) -> int:
     """Run one robot's agent: its streams and its neighbours' estimates in, its estimate
     and diagnostics out, until SIGINT/SIGTERM."""

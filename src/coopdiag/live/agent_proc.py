@@ -73,7 +73,7 @@ class AgentNode:
     def __init__(self, team: TeamConfig, robot: str, session: Session, *,
                  faults: NetworkFaults | None = None, state_path: Path | None = None,
                  snapshot_period_s: float = 1.0, options: Any = None,
-                 agent: Any = None, poll_s: float = 0.005) -> None:
+                 agent: Any = None, poll_s: float = 0.01) -> None:
         self.team, self.robot, self.session = team, robot, session
         entries = {r.name: r for r in team.robots}
         if robot not in entries:
