@@ -90,18 +90,18 @@ def main() -> None:
     ep = loopback_endpoint(free_port())
     names = [r.name for r in team.robots]
     ready: set[str] = set()
-    got: list[tuple[float, str, float]] = []
     lock = threading.Lock()
 
     def on_ready(key: str, payload: bytes) -> None:
         with lock:
             ready.add(key.rsplit("/", 1)[-1])
 
+    raw: list[tuple[float, bytes]] = []
+
     def on_diag(key: str, payload: bytes) -> None:
-        now = time.monotonic()
-        for d in wire.decode_diagnostics(payload):
-            with lock:
-                got.append((now, d.robot, d.t))
+        # this callback runs in the router's network thread: only timestamp and keep the
+        # payload (decoding it here, ~0.2 ms each, held up the routing); decoded at the end
+        raw.append((time.monotonic(), payload))
 
     group = ProcessGroup()
     session = Session(zenoh_config(mode="router", listen=[ep]))
@@ -138,6 +138,8 @@ def main() -> None:
         group.stop()
         session.close()
     assert not group.alive()
+    got = [(now, d.robot, d.t) for now, payload in raw
+           for d in wire.decode_diagnostics(payload)]
     # latency: per robot, the last own message published with stamp <= the diagnosis time
     pub = np.asarray(pub_times)
     lat = []
