@@ -19,6 +19,7 @@ Nothing is decoded with pickle.
 from __future__ import annotations
 
 import struct
+from typing import Any
 
 __all__ = [
     "Unsupported",
@@ -87,6 +88,15 @@ def _floats(b: bytes, p: int, n: int, count: int) -> int:
     return p
 
 
+def _stamped_floats(b: bytes, count: int, unpack: Any) -> tuple[float, str, tuple[float, ...]]:
+    """A header followed by ``count`` float64 (8-aligned) and nothing else."""
+    t, frame, p, n = _header(b)
+    p = _floats(b, p, n, count)
+    v: tuple[float, ...] = unpack(b, p + 4)
+    _end(p + 8 * count, n)
+    return t, frame, v
+
+
 def odometry(b: bytes) -> tuple[float, float, float, float, float, float, float, float, float,
                                 float]:
     """``nav_msgs/msg/Odometry``: ``(t, x, y, qx, qy, qz, qw, vx, vy, wz)``."""
@@ -101,19 +111,12 @@ def odometry(b: bytes) -> tuple[float, float, float, float, float, float, float,
 def estimate(b: bytes) -> tuple[float, str, tuple[float, ...]]:
     """``geometry_msgs/msg/PoseWithCovarianceStamped``: ``(t, frame_id, 43 floats)``
     (position 3, orientation 4, row-major 6x6 covariance)."""
-    t, frame, p, n = _header(b)
-    p = _floats(b, p, n, 43)
-    v = _F43(b, p + 4)
-    _end(p + 344, n)
-    return t, frame, v
+    return _stamped_floats(b, 43, _F43)
 
 
 def imu(b: bytes) -> tuple[float, float, float, float]:
     """``sensor_msgs/msg/Imu``: ``(t, gyro_z, ax, ay)``."""
-    t, _, p, n = _header(b)
-    p = _floats(b, p, n, 37)
-    v = _F37(b, p + 4)
-    _end(p + 296, n)
+    t, _, v = _stamped_floats(b, 37, _F37)
     # orientation 4, its covariance 9, angular velocity 3, covariance 9, acceleration 3
     return t, v[15], v[25], v[26]
 
@@ -163,10 +166,7 @@ def joint_state_efforts(b: bytes) -> tuple[float, tuple[float, ...]]:
 
 def twist_stamped(b: bytes) -> tuple[float, float, float, float]:
     """``geometry_msgs/msg/TwistStamped``: ``(t, vx, vy, wz)``."""
-    t, _, p, n = _header(b)
-    p = _floats(b, p, n, 6)
-    v = _F6(b, p + 4)
-    _end(p + 48, n)
+    t, _, v = _stamped_floats(b, 6, _F6)
     return t, v[0], v[1], v[5]
 
 
