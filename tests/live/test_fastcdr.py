@@ -234,3 +234,65 @@ def test_wire_decoders_give_rosbags_values_through_the_fast_path() -> None:
         assert (ea.t, ea.seq, ea.trusted) == (eb.t, eb.seq, eb.trusted)
         np.testing.assert_array_equal(ea.pose, eb.pose)
         np.testing.assert_array_equal(ea.cov, eb.cov)
+
+
+def _rosbags_estimate(est: wire.Estimate, frame: str) -> bytes:
+    """The old encoder, through rosbags' serializer (the reference)."""
+    cov6 = np.zeros((6, 6))
+    cov6[np.ix_((0, 1, 5), (0, 1, 5))] = est.cov
+    sec = math.floor(est.t)
+    stamp = T["builtin_interfaces/msg/Time"](
+        sec=int(sec), nanosec=int(min(round((est.t - sec) * 1e9), 999_999_999)))
+    yaw = float(est.pose[2])
+    msg = T[wire.POSE_COV](
+        header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame),
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=float(est.pose[0]),
+                                                      y=float(est.pose[1]), z=0.0),
+                orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))),
+            covariance=cov6.reshape(36)))
+    return bytes(STORE.serialize_cdr(msg, wire.POSE_COV, little_endian=True))
+
+
+def _finite(rng: np.random.Generator) -> float:
+    v = _f(rng)
+    return v if math.isfinite(v) and abs(v) < 1e300 else 0.5
+
+
+def test_estimate_writer_is_rosbags_byte_for_byte() -> None:
+    """Any finite pose (an agent only shares finite ones), any covariance bits."""
+    rng = np.random.default_rng(21)
+    for k in range(60):
+        vel = None if k % 3 == 0 else np.array([_f(rng), _f(rng), _f(rng)])
+        est = wire.Estimate("r1", float(rng.uniform(0, 2e9)) if k % 2 else abs(_finite(rng)) % 1e6,
+                            int(rng.integers(0, 2**40)), np.array([_finite(rng) for _ in range(3)]),
+                            np.array([[_f(rng) for _ in range(3)] for _ in range(3)]),
+                            bool(k % 2), vel)
+        frame = _str(rng, 8)
+        tag = f"{frame};seq={est.seq};trusted={int(est.trusted)}" + (
+            "" if vel is None else ";v=" + ",".join(repr(float(v)) for v in vel))
+        assert wire.encode_estimate(est, frame) == _rosbags_estimate(est, tag)
+
+
+def test_diagnostics_writer_is_rosbags_byte_for_byte() -> None:
+    rng = np.random.default_rng(22)
+    for _ in range(40):
+        statuses = []
+        for _ in range(int(rng.integers(0, 4))):
+            values = [T["diagnostic_msgs/msg/KeyValue"](key=_str(rng, 9), value=_str(rng, 30))
+                      for _ in range(int(rng.integers(0, 6)))]
+            statuses.append(T["diagnostic_msgs/msg/DiagnosticStatus"](
+                level=int(rng.integers(0, 4)), name=_str(rng), message=_str(rng, 40),
+                hardware_id=_str(rng, 5), values=values))
+        sec, nsec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+        frame = _str(rng, 3)
+        msg = T[wire.DIAG_ARRAY](header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame),
+            status=statuses)
+        ref = bytes(STORE.serialize_cdr(msg, wire.DIAG_ARRAY, little_endian=True))
+        got = fastcdr.write_diagnostics(sec, nsec, frame, [
+            (s.level, s.name, s.message, s.hardware_id, [(v.key, v.value) for v in s.values])
+            for s in statuses])
+        assert got == ref

@@ -8,6 +8,10 @@ exactly (alignment relative to the end of the 4-byte encapsulation header, strin
 length that counts their NUL terminator, ``size`` checks of sequences, at most 3 trailing
 bytes) and accept only little-endian CDR.
 
+The two messages an agent publishes (its estimate and its diagnosis) are written by
+:func:`write_estimate` and :func:`write_diagnostics`, byte for byte what ``rosbags``'
+serializer writes (tested on random values and strings).
+
 Contract: a reader either returns exactly the values ``rosbags`` would give or raises
 :class:`Unsupported`; :mod:`coopdiag.live.wire` then decodes the payload with ``rosbags``,
 which returns its values or raises :class:`~coopdiag.errors.LogFormatError` (a malformed or
@@ -30,6 +34,8 @@ __all__ = [
     "range_stamped",
     "twist",
     "twist_stamped",
+    "write_diagnostics",
+    "write_estimate",
 ]
 
 _LE = b"\x00\x01"
@@ -178,3 +184,66 @@ def twist(b: bytes) -> tuple[float, float, float]:
     v = _F6(b, 4)
     _end(48, n)
     return v[0], v[1], v[5]
+
+
+# -- writers: the agent's two outputs, byte for byte what rosbags' serializer writes -------
+_I32U32 = struct.Struct("<iI").pack
+_U32P = struct.Struct("<I").pack
+_F43P = struct.Struct("<43d").pack
+
+
+class _Writer:
+    """Little-endian CDR: alignment relative to the end of the encapsulation header."""
+
+    __slots__ = ("b",)
+
+    def __init__(self) -> None:
+        self.b = bytearray(b"\x00\x01\x00\x00")
+
+    def align(self, k: int) -> None:
+        pad = -(len(self.b) - 4) % k
+        if pad:
+            self.b += bytes(pad)
+
+    def string(self, s: str) -> None:
+        e = s.encode()
+        self.align(4)
+        self.b += _U32P(len(e) + 1)
+        self.b += e
+        self.b += b"\x00"
+
+    def header(self, sec: int, nanosec: int, frame: str) -> None:
+        self.b += _I32U32(sec, nanosec)
+        self.string(frame)
+
+
+def write_estimate(sec: int, nanosec: int, frame: str, values: tuple[float, ...]) -> bytes:
+    """``geometry_msgs/msg/PoseWithCovarianceStamped`` from its 43 floats (position 3,
+    orientation 4, row-major 6x6 covariance)."""
+    w = _Writer()
+    w.header(sec, nanosec, frame)
+    w.align(8)
+    w.b += _F43P(*values)
+    return bytes(w.b)
+
+
+def write_diagnostics(sec: int, nanosec: int, frame: str,
+                      statuses: list[tuple[int, str, str, str, list[tuple[str, str]]]]
+                      ) -> bytes:
+    """``diagnostic_msgs/msg/DiagnosticArray``: ``(level, name, message, hardware_id,
+    [(key, value), ...])`` per status."""
+    w = _Writer()
+    w.header(sec, nanosec, frame)
+    w.align(4)
+    w.b += _U32P(len(statuses))
+    for level, name, message, hw, values in statuses:
+        w.b.append(level)
+        w.string(name)
+        w.string(message)
+        w.string(hw)
+        w.align(4)
+        w.b += _U32P(len(values))
+        for k, v in values:
+            w.string(k)
+            w.string(v)
+    return bytes(w.b)

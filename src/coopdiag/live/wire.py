@@ -153,10 +153,14 @@ def estimate_key(robot: str) -> str:
     return topic_key(f"{robot}/coopdiag/estimate")
 
 
-def _stamp_of(t: float) -> Any:
+def _sec_nsec(t: float) -> tuple[int, int]:
     sec = math.floor(t)
-    nsec = min(round((t - sec) * 1e9), 999_999_999)
-    return _T("builtin_interfaces/msg/Time")(sec=int(sec), nanosec=int(nsec))
+    return int(sec), int(min(round((t - sec) * 1e9), 999_999_999))
+
+
+def _stamp_of(t: float) -> Any:
+    sec, nsec = _sec_nsec(t)
+    return _T("builtin_interfaces/msg/Time")(sec=sec, nanosec=nsec)
 
 
 def _header(t: float, frame: str) -> Any:
@@ -330,16 +334,10 @@ def encode_estimate(est: Any, frame: str = "map") -> bytes:
     vel = getattr(est, "velocity", None)
     if vel is not None:
         tag += ";v=" + ",".join(repr(float(v)) for v in np.asarray(vel).ravel())
-    T = _T
-    msg = T(POSE_COV)(
-        header=_header(float(est.t), tag),
-        pose=T("geometry_msgs/msg/PoseWithCovariance")(
-            pose=T("geometry_msgs/msg/Pose")(
-                position=T("geometry_msgs/msg/Point")(x=float(est.pose[0]), y=float(est.pose[1]),
-                                                      z=0.0),
-                orientation=_quat(float(est.pose[2]))),
-            covariance=cov6.reshape(36)))
-    return _ser(msg, POSE_COV)
+    yaw = float(est.pose[2])
+    values = (float(est.pose[0]), float(est.pose[1]), 0.0, 0.0, 0.0, math.sin(yaw / 2),
+              math.cos(yaw / 2), *cov6.reshape(36).tolist())
+    return fastcdr.write_estimate(*_sec_nsec(float(est.t)), tag, values)
 
 
 def decode_estimate(payload: bytes, robot: str) -> Estimate:
@@ -404,7 +402,6 @@ def encode_diagnostics(items: list[tuple[Any, FloatArray]], trusted: bool | None
     ``trusted``: whether the pose passed the agent's checks (default: the items' own
     ``trusted`` attribute, else True).
     """
-    KV = _T("diagnostic_msgs/msg/KeyValue")
     statuses = []
     t_max = 0.0
     for st, pose in items:
@@ -422,11 +419,9 @@ def encode_diagnostics(items: list[tuple[Any, FloatArray]], trusted: bool | None
                  ("neighbours_used", ",".join(st.neighbours_used)),
                  ("neighbours_stale", ",".join(st.neighbours_stale)),
                  ("warnings", " | ".join(st.warnings))]
-        statuses.append(_T("diagnostic_msgs/msg/DiagnosticStatus")(
-            level=_LEVEL_BYTE[st.level], name=f"coopdiag/{st.robot}", message=str(st.message),
-            hardware_id=str(st.robot), values=[KV(key=k, value=v) for k, v in vals]))
-    msg = _T(DIAG_ARRAY)(header=_header(t_max, ""), status=statuses)
-    return _ser(msg, DIAG_ARRAY)
+        statuses.append((_LEVEL_BYTE[st.level], f"coopdiag/{st.robot}", str(st.message),
+                         str(st.robot), vals))
+    return fastcdr.write_diagnostics(*_sec_nsec(t_max), "", statuses)
 
 
 def decode_diagnostics(payload: bytes) -> list[Diagnosis]:
