@@ -1,7 +1,9 @@
 """``coopdiag agent``: one robot's agent process on Zenoh.
 
 It subscribes to its own robot's streams (the team file's topics, docs/live.md) and to its
-neighbours' ``<n>/coopdiag/estimate``, feeds a :class:`coopdiag.agents.RobotAgent`, and
+neighbours' ``<n>/coopdiag/estimate`` with Zenoh FIFOs, drains them every ``poll_s`` and
+applies each batch in stamp order (docs/live.md, "Cost per message"), feeds a
+:class:`coopdiag.agents.RobotAgent`, and
 publishes ``<robot>/coopdiag/estimate`` and ``diagnostics`` whenever the agent returns an
 output. Its clock is the team's: the latest header stamp of its own robot's streams (a
 robot that stops publishing stops its agent's clock: its diagnosis goes STALE at the
