@@ -72,7 +72,7 @@ def _source_digest() -> str:
 
 def design_key(model: Any, team: Any) -> str:
     """SHA-256 (hex) of the design's inputs and of the code that computes it."""
-    from coopdiag import __version__
+    from coopdiag._version import __version__
 
     text = json.dumps([_FORMAT, __version__, type(model).__name__, repr(model),
                        team.observer.model_dump_json(), _source_digest()])
