@@ -35,9 +35,9 @@ from coopdiag.errors import ArgumentError
 __all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
 
 #: CPU seconds one agent spends per message it receives (reception, decode, agent update),
-#: measured by benchmarks/bench_live.py on this machine (README, 2026-12-16: 68 µs with 20
-#: agents, 103 µs with 10; a small team spreads each agent's fixed cost, its 100 Hz ticks,
-#: over fewer messages); the load check uses it.
+#: measured by benchmarks/bench_live.py on this machine (README, 2026-12-16: 47-84 µs with
+#: 20 agents, 103-113 µs with 10; a small team spreads each agent's fixed cost, its 100 Hz
+#: ticks, over fewer messages); the load check uses it.
 COST_PER_MESSAGE_S = 1.0e-4
 #: share of the machine's cores the live run may plan to use
 CPU_BUDGET = 0.8
