@@ -8,14 +8,13 @@ missing ``zenoh`` is a bad-input error naming the extra.
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from coopdiag._cli_guards import BadInputError
+from coopdiag._cli_guards import MAX_MEMORY, MAX_TIME, BadInputError, check_limits, check_seed
 
 __all__ = ["register"]
 
@@ -24,6 +23,49 @@ _Connect = Annotated[list[str] | None, typer.Option(
     "tcp/127.0.0.1:7447, zenohd's and zenoh-bridge-ros2dds' port).")]
 _ZConf = Annotated[Path | None, typer.Option(
     "--zenoh-config", help="Zenoh JSON5 configuration (TLS, access control; docs/live.md).")]
+
+
+class _StopFlag:
+    """Set from a signal handler: a plain attribute, no lock (``threading.Event.set`` takes
+    a lock the interrupted main thread may hold inside ``Event.wait``: a deadlock)."""
+
+    def __init__(self) -> None:
+        self.flag = False
+
+    def set(self) -> None:
+        self.flag = True
+
+    def is_set(self) -> bool:
+        return self.flag
+
+
+def _stop_on_signals() -> _StopFlag:
+    """SIGINT and SIGTERM set the returned flag (nothing else happens in the handler)."""
+    import signal
+
+    stop = _StopFlag()
+
+    def handler(signum: int, frame: Any) -> None:
+        stop.flag = True
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+def _sigterm_interrupts() -> None:
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does: the command cleans up (its child
+    processes stopped, nothing half-written left) and exits with status 130. Signals that
+    arrive during the clean-up are ignored, so that it is never cut short."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
 
 
 def _need_zenoh() -> None:
@@ -39,8 +81,17 @@ def _session(connect: list[str] | None, zconf: Path | None) -> Any:
 
     if zconf is not None and not zconf.is_file():
         raise BadInputError(f"--zenoh-config {zconf}: no such file")
-    return Session(zenoh_config(mode="client", connect=connect or [DEFAULT_ENDPOINT],
-                                config_file=zconf))
+    eps = connect or [DEFAULT_ENDPOINT]
+    try:
+        return Session(zenoh_config(mode="client", connect=eps, config_file=zconf))
+    except Exception as exc:
+        if type(exc).__name__ != "ZError":
+            raise
+        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise BadInputError(
+            f"--connect {' '.join(eps)}: cannot open a Zenoh session there ({why}); start a "
+            "router on that endpoint first (`coopdiag router --listen tcp/127.0.0.1:7447`) "
+            "or give the right one, e.g. --connect tcp/127.0.0.1:7447") from None
 
 
 def agent(
@@ -72,6 +123,9 @@ def agent(
     if not 0.001 <= poll <= 0.1:
         raise BadInputError(f"--poll {poll}: expected seconds in [0.001, 0.1]")
     team = load_team(config)
+    names = [r.name for r in team.robots]
+    if robot not in names:
+        raise BadInputError(f"--robot {robot}: not in {config} (robots: {', '.join(names)})")
     faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
     with _session(connect, zenoh_config) as s:
         node = run_agent(team, robot, s, faults=faults, poll_s=poll,
@@ -99,8 +153,6 @@ def monitor(
 ) -> int:
     """Show the team's diagnosis live (OK/WARN/ERROR/STALE, f_hat, position sigma) and
     optionally record it."""
-    import signal
-
     _need_zenoh()
     from rich.console import Console
     from rich.live import Live
@@ -119,15 +171,14 @@ def monitor(
         team_toml = read_config_text(config, "team")
     if not names:
         raise BadInputError("monitor: give --robots a,b,c or --config TEAM.toml")
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = _stop_on_signals()
     t_end = None if duration is None else time.monotonic() + duration
     with _session(connect, zenoh_config) as s:
         mon = Monitor(s, names, stale_after_s=stale_after)
 
         def loop(view: Any = None) -> None:
-            while not stop.wait(0.25):
+            while not stop.is_set():
+                time.sleep(0.25)  # the handler only sets the flag: seen within 0.25 s
                 if view is not None:
                     view.update(mon.table())
                 if t_end is not None and time.monotonic() >= t_end:
@@ -156,19 +207,36 @@ def live(
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time (s; "
                                                    "default the scenario's).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run.")] = 0,
+    max_memory: Annotated[str, typer.Option("--max-memory", help="Refuse a run estimated "
+                                            "to need more memory.")] = MAX_MEMORY,
+    max_time: Annotated[str, typer.Option("--max-time", help="Refuse a run estimated to "
+                                          "take longer (s, min, h, d).")] = MAX_TIME,
 ) -> int:
     """Simulate SCENARIO and run it live: a replay publisher, one agent process per robot
-    and the monitor on loopback; write diagnostics.mcap, metrics.json, report.html."""
-    _need_zenoh()
-    from coopdiag.live.orchestrate import run_live
-    from coopdiag.simulation.scenario import Scenario
+    and the monitor on loopback; write diagnostics.mcap, metrics.json, report.html and
+    manifest.json, published as a whole at the end (SIGINT/SIGTERM: exit 130, OUT left as
+    it was, no process left)."""
+    import math
 
-    if not scenario.is_file():
-        raise BadInputError(f"{scenario}: no such scenario file")
+    _need_zenoh()
+    _sigterm_interrupts()
+    from coopdiag.cli import _check_out, _load_scenario, _warn
+    from coopdiag.live.orchestrate import LIVE_OUTPUT_FILES, run_live
+
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise BadInputError(f"--duration {duration}: expected a positive number of seconds")
+    sc = _load_scenario(scenario)
+    check_seed(seed)
+    _check_out(out, output_set=LIVE_OUTPUT_FILES)
+    if duration is not None:
+        data = sc.model_dump(mode="python")
+        data["simulation"]["duration"] = float(duration)
+        sc = type(sc).model_validate(data)
+    _warn(check_limits(sc, max_memory=max_memory, max_time=max_time))
     try:
-        m = run_live(Scenario.from_toml(scenario), out, speed=speed, loss=loss, delay_s=delay,
-                     duration_s=duration, seed=seed,
-                     say=lambda s: print(f"live: {s}", file=sys.stderr))
+        m = run_live(sc, out, speed=speed, loss=loss, delay_s=delay, seed=seed,
+                     say=lambda s: print(f"live: {s}", file=sys.stderr),
+                     command=["coopdiag", *sys.argv[1:]])
     except TimeoutError as exc:  # an agent did not start: exit status 2, as before
         raise BadInputError(str(exc)) from exc
     print(f"live: fault_detected={m.get('fault_detected')} "
@@ -177,7 +245,38 @@ def live(
     return 0
 
 
+def router(
+    listen: Annotated[list[str] | None, typer.Option(
+        "--listen", help="Endpoint to listen on (repeatable; default "
+        "tcp/127.0.0.1:7447).")] = None,
+    zenoh_config: _ZConf = None,
+) -> int:
+    """Run a Zenoh router for hand-started agents and monitors (instead of zenohd), until
+    SIGINT/SIGTERM (exit 0)."""
+    _need_zenoh()
+    from coopdiag.live.transport import DEFAULT_ENDPOINT, Session
+    from coopdiag.live.transport import zenoh_config as zconf
+
+    eps = listen or [DEFAULT_ENDPOINT]
+    stop = _stop_on_signals()
+    try:
+        session = Session(zconf(mode="router", listen=eps, config_file=zenoh_config))
+    except Exception as exc:
+        if type(exc).__name__ != "ZError":
+            raise
+        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise BadInputError(f"--listen {' '.join(eps)}: cannot listen there ({why}); "
+                            "choose a free port, e.g. --listen tcp/127.0.0.1:7448") from None
+    print(f"router: listening on {', '.join(eps)}", file=sys.stderr, flush=True)
+    try:
+        while not stop.is_set():
+            time.sleep(0.25)
+    finally:
+        session.close()
+    return 0
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``agent``, ``monitor`` and ``live`` to ``app``."""
-    for fn in (agent, monitor, live):
+    """Add ``agent``, ``monitor``, ``live`` and ``router`` to ``app``."""
+    for fn in (agent, monitor, live, router):
         app.command()(fn)

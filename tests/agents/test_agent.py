@@ -142,15 +142,19 @@ def test_killed_agent_is_marked_stale_then_taken_back(short_paper: tuple[Any, An
         stale_after_s=0.5))
     r0 = res.status[0]
     during = [s for s in r0 if 4.0 <= s.t <= 5.0]
-    after = [s for s in r0 if s.t >= 6.0]
+    # r1's restored estimate is inflated for the 2 s it was down and it relocalizes
+    # (docs/live.md, "Restart and lost lock"): heard again, not stale, but untrusted
+    after = [s for s in r0 if s.t >= 5.2]
     assert during and all("r1" in s.neighbours_stale and s.level != "OK" for s in during)
     assert any(any("r1 silent" in w for w in s.warnings) for s in r0)
-    assert after and all("r1" in s.neighbours_used for s in after)
+    assert after and all("r1" not in s.neighbours_stale and "r1" not in s.neighbours_used
+                         for s in after)
     assert any(any("r1 heard again" in w for w in s.warnings) for s in r0)
     down = (res.time > 3.0 + 1e-9) & (res.time < 5.0 - 1e-9)
     assert np.all(np.isnan(res.pose[down, 1, 0]))
     back = [s for s in res.status[1] if s.t >= 5.0]
-    assert back[0].level == "WARN" and "observer starting up" in back[0].message
+    assert back[0].level == "WARN" and "relocalizing" in back[0].message
+    assert all("not diagnosed (own position being relocalized)" in s.message for s in back[1:])
     up = res.time >= 5.0
     err = np.hypot(*(res.pose[up, 1, :2] - res.truth[up, 1, :2]).T)
     assert np.all(err <= 3 * res.position_sigma[up, 1])  # never a confident wrong position

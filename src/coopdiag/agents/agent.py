@@ -18,7 +18,15 @@ threads. See ``docs/live.md``, section "The agent".
   FAFE and decisions on the grid ``t_first + k [fusion] dt_out``, with the outputs taken
   from the filter at the grid times (heading unwrapped).
 * Restart: :meth:`RobotAgent.snapshot` is a JSON-serializable dict of the whole state;
-  :meth:`RobotAgent.restore` continues from it exactly.
+  :meth:`RobotAgent.restore` continues from it exactly when restarted at once; a snapshot
+  older than the first message after the restart has its covariance inflated for the gap
+  with a bound on the robot's motion and, when that leaves it too uncertain, the agent
+  relocalizes (:mod:`coopdiag.agents.relocalize`).
+* Lost lock: ``lost_after`` consecutive gated-out beacon ranges -> relocalization; the
+  estimate is untrusted and the diagnosis suspended ("not diagnosed") until it is done.
+* Clock: a message stamped more than ``max_jump_s`` ahead of the agent's clock is dropped
+  (counted ``implausible_stamp``, warned) unless ``jump_confirm`` messages in a row agree
+  with it; streams persistently more than ``max_jump_s`` behind a (restored) clock rewind it.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from scipy.stats import chi2
 
 from coopdiag.agents import pose_filter as pf
 from coopdiag.agents.diagnoser import OnlineDiagnoser
+from coopdiag.agents.relocalize import Relocalizer, inflate_for_gap, inflate_lost
 from coopdiag.agents.types import AgentOptions, AgentOutput, AgentStatus, Level, SharedEstimate
 from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.fusion.options import FusionOptions
@@ -44,7 +53,7 @@ from coopdiag.models.registry import robot_kind
 __all__ = ["RobotAgent"]
 
 FloatArray = NDArray[np.float64]
-_SNAPSHOT_VERSION = 1
+_SNAPSHOT_VERSION = 2
 _COMMAND_HISTORY = 8
 
 
@@ -119,6 +128,7 @@ class RobotAgent:
         self._model = model_for(self._entry.model)
         self._kinematic = robot_kind(self._entry.model).dynamics == "kinematic"
         fo = FusionOptions.from_team(team)
+        self._fo = fo
         self._qv, self._qw = fo.odom_velocity_noise, fo.odom_yaw_rate_noise
         self._q_still = fo.no_input_velocity_noise
         self._input_timeout = fo.input_timeout
@@ -165,6 +175,14 @@ class RobotAgent:
         self.events: list[str] = []  # warnings raised since the last output
         self.seq = 0
         self.t_next_publish = math.nan
+        self.reloc = Relocalizer(self._fo)
+        self.rejected_run = 0  # consecutive beacon ranges rejected by the gate
+        self.restored = False  # restored from a snapshot, no message since
+        self.jump_run, self.jump_t = 0, math.nan  # messages ahead of the clock, in a row
+        self.behind_run = 0  # messages far behind the clock, in a row
+        for k in ("relocalizations", "ranges_relocalizing", "implausible_stamp",
+                  "clock_rewound"):
+            self.counts[k] = 0
 
     # -- inputs ----------------------------------------------------------------------------
     def on_odometry(self, t: float, pose: ArrayLike, twist: ArrayLike) -> None:
@@ -177,6 +195,9 @@ class RobotAgent:
         p, v = _vec(pose, 3, "odometry pose"), _vec(twist, 3, "odometry twist")
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
             self.counts["nonfinite"] += 1
+            self._warn_once("nonfinite", f"non-finite odometry at t = {t:.6g} s dropped")
+            return
+        if not self._plausible(t, "odometry"):
             return
         if not self.initialized:
             o = self.options
@@ -193,11 +214,14 @@ class RobotAgent:
         elif not self._advance(t, inclusive=False):
             return
         self.twist, self.t_twist = v, t
+        self.reloc.add_twist(t, v)
 
     def on_command(self, t: float, u: ArrayLike) -> None:
         """A command at ``t``: a twist ``vx, vy, wz`` (kinematic models) or the wheel
         efforts (dynamic models), as the team file's robot kind takes."""
         t = _time(t, "command t")
+        if not self._plausible(t, "command"):
+            return
         if self._kinematic:
             assert isinstance(self._model, KinematicRobot)
             val = self._model.inputs_from_twist(_vec(u, 3, "command twist")[None, :])[0]
@@ -215,11 +239,15 @@ class RobotAgent:
         g = float(gyro_z)
         if not math.isfinite(g):
             self.counts["nonfinite"] += 1
+            self._warn_once("nonfinite", f"non-finite IMU at t = {t:.6g} s dropped")
+            return
+        if not self._plausible(t, "imu"):
             return
         if self.initialized and not self._advance(t, inclusive=False):
             return
         self._start_grid(t)
         self.gyro, self.t_gyro = g, t
+        self.reloc.add_gyro(t, g)
 
     def on_range(self, t: float, other: str, distance: float, variance: float) -> None:
         """A range this robot measured at ``t`` to ``other`` (a beacon id or a robot's name
@@ -230,16 +258,28 @@ class RobotAgent:
         R = self._sigma2 if not math.isfinite(R) or R <= 0 else R
         if not math.isfinite(z):
             self.counts["nonfinite"] += 1
+            self._warn_once("nonfinite", f"non-finite range at t = {t:.6g} s dropped")
             return
         if not self.initialized:
             self.counts["not_localized"] += 1
             return
-        if not self._advance(t, inclusive=False):
+        if not self._plausible(t, "range") or not self._advance(t, inclusive=False):
             return
         key = str(other)
+        if self.reloc.active:
+            self.counts["ranges_relocalizing"] += 1
+            if key in self._beacons:
+                self.reloc.add_range(t, self._beacons[key], z)
+                self._try_relocalize(t)
+            return
         if key in self._beacons:
             self.x, self.P, nis, ok = pf.range_update(self.x, self.P, self._beacons[key], z, R,
                                                       self._gate, self._huber)
+            self.rejected_run = 0 if ok else self.rejected_run + 1
+            if self.rejected_run >= self.options.lost_after:
+                self._lose(t, f"{self.rejected_run} beacon ranges in a row rejected by the "
+                              "gate", self._beacons[key], z, R)
+                return
         elif key in self._robot_of:
             name = self._robot_of[key]
             est = self._usable(name, t)
@@ -337,9 +377,18 @@ class RobotAgent:
         """Propagate to ``t``, taking the grid samples passed; False for a late message."""
         if not self.initialized:
             return True
+        if self.restored:
+            self.restored = False
+            self._resume(t)
         if t < self.t_filter - self.options.late_tolerance_s:
             self.counts["late"] += 1
+            if t < self.t_filter - self.options.max_jump_s:
+                self.behind_run += 1
+                if self.behind_run >= self.options.jump_confirm:
+                    self._rewind(t)
+                    return self._advance(t, inclusive)
             return False
+        self.behind_run = 0
         while True:
             tk = self.t_grid0 + self.k_next * self.dt
             if tk > t or (tk == t and not inclusive):
@@ -379,7 +428,7 @@ class RobotAgent:
                 vx, vy = c * bx - s * by, s * bx + c * by
             yl = [x0, x1, self.yaw_unwrapped, vx, vy, rate]
         ul = u if u is not None else [math.nan] * self._model.n_inputs
-        valid = fresh and all(math.isfinite(v) for v in yl) and all(
+        valid = fresh and not self.reloc.active and all(math.isfinite(v) for v in yl) and all(
             math.isfinite(v) for v in ul)
         if not valid:
             yl = [v if math.isfinite(v) else 0.0 for v in yl]
@@ -387,6 +436,97 @@ class RobotAgent:
         y = np.array(yl)
         u_arr = np.array(ul)
         self.diagnoser.sample(tk, y, u_arr, valid)
+
+    # -- health: restart gaps, lost lock, clock jumps -------------------------------------
+    def _warn_once(self, kind: str, message: str) -> None:
+        if self.counts.get(kind, 0) <= 1:
+            self.events.append(message)
+
+    def _plausible(self, t: float, what: str, count: bool = True) -> bool:
+        """False for a time more than ``max_jump_s`` ahead of the clock, until
+        ``jump_confirm`` messages in a row agree with it (module docstring)."""
+        o = self.options
+        if not self.initialized or self.restored or not math.isfinite(self.t_filter) or \
+                t <= self.t_filter + o.max_jump_s:
+            if count:
+                self.jump_run = 0
+            return True
+        if not count:
+            return False
+        if self.jump_run > 0 and abs(t - self.jump_t) <= o.max_jump_s:
+            self.jump_run += 1
+        else:
+            self.jump_run = 1
+        self.jump_t = max(t, self.jump_t) if self.jump_run > 1 else t
+        if self.jump_run >= o.jump_confirm:
+            self.events.append(f"clock jumped {t - self.t_filter:.3g} s ahead, confirmed by "
+                               f"{self.jump_run} messages in a row: adopted")
+            self.jump_run = 0
+            return True
+        self.counts["implausible_stamp"] += 1
+        if self.jump_run == 1:
+            self.events.append(f"{what} stamped {t:.6g} s, {t - self.t_filter:.3g} s ahead "
+                               f"of the clock (> max_jump_s = {o.max_jump_s:g} s): dropped "
+                               "as implausible")
+        return False
+
+    def _resume(self, t: float) -> None:
+        """First message after a restore at ``t``: inflate for the gap, maybe relocalize."""
+        gap = t - self.t_filter
+        if gap <= self._input_timeout:
+            return
+        o = self.options
+        self.P = inflate_for_gap(self.P, gap, o.max_speed, o.max_yaw_rate)
+        msg = (f"restored from a snapshot {gap:.3g} s old: position sigma inflated to "
+               f"{self.position_sigma:.3g} m, heading sigma to "
+               f"{math.sqrt(max(float(self.P[2, 2]), 0.0)):.3g} rad (max_speed = "
+               f"{o.max_speed:g} m/s, max_yaw_rate = {o.max_yaw_rate:g} rad/s)")
+        yaw_sigma = math.sqrt(max(float(self.P[2, 2]), 0.0))
+        if (self.position_sigma > o.relocalize_sigma or yaw_sigma > o.relocalize_yaw_sigma) \
+                and not self.reloc.active:
+            self.reloc.start(t, f"restored from a snapshot {gap:.3g} s old", None)
+            msg += "; relocalizing from beacon ranges, not diagnosed meanwhile"
+        self.events.append(msg)
+
+    def _rewind(self, t: float) -> None:
+        """The clock is far ahead of every stream (a poisoned stamp or snapshot): restart
+        the clock at ``t`` and relocalize."""
+        ahead = self.t_filter - t
+        self.counts["clock_rewound"] += 1
+        self.behind_run = 0
+        self.t_filter = t
+        self.t_grid0, self.k_next, self.t_next_publish = t, 0, t
+        self.t_twist, self.t_gyro = -math.inf, -math.inf
+        self.commands = [c for c in self.commands if c[0] <= t]
+        self.t_last_fix = min(self.t_last_fix, t)
+        reason = f"clock was {ahead:.3g} s ahead of the streams: rewound"
+        self.reloc.start(t, reason, None)
+        self.events.append(reason + "; relocalizing, not diagnosed meanwhile")
+
+    def _lose(self, t: float, reason: str, anchor: FloatArray, z: float, R: float) -> None:
+        self.P = inflate_lost(self.P, self.x, anchor, z, R)
+        self.reloc.start(t, f"lost lock: {reason}", self._motion(t))
+        self.rejected_run = 0
+        self.events.append(f"lost lock: {reason}; relocalizing from beacon ranges, not "
+                           "diagnosed meanwhile")
+
+    def _try_relocalize(self, t: float) -> None:
+        res = self.reloc.solve(t, self._qv, self._qw)
+        if res is None:
+            return
+        self.x = np.array(res.x[:3], dtype=np.float64)
+        self.x[2] = pf._wrap(float(self.x[2]))
+        P = np.array(res.P[:3, :3], dtype=np.float64)
+        self.P = 0.5 * (P + P.T)
+        self.yaw_unwrapped = float(self.x[2])
+        span = t - res.t_start
+        self.reloc.clear()
+        self.rejected_run = 0
+        self.nis_recent = []
+        self.t_last_fix = t
+        self.counts["relocalizations"] += 1
+        self.events.append(f"relocalized from {res.n_ranges} beacon ranges over {span:.3g} s "
+                           f"(position sigma {self.position_sigma:.3g} m); diagnosis restarts")
 
     # -- outputs ---------------------------------------------------------------------------
     @property
@@ -402,6 +542,8 @@ class RobotAgent:
         o = self.options
         if not self.initialized:
             return False, "not localized (no odometry yet)"
+        if self.reloc.active:
+            return False, f"relocalizing ({self.reloc.reason})"
         if self.position_sigma > o.max_trusted_sigma:
             return False, (f"position sigma {self.position_sigma:.3g} m > max_trusted_sigma "
                            f"= {o.max_trusted_sigma:g} m")
@@ -419,6 +561,8 @@ class RobotAgent:
         with times ``<= now`` are in it).
         """
         now = _time(now, "now")
+        if not self._plausible(now, "", count=False):
+            return None
         self._start_grid(now)
         if self.initialized:
             self._advance(now, inclusive=True)
@@ -443,7 +587,9 @@ class RobotAgent:
             problems.append(f"stale neighbours: {', '.join(stale)}")
         if self.initialized and now - self.t_last_fix > self.options.fix_timeout_s:
             problems.append(f"no range fix for {now - self.t_last_fix:.3g} s")
-        if not d.valid:
+        if not d.valid and self.reloc.active:
+            problems.append("not diagnosed (own position being relocalized)")
+        elif not d.valid:
             problems.append("not diagnosed (no fresh command or outputs)")
         elif not d.learned:
             problems.append("learning thresholds from the nominal start")
@@ -500,6 +646,7 @@ class RobotAgent:
             "events": list(self.events), "seq": self.seq,
             "t_next_publish": num(self.t_next_publish),
             "diagnoser": self.diagnoser.state(),
+            "reloc": self.reloc.state(), "rejected_run": self.rejected_run,
         }
 
     @classmethod
@@ -546,6 +693,9 @@ class RobotAgent:
             a.seq = int(s["seq"])
             a.t_next_publish = num(s["t_next_publish"], math.nan)
             a.diagnoser.load(s["diagnoser"])
+            a.reloc.load(s["reloc"])
+            a.rejected_run = int(s["rejected_run"])
+            a.restored = a.initialized
         except (KeyError, TypeError, ValueError) as exc:
             raise DimensionError(f"snapshot: incomplete or malformed ({exc!r}); save it with "
                                  "RobotAgent.snapshot of this version") from None

@@ -55,6 +55,23 @@ class AgentOptions:
     late_tolerance_s : float
         A measurement up to this much (s) older than the filter's time is applied at the
         filter's time; older ones are counted as late and dropped.
+    max_speed, max_yaw_rate : float
+        Bounds (m/s, rad/s) on the robot's own motion, used to inflate a restored
+        snapshot's covariance over the time it was down (docs/live.md, "Restart and lost
+        lock").
+    lost_after : int
+        This many consecutive beacon ranges rejected by the gate declare the filter lost:
+        it relocalizes from its beacon ranges, undiagnosed meanwhile.
+    relocalize_sigma, relocalize_yaw_sigma : float
+        A restored estimate whose inflated position sigma (m) or heading sigma (rad)
+        exceeds these relocalizes instead of trusting the range updates to pull it back
+        (a large heading error makes the EKF confidently wrong).
+    max_jump_s : float
+        A message stamped more than this (s) ahead of the agent's clock is held as
+        implausible; it is adopted only when ``jump_confirm`` messages in a row agree
+        with its clock (a real gap), else dropped (counted, warned).
+    jump_confirm : int
+        Messages in a row that confirm a clock jump.
     """
 
     stale_after_s: float = 1.0
@@ -68,6 +85,13 @@ class AgentOptions:
     fix_timeout_s: float = 2.0
     ci_omega_min: float = 1e-3
     late_tolerance_s: float = 0.05
+    max_speed: float = 1.0
+    max_yaw_rate: float = 3.0
+    lost_after: int = 10
+    relocalize_sigma: float = 1.0
+    relocalize_yaw_sigma: float = 0.3
+    max_jump_s: float = 2.0
+    jump_confirm: int = 5
 
     def __post_init__(self) -> None:
         bad = []
@@ -77,9 +101,10 @@ class AgentOptions:
                 bad.append(f"{f.name}={v!r} (a finite number)")
             elif v <= 0:
                 bad.append(f"{f.name}={v!r} (> 0)")
-        if isinstance(self.nis_window, float) or (
-                isinstance(self.nis_window, int) and self.nis_window < 1):
-            bad.append(f"nis_window={self.nis_window!r} (an integer >= 1)")
+        for name in ("nis_window", "lost_after", "jump_confirm"):
+            n = getattr(self, name)
+            if isinstance(n, float) or (isinstance(n, int) and n < 1):
+                bad.append(f"{name}={n!r} (an integer >= 1)")
         if not 0.0 < float(self.nis_probability) < 1.0:
             bad.append(f"nis_probability={self.nis_probability!r} (in (0, 1))")
         if not 0.0 < float(self.ci_omega_min) < 1.0:

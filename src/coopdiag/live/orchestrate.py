@@ -14,6 +14,10 @@ finally kill the group (SIGTERM, then SIGKILL after a grace period) so that noth
 left running, also on Ctrl-C or an error. ``metrics.json`` and ``report.html`` are then
 rewritten with ``coopdiag run``'s keys (:func:`coopdiag.live.series.live_metrics` with
 the simulation).
+
+Everything is written into a staging folder beside ``OUT``
+(:class:`coopdiag.io.atomic.OutputTransaction`) and published at the end as a whole, with
+its ``manifest.json``; an interrupted or failed run leaves ``OUT`` as it was.
 """
 
 from __future__ import annotations
@@ -32,7 +36,11 @@ from typing import Any
 
 from coopdiag.errors import ArgumentError
 
-__all__ = ["COST_PER_MESSAGE_S", "ProcessGroup", "check_load", "run_live"]
+__all__ = ["COST_PER_MESSAGE_S", "LIVE_OUTPUT_FILES", "ProcessGroup", "check_load", "run_live"]
+
+#: top-level files of live's output set (besides the folders logs/ and state/)
+LIVE_OUTPUT_FILES = ("team.toml", "diagnostics.mcap", "metrics.json", "report.html",
+                     "manifest.json")
 
 #: CPU seconds one agent spends per message it receives (decode + agent update), measured
 #: by benchmarks/bench_live.py on this machine (README); the load check uses it.
@@ -65,8 +73,31 @@ def check_load(n_robots: int, team_rate_hz: float, speed: float, neighbours: int
     return LoadEstimate(msgs, cores, CPU_BUDGET * float(os.cpu_count() or 1))
 
 
+def _prctl() -> Any:
+    """libc's ``prctl`` on Linux (looked up in the parent: no ``dlopen`` after ``fork``)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _prctl()
+
+
+def _die_with_parent() -> None:  # pragma: no cover (runs in the child, before exec)
+    """Linux: the child gets SIGTERM when the process that started it dies (even by
+    SIGKILL), so that no agent outlives ``coopdiag live``."""
+    if _PRCTL is not None:
+        _PRCTL(1, 15)  # PR_SET_PDEATHSIG, SIGTERM
+
+
 class ProcessGroup:
-    """Child processes in one new process group; :meth:`stop` leaves none running."""
+    """Child processes in one new process group; :meth:`stop` leaves none running (and on
+    Linux each child is sent SIGTERM should this process die first)."""
 
     def __init__(self) -> None:
         self.procs: list[subprocess.Popen[bytes]] = []
@@ -78,7 +109,7 @@ class ProcessGroup:
             {"process_group": self.pgid}
         try:
             p = subprocess.Popen(list(args), stdin=subprocess.DEVNULL, stdout=out,
-                                 stderr=subprocess.STDOUT, **kw)
+                                 stderr=subprocess.STDOUT, preexec_fn=_die_with_parent, **kw)
         finally:
             if log is not None and hasattr(out, "close"):
                 out.close()
@@ -142,7 +173,7 @@ def _cli(*args: str) -> list[str]:
 def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
              delay_s: float = 0.0, duration_s: float | None = None, seed: int = 0,
              stale_after_s: float | None = None, ready_timeout_s: float | None = None,
-             say: Any = print) -> dict[str, Any]:
+             say: Any = print, command: Sequence[str] = ()) -> dict[str, Any]:
     """Run ``coopdiag live`` (module docstring); returns the metrics written.
 
     Raises
@@ -152,7 +183,8 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     TimeoutError
         An agent did not report ready in time (its log in ``out/logs/`` says why).
     """
-    from coopdiag.io.atomic import atomic_write_text
+    from coopdiag import __version__
+    from coopdiag.io.atomic import OutputTransaction, atomic_write_text
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
     from coopdiag.io.scenario_file import dumps_toml
     from coopdiag.live import wire
@@ -175,6 +207,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     def scenario_toml(sc: Any) -> str:
         return dumps_toml(sc.model_dump(mode="python"))
 
+    final = out
     names = robot_names(len(scenario.robots))
     R = len(names)
     team = recording_team(scenario)
@@ -191,77 +224,80 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     result = simulate(scenario, seed=seed)
     log = record(result)
     schedule = replay_schedule(log, team)
-    out.mkdir(parents=True, exist_ok=True)
     from coopdiag.live.design_cache import prepare
 
-    prepare(team, say=say)  # each model designed once here, not in every agent
-    team_path = out / "team.toml"
-    atomic_write_text(team_path, team_to_toml(team))
-    port = free_port()
-    ep = loopback_endpoint(port)
-    stale_wall = stale_after_s if stale_after_s is not None else max(2.0, 3.0 / speed)
-    group = ProcessGroup()
-    ready: set[str] = set()
-    ready_cv = threading.Condition()
+    with OutputTransaction(final, command=list(command), version=__version__,
+                           replaceable=LIVE_OUTPUT_FILES) as tx:
+        out = tx.staging  # the run writes here; published as a whole at the end
+        prepare(team, say=say)  # each model designed once here, not in every agent
+        team_path = out / "team.toml"
+        atomic_write_text(team_path, team_to_toml(team))
+        port = free_port()
+        ep = loopback_endpoint(port)
+        stale_wall = stale_after_s if stale_after_s is not None else max(2.0, 3.0 / speed)
+        group = ProcessGroup()
+        ready: set[str] = set()
+        ready_cv = threading.Condition()
 
-    def on_ready(key: str, payload: bytes) -> None:
-        with ready_cv:
-            ready.add(key.rsplit("/", 1)[-1])
-            ready_cv.notify_all()
+        def on_ready(key: str, payload: bytes) -> None:
+            with ready_cv:
+                ready.add(key.rsplit("/", 1)[-1])
+                ready_cv.notify_all()
 
-    last_t: dict[str, float] = {}
+        last_t: dict[str, float] = {}
 
-    def on_diag(key: str, payload: bytes) -> None:
+        def on_diag(key: str, payload: bytes) -> None:
+            try:
+                ds = wire.decode_diagnostics(payload)
+            except ValueError:
+                return
+            with ready_cv:
+                for d in ds:
+                    last_t[d.robot] = max(d.t, last_t.get(d.robot, -math.inf))
+
+        logs = out / "logs"
+        logs.mkdir(exist_ok=True)
+        session = Session(zconf(mode="router", listen=[ep]))
+        stopped = threading.Event()
         try:
-            ds = wire.decode_diagnostics(payload)
-        except ValueError:
-            return
-        with ready_cv:
-            for d in ds:
-                last_t[d.robot] = max(d.t, last_t.get(d.robot, -math.inf))
-
-    logs = out / "logs"
-    logs.mkdir(exist_ok=True)
-    for n in names:  # a new run starts fresh: an old run's snapshots would be restored
-        (out / "state" / f"{n}.json").unlink(missing_ok=True)
-    session = Session(zconf(mode="router", listen=[ep]))
-    stopped = threading.Event()
-    try:
-        session.subscribe("coopdiag/ready/*", on_ready)
-        session.subscribe(wire.DIAGNOSTICS_KEY, on_diag)
-        monitor = group.start(_cli("monitor", "--connect", ep, "--robots", ",".join(names),
-                                   "--record", str(out), "--stale-after", str(stale_wall),
-                                   "--quiet"), logs / "monitor.log")
-        agents = [group.start(_cli("agent", "--config", str(team_path), "--robot", n,
-                                   "--connect", ep, "--state-dir", str(out / "state"),
-                                   "--loss", str(loss), "--delay", str(delay_s),
-                                   "--seed", str(seed + k)), logs / f"agent_{n}.log")
-                  for k, n in enumerate(names)]
-        # each agent imports coopdiag and designs its observer first (~10 s of CPU)
-        wait_s = ready_timeout_s if ready_timeout_s is not None else 120.0 + 30.0 * R
-        deadline = time.monotonic() + wait_s
-        with ready_cv:
-            while len(ready) < R and time.monotonic() < deadline:
-                if any(p.poll() is not None for p in agents):
-                    break
-                ready_cv.wait(0.2)
-        if len(ready) < R:
-            raise TimeoutError(f"live: agents {sorted(set(names) - ready)} did not start "
-                               f"(see {logs}/)")
-        say(f"{R} agents ready on {ep}; replaying {schedule.t.size} messages at x{speed:g}")
-        sent = publish(schedule, session, speed=speed, stop=stopped)
-        say(f"published {sent} messages; waiting for the agents to finish")
-        _drain(last_t, ready_cv, names, float(schedule.t[-1]) if sent else 0.0)
-        say("stopping")
-        group.terminate(agents, 10.0)
-        group.terminate([monitor], 20.0)
-    finally:
-        group.stop()
-        session.close()
-    diags = read_recording(out / "diagnostics.mcap")
-    metrics = live_metrics(series_of(diags, names), result)
-    write_summary(out, metrics, title="coopdiag live", config_toml=scenario_toml(scenario),
-                  seed=seed, notes=[
-                      f"{len(diags)} diagnoses recorded; speed x{speed:g}, loss {loss:g}, "
-                      f"delay {delay_s:g} s on the neighbours' estimates"])
-    return metrics
+            session.subscribe("coopdiag/ready/*", on_ready)
+            session.subscribe(wire.DIAGNOSTICS_KEY, on_diag)
+            monitor = group.start(_cli("monitor", "--connect", ep, "--robots", ",".join(names),
+                                       "--record", str(out), "--stale-after", str(stale_wall),
+                                       "--quiet"), logs / "monitor.log")
+            agents = [group.start(_cli("agent", "--config", str(team_path), "--robot", n,
+                                       "--connect", ep, "--state-dir", str(out / "state"),
+                                       "--loss", str(loss), "--delay", str(delay_s),
+                                       "--seed", str(seed + k)), logs / f"agent_{n}.log")
+                      for k, n in enumerate(names)]
+            # each agent imports coopdiag and designs its observer first (~10 s of CPU)
+            wait_s = ready_timeout_s if ready_timeout_s is not None else 120.0 + 30.0 * R
+            deadline = time.monotonic() + wait_s
+            with ready_cv:
+                while len(ready) < R and time.monotonic() < deadline:
+                    if any(p.poll() is not None for p in agents):
+                        break
+                    ready_cv.wait(0.2)
+            if len(ready) < R:
+                late = sorted(set(names) - ready)
+                tail = (logs / f"agent_{late[0]}.log").read_text(errors="replace")
+                last = (tail.strip().splitlines() or ["(its log is empty)"])[-1]
+                raise TimeoutError(f"live: agents {late} did not start; agent {late[0]}'s "
+                                   f"log ends: {last}")
+            say(f"{R} agents ready on {ep}; replaying {schedule.t.size} messages at x{speed:g}")
+            sent = publish(schedule, session, speed=speed, stop=stopped)
+            say(f"published {sent} messages; waiting for the agents to finish")
+            _drain(last_t, ready_cv, names, float(schedule.t[-1]) if sent else 0.0)
+            say("stopping")
+            group.terminate(agents, 10.0)
+            group.terminate([monitor], 20.0)
+        finally:
+            group.stop()
+            session.close()
+        diags = read_recording(out / "diagnostics.mcap")
+        metrics = live_metrics(series_of(diags, names), result)
+        write_summary(out, metrics, title="coopdiag live", config_toml=scenario_toml(scenario),
+                      seed=seed, notes=[
+                          f"{len(diags)} diagnoses recorded; speed x{speed:g}, loss {loss:g}, "
+                          f"delay {delay_s:g} s on the neighbours' estimates"])
+        return metrics
