@@ -175,6 +175,7 @@ def monitor(
     t_end = None if duration is None else time.monotonic() + duration
     with _session(connect, zenoh_config) as s:
         mon = Monitor(s, names, stale_after_s=stale_after)
+        print(f"monitor: watching {', '.join(names)}", file=sys.stderr, flush=True)
 
         def loop(view: Any = None) -> None:
             while not stop.is_set():

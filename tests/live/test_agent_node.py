@@ -57,6 +57,9 @@ class Stub:
     def on_neighbour(self, e: Any) -> None:
         self.calls.append(("nb", e.robot, e.seq, e.trusted))
 
+    def plausible_time(self, t: float) -> bool:
+        return t < 1e3  # a stamp beyond is refused as the clock (RobotAgent's max_jump_s)
+
     def step(self, now: float) -> Out | None:
         est = wire.Estimate("r0", now, len(self.calls), np.array([1.0, 2.0, 0.5]),
                             np.eye(3) * 0.01, True)
@@ -92,8 +95,12 @@ def test_agent_node_wiring(router_and_client, tmp_path) -> None:  # type: ignore
     router.put("r0/uwb", wire.encode_range("r0", 1.03, "1", "2", 3.5, 0.0))  # no variance
     router.put("r1/coopdiag/estimate", wire.encode_estimate(
         wire.Estimate("r1", 1.0, 7, np.zeros(3), np.eye(3), True)))
+    # a stamp the agent finds implausible is handed to it but never becomes the clock
+    router.put("r0/odom", wire.encode_odometry("r0", 5000.0, np.zeros(3), np.zeros(3)))
     deadline = time.monotonic() + 10
-    while len([c for c in stub.calls if c[0] != "odom"]) < 5 and time.monotonic() < deadline:
+    while (len([c for c in stub.calls if c[0] != "odom"]) < 5 or
+           not any(c[0] == "odom" and c[1] == 5000.0 for c in stub.calls)) and \
+            time.monotonic() < deadline:
         node.inbox.wait(0.05)
         node.process()
     kinds = [c[0] for c in stub.calls]

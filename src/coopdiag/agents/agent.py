@@ -470,6 +470,13 @@ class RobotAgent:
                                "as implausible")
         return False
 
+    def plausible_time(self, t: float) -> bool:
+        """Whether a clock at ``t`` is plausible for this agent: not more than
+        ``max_jump_s`` ahead of its filter (or it has no clock yet, or was just restored).
+        A caller keeping its own clock (``coopdiag.live``) adopts only such times."""
+        return not self.initialized or self.restored or not math.isfinite(self.t_filter) \
+            or t <= self.t_filter + self.options.max_jump_s
+
     def _resume(self, t: float) -> None:
         """First message after a restore at ``t``: inflate for the gap, maybe relocalize."""
         gap = t - self.t_filter

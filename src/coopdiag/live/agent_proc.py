@@ -144,7 +144,8 @@ class AgentNode:
         return items
 
     def _advance(self, t: float | None) -> None:
-        if t is not None and t > self.now:
+        # a stamp far ahead of the agent's clock is not adopted (RobotAgent.plausible_time)
+        if t is not None and t > self.now and self.agent.plausible_time(t):
             self.now = t
 
     def _before(self, t: float | None) -> None:

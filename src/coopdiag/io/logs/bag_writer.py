@@ -256,8 +256,8 @@ def recording_team(scenario: Any) -> TeamConfig:
 
     Robots ``r0, r1, ...`` with ranging ids ``1, 2, ...`` and topics ``/r<k>/odom``,
     ``/r<k>/cmd``, ``/r<k>/imu``, ``/r<k>/uwb``, ``/r<k>/truth``; beacons with ids
-    ``101, 102, ...``; ``[ranging] sigma`` and ``[diagnosis]`` from the scenario, ``[fusion]
-    dt_out`` the sensors' period (the observers then step as often as the simulation's
+    ``101, 102, ...``; ``[ranging] sigma``, ``[observer]`` and ``[diagnosis]`` from the
+    scenario, ``[fusion] dt_out`` the sensors' period (the observers then step as often as the simulation's
     sensors are read).
     """
     from coopdiag.simulation.recording import robot_names
@@ -278,6 +278,9 @@ def recording_team(scenario: Any) -> TeamConfig:
                     "max_range": max(2.0 * float(scenario.communication.range), 1.0)},
         # the diagnosis steps its observers on the fused grid: the sensors' period
         "fusion": {"dt_out": 1.0 / float(scenario.sensors.rate)},
+        # the scenario's observer (psi, sigma, mu, ...): live's agents and `diagnose` of a
+        # recording then design the same observers as `run`
+        "observer": scenario.observer.model_dump(mode="python"),
         "diagnosis": scenario.diagnosis.model_dump(mode="python"),
     })
 
