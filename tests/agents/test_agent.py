@@ -87,7 +87,7 @@ def test_stale_and_untrusted_neighbours_are_not_used(short_paper: tuple[Any, Any
         t += 0.01
     assert out.status.neighbours_stale == ("r1", "r2") and out.status.level == "WARN"
     assert any("r1 silent" in w for w in out.status.warnings)
-    a.on_neighbour(_estimate("r1", 0.5, 1))  # an old seq is ignored
+    a.on_neighbour(_estimate("r1", 0.0, 1))  # a repeated (t, seq) is ignored
     assert a.counts["neighbour_old"] == 1
 
 

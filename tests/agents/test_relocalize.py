@@ -107,8 +107,7 @@ def test_a_stamp_far_ahead_is_refused_and_a_real_gap_adopted(
     _drive(a, 0.0, 3.0, truth, v)
     a.on_odometry(503.0, [0.0, 0.0, 0.0], [v, 0.0, 0.0])  # one forged stamp, +500 s
     assert a.counts["implausible_stamp"] == 1 and a.t_filter < 4.0
-    out = a.step(503.0)
-    assert out is None and a.t_filter < 4.0  # the clock is not adopted either
+    assert not a.plausible_time(503.0)  # coopdiag.live does not adopt it as its clock
     rest = _drive(a, 3.0, 5.0, truth, v)
     assert a.counts["late"] == 0 and rest[-1][3] and rest[-1][1] < 0.05
     warn = a.step(5.1)
@@ -123,3 +122,26 @@ def test_a_stamp_far_ahead_is_refused_and_a_real_gap_adopted(
     out = _drive(b, 16.0, 30.0, truth, v)
     assert b.counts["clock_rewound"] == 1 and b.t_filter < 31.0
     assert out[-1][3] and out[-1][1] < 0.05
+
+
+def test_a_restarted_neighbour_is_taken_and_a_forged_one_cannot_silence_it(
+        short_paper: tuple[Any, Any]) -> None:
+    from coopdiag.agents import SharedEstimate
+
+    _, team = short_paper
+    a = RobotAgent(team, "r0")
+    a.on_odometry(0.0, [3.0, 4.0, 0.0], [0.0, 0.0, 0.0])
+    a.step(5.0)
+
+    def est(t: float, seq: int) -> SharedEstimate:
+        return SharedEstimate("r1", t, seq, np.array([1.0, 1.0, 0.0]), np.eye(3) * 1e-4, True)
+
+    a.on_neighbour(est(4.0, 300))
+    a.on_neighbour(est(4.5, 1))  # r1 restarted without its state: seq from 0 again
+    assert a.neighbour_estimates["r1"].seq == 1 and a.counts["neighbour_old"] == 0
+    a.on_neighbour(est(4.4, 2))  # older stamp: reordered by the network, ignored
+    assert a.neighbour_estimates["r1"].t == 4.5 and a.counts["neighbour_old"] == 1
+    a.on_neighbour(est(1e6, 10**9))  # forged: far ahead of the clock, refused
+    assert a.counts["neighbour_future"] == 1 and a.neighbour_estimates["r1"].seq == 1
+    a.on_neighbour(est(4.6, 2))
+    assert a.neighbour_estimates["r1"].t == 4.6

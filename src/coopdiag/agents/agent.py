@@ -181,7 +181,7 @@ class RobotAgent:
         self.jump_run, self.jump_t = 0, math.nan  # messages ahead of the clock, in a row
         self.behind_run = 0  # messages far behind the clock, in a row
         for k in ("relocalizations", "ranges_relocalizing", "implausible_stamp",
-                  "clock_rewound"):
+                  "clock_rewound", "neighbour_future"):
             self.counts[k] = 0
 
     # -- inputs ----------------------------------------------------------------------------
@@ -301,13 +301,25 @@ class RobotAgent:
             del self.nis_recent[0]
 
     def on_neighbour(self, estimate: SharedEstimate) -> None:
-        """A neighbour's shared estimate; older or repeated ones (by ``seq``) are ignored."""
+        """A neighbour's shared estimate, ordered by ``(t, seq)``: older or repeated ones are
+        ignored, so a restarted neighbour (``seq`` from 0 again) is taken at its first newer
+        estimate; one stamped more than ``max_jump_s`` ahead of this agent's clock is
+        refused (counted ``neighbour_future``), so a forged stamp or ``seq`` cannot
+        silence a neighbour for longer than ``max_jump_s``."""
         name = estimate.robot
         if name not in self.neighbours:
             self.counts["neighbour_unknown"] += 1
             return
+        if self.initialized and math.isfinite(self.t_filter) and \
+                estimate.t > self.t_filter + self.options.max_jump_s:
+            self.counts["neighbour_future"] += 1
+            if self.counts["neighbour_future"] == 1:
+                self.events.append(f"estimate of {name} stamped {estimate.t:.6g} s, more than "
+                                   f"max_jump_s = {self.options.max_jump_s:g} s ahead of the "
+                                   "clock: refused")
+            return
         old = self.neighbour_estimates.get(name)
-        if old is not None and estimate.seq <= old.seq:
+        if old is not None and (estimate.t, estimate.seq) <= (old.t, old.seq):
             self.counts["neighbour_old"] += 1
             return
         self.neighbour_estimates[name] = estimate
@@ -442,17 +454,15 @@ class RobotAgent:
         if self.counts.get(kind, 0) <= 1:
             self.events.append(message)
 
-    def _plausible(self, t: float, what: str, count: bool = True) -> bool:
-        """False for a time more than ``max_jump_s`` ahead of the clock, until
-        ``jump_confirm`` messages in a row agree with it (module docstring)."""
+    def _plausible(self, t: float, what: str) -> bool:
+        """False for a message more than ``max_jump_s`` ahead of the clock, until
+        ``jump_confirm`` messages in a row agree with it (module docstring). ``step``'s
+        ``now`` is the caller's clock and not checked (``coopdiag.live`` adopts only
+        :meth:`plausible_time` stamps as its clock)."""
         o = self.options
-        if not self.initialized or self.restored or not math.isfinite(self.t_filter) or \
-                t <= self.t_filter + o.max_jump_s:
-            if count:
-                self.jump_run = 0
+        if self.plausible_time(t):
+            self.jump_run = 0
             return True
-        if not count:
-            return False
         if self.jump_run > 0 and abs(t - self.jump_t) <= o.max_jump_s:
             self.jump_run += 1
         else:
@@ -568,8 +578,6 @@ class RobotAgent:
         with times ``<= now`` are in it).
         """
         now = _time(now, "now")
-        if not self._plausible(now, "", count=False):
-            return None
         self._start_grid(now)
         if self.initialized:
             self._advance(now, inclusive=True)
