@@ -37,9 +37,12 @@ def test_live_detects_and_isolates_under_network_faults(tmp_path: Path) -> None:
                           str(out), "--speed", "2", "--duration", "10", "--loss", "0.2",
                           "--delay", "0.1"], capture_output=True, text=True, timeout=240)
     assert run.returncode == 0, run.stderr
+    # the children run in a staging folder beside out (published at the end)
     left = [p for p in psutil.process_iter(["pid", "cmdline"])
-            if p.info["pid"] not in before and str(out) in " ".join(p.info["cmdline"] or [])]
+            if p.info["pid"] not in before and str(tmp_path) in
+            " ".join(p.info["cmdline"] or [])]
     assert left == []
+    assert (out / "manifest.json").is_file()
     m = json.loads((out / "metrics.json").read_text())
     assert set(METRIC_KEYS) <= set(m)
     assert m["fault_detected"] is True

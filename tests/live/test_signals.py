@@ -130,7 +130,7 @@ def test_sigterm_to_live_stops_the_whole_tree_and_writes_nothing(tmp_path: Path)
         assert len(tree) >= 3  # the monitor and two agents
         live.send_signal(signal.SIGTERM)
         assert live.wait(60.0) == 130  # as Ctrl-C (docs/live.md)
-        gone, alive = psutil.wait_procs(tree, timeout=30.0)
+        _, alive = psutil.wait_procs(tree, timeout=30.0)
         assert alive == []
     finally:
         if live.poll() is None:

@@ -162,3 +162,21 @@ def test_recorded_simulation_matches_its_truth(tmp_path: Path) -> None:
     tr = log.streams[0].truth
     assert np.abs(np.angle(np.exp(1j * (o.pose[:, 2] - tr.pose[:, 2])))).max() < \
         5 * sc.sensors.phi_std
+
+
+def test_recording_team_keeps_the_scenarios_observer(tmp_path: Path) -> None:
+    """live's agents design the observers `run` does (review of issue 11, finding 7)."""
+    from coopdiag.agents import RobotAgent
+    from coopdiag.io.logs.bag_writer import team_to_toml
+    from coopdiag.io.team_file import load_team
+
+    sc = Scenario.paper()
+    assert sc.observer.psi == 3.0  # the default of a team file is 2.0
+    path = tmp_path / "team.toml"
+    path.write_text(team_to_toml(recording_team(sc)))
+    team = load_team(path)  # what `coopdiag live` writes and its agents read
+    assert team.observer.model_dump() == sc.observer.model_dump()
+    default = team.model_copy(update={"observer": type(team.observer)()})
+    psi = RobotAgent(team, "r0").diagnoser.Psi
+    psi_default = RobotAgent(default, "r0").diagnoser.Psi
+    np.testing.assert_allclose(psi, 1.5 * psi_default, rtol=1e-9)  # normalized: psi H^-1

@@ -257,8 +257,8 @@ def recording_team(scenario: Any) -> TeamConfig:
     Robots ``r0, r1, ...`` with ranging ids ``1, 2, ...`` and topics ``/r<k>/odom``,
     ``/r<k>/cmd``, ``/r<k>/imu``, ``/r<k>/uwb``, ``/r<k>/truth``; beacons with ids
     ``101, 102, ...``; ``[ranging] sigma``, ``[observer]`` and ``[diagnosis]`` from the
-    scenario, ``[fusion] dt_out`` the sensors' period (the observers then step as often as the simulation's
-    sensors are read).
+    scenario, ``[fusion] dt_out`` the sensors' period (the observers then step as often as
+    the simulation's sensors are read).
     """
     from coopdiag.simulation.recording import robot_names
 
