@@ -130,9 +130,18 @@ def agent(
     with _session(connect, zenoh_config) as s:
         node = run_agent(team, robot, s, faults=faults, poll_s=poll,
                          state_path=None if state_dir is None else state_dir / f"{robot}.json")
+    counts = getattr(node.agent, "counts", {})
+    refused = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()) if v and k in (
+        "late", "nonfinite", "implausible_stamp", "clock_rewound", "neighbour_future",
+        "relocalizations", "ranges_rejected"))
     print(f"agent {robot}: {node.published} outputs published, "
-          f"{node.received + node.inbox.received} samples received, {node.inbox.dropped} of "
-          f"the {node.inbox.received} estimates dropped by the fault layer", file=sys.stderr)
+          f"{node.received + node.inbox.received} samples received, {node.bad} malformed "
+          f"skipped, {node.inbox.dropped} of the {node.inbox.received} estimates dropped by "
+          f"the fault layer" + (f"; agent counts: {refused}" if refused else ""),
+          file=sys.stderr)
+    if node.bad:
+        print(f"coopdiag: warning: agent {robot}: {node.bad} malformed messages skipped "
+              "(the first 3 are in this log)", file=sys.stderr)
     return 0
 
 
