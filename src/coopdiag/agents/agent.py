@@ -678,7 +678,8 @@ class RobotAgent:
         if snapshot.get("version") != _SNAPSHOT_VERSION or snapshot.get("robot") != robot:
             raise DimensionError(
                 f"snapshot: expected version {_SNAPSHOT_VERSION} of robot {robot!r}, received "
-                f"version {snapshot.get('version')!r} of {snapshot.get('robot')!r}")
+                f"version {snapshot.get('version')!r} of {snapshot.get('robot')!r}; remove the "
+                "state file to start this agent fresh")
         a = cls(team, robot, options, design=design)
 
         def num(v: Any, default: float) -> float:

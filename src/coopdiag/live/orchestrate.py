@@ -183,7 +183,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     TimeoutError
         An agent did not report ready in time (its log in ``out/logs/`` says why).
     """
-    from coopdiag import __version__
+    from coopdiag._version import __version__
     from coopdiag.io.atomic import OutputTransaction, atomic_write_text
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
     from coopdiag.io.scenario_file import dumps_toml
