@@ -36,6 +36,7 @@ from coopdiag.io.atomic import atomic_write_text
 from coopdiag.live import wire
 from coopdiag.live.transport import Inbox, NetworkFaults, Session
 from coopdiag.logs.team import TeamConfig
+from coopdiag.models.registry import robot_kind
 
 __all__ = ["AgentNode", "node_names", "run_agent"]
 
@@ -245,7 +246,8 @@ class AgentNode:
             t0 = t0 + 1.0 if np.isfinite(t0) else 0.0
             keys = wire.robot_keys(self.entry)
             n_u = int(getattr(getattr(real, "_model", None), "n_inputs", 3))
-            kind = "effort" if self.entry.model in ("omni3", "unicycle") else "twist"
+            # a dynamic kind is commanded by wheel efforts, a kinematic one by a twist
+            kind = "effort" if robot_kind(self.entry.model).simulated else "twist"
             pose = np.asarray(getattr(real, "x", np.zeros(3)), dtype=np.float64)
             beacon = str(self.team.beacons[0].id) if self.team.beacons else None
             dt = float(self.team.fusion.dt_out)
