@@ -57,3 +57,18 @@ def test_campaign_bad_input(short_scenario: Path, tmp_path: Path, bad: list[str]
     out = tmp_path / "bad"
     assert main(["campaign", str(short_scenario), "--out", str(out), *bad]) == 2
     assert not (out / "runs.parquet").exists()
+
+
+@pytest.mark.parametrize("bad, flag", [
+    (["--fault-free-share", "2"], "--fault-free-share"),
+    (["--min-magnitude", "9", "--max-magnitude", "3"], "--min-magnitude / --max-magnitude"),
+    (["--max-runs", "-5"], "--max-runs -5"),
+])
+def test_campaign_errors_name_the_flags(short_scenario: Path, tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str], bad: list[str],
+                                        flag: str) -> None:
+    out = tmp_path / "bad"
+    assert main(["campaign", str(short_scenario), "--out", str(out), "--runs", "2",
+                 *bad]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "FaultSampling" not in err and "pass --max-runs" not in err

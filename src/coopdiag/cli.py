@@ -52,7 +52,7 @@ from coopdiag._cli_guards import check_limits as _check_limits
 from coopdiag._cli_guards import check_seed as _check_seed
 from coopdiag._cli_guards import default_out as _default_out
 from coopdiag.cli_live import register as _register_live
-from coopdiag.errors import CoopdiagError, FolderLockedError, InfeasibleLMIError
+from coopdiag.errors import ArgumentError, CoopdiagError, FolderLockedError, InfeasibleLMIError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily (start-up time); types only here
     from coopdiag.simulation.result import SimulationResult
@@ -426,13 +426,15 @@ def _heading(console: Console, text: str) -> None:
 
 def _print_observability(console: Console, scenario: Scenario) -> None:
     from coopdiag.analysis import kalman_decomposition, observability, robot_observability
+    from coopdiag.analysis.lpv import DEFAULT_PHIDOT_GRID
     from coopdiag.models.registry import output_sets
     from coopdiag.simulation.inspection import model_groups
 
     used = scenario.sensors.outputs
     for label, model, robots in model_groups(scenario):
         _heading(console, f"Observability of {label}, robots {robots}: rank of O "
-                 "(worst case over phi_dot in [-2, 2] rad/s)")
+                 f"(worst case over phi_dot in [{min(DEFAULT_PHIDOT_GRID):g}, "
+                 f"{max(DEFAULT_PHIDOT_GRID):g}] rad/s)")
         t = Table()
         t.add_column("outputs")
         t.add_column("rank O", justify="right")
@@ -648,9 +650,11 @@ def campaign(
 
     if runs < 1:
         raise BadInputError(f"--runs {runs}: expected a positive number of runs")
+    if max_runs < 1:
+        raise BadInputError(f"--max-runs {max_runs}: expected a positive number of runs")
     if runs > max_runs:
-        raise BadInputError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs; "
-                            "pass --max-runs to allow it")
+        raise BadInputError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs "
+                            "(--max-runs); pass a larger --max-runs to allow it")
     _check_seed(seed)
     if not 0 < connect_timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
         raise BadInputError(f"--connect-timeout {connect_timeout}: expected seconds in "
@@ -667,8 +671,11 @@ def campaign(
                         max_memory=max_memory if scheduler is None else "1e30",
                         max_time=max_time))
     kinds = _fault_kinds(fault_kinds)
-    sampling = FaultSampling(fault_free_share=fault_free_share,
-                             magnitude=(min_magnitude, max_magnitude), kinds=kinds)
+    try:
+        sampling = FaultSampling(fault_free_share=fault_free_share,
+                                 magnitude=(min_magnitude, max_magnitude), kinds=kinds)
+    except ArgumentError as exc:  # name the flags, not the dataclass fields
+        raise BadInputError(_as_flags(str(exc))) from None
     specs = sample_runs(runs, n_robots=sc.n_robots, n_actuators=shared_actuators(sc),
                         duration=sc.simulation.duration, sampling=sampling, seed=seed)
     identity = campaign_identity(scenario_to_toml(sc), seed, asdict(sampling))
@@ -748,6 +755,18 @@ def campaign(
     finally:
         store.close()
     return 0
+
+
+#: FaultSampling's fields as ``campaign``'s flags set them.
+_SAMPLING_FLAGS = {"FaultSampling.fault_free_share": "--fault-free-share",
+                   "FaultSampling.magnitude": "--min-magnitude / --max-magnitude",
+                   "FaultSampling.kinds": "--fault-kinds"}
+
+
+def _as_flags(message: str) -> str:
+    for field, flag in _SAMPLING_FLAGS.items():
+        message = message.replace(field, flag)
+    return message
 
 
 def _print_campaign(console: Console, summary: Any, out: Path, wall: float) -> None:
