@@ -7,6 +7,7 @@ missing ``zenoh`` is a bad-input error naming the extra.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -115,7 +116,7 @@ def agent(
     and diagnostics out, until SIGINT/SIGTERM."""
     _need_zenoh()
     from coopdiag.io.team_file import load_team
-    from coopdiag.live.agent_proc import run_agent
+    from coopdiag.live.agent_proc import REFUSED_COUNTS, SUMMARY_PREFIX, run_agent, summary_of
     from coopdiag.live.transport import NetworkFaults
 
     if not config.exists():
@@ -130,15 +131,15 @@ def agent(
     with _session(connect, zenoh_config) as s:
         node = run_agent(team, robot, s, faults=faults, poll_s=poll,
                          state_path=None if state_dir is None else state_dir / f"{robot}.json")
-    counts = getattr(node.agent, "counts", {})
-    refused = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()) if v and k in (
-        "late", "nonfinite", "implausible_stamp", "clock_rewound", "neighbour_future",
-        "relocalizations", "ranges_rejected"))
+    summ = summary_of(node)
+    refused = ", ".join(f"{k} {v}" for k, v in summ["counts"].items() if k in (
+        *REFUSED_COUNTS, "relocalizations", "ranges_rejected"))
     print(f"agent {robot}: {node.published} outputs published, "
-          f"{node.received + node.inbox.received} samples received, {node.bad} malformed "
-          f"skipped, {node.inbox.dropped} of the {node.inbox.received} estimates dropped by "
-          f"the fault layer" + (f"; agent counts: {refused}" if refused else ""),
-          file=sys.stderr)
+          f"{summ['received']} samples received, {node.bad} malformed "
+          f"skipped, {summ['refused']} refused, {node.inbox.dropped} of the "
+          f"{node.inbox.received} estimates dropped by the fault layer"
+          + (f"; agent counts: {refused}" if refused else ""), file=sys.stderr)
+    print(SUMMARY_PREFIX + json.dumps(summ), file=sys.stderr)
     if node.bad:
         print(f"coopdiag: warning: agent {robot}: {node.bad} malformed messages skipped "
               "(the first 3 are in this log)", file=sys.stderr)
@@ -189,6 +190,9 @@ def monitor(
         def loop(view: Any = None) -> None:
             while not stop.is_set():
                 time.sleep(0.25)  # the handler only sets the flag: seen within 0.25 s
+                if stop.is_set():
+                    break  # the end (of the run) is not a STALE decision
+                mon.update()
                 if view is not None:
                     view.update(mon.table())
                 if t_end is not None and time.monotonic() >= t_end:
@@ -199,6 +203,7 @@ def monitor(
         else:
             with Live(mon.table(), console=Console(), refresh_per_second=4) as view:
                 loop(view)
+        mon.stop()
         if record is not None:
             files = write_recording(mon, record, config_toml=team_toml,
                                     title="coopdiag monitor")
@@ -251,7 +256,15 @@ def live(
         raise BadInputError(str(exc)) from exc
     print(f"live: fault_detected={m.get('fault_detected')} "
           f"isolated_actuator={m.get('isolated_actuator')} "
-          f"false_alarms={m.get('false_alarms')}; wrote {out}/", file=sys.stderr)
+          f"false_alarms={m.get('false_alarms')}; the agents skipped "
+          f"{m.get('live_malformed_skipped')} malformed and refused "
+          f"{m.get('live_inputs_refused')} inputs; {m.get('live_stale_events')} STALE; "
+          f"wrote {out}/", file=sys.stderr)
+    if m.get("live_malformed_skipped") or m.get("live_inputs_refused"):
+        print(f"coopdiag: warning: live: the agents skipped {m.get('live_malformed_skipped')} "
+              f"malformed messages and refused {m.get('live_inputs_refused')} inputs "
+              "(per robot in metrics.json, details in logs/agent_<robot>.log)",
+              file=sys.stderr)
     return 0
 
 

@@ -51,6 +51,10 @@ def test_live_detects_and_isolates_under_network_faults(tmp_path: Path) -> None:
     assert m["fault_detection_delay_s"] <= 0.1 + 1e-9  # within one ranging period
     for name in ("diagnostics.mcap", "report.html", "team.toml"):
         assert (out / name).is_file()
+    # the monitor stops before the agents: their shutdown is not STALE
+    assert m["live_stale_events"] == 0 and m["live_final_stale"] == 0
+    assert m["per_robot"]["malformed_skipped"] == [0, 0, 0]  # every agent's summary read
+    assert "malformed" in run.stderr and "No targets" not in (out / "report.html").read_text()
     for k in range(3):
         tail = (out / "logs" / f"agent_r{k}.log").read_text()
         assert "outputs published" in tail  # each agent exited cleanly on SIGTERM

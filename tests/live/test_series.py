@@ -3,6 +3,7 @@ and the monitor's recording read back."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -89,3 +90,61 @@ def test_metrics_of_the_runs_own_diagnosis_match_run(paper_run: Any) -> None:
                                                          abs=0.1 + 1e-9)
     assert m["position_estimate_max_error_m"] == pytest.approx(
         ref["position_estimate_max_error_m"], rel=0.05)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def _send(fs: FakeSession, d: wire.Diagnosis) -> None:
+    fs.cb(wire.DIAGNOSTICS_KEY, wire.encode_diagnostics([(d, d.pose)]))
+
+
+def test_monitor_records_stale_and_back_and_metrics_agree(tmp_path: Path) -> None:
+    """a silent 3 wall s (> 1.95) mid-run: one STALE decision, recorded, back at its next
+    diagnosis; b silent at the end: STALE in the final counts; nothing after stop()."""
+    from coopdiag.live.monitor import LEVEL_TOPIC, read_level_events
+
+    fs, clock = FakeSession(), Clock()
+    mon = Monitor(fs, ["a", "b"], stale_after_s=1.95, clock=clock)  # type: ignore[arg-type]
+    mon.update()
+    assert mon.events == []  # never heard of: STALE in the view, not a decision
+    for k in range(40):  # wall = team time: 0.1 s per step
+        clock.now = 0.1 * k
+        if k < 10 or k == 39:  # a silent from 1.0 s, back at 3.9 s
+            _send(fs, _diag("a", 0.1 * k))
+        if k < 25:  # b silent from 2.5 s on
+            _send(fs, _diag("b", 0.1 * k, "WARN"))
+        mon.update()
+    ev = mon.events
+    assert [(e.robot, e.level) for e in ev] == [("a", "STALE"), ("a", "OK")]
+    assert ev[0].t == pytest.approx(2.4)  # the team's clock then: b's last diagnosis
+    assert ev[0].silent_s == pytest.approx(2.0)
+    assert ev[1].t == pytest.approx(3.9)
+    clock.now = 5.0
+    mon.update()  # b silent 2.6 s at wall 5.0
+    assert [(e.robot, e.level) for e in mon.events][-1] == ("b", "STALE")
+    mon.stop()
+    clock.now = 60.0  # the shutdown: no decision any more
+    mon.update()
+    assert len(mon.events) == 3
+    write_recording(mon, tmp_path)
+    back = read_level_events(tmp_path / "diagnostics.mcap")
+    assert back == mon.events
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "diagnostics.mcap", "rb") as fh:
+        topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
+    assert LEVEL_TOPIC.format(robot="a") in topics
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["live_stale_events"] == 2 and m["per_robot"]["stale_events"] == [1, 1]
+    assert (m["live_final_stale"], m["live_final_ok"], m["live_final_warn"]) == (1, 1, 0)
+    s = series_of(read_recording(tmp_path / "diagnostics.mcap"), ["a", "b"], back)
+    t = s.time
+    assert set(s.levels[(t >= 2.4 - 1e-9) & (t < 3.9 - 1e-9), 0]) == {"STALE"}
+    assert set(s.levels[(t > 0.5) & (t < 2.35), 0]) == {"OK"} and s.levels[-1, 0] == "OK"
+    assert set(s.levels[t < 2.35, 1]) == {"WARN"} and s.levels[-1, 1] == "STALE"

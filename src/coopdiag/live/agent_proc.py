@@ -38,7 +38,14 @@ from coopdiag.live.transport import Inbox, NetworkFaults, Session
 from coopdiag.logs.team import TeamConfig
 from coopdiag.models.registry import robot_kind
 
-__all__ = ["AgentNode", "node_names", "run_agent"]
+__all__ = ["REFUSED_COUNTS", "SUMMARY_PREFIX", "AgentNode", "node_names", "read_summary",
+           "run_agent", "summary_of"]
+
+#: the agent's counts of well-formed inputs it refused (bad stamp, non-finite, too late)
+REFUSED_COUNTS = ("late", "nonfinite", "implausible_stamp", "clock_rewound",
+                  "neighbour_future")
+#: start of the agent's machine-readable end-summary line (stderr, one JSON object)
+SUMMARY_PREFIX = "coopdiag-agent-summary "
 
 #: a decoded sample: (stamp or None, the handler to apply, its arguments)
 _Decoded = tuple[float | None, Callable[..., None], tuple[Any, ...]]
@@ -334,6 +341,32 @@ class AgentNode:
             if duration_s is not None and now - t0 >= duration_s:
                 break
         self.save()
+
+
+def summary_of(node: AgentNode) -> dict[str, Any]:
+    """The agent's end summary: ``robot``, ``published``, ``received``, ``malformed``
+    (payloads that did not decode), ``refused`` (sum of :data:`REFUSED_COUNTS`) and
+    ``counts`` (the agent's counts that are not zero)."""
+    counts = {k: int(v) for k, v in sorted(getattr(node.agent, "counts", {}).items()) if v}
+    return {"robot": node.robot, "published": node.published,
+            "received": node.received + node.inbox.received, "malformed": node.bad,
+            "refused": sum(counts.get(k, 0) for k in REFUSED_COUNTS), "counts": counts}
+
+
+def read_summary(log: Path) -> dict[str, Any] | None:
+    """The last end summary (:func:`summary_of`) in an agent's log, None if it has none."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        if line.startswith(SUMMARY_PREFIX):
+            try:
+                got = json.loads(line[len(SUMMARY_PREFIX):])
+            except ValueError:
+                return None
+            return got if isinstance(got, dict) else None
+    return None
 
 
 def _order(m: tuple[float, int, Any, Any, str]) -> tuple[float, int]:

@@ -8,12 +8,15 @@ port; start the monitor and one ``coopdiag agent`` per robot as child processes,
 one new process group; wait until every agent has said it is ready; replay the streams
 in real time × speed; wait until every agent has diagnosed up to the replay's end (an
 agent that lags behind is not cut short; at most 30 s without progress); then stop the
-agents (SIGTERM, a last snapshot), the monitor
-(SIGTERM: it writes ``diagnostics.mcap``, ``metrics.json``, ``report.html``), and
+monitor (SIGTERM: it writes ``diagnostics.mcap``, ``metrics.json``, ``report.html``;
+stopped first so that the agents' shutdown is not taken for STALE robots), the agents
+(SIGTERM, a last snapshot and their end summary in their logs), and
 finally kill the group (SIGTERM, then SIGKILL after a grace period) so that nothing is
 left running, also on Ctrl-C or an error. ``metrics.json`` and ``report.html`` are then
-rewritten with ``coopdiag run``'s keys (:func:`coopdiag.live.series.live_metrics` with
-the simulation).
+rewritten (:func:`write_live_summary`) with ``coopdiag run``'s keys
+(:func:`coopdiag.live.series.live_metrics` with the simulation and the monitor's STALE
+decisions), the agents' counts of malformed and refused inputs, and ``coopdiag run``'s
+targets (:func:`coopdiag.report.output.run_targets`).
 
 Everything is written into a staging folder beside ``OUT``
 (:class:`coopdiag.io.atomic.OutputTransaction`) and published at the end as a whole, with
@@ -36,7 +39,8 @@ from typing import Any
 
 from coopdiag.errors import ArgumentError
 
-__all__ = ["COST_PER_MESSAGE_S", "LIVE_OUTPUT_FILES", "ProcessGroup", "check_load", "run_live"]
+__all__ = ["COST_PER_MESSAGE_S", "LIVE_OUTPUT_FILES", "ProcessGroup", "check_load", "run_live",
+           "write_live_summary"]
 
 #: top-level files of live's output set (besides the folders logs/ and state/)
 LIVE_OUTPUT_FILES = ("team.toml", "diagnostics.mcap", "metrics.json", "report.html",
@@ -168,6 +172,41 @@ def _drain(last_t: dict[str, float], cv: threading.Condition, names: Sequence[st
             cv.wait(0.2)
 
 
+def write_live_summary(out: Path, names: Sequence[str], result: Any, *, config_toml: str,
+                       seed: int, note: str) -> dict[str, Any]:
+    """Rewrite ``out/metrics.json`` and ``out/report.html`` of a live run; return the metrics.
+
+    From the monitor's ``out/diagnostics.mcap`` (its diagnoses and STALE decisions) and the
+    simulation ``result``: :func:`~coopdiag.live.series.live_metrics`, plus per robot
+    ``malformed_skipped`` and ``inputs_refused`` from the agents' end summaries in
+    ``out/logs/agent_<robot>.log`` (null when an agent wrote none, e.g. killed) and their
+    totals ``live_malformed_skipped`` and ``live_inputs_refused``. The report has
+    ``coopdiag run``'s targets for the same scenario
+    (:func:`~coopdiag.report.output.run_targets`) and its warnings.
+    """
+    from coopdiag.live.agent_proc import read_summary
+    from coopdiag.live.monitor import read_level_events, read_recording, write_summary
+    from coopdiag.live.series import live_metrics, series_of
+    from coopdiag.report.output import run_targets, run_warnings
+
+    diags = read_recording(out / "diagnostics.mcap")
+    events = read_level_events(out / "diagnostics.mcap")
+    metrics = live_metrics(series_of(diags, names, events), result)
+    summ = [read_summary(out / "logs" / f"agent_{n}.log") for n in names]
+    bad = [None if s is None else int(s.get("malformed", 0)) for s in summ]
+    refused = [None if s is None else int(s.get("refused", 0)) for s in summ]
+    per = metrics.pop("per_robot")
+    metrics["live_malformed_skipped"] = sum(v for v in bad if v is not None)
+    metrics["live_inputs_refused"] = sum(v for v in refused if v is not None)
+    metrics["per_robot"] = {**per, "malformed_skipped": bad, "inputs_refused": refused}
+    write_summary(out, metrics, title="coopdiag live", config_toml=config_toml, seed=seed,
+                  targets=run_targets(result, demo=False),
+                  notes=[f"{len(diags)} diagnoses recorded, {metrics['live_stale_events']} "
+                         f"STALE decisions of the monitor; {note}",
+                         *run_warnings(metrics, "live")])
+    return metrics
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "coopdiag", *args]
 
@@ -190,9 +229,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
     from coopdiag.io.logs.bag_writer import recording_team, team_to_toml
     from coopdiag.io.scenario_file import dumps_toml
     from coopdiag.live import wire
-    from coopdiag.live.monitor import read_recording, write_summary
     from coopdiag.live.replay import publish, replay_schedule
-    from coopdiag.live.series import live_metrics, series_of
     from coopdiag.live.transport import NetworkFaults, Session, free_port, loopback_endpoint
     from coopdiag.live.transport import zenoh_config as zconf
     from coopdiag.simulation.engine import simulate
@@ -291,15 +328,12 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
             say(f"published {sent} messages; waiting for the agents to finish")
             _drain(last_t, ready_cv, names, float(schedule.t[-1]) if sent else 0.0)
             say("stopping")
+            group.terminate([monitor], 20.0)  # first: the agents' shutdown is not STALE
             group.terminate(agents, 10.0)
-            group.terminate([monitor], 20.0)
         finally:
             group.stop()
             session.close()
-        diags = read_recording(out / "diagnostics.mcap")
-        metrics = live_metrics(series_of(diags, names), result)
-        write_summary(out, metrics, title="coopdiag live", config_toml=scenario_toml(scenario),
-                      seed=seed, notes=[
-                          f"{len(diags)} diagnoses recorded; speed x{speed:g}, loss {loss:g}, "
-                          f"delay {delay_s:g} s on the neighbours' estimates"])
-        return metrics
+        return write_live_summary(
+            out, names, result, config_toml=scenario_toml(scenario), seed=seed,
+            note=f"speed x{speed:g}, loss {loss:g}, delay {delay_s:g} s on the neighbours' "
+            "estimates")

@@ -3,14 +3,19 @@
 The monitor records every received :class:`~coopdiag.live.wire.Diagnosis`; a run's series
 is these on one grid: the sorted distinct diagnosis times of all robots, each robot's
 last diagnosis at or before every grid instant (zero-order hold; before its first one:
-pose NaN, ``f_hat`` 0, no alarm). With the simulation that was replayed
-(``coopdiag live``) the metrics are ``coopdiag run``'s
+pose NaN, ``f_hat`` 0, no alarm, level STALE). The monitor's STALE decisions
+(:class:`~coopdiag.live.monitor.LevelEvent`) set a robot's level to STALE from the
+decision's team time until it is back (its pose and ``f_hat`` stay held). With the
+simulation that was replayed (``coopdiag live``) the metrics are ``coopdiag run``'s
 (:func:`coopdiag.diagnosis.metrics.compute_metrics`, same keys): the truth, reference and
 injected fault taken at the grid instants, the agents' poses as the estimate and as the
 "fixes" (accepted where the agent trusted its pose; ``fixes_rejected_inconsistent`` counts
 the instants it did not, ``fixes_rejected_unlocalizable`` those before its first pose), the agents'
 ERROR level as the residual alarm and their per-actuator alarms. Without a simulation
-(``coopdiag monitor`` alone) only the keys that need no truth are written.
+(``coopdiag monitor`` alone) only the keys that need no truth are written. Both add
+``live_diagnoses``, ``live_final_<level>`` (robots in each level at the last grid instant,
+STALE included) and ``live_stale_events`` (the monitor's STALE decisions; per robot in
+``per_robot.stale_events``).
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ class LiveSeries:
     levels : (T, R) str
     trusted : (T, R) bool
         The agent's pose passed its own checks.
+    stale_events : (R,) int
+        The monitor's STALE decisions per robot.
     """
 
     robots: tuple[str, ...]
@@ -57,10 +64,13 @@ class LiveSeries:
     error: NDArray[np.bool_]
     levels: NDArray[np.str_]
     trusted: NDArray[np.bool_]
+    stale_events: NDArray[np.int64]
 
 
-def series_of(diags: Sequence[Diagnosis], robots: Sequence[str]) -> LiveSeries:
-    """Put the received diagnoses of ``robots`` on one grid (module docstring)."""
+def series_of(diags: Sequence[Diagnosis], robots: Sequence[str],
+              events: Sequence[Any] = ()) -> LiveSeries:
+    """Put the received diagnoses of ``robots`` on one grid (module docstring); ``events``
+    the monitor's level decisions, in the order it made them."""
     robots = tuple(robots)
     idx = {r: i for i, r in enumerate(robots)}
     ds = sorted((d for d in diags if d.robot in idx), key=lambda d: d.t)
@@ -80,7 +90,27 @@ def series_of(diags: Sequence[Diagnosis], robots: Sequence[str]) -> LiveSeries:
         pose[k:, i], sigma[k:, i] = d.pose, d.position_sigma
         fh[k:, i, :m], fa[k:, i, :m] = d.fault_estimate, d.alarms
         err[k:, i], lv[k:, i], tr[k:, i] = d.level == "ERROR", d.level, d.trusted
-    return LiveSeries(robots, time, pose, sigma, fh, fa, err, lv, tr)
+    since: dict[str, float] = {}
+    for e in [*events, *(_Back(r) for r in robots)]:  # a final sentinel closes each
+        if e.robot not in idx:
+            continue
+        if e.level == "STALE":
+            since.setdefault(e.robot, e.t)
+        elif e.robot in since:
+            t0, t1 = since.pop(e.robot), e.t
+            lv[(time >= t0 - 1e-9) & (time < t1 - 1e-9), idx[e.robot]] = "STALE"
+    stale = np.array([sum(1 for e in events if e.robot == r and e.level == "STALE")
+                      for r in robots], dtype=np.int64)
+    return LiveSeries(robots, time, pose, sigma, fh, fa, err, lv, tr, stale)
+
+
+@dataclass(frozen=True)
+class _Back:
+    """End of every STALE interval still open (after the last grid instant)."""
+
+    robot: str
+    t: float = np.inf
+    level: str = "END"
 
 
 def _at(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
@@ -96,7 +126,9 @@ def live_metrics(series: LiveSeries, result: Any | None = None) -> dict[str, Any
     levels = {lv: int(np.sum(s.levels[-1:] == lv)) if s.time.size else 0
               for lv in ("OK", "WARN", "ERROR", "STALE")}
     extra: dict[str, Any] = {"live_diagnoses": int(s.time.size),
-                             **{f"live_final_{k.lower()}": v for k, v in levels.items()}}
+                             **{f"live_final_{k.lower()}": v for k, v in levels.items()},
+                             "live_stale_events": int(s.stale_events.sum())}
+    stale_per = [int(v) for v in s.stale_events]
     if result is None or s.time.size == 0:
         per: dict[str, list[Any]] = {
             "fault_detected": [bool(s.error[:, i].any()) for i in range(len(s.robots))],
@@ -105,7 +137,7 @@ def live_metrics(series: LiveSeries, result: Any | None = None) -> dict[str, Any
                 if s.fault_alarm[:, i].any() else None for i in range(len(s.robots))],
             "position_sigma_max_m": [
                 float(np.nanmax(s.sigma[:, i])) if np.isfinite(s.sigma[:, i]).any() else None
-                for i in range(len(s.robots))]}
+                for i in range(len(s.robots))], "stale_events": stale_per}
         return {"robots": len(s.robots), **extra, "warnings": [], "per_robot": per}
     from dataclasses import replace
 
@@ -132,5 +164,5 @@ def live_metrics(series: LiveSeries, result: Any | None = None) -> dict[str, Any
     out: dict[str, Any] = live.metrics()
     per = out.pop("per_robot")
     out.update(extra)
-    out["per_robot"] = per
+    out["per_robot"] = {**per, "stale_events": stale_per}
     return out
