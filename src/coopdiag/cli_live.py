@@ -127,6 +127,9 @@ def agent(
     names = [r.name for r in team.robots]
     if robot not in names:
         raise BadInputError(f"--robot {robot}: not in {config} (robots: {', '.join(names)})")
+    if state_dir is not None and state_dir.exists() and not state_dir.is_dir():
+        raise BadInputError(f"--state-dir {state_dir}: exists and is not a folder; give a "
+                            "folder (created if missing) for the agent's <robot>.json")
     faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
     with _session(connect, zenoh_config) as s:
         node = run_agent(team, robot, s, faults=faults, poll_s=poll,

@@ -107,6 +107,11 @@ def test_agent_connection_problems_are_one_line(tmp_path: Path,
     team.write_text(team_to_toml(recording_team(Scenario.paper())))
     assert main(["agent", "--config", str(team), "--robot", "r9"]) == 2
     assert "--robot r9: not in" in capsys.readouterr().err
+    a_file = tmp_path / "afile"
+    a_file.write_text("")
+    assert main(["agent", "--config", str(team), "--robot", "r0", "--state-dir",
+                 str(a_file)]) == 2  # refused before connecting (no router here)
+    assert "--state-dir" in capsys.readouterr().err
     closed = loopback_endpoint(free_port())
     for ep in (closed, "foo://bar"):
         assert main(["agent", "--config", str(team), "--robot", "r0", "--connect", ep]) == 2
