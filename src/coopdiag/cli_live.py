@@ -23,6 +23,11 @@ _Connect = Annotated[list[str] | None, typer.Option(
     "tcp/127.0.0.1:7447, zenohd's and zenoh-bridge-ros2dds' port).")]
 _ZConf = Annotated[Path | None, typer.Option(
     "--zenoh-config", help="Zenoh JSON5 configuration (TLS, access control; docs/live.md).")]
+_Layout = Annotated[str, typer.Option(
+    "--key-layout", help="Zenoh keys of the ROS 2 topics: bridge (zenoh-bridge-ros2dds, "
+    "<robot>/odom) or rmw_zenoh (<domain>/<topic>/<type>/<hash>; docs/live.md).")]
+_Domain = Annotated[int, typer.Option(
+    "--domain-id", help="ROS_DOMAIN_ID of the rmw_zenoh key layout (0-232).")]
 
 
 class _StopFlag:
@@ -76,14 +81,23 @@ def _need_zenoh() -> None:
                             ) from exc
 
 
-def _session(connect: list[str] | None, zconf: Path | None) -> Any:
+def _session(connect: list[str] | None, zconf: Path | None, layout: str = "bridge",
+             domain_id: int = 0) -> Any:
     from coopdiag.live.transport import DEFAULT_ENDPOINT, Session, zenoh_config
+    from coopdiag.live.wire import KeyLayout
+
+    if layout not in ("bridge", "rmw_zenoh"):
+        raise BadInputError(f"--key-layout {layout}: expected bridge or rmw_zenoh")
+    if not 0 <= domain_id <= 232:
+        raise BadInputError(f"--domain-id {domain_id}: expected 0-232 (ROS_DOMAIN_ID)")
+    key_layout = KeyLayout(layout, domain_id)  # type: ignore[arg-type]
 
     if zconf is not None and not zconf.is_file():
         raise BadInputError(f"--zenoh-config {zconf}: no such file")
     eps = connect or [DEFAULT_ENDPOINT]
     try:
-        return Session(zenoh_config(mode="client", connect=eps, config_file=zconf))
+        return Session(zenoh_config(mode="client", connect=eps, config_file=zconf),
+                       key_layout)
     except Exception as exc:
         if type(exc).__name__ != "ZError":
             raise
@@ -99,6 +113,8 @@ def agent(
     robot: Annotated[str, typer.Option("--robot", help="This agent's robot (team file name).")],
     connect: _Connect = None,
     zenoh_config: _ZConf = None,
+    key_layout: _Layout = "bridge",
+    domain_id: _Domain = 0,
     state_dir: Annotated[Path | None, typer.Option(
         "--state-dir", help="Save the agent's state here (<robot>.json) and restore it at "
         "start.")] = None,
@@ -127,7 +143,7 @@ def agent(
     if robot not in names:
         raise BadInputError(f"--robot {robot}: not in {config} (robots: {', '.join(names)})")
     faults = NetworkFaults(loss=loss, delay_s=delay, jitter_s=delay / 2, seed=seed)
-    with _session(connect, zenoh_config) as s:
+    with _session(connect, zenoh_config, key_layout, domain_id) as s:
         node = run_agent(team, robot, s, faults=faults, poll_s=poll,
                          state_path=None if state_dir is None else state_dir / f"{robot}.json")
     counts = getattr(node.agent, "counts", {})
@@ -151,6 +167,8 @@ def monitor(
     config: Annotated[Path | None, typer.Option("--config", help="Team file.")] = None,
     connect: _Connect = None,
     zenoh_config: _ZConf = None,
+    key_layout: _Layout = "bridge",
+    domain_id: _Domain = 0,
     record: Annotated[Path | None, typer.Option(
         "--record", help="Write diagnostics.mcap, metrics.json and report.html here at the "
         "end.")] = None,
@@ -182,7 +200,7 @@ def monitor(
         raise BadInputError("monitor: give --robots a,b,c or --config TEAM.toml")
     stop = _stop_on_signals()
     t_end = None if duration is None else time.monotonic() + duration
-    with _session(connect, zenoh_config) as s:
+    with _session(connect, zenoh_config, key_layout, domain_id) as s:
         mon = Monitor(s, names, stale_after_s=stale_after)
         print(f"monitor: watching {', '.join(names)}", file=sys.stderr, flush=True)
 

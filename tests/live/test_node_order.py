@@ -45,13 +45,13 @@ class FakeSession:
         self.out: list[tuple[str, bytes]] = []
         self.fifos: dict[str, _Fifo] = {}
 
-    def subscribe(self, key: str, cb: Any) -> None:
+    def subscribe(self, key: str, cb: Any, msgtype: str | None = None) -> None:
         pass
 
     def subscribe_fifo(self, key: str, **kw: Any) -> _Fifo:
         return self.fifos.setdefault(key, _Fifo())
 
-    def put(self, key: str, payload: bytes) -> None:
+    def put(self, key: str, payload: bytes, msgtype: str | None = None) -> None:
         self.out.append((key, payload))
 
 

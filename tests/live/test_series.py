@@ -33,7 +33,7 @@ def test_series_holds_each_robot_last_value() -> None:
 
 
 class FakeSession:
-    def subscribe(self, key: str, cb: Any) -> None:
+    def subscribe(self, key: str, cb: Any, msgtype: str | None = None) -> None:
         self.cb = cb
 
 

@@ -127,9 +127,12 @@ class AgentNode:
             self._wanted.add(key)
         # own streams: one FIFO per key (exact keys); neighbours' estimates: one FIFO on
         # "**/coopdiag/estimate" (the node's own publications excluded); docs/live.md "Cost"
-        self._own = [(k, session.subscribe_fifo(k)) for k in dict.fromkeys(keys.values())]
+        # (msgtype "*": any type, the decoders check the payloads; the keys are the bridge's
+        # whatever the session's layout, Session maps them)
+        self._own = [(k, session.subscribe_fifo(k, msgtype="*"))
+                     for k in dict.fromkeys(keys.values())]
         self._estimates = session.subscribe_fifo(f"**{self._estimate_suffix}",
-                                                 remote_only=True)
+                                                 remote_only=True, msgtype=wire.POSE_COV)
 
     def _drain(self) -> list[tuple[str, bytes]]:
         """The samples waiting in the FIFOs: own streams now, estimates through the fault
@@ -162,10 +165,11 @@ class AgentNode:
     def _step(self) -> None:
         out = self.agent.step(self.now)
         if out is not None:
-            self.session.put(wire.estimate_key(self.robot), wire.encode_estimate(out.estimate))
+            self.session.put(wire.estimate_key(self.robot), wire.encode_estimate(out.estimate),
+                             wire.POSE_COV)
             self.session.put(wire.DIAGNOSTICS_KEY, wire.encode_diagnostics(
                 [(out.status, np.asarray(out.estimate.pose))],
-                trusted=bool(out.estimate.trusted)))
+                trusted=bool(out.estimate.trusted)), wire.DIAG_ARRAY)
             self.published += 1
 
     # decoders: (stamp, apply, args); stamp None = "now" (a plain Twist has none)
@@ -240,7 +244,7 @@ class AgentNode:
         real, now, bad, published = self.agent, self.now, self.bad, self.published
         put, trace, self._trace = self.session.put, self._trace, None
         self.agent = copy.deepcopy(real)
-        self.session.put = lambda key, payload: None  # type: ignore[method-assign]
+        self.session.put = lambda key, payload, msgtype=None: None  # type: ignore[method-assign]
         try:
             t0 = float(getattr(real, "t_filter", 0.0))
             t0 = t0 + 1.0 if np.isfinite(t0) else 0.0

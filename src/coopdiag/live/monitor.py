@@ -47,7 +47,7 @@ class Monitor:
         self.last: dict[str, tuple[float, wire.Diagnosis]] = {}
         self.received: list[tuple[float, bytes, list[wire.Diagnosis]]] = []
         self.errors = 0
-        session.subscribe(wire.DIAGNOSTICS_KEY, self._on)
+        session.subscribe(wire.DIAGNOSTICS_KEY, self._on, msgtype=wire.DIAG_ARRAY)
 
     def _on(self, key: str, payload: bytes) -> None:
         now = time.monotonic()

@@ -35,6 +35,8 @@ class Replay:
     key_index: NDArray[np.intp]
     payloads: tuple[bytes, ...]
     robot: NDArray[np.intp]
+    #: the ROS 2 type of each key (empty: none known, the keys published as given)
+    msgtypes: tuple[str, ...] = ()
 
     def rate(self) -> float:
         """Messages per second of team time."""
@@ -52,13 +54,15 @@ def replay_schedule(log: TeamLog, team: TeamConfig) -> Replay:
                 owner[tp] = i
     ts, ki, rows, rob = [], [], [], []
     keys: list[str] = []
+    types: list[str] = []
     mats: list[NDArray[np.uint8]] = []
-    for topic, _msgtype, t, mat in _streams(log, team, builtin_typestore(True)):
+    for topic, msgtype, t, mat in _streams(log, team, builtin_typestore(True)):
         if topic in truth or topic not in owner or t.size == 0:
             continue
         key = topic_key(topic)
         if key not in keys:
             keys.append(key)
+            types.append(msgtype)
         ts.append(t)
         ki.append(np.full(t.size, keys.index(key)))
         rows.append(np.arange(t.size) + sum(m.shape[0] for m in mats))
@@ -74,7 +78,7 @@ def replay_schedule(log: TeamLog, team: TeamConfig) -> Replay:
     flat = [m[r].tobytes() for m in mats for r in range(m.shape[0])]
     return Replay(t_all[order], tuple(keys), np.concatenate(ki)[order].astype(np.intp),
                   tuple(flat[i] for i in payload_rows.tolist()),
-                  np.concatenate(rob)[order].astype(np.intp))
+                  np.concatenate(rob)[order].astype(np.intp), tuple(types))
 
 
 def publish(replay: Replay, session: Session, *, speed: float = 1.0,
@@ -96,6 +100,7 @@ def publish(replay: Replay, session: Session, *, speed: float = 1.0,
     t0 = float(replay.t[0])
     start = time.monotonic()
     keys = replay.keys
+    types = replay.msgtypes or (None,) * len(keys)
     sent = 0
     for t, k, p in zip(replay.t.tolist(), replay.key_index.tolist(), replay.payloads,
                        strict=True):
@@ -111,7 +116,7 @@ def publish(replay: Replay, session: Session, *, speed: float = 1.0,
                 time.sleep(wait)
         elif stop is not None and stop.is_set():
             break
-        session.put(keys[k], p)
+        session.put(keys[k], p, types[k])
         if published is not None:
             published.append(time.monotonic())
         sent += 1

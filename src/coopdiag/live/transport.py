@@ -18,6 +18,7 @@ This module imports ``zenoh`` (the ``[live]`` extra); ``import coopdiag`` does n
 
 from __future__ import annotations
 
+import hashlib
 import heapq
 import itertools
 import json
@@ -107,27 +108,54 @@ class Session:
     slow agent then slows the replay instead of losing samples silently (a lost command or
     odometry sample restarts an observer). Losses are injected on purpose only, by
     :class:`NetworkFaults`.
+
+    ``layout`` (:class:`coopdiag.live.wire.KeyLayout`, default the bridge's) maps the ROS 2
+    data: a ``put`` or subscription given a ``msgtype`` uses
+    :func:`~coopdiag.live.wire.data_key` (rmw_zenoh: ``<domain>/<topic>/<type>/<hash>``,
+    each sample with rmw_zenoh's attachment), and the keys handed to callbacks are mapped
+    back to the bridge's (:func:`~coopdiag.live.wire.topic_of`), so callers see one layout.
+    Keys without a ``msgtype`` (coopdiag's own ``coopdiag/ready/...``) are used as given.
     """
 
-    def __init__(self, config: Any) -> None:
+    def __init__(self, config: Any, layout: Any = None) -> None:
         import zenoh
 
+        from coopdiag.live import wire
+
         self._zenoh = zenoh
+        self._wire = wire
+        self.layout = wire.BRIDGE if layout is None else layout
+        self._rmw = self.layout.name == "rmw_zenoh"
         self._z = zenoh.open(config)
         self._pubs: dict[str, Any] = {}
+        self._seq: dict[str, int] = {}
         self._subs: list[Any] = []
 
-    def put(self, key: str, payload: bytes) -> None:
-        """Publish ``payload`` on ``key`` (one declared publisher per key)."""
+    def put(self, key: str, payload: bytes, msgtype: str | None = None) -> None:
+        """Publish ``payload`` on ``key`` (a ROS 2 topic when ``msgtype`` is given, mapped by
+        the session's layout; one declared publisher per key)."""
+        if msgtype is not None:
+            key = self._wire.data_key(key, msgtype, self.layout)
         pub = self._pubs.get(key)
         if pub is None:
             z = self._zenoh
             pub = self._pubs[key] = self._z.declare_publisher(
                 key, congestion_control=z.CongestionControl.BLOCK,
                 reliability=z.Reliability.RELIABLE)
+        if self._rmw and msgtype is not None:
+            seq = self._seq[key] = self._seq.get(key, 0) + 1
+            gid = hashlib.blake2b(f"{self._z.zid()}/{key}".encode(), digest_size=16).digest()
+            pub.put(payload, attachment=self._wire.encode_attachment(
+                self._wire.Attachment(seq, time.time_ns(), gid)))
+            return
         pub.put(payload)
 
-    def subscribe(self, keyexpr: str, callback: Callable[[str, bytes], None]) -> None:
+    def _sub_key(self, keyexpr: str, msgtype: str | None) -> str:
+        return keyexpr if msgtype is None else self._wire.data_key(keyexpr, msgtype,
+                                                                    self.layout)
+
+    def subscribe(self, keyexpr: str, callback: Callable[[str, bytes], None],
+                  msgtype: str | None = None) -> None:
         """Call ``callback(key, payload)`` for every sample on ``keyexpr``.
 
         The callback runs in Zenoh's network thread (``handlers.Callback(indirect=False)``),
@@ -136,16 +164,23 @@ class Session:
         samples *across* keys by up to hundreds of milliseconds under load: an agent then
         saw its robot's IMU or ranges after later odometry and dropped them as late
         (docs/live.md, "Ordering"). Keep ``callback`` short (it blocks the link).
+
+        ``msgtype``: ``keyexpr`` is a ROS 2 topic of this type (``"*"``: any type), mapped
+        by the session's layout; the attachment of a sample is not read.
         """
+        layout, topic_of = self.layout, self._wire.topic_of
+        rmw = self._rmw and msgtype is not None
 
         def on_sample(sample: Any) -> None:
-            callback(str(sample.key_expr), sample.payload.to_bytes())
+            k = str(sample.key_expr)
+            callback(topic_of(k, layout) if rmw else k, sample.payload.to_bytes())
 
         handler = self._zenoh.handlers.Callback(on_sample, indirect=False)
-        self._subs.append(self._z.declare_subscriber(keyexpr, handler))
+        self._subs.append(self._z.declare_subscriber(self._sub_key(keyexpr, msgtype),
+                                                     handler))
 
     def subscribe_fifo(self, keyexpr: str, *, remote_only: bool = False,
-                       capacity: int = 65536) -> Fifo:
+                       capacity: int = 65536, msgtype: str | None = None) -> Fifo:
         """A subscriber whose samples wait in a Zenoh FIFO until :meth:`Fifo.drain` takes them.
 
         No Python code runs per sample in Zenoh's thread (a callback takes the GIL for every
@@ -162,12 +197,18 @@ class Session:
             Skip this session's own publications (a node hears its own estimate otherwise).
         capacity : int
             Samples the FIFO holds before it blocks the link.
+        msgtype : str, optional
+            As in :meth:`subscribe`.
         """
         z = self._zenoh
         kw = {"allowed_origin": z.Locality.REMOTE} if remote_only else {}
-        sub = self._z.declare_subscriber(keyexpr, z.handlers.FifoChannel(capacity), **kw)
+        sub = self._z.declare_subscriber(self._sub_key(keyexpr, msgtype),
+                                         z.handlers.FifoChannel(capacity), **kw)
         self._subs.append(sub)
-        return Fifo(sub)
+        layout = self.layout
+        unmap = (lambda k: self._wire.topic_of(k, layout)) if (
+            self._rmw and msgtype is not None) else None
+        return Fifo(sub, unmap)
 
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
@@ -190,8 +231,9 @@ class Session:
 class Fifo:
     """One FIFO subscription of :meth:`Session.subscribe_fifo`."""
 
-    def __init__(self, sub: Any) -> None:
+    def __init__(self, sub: Any, unmap: Callable[[str], str] | None = None) -> None:
         self._try = sub.try_recv
+        self._unmap = unmap
 
     def drain(self, out: list[tuple[str, bytes]], key: str | None = None) -> int:
         """Append every waiting sample to ``out`` as ``(key, payload)``; return how many.
@@ -199,9 +241,11 @@ class Fifo:
         ``key``: the key to report (an exact-key subscription; saves reading it per sample).
         """
         n = 0
-        get = self._try
+        get, unmap = self._try, self._unmap
         while (s := get()) is not None:
-            out.append((key if key is not None else str(s.key_expr), s.payload.to_bytes()))
+            k = key if key is not None else (
+                str(s.key_expr) if unmap is None else unmap(str(s.key_expr)))
+            out.append((k, s.payload.to_bytes()))
             n += 1
         return n
 
