@@ -4,7 +4,9 @@ Every payload is a CDR-serialized ROS 2 message (``rosbags``' serde, the ROS 2 H
 plus :data:`coopdiag.io.logs.adapters.DEFINITIONS`, the same store the bag writer uses), so
 a ROS 2 node reached through ``zenoh-bridge-ros2dds`` reads and writes the same bytes. A
 ROS 2 topic ``/r0/odom`` is the key ``r0/odom`` (the topic without its leading slash, as
-the bridge maps topics by default). The mapping (docs/live.md):
+the bridge maps topics by default); the opt-in rmw_zenoh layout (:class:`KeyLayout`,
+:func:`data_key`) puts the same payloads on rmw_zenoh_cpp's keys instead. The mapping
+(docs/live.md):
 
 ==============================  ==============================  ===============================
 stream                          key                             ROS 2 type
@@ -151,7 +153,7 @@ def topic_key(topic: str) -> str:
 
 @dataclass(frozen=True)
 class KeyLayout:
-    """How a ROS 2 topic becomes a Zenoh key (docs/live.md, "Key layouts").
+    """How a ROS 2 topic becomes a Zenoh key (docs/live.md, "What was tried").
 
     ``"bridge"`` (default): zenoh-bridge-ros2dds's, the topic without its leading slash
     (``/r0/odom`` -> ``r0/odom``). ``"rmw_zenoh"``: rmw_zenoh_cpp's data keys,
