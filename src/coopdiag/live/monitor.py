@@ -89,7 +89,7 @@ class Monitor:
         self._t_team = 0.0
         self.stopped = False
         self.errors = 0
-        session.subscribe(wire.DIAGNOSTICS_KEY, self._on)
+        session.subscribe(wire.DIAGNOSTICS_KEY, self._on, msgtype=wire.DIAG_ARRAY)
 
     def _on(self, key: str, payload: bytes) -> None:
         now = self._clock()
