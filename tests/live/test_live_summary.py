@@ -18,7 +18,7 @@ from coopdiag.report.output import run_targets
 
 
 class _Session:
-    def subscribe(self, key: str, cb: Any) -> None:
+    def subscribe(self, key: str, cb: Any, msgtype: str | None = None) -> None:
         self.cb = cb
 
 
