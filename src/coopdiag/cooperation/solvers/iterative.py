@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from coopdiag.cooperation.solvers.kernels import cost as _cost
 from coopdiag.cooperation.solvers.kernels import norms, pair_geometry, residuals
-from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept
+from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept, stop_scales
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -187,9 +187,7 @@ def _iterate(
     cg_iters = np.zeros(B, dtype=np.int64)
     conv = np.zeros(B, dtype=np.bool_)
     tiny = 1e-12 * scale
-    gscale = 1e-15 * (scale**3 if squared else scale)
-    cs = scale**2 if squared else scale
-    cfloor = (1e-15 * cs) ** 2
+    gscale, cfloor = stop_scales(scale, squared)
     r = np.empty(m)
     u = np.empty((m, 2))
     # the pair geometry at the current point (b) and at the trial point (n)

@@ -17,7 +17,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.cooperation.solvers.rule import LAMBDA_START_LM, Pass, accept_batch
+from coopdiag.cooperation.solvers.rule import (
+    LAMBDA_START_LM,
+    Pass,
+    accept_batch,
+    stop_scales,
+)
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -89,8 +94,7 @@ def run(
     lam = np.full(B, 0.0 if gn else LAMBDA_START_LM)
     act = np.arange(B)
     c = cost(problem, X, Dz, W, delta, squared)
-    gscale = 1e-15 * (problem.scale**3 if squared else problem.scale)
-    cfloor = (1e-15 * (problem.scale**2 if squared else problem.scale)) ** 2
+    gscale, cfloor = stop_scales(float(problem.scale), squared)
     Xa, Da, Wa, da = X, Dz, W, delta
     for _ in range(p.max_iter):
         Ba = act.size

@@ -28,6 +28,7 @@ __all__ = [
     "Pass",
     "accept",
     "accept_batch",
+    "stop_scales",
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -85,6 +86,18 @@ class Pass:
     cg_rtol: float = 1e-8
     cg_max_iter: int = 500
     cg_count: NDArray[np.int_] | None = None
+
+
+@_jit
+def stop_scales(scale: float, squared: bool) -> tuple[float, float]:
+    """The accept rule's gradient floor ``gscale`` and cost floor ``cfloor`` of a problem.
+
+    ``1e-15`` of the gradient's and of the residual's size at the problem's length scale
+    (cubed / squared for the squared-range phase); one definition for every solver.
+    """
+    gscale = 1e-15 * (scale**3 if squared else scale)
+    cs = scale**2 if squared else scale
+    return gscale, (1e-15 * cs) ** 2
 
 
 @_jit
