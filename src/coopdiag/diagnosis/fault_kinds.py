@@ -1,7 +1,7 @@
 """The fault kinds coopdiag knows, by name: one entry per kind (the fault-kind registry).
 
 Every place that names a fault kind derives from this table: the scenario's
-``[[faults]] kind`` (:class:`~coopdiag.simulation.scenario.FaultConfig`), the fault
+``[[faults]] kind`` (:class:`~coopdiag.simulation.scenario_faults.FaultConfig`), the fault
 profile the engine injects (:func:`coopdiag.simulation.profiles.fault_profile`), the
 settling time and size estimate of the metrics (:mod:`coopdiag.diagnosis.metrics`), the
 kinds a Monte-Carlo campaign samples (:class:`~coopdiag.simulation.montecarlo.FaultSampling`,

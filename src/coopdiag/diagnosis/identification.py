@@ -2,7 +2,7 @@
 
 The level of a constant (abrupt) fault is the mean of the estimate over a settled window
 (:func:`coopdiag.diagnosis.detection.identify`). The other kinds of
-:class:`~coopdiag.simulation.scenario.FaultConfig` need other numbers:
+:class:`~coopdiag.simulation.scenario_faults.FaultConfig` need other numbers:
 
 - **ramp** (incipient, ``f = magnitude (t - start) / ramp_time`` up to ``ramp_time``): its
   slope, the least-squares slope of the estimate over the second half of the ramp

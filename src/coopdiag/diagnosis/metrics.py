@@ -167,7 +167,7 @@ class FaultWindow:
         ``"intermittent"`` or one registered since).
     ramp_time, period, duty : float
         Shape of a ramp / an intermittent fault (s, s, fraction), as in
-        :class:`~coopdiag.simulation.scenario.FaultConfig`.
+        :class:`~coopdiag.simulation.scenario_faults.FaultConfig`.
     """
 
     robot: int

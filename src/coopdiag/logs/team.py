@@ -15,7 +15,8 @@ from pydantic import Field, field_validator, model_validator
 
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.models.registry import choices_text, robot_kind_names
-from coopdiag.simulation.scenario import ConfigModel, DiagnosisConfig, ObserverConfig
+from coopdiag.simulation.config_model import ConfigModel
+from coopdiag.simulation.scenario_diagnosis import DiagnosisConfig, ObserverConfig
 
 __all__ = [
     "BeaconEntry",

@@ -1,5 +1,6 @@
 """coopdiag.simulation: scenario, trajectories, controllers, profiles, the team engine."""
 
+from coopdiag.simulation.config_errors import format_validation_error
 from coopdiag.simulation.controllers import PIDGains, computed_torque, pid_gains
 from coopdiag.simulation.engine import (
     EngineOptions,
@@ -11,7 +12,7 @@ from coopdiag.simulation.engine import (
 )
 from coopdiag.simulation.profiles import disturbance_signal, fault_profile, fault_signal
 from coopdiag.simulation.result import SimulationResult
-from coopdiag.simulation.scenario import Scenario, format_validation_error
+from coopdiag.simulation.scenario import Scenario
 from coopdiag.simulation.teams import team_layout, team_scenario
 from coopdiag.simulation.trajectories import reference_arrays
 

@@ -33,7 +33,7 @@ from scipy.signal import lfilter
 
 from coopdiag.diagnosis.fault_kinds import fault_kind
 from coopdiag.errors import DimensionError
-from coopdiag.simulation.scenario import DisturbanceConfig, FaultConfig
+from coopdiag.simulation.scenario_faults import DisturbanceConfig, FaultConfig
 
 __all__ = ["disturbance_signal", "fault_profile", "fault_signal"]
 

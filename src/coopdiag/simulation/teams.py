@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 
 from coopdiag.errors import NotLocalizableError, ScenarioError
-from coopdiag.simulation.scenario import FaultConfig, Scenario
+from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.scenario_faults import FaultConfig
 
 __all__ = ["team_layout", "team_scenario"]
 

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag.errors import DimensionError
-from coopdiag.simulation.scenario import CircleReference, WaypointReference
+from coopdiag.simulation.scenario_robots import CircleReference, WaypointReference
 
 __all__ = ["circle_reference", "path_heading", "reference_arrays", "waypoint_reference"]
 
