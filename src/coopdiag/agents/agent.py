@@ -27,6 +27,11 @@ threads. See ``docs/live.md``, section "The agent".
 * Clock: a message stamped more than ``max_jump_s`` ahead of the agent's clock is dropped
   (counted ``implausible_stamp``, warned) unless ``jump_confirm`` messages in a row agree
   with it; streams persistently more than ``max_jump_s`` behind a (restored) clock rewind it.
+
+This module holds the agent, its inputs and its sampling grid; the health checks are in
+:mod:`coopdiag.agents.agent_health`, what it publishes in
+:mod:`coopdiag.agents.agent_status`, snapshot and restore in
+:mod:`coopdiag.agents.agent_snapshot`.
 """
 
 from __future__ import annotations
@@ -40,9 +45,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.stats import chi2
 
 from coopdiag.agents import pose_filter as pf
+from coopdiag.agents.agent_health import lose_lock, plausible, resume, rewind, try_relocalize
+from coopdiag.agents.agent_snapshot import agent_snapshot, check_snapshot, load_snapshot
+from coopdiag.agents.agent_status import agent_output, trust
 from coopdiag.agents.diagnoser import OnlineDiagnoser
-from coopdiag.agents.relocalize import Relocalizer, inflate_for_gap, inflate_lost
-from coopdiag.agents.types import AgentOptions, AgentOutput, AgentStatus, Level, SharedEstimate
+from coopdiag.agents.relocalize import Relocalizer
+from coopdiag.agents.types import AgentOptions, AgentOutput, SharedEstimate
 from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.logs.signals import model_for
@@ -53,7 +61,6 @@ from coopdiag.models.registry import robot_kind
 __all__ = ["RobotAgent"]
 
 FloatArray = NDArray[np.float64]
-_SNAPSHOT_VERSION = 2
 _COMMAND_HISTORY = 8
 
 
@@ -69,20 +76,6 @@ def _time(t: float, name: str) -> float:
     if not math.isfinite(v):
         raise DimensionError(f"{name}: expected a finite time (s), received {t!r}")
     return v
-
-
-def _estimate_state(e: SharedEstimate) -> dict[str, Any]:
-    return {"robot": e.robot, "t": e.t, "seq": e.seq, "pose": e.pose.tolist(),
-            "cov": e.cov.tolist(), "trusted": e.trusted,
-            "velocity": None if e.velocity is None else e.velocity.tolist()}
-
-
-def _estimate_load(s: Mapping[str, Any]) -> SharedEstimate:
-    return SharedEstimate(str(s["robot"]), float(s["t"]), int(s["seq"]),
-                          np.asarray(s["pose"], dtype=np.float64),
-                          np.asarray(s["cov"], dtype=np.float64), bool(s["trusted"]),
-                          None if s["velocity"] is None else
-                          np.asarray(s["velocity"], dtype=np.float64))
 
 
 class RobotAgent:
@@ -197,7 +190,7 @@ class RobotAgent:
             self.counts["nonfinite"] += 1
             self._warn_once("nonfinite", f"non-finite odometry at t = {t:.6g} s dropped")
             return
-        if not self._plausible(t, "odometry"):
+        if not plausible(self, t, "odometry"):
             return
         if not self.initialized:
             o = self.options
@@ -220,7 +213,7 @@ class RobotAgent:
         """A command at ``t``: a twist ``vx, vy, wz`` (kinematic models) or the wheel
         efforts (dynamic models), as the team file's robot kind takes."""
         t = _time(t, "command t")
-        if not self._plausible(t, "command"):
+        if not plausible(self, t, "command"):
             return
         if self._kinematic:
             assert isinstance(self._model, KinematicRobot)
@@ -241,7 +234,7 @@ class RobotAgent:
             self.counts["nonfinite"] += 1
             self._warn_once("nonfinite", f"non-finite IMU at t = {t:.6g} s dropped")
             return
-        if not self._plausible(t, "imu"):
+        if not plausible(self, t, "imu"):
             return
         if self.initialized and not self._advance(t, inclusive=False):
             return
@@ -263,21 +256,21 @@ class RobotAgent:
         if not self.initialized:
             self.counts["not_localized"] += 1
             return
-        if not self._plausible(t, "range") or not self._advance(t, inclusive=False):
+        if not plausible(self, t, "range") or not self._advance(t, inclusive=False):
             return
         key = str(other)
         if self.reloc.active:
             self.counts["ranges_relocalizing"] += 1
             if key in self._beacons:
                 self.reloc.add_range(t, self._beacons[key], z)
-                self._try_relocalize(t)
+                try_relocalize(self, t)
             return
         if key in self._beacons:
             self.x, self.P, nis, ok = pf.range_update(self.x, self.P, self._beacons[key], z, R,
                                                       self._gate, self._huber)
             self.rejected_run = 0 if ok else self.rejected_run + 1
             if self.rejected_run >= self.options.lost_after:
-                self._lose(t, f"{self.rejected_run} beacon ranges in a row rejected by the "
+                lose_lock(self, t, f"{self.rejected_run} beacon ranges in a row rejected by the "
                               "gate", self._beacons[key], z, R)
                 return
         elif key in self._robot_of:
@@ -345,25 +338,6 @@ class RobotAgent:
             cov = cov + (self.options.neighbour_speed * age) ** 2 * np.eye(2)
         return pos, cov
 
-    def _neighbourhood(self, now: float) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        used, stale = [], []
-        for n in self.neighbours:
-            est = self.neighbour_estimates.get(n)
-            if est is None:
-                continue
-            if now - est.t > self.options.stale_after_s:
-                stale.append(n)
-                if n not in self.stale:
-                    self.events.append(f"neighbour {n} silent for {now - est.t:.3g} s (> "
-                                       f"stale_after_s = {self.options.stale_after_s:g}): "
-                                       "dropped")
-            else:
-                if n in self.stale:
-                    self.events.append(f"neighbour {n} heard again: taken back")
-                if est.trusted:
-                    used.append(n)
-        self.stale = set(stale)
-        return tuple(used), tuple(stale)
 
     # -- time ------------------------------------------------------------------------------
     def _start_grid(self, t: float) -> None:
@@ -391,13 +365,13 @@ class RobotAgent:
             return True
         if self.restored:
             self.restored = False
-            self._resume(t)
+            resume(self, t)
         if t < self.t_filter - self.options.late_tolerance_s:
             self.counts["late"] += 1
             if t < self.t_filter - self.options.max_jump_s:
                 self.behind_run += 1
                 if self.behind_run >= self.options.jump_confirm:
-                    self._rewind(t)
+                    rewind(self, t)
                     return self._advance(t, inclusive)
             return False
         self.behind_run = 0
@@ -449,36 +423,10 @@ class RobotAgent:
         u_arr = np.array(ul)
         self.diagnoser.sample(tk, y, u_arr, valid)
 
-    # -- health: restart gaps, lost lock, clock jumps -------------------------------------
+    # -- health: restart gaps, lost lock, clock jumps (coopdiag.agents.agent_health) ----
     def _warn_once(self, kind: str, message: str) -> None:
         if self.counts.get(kind, 0) <= 1:
             self.events.append(message)
-
-    def _plausible(self, t: float, what: str) -> bool:
-        """False for a message more than ``max_jump_s`` ahead of the clock, until
-        ``jump_confirm`` messages in a row agree with it (module docstring). ``step``'s
-        ``now`` is the caller's clock and not checked (``coopdiag.live`` adopts only
-        :meth:`plausible_time` stamps as its clock)."""
-        o = self.options
-        if self.plausible_time(t):
-            self.jump_run = 0
-            return True
-        if self.jump_run > 0 and abs(t - self.jump_t) <= o.max_jump_s:
-            self.jump_run += 1
-        else:
-            self.jump_run = 1
-        self.jump_t = max(t, self.jump_t) if self.jump_run > 1 else t
-        if self.jump_run >= o.jump_confirm:
-            self.events.append(f"clock jumped {t - self.t_filter:.3g} s ahead, confirmed by "
-                               f"{self.jump_run} messages in a row: adopted")
-            self.jump_run = 0
-            return True
-        self.counts["implausible_stamp"] += 1
-        if self.jump_run == 1:
-            self.events.append(f"{what} stamped {t:.6g} s, {t - self.t_filter:.3g} s ahead "
-                               f"of the clock (> max_jump_s = {o.max_jump_s:g} s): dropped "
-                               "as implausible")
-        return False
 
     def plausible_time(self, t: float) -> bool:
         """Whether a clock at ``t`` is plausible for this agent: not more than
@@ -486,64 +434,6 @@ class RobotAgent:
         A caller keeping its own clock (``coopdiag.live``) adopts only such times."""
         return not self.initialized or self.restored or not math.isfinite(self.t_filter) \
             or t <= self.t_filter + self.options.max_jump_s
-
-    def _resume(self, t: float) -> None:
-        """First message after a restore at ``t``: inflate for the gap, maybe relocalize."""
-        gap = t - self.t_filter
-        if gap <= self._input_timeout:
-            return
-        o = self.options
-        self.P = inflate_for_gap(self.P, gap, o.max_speed, o.max_yaw_rate)
-        msg = (f"restored from a snapshot {gap:.3g} s old: position sigma inflated to "
-               f"{self.position_sigma:.3g} m, heading sigma to "
-               f"{math.sqrt(max(float(self.P[2, 2]), 0.0)):.3g} rad (max_speed = "
-               f"{o.max_speed:g} m/s, max_yaw_rate = {o.max_yaw_rate:g} rad/s)")
-        yaw_sigma = math.sqrt(max(float(self.P[2, 2]), 0.0))
-        if (self.position_sigma > o.relocalize_sigma or yaw_sigma > o.relocalize_yaw_sigma) \
-                and not self.reloc.active:
-            self.reloc.start(t, f"restored from a snapshot {gap:.3g} s old", None)
-            msg += "; relocalizing from beacon ranges, not diagnosed meanwhile"
-        self.events.append(msg)
-
-    def _rewind(self, t: float) -> None:
-        """The clock is far ahead of every stream (a poisoned stamp or snapshot): restart
-        the clock at ``t`` and relocalize."""
-        ahead = self.t_filter - t
-        self.counts["clock_rewound"] += 1
-        self.behind_run = 0
-        self.t_filter = t
-        self.t_grid0, self.k_next, self.t_next_publish = t, 0, t
-        self.t_twist, self.t_gyro = -math.inf, -math.inf
-        self.commands = [c for c in self.commands if c[0] <= t]
-        self.t_last_fix = min(self.t_last_fix, t)
-        reason = f"clock was {ahead:.3g} s ahead of the streams: rewound"
-        self.reloc.start(t, reason, None)
-        self.events.append(reason + "; relocalizing, not diagnosed meanwhile")
-
-    def _lose(self, t: float, reason: str, anchor: FloatArray, z: float, R: float) -> None:
-        self.P = inflate_lost(self.P, self.x, anchor, z, R)
-        self.reloc.start(t, f"lost lock: {reason}", self._motion(t))
-        self.rejected_run = 0
-        self.events.append(f"lost lock: {reason}; relocalizing from beacon ranges, not "
-                           "diagnosed meanwhile")
-
-    def _try_relocalize(self, t: float) -> None:
-        res = self.reloc.solve(t, self._qv, self._qw)
-        if res is None:
-            return
-        self.x = np.array(res.x[:3], dtype=np.float64)
-        self.x[2] = pf._wrap(float(self.x[2]))
-        P = np.array(res.P[:3, :3], dtype=np.float64)
-        self.P = 0.5 * (P + P.T)
-        self.yaw_unwrapped = float(self.x[2])
-        span = t - res.t_start
-        self.reloc.clear()
-        self.rejected_run = 0
-        self.nis_recent = []
-        self.t_last_fix = t
-        self.counts["relocalizations"] += 1
-        self.events.append(f"relocalized from {res.n_ranges} beacon ranges over {span:.3g} s "
-                           f"(position sigma {self.position_sigma:.3g} m); diagnosis restarts")
 
     # -- outputs ---------------------------------------------------------------------------
     @property
@@ -556,20 +446,8 @@ class RobotAgent:
         return math.sqrt(max(lam, 0.0))
 
     def _trusted(self) -> tuple[bool, str]:
-        o = self.options
-        if not self.initialized:
-            return False, "not localized (no odometry yet)"
-        if self.reloc.active:
-            return False, f"relocalizing ({self.reloc.reason})"
-        if self.position_sigma > o.max_trusted_sigma:
-            return False, (f"position sigma {self.position_sigma:.3g} m > max_trusted_sigma "
-                           f"= {o.max_trusted_sigma:g} m")
-        if len(self.nis_recent) >= o.nis_window:
-            m = float(np.mean(self.nis_recent))
-            if m > self._nis_bound:
-                return False, (f"range innovations inconsistent (mean NIS {m:.3g} over the "
-                               f"last {o.nis_window} > {self._nis_bound:.3g})")
-        return True, ""
+        """Whether the estimate is shared as trusted, and why not (:func:`trust`)."""
+        return trust(self)
 
     def step(self, now: float) -> AgentOutput | None:
         """Advance to ``now`` (s); return an output when a publish period has elapsed.
@@ -589,80 +467,13 @@ class RobotAgent:
         return self._output(now)
 
     def _output(self, now: float) -> AgentOutput:
-        used, stale = self._neighbourhood(now)
-        trusted, why = self._trusted()
-        d = self.diagnoser
-        warnings = list(self.events) + list(d.warnings)
-        self.events = []
-        d.warnings = []
-        problems = []
-        if why:
-            problems.append(why)
-        if stale:
-            problems.append(f"stale neighbours: {', '.join(stale)}")
-        if self.initialized and now - self.t_last_fix > self.options.fix_timeout_s:
-            problems.append(f"no range fix for {now - self.t_last_fix:.3g} s")
-        if not d.valid and self.reloc.active:
-            problems.append("not diagnosed (own position being relocalized)")
-        elif not d.valid:
-            problems.append("not diagnosed (no fresh command or outputs)")
-        elif not d.learned:
-            problems.append("learning thresholds from the nominal start")
-        elif not d.armed:
-            problems.append("observer starting up")
-        isolated = tuple(int(j) for j in np.flatnonzero(d.fault_alarm))
-        level: Level
-        if d.alarm or isolated:
-            level = "ERROR"
-            acts = ", ".join(str(j) for j in isolated) or "none isolated"
-            message = f"fault alarm (actuators: {acts})"
-            if problems:
-                message += "; " + "; ".join(problems)
-        elif problems:
-            level, message = "WARN", "; ".join(problems)
-        else:
-            level, message = "OK", "nominal"
-        self.seq += 1
-        vel = None
-        mot = self._motion(self.t_filter) if self.initialized else None
-        if mot is not None:
-            c, s = math.cos(float(self.x[2])), math.sin(float(self.x[2]))
-            vel = np.array([c * mot[0] - s * mot[1], s * mot[0] + c * mot[1], mot[2]])
-        t_est = self.t_filter if self.initialized else now
-        est = SharedEstimate(self.robot, float(t_est), self.seq, self.x.copy(),
-                             self.P.copy() if self.initialized else np.eye(3) * 1e6,
-                             trusted, vel)
-        status = AgentStatus(self.robot, float(now), level, message, d.f_hat.copy(),
-                             d.fault_alarm.copy(), isolated, self.position_sigma, used, stale,
-                             tuple(warnings))
-        return AgentOutput(est, status)
+        return agent_output(self, now)
 
-    # -- restart ---------------------------------------------------------------------------
+    # -- restart (coopdiag.agents.agent_snapshot) ------------------------------------------
     def snapshot(self) -> dict[str, Any]:
         """The whole state as a JSON-serializable dict (floats exact through ``json``;
         infinities and NaN as ``None``)."""
-
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
-        return {
-            "version": _SNAPSHOT_VERSION, "robot": self.robot,
-            "x": self.x.tolist(), "P": self.P.tolist(), "t_filter": num(self.t_filter),
-            "initialized": self.initialized, "t_grid0": num(self.t_grid0),
-            "k_next": self.k_next,
-            "twist": None if self.twist is None else self.twist.tolist(),
-            "t_twist": num(self.t_twist), "gyro": num(self.gyro), "t_gyro": num(self.t_gyro),
-            "commands": [[t, list(v)] for t, v in self.commands],
-            "yaw_unwrapped": num(self.yaw_unwrapped),
-            "neighbour_estimates": {k: _estimate_state(v)
-                                    for k, v in self.neighbour_estimates.items()},
-            "stale": sorted(self.stale), "nis_recent": list(self.nis_recent),
-            "t_last_fix": num(self.t_last_fix), "counts": dict(self.counts),
-            "events": list(self.events), "seq": self.seq,
-            "t_next_publish": num(self.t_next_publish),
-            "diagnoser": self.diagnoser.state(),
-            "reloc": self.reloc.state(), "rejected_run": self.rejected_run,
-        }
+        return agent_snapshot(self)
 
     @classmethod
     def restore(cls, team: TeamConfig, robot: str, snapshot: Mapping[str, Any],
@@ -675,44 +486,8 @@ class RobotAgent:
         DimensionError
             A snapshot of another robot, of another version, or missing keys.
         """
-        if snapshot.get("version") != _SNAPSHOT_VERSION or snapshot.get("robot") != robot:
-            raise DimensionError(
-                f"snapshot: expected version {_SNAPSHOT_VERSION} of robot {robot!r}, received "
-                f"version {snapshot.get('version')!r} of {snapshot.get('robot')!r}; remove the "
-                "state file to start this agent fresh")
+        check_snapshot(snapshot, robot)
         a = cls(team, robot, options, design=design)
-
-        def num(v: Any, default: float) -> float:
-            return default if v is None else float(v)
-
-        try:
-            s = snapshot
-            a.x = np.asarray(s["x"], dtype=np.float64).reshape(3)
-            a.P = np.asarray(s["P"], dtype=np.float64).reshape(3, 3)
-            a.t_filter = num(s["t_filter"], math.nan)
-            a.initialized = bool(s["initialized"])
-            a.t_grid0 = num(s["t_grid0"], math.nan)
-            a.k_next = int(s["k_next"])
-            a.twist = None if s["twist"] is None else np.asarray(s["twist"], dtype=np.float64)
-            a.t_twist = num(s["t_twist"], -math.inf)
-            a.gyro = num(s["gyro"], math.nan)
-            a.t_gyro = num(s["t_gyro"], -math.inf)
-            a.commands = [(float(t), [float(x) for x in v]) for t, v in s["commands"]]
-            a.yaw_unwrapped = num(s["yaw_unwrapped"], math.nan)
-            a.neighbour_estimates = {str(k): _estimate_load(v)
-                                     for k, v in s["neighbour_estimates"].items()}
-            a.stale = set(s["stale"])
-            a.nis_recent = [float(v) for v in s["nis_recent"]]
-            a.t_last_fix = num(s["t_last_fix"], -math.inf)
-            a.counts = {str(k): int(v) for k, v in s["counts"].items()}
-            a.events = [str(e) for e in s["events"]]
-            a.seq = int(s["seq"])
-            a.t_next_publish = num(s["t_next_publish"], math.nan)
-            a.diagnoser.load(s["diagnoser"])
-            a.reloc.load(s["reloc"])
-            a.rejected_run = int(s["rejected_run"])
-            a.restored = a.initialized
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DimensionError(f"snapshot: incomplete or malformed ({exc!r}); save it with "
-                                 "RobotAgent.snapshot of this version") from None
+        load_snapshot(a, snapshot)
         return a
+
