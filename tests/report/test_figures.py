@@ -8,6 +8,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from coopdiag.report import figures as fg
+from coopdiag.report.figure_parts import MAX_LABELLED
 
 
 @pytest.fixture
@@ -163,7 +164,7 @@ def test_a_12_robot_team_has_a_bounded_legend_and_distinct_colours(ax, team_run,
 
     plot(ax, team_run)
     labels = _labels(ax)
-    assert len(labels) <= 2 * fg._MAX_LABELLED + 6
+    assert len(labels) <= 2 * MAX_LABELLED + 6
     if plot is fg.plot_distances:  # 102 pairs: a summary, not 102 legend entries
         assert set(labels) == {"median over the 102 pairs", "min–max over the 102 pairs"}
         return

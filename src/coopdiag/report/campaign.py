@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from numpy.typing import ArrayLike
 
-from coopdiag.report.figures import _legend
+from coopdiag.report.figure_parts import legend_outside
 
 __all__ = ["plot_roc"]
 
@@ -51,5 +51,5 @@ def plot_roc(
     ax.set_ylabel("detection rate (share of faulty runs)")
     ax.set_title("ROC of the residual test over thresholds")
     ax.grid(alpha=0.3)
-    _legend(ax)
+    legend_outside(ax)
     return ax

@@ -15,14 +15,9 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from coopdiag.logs.result import LogDiagnosis
-from coopdiag.report.figures import (
-    FigureSpec,
-    SeriesView,
-    _color,
-    _legend,
-    plot_fault_estimates,
-    plot_residuals,
-)
+from coopdiag.report.figure_parts import SeriesView, color_of, legend_outside
+from coopdiag.report.figures import FigureSpec
+from coopdiag.report.figures_diagnosis import plot_fault_estimates, plot_residuals
 
 __all__ = ["log_figure_set", "plot_log_position_error", "plot_log_trajectories"]
 
@@ -53,10 +48,10 @@ def plot_log_trajectories(ax: Axes, diag: LogDiagnosis, beacons: Any = None) -> 
     """
     pos = diag.position
     for i, name in enumerate(diag.robots):
-        ax.plot(pos[:, i, 0], pos[:, i, 1], color=_color(i), linewidth=1.2,
+        ax.plot(pos[:, i, 0], pos[:, i, 1], color=color_of(i), linewidth=1.2,
                 label=f"{name} estimate")
         if diag.truth is not None and np.any(np.isfinite(diag.truth[:, i, 0])):
-            ax.plot(diag.truth[:, i, 0], diag.truth[:, i, 1], "--", color=_color(i),
+            ax.plot(diag.truth[:, i, 0], diag.truth[:, i, 1], "--", color=color_of(i),
                     linewidth=0.9, label=f"{name} truth")
         alarm = diag.alarm[:, i]
         if np.any(alarm):
@@ -69,7 +64,7 @@ def plot_log_trajectories(ax: Axes, diag: LogDiagnosis, beacons: Any = None) -> 
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Fused positions")
-    _legend(ax)
+    legend_outside(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -97,13 +92,13 @@ def plot_log_position_error(ax: Axes, diag: LogDiagnosis) -> Axes:
         raise ValueError("diag: the log has no ground truth, so no position error")
     t = diag.time - diag.time[0]
     for i, name in enumerate(diag.robots):
-        ax.plot(t, errs[0][:, i], color=_color(i), linewidth=1.1, label=f"{name} best")
-        ax.plot(t, errs[1][:, i], ":", color=_color(i), linewidth=1.0, label=f"{name} causal")
+        ax.plot(t, errs[0][:, i], color=color_of(i), linewidth=1.1, label=f"{name} best")
+        ax.plot(t, errs[1][:, i], ":", color=color_of(i), linewidth=1.0, label=f"{name} causal")
     ax.set_xlabel(f"time (s) since {diag.time[0]:.3f} s on the log's clock")
     ax.set_ylabel("position error (m)")
     ax.set_title("Position error against the logged truth")
     ax.set_ylim(bottom=0.0)
-    _legend(ax)
+    legend_outside(ax)
     ax.grid(True, alpha=0.3)
     return ax
 
