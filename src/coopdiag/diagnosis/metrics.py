@@ -70,24 +70,25 @@ same keys as lists. Values are JSON-ready: float, int, bool, None, and in ``faul
 and dicts.
 """
 
+
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
-from coopdiag.diagnosis.detection import (
-    count_false_alarms,
-    detection_time,
-    isolate,
-    isolate_channels,
+from coopdiag.diagnosis.detection import count_false_alarms
+from coopdiag.diagnosis.fault_metrics import (
+    FAULT_ENTRY_KEYS,
+    FAULT_KEYS,
+    FaultContext,
+    Isolation,
+    fault_entry,
+    fault_keys,
 )
-from coopdiag.diagnosis.fault_kinds import fault_kind
-from coopdiag.diagnosis.residuals import persistent_alarm
+from coopdiag.diagnosis.fault_windows import FaultWindow, fault_free_mask
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [
@@ -99,22 +100,6 @@ __all__ = [
     "merge_robot_metrics",
 ]
 
-#: Keys of each entry of ``metrics["faults"]``, in order.
-FAULT_ENTRY_KEYS: tuple[str, ...] = (
-    "robot",
-    "actuator",
-    "kind",
-    "start",
-    "detected",
-    "detection_delay_s",
-    "isolated_actuators",
-    "isolated_correctly",
-    "size_estimate",
-    "settle_5pct_s",
-)
-
-Isolation = Literal["channels", "mean_abs", "peak_abs"]
-
 FloatArray = NDArray[np.float64]
 
 #: Keys of the metrics dictionary (besides ``per_robot``), in order.
@@ -123,12 +108,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "localization_max_error_m",
     "position_estimate_max_error_m",
     "tracking_error_max_m",
-    "fault_detected",
-    "fault_detection_delay_s",
-    "isolated_actuator",
-    "isolated_correctly",
-    "fault_estimate_settle_5pct_s",
-    "identified_fault_size",
+    *FAULT_KEYS,  # fault_detected ... identified_fault_size (coopdiag.diagnosis.fault_metrics)
     "nominal_fault_estimate_max",
     "false_alarms",
 )
@@ -140,92 +120,11 @@ _ERROR_KEYS = (
     "tracking_error_max_m",
     "nominal_fault_estimate_max",
 )
-_FAULT_KEYS = (
-    "fault_detected",
-    "fault_detection_delay_s",
-    "isolated_actuator",
-    "isolated_correctly",
-    "fault_estimate_settle_5pct_s",
-    "identified_fault_size",
-)
-
-
-@dataclass(frozen=True)
-class FaultWindow:
-    """One injected fault, as the metrics see it.
-
-    Parameters
-    ----------
-    robot, actuator : int
-        0-based indices.
-    start, end : float
-        Onset and end (s).
-    magnitude : float
-        Size of the fault.
-    kind : str
-        A fault kind of :mod:`coopdiag.diagnosis.fault_kinds` (``"abrupt"``, ``"ramp"``,
-        ``"intermittent"`` or one registered since).
-    ramp_time, period, duty : float
-        Shape of a ramp / an intermittent fault (s, s, fraction), as in
-        :class:`~coopdiag.simulation.scenario_faults.FaultConfig`.
-    """
-
-    robot: int
-    actuator: int
-    start: float
-    end: float
-    magnitude: float
-    kind: str = "abrupt"
-    ramp_time: float = 2.0
-    period: float = 4.0
-    duty: float = 0.5
 
 
 def _max_or_none(values: Sequence[float | None]) -> float | None:
     vals = [v for v in values if v is not None]
     return float(max(vals)) if vals else None
-
-
-def fault_free_mask(
-    time: FloatArray, windows: Sequence[FaultWindow], startup: float, recovery: float
-) -> NDArray[np.bool_]:
-    """Samples that are fault-free: after ``startup`` and outside every fault window.
-
-    Parameters
-    ----------
-    time : ndarray, shape (T,)
-        Sample times (s).
-    windows : sequence of FaultWindow
-        Injected faults; a window ``[start, end + recovery]`` is excluded.
-    startup : float
-        Start-up time excluded at the beginning (s).
-    recovery : float
-        Time after a fault's end still excluded (s).
-
-    Returns
-    -------
-    ndarray of bool, shape (T,)
-
-    Raises
-    ------
-    DimensionError
-        If ``time`` is not a finite 1-D array, ``startup`` is not finite, or ``recovery``
-        is negative or not finite.
-    ArgumentError
-        ``startup`` not finite, or ``recovery`` negative or not finite.
-    """
-    time = np.asarray(time, dtype=np.float64)
-    if time.ndim != 1:
-        raise DimensionError(f"time: expected shape (T,), received {time.shape}")
-    check_finite(time, "time")
-    if not np.isfinite(startup):
-        raise ArgumentError(f"startup: expected a finite number, received {startup!r}")
-    if not (np.isfinite(recovery) and recovery >= 0):
-        raise ArgumentError(f"recovery: expected a finite number >= 0, received {recovery!r}")
-    keep = time >= startup
-    for w in windows:
-        keep &= ~((time >= w.start) & (time <= w.end + recovery))
-    return keep
 
 
 def compute_metrics(
@@ -358,10 +257,10 @@ def compute_metrics(
         fth = None
     else:
         fth = np.broadcast_to(np.asarray(fault_threshold, dtype=np.float64), (R, n_in))
-    ctx = _FaultContext(recovery_time, isolation_window, isolation, settle_tolerance,
+    ctx = FaultContext(recovery_time, isolation_window, isolation, settle_tolerance,
                         float(fault_persistence))
     entries = [
-        _fault_entry(t, f[:, w.robot], fh[:, w.robot], al[:, w.robot], fal[:, w.robot], w,
+        fault_entry(t, f[:, w.robot], fh[:, w.robot], al[:, w.robot], fal[:, w.robot], w,
                      [v for v in faults if v.robot == w.robot], ctx,
                      None if fth is None else fth[w.robot])
         for w in faults
@@ -397,8 +296,8 @@ def compute_metrics(
             count_false_alarms(t, any_alarm[:, i], [(w.start, w.end) for w in wins],
                                recovery_time)
         )
-        fk = _fault_keys(entries[faults.index(wins[0])] if wins else None)
-        for k in _FAULT_KEYS:
+        fk = fault_keys(entries[faults.index(wins[0])] if wins else None)
+        for k in FAULT_KEYS:
             per[k].append(fk[k])
 
     return _team_metrics(per, faults, [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries])
@@ -414,161 +313,13 @@ def _team_metrics(
         out[k] = _max_or_none(per[k])
     out["false_alarms"] = int(sum(per["false_alarms"]))
     first = min(faults, key=lambda w: w.start) if faults else None
-    for k in _FAULT_KEYS:
+    for k in FAULT_KEYS:
         out[k] = per[k][first.robot] if first is not None else (False if k == "fault_detected"
                                                                  else None)
     ordered: dict[str, Any] = {k: out[k] for k in METRIC_KEYS}
     ordered["faults"] = entries
     ordered["per_robot"] = per
     return ordered
-
-
-@dataclass(frozen=True)
-class _FaultContext:
-    recovery: float
-    window: float
-    rule: Isolation
-    tol: float
-    persistence: float = 0.0
-
-
-def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
-    """Whether fault ``w`` is on (or recovering) somewhere in ``[t0, t1]``."""
-    return w.start <= t1 and w.end + recovery >= t0
-
-
-def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow]) -> float:
-    """End of ``w``'s settling/identification window: its end or the robot's next onset."""
-    return min([w.end] + [v.start for v in same_robot if w.start < v.start < w.end])
-
-
-def _step_alarms(
-    t: FloatArray,
-    fh: FloatArray,
-    channel_alarm: NDArray[np.bool_],
-    start: float,
-    stop: float,
-    ctx: _FaultContext,
-    threshold: FloatArray | None,
-) -> tuple[NDArray[np.bool_], FloatArray]:
-    """The channel alarms as seen by the fault starting at ``start``, and the baselines.
-
-    A channel whose alarm is off just before the onset keeps its alarm. A channel whose
-    alarm is already on (an earlier fault on that actuator, or a false alarm) is replaced,
-    from the onset on, by a step alarm: ``|f_hat_j - b_j|`` above its threshold for the
-    persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
-    (before the onset the replaced column is off, so only a new step rises), up to
-    ``stop``, the first end of a fault of the robot after the onset (a fault switching off
-    is a step too, not this fault's). Without
-    thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
-    channel not replaced.
-    """
-    base = np.zeros(fh.shape[1])
-    before = np.flatnonzero(t < start)
-    if before.size == 0:
-        return channel_alarm, base
-    on = np.flatnonzero(channel_alarm[before[-1]])
-    if on.size == 0:
-        return channel_alarm, base
-    eff = channel_alarm.copy()
-    eff[:, on] = False
-    pre = (t >= start - ctx.window) & (t < start)
-    after = np.flatnonzero((t >= start) & (t < stop))
-    for j in on.tolist():
-        vals = fh[pre, j]
-        check_finite(vals, "fault estimate before the onset")
-        base[j] = float(np.mean(vals))
-    if threshold is not None and after.size:
-        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-        step = np.abs(fh[after][:, on] - base[on])
-        check_finite(step, "fault estimate after the onset")
-        eff[after[:, None], on[None, :]] = persistent_alarm(
-            step, threshold[on], dt, ctx.persistence)
-    return eff, base
-
-
-def _fault_entry(
-    t: FloatArray,
-    f: FloatArray,
-    fh: FloatArray,
-    alarm: NDArray[np.bool_],
-    channel_alarm: NDArray[np.bool_],
-    w: FaultWindow,
-    same_robot: Sequence[FaultWindow],
-    ctx: _FaultContext,
-    threshold: FloatArray | None = None,
-) -> dict[str, Any]:
-    """One fault's entry (module docstring), plus ``_top`` (the top-level actuator)."""
-    res: dict[str, Any] = {
-        "robot": int(w.robot),
-        "actuator": int(w.actuator),
-        "kind": w.kind,
-        "start": float(w.start),
-        "detected": False,
-        "detection_delay_s": None,
-        "isolated_actuators": [],
-        "isolated_correctly": None,
-        "size_estimate": None,
-        "settle_5pct_s": None,
-        "_top": None,
-        "_size": None,
-    }
-    a = w.actuator
-    cut = _cut(w, same_robot)
-    kind = fault_kind(w.kind)
-    settle = kind.settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
-    res["settle_5pct_s"] = settle
-    stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
-    chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
-    td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
-    if td is None:
-        return res
-    res["detected"] = True
-    res["detection_delay_s"] = float(td - w.start)
-    if ctx.rule == "channels":
-        iso = isolate_channels(t, chan, w.start, td, ctx.window)
-    elif np.any((t >= td) & (t <= td + ctx.window)):
-        iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
-    else:
-        iso = []  # no sample to isolate from (isolate would raise)
-    res["isolated_actuators"] = iso
-    active = {v.actuator for v in same_robot if _active(v, td, td + ctx.window, ctx.recovery)}
-    res["isolated_correctly"] = bool(iso) and a in iso and set(iso) <= active
-    if not iso:
-        return res
-    has_window = bool(np.any((t >= td) & (t <= td + ctx.window)))
-    top = iso[0] if len(iso) == 1 or not has_window else isolate(
-        t, fh, td, ctx.window, "mean_abs", channels=iso)
-    res["_top"] = top
-    c = a if a in iso else top
-    t_from = w.start + settle if settle is not None else td + ctx.window
-    # a fault on a channel already carrying an earlier one adds to it: its size is the
-    # change of the level from before its onset
-    earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
-    size, scalar = kind.size(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
-    res["size_estimate"] = size
-    res["_size"] = scalar
-    return res
-
-
-def _fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:
-    if entry is None:
-        return {
-            "fault_detected": False,
-            "fault_detection_delay_s": None,
-            "isolated_actuator": None,
-            "isolated_correctly": None,
-            "fault_estimate_settle_5pct_s": None,
-            "identified_fault_size": None,
-        }
-    return {
-        "fault_detected": entry["detected"],
-        "fault_detection_delay_s": entry["detection_delay_s"],
-        "isolated_actuator": entry["_top"],
-        "isolated_correctly": entry["isolated_correctly"],
-        "fault_estimate_settle_5pct_s": entry["settle_5pct_s"],
-        "identified_fault_size": entry["_size"],
-    }
 
 
 def merge_robot_metrics(

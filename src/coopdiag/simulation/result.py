@@ -13,7 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.cooperation.integrity import rejection_counts
-from coopdiag.diagnosis.metrics import FaultWindow, compute_metrics, merge_robot_metrics
+from coopdiag.diagnosis.fault_windows import FaultWindow
+from coopdiag.diagnosis.metrics import compute_metrics, merge_robot_metrics
 from coopdiag.simulation.stream import part, robot_slices
 
 if TYPE_CHECKING:

@@ -1,0 +1,209 @@
+"""One injected fault's entry of ``metrics["faults"]``: detection, isolation, settling and
+size (the definitions are in the docstring of :mod:`coopdiag.diagnosis.metrics`).
+
+:func:`fault_entry` computes the entry of one fault from its robot's series,
+:func:`fault_keys` the top-level fault keys of a robot from its first fault's entry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from coopdiag._validation import check_finite
+from coopdiag.diagnosis.detection import (
+    detection_time,
+    isolate,
+    isolate_channels,
+)
+from coopdiag.diagnosis.fault_kinds import fault_kind
+from coopdiag.diagnosis.fault_windows import FaultWindow
+from coopdiag.diagnosis.residuals import persistent_alarm
+
+__all__ = [
+    "FAULT_ENTRY_KEYS", "FAULT_KEYS", "FaultContext", "Isolation", "fault_entry", "fault_keys",
+]
+
+#: Keys of each entry of ``metrics["faults"]``, in order.
+FAULT_ENTRY_KEYS: tuple[str, ...] = (
+    "robot",
+    "actuator",
+    "kind",
+    "start",
+    "detected",
+    "detection_delay_s",
+    "isolated_actuators",
+    "isolated_correctly",
+    "size_estimate",
+    "settle_5pct_s",
+)
+
+Isolation = Literal["channels", "mean_abs", "peak_abs"]
+
+FloatArray = NDArray[np.float64]
+
+#: The top-level fault keys (:func:`fault_keys`), in order.
+FAULT_KEYS = (
+    "fault_detected",
+    "fault_detection_delay_s",
+    "isolated_actuator",
+    "isolated_correctly",
+    "fault_estimate_settle_5pct_s",
+    "identified_fault_size",
+)
+
+
+@dataclass(frozen=True)
+class FaultContext:
+    """The settings of the fault entries: recovery time, isolation window and rule, settling
+    tolerance, the per-actuator alarms' persistence (s)."""
+
+    recovery: float
+    window: float
+    rule: Isolation
+    tol: float
+    persistence: float = 0.0
+
+
+def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
+    """Whether fault ``w`` is on (or recovering) somewhere in ``[t0, t1]``."""
+    return w.start <= t1 and w.end + recovery >= t0
+
+
+def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow]) -> float:
+    """End of ``w``'s settling/identification window: its end or the robot's next onset."""
+    return min([w.end] + [v.start for v in same_robot if w.start < v.start < w.end])
+
+
+def _step_alarms(
+    t: FloatArray,
+    fh: FloatArray,
+    channel_alarm: NDArray[np.bool_],
+    start: float,
+    stop: float,
+    ctx: FaultContext,
+    threshold: FloatArray | None,
+) -> tuple[NDArray[np.bool_], FloatArray]:
+    """The channel alarms as seen by the fault starting at ``start``, and the baselines.
+
+    A channel whose alarm is off just before the onset keeps its alarm. A channel whose
+    alarm is already on (an earlier fault on that actuator, or a false alarm) is replaced,
+    from the onset on, by a step alarm: ``|f_hat_j - b_j|`` above its threshold for the
+    persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
+    (before the onset the replaced column is off, so only a new step rises), up to
+    ``stop``, the first end of a fault of the robot after the onset (a fault switching off
+    is a step too, not this fault's). Without
+    thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
+    channel not replaced.
+    """
+    base = np.zeros(fh.shape[1])
+    before = np.flatnonzero(t < start)
+    if before.size == 0:
+        return channel_alarm, base
+    on = np.flatnonzero(channel_alarm[before[-1]])
+    if on.size == 0:
+        return channel_alarm, base
+    eff = channel_alarm.copy()
+    eff[:, on] = False
+    pre = (t >= start - ctx.window) & (t < start)
+    after = np.flatnonzero((t >= start) & (t < stop))
+    for j in on.tolist():
+        vals = fh[pre, j]
+        check_finite(vals, "fault estimate before the onset")
+        base[j] = float(np.mean(vals))
+    if threshold is not None and after.size:
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        step = np.abs(fh[after][:, on] - base[on])
+        check_finite(step, "fault estimate after the onset")
+        eff[after[:, None], on[None, :]] = persistent_alarm(
+            step, threshold[on], dt, ctx.persistence)
+    return eff, base
+
+
+def fault_entry(
+    t: FloatArray,
+    f: FloatArray,
+    fh: FloatArray,
+    alarm: NDArray[np.bool_],
+    channel_alarm: NDArray[np.bool_],
+    w: FaultWindow,
+    same_robot: Sequence[FaultWindow],
+    ctx: FaultContext,
+    threshold: FloatArray | None = None,
+) -> dict[str, Any]:
+    """One fault's entry (module docstring), plus ``_top`` (the top-level actuator)."""
+    res: dict[str, Any] = {
+        "robot": int(w.robot),
+        "actuator": int(w.actuator),
+        "kind": w.kind,
+        "start": float(w.start),
+        "detected": False,
+        "detection_delay_s": None,
+        "isolated_actuators": [],
+        "isolated_correctly": None,
+        "size_estimate": None,
+        "settle_5pct_s": None,
+        "_top": None,
+        "_size": None,
+    }
+    a = w.actuator
+    cut = _cut(w, same_robot)
+    kind = fault_kind(w.kind)
+    settle = kind.settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
+    res["settle_5pct_s"] = settle
+    stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
+    chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
+    td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
+    if td is None:
+        return res
+    res["detected"] = True
+    res["detection_delay_s"] = float(td - w.start)
+    if ctx.rule == "channels":
+        iso = isolate_channels(t, chan, w.start, td, ctx.window)
+    elif np.any((t >= td) & (t <= td + ctx.window)):
+        iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
+    else:
+        iso = []  # no sample to isolate from (isolate would raise)
+    res["isolated_actuators"] = iso
+    active = {v.actuator for v in same_robot if _active(v, td, td + ctx.window, ctx.recovery)}
+    res["isolated_correctly"] = bool(iso) and a in iso and set(iso) <= active
+    if not iso:
+        return res
+    has_window = bool(np.any((t >= td) & (t <= td + ctx.window)))
+    top = iso[0] if len(iso) == 1 or not has_window else isolate(
+        t, fh, td, ctx.window, "mean_abs", channels=iso)
+    res["_top"] = top
+    c = a if a in iso else top
+    t_from = w.start + settle if settle is not None else td + ctx.window
+    # a fault on a channel already carrying an earlier one adds to it: its size is the
+    # change of the level from before its onset
+    earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
+    size, scalar = kind.size(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
+    res["size_estimate"] = size
+    res["_size"] = scalar
+    return res
+
+
+def fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:
+    """The top-level fault keys of a robot from its first fault's entry (None: no fault)."""
+    if entry is None:
+        return {
+            "fault_detected": False,
+            "fault_detection_delay_s": None,
+            "isolated_actuator": None,
+            "isolated_correctly": None,
+            "fault_estimate_settle_5pct_s": None,
+            "identified_fault_size": None,
+        }
+    return {
+        "fault_detected": entry["detected"],
+        "fault_detection_delay_s": entry["detection_delay_s"],
+        "isolated_actuator": entry["_top"],
+        "isolated_correctly": entry["isolated_correctly"],
+        "fault_estimate_settle_5pct_s": entry["settle_5pct_s"],
+        "identified_fault_size": entry["_size"],
+    }
