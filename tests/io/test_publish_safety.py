@@ -100,7 +100,7 @@ def test_a_coopdiag_manifest_covers_only_its_unchanged_files(tmp_path: Path) -> 
 
 def test_the_scan_is_bounded_and_the_root_is_refused(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    import coopdiag.io.atomic as atomic
+    import coopdiag.io.output_transaction as atomic
 
     target = tmp_path / "out"
     _tree(target, dict.fromkeys(NAMES, "old"))
@@ -113,7 +113,7 @@ def test_the_scan_is_bounded_and_the_root_is_refused(tmp_path: Path,
 
 
 def test_unreadable_folder_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import coopdiag.io.atomic as atomic
+    import coopdiag.io.output_transaction as atomic
 
     target = tmp_path / "out"
     _tree(target, {"metrics.json": "{}"})

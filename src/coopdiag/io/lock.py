@@ -25,7 +25,7 @@ from types import TracebackType
 from typing import Any
 
 from coopdiag.errors import FolderLockedError
-from coopdiag.io.atomic import _create_temp_file
+from coopdiag.io.atomic_files import create_temp_file
 
 __all__ = ["LOCK_NAME", "FolderLock", "pid_alive"]
 
@@ -103,7 +103,7 @@ class FolderLock:
         record = {"pid": os.getpid(), "host": socket.gethostname(),
                   "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                   "command": sys.argv}
-        tmp = _create_temp_file(self.folder, LOCK_NAME.lstrip("."))
+        tmp = create_temp_file(self.folder, LOCK_NAME.lstrip("."))
         try:
             tmp.write_text(json.dumps(record) + "\n", "utf-8")
             for _ in range(20):
@@ -124,7 +124,7 @@ class FolderLock:
                         f"{holder.get('since')}); wait for it to end, or delete {self.path} "
                         "if that process is gone"
                     )
-                broken = _create_temp_file(self.folder, "stale-lock")
+                broken = create_temp_file(self.folder, "stale-lock")
                 try:
                     os.replace(self.path, broken)  # only one of several breakers wins
                     moved = _read(broken)
