@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from coopdiag.errors import LogFormatError
-from coopdiag.live import fastcdr, wire
+from coopdiag.live import fastcdr, wire, wire_cdr
 
-STORE = wire._store()
+STORE = wire_cdr.ros_store()
 T = STORE.types
 ALPHABET = [*"abcz09_/;=.,-", "é", "ß", "中", "😀", " "]
 
