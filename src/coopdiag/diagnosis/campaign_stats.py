@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
-from coopdiag._validation import as_vector
+from coopdiag._validation.arrays import as_vector
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = [

@@ -14,7 +14,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.diagnosis.detection import (
     detection_time,
     isolate,

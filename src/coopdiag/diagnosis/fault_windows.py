@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["FaultWindow", "fault_free_mask"]

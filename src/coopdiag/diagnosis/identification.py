@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["on_amplitude", "ramp_slope"]

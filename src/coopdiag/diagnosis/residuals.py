@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["filter_gain", "filter_residual", "output_error_norm", "persistent_alarm"]

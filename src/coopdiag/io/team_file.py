@@ -41,7 +41,7 @@ def load_team(path: str | os.PathLike[str]) -> TeamConfig:
         The file is missing or unreadable, not valid TOML, or fails validation (every
         problem listed).
     """
-    from coopdiag._validation import parse_toml, read_config_text
+    from coopdiag._validation.config_files import parse_toml, read_config_text
 
     p = Path(path)
     text = read_config_text(p, "team")

@@ -80,7 +80,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.errors import DimensionError
 from coopdiag.models.robot import AffineLPVRobot
 

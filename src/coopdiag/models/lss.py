@@ -20,7 +20,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_matrix
+from coopdiag._validation.arrays import as_matrix
 from coopdiag.errors import DimensionError
 from coopdiag.models.registry import OutputSetName
 from coopdiag.models.robot import RobotModel

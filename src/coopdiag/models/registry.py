@@ -28,7 +28,8 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_matrix, check_choice
+from coopdiag._validation.arrays import as_matrix
+from coopdiag._validation.options import check_choice
 from coopdiag.errors import ArgumentError
 from coopdiag.models.kinematic import KinematicOmni, KinematicRobot, KinematicUnicycle
 from coopdiag.models.omni3 import Omni3

@@ -17,7 +17,7 @@ from typing import ClassVar, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_vector, check_finite
+from coopdiag._validation.arrays import as_vector, check_finite
 from coopdiag.errors import DimensionError
 
 __all__ = ["AffineLPVRobot", "RobotModel"]

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import as_matrix, as_vector
+from coopdiag._validation.arrays import as_matrix, as_vector
 from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.models.registry import OutputSetName, select_outputs
 from coopdiag.models.robot import RobotModel

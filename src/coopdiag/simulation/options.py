@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from coopdiag._validation import check_flag, check_int, check_number
+from coopdiag._validation.options import check_flag, check_int, check_number
 from coopdiag.cooperation._loc_options import check_cg_rtol, check_tol
 
 __all__ = ["EngineOptions"]

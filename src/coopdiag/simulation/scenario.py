@@ -34,8 +34,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
-from coopdiag._validation import MAX_CONFIG_BYTES
-from coopdiag._validation import MAX_SEED as MAX_SEED  # importable from here, as before
+from coopdiag._validation.options import MAX_SEED as MAX_SEED  # importable from here, as before
+from coopdiag._validation.config_files import MAX_CONFIG_BYTES
 from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.models.registry import robot_kind, team_problem
 from coopdiag.simulation.config_errors import format_validation_error, short_value
@@ -266,7 +266,7 @@ class Scenario(ScenarioTable):
         ScenarioError
             If the file is missing, is not valid TOML, or fails validation.
         """
-        from coopdiag._validation import parse_toml, read_config_text
+        from coopdiag._validation.config_files import parse_toml, read_config_text
 
         p = Path(path)
         text = read_config_text(p, "scenario", MAX_SCENARIO_BYTES)
