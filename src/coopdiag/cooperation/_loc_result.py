@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from coopdiag.cooperation import integrity
 
-__all__ = ["LocalizationResult", "assemble"]
+__all__ = ["LocalizationResult", "assemble_localization_result"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -145,7 +145,7 @@ class LocalizationResult:
         return [int(r) for r in np.flatnonzero(flat.any(axis=0))]
 
 
-def assemble(
+def assemble_localization_result(
     out: dict[str, Any], recovered: BoolArray, batch_shape: tuple[int, ...], method: str,
     solver: str, k: int,
 ) -> LocalizationResult:

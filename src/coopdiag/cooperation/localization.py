@@ -63,7 +63,7 @@ from coopdiag.cooperation._loc_options import (
     check_start,
     numba_available,
 )
-from coopdiag.cooperation._loc_result import LocalizationResult, assemble
+from coopdiag.cooperation._loc_result import LocalizationResult, assemble_localization_result
 from coopdiag.cooperation._loc_structure import (
     NULL_RTOL,
     STATIC_RANK_MAX_ROBOTS,
@@ -348,7 +348,7 @@ class LocalizationProblem:
             recovered = recover_failed(self, Df, out, sig, opts)
         if starts:
             recovered |= multi_start(self, Df, out, sig, opts)
-        return assemble(out, recovered, batch_shape, method, self.solver, k)
+        return assemble_localization_result(out, recovered, batch_shape, method, self.solver, k)
 
     def _solve_flat(
         self, Df: FloatArray, X: FloatArray, sig: FloatArray | None, opts: SolveOptions

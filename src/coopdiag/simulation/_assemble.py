@@ -1,8 +1,8 @@
 """Engine stage: result assembly — divergence, notes, thresholds, alarms, the result.
 
-After the event loop, :func:`assemble` cuts the stored series where a value overflowed,
-collects the run's notes (design range, lost fixes, widened neighbourhoods, the stored
-ranges, differential-drive robots, tracking divergence), calibrates the thresholds (on a
+After the event loop, :func:`assemble_simulation_result` cuts the stored series where a
+value overflowed, collects the run's notes (design range, lost fixes, widened
+neighbourhoods, the stored ranges, differential-drive robots, tracking divergence), calibrates the thresholds (on a
 nominal run of the same scenario, another seed, when ``"nominal"``), evaluates the alarms
 (:mod:`coopdiag.diagnosis`) and builds the :class:`SimulationResult`.
 
@@ -44,7 +44,7 @@ from coopdiag.simulation.stream import (
     write_manifest,
 )
 
-__all__ = ["assemble", "lost_fix_note", "thresholds"]
+__all__ = ["assemble_simulation_result", "lost_fix_note", "thresholds"]
 
 FloatArray = NDArray[np.float64]
 #: Runs the nominal calibration scenario (same engine and options) with a seed.
@@ -158,7 +158,7 @@ def _alarm_arrays(
                         shape=(T, R, r)))
 
 
-def assemble(
+def assemble_simulation_result(
     scn: Scenario, S: Setup, options: EngineOptions, out: Series, fx: FixArrays,
     rg: Ranging, fixes: FixLog, lost: NDArray[np.int64], stop: int, run_seed: int,
     nominal_run: NominalRun, t_start: float, one_time_s: float,

@@ -99,7 +99,7 @@ from numpy.typing import NDArray
 
 from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.simulation import _inputs, _ranging
-from coopdiag.simulation._assemble import assemble
+from coopdiag.simulation._assemble import assemble_simulation_result
 from coopdiag.simulation._design import (
     clear_design_cache,
     learning_rate,
@@ -325,8 +325,9 @@ def _run(
         return _run(nominal, prepare(nominal), seed, False, engine, options, sub)
 
     try:
-        return assemble(scn, S, options, series, fix_arrays, rg, fixes, lost, stop, run_seed,
-                        nominal_run, t_start, one_time, directory)
+        return assemble_simulation_result(scn, S, options, series, fix_arrays, rg, fixes, lost,
+                                          stop, run_seed, nominal_run, t_start, one_time,
+                                          directory)
     finally:
         if directory is not None:  # the calibration run's files: only its thresholds count
             shutil.rmtree(directory / NOMINAL_DIR, ignore_errors=True)

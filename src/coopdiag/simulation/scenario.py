@@ -34,8 +34,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
-from coopdiag._validation.options import MAX_SEED as MAX_SEED  # importable from here, as before
 from coopdiag._validation.config_files import MAX_CONFIG_BYTES
+from coopdiag._validation.options import MAX_SEED as MAX_SEED  # importable from here, as before
 from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.models.registry import robot_kind, team_problem
 from coopdiag.simulation.config_errors import format_validation_error, short_value

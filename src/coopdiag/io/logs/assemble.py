@@ -2,7 +2,7 @@
 
 Readers (bags, tables) produce :class:`RawStream` and :class:`RawRanges` chunks, one per
 topic (or table) and source file, still in arrival order and with node ids as strings;
-:func:`assemble` then, per chunk and stream:
+:func:`assemble_team_log` then, per chunk and stream:
 
 1. drops rows with NaN (``"nan"``) or absurd values (``"absurd"``: a range < 0 or above
    ``[ranging] max_range``, a range from a node to itself, a position beyond
@@ -38,7 +38,7 @@ from coopdiag.fusion.records import (
 from coopdiag.io.logs.disorder import gaps, late_mask, sort_dedup
 from coopdiag.logs.team import TeamConfig
 
-__all__ = ["MAX_POSITION", "MAX_RATE", "MAX_SPEED", "RawRanges", "RawStream", "assemble",
+__all__ = ["MAX_POSITION", "MAX_RATE", "MAX_SPEED", "RawRanges", "RawStream", "assemble_team_log",
            "node_keys"]
 
 FloatArray = NDArray[np.float64]
@@ -205,7 +205,7 @@ def _ranges(chunks: list[RawRanges], team: TeamConfig, keys: dict[str, int], buf
                         rng[keep], var[keep])
 
 
-def assemble(streams: list[RawStream], ranges: list[RawRanges], team: TeamConfig, *,
+def assemble_team_log(streams: list[RawStream], ranges: list[RawRanges], team: TeamConfig, *,
              source: str, names: bool = False, warn: bool = True) -> TeamLog:
     """Clean and merge decoded chunks into a :class:`~coopdiag.fusion.TeamLog`.
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from coopdiag.errors import LogFormatError
 from coopdiag.fusion.records import TeamLog
-from coopdiag.io.logs.assemble import assemble
+from coopdiag.io.logs.assemble import assemble_team_log
 from coopdiag.io.logs.rosbag import read_bags
 from coopdiag.io.logs.tables import is_table_folder, read_tables
 from coopdiag.logs.team import TeamConfig
@@ -89,6 +89,6 @@ def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[
     cfg = team if isinstance(team, TeamConfig) else load_team(team)
     if is_table_folder(p):
         streams, ranges, source, cfg = read_tables(p, cfg)
-        return assemble(streams, ranges, cfg, source=source, names=True, warn=warn)
+        return assemble_team_log(streams, ranges, cfg, source=source, names=True, warn=warn)
     streams, ranges, source = read_bags(p, cfg)
-    return assemble(streams, ranges, cfg, source=source, warn=warn)
+    return assemble_team_log(streams, ranges, cfg, source=source, warn=warn)

@@ -268,7 +268,7 @@ def read_bags(path: Path, team: TeamConfig) -> tuple[list[RawStream], list[RawRa
     Returns
     -------
     streams, ranges : lists of chunks
-        For :func:`~coopdiag.io.logs.assemble.assemble`.
+        For :func:`~coopdiag.io.logs.assemble.assemble_team_log`.
     source : str
         A description of what was read.
 
