@@ -2,9 +2,10 @@
 
 After the event loop, :func:`assemble_simulation_result` cuts the stored series where a
 value overflowed, collects the run's notes (design range, lost fixes, widened
-neighbourhoods, the stored ranges, differential-drive robots, tracking divergence), calibrates the thresholds (on a
-nominal run of the same scenario, another seed, when ``"nominal"``), evaluates the alarms
-(:mod:`coopdiag.diagnosis`) and builds the :class:`SimulationResult`.
+neighbourhoods, the stored ranges, differential-drive robots, tracking divergence),
+calibrates the thresholds (on a nominal run of the same scenario, another seed, when
+``"nominal"``), evaluates the alarms (:mod:`coopdiag.diagnosis`) and builds the
+:class:`SimulationResult`.
 
 Every pass over the series goes in chunks of robots (:func:`~coopdiag.simulation.stream.
 robot_slices`): the whole team for a run in memory, chunks of about
