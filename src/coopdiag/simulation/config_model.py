@@ -14,9 +14,12 @@ from typing import Annotated, Any, Literal, Self
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from coopdiag.errors import ScenarioError
+from coopdiag.models.registry import choices_text
 from coopdiag.simulation.config_errors import format_validation_error
 
-__all__ = ["XY", "ConfigModel", "Finite", "NonNeg", "Point", "Pos", "Prob", "ScenarioTable"]
+__all__ = [
+    "XY", "ConfigModel", "Finite", "NonNeg", "Point", "Pos", "Prob", "ScenarioTable", "one_of",
+]
 
 
 Point = tuple[float, float]
@@ -99,3 +102,16 @@ class ConfigModel(BaseModel):
 
 class ScenarioTable(ConfigModel):
     """The scenario's tables."""
+
+
+def one_of(value: str, names: tuple[str, ...], what: str) -> str:
+    """``value`` if it is one of ``names`` (a field validator's check of a registry name).
+
+    Raises
+    ------
+    ValueError
+        ``should be "a", "b" or "c" (<what>)``: pydantic reports it as the field's problem.
+    """
+    if value not in names:
+        raise ValueError(f"should be {choices_text(names)} ({what})")
+    return value

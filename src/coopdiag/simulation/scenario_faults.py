@@ -11,8 +11,7 @@ from typing import Annotated
 from pydantic import Field, field_validator, model_validator
 
 from coopdiag.diagnosis.fault_kinds import fault_kind_names
-from coopdiag.models.registry import choices_text
-from coopdiag.simulation.config_model import Finite, NonNeg, Pos, ScenarioTable
+from coopdiag.simulation.config_model import Finite, NonNeg, Pos, ScenarioTable, one_of
 
 __all__ = ["DisturbanceConfig", "FaultConfig", "Sinusoid"]
 
@@ -97,12 +96,7 @@ class FaultConfig(ScenarioTable):
     @field_validator("kind")
     @classmethod
     def _known_kind(cls, v: str) -> str:
-        if v not in fault_kind_names():
-            raise ValueError(
-                f"should be {choices_text(fault_kind_names())} (a fault kind of "
-                "coopdiag.diagnosis.fault_kinds)"
-            )
-        return v
+        return one_of(v, fault_kind_names(), "a fault kind of coopdiag.diagnosis.fault_kinds")
 
     @model_validator(mode="after")
     def _end_after_start(self) -> FaultConfig:

@@ -11,7 +11,7 @@ from pydantic import Field, field_validator, model_validator
 
 from coopdiag.models import RobotModel
 from coopdiag.models.registry import choices_text, robot_kind, robot_kind_names
-from coopdiag.simulation.config_model import XY, Finite, Point, Pos, ScenarioTable
+from coopdiag.simulation.config_model import XY, Finite, Point, Pos, ScenarioTable, one_of
 
 __all__ = ["CircleReference", "ControlConfig", "RobotConfig", "WaypointReference"]
 
@@ -102,12 +102,8 @@ class RobotConfig(ScenarioTable):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v: str) -> str:
-        if v not in robot_kind_names("dynamic"):
-            raise ValueError(
-                f"should be {choices_text(robot_kind_names('dynamic'))} (a simulated robot "
-                "kind of coopdiag.models.registry)"
-            )
-        return v
+        return one_of(v, robot_kind_names("dynamic"),
+                      "a simulated robot kind of coopdiag.models.registry")
 
     @model_validator(mode="after")
     def _fits_the_kind(self) -> RobotConfig:
