@@ -2,7 +2,7 @@
 
 The level of a constant (abrupt) fault is the mean of the estimate over a settled window
 (:func:`coopdiag.diagnosis.detection.identify`). The other kinds of
-:class:`~coopdiag.simulation.scenario.FaultConfig` need other numbers:
+:class:`~coopdiag.simulation.scenario_faults.FaultConfig` need other numbers:
 
 - **ramp** (incipient, ``f = magnitude (t - start) / ramp_time`` up to ``ramp_time``): its
   slope, the least-squares slope of the estimate over the second half of the ramp
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag._validation import check_finite
+from coopdiag._validation.arrays import check_finite
 from coopdiag.errors import ArgumentError, DimensionError
 
 __all__ = ["on_amplitude", "ramp_slope"]
