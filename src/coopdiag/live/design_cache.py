@@ -27,11 +27,18 @@ import io
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from coopdiag.models.robot import RobotModel, model_key
+
+if TYPE_CHECKING:
+    from coopdiag.logs.team import TeamConfig
+    from coopdiag.observers.form import ObserverDesign, OnlineForm
 
 __all__ = ["cache_dir", "design_key", "load_or_build", "prepare"]
 
@@ -70,11 +77,11 @@ def _source_digest() -> str:
     return h.hexdigest()
 
 
-def design_key(model: Any, team: Any) -> str:
+def design_key(model: RobotModel, team: TeamConfig) -> str:
     """SHA-256 (hex) of the design's inputs and of the code that computes it."""
     from coopdiag._version import __version__
 
-    text = json.dumps([_FORMAT, __version__, type(model).__name__, repr(model),
+    text = json.dumps([_FORMAT, __version__, *model_key(model),
                        team.observer.model_dump_json(), _source_digest()])
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -90,7 +97,7 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def _pack(key: str, form: Any, Psi: FloatArray) -> bytes:
+def _pack(key: str, form: OnlineForm, Psi: FloatArray) -> bytes:
     arrays: dict[str, np.ndarray] = {}
     for name in _MATRICES:
         v = getattr(form, name)
@@ -109,7 +116,7 @@ def _pack(key: str, form: Any, Psi: FloatArray) -> bytes:
     return buf.getvalue()
 
 
-def _check_shapes(a: dict[str, np.ndarray], model: Any) -> str | None:
+def _check_shapes(a: dict[str, np.ndarray], model: RobotModel) -> str | None:
     n = int(model.n_states)
     m = int(model.n_inputs)
     C, M = a.get("C"), a.get("M")
@@ -128,7 +135,8 @@ def _check_shapes(a: dict[str, np.ndarray], model: Any) -> str | None:
     return None
 
 
-def _unpack(data: dict[str, np.ndarray], key: str, model: Any) -> tuple[Any, FloatArray]:
+def _unpack(data: dict[str, np.ndarray], key: str, model: RobotModel
+            ) -> tuple[ObserverDesign, FloatArray]:
     """The (FormDesign, Psi) of a loaded file; ValueError naming the first failed check."""
     from coopdiag.agents.diagnoser import FormDesign
     from coopdiag.observers.form import OnlineForm
@@ -164,7 +172,9 @@ def _unpack(data: dict[str, np.ndarray], key: str, model: Any) -> tuple[Any, Flo
     return FormDesign(form), num["Psi"]
 
 
-def load_or_build(model: Any, team: Any, *, say: Any = None) -> tuple[Any, FloatArray]:
+def load_or_build(model: RobotModel, team: TeamConfig, *,
+                  say: Callable[[str], None] | None = None
+                  ) -> tuple[ObserverDesign, FloatArray]:
     """The robot model's observer design and learning rate: from the cache when a valid
     file is there, else designed (:func:`coopdiag.logs.pipeline.design_for`) and stored.
 
@@ -199,7 +209,7 @@ def load_or_build(model: Any, team: Any, *, say: Any = None) -> tuple[Any, Float
     return design, Psi
 
 
-def prepare(team: Any, *, say: Any = None) -> int:
+def prepare(team: TeamConfig, *, say: Callable[[str], None] | None = None) -> int:
     """Design (or load) every distinct robot model of ``team`` once, so that the agent
     processes started next find their designs in the cache; returns the models prepared."""
     from coopdiag.logs.signals import model_for

@@ -35,9 +35,13 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from coopdiag.errors import ArgumentError
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.result import SimulationResult
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["COST_PER_MESSAGE_S", "LIVE_OUTPUT_FILES", "ProcessGroup", "check_load", "run_live",
            "write_live_summary"]
@@ -172,8 +176,8 @@ def _drain(last_t: dict[str, float], cv: threading.Condition, names: Sequence[st
             cv.wait(0.2)
 
 
-def write_live_summary(out: Path, names: Sequence[str], result: Any, *, config_toml: str,
-                       seed: int, note: str) -> dict[str, Any]:
+def write_live_summary(out: Path, names: Sequence[str], result: SimulationResult, *,
+                       config_toml: str, seed: int, note: str) -> dict[str, Any]:
     """Rewrite ``out/metrics.json`` and ``out/report.html`` of a live run; return the metrics.
 
     From the monitor's ``out/diagnostics.mcap`` (its diagnoses and STALE decisions) and the
@@ -211,7 +215,7 @@ def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "coopdiag", *args]
 
 
-def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
+def run_live(scenario: Scenario, out: Path, *, speed: float = 1.0, loss: float = 0.0,
              delay_s: float = 0.0, duration_s: float | None = None, seed: int = 0,
              stale_after_s: float | None = None, ready_timeout_s: float | None = None,
              say: Any = print, command: Sequence[str] = ()) -> dict[str, Any]:
@@ -243,7 +247,7 @@ def run_live(scenario: Any, out: Path, *, speed: float = 1.0, loss: float = 0.0,
         data = scenario.model_dump(mode="python")
         data["simulation"]["duration"] = float(duration_s)
         scenario = Scenario.model_validate(data)
-    def scenario_toml(sc: Any) -> str:
+    def scenario_toml(sc: Scenario) -> str:
         return dumps_toml(sc.model_dump(mode="python"))
 
     final = out

@@ -65,9 +65,9 @@ from coopdiag.logs.signals import (
 )
 from coopdiag.logs.team import TeamConfig
 from coopdiag.models.kinematic import KinematicRobot, effectiveness
-from coopdiag.models.robot import RobotModel
+from coopdiag.models.robot import RobotModel, model_key
 from coopdiag.observers import online
-from coopdiag.observers.robot import design_robot_observer
+from coopdiag.observers.robot import RobotObserverDesign, design_robot_observer
 from coopdiag.simulation.engine import learning_rate
 
 __all__ = ["Fuse", "design_for", "diagnose_log"]
@@ -80,7 +80,7 @@ Fuse = Callable[[TeamLog, TeamConfig], FusionResult]
 _UNIFORM_RTOL = 1e-3
 #: designs by (model class, model parameters, [observer] table): a design is a pure
 #: function of these, and an LMI solve is the slow part of a short log
-_DESIGNS: dict[tuple[str, str, str], tuple[Any, FloatArray]] = {}
+_DESIGNS: dict[tuple[str, str, str], tuple[RobotObserverDesign, FloatArray]] = {}
 
 
 def _default_fuse() -> Fuse:
@@ -95,6 +95,8 @@ def _default_fuse() -> Fuse:
     return f
 
 
+# (returned as Any: agents/diagnoser.py's ``design`` argument, typed ``tuple[Any, ...]``,
+# would need an annotation first; the design is a RobotObserverDesign)
 def design_for(model: RobotModel, team: TeamConfig) -> tuple[Any, FloatArray]:
     """The UIO + FAFE design of a model with ``C = C_full`` and its learning rate.
 
@@ -111,7 +113,7 @@ def design_for(model: RobotModel, team: TeamConfig) -> tuple[Any, FloatArray]:
         Cached per model and ``[observer]`` table.
     """
     o = team.observer
-    key = (type(model).__name__, repr(model), o.model_dump_json())
+    key = (*model_key(model), o.model_dump_json())
     if key in _DESIGNS:
         return _DESIGNS[key]
     # A1 = 0 (the kinematic models, the Unicycle): M, P_y and Xi do not depend on phi_dot,
@@ -190,7 +192,8 @@ def _truth(log: TeamLog, grid: FloatArray) -> FloatArray | None:
 
 
 def _run_group(
-    design: Any, Psi: FloatArray, Y: FloatArray, U: FloatArray, valid: BoolArray, dt: float
+    design: RobotObserverDesign, Psi: FloatArray, Y: FloatArray, U: FloatArray,
+    valid: BoolArray, dt: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Step the observers of one model's robots over the grid.
 

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_vector, check_finite
 from coopdiag.errors import DimensionError
 
-__all__ = ["AffineLPVRobot", "RobotModel"]
+__all__ = ["AffineLPVRobot", "RobotModel", "model_key"]
 
 FloatArray = NDArray[np.float64]
 
@@ -55,6 +55,19 @@ class RobotModel(Protocol):
 
     @property
     def C_full(self) -> FloatArray: ...
+
+
+def model_key(model: RobotModel) -> tuple[str, str]:
+    """What identifies a robot model for the design caches: its class and its ``repr``.
+
+    The models are frozen dataclasses whose ``repr`` lists every field (coefficient set,
+    physical parameters), so two models with the same key have the same matrices. The
+    engine's per-process design cache and model groups
+    (:mod:`coopdiag.simulation._design`), the log pipeline's design cache
+    (:func:`coopdiag.logs.pipeline.design_for`) and the on-disk cache of the live agents
+    (:mod:`coopdiag.live.design_cache`) all key on this.
+    """
+    return type(model).__name__, repr(model)
 
 
 class AffineLPVRobot:

@@ -31,8 +31,6 @@ observer is unstable: the spectral radius of the RK4 amplification polynomial
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -171,7 +169,7 @@ def _core(
 
 
 def observer_rhs(
-    design: Any, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike, u: ArrayLike
+    design: ObserverDesign, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike, u: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Right-hand side of the online observer (16) + law (21) (module docstring).
 
@@ -211,7 +209,7 @@ def observer_rhs(
 
 
 def observer_outputs(
-    design: Any, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike
+    design: ObserverDesign, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """State estimate, output error and fault estimate for the current state.
 
@@ -250,7 +248,7 @@ def observer_outputs(
 
 
 def step_rk4(
-    design: Any, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike, u: ArrayLike,
+    design: ObserverDesign, Psi: ArrayLike, z: ArrayLike, xi: ArrayLike, y: ArrayLike, u: ArrayLike,
     dt: float,
 ) -> tuple[FloatArray, FloatArray]:
     """One classical RK4 step of the observer with ``y`` and ``u`` held (ZOH).
@@ -334,7 +332,9 @@ def _jacobian(f: OnlineForm, Psi: FloatArray, phi: float) -> FloatArray:
     return np.vstack([top, bot])
 
 
-def observer_eigenvalues(design: Any, Psi: ArrayLike | None = None) -> NDArray[np.complex128]:
+def observer_eigenvalues(
+    design: ObserverDesign, Psi: ArrayLike | None = None
+) -> NDArray[np.complex128]:
     """Eigenvalues of the linearized observer: ``M``, and the (z, ξ) Jacobian at 24 headings.
 
     Parameters
@@ -367,7 +367,7 @@ def observer_eigenvalues(design: Any, Psi: ArrayLike | None = None) -> NDArray[n
     return np.asarray(np.concatenate(lams), dtype=np.complex128)
 
 
-def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> float:
+def check_step_size(design: ObserverDesign, dt: float, Psi: ArrayLike | None = None) -> float:
     """Reject a step for which the RK4-discretized observer is unstable (docs/paper-notes.md S1).
 
     Parameters
@@ -431,7 +431,7 @@ def check_step_size(design: Any, dt: float, Psi: ArrayLike | None = None) -> flo
 
 
 def initial_state(
-    design: Any, y0: ArrayLike, x_hat0: ArrayLike | None = None
+    design: ObserverDesign, y0: ArrayLike, x_hat0: ArrayLike | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """Initial ``(z0, ξ0)`` with ``f̂0 = 0``: ``z0 = x̂0 + L_y y0``, ``ξ0 = −κ F(φ0) e_y0``.
 

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from coopdiag.errors import ArgumentError, SlowObserverError
+from coopdiag.observers.form import ObserverDesign
 from coopdiag.observers.online import observer_eigenvalues, online_form
 
 __all__ = ["SettleReport", "settle_check"]
@@ -76,7 +76,7 @@ def _fmt(z: complex) -> str:
 
 
 def settle_check(
-    design: Any, Psi: ArrayLike | None = None, max_settle: float = math.inf
+    design: ObserverDesign, Psi: ArrayLike | None = None, max_settle: float = math.inf
 ) -> SettleReport:
     """Slowest mode of a design; refuse it if it settles more slowly than ``max_settle``.
 

@@ -7,13 +7,18 @@ process (:func:`clear_design_cache`); :func:`learning_rate` gives the FAFE ``Psi
 from __future__ import annotations
 
 import time as _time
-from typing import Any
+from collections.abc import Hashable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.models.registry import output_matrix
+from coopdiag.models.robot import RobotModel, model_key
 from coopdiag.simulation.scenario import ObserverConfig, Scenario
+
+if TYPE_CHECKING:  # the observers (cvxpy) are imported when a design is first made
+    from coopdiag.observers.robot import RobotObserverDesign
 
 __all__ = ["clear_design_cache", "learning_rate", "model_key", "observer_design",
            "output_matrix"]
@@ -21,7 +26,7 @@ __all__ = ["clear_design_cache", "learning_rate", "model_key", "observer_design"
 FloatArray = NDArray[np.float64]
 
 #: Observer designs cached within the process: key -> design.
-_DESIGN_CACHE: dict[tuple[Any, ...], Any] = {}
+_DESIGN_CACHE: dict[tuple[Hashable, ...], RobotObserverDesign] = {}
 
 
 def clear_design_cache() -> None:
@@ -29,21 +34,13 @@ def clear_design_cache() -> None:
     _DESIGN_CACHE.clear()
 
 
-def model_key(model: Any) -> tuple[Any, ...]:
-    """What identifies a robot model for the design cache: class, coefficients, parameters."""
-    return (
-        type(model).__name__,
-        getattr(model, "coefficients_set", None),
-        repr(getattr(model, "params", None)),
-    )
-
-
-def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any, float]:
+def observer_design(model: RobotModel, C: FloatArray, scenario: Scenario
+                    ) -> tuple[RobotObserverDesign, float]:
     """The robot's UIO + FAFE design, from the process cache or designed now.
 
     Parameters
     ----------
-    model : robot model
+    model : RobotModel
     C : ndarray, shape (p, n)
     scenario : Scenario
         Its ``[observer]`` table gives the design parameters.
@@ -60,7 +57,7 @@ def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any,
         From :func:`coopdiag.observers.design_robot_observer` (e.g. the paper's outputs).
     """
     o = scenario.observer
-    key = (
+    key: tuple[Hashable, ...] = (
         model_key(model),
         C.shape,
         C.tobytes(),
@@ -91,7 +88,7 @@ def observer_design(model: Any, C: FloatArray, scenario: Scenario) -> tuple[Any,
     return design, seconds
 
 
-def learning_rate(design: Any, scenario: Scenario | ObserverConfig) -> FloatArray:
+def learning_rate(design: RobotObserverDesign, scenario: Scenario | ObserverConfig) -> FloatArray:
     """The FAFE learning rate ``Psi`` (r, r) of a design, from the ``[observer]`` table.
 
     ``psi_scaling = "none"``: ``Psi = psi I`` (or ``diag(psi)``). ``"normalized"``:

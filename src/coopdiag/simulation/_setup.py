@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,10 +18,14 @@ from numpy.typing import NDArray
 from coopdiag.diagnosis.residuals import filter_gain
 from coopdiag.errors import ScenarioError
 from coopdiag.models.registry import team_problem
+from coopdiag.models.robot import RobotModel
 from coopdiag.simulation._design import learning_rate, model_key, observer_design, output_matrix
 from coopdiag.simulation._state import ControlParams, ObserverMats, OutputMap, PlantMats, Timing
 from coopdiag.simulation.controllers import PIDGains, pid_gains
 from coopdiag.simulation.scenario import Scenario
+
+if TYPE_CHECKING:  # the observers (cvxpy) are imported when a design is first made
+    from coopdiag.observers.robot import RobotObserverDesign
 
 __all__ = ["Group", "Setup", "prepare"]
 
@@ -31,8 +35,8 @@ FloatArray = NDArray[np.float64]
 class Group(NamedTuple):
     """Robots of one model: the model, its observer design and the robots' indices."""
 
-    model: Any
-    design: Any
+    model: RobotModel
+    design: RobotObserverDesign
     members: NDArray[np.intp]
 
 
@@ -49,7 +53,7 @@ class Setup:
     dt: float
     ranging_every: int
     latency_steps: int
-    models: tuple[Any, ...]
+    models: tuple[RobotModel, ...]
     groups: tuple[Group, ...]
     gid: NDArray[np.int64]  #: group of each robot (R,)
     timing: Timing
@@ -113,7 +117,7 @@ def prepare(scn: Scenario) -> Setup:
     C = output_matrix(models[0], scn.sensors.outputs)
     p = C.shape[0]
     # observer designs (one per distinct model), cached within the process
-    by_key: dict[tuple[Any, ...], list[int]] = {}
+    by_key: dict[tuple[str, str], list[int]] = {}
     for i, m in enumerate(models):
         by_key.setdefault(model_key(m), []).append(i)
     groups: list[Group] = []
@@ -139,11 +143,11 @@ def prepare(scn: Scenario) -> Setup:
                                 else f"robots {grp.members.tolist()}: {msg}")
 
     # one set of matrices per group (a team of one model shares one set, kept in cache)
-    def stack(get: Callable[[Any], FloatArray]) -> FloatArray:
+    def stack(get: Callable[[RobotObserverDesign], FloatArray]) -> FloatArray:
         return np.ascontiguousarray(np.stack([np.asarray(get(x), dtype=np.float64)
                                               for x in designs]))
 
-    def stack_m(get: Callable[[Any], FloatArray]) -> FloatArray:
+    def stack_m(get: Callable[[RobotModel], FloatArray]) -> FloatArray:
         return np.ascontiguousarray(np.stack([np.asarray(get(x), dtype=np.float64)
                                               for x in gmodels]))
 

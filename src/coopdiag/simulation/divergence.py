@@ -20,12 +20,15 @@ See docs/paper-notes.md, S11 and S19.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.models.registry import robot_kind
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["FAR_SCALES", "GROWING_SCALES", "divergence_advice", "tracking_divergence"]
 
@@ -106,7 +109,7 @@ def tracking_divergence(
     return tuple(notes)
 
 
-def divergence_advice(scenario: Any, robot: int, t_div: float) -> str:
+def divergence_advice(scenario: Scenario, robot: int, t_div: float) -> str:
     """The likely cause of robot ``robot`` diverging from ``t_div`` (s), and the fix.
 
     From the scenario's settings: a differential-drive robot tracking each reference's
