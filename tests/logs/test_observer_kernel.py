@@ -57,3 +57,44 @@ def test_compiled_loop_matches_the_numpy_steps(model: str) -> None:
     np.testing.assert_allclose(fh, fh_ref, rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(ey, ey_ref, rtol=1e-9, atol=1e-10)
     assert np.isnan(fh[42, 1]).all() and np.isfinite(fh[50, 1]).all()
+
+
+@pytest.mark.parametrize("model", ["omni3", "kinematic-omni"])
+def test_agent_tick_and_log_loop_give_the_same_bits(model: str) -> None:
+    """The agents' one-robot tick and the log replay's structure-of-arrays loop (the
+    engine's pieces) are two forms of one step: the same operations, the same bits."""
+    from coopdiag.logs._observer_kernel import observer_tick, run_observers
+
+    m = model_for(model)
+    team = TeamConfig.model_validate({"robots": [{"name": "a", "model": model, "id": 1}]})
+    design, Psi = design_for(m, team)
+    f = design.online_form()
+    assert f.Py1 is not None and f.Nc is not None and f.Ns is not None
+    assert f.F1 is not None and f.F2 is not None
+    assert f.phi_output is not None and f.phidot_output is not None
+    rng = np.random.default_rng(11)
+    T, R, dt = 80, 4, 0.02
+    Y = 0.3 * rng.standard_normal((T, R, f.p))
+    Ystep = Y + 0.01 * rng.standard_normal(Y.shape)
+    U = 0.5 * rng.standard_normal((T, R, f.r))
+    Z0 = 0.1 * rng.standard_normal((T, R, f.n))
+    XI0 = 0.1 * rng.standard_normal((T, R, f.r))
+    start = np.zeros((T, R), dtype=bool)
+    start[0] = True
+    start[30, 2] = True  # a restart
+    mats = (f.M, f.Ly, f.C, f.Py0, f.Py1, f.N0, f.Nc, f.Ns, f.F0, f.F1, f.F2,
+            np.ascontiguousarray(Psi), float(f.sigma), f.phi_output, f.phidot_output)
+    XH, EY, FH = np.empty((T, R, f.n)), np.empty((T, R, f.p)), np.empty((T, R, f.r))
+    run_observers(Y, Ystep, U, start, Z0, XI0, dt, *mats, XH, EY, FH)
+    xh, ey, fh = np.empty(f.n), np.empty(f.p), np.empty(f.r)
+    for i in range(R):
+        z, xi = np.zeros(f.n), np.zeros(f.r)
+        for k in range(T):
+            if start[k, i]:
+                z, xi = Z0[k, i].copy(), XI0[k, i].copy()
+            step = k > 0 and not start[k, i]
+            ks = max(k - 1, 0)
+            observer_tick(z, xi, Ystep[ks, i], U[ks, i], Y[k, i], step, dt, *mats, xh, ey, fh)
+            assert xh.tobytes() == XH[k, i].tobytes()
+            assert ey.tobytes() == EY[k, i].tobytes()
+            assert fh.tobytes() == FH[k, i].tobytes()

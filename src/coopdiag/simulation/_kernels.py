@@ -28,9 +28,9 @@ Measured (``benchmarks/bench_parallel.py --kernel-only``, README "Both cores"): 
 the chunked kernel costs 1/7.3 of the one-robot loop's CPU time on one core, 1.15x that of a
 compiled loop of the same arithmetic without inputs and storage (the machine limit).
 
-The one-robot pieces :func:`_schedule`, :func:`_observer_out`, :func:`_observer_stages`
-are kept for the log replay (:mod:`coopdiag.logs._observer_kernel`). The arguments are the
-typed structures of :mod:`coopdiag.simulation._state` (numba compiles ``NamedTuple``
+The observer pieces of :mod:`coopdiag.simulation._soa` are also the log replay's and the
+agents' (:mod:`coopdiag.logs._observer_kernel`): one compiled observer step. The arguments
+are the typed structures of :mod:`coopdiag.simulation._state` (numba compiles ``NamedTuple``
 arguments as tuples).
 """
 
@@ -47,119 +47,6 @@ __all__ = ["run_steps", "run_steps_parallel"]
 
 _THREADS = int(config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # frozen: cacheable
 LANES = 64  #: robots per chunk (the length of the vector loops; measured: 16 -> 64 -38 %)
-
-
-@njit(cache=True)
-def _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw):  # pragma: no cover
-    """x_hat = z - Ly y, e_y = C x_hat - y, f_hat = -Psi (F e_y + xi); F = F(phi) given."""
-    n = z.shape[0]
-    p = y.shape[0]
-    r = xi.shape[0]
-    for i in range(n):
-        acc = z[i]
-        for j in range(p):
-            acc -= Ly[i, j] * y[j]
-        xh[i] = acc
-    for i in range(p):
-        acc = -y[i]
-        for j in range(n):
-            acc += C[i, j] * xh[j]
-        ey[i] = acc
-    for i in range(r):
-        acc = xi[i]
-        for j in range(p):
-            acc += Fm[i, j] * ey[j]
-        gw[i] = acc
-    for i in range(r):
-        acc = 0.0
-        for j in range(r):
-            acc -= Psi[i, j] * gw[j]
-        fh[i] = acc
-
-
-@njit(cache=True)
-def _observer_rhs(
-    z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz, dxi, xh, ey, fh, gw,
-):  # pragma: no cover
-    """Right-hand side of (16) and (21)-(22), scheduled matrices evaluated once per step.
-
-    ``Pym = Py0 + phidot Py1``, ``EBm = E B(phi)``, ``Fm = F(phi)``, ``Fdm = dF/dt`` (the
-    measurement is held over the step, so they are the same at the four RK4 stages).
-    """
-    n = z.shape[0]
-    p = y.shape[0]
-    r = xi.shape[0]
-    _observer_out(z, xi, y, Ly, C, Fm, Psi, xh, ey, fh, gw)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += M[i, j] * z[j]
-        for j in range(r):
-            acc += EBm[i, j] * (u[j] + fh[j])
-        for j in range(p):
-            acc += Pym[i, j] * y[j]
-        dz[i] = acc
-    for i in range(r):
-        acc = 0.0
-        for j in range(p):
-            acc += (sigma * Fm[i, j] - Fdm[i, j]) * ey[j]
-        dxi[i] = acc
-
-
-@njit(cache=True)
-def _observer_stages(
-    z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dt,
-    zs, xis, dz1, dx1, dz2, dx2, dz3, dx3, dz4, dx4, xh, ey, fh, gw,
-):  # pragma: no cover
-    """The four RK4 stages of the observers (16), (21)-(22) with y and u held.
-
-    Writes the stage derivatives into ``dz1..dz4`` (of z) and ``dx1..dx4`` (of xi); the
-    caller combines them (``z += dt/6 (dz1 + 2 dz2 + 2 dz3 + dz4)``, the same for xi).
-    ``zs``, ``xis``, ``xh``, ``ey``, ``fh``, ``gw`` are work buffers.
-    """
-    n = z.shape[0]
-    r = xi.shape[0]
-    half = 0.5 * dt
-    _observer_rhs(z, xi, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz1, dx1, xh, ey, fh, gw)
-    for j in range(n):
-        zs[j] = z[j] + half * dz1[j]
-    for j in range(r):
-        xis[j] = xi[j] + half * dx1[j]
-    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz2, dx2, xh, ey, fh,
-                  gw)
-    for j in range(n):
-        zs[j] = z[j] + half * dz2[j]
-    for j in range(r):
-        xis[j] = xi[j] + half * dx2[j]
-    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz3, dx3, xh, ey, fh,
-                  gw)
-    for j in range(n):
-        zs[j] = z[j] + dt * dz3[j]
-    for j in range(r):
-        xis[j] = xi[j] + dt * dx3[j]
-    _observer_rhs(zs, xis, y, u, M, Ly, C, Pym, EBm, Fm, Fdm, Psi, sigma, dz4, dx4, xh, ey, fh,
-                  gw)
-
-
-@njit(cache=True)
-def _schedule(
-    phi, phidot, Py0, Py1, EB0, EBc, EBs, F0, F1, F2, Pym, EBm, Fm, Fdm
-):  # pragma: no cover
-    """The observer's scheduled matrices at the measured phi, phi_dot (held over a step)."""
-    c = math.cos(phi)
-    s = math.sin(phi)
-    n = Py0.shape[0]
-    p = Py0.shape[1]
-    r = F0.shape[0]
-    for i in range(n):
-        for j in range(p):
-            Pym[i, j] = Py0[i, j] + phidot * Py1[i, j]
-        for j in range(r):
-            EBm[i, j] = EB0[i, j] + c * EBc[i, j] + s * EBs[i, j]
-    for i in range(r):
-        for j in range(p):
-            Fm[i, j] = F0[i, j] + c * F1[i, j] + s * F2[i, j]
-            Fdm[i, j] = phidot * (-s * F1[i, j] + c * F2[i, j])
 
 
 @njit(cache=True)

@@ -6,9 +6,11 @@ state ``j`` of the chunk's robot ``b`` (``(n, L)``), ``Pym[i, j, b]`` entry ``(i
 robot ``b``'s scheduled matrix (``(n, p, L)``). The innermost loops run over ``b``, so LLVM
 turns them into vector instructions (several robots per instruction). Each robot's
 arithmetic is exactly the sequence of the one-robot loop these replace (the kernel up to
-commit 9f30284; its observer pieces are still :mod:`coopdiag.simulation._kernels`'
-``_schedule``, ``_observer_out``, ``_observer_rhs``): same operations, same order, no
-``fastmath``, no contraction into FMA, so a lane computes the same bits as that loop.
+commit 9f30284, and its observer pieces ``_schedule``, ``_observer_out``, ``_observer_rhs``
+kept for the log replay up to commit 69c30ed): same operations, same order, no
+``fastmath``, no contraction into FMA, so a lane computes the same bits as that loop. The
+observer pieces are also the log replay's and the agents' step
+(:mod:`coopdiag.logs._observer_kernel`, with a dense pattern of ``C``).
 
 Structural zeros. The plant matrices (``A0, A1``; ``B0, Bc, Bs``; ``Dx``) and the output
 map ``C`` are mostly exact zeros (the kinematic rows of the LPV form, inputs acting on the
@@ -111,7 +113,7 @@ def plant_rhs(X, UF, D, g, A0, A1, B0, Bc, Bs, Dx, pa, ca, pb, cb, pd, cd, phi_i
 @njit(cache=True)
 def schedule(Y, g, phi_out, phidot_out, sigma, Py0, Py1, EB0, EBc, EBs, F0, F1, F2,
              Pym, EBm, Fm, Gm, cs, sn, pd):  # pragma: no cover
-    """The scheduled matrices per lane at the measured phi, phi_dot (``_kernels._schedule``).
+    """The scheduled matrices per lane at the measured phi, phi_dot (``phi_out >= 0``).
 
     ``Gm = sigma F(phi) - dF/dt`` (the factor of ``e_y`` in (22), held over the step).
     ``cs``, ``sn``, ``pd`` (L,) work buffers.
@@ -154,7 +156,7 @@ def schedule(Y, g, phi_out, phidot_out, sigma, Py0, Py1, EB0, EBc, EBs, F0, F1, 
 def observer_out(Z, XI, Y, g, Ly, C, pc, cc, Fm, Psi, XH, EY, FH, GW):  # pragma: no cover
     """``x_hat = z - Ly y``, ``e_y = C x_hat - y``, ``f_hat = -Psi (F e_y + xi)`` per lane.
 
-    ``_kernels._observer_out``; ``C``'s nonzeros from :func:`pattern` (``pc``, ``cc``).
+    ``C``'s nonzeros from :func:`pattern` (``pc``, ``cc``).
     """
     n, L = Z.shape
     p = Y.shape[0]
@@ -204,7 +206,7 @@ def observer_out(Z, XI, Y, g, Ly, C, pc, cc, Fm, Psi, XH, EY, FH, GW):  # pragma
 @njit(cache=True)
 def _observer_rhs(Z, XI, Y, U, g, M, Ly, C, pc, cc, Pym, EBm, Fm, Gm, Psi, DZ, DXI,
                   XH, EY, FH, GW, UF, chk):  # pragma: no cover
-    """Right-hand side of (16), (21)-(22) per lane (``_kernels._observer_rhs``)."""
+    """Right-hand side of (16), (21)-(22) per lane."""
     n, L = Z.shape
     p = Y.shape[0]
     r = XI.shape[0]
@@ -260,7 +262,7 @@ def _stage_state(S, X, h, DX):  # pragma: no cover
 @njit(cache=True)
 def observer_stages(Z, XI, Y, U, g, M, Ly, C, pc, cc, Pym, EBm, Fm, Gm, Psi, dt,
                     ZS, XIS, DZ, DXI, XH, EY, FH, GW, UF, chk):  # pragma: no cover
-    """The four RK4 stages of the observers with y and u held (``_observer_stages``).
+    """The four RK4 stages of the observers with y and u held.
 
     Stage ``s`` derivatives in ``DZ[s]`` (n, L) and ``DXI[s]`` (r, L); the stage states
     and the ``x_hat`` of every stage are checked finite into ``chk``.
