@@ -1,0 +1,302 @@
+"""The observability staircase's decision and its report, per decoupled component.
+
+The machinery behind :func:`coopdiag.analysis.observability.observability` (that module's
+docstring says how the rank is decided), shared by the PBH test
+(:mod:`coopdiag.analysis.pbh`) and the Kalman decomposition
+(:mod:`coopdiag.analysis.kalman`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag.analysis.staircase import (
+    RELIABLE_FACTOR,
+    Staircase,
+    coupling_components,
+    observability_staircase,
+    staircase_tolerances,
+)
+from coopdiag.errors import ArgumentError, ObservabilityWarning
+from coopdiag.models.statespace import as_ac
+
+__all__ = ["ObservabilityReport", "default_observability_tol"]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def _ro(a: NDArray[Any]) -> NDArray[Any]:
+    a.setflags(write=False)
+    return a
+
+
+def _sorted_modes(ev: NDArray[Any]) -> ComplexArray:
+    ev = np.asarray(ev, dtype=np.complex128)
+    # Clean signed zeros and rounding-level imaginary parts of real eigenvalues.
+    scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
+    ev = np.where(np.abs(ev.imag) <= 1e3 * _EPS * scale, ev.real + 0j, ev)
+    ev = np.where(np.abs(ev.real) <= 1e3 * _EPS * scale, 1j * ev.imag, ev)
+    order = np.lexsort((ev.imag, ev.real))
+    return np.asarray(ev[order], dtype=np.complex128)
+
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """Staircase of one decoupled component: its states and output rows."""
+
+    states: NDArray[np.int64]
+    stair: Staircase
+    rows: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+@dataclass(frozen=True, eq=False)
+class ObservabilityReport:
+    """Result of :func:`observability`.
+
+    Attributes
+    ----------
+    rank : int
+        Dimension r of the observable subspace (the rank of O), from the staircase.
+    n : int
+        Number of states.
+    observable : bool
+        ``rank == n``.
+    tol : float
+        The largest step tolerance used (the caller's ``tol`` if given); singular values
+        strictly above their step's tolerance count.
+    singular_values : ndarray
+        Singular values of every staircase step (component by component, step by step,
+        each step descending). Not the singular values of O.
+    unobservable_modes : ndarray of complex, shape (n - rank,)
+        Eigenvalues of A on the unobservable subspace (those failing the PBH test), with
+        algebraic multiplicity, sorted by real then imaginary part.
+    gap : float
+        Smallest ``sigma_r / sigma_(r+1)`` over the steps that kept and dropped singular
+        values (``inf`` if none did).
+    margin : float
+        Smallest factor between a step's singular value and the step's tolerance (>= 1):
+        how much the tolerance or the data's scale may change before the rank changes.
+    block_sizes : tuple of int
+        Observability indices: ``block_sizes[k]`` new observable directions at step
+        k + 1, i.e. ``rank O_(k+1) - rank O_k`` with ``O_k = [C; ...; C A^(k-1)]``
+        (positive entries, sum = rank).
+    n_components : int
+        Number of decoupled state groups decided separately (1 for a coupled system).
+    method : str
+        ``"staircase"`` or ``"staircase, balanced"``.
+    reliable : bool
+        False when some kept singular value is less than ``RELIABLE_FACTOR`` (1e6) times
+        its step's tolerance: rounding of the data, amplified by the conditioning of the
+        coordinates the model was written in, can produce such values from an
+        unobservable direction (docs/paper-notes.md, O4), so the rank may be too high.
+    warning : str
+        Empty when reliable; otherwise names the component, the step, the singular value,
+        its tolerance, the rank a larger tolerance gives and the tolerance range.
+    tol_range : tuple of float
+        ``(largest dropped, smallest kept)`` singular value over all steps: absolute
+        tolerances inside this interval keep every step's decision of the weakest step
+        (a first-order range: later steps may shift with the tolerance).
+    """
+
+    rank: int
+    n: int
+    observable: bool
+    tol: float
+    singular_values: FloatArray
+    unobservable_modes: ComplexArray
+    gap: float
+    margin: float
+    block_sizes: tuple[int, ...]
+    n_components: int
+    method: str
+    reliable: bool
+    warning: str
+    tol_range: tuple[float, float]
+    _pieces: tuple[_Piece, ...] = field(repr=False, compare=False)
+
+    @property
+    def n_unobservable(self) -> int:
+        """Dimension ``n - rank`` of the unobservable subspace."""
+        return self.n - self.rank
+
+    @cached_property
+    def unobservable_subspace(self) -> FloatArray:
+        """Orthonormal basis, shape (n, n - rank), of the unobservable subspace ``ker O``.
+
+        Assembled on first access (n x (n - rank) floats).
+        """
+        return _unobservable_basis(self._pieces, self.n, self.rank)
+
+    def __str__(self) -> str:
+        modes = ", ".join(f"{complex(m):.4g}" for m in self.unobservable_modes) or "none"
+        status = "observable" if self.observable else "not observable"
+        text = (
+            f"observable dimension {self.rank} of {self.n} ({status}); unobservable modes: "
+            f"{modes}; tol = {self.tol:.3g}, margin = {self.margin:.3g}"
+        )
+        return text if self.reliable else f"{text}; NOT RELIABLE: {self.warning}"
+
+
+def _check_tol(tol: float | None) -> float | None:
+    if tol is None:
+        return None
+    if isinstance(tol, bool) or not isinstance(tol, int | float | np.floating):
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
+    if not (np.isfinite(tol) and tol >= 0):
+        raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
+    return float(tol)
+
+
+def _check_balance(balance: bool) -> bool:
+    if not isinstance(balance, bool | np.bool_):
+        raise ArgumentError(f"balance: expected True or False, received {balance!r}")
+    return bool(balance)
+
+
+def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
+    """Default staircase tolerance of ``(A, C)``: ``max(tol_C, tol_A)``.
+
+    ``tol_C = 10 max(n, p)^2 eps ||C||_F`` (step 1, on C) and
+    ``tol_A = 10 max(n, p)^2 eps ||A||_F`` (steps on blocks of A), see the module docstring;
+    :func:`observability` uses each at its own step, per decoupled component.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+
+    Returns
+    -------
+    float
+        The tolerance (0.0 for ``A = 0, C = 0``).
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes or non-finite entries.
+    """
+    Am, Cm = as_ac(A, C)
+    return max(staircase_tolerances(Am, Cm))
+
+
+def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) -> list[_Piece]:
+    """Staircase per connected component of the coupling graph.
+
+    Components with identical ``(A_S, C_S)`` (e.g. the members of a team of equal robots
+    at the same operating point) share one staircase: the same matrices give the same
+    decision.
+    """
+    out: list[_Piece] = []
+    seen: dict[tuple[tuple[int, ...], bytes, bytes], Staircase] = {}
+    for S, rows in coupling_components(Am, Cm):
+        A_s = Am[np.ix_(S, S)]
+        C_s = Cm[np.ix_(rows, S)]
+        key = ((*A_s.shape, *C_s.shape), A_s.tobytes(), C_s.tobytes())
+        if key not in seen:
+            seen[key] = observability_staircase(A_s, C_s, tol, balance=balance)
+        out.append(_Piece(S, seen[key], rows))
+    return out
+
+
+def _unobservable_basis(pieces: Sequence[_Piece], n: int, r: int) -> FloatArray:
+    N = np.zeros((n, n - r))
+    u = 0
+    for pc in pieces:
+        st, S = pc.stair, pc.states
+        m = S.size - st.rank
+        Nb = st.Q[:, st.rank :]
+        if m and not np.all(st.scaling == 1.0):
+            Nb = np.linalg.qr(st.scaling[:, None] * Nb)[0]  # x = D x_b: re-orthonormalize
+        N[S, u : u + m] = Nb
+        u += m
+    N.setflags(write=False)
+    return N
+
+
+def _reliability(
+    pieces: list[_Piece], tol: float | None, balance: bool, A: FloatArray, C: FloatArray
+) -> tuple[bool, str]:
+    """Reliability of the decision and, if unreliable, the warning text."""
+    weak = [pc for pc in pieces if not pc.stair.reliable]
+    if not weak:
+        return True, ""
+    pc = min(weak, key=lambda q: q.stair.keep_margin)
+    st = pc.stair
+    step, sig, t = st.weakest_kept
+    f = 1.01 * sig / t
+    S = pc.states
+    rows = np.flatnonzero(np.any(C[:, S] != 0, axis=1))
+    alt = observability_staircase(
+        A[np.ix_(S, S)], C[np.ix_(rows, S)], tol, balance=balance, tol_factor=f
+    ).rank
+    lo = st.largest_dropped
+    where = f"component of state {int(S[0])}, " if len(pieces) > 1 else ""
+    return False, (
+        f"{where}staircase step {step} kept a singular value {sig:.3g} only {sig / t:.3g} "
+        f"times its tolerance {t:.3g} (reliable above {RELIABLE_FACTOR:.0e} times): it may "
+        f"be rounding of an unobservable direction amplified by badly conditioned state "
+        f"coordinates; tolerances {f:.3g} times larger give observable dimension "
+        f"{st.rank} -> {alt} for this component; the decision holds only for absolute "
+        f"tol in [{lo:.3g}, {sig:.3g})"
+    )
+
+
+def _report(
+    pieces: list[_Piece],
+    n: int,
+    tol: float | None,
+    balance: bool,
+    A: FloatArray,
+    C: FloatArray,
+    *,
+    warn: bool = True,
+) -> ObservabilityReport:
+    r = sum(pc.stair.rank for pc in pieces)
+    modes = [np.linalg.eigvals(pc.stair.A[pc.stair.rank :, pc.stair.rank :]) for pc in pieces]
+    ev = np.concatenate(modes) if modes else np.zeros(0)
+    steps = max((len(pc.stair.block_sizes) for pc in pieces), default=0)
+    sizes = np.zeros(steps, dtype=np.int64)
+    for pc in pieces:
+        sizes[: len(pc.stair.block_sizes)] += pc.stair.block_sizes
+    blocks = tuple(int(b) for b in sizes if b > 0)
+    svals = [s for pc in pieces for s in pc.stair.step_singular_values]
+    used = tol if tol is not None else max(
+        (t for pc in pieces for t in pc.stair.step_tols), default=0.0
+    )
+    ok, text = _reliability(pieces, tol, balance, A, C)
+    if not ok and warn:
+        warnings.warn(ObservabilityWarning(f"observability: {text}"), stacklevel=3)
+    kept = min((pc.stair.weakest_kept[1] for pc in pieces), default=np.inf)
+    dropped = max((pc.stair.largest_dropped for pc in pieces), default=0.0)
+    gap = float(kept / dropped) if dropped > 0 and np.isfinite(kept) else np.inf
+    return ObservabilityReport(
+        rank=r,
+        n=n,
+        observable=r == n,
+        tol=float(used),
+        singular_values=_ro(np.concatenate(svals) if svals else np.zeros(0)),
+        unobservable_modes=_ro(_sorted_modes(ev)),
+        gap=gap,
+        margin=min((pc.stair.margin for pc in pieces), default=np.inf),
+        block_sizes=blocks,
+        n_components=len(pieces),
+        method="staircase, balanced" if balance else "staircase",
+        reliable=ok,
+        warning=text,
+        tol_range=(float(dropped), float(kept)),
+        _pieces=tuple(pieces),
+    )
+

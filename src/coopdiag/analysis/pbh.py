@@ -1,0 +1,122 @@
+"""The PBH test of unobservable modes, ``rank([λI - A; C]) < n`` (section 3).
+
+An independent route to the modes the observability staircase finds
+(:func:`coopdiag.analysis.observability.observability`); importable from
+:mod:`coopdiag.analysis.observability` too.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from coopdiag.analysis._obs_report import _EPS, _check_tol, _decide, _report, _sorted_modes
+from coopdiag.errors import ObservabilityWarning
+from coopdiag.models.statespace import as_ac
+
+__all__ = ["pbh_unobservable_modes"]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+
+def _pbh_deficiency(Am: FloatArray, Cm: FloatArray, lam: complex, tol: float | None) -> int:
+    n = Am.shape[0]
+    P = np.vstack([lam * np.eye(n) - Am, Cm.astype(np.complex128)])
+    sv = np.linalg.svd(P, compute_uv=False)
+    tl = np.sqrt(_EPS) * float(sv[0]) if tol is None else tol
+    return int(n - int(np.sum(sv > tl)))
+
+
+def pbh_unobservable_modes(
+    A: ArrayLike | Any, C: ArrayLike | None = None, tol: float | None = None
+) -> ComplexArray:
+    """Unobservable modes, each checked by the PBH test ``rank([λI - A; C]) < n``.
+
+    Two routes, so that the answer agrees with :func:`observability` and
+    :func:`kalman_decomposition` and any disagreement is reported:
+
+    * *which* eigenvalues: the PBH rank test, run at every eigenvalue of the staircase's
+      unobservable block ``A22`` and at every eigenvalue of A (grouped when closer than
+      ``sqrt(eps) * max(1, ||A||_2)``). Testing at the ``A22`` eigenvalues finds defective
+      modes whose computed eigenvalues of A spread by ``eps^(1/k)`` (a Jordan block of size
+      k), where ``[λI - A; C]`` at the spread values is not numerically singular.
+    * *how many*: algebraic multiplicity, the number of ``A22`` eigenvalues the PBH test
+      confirms (the geometric multiplicity, ``n - rank``, undercounts Jordan blocks).
+
+    When an eigenvalue of A fails the PBH test but is no ``A22`` eigenvalue, or an ``A22``
+    eigenvalue passes it, an :class:`~coopdiag.errors.ObservabilityWarning` names them; the
+    PBH-failing eigenvalues are returned (the former with their geometric multiplicity).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), or control.StateSpace or LinearModel
+        State matrix, or a system (then ``C`` is omitted).
+    C : array_like, shape (p, n), optional
+        Output matrix.
+    tol : float, optional
+        Absolute tolerance on the singular values of ``[λI - A; C]``. Default, per λ:
+        ``sqrt(eps) * ||[λI - A; C]||_2``. Computed eigenvalues carry errors of order
+        ``eps ||A|| kappa``, so an eps-level tolerance would miss genuine unobservable
+        modes; modes observable only to a relative margin below ``sqrt(eps)`` are reported
+        as unobservable. The staircase runs with its default tolerance.
+
+    Returns
+    -------
+    ndarray of complex
+        The unobservable eigenvalues with multiplicity, sorted by real then imaginary part
+        (empty if observable).
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes, non-finite entries, or a negative / non-finite ``tol``.
+    """
+    Am, Cm = as_ac(A, C)
+    t = _check_tol(tol)
+    n = Am.shape[0]
+    if n == 0:
+        return _sorted_modes(np.zeros(0))
+    pieces = _decide(Am, Cm, None, False)
+    stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
+    out: list[complex] = []
+    disagree: list[str] = []
+    for lam in stair:
+        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
+            out.append(complex(lam))
+        else:
+            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
+    ev = np.linalg.eigvals(Am)
+    ctol = np.sqrt(_EPS) * max(1.0, float(np.linalg.norm(Am, 2)))
+    groups: list[list[complex]] = []
+    for lam in ev[np.lexsort((ev.imag, ev.real))]:
+        for g in groups:
+            if abs(lam - np.mean(g)) <= ctol:
+                g.append(complex(lam))
+                break
+        else:
+            groups.append([complex(lam)])
+    for g in groups:
+        lam = complex(np.mean(g))
+        near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
+            ctol, np.sqrt(_EPS) * max(1.0, abs(lam))
+        ) * 1e4
+        if near:
+            continue
+        d = _pbh_deficiency(Am, Cm, lam, t)
+        if d > 0:
+            out.extend([lam] * min(d, len(g)))
+            disagree.append(f"{lam:.4g} (PBH: unobservable, staircase: observable)")
+    if disagree:
+        warnings.warn(
+            ObservabilityWarning(
+                "pbh_unobservable_modes: the PBH test and the observability staircase "
+                f"disagree on {', '.join(disagree)}; the decision is within rounding of the "
+                "data (see observability(A, C).warning), PBH answer returned"
+            ),
+            stacklevel=2,
+        )
+    return _sorted_modes(np.asarray(out, dtype=np.complex128))
