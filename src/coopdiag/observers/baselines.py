@@ -36,12 +36,10 @@ from coopdiag.errors import (
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import FAFEDesign
 from coopdiag.observers.online import OnlineForm
-from coopdiag.observers.robot import (
-    RobotObserverDesign,
-    _direct_output,
-    _validate_model,
-)
-from coopdiag.observers.uio import _fmt_complex, _lti_gain, _observable_split, _pencil_tol
+from coopdiag.observers.robot import RobotObserverDesign
+from coopdiag.observers.robot_structure import _direct_output, _validate_model
+from coopdiag.observers.uio import _lti_gain, _observable_split
+from coopdiag.observers.uio_conditions import _fmt_complex, _pencil_tol
 
 __all__ = [
     "AFEDesign",
