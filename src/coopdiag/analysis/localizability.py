@@ -78,16 +78,14 @@ a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) = 1.15e-4``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from itertools import combinations
 
 import networkx as nx
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.csgraph import connected_components
 
-from coopdiag._validation import as_matrix, as_real_array, check_int, svd_rank
+from coopdiag._validation import as_matrix, as_real_array, svd_rank
+from coopdiag.analysis._loc_report import FlipGroup, LocalizabilityReport
 from coopdiag.analysis.flips import (
     GROUP_SCREEN,
     collinearity_margin,
@@ -97,31 +95,44 @@ from coopdiag.analysis.flips import (
     reflection_gap,
 )
 from coopdiag.analysis.mirror_search import refined_alternative
+from coopdiag.analysis.paper_rule import PAPER_INCONSISTENCIES, PaperRuleReport, paper_rule
+from coopdiag.analysis.range_network import (
+    COLLINEAR_RTOL,
+    GENERIC_SEED,
+    _partners,
+    check_anchor_geometry,
+    generic_positions,
+    null_space_robots,
+    robot_name,
+    structural_problems,
+    validate_pairs,
+)
 from coopdiag.errors import ArgumentError, DegenerateGeometryError, DimensionError
 
 __all__ = [
     "GENERIC_SEED",
     "MIRROR_GAP_MIN",
     "NEAR_COLLINEAR",
+    "PAPER_INCONSISTENCIES",
     "FlipGroup",
     "LocalizabilityReport",
     "PaperRuleReport",
     "check_anchor_geometry",
+    "generic_positions",
     "localizability",
+    "null_space_robots",
     "paper_rule",
     "range_jacobian",
+    "robot_name",
+    "structural_problems",
     "validate_pairs",
 ]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-#: Seed of the generic positions used when ``positions`` is not given.
-GENERIC_SEED = 20170505
 #: Largest graph (anchors + robots) for which the dense rigidity test is run.
 MAX_RIGIDITY_NODES = 600
-#: Relative tolerance on the anchors' second singular value for collinearity.
-COLLINEAR_RTOL = 1e-9
 #: Anchors, a robot's partners or a group's attachment nodes whose collinearity margin
 #: is below this are reported near-degenerate (with or without a noise level).
 NEAR_COLLINEAR = 1e-2
@@ -130,438 +141,6 @@ NEAR_COLLINEAR = 1e-2
 MIRROR_GAP_MIN = 2.0 * math.log(999.0)
 #: Joint flips are tried for every pair of this many robots (lowest partner margins).
 PAIR_ROBOTS = 8
-
-PAPER_INCONSISTENCIES: tuple[str, ...] = (
-    "Remark 2 gives 2 unknowns per robot, but the counting (proof of Theorem 1, "
-    "Algorithm 1 line 2) uses 4 per robot: a planar position has 2 unknowns.",
-    "Eq. (10): p + (n-1)p + (n-1)n >= 4n simplifies to n >= 5 - p, not n >= 1/(p-3); "
-    "'hence p > 3' does not follow (p = 3, n = 2 satisfies the printed inequality).",
-    "Algorithm 1 line 13 sets u = q + 1 while the text counts 4(q + 1) unknowns.",
-    "'q >= 8' neighbours: robot-robot ranges alone fix positions only up to a rigid motion "
-    "(Jacobian rank 2N - 3), so no number of neighbours fixes absolute positions.",
-    "One robot needs 3 non-collinear beacons (2 leave a mirror image), not 4.",
-    "n >= 9 - 2p is correct algebra of n(n-1)/2 + np >= 4n, but rests on 4 unknowns per "
-    "robot; with 2 unknowns the count gives n >= 5 - 2p, and a count is only necessary.",
-)
-
-
-@dataclass(frozen=True)
-class PaperRuleReport:
-    """Algorithm 1 of the paper, evaluated as printed (paper's rule, not a correct test).
-
-    Attributes
-    ----------
-    n_master_robots : int
-        The paper's n (robots to localize).
-    n_beacons : int
-        The paper's p.
-    n_neighbors : int
-        The paper's q (neighbour robots of a master robot), here ``n - 1``.
-    unknowns : int
-        The paper's u = 4 n (line 2), or u = q + 1 (line 13) in the neighbour branch.
-    equations : int
-        The paper's e for the branch taken (p, q + C(q, 2) or C(n, 2) + n p).
-    branch : str
-        Which test of Algorithm 1 decided (``"p >= 4"``, ``"q >= 8"``, ``"n >= 9 - 2p"``).
-    resolved : bool
-        Whether Algorithm 1 returns 'Problem Resolved'.
-    inconsistencies : tuple of str
-        The paper's errors in this counting (docs/paper-notes.md L3).
-    """
-
-    n_master_robots: int
-    n_beacons: int
-    n_neighbors: int
-    unknowns: int
-    equations: int
-    branch: str
-    resolved: bool
-    inconsistencies: tuple[str, ...] = PAPER_INCONSISTENCIES
-
-
-@dataclass(frozen=True)
-class FlipGroup:
-    """A robot group that hangs on the rest of the network through its attachment nodes.
-
-    Attributes
-    ----------
-    robots : tuple of int
-        The group's robots (0-based among robots).
-    attachment : tuple of int
-        The nodes (into ``[anchors..., robots...]``) outside the group that it ranges to.
-    margin : float
-        Collinearity margin of the attachment at the positions (0 for 2 nodes).
-    gap : float or None
-        With ``sigma``: chi-square cost of the group's reflection across the attachment's
-        best-fit line, refined (module notes; ``inf``: it refines back onto the positions).
-    exact : bool
-        The reflection preserves every range: 2 attachment nodes, or collinear ones
-        (margin at most ``COLLINEAR_RTOL``).
-    near_degenerate : bool
-        Not exact, but the margin is below ``NEAR_COLLINEAR`` or the gap below
-        ``MIRROR_GAP_MIN``.
-    """
-
-    robots: tuple[int, ...]
-    attachment: tuple[int, ...]
-    margin: float
-    gap: float | None
-    exact: bool
-    near_degenerate: bool
-
-
-@dataclass(frozen=True)
-class LocalizabilityReport:
-    """Result of :func:`localizability`.
-
-    Attributes
-    ----------
-    paper_rule : PaperRuleReport
-        Algorithm 1 as printed (the paper's rule, labelled as such).
-    n_unknowns : int
-        2 per robot.
-    n_equations : int
-        Number of range equations (rows of ``pairs``).
-    jacobian_rank : int
-        Rank of the range Jacobian (tolerance in ``rank_tol``).
-    rank_tol : float
-        Singular-value tolerance used for ``jacobian_rank``.
-    singular_values : ndarray
-        Singular values of the range Jacobian, descending.
-    locally_unique : bool
-        ``jacobian_rank == n_unknowns``.
-    globally_unique : bool or None
-        Generic global rigidity of the anchored network (see module notes); None when the
-        graph is too large for the dense test, or the group-flip search was incomplete
-        (a reason says so).
-    generic_positions : bool
-        True when the rank was evaluated at generic (seeded random) positions.
-    unlocalizable : tuple of (int, str)
-        Robots whose position is not determined, with the reason.
-    ambiguous : tuple of int
-        Robots with an exact discrete ambiguity (a mirror image that preserves every
-        range): ranges to only 2 nodes, partners collinear at the positions, or member of a
-        group attached through 2 nodes or 3 collinear ones (module notes).
-    reasons : tuple of str
-        Human-readable explanation of every conclusion.
-    anchor_margin : float
-        Collinearity margin of the anchors (:func:`coopdiag.analysis.flips.collinearity_margin`:
-        second over first singular value of the centred anchor matrix; 0: collinear).
-    partner_margin : tuple of float
-        Per robot, the same margin of its distinct range partners (anchors and robots, the
-        robots at ``positions`` or the generic ones); 0 with fewer than 3 partners.
-    mirror_gap : float or None
-        With ``sigma``: the chi-square cost of the whole team's reflection across the
-        anchors' best-fit line, refined (every robot free; module notes; ``inf``: same
-        solution). The bare reflection's cost when not locally unique or anchors collinear.
-    partner_gap : tuple of float or None
-        With ``sigma``: per robot, the chi-square cost of reflecting that robot alone
-        across its partners' best-fit line, refined (the others in place; ``inf``: it
-        refines back onto its position); NaN for an unlocalizable robot. None without
-        ``sigma``.
-    groups : tuple of FlipGroup
-        Robot groups (2 or more robots) attached to the rest through 2 or 3 nodes, or
-        through 4 or more nearly collinear ones (margin <= 0.25), each with its
-        attachment's margin and, with ``sigma``, its refined reflection's gap.
-    near_degenerate_robots : tuple of int
-        Robots whose mirror *nearly* fits (not exactly: those are in ``ambiguous``): their
-        partners, or the attachment of a group they belong to, have a margin in
-        ``(COLLINEAR_RTOL, NEAR_COLLINEAR)``, or (with ``sigma``) the reflection's gap is
-        below ``MIRROR_GAP_MIN = 2 log(999)`` (13.8).
-    near_degenerate : bool
-        The anchors are near collinear (margin below :data:`NEAR_COLLINEAR`, or with sigma
-        ``mirror_gap`` below :data:`MIRROR_GAP_MIN`) or ``near_degenerate_robots`` is not
-        empty: ``globally_unique`` is then False.
-    """
-
-    paper_rule: PaperRuleReport
-    n_unknowns: int
-    n_equations: int
-    jacobian_rank: int
-    rank_tol: float
-    singular_values: FloatArray = field(repr=False)
-    locally_unique: bool
-    globally_unique: bool | None
-    generic_positions: bool
-    unlocalizable: tuple[tuple[int, str], ...]
-    ambiguous: tuple[int, ...]
-    reasons: tuple[str, ...]
-    anchor_margin: float = float("nan")
-    partner_margin: tuple[float, ...] = ()
-    mirror_gap: float | None = None
-    near_degenerate: bool = False
-    partner_gap: tuple[float, ...] | None = None
-    groups: tuple[FlipGroup, ...] = ()
-    near_degenerate_robots: tuple[int, ...] = ()
-
-
-# --------------------------------------------------------------------------- helpers
-
-
-def robot_name(robot: int, n_anchors: int) -> str:
-    """Return ``"robot r (node a+r)"`` for messages."""
-    return f"robot {robot} (node {n_anchors + robot})"
-
-
-def check_anchor_geometry(anchors: FloatArray) -> None:
-    """Raise :class:`DegenerateGeometryError` unless 3 anchors are non-collinear.
-
-    Parameters
-    ----------
-    anchors : ndarray, shape (a, 2)
-        Anchor (beacon) positions, validated finite.
-
-    Raises
-    ------
-    DegenerateGeometryError
-        Fewer than 3 anchors, or all anchors collinear/coincident: the second singular
-        value of the centred anchor matrix is at most ``COLLINEAR_RTOL`` times the spread,
-        or the spread (its first singular value) is at most ``COLLINEAR_RTOL`` times
-        ``max(1 m, largest |coordinate|)`` (anchors within a nanometre of each other are
-        one point, whatever their shape). Then a reflection (or a rotation) of the whole
-        network preserves every range.
-    """
-    a = anchors.shape[0]
-    if a < 3:
-        raise DegenerateGeometryError(
-            f"anchors: expected at least 3 non-collinear anchors, received {a}; with fewer, "
-            "a reflection (or rotation) of the team preserves every range. Add anchors."
-        )
-    centred = anchors - anchors.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
-    size = max(1.0, float(np.abs(anchors).max()))
-    if s[0] <= COLLINEAR_RTOL * size or s[1] <= COLLINEAR_RTOL * s[0]:
-        if s[0] <= COLLINEAR_RTOL * size:
-            raise DegenerateGeometryError(
-                f"anchors: expected 3 non-collinear anchors, received {a} coincident anchors "
-                f"(all within {s[0]:.3g} m of {anchors[0].tolist()}); they coincide, so a "
-                "rotation about that point preserves every range. Move two anchors apart, "
-                "off one line."
-            )
-        raise DegenerateGeometryError(
-            f"anchors: expected 3 non-collinear anchors, received {a} collinear anchors "
-            f"(singular values of the centred anchors {s.tolist()}); a reflection across "
-            "their line preserves every range. Move one anchor off the line."
-        )
-
-
-def validate_pairs(
-    pairs: ArrayLike, n_anchors: int, n_robots: int | None = None
-) -> tuple[IntArray, int]:
-    """Validate range pairs and infer the number of robots.
-
-    Parameters
-    ----------
-    pairs : array_like, shape (m, 2)
-        Integer node indices into ``[anchors..., robots...]``.
-    n_anchors : int
-        Number of anchors.
-    n_robots : int, optional
-        Number of robots; default ``max(pairs) + 1 - n_anchors``.
-
-    Returns
-    -------
-    pairs : ndarray of intp, shape (m, 2)
-    n_robots : int
-
-    Raises
-    ------
-    DimensionError
-        Not an (m, 2) array, an index that names no node, a self-pair, or an
-        anchor-anchor pair (it carries no information about robots).
-    ArgumentError
-        Indices that are not integers (strings, ``0.5``); ``n_robots`` not an
-        integer >= 1.
-    """
-    if n_robots is not None:
-        check_int(n_robots, "n_robots", low=1)
-    if pairs is None or isinstance(pairs, (str, bytes)):
-        raise ArgumentError(f"pairs: expected an (m, 2) integer array of node indices, "
-                            f"received {pairs!r}")
-    arr = np.asarray(pairs)
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
-        raise DimensionError(
-            f"pairs: expected a non-empty (m, 2) integer array of node indices, received "
-            f"shape {arr.shape}"
-        )
-    if arr.dtype.kind not in "iu":
-        if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
-            arr = arr.astype(np.intp)
-        else:  # the wrong type (docs/architecture.md, "Errors")
-            raise ArgumentError(
-                f"pairs: expected integer node indices, received dtype {arr.dtype}"
-                + ("" if arr.dtype.kind != "f" else
-                   f" with non-integer or non-finite values (e.g. "
-                   f"{float(arr[~(arr == np.round(arr))][0])!r})")
-            )
-    arr = arr.astype(np.intp, copy=True)
-    if n_robots is None:
-        n_robots = int(arr.max()) + 1 - n_anchors
-        if n_robots < 1:
-            raise DimensionError(
-                f"pairs: expected indices of robots (>= {n_anchors}, after the {n_anchors} "
-                f"anchors), received max index {int(arr.max())}"
-            )
-    n_nodes = n_anchors + n_robots
-    bad = np.flatnonzero(np.any((arr < 0) | (arr >= n_nodes), axis=1))
-    if bad.size:
-        p = int(bad[0])
-        raise DimensionError(
-            f"pairs: expected node indices in [0, {n_nodes}) ({n_anchors} anchors + "
-            f"{n_robots} robots), received pair {p} = {arr[p].tolist()}"
-        )
-    selfp = np.flatnonzero(arr[:, 0] == arr[:, 1])
-    if selfp.size:
-        p = int(selfp[0])
-        raise DimensionError(
-            f"pairs: expected two different nodes per pair, received pair {p} = "
-            f"{arr[p].tolist()}"
-        )
-    aa = np.flatnonzero(np.all(arr < n_anchors, axis=1))
-    if aa.size:
-        p = int(aa[0])
-        raise DimensionError(
-            f"pairs: expected at least one robot per pair, received anchor-anchor pair {p} "
-            f"= {arr[p].tolist()} (anchor distances are known; drop the pair)"
-        )
-    return arr, n_robots
-
-
-def generic_positions(anchors: FloatArray, n_robots: int, seed: int = GENERIC_SEED) -> FloatArray:
-    """Seeded random robot positions in the anchors' bounding box, enlarged by 50 %.
-
-    Parameters
-    ----------
-    anchors : ndarray, shape (a, 2)
-    n_robots : int
-    seed : int
-
-    Returns
-    -------
-    ndarray, shape (n_robots, 2)
-    """
-    lo = anchors.min(axis=0)
-    hi = anchors.max(axis=0)
-    widest = float(np.max(hi - lo))
-    # scale-free: each side at least 5 % of the widest (1 m when the anchors coincide)
-    span = np.maximum(hi - lo, 0.05 * widest if widest > 0 else 1.0)
-    centre = 0.5 * (lo + hi)
-    rng = np.random.default_rng(seed)
-    return np.asarray(centre + (rng.random((n_robots, 2)) - 0.5) * 1.5 * span, dtype=np.float64)
-
-
-def _partners(P: IntArray, node: int) -> IntArray:
-    """Distinct range partners of ``node``."""
-    return np.unique(np.concatenate([P[P[:, 0] == node, 1], P[P[:, 1] == node, 0]]))
-
-
-def _edge_graph(n_nodes: int, pairs: IntArray) -> sp.csr_matrix:
-    data = np.ones(pairs.shape[0])
-    g = sp.coo_matrix((data, (pairs[:, 0], pairs[:, 1])), shape=(n_nodes, n_nodes))
-    return (g + g.T).tocsr()
-
-
-def structural_problems(
-    n_anchors: int, n_robots: int, pairs: IntArray
-) -> tuple[list[tuple[int, str]], list[int]]:
-    """Robots that cannot be localized for a structural (graph) reason, and mirror robots.
-
-    Parameters
-    ----------
-    n_anchors, n_robots : int
-    pairs : ndarray of int, shape (m, 2)
-        Validated pairs.
-
-    Returns
-    -------
-    problems : list of (robot, reason)
-        Robots with no path to any anchor, or with fewer than 2 distinct range partners.
-    mirror : list of int
-        Robots with exactly 2 distinct range partners (a mirror image across the line
-        through the partners preserves their ranges).
-    """
-    n_nodes = n_anchors + n_robots
-    und = np.sort(pairs, axis=1)
-    und = np.unique(und, axis=0)
-    deg = np.bincount(und.ravel(), minlength=n_nodes)[n_anchors:]
-    # anchors joined into one component (their distances are known)
-    extra = np.column_stack([np.zeros(max(n_anchors - 1, 0), np.intp), np.arange(1, n_anchors)])
-    g = _edge_graph(n_nodes, np.vstack([und, extra]) if extra.size else und)
-    _, labels = connected_components(g, directed=False)
-    anchor_label = labels[0]
-    problems: list[tuple[int, str]] = []
-    mirror: list[int] = []
-    for ri in np.flatnonzero((labels[n_anchors:] != anchor_label) | (deg < 2)):
-        r = int(ri)
-        if deg[r] == 0:
-            why = "appears in no range pair"
-        elif labels[n_anchors + r] != anchor_label:
-            why = "has no path of range pairs to any anchor"
-        else:
-            why = f"has only {int(deg[r])} range partner (needs at least 2 for 2 unknowns)"
-        problems.append((r, why))
-    bad = {r for r, _ in problems}
-    mirror = [int(r) for r in np.flatnonzero(deg == 2) if int(r) not in bad]
-    return problems, mirror
-
-
-def null_space_robots(
-    J: FloatArray, rank: int, n_robots: int, rtol: float = 1e-6
-) -> list[int]:
-    """Robots with a non-negligible component in the null space of ``J``.
-
-    Parameters
-    ----------
-    J : ndarray, shape (m, 2k)
-    rank : int
-        Numerical rank of ``J``.
-    n_robots : int
-    rtol : float
-        A robot is named when the norm of its 2 rows of the null-space basis exceeds
-        ``rtol`` (the basis has orthonormal columns).
-
-    Returns
-    -------
-    list of int
-    """
-    if rank >= 2 * n_robots:
-        return []
-    _, _, vt = np.linalg.svd(J, full_matrices=True)
-    null = vt[rank:].T.reshape(n_robots, 2, -1)
-    weight = np.sqrt(np.sum(null**2, axis=(1, 2)))
-    return [int(r) for r in np.flatnonzero(weight > rtol)]
-
-
-# --------------------------------------------------------------------------- paper rule
-
-
-def paper_rule(n_robots: int, n_beacons: int, n_neighbors: int | None = None) -> PaperRuleReport:
-    """Evaluate Algorithm 1 of the paper as printed (its rule, with its errors).
-
-    Parameters
-    ----------
-    n_robots : int
-        The paper's n (master robots).
-    n_beacons : int
-        The paper's p.
-    n_neighbors : int, optional
-        The paper's q; default ``n_robots - 1`` (every other robot is a neighbour).
-
-    Returns
-    -------
-    PaperRuleReport
-    """
-    n, p = int(n_robots), int(n_beacons)
-    q = n - 1 if n_neighbors is None else int(n_neighbors)
-    if n == 1:
-        if p >= 4:  # lines 4-9: u = 4, e = d(MR, B) = p
-            return PaperRuleReport(n, p, q, 4, p, "p >= 4", True)
-        # lines 11-18 as printed: u = q + 1, e = q + C(q, 2)
-        e = q + math.comb(q, 2)
-        return PaperRuleReport(n, p, q, q + 1, e, "q >= 8", q >= 8 and q + 1 <= e)
-    # lines 19-21: e = C(n, 2) + n p, resolved iff n >= 9 - 2p
-    e = math.comb(n, 2) + n * p
-    return PaperRuleReport(n, p, q, 4 * n, e, "n >= 9 - 2p", n >= 9 - 2 * p)
 
 
 # --------------------------------------------------------------------------- rigidity
