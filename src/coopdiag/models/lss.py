@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -256,7 +255,7 @@ class LargeScaleSystem:
     @classmethod
     def from_team(
         cls,
-        models: Sequence[LinearModel | RobotModel | Any],
+        models: Sequence[LinearModel | RobotModel],
         *,
         phi: float | Sequence[float] = 0.0,
         phidot: float | Sequence[float] = 0.0,

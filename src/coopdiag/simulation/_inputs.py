@@ -11,7 +11,6 @@ run.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +18,7 @@ from numpy.typing import NDArray
 from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Block
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
-from coopdiag.simulation.scenario import Scenario
+from coopdiag.simulation.scenario import DisturbanceConfig, Scenario
 from coopdiag.simulation.trajectories import reference_arrays
 
 __all__ = ["disturbance_block", "make_block"]
@@ -28,7 +27,7 @@ FloatArray = NDArray[np.float64]
 
 
 def disturbance_block(
-    cfg: Any, R: int, q: int, t: FloatArray, rng: np.random.Generator,
+    cfg: DisturbanceConfig, R: int, q: int, t: FloatArray, rng: np.random.Generator,
     carry: dict[str, FloatArray],
 ) -> FloatArray:
     """:func:`disturbance_signal` on a block of the half-step grid, continued across blocks.
