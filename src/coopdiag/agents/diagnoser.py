@@ -35,6 +35,7 @@ from coopdiag.logs.team import TeamConfig
 from coopdiag.models.robot import RobotModel
 from coopdiag.observers import online
 from coopdiag.observers.form import OnlineForm
+from coopdiag.observers.robot import RobotObserverDesign
 
 __all__ = ["FormDesign", "OnlineDiagnoser"]
 
@@ -88,7 +89,7 @@ class OnlineDiagnoser:
     """
 
     def __init__(self, model: RobotModel, team: TeamConfig, dt: float, robot: str,
-                 design: tuple[Any, FloatArray] | None = None) -> None:
+                 design: tuple[RobotObserverDesign, FloatArray] | None = None) -> None:
         self.design, self.Psi = design if design is not None else design_for(model, team)
         self.form = online.online_form(self.design)
         online.check_step_size(self.design, dt, self.Psi)

@@ -95,9 +95,7 @@ def _default_fuse() -> Fuse:
     return f
 
 
-# (returned as Any: agents/diagnoser.py's ``design`` argument, typed ``tuple[Any, ...]``,
-# would need an annotation first; the design is a RobotObserverDesign)
-def design_for(model: RobotModel, team: TeamConfig) -> tuple[Any, FloatArray]:
+def design_for(model: RobotModel, team: TeamConfig) -> tuple[RobotObserverDesign, FloatArray]:
     """The UIO + FAFE design of a model with ``C = C_full`` and its learning rate.
 
     Parameters
