@@ -21,7 +21,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "coopdiag"
 #: other work adds; listed so that they land in their place.
 LAYERS: tuple[str, ...] = (
     "errors", "_validation", "models", "analysis", "cooperation", "fusion", "observers",
-    "diagnosis", "simulation", "logs", "agents", "io", "report", "live", "cli",
+    "diagnosis", "simulation", "logs", "agents", "io", "report", "live", "workflows", "cli",
 )
 #: Top-level modules that belong to a layer under another name.
 ALIASES = {"_version": "errors", "_cli_guards": "cli", "__main__": "cli", "cli_live": "cli"}

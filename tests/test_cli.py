@@ -14,6 +14,7 @@ import pytest
 from coopdiag import cli
 from coopdiag.io.results import read_results, result_groups
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows import run as workflows_run
 
 SHORT = {"simulation.duration": 45.0}  # the paper's fault starts at 40 s
 
@@ -99,7 +100,7 @@ def test_coopdiag_value_error_is_bad_input(monkeypatch, tmp_path: Path, capsys) 
     def boom(*a, **k):
         raise DimensionError("dt: the discretized observer is unstable at dt = 0.5")
 
-    monkeypatch.setattr(cli, "_simulate", boom)
+    monkeypatch.setattr(workflows_run, "_simulate", boom)
     assert cli.main(["demo", "--out", str(tmp_path / "o")]) == 2
     assert "discretized observer is unstable" in capsys.readouterr().err
     assert _files(tmp_path) == set()
@@ -112,7 +113,7 @@ def test_internal_failure_exit_1(monkeypatch, tmp_path: Path, capsys) -> None:
     def boom(*a, **k):
         raise RuntimeError("something broke inside")
 
-    monkeypatch.setattr(cli, "_simulate", boom)
+    monkeypatch.setattr(workflows_run, "_simulate", boom)
     assert cli.main(["demo", "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert "internal error: RuntimeError: something broke inside" in err

@@ -15,13 +15,14 @@ from coopdiag.errors import ScenarioError
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.io.team_file import load_team
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows import run as workflows_run
 
 
 def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
     def boom(*a: Any, **k: Any) -> None:
         pytest.fail("the command simulated although its input was refused")
 
-    monkeypatch.setattr(cli, "_simulate", boom)
+    monkeypatch.setattr(workflows_run, "_simulate", boom)
 
 
 @pytest.fixture
@@ -215,7 +216,7 @@ def test_small_messages(tmp_path: Path) -> None:
 
 
 def test_the_eta_uses_completed_runs_only() -> None:
-    from coopdiag._cli_guards import campaign_eta
+    from coopdiag.workflows import campaign_eta
 
     assert campaign_eta([], 10, 2) == "ETA unknown"
     assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once

@@ -19,6 +19,7 @@ from coopdiag.io.lock import LOCK_NAME
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.simulation import montecarlo
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows import run as workflows_run
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
     def boom(*a: Any, **k: Any) -> None:
         pytest.fail("the command simulated although its input was refused")
 
-    monkeypatch.setattr(cli, "_simulate", boom)
+    monkeypatch.setattr(workflows_run, "_simulate", boom)
 
 
 def _fake_row(spec: montecarlo.RunSpec) -> dict[str, Any]:
@@ -236,7 +237,7 @@ def test_a_diverging_run_says_where(tmp_path: Path, monkeypatch, capsys) -> None
     import coopdiag.report.output as output
 
     note = "diverged at t = 1.01 s (robot 0): the plant or an observer became non-finite"
-    monkeypatch.setattr(cli, "_simulate", lambda *a, **k: SimpleNamespace(notes=(note,)))
+    monkeypatch.setattr(workflows_run, "_simulate", lambda *a, **k: SimpleNamespace(notes=(note,)))
 
     def stop(*a: Any, **k: Any) -> None:
         raise RuntimeError("writer not needed here")
@@ -252,7 +253,7 @@ def test_ctrl_c_during_a_run_leaves_nothing(short: Path, tmp_path: Path, monkeyp
     def interrupt(*a: Any, **k: Any) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_simulate", interrupt)
+    monkeypatch.setattr(workflows_run, "_simulate", interrupt)
     assert cli.main(["run", str(short), "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("coopdiag: warning: faults.0.start = 40 s")  # 12 s run

@@ -14,6 +14,7 @@ from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.report.output import STREAM_OUTPUT_FILES
 from coopdiag.simulation import team_scenario
 from coopdiag.simulation.engine import simulate
+from coopdiag.workflows import run as workflows_run
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def _reached(monkeypatch: pytest.MonkeyPatch) -> dict[str, Any]:
         seen["staging"] = stream.open()
         raise KeyboardInterrupt  # Ctrl-C during the run
 
-    monkeypatch.setattr(cli, "_simulate", fake)
+    monkeypatch.setattr(workflows_run, "_simulate", fake)
     return seen
 
 

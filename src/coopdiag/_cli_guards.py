@@ -7,9 +7,13 @@ is wrong and which option changes it.
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+from coopdiag.workflows.campaign import MAX_RUNS
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = [
     "MAX_MEMORY",
@@ -35,7 +39,6 @@ class InterruptedRunError(Exception):
 #: Default limits of one command (raise them with the options of the same names).
 MAX_MEMORY = "8GB"
 MAX_TIME = "6h"
-MAX_RUNS = 100_000
 _UNITS: dict[str, float] = {"": 1, "b": 1, "kb": 1e3, "mb": 1e6, "gb": 1e9, "tb": 1e12,
                             "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
 _TIME_UNITS: dict[str, float] = {"": 1, "s": 1, "min": 60, "m": 60, "h": 3600, "d": 86400}
@@ -64,7 +67,7 @@ def check_seed(seed: int | None) -> None:
         raise BadInputError(f"--seed {seed}: expected an integer in 0..2^64-1")
 
 
-def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,
+def check_limits(sc: Scenario, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,
                  max_time: str = MAX_TIME, stream: bool | None = None) -> tuple[str, ...]:
     """Refuse (exit 2) a scenario whose estimate exceeds the limits; return its warnings.
 
@@ -104,17 +107,3 @@ def check_limits(sc: Any, *, runs: int = 1, workers: int = 1, max_memory: str = 
                             f"the limit is {format_seconds(sec)}: {est.time_advice}, or pass "
                             "--max-time to allow it")
     return scenario_warnings(sc)
-
-
-def campaign_eta(run_times: Sequence[float], remaining: int, parallel: int) -> str:
-    """``"ETA 12 s"`` from the measured times of completed runs, ``"ETA unknown"`` before.
-
-    Only completed runs' own wall times count (``wall_time_s`` of their rows), not the
-    time spent starting workers or designing observers, which would inflate an ETA taken
-    from the elapsed time; ``parallel`` runs go at once.
-    """
-    times = [t for t in run_times if t == t and t >= 0.0]
-    if not times:
-        return "ETA unknown"
-    eta = sum(times) / len(times) * remaining / max(1, min(parallel, max(remaining, 1)))
-    return f"ETA {eta:.0f} s"

@@ -256,7 +256,9 @@ def live(
 
     _need_zenoh()
     _sigterm_interrupts()
-    from coopdiag.cli import _check_out, _load_scenario, _warn
+    from coopdiag.cli._app import check_out as _check_out
+    from coopdiag.cli._app import load_scenario as _load_scenario
+    from coopdiag.cli._app import warn as _warn
     from coopdiag.live.orchestrate import LIVE_OUTPUT_FILES, run_live
 
     if duration is not None and not (math.isfinite(duration) and duration > 0):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "ArgumentError",
+    "CampaignInterrupted",
     "CoopdiagError",
     "DegenerateGeometryError",
     "DimensionError",
@@ -26,6 +27,7 @@ __all__ = [
     "SolverError",
     "StepSizeError",
     "UIOConditionError",
+    "is_input_error",
 ]
 
 
@@ -126,3 +128,29 @@ class ObservabilityWarning(UserWarning):
     close to its tolerance and by :func:`coopdiag.pbh_unobservable_modes` when the PBH
     test and the staircase disagree; the text names the step, the value and the fix.
     """
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a Monte-Carlo campaign; the message says how many runs are saved.
+
+    A :class:`KeyboardInterrupt` (not a :class:`CoopdiagError`: ``except Exception`` must
+    not swallow a Ctrl-C), raised by :meth:`coopdiag.workflows.Campaign.run` with
+    ``saved`` of ``total`` runs stored in ``folder``; the same call resumes the campaign.
+    """
+
+    def __init__(self, message: str, *, saved: int, total: int, folder: str) -> None:
+        super().__init__(message)
+        self.saved = saved
+        self.total = total
+        self.folder = folder
+
+
+def is_input_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is about the input (what the command line exits 2 for), not a bug.
+
+    A :class:`FolderLockedError`, or a :class:`CoopdiagError` that is a ``ValueError``
+    (an argument, a shape, a scenario, a log, ...) or an :class:`InfeasibleLMIError` (the
+    observer parameters admit no design).
+    """
+    return isinstance(exc, FolderLockedError) or (
+        isinstance(exc, CoopdiagError) and isinstance(exc, (ValueError, InfeasibleLMIError)))

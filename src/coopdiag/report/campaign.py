@@ -6,9 +6,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from numpy.typing import ArrayLike
 
-from coopdiag.report.figures import _legend
+from coopdiag.diagnosis.campaign_stats import CampaignROC
+from coopdiag.report.figures import FigureSpec, _legend
 
-__all__ = ["plot_roc"]
+__all__ = ["plot_roc", "roc_figure"]
 
 
 def plot_roc(
@@ -53,3 +54,13 @@ def plot_roc(
     ax.grid(alpha=0.3)
     _legend(ax)
     return ax
+
+
+def roc_figure(roc: CampaignROC) -> FigureSpec:
+    """The ``roc.png`` figure of a campaign: :func:`plot_roc` of ``roc``, the threshold
+    the runs used marked."""
+    return FigureSpec("roc", "ROC", "Residual test over thresholds",
+                      lambda ax: plot_roc(ax, roc.false_alarm_rate, roc.detection_rate,
+                                          roc.threshold,
+                                          operating_threshold=roc.threshold_in_use),
+                      size=(6.5, 5.0))
