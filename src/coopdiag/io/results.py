@@ -128,7 +128,7 @@ def _status_attrs() -> dict[str, Any]:
     }
 
 
-def _fault_alarm_attrs(result: Any) -> dict[str, Any]:
+def _fault_alarm_attrs(result: SimulationResult) -> dict[str, Any]:
     """CF flag, ancillary and persistence attributes of ``fault_alarm``."""
     attrs: dict[str, Any] = {
         "flag_values": np.array([0, 1], dtype=np.int8),

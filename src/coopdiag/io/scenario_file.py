@@ -14,9 +14,12 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["dumps_toml", "scenario_to_toml"]
 
@@ -143,7 +146,7 @@ def dumps_toml(data: Mapping[str, Any]) -> str:
     return text + "\n"
 
 
-def scenario_to_toml(scenario: Any) -> str:
+def scenario_to_toml(scenario: Scenario) -> str:
     """Return the TOML text of a scenario (its pydantic ``model_dump``).
 
     Parameters

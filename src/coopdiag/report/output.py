@@ -162,7 +162,7 @@ def run_targets(
 
 def write_outputs(
     out: str | os.PathLike[str],
-    runs: Mapping[str, Any],
+    runs: Mapping[str, SimulationResult],
     *,
     title: str,
     version: str,

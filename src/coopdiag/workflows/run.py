@@ -113,7 +113,7 @@ def _simulate(
 
 
 def _divergences(result: SimulationResult) -> list[str]:
-    return [n for n in getattr(result, "notes", ()) if n.startswith("diverged at")]
+    return [n for n in result.notes if n.startswith("diverged at")]
 
 
 def run_and_write(

@@ -21,7 +21,7 @@ import os
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +34,10 @@ from coopdiag.io.logs.read import TEAM_FILE_NAME
 from coopdiag.io.logs.rosbag import builtin_typestore
 from coopdiag.io.scenario_file import dumps_toml
 from coopdiag.logs.team import TeamConfig
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.result import SimulationResult
+    from coopdiag.simulation.scenario import Scenario
 
 __all__ = ["recording_team", "team_to_toml", "write_recording", "write_team_bag"]
 
@@ -251,7 +255,7 @@ def write_team_bag(dest: str | os.PathLike[str], log: TeamLog, team: TeamConfig)
     return target
 
 
-def recording_team(scenario: Any) -> TeamConfig:
+def recording_team(scenario: Scenario) -> TeamConfig:
     """The team file of a recorded simulation of ``scenario``.
 
     Robots ``r0, r1, ...`` with ranging ids ``1, 2, ...`` and topics ``/r<k>/odom``,
@@ -285,8 +289,8 @@ def recording_team(scenario: Any) -> TeamConfig:
     })
 
 
-def write_recording(dest: str | os.PathLike[str], result: Any, seed: int | None = None
-                    ) -> Path:
+def write_recording(dest: str | os.PathLike[str], result: SimulationResult,
+                    seed: int | None = None) -> Path:
     """Record a simulation run as a rosbag2 folder with ``team.toml`` (``run --record``).
 
     Parameters
