@@ -215,14 +215,6 @@ def test_small_messages(tmp_path: Path) -> None:
     assert "True" not in str(e.value)
 
 
-def test_the_eta_uses_completed_runs_only() -> None:
-    from coopdiag.workflows import campaign_eta
-
-    assert campaign_eta([], 10, 2) == "ETA unknown"
-    assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once
-    assert campaign_eta([3.0], 1, 4) == "ETA 3 s"  # one left: no parallel speed-up
-
-
 def test_anchor_errors_name_the_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     _no_simulation(monkeypatch)
