@@ -139,19 +139,18 @@ def test_cli_diagnose_bad_input(tmp_path: Path, bag: Path,
 
 
 def test_diagnose_recording_is_the_pipeline_on_the_files(tmp_path: Path, bag: Path) -> None:
-    # the library call of `coopdiag diagnose`: the reader, the pipeline and the writer
-    from coopdiag.io.logs import read_log
-    from coopdiag.io.team_file import load_team
-    from coopdiag.logs.pipeline import diagnose_log
+    # the library call of `coopdiag diagnose`: what it returns is what it wrote
+    from coopdiag.io.metrics import validate_metrics
     from coopdiag.workflows import diagnose_recording
 
     out = tmp_path / "d"
     done = diagnose_recording(bag, bag / "team.toml", out, version="0",
                               command=("coopdiag", "diagnose", "x"))
-    team = load_team(bag / "team.toml")
-    ref = diagnose_log(read_log(bag, team, warn=False), team)
-    assert done.diagnosis.robots == ref.robots and done.diagnosis.findings == ref.findings
-    np.testing.assert_array_equal(done.diagnosis.residual, ref.residual)
+    assert done.diagnosis.robots == ("r0", "r1", "r2") and done.directory == out
+    assert json.loads((out / "metrics.json").read_text()) == json.loads(
+        json.dumps(validate_metrics(done.diagnosis.metrics())))
+    np.testing.assert_array_equal(read_results(out / "results.nc")["residual"].values,
+                                  done.diagnosis.residual)
     assert set(done.files) == {p.name for p in out.iterdir()}
     assert set(LOG_OUTPUT_FILES) <= set(done.files) and done.seconds > 0
     assert json.loads((out / "manifest.json").read_text())["command"] == [

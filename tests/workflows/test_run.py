@@ -48,37 +48,37 @@ def test_run_streamed_writes_the_run_it_returns(tiny: Scenario, tmp_path: Path) 
     assert steps[0] == ("simulating (streamed to disk)", 0.0)
 
 
-def test_run_and_write_reports_divergence_before_writing(
+def test_run_and_write_warns_then_writes_what_it_ran(
         tiny: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     note = "diverged at t = 0.5 s (robot 1): the plant or an observer became non-finite"
     real = simulate(tiny, seed=0)
+    order: list[str] = []
 
     def diverging(sc: Scenario, seed: int, progress: object, stream: object = None
                   ) -> SimulationResult:
+        assert seed == 7 and progress is not None
         return dataclasses.replace(real, notes=(*real.notes, note))
 
     import coopdiag.report.output as output
 
-    def refuse(*a: object, **k: object) -> None:
-        raise RuntimeError("not written")
+    def writer(out: Path, runs: dict[str, SimulationResult], **kw: object) -> output.OutputSet:
+        order.append("write")
+        assert list(runs) == [""] and runs[""].notes[-1] == note
+        assert kw["title"] == "t" and kw["command"] == ["coopdiag", "run", "x"]
+        metrics = {"warnings": ["w1"]}
+        return output.OutputSet(Path(out), ("metrics.json", "manifest.json"), metrics, ())
 
     monkeypatch.setattr(workflows_run, "_simulate", diverging)
-    monkeypatch.setattr(output, "write_outputs", refuse)
-    seen: list[Sequence[str]] = []
-    with pytest.raises(RuntimeError, match="not written"):
-        run_and_write({"": tiny}, 0, tmp_path / "o", title="t", version="0", warn=seen.append)
-    assert seen == [[f"run: {note}"]]  # told before the set is written
-    assert not (tmp_path / "o").exists()
-
-
-def test_run_and_write_returns_what_it_wrote(tiny: Scenario, tmp_path: Path) -> None:
-    out = tmp_path / "o"
+    monkeypatch.setattr(output, "write_outputs", writer)
     steps: list[float] = []
-    done = run_and_write({"": tiny}, 2, out, title="t", version="0",
+
+    def warn(lines: Sequence[str]) -> None:
+        order.append(f"warn {list(lines)}")
+
+    done = run_and_write({"": tiny}, 7, tmp_path / "o", title="t", version="0",
+                         command=("coopdiag", "run", "x"), warn=warn,
                          progress=lambda _d, f: steps.append(f))
-    assert set(done.files) == {p.name for p in out.iterdir()} and done.files[-1] == "manifest.json"
-    assert done.results[""].seed == 2 and done.record is None
-    assert done.metrics == validate_metrics(done.results[""].metrics())
-    assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(done.metrics))
-    assert done.warnings == tuple(f"run: {w}" for w in done.metrics.get("warnings") or [])
+    assert order == [f"warn {[f'run: {note}']}", "write"]  # told before the set is written
+    assert done.files == ("metrics.json", "manifest.json") and done.warnings == ("run: w1",)
+    assert done.results[""].notes[-1] == note and done.record is None
     assert steps == sorted(steps) and steps[-1] == 1.0

@@ -37,19 +37,19 @@ from rich.console import Console
 
 from coopdiag._cli_guards import BadInputError, InterruptedRunError
 from coopdiag._cli_guards import default_out as _default_out
+from coopdiag.cli import analyze, campaign, diagnose, simulate
 from coopdiag.cli._app import SHOWN as _SHOWN
 from coopdiag.cli._app import app, app_help
 from coopdiag.cli._app import warn as _warn
-from coopdiag.cli.analyze import analyze
-from coopdiag.cli.campaign import campaign
-from coopdiag.cli.diagnose import diagnose
-from coopdiag.cli.simulate import demo, run
 from coopdiag.cli_live import register as _register_live
 from coopdiag.errors import is_input_error
 
 __all__ = ["_SHOWN", "_default_out", "_warn", "app", "main"]
 
-for _command in (demo, run, analyze, campaign, diagnose):  # the order of --help
+# the command modules' functions, in the order of --help (coopdiag.cli.<module> stays the
+# module: a test can patch it)
+for _command in (simulate.demo, simulate.run, analyze.analyze, campaign.campaign,
+                 diagnose.diagnose):
     app.command()(_command)
 _register_live(app)  # agent, monitor, live, router (coopdiag.cli_live)
 
