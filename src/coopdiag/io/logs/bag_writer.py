@@ -289,8 +289,8 @@ def recording_team(scenario: Scenario) -> TeamConfig:
     })
 
 
-def write_recording(dest: str | os.PathLike[str], result: SimulationResult, seed: int | None = None
-                    ) -> Path:
+def write_recording(dest: str | os.PathLike[str], result: SimulationResult,
+                    seed: int | None = None) -> Path:
     """Record a simulation run as a rosbag2 folder with ``team.toml`` (``run --record``).
 
     Parameters
