@@ -127,6 +127,7 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
     "cvxpy": ("observers/lmi.py",),
     "numba": (
         "cooperation/solvers/", "cooperation/_flip_numba.py",
+        "cooperation/_flip_numba_core.py", "cooperation/_pair_numba.py",
         "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
         "cooperation/_loc_options.py",  # only its availability probe, numba_available
         "fusion/_kernel.py", "fusion/_crlb_kernel.py", "logs/_observer_kernel.py",

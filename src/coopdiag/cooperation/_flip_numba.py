@@ -18,69 +18,9 @@ import math
 import numpy as np
 from numba import njit
 
-#: A refinement stops when an iteration lowers the cost by less than this fraction.
-_SETTLED = 1e-4
-
-
-@njit(cache=True)
-def _own(r, px, py, N, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: no cover
-    """Robot r at (px, py), the other nodes at ``N``: acc = [hxx, hxy, hyy, gx, gy, cost]."""
-    for e in range(6):
-        acc[e] = 0.0
-    for li in range(ptr[r], ptr[r + 1]):
-        s = eqs[li]
-        w = wn[s]
-        if w == 0.0:
-            continue
-        q = parts[li]
-        vx = px - N[q, 0]
-        vy = py - N[q, 1]
-        dist = math.hypot(vx, vy)
-        dd = max(dist, tiny)
-        ux = vx / dd
-        uy = vy / dd
-        res = dist - d[s]
-        acc[0] += w * ux * ux
-        acc[1] += w * ux * uy
-        acc[2] += w * uy * uy
-        acc[3] += w * res * ux
-        acc[4] += w * res * uy
-        acc[5] += w * res * res
-
-
-@njit(cache=True, inline="always")
-def _step(acc, out):  # pragma: no cover
-    hxx, hxy, hyy, gx, gy = acc[0], acc[1], acc[2], acc[3], acc[4]
-    det = hxx * hyy - hxy * hxy
-    tr = hxx + hyy
-    if det > 1e-12 * tr * tr + 1e-300:
-        out[0] = -(hyy * gx - hxy * gy) / det
-        out[1] = -(-hxy * gx + hxx * gy) / det
-    else:
-        out[0] = 0.0
-        out[1] = 0.0
-
-
-@njit(cache=True)
-def _team_cost(N, a, move, pi, pj, d, wn, term0):  # pragma: no cover
-    """The team cost at the nodes ``N``; an equation no robot of ``move`` is in: term0[s].
-
-    ``term0[s]`` is the equation's term at the solution, where the robots not in
-    ``move`` still are: the same number, without the ``hypot``; summed in the same order.
-    """
-    total = 0.0
-    for s in range(pi.shape[0]):
-        w = wn[s]
-        if w == 0.0:
-            continue
-        i = pi[s]
-        j = pj[s]
-        if (i >= a and move[i - a]) or (j >= a and move[j - a]):
-            res = math.hypot(N[i, 0] - N[j, 0], N[i, 1] - N[j, 1]) - d[s]
-            total += w * res * res
-        else:
-            total += term0[s]
-    return total
+from coopdiag.cooperation._flip_numba_core import _SETTLED, _jacobi, _own, _step
+from coopdiag.cooperation._pair_numba import CONVERGED as PAIR_CONVERGED
+from coopdiag.cooperation._pair_numba import pair_flip
 
 
 @njit(cache=True, inline="always")
@@ -131,42 +71,10 @@ def _fit_line(xs, ys, n, out, screen):  # pragma: no cover
 
 
 @njit(cache=True)
-def _jacobi(N, move, a, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, acc, st, one,
-            term0):  # pragma: no cover
-    """Refine the robots with ``move`` together from the nodes N (robots N[a:], in place).
-
-    The best point met -> best (k, 2); ``acc`` (6,), ``st`` (k, 2), ``one`` (2,): work
-    arrays; ``term0``: the equations' terms at the solution (:func:`_team_cost`).
-    """
-    k = N.shape[0] - a
-    cost = _team_cost(N, a, move, pi, pj, d, wn, term0)
-    best[:, :] = N[a:]
-    for _ in range(iters):
-        for r in range(k):
-            st[r, 0] = 0.0
-            st[r, 1] = 0.0
-            if move[r]:
-                _own(r, N[a + r, 0], N[a + r, 1], N, ptr, eqs, parts, d, wn, tiny, acc)
-                _step(acc, one)
-                st[r, 0] = one[0]
-                st[r, 1] = one[1]
-        for r in range(k):
-            N[a + r, 0] += st[r, 0]
-            N[a + r, 1] += st[r, 1]
-        cn = _team_cost(N, a, move, pi, pj, d, wn, term0)
-        if cn < cost:
-            done = cost - cn <= _SETTLED * cost
-            cost = cn
-            best[:, :] = N[a:]
-            if done:
-                break
-    return cost
-
-
-@njit(cache=True)
 def flips(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
-    snodes, tiny, screen,
+    snodes, tiny, screen, unloc, have_sigma, unit_floor, pair_max, pair_iters, same_noise,
+    floor, pair_screen, polish_gap, polish_iters,
 ):  # pragma: no cover
     """The flip tests for every problem of the batch.
 
@@ -182,7 +90,14 @@ def flips(
     distance floor of the unit vectors; screen : a single-robot or team flip is refined
     only when the points it reflects across have a collinearity margin
     ``sqrt(lambda_min / lambda_max)`` of their scatter at most ``screen`` (else it
-    returns the solution itself: no alternative); group flips are always refined.
+    returns the solution itself: no alternative); group flips are always refined;
+    unloc (B, k) unlocalizable robots; have_sigma: WN carries ``1 / sigma^2`` (else the
+    noise unit is the residual variance estimate, floored at ``unit_floor``); a robot
+    with 3 to ``pair_max`` measured partners is also reflected across each pair of
+    partners' line and refined (``pair_iters`` iterations, :func:`_pair_numba.pair_flip`):
+    the lowest-cost converged minimum farther than ``same_noise`` of its own standard
+    deviations (at least ``floor``) replaces the line flip when lower or when the line
+    flip came back.
 
     Returns
     -------
@@ -228,6 +143,10 @@ def flips(
     p2 = np.empty(2)
     acc = np.empty(6)
     one = np.empty(2)
+    pout = np.empty(3)
+    radr = np.empty(k)
+    every = np.ones(k, dtype=np.bool_)
+    gbest = np.empty((k, 2))
     best = np.empty((k, 2))
     move = np.zeros(k, dtype=np.bool_)
     NX = np.empty((a + k, 2))  # the nodes at the solution
@@ -261,6 +180,17 @@ def flips(
                 t1 += w1 * res * res
         team0[b] = t0
         unit0[b] = t1
+        unit_b = 1.0  # the noise variance unit of WN (with sigma: WN = W / sigma^2)
+        if not have_sigma:
+            nloc = 0
+            for r in range(k):
+                if not unloc[b, r]:
+                    nloc += 1
+            n_meas = 0
+            for s in range(m):
+                if wu[s] != 0.0:
+                    n_meas += 1
+            unit_b = max(t1 / max(n_meas - 2 * nloc, 1), unit_floor)
         # each robot's own sums at the solution; the single-robot flips, partners held
         for r in range(k):
             px = Xb[r, 0]
@@ -308,24 +238,35 @@ def flips(
             unit_blocks[b, r, 0] = uxx
             unit_blocks[b, r, 1] = uxy
             unit_blocks[b, r, 2] = uyy
-            if _fit_line(xs, ys, n, ln, screen) > screen:
-                flip_pos[b, r, 0] = px  # well-spread partners: no mirror basin
-                flip_pos[b, r, 1] = py
-                flip_cost[b, r] = acc[5]
-                continue
-            _reflect_line(px, py, ln[0], ln[1], ln[2], ln[3], p2)
-            _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
-            bx, by, bc = p2[0], p2[1], acc[5]
-            for _ in range(iters):
-                _step(acc, one)
-                p2[0] += one[0]
-                p2[1] += one[1]
+            bx, by, bc = px, py, acc[5]  # well-spread partners: no mirror basin
+            margin = _fit_line(xs, ys, n, ln, screen)
+            if margin <= screen:
+                _reflect_line(px, py, ln[0], ln[1], ln[2], ln[3], p2)
                 _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
-                if acc[5] < bc:
-                    done = bc - acc[5] <= _SETTLED * bc
-                    bx, by, bc = p2[0], p2[1], acc[5]
-                    if done:
-                        break
+                bx, by, bc = p2[0], p2[1], acc[5]
+                for _ in range(iters):
+                    _step(acc, one)
+                    p2[0] += one[0]
+                    p2[1] += one[1]
+                    _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
+                    if acc[5] < bc:
+                        done = bc - acc[5] <= _SETTLED * bc
+                        bx, by, bc = p2[0], p2[1], acc[5]
+                        if done:
+                            break
+            # "the same position": within same_noise of its own standard deviations
+            hxx, hxy, hyy = blocks[b, r, 0], blocks[b, r, 1], blocks[b, r, 2]
+            lmin = 0.5 * (hxx + hyy) - math.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
+            rad = max(same_noise * math.sqrt(unit_b / lmin), floor) if lmin > 0.0 else math.inf
+            radr[r] = rad
+            if (3 <= n <= pair_max and margin <= pair_screen and not unloc[b, r]
+                    and lmin > 0.0):
+                # the reflections across each pair of partners' line (_pair_numba)
+                pair_flip(r, px, py, xs, ys, n, NX, ptr, eqs, parts, d, wn, tiny,
+                          pair_iters, rad, acc, one, pout)
+                if pout[2] < math.inf and (
+                        pout[2] < bc or math.hypot(bx - px, by - py) <= rad):
+                    bx, by, bc = pout[0], pout[1], pout[2]
             flip_pos[b, r, 0] = bx
             flip_pos[b, r, 1] = by
             flip_cost[b, r] = bc
@@ -342,7 +283,8 @@ def flips(
             team_cost[b] = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj,
                                    iters, tiny, best, acc, st, one, term0)
             team_pos[b] = best
-        # the groups across their attachment nodes' line
+        # the groups across their attachment nodes' line; a 3-node attachment also
+        # across each pair of its nodes' line (the lowest-cost distinct result is kept)
         for gi in range(G):
             n = 0
             for li in range(sptr[gi], sptr[gi + 1]):
@@ -350,18 +292,56 @@ def flips(
                 xs[n] = NX[q, 0]
                 ys[n] = NX[q, 1]
                 n += 1
-            NY[a:] = Xb
-            _fit_line(xs, ys, n, ln, np.inf)  # groups are few: always refined
             move[:] = False
             for li in range(gptr[gi], gptr[gi + 1]):
-                r = grob[li]
-                move[r] = True
-                _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
-                NY[a + r, 0] = p2[0]
-                NY[a + r, 1] = p2[1]
-            grp_cost[b, gi] = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj,
-                                      iters, tiny, best, acc, st, one, term0)
-            grp_pos[b, gi] = best
+                move[grob[li]] = True
+            distinct = False
+            for line_i in range(4 if n == 3 else 1):
+                if line_i == 0:
+                    _fit_line(xs, ys, n, ln, np.inf)  # groups are few: always refined
+                else:
+                    i, j = (0, 0, 1)[line_i - 1], (1, 2, 2)[line_i - 1]
+                    ex, ey = xs[j] - xs[i], ys[j] - ys[i]
+                    ln_len = math.hypot(ex, ey)
+                    if ln_len <= tiny:
+                        continue
+                    ln[0], ln[1], ln[2], ln[3] = xs[i], ys[i], ex / ln_len, ey / ln_len
+                NY[a:] = Xb
+                for li in range(gptr[gi], gptr[gi + 1]):
+                    r = grob[li]
+                    _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
+                    NY[a + r, 0] = p2[0]
+                    NY[a + r, 1] = p2[1]
+                c = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best,
+                            acc, st, one, term0)
+                far = False
+                for li in range(gptr[gi], gptr[gi + 1]):
+                    r = grob[li]
+                    if math.hypot(best[r, 0] - Xb[r, 0], best[r, 1] - Xb[r, 1]) > radr[r]:
+                        far = True
+                if far and (c - t0) / unit_b < polish_gap:
+                    # every robot freed: the group's minimum moves its neighbours too;
+                    # kept when lower and a minimum (each member's own step < 0.025 rad)
+                    NY[a:] = best
+                    gbest[:, :] = best
+                    c2 = _jacobi(NY, every, a, ptr, eqs, parts, d, wn, pi, pj, polish_iters,
+                                 tiny, best, acc, st, one, term0)
+                    NY[a:] = best
+                    ok = c2 < c
+                    for li in range(gptr[gi], gptr[gi + 1]):
+                        r = grob[li]
+                        _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny, acc)
+                        _step(acc, one)
+                        if not math.hypot(one[0], one[1]) <= PAIR_CONVERGED * radr[r]:
+                            ok = False
+                    if ok:
+                        c = c2
+                    else:
+                        best[:, :] = gbest
+                if line_i == 0 or (far and (not distinct or c < grp_cost[b, gi])):
+                    grp_cost[b, gi] = c
+                    grp_pos[b, gi] = best
+                    distinct = far
     return (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
             unit_blocks, unit0)
 
@@ -370,7 +350,8 @@ def flips(
 def check_all(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen, member, unloc, tol_met, have_sigma, evecs, inv, thr_tab,
-    thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step,
+    thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step, pair_max,
+    pair_iters, pair_screen, polish_gap, polish_iters,
 ):  # pragma: no cover
     """:func:`flips`, then every per-robot decision of ``integrity.check`` in one pass.
 
@@ -381,7 +362,8 @@ def check_all(
     threshold by [localizable robots, dof_r]; floor: distance floor of "refines back";
     unit_floor: floor of the residual variance without sigma; same_noise: the "refines
     back" radius in standard deviations; conv_step: a robot whose own Gauss–Newton step
-    is below ``conv_step sigma dop`` is converged (with sigma).
+    is below ``conv_step sigma dop`` is converged (with sigma); pair_max, pair_iters: the
+    pair-line flips of :func:`flips`.
 
     Returns
     -------
@@ -391,7 +373,9 @@ def check_all(
     """
     (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
      unit_blocks, unit0) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
-                          line_margin, gptr, grob, sptr, snodes, tiny, screen)
+                          line_margin, gptr, grob, sptr, snodes, tiny, screen, unloc,
+                          have_sigma, unit_floor, pair_max, pair_iters, same_noise, floor,
+                          pair_screen, polish_gap, polish_iters)
     B, k = X.shape[0], X.shape[1]
     m = pi.shape[0]
     G = gptr.shape[0] - 1

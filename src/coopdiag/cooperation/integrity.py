@@ -129,6 +129,16 @@ _SAME_RTOL = 1e-3
 CONVERGED_STEP = 1e-2
 #: Radius of "the same position" in position standard deviations (``sigma dop``).
 SAME_NOISE = 4.0
+#: A robot with 3 to this many measured partners is also reflected across the line of
+#: each pair of its partners ...
+PAIR_MAX = 5
+#: ... and whose partners' collinearity margin is at most this (docs/paper-notes.md L12).
+PAIR_SCREEN = 0.45
+_PAIR_ITERS = 4
+#: A group flip whose gap (chi-square units) is below this is refined again with every
+#: robot free (docs/paper-notes.md L12).
+POLISH_GAP = 40.0
+_POLISH_ITERS = 18
 
 
 @dataclass(frozen=True)
@@ -288,7 +298,8 @@ def check(
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
-        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP,
+        (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP, PAIR_MAX,
+        _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS,
     )
     return Integrity(
         status=status,
