@@ -5,9 +5,12 @@ For every problem of a batch: each robot reflected across the weighted best-fit 
 its measured partners and refined by Gauss–Newton on its own 2 unknowns (partners held);
 the whole team reflected across a given line and refined together (Jacobi: every robot
 takes its own Gauss–Newton step at once); each robot group reflected across the best-fit
-line of its attachment nodes and refined the same way (the other robots held). The best
-point met and its cost are returned; a refinement stops early once an iteration
-lowers the cost by less than 1e-4 of it. Loops over problems, robots and equations run in
+line of its attachment nodes (a 3-node attachment: also each pair of them) and refined
+the same way (the other robots held), then, when it moved and its gap is small, with
+every robot free; a robot with few partners also across each pair of partners' line
+(:mod:`~coopdiag.cooperation._pair_numba`). The best point met and its cost are
+returned; a refinement stops early once an iteration lowers the cost by less than 1e-4
+of it (docs/paper-notes.md L9, L12). Loops over problems, robots and equations run in
 compiled code (the numpy version of the same arithmetic cost more than the solve).
 """
 
@@ -93,11 +96,14 @@ def flips(
     returns the solution itself: no alternative); group flips are always refined;
     unloc (B, k) unlocalizable robots; have_sigma: WN carries ``1 / sigma^2`` (else the
     noise unit is the residual variance estimate, floored at ``unit_floor``); a robot
-    with 3 to ``pair_max`` measured partners is also reflected across each pair of
-    partners' line and refined (``pair_iters`` iterations, :func:`_pair_numba.pair_flip`):
-    the lowest-cost converged minimum farther than ``same_noise`` of its own standard
-    deviations (at least ``floor``) replaces the line flip when lower or when the line
-    flip came back.
+    with 3 to ``pair_max`` measured partners and a margin at most ``pair_screen`` is also
+    reflected across each pair of partners' line and refined (``pair_iters`` iterations,
+    :func:`_pair_numba.pair_flip`): the lowest-cost converged minimum farther than
+    ``same_noise`` of its own standard deviations (at least ``floor``) replaces the line
+    flip when lower or when the line flip came back; a group flip whose members moved
+    beyond that radius with a gap below ``polish_gap`` (noise units) is refined again for
+    ``polish_iters`` iterations with every robot free, kept when lower and each member's
+    own step is below ``_pair_numba.CONVERGED`` of the radius.
 
     Returns
     -------

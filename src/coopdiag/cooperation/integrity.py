@@ -34,6 +34,16 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   :data:`FLIP_SCREEN` (0.25); across well-spread points the reflection lies in no basin
   of the cost (measured with ``benchmarks/bench_integrity.py --quick``: the screen left
   the random layouts' figures unchanged and halved the checks' cost).
+  *Pair lines* (docs/paper-notes.md L12): a robot with 3 to :data:`PAIR_MAX` measured
+  partners whose margin is at most :data:`PAIR_SCREEN` is also reflected across the
+  line of each *pair* of its partners (the other intersection of those two range
+  circles) and refined on its own cost; the lowest-cost refined point that converged
+  (last step below 0.1 of its own standard deviation) farther than 4 of them is its
+  flip when lower than the best-fit line's, or when that one came back. A group with a
+  3-node attachment is also reflected across each pair of those nodes' line; a group
+  flip that moved and whose gap is below :data:`POLISH_GAP` is refined again with every
+  robot free (the group's other configuration moves its neighbours too) and kept when
+  lower and converged.
 * **Dilution of precision**: the robot's position standard deviation for unit range
   noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
   the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
