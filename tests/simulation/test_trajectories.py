@@ -7,7 +7,9 @@ import pytest
 
 from coopdiag.simulation.scenario import CircleReference, WaypointReference
 from coopdiag.simulation.trajectories import (
+    TeamReferences,
     circle_reference,
+    path_heading,
     reference_arrays,
     waypoint_reference,
 )
@@ -59,3 +61,43 @@ def test_path_heading_faces_along_the_circle():
     np.testing.assert_allclose(x[:, 0, 2], 1.0 + w * t + np.pi / 2, atol=1e-9)
     np.testing.assert_allclose(x[1:-1, 0, 5], w, rtol=1e-6)
     assert np.all(a[:, 0, 2] == 0)
+
+
+@pytest.mark.parametrize("heading", ["reference", "path"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_team_references_bit_identical_to_per_robot(heading, seed):
+    # the team's circles at once: the same bits as circle_reference robot by robot (the
+    # engine's runs must not change when the references are vectorized)
+    rng = np.random.default_rng(seed)
+    refs = []
+    for i in range(23):
+        if i % 7 == 3:
+            refs.append(WaypointReference(points=[(0.0, 0.0), (3.0, float(i)), (5.0, 1.0)],
+                                          speed=0.4, loop=bool(i % 2)))
+        else:
+            refs.append(CircleReference(center=tuple(rng.uniform(-50, 50, 2)),
+                                        radius=float(rng.uniform(0.5, 6.0)),
+                                        period=float(rng.uniform(5.0, 80.0)),
+                                        phase=float(rng.uniform(-7.0, 7.0)),
+                                        heading_offset=float(rng.uniform(-3.0, 3.0))))
+    t = np.arange(1234, 1234 + 173) * 0.01
+    team = TeamReferences.of(refs, heading)
+    x, a = team.at(t)
+    assert x.shape == (t.size, len(refs), 6) and a.shape == (t.size, len(refs), 3)
+    for i, ref in enumerate(refs):
+        one = circle_reference if isinstance(ref, CircleReference) else waypoint_reference
+        xi, ai = one(ref, t)
+        if heading == "path":
+            xi = path_heading(xi, t)
+            ai[:, 2] = 0.0
+        assert np.array_equal(x[:, i], xi) and np.array_equal(a[:, i], ai), i
+    xr, ar = reference_arrays(refs, t, heading=heading)
+    assert np.array_equal(xr, x) and np.array_equal(ar, a)
+
+
+def test_team_references_only_circles_and_empty_times():
+    refs = [CircleReference(phase=0.1 * i) for i in range(4)]
+    x, a = TeamReferences.of(refs).at(np.array([]))
+    assert x.shape == (0, 4, 6) and a.shape == (0, 4, 3)
+    x, _ = TeamReferences.of(refs).at(np.array([0.0]))
+    np.testing.assert_allclose(x[0, :, 0], 5.0 + 4.0 * np.cos(0.1 * np.arange(4)))

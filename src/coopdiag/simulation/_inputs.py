@@ -20,16 +20,16 @@ from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Block
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.scenario import Scenario
-from coopdiag.simulation.trajectories import reference_arrays
+from coopdiag.simulation.trajectories import TeamReferences
 
-__all__ = ["disturbance_block", "make_block"]
+__all__ = ["disturbance_block", "make_block", "team_references"]
 
 FloatArray = NDArray[np.float64]
 
 
 def disturbance_block(
     cfg: Any, R: int, q: int, t: FloatArray, rng: np.random.Generator,
-    carry: dict[str, FloatArray],
+    carry: dict[str, Any],
 ) -> FloatArray:
     """:func:`disturbance_signal` on a block of the half-step grid, continued across blocks.
 
@@ -64,15 +64,26 @@ def disturbance_block(
     return np.asarray(cfg.amplitude * out, dtype=np.float64)
 
 
+def team_references(scn: Scenario) -> TeamReferences:
+    """The team's reference paths gathered for :func:`make_block` (once per run)."""
+    return TeamReferences.of([rc.reference for rc in scn.robots], scn.heading_law())
+
+
 def make_block(
     scn: Scenario, S: Setup, kb: int, ke: int, rng: np.random.Generator,
-    carry: dict[str, FloatArray],
+    carry: dict[str, Any],
 ) -> Block:
-    """Generate the inputs of steps ``[kb, ke)``, drawing in the documented order."""
+    """Generate the inputs of steps ``[kb, ke)``, drawing in the documented order.
+
+    ``carry`` is the run's (empty at its first block): what a block leaves to the next,
+    the disturbance noise's last sample (``"n"``) and the team's reference paths gathered
+    once (``"refs"``, :func:`team_references`).
+    """
     dt, N = S.dt, S.N
     t_step = np.arange(kb, ke) * dt
-    ref_x, ref_a = reference_arrays([rc.reference for rc in scn.robots], t_step,
-                                    heading=scn.heading_law())
+    if "refs" not in carry:
+        carry["refs"] = team_references(scn)
+    ref_x, ref_a = carry["refs"].at(t_step)
     h_end = min(2 * ke, 2 * N)
     t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
     fault_half = fault_signal(scn.faults, S.R, S.r, t_half)

@@ -241,7 +241,7 @@ def _run(
     # an event, where the next one starts, so the noise carried across blocks continues
     # exactly (no overlap, nothing drawn twice)
     block_len = max(S.ranging_every, options.block_values // max(R * n, 1))
-    carry: dict[str, FloatArray] = {}
+    carry: dict[str, Any] = {}  # what a block of inputs leaves to the next
 
     def new_block(kb: int, k_need: int) -> Block:
         want = max(k_need, kb + block_len)

@@ -18,6 +18,8 @@ stops at the last point.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,7 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag.errors import DimensionError
 from coopdiag.simulation.scenario import CircleReference, WaypointReference
 
-__all__ = ["circle_reference", "path_heading", "reference_arrays", "waypoint_reference"]
+__all__ = ["TeamReferences", "circle_reference", "path_heading", "reference_arrays",
+           "waypoint_reference"]
 
 FloatArray = NDArray[np.float64]
 
@@ -150,8 +153,88 @@ def path_heading(x_ref: FloatArray, t: FloatArray) -> FloatArray:
     return out
 
 
+@dataclass(frozen=True)
+class TeamReferences:
+    """A team's reference paths, gathered once per run, evaluated block after block.
+
+    The circles are held as arrays over their robots and evaluated for all of them at
+    once (the same floating-point operations, in the same order, as
+    :func:`circle_reference` per robot: the same numbers bit for bit; ``numpy``'s
+    ``sin``/``cos`` are element-wise); the polylines, and the path heading, robot by
+    robot.
+
+    Attributes
+    ----------
+    refs : tuple of CircleReference or WaypointReference
+        One per robot.
+    heading : {"reference", "path"}
+        See :func:`reference_arrays`.
+    circles : ndarray of intp, shape (c,)
+        The robots following a circle.
+    omega, phase, radius, heading_offset : ndarray, shape (c,)
+        Their ``2 pi / period`` and parameters; ``center`` has shape ``(c, 2)``.
+    """
+
+    refs: tuple[CircleReference | WaypointReference, ...]
+    heading: str
+    circles: NDArray[np.intp]
+    omega: FloatArray
+    phase: FloatArray
+    radius: FloatArray
+    heading_offset: FloatArray
+    center: FloatArray
+
+    @classmethod
+    def of(
+        cls, refs: Sequence[CircleReference | WaypointReference], heading: str = "reference"
+    ) -> TeamReferences:
+        """Gather ``refs`` (one per robot; set-up, once per run)."""
+        circ = [i for i, ref in enumerate(refs) if isinstance(ref, CircleReference)]
+        cr = [ref for ref in refs if isinstance(ref, CircleReference)]
+        return cls(
+            refs=tuple(refs), heading=heading, circles=np.asarray(circ, dtype=np.intp),
+            omega=np.array([2.0 * math.pi / c.period for c in cr], dtype=np.float64),
+            phase=np.array([c.phase for c in cr], dtype=np.float64),
+            radius=np.array([c.radius for c in cr], dtype=np.float64),
+            heading_offset=np.array([c.heading_offset for c in cr], dtype=np.float64),
+            center=np.array([c.center for c in cr], dtype=np.float64).reshape(-1, 2))
+
+    def at(self, t: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Reference states ``(T, R, 6)`` and accelerations ``(T, R, 3)`` at the times ``t``."""
+        ta = _times(t)
+        R = len(self.refs)
+        xs = np.empty((ta.size, R, 6))
+        acc = np.empty((ta.size, R, 3))
+        c_idx = self.circles
+        if c_idx.size:
+            cols: slice | NDArray[np.intp] = slice(None) if c_idx.size == R else c_idx
+            w, rad = self.omega, self.radius
+            wt = ta[:, None] * w  # (T, c): w * t, as circle_reference
+            th = wt + self.phase
+            c, s = np.cos(th), np.sin(th)
+            xs[:, cols, 0] = self.center[:, 0] + rad * c
+            xs[:, cols, 1] = self.center[:, 1] + rad * s
+            xs[:, cols, 2] = wt + self.heading_offset
+            neg = -rad * w  # the scalars -R w, R w, -R w w of circle_reference
+            xs[:, cols, 3] = neg * s
+            xs[:, cols, 4] = (rad * w) * c
+            xs[:, cols, 5] = w
+            neg2 = neg * w
+            acc[:, cols, 0] = neg2 * c
+            acc[:, cols, 1] = neg2 * s
+            acc[:, cols, 2] = 0.0
+        for i, ref in enumerate(self.refs):  # polylines only (set-up-sized teams)
+            if not isinstance(ref, CircleReference):
+                xs[:, i], acc[:, i] = waypoint_reference(ref, ta)
+        if self.heading == "path":
+            for i in range(R):
+                xs[:, i] = path_heading(xs[:, i], ta)
+            acc[:, :, 2] = 0.0
+        return xs, acc
+
+
 def reference_arrays(
-    refs: list[CircleReference | WaypointReference],
+    refs: Sequence[CircleReference | WaypointReference],
     t: ArrayLike,
     *,
     heading: str = "reference",
@@ -160,7 +243,7 @@ def reference_arrays(
 
     Parameters
     ----------
-    refs : list of CircleReference or WaypointReference
+    refs : sequence of CircleReference or WaypointReference
         One per robot.
     t : array_like, shape (T,)
         Times (s).
@@ -172,16 +255,7 @@ def reference_arrays(
     -------
     x_ref : ndarray, shape (T, R, 6)
     a_ref : ndarray, shape (T, R, 3)
+        The same numbers as :func:`circle_reference` / :func:`waypoint_reference` robot by
+        robot (:class:`TeamReferences`; build one to evaluate a team's paths repeatedly).
     """
-    ta = _times(t)
-    xs = np.empty((ta.size, len(refs), 6))
-    acc = np.empty((ta.size, len(refs), 3))
-    for i, ref in enumerate(refs):  # set-up only, once per run
-        if isinstance(ref, CircleReference):
-            xs[:, i], acc[:, i] = circle_reference(ref, ta)
-        else:
-            xs[:, i], acc[:, i] = waypoint_reference(ref, ta)
-        if heading == "path":
-            xs[:, i] = path_heading(xs[:, i], ta)
-            acc[:, i, 2] = 0.0
-    return xs, acc
+    return TeamReferences.of(refs, heading).at(t)
