@@ -332,9 +332,21 @@ class LocalizationProblem:
         sig = check_sigma(sigma, m)
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
-        B = Df.shape[0]
         X0 = check_start(x0, batch_shape, k)
         X = self.initial_guess(Df) if X0 is None else X0
+        return self._solve_checked(Df, X, sig, opts, batch_shape)
+
+    def _solve_checked(
+        self, Df: FloatArray, X: FloatArray, sig: FloatArray | None, opts: SolveOptions,
+        batch_shape: tuple[int, ...],
+    ) -> LocalizationResult:
+        """:meth:`solve` on checked input, for a caller that checks once (the engine).
+
+        ``Df`` (B, m) ranges as :func:`check_distances` leaves them, ``X`` (B, k, 2) the
+        start (overwritten: pass a copy), ``sig`` (m,) or None, ``opts`` the options,
+        ``batch_shape`` the batch's shape (``prod == B``).
+        """
+        B = Df.shape[0]
         out = self._solve_flat(Df, X, sig, opts)
         if sig is None:
             sig = integrity.pooled_sigma(out["checks"], out["residual_rms"],
@@ -342,13 +354,13 @@ class LocalizationProblem:
             if sig is not None:  # the checks again, at the batch's estimated noise
                 Dz, Wc, unl, tmet, tl, eig = out["check_args"]
                 out["checks"] = integrity.check(self, out["solved"], Dz, Wc, unl, tmet, sig,
-                                                false_alarm, max_dop, tl, eig)
+                                                opts.false_alarm, opts.max_dop, tl, eig)
         recovered = np.zeros(B, dtype=bool)
-        if recover:
+        if opts.recover:
             recovered = recover_failed(self, Df, out, sig, opts)
-        if starts:
+        if opts.starts:
             recovered |= multi_start(self, Df, out, sig, opts)
-        return assemble(out, recovered, batch_shape, method, self.solver, k)
+        return assemble(out, recovered, batch_shape, opts.method, self.solver, self.n_robots)
 
     def _solve_flat(
         self, Df: FloatArray, X: FloatArray, sig: FloatArray | None, opts: SolveOptions

@@ -58,6 +58,7 @@ class Ranging:
     options: EngineOptions
     status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
     per_pairs: PairData | None = None  # of the current pairs (rebuilt when they grow)
+    solve_options: Any = None  # the solve's checked options (_loc_options.SolveOptions)
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,22 @@ def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Rangi
                     last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
                     iterative=iterative, centers=centers, reach=reach,
                     comm=float(scn.communication.range), left={}, versions=[pairs],
-                   options=options)
+                   options=options, solve_options=solve_options(scn, iterative, options))
+
+
+def solve_options(scn: Scenario, iterative: bool, options: EngineOptions) -> Any:
+    """The options of every solve of a run, checked once (``LocalizationProblem.solve``'s).
+
+    The covariance is not computed; a large team's iterative solver runs one phase at
+    ``options.iterative_tol`` / ``iterative_cg_rtol`` (warm-started), a small team's dense
+    solver the defaults (two phases).
+    """
+    from coopdiag.cooperation._loc_options import SolveOptions
+
+    if iterative:
+        return SolveOptions(method=scn.ranging.method, covariance=False, two_phase=False,
+                            tol=options.iterative_tol, cg_rtol=options.iterative_cg_rtol)
+    return SolveOptions(method=scn.ranging.method, covariance=False)
 
 
 def localize_step(
@@ -211,14 +227,9 @@ def localize_step(
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
     # the integrity checks (consistency needs the ranges' standard deviation)
-    sigma = pp.sigma
-    if rg.iterative:
-        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
-                               two_phase=False, tol=rg.options.iterative_tol,
-                               cg_rtol=rg.options.iterative_cg_rtol, sigma=sigma)
-    else:
-        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
-                               sigma=sigma)
+    # (LocalizationProblem.solve with the run's options, checked once at set-up)
+    res = rg.problem._solve_checked(ranges[None], np.array(x0, dtype=np.float64)[None],
+                                    pp.sigma, rg.solve_options, ())
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     status = np.asarray(res.status, dtype=np.int8).reshape(R)
     # per robot: an untrusted robot keeps its dead reckoning, the others take their fixes
