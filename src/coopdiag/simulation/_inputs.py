@@ -91,7 +91,8 @@ def make_block(
     j0 = -(-kb // S.timing.sensor_every)
     rows = max(0, (ke - 1) // S.timing.sensor_every - j0 + 1)
     if np.any(S.noise_std > 0):
-        noise = rng.standard_normal((rows, S.R, S.p)) * S.noise_std
+        noise = rng.standard_normal((rows, S.R, S.p))
+        noise *= S.noise_std  # in place: the same numbers, one block-sized array less
     else:
         noise = np.zeros((rows, S.R, S.p))
     return Block(kb=kb, ke=ke, j0=j0,

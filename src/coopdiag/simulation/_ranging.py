@@ -17,7 +17,7 @@ previous fix (the first from the known initial poses), one phase.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -220,20 +220,22 @@ def localize_step(
     ranges = np.full(rg.pairs.shape[0], np.nan)
     if n_linked:  # a pair out of range or sight draws nothing
         sel = np.flatnonzero(linked)
-        ranges[sel] = coop.measure_ranges(nodes, rg.pairs[sel], rg.config, rng,
-                                          n_anchors=a)
+        # (np.take: the rows of rg.pairs[sel], ten times faster than the fancy index)
+        ranges[sel] = coop.measure_ranges(nodes, np.take(rg.pairs, sel, axis=0), rg.config,
+                                          rng, n_anchors=a)
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
-    # the integrity checks (consistency needs the ranges' standard deviation)
-    # (LocalizationProblem.solve with the run's options, checked once at set-up)
+    # LocalizationProblem.solve with the run's options (checked once, at set-up) and the
+    # pairs' sigma (the integrity checks' consistency test needs it)
     res = rg.problem._solve_checked(ranges[None], np.array(x0, dtype=np.float64)[None],
                                     pp.sigma, rg.solve_options, ())
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     status = np.asarray(res.status, dtype=np.int8).reshape(R)
     # per robot: an untrusted robot keeps its dead reckoning, the others take their fixes
-    ok = np.asarray(res.trusted, dtype=bool).reshape(R) & np.all(np.isfinite(pos), axis=1)
+    ok = (np.asarray(res.trusted, dtype=bool).reshape(R) & np.isfinite(pos[:, 0])
+          & np.isfinite(pos[:, 1]))
     pos = np.where(ok[:, None], pos, np.nan)
     rg.last = np.where(ok[:, None], pos, rg.last)  # warm start from trusted fixes only
     rg.first = False
@@ -266,6 +268,7 @@ class FixLog:
     ranges: list[tuple[int, FloatArray]]  # (pair-set version, stored ranges)
     store_all: bool  # every pair's ranges kept (else robot 0's pairs only)
     robot0: int  # node index of robot 0 (the number of beacons)
+    rows_kept: dict[int, NDArray[np.intp]] = field(default_factory=dict)  # per version
 
     @classmethod
     def empty(cls, store_all: bool, robot0: int) -> FixLog:
@@ -286,4 +289,10 @@ class FixLog:
         self.true.append(true)
         self.ok.append(ok)
         self.status.append(rg.status)
-        self.ranges.append((version, ranges[self.kept(rg.versions[version])]))
+        if self.store_all:
+            self.ranges.append((version, ranges.copy()))  # ranges[kept]: every row
+            return
+        rows = self.rows_kept.get(version)
+        if rows is None:  # once per pair set, not per instant
+            rows = self.rows_kept[version] = self.kept(rg.versions[version])
+        self.ranges.append((version, ranges[rows]))

@@ -265,10 +265,12 @@ def _run(
     gain = scn.ranging.fix_gain
 
     def apply(pos: FloatArray, ok: NDArray[np.bool_], odo_snap: FloatArray) -> None:
-        # dead-reckoned position at the fix's instant, corrected by gain * innovation
-        pred = st.fix[ok] + odo_snap[ok] - st.odo_fix[ok]
-        st.fix[ok] = pred + gain * (pos[ok] - pred)
-        st.odo_fix[ok] = odo_snap[ok]
+        # dead-reckoned position at the fix's instant, corrected by gain * innovation;
+        # computed for every robot (the same operations), kept where the fix is accepted
+        pred = st.fix + odo_snap - st.odo_fix
+        keep = ok[:, None]
+        np.copyto(st.fix, pred + gain * (pos - pred), where=keep)
+        np.copyto(st.odo_fix, odo_snap, where=keep)
 
     parallel = options.use_parallel(R)
     bar, report = _progress(progress, N)

@@ -62,32 +62,35 @@ def iterate(
 
 @njit(cache=True)
 def _compact(D, W, c, ri0, ri1):  # pragma: no cover
-    """The equations measured in some problem of the batch (in order): D, W, c, ri0, ri1."""
+    """The equations measured in some problem of the batch (in order): D, W, c, ri0, ri1.
+
+    The measured set is irregular (the pairs in range), so its test is branch-free (a
+    branch per equation mispredicts about as often as not): every equation's index is
+    written, the count advances by whether it is kept.
+    """
     B, m = W.shape
-    keep = np.zeros(m, dtype=np.bool_)
+    idx = np.empty(m, dtype=np.int64)
     n = 0
     for s in range(m):
+        keep = False
         for b in range(B):
-            if W[b, s] != 0.0:
-                keep[s] = True
-                n += 1
-                break
+            keep |= W[b, s] != 0.0
+        idx[n] = s
+        n += keep
     Du = np.empty((B, n))
     Wu = np.empty((B, n))
     cu = np.empty((n, 2))
     r0u = np.empty(n, dtype=np.int64)
     r1u = np.empty(n, dtype=np.int64)
-    q = 0
-    for s in range(m):
-        if keep[s]:
-            for b in range(B):
-                Du[b, q] = D[b, s]
-                Wu[b, q] = W[b, s]
-            cu[q, 0] = c[s, 0]
-            cu[q, 1] = c[s, 1]
-            r0u[q] = ri0[s]
-            r1u[q] = ri1[s]
-            q += 1
+    for q in range(n):
+        s = idx[q]
+        for b in range(B):
+            Du[b, q] = D[b, s]
+            Wu[b, q] = W[b, s]
+        cu[q, 0] = c[s, 0]
+        cu[q, 1] = c[s, 1]
+        r0u[q] = ri0[s]
+        r1u[q] = ri1[s]
     return Du, Wu, cu, r0u, r1u
 
 
