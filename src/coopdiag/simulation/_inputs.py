@@ -11,6 +11,7 @@ run.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ from coopdiag.simulation.profiles import disturbance_signal, fault_signal
 from coopdiag.simulation.scenario import Scenario
 from coopdiag.simulation.trajectories import TeamReferences
 
-__all__ = ["disturbance_block", "make_block", "team_references"]
+__all__ = ["FixedInputs", "disturbance_block", "fixed_inputs", "make_block", "team_references"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +70,42 @@ def team_references(scn: Scenario) -> TeamReferences:
     return TeamReferences.of([rc.reference for rc in scn.robots], scn.heading_law())
 
 
+@dataclass(frozen=True)
+class FixedInputs:
+    """The inputs of steps ``[kb, ke)`` that draw nothing (:func:`fixed_inputs`)."""
+
+    kb: int
+    ke: int
+    ref_x: FloatArray
+    ref_a: FloatArray
+    fault_half: FloatArray
+    dist_half: FloatArray | None  # the disturbance when it has no noise, else None
+
+
+#: Passed where a generator is required but nothing is drawn (a noise-free disturbance).
+_NO_DRAWS = np.random.Generator(np.random.PCG64(0))
+
+
+def fixed_inputs(scn: Scenario, S: Setup, kb: int, ke: int,
+                 refs: TeamReferences) -> FixedInputs:
+    """References, faults and (without noise) the disturbance of steps ``[kb, ke)``.
+
+    Nothing here draws from the run's generator, so it may be computed ahead of its
+    block, on another thread (the engine does, while the current block runs): the same
+    arrays whenever they are computed.
+    """
+    dt, N = S.dt, S.N
+    t_step = np.arange(kb, ke) * dt
+    ref_x, ref_a = refs.at(t_step)
+    h_end = min(2 * ke, 2 * N)
+    t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
+    fault_half = fault_signal(scn.faults, S.R, S.r, t_half)
+    dist = None
+    if scn.disturbance.noise_std <= 0 or t_half.size == 0:  # disturbance_block: no draws
+        dist = disturbance_signal(scn.disturbance, S.R, S.q, t_half, _NO_DRAWS)
+    return FixedInputs(kb, ke, ref_x, ref_a, fault_half, dist)
+
+
 def make_block(
     scn: Scenario, S: Setup, kb: int, ke: int, rng: np.random.Generator,
     carry: dict[str, Any],
@@ -76,18 +113,22 @@ def make_block(
     """Generate the inputs of steps ``[kb, ke)``, drawing in the documented order.
 
     ``carry`` is the run's (empty at its first block): what a block leaves to the next,
-    the disturbance noise's last sample (``"n"``) and the team's reference paths gathered
-    once (``"refs"``, :func:`team_references`).
+    the disturbance noise's last sample (``"n"``), the team's reference paths gathered
+    once (``"refs"``, :func:`team_references`) and, when the engine started it, a future
+    of this block's :func:`fixed_inputs` (``"ahead"``; used if its steps are this
+    block's, else computed here).
     """
-    dt, N = S.dt, S.N
-    t_step = np.arange(kb, ke) * dt
     if "refs" not in carry:
         carry["refs"] = team_references(scn)
-    ref_x, ref_a = carry["refs"].at(t_step)
-    h_end = min(2 * ke, 2 * N)
-    t_half = np.arange(2 * kb, h_end + 1, dtype=np.float64) * (0.5 * dt)
-    fault_half = fault_signal(scn.faults, S.R, S.r, t_half)
-    dist_half = disturbance_block(scn.disturbance, S.R, S.q, t_half, rng, carry)
+    ahead = carry.pop("ahead", None)  # a Future of fixed_inputs, started by the engine
+    fixed = None if ahead is None else ahead.result()
+    if fixed is None or (fixed.kb, fixed.ke) != (kb, ke):
+        fixed = fixed_inputs(scn, S, kb, ke, carry["refs"])
+    ref_x, ref_a, fault_half = fixed.ref_x, fixed.ref_a, fixed.fault_half
+    dist_half = fixed.dist_half
+    if dist_half is None:  # its noise continues from the previous block's (drawn here)
+        t_half = np.arange(2 * kb, min(2 * ke, 2 * S.N) + 1, dtype=np.float64) * (0.5 * S.dt)
+        dist_half = disturbance_block(scn.disturbance, S.R, S.q, t_half, rng, carry)
     j0 = -(-kb // S.timing.sensor_every)
     rows = max(0, (ke - 1) // S.timing.sensor_every - j0 + 1)
     if np.any(S.noise_std > 0):

@@ -90,6 +90,7 @@ from __future__ import annotations
 import shutil
 import time as _time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path, PurePath
 from typing import Any, Literal
@@ -243,11 +244,28 @@ def _run(
     block_len = max(S.ranging_every, options.block_values // max(R * n, 1))
     carry: dict[str, Any] = {}  # what a block of inputs leaves to the next
 
-    def new_block(kb: int, k_need: int) -> Block:
+    def block_end(kb: int, k_need: int) -> int:
         want = max(k_need, kb + block_len)
         j = min(int(np.searchsorted(event_ends, want)), event_ends.size - 1)
-        ke = min(N + 1, int(event_ends[j]))
-        return _inputs.make_block(scn, S, kb, ke, rng, carry)
+        return min(N + 1, int(event_ends[j]))
+
+    def new_block(kb: int, k_need: int) -> Block:
+        return _inputs.make_block(scn, S, kb, block_end(kb, k_need), rng, carry)
+
+    # the next block's inputs that draw nothing (references, faults, a noise-free
+    # disturbance) are computed on a second thread while this block runs (numpy releases
+    # the GIL); its random draws stay here, in the documented order
+    threads: list[ThreadPoolExecutor] = []
+
+    def prefetch(kb: int) -> None:
+        if kb > N:
+            return
+        k_need = int(event_ends[min(int(np.searchsorted(event_ends, kb, side="right")),
+                                    event_ends.size - 1)])
+        if not threads:
+            threads.append(ThreadPoolExecutor(1, thread_name_prefix="coopdiag-inputs"))
+        carry["ahead"] = threads[0].submit(_inputs.fixed_inputs, scn, S, kb,
+                                           block_end(kb, k_need), carry["refs"])
 
     blk = new_block(0, 1)
 
@@ -278,6 +296,7 @@ def _run(
     initialized = False
     one_time = 0.0
     try:
+        prefetch(blk.ke)
         for e_idx, k in enumerate(events):
             # fixes arriving now, then a new ranging instant
             while pending and pending[0][0] == k:
@@ -286,6 +305,7 @@ def _run(
             k_next = events[e_idx + 1] if e_idx + 1 < len(events) else N + 1
             if k_next > blk.ke:  # the next interval needs inputs beyond this block
                 blk = new_block(k, k_next)
+                prefetch(blk.ke)
             if k % S.ranging_every == 0:
                 t_loc = _time.perf_counter()
                 version = len(rg.versions) - 1
@@ -319,6 +339,8 @@ def _run(
         store.close()
         raise
     finally:
+        for pool in threads:
+            pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.stop()
 

@@ -167,7 +167,7 @@ def _pcg(g, u, w, ri0, ri1, diag_add, Minv, cg_rtol, cg_max_iter, x, rr, z, p, q
     return it
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # without the GIL: the engine's input thread runs meanwhile
 def _iterate(
     X, D, W, c, ri0, ri1, gn, max_iter, tol, squared, scale, cg_rtol, cg_max_iter,
 ):  # pragma: no cover
