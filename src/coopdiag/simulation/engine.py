@@ -58,10 +58,13 @@ Large teams (nothing O(R^2), in set-up or per step):
   warm-started from the previous fix (the first from the known initial poses), one phase,
   tolerances ``EngineOptions.iterative_tol``, ``iterative_cg_rtol``.
 * **Memory.** References, faults, disturbances and sensor noise are generated in blocks of
-  about ``EngineOptions.block_values`` values per array (a small team: the whole run).
-  Stored are the series every ``simulation.store_every`` steps (``(T, R, n)`` arrays,
-  ``T = N / store_every + 1``), the fixes ``(K, R, 2)``, and the ranges ``(K, m)`` while
-  ``K m <= EngineOptions.ranges_store_max``; beyond, ``SimulationResult.ranges``/``pairs``
+  about ``EngineOptions.block_values`` values per array (a small team: the whole run);
+  while a block runs, the next one's draw-free inputs (references, faults, a noise-free
+  disturbance) are computed on one worker thread (one more block of them in memory; the
+  draws stay on the run's thread, in order: docs/architecture.md). Stored are the series
+  every ``simulation.store_every`` steps (``(T, R, n)`` arrays, ``T = N / store_every +
+  1``), the fixes ``(K, R, 2)``, and the ranges ``(K, m)`` while ``K m <=
+  EngineOptions.ranges_store_max``; beyond, ``SimulationResult.ranges``/``pairs``
   hold robot 0's pairs only (a note says so). A 1000-robot, 100 s run with
   ``store_every = 10`` peaks at ~0.75 GB resident (docs/paper-notes.md, S12).
   ``simulate(..., stream=target)`` writes the series, fixes and alarms to ``.npy`` files
