@@ -17,7 +17,7 @@ previous fix (the first from the known initial poses), one phase.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,6 +58,7 @@ class Ranging:
     options: EngineOptions
     status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
     per_pairs: PairData | None = None  # of the current pairs (rebuilt when they grow)
+    solve_options: Any = None  # the solve's checked options (_loc_options.SolveOptions)
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,22 @@ def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Rangi
                     last=x[:, :2].copy() if iterative else np.ones((R, 2)), first=True,
                     iterative=iterative, centers=centers, reach=reach,
                     comm=float(scn.communication.range), left={}, versions=[pairs],
-                   options=options)
+                   options=options, solve_options=solve_options(scn, iterative, options))
+
+
+def solve_options(scn: Scenario, iterative: bool, options: EngineOptions) -> Any:
+    """The options of every solve of a run, checked once (``LocalizationProblem.solve``'s).
+
+    The covariance is not computed; a large team's iterative solver runs one phase at
+    ``options.iterative_tol`` / ``iterative_cg_rtol`` (warm-started), a small team's dense
+    solver the defaults (two phases).
+    """
+    from coopdiag.cooperation._loc_options import SolveOptions
+
+    if iterative:
+        return SolveOptions(method=scn.ranging.method, covariance=False, two_phase=False,
+                            tol=options.iterative_tol, cg_rtol=options.iterative_cg_rtol)
+    return SolveOptions(method=scn.ranging.method, covariance=False)
 
 
 def localize_step(
@@ -204,25 +220,22 @@ def localize_step(
     ranges = np.full(rg.pairs.shape[0], np.nan)
     if n_linked:  # a pair out of range or sight draws nothing
         sel = np.flatnonzero(linked)
-        ranges[sel] = coop.measure_ranges(nodes, rg.pairs[sel], rg.config, rng,
-                                          n_anchors=a)
+        # (np.take: the rows of rg.pairs[sel], ten times faster than the fancy index)
+        ranges[sel] = coop.measure_ranges(nodes, np.take(rg.pairs, sel, axis=0), rg.config,
+                                          rng, n_anchors=a)
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
     x0 = np.ones((R, 2)) if rg.first and not rg.iterative else rg.last
-    # the integrity checks (consistency needs the ranges' standard deviation)
-    sigma = pp.sigma
-    if rg.iterative:
-        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
-                               two_phase=False, tol=rg.options.iterative_tol,
-                               cg_rtol=rg.options.iterative_cg_rtol, sigma=sigma)
-    else:
-        res = rg.problem.solve(ranges, x0, method=scn.ranging.method, covariance=False,
-                               sigma=sigma)
+    # LocalizationProblem.solve with the run's options (checked once, at set-up) and the
+    # pairs' sigma (the integrity checks' consistency test needs it)
+    res = rg.problem._solve_checked(ranges[None], np.array(x0, dtype=np.float64)[None],
+                                    pp.sigma, rg.solve_options, ())
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     status = np.asarray(res.status, dtype=np.int8).reshape(R)
     # per robot: an untrusted robot keeps its dead reckoning, the others take their fixes
-    ok = np.asarray(res.trusted, dtype=bool).reshape(R) & np.all(np.isfinite(pos), axis=1)
+    ok = (np.asarray(res.trusted, dtype=bool).reshape(R) & np.isfinite(pos[:, 0])
+          & np.isfinite(pos[:, 1]))
     pos = np.where(ok[:, None], pos, np.nan)
     rg.last = np.where(ok[:, None], pos, rg.last)  # warm start from trusted fixes only
     rg.first = False
@@ -255,6 +268,7 @@ class FixLog:
     ranges: list[tuple[int, FloatArray]]  # (pair-set version, stored ranges)
     store_all: bool  # every pair's ranges kept (else robot 0's pairs only)
     robot0: int  # node index of robot 0 (the number of beacons)
+    rows_kept: dict[int, NDArray[np.intp]] = field(default_factory=dict)  # per version
 
     @classmethod
     def empty(cls, store_all: bool, robot0: int) -> FixLog:
@@ -275,4 +289,10 @@ class FixLog:
         self.true.append(true)
         self.ok.append(ok)
         self.status.append(rg.status)
-        self.ranges.append((version, ranges[self.kept(rg.versions[version])]))
+        if self.store_all:
+            self.ranges.append((version, ranges.copy()))  # ranges[kept]: every row
+            return
+        rows = self.rows_kept.get(version)
+        if rows is None:  # once per pair set, not per instant
+            rows = self.rows_kept[version] = self.kept(rg.versions[version])
+        self.ranges.append((version, ranges[rows]))

@@ -58,10 +58,13 @@ Large teams (nothing O(R^2), in set-up or per step):
   warm-started from the previous fix (the first from the known initial poses), one phase,
   tolerances ``EngineOptions.iterative_tol``, ``iterative_cg_rtol``.
 * **Memory.** References, faults, disturbances and sensor noise are generated in blocks of
-  about ``EngineOptions.block_values`` values per array (a small team: the whole run).
-  Stored are the series every ``simulation.store_every`` steps (``(T, R, n)`` arrays,
-  ``T = N / store_every + 1``), the fixes ``(K, R, 2)``, and the ranges ``(K, m)`` while
-  ``K m <= EngineOptions.ranges_store_max``; beyond, ``SimulationResult.ranges``/``pairs``
+  about ``EngineOptions.block_values`` values per array (a small team: the whole run);
+  while a block runs, the next one's draw-free inputs (references, faults, a noise-free
+  disturbance) are computed on one worker thread (one more block of them in memory; the
+  draws stay on the run's thread, in order: docs/architecture.md). Stored are the series
+  every ``simulation.store_every`` steps (``(T, R, n)`` arrays, ``T = N / store_every +
+  1``), the fixes ``(K, R, 2)``, and the ranges ``(K, m)`` while ``K m <=
+  EngineOptions.ranges_store_max``; beyond, ``SimulationResult.ranges``/``pairs``
   hold robot 0's pairs only (a note says so). A 1000-robot, 100 s run with
   ``store_every = 10`` peaks at ~0.75 GB resident (docs/paper-notes.md, S12).
   ``simulate(..., stream=target)`` writes the series, fixes and alarms to ``.npy`` files
@@ -90,6 +93,7 @@ from __future__ import annotations
 import shutil
 import time as _time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path, PurePath
 from typing import Any, Literal
@@ -241,13 +245,30 @@ def _run(
     # an event, where the next one starts, so the noise carried across blocks continues
     # exactly (no overlap, nothing drawn twice)
     block_len = max(S.ranging_every, options.block_values // max(R * n, 1))
-    carry: dict[str, FloatArray] = {}
+    carry: dict[str, Any] = {}  # what a block of inputs leaves to the next
 
-    def new_block(kb: int, k_need: int) -> Block:
+    def block_end(kb: int, k_need: int) -> int:
         want = max(k_need, kb + block_len)
         j = min(int(np.searchsorted(event_ends, want)), event_ends.size - 1)
-        ke = min(N + 1, int(event_ends[j]))
-        return _inputs.make_block(scn, S, kb, ke, rng, carry)
+        return min(N + 1, int(event_ends[j]))
+
+    def new_block(kb: int, k_need: int) -> Block:
+        return _inputs.make_block(scn, S, kb, block_end(kb, k_need), rng, carry)
+
+    # the next block's inputs that draw nothing (references, faults, a noise-free
+    # disturbance) are computed on a second thread while this block runs (numpy releases
+    # the GIL); its random draws stay here, in the documented order
+    threads: list[ThreadPoolExecutor] = []
+
+    def prefetch(kb: int) -> None:
+        if kb > N:
+            return
+        k_need = int(event_ends[min(int(np.searchsorted(event_ends, kb, side="right")),
+                                    event_ends.size - 1)])
+        if not threads:
+            threads.append(ThreadPoolExecutor(1, thread_name_prefix="coopdiag-inputs"))
+        carry["ahead"] = threads[0].submit(_inputs.fixed_inputs, scn, S, kb,
+                                           block_end(kb, k_need), carry["refs"])
 
     blk = new_block(0, 1)
 
@@ -265,10 +286,12 @@ def _run(
     gain = scn.ranging.fix_gain
 
     def apply(pos: FloatArray, ok: NDArray[np.bool_], odo_snap: FloatArray) -> None:
-        # dead-reckoned position at the fix's instant, corrected by gain * innovation
-        pred = st.fix[ok] + odo_snap[ok] - st.odo_fix[ok]
-        st.fix[ok] = pred + gain * (pos[ok] - pred)
-        st.odo_fix[ok] = odo_snap[ok]
+        # dead-reckoned position at the fix's instant, corrected by gain * innovation;
+        # computed for every robot (the same operations), kept where the fix is accepted
+        pred = st.fix + odo_snap - st.odo_fix
+        keep = ok[:, None]
+        np.copyto(st.fix, pred + gain * (pos - pred), where=keep)
+        np.copyto(st.odo_fix, odo_snap, where=keep)
 
     parallel = options.use_parallel(R)
     bar, report = _progress(progress, N)
@@ -276,6 +299,7 @@ def _run(
     initialized = False
     one_time = 0.0
     try:
+        prefetch(blk.ke)
         for e_idx, k in enumerate(events):
             # fixes arriving now, then a new ranging instant
             while pending and pending[0][0] == k:
@@ -284,6 +308,7 @@ def _run(
             k_next = events[e_idx + 1] if e_idx + 1 < len(events) else N + 1
             if k_next > blk.ke:  # the next interval needs inputs beyond this block
                 blk = new_block(k, k_next)
+                prefetch(blk.ke)
             if k % S.ranging_every == 0:
                 t_loc = _time.perf_counter()
                 version = len(rg.versions) - 1
@@ -317,6 +342,8 @@ def _run(
         store.close()
         raise
     finally:
+        for pool in threads:
+            pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.stop()
 
