@@ -62,7 +62,10 @@ def test_campaign_bad_input(short_scenario: Path, tmp_path: Path, bad: list[str]
 @pytest.mark.parametrize("bad, flag", [
     (["--fault-free-share", "2"], "--fault-free-share"),
     (["--min-magnitude", "9", "--max-magnitude", "3"], "--min-magnitude / --max-magnitude"),
-    (["--max-runs", "-5"], "--max-runs -5"),
+    (["--max-runs", "-5"], "--max-runs: expected an integer >= 1, received -5"),
+    (["--workers", "0"], "--workers: expected an integer >= 1, received 0"),
+    (["--runs", "3", "--max-runs", "2"], "--runs: 3 is more than the limit of 2 runs "
+     "(--max-runs); raise --max-runs to allow it"),
 ])
 def test_campaign_errors_name_the_flags(short_scenario: Path, tmp_path: Path,
                                         capsys: pytest.CaptureFixture[str], bad: list[str],
@@ -71,4 +74,20 @@ def test_campaign_errors_name_the_flags(short_scenario: Path, tmp_path: Path,
     assert main(["campaign", str(short_scenario), "--out", str(out), "--runs", "2",
                  *bad]) == 2
     err = capsys.readouterr().err
-    assert flag in err and "FaultSampling" not in err and "pass --max-runs" not in err
+    assert flag in err and "FaultSampling" not in err and "CampaignOptions" not in err
+
+
+def test_fault_kinds_help_lists_the_registry(capsys: pytest.CaptureFixture[str]) -> None:
+    from coopdiag.diagnosis.fault_kinds import (
+        FaultKind,
+        register_fault_kind,
+        unregister_fault_kind,
+    )
+
+    register_fault_kind(FaultKind("toy-step", lambda tau, w: tau >= 0, "a toy kind"))
+    try:  # registered after the command line was imported: the help still names it
+        assert main(["campaign", "--help"]) == 0
+    finally:
+        unregister_fault_kind("toy-step")
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert '"abrupt", "ramp", "intermittent" or "toy-step"' in help_text

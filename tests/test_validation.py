@@ -234,7 +234,7 @@ def test_check_choice_lists_the_choices(value: object) -> None:
 
 @pytest.mark.parametrize("value", [-1, 2**64, True, 1.5, "abc", None])
 def test_check_seed_refuses(value: object) -> None:
-    with pytest.raises(ArgumentError, match=r"^seed: expected an integer >= 0 and <= "):
+    with pytest.raises(ArgumentError, match=r"^seed: expected an integer in 0..2\^64-1, received"):
         check_seed(value)
 
 

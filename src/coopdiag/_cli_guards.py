@@ -61,10 +61,12 @@ def default_out(scenario: Path, suffix: str = "") -> Path:
 
 
 def check_seed(seed: int | None) -> None:
-    from coopdiag._validation import MAX_SEED
+    """``--seed``: :func:`coopdiag._validation.check_seed` naming the flag (None: the
+    scenario's seed); raises its ArgumentError (exit status 2)."""
+    from coopdiag._validation import check_seed as _check_seed
 
-    if seed is not None and not 0 <= seed <= MAX_SEED:
-        raise BadInputError(f"--seed {seed}: expected an integer in 0..2^64-1")
+    if seed is not None:
+        _check_seed(seed, "--seed")
 
 
 def check_limits(sc: Scenario, *, runs: int = 1, workers: int = 1, max_memory: str = MAX_MEMORY,

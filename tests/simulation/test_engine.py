@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from coopdiag.errors import CoopdiagError, MissingMeasurementError, ScenarioError
+from coopdiag.errors import ArgumentError, CoopdiagError, MissingMeasurementError, ScenarioError
 from coopdiag.observers import StepSizeError
 from coopdiag.simulation import Scenario, SimulationResult, simulate
 from coopdiag.simulation.engine import (
@@ -194,6 +194,13 @@ def test_bad_arguments(paper):
         simulate(paper, engine="fortran")  # type: ignore[arg-type]
     with pytest.raises(CoopdiagError, match="seed"):
         simulate(paper, seed=-1)
+
+
+@pytest.mark.parametrize("seed", [True, 2**64, -1, 1.0, "1"])
+def test_the_seed_is_checked_by_the_one_seed_check(paper, seed):
+    # a bool is not an integer, and a seed outside 0..2**64-1 is refused (check_seed)
+    with pytest.raises(ArgumentError, match=r"^seed: expected an integer in 0\.\.2\^64-1"):
+        simulate(paper, seed=seed)
 
 
 # ---------------------------------------------------------------------- large teams

@@ -95,19 +95,23 @@ def test_a_scheduler_that_does_not_answer_leaves_no_new_folder(short: Scenario,
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"runs": 0}, "--runs 0: expected a positive number of runs"),
-    ({"runs": 5, "max_runs": 4}, "--runs 5: more than the limit of 4 runs"),
-    ({"runs": 1, "max_runs": 0}, "--max-runs 0: expected a positive number of runs"),
-    ({"runs": 1, "seed": -1}, r"--seed -1: expected an integer in 0..2\^64-1"),
-    ({"runs": 1, "seed": 2**64}, "--seed 18446744073709551616: expected an integer"),
-    ({"runs": 1, "connect_timeout": float("nan")}, r"--connect-timeout nan: expected seconds"),
-    ({"runs": 1, "connect_timeout": 3601.0}, r"--connect-timeout 3601.0: expected seconds"),
-    ({"runs": 1, "workers": 0}, "--workers 0: expected at least 1 worker process"),
-    ({"runs": 1.0}, "--runs 1.0: expected an integer"),
-    ({"runs": True}, "--runs True: expected an integer"),
-    ({"runs": 1, "insecure": "yes"}, "--insecure 'yes': expected True or False"),
+    ({"runs": 0}, r"CampaignOptions.runs: expected an integer >= 1, received 0"),
+    ({"runs": 5, "max_runs": 4}, r"CampaignOptions.runs: 5 is more than the limit of 4 runs "
+     r"\(CampaignOptions.max_runs\); raise CampaignOptions.max_runs"),
+    ({"runs": 1, "max_runs": 0}, r"CampaignOptions.max_runs: expected an integer >= 1"),
+    ({"runs": 1, "seed": -1}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "seed": 2**64}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "seed": True}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "connect_timeout": float("nan")},
+     r"CampaignOptions.connect_timeout: expected a finite number > 0 and <= 3600"),
+    ({"runs": 1, "connect_timeout": 3601.0}, r"CampaignOptions.connect_timeout: expected"),
+    ({"runs": 1, "workers": 0}, r"CampaignOptions.workers: expected an integer >= 1"),
+    ({"runs": 1.0}, r"CampaignOptions.runs: expected an integer >= 1, received 1.0"),
+    ({"runs": True}, r"CampaignOptions.runs: expected an integer >= 1, received True"),
+    ({"runs": 1, "insecure": "yes"}, r"CampaignOptions.insecure: expected True or False"),
 ])
-def test_bad_options_name_their_flag(kwargs: dict[str, Any], message: str) -> None:
+def test_bad_options_name_their_field(kwargs: dict[str, Any], message: str) -> None:
+    # the library names the fields, as FaultSampling does (the command line maps to flags)
     with pytest.raises(ArgumentError, match=f"^{message}"):
         CampaignOptions(**kwargs)
 

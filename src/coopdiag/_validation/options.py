@@ -177,7 +177,11 @@ def check_seed(value: object, name: str = "seed") -> int:
     ArgumentError
         Not an integer (a bool, a float, a string) or outside ``[0, 2**64 - 1]``.
     """
-    return check_int(value, name, low=0, high=MAX_SEED)
+    try:
+        return check_int(value, name, low=0, high=MAX_SEED)
+    except ArgumentError:  # name the range as a person writes it, not 1.84467e+19
+        raise ArgumentError(f"{name}: expected an integer in 0..2^64-1, received "
+                            f"{_received(value)}") from None
 
 
 def check_flag(value: object, name: str) -> bool:

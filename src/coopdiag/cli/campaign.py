@@ -45,16 +45,32 @@ def _fault_kinds(text: str) -> tuple[str, ...]:
     return kinds
 
 
-#: FaultSampling's fields as ``campaign``'s flags set them.
-_SAMPLING_FLAGS = {"FaultSampling.fault_free_share": "--fault-free-share",
-                   "FaultSampling.magnitude": "--min-magnitude / --max-magnitude",
-                   "FaultSampling.kinds": "--fault-kinds"}
+#: The options objects' fields as ``campaign``'s flags set them (the library names the
+#: fields, the command line its flags).
+_FLAGS = {"FaultSampling.fault_free_share": "--fault-free-share",
+          "FaultSampling.magnitude": "--min-magnitude / --max-magnitude",
+          "FaultSampling.kinds": "--fault-kinds",
+          "CampaignOptions.max_runs": "--max-runs",
+          "CampaignOptions.runs": "--runs",
+          "CampaignOptions.seed": "--seed",
+          "CampaignOptions.connect_timeout": "--connect-timeout",
+          "CampaignOptions.workers": "--workers",
+          "CampaignOptions.insecure": "--insecure"}
 
 
 def _as_flags(message: str) -> str:
-    for field, flag in _SAMPLING_FLAGS.items():
+    for field, flag in _FLAGS.items():
         message = message.replace(field, flag)
     return message
+
+
+def _kinds_help() -> str:
+    """``--fault-kinds``' help: the kinds of the fault-kind registry when the help is built."""
+    from coopdiag.diagnosis.fault_kinds import fault_kind_names
+    from coopdiag.models.registry import choices_text
+
+    return ("Comma-separated fault kinds to sample from uniformly (kinds of the fault-kind "
+            f"registry: {choices_text(fault_kind_names())}).")
 
 
 def _print_campaign(con: Console, summary: CampaignSummary, out: Path, wall: float) -> None:
@@ -109,8 +125,7 @@ def campaign(
     max_magnitude: Annotated[float, typer.Option(
         "--max-magnitude", help="Largest sampled fault size |f| (N m).")] = 8.0,
     fault_kinds: Annotated[str, typer.Option(
-        "--fault-kinds", help="Comma-separated fault kinds to sample from uniformly (kinds "
-        "of the fault-kind registry: abrupt, ramp, intermittent, ...).")] = "abrupt",
+        "--fault-kinds", help=_kinds_help())] = "abrupt",  # evaluated as --help is built
 ) -> int:
     """Run a Monte-Carlo fault campaign on Dask; resumable (re-run to finish what is missing).
 
@@ -122,9 +137,12 @@ def campaign(
     from coopdiag.simulation.montecarlo import FaultSampling
     from coopdiag.workflows.campaign import CampaignOptions, open_campaign
 
-    options = CampaignOptions(runs=runs, seed=seed, scheduler=scheduler, insecure=insecure,
-                              connect_timeout=connect_timeout, workers=workers,
-                              max_runs=max_runs)
+    try:
+        options = CampaignOptions(runs=runs, seed=seed, scheduler=scheduler,
+                                  insecure=insecure, connect_timeout=connect_timeout,
+                                  workers=workers, max_runs=max_runs)
+    except ArgumentError as exc:  # name the flags, not the dataclass fields
+        raise BadInputError(_as_flags(str(exc))) from None
     sc = load_scenario(scenario)
     out_dir = out if out is not None else _default_out(scenario, "-campaign")
     check_out(out_dir, resume_marker="campaign.json")

@@ -97,6 +97,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag._validation import check_seed
 from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.simulation import _inputs, _ranging
 from coopdiag.simulation._assemble import assemble_simulation_result
@@ -188,8 +189,8 @@ def simulate(
         )
     if engine not in ("numba", "numpy"):
         raise ArgumentError(f"engine: expected 'numba' or 'numpy', received {engine!r}")
-    if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
-        raise ArgumentError(f"seed: expected a non-negative integer, received {seed!r}")
+    if seed is not None:
+        check_seed(seed)
     if options is None:
         options = EngineOptions()
     elif not isinstance(options, EngineOptions):

@@ -13,8 +13,8 @@ printed here (the command line prints, docs/architecture.md)::
         print(campaign.n_done, "done,", campaign.n_missing, "to run")
         report = campaign.run(progress=lambda p: print(p.done, p.total, p.eta))
 
-Option checks name the flags of ``coopdiag campaign`` (``--runs``, ``--workers``, ...), as
-the command line shows them.
+Option checks name the fields (``CampaignOptions.runs``, ``FaultSampling.kinds``), as the
+other options objects do; the command line maps them to its flags (``--runs``).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from coopdiag._validation import MAX_SEED
+from coopdiag._validation import check_flag, check_int, check_number, check_seed
 from coopdiag.diagnosis.campaign_stats import (
     CampaignROC,
     CampaignSummary,
@@ -62,12 +62,6 @@ MAX_RUNS = 100_000
 MAX_CONNECT_TIMEOUT = 3600.0
 
 
-def _check_integer(value: object, flag: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ArgumentError(f"{flag} {value!r}: expected an integer")
-    return value
-
-
 @dataclass(frozen=True)
 class CampaignOptions:
     """How a campaign runs: the options of ``coopdiag campaign``, checked at construction.
@@ -94,8 +88,8 @@ class CampaignOptions:
     Raises
     ------
     ArgumentError
-        The first bad option, named by its flag (``--runs 0: expected a positive number
-        of runs``).
+        The first bad option, named by its field (``CampaignOptions.runs: expected an
+        integer >= 1, received 0``; ``coopdiag campaign`` shows its flag instead).
     SchedulerError
         A malformed or insecure scheduler address.
     """
@@ -109,28 +103,18 @@ class CampaignOptions:
     max_runs: int = MAX_RUNS
 
     def __post_init__(self) -> None:
-        runs = _check_integer(self.runs, "--runs")
-        max_runs = _check_integer(self.max_runs, "--max-runs")
-        if runs < 1:
-            raise ArgumentError(f"--runs {runs}: expected a positive number of runs")
-        if max_runs < 1:
-            raise ArgumentError(f"--max-runs {max_runs}: expected a positive number of runs")
+        runs = check_int(self.runs, "CampaignOptions.runs", low=1)
+        max_runs = check_int(self.max_runs, "CampaignOptions.max_runs", low=1)
         if runs > max_runs:
-            raise ArgumentError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs "
-                                "(--max-runs); pass a larger --max-runs to allow it")
-        seed = _check_integer(self.seed, "--seed")
-        if not 0 <= seed <= MAX_SEED:
-            raise ArgumentError(f"--seed {seed}: expected an integer in 0..2^64-1")
-        timeout = self.connect_timeout
-        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
-                or not 0 < timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
-            raise ArgumentError(f"--connect-timeout {timeout}: expected seconds in "
-                                f"(0, {MAX_CONNECT_TIMEOUT:g}]")
-        workers = _check_integer(self.workers, "--workers")
-        if self.scheduler is None and workers < 1:
-            raise ArgumentError(f"--workers {workers}: expected at least 1 worker process")
-        if not isinstance(self.insecure, bool):
-            raise ArgumentError(f"--insecure {self.insecure!r}: expected True or False")
+            raise ArgumentError(f"CampaignOptions.runs: {runs:,} is more than the limit of "
+                                f"{max_runs:,} runs (CampaignOptions.max_runs); raise "
+                                "CampaignOptions.max_runs to allow it")
+        check_seed(self.seed, "CampaignOptions.seed")
+        check_number(self.connect_timeout, "CampaignOptions.connect_timeout", low=0.0,
+                     high=MAX_CONNECT_TIMEOUT, low_open=True)  # also refuses nan and inf
+        check_int(self.workers, "CampaignOptions.workers",
+                  low=1 if self.scheduler is None else None)
+        check_flag(self.insecure, "CampaignOptions.insecure")
         if self.scheduler is not None:
             montecarlo.check_scheduler(self.scheduler, insecure=self.insecure)
 
