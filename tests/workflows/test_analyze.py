@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coopdiag.analysis import robot_observability
-from coopdiag.errors import ScenarioError
+from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.models.registry import output_sets
 from coopdiag.simulation.inspection import model_groups
@@ -51,3 +51,17 @@ def test_load_scenario_names_the_file(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=rf"^{p}: beacons: "):
         load_scenario(p)
     assert load_scenario(p, check_anchors=False).beacons[2].position[0] == 10.0
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: analyze_scenario("x.toml"),  # type: ignore[arg-type]
+     r"^scenario: expected a coopdiag Scenario .*str; read the file with "
+     r"coopdiag.workflows.load_scenario\('x.toml'\)"),
+    (lambda: load_scenario(3),  # type: ignore[arg-type]
+     r"^path: expected a path \(str or pathlib.Path\), received int 3"),
+    (lambda: load_scenario(None),  # type: ignore[arg-type]
+     r"^path: expected a path"),
+])
+def test_wrong_argument_types_name_the_argument(call: object, match: str) -> None:
+    with pytest.raises(ArgumentError, match=match):
+        call()  # type: ignore[operator]

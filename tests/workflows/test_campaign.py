@@ -10,7 +10,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from coopdiag.errors import ArgumentError, CampaignInterrupted, SchedulerError
+from coopdiag.errors import ArgumentError, CampaignInterrupted, IntegrityError, SchedulerError
 from coopdiag.simulation import montecarlo
 from coopdiag.simulation.montecarlo import FaultSampling, RunSpec, sample_runs
 from coopdiag.simulation.scenario import Scenario
@@ -130,7 +130,22 @@ def test_open_campaign_refuses_the_wrong_objects(short: Scenario, tmp_path: Path
         open_campaign(short, tmp_path / "c", {"runs": 1})  # type: ignore[arg-type]
     with pytest.raises(ArgumentError, match="sampling: expected a FaultSampling"):
         open_campaign(short, tmp_path / "c", CampaignOptions(runs=1), {})  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match=r"^scenario: expected a coopdiag Scenario .*str"
+                       r".*load_scenario\('x.toml'\)"):
+        open_campaign("x.toml", tmp_path / "c", CampaignOptions(runs=1))  # type: ignore[arg-type]
     assert not (tmp_path / "c").exists()
+
+
+def test_open_campaign_refuses_a_bad_folder_before_any_run(short: Scenario,
+                                                           tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("mine")
+    with pytest.raises(ArgumentError, match="^folder .*: exists and is not a directory"):
+        open_campaign(short, tmp_path / "file", CampaignOptions(runs=1))
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    with pytest.raises(IntegrityError, match="holds files of its own .* and no campaign.json"):
+        open_campaign(short, tmp_path / "mine", CampaignOptions(runs=1))
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]
 
 
 def test_the_eta_uses_completed_runs_only() -> None:

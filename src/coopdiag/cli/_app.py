@@ -3,7 +3,6 @@ the ``--out`` guard (no command here; they register themselves in the modules be
 
 from __future__ import annotations
 
-import os
 import re
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -14,8 +13,6 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 from rich.console import Console
 from rich.markup import escape
-
-from coopdiag._cli_guards import BadInputError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily (start-up time); types only here
     from coopdiag.simulation.scenario import Scenario
@@ -140,33 +137,9 @@ def load_scenario(path: Path, anchors: bool = True) -> Scenario:
 
 def check_out(out: Path, output_set: Sequence[str] | None = None,
               resume_marker: str | None = None) -> None:
-    """Refuse a bad --out now; ``output_set``: the exact names of the command's set;
-    ``resume_marker``: the file a folder the command adds to must hold (campaign.json)."""
-    if output_set is not None or resume_marker is not None:  # refuse now, not after the run
-        from coopdiag.io.atomic import OutputTransaction
-        from coopdiag.io.lock import LOCK_NAME
+    """Refuse a bad --out now (:func:`coopdiag.workflows._checks.check_out` naming the flag);
+    ``output_set``: the exact names of the command's set; ``resume_marker``: the file a
+    folder the command adds to must hold (campaign.json)."""
+    from coopdiag.workflows._checks import check_out as _check_out
 
-        if out.is_dir():
-            check = OutputTransaction(out, replaceable=output_set or ())
-            if output_set is not None:
-                check.check_replaceable()
-            if resume_marker is not None:
-                check.check_resumable(resume_marker, own=(LOCK_NAME,))
-    if out.exists() and not out.is_dir():
-        raise BadInputError(f"--out {out}: exists and is not a directory; choose a directory")
-    p = out.absolute().parent
-    while not p.exists():
-        p = p.parent
-    if not p.is_dir():
-        raise BadInputError(f"--out {out}: {p} is a file, not a directory")
-    for d in (p, out) if out.is_dir() else (p,):
-        if not os.access(d, os.W_OK | os.X_OK):
-            raise BadInputError(f"--out {out}: no permission to write in {d}; choose another "
-                                "directory")
-    from coopdiag.io.atomic import _create_temp_file
-
-    try:  # access() can say yes on a read-only mount or to root: try it
-        _create_temp_file(p, "write-test").unlink()
-    except OSError as exc:
-        raise BadInputError(f"--out {out}: cannot write in {p} ({exc.strerror}); choose "
-                            "another directory") from None
+    _check_out(out, output_set, resume_marker, name="--out")

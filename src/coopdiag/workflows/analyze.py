@@ -22,6 +22,7 @@ from coopdiag.models.registry import output_sets
 from coopdiag.observers.robot import ObserverConditions, observer_conditions
 from coopdiag.simulation.inspection import initial_positions, initial_range_pairs, model_groups
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows._checks import check_scenario
 
 __all__ = [
     "LocalizabilityAnalysis",
@@ -175,8 +176,13 @@ def analyze_scenario(scenario: Scenario) -> ScenarioAnalysis:
     Returns
     -------
     ScenarioAnalysis
+
+    Raises
+    ------
+    ArgumentError
+        ``scenario`` is not a Scenario (e.g. a path: read it with :func:`load_scenario`).
     """
-    ob = scenario.observer
+    ob = check_scenario(scenario).observer
     groups = []
     for label, model, robots in model_groups(scenario):
         sets = tuple(

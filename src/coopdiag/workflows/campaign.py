@@ -44,6 +44,7 @@ from coopdiag.simulation import montecarlo
 from coopdiag.simulation.inspection import shared_actuators
 from coopdiag.simulation.montecarlo import FaultSampling, RunSpec
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows._checks import check_out, check_scenario
 
 __all__ = [
     "MAX_CONNECT_TIMEOUT",
@@ -329,25 +330,31 @@ def open_campaign(
 
     Raises
     ------
+    ArgumentError
+        ``scenario``, ``options`` or ``sampling`` of the wrong class, or ``folder`` a file
+        or not writable.
     ScenarioError
         The folder holds another campaign (other scenario, seed or sampling).
+    IntegrityError
+        The folder holds files of another command or of the user, and no campaign.
     IntegrityError
         Its ``campaign.json`` is not a campaign identity.
     FolderLockedError
         Another live process runs a campaign there.
     """
+    check_scenario(scenario)
     if not isinstance(options, CampaignOptions):
         raise ArgumentError(f"options: expected a CampaignOptions, received "
                             f"{type(options).__name__}")
     s = FaultSampling() if sampling is None else sampling
     if not isinstance(s, FaultSampling):
         raise ArgumentError(f"sampling: expected a FaultSampling, received {type(s).__name__}")
+    path = check_out(folder, resume_marker="campaign.json", name="folder")
     specs = montecarlo.sample_runs(options.runs, n_robots=scenario.n_robots,
                                    n_actuators=shared_actuators(scenario),
                                    duration=scenario.simulation.duration, sampling=s,
                                    seed=options.seed)
     identity = campaign_identity(scenario_to_toml(scenario), options.seed, asdict(s))
-    path = Path(folder)
     fresh = not path.exists()  # then a failure before any run removes what we created
     store = CampaignStore(path, identity, lock=True, check_row=row_problem)
     return Campaign(scenario, path, options, specs, store, fresh)

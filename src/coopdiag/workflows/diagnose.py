@@ -18,10 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from coopdiag._validation import read_config_text
+from coopdiag._version import __version__
 from coopdiag.io.logs import read_log
 from coopdiag.io.team_file import load_team
 from coopdiag.logs.pipeline import diagnose_log
 from coopdiag.logs.result import LogDiagnosis
+from coopdiag.workflows._checks import check_out, check_path
 
 __all__ = ["DiagnosedLog", "diagnose_recording"]
 
@@ -53,7 +55,7 @@ def diagnose_recording(
     team: str | os.PathLike[str],
     out: str | os.PathLike[str],
     *,
-    version: str,
+    version: str = __version__,
     title: str | None = None,
     command: Sequence[str] = ("coopdiag", "diagnose"),
 ) -> DiagnosedLog:
@@ -66,9 +68,10 @@ def diagnose_recording(
     team : path-like
         Its team file (robot names, models, topics, ``[observer]``, ``[diagnosis]``).
     out : path-like
-        Output directory, published as a whole.
+        Output directory, published as a whole; checked before the log is read (not a
+        file, writable, nothing but a coopdiag output set in it).
     version : str
-        The coopdiag version named in the report and the manifest.
+        The coopdiag version named in the report and the manifest; default this package's.
     title : str, optional
         The report's title; default ``"coopdiag diagnose: <log name>"``.
     command : sequence of str
@@ -80,11 +83,20 @@ def diagnose_recording(
 
     Raises
     ------
+    ArgumentError
+        ``log``, ``team`` or ``out`` is not a path, or ``out`` is a file or not writable.
+    IntegrityError
+        ``out`` holds files coopdiag did not write.
     ScenarioError
         The team file is invalid.
     LogFormatError
         The log cannot be read as the team file describes it.
     """
+    check_path(log, "log")
+    check_path(team, "team")
+    from coopdiag.report.log_output import LOG_REPLACEABLE
+
+    check_out(out, LOG_REPLACEABLE)
     team_config = load_team(team)
     recorded = read_log(log, team_config)
     t0 = time.perf_counter()

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 
 from coopdiag.errors import DegenerateGeometryError, ScenarioError
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows._checks import check_path
 
 __all__ = ["load_scenario"]
 
@@ -32,11 +32,13 @@ def load_scenario(path: str | os.PathLike[str], *, check_anchors: bool = True) -
 
     Raises
     ------
+    ArgumentError
+        ``path`` is not a path (a str or ``os.PathLike``).
     ScenarioError
         No such file, a directory, invalid TOML or content (every problem listed), or
         degenerate beacons.
     """
-    p = Path(path)
+    p = check_path(path, "path")
     if not p.exists():
         raise ScenarioError(f"{p}: no such scenario file")
     if p.is_dir():

@@ -19,9 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from coopdiag._validation import check_seed
+from coopdiag._version import __version__
 from coopdiag.simulation.result import SimulationResult
 from coopdiag.simulation.scenario import Scenario
 from coopdiag.simulation.stream import StreamTarget
+from coopdiag.workflows._checks import check_out, check_record, check_runs, check_scenario
 
 if TYPE_CHECKING:
     from coopdiag.report.targets import Target
@@ -121,8 +124,8 @@ def run_and_write(
     seed: int,
     out: str | os.PathLike[str],
     *,
-    title: str,
-    version: str,
+    title: str | None = None,
+    version: str = __version__,
     command: Sequence[str] = ("coopdiag",),
     record: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
@@ -139,13 +142,19 @@ def run_and_write(
         Seed of every run.
     out : path-like
         Output directory, published as a whole (nothing changes there on a failure).
-    title, version : str
-        The report's title and the coopdiag version it names.
+        Checked before any run: not a file, writable, and holding nothing but a coopdiag
+        output set.
+    title : str, optional
+        The report's title; default ``"coopdiag run: <out's name>"`` (``"coopdiag demo:
+        ..."`` for several runs).
+    version : str
+        The coopdiag version the report and the manifest name; default this package's.
     command : sequence of str
         The command line, recorded in ``manifest.json``.
     record : path-like, optional
         Also record the run labelled ``""`` as a rosbag2 folder there
-        (:func:`coopdiag.io.logs.bag_writer.write_recording`).
+        (:func:`coopdiag.io.logs.bag_writer.write_recording`): a new folder, checked
+        with ``out`` before any run.
     progress : callable, optional
         ``progress(description, fraction)``; None: the simulations report no progress.
     warn : callable, optional
@@ -155,9 +164,30 @@ def run_and_write(
     Returns
     -------
     RunOutputs
-    """
-    from coopdiag.report.output import run_warnings, write_outputs
 
+    Raises
+    ------
+    ArgumentError
+        Before any run: ``runs`` is not a non-empty mapping of labels to Scenarios, ``seed``
+        is not an integer in ``0..2**64-1``, ``out`` is a file or not writable, ``record``
+        exists or there is no run labelled ``""`` to record.
+    IntegrityError
+        Before any run: ``out`` holds files coopdiag did not write.
+    """
+    from coopdiag.report.output import (
+        DEMO_OUTPUT_FILES,
+        RUN_OUTPUT_FILES,
+        run_warnings,
+        write_outputs,
+    )
+
+    runs = check_runs(runs)
+    check_seed(seed)
+    check_out(out, RUN_OUTPUT_FILES if list(runs) == [""] else DEMO_OUTPUT_FILES)
+    if record is not None:
+        check_record(record, runs)
+    if title is None:
+        title = f"coopdiag {'run' if len(runs) == 1 else 'demo'}: {Path(out).name}"
     update: Progress = progress or (lambda _desc, _frac: None)
     results: dict[str, SimulationResult] = {}
     n = len(runs)
@@ -193,7 +223,7 @@ def run_streamed(
     seed: int,
     out: str | os.PathLike[str],
     *,
-    version: str,
+    version: str = __version__,
     command: Sequence[str] = ("coopdiag",),
     progress: Progress | None = None,
 ) -> StreamedRun:
@@ -209,9 +239,9 @@ def run_streamed(
     scenario : Scenario
     seed : int
     out : path-like
-        Output directory.
+        Output directory, checked before the run (as :func:`run_and_write`'s).
     version : str
-        The coopdiag version recorded in the manifest.
+        The coopdiag version recorded in the manifest; default this package's.
     command : sequence of str
         The command line, recorded in ``manifest.json``.
     progress : callable, optional
@@ -220,11 +250,20 @@ def run_streamed(
     Returns
     -------
     StreamedRun
+
+    Raises
+    ------
+    ArgumentError, IntegrityError
+        Before the run: as :func:`run_and_write`.
     """
     from coopdiag.io.atomic import OutputTransaction, atomic_write_text
     from coopdiag.io.metrics import validate_metrics, write_metrics
     from coopdiag.io.scenario_file import scenario_to_toml
     from coopdiag.report.output import STREAM_OUTPUT_FILES, run_warnings
+
+    check_scenario(scenario)
+    check_seed(seed)
+    check_out(out, STREAM_OUTPUT_FILES)
 
     update: Progress = progress or (lambda _desc, _frac: None)
     with OutputTransaction(out, command=list(command), version=version,
