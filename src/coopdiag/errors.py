@@ -130,6 +130,15 @@ class ObservabilityWarning(UserWarning):
     """
 
 
+class CampaignFailedError(CoopdiagError, ValueError):
+    """Every run of a Monte-Carlo campaign failed; the message gives the first run's error.
+
+    Raised by :meth:`coopdiag.workflows.Campaign.run` instead of a summary with no values
+    (a fault or robot kind registered at run time that the workers do not know, a scenario
+    no run can simulate).
+    """
+
+
 class CampaignInterrupted(KeyboardInterrupt):
     """Ctrl-C during a Monte-Carlo campaign; the message says how many runs are saved.
 

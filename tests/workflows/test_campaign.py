@@ -10,7 +10,13 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from coopdiag.errors import ArgumentError, CampaignInterrupted, IntegrityError, SchedulerError
+from coopdiag.errors import (
+    ArgumentError,
+    CampaignFailedError,
+    CampaignInterrupted,
+    IntegrityError,
+    SchedulerError,
+)
 from coopdiag.simulation import montecarlo
 from coopdiag.simulation.montecarlo import FaultSampling, RunSpec, sample_runs
 from coopdiag.simulation.scenario import Scenario
@@ -153,3 +159,30 @@ def test_the_eta_uses_completed_runs_only() -> None:
     assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once
     assert campaign_eta([3.0], 1, 4) == "ETA 3 s"  # one left: no parallel speed-up
     assert campaign_eta([float("nan"), 5.0], 2, 1) == "ETA 10 s"  # a NaN time ignored
+
+
+def test_a_campaign_whose_every_run_fails_is_an_error(short: Scenario, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    # a kind the runs' process does not know (registered at run time in another process):
+    # every run fails; no "successful" report with every value None
+    from coopdiag.diagnosis.fault_kinds import (
+        FaultKind,
+        register_fault_kind,
+        unregister_fault_kind,
+    )
+
+    register_fault_kind(FaultKind("toy-square", lambda tau, w: tau >= 0, "a toy kind"))
+    try:
+        sampling = FaultSampling(fault_free_share=0.0, kinds=("toy-square",))
+        camp = open_campaign(short, tmp_path / "c", CampaignOptions(runs=2), sampling)
+    finally:
+        unregister_fault_kind("toy-square")  # as on a worker that never registered it
+    monkeypatch.setattr(montecarlo, "run_campaign", _in_process())
+    with camp, pytest.raises(CampaignFailedError) as info:
+        camp.run()
+    message = str(info.value)
+    assert message.startswith("every run of the campaign failed (2 of 2); nothing was kept. "
+                              "Run 0: ScenarioError: campaign scenario with run 0's fault: ")
+    assert '"toy-square"' in message and "overrides" not in message
+    assert "registered at run time is known to campaign workers only if a module" in message
+    assert not (tmp_path / "c").exists()

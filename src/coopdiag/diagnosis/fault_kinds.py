@@ -132,6 +132,13 @@ _FAULT_KINDS: dict[str, FaultKind] = {}
 def register_fault_kind(kind: FaultKind) -> FaultKind:
     """Add a fault kind (scenario, profiles, metrics, campaigns and targets then know it).
 
+    The table is per process: a Monte-Carlo campaign's Dask workers know a kind only if
+    a module they import registers it at import time (a module of coopdiag, or of your
+    package imported by the scenario's code path; ``if __name__ == "__main__"`` of a
+    script is not run on the workers). A kind they do not know fails every run, and
+    :meth:`coopdiag.workflows.Campaign.run` then raises
+    :class:`~coopdiag.errors.CampaignFailedError` with the first run's error.
+
     Parameters
     ----------
     kind : FaultKind

@@ -157,6 +157,13 @@ _KINDS: dict[str, RobotKind] = {}
 def register_robot_kind(kind: RobotKind) -> RobotKind:
     """Add a robot kind to the table (scenario, team file, engine and CLI then know it).
 
+    The table is per process: a Monte-Carlo campaign's Dask workers know a kind only if
+    a module they import registers it at import time (a module of coopdiag, or of your
+    package imported by the scenario's code path; ``if __name__ == "__main__"`` of a
+    script is not run on the workers). A kind they do not know fails every run, and
+    :meth:`coopdiag.workflows.Campaign.run` then raises
+    :class:`~coopdiag.errors.CampaignFailedError` with the first run's error.
+
     Parameters
     ----------
     kind : RobotKind

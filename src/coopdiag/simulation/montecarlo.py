@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from coopdiag.diagnosis.metrics import fault_free_mask
+from coopdiag.errors import ScenarioError
 from coopdiag.simulation._mc_dask import (
     _safe_call,  # noqa: F401 (the in-process executors of tests)
     check_scheduler,
@@ -85,7 +86,15 @@ def campaign_run(
                 "start": spec.onset,
             }
         )
-    sc = scenario.with_overrides({"faults": faults})
+    try:
+        sc = scenario.with_overrides({"faults": faults})
+    except ScenarioError as exc:  # name the campaign, not the overrides the user never wrote
+        raise ScenarioError(
+            f"campaign scenario with run {spec.run_id}'s fault"
+            f"{str(exc).removeprefix('overrides')}\n(in the process that ran it: a fault "
+            "or robot kind registered at run time is known to campaign workers only if a "
+            "module they import registers it, docs/architecture.md \"Where to add\")"
+        ) from None
     result = simulate(sc, seed=spec.seed)
     metrics = result.metrics()
     # the scalars only: the lists (faults, warnings) stay in the runs' own metrics

@@ -37,7 +37,12 @@ from coopdiag.diagnosis.campaign_stats import (
     row_problem,
     summarize_campaign,
 )
-from coopdiag.errors import ArgumentError, CampaignInterrupted, is_input_error
+from coopdiag.errors import (
+    ArgumentError,
+    CampaignFailedError,
+    CampaignInterrupted,
+    is_input_error,
+)
 from coopdiag.io.campaign_store import CampaignStore, campaign_identity
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.simulation import montecarlo
@@ -259,6 +264,9 @@ class Campaign:
 
         Raises
         ------
+        CampaignFailedError
+            Every run of the campaign failed (the message gives the first run's error); a
+            fresh folder is then removed.
         CampaignInterrupted
             On Ctrl-C: the runs finished so far are stored; the same call resumes.
         SchedulerError
@@ -294,6 +302,19 @@ class Campaign:
                 shutil.rmtree(self.folder, ignore_errors=True)
             raise
         rows = self.store.rows(opts.runs)
+        failed = [r for r in rows if r.get("error")]
+        if rows and len(failed) == len(rows):  # nothing to summarize: an error, not a report
+            first = min(failed, key=lambda r: int(r["run_id"]))
+            if self.fresh:
+                self.store.close()
+                shutil.rmtree(self.folder, ignore_errors=True)
+                kept = "nothing was kept"
+            else:
+                kept = (f"their rows are in {self.folder}/runs/ (remove the folder to run "
+                        "them again)")
+            raise CampaignFailedError(
+                f"every run of the campaign failed ({len(rows)} of {opts.runs}); {kept}. "
+                f"Run {first['run_id']}: {first['error']}")
         summary = summarize_campaign(rows)
         roc = campaign_roc(rows)
         record: dict[str, Any] = {"summary": summary.as_dict(),
