@@ -61,6 +61,7 @@ from coopdiag.diagnosis import (
 from coopdiag.diagnosis.fault_kinds import FaultKind, register_fault_kind
 from coopdiag.errors import (
     ArgumentError,
+    CampaignFailedError,
     CampaignInterrupted,
     CoopdiagError,
     DegenerateGeometryError,
@@ -140,6 +141,7 @@ from coopdiag.workflows import (
     CampaignOptions,
     CampaignReport,
     DiagnosedLog,
+    FaultSampling,
     RunOutputs,
     ScenarioAnalysis,
     StreamedRun,
@@ -161,6 +163,7 @@ __all__ = [
     "AgentStatus",
     "ArgumentError",
     "Campaign",
+    "CampaignFailedError",
     "CampaignInterrupted",
     "CampaignOptions",
     "CampaignReport",
@@ -171,6 +174,7 @@ __all__ = [
     "EngineOptions",
     "FAFEDesign",
     "FaultKind",
+    "FaultSampling",
     "FaultWindow",
     "FlipGroup",
     "FolderLockedError",

@@ -186,3 +186,12 @@ def test_a_campaign_whose_every_run_fails_is_an_error(short: Scenario, tmp_path:
     assert '"toy-square"' in message and "overrides" not in message
     assert "registered at run time is known to campaign workers only if a module" in message
     assert not (tmp_path / "c").exists()
+
+
+def test_fault_sampling_is_exported_where_open_campaign_is() -> None:
+    import coopdiag
+    import coopdiag.workflows
+
+    assert coopdiag.FaultSampling is FaultSampling is coopdiag.workflows.FaultSampling
+    assert {"FaultSampling", "CampaignFailedError"} <= set(coopdiag.__all__)
+    assert "FaultSampling" in coopdiag.workflows.__all__

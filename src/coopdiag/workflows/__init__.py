@@ -16,6 +16,7 @@ functions, so ``import coopdiag`` stays light.
 | :func:`diagnose_recording` | ``diagnose`` |
 """
 
+from coopdiag.simulation.montecarlo import FaultSampling  # open_campaign's sampling argument
 from coopdiag.workflows.analyze import ScenarioAnalysis, analyze_scenario
 from coopdiag.workflows.campaign import (
     Campaign,
@@ -35,6 +36,7 @@ __all__ = [
     "CampaignProgress",
     "CampaignReport",
     "DiagnosedLog",
+    "FaultSampling",
     "RunOutputs",
     "ScenarioAnalysis",
     "StreamedRun",
