@@ -155,3 +155,14 @@ def test_afe_baseline_law(lin: dict) -> None:
     np.testing.assert_allclose(f_fafe, -(e_y @ F.T + xi) @ Psi.T, atol=1e-12)
     with pytest.raises(cd.ArgumentError):
         design_afe(lin["uio"])  # type: ignore[arg-type]
+
+
+def test_both_structural_reasons_are_separate_sentences() -> None:
+    from coopdiag.observers.fafe import fafe_structure
+
+    # two equal fault directions (rank F_x = 1 < 2) that the output sees once (rank 1 < 2)
+    C = np.eye(2)
+    EFx = np.array([[1.0, 1.0], [0.0, 0.0]])
+    out = fafe_structure(C, [EFx], 1)
+    assert not out["ok"]
+    assert "merge dependent fault channels. rank(C E F_x) = 1 < 2 faults" in out["reason"]

@@ -115,7 +115,7 @@ def fafe_structure(C: FloatArray, EFx_list: Sequence[FloatArray], Fx_rank: int) 
             f"the {r} fault directions; measure the states the faults drive"
         )
     out["ok"] = not reasons
-    out["reason"] = " ".join(reasons)
+    out["reason"] = ". ".join(reasons)  # sentences: a full stop between them
     return out
 
 
