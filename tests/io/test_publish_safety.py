@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from coopdiag.errors import IntegrityError
+from coopdiag.errors import ArgumentError, IntegrityError
 from coopdiag.io.atomic import OutputTransaction, atomic_write_text, publish
 from coopdiag.io.manifest import MANIFEST
 from coopdiag.report.figures import figure_set
@@ -98,16 +98,15 @@ def test_a_coopdiag_manifest_covers_only_its_unchanged_files(tmp_path: Path) -> 
         OutputTransaction(target).check_replaceable()
 
 
-def test_the_scan_is_bounded_and_the_root_is_refused(tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    import coopdiag.io.output_transaction as atomic
-
+def test_the_scan_is_bounded_and_the_root_is_refused(tmp_path: Path) -> None:
     target = tmp_path / "out"
     _tree(target, dict.fromkeys(NAMES, "old"))
     OutputTransaction(target, replaceable=NAMES).check_replaceable()  # 4 entries: fine
-    monkeypatch.setattr(atomic, "SCAN_LIMIT", 3)
+    OutputTransaction(target, replaceable=NAMES, scan_limit=4).check_replaceable()
     with pytest.raises(IntegrityError, match="more than 3 entries"):
-        OutputTransaction(target, replaceable=NAMES).check_replaceable()
+        OutputTransaction(target, replaceable=NAMES, scan_limit=3).check_replaceable()
+    with pytest.raises(ArgumentError, match="^scan_limit: expected an integer >= 1"):
+        OutputTransaction(target, scan_limit=0)
     with pytest.raises(IntegrityError, match="root of the file system"):
         OutputTransaction(Path("/"), replaceable=NAMES).check_replaceable()
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from coopdiag.errors import ScenarioError
+from coopdiag.errors import ArgumentError, ScenarioError
 from coopdiag.simulation.engine import simulate
 from coopdiag.simulation.limits import estimate_run, format_bytes, scenario_warnings
 from coopdiag.simulation.scenario import MAX_SEED, Scenario
@@ -81,14 +81,13 @@ def test_unreadable_scenario_files(tmp_path: Path, content: bytes, message: str)
         Scenario.from_toml(p)
 
 
-def test_an_oversized_scenario_file_is_refused_unread(tmp_path: Path, monkeypatch) -> None:
-    import coopdiag.simulation.scenario as scenario
-
-    monkeypatch.setattr(scenario, "MAX_SCENARIO_BYTES", 100)
+def test_an_oversized_scenario_file_is_refused_unread(tmp_path: Path) -> None:
     p = tmp_path / "big.toml"
     p.write_text("# " + "x" * 200)
     with pytest.raises(ScenarioError, match="a scenario file is at most 100 bytes"):
-        Scenario.from_toml(p)
+        Scenario.from_toml(p, max_bytes=100)
+    with pytest.raises(ArgumentError, match="^max_bytes: expected an integer >= 1"):
+        Scenario.from_toml(p, max_bytes=0)
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from types import TracebackType
 
+from coopdiag._validation import check_int
 from coopdiag.errors import IntegrityError
 from coopdiag.io.atomic_files import atomic_write_text
 
@@ -42,6 +43,16 @@ class OutputTransaction:
     target : path-like
         The output directory. It may exist (files are moved into it) or not (it is created,
         with its missing parents, at commit time).
+    command : sequence of str, optional
+        The command line recorded in ``manifest.json``.
+    version : str
+        The coopdiag version recorded in ``manifest.json``.
+    replaceable : iterable of str
+        The exact names of the command's output set (what an existing target without a
+        manifest may hold).
+    scan_limit : int
+        At most this many entries of an existing target are looked at before it is
+        refused (default :data:`SCAN_LIMIT`).
 
     Attributes
     ----------
@@ -70,7 +81,9 @@ class OutputTransaction:
         command: Sequence[str] | None = None,
         version: str = "",
         replaceable: Iterable[str] = (),
+        scan_limit: int = SCAN_LIMIT,
     ) -> None:
+        self.scan_limit = check_int(scan_limit, "scan_limit", low=1, high=None)
         self.target = Path(target)
         self.command = None if command is None else [str(c) for c in command]
         self.version = version
@@ -141,7 +154,7 @@ class OutputTransaction:
         must be a regular file at top level named like a file of this command's output set
         (``replaceable``: exact names). Anything else is foreign: a subfolder (even an
         empty one), a symlink, an unknown name, a ``manifest.json`` that is not
-        coopdiag's. The scan stops after a few foreign entries or :data:`SCAN_LIMIT`
+        coopdiag's. The scan stops after a few foreign entries or ``scan_limit``
         entries, and never enters a folder the manifest does not list.
         """
         from coopdiag.io.manifest import MANIFEST, read_manifest
@@ -183,8 +196,8 @@ class OutputTransaction:
             with entries:
                 for e in entries:
                     seen += 1
-                    if seen > SCAN_LIMIT:
-                        out.append(f"... (more than {SCAN_LIMIT:,} entries)")
+                    if seen > self.scan_limit:
+                        out.append(f"... (more than {self.scan_limit:,} entries)")
                         return out
                     rel = prefix + e.name
                     try:

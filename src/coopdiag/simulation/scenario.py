@@ -249,13 +249,15 @@ class Scenario(ScenarioTable):
         return cls.validated(data, source)
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> Scenario:
+    def from_toml(cls, path: str | Path, *, max_bytes: int = MAX_SCENARIO_BYTES) -> Scenario:
         """Read and validate a scenario TOML file.
 
         Parameters
         ----------
         path : str or Path
             The file.
+        max_bytes : int
+            Refuse, unread, a file larger than this (default :data:`MAX_SCENARIO_BYTES`).
 
         Returns
         -------
@@ -264,12 +266,16 @@ class Scenario(ScenarioTable):
         Raises
         ------
         ScenarioError
-            If the file is missing, is not valid TOML, or fails validation.
+            If the file is missing, too large, is not valid TOML, or fails validation.
+        ArgumentError
+            ``max_bytes`` is not a positive integer.
         """
+        from coopdiag._validation import check_int
         from coopdiag._validation.config_files import parse_toml, read_config_text
 
+        limit = check_int(max_bytes, "max_bytes", low=1, high=None)
         p = Path(path)
-        text = read_config_text(p, "scenario", MAX_SCENARIO_BYTES)
+        text = read_config_text(p, "scenario", limit)
         return cls.from_dict(parse_toml(text, str(p)), source=str(p))
 
     @classmethod
