@@ -27,11 +27,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from coopdiag.live import wire
 from coopdiag.live.series import live_metrics, series_of
 from coopdiag.live.transport import Session
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.result import SimulationResult
 
 __all__ = ["LevelEvent", "Monitor", "read_level_events", "read_recording", "write_recording",
            "write_summary"]
@@ -172,7 +175,7 @@ def _json(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def write_recording(monitor: Monitor, out: Path, *, result: Any | None = None,
+def write_recording(monitor: Monitor, out: Path, *, result: SimulationResult | None = None,
                     title: str = "coopdiag live", config_toml: str = "",
                     version: str = "") -> list[str]:
     """Write ``diagnostics.mcap``, ``metrics.json`` and ``report.html`` into ``out``.

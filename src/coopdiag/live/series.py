@@ -22,12 +22,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.live.wire import Diagnosis
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.result import SimulationResult
 
 __all__ = ["LiveSeries", "live_metrics", "series_of"]
 
@@ -120,7 +123,7 @@ def _at(time: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
     return out
 
 
-def live_metrics(series: LiveSeries, result: Any | None = None) -> dict[str, Any]:
+def live_metrics(series: LiveSeries, result: SimulationResult | None = None) -> dict[str, Any]:
     """``metrics.json`` of a live run (module docstring); ``result`` the replayed simulation."""
     s = series
     levels = {lv: int(np.sum(s.levels[-1:] == lv)) if s.time.size else 0

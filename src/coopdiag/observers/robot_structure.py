@@ -19,6 +19,7 @@ from coopdiag.errors import (
     MissingMeasurementError,
     UIOConditionError,
 )
+from coopdiag.models.robot import RobotModel
 from coopdiag.observers.fafe import fafe_structure
 from coopdiag.observers.uio import invariant_zeros, uio_conditions
 
@@ -37,12 +38,12 @@ def _direct_output(C: FloatArray, state: int) -> int | None:
     return None
 
 
-def _state_names(model: Any, n: int) -> list[str]:
+def _state_names(model: RobotModel, n: int) -> list[str]:
     names = getattr(model, "state_names", None)
     return list(names) if names is not None and len(names) == n else [f"x[{i}]" for i in range(n)]
 
 
-def _validate_model(model: Any) -> tuple[FloatArray, ...]:
+def _validate_model(model: RobotModel) -> tuple[FloatArray, ...]:
     for attr in ("A_parts", "B_affine", "Dx", "phi_index", "phidot_index", "n_states"):
         if not hasattr(model, attr):
             raise ArgumentError(
@@ -61,7 +62,7 @@ def _validate_model(model: Any) -> tuple[FloatArray, ...]:
 
 
 def _structure(
-    model: Any,
+    model: RobotModel,
     C: FloatArray,
     n_phi: int,
     phidot_max: float,
@@ -163,7 +164,7 @@ def _structure(
     return holds, values, reasons, kinds, extras
 
 
-def _structural_score(model: Any, C: FloatArray, mats: tuple[FloatArray, ...],
+def _structural_score(model: RobotModel, C: FloatArray, mats: tuple[FloatArray, ...],
                       phidots: FloatArray, phis: FloatArray) -> int:
     """Number of unmet structural conditions, counted with multiplicity (0 = all hold)."""
     A0, A1, B0, Bc, Bs, Dx = mats
@@ -180,7 +181,7 @@ def _structural_score(model: Any, C: FloatArray, mats: tuple[FloatArray, ...],
     return int(score + B0.shape[1] - rk)
 
 
-def _measurement_hint(model: Any, C: FloatArray, phidot_max: float) -> str:
+def _measurement_hint(model: RobotModel, C: FloatArray, phidot_max: float) -> str:
     """Greedy: which states to measure (unit rows added to C) so every structural condition
     of the robot observer holds; '' if none found."""
     mats = _validate_model(model)

@@ -19,7 +19,10 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.scenario import FaultConfig
 
 __all__ = ["PAPER_TARGETS", "Target", "TargetCheck", "evaluate_targets", "metric_value",
            "targets_for_run"]
@@ -97,7 +100,7 @@ _FAULT_FREE_KEYS = ("false_alarms", "nominal_fault_estimate_max",
 
 
 def targets_for_run(
-    faults: Sequence[Any], fault_tolerant: bool, source: str = "this run",
+    faults: Sequence[FaultConfig], fault_tolerant: bool, source: str = "this run",
     paper_scenario: bool = True, duration: float = math.inf, persistence: float = 0.0,
 ) -> tuple[Target, ...]:
     """The targets that apply to one run (not the demo's three).
