@@ -105,7 +105,7 @@ def test_the_scan_is_bounded_and_the_root_is_refused(tmp_path: Path) -> None:
     OutputTransaction(target, replaceable=NAMES, scan_limit=4).check_replaceable()
     with pytest.raises(IntegrityError, match="more than 3 entries"):
         OutputTransaction(target, replaceable=NAMES, scan_limit=3).check_replaceable()
-    with pytest.raises(ArgumentError, match="^scan_limit: expected an integer >= 1"):
+    with pytest.raises(ArgumentError, match=r"^scan_limit: expected an integer >= 1"):
         OutputTransaction(target, scan_limit=0)
     with pytest.raises(IntegrityError, match="root of the file system"):
         OutputTransaction(Path("/"), replaceable=NAMES).check_replaceable()

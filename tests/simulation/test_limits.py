@@ -86,7 +86,7 @@ def test_an_oversized_scenario_file_is_refused_unread(tmp_path: Path) -> None:
     p.write_text("# " + "x" * 200)
     with pytest.raises(ScenarioError, match="a scenario file is at most 100 bytes"):
         Scenario.from_toml(p, max_bytes=100)
-    with pytest.raises(ArgumentError, match="^max_bytes: expected an integer >= 1"):
+    with pytest.raises(ArgumentError, match=r"^max_bytes: expected an integer >= 1"):
         Scenario.from_toml(p, max_bytes=0)
 
 

@@ -145,11 +145,11 @@ def test_open_campaign_refuses_the_wrong_objects(short: Scenario, tmp_path: Path
 def test_open_campaign_refuses_a_bad_folder_before_any_run(short: Scenario,
                                                            tmp_path: Path) -> None:
     (tmp_path / "file").write_text("mine")
-    with pytest.raises(ArgumentError, match="^folder .*: exists and is not a directory"):
+    with pytest.raises(ArgumentError, match=r"^folder .*: exists and is not a directory"):
         open_campaign(short, tmp_path / "file", CampaignOptions(runs=1))
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("mine")
-    with pytest.raises(IntegrityError, match="holds files of its own .* and no campaign.json"):
+    with pytest.raises(IntegrityError, match=r"holds files of its own .* and no campaign.json"):
         open_campaign(short, tmp_path / "mine", CampaignOptions(runs=1))
     assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]
 

@@ -148,9 +148,9 @@ def test_run_streamed_checks_out_before_the_run(tiny: Scenario, tmp_path: Path,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     _never_simulate(monkeypatch)
     (tmp_path / "o").write_text("mine")
-    with pytest.raises(ArgumentError, match="^out .*: exists and is not a directory"):
+    with pytest.raises(ArgumentError, match=r"^out .*: exists and is not a directory"):
         run_streamed(tiny, 0, tmp_path / "o")
-    with pytest.raises(ArgumentError, match="^scenario: expected a coopdiag Scenario"):
+    with pytest.raises(ArgumentError, match=r"^scenario: expected a coopdiag Scenario"):
         run_streamed("x.toml", 0, tmp_path / "p")  # type: ignore[arg-type]
 
 
