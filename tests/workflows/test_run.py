@@ -170,5 +170,5 @@ def test_title_and_version_default_to_the_out_name_and_the_package(
     monkeypatch.setattr(output, "write_outputs", writer)
     run_and_write({"": tiny}, 0, tmp_path / "myrun")
     assert seen["title"] == "coopdiag run: myrun" and seen["version"] == coopdiag.__version__
-    run_and_write({"nominal": tiny, "faulty": tiny}, 0, tmp_path / "d")
+    run_and_write({"nominal": tiny, "faulty": tiny, "faulty_ftc": tiny}, 0, tmp_path / "d")
     assert seen["title"] == "coopdiag demo: d"

@@ -146,7 +146,7 @@ def run_and_write(
         output set.
     title : str, optional
         The report's title; default ``"coopdiag run: <out's name>"`` (``"coopdiag demo:
-        ..."`` for several runs).
+        ..."`` for the demo's three runs).
     version : str
         The coopdiag version the report and the manifest name; default this package's.
     command : sequence of str
@@ -174,6 +174,7 @@ def run_and_write(
     IntegrityError
         Before any run: ``out`` holds files coopdiag did not write.
     """
+    from coopdiag.io.metrics import DEMO_RUNS
     from coopdiag.report.output import (
         DEMO_OUTPUT_FILES,
         RUN_OUTPUT_FILES,
@@ -183,11 +184,12 @@ def run_and_write(
 
     runs = check_runs(runs)
     check_seed(seed)
-    check_out(out, RUN_OUTPUT_FILES if list(runs) == [""] else DEMO_OUTPUT_FILES)
+    demo = all(k in runs for k in DEMO_RUNS)  # the set write_outputs writes
+    check_out(out, DEMO_OUTPUT_FILES if demo else RUN_OUTPUT_FILES)
     if record is not None:
         check_record(record, runs)
     if title is None:
-        title = f"coopdiag {'run' if len(runs) == 1 else 'demo'}: {Path(out).name}"
+        title = f"coopdiag {'demo' if demo else 'run'}: {Path(out).name}"
     update: Progress = progress or (lambda _desc, _frac: None)
     results: dict[str, SimulationResult] = {}
     n = len(runs)
