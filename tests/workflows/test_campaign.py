@@ -10,7 +10,13 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from coopdiag.errors import ArgumentError, CampaignInterrupted, SchedulerError
+from coopdiag.errors import (
+    ArgumentError,
+    CampaignFailedError,
+    CampaignInterrupted,
+    IntegrityError,
+    SchedulerError,
+)
 from coopdiag.simulation import montecarlo
 from coopdiag.simulation.montecarlo import FaultSampling, RunSpec, sample_runs
 from coopdiag.simulation.scenario import Scenario
@@ -95,19 +101,23 @@ def test_a_scheduler_that_does_not_answer_leaves_no_new_folder(short: Scenario,
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"runs": 0}, "--runs 0: expected a positive number of runs"),
-    ({"runs": 5, "max_runs": 4}, "--runs 5: more than the limit of 4 runs"),
-    ({"runs": 1, "max_runs": 0}, "--max-runs 0: expected a positive number of runs"),
-    ({"runs": 1, "seed": -1}, r"--seed -1: expected an integer in 0..2\^64-1"),
-    ({"runs": 1, "seed": 2**64}, "--seed 18446744073709551616: expected an integer"),
-    ({"runs": 1, "connect_timeout": float("nan")}, r"--connect-timeout nan: expected seconds"),
-    ({"runs": 1, "connect_timeout": 3601.0}, r"--connect-timeout 3601.0: expected seconds"),
-    ({"runs": 1, "workers": 0}, "--workers 0: expected at least 1 worker process"),
-    ({"runs": 1.0}, "--runs 1.0: expected an integer"),
-    ({"runs": True}, "--runs True: expected an integer"),
-    ({"runs": 1, "insecure": "yes"}, "--insecure 'yes': expected True or False"),
+    ({"runs": 0}, r"CampaignOptions.runs: expected an integer >= 1, received 0"),
+    ({"runs": 5, "max_runs": 4}, r"CampaignOptions.runs: 5 is more than the limit of 4 runs "
+     r"\(CampaignOptions.max_runs\); raise CampaignOptions.max_runs"),
+    ({"runs": 1, "max_runs": 0}, r"CampaignOptions.max_runs: expected an integer >= 1"),
+    ({"runs": 1, "seed": -1}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "seed": 2**64}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "seed": True}, r"CampaignOptions.seed: expected an integer in 0..2\^64-1"),
+    ({"runs": 1, "connect_timeout": float("nan")},
+     r"CampaignOptions.connect_timeout: expected a finite number > 0 and <= 3600"),
+    ({"runs": 1, "connect_timeout": 3601.0}, r"CampaignOptions.connect_timeout: expected"),
+    ({"runs": 1, "workers": 0}, r"CampaignOptions.workers: expected an integer >= 1"),
+    ({"runs": 1.0}, r"CampaignOptions.runs: expected an integer >= 1, received 1.0"),
+    ({"runs": True}, r"CampaignOptions.runs: expected an integer >= 1, received True"),
+    ({"runs": 1, "insecure": "yes"}, r"CampaignOptions.insecure: expected True or False"),
 ])
-def test_bad_options_name_their_flag(kwargs: dict[str, Any], message: str) -> None:
+def test_bad_options_name_their_field(kwargs: dict[str, Any], message: str) -> None:
+    # the library names the fields, as FaultSampling does (the command line maps to flags)
     with pytest.raises(ArgumentError, match=f"^{message}"):
         CampaignOptions(**kwargs)
 
@@ -126,7 +136,22 @@ def test_open_campaign_refuses_the_wrong_objects(short: Scenario, tmp_path: Path
         open_campaign(short, tmp_path / "c", {"runs": 1})  # type: ignore[arg-type]
     with pytest.raises(ArgumentError, match="sampling: expected a FaultSampling"):
         open_campaign(short, tmp_path / "c", CampaignOptions(runs=1), {})  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match=r"^scenario: expected a coopdiag Scenario .*str"
+                       r".*load_scenario\('x.toml'\)"):
+        open_campaign("x.toml", tmp_path / "c", CampaignOptions(runs=1))  # type: ignore[arg-type]
     assert not (tmp_path / "c").exists()
+
+
+def test_open_campaign_refuses_a_bad_folder_before_any_run(short: Scenario,
+                                                           tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("mine")
+    with pytest.raises(ArgumentError, match=r"^folder .*: exists and is not a directory"):
+        open_campaign(short, tmp_path / "file", CampaignOptions(runs=1))
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    with pytest.raises(IntegrityError, match=r"holds files of its own .* and no campaign.json"):
+        open_campaign(short, tmp_path / "mine", CampaignOptions(runs=1))
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]
 
 
 def test_the_eta_uses_completed_runs_only() -> None:
@@ -134,3 +159,39 @@ def test_the_eta_uses_completed_runs_only() -> None:
     assert campaign_eta([2.0, 4.0], 10, 2) == "ETA 15 s"  # 3 s a run, 10 runs, 2 at once
     assert campaign_eta([3.0], 1, 4) == "ETA 3 s"  # one left: no parallel speed-up
     assert campaign_eta([float("nan"), 5.0], 2, 1) == "ETA 10 s"  # a NaN time ignored
+
+
+def test_a_campaign_whose_every_run_fails_is_an_error(short: Scenario, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    # a kind the runs' process does not know (registered at run time in another process):
+    # every run fails; no "successful" report with every value None
+    from coopdiag.diagnosis.fault_kinds import (
+        FaultKind,
+        register_fault_kind,
+        unregister_fault_kind,
+    )
+
+    register_fault_kind(FaultKind("toy-square", lambda tau, w: tau >= 0, "a toy kind"))
+    try:
+        sampling = FaultSampling(fault_free_share=0.0, kinds=("toy-square",))
+        camp = open_campaign(short, tmp_path / "c", CampaignOptions(runs=2), sampling)
+    finally:
+        unregister_fault_kind("toy-square")  # as on a worker that never registered it
+    monkeypatch.setattr(montecarlo, "run_campaign", _in_process())
+    with camp, pytest.raises(CampaignFailedError) as info:
+        camp.run()
+    message = str(info.value)
+    assert message.startswith("every run of the campaign failed (2 of 2); nothing was kept. "
+                              "Run 0: ScenarioError: campaign scenario with run 0's fault: ")
+    assert '"toy-square"' in message and "overrides" not in message
+    assert "registered at run time is known to campaign workers only if a module" in message
+    assert not (tmp_path / "c").exists()
+
+
+def test_fault_sampling_is_exported_where_open_campaign_is() -> None:
+    import coopdiag
+    import coopdiag.workflows
+
+    assert coopdiag.FaultSampling is FaultSampling is coopdiag.workflows.FaultSampling
+    assert {"FaultSampling", "CampaignFailedError"} <= set(coopdiag.__all__)
+    assert "FaultSampling" in coopdiag.workflows.__all__

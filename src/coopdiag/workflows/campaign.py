@@ -13,8 +13,8 @@ printed here (the command line prints, docs/architecture.md)::
         print(campaign.n_done, "done,", campaign.n_missing, "to run")
         report = campaign.run(progress=lambda p: print(p.done, p.total, p.eta))
 
-Option checks name the flags of ``coopdiag campaign`` (``--runs``, ``--workers``, ...), as
-the command line shows them.
+Option checks name the fields (``CampaignOptions.runs``, ``FaultSampling.kinds``), as the
+other options objects do; the command line maps them to its flags (``--runs``).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from coopdiag._validation import MAX_SEED
+from coopdiag._validation import check_flag, check_int, check_number, check_seed
 from coopdiag.diagnosis.campaign_stats import (
     CampaignROC,
     CampaignSummary,
@@ -37,13 +37,19 @@ from coopdiag.diagnosis.campaign_stats import (
     row_problem,
     summarize_campaign,
 )
-from coopdiag.errors import ArgumentError, CampaignInterrupted, is_input_error
+from coopdiag.errors import (
+    ArgumentError,
+    CampaignFailedError,
+    CampaignInterrupted,
+    is_input_error,
+)
 from coopdiag.io.campaign_store import CampaignStore, campaign_identity
 from coopdiag.io.scenario_file import scenario_to_toml
 from coopdiag.simulation import montecarlo
 from coopdiag.simulation.inspection import shared_actuators
 from coopdiag.simulation.montecarlo import FaultSampling, RunSpec
 from coopdiag.simulation.scenario import Scenario
+from coopdiag.workflows._checks import check_out, check_scenario
 
 __all__ = [
     "MAX_CONNECT_TIMEOUT",
@@ -60,12 +66,6 @@ __all__ = [
 MAX_RUNS = 100_000
 #: Longest --connect-timeout (s): an hour; inf or huge values overflow the socket timeout.
 MAX_CONNECT_TIMEOUT = 3600.0
-
-
-def _check_integer(value: object, flag: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ArgumentError(f"{flag} {value!r}: expected an integer")
-    return value
 
 
 @dataclass(frozen=True)
@@ -94,8 +94,8 @@ class CampaignOptions:
     Raises
     ------
     ArgumentError
-        The first bad option, named by its flag (``--runs 0: expected a positive number
-        of runs``).
+        The first bad option, named by its field (``CampaignOptions.runs: expected an
+        integer >= 1, received 0``; ``coopdiag campaign`` shows its flag instead).
     SchedulerError
         A malformed or insecure scheduler address.
     """
@@ -109,28 +109,18 @@ class CampaignOptions:
     max_runs: int = MAX_RUNS
 
     def __post_init__(self) -> None:
-        runs = _check_integer(self.runs, "--runs")
-        max_runs = _check_integer(self.max_runs, "--max-runs")
-        if runs < 1:
-            raise ArgumentError(f"--runs {runs}: expected a positive number of runs")
-        if max_runs < 1:
-            raise ArgumentError(f"--max-runs {max_runs}: expected a positive number of runs")
+        runs = check_int(self.runs, "CampaignOptions.runs", low=1)
+        max_runs = check_int(self.max_runs, "CampaignOptions.max_runs", low=1)
         if runs > max_runs:
-            raise ArgumentError(f"--runs {runs:,}: more than the limit of {max_runs:,} runs "
-                                "(--max-runs); pass a larger --max-runs to allow it")
-        seed = _check_integer(self.seed, "--seed")
-        if not 0 <= seed <= MAX_SEED:
-            raise ArgumentError(f"--seed {seed}: expected an integer in 0..2^64-1")
-        timeout = self.connect_timeout
-        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
-                or not 0 < timeout <= MAX_CONNECT_TIMEOUT:  # also refuses nan and inf
-            raise ArgumentError(f"--connect-timeout {timeout}: expected seconds in "
-                                f"(0, {MAX_CONNECT_TIMEOUT:g}]")
-        workers = _check_integer(self.workers, "--workers")
-        if self.scheduler is None and workers < 1:
-            raise ArgumentError(f"--workers {workers}: expected at least 1 worker process")
-        if not isinstance(self.insecure, bool):
-            raise ArgumentError(f"--insecure {self.insecure!r}: expected True or False")
+            raise ArgumentError(f"CampaignOptions.runs: {runs:,} is more than the limit of "
+                                f"{max_runs:,} runs (CampaignOptions.max_runs); raise "
+                                "CampaignOptions.max_runs to allow it")
+        check_seed(self.seed, "CampaignOptions.seed")
+        check_number(self.connect_timeout, "CampaignOptions.connect_timeout", low=0.0,
+                     high=MAX_CONNECT_TIMEOUT, low_open=True)  # also refuses nan and inf
+        check_int(self.workers, "CampaignOptions.workers",
+                  low=1 if self.scheduler is None else None)
+        check_flag(self.insecure, "CampaignOptions.insecure")
         if self.scheduler is not None:
             montecarlo.check_scheduler(self.scheduler, insecure=self.insecure)
 
@@ -274,6 +264,9 @@ class Campaign:
 
         Raises
         ------
+        CampaignFailedError
+            Every run of the campaign failed (the message gives the first run's error); a
+            fresh folder is then removed.
         CampaignInterrupted
             On Ctrl-C: the runs finished so far are stored; the same call resumes.
         SchedulerError
@@ -309,6 +302,19 @@ class Campaign:
                 shutil.rmtree(self.folder, ignore_errors=True)
             raise
         rows = self.store.rows(opts.runs)
+        failed = [r for r in rows if r.get("error")]
+        if rows and len(failed) == len(rows):  # nothing to summarize: an error, not a report
+            first = min(failed, key=lambda r: int(r["run_id"]))
+            if self.fresh:
+                self.store.close()
+                shutil.rmtree(self.folder, ignore_errors=True)
+                kept = "nothing was kept"
+            else:
+                kept = (f"their rows are in {self.folder}/runs/ (remove the folder to run "
+                        "them again)")
+            raise CampaignFailedError(
+                f"every run of the campaign failed ({len(rows)} of {opts.runs}); {kept}. "
+                f"Run {first['run_id']}: {first['error']}")
         summary = summarize_campaign(rows)
         roc = campaign_roc(rows)
         record: dict[str, Any] = {"summary": summary.as_dict(),
@@ -345,25 +351,31 @@ def open_campaign(
 
     Raises
     ------
+    ArgumentError
+        ``scenario``, ``options`` or ``sampling`` of the wrong class, or ``folder`` a file
+        or not writable.
     ScenarioError
         The folder holds another campaign (other scenario, seed or sampling).
+    IntegrityError
+        The folder holds files of another command or of the user, and no campaign.
     IntegrityError
         Its ``campaign.json`` is not a campaign identity.
     FolderLockedError
         Another live process runs a campaign there.
     """
+    check_scenario(scenario)
     if not isinstance(options, CampaignOptions):
         raise ArgumentError(f"options: expected a CampaignOptions, received "
                             f"{type(options).__name__}")
     s = FaultSampling() if sampling is None else sampling
     if not isinstance(s, FaultSampling):
         raise ArgumentError(f"sampling: expected a FaultSampling, received {type(s).__name__}")
+    path = check_out(folder, resume_marker="campaign.json", name="folder")
     specs = montecarlo.sample_runs(options.runs, n_robots=scenario.n_robots,
                                    n_actuators=shared_actuators(scenario),
                                    duration=scenario.simulation.duration, sampling=s,
                                    seed=options.seed)
     identity = campaign_identity(scenario_to_toml(scenario), options.seed, asdict(s))
-    path = Path(folder)
     fresh = not path.exists()  # then a failure before any run removes what we created
     store = CampaignStore(path, identity, lock=True, check_row=row_problem)
     return Campaign(scenario, path, options, specs, store, fresh)
