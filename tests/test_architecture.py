@@ -129,7 +129,8 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
         "cooperation/solvers/", "cooperation/_flip_numba.py",
         "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
         "cooperation/_loc_options.py",  # only its availability probe, numba_available
-        "fusion/_kernel.py", "fusion/_crlb_kernel.py", "logs/_observer_kernel.py",
+        "fusion/_ekf_steps.py", "fusion/_kernel.py", "fusion/_crlb_kernel.py",
+        "logs/_observer_kernel.py",
         "simulation/_kernels.py", "simulation/_soa.py", "simulation/_soa_control.py",
         "io/logs/mcap_scan.py", "io/logs/layout.py",
     ),

@@ -1,6 +1,6 @@
 """Compiled (numba) posterior-CRLB recursion on the filter's events (see ``crlb.py``).
 
-It reuses the filter's propagation and range Jacobian (``_kernel.py``), with every Jacobian
+It reuses the filter's propagation and range Jacobian (``_ekf_steps.py``), with every Jacobian
 evaluated at the true state and no mean update.
 """
 
@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from coopdiag.fusion._kernel import (
+from coopdiag.fusion._ekf_steps import (
     K_GYRO,
     K_INIT,
     K_RANGE,
