@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coopdiag.logs.pipeline import _run_group, design_for
+from coopdiag.logs.observers import design_for, run_group
 from coopdiag.logs.signals import model_for
 from coopdiag.logs.team import TeamConfig
 from coopdiag.observers import online
@@ -52,7 +52,7 @@ def test_compiled_loop_matches_the_numpy_steps(model: str) -> None:
     valid = np.ones((T, Rg), dtype=bool)
     valid[40:47, 1] = False  # a gap: hold, then restart
     valid[:5, 2] = False
-    _, ey, fh = _run_group(design, Psi, Y, U, valid, dt)
+    _, ey, fh = run_group(design, Psi, Y, U, valid, dt)
     ey_ref, fh_ref = _reference(design, Psi, Y, U, valid, dt)
     np.testing.assert_allclose(fh, fh_ref, rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(ey, ey_ref, rtol=1e-9, atol=1e-10)

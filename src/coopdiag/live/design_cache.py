@@ -48,7 +48,7 @@ _FORMAT = "coopdiag-design-cache-1"
 _MATRICES = ("C", "Ly", "M", "Py0", "Py1", "N0", "Nc", "Ns", "G0", "Gc", "Gs", "F0", "F1",
              "F2")
 #: modules whose source decides the design (their bytes enter the key)
-_SOURCES = ("coopdiag.logs.pipeline", "coopdiag.observers.robot",
+_SOURCES = ("coopdiag.logs.observers", "coopdiag.observers.robot",
             "coopdiag.observers.robot_structure", "coopdiag.observers.lmi",
             "coopdiag.observers.fafe", "coopdiag.observers.uio",
             "coopdiag.observers.uio_conditions", "coopdiag.observers.form",
