@@ -1,7 +1,18 @@
 """Compiled (numba) posterior-CRLB recursion on the filter's events (see ``crlb.py``).
 
-It reuses the filter's propagation and range Jacobian (``_ekf_steps.py``), with every Jacobian
-evaluated at the true state and no mean update.
+It reuses the filter's steps (``_ekf_steps.py``): the propagation, the range Jacobian, the
+scalar update, the input hold of a VEL/GYRO event and the propagation of a range's robot
+ends, with every Jacobian evaluated at the true state and no mean update.
+
+Why the event loop itself stays apart from the filter's ``run_filter`` (``_kernel.py``):
+the two loops share only the dispatch on the event kind, and every branch does something
+else here: no INIT (every robot active from the first event, prior ``P0``), the true state
+set before every event, every range fused (no gate, no robust weight, no accept count or
+calibration statistics), no smoother clones, only the (R, 3, 3) blocks written at a grid
+time. One loop for both would put these as run-time switches in the filter's hot loop; the
+shared steps above are the common code, compiled inline (``inline="always"``), so both loops
+give the same bits as before the sharing (fuse / fusion_crlb on benchmarks/bench_fusion.py's
+speed log and the tests' synthetic logs, every output array ``np.array_equal``).
 """
 
 from __future__ import annotations
@@ -17,7 +28,9 @@ from coopdiag.fusion._ekf_steps import (
     K_RANGE,
     K_VEL,
     _wrap,
+    hold_input,
     propagate,
+    propagate_ends,
     range_jacobian,
     scalar_update,
 )
@@ -103,54 +116,15 @@ def run_crlb(
             propagate(
                 x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False, no_c, no_on
             )
-            if kind == K_VEL:
-                held[r, 0] = inp[ev_b[e], 0]
-                held[r, 1] = inp[ev_b[e], 1]
-                held[r, 2] = inp[ev_b[e], 2]
-                t_vel[r] = t
-            else:
-                held[r, 3] = inp[ev_b[e], 2]
-                t_gyro[r] = t
+            hold_input(kind, r, ev_b[e], t, inp, held, t_vel, t_gyro)
         elif kind == K_RANGE:
             k = ev_a[e]
             a = rg_src[k]
             b = rg_dst[k]
-            if a >= nb:
-                propagate(
-                    x,
-                    P,
-                    a - nb,
-                    t,
-                    t_last,
-                    held,
-                    t_vel,
-                    t_gyro,
-                    has_gyro,
-                    qv,
-                    qw,
-                    prm,
-                    False,
-                    no_c,
-                    no_on,
-                )
-            if b >= nb:
-                propagate(
-                    x,
-                    P,
-                    b - nb,
-                    t,
-                    t_last,
-                    held,
-                    t_vel,
-                    t_gyro,
-                    has_gyro,
-                    qv,
-                    qw,
-                    prm,
-                    False,
-                    no_c,
-                    no_on,
-                )
+            propagate_ends(
+                x, P, a, b, nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, False, no_c,
+                no_on,
+            )
             m, _, _ = range_jacobian(x, beacons, nb, R, a, b, rg_cal[k], idx, hv)
             if m < 0:
                 continue

@@ -1,5 +1,7 @@
 """Compiled (numba) steps of the asynchronous team filter: propagation, range Jacobian,
-scalar update, robust weight (used by the loop ``_kernel.py`` and the CRLB ``_crlb_kernel.py``).
+scalar update, robust weight, the input hold of a VEL/GYRO event and the propagation of a
+range's robot ends (used by the loop ``_kernel.py`` and the CRLB ``_crlb_kernel.py``; the
+last two compiled inline into their callers).
 
 State layout (``n = 6 R + 2 C``): robot ``r`` owns ``x[5r:5r+5] = (x, y, yaw, b, s)``
 (position, heading, yaw-rate bias, velocity scale), ``x[5R + r]`` is the clone of its initial
@@ -254,3 +256,60 @@ def robust_weight(e: float, loss: int, k: float) -> float:
         u = 1.0 - (e / k) ** 2
         return max(u * u, 1e-3)
     return 1.0
+
+
+@njit(cache=True, inline="always")
+def hold_input(
+    kind: int,
+    r: int,
+    row: int,
+    t: float,
+    inp: np.ndarray,
+    held: np.ndarray,
+    t_vel: np.ndarray,
+    t_gyro: np.ndarray,
+) -> None:
+    """Hold the input row ``inp[row]`` of a ``VEL`` event (the body twist) or a ``GYRO``
+    event (its yaw rate, column 2) as robot ``r``'s latest, received at ``t``."""
+    if kind == K_VEL:
+        held[r, 0] = inp[row, 0]
+        held[r, 1] = inp[row, 1]
+        held[r, 2] = inp[row, 2]
+        t_vel[r] = t
+    else:
+        held[r, 3] = inp[row, 2]
+        t_gyro[r] = t
+
+
+@njit(cache=True, inline="always")
+def propagate_ends(
+    x: np.ndarray,
+    P: np.ndarray,
+    a: int,
+    b: int,
+    nb: int,
+    t: float,
+    t_last: np.ndarray,
+    held: np.ndarray,
+    t_vel: np.ndarray,
+    t_gyro: np.ndarray,
+    has_gyro: np.ndarray,
+    qv: np.ndarray,
+    qw: np.ndarray,
+    prm: np.ndarray,
+    update_mean: bool,
+    Pc: np.ndarray,
+    c_on: np.ndarray,
+) -> None:
+    """:func:`propagate` to ``t`` the robot ends of a range between nodes ``a`` and ``b``
+    (node ids: the ``nb`` beacons first, then the robots; a beacon end is left out)."""
+    if a >= nb:
+        propagate(
+            x, P, a - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, update_mean, Pc,
+            c_on,
+        )
+    if b >= nb:
+        propagate(
+            x, P, b - nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, update_mean, Pc,
+            c_on,
+        )

@@ -26,7 +26,9 @@ from coopdiag.fusion._ekf_steps import (
     LOSS_NONE,
     LOSS_TUKEY,
     _wrap,
+    hold_input,
     propagate,
+    propagate_ends,
     range_jacobian,
     robust_weight,
     scalar_update,
@@ -41,7 +43,9 @@ __all__ = [
     "LOSS_HUBER",
     "LOSS_NONE",
     "LOSS_TUKEY",
+    "hold_input",
     "propagate",
+    "propagate_ends",
     "range_jacobian",
     "robust_weight",
     "run_filter",
@@ -142,14 +146,7 @@ def run_filter(
                 propagate(
                     x, P, r, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True, Pc, c_on
                 )
-            if kind == K_VEL:
-                held[r, 0] = inp[ev_b[e], 0]
-                held[r, 1] = inp[ev_b[e], 1]
-                held[r, 2] = inp[ev_b[e], 2]
-                t_vel[r] = t
-            else:
-                held[r, 3] = inp[ev_b[e], 2]
-                t_gyro[r] = t
+            hold_input(kind, r, ev_b[e], t, inp, held, t_vel, t_gyro)
         elif kind == K_INIT:
             r = ev_a[e]
             ix = 5 * r
@@ -206,42 +203,10 @@ def run_filter(
                 ok = False
             if not ok:
                 continue
-            if a >= nb:
-                propagate(
-                    x,
-                    P,
-                    a - nb,
-                    t,
-                    t_last,
-                    held,
-                    t_vel,
-                    t_gyro,
-                    has_gyro,
-                    qv,
-                    qw,
-                    prm,
-                    True,
-                    Pc,
-                    c_on,
-                )
-            if b >= nb:
-                propagate(
-                    x,
-                    P,
-                    b - nb,
-                    t,
-                    t_last,
-                    held,
-                    t_vel,
-                    t_gyro,
-                    has_gyro,
-                    qv,
-                    qw,
-                    prm,
-                    True,
-                    Pc,
-                    c_on,
-                )
+            propagate_ends(
+                x, P, a, b, nb, t, t_last, held, t_vel, t_gyro, has_gyro, qv, qw, prm, True, Pc,
+                c_on,
+            )
             cal = rg_cal[k]
             m, zhat, d = range_jacobian(x, beacons, nb, R, a, b, cal, idx, hv)
             if m < 0:
