@@ -13,6 +13,7 @@ from rich.table import Table
 
 from coopdiag._cli_guards import BadInputError
 from coopdiag.cli._app import check_out, command_line, console, heading, version
+from coopdiag.io.logs.formats import formats_help
 
 if TYPE_CHECKING:
     from coopdiag.logs.result import LogDiagnosis
@@ -61,7 +62,7 @@ def _print_findings(con: Console, diag: LogDiagnosis) -> None:
 
 
 def diagnose(
-    log: Annotated[Path, typer.Argument(help="Recorded log (bag directory, MCAP or tables).")],
+    log: Annotated[Path, typer.Argument(help=f"Recorded log: {formats_help()}.")],
     out: Annotated[Path, typer.Option("--out", help="Output directory.")],
     config: Annotated[Path | None, typer.Option(
         "--config", help="Team file (default: LOG/team.toml when LOG is a directory).")]

@@ -1,4 +1,4 @@
-"""``read_log``: a ROS bag (or a folder of bags) or a folder of tables -> TeamLog."""
+"""``read_log``: a recorded log of any format of ``io/logs/formats.py`` -> TeamLog."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ from pathlib import Path
 from coopdiag.errors import LogFormatError
 from coopdiag.fusion.records import TeamLog
 from coopdiag.io.logs.assemble import assemble_team_log
-from coopdiag.io.logs.rosbag import read_bags
-from coopdiag.io.logs.tables import is_table_folder, read_tables
+from coopdiag.io.logs.formats import find_log_format
 from coopdiag.logs.team import TeamConfig
 
 __all__ = ["TEAM_FILE_NAME", "default_team_file", "read_log"]
@@ -22,7 +21,6 @@ def default_team_file(path: str | os.PathLike[str]) -> Path | None:
     """The team file that comes with a log: ``LOG/team.toml`` when it exists."""
     p = Path(path) / TEAM_FILE_NAME
     return p if p.is_file() else None
-
 
 
 def _check_regular(p: Path) -> None:
@@ -51,8 +49,10 @@ def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[
     Parameters
     ----------
     path : path-like
-        A ROS bag (rosbag2 folder, ``.mcap``, ``.db3``, ROS 1 ``.bag``), a folder of bags
-        (merged in time order), or a folder of tables (``docs/logs.md``, Tables).
+        A log of a registered format (:mod:`~coopdiag.io.logs.formats`, the first that
+        recognises it): a ROS bag (rosbag2 folder, ``.mcap``, ``.db3``, ROS 1 ``.bag``), a
+        folder of bags (merged in time order), or a folder of tables (``docs/logs.md``,
+        Tables).
     team : TeamConfig or path-like, optional
         The team file (or its path); default ``path/team.toml``.
     warn : bool
@@ -68,9 +68,9 @@ def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[
     Raises
     ------
     LogFormatError
-        The log cannot be read as the team file describes it (see
-        :func:`~coopdiag.io.logs.rosbag.read_bags`, :func:`~coopdiag.io.logs.tables.read_tables`),
-        or no robot is heard.
+        No format recognises the path, the log cannot be read as the team file describes
+        it (see :func:`~coopdiag.io.logs.rosbag.read_bags`,
+        :func:`~coopdiag.io.logs.tables.read_tables`), or no robot is heard.
     ScenarioError
         An invalid team file.
     """
@@ -87,8 +87,6 @@ def read_log(path: str | os.PathLike[str], team: TeamConfig | str | os.PathLike[
             )
         team = found
     cfg = team if isinstance(team, TeamConfig) else load_team(team)
-    if is_table_folder(p):
-        streams, ranges, source, cfg = read_tables(p, cfg)
-        return assemble_team_log(streams, ranges, cfg, source=source, names=True, warn=warn)
-    streams, ranges, source = read_bags(p, cfg)
-    return assemble_team_log(streams, ranges, cfg, source=source, warn=warn)
+    got = find_log_format(p).read(p, cfg)
+    return assemble_team_log(got.streams, got.ranges, got.team, source=got.source,
+                             names=got.names, warn=warn)

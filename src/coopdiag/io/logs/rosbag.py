@@ -35,7 +35,7 @@ from coopdiag.io.logs.assemble import RawRanges, RawStream
 from coopdiag.io.logs.layout import MessageBatch
 from coopdiag.logs.team import TeamConfig
 
-__all__ = ["builtin_typestore", "find_bags", "is_bag", "read_bags"]
+__all__ = ["bags_at", "builtin_typestore", "find_bags", "is_bag", "read_bags"]
 
 _BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 #: Which adapter role each team-file topic needs.
@@ -72,6 +72,15 @@ def is_bag(path: Path) -> bool:
     return path.suffix in _BAG_SUFFIXES
 
 
+def bags_at(path: Path) -> list[Path]:
+    """The bags at ``path``: itself, or the bags in a folder (sorted by name); may be empty."""
+    if is_bag(path):
+        return [path]
+    if path.is_dir():
+        return sorted(p for p in path.iterdir() if not p.name.startswith(".") and is_bag(p))
+    return []
+
+
 def find_bags(path: Path) -> list[Path]:
     """The bags a LOG argument names: itself, or the bags in a folder (sorted by name).
 
@@ -82,12 +91,9 @@ def find_bags(path: Path) -> list[Path]:
     """
     if not path.exists():
         raise LogFormatError(f"{path}: no such file or folder")
-    if is_bag(path):
-        return [path]
-    if path.is_dir():
-        bags = sorted(p for p in path.iterdir() if not p.name.startswith(".") and is_bag(p))
-        if bags:
-            return bags
+    bags = bags_at(path)
+    if bags:
+        return bags
     raise LogFormatError(
         f"{path}: not a ROS bag (a rosbag2 folder with metadata.yaml, a .mcap/.db3 or a ROS 1 "
         ".bag file) nor a folder holding some"

@@ -10,6 +10,7 @@ without it ``t`` serves for both.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,11 @@ from coopdiag.errors import LogFormatError
 from coopdiag.io.logs.assemble import RawRanges, RawStream
 from coopdiag.logs.team import BeaconEntry, TeamConfig
 
-__all__ = ["TABLES", "is_table_folder", "read_tables"]
+__all__ = ["TABLES", "TableSource", "decode_tables", "is_table_folder", "read_tables"]
+
+#: ``table(name) -> (label, DataFrame)`` or None: how a container hands its tables to
+#: :func:`decode_tables`.
+TableSource = Callable[[str], tuple[Path, Any] | None]
 
 #: Table name -> required value columns (besides ``t`` and ``robot``).
 TABLES: dict[str, tuple[str, ...]] = {
@@ -83,24 +88,24 @@ def _times(df: Any, path: Path, team: TeamConfig) -> tuple[np.ndarray, np.ndarra
     return t, arrival
 
 
-def _beacons(folder: Path, team: TeamConfig) -> TeamConfig:
-    path = _table_path(folder, "beacons")
-    if path is None:
+def _beacons(table: TableSource, team: TeamConfig) -> TeamConfig:
+    got = table("beacons")
+    if got is None:
         return team
-    df = _load(path)
+    path, df = got
     _need(df, TABLES["beacons"], path)
     xy = _floats(df, ("x", "y"), path)
-    table = {str(i): (float(x), float(y)) for i, (x, y) in zip(df["id"], xy, strict=True)}
+    given = {str(i): (float(x), float(y)) for i, (x, y) in zip(df["id"], xy, strict=True)}
     if not team.beacons:
         ids = [int(i) if isinstance(i, (int, np.integer)) else str(i) for i in df["id"]]
         beacons = [BeaconEntry(id=i, x=float(x), y=float(y))
                    for i, (x, y) in zip(ids, xy, strict=True)]
         return team.model_copy(update={"beacons": beacons})
     for b in team.beacons:
-        got = table.get(str(b.id))
-        if got is not None and not np.allclose(got, (b.x, b.y), atol=1e-9):
+        pos = given.get(str(b.id))
+        if pos is not None and not np.allclose(pos, (b.x, b.y), atol=1e-9):
             raise LogFormatError(
-                f"{path}: beacon {b.id} at {got}, the team file says ({b.x}, {b.y}); keep "
+                f"{path}: beacon {b.id} at {pos}, the team file says ({b.x}, {b.y}); keep "
                 "the positions in one place (drop the table or the [[beacons]] entries)"
             )
     return team
@@ -108,7 +113,7 @@ def _beacons(folder: Path, team: TeamConfig) -> TeamConfig:
 
 def read_tables(folder: Path, team: TeamConfig
                 ) -> tuple[list[RawStream], list[RawRanges], str, TeamConfig]:
-    """Decode the tables of ``folder``.
+    """Decode the tables of ``folder`` (:func:`decode_tables` of its files).
 
     Parameters
     ----------
@@ -128,18 +133,53 @@ def read_tables(folder: Path, team: TeamConfig
         An unreadable table, a missing column, a robot the team file does not name, a
         beacon whose position disagrees with the team file.
     """
-    team = _beacons(folder, team)
+
+    def table(name: str) -> tuple[Path, Any] | None:
+        path = _table_path(folder, name)
+        return None if path is None else (path, _load(path))
+
+    streams, ranges, read, team = decode_tables(table, team)
+    return streams, ranges, f"{folder} (tables: {', '.join(read)})", team
+
+
+def decode_tables(table: TableSource, team: TeamConfig
+                  ) -> tuple[list[RawStream], list[RawRanges], list[str], TeamConfig]:
+    """Decode tables, wherever they are stored: the shared part of every tabular container.
+
+    Parameters
+    ----------
+    table : callable
+        ``table(name) -> (label, frame)`` or None when the container has no table
+        ``name`` (one of :data:`TABLES`), ``frame`` a pandas DataFrame with the columns of
+        ``docs/logs.md`` (Tables), ``label`` a Path naming it in messages (its ``name`` in
+        the chunks' sources). Called once per name, in the order the tables are decoded.
+    team : TeamConfig
+
+    Returns
+    -------
+    streams, ranges : lists of chunks
+    read : list of str
+        The labels' names of the tables read.
+    team : TeamConfig
+        The team file, with the beacons of the ``beacons`` table when the file names none.
+
+    Raises
+    ------
+    LogFormatError
+        As :func:`read_tables`.
+    """
+    team = _beacons(table, team)
     robot_of = {r.name: k for k, r in enumerate(team.robots)}
     robot_of.update({str(r.id): k for k, r in enumerate(team.robots)})
     streams: list[RawStream] = []
     ranges: list[RawRanges] = []
     read: list[str] = []
     for name, role in _ROLE.items():
-        path = _table_path(folder, name)
-        if path is None:
+        got = table(name)
+        if got is None:
             continue
+        path, df = got
         read.append(path.name)
-        df = _load(path)
         _need(df, ("t", "robot", *TABLES[name]), path)
         kind = ""
         cols: list[str] = list(TABLES[name])
@@ -165,10 +205,10 @@ def read_tables(folder: Path, team: TeamConfig
             m = idx == k
             streams.append(RawStream(int(k), role, t[m], arrival[m], values[m], kind,
                                      path.name))
-    path = _table_path(folder, "ranges")
-    if path is not None:
+    got = table("ranges")
+    if got is not None:
+        path, df = got
         read.append(path.name)
-        df = _load(path)
         _need(df, ("t", *TABLES["ranges"]), path)
         t, arrival = _times(df, path, team)
         var = _floats(df, ("variance",), path)[:, 0] if "variance" in df.columns else \
@@ -176,4 +216,4 @@ def read_tables(folder: Path, team: TeamConfig
         ranges.append(RawRanges(t, arrival, df["from"].astype(str).to_numpy(),
                                 df["to"].astype(str).to_numpy(),
                                 _floats(df, ("range",), path)[:, 0], var, path.name))
-    return streams, ranges, f"{folder} (tables: {', '.join(read)})", team
+    return streams, ranges, read, team
