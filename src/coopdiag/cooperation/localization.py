@@ -114,10 +114,12 @@ class LocalizationProblem:
         Node indices into ``[anchors..., robots...]``.
     n_robots : int, optional
         Number of robots k; default inferred from the largest index in ``pairs``.
-    solver : {"auto", "dense", "sparse", "iterative"}
-        Normal-equation solver; ``"auto"`` is dense up to :data:`DENSE_MAX_ROBOTS`, sparse
-        above; ``"iterative"``: matrix-free preconditioned conjugate gradients (large teams,
-        see the module notes).
+    solver : str
+        Normal-equation solver: ``"auto"`` or a public name of the solver table
+        (:func:`coopdiag.cooperation.solvers.public_names`: ``"dense"``, ``"sparse"``,
+        ``"iterative"`` or one registered since); ``"auto"`` is dense up to
+        :data:`DENSE_MAX_ROBOTS`, sparse above; ``"iterative"``: matrix-free preconditioned
+        conjugate gradients (large teams, see the module notes).
     backend : {"auto", "numpy", "numba"}
         Implementation of the dense and iterative least-squares loops: ``"numba"``
         (default when numba imports) runs the compiled solvers, ``"numpy"`` the numpy

@@ -169,7 +169,7 @@ def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Rangi
     pairs = range_pairs(beacons, centers, reach, scn.communication.range)
     iterative = options.iterative_above < R
     problem = coop.LocalizationProblem(beacons, pairs, R,
-                                       solver="iterative" if iterative else "auto")
+                                       solver=scn.ranging.localization_solver(iterative))
     # a range is missing if the measurement drops out or its message is lost
     ranging_config = scn.ranging.measurement_model(scn.communication.loss)
     return Ranging(beacons=beacons, pairs=pairs, problem=problem, config=ranging_config,
@@ -239,7 +239,7 @@ def localize_step(
             rg.pairs = grown
             rg.versions.append(grown)
             rg.problem = coop.LocalizationProblem(
-                rg.beacons, grown, R, solver="iterative" if rg.iterative else "auto")
+                rg.beacons, grown, R, solver=scn.ranging.localization_solver(rg.iterative))
     return pos, ok, ranges
 
 

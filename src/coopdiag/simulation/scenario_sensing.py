@@ -11,8 +11,17 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator
 
 from coopdiag.cooperation.ranging import RangingConfig
+from coopdiag.cooperation.solvers import public_names
 from coopdiag.models.registry import SCENARIO_OUTPUT_ALIASES, ScenarioOutputSet
-from coopdiag.simulation.config_model import XY, Finite, NonNeg, Pos, Prob, ScenarioTable
+from coopdiag.simulation.config_model import (
+    XY,
+    Finite,
+    NonNeg,
+    Pos,
+    Prob,
+    ScenarioTable,
+    one_of,
+)
 
 __all__ = ["BeaconConfig", "CommunicationConfig", "RangingSection", "SensorConfig"]
 
@@ -87,6 +96,12 @@ class RangingSection(ScenarioTable):
         are passive, one measurement per beacon-robot pair.
     method : {"gauss-newton", "levenberg-marquardt"}
         Solver of the range equations.
+    solver : str
+        Normal-equation solver of the engine's fixes: ``"auto"`` (default: the engine's
+        choice, the iterative solver above ``EngineOptions.iterative_above`` robots, else
+        :class:`~coopdiag.cooperation.localization.LocalizationProblem`'s ``"auto"``) or a
+        public solver of the localization solver table (``"dense"``, ``"sparse"``,
+        ``"iterative"`` or one registered since: :mod:`coopdiag.cooperation.solvers`).
     fix_gain : float
         How a new fix corrects the position output, in (0, 1]: the output is the
         dead-reckoned position (integrated measured velocities) ``p_dr`` and a fix ``p_fix``
@@ -114,10 +129,25 @@ class RangingSection(ScenarioTable):
     two_way: bool = True
     two_way_anchors: bool = False
     method: Literal["gauss-newton", "levenberg-marquardt"] = "gauss-newton"
+    solver: str = "auto"
     fix_gain: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
     scale: Pos = 1.0
     schedule: Literal["snapshot", "tdma"] = "snapshot"
     slot: Pos = 0.01
+
+    @field_validator("solver")
+    @classmethod
+    def _known_solver(cls, v: str) -> str:
+        return one_of(v, ("auto", *public_names()),
+                      "a solver of coopdiag.cooperation.solvers, or auto")
+
+    def localization_solver(self, iterative: bool) -> str:
+        """The ``solver=`` of the engine's ``LocalizationProblem``: :attr:`solver`, or with
+        ``"auto"`` the engine's choice (``iterative``: the team is above
+        ``EngineOptions.iterative_above`` robots)."""
+        if self.solver != "auto":
+            return self.solver
+        return "iterative" if iterative else "auto"
 
     def measurement_model(
         self, loss: float = 0.0, *, two_way: bool | None = None
