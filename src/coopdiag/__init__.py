@@ -90,6 +90,7 @@ from coopdiag.fusion import (
 )
 from coopdiag.io import read_results, write_results
 from coopdiag.io.logs import read_log
+from coopdiag.io.logs.formats import DecodedLog, LogFormat, register_log_format
 from coopdiag.io.team_file import load_team
 from coopdiag.logs.pipeline import diagnose_log
 from coopdiag.logs.result import LogDiagnosis
@@ -165,6 +166,7 @@ __all__ = [
     "CampaignOptions",
     "CampaignReport",
     "CoopdiagError",
+    "DecodedLog",
     "DegenerateGeometryError",
     "DiagnosedLog",
     "DimensionError",
@@ -188,6 +190,7 @@ __all__ = [
     "LocalizationProblem",
     "LocalizationResult",
     "LogDiagnosis",
+    "LogFormat",
     "LogFormatError",
     "LogWarning",
     "LuenbergerDesign",
@@ -267,6 +270,7 @@ __all__ = [
     "read_log",
     "read_results",
     "register_fault_kind",
+    "register_log_format",
     "register_robot_kind",
     "robot_kind",
     "robot_observability",
