@@ -47,3 +47,17 @@ def test_an_empty_batch_is_refused_by_name() -> None:
     with pytest.raises(DimensionError, match="empty batch"):
         localize(_A, _PAIRS, np.zeros((0, _PAIRS.shape[0])))
     assert localize(_A, _PAIRS, _D, sigma=0.1).trusted.all()  # the same layout, solved
+
+
+@pytest.mark.parametrize("rows", [1, 3])
+def test_x0_with_another_robot_count_names_x0(rows: int) -> None:
+    # the pairs name 2 robots: an x0 of 1 or 3 rows is x0's error, not "robot 2 appears
+    # in no range pair" (review of issue 10, finding 5)
+    with pytest.raises(DimensionError, match=rf"^x0 has shape \({rows}, 2\): {rows} robot "
+                       r"rows, but the pairs name 2 robots; pass x0 of shape \(\.\.\., 2, 2\)"):
+        localize(_A, _PAIRS, _D, x0=np.ones((rows, 2)))
+
+
+def test_x0_with_the_pairs_robot_count_solves() -> None:
+    r = localize(_A, _PAIRS, _D, x0=_NODES[3:] + 0.3)
+    np.testing.assert_allclose(r.positions, _NODES[3:], atol=1e-8)

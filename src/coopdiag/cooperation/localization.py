@@ -78,6 +78,7 @@ from coopdiag.cooperation.recovery import multi_start
 from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
 from coopdiag.cooperation.starts import multilateration
+from coopdiag.errors import DimensionError
 
 __all__ = [
     "DENSE_MAX_ROBOTS",
@@ -465,6 +466,12 @@ def localize(
     n_robots = None
     if x0_arr is not None and x0_arr.ndim >= 2:
         n_robots = int(x0_arr.shape[-2])
+        # the pairs say how many robots there are; an x0 of another count is x0's error
+        _, k_pairs = validate_pairs(pairs, as_matrix(anchors, "anchors", cols=2).shape[0])
+        if k_pairs != n_robots:
+            raise DimensionError(
+                f"x0 has shape {x0_arr.shape}: {n_robots} robot rows, but the pairs name "
+                f"{k_pairs} robots; pass x0 of shape (..., {k_pairs}, 2)")
     problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver, backend=backend)
     return problem.solve(
         distances,
