@@ -281,7 +281,8 @@ def test_pairs_that_index_no_node_and_anchor_pairs() -> None:
     pairs[0] = [3, 3]
     with pytest.raises(DimensionError, match="two different nodes"):
         localize(ANCHORS, pairs, np.ones(12))
-    with pytest.raises(DimensionError, match="node indices in"):
+    # an x0 of 2 robots where the pairs name more: x0's error, naming both counts
+    with pytest.raises(DimensionError, match=r"x0 has shape \(2, 2\): 2 robot rows, but"):
         localize(ANCHORS, PAIRS, np.ones(12), np.ones((2, 2)))
 
 
