@@ -84,7 +84,7 @@ def test_arrays_of_the_wrong_type_are_argument_errors(kw: dict[str, Any], name: 
 
 @pytest.mark.parametrize(("kw", "name"), [
     ({"distances": D[:-1]}, "distances"), ({"distances": np.ones((2, 3))}, "distances"),
-    ({"distances": D, "x0": np.ones((1, 2))}, "x0 has shape"),
+    ({"distances": D, "x0": np.ones((1, 2))}, r"x0 has shape \(1, 2\)"),
     ({"distances": D, "x0": np.ones(4)}, "x0"),
     ({"distances": D, "x0": np.full((2, 2), np.nan)}, "x0"),
     ({"distances": [[1.0, 2.0], [3.0]]}, "distances"),
