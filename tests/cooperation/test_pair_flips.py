@@ -93,8 +93,10 @@ def test_wrong_minimum_of_a_three_anchor_robot_is_untrusted_and_the_truth_truste
     assert res.status[2] == integrity.AMBIGUOUS
     # the truth's minimum is the alternative found: its gap is within the flip threshold
     assert abs(res.flip_gap[2]) < integrity.flip_threshold(integrity.FALSE_ALARM)
-    # the same layout with exact ranges: the truth is found and trusted
-    exact = prob.solve(ranges(A24, X24, P24), sigma=0.3)
+    # the same layout with exact ranges: the truth is found; at sigma 0.3 m robot 3's
+    # other minimum, refined with every robot free (L13), is 11.8 chi2 units above it:
+    # within the flip threshold, ambiguous (rightly); at 0.2 m (gap 41) the truth is trusted
+    exact = prob.solve(ranges(A24, X24, P24), sigma=0.2)
     assert exact.trusted.all()
     np.testing.assert_allclose(exact.positions, X24, atol=1e-6)
 
@@ -131,3 +133,77 @@ def test_group_mirror_refined_with_every_robot_free_is_untrusted_and_the_truth_t
     exact = prob.solve(ranges(A28, X28, P28), sigma=0.05)
     assert exact.trusted.all()
     np.testing.assert_allclose(exact.positions, X28, atol=1e-6)
+
+
+# benchmarks/bench_integrity.py (seed 20261216), wrong local minima the L12 flips missed
+# (docs/paper-notes.md L13); the truth's minimum is lower in each case
+
+# layout 9, sigma 0.1 m, trial 651: robot 2 (5 partners) ends 4.2 m (42 sigma) off; its
+# pair flip, partners held, reaches the truth's minimum at a gap of 14.1 (> 13.8): trusted.
+# Freed, its partners move about 1 sigma and the gap is 4.0
+L9 = (np.array([[7.924582190421983, 7.26704309164819], [3.5943734299121175, 4.846055985118247],
+                 [1.895615125379544, 8.125303418739623], [4.714082282876586, 2.2478968543712394],
+                 [8.582531005209418, 8.594744615019152]]),
+       np.array([[0, 5], [1, 5], [2, 5], [3, 5], [4, 5], [0, 6], [1, 6], [2, 6], [3, 6], [4, 6],
+                 [5, 6], [1, 7], [2, 7], [3, 7], [5, 7], [6, 7]]),
+       np.array([[2.5358417890960006, 5.860952125376555], [3.163395067787934, 7.654399487327432],
+                 [2.5790032093988735, 1.8532498624932603]]),
+       np.array([5.6549058211673895, 1.317804157235274, 2.449058594052812, 4.243067077306879,
+                 6.604317122639066, 4.829930752294189, 2.7948847854377568, 1.416160184955229,
+                 5.965881375344829, 5.548479191562146, 1.9653422888907361, 3.060750913369053,
+                 6.4058635906031, 2.2004069255691925, 4.176337521521066, 5.5665594996213645]),
+       0.1, 2)
+# layout 32, sigma 0.3 m, trial 161: robot 0 (7 partners, margin 0.25: above the line
+# flip's screen 0.25 and the pair search's 5 partners) ends 12.4 sigma off, 17.7 chi2 units
+# above the truth's minimum, which its best-fit line reflection reaches
+L32 = (np.array([[1.3339944568456485, 0.7371801569038527], [7.360660802072267, 9.541638739713354],
+                 [5.4468812737693995, 3.4666377519042104],
+                 [0.5964321472987621, 0.0951516798026153], [8.844401315955553, 3.7934851038204798],
+                 [8.757288981411392, 6.493823424914066]]),
+       np.array([[0, 6], [2, 6], [3, 6], [4, 6], [5, 6], [0, 7], [1, 7], [2, 7], [3, 7], [4, 7],
+                 [5, 7], [6, 7], [1, 8], [2, 8], [4, 8], [5, 8], [6, 8], [7, 8]]),
+       np.array([[2.6671636692922798, 3.7963082161234496], [6.2742474161681985, 3.745551819693962],
+                 [6.487913895858161, 5.971185697988438]]),
+       np.array([3.8091850626603057, 3.315172254259121, 4.109156694155607, 5.666408781166727,
+                 7.053474002574343, 5.381208073739147, 6.250914889418035, 0.8429623572020211,
+                 6.900220329220501, 2.810981454959943, 3.7320227745590957, 3.7237934297485227,
+                 3.4801715856320525, 2.7162451369740404, 3.513462362312737, 2.777075524355518,
+                 4.15115596617985, 2.4215199244711183]),
+       0.3, 0)
+# layout 33, sigma 0.3 m, trial 1998: robot 3 (5 partners, margin 0.46: above the old pair
+# screen 0.45) ends 22 sigma off, 10 chi2 units above the truth's minimum
+L33 = (np.array([[2.5870659032807275, 3.7576851231122244], [5.247634420667934, 5.025603222419024],
+                 [3.432137551494754, 8.402392835380333], [2.2665396862827425, 7.97313599952095],
+                 [6.598732578652453, 4.544716166822105]]),
+       np.array([[0, 5], [1, 5], [2, 5], [3, 5], [4, 5], [0, 6], [1, 6], [2, 6], [3, 6], [4, 6],
+                 [5, 6], [0, 7], [1, 7], [2, 7], [3, 7], [4, 7], [5, 7], [6, 7], [0, 8], [1, 8],
+                 [4, 8], [5, 8], [6, 8]]),
+       np.array([[4.518118391875788, 3.028323905704001], [6.529665831013471, 3.479824494268958],
+                 [7.064718778544848, 6.934180890821793],
+                 [4.3533391865531215, 0.27534654917107493]]),
+       np.array([2.750057755400865, 2.329410273443614, 5.509342022492812, 5.55082316432971,
+                 2.6623710926969752, 4.162472234330956, 2.108366458836111, 5.9748138449899,
+                 6.1014961265792005, 1.2206935538509072, 1.970185395436095, 5.497282486646309,
+                 3.0347285950720875, 4.295666651444887, 4.965184005257309, 2.381608976796175,
+                 4.399304373707409, 3.395962751082201, 3.4252180383324817, 4.147296660351995,
+                 4.955203231980852, 3.5745466676434106, 4.723414606606269]),
+       0.3, 3)
+
+
+@pytest.mark.parametrize("case", [L9, L32, L33], ids=["L9-solo-polish", "L32-line-7-partners",
+                                                       "L33-pair-screen"])
+def test_wrong_local_minimum_reached_by_a_freed_or_wider_flip_is_not_trusted(case):
+    A, P, X, D, sigma, r = case
+    prob = LocalizationProblem(A, P, X.shape[0])
+    raw = prob.solve(D, sigma=sigma, recover=False)
+    assert np.hypot(*(raw.positions[r] - X[r])) > 10 * sigma  # the wrong minimum
+    assert not raw.trusted[r]
+    assert raw.flip_gap[r] < integrity.flip_threshold(integrity.FALSE_ALARM)
+    # with recovery: never far and trusted (recovered onto the truth, or untrusted)
+    res = prob.solve(D, sigma=sigma)
+    far = np.hypot(*(res.positions - X).T) > 10 * sigma
+    assert not (far & res.trusted).any()
+    # exact ranges: the truth is found and trusted
+    exact = prob.solve(ranges(A, X, P), sigma=sigma)
+    assert exact.trusted.all()
+    np.testing.assert_allclose(exact.positions, X, atol=1e-6)

@@ -77,7 +77,8 @@ def _fit_line(xs, ys, n, out, screen):  # pragma: no cover
 def flips(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen, unloc, have_sigma, unit_floor, pair_max, pair_iters, same_noise,
-    floor, pair_screen, polish_gap, polish_iters,
+    floor, pair_screen, polish_gap, polish_iters, solo_lo,
+    solo_screen,
 ):  # pragma: no cover
     """The flip tests for every problem of the batch.
 
@@ -103,7 +104,9 @@ def flips(
     flip when lower or when the line flip came back; a group flip whose members moved
     beyond that radius with a gap below ``polish_gap`` (noise units) is refined again for
     ``polish_iters`` iterations with every robot free, kept when lower and each member's
-    own step is below ``_pair_numba.CONVERGED`` of the radius.
+    own step is below ``_pair_numba.CONVERGED`` of the radius; a single-robot flip that
+    moved beyond the radius with a gap in ``[solo_lo, polish_gap)`` is refined the same way
+    (every robot free, kept when lower and the robot's own step is below that fraction).
 
     Returns
     -------
@@ -245,8 +248,9 @@ def flips(
             unit_blocks[b, r, 1] = uxy
             unit_blocks[b, r, 2] = uyy
             bx, by, bc = px, py, acc[5]  # well-spread partners: no mirror basin
-            margin = _fit_line(xs, ys, n, ln, screen)
-            if margin <= screen:
+            margin = _fit_line(xs, ys, n, ln, solo_screen)
+            paired = 3 <= n <= pair_max and margin <= pair_screen
+            if margin <= screen or (margin <= solo_screen and not paired):
                 _reflect_line(px, py, ln[0], ln[1], ln[2], ln[3], p2)
                 _own(r, p2[0], p2[1], NX, ptr, eqs, parts, d, wn, tiny, acc)
                 bx, by, bc = p2[0], p2[1], acc[5]
@@ -265,14 +269,28 @@ def flips(
             lmin = 0.5 * (hxx + hyy) - math.sqrt(0.25 * (hxx - hyy) ** 2 + hxy * hxy)
             rad = max(same_noise * math.sqrt(unit_b / lmin), floor) if lmin > 0.0 else math.inf
             radr[r] = rad
-            if (3 <= n <= pair_max and margin <= pair_screen and not unloc[b, r]
-                    and lmin > 0.0):
+            if paired and not unloc[b, r] and lmin > 0.0:
                 # the reflections across each pair of partners' line (_pair_numba)
                 pair_flip(r, px, py, xs, ys, n, NX, ptr, eqs, parts, d, wn, tiny,
                           pair_iters, rad, acc, one, pout)
                 if pout[2] < math.inf and (
                         pout[2] < bc or math.hypot(bx - px, by - py) <= rad):
                     bx, by, bc = pout[0], pout[1], pout[2]
+            gap_r = (bc - own[b, r]) / unit_b
+            if (solo_lo <= gap_r < polish_gap and not unloc[b, r]
+                    and math.hypot(bx - px, by - py) > rad):
+                # every robot freed: the robot's other minimum moves its partners too
+                NY[a:] = Xb
+                NY[a + r, 0] = bx
+                NY[a + r, 1] = by
+                c2 = _jacobi(NY, every, a, ptr, eqs, parts, d, wn, pi, pj, polish_iters,
+                             tiny, best, acc, st, one, term0)
+                if c2 - t0 < bc - own[b, r]:
+                    NY[a:] = best
+                    _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny, acc)
+                    _step(acc, one)
+                    if math.hypot(one[0], one[1]) <= PAIR_CONVERGED * rad:
+                        bx, by, bc = best[r, 0], best[r, 1], own[b, r] + (c2 - t0)
             flip_pos[b, r, 0] = bx
             flip_pos[b, r, 1] = by
             flip_cost[b, r] = bc
@@ -357,7 +375,7 @@ def check_all(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen, member, unloc, tol_met, have_sigma, evecs, inv, thr_tab,
     thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step, pair_max,
-    pair_iters, pair_screen, polish_gap, polish_iters,
+    pair_iters, pair_screen, polish_gap, polish_iters, solo_lo, solo_screen,
 ):  # pragma: no cover
     """:func:`flips`, then every per-robot decision of ``integrity.check`` in one pass.
 
@@ -381,7 +399,8 @@ def check_all(
      unit_blocks, unit0) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
                           line_margin, gptr, grob, sptr, snodes, tiny, screen, unloc,
                           have_sigma, unit_floor, pair_max, pair_iters, same_noise, floor,
-                          pair_screen, polish_gap, polish_iters)
+                          pair_screen, polish_gap, polish_iters, solo_lo,
+                          solo_screen)
     B, k = X.shape[0], X.shape[1]
     m = pi.shape[0]
     G = gptr.shape[0] - 1

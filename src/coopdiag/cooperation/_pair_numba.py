@@ -87,6 +87,12 @@ def pair_flip(r, px, py, xs, ys, n, N, ptr, eqs, parts, d, wn, tiny, iters, rad,
                 if not moved:  # no descent along the step: not a clean minimum
                     stuck = True
                     break
+                if math.hypot(qx - px, qy - py) <= rad or (
+                        out[2] < math.inf and math.hypot(qx - out[0], qy - out[1]) <= rad):
+                    # back onto the solution, or onto a minimum already found: the same
+                    # minimum (within rad), nothing new to refine
+                    stuck = True
+                    break
             if not (conv or stuck):  # iterations used up: converged if the next step is small
                 _step(acc, one)
                 conv = math.hypot(one[0], one[1]) <= CONVERGED * rad

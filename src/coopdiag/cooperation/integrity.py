@@ -133,6 +133,9 @@ _FLIP_ITERS = 6
 #: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
+#: A single robot is reflected across its partners' best-fit line when their margin is
+#: at most this (docs/paper-notes.md L13).
+SOLO_SCREEN = 0.3
 _SAME_RTOL = 1e-3
 #: A robot whose own Gauss–Newton step is below this many position standard deviations
 #: (``sigma dop``) is converged when the solver stopped short (docs/paper-notes.md L11).
@@ -143,7 +146,7 @@ SAME_NOISE = 4.0
 #: each pair of its partners ...
 PAIR_MAX = 5
 #: ... and whose partners' collinearity margin is at most this (docs/paper-notes.md L12).
-PAIR_SCREEN = 0.45
+PAIR_SCREEN = 0.5
 _PAIR_ITERS = 4
 #: A group flip whose gap (chi-square units) is below this is refined again with every
 #: robot free (docs/paper-notes.md L12).
@@ -309,7 +312,8 @@ def check(
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
         (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP, PAIR_MAX,
-        _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS,
+        _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS, flip_threshold(false_alarm),
+        SOLO_SCREEN,
     )
     return Integrity(
         status=status,
