@@ -94,7 +94,8 @@ def flips(
     distance floor of the unit vectors; screen : a single-robot or team flip is refined
     only when the points it reflects across have a collinearity margin
     ``sqrt(lambda_min / lambda_max)`` of their scatter at most ``screen`` (else it
-    returns the solution itself: no alternative); group flips are always refined;
+    returns the solution itself: no alternative), or at most ``solo_screen`` for a
+    single robot outside the pair search below; group flips are always refined;
     unloc (B, k) unlocalizable robots; have_sigma: WN carries ``1 / sigma^2`` (else the
     noise unit is the residual variance estimate, floored at ``unit_floor``); a robot
     with 3 to ``pair_max`` measured partners and a margin at most ``pair_screen`` is also

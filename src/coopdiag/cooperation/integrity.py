@@ -43,7 +43,11 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   3-node attachment is also reflected across each pair of those nodes' line; a group
   flip that moved and whose gap is below :data:`POLISH_GAP` is refined again with every
   robot free (the group's other configuration moves its neighbours too) and kept when
-  lower and converged.
+  lower and converged. Likewise (docs/paper-notes.md L13) a single-robot flip that moved
+  with a gap between the flip threshold and :data:`POLISH_GAP` (the robot's other
+  minimum moves its partners too), and a robot outside the pair search (more than
+  :data:`PAIR_MAX` partners, or margin above :data:`PAIR_SCREEN`) is reflected across its
+  partners' best-fit line up to a margin of :data:`SOLO_SCREEN` (0.3).
 * **Dilution of precision**: the robot's position standard deviation for unit range
   noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
   the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
@@ -133,8 +137,8 @@ _FLIP_ITERS = 6
 #: collinearity margin ``sqrt(lambda_min / lambda_max)`` is at most this: across
 #: well-spread points the reflection is far from any basin of the cost.
 FLIP_SCREEN = 0.25
-#: A single robot is reflected across its partners' best-fit line when their margin is
-#: at most this (docs/paper-notes.md L13).
+#: A robot outside the pair search is reflected across its partners' best-fit line when
+#: their margin is at most this (else at most :data:`FLIP_SCREEN`; docs/paper-notes.md L13).
 SOLO_SCREEN = 0.3
 _SAME_RTOL = 1e-3
 #: A robot whose own Gauss–Newton step is below this many position standard deviations
