@@ -228,3 +228,16 @@ def test_bad_starts_raises(bad):
     P = team(SQUARE, X)
     with pytest.raises(ArgumentError, match="starts"):
         localize(SQUARE, P, ranges(SQUARE, X, P), starts=bad)
+
+
+@pytest.mark.parametrize(("code", "remedy"), [
+    (integrity.NOT_CONVERGED, "raise max_iter"),
+    (integrity.INCONSISTENT, "loss='huber'"),
+    (integrity.AMBIGUOUS, "add a range"),
+    (integrity.UNLOCALIZABLE, "3 partners"),
+])
+def test_every_failing_status_says_what_would_fix_it(code: int, remedy: str) -> None:
+    # the review of issue 10 (finding 3): a status names its cause and a remedy
+    msg = str(integrity.messages(np.array([code]))[0])
+    assert msg.startswith(integrity.STATUS_NAMES[code].replace("_", " ") + ":")
+    assert remedy in msg

@@ -122,11 +122,15 @@ STATUS_NAMES: tuple[str, ...] = (
 #: One-line message of each status code (index = code).
 STATUS_MESSAGES: tuple[str, ...] = (
     "ok: every integrity check passed",
-    "not converged: the solver did not meet its tolerance",
-    "inconsistent: the range residuals fail the chi-square test at the false-alarm level",
+    "not converged: the solver did not meet its tolerance (convergence is slow near a "
+    "beacon or with partners nearly on a line: raise max_iter, or start x0 nearer)",
+    "inconsistent: the range residuals fail the chi-square test at the false-alarm level "
+    "(an outlier range: try loss='huber'; or sigma smaller than the real range noise)",
     "ambiguous: a mirror image fits within noise, or the geometry does not pin the "
-    "position down (dilution of precision above max_dop)",
-    "unlocalizable: the measurements do not determine the position",
+    "position down (dilution of precision above max_dop): add a range to a partner off "
+    "the line of the others",
+    "unlocalizable: the measurements do not determine the position (a robot needs "
+    "ranges to 3 partners not on one line, with a path to the anchors)",
 )
 #: Default false-alarm probability of the consistency and flip tests.
 FALSE_ALARM = 1e-3
