@@ -61,3 +61,14 @@ def test_x0_with_another_robot_count_names_x0(rows: int) -> None:
 def test_x0_with_the_pairs_robot_count_solves() -> None:
     r = localize(_A, _PAIRS, _D, x0=_NODES[3:] + 0.3)
     np.testing.assert_allclose(r.positions, _NODES[3:], atol=1e-8)
+
+
+@pytest.mark.parametrize("kw", [
+    {"distances": _D * 1e154}, {"distances": _D * 1e300},
+    {"distances": _D, "x0": np.full((2, 2), 1e200)},
+], ids=["ranges-1e154", "ranges-1e300", "x0-1e200"])
+def test_values_whose_squares_overflow_are_refused_by_name(kw: dict[str, object]) -> None:
+    # a numpy LinAlgError before (review of issue 10, finding 4)
+    name = "x0" if "x0" in kw else "distances"
+    with pytest.raises(DimensionError, match=rf"^{name}: expected .*overflow"):
+        localize(_A, _PAIRS, **kw)  # type: ignore[arg-type]

@@ -166,6 +166,11 @@ def check_sigma(sigma: float | ArrayLike | None, m: int) -> NDArray[np.float64] 
     return sig
 
 
+#: Largest range or start coordinate accepted (m): the solvers square distances, and
+#: beyond ~1e150 the squares overflow (a numpy ``LinAlgError`` instead of a fix).
+MAX_COORDINATE = 1e100
+
+
 def check_distances(distances: ArrayLike, pairs: NDArray[np.intp]) -> NDArray[np.float64]:
     """Ranges of shape (..., m), >= 0 where finite (NaN = not measured)."""
     D = as_real_array(distances, "distances")
@@ -180,12 +185,13 @@ def check_distances(distances: ArrayLike, pairs: NDArray[np.intp]) -> NDArray[np
             f"distances: an empty batch (shape {D.shape}); pass at least one problem"
         )
     with np.errstate(invalid="ignore"):
-        bad = (D < 0) | np.isposinf(D)
+        bad = (D < 0) | (D > MAX_COORDINATE)
     if bad.any():
         where = tuple(int(v) for v in np.argwhere(bad)[0])
         s = where[-1]
         raise DimensionError(
-            f"distances: expected ranges >= 0 (NaN = not measured), received {D[where]!r} "
+            f"distances: expected ranges in [0, {MAX_COORDINATE:g}] m (NaN = not measured; "
+            f"larger values overflow the solver's squares), received {D[where]!r} "
             f"at index {where}, pair {s} = {pairs[s].tolist()}"
         )
     return D
@@ -203,6 +209,11 @@ def check_start(
             f"x0: expected shape ({k}, 2) or (..., {k}, 2), received shape {X0.shape}"
         )
     check_finite(X0, "x0")
+    if np.abs(X0).max(initial=0.0) > MAX_COORDINATE:
+        raise DimensionError(
+            f"x0: expected coordinates within +-{MAX_COORDINATE:g} m (larger values overflow "
+            f"the solver's squares), received {np.abs(X0).max()!r}"
+        )
     B = int(np.prod(batch_shape, dtype=np.int64))
     try:
         return np.broadcast_to(X0, (*batch_shape, k, 2)).reshape(B, k, 2).copy()
