@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import math
+from itertools import combinations
 
 import numpy as np
 import pytest
 
-from coopdiag.analysis.flips import collinearity_margin, cut_groups, reflect, reflection_gap
+from coopdiag.analysis.flips import (
+    MAX_GROUPS,
+    collinearity_margin,
+    cut_groups,
+    flip_groups,
+    reflect,
+    reflection_gap,
+    two_node_groups,
+)
+from coopdiag.errors import LocalizabilityWarning
 
 
 @pytest.mark.parametrize(
@@ -62,3 +72,72 @@ def test_cut_groups_finds_a_pair_hanging_on_two_nodes() -> None:
     # fully ranged: no group
     full = np.array([[b, 3 + r] for b in range(3) for r in range(3)])
     assert cut_groups(3, 3, full) == []
+
+
+def _brute_two_node_groups(a: int, k: int, pairs: np.ndarray) -> set[tuple[tuple[int, ...], int]]:
+    """Every node pair removed in turn (anchors joined): the anchor-free robot groups."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(range(a + k))
+    g.add_edges_from(map(tuple, pairs.tolist()))
+    g.add_edges_from((i, j) for i in range(a) for j in range(i + 1, a))
+    out = set()
+    for S in combinations(range(a + k), 2):
+        if a == 2 and S == (0, 1):
+            continue
+        h = g.subgraph(set(range(a + k)) - set(S))
+        for comp in nx.connected_components(h):
+            C = tuple(sorted(c - a for c in comp))
+            if len(C) >= 2 and min(comp) >= a:
+                out.add((C, 2))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_node_groups_match_a_brute_force_search(seed: int) -> None:
+    # sparse random graphs on 3 anchors and 7 robots: the articulation-point search finds
+    # exactly the groups that some removed pair of nodes cuts off the anchors
+    rng = np.random.default_rng(seed)
+    a, k = 3, 7
+    cand = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    pairs = cand[rng.random(len(cand)) < 0.3]
+    got = two_node_groups(a, k, pairs)
+    assert got is not None
+    assert {(tuple(C.tolist()), S.size) for C, S in got} == _brute_two_node_groups(a, k, pairs)
+    assert len({tuple(C.tolist()) for C, _ in got}) == len(got)  # each group once
+
+
+def _cluster_layout(seed: int, tie: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Review 10's finding 1 shape: 8 robots on anchors 1, 2, 4; 6 hang on anchors 2, 4.
+
+    The 6-robot cluster has 56 sub-groups attached through 3 or more nodes whose known
+    nodes are just anchors 2 and 4 (2 points: always "collinear"); ``tie`` adds one range
+    from the cluster to anchor 0 (no 2-node attachment left).
+    """
+    rng = np.random.default_rng(seed)
+    A = np.array([[68.5, 6.5], [27.1, 72.5], [5.0, 34.7], [78.0, 39.3], [30.7, 14.8]])
+    X = np.vstack([rng.uniform([24, 62], [32, 72], (8, 2)), rng.uniform([6, 0], [18, 6], (6, 2))])
+    pairs = [[b, 5 + r] for r in range(8) for b in (1, 2, 4)]
+    pairs += [[5 + i, 5 + j] for i, j in combinations(range(8), 2)]
+    pairs += [[b, 13 + r] for r in range(6) for b in (2, 4)]
+    pairs += [[13 + i, 13 + j] for i, j in combinations(range(6), 2)]
+    if tie:
+        pairs.append([0, 13])
+    return A, X, np.array(pairs)
+
+
+def test_flip_groups_keep_every_two_node_group_ahead_of_the_cap() -> None:
+    A, X, pairs = _cluster_layout(3, tie=False)
+    known = np.vstack([A, np.full_like(X, np.nan)])
+    search = flip_groups(5, 14, pairs, known)
+    C, S = search.groups[0]
+    assert C.tolist() == list(range(8, 14)) and S.tolist() == [2, 4]
+    # the rest is ranked and capped, and the drop is reported, not silent
+    assert len(search.groups) == 1 + MAX_GROUPS
+    assert not search.complete and "not examined" in search.reason
+    with pytest.warns(LocalizabilityWarning, match="not flip-tested"):
+        groups = cut_groups(5, 14, pairs, A)
+    assert any(S.size == 2 and C.size == 6 for C, S in groups)
+    A, X, pairs = _cluster_layout(3, tie=True)
+    assert two_node_groups(5, 14, pairs) == []

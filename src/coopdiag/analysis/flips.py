@@ -27,7 +27,9 @@ Definitions
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import combinations
 from typing import Any
 
@@ -36,13 +38,17 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
+from coopdiag.errors import LocalizabilityWarning
+
 __all__ = [
+    "ANALYSIS_MAX_GROUPS",
     "CUT_SEARCH_BRUTE",
     "CUT_SEARCH_MAX_NODES",
     "GROUP_SCREEN",
     "MAX_GROUPS",
     "SUBSET_MAX_NODES",
     "SUBSET_MAX_ROBOTS",
+    "TWO_CUT_MAX_NODES",
     "GroupSearch",
     "collinearity_margin",
     "cut_groups",
@@ -50,6 +56,7 @@ __all__ = [
     "range_jacobian",
     "reflect",
     "reflection_gap",
+    "two_node_groups",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -58,8 +65,15 @@ FloatArray = NDArray[np.float64]
 CUT_SEARCH_MAX_NODES = 60
 #: Up to this many nodes every 2- and 3-node set is tried (else minimum cuts only).
 CUT_SEARCH_BRUTE = 12
-#: Most robot groups kept (the smallest groups first).
+#: Most robot groups kept beyond those attached through 2 nodes (which are all kept), in
+#: the order of :func:`flip_groups`; any dropped is reported (``GroupSearch.reason``).
 MAX_GROUPS = 32
+#: Most such groups examined by :func:`coopdiag.analysis.localizability.localizability`
+#: (an analysis: one refined mirror each, about 5 ms).
+ANALYSIS_MAX_GROUPS = 256
+#: Largest anchored graph searched for every 2-node attachment (one articulation-point pass
+#: per node, networkx: 0.04 s at 55 nodes, 0.3 s at 105 nodes and 833 ranges).
+TWO_CUT_MAX_NODES = 105
 #: Every connected robot set is examined (attachments of any size) up to this many robots
 #: and :data:`SUBSET_MAX_NODES` nodes (bit masks of one 64-bit word).
 SUBSET_MAX_ROBOTS = 16
@@ -224,13 +238,17 @@ def cut_groups(
     if anchors is not None:
         known = np.full((n, 2), np.nan)
         known[:a] = anchors
-        return flip_groups(a, k, pairs, known).groups
+        search = flip_groups(a, k, pairs, known)
+        if search.dropped:
+            warnings.warn(
+                f"range network: {search.dropped} candidate mirror groups attached through 3 "
+                f"or more nodes are not flip-tested (beyond the {MAX_GROUPS} first by rank); "
+                "their robots may be trusted in a mirror image. Add ranges between the "
+                "groups and the rest of the team", LocalizabilityWarning, stacklevel=2)
+        return search.groups
     if n > CUT_SEARCH_MAX_NODES:
         return []
-    adj = np.zeros((n, n), dtype=bool)
-    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
-    adj[:a, :a] = True
-    np.fill_diagonal(adj, False)
+    adj = _anchored_adjacency(a, n, pairs)
     if n <= CUT_SEARCH_BRUTE:
         sets: list[tuple[int, ...]] = [S for size in (2, 3) for S in combinations(range(n), size)]
     else:
@@ -243,16 +261,8 @@ def cut_groups(
     for S in sets:
         if sum(c < a for c in S) == a:
             continue  # no anchor left: the team-wide flip (tested apart)
-        keep = np.ones(n, dtype=bool)
-        keep[list(S)] = False
-        idx = np.flatnonzero(keep)
-        _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
-        anchor_labels = set(lab[idx < a].tolist())
-        for c in set(lab.tolist()) - anchor_labels:
-            C = idx[lab == c] - a
-            key = tuple(C.tolist())
-            if C.size >= 2 and key not in seen:
-                seen[key] = (C.astype(np.intp), np.asarray(S, dtype=np.intp))
+        for C in _cut_off(a, adj, S):
+            seen.setdefault(tuple(C.tolist()), (C, np.asarray(S, dtype=np.intp)))
     groups = sorted(seen.values(), key=lambda g: g[0].size)
     return groups[:MAX_GROUPS] if limit else groups
 
@@ -271,11 +281,14 @@ class GroupSearch:
         beyond :data:`MAX_GROUPS`.
     reason : str
         Why the search is incomplete ("" when complete).
+    dropped : int
+        Groups found but not kept (beyond :data:`MAX_GROUPS`).
     """
 
     groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]]
     complete: bool
     reason: str
+    dropped: int = 0
 
 
 def _popcount(x: NDArray[np.uint64]) -> NDArray[np.int64]:
@@ -353,26 +366,134 @@ def _subset_groups(
     return out
 
 
+def _anchored_adjacency(a: int, n: int, pairs: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Node adjacency (n, n) of the ranges, the ``a`` anchors joined into a clique."""
+    adj = np.zeros((n, n), dtype=bool)
+    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
+    adj[:a, :a] = True
+    np.fill_diagonal(adj, False)
+    return adj
+
+
+def _cut_off(a: int, adj: NDArray[np.bool_], S: tuple[int, ...]) -> list[NDArray[np.intp]]:
+    """Robot sets (>= 2 robots, 0-based) that removing nodes ``S`` cuts off every anchor."""
+    keep = np.ones(adj.shape[0], dtype=bool)
+    keep[list(S)] = False
+    idx = np.flatnonzero(keep)
+    _, lab = connected_components(sp.csr_matrix(adj[np.ix_(idx, idx)]), directed=False)
+    anchor_labels = set(lab[idx < a].tolist())
+    out = [(idx[lab == c] - a).astype(np.intp) for c in set(lab.tolist()) - anchor_labels]
+    return [C for C in out if C.size >= 2]
+
+
+def two_node_groups(
+    n_anchors: int, n_robots: int, pairs: NDArray[np.intp]
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]] | None:
+    """Every robot group attached to the rest of the network through exactly 2 nodes.
+
+    A group ``C`` of at least 2 robots with no path to the anchors once the 2 nodes ``S``
+    are removed (the anchors joined into a clique) keeps every range when reflected across
+    the line of ``S``, wherever the nodes are: an *exact* mirror, so the graph is not
+    globally rigid and ``C``'s robots are ambiguous in every solve (docs/paper-notes.md
+    L14). The search is complete: for each node ``v``, the articulation points ``u`` of
+    the graph without ``v`` are exactly the nodes forming a 2-node cut ``{u, v}`` (networkx
+    ``articulation_points``, ``O(n (n + m))``). A cut made of every anchor (2 anchors) is
+    skipped (that is the team-wide flip); single robots hanging on 2 nodes are those with 2
+    range partners (:func:`coopdiag.analysis.range_network.structural_problems`).
+
+    Parameters
+    ----------
+    n_anchors, n_robots : int
+    pairs : ndarray of int, shape (m, 2)
+        Validated node pairs.
+
+    Returns
+    -------
+    list of (robots of C, nodes of S) or None
+        Robot indices (0-based among robots, sorted) and the 2 attachment nodes (into
+        ``[anchors..., robots...]``), each distinct group once, the smallest first; None
+        above :data:`TWO_CUT_MAX_NODES` nodes (not searched).
+    """
+    if n_anchors + n_robots > TWO_CUT_MAX_NODES:
+        return None
+    P = np.ascontiguousarray(pairs, dtype=np.intp)
+    found = _two_node_groups(int(n_anchors), int(n_robots), P.tobytes(), P.shape[0])
+    return [(C.copy(), S.copy()) for C, S in found]
+
+
+@lru_cache(maxsize=16)
+def _two_node_groups(
+    a: int, k: int, pair_bytes: bytes, m: int
+) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]:
+    """:func:`two_node_groups` by value (cached: a problem's set-up asks twice)."""
+    import networkx as nx
+
+    pairs = np.frombuffer(pair_bytes, dtype=np.intp).reshape(m, 2)
+    n = a + k
+    adj = _anchored_adjacency(a, n, pairs)
+    g: Any = nx.from_numpy_array(adj.astype(np.int8))
+    cuts: set[tuple[int, int]] = set()
+    for v in range(n):  # set-up, one linear-time pass per node
+        nbrs = list(g.adj[v])
+        g.remove_node(v)
+        cuts.update((min(u, v), max(u, v)) for u in nx.articulation_points(g))
+        g.add_edges_from((v, u) for u in nbrs)
+    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+    for S in sorted(cuts):
+        if a == 2 and S == (0, 1):
+            continue  # both anchors: the team-wide flip (tested apart)
+        for C in _cut_off(a, adj, S):
+            seen.setdefault(tuple(C.tolist()), (C, np.asarray(S, dtype=np.intp)))
+    return tuple(sorted(seen.values(), key=lambda grp: (grp[0].size, grp[0].tolist())))
+
+
+def _rank_key(C: NDArray[np.intp], S: NDArray[np.intp], known: FloatArray | None
+              ) -> tuple[int, int, float, int]:
+    """Order of the groups tested by cost: the most likely exact mirrors first.
+
+    3-node cuts first (the attachments the docs promise to test whatever their geometry),
+    then the fewest attachment nodes of unknown position (their screen is the least
+    informative: 2 known points are always collinear), the lowest margin of the known
+    attachment nodes, the smallest group.
+    """
+    if known is None:
+        n_unknown, margin = S.size, 0.0
+    else:
+        ok = np.all(np.isfinite(known[S]), axis=1)
+        n_unknown = int(S.size - np.count_nonzero(ok))
+        margin = collinearity_margin(known[S[ok]])
+    return (0 if S.size == 3 else 1, n_unknown, margin, int(C.size))
+
+
 def flip_groups(
     n_anchors: int,
     n_robots: int,
     pairs: NDArray[np.intp],
     known: FloatArray | None = None,
+    *,
+    max_groups: int = MAX_GROUPS,
 ) -> GroupSearch:
     """Robot groups whose reflection across their attachment's line may preserve the ranges.
 
     A group ``C`` (>= 2 robots) ranged to the rest of the network only through its
     *attachment* ``S`` (every node outside ``C`` that it ranges to) keeps every range when
     reflected across the line of ``S`` if ``S`` is collinear, whatever the size of ``S``.
-    Two searches are merged (by group, the smallest groups first, at most
-    :data:`MAX_GROUPS`):
+    Three searches are merged, each distinct robot set once with its attachment
+    ``S = N(C) \\ C``:
 
-    * the 2- and 3-node vertex cuts of :func:`cut_groups` (kept whatever their geometry:
-      a 2-node attachment is always collinear);
+    * every group attached through exactly 2 nodes (:func:`two_node_groups`, complete up
+      to :data:`TWO_CUT_MAX_NODES` nodes): an exact mirror whatever the geometry, all kept
+      and listed first;
+    * the 3-node vertex cuts of :func:`cut_groups` (kept whatever their geometry);
     * up to :data:`SUBSET_MAX_ROBOTS` robots and :data:`SUBSET_MAX_NODES` nodes, every
       connected robot set whose attachment has 4 or more nodes, kept when the attachment's
       known nodes (``known``) are nearly collinear (margin at most :data:`GROUP_SCREEN`);
       ``2^k`` bit-mask sets, vectorized (0.1 s at 16 robots).
+
+    The groups beyond the 2-node ones are ranked (3-node cuts, then the fewest attachment
+    nodes of unknown position, the lowest margin of the known ones, the smallest group)
+    and at most ``max_groups`` kept; any dropped makes the search incomplete, with the
+    count in ``reason``.
 
     Parameters
     ----------
@@ -383,31 +504,53 @@ def flip_groups(
         Node positions where known (NaN rows: unknown, e.g. robots before a solve); the
         screen of the large attachments uses only the known nodes (at least 2 needed).
         None: the anchors are not known either and no large attachment is kept.
+    max_groups : int
+        Most groups kept beyond the 2-node ones (:data:`MAX_GROUPS` for the localizer's
+        per-solve flip test, :data:`ANALYSIS_MAX_GROUPS` for the localizability analysis).
 
     Returns
     -------
     GroupSearch
-        The groups, and whether the search was complete (else the reason).
+        The groups (the 2-node ones first), and whether the search was complete (else the
+        reason).
     """
     a, k = n_anchors, n_robots
     n = a + k
     reasons = []
-    seen: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+    two = two_node_groups(a, k, pairs)
+    if two is None:
+        two = []
+        reasons.append(f"2-node attachments not searched ({n} nodes > {TWO_CUT_MAX_NODES})")
     if n > CUT_SEARCH_MAX_NODES:
-        reasons.append(f"2- and 3-node attachments not searched ({n} nodes > "
+        reasons.append(f"3-node attachments not searched ({n} nodes > "
                        f"{CUT_SEARCH_MAX_NODES})")
-    for C, S in cut_groups(a, k, pairs, limit=False):
-        seen.setdefault(tuple(C.tolist()), (C, S))
+    ranged = np.zeros((n, n), dtype=bool)  # the ranges alone (no anchors' clique)
+    ranged[pairs[:, 0], pairs[:, 1]] = ranged[pairs[:, 1], pairs[:, 0]] = True
+    taken = {tuple(C.tolist()) for C, _ in two}
+    rest: dict[tuple[int, ...], tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+
+    def add(C: NDArray[np.intp]) -> None:
+        key = tuple(C.tolist())
+        if key in taken or key in rest:
+            return
+        inside = np.zeros(n, dtype=bool)
+        inside[a + C] = True
+        S = np.flatnonzero(ranged[inside].any(axis=0) & ~inside).astype(np.intp)
+        if S.size == 2:  # found by the complete 2-node search already
+            return
+        rest[key] = (C.astype(np.intp), S)
+
+    for C, _ in cut_groups(a, k, pairs, limit=False):
+        add(C)
     if k > SUBSET_MAX_ROBOTS or n > SUBSET_MAX_NODES:
         reasons.append(f"attachments of 4 or more nodes not searched ({k} robots, {n} nodes; "
                        f"limit {SUBSET_MAX_ROBOTS} robots, {SUBSET_MAX_NODES} nodes)")
     elif known is not None and k >= 2:
-        adj = np.zeros((n, n), dtype=bool)
-        adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
-        for C, S in _subset_groups(a, k, adj, known):
-            seen.setdefault(tuple(C.tolist()), (C, S))
-    groups = sorted(seen.values(), key=lambda g: g[0].size)
-    if len(groups) > MAX_GROUPS:
-        reasons.append(f"{len(groups) - MAX_GROUPS} groups beyond the {MAX_GROUPS} smallest "
-                       "not examined")
-    return GroupSearch(groups[:MAX_GROUPS], not reasons, "; ".join(reasons))
+        for C, _ in _subset_groups(a, k, ranged, known):
+            add(C)
+    ranked = sorted(rest.values(), key=lambda grp: _rank_key(grp[0], grp[1], known))
+    dropped = max(len(ranked) - max_groups, 0)
+    if dropped:
+        reasons.append(f"{dropped} groups attached through 3 or more nodes not examined "
+                       f"(beyond the {max_groups} first by rank)")
+    return GroupSearch(two + ranked[:max_groups], not reasons, "; ".join(reasons), dropped)

@@ -50,8 +50,9 @@ with ``sigma``, by the cost of its *refined* mirror (:mod:`coopdiag.analysis.fli
   robots (``partner_margin``, ``partner_gap``);
 * each group of >= 2 robots across the line of its attachment (every node outside the
   group that it ranges to), whatever its size (:func:`coopdiag.analysis.flips.flip_groups`:
-  2- and 3-node cuts up to 60 nodes, larger attachments up to 16 robots and 64 nodes)
-  (``groups``);
+  every 2-node attachment up to 105 nodes, 3-node cuts up to 60 nodes, larger attachments
+  up to 16 robots and 64 nodes; at most 256 groups beyond the 2-node ones) (``groups``);
+  a group on 2 nodes is an exact mirror at any positions (docs/paper-notes.md L14);
 * with ``sigma``, pairs of the :data:`PAIR_ROBOTS` robots of lowest partner margin
   (at most 0.25), each across its own partners' line, refined together.
 
@@ -70,7 +71,7 @@ test); either makes ``near_degenerate`` True and ``globally_unique`` False, the 
 refined mirror moves (all robots for nearly collinear anchors) listed in
 ``near_degenerate_robots``. The margin rule always applies: the refinement is local, so a
 large gap alone does not clear a nearly collinear attachment. When the group search is
-incomplete (limits above, or more than 32 groups) a verdict that would be True is None
+incomplete (limits above, or more than 256 groups) a verdict that would be True is None
 with the reason. For the review's layout (a robot ranging to beacons (0,0), (10,0) and to
 a robot at (5, 1e-3)) the margin is ``1e-3 / sqrt(75) = 1.15e-4``.
 """
@@ -87,6 +88,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag._validation import as_matrix, as_real_array, svd_rank
 from coopdiag.analysis._loc_report import FlipGroup, LocalizabilityReport
 from coopdiag.analysis.flips import (
+    ANALYSIS_MAX_GROUPS,
     GROUP_SCREEN,
     collinearity_margin,
     flip_groups,
@@ -335,7 +337,7 @@ def localizability(
         elif _is_near(pm, g):
             near_r[r] = "its range partners are nearly collinear (" + _margin_text(pm, g, sig)
     groups: list[FlipGroup] = []
-    search = flip_groups(a, k, P, nodes)
+    search = flip_groups(a, k, P, nodes, max_groups=ANALYSIS_MAX_GROUPS)
     if not search.complete:
         reasons.append("group flips not fully searched: " + search.reason)
     for C, S in search.groups:

@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from coopdiag.analysis.flips import two_node_groups
 from coopdiag.analysis.localizability import (
     generic_positions,
     null_space_robots,
@@ -135,8 +136,23 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
     )
     return {
         "_idx": idx, "_end_inc": end_inc, "_dense_G": G,
-        "_dense_c": c, "_static_ambiguous": static_deg == 2, "scale": max(spread, 1.0),
+        "_dense_c": c, "_static_ambiguous": static_ambiguous(a, k, P, static_deg),
+        "scale": max(spread, 1.0),
     }
+
+
+def static_ambiguous(a: int, k: int, P: IntArray, deg: NDArray[np.int_]) -> BoolArray:
+    """Robots with an exact mirror in every solve, (k,) bool: structurally ambiguous.
+
+    A robot with 2 distinct range partners (``deg``), and every robot of a group attached
+    to the rest of the network through 2 nodes (:func:`coopdiag.analysis.flips.
+    two_node_groups`; docs/paper-notes.md L14): the reflection across the line of the 2
+    nodes preserves every range whatever the positions.
+    """
+    amb = np.asarray(deg == 2, dtype=bool)
+    for C, _ in two_node_groups(a, k, P) or []:  # set-up, over the groups
+        amb[C] = True
+    return amb
 
 
 def geometry(problem: LocalizationProblem, X: FloatArray) -> tuple[FloatArray, FloatArray]:
