@@ -213,7 +213,9 @@ def cut_groups(
 
     With ``anchors`` (their positions), the groups of :func:`flip_groups` are returned
     instead: also those hanging off 4 or more nodes whose anchors are nearly collinear
-    (the robots' positions are not known at set-up).
+    (the robots' positions are not known at set-up): every 2-node group, then at most
+    :data:`MAX_GROUPS` others by rank, with a :class:`coopdiag.errors.LocalizabilityWarning`
+    giving the count when any is dropped.
 
     Parameters
     ----------
