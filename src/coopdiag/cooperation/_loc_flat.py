@@ -45,9 +45,20 @@ from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
 
-__all__ = ["solve_flat"]
+__all__ = ["pair_weights", "solve_flat"]
 
 FloatArray = NDArray[np.float64]
+
+
+def pair_weights(sig: FloatArray | None) -> FloatArray | None:
+    """Weights ``(sigma_ref / sigma_s)^2``, ``sigma_ref = min sigma``, of a per-pair sigma (m,).
+
+    None without sigma or when every pair has the same sigma (the weights would all be
+    exactly 1: the unweighted solve, bit for bit).
+    """
+    if sig is None or bool(np.all(sig == sig[0])):
+        return None
+    return np.asarray((float(np.min(sig)) / sig) ** 2, dtype=np.float64)
 
 
 def solve_flat(
@@ -77,6 +88,9 @@ def solve_flat(
         ambiguous = deg == 2
         unloc |= deg < 2
         unloc |= disconnected(problem, measured)
+    # per-pair noise: the maximum-likelihood fix is weighted least squares (docs/paper-notes.md
+    # L15); W stays the measured mask for the integrity checks (they divide by sigma^2)
+    Ws = W if (wts := pair_weights(sig)) is None else W * wts
 
     use_dense = SOLVERS[problem.solver].dense
     iters = np.zeros(B, dtype=np.int_)
@@ -85,8 +99,8 @@ def solve_flat(
                cg_rtol=float(opts.cg_rtol), cg_max_iter=int(opts.cg_max_iter),
                cg_count=cg_count)
     if opts.two_phase:
-        X, iters, _ = problem._iterate(X, Dz, W, replace(run, tol=PHASE1_TOL, squared=True))
-    X, it1, conv = problem._iterate(X, Dz, W, run)
+        X, iters, _ = problem._iterate(X, Dz, Ws, replace(run, tol=PHASE1_TOL, squared=True))
+    X, it1, conv = problem._iterate(X, Dz, Ws, run)
     iters = iters + it1
     if opts.loss == "huber":
         _, dist = problem._geometry(X)
@@ -98,7 +112,7 @@ def solve_flat(
             delta = np.maximum(1.345 * 1.4826 * med, 1e-9 * problem.scale)
         else:
             delta = np.full(B, float(opts.huber_delta))
-        X, it2, conv = problem._iterate(X, Dz, W, replace(run, delta=delta))
+        X, it2, conv = problem._iterate(X, Dz, Ws, replace(run, delta=delta))
         iters = iters + it2
 
     diff, dist = problem._geometry(X)
@@ -108,7 +122,8 @@ def solve_flat(
 
     want_cov = use_dense if opts.covariance is None else bool(opts.covariance)
     u = problem._units(diff, dist)
-    cov, eig = localizability_at(problem, u, W, unloc, use_dense, want_cov)
+    cov, eig = localizability_at(problem, u, W, unloc, use_dense, want_cov,
+                                 None if wts is None else Ws)
 
     tolerance_met = conv.copy()
     Xs = np.where(unloc[..., None], 0.0, X)

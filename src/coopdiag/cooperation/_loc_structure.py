@@ -256,8 +256,14 @@ def sparse_covariance(
     n = 2 * problem.n_robots
     Js = sparse_jacobian(problem, u)
     Hs = (Js.T @ (sp.diags(W.ravel()) @ Js)).toarray()
-    cov = np.empty((B, n, n))
     Hb = np.stack([Hs[b * n : (b + 1) * n, b * n : (b + 1) * n] for b in range(B)])
+    return _masked_inverse(Hb, unloc)
+
+
+def _masked_inverse(Hb: FloatArray, unloc: BoolArray) -> FloatArray:
+    """``H^{-1}`` per problem (B, n, n, overwritten) over the localizable robots' rows."""
+    n = Hb.shape[1]
+    cov = np.empty_like(Hb)
     mask2 = np.repeat(unloc, 2, axis=1)
     diag_idx = np.arange(n)
     Hb[mask2[:, :, None] | mask2[:, None, :]] = 0.0
@@ -268,9 +274,14 @@ def sparse_covariance(
 
 def localizability_at(
     problem: LocalizationProblem, u: FloatArray, W: FloatArray, unloc: BoolArray,
-    dense: bool, want_cov: bool,
+    dense: bool, want_cov: bool, Wcov: FloatArray | None = None,
 ) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | None]:
     """Flag the robots the solution does not determine (in ``unloc``); the covariance.
+
+    ``W`` (B, m) the measured mask; ``Wcov`` (B, m) the solve's per-pair weights
+    ``(sigma_ref / sigma_s)^2`` on it, or None (unit weights): the covariance is then
+    ``(J^T Wcov J)^{-1}`` (per unit ``sigma_ref^2``), while the null-space test and the
+    eigendecomposition returned for the DOP stay those of ``J^T W J`` (docs/paper-notes.md L15).
 
     Dense: the numerical null space of ``H = J^T W J`` (eigenvalues below ``NULL_RTOL``
     times the largest); the eigendecomposition (eigenvectors, inverted eigenvalues) is
@@ -294,13 +305,15 @@ def localizability_at(
             nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
             unloc |= nullw > 1e-6
         inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
-        if want_cov:
+        if want_cov and Wcov is None:
             cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
+        elif want_cov:
+            cov = _masked_inverse(((J * Wcov[..., None]).transpose(0, 2, 1)) @ J, unloc)
         return cov, (evecs, inv)
     # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
     # block of H (measured range directions all parallel: undetermined)
     unloc |= flat_blocks(problem, u, W)
     if want_cov:
-        cov = sparse_covariance(problem, u, W, unloc)
+        cov = sparse_covariance(problem, u, W if Wcov is None else Wcov, unloc)
     return cov, None
 
