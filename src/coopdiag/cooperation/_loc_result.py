@@ -29,8 +29,11 @@ class LocalizationResult:
     positions : ndarray, shape (..., k, 2)
         Robot positions; NaN rows for unlocalizable robots.
     covariance : ndarray, shape (..., 2k, 2k), or None
-        ``(J^T J)^{-1}`` at the solution over the measured equations, i.e. the covariance
-        for unit range variance (multiply by sigma^2). Rows/columns of unlocalizable robots
+        ``(J^T W J)^{-1}`` at the solution over the measured equations, ``W`` the solve's
+        weights ``(sigma_ref / sigma_s)^2`` with ``sigma_ref = min sigma`` (1 without sigma
+        or with one sigma for every pair), i.e. the covariance per unit ``sigma_ref^2``
+        (multiply by ``sigma_ref^2`` for m^2; by sigma^2 for a scalar sigma; the inverse
+        Fisher information, docs/paper-notes.md L15). Rows/columns of unlocalizable robots
         are NaN. None when not computed (``covariance=False``, or the sparse path by
         default: it is dense).
     iterations : ndarray of int, shape (...)
@@ -72,7 +75,10 @@ class LocalizationResult:
         in units of the residual variance); +inf when the flip refines back onto the
         solution.
     dop : ndarray, shape (..., k)
-        Position standard deviation per unit range noise (dilution of precision).
+        Position standard deviation per unit range noise (dilution of precision), from the
+        unweighted ``J^T J`` (unit noise on every measured range: geometric, also with a
+        per-pair sigma, where the checks bound the standard deviation by
+        ``max(sigma) * dop``; the weighted one is in ``covariance``).
     cg_iterations : ndarray of int, shape (...), or None
         Conjugate-gradient iterations of each problem (all Gauss–Newton iterations
         together; ``solver="iterative"`` only, else None).

@@ -307,7 +307,7 @@ def localizability_at(
         inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
         if want_cov and Wcov is None:
             cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
-        elif want_cov:
+        elif want_cov and Wcov is not None:
             cov = _masked_inverse(((J * Wcov[..., None]).transpose(0, 2, 1)) @ J, unloc)
         return cov, (evecs, inv)
     # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2

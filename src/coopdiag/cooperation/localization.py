@@ -287,7 +287,9 @@ class LocalizationProblem:
             ``solver="iterative"`` only: conjugate-gradient iterations per Gauss–Newton step.
         sigma : float or array_like, shape (m,), optional
             Standard deviation of the ranges (metres; per pair, e.g.
-            :meth:`coopdiag.RangingConfig.pair_sigma`). Enables the chi-square consistency
+            :meth:`coopdiag.RangingConfig.pair_sigma`). Unequal per-pair values weight the
+            solve, ``w_s = (min sigma / sigma_s)^2`` (the maximum-likelihood fix, weighted
+            least squares; docs/paper-notes.md L15). Enables the chi-square consistency
             test and measures the flip test's gap in chi-square units (see
             :mod:`coopdiag.cooperation.integrity`). None: estimated from the batch's
             residuals when at least :data:`~coopdiag.cooperation.integrity.POOL_MIN`
@@ -398,7 +400,8 @@ def localize(
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
-    Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` over the robot positions with
+    Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` (``w_s = (min sigma / sigma_s)^2``
+    with a per-pair ``sigma``, else 1; 0 for a dropped range) over the robot positions with
     safeguarded Gauss–Newton or Levenberg–Marquardt, for all problems of the batch at
     once (see the module notes for the algorithm, the handling of coincident nodes, the
     dense/sparse switch and the flags). For repeated calls with the same anchors and pairs,
@@ -443,7 +446,7 @@ def localize(
     Returns
     -------
     LocalizationResult
-        positions (..., k, 2), covariance (..., 2k, 2k) for unit range variance,
+        positions (..., k, 2), covariance (..., 2k, 2k) per unit ``min(sigma)^2``,
         iterations, converged (...,), residual_rms (...,), unlocalizable (..., k) bool
         mask, ambiguous (..., k) bool mask, status (..., k) codes and trusted (..., k).
 
