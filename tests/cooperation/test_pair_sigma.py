@@ -98,3 +98,20 @@ def test_scalar_sigma_equals_the_same_sigma_per_pair(solver: str) -> None:
     np.testing.assert_array_equal(a.status, b.status)
     if a.covariance is not None and b.covariance is not None:
         np.testing.assert_array_equal(a.covariance, b.covariance)
+
+
+@pytest.mark.parametrize("solver", ["dense", "sparse"])
+def test_huber_thresholds_scale_with_each_pairs_sigma(solver: str) -> None:
+    """``sum_s rho_c(r_s / sigma_s)``: scipy's Huber on r / sigma, f_scale c / min sigma."""
+    D = _noisy(4, 14)
+    D[:, 3] += 1.5  # an outlier on a 0.2 m pair
+    delta = 0.03  # metres at min sigma = 0.02 m: 1.5 sigma
+    r = cd.localize(A, P, D, sigma=SIG, loss="huber", huber_delta=delta, solver=solver,
+                    tol=1e-14)
+    for b in range(D.shape[0]):
+        ref = least_squares(lambda x, d=D[b]: (_dist(x) - d) / SIG, TRUTH.ravel(),
+                            loss="huber", f_scale=delta / SIG.min(), method="trf",
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        # IRLS converges linearly and stops on a flat cost (solvers.rule COST_FTOL): up
+        # to 3.4e-6 m short here (Nelder-Mead agrees with scipy to 1e-8)
+        np.testing.assert_allclose(r.positions[b].ravel(), ref.x, atol=1e-5)

@@ -106,12 +106,16 @@ def solve_flat(
         _, dist = problem._geometry(X)
         r = np.abs(dist - Dz)
         if opts.huber_delta is None:
-            rr = np.where(measured, r, np.nan)
+            rr = np.where(measured, r if wts is None else r * np.sqrt(wts), np.nan)
             with np.errstate(all="ignore"):
                 med = np.nanmedian(np.where(np.all(~measured, axis=1)[:, None], 0, rr), 1)
             delta = np.maximum(1.345 * 1.4826 * med, 1e-9 * problem.scale)
         else:
             delta = np.full(B, float(opts.huber_delta))
+        if wts is not None:
+            # per-pair noise: the threshold c sigma_s / sigma_ref of each pair, i.e. the
+            # cost sum_s sigma_ref^2 rho_c(r_s / sigma_s) (docs/paper-notes.md L15)
+            delta = delta[:, None] / np.sqrt(wts)
         X, it2, conv = problem._iterate(X, Dz, Ws, replace(run, delta=delta))
         iters = iters + it2
 

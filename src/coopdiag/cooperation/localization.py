@@ -273,7 +273,10 @@ class LocalizationProblem:
         loss : {"linear", "huber"}
             Least squares, or Huber's robust loss by IRLS.
         huber_delta : float, optional
-            Huber threshold (metres); default a robust per-problem scale estimate.
+            Huber threshold (metres); default a robust per-problem scale estimate. With
+            unequal per-pair ``sigma`` it is the threshold of the pairs at ``min sigma``,
+            scaled by ``sigma_s / min sigma`` for the others (the estimate runs on the
+            residuals scaled the other way).
         covariance : bool, optional
             Compute the ``(2k, 2k)`` covariance. Default: True on the dense path, False on
             the sparse path.

@@ -50,7 +50,7 @@ def cost(
     if delta is None:
         return np.asarray(0.5 * np.sum(W * r * r, axis=1))
     ar = np.abs(r)
-    dl = delta[:, None]
+    dl = delta if delta.ndim == 2 else delta[:, None]
     rho = np.where(ar <= dl, 0.5 * r * r, dl * ar - 0.5 * dl * dl)
     return np.asarray(np.sum(W * rho, axis=1))
 
@@ -105,7 +105,8 @@ def run(
         else:
             r = dist - Da
             u = problem._units(diff, dist)
-        w = Wa if da is None else Wa * np.minimum(1.0, da[:, None] / (np.abs(r) + 1e-300))
+        w = Wa if da is None else Wa * np.minimum(
+            1.0, (da if da.ndim == 2 else da[:, None]) / (np.abs(r) + 1e-300))
         la = lam[act]
         g, step, Hstep = step_fn(problem, u, w, r, la)
         ca = c[act]

@@ -70,8 +70,9 @@ class Pass:
         Step tolerance relative to ``1 + ||x||_inf``.
     squared : bool
         Squared-range residuals ``d^2 - ||p_i - p_j||^2`` (the first phase).
-    delta : ndarray, shape (B,), or None
-        Huber thresholds (IRLS weights ``min(1, delta/|r|)``); None: least squares.
+    delta : ndarray, shape (B,) or (B, m), or None
+        Huber thresholds, per problem or per equation (IRLS weights ``min(1, delta/|r|)``);
+        None: least squares.
     cg_rtol, cg_max_iter : float, int
         Conjugate-gradient stop (iterative solver only).
     cg_count : ndarray of int, shape (B,), or None
