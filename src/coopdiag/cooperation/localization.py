@@ -274,7 +274,10 @@ class LocalizationProblem:
         loss : {"linear", "huber"}
             Least squares, or Huber's robust loss by IRLS.
         huber_delta : float, optional
-            Huber threshold (metres); default a robust per-problem scale estimate.
+            Huber threshold (metres); default a robust per-problem scale estimate. With
+            unequal per-pair ``sigma`` it is the threshold of the pairs at ``min sigma``,
+            scaled by ``sigma_s / min sigma`` for the others (the estimate runs on the
+            residuals scaled the other way).
         covariance : bool, optional
             Compute the ``(2k, 2k)`` covariance. Default: True on the dense path, False on
             the sparse path.
@@ -288,7 +291,9 @@ class LocalizationProblem:
             ``solver="iterative"`` only: conjugate-gradient iterations per Gauss–Newton step.
         sigma : float or array_like, shape (m,), optional
             Standard deviation of the ranges (metres; per pair, e.g.
-            :meth:`coopdiag.RangingConfig.pair_sigma`). Enables the chi-square consistency
+            :meth:`coopdiag.RangingConfig.pair_sigma`). Unequal per-pair values weight the
+            solve, ``w_s = (min sigma / sigma_s)^2`` (the maximum-likelihood fix, weighted
+            least squares; docs/paper-notes.md L15). Enables the chi-square consistency
             test and measures the flip test's gap in chi-square units (see
             :mod:`coopdiag.cooperation.integrity`). None: estimated from the batch's
             residuals when at least :data:`~coopdiag.cooperation.integrity.POOL_MIN`
@@ -399,7 +404,8 @@ def localize(
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
-    Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` over the robot positions with
+    Minimizes ``sum_s w_s rho(||p_i - p_j|| - d_s)`` (``w_s = (min sigma / sigma_s)^2``
+    with a per-pair ``sigma``, else 1; 0 for a dropped range) over the robot positions with
     safeguarded Gauss–Newton or Levenberg–Marquardt, for all problems of the batch at
     once (see the module notes for the algorithm, the handling of coincident nodes, the
     dense/sparse switch and the flags). For repeated calls with the same anchors and pairs,
@@ -444,7 +450,7 @@ def localize(
     Returns
     -------
     LocalizationResult
-        positions (..., k, 2), covariance (..., 2k, 2k) for unit range variance,
+        positions (..., k, 2), covariance (..., 2k, 2k) per unit ``min(sigma)^2``,
         iterations, converged (...,), residual_rms (...,), unlocalizable (..., k) bool
         mask, ambiguous (..., k) bool mask, status (..., k) codes and trusted (..., k).
 
