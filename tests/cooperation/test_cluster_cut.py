@@ -81,3 +81,13 @@ def test_one_more_range_to_a_third_node_makes_it_trusted() -> None:
     err = np.linalg.norm(r.positions - X, axis=-1)
     assert err.max() < 0.2 and not r.ambiguous.any()
     assert r.trusted.mean() > 0.95
+
+
+def test_two_node_cluster_stays_ambiguous_when_a_range_drops_out() -> None:
+    # a dropout elsewhere switches to the per-solve structure: the mirror flag must survive
+    D = _ranges(PAIRS, 4, 3)
+    D[:, int(np.flatnonzero((PAIRS == [5, 6]).all(axis=1))[0])] = np.nan
+    with pytest.warns(LocalizabilityWarning):
+        r = localize(A, PAIRS, D, sigma=SIGMA)
+    assert r.ambiguous[:, CLUSTER].all()
+    assert not r.trusted[:, CLUSTER].any()

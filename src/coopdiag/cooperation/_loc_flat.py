@@ -85,7 +85,7 @@ def solve_flat(
         W = measured.astype(np.float64)
         Dz = np.where(measured, Df, 0.0)
         deg = degrees(problem, measured)
-        ambiguous = deg == 2
+        ambiguous = (deg == 2) | problem._static_ambiguous  # two-node mirrors stay flagged
         unloc |= deg < 2
         unloc |= disconnected(problem, measured)
     # per-pair noise: the maximum-likelihood fix is weighted least squares (docs/paper-notes.md
