@@ -125,7 +125,7 @@ STATUS_MESSAGES: tuple[str, ...] = (
     "not converged: the solver did not meet its tolerance (convergence is slow near a "
     "beacon or with partners nearly on a line: raise max_iter, or start x0 nearer)",
     "inconsistent: the range residuals fail the chi-square test at the false-alarm level "
-    "(an outlier range: try loss='huber'; or sigma smaller than the real range noise)",
+    "(an outlier range: try loss='huber', or sigma below the real range noise)",
     "ambiguous: a mirror image fits within noise, or the geometry does not pin the "
     "position down (dilution of precision above max_dop): add a range to a partner off "
     "the line of the others",
