@@ -22,10 +22,13 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   likelihood ratio of the two configurations: with equal prior odds the flip is the
   truth with probability ``1 / (1 + exp(G / 2))``, so below
   ``2 log((1 - false_alarm) / false_alarm)`` (13.8 at 1e-3; :func:`flip_threshold`) the
-  robot is *ambiguous*. Robot groups attached to the rest through 2 or 3 nodes, or
-  through 4+ nodes whose anchors are nearly collinear (:func:`cut_groups`, found at
-  set-up) are reflected across the line of those nodes and refined the same way (a
-  partial reflection of the network). A flip that refines back onto the solution
+  robot is *ambiguous*. A group of robots attached to the rest through exactly 2 nodes
+  is a mirror that keeps every range: all such groups are found at set-up and their
+  robots are ambiguous in every solve (docs/paper-notes.md L14). Groups attached through
+  3 nodes, or through 4+ nodes whose anchors are nearly collinear (:func:`cut_groups`,
+  ranked, the first 32 kept; the rest reported by a ``LocalizabilityWarning``) are
+  reflected across the line of those nodes and refined the same way (a partial
+  reflection of the network). A flip that refines back onto the solution
   (within 1e-3 of the reflection distance, or within 4 standard deviations
   ``4 sigma dop`` of it) is no alternative. A flip of lower cost (``G < -1``)
   means the solve ended in the wrong basin: the solver restarts from it (recovery).
