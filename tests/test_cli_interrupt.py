@@ -29,6 +29,18 @@ def _ignores_sigint(pid: int) -> bool | None:
     return bool(int(fields["SigIgn"], 16) & _SIGINT_BIT)
 
 
+def _forked_by_the_fork_server(proc: psutil.Process) -> bool:
+    """The fork server or a worker it forked (they share its command line: no exec).
+
+    Other descendants (a helper the campaign process runs, caught between its fork and
+    its exec) take their own signal dispositions and are not workers.
+    """
+    try:
+        return any("forkserver" in part for part in proc.cmdline())
+    except psutil.Error:  # already gone
+        return False
+
+
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
 def test_ctrl_c_while_workers_start(tmp_path: Path) -> None:
     scenario = tmp_path / "short.toml"
@@ -57,7 +69,8 @@ def test_ctrl_c_while_workers_start(tmp_path: Path) -> None:
             try:
                 for c in parent.children(recursive=True):
                     seen.setdefault(c.pid, c)
-                    ignoring.setdefault(c.pid, _ignores_sigint(c.pid))
+                    if c.pid not in ignoring and _forked_by_the_fork_server(c):
+                        ignoring[c.pid] = _ignores_sigint(c.pid)
             except psutil.NoSuchProcess:
                 break
             with contextlib.suppress(subprocess.TimeoutExpired):
@@ -72,6 +85,7 @@ def test_ctrl_c_while_workers_start(tmp_path: Path) -> None:
                                 "same command to resume"]
     assert "runs done" not in rest_out  # no run was started after the Ctrl-C
     assert seen  # the fork server at least was up when the signal came
+    assert ignoring  # the fork server (and any worker) was seen
     assert all(v is not False for v in ignoring.values()), ignoring  # no worker traceback
     _, alive = psutil.wait_procs(list(seen.values()), timeout=30)
     assert not alive, [a.pid for a in alive]
