@@ -469,16 +469,13 @@ def localize(
         partners), a rank-deficient range Jacobian at generic positions.
     """
     x0_arr = None if x0 is None else as_real_array(x0, "x0")
-    n_robots = None
-    if x0_arr is not None and x0_arr.ndim >= 2:
-        n_robots = int(x0_arr.shape[-2])
-        # the pairs say how many robots there are; an x0 of another count is x0's error
-        _, k_pairs = validate_pairs(pairs, as_matrix(anchors, "anchors", cols=2).shape[0])
-        if k_pairs != n_robots:
-            raise DimensionError(
-                f"x0 has shape {x0_arr.shape}: {n_robots} robot rows, but the pairs name "
-                f"{k_pairs} robots; pass x0 of shape (..., {k_pairs}, 2)")
-    problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver, backend=backend)
+    # the pairs say how many robots there are; an x0 of another count is x0's error
+    problem = LocalizationProblem(anchors, pairs, None, solver=solver, backend=backend)
+    if x0_arr is not None and x0_arr.ndim >= 2 and x0_arr.shape[-2] != problem.n_robots:
+        k = problem.n_robots
+        raise DimensionError(
+            f"x0 has shape {x0_arr.shape}: {x0_arr.shape[-2]} robot rows, but the pairs "
+            f"name {k} robots; pass x0 of shape (..., {k}, 2)")
     return problem.solve(
         distances,
         x0_arr,
