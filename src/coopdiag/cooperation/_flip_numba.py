@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
+from coopdiag.cooperation._distance import dist2d
 from coopdiag.cooperation._flip_numba_core import _SETTLED, _jacobi, _own, _step
 from coopdiag.cooperation._pair_numba import CONVERGED as PAIR_CONVERGED
 from coopdiag.cooperation._pair_numba import pair_flip
@@ -148,7 +149,8 @@ def flips(
         Lmax = max(Lmax, sptr[gi + 1] - sptr[gi])
     xs = np.empty(Lmax)
     ys = np.empty(Lmax)
-    st = np.empty((k, 2))
+    H = np.empty((k, 5))  # the refinements' blocks
+    eq = np.empty(m, dtype=np.int64)  # the equations a refinement moves
     ln = np.empty(4)
     p2 = np.empty(2)
     acc = np.empty(6)
@@ -181,7 +183,7 @@ def flips(
                 continue
             i = pi[s]
             j = pj[s]
-            dist0[s] = math.hypot(NX[i, 0] - NX[j, 0], NX[i, 1] - NX[j, 1])
+            dist0[s] = dist2d(NX[i, 0] - NX[j, 0], NX[i, 1] - NX[j, 1])
             res = dist0[s] - d[s]
             if w != 0.0:
                 term0[s] = w * res * res
@@ -275,22 +277,22 @@ def flips(
                 pair_flip(r, px, py, xs, ys, n, NX, ptr, eqs, parts, d, wn, tiny,
                           pair_iters, rad, acc, one, pout)
                 if pout[2] < math.inf and (
-                        pout[2] < bc or math.hypot(bx - px, by - py) <= rad):
+                        pout[2] < bc or dist2d(bx - px, by - py) <= rad):
                     bx, by, bc = pout[0], pout[1], pout[2]
             gap_r = (bc - own[b, r]) / unit_b
             if (solo_lo <= gap_r < polish_gap and not unloc[b, r]
-                    and math.hypot(bx - px, by - py) > rad):
+                    and dist2d(bx - px, by - py) > rad):
                 # every robot freed: the robot's other minimum moves its partners too
                 NY[a:] = Xb
                 NY[a + r, 0] = bx
                 NY[a + r, 1] = by
-                c2 = _jacobi(NY, every, a, ptr, eqs, parts, d, wn, pi, pj, polish_iters,
-                             tiny, best, acc, st, one, term0)
+                c2 = _jacobi(NY, every, a, d, wn, pi, pj, polish_iters, tiny, best, H, eq, one,
+                             term0)
                 if c2 - t0 < bc - own[b, r]:
                     NY[a:] = best
                     _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny, acc)
                     _step(acc, one)
-                    if math.hypot(one[0], one[1]) <= PAIR_CONVERGED * rad:
+                    if dist2d(one[0], one[1]) <= PAIR_CONVERGED * rad:
                         bx, by, bc = best[r, 0], best[r, 1], own[b, r] + (c2 - t0)
             flip_pos[b, r, 0] = bx
             flip_pos[b, r, 1] = by
@@ -305,8 +307,8 @@ def flips(
                 NY[a + r, 0] = p2[0]
                 NY[a + r, 1] = p2[1]
                 move[r] = True
-            team_cost[b] = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj,
-                                   iters, tiny, best, acc, st, one, term0)
+            team_cost[b] = _jacobi(NY, move, a, d, wn, pi, pj,
+                                   iters, tiny, best, H, eq, one, term0)
             team_pos[b] = best
         # the groups across their attachment nodes' line; a 3-node attachment also
         # across each pair of its nodes' line (the lowest-cost distinct result is kept)
@@ -327,7 +329,7 @@ def flips(
                 else:
                     i, j = (0, 0, 1)[line_i - 1], (1, 2, 2)[line_i - 1]
                     ex, ey = xs[j] - xs[i], ys[j] - ys[i]
-                    ln_len = math.hypot(ex, ey)
+                    ln_len = dist2d(ex, ey)
                     if ln_len <= tiny:
                         continue
                     ln[0], ln[1], ln[2], ln[3] = xs[i], ys[i], ex / ln_len, ey / ln_len
@@ -337,27 +339,27 @@ def flips(
                     _reflect_line(Xb[r, 0], Xb[r, 1], ln[0], ln[1], ln[2], ln[3], p2)
                     NY[a + r, 0] = p2[0]
                     NY[a + r, 1] = p2[1]
-                c = _jacobi(NY, move, a, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best,
-                            acc, st, one, term0)
+                c = _jacobi(NY, move, a, d, wn, pi, pj, iters, tiny, best, H, eq,
+                            one, term0)
                 far = False
                 for li in range(gptr[gi], gptr[gi + 1]):
                     r = grob[li]
-                    if math.hypot(best[r, 0] - Xb[r, 0], best[r, 1] - Xb[r, 1]) > radr[r]:
+                    if dist2d(best[r, 0] - Xb[r, 0], best[r, 1] - Xb[r, 1]) > radr[r]:
                         far = True
                 if far and (c - t0) / unit_b < polish_gap:
                     # every robot freed: the group's minimum moves its neighbours too;
                     # kept when lower and a minimum (each member's own step < 0.025 rad)
                     NY[a:] = best
                     gbest[:, :] = best
-                    c2 = _jacobi(NY, every, a, ptr, eqs, parts, d, wn, pi, pj, polish_iters,
-                                 tiny, best, acc, st, one, term0)
+                    c2 = _jacobi(NY, every, a, d, wn, pi, pj, polish_iters, tiny, best, H,
+                                 eq, one, term0)
                     NY[a:] = best
                     ok = c2 < c
                     for li in range(gptr[gi], gptr[gi + 1]):
                         r = grob[li]
                         _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny, acc)
                         _step(acc, one)
-                        if not math.hypot(one[0], one[1]) <= PAIR_CONVERGED * radr[r]:
+                        if not dist2d(one[0], one[1]) <= PAIR_CONVERGED * radr[r]:
                             ok = False
                     if ok:
                         c = c2
@@ -486,9 +488,9 @@ def check_all(
             else:
                 rad[r] = max(same_noise * s_ref * (dop_r if fin else 0.0), floor)
             # single-robot flip
-            back = math.hypot(flip_pos[b, r, 0] - Xb[r, 0], flip_pos[b, r, 1] - Xb[r, 1])
+            back = dist2d(flip_pos[b, r, 0] - Xb[r, 0], flip_pos[b, r, 1] - Xb[r, 1])
             gap[b, r] = np.inf if back <= rad[r] else (flip_cost[b, r] - own[b, r]) / unit
-            gb = math.hypot(team_pos[b, r, 0] - Xb[r, 0], team_pos[b, r, 1] - Xb[r, 1])
+            gb = dist2d(team_pos[b, r, 0] - Xb[r, 0], team_pos[b, r, 1] - Xb[r, 1])
             if gb > rad[r]:
                 gsame = False
         ggap[b] = np.inf if gsame else (team_cost[b] - team0[b]) / unit
@@ -497,7 +499,7 @@ def check_all(
         for gi in range(G):
             qsame = True
             for r in range(k):
-                qb = math.hypot(grp_pos[b, gi, r, 0] - Xb[r, 0], grp_pos[b, gi, r, 1] - Xb[r, 1])
+                qb = dist2d(grp_pos[b, gi, r, 0] - Xb[r, 0], grp_pos[b, gi, r, 1] - Xb[r, 1])
                 if qb > rad[r]:
                     qsame = False
                     break
@@ -524,7 +526,7 @@ def check_all(
                     sy = -(-hxy * gx + hxx * gy) / det
                 else:
                     sx = sy = 0.0
-                sn = math.hypot(sx, sy)
+                sn = dist2d(sx, sy)
                 stol = (conv_step * s_ref * max(dop[b, r], 1.0) if have_sigma
                         else tol * (1.0 + xmax))
                 nc = sn > stol

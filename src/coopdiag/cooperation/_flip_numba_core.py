@@ -3,16 +3,16 @@
 
 :func:`_own` sums one robot's equations at a trial position (the other nodes held):
 its 2x2 Gauss–Newton block, gradient and cost; :func:`_step` is the Gauss–Newton step of
-such a block (zero when the block is singular); :func:`_team_cost` and :func:`_jacobi`
-refine a set of robots together (every robot its own step at once). Used by
+such a block (zero when the block is singular); :func:`_jacobi` refines a set of robots
+together (every robot its own step at once; :func:`_touched`, :func:`_evaluate`). Used by
 :mod:`coopdiag.cooperation._flip_numba` and :mod:`coopdiag.cooperation._pair_numba`.
 """
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
+
+from coopdiag.cooperation._distance import dist2d
 
 #: A refinement stops when an iteration lowers the cost by less than this fraction.
 _SETTLED = 1e-4
@@ -30,7 +30,7 @@ def _own(r, px, py, N, ptr, eqs, parts, d, wn, tiny, acc):  # pragma: no cover
         q = parts[li]
         vx = px - N[q, 0]
         vy = py - N[q, 1]
-        dist = math.hypot(vx, vy)
+        dist = dist2d(vx, vy)
         dd = max(dist, tiny)
         ux = vx / dd
         uy = vy / dd
@@ -57,51 +57,97 @@ def _step(acc, out):  # pragma: no cover
 
 
 @njit(cache=True)
-def _team_cost(N, a, move, pi, pj, d, wn, term0):  # pragma: no cover
-    """The team cost at the nodes ``N``; an equation no robot of ``move`` is in: term0[s].
+def _touched(N, a, move, pi, pj, wn, term0, eq):  # pragma: no cover
+    """The measured equations a robot of ``move`` is in -> eq[:n]; returns (n, rest).
 
-    ``term0[s]`` is the equation's term at the solution, where the robots not in
-    ``move`` still are: the same number, without the ``hypot``; summed in the same order.
+    ``rest`` is the sum of the other measured equations' terms ``term0[s]`` (their
+    terms at the solution, where the robots not in ``move`` still are).
     """
-    total = 0.0
+    n = 0
+    rest = 0.0
     for s in range(pi.shape[0]):
-        w = wn[s]
-        if w == 0.0:
+        if wn[s] == 0.0:
             continue
         i = pi[s]
         j = pj[s]
         if (i >= a and move[i - a]) or (j >= a and move[j - a]):
-            res = math.hypot(N[i, 0] - N[j, 0], N[i, 1] - N[j, 1]) - d[s]
-            total += w * res * res
+            eq[n] = s
+            n += 1
         else:
-            total += term0[s]
+            rest += term0[s]
+    return n, rest
+
+
+@njit(cache=True)
+def _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H):  # pragma: no cover
+    """Cost of the equations eq[:n] at the nodes N; each moving robot's block -> H.
+
+    One ``hypot`` per equation, shared by its two robots: ``H[r] = [hxx, hxy, hyy, gx,
+    gy]`` of robot r's equations among eq[:n] (those of :func:`_own`, the unit vector
+    from the partner to the robot), for the robots with ``move``.
+    """
+    k = N.shape[0] - a
+    for r in range(k):
+        if move[r]:
+            for e in range(5):
+                H[r, e] = 0.0
+    total = 0.0
+    for t in range(n):
+        s = eq[t]
+        w = wn[s]
+        i = pi[s]
+        j = pj[s]
+        vx = N[i, 0] - N[j, 0]
+        vy = N[i, 1] - N[j, 1]
+        dist = dist2d(vx, vy)
+        dd = max(dist, tiny)
+        ux = vx / dd
+        uy = vy / dd
+        res = dist - d[s]
+        wr = w * res
+        total += wr * res
+        hxx = w * ux * ux
+        hxy = w * ux * uy
+        hyy = w * uy * uy
+        if i >= a and move[i - a]:
+            r = i - a
+            H[r, 0] += hxx
+            H[r, 1] += hxy
+            H[r, 2] += hyy
+            H[r, 3] += wr * ux
+            H[r, 4] += wr * uy
+        if j >= a and move[j - a]:
+            r = j - a
+            H[r, 0] += hxx
+            H[r, 1] += hxy
+            H[r, 2] += hyy
+            H[r, 3] -= wr * ux
+            H[r, 4] -= wr * uy
     return total
 
 
 @njit(cache=True)
-def _jacobi(N, move, a, ptr, eqs, parts, d, wn, pi, pj, iters, tiny, best, acc, st, one,
+def _jacobi(N, move, a, d, wn, pi, pj, iters, tiny, best, H, eq, one,
             term0):  # pragma: no cover
     """Refine the robots with ``move`` together from the nodes N (robots N[a:], in place).
 
-    The best point met -> best (k, 2); ``acc`` (6,), ``st`` (k, 2), ``one`` (2,): work
-    arrays; ``term0``: the equations' terms at the solution (:func:`_team_cost`).
+    Every moving robot takes its own Gauss–Newton step (its 2x2 block, the others held)
+    at once; the team cost and the next blocks come from one pass over the equations
+    the moving robots are in (:func:`_evaluate`). The best point met -> best (k, 2);
+    ``H`` (k, 5), ``eq`` (m,), ``one`` (2,): work arrays; ``term0``: the equations'
+    terms at the solution (:func:`_touched`). Returns the team cost at ``best``.
     """
     k = N.shape[0] - a
-    cost = _team_cost(N, a, move, pi, pj, d, wn, term0)
+    n, rest = _touched(N, a, move, pi, pj, wn, term0, eq)
+    cost = rest + _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H)
     best[:, :] = N[a:]
     for _ in range(iters):
         for r in range(k):
-            st[r, 0] = 0.0
-            st[r, 1] = 0.0
             if move[r]:
-                _own(r, N[a + r, 0], N[a + r, 1], N, ptr, eqs, parts, d, wn, tiny, acc)
-                _step(acc, one)
-                st[r, 0] = one[0]
-                st[r, 1] = one[1]
-        for r in range(k):
-            N[a + r, 0] += st[r, 0]
-            N[a + r, 1] += st[r, 1]
-        cn = _team_cost(N, a, move, pi, pj, d, wn, term0)
+                _step(H[r], one)
+                N[a + r, 0] += one[0]
+                N[a + r, 1] += one[1]
+        cn = rest + _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H)
         if cn < cost:
             done = cost - cn <= _SETTLED * cost
             cost = cn

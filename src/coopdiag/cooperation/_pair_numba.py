@@ -20,6 +20,7 @@ import math
 
 from numba import njit
 
+from coopdiag.cooperation._distance import dist2d
 from coopdiag.cooperation._flip_numba_core import _own, _step
 
 #: A refined reflection is a minimum when its last Gauss–Newton step is below this
@@ -50,7 +51,7 @@ def pair_flip(r, px, py, xs, ys, n, N, ptr, eqs, parts, d, wn, tiny, iters, rad,
         for j in range(i + 1, n):
             ex = xs[j] - xs[i]
             ey = ys[j] - ys[i]
-            ln = math.hypot(ex, ey)
+            ln = dist2d(ex, ey)
             if ln <= tiny:
                 continue
             ex /= ln
@@ -60,7 +61,7 @@ def pair_flip(r, px, py, xs, ys, n, N, ptr, eqs, parts, d, wn, tiny, iters, rad,
             t = 2.0 * (vx * ex + vy * ey)
             qx = xs[i] + t * ex - vx
             qy = ys[i] + t * ey - vy
-            if math.hypot(qx - px, qy - py) <= rad:
+            if dist2d(qx - px, qy - py) <= rad:
                 continue  # the robot is (nearly) on this pair's line
             _own(r, qx, qy, N, ptr, eqs, parts, d, wn, tiny, acc)
             c = acc[5]
@@ -70,7 +71,7 @@ def pair_flip(r, px, py, xs, ys, n, N, ptr, eqs, parts, d, wn, tiny, iters, rad,
                 _step(acc, one)
                 sx = one[0]
                 sy = one[1]
-                if math.hypot(sx, sy) <= CONVERGED * rad:
+                if dist2d(sx, sy) <= CONVERGED * rad:
                     conv = True
                     break
                 moved = False
@@ -87,16 +88,16 @@ def pair_flip(r, px, py, xs, ys, n, N, ptr, eqs, parts, d, wn, tiny, iters, rad,
                 if not moved:  # no descent along the step: not a clean minimum
                     stuck = True
                     break
-                if math.hypot(qx - px, qy - py) <= rad or (
-                        out[2] < math.inf and math.hypot(qx - out[0], qy - out[1]) <= rad):
+                if dist2d(qx - px, qy - py) <= rad or (
+                        out[2] < math.inf and dist2d(qx - out[0], qy - out[1]) <= rad):
                     # back onto the solution, or onto a minimum already found: the same
                     # minimum (within rad), nothing new to refine
                     stuck = True
                     break
             if not (conv or stuck):  # iterations used up: converged if the next step is small
                 _step(acc, one)
-                conv = math.hypot(one[0], one[1]) <= CONVERGED * rad
-            if conv and c < out[2] and math.hypot(qx - px, qy - py) > rad:
+                conv = dist2d(one[0], one[1]) <= CONVERGED * rad
+            if conv and c < out[2] and dist2d(qx - px, qy - py) > rad:
                 out[0] = qx
                 out[1] = qy
                 out[2] = c

@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from coopdiag.cooperation._distance import dist2d
+
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
 
 
@@ -47,7 +49,7 @@ def pair_geometry(
             dy -= X[b, 1]
         diff[s, 0] = dx
         diff[s, 1] = dy
-        dist[s] = math.hypot(dx, dy)
+        dist[s] = dist2d(dx, dy)
 
 
 @njit(cache=True)
