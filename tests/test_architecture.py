@@ -172,6 +172,7 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
         "cooperation/solvers/", "cooperation/_flip_numba.py",
         "cooperation/_flip_numba_core.py", "cooperation/_pair_numba.py",
         "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
+        "cooperation/_distance.py",
         "cooperation/_loc_options.py",  # only its availability probe, numba_available
         "fusion/_ekf_steps.py", "fusion/_kernel.py", "fusion/_crlb_kernel.py",
         "logs/_observer_kernel.py",
