@@ -12,7 +12,7 @@ from coopdiag.cooperation._distance import dist2d
 finite = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True)
 
 
-@settings(max_examples=400)
+@settings(max_examples=400, deadline=None)  # the first call compiles dist2d
 @given(finite, finite)
 def test_equals_hypot_to_two_ulp_over_the_whole_float_range(dx: float, dy: float) -> None:
     h = math.hypot(dx, dy)

@@ -38,7 +38,12 @@ from numpy.typing import NDArray
 
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation._loc_options import SolveOptions
-from coopdiag.cooperation._loc_structure import degrees, disconnected, localizability_at
+from coopdiag.cooperation._loc_structure import (
+    degrees,
+    disconnected,
+    hanging,
+    localizability_at,
+)
 from coopdiag.cooperation.solvers import SOLVERS, Pass
 from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 
@@ -85,7 +90,8 @@ def solve_flat(
         W = measured.astype(np.float64)
         Dz = np.where(measured, Df, 0.0)
         deg = degrees(problem, measured)
-        ambiguous = (deg == 2) | problem._static_ambiguous  # two-node mirrors stay flagged
+        # two-node mirrors: those of every pair (set-up) and those the dropouts make
+        ambiguous = (deg == 2) | problem._static_ambiguous | hanging(problem, measured)
         unloc |= deg < 2
         unloc |= disconnected(problem, measured)
     # per-pair noise: the maximum-likelihood fix is weighted least squares (docs/paper-notes.md
@@ -136,7 +142,7 @@ def solve_flat(
         # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
         Wc = W * integrity.inliers(res, sig, opts.false_alarm)
     chk = integrity.check(problem, Xs, Dz, Wc, unloc, tolerance_met, sig, opts.false_alarm,
-                          opts.max_dop, opts.tol, eig)
+                          opts.max_dop, opts.tol, eig, ambiguous)
     any_unloc = unloc.any()
     if any_unloc:
         conv = conv & ~unloc.any(axis=1)
@@ -149,5 +155,5 @@ def solve_flat(
         "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
         "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
         "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
-        "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig),
+        "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig, ambiguous.copy()),
     }

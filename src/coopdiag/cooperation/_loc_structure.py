@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coopdiag.analysis.flips import two_node_groups
+from coopdiag.analysis.flips import TWO_CUT_MAX_NODES, two_node_groups
 from coopdiag.analysis.localizability import (
     generic_positions,
     null_space_robots,
@@ -40,6 +40,7 @@ __all__ = [
     "disconnected",
     "flat_blocks",
     "geometry",
+    "hanging",
     "index_arrays",
     "localizability_at",
     "sparse_covariance",
@@ -261,6 +262,25 @@ def disconnected(problem: LocalizationProblem, measured: BoolArray) -> BoolArray
     out = _structure_numba.disconnected(np.ascontiguousarray(measured, dtype=np.bool_),
                                         idx["i"], idx["j"], problem.n_anchors,
                                         problem.n_robots)
+    return np.asarray(out, dtype=np.bool_)
+
+
+def hanging(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
+    """Robots hanging on at most 2 nodes under each problem's measured ranges, (B, k).
+
+    The dropouts' counterpart of :func:`static_ambiguous` (an exact mirror of the
+    measured ranges, compiled: :func:`~coopdiag.cooperation._structure_numba.
+    hanging_on_two`), searched up to the same network size as the set-up's
+    (:data:`coopdiag.analysis.flips.TWO_CUT_MAX_NODES` nodes; none flagged above).
+    """
+    from coopdiag.cooperation import _structure_numba
+
+    B, k = measured.shape[0], problem.n_robots
+    if problem.n_anchors + k > TWO_CUT_MAX_NODES:
+        return np.zeros((B, k), dtype=bool)
+    idx = problem._idx
+    out = _structure_numba.hanging_on_two(np.ascontiguousarray(measured, dtype=np.bool_),
+                                          idx["i"], idx["j"], problem.n_anchors, k)
     return np.asarray(out, dtype=np.bool_)
 
 

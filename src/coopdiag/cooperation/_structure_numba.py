@@ -9,6 +9,8 @@ and out of range, so a cache keyed on it would rarely hit):
 * :func:`degrees`: distinct measured partners per robot (the measured distinct edges);
 * :func:`disconnected`: robots without a measured path to an anchor (union–find over the
   nodes, the anchors joined);
+* :func:`hanging_on_two`: robots of a group whose measured ranges to the rest go to at
+  most 2 nodes (an exact mirror), searched over every node pair;
 * :func:`gather_geometry`: the pair vectors and distances ``sqrt(dx^2 + dy^2)``;
 * :func:`flat_blocks`: each robot's 2x2 block of ``J^T W J`` summed in the order of
   ``numpy.bincount`` over the equations where the robot is the first node, then over
@@ -49,6 +51,74 @@ def degrees(measured, edge_of_pair, edges, a, k):  # pragma: no cover
                     if q >= a:
                         deg[b, q - a] += 1
     return deg
+
+
+@njit(cache=True)
+def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
+    """Robots of a group hanging on at most 2 nodes under the measured ranges, (B, k) bool.
+
+    For every node pair ``{u, v}`` (not both of 2 anchors: the team-wide flip), the robots
+    reached from the anchors (joined) before and not after removing ``u`` and ``v`` form
+    groups whose only measured ranges to the rest go to ``u`` or ``v``: reflected across
+    the line of ``u`` and ``v`` they keep every measured range (an exact mirror, docs/
+    paper-notes.md L14), or they turn about one of them. Robots with 2 measured partners
+    are among them. ``O(n^2 (n + m))`` per problem (n = a + k nodes): the caller limits n.
+    """
+    B, m = measured.shape
+    n = a + k
+    out = np.zeros((B, k), dtype=np.bool_)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    nbr = np.empty(2 * m, dtype=np.int64)
+    fill = np.empty(n, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
+    base = np.zeros(n, dtype=np.bool_)
+    stack = np.empty(n, dtype=np.int64)
+    for b in range(B):
+        # the measured graph's adjacency (CSR, both directions)
+        ptr[:] = 0
+        for s in range(m):
+            if measured[b, s]:
+                ptr[pi[s] + 1] += 1
+                ptr[pj[s] + 1] += 1
+        for q in range(n):
+            ptr[q + 1] += ptr[q]
+            fill[q] = ptr[q]
+        for s in range(m):
+            if measured[b, s]:
+                nbr[fill[pi[s]]] = pj[s]
+                fill[pi[s]] += 1
+                nbr[fill[pj[s]]] = pi[s]
+                fill[pj[s]] += 1
+        # u = v = -1 first: nothing removed (the robots reachable at all); u = -1 <= v: v
+        # alone removed (a group hanging on 1 node); then every pair
+        for u in range(-1, n):
+            for v in range(u + 1 if u >= 0 else -1, n):
+                if a == 2 and u == 0 and v == 1:
+                    continue
+                seen[:] = False
+                top = 0
+                for q in range(a):
+                    if q != u and q != v:
+                        seen[q] = True
+                        stack[top] = q
+                        top += 1
+                while top > 0:
+                    top -= 1
+                    q = stack[top]
+                    for e in range(ptr[q], ptr[q + 1]):
+                        t = nbr[e]
+                        if not seen[t] and t != u and t != v:
+                            seen[t] = True
+                            stack[top] = t
+                            top += 1
+                if v < 0:
+                    base[:] = seen
+                    continue
+                for r in range(k):
+                    q = a + r
+                    if base[q] and not seen[q] and q != u and q != v:
+                        out[b, r] = True
+    return out
 
 
 @njit(cache=True, inline="always")

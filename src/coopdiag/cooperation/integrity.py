@@ -297,19 +297,28 @@ def check(
     max_dop: float,
     tol: float,
     eig: tuple[FloatArray, FloatArray] | None,
+    structural: BoolArray | None = None,
 ) -> Integrity:
     """Run every check on solutions X (B, k, 2, finite: unlocalizable robots at 0).
 
     ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
     (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
     known (the robots' covariance blocks), ``sigma`` (m,) or None. One compiled pass
-    (``_flip_numba.check_all``) computes every per-robot sum, flip and decision.
+    (``_flip_numba.check_all``) computes every per-robot sum, flip and decision. The
+    equations of an unlocalizable robot are left out of every test (its position is
+    not determined: the tests would read its placeholder); ``structural`` (B, k), the
+    robots with an exact mirror of the measured ranges (2 partners, a group hanging on 2
+    nodes), are ambiguous whatever the flips found (an ``ok`` becomes ``ambiguous``).
     """
     from coopdiag.cooperation import _flip_numba
 
     Xs = np.ascontiguousarray(X)  # NaN-free: the unlocalizable robots at 0 (caller)
     have_sigma = sigma is not None
     W = np.ascontiguousarray(W, dtype=np.float64)
+    if unloc.any():
+        idx = problem._idx
+        pad = np.concatenate([unloc, np.zeros((unloc.shape[0], 1), dtype=bool)], axis=1)
+        W = np.where(pad[:, idx["ri0"]] | pad[:, idx["ri1"]], 0.0, W)  # ri = -1: anchor
     Wn = W / (sigma * sigma) if sigma is not None else W
     fi = problem._flip_index
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
@@ -326,6 +335,8 @@ def check(
         _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS, flip_threshold(false_alarm),
         SOLO_SCREEN,
     )
+    if structural is not None:
+        status = np.where(structural & (status == OK), np.int8(AMBIGUOUS), status)
     return Integrity(
         status=status,
         chi2=T,

@@ -1,0 +1,70 @@
+"""Dropouts: the measured network's exact mirrors and the unlocalizable robots' equations."""
+
+import numpy as np
+import pytest
+
+import coopdiag as cd
+from coopdiag.analysis.flips import two_node_groups
+from coopdiag.cooperation._loc_structure import hanging
+from coopdiag.cooperation.localization import LocalizationProblem
+
+
+def distinct_degree(a: int, k: int, P: np.ndarray) -> np.ndarray:
+    deg = np.zeros(k, dtype=int)
+    for r in range(k):
+        node = a + r
+        deg[r] = len({int(q) for p in P for q in p if node in p and q != node})
+    return deg
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_hanging_equals_the_networkx_two_node_groups_of_the_measured_pairs(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a, k = int(rng.integers(3, 6)), int(rng.integers(2, 8))
+    P = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    prob = LocalizationProblem(rng.uniform(0, 10, (a, 2)), P, k)
+    masks = rng.random((6, len(P))) < rng.uniform(0.3, 0.9)
+    got = hanging(prob, masks)
+    for b, mask in enumerate(masks):
+        Pm = P[mask]
+        deg = distinct_degree(a, k, Pm)
+        want = deg == 2
+        for C, _ in two_node_groups(a, k, Pm) or []:
+            want[C] = True
+        keep = deg >= 2  # a robot with fewer partners is unlocalizable anyway
+        np.testing.assert_array_equal(got[b][keep], want[keep])
+
+
+def test_a_robot_hanging_on_two_nodes_only_by_dropouts_is_ambiguous() -> None:
+    # robot 1 ranges anchors 0, 1, 2 and robot 0; with its anchor ranges lost it hangs on
+    # robot 0 and anchor 0 only: an exact mirror, not "ok"
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 9.0]])
+    X = np.array([[5.0, 3.0], [7.0, 6.0]])
+    P = np.array([[0, 3], [1, 3], [2, 3], [0, 4], [1, 4], [2, 4], [3, 4]])
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    full = cd.localize(A, P, d[None], sigma=0.01)
+    assert full.status[0].tolist() == [0, 0]
+    lost = d.copy()
+    lost[[4, 5]] = np.nan  # robot 1's ranges to anchors 1 and 2
+    res = cd.localize(A, P, lost[None], sigma=0.01)
+    assert res.status[0, 1] == 3 and not res.trusted[0, 1]
+
+
+def test_unlocalizable_robots_equations_do_not_make_the_others_inconsistent() -> None:
+    # robot 2's range to anchor 3 is lost: one range left (to robot 0), unlocalizable;
+    # robots 0 and 1 are well determined and their own ranges consistent
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    X = np.array([[3.0, 4.0], [6.0, 7.0], [1.0, 8.0]])
+    P = np.array([[i, 4] for i in range(4)] + [[i, 5] for i in range(4)]
+                 + [[4, 5], [4, 6], [3, 6]])
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    rng = np.random.default_rng(5)
+    D = d + 0.02 * rng.standard_normal((50, len(P)))
+    D[:, -1] = np.nan
+    res = cd.localize(A, P, D, sigma=0.02)
+    assert np.all(res.status[:, 2] == 4)
+    err = np.hypot(*(res.positions[:, :2] - X[:2]).transpose(2, 0, 1))
+    assert np.all(err < 0.2)
+    assert np.mean(res.status[:, :2] == 0) > 0.95  # was: every problem inconsistent
