@@ -190,3 +190,23 @@ def test_compiled_range_model_equals_the_numpy_formulation_and_stream(cfg):
     assert got_rng.random() == ref_rng.random()  # the same draws, the stream continues alike
     if cfg.dropout > 0.3:
         assert np.isnan(got).any() and np.isfinite(got).any()
+
+
+def test_directions_count_the_received_directions_and_set_the_noise() -> None:
+    from coopdiag.cooperation.ranging import RangingConfig, measure_ranges
+
+    rng = np.random.default_rng(4)
+    X = np.array([[0.0, 0.0], [3.0, 4.0], [6.0, 0.0]])
+    P = np.array([[0, 1], [1, 2], [0, 2]])
+    cfg = RangingConfig(sigma=0.1, dropout=0.5, two_way=True, two_way_anchors=False)
+    pos = np.broadcast_to(X, (20000, 3, 2))
+    dirs = np.empty((20000, 3), dtype=np.int8)
+    D = measure_ranges(pos, P, cfg, rng, n_anchors=1, directions=dirs)
+    assert set(np.unique(dirs[:, 1])) == {0, 1, 2}  # robot-robot: two-way
+    assert set(np.unique(dirs[:, 0])) == {0, 1}  # anchor-robot: one-way
+    np.testing.assert_array_equal(np.isnan(D), dirs == 0)
+    for n, want in ((1, 0.1), (2, 0.1 / np.sqrt(2))):
+        sel = dirs[:, 1] == n
+        assert np.std(D[sel, 1] - 5.0) == pytest.approx(want, rel=0.05)
+    with pytest.raises(ArgumentError, match="directions"):
+        measure_ranges(X, P, cfg, rng, n_anchors=1, directions=np.empty(3, dtype=np.int64))

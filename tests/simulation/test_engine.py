@@ -438,3 +438,16 @@ def test_engine_options_refuse_bad_values_by_name(field, value):
 def test_simulate_refuses_options_of_another_type(paper):
     with pytest.raises(CoopdiagError, match="options"):
         simulate(short(paper, 0.1), options={"parallel": False})  # type: ignore[arg-type]
+
+
+def test_two_way_dropout_fixes_are_tested_at_the_noise_they_have() -> None:
+    # a two-way range that lost one direction has sigma, not sigma / sqrt(2): tested at
+    # sigma / sqrt(2) about 3 % of clean instants came out inconsistent (review 10c F12)
+    scn = Scenario.paper().with_overrides({
+        "ranging.dropout": 0.5, "ranging.two_way": True, "ranging.two_way_anchors": True,
+        "simulation.duration": 40.0})
+    st = np.asarray(simulate(scn, seed=3).fix_status)
+    clean = ~((st == 3) | (st == 4)).any(axis=1)
+    bad = int((st[clean] == 2).any(axis=1).sum())
+    assert clean.sum() > 100
+    assert bad <= 2

@@ -63,12 +63,13 @@ def true_ranges(X, pi, pj, out):  # pragma: no cover
 
 @njit(cache=True)
 def model(true, noise, nlos_u, excess, lost_u, scale, bias, sigma, p_nlos, dropout, two,
-          out):  # pragma: no cover
+          out, used):  # pragma: no cover
     """The ranges from the true ones (N, m) and the draws (N, m, 2), into out (N, m).
 
     Per direction ``e``: ``max(scale t + bias + sigma n_e + (o_e if hit else 0), 0)``, NaN
     when lost; a two-way pair (``two[s]``) averages its directions that are not lost
-    (NaN if both are), a one-way pair takes direction 0.
+    (NaN if both are), a one-way pair takes direction 0. ``used`` (N, m) int8: the number
+    of directions each range averages (0 when lost).
     """
     N, m = true.shape
     for b in range(N):
@@ -84,8 +85,10 @@ def model(true, noise, nlos_u, excess, lost_u, scale, bias, sigma, p_nlos, dropo
             lost1 = lost_u[b, s, 1] < dropout
             if not two[s]:
                 out[b, s] = np.nan if lost0 else v0
+                used[b, s] = 0 if lost0 else 1
                 continue
             n_ok = (0 if lost0 else 1) + (0 if lost1 else 1)
+            used[b, s] = n_ok
             if n_ok == 0:
                 out[b, s] = np.nan
             else:

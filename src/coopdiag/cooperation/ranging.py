@@ -131,6 +131,7 @@ def measure_ranges(
     rng: np.random.Generator | None = None,
     *,
     n_anchors: int | None = None,
+    directions: NDArray[np.int8] | None = None,
     **overrides: Any,
 ) -> FloatArray:
     """Simulate range measurements between nodes, vectorized over a leading batch.
@@ -149,6 +150,11 @@ def measure_ranges(
         Source of every random draw (required).
     n_anchors : int, optional
         Number of anchors, so that beacon ranges stay one-way (see the module notes).
+    directions : ndarray of int8, shape (..., m), optional
+        Filled with the number of directions each range averages: 2 for a two-way pair
+        with both directions received, 1 for one direction (a one-way pair, or a two-way
+        pair that lost one: its standard deviation is ``sigma``, not
+        :meth:`RangingConfig.pair_sigma`'s ``sigma / sqrt(2)``), 0 when lost.
     **overrides
         Fields of :class:`RangingConfig` replacing those of ``config``.
 
@@ -205,17 +211,29 @@ def measure_ranges(
             f"{pr[bad[0]].tolist()}"
         )
     pr = pr.astype(np.intp)
-    return _simulate(X, pr[:, 0], pr[:, 1], cfg, rng, cfg.two_way_mask(pr, n_anchors))
+    want = (*X.shape[:-2], pr.shape[0])
+    if directions is not None and (not isinstance(directions, np.ndarray)
+                                   or directions.dtype != np.int8
+                                   or directions.shape != want):
+        raise ArgumentError(
+            f"directions: expected an int8 array of shape {want} to fill, received "
+            f"{getattr(directions, 'dtype', type(directions).__name__)} "
+            f"{getattr(directions, 'shape', '')}"
+        )
+    return _simulate(X, pr[:, 0], pr[:, 1], cfg, rng, cfg.two_way_mask(pr, n_anchors),
+                     directions)
 
 
 def _simulate(
     X: FloatArray, p0: NDArray[np.intp], p1: NDArray[np.intp], cfg: RangingConfig,
     rng: np.random.Generator, two: NDArray[np.bool_],
+    directions: NDArray[np.int8] | None = None,
 ) -> FloatArray:
     """The draws and the model of :func:`measure_ranges`, on checked input (no checks).
 
     ``X`` (..., n, 2) finite positions, ``p0``, ``p1`` (m,) the pairs' valid node
-    indices, ``two`` (m,) :meth:`RangingConfig.two_way_mask`. The draws (normal, NLOS
+    indices, ``two`` (m,) :meth:`RangingConfig.two_way_mask`, ``directions`` (..., m)
+    int8 or None: filled with the directions each range averages. The draws (normal, NLOS
     uniform, NLOS excess, loss uniform; shape (..., m, 2) each, in that order) are
     numpy's; the arithmetic is one compiled pass (:mod:`~coopdiag.cooperation._ranging_numba`).
     """
@@ -237,7 +255,10 @@ def _simulate(
     _ranging_numba.model(true, noise.reshape(flat), nlos_u.reshape(flat),
                          excess.reshape(flat), lost_u.reshape(flat), float(cfg.scale),
                          float(cfg.bias), float(cfg.sigma), float(cfg.nlos_probability),
-                         float(cfg.dropout), np.ascontiguousarray(two, dtype=np.bool_), out)
+                         float(cfg.dropout), np.ascontiguousarray(two, dtype=np.bool_), out,
+                         used := np.empty((Xf.shape[0], m), dtype=np.int8))
+    if directions is not None:
+        directions[...] = used.reshape(directions.shape)
     return out.reshape(*lead, m)
 
 

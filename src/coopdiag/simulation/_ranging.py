@@ -218,11 +218,19 @@ def localize_step(
         n_linked = _ranging_numba.link(nodes, pp.p0, pp.p1, float(scn.communication.range),
                                        linked)
     ranges = np.full(rg.pairs.shape[0], np.nan)
+    sigma = pp.sigma
     if n_linked:  # a pair out of range or sight draws nothing
         sel = np.flatnonzero(linked)
+        # a two-way pair that lost one direction has the one-way sigma (not sigma / sqrt 2)
+        halves = pp.sigma is not None and rg.config.dropout > 0 and rg.config.two_way
+        dirs = np.empty(sel.size, dtype=np.int8) if halves else None
         # (np.take: the rows of rg.pairs[sel], ten times faster than the fancy index)
         ranges[sel] = coop.measure_ranges(nodes, np.take(rg.pairs, sel, axis=0), rg.config,
-                                          rng, n_anchors=a)
+                                          rng, n_anchors=a, directions=dirs)
+        if dirs is not None and pp.sigma is not None and np.any(dirs == 1):
+            sigma = pp.sigma.copy()
+            one = sel[dirs == 1]
+            sigma[one] = rg.config.sigma
     # the paper's start x0 = ones at a small team's first fix; a large team's first fix
     # starts from the known initial poses (rg.last at set-up): a non-convex problem of
     # thousands of unknowns started from one point would not converge
@@ -230,7 +238,7 @@ def localize_step(
     # LocalizationProblem.solve with the run's options (checked once, at set-up) and the
     # pairs' sigma (the integrity checks' consistency test needs it)
     res = rg.problem._solve_checked(ranges[None], np.array(x0, dtype=np.float64)[None],
-                                    pp.sigma, rg.solve_options, ())
+                                    sigma, rg.solve_options, ())
     pos = np.asarray(res.positions, dtype=np.float64).reshape(R, 2)
     status = np.asarray(res.status, dtype=np.int8).reshape(R)
     # per robot: an untrusted robot keeps its dead reckoning, the others take their fixes
