@@ -380,8 +380,8 @@ def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch)
 
     real = coop.measure_ranges
 
-    def lossy(nodes, pairs, cfg, rng, n_anchors=None):
-        d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors)
+    def lossy(nodes, pairs, cfg, rng, n_anchors=None, directions=None):
+        d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors, directions=directions)
         lost = (pairs[:, 1] == 5) & np.isin(pairs[:, 0], [0, 3, 4])
         return np.where(lost, np.nan, d)
 
