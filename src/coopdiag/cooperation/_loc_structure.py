@@ -271,8 +271,12 @@ def sparse_covariance(
     B = u.shape[0]
     n = 2 * problem.n_robots
     Js = sparse_jacobian(problem, u)
-    Hs = (Js.T @ (sp.diags(W.ravel()) @ Js)).toarray()
-    Hb = np.stack([Hs[b * n : (b + 1) * n, b * n : (b + 1) * n] for b in range(B)])
+    # block diagonal: scatter its entries into the (B, n, n) blocks (a dense (B n, B n)
+    # array would need 8 (B n)^2 bytes: 800 MB for 1000 problems of 5 robots)
+    Hs = (Js.T @ (sp.diags(W.ravel()) @ Js)).tocoo()
+    Hs.sum_duplicates()
+    Hb = np.zeros((B, n, n))
+    Hb[Hs.row // n, Hs.row % n, Hs.col % n] = Hs.data
     return _masked_inverse(Hb, unloc)
 
 
