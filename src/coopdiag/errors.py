@@ -21,6 +21,7 @@ __all__ = [
     "NotLocalizableError",
     "NotObservableError",
     "ObservabilityWarning",
+    "ResourceLimitError",
     "ScenarioError",
     "SchedulerError",
     "SlowObserverError",
@@ -113,6 +114,18 @@ class FolderLockedError(CoopdiagError):
     """An output or campaign folder is in use by another coopdiag process (it holds the lock)."""
 
 
+class ResourceLimitError(CoopdiagError):
+    """A request would need more memory than its limit allows; refused before any work.
+
+    Raised by :meth:`coopdiag.LocalizationProblem.solve` and :func:`coopdiag.localize`
+    when the estimated peak memory of the batch exceeds ``max_bytes``; the message gives
+    the estimate, the limit, the largest batch within it and the options that raise it
+    (docs/operations.md, "Limits"). An input error for :func:`is_input_error` (the
+    command line exits 2), but not a :class:`ValueError`: every value is valid, the
+    request is too large.
+    """
+
+
 class IntegrityError(CoopdiagError, ValueError):
     """A stored file does not match its manifest, or is damaged (truncated, empty, not JSON)."""
 
@@ -166,9 +179,10 @@ class CampaignInterrupted(KeyboardInterrupt):
 def is_input_error(exc: BaseException) -> bool:
     """Whether ``exc`` is about the input (what the command line exits 2 for), not a bug.
 
-    A :class:`FolderLockedError`, or a :class:`CoopdiagError` that is a ``ValueError``
-    (an argument, a shape, a scenario, a log, ...) or an :class:`InfeasibleLMIError` (the
-    observer parameters admit no design).
+    A :class:`FolderLockedError`, a :class:`ResourceLimitError` (a request beyond a
+    limit), or a :class:`CoopdiagError` that is a ``ValueError`` (an argument, a shape, a
+    scenario, a log, ...) or an :class:`InfeasibleLMIError` (the observer parameters
+    admit no design).
     """
-    return isinstance(exc, FolderLockedError) or (
+    return isinstance(exc, FolderLockedError | ResourceLimitError) or (
         isinstance(exc, CoopdiagError) and isinstance(exc, (ValueError, InfeasibleLMIError)))

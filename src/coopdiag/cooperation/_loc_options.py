@@ -28,6 +28,7 @@ from coopdiag._validation import (
     check_seed,
 )
 from coopdiag.cooperation import integrity
+from coopdiag.cooperation._loc_limits import MAX_SOLVE_BYTES
 from coopdiag.cooperation.solvers import public_names
 from coopdiag.errors import ArgumentError, DimensionError
 
@@ -69,7 +70,9 @@ class SolveOptions:
     integer option refuses a bool, a float or a string; a flag refuses anything that is
     not a bool; a number refuses a bool, a string and None (but for ``huber_delta`` and
     ``covariance``, where None means "the default"); ``seed`` is checked even when
-    ``starts=0`` (it is unused then, but a bad seed is a mistake either way).
+    ``starts=0`` (it is unused then, but a bad seed is a mistake either way);
+    ``max_bytes`` is a number > 0 (an int, or a float: ``2e9``, ``float("inf")`` for no
+    limit; not NaN, not a bool or a string).
 
     Raises
     ------
@@ -92,6 +95,7 @@ class SolveOptions:
     recover: bool = True
     starts: int = 0
     seed: int = 0
+    max_bytes: float = MAX_SOLVE_BYTES
 
     def __post_init__(self) -> None:
         check_choice(self.method, "method", METHODS)
@@ -111,6 +115,7 @@ class SolveOptions:
         check_number(self.max_dop, "max_dop", low=0.0, low_open=True)
         check_int(self.starts, "starts", low=0)
         check_seed(self.seed)
+        check_number(self.max_bytes, "max_bytes", low=0.0, low_open=True, finite=False)
 
     @property
     def gauss_newton(self) -> bool:

@@ -54,6 +54,7 @@ from coopdiag.analysis.localizability import check_anchor_geometry, validate_pai
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation._loc_bound import crlb
 from coopdiag.cooperation._loc_flat import solve_flat
+from coopdiag.cooperation._loc_limits import MAX_SOLVE_BYTES, check_solve_memory
 from coopdiag.cooperation._loc_options import (
     SolveOptions,
     check_backend,
@@ -255,6 +256,7 @@ class LocalizationProblem:
         recover: bool = True,
         starts: int = 0,
         seed: int = 0,
+        max_bytes: float = MAX_SOLVE_BYTES,
     ) -> LocalizationResult:
         """Solve the range equations for every problem of a batch, then check the fixes.
 
@@ -313,6 +315,14 @@ class LocalizationProblem:
             ambiguous (:mod:`coopdiag.cooperation.recovery`; costs ``starts`` solves).
         seed : int
             Seed of the random restarts.
+        max_bytes : float
+            Memory limit (bytes, > 0; ``float("inf")``: none). The solve's peak memory is
+            estimated from the batch size, the team, the solver and the options
+            (:func:`~coopdiag.cooperation._loc_limits.estimate_solve_bytes`, the
+            recovery counted as if every problem were restarted) before anything is
+            allocated; above the limit the solve is refused. Default
+            :data:`~coopdiag.cooperation._loc_limits.MAX_SOLVE_BYTES` (2 GiB;
+            docs/operations.md, "Limits").
 
         Returns
         -------
@@ -325,9 +335,12 @@ class LocalizationProblem:
             non-finite ``x0``.
         ArgumentError
             An option of the wrong type or out of range (method, loss, a tolerance, a
-            count, a flag, sigma, false_alarm, max_dop, starts, seed); ``distances`` or
-            ``x0`` that are not numbers (checked in
+            count, a flag, sigma, false_alarm, max_dop, starts, seed, max_bytes);
+            ``distances`` or ``x0`` that are not numbers (checked in
             :mod:`~coopdiag.cooperation._loc_options`; docs/architecture.md, "Errors").
+        ResourceLimitError
+            The estimated memory exceeds ``max_bytes``; the message gives the estimate,
+            the limit and the largest batch within it.
         """
         D = check_distances(distances, self.pairs)
         m, k = self.n_equations, self.n_robots
@@ -335,11 +348,13 @@ class LocalizationProblem:
             method=method, max_iter=max_iter, tol=tol, loss=loss, huber_delta=huber_delta,
             covariance=covariance, two_phase=two_phase, cg_rtol=cg_rtol,
             cg_max_iter=cg_max_iter, false_alarm=false_alarm, max_dop=max_dop,
-            recover=recover, starts=starts, seed=seed,
+            recover=recover, starts=starts, seed=seed, max_bytes=max_bytes,
         )
         sig = check_sigma(sigma, m)
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
+        # before any (B, ...) array: the estimated peak memory against max_bytes
+        check_solve_memory(self, Df.shape[0], opts, start=x0 is None, pooled=sig is None)
         X0 = check_start(x0, batch_shape, k)
         X = self.initial_guess(Df) if X0 is None else X0
         return self._solve_checked(Df, X, sig, opts, batch_shape)
@@ -401,6 +416,7 @@ def localize(
     seed: int = 0,
     cg_rtol: float = 1e-8,
     cg_max_iter: int = 500,
+    max_bytes: float = MAX_SOLVE_BYTES,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
@@ -446,6 +462,10 @@ def localize(
     cg_rtol, cg_max_iter
         The iterative solver's conjugate-gradient tolerance and iteration cap, see
         :meth:`LocalizationProblem.solve`.
+    max_bytes : float
+        Memory limit of the solve (bytes; default 2 GiB, ``float("inf")``: none): a batch
+        whose estimated peak memory exceeds it is refused before any work (see
+        :meth:`LocalizationProblem.solve`; docs/operations.md, "Limits").
 
     Returns
     -------
@@ -467,6 +487,9 @@ def localize(
     NotLocalizableError
         Fewer equations than unknowns, a robot with no path to any anchor (or too few
         partners), a rank-deficient range Jacobian at generic positions.
+    ResourceLimitError
+        The estimated memory of the batch exceeds ``max_bytes`` (the message gives the
+        estimate, the limit and the largest batch within it).
     """
     x0_arr = None if x0 is None else as_real_array(x0, "x0")
     # the pairs say how many robots there are; an x0 of another count is x0's error
@@ -494,4 +517,5 @@ def localize(
         seed=seed,
         cg_rtol=cg_rtol,
         cg_max_iter=cg_max_iter,
+        max_bytes=max_bytes,
     )

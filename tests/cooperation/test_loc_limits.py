@@ -1,0 +1,168 @@
+"""The memory guard of a batched localization solve (docs/operations.md, "Limits").
+
+The estimate is checked against the peak of the numpy allocations measured by
+``tracemalloc`` on the paths where they dominate (the dense rank test, the start); the
+full peak RSS of every path is measured by ``benchmarks/bench_loc_memory.py``.
+"""
+
+from __future__ import annotations
+
+import re
+import tracemalloc
+from typing import Any
+
+import numpy as np
+import pytest
+
+import coopdiag
+from coopdiag.cooperation import _loc_flat
+from coopdiag.cooperation._loc_limits import (
+    MAX_SOLVE_BYTES,
+    estimate_for,
+    estimate_solve_bytes,
+)
+from coopdiag.cooperation._loc_options import SolveOptions
+from coopdiag.cooperation.localization import LocalizationProblem, localize
+from coopdiag.errors import ArgumentError, ResourceLimitError, is_input_error
+
+
+def _layout(k: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """4 anchors at a square's corners, k robots inside, every pair ranged."""
+    rng = np.random.default_rng(seed)
+    side = 10.0 * max(1.0, (k / 5) ** 0.5)
+    A = np.array([[0, 0], [side, 0], [0, side], [side, side]], dtype=float)
+    X = rng.uniform(0.1 * side, 0.9 * side, (k, 2))
+    pairs = [(i, 4 + r) for r in range(k) for i in range(4)]
+    pairs += [(4 + r, 4 + q) for r in range(k) for q in range(r + 1, k)]
+    P = np.array(pairs)
+    nodes = np.vstack([A, X])
+    return A, P, np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+
+
+def _ranges(true: np.ndarray, B: int, seed: int = 1) -> np.ndarray:
+    return true + np.random.default_rng(seed).normal(0.0, 0.05, (B, true.size))
+
+
+def _traced_peak(fn: Any) -> int:
+    """Peak bytes of the numpy/Python allocations of ``fn()`` above those before it."""
+    tracemalloc.start()
+    try:
+        before, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        fn()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return peak - before
+
+
+@pytest.mark.parametrize(("solver", "k", "B", "kw"), [
+    # the dense rank test's Jacobians dominate (recover=False: no restart counted)
+    ("dense", 15, 100, {"recover": False}),
+    # the start's (B, L, 9) arrays dominate the iterative path
+    ("iterative", 15, 100, {"recover": False}),
+    # sigma 10x below the noise: every problem is restarted, the worst case counted
+    ("dense", 6, 300, {"sigma": 0.005}),
+    # the sparse covariance: linear in B (was a dense (B 2k, B 2k) array: 115 MB here)
+    ("sparse", 6, 300, {"covariance": True, "recover": False}),
+])
+def test_the_estimate_bounds_the_measured_peak_within_a_factor(
+    solver: str, k: int, B: int, kw: dict[str, Any]
+) -> None:
+    A, P, true = _layout(k)
+    prob = LocalizationProblem(A, P, k, solver=solver)
+    opts = {"sigma": 0.05, **kw}
+    prob.solve(_ranges(true, 2), **opts)  # compile / load the kernels
+    D = _ranges(true, B)
+    peak = _traced_peak(lambda: prob.solve(D, **opts))
+    so = {n: v for n, v in opts.items() if n != "sigma"}
+    est = estimate_for(prob, B, SolveOptions(**so), start=True, pooled=False)
+    # tracemalloc misses the compiled kernels' arrays and SuperLU's (the benchmark
+    # measures RSS), so the estimate may only be larger, and at most 3x
+    assert peak <= est <= 3.0 * peak, (peak, est)
+
+
+def test_the_estimate_is_linear_in_the_batch_and_counts_the_options() -> None:
+    one = estimate_solve_bytes(1, 15, 165, n_ends=270)
+    assert estimate_solve_bytes(1000, 15, 165, n_ends=270) == pytest.approx(1000 * one, rel=1e-6)
+    # the dense path's Jacobians make it the largest; restarts and recovery add
+    assert estimate_solve_bytes(1, 15, 165, n_ends=270, solver="iterative") < one
+    assert estimate_solve_bytes(1, 15, 165, n_ends=270, recover=False) < one
+    assert estimate_solve_bytes(1, 15, 165, n_ends=270, starts=3) > one
+    # the dense rank test (2.2 m n + 2 n^2) and the kept eigenvectors (n^2 + n), 8 bytes
+    # each per problem, against the iterative path's largest term (the checks' 40 per
+    # robot): a hand value
+    m, n = 165, 30
+    base = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False,
+                                solver="iterative")
+    dense = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False)
+    assert dense - base == pytest.approx((2.2 * m * n + 2 * n * n + n * n + n) * 8
+                                         - 40 * 8 * 15, abs=2)
+
+
+def test_a_batch_over_the_limit_is_refused_before_work_with_the_estimate_and_fixes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    A, P, true = _layout(5)
+    D = _ranges(true, 400)
+    prob = LocalizationProblem(A, P, 5)
+    est = estimate_for(prob, 400, SolveOptions(), start=True, pooled=False)
+    limit = est // 3
+
+    def boom(*_: Any, **__: Any) -> None:  # nothing may run before the refusal
+        raise AssertionError("the solve started")
+
+    monkeypatch.setattr(LocalizationProblem, "initial_guess", boom)
+    monkeypatch.setattr(_loc_flat, "solve_flat", boom)
+    with pytest.raises(ResourceLimitError) as info:
+        localize(A, P, D, sigma=0.05, max_bytes=limit)
+    msg = str(info.value)
+    fit = int(limit // (est / 400))
+    assert "400 problems of 5 robots" in msg
+    assert re.search(r"need about [\d.]+ MiB of memory", msg)
+    assert re.search(r"the limit max_bytes is [\d.]+ KiB|MiB", msg)
+    assert f"solve in batches of at most {fit:,} problems" in msg
+    assert "or pass a larger max_bytes" in msg
+    assert isinstance(info.value, coopdiag.ResourceLimitError)
+    assert is_input_error(info.value)
+    monkeypatch.undo()
+    # a batch of the size the message gives runs under the same limit; one more does not
+    res = prob.solve(D[:fit], sigma=0.05, max_bytes=limit)
+    assert res.positions.shape == (fit, 5, 2)
+    with pytest.raises(ResourceLimitError):
+        prob.solve(D[: fit + 1], sigma=0.05, max_bytes=limit)
+
+
+def test_one_problem_over_the_limit_names_the_iterative_solver() -> None:
+    A, P, true = _layout(5)
+    with pytest.raises(ResourceLimitError, match="one problem alone exceeds it"):
+        localize(A, P, true, max_bytes=1000)
+
+
+@pytest.mark.parametrize("value", [0, -1, 0.0, -2.5, True, False, float("nan"), "2GB", None,
+                                   [1e9]])
+def test_a_bad_max_bytes_is_an_argument_error(value: Any) -> None:
+    A, P, true = _layout(3)
+    with pytest.raises(ArgumentError, match=r"^max_bytes: expected a number > 0"):
+        localize(A, P, true, max_bytes=value)
+    with pytest.raises(ArgumentError, match=r"^max_bytes: "):
+        SolveOptions(max_bytes=value)
+
+
+def test_the_default_is_2_gib_and_leaves_a_normal_solve_unchanged() -> None:
+    assert MAX_SOLVE_BYTES == 2 * 2**30 == SolveOptions().max_bytes
+    A, P, true = _layout(4)
+    D = _ranges(true, 50)
+    ref = localize(A, P, D, sigma=0.05, max_bytes=float("inf"))
+    for res in (localize(A, P, D, sigma=0.05), localize(A, P, D, sigma=0.05, max_bytes=2e9)):
+        np.testing.assert_array_equal(res.positions, ref.positions)
+        np.testing.assert_array_equal(res.status, ref.status)
+
+
+def test_the_engine_path_is_not_guarded() -> None:
+    """``_solve_checked`` (the engine's one problem per instant) checks nothing again."""
+    A, P, true = _layout(3)
+    prob = LocalizationProblem(A, P, 3)
+    res = prob._solve_checked(true[None], np.ones((1, 3, 2)), np.full(P.shape[0], 0.05),
+                              SolveOptions(max_bytes=1), ())
+    assert res.positions.shape == (3, 2)
