@@ -7,6 +7,7 @@ full peak RSS of every path is measured by ``benchmarks/bench_loc_memory.py``.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import tracemalloc
 from typing import Any
@@ -58,9 +59,9 @@ def _traced_peak(fn: Any) -> int:
 
 @pytest.mark.parametrize(("solver", "k", "B", "kw"), [
     # the dense rank test's Jacobians dominate (recover=False: no restart counted)
-    ("dense", 15, 100, {"recover": False}),
+    ("dense", 12, 80, {"recover": False}),
     # the start's (B, L, 9) arrays dominate the iterative path
-    ("iterative", 15, 100, {"recover": False}),
+    ("iterative", 12, 80, {"recover": False}),
     # sigma 10x below the noise: every problem is restarted, the worst case counted
     ("dense", 6, 300, {"sigma": 0.005}),
     # the sparse covariance: linear in B (was a dense (B 2k, B 2k) array: 115 MB here)
@@ -103,10 +104,11 @@ def test_the_estimate_is_linear_in_the_batch_and_counts_the_options() -> None:
 def test_a_batch_over_the_limit_is_refused_before_work_with_the_estimate_and_fixes(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    # without sigma the noise is pooled over the batch: no chunks, a refusal
     A, P, true = _layout(5)
     D = _ranges(true, 400)
     prob = LocalizationProblem(A, P, 5)
-    est = estimate_for(prob, 400, SolveOptions(), start=True, pooled=False)
+    est = estimate_for(prob, 400, SolveOptions(), start=True, pooled=True)
     limit = est // 3
 
     def boom(*_: Any, **__: Any) -> None:  # nothing may run before the refusal
@@ -115,22 +117,29 @@ def test_a_batch_over_the_limit_is_refused_before_work_with_the_estimate_and_fix
     monkeypatch.setattr(LocalizationProblem, "initial_guess", boom)
     monkeypatch.setattr(_loc_flat, "solve_flat", boom)
     with pytest.raises(ResourceLimitError) as info:
-        localize(A, P, D, sigma=0.05, max_bytes=limit)
+        localize(A, P, D, max_bytes=limit)
     msg = str(info.value)
     fit = int(limit // (est / 400))
     assert "400 problems of 5 robots" in msg
     assert re.search(r"need about [\d.]+ MiB of memory", msg)
     assert re.search(r"the limit max_bytes is [\d.]+ KiB|MiB", msg)
     assert f"solve in batches of at most {fit:,} problems" in msg
+    assert "or pass sigma, the range noise: then it is solved in such batches" in msg
     assert "or pass a larger max_bytes" in msg
     assert isinstance(info.value, coopdiag.ResourceLimitError)
     assert is_input_error(info.value)
     monkeypatch.undo()
     # a batch of the size the message gives runs under the same limit; one more does not
-    res = prob.solve(D[:fit], sigma=0.05, max_bytes=limit)
+    res = prob.solve(D[:fit], max_bytes=limit)
     assert res.positions.shape == (fit, 5, 2)
     with pytest.raises(ResourceLimitError):
-        prob.solve(D[: fit + 1], sigma=0.05, max_bytes=limit)
+        prob.solve(D[: fit + 1], max_bytes=limit)
+    # random restarts are drawn for the whole batch, the sparse solver orders the whole
+    # system: refused too, even with sigma
+    with pytest.raises(ResourceLimitError):
+        prob.solve(D, sigma=0.05, starts=1, max_bytes=limit)
+    with pytest.raises(ResourceLimitError):
+        LocalizationProblem(A, P, 5, solver="sparse").solve(D, sigma=0.05, max_bytes=limit)
 
 
 def test_one_problem_over_the_limit_names_the_iterative_solver() -> None:
@@ -166,3 +175,46 @@ def test_the_engine_path_is_not_guarded() -> None:
     res = prob._solve_checked(true[None], np.ones((1, 3, 2)), np.full(P.shape[0], 0.05),
                               SolveOptions(max_bytes=1), ())
     assert res.positions.shape == (3, 2)
+
+
+_CHUNKED = [
+    ("dense", 4, {"sigma": 0.05}),  # a problem is recovered in this batch
+    ("dense", 6, {"sigma": 0.05, "loss": "huber"}),  # the numpy reference solver
+    ("dense", 6, {"sigma": "per-pair", "covariance": True}),
+    ("iterative", 4, {"sigma": 0.05}),
+    ("iterative", 6, {"sigma": "per-pair", "x0": True}),
+]
+
+
+@pytest.mark.parametrize(("solver", "k", "kw"), _CHUNKED)
+def test_with_sigma_a_batch_over_the_limit_is_solved_in_chunks_bit_for_bit(
+    solver: str, k: int, kw: dict[str, Any]
+) -> None:
+    A, P, true = _layout(k)
+    prob = LocalizationProblem(A, P, k, solver=solver)
+    D = _ranges(true, 7 * 11, seed=3).reshape(7, 11, -1)
+    D[0, 0, :3] = np.nan  # dropouts, an outlier
+    D[1, 2, 0] = np.nan
+    D[2, 3, 4] *= 3.0
+    opts = dict(kw)
+    if opts.get("sigma") == "per-pair":
+        opts["sigma"] = np.linspace(0.03, 0.08, P.shape[0])
+    if opts.pop("x0", False):
+        opts["x0"] = np.ones((k, 2))  # the paper's start, broadcast over the batch
+    ref = prob.solve(D, max_bytes=float("inf"), **opts)
+    est = estimate_for(prob, 77, SolveOptions(**{n: v for n, v in opts.items()
+                                                 if n not in ("sigma", "x0")}),
+                       start="x0" not in opts, pooled=False)
+    limit = est / 5  # chunks of about 15 problems
+    peak = _traced_peak(lambda: prob.solve(D, max_bytes=limit, **opts))
+    res = prob.solve(D, max_bytes=limit, **opts)
+    assert peak <= limit
+    for f in dataclasses.fields(ref):
+        a, b = getattr(ref, f.name), getattr(res, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.shape == b.shape and a.dtype == b.dtype, f.name
+            np.testing.assert_array_equal(a, b, err_msg=f.name)  # NaN == NaN here
+        else:
+            assert a == b, f.name
+    if kw == {"sigma": 0.05} and solver == "dense":
+        assert ref.recovered.any()  # the recovery ran in a chunk

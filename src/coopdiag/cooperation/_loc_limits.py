@@ -41,13 +41,15 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from coopdiag.cooperation.solvers import choose
 from coopdiag.errors import ResourceLimitError
 
 if TYPE_CHECKING:
     from coopdiag.cooperation._loc_options import SolveOptions
     from coopdiag.cooperation.localization import LocalizationProblem
 
-__all__ = ["MAX_SOLVE_BYTES", "check_solve_memory", "estimate_for", "estimate_solve_bytes"]
+__all__ = ["MAX_SOLVE_BYTES", "check_solve_memory", "estimate_for", "estimate_solve_bytes",
+           "exact_in_chunks", "result_bytes"]
 
 #: Default ``max_bytes`` of a solve: 2 GiB (docs/operations.md, "Limits").
 MAX_SOLVE_BYTES = 2 * 2**30
@@ -138,12 +140,10 @@ def estimate_solve_bytes(
     if not dense and covariance:
         cov_tmp += _SPARSE_PER_END * L
     nnz_h = min(4 * k + 8 * max(L - m, 0), n * n)  # robot-robot equations: L - m
-    passes = {"dense": 0.0, "iterative": 2.0 * m * _F,
-              "sparse": _SPARSE_PER_END * L + _SPARSE_LU * nnz_h}
-    passes["reference"] = rank
-    temp = passes.get(solver, rank)
-    if robust:
-        temp = max(temp, rank if dense else passes["sparse"])
+    sparse = _SPARSE_PER_END * L + _SPARSE_LU * nnz_h
+    temp = {"dense": 0.0, "iterative": 2.0 * m * _F, "sparse": sparse}.get(solver, rank)
+    if robust:  # the Huber pass: on the reference (dense path) or the sparse solver
+        temp = max(temp, rank if dense else sparse)
     checks = (_CHECK_PER_ROBOT + 2 * n_groups * _F) * k
     flat = keep + max(temp, rank + cov_tmp, checks) + (checks if pooled else 0)
     begin = _START_PER_END * L if start else 0
@@ -160,8 +160,6 @@ def estimate_for(
     pooled: bool,
 ) -> int:
     """:func:`estimate_solve_bytes` for ``problem`` solved with options ``opts``."""
-    from coopdiag.cooperation.solvers import choose
-
     solver = choose(problem.solver, problem._backend, False).name
     dense = solver in ("dense", "reference")
     want_cov = dense if opts.covariance is None else bool(opts.covariance)
@@ -172,11 +170,39 @@ def estimate_for(
         recover=bool(opts.recover), starts=int(opts.starts))
 
 
+def exact_in_chunks(problem: LocalizationProblem, opts: SolveOptions, pooled: bool) -> bool:
+    """Whether solving a batch in chunks gives the same results, bit for bit.
+
+    With ``sigma`` given, no random restarts and no pass on the sparse solver (SuperLU
+    orders the whole block-diagonal system of a batch), every problem of a batch is
+    solved, checked and recovered on its own; without ``sigma`` the noise is pooled over
+    the batch (:func:`~coopdiag.cooperation.integrity.pooled_sigma`), and the random
+    starts are drawn for the whole batch.
+    """
+    if pooled or opts.starts:
+        return False
+    names = {choose(problem.solver, problem._backend, robust).name
+             for robust in (False, opts.loss == "huber")}
+    return "sparse" not in names
+
+
+def result_bytes(problem: LocalizationProblem, opts: SolveOptions) -> int:
+    """Bytes per problem of a :class:`LocalizationResult` (the chunks' results are kept)."""
+    k = problem.n_robots
+    dense = choose(problem.solver, problem._backend, False).dense
+    cov = dense if opts.covariance is None else bool(opts.covariance)
+    return (4 * k * k if cov else 0) * _F + 8 * k * _F + _PER_PROBLEM
+
+
 def check_solve_memory(
     problem: LocalizationProblem, batch: int, opts: SolveOptions, *, start: bool,
     pooled: bool,
 ) -> int:
-    """Refuse a solve whose estimate exceeds ``opts.max_bytes``; return the estimate.
+    """The problems to solve at once: ``batch`` within ``opts.max_bytes``, else a chunk.
+
+    A batch whose estimate exceeds ``opts.max_bytes`` is solved in chunks of the largest
+    size within it when that is exact (:func:`exact_in_chunks`; the results of the chunks
+    done are counted too); otherwise it is refused.
 
     Raises
     ------
@@ -186,13 +212,19 @@ def check_solve_memory(
     est = estimate_for(problem, batch, opts, start=start, pooled=pooled)
     limit = opts.max_bytes
     if est <= limit:
-        return est
+        return batch
     per = est / batch
     fit = int(limit // per) if per > 0 else batch
+    if exact_in_chunks(problem, opts, pooled):
+        chunk = int(max(limit - batch * result_bytes(problem, opts), 0) // per)
+        if chunk >= 1:
+            return chunk
     what = (f"{batch:,} problems of {problem.n_robots} robots and {problem.n_equations} "
             f"range equations ({problem.solver} solver)")
     if fit >= 1:
         fix = f"solve in batches of at most {fit:,} problems"
+        if pooled and exact_in_chunks(problem, opts, False):
+            fix += " (or pass sigma, the range noise: then it is solved in such batches)"
     else:
         fix = "one problem alone exceeds it: use solver='iterative' (no (2k x 2k) matrices)"
     raise ResourceLimitError(

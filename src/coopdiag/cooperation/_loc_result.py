@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from coopdiag.cooperation import integrity
 
-__all__ = ["LocalizationResult", "assemble_localization_result"]
+__all__ = ["LocalizationResult", "assemble_localization_result", "concatenate_results"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -179,3 +179,23 @@ def assemble_localization_result(
         flip_gap=chk.flip_gap.reshape(*batch_shape, k),
         dop=chk.dop.reshape(*batch_shape, k),
     )
+
+
+def concatenate_results(
+    parts: list[LocalizationResult], batch_shape: tuple[int, ...]
+) -> LocalizationResult:
+    """The results of consecutive flat chunks of a batch as one of ``batch_shape``.
+
+    ``parts`` are the results of ``(n_i,)`` batches, in order, ``sum n_i = prod
+    batch_shape``; every array field is concatenated and reshaped, the names are the
+    first part's.
+    """
+    values: dict[str, Any] = {}
+    for f in fields(LocalizationResult):
+        first = getattr(parts[0], f.name)
+        if isinstance(first, np.ndarray):
+            joined = np.concatenate([getattr(p, f.name) for p in parts])
+            values[f.name] = joined.reshape(*batch_shape, *joined.shape[1:])
+        else:
+            values[f.name] = first
+    return LocalizationResult(**values)

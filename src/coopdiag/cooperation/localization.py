@@ -64,7 +64,11 @@ from coopdiag.cooperation._loc_options import (
     check_start,
     numba_available,
 )
-from coopdiag.cooperation._loc_result import LocalizationResult, assemble_localization_result
+from coopdiag.cooperation._loc_result import (
+    LocalizationResult,
+    assemble_localization_result,
+    concatenate_results,
+)
 from coopdiag.cooperation._loc_structure import (
     NULL_RTOL,
     STATIC_RANK_MAX_ROBOTS,
@@ -353,9 +357,18 @@ class LocalizationProblem:
         sig = check_sigma(sigma, m)
         batch_shape = D.shape[:-1]
         Df = D.reshape(-1, m)
-        # before any (B, ...) array: the estimated peak memory against max_bytes
-        check_solve_memory(self, Df.shape[0], opts, start=x0 is None, pooled=sig is None)
+        # before any (B, ...) array: the estimated peak memory against max_bytes (a
+        # batch above it is refused, or solved in chunks where that is exact)
+        B = Df.shape[0]
+        chunk = check_solve_memory(self, B, opts, start=x0 is None, pooled=sig is None)
         X0 = check_start(x0, batch_shape, k)
+        if chunk < B:
+            parts = []
+            for lo in range(0, B, chunk):
+                Dc = Df[lo:lo + chunk]
+                Xc = self.initial_guess(Dc) if X0 is None else X0[lo:lo + chunk]
+                parts.append(self._solve_checked(Dc, Xc, sig, opts, (Dc.shape[0],)))
+            return concatenate_results(parts, batch_shape)
         X = self.initial_guess(Df) if X0 is None else X0
         return self._solve_checked(Df, X, sig, opts, batch_shape)
 
