@@ -3,9 +3,11 @@
 :func:`estimate_solve_bytes` is a pure function of the batch size and the problem's sizes:
 it counts the arrays :meth:`coopdiag.LocalizationProblem.solve` allocates per problem of
 the batch, stage by stage, with per-item constants read off the code and fitted to the
-measured peak resident memory. :func:`check_solve_memory` turns the estimate into a
-:class:`~coopdiag.errors.ResourceLimitError` before anything is allocated when it
-exceeds ``max_bytes`` (default :data:`MAX_SOLVE_BYTES`).
+measured peak resident memory. :func:`check_solve_memory` compares it with ``max_bytes``
+(default :data:`MAX_SOLVE_BYTES`) before anything is allocated: above it, a batch whose
+problems are independent (``sigma`` given, no random restarts, no sparse pass:
+:func:`exact_in_chunks`) is solved in chunks within the limit, bit for bit the same
+result; any other is refused with a :class:`~coopdiag.errors.ResourceLimitError`.
 
 What dominates, per problem of ``k`` robots (``n = 2k`` unknowns), ``m`` range
 equations and ``L`` robot ends of equations (2 per robot-robot equation, 1 per
@@ -31,9 +33,10 @@ anchor-robot one), 8-byte floats:
 
 Measured (``python benchmarks/bench_loc_memory.py``; peak RSS of a fresh process above
 its resident memory just before the solve; 4 anchors, every robot-robot range; the
-development machine, numpy 2 / OpenBLAS): see docs/operations.md, "Limits", for the
-table. The estimate is 1.0-3 times the measured peak (the factor is the recovery counted
-for every problem; with ``recover=False``, or when every problem is restarted, 0.9-1.5).
+development machine; 26 configurations, k = 5 to 1000): the table and the commands are
+in docs/operations.md, "Limits". The estimate is 2.3-5 times the measured peak of a
+batch whose problems pass their checks (the recovery counted for every problem), 1.2-2.1
+times when every problem is restarted, and 0.95-1.5 times with ``recover=False``.
 """
 
 from __future__ import annotations

@@ -324,7 +324,9 @@ class LocalizationProblem:
             estimated from the batch size, the team, the solver and the options
             (:func:`~coopdiag.cooperation._loc_limits.estimate_solve_bytes`, the
             recovery counted as if every problem were restarted) before anything is
-            allocated; above the limit the solve is refused. Default
+            allocated. Above the limit a batch with ``sigma``, ``starts=0`` and no pass
+            on the sparse solver is solved in chunks within it (the same result bit for
+            bit: its problems are independent); any other is refused. Default
             :data:`~coopdiag.cooperation._loc_limits.MAX_SOLVE_BYTES` (2 GiB;
             docs/operations.md, "Limits").
 
@@ -343,8 +345,10 @@ class LocalizationProblem:
             ``distances`` or ``x0`` that are not numbers (checked in
             :mod:`~coopdiag.cooperation._loc_options`; docs/architecture.md, "Errors").
         ResourceLimitError
-            The estimated memory exceeds ``max_bytes``; the message gives the estimate,
-            the limit and the largest batch within it.
+            The estimated memory exceeds ``max_bytes`` and the batch cannot be solved in
+            chunks (no ``sigma``: the noise is pooled over the batch; ``starts > 0``; the
+            sparse solver); the message gives the estimate, the limit and the largest
+            batch within it.
         """
         D = check_distances(distances, self.pairs)
         m, k = self.n_equations, self.n_robots
@@ -477,7 +481,8 @@ def localize(
         :meth:`LocalizationProblem.solve`.
     max_bytes : float
         Memory limit of the solve (bytes; default 2 GiB, ``float("inf")``: none): a batch
-        whose estimated peak memory exceeds it is refused before any work (see
+        whose estimated peak memory exceeds it is solved in chunks where that gives the
+        same result (``sigma`` given), else refused before any work (see
         :meth:`LocalizationProblem.solve`; docs/operations.md, "Limits").
 
     Returns
@@ -501,8 +506,9 @@ def localize(
         Fewer equations than unknowns, a robot with no path to any anchor (or too few
         partners), a rank-deficient range Jacobian at generic positions.
     ResourceLimitError
-        The estimated memory of the batch exceeds ``max_bytes`` (the message gives the
-        estimate, the limit and the largest batch within it).
+        The estimated memory of the batch exceeds ``max_bytes`` and it cannot be solved
+        in chunks (the message gives the estimate, the limit and the largest batch
+        within it).
     """
     x0_arr = None if x0 is None else as_real_array(x0, "x0")
     # the pairs say how many robots there are; an x0 of another count is x0's error
