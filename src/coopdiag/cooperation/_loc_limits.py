@@ -18,18 +18,17 @@ anchor-robot one), 8-byte floats:
   (``(B, n, n)`` eigenvectors, kept for the integrity checks' dilution of precision):
   ``(2.2 m n + 2 n^2) 8`` bytes, the peak of a dense solve; the numpy (``backend="numpy"``)
   and Huber passes form the same Jacobians at every iteration;
-* the start (``x0=None``, :func:`coopdiag.cooperation.starts.multilateration`): three
-  ``(B, L, 9)`` arrays of the normal equations, ``216 L`` bytes, the peak of the sparse
-  and iterative paths;
+* the start (``x0=None``, :func:`coopdiag.cooperation.starts.multilateration`): the
+  ``(B, L, 9)`` terms of the normal equations and their copies, ``240 L`` bytes, the
+  peak of the sparse and iterative paths;
 * the flat solve's ``(B, m)`` arrays (ranges, weights, residuals, directions), ``64 m``;
   the sparse solver's block-diagonal system (``scipy.sparse``, SuperLU), ``128 L`` plus
-  ``64`` per non-zero of ``J^T W J``;
-  the integrity checks' per-robot arrays (``(B, k)``, ``(B, G, k, 2)`` for ``G`` robot groups);
-  the covariance ``(B, n, n)``;
+  ``64`` per non-zero of ``J^T W J``; the integrity checks' per-robot arrays (``(B, k)``,
+  ``(B, G, k, 2)`` for ``G`` robot groups); the covariance ``(B, n, n)``;
 * the recovery (``recover=True``) restarts the problems that fail a check, two candidate
   solves of twice their number: counted for *every* problem (the worst case, e.g. a
-  ``sigma`` far below the real noise), it is about 2.5 times a dense solve's peak;
-  ``starts=s`` solves ``s`` copies of the batch at once.
+  ``sigma`` far below the real noise; measured 1.3-3 times the peak of a batch whose
+  problems pass); ``starts=s`` solves ``s`` copies of the batch at once.
 
 Measured (``python benchmarks/bench_loc_memory.py``; peak RSS of a fresh process above
 its resident memory just before the solve; 4 anchors, every robot-robot range; the
