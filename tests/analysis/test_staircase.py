@@ -54,10 +54,14 @@ def test_tolerances_are_the_documented_formula() -> None:
     A, C = _sparse_system(0, 7, 3, 1.0)  # dense: one component
     tc, ta = staircase_tolerances(A, C)
     eps = np.finfo(float).eps
-    assert tc == 490 * eps * np.linalg.norm(C) and ta == 490 * eps * np.linalg.norm(A)
-    assert default_observability_tol(A, C) == max(tc, ta)
+    assert tc == pytest.approx(490 * eps * np.linalg.norm(C), rel=1e-14)
+    assert ta == pytest.approx(490 * eps * np.linalg.norm(A), rel=1e-14)
+    # the observability decision takes C with unit rows (the outputs' units removed)
+    Cu = C / np.max(np.abs(C), axis=1, keepdims=True)
+    want = max(staircase_tolerances(A, Cu))
+    assert default_observability_tol(A, C) == want
     rep = cd.observability(A, C)
-    assert rep.n_components == 1 and rep.tol == max(tc, ta)
+    assert rep.n_components == 1 and rep.tol == want
 
 
 @settings(max_examples=60, deadline=None)

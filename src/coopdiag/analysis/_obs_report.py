@@ -22,7 +22,9 @@ from coopdiag.analysis.staircase import (
     Staircase,
     coupling_components,
     observability_staircase,
+    scaled_frobenius,
     staircase_tolerances,
+    unit_rows,
 )
 from coopdiag.errors import ArgumentError, ObservabilityWarning
 from coopdiag.models.statespace import as_ac
@@ -40,10 +42,17 @@ def _ro(a: NDArray[Any]) -> NDArray[Any]:
     return a
 
 
-def _sorted_modes(ev: NDArray[Any]) -> ComplexArray:
+def _sorted_modes(ev: NDArray[Any], scale: float | None = None) -> ComplexArray:
+    """Eigenvalues sorted by real then imaginary part, rounding-level parts cleaned.
+
+    A real or imaginary part below ``1e3 eps scale`` is rounding (``scale``: the system's
+    ``||A||_F``, so the cleaning does not depend on the unit of time; default
+    ``max(1, max |ev|)``).
+    """
     ev = np.asarray(ev, dtype=np.complex128)
     # Clean signed zeros and rounding-level imaginary parts of real eigenvalues.
-    scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
+    if scale is None:
+        scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
     ev = np.where(np.abs(ev.imag) <= 1e3 * _EPS * scale, ev.real + 0j, ev)
     ev = np.where(np.abs(ev.real) <= 1e3 * _EPS * scale, 1j * ev.imag, ev)
     order = np.lexsort((ev.imag, ev.real))
@@ -167,7 +176,8 @@ def _check_balance(balance: bool) -> bool:
 def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
     """Default staircase tolerance of ``(A, C)``: ``max(tol_C, tol_A)``.
 
-    ``tol_C = 10 max(n, p)^2 eps ||C||_F`` (step 1, on C) and
+    ``tol_C = 10 max(n, p)^2 eps ||C'||_F`` (step 1, on C' = C with each row divided by
+    its largest entry: the outputs' units do not matter) and
     ``tol_A = 10 max(n, p)^2 eps ||A||_F`` (steps on blocks of A), see the module docstring;
     :func:`observability` uses each at its own step, per decoupled component.
 
@@ -189,7 +199,7 @@ def default_observability_tol(A: ArrayLike, C: ArrayLike) -> float:
         Bad shapes or non-finite entries.
     """
     Am, Cm = as_ac(A, C)
-    return max(staircase_tolerances(Am, Cm))
+    return max(staircase_tolerances(Am, unit_rows(Cm)))
 
 
 def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) -> list[_Piece]:
@@ -288,7 +298,7 @@ def _report(
         observable=r == n,
         tol=float(used),
         singular_values=_ro(np.concatenate(svals) if svals else np.zeros(0)),
-        unobservable_modes=_ro(_sorted_modes(ev)),
+        unobservable_modes=_ro(_sorted_modes(ev, scaled_frobenius(A))),
         gap=gap,
         margin=min((pc.stair.margin for pc in pieces), default=np.inf),
         block_sizes=blocks,

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag.analysis._obs_report import _EPS, _check_tol, _decide, _report, _sorted_modes
+from coopdiag.analysis.staircase import balancing, scaled_frobenius, unit_rows
 from coopdiag.errors import ObservabilityWarning
 from coopdiag.models.statespace import as_ac
 
@@ -41,7 +42,7 @@ def pbh_unobservable_modes(
 
     * *which* eigenvalues: the PBH rank test, run at every eigenvalue of the staircase's
       unobservable block ``A22`` and at every eigenvalue of A (grouped when closer than
-      ``sqrt(eps) * max(1, ||A||_2)``). Testing at the ``A22`` eigenvalues finds defective
+      ``sqrt(eps) * ||A||_2``). Testing at the ``A22`` eigenvalues finds defective
       modes whose computed eigenvalues of A spread by ``eps^(1/k)`` (a Jordan block of size
       k), where ``[λI - A; C]`` at the spread values is not numerically singular.
     * *how many*: algebraic multiplicity, the number of ``A22`` eigenvalues the PBH test
@@ -59,7 +60,9 @@ def pbh_unobservable_modes(
         Output matrix.
     tol : float, optional
         Absolute tolerance on the singular values of ``[λI - A; C]``. Default, per λ:
-        ``sqrt(eps) * ||[λI - A; C]||_2``. Computed eigenvalues carry errors of order
+        ``sqrt(eps) * ||[λI - A; C']||_2`` with ``C'`` the rows of C each scaled to a
+        largest entry ``||A||_2`` (the same rank; the outputs' units do not matter).
+        Computed eigenvalues carry errors of order
         ``eps ||A|| kappa``, so an eps-level tolerance would miss genuine unobservable
         modes; modes observable only to a relative margin below ``sqrt(eps)`` are reported
         as unobservable. The staircase runs with its default tolerance.
@@ -82,6 +85,17 @@ def pbh_unobservable_modes(
         return _sorted_modes(np.zeros(0))
     pieces = _decide(Am, Cm, None, False)
     stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
+    a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * scaled_frobenius(Am)
+    if t is None:
+        # the same ranks in balanced coordinates: rank([λI - T^-1 A T; E C T]) for the
+        # diagonal T of gebal and the outputs' rows E C scaled to the size of A, so the
+        # relative tolerance sees both blocks whatever the units of states and outputs
+        Cu = unit_rows(Cm)
+        d = balancing(Am, Cu)
+        Am = Am * (d[None, :] / d[:, None])
+        a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * (
+            scaled_frobenius(Am))
+        Cm = unit_rows(Cu * d[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
     out: list[complex] = []
     disagree: list[str] = []
     for lam in stair:
@@ -90,7 +104,7 @@ def pbh_unobservable_modes(
         else:
             disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
     ev = np.linalg.eigvals(Am)
-    ctol = np.sqrt(_EPS) * max(1.0, float(np.linalg.norm(Am, 2)))
+    ctol = np.sqrt(_EPS) * a_norm  # relative to the system's scale (unit of time)
     groups: list[list[complex]] = []
     for lam in ev[np.lexsort((ev.imag, ev.real))]:
         for g in groups:
@@ -102,7 +116,7 @@ def pbh_unobservable_modes(
     for g in groups:
         lam = complex(np.mean(g))
         near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
-            ctol, np.sqrt(_EPS) * max(1.0, abs(lam))
+            ctol, np.sqrt(_EPS) * abs(lam)
         ) * 1e4
         if near:
             continue
@@ -119,4 +133,4 @@ def pbh_unobservable_modes(
             ),
             stacklevel=2,
         )
-    return _sorted_modes(np.asarray(out, dtype=np.complex128))
+    return _sorted_modes(np.asarray(out, dtype=np.complex128), scaled_frobenius(Am))

@@ -40,8 +40,11 @@ in 8 of 10 systems of 30 states in random orthogonal coordinates; with ``N^2 eps
 did up to 400 states, but after a change of units (x = diag(10^-2..10^2) Q z) 6 of 132
 decisions (66 systems of 10 to 200 states, with and without balancing) came out too
 high; with ``10 N^2 eps`` none did, and no rank came out too low. Both tolerances are
-invariant under orthogonal changes of state basis, a change of output units (C -> s C)
-and of time units (A -> s A). Long chains (many steps with few outputs) and weak pivots
+invariant under orthogonal changes of state basis, a change of output units (C -> s C;
+with the default tolerances each row of C is first divided by its largest entry, so
+C -> D C for any invertible diagonal D too) and of time units (A -> s A), for any
+magnitude of the entries (the norms are taken scaled: no overflow or underflow).
+Long chains (many steps with few outputs) and weak pivots
 amplify rounding geometrically; ``margin`` shows when that happens. A caller's ``tol``
 is an absolute tolerance applied to the singular values of every step. All
 singular values and tolerances are returned: ``gap`` (smallest ``sigma_r / sigma_(r+1)``
@@ -69,9 +72,12 @@ from coopdiag.errors import ArgumentError
 
 __all__ = [
     "Staircase",
+    "balancing",
     "coupling_components",
     "observability_staircase",
+    "scaled_frobenius",
     "staircase_tolerances",
+    "unit_rows",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -215,10 +221,24 @@ def staircase_tolerances(A: FloatArray, C: FloatArray) -> tuple[float, float]:
     """
     n, p = A.shape[0], C.shape[0]
     k = _TOL_FACTOR * float(max(n, p)) ** 2 * _EPS
-    return k * float(np.linalg.norm(C)), k * float(np.linalg.norm(A))
+    return k * scaled_frobenius(C), k * scaled_frobenius(A)
 
 
-def _balance(A: FloatArray, C: FloatArray) -> FloatArray:
+def scaled_frobenius(M: FloatArray) -> float:
+    """``||M||_F`` without overflow or underflow of the squares (scaled by max |m_ij|)."""
+    big = float(np.max(np.abs(M), initial=0.0))
+    if big == 0.0:
+        return 0.0
+    return big * float(np.linalg.norm(M / big))
+
+
+def unit_rows(C: FloatArray) -> FloatArray:
+    """C with each nonzero row divided by its largest entry (the outputs' units removed)."""
+    big = np.max(np.abs(C), axis=1, initial=0.0)
+    return C / np.where(big > 0.0, big, 1.0)[:, None]
+
+
+def balancing(A: FloatArray, C: FloatArray) -> FloatArray:
     """Diagonal D (powers of two) of gebal on [[A, 0], [C, 0]], state part."""
     n, p = A.shape[0], C.shape[0]
     M = np.zeros((n + p, n + p))
@@ -262,7 +282,9 @@ def observability_staircase(
     C : ndarray, shape (p, n)
         Output matrix (validated, finite).
     tol : float, optional
-        Absolute tolerance for every step; default :func:`staircase_tolerances`.
+        Absolute tolerance for every step; default :func:`staircase_tolerances`, then of
+        ``C`` with each row divided by its largest entry (the decision does not depend on
+        the units of the outputs); ``C`` is used as given with an explicit ``tol``.
     balance : bool
         Balance ``(A, C)`` by a diagonal similarity first (default False).
     tol_factor : float
@@ -280,7 +302,11 @@ def observability_staircase(
     if tol is not None and not (np.isfinite(tol) and tol >= 0):
         raise ArgumentError(f"tol: expected a finite non-negative number, received {tol!r}")
     n = A.shape[0]
-    d = _balance(A, C) if balance and n else np.ones(n)
+    if tol is None:
+        # y -> D y (D diagonal, invertible) never changes observability: with the default,
+        # relative tolerance the outputs' units must not either
+        C = unit_rows(C)
+    d = balancing(A, C) if balance and n else np.ones(n)
     Ab = A * (d[None, :] / d[:, None]) if balance else A
     Cb = C * d[None, :] if balance else C
     tol_c, tol_a = staircase_tolerances(Ab, Cb) if tol is None else (float(tol), float(tol))

@@ -1,0 +1,62 @@
+"""Rank decisions and PBH modes independent of the magnitude and units of A and C."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import coopdiag as cd
+
+
+def known(seed: int, n: int = 8, r: int = 5, p: int = 2):
+    """Block-triangular (A, C) with (A11, C1) observable: rank r, modes eig(A22)."""
+    rng = np.random.default_rng(seed)
+    A11 = rng.standard_normal((r, r))
+    A = np.block([[A11, np.zeros((r, n - r))],
+                  [rng.standard_normal((n - r, r)), rng.standard_normal((n - r, n - r))]])
+    C = np.hstack([rng.standard_normal((p, r)), np.zeros((p, n - r))])
+    return A, C, np.sort_complex(np.linalg.eigvals(A[r:, r:]))
+
+
+CASES = {"triangular": known(0, 6, 4, 1),
+         "identity": (np.eye(3), np.ones((1, 3)), np.array([1.0, 1.0], dtype=complex))}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("e", [-300, -200, -150, -50, 0, 50, 154, 200, 300])
+def test_the_magnitude_of_the_entries_does_not_change_the_decision(e: int, case: str) -> None:
+    A, C, modes = CASES[case]
+    s = 10.0 ** e
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no disagreement or unreliability warning
+        for Am, Cm in ((s * A, s * C), (s * A, C)):
+            rep = cd.observability(Am, Cm)
+            assert rep.rank == A.shape[0] - modes.size and rep.reliable
+            assert np.isfinite(rep.tol)
+            np.testing.assert_allclose(np.sort_complex(rep.unobservable_modes) / s, modes,
+                                       rtol=1e-6)
+            pbh = cd.pbh_unobservable_modes(Am, Cm)
+            np.testing.assert_allclose(np.sort_complex(pbh) / s, modes, rtol=1e-6)
+
+
+@pytest.mark.parametrize("k", [3, 9, 12, 15])
+def test_the_units_of_the_outputs_do_not_change_the_decision(k: int) -> None:
+    # y -> D y with D diagonal and invertible: the same observability
+    rng = np.random.default_rng(k)
+    rob = cd.Omni3()
+    A, C = np.asarray(rob.A(0.5)), np.asarray(rob.C_full)
+    D = np.diag(10.0 ** rng.uniform(-k, k, C.shape[0]))
+    rep = cd.observability(A, D @ C)
+    assert rep.rank == cd.observability(A, C).rank == A.shape[0]
+    assert rep.reliable
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_pbh_agrees_with_the_staircase_after_a_change_of_state_units(seed: int) -> None:
+    A, C, modes = known(seed)
+    T = np.diag(10.0 ** np.linspace(-2, 2, A.shape[0]))  # x = T z
+    Az, Cz = np.linalg.solve(T, A @ T), C @ T
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pbh = cd.pbh_unobservable_modes(Az, Cz)
+    assert pbh.size == modes.size == A.shape[0] - cd.observability(Az, Cz).rank
