@@ -91,11 +91,11 @@ def pbh_unobservable_modes(
         # diagonal T of gebal and the outputs' rows E C scaled to the size of A, so the
         # relative tolerance sees both blocks whatever the units of states and outputs
         Cu = unit_rows(Cm)
-        d = balancing(Am, Cu)
-        Am = Am * (d[None, :] / d[:, None])
+        dsc = balancing(Am, Cu)
+        Am = Am * (dsc[None, :] / dsc[:, None])
         a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * (
             scaled_frobenius(Am))
-        Cm = unit_rows(Cu * d[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
+        Cm = unit_rows(Cu * dsc[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
     out: list[complex] = []
     disagree: list[str] = []
     for lam in stair:
