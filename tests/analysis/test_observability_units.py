@@ -60,3 +60,16 @@ def test_pbh_agrees_with_the_staircase_after_a_change_of_state_units(seed: int) 
         warnings.simplefilter("error")
         pbh = cd.pbh_unobservable_modes(Az, Cz)
     assert pbh.size == modes.size == A.shape[0] - cd.observability(Az, Cz).rank
+
+
+def test_pbh_of_a_team_is_decided_per_component() -> None:
+    # block-diagonal team: each robot's modes once per robot, the same as the staircase's
+    rob = cd.Omni3()
+    R = 60
+    A = np.kron(np.eye(R), rob.A(0.4))
+    C = np.kron(np.eye(R), rob.C_full[:2])  # positions only: 2 unobservable modes each
+    one = cd.pbh_unobservable_modes(rob.A(0.4), rob.C_full[:2])
+    team = cd.pbh_unobservable_modes(A, C)
+    assert team.size == R * one.size == A.shape[0] - cd.observability(A, C).rank
+    np.testing.assert_allclose(np.sort_complex(team), np.sort_complex(np.tile(one, R)),
+                               atol=1e-12)

@@ -14,7 +14,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopdiag.analysis._obs_report import _EPS, _check_tol, _decide, _report, _sorted_modes
-from coopdiag.analysis.staircase import balancing, scaled_frobenius, unit_rows
+from coopdiag.analysis.staircase import (
+    balancing,
+    coupling_components,
+    scaled_frobenius,
+    unit_rows,
+)
 from coopdiag.errors import ObservabilityWarning
 from coopdiag.models.statespace import as_ac
 
@@ -30,6 +35,55 @@ def _pbh_deficiency(Am: FloatArray, Cm: FloatArray, lam: complex, tol: float | N
     sv = np.linalg.svd(P, compute_uv=False)
     tl = np.sqrt(_EPS) * float(sv[0]) if tol is None else tol
     return int(n - int(np.sum(sv > tl)))
+
+
+def _component_modes(
+    Am: FloatArray, Cm: FloatArray, t: float | None
+) -> tuple[list[complex], list[str]]:
+    """The PBH-confirmed unobservable modes of one coupling component, and disagreements."""
+    n = Am.shape[0]
+    pieces = _decide(Am, Cm, None, False)
+    stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
+    a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * scaled_frobenius(Am)
+    if t is None:
+        # the same ranks in balanced coordinates: rank([λI - T^-1 A T; E C T]) for the
+        # diagonal T of gebal and the outputs' rows E C scaled to the size of A, so the
+        # relative tolerance sees both blocks whatever the units of states and outputs
+        Cu = unit_rows(Cm)
+        dsc = balancing(Am, Cu)
+        Am = Am * (dsc[None, :] / dsc[:, None])
+        a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * (
+            scaled_frobenius(Am))
+        Cm = unit_rows(Cu * dsc[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
+    out: list[complex] = []
+    disagree: list[str] = []
+    for lam in stair:
+        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
+            out.append(complex(lam))
+        else:
+            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
+    ev = np.linalg.eigvals(Am)
+    ctol = np.sqrt(_EPS) * a_norm  # relative to the system's scale (unit of time)
+    groups: list[list[complex]] = []
+    for lam in ev[np.lexsort((ev.imag, ev.real))]:
+        for g in groups:
+            if abs(lam - np.mean(g)) <= ctol:
+                g.append(complex(lam))
+                break
+        else:
+            groups.append([complex(lam)])
+    for g in groups:
+        lam = complex(np.mean(g))
+        near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
+            ctol, np.sqrt(_EPS) * abs(lam)
+        ) * 1e4
+        if near:
+            continue
+        d = _pbh_deficiency(Am, Cm, lam, t)
+        if d > 0:
+            out.extend([lam] * min(d, len(g)))
+            disagree.append(f"{lam:.4g} (PBH: unobservable, staircase: observable)")
+    return out, disagree
 
 
 def pbh_unobservable_modes(
@@ -83,47 +137,22 @@ def pbh_unobservable_modes(
     n = Am.shape[0]
     if n == 0:
         return _sorted_modes(np.zeros(0))
-    pieces = _decide(Am, Cm, None, False)
-    stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
-    a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * scaled_frobenius(Am)
-    if t is None:
-        # the same ranks in balanced coordinates: rank([λI - T^-1 A T; E C T]) for the
-        # diagonal T of gebal and the outputs' rows E C scaled to the size of A, so the
-        # relative tolerance sees both blocks whatever the units of states and outputs
-        Cu = unit_rows(Cm)
-        dsc = balancing(Am, Cu)
-        Am = Am * (dsc[None, :] / dsc[:, None])
-        a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * (
-            scaled_frobenius(Am))
-        Cm = unit_rows(Cu * dsc[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
+    # A block diagonal over the coupling components, each output row seeing one of them:
+    # [λI - A; C] is singular at λ exactly when a component's block is; identical
+    # components (a team of equal robots) are tested once
     out: list[complex] = []
     disagree: list[str] = []
-    for lam in stair:
-        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
-            out.append(complex(lam))
-        else:
-            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
-    ev = np.linalg.eigvals(Am)
-    ctol = np.sqrt(_EPS) * a_norm  # relative to the system's scale (unit of time)
-    groups: list[list[complex]] = []
-    for lam in ev[np.lexsort((ev.imag, ev.real))]:
-        for g in groups:
-            if abs(lam - np.mean(g)) <= ctol:
-                g.append(complex(lam))
-                break
-        else:
-            groups.append([complex(lam)])
-    for g in groups:
-        lam = complex(np.mean(g))
-        near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
-            ctol, np.sqrt(_EPS) * abs(lam)
-        ) * 1e4
-        if near:
-            continue
-        d = _pbh_deficiency(Am, Cm, lam, t)
-        if d > 0:
-            out.extend([lam] * min(d, len(g)))
-            disagree.append(f"{lam:.4g} (PBH: unobservable, staircase: observable)")
+    seen: dict[tuple[Any, ...], tuple[list[complex], list[str]]] = {}
+    scale = 0.0  # ||A||_F over the components (the modes' rounding level)
+    for S, rows in coupling_components(Am, Cm):
+        A_s = np.ascontiguousarray(Am[np.ix_(S, S)])
+        C_s = np.ascontiguousarray(Cm[np.ix_(rows, S)])
+        key = (A_s.shape, C_s.shape, A_s.tobytes(), C_s.tobytes())
+        if key not in seen:
+            seen[key] = _component_modes(A_s, C_s, t)
+            disagree.extend(seen[key][1])
+        out.extend(seen[key][0])
+        scale = float(np.hypot(scale, scaled_frobenius(A_s)))
     if disagree:
         warnings.warn(
             ObservabilityWarning(
@@ -133,4 +162,4 @@ def pbh_unobservable_modes(
             ),
             stacklevel=2,
         )
-    return _sorted_modes(np.asarray(out, dtype=np.complex128), scaled_frobenius(Am))
+    return _sorted_modes(np.asarray(out, dtype=np.complex128), scale)
