@@ -492,3 +492,12 @@ def test_localize_takes_the_problems_backend_and_cg_options() -> None:
 
 
 TRUTH_FOR_FACADE = np.array([[2.0, 1.0], [6.0, 3.0], [4.0, 6.0]])
+
+
+def test_localize_n_robots_refuses_a_robot_without_ranges() -> None:
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    P = np.array([[0, 3], [1, 3], [2, 3]])  # robot 1 (node 4) has no range
+    d = np.array([5.0, 7.0, 8.0])
+    assert localize(A, P, d).positions.shape == (1, 2)  # the pairs name one robot
+    with pytest.raises(NotLocalizableError, match="robot 1"):
+        localize(A, P, d, n_robots=2)

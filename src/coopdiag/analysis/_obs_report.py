@@ -254,13 +254,17 @@ def _reliability(
     ).rank
     lo = st.largest_dropped
     where = f"component of state {int(S[0])}, " if len(pieces) > 1 else ""
+    larger = (f"tolerances {f:.3g} times larger give observable dimension {st.rank} -> "
+              f"{alt} for this component" if alt != st.rank else
+              f"tolerances {f:.3g} times larger still give {st.rank} here (the weak value "
+              "recurs along the staircase), so no tolerance settles it")
     return False, (
         f"{where}staircase step {step} kept a singular value {sig:.3g} only {sig / t:.3g} "
-        f"times its tolerance {t:.3g} (reliable above {RELIABLE_FACTOR:.0e} times): it may "
-        f"be rounding of an unobservable direction amplified by badly conditioned state "
-        f"coordinates; tolerances {f:.3g} times larger give observable dimension "
-        f"{st.rank} -> {alt} for this component; the decision holds only for absolute "
-        f"tol in [{lo:.3g}, {sig:.3g})"
+        f"times its tolerance {t:.3g} (reliable above {RELIABLE_FACTOR:.0e} times): either "
+        f"a genuinely weak direction (e.g. the far end of a long chain of couplings) or "
+        f"rounding of an unobservable one amplified by badly scaled state coordinates "
+        f"(balance=True removes the latter); {larger}; the decision holds only for "
+        f"absolute tol in [{lo:.3g}, {sig:.3g})"
     )
 
 

@@ -434,6 +434,7 @@ def localize(
     cg_rtol: float = 1e-8,
     cg_max_iter: int = 500,
     max_bytes: float = MAX_SOLVE_BYTES,
+    n_robots: int | None = None,
 ) -> LocalizationResult:
     """Estimate robot positions from ranges, batched (paper §5.3, docs/paper-notes.md L1).
 
@@ -450,7 +451,9 @@ def localize(
         Anchor (beacon) positions, at least 3 non-collinear.
     pairs : array_like of int, shape (m, 2)
         Node indices into ``[anchors..., robots...]``, one row per range equation. The
-        paper's 12 equations: :func:`coopdiag.paper_pairs`.
+        paper's 12 equations: :func:`coopdiag.paper_pairs`. Without ``n_robots`` the
+        team is robots ``0 .. k-1``, k from the highest robot node the pairs name: a
+        last robot without any pair is not part of the problem (pass ``n_robots``).
     distances : array_like, shape (..., m)
         Measured ranges, any leading batch shape; NaN = not measured (dropout).
     x0 : array_like, shape (k, 2) or (..., k, 2), optional
@@ -484,6 +487,9 @@ def localize(
         whose estimated peak memory exceeds it is solved in chunks where that gives the
         same result (``sigma`` given), else refused before any work (see
         :meth:`LocalizationProblem.solve`; docs/operations.md, "Limits").
+    n_robots : int, optional
+        The number of robots k (default: from the pairs); a robot without enough ranges
+        is then a :class:`~coopdiag.errors.NotLocalizableError`, never left out.
 
     Returns
     -------
@@ -512,7 +518,7 @@ def localize(
     """
     x0_arr = None if x0 is None else as_real_array(x0, "x0")
     # the pairs say how many robots there are; an x0 of another count is x0's error
-    problem = LocalizationProblem(anchors, pairs, None, solver=solver, backend=backend)
+    problem = LocalizationProblem(anchors, pairs, n_robots, solver=solver, backend=backend)
     if x0_arr is not None and x0_arr.ndim >= 2 and x0_arr.shape[-2] != problem.n_robots:
         k = problem.n_robots
         raise DimensionError(

@@ -126,7 +126,7 @@ def as_ac(A_or_sys: ArrayLike | Any, C: ArrayLike | None = None) -> tuple[FloatA
     if _is_system(A_or_sys):
         if C is not None:
             raise DimensionError(
-                "as_ac: received a state-space object and an explicit C; pass either the "
+                "A, C: received a state-space object and an explicit C; pass either the "
                 "object alone or the matrices A, C"
             )
         A, _, Cm = _system_abc(A_or_sys, "sys")
@@ -134,7 +134,7 @@ def as_ac(A_or_sys: ArrayLike | Any, C: ArrayLike | None = None) -> tuple[FloatA
     _reject_transfer_function(A_or_sys, "as_ac")
     if C is None:
         raise DimensionError(
-            "as_ac: expected matrices A and C (or one state-space object), received A only"
+            "A, C: expected matrices A and C (or one state-space object), received A only"
         )
     Am = as_matrix(A_or_sys, "A", square=True)
     return Am, as_matrix(C, "C", cols=Am.shape[0])

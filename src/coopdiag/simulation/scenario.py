@@ -201,10 +201,12 @@ class Scenario(ScenarioTable):
                 f"observer.poles: {self.observer.poles} — one pole per state ({n_x}), or omit"
             )
         if self.control.feedback == "measurement" and self.sensors.outputs != "full":
+            alias = " (outputs = 'paper' is read as this)" if (
+                self.sensors.outputs == "augmented") else ""
             problems.append(
                 f"control.feedback: 'measurement' — needs sensors.outputs = 'full' (the "
                 f"controller feeds back the whole measured state); received outputs = "
-                f"{self.sensors.outputs!r}. Use feedback = 'estimate'"
+                f"{self.sensors.outputs!r}{alias}. Use feedback = 'estimate'"
             )
         if problems:
             raise ValueError("\n".join(problems))
