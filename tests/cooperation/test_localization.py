@@ -499,5 +499,5 @@ def test_localize_n_robots_refuses_a_robot_without_ranges() -> None:
     P = np.array([[0, 3], [1, 3], [2, 3]])  # robot 1 (node 4) has no range
     d = np.array([5.0, 7.0, 8.0])
     assert localize(A, P, d).positions.shape == (1, 2)  # the pairs name one robot
-    with pytest.raises(NotLocalizableError, match="robot 1"):
+    with pytest.raises(NotLocalizableError, match="for 2 robots"):
         localize(A, P, d, n_robots=2)
