@@ -41,6 +41,7 @@ from coopdiag.cooperation._loc_options import SolveOptions
 from coopdiag.cooperation._loc_structure import (
     degrees,
     disconnected,
+    flexible,
     hanging,
     localizability_at,
 )
@@ -84,14 +85,16 @@ def solve_flat(
     if measured.all():
         W = np.ones((B, m))
         Dz = Df
-        ambiguous = np.broadcast_to(problem._static_ambiguous, (B, k)).copy()
+        ambiguous = np.broadcast_to(problem._static_ambiguous, (B, k)) | flexible(
+            problem, measured)
     else:
         # dynamic structure: dropouts can leave robots undetermined
         W = measured.astype(np.float64)
         Dz = np.where(measured, Df, 0.0)
         deg = degrees(problem, measured)
         # two-node mirrors: those of every pair (set-up) and those the dropouts make
-        ambiguous = (deg == 2) | problem._static_ambiguous | hanging(problem, measured)
+        ambiguous = ((deg == 2) | problem._static_ambiguous | hanging(problem, measured)
+                     | flexible(problem, measured))
         unloc |= deg < 2
         unloc |= disconnected(problem, measured)
     # per-pair noise: the maximum-likelihood fix is weighted least squares (docs/paper-notes.md

@@ -39,6 +39,7 @@ __all__ = [
     "dense_jacobian",
     "disconnected",
     "flat_blocks",
+    "flexible",
     "geometry",
     "hanging",
     "index_arrays",
@@ -282,6 +283,64 @@ def hanging(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
     out = _structure_numba.hanging_on_two(np.ascontiguousarray(measured, dtype=np.bool_),
                                           idx["i"], idx["j"], problem.n_anchors, k)
     return np.asarray(out, dtype=np.bool_)
+
+
+#: A measured range whose leverage in the generic range Jacobian is above this is a
+#: bridge: without it the network flexes (leverage exactly 1 in exact arithmetic).
+BRIDGE_LEVERAGE = 1.0 - 1e-8
+#: Problems of a batch whose bridges are searched at once (bounds the (B, m, 2k) arrays).
+_FLEX_CHUNK = 1024
+
+
+def flexible(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
+    """Robots that a flex of the measured network moves, (B, k): not redundantly rigid.
+
+    A measured range whose removal leaves the network flexible (its leverage
+    ``j_e^T (J^T J)^+ j_e`` in the range Jacobian J at generic positions is 1) lets the
+    robots move along the flex ``(J^T J)^+ j_e``; generically the flex reaches a second
+    configuration with every range the same (a network that is not redundantly rigid is
+    not globally rigid, Hendrickson 1992; with :func:`hanging`'s 3-connectivity this is
+    the generic test of Jackson and Jordán 2005), so those robots are ambiguous. The
+    robots the flex moves are those with a component above ``1e-6`` of its largest.
+    Searched up to :data:`~coopdiag.analysis.flips.TWO_CUT_MAX_NODES` nodes (none
+    flagged above); the fully measured pattern is computed once per problem.
+    """
+    B, k = measured.shape[0], problem.n_robots
+    if problem.n_anchors + k > TWO_CUT_MAX_NODES:
+        return np.zeros((B, k), dtype=bool)
+    fi = problem._flip_index
+    J = fi.get("generic_jacobian")
+    if J is None:
+        J = range_jacobian(problem.anchors, generic_positions(problem.anchors, k),
+                           problem.pairs)
+        fi["generic_jacobian"] = J
+    if measured.all():
+        hit = fi.get("flexible_all")
+        if hit is None:
+            hit = _flexible(J, np.ones((1, J.shape[0]), dtype=bool), k)[0]
+            fi["flexible_all"] = hit
+        return np.broadcast_to(hit, (B, k)).copy()
+    out = np.zeros((B, k), dtype=bool)
+    for c in range(0, B, _FLEX_CHUNK):
+        out[c:c + _FLEX_CHUNK] = _flexible(J, measured[c:c + _FLEX_CHUNK], k)
+    return out
+
+
+def _flexible(J: FloatArray, measured: BoolArray, k: int) -> BoolArray:
+    """:func:`flexible` for one chunk: J (m, 2k) generic Jacobian, measured (B, m)."""
+    Jb = J[None, :, :] * measured[:, :, None]  # (B, m, 2k), unmeasured rows 0
+    G = np.einsum("bmi,bmj->bij", Jb, Jb)
+    lam, V = np.linalg.eigh(G)
+    keep = lam > 1e-12 * np.maximum(lam[:, -1:], 1e-300)
+    inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
+    M = np.einsum("bij,bj,bkj->bik", V, inv, V)  # (J^T J)^+
+    Mj = np.einsum("bij,bmj->bmi", M, Jb)  # the flex of each range: (B, m, 2k)
+    lev = np.einsum("bmi,bmi->bm", Jb, Mj)
+    bridge = measured & (lev > BRIDGE_LEVERAGE)
+    flex = np.abs(Mj).reshape(*Mj.shape[:2], k, 2).max(axis=3)  # (B, m, k)
+    big = flex.max(axis=2, keepdims=True)
+    moved = (flex > 1e-6 * big) & bridge[:, :, None]
+    return np.asarray(moved.any(axis=1), dtype=bool)
 
 
 def sparse_covariance(
