@@ -183,3 +183,17 @@ def test_an_unknown_kind_raises_instead_of_being_graded_as_another():
     w = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=5.0, kind="sine")
     with pytest.raises(ArgumentError, match=r"fault kind: expected one of.*'sine'"):
         compute_metrics(**_run([w]))
+
+
+def test_a_fault_during_an_earlier_faults_transient_is_not_detected_by_that_transient():
+    # 3 N m on actuator 0 from 12 s with a slow estimate (time constant 1 s), then -3 N m on
+    # actuator 1 at 12.5 s: channel 0 is on but still rising at the second onset, so its
+    # "step" from the pre-onset mean is the first fault's transient, not the second fault
+    a = FaultWindow(0, 0, start=12.0, end=30.0, magnitude=3.0)
+    b = FaultWindow(0, 1, start=12.5, end=30.0, magnitude=-3.0)
+    s = _run([a, b], lag=1.0)
+    fb = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)["faults"][1]
+    assert fb["isolated_actuators"] == [1]
+    # channel 1's own alarm: |f_hat_1| = 3 (1 - e^-0.1) = 0.29 at the onset's sample,
+    # 0.54 > 0.5 one sample (0.1 s) later (before: the transient's step alarm at 0 s)
+    assert fb["detection_delay_s"] == pytest.approx(0.1, abs=1e-9)

@@ -96,9 +96,10 @@ def _step_alarms(
     persistence, ``b_j`` the mean of ``f_hat_j`` over ``[start - isolation_window, start)``
     (before the onset the replaced column is off, so only a new step rises), up to
     ``stop``, the first end of a fault of the robot after the onset (a fault switching off
-    is a step too, not this fault's). Without
-    thresholds such a channel is off (never credited to this fault). ``b_j`` is 0 for a
-    channel not replaced.
+    is a step too, not this fault's). A channel that moved by more than its threshold
+    around ``b_j`` in that window (still in the earlier fault's transient) and, without
+    thresholds, every replaced channel are off (never credited to this fault). ``b_j`` is
+    0 for a channel not replaced.
     """
     base = np.zeros(fh.shape[1])
     before = np.flatnonzero(t < start)
@@ -116,11 +117,16 @@ def _step_alarms(
         check_finite(vals, "fault estimate before the onset")
         base[j] = float(np.mean(vals))
     if threshold is not None and after.size:
+        # a channel still moving by more than its threshold before the onset (the earlier
+        # fault's transient) has no level to step from: it stays off for this fault
+        settled = np.array([
+            float(np.max(np.abs(fh[pre, j] - base[j]), initial=0.0)) <= threshold[j]
+            for j in on.tolist()], dtype=bool)
         dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
         step = np.abs(fh[after][:, on] - base[on])
         check_finite(step, "fault estimate after the onset")
         eff[after[:, None], on[None, :]] = persistent_alarm(
-            step, threshold[on], dt, ctx.persistence)
+            step, threshold[on], dt, ctx.persistence) & settled[None, :]
     return eff, base
 
 

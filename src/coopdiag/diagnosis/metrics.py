@@ -30,7 +30,9 @@ sample at or after ``startup`` that lies outside all of its fault windows
     cannot rise: for this fault it is replaced, from the onset, by a *step alarm*,
     ``|f_hat_j - b_j|`` above ``fault_threshold_j`` for ``fault_persistence``, ``b_j`` the
     mean of ``f_hat_j`` over the ``isolation_window`` before the onset, up to the first
-    end of a fault of the robot after the onset (without ``fault_threshold``: never on);
+    end of a fault of the robot after the onset (never on without ``fault_threshold``, or
+    when ``f_hat_j`` moved by more than it around ``b_j`` in that window: the earlier
+    fault's transient is not a step of this one);
   * ``isolated_actuators``: with ``isolation = "channels"`` the actuators whose own alarm
     (``|f_hat_j|`` above its threshold for its persistence, or the step alarm above) rises
     between the onset and ``isolation_window`` after detection
