@@ -5,7 +5,7 @@ import pytest
 
 import coopdiag as cd
 from coopdiag.analysis.flips import two_node_groups
-from coopdiag.cooperation._loc_structure import hanging
+from coopdiag.cooperation._loc_structure import disconnected, hanging
 from coopdiag.cooperation.localization import LocalizationProblem
 
 
@@ -17,7 +17,7 @@ def distinct_degree(a: int, k: int, P: np.ndarray) -> np.ndarray:
     return deg
 
 
-@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("seed", range(40))
 def test_hanging_equals_the_networkx_two_node_groups_of_the_measured_pairs(seed: int) -> None:
     rng = np.random.default_rng(seed)
     a, k = int(rng.integers(3, 6)), int(rng.integers(2, 8))
@@ -31,7 +31,8 @@ def test_hanging_equals_the_networkx_two_node_groups_of_the_measured_pairs(seed:
         want = deg == 2
         for C, _ in two_node_groups(a, k, Pm) or []:
             want[C] = True
-        keep = deg >= 2  # a robot with fewer partners is unlocalizable anyway
+        # a robot with fewer partners or no path to the anchors is unlocalizable anyway
+        keep = (deg >= 2) & ~disconnected(prob, mask[None])[0]
         np.testing.assert_array_equal(got[b][keep], want[keep])
 
 

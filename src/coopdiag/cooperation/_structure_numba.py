@@ -10,7 +10,7 @@ and out of range, so a cache keyed on it would rarely hit):
 * :func:`disconnected`: robots without a measured path to an anchor (union–find over the
   nodes, the anchors joined);
 * :func:`hanging_on_two`: robots of a group whose measured ranges to the rest go to at
-  most 2 nodes (an exact mirror), searched over every node pair;
+  most 2 nodes (an exact mirror), by one depth-first search per removed node;
 * :func:`gather_geometry`: the pair vectors and distances ``sqrt(dx^2 + dy^2)``;
 * :func:`flat_blocks`: each robot's 2x2 block of ``J^T W J`` summed in the order of
   ``numpy.bincount`` over the equations where the robot is the first node, then over
@@ -54,6 +54,63 @@ def degrees(measured, edge_of_pair, edges, a, k):  # pragma: no cover
 
 
 @njit(cache=True)
+def _cut_dfs(n, ptr, tgt, eid, anc, cut_node, cut_a, cut_b, seen, disc, low, it, up, stack,
+             order, mark):  # pragma: no cover
+    """Depth-first search from node 0 (the anchors joined) without node ``cut_node`` (a
+    robot node, or -1) and the edges of anchors ``cut_a``, ``cut_b`` (or -1): ``seen``
+    the nodes reached; ``mark[q] = True`` for every node that removing one more robot
+    node cuts off (the subtrees below an articulation point, Tarjan's low points)."""
+    for q in range(n):
+        seen[q] = False
+    seen[0] = True
+    disc[0] = 0
+    low[0] = 0
+    it[0] = ptr[0]
+    up[0] = -1
+    order[0] = 0
+    count = 1
+    top = 0
+    stack[0] = 0
+    while top >= 0:
+        q = stack[top]
+        advanced = False
+        while it[q] < ptr[q + 1]:
+            e = it[q]
+            it[q] += 1
+            t = tgt[e]
+            if t == cut_node or (anc[e] >= 0 and (anc[e] == cut_a or anc[e] == cut_b)):
+                continue
+            if eid[e] == up[q]:
+                continue  # the edge we came by (a parallel edge is another edge)
+            if seen[t]:
+                low[q] = min(low[q], disc[t])
+                continue
+            seen[t] = True
+            disc[t] = count
+            low[t] = count
+            order[count] = t
+            count += 1
+            it[t] = ptr[t]
+            up[t] = eid[e]
+            top += 1
+            stack[top] = t
+            advanced = True
+            break
+        if advanced:
+            continue
+        top -= 1
+        if top >= 0:
+            par = stack[top]
+            low[par] = min(low[par], low[q])
+            if par != 0 and low[q] >= disc[par]:
+                # removing robot node par cuts q's subtree off: the nodes discovered since
+                # q (q is finishing, so every one of them is its descendant)
+                for i in range(disc[q], count):
+                    mark[order[i]] = True
+    return count
+
+
+@njit(cache=True)
 def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     """Robots of a group hanging on at most 2 nodes under the measured ranges, (B, k) bool.
 
@@ -62,62 +119,82 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     groups whose only measured ranges to the rest go to ``u`` or ``v``: reflected across
     the line of ``u`` and ``v`` they keep every measured range (an exact mirror, docs/
     paper-notes.md L14), or they turn about one of them. Robots with 2 measured partners
-    are among them. ``O(n^2 (n + m))`` per problem (n = a + k nodes): the caller limits n.
+    are among them. One depth-first search per removed robot or anchor finds the second
+    node of every pair as an articulation point (Tarjan), pairs of anchors by a search
+    without both: ``O((k + a^2) (n + m))`` per problem.
     """
     B, m = measured.shape
-    n = a + k
+    n = k + 1  # node 0: the anchors joined; robot r: node 1 + r
     out = np.zeros((B, k), dtype=np.bool_)
     ptr = np.zeros(n + 1, dtype=np.int64)
-    nbr = np.empty(2 * m, dtype=np.int64)
+    tgt = np.empty(2 * m, dtype=np.int64)
+    eid = np.empty(2 * m, dtype=np.int64)
+    anc = np.empty(2 * m, dtype=np.int64)
     fill = np.empty(n, dtype=np.int64)
     seen = np.zeros(n, dtype=np.bool_)
     base = np.zeros(n, dtype=np.bool_)
-    stack = np.empty(n, dtype=np.int64)
+    flag = np.zeros(n, dtype=np.bool_)
+    mark = np.zeros(n, dtype=np.bool_)
+    disc = np.zeros(n, dtype=np.int64)
+    low = np.zeros(n, dtype=np.int64)
+    it = np.zeros(n, dtype=np.int64)
+    up = np.zeros(n, dtype=np.int64)
+    stack = np.zeros(n, dtype=np.int64)
+    order = np.zeros(n, dtype=np.int64)
     for b in range(B):
-        # the measured graph's adjacency (CSR, both directions)
         ptr[:] = 0
         for s in range(m):
-            if measured[b, s]:
-                ptr[pi[s] + 1] += 1
-                ptr[pj[s] + 1] += 1
+            if measured[b, s] and (pi[s] >= a or pj[s] >= a):
+                ptr[(0 if pi[s] < a else pi[s] - a + 1) + 1] += 1
+                ptr[(0 if pj[s] < a else pj[s] - a + 1) + 1] += 1
         for q in range(n):
             ptr[q + 1] += ptr[q]
             fill[q] = ptr[q]
         for s in range(m):
-            if measured[b, s]:
-                nbr[fill[pi[s]]] = pj[s]
-                fill[pi[s]] += 1
-                nbr[fill[pj[s]]] = pi[s]
-                fill[pj[s]] += 1
-        # u = v = -1 first: nothing removed (the robots reachable at all); u = -1 <= v: v
-        # alone removed (a group hanging on 1 node); then every pair
-        for u in range(-1, n):
-            for v in range(u + 1 if u >= 0 else -1, n):
-                if a == 2 and u == 0 and v == 1:
+            if measured[b, s] and (pi[s] >= a or pj[s] >= a):
+                x = 0 if pi[s] < a else pi[s] - a + 1
+                y = 0 if pj[s] < a else pj[s] - a + 1
+                an = pi[s] if pi[s] < a else (pj[s] if pj[s] < a else -1)
+                tgt[fill[x]] = y
+                eid[fill[x]] = s
+                anc[fill[x]] = an
+                fill[x] += 1
+                tgt[fill[y]] = x
+                eid[fill[y]] = s
+                anc[fill[y]] = an
+                fill[y] += 1
+        mark[:] = False
+        _cut_dfs(n, ptr, tgt, eid, anc, -1, -1, -1, seen, disc, low, it, up, stack, order,
+                 mark)
+        base[:] = seen
+        flag[:] = mark  # hanging on one robot
+        for v in range(1, n):  # a robot removed, then any other robot (or none)
+            if not base[v]:
+                continue
+            mark[:] = False
+            _cut_dfs(n, ptr, tgt, eid, anc, v, -1, -1, seen, disc, low, it, up, stack,
+                     order, mark)
+            for q in range(1, n):
+                if q != v and base[q] and (mark[q] or not seen[q]):
+                    flag[q] = True
+        for x in range(a):  # an anchor removed, then any robot (or none)
+            mark[:] = False
+            _cut_dfs(n, ptr, tgt, eid, anc, -1, x, -1, seen, disc, low, it, up, stack,
+                     order, mark)
+            for q in range(1, n):
+                if base[q] and (mark[q] or not seen[q]):
+                    flag[q] = True
+            for y in range(x + 1, a):  # two anchors (with 2 anchors: the team flip)
+                if a == 2:
                     continue
-                seen[:] = False
-                top = 0
-                for q in range(a):
-                    if q != u and q != v:
-                        seen[q] = True
-                        stack[top] = q
-                        top += 1
-                while top > 0:
-                    top -= 1
-                    q = stack[top]
-                    for e in range(ptr[q], ptr[q + 1]):
-                        t = nbr[e]
-                        if not seen[t] and t != u and t != v:
-                            seen[t] = True
-                            stack[top] = t
-                            top += 1
-                if v < 0:
-                    base[:] = seen
-                    continue
-                for r in range(k):
-                    q = a + r
-                    if base[q] and not seen[q] and q != u and q != v:
-                        out[b, r] = True
+                mark[:] = False
+                _cut_dfs(n, ptr, tgt, eid, anc, -1, x, y, seen, disc, low, it, up, stack,
+                         order, mark)
+                for q in range(1, n):
+                    if base[q] and not seen[q]:
+                        flag[q] = True
+        for r in range(k):
+            out[b, r] = flag[r + 1]
     return out
 
 
