@@ -329,13 +329,13 @@ def flexible(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
 def _flexible(J: FloatArray, measured: BoolArray, k: int) -> BoolArray:
     """:func:`flexible` for one chunk: J (m, 2k) generic Jacobian, measured (B, m)."""
     Jb = J[None, :, :] * measured[:, :, None]  # (B, m, 2k), unmeasured rows 0
-    G = np.einsum("bmi,bmj->bij", Jb, Jb)
+    G = np.matmul(Jb.transpose(0, 2, 1), Jb)
     lam, V = np.linalg.eigh(G)
     keep = lam > 1e-12 * np.maximum(lam[:, -1:], 1e-300)
     inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
-    M = np.einsum("bij,bj,bkj->bik", V, inv, V)  # (J^T J)^+
-    Mj = np.einsum("bij,bmj->bmi", M, Jb)  # the flex of each range: (B, m, 2k)
-    lev = np.einsum("bmi,bmi->bm", Jb, Mj)
+    M = np.matmul(V * inv[:, None, :], V.transpose(0, 2, 1))  # (J^T J)^+, symmetric
+    Mj = np.matmul(Jb, M)  # row e: the flex (J^T J)^+ j_e of range e, (B, m, 2k)
+    lev = np.sum(Jb * Mj, axis=2)
     bridge = measured & (lev > BRIDGE_LEVERAGE)
     flex = np.abs(Mj).reshape(*Mj.shape[:2], k, 2).max(axis=3)  # (B, m, k)
     big = flex.max(axis=2, keepdims=True)
