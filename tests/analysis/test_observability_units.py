@@ -73,10 +73,3 @@ def test_pbh_of_a_team_is_decided_per_component() -> None:
     assert team.size == R * one.size == A.shape[0] - cd.observability(A, C).rank
     np.testing.assert_allclose(np.sort_complex(team), np.sort_complex(np.tile(one, R)),
                                atol=1e-12)
-
-
-def test_kalman_decomposition_without_inputs() -> None:
-    A, C, modes = known(3)
-    kd = cd.kalman_decomposition(A, None, C)
-    assert kd.n_observable == A.shape[0] - modes.size
-    assert kd.B.shape == (A.shape[0], 0)

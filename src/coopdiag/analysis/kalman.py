@@ -24,7 +24,7 @@ from coopdiag.analysis._obs_report import (
     _ro,
 )
 from coopdiag.errors import DimensionError
-from coopdiag.models.statespace import LinearModel, as_abc, as_ac
+from coopdiag.models.statespace import LinearModel, as_abc
 
 __all__ = ["KalmanDecomposition", "kalman_decomposition"]
 
@@ -172,10 +172,9 @@ def kalman_decomposition(
     A : array_like, shape (n, n), or control.StateSpace or LinearModel
         State matrix, or a system (then ``B`` and ``C`` are omitted).
     B : array_like, shape (n, m), optional
-        Input matrix; omitted (None) with matrices A and C: no inputs (``B`` of shape
-        (n, 0)).
+        Input matrix.
     C : array_like, shape (p, n), optional
-        Output matrix (required with matrices).
+        Output matrix.
     tol : float, optional
         Staircase tolerance, as in :func:`~coopdiag.analysis.observability.observability`.
     prefer_permutation : bool
@@ -192,11 +191,7 @@ def kalman_decomposition(
     DimensionError
         Bad shapes, non-finite entries, or a bad ``tol``.
     """
-    if B is None and C is not None:  # (A, None, C): the observability part only
-        Am, Cm = as_ac(A, C)
-        Bm = np.zeros((Am.shape[0], 0))
-    else:
-        Am, Bm, Cm = as_abc(A, B, C)
+    Am, Bm, Cm = as_abc(A, B, C)
     n = Am.shape[0]
     t = _check_tol(tol)
     pieces = _decide(Am, Cm, t, False)
