@@ -172,9 +172,10 @@ def kalman_decomposition(
     A : array_like, shape (n, n), or control.StateSpace or LinearModel
         State matrix, or a system (then ``B`` and ``C`` are omitted).
     B : array_like, shape (n, m), optional
-        Input matrix.
+        Input matrix: required with matrices (``np.zeros((n, 0))`` for a system without
+        inputs), omitted with a system.
     C : array_like, shape (p, n), optional
-        Output matrix.
+        Output matrix: required with matrices, omitted with a system.
     tol : float, optional
         Staircase tolerance, as in :func:`~coopdiag.analysis.observability.observability`.
     prefer_permutation : bool
