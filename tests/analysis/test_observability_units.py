@@ -73,3 +73,21 @@ def test_pbh_of_a_team_is_decided_per_component() -> None:
     assert team.size == R * one.size == A.shape[0] - cd.observability(A, C).rank
     np.testing.assert_allclose(np.sort_complex(team), np.sort_complex(np.tile(one, R)),
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("size", [4, 6])
+def test_pbh_counts_a_defective_unobservable_block_once(size: int) -> None:
+    # one Jordan block of `size` unobservable modes under a random similarity: its
+    # computed eigenvalues spread by eps^(1/size) and must not be counted twice
+    rng = np.random.default_rng(size)
+    J = 2.8 * np.eye(size) + np.diag(np.ones(size - 1), 1)
+    S = rng.standard_normal((size, size))
+    A22 = S @ J @ np.linalg.inv(S)
+    A = np.block([[np.array([[-1.0]]), np.zeros((1, size))],
+                  [rng.standard_normal((size, 1)), A22]])
+    C = np.hstack([np.ones((1, 1)), np.zeros((1, size))])
+    Q, _ = np.linalg.qr(rng.standard_normal((size + 1, size + 1)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        modes = cd.pbh_unobservable_modes(Q @ A @ Q.T, C @ Q.T)
+    assert modes.size == size

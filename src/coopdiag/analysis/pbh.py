@@ -74,9 +74,11 @@ def _component_modes(
             groups.append([complex(lam)])
     for g in groups:
         lam = complex(np.mean(g))
+        # an eigenvalue of a Jordan block of size d spreads by about eps^(1/d) (d at
+        # most the number of staircase modes): within that of one it is that mode
+        spread = 10.0 * _EPS ** (1.0 / max(stair.size, 1)) * max(a_norm, abs(lam))
         near = stair.size and float(np.min(np.abs(stair - lam))) <= max(
-            ctol, np.sqrt(_EPS) * abs(lam)
-        ) * 1e4
+            max(ctol, np.sqrt(_EPS) * abs(lam)) * 1e4, spread)
         if near:
             continue
         d = _pbh_deficiency(Am, Cm, lam, t)
