@@ -227,6 +227,14 @@ def check_solve_memory(
         fix = f"solve in batches of at most {fit:,} problems"
         if pooled and exact_in_chunks(problem, opts, False):
             fix += " (or pass sigma, the range noise: then it is solved in such batches)"
+        elif not pooled and opts.starts:
+            fix += (" (not split here: the random restarts are drawn for the whole batch, "
+                    "so batches give other restarts than one call)")
+        elif not pooled:
+            fix += (" (not split here: the sparse solver orders the whole batch's system, "
+                    "so batches may differ in the last digits)")
+        else:
+            fix += " (not split here: without sigma the noise is estimated over the batch)"
     else:
         fix = "one problem alone exceeds it: use solver='iterative' (no (2k x 2k) matrices)"
     raise ResourceLimitError(
