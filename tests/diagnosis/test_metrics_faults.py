@@ -197,3 +197,14 @@ def test_a_fault_during_an_earlier_faults_transient_is_not_detected_by_that_tran
     # channel 1's own alarm: |f_hat_1| = 3 (1 - e^-0.1) = 0.29 at the onset's sample,
     # 0.54 > 0.5 one sample (0.1 s) later (before: the transient's step alarm at 0 s)
     assert fb["detection_delay_s"] == pytest.approx(0.1, abs=1e-9)
+
+
+def test_the_first_faults_isolation_ends_at_the_next_onset_on_the_robot():
+    # actuator 0 at 12 s, actuator 1 at 12.3 s (inside the first fault's 1 s isolation
+    # window): the first fault is isolated to its own actuator only
+    a = FaultWindow(0, 0, start=12.0, end=30.0, magnitude=3.0)
+    b = FaultWindow(0, 1, start=12.3, end=30.0, magnitude=-3.0)
+    fa, fb = compute_metrics(**_run([a, b], lag=0.2), fault_threshold=0.5,
+                             fault_persistence=0.0)["faults"]
+    assert (fa["isolated_actuators"], fa["isolated_correctly"]) == ([0], True)
+    assert (fb["isolated_actuators"], fb["isolated_correctly"]) == ([1], True)

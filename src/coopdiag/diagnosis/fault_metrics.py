@@ -7,6 +7,7 @@ size (the definitions are in the docstring of :mod:`coopdiag.diagnosis.metrics`)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -168,20 +169,25 @@ def fault_entry(
         return res
     res["detected"] = True
     res["detection_delay_s"] = float(td - w.start)
+    # the isolation window ends before the robot's next onset (that fault's channel is
+    # not this fault's), at least one sample after the detection
+    nxt = min([v.start for v in same_robot if v.start > w.start] + [math.inf])
+    dt = float(np.median(np.diff(t))) if t.size > 1 else ctx.window
+    win = max(min(ctx.window, nxt - td - 0.5 * dt), min(dt, ctx.window))
     if ctx.rule == "channels":
-        iso = isolate_channels(t, chan, w.start, td, ctx.window)
-    elif np.any((t >= td) & (t <= td + ctx.window)):
-        iso = [isolate(t, fh, td, ctx.window, ctx.rule)]
+        iso = isolate_channels(t, chan, w.start, td, win)
+    elif np.any((t >= td) & (t <= td + win)):
+        iso = [isolate(t, fh, td, win, ctx.rule)]
     else:
         iso = []  # no sample to isolate from (isolate would raise)
     res["isolated_actuators"] = iso
-    active = {v.actuator for v in same_robot if _active(v, td, td + ctx.window, ctx.recovery)}
+    active = {v.actuator for v in same_robot if _active(v, td, td + win, ctx.recovery)}
     res["isolated_correctly"] = bool(iso) and a in iso and set(iso) <= active
     if not iso:
         return res
-    has_window = bool(np.any((t >= td) & (t <= td + ctx.window)))
+    has_window = bool(np.any((t >= td) & (t <= td + win)))
     top = iso[0] if len(iso) == 1 or not has_window else isolate(
-        t, fh, td, ctx.window, "mean_abs", channels=iso)
+        t, fh, td, win, "mean_abs", channels=iso)
     res["_top"] = top
     c = a if a in iso else top
     t_from = w.start + settle if settle is not None else td + ctx.window

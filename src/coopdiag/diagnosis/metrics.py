@@ -35,7 +35,8 @@ sample at or after ``startup`` that lies outside all of its fault windows
     fault's transient is not a step of this one);
   * ``isolated_actuators``: with ``isolation = "channels"`` the actuators whose own alarm
     (``|f_hat_j|`` above its threshold for its persistence, or the step alarm above) rises
-    between the onset and ``isolation_window`` after detection
+    between the onset and ``isolation_window`` after detection, the window ending before
+    the robot's next fault onset (at least one sample after detection)
     (:func:`~coopdiag.diagnosis.detection.isolate_channels`); with the older rules
     ``"mean_abs"`` / ``"peak_abs"`` the one argmax actuator; empty if undetected;
   * ``isolated_correctly``: the fault's actuator is isolated and every isolated actuator is
