@@ -69,3 +69,25 @@ def test_unlocalizable_robots_equations_do_not_make_the_others_inconsistent() ->
     err = np.hypot(*(res.positions[:, :2] - X[:2]).transpose(2, 0, 1))
     assert np.all(err < 0.2)
     assert np.mean(res.status[:, :2] == 0) > 0.95  # was: every problem inconsistent
+
+
+@pytest.mark.parametrize("height, mirrored", [(0.0, True), (0.01, True), (3.0, False)])
+def test_a_group_the_dropouts_hang_on_three_collinear_nodes_is_ambiguous(height, mirrored):
+    # robots 0, 1 range each other and anchors 0, 1, 2 (on y = 0, anchor 2 at `height`);
+    # their ranges to anchor 3 and robot 2 are lost: reflected across the line they keep
+    # every measured range (nearly, at 1 cm), so they are not trusted at either image
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, height], [10.0, 15.0]])
+    X = np.array([[6.0, -4.0], [13.0, -5.0], [9.0, 6.0]])
+    a, k = 4, 3
+    P = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    D = d + 0.01 * np.random.default_rng(2).standard_normal((40, len(d)))
+    lost = np.array([(p[0] == 3 and p[1] in (4, 5)) or (p[0] in (4, 5) and p[1] == 6)
+                     for p in P.tolist()])
+    D[:, lost] = np.nan
+    res = cd.localize(A, P, D, sigma=0.01)
+    flagged = res.status[:, :2] == 3
+    assert flagged.all() if mirrored else not flagged.any()
+    assert not (res.trusted[:, :2] & (np.hypot(*(res.positions[:, :2] - X[:2])
+                                                 .transpose(2, 0, 1)) > 0.1)).any()

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from coopdiag.cooperation import integrity
 from coopdiag.cooperation._loc_options import SolveOptions
 from coopdiag.cooperation._loc_structure import (
+    collinear_attachments,
     degrees,
     disconnected,
     flexible,
@@ -140,6 +141,8 @@ def solve_flat(
 
     tolerance_met = conv.copy()
     Xs = np.where(unloc[..., None], 0.0, X)
+    if not measured.all():  # the groups the dropouts hang on 3 nodes on a line
+        ambiguous |= collinear_attachments(problem, measured, X, unloc)
     Wc = W
     if opts.loss == "huber" and sig is not None:
         # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from coopdiag.analysis.flips import TWO_CUT_MAX_NODES, two_node_groups
 from coopdiag.analysis.localizability import (
+    NEAR_COLLINEAR,
     generic_positions,
     null_space_robots,
     range_jacobian,
@@ -32,9 +33,11 @@ if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
 
 __all__ = [
+    "COLLINEAR_CUT_MAX_NODES",
     "NULL_RTOL",
     "STATIC_RANK_MAX_ROBOTS",
     "check_structure",
+    "collinear_attachments",
     "degrees",
     "dense_jacobian",
     "disconnected",
@@ -341,6 +344,40 @@ def _flexible(J: FloatArray, measured: BoolArray, k: int) -> BoolArray:
     big = flex.max(axis=2, keepdims=True)
     moved = (flex > 1e-6 * big) & bridge[:, :, None]
     return np.asarray(moved.any(axis=1), dtype=bool)
+
+
+#: Networks up to this many nodes get the dropouts' 3-node attachment search.
+COLLINEAR_CUT_MAX_NODES = 40
+
+
+def collinear_attachments(
+    problem: LocalizationProblem, measured: BoolArray, X: FloatArray, unloc: BoolArray
+) -> BoolArray:
+    """Robots of a group attached through 3 nearly collinear nodes at X, (B, k).
+
+    Under dropouts the set-up's flip groups (those of every pair) miss the groups the
+    dropouts create; a group whose measured ranges go to 3 nodes on a line (margin below
+    :data:`~coopdiag.analysis.localizability.NEAR_COLLINEAR`, the localizability report's
+    "near-degenerate") reflects across it keeping them, nearly: ambiguous, as
+    ``localizability`` calls such attachments (docs/paper-notes.md L16). Compiled:
+    :func:`~coopdiag.cooperation._structure_numba.collinear_cuts`; up to
+    :data:`COLLINEAR_CUT_MAX_NODES` nodes (none flagged above: the search costs
+    ``O(n^2 (n + m))``, 1-2 ms per problem at 40 nodes, 30 ms at 105).
+    """
+    from coopdiag.cooperation import _structure_numba
+
+    B, k = measured.shape[0], problem.n_robots
+    if problem.n_anchors + k > COLLINEAR_CUT_MAX_NODES:
+        return np.zeros((B, k), dtype=bool)
+    nodes = np.concatenate([np.broadcast_to(problem.anchors, (B, problem.n_anchors, 2)),
+                            np.where(unloc[..., None], 0.0, X)], axis=1)
+    ok = ~unloc & np.all(np.isfinite(X), axis=2)
+    idx = problem._idx
+    out = _structure_numba.collinear_cuts(
+        np.ascontiguousarray(measured, dtype=np.bool_), idx["i"], idx["j"],
+        problem.n_anchors, k, np.ascontiguousarray(nodes, dtype=np.float64),
+        np.ascontiguousarray(ok), NEAR_COLLINEAR)
+    return np.asarray(out, dtype=np.bool_)
 
 
 def sparse_covariance(

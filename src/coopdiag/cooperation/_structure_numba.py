@@ -53,13 +53,30 @@ def degrees(measured, edge_of_pair, edges, a, k):  # pragma: no cover
     return deg
 
 
+@njit(cache=True, inline="always")
+def _margin3(x0, y0, x1, y1, x2, y2):  # pragma: no cover
+    """Collinearity margin sqrt(lambda_min / lambda_max) of 3 points' scatter."""
+    cx = (x0 + x1 + x2) / 3.0
+    cy = (y0 + y1 + y2) / 3.0
+    sxx = (x0 - cx) ** 2 + (x1 - cx) ** 2 + (x2 - cx) ** 2
+    syy = (y0 - cy) ** 2 + (y1 - cy) ** 2 + (y2 - cy) ** 2
+    sxy = (x0 - cx) * (y0 - cy) + (x1 - cx) * (y1 - cy) + (x2 - cx) * (y2 - cy)
+    half = 0.5 * (sxx + syy)
+    root = math.sqrt(max(0.25 * (sxx - syy) ** 2 + sxy * sxy, 0.0))
+    lmax = half + root
+    return math.sqrt(max(half - root, 0.0) / lmax) if lmax > 0.0 else 0.0
+
+
 @njit(cache=True)
-def _cut_dfs(n, ptr, tgt, eid, anc, cut_node, cut_a, cut_b, seen, disc, low, it, up, stack,
-             order, mark):  # pragma: no cover
-    """Depth-first search from node 0 (the anchors joined) without node ``cut_node`` (a
-    robot node, or -1) and the edges of anchors ``cut_a``, ``cut_b`` (or -1): ``seen``
-    the nodes reached; ``mark[q] = True`` for every node that removing one more robot
-    node cuts off (the subtrees below an articulation point, Tarjan's low points)."""
+def _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order, mark,
+             test, p, pos, ok, near):  # pragma: no cover
+    """Depth-first search from node 0 (the anchors joined) without the nodes ``rm``
+    (bool, n) and the edges of the anchors ``rma`` (bool, a): ``seen`` the nodes reached.
+    At every robot node ``par`` whose removal cuts a subtree off (an articulation point,
+    Tarjan's low points): without ``test`` the subtree -> ``mark``; with ``test`` only
+    when ``par`` is localizable (``ok[par - 1]``) and it lies with the two points ``p``
+    (4,: x0, y0, x1, y1) on a line, margin below ``near`` (``pos`` (n, 2) the robot nodes'
+    positions)."""
     for q in range(n):
         seen[q] = False
     seen[0] = True
@@ -78,7 +95,7 @@ def _cut_dfs(n, ptr, tgt, eid, anc, cut_node, cut_a, cut_b, seen, disc, low, it,
             e = it[q]
             it[q] += 1
             t = tgt[e]
-            if t == cut_node or (anc[e] >= 0 and (anc[e] == cut_a or anc[e] == cut_b)):
+            if rm[t] or (anc[e] >= 0 and rma[anc[e]]):
                 continue
             if eid[e] == up[q]:
                 continue  # the edge we came by (a parallel edge is another edge)
@@ -105,9 +122,40 @@ def _cut_dfs(n, ptr, tgt, eid, anc, cut_node, cut_a, cut_b, seen, disc, low, it,
             if par != 0 and low[q] >= disc[par]:
                 # removing robot node par cuts q's subtree off: the nodes discovered since
                 # q (q is finishing, so every one of them is its descendant)
+                if test and not (ok[par - 1] and _margin3(
+                        p[0], p[1], p[2], p[3], pos[par, 0], pos[par, 1]) < near):
+                    continue
                 for i in range(disc[q], count):
                     mark[order[i]] = True
     return count
+
+
+@njit(cache=True)
+def _measured_graph(measured_b, pi, pj, a, n, ptr, tgt, eid, anc, fill):  # pragma: no cover
+    """The measured ranges as a CSR graph: node 0 the anchors joined, robot r node 1 + r;
+    ``anc`` the anchor of an edge to node 0 (else -1), ``eid`` its range."""
+    m = pi.shape[0]
+    ptr[:] = 0
+    for s in range(m):
+        if measured_b[s] and (pi[s] >= a or pj[s] >= a):
+            ptr[(0 if pi[s] < a else pi[s] - a + 1) + 1] += 1
+            ptr[(0 if pj[s] < a else pj[s] - a + 1) + 1] += 1
+    for q in range(n):
+        ptr[q + 1] += ptr[q]
+        fill[q] = ptr[q]
+    for s in range(m):
+        if measured_b[s] and (pi[s] >= a or pj[s] >= a):
+            x = 0 if pi[s] < a else pi[s] - a + 1
+            y = 0 if pj[s] < a else pj[s] - a + 1
+            an = pi[s] if pi[s] < a else (pj[s] if pj[s] < a else -1)
+            tgt[fill[x]] = y
+            eid[fill[x]] = s
+            anc[fill[x]] = an
+            fill[x] += 1
+            tgt[fill[y]] = x
+            eid[fill[y]] = s
+            anc[fill[y]] = an
+            fill[y] += 1
 
 
 @njit(cache=True)
@@ -131,9 +179,9 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     eid = np.empty(2 * m, dtype=np.int64)
     anc = np.empty(2 * m, dtype=np.int64)
     fill = np.empty(n, dtype=np.int64)
+    rm = np.zeros(n, dtype=np.bool_)
+    rma = np.zeros(max(a, 1), dtype=np.bool_)
     seen = np.zeros(n, dtype=np.bool_)
-    base = np.zeros(n, dtype=np.bool_)
-    flag = np.zeros(n, dtype=np.bool_)
     mark = np.zeros(n, dtype=np.bool_)
     disc = np.zeros(n, dtype=np.int64)
     low = np.zeros(n, dtype=np.int64)
@@ -141,60 +189,151 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     up = np.zeros(n, dtype=np.int64)
     stack = np.zeros(n, dtype=np.int64)
     order = np.zeros(n, dtype=np.int64)
+    flag = np.zeros(n, dtype=np.bool_)
+    base = np.zeros(n, dtype=np.bool_)
+    no_pos = np.zeros((1, 2))
+    no_ok = np.zeros(1, dtype=np.bool_)
+    p = np.zeros(4)
     for b in range(B):
-        ptr[:] = 0
-        for s in range(m):
-            if measured[b, s] and (pi[s] >= a or pj[s] >= a):
-                ptr[(0 if pi[s] < a else pi[s] - a + 1) + 1] += 1
-                ptr[(0 if pj[s] < a else pj[s] - a + 1) + 1] += 1
-        for q in range(n):
-            ptr[q + 1] += ptr[q]
-            fill[q] = ptr[q]
-        for s in range(m):
-            if measured[b, s] and (pi[s] >= a or pj[s] >= a):
-                x = 0 if pi[s] < a else pi[s] - a + 1
-                y = 0 if pj[s] < a else pj[s] - a + 1
-                an = pi[s] if pi[s] < a else (pj[s] if pj[s] < a else -1)
-                tgt[fill[x]] = y
-                eid[fill[x]] = s
-                anc[fill[x]] = an
-                fill[x] += 1
-                tgt[fill[y]] = x
-                eid[fill[y]] = s
-                anc[fill[y]] = an
-                fill[y] += 1
+        _measured_graph(measured[b], pi, pj, a, n, ptr, tgt, eid, anc, fill)
+        rm[:] = False
+        rma[:] = False
         mark[:] = False
-        _cut_dfs(n, ptr, tgt, eid, anc, -1, -1, -1, seen, disc, low, it, up, stack, order,
-                 mark)
+        _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, no_pos, no_ok, 0.0)
         base[:] = seen
         flag[:] = mark  # hanging on one robot
         for v in range(1, n):  # a robot removed, then any other robot (or none)
             if not base[v]:
                 continue
+            rm[v] = True
             mark[:] = False
-            _cut_dfs(n, ptr, tgt, eid, anc, v, -1, -1, seen, disc, low, it, up, stack,
-                     order, mark)
+            _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, no_pos, no_ok, 0.0)
+            rm[v] = False
             for q in range(1, n):
                 if q != v and base[q] and (mark[q] or not seen[q]):
                     flag[q] = True
         for x in range(a):  # an anchor removed, then any robot (or none)
+            rma[x] = True
             mark[:] = False
-            _cut_dfs(n, ptr, tgt, eid, anc, -1, x, -1, seen, disc, low, it, up, stack,
-                     order, mark)
+            _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, no_pos, no_ok, 0.0)
             for q in range(1, n):
                 if base[q] and (mark[q] or not seen[q]):
                     flag[q] = True
             for y in range(x + 1, a):  # two anchors (with 2 anchors: the team flip)
                 if a == 2:
                     continue
-                mark[:] = False
-                _cut_dfs(n, ptr, tgt, eid, anc, -1, x, y, seen, disc, low, it, up, stack,
-                         order, mark)
+                rma[y] = True
+                _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, no_pos, no_ok, 0.0)
+                rma[y] = False
                 for q in range(1, n):
                     if base[q] and not seen[q]:
                         flag[q] = True
+            rma[x] = False
         for r in range(k):
             out[b, r] = flag[r + 1]
+    return out
+
+
+@njit(cache=True)
+def collinear_cuts(measured, pi, pj, a, k, nodes, ok, near):  # pragma: no cover
+    """Robots of a group attached through 3 nearly collinear nodes, (B, k) bool.
+
+    ``nodes`` (B, a + k, 2): the anchors, then the solution; ``ok`` (B, k) the localizable
+    robots (a robot's position counts only then); ``near``: the margin below which 3 nodes
+    are on a line (the group reflected across it keeps its ranges to them, nearly). For
+    every pair of removed nodes (robots or anchors) the third node of each 3-node cut is
+    an articulation point of the rest (:func:`_cut_dfs`); 3 anchors are removed together.
+    ``O((k + a)^2 (n + m))`` per problem.
+    """
+    B, m = measured.shape
+    n = k + 1
+    out = np.zeros((B, k), dtype=np.bool_)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    tgt = np.empty(2 * m, dtype=np.int64)
+    eid = np.empty(2 * m, dtype=np.int64)
+    anc = np.empty(2 * m, dtype=np.int64)
+    fill = np.empty(n, dtype=np.int64)
+    rm = np.zeros(n, dtype=np.bool_)
+    rma = np.zeros(max(a, 1), dtype=np.bool_)
+    seen = np.zeros(n, dtype=np.bool_)
+    mark = np.zeros(n, dtype=np.bool_)
+    disc = np.zeros(n, dtype=np.int64)
+    low = np.zeros(n, dtype=np.int64)
+    it = np.zeros(n, dtype=np.int64)
+    up = np.zeros(n, dtype=np.int64)
+    stack = np.zeros(n, dtype=np.int64)
+    order = np.zeros(n, dtype=np.int64)
+    base = np.zeros(n, dtype=np.bool_)
+    pos = np.zeros((n, 2))
+    p = np.zeros(4)
+    nt = k + a  # removable: robots 0..k-1, then anchors
+    for b in range(B):
+        _measured_graph(measured[b], pi, pj, a, n, ptr, tgt, eid, anc, fill)
+        for r in range(k):
+            pos[r + 1, 0] = nodes[b, a + r, 0]
+            pos[r + 1, 1] = nodes[b, a + r, 1]
+        rm[:] = False
+        rma[:] = False
+        _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, pos, ok[b], near)
+        base[:] = seen
+        for i in range(nt):
+            if i < k and not (ok[b, i] and base[i + 1]):
+                continue
+            for j in range(i + 1, nt):
+                if j < k and not (ok[b, j] and base[j + 1]):
+                    continue
+                if i >= k and a == 2:
+                    continue  # both anchors removed: nothing left to reach
+                for t, q in ((0, i), (2, j)):
+                    if q < k:
+                        p[t] = nodes[b, a + q, 0]
+                        p[t + 1] = nodes[b, a + q, 1]
+                    else:
+                        p[t] = nodes[b, q - k, 0]
+                        p[t + 1] = nodes[b, q - k, 1]
+                # a third node on the line of these two is needed: most pairs have none
+                line = False
+                for r in range(k):
+                    if r != i and r != j and ok[b, r] and _margin3(
+                            p[0], p[1], p[2], p[3], pos[r + 1, 0], pos[r + 1, 1]) < near:
+                        line = True
+                        break
+                if not line:
+                    continue
+                for q in (i, j):
+                    if q < k:
+                        rm[q + 1] = True
+                    else:
+                        rma[q - k] = True
+                mark[:] = False
+                _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, True, p, pos, ok[b], near)
+                rm[:] = False
+                rma[:] = False
+                for q in range(1, n):
+                    if base[q] and mark[q]:
+                        out[b, q - 1] = True
+        for x in range(a):  # three anchors on a line
+            for y in range(x + 1, a):
+                for z in range(y + 1, a):
+                    if a == 3 or _margin3(nodes[b, x, 0], nodes[b, x, 1], nodes[b, y, 0],
+                                          nodes[b, y, 1], nodes[b, z, 0],
+                                          nodes[b, z, 1]) >= near:
+                        continue
+                    rma[x] = True
+                    rma[y] = True
+                    rma[z] = True
+                    _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
+                 mark, False, p, pos, ok[b], near)
+                    rma[:] = False
+                    for q in range(1, n):
+                        if base[q] and not seen[q]:
+                            out[b, q - 1] = True
     return out
 
 
