@@ -159,21 +159,8 @@ def _measured_graph(measured_b, pi, pj, a, n, ptr, tgt, eid, anc, fill):  # prag
 
 
 @njit(cache=True)
-def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
-    """Robots of a group hanging on at most 2 nodes under the measured ranges, (B, k) bool.
-
-    For every node pair ``{u, v}`` (not both of 2 anchors: the team-wide flip), the robots
-    reached from the anchors (joined) before and not after removing ``u`` and ``v`` form
-    groups whose only measured ranges to the rest go to ``u`` or ``v``: reflected across
-    the line of ``u`` and ``v`` they keep every measured range (an exact mirror, docs/
-    paper-notes.md L14), or they turn about one of them. Robots with 2 measured partners
-    are among them. One depth-first search per removed robot or anchor finds the second
-    node of every pair as an articulation point (Tarjan), pairs of anchors by a search
-    without both: ``O((k + a^2) (n + m))`` per problem.
-    """
-    B, m = measured.shape
-    n = k + 1  # node 0: the anchors joined; robot r: node 1 + r
-    out = np.zeros((B, k), dtype=np.bool_)
+def _graph_work(n, m, a):  # pragma: no cover
+    """Work arrays of :func:`_measured_graph` and :func:`_cut_dfs` (n nodes, m ranges)."""
     ptr = np.zeros(n + 1, dtype=np.int64)
     tgt = np.empty(2 * m, dtype=np.int64)
     eid = np.empty(2 * m, dtype=np.int64)
@@ -189,6 +176,28 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     up = np.zeros(n, dtype=np.int64)
     stack = np.zeros(n, dtype=np.int64)
     order = np.zeros(n, dtype=np.int64)
+    return (ptr, tgt, eid, anc, fill, rm, rma, seen, mark, disc, low, it, up, stack,
+            order)
+
+
+@njit(cache=True)
+def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
+    """Robots of a group hanging on at most 2 nodes under the measured ranges, (B, k) bool.
+
+    For every node pair ``{u, v}`` (not both of 2 anchors: the team-wide flip), the robots
+    reached from the anchors (joined) before and not after removing ``u`` and ``v`` form
+    groups whose only measured ranges to the rest go to ``u`` or ``v``: reflected across
+    the line of ``u`` and ``v`` they keep every measured range (an exact mirror, docs/
+    paper-notes.md L14), or they turn about one of them. Robots with 2 measured partners
+    are among them. One depth-first search per removed robot or anchor finds the second
+    node of every pair as an articulation point (Tarjan), pairs of anchors by a search
+    without both: ``O((k + a^2) (n + m))`` per problem.
+    """
+    B, m = measured.shape
+    n = k + 1  # node 0: the anchors joined; robot r: node 1 + r
+    out = np.zeros((B, k), dtype=np.bool_)
+    (ptr, tgt, eid, anc, fill, rm, rma, seen, mark, disc, low, it, up, stack,
+     order) = _graph_work(n, m, a)
     flag = np.zeros(n, dtype=np.bool_)
     base = np.zeros(n, dtype=np.bool_)
     no_pos = np.zeros((1, 2))
@@ -252,21 +261,8 @@ def collinear_cuts(measured, pi, pj, a, k, nodes, ok, near):  # pragma: no cover
     B, m = measured.shape
     n = k + 1
     out = np.zeros((B, k), dtype=np.bool_)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    tgt = np.empty(2 * m, dtype=np.int64)
-    eid = np.empty(2 * m, dtype=np.int64)
-    anc = np.empty(2 * m, dtype=np.int64)
-    fill = np.empty(n, dtype=np.int64)
-    rm = np.zeros(n, dtype=np.bool_)
-    rma = np.zeros(max(a, 1), dtype=np.bool_)
-    seen = np.zeros(n, dtype=np.bool_)
-    mark = np.zeros(n, dtype=np.bool_)
-    disc = np.zeros(n, dtype=np.int64)
-    low = np.zeros(n, dtype=np.int64)
-    it = np.zeros(n, dtype=np.int64)
-    up = np.zeros(n, dtype=np.int64)
-    stack = np.zeros(n, dtype=np.int64)
-    order = np.zeros(n, dtype=np.int64)
+    (ptr, tgt, eid, anc, fill, rm, rma, seen, mark, disc, low, it, up, stack,
+     order) = _graph_work(n, m, a)
     base = np.zeros(n, dtype=np.bool_)
     pos = np.zeros((n, 2))
     p = np.zeros(4)
