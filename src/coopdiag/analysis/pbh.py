@@ -18,6 +18,7 @@ from coopdiag.analysis.staircase import (
     balancing,
     coupling_components,
     scaled_frobenius,
+    scaled_norm2,
     unit_rows,
 )
 from coopdiag.errors import ObservabilityWarning
@@ -44,7 +45,7 @@ def _component_modes(
     n = Am.shape[0]
     pieces = _decide(Am, Cm, None, False)
     stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
-    a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * scaled_frobenius(Am)
+    a_norm = scaled_norm2(Am)
     if t is None:
         # the same ranks in balanced coordinates: rank([λI - T^-1 A T; E C T]) for the
         # diagonal T of gebal and the outputs' rows E C scaled to the size of A, so the
@@ -52,8 +53,7 @@ def _component_modes(
         Cu = unit_rows(Cm)
         dsc = balancing(Am, Cu)
         Am = Am * (dsc[None, :] / dsc[:, None])
-        a_norm = float(np.linalg.norm(Am / max(scaled_frobenius(Am), 1e-300), 2)) * (
-            scaled_frobenius(Am))
+        a_norm = scaled_norm2(Am)
         Cm = unit_rows(Cu * dsc[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
     out: list[complex] = []
     disagree: list[str] = []

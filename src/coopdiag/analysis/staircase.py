@@ -76,6 +76,7 @@ __all__ = [
     "coupling_components",
     "observability_staircase",
     "scaled_frobenius",
+    "scaled_norm2",
     "staircase_tolerances",
     "unit_rows",
 ]
@@ -230,6 +231,12 @@ def scaled_frobenius(M: FloatArray) -> float:
     if big == 0.0:
         return 0.0
     return big * float(np.linalg.norm(M / big))
+
+
+def scaled_norm2(M: FloatArray) -> float:
+    """``||M||_2`` without overflow or underflow (of ``M`` divided by its Frobenius norm)."""
+    f = scaled_frobenius(M)
+    return f * float(np.linalg.norm(M / f, 2)) if f > 0.0 else 0.0
 
 
 def unit_rows(C: FloatArray) -> FloatArray:
