@@ -10,11 +10,13 @@ import pytest
 
 from coopdiag.analysis.flips import (
     MAX_GROUPS,
+    SMALL_GROUPS_MAX,
     collinearity_margin,
     cut_groups,
     flip_groups,
     reflect,
     reflection_gap,
+    small_groups,
     two_node_groups,
 )
 from coopdiag.errors import LocalizabilityWarning
@@ -141,3 +143,56 @@ def test_flip_groups_keep_every_two_node_group_ahead_of_the_cap() -> None:
     assert any(S.size == 2 and C.size == 6 for C, S in groups)
     A, X, pairs = _cluster_layout(3, tie=True)
     assert two_node_groups(5, 14, pairs) == []
+
+
+def _brute_small_groups(
+    a: int, k: int, pairs: np.ndarray
+) -> set[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Every 2- and 3-robot set connected by ranges, with its attachment of >= 3 nodes."""
+    import networkx as nx
+
+    edges = {(int(i), int(j)) for i, j in pairs} | {(int(j), int(i)) for i, j in pairs}
+    out = set()
+    for size in (2, 3):
+        for C in combinations(range(k), size):
+            nodes = [a + r for r in C]
+            g = nx.Graph()
+            g.add_nodes_from(nodes)
+            g.add_edges_from((u, v) for u in nodes for v in nodes if (u, v) in edges)
+            if not nx.is_connected(g):
+                continue
+            S = tuple(sorted({v for u in nodes for v in range(a + k)
+                              if (u, v) in edges and v not in nodes}))
+            if len(S) >= 3:
+                out.add((C, S))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_small_groups_match_a_brute_force_search(seed: int) -> None:
+    # random networks on 3 anchors and 6 robots (under the cap): the small groups are
+    # exactly the connected 2- and 3-robot sets with an attachment of 3 or more nodes,
+    # less the known ones, the fewest attachment nodes first
+    rng = np.random.default_rng(seed)
+    a, k = 3, 6
+    cand = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    pairs = cand[rng.random(len(cand)) < 0.45]
+    truth = _brute_small_groups(a, k, pairs)
+    assert len(truth) <= SMALL_GROUPS_MAX
+    got = small_groups(a, k, pairs, [])
+    assert {(tuple(C.tolist()), tuple(S.tolist())) for C, S in got} == truth
+    sizes = [S.size for _, S in got]
+    assert sizes == sorted(sizes)
+    if got:  # a known group is left out
+        C0 = got[0][0]
+        assert tuple(C0.tolist()) not in {tuple(C.tolist()) for C, _ in
+                                          small_groups(a, k, pairs, [got[0]])}
+
+
+def test_small_groups_are_capped_and_skip_large_networks() -> None:
+    a, k = 3, 12  # every range: 2- and 3-robot sets far beyond the cap
+    pairs = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    assert len(small_groups(a, k, pairs, [])) == SMALL_GROUPS_MAX
+    a, k = 4, 70  # above SUBSET_MAX_NODES: none
+    pairs = np.array([(i, a + r) for r in range(k) for i in range(3)])
+    assert small_groups(a, k, pairs, []) == []

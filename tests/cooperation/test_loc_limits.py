@@ -85,20 +85,21 @@ def test_the_estimate_bounds_the_measured_peak_within_a_factor(
 
 def test_the_estimate_is_linear_in_the_batch_and_counts_the_options() -> None:
     one = estimate_solve_bytes(1, 15, 165, n_ends=270)
-    assert estimate_solve_bytes(1000, 15, 165, n_ends=270) == pytest.approx(1000 * one, rel=1e-6)
+    # linear up to the rounding up to whole bytes
+    assert 1000 * (one - 1) <= estimate_solve_bytes(1000, 15, 165, n_ends=270) <= 1000 * one
     # the dense path's Jacobians make it the largest; restarts and recovery add
     assert estimate_solve_bytes(1, 15, 165, n_ends=270, solver="iterative") < one
     assert estimate_solve_bytes(1, 15, 165, n_ends=270, recover=False) < one
     assert estimate_solve_bytes(1, 15, 165, n_ends=270, starts=3) > one
     # the dense rank test (2.2 m n + 2 n^2) and the kept eigenvectors (n^2 + n), 8 bytes
-    # each per problem, against the iterative path's largest term (the checks' 40 per
+    # each per problem, against the iterative path's largest term (the checks' 42 per
     # robot): a hand value
     m, n = 165, 30
     base = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False,
                                 solver="iterative")
     dense = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False)
     assert dense - base == pytest.approx((2.2 * m * n + 2 * n * n + n * n + n) * 8
-                                         - 40 * 8 * 15, abs=2)
+                                         - 42 * 8 * 15, abs=2)
 
 
 def test_a_batch_over_the_limit_is_refused_before_work_with_the_estimate_and_fixes(

@@ -123,10 +123,14 @@ def test_group_mirror_refined_with_every_robot_free_is_untrusted_and_the_truth_t
     assert np.all(err[1:] > 10 * 0.1)
     assert not res.trusted[1:].any()
     np.testing.assert_array_equal(res.status[1:], integrity.AMBIGUOUS)
-    # started at the truth: the truth's minimum, and the group flip finds the data's
-    # minimum 12.6 below it: ambiguous too (the data cannot tell the two apart)
+    # started at the truth: the group flip finds the data's minimum 12.6 below the
+    # truth's, a recovery start (docs/paper-notes.md L17): the lowest cost is kept, and
+    # the truth's configuration it replaced, within the flip threshold, makes robots 1
+    # and 2 ambiguous (the data cannot tell the two apart)
     at_truth = prob.solve(D28, X28, sigma=0.1)
-    assert np.all(np.hypot(*(at_truth.positions - X28).T) < 3 * 0.1)
+    assert at_truth.recovered
+    np.testing.assert_allclose(at_truth.positions, res.positions, atol=1e-6)
+    np.testing.assert_array_equal(at_truth.status[1:], integrity.AMBIGUOUS)
     assert not at_truth.trusted[1:].any()
     # exact ranges: the truth; at sigma 0.1 m even the exact data's mirror is within the
     # flip threshold (ambiguous, rightly); at 0.05 m it is not, and the truth is trusted

@@ -46,6 +46,8 @@ __all__ = [
     "CUT_SEARCH_MAX_NODES",
     "GROUP_SCREEN",
     "MAX_GROUPS",
+    "SMALL_GROUPS_MAX",
+    "SMALL_GROUP_ROBOTS",
     "SUBSET_MAX_NODES",
     "SUBSET_MAX_ROBOTS",
     "TWO_CUT_MAX_NODES",
@@ -56,6 +58,7 @@ __all__ = [
     "range_jacobian",
     "reflect",
     "reflection_gap",
+    "small_groups",
     "two_node_groups",
 ]
 
@@ -81,6 +84,10 @@ SUBSET_MAX_NODES = 64
 #: A group attached through 4 or more nodes is kept only when the known nodes of its
 #: attachment have a collinearity margin at most this (the integrity checks' screen).
 GROUP_SCREEN = 0.25
+#: :func:`small_groups`: connected robot sets of 2 up to this many robots ...
+SMALL_GROUP_ROBOTS = 3
+#: ... at most this many of them (the fewest attachment nodes first).
+SMALL_GROUPS_MAX = 64
 
 
 def range_jacobian(
@@ -556,3 +563,59 @@ def flip_groups(
         reasons.append(f"{dropped} groups attached through 3 or more nodes not examined "
                        f"(beyond the {max_groups} first by rank)")
     return GroupSearch(two + ranked[:max_groups], not reasons, "; ".join(reasons), dropped)
+
+
+def small_groups(
+    n_anchors: int,
+    n_robots: int,
+    pairs: NDArray[np.intp],
+    known: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
+) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
+    """Small connected robot groups, to be screened by their attachment at each solution.
+
+    :func:`flip_groups` screens a group hanging on 4 or more nodes by its attachment's
+    known positions, and before a solve only the anchors' are known: a group whose
+    attachment holds fewer than 2 anchors is not kept, although at a solution its
+    attachment can be nearly collinear and its mirror fit the ranges (docs/paper-notes.md
+    L17). This returns every connected set of 2 to :data:`SMALL_GROUP_ROBOTS` robots
+    (connected by ranges) with an attachment ``S = N(C) \\ C`` of 3 or more nodes that is
+    not in ``known`` already, the fewest attachment nodes first (then the smallest
+    group), at most :data:`SMALL_GROUPS_MAX`; none above :data:`SUBSET_MAX_NODES` nodes.
+
+    Parameters
+    ----------
+    n_anchors, n_robots : int
+    pairs : ndarray of int, shape (m, 2)
+        Validated node pairs.
+    known : list of (robots of C, nodes of S)
+        Groups already kept (e.g. :func:`cut_groups`'), left out.
+
+    Returns
+    -------
+    list of (robots of C, nodes of S)
+        As :func:`cut_groups`.
+    """
+    a, k = n_anchors, n_robots
+    n = a + k
+    if n > SUBSET_MAX_NODES or k < 2:
+        return []
+    adj = np.zeros((n, n), dtype=bool)
+    adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
+    radj = adj[a:, a:]
+    level = {tuple(sorted((int(i), int(j)))) for i, j in zip(*np.nonzero(np.triu(radj)),
+                                                            strict=True)}
+    sets = set(level)
+    for _ in range(SMALL_GROUP_ROBOTS - 2):  # grow each set by one ranged robot
+        level = {tuple(sorted((*C, int(t)))) for C in level
+                 for t in np.flatnonzero(radj[list(C)].any(axis=0)) if t not in C}
+        sets |= level
+    have = {tuple(C.tolist()) for C, _ in known}
+    out = []
+    for key in sorted(sets - have):  # set-up, over the small sets
+        inside = np.zeros(n, dtype=bool)
+        inside[a + np.array(key)] = True
+        S = np.flatnonzero(adj[inside].any(axis=0) & ~inside)
+        if S.size >= 3:
+            out.append((np.array(key, dtype=np.intp), S.astype(np.intp)))
+    out.sort(key=lambda grp: (grp[1].size, grp[0].size))
+    return out[:SMALL_GROUPS_MAX]

@@ -79,7 +79,7 @@ def flips(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
     snodes, tiny, screen, unloc, have_sigma, unit_floor, pair_max, pair_iters, same_noise,
     floor, pair_screen, polish_gap, polish_iters, solo_lo,
-    solo_screen,
+    solo_screen, grp_polish_gap, gscreen,
 ):  # pragma: no cover
     """The flip tests for every problem of the batch.
 
@@ -104,11 +104,13 @@ def flips(
     :func:`_pair_numba.pair_flip`): the lowest-cost converged minimum farther than
     ``same_noise`` of its own standard deviations (at least ``floor``) replaces the line
     flip when lower or when the line flip came back; a group flip whose members moved
-    beyond that radius with a gap below ``polish_gap`` (noise units) is refined again for
+    beyond that radius with a gap below ``grp_polish_gap`` (noise units) is refined again for
     ``polish_iters`` iterations with every robot free, kept when lower and each member's
     own step is below ``_pair_numba.CONVERGED`` of the radius; a single-robot flip that
     moved beyond the radius with a gap in ``[solo_lo, polish_gap)`` is refined the same way
-    (every robot free, kept when lower and the robot's own step is below that fraction).
+    (every robot free, kept when lower and the robot's own step is below that fraction);
+    gscreen (G,): a group whose attachment's margin at the solution is above its entry
+    is not flipped (``inf``: always flipped).
 
     Returns
     -------
@@ -319,6 +321,10 @@ def flips(
                 xs[n] = NX[q, 0]
                 ys[n] = NX[q, 1]
                 n += 1
+            if gscreen[gi] < np.inf and _fit_line(xs, ys, n, ln, gscreen[gi]) > gscreen[gi]:
+                grp_cost[b, gi] = t0  # screened at the solution: no alternative
+                grp_pos[b, gi] = Xb
+                continue
             move[:] = False
             for li in range(gptr[gi], gptr[gi + 1]):
                 move[grob[li]] = True
@@ -346,7 +352,7 @@ def flips(
                     r = grob[li]
                     if dist2d(best[r, 0] - Xb[r, 0], best[r, 1] - Xb[r, 1]) > radr[r]:
                         far = True
-                if far and (c - t0) / unit_b < polish_gap:
+                if far and (c - t0) / unit_b < grp_polish_gap:
                     # every robot freed: the group's minimum moves its neighbours too;
                     # kept when lower and a minimum (each member's own step < 0.025 rad)
                     NY[a:] = best
@@ -379,6 +385,7 @@ def check_all(
     snodes, tiny, screen, member, unloc, tol_met, have_sigma, evecs, inv, thr_tab,
     thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step, pair_max,
     pair_iters, pair_screen, polish_gap, polish_iters, solo_lo, solo_screen,
+    grp_polish_gap, gscreen,
 ):  # pragma: no cover
     """:func:`flips`, then every per-robot decision of ``integrity.check`` in one pass.
 
@@ -395,15 +402,16 @@ def check_all(
     Returns
     -------
     status (B, k) int8, T (B,), dof (B,), thr (B,), gap (B, k), flip_pos (B, k, 2),
-    ggap (B,), team_pos (B, k, 2), dop (B, k), bad_problem (B,), need (B,): the problem
-    has an inconsistent robot or a flip of lower cost (recovery).
+    ggap (B,), team_pos (B, k, 2), qgap (B,), qpos (B, k, 2): the lowest gap of a group
+    flip that moved (+inf: none) and its configuration, dop (B, k), bad_problem (B,),
+    need (B,): the problem has an inconsistent robot or a flip of lower cost (recovery).
     """
     (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
      unit_blocks, unit0) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
                           line_margin, gptr, grob, sptr, snodes, tiny, screen, unloc,
                           have_sigma, unit_floor, pair_max, pair_iters, same_noise, floor,
                           pair_screen, polish_gap, polish_iters, solo_lo,
-                          solo_screen)
+                          solo_screen, grp_polish_gap, gscreen)
     B, k = X.shape[0], X.shape[1]
     m = pi.shape[0]
     G = gptr.shape[0] - 1
@@ -419,6 +427,9 @@ def check_all(
     need = np.zeros(B, dtype=np.bool_)
     rad = np.empty(k)
     amb = np.zeros(k, dtype=np.bool_)
+    qmoved = np.zeros(k, dtype=np.bool_)
+    qgap = np.empty(B)
+    qpos = np.empty((B, k, 2))
     for b in range(B):
         Xb = X[b]
         nloc = 0
@@ -496,17 +507,28 @@ def check_all(
         ggap[b] = np.inf if gsame else (team_cost[b] - team0[b]) / unit
         for r in range(k):
             amb[r] = gap[b, r] < gap_min or ggap[b] < gap_min or dop[b, r] > max_dop
+        # group flips: a distinct refined configuration within the threshold makes its
+        # members and every robot it moved (the neighbours the polish moved) ambiguous; the
+        # lowest-cost one is kept (a recovery start when lower than the solution's)
+        qgap[b] = np.inf
+        qpos[b] = Xb
         for gi in range(G):
             qsame = True
             for r in range(k):
                 qb = dist2d(grp_pos[b, gi, r, 0] - Xb[r, 0], grp_pos[b, gi, r, 1] - Xb[r, 1])
-                if qb > rad[r]:
+                qmoved[r] = qb > rad[r]
+                if qmoved[r]:
                     qsame = False
-                    break
-            if not qsame and (grp_cost[b, gi] - team0[b]) / unit < gap_min:
+            if qsame:
+                continue
+            g = (grp_cost[b, gi] - team0[b]) / unit
+            if g < gap_min:
                 for r in range(k):
-                    if member[gi, r]:
+                    if qmoved[r] or member[gi, r]:
                         amb[r] = True
+            if g < qgap[b]:
+                qgap[b] = g
+                qpos[b] = grp_pos[b, gi]
         any_bad = False
         for r in range(k):
             # consistency (robot, Bonferroni over the localizable robots)
@@ -542,5 +564,6 @@ def check_all(
             status[b, r] = code
             if code == 2 or gap[b, r] < -1.0:
                 any_bad = True
-        need[b] = any_bad or ggap[b] < -1.0
-    return (status, T, dof, thr, gap, flip_pos, ggap, team_pos, dop, bad_problem, need)
+        need[b] = any_bad or ggap[b] < -1.0 or qgap[b] < -1.0
+    return (status, T, dof, thr, gap, flip_pos, ggap, team_pos, qgap, qpos, dop, bad_problem,
+            need)

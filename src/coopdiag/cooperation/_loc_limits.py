@@ -26,7 +26,7 @@ anchor-robot one), 8-byte floats:
   ``64`` per non-zero of ``J^T W J``; the integrity checks' per-robot arrays (``(B, k)``,
   ``(B, G, k, 2)`` for ``G`` robot groups); the covariance ``(B, n, n)``;
 * the recovery (``recover=True``) restarts the problems that fail a check, two candidate
-  solves of twice their number: counted for *every* problem (the worst case, e.g. a
+  solves of three and two times their number: counted for *every* problem (the worst case, e.g. a
   ``sigma`` far below the real noise; measured 1.3-3 times the peak of a batch whose
   problems pass); ``starts=s`` solves ``s`` copies of the batch at once.
 
@@ -74,7 +74,7 @@ _FLAT_PER_EQ = 8 * _F
 _SPARSE_PER_END = 16 * _F
 _SPARSE_LU = 8 * _F
 #: The integrity checks' per-robot arrays (``_flip_numba.flips`` / ``check_all``).
-_CHECK_PER_ROBOT = 40 * _F
+_CHECK_PER_ROBOT = 42 * _F
 #: Fixed bytes per problem (the (B,) arrays of the passes, the result).
 _PER_PROBLEM = 64 * _F
 
@@ -150,8 +150,8 @@ def estimate_solve_bytes(
     flat = keep + max(temp, rank + cov_tmp, checks) + (checks if pooled else 0)
     begin = _START_PER_END * L if start else 0
     per = max(flat, begin)
-    if recover:  # every problem restarted: 2 candidate solves of 2 B, the first kept
-        per = max(per, keep + 2 * keep + 2 * max(flat, begin))
+    if recover:  # every problem restarted: candidate solves of 3 B (kept) and 2 B
+        per = max(per, keep + 3 * max(flat, begin), keep + 3 * keep + 2 * max(flat, begin))
     if starts:
         per = max(per, keep + starts * (flat + (m + n) * _F))  # + the tiled ranges, starts
     return math.ceil(B * per)

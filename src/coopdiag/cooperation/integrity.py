@@ -44,13 +44,20 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   (last step below 0.1 of its own standard deviation) farther than 4 of them is its
   flip when lower than the best-fit line's, or when that one came back. A group with a
   3-node attachment is also reflected across each pair of those nodes' line; a group
-  flip that moved and whose gap is below :data:`POLISH_GAP` is refined again with every
-  robot free (the group's other configuration moves its neighbours too) and kept when
-  lower and converged. Likewise (docs/paper-notes.md L13) a single-robot flip that moved
+  flip that moved and whose gap is below :data:`GROUP_POLISH_GAP` is refined again with
+  every robot free (the group's other configuration moves its neighbours too, by many
+  sigma: docs/paper-notes.md L17) and kept when lower and converged. A group flip within
+  the flip threshold makes its members *and every robot it moved* ambiguous; the
+  lowest-cost group flip is a recovery start when lower than the solution (``G < -1``).
+  Likewise (docs/paper-notes.md L13) a single-robot flip that moved
   with a gap between the flip threshold and :data:`POLISH_GAP` (the robot's other
   minimum moves its partners too), and a robot outside the pair search (more than
   :data:`PAIR_MAX` partners, or margin above :data:`PAIR_SCREEN`) is reflected across its
   partners' best-fit line up to a margin of :data:`SOLO_SCREEN` (0.3).
+  *Small groups* (docs/paper-notes.md L17): every connected set of 2 or 3 robots
+  (:func:`~coopdiag.analysis.flips.small_groups`, at most 64, networks up to 64 nodes)
+  is flipped too when its attachment's margin *at the solution* is at most
+  :data:`SMALL_GROUP_SCREEN` (0.3): the set-up screen sees only the anchors' positions.
 * **Dilution of precision**: the robot's position standard deviation for unit range
   noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
   the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
@@ -96,7 +103,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import chdtri
 
-from coopdiag.analysis.flips import collinearity_margin, cut_groups
+from coopdiag.analysis.flips import collinearity_margin, cut_groups, small_groups
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -163,6 +170,12 @@ _PAIR_ITERS = 4
 #: robot free (docs/paper-notes.md L12).
 POLISH_GAP = 40.0
 _POLISH_ITERS = 18
+#: A group flip is refined with every robot free below this gap instead (docs/paper-notes.md
+#: L17: a group's other configuration can move its neighbours by many sigma).
+GROUP_POLISH_GAP = 200.0
+#: A small group (:func:`~coopdiag.analysis.flips.small_groups`) is flipped only when its
+#: attachment's collinearity margin at the solution is at most this (docs/paper-notes.md L17).
+SMALL_GROUP_SCREEN = 0.3
 
 
 @dataclass(frozen=True)
@@ -177,6 +190,8 @@ class Integrity:
     flip_positions: FloatArray  # (B, k, 2) the refined flipped positions
     global_gap: FloatArray  # (B,)
     global_positions: FloatArray  # (B, k, 2)
+    group_gap: FloatArray  # (B,) the lowest group flip's gap that moved, +inf: none
+    group_positions: FloatArray  # (B, k, 2) that flip's refined configuration
     dop: FloatArray  # (B, k)
     inconsistent_problem: BoolArray  # (B,)
     need_recovery: BoolArray  # (B,) an inconsistent robot or a flip of lower cost
@@ -199,6 +214,10 @@ def flip_index(
     c = anchors.mean(axis=0)
     _, _, vt = np.linalg.svd(anchors - c)
     groups = cut_groups(anchors.shape[0], k, pairs, anchors)
+    n_set = len(groups)
+    groups = groups + small_groups(anchors.shape[0], k, pairs, groups)
+    gscreen = np.full(len(groups), np.inf)  # the set-up groups: always flipped
+    gscreen[n_set:] = SMALL_GROUP_SCREEN
     member = np.zeros((len(groups), k), dtype=bool)
     for g, (C, _) in enumerate(groups):  # set-up, over the groups
         member[g, C] = True
@@ -219,7 +238,9 @@ def flip_index(
         "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
         "line_margin": collinearity_margin(anchors),
         "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
+        "gscreen": gscreen,
     }
+
 
 
 def flip_threshold(false_alarm: float) -> float:
@@ -323,7 +344,7 @@ def check(
     fi = problem._flip_index
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
     evecs, inv = _NO_EIG if eig is None else eig
-    (status, T, dof, thr, gap, Yb, ggap, Ygb, dop, bad_problem,
+    (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
      need) = _flip_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
         fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
@@ -333,7 +354,7 @@ def check(
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
         (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP, PAIR_MAX,
         _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS, flip_threshold(false_alarm),
-        SOLO_SCREEN,
+        SOLO_SCREEN, GROUP_POLISH_GAP, fi["gscreen"],
     )
     if structural is not None:
         status = np.where(structural & (status == OK), np.int8(AMBIGUOUS), status)
@@ -346,6 +367,8 @@ def check(
         flip_positions=Yb,
         global_gap=ggap,
         global_positions=Ygb,
+        group_gap=qgap,
+        group_positions=Yqb,
         dop=dop,
         inconsistent_problem=bad_problem,
         need_recovery=need,

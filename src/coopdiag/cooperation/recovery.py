@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["adopt", "multi_start", "recover"]
+__all__ = ["adopt", "mark_alternatives", "multi_start", "recover"]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
 IMPROVE = 1.0
@@ -88,10 +88,7 @@ def multi_start(
     X0 = rng.uniform(lo - grow, hi + grow, (n_starts * B, k, 2))
     o = problem._solve_flat(np.tile(Df, (n_starts, 1)), X0, sig,
                             dataclasses.replace(opts, two_phase=True))
-    unit = np.ones(B)
-    if sig is None:  # gaps in units of the residual-variance estimate
-        unit = np.maximum(_cost(out, None) / np.maximum(out["checks"].dof, 1),
-                          (1e-9 * problem.scale) ** 2)
+    unit = _unit(problem, out, sig)
     c0 = _cost(out, sig)
     cs = _cost(o, sig).reshape(n_starts, B)
     same_unloc = np.all(o["unlocalizable"].reshape(n_starts, B, k) == out["unlocalizable"],
@@ -109,19 +106,53 @@ def multi_start(
     # every configuration met (the old solution included), against the kept one
     C = np.concatenate([cs, c0[None]], axis=0)  # (n + 1, B)
     Y = np.concatenate([Ys, old[None]], axis=0)
-    kept = out["solved"]
-    ck = np.where(better, cj, c0)
-    chk: integrity.Integrity = out["checks"]
-    s_ref = np.sqrt(unit) if sig is None else np.full(B, float(sig.max()))
-    rad = np.maximum(integrity.SAME_NOISE * s_ref[:, None] * np.where(
-        np.isfinite(chk.dop), chk.dop, 0.0), 1e-9 * problem.scale)  # (B, k)
-    moved = np.hypot(*(Y - kept).transpose(3, 0, 1, 2)) > rad  # (n + 1, B, k)
-    close = (C - ck) / unit < integrity.flip_threshold(false_alarm)
-    amb = np.any(moved & close[..., None], axis=0) & ~out["unlocalizable"]
-    st = chk.status
-    st[amb & (st == integrity.OK)] = integrity.AMBIGUOUS
+    mark_alternatives(problem, out, Y, C, np.arange(B), unit, sig, false_alarm)
     out["iterations"] += o["iterations"].reshape(n_starts, B).sum(axis=0)
     return recovered
+
+
+def _unit(problem: LocalizationProblem, out: dict[str, Any], sig: FloatArray | None
+          ) -> FloatArray:
+    """The noise unit of the cost gaps: 1 with sigma, else the residual-variance estimate."""
+    if sig is not None:
+        return np.ones(out["solved"].shape[0])
+    unit: FloatArray = np.maximum(_cost(out, None) / np.maximum(out["checks"].dof, 1),
+                                  (1e-9 * problem.scale) ** 2)
+    return unit
+
+
+def mark_alternatives(
+    problem: LocalizationProblem,
+    out: dict[str, Any],
+    Y: FloatArray,
+    C: FloatArray,
+    rows: NDArray[np.intp],
+    unit: FloatArray,
+    sig: FloatArray | None,
+    false_alarm: float,
+) -> None:
+    """Make ambiguous the robots another configuration of comparable cost moves.
+
+    ``Y`` (n, R, k, 2) configurations met for the problems ``rows`` (R,) of ``out``
+    (restarts, the solution a recovery replaced) with costs ``C`` (n, R), against the
+    kept solutions ``out["solved"][rows]``: a robot that one of them moves farther than
+    ``4 sigma dop`` (its own standard deviation) at a cost gap ``(C - kept) / unit``
+    below :func:`~coopdiag.cooperation.integrity.flip_threshold` is ambiguous (the data
+    do not tell the two apart). ``unit`` (R,): the noise unit of the gaps. Updates
+    ``out["checks"].status`` in place.
+    """
+    chk: integrity.Integrity = out["checks"]
+    ck = _cost(out, sig)[rows]
+    s_ref = np.sqrt(unit) if sig is None else np.full(rows.size, float(sig.max()))
+    dop = chk.dop[rows]
+    rad = np.maximum(integrity.SAME_NOISE * s_ref[:, None] * np.where(
+        np.isfinite(dop), dop, 0.0), 1e-9 * problem.scale)  # (R, k)
+    moved = np.hypot(*(Y - out["solved"][rows]).transpose(3, 0, 1, 2)) > rad  # (n, R, k)
+    close = (C - ck) / unit < integrity.flip_threshold(false_alarm)
+    amb = np.any(moved & close[..., None], axis=0) & ~out["unlocalizable"][rows]
+    st = chk.status[rows]
+    st[amb & (st == integrity.OK)] = integrity.AMBIGUOUS
+    chk.status[rows] = st
 
 
 def recover(
@@ -135,9 +166,12 @@ def recover(
 
     Starts: the solution with its inconsistent robots and those with a flip of lower
     cost replaced by their refined mirror images; the whole team's refined reflection
-    across the anchors' line; the trilateration start
+    across the anchors' line; the lowest-cost refined group flip (every robot free:
+    docs/paper-notes.md L17); the trilateration start
     (:meth:`~coopdiag.LocalizationProblem.initial_guess`), with and without the two-circle
-    placement.
+    placement. A replaced solution whose cost is within the flip threshold of the kept one
+    is an alternative the data do not rule out: the robots it places elsewhere are
+    ambiguous (:func:`mark_alternatives`; docs/paper-notes.md L17).
     """
     chk: integrity.Integrity = out["checks"]
     B = Df.shape[0]
@@ -147,16 +181,18 @@ def recover(
     st = chk.status
     flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
     glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
+    grp = np.isfinite(chk.group_gap) & (chk.group_gap < -1.0)
     bad = st == integrity.INCONSISTENT
-    need = np.flatnonzero(bad.any(axis=1) | flip.any(axis=1) | glob)
+    need = np.flatnonzero(bad.any(axis=1) | flip.any(axis=1) | glob | grp)
     if need.size == 0:
         return recovered
     Dn = Df[need]
     swap = (flip | bad)[need]
     c1 = np.where(swap[..., None], chk.flip_positions[need], out["solved"][need])
     c2 = chk.global_positions[need]
+    c3 = chk.group_positions[need]
     cands = [
-        problem._solve_flat(np.concatenate([Dn, Dn]), np.concatenate([c1, c2]), sig,
+        problem._solve_flat(np.concatenate([Dn, Dn, Dn]), np.concatenate([c1, c2, c3]), sig,
                             dataclasses.replace(opts, two_phase=False)),
         problem._solve_flat(np.concatenate([Dn, Dn]),
                             np.concatenate([problem.initial_guess(Dn),
@@ -164,7 +200,7 @@ def recover(
                             sig, dataclasses.replace(opts, two_phase=True)),
     ]
     n = need.size
-    rows = [(0, j) for j in range(2)] + [(1, j) for j in range(2)]
+    rows = [(0, j) for j in range(3)] + [(1, j) for j in range(2)]
 
     def cost(o: dict[str, Any]) -> FloatArray:
         c: integrity.Integrity = o["checks"]
@@ -172,6 +208,8 @@ def recover(
             return np.asarray(c.chi2, dtype=np.float64)
         return np.asarray(o["residual_rms"], dtype=np.float64) ** 2
 
+    old_x = out["solved"][need].copy()
+    old_c = _cost(out, sig)[need]
     base = cost(out)[need]
     base_unloc = out["unlocalizable"][need].sum(axis=1)
     best = base.copy()
@@ -193,6 +231,12 @@ def recover(
         adopt(out, cands[ci], j * n + sel, dst)
         recovered[dst] = True
     out["iterations"][need] += extra_iters
+    done = need[recovered[need]]
+    if done.size:  # the replaced solution, when close in cost, is an alternative
+        at = np.searchsorted(need, done)
+        mark_alternatives(problem, out, old_x[at][None], old_c[at][None], done,
+                          _unit(problem, out, sig)[done], sig, opts.false_alarm)
     return recovered
+
 
 # ------------------------------------------------------------------ internals

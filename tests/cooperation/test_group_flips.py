@@ -1,0 +1,79 @@
+"""Group flips at the solution: other configurations of a robot group are found or flagged.
+
+Layouts of the independent review of the localization integrity (docs/paper-notes.md
+L17), positions rounded: a solve that ends in a second configuration of a group moves
+the group's neighbours by many sigma (found by the group flip refined with every robot
+free, then a recovery start), and a small group hanging on the rest through a nearly
+collinear attachment of robots (not screenable at set-up) is flipped at the solution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import coopdiag as cd
+
+
+def _pairs_within(A: np.ndarray, X: np.ndarray, rmax: float) -> np.ndarray:
+    nodes = np.vstack([A, X])
+    a, n = A.shape[0], nodes.shape[0]
+    return np.array([(i, j) for i in range(n) for j in range(max(i + 1, a), n)
+                     if np.hypot(*(nodes[i] - nodes[j])) <= rmax])
+
+
+# anchors, robots, radio range; sigma = 0.1 m
+_GROUP = (np.array([[10.19, 23.76], [48.11, 21.6], [16.87, 49.92]]),
+          np.array([[41.98, 8.21], [30.94, 54.34], [22.09, 1.03], [25.85, 4.77],
+                    [9.46, 23.38], [38.94, 45.52]]), 35.0)
+_TRIPLE = (np.array([[1.94, 0.81], [4.16, 0.66], [1.05, 0.7], [2.67, 2.11]]),
+           np.array([[5.2, 4.29], [5.16, 2.94], [2.74, 5.23], [1.19, 2.07], [4.65, 5.13],
+                     [2.27, -0.03], [4.61, 0.02], [2.72, 1.98], [4.77, 2.71], [0.14, 0.12],
+                     [1.99, 1.56], [3.67, 2.46]]), 3.5)
+
+
+def _solve(layout: tuple[np.ndarray, np.ndarray, float], sigma: float = 0.1,
+           n: int = 100) -> tuple[np.ndarray, cd.LocalizationResult]:
+    A, X, rmax = layout
+    P = _pairs_within(A, X, rmax)
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    D = np.abs(d + sigma * np.random.default_rng(7).standard_normal((n, P.shape[0])))
+    res = cd.localize(A, P, D, sigma=sigma)
+    return np.hypot(*(res.positions - X).transpose(2, 0, 1)), res
+
+
+def test_second_configuration_of_a_group_is_not_trusted() -> None:
+    # robots 0, 2, 3 hang on anchors 0, 1 and robot 4 (nearly collinear): the default
+    # start ends in their reflection, which moves robot 4 by 14 sigma; before, 280 of the
+    # 600 positions > 10 sigma off were trusted (robots 2, 3: 44 m and 36 m off)
+    err, res = _solve(_GROUP)
+    far = err > 1.0
+    assert far.sum() > 100  # the layout's robots 1 and 5 hang on 2 anchors: exact mirrors
+    assert (far & res.trusted).sum() <= 0.02 * far.sum()
+    assert res.recovered.sum() > 50  # the group flip's configuration was a recovery start
+
+
+def test_small_group_on_a_collinear_attachment_of_robots_is_flipped() -> None:
+    # robots 0, 2, 4 hang on anchor 3 and robots 1, 7, 8, 11 (nearly on a line at the
+    # truth: margin 0.056, the mirror 11.8 chi-square units above it): not screenable
+    # at set-up (one anchor); before, every one of the 57 positions > 10 sigma off was
+    # trusted
+    err, res = _solve(_TRIPLE)
+    far = err > 1.0
+    assert far.sum() > 10
+    assert not (far & res.trusted).any()
+    # the triple's mirror is within the threshold at the truth too: its robots are
+    # ambiguous, the others trusted
+    near = err < 0.3
+    others = np.ones(12, dtype=bool)
+    others[[0, 2, 4]] = False
+    assert (near & res.trusted)[:, others].sum() >= 0.97 * near[:, others].sum()
+
+
+@pytest.mark.parametrize("layout", [_GROUP, _TRIPLE])
+def test_group_flips_are_deterministic(layout) -> None:
+    _, r1 = _solve(layout, n=20)
+    _, r2 = _solve(layout, n=20)
+    assert np.array_equal(r1.status, r2.status)
+    assert np.array_equal(r1.positions, r2.positions, equal_nan=True)
