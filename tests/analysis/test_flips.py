@@ -96,14 +96,19 @@ def _brute_two_node_groups(a: int, k: int, pairs: np.ndarray) -> set[tuple[tuple
     return out
 
 
+def _random_pairs(seed: int, a: int, k: int, p: float) -> np.ndarray:
+    """Each anchor-robot and robot-robot pair with probability ``p``."""
+    rng = np.random.default_rng(seed)
+    cand = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    return cand[rng.random(len(cand)) < p]
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_two_node_groups_match_a_brute_force_search(seed: int) -> None:
     # sparse random graphs on 3 anchors and 7 robots: the articulation-point search finds
     # exactly the groups that some removed pair of nodes cuts off the anchors
-    rng = np.random.default_rng(seed)
     a, k = 3, 7
-    cand = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
-    pairs = cand[rng.random(len(cand)) < 0.3]
+    pairs = _random_pairs(seed, a, k, 0.3)
     got = two_node_groups(a, k, pairs)
     assert got is not None
     assert {(tuple(C.tolist()), S.size) for C, S in got} == _brute_two_node_groups(a, k, pairs)
@@ -173,10 +178,8 @@ def test_small_groups_match_a_brute_force_search(seed: int) -> None:
     # random networks on 3 anchors and 6 robots (under the cap): the small groups are
     # exactly the connected 2- and 3-robot sets with an attachment of 3 or more nodes,
     # less the known ones, the fewest attachment nodes first
-    rng = np.random.default_rng(seed)
     a, k = 3, 6
-    cand = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
-    pairs = cand[rng.random(len(cand)) < 0.45]
+    pairs = _random_pairs(seed, a, k, 0.45)
     truth = _brute_small_groups(a, k, pairs)
     assert len(truth) <= SMALL_GROUPS_MAX
     got = small_groups(a, k, pairs, [])
