@@ -74,6 +74,13 @@ def _fit_line(xs, ys, n, out, screen):  # pragma: no cover
     return margin
 
 
+#: A freed group flip not yet converged after a round of ``polish_iters`` iterations, still
+#: descending and less than ``ROUND_GAP`` flip thresholds above the solution, is refined
+#: again, up to this many rounds (docs/paper-notes.md L17).
+POLISH_ROUNDS = 3
+ROUND_GAP = 2.0
+
+
 @njit(cache=True)
 def flips(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
@@ -357,16 +364,26 @@ def flips(
                     # kept when lower and a minimum (each member's own step < 0.025 rad)
                     NY[a:] = best
                     gbest[:, :] = best
-                    c2 = _jacobi(NY, every, a, d, wn, pi, pj, polish_iters, tiny, best, H,
-                                 eq, one, term0)
-                    NY[a:] = best
-                    ok = c2 < c
-                    for li in range(gptr[gi], gptr[gi + 1]):
-                        r = grob[li]
-                        _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny, acc)
-                        _step(acc, one)
-                        if not dist2d(one[0], one[1]) <= PAIR_CONVERGED * radr[r]:
+                    ok = False
+                    c_prev = c
+                    for _round in range(POLISH_ROUNDS):
+                        c2 = _jacobi(NY, every, a, d, wn, pi, pj, polish_iters, tiny, best,
+                                     H, eq, one, term0)
+                        NY[a:] = best
+                        if not c2 < c_prev:
                             ok = False
+                            break
+                        ok = True
+                        for li in range(gptr[gi], gptr[gi + 1]):
+                            r = grob[li]
+                            _own(r, best[r, 0], best[r, 1], NY, ptr, eqs, parts, d, wn, tiny,
+                                 acc)
+                            _step(acc, one)
+                            if not dist2d(one[0], one[1]) <= PAIR_CONVERGED * radr[r]:
+                                ok = False
+                        if ok or not (c2 - t0) / unit_b < ROUND_GAP * solo_lo:
+                            break  # converged, or too far above the solution to matter
+                        c_prev = c2
                     if ok:
                         c = c2
                     else:
