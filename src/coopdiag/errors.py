@@ -147,7 +147,7 @@ class LocalizabilityWarning(UserWarning):
     """A localizability search was cut short: some candidate mirror groups were not examined.
 
     Raised (as a warning) when a range network has more robot groups attached through 3
-    or more nodes than :data:`coopdiag.analysis.flips.MAX_GROUPS`: the text gives the count
+    or more nodes than :data:`coopdiag.analysis.mirror_groups.MAX_GROUPS`: the text gives the count
     dropped. The groups attached through 2 nodes (exact mirrors) are never dropped.
     """
 

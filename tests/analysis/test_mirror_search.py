@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from coopdiag.analysis.flips import SUBSET_MAX_ROBOTS, cut_groups, flip_groups
 from coopdiag.analysis.localizability import localizability
+from coopdiag.analysis.mirror_groups import SUBSET_MAX_ROBOTS, cut_groups, flip_groups
 from coopdiag.cooperation.localization import localize
 
 SIGMA = 0.05

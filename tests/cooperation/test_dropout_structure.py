@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import coopdiag as cd
-from coopdiag.analysis.flips import two_node_groups
+from coopdiag.analysis.mirror_groups import two_node_groups
 from coopdiag.cooperation._loc_structure import disconnected, hanging
 from coopdiag.cooperation.localization import LocalizationProblem
 

@@ -49,7 +49,8 @@ with ``sigma``, by the cost of its *refined* mirror (:mod:`coopdiag.analysis.fli
 * each robot alone across the best-fit line of its distinct range partners, anchors and
   robots (``partner_margin``, ``partner_gap``);
 * each group of >= 2 robots across the line of its attachment (every node outside the
-  group that it ranges to), whatever its size (:func:`coopdiag.analysis.flips.flip_groups`:
+  group that it ranges to), whatever its size
+  (:func:`coopdiag.analysis.mirror_groups.flip_groups`:
   every 2-node attachment up to 105 nodes, 3-node cuts up to 60 nodes, larger attachments
   up to 16 robots and 64 nodes; at most 256 groups beyond the 2-node ones) (``groups``);
   a group on 2 nodes is an exact mirror at any positions (docs/paper-notes.md L14);
@@ -87,15 +88,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopdiag._validation import as_matrix, as_real_array, svd_rank
 from coopdiag.analysis._loc_report import FlipGroup, LocalizabilityReport
-from coopdiag.analysis.flips import (
-    ANALYSIS_MAX_GROUPS,
-    GROUP_SCREEN,
-    collinearity_margin,
-    flip_groups,
-    range_jacobian,
-    reflect,
-    reflection_gap,
-)
+from coopdiag.analysis.flips import collinearity_margin, range_jacobian, reflect, reflection_gap
+from coopdiag.analysis.mirror_groups import ANALYSIS_MAX_GROUPS, GROUP_SCREEN, flip_groups
 from coopdiag.analysis.mirror_search import refined_alternative
 from coopdiag.analysis.paper_rule import PAPER_INCONSISTENCIES, PaperRuleReport, paper_rule
 from coopdiag.analysis.range_network import (

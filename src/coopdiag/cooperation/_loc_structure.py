@@ -18,7 +18,6 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from coopdiag.analysis.flips import TWO_CUT_MAX_NODES, two_node_groups
 from coopdiag.analysis.localizability import (
     NEAR_COLLINEAR,
     generic_positions,
@@ -27,6 +26,7 @@ from coopdiag.analysis.localizability import (
     robot_name,
     structural_problems,
 )
+from coopdiag.analysis.mirror_groups import TWO_CUT_MAX_NODES, two_node_groups
 from coopdiag.errors import NotLocalizableError
 
 if TYPE_CHECKING:
@@ -275,7 +275,7 @@ def hanging(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
     The dropouts' counterpart of :func:`static_ambiguous` (an exact mirror of the
     measured ranges, compiled: :func:`~coopdiag.cooperation._structure_numba.
     hanging_on_two`), searched up to the same network size as the set-up's
-    (:data:`coopdiag.analysis.flips.TWO_CUT_MAX_NODES` nodes; none flagged above).
+    (:data:`coopdiag.analysis.mirror_groups.TWO_CUT_MAX_NODES` nodes; none flagged above).
     """
     from coopdiag.cooperation import _structure_numba
 
@@ -305,7 +305,7 @@ def flexible(problem: LocalizationProblem, measured: BoolArray) -> BoolArray:
     not globally rigid, Hendrickson 1992; with :func:`hanging`'s 3-connectivity this is
     the generic test of Jackson and Jordán 2005), so those robots are ambiguous. The
     robots the flex moves are those with a component above ``1e-6`` of its largest.
-    Searched up to :data:`~coopdiag.analysis.flips.TWO_CUT_MAX_NODES` nodes (none
+    Searched up to :data:`~coopdiag.analysis.mirror_groups.TWO_CUT_MAX_NODES` nodes (none
     flagged above); the fully measured pattern is computed once per problem.
     """
     B, k = measured.shape[0], problem.n_robots

@@ -25,7 +25,8 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   robot is *ambiguous*. A group of robots attached to the rest through exactly 2 nodes
   is a mirror that keeps every range: all such groups are found at set-up and their
   robots are ambiguous in every solve (docs/paper-notes.md L14). Groups attached through
-  3 nodes, or through 4+ nodes whose anchors are nearly collinear (:func:`cut_groups`,
+  3 nodes, or through 4+ nodes whose anchors are nearly collinear
+  (:func:`~coopdiag.analysis.mirror_groups.cut_groups`,
   ranked, the first 32 kept; the rest reported by a ``LocalizabilityWarning``) are
   reflected across the line of those nodes and refined the same way (a partial
   reflection of the network). A flip that refines back onto the solution
@@ -55,7 +56,8 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   :data:`PAIR_MAX` partners, or margin above :data:`PAIR_SCREEN`) is reflected across its
   partners' best-fit line up to a margin of :data:`SOLO_SCREEN` (0.3).
   *Small groups* (docs/paper-notes.md L17): every connected set of 2 or 3 robots
-  (:func:`~coopdiag.analysis.flips.small_groups`, at most 64, networks up to 64 nodes)
+  (:func:`~coopdiag.analysis.mirror_groups.small_groups`, at most 64, networks up to 64
+  nodes)
   is flipped too when its attachment's margin *at the solution* is at most
   :data:`SMALL_GROUP_SCREEN` (0.3): the set-up screen sees only the anchors' positions.
 * **Dilution of precision**: the robot's position standard deviation for unit range
@@ -103,7 +105,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import chdtri
 
-from coopdiag.analysis.flips import collinearity_margin, cut_groups, small_groups
+from coopdiag.analysis.flips import collinearity_margin
+from coopdiag.analysis.mirror_groups import cut_groups, small_groups
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -173,8 +176,9 @@ _POLISH_ITERS = 18
 #: A group flip is refined with every robot free below this gap instead (docs/paper-notes.md
 #: L17: a group's other configuration can move its neighbours by many sigma).
 GROUP_POLISH_GAP = 200.0
-#: A small group (:func:`~coopdiag.analysis.flips.small_groups`) is flipped only when its
-#: attachment's collinearity margin at the solution is at most this (docs/paper-notes.md L17).
+#: A small group (:func:`~coopdiag.analysis.mirror_groups.small_groups`) is flipped only
+#: when its attachment's collinearity margin at the solution is at most this
+#: (docs/paper-notes.md L17).
 SMALL_GROUP_SCREEN = 0.3
 
 
@@ -204,8 +208,10 @@ def flip_index(
 
     Each robot's equations and partner nodes (CSR ``ptr``, ``eqs``, ``parts``), the
     equations' nodes (``pi``, ``pj``), the anchors' best-fit line (``line``: centroid,
-    direction) and the groups of :func:`cut_groups` (CSR ``gptr``/``grob`` robots,
-    ``sptr``/``snodes`` attachment nodes, ``member`` (G, k) bool).
+    direction) and the groups of :func:`~coopdiag.analysis.mirror_groups.cut_groups` and
+    :func:`~coopdiag.analysis.mirror_groups.small_groups` (CSR ``gptr``/``grob`` robots,
+    ``sptr``/``snodes`` attachment nodes, ``member`` (G, k) bool, ``gscreen`` (G,) the
+    margin screen at the solution, ``inf`` for the set-up groups).
     """
     k = n_robots
     end_s, end_r, end_p = idx["end_s"], idx["end_r"], idx["end_p"]
