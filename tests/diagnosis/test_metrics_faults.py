@@ -2,9 +2,13 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from coopdiag.diagnosis.metrics import FAULT_ENTRY_KEYS, FaultWindow, compute_metrics
 from coopdiag.errors import ArgumentError, DimensionError
+
+from .conftest import settle_by_hand
 
 DT = 0.1
 T = np.round(np.arange(0, 30.0 + 1e-9, DT), 10)
@@ -153,17 +157,99 @@ def test_a_second_fault_on_the_same_actuator_is_isolated_by_its_step_and_sized_b
     assert m["isolated_actuators"] == []
 
 
-def test_settling_window_ends_at_the_next_onset_on_the_robot():
+@pytest.mark.parametrize(("coupling", "settle"), [(0.4, 10.5), (0.1, LAG_SETTLE)])
+def test_a_later_fault_on_another_actuator_does_not_cut_the_window(coupling, settle):
     a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=4.0)
     b = FaultWindow(0, 2, start=15.0, end=30.0, magnitude=-3.0)
     s = _run([a, b], lag=0.2)
-    # the second onset's coupling into channel 0 (0.4 N m, below its 0.5 threshold but
-    # outside the first fault's 5 % band of 0.2) must not reset the first one's settling
-    s["fault_estimate"][(T >= 15.0) & (T < 15.5), 0, 0] += 0.4
+    # the second onset's coupling into channel 0 is part of the first fault's settling:
+    # 0.4 N m (outside its 5 % band of 0.2) for 0.5 s, the channel back in the band for
+    # good at 15.5 s; 0.1 N m stays inside the band: settled 0.5 s after the onset
+    s["fault_estimate"][(T >= 15.0) & (T < 15.5), 0, 0] += coupling
     fa, fb = compute_metrics(**s)["faults"]
-    assert fa["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    fh, f = s["fault_estimate"][:, 0, 0], s["fault"][:, 0, 0]
+    assert fa["settle_5pct_s"] == pytest.approx(settle)
+    assert fa["settle_5pct_s"] == settle_by_hand(T, fh, f, 5.0, 30.0, 0.2)
     assert fb["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
-    assert fa["size_estimate"] == pytest.approx(4.0, abs=0.01)  # mean over [5.5, 15)
+    # the level is the mean from the settling instant to the fault's end, not to 15 s
+    sel = (5.0 + settle <= T) & (T < 30.0)
+    assert fa["size_estimate"] == pytest.approx(float(np.mean(fh[sel])), rel=1e-12)
+    assert fa["size_estimate"] == pytest.approx(4.0, rel=5e-3)
+
+
+def test_a_short_fault_on_another_actuator_after_the_onset_leaves_the_first_sized():
+    # review 10d F6: 5 N m on actuator 0 from 15 s, 3 N m on actuator 1 over 15.3-15.7 s;
+    # with the window cut at 15.3 s (before the estimate settles, 0.5 s) the first fault's
+    # size and settling were None although it stays on to the end of the run
+    a = FaultWindow(0, 0, start=15.0, end=30.0, magnitude=5.0)
+    b = FaultWindow(0, 1, start=15.3, end=15.7, magnitude=3.0)
+    s = _run([a, b], lag=0.2)
+    s["fault_estimate"][(T >= 15.3) & (T < 15.9), 0, 0] += 0.4  # coupling, band 0.25
+    m = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)
+    fa = m["faults"][0]
+    fh, f = s["fault_estimate"][:, 0, 0], s["fault"][:, 0, 0]
+    assert fa["settle_5pct_s"] == pytest.approx(0.9)  # back in the band for good at 15.9 s
+    assert fa["settle_5pct_s"] == settle_by_hand(T, fh, f, 15.0, 30.0, 0.25)
+    assert fa["size_estimate"] == pytest.approx(5.0, rel=5e-3)
+    assert m["identified_fault_size"] == fa["size_estimate"]
+    assert m["fault_estimate_settle_5pct_s"] == fa["settle_5pct_s"]
+
+
+def test_the_level_is_not_the_mean_of_the_samples_before_a_fault_on_another_actuator():
+    # review 10d F7: 8 N m on actuator 1 from 15 s, -0.8 N m on actuator 2 from 16 s; the
+    # lag (0.3 s) settles at 0.8 s, and the mean over the 0.2 s left before 16 s was 7.66
+    a = FaultWindow(0, 1, start=15.0, end=30.0, magnitude=8.0)
+    b = FaultWindow(0, 2, start=16.0, end=30.0, magnitude=-0.8)
+    s = _run([a, b], lag=0.3)
+    s["fault_estimate"][(T >= 16.0) & (T < 16.5), 0, 1] += 0.1  # coupling inside the band
+    fa, fb = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)["faults"]
+    fh, f = s["fault_estimate"][:, 0, 1], s["fault"][:, 0, 1]
+    # (n + 1) DT / 0.3 >= ln 20 from n = 8: 0.8 s
+    assert fa["settle_5pct_s"] == pytest.approx(0.8)
+    assert fa["settle_5pct_s"] == settle_by_hand(T, fh, f, 15.0, 30.0, 0.4)
+    assert fa["size_estimate"] == pytest.approx(8.0, rel=5e-3)
+    assert fb["size_estimate"] == pytest.approx(-0.8, rel=5e-3)
+
+
+def test_the_end_of_an_earlier_fault_on_the_same_actuator_ends_the_window():
+    # 4 N m on actuator 0 over 5-20 s, 3 N m more on it from 10 s: the second fault's
+    # level (the change from 4) holds on [10, 20); from 20 s the channel carries 3, not 7
+    a = FaultWindow(0, 0, start=5.0, end=20.0, magnitude=4.0)
+    b = FaultWindow(0, 0, start=10.0, end=30.0, magnitude=3.0)
+    s = _run([a, b], lag=0.2)
+    fa, fb = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)["faults"]
+    fh, f = s["fault_estimate"][:, 0, 0], s["fault"][:, 0, 0]
+    assert fb["detected"] and fb["isolated_actuators"] == [0]
+    assert fb["settle_5pct_s"] == pytest.approx(LAG_SETTLE)  # not the transient at 20 s
+    assert fb["settle_5pct_s"] == settle_by_hand(T, fh, f, 10.0, 20.0, 0.15)
+    assert fb["size_estimate"] == pytest.approx(3.0, rel=5e-3)
+    # the first fault's window ends at the second's onset (a stacked fault), as before
+    assert fa["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    assert fa["size_estimate"] == pytest.approx(4.0, rel=5e-3)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 2), st.integers(20, 250), st.integers(5, 200),
+                          st.sampled_from([-6.0, -2.5, 1.5, 4.0])), min_size=1, max_size=4))
+def test_settling_is_read_on_the_channel_up_to_its_next_change(spec):
+    # random faults on one robot (actuator, onset and duration in samples, magnitude), each
+    # onset coupling 0.3 N m into the other channels for 0.4 s
+    faults = [FaultWindow(0, j, start=round(k0 * DT, 10), end=round(min(k0 + n, 300) * DT, 10),
+                          magnitude=m) for j, k0, n, m in spec]
+    s = _run(faults, lag=0.2)
+    for w in faults:
+        near = (w.start <= T) & (w.start + 0.4 > T)
+        for j in {0, 1, 2} - {w.actuator}:
+            s["fault_estimate"][near, 0, j] += 0.3
+    got = compute_metrics(**s, fault_threshold=0.5, fault_persistence=0.0)["faults"]
+    for w, g in zip(faults, got, strict=True):
+        # the channel's injected level changes at another fault's onset or end on it
+        end = min([w.end] + [e for v in faults if v.actuator == w.actuator
+                             for e in (v.start, v.end) if w.start < e < w.end])
+        want = settle_by_hand(T, s["fault_estimate"][:, 0, w.actuator],
+                               s["fault"][:, 0, w.actuator], w.start, end,
+                               0.05 * abs(w.magnitude))
+        assert g["settle_5pct_s"] == (None if want is None else pytest.approx(want))
 
 
 @pytest.mark.parametrize("end", [27.0, 29.0, 30.0])  # in an on-phase, in an off-phase

@@ -14,6 +14,8 @@ from coopdiag.diagnosis.thresholds import threshold_from_nominal
 from coopdiag.errors import SlowObserverError
 from coopdiag.simulation import Scenario, simulate
 
+from ..diagnosis.conftest import settle_by_hand
+
 
 @pytest.fixture(scope="module")
 def paper() -> Scenario:
@@ -99,3 +101,31 @@ def test_slow_observer_warns_and_is_refused_beyond_max_settle(paper):
     ok = s.with_overrides({"observer.psi": 1e-5, "observer.max_settle": 1e6,
                            "simulation.duration": 0.1})
     assert any("1.045e+05 s" in n for n in simulate(ok).notes)
+
+
+@pytest.mark.parametrize("second", [
+    # review 10d F6: a short fault on another actuator 0.3 s after the onset (the first
+    # fault's size and settling were None); F7: a small one 1 s after (size 7.77 of 8)
+    dict(robot=0, actuator=1, magnitude=3.0, start=6.3, end=6.7),
+    dict(robot=0, actuator=2, magnitude=-0.8, start=7.0),
+], ids=["F6", "F7"])
+def test_a_later_fault_on_another_actuator_leaves_the_first_faults_size_and_settling(
+        paper, second):
+    first = dict(robot=0, actuator=0 if second["actuator"] == 1 else 1,
+                 magnitude=5.0 if second["actuator"] == 1 else 8.0, start=6.0)
+    r = simulate(paper.with_overrides({"simulation.duration": 12.0,
+                                       "faults": [first, second]}))
+    m = r.metrics()
+    a = m["faults"][0]
+    assert a["size_estimate"] == pytest.approx(first["magnitude"], rel=5e-3)
+    assert m["identified_fault_size"] == a["size_estimate"]
+    j = first["actuator"]
+    t = np.asarray(r.time)
+    want = settle_by_hand(t, np.asarray(r.fault_estimate)[:, 0, j],
+                           np.asarray(r.fault)[:, 0, j], 6.0, 12.0,
+                           0.05 * first["magnitude"])
+    assert want is not None and a["settle_5pct_s"] == pytest.approx(want)
+    # the mean from the settling instant to the fault's end (the run's end)
+    sel = (t >= 6.0 + want) & (t < 12.0)
+    assert a["size_estimate"] == pytest.approx(
+        float(np.mean(np.asarray(r.fault_estimate)[sel, 0, j])), rel=1e-9)

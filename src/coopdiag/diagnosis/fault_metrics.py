@@ -75,9 +75,14 @@ def _active(w: FaultWindow, t0: float, t1: float, recovery: float) -> bool:
     return w.start <= t1 and w.end + recovery >= t0
 
 
-def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow]) -> float:
-    """End of ``w``'s settling/identification window: its end or the robot's next onset."""
-    return min([w.end] + [v.start for v in same_robot if w.start < v.start < w.end])
+def _cut(w: FaultWindow, same_robot: Sequence[FaultWindow], channels: set[int]) -> float:
+    """End of ``w``'s settling/identification window on ``channels``: its end, or the first
+    onset or end, after ``w``'s onset, of another fault of the robot on one of ``channels``
+    (that channel's injected level changes there). A fault on another actuator does not
+    cut it: its coupling into these channels is part of ``w``'s settling."""
+    events = [e for v in same_robot if v.actuator in channels
+              for e in (v.start, v.end) if w.start < e < w.end]
+    return min([w.end, *events])
 
 
 def _step_alarms(
@@ -158,9 +163,8 @@ def fault_entry(
         "_size": None,
     }
     a = w.actuator
-    cut = _cut(w, same_robot)
     kind = fault_kind(w.kind)
-    settle = kind.settle(t, fh[:, a], f[:, a], w, cut, ctx.tol)
+    settle = kind.settle(t, fh[:, a], f[:, a], w, _cut(w, same_robot, {a}), ctx.tol)
     res["settle_5pct_s"] = settle
     stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
     chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
@@ -194,7 +198,8 @@ def fault_entry(
     # a fault on a channel already carrying an earlier one adds to it: its size is the
     # change of the level from before its onset
     earlier = any(v.actuator == c and v.start < w.start < v.end for v in same_robot)
-    size, scalar = kind.size(t, fh[:, c], w, t_from, cut, base[c] if earlier else 0.0)
+    size, scalar = kind.size(t, fh[:, c], w, t_from, _cut(w, same_robot, {a, c}),
+                             base[c] if earlier else 0.0)
     res["size_estimate"] = size
     res["_size"] = scalar
     return res

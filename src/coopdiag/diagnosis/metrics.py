@@ -19,9 +19,13 @@ sample at or after ``startup`` that lies outside all of its fault windows
 - ``faults``: one entry per injected fault (in the scenario's order), see
   :data:`FAULT_ENTRY_KEYS`:
 
-  Each fault's *window* runs from its onset to its end or the next onset of a fault of
-  the same robot (any actuator), whichever is first: the settling time and the size are
-  computed in it (a later fault's transient or level is not this one's).
+  Each fault's *window* runs from its onset to the first change of the injected level on
+  its channel: its end, or the next onset or end of another fault of the same robot on
+  the same actuator (faults on one actuator add), whichever is first (the run's end at
+  the latest): the settling time and the size are computed in it. A later fault on
+  another actuator does not end it: its coupling into this channel is part of the
+  settling (docs/paper-notes.md S24). The size read on another isolated channel ``c``
+  also ends at a change on ``c``.
 
   * ``detected`` / ``detection_delay_s``: the first *rising edge*, at or after the onset and
     up to ``end + recovery``, of the robot's residual alarm or of any of its per-actuator
