@@ -157,22 +157,22 @@ def test_a_second_fault_on_the_same_actuator_is_isolated_by_its_step_and_sized_b
     assert m["isolated_actuators"] == []
 
 
-@pytest.mark.parametrize(("coupling", "settle"), [(0.4, 10.5), (0.1, LAG_SETTLE)])
-def test_a_later_fault_on_another_actuator_does_not_cut_the_window(coupling, settle):
+@pytest.mark.parametrize("coupling", [0.4, 0.1])
+def test_a_later_fault_on_another_actuator_does_not_cut_the_window(coupling):
     a = FaultWindow(0, 0, start=5.0, end=30.0, magnitude=4.0)
     b = FaultWindow(0, 2, start=15.0, end=30.0, magnitude=-3.0)
     s = _run([a, b], lag=0.2)
-    # the second onset's coupling into channel 0 is part of the first fault's settling:
-    # 0.4 N m (outside its 5 % band of 0.2) for 0.5 s, the channel back in the band for
-    # good at 15.5 s; 0.1 N m stays inside the band: settled 0.5 s after the onset
+    # the second onset couples into channel 0: 0.4 N m (outside the first fault's 5 % band
+    # of 0.2) or 0.1 N m (inside) for 0.5 s. The first fault settled before that onset:
+    # its settling is that time (the coupling is not its estimator's settling), 0.5 s
     s["fault_estimate"][(T >= 15.0) & (T < 15.5), 0, 0] += coupling
     fa, fb = compute_metrics(**s)["faults"]
     fh, f = s["fault_estimate"][:, 0, 0], s["fault"][:, 0, 0]
-    assert fa["settle_5pct_s"] == pytest.approx(settle)
-    assert fa["settle_5pct_s"] == settle_by_hand(T, fh, f, 5.0, 30.0, 0.2)
+    assert fa["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
+    assert fa["settle_5pct_s"] == settle_by_hand(T, fh, f, 5.0, 15.0, 0.2)
     assert fb["settle_5pct_s"] == pytest.approx(LAG_SETTLE)
     # the level is the mean from the settling instant to the fault's end, not to 15 s
-    sel = (5.0 + settle <= T) & (T < 30.0)
+    sel = (5.0 + LAG_SETTLE <= T) & (T < 30.0)
     assert fa["size_estimate"] == pytest.approx(float(np.mean(fh[sel])), rel=1e-12)
     assert fa["size_estimate"] == pytest.approx(4.0, rel=5e-3)
 
@@ -233,7 +233,9 @@ def test_the_end_of_an_earlier_fault_on_the_same_actuator_ends_the_window():
                           st.sampled_from([-6.0, -2.5, 1.5, 4.0])), min_size=1, max_size=4))
 def test_settling_is_read_on_the_channel_up_to_its_next_change(spec):
     # random faults on one robot (actuator, onset and duration in samples, magnitude), each
-    # onset coupling 0.3 N m into the other channels for 0.4 s
+    # onset coupling 0.3 N m into the other channels for 0.4 s; a fault's settling is read
+    # up to the robot's next onset when it settles before it, else up to the next change
+    # of its own channel's level
     faults = [FaultWindow(0, j, start=round(k0 * DT, 10), end=round(min(k0 + n, 300) * DT, 10),
                           magnitude=m) for j, k0, n, m in spec]
     s = _run(faults, lag=0.2)
@@ -246,9 +248,13 @@ def test_settling_is_read_on_the_channel_up_to_its_next_change(spec):
         # the channel's injected level changes at another fault's onset or end on it
         end = min([w.end] + [e for v in faults if v.actuator == w.actuator
                              for e in (v.start, v.end) if w.start < e < w.end])
-        want = settle_by_hand(T, s["fault_estimate"][:, 0, w.actuator],
-                               s["fault"][:, 0, w.actuator], w.start, end,
-                               0.05 * abs(w.magnitude))
+        # settled before the robot's next onset: that time; else up to that change
+        nxt = min([v.start for v in faults if v.start > w.start] + [np.inf])
+        fh, f = s["fault_estimate"][:, 0, w.actuator], s["fault"][:, 0, w.actuator]
+        band = 0.05 * abs(w.magnitude)
+        want = settle_by_hand(T, fh, f, w.start, nxt, band) if nxt < end else None
+        if want is None:
+            want = settle_by_hand(T, fh, f, w.start, end, band)
         assert g["settle_5pct_s"] == (None if want is None else pytest.approx(want))
 
 

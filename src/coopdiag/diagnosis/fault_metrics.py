@@ -164,7 +164,15 @@ def fault_entry(
     }
     a = w.actuator
     kind = fault_kind(w.kind)
-    settle = kind.settle(t, fh[:, a], f[:, a], w, _cut(w, same_robot, {a}), ctx.tol)
+    # settled before the robot's next fault (on any actuator): that time, the later
+    # fault's coupling into this channel is not this estimator's settling; else up to the
+    # next change of this channel's own level
+    nxt = min([v.start for v in same_robot if v.start > w.start] + [math.inf])
+    cut_own = _cut(w, same_robot, {a})
+    settle = (kind.settle(t, fh[:, a], f[:, a], w, nxt, ctx.tol) if nxt < cut_own
+              else None)
+    if settle is None:
+        settle = kind.settle(t, fh[:, a], f[:, a], w, cut_own, ctx.tol)
     res["settle_5pct_s"] = settle
     stop = min(v.end for v in same_robot if v.end > w.start) if w.end > w.start else w.end
     chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
@@ -175,7 +183,6 @@ def fault_entry(
     res["detection_delay_s"] = float(td - w.start)
     # the isolation window ends before the robot's next onset (that fault's channel is
     # not this fault's), at least one sample after the detection
-    nxt = min([v.start for v in same_robot if v.start > w.start] + [math.inf])
     dt = float(np.median(np.diff(t))) if t.size > 1 else ctx.window
     win = max(min(ctx.window, nxt - td - 0.5 * dt), min(dt, ctx.window))
     if ctx.rule == "channels":

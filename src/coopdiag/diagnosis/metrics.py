@@ -23,9 +23,10 @@ sample at or after ``startup`` that lies outside all of its fault windows
   its channel: its end, or the next onset or end of another fault of the same robot on
   the same actuator (faults on one actuator add), whichever is first (the run's end at
   the latest): the settling time and the size are computed in it. A later fault on
-  another actuator does not end it: its coupling into this channel is part of the
-  settling (docs/paper-notes.md S24). The size read on another isolated channel ``c``
-  also ends at a change on ``c``.
+  another actuator does not end it; the settling is read before the robot's next onset
+  when the estimate settled by then (that fault's coupling into this channel is not this
+  estimator's settling), else in the whole window (docs/paper-notes.md S24). The size
+  read on another isolated channel ``c`` also ends at a change on ``c``.
 
   * ``detected`` / ``detection_delay_s``: the first *rising edge*, at or after the onset and
     up to ``end + recovery``, of the robot's residual alarm or of any of its per-actuator
@@ -47,7 +48,8 @@ sample at or after ``startup`` that lies outside all of its fault windows
     that of a fault of the robot active during ``[detection, detection + window]``
     (simultaneous faults are isolated together, each correctly); None if undetected;
   * ``settle_5pct_s``: time after onset from which ``|f_hat_a - f_a| <= tol * |magnitude|``
-    holds up to the window's end, on the fault's channel ``a`` (``f_a``: the injected
+    holds up to the robot's next fault onset if it does by then, else up to the window's
+    end, on the fault's channel ``a`` (``f_a``: the injected
     fault on that channel, every fault on it summed, as the engine injects them), as the
     kind measures it (:attr:`~coopdiag.diagnosis.fault_kinds.FaultKind.settle`): for an
     intermittent fault the longest such time within one on-phase, each complete on-phase
