@@ -169,7 +169,7 @@ ONLY_IN: dict[str, tuple[str, ...]] = {
     "matplotlib": ("report/",),
     "cvxpy": ("observers/lmi.py",),
     "numba": (
-        "cooperation/solvers/", "cooperation/_flip_numba.py",
+        "cooperation/solvers/", "cooperation/_flip_numba.py", "cooperation/_check_numba.py",
         "cooperation/_flip_numba_core.py", "cooperation/_pair_numba.py",
         "cooperation/_structure_numba.py", "cooperation/_ranging_numba.py",
         "cooperation/_distance.py",

@@ -73,7 +73,7 @@ _FLAT_PER_EQ = 8 * _F
 #: robot-robot ranges per robot).
 _SPARSE_PER_END = 16 * _F
 _SPARSE_LU = 8 * _F
-#: The integrity checks' per-robot arrays (``_flip_numba.flips`` / ``check_all``).
+#: The integrity checks' per-robot arrays (``_flip_numba.flips`` / ``_check_numba.check_all``).
 _CHECK_PER_ROBOT = 42 * _F
 #: Fixed bytes per problem (the (B,) arrays of the passes, the result).
 _PER_PROBLEM = 64 * _F

@@ -3,7 +3,7 @@
 Checks run by :meth:`coopdiag.LocalizationProblem.solve` after the solve (see
 ``docs/paper-notes.md``, section "Localization integrity"), for every problem of a batch
 at once; the per-robot sums and the flip tests run in one compiled pass
-(``_flip_numba.py``), the rest is vectorized numpy:
+(``_flip_numba.py``, decided in ``_check_numba.py``), the rest is vectorized numpy:
 
 * **Consistency** (needs the range standard deviation ``sigma``): the weighted residual
   sum ``T = sum_s w_s r_s^2 / sigma_s^2`` over the measured equations is compared with the
@@ -331,13 +331,13 @@ def check(
     ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
     (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
     known (the robots' covariance blocks), ``sigma`` (m,) or None. One compiled pass
-    (``_flip_numba.check_all``) computes every per-robot sum, flip and decision. The
+    (``_check_numba.check_all``) computes every per-robot sum, flip and decision. The
     equations of an unlocalizable robot are left out of every test (its position is
     not determined: the tests would read its placeholder); ``structural`` (B, k), the
     robots with an exact mirror of the measured ranges (2 partners, a group hanging on 2
     nodes), are ambiguous whatever the flips found (an ``ok`` becomes ``ambiguous``).
     """
-    from coopdiag.cooperation import _flip_numba
+    from coopdiag.cooperation import _check_numba
 
     Xs = np.ascontiguousarray(X)  # NaN-free: the unlocalizable robots at 0 (caller)
     have_sigma = sigma is not None
@@ -351,7 +351,7 @@ def check(
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
     evecs, inv = _NO_EIG if eig is None else eig
     (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
-     need) = _flip_numba.check_all(
+     need) = _check_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
         fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
         fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
