@@ -91,3 +91,36 @@ def test_a_group_the_dropouts_hang_on_three_collinear_nodes_is_ambiguous(height,
     assert flagged.all() if mirrored else not flagged.any()
     assert not (res.trusted[:, :2] & (np.hypot(*(res.positions[:, :2] - X[:2])
                                                  .transpose(2, 0, 1)) > 0.1)).any()
+
+
+def test_static_two_node_groups_are_found_above_the_networkx_limit() -> None:
+    # 5 anchors and 105 robots (110 nodes > TWO_CUT_MAX_NODES): a chain-like network with
+    # a robot pair hanging on robots 10 and 11 and a triple hanging on anchors 0 and 1
+    # only; the set-up's compiled search flags exactly networkx's groups (run here
+    # without its size limit) and the 2-partner robots
+    from coopdiag.analysis.mirror_groups import TWO_CUT_MAX_NODES, _two_node_groups
+    from coopdiag.cooperation._loc_structure import static_ambiguous
+
+    rng = np.random.default_rng(3)
+    a, k = 5, 105
+    assert a + k > TWO_CUT_MAX_NODES
+    pairs = set()
+    for r in range(k - 5):  # each of robots 0..99 ranges 3 earlier nodes
+        node = a + r
+        for q in rng.choice(node, size=min(3, node), replace=False):
+            pairs.add((int(q), node))
+    for r in (100, 101):  # the pair on robots 10, 11
+        pairs |= {(a + 10, a + r), (a + 11, a + r)}
+    pairs.add((a + 100, a + 101))
+    for r in (102, 103, 104):  # the triple on anchors 0, 1
+        pairs |= {(0, a + r), (1, a + r)}
+    pairs |= {(a + 102, a + 103), (a + 103, a + 104)}
+    P = np.array(sorted(pairs))
+    deg = distinct_degree(a, k, P)
+    got = static_ambiguous(a, k, P, deg)
+    want = deg == 2
+    groups = _two_node_groups(a, k, np.ascontiguousarray(P, dtype=np.intp).tobytes(), len(P))
+    for C, _ in groups:
+        want[C] = True
+    assert want[[100, 101, 102, 103, 104]].all()
+    np.testing.assert_array_equal(got, want)

@@ -150,12 +150,24 @@ def static_ambiguous(a: int, k: int, P: IntArray, deg: NDArray[np.int_]) -> Bool
     """Robots with an exact mirror in every solve, (k,) bool: structurally ambiguous.
 
     A robot with 2 distinct range partners (``deg``), and every robot of a group attached
-    to the rest of the network through 2 nodes (:func:`coopdiag.analysis.flips.
+    to the rest of the network through 2 nodes (:func:`coopdiag.analysis.mirror_groups.
     two_node_groups`; docs/paper-notes.md L14): the reflection across the line of the 2
-    nodes preserves every range whatever the positions.
+    nodes preserves every range whatever the positions. Above
+    :data:`~coopdiag.analysis.mirror_groups.TWO_CUT_MAX_NODES` nodes (networkx's search
+    not run) the compiled search of :func:`hanging` on the full network finds the same
+    robots (docs/paper-notes.md L18).
     """
     amb = np.asarray(deg == 2, dtype=bool)
-    for C, _ in two_node_groups(a, k, P) or []:  # set-up, over the groups
+    groups = two_node_groups(a, k, P)
+    if groups is None:  # above TWO_CUT_MAX_NODES: the compiled search, once at set-up
+        from coopdiag.cooperation import _structure_numba
+
+        every = np.ones((1, P.shape[0]), dtype=np.bool_)
+        amb |= np.asarray(_structure_numba.hanging_on_two(
+            every, np.ascontiguousarray(P[:, 0], dtype=np.int64),
+            np.ascontiguousarray(P[:, 1], dtype=np.int64), a, k)[0], dtype=bool)
+        return amb
+    for C, _ in groups:  # set-up, over the groups
         amb[C] = True
     return amb
 

@@ -181,6 +181,51 @@ def _graph_work(n, m, a):  # pragma: no cover
 
 
 @njit(cache=True)
+def _on_two_anchors(n, ptr, tgt, anc, base, flag, comp, first, second, stack
+                    ):  # pragma: no cover
+    """Flag the robots cut off the anchors when some 2 anchors are removed (in place).
+
+    With the 2 anchors ``x, y`` removed a robot loses every path to the other anchors
+    exactly when no robot of its robot-robot component ranges to an anchor other than
+    ``x`` or ``y``: the components (one pass) whose ranged anchors are at most 2 distinct
+    ones. ``O(n + m)`` instead of a search per pair of anchors (``a^2 / 2`` of them).
+    """
+    comp[:] = -1
+    for s0 in range(1, n):
+        if comp[s0] >= 0:
+            continue
+        comp[s0] = s0
+        first[s0] = -1
+        second[s0] = -1
+        many = False
+        top = 0
+        stack[top] = s0
+        top += 1
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for e in range(ptr[u], ptr[u + 1]):
+                w = tgt[e]
+                if w == 0:  # a range to an anchor: count the distinct ones
+                    x = anc[e]
+                    if first[s0] < 0 or first[s0] == x:
+                        first[s0] = x
+                    elif second[s0] < 0 or second[s0] == x:
+                        second[s0] = x
+                    else:
+                        many = True
+                elif comp[w] < 0:
+                    comp[w] = s0
+                    stack[top] = w
+                    top += 1
+        if many:
+            first[s0] = -2  # 3 or more anchors: no pair of them cuts it off
+    for q in range(1, n):
+        if base[q] and first[comp[q]] >= 0 and second[comp[q]] >= 0:
+            flag[q] = True
+
+
+@njit(cache=True)
 def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     """Robots of a group hanging on at most 2 nodes under the measured ranges, (B, k) bool.
 
@@ -190,8 +235,9 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
     the line of ``u`` and ``v`` they keep every measured range (an exact mirror, docs/
     paper-notes.md L14), or they turn about one of them. Robots with 2 measured partners
     are among them. One depth-first search per removed robot or anchor finds the second
-    node of every pair as an articulation point (Tarjan), pairs of anchors by a search
-    without both: ``O((k + a^2) (n + m))`` per problem.
+    node of every pair as an articulation point (Tarjan), pairs of anchors by the
+    robot-robot components' ranged anchors (:func:`_on_two_anchors`): ``O((k + a) (n +
+    m))`` per problem.
     """
     B, m = measured.shape
     n = k + 1  # node 0: the anchors joined; robot r: node 1 + r
@@ -200,6 +246,9 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
      order) = _graph_work(n, m, a)
     flag = np.zeros(n, dtype=np.bool_)
     base = np.zeros(n, dtype=np.bool_)
+    comp = np.empty(n, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
+    second = np.empty(n, dtype=np.int64)
     no_pos = np.zeros((1, 2))
     no_ok = np.zeros(1, dtype=np.bool_)
     p = np.zeros(4)
@@ -231,17 +280,9 @@ def hanging_on_two(measured, pi, pj, a, k):  # pragma: no cover
             for q in range(1, n):
                 if base[q] and (mark[q] or not seen[q]):
                     flag[q] = True
-            for y in range(x + 1, a):  # two anchors (with 2 anchors: the team flip)
-                if a == 2:
-                    continue
-                rma[y] = True
-                _cut_dfs(n, ptr, tgt, eid, anc, rm, rma, seen, disc, low, it, up, stack, order,
-                 mark, False, p, no_pos, no_ok, 0.0)
-                rma[y] = False
-                for q in range(1, n):
-                    if base[q] and not seen[q]:
-                        flag[q] = True
             rma[x] = False
+        if a > 2:  # two anchors removed (with 2 anchors: the team flip, tested apart)
+            _on_two_anchors(n, ptr, tgt, anc, base, flag, comp, first, second, stack)
         for r in range(k):
             out[b, r] = flag[r + 1]
     return out
