@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from coopdiag.cooperation._loc_structure import EXACT_DOP_MAX_ROBOTS
 from coopdiag.cooperation.solvers import choose
 from coopdiag.errors import ResourceLimitError
 
@@ -136,6 +137,8 @@ def estimate_solve_bytes(
     # the checks' results) and the flat solve's peak above it
     keep = _FLAT_PER_EQ * m + _CHECK_PER_ROBOT * k + _PER_PROBLEM
     keep += (n * n + n) * _F if dense else 0
+    if not dense and k <= EXACT_DOP_MAX_ROBOTS:  # the exact DOP blocks (docs/paper-notes.md L19)
+        keep += 3 * k * _F
     keep += n * n * _F if covariance else 0
     rank = (_JAC * m * n + _GRAM * n * n) * _F if dense else 0.0
     cov_tmp = 2 * n * n * _F if covariance else 0

@@ -411,7 +411,7 @@ def _masked_inverse(Hb: FloatArray, unloc: BoolArray) -> FloatArray:
 def localizability_at(
     problem: LocalizationProblem, u: FloatArray, W: FloatArray, unloc: BoolArray,
     dense: bool, want_cov: bool, Wcov: FloatArray | None = None,
-) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | None]:
+) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | FloatArray | None]:
     """Flag the robots the solution does not determine (in ``unloc``); the covariance.
 
     ``W`` (B, m) the measured mask; ``Wcov`` (B, m) the solve's per-pair weights
@@ -422,12 +422,13 @@ def localizability_at(
     Dense: the numerical null space of ``H = J^T W J`` (eigenvalues below ``NULL_RTOL``
     times the largest); the eigendecomposition (eigenvectors, inverted eigenvalues) is
     returned for the integrity checks' DOP. Else the local 2x2-block test
-    (:func:`flat_blocks`) and no eigendecomposition.
+    (:func:`flat_blocks`) and, up to :data:`EXACT_DOP_MAX_ROBOTS` robots, the robots'
+    exact 2x2 blocks of ``H^{-1}`` (B, k, 3) for the DOP (:func:`_exact_blocks`).
 
     Returns
     -------
     covariance : ndarray (B, 2k, 2k) or None
-    eig : (evecs, inv) or None
+    eig : (evecs, inv), ndarray (B, k, 3) or None
     """
     B = u.shape[0]
     k = problem.n_robots
@@ -446,10 +447,54 @@ def localizability_at(
         elif want_cov and Wcov is not None:
             cov = _masked_inverse(((J * Wcov[..., None]).transpose(0, 2, 1)) @ J, unloc)
         return cov, (evecs, inv)
-    # no (2k x 2k) eigendecomposition here: the local test on each robot's own 2x2
+    # no (2k x 2k) eigendecomposition kept here: the local test on each robot's own 2x2
     # block of H (measured range directions all parallel: undetermined)
     unloc |= flat_blocks(problem, u, W)
+    blocks = None
+    if k <= EXACT_DOP_MAX_ROBOTS:  # the exact DOP blocks, as the dense path's
+        blocks = _exact_blocks(problem, u, W, unloc)
     if want_cov:
         cov = sparse_covariance(problem, u, W if Wcov is None else Wcov, unloc)
-    return cov, None
+    return cov, blocks
+
+
+#: Up to this many robots the sparse and iterative paths compute each robot's exact 2x2
+#: block of ``(J^T W J)^{-1}`` for the dilution of precision (docs/paper-notes.md L19).
+EXACT_DOP_MAX_ROBOTS = 150
+#: Bytes of the (chunk, m, 2k) Jacobians and (chunk, 2k, 2k) matrices of one chunk.
+_EXACT_CHUNK_BYTES = 64 * 2**20
+
+
+def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
+                  unloc: BoolArray) -> FloatArray:
+    """Each robot's 2x2 block [xx, xy, yy] of ``(J^T W J)^{-1}``, (B, k, 3).
+
+    The dense path's eigendecomposition, chunked over the problems (at most
+    :data:`_EXACT_CHUNK_BYTES` at once) and reduced to the diagonal blocks at once: the
+    null space (eigenvalues below :data:`NULL_RTOL` of the largest) makes its robots
+    unlocalizable (``unloc``, in place) and is left out of the inverse.
+    """
+    B, m = W.shape
+    k = problem.n_robots
+    n = 2 * k
+    idx = problem._idx
+    G = np.zeros((m, k))
+    G[idx["r0"], idx["c0"]] += 1.0
+    G[idx["r1"], idx["c1"]] -= 1.0
+    out = np.empty((B, k, 3))
+    step = max(1, _EXACT_CHUNK_BYTES // (8 * (m * n + 2 * n * n)))
+    for c in range(0, B, step):  # chunks of problems
+        sl = slice(c, min(c + step, B))
+        J = (G[None, :, :, None] * u[sl, :, None, :]).reshape(-1, m, n)
+        evals, evecs = np.linalg.eigh((J * W[sl, :, None]).transpose(0, 2, 1) @ J)
+        small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300
+        if small.any():
+            nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(-1, k, 2).sum(-1)
+            unloc[sl] |= nullw > 1e-6
+        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+        V = evecs.reshape(-1, k, 2, n)
+        out[sl, :, 0] = np.einsum("brn,bn->br", V[:, :, 0] ** 2, inv)
+        out[sl, :, 1] = np.einsum("brn,brn,bn->br", V[:, :, 0], V[:, :, 1], inv)
+        out[sl, :, 2] = np.einsum("brn,bn->br", V[:, :, 1] ** 2, inv)
+    return out
 

@@ -61,8 +61,10 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   is flipped too when its attachment's margin *at the solution* is at most
   :data:`SMALL_GROUP_SCREEN` (0.3): the set-up screen sees only the anchors' positions.
 * **Dilution of precision**: the robot's position standard deviation for unit range
-  noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path, of
-  the inverse of its own 2x2 block of ``J^T W J`` otherwise: a lower bound) above
+  noise (largest eigenvalue of its 2x2 block of ``(J^T W J)^{-1}`` on the dense path and,
+  up to ``_loc_structure.EXACT_DOP_MAX_ROBOTS`` (150) robots, on the sparse and iterative
+  ones (docs/paper-notes.md L19); of the inverse of its own 2x2 block of ``J^T W J``
+  above: a lower bound) above
   ``max_dop``: the geometry does not pin the position down at the noise level (near
   collinear partners); reported as *ambiguous*.
 * **Per-robot convergence**: when the solver did not meet its tolerance, a robot whose
@@ -310,6 +312,7 @@ _FULL_TABLE = 4096
 
 
 _NO_EIG = (np.zeros((0, 0, 0)), np.zeros((0, 0)))
+_NO_BLOCKS = np.zeros((0, 0, 3))
 
 
 def check(
@@ -323,14 +326,16 @@ def check(
     false_alarm: float,
     max_dop: float,
     tol: float,
-    eig: tuple[FloatArray, FloatArray] | None,
+    eig: tuple[FloatArray, FloatArray] | FloatArray | None,
     structural: BoolArray | None = None,
 ) -> Integrity:
     """Run every check on solutions X (B, k, 2, finite: unlocalizable robots at 0).
 
     ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
     (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
-    known (the robots' covariance blocks), ``sigma`` (m,) or None. One compiled pass
+    known, or the robots' 2x2 blocks (B, k, 3) of its inverse (the sparse paths up to
+    ``_loc_structure.EXACT_DOP_MAX_ROBOTS`` robots), for the robots' covariance blocks;
+    ``sigma`` (m,) or None. One compiled pass
     (``_check_numba.check_all``) computes every per-robot sum, flip and decision. The
     equations of an unlocalizable robot are left out of every test (its position is
     not determined: the tests would read its placeholder); ``structural`` (B, k), the
@@ -349,14 +354,19 @@ def check(
     Wn = W / (sigma * sigma) if sigma is not None else W
     fi = problem._flip_index
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
-    evecs, inv = _NO_EIG if eig is None else eig
+    blocks = _NO_BLOCKS
+    if isinstance(eig, np.ndarray):
+        evecs, inv, blocks = *_NO_EIG, np.ascontiguousarray(eig)
+    else:
+        evecs, inv = _NO_EIG if eig is None else eig
     (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
      need) = _check_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
         fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
         fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
-        np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, thr_tab, thr_r_tab,
+        np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, blocks, thr_tab,
+        thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
         (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP, PAIR_MAX,
         _PAIR_ITERS, PAIR_SCREEN, POLISH_GAP, _POLISH_ITERS, flip_threshold(false_alarm),
