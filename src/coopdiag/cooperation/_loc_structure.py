@@ -99,7 +99,7 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
     ``edge_of_pair`` each pair's, for the dynamic degrees), ``_end_inc`` (robot endpoints
     of the pairs), ``_dense_G`` (the signed robot incidence (m, k); (0, k) unless
     ``dense``), ``_dense_c`` (the anchors' part of ``p_i - p_j``), ``_static_ambiguous``
-    and ``scale`` (the anchors' spread, >= 1).
+    and ``scale`` (the anchors' spread; 1 if they coincide).
     """
     a = A.shape[0]
     m = P.shape[0]
@@ -142,7 +142,7 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
     return {
         "_idx": idx, "_end_inc": end_inc, "_dense_G": G,
         "_dense_c": c, "_static_ambiguous": static_ambiguous(a, k, P, static_deg),
-        "scale": max(spread, 1.0),
+        "scale": spread if spread > 0 else 1.0,  # the floors scale with the layout
     }
 
 
