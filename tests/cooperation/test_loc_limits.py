@@ -94,12 +94,13 @@ def test_the_estimate_is_linear_in_the_batch_and_counts_the_options() -> None:
     # the dense rank test (2.2 m n + 2 n^2) and the kept eigenvectors (n^2 + n), 8 bytes
     # each per problem, against the iterative path's largest term (the checks' 42 per
     # robot): a hand value
-    m, n = 165, 30
+    n = 30
     base = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False,
                                 solver="iterative")
     dense = estimate_solve_bytes(1, 15, 165, n_ends=0, recover=False, start=False)
-    assert dense - base == pytest.approx((2.2 * m * n + 2 * n * n + n * n + n) * 8
-                                         - 42 * 8 * 15, abs=2)
+    # (the iterative path keeps the exact DOP blocks, 3 per robot, and their temporaries
+    # are the dense rank test's, counted on both)
+    assert dense - base == pytest.approx((n * n + n) * 8 - 42 * 8 * 15 - 3 * 8 * 15, abs=2)
 
 
 def test_a_batch_over_the_limit_is_refused_before_work_with_the_estimate_and_fixes(

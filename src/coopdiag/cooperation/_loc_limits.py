@@ -24,7 +24,9 @@ anchor-robot one), 8-byte floats:
 * the flat solve's ``(B, m)`` arrays (ranges, weights, residuals, directions), ``64 m``;
   the sparse solver's block-diagonal system (``scipy.sparse``, SuperLU), ``128 L`` plus
   ``64`` per non-zero of ``J^T W J``; the integrity checks' per-robot arrays (``(B, k)``,
-  ``(B, G, k, 2)`` for ``G`` robot groups); the covariance ``(B, n, n)``;
+  ``(B, G, k, 2)`` for ``G`` robot groups); the covariance ``(B, n, n)``; on the sparse
+  and iterative paths up to ``EXACT_DOP_MAX_ROBOTS`` robots the exact DOP blocks' dense
+  temporaries (as the dense rank test's, chunked: at most twice ``EXACT_CHUNK_BYTES``);
 * the recovery (``recover=True``) restarts the problems that fail a check, two candidate
   solves of three and two times their number: counted for *every* problem (the worst case, e.g. a
   ``sigma`` far below the real noise; measured 1.3-3 times the peak of a batch whose
@@ -43,7 +45,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from coopdiag.cooperation._loc_structure import EXACT_DOP_MAX_ROBOTS
+from coopdiag.cooperation._loc_structure import EXACT_CHUNK_BYTES, EXACT_DOP_MAX_ROBOTS
 from coopdiag.cooperation.solvers import choose
 from coopdiag.errors import ResourceLimitError
 
@@ -157,7 +159,10 @@ def estimate_solve_bytes(
         per = max(per, keep + 3 * max(flat, begin), keep + 3 * keep + 2 * max(flat, begin))
     if starts:
         per = max(per, keep + starts * (flat + (m + n) * _F))  # + the tiled ranges, starts
-    return math.ceil(B * per)
+    exact = 0.0
+    if not dense and k <= EXACT_DOP_MAX_ROBOTS:  # the exact DOP blocks' chunked temporaries
+        exact = min(B * (_JAC * m * n + _GRAM * n * n) * _F, 2.0 * EXACT_CHUNK_BYTES)
+    return math.ceil(B * per + exact)
 
 
 def estimate_for(

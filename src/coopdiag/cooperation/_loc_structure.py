@@ -34,6 +34,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COLLINEAR_CUT_MAX_NODES",
+    "EXACT_CHUNK_BYTES",
+    "EXACT_DOP_MAX_ROBOTS",
     "NULL_RTOL",
     "STATIC_RANK_MAX_ROBOTS",
     "check_structure",
@@ -462,7 +464,7 @@ def localizability_at(
 #: block of ``(J^T W J)^{-1}`` for the dilution of precision (docs/paper-notes.md L19).
 EXACT_DOP_MAX_ROBOTS = 150
 #: Bytes of the (chunk, m, 2k) Jacobians and (chunk, 2k, 2k) matrices of one chunk.
-_EXACT_CHUNK_BYTES = 64 * 2**20
+EXACT_CHUNK_BYTES = 64 * 2**20
 
 
 def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
@@ -470,7 +472,7 @@ def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
     """Each robot's 2x2 block [xx, xy, yy] of ``(J^T W J)^{-1}``, (B, k, 3).
 
     The dense path's eigendecomposition, chunked over the problems (at most
-    :data:`_EXACT_CHUNK_BYTES` at once) and reduced to the diagonal blocks at once: the
+    :data:`EXACT_CHUNK_BYTES` at once) and reduced to the diagonal blocks at once: the
     null space (eigenvalues below :data:`NULL_RTOL` of the largest) makes its robots
     unlocalizable (``unloc``, in place) and is left out of the inverse.
     """
@@ -482,7 +484,7 @@ def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
     G[idx["r0"], idx["c0"]] += 1.0
     G[idx["r1"], idx["c1"]] -= 1.0
     out = np.empty((B, k, 3))
-    step = max(1, _EXACT_CHUNK_BYTES // (8 * (m * n + 2 * n * n)))
+    step = max(1, EXACT_CHUNK_BYTES // (8 * (m * n + 2 * n * n)))
     for c in range(0, B, step):  # chunks of problems
         sl = slice(c, min(c + step, B))
         J = (G[None, :, :, None] * u[sl, :, None, :]).reshape(-1, m, n)
