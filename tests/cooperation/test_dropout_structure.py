@@ -124,3 +124,29 @@ def test_static_two_node_groups_are_found_above_the_networkx_limit() -> None:
         want[C] = True
     assert want[[100, 101, 102, 103, 104]].all()
     np.testing.assert_array_equal(got, want)
+
+
+def test_the_team_flip_uses_the_anchors_measured_in_each_problem() -> None:
+    # review 10e's layout (5 anchors, 3 robots); ranges 2 and 14 unmeasured leave anchor 2
+    # without a measured range: the team's mirror across the line of the 4 others fits
+    # the same data. With NaN for them the team flip reflected across all 5 anchors'
+    # line: 1081 of 1243 positions > 10 sigma off trusted at sigma 0.1 m (0 with the
+    # pairs removed); now both forms flag them (docs/paper-notes.md L21)
+    A = np.array([[4.9235, 3.3582], [3.1561, 6.0586], [9.6056, 4.7858], [6.1097, 1.9683],
+                  [1.0494, 8.7957]])
+    X = np.array([[3.6392, 6.9928], [2.4319, 8.5213], [0.6258, 5.0219]])
+    P = np.array([[0, 5], [1, 5], [2, 5], [3, 5], [4, 5], [0, 6], [1, 6], [4, 6], [5, 6],
+                  [0, 7], [1, 7], [3, 7], [4, 7], [5, 7], [6, 7]])
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    D = np.abs(d + 0.1 * np.random.default_rng(5).standard_normal((400, len(d))))
+    D[:, [2, 14]] = np.nan
+    keep = np.isfinite(D[0])
+    nan = LocalizationProblem(A, P, 3).solve(D, sigma=0.1)
+    removed = LocalizationProblem(A, P[keep], 3).solve(D[:, keep], sigma=0.1)
+    far = np.hypot(*(nan.positions - X).transpose(2, 0, 1)) > 1.0
+    assert far.sum() > 50
+    assert not (far & nan.trusted).any()
+    # the set-up's flip groups still differ between the two forms (from the pair lists):
+    # a few statuses do
+    assert (nan.status == removed.status).mean() >= 0.99

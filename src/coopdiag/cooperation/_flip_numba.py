@@ -96,9 +96,10 @@ def flips(
     (``w / sigma^2``, 0 = unmeasured); W : (B, m) unit weights (1 measured, 0 not);
     pi, pj : (m,) node indices of each equation;
     ptr (k + 1,), eqs (L,), parts (L,): each robot's equations and partner nodes (CSR);
-    iters : refinement iterations; line : (4,) centroid and direction of the team's
-    reflection line; gptr, grob : the groups' robots (CSR); sptr, snodes : the groups'
-    attachment nodes (CSR); line_margin : the anchors' collinearity margin; tiny :
+    iters : refinement iterations; line : (B, 4) centroid and direction of each problem's
+    team reflection line (the best-fit line of its measured anchors); gptr, grob : the
+    groups' robots (CSR); sptr, snodes : the groups' attachment nodes (CSR); line_margin
+    (B,) : the collinearity margin of those anchors; tiny :
     distance floor of the unit vectors; screen : a single-robot or team flip is refined
     only when the points it reflects across have a collinearity margin
     ``sqrt(lambda_min / lambda_max)`` of their scatter at most ``screen`` (else it
@@ -307,12 +308,13 @@ def flips(
             flip_pos[b, r, 1] = by
             flip_cost[b, r] = bc
         # the whole team across the given line
-        if line_margin > screen:
+        if line_margin[b] > screen:
             team_pos[b] = Xb
             team_cost[b] = team0[b]
         else:
             for r in range(k):
-                _reflect_line(Xb[r, 0], Xb[r, 1], line[0], line[1], line[2], line[3], p2)
+                _reflect_line(Xb[r, 0], Xb[r, 1], line[b, 0], line[b, 1], line[b, 2],
+                              line[b, 3], p2)
                 NY[a + r, 0] = p2[0]
                 NY[a + r, 1] = p2[1]
                 move[r] = True

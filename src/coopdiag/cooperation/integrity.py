@@ -251,6 +251,36 @@ def flip_index(
 
 
 
+def _team_lines(problem: LocalizationProblem, W: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Each problem's team reflection line (B, 4) and its anchors' margin (B,).
+
+    The best-fit line of the anchors with a measured range in the problem (all of them,
+    the set-up's line, when every anchor is measured or fewer than 2 are): an anchor
+    without a measured range does not hold the team, whose mirror across the others'
+    line then fits the same ranges (docs/paper-notes.md L21).
+    """
+    fi = problem._flip_index
+    B = W.shape[0]
+    a = problem.n_anchors
+    pi, pj = fi["pi"], fi["pj"]
+    lines = np.broadcast_to(fi["line"], (B, 4)).copy()
+    margins = np.full(B, float(fi["line_margin"]))
+    ends = (pi[:, None] == np.arange(a)) | (pj[:, None] == np.arange(a))  # (m, a)
+    anc = ((W > 0).astype(np.float64) @ ends.astype(np.float64)) > 0  # (B, a)
+    rows = np.flatnonzero((anc.sum(axis=1) >= 2) & ~anc.all(axis=1))
+    if rows.size:
+        w = anc[rows].astype(np.float64)
+        A = problem.anchors
+        c = (w @ A) / w.sum(axis=1, keepdims=True)  # (R, 2)
+        d = A[None, :, :] - c[:, None, :]  # (R, a, 2)
+        S = np.einsum("ra,rai,raj->rij", w, d, d)
+        lam, vec = np.linalg.eigh(S)  # ascending
+        lines[rows, :2] = c
+        lines[rows, 2:] = vec[:, :, 1]
+        margins[rows] = np.sqrt(np.maximum(lam[:, 0], 0.0) / np.maximum(lam[:, 1], 1e-300))
+    return lines, margins
+
+
 def flip_threshold(false_alarm: float) -> float:
     """Smallest cost gap (chi-square units) at which a mirror image is rejected.
 
@@ -362,8 +392,8 @@ def check(
     (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
      need) = _check_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
-        fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, fi["line"],
-        fi["line_margin"], fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
+        fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, *_team_lines(
+            problem, W), fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
         np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, blocks, thr_tab,
         thr_r_tab,
