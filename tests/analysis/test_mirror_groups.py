@@ -106,7 +106,7 @@ def test_flip_groups_keep_every_two_node_group_ahead_of_the_cap() -> None:
 def _brute_small_groups(
     a: int, k: int, pairs: np.ndarray
 ) -> set[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """Every 2- and 3-robot set connected by ranges, with its attachment of >= 3 nodes."""
+    """Every 2- and 3-robot set connected by ranges, attachment >= 3 nodes, <= 1 anchor."""
     import networkx as nx
 
     edges = {(int(i), int(j)) for i, j in pairs} | {(int(j), int(i)) for i, j in pairs}
@@ -121,7 +121,7 @@ def _brute_small_groups(
                 continue
             S = tuple(sorted({v for u in nodes for v in range(a + k)
                               if (u, v) in edges and v not in nodes}))
-            if len(S) >= 3:
+            if len(S) >= 3 and sum(v < a for v in S) <= 1:
                 out.add((C, S))
     return out
 
@@ -129,8 +129,8 @@ def _brute_small_groups(
 @pytest.mark.parametrize("seed", range(6))
 def test_small_groups_match_a_brute_force_search(seed: int) -> None:
     # random networks on 3 anchors and 6 robots (under the cap): the small groups are
-    # exactly the connected 2- and 3-robot sets with an attachment of 3 or more nodes,
-    # less the known ones, the fewest attachment nodes first
+    # exactly the connected 2- and 3-robot sets with an attachment of 3 or more nodes and
+    # at most one anchor, less the known ones, the fewest attachment nodes first
     a, k = 3, 6
     pairs = _random_pairs(seed, a, k, 0.45)
     truth = _brute_small_groups(a, k, pairs)
@@ -146,9 +146,12 @@ def test_small_groups_match_a_brute_force_search(seed: int) -> None:
 
 
 def test_small_groups_are_capped_and_skip_large_networks() -> None:
-    a, k = 3, 12  # every range: 2- and 3-robot sets far beyond the cap
-    pairs = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    a, k = 3, 12  # every robot-robot range, anchor 0 only: sets far beyond the cap
+    pairs = np.array([(0, a + r) for r in range(k)]
+                     + [(a + r, a + q) for r in range(k) for q in range(r + 1, k)])
     assert len(small_groups(a, k, pairs, [])) == SMALL_GROUPS_MAX
+    pairs = np.array([(i, j) for i in range(a + k) for j in range(max(i + 1, a), a + k)])
+    assert small_groups(a, k, pairs, []) == []  # 3 anchors in every attachment
     a, k = 4, 70  # above SUBSET_MAX_NODES: none
     pairs = np.array([(i, a + r) for r in range(k) for i in range(3)])
     assert small_groups(a, k, pairs, []) == []

@@ -454,9 +454,11 @@ def small_groups(
     attachment holds fewer than 2 anchors is not kept, although at a solution its
     attachment can be nearly collinear and its mirror fit the ranges (docs/paper-notes.md
     L17). This returns every connected set of 2 to :data:`SMALL_GROUP_ROBOTS` robots
-    (connected by ranges) with an attachment ``S = N(C) \\ C`` of 3 or more nodes that is
-    not in ``known`` already, the fewest attachment nodes first (then the smallest
-    group), at most :data:`SMALL_GROUPS_MAX`; none above :data:`SUBSET_MAX_NODES` nodes.
+    (connected by ranges) with an attachment ``S = N(C) \\ C`` of 3 or more nodes holding
+    at most one anchor (with 2 anchors :func:`flip_groups` keeps the group: 2 points are
+    always collinear; a 3-node attachment is a cut of :func:`cut_groups`) that is not in
+    ``known`` already, the fewest attachment nodes first (then the smallest group), at
+    most :data:`SMALL_GROUPS_MAX`; none above :data:`SUBSET_MAX_NODES` nodes.
 
     Parameters
     ----------
@@ -491,7 +493,7 @@ def small_groups(
         inside = np.zeros(n, dtype=bool)
         inside[a + np.array(key)] = True
         S = np.flatnonzero(adj[inside].any(axis=0) & ~inside)
-        if S.size >= 3:
+        if S.size >= 3 and np.count_nonzero(S < a) <= 1:  # noqa: SIM300 (nodes below a)
             out.append((np.array(key, dtype=np.intp), S.astype(np.intp)))
     out.sort(key=lambda grp: (grp[1].size, grp[0].size))
     return out[:SMALL_GROUPS_MAX]
