@@ -266,8 +266,11 @@ def _team_lines(problem: LocalizationProblem, W: FloatArray) -> tuple[FloatArray
     pi, pj = fi["pi"], fi["pj"]
     lines = np.broadcast_to(fi["line"], (B, 4)).copy()
     margins = np.full(B, float(fi["line_margin"]))
-    ends = (pi[:, None] == np.arange(a)) | (pj[:, None] == np.arange(a))  # (m, a)
-    anc = ((W > 0).astype(np.float64) @ ends.astype(np.float64)) > 0  # (B, a)
+    eq = np.flatnonzero((pi < a) | (pj < a))  # the anchor-robot equations
+    which = np.where(pi[eq] < a, pi[eq], pj[eq])  # their anchor
+    rows, cols = np.nonzero(W[:, eq] > 0)
+    anc = np.zeros((B, a), dtype=bool)
+    anc[rows, which[cols]] = True
     rows = np.flatnonzero((anc.sum(axis=1) >= 2) & ~anc.all(axis=1))
     if rows.size:
         w = anc[rows].astype(np.float64)
