@@ -125,10 +125,7 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
     }
     spread = float(np.max(np.ptp(A, axis=0)))
     # the signed robot incidence (m, k), dense: only for the dense solvers (O(m k))
-    G = np.zeros((m, k) if dense else (0, k))
-    if dense:
-        G[idx["r0"], idx["c0"]] += 1.0
-        G[idx["r1"], idx["c1"]] -= 1.0
+    G = _incidence(idx, m, k) if dense else np.zeros((0, k))
     c = np.zeros((m, 2))
     c[~isr0] += A[P[~isr0, 0]]
     c[~isr1] -= A[P[~isr1, 1]]
@@ -146,6 +143,14 @@ def index_arrays(A: FloatArray, P: IntArray, k: int, dense: bool) -> dict[str, A
         "_dense_c": c, "_static_ambiguous": static_ambiguous(a, k, P, static_deg),
         "scale": spread if spread > 0 else 1.0,  # the floors scale with the layout
     }
+
+
+def _incidence(idx: dict[str, Any], m: int, k: int) -> FloatArray:
+    """The signed robot incidence (m, k) of the pairs: +1 first end, -1 second end."""
+    G = np.zeros((m, k))
+    G[idx["r0"], idx["c0"]] += 1.0
+    G[idx["r1"], idx["c1"]] -= 1.0
+    return G
 
 
 def static_ambiguous(a: int, k: int, P: IntArray, deg: NDArray[np.int_]) -> BoolArray:
@@ -207,9 +212,31 @@ def units(problem: LocalizationProblem, diff: FloatArray, dist: FloatArray) -> F
 
 def dense_jacobian(problem: LocalizationProblem, u: FloatArray) -> FloatArray:
     """The range Jacobians (B, m, 2k) from the directions u (B, m, 2)."""
+    return _jacobian(problem._dense_G, u)
+
+
+def _jacobian(G: FloatArray, u: FloatArray) -> FloatArray:
+    """The range Jacobians (B, m, 2k) from the signed robot incidence G (m, k) and u."""
     B, m = u.shape[:2]
-    J = problem._dense_G[None, :, :, None] * u[:, :, None, :]
-    return J.reshape(B, m, 2 * problem.n_robots)
+    J = G[None, :, :, None] * u[:, :, None, :]
+    return J.reshape(B, m, 2 * G.shape[1])
+
+
+def _eig_inverse(J: FloatArray, W: FloatArray, unloc: BoolArray
+                 ) -> tuple[FloatArray, FloatArray]:
+    """Eigenvectors and inverted eigenvalues of ``H = J^T W J`` (B, 2k, 2k), (B, 2k).
+
+    The numerical null space (eigenvalues below :data:`NULL_RTOL` times the largest) is
+    left out of the inverse (0) and makes the robots with a component in it
+    unlocalizable (``unloc`` (B, k), in place).
+    """
+    evals, evecs = np.linalg.eigh((J * W[..., None]).transpose(0, 2, 1) @ J)
+    small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300  # (B, 2k)
+    if small.any():
+        nullw = np.sum((evecs**2) * small[:, None, :], axis=2)
+        unloc |= nullw.reshape(J.shape[0], -1, 2).sum(-1) > 1e-6
+    inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+    return evecs, inv
 
 
 def sparse_jacobian(problem: LocalizationProblem, u: FloatArray) -> sp.csr_matrix:
@@ -444,18 +471,11 @@ def localizability_at(
     covariance : ndarray (B, 2k, 2k) or None
     eig : (evecs, inv), ndarray (B, k, 3) or None
     """
-    B = u.shape[0]
     k = problem.n_robots
     cov: FloatArray | None = None
     if dense:
         J = dense_jacobian(problem, u)
-        JwT = (J * W[..., None]).transpose(0, 2, 1)
-        evals, evecs = np.linalg.eigh(JwT @ J)
-        small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300  # (B, 2k)
-        if small.any():
-            nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(B, k, 2).sum(-1)
-            unloc |= nullw > 1e-6
-        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+        evecs, inv = _eig_inverse(J, W, unloc)
         if want_cov and Wcov is None:
             cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
         elif want_cov and Wcov is not None:
@@ -491,21 +511,15 @@ def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
     B, m = W.shape
     k = problem.n_robots
     n = 2 * k
-    idx = problem._idx
-    G = np.zeros((m, k))
-    G[idx["r0"], idx["c0"]] += 1.0
-    G[idx["r1"], idx["c1"]] -= 1.0
+    fi = problem._flip_index
+    G = fi.get("incidence")
+    if G is None:  # once per problem
+        G = fi["incidence"] = _incidence(problem._idx, m, k)
     out = np.empty((B, k, 3))
     step = max(1, EXACT_CHUNK_BYTES // (8 * (m * n + 2 * n * n)))
     for c in range(0, B, step):  # chunks of problems
         sl = slice(c, min(c + step, B))
-        J = (G[None, :, :, None] * u[sl, :, None, :]).reshape(-1, m, n)
-        evals, evecs = np.linalg.eigh((J * W[sl, :, None]).transpose(0, 2, 1) @ J)
-        small = evals <= NULL_RTOL * evals[:, -1:] + 1e-300
-        if small.any():
-            nullw = np.sum((evecs**2) * small[:, None, :], axis=2).reshape(-1, k, 2).sum(-1)
-            unloc[sl] |= nullw > 1e-6
-        inv = np.where(small, 0.0, 1.0 / np.where(small, 1.0, evals))
+        evecs, inv = _eig_inverse(_jacobian(G, u[sl]), W[sl], unloc[sl])
         V = evecs.reshape(-1, k, 2, n)
         out[sl, :, 0] = np.einsum("brn,bn->br", V[:, :, 0] ** 2, inv)
         out[sl, :, 1] = np.einsum("brn,brn,bn->br", V[:, :, 0], V[:, :, 1], inv)
