@@ -211,7 +211,9 @@ def flip_index(
 
     Each robot's equations and partner nodes (CSR ``ptr``, ``eqs``, ``parts``), the
     equations' nodes (``pi``, ``pj``), the anchors' best-fit line (``line``: centroid,
-    direction) and the groups of :func:`~coopdiag.analysis.mirror_groups.cut_groups` and
+    direction), the anchor-robot equations and their anchor (``anchor_eqs``,
+    ``anchor_of_eq``: each problem's measured anchors) and the groups of
+    :func:`~coopdiag.analysis.mirror_groups.cut_groups` and
     :func:`~coopdiag.analysis.mirror_groups.small_groups` (CSR ``gptr``/``grob`` robots,
     ``sptr``/``snodes`` attachment nodes, ``member`` (G, k) bool, ``gscreen`` (G,) the
     margin screen at the solution, ``inf`` for the set-up groups).
@@ -220,6 +222,8 @@ def flip_index(
     end_s, end_r, end_p = idx["end_s"], idx["end_r"], idx["end_p"]
     order = np.argsort(end_r, kind="stable")
     ptr = np.concatenate([[0], np.cumsum(np.bincount(end_r, minlength=k))]).astype(np.int64)
+    a = anchors.shape[0]
+    anchor_eqs = np.flatnonzero((pairs[:, 0] < a) | (pairs[:, 1] < a))  # anchor-robot
     c = anchors.mean(axis=0)
     _, _, vt = np.linalg.svd(anchors - c)
     groups = cut_groups(anchors.shape[0], k, pairs, anchors)
@@ -246,6 +250,9 @@ def flip_index(
         "pj": np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
         "line": np.array([c[0], c[1], vt[0, 0], vt[0, 1]]),
         "line_margin": collinearity_margin(anchors),
+        "anchor_eqs": anchor_eqs,
+        "anchor_of_eq": np.where(pairs[anchor_eqs, 0] < a, pairs[anchor_eqs, 0],
+                                 pairs[anchor_eqs, 1]),
         "gptr": gptr, "grob": grob, "sptr": sptr, "snodes": snodes, "member": member,
         "gscreen": gscreen,
     }
@@ -263,14 +270,11 @@ def _team_lines(problem: LocalizationProblem, W: FloatArray) -> tuple[FloatArray
     fi = problem._flip_index
     B = W.shape[0]
     a = problem.n_anchors
-    pi, pj = fi["pi"], fi["pj"]
     lines = np.broadcast_to(fi["line"], (B, 4)).copy()
     margins = np.full(B, float(fi["line_margin"]))
-    eq = np.flatnonzero((pi < a) | (pj < a))  # the anchor-robot equations
-    which = np.where(pi[eq] < a, pi[eq], pj[eq])  # their anchor
-    rows, cols = np.nonzero(W[:, eq] > 0)
+    rows, cols = np.nonzero(W[:, fi["anchor_eqs"]] > 0)
     anc = np.zeros((B, a), dtype=bool)
-    anc[rows, which[cols]] = True
+    anc[rows, fi["anchor_of_eq"][cols]] = True
     rows = np.flatnonzero((anc.sum(axis=1) >= 2) & ~anc.all(axis=1))
     if rows.size:
         w = anc[rows].astype(np.float64)
