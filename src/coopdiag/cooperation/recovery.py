@@ -202,15 +202,8 @@ def recover(
     n = need.size
     rows = [(0, j) for j in range(3)] + [(1, j) for j in range(2)]
 
-    def cost(o: dict[str, Any]) -> FloatArray:
-        c: integrity.Integrity = o["checks"]
-        if sig is not None:
-            return np.asarray(c.chi2, dtype=np.float64)
-        return np.asarray(o["residual_rms"], dtype=np.float64) ** 2
-
     old_x = out["solved"][need].copy()
-    old_c = _cost(out, sig)[need]
-    base = cost(out)[need]
+    base = _cost(out, sig)[need]
     base_unloc = out["unlocalizable"][need].sum(axis=1)
     best = base.copy()
     pick = np.full(n, -1)
@@ -218,7 +211,7 @@ def recover(
     for c_idx, (ci, j) in enumerate(rows):
         o = cands[ci]
         sl = slice(j * n, (j + 1) * n)
-        cc = cost(o)[sl]
+        cc = _cost(o, sig)[sl]
         extra_iters += o["iterations"][sl]
         ok = (cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
         best = np.where(ok, cc, best)
@@ -234,7 +227,7 @@ def recover(
     done = need[recovered[need]]
     if done.size:  # the replaced solution, when close in cost, is an alternative
         at = np.searchsorted(need, done)
-        mark_alternatives(problem, out, old_x[at][None], old_c[at][None], done,
+        mark_alternatives(problem, out, old_x[at][None], base[at][None], done,
                           _unit(problem, out, sig)[done], sig, opts.false_alarm)
     return recovered
 
