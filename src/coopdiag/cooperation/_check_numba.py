@@ -23,7 +23,7 @@ from coopdiag.cooperation._flip_numba import flips
 @njit(cache=True)
 def check_all(
     A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line, line_margin, gptr, grob, sptr,
-    snodes, tiny, screen, member, unloc, tol_met, have_sigma, evecs, inv, cov_blocks,
+    snodes, tiny, screen, member, unloc, tol_met, have_sigma, cov_blocks,
     thr_tab, thr_r_tab, gap_min, max_dop, floor, unit_floor, tol, same_noise, conv_step, pair_max,
     pair_iters, pair_screen, polish_gap, polish_iters, solo_lo, solo_screen,
     grp_polish_gap, gscreen,
@@ -31,10 +31,9 @@ def check_all(
     """:func:`flips`, then every per-robot decision of ``integrity.check`` in one pass.
 
     Extra parameters: member (G, k) group membership; unloc (B, k); tol_met (B,);
-    have_sigma; evecs (B, 2k, 2k), inv (B, 2k): the dense path's eigenvectors and inverse
-    eigenvalues of ``J^T W J``; cov_blocks (B, k, 3): else each robot's 2x2 block
-    [xx, xy, yy] of ``(J^T W J)^{-1}`` (both B = 0: use the inverse of each robot's own
-    2x2 block of ``J^T W J``, a lower bound); thr_tab (m + 1,):
+    have_sigma; cov_blocks (B, k, 3): each robot's 2x2 block [xx, xy, yy] of
+    ``(J^T W J)^{-1}`` (B = 0: use the inverse of each robot's own 2x2 block of
+    ``J^T W J``, a lower bound); thr_tab (m + 1,):
     the problem's chi-square threshold by dof; thr_r_tab (k + 1, L + 1): a robot's
     threshold by [localizable robots, dof_r]; floor: distance floor of "refines back";
     unit_floor: floor of the residual variance without sigma; same_noise: the "refines
@@ -58,7 +57,6 @@ def check_all(
     B, k = X.shape[0], X.shape[1]
     m = pi.shape[0]
     G = gptr.shape[0] - 1
-    use_eig = evecs.shape[0] > 0
     use_blocks = cov_blocks.shape[0] > 0
     status = np.zeros((B, k), dtype=np.int8)
     T = np.empty(B)
@@ -111,18 +109,7 @@ def check_all(
         gsame = True
         for r in range(k):
             # dilution of precision (per unit range noise)
-            if use_eig:
-                cxx = 0.0
-                cxy = 0.0
-                cyy = 0.0
-                for n in range(2 * k):
-                    vx = evecs[b, 2 * r, n]
-                    vy = evecs[b, 2 * r + 1, n]
-                    cxx += vx * vx * inv[b, n]
-                    cxy += vx * vy * inv[b, n]
-                    cyy += vy * vy * inv[b, n]
-                fin = math.isfinite(cxx) and math.isfinite(cyy)
-            elif use_blocks:
+            if use_blocks:
                 cxx, cxy, cyy = cov_blocks[b, r, 0], cov_blocks[b, r, 1], cov_blocks[b, r, 2]
                 fin = math.isfinite(cxx) and math.isfinite(cyy)
             else:

@@ -136,7 +136,7 @@ def solve_flat(
 
     want_cov = use_dense if opts.covariance is None else bool(opts.covariance)
     u = problem._units(diff, dist)
-    cov, eig = localizability_at(problem, u, W, unloc, use_dense, want_cov,
+    cov, dop_blocks = localizability_at(problem, u, W, unloc, use_dense, want_cov,
                                  None if wts is None else Ws)
 
     tolerance_met = conv.copy()
@@ -148,7 +148,7 @@ def solve_flat(
         # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
         Wc = W * integrity.inliers(res, sig, opts.false_alarm)
     chk = integrity.check(problem, Xs, Dz, Wc, unloc, tolerance_met, sig, opts.false_alarm,
-                          opts.max_dop, opts.tol, eig, ambiguous)
+                          opts.max_dop, opts.tol, dop_blocks, ambiguous)
     any_unloc = unloc.any()
     if any_unloc:
         conv = conv & ~unloc.any(axis=1)
@@ -161,5 +161,6 @@ def solve_flat(
         "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
         "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
         "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
-        "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, eig, ambiguous.copy()),
+        "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, dop_blocks,
+                       ambiguous.copy()),
     }

@@ -452,7 +452,7 @@ def _masked_inverse(Hb: FloatArray, unloc: BoolArray) -> FloatArray:
 def localizability_at(
     problem: LocalizationProblem, u: FloatArray, W: FloatArray, unloc: BoolArray,
     dense: bool, want_cov: bool, Wcov: FloatArray | None = None,
-) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | FloatArray | None]:
+) -> tuple[FloatArray | None, FloatArray | None]:
     """Flag the robots the solution does not determine (in ``unloc``); the covariance.
 
     ``W`` (B, m) the measured mask; ``Wcov`` (B, m) the solve's per-pair weights
@@ -461,15 +461,15 @@ def localizability_at(
     eigendecomposition returned for the DOP stay those of ``J^T W J`` (docs/paper-notes.md L15).
 
     Dense: the numerical null space of ``H = J^T W J`` (eigenvalues below ``NULL_RTOL``
-    times the largest); the eigendecomposition (eigenvectors, inverted eigenvalues) is
-    returned for the integrity checks' DOP. Else the local 2x2-block test
+    times the largest); the robots' 2x2 blocks of ``H^{-1}`` (B, k, 3) are returned for
+    the integrity checks' DOP (:func:`_dop_blocks`). Else the local 2x2-block test
     (:func:`flat_blocks`) and, up to :data:`EXACT_DOP_MAX_ROBOTS` robots, the robots'
     exact 2x2 blocks of ``H^{-1}`` (B, k, 3) for the DOP (:func:`_exact_blocks`).
 
     Returns
     -------
     covariance : ndarray (B, 2k, 2k) or None
-    eig : (evecs, inv), ndarray (B, k, 3) or None
+    dop_blocks : ndarray (B, k, 3) or None
     """
     k = problem.n_robots
     cov: FloatArray | None = None
@@ -480,7 +480,7 @@ def localizability_at(
             cov = (evecs * inv[:, None, :]) @ evecs.transpose(0, 2, 1)
         elif want_cov and Wcov is not None:
             cov = _masked_inverse(((J * Wcov[..., None]).transpose(0, 2, 1)) @ J, unloc)
-        return cov, (evecs, inv)
+        return cov, _dop_blocks(evecs, inv)
     # no (2k x 2k) eigendecomposition kept here: the local test on each robot's own 2x2
     # block of H (measured range directions all parallel: undetermined)
     unloc |= flat_blocks(problem, u, W)
@@ -519,10 +519,16 @@ def _exact_blocks(problem: LocalizationProblem, u: FloatArray, W: FloatArray,
     step = max(1, EXACT_CHUNK_BYTES // (8 * (m * n + 2 * n * n)))
     for c in range(0, B, step):  # chunks of problems
         sl = slice(c, min(c + step, B))
-        evecs, inv = _eig_inverse(_jacobian(G, u[sl]), W[sl], unloc[sl])
-        V = evecs.reshape(-1, k, 2, n)
-        out[sl, :, 0] = np.einsum("brn,bn->br", V[:, :, 0] ** 2, inv)
-        out[sl, :, 1] = np.einsum("brn,brn,bn->br", V[:, :, 0], V[:, :, 1], inv)
-        out[sl, :, 2] = np.einsum("brn,bn->br", V[:, :, 1] ** 2, inv)
+        out[sl] = _dop_blocks(*_eig_inverse(_jacobian(G, u[sl]), W[sl], unloc[sl]))
+    return out
+
+
+def _dop_blocks(evecs: FloatArray, inv: FloatArray) -> FloatArray:
+    """Each robot's 2x2 block [xx, xy, yy] of ``V diag(inv) V^T``, (B, k, 3)."""
+    V = evecs.reshape(evecs.shape[0], -1, 2, evecs.shape[2])
+    out = np.empty((*V.shape[:2], 3))
+    out[:, :, 0] = np.einsum("brn,bn->br", V[:, :, 0] ** 2, inv)
+    out[:, :, 1] = np.einsum("brn,brn,bn->br", V[:, :, 0], V[:, :, 1], inv)
+    out[:, :, 2] = np.einsum("brn,bn->br", V[:, :, 1] ** 2, inv)
     return out
 

@@ -349,7 +349,6 @@ def _thresholds(
 _FULL_TABLE = 4096
 
 
-_NO_EIG = (np.zeros((0, 0, 0)), np.zeros((0, 0)))
 _NO_BLOCKS = np.zeros((0, 0, 3))
 
 
@@ -364,16 +363,15 @@ def check(
     false_alarm: float,
     max_dop: float,
     tol: float,
-    eig: tuple[FloatArray, FloatArray] | FloatArray | None,
+    dop_blocks: FloatArray | None,
     structural: BoolArray | None = None,
 ) -> Integrity:
     """Run every check on solutions X (B, k, 2, finite: unlocalizable robots at 0).
 
-    ``W`` (B, m) is the measured mask as weights, ``eig`` the dense path's eigenvectors
-    (B, 2k, 2k) and inverse eigenvalues (B, 2k, 0 on the null space) of ``J^T W J`` when
-    known, or the robots' 2x2 blocks (B, k, 3) of its inverse (the sparse paths up to
-    ``_loc_structure.EXACT_DOP_MAX_ROBOTS`` robots), for the robots' covariance blocks;
-    ``sigma`` (m,) or None. One compiled pass
+    ``W`` (B, m) is the measured mask as weights, ``dop_blocks`` the robots' 2x2 blocks
+    (B, k, 3) of ``(J^T W J)^{-1}`` when known (the dense path; the sparse paths up to
+    ``_loc_structure.EXACT_DOP_MAX_ROBOTS`` robots), else None (each robot's own block
+    bounds them); ``sigma`` (m,) or None. One compiled pass
     (``_check_numba.check_all``) computes every per-robot sum, flip and decision. The
     equations of an unlocalizable robot are left out of every test (its position is
     not determined: the tests would read its placeholder); ``structural`` (B, k), the
@@ -392,18 +390,14 @@ def check(
     Wn = W / (sigma * sigma) if sigma is not None else W
     fi = problem._flip_index
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
-    blocks = _NO_BLOCKS
-    if isinstance(eig, np.ndarray):
-        evecs, inv, blocks = *_NO_EIG, np.ascontiguousarray(eig)
-    else:
-        evecs, inv = _NO_EIG if eig is None else eig
+    blocks = _NO_BLOCKS if dop_blocks is None else np.ascontiguousarray(dop_blocks)
     (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
      need) = _check_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
         fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, *_team_lines(
             problem, W), fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
         1e-12 * problem.scale, FLIP_SCREEN, fi["member"], np.ascontiguousarray(unloc),
-        np.ascontiguousarray(tolerance_met), have_sigma, evecs, inv, blocks, thr_tab,
+        np.ascontiguousarray(tolerance_met), have_sigma, blocks, thr_tab,
         thr_r_tab,
         flip_threshold(false_alarm), float(max_dop), 1e-9 * problem.scale,
         (1e-9 * problem.scale) ** 2, float(tol), SAME_NOISE, CONVERGED_STEP, PAIR_MAX,

@@ -392,9 +392,9 @@ class LocalizationProblem:
             sig = integrity.pooled_sigma(out["checks"], out["residual_rms"],
                                          out["check_args"][1], self.n_equations)
             if sig is not None:  # the checks again, at the batch's estimated noise
-                Dz, Wc, unl, tmet, tl, eig, amb = out["check_args"]
+                Dz, Wc, unl, tmet, tl, blocks, amb = out["check_args"]
                 out["checks"] = integrity.check(self, out["solved"], Dz, Wc, unl, tmet, sig,
-                                                opts.false_alarm, opts.max_dop, tl, eig, amb)
+                                                opts.false_alarm, opts.max_dop, tl, blocks, amb)
         recovered = np.zeros(B, dtype=bool)
         if opts.recover:
             recovered = recover_failed(self, Df, out, sig, opts)
