@@ -77,3 +77,51 @@ def test_group_flips_are_deterministic(layout) -> None:
     _, r2 = _solve(layout, n=20)
     assert np.array_equal(r1.status, r2.status)
     assert np.array_equal(r1.positions, r2.positions, equal_nan=True)
+
+
+# fmt: off
+CLUSTERS_A = np.array(
+    [[0.749436480669, 15.761509235295], [11.132101546885, 7.649020863189], [11.083311711975,
+    5.196074611601], [1.637010491769, 8.792952420058]])
+CLUSTERS_X_TRUE = np.array(
+    [[11.056083468923, 11.176963212164], [10.658732248171, 11.717728820486], [16.714188314087,
+    15.591250688671], [16.653202688269, 16.054174387779], [16.739237118067, 16.061275139774]])
+CLUSTERS_P = np.array(
+    [[0, 4], [1, 4], [2, 4], [3, 4], [0, 5], [1, 5], [2, 5], [3, 5], [4, 5], [1, 6], [2, 6], [4,
+    6], [5, 6], [1, 7], [2, 7], [4, 7], [5, 7], [6, 7], [1, 8], [2, 8], [4, 8], [5, 8], [6, 8],
+    [7, 8]])
+CLUSTERS_SIGMA = 0.3
+CLUSTERS_D = np.array(
+    [11.441351542831, 4.394971733999, 5.726398594905, 9.168351716563, 10.827170758059,
+    4.57122402319, 6.43924440012, 9.632401690449, 1.727393823163, 9.450099370662, 12.175635785807,
+    6.487440837591, 7.252520640346, 10.682637343005, 12.718034182954, 7.838700337361,
+    7.594931666382, 0.442249357188, 10.596701702807, 12.243150196697, 7.463624229066,
+    7.6531898509, 0.999112979825, 0.22994632352])
+# fmt: on
+
+
+def _truth_chi2(A, P, D, X, sigma):
+    """The chi-square at the cost's minimum nearest the truth (scipy least_squares)."""
+    from scipy.optimize import least_squares
+
+    def resid(x):
+        nodes = np.vstack([A, x.reshape(-1, 2)])
+        return (np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T) - D) / sigma
+
+    return 2.0 * least_squares(resid, X.ravel(), xtol=1e-15, ftol=1e-15, gtol=1e-15).cost
+
+
+def test_an_alternative_within_the_flip_threshold_makes_its_robots_ambiguous() -> None:
+    """Cluster layout (review 10e r3): robots 2-4 40 sigma off at chi2 31.24.
+
+    The truth's minimum (scipy from the truth) is at 31.88; the group (2, 3, 4) flipped
+    across its attachment and refined with every robot free reaches it only when the
+    robots' simultaneous steps are damped (they overshot into a 2-cycle before).
+    """
+    A, P, D, X, s = CLUSTERS_A, CLUSTERS_P, CLUSTERS_D, CLUSTERS_X_TRUE, CLUSTERS_SIGMA
+    c_min = _truth_chi2(A, P, D, X, s)
+    res = cd.localize(A, P, D, sigma=s, n_robots=len(X))
+    err = np.hypot(*(res.positions - X).T)
+    assert res.chi2 < c_min  # the answer fits better: the data do not tell them apart
+    assert np.all(err[2:] > 10 * s)
+    assert res.status[2:].tolist() == [3, 3, 3] and not res.trusted[2:].any()

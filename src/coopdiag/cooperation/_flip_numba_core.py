@@ -141,17 +141,25 @@ def _jacobi(N, move, a, d, wn, pi, pj, iters, tiny, best, H, eq, one,
     n, rest = _touched(N, a, move, pi, pj, wn, term0, eq)
     cost = rest + _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H)
     best[:, :] = N[a:]
+    scale = 1.0
     for _ in range(iters):
         for r in range(k):
             if move[r]:
                 _step(H[r], one)
-                N[a + r, 0] += one[0]
-                N[a + r, 1] += one[1]
+                N[a + r, 0] += scale * one[0]
+                N[a + r, 1] += scale * one[1]
         cn = rest + _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H)
         if cn < cost:
             done = cost - cn <= _SETTLED * cost
             cost = cn
             best[:, :] = N[a:]
-            if done:
+            if done and scale == 1.0:
                 break
+            scale = min(1.0, 2.0 * scale)
+        else:
+            # the robots' simultaneous steps overshot (coupled robots): back to the
+            # best point, its blocks again, half the step (a descent method)
+            N[a:] = best
+            _evaluate(N, a, move, pi, pj, d, wn, tiny, eq, n, H)
+            scale *= 0.5
     return cost

@@ -79,7 +79,7 @@ from coopdiag.cooperation._loc_structure import (
     sparse_jacobian,
     units,
 )
-from coopdiag.cooperation.recovery import multi_start
+from coopdiag.cooperation.recovery import multi_start, restart_suspects
 from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
 from coopdiag.cooperation.starts import multilateration
@@ -398,6 +398,7 @@ class LocalizationProblem:
         recovered = np.zeros(B, dtype=bool)
         if opts.recover:
             recovered = recover_failed(self, Df, out, sig, opts)
+            recovered |= restart_suspects(self, Df, out, sig, opts)
         if opts.starts:
             recovered |= multi_start(self, Df, out, sig, opts)
         return assemble_localization_result(out, recovered, batch_shape, opts.method, self.solver,

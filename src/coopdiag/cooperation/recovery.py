@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import chdtri
 
 from coopdiag.cooperation import integrity
 
@@ -38,10 +39,20 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["adopt", "mark_alternatives", "multi_start", "recover"]
+__all__ = ["IMPROVE", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS", "SUSPECT_STARTS", "adopt",
+           "mark_alternatives", "multi_start", "recover", "restart_suspects"]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
 IMPROVE = 1.0
+#: A problem whose chi-square passes the test but exceeds its ``1 - SUSPECT_LEVEL``
+#: quantile is restarted (:func:`restart_suspects`): a wrong basin fits worse than the
+#: truth's, so its chi-square sits in the tail (docs/paper-notes.md L22) ...
+SUSPECT_LEVEL = 0.05
+#: ... from this many random points ...
+SUSPECT_STARTS = 4
+#: ... when it has at most this many robots (random starts do not reach a large team's
+#: other minima; the team engine warm-starts them from the last trusted fix).
+SUSPECT_MAX_ROBOTS = 32
 
 
 def adopt(out: dict[str, Any], src: dict[str, Any], rows_src: NDArray[Any],
@@ -79,35 +90,102 @@ def multi_start(
     returns the problems whose solution was replaced, (B,) bool.
     """
     B, _ = Df.shape
-    n_starts, seed, false_alarm = int(opts.starts), int(opts.seed), opts.false_alarm
+    n_starts = int(opts.starts)
+    rng = np.random.default_rng(int(opts.seed))
+    lo, hi = _start_box(problem)
+    X0 = rng.uniform(lo, hi, (n_starts * B, problem.n_robots, 2))
+    return _restart(problem, Df, out, sig, opts, np.arange(B), X0.reshape(n_starts, B, -1, 2))
+
+
+def restart_suspects(
+    problem: LocalizationProblem,
+    Df: FloatArray,
+    out: dict[str, Any],
+    sig: FloatArray | None,
+    opts: SolveOptions,
+) -> BoolArray:
+    """Restart the problems that pass the consistency test in its upper tail (module notes).
+
+    A problem of at most :data:`SUSPECT_MAX_ROBOTS` robots with a trusted robot whose
+    chi-square exceeds the ``1 - SUSPECT_LEVEL`` quantile (but not the test's threshold)
+    is solved again from :data:`SUSPECT_STARTS` random points, the same for every
+    problem (drawn from ``opts.seed``, so a problem's result does not depend on its
+    batch), in chunks of at most ``B / SUSPECT_STARTS`` problems (the memory of the
+    batch); as :func:`multi_start`, the lowest cost is kept and a configuration of
+    comparable cost makes the robots it moves ambiguous. Returns the problems whose
+    solution was replaced, (B,) bool.
+    """
+    B = Df.shape[0]
+    recovered = np.zeros(B, dtype=bool)
+    chk: integrity.Integrity = out["checks"]
     k = problem.n_robots
-    rng = np.random.default_rng(seed)
+    if sig is None or k > SUSPECT_MAX_ROBOTS:
+        return recovered
+    dof = chk.dof.astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        tail = chdtri(np.maximum(dof, 1.0), SUSPECT_LEVEL)
+        rows = np.flatnonzero((dof > 0) & (chk.chi2 > tail) & ~(chk.chi2 > chk.chi2_threshold)
+                              & (chk.status == integrity.OK).any(axis=1))
+    if rows.size == 0:
+        return recovered
+    lo, hi = _start_box(problem)
+    X0 = np.random.default_rng(int(opts.seed)).uniform(lo, hi, (SUSPECT_STARTS, 1, k, 2))
+    step = max(1, B // SUSPECT_STARTS)
+    for c in range(0, rows.size, step):
+        part = rows[c:c + step]
+        X0p = np.repeat(X0, part.size, axis=1)  # a writable copy: the solve works in place
+        recovered |= _restart(problem, Df, out, sig, opts, part, X0p)
+    return recovered
+
+
+def _start_box(problem: LocalizationProblem) -> tuple[FloatArray, FloatArray]:
+    """The random starts' box: the anchors' bounding box grown by a quarter of its size."""
     A = problem.anchors
     lo, hi = A.min(axis=0), A.max(axis=0)
     grow = 0.25 * (hi - lo)
-    X0 = rng.uniform(lo - grow, hi + grow, (n_starts * B, k, 2))
-    o = problem._solve_flat(np.tile(Df, (n_starts, 1)), X0, sig,
-                            dataclasses.replace(opts, two_phase=True))
-    unit = _unit(problem, out, sig)
-    c0 = _cost(out, sig)
-    cs = _cost(o, sig).reshape(n_starts, B)
-    same_unloc = np.all(o["unlocalizable"].reshape(n_starts, B, k) == out["unlocalizable"],
+    return lo - grow, hi + grow
+
+
+def _restart(
+    problem: LocalizationProblem,
+    Df: FloatArray,
+    out: dict[str, Any],
+    sig: FloatArray | None,
+    opts: SolveOptions,
+    rows: NDArray[np.intp],
+    X0: FloatArray,
+) -> BoolArray:
+    """Solve the problems ``rows`` of ``out`` again from ``X0`` (n, R, k, 2); keep the best.
+
+    The lowest cost replaces the solution when lower by more than :data:`IMPROVE`; every
+    configuration met (the old solution included) of comparable cost makes the robots it
+    moves ambiguous (:func:`mark_alternatives`). Returns (B,) bool: the replaced ones.
+    """
+    B = Df.shape[0]
+    n_starts, R, k = X0.shape[0], rows.size, problem.n_robots
+    o = problem._solve_flat(np.tile(Df[rows], (n_starts, 1)), X0.reshape(n_starts * R, k, 2),
+                            sig, dataclasses.replace(opts, two_phase=True))
+    unit = _unit(problem, out, sig)[rows]
+    c0 = _cost(out, sig)[rows]
+    cs = _cost(o, sig).reshape(n_starts, R)
+    same_unloc = np.all(o["unlocalizable"].reshape(n_starts, R, k) == out["unlocalizable"][rows],
                         axis=2)
     cs = np.where(same_unloc & np.isfinite(cs), cs, np.inf)
-    Ys = o["solved"].reshape(n_starts, B, k, 2)
+    Ys = o["solved"].reshape(n_starts, R, k, 2)
     j = np.argmin(cs, axis=0)
-    cj = cs[j, np.arange(B)]
+    cj = cs[j, np.arange(R)]
     better = cj < c0 - IMPROVE * unit
-    recovered: NDArray[np.bool_] = np.array(better, dtype=bool)
-    dst = np.flatnonzero(better)
-    old = out["solved"].copy()
-    if dst.size:
-        adopt(out, o, j[dst] * B + dst, dst)
+    recovered = np.zeros(B, dtype=bool)
+    recovered[rows[better]] = True
+    old = out["solved"][rows]
+    src = np.flatnonzero(better)
+    if src.size:
+        adopt(out, o, j[src] * R + src, rows[src])
     # every configuration met (the old solution included), against the kept one
-    C = np.concatenate([cs, c0[None]], axis=0)  # (n + 1, B)
+    C = np.concatenate([cs, c0[None]], axis=0)  # (n + 1, R)
     Y = np.concatenate([Ys, old[None]], axis=0)
-    mark_alternatives(problem, out, Y, C, np.arange(B), unit, sig, false_alarm)
-    out["iterations"] += o["iterations"].reshape(n_starts, B).sum(axis=0)
+    mark_alternatives(problem, out, Y, C, rows, unit, sig, opts.false_alarm)
+    out["iterations"][rows] += o["iterations"].reshape(n_starts, R).sum(axis=0)
     return recovered
 
 

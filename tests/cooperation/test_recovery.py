@@ -1,0 +1,99 @@
+"""The recovery's restarts (cooperation/recovery.py) on layouts of the third review (10e).
+
+The layout and range draw are the reviewer's (``rev10e/repro/r6_island_mg_inf.py``); the
+independent truth is scipy ``least_squares`` started at the true positions (the minimum of
+the cost nearest the truth).
+"""
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+from scipy.stats import chi2
+
+from coopdiag import LocalizationProblem, localize
+from coopdiag.cooperation import recovery
+
+# fmt: off
+ISLAND_A = np.array(
+    [[1.291752807892, 0.300132169576], [9.630359264936, -0.257663955507], [-0.093923949819,
+    10.263821668559], [9.509273732718, 10.015223449883]])
+ISLAND_X_TRUE = np.array(
+    [[8.452105787426, 8.765995827252], [3.191997162448, 2.413745292998], [7.347448208673,
+    8.099247756556], [5.519341929882, 4.791937225846], [2.844548678373, 6.503077634624],
+    [14.76271461923, 8.466395187693], [13.66084367949, 7.634248717462]])
+ISLAND_P = np.array(
+    [[0, 4], [0, 5], [0, 6], [0, 7], [0, 8], [1, 4], [1, 5], [1, 6], [1, 7], [1, 8], [2, 4], [2,
+    5], [2, 6], [2, 7], [2, 8], [3, 4], [3, 5], [3, 6], [3, 7], [3, 8], [4, 5], [4, 6], [4, 7],
+    [4, 8], [4, 10], [5, 6], [5, 7], [5, 8], [5, 10], [6, 7], [6, 8], [6, 9], [7, 8], [7, 9], [7,
+    10], [8, 9], [9, 10]])
+ISLAND_SIGMA = 0.3
+ISLAND_D = np.array(
+    [11.177100642737, 3.095545748295, 10.055550052169, 5.72659531301, 6.418215979471,
+    9.086082058007, 6.373098475869, 8.939162734676, 6.718484427835, 9.585069872299,
+    8.370229661812, 8.444513167157, 7.312658216023, 7.544429256938, 4.284608811818,
+    1.319235922038, 9.887649004552, 2.670229364798, 6.589688931938, 7.013695098275,
+    8.182345248684, 1.23558737602, 5.342931736696, 6.657655122616, 6.027328044655, 6.974157323026,
+    3.717567728916, 4.331809736803, 12.268911993217, 3.542261774009, 5.15284606798,
+    7.855716680959, 2.978530838826, 10.342290978602, 8.671664023301, 12.064245054816,
+    1.642244966466])
+# fmt: on
+
+
+def truth_minimum(A, P, D, X, sigma):
+    """The cost's minimum nearest the truth (scipy) and its chi-square."""
+    def resid(x):
+        nodes = np.vstack([A, x.reshape(-1, 2)])
+        return (np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T) - D) / sigma
+
+    sol = least_squares(resid, X.ravel(), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return sol.x.reshape(-1, 2), 2.0 * sol.cost
+
+
+def test_a_wrong_basin_in_the_chi_square_tail_is_restarted() -> None:
+    """Island layout: robot 6 30 sigma off at chi2 49.37 (threshold 49.73) was trusted."""
+    A, P, D, X, s = ISLAND_A, ISLAND_P, ISLAND_D, ISLAND_X_TRUE, ISLAND_SIGMA
+    X_min, c_min = truth_minimum(A, P, D, X, s)
+    old = localize(A, P, D, sigma=s, n_robots=len(X), recover=False)
+    # the premise: without the recovery the solve ends in the wrong basin, in the tail
+    assert np.hypot(*(old.positions[6] - X[6])) > 10 * s
+    assert chi2.sf(old.chi2, old.dof) < recovery.SUSPECT_LEVEL
+    assert old.chi2 <= old.chi2_threshold and old.trusted[6]
+    res = localize(A, P, D, sigma=s, n_robots=len(X))
+    assert bool(res.recovered)
+    assert float(res.chi2) == pytest.approx(c_min, abs=1e-6)
+    np.testing.assert_allclose(res.positions, X_min, atol=1e-6)
+    err = np.hypot(*(res.positions - X).T)
+    assert not np.any(res.trusted & (err > 10 * s))
+
+
+def test_a_problem_outside_the_tail_is_not_restarted() -> None:
+    """A consistent fix below the tail quantile: the result is that of recover=False."""
+    rng = np.random.default_rng(5)
+    A, X = ISLAND_A, ISLAND_X_TRUE
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[ISLAND_P[:, 0]] - nodes[ISLAND_P[:, 1]]).T)
+    prob = LocalizationProblem(A, ISLAND_P, len(X))
+    D = d + 0.01 * rng.standard_normal((40, d.size))
+    plain = prob.solve(D, sigma=0.01, recover=False)
+    quiet = chi2.sf(plain.chi2, plain.dof) > recovery.SUSPECT_LEVEL
+    assert quiet.sum() >= 30
+    res = prob.solve(D, sigma=0.01)
+    np.testing.assert_array_equal(res.positions[quiet], plain.positions[quiet])
+    np.testing.assert_array_equal(res.status[quiet], plain.status[quiet])
+    assert not res.recovered[quiet].any()
+
+
+@pytest.mark.parametrize("batch", [1, 5, 37])
+def test_the_restarts_do_not_depend_on_the_batch(batch: int) -> None:
+    """The same starts for every suspect, in chunks: a problem's result is its own."""
+    A, P, X, s = ISLAND_A, ISLAND_P, ISLAND_X_TRUE, ISLAND_SIGMA
+    rng = np.random.default_rng(11)
+    nodes = np.vstack([A, X])
+    d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
+    D = np.vstack([ISLAND_D, np.abs(d + s * rng.standard_normal((batch - 1, d.size)))])
+    prob = LocalizationProblem(A, P, len(X))
+    res = prob.solve(D, sigma=s)
+    alone = prob.solve(D[:1], sigma=s)
+    np.testing.assert_array_equal(res.positions[:1], alone.positions)
+    np.testing.assert_array_equal(res.status[:1], alone.status)
+    assert bool(res.recovered[0])
