@@ -9,6 +9,7 @@ import pytest
 
 from coopdiag.analysis.mirror_groups import (
     MAX_GROUPS,
+    SMALL_GROUP_ROBOTS,
     SMALL_GROUPS_MAX,
     cut_groups,
     flip_groups,
@@ -106,12 +107,12 @@ def test_flip_groups_keep_every_two_node_group_ahead_of_the_cap() -> None:
 def _brute_small_groups(
     a: int, k: int, pairs: np.ndarray
 ) -> set[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """Every 2- and 3-robot set connected by ranges, attachment >= 3 nodes, <= 1 anchor."""
+    """Every set of 2 to 4 robots connected by ranges, attachment >= 3 nodes, <= 1 anchor."""
     import networkx as nx
 
     edges = {(int(i), int(j)) for i, j in pairs} | {(int(j), int(i)) for i, j in pairs}
     out = set()
-    for size in (2, 3):
+    for size in range(2, SMALL_GROUP_ROBOTS + 1):
         for C in combinations(range(k), size):
             nodes = [a + r for r in C]
             g = nx.Graph()
@@ -126,13 +127,19 @@ def _brute_small_groups(
     return out
 
 
-@pytest.mark.parametrize("seed", range(6))
+def test_the_brute_force_cases_hold_groups_of_every_size() -> None:
+    sizes = {len(C) for seed in range(8)
+             for C, _ in _brute_small_groups(3, 7, _random_pairs(seed, 3, 7, 0.35))}
+    assert sizes == set(range(2, SMALL_GROUP_ROBOTS + 1))
+
+
+@pytest.mark.parametrize("seed", range(8))
 def test_small_groups_match_a_brute_force_search(seed: int) -> None:
-    # random networks on 3 anchors and 6 robots (under the cap): the small groups are
-    # exactly the connected 2- and 3-robot sets with an attachment of 3 or more nodes and
-    # at most one anchor, less the known ones, the fewest attachment nodes first
-    a, k = 3, 6
-    pairs = _random_pairs(seed, a, k, 0.45)
+    # random networks on 3 anchors and 7 robots (under the cap): the small groups are
+    # exactly the connected sets of 2 to 4 robots with an attachment of 3 or more nodes
+    # and at most one anchor, less the known ones, the fewest attachment nodes first
+    a, k = 3, 7
+    pairs = _random_pairs(seed, a, k, 0.35)
     truth = _brute_small_groups(a, k, pairs)
     assert len(truth) <= SMALL_GROUPS_MAX
     got = small_groups(a, k, pairs, [])

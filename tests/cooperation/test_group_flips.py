@@ -97,6 +97,23 @@ CLUSTERS_D = np.array(
     6.487440837591, 7.252520640346, 10.682637343005, 12.718034182954, 7.838700337361,
     7.594931666382, 0.442249357188, 10.596701702807, 12.243150196697, 7.463624229066,
     7.6531898509, 0.999112979825, 0.22994632352])
+CHAIN_A = np.array(
+    [[0.049943024405, -0.37842360294], [4.137345810139, -0.032843057869], [-0.045077671434,
+    3.703259787391], [3.522093199079, 4.229674492271]])
+CHAIN_X_TRUE = np.array(
+    [[4.491102703861, 3.034194891056], [5.420802878058, 3.094047657209], [8.896625408602,
+    3.402776925622], [9.804262282492, 0.846283252333], [12.402291330366, 2.376735465792],
+    [12.86958568716, 2.055857880437], [18.018318665155, 3.535201397392]])
+CHAIN_P = np.array(
+    [[1, 4], [1, 5], [1, 7], [2, 4], [2, 5], [3, 4], [3, 5], [3, 6], [4, 5], [4, 6], [4, 7], [5,
+    6], [5, 7], [5, 8], [6, 7], [6, 8], [6, 9], [7, 8], [7, 9], [7, 10], [8, 9], [8, 10], [9, 10]])
+CHAIN_SIGMA = 0.1
+CHAIN_D = np.array(
+    [3.208330322851, 3.348400423717, 5.674987472545, 4.414686642628, 5.61726780744,
+    1.530557805185, 2.208088769694, 5.6161189176, 0.95010310586, 4.214205476077, 5.69391444491,
+    3.597119322752, 4.891341797782, 7.15043968602, 2.762823021652, 3.6497632754, 4.179655427483,
+    2.953373667954, 3.291289905242, 8.694765625078, 0.664692924783, 5.673608902645,
+    5.488363585903])
 # fmt: on
 
 
@@ -125,3 +142,18 @@ def test_an_alternative_within_the_flip_threshold_makes_its_robots_ambiguous() -
     assert res.chi2 < c_min  # the answer fits better: the data do not tell them apart
     assert np.all(err[2:] > 10 * s)
     assert res.status[2:].tolist() == [3, 3, 3] and not res.trusted[2:].any()
+
+
+def test_a_four_robot_group_nearly_collinear_at_the_solution_is_flagged() -> None:
+    """Chain layout (review 10e r1): robot 2 39 sigma off at chi2 5.84, trusted before.
+
+    The group of robots (2, 4, 5, 6) hangs on one anchor and 3 robots whose margin is
+    0.08 at the answer (above the set-up screen: only one anchor is known there); its
+    refined mirror is within the flip threshold: the moved robots are ambiguous.
+    """
+    A, P, D, X, s = CHAIN_A, CHAIN_P, CHAIN_D, CHAIN_X_TRUE, CHAIN_SIGMA
+    res = cd.localize(A, P, D, sigma=s, n_robots=len(X))
+    err = np.hypot(*(res.positions - X).T)
+    assert err[2] > 10 * s and res.chi2 < _truth_chi2(A, P, D, X, s)
+    assert not np.any(res.trusted & (err > 10 * s))
+    assert res.status[2] == 3

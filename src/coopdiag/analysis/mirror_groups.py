@@ -68,7 +68,7 @@ SUBSET_MAX_NODES = 64
 #: attachment have a collinearity margin at most this (the integrity checks' screen).
 GROUP_SCREEN = 0.25
 #: :func:`small_groups`: connected robot sets of 2 up to this many robots ...
-SMALL_GROUP_ROBOTS = 3
+SMALL_GROUP_ROBOTS = 4
 #: ... at most this many of them (the fewest attachment nodes first).
 SMALL_GROUPS_MAX = 64
 
@@ -480,12 +480,19 @@ def small_groups(
     adj = np.zeros((n, n), dtype=bool)
     adj[pairs[:, 0], pairs[:, 1]] = adj[pairs[:, 1], pairs[:, 0]] = True
     radj = adj[a:, a:]
-    level = {tuple(sorted((int(i), int(j)))) for i, j in zip(*np.nonzero(np.triu(radj)),
-                                                            strict=True)}
+    seen = adj[a:, :a]  # (k, a) the anchors each robot ranges to
+
+    def few_anchors(C: tuple[int, ...]) -> bool:
+        # the anchors of an attachment only grow with the group (anchors are never in
+        # it): a set ranging to 2 or more is dropped with every set grown from it
+        return int(np.count_nonzero(seen[list(C)].any(axis=0))) <= 1
+
+    level = {C for i, j in zip(*np.nonzero(np.triu(radj)), strict=True)
+             if few_anchors(C := (int(i), int(j)))}
     sets = set(level)
     for _ in range(SMALL_GROUP_ROBOTS - 2):  # grow each set by one ranged robot
-        level = {tuple(sorted((*C, int(t)))) for C in level
-                 for t in np.flatnonzero(radj[list(C)].any(axis=0)) if t not in C}
+        level = {G for C in level for t in np.flatnonzero(radj[list(C)].any(axis=0))
+                 if t not in C and few_anchors(G := tuple(sorted((*C, int(t)))))}
         sets |= level
     have = {tuple(C.tolist()) for C, _ in known}
     out = []
