@@ -55,7 +55,7 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   minimum moves its partners too), and a robot outside the pair search (more than
   :data:`PAIR_MAX` partners, or margin above :data:`PAIR_SCREEN`) is reflected across its
   partners' best-fit line up to a margin of :data:`SOLO_SCREEN` (0.3).
-  *Small groups* (docs/paper-notes.md L17): every connected set of 2 or 3 robots whose
+  *Small groups* (docs/paper-notes.md L17, L22): every connected set of 2 to 4 robots whose
   attachment holds at most one anchor
   (:func:`~coopdiag.analysis.mirror_groups.small_groups`, at most 64, networks up to 64
   nodes)

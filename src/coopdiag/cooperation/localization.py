@@ -312,7 +312,11 @@ class LocalizationProblem:
         recover : bool
             When a problem fails its consistency test or a flip of lower cost exists,
             solve again from the flipped and the trilateration starts and keep the lowest
-            cost (``recovered`` says where it did).
+            cost (``recovered`` says where it did); with ``sigma``, a problem of at most
+            32 robots whose chi-square passes in the test's upper 5 % tail is solved again
+            from 4 random starts (drawn from ``seed``), the lowest cost kept and a
+            distinct configuration of comparable cost making the robots it moves
+            ambiguous (:func:`coopdiag.cooperation.recovery.restart_suspects`).
         starts : int
             Random restarts per problem (default 0): the lowest cost is kept and a
             distinct configuration of comparable cost makes the robots it moves

@@ -19,6 +19,17 @@ bounding box grown by a quarter of its size), batched, and then per problem:
 
 The cost is ``n`` solves: an opt-in for cold starts (the team engine, warm-started from
 the last trusted fix, does not use it).
+
+Two recoveries run by default (``recover=True``): :func:`recover` restarts a problem that
+failed a check (an inconsistent robot, a flip of lower cost) from its flipped and
+trilateration starts; :func:`restart_suspects` restarts one that *passed* its
+chi-square test in the upper tail (above the ``1 - SUSPECT_LEVEL`` quantile, 5 %) from
+:data:`SUSPECT_STARTS` random points, up to :data:`SUSPECT_MAX_ROBOTS` robots, kept and
+marked as above (docs/paper-notes.md L22): a solve in a wrong basin fits worse than the
+truth's minimum, so its chi-square sits in the tail while still under the threshold.
+Under the null hypothesis 5 % of the problems are restarted (measured with
+``benchmarks/bench_integrity.py``, 344 000 problems: ``solve`` with the recovery 18.0 ->
+22.2 s, of which the solves alone 13.5 s).
 """
 
 from __future__ import annotations
