@@ -487,8 +487,9 @@ def small_groups(
         # it): a set ranging to 2 or more is dropped with every set grown from it
         return int(np.count_nonzero(seen[list(C)].any(axis=0))) <= 1
 
-    level = {C for i, j in zip(*np.nonzero(np.triu(radj)), strict=True)
-             if few_anchors(C := (int(i), int(j)))}
+    level: set[tuple[int, ...]] = {
+        C for i, j in zip(*np.nonzero(np.triu(radj)), strict=True)
+        if few_anchors(C := (int(i), int(j)))}
     sets = set(level)
     for _ in range(SMALL_GROUP_ROBOTS - 2):  # grow each set by one ranged robot
         level = {G for C in level for t in np.flatnonzero(radj[list(C)].any(axis=0))
