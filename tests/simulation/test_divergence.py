@@ -115,3 +115,14 @@ def test_divergence_note_gives_onset_scale_meaning_and_advice():
     assert m and float(m[1]) == pytest.approx(5 * float(m[2]), rel=0.01), note
     assert note.endswith("; ADVICE")
     assert "control.heading" not in note  # no advice that ignores the settings
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_in_place_distance_is_numpys_norm_bit_for_bit(seed: int) -> None:
+    from coopdiag.simulation.divergence import _norm2
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(40, 9, 2)) * 10.0 ** rng.uniform(-6, 6, (40, 9, 1))
+    b = rng.normal(size=(40, 9, 2))
+    want = np.linalg.norm(a - b, axis=2)
+    np.testing.assert_array_equal(_norm2(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]), want)

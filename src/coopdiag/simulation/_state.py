@@ -157,10 +157,16 @@ class Series(NamedTuple):
     f: FloatArray
 
     @classmethod
-    def empty(cls, T: int, R: int, n: int, p: int, r: int) -> Series:
-        """All-NaN series of ``T`` samples."""
+    def empty(cls, T: int, R: int, n: int, p: int, r: int, parallel: bool = False) -> Series:
+        """All-NaN series of ``T`` samples (``parallel``: filled by every core)."""
         def nan(*shape: int) -> FloatArray:
-            return np.full(shape, np.nan)
+            if not parallel:
+                return np.full(shape, np.nan)
+            from coopdiag.simulation._kernels import fill_parallel
+
+            a = np.empty(shape)
+            fill_parallel(a.reshape(-1), np.nan)
+            return a
 
         return cls(x=nan(T, R, n), xh=nan(T, R, n), y=nan(T, R, p), u=nan(T, R, r),
                    fh=nan(T, R, r), res=nan(T, R), ref=nan(T, R, n), f=nan(T, R, r))

@@ -74,13 +74,15 @@ class Store:
         Where the files go (streamed); None: in memory.
     K : int
         Ranging instants (rows of the fix files).
+    parallel : bool
+        Fill the chunk buffer on every core (the parallel kernel's runs).
     """
 
     def __init__(self, T: int, R: int, n: int, p: int, r: int, timing: Timing, rows: int,
-                 directory: Path | None, K: int) -> None:
+                 directory: Path | None, K: int, parallel: bool = False) -> None:
         self.T, self.R, self.rows, self.timing = T, R, rows, timing
         self.directory = directory
-        self.buf = Series.empty(rows, R, n, p, r)
+        self.buf = Series.empty(rows, R, n, p, r, parallel)
         self.row0 = 0
         self.files: dict[str, NpyRows] = {}
         self.fix_files: dict[str, NpyRows] = {}

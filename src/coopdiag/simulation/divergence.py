@@ -41,6 +41,14 @@ GROWING_SCALES = 2.0
 MIN_SCALE = 1.0
 
 
+def _norm2(dx: NDArray[np.float64], dy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sqrt(dx^2 + dy^2)`` in place, as ``np.linalg.norm`` of the pairs (bit for bit)."""
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
+
+
 def tracking_divergence(
     time: NDArray[np.float64],
     state: NDArray[np.float64],
@@ -76,10 +84,16 @@ def tracking_divergence(
     if int(keep.sum()) < 8:
         return ()
     t = np.asarray(time)[keep]
-    err = np.linalg.norm(state[keep, :, :2] - reference[keep, :, :2], axis=2)  # (T', R)
+    # the samples kept are a tail of the run (time grows): views, not copies (a large
+    # team's series are hundreds of MB, and each fresh temporary costs its page faults)
+    i0 = int(np.argmax(keep))
+    rows = slice(i0, None) if bool(keep[i0:].all()) else keep
+    err = _norm2(state[rows, :, 0] - reference[rows, :, 0],
+                 state[rows, :, 1] - reference[rows, :, 1])  # (T', R)
     ref = reference[:, :, :2]
     centre = 0.5 * (np.nanmin(ref, axis=0) + np.nanmax(ref, axis=0))  # (R, 2)
-    scale = np.maximum(MIN_SCALE, np.nanmax(np.linalg.norm(ref - centre, axis=2), axis=0))
+    scale = np.maximum(MIN_SCALE, np.nanmax(
+        _norm2(reference[:, :, 0] - centre[:, 0], reference[:, :, 1] - centre[:, 1]), axis=0))
     with np.errstate(invalid="ignore"):
         peak = np.nanmax(np.where(np.isfinite(err), err, -np.inf), axis=0)
         t_end = t[-1]

@@ -236,7 +236,8 @@ def _run(
     T = N // every + 1
     ranging_steps = list(range(0, N + 1, S.ranging_every))
     rows = T if directory is None else chunk_rows(T, R, n, S.timing, options.chunk_values)
-    store = Store(T, R, n, p, r, S.timing, rows, directory, len(ranging_steps))
+    parallel = options.use_parallel(R)
+    store = Store(T, R, n, p, r, S.timing, rows, directory, len(ranging_steps), parallel)
     L = S.latency_steps
     # the kernel runs from one event (a ranging instant or a fix's arrival) to the next
     events = sorted(set(ranging_steps) | {k + L for k in ranging_steps if k + L <= N})
@@ -294,7 +295,6 @@ def _run(
         np.copyto(st.fix, pred + gain * (pos - pred), where=keep)
         np.copyto(st.odo_fix, odo_snap, where=keep)
 
-    parallel = options.use_parallel(R)
     bar, report = _progress(progress, N)
     stop = -1
     initialized = False
