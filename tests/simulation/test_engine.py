@@ -323,8 +323,9 @@ def test_robot_outside_its_neighbourhood_widens_it(monkeypatch):
     assert r.fix_converged[1:].all()
 
 
-@pytest.mark.parametrize("engine", ["numba", "numpy"])
-def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine):
+@pytest.mark.parametrize(("engine", "parallel"),
+                         [("numba", False), ("numpy", False), ("numba", True)])
+def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine, parallel):
     # A huge fault drives robot 0 to inf at t = 1 s: the run stops there, keeps a finite
     # last sample for every robot (not only those before robot 0 in the loop) and says so.
     scn = paper.with_overrides(
@@ -335,7 +336,8 @@ def test_a_diverging_run_is_cut_short_with_every_robot_stored(paper, engine):
         }
     )
     with np.errstate(all="ignore"):
-        res = simulate(scn, engine=engine)
+        res = simulate(scn, engine=engine,
+                       options=EngineOptions(parallel=parallel, parallel_above=1))
     assert res.time[-1] == pytest.approx(1.0)
     assert np.isfinite(res.state).all()
     assert np.isfinite(res.residual).all()

@@ -358,10 +358,6 @@ def run_steps(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cove
     return _first_stop(stops)
 
 
-#: Elements per block of :func:`fill_parallel` (2 MB of float64: one huge page).
-FILL_BLOCK = 262144
-
-
 @njit(cache=True, parallel=True)
 def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma: no cover
     """:func:`run_steps` with the chunks spread over the cores (``prange``; same numbers).
@@ -379,17 +375,3 @@ def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma
                                 ser)
     return _first_stop(stops)
 
-
-@njit(cache=True, parallel=True)
-def fill_parallel(a, value):  # pragma: no cover
-    """Set every element of the 1-D array ``a`` to ``value``, the cores sharing the blocks.
-
-    The stored series of a large team are hundreds of MB: their first touch (the page
-    faults) is most of their cost, and it splits over the cores (docs/architecture.md,
-    "A large team's run").
-    """
-    n = a.shape[0]
-    blocks = (n + FILL_BLOCK - 1) // FILL_BLOCK
-    for b in prange(blocks):
-        for i in range(b * FILL_BLOCK, min(n, (b + 1) * FILL_BLOCK)):
-            a[i] = value

@@ -157,16 +157,10 @@ class Series(NamedTuple):
     f: FloatArray
 
     @classmethod
-    def empty(cls, T: int, R: int, n: int, p: int, r: int, parallel: bool = False) -> Series:
-        """All-NaN series of ``T`` samples (``parallel``: filled by every core)."""
+    def empty(cls, T: int, R: int, n: int, p: int, r: int, fill: bool = True) -> Series:
+        """All-NaN series of ``T`` samples (``fill=False``: not yet filled, ``np.empty``)."""
         def nan(*shape: int) -> FloatArray:
-            if not parallel:
-                return np.full(shape, np.nan)
-            from coopdiag.simulation._kernels import fill_parallel
-
-            a = np.empty(shape)
-            fill_parallel(a.reshape(-1), np.nan)
-            return a
+            return np.full(shape, np.nan) if fill else np.empty(shape)
 
         return cls(x=nan(T, R, n), xh=nan(T, R, n), y=nan(T, R, p), u=nan(T, R, r),
                    fh=nan(T, R, r), res=nan(T, R), ref=nan(T, R, n), f=nan(T, R, r))

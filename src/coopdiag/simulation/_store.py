@@ -14,11 +14,19 @@ periods (:func:`chunk_rows`), and the kernel runs on the shifted steps ``k - c``
 block's and the timing's indices shifted alike (:meth:`Store.shifted`): every ``k %
 period`` and every index ``k - kb`` is unchanged, so the numbers are the same bit for bit
 and the kernel is unchanged.
+
+A parallel run's in-memory series are hundreds of MB for a large team (1000 robots x
+100 s: about 330 MB), and their first touch, the page faults of setting them to NaN,
+costs seconds on a virtual machine whose memory the host backs lazily: a background
+thread (:class:`_Filler`) fills them in order of samples while the run goes on (numpy
+releases the GIL), and the kernel waits only for the rows it is about to write
+(:meth:`Store.ready`); :meth:`Store.finish` waits for the rest.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +53,51 @@ def chunk_rows(T: int, R: int, width: int, timing: Timing, values: int) -> int:
     unit = period // every  # samples per common period
     want = max(1, values // max(R * width, 1))
     return min(T, max(unit, want // unit * unit))
+
+
+class _Filler:
+    """Sets a :class:`Series` to NaN on a background thread, :data:`ROWS` samples at a time."""
+
+    #: Samples per step of the fill (then the waiting run may go on).
+    ROWS = 8
+
+    def __init__(self, buf: Series, rows: int) -> None:
+        self.buf, self.rows, self.done = buf, rows, 0
+        self._cond = threading.Condition()
+        self._stop = False
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="coopdiag-fill", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            for r0 in range(0, self.rows, self.ROWS):
+                if self._stop:
+                    return
+                r1 = min(self.rows, r0 + self.ROWS)
+                for a in self.buf:
+                    a[r0:r1].fill(np.nan)
+                with self._cond:
+                    self.done = r1
+                    self._cond.notify_all()
+        except BaseException as exc:  # e.g. MemoryError: handed to the waiting run
+            with self._cond:
+                self._error = exc
+                self.done = self.rows
+                self._cond.notify_all()
+
+    def wait(self, rows: int) -> None:
+        """Block until the first ``rows`` samples are filled."""
+        with self._cond:
+            while self.done < rows:
+                self._cond.wait()
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> None:
+        """Stop filling (a failed run) and join the thread."""
+        self._stop = True
+        self._thread.join()
 
 
 class FixArrays:
@@ -75,14 +128,17 @@ class Store:
     K : int
         Ranging instants (rows of the fix files).
     parallel : bool
-        Fill the chunk buffer on every core (the parallel kernel's runs).
+        A parallel run: in memory, the series are filled on a background thread (module
+        notes).
     """
 
     def __init__(self, T: int, R: int, n: int, p: int, r: int, timing: Timing, rows: int,
                  directory: Path | None, K: int, parallel: bool = False) -> None:
         self.T, self.R, self.rows, self.timing = T, R, rows, timing
         self.directory = directory
-        self.buf = Series.empty(rows, R, n, p, r, parallel)
+        background = parallel and directory is None
+        self.buf = Series.empty(rows, R, n, p, r, fill=not background)
+        self._filler = _Filler(self.buf, rows) if background else None
         self.row0 = 0
         self.files: dict[str, NpyRows] = {}
         self.fix_files: dict[str, NpyRows] = {}
@@ -123,6 +179,12 @@ class Store:
         tm = self.timing
         return (tm._replace(n_steps=tm.n_steps - c),
                 blk._replace(kb=blk.kb - c, ke=blk.ke - c, j0=blk.j0 - c // tm.sensor_every))
+
+    def ready(self, k1: int) -> None:
+        """Wait until the buffer's samples of the steps before ``k1`` are set to NaN."""
+        if self._filler is not None:
+            every = self.timing.store_every
+            self._filler.wait(min(self.rows, (k1 - 1) // every + 1 - self.row0))
 
     def store_inputs(self, blk: Block, k0: int, k1: int) -> None:
         """The reference and the fault of the stored steps of ``[k0, k1)`` (from ``blk``)."""
@@ -171,6 +233,8 @@ class Store:
         reached (a run that stopped on a non-finite value) filled with NaN / False / -1.
         """
         if not self.streamed:
+            if self._filler is not None:
+                self._filler.wait(self.rows)
             R = self.R
             fx = FixArrays(
                 np.asarray(fixes.time, dtype=np.float64),
@@ -196,5 +260,7 @@ class Store:
 
     def close(self) -> None:
         """Close every open file (after a failure; the target discards the folder)."""
+        if self._filler is not None:
+            self._filler.stop()
         for f in (*self.files.values(), *self.fix_files.values()):
             f.close()

@@ -378,6 +378,7 @@ def _advance_stored(
     while k < k1:
         c, b = store.step0, min(k1, store.step_end)
         tm, sblk = store.shifted(blk)
+        store.ready(b)
         stop = _advance(S, engine, parallel, k - c, b - c, sblk, st, store.buf, tm)
         store.store_inputs(blk, k, b)
         if stop >= 0:
