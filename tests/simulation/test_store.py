@@ -7,7 +7,7 @@ import pytest
 
 from coopdiag.simulation._ranging import FixLog
 from coopdiag.simulation._state import Timing
-from coopdiag.simulation._store import _Filler, Store
+from coopdiag.simulation._store import Store, _Filler
 
 TIMING = Timing(n_steps=1000, dt=0.01, sensor_every=1, control_every=1, store_every=10,
                 alpha=0.1)
