@@ -91,3 +91,43 @@ def test_pbh_counts_a_defective_unobservable_block_once(size: int) -> None:
         warnings.simplefilter("ignore")
         modes = cd.pbh_unobservable_modes(Q @ A @ Q.T, C @ Q.T)
     assert modes.size == size
+
+
+# review 10d F1: after state units x = diag(10^U(-4, 4)) z (condition 1e6) the staircase
+# (reliable) found the 2 modes and PBH none: its eigenvalues were 1e-7 off in relative terms
+SYS52_A = np.array([[1.3774032862564745e+00, -4.0330579508583091e+04, -1.1090824700139249e+06],
+                    [-2.3947900634409111e-06, 8.1026790577801622e-01, 9.9417882503494273e+00],
+                    [-1.1270636806804016e-06, 4.1898379887247164e-02, 6.1459832656191249e-01]])
+SYS52_C = np.array([[1.1512746090481380e-04, 1.2840638345692319e+01, 5.0689553549332565e+01]])
+
+
+def test_pbh_confirms_the_staircase_modes_of_the_reviewers_system() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rep = cd.observability(SYS52_A, SYS52_C)
+        pbh = cd.pbh_unobservable_modes(SYS52_A, SYS52_C)
+    assert rep.rank == 1 and rep.reliable
+    np.testing.assert_allclose(np.sort_complex(pbh), [-0.263576958782485, 2.451779646414505],
+                               rtol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_pbh_counts_what_a_reliable_staircase_finds_under_wide_state_units(seed: int) -> None:
+    rng = np.random.default_rng(1000 + seed)
+    n, r = int(rng.integers(3, 9)), 0
+    r = int(rng.integers(1, n))
+    A, C, modes = known(seed, n, r, int(rng.integers(1, 3)))
+    Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    A, C = Q @ A @ Q.T, C @ Q.T
+    d = 10.0 ** rng.uniform(-4, 4, n)  # x = diag(d) z
+    Az, Cz = A * d[None, :] / d[:, None], C * d[None, :]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = cd.observability(Az, Cz)
+    if not (rep.reliable and rep.rank == r):
+        pytest.skip("the staircase itself is unreliable here (reported as such)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no disagreement
+        pbh = cd.pbh_unobservable_modes(Az, Cz)
+    assert pbh.size == modes.size == n - r
+    np.testing.assert_allclose(np.sort_complex(pbh), modes, rtol=1e-6, atol=1e-9)

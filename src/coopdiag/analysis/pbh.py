@@ -38,6 +38,21 @@ def _pbh_deficiency(Am: FloatArray, Cm: FloatArray, lam: complex, tol: float | N
     return int(n - int(np.sum(sv > tl)))
 
 
+def _match(stair: ComplexArray, ev: ComplexArray) -> list[complex | None]:
+    """Each staircase mode's distinct eigenvalue of A, the closest pairs first (greedy)."""
+    out: list[complex | None] = [None] * stair.size
+    if stair.size == 0 or ev.size == 0:
+        return out
+    dist = np.abs(stair[:, None] - ev[None, :])
+    used: set[int] = set()
+    for flat in np.argsort(dist, axis=None, kind="stable"):
+        i, j = divmod(int(flat), ev.size)
+        if out[i] is None and j not in used:
+            out[i] = complex(ev[j])
+            used.add(j)
+    return out
+
+
 def _component_modes(
     Am: FloatArray, Cm: FloatArray, t: float | None
 ) -> tuple[list[complex], list[str]]:
@@ -57,13 +72,20 @@ def _component_modes(
         Cm = unit_rows(Cu * dsc[None, :]) * (a_norm if a_norm > 0.0 else 1.0)
     out: list[complex] = []
     disagree: list[str] = []
-    for lam in stair:
-        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
-            out.append(complex(lam))
-        else:
-            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
     ev = np.linalg.eigvals(Am)
     ctol = np.sqrt(_EPS) * a_norm  # relative to the system's scale (unit of time)
+    # the staircase's eigenvalues carry its own rounding (eps times the norm of the
+    # unbalanced A: 1e-7 to 1e-3 relative after a change of state units of condition 1e6),
+    # the balanced A's are accurate: each staircase mode is matched to a distinct
+    # eigenvalue of A, nearest first, and confirmed at either (docs/paper-notes.md O7)
+    match = _match(stair, ev)
+    for lam, mu in zip(stair, match, strict=True):
+        if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
+            out.append(complex(lam))  # (a defective mode: A's eigenvalues spread, A22's not)
+        elif mu is not None and _pbh_deficiency(Am, Cm, mu, t) > 0:
+            out.append(mu)
+        else:
+            disagree.append(f"{complex(lam):.4g} (staircase: unobservable, PBH: observable)")
     groups: list[list[complex]] = []
     for lam in ev[np.lexsort((ev.imag, ev.real))]:
         for g in groups:
@@ -100,7 +122,11 @@ def pbh_unobservable_modes(
       unobservable block ``A22`` and at every eigenvalue of A (grouped when closer than
       ``sqrt(eps) * ||A||_2``). Testing at the ``A22`` eigenvalues finds defective
       modes whose computed eigenvalues of A spread by ``eps^(1/k)`` (a Jordan block of size
-      k), where ``[λI - A; C]`` at the spread values is not numerically singular.
+      k), where ``[λI - A; C]`` at the spread values is not numerically singular; an
+      ``A22`` eigenvalue that fails is tried again at its own distinct eigenvalue of the
+      balanced A (matched nearest first): after a change of state units the staircase's
+      eigenvalues carry its rounding, up to 1e-3 relative at a condition of 1e8, and the
+      matched eigenvalue is returned (docs/paper-notes.md O7).
     * *how many*: algebraic multiplicity, the number of ``A22`` eigenvalues the PBH test
       confirms (the geometric multiplicity, ``n - rank``, undercounts Jordan blocks).
 
