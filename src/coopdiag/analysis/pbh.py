@@ -78,7 +78,7 @@ def _component_modes(
     # unbalanced A: 1e-7 to 1e-3 relative after a change of state units of condition 1e6),
     # the balanced A's are accurate: each staircase mode is matched to a distinct
     # eigenvalue of A, nearest first, and confirmed at either (docs/paper-notes.md O7)
-    match = _match(stair, ev)
+    match = _match(stair, ev.astype(np.complex128))
     for lam, mu in zip(stair, match, strict=True):
         if _pbh_deficiency(Am, Cm, complex(lam), t) > 0:
             out.append(complex(lam))  # (a defective mode: A's eigenvalues spread, A22's not)
