@@ -10,8 +10,9 @@ the mirror, all trusted.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-import pytest
 
 from coopdiag import localizability
 from coopdiag.cooperation import integrity
@@ -53,7 +54,8 @@ def test_layout_is_the_reviewers() -> None:
 
 
 def test_two_node_cluster_is_ambiguous_in_every_solve() -> None:
-    with pytest.warns(LocalizabilityWarning, match="not flip-tested"):
+    with warnings.catch_warnings():  # every candidate group kept (docs/paper-notes.md L23)
+        warnings.simplefilter("error", LocalizabilityWarning)
         r = localize(A, PAIRS, _ranges(PAIRS, 16, 0), sigma=SIGMA)
     err = np.linalg.norm(r.positions - X, axis=-1)
     mirrored = (err[:, CLUSTER] > 1.0).all(axis=1)
@@ -74,9 +76,11 @@ def test_one_more_range_to_a_third_node_makes_it_trusted() -> None:
     tied = np.vstack([PAIRS, [[0, 5 + CLUSTER[0]]]])  # robot 2 to anchor 0
     rep = localizability(A, 14, tied, positions=X, sigma=SIGMA)
     assert rep.globally_unique is True and rep.ambiguous == ()
-    # the localizer's per-solve test keeps 32 of the 178 candidate groups on 3+ nodes and
-    # says so; the analysis above examined all of them
-    with pytest.warns(LocalizabilityWarning, match="146 candidate mirror groups"):
+    # the localizer's per-solve test keeps all 178 candidate groups on 3+ nodes (the first
+    # 32 by rank always flipped, the others when nearly collinear at the solution), as
+    # the analysis above examined them: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LocalizabilityWarning)
         r = localize(A, tied, _ranges(tied, 16, 1), sigma=SIGMA)
     err = np.linalg.norm(r.positions - X, axis=-1)
     assert err.max() < 0.2 and not r.ambiguous.any()
@@ -87,7 +91,8 @@ def test_two_node_cluster_stays_ambiguous_when_a_range_drops_out() -> None:
     # a dropout elsewhere switches to the per-solve structure: the mirror flag must survive
     D = _ranges(PAIRS, 4, 3)
     D[:, int(np.flatnonzero((PAIRS == [5, 6]).all(axis=1))[0])] = np.nan
-    with pytest.warns(LocalizabilityWarning):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LocalizabilityWarning)
         r = localize(A, PAIRS, D, sigma=SIGMA)
     assert r.ambiguous[:, CLUSTER].all()
     assert not r.trusted[:, CLUSTER].any()

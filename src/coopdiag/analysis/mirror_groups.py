@@ -80,6 +80,7 @@ def cut_groups(
     anchors: FloatArray | None = None,
     *,
     limit: bool = True,
+    max_groups: int = MAX_GROUPS,
 ) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
     """Robot groups attached to the rest of the network through 2 or 3 nodes.
 
@@ -97,7 +98,7 @@ def cut_groups(
     With ``anchors`` (their positions), the groups of :func:`flip_groups` are returned
     instead: also those hanging off 4 or more nodes whose anchors are nearly collinear
     (the robots' positions are not known at set-up): every 2-node group, then at most
-    :data:`MAX_GROUPS` others by rank, with a :class:`coopdiag.errors.LocalizabilityWarning`
+    ``max_groups`` others by rank, with a :class:`coopdiag.errors.LocalizabilityWarning`
     giving the count when any is dropped.
 
     Parameters
@@ -109,6 +110,8 @@ def cut_groups(
         Anchor positions: screen the attachments of 4 or more nodes (:func:`flip_groups`).
     limit : bool
         Keep at most :data:`MAX_GROUPS` groups.
+    max_groups : int
+        With ``anchors``: most groups kept beyond the 2-node ones.
 
     Returns
     -------
@@ -123,11 +126,11 @@ def cut_groups(
     if anchors is not None:
         known = np.full((n, 2), np.nan)
         known[:a] = anchors
-        search = flip_groups(a, k, pairs, known)
+        search = flip_groups(a, k, pairs, known, max_groups=max_groups)
         if search.dropped:
             warnings.warn(
                 f"range network: {search.dropped} candidate mirror groups attached through 3 "
-                f"or more nodes are not flip-tested (beyond the {MAX_GROUPS} first by rank); "
+                f"or more nodes are not flip-tested (beyond the {max_groups} first by rank); "
                 "their robots may be trusted in a mirror image. Add ranges between the "
                 "groups and the rest of the team", LocalizabilityWarning, stacklevel=2)
         return search.groups

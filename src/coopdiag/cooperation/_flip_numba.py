@@ -386,7 +386,9 @@ def flips(
                         if ok or not (c2 - t0) / unit_b < ROUND_GAP * solo_lo:
                             break  # converged, or too far above the solution to matter
                         c_prev = c2
-                    if ok:
+                    if ok or (c2 - t0) / unit_b < solo_lo:
+                        # a minimum, or a configuration within the flip threshold already:
+                        # the descent from it can only end lower (docs/paper-notes.md L23)
                         c = c2
                     else:
                         best[:, :] = gbest

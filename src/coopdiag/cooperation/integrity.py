@@ -27,7 +27,9 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   robots are ambiguous in every solve (docs/paper-notes.md L14). Groups attached through
   3 nodes, or through 4+ nodes whose anchors are nearly collinear
   (:func:`~coopdiag.analysis.mirror_groups.cut_groups`,
-  ranked, the first 32 kept; the rest reported by a ``LocalizabilityWarning``) are
+  ranked: the first 32 always, the next up to :data:`LATE_GROUPS_MAX` (256 in all) when
+  their attachment's margin at the solution is at most :data:`SMALL_GROUP_SCREEN`; any
+  beyond reported by a ``LocalizabilityWarning``; docs/paper-notes.md L23) are
   reflected across the line of those nodes and refined the same way (a partial
   reflection of the network). A flip that refines back onto the solution
   (within 1e-3 of the reflection distance, or within 4 standard deviations
@@ -47,7 +49,8 @@ at once; the per-robot sums and the flip tests run in one compiled pass
   3-node attachment is also reflected across each pair of those nodes' line; a group
   flip that moved and whose gap is below :data:`GROUP_POLISH_GAP` is refined again with
   every robot free (the group's other configuration moves its neighbours too, by many
-  sigma: docs/paper-notes.md L17) and kept when lower and converged. A group flip within
+  sigma: docs/paper-notes.md L17) and kept when lower and converged, or already within
+  the flip threshold (L23). A group flip within
   the flip threshold makes its members *and every robot it moved* ambiguous; the
   lowest-cost group flip is a recovery start when lower than the solution (``G < -1``).
   Likewise (docs/paper-notes.md L13) a single-robot flip that moved
@@ -109,7 +112,12 @@ from numpy.typing import NDArray
 from scipy.special import chdtri
 
 from coopdiag.analysis.flips import collinearity_margin
-from coopdiag.analysis.mirror_groups import cut_groups, small_groups
+from coopdiag.analysis.mirror_groups import (
+    ANALYSIS_MAX_GROUPS,
+    MAX_GROUPS,
+    cut_groups,
+    small_groups,
+)
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
@@ -183,6 +191,10 @@ GROUP_POLISH_GAP = 200.0
 #: when its attachment's collinearity margin at the solution is at most this
 #: (docs/paper-notes.md L17).
 SMALL_GROUP_SCREEN = 0.3
+#: Groups attached through 3 or more nodes kept at set-up beyond the 2-node ones: the first
+#: :data:`~coopdiag.analysis.mirror_groups.MAX_GROUPS` by rank always flipped, the others
+#: screened at the solution as the small groups (docs/paper-notes.md L23).
+LATE_GROUPS_MAX = ANALYSIS_MAX_GROUPS
 
 
 @dataclass(frozen=True)
@@ -226,11 +238,14 @@ def flip_index(
     anchor_eqs = np.flatnonzero((pairs[:, 0] < a) | (pairs[:, 1] < a))  # anchor-robot
     c = anchors.mean(axis=0)
     _, _, vt = np.linalg.svd(anchors - c)
-    groups = cut_groups(anchors.shape[0], k, pairs, anchors)
+    groups = cut_groups(anchors.shape[0], k, pairs, anchors, max_groups=LATE_GROUPS_MAX)
     n_set = len(groups)
+    # every 2-node group and the first MAX_GROUPS others by rank are always flipped; the
+    # rest of the ranked ones, like the small groups, when nearly collinear at the solution
+    n_always = min(n_set, sum(S.size == 2 for _, S in groups) + MAX_GROUPS)
     groups = groups + small_groups(anchors.shape[0], k, pairs, groups)
-    gscreen = np.full(len(groups), np.inf)  # the set-up groups: always flipped
-    gscreen[n_set:] = SMALL_GROUP_SCREEN
+    gscreen = np.full(len(groups), np.inf)
+    gscreen[n_always:] = SMALL_GROUP_SCREEN
     member = np.zeros((len(groups), k), dtype=bool)
     for g, (C, _) in enumerate(groups):  # set-up, over the groups
         member[g, C] = True
