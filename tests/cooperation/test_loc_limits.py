@@ -220,3 +220,24 @@ def test_with_sigma_a_batch_over_the_limit_is_solved_in_chunks_bit_for_bit(
             assert a == b, f.name
     if kw == {"sigma": 0.05} and solver == "dense":
         assert ref.recovered.any()  # the recovery ran in a chunk
+
+
+def test_a_refused_dense_batch_names_its_own_reason() -> None:
+    """Review 10f F6: the refusal of a dense batch blamed the sparse solver's ordering."""
+    from coopdiag import LocalizationProblem
+    from coopdiag.errors import ResourceLimitError
+
+    rng = np.random.default_rng(0)
+    k = 20
+    A = np.array([[0.0, 0.0], [30.0, 0.0], [0.0, 30.0], [30.0, 30.0]])
+    X = rng.uniform(0, 30, (k, 2))
+    P = np.array([(i, 4 + j) for j in range(k) for i in range(4)]
+                 + [(4 + i, 4 + j) for i in range(k) for j in range(i + 1, k)])
+    N = np.vstack([A, X])
+    D = np.linalg.norm(N[P[:, 0]] - N[P[:, 1]], axis=1) + rng.normal(0, 0.1, (100, len(P)))
+    prob = LocalizationProblem(A, P, k)
+    assert prob.solver == "dense"
+    with pytest.raises(ResourceLimitError) as info:
+        prob.solve(D, sigma=0.1, max_bytes=2e6)
+    msg = str(info.value)
+    assert "sparse solver" not in msg and "whole batch's results" in msg

@@ -233,7 +233,11 @@ def check_solve_memory(
             f"range equations ({problem.solver} solver)")
     if fit >= 1:
         fix = f"solve in batches of at most {fit:,} problems"
-        if pooled and exact_in_chunks(problem, opts, False):
+        if exact_in_chunks(problem, opts, pooled):
+            fix += (f" (not split here: the whole batch's results, about "
+                    f"{_size(batch * result_bytes(problem, opts))}, leave no room within the "
+                    f"limit for one problem's solve, about {_size(per)})")
+        elif pooled and exact_in_chunks(problem, opts, False):
             fix += " (or pass sigma, the range noise: then it is solved in such batches)"
         elif not pooled and opts.starts:
             fix += (" (not split here: the random restarts are drawn for the whole batch, "

@@ -321,6 +321,8 @@ class LocalizationProblem:
             Random restarts per problem (default 0): the lowest cost is kept and a
             distinct configuration of comparable cost makes the robots it moves
             ambiguous (:mod:`coopdiag.cooperation.recovery`; costs ``starts`` solves).
+            The starts are drawn for the whole batch: a problem's result may depend on
+            the batch it is solved in (the default ``starts=0`` does not).
         seed : int
             Seed of the random restarts.
         max_bytes : float
