@@ -14,6 +14,8 @@ import pytest
 
 import coopdiag as cd
 
+from .conftest import truth_minimum
+
 
 def _pairs_within(A: np.ndarray, X: np.ndarray, rmax: float) -> np.ndarray:
     nodes = np.vstack([A, X])
@@ -142,17 +144,6 @@ CORRIDOR_S = 0.1
 # fmt: on
 
 
-def _truth_chi2(A, P, D, X, sigma):
-    """The chi-square at the cost's minimum nearest the truth (scipy least_squares)."""
-    from scipy.optimize import least_squares
-
-    def resid(x):
-        nodes = np.vstack([A, x.reshape(-1, 2)])
-        return (np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T) - D) / sigma
-
-    return 2.0 * least_squares(resid, X.ravel(), xtol=1e-15, ftol=1e-15, gtol=1e-15).cost
-
-
 def test_an_alternative_within_the_flip_threshold_makes_its_robots_ambiguous() -> None:
     """Cluster layout (review 10e r3): robots 2-4 40 sigma off at chi2 31.24.
 
@@ -161,7 +152,7 @@ def test_an_alternative_within_the_flip_threshold_makes_its_robots_ambiguous() -
     robots' simultaneous steps are damped (they overshot into a 2-cycle before).
     """
     A, P, D, X, s = CLUSTERS_A, CLUSTERS_P, CLUSTERS_D, CLUSTERS_X_TRUE, CLUSTERS_SIGMA
-    c_min = _truth_chi2(A, P, D, X, s)
+    c_min = truth_minimum(A, P, D, X, s)[1]
     res = cd.localize(A, P, D, sigma=s, n_robots=len(X))
     err = np.hypot(*(res.positions - X).T)
     assert res.chi2 < c_min  # the answer fits better: the data do not tell them apart
@@ -179,7 +170,7 @@ def test_a_four_robot_group_nearly_collinear_at_the_solution_is_flagged() -> Non
     A, P, D, X, s = CHAIN_A, CHAIN_P, CHAIN_D, CHAIN_X_TRUE, CHAIN_SIGMA
     res = cd.localize(A, P, D, sigma=s, n_robots=len(X))
     err = np.hypot(*(res.positions - X).T)
-    assert err[2] > 10 * s and res.chi2 < _truth_chi2(A, P, D, X, s)
+    assert err[2] > 10 * s and res.chi2 < truth_minimum(A, P, D, X, s)[1]
     assert not np.any(res.trusted & (err > 10 * s))
     assert res.status[2] == 3
 
@@ -195,5 +186,5 @@ def test_a_corridor_group_beyond_the_first_ranked_ones_is_flipped() -> None:
     A, P, D, X, s = CORRIDOR_A, CORRIDOR_P, CORRIDOR_D, CORRIDOR_X, CORRIDOR_S
     res = cd.localize(A, P, D, sigma=s, n_robots=len(X))
     err = np.hypot(*(res.positions - X).T)
-    assert err[1] > 10 * s and res.chi2 - _truth_chi2(A, P, D, X, s) < 13.8
+    assert err[1] > 10 * s and res.chi2 - truth_minimum(A, P, D, X, s)[1] < 13.8
     assert not np.any(res.trusted & (err > 10 * s))

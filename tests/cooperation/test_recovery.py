@@ -7,11 +7,12 @@ the cost nearest the truth).
 
 import numpy as np
 import pytest
-from scipy.optimize import least_squares
 from scipy.stats import chi2
 
 from coopdiag import LocalizationProblem, localize
 from coopdiag.cooperation import recovery
+
+from .conftest import truth_minimum
 
 # fmt: off
 ISLAND_A = np.array(
@@ -37,16 +38,6 @@ ISLAND_D = np.array(
     7.855716680959, 2.978530838826, 10.342290978602, 8.671664023301, 12.064245054816,
     1.642244966466])
 # fmt: on
-
-
-def truth_minimum(A, P, D, X, sigma):
-    """The cost's minimum nearest the truth (scipy) and its chi-square."""
-    def resid(x):
-        nodes = np.vstack([A, x.reshape(-1, 2)])
-        return (np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T) - D) / sigma
-
-    sol = least_squares(resid, X.ravel(), xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    return sol.x.reshape(-1, 2), 2.0 * sol.cost
 
 
 def test_a_wrong_basin_in_the_chi_square_tail_is_restarted() -> None:
