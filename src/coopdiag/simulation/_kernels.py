@@ -374,4 +374,3 @@ def run_steps_parallel(k0, k1, tm, pl, ob, om, cp, gid, blk, st, ser):  # pragma
         stops[c] = _chunk_steps(rob, k0, k1, tm, pl, ob, om, cp, gid[rob[0]], pat, blk, st,
                                 ser)
     return _first_stop(stops)
-

@@ -237,7 +237,6 @@ def _run(
     ranging_steps = list(range(0, N + 1, S.ranging_every))
     rows = T if directory is None else chunk_rows(T, R, n, S.timing, options.chunk_values)
     parallel = options.use_parallel(R)
-    store = Store(T, R, n, p, r, S.timing, rows, directory, len(ranging_steps), parallel)
     L = S.latency_steps
     # the kernel runs from one event (a ranging instant or a fix's arrival) to the next
     events = sorted(set(ranging_steps) | {k + L for k in ranging_steps if k + L <= N})
@@ -299,6 +298,9 @@ def _run(
     stop = -1
     initialized = False
     one_time = 0.0
+    # created last before the loop: a parallel run's buffer is filled on a thread that a
+    # failure (the except below) stops
+    store = Store(T, R, n, p, r, S.timing, rows, directory, len(ranging_steps), parallel)
     try:
         prefetch(blk.ke)
         for e_idx, k in enumerate(events):
