@@ -75,7 +75,8 @@ def _component_modes(
     ev = np.linalg.eigvals(Am)
     ctol = np.sqrt(_EPS) * a_norm  # relative to the system's scale (unit of time)
     # the staircase's eigenvalues carry its own rounding (eps times the norm of the
-    # unbalanced A: 1e-7 to 1e-3 relative after a change of state units of condition 1e6),
+    # unbalanced A: 1e-7 to 1e-3 relative after a change of state units of condition
+    # 1e6-1e8),
     # the balanced A's are accurate: each staircase mode is matched to a distinct
     # eigenvalue of A, nearest first, and confirmed at either (docs/paper-notes.md O7)
     match = _match(stair, ev.astype(np.complex128))
