@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -304,3 +305,20 @@ def test_similarity_transform_keeps_verdict_and_relative_margins(
         assert a.partner_gap is not None and b.partner_gap is not None
         np.testing.assert_allclose(b.partner_gap, a.partner_gap, rtol=1e-6, atol=1e-6)
         assert b.mirror_gap == pytest.approx(a.mirror_gap, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize(("pos", "who"), [
+    ([[3.0, 3.0], [3.0, 3.0]], "robot 0 (node 3) and robot 1 (node 4)"),
+    ([[0.0, 0.0], [5.0, 5.0]], "anchor 0 and robot 0 (node 3)"),
+])
+def test_coincident_ranged_nodes_are_refused(pos, who) -> None:
+    # review 10f F8: the range between two nodes at one point has no derivative; the rank
+    # test reported full rank and a locally unique layout
+    from coopdiag.errors import DegenerateGeometryError
+
+    A = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    P = np.array([[0, 3], [1, 3], [2, 3], [3, 4], [0, 4]])
+    with pytest.raises(DegenerateGeometryError, match=re.escape(who)):
+        localizability(A, 2, P, positions=np.array(pos))
+    rep = localizability(A, 2, P, positions=np.array([[3.0, 3.0], [3.0, 4.0]]))
+    assert rep.jacobian_rank == 4

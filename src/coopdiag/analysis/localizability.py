@@ -188,6 +188,30 @@ def _globally_rigid(n_nodes: int, edges: IntArray, seed: int) -> tuple[bool, str
 # --------------------------------------------------------------------------- public
 
 
+def _check_apart(A: FloatArray, X: FloatArray, P: NDArray[np.intp]) -> None:
+    """Refuse positions where two ranged nodes coincide: their range has no derivative.
+
+    Coincident within ``1e-9`` of the nodes' spread (the rank test's relative level).
+    """
+    N = np.vstack([A, X])
+    scale = max(float(np.ptp(N, axis=0).max()), 1e-300)
+    d = np.hypot(*(N[P[:, 0]] - N[P[:, 1]]).T)
+    bad = np.flatnonzero(d <= 1e-9 * scale)
+    if bad.size:
+        i, j = (int(v) for v in P[bad[0]])
+        a = A.shape[0]
+
+        def name(q: int) -> str:
+            return f"anchor {q}" if q < a else robot_name(q - a, a)
+
+        raise DegenerateGeometryError(
+            f"localizability: {name(i)} and {name(j)} are ranged to each "
+            f"other but coincide at the given positions ({N[i, 0]:g}, {N[i, 1]:g}): the "
+            f"range between them has no direction there, so the rank test is undefined "
+            f"({bad.size} such range(s)); pass positions where ranged nodes are apart, or "
+            "positions=None for generic ones")
+
+
 def localizability(
     anchors: ArrayLike,
     n_robots: int,
@@ -229,6 +253,9 @@ def localizability(
         positions.
     ArgumentError
         ``n_robots < 1``, or ``sigma`` not a positive finite number.
+    DegenerateGeometryError
+        Two ranged nodes coincide at the given ``positions`` (the range has no derivative
+        there).
     """
     A = as_matrix(anchors, "anchors", cols=2)
     if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
@@ -240,6 +267,8 @@ def localizability(
     X = generic_positions(A, k) if positions is None else as_matrix(
         positions, "positions", rows=k, cols=2
     )
+    if not generic:
+        _check_apart(A, X, P)
     m = P.shape[0]
     reasons: list[str] = []
     rule = paper_rule(k, a)
