@@ -83,11 +83,11 @@ def tracking_divergence(
     keep = np.asarray(time) >= startup
     if int(keep.sum()) < 8:
         return ()
-    t = np.asarray(time)[keep]
     # the samples kept are a tail of the run (time grows): views, not copies (a large
     # team's series are hundreds of MB, and each fresh temporary costs its page faults)
     i0 = int(np.argmax(keep))
     rows = slice(i0, None) if bool(keep[i0:].all()) else keep
+    t = np.asarray(time)[rows]
     err = _norm2(state[rows, :, 0] - reference[rows, :, 0],
                  state[rows, :, 1] - reference[rows, :, 1])  # (T', R)
     ref = reference[:, :, :2]
