@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.cooperation import integrity
+from coopdiag.cooperation import exclusion, integrity
 from coopdiag.cooperation._loc_options import SolveOptions
 from coopdiag.cooperation._loc_structure import (
     collinear_attachments,
@@ -55,6 +55,7 @@ if TYPE_CHECKING:
 __all__ = ["pair_weights", "solve_flat"]
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 
 def pair_weights(sig: FloatArray | None) -> FloatArray | None:
@@ -144,11 +145,36 @@ def solve_flat(
     if not measured.all():  # the groups the dropouts hang on 3 nodes on a line
         ambiguous |= collinear_attachments(problem, measured, X, unloc)
     Wc = W
+    hub: tuple[NDArray[np.intp], BoolArray, BoolArray] | None = None
+    structural, unloc_chk = ambiguous, unloc
     if opts.loss == "huber" and sig is not None:
-        # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9)
+        # the test matching the robust loss: on the inlier set (docs/paper-notes.md L9),
+        # with the structure and the DOP of the inliers (L24)
         Wc = W * integrity.inliers(res, sig, opts.false_alarm)
-    chk = integrity.check(problem, Xs, Dz, Wc, unloc, tolerance_met, sig, opts.false_alarm,
-                          opts.max_dop, opts.tol, dop_blocks, ambiguous)
+        excluded = measured & (Wc == 0.0)
+        rows = np.flatnonzero(excluded.any(axis=1))
+        if rows.size:
+            lost, mirror, Win = exclusion.inlier_structure(problem, Wc[rows], X[rows],
+                                                           unloc[rows])
+            unl = unloc[rows] | lost
+            _, blocks = localizability_at(problem, u[rows], Win, unl, use_dense, False)
+            lost |= unl & ~unloc[rows]  # the inliers' directions leave a null space
+            Win = exclusion.drop_robots(problem, Win, lost)
+            if dop_blocks is not None and blocks is not None:
+                dop_blocks = dop_blocks.copy()
+                dop_blocks[rows] = blocks
+            Wc = Wc.copy()
+            Wc[rows] = Win
+            structural, unloc_chk = ambiguous.copy(), unloc.copy()
+            structural[rows] |= mirror & ~lost
+            unloc_chk[rows] |= lost  # out of the tests and of dof, as unlocalizable robots
+            # the exclusions to verify: those of the robots the inliers still place
+            hub = (rows, exclusion.drop_robots(problem, excluded[rows], lost) > 0.0, lost)
+    chk = integrity.check(problem, Xs, Dz, Wc, unloc_chk, tolerance_met, sig,
+                          opts.false_alarm, opts.max_dop, opts.tol, dop_blocks, structural)
+    if hub is not None and sig is not None:
+        _unverified_exclusions(problem, chk, Xs, Dz, Wc, sig, opts, tolerance_met, *hub,
+                               unloc[hub[0]])
     any_unloc = unloc.any()
     if any_unloc:
         conv = conv & ~unloc.any(axis=1)
@@ -164,3 +190,45 @@ def solve_flat(
         "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, dop_blocks,
                        ambiguous.copy()),
     }
+
+
+def _unverified_exclusions(
+    problem: LocalizationProblem, chk: integrity.Integrity, Xs: FloatArray, Dz: FloatArray,
+    Wc: FloatArray, sig: FloatArray, opts: SolveOptions, tolerance_met: BoolArray,
+    rows: NDArray[np.intp], excluded: BoolArray, lost: BoolArray, skip: BoolArray,
+) -> None:
+    """Distrust the robots of the problems ``rows`` whose Huber exclusion is not verified.
+
+    ``lost`` (R, k): placed by excluded ranges only (inconsistent: the checks, which left
+    them out, called them unlocalizable, but their position is finite); a robot with an
+    alternative exclusion within the flip threshold (:func:`exclusion.swap_gaps`) is
+    ambiguous. Then a range to an untrusted robot verifies nothing: the checks run again
+    on the problems where a trusted robot has one, without the untrusted robots' ranges,
+    and a trusted robot they fail takes their status (docs/paper-notes.md L24). ``skip``
+    (R, k): robots not tried (nor those already untrusted). Updates ``chk.status``.
+    """
+    fa = opts.false_alarm
+    st = chk.status[rows]
+    st[lost] = integrity.INCONSISTENT  # the checks called them unlocalizable
+    dop = chk.dop[rows]
+    radius = np.maximum(integrity.SAME_NOISE * float(sig.max())
+                        * np.where(np.isfinite(dop), dop, 0.0), 1e-9 * problem.scale)
+    Xr, Dr, Wr = Xs[rows], Dz[rows], Wc[rows]
+    gap, _ = exclusion.swap_gaps(problem, Xr, Dr, Wr, excluded, sig,
+                                 skip | lost | (st != integrity.OK), radius)
+    st[(gap < integrity.flip_threshold(fa)) & (st == integrity.OK)] = integrity.AMBIGUOUS
+    bad = st != integrity.OK
+    idx = problem._idx
+    pad = np.concatenate([bad, np.zeros((bad.shape[0], 1), dtype=bool)], axis=1)
+    to_bad = (Wr > 0.0) & (pad[:, idx["ri0"]] | pad[:, idx["ri1"]])  # (R, m)
+    sub = np.flatnonzero((to_bad.any(axis=1)) & (~bad).any(axis=1))
+    if sub.size:
+        W2 = exclusion.drop_robots(problem, Wr[sub], bad[sub])
+        again = integrity.check(problem, Xr[sub], Dr[sub], W2, skip[sub] | bad[sub],
+                                tolerance_met[rows[sub]], sig, fa, opts.max_dop, opts.tol,
+                                None)
+        s2 = st[sub]
+        now = ~bad[sub] & (again.status != integrity.OK)
+        s2[now] = again.status[now]
+        st[sub] = s2
+    chk.status[rows] = st
