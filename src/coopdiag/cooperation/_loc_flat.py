@@ -76,7 +76,8 @@ def solve_flat(
     """Solve and check the flat batch Df (B, m) from X (B, k, 2): arrays by name.
 
     Returns the positions (NaN where unlocalizable), covariance, iterations, convergence,
-    residual RMS, the ``unlocalizable`` and ``ambiguous`` masks, the CG iterations, the
+    residual RMS, the ``unlocalizable`` and ``ambiguous`` masks, ``lost`` (the robots a
+    Huber solve's inliers do not place: left out of its chi-square), the CG iterations, the
     integrity checks (``checks``), the checked solution (``solved``, unlocalizable robots
     at 0) and the checks' arguments (``check_args``, to run them again at another sigma).
     """
@@ -186,6 +187,7 @@ def solve_flat(
     return {
         "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
         "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
+        "lost": unloc_chk & ~unloc,
         "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
         "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, dop_blocks,
                        ambiguous.copy()),

@@ -126,7 +126,10 @@ class LocalizationResult:
         does not catch a wrong local minimum or an outlier (pass ``sigma``). With
         ``loss="huber"`` the chi-square test runs on the inliers (residual within
         ``sqrt(chi2.ppf(1 - false_alarm, 1)) sigma``, 3.29 sigma at 1e-3): the outliers the
-        robust loss down-weights are left out of the test and of ``dof``.
+        robust loss down-weights are left out of the test and of ``dof``; a robot that the
+        inliers leave undetermined is inconsistent, one they leave mirrored, or whose
+        excluded range another choice of outlier explains as well, is ambiguous
+        (:mod:`coopdiag.cooperation.exclusion`, docs/paper-notes.md L24).
         """
         return np.asarray(self.status == integrity.OK)
 

@@ -83,7 +83,8 @@ noise is estimated (:func:`pooled_sigma`) and every check runs at the estimate; 
 smaller batch no consistency test is run, the flip test measures the gap in units of the
 residual variance estimate ``T_1 / max(dof, 1)`` (``T_1`` the unweighted residual sum)
 floored at ``(1e-9 scale)^2``, and the dilution of precision is geometric (it needs no
-sigma). With the Huber loss the consistency test runs on the inliers (:func:`inliers`).
+sigma). With the Huber loss the consistency test runs on the inliers (:func:`inliers`),
+and an exclusion the data cannot verify is not trusted (:mod:`coopdiag.cooperation.exclusion`).
 
 Status codes (per problem and per robot; the problem's status is the most severe of its
 robots'):
@@ -151,8 +152,9 @@ STATUS_MESSAGES: tuple[str, ...] = (
     "inconsistent: the range residuals fail the chi-square test at the false-alarm level "
     "(an outlier range: try loss='huber', or sigma below the real range noise)",
     "ambiguous: a mirror image fits within noise, or the geometry does not pin the "
-    "position down (dilution of precision above max_dop): add a range to a partner off "
-    "the line of the others",
+    "position down (dilution of precision above max_dop), or (loss='huber') another "
+    "choice of the outlier range fits as well: add a range to a partner off the line of "
+    "the others",
     "unlocalizable: the measurements do not determine the position (a robot needs "
     "ranges to 3 partners not on one line, with a path to the anchors)",
 )

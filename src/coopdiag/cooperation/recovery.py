@@ -179,8 +179,10 @@ def _restart(
     unit = _unit(problem, out, sig)[rows]
     c0 = _cost(out, sig)[rows]
     cs = _cost(o, sig).reshape(n_starts, R)
+    # comparable costs: the same robots left out (unlocalizable, or lost by a Huber solve)
     same_unloc = np.all(o["unlocalizable"].reshape(n_starts, R, k) == out["unlocalizable"][rows],
-                        axis=2)
+                        axis=2) & np.all(o["lost"].reshape(n_starts, R, k) <= out["lost"][rows],
+                                         axis=2)
     cs = np.where(same_unloc & np.isfinite(cs), cs, np.inf)
     Ys = o["solved"].reshape(n_starts, R, k, 2)
     j = np.argmin(cs, axis=0)
@@ -294,6 +296,7 @@ def recover(
     old_x = out["solved"][need].copy()
     base = _cost(out, sig)[need]
     base_unloc = out["unlocalizable"][need].sum(axis=1)
+    base_lost = out["lost"][need].sum(axis=1)  # a Huber solve's robots out of its chi2
     best = base.copy()
     pick = np.full(n, -1)
     extra_iters = np.zeros(n, dtype=np.int_)
@@ -302,7 +305,8 @@ def recover(
         sl = slice(j * n, (j + 1) * n)
         cc = _cost(o, sig)[sl]
         extra_iters += o["iterations"][sl]
-        ok = (cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
+        ok = ((cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
+              & (o["lost"][sl].sum(axis=1) <= base_lost))
         best = np.where(ok, cc, best)
         pick = np.where(ok, c_idx, pick)
     for c_idx, (ci, j) in enumerate(rows):
