@@ -129,3 +129,20 @@ def test_huber_does_not_trust_robots_an_outlier_pulled_far(seed):
         far_total += int(far.sum())
         assert not (far & res.trusted).any()
     assert far_total > 50  # the sample does exercise the outlier
+
+
+def test_huber_restarts_compare_the_truncated_cost():
+    """Recovery compares sum min(r^2 / sigma^2, z^2) over every range (hand value at r13)."""
+    from coopdiag.cooperation import recovery
+    from coopdiag.cooperation._loc_options import SolveOptions
+
+    prob = LocalizationProblem(R13_A, R13_P, n_robots=4)
+    sig = np.full(20, SIGMA)
+    start = prob.solve(R13_D, sigma=SIGMA, loss="huber", recover=False).positions
+    out = prob._solve_flat(R13_D[None], start[None].copy(), sig, SolveOptions(loss="huber"))
+    r = (ranges(R13_A, out["positions"][0], R13_P) - R13_D) / SIGMA
+    hand = np.sum(np.minimum(r**2, chdtri(1.0, 1e-3)))
+    assert hand < np.sum(r**2) - 10.0  # range 19 is beyond z: it costs z^2 only
+    assert recovery._cost(out, sig)[0] == pytest.approx(hand, rel=1e-9)
+    lin = prob._solve_flat(R13_D[None], start[None].copy(), sig, SolveOptions())
+    assert recovery._cost(lin, sig)[0] == lin["checks"].chi2[0]  # linear: the chi-square

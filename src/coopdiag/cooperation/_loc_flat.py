@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import chdtri
 
 from coopdiag.cooperation import exclusion, integrity
 from coopdiag.cooperation._loc_options import SolveOptions
@@ -76,8 +77,9 @@ def solve_flat(
     """Solve and check the flat batch Df (B, m) from X (B, k, 2): arrays by name.
 
     Returns the positions (NaN where unlocalizable), covariance, iterations, convergence,
-    residual RMS, the ``unlocalizable`` and ``ambiguous`` masks, ``lost`` (the robots a
-    Huber solve's inliers do not place: left out of its chi-square), the CG iterations, the
+    residual RMS, the ``unlocalizable`` and ``ambiguous`` masks, ``robust_cost`` (Huber
+    with sigma: ``sum min(r^2 / sigma^2, z^2)``, compared across starts; else None), the
+    CG iterations, the
     integrity checks (``checks``), the checked solution (``solved``, unlocalizable robots
     at 0) and the checks' arguments (``check_args``, to run them again at another sigma).
     """
@@ -171,6 +173,12 @@ def solve_flat(
             unloc_chk[rows] |= lost  # out of the tests and of dof, as unlocalizable robots
             # the exclusions to verify: those of the robots the inliers still place
             hub = (rows, exclusion.drop_robots(problem, excluded[rows], lost) > 0.0, lost)
+    robust = None
+    if opts.loss == "huber" and sig is not None:
+        # the cost compared across starts: sum min(r^2 / sigma^2, z^2), every measured range
+        # (an excluded one costs z^2: comparable whatever the inlier set; L24)
+        z2 = float(chdtri(1.0, opts.false_alarm))
+        robust = np.sum(np.where(measured, np.minimum((res / sig) ** 2, z2), 0.0), axis=1)
     chk = integrity.check(problem, Xs, Dz, Wc, unloc_chk, tolerance_met, sig,
                           opts.false_alarm, opts.max_dop, opts.tol, dop_blocks, structural)
     if hub is not None and sig is not None:
@@ -187,7 +195,7 @@ def solve_flat(
     return {
         "positions": X, "covariance": cov, "iterations": iters, "converged": conv,
         "tolerance_met": tolerance_met, "residual_rms": rms, "unlocalizable": unloc,
-        "lost": unloc_chk & ~unloc,
+        "robust_cost": robust,
         "ambiguous": ambiguous, "cg": cg_count, "checks": chk, "solved": Xs,
         "check_args": (Dz, Wc, unloc.copy(), tolerance_met, opts.tol, dop_blocks,
                        ambiguous.copy()),

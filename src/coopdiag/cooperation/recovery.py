@@ -79,7 +79,14 @@ def adopt(out: dict[str, Any], src: dict[str, Any], rows_src: NDArray[Any],
 
 
 def _cost(o: dict[str, Any], sig: FloatArray | None) -> FloatArray:
-    """The cost compared across starts: chi2 with sigma, else the residual sum."""
+    """The cost compared across starts: chi2 with sigma, else the residual sum.
+
+    Huber with sigma: ``sum_s min(r_s^2 / sigma_s^2, z^2)`` over every measured range
+    (``robust_cost``; ``z`` the inlier threshold): the inliers' chi-square would make a
+    start that excludes more ranges look cheaper (docs/paper-notes.md L24).
+    """
+    if sig is not None and o.get("robust_cost") is not None:  # Huber (docs/paper-notes.md L24)
+        return np.asarray(o["robust_cost"], dtype=np.float64)
     if sig is not None:
         return np.asarray(o["checks"].chi2, dtype=np.float64)
     n_meas = np.asarray(o["check_args"][1]).sum(axis=1)
@@ -179,10 +186,8 @@ def _restart(
     unit = _unit(problem, out, sig)[rows]
     c0 = _cost(out, sig)[rows]
     cs = _cost(o, sig).reshape(n_starts, R)
-    # comparable costs: the same robots left out (unlocalizable, or lost by a Huber solve)
     same_unloc = np.all(o["unlocalizable"].reshape(n_starts, R, k) == out["unlocalizable"][rows],
-                        axis=2) & np.all(o["lost"].reshape(n_starts, R, k) <= out["lost"][rows],
-                                         axis=2)
+                        axis=2)
     cs = np.where(same_unloc & np.isfinite(cs), cs, np.inf)
     Ys = o["solved"].reshape(n_starts, R, k, 2)
     j = np.argmin(cs, axis=0)
@@ -296,7 +301,6 @@ def recover(
     old_x = out["solved"][need].copy()
     base = _cost(out, sig)[need]
     base_unloc = out["unlocalizable"][need].sum(axis=1)
-    base_lost = out["lost"][need].sum(axis=1)  # a Huber solve's robots out of its chi2
     best = base.copy()
     pick = np.full(n, -1)
     extra_iters = np.zeros(n, dtype=np.int_)
@@ -305,8 +309,7 @@ def recover(
         sl = slice(j * n, (j + 1) * n)
         cc = _cost(o, sig)[sl]
         extra_iters += o["iterations"][sl]
-        ok = ((cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
-              & (o["lost"][sl].sum(axis=1) <= base_lost))
+        ok = (cc < best * (1.0 - 1e-9)) & (o["unlocalizable"][sl].sum(axis=1) <= base_unloc)
         best = np.where(ok, cc, best)
         pick = np.where(ok, c_idx, pick)
     for c_idx, (ci, j) in enumerate(rows):
