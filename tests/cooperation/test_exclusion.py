@@ -113,7 +113,7 @@ def test_huber_does_not_trust_robots_an_outlier_pulled_far(seed):
     """Random layouts (5 anchors, 3-5 robots, ranges within 7 m), one +60 sigma range.
 
     A seeded sample, not a proof: before the exclusion checks this sample had 8 far
-    robots trusted (of 184 far; 0 of 199 after); other seeds still show a few (a group
+    robots trusted (of 184 far; 0 of 132 after); other seeds still show a few (a group
     of robots moved together by the outlier, or an outlier the ranges cannot detect,
     which the linear loss trusts too; docs/paper-notes.md L24 gives the family rates).
     """
