@@ -79,7 +79,14 @@ def adopt(out: dict[str, Any], src: dict[str, Any], rows_src: NDArray[Any],
 
 
 def _cost(o: dict[str, Any], sig: FloatArray | None) -> FloatArray:
-    """The cost compared across starts: chi2 with sigma, else the residual sum."""
+    """The cost compared across starts: chi2 with sigma, else the residual sum.
+
+    Huber with sigma: ``sum_s min(r_s^2 / sigma_s^2, z^2)`` over every measured range
+    (``robust_cost``; ``z`` the inlier threshold): the inliers' chi-square would make a
+    start that excludes more ranges look cheaper (docs/paper-notes.md L24).
+    """
+    if sig is not None and o.get("robust_cost") is not None:  # Huber (docs/paper-notes.md L24)
+        return np.asarray(o["robust_cost"], dtype=np.float64)
     if sig is not None:
         return np.asarray(o["checks"].chi2, dtype=np.float64)
     n_meas = np.asarray(o["check_args"][1]).sum(axis=1)
