@@ -11,6 +11,7 @@ and out of range, so a cache keyed on it would rarely hit):
   nodes, the anchors joined);
 * :func:`hanging_on_two`: robots of a group whose measured ranges to the rest go to at
   most 2 nodes (an exact mirror), by one depth-first search per removed node;
+* :func:`measured_anchors`: the anchors with a measured range in each problem;
 * :func:`gather_geometry`: the pair vectors and distances ``sqrt(dx^2 + dy^2)``;
 * :func:`flat_blocks`: each robot's 2x2 block of ``J^T W J`` summed in the order of
   ``numpy.bincount`` over the equations where the robot is the first node, then over
@@ -403,6 +404,18 @@ def disconnected(measured, pi, pj, a, k):  # pragma: no cover
         r0 = _root(parent, 0)
         for r in range(k):
             out[b, r] = _root(parent, a + r) != r0
+    return out
+
+
+@njit(cache=True)
+def measured_anchors(W, anchor_eqs, anchor_of_eq, a):  # pragma: no cover
+    """(B, a) bool: anchor ``anchor_of_eq[e]`` is measured where ``W[b, anchor_eqs[e]] > 0``."""
+    B = W.shape[0]
+    out = np.zeros((B, a), dtype=np.bool_)
+    for b in range(B):
+        for e in range(anchor_eqs.shape[0]):
+            if W[b, anchor_eqs[e]] > 0.0:
+                out[b, anchor_of_eq[e]] = True
     return out
 
 

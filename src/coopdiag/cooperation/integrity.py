@@ -282,14 +282,15 @@ def _team_lines(problem: LocalizationProblem, W: FloatArray) -> tuple[FloatArray
     without a measured range does not hold the team, whose mirror across the others'
     line then fits the same ranges (docs/paper-notes.md L21).
     """
+    from coopdiag.cooperation import _structure_numba
+
     fi = problem._flip_index
     B = W.shape[0]
     a = problem.n_anchors
     lines = np.broadcast_to(fi["line"], (B, 4)).copy()
     margins = np.full(B, float(fi["line_margin"]))
-    rows, cols = np.nonzero(W[:, fi["anchor_eqs"]] > 0)
-    anc = np.zeros((B, a), dtype=bool)
-    anc[rows, fi["anchor_of_eq"][cols]] = True
+    anc = _structure_numba.measured_anchors(np.ascontiguousarray(W, dtype=np.float64),
+                                            fi["anchor_eqs"], fi["anchor_of_eq"], a)
     rows = np.flatnonzero((anc.sum(axis=1) >= 2) & ~anc.all(axis=1))
     if rows.size:
         w = anc[rows].astype(np.float64)
@@ -345,14 +346,16 @@ def _thresholds(
     else:
         nloc = k - np.count_nonzero(unloc, axis=1)
         dof = np.count_nonzero(W > 0.0, axis=1) - 2 * nloc
-    need = np.unique(dof[dof > 0])
+    need = dof[dof > 0]
     need = need[~done[need]]
-    if need.size:
+    if need.size:  # (the unique ones: only when there are any, the steady state has none)
+        need = np.unique(need)
         tab[need] = chdtri(need, false_alarm)
         done[need] = True
-    rows = np.unique(np.maximum(nloc, 1))
+    rows = np.maximum(nloc, 1)
     rows = rows[~done_r[rows]]
     if rows.size:
+        rows = np.unique(rows)
         dr = np.arange(tab_r.shape[1])[None, :]
         tab_r[rows] = np.where(dr > 0, chdtri(np.maximum(dr, 1), false_alarm / rows[:, None]),
                                np.inf)

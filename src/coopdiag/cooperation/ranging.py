@@ -103,7 +103,8 @@ class RangingConfig:
             return np.zeros(pr.shape[0], dtype=bool)
         if n_anchors is None or self.two_way_anchors:
             return np.ones(pr.shape[0], dtype=bool)
-        return np.asarray(np.all(pr >= n_anchors, axis=1), dtype=np.bool_)
+        # column by column: a reduction along the short axis is ten times slower
+        return np.asarray((pr[:, 0] >= n_anchors) & (pr[:, 1] >= n_anchors), dtype=np.bool_)
 
     def pair_sigma(self, pairs: ArrayLike, n_anchors: int | None = None) -> FloatArray:
         """Effective Gaussian standard deviation of each pair (for :func:`coopdiag.crlb`).
@@ -204,7 +205,9 @@ def measure_ranges(
     pr = np.asarray(pairs)
     if pr.ndim != 2 or pr.shape[1] != 2:
         raise DimensionError(f"pairs: expected an (m, 2) integer array, received {pr.shape}")
-    bad = np.flatnonzero(np.any((pr < 0) | (pr >= n_nodes), axis=1))
+    bad = np.zeros(0, dtype=np.intp)
+    if pr.size and (pr.min() < 0 or pr.max() >= n_nodes):  # then which one
+        bad = np.flatnonzero(np.any((pr < 0) | (pr >= n_nodes), axis=1))
     if bad.size:
         raise DimensionError(
             f"pairs: expected node indices in [0, {n_nodes}), received pair {int(bad[0])} = "

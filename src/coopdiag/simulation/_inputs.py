@@ -106,6 +106,20 @@ def fixed_inputs(scn: Scenario, S: Setup, kb: int, ke: int,
     return FixedInputs(kb, ke, ref_x, ref_a, fault_half, dist)
 
 
+def _reused(carry: dict[str, Any], key: str, shape: tuple[int, int, int]) -> FloatArray:
+    """A C-contiguous (shape) view of the run's buffer ``carry[key]``, grown when too small.
+
+    The previous block's array of that name is overwritten: a block's arrays are dead once
+    the engine asks for the next block.
+    """
+    buf = carry.get(key)
+    if buf is None or buf.shape[0] < shape[0] or buf.shape[1:] != shape[1:]:
+        buf = np.empty(shape)
+        carry[key] = buf
+    out: FloatArray = buf[: shape[0]]
+    return out
+
+
 def make_block(
     scn: Scenario, S: Setup, kb: int, ke: int, rng: np.random.Generator,
     carry: dict[str, Any],
@@ -132,7 +146,10 @@ def make_block(
     j0 = -(-kb // S.timing.sensor_every)
     rows = max(0, (ke - 1) // S.timing.sensor_every - j0 + 1)
     if np.any(S.noise_std > 0):
-        noise = rng.standard_normal((rows, S.R, S.p))
+        # drawn into the previous block's array (the engine holds one block at a time):
+        # the same numbers as a fresh array, without its first touch (docs/architecture.md)
+        noise = _reused(carry, "noise", (rows, S.R, S.p))
+        rng.standard_normal(out=noise)
         noise *= S.noise_std  # in place: the same numbers, one block-sized array less
     else:
         noise = np.zeros((rows, S.R, S.p))
