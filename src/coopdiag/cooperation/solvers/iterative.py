@@ -71,12 +71,18 @@ def _compact(D, W, c, ri0, ri1):  # pragma: no cover
     B, m = W.shape
     idx = np.empty(m, dtype=np.int64)
     n = 0
-    for s in range(m):
-        keep = False
-        for b in range(B):
-            keep |= W[b, s] != 0.0
-        idx[n] = s
-        n += keep
+    if B == 1:  # one problem (the engine's): its row, without the loop over problems
+        w0 = W[0]
+        for s in range(m):
+            idx[n] = s
+            n += w0[s] != 0.0
+    else:
+        for s in range(m):
+            keep = False
+            for b in range(B):
+                keep |= W[b, s] != 0.0
+            idx[n] = s
+            n += keep
     Du = np.empty((B, n))
     Wu = np.empty((B, n))
     cu = np.empty((n, 2))
@@ -84,13 +90,15 @@ def _compact(D, W, c, ri0, ri1):  # pragma: no cover
     r1u = np.empty(n, dtype=np.int64)
     for q in range(n):
         s = idx[q]
-        for b in range(B):
-            Du[b, q] = D[b, s]
-            Wu[b, q] = W[b, s]
         cu[q, 0] = c[s, 0]
         cu[q, 1] = c[s, 1]
         r0u[q] = ri0[s]
         r1u[q] = ri1[s]
+    for b in range(B):  # row by row (contiguous writes)
+        for q in range(n):
+            s = idx[q]
+            Du[b, q] = D[b, s]
+            Wu[b, q] = W[b, s]
     return Du, Wu, cu, r0u, r1u
 
 
