@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.simulation import _pages
 from coopdiag.simulation._setup import Setup
 from coopdiag.simulation._state import Block
 from coopdiag.simulation.profiles import disturbance_signal, fault_signal
@@ -114,7 +115,7 @@ def _reused(carry: dict[str, Any], key: str, shape: tuple[int, int, int]) -> Flo
     """
     buf = carry.get(key)
     if buf is None or buf.shape[0] < shape[0] or buf.shape[1:] != shape[1:]:
-        buf = np.empty(shape)
+        buf = _pages.empty(*shape)
         carry[key] = buf
     out: FloatArray = buf[: shape[0]]
     return out

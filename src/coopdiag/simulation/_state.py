@@ -20,6 +20,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from coopdiag.simulation import _pages
+
 __all__ = ["Block", "ControlParams", "ObserverMats", "OutputMap", "PlantMats", "Series",
            "TeamState", "Timing"]
 
@@ -158,9 +160,16 @@ class Series(NamedTuple):
 
     @classmethod
     def empty(cls, T: int, R: int, n: int, p: int, r: int, fill: bool = True) -> Series:
-        """All-NaN series of ``T`` samples (``fill=False``: not yet filled, ``np.empty``)."""
+        """All-NaN series of ``T`` samples (``fill=False``: not yet filled).
+
+        Large arrays are in base pages (:mod:`~coopdiag.simulation._pages`: their first
+        touch is faster on a virtual machine).
+        """
         def nan(*shape: int) -> FloatArray:
-            return np.full(shape, np.nan) if fill else np.empty(shape)
+            a = _pages.empty(*shape)
+            if fill:
+                a.fill(np.nan)
+            return a
 
         return cls(x=nan(T, R, n), xh=nan(T, R, n), y=nan(T, R, p), u=nan(T, R, r),
                    fh=nan(T, R, r), res=nan(T, R), ref=nan(T, R, n), f=nan(T, R, r))

@@ -17,7 +17,8 @@ and the kernel is unchanged.
 
 A parallel run's in-memory series are hundreds of MB for a large team (1000 robots x
 100 s: about 330 MB), and their first touch, the page faults of setting them to NaN,
-costs seconds on a virtual machine whose memory the host backs lazily: a background
+costs seconds on a virtual machine whose memory the host backs lazily (less in base pages,
+:mod:`~coopdiag.simulation._pages`, as they are now allocated): a background
 thread (:class:`_Filler`) fills them in order of samples while the run goes on (numpy
 releases the GIL), and the kernel waits only for the rows it is about to write
 (:meth:`Store.ready`); :meth:`Store.finish` waits for the rest.
