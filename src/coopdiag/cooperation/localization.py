@@ -316,7 +316,13 @@ class LocalizationProblem:
             32 robots whose chi-square passes in the test's upper 5 % tail is solved again
             from 4 random starts (drawn from ``seed``), the lowest cost kept and a
             distinct configuration of comparable cost making the robots it moves
-            ambiguous (:func:`coopdiag.cooperation.recovery.restart_suspects`).
+            ambiguous (:func:`coopdiag.cooperation.recovery.restart_suspects`). Its
+            cost is one more solve per start of the problems it retries, none for the
+            others: on ``benchmarks/bench_integrity.py``'s random layouts it adds about
+            30 % to the solve and its checks (18.5 -> 24.1 s for 344 000 problems, 1.3 %
+            of them retried), several times the solve on layouts where most problems
+            fail a check (nearly collinear partners everywhere: docs/paper-notes.md L23);
+            ``recover=False`` skips it (the checks and the statuses stay).
         starts : int
             Random restarts per problem (default 0): the lowest cost is kept and a
             distinct configuration of comparable cost makes the robots it moves
