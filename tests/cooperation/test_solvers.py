@@ -127,7 +127,7 @@ def test_a_new_solver_is_one_table_entry(monkeypatch: pytest.MonkeyPatch) -> Non
 
     monkeypatch.setitem(SOLVERS, "counting", Solver(
         "counting", counting, compiled=False, robust=True, dense=True, public=True,
-        fallback=None))
+        fallback=None, workspace="batched-dense"))
     D = _ranges(TRUTH[None]) + np.array([[0.01, -0.02, 0.0, 0.01] * 3])
     new = LocalizationProblem(ANCHORS, PAIRS, solver="counting")
     ref = LocalizationProblem(ANCHORS, PAIRS, solver="dense", backend="numpy")
@@ -138,6 +138,37 @@ def test_a_new_solver_is_one_table_entry(monkeypatch: pytest.MonkeyPatch) -> Non
     with pytest.raises(ArgumentError, match="'counting'"):
         LocalizationProblem(ANCHORS, PAIRS, solver="nope")
     assert "counting" in solvers.public_names()
+
+
+@pytest.mark.parametrize("name", ["dense", "reference", "sparse", "iterative"])
+def test_a_copy_of_a_solver_is_estimated_chunked_and_reported_as_the_original(
+    monkeypatch: pytest.MonkeyPatch, name: str
+) -> None:
+    # the memory model, chunking and CG report come from the table entry, not the name
+    # (review 11b F2, F3, F5)
+    from coopdiag.cooperation import _loc_limits
+
+    for key in ("copy", name):  # both valid solver= names here
+        monkeypatch.setitem(SOLVERS, key, dataclasses.replace(SOLVERS[name], name=key,
+                                                              public=True))
+    for covariance in (False, True):
+        kw = dict(n_ends=270, covariance=covariance)
+        assert _loc_limits.estimate_solve_bytes(40, 15, 165, solver="copy", **kw) == \
+            _loc_limits.estimate_solve_bytes(40, 15, 165, solver=name, **kw)
+    a = LocalizationProblem(ANCHORS, PAIRS, solver="copy")
+    b = LocalizationProblem(ANCHORS, PAIRS, solver=name)
+    opts = SolveOptions()
+    assert _loc_limits.exact_in_chunks(a, opts, False) == _loc_limits.exact_in_chunks(
+        b, opts, False)
+    D = _ranges(TRUTH[None]) + np.array([[0.01, -0.02, 0.0, 0.01] * 3])
+    ra, rb = a.solve(D, np.ones((3, 2))), b.solve(D, np.ones((3, 2)))
+    assert (ra.cg_iterations is None) == (rb.cg_iterations is None)
+    np.testing.assert_array_equal(ra.positions, rb.positions)
+
+
+def test_a_table_entry_names_a_known_memory_model() -> None:
+    with pytest.raises(ArgumentError, match="workspace 'lots'"):
+        dataclasses.replace(SOLVERS["dense"], workspace="lots")  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------ options and results

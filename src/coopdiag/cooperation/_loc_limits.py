@@ -46,7 +46,7 @@ import math
 from typing import TYPE_CHECKING
 
 from coopdiag.cooperation._loc_structure import EXACT_CHUNK_BYTES, EXACT_DOP_MAX_ROBOTS
-from coopdiag.cooperation.solvers import choose
+from coopdiag.cooperation.solvers import SOLVERS, choose
 from coopdiag.errors import ResourceLimitError
 
 if TYPE_CHECKING:
@@ -134,7 +134,8 @@ def estimate_solve_bytes(
     B, k, m = int(batch), int(n_robots), int(n_equations)
     L = 2 * m if n_ends is None else int(n_ends)
     n = 2 * k
-    dense = solver in ("dense", "reference")
+    entry = SOLVERS[solver]
+    dense = entry.dense
     # what one solved problem keeps (the flat solve's arrays, eigenvectors, covariance,
     # the checks' results) and the flat solve's peak above it
     keep = _FLAT_PER_EQ * m + _CHECK_PER_ROBOT * k + _PER_PROBLEM
@@ -148,7 +149,8 @@ def estimate_solve_bytes(
         cov_tmp += _SPARSE_PER_END * L
     nnz_h = min(4 * k + 8 * max(L - m, 0), n * n)  # robot-robot equations: L - m
     sparse = _SPARSE_PER_END * L + _SPARSE_LU * nnz_h
-    temp = {"dense": 0.0, "iterative": 2.0 * m * _F, "sparse": sparse}.get(solver, rank)
+    temp = {"none": 0.0, "per-equation": 2.0 * m * _F, "sparse-lu": sparse,
+            "batched-dense": rank}[entry.workspace]
     if robust:  # the Huber pass: on the reference (dense path) or the sparse solver
         temp = max(temp, rank if dense else sparse)
     checks = (_CHECK_PER_ROBOT + 2 * n_groups * _F) * k
@@ -171,7 +173,7 @@ def estimate_for(
 ) -> int:
     """:func:`estimate_solve_bytes` for ``problem`` solved with options ``opts``."""
     solver = choose(problem.solver, problem._backend, False).name
-    dense = solver in ("dense", "reference")
+    dense = SOLVERS[solver].dense
     want_cov = dense if opts.covariance is None else bool(opts.covariance)
     return estimate_solve_bytes(
         batch, problem.n_robots, problem.n_equations, n_ends=int(problem._idx["end_s"].size),
@@ -191,9 +193,8 @@ def exact_in_chunks(problem: LocalizationProblem, opts: SolveOptions, pooled: bo
     """
     if pooled or opts.starts:
         return False
-    names = {choose(problem.solver, problem._backend, robust).name
-             for robust in (False, opts.loss == "huber")}
-    return "sparse" not in names
+    return all(choose(problem.solver, problem._backend, robust).chunk_exact
+               for robust in (False, opts.loss == "huber"))
 
 
 def result_bytes(problem: LocalizationProblem, opts: SolveOptions) -> int:

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.cooperation import integrity
+from coopdiag.cooperation.solvers import SOLVERS
 
 __all__ = ["LocalizationResult", "assemble_localization_result", "concatenate_results"]
 
@@ -172,7 +173,7 @@ def assemble_localization_result(
         ambiguous=out["ambiguous"].reshape(*batch_shape, k),
         method=method,
         solver=solver,
-        cg_iterations=out["cg"].reshape(batch_shape) if solver == "iterative" else None,
+        cg_iterations=out["cg"].reshape(batch_shape) if SOLVERS[solver].counts_cg else None,
         status=status.reshape(*batch_shape, k),
         problem_status=integrity.problem_status(status).reshape(batch_shape),
         recovered=recovered.reshape(batch_shape),

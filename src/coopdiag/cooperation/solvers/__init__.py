@@ -72,25 +72,28 @@ A solver that cannot run a pass (compiled under ``backend="numpy"``, or the Hube
 on a least-squares-only solver) hands it to its ``fallback``. :func:`choose` walks that
 chain. **Adding a solver** is a module with an ``iterate(problem, X, Dz, W, run)``
 function and one entry in :data:`SOLVERS` (``public=True`` makes its name a valid
-``solver=`` of :class:`~coopdiag.cooperation.localization.LocalizationProblem`).
+``solver=`` of :class:`~coopdiag.cooperation.localization.LocalizationProblem`; its
+``workspace``, ``chunk_exact`` and ``counts_cg`` tell the memory estimate, the chunking
+and the result what it needs: nothing else reads a solver's name).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopdiag.cooperation.solvers import reference, sparse
 from coopdiag.cooperation.solvers.rule import Pass
+from coopdiag.errors import ArgumentError
 
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
 
-__all__ = ["SOLVERS", "Pass", "Solver", "choose", "public_names"]
+__all__ = ["SOLVERS", "WORKSPACES", "Pass", "Solver", "choose", "public_names"]
 
 IterateFn = Callable[
     ["LocalizationProblem", NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
@@ -136,6 +139,16 @@ class Solver:
         A valid ``solver=`` name.
     fallback : str or None
         The solver a pass goes to when this one cannot run it.
+    workspace : {"none", "batched-dense", "per-equation", "sparse-lu"}
+        The memory model of its temporaries beyond the flat solve's
+        (:func:`coopdiag.cooperation._loc_limits.estimate_solve_bytes`): none (a compiled
+        per-problem solve), the batch's ``(2k x 2k)`` systems, two floats per equation
+        (matrix-free), or a sparse LU of the batch's block-diagonal system.
+    chunk_exact : bool
+        A batch solved in chunks gives the same numbers bit for bit (False when the
+        solve couples the batch's problems, e.g. SuperLU's ordering of the whole system).
+    counts_cg : bool
+        Counts conjugate-gradient iterations (``LocalizationResult.cg_iterations``).
     """
 
     name: str
@@ -145,6 +158,18 @@ class Solver:
     dense: bool
     public: bool
     fallback: str | None
+    workspace: Literal["none", "batched-dense", "per-equation", "sparse-lu"]
+    chunk_exact: bool = True
+    counts_cg: bool = False
+
+    def __post_init__(self) -> None:
+        if self.workspace not in WORKSPACES:
+            raise ArgumentError(f"Solver {self.name!r}: workspace {self.workspace!r} is not "
+                                f"one of {WORKSPACES}")
+
+
+#: The memory models of :attr:`Solver.workspace`.
+WORKSPACES = ("none", "batched-dense", "per-equation", "sparse-lu")
 
 
 #: The solver table (see the module notes).
@@ -152,13 +177,13 @@ SOLVERS: dict[str, Solver] = {
     s.name: s
     for s in (
         Solver("dense", _dense, compiled=True, robust=False, dense=True, public=True,
-               fallback="reference"),
+               fallback="reference", workspace="none"),
         Solver("reference", reference.iterate, compiled=False, robust=True, dense=True,
-               public=False, fallback=None),
+               public=False, fallback=None, workspace="batched-dense"),
         Solver("sparse", sparse.iterate, compiled=False, robust=True, dense=False,
-               public=True, fallback=None),
+               public=True, fallback=None, workspace="sparse-lu", chunk_exact=False),
         Solver("iterative", _iterative, compiled=True, robust=False, dense=False,
-               public=True, fallback="sparse"),
+               public=True, fallback="sparse", workspace="per-equation", counts_cg=True),
     )
 }
 
