@@ -10,11 +10,13 @@ default 100). Printed per size: the run's wall time (``SimulationResult.wall_tim
 without the one-time design), the per robot-step cost, the candidate range pairs, the
 snapshot localization RMSE, the process's peak resident memory (``ru_maxrss``) and its
 resident memory after the imports and the warm-up run (the difference is what the run
-itself needed), and tracemalloc's peak of the run (numpy buffers included). README target:
-1000 robots x 100 s in under 2 minutes on this 2-core machine. The plot (log-log wall
-time and memory against R) goes to ``benchmarks/out/scaling.png``. Last, a table of the
-localization the engine uses for large teams (1000 robots, 30 fixes; ``--quick``: 100,
-10) against the exact centralized solve and the Cramér–Rao bound.
+itself needed), and tracemalloc's peak of the run (numpy buffers included; not the
+engine's large arrays in base pages, ``simulation/_pages``: memory maps, counted in the
+resident memory only). README target: 1000 robots x 100 s in under 2 minutes on this
+2-core machine. The plot (log-log wall time and memory against R) goes to
+``benchmarks/out/scaling.png``. Last, a table of the localization the engine uses for
+large teams (1000 robots, 30 fixes; ``--quick``: 100, 10) against the exact centralized
+solve and the Cramér–Rao bound.
 """
 
 from __future__ import annotations

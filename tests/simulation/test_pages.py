@@ -44,3 +44,50 @@ def test_views_keep_the_map_alive() -> None:
     v = _pages.empty(_pages.MIN_BYTES // 8 + 8)[8:]
     v.fill(1.0)  # the parent array is gone; its map lives while the view does
     assert float(v.sum()) == v.size
+
+
+def _vm_flags(a: np.ndarray) -> str | None:
+    """The ``VmFlags`` of the mapping holding ``a`` (/proc/self/smaps), None if unknown."""
+    try:
+        with open("/proc/self/smaps") as f:
+            text = f.read()
+    except OSError:
+        return None
+    addr = a.__array_interface__["data"][0]
+    inside = False
+    for line in text.splitlines():
+        head = line.split()[0]
+        if "-" in head and ":" not in head:
+            lo, hi = (int(v, 16) for v in head.split("-"))
+            inside = lo <= addr < hi
+        elif inside and line.startswith("VmFlags:"):
+            return line
+    return None
+
+
+def test_the_large_arrays_advice_takes_effect() -> None:
+    a = _pages.empty(2, _pages.MIN_BYTES // 16)
+    flags = _vm_flags(a)
+    if getattr(mmap, "MADV_NOHUGEPAGE", None) is None or flags is None:
+        pytest.skip("no madvise(MADV_NOHUGEPAGE) or no /proc/self/smaps here")
+    assert " nh" in flags  # the kernel marked the map "no huge pages"
+
+
+@pytest.mark.parametrize("fails", ["mmap", "madvise"])
+def test_a_refused_map_or_advice_falls_back(monkeypatch: pytest.MonkeyPatch,
+                                            fails: str) -> None:
+    # a kernel without transparent huge pages refuses the advice (EINVAL); a map can fail
+    # (review 11b F1): the run goes on with a plain array
+    class Refusing(mmap.mmap):
+        def __new__(cls, *args: object, **kwargs: object) -> Refusing:
+            if fails == "mmap":
+                raise OSError(12, "Cannot allocate memory")
+            return super().__new__(cls, *args, **kwargs)  # type: ignore[misc]
+
+        def madvise(self, *args: object) -> None:
+            raise OSError(22, "Invalid argument")
+
+    monkeypatch.setattr(_pages.mmap, "mmap", Refusing)
+    a = _pages.empty(2, _pages.MIN_BYTES // 16)
+    a.fill(3.0)
+    assert a.shape == (2, _pages.MIN_BYTES // 16) and float(a[1, -1]) == 3.0
