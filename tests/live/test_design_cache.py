@@ -116,3 +116,24 @@ def test_the_key_follows_the_observer_table_and_off_disables(cache: Path,
     assert design_cache.cache_dir() is None
     _same_as_design_for(design_cache.load_or_build(MODEL, TEAM))
     assert not cache.exists()
+
+
+def test_the_key_follows_the_source_of_the_models_own_module(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a model class defined outside the listed modules (a registered kind of a user's
+    # package): editing its module changes the key (review 11b F6)
+    import importlib
+    import sys
+
+    pkg = tmp_path / "mymodels.py"
+    pkg.write_text("from coopdiag.models.omni3 import Omni3\n\n"
+                   "class MyOmni(Omni3):\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("mymodels")
+    try:
+        model = mod.MyOmni()
+        k1 = design_cache.design_key(model, TEAM)
+        pkg.write_text(pkg.read_text() + "\n# edited\n")
+        assert design_cache.design_key(model, TEAM) != k1
+    finally:
+        sys.modules.pop("mymodels", None)

@@ -11,10 +11,11 @@ OnlineForm`, all an agent runs) and the learning rate ``Psi``, as a NumPy ``.npz
 atomically (:func:`coopdiag.io.atomic.atomic_write_bytes`), read with
 ``allow_pickle=False``. The file name is the SHA-256 of the design's inputs (model class
 and parameters, the team file's ``[observer]`` table) and of the source of the modules
-that compute it, so a changed design algorithm never reuses an old file. On load the file
-is validated: the same key inside, every matrix present, float64, finite and of the shapes
-the model implies, and a SHA-256 of the contents that matches. A file that fails any check
-(corrupt, truncated, foreign, another version) is ignored with a warning and rebuilt.
+that compute it and of the model's classes (wherever they are defined), so a changed
+design algorithm never reuses an old file. On load the file is validated: the same key
+inside, every matrix present, float64, finite and of the shapes the model implies, and a
+SHA-256 of the contents that matches. A file that fails any check (corrupt, truncated,
+foreign, another version) is ignored with a warning and rebuilt.
 
 Location: ``$COOPDIAG_CACHE_DIR/designs`` (default ``$XDG_CACHE_HOME/coopdiag`` or
 ``~/.cache/coopdiag``); ``COOPDIAG_CACHE_DIR=off`` disables the cache.
@@ -66,11 +67,17 @@ def cache_dir() -> Path | None:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "coopdiag" / "designs"
 
 
-def _source_digest() -> str:
+def _source_digest(model: RobotModel) -> str:
+    """SHA-256 of the design modules' source and of the modules of the model's classes.
+
+    The model's own classes (its MRO, e.g. a kind registered from outside
+    ``coopdiag.models``) enter too: an edited model never reuses an old design.
+    """
     import importlib.util
 
+    own = {c.__module__ for c in type(model).__mro__ if c.__module__ not in ("builtins",)}
     h = hashlib.sha256()
-    for name in _SOURCES:
+    for name in (*_SOURCES, *sorted(own - set(_SOURCES))):
         spec = importlib.util.find_spec(name)
         origin = None if spec is None else spec.origin
         h.update(name.encode())
@@ -84,7 +91,7 @@ def design_key(model: RobotModel, team: TeamConfig) -> str:
     from coopdiag._version import __version__
 
     text = json.dumps([_FORMAT, __version__, *model_key(model),
-                       team.observer.model_dump_json(), _source_digest()])
+                       team.observer.model_dump_json(), _source_digest(model)])
     return hashlib.sha256(text.encode()).hexdigest()
 
 
