@@ -102,6 +102,12 @@ def test_bad_input_is_refused_by_name(short_paper: tuple[Any, Any]) -> None:
         a.on_command(0.0, [1.0])
     with pytest.raises(DimensionError, match="finite time"):
         a.step(float("nan"))
+    with pytest.raises(ArgumentError, match=r"expected a number, received '1\.0'"):
+        a.step("1.0")  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match=r"SharedEstimate\.robot"):
+        SharedEstimate(3, 0.0, 1, np.zeros(3), np.eye(3), True)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentError, match=r"SharedEstimate\.t"):
+        SharedEstimate("r1", None, 1, np.zeros(3), np.eye(3), True)  # type: ignore[arg-type]
     with pytest.raises(ArgumentError, match="stale_after_s"):
         AgentOptions(stale_after_s=0.0)
     with pytest.raises(DimensionError, match=r"SharedEstimate\.cov"):

@@ -70,7 +70,7 @@ def test_bad_input() -> None:
         neighbors(np.zeros((2, 2)), -1.0)
     with pytest.raises(DimensionError, match="positions"):
         neighbors(np.zeros((2, 3)), 1.0)
-    with pytest.raises(DimensionError, match="obstacles"):
+    with pytest.raises(ArgumentError, match="obstacles"):
         neighbors(np.zeros((2, 2)), 1.0, 5)
     with pytest.raises(DimensionError, match=r"obstacles\[0\]"):
         neighbors(np.array([[0.0, 0.0], [1.0, 0.0]]), 2.0, [[[0.0, 0.0], [1.0, 1.0]]])

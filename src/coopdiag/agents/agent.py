@@ -50,7 +50,7 @@ from coopdiag.agents.agent_snapshot import agent_snapshot, check_snapshot, load_
 from coopdiag.agents.agent_status import agent_output, trust
 from coopdiag.agents.diagnoser import OnlineDiagnoser
 from coopdiag.agents.relocalize import Relocalizer
-from coopdiag.agents.types import AgentOptions, AgentOutput, SharedEstimate
+from coopdiag.agents.types import AgentOptions, AgentOutput, SharedEstimate, _number
 from coopdiag.errors import ArgumentError, DimensionError
 from coopdiag.fusion.options import FusionOptions
 from coopdiag.logs.signals import model_for
@@ -72,7 +72,7 @@ def _vec(a: ArrayLike, n: int, name: str) -> FloatArray:
 
 
 def _time(t: float, name: str) -> float:
-    v = float(t)
+    v = _number(t, name)
     if not math.isfinite(v):
         raise DimensionError(f"{name}: expected a finite time (s), received {t!r}")
     return v

@@ -113,6 +113,15 @@ class AgentOptions:
             raise ArgumentError("AgentOptions: invalid " + "; ".join(bad))
 
 
+def _number(v: Any, name: str) -> float:
+    """``v`` as a float; not a real number (a string, None, a bool) is an ArgumentError."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                              np.floating)):
+        raise ArgumentError(f"{name}: expected a number, received {v!r} "
+                            f"({type(v).__name__})")
+    return float(v)
+
+
 def _vector(a: Any, n: int, name: str) -> FloatArray:
     v = np.asarray(a, dtype=np.float64)
     if v.shape != (n,) or not np.isfinite(v).all():
@@ -154,8 +163,8 @@ class SharedEstimate:
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not self.robot:
-            raise DimensionError(f"SharedEstimate.robot: expected a name, received {self.robot!r}")
-        if not math.isfinite(float(self.t)):
+            raise ArgumentError(f"SharedEstimate.robot: expected a name, received {self.robot!r}")
+        if not math.isfinite(_number(self.t, "SharedEstimate.t")):
             raise DimensionError(f"SharedEstimate.t: expected a finite time, received {self.t!r}")
         object.__setattr__(self, "pose", _vector(self.pose, 3, "SharedEstimate.pose"))
         c = np.asarray(self.cov, dtype=np.float64)

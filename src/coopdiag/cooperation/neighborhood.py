@@ -33,7 +33,7 @@ def _obstacle_geometries(obstacles: Any) -> list[shapely.Geometry]:
     if isinstance(obstacles, shapely.Geometry):
         return [obstacles]
     if not isinstance(obstacles, Sequence) and not isinstance(obstacles, np.ndarray):
-        raise DimensionError(
+        raise ArgumentError(
             "obstacles: expected a shapely geometry or a sequence of polygons (shapely "
             f"geometries or (n, 2) vertex arrays), received {type(obstacles).__name__}"
         )
