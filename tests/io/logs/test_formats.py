@@ -75,7 +75,8 @@ def one_csv() -> Iterator[LogFormat]:
 
 
 def test_the_builtin_formats_and_their_order() -> None:
-    assert [f.name for f in log_formats()] == ["tables", "rosbag"]
+    # the built-ins first, in this order (a format added in its own module comes after)
+    assert [f.name for f in log_formats()][:2] == ["tables", "rosbag"]
 
 
 def test_a_registered_container_is_read_and_listed(
