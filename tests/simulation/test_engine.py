@@ -378,16 +378,16 @@ def test_fixes_are_accepted_per_robot_and_rejections_counted(paper, monkeypatch)
     # robot 2 loses its ranges to beacon 0 and to robots 0, 1 at every fix: 2 partners left,
     # its mirror image fits (ambiguous) and its fixes are rejected; robots 0 and 1 keep
     # theirs (per-robot acceptance), and metrics.json counts the rejections by reason
-    import coopdiag.cooperation as coop
+    from coopdiag.simulation import _ranging
 
-    real = coop.measure_ranges
+    real = _ranging.measure_ranges
 
     def lossy(nodes, pairs, cfg, rng, n_anchors=None, directions=None):
         d = real(nodes, pairs, cfg, rng, n_anchors=n_anchors, directions=directions)
         lost = (pairs[:, 1] == 5) & np.isin(pairs[:, 0], [0, 3, 4])
         return np.where(lost, np.nan, d)
 
-    monkeypatch.setattr(coop, "measure_ranges", lossy)
+    monkeypatch.setattr(_ranging, "measure_ranges", lossy)
     r = simulate(short(paper, 0.2, 0.1))
     assert r.fix_status is not None
     np.testing.assert_array_equal(r.fix_converged, r.fix_status == 0)

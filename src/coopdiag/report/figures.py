@@ -38,7 +38,7 @@ from __future__ import annotations
 import io
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -54,6 +54,9 @@ from coopdiag.report.figures_localization import (
     window_max,
 )
 from coopdiag.report.figures_tracking import plot_tracking, plot_tracking_error
+
+if TYPE_CHECKING:
+    from coopdiag.simulation.result import SimulationResult
 
 __all__ = [
     "FigureSpec",
@@ -120,7 +123,7 @@ def render_png(spec: FigureSpec, *, dpi: int = 110) -> bytes:
     return buf.getvalue()
 
 
-def figure_set(runs: Mapping[str, Any]) -> list[FigureSpec]:
+def figure_set(runs: Mapping[str, SimulationResult]) -> list[FigureSpec]:
     """List the figures for one run or for the demo's runs.
 
     Parameters

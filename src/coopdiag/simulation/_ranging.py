@@ -18,12 +18,14 @@ previous fix (the first from the known initial poses), one phase.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from coopdiag.cooperation.ranging import RangingConfig
+from coopdiag.cooperation._loc_options import SolveOptions
+from coopdiag.cooperation.localization import LocalizationProblem
+from coopdiag.cooperation.neighborhood import neighbors
+from coopdiag.cooperation.ranging import RangingConfig, measure_ranges
 from coopdiag.simulation.options import EngineOptions
 from coopdiag.simulation.scenario import Scenario
 
@@ -33,19 +35,13 @@ __all__ = ["Ranging", "canonical", "columns", "localize_step", "range_pairs", "r
 FloatArray = NDArray[np.float64]
 
 
-def _cooperation() -> Any:
-    import coopdiag.cooperation as coop
-
-    return coop
-
-
 @dataclass
 class Ranging:
     """Ranging/localization state of a run (mutable: the warm start and the pairs evolve)."""
 
     beacons: FloatArray
     pairs: NDArray[np.int64]
-    problem: Any
+    problem: LocalizationProblem
     config: RangingConfig
     last: FloatArray  # warm start (R, 2)
     first: bool
@@ -56,9 +52,9 @@ class Ranging:
     left: dict[int, float]  # robot -> first time it was outside its reach disk
     versions: list[NDArray[np.int64]]  # the candidate pairs, each time they grew
     options: EngineOptions
+    solve_options: SolveOptions  # the solve's options, checked once
     status: NDArray[np.int8] | None = None  # integrity status of the last fix (R,)
     per_pairs: PairData | None = None  # of the current pairs (rebuilt when they grow)
-    solve_options: Any = None  # the solve's checked options (_loc_options.SolveOptions)
 
 
 @dataclass(frozen=True)
@@ -162,14 +158,13 @@ def range_pairs(
 
 def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Ranging:
     """Candidate pairs from the robots' reach disks (k-d trees), the problem, the model."""
-    coop = _cooperation()
     R = x.shape[0]
     beacons = np.asarray([b.position for b in scn.beacons], dtype=np.float64).reshape(-1, 2)
     centers, radii = reach_disks(scn, x[:, :2])
     reach = radii + options.pair_margin
     pairs = range_pairs(beacons, centers, reach, scn.communication.range)
     iterative = options.iterative_above < R
-    problem = coop.LocalizationProblem(beacons, pairs, R,
+    problem = LocalizationProblem(beacons, pairs, R,
                                        solver=scn.ranging.localization_solver(iterative))
     # a range is missing if the measurement drops out or its message is lost
     ranging_config = scn.ranging.measurement_model(scn.communication.loss)
@@ -180,15 +175,13 @@ def setup_ranging(scn: Scenario, x: FloatArray, options: EngineOptions) -> Rangi
                    options=options, solve_options=solve_options(scn, iterative, options))
 
 
-def solve_options(scn: Scenario, iterative: bool, options: EngineOptions) -> Any:
+def solve_options(scn: Scenario, iterative: bool, options: EngineOptions) -> SolveOptions:
     """The options of every solve of a run, checked once (``LocalizationProblem.solve``'s).
 
     The covariance is not computed; a large team's iterative solver runs one phase at
     ``options.iterative_tol`` / ``iterative_cg_rtol`` (warm-started), a small team's dense
     solver the defaults (two phases).
     """
-    from coopdiag.cooperation._loc_options import SolveOptions
-
     if iterative:
         return SolveOptions(method=scn.ranging.method, covariance=False, two_phase=False,
                             tol=options.iterative_tol, cg_rtol=options.iterative_cg_rtol)
@@ -199,7 +192,6 @@ def localize_step(
     scn: Scenario, rg: Ranging, true_pos: FloatArray, t: float, rng: np.random.Generator
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Range, then solve: (positions (R, 2) with NaN, ok (R,), ranges (m,))."""
-    coop = _cooperation()
     from coopdiag.cooperation import _ranging_numba
 
     R = true_pos.shape[0]
@@ -210,7 +202,7 @@ def localize_step(
     nodes = np.vstack([rg.beacons, true_pos])
     if scn.communication.obstacles:
         obstacles = [np.asarray(o, dtype=np.float64) for o in scn.communication.obstacles]
-        nb = coop.neighbors(nodes, scn.communication.range, obstacles, sparse=True)
+        nb = neighbors(nodes, scn.communication.range, obstacles, sparse=True)
         linked = np.asarray(nb[pp.p0, pp.p1]).reshape(-1).astype(bool)
         n_linked = int(linked.sum())
     else:  # the same rule as neighbors() without obstacles, on the candidate pairs only
@@ -225,7 +217,7 @@ def localize_step(
         halves = pp.sigma is not None and rg.config.dropout > 0 and rg.config.two_way
         dirs = np.empty(sel.size, dtype=np.int8) if halves else None
         # (np.take: the rows of rg.pairs[sel], ten times faster than the fancy index)
-        ranges[sel] = coop.measure_ranges(nodes, np.take(rg.pairs, sel, axis=0), rg.config,
+        ranges[sel] = measure_ranges(nodes, np.take(rg.pairs, sel, axis=0), rg.config,
                                           rng, n_anchors=a, directions=dirs)
         if dirs is not None and pp.sigma is not None and np.any(dirs == 1):
             sigma = pp.sigma.copy()
@@ -259,7 +251,7 @@ def localize_step(
         if grown.shape[0] > rg.pairs.shape[0]:
             rg.pairs = grown
             rg.versions.append(grown)
-            rg.problem = coop.LocalizationProblem(
+            rg.problem = LocalizationProblem(
                 rg.beacons, grown, R, solver=scn.ranging.localization_solver(rg.iterative))
     return pos, ok, ranges
 
@@ -272,7 +264,7 @@ class FixLog:
     position: list[FloatArray]  # (R, 2), NaN where rejected
     true: list[FloatArray]  # (R, 2) the true positions at the instant
     ok: list[NDArray[np.bool_]]  # (R,) accepted
-    status: list[Any]  # (R,) integrity status (or None)
+    status: list[NDArray[np.int8] | None]  # (R,) integrity status (or None)
     ranges: list[tuple[int, FloatArray]]  # (pair-set version, stored ranges)
     store_all: bool  # every pair's ranges kept (else robot 0's pairs only)
     robot0: int  # node index of robot 0 (the number of beacons)

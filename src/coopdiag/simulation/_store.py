@@ -110,7 +110,7 @@ class FixArrays:
             time, position, true, ok, status)
 
 
-def _status(s: Any, R: int) -> NDArray[np.int64]:
+def _status(s: NDArray[np.int8] | None, R: int) -> NDArray[np.int64]:
     return np.full(R, -1, dtype=np.int64) if s is None else np.asarray(s, dtype=np.int64)
 
 
