@@ -67,6 +67,34 @@ def test_unknown_output_set_and_kind_are_argument_errors() -> None:
         register_robot_kind(robot_kind("omni3"))
 
 
+class _Shuffled(Unicycle):
+    """A unicycle whose class names its states in another order (positions at 3 and 4)."""
+
+    state_names = ("xQ_dot", "yQ_dot", "phi_dot", "xQ", "yQ", "phi")
+
+
+class _KinematicShuffled(KinematicUnicycle):
+    state_names = ("yaw", "x", "y", "yaw_rate")
+
+
+class _MisIndexed(Unicycle):
+    """The right names, but phi read from index 5."""
+
+    phi_index = 5
+
+
+@pytest.mark.parametrize(("cls", "dynamics"), [(_Shuffled, "dynamic"),
+                                               (_KinematicShuffled, "kinematic"),
+                                               (_MisIndexed, "dynamic")])
+def test_a_kind_whose_state_layout_is_not_the_engines_is_refused(cls: type,
+                                                                  dynamics: str) -> None:
+    # the engine and the log pipeline read states by index (review 11b F7)
+    with pytest.raises(ArgumentError, match=r"state layout\s+must be \['x"):
+        register_robot_kind(RobotKind("shuffled", cls, lambda _c: cls(), dynamics, (),  # type: ignore[arg-type]
+                                      "states in another order", holonomic=False))
+    assert "shuffled" not in robot_kind_names()
+
+
 @pytest.mark.parametrize("dynamics", ["x", "Dynamic", 1, True])
 def test_a_bad_dynamics_is_blamed_not_the_name(dynamics: object) -> None:
     # before: "model: expected one of [], received 'omni3'"

@@ -72,6 +72,10 @@ SCENARIO_OUTPUT_SETS: tuple[str, ...] = get_args(ScenarioOutputSet)
 #: The state count of every robot the simulation engine runs: its state layout is
 #: ``[xQ, yQ, phi, xQ_dot, yQ_dot, phi_dot]`` (docs/architecture.md, "Where to add").
 SIMULATED_STATES = 6
+#: The state names of that layout (a dynamic kind's ``state_names``).
+SIMULATED_LAYOUT: tuple[str, ...] = ("xQ", "yQ", "phi", "xQ_dot", "yQ_dot", "phi_dot")
+#: The state layout of a kinematic kind (``models.kinematic.KinematicRobot``).
+KINEMATIC_LAYOUT: tuple[str, ...] = ("x", "y", "yaw", "yaw_rate")
 #: Older names still read in scenario files: ``outputs = "paper"`` meant the 5-row set.
 SCENARIO_OUTPUT_ALIASES: dict[str, str] = {"paper": "augmented"}
 
@@ -176,9 +180,12 @@ def register_robot_kind(kind: RobotKind) -> RobotKind:
     Raises
     ------
     ArgumentError
-        A kind of that name is already registered, the name is empty, or ``dynamics``
+        A kind of that name is already registered, the name is empty, ``dynamics``
         disagrees with the class (a kinematic kind's class subclasses
-        :class:`~coopdiag.models.kinematic.KinematicRobot`, a dynamic one's does not).
+        :class:`~coopdiag.models.kinematic.KinematicRobot`, a dynamic one's does not), or
+        the class's ``state_names`` are not the layout of its dynamics
+        (:data:`SIMULATED_LAYOUT` for a dynamic kind of :data:`SIMULATED_STATES` states,
+        :data:`KINEMATIC_LAYOUT`).
     """
     if not kind.name or kind.name in _KINDS:
         raise ArgumentError(
@@ -193,6 +200,22 @@ def register_robot_kind(kind: RobotKind) -> RobotKind:
             f"{kind.model_class.__name__} {'is' if kind.dynamics == 'dynamic' else 'is not'} "
             "a KinematicRobot; a kinematic kind subclasses models.kinematic.KinematicRobot, "
             "a dynamic one does not"
+        )
+    # the engine and the log pipeline index states by position: the layout is checked here
+    # (a dynamic kind of another state count is not simulated: team_problem refuses it)
+    want = SIMULATED_LAYOUT if kind.dynamics == "dynamic" else KINEMATIC_LAYOUT
+    names = tuple(getattr(kind.model_class, "state_names", ()))
+    cls = kind.model_class
+    index = (tuple(getattr(cls, "position_indices", (0, 1))), getattr(cls, "phi_index", 2),
+             getattr(cls, "phidot_index", len(want) - 1))
+    if (names != want or index != ((0, 1), 2, len(want) - 1)) and (
+            kind.dynamics == "kinematic" or len(names) == SIMULATED_STATES):
+        raise ArgumentError(
+            f"register_robot_kind: {kind.name!r} ({kind.dynamics}) has states {list(names)} "
+            f"(positions, phi, phi_dot at {index}); a {kind.dynamics} kind's state layout "
+            f"must be {list(want)}, positions (0, 1), phi 2, its rate last (the engine and the "
+            "log pipeline read positions, heading and rates by index: docs/architecture.md, "
+            "\"Where to add\")"
         )
     _KINDS[kind.name] = kind
     return kind
