@@ -166,6 +166,17 @@ def test_a_copy_of_a_solver_is_estimated_chunked_and_reported_as_the_original(
     np.testing.assert_array_equal(ra.positions, rb.positions)
 
 
+def test_an_entry_without_a_way_to_run_a_pass_is_a_clear_error(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # review 11b F4: was a bare LookupError
+    monkeypatch.setitem(SOLVERS, "ls-only", dataclasses.replace(
+        SOLVERS["iterative"], name="ls-only", fallback=None, public=True))
+    with pytest.raises(ArgumentError, match="cannot run the Huber loss and has no fallback"):
+        choose("ls-only", "numba", True)
+    with pytest.raises(ArgumentError, match="cannot run backend='numpy'"):
+        choose("ls-only", "numpy", False)
+
+
 def test_a_table_entry_names_a_known_memory_model() -> None:
     with pytest.raises(ArgumentError, match="workspace 'lots'"):
         dataclasses.replace(SOLVERS["dense"], workspace="lots")  # type: ignore[arg-type]

@@ -100,18 +100,11 @@ def demo(
     """Run the paper scenario three ways (nominal, faulty, faulty with fault-tolerant
     control) and write results.nc, metrics.json, the figures and report.html."""
     from coopdiag.report.output import DEMO_OUTPUT_FILES
-    from coopdiag.simulation.scenario import Scenario
+    from coopdiag.workflows import demo_runs
 
     check_out(out, output_set=DEMO_OUTPUT_FILES)
-    paper = Scenario.paper()
-    faulty = paper.with_overrides({"control.fault_tolerant": False})
-    runs = {
-        "nominal": faulty.nominal(),
-        "faulty": faulty,
-        "faulty_ftc": faulty.with_overrides({"control.fault_tolerant": True}),
-    }
-    return _run_and_write(runs, paper.simulation.seed, out,
-                          "coopdiag demo: the paper scenario", console())
+    runs, seed = demo_runs()
+    return _run_and_write(runs, seed, out, "coopdiag demo: the paper scenario", console())
 
 
 def run(

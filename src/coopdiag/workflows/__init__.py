@@ -28,7 +28,13 @@ from coopdiag.workflows.campaign import (
 )
 from coopdiag.workflows.diagnose import DiagnosedLog, diagnose_recording
 from coopdiag.workflows.inputs import load_scenario
-from coopdiag.workflows.run import RunOutputs, StreamedRun, run_and_write, run_streamed
+from coopdiag.workflows.run import (
+    RunOutputs,
+    StreamedRun,
+    demo_runs,
+    run_and_write,
+    run_streamed,
+)
 
 __all__ = [
     "Campaign",
@@ -42,6 +48,7 @@ __all__ = [
     "StreamedRun",
     "analyze_scenario",
     "campaign_eta",
+    "demo_runs",
     "diagnose_recording",
     "load_scenario",
     "open_campaign",

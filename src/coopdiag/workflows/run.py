@@ -29,7 +29,24 @@ from coopdiag.workflows._checks import check_out, check_record, check_runs, chec
 if TYPE_CHECKING:
     from coopdiag.report.targets import Target
 
-__all__ = ["RunOutputs", "StreamedRun", "run_and_write", "run_streamed"]
+__all__ = ["RunOutputs", "StreamedRun", "demo_runs", "run_and_write", "run_streamed"]
+
+
+def demo_runs() -> tuple[dict[str, Scenario], int]:
+    """The demo's three runs of the paper scenario (``coopdiag demo``) and their seed.
+
+    ``"nominal"`` (no fault), ``"faulty"`` (the paper's fault, no fault-tolerant control)
+    and ``"faulty_ftc"`` (the fault with fault-tolerant control), for
+    :func:`run_and_write`.
+    """
+    paper = Scenario.paper()
+    faulty = paper.with_overrides({"control.fault_tolerant": False})
+    runs = {
+        "nominal": faulty.nominal(),
+        "faulty": faulty,
+        "faulty_ftc": faulty.with_overrides({"control.fault_tolerant": True}),
+    }
+    return runs, paper.simulation.seed
 
 #: ``progress(description, fraction)``: what is being done and how far (0..1).
 Progress = Callable[[str, float], None]

@@ -206,7 +206,10 @@ def choose(name: str, backend: str, robust: bool) -> Solver:
     """
     s = SOLVERS[name]
     while (s.compiled and backend != "numba") or (robust and not s.robust):
-        if s.fallback is None:  # pragma: no cover - the table always ends in a numpy solver
-            raise LookupError(f"solver {s.name!r} has no fallback")
+        if s.fallback is None:  # the built-in table always ends in a robust numpy solver
+            why = "the Huber loss" if robust and not s.robust else f"backend={backend!r}"
+            raise ArgumentError(
+                f"solver {name!r}: its table entry {s.name!r} cannot run {why} and has no "
+                "fallback; give the entry a fallback solver that can (e.g. 'sparse')")
         s = SOLVERS[s.fallback]
     return s
