@@ -115,6 +115,26 @@ def test_the_pair_count_is_the_engines(shapes: dict[str, Scenario]) -> None:
     assert range_pair_count(shapes["dense"]) == 30 * 29 // 2 + 30 * n  # everybody in range
 
 
+def test_the_estimate_follows_the_runs_engine_options(shapes: dict[str, Scenario]) -> None:
+    # review 11b F15: the estimate used the default EngineOptions whatever the run's
+    import numpy as np
+
+    from coopdiag.simulation._ranging import setup_ranging
+    from coopdiag.simulation.limits import range_pair_count
+    from coopdiag.simulation.options import EngineOptions
+    from coopdiag.simulation.trajectories import reference_arrays
+
+    sc = shapes["sparse"]
+    wide = EngineOptions(pair_margin=20.0)
+    x, _ = reference_arrays([r.reference for r in sc.robots], np.array([0.0]))
+    assert range_pair_count(sc, wide) == setup_ranging(sc, np.array(x[0]), wide).pairs.shape[0]
+    assert range_pair_count(sc, wide) > range_pair_count(sc)
+    base = estimate_run(sc).memory_bytes
+    assert estimate_run(sc, options=EngineOptions()).memory_bytes == base
+    few = EngineOptions(ranges_store_max=10)  # (the whole run is one input block here)
+    assert estimate_run(sc, options=few).memory_bytes < base  # fewer ranges stored
+
+
 def test_the_time_estimate_counts_the_range_pairs(shapes: dict[str, Scenario]) -> None:
     # The model (benchmarks/bench_limits.py fits its constants and checks it within
     # 0.47-1.32 x of the measured time over 7 shapes): steps x robots, the set-up rank

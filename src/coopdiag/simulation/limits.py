@@ -154,14 +154,15 @@ def format_seconds(s: float) -> str:
     return f"{s:.2g} s"
 
 
-def range_pair_count(scenario: Scenario) -> int:
+def range_pair_count(scenario: Scenario, options: EngineOptions | None = None) -> int:
     """The number of candidate range pairs the engine will range, counted without listing them.
 
     The engine's rule (:mod:`coopdiag.simulation.engine`, "Range pairs"; the code in
     ``simulation/_ranging.py``): beacon ``b`` and robot ``i`` are candidates when
     ``|b - c_i| <= comm + reach_i``, robots ``i < j`` when
     ``|c_i - c_j| <= comm + reach_i + reach_j`` (``c``, ``reach``: the disk holding each
-    robot's path and start, plus the default ``EngineOptions.pair_margin``). Counted with
+    robot's path and start, plus ``options.pair_margin``, default ``EngineOptions()``'s).
+    Counted with
     k-d trees and ``return_length`` (O(R log R) memory, whatever the number of pairs); the
     robot pairs with the largest reach for ``reach_j``, an upper bound that is exact when
     every robot has the same reach (a team of equal circles).
@@ -169,6 +170,8 @@ def range_pair_count(scenario: Scenario) -> int:
     Parameters
     ----------
     scenario : Scenario
+    options : EngineOptions, optional
+        The run's engine options (default ``EngineOptions()``).
 
     Returns
     -------
@@ -186,7 +189,7 @@ def range_pair_count(scenario: Scenario) -> int:
         if r.initial_state is not None:
             start[i] = r.initial_state[:2]
     centers, radii = reach_disks(scenario, start)
-    reach = radii + _ENGINE.pair_margin
+    reach = radii + (options or _ENGINE).pair_margin
     comm = float(scenario.communication.range)
     beacons = np.asarray([b.position for b in scenario.beacons], dtype=np.float64)
     n = 0
@@ -199,7 +202,8 @@ def range_pair_count(scenario: Scenario) -> int:
     return n
 
 
-def estimate_run(scenario: Scenario, *, stream: bool = False) -> RunEstimate:
+def estimate_run(scenario: Scenario, *, stream: bool = False,
+                 options: EngineOptions | None = None) -> RunEstimate:
     """Estimate the peak memory and the wall time of one run, without running it.
 
     Parameters
@@ -211,6 +215,9 @@ def estimate_run(scenario: Scenario, *, stream: bool = False) -> RunEstimate:
         :mod:`coopdiag.simulation.stream`): the stored samples and the fixes count for one
         chunk (``EngineOptions.chunk_values``) and the passes over the files in chunks of
         robots, not for the whole run.
+    options : EngineOptions, optional
+        The run's engine options (default ``EngineOptions()``): its input block, chunk,
+        stored-ranges and pair-margin sizes enter the estimate.
 
     Returns
     -------
@@ -227,18 +234,19 @@ def estimate_run(scenario: Scenario, *, stream: bool = False) -> RunEstimate:
     T = N // sim.store_every + 1
     every = max(1, round(1.0 / (scenario.ranging.rate * sim.dt)))
     K = N // every + 1
-    pairs = range_pair_count(scenario)
+    eo = options or _ENGINE
+    pairs = range_pair_count(scenario, eo)
     V = sum(len(o) for o in scenario.communication.obstacles)
     n_phi = scenario.observer.n_phi
-    block_steps = min(N + 1, max(every, _ENGINE.block_values // max(6 * R, 1)))
+    block_steps = min(N + 1, max(every, eo.block_values // max(6 * R, 1)))
     models = len({r.model for r in scenario.robots})
     phi = f"the observer design's n_phi = {format_count(n_phi)}"
     stored = T * R * _BYTES_PER_STORED
     fixes = K * R * _BYTES_PER_FIX
     stored_advice = "shorten the run or raise simulation.store_every"
     if stream:  # one chunk of samples and of fixes, and the passes in chunks of robots
-        rows = min(T, max(1, _ENGINE.chunk_values // max(6 * R, 1)))
-        stored = rows * R * _BYTES_PER_STORED + _STREAM_PASS_VALUES * _ENGINE.chunk_values * 8
+        rows = min(T, max(1, eo.chunk_values // max(6 * R, 1)))
+        stored = rows * R * _BYTES_PER_STORED + _STREAM_PASS_VALUES * eo.chunk_values * 8
         fixes = (min(K, rows * sim.store_every // every + 1) * R * _BYTES_PER_FIX
                  + K * R * _BYTES_PER_FIX_STATUS)
         stored_advice = "use fewer robots"
@@ -251,7 +259,7 @@ def estimate_run(scenario: Scenario, *, stream: bool = False) -> RunEstimate:
                                else _BYTES_PER_FIX_ENTRY),
                   "the position fixes (ranging instants x robots)",
                   "lower ranging.rate or shorten the run"),
-        "ranges": (min(K * pairs, _ENGINE.ranges_store_max) * 8, "the stored ranges (range "
+        "ranges": (min(K * pairs, eo.ranges_store_max) * 8, "the stored ranges (range "
                    "pairs x ranging instants)", "lower ranging.rate or communication.range"),
         "obstacles": (V * _BYTES_PER_VERTEX, "the obstacle vertices",
                       "simplify communication.obstacles"),
