@@ -142,7 +142,11 @@ def restart_suspects(
     dof = chk.dof.astype(np.float64)
     with np.errstate(invalid="ignore"):
         tail = chdtri(np.maximum(dof, 1.0), SUSPECT_LEVEL)
-        rows = np.flatnonzero((dof > 0) & (chk.chi2 > tail) & ~(chk.chi2 > chk.chi2_threshold)
+        # dropouts: the set-up's group flips are those of every candidate pair, blind to
+        # the groups the dropouts create (docs/paper-notes.md L25)
+        dropped = np.isnan(Df).any(axis=1)
+        rows = np.flatnonzero((dof > 0) & ((chk.chi2 > tail) | dropped)
+                              & ~(chk.chi2 > chk.chi2_threshold)
                               & (chk.status == integrity.OK).any(axis=1))
     if rows.size == 0:
         return recovered
