@@ -27,6 +27,10 @@ chi-square test in the upper tail (above the ``1 - SUSPECT_LEVEL`` quantile, 5 %
 :data:`SUSPECT_STARTS` random points, up to :data:`SUSPECT_MAX_ROBOTS` robots, kept and
 marked as above (docs/paper-notes.md L22): a solve in a wrong basin fits worse than the
 truth's minimum, so its chi-square sits in the tail while still under the threshold.
+A problem with dropouts (a NaN range) is restarted so too, wherever its chi-square lies
+(docs/paper-notes.md L25): the set-up's group flips are those of every candidate pair and
+miss the groups the dropouts hang on 3 or more nodes, whose other configuration can fit as
+well as the solution or better.
 Under the null hypothesis 5 % of the problems are restarted (measured with
 ``benchmarks/bench_integrity.py``, 344 000 problems: ``solve`` with the recovery 18.0 ->
 22.2 s, of which the solves alone 13.5 s).
@@ -125,8 +129,10 @@ def restart_suspects(
     """Restart the problems that pass the consistency test in its upper tail (module notes).
 
     A problem of at most :data:`SUSPECT_MAX_ROBOTS` robots with a trusted robot whose
-    chi-square exceeds the ``1 - SUSPECT_LEVEL`` quantile (but not the test's threshold)
-    is solved again from :data:`SUSPECT_STARTS` random points, the same for every
+    chi-square exceeds the ``1 - SUSPECT_LEVEL`` quantile (but not the test's threshold),
+    or that passes its test with a range missing (NaN: the flip groups, those of every
+    candidate pair, do not see the measured network's; docs/paper-notes.md L25), is
+    solved again from :data:`SUSPECT_STARTS` random points, the same for every
     problem (drawn from ``opts.seed``, so a problem's result does not depend on its
     batch), in chunks of at most ``B / SUSPECT_STARTS`` problems (the memory of the
     batch); as :func:`multi_start`, the lowest cost is kept and a configuration of
