@@ -27,7 +27,8 @@ chi-square test in the upper tail (above the ``1 - SUSPECT_LEVEL`` quantile, 5 %
 :data:`SUSPECT_STARTS` random points, up to :data:`SUSPECT_MAX_ROBOTS` robots, kept and
 marked as above (docs/paper-notes.md L22): a solve in a wrong basin fits worse than the
 truth's minimum, so its chi-square sits in the tail while still under the threshold.
-A problem with dropouts (a NaN range) is restarted so too, wherever its chi-square lies
+A problem with dropouts (a NaN range) and at most as many redundant equations as
+unknowns (:data:`SUSPECT_REDUNDANCY`) is restarted so too, wherever its chi-square lies
 (docs/paper-notes.md L25): the set-up's group flips are those of every candidate pair and
 miss the groups the dropouts hang on 3 or more nodes, whose other configuration can fit as
 well as the solution or better.
@@ -54,7 +55,8 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["IMPROVE", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS", "SUSPECT_STARTS", "adopt",
+__all__ = ["IMPROVE", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS", "SUSPECT_REDUNDANCY",
+           "SUSPECT_STARTS", "adopt",
            "mark_alternatives", "multi_start", "recover", "restart_suspects"]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
@@ -65,6 +67,11 @@ IMPROVE = 1.0
 SUSPECT_LEVEL = 0.05
 #: ... from this many random points ...
 SUSPECT_STARTS = 4
+#: A problem with a missing (NaN) range is restarted so too, wherever its chi-square
+#: lies, when its redundancy ``dof`` is at most this many times its unknowns ``2 n_loc``
+#: (docs/paper-notes.md L25: a group the dropouts create fits another configuration
+#: within noise only where few ranges hold it; the engine's neighbourhoods, 2.3-3.3, not).
+SUSPECT_REDUNDANCY = 1.0
 #: ... when it has at most this many robots (random starts do not reach a large team's
 #: other minima; the team engine warm-starts them from the last trusted fix).
 SUSPECT_MAX_ROBOTS = 32
@@ -131,7 +138,8 @@ def restart_suspects(
     A problem of at most :data:`SUSPECT_MAX_ROBOTS` robots with a trusted robot whose
     chi-square exceeds the ``1 - SUSPECT_LEVEL`` quantile (but not the test's threshold),
     or that passes its test with a range missing (NaN: the flip groups, those of every
-    candidate pair, do not see the measured network's; docs/paper-notes.md L25), is
+    candidate pair, do not see the measured network's; docs/paper-notes.md L25) and a
+    redundancy ``dof`` of at most :data:`SUSPECT_REDUNDANCY` times its unknowns, is
     solved again from :data:`SUSPECT_STARTS` random points, the same for every
     problem (drawn from ``opts.seed``, so a problem's result does not depend on its
     batch), in chunks of at most ``B / SUSPECT_STARTS`` problems (the memory of the
@@ -149,8 +157,9 @@ def restart_suspects(
     with np.errstate(invalid="ignore"):
         tail = chdtri(np.maximum(dof, 1.0), SUSPECT_LEVEL)
         # dropouts: the set-up's group flips are those of every candidate pair, blind to
-        # the groups the dropouts create (docs/paper-notes.md L25)
-        dropped = np.isnan(Df).any(axis=1)
+        # the groups the dropouts create; restarted at low redundancy (L25)
+        n_loc = k - np.count_nonzero(out["unlocalizable"], axis=1)
+        dropped = np.isnan(Df).any(axis=1) & (dof <= SUSPECT_REDUNDANCY * 2 * n_loc)
         rows = np.flatnonzero((dof > 0) & ((chk.chi2 > tail) | dropped)
                               & ~(chk.chi2 > chk.chi2_threshold)
                               & (chk.status == integrity.OK).any(axis=1))
