@@ -60,6 +60,7 @@ def place_on_two_circles(
     end_p: IntArray,
     inc: sp.csr_matrix,
     a: int,
+    rows: BoolArray | None = None,
 ) -> BoolArray:
     """Place the unplaced robots with 2 measured placed partners (in place).
 
@@ -71,6 +72,8 @@ def place_on_two_circles(
     end_r, end_p : (L,) robot and partner node of each end
     inc : (k, L) robot-end incidence (sparse)
     a : number of anchors
+    rows : (B,) bool, optional
+        The problems to place robots in (default: all).
 
     Returns
     -------
@@ -79,6 +82,8 @@ def place_on_two_circles(
     B = pos.shape[0]
     k = pos.shape[1] - a
     w = meas & placed[:, end_p] & ~placed[:, a + end_r]
+    if rows is not None:
+        w &= rows[:, None]
     i1, i2 = _first_two(w, end_r, k)
     ok = (i1 >= 0) & (i2 >= 0)
     if not ok.any():
@@ -122,12 +127,15 @@ def multilateration(
     ``-2 q_s^T p + z = d_s^2 - ||q_s||^2`` in ``(p, z)`` (``q_s`` the partner's position,
     ``z = ||p||^2`` treated as a third unknown; exact for noise-free ranges and
     non-collinear partners); in the next rounds, robots with at least 3 measured ranges
-    to already placed nodes, and so on. When a round places no robot, the robots with
-    2 measured placed partners take the intersection of the two range circles that
-    fits all their measured ranges best (:mod:`coopdiag.cooperation.starts`), and the
-    rounds go on. Robots never placed (or with an ill-conditioned system) start at
-    the anchors' centroid plus ``0.25 * spread`` at angle ``r * golden_angle``. Rounds
-    loop over the depth of the graph, never over the batch.
+    to already placed nodes, and so on. When a round places no robot of a problem, that
+    problem's robots with 2 measured placed partners take the intersection of the two
+    range circles that fits all their measured ranges best
+    (:mod:`coopdiag.cooperation.starts`), and its rounds go on. Robots never placed (or
+    with an ill-conditioned system) start at the anchors' centroid plus ``0.25 *
+    spread`` at angle ``r * golden_angle``. Rounds loop over the depth of the graph,
+    never over the batch, and every decision is per problem: a problem's start does not
+    depend on the others of its batch (review 11a: the two-circle step waited for a
+    round where no problem of the batch placed a robot).
 
     Parameters
     ----------
@@ -157,8 +165,10 @@ def multilateration(
     d = distances[:, end_s] / sc
     meas = np.isfinite(d)
     d = np.where(meas, d, 0.0)
+    active = np.ones(B, dtype=bool)  # problems still placing robots
     for _ in range(k):
-        w = (meas & placed[:, end_p] & ~placed[:, a + end_r]).astype(np.float64)
+        w = (meas & placed[:, end_p] & ~placed[:, a + end_r] & active[:, None]
+             ).astype(np.float64)
         if not w.any():
             break
         q = pos[:, end_p]  # (B, L, 2)
@@ -173,11 +183,16 @@ def multilateration(
         det = np.linalg.det(N)
         tr = np.trace(N, axis1=-2, axis2=-1)
         good = (count >= 3) & (np.abs(det) > 1e-9 * np.maximum(tr, 1e-300) ** 3)
+        good &= active[:, None]
+        stuck = active & ~good.any(axis=1)  # problems this round places no robot of
+        if stuck.any():
+            # their robots with 2 placed partners: the better of the circles' intersections
+            moved: BoolArray = np.zeros(B, dtype=bool)
+            if two_circles:
+                moved = np.asarray(place_on_two_circles(
+                    pos, placed, d, meas, end_r, end_p, inc, a, rows=stuck).any(axis=1))
+            active &= ~(stuck & ~moved)  # nothing placed: that problem is done
         if not good.any():
-            # robots with 2 placed partners: the better of the circles' intersections
-            if not (two_circles and place_on_two_circles(pos, placed, d, meas, end_r,
-                                                         end_p, inc, a).any()):
-                break
             continue
         sol = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
         bb, rr = np.nonzero(good)
