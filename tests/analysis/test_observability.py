@@ -481,3 +481,14 @@ def test_reports_pickle_with_their_lazy_subspace() -> None:
     back = pickle.loads(pickle.dumps(rep))
     assert (back.rank, back.block_sizes, back.n_components) == (4, (3, 1), rep.n_components)
     np.testing.assert_array_equal(back.unobservable_subspace, rep.unobservable_subspace)
+
+
+def test_kalman_decomposition_of_a_system_without_inputs() -> None:
+    # review 11a finding 9: the documented B = np.zeros((n, 0)) was refused
+    from coopdiag import kalman_decomposition
+
+    A = np.array([[1.0, 2.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -3.0]])
+    C = np.array([[1.0, 0.0, 0.0]])  # states 0 and 1 observable, state 2 not (truth)
+    kd = kalman_decomposition(A, np.zeros((3, 0)), C)
+    assert kd.n_observable == 2 and kd.B.shape == (3, 0)
+    np.testing.assert_allclose(kd.T.T @ A @ kd.T, kd.A, atol=1e-12)

@@ -69,7 +69,8 @@ def as_abc(
         (then ``B`` and ``C`` must be omitted). A feedthrough ``D`` of the object is ignored:
         nothing that takes ``(A, B, C)`` depends on it.
     B : array_like, optional
-        Input matrix (n, m); required when ``A_or_sys`` is a matrix.
+        Input matrix (n, m); required when ``A_or_sys`` is a matrix (``np.zeros((n, 0))``
+        for a system without inputs).
     C : array_like, optional
         Output matrix (p, n); required when ``A_or_sys`` is a matrix.
 
@@ -100,7 +101,9 @@ def as_abc(
         )
     Am = as_matrix(A_or_sys, "A", square=True)
     n = Am.shape[0]
-    return Am, as_matrix(B, "B", rows=n), as_matrix(C, "C", cols=n)
+    # a system without inputs: B of shape (n, 0) (as control.StateSpace takes it)
+    Bm = np.zeros((n, 0)) if np.shape(B) == (n, 0) else as_matrix(B, "B", rows=n)
+    return Am, Bm, as_matrix(C, "C", cols=n)
 
 
 def as_ac(A_or_sys: ArrayLike | Any, C: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
