@@ -67,7 +67,7 @@ def test_metrics_values():
     m = compute_metrics(**s, faults=[w], startup=5.0, recovery_time=2.0,
                         isolation_window=1.0, settle_tolerance=0.05)
     per = m["per_robot"]
-    assert list(m) == [*METRIC_KEYS, "faults", "per_robot"]
+    assert list(m) == [*METRIC_KEYS, "faults", "per_robot", "_fault_notes"]
     assert m["faults"] == [{
         "robot": 0, "actuator": 2, "kind": "abrupt", "start": 10.0, "detected": True,
         "detection_delay_s": pytest.approx(0.2), "isolated_actuators": [2],

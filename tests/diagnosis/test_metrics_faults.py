@@ -104,6 +104,28 @@ def test_an_alarm_on_before_the_onset_is_a_false_alarm_not_a_detection():
     assert m["false_alarms"] == 1  # the episode from 9.5 s is still a false alarm
 
 
+def test_the_grading_says_why_a_fault_was_not_credited_or_not_isolated():
+    # review 11a findings 7, 8: graded by the documented rules but without a word
+    w = FaultWindow(0, 0, start=10.0, end=30.0, magnitude=5.0)
+    s = _run([w], residual_on=[(0, 9.5, 10.5)])
+    s["fault_alarm"][:] = False
+    m = compute_metrics(**s)
+    (note,) = m["_fault_notes"]
+    assert note is not None and "already on at the onset, since t = 9.50 s" in note
+    # a slow fault: its actuator's own alarm rises 3 s after the residual's detection
+    s = _run([w], residual_on=[(0, 10.2, 30.0)])
+    s["fault_alarm"][:] = False
+    s["fault_alarm"][T >= 13.2, 0, 0] = True
+    m = compute_metrics(**s)
+    e, (note,) = m["faults"][0], m["_fault_notes"]
+    assert e["detected"] and e["isolated_actuators"] == []
+    assert note is not None and "no actuator's alarm came on within the isolation window" in note
+    assert "actuator 0's own alarm came on 3.20 s after the onset" in note
+    # a fault detected and isolated has nothing to say
+    m = compute_metrics(**_run([w]))
+    assert m["_fault_notes"] == [None] and m["faults"][0]["isolated_correctly"]
+
+
 @pytest.mark.parametrize("lag", [0.0, 0.1])
 def test_size_estimates_follow_the_kind(lag):
     ramp = FaultWindow(0, 1, start=5.0, end=30.0, magnitude=4.0, kind="ramp", ramp_time=4.0)

@@ -161,6 +161,7 @@ def fault_entry(
         "settle_5pct_s": None,
         "_top": None,
         "_size": None,
+        "_note": None,  # why the grading could not credit the fault (a warning: metrics())
     }
     a = w.actuator
     kind = fault_kind(w.kind)
@@ -178,6 +179,7 @@ def fault_entry(
     chan, base = _step_alarms(t, fh, channel_alarm, w.start, stop, ctx, threshold)
     td = detection_time(t, np.column_stack([alarm, chan]), w.start, w.end, ctx.recovery)
     if td is None:
+        res["_note"] = _on_at_onset(t, alarm | channel_alarm[:, a], w.start)
         return res
     res["detected"] = True
     res["detection_delay_s"] = float(td - w.start)
@@ -192,6 +194,14 @@ def fault_entry(
     else:
         iso = []  # no sample to isolate from (isolate would raise)
     res["isolated_actuators"] = iso
+    if not iso:  # a slow fault: no actuator's own alarm within the window
+        own = np.flatnonzero((t >= td) & channel_alarm[:, a])
+        later = f"; actuator {a}'s own alarm came on {t[own[0]] - w.start:.2f} s after the " \
+                "onset" if own.size else ""
+        res["_note"] = (f"detected {td - w.start:.2f} s after the onset, but no actuator's "
+                        f"alarm came on within the isolation window ({win:.2f} s){later}: "
+                        "not isolated (a longer diagnosis.isolation_window grades a slow "
+                        "fault)")
     active = {v.actuator for v in same_robot if _active(v, td, td + win, ctx.recovery)}
     res["isolated_correctly"] = bool(iso) and a in iso and set(iso) <= active
     if not iso:
@@ -210,6 +220,18 @@ def fault_entry(
     res["size_estimate"] = size
     res["_size"] = scalar
     return res
+
+
+def _on_at_onset(t: FloatArray, on: NDArray[np.bool_], start: float) -> str | None:
+    """Why an undetected fault was not credited when its alarm was already on, or None."""
+    k0 = int(np.searchsorted(t, start))
+    if k0 >= t.size or not on[k0]:
+        return None
+    off = np.flatnonzero(~on[:k0])
+    since = float(t[off[-1] + 1]) if off.size else float(t[0])
+    return (f"not credited as detected: its robot's alarm (residual or actuator channel) "
+            f"was already on at the onset, since t = {since:.2f} s (an earlier fault or a "
+            "false alarm); a detection must rise after the onset (docs/outputs.md)")
 
 
 def fault_keys(entry: dict[str, Any] | None) -> dict[str, Any]:

@@ -195,7 +195,11 @@ def compute_metrics(
     -------
     dict
         The keys of :data:`METRIC_KEYS`, ``faults`` (a list of dicts with the keys of
-        :data:`FAULT_ENTRY_KEYS`) and ``per_robot`` (a dict of lists).
+        :data:`FAULT_ENTRY_KEYS`), ``per_robot`` (a dict of lists) and ``_fault_notes``
+        (one entry per fault: why the grading could not credit it, e.g. its alarm was
+        already on at the onset, or no actuator's alarm came on within the isolation
+        window; else None). :meth:`~coopdiag.simulation.SimulationResult.metrics` turns
+        the notes into ``warnings`` (metrics.json has no ``_fault_notes``).
 
     Raises
     ------
@@ -309,7 +313,11 @@ def compute_metrics(
         for k in FAULT_KEYS:
             per[k].append(fk[k])
 
-    return _team_metrics(per, faults, [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries])
+    out = _team_metrics(per, faults, [{k: e[k] for k in FAULT_ENTRY_KEYS} for e in entries])
+    # why the grading could not credit each fault (None: nothing to say), in the order of
+    # ``faults``; SimulationResult.metrics turns them into warnings
+    out["_fault_notes"] = [e["_note"] for e in entries]
+    return out
 
 
 def _team_metrics(
@@ -363,10 +371,14 @@ def merge_robot_metrics(
         for k in METRIC_KEYS:
             per[k].extend(m["per_robot"][k])
         entries[first] = [{**e, "robot": int(e["robot"]) + first} for e in m["faults"]]
+    notes = {first: m.get("_fault_notes", [None] * len(m["faults"])) for first, m in parts}
     taken = {s: 0 for s in starts}
-    fault_list = []
+    fault_list, note_list = [], []
     for w in faults:
         s = max(x for x in starts if x <= w.robot)
         fault_list.append(entries[s][taken[s]])
+        note_list.append(notes[s][taken[s]])
         taken[s] += 1
-    return _team_metrics(per, faults, fault_list)
+    out = _team_metrics(per, faults, fault_list)
+    out["_fault_notes"] = note_list
+    return out

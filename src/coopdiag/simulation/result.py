@@ -239,6 +239,11 @@ class SimulationResult:
                 m["per_robot"][f"fixes_rejected_{why}"] = (
                     counts["per_robot_fixes_rejected_by_reason"][why]
                 )
+        notes = m.pop("_fault_notes", None) or [None] * len(m["faults"])
+        for i, (e, note) in enumerate(zip(m["faults"], notes, strict=True)):
+            if note:  # the grading's notes (diagnosis.fault_metrics)
+                warnings.append(f"diagnosis: fault {i} (robot {e['robot']}, actuator "
+                                f"{e['actuator']}, from {e['start']:g} s): {note}")
         per = m.pop("per_robot")
         m["warnings"] = warnings
         m["per_robot"] = per
