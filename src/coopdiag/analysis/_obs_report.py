@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopdiag.analysis.staircase import (
     RELIABLE_FACTOR,
     Staircase,
+    balancing,
     coupling_components,
     observability_staircase,
     scaled_frobenius,
@@ -62,11 +63,20 @@ def _sorted_modes(ev: NDArray[Any], scale: float | None = None) -> ComplexArray:
 
 @dataclass(frozen=True)
 class _Piece:
-    """Staircase of one decoupled component: its states and output rows."""
+    """Staircase of one decoupled component: its states and output rows.
+
+    ``balanced_rank`` is the rank the same staircase gives in gebal's balanced coordinates
+    (the cross-check of an unbalanced decision with the default tolerance), ``None`` when
+    not checked (``balance=True``, a caller's ``tol``, or gebal's scaling is uniform, so
+    the balanced staircase is the same one); ``spread`` is ``max d / min d`` of that
+    scaling.
+    """
 
     states: NDArray[np.int64]
     stair: Staircase
     rows: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    balanced_rank: int | None = None
+    spread: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,9 +119,14 @@ class ObservabilityReport:
         its step's tolerance: rounding of the data, amplified by the conditioning of the
         coordinates the model was written in, can produce such values from an
         unobservable direction (docs/paper-notes.md, O4), so the rank may be too high.
+        Also False when, unbalanced with the default tolerance, a component's decision
+        differs from the same staircase's in gebal's balanced coordinates (state units
+        spread over orders of magnitude: the tolerance, relative to ``||A||_F``, is set by
+        the largest entries and can drop a genuine direction; docs/paper-notes.md, O8).
     warning : str
         Empty when reliable; otherwise names the component, the step, the singular value,
-        its tolerance, the rank a larger tolerance gives and the tolerance range.
+        its tolerance, the rank a larger tolerance gives and the tolerance range, or (unit
+        dependence) both ranks and the rank ``balance=True`` gives.
     tol_range : tuple of float
         ``(largest dropped, smallest kept)`` singular value over all steps: absolute
         tolerances inside this interval keep every step's decision of the weakest step
@@ -208,17 +223,55 @@ def _decide(Am: FloatArray, Cm: FloatArray, tol: float | None, balance: bool) ->
     Components with identical ``(A_S, C_S)`` (e.g. the members of a team of equal robots
     at the same operating point) share one staircase: the same matrices give the same
     decision.
+
+    With ``balance=False`` and the default tolerance each component is also decided in
+    gebal's balanced coordinates when gebal's scaling is not uniform (the same staircase
+    on ``D^-1 A D, C D``): ``balanced_rank`` of the piece, read by :func:`_reliability`.
     """
     out: list[_Piece] = []
-    seen: dict[tuple[tuple[int, ...], bytes, bytes], Staircase] = {}
+    seen: dict[tuple[tuple[int, ...], bytes, bytes], _Piece] = {}
     for S, rows in coupling_components(Am, Cm):
         A_s = Am[np.ix_(S, S)]
         C_s = Cm[np.ix_(rows, S)]
         key = ((*A_s.shape, *C_s.shape), A_s.tobytes(), C_s.tobytes())
         if key not in seen:
-            seen[key] = observability_staircase(A_s, C_s, tol, balance=balance)
-        out.append(_Piece(S, seen[key], rows))
+            st = observability_staircase(A_s, C_s, tol, balance=balance)
+            alt: int | None = None
+            spread = 1.0
+            if not balance and tol is None:
+                d = balancing(A_s, unit_rows(C_s))
+                spread = float(np.max(d) / np.min(d))
+                if spread > 1.0:
+                    alt = observability_staircase(A_s, C_s, None, balance=True).rank
+            seen[key] = _Piece(S, st, balanced_rank=alt, spread=spread)
+        pc = seen[key]
+        out.append(_Piece(S, pc.stair, rows, pc.balanced_rank, pc.spread))
     return out
+
+
+def _unit_dependence(pieces: Sequence[_Piece]) -> str:
+    """Warning text when some component's rank differs in balanced coordinates, else ""."""
+    bad = [pc for pc in pieces if pc.balanced_rank not in (None, pc.stair.rank)]
+    if not bad:
+        return ""
+    pc = bad[0]
+    r, rb = pc.stair.rank, pc.balanced_rank
+    n = sum(q.states.size for q in pieces)
+    total = sum(q.stair.rank for q in pieces)
+    total_b = sum(q.stair.rank if q.balanced_rank is None else q.balanced_rank for q in pieces)
+    where = (f" in {len(bad)} of {len(pieces)} components (first: the one of state "
+             f"{int(pc.states[0])}, {pc.states.size} states)" if len(pieces) > 1 else "")
+    return (
+        f"the decision depends on the state units{where}: the staircase gives observable "
+        f"dimension {r} in the given coordinates and {rb} in balanced ones (gebal's diagonal "
+        f"similarity, scaling spread {pc.spread:.3g}); the default tolerance is relative to "
+        "||A||_F, set by the largest entries, so state units that differ by orders of "
+        "magnitude can hide or create a direction, and neither decision alone can be "
+        "trusted. observability(A, C, balance=True) decides in the balanced coordinates "
+        f"(observable dimension {total_b} of {n}, here {total}) and says whether that "
+        "decision is reliable; on the systems of docs/paper-notes.md O8 it was right, or "
+        "flagged, in every such case"
+    )
 
 
 def _unobservable_basis(pieces: Sequence[_Piece], n: int, r: int) -> FloatArray:
@@ -240,6 +293,9 @@ def _reliability(
     pieces: list[_Piece], tol: float | None, balance: bool, A: FloatArray, C: FloatArray
 ) -> tuple[bool, str]:
     """Reliability of the decision and, if unreliable, the warning text."""
+    units = _unit_dependence(pieces)
+    if units:
+        return False, units
     weak = [pc for pc in pieces if not pc.stair.reliable]
     if not weak:
         return True, ""

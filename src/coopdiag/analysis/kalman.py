@@ -165,7 +165,9 @@ def kalman_decomposition(
     A-invariant and inside ``ker C``, hence ``A[:r, r:] = 0`` and ``C[:, r:] = 0``, and
     ``eig(A22)`` are the report's unobservable modes. The staircase runs without
     balancing (so that T stays orthogonal): it agrees with ``observability(A, C, tol)``,
-    not necessarily with ``observability(..., balance=True)`` on badly scaled models.
+    not necessarily with ``observability(..., balance=True)`` on badly scaled models;
+    when the two differ (default tolerance) ``report.reliable`` is False and an
+    :class:`~coopdiag.errors.ObservabilityWarning` names both ranks.
 
     Parameters
     ----------

@@ -27,7 +27,13 @@ graph (i ~ j when ``A[i, j] != 0`` or ``A[j, i] != 0`` or an output row sees bot
 such components the system is a direct sum, the ranks add, and each component is decided
 at its own scale. A team of decoupled robots is therefore decided robot by robot (exact,
 linear in the team size). ``balance=True`` applies a diagonal (power-of-two) similarity
-from LAPACK's ``gebal`` first, which undoes badly chosen state units.
+from LAPACK's ``gebal`` first, which undoes badly chosen state units. Without it (the
+default), with the default tolerance, each component whose gebal scaling is not uniform
+is decided a second time in the balanced coordinates; when the two ranks differ the
+report is ``reliable=False`` and its warning names both ranks and the one
+``balance=True`` gives (docs/paper-notes.md, O8): the relative tolerance is set by the
+largest entries of A, and state units spread over 10^5 or more can hide a genuine
+direction with a large gap and margin.
 
 * **Unobservable subspace.** The last ``n - r`` columns of the staircase transform
   (A-invariant, inside ``ker C``).
@@ -129,7 +135,10 @@ def observability(
         n, p, A and C of each decoupled component.
     balance : bool
         Balance each component by a diagonal similarity first (default False): for
-        models whose state units differ by orders of magnitude.
+        models whose state units differ by orders of magnitude. Unbalanced with the
+        default tolerance, the decision is cross-checked in balanced coordinates and
+        flagged ``reliable=False`` (with an :class:`~coopdiag.errors.ObservabilityWarning`
+        naming both ranks) when they differ.
 
     Returns
     -------

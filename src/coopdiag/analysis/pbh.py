@@ -13,7 +13,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopdiag.analysis._obs_report import _EPS, _check_tol, _decide, _report, _sorted_modes
+from coopdiag.analysis._obs_report import (
+    _EPS,
+    _check_tol,
+    _decide,
+    _report,
+    _sorted_modes,
+    _unit_dependence,
+)
 from coopdiag.analysis.staircase import (
     balancing,
     coupling_components,
@@ -55,10 +62,12 @@ def _match(stair: ComplexArray, ev: ComplexArray) -> list[complex | None]:
 
 def _component_modes(
     Am: FloatArray, Cm: FloatArray, t: float | None
-) -> tuple[list[complex], list[str]]:
-    """The PBH-confirmed unobservable modes of one coupling component, and disagreements."""
+) -> tuple[list[complex], list[str], str]:
+    """The PBH-confirmed unobservable modes of one coupling component, disagreements, and
+    the staircase's unit-dependence warning text ("" if none)."""
     n = Am.shape[0]
     pieces = _decide(Am, Cm, None, False)
+    units = _unit_dependence(pieces)
     stair = _report(pieces, n, None, False, Am, Cm, warn=False).unobservable_modes
     a_norm = scaled_norm2(Am)
     if t is None:
@@ -108,7 +117,7 @@ def _component_modes(
         if d > 0:
             out.extend([lam] * min(d, len(g)))
             disagree.append(f"{lam:.4g} (PBH: unobservable, staircase: observable)")
-    return out, disagree
+    return out, disagree, units
 
 
 def pbh_unobservable_modes(
@@ -134,6 +143,9 @@ def pbh_unobservable_modes(
     When an eigenvalue of A fails the PBH test but is no ``A22`` eigenvalue, or an ``A22``
     eigenvalue passes it, an :class:`~coopdiag.errors.ObservabilityWarning` names them; the
     PBH-failing eigenvalues are returned (the former with their geometric multiplicity).
+    When the unbalanced staircase's decision depends on the state units (its rank differs
+    in gebal's balanced coordinates, see :func:`observability`'s ``reliable``), a second
+    :class:`~coopdiag.errors.ObservabilityWarning` says so (docs/paper-notes.md, O8).
 
     Parameters
     ----------
@@ -171,7 +183,8 @@ def pbh_unobservable_modes(
     # components (a team of equal robots) are tested once
     out: list[complex] = []
     disagree: list[str] = []
-    seen: dict[tuple[Any, ...], tuple[list[complex], list[str]]] = {}
+    units: list[str] = []
+    seen: dict[tuple[Any, ...], tuple[list[complex], list[str], str]] = {}
     scale = 0.0  # ||A||_F over the components (the modes' rounding level)
     for S, rows in coupling_components(Am, Cm):
         A_s = np.ascontiguousarray(Am[np.ix_(S, S)])
@@ -180,6 +193,8 @@ def pbh_unobservable_modes(
         if key not in seen:
             seen[key] = _component_modes(A_s, C_s, t)
             disagree.extend(seen[key][1])
+            if seen[key][2]:
+                units.append(f"the component of state {int(S[0])}: {seen[key][2]}")
         out.extend(seen[key][0])
         scale = float(np.hypot(scale, scaled_frobenius(A_s)))
     if disagree:
@@ -188,6 +203,15 @@ def pbh_unobservable_modes(
                 "pbh_unobservable_modes: the PBH test and the observability staircase "
                 f"disagree on {', '.join(disagree)}; the decision is within rounding of the "
                 "data (see observability(A, C).warning), PBH answer returned"
+            ),
+            stacklevel=2,
+        )
+    if units:
+        warnings.warn(
+            ObservabilityWarning(
+                "pbh_unobservable_modes: the test starts from the unbalanced staircase, "
+                f"whose decision depends on the state units in {len(units)} component(s); "
+                f"{units[0]}"
             ),
             stacklevel=2,
         )

@@ -55,7 +55,11 @@ Balancing (``balance=True``) first applies a diagonal similarity ``D`` (powers o
 exact in floating point) from LAPACK's ``gebal`` on ``[[A, 0], [C, 0]]``
 (:func:`scipy.linalg.matrix_balance`), the same scaling on the columns of C: ``A_b =
 D^-1 A D``, ``C_b = C D``. It undoes badly chosen state units before the decision; the
-rank and the modes do not depend on it mathematically.
+rank and the modes do not depend on it mathematically. The tolerances above are not
+invariant under a diagonal change of state units: ``||A||_F`` is set by the largest
+entries, and units spread over 10^5 or more can push a genuine direction below it;
+:func:`coopdiag.analysis.observability.observability` cross-checks its unbalanced
+decisions in balanced coordinates (docs/paper-notes.md, O8).
 """
 
 from __future__ import annotations
