@@ -29,9 +29,11 @@ import functools
 import platform
 import time
 import tracemalloc
+import warnings
 from collections.abc import Callable
 
 import numpy as np
+import scipy.linalg
 
 import coopdiag as cd
 
@@ -167,16 +169,54 @@ def kalman(sizes: tuple[int, ...]) -> None:
         print(f"{k:>7} {dto:8.3f} {dtk:10.3f} {dtk / dto:6.1f} {peak:15.1f}")
 
 
+def units_team(k: int) -> None:
+    """Table 4: k distinct random 6-state members, each in its own state units (10^+-3).
+
+    Every component's gebal scaling is non-uniform, so every unbalanced default decision is
+    also run in balanced coordinates (the cross-check of docs/paper-notes.md O8): the
+    worst case of its cost. Omni3 teams (table 1) have uniform scaling: no second run.
+    """
+    rng = np.random.default_rng(3)
+    As, Cs = [], []
+    for _ in range(k):
+        A = rng.normal(size=(6, 6))
+        A[:4, 4:] = 0.0
+        C = np.hstack([rng.normal(size=(2, 4)), np.zeros((2, 2))])
+        d = 10.0 ** rng.uniform(-3.0, 3.0, 6)
+        As.append(d[:, None] * A / d[None, :])
+        Cs.append(C / d[None, :])
+    A = scipy.linalg.block_diag(*As)
+    C = scipy.linalg.block_diag(*Cs)
+    print(f"\n{k} distinct 6-state members in their own state units (10^+-3), truth {4 * k}: "
+          "best of 3 [s]")
+    print(f"{'option':>14} {'rank':>6} {'reliable':>8} {'[s]':>8}")
+    for label, kw in (("default", {}), ("balance=True", {"balance": True})):
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", cd.ObservabilityWarning)
+                rep = cd.observability(A, C, **kw)
+            best = min(best, time.perf_counter() - t0)
+        print(f"{label:>14} {rep.rank:>6} {rep.reliable!s:>8} {best:8.3f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the tables; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="teams up to 100, n up to 100")
+    ap.add_argument("--teams", action="store_true", help="only the team tables (1000 members)")
     args = ap.parse_args(argv)
     print(
         f"machine: {platform.machine()}, {platform.python_implementation()} "
         f"{platform.python_version()}, numpy {np.__version__}"
     )
+    if args.teams:
+        teams((1000,))
+        units_team(1000)
+        return 0
     teams((1, 10, 100) if args.quick else (1, 10, 100, 1000))
+    units_team(100 if args.quick else 1000)
     random_systems((10, 30, 100) if args.quick else (10, 30, 100, 200, 400), 3)
     kalman((10, 100) if args.quick else (10, 100, 1000))
     return 0
