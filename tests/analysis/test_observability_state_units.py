@@ -4,8 +4,8 @@ Truth by construction: ``A = [[A11, 0], [A21, A22]]``, ``C = [C1, 0]`` with ``(A
 generic (observable) and ``eig(A22)`` in [1, 3], away from ``eig(A11)`` near -2, so the
 observable dimension is exactly r; then ``x' = P diag(d) x`` with ``max d / min d`` in
 1e5..1e12 (a permutation P; a diagonal similarity rounds each entry relatively only, so
-the rank stays well defined). Before the fix 37 of 300 such systems came back with a wrong
-rank and ``reliable=True`` (balance=False).
+the rank stays well defined). Of the 80 cases here, 24 get a wrong unbalanced rank; before
+the fix 9 of those came back with ``reliable=True`` and no warning, now all 24 are flagged.
 """
 
 from __future__ import annotations
