@@ -201,6 +201,37 @@ def units_team(k: int) -> None:
         print(f"{label:>14} {rep.rank:>6} {rep.reliable!s:>8} {best:8.3f}")
 
 
+def cross_check_cost(k: int) -> None:
+    """Table 5: the balanced cross-check's added work on a team of k distinct Omni3 robots.
+
+    gebal on every component's ``(A, C)`` (the check itself; Omni3's scaling is uniform,
+    so no second staircase runs) against the staircases the decision runs anyway.
+    """
+    from coopdiag.analysis.staircase import (
+        balancing,
+        coupling_components,
+        observability_staircase,
+        unit_rows,
+    )
+
+    lss = cd.LargeScaleSystem.from_team(
+        [cd.Omni3()] * k, outputs="paper", phidot=list(np.linspace(-2.0, 2.0, k))
+    )
+    A, C = np.asarray(lss.A), np.asarray(lss.C)
+    comps = [(A[np.ix_(S, S)], C[np.ix_(R, S)]) for S, R in coupling_components(A, C)]
+    g = s = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for a, c in comps:
+            balancing(a, unit_rows(c))
+        t1 = time.perf_counter()
+        for a, c in comps:
+            observability_staircase(a, c)
+        g, s = min(g, t1 - t0), min(s, time.perf_counter() - t1)
+    print(f"\npaper* team of {k}: {len(comps)} components; gebal (the cross-check) {g:.3f} s, "
+          f"the staircases {s:.3f} s (best of 3)")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the tables; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -214,9 +245,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.teams:
         teams((1000,))
         units_team(1000)
+        cross_check_cost(1000)
         return 0
     teams((1, 10, 100) if args.quick else (1, 10, 100, 1000))
     units_team(100 if args.quick else 1000)
+    cross_check_cost(100 if args.quick else 1000)
     random_systems((10, 30, 100) if args.quick else (10, 30, 100, 200, 400), 3)
     kalman((10, 100) if args.quick else (10, 100, 1000))
     return 0
