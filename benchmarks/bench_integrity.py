@@ -15,11 +15,13 @@ For random well-posed layouts and near-collinear layouts (docs/paper-notes.md,
 robots, the same square and range limit, 50 solves per layout and sigma unless
 ``--trials``); ``--starts N``: also N random restarts per problem
 (``solve(starts=N)``); ``--no-sigma``: solve without sigma (the noise is then estimated
-from each batch). The near-beacon column counts accurate robots within 0.1 m of an
-anchor and how many of them are ``not_converged``.
+from each batch); ``--dropout F``: each range is missing (NaN) with probability F;
+``--hetero``: each pair's sigma is drawn log-uniform over [s/5, 3 s] (a robot is "far"
+beyond 10 times the largest sigma of its pairs). The near-beacon column counts accurate
+robots within 0.1 m of an anchor and how many of them are ``not_converged``.
 
 Run: ``python benchmarks/bench_integrity.py [--quick] [--review] [--layouts L]
-[--trials T] [--starts N] [--no-sigma] [--seed S]``.
+[--trials T] [--starts N] [--no-sigma] [--dropout F] [--hetero] [--seed S]``.
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ def collinear_layouts() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 
 def run(n_layouts: int, n_trials: int, seed: int, review: bool = False, starts: int = 0,
-        use_sigma: bool = True) -> None:
+        use_sigma: bool = True, dropout: float = 0.0, hetero: bool = False) -> None:
     rng = np.random.default_rng(seed)
     layouts = []
     for _ in range(n_layouts):
@@ -95,20 +97,29 @@ def run(n_layouts: int, n_trials: int, seed: int, review: bool = False, starts: 
         nodes = np.vstack([A, X])
         true_d = np.hypot(*(nodes[P[:, 0]] - nodes[P[:, 1]]).T)
         for s in SIGMAS:
-            D = np.abs(true_d + s * rng.standard_normal((n_trials, P.shape[0])))
+            sig = (np.exp(rng.uniform(np.log(s / 5), np.log(3 * s), P.shape[0])) if hetero
+                   else np.full(P.shape[0], s))
+            D = np.abs(true_d + sig * rng.standard_normal((n_trials, P.shape[0])))
+            if dropout:
+                D[rng.random(D.shape) < dropout] = np.nan
+            # a robot's reference sigma: the largest of its pairs' (s without --hetero)
+            s_ref = np.array([sig[(A.shape[0] + r == P).any(axis=1)].max(initial=0.0)
+                              for r in range(k)])
+            s_arg = sig if hetero else s
             t0 = time.perf_counter()
-            res0 = prob.solve(D, sigma=s, recover=False)  # solve + checks
+            res0 = prob.solve(D, sigma=s_arg, recover=False)  # solve + checks
             t1 = time.perf_counter()
             # the checks alone, on the same solutions (timed apart from the solve)
             Xs = np.where(res0.unlocalizable[..., None], 0.0, res0.positions)
-            W = np.ones_like(D)
+            W = (~np.isnan(D)).astype(np.float64)  # dropouts weigh 0
+            Dc = np.where(W > 0.0, D, 0.0)
             t2 = time.perf_counter()
-            integrity.check(prob, Xs, D, W, res0.unlocalizable, res0.tolerance_met,
-                            np.full(P.shape[0], s), integrity.FALSE_ALARM, integrity.MAX_DOP,
+            integrity.check(prob, Xs, Dc, W, res0.unlocalizable, res0.tolerance_met,
+                            sig, integrity.FALSE_ALARM, integrity.MAX_DOP,
                             1e-10, None)
             t3 = time.perf_counter()
             more = {"starts": starts, "seed": seed} if starts else {}  # older code: none
-            res = prob.solve(D, sigma=s if use_sigma else None, **more)
+            res = prob.solve(D, sigma=s_arg if use_sigma else None, **more)
             t4 = time.perf_counter()
             t_solve += (t1 - t0) - (t3 - t2)  # the solve alone
             t_check += t3 - t2
@@ -116,7 +127,7 @@ def run(n_layouts: int, n_trials: int, seed: int, review: bool = False, starts: 
             n_rec += int(res.recovered.sum())
             n_prob += n_trials
             err = np.hypot(*(res.positions - X).transpose(2, 0, 1))
-            far = ~(err <= 10 * s)  # NaN (unlocalizable) counts as far
+            far = ~(err <= 10 * s_ref)  # NaN (unlocalizable) counts as far
             nb = (~far) & (np.hypot(*(X[:, None] - A[None]).transpose(2, 0, 1)).min(1)
                            < 0.1)[None, :]
             c = np.array([np.sum(far), np.sum(far & ~res.trusted), np.sum(~far),
@@ -149,13 +160,15 @@ def main() -> None:
     ap.add_argument("--trials", type=int, help="solves per layout and sigma")
     ap.add_argument("--starts", type=int, default=0, help="random restarts per problem")
     ap.add_argument("--no-sigma", action="store_true", help="solve without sigma")
+    ap.add_argument("--dropout", type=float, default=0.0, help="probability of a NaN range")
+    ap.add_argument("--hetero", action="store_true", help="per-pair sigma in [s/5, 3 s]")
     ap.add_argument("--seed", type=int, default=20261216)
     args = ap.parse_args()
     n_lay, n_tr = (8, 400) if args.quick else (40, 2000)
     if args.review:
         n_lay, n_tr = (100, 50)
     run(args.layouts or n_lay, args.trials or n_tr, args.seed, args.review, args.starts,
-        not args.no_sigma)
+        not args.no_sigma, args.dropout, args.hetero)
 
 
 if __name__ == "__main__":
