@@ -314,8 +314,9 @@ class LocalizationProblem:
             solve again from the flipped and the trilateration starts and keep the lowest
             cost (``recovered`` says where it did); with ``sigma``, a problem of at most
             32 robots whose chi-square passes in the test's upper 5 % tail, or passes with
-            a range missing (NaN) and low redundancy (docs/paper-notes.md L25), is solved again
-            from 4 random starts (drawn from ``seed``), the lowest cost kept and a
+            a range missing (NaN) and low redundancy (docs/paper-notes.md L25), is solved
+            again from 4 random starts (16 when at most 2 equations are redundant,
+            L26; drawn from ``seed``), the lowest cost kept and a
             distinct configuration of comparable cost making the robots it moves
             ambiguous (:func:`coopdiag.cooperation.recovery.restart_suspects`). Its
             cost is one more solve per start of the problems it retries, none for the

@@ -31,7 +31,10 @@ A problem with dropouts (a NaN range) and at most as many redundant equations as
 unknowns (:data:`SUSPECT_REDUNDANCY`) is restarted so too, wherever its chi-square lies
 (docs/paper-notes.md L25): the set-up's group flips are those of every candidate pair and
 miss the groups the dropouts hang on 3 or more nodes, whose other configuration can fit as
-well as the solution or better.
+well as the solution or better. A problem with at most :data:`SUSPECT_FEW_DOF` redundant
+equations, measured or not, is restarted from :data:`SUSPECT_FEW_STARTS` random points
+wherever its chi-square lies (docs/paper-notes.md L26): one or two spare equations cannot
+tell a wrong basin from the truth's by the chi-square, and 4 starts miss the other minima.
 Under the null hypothesis 5 % of the problems are restarted (measured with
 ``benchmarks/bench_integrity.py``, 344 000 problems: ``solve`` with the recovery 18.0 ->
 22.2 s, of which the solves alone 13.5 s).
@@ -55,8 +58,8 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["IMPROVE", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS", "SUSPECT_REDUNDANCY",
-           "SUSPECT_STARTS", "adopt",
+__all__ = ["IMPROVE", "SUSPECT_FEW_DOF", "SUSPECT_FEW_STARTS", "SUSPECT_LEVEL",
+           "SUSPECT_MAX_ROBOTS", "SUSPECT_REDUNDANCY", "SUSPECT_STARTS", "adopt",
            "mark_alternatives", "multi_start", "recover", "restart_suspects"]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
@@ -72,6 +75,12 @@ SUSPECT_STARTS = 4
 #: (docs/paper-notes.md L25: a group the dropouts create fits another configuration
 #: within noise only where few ranges hold it; the engine's neighbourhoods, 2.3-3.3, not).
 SUSPECT_REDUNDANCY = 1.0
+#: A problem with at most this many redundant equations (``dof``) is restarted wherever
+#: its chi-square lies, dropouts or not ...
+SUSPECT_FEW_DOF = 2
+#: ... from this many random points (docs/paper-notes.md L26: 4 leave 17 of 1474 far
+#: robots trusted at 50 % dropouts, 16 leave 2).
+SUSPECT_FEW_STARTS = 16
 #: ... when it has at most this many robots (random starts do not reach a large team's
 #: other minima; the team engine warm-starts them from the last trusted fix).
 SUSPECT_MAX_ROBOTS = 32
@@ -143,9 +152,10 @@ def restart_suspects(
     solved again from :data:`SUSPECT_STARTS` random points, the same for every
     problem (drawn from ``opts.seed``, so a problem's result does not depend on its
     batch), in chunks of at most ``B / SUSPECT_STARTS`` problems (the memory of the
-    batch); as :func:`multi_start`, the lowest cost is kept and a configuration of
-    comparable cost makes the robots it moves ambiguous. Returns the problems whose
-    solution was replaced, (B,) bool.
+    batch); one with ``dof`` of at most :data:`SUSPECT_FEW_DOF` (dropouts or not) from
+    :data:`SUSPECT_FEW_STARTS` random points (L26); as :func:`multi_start`, the lowest
+    cost is kept and a configuration of comparable cost makes the robots it moves
+    ambiguous. Returns the problems whose solution was replaced, (B,) bool.
     """
     B = Df.shape[0]
     recovered = np.zeros(B, dtype=bool)
@@ -160,18 +170,22 @@ def restart_suspects(
         # the groups the dropouts create; restarted at low redundancy (L25)
         n_loc = k - np.count_nonzero(out["unlocalizable"], axis=1)
         dropped = np.isnan(Df).any(axis=1) & (dof <= SUSPECT_REDUNDANCY * 2 * n_loc)
-        rows = np.flatnonzero((dof > 0) & ((chk.chi2 > tail) | dropped)
+        few = dof <= SUSPECT_FEW_DOF  # too few spare equations to judge a basin (L26)
+        rows = np.flatnonzero((dof > 0) & ((chk.chi2 > tail) | dropped | few)
                               & ~(chk.chi2 > chk.chi2_threshold)
                               & (chk.status == integrity.OK).any(axis=1))
     if rows.size == 0:
         return recovered
     lo, hi = _start_box(problem)
-    X0 = np.random.default_rng(int(opts.seed)).uniform(lo, hi, (SUSPECT_STARTS, 1, k, 2))
-    step = max(1, B // SUSPECT_STARTS)
-    for c in range(0, rows.size, step):
-        part = rows[c:c + step]
-        X0p = np.repeat(X0, part.size, axis=1)  # a writable copy: the solve works in place
-        recovered |= _restart(problem, Df, out, sig, opts, part, X0p)
+    for rr, n in ((rows[~few[rows]], SUSPECT_STARTS), (rows[few[rows]], SUSPECT_FEW_STARTS)):
+        if rr.size == 0:
+            continue
+        X0 = np.random.default_rng(int(opts.seed)).uniform(lo, hi, (n, 1, k, 2))
+        step = max(1, B // n)
+        for c in range(0, rr.size, step):
+            part = rr[c:c + step]
+            X0p = np.repeat(X0, part.size, axis=1)  # a writable copy: the solve works in place
+            recovered |= _restart(problem, Df, out, sig, opts, part, X0p)
     return recovered
 
 
