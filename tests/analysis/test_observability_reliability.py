@@ -161,3 +161,23 @@ def test_transfer_function_is_refused_with_the_fix() -> None:
 def test_report_text_says_observable_dimension() -> None:
     r = cd.observability(np.diag([-1.0, -2.0]), np.array([[1.0, 0.0]]))
     assert str(r).startswith("observable dimension 1 of 2")
+
+
+def test_a_weakly_observable_mode_pbh_warning_says_why() -> None:
+    """Review 11c F3: a block seen through C with weight 1e-6 is observable (by
+    construction; the staircase says rank 6, reliable) and below PBH's sqrt(eps) margin.
+    The warning names the two tolerances, not rounding of the data."""
+    from scipy.stats import ortho_group
+
+    r = np.random.default_rng(0)
+    A11, A22, A21 = r.normal(size=(4, 4)), r.normal(size=(2, 2)), r.normal(size=(2, 4))
+    A = np.block([[A11, np.zeros((4, 2))], [A21, A22]])
+    C = np.hstack([r.normal(size=(1, 4)), [[1e-6, 0.0]]])
+    Q = ortho_group.rvs(6, random_state=0)
+    A, C = Q.T @ A @ Q, C @ Q
+    rep = cd.observability(A, C)
+    assert rep.rank == 6 and rep.reliable
+    with pytest.warns(cd.errors.ObservabilityWarning, match="tolerances differ") as rec:
+        modes = cd.pbh_unobservable_modes(A, C)
+    assert modes.size == 1
+    assert not any("within rounding" in str(w.message) for w in rec)

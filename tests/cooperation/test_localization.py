@@ -231,6 +231,14 @@ def test_fewer_equations_than_unknowns() -> None:
         localize(ANCHORS, PAIRS[:5], np.ones(5))
 
 
+def test_a_wrong_large_index_is_named() -> None:
+    """Review 11c F7: index 99 without n_robots made 96 robots; the error names the pair."""
+    bad = np.vstack([PAIRS[:-1], [[0, 99]]])
+    with pytest.raises(NotLocalizableError, match=r"largest node index is 99, in pair 11 = "
+                       r"\[0, 99\].*pass n_robots"):
+        localize(ANCHORS, bad, np.ones(12))
+
+
 def test_collinear_anchors() -> None:
     line = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]])
     with pytest.raises(DegenerateGeometryError, match="collinear"):

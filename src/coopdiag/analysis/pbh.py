@@ -201,8 +201,11 @@ def pbh_unobservable_modes(
         warnings.warn(
             ObservabilityWarning(
                 "pbh_unobservable_modes: the PBH test and the observability staircase "
-                f"disagree on {', '.join(disagree)}; the decision is within rounding of the "
-                "data (see observability(A, C).warning), PBH answer returned"
+                f"disagree on {', '.join(disagree)}; their tolerances differ (PBH: sqrt(eps) "
+                "relative to ||[lam I - A; C]||, see tol; the staircase: observability's "
+                "rank tolerance), so a mode observable only to a margin below sqrt(eps) is "
+                "unobservable for PBH; PBH answer returned, observability(A, C) gives the "
+                "staircase's rank, gap and reliability"
             ),
             stacklevel=2,
         )

@@ -70,6 +70,15 @@ def check_structure(A: FloatArray, P: IntArray, k: int) -> None:
     a = A.shape[0]
     m = P.shape[0]
     if m < 2 * k:
+        absent = k - np.unique(P[P >= a]).size
+        if absent:  # often one wrong index, which made the robots run up to it
+            p = int(np.argmax(P.max(axis=1)))
+            raise NotLocalizableError(
+                f"pairs: {absent} of the {k} robots appear in no pair; the largest node "
+                f"index is {int(P.max())}, in pair {p} = {P[p].tolist()}, and without "
+                f"n_robots the robots run up to it: check that index or pass n_robots "
+                f"({k} robots need at least {2 * k} range equations, received {m})"
+            )
         raise NotLocalizableError(
             f"pairs: expected at least {2 * k} range equations for {k} robots (2 unknowns "
             f"each), received {m}; add ranges to anchors or between robots"
