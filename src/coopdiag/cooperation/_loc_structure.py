@@ -70,7 +70,7 @@ def check_structure(A: FloatArray, P: IntArray, k: int) -> None:
     a = A.shape[0]
     m = P.shape[0]
     if m < 2 * k:
-        absent = k - np.unique(P[P >= a]).size
+        absent = k - np.unique(P[a <= P]).size
         if absent:  # often one wrong index, which made the robots run up to it
             p = int(np.argmax(P.max(axis=1)))
             raise NotLocalizableError(
