@@ -44,6 +44,10 @@ def test_warnings_for_settings_that_make_a_run_meaningless(paper: Scenario) -> N
     assert [x.split(" ")[0] for x in w] == ["simulation.store_every", "faults.0.start",
                                             "communication.latency"]
     assert "only t = 0 is stored" in w[0] and "never injected" in w[1]
+    short = paper.with_overrides({"faults.0.start": 20.0, "faults.0.end": 20.005})
+    assert [x.split(" ")[0] for x in scenario_warnings(short)] == ["faults.0"]
+    assert "less than one step" in scenario_warnings(short)[0]
+    assert scenario_warnings(short.with_overrides({"faults.0.end": 20.01})) == ()
     res = simulate(sc.with_overrides({"simulation.store_every": 1}))
     assert set(scenario_warnings(sc.with_overrides({"simulation.store_every": 1}))) <= set(
         res.notes)  # the run returns them

@@ -360,8 +360,9 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
     tuple of str
         One sentence each, naming the setting and what happens: ``store_every`` above the
         number of steps (only t = 0 is stored), a fault that starts at or after the end of
-        the run (never injected) or too close to it for an alarm to rise, a latency at
-        least the run's duration (no fix ever arrives).
+        the run (never injected) or too close to it for an alarm to rise, a fault shorter
+        than one step (its effect does not follow its length), a latency at least the
+        run's duration (no fix ever arrives).
     """
     sim = scenario.simulation
     N = round(sim.duration / sim.dt)
@@ -380,6 +381,11 @@ def scenario_warnings(scenario: Scenario) -> tuple[str, ...]:
                        f"before the end of the run, not more than the alarms' persistence "
                        f"({late:g} s): no alarm can rise for it (its detection is not "
                        "graded); start it earlier or lengthen simulation.duration")
+        if f.end is not None and f.end - f.start < sim.dt * (1.0 - 1e-9):
+            out.append(f"faults.{k} lasts {f.end - f.start:g} s, less than one step "
+                       f"(simulation.dt = {sim.dt:g} s): the integrator sees it only at its "
+                       "sample points within a step, so its effect does not follow its "
+                       "length; make it last at least one step or reduce simulation.dt")
     lat = scenario.communication.latency
     if lat >= sim.duration:
         out.append(f"communication.latency = {lat:g} s is not shorter than the run "
