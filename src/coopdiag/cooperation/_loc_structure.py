@@ -71,7 +71,8 @@ def check_structure(A: FloatArray, P: IntArray, k: int) -> None:
     m = P.shape[0]
     if m < 2 * k:
         absent = k - np.unique(P[a <= P]).size
-        if absent:  # often one wrong index, which made the robots run up to it
+        if absent and int(P.max()) == a + k - 1:
+            # often one wrong index, which made the robots run up to it
             p = int(np.argmax(P.max(axis=1)))
             raise NotLocalizableError(
                 f"pairs: {absent} of the {k} robots appear in no pair; the largest node "

@@ -81,6 +81,7 @@ from coopdiag.cooperation._loc_structure import (
 )
 from coopdiag.cooperation.recovery import multi_start, restart_suspects
 from coopdiag.cooperation.recovery import recover as recover_failed
+from coopdiag.cooperation.reliance import distrust_leaning
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
 from coopdiag.cooperation.starts import multilateration
 from coopdiag.errors import DimensionError
@@ -415,6 +416,7 @@ class LocalizationProblem:
             recovered |= restart_suspects(self, Df, out, sig, opts)
         if opts.starts:
             recovered |= multi_start(self, Df, out, sig, opts)
+        distrust_leaning(self, out, sig, opts)  # few-dof problems leaning on untrusted robots
         return assemble_localization_result(out, recovered, batch_shape, opts.method, self.solver,
                                             self.n_robots)
 
