@@ -43,8 +43,10 @@ def distrust_leaning(
     ----------
     problem : LocalizationProblem
     out : dict
-        The flat solve's arrays (``checks``, ``solved``, ``check_args``); ``checks.status``
-        is updated in place.
+        The flat solve's arrays (``checks``, ``solved``, ``tolerance_met``,
+        ``check_args``, ``robust_cost``) after the recoveries; ``checks.status`` is
+        updated in place. Huber fixes with sigma are left alone: their exclusion pass
+        drops the ranges to untrusted robots itself (docs/paper-notes.md L24).
     sig : ndarray (m,) or None
         Range standard deviations (None: the checks without sigma).
     opts : SolveOptions
@@ -58,9 +60,13 @@ def distrust_leaning(
     st = chk.status
     lost = np.zeros(st.shape, dtype=bool)
     bad = st != integrity.OK
-    if not bad.any():
-        return lost
-    Dz, Wc, unl, tmet, tl, _, amb = out["check_args"]
+    if not bad.any() or out["robust_cost"] is not None:
+        return lost  # Huber with sigma: its exclusion pass did this on its inliers (L24)
+    # the measured ranges (Dz, Wc) and the structurally ambiguous robots (from the
+    # measured network: the same for a problem a recovery replaced); its unlocalizable
+    # robots and tolerance flags from the kept solution
+    Dz, Wc, _, _, tl, _, amb = out["check_args"]
+    unl, tmet = out["unlocalizable"], out["tolerance_met"]
     idx = problem._idx
     pad = np.concatenate([bad & ~unl, np.zeros((bad.shape[0], 1), dtype=bool)], axis=1)
     to_bad = (Wc > 0.0) & (pad[:, idx["ri0"]] | pad[:, idx["ri1"]])  # (B, m)
