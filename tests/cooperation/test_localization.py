@@ -509,3 +509,14 @@ def test_localize_n_robots_refuses_a_robot_without_ranges() -> None:
     assert localize(A, P, d).positions.shape == (1, 2)  # the pairs name one robot
     with pytest.raises(NotLocalizableError, match="for 2 robots"):
         localize(A, P, d, n_robots=2)
+
+
+def test_a_negative_range_is_refused_with_what_to_do() -> None:
+    """Review 11c F8: -2 mm near a beacon refuses the batch; the message says how to pass it."""
+    d = np.ones(12)
+    d[3] = -0.002
+    with pytest.raises(DimensionError, match=r"pair 3 .*set to 0, or to NaN"):
+        localize(ANCHORS, PAIRS, d)
+    with pytest.raises(DimensionError) as info:
+        localize(ANCHORS, PAIRS, np.full(12, 1e200))
+    assert "set to 0" not in str(info.value)

@@ -198,6 +198,8 @@ def check_distances(distances: ArrayLike, pairs: NDArray[np.intp]) -> NDArray[np
             f"distances: expected ranges in [0, {MAX_COORDINATE:g}] m (NaN = not measured; "
             f"larger values overflow the solver's squares), received {D[where]!r} "
             f"at index {where}, pair {s} = {pairs[s].tolist()}"
+            + ("; a slightly negative range (noise near 0 m) can be set to 0, or to NaN to "
+               "drop it, before the call" if D[where] < 0 else "")
         )
     return D
 
