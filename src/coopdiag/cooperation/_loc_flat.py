@@ -53,7 +53,7 @@ from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 if TYPE_CHECKING:
     from coopdiag.cooperation.localization import LocalizationProblem
 
-__all__ = ["pair_weights", "solve_flat"]
+__all__ = ["inlier_fit", "pair_weights", "solve_flat"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -68,6 +68,33 @@ def pair_weights(sig: FloatArray | None) -> FloatArray | None:
     if sig is None or bool(np.all(sig == sig[0])):
         return None
     return np.asarray((float(np.min(sig)) / sig) ** 2, dtype=np.float64)
+
+
+def inlier_fit(
+    problem: LocalizationProblem, Df: FloatArray, keep: BoolArray, sig: FloatArray | None,
+    opts: SolveOptions,
+) -> FloatArray:
+    """The least-squares fit of the ranges ``keep`` (B, m) only, from their own start.
+
+    The ranges left out are treated as missing: the trilateration start
+    (:meth:`~coopdiag.LocalizationProblem.initial_guess` with them NaN), then the two
+    passes of :func:`solve_flat` (squared ranges, then ranges; weighted by a per-pair
+    ``sig``) on the others. No checks. Returns the positions (B, k, 2); a robot the kept
+    ranges do not place stays near its start. The start of the recovery's inlier
+    restarts (:func:`coopdiag.cooperation.recovery.restart_inliers`).
+    """
+    measured = keep & ~np.isnan(Df)
+    Dn = np.where(measured, Df, np.nan)
+    X = problem.initial_guess(Dn)
+    W = measured.astype(np.float64)
+    Ws = W if (wts := pair_weights(sig)) is None else W * wts
+    Dz = np.where(measured, Df, 0.0)
+    run = Pass(opts.gauss_newton, int(opts.max_iter), float(opts.tol),
+               cg_rtol=float(opts.cg_rtol), cg_max_iter=int(opts.cg_max_iter),
+               cg_count=np.zeros(Df.shape[0], dtype=np.int_))
+    X, _, _ = problem._iterate(X, Dz, Ws, replace(run, tol=PHASE1_TOL, squared=True))
+    X, _, _ = problem._iterate(X, Dz, Ws, run)
+    return X
 
 
 def solve_flat(
@@ -114,8 +141,9 @@ def solve_flat(
                cg_count=cg_count)
     if opts.two_phase:
         X, iters, _ = problem._iterate(X, Dz, Ws, replace(run, tol=PHASE1_TOL, squared=True))
-    X, it1, conv = problem._iterate(X, Dz, Ws, run)
-    iters = iters + it1
+    if opts.loss != "huber" or opts.linear_pass:
+        X, it1, conv = problem._iterate(X, Dz, Ws, run)
+        iters = iters + it1
     if opts.loss == "huber":
         _, dist = problem._geometry(X)
         r = np.abs(dist - Dz)
@@ -224,7 +252,7 @@ def _unverified_exclusions(
     radius = np.maximum(integrity.SAME_NOISE * float(sig.max())
                         * np.where(np.isfinite(dop), dop, 0.0), 1e-9 * problem.scale)
     Xr, Dr, Wr = Xs[rows], Dz[rows], Wc[rows]
-    gap, _ = exclusion.swap_gaps(problem, Xr, Dr, Wr, excluded, sig,
+    gap, _, _ = exclusion.swap_gaps(problem, Xr, Dr, Wr, excluded, sig,
                                  skip | lost | (st != integrity.OK), radius)
     st[(gap < integrity.flip_threshold(fa)) & (st == integrity.OK)] = integrity.AMBIGUOUS
     bad = st != integrity.OK

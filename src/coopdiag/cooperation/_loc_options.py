@@ -96,6 +96,11 @@ class SolveOptions:
     starts: int = 0
     seed: int = 0
     max_bytes: float = MAX_SOLVE_BYTES
+    #: Huber only: run the least-squares pass before the robust one (default). Internal:
+    #: the recovery's inlier restarts (:func:`coopdiag.cooperation.recovery.restart_inliers`)
+    #: start the robust pass at a fit that left the excluded ranges out, which the
+    #: least-squares pass on every range would pull back to the outliers.
+    linear_pass: bool = True
 
     def __post_init__(self) -> None:
         check_choice(self.method, "method", METHODS)
@@ -110,6 +115,7 @@ class SolveOptions:
             check_flag(self.covariance, "covariance")
         check_flag(self.two_phase, "two_phase")
         check_flag(self.recover, "recover")
+        check_flag(self.linear_pass, "linear_pass")
         check_number(self.false_alarm, "false_alarm", low=0.0, high=0.5, low_open=True,
                      high_open=True)
         check_number(self.max_dop, "max_dop", low=0.0, low_open=True)
