@@ -64,7 +64,7 @@ def test_r13_alternative_exclusion_fits_within_the_flip_threshold():
     # swap_gaps finds that alternative (or one lower) for robot 3, robot 3 refined alone
     prob = LocalizationProblem(R13_A, R13_P, n_robots=4)
     W = inl.astype(float)[None]
-    gap, pos = exclusion.swap_gaps(prob, X[None], R13_D[None], W, ~inl[None],
+    gap, pos, _ = exclusion.swap_gaps(prob, X[None], R13_D[None], W, ~inl[None],
                                    np.full(20, SIGMA), np.zeros((1, 4), bool),
                                    np.full((1, 4), 4 * SIGMA))
     assert gap[0, 3] <= gap_scipy + 1e-6

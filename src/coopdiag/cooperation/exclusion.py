@@ -101,7 +101,7 @@ def swap_gaps(
     sigma: FloatArray,
     unloc: BoolArray,
     radius: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
     """The lowest-cost alternative exclusion of each robot (module notes).
 
     ``X`` (B, k, 2) the solution (finite), ``Dz`` (B, m) the ranges, ``Wc`` (B, m) the
@@ -109,17 +109,20 @@ def swap_gaps(
     ``radius`` (B, k) the distance within which a refined position is the solution's
     (``SAME_NOISE sigma dop``). Returns ``gap`` (B, k), chi-square units, of the
     lowest-cost alternative that moved the robot beyond ``radius`` (+inf: none), and
-    ``pos`` (B, k, 2) its refined position (the solution's where none). The robots
-    ``unloc`` are not tried.
+    ``pos`` (B, k, 2) its refined position (the solution's where none), and ``swap``
+    (B, k, 2) its pair of ranges ``(e, t)``: ``e`` back in, ``t`` out (-1: none; the
+    recovery's inlier restarts start from it, :func:`coopdiag.cooperation.recovery.
+    restart_inliers`). The robots ``unloc`` are not tried.
     """
     B, k = X.shape[0], problem.n_robots
     gap = np.full((B, k), np.inf)
     pos = X.copy()
+    swap = np.full((B, k, 2), -1, dtype=np.intp)
     fi, idx = problem._flip_index, problem._idx
     ptr, eqs, parts = fi["ptr"], fi["eqs"], fi["parts"]
     b_e, e_e = np.nonzero(excluded)
     if b_e.size == 0:
-        return gap, pos
+        return gap, pos, swap
     # (problem, robot, excluded range) for each robot end of each excluded range
     ends = np.stack([idx["ri0"][e_e], idx["ri1"][e_e]])  # (2, E), -1: an anchor end
     pb = np.concatenate([b_e, b_e])
@@ -130,7 +133,7 @@ def swap_gaps(
     keep = ~unloc[pb, pj]
     pb, pe, pj = pb[keep], pe[keep], pj[keep]
     if pb.size == 0:
-        return gap, pos
+        return gap, pos, swap
     # each robot's equations, padded to the most of any robot: (C, L)
     n_eq = ptr[pj + 1] - ptr[pj]
     L = int(n_eq.max())
@@ -142,7 +145,7 @@ def swap_gaps(
     alt = valid & (Wc[pb[:, None], eq] > 0) & (eq != pe[:, None])
     c_of, t_slot = np.nonzero(alt)
     if c_of.size == 0:
-        return gap, pos
+        return gap, pos, swap
     ab, aj, ae = pb[c_of], pj[c_of], pe[c_of]
     aeq, aval = eq[c_of], valid[c_of]  # (A, L)
     w = np.where(aval, Wc[ab[:, None], aeq], 0.0)
@@ -204,7 +207,8 @@ def swap_gaps(
     pick = _argmin_by(grp, g_alt, uniq.size)
     gap.reshape(-1)[uniq] = g_alt[pick]
     pos.reshape(-1, 2)[uniq] = x[pick]
-    return gap, pos
+    swap.reshape(-1, 2)[uniq] = np.stack([ae[pick], aeq[pick, t_slot[pick]]], axis=1)
+    return gap, pos, swap
 
 
 def _resid(x: FloatArray, q: FloatArray, d: FloatArray, scale: float
