@@ -79,7 +79,7 @@ from coopdiag.cooperation._loc_structure import (
     sparse_jacobian,
     units,
 )
-from coopdiag.cooperation.recovery import multi_start, restart_suspects
+from coopdiag.cooperation.recovery import multi_start, restart_inliers, restart_suspects
 from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
 from coopdiag.cooperation.starts import multilateration
@@ -278,7 +278,9 @@ class LocalizationProblem:
         tol : float
             Step tolerance, relative to ``1 + ||x||_inf``.
         loss : {"linear", "huber"}
-            Least squares, or Huber's robust loss by IRLS.
+            Least squares, or Huber's robust loss by IRLS (from the least-squares
+            solution; with ``sigma`` the recovery also restarts it from fits without the
+            ranges it excluded, see ``recover``).
         huber_delta : float, optional
             Huber threshold (metres); default a robust per-problem scale estimate. With
             unequal per-pair ``sigma`` it is the threshold of the pairs at ``min sigma``,
@@ -321,8 +323,18 @@ class LocalizationProblem:
             others: on ``benchmarks/bench_integrity.py``'s random layouts it adds about
             30 % to the solve and its checks (18.5 -> 24.1 s for 344 000 problems, 1.3 %
             of them retried), several times the solve on layouts where most problems
-            fail a check (nearly collinear partners everywhere: docs/paper-notes.md L23);
-            ``recover=False`` skips it (the checks and the statuses stay).
+            fail a check (nearly collinear partners everywhere: docs/paper-notes.md L23).
+            With ``loss="huber"`` and ``sigma``, a problem with a trusted robot and a
+            range excluded as an outlier is also solved again by the robust pass alone,
+            from least-squares fits that leave out its excluded ranges, the largest one,
+            or a trusted robot's best alternative exclusion (an outlier pulls the
+            default start and the least-squares pass, and a group of robots with them,
+            into another basin); kept by the truncated cost ``sum min(r^2 / sigma^2,
+            z^2)``, a distinct configuration within the flip threshold making the
+            robots it moves ambiguous
+            (:func:`coopdiag.cooperation.recovery.restart_inliers`, docs/paper-notes.md
+            L26; 2.3 -> 4.1 ms per problem on the Huber family measured there).
+            ``recover=False`` skips it all (the checks and the statuses stay).
         starts : int
             Random restarts per problem (default 0): the lowest cost is kept and a
             distinct configuration of comparable cost makes the robots it moves
@@ -411,6 +423,7 @@ class LocalizationProblem:
         if opts.recover:
             recovered = recover_failed(self, Df, out, sig, opts)
             recovered |= restart_suspects(self, Df, out, sig, opts)
+            recovered |= restart_inliers(self, Df, out, sig, opts)
         if opts.starts:
             recovered |= multi_start(self, Df, out, sig, opts)
         return assemble_localization_result(out, recovered, batch_shape, opts.method, self.solver,
@@ -491,7 +504,9 @@ def localize(
     sigma, false_alarm, max_dop, recover, starts, seed
         Integrity checks, recovery and random restarts, see :meth:`LocalizationProblem.solve` and
         :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
-        or per pair) enables the chi-square consistency test.
+        or per pair) enables the chi-square consistency test (with ``loss="huber"``, on
+        the inliers, and the recovery's restarts from fits without the excluded ranges:
+        :func:`coopdiag.cooperation.recovery.restart_inliers`).
     cg_rtol, cg_max_iter
         The iterative solver's conjugate-gradient tolerance and iteration cap, see
         :meth:`LocalizationProblem.solve`.
