@@ -75,12 +75,30 @@ CASES = {
            8.639769594116876, 7.229809182500338, 10.367831053091718, 2.8207045380472064,
            7.377845493362452, 4.80251038434469, 6.606139399510594]),
 }
+# loc_families.py huber 150 40 (review 11a): robots ambiguous before L26; the restart moves
+# the team within noise to a lower cost, where the checks alone would trust them
+KEPT = {
+    "(22, 0.1, 8)": dict(
+        sigma=0.1, outliers=[9, 12],
+        anchors=[[5.212275510579727, 5.783385837572952], [6.973117570459361, 9.478359504866717],
+                 [3.7951927135439156, 4.320192411940923]],
+        truth=[[-1.399427012425698, 3.8016229923638303], [2.35416213103089, 2.0610773559061055],
+               [1.018623878209489, 1.3602876132406596], [6.32008178666525, 9.926812265504731],
+               [8.958684979265465, -0.6222227789413239]],
+        d=[7.051134942466166, 10.028601603740858, 5.141669228858841, 4.8682220743368685,
+           8.538383711985436, 2.5506160169819663, 6.222282113176858, 10.14714634316381,
+           4.113649844685374, 8.685764906605744, 0.9243064724819983, 6.047097961169632,
+           8.270460737346408, 10.317584313792501, 7.057272435163282, 3.977088884236964,
+           3.4419335058432594, 9.877879386862459, 11.257846140445054, 1.4154403174534056,
+           8.710528398033869, 6.987801031617827, 9.929025250415288, 8.057047131918829,
+           10.881817200133517]),
+}
 # cases where the inliers' fit from the truth is a minimum the Huber solve reaches
 REACHED = ["(23, 0.1, 2)", "(34, 0.3, 11)", "(73, 0.3, 31)"]
 
 
 def case(name):
-    c = CASES[name]
+    c = CASES[name] if name in CASES else KEPT[name]
     A, T, d = np.array(c["anchors"]), np.array(c["truth"]), np.array(c["d"])
     a, k = len(A), len(T)
     P = np.array([(j, a + r) for r in range(k) for j in range(a)]
@@ -144,6 +162,22 @@ def test_where_the_huber_minimum_itself_is_far_the_robots_are_not_trusted():
     assert truncated(A, res.positions, P, d, s) < truncated(A, hub, P, d, s)
     err = np.hypot(*(res.positions - T).T)
     assert not res.trusted[err > 10 * s].any()
+
+
+def test_a_restart_that_leaves_robots_in_place_keeps_them_ambiguous():
+    """(22, 0.1, 8): the restart lowers the truncated cost by less than the flip threshold
+    and leaves robots 0, 2-4 within noise of where they were (15-140 sigma off), ambiguous
+    there; the inliers' fit from the truth is within the threshold of it. Without the
+    rule (``recovery._keep_doubts``) the new solution's checks trusted all four."""
+    A, P, T, d, out, s = case("(22, 0.1, 8)")
+    res = localize(A, P, d, sigma=s, n_robots=len(T), loss="huber")
+    err = np.hypot(*(res.positions - T).T)
+    ml = truth_side(A, P, T, d, out, s)
+    assert np.hypot(*(ml - T).T).max() < 10 * s
+    assert abs(truncated(A, ml, P, d, s) - truncated(A, res.positions, P, d, s)) < flip_threshold(
+        1e-3)
+    assert res.recovered and (err > 10 * s).sum() == 4
+    assert not (res.trusted & (err > 10 * s)).any()
 
 
 def test_the_restart_does_not_depend_on_the_batch():

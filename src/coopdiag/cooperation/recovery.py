@@ -249,32 +249,40 @@ def _inlier_round(
             continue
         X0 = inlier_fit(problem, Df[sel], ~keep_out, sig, opts)
         old_x, old_st = out["solved"][sel].copy(), chk.status[sel].copy()
+        old_c = _cost(out, sig)[sel]
         now = _restart(problem, Df, out, sig, opts, sel, X0[None], solve_opts)
-        _keep_doubts(problem, out, sel[now[sel]], old_x[now[sel]], old_st[now[sel]], sig)
+        a = np.flatnonzero(now[sel])
+        _keep_doubts(problem, out, sel[a], old_x[a], old_st[a], old_c[a], sig, opts)
         recovered |= now
     return recovered
 
 
-def _keep_doubts(problem: LocalizationProblem, out: dict[str, Any], rows: NDArray[np.intp],
-                 old_x: FloatArray, old_st: NDArray[np.int8], sig: FloatArray) -> None:
+def _keep_doubts(
+    problem: LocalizationProblem, out: dict[str, Any], rows: NDArray[np.intp],
+    old_x: FloatArray, old_st: NDArray[np.int8], old_c: FloatArray, sig: FloatArray,
+    opts: SolveOptions,
+) -> None:
     """An adopted restart that leaves a robot where it was keeps it ambiguous.
 
-    ``rows`` the replaced problems, ``old_x`` (R, k, 2) and ``old_st`` (R, k) their
-    solutions and statuses before: a robot within ``SAME_NOISE sigma dop`` of its old
-    position (the same estimate) that was ambiguous there stays ambiguous: the other
-    configuration of comparable cost found at the old solution (a flip, an alternative
-    exclusion) is one of the new solution's as well (docs/paper-notes.md L26). An
-    inconsistent or unconverged one is judged by the new solution's checks.
+    ``rows`` the replaced problems, ``old_x`` (R, k, 2), ``old_st`` (R, k) and ``old_c``
+    (R,) their solutions, statuses and costs before: where the new cost is lower by less
+    than the flip threshold, a robot within ``SAME_NOISE sigma dop`` of its old position
+    (the same estimate) that was ambiguous there stays ambiguous: the other
+    configuration found within the threshold of the old solution (a flip, an alternative
+    exclusion) is then within twice the threshold of the new one, not ruled out by the
+    restart (docs/paper-notes.md L26). An inconsistent or unconverged one is judged by
+    the new solution's checks.
     """
     if rows.size == 0:
         return
     chk: integrity.Integrity = out["checks"]
+    near = (old_c - _cost(out, sig)[rows]) < integrity.flip_threshold(opts.false_alarm)
     dop = chk.dop[rows]
     rad = np.maximum(integrity.SAME_NOISE * float(sig.max())
                      * np.where(np.isfinite(dop), dop, 0.0), 1e-9 * problem.scale)
     same = np.hypot(*(out["solved"][rows] - old_x).transpose(2, 0, 1)) <= rad
     st = chk.status[rows]
-    back = same & (st == integrity.OK) & (old_st == integrity.AMBIGUOUS)
+    back = same & near[:, None] & (st == integrity.OK) & (old_st == integrity.AMBIGUOUS)
     st[back] = old_st[back]
     chk.status[rows] = st
 
