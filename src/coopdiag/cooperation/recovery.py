@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import chdtri
 
-from coopdiag.cooperation import integrity
+from coopdiag.cooperation import exclusion, integrity
 
 if TYPE_CHECKING:
     from coopdiag.cooperation._loc_options import SolveOptions
@@ -193,12 +193,15 @@ def restart_inliers(
     stays (docs/paper-notes.md L26). As :func:`multi_start`, the lowest cost
     (:func:`_cost`, the truncated cost) replaces the solution when lower by more than
     :data:`IMPROVE`, and a distinct configuration within the flip threshold makes the
-    robots it moves ambiguous. (3) For each trusted robot at an end of an excluded range,
-    the excluded set with its best alternative exclusion
-    (:func:`~coopdiag.cooperation.exclusion.swap_gaps`, found without the untrusted
-    robots' ranges) in place of that range. A problem that changed (solution or statuses)
-    goes through :data:`INLIER_ROUNDS` such rounds (its exclusions and trust are new).
-    Returns the problems whose solution was replaced, (B,) bool.
+    robots it moves ambiguous. (3) For the trusted robot of lowest swap gap at an end of
+    an excluded range (:data:`SWAP_RESTARTS` robots per problem), the excluded set with
+    its best alternative exclusion (:func:`~coopdiag.cooperation.exclusion.swap_gaps`,
+    found without the untrusted robots' ranges) in place of that range. Where an
+    adopted restart lowers the cost by less than the flip threshold, a robot it leaves
+    within noise of where it was ambiguous stays ambiguous. A problem that changed
+    (solution or statuses) goes through :data:`INLIER_ROUNDS` such rounds (its
+    exclusions and trust are new). Returns the problems whose solution was replaced,
+    (B,) bool.
     """
     B = Df.shape[0]
     recovered = np.zeros(B, dtype=bool)
@@ -291,16 +294,15 @@ def _swap_exclusions(
     problem: LocalizationProblem, out: dict[str, Any], Df: FloatArray, res: FloatArray,
     excluded: BoolArray, rows: NDArray[np.intp], sig: FloatArray, opts: SolveOptions,
 ) -> list[tuple[BoolArray, NDArray[np.intp]]]:
-    """Each trusted robot's best alternative exclusion, as ranges to leave out.
+    """The trusted robots' best alternative exclusions, as ranges to leave out.
 
     :func:`~coopdiag.cooperation.exclusion.swap_gaps` at the solution of the problems
     ``rows``, without the untrusted robots' ranges (they verify nothing), for the
     trusted robots: the excluded set with the swap's ``e`` back in and its ``t`` out.
-    Returns ``(leave_out (R', m), rows (R',))`` per candidate slot (the ``c``-th trusted
-    robot with a swap of each problem).
+    Returns ``(leave_out (R', m), rows (R',))`` per candidate slot ``c <``
+    :data:`SWAP_RESTARTS` (the trusted robot with the ``c``-th lowest gap of each
+    problem).
     """
-    from coopdiag.cooperation import exclusion
-
     chk: integrity.Integrity = out["checks"]
     st = chk.status[rows]
     bad = st != integrity.OK
