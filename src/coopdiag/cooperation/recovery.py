@@ -61,9 +61,9 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 __all__ = [
-    "IMPROVE", "INLIER_ROUNDS", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS", "SUSPECT_STARTS",
-    "SWAP_RESTARTS", "adopt", "mark_alternatives", "multi_start", "recover", "restart_inliers",
-    "restart_suspects",
+    "IMPROVE", "INLIER_ITER_FACTOR", "INLIER_ROUNDS", "SUSPECT_LEVEL", "SUSPECT_MAX_ROBOTS",
+    "SUSPECT_STARTS", "SWAP_RESTARTS", "adopt", "mark_alternatives", "multi_start", "recover",
+    "restart_inliers", "restart_suspects",
 ]
 
 #: A restart replaces the solution when its cost is lower by more than this (chi2 units).
@@ -81,6 +81,8 @@ SUSPECT_MAX_ROBOTS = 32
 INLIER_ROUNDS = 2
 #: ... and its restarts from alternative exclusions per problem (the robots' lowest gaps).
 SWAP_RESTARTS = 1
+#: Its robust pass runs up to this many times ``max_iter`` iterations.
+INLIER_ITER_FACTOR = 4
 
 
 def adopt(out: dict[str, Any], src: dict[str, Any], rows_src: NDArray[Any],
@@ -246,7 +248,10 @@ def _inlier_round(
     cands: list[tuple[BoolArray, NDArray[np.intp]]] = [
         (excluded[rows], rows), (worst[several], several)]
     cands += _swap_exclusions(problem, out, Df, res, excluded, rows, sig, opts)
-    solve_opts = dataclasses.replace(opts, two_phase=False, linear_pass=False)
+    # the robust pass alone, from a start whose residuals give a tighter threshold: IRLS
+    # near the kinks converges slowly (one case: 153 iterations; docs/paper-notes.md L26)
+    solve_opts = dataclasses.replace(opts, two_phase=False, linear_pass=False,
+                                     max_iter=INLIER_ITER_FACTOR * int(opts.max_iter))
     for keep_out, sel in cands:
         if sel.size == 0:
             continue
