@@ -333,7 +333,7 @@ class LocalizationProblem:
             z^2)``, a distinct configuration within the flip threshold making the
             robots it moves ambiguous
             (:func:`coopdiag.cooperation.recovery.restart_inliers`, docs/paper-notes.md
-            L26: 2.3 -> 4.1 ms per problem on its Huber family, 2.3 -> 4.9 ms with
+            L26: 2.3 -> 4.5 ms per problem on its Huber family, 2.3 -> 5.1 ms with
             per-pair sigma).
             ``recover=False`` skips it all (the checks and the statuses stay).
         starts : int
