@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import least_squares
 from scipy.special import chdtri
 
-from coopdiag.cooperation import recovery
+from coopdiag.cooperation import inlier_restarts
 from coopdiag.cooperation._loc_options import SolveOptions
 from coopdiag.cooperation.integrity import flip_threshold
 from coopdiag.cooperation.localization import LocalizationProblem, localize
@@ -168,7 +168,7 @@ def test_a_restart_that_leaves_robots_in_place_keeps_them_ambiguous():
     """(22, 0.1, 8): the restart lowers the truncated cost by less than the flip threshold
     and leaves robots 0, 2-4 within noise of where they were (15-140 sigma off), ambiguous
     there; the inliers' fit from the truth is within the threshold of it. Without the
-    rule (``recovery._keep_doubts``) the new solution's checks trusted all four."""
+    rule (``inlier_restarts._keep_doubts``) the new solution's checks trusted all four."""
     A, P, T, d, out, s = case("(22, 0.1, 8)")
     res = localize(A, P, d, sigma=s, n_robots=len(T), loss="huber")
     err = np.hypot(*(res.positions - T).T)
@@ -198,7 +198,7 @@ def test_linear_loss_and_no_sigma_are_untouched():
                       (SolveOptions(loss="huber"), None)):
         o = prob._solve_flat(D, prob.initial_guess(D), sig, opts)
         before = o["solved"].copy()
-        assert not recovery.restart_inliers(prob, D, o, sig, opts).any()
+        assert not inlier_restarts.restart_inliers(prob, D, o, sig, opts).any()
         np.testing.assert_array_equal(o["solved"], before)
 
 

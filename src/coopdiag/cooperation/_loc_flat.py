@@ -81,7 +81,7 @@ def inlier_fit(
     passes of :func:`solve_flat` (squared ranges, then ranges; weighted by a per-pair
     ``sig``) on the others. No checks. Returns the positions (B, k, 2); a robot the kept
     ranges do not place stays near its start. The start of the recovery's inlier
-    restarts (:func:`coopdiag.cooperation.recovery.restart_inliers`).
+    restarts (:func:`coopdiag.cooperation.inlier_restarts.restart_inliers`).
     """
     measured = keep & ~np.isnan(Df)
     Dn = np.where(measured, Df, np.nan)

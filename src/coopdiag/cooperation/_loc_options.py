@@ -97,7 +97,7 @@ class SolveOptions:
     seed: int = 0
     max_bytes: float = MAX_SOLVE_BYTES
     #: Huber only: run the least-squares pass before the robust one (default). Internal:
-    #: the recovery's inlier restarts (:func:`coopdiag.cooperation.recovery.restart_inliers`)
+    #: the recovery's inlier restarts (:func:`coopdiag.cooperation.inlier_restarts.restart_inliers`)
     #: start the robust pass at a fit that left the excluded ranges out, which the
     #: least-squares pass on every range would pull back to the outliers.
     linear_pass: bool = True

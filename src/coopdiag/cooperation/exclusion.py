@@ -111,8 +111,8 @@ def swap_gaps(
     lowest-cost alternative that moved the robot beyond ``radius`` (+inf: none), and
     ``pos`` (B, k, 2) its refined position (the solution's where none), and ``swap``
     (B, k, 2) its pair of ranges ``(e, t)``: ``e`` back in, ``t`` out (-1: none; the
-    recovery's inlier restarts start from it, :func:`coopdiag.cooperation.recovery.
-    restart_inliers`). The robots ``unloc`` are not tried.
+    recovery's inlier restarts start from it, :func:`coopdiag.cooperation.
+    inlier_restarts.restart_inliers`). The robots ``unloc`` are not tried.
     """
     B, k = X.shape[0], problem.n_robots
     gap = np.full((B, k), np.inf)

@@ -79,7 +79,8 @@ from coopdiag.cooperation._loc_structure import (
     sparse_jacobian,
     units,
 )
-from coopdiag.cooperation.recovery import multi_start, restart_inliers, restart_suspects
+from coopdiag.cooperation.inlier_restarts import restart_inliers
+from coopdiag.cooperation.recovery import multi_start, restart_suspects
 from coopdiag.cooperation.recovery import recover as recover_failed
 from coopdiag.cooperation.reliance import distrust_leaning
 from coopdiag.cooperation.solvers import SOLVERS, Pass, choose
@@ -335,7 +336,7 @@ class LocalizationProblem:
             into another basin); kept by the truncated cost ``sum min(r^2 / sigma^2,
             z^2)``, a distinct configuration within the flip threshold making the
             robots it moves ambiguous
-            (:func:`coopdiag.cooperation.recovery.restart_inliers`, docs/paper-notes.md
+            (:func:`coopdiag.cooperation.inlier_restarts.restart_inliers`, docs/paper-notes.md
             L28: 2.3 -> 4.5 ms per problem on its Huber family, 2.3 -> 5.1 ms with
             per-pair sigma).
             ``recover=False`` skips it all (the checks and the statuses stay).
@@ -511,7 +512,7 @@ def localize(
         :mod:`coopdiag.cooperation.integrity`: ``sigma`` (range standard deviation, scalar
         or per pair) enables the chi-square consistency test (with ``loss="huber"``, on
         the inliers, and the recovery's restarts from fits without the excluded ranges:
-        :func:`coopdiag.cooperation.recovery.restart_inliers`).
+        :func:`coopdiag.cooperation.inlier_restarts.restart_inliers`).
     cg_rtol, cg_max_iter
         The iterative solver's conjugate-gradient tolerance and iteration cap, see
         :meth:`LocalizationProblem.solve`.
