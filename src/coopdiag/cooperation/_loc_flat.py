@@ -253,7 +253,7 @@ def _unverified_exclusions(
                         * np.where(np.isfinite(dop), dop, 0.0), 1e-9 * problem.scale)
     Xr, Dr, Wr = Xs[rows], Dz[rows], Wc[rows]
     gap, _, _ = exclusion.swap_gaps(problem, Xr, Dr, Wr, excluded, sig,
-                                 skip | lost | (st != integrity.OK), radius)
+                                    skip | lost | (st != integrity.OK), radius)
     st[(gap < integrity.flip_threshold(fa)) & (st == integrity.OK)] = integrity.AMBIGUOUS
     bad = st != integrity.OK
     idx = problem._idx
