@@ -47,6 +47,7 @@ from coopdiag.cooperation._loc_structure import (
     hanging,
     localizability_at,
 )
+from coopdiag.cooperation.reliance import recheck_without_untrusted
 from coopdiag.cooperation.solvers import SOLVERS, Pass
 from coopdiag.cooperation.solvers.rule import PHASE1_TOL
 
@@ -255,18 +256,5 @@ def _unverified_exclusions(
     gap, _, _ = exclusion.swap_gaps(problem, Xr, Dr, Wr, excluded, sig,
                                     skip | lost | (st != integrity.OK), radius)
     st[(gap < integrity.flip_threshold(fa)) & (st == integrity.OK)] = integrity.AMBIGUOUS
-    bad = st != integrity.OK
-    idx = problem._idx
-    pad = np.concatenate([bad, np.zeros((bad.shape[0], 1), dtype=bool)], axis=1)
-    to_bad = (Wr > 0.0) & (pad[:, idx["ri0"]] | pad[:, idx["ri1"]])  # (R, m)
-    sub = np.flatnonzero((to_bad.any(axis=1)) & (~bad).any(axis=1))
-    if sub.size:
-        W2 = exclusion.drop_robots(problem, Wr[sub], bad[sub])
-        again = integrity.check(problem, Xr[sub], Dr[sub], W2, skip[sub] | bad[sub],
-                                tolerance_met[rows[sub]], sig, fa, opts.max_dop, opts.tol,
-                                None)
-        s2 = st[sub]
-        now = ~bad[sub] & (again.status != integrity.OK)
-        s2[now] = again.status[now]
-        st[sub] = s2
+    recheck_without_untrusted(problem, Xr, Dr, Wr, skip, st, tolerance_met[rows], sig, opts)
     chk.status[rows] = st
