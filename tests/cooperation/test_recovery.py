@@ -88,3 +88,43 @@ def test_the_restarts_do_not_depend_on_the_batch(batch: int) -> None:
     np.testing.assert_array_equal(res.positions[:1], alone.positions)
     np.testing.assert_array_equal(res.status[:1], alone.status)
     assert bool(res.recovered[0])
+
+
+nan = float("nan")
+# review 11d: a Huber problem whose exclusion pass made its robots inconsistent (the
+# checks' need_recovery, computed before that pass, said no) was recovered only when
+# another problem of its batch needed recovery: alone 16 / 79 / 137 sigma off, beside
+# another problem 0.6 / 0.9 / 1.8 sigma and trusted
+# fmt: off
+HUBER_BATCH = dict(
+    anchors=[[7.6958383556013965, 5.46094209626566], [1.7133276730340563, 1.597937802487841],
+             [8.078186960165684, 4.205763857788752], [8.750592825007145, 4.411242940233536]],
+    pairs=[[0, 4], [1, 4], [2, 4], [3, 4], [0, 5], [1, 5], [2, 5], [3, 5], [0, 6], [1, 6],
+           [2, 6], [3, 6], [4, 5], [4, 6], [5, 6]],
+    sigma=0.04110605062003263,
+    other=[5.27463616411747, nan, 4.784463237399513, 5.385038035221358, 1.54788593121657,
+           7.370784918214779, 0.5092242547206185, 0.20162155732096615, 5.3708639397931215,
+           8.558094335289967, 5.5618668410350365, 6.298510976967132, 5.158671268675651,
+           2.7670877766094604, 6.071249599727737],
+    d=[6.982194333479051, 0.488258262246873, 6.805601473091401, 14.393788393943668,
+       4.607871593578642, 3.9423752470832585, 3.7461747801021965, 4.333571829920311,
+       5.983779140890703, 3.7422116576529723, 5.1304155217161735, 5.732993988464817,
+       3.984008833013327, 4.007011117442362, nan],
+    truth=[[1.632962437837403, 2.0288452474218], [5.580502995073488, 1.381677685986341],
+           [5.123632314352675, 0.10454453861120538]],
+)
+# fmt: on
+
+
+def test_a_huber_problem_is_recovered_alone_as_in_a_batch() -> None:
+    c = HUBER_BATCH
+    A, P, X, s = np.array(c["anchors"]), np.array(c["pairs"]), np.array(c["truth"]), c["sigma"]
+    d = np.array(c["d"])
+    alone = localize(A, P, d[None], sigma=s, n_robots=3, loss="huber")
+    pair = localize(A, P, np.stack([np.array(c["other"]), d]), sigma=s, n_robots=3,
+                    loss="huber")
+    np.testing.assert_array_equal(alone.positions[0], pair.positions[1])
+    np.testing.assert_array_equal(alone.status[0], pair.status[1])
+    err = np.hypot(*(alone.positions[0] - X).T)
+    assert not np.any(alone.trusted[0] & (err > 10 * s))
+    assert np.all(err < 3 * s)  # recovered to the truth's basin, as in the batch

@@ -313,8 +313,9 @@ def recover(
     chk: integrity.Integrity = out["checks"]
     B = Df.shape[0]
     recovered = np.zeros(B, dtype=bool)
-    if not chk.need_recovery.any():
-        return recovered
+    # the problems to recover, each by its own statuses and gaps (not by the checks'
+    # need_recovery, which the Huber exclusion pass does not update: with it as a gate
+    # a problem was recovered only when another of its batch needed it)
     st = chk.status
     flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
     glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
