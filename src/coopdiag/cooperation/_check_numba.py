@@ -6,7 +6,7 @@ and then, per problem and robot, every check the status is made of: the chi-squa
 consistency of the problem and of each robot (Bonferroni), the dilution of precision, the
 single-robot, team and group flip gaps (a group flip within the threshold makes its
 members and every robot it moved ambiguous; docs/paper-notes.md L17), the per-robot
-convergence where the solver stopped short, and whether a recovery is needed.
+convergence where the solver stopped short.
 """
 
 from __future__ import annotations
@@ -45,8 +45,7 @@ def check_all(
     -------
     status (B, k) int8, T (B,), dof (B,), thr (B,), gap (B, k), flip_pos (B, k, 2),
     ggap (B,), team_pos (B, k, 2), qgap (B,), qpos (B, k, 2): the lowest gap of a group
-    flip that moved (+inf: none) and its configuration, dop (B, k), bad_problem (B,),
-    need (B,): the problem has an inconsistent robot or a flip of lower cost (recovery).
+    flip that moved (+inf: none) and its configuration, dop (B, k), bad_problem (B,).
     """
     (own, flip_pos, flip_cost, team0, team_pos, team_cost, grp_pos, grp_cost, blocks,
      unit_blocks, unit0) = flips(A, X, D, WN, W, pi, pj, ptr, eqs, parts, iters, line,
@@ -66,7 +65,6 @@ def check_all(
     ggap = np.empty(B)
     dop = np.empty((B, k))
     bad_problem = np.zeros(B, dtype=np.bool_)
-    need = np.zeros(B, dtype=np.bool_)
     rad = np.empty(k)
     amb = np.zeros(k, dtype=np.bool_)
     qmoved = np.zeros(k, dtype=np.bool_)
@@ -163,7 +161,6 @@ def check_all(
             if g < qgap[b]:
                 qgap[b] = g
                 qpos[b] = grp_pos[b, gi]
-        any_bad = False
         for r in range(k):
             # consistency (robot, Bonferroni over the localizable robots)
             dof_r = int(blocks[b, r, 5]) - 2
@@ -196,8 +193,4 @@ def check_all(
             if unloc[b, r]:
                 code = 4
             status[b, r] = code
-            if code == 2 or gap[b, r] < -1.0:
-                any_bad = True
-        need[b] = any_bad or ggap[b] < -1.0 or qgap[b] < -1.0
-    return (status, T, dof, thr, gap, flip_pos, ggap, team_pos, qgap, qpos, dop, bad_problem,
-            need)
+    return (status, T, dof, thr, gap, flip_pos, ggap, team_pos, qgap, qpos, dop, bad_problem)

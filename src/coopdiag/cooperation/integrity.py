@@ -215,7 +215,6 @@ class Integrity:
     group_positions: FloatArray  # (B, k, 2) that flip's refined configuration
     dop: FloatArray  # (B, k)
     inconsistent_problem: BoolArray  # (B,)
-    need_recovery: BoolArray  # (B,) an inconsistent robot or a flip of lower cost
 
 
 def flip_index(
@@ -411,8 +410,8 @@ def check(
     fi = problem._flip_index
     thr_tab, thr_r_tab = _thresholds(problem, false_alarm, W, unloc)
     blocks = _NO_BLOCKS if dop_blocks is None else np.ascontiguousarray(dop_blocks)
-    (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop, bad_problem,
-     need) = _check_numba.check_all(
+    (status, T, dof, thr, gap, Yb, ggap, Ygb, qgap, Yqb, dop,
+     bad_problem) = _check_numba.check_all(
         problem.anchors, Xs, np.ascontiguousarray(Dz), np.ascontiguousarray(Wn), W,
         fi["pi"], fi["pj"], fi["ptr"], fi["eqs"], fi["parts"], _FLIP_ITERS, *_team_lines(
             problem, W), fi["gptr"], fi["grob"], fi["sptr"], fi["snodes"],
@@ -439,7 +438,6 @@ def check(
         group_positions=Yqb,
         dop=dop,
         inconsistent_problem=bad_problem,
-        need_recovery=need,
     )
 
 

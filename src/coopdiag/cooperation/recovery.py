@@ -313,9 +313,9 @@ def recover(
     chk: integrity.Integrity = out["checks"]
     B = Df.shape[0]
     recovered = np.zeros(B, dtype=bool)
-    # the problems to recover, each by its own statuses and gaps (not by the checks'
-    # need_recovery, which the Huber exclusion pass does not update: with it as a gate
-    # a problem was recovered only when another of its batch needed it)
+    # the problems to recover, each by its own statuses and gaps (after the Huber
+    # exclusion pass too: a batch-wide gate computed before it made a problem recovered
+    # only when another of its batch needed it)
     st = chk.status
     flip = np.isfinite(chk.flip_gap) & (chk.flip_gap < -1.0)
     glob = np.isfinite(chk.global_gap) & (chk.global_gap < -1.0)
